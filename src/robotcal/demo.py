@@ -1,0 +1,231 @@
+"""The paper reproduced end to end: model, MuJoCo measurement, Gauss-Newton, validation.
+
+``robotcal demo`` (and ``make demo``) run :func:`run_paper_demo`. The as-built arm (the paper's
+identified values, Table 3) is simulated; the design model (Table 1) is calibrated from 14 poses
+of the paper's sine trajectory; both models are then compared on the paper's trajectory and on
+a held-out trajectory with other amplitudes, frequencies and phases.
+
+The as-built model is used for two things only: to build the simulator, and, after the fit, to
+print the truth beside the identified values. The estimator sees the design model and the
+measurements.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from robotcal.builtin import resolve_model_path
+from robotcal.design import position_sigma_min, select_from_trajectory
+from robotcal.errors import DataError
+from robotcal.files import write_json_atomic, write_text_atomic
+from robotcal.identification import IdentificationResult, identify
+from robotcal.measurements import Measurements
+from robotcal.robot import load_as_built, load_model
+from robotcal.plotting import plot_comparison, plot_convergence
+from robotcal.simulation import SineTrajectory, Simulator
+from robotcal.validation import Comparison, compare, predicted_model_rms
+
+DURATION_S = 10.0
+SAMPLE_DT_S = 0.1
+N_POSES = 14
+
+def heldout_trajectory(n: int) -> SineTrajectory:
+    """Held-out validation trajectory for n joints: no joint shares another's motion.
+
+    Amplitudes 0.6-1.2 rad, frequencies 0.6-1.5 rad/s and phases 0.7 i rad are spread with
+    golden-ratio steps, so no two joints move alike; joint 4 (an elbow on 7-DoF arms) is
+    offset by 0.8 rad to stay bent.
+    """
+    i = np.arange(n)
+    amplitude = 0.6 + 0.6 * ((i * 0.618034 + 0.5) % 1.0)
+    frequency = 0.6 + 0.9 * ((i * 0.381966 + 0.1) % 1.0)
+    offset = np.where(i == 3, 0.8, 0.0)
+    return SineTrajectory(amplitude, frequency, 0.7 * i, offset)
+
+
+@dataclass
+class DemoOutcome:
+    """What :func:`run_paper_demo` computed and wrote."""
+
+    summary: dict[str, Any]
+    result: IdentificationResult
+    comparisons: dict[str, Comparison]
+    files: list[Path]
+
+
+def _table3(result: IdentificationResult, truth: dict[str, float]) -> str:
+    names = result.names
+    head = "| | " + " | ".join(f"Link {n[1:]} [m]" if n[0] == "d" and n[1:].isdigit() else f"{n} [{u}]"
+                               for n, u in zip(names, result.units)) + " |"
+    sep = "|---" * (len(names) + 1) + "|"
+    row = lambda label, vals: f"| {label} | " + " | ".join(f"{v:.4f}" for v in vals) + " |"  # noqa: E731
+    lines = [
+        "Table 3 (reproduced): initial, identified and as-built (simulated truth) parameter values.",
+        "",
+        head,
+        sep,
+        row("initial", result.initial),
+        row("identified", result.identified),
+        row("as-built (simulated truth)", [truth[n] for n in names]),
+        "",
+        "Identified values to full precision (SI) with standard errors: "
+        + ", ".join(f"{n} = {v:.10f} ± {s:.2g}" for n, v, s in zip(names, result.identified, result.std)),
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def run_paper_demo(
+    out_dir: str | Path = "results/paper-arm",
+    *,
+    noise_mm: float = 0.0,
+    seed: int = 0,
+    model: str = "paper-arm",
+    parameters: str = "d*",
+    n_poses: int = N_POSES,
+    progress: Callable[[str], None] | None = None,
+) -> DemoOutcome:
+    """Run the paper's four steps and write the results to ``out_dir``.
+
+    Parameters
+    ----------
+    out_dir : str or Path
+        Output folder; receives ``identified.json``, ``table3.md`` and PNG figures.
+    noise_mm : float
+        Standard deviation of the measurement noise per position axis, mm (added after the
+        simulation, to identification and validation data alike).
+    seed : int
+        Seed of the noise; the same seed gives the same files bit for bit.
+    model : str
+        Built-in model name, or a YAML description with an ``as_built`` section.
+    parameters : str
+        Parameters to identify (names or patterns, see :func:`robotcal.parameters.select_parameters`).
+    n_poses : int
+        Number of poses picked from the recorded trajectory.
+    progress : callable, optional
+        Called with a short text before each step.
+
+    Returns
+    -------
+    DemoOutcome
+    """
+    if not np.isfinite(noise_mm) or noise_mm < 0:
+        raise DataError(f"--noise-mm must be a non-negative number, got {noise_mm}")
+    say = progress or (lambda _msg: None)
+    out = Path(out_dir)
+    sigma = noise_mm * 1e-3
+    noise_seeds = np.random.SeedSequence(seed).spawn(3)
+
+    # Step 1: modelling. The design model is what we calibrate; the as-built one is simulated.
+    path = resolve_model_path(model)
+    design = load_model(path)
+    simulator = Simulator(load_as_built(path))
+    n = design.n_joints
+
+    # Step 2: measurement along the paper's trajectory, every joint sin(t).
+    say("simulating the paper's sine trajectory in MuJoCo")
+    recorded = simulator.run(SineTrajectory.paper(n), DURATION_S, SAMPLE_DT_S)
+    measured = recorded.with_noise(sigma, seed=noise_seeds[0]) if sigma > 0 else recorded
+    picks = select_from_trajectory(design, measured, n_poses)
+
+    # Step 3: identification (the paper: d1..d7 from 14 poses).
+    say(f"identifying {parameters} by Gauss-Newton")
+    result = identify(design, measured.subset(picks), parameters)
+    calibrated = result.calibrated_model(design)
+
+    # Step 4: validation on the paper's trajectory and on a held-out one.
+    say("validating on the paper's and a held-out trajectory")
+    models = {"design": design, "identified": calibrated}
+    comparisons = {"paper": compare("paper", models, measured)}
+    heldout_traj = heldout_trajectory(n)
+    heldout = simulator.run(heldout_traj, DURATION_S, SAMPLE_DT_S)
+    if sigma > 0:
+        heldout = heldout.with_noise(sigma, seed=noise_seeds[1])
+    comparisons["heldout"] = compare("heldout", models, heldout)
+    predicted = {key: predicted_model_rms(design, result, comp.data.q) for key, comp in comparisons.items()}
+
+    # Truth enters only here, for the report, after the fit.
+    truth_model = simulator.robot
+    truth = {name: float(truth_model.parameters[truth_model.parameter_index(name)]) for name in result.names}
+    summary = _summary(design.name, result, truth, comparisons, predicted, recorded, measured, picks, noise_mm, seed, design)
+    summary["validation"]["heldout_trajectory"] = heldout_traj.to_dict()
+
+    say(f"writing results to {out}")
+    files = [
+        write_json_atomic(out / "identified.json", summary),
+        write_text_atomic(out / "table3.md", _table3(result, truth)),
+        plot_comparison(comparisons["paper"], out / "validation_paper.png",
+                        "Paper trajectory (q_i = sin t): simulation vs models"),
+        plot_comparison(comparisons["heldout"], out / "validation_heldout.png",
+                        "Held-out trajectory (other amplitudes, frequencies, phases)"),
+        plot_convergence(result, out / "convergence.png"),
+    ]
+    return DemoOutcome(summary, result, comparisons, files)
+
+
+def _summary(
+    model: str,
+    result: IdentificationResult,
+    truth: dict[str, float],
+    comparisons: dict[str, Comparison],
+    predicted: dict[str, float],
+    recorded: Measurements,
+    measured: Measurements,
+    picks: np.ndarray,
+    noise_mm: float,
+    seed: int,
+    design: Any,
+) -> dict[str, Any]:
+    res = result.to_dict()
+    for p in res["parameters"]:
+        p["truth"] = truth[p["name"]]
+        p["error"] = p["identified"] - p["truth"]
+    tracking = recorded.tracking_error()
+    vals = {}
+    for key, comp in comparisons.items():
+        b, a = comp.stats("design"), comp.stats("identified")
+        vals[key] = {"samples": b.count, "rms_before_mm": b.rms * 1e3, "rms_after_mm": a.rms * 1e3,
+                     "max_before_mm": b.max * 1e3, "max_after_mm": a.max * 1e3,
+                     "mean_before_mm": b.mean * 1e3, "mean_after_mm": a.mean * 1e3,
+                     "predicted_model_rms_mm": predicted[key] * 1e3}
+    headline = dict(vals["heldout"])
+    headline["trajectory"] = "heldout"
+    headline["trajectories"] = vals
+    # Position noise adds sqrt(3) sigma to an error norm even for a perfect model.
+    headline["noise_floor_rms_mm"] = float(np.sqrt(3.0) * noise_mm)
+    return {
+        "model": model,
+        "parameters": res["parameters"],
+        "iterations": res["iterations"],
+        "status": res["status"],
+        "message": res["message"],
+        "warnings": res["warnings"],
+        "rms_residual_mm": res["rms_residual_m"] * 1e3,
+        "singular_values": res["singular_values"],
+        "condition_number": res["condition_number"],
+        "history": res["history"],
+        "validation": headline,
+        "poses": {
+            "count": int(len(picks)),
+            "indices": picks.tolist(),
+            "times_s": measured.time[picks].tolist(),
+            "sigma_min_m_per_rad": position_sigma_min(design, measured.q[picks]).tolist(),
+        },
+        "measurement": {
+            "simulator": recorded.meta.get("source"),
+            "mujoco_version": recorded.meta.get("mujoco_version"),
+            "timestep_s": recorded.meta.get("timestep_s"),
+            "duration_s": DURATION_S,
+            "sample_dt_s": SAMPLE_DT_S,
+            "samples": len(recorded),
+            "tracking_error_rms_mrad": (np.sqrt(np.mean(tracking**2, axis=0)) * 1e3).tolist(),
+            "tracking_error_max_mrad": float(np.abs(tracking).max() * 1e3),
+        },
+        "noise_mm": noise_mm,
+        "seed": seed,
+    }

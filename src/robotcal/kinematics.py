@@ -1,0 +1,257 @@
+r"""Batched forward kinematics and analytic Jacobians of a serial chain.
+
+A chain is compiled into a list of *elementary motions*, each a rotation about or a translation
+along one axis of the current frame, whose value is a kinematic parameter (plus the joint value
+for the joint's own motion). One joint row is
+
+* modified DH (Craig, the paper's Eq. 4):
+  :math:`{}^{i-1}T_i = R_x(\alpha_{i-1})\,T_x(a_{i-1})\,R_z(\theta_i)\,T_z(d_i)`;
+* standard DH: :math:`{}^{i-1}T_i = R_z(\theta_i)\,T_z(d_i)\,T_x(a_i)\,R_x(\alpha_i)`;
+
+and the chain is ``base @ base-correction @ rows... @ tool @ tool-correction``.
+
+Because every motion acts along a unit axis ``u`` through a point ``o`` (both in world
+coordinates), the derivative of the end-effector pose with respect to that motion's value is
+exact and cheap: a rotation gives :math:`\partial p/\partial\phi = u \times (p - o)` and angular
+rate ``u``; a translation gives :math:`\partial p/\partial\phi = u` and no rotation. Summing those
+columns per parameter gives the parameter Jacobian; per joint, the joint Jacobian.
+
+All functions take joint arrays ``q`` of shape (N, n) (rad for revolute, m for prismatic joints)
+and loop over the chain's motions, never over poses. A 1-D ``q`` of shape (n,) is one pose and
+returns results without the leading N axis.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from robotcal.errors import DataError, ParameterError
+from robotcal.robot import RobotModel
+
+ROT_X, ROT_Y, ROT_Z, TRANS_X, TRANS_Y, TRANS_Z, FIXED = range(7)
+# Columns mixed by a rotation about x, y, z: R @ Rot_k(c, s) updates (a, b) to (c a + s b, c b - s a).
+_PAIRS = ((1, 2), (2, 0), (0, 1))
+
+
+@dataclass(frozen=True)
+class _Motion:
+    kind: int
+    param: int = -1  # index in the parameter vector, -1 for a fixed transform
+    joint: int = -1  # joint whose value adds to the parameter, -1 for none
+    fixed: NDArray[np.float64] | None = None
+
+
+@dataclass(frozen=True)
+class _Chain:
+    motions: tuple[_Motion, ...]
+    link_ends: tuple[int, ...]  # index of the motion completing link frame i, shape (n,)
+    n_params: int
+    n_joints: int
+
+
+def _frame_motions(first: int) -> list[_Motion]:
+    """Correction of a base or tool frame: Trans(x, y, z) Rz(rz) Ry(ry) Rx(rx)."""
+    return [
+        _Motion(TRANS_X, first + 0),
+        _Motion(TRANS_Y, first + 1),
+        _Motion(TRANS_Z, first + 2),
+        _Motion(ROT_Z, first + 5),
+        _Motion(ROT_Y, first + 4),
+        _Motion(ROT_X, first + 3),
+    ]
+
+
+@lru_cache(maxsize=128)
+def _compile(model: RobotModel) -> _Chain:
+    n = model.n_joints
+    motions: list[_Motion] = [_Motion(FIXED, fixed=np.array(model.base))]
+    motions += _frame_motions(4 * n)
+    link_ends = []
+    for i, j in enumerate(model.joints):
+        k = 4 * i  # theta, d, a, alpha
+        jr = i if j.revolute else -1
+        jp = -1 if j.revolute else i
+        if j.convention == "mdh":
+            row = [_Motion(ROT_X, k + 3), _Motion(TRANS_X, k + 2), _Motion(ROT_Z, k, jr), _Motion(TRANS_Z, k + 1, jp)]
+        else:
+            row = [_Motion(ROT_Z, k, jr), _Motion(TRANS_Z, k + 1, jp), _Motion(TRANS_X, k + 2), _Motion(ROT_X, k + 3)]
+        motions += row
+        link_ends.append(len(motions) - 1)
+    motions.append(_Motion(FIXED, fixed=np.array(model.tool)))
+    motions += _frame_motions(4 * n + 6)
+    return _Chain(tuple(motions), tuple(link_ends), len(model.parameter_names), n)
+
+
+def _check_q(model: RobotModel, q: ArrayLike) -> tuple[NDArray[np.float64], bool]:
+    arr = np.asarray(q, dtype=float)
+    single = arr.ndim == 1
+    if single:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != model.n_joints:
+        raise DataError(
+            f"joint array has shape {np.shape(q)}, expected (N, {model.n_joints}) for model {model.name!r}"
+        )
+    if not np.all(np.isfinite(arr)):
+        rows = np.flatnonzero(~np.all(np.isfinite(arr), axis=1))
+        raise DataError(f"joint array has non-finite values in row(s) {rows[:10].tolist()}")
+    return arr, single
+
+
+def _check_params(model: RobotModel, params: ArrayLike | None) -> NDArray[np.float64]:
+    if params is None:
+        return model.parameters
+    vec = np.asarray(params, dtype=float)
+    P = len(model.parameter_names)
+    if vec.shape != (P,):
+        raise ParameterError(f"parameter vector has shape {vec.shape}, expected ({P},) for model {model.name!r}")
+    if not np.all(np.isfinite(vec)):
+        bad = [model.parameter_names[i] for i in np.flatnonzero(~np.isfinite(vec))]
+        raise ParameterError(f"non-finite parameter values: {', '.join(bad)}")
+    return vec
+
+
+def _evaluate(
+    model: RobotModel,
+    q: NDArray[np.float64],
+    params: NDArray[np.float64],
+    *,
+    param_jac: bool = False,
+    joint_jac: bool = False,
+    links: bool = False,
+) -> tuple[NDArray[np.float64], NDArray | None, NDArray | None, NDArray | None]:
+    chain = _compile(model)
+    N = q.shape[0]
+    R = np.broadcast_to(np.eye(3), (N, 3, 3)).copy()
+    p = np.zeros((N, 3))
+    need_axes = param_jac or joint_jac
+    axes: list[tuple[_Motion, NDArray, NDArray]] = []
+    link_R, link_p = [], []
+    link_set = set(chain.link_ends)
+    for idx, m in enumerate(chain.motions):
+        if m.kind == FIXED:
+            p = p + R @ m.fixed[:3, 3]
+            R = R @ m.fixed[:3, :3]
+        else:
+            v = params[m.param] + q[:, m.joint] if m.joint >= 0 else params[m.param]
+            k = m.kind % 3
+            if m.kind < TRANS_X:
+                if m.joint >= 0 or v != 0.0:
+                    a, b = _PAIRS[k]
+                    c, s = np.cos(v), np.sin(v)
+                    if m.joint >= 0:
+                        c, s = c[:, None], s[:, None]
+                    Ra, Rb = R[:, :, a].copy(), R[:, :, b]
+                    R[:, :, a] = c * Ra + s * Rb
+                    R[:, :, b] = c * Rb - s * Ra
+            elif m.joint >= 0:
+                p = p + R[:, :, k] * v[:, None]
+            elif v != 0.0:
+                p = p + R[:, :, k] * v
+            if need_axes:
+                axes.append((m, R[:, :, k].copy(), p.copy()))
+        if links and idx in link_set:
+            link_R.append(R.copy())
+            link_p.append(p.copy())
+
+    T = np.zeros((N, 4, 4))
+    T[:, :3, :3] = R
+    T[:, :3, 3] = p
+    T[:, 3, 3] = 1.0
+
+    Jp = np.zeros((N, 6, chain.n_params)) if param_jac else None
+    Jq = np.zeros((N, 6, chain.n_joints)) if joint_jac else None
+    for m, u, o in axes:
+        if m.kind < TRANS_X:
+            col_p, col_w = np.cross(u, p - o), u
+        else:
+            col_p, col_w = u, None
+        for J, i in ((Jp, m.param), (Jq, m.joint)):
+            if J is None or i < 0:
+                continue
+            J[:, :3, i] += col_p
+            if col_w is not None:
+                J[:, 3:, i] += col_w
+
+    L = None
+    if links:
+        L = np.zeros((N, chain.n_joints, 4, 4))
+        L[:, :, :3, :3] = np.stack(link_R, axis=1)
+        L[:, :, :3, 3] = np.stack(link_p, axis=1)
+        L[:, :, 3, 3] = 1.0
+    return T, Jp, Jq, L
+
+
+def forward_kinematics(model: RobotModel, q: ArrayLike, params: ArrayLike | None = None) -> NDArray[np.float64]:
+    """Tool (end-effector) frames in the world frame.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The chain.
+    q : array_like, shape (N, n) or (n,)
+        Joint values, rad (revolute) or m (prismatic).
+    params : array_like, shape (P,), optional
+        Full kinematic parameter vector (see :mod:`robotcal.robot`); default the model's nominal.
+
+    Returns
+    -------
+    ndarray, shape (N, 4, 4) or (4, 4)
+        Homogeneous transforms; translations in m.
+    """
+    qa, single = _check_q(model, q)
+    T = _evaluate(model, qa, _check_params(model, params))[0]
+    return T[0] if single else T
+
+
+def link_frames(model: RobotModel, q: ArrayLike, params: ArrayLike | None = None) -> NDArray[np.float64]:
+    """World frames of every link (DH frame i after joint i), shape (N, n, 4, 4) or (n, 4, 4)."""
+    qa, single = _check_q(model, q)
+    L = _evaluate(model, qa, _check_params(model, params), links=True)[3]
+    return L[0] if single else L
+
+
+def parameter_jacobian(
+    model: RobotModel, q: ArrayLike, params: ArrayLike | None = None
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Tool frames and the Jacobian of the tool pose with respect to every kinematic parameter.
+
+    Parameters
+    ----------
+    model : RobotModel
+    q : array_like, shape (N, n) or (n,)
+        Joint values, rad or m.
+    params : array_like, shape (P,), optional
+        Parameter vector at which to linearise; default nominal.
+
+    Returns
+    -------
+    T : ndarray, shape (N, 4, 4)
+        Tool frames.
+    J : ndarray, shape (N, 6, P)
+        Rows 0-2: derivative of the tool position (m per m, or m per rad); rows 3-5: angular
+        rate of the tool frame in world coordinates (rad per unit), so that
+        ``dR = skew(J[:, 3:] @ dphi) @ R``. Columns follow ``model.parameter_names``.
+    """
+    qa, single = _check_q(model, q)
+    T, J, _, _ = _evaluate(model, qa, _check_params(model, params), param_jac=True)
+    return (T[0], J[0]) if single else (T, J)
+
+
+def joint_jacobian(
+    model: RobotModel, q: ArrayLike, params: ArrayLike | None = None
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Tool frames and the geometric Jacobian with respect to the joint values.
+
+    Returns
+    -------
+    T : ndarray, shape (N, 4, 4)
+    J : ndarray, shape (N, 6, n)
+        Linear (rows 0-2, m per rad or m per m) and angular (rows 3-5, world frame) parts.
+    """
+    qa, single = _check_q(model, q)
+    T, _, J, _ = _evaluate(model, qa, _check_params(model, params), joint_jac=True)
+    return (T[0], J[0]) if single else (T, J)

@@ -1,0 +1,119 @@
+"""Measurements: joint values and the measured tool point, one row per pose.
+
+A :class:`Measurements` object is data, independent of the robot that produced it. It carries
+the joint values *as measured* (for a simulation, the simulator's state), the measured
+positions, and, when known, the commands that were sent: those are kept for reporting the
+tracking error only and are never used by the estimator.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from robotcal.errors import DataError
+
+
+def _frozen(a: ArrayLike | None, name: str, shape_tail: tuple[int, ...] | None = None) -> NDArray[np.float64] | None:
+    if a is None:
+        return None
+    arr = np.array(a, dtype=float)
+    if shape_tail is not None and (arr.ndim != 1 + len(shape_tail) or arr.shape[1:] != shape_tail):
+        raise DataError(f"measurements: {name} has shape {arr.shape}, expected (N, {', '.join(map(str, shape_tail))})")
+    bad = ~np.isfinite(arr)
+    if bad.any():
+        row = int(np.argwhere(bad)[0][0])
+        raise DataError(f"measurements: {name} has a non-finite value in row {row}")
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Measurements:
+    """Measured poses of a robot.
+
+    Attributes
+    ----------
+    q : ndarray, shape (N, n)
+        Measured joint values, rad (revolute) or m (prismatic).
+    position : ndarray, shape (N, 3)
+        Measured tool point in the measurement frame, m.
+    time : ndarray, shape (N,), optional
+        Sample times, s (trajectories).
+    command : ndarray, shape (N, n), optional
+        Commanded joint values at the sample times; for tracking-error reports only.
+    meta : dict
+        Free metadata (robot, source, noise, seed); serialisable to JSON.
+    """
+
+    q: NDArray[np.float64]
+    position: NDArray[np.float64]
+    time: NDArray[np.float64] | None = None
+    command: NDArray[np.float64] | None = None
+    meta: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        q = np.asarray(self.q, dtype=float)
+        if q.ndim != 2:
+            raise DataError(f"measurements: q has shape {q.shape}, expected (N, n)")
+        object.__setattr__(self, "q", _frozen(q, "q", (q.shape[1],)))
+        object.__setattr__(self, "position", _frozen(self.position, "position", (3,)))
+        N = self.q.shape[0]
+        if self.position.shape[0] != N:
+            raise DataError(f"measurements: {N} joint rows but {self.position.shape[0]} position rows")
+        if self.time is not None:
+            t = _frozen(self.time, "time")
+            if t.shape != (N,):
+                raise DataError(f"measurements: time has shape {t.shape}, expected ({N},)")
+            object.__setattr__(self, "time", t)
+        if self.command is not None:
+            c = _frozen(self.command, "command", (self.q.shape[1],))
+            if c.shape[0] != N:
+                raise DataError(f"measurements: command has {c.shape[0]} rows, expected {N}")
+            object.__setattr__(self, "command", c)
+        object.__setattr__(self, "meta", dict(self.meta))
+
+    def __len__(self) -> int:
+        return int(self.q.shape[0])
+
+    @property
+    def n_poses(self) -> int:
+        """Number of poses N."""
+        return len(self)
+
+    def subset(self, index: ArrayLike) -> "Measurements":
+        """The poses at ``index`` (integer array or boolean mask), as a new object."""
+        idx = np.asarray(index)
+        pick = lambda a: None if a is None else a[idx]  # noqa: E731
+        meta = dict(self.meta)
+        return Measurements(self.q[idx], self.position[idx], pick(self.time), pick(self.command), meta)
+
+    def with_noise(self, position_sigma: float = 0.0, joint_sigma: float = 0.0, *, seed: int | np.random.SeedSequence) -> "Measurements":
+        """A copy with independent zero-mean Gaussian noise added.
+
+        Parameters
+        ----------
+        position_sigma : float
+            Standard deviation per position axis, m.
+        joint_sigma : float
+            Standard deviation per joint value, rad (or m for prismatic joints).
+        seed : int or numpy.random.SeedSequence
+            Explicit seed; the same seed gives the same noise bit for bit.
+        """
+        if position_sigma < 0 or joint_sigma < 0 or not np.isfinite(position_sigma + joint_sigma):
+            raise DataError("noise standard deviations must be finite and non-negative")
+        rng = np.random.default_rng(seed)
+        pos_noise = rng.standard_normal(self.position.shape) * position_sigma
+        q_noise = rng.standard_normal(self.q.shape) * joint_sigma
+        meta = dict(self.meta)
+        meta["noise"] = {"position_sigma_m": float(position_sigma), "joint_sigma": float(joint_sigma),
+                         "seed": seed if isinstance(seed, int) else str(seed.entropy)}
+        return replace(self, q=self.q + q_noise, position=self.position + pos_noise, meta=meta)
+
+    def tracking_error(self) -> NDArray[np.float64] | None:
+        """Measured minus commanded joint values, shape (N, n), or None without commands."""
+        return None if self.command is None else self.q - self.command

@@ -1,0 +1,73 @@
+"""Figures: trajectory comparisons in the style of the paper's Figs. 3-5, convergence."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from robotcal.identification import IdentificationResult  # noqa: E402
+from robotcal.validation import Comparison  # noqa: E402
+
+_STYLE = {"design": dict(ls=":", lw=1.5, color="tab:red"), "identified": dict(ls="--", lw=1.5, color="tab:blue")}
+
+
+def plot_comparison(comp: Comparison, path: str | Path, title: str) -> Path:
+    """x, y, z against time (simulation and models) and the position error norm, as a PNG.
+
+    Parameters
+    ----------
+    comp : Comparison
+        Needs ``comp.data.time``; without times the sample index is used.
+    path : str or Path
+        Output PNG file.
+    title : str
+    """
+    data = comp.data
+    t = data.time if data.time is not None else np.arange(len(data))
+    fig, axes = plt.subplots(4, 1, figsize=(8, 10), sharex=True)
+    for k, axis in enumerate("xyz"):
+        ax = axes[k]
+        ax.plot(t, data.position[:, k], color="black", lw=2.5, alpha=0.5, label="simulation (measured)")
+        for label, p in comp.predicted.items():
+            ax.plot(t, p[:, k], label=f"{label} model", **_STYLE.get(label, {}))
+        ax.set_ylabel(f"{axis} [m]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(loc="upper right", fontsize=8)
+    ax = axes[3]
+    for label in comp.predicted:
+        e = np.linalg.norm(comp.errors(label), axis=1) * 1e3
+        s = comp.stats(label)
+        ax.plot(t, e, label=f"{label}: RMS {s.rms * 1e3:.4g} mm, max {s.max * 1e3:.4g} mm", **_STYLE.get(label, {}))
+    ax.set_yscale("log")
+    ax.set_ylabel("|error| [mm]")
+    ax.set_xlabel("time [s]" if data.time is not None else "sample")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend(loc="upper right", fontsize=8)
+    fig.suptitle(title)
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def plot_convergence(result: IdentificationResult, path: str | Path) -> Path:
+    """Residual RMS and step norm against iteration, as a PNG."""
+    it = [h.iteration for h in result.history]
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.semilogy(it, [max(h.rms_residual * 1e3, 1e-16) for h in result.history], "o-", label="residual RMS before step [mm]")
+    ax.semilogy(it, [max(h.step_norm * 1e3, 1e-16) for h in result.history], "s--", label="step norm [mm]")
+    ax.set_xlabel("Gauss-Newton iteration")
+    ax.grid(alpha=0.3, which="both")
+    ax.legend()
+    ax.set_title(f"{result.model}: {result.status} after {result.iterations} iterations")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path

@@ -1,0 +1,529 @@
+"""Robot descriptions: an immutable serial chain and its YAML file format.
+
+A :class:`RobotModel` is what a description file holds: the joints with their nominal
+Denavit-Hartenberg parameters, limits and inertia, plus a base and a tool transform. It is never
+modified; work on it (a parameter vector, measurements, identification results) lives in other
+objects. :meth:`RobotModel.with_parameters` returns a new model.
+
+Parameter vector
+----------------
+Every model exposes one flat vector of kinematic parameters, in SI units (m, rad)::
+
+    theta1, d1, a1, alpha1, ..., thetan, dn, an, alphan,
+    base_x, base_y, base_z, base_rx, base_ry, base_rz,
+    tool_x, tool_y, tool_z, tool_rx, tool_ry, tool_rz
+
+Per joint, ``theta`` is the joint-angle offset of a revolute joint (``theta_i = q_i + theta``)
+and ``d`` the offset of a prismatic one (``d_i = q_i + d``). Parameters are named by the row of
+the table they sit in: with the modified (Craig) convention row ``i`` holds
+``alpha_{i-1}, a_{i-1}, theta_i, d_i``, so ``alpha2`` is Craig's alpha_1. The base and tool
+entries are small corrections applied after the nominal base and tool transforms
+(``T_base_nominal @ Trans(x, y, z) @ Rz(rz) @ Ry(ry) @ Rx(rx)``); they are zero in a nominal
+model and folded into the transforms by :meth:`RobotModel.with_parameters`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from numpy.typing import ArrayLike, NDArray
+
+from robotcal.errors import ModelError, ParameterError
+from robotcal.transforms import matrix_to_rpy, rot_x, rot_y, rot_z, xyz_rpy_to_matrix
+
+CONVENTIONS = ("mdh", "dh")
+"""Joint conventions: ``mdh`` (modified, Craig: RotX(alpha) TransX(a) RotZ(theta) TransZ(d)) and
+``dh`` (standard: RotZ(theta) TransZ(d) TransX(a) RotX(alpha))."""
+
+JOINT_TYPES = ("revolute", "prismatic")
+JOINT_FIELDS = ("theta", "d", "a", "alpha")
+FRAME_FIELDS = ("x", "y", "z", "rx", "ry", "rz")
+
+_LENGTH_UNITS = {"m": 1.0, "mm": 1e-3, "cm": 1e-2}
+_ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
+
+
+@dataclass(frozen=True)
+class Inertial:
+    """Mass properties of one link, expressed in that link's frame.
+
+    Attributes
+    ----------
+    mass : float
+        Mass in kg.
+    com : tuple of float, shape (3,)
+        Centre of mass in the link frame, m.
+    inertia : tuple of float, shape (6,)
+        ``(ixx, iyy, izz, ixy, ixz, iyz)`` about the centre of mass, link-frame axes, kg m^2.
+    """
+
+    mass: float
+    com: tuple[float, float, float]
+    inertia: tuple[float, float, float, float, float, float]
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "mass", float(self.mass))
+        object.__setattr__(self, "com", tuple(float(v) for v in self.com))
+        object.__setattr__(self, "inertia", tuple(float(v) for v in self.inertia))
+        if len(self.com) != 3 or len(self.inertia) != 6:
+            raise ModelError("inertial: com needs 3 values and inertia 6 (ixx, iyy, izz, ixy, ixz, iyz)")
+
+
+@dataclass(frozen=True)
+class Joint:
+    """One joint of a serial chain and the link it moves.
+
+    Attributes
+    ----------
+    name : str
+        Unique joint name.
+    theta, d, a, alpha : float
+        Nominal DH parameters of the joint's row (rad, m, m, rad). For a revolute joint
+        ``theta`` is the offset added to the joint value; for a prismatic one ``d`` is.
+    type : {'revolute', 'prismatic'}
+    convention : {'mdh', 'dh'}
+        Modified (Craig) or standard Denavit-Hartenberg.
+    limits : tuple of float, shape (2,)
+        Lower and upper joint limit (rad or m).
+    inertial : Inertial or None
+        Mass properties of the link this joint moves; needed only for simulation.
+    """
+
+    name: str
+    theta: float
+    d: float
+    a: float
+    alpha: float
+    type: str = "revolute"
+    convention: str = "mdh"
+    limits: tuple[float, float] = (-math.pi, math.pi)
+    inertial: Inertial | None = None
+
+    def __post_init__(self) -> None:
+        for f in JOINT_FIELDS:
+            object.__setattr__(self, f, float(getattr(self, f)))
+        if len(self.limits) != 2:
+            raise ModelError(f"joint {self.name!r}: limits need 2 values, got {self.limits!r}")
+        object.__setattr__(self, "limits", (float(self.limits[0]), float(self.limits[1])))
+
+    @property
+    def revolute(self) -> bool:
+        """True for a revolute joint."""
+        return self.type == "revolute"
+
+
+def _readonly(a: ArrayLike) -> NDArray[np.float64]:
+    arr = np.array(a, dtype=float)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class RobotModel:
+    """Immutable description of a serial manipulator.
+
+    Attributes
+    ----------
+    name : str
+        Model name.
+    joints : tuple of Joint
+        The joints from base to tip.
+    base : ndarray, shape (4, 4)
+        World (or measurement frame) to the chain's frame 0.
+    tool : ndarray, shape (4, 4)
+        Last link frame to the tool (end-effector) frame; its origin is the measured point.
+    description : str
+        Free text (origin of the numbers).
+    """
+
+    name: str
+    joints: tuple[Joint, ...]
+    base: NDArray[np.float64] = field(default_factory=lambda: _readonly(np.eye(4)))
+    tool: NDArray[np.float64] = field(default_factory=lambda: _readonly(np.eye(4)))
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "joints", tuple(self.joints))
+        object.__setattr__(self, "base", _readonly(self.base))
+        object.__setattr__(self, "tool", _readonly(self.tool))
+        _check_model(self)
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints n."""
+        return len(self.joints)
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Joint names, shape (n,)."""
+        return tuple(j.name for j in self.joints)
+
+    @property
+    def joint_limits(self) -> NDArray[np.float64]:
+        """Joint limits, shape (n, 2), rad or m."""
+        return np.array([j.limits for j in self.joints], dtype=float)
+
+    @cached_property
+    def parameter_names(self) -> tuple[str, ...]:
+        """Names of the full kinematic parameter vector, shape (P,) with P = 4 n + 12."""
+        names = [f"{f}{i}" for i in range(1, self.n_joints + 1) for f in JOINT_FIELDS]
+        names += [f"base_{f}" for f in FRAME_FIELDS] + [f"tool_{f}" for f in FRAME_FIELDS]
+        return tuple(names)
+
+    @cached_property
+    def parameter_units(self) -> tuple[str, ...]:
+        """Unit of every parameter, ``'m'`` or ``'rad'``, shape (P,)."""
+        units = [u for _ in self.joints for u in ("rad", "m", "m", "rad")]
+        units += ["m", "m", "m", "rad", "rad", "rad"] * 2
+        return tuple(units)
+
+    @cached_property
+    def _index(self) -> dict[str, int]:
+        return {n: i for i, n in enumerate(self.parameter_names)}
+
+    def parameter_index(self, name: str) -> int:
+        """Index of parameter ``name`` in the parameter vector.
+
+        Raises
+        ------
+        ParameterError
+            If the model has no such parameter.
+        """
+        try:
+            return self._index[name]
+        except KeyError:
+            raise ParameterError(
+                f"unknown parameter {name!r} for model {self.name!r}; "
+                f"parameters are theta1..theta{self.n_joints}, d*, a*, alpha*, base_*, tool_*"
+            ) from None
+
+    @property
+    def parameters(self) -> NDArray[np.float64]:
+        """Nominal parameter vector, shape (P,), SI units (base and tool corrections are 0)."""
+        values = [getattr(j, f) for j in self.joints for f in JOINT_FIELDS]
+        return np.array(values + [0.0] * 12, dtype=float)
+
+    def with_parameters(self, values: ArrayLike | Mapping[str, float]) -> "RobotModel":
+        """A new model whose kinematics are those of the parameter vector ``values``.
+
+        Parameters
+        ----------
+        values : array_like, shape (P,), or mapping of name to value
+            A full parameter vector (SI), or the parameters to change by name.
+
+        Returns
+        -------
+        RobotModel
+            New model; base and tool corrections are folded into its base and tool transforms,
+            so its own base and tool correction parameters are zero.
+        """
+        if isinstance(values, Mapping):
+            vec = self.parameters
+            for name, v in values.items():
+                vec[self.parameter_index(name)] = float(v)
+        else:
+            vec = np.asarray(values, dtype=float)
+            if vec.shape != (len(self.parameter_names),):
+                raise ParameterError(
+                    f"parameter vector has shape {vec.shape}, expected ({len(self.parameter_names)},)"
+                )
+        if not np.all(np.isfinite(vec)):
+            bad = [self.parameter_names[i] for i in np.flatnonzero(~np.isfinite(vec))]
+            raise ParameterError(f"non-finite parameter values: {', '.join(bad)}")
+        n = self.n_joints
+        joints = tuple(
+            replace(j, **{f: float(vec[4 * i + k]) for k, f in enumerate(JOINT_FIELDS)})
+            for i, j in enumerate(self.joints)
+        )
+        base = self.base @ _correction(vec[4 * n : 4 * n + 6])
+        tool = self.tool @ _correction(vec[4 * n + 6 : 4 * n + 12])
+        return replace(self, joints=joints, base=base, tool=tool)
+
+
+def _correction(c: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Transform ``Trans(x, y, z) Rz(rz) Ry(ry) Rx(rx)`` of a correction (x, y, z, rx, ry, rz)."""
+    T = np.eye(4)
+    T[:3, :3] = rot_z(c[5]) @ rot_y(c[4]) @ rot_x(c[3])
+    T[:3, 3] = c[:3]
+    return T
+
+
+def _check_model(model: RobotModel) -> None:
+    where = f"model {model.name!r}"
+    if model.n_joints == 0:
+        raise ModelError(f"{where}: the chain has no joints")
+    seen: set[str] = set()
+    for i, j in enumerate(model.joints, start=1):
+        if j.name in seen:
+            raise ModelError(f"{where}: joint {i}: duplicate joint name {j.name!r}")
+        seen.add(j.name)
+        if j.type not in JOINT_TYPES:
+            raise ModelError(f"{where}: joint {i} ({j.name}): unknown type {j.type!r}; use one of {JOINT_TYPES}")
+        if j.convention not in CONVENTIONS:
+            raise ModelError(
+                f"{where}: joint {i} ({j.name}): unknown convention {j.convention!r}; use one of {CONVENTIONS}"
+            )
+        for f in JOINT_FIELDS:
+            if not math.isfinite(getattr(j, f)):
+                raise ModelError(f"{where}: joint {i} ({j.name}): {f} is not finite")
+        lo, hi = j.limits
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ModelError(f"{where}: joint {i} ({j.name}): limits must be finite with lower < upper, got {j.limits}")
+        if j.inertial is not None:
+            m = j.inertial
+            if not (math.isfinite(m.mass) and m.mass > 0):
+                raise ModelError(f"{where}: joint {i} ({j.name}): mass must be positive, got {m.mass}")
+            vals = (*m.com, *m.inertia)
+            if not all(math.isfinite(v) for v in vals):
+                raise ModelError(f"{where}: joint {i} ({j.name}): inertial values must be finite")
+            I = _inertia_matrix(m.inertia)
+            if np.linalg.eigvalsh(I).min() <= 0:
+                raise ModelError(f"{where}: joint {i} ({j.name}): inertia matrix is not positive definite")
+    for label, T in (("base", model.base), ("tool", model.tool)):
+        if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+            raise ModelError(f"{where}: {label} transform must be a finite 4x4 matrix")
+        R = T[:3, :3]
+        if np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or np.linalg.det(R) < 0:
+            raise ModelError(f"{where}: {label} rotation is not a proper rotation matrix")
+
+
+def _inertia_matrix(i: Sequence[float]) -> NDArray[np.float64]:
+    ixx, iyy, izz, ixy, ixz, iyz = i
+    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]], dtype=float)
+
+
+# --------------------------------------------------------------------------- YAML format
+
+
+class _Reader:
+    """Field access that names the file and the field in every error."""
+
+    def __init__(self, source: str):
+        self.source = source
+
+    def fail(self, where: str, msg: str) -> ModelError:
+        return ModelError(f"{self.source}: {where}: {msg}")
+
+    def number(self, d: Mapping[str, Any], key: str, where: str, default: float | None = None) -> float:
+        if key not in d:
+            if default is None:
+                raise self.fail(where, f"missing field {key!r}")
+            return default
+        return self._float(d[key], f"{where}.{key}")
+
+    def _float(self, v: Any, where: str) -> float:
+        # PyYAML reads "1e-3" (no dot) as a string: accept any string float() accepts.
+        if isinstance(v, str):
+            try:
+                v = float(v)
+            except ValueError:
+                raise self.fail(where, f"expected a number, got {v!r}") from None
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise self.fail(where, f"expected a number, got {v!r}")
+        if not math.isfinite(v):
+            raise self.fail(where, f"value is not finite ({v!r})")
+        return float(v)
+
+    def vector(self, d: Mapping[str, Any], key: str, where: str, length: int, default: Sequence[float] | None = None) -> list[float]:
+        if key not in d:
+            if default is None:
+                raise self.fail(where, f"missing field {key!r}")
+            return list(default)
+        v = d[key]
+        if not isinstance(v, (list, tuple)) or len(v) != length:
+            raise self.fail(f"{where}.{key}", f"expected a list of {length} numbers, got {v!r}")
+        return [self._float(x, f"{where}.{key}[{k}]") for k, x in enumerate(v)]
+
+    def choice(self, d: Mapping[str, Any], key: str, where: str, options: Sequence[str], default: str) -> str:
+        v = d.get(key, default)
+        if v not in options:
+            raise self.fail(f"{where}.{key}", f"unknown value {v!r}; use one of {', '.join(options)}")
+        return str(v)
+
+
+def _parse(doc: Any, source: str) -> tuple[RobotModel, dict[str, float]]:
+    r = _Reader(source)
+    if not isinstance(doc, Mapping):
+        raise ModelError(f"{source}: expected a mapping at the top level, got {type(doc).__name__}")
+    known = {"name", "description", "units", "convention", "base", "tool", "joints", "as_built", "source"}
+    unknown = sorted(set(doc) - known)
+    if unknown:
+        raise r.fail("top level", f"unknown field(s) {', '.join(map(str, unknown))}")
+    name = doc.get("name")
+    if not isinstance(name, str) or not name:
+        raise r.fail("top level", "missing or empty field 'name'")
+    units = doc.get("units", {}) or {}
+    if not isinstance(units, Mapping):
+        raise r.fail("units", "expected a mapping like {length: m, angle: deg}")
+    lu = r.choice(units, "length", "units", tuple(_LENGTH_UNITS), "m")
+    au = r.choice(units, "angle", "units", tuple(_ANGLE_UNITS), "rad")
+    L, A = _LENGTH_UNITS[lu], _ANGLE_UNITS[au]
+    default_conv = r.choice(doc, "convention", "top level", CONVENTIONS, "mdh")
+
+    joints_doc = doc.get("joints")
+    if not isinstance(joints_doc, list) or not joints_doc:
+        raise r.fail("top level", "missing field 'joints' (a non-empty list)")
+    joints = []
+    for i, jd in enumerate(joints_doc, start=1):
+        where = f"joints[{i}]"
+        if not isinstance(jd, Mapping):
+            raise r.fail(where, f"expected a mapping, got {jd!r}")
+        jknown = {"name", "type", "convention", *JOINT_FIELDS, "limits", "inertial"}
+        junknown = sorted(set(jd) - jknown)
+        if junknown:
+            raise r.fail(where, f"unknown field(s) {', '.join(map(str, junknown))}")
+        jtype = r.choice(jd, "type", where, JOINT_TYPES, "revolute")
+        conv = r.choice(jd, "convention", where, CONVENTIONS, default_conv)
+        jname = jd.get("name", f"joint{i}")
+        if not isinstance(jname, str) or not jname:
+            raise r.fail(f"{where}.name", f"expected a non-empty string, got {jname!r}")
+        values = {f: r.number(jd, f, where) for f in JOINT_FIELDS}
+        scale_q = A if jtype == "revolute" else L
+        lim = r.vector(jd, "limits", where, 2)
+        if not lim[0] < lim[1]:
+            raise r.fail(f"{where}.limits", f"lower limit must be below upper limit, got {lim}")
+        inertial = None
+        if "inertial" in jd:
+            idoc = jd["inertial"]
+            if not isinstance(idoc, Mapping):
+                raise r.fail(f"{where}.inertial", "expected a mapping with mass, com, inertia")
+            iw = f"{where}.inertial"
+            mass = r.number(idoc, "mass", iw)
+            if mass <= 0:
+                raise r.fail(f"{iw}.mass", f"must be positive, got {mass}")
+            com = r.vector(idoc, "com", iw, 3, default=(0.0, 0.0, 0.0))
+            inertia = r.vector(idoc, "inertia", iw, 6)
+            if np.linalg.eigvalsh(_inertia_matrix(inertia)).min() <= 0:
+                raise r.fail(f"{iw}.inertia", "inertia matrix (ixx, iyy, izz, ixy, ixz, iyz) is not positive definite")
+            inertial = Inertial(mass, tuple(c * L for c in com), tuple(v * L * L for v in inertia))  # type: ignore[arg-type]
+        joints.append(
+            Joint(
+                name=jname,
+                theta=values["theta"] * A,
+                d=values["d"] * L,
+                a=values["a"] * L,
+                alpha=values["alpha"] * A,
+                type=jtype,
+                convention=conv,
+                limits=(lim[0] * scale_q, lim[1] * scale_q),
+                inertial=inertial,
+            )
+        )
+
+    def frame(key: str) -> NDArray[np.float64]:
+        fd = doc.get(key, {}) or {}
+        if not isinstance(fd, Mapping):
+            raise r.fail(key, "expected a mapping with xyz and rpy")
+        extra = sorted(set(fd) - {"xyz", "rpy"})
+        if extra:
+            raise r.fail(key, f"unknown field(s) {', '.join(map(str, extra))}")
+        xyz = np.array(r.vector(fd, "xyz", key, 3, default=(0, 0, 0))) * L
+        rpy = np.array(r.vector(fd, "rpy", key, 3, default=(0, 0, 0))) * A
+        return xyz_rpy_to_matrix(xyz, rpy)
+
+    desc = doc.get("description", "") or ""
+    if doc.get("source"):
+        desc = f"{desc}\nSource: {doc['source']}".strip()
+    try:
+        model = RobotModel(name=name, joints=tuple(joints), base=frame("base"), tool=frame("tool"), description=str(desc))
+    except ModelError as e:
+        raise ModelError(f"{source}: {e}") from None
+
+    as_built: dict[str, float] = {}
+    ab = doc.get("as_built") or {}
+    if not isinstance(ab, Mapping):
+        raise r.fail("as_built", "expected a mapping of parameter name to value")
+    for pname, v in ab.items():
+        if not isinstance(pname, str) or pname not in model.parameter_names:
+            raise r.fail("as_built", f"unknown parameter {pname!r}")
+        val = r.number(ab, pname, "as_built")
+        as_built[pname] = val * (L if model.parameter_units[model.parameter_index(pname)] == "m" else A)
+    return model, as_built
+
+
+def _read_yaml(path: str | Path) -> tuple[Any, str]:
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ModelError(f"{p}: no such model file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise ModelError(f"{p}: cannot read model file ({e})") from None
+    try:
+        return yaml.safe_load(text), str(p)
+    except yaml.YAMLError as e:
+        raise ModelError(f"{p}: not valid YAML ({' '.join(str(e).split())})") from None
+
+
+def load_model(path: str | Path) -> RobotModel:
+    """Load the design (nominal) robot of a YAML description file.
+
+    Raises
+    ------
+    ModelError
+        Naming the file and field, for any missing, malformed or non-finite entry.
+    """
+    doc, src = _read_yaml(path)
+    return _parse(doc, src)[0]
+
+
+def load_as_built(path: str | Path) -> RobotModel:
+    """Load the *as-built* robot of a description file: the design with its ``as_built`` values.
+
+    This is the simulated truth of a study. Keep it apart from the model being calibrated.
+
+    Raises
+    ------
+    ModelError
+        If the file has no ``as_built`` section or is malformed.
+    """
+    doc, src = _read_yaml(path)
+    model, as_built = _parse(doc, src)
+    if not as_built:
+        raise ModelError(f"{src}: no 'as_built' section")
+    return model.with_parameters(as_built)
+
+
+def model_to_dict(model: RobotModel) -> dict[str, Any]:
+    """The YAML document of ``model`` (lengths in m, angles in degrees)."""
+    deg = 180.0 / math.pi
+
+    def frame(T: NDArray[np.float64]) -> dict[str, list[float]]:
+        return {"xyz": [float(v) for v in T[:3, 3]], "rpy": [float(v) * deg for v in matrix_to_rpy(T[:3, :3])]}
+
+    joints = []
+    for j in model.joints:
+        q_scale = deg if j.revolute else 1.0
+        jd: dict[str, Any] = {
+            "name": j.name,
+            "type": j.type,
+            "convention": j.convention,
+            "theta": j.theta * deg,
+            "d": j.d,
+            "a": j.a,
+            "alpha": j.alpha * deg,
+            "limits": [j.limits[0] * q_scale, j.limits[1] * q_scale],
+        }
+        if j.inertial is not None:
+            jd["inertial"] = {"mass": j.inertial.mass, "com": list(j.inertial.com), "inertia": list(j.inertial.inertia)}
+        joints.append(jd)
+    return {
+        "name": model.name,
+        "description": model.description,
+        "units": {"length": "m", "angle": "deg"},
+        "base": frame(model.base),
+        "tool": frame(model.tool),
+        "joints": joints,
+    }
+
+
+def save_model(model: RobotModel, path: str | Path) -> None:
+    """Write ``model`` as a YAML description (lengths in m, angles in degrees)."""
+    Path(path).write_text(yaml.safe_dump(model_to_dict(model), sort_keys=False), encoding="utf-8")

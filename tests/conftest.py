@@ -1,0 +1,45 @@
+"""Shared fixtures: random chains of both conventions and joint types."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robotcal.robot import Inertial, Joint, RobotModel
+from robotcal.transforms import xyz_rpy_to_matrix
+
+
+def random_model(rng: np.random.Generator, n: int = 6, convention: str = "mdh", prismatic: tuple[int, ...] = ()) -> RobotModel:
+    """A chain with non-zero theta, d, a, alpha everywhere, a random base and tool."""
+    joints = []
+    for i in range(n):
+        joints.append(
+            Joint(
+                name=f"j{i + 1}",
+                theta=rng.uniform(-1, 1),
+                d=rng.uniform(-0.3, 0.3),
+                a=rng.uniform(-0.3, 0.3),
+                alpha=rng.uniform(-np.pi, np.pi),
+                type="prismatic" if i in prismatic else "revolute",
+                convention=convention,
+                limits=(-0.5, 0.5) if i in prismatic else (-np.pi, np.pi),
+                inertial=Inertial(1.0, tuple(rng.uniform(-0.05, 0.05, 3)), (0.02, 0.03, 0.025, 0.001, -0.002, 0.0005)),
+            )
+        )
+    base = xyz_rpy_to_matrix(rng.uniform(-0.5, 0.5, 3), rng.uniform(-1, 1, 3))
+    tool = xyz_rpy_to_matrix(rng.uniform(-0.1, 0.1, 3), rng.uniform(-1, 1, 3))
+    return RobotModel(name=f"random-{convention}", joints=tuple(joints), base=base, tool=tool)
+
+
+CASES = [
+    ("mdh", ()),
+    ("dh", ()),
+    ("mdh", (1, 4)),
+    ("dh", (0, 3)),
+]
+
+
+@pytest.fixture(params=CASES, ids=[f"{c}-{'P' + ''.join(map(str, p)) if p else 'R'}" for c, p in CASES])
+def chain(request: pytest.FixtureRequest) -> RobotModel:
+    conv, prism = request.param
+    return random_model(np.random.default_rng(1234), 6, conv, prism)

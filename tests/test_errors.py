@@ -1,0 +1,186 @@
+"""Bad input: every case names the problem, raises a robotcal error, and the CLI exits with 2."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from robotcal import load_model, save_model, forward_kinematics, load_builtin
+from robotcal.builtin import builtin_path
+from robotcal.cli import main
+from robotcal.errors import ModelError, RobotcalError
+from robotcal.robot import load_as_built
+
+from conftest import random_model
+
+
+def _doc() -> dict:
+    return yaml.safe_load(builtin_path("paper-arm").read_text())
+
+
+def _write(tmp_path: Path, doc: object) -> Path:
+    p = tmp_path / "arm.yaml"
+    p.write_text(yaml.safe_dump(doc) if not isinstance(doc, str) else doc)
+    return p
+
+
+def _mutations():
+    def drop(key):
+        return lambda d: d["joints"][2].pop(key)
+
+    def setj(key, value, i=2):
+        def f(d):
+            d["joints"][i][key] = value
+        return f
+
+    def top(key, value):
+        def f(d):
+            d[key] = value
+        return f
+
+    return [
+        ("missing-d", drop("d"), r"joints\[3\]: missing field 'd'"),
+        ("missing-alpha", drop("alpha"), r"joints\[3\]: missing field 'alpha'"),
+        ("nan-theta", setj("theta", float("nan")), r"joints\[3\]\.theta: value is not finite"),
+        ("inf-a", setj("a", float("inf")), r"joints\[3\]\.a: value is not finite"),
+        ("text-d", setj("d", "long"), r"joints\[3\]\.d: expected a number, got 'long'"),
+        ("bad-convention", setj("convention", "craig"), r"joints\[3\]\.convention: unknown value 'craig'"),
+        ("bad-type", setj("type", "spherical"), r"joints\[3\]\.type: unknown value 'spherical'"),
+        ("short-limits", setj("limits", [0]), r"joints\[3\]\.limits: expected a list of 2 numbers"),
+        ("reversed-limits", setj("limits", [10, -10]), r"joints\[3\]\.limits: lower limit must be below"),
+        ("long-xyz", top("base", {"xyz": [0, 0, 0, 1]}), r"base\.xyz: expected a list of 3 numbers"),
+        ("nan-rpy", top("tool", {"rpy": [0, float("nan"), 0]}), r"tool\.rpy\[1\]: value is not finite"),
+        ("no-joints", top("joints", []), r"missing field 'joints'"),
+        ("no-name", lambda d: d.pop("name"), r"missing or empty field 'name'"),
+        ("unknown-top", top("jionts", 1), r"unknown field\(s\) jionts"),
+        ("unknown-joint-field", setj("lenght", 1.0), r"joints\[3\]: unknown field\(s\) lenght"),
+        ("top-convention", top("convention", "hartenberg"), r"convention: unknown value 'hartenberg'"),
+        ("bad-unit", top("units", {"length": "inch"}), r"units\.length: unknown value 'inch'"),
+        ("negative-mass", lambda d: d["joints"][0]["inertial"].update(mass=-1), r"inertial\.mass: must be positive"),
+        ("bad-inertia", lambda d: d["joints"][0]["inertial"].update(inertia=[1, 1, 1, 5, 0, 0]), r"not positive definite"),
+        ("duplicate-joint", setj("name", "shoulder_1", i=1), r"duplicate joint name 'shoulder_1'"),
+        ("as-built-unknown", top("as_built", {"d9": 0.1}), r"as_built: unknown parameter 'd9'"),
+    ]
+
+
+@pytest.mark.parametrize("case,mutate,pattern", _mutations(), ids=[m[0] for m in _mutations()])
+def test_malformed_description_is_named(tmp_path, case, mutate, pattern):
+    doc = _doc()
+    mutate(doc)
+    path = _write(tmp_path, doc)
+    with pytest.raises(ModelError, match=pattern) as exc:
+        load_model(path)
+    assert str(path) in str(exc.value)
+
+
+def test_not_yaml_and_not_a_mapping(tmp_path):
+    with pytest.raises(ModelError, match="not valid YAML"):
+        load_model(_write(tmp_path, "name: [unclosed"))
+    with pytest.raises(ModelError, match="expected a mapping at the top level"):
+        load_model(_write(tmp_path, "- 1\n- 2\n"))
+    with pytest.raises(ModelError, match="no such model file"):
+        load_model(tmp_path / "missing.yaml")
+    with pytest.raises(ModelError, match="unknown model 'nope'"):
+        builtin_path("nope")
+
+
+def test_exponent_without_dot_is_a_number(tmp_path):
+    """PyYAML reads 1e-3 as text; the loader accepts it as the number a user meant."""
+    doc = _doc()
+    doc["joints"][0]["d"] = "1e-3"
+    assert load_model(_write(tmp_path, doc)).joints[0].d == pytest.approx(1e-3)
+
+
+def test_units_are_converted_at_the_edge(tmp_path):
+    doc = _doc()
+    doc["units"] = {"length": "mm", "angle": "deg"}
+    for j in doc["joints"]:
+        j["d"] *= 1000.0
+        j["inertial"]["com"] = [c * 1000.0 for c in j["inertial"]["com"]]
+        j["inertial"]["inertia"] = [v * 1e6 for v in j["inertial"]["inertia"]]
+    doc["as_built"] = {k: v * 1000.0 for k, v in doc["as_built"].items()}
+    mm = load_model(_write(tmp_path, doc))
+    ref = load_builtin("paper-arm")
+    np.testing.assert_allclose(mm.parameters, ref.parameters, atol=1e-15)
+    np.testing.assert_allclose(mm.joints[2].inertial.inertia, ref.joints[2].inertial.inertia, rtol=1e-12)
+    assert load_as_built(_write(tmp_path, doc)).joints[2].d == pytest.approx(0.3636)
+    assert ref.joints[1].alpha == pytest.approx(math.pi / 2)
+
+
+def test_yaml_round_trip(tmp_path):
+    for conv in ("mdh", "dh"):
+        model = random_model(np.random.default_rng(8), 5, conv, (2,))
+        save_model(model, tmp_path / f"{conv}.yaml")
+        back = load_model(tmp_path / f"{conv}.yaml")
+        q = np.random.default_rng(9).uniform(-0.4, 0.4, (200, 5))
+        np.testing.assert_allclose(forward_kinematics(back, q), forward_kinematics(model, q), atol=1e-12)
+        assert back.joint_names == model.joint_names
+        assert [j.type for j in back.joints] == [j.type for j in model.joints]
+        np.testing.assert_allclose(back.joint_limits, model.joint_limits, atol=1e-12)
+
+
+# ----------------------------------------------------------------------------- CLI
+
+
+def _run(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _assert_one_line_error(code, err, pattern):
+    assert code == 2
+    lines = [l for l in err.splitlines() if l.strip()]
+    assert len(lines) == 1, err
+    assert lines[0].startswith("robotcal: error: ")
+    assert "Traceback" not in err
+    import re
+    assert re.search(pattern, lines[0]), lines[0]
+
+
+def test_cli_bad_model_file(tmp_path, capsys):
+    doc = _doc()
+    doc["joints"][4]["convention"] = "craig"
+    path = _write(tmp_path, doc)
+    code, _, err = _run(capsys, "demo", "--model", str(path), "--out", str(tmp_path / "out"), "--quiet")
+    _assert_one_line_error(code, err, r"arm\.yaml: joints\[5\]\.convention: unknown value 'craig'")
+    assert not (tmp_path / "out").exists()
+
+
+def test_cli_unknown_parameter(tmp_path, capsys):
+    code, _, err = _run(capsys, "demo", "--params", "d*,zeta3", "--out", str(tmp_path / "o"), "--quiet")
+    _assert_one_line_error(code, err, r"parameter 'zeta3' matches no parameter")
+
+
+def test_cli_too_few_poses(tmp_path, capsys):
+    code, _, err = _run(capsys, "demo", "--poses", "2", "--out", str(tmp_path / "o"), "--quiet")
+    _assert_one_line_error(code, err, r"2 poses give 6 equations, fewer than the 7 parameters")
+
+
+def test_cli_singular_problem(tmp_path, capsys):
+    code, _, err = _run(capsys, "demo", "--params", "d1,base_z", "--out", str(tmp_path / "o"), "--quiet")
+    _assert_one_line_error(code, err, r"not identifiable: (d1|base_z)")
+
+
+def test_cli_bad_noise_and_unknown_model(tmp_path, capsys):
+    code, _, err = _run(capsys, "demo", "--noise-mm", "-1", "--out", str(tmp_path / "o"), "--quiet")
+    _assert_one_line_error(code, err, r"--noise-mm must be a non-negative number")
+    code, _, err = _run(capsys, "demo", "--model", "robot-that-is-not", "--out", str(tmp_path / "o"), "--quiet")
+    _assert_one_line_error(code, err, r"unknown model 'robot-that-is-not'")
+
+
+def test_cli_usage_error_exits_2(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["demo", "--noise-mm", "lots"])
+    assert exc.value.code == 2
+
+
+def test_every_error_is_a_robotcal_error():
+    from robotcal import errors
+
+    for name in ("ModelError", "ParameterError", "DataError", "IdentifiabilityError", "SimulationError"):
+        assert issubclass(getattr(errors, name), RobotcalError)

@@ -1,0 +1,123 @@
+"""MuJoCo against our kinematics, and the measurement step's contract."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robotcal import forward_kinematics, link_frames, load_builtin_as_built
+from robotcal.errors import DataError, SimulationError
+from robotcal.simulation import SineTrajectory, Simulator
+from robotcal.transforms import rotation_angle
+
+from conftest import random_model
+
+
+def _q(model, rng, N):
+    lim = model.joint_limits
+    return rng.uniform(lim[:, 0], lim[:, 1], size=(N, model.n_joints))
+
+
+@pytest.mark.parametrize("convention,prismatic", [("mdh", ()), ("dh", ()), ("mdh", (2,)), ("dh", (1, 4))])
+def test_mujoco_frames_equal_forward_kinematics(convention, prismatic):
+    """1000 random configurations: tool site and every link frame to 1e-12 m and 1e-12 rad."""
+    rng = np.random.default_rng(2024)
+    model = random_model(rng, 6, convention, prismatic)
+    assert all(abs(j.a) > 0 and abs(j.alpha) > 0 and abs(j.theta) > 0 for j in model.joints)
+    sim = Simulator(model)
+    q = _q(model, rng, 1000)
+    tool, links = sim.frames_at(q)
+    T, L = forward_kinematics(model, q), link_frames(model, q)
+    assert np.abs(tool[:, :3, 3] - T[:, :3, 3]).max() < 1e-12
+    assert rotation_angle(np.swapaxes(tool[:, :3, :3], 1, 2) @ T[:, :3, :3]).max() < 1e-12
+    assert np.abs(links[..., :3, 3] - L[..., :3, 3]).max() < 1e-12
+    assert rotation_angle(np.swapaxes(links[..., :3, :3], -1, -2) @ L[..., :3, :3]).max() < 1e-12
+
+
+def test_paper_arm_frames_equal_forward_kinematics():
+    model = load_builtin_as_built("paper-arm")
+    rng = np.random.default_rng(5)
+    q = _q(model, rng, 1000)
+    tool, links = Simulator(model).frames_at(q)
+    assert np.abs(tool - forward_kinematics(model, q)).max() < 1e-12
+    assert np.abs(links - link_frames(model, q)).max() < 1e-12
+
+
+def test_masses_reach_the_simulator():
+    model = load_builtin_as_built("paper-arm")
+    sim = Simulator(model)
+    np.testing.assert_allclose(sim.mj_model.body_mass[2:], [j.inertial.mass for j in model.joints])
+    assert sim.mj_model.opt.timestep <= 1e-3
+    assert sim.mj_model.opt.gravity[2] == pytest.approx(-9.81)
+
+
+@pytest.fixture(scope="module")
+def paper_run():
+    model = load_builtin_as_built("paper-arm")
+    return model, Simulator(model).run(SineTrajectory.paper(7), 10.0, 0.1)
+
+
+def test_trajectory_records_state_not_commands(paper_run):
+    model, meas = paper_run
+    assert len(meas) == 101
+    np.testing.assert_allclose(meas.time, np.arange(101) * 0.1, atol=1e-12)
+    np.testing.assert_allclose(meas.command, np.sin(meas.time)[:, None] * np.ones(7), atol=1e-12)
+    err = meas.tracking_error()
+    # servos lag under gravity and inertia: the state is not the command...
+    assert np.abs(err).max() > 1e-3
+    # ...but follows it (the arm is controlled, not falling)
+    assert np.abs(err).max() < 0.1
+    # starts at rest, hanging down at the command for t = 0
+    np.testing.assert_allclose(meas.q[0], 0.0, atol=1e-12)
+    # positions belong to the recorded state (kinematics recomputed before each sample)
+    np.testing.assert_allclose(meas.position, forward_kinematics(model, meas.q)[:, :3, 3], atol=1e-12, rtol=0)
+
+
+def test_simulation_is_deterministic(paper_run):
+    model, meas = paper_run
+    again = Simulator(model).run(SineTrajectory.paper(7), 10.0, 0.1)
+    np.testing.assert_array_equal(again.q, meas.q)
+    np.testing.assert_array_equal(again.position, meas.position)
+
+
+def test_noise_is_seeded_and_added_after(paper_run):
+    _, meas = paper_run
+    a = meas.with_noise(1e-4, 1e-5, seed=42)
+    b = meas.with_noise(1e-4, 1e-5, seed=42)
+    c = meas.with_noise(1e-4, 1e-5, seed=43)
+    np.testing.assert_array_equal(a.position, b.position)
+    np.testing.assert_array_equal(a.q, b.q)
+    assert not np.array_equal(a.position, c.position)
+    dev = a.position - meas.position
+    assert 0.8e-4 < dev.std() < 1.2e-4
+    assert 0.8e-5 < (a.q - meas.q).std() < 1.2e-5
+    assert a.meta["noise"]["seed"] == 42
+
+
+def test_other_trajectories_and_static_poses():
+    model = load_builtin_as_built("paper-arm")
+    sim = Simulator(model)
+    traj = SineTrajectory(amplitude=np.linspace(0.2, 0.8, 7), frequency=np.linspace(0.5, 1.5, 7),
+                          phase=np.linspace(0, 3, 7), offset=np.full(7, 0.1))
+    meas = sim.run(traj, 2.0, 0.05)
+    assert len(meas) == 41
+    np.testing.assert_allclose(meas.command, traj(meas.time))
+    poses = np.array([[0.3, 0.5, -0.2, 1.0, 0.1, -0.4, 0.2], [-0.5, 0.8, 0.4, 1.4, -0.3, 0.6, -0.1]])
+    settled = sim.settle(poses)
+    np.testing.assert_array_equal(settled.command, poses)
+    # settled, but held off the target by gravity: the recorded state is the truth
+    assert 1e-5 < np.abs(settled.q - poses).max() < 0.05
+    np.testing.assert_allclose(settled.position, forward_kinematics(model, settled.q)[:, :3, 3], atol=1e-12)
+
+
+def test_bad_simulation_requests():
+    model = load_builtin_as_built("paper-arm")
+    with pytest.raises(SimulationError, match="physics step"):
+        Simulator(model, timestep=0.01)
+    sim = Simulator(model)
+    with pytest.raises(DataError, match="7"):
+        sim.run(SineTrajectory.paper(6))
+    with pytest.raises(DataError, match="multiple"):
+        sim.run(SineTrajectory.paper(7), 1.0, 0.00015)
+    with pytest.raises(DataError, match="shape"):
+        sim.settle(np.zeros((2, 3)))
