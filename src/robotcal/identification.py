@@ -139,7 +139,8 @@ class IdentificationResult:
             "covariance": self.covariance.tolist(),
             "warnings": list(self.warnings),
             "singular_values": [float(s) for s in self.singular_values],
-            "condition_number": float(self.condition_number),
+            # JSON has no infinity: an exactly singular Jacobian reports null
+            "condition_number": float(self.condition_number) if np.isfinite(self.condition_number) else None,
             "history": [asdict(h) for h in self.history],
         }
 
