@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
@@ -9,10 +11,19 @@ from robotcal.robot import Inertial, Joint, RobotModel
 from robotcal.transforms import xyz_rpy_to_matrix
 
 
-def random_model(rng: np.random.Generator, n: int = 6, convention: str = "mdh", prismatic: tuple[int, ...] = ()) -> RobotModel:
-    """A chain with non-zero theta, d, a, alpha everywhere, a random base and tool."""
+def random_model(
+    rng: np.random.Generator, n: int = 6, convention: str = "mdh", prismatic: tuple[int, ...] = (), parallel: tuple[int, ...] = ()
+) -> RobotModel:
+    """A chain with non-zero theta, d, a, alpha everywhere, a random base and tool.
+
+    Rows in ``parallel`` (0-based) join nearly parallel axes and become Hayati rows with a
+    random beta.
+    """
     joints = []
     for i in range(n):
+        hayati = {"hayati": False}  # random twists may come near 0 or pi: only the rows asked for
+        if i in parallel:
+            hayati = dict(alpha=rng.uniform(-0.01, 0.01), beta=rng.uniform(-0.05, 0.05), hayati=None)
         joints.append(
             Joint(
                 name=f"j{i + 1}",
@@ -26,20 +37,30 @@ def random_model(rng: np.random.Generator, n: int = 6, convention: str = "mdh", 
                 inertial=Inertial(1.0, tuple(rng.uniform(-0.05, 0.05, 3)), (0.02, 0.03, 0.025, 0.001, -0.002, 0.0005)),
             )
         )
+        joints[-1] = replace(joints[-1], **hayati)
     base = xyz_rpy_to_matrix(rng.uniform(-0.5, 0.5, 3), rng.uniform(-1, 1, 3))
     tool = xyz_rpy_to_matrix(rng.uniform(-0.1, 0.1, 3), rng.uniform(-1, 1, 3))
     return RobotModel(name=f"random-{convention}", joints=tuple(joints), base=base, tool=tool)
 
 
 CASES = [
-    ("mdh", ()),
-    ("dh", ()),
-    ("mdh", (1, 4)),
-    ("dh", (0, 3)),
+    ("mdh", (), ()),
+    ("dh", (), ()),
+    ("mdh", (1, 4), ()),
+    ("dh", (0, 3), ()),
+    ("mdh", (), (2, 3)),  # Hayati rows
+    ("dh", (4,), (1, 2)),
 ]
 
 
-@pytest.fixture(params=CASES, ids=[f"{c}-{'P' + ''.join(map(str, p)) if p else 'R'}" for c, p in CASES])
+def _case_id(case: tuple) -> str:
+    conv, prism, par = case
+    return conv + ("-P" + "".join(map(str, prism)) if prism else "") + ("-H" + "".join(map(str, par)) if par else "")
+
+
+@pytest.fixture(params=CASES, ids=[_case_id(c) for c in CASES])
 def chain(request: pytest.FixtureRequest) -> RobotModel:
-    conv, prism = request.param
-    return random_model(np.random.default_rng(1234), 6, conv, prism)
+    conv, prism, par = request.param
+    model = random_model(np.random.default_rng(1234), 6, conv, prism, par)
+    assert sum(j.beta is not None for j in model.joints) == len(par)
+    return model

@@ -162,8 +162,15 @@ def test_cli_too_few_poses(tmp_path, capsys):
 
 
 def test_cli_singular_problem(tmp_path, capsys):
-    code, _, err = _run(capsys, "demo", "--params", "d1,base_z", "--out", str(tmp_path / "o"), "--quiet")
+    code, _, err = _run(capsys, "demo", "--params", "d1,base_z", "--strict", "--out", str(tmp_path / "o"), "--quiet")
     _assert_one_line_error(code, err, r"not identifiable: (d1|base_z)")
+    # without --strict the base set is solved and the result says what was held
+    assert main(["demo", "--params", "d1,base_z", "--out", str(tmp_path / "p"), "--quiet"]) == 0
+    import json
+
+    s = json.loads((tmp_path / "p" / "identified.json").read_text())
+    assert s["unidentifiable"] in (["d1"], ["base_z"])
+    assert any("cannot be identified" in w for w in s["warnings"])
 
 
 def test_cli_bad_noise_and_unknown_model(tmp_path, capsys):

@@ -7,7 +7,7 @@ import pytest
 
 from robotcal import Measurements, forward_kinematics, identify, load_builtin, load_builtin_as_built
 from robotcal.errors import DataError, IdentifiabilityError, ParameterError
-from robotcal.identification import unidentifiable_parameters
+from robotcal.identifiability import analyze_jacobian
 from robotcal.parameters import select_parameters
 
 from conftest import random_model
@@ -87,28 +87,50 @@ def test_max_iterations_status_is_explicit():
     assert np.all(np.isfinite(res.identified))
 
 
-def test_diverging_start_is_reported_not_nan():
+def test_far_starts_have_explicit_status_and_lm_is_more_robust():
     rng = np.random.default_rng(6)
     model = random_model(rng, 4, "mdh")
     q = rng.uniform(-3, 3, size=(20, 4))
     data = _measure(model, q)
     names = "theta2 theta3 theta4 d2 d3 a2 a3 a4 alpha2 alpha3 alpha4"
+    sel = select_parameters(model, names)
+    reached = {"gn": 0, "lm": 0}
+    statuses = {"gn": set(), "lm": set()}
+    for seed in range(20):
+        far = model.parameters.copy()
+        far[sel] += np.random.default_rng(seed).normal(0, 1.0, len(sel))  # a metre and a radian off
+        for method in ("gn", "lm"):
+            res = identify(model, data, names, initial=far, method=method, max_iterations=100)
+            statuses[method].add(res.status)
+            assert np.all(np.isfinite(res.identified)) and np.all(np.isfinite(res.std))
+            assert res.status in {"converged", "max_iterations", "diverged", "singular"} and res.message
+            if res.status == "converged":
+                # converged means at the truth here: noise-free data, no local minimum reached
+                assert res.rms_residual < 1e-9, res.message
+                reached[method] += 1
+            if res.status in ("diverged", "singular"):
+                # the best iterate is returned, not the blown-up one
+                assert res.rms_residual <= min(h.rms_residual for h in res.history) + 1e-12
+    assert statuses["gn"] & {"diverged", "singular"}, statuses
+    assert reached["lm"] >= 18 and reached["lm"] > reached["gn"], reached
+
+
+def test_levenberg_marquardt_never_raises_the_cost():
+    rng = np.random.default_rng(6)
+    model = random_model(rng, 4, "mdh")
+    q = rng.uniform(-3, 3, size=(20, 4))
     far = model.parameters.copy()
-    far[:16] += np.random.default_rng(1).normal(0, 2.0, 16)  # metres and radians off: hopeless
-    res = identify(model, data, names, initial=far, max_iterations=30)
-    assert res.status == "diverged" and "too far" in res.message
-    assert np.all(np.isfinite(res.identified)) and np.all(np.isfinite(res.std))
-    # the best iterate is returned, not the blown-up one
-    assert res.rms_residual <= min(h.rms_residual for h in res.history) + 1e-12
-    far0 = model.parameters.copy()
-    far0[:16] += np.random.default_rng(0).normal(0, 2.0, 16)
-    res0 = identify(model, data, names, initial=far0, max_iterations=30)
-    assert res0.status == "max_iterations" and res0.rms_residual > 1e-3
+    sel = select_parameters(model, "theta2 a3 alpha3")
+    far[sel] += 0.5
+    res = identify(model, _measure(model, q), "theta2 a3 alpha3", initial=far, method="levenberg-marquardt")
+    costs = [h.cost for h in res.history]
+    assert all(b <= a for a, b in zip(costs, costs[1:]))
+    assert res.converged and res.rms_residual < 1e-10
 
 
 def test_fewer_equations_than_parameters():
     model = load_builtin("paper-arm")
-    data = _measure(model, np.full((2, 7), 0.5))
+    data = _measure(model, np.array([[0.5] * 7, [0.6] * 7]))
     with pytest.raises(DataError, match="6 equations, fewer than the 7"):
         identify(model, data, "d*")
 
@@ -119,15 +141,35 @@ def test_singular_problem_names_the_parameters():
     data = _measure(model, rng.uniform(-1, 1, size=(20, 7)))
     # d1 translates along the fixed axis z1, exactly like base_z: one of them is redundant
     with pytest.raises(IdentifiabilityError, match="not identifiable: (d1|base_z)"):
-        identify(model, data, "d1 base_z")
-    # identical poses cannot separate the d's
-    same = _measure(model, np.tile(rng.uniform(-1, 1, 7), (10, 1)))
-    with pytest.raises(IdentifiabilityError, match="determine only"):
+        identify(model, data, "d1 base_z", unidentifiable="error")
+    # by default the base set is solved and the held parameter named
+    res = identify(model, data, "d1 base_z")
+    assert len(res.names) == 1 and res.unidentifiable in (["d1"], ["base_z"])
+    assert any("cannot be identified" in w for w in res.warnings)
+
+
+def test_identical_poses_are_an_error():
+    model = load_builtin("paper-arm")
+    same = _measure(model, np.tile(np.random.default_rng(2).uniform(-1, 1, 7), (10, 1)))
+    with pytest.raises(DataError, match="all 10 poses have the same joint values"):
         identify(model, same, "d*")
 
 
-def test_unidentifiable_parameters_rank():
+def test_frames_need_three_poses():
+    model = load_builtin("paper-arm")
+    data = _measure(model, np.random.default_rng(3).uniform(-1, 1, size=(2, 7)))
+    with pytest.raises(DataError, match="base frame needs at least 3 poses, got 2"):
+        identify(model, data, "base_x")
+    with pytest.raises(DataError, match="tool frame needs at least 3 poses"):
+        identify(model, data, "tool")
+
+
+def test_analyze_jacobian_rank_and_base_set():
     A = np.array([[1.0, 2.0, 0.0], [0.0, 0.0, 1.0], [1.0, 2.0, 1.0], [2.0, 4.0, 0.0]])
-    rank, lost = unidentifiable_parameters(A, ["p", "q", "r"])
-    assert rank == 2 and len(lost) == 1 and lost[0] in ("p", "q")
-    assert unidentifiable_parameters(np.eye(3), ["a", "b", "c"]) == (3, [])
+    rep = analyze_jacobian(A, ["p", "q", "r"], np.ones(3), n_poses=4)
+    assert rep.rank == 2 and len(rep.unidentifiable) == 1
+    kept = [n for n in ("p", "q") if n in rep.base][0]
+    lost = rep.unidentifiable[0]
+    # the kept one absorbs the lost one: column q = 2 column p
+    assert rep.combinations[kept][lost] == pytest.approx(2.0 if kept == "p" else 0.5)
+    assert analyze_jacobian(np.eye(3), ["a", "b", "c"], np.ones(3), 1).unidentifiable == []

@@ -37,6 +37,11 @@ def standard_dh(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
     )
 
 
+def roty(beta: float) -> np.ndarray:
+    c, s = np.cos(beta), np.sin(beta)
+    return np.array([[c, 0, s, 0], [0, 1, 0, 0], [-s, 0, c, 0], [0, 0, 0, 1.0]])
+
+
 def per_pose_fk(model, q):
     """Straightforward per-pose product of the row matrices (the reference)."""
     out = []
@@ -45,7 +50,12 @@ def per_pose_fk(model, q):
         for j, qi in zip(model.joints, qk):
             theta = j.theta + (qi if j.revolute else 0.0)
             d = j.d + (0.0 if j.revolute else qi)
-            T = T @ (eq4 if j.convention == "mdh" else standard_dh)(theta, d, j.a, j.alpha)
+            if j.beta is None:
+                T = T @ (eq4 if j.convention == "mdh" else standard_dh)(theta, d, j.a, j.alpha)
+            elif j.convention == "mdh":  # RotX(alpha) TransX(a) RotY(beta) RotZ(theta) TransZ(d)
+                T = T @ eq4(0.0, 0.0, j.a, j.alpha) @ roty(j.beta) @ eq4(theta, d, 0.0, 0.0)
+            else:  # RotZ(theta) TransZ(d) TransX(a) RotX(alpha) RotY(beta)
+                T = T @ standard_dh(theta, d, j.a, j.alpha) @ roty(j.beta)
         out.append(T @ model.tool)
     return np.array(out)
 
@@ -166,3 +176,20 @@ def test_bad_shapes_are_named():
         forward_kinematics(model, np.array([[0.0, np.nan, 0.0]]))
     with pytest.raises(ParameterError, match="shape"):
         forward_kinematics(model, np.zeros(3), np.zeros(5))
+
+
+def test_hayati_rows_are_chosen_for_parallel_axes():
+    from robotcal.robot import Joint, RobotModel
+
+    def chain(conv, alphas, **kw):
+        return RobotModel("h", tuple(Joint(f"j{i}", 0.0, 0.1, 0.2, a, convention=conv, **kw) for i, a in enumerate(alphas)))
+
+    # modified: row 1's twist is to the base frame, not a joint axis; rows 2.. join two joint axes
+    m = chain("mdh", [0.0, np.pi / 2, 0.0, np.pi, 0.01])
+    assert [j.beta is not None for j in m.joints] == [False, False, True, True, True]
+    # standard: the last row joins the last axis to the flange, not two joint axes
+    s = chain("dh", [np.pi / 2, 0.0, 0.0, np.pi / 2, -np.pi / 2, 0.0])
+    assert [j.beta is not None for j in s.joints] == [False, True, True, False, False, False]
+    assert "beta2" in s.parameter_names and "beta6" not in s.parameter_names
+    off = chain("dh", [np.pi / 2, 0.0, 0.0], hayati=False)
+    assert all(j.beta is None for j in off.joints)

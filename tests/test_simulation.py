@@ -18,11 +18,14 @@ def _q(model, rng, N):
     return rng.uniform(lim[:, 0], lim[:, 1], size=(N, model.n_joints))
 
 
-@pytest.mark.parametrize("convention,prismatic", [("mdh", ()), ("dh", ()), ("mdh", (2,)), ("dh", (1, 4))])
-def test_mujoco_frames_equal_forward_kinematics(convention, prismatic):
+@pytest.mark.parametrize(
+    "convention,prismatic,parallel",
+    [("mdh", (), ()), ("dh", (), ()), ("mdh", (2,), ()), ("dh", (1, 4), ()), ("mdh", (), (2, 3)), ("dh", (0,), (1, 2))],
+)
+def test_mujoco_frames_equal_forward_kinematics(convention, prismatic, parallel):
     """1000 random configurations: tool site and every link frame to 1e-12 m and 1e-12 rad."""
     rng = np.random.default_rng(2024)
-    model = random_model(rng, 6, convention, prismatic)
+    model = random_model(rng, 6, convention, prismatic, parallel)
     assert all(abs(j.a) > 0 and abs(j.alpha) > 0 and abs(j.theta) > 0 for j in model.joints)
     sim = Simulator(model)
     q = _q(model, rng, 1000)

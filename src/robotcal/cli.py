@@ -44,7 +44,8 @@ def _cmd_demo(args: argparse.Namespace, out: Console) -> int:
     from robotcal.demo import run_paper_demo
 
     quiet = args.quiet or args.json
-    kwargs = dict(noise_mm=args.noise_mm, seed=args.seed, model=args.model, parameters=args.params, n_poses=args.poses)
+    kwargs = dict(noise_mm=args.noise_mm, seed=args.seed, model=args.model, parameters=args.params, n_poses=args.poses,
+                  strict=args.strict)
     if quiet:
         outcome = run_paper_demo(args.out, **kwargs)
     else:
@@ -112,6 +113,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="parameters to identify: names or patterns such as 'd*', 'd3,alpha2' (default: %(default)s)")
     d.add_argument("--poses", type=int, default=14, metavar="N",
                    help="number of poses picked from the recorded trajectory (default: %(default)s)")
+    d.add_argument("--strict", action="store_true",
+                   help="fail (exit 2) when the poses cannot determine every parameter, instead of holding "
+                        "the unidentifiable ones at nominal")
     d.add_argument("--quiet", action="store_true", help="print nothing; the exit status tells the outcome")
     d.add_argument("--json", action="store_true", help="print the summary (identified.json) on stdout")
     d.set_defaults(func=_cmd_demo)

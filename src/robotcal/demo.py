@@ -88,6 +88,7 @@ def run_paper_demo(
     model: str = "paper-arm",
     parameters: str = "d*",
     n_poses: int = N_POSES,
+    strict: bool = False,
     progress: Callable[[str], None] | None = None,
 ) -> DemoOutcome:
     """Run the paper's four steps and write the results to ``out_dir``.
@@ -107,6 +108,8 @@ def run_paper_demo(
         Parameters to identify (names or patterns, see :func:`robotcal.parameters.select_parameters`).
     n_poses : int
         Number of poses picked from the recorded trajectory.
+    strict : bool
+        Raise when the poses cannot determine every parameter (default: hold those at nominal).
     progress : callable, optional
         Called with a short text before each step.
 
@@ -135,7 +138,9 @@ def run_paper_demo(
 
     # Step 3: identification (the paper: d1..d7 from 14 poses).
     say(f"identifying {parameters} by Gauss-Newton")
-    result = identify(design, measured.subset(picks), parameters)
+    # The paper measures positions only (3 N equations), though MuJoCo gives orientations too.
+    result = identify(design, measured.subset(picks), parameters, use_orientation=False,
+                      unidentifiable="error" if strict else "reduce")
     calibrated = result.calibrated_model(design)
 
     # Step 4: validation on the paper's trajectory and on a held-out one.
@@ -205,6 +210,8 @@ def _summary(
         "status": res["status"],
         "message": res["message"],
         "warnings": res["warnings"],
+        "unidentifiable": res["unidentifiable"],
+        "identifiability": res["identifiability"],
         "rms_residual_mm": res["rms_residual_m"] * 1e3,
         "singular_values": res["singular_values"],
         "condition_number": res["condition_number"],

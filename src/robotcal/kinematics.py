@@ -7,6 +7,7 @@ for the joint's own motion). One joint row is
 * modified DH (Craig, the paper's Eq. 4):
   :math:`{}^{i-1}T_i = R_x(\alpha_{i-1})\,T_x(a_{i-1})\,R_z(\theta_i)\,T_z(d_i)`;
 * standard DH: :math:`{}^{i-1}T_i = R_z(\theta_i)\,T_z(d_i)\,T_x(a_i)\,R_x(\alpha_i)`;
+* a Hayati row (parallel axes) adds :math:`R_y(\beta)` after the x motions (see :mod:`robotcal.robot`);
 
 and the chain is ``base @ base-correction @ rows... @ tool @ tool-correction``.
 
@@ -68,21 +69,25 @@ def _frame_motions(first: int) -> list[_Motion]:
 @lru_cache(maxsize=128)
 def _compile(model: RobotModel) -> _Chain:
     n = model.n_joints
+    P = len(model.parameter_names)
     motions: list[_Motion] = [_Motion(FIXED, fixed=np.array(model.base))]
-    motions += _frame_motions(4 * n)
+    motions += _frame_motions(P - 12)
     link_ends = []
     for i, j in enumerate(model.joints):
-        k = 4 * i  # theta, d, a, alpha
+        k = {f: model.parameter_index(f"{f}{i + 1}") for f in j.fields}
         jr = i if j.revolute else -1
         jp = -1 if j.revolute else i
+        beta = [_Motion(ROT_Y, k["beta"])] if "beta" in k else []
         if j.convention == "mdh":
-            row = [_Motion(ROT_X, k + 3), _Motion(TRANS_X, k + 2), _Motion(ROT_Z, k, jr), _Motion(TRANS_Z, k + 1, jp)]
+            row = [_Motion(ROT_X, k["alpha"]), _Motion(TRANS_X, k["a"]), *beta,
+                   _Motion(ROT_Z, k["theta"], jr), _Motion(TRANS_Z, k["d"], jp)]
         else:
-            row = [_Motion(ROT_Z, k, jr), _Motion(TRANS_Z, k + 1, jp), _Motion(TRANS_X, k + 2), _Motion(ROT_X, k + 3)]
+            row = [_Motion(ROT_Z, k["theta"], jr), _Motion(TRANS_Z, k["d"], jp),
+                   _Motion(TRANS_X, k["a"]), _Motion(ROT_X, k["alpha"]), *beta]
         motions += row
         link_ends.append(len(motions) - 1)
     motions.append(_Motion(FIXED, fixed=np.array(model.tool)))
-    motions += _frame_motions(4 * n + 6)
+    motions += _frame_motions(P - 6)
     return _Chain(tuple(motions), tuple(link_ends), len(model.parameter_names), n)
 
 

@@ -46,6 +46,8 @@ class Measurements:
         Sample times, s (trajectories).
     command : ndarray, shape (N, n), optional
         Commanded joint values at the sample times; for tracking-error reports only.
+    orientation : ndarray, shape (N, 3, 3), optional
+        Measured tool orientation (rotation matrices) in the measurement frame, for 6-DoF data.
     meta : dict
         Free metadata (robot, source, noise, seed); serialisable to JSON.
     """
@@ -55,6 +57,7 @@ class Measurements:
     time: NDArray[np.float64] | None = None
     command: NDArray[np.float64] | None = None
     meta: Mapping[str, Any] = field(default_factory=dict)
+    orientation: NDArray[np.float64] | None = None
 
     def __post_init__(self) -> None:
         q = np.asarray(self.q, dtype=float)
@@ -75,6 +78,15 @@ class Measurements:
             if c.shape[0] != N:
                 raise DataError(f"measurements: command has {c.shape[0]} rows, expected {N}")
             object.__setattr__(self, "command", c)
+        if self.orientation is not None:
+            R = _frozen(self.orientation, "orientation", (3, 3))
+            if R.shape[0] != N:
+                raise DataError(f"measurements: orientation has {R.shape[0]} rows, expected {N}")
+            err = np.abs(np.swapaxes(R, 1, 2) @ R - np.eye(3)).max(axis=(1, 2))
+            bad = np.flatnonzero((err > 1e-6) | (np.linalg.det(R) < 0))
+            if bad.size:
+                raise DataError(f"measurements: orientation in row {int(bad[0])} is not a rotation matrix")
+            object.__setattr__(self, "orientation", R)
         object.__setattr__(self, "meta", dict(self.meta))
 
     def __len__(self) -> int:
@@ -90,9 +102,16 @@ class Measurements:
         idx = np.asarray(index)
         pick = lambda a: None if a is None else a[idx]  # noqa: E731
         meta = dict(self.meta)
-        return Measurements(self.q[idx], self.position[idx], pick(self.time), pick(self.command), meta)
+        return Measurements(self.q[idx], self.position[idx], pick(self.time), pick(self.command), meta, pick(self.orientation))
 
-    def with_noise(self, position_sigma: float = 0.0, joint_sigma: float = 0.0, *, seed: int | np.random.SeedSequence) -> "Measurements":
+    def with_noise(
+        self,
+        position_sigma: float = 0.0,
+        joint_sigma: float = 0.0,
+        *,
+        orientation_sigma: float = 0.0,
+        seed: int | np.random.SeedSequence,
+    ) -> "Measurements":
         """A copy with independent zero-mean Gaussian noise added.
 
         Parameters
@@ -101,18 +120,27 @@ class Measurements:
             Standard deviation per position axis, m.
         joint_sigma : float
             Standard deviation per joint value, rad (or m for prismatic joints).
+        orientation_sigma : float
+            Standard deviation per axis of a small rotation applied to each orientation, rad.
         seed : int or numpy.random.SeedSequence
             Explicit seed; the same seed gives the same noise bit for bit.
         """
-        if position_sigma < 0 or joint_sigma < 0 or not np.isfinite(position_sigma + joint_sigma):
+        sig = (position_sigma, joint_sigma, orientation_sigma)
+        if min(sig) < 0 or not np.all(np.isfinite(sig)):
             raise DataError("noise standard deviations must be finite and non-negative")
         rng = np.random.default_rng(seed)
         pos_noise = rng.standard_normal(self.position.shape) * position_sigma
         q_noise = rng.standard_normal(self.q.shape) * joint_sigma
+        R = self.orientation
+        if R is not None and orientation_sigma > 0:
+            from scipy.spatial.transform import Rotation
+
+            R = Rotation.from_rotvec(rng.standard_normal((len(self), 3)) * orientation_sigma).as_matrix() @ R
         meta = dict(self.meta)
         meta["noise"] = {"position_sigma_m": float(position_sigma), "joint_sigma": float(joint_sigma),
+                         "orientation_sigma_rad": float(orientation_sigma),
                          "seed": seed if isinstance(seed, int) else str(seed.entropy)}
-        return replace(self, q=self.q + q_noise, position=self.position + pos_noise, meta=meta)
+        return replace(self, q=self.q + q_noise, position=self.position + pos_noise, orientation=R, meta=meta)
 
     def tracking_error(self) -> NDArray[np.float64] | None:
         """Measured minus commanded joint values, shape (N, n), or None without commands."""

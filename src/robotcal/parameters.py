@@ -1,4 +1,22 @@
-"""Selecting the kinematic parameters to identify, by name or shell-style pattern."""
+"""Selecting the kinematic parameters to identify: names, shell-style patterns and groups.
+
+Groups
+------
+``all``
+    every parameter of the model (joint rows, base frame, tool frame);
+``dh``
+    every joint-row parameter (theta, d, a, alpha and the Hayati beta);
+``joint_offsets``
+    the joint-value offsets: ``theta{i}`` of revolute joints, ``d{i}`` of prismatic ones;
+``base``
+    the base frame: ``base_x, base_y, base_z, base_rx, base_ry, base_rz``;
+``tool``
+    the tool point: ``tool_x, tool_y, tool_z`` (what position measurements can see);
+``tool_frame``
+    the tool frame, point and rotation (needs orientation measurements).
+
+An item starting with ``-`` removes what it matches: ``all,-tool_r*``.
+"""
 
 from __future__ import annotations
 
@@ -6,19 +24,33 @@ import fnmatch
 from collections.abc import Sequence
 
 from robotcal.errors import ParameterError
-from robotcal.robot import RobotModel
+from robotcal.robot import FRAME_FIELDS, RobotModel
+
+
+def parameter_groups(model: RobotModel) -> dict[str, list[str]]:
+    """The named groups of ``model``'s parameters (see the module docstring)."""
+    names = list(model.parameter_names)
+    n_rows = len(names) - 12
+    return {
+        "all": names,
+        "dh": names[:n_rows],
+        "joint_offsets": [f"{j.offset_field}{i}" for i, j in enumerate(model.joints, start=1)],
+        "base": [f"base_{f}" for f in FRAME_FIELDS],
+        "tool": ["tool_x", "tool_y", "tool_z"],
+        "tool_frame": [f"tool_{f}" for f in FRAME_FIELDS],
+    }
 
 
 def select_parameters(model: RobotModel, spec: str | Sequence[str]) -> list[int]:
-    """Indices into ``model.parameter_names`` chosen by names and patterns.
+    """Indices into ``model.parameter_names`` chosen by names, patterns and groups.
 
     Parameters
     ----------
     model : RobotModel
     spec : str or sequence of str
-        Names (``d3``) and shell-style patterns (``d*``, ``alpha[2-4]``); a string may hold
-        several separated by commas or spaces. Order and duplicates do not matter: the result
-        follows the model's parameter order.
+        Names (``d3``), shell-style patterns (``d*``, ``alpha[2-4]``) and groups (``all``,
+        ``dh``, ``joint_offsets``, ``base``, ``tool``, ``tool_frame``); a string may hold several
+        separated by commas or spaces; ``-item`` removes. The result follows the model's order.
 
     Returns
     -------
@@ -28,19 +60,31 @@ def select_parameters(model: RobotModel, spec: str | Sequence[str]) -> list[int]
     Raises
     ------
     ParameterError
-        If a name or pattern matches no parameter, or nothing is selected.
+        If an item matches no parameter, or nothing is left selected.
     """
     items = spec.replace(",", " ").split() if isinstance(spec, str) else [str(s).strip() for s in spec]
     if not items:
         raise ParameterError("no parameters selected")
     names = model.parameter_names
+    groups = parameter_groups(model)
     chosen: set[int] = set()
     for item in items:
-        hits = [i for i, n in enumerate(names) if fnmatch.fnmatchcase(n, item)]
+        remove = item.startswith("-")
+        pattern = item[1:] if remove else item
+        if pattern in groups:
+            hits = [model.parameter_index(n) for n in groups[pattern]]
+        else:
+            hits = [i for i, n in enumerate(names) if fnmatch.fnmatchcase(n, pattern)]
         if not hits:
             raise ParameterError(
-                f"parameter {item!r} matches no parameter of model {model.name!r} "
-                f"(parameters: theta1..theta{model.n_joints}, d1.., a1.., alpha1.., base_x.., tool_x..)"
+                f"parameter {pattern!r} matches no parameter of model {model.name!r} (parameters: "
+                f"theta1..theta{model.n_joints}, d1.., a1.., alpha1.., beta<i> on Hayati rows, base_x.., tool_x..; "
+                f"groups: {', '.join(groups)})"
             )
-        chosen.update(hits)
+        if remove:
+            chosen.difference_update(hits)
+        else:
+            chosen.update(hits)
+    if not chosen:
+        raise ParameterError(f"the selection {' '.join(items)!r} leaves no parameter")
     return sorted(chosen)

@@ -9,7 +9,7 @@ Parameter vector
 ----------------
 Every model exposes one flat vector of kinematic parameters, in SI units (m, rad)::
 
-    theta1, d1, a1, alpha1, ..., thetan, dn, an, alphan,
+    theta1, d1, a1, alpha1, [beta1], ..., thetan, dn, an, alphan, [betan],
     base_x, base_y, base_z, base_rx, base_ry, base_rz,
     tool_x, tool_y, tool_z, tool_rx, tool_ry, tool_rz
 
@@ -20,6 +20,16 @@ the table they sit in: with the modified (Craig) convention row ``i`` holds
 entries are small corrections applied after the nominal base and tool transforms
 (``T_base_nominal @ Trans(x, y, z) @ Rz(rz) @ Ry(ry) @ Rx(rx)``); they are zero in a nominal
 model and folded into the transforms by :meth:`RobotModel.with_parameters`.
+
+Parallel axes (Hayati)
+----------------------
+DH is singular when the two joint axes a row connects are parallel: a tiny tilt between them
+moves the common normal arbitrarily far and shows up as a huge ``d``. Such a row gets the
+Hayati rotation ``beta`` about y: ``RotZ(theta) TransZ(d) TransX(a) RotX(alpha) RotY(beta)``
+(standard) or ``RotX(alpha) TransX(a) RotY(beta) RotZ(theta) TransZ(d)`` (modified). A row is
+given ``beta`` automatically when its twist is within :data:`HAYATI_THRESHOLD` of 0 or 180
+degrees and it connects two joint axes (modified rows 2..n, standard rows 1..n-1), unless its
+joint says ``hayati: false``; ``beta`` in a file forces it.
 """
 
 from __future__ import annotations
@@ -44,7 +54,16 @@ CONVENTIONS = ("mdh", "dh")
 
 JOINT_TYPES = ("revolute", "prismatic")
 JOINT_FIELDS = ("theta", "d", "a", "alpha")
+HAYATI_FIELDS = JOINT_FIELDS + ("beta",)
 FRAME_FIELDS = ("x", "y", "z", "rx", "ry", "rz")
+
+HAYATI_THRESHOLD = math.radians(2.0)
+"""A row whose twist is within this angle of 0 or pi connects (nearly) parallel axes."""
+
+LENGTH_SCALE = 1e-3
+"""Nominal uncertainty of a length parameter, m; scales the identification problem."""
+ANGLE_SCALE = 1e-3
+"""Nominal uncertainty of an angle parameter, rad (about 0.06 degrees)."""
 
 _LENGTH_UNITS = {"m": 1.0, "mm": 1e-3, "cm": 1e-2}
 _ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
@@ -94,6 +113,10 @@ class Joint:
         Lower and upper joint limit (rad or m).
     inertial : Inertial or None
         Mass properties of the link this joint moves; needed only for simulation.
+    beta : float or None
+        Hayati rotation about y (rad) of a row joining parallel axes; None for a plain DH row.
+    hayati : bool or None
+        True or False forces the Hayati row on or off; None (default) decides from the twist.
     """
 
     name: str
@@ -105,10 +128,16 @@ class Joint:
     convention: str = "mdh"
     limits: tuple[float, float] = (-math.pi, math.pi)
     inertial: Inertial | None = None
+    beta: float | None = None
+    hayati: bool | None = None
 
     def __post_init__(self) -> None:
         for f in JOINT_FIELDS:
             object.__setattr__(self, f, float(getattr(self, f)))
+        if self.beta is not None:
+            if self.hayati is False:
+                raise ModelError(f"joint {self.name!r}: beta is given but hayati is false")
+            object.__setattr__(self, "beta", float(self.beta))
         if len(self.limits) != 2:
             raise ModelError(f"joint {self.name!r}: limits need 2 values, got {self.limits!r}")
         object.__setattr__(self, "limits", (float(self.limits[0]), float(self.limits[1])))
@@ -117,6 +146,22 @@ class Joint:
     def revolute(self) -> bool:
         """True for a revolute joint."""
         return self.type == "revolute"
+
+    @property
+    def fields(self) -> tuple[str, ...]:
+        """Kinematic parameter fields of this row: theta, d, a, alpha and, for Hayati, beta."""
+        return HAYATI_FIELDS if self.beta is not None else JOINT_FIELDS
+
+    @property
+    def offset_field(self) -> str:
+        """The field the joint value adds to: ``theta`` (revolute) or ``d`` (prismatic)."""
+        return "theta" if self.revolute else "d"
+
+
+def _joins_parallel_axes(j: Joint, row: int, n: int) -> bool:
+    """True when row ``row`` (0-based) of an n-joint chain joins two parallel joint axes."""
+    connects_joints = row >= 1 if j.convention == "mdh" else row <= n - 2
+    return connects_joints and abs(math.sin(j.alpha)) < math.sin(HAYATI_THRESHOLD)
 
 
 def _readonly(a: ArrayLike) -> NDArray[np.float64]:
@@ -150,7 +195,15 @@ class RobotModel:
     description: str = ""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "joints", tuple(self.joints))
+        joints = tuple(self.joints)
+        n = len(joints)
+        joints = tuple(
+            replace(j, beta=0.0)
+            if j.beta is None and (j.hayati or (j.hayati is None and _joins_parallel_axes(j, i, n)))
+            else j
+            for i, j in enumerate(joints)
+        )
+        object.__setattr__(self, "joints", joints)
         object.__setattr__(self, "base", _readonly(self.base))
         object.__setattr__(self, "tool", _readonly(self.tool))
         _check_model(self)
@@ -171,18 +224,26 @@ class RobotModel:
         return np.array([j.limits for j in self.joints], dtype=float)
 
     @cached_property
+    def _layout(self) -> tuple[tuple[int, str], ...]:
+        """(joint index or -1 for base / -2 for tool, field) of every parameter."""
+        rows = [(i, f) for i, j in enumerate(self.joints) for f in j.fields]
+        return tuple(rows + [(-1, f) for f in FRAME_FIELDS] + [(-2, f) for f in FRAME_FIELDS])
+
+    @cached_property
     def parameter_names(self) -> tuple[str, ...]:
-        """Names of the full kinematic parameter vector, shape (P,) with P = 4 n + 12."""
-        names = [f"{f}{i}" for i in range(1, self.n_joints + 1) for f in JOINT_FIELDS]
-        names += [f"base_{f}" for f in FRAME_FIELDS] + [f"tool_{f}" for f in FRAME_FIELDS]
-        return tuple(names)
+        """Names of the full kinematic parameter vector, shape (P,)."""
+        prefix = {-1: "base_", -2: "tool_"}
+        return tuple(f"{prefix[i]}{f}" if i < 0 else f"{f}{i + 1}" for i, f in self._layout)
 
     @cached_property
     def parameter_units(self) -> tuple[str, ...]:
         """Unit of every parameter, ``'m'`` or ``'rad'``, shape (P,)."""
-        units = [u for _ in self.joints for u in ("rad", "m", "m", "rad")]
-        units += ["m", "m", "m", "rad", "rad", "rad"] * 2
-        return tuple(units)
+        return tuple("m" if f in ("d", "a", "x", "y", "z") else "rad" for _, f in self._layout)
+
+    @property
+    def parameter_scales(self) -> NDArray[np.float64]:
+        """Nominal uncertainty of every parameter (:data:`LENGTH_SCALE`, :data:`ANGLE_SCALE`), shape (P,)."""
+        return np.array([LENGTH_SCALE if u == "m" else ANGLE_SCALE for u in self.parameter_units])
 
     @cached_property
     def _index(self) -> dict[str, int]:
@@ -201,14 +262,13 @@ class RobotModel:
         except KeyError:
             raise ParameterError(
                 f"unknown parameter {name!r} for model {self.name!r}; "
-                f"parameters are theta1..theta{self.n_joints}, d*, a*, alpha*, base_*, tool_*"
+                f"parameters are theta1..theta{self.n_joints}, d*, a*, alpha*, beta* (Hayati rows), base_*, tool_*"
             ) from None
 
     @property
     def parameters(self) -> NDArray[np.float64]:
         """Nominal parameter vector, shape (P,), SI units (base and tool corrections are 0)."""
-        values = [getattr(j, f) for j in self.joints for f in JOINT_FIELDS]
-        return np.array(values + [0.0] * 12, dtype=float)
+        return np.array([getattr(self.joints[i], f) if i >= 0 else 0.0 for i, f in self._layout], dtype=float)
 
     def with_parameters(self, values: ArrayLike | Mapping[str, float]) -> "RobotModel":
         """A new model whose kinematics are those of the parameter vector ``values``.
@@ -237,13 +297,14 @@ class RobotModel:
         if not np.all(np.isfinite(vec)):
             bad = [self.parameter_names[i] for i in np.flatnonzero(~np.isfinite(vec))]
             raise ParameterError(f"non-finite parameter values: {', '.join(bad)}")
-        n = self.n_joints
-        joints = tuple(
-            replace(j, **{f: float(vec[4 * i + k]) for k, f in enumerate(JOINT_FIELDS)})
-            for i, j in enumerate(self.joints)
-        )
-        base = self.base @ _correction(vec[4 * n : 4 * n + 6])
-        tool = self.tool @ _correction(vec[4 * n + 6 : 4 * n + 12])
+        changes: list[dict[str, float]] = [{} for _ in self.joints]
+        for (i, f), v in zip(self._layout, vec):
+            if i >= 0:
+                changes[i][f] = float(v)
+        joints = tuple(replace(j, **c) for j, c in zip(self.joints, changes))
+        P = len(vec)
+        base = self.base @ _correction(vec[P - 12 : P - 6])
+        tool = self.tool @ _correction(vec[P - 6 :])
         return replace(self, joints=joints, base=base, tool=tool)
 
 
@@ -270,7 +331,7 @@ def _check_model(model: RobotModel) -> None:
             raise ModelError(
                 f"{where}: joint {i} ({j.name}): unknown convention {j.convention!r}; use one of {CONVENTIONS}"
             )
-        for f in JOINT_FIELDS:
+        for f in j.fields:
             if not math.isfinite(getattr(j, f)):
                 raise ModelError(f"{where}: joint {i} ({j.name}): {f} is not finite")
         lo, hi = j.limits
@@ -375,7 +436,7 @@ def _parse(doc: Any, source: str) -> tuple[RobotModel, dict[str, float]]:
         where = f"joints[{i}]"
         if not isinstance(jd, Mapping):
             raise r.fail(where, f"expected a mapping, got {jd!r}")
-        jknown = {"name", "type", "convention", *JOINT_FIELDS, "limits", "inertial"}
+        jknown = {"name", "type", "convention", *HAYATI_FIELDS, "hayati", "limits", "inertial"}
         junknown = sorted(set(jd) - jknown)
         if junknown:
             raise r.fail(where, f"unknown field(s) {', '.join(map(str, junknown))}")
@@ -385,6 +446,12 @@ def _parse(doc: Any, source: str) -> tuple[RobotModel, dict[str, float]]:
         if not isinstance(jname, str) or not jname:
             raise r.fail(f"{where}.name", f"expected a non-empty string, got {jname!r}")
         values = {f: r.number(jd, f, where) for f in JOINT_FIELDS}
+        beta = r.number(jd, "beta", where) * A if "beta" in jd else None
+        hayati = jd.get("hayati")
+        if hayati is not None and not isinstance(hayati, bool):
+            raise r.fail(f"{where}.hayati", f"expected true or false, got {hayati!r}")
+        if hayati is False and beta is not None:
+            raise r.fail(where, "beta is given but hayati is false")
         scale_q = A if jtype == "revolute" else L
         lim = r.vector(jd, "limits", where, 2)
         if not lim[0] < lim[1]:
@@ -414,6 +481,8 @@ def _parse(doc: Any, source: str) -> tuple[RobotModel, dict[str, float]]:
                 convention=conv,
                 limits=(lim[0] * scale_q, lim[1] * scale_q),
                 inertial=inertial,
+                beta=beta,
+                hayati=hayati,
             )
         )
 
@@ -511,6 +580,10 @@ def model_to_dict(model: RobotModel) -> dict[str, Any]:
             "alpha": j.alpha * deg,
             "limits": [j.limits[0] * q_scale, j.limits[1] * q_scale],
         }
+        if j.beta is not None:
+            jd["beta"] = j.beta * deg
+        elif j.hayati is False:
+            jd["hayati"] = False
         if j.inertial is not None:
             jd["inertial"] = {"mass": j.inertial.mass, "com": list(j.inertial.com), "inertia": list(j.inertial.inertia)}
         joints.append(jd)

@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 from robotcal.errors import DataError, SimulationError
 from robotcal.measurements import Measurements
 from robotcal.robot import Inertial, RobotModel
-from robotcal.transforms import rot_x, rot_z
+from robotcal.transforms import rot_x, rot_y, rot_z
 
 _DEFAULT_INERTIAL = Inertial(0.1, (0.0, 0.0, 0.0), (1e-4, 1e-4, 1e-4, 0.0, 0.0, 0.0))
 
@@ -99,11 +99,12 @@ class ServoSettings:
 def _row_at_zero(j: Any) -> NDArray[np.float64]:
     """Constant transform of a joint row with joint value 0, shape (4, 4)."""
     T = np.eye(4)
+    Ry = rot_y(j.beta) if j.beta is not None else np.eye(3)
     if j.convention == "mdh":
-        R = rot_x(j.alpha) @ rot_z(j.theta)
-        p = np.array([j.a, 0.0, 0.0]) + rot_x(j.alpha) @ np.array([0.0, 0.0, j.d])
+        R = rot_x(j.alpha) @ Ry @ rot_z(j.theta)
+        p = np.array([j.a, 0.0, 0.0]) + rot_x(j.alpha) @ Ry @ np.array([0.0, 0.0, j.d])
     else:
-        R = rot_z(j.theta) @ rot_x(j.alpha)
+        R = rot_z(j.theta) @ rot_x(j.alpha) @ Ry
         p = rot_z(j.theta) @ np.array([j.a, 0.0, j.d])
     T[:3, :3], T[:3, 3] = R, p
     return T
@@ -248,10 +249,10 @@ class Simulator:
         d.ctrl[:] = q0
         mujoco.mj_forward(m, d)
 
-    def _sample(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    def _sample(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         m, d = self.mj_model, self.mj_data
         mujoco.mj_kinematics(m, d)  # positions of the current qpos, not of the previous step
-        return d.qpos.copy(), d.site_xpos[self._site].copy()
+        return d.qpos.copy(), d.site_xpos[self._site].copy(), d.site_xmat[self._site].reshape(3, 3).copy()
 
     def _check_state(self, t: float) -> None:
         d = self.mj_data
@@ -273,8 +274,8 @@ class Simulator:
         Returns
         -------
         Measurements
-            ``round(duration / sample_dt) + 1`` samples with ``q`` from ``qpos``, ``position`` of
-            the tool site, ``time`` and the ``command`` at each sample.
+            ``round(duration / sample_dt) + 1`` samples with ``q`` from ``qpos``, ``position`` and
+            ``orientation`` of the tool site, ``time`` and the ``command`` at each sample.
         """
         n = self.robot.n_joints
         if trajectory.n_joints != n:
@@ -289,12 +290,13 @@ class Simulator:
         commands = trajectory(t_steps)
         m, d = self.mj_model, self.mj_data
         self._reset(commands[0])
-        qs, ps = [], []
+        qs, ps, Rs = [], [], []
         for step in range(n_steps + 1):
             if step % every == 0:
-                qk, pk = self._sample()
+                qk, pk, Rk = self._sample()
                 qs.append(qk)
                 ps.append(pk)
+                Rs.append(Rk)
             if step == n_steps:
                 break
             d.ctrl[:] = commands[step]
@@ -311,7 +313,7 @@ class Simulator:
             "trajectory": {"type": "sine", **trajectory.to_dict()},
             "servo": {"kp": self.servo.kp, "dampratio": self.servo.dampratio, "armature": self.servo.armature},
         }
-        return Measurements(np.array(qs), np.array(ps), t_steps[sample_idx], commands[sample_idx], meta)
+        return Measurements(np.array(qs), np.array(ps), t_steps[sample_idx], commands[sample_idx], meta, np.array(Rs))
 
     def settle(self, poses: ArrayLike, *, max_time: float = 5.0, velocity_tol: float = 1e-6, min_time: float = 0.2) -> Measurements:
         """Drive the arm to each pose in turn, wait until it is still, and record it.
@@ -344,7 +346,7 @@ class Simulator:
             raise DataError(f"poses must be finite with shape (K, {n}), got {poses.shape}")
         m, d = self.mj_model, self.mj_data
         self._reset(poses[0])
-        qs, ps = [], []
+        qs, ps, Rs = [], [], []
         dt = self.timestep
         for k, target in enumerate(poses):
             d.ctrl[:] = target
@@ -360,9 +362,10 @@ class Simulator:
                     )
                 if int(round(waited / dt)) % 100 == 0:
                     self._check_state(d.time)
-            qk, pk = self._sample()
+            qk, pk, Rk = self._sample()
             qs.append(qk)
             ps.append(pk)
+            Rs.append(Rk)
         meta = {"robot": self.robot.name, "source": "mujoco", "mujoco_version": mujoco.__version__,
                 "timestep_s": dt, "settle_velocity_tol": velocity_tol}
-        return Measurements(np.array(qs), np.array(ps), None, poses.copy(), meta)
+        return Measurements(np.array(qs), np.array(ps), None, poses.copy(), meta, np.array(Rs))

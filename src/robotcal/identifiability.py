@@ -1,0 +1,204 @@
+r"""What the data can and cannot determine: rank, observability indices and the base set.
+
+Everything here works on the identification Jacobian with each column multiplied by its
+parameter's *scale* (nominal uncertainty: 1 mm for lengths, 1 mrad for angles, see
+:mod:`robotcal.robot`), so every column says by how many metres one nominal uncertainty of its
+parameter moves the measured point. With singular values :math:`\sigma_1 \ge \dots \ge
+\sigma_L` of that matrix (L parameters, m poses) the observability indices are
+
+* :math:`O_1 = (\sigma_1 \sigma_2 \cdots \sigma_L)^{1/L} / \sqrt{m}` (Borm and Menq),
+* :math:`O_2 = \sigma_L / \sigma_1` (inverse condition number, Driels and Pathre),
+* :math:`O_3 = \sigma_L` (minimum singular value, Nahvi and Hollerbach),
+* :math:`O_4 = \sigma_L^2 / \sigma_1` (noise amplification, Nahvi and Hollerbach),
+* :math:`O_5 = 1 / \sum_i 1/\sigma_i` (Sun and Hollerbach).
+
+Numerical rank
+    A singular value counts when it exceeds ``rank_tol`` times the largest (default
+    :data:`RANK_TOL` = 1e-8); directions below that are not identifiable from these poses.
+Base set
+    A QR factorisation with column pivoting of the scaled Jacobian orders the parameters by how
+    much new information each adds; the first ``rank`` form the base set, the rest are held at
+    their nominal values. Each base parameter then estimates itself plus a linear combination
+    of the held ones (``combinations``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+RANK_TOL = 1e-8
+"""Relative singular-value floor of the numerical rank."""
+
+COMBINATION_TOL = 1e-6
+"""Coefficients (scaled units) below this are left out of the reported combinations."""
+
+
+def observability_indices(singular_values: Sequence[float], n_poses: int) -> dict[str, float]:
+    """The observability indices O1-O5 of a scaled Jacobian's singular values.
+
+    Parameters
+    ----------
+    singular_values : sequence of float, shape (L,)
+        Singular values, any order, m per nominal uncertainty.
+    n_poses : int
+        Number of poses m.
+
+    Returns
+    -------
+    dict
+        ``{"O1": ..., "O2": ..., "O3": ..., "O4": ..., "O5": ...}``; all 0 when a singular
+        value is 0.
+    """
+    s = np.sort(np.asarray(singular_values, dtype=float))[::-1]
+    if s.size == 0 or s[-1] <= 0:
+        return {k: 0.0 for k in ("O1", "O2", "O3", "O4", "O5")}
+    return {
+        "O1": float(np.exp(np.mean(np.log(s))) / np.sqrt(n_poses)),
+        "O2": float(s[-1] / s[0]),
+        "O3": float(s[-1]),
+        "O4": float(s[-1] ** 2 / s[0]),
+        "O5": float(1.0 / np.sum(1.0 / s)),
+    }
+
+
+@dataclass
+class IdentifiabilityReport:
+    """Identifiability of a parameter set from a set of poses.
+
+    Attributes
+    ----------
+    names : list of str
+        The parameters asked for, shape (k,).
+    singular_values : ndarray, shape (k,)
+        Singular values of the scaled Jacobian of all k parameters, m per nominal uncertainty.
+    rank : int
+        Numerical rank (``rank_tol`` relative to the largest singular value).
+    rank_tol : float
+    base : list of str
+        Identifiable base set (model order).
+    unidentifiable : list of str
+        Parameters outside it, held at nominal.
+    combinations : dict of str to dict of str to float
+        For each base parameter, the held parameters its estimate absorbs and the SI
+        coefficients: the base parameter estimates ``p_b + sum_j c_bj (p_j - nominal_j)``.
+    condition_number : float
+        sigma_max / sigma_min of the base set's scaled Jacobian.
+    observability : dict of str to float
+        O1-O5 of the base set's scaled Jacobian.
+    n_poses, n_equations : int
+    """
+
+    names: list[str]
+    singular_values: NDArray[np.float64]
+    rank: int
+    rank_tol: float
+    base: list[str]
+    unidentifiable: list[str]
+    combinations: dict[str, dict[str, float]] = field(default_factory=dict)
+    condition_number: float = float("inf")
+    observability: dict[str, float] = field(default_factory=dict)
+    n_poses: int = 0
+    n_equations: int = 0
+
+    @property
+    def full_rank(self) -> bool:
+        return not self.unidentifiable
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "parameters": list(self.names),
+            "n_poses": self.n_poses,
+            "n_equations": self.n_equations,
+            "rank": self.rank,
+            "rank_tol": self.rank_tol,
+            "singular_values": [float(v) for v in self.singular_values],
+            "condition_number": float(self.condition_number) if np.isfinite(self.condition_number) else None,
+            "observability": dict(self.observability),
+            "base": list(self.base),
+            "unidentifiable": list(self.unidentifiable),
+            "combinations": {b: dict(c) for b, c in self.combinations.items()},
+        }
+
+    def describe(self) -> str:
+        """One paragraph for people: what is lost and where it goes."""
+        if self.full_rank:
+            return f"all {len(self.names)} parameters are identifiable (condition number {self.condition_number:.3g})"
+        parts = []
+        for b, combo in self.combinations.items():
+            terms = " ".join(f"{'+' if c >= 0 else '-'} {abs(c):.3g} {j}" for j, c in combo.items())
+            parts.append(f"{b} {terms}")
+        text = (
+            f"{len(self.unidentifiable)} of {len(self.names)} parameters cannot be identified from these data "
+            f"(rank {self.rank}): {', '.join(self.unidentifiable)}; they are held at nominal"
+        )
+        if parts:
+            text += "; the base parameters estimate " + "; ".join(parts)
+        return text
+
+
+def analyze_jacobian(
+    A: NDArray[np.float64],
+    names: Sequence[str],
+    scales: NDArray[np.float64],
+    n_poses: int,
+    rank_tol: float = RANK_TOL,
+) -> IdentifiabilityReport:
+    """Identifiability of the parameters of a (whitened) identification Jacobian.
+
+    Parameters
+    ----------
+    A : ndarray, shape (m_eq, k)
+        Jacobian of the measurements with respect to the parameters, SI.
+    names : sequence of str, shape (k,)
+    scales : ndarray, shape (k,)
+        Nominal uncertainty of each parameter (SI).
+    n_poses : int
+    rank_tol : float
+
+    Returns
+    -------
+    IdentifiabilityReport
+    """
+    names = list(names)
+    k = len(names)
+    As = A * scales
+    if not np.all(np.isfinite(As)):
+        raise ValueError("Jacobian has non-finite entries")
+    s = np.linalg.svd(As, compute_uv=False) if k else np.zeros(0)
+    rank = int(np.sum(s > rank_tol * s[0])) if s.size and s[0] > 0 else 0
+    if rank == k:
+        base_idx, lost_idx = list(range(k)), []
+    else:
+        _, _, piv = scipy.linalg.qr(As, mode="economic", pivoting=True)
+        base_idx, lost_idx = sorted(piv[:rank].tolist()), sorted(piv[rank:].tolist())
+    combos: dict[str, dict[str, float]] = {}
+    if lost_idx and base_idx:
+        X, *_ = np.linalg.lstsq(As[:, base_idx], As[:, lost_idx], rcond=None)
+        for bi, b in enumerate(base_idx):
+            row = {}
+            for li, j in enumerate(lost_idx):
+                if abs(X[bi, li]) > COMBINATION_TOL:
+                    row[names[j]] = float(X[bi, li] * scales[b] / scales[j])
+            if row:
+                combos[names[b]] = row
+    sb = np.linalg.svd(As[:, base_idx], compute_uv=False) if base_idx else np.zeros(0)
+    cond = float(sb[0] / sb[-1]) if sb.size and sb[-1] > 0 else float("inf")
+    return IdentifiabilityReport(
+        names=names,
+        singular_values=s,
+        rank=rank,
+        rank_tol=rank_tol,
+        base=[names[i] for i in base_idx],
+        unidentifiable=[names[i] for i in lost_idx],
+        combinations=combos,
+        condition_number=cond,
+        observability=observability_indices(sb, n_poses),
+        n_poses=n_poses,
+        n_equations=int(A.shape[0]),
+    )
