@@ -91,6 +91,17 @@ def _print_demo(s: dict, files: list[str], out: Console) -> None:
     if s["noise_mm"] > 0:
         out.print(f"Noise floor of the after-figures: RMS {s['validation']['noise_floor_rms_mm']:.3g} mm "
                   "(measurement noise alone, for a perfect model)")
+    pdz = s.get("pose_design")
+    if pdz:
+        t = Table(title=f"Pose design: the paper's {pdz['paper_poses']['poses']} sine poses against "
+                        f"{pdz['designed_poses']['poses']} designed poses (O1, DETMAX), {pdz['noise_mm']:g} mm noise")
+        for col in ("poses", "param RMS error [mm]", "held-out RMS [mm]", "condition number", "O1"):
+            t.add_column(col, justify="right")
+        for key, label in (("paper_poses", "paper (sine)"), ("designed_poses", "designed")):
+            r = pdz[key]
+            err = "-" if r["param_rms_error_mm"] is None else f"{r['param_rms_error_mm']:.3g}"
+            t.add_row(label, err, f"{r['holdout_rms_mm']:.3g}", f"{r['condition_number']:.3g}", f"{r['O1']:.3g}")
+        out.print(t)
     out.print("Wrote " + ", ".join(files))
 
 

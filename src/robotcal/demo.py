@@ -20,19 +20,22 @@ from typing import Any
 import numpy as np
 
 from robotcal.builtin import resolve_model_path
-from robotcal.design import position_sigma_min, select_from_trajectory
+from robotcal.design import candidate_poses, design_poses, position_sigma_min, select_from_trajectory
 from robotcal.errors import DataError
 from robotcal.files import write_json_atomic, write_text_atomic
 from robotcal.identification import IdentificationResult, identify
 from robotcal.measurements import Measurements
 from robotcal.robot import load_as_built, load_model
-from robotcal.plotting import plot_comparison, plot_convergence
+from robotcal.plotting import plot_accuracy_maps, plot_comparison, plot_convergence
 from robotcal.simulation import SineTrajectory, Simulator
+from robotcal.uncertainty import accuracy_map
 from robotcal.validation import Comparison, compare, predicted_model_rms
 
 DURATION_S = 10.0
 SAMPLE_DT_S = 0.1
 N_POSES = 14
+COMPARISON_NOISE_MM = 0.05
+N_CANDIDATES = 2000
 
 def heldout_trajectory(n: int) -> SineTrajectory:
     """Held-out validation trajectory for n joints: no joint shares another's motion.
@@ -122,7 +125,7 @@ def run_paper_demo(
     say = progress or (lambda _msg: None)
     out = Path(out_dir)
     sigma = noise_mm * 1e-3
-    noise_seeds = np.random.SeedSequence(seed).spawn(3)
+    noise_seeds = np.random.SeedSequence(seed).spawn(4)
 
     # Step 1: modelling. The design model is what we calibrate; the as-built one is simulated.
     path = resolve_model_path(model)
@@ -160,6 +163,15 @@ def run_paper_demo(
     summary = _summary(design.name, result, truth, comparisons, predicted, recorded, measured, picks, noise_mm, seed, design)
     summary["validation"]["heldout_trajectory"] = heldout_traj.to_dict()
 
+    # Beyond the paper: its 14 sine poses against 14 designed poses, at the same noise.
+    say("designing poses and comparing them with the paper's")
+    cmp_noise = noise_mm if noise_mm > 0 else COMPARISON_NOISE_MM
+    comparison, results = _pose_design_comparison(
+        design, simulator, recorded, picks, comparisons["heldout"].data if sigma == 0 else None, heldout,
+        parameters, n_poses, cmp_noise, noise_seeds[3], strict,
+    )
+    summary["pose_design"] = comparison
+
     say(f"writing results to {out}")
     files = [
         write_json_atomic(out / "identified.json", summary),
@@ -169,6 +181,11 @@ def run_paper_demo(
         plot_comparison(comparisons["heldout"], out / "validation_heldout.png",
                         "Held-out trajectory (other amplitudes, frequencies, phases)"),
         plot_convergence(result, out / "convergence.png"),
+        plot_accuracy_maps(
+            {label: accuracy_map(design, res, 1000, seed=seed) for label, res in results.items()},
+            out / "accuracy_map.png",
+            f"Predicted tool-position uncertainty over the workspace ({cmp_noise:g} mm measurement noise)",
+        ),
     ]
     return DemoOutcome(summary, result, comparisons, files)
 
@@ -236,3 +253,51 @@ def _summary(
         "noise_mm": noise_mm,
         "seed": seed,
     }
+
+
+def _pose_design_comparison(
+    design: Any,
+    simulator: Simulator,
+    recorded: Measurements,
+    picks: np.ndarray,
+    heldout_clean: Measurements | None,
+    heldout_measured: Measurements,
+    parameters: str,
+    n_poses: int,
+    noise_mm: float,
+    seed: np.random.SeedSequence,
+    strict: bool,
+) -> tuple[dict[str, Any], dict[str, IdentificationResult]]:
+    """Identify from the paper's poses and from designed poses at the same noise; compare."""
+    sigma = noise_mm * 1e-3
+    s_paper, s_designed, s_heldout, s_candidates = seed.spawn(4)
+    heldout = heldout_measured if heldout_clean is None else heldout_clean.with_noise(sigma, seed=s_heldout)
+    cand_seed = int(s_candidates.generate_state(1)[0])
+    pool = candidate_poses(design, N_CANDIDATES, seed=cand_seed)
+    plan = design_poses(design, pool, n_poses, parameters, criterion="O1")
+    fits = {
+        "paper_poses": recorded.subset(picks).with_noise(sigma, seed=s_paper),
+        "designed_poses": simulator.settle(plan.q).with_noise(sigma, seed=s_designed),
+    }
+    truth = simulator.robot.parameters
+    out: dict[str, Any] = {"noise_mm": noise_mm, "criterion": "O1", "candidates": N_CANDIDATES,
+                           "candidate_seed": cand_seed, "designed_q": plan.q.tolist()}
+    results = {}
+    for label, data in fits.items():
+        res = identify(design, data, parameters, use_orientation=False, unidentifiable="error" if strict else "reduce")
+        results[label] = res
+        idx = [design.parameter_index(n) for n in res.names]
+        err = res.identified - truth[idx]
+        lengths = [i for i, u in enumerate(res.units) if u == "m"]
+        cmp = compare("heldout", {"identified": res.calibrated_model(design)}, heldout)
+        out[label] = {
+            "poses": len(data),
+            "param_rms_error_mm": float(np.sqrt(np.mean(err[lengths] ** 2)) * 1e3) if lengths else None,
+            "param_max_error_mm": float(np.abs(err[lengths]).max() * 1e3) if lengths else None,
+            "holdout_rms_mm": cmp.stats("identified").rms * 1e3,
+            "condition_number": res.condition_number,
+            "O1": res.identifiability.observability["O1"],
+            "observability": res.identifiability.observability,
+            "accuracy_map": accuracy_map(design, res, 1000, seed=0).to_dict(),
+        }
+    return out, results

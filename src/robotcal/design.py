@@ -1,7 +1,11 @@
 r"""Choosing the poses to calibrate from.
 
-The paper picks 14 poses from its recorded sine trajectory, avoiding singular configurations.
-Here a pose is *near-singular* when the smallest singular value of the position part of its
+Two ways: pick evenly spread samples of a recorded trajectory (as the paper does), or *design*
+the poses, choosing from a pool of candidates the set that maximises an observability index
+(see :mod:`robotcal.identifiability`): greedy addition, then exchange passes in the manner of
+DETMAX (Mitchell, 1974) that swap a chosen pose for a candidate while that improves the index.
+
+A pose is *near-singular* when the smallest singular value of the position part of its
 joint Jacobian (3 x n, m/rad) is below ``min_sigma_ratio`` times the arm's characteristic
 length (the sum over joints of :math:`\sqrt{a^2 + d^2}` plus the tool offset): there the tool
 cannot move in some direction and the poses carry little information.
@@ -9,13 +13,22 @@ cannot move in some direction and the poses carry little information.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
+
+from dataclasses import dataclass, field
+from typing import Any
 
 from robotcal.errors import DataError
-from robotcal.kinematics import joint_jacobian
+from robotcal.identifiability import RANK_TOL, analyze_jacobian, observability_indices
+from robotcal.kinematics import joint_jacobian, parameter_jacobian
 from robotcal.measurements import Measurements
+from robotcal.parameters import select_parameters
 from robotcal.robot import RobotModel
+
+CRITERIA = ("O1", "O2", "O3", "O4", "O5")
 
 MIN_SIGMA_RATIO = 0.08
 """Default floor on sigma_min(J_position) as a fraction of the characteristic length."""
@@ -70,3 +83,249 @@ def select_from_trajectory(
         )
     pick = np.round(np.linspace(0, ok.size - 1, count)).astype(int)
     return ok[pick]
+
+
+def candidate_poses(
+    model: RobotModel, count: int, *, seed: int, min_sigma_ratio: float = MIN_SIGMA_RATIO, max_draws: int | None = None
+) -> NDArray[np.float64]:
+    """Random configurations within the joint limits, near-singular ones rejected.
+
+    Parameters
+    ----------
+    model : RobotModel
+    count : int
+        Number of candidates wanted.
+    seed : int
+        Seed of the sampling.
+    min_sigma_ratio : float
+        Rejection floor, as in :func:`select_from_trajectory`.
+    max_draws : int, optional
+        Give up after this many draws (default 50 x count).
+
+    Returns
+    -------
+    ndarray, shape (count, n)
+
+    Raises
+    ------
+    DataError
+        If not enough non-singular configurations are found (for instance every pose of the
+        arm's range is singular, or the limits are degenerate).
+    """
+    if count < 1:
+        raise DataError(f"candidate count must be at least 1, got {count}")
+    rng = np.random.default_rng(seed)
+    lim = model.joint_limits
+    floor = min_sigma_ratio * characteristic_length(model)
+    max_draws = max_draws or 50 * count
+    kept: list[NDArray[np.float64]] = []
+    drawn = 0
+    while sum(len(k) for k in kept) < count and drawn < max_draws:
+        batch = min(max(count, 256), max_draws - drawn)
+        q = rng.uniform(lim[:, 0], lim[:, 1], size=(batch, model.n_joints))
+        drawn += batch
+        kept.append(q[position_sigma_min(model, q) >= floor])
+    pool = np.concatenate(kept) if kept else np.zeros((0, model.n_joints))
+    if len(pool) < count:
+        raise DataError(
+            f"only {len(pool)} of {drawn} random configurations of {model.name!r} are away from singularities "
+            f"(sigma_min of the position Jacobian >= {floor:.3g} m/rad); {count} candidates were asked for"
+        )
+    return pool[:count]
+
+
+def filter_candidates(model: RobotModel, q: ArrayLike, *, min_sigma_ratio: float = MIN_SIGMA_RATIO) -> NDArray[np.float64]:
+    """The configurations of ``q`` (C, n) away from singularities; raises if none is."""
+    q = np.atleast_2d(np.asarray(q, dtype=float))
+    floor = min_sigma_ratio * characteristic_length(model)
+    ok = position_sigma_min(model, q) >= floor
+    if not ok.any():
+        raise DataError(f"every one of the {len(q)} candidate poses is near-singular (sigma_min < {floor:.3g} m/rad)")
+    return q[ok]
+
+
+@dataclass
+class PoseDesign:
+    """Poses chosen by :func:`design_poses`.
+
+    Attributes
+    ----------
+    q : ndarray, shape (K, n)
+        The chosen configurations, rad or m.
+    indices : ndarray of int, shape (K,)
+        Their rows in the candidate pool.
+    criterion : str
+        The index maximised (O1-O5).
+    value : float
+        Its value for the chosen set.
+    observability : dict of str to float
+        All five indices for the chosen set.
+    parameters : list of str
+        The base parameters designed for (the identifiable set over the whole pool).
+    unidentifiable : list of str
+        Parameters asked for that no choice of poses from this pool can determine.
+    greedy_value : float
+        The index after the greedy additions, before the exchange passes.
+    swaps, passes : int
+        Exchanges made, and exchange passes run.
+    """
+
+    q: NDArray[np.float64]
+    indices: NDArray[np.intp]
+    criterion: str
+    value: float
+    observability: dict[str, float]
+    parameters: list[str]
+    unidentifiable: list[str] = field(default_factory=list)
+    greedy_value: float = 0.0
+    swaps: int = 0
+    passes: int = 0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"criterion": self.criterion, "value": self.value, "greedy_value": self.greedy_value,
+                "swaps": self.swaps, "passes": self.passes, "observability": dict(self.observability),
+                "parameters": list(self.parameters), "unidentifiable": list(self.unidentifiable),
+                "indices": self.indices.tolist(), "q": self.q.tolist()}
+
+
+def _criterion_values(M: NDArray[np.float64], criterion: str, n_poses: int) -> NDArray[np.float64]:
+    """Index of information matrices M (..., k, k) (M = J^T J of the scaled Jacobian)."""
+    lam = np.linalg.eigvalsh(M)
+    s = np.sqrt(np.clip(lam, 0.0, None))  # ascending singular values
+    smin, smax = s[..., 0], s[..., -1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if criterion == "O1":  # monotone in log det for fixed m: compare in logs
+            return np.sum(np.log(np.maximum(s, 1e-300)), axis=-1) / s.shape[-1] - 0.5 * np.log(n_poses)
+        if criterion == "O2":
+            return np.where(smax > 0, smin / smax, 0.0)
+        if criterion == "O3":
+            return smin
+        if criterion == "O4":
+            return np.where(smax > 0, smin**2 / smax, 0.0)
+        return 1.0 / np.sum(1.0 / np.maximum(s, 1e-300), axis=-1)
+
+
+def design_poses(
+    model: RobotModel,
+    candidates: ArrayLike,
+    count: int,
+    parameters: str | Sequence[str] = "all",
+    *,
+    criterion: str = "O1",
+    use_orientation: bool = False,
+    max_passes: int = 50,
+    rank_tol: float = RANK_TOL,
+) -> PoseDesign:
+    """Choose ``count`` of the candidate poses that maximise an observability index.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The model to be calibrated (nominal kinematics).
+    candidates : array_like, shape (C, n)
+        Candidate configurations (see :func:`candidate_poses`, or a recorded trajectory's ``q``).
+    count : int
+        Number of poses K to choose.
+    parameters : str or sequence of str
+        Parameters the poses should determine; the design uses their identifiable base set
+        over the whole pool.
+    criterion : {'O1', 'O2', 'O3', 'O4', 'O5'}
+    use_orientation : bool
+        Design for 6-DoF measurements (position and orientation) instead of positions.
+    max_passes : int
+        Upper bound on exchange passes.
+    rank_tol : float
+
+    Returns
+    -------
+    PoseDesign
+
+    Raises
+    ------
+    DataError
+        Unknown criterion, a pool smaller than ``count``, or poses that cannot determine the
+        base set (``count`` too small).
+    """
+    if criterion not in CRITERIA:
+        raise DataError(f"unknown criterion {criterion!r}; use one of {', '.join(CRITERIA)}")
+    cand = np.atleast_2d(np.asarray(candidates, dtype=float))
+    if cand.ndim != 2 or cand.shape[1] != model.n_joints or not np.all(np.isfinite(cand)):
+        raise DataError(f"candidate poses must be finite with shape (C, {model.n_joints}), got {cand.shape}")
+    C = len(cand)
+    if count < 1 or count > C:
+        raise DataError(f"cannot choose {count} poses from a pool of {C} candidates")
+    idx = select_parameters(model, parameters)
+    names = [model.parameter_names[i] for i in idx]
+    rows = slice(0, 6) if use_orientation else slice(0, 3)
+    _, J = parameter_jacobian(model, cand)
+    A = J[:, rows][:, :, idx] * model.parameter_scales[idx]  # (C, d, k)
+    d = A.shape[1]
+    pool = analyze_jacobian(A.reshape(C * d, -1), names, np.ones(len(idx)), C, rank_tol)
+    keep = [names.index(b) for b in pool.base]
+    A = A[:, :, keep]
+    k = len(keep)
+    if count * d < k:
+        raise DataError(f"{count} poses give {count * d} equations, fewer than the {k} identifiable parameters")
+    G = np.einsum("cdi,cdj->cij", A, A)  # per-candidate information (C, k, k)
+    reg = 1e-12 * np.trace(G.sum(axis=0)) / k * np.eye(k)
+
+    def scores(base: NDArray[np.float64], n_poses: int) -> NDArray[np.float64]:
+        """The index of ``base + G_c`` for every candidate c."""
+        if criterion != "O1":
+            return _criterion_values(base + G, criterion, n_poses)
+        # log det(base + A_c^T A_c) = log det(base) + log det(I + A_c base^-1 A_c^T): d x d, not k x k
+        L = np.linalg.cholesky(base)
+        X = np.linalg.solve(L, A.transpose(2, 0, 1).reshape(k, -1))  # L^-1 A_c^T, all c at once
+        X = X.reshape(k, C, d).transpose(1, 2, 0)  # rows of A_c L^-T
+        B = np.eye(d) + np.einsum("cik,cjk->cij", X, X)
+        logdet_base = 2.0 * np.sum(np.log(np.diag(L)))
+        # O1 = (prod sigma)^(1/k) / sqrt(m), and prod sigma = sqrt(det): hence 2 k
+        return (logdet_base + np.linalg.slogdet(B)[1]) / (2 * k) - 0.5 * np.log(n_poses)
+
+    chosen: list[int] = []
+    M = reg.copy()
+    free = np.ones(C, dtype=bool)
+    for step in range(count):
+        vals = scores(M, step + 1)
+        vals[~free] = -np.inf
+        c = int(np.argmax(vals))
+        chosen.append(c)
+        free[c] = False
+        M = M + G[c]
+    value = float(_criterion_values(M, criterion, count))
+    greedy_value = value
+    swaps = passes = 0
+    for passes in range(1, max_passes + 1):
+        improved = False
+        for pos in range(count):
+            out = chosen[pos]
+            M_out = M - G[out]
+            vals = scores(M_out, count)
+            vals[~free] = -np.inf
+            c = int(np.argmax(vals))
+            if vals[c] > value + 1e-12 * max(abs(value), 1.0):
+                chosen[pos] = c
+                free[c], free[out] = False, True
+                M = M_out + G[c]
+                value = float(vals[c])
+                swaps += 1
+                improved = True
+        if not improved:
+            break
+    order = np.array(chosen)
+    sv = np.sqrt(np.clip(np.linalg.eigvalsh(M - reg), 0.0, None))[::-1]
+    obs = observability_indices(sv, count)
+    if obs["O3"] <= rank_tol * sv[0]:
+        raise DataError(f"{count} poses from this pool cannot determine the {k} identifiable parameters; choose more")
+    return PoseDesign(
+        q=cand[order],
+        indices=order,
+        criterion=criterion,
+        value=obs[criterion],
+        observability=obs,
+        parameters=list(pool.base),
+        unidentifiable=list(pool.unidentifiable),
+        greedy_value=float(np.exp(greedy_value)) if criterion == "O1" else greedy_value,
+        swaps=swaps,
+        passes=passes,
+    )

@@ -71,3 +71,35 @@ def plot_convergence(result: IdentificationResult, path: str | Path) -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_accuracy_maps(maps: dict, path: str | Path, title: str) -> Path:
+    """Workspace scatter (x-y and x-z) of predicted position std, one row per map, as a PNG.
+
+    Parameters
+    ----------
+    maps : dict of str to robotcal.uncertainty.AccuracyMap
+    path : str or Path
+    title : str
+    """
+    rows = len(maps)
+    fig, axes = plt.subplots(rows, 2, figsize=(10, 4.2 * rows), squeeze=False)
+    vmax = max(float(np.percentile(m.std, 99)) for m in maps.values()) * 1e3
+    vmin = min(float(m.std.min()) for m in maps.values()) * 1e3
+    norm = matplotlib.colors.LogNorm(vmin=max(vmin, 1e-6), vmax=max(vmax, 2e-6))
+    for r, (label, m) in enumerate(maps.items()):
+        s = m.std * 1e3
+        for c, (i, j, name) in enumerate(((0, 1, "x-y"), (0, 2, "x-z"))):
+            ax = axes[r][c]
+            sc = ax.scatter(m.position[:, i], m.position[:, j], c=s, s=6, cmap="viridis", norm=norm)
+            ax.set_xlabel(f"{'xyz'[i]} [m]")
+            ax.set_ylabel(f"{'xyz'[j]} [m]")
+            ax.set_aspect("equal", adjustable="datalim")
+            ax.set_title(f"{label.replace('_', ' ')} ({name})\nmedian {np.median(s):.3g} mm, 95 % {np.percentile(s, 95):.3g} mm",
+                         fontsize=9)
+        fig.colorbar(sc, ax=axes[r].tolist(), label="predicted position std [mm]")
+    fig.suptitle(title)
+    path = Path(path)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path

@@ -1,0 +1,27 @@
+name: franka-panda
+description: >-
+  Franka Emika Panda, 7-DoF, modified (Craig) DH as published by Franka Emika; the tool point
+  is the flange, 0.107 m along z7.
+source: >-
+  Kinematics and joint limits: Franka Emika's published Denavit-Hartenberg table and limits for
+  Panda. Masses, centres of mass and inertias: the identified values of Gaz et al., "Dynamic
+  identification of the Franka Emika Panda robot with retrieval of feasible parameters using
+  penalty-based optimization", IEEE RA-L 4(4), 2019 (link 7 without the hand).
+units: {length: m, angle: rad}
+convention: mdh
+tool: {xyz: [0, 0, 0.107], rpy: [0, 0, 0]}
+joints:
+  - {name: panda_joint1, theta: 0, d: 0.333, a: 0, alpha: 0, limits: [-2.8973, 2.8973],
+     inertial: {mass: 4.970684, com: [0.003875, 0.002081, -0.04762], inertia: [0.70337, 0.70661, 0.009117, -0.000139, 0.006772, 0.019169]}}
+  - {name: panda_joint2, theta: 0, d: 0, a: 0, alpha: -1.5707963267948966, limits: [-1.7628, 1.7628],
+     inertial: {mass: 0.646926, com: [-0.003141, -0.02872, 0.003495], inertia: [0.007962, 0.02811, 0.025995, -0.003925, 0.010254, 0.000704]}}
+  - {name: panda_joint3, theta: 0, d: 0.316, a: 0, alpha: 1.5707963267948966, limits: [-2.8973, 2.8973],
+     inertial: {mass: 3.228604, com: [0.027518, 0.039252, -0.066502], inertia: [0.037242, 0.036155, 0.01083, -0.004761, -0.011396, -0.012805]}}
+  - {name: panda_joint4, theta: 0, d: 0, a: 0.0825, alpha: 1.5707963267948966, limits: [-3.0718, -0.0698],
+     inertial: {mass: 3.587895, com: [-0.05317, 0.104419, 0.027454], inertia: [0.025853, 0.019552, 0.028323, 0.007796, -0.001332, 0.008641]}}
+  - {name: panda_joint5, theta: 0, d: 0.384, a: -0.0825, alpha: -1.5707963267948966, limits: [-2.8973, 2.8973],
+     inertial: {mass: 1.225946, com: [-0.011953, 0.041065, -0.038437], inertia: [0.035549, 0.029474, 0.008627, -0.002117, -0.004037, 0.000229]}}
+  - {name: panda_joint6, theta: 0, d: 0, a: 0, alpha: 1.5707963267948966, limits: [-0.0175, 3.7525],
+     inertial: {mass: 1.666555, com: [0.060149, -0.014117, -0.010517], inertia: [0.001964, 0.004354, 0.005433, 0.000109, -0.001158, 0.000341]}}
+  - {name: panda_joint7, theta: 0, d: 0, a: 0.088, alpha: 1.5707963267948966, limits: [-2.8973, 2.8973],
+     inertial: {mass: 0.735522, com: [0.010517, -0.004252, 0.061597], inertia: [0.012516, 0.010027, 0.004815, -0.000428, -0.001196, -0.000741]}}
