@@ -11,6 +11,7 @@ import json
 import sys
 from collections.abc import Sequence
 
+import numpy as np
 from rich.console import Console
 from rich.table import Table
 
@@ -27,7 +28,7 @@ def _cmd_models(args: argparse.Namespace, out: Console) -> int:
         m = load_builtin(name)
         conv = sorted({j.convention for j in m.joints})
         rows.append({"name": name, "joints": m.n_joints, "convention": ",".join(conv),
-                     "description": m.description.splitlines()[0] if m.description else ""})
+                     "description": m.description.split(";")[0].split(". ")[0].strip() if m.description else ""})
     if args.json:
         print(json.dumps(rows, indent=2))
         return EXIT_OK
@@ -105,6 +106,39 @@ def _print_demo(s: dict, files: list[str], out: Console) -> None:
     out.print("Wrote " + ", ".join(files))
 
 
+def _cmd_poses(args: argparse.Namespace, out: Console) -> int:
+    from robotcal.builtin import resolve_model_path
+    from robotcal.design import candidate_poses, design_poses
+    from robotcal.files import write_text_atomic
+    from robotcal.robot import load_model
+
+    model = load_model(resolve_model_path(args.model))
+    pool = candidate_poses(model, args.candidates, seed=args.seed)
+    plan = design_poses(model, pool, args.count, args.params, criterion=args.criterion,
+                        use_orientation=args.orientation)
+    deg = args.angle_unit == "deg"
+    scale = np.array([np.degrees(1.0) if (j.revolute and deg) else 1.0 for j in model.joints])
+    units = f"# units: angle={'deg' if deg else 'rad'} length=m"
+    meta = (f"# robotcal poses: model={model.name} count={args.count} criterion={args.criterion} "
+            f"value={plan.value:.6g} candidates={args.candidates} seed={args.seed} params={args.params}")
+    lines = [meta, units, ",".join(model.joint_names)]
+    lines += [",".join(f"{v:.12g}" for v in row) for row in plan.q * scale]
+    write_text_atomic(args.out, "\n".join(lines) + "\n")
+    summary = {"out": str(args.out), **plan.to_dict()}
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    elif not args.quiet:
+        obs = ", ".join(f"{k} {v:.4g}" for k, v in plan.observability.items())
+        out.print(f"Designed {args.count} poses of {model.name} from {args.candidates} candidates "
+                  f"({len(plan.parameters)} identifiable parameters): {args.criterion} = {plan.value:.4g} "
+                  f"(greedy {plan.greedy_value:.4g}, {plan.swaps} exchanges in {plan.passes} passes)")
+        out.print(f"Observability: {obs}")
+        if plan.unidentifiable:
+            out.print(f"[yellow]warning:[/yellow] no poses of this pool determine: {', '.join(plan.unidentifiable)}")
+        out.print(f"Wrote {args.out}")
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="robotcal", description="Kinematic calibration of robot manipulators.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
@@ -130,6 +164,26 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--quiet", action="store_true", help="print nothing; the exit status tells the outcome")
     d.add_argument("--json", action="store_true", help="print the summary (identified.json) on stdout")
     d.set_defaults(func=_cmd_demo)
+
+    ps = sub.add_parser("poses", help="design calibration poses that maximise an observability index",
+                        description="Draw random candidate configurations within the joint limits (near-singular "
+                                    "ones rejected), then choose COUNT of them by greedy addition and DETMAX "
+                                    "exchanges to maximise the chosen observability index.")
+    ps.add_argument("--model", required=True, metavar="M", help="built-in model name or YAML description")
+    ps.add_argument("--count", type=int, required=True, metavar="K", help="number of poses to choose")
+    ps.add_argument("--criterion", default="O1", choices=["O1", "O2", "O3", "O4", "O5"],
+                    help="observability index to maximise (default: %(default)s)")
+    ps.add_argument("--candidates", type=int, default=2000, metavar="N",
+                    help="size of the random candidate pool (default: %(default)s)")
+    ps.add_argument("--params", default="all", metavar="P",
+                    help="parameters the poses must determine (names, patterns, groups; default: %(default)s)")
+    ps.add_argument("--orientation", action="store_true", help="design for position and orientation measurements")
+    ps.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the candidate pool (default: 0)")
+    ps.add_argument("--angle-unit", default="rad", choices=["rad", "deg"], help="unit of revolute joints in the file")
+    ps.add_argument("--out", required=True, metavar="FILE", help="CSV file: one row per pose, joint names as header")
+    ps.add_argument("--quiet", action="store_true", help="print nothing")
+    ps.add_argument("--json", action="store_true", help="print the design as JSON")
+    ps.set_defaults(func=_cmd_poses)
 
     m = sub.add_parser("models", help="list the built-in robot models")
     m.add_argument("--json", action="store_true", help="print the list as JSON")

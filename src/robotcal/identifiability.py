@@ -15,6 +15,9 @@ parameter moves the measured point. With singular values :math:`\sigma_1 \ge \do
 Numerical rank
     A singular value counts when it exceeds ``rank_tol`` times the largest (default
     :data:`RANK_TOL` = 1e-8); directions below that are not identifiable from these poses.
+    Once the noise level is known (after a first fit), a direction must also exceed the noise:
+    one whose singular value is below it would be determined no better than its nominal
+    uncertainty.
 Base set
     A QR factorisation with column pivoting of the scaled Jacobian orders the parameters by how
     much new information each adds; the first ``rank`` form the base set, the rest are held at
@@ -148,6 +151,7 @@ def analyze_jacobian(
     scales: NDArray[np.float64],
     n_poses: int,
     rank_tol: float = RANK_TOL,
+    noise_floor: float = 0.0,
 ) -> IdentifiabilityReport:
     """Identifiability of the parameters of a (whitened) identification Jacobian.
 
@@ -160,6 +164,10 @@ def analyze_jacobian(
         Nominal uncertainty of each parameter (SI).
     n_poses : int
     rank_tol : float
+    noise_floor : float
+        Absolute singular-value floor, m per nominal uncertainty: with the residual noise level
+        here, a direction whose singular value is below it would be determined no better than
+        its nominal uncertainty (standard error above one scale unit).
 
     Returns
     -------
@@ -171,7 +179,7 @@ def analyze_jacobian(
     if not np.all(np.isfinite(As)):
         raise ValueError("Jacobian has non-finite entries")
     s = np.linalg.svd(As, compute_uv=False) if k else np.zeros(0)
-    rank = int(np.sum(s > rank_tol * s[0])) if s.size and s[0] > 0 else 0
+    rank = int(np.sum(s > max(rank_tol * s[0], noise_floor))) if s.size and s[0] > 0 else 0
     if rank == k:
         base_idx, lost_idx = list(range(k)), []
     else:

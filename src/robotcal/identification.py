@@ -25,7 +25,13 @@ flags the poses above the 99.9 % point (4.03 for positions), whatever the loss.
 
 Before solving, :func:`robotcal.identifiability.analyze_jacobian` checks what the poses can
 determine. By default the identifiable base set is solved for and the rest held at nominal,
-with a warning; ``unidentifiable="error"`` raises instead.
+with a warning; ``unidentifiable="error"`` raises instead. Nominal values can sit at special
+points (a tool point on a wrist axis) where a parameter has no first-order effect; so when
+parameters were held, identifiability is judged again at the solution and the fit repeated
+with the larger base set (at most three rounds). There a direction joins only if the data
+determine it better than its nominal uncertainty: its singular value must exceed the noise
+level estimated from the residuals. Noise-free data thus recover every parameter that the
+as-built arm makes visible, and noisy data do not chase the ones below the noise.
 """
 
 from __future__ import annotations
@@ -126,7 +132,8 @@ class IdentificationResult:
         the residuals, or the one given.
     noise_sigma_source : {'estimated', 'given'}
     identifiability : IdentifiabilityReport
-        The analysis done before solving (on the parameters asked for).
+        The analysis of the parameters asked for, at the start and, when parameters were held,
+        again at the solution (the last one that decided the base set).
     unidentifiable : list of str
         Parameters asked for but held at nominal.
     weights : ndarray, shape (N,)
@@ -421,23 +428,37 @@ def identify(
     r, rw, A = problem.residuals(phi, asked)
     report = analyze_jacobian(A.reshape(m_eq, -1), asked_names, all_scales[asked], N, rank_tol)
     warnings: list[str] = []
-    if report.unidentifiable:
-        if unidentifiable == "error":
+    if report.unidentifiable and unidentifiable == "error":
             raise IdentifiabilityError(
                 f"these poses determine only {report.rank} of the {len(asked)} parameters; not identifiable: "
                 f"{', '.join(report.unidentifiable)} (they are linear combinations of the others; choose other "
                 "poses or fewer parameters)"
             )
-        warnings.append(report.describe())
-    idx = [model.parameter_index(n) for n in report.base]
+    # Nominal values often sit at special points (axes through the tool point, zero offsets)
+    # where a parameter has no first-order effect that it has at the as-built values. So the
+    # base set is judged again at the solution, and the fit repeated while it grows.
+    history: list[Iteration] = []
+    for _round in range(3):
+        idx = [model.parameter_index(n) for n in report.base]
+        r, rw, A = problem.residuals(phi, idx)
+        state = _solve(problem, phi, idx, all_scales[idx], r, rw, A, method=method, loss=loss, loss_scale=loss_scale,
+                       xtol=xtol, ftol=ftol, max_iterations=max_iterations, rank_tol=rank_tol)
+        history += state.history
+        phi = state.phi
+        if not report.unidentifiable or state.status in ("diverged", "singular"):
+            break
+        _, _, A_all = problem.residuals(phi, asked)
+        dof_now = m_eq - len(idx)
+        noise_now = float(np.sqrt(np.sum(state.w[:, None] * state.rw**2) / dof_now)) if dof_now > 0 else 0.0
+        again = analyze_jacobian(A_all.reshape(m_eq, -1), asked_names, all_scales[asked], N, rank_tol,
+                                 noise_floor=noise_now)
+        if again.rank <= report.rank:
+            break
+        report = again
+    state.history = history
     k = len(idx)
     scales = all_scales[idx]
-    if idx != asked:
-        r, rw, A = problem.residuals(phi, idx)
-
-    state = _solve(problem, phi, idx, scales, r, rw, A, method=method, loss=loss, loss_scale=loss_scale,
-                   xtol=xtol, ftol=ftol, max_iterations=max_iterations, rank_tol=rank_tol)
-    phi, r, rw, A, w = state.phi, state.r, state.rw, state.A, state.w
+    r, rw, A, w = state.r, state.rw, state.A, state.w
 
     # Uncertainty of the base set at the solution.
     sw = np.sqrt(w)[:, None]
@@ -467,6 +488,8 @@ def identify(
     scores = np.linalg.norm(rw, axis=1) / scale_now if scale_now > 0 else np.zeros(N)
     flags = scores > _chi(0.999, dim)
 
+    if report.unidentifiable:
+        warnings.append(report.describe())
     if cond > COND_WARN:
         warnings.append(
             f"the poses determine the parameters poorly (condition number {cond:.0f} > {COND_WARN:.0f}): "
