@@ -27,6 +27,7 @@ test: $(VENV)/.installed-test
 bench: $(VENV)/.installed
 	$(BIN)/python bench/run.py
 	$(BIN)/python bench/noise_study.py
+	$(BIN)/python bench/robust_study.py
 
 clean:
 	rm -rf $(VENV) results build *.egg-info src/*.egg-info

@@ -64,3 +64,38 @@ def chain(request: pytest.FixtureRequest) -> RobotModel:
     model = random_model(np.random.default_rng(1234), 6, conv, prism, par)
     assert sum(j.beta is not None for j in model.joints) == len(par)
     return model
+
+
+def perturbed(model: RobotModel, rng: np.random.Generator, length: float = 1e-3, angle: float = 1e-3,
+              names: list[str] | None = None) -> RobotModel:
+    """An as-built robot: small random errors in every parameter (or only in ``names``)."""
+    return model.with_parameters(perturbed_vector(model, rng, length, angle, names))
+
+
+def perturbed_vector(model: RobotModel, rng: np.random.Generator, length: float = 1e-3, angle: float = 1e-3,
+                     names: list[str] | None = None) -> np.ndarray:
+    """The as-built parameter vector of :func:`perturbed`, in ``model``'s parameterisation (SI)."""
+    phi = model.parameters.copy()
+    units = np.array(model.parameter_units)
+    noise = np.where(units == "m", rng.normal(0, length, phi.size), rng.normal(0, angle, phi.size))
+    if names is not None:
+        mask = np.zeros(phi.size, dtype=bool)
+        mask[[model.parameter_index(n) for n in names]] = True
+        noise = np.where(mask, noise, 0.0)
+    return phi + noise
+
+
+def measure(truth: RobotModel, q: np.ndarray, sigma: float = 0.0, seed: int = 0, orientation: bool = False):
+    """Exact tool positions (and orientations) of ``truth`` at ``q``, plus seeded noise."""
+    from robotcal import Measurements, forward_kinematics
+
+    T = forward_kinematics(truth, q)
+    m = Measurements(q, T[:, :3, 3], orientation=T[:, :3, :3] if orientation else None)
+    return m.with_noise(sigma, seed=seed) if sigma else m
+
+
+def base_set(model: RobotModel, q: np.ndarray, spec: str = "all") -> list[str]:
+    """The identifiable base set of ``spec`` over poses ``q`` (position data), noise-free."""
+    from robotcal import identify
+
+    return identify(model, measure(model, q), spec).names

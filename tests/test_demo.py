@@ -35,6 +35,8 @@ def test_noise_free_demo_recovers_the_as_built_arm(clean):
     assert v["rms_before_mm"] > 1.0
     assert v["trajectories"]["paper"]["rms_after_mm"] < 0.001
     assert v["trajectories"]["paper"]["rms_before_mm"] > 1.0
+    # noise-free runs still compare pose sets, at 0.05 mm
+    assert s["pose_design"]["noise_mm"] == 0.05
     assert s["poses"]["count"] == 14 and min(s["poses"]["sigma_min_m_per_rad"]) >= 0.05
     assert len(s["singular_values"]) == 7
     # the servos lag: the measured angles are the simulator's state, not the commands
@@ -70,6 +72,17 @@ def test_noisy_demo_is_honest_and_reproducible(tmp_path):
     assert np.all(np.abs(errs) < 4 * stds)
     # the paper's poses are badly conditioned and the summary says so
     assert s["condition_number"] > 100 and any("poorly" in w for w in s["warnings"])
+    # beyond the paper: its 14 sine poses against 14 designed poses at the same noise
+    pdz = s["pose_design"]
+    assert pdz["noise_mm"] == 0.05
+    for key in ("paper_poses", "designed_poses"):
+        assert {"param_rms_error_mm", "holdout_rms_mm", "condition_number", "O1"} <= set(pdz[key])
+        assert pdz[key]["poses"] == 14
+    assert pdz["designed_poses"]["param_rms_error_mm"] * 10 <= pdz["paper_poses"]["param_rms_error_mm"]
+    assert pdz["designed_poses"]["holdout_rms_mm"] < pdz["paper_poses"]["holdout_rms_mm"]
+    assert pdz["designed_poses"]["condition_number"] < 10 < pdz["paper_poses"]["condition_number"]
+    assert pdz["designed_poses"]["O1"] > pdz["paper_poses"]["O1"]
+    assert (a / "accuracy_map.png").stat().st_size > 10_000
     c = tmp_path / "c"
     assert main(["demo", "--out", str(c), "--noise-mm", "0.05", "--seed", "1", "--quiet"]) == 0
     assert (c / "identified.json").read_bytes() != (a / "identified.json").read_bytes()
