@@ -151,9 +151,8 @@ def run_paper_demo(
     models = {"design": design, "identified": calibrated}
     comparisons = {"paper": compare("paper", models, measured)}
     heldout_traj = heldout_trajectory(n)
-    heldout = simulator.run(heldout_traj, DURATION_S, SAMPLE_DT_S)
-    if sigma > 0:
-        heldout = heldout.with_noise(sigma, seed=noise_seeds[1])
+    heldout_clean = simulator.run(heldout_traj, DURATION_S, SAMPLE_DT_S)
+    heldout = heldout_clean.with_noise(sigma, seed=noise_seeds[1]) if sigma > 0 else heldout_clean
     comparisons["heldout"] = compare("heldout", models, heldout)
     predicted = {key: predicted_model_rms(design, result, comp.data.q) for key, comp in comparisons.items()}
 
@@ -167,8 +166,7 @@ def run_paper_demo(
     say("designing poses and comparing them with the paper's")
     cmp_noise = noise_mm if noise_mm > 0 else COMPARISON_NOISE_MM
     comparison, results = _pose_design_comparison(
-        design, simulator, recorded, picks, comparisons["heldout"].data if sigma == 0 else None, heldout,
-        parameters, n_poses, cmp_noise, noise_seeds[3], strict,
+        design, simulator, recorded, picks, heldout_clean, parameters, n_poses, cmp_noise, noise_seeds[3], strict
     )
     summary["pose_design"] = comparison
 
@@ -260,8 +258,7 @@ def _pose_design_comparison(
     simulator: Simulator,
     recorded: Measurements,
     picks: np.ndarray,
-    heldout_clean: Measurements | None,
-    heldout_measured: Measurements,
+    heldout_clean: Measurements,
     parameters: str,
     n_poses: int,
     noise_mm: float,
@@ -271,7 +268,7 @@ def _pose_design_comparison(
     """Identify from the paper's poses and from designed poses at the same noise; compare."""
     sigma = noise_mm * 1e-3
     s_paper, s_designed, s_heldout, s_candidates = seed.spawn(4)
-    heldout = heldout_measured if heldout_clean is None else heldout_clean.with_noise(sigma, seed=s_heldout)
+    heldout = heldout_clean.with_noise(sigma, seed=s_heldout)
     cand_seed = int(s_candidates.generate_state(1)[0])
     pool = candidate_poses(design, N_CANDIDATES, seed=cand_seed)
     plan = design_poses(design, pool, n_poses, parameters, criterion="O1")

@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -443,7 +443,7 @@ def identify(
         r, rw, A = problem.residuals(phi, idx)
         state = _solve(problem, phi, idx, all_scales[idx], r, rw, A, method=method, loss=loss, loss_scale=loss_scale,
                        xtol=xtol, ftol=ftol, max_iterations=max_iterations, rank_tol=rank_tol)
-        history += state.history
+        history += [replace(h, iteration=len(history) + i + 1) for i, h in enumerate(state.history)]
         phi = state.phi
         if not report.unidentifiable or state.status in ("diverged", "singular"):
             break

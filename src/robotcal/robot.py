@@ -301,7 +301,8 @@ class RobotModel:
         for (i, f), v in zip(self._layout, vec):
             if i >= 0:
                 changes[i][f] = float(v)
-        joints = tuple(replace(j, **c) for j, c in zip(self.joints, changes))
+        # the layout must not change: keep each row's Hayati decision, whatever its new twist
+        joints = tuple(replace(j, hayati=j.beta is not None, **c) for j, c in zip(self.joints, changes))
         P = len(vec)
         base = self.base @ _correction(vec[P - 12 : P - 6])
         tool = self.tool @ _correction(vec[P - 6 :])

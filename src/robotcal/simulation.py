@@ -145,7 +145,6 @@ def build_spec(model: RobotModel, *, timestep: float = 1e-3, servo: ServoSetting
     spec.option.gravity = [0.0, 0.0, -9.81 if gravity else 0.0]
 
     parent = spec.worldbody.add_body(name="base", pos=model.base[:3, 3], quat=_quat(model.base[:3, :3]))
-    prev_origin = np.zeros(3)
     for i, j in enumerate(model.joints, start=1):
         A0 = _row_at_zero(j)
         R0, p0 = A0[:3, :3], A0[:3, 3]
@@ -177,8 +176,6 @@ def build_spec(model: RobotModel, *, timestep: float = 1e-3, servo: ServoSetting
         act = spec.add_actuator(name=f"servo_{j.name}", target=j.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
         act.set_to_position(kp=servo.kp, dampratio=servo.dampratio)
         parent = body
-        prev_origin = p0
-    del prev_origin
     parent.add_site(name="tool", pos=model.tool[:3, 3], quat=_quat(model.tool[:3, :3]), size=[0.01, 0, 0])
     return spec
 

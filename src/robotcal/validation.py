@@ -10,9 +10,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robotcal.identification import IdentificationResult
-from robotcal.kinematics import forward_kinematics, parameter_jacobian
+from robotcal.kinematics import forward_kinematics
 from robotcal.measurements import Measurements
 from robotcal.robot import RobotModel
+from robotcal.uncertainty import position_std
 
 
 @dataclass(frozen=True)
@@ -87,11 +88,8 @@ def compare(name: str, models: Mapping[str, RobotModel], data: Measurements) -> 
 def predicted_model_rms(model: RobotModel, result: IdentificationResult, q: NDArray[np.float64]) -> float:
     """RMS tool-position error expected from the parameters' uncertainty alone, m.
 
-    The square root of the mean over poses of ``trace(J_i C J_i^T)``, with ``C`` the
-    identification covariance and ``J_i`` the position Jacobian (3 x k) at pose i of ``q``
-    (N, n). Measurement noise in validation data adds ``sqrt(3) sigma`` on top.
+    The root of the mean over the poses of ``q`` (N, n) of the predicted position variance
+    (see :func:`robotcal.uncertainty.position_std`). Measurement noise in validation data adds
+    ``sqrt(3) sigma`` on top.
     """
-    idx = [model.parameter_index(n) for n in result.names]
-    _, J = parameter_jacobian(model, q, result.parameters)
-    Jp = J[:, :3, idx]
-    return float(np.sqrt(np.mean(np.einsum("nij,jk,nik->n", Jp, result.covariance, Jp))))
+    return float(np.sqrt(np.mean(position_std(model, result, q) ** 2)))
