@@ -193,3 +193,13 @@ def test_hayati_rows_are_chosen_for_parallel_axes():
     assert "beta2" in s.parameter_names and "beta6" not in s.parameter_names
     off = chain("dh", [np.pi / 2, 0.0, 0.0], hayati=False)
     assert all(j.beta is None for j in off.joints)
+
+
+def test_with_parameters_keeps_the_parameter_layout():
+    """A twist moving across the Hayati threshold must not add or drop a beta."""
+    from robotcal.robot import Joint, RobotModel
+
+    m = RobotModel("h", tuple(Joint(f"j{i}", 0.0, 0.1, 0.2, a) for i, a in enumerate([0.3, 0.05, 0.0])))
+    assert [j.beta is not None for j in m.joints] == [False, False, True]
+    moved = m.with_parameters({"alpha2": 0.01, "alpha3": 0.2})
+    assert moved.parameter_names == m.parameter_names
