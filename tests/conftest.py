@@ -14,6 +14,40 @@ from robotcal.transforms import xyz_rpy_to_matrix
 def random_model(
     rng: np.random.Generator, n: int = 6, convention: str = "mdh", prismatic: tuple[int, ...] = (), parallel: tuple[int, ...] = ()
 ) -> RobotModel:
+    if convention == "urdf":
+        return random_urdf_model(rng, n, prismatic)
+    return _random_dh_model(rng, n, convention, prismatic, parallel)
+
+
+def random_urdf_model(rng: np.random.Generator, n: int = 6, prismatic: tuple[int, ...] = ()) -> RobotModel:
+    """URDF/MJCF-style joints: random origins, axes not along z, axes off the frame origin."""
+    joints = []
+    for i in range(n):
+        axis = rng.normal(size=3)
+        joints.append(
+            Joint(
+                name=f"u{i + 1}",
+                theta=rng.uniform(-1, 1),
+                d=rng.uniform(-0.1, 0.1),
+                a=0.0,
+                alpha=0.0,
+                type="prismatic" if i in prismatic else "revolute",
+                convention="urdf",
+                limits=(-0.5, 0.5) if i in prismatic else (-np.pi, np.pi),
+                origin=tuple(xyz_rpy_to_matrix(rng.uniform(-0.3, 0.3, 3), rng.uniform(-1, 1, 3)).ravel()),
+                axis=tuple(axis / np.linalg.norm(axis)),
+                axis_point=tuple(rng.uniform(-0.05, 0.05, 3)),
+                inertial=Inertial(1.0, tuple(rng.uniform(-0.05, 0.05, 3)), (0.02, 0.03, 0.025, 0.001, -0.002, 0.0005)),
+            )
+        )
+    base = xyz_rpy_to_matrix(rng.uniform(-0.5, 0.5, 3), rng.uniform(-1, 1, 3))
+    tool = xyz_rpy_to_matrix(rng.uniform(-0.1, 0.1, 3), rng.uniform(-1, 1, 3))
+    return RobotModel(name="random-urdf", joints=tuple(joints), base=base, tool=tool)
+
+
+def _random_dh_model(
+    rng: np.random.Generator, n: int, convention: str, prismatic: tuple[int, ...], parallel: tuple[int, ...]
+) -> RobotModel:
     """A chain with non-zero theta, d, a, alpha everywhere, a random base and tool.
 
     Rows in ``parallel`` (0-based) join nearly parallel axes and become Hayati rows with a
@@ -50,6 +84,8 @@ CASES = [
     ("dh", (0, 3), ()),
     ("mdh", (), (2, 3)),  # Hayati rows
     ("dh", (4,), (1, 2)),
+    ("urdf", (), ()),
+    ("urdf", (2,), ()),
 ]
 
 

@@ -112,7 +112,7 @@ def test_units_are_converted_at_the_edge(tmp_path):
 
 
 def test_yaml_round_trip(tmp_path):
-    for conv in ("mdh", "dh"):
+    for conv in ("mdh", "dh", "urdf"):
         model = random_model(np.random.default_rng(8), 5, conv, (2,))
         save_model(model, tmp_path / f"{conv}.yaml")
         back = load_model(tmp_path / f"{conv}.yaml")

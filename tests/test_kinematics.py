@@ -50,7 +50,17 @@ def per_pose_fk(model, q):
         for j, qi in zip(model.joints, qk):
             theta = j.theta + (qi if j.revolute else 0.0)
             d = j.d + (0.0 if j.revolute else qi)
-            if j.beta is None:
+            if j.convention == "urdf":  # origin, then rotation about / translation along the axis line
+                a, p = np.array(j.axis), np.array(j.axis_point)
+                M = np.eye(4)
+                if j.revolute:
+                    K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+                    M[:3, :3] = np.eye(3) + np.sin(theta) * K + (1 - np.cos(theta)) * K @ K
+                    M[:3, 3] = p - M[:3, :3] @ p
+                else:
+                    M[:3, 3] = a * d
+                T = T @ j.origin_matrix @ M
+            elif j.beta is None:
                 T = T @ (eq4 if j.convention == "mdh" else standard_dh)(theta, d, j.a, j.alpha)
             elif j.convention == "mdh":  # RotX(alpha) TransX(a) RotY(beta) RotZ(theta) TransZ(d)
                 T = T @ eq4(0.0, 0.0, j.a, j.alpha) @ roty(j.beta) @ eq4(theta, d, 0.0, 0.0)

@@ -20,13 +20,15 @@ def _q(model, rng, N):
 
 @pytest.mark.parametrize(
     "convention,prismatic,parallel",
-    [("mdh", (), ()), ("dh", (), ()), ("mdh", (2,), ()), ("dh", (1, 4), ()), ("mdh", (), (2, 3)), ("dh", (0,), (1, 2))],
+    [("mdh", (), ()), ("dh", (), ()), ("mdh", (2,), ()), ("dh", (1, 4), ()), ("mdh", (), (2, 3)), ("dh", (0,), (1, 2)),
+     ("urdf", (), ()), ("urdf", (1, 3), ())],
 )
 def test_mujoco_frames_equal_forward_kinematics(convention, prismatic, parallel):
     """1000 random configurations: tool site and every link frame to 1e-12 m and 1e-12 rad."""
     rng = np.random.default_rng(2024)
     model = random_model(rng, 6, convention, prismatic, parallel)
-    assert all(abs(j.a) > 0 and abs(j.alpha) > 0 and abs(j.theta) > 0 for j in model.joints)
+    if convention != "urdf":
+        assert all(abs(j.a) > 0 and abs(j.alpha) > 0 and abs(j.theta) > 0 for j in model.joints)
     sim = Simulator(model)
     q = _q(model, rng, 1000)
     tool, links = sim.frames_at(q)

@@ -32,6 +32,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from robotcal.errors import DataError, ParameterError
 from robotcal.robot import RobotModel
+from robotcal.transforms import align_z
 
 ROT_X, ROT_Y, ROT_Z, TRANS_X, TRANS_Y, TRANS_Z, FIXED = range(7)
 # Columns mixed by a rotation about x, y, z: R @ Rot_k(c, s) updates (a, b) to (c a + s b, c b - s a).
@@ -78,7 +79,19 @@ def _compile(model: RobotModel) -> _Chain:
         jr = i if j.revolute else -1
         jp = -1 if j.revolute else i
         beta = [_Motion(ROT_Y, k["beta"])] if "beta" in k else []
-        if j.convention == "mdh":
+        if j.convention == "urdf":
+            # origin, its corrections, then the joint motion about/along the axis through axis_point
+            Ra = align_z(j.axis)
+            p = np.array(j.axis_point)
+            pre, post = np.eye(4), np.eye(4)
+            pre[:3, :3], pre[:3, 3] = Ra, p
+            post[:3, :3], post[:3, 3] = Ra.T, -Ra.T @ p
+            off = k[j.offset_field]
+            row = [_Motion(FIXED, fixed=j.origin_matrix)]
+            row += [_Motion(kind, k[f]) for kind, f in zip((TRANS_X, TRANS_Y, TRANS_Z), ("x", "y", "z"))]
+            row += [_Motion(ROT_Z, k["rz"]), _Motion(ROT_Y, k["ry"]), _Motion(ROT_X, k["rx"])]
+            row += [_Motion(FIXED, fixed=pre), _Motion(ROT_Z if j.revolute else TRANS_Z, off, i), _Motion(FIXED, fixed=post)]
+        elif j.convention == "mdh":
             row = [_Motion(ROT_X, k["alpha"]), _Motion(TRANS_X, k["a"]), *beta,
                    _Motion(ROT_Z, k["theta"], jr), _Motion(TRANS_Z, k["d"], jp)]
         else:

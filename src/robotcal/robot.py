@@ -48,14 +48,17 @@ from numpy.typing import ArrayLike, NDArray
 from robotcal.errors import ModelError, ParameterError
 from robotcal.transforms import matrix_to_rpy, rot_x, rot_y, rot_z, xyz_rpy_to_matrix
 
-CONVENTIONS = ("mdh", "dh")
-"""Joint conventions: ``mdh`` (modified, Craig: RotX(alpha) TransX(a) RotZ(theta) TransZ(d)) and
-``dh`` (standard: RotZ(theta) TransZ(d) TransX(a) RotX(alpha))."""
+CONVENTIONS = ("mdh", "dh", "urdf")
+"""Joint conventions: ``mdh`` (modified, Craig: RotX(alpha) TransX(a) RotZ(theta) TransZ(d)),
+``dh`` (standard: RotZ(theta) TransZ(d) TransX(a) RotX(alpha)) and ``urdf`` (a fixed origin
+transform, then a rotation about or a translation along an arbitrary axis, as URDF and MJCF
+describe joints)."""
 
 JOINT_TYPES = ("revolute", "prismatic")
 JOINT_FIELDS = ("theta", "d", "a", "alpha")
 HAYATI_FIELDS = JOINT_FIELDS + ("beta",)
 FRAME_FIELDS = ("x", "y", "z", "rx", "ry", "rz")
+"""Corrections of a frame (base, tool, or a urdf joint's origin): Trans(x, y, z) Rz Ry Rx."""
 
 HAYATI_THRESHOLD = math.radians(2.0)
 """A row whose twist is within this angle of 0 or pi connects (nearly) parallel axes."""
@@ -130,10 +133,28 @@ class Joint:
     inertial: Inertial | None = None
     beta: float | None = None
     hayati: bool | None = None
+    origin: tuple[float, ...] | None = None
+    axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
+    axis_point: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         for f in JOINT_FIELDS:
             object.__setattr__(self, f, float(getattr(self, f)))
+        if self.convention == "urdf":
+            if self.origin is None:
+                raise ModelError(f"joint {self.name!r}: a urdf joint needs an origin transform")
+            T = np.asarray(self.origin, dtype=float).reshape(4, 4)
+            if not np.all(np.isfinite(T)) or np.abs(T[:3, :3].T @ T[:3, :3] - np.eye(3)).max() > 1e-9:
+                raise ModelError(f"joint {self.name!r}: origin is not a finite rigid transform")
+            object.__setattr__(self, "origin", tuple(float(v) for v in T.ravel()))
+            a = np.asarray(self.axis, dtype=float)
+            if a.shape != (3,) or not np.all(np.isfinite(a)) or np.linalg.norm(a) < 1e-9:
+                raise ModelError(f"joint {self.name!r}: axis must be a non-zero 3-vector, got {self.axis!r}")
+            object.__setattr__(self, "axis", tuple(float(v) for v in a / np.linalg.norm(a)))
+            object.__setattr__(self, "axis_point", tuple(float(v) for v in self.axis_point))
+            if self.beta is not None:
+                raise ModelError(f"joint {self.name!r}: beta belongs to DH rows, not urdf joints")
+            object.__setattr__(self, "hayati", False)
         if self.beta is not None:
             if self.hayati is False:
                 raise ModelError(f"joint {self.name!r}: beta is given but hayati is false")
@@ -149,8 +170,23 @@ class Joint:
 
     @property
     def fields(self) -> tuple[str, ...]:
-        """Kinematic parameter fields of this row: theta, d, a, alpha and, for Hayati, beta."""
+        """Kinematic parameter fields of this row.
+
+        theta, d, a, alpha (and beta on a Hayati row) for DH rows; the joint offset (theta or d)
+        and the origin corrections x, y, z, rx, ry, rz for urdf joints.
+        """
+        if self.convention == "urdf":
+            return (self.offset_field,) + FRAME_FIELDS
         return HAYATI_FIELDS if self.beta is not None else JOINT_FIELDS
+
+    def value(self, field: str) -> float:
+        """Nominal value of a parameter field (origin corrections are 0 in a description)."""
+        return 0.0 if field in FRAME_FIELDS else float(getattr(self, field))
+
+    @property
+    def origin_matrix(self) -> NDArray[np.float64]:
+        """Origin of a urdf joint, shape (4, 4); identity for DH rows."""
+        return np.eye(4) if self.origin is None else np.array(self.origin).reshape(4, 4)
 
     @property
     def offset_field(self) -> str:
@@ -268,7 +304,7 @@ class RobotModel:
     @property
     def parameters(self) -> NDArray[np.float64]:
         """Nominal parameter vector, shape (P,), SI units (base and tool corrections are 0)."""
-        return np.array([getattr(self.joints[i], f) if i >= 0 else 0.0 for i, f in self._layout], dtype=float)
+        return np.array([self.joints[i].value(f) if i >= 0 else 0.0 for i, f in self._layout], dtype=float)
 
     def with_parameters(self, values: ArrayLike | Mapping[str, float]) -> "RobotModel":
         """A new model whose kinematics are those of the parameter vector ``values``.
@@ -297,12 +333,21 @@ class RobotModel:
         if not np.all(np.isfinite(vec)):
             bad = [self.parameter_names[i] for i in np.flatnonzero(~np.isfinite(vec))]
             raise ParameterError(f"non-finite parameter values: {', '.join(bad)}")
-        changes: list[dict[str, float]] = [{} for _ in self.joints]
+        changes: list[dict[str, Any]] = [{} for _ in self.joints]
+        corrections = [np.zeros(6) for _ in self.joints]
         for (i, f), v in zip(self._layout, vec):
-            if i >= 0:
+            if i >= 0 and f in FRAME_FIELDS:
+                corrections[i][FRAME_FIELDS.index(f)] = float(v)
+            elif i >= 0:
                 changes[i][f] = float(v)
+        for j, c, corr in zip(self.joints, changes, corrections):
+            if j.convention == "urdf":  # fold origin corrections into the origin
+                c["origin"] = tuple((j.origin_matrix @ _correction(corr)).ravel())
         # the layout must not change: keep each row's Hayati decision, whatever its new twist
-        joints = tuple(replace(j, hayati=j.beta is not None, **c) for j, c in zip(self.joints, changes))
+        joints = tuple(
+            replace(j, **c) if j.convention == "urdf" else replace(j, hayati=j.beta is not None, **c)
+            for j, c in zip(self.joints, changes)
+        )
         P = len(vec)
         base = self.base @ _correction(vec[P - 12 : P - 6])
         tool = self.tool @ _correction(vec[P - 6 :])
@@ -333,7 +378,7 @@ def _check_model(model: RobotModel) -> None:
                 f"{where}: joint {i} ({j.name}): unknown convention {j.convention!r}; use one of {CONVENTIONS}"
             )
         for f in j.fields:
-            if not math.isfinite(getattr(j, f)):
+            if not math.isfinite(j.value(f)):
                 raise ModelError(f"{where}: joint {i} ({j.name}): {f} is not finite")
         lo, hi = j.limits
         if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
@@ -437,7 +482,7 @@ def _parse(doc: Any, source: str) -> tuple[RobotModel, dict[str, float]]:
         where = f"joints[{i}]"
         if not isinstance(jd, Mapping):
             raise r.fail(where, f"expected a mapping, got {jd!r}")
-        jknown = {"name", "type", "convention", *HAYATI_FIELDS, "hayati", "limits", "inertial"}
+        jknown = {"name", "type", "convention", *HAYATI_FIELDS, "hayati", "limits", "inertial", "origin", "axis", "axis_point"}
         junknown = sorted(set(jd) - jknown)
         if junknown:
             raise r.fail(where, f"unknown field(s) {', '.join(map(str, junknown))}")
@@ -446,7 +491,22 @@ def _parse(doc: Any, source: str) -> tuple[RobotModel, dict[str, float]]:
         jname = jd.get("name", f"joint{i}")
         if not isinstance(jname, str) or not jname:
             raise r.fail(f"{where}.name", f"expected a non-empty string, got {jname!r}")
-        values = {f: r.number(jd, f, where) for f in JOINT_FIELDS}
+        urdf_row = conv == "urdf"
+        values = {f: r.number(jd, f, where, default=0.0 if urdf_row else None) for f in JOINT_FIELDS}
+        origin = axis = axis_point = None
+        if urdf_row:
+            od = jd.get("origin")
+            if not isinstance(od, Mapping):
+                raise r.fail(where, "a urdf joint needs 'origin: {xyz: [...], rpy: [...]}'")
+            oxyz = np.array(r.vector(od, "xyz", f"{where}.origin", 3, default=(0, 0, 0))) * L
+            orpy = np.array(r.vector(od, "rpy", f"{where}.origin", 3, default=(0, 0, 0))) * A
+            origin = tuple(xyz_rpy_to_matrix(oxyz, orpy).ravel())
+            axis = tuple(r.vector(jd, "axis", where, 3))
+            if np.linalg.norm(axis) < 1e-9:
+                raise r.fail(f"{where}.axis", "must not be zero")
+            axis_point = tuple(v * L for v in r.vector(jd, "axis_point", where, 3, default=(0, 0, 0)))
+        elif any(k in jd for k in ("origin", "axis", "axis_point")):
+            raise r.fail(where, "origin, axis and axis_point belong to urdf joints (convention: urdf)")
         beta = r.number(jd, "beta", where) * A if "beta" in jd else None
         hayati = jd.get("hayati")
         if hayati is not None and not isinstance(hayati, bool):
@@ -484,6 +544,9 @@ def _parse(doc: Any, source: str) -> tuple[RobotModel, dict[str, float]]:
                 inertial=inertial,
                 beta=beta,
                 hayati=hayati,
+                origin=origin,
+                axis=axis if axis is not None else (0.0, 0.0, 1.0),
+                axis_point=axis_point if axis_point is not None else (0.0, 0.0, 0.0),
             )
         )
 
@@ -571,16 +634,13 @@ def model_to_dict(model: RobotModel) -> dict[str, Any]:
     joints = []
     for j in model.joints:
         q_scale = deg if j.revolute else 1.0
-        jd: dict[str, Any] = {
-            "name": j.name,
-            "type": j.type,
-            "convention": j.convention,
-            "theta": j.theta * deg,
-            "d": j.d,
-            "a": j.a,
-            "alpha": j.alpha * deg,
-            "limits": [j.limits[0] * q_scale, j.limits[1] * q_scale],
-        }
+        jd: dict[str, Any] = {"name": j.name, "type": j.type, "convention": j.convention}
+        if j.convention == "urdf":
+            jd.update(origin=frame(j.origin_matrix), axis=list(j.axis), axis_point=list(j.axis_point))
+            jd["theta" if j.revolute else "d"] = j.theta * deg if j.revolute else j.d
+        else:
+            jd.update(theta=j.theta * deg, d=j.d, a=j.a, alpha=j.alpha * deg)
+        jd["limits"] = [j.limits[0] * q_scale, j.limits[1] * q_scale]
         if j.beta is not None:
             jd["beta"] = j.beta * deg
         elif j.hayati is False:

@@ -25,7 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 from robotcal.errors import DataError, SimulationError
 from robotcal.measurements import Measurements
 from robotcal.robot import Inertial, RobotModel
-from robotcal.transforms import rot_x, rot_y, rot_z
+from robotcal.transforms import axis_angle_matrix, rot_x, rot_y, rot_z
 
 _DEFAULT_INERTIAL = Inertial(0.1, (0.0, 0.0, 0.0), (1e-4, 1e-4, 1e-4, 0.0, 0.0, 0.0))
 
@@ -99,6 +99,15 @@ class ServoSettings:
 def _row_at_zero(j: Any) -> NDArray[np.float64]:
     """Constant transform of a joint row with joint value 0, shape (4, 4)."""
     T = np.eye(4)
+    if j.convention == "urdf":  # origin, then the joint offset about/along the axis through axis_point
+        p = np.array(j.axis_point)
+        M = np.eye(4)
+        if j.revolute:
+            M[:3, :3] = axis_angle_matrix(j.axis, j.theta)
+            M[:3, 3] = p - M[:3, :3] @ p
+        else:
+            M[:3, 3] = np.array(j.axis) * j.d
+        return j.origin_matrix @ M
     Ry = rot_y(j.beta) if j.beta is not None else np.eye(3)
     if j.convention == "mdh":
         R = rot_x(j.alpha) @ Ry @ rot_z(j.theta)
@@ -154,7 +163,9 @@ def build_spec(model: RobotModel, *, timestep: float = 1e-3, servo: ServoSetting
         body.mass = inertial.mass
         body.ipos = list(inertial.com)
         body.fullinertia = list(inertial.inertia)
-        if j.convention == "mdh":
+        if j.convention == "urdf":
+            axis, jpos = np.array(j.axis), np.array(j.axis_point)
+        elif j.convention == "mdh":
             axis, jpos = np.array([0.0, 0.0, 1.0]), np.zeros(3)
         else:  # the joint moves about/along z of the previous frame, seen from this body
             axis, jpos = R0.T @ np.array([0.0, 0.0, 1.0]), -R0.T @ p0

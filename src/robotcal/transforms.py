@@ -80,3 +80,24 @@ def rotation_angle(R: ArrayLike) -> NDArray[np.float64]:
     s = 0.5 * np.linalg.norm(w, axis=-1)
     c = 0.5 * (np.trace(R, axis1=-2, axis2=-1) - 1.0)
     return np.arctan2(s, c)
+
+
+def axis_angle_matrix(axis: ArrayLike, angle: float) -> NDArray[np.float64]:
+    """Rotation (3, 3) by ``angle`` (rad) about the unit vector ``axis`` (3,) (Rodrigues)."""
+    k = np.asarray(axis, dtype=float)
+    k = k / np.linalg.norm(k)
+    K = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    return np.eye(3) + np.sin(angle) * K + (1.0 - np.cos(angle)) * (K @ K)
+
+
+def align_z(axis: ArrayLike) -> NDArray[np.float64]:
+    """A rotation (3, 3) that maps the z axis onto the unit vector ``axis`` (3,)."""
+    a = np.asarray(axis, dtype=float)
+    a = a / np.linalg.norm(a)
+    c = float(a[2])
+    if c > 1.0 - 1e-15:
+        return np.eye(3)
+    if c < -1.0 + 1e-15:
+        return rot_x(np.pi)
+    k = np.cross([0.0, 0.0, 1.0], a)
+    return axis_angle_matrix(k, np.arctan2(np.linalg.norm(k), c))
