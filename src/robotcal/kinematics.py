@@ -31,8 +31,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.errors import DataError, ParameterError
-from robotcal.robot import RobotModel
-from robotcal.transforms import align_z
+from robotcal.robot import Joint, RobotModel
+from robotcal.transforms import align_z, axis_angle_matrix, rot_x, rot_y, rot_z
 
 ROT_X, ROT_Y, ROT_Z, TRANS_X, TRANS_Y, TRANS_Z, FIXED = range(7)
 # Columns mixed by a rotation about x, y, z: R @ Rot_k(c, s) updates (a, b) to (c a + s b, c b - s a).
@@ -102,6 +102,30 @@ def _compile(model: RobotModel) -> _Chain:
     motions.append(_Motion(FIXED, fixed=np.array(model.tool)))
     motions += _frame_motions(P - 6)
     return _Chain(tuple(motions), tuple(link_ends), len(model.parameter_names), n)
+
+
+def row_at_zero(j: Joint) -> NDArray[np.float64]:
+    """Transform (4, 4) of one joint row at joint value 0 (offsets included), in the parent frame."""
+    T = np.eye(4)
+    if j.convention == "urdf":  # origin, then the joint offset about/along the axis through axis_point
+        p = np.array(j.axis_point)
+        M = np.eye(4)
+        if j.revolute:
+            M[:3, :3] = axis_angle_matrix(j.axis, j.theta)
+            M[:3, 3] = p - M[:3, :3] @ p
+        else:
+            M[:3, 3] = np.array(j.axis) * j.d
+        return j.origin_matrix @ M
+    Ry = rot_y(j.beta) if j.beta is not None else np.eye(3)
+    if j.convention == "mdh":
+        R = rot_x(j.alpha) @ Ry @ rot_z(j.theta)
+        p = np.array([j.a, 0.0, 0.0]) + rot_x(j.alpha) @ Ry @ np.array([0.0, 0.0, j.d])
+    else:
+        R = rot_z(j.theta) @ rot_x(j.alpha) @ Ry
+        p = rot_z(j.theta) @ np.array([j.a, 0.0, j.d])
+    T[:3, :3], T[:3, 3] = R, p
+    return T
+
 
 
 def _check_q(model: RobotModel, q: ArrayLike) -> tuple[NDArray[np.float64], bool]:

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from typing import Any
+from xml.sax.saxutils import quoteattr
 
 import mujoco
 import numpy as np
@@ -25,7 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from robotcal.errors import DataError, SimulationError
 from robotcal.measurements import Measurements
 from robotcal.robot import Inertial, RobotModel
-from robotcal.transforms import axis_angle_matrix, rot_x, rot_y, rot_z
+from robotcal.kinematics import row_at_zero
 
 _DEFAULT_INERTIAL = Inertial(0.1, (0.0, 0.0, 0.0), (1e-4, 1e-4, 1e-4, 0.0, 0.0, 0.0))
 
@@ -96,37 +97,22 @@ class ServoSettings:
     armature: float = 0.05
 
 
-def _row_at_zero(j: Any) -> NDArray[np.float64]:
-    """Constant transform of a joint row with joint value 0, shape (4, 4)."""
-    T = np.eye(4)
-    if j.convention == "urdf":  # origin, then the joint offset about/along the axis through axis_point
-        p = np.array(j.axis_point)
-        M = np.eye(4)
-        if j.revolute:
-            M[:3, :3] = axis_angle_matrix(j.axis, j.theta)
-            M[:3, 3] = p - M[:3, :3] @ p
-        else:
-            M[:3, 3] = np.array(j.axis) * j.d
-        return j.origin_matrix @ M
-    Ry = rot_y(j.beta) if j.beta is not None else np.eye(3)
-    if j.convention == "mdh":
-        R = rot_x(j.alpha) @ Ry @ rot_z(j.theta)
-        p = np.array([j.a, 0.0, 0.0]) + rot_x(j.alpha) @ Ry @ np.array([0.0, 0.0, j.d])
-    else:
-        R = rot_z(j.theta) @ rot_x(j.alpha) @ Ry
-        p = rot_z(j.theta) @ np.array([j.a, 0.0, j.d])
-    T[:3, :3], T[:3, 3] = R, p
-    return T
-
-
 def _quat(R: NDArray[np.float64]) -> NDArray[np.float64]:
     q = np.zeros(4)
     mujoco.mju_mat2Quat(q, np.ascontiguousarray(R).ravel())
     return q
 
 
-def build_spec(model: RobotModel, *, timestep: float = 1e-3, servo: ServoSettings = ServoSettings(), gravity: bool = True) -> mujoco.MjSpec:
-    """MuJoCo specification of ``model``: bodies in the DH frames, joints, servos, tool site.
+def _num(v: Any) -> str:
+    return " ".join(repr(float(x)) for x in np.atleast_1d(v))
+
+
+def mjcf_xml(model: RobotModel, *, timestep: float = 1e-3, servo: ServoSettings = ServoSettings(), gravity: bool = True) -> str:
+    """MJCF document of ``model``: bodies in the link frames, joints, servos and a tool site.
+
+    Numbers are written in full precision, so the document's kinematics are the model's to
+    machine precision. :func:`build_spec` parses exactly this text, so the simulator and an
+    exported file cannot differ.
 
     Parameters
     ----------
@@ -138,57 +124,59 @@ def build_spec(model: RobotModel, *, timestep: float = 1e-3, servo: ServoSetting
         Position-servo gains.
     gravity : bool
         Gravity -9.81 m/s^2 along the world z axis when True.
-
-    Returns
-    -------
-    mujoco.MjSpec
-        Body ``link{i}`` carries joint ``model.joints[i-1].name`` and servo ``servo_{name}``;
-        the site ``tool`` sits at the tool frame.
     """
-    spec = mujoco.MjSpec()
-    spec.modelname = model.name
-    spec.compiler.degree = False
-    spec.option.timestep = timestep
-    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
-    spec.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-    spec.option.gravity = [0.0, 0.0, -9.81 if gravity else 0.0]
-
-    parent = spec.worldbody.add_body(name="base", pos=model.base[:3, 3], quat=_quat(model.base[:3, :3]))
+    q = quoteattr
+    lines = [
+        f"<mujoco model={q(model.name)}>",
+        '  <compiler angle="radian" autolimits="false"/>',
+        f'  <option timestep="{_num(timestep)}" integrator="implicitfast" gravity="0 0 {-9.81 if gravity else 0.0!r}">',
+        '    <flag contact="disable"/>',
+        "  </option>",
+        "  <worldbody>",
+        f'    <body name="base" pos="{_num(model.base[:3, 3])}" quat="{_num(_quat(model.base[:3, :3]))}">',
+    ]
+    depth = 3
     for i, j in enumerate(model.joints, start=1):
-        A0 = _row_at_zero(j)
+        A0 = row_at_zero(j)
         R0, p0 = A0[:3, :3], A0[:3, 3]
-        body = parent.add_body(name=f"link{i}", pos=p0, quat=_quat(R0))
+        ind = "  " * depth
         inertial = j.inertial or _DEFAULT_INERTIAL
-        body.explicitinertial = True
-        body.mass = inertial.mass
-        body.ipos = list(inertial.com)
-        body.fullinertia = list(inertial.inertia)
         if j.convention == "urdf":
             axis, jpos = np.array(j.axis), np.array(j.axis_point)
         elif j.convention == "mdh":
             axis, jpos = np.array([0.0, 0.0, 1.0]), np.zeros(3)
         else:  # the joint moves about/along z of the previous frame, seen from this body
             axis, jpos = R0.T @ np.array([0.0, 0.0, 1.0]), -R0.T @ p0
-        jtype = mujoco.mjtJoint.mjJNT_HINGE if j.revolute else mujoco.mjtJoint.mjJNT_SLIDE
-        body.add_joint(
-            name=j.name,
-            type=jtype,
-            axis=axis,
-            pos=jpos,
-            range=list(j.limits),
-            limited=mujoco.mjtLimited.mjLIMITED_TRUE,
-            armature=servo.armature,
-        )
-        # a thin visual capsule from the parent's origin to this link's origin (no mass, no contact)
-        start = -R0.T @ p0
+        jtype = "hinge" if j.revolute else "slide"
+        lines += [
+            f'{ind}<body name="link{i}" pos="{_num(p0)}" quat="{_num(_quat(R0))}">',
+            f'{ind}  <inertial pos="{_num(inertial.com)}" mass="{_num(inertial.mass)}" fullinertia="{_num(inertial.inertia)}"/>',
+            f'{ind}  <joint name={q(j.name)} type="{jtype}" axis="{_num(axis)}" pos="{_num(jpos)}" '
+            f'range="{_num(j.limits)}" limited="true" armature="{_num(servo.armature)}"/>',
+        ]
+        start = -R0.T @ p0  # a thin visual capsule from the parent's origin (no mass, no contact)
         if np.linalg.norm(start) > 1e-6:
-            body.add_geom(type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[*start, 0.0, 0.0, 0.0], size=[0.02, 0, 0],
-                          contype=0, conaffinity=0, mass=0.0, rgba=[0.6, 0.6, 0.7, 1])
-        act = spec.add_actuator(name=f"servo_{j.name}", target=j.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
-        act.set_to_position(kp=servo.kp, dampratio=servo.dampratio)
-        parent = body
-    parent.add_site(name="tool", pos=model.tool[:3, 3], quat=_quat(model.tool[:3, :3]), size=[0.01, 0, 0])
-    return spec
+            lines.append(f'{ind}  <geom type="capsule" fromto="{_num(start)} 0 0 0" size="0.02" contype="0" '
+                         'conaffinity="0" mass="0" rgba="0.6 0.6 0.7 1"/>')
+        depth += 1
+    ind = "  " * depth
+    lines.append(f'{ind}<site name="tool" pos="{_num(model.tool[:3, 3])}" quat="{_num(_quat(model.tool[:3, :3]))}" size="0.01"/>')
+    for d in range(depth - 1, 1, -1):
+        lines.append("  " * d + "</body>")
+    lines += ["  </worldbody>", "  <actuator>"]
+    lines += [f'    <position name={q("servo_" + j.name)} joint={q(j.name)} kp="{_num(servo.kp)}" dampratio="{_num(servo.dampratio)}"/>'
+              for j in model.joints]
+    lines += ["  </actuator>", "</mujoco>"]
+    return "\n".join(lines) + "\n"
+
+
+def build_spec(model: RobotModel, *, timestep: float = 1e-3, servo: ServoSettings = ServoSettings(), gravity: bool = True) -> mujoco.MjSpec:
+    """MuJoCo specification of ``model``, parsed from :func:`mjcf_xml`.
+
+    Body ``link{i}`` carries joint ``model.joints[i-1].name`` and servo ``servo_{name}``; the
+    site ``tool`` sits at the tool frame.
+    """
+    return mujoco.MjSpec.from_string(mjcf_xml(model, timestep=timestep, servo=servo, gravity=gravity))
 
 
 class Simulator:
