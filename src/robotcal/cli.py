@@ -139,6 +139,259 @@ def _cmd_poses(args: argparse.Namespace, out: Console) -> int:
     return EXIT_OK
 
 
+def _floats(text: str | None, n: int, what: str) -> np.ndarray | None:
+    from robotcal.errors import DataError
+
+    if text is None:
+        return None
+    try:
+        vals = np.array([float(v) for v in text.split(",")])
+    except ValueError:
+        raise DataError(f"{what}: expected {n} comma-separated numbers, got {text!r}") from None
+    if vals.shape != (n,) or not np.all(np.isfinite(vals)):
+        raise DataError(f"{what}: expected {n} comma-separated finite numbers, got {text!r}")
+    return vals
+
+
+def _names(text: str | None) -> list[str] | None:
+    return None if text is None else [t.strip() for t in text.split(",") if t.strip()]
+
+
+def _robot(args: argparse.Namespace, as_built: bool = False):
+    from robotcal.loading import load_robot
+
+    return load_robot(args.model, base_link=args.base_link, tip_link=args.tip_link, tip_site=args.tip_site, as_built=as_built)
+
+
+def _read(args: argparse.Namespace, model):
+    from robotcal.datafiles import read_measurements
+
+    return read_measurements(args.data, model, joints=_names(args.joints), position=_names(args.position),
+                             orientation=_names(args.orientation), length_unit=args.length_unit,
+                             angle_unit=args.angle_unit, drop_invalid=args.drop_invalid)
+
+
+def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
+    from dataclasses import replace
+
+    from robotcal.datafiles import write_csv, write_native
+    from robotcal.demo import DURATION_S, SAMPLE_DT_S, heldout_trajectory
+    from robotcal.files import write_text_atomic
+    from robotcal.robot import model_to_dict
+    from robotcal.simulation import SineTrajectory, Simulator
+    from robotcal.transforms import xyz_rpy_to_matrix
+    import yaml
+
+    from robotcal.errors import DataError
+
+    model = _robot(args, as_built=args.as_built)
+    truth = model
+    if args.errors:
+        mm, mrad = _floats(args.errors, 2, "--errors")
+        rng = np.random.default_rng(np.random.SeedSequence(args.seed).spawn(2)[1])
+        units = np.array(model.parameter_units)
+        phi = model.parameters + np.where(units == "m", rng.normal(0, mm * 1e-3, units.size), rng.normal(0, mrad * 1e-3, units.size))
+        truth = model.with_parameters(phi)
+    marker = _floats(args.marker, 3, "--marker")
+    if marker is not None:
+        tool = np.array(truth.tool)
+        tool[:3, 3] += tool[:3, :3] @ marker
+        truth = replace(truth, tool=tool)
+    sim = Simulator(truth)
+    sources = [s for s in (args.poses, args.random) if s]
+    if len(sources) > 1:
+        raise DataError("give either --poses or --random, not both")
+    with out.status("simulating in MuJoCo") if not args.quiet else _null():
+        if args.poses:
+            from robotcal.datafiles import LENGTH_UNITS
+
+            q = _read_pose_csv(args.poses, model)
+            data = sim.settle(q)
+        elif args.random:
+            from robotcal.design import candidate_poses
+
+            data = sim.settle(candidate_poses(model, args.random, seed=args.seed))
+        else:
+            traj = {"paper": SineTrajectory.paper(model.n_joints), "heldout": heldout_trajectory(model.n_joints)}[args.trajectory]
+            data = sim.run(traj, args.duration, args.sample_dt)
+    device = _floats(args.device_frame, 6, "--device-frame")
+    if device is not None:  # the device's pose in the world: express what it measures in its frame
+        D = xyz_rpy_to_matrix(device[:3], np.radians(device[3:]))
+        Dinv = np.linalg.inv(D)
+        data = replace(data, position=data.position @ Dinv[:3, :3].T + Dinv[:3, 3],
+                       orientation=None if data.orientation is None else Dinv[:3, :3] @ data.orientation)
+    if args.noise_mm or args.joint_noise_mrad:
+        data = data.with_noise(args.noise_mm * 1e-3, args.joint_noise_mrad * 1e-3, seed=np.random.SeedSequence(args.seed).spawn(2)[0])
+    meta = {"device": "mujoco" + ("" if device is None else f" seen from device frame {device.tolist()}"),
+            "date": _now(), "seed": args.seed, "noise_mm": args.noise_mm, "joint_noise_mrad": args.joint_noise_mrad}
+    if str(args.out).lower().endswith(".csv"):
+        write_csv(args.out, data, model, length_unit=args.length_unit or "m", angle_unit=args.angle_unit or "rad")
+    else:
+        write_native(args.out, data, model, **meta)
+    if args.truth:
+        write_text_atomic(args.truth, yaml.safe_dump(model_to_dict(truth), sort_keys=False))
+    if args.json:
+        print(json.dumps({"out": str(args.out), "poses": len(data), **meta}, indent=2))
+    elif not args.quiet:
+        out.print(f"Wrote {len(data)} poses of {model.name} to {args.out}" + (f"; truth in {args.truth}" if args.truth else ""))
+    return EXIT_OK
+
+
+def _read_pose_csv(path: str, model) -> np.ndarray:
+    """Joint values of a poses file (``robotcal poses`` output): header of joint names, # units line."""
+    from robotcal.datafiles import ANGLE_UNITS, LENGTH_UNITS
+    from robotcal.errors import DataError
+    import re
+
+    lines = [l.strip() for l in open(path, encoding="utf-8").read().splitlines() if l.strip()]
+    au, lu = "rad", "m"
+    for l in lines:
+        m = re.match(r"#\s*units\s*:(.*)", l)
+        if m:
+            au = (re.findall(r"angle\s*[=:]\s*(\w+)", m.group(1)) or ["rad"])[0]
+            lu = (re.findall(r"length\s*[=:]\s*(\w+)", m.group(1)) or ["m"])[0]
+    body = [l for l in lines if not l.startswith("#")]
+    if len(body) < 2:
+        raise DataError(f"{path}: a poses file needs a header and at least one row")
+    header = [h.strip() for h in body[0].split(",")]
+    if header != list(model.joint_names):
+        raise DataError(f"{path}: header {header} is not the joint names {list(model.joint_names)}")
+    scale = np.array([ANGLE_UNITS[au] if j.revolute else LENGTH_UNITS[lu] for j in model.joints])
+    rows = []
+    for k, l in enumerate(body[1:], start=2):
+        try:
+            rows.append([float(v) for v in l.split(",")])
+        except ValueError:
+            raise DataError(f"{path}: row {k}: not a list of numbers") from None
+        if len(rows[-1]) != model.n_joints:
+            raise DataError(f"{path}: row {k}: {len(rows[-1])} values, {model.n_joints} joints")
+    return np.array(rows) * scale
+
+
+class _null:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *a):
+        return False
+
+
+def _now() -> str:
+    import datetime
+
+    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+
+
+def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
+    from pathlib import Path
+
+    from robotcal.calibration import calibrate
+    from robotcal.files import write_json_atomic, write_text_atomic
+    from robotcal.mjcf import mjcf_string
+    from robotcal.robot import model_to_dict
+    from robotcal.urdf import urdf_string
+    import yaml
+
+    model = _robot(args)
+    data, report = _read(args, model)
+    quiet = args.quiet or args.json
+    opts = dict(method=args.method, loss=args.loss, unidentifiable="error" if args.strict else "reduce")
+    with (out.status(f"calibrating {model.name} from {len(data)} poses") if not quiet else _null()):
+        c = calibrate(model, data, args.params, holdout=args.holdout, folds=args.folds, seed=args.seed, **opts)
+    r = c.result
+    outdir = Path(args.out)
+    nominal = c.model.parameters
+    summary = {
+        "status": r.status, "message": r.message, "model": model.name, "model_source": str(args.model),
+        "data": str(args.data), "read": report.to_dict(), "method": r.method, "loss": r.loss,
+        "parameters_asked": c.parameters,
+        "parameters": [{"name": n, "unit": u, "nominal": float(nominal[model.parameter_index(n)]), "identified": float(v),
+                        "std": float(s)} for n, u, v, s in zip(r.names, r.units, r.identified, r.std)],
+        "unidentifiable": r.unidentifiable,
+        "identifiability": {**r.identifiability.to_dict(), "rank": r.identifiability.rank,
+                            "condition_number": r.condition_number if np.isfinite(r.condition_number) else None,
+                            "observability": r.identifiability.observability},
+        "holdout": c.holdout, "cv_curve": c.cv_curve, "registration": c.registration.to_dict(),
+        "iterations": r.iterations, "noise_sigma_m": r.noise_sigma,
+        "high_correlations": [{"a": a, "b": b, "correlation": x} for a, b, x in r.high_correlations()],
+        "correlation": r.correlation.tolist(),
+        "poses": {**c.poses, "dropped": report.dropped, "outlier_scores": r.outlier_scores.tolist()},
+        "residuals_m": r.residuals.tolist(),
+        "history": [h.__dict__ for h in r.history],
+        "warnings": c.warnings,
+        "files": ["result.json", "calibrated.yaml", "calibrated.urdf", "calibrated.xml", "frames_only.yaml"],
+    }
+    write_text_atomic(outdir / "calibrated.yaml", yaml.safe_dump(model_to_dict(c.calibrated), sort_keys=False))
+    write_text_atomic(outdir / "frames_only.yaml", yaml.safe_dump(model_to_dict(c.before_model), sort_keys=False))
+    write_text_atomic(outdir / "calibrated.urdf", urdf_string(c.calibrated))
+    write_text_atomic(outdir / "calibrated.xml", mjcf_string(c.calibrated))
+    write_json_atomic(outdir / "result.json", summary)  # last: its presence means the rest is there
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    elif not args.quiet:
+        _print_identify(summary, out)
+    return EXIT_OK if r.converged else EXIT_NOT_CONVERGED
+
+
+def _print_identify(s: dict, out: Console) -> None:
+    h = s["holdout"]
+    out.print(f"[bold]{s['model']}[/bold]: {s['status']} in {s['iterations']} iterations; {len(s['parameters'])} parameters "
+              f"identified ({s['parameters_asked']}), {len(s['unidentifiable'])} held at nominal; "
+              f"{s['read']['used']} poses read, {len(s['poses']['dropped'])} dropped")
+    t = Table(title=f"Position error on {h['count']} held-out poses ({h['method']}), mm")
+    for col in ("", "mean", "RMS", "std", "max", "p95"):
+        t.add_column(col, justify="right")
+    for label, key in (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm")):
+        v = h[key]
+        t.add_row(label, *(f"{v[k]:.4g}" for k in ("mean", "rms", "std", "max", "p95")))
+    out.print(t)
+    for w in s["warnings"]:
+        out.print(f"[yellow]warning:[/yellow] {w}")
+
+
+def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
+    from pathlib import Path
+
+    from robotcal.calibration import error_stats, position_errors
+    from robotcal.files import write_json_atomic
+    from robotcal.robot import load_model
+
+    rdir = Path(args.result)
+    calibrated, before = load_model(rdir / "calibrated.yaml"), load_model(rdir / "frames_only.yaml")
+    args.model = str(rdir / "calibrated.yaml")
+    data, report = _read(args, calibrated)
+    res = {"result": str(rdir), "data": str(args.data), "count": len(data),
+           "before_mm": error_stats(position_errors(before, None, data)),
+           "after_mm": error_stats(position_errors(calibrated, None, data)), "read": report.to_dict()}
+    write_json_atomic(Path(args.out or rdir) / "validation.json", res)
+    if args.json:
+        print(json.dumps(res, indent=2))
+    elif not args.quiet:
+        b, a = res["before_mm"], res["after_mm"]
+        out.print(f"{len(data)} poses: RMS {b['rms']:.4g} mm before (frames fitted), {a['rms']:.4g} mm after; "
+                  f"max {b['max']:.4g} -> {a['max']:.4g} mm, p95 {b['p95']:.4g} -> {a['p95']:.4g} mm")
+    return EXIT_OK
+
+
+def _data_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("measurement file")
+    g.add_argument("--data", required=True, metavar="FILE", help="measurements: CSV (one row per pose) or native .npz")
+    g.add_argument("--joints", metavar="A,B,...", help="CSV columns of the joint values (default: joint names, else q1..qn)")
+    g.add_argument("--position", metavar="X,Y,Z", help="CSV columns of the measured point (default: x,y,z)")
+    g.add_argument("--orientation", metavar="COLS", help="CSV columns of the orientation: qw,qx,qy,qz or roll,pitch,yaw")
+    g.add_argument("--length-unit", choices=["m", "mm", "cm"], help="unit of lengths in the CSV (default: a '# units:' line, else m)")
+    g.add_argument("--angle-unit", choices=["rad", "deg"], help="unit of angles in the CSV (default: a '# units:' line, else rad)")
+    g.add_argument("--drop-invalid", action="store_true", help="drop and list invalid rows instead of failing (exit 2)")
+
+
+def _model_options(p: argparse.ArgumentParser, required: bool = True) -> None:
+    g = p.add_argument_group("robot")
+    g.add_argument("--model", required=required, metavar="M", help="built-in name, YAML description, URDF or MJCF (.xml)")
+    g.add_argument("--base-link", metavar="B", help="URDF: first link of the chain (default: the root)")
+    g.add_argument("--tip-link", metavar="T", help="URDF: last link of the chain; MJCF: tip body (default: the only leaf)")
+    g.add_argument("--tip-site", metavar="S", help="MJCF: site whose frame is the tool frame")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="robotcal", description="Kinematic calibration of robot manipulators.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
@@ -184,6 +437,66 @@ def build_parser() -> argparse.ArgumentParser:
     ps.add_argument("--quiet", action="store_true", help="print nothing")
     ps.add_argument("--json", action="store_true", help="print the design as JSON")
     ps.set_defaults(func=_cmd_poses)
+
+    sm = sub.add_parser("simulate", help="simulate measurements of a robot in MuJoCo and write a measurement file",
+                        description="Drive a robot along a trajectory or to a list of poses in MuJoCo and record the "
+                                    "measured joint values and tool point (from the simulator's state), with optional "
+                                    "as-built errors, marker offset, device frame and noise.")
+    _model_options(sm)
+    sm.add_argument("--as-built", action="store_true", help="simulate the file's as_built robot (YAML and built-ins)")
+    sm.add_argument("--errors", metavar="MM,MRAD",
+                    help="random as-built errors in every parameter: std of lengths in mm and of angles in mrad (seeded)")
+    sm.add_argument("--trajectory", default="paper", choices=["paper", "heldout"],
+                    help="sine trajectory: the paper's q_i = sin t, or the demo's held-out one (default: paper)")
+    sm.add_argument("--duration", type=float, default=10.0, metavar="S", help="trajectory duration, s (default: 10)")
+    sm.add_argument("--sample-dt", type=float, default=0.1, metavar="S", help="sampling period, s (default: 0.1)")
+    sm.add_argument("--poses", metavar="FILE", help="settle at each pose of a poses CSV (robotcal poses output) instead")
+    sm.add_argument("--random", type=int, metavar="K", help="settle at K random non-singular poses instead (seeded)")
+    sm.add_argument("--marker", metavar="X,Y,Z", help="measured point's offset on the tool frame, m")
+    sm.add_argument("--device-frame", metavar="X,Y,Z,R,P,Y",
+                    help="pose of the measuring device in the world (m, and roll, pitch, yaw in deg); data are in its frame")
+    sm.add_argument("--noise-mm", type=float, default=0.0, metavar="SIGMA", help="position noise per axis, mm (default: 0)")
+    sm.add_argument("--joint-noise-mrad", type=float, default=0.0, metavar="SIGMA", help="joint-value noise, mrad (default: 0)")
+    sm.add_argument("--seed", type=int, default=0, metavar="S", help="seed of errors, poses and noise (default: 0)")
+    sm.add_argument("--length-unit", choices=["m", "mm", "cm"], help="lengths of a CSV output (default: m)")
+    sm.add_argument("--angle-unit", choices=["rad", "deg"], help="angles of a CSV output (default: rad)")
+    sm.add_argument("--out", required=True, metavar="FILE", help="output: .npz (native, with metadata) or .csv")
+    sm.add_argument("--truth", metavar="FILE", help="also write the simulated (as-built) robot as YAML, for evaluation")
+    sm.add_argument("--quiet", action="store_true", help="print nothing")
+    sm.add_argument("--json", action="store_true", help="print a JSON summary")
+    sm.set_defaults(func=_cmd_simulate)
+
+    idf = sub.add_parser("identify", help="calibrate a robot from a measurement file",
+                         description="Register the device frame, fit the base and tool frames (the 'before' model), "
+                                     "choose the parameters (auto: by cross-validation), identify them, and report "
+                                     "held-out accuracy. Writes DIR/result.json and DIR/calibrated.{yaml,urdf,xml}.")
+    _model_options(idf)
+    _data_options(idf)
+    idf.add_argument("--params", default="auto", metavar="P",
+                     help="parameters: auto (cross-validated choice), or names, patterns and groups such as "
+                          "'all', 'dh', 'joint_offsets,base,tool' (default: auto)")
+    idf.add_argument("--holdout", type=float, default=0.25, metavar="FRACTION",
+                     help="fraction of poses held out for the accuracy figures, seeded; 0 uses all (default: 0.25)")
+    idf.add_argument("--folds", type=int, metavar="K", help="K-fold cross-validation of the accuracy instead of one held-out part")
+    idf.add_argument("--method", default="gauss-newton", choices=["gauss-newton", "levenberg-marquardt", "gn", "lm"],
+                     help="solver (default: gauss-newton)")
+    idf.add_argument("--loss", default="linear", choices=["linear", "huber", "cauchy"], help="robust loss (default: linear)")
+    idf.add_argument("--strict", action="store_true", help="fail (exit 2) when a parameter asked for is not identifiable")
+    idf.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the held-out split and the folds (default: 0)")
+    idf.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    idf.add_argument("--quiet", action="store_true", help="print nothing; the exit status tells the outcome")
+    idf.add_argument("--json", action="store_true", help="print result.json on stdout")
+    idf.set_defaults(func=_cmd_identify)
+
+    va = sub.add_parser("validate", help="check an earlier calibration against another measurement file",
+                        description="Evaluate DIR/calibrated.yaml (after) and DIR/frames_only.yaml (before: nominal "
+                                    "kinematics with fitted frames) on a measurement file; writes validation.json.")
+    va.add_argument("--result", required=True, metavar="DIR", help="output folder of an earlier robotcal identify")
+    _data_options(va)
+    va.add_argument("--out", metavar="DIR", help="folder for validation.json (default: the result folder)")
+    va.add_argument("--quiet", action="store_true", help="print nothing")
+    va.add_argument("--json", action="store_true", help="print validation.json on stdout")
+    va.set_defaults(func=_cmd_validate)
 
     m = sub.add_parser("models", help="list the built-in robot models")
     m.add_argument("--json", action="store_true", help="print the list as JSON")

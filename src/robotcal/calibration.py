@@ -1,0 +1,244 @@
+"""Calibrating a robot from measurements, end to end, with held-out accuracy by default.
+
+:func:`calibrate` is what ``robotcal identify`` runs:
+
+1. Hold out part of the poses (``holdout`` fraction, seeded), or run ``folds``-fold
+   cross-validation; ``holdout=0`` uses every pose for the fit.
+2. Register the measuring device (base frame and tool point) in closed form from the nominal
+   model (:mod:`robotcal.registration`), so the fit converges wherever the device stands.
+3. Fit the base and tool frames alone: that is the *before* model. The improvement reported
+   is the calibration's, not the frames'.
+4. Choose the parameter set. ``"auto"`` compares, by cross-validation on the fit poses only,
+   the frames alone, then the frames with the joint offsets, then more and more of the
+   identifiable set in the order of a pivoted QR of the scaled Jacobian, and takes the
+   smallest set whose cross-validated error is within one standard error of the best (the
+   one-standard-error rule), since with few poses a large set overfits.
+5. Fit that set, starting from the registered model.
+6. Report the per-pose position error on the held-out poses, before and after: mean, RMS,
+   standard deviation, maximum and 95th percentile (ISO 9283 style), in mm.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+from robotcal.errors import DataError
+from robotcal.identification import IdentificationResult, identify
+from robotcal.kinematics import forward_kinematics, parameter_jacobian
+from robotcal.measurements import Measurements
+from robotcal.parameters import parameter_groups, select_parameters
+from robotcal.registration import Registration, register
+from robotcal.robot import RobotModel
+
+FRAMES = "base,tool"
+CV_FOLDS = 5
+
+
+def error_stats(errors: NDArray[np.float64]) -> dict[str, float]:
+    """ISO 9283-style statistics of per-pose position errors (N, 3), m, returned in mm.
+
+    ``mean``, ``rms`` (root of the mean squared error), ``std`` (standard deviation of the error
+    norm), ``max`` and ``p95`` (95th percentile) of the error norms, and ``count``.
+    """
+    e = np.linalg.norm(errors, axis=1) * 1e3
+    if e.size == 0:
+        return {"count": 0, "mean": 0.0, "rms": 0.0, "std": 0.0, "max": 0.0, "p95": 0.0}
+    return {"count": int(e.size), "mean": float(e.mean()), "rms": float(np.sqrt(np.mean(e**2))),
+            "std": float(e.std(ddof=1)) if e.size > 1 else 0.0, "max": float(e.max()),
+            "p95": float(np.percentile(e, 95))}
+
+
+def position_errors(model: RobotModel, params: NDArray[np.float64] | None, data: Measurements) -> NDArray[np.float64]:
+    """Model minus measured positions, (N, 3), m."""
+    return forward_kinematics(model, data.q, params)[:, :3, 3] - data.position
+
+
+@dataclass
+class CalibrationResult:
+    """Outcome of :func:`calibrate`.
+
+    Attributes
+    ----------
+    model : RobotModel
+        The registered starting model: the nominal one seen from the device.
+    result : IdentificationResult
+        The final fit (parameters relative to ``model``).
+    before : IdentificationResult
+        The frames-only fit (the "before" model).
+    registration : Registration
+    parameters : str
+        The parameter specification asked for (``auto`` or names).
+    cv_curve : list of dict
+        With ``auto``: each candidate set's size, names and cross-validated RMS (mm).
+    holdout : dict
+        ``count``, ``before_mm`` and ``after_mm`` (see :func:`error_stats`), and the method
+        (``holdout``, ``folds`` or ``none``).
+    poses : dict
+        Indices of the poses used for the fit and held out, with the outlier flags.
+    warnings : list of str
+    """
+
+    model: RobotModel
+    result: IdentificationResult
+    before: IdentificationResult
+    registration: Registration
+    parameters: str
+    cv_curve: list[dict[str, Any]] = field(default_factory=list)
+    holdout: dict[str, Any] = field(default_factory=dict)
+    poses: dict[str, Any] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def calibrated(self) -> RobotModel:
+        """The calibrated robot, with its identified base and tool frames."""
+        return self.result.calibrated_model(self.model)
+
+    @property
+    def before_model(self) -> RobotModel:
+        """Nominal kinematics with the fitted base and tool frames."""
+        return self.before.calibrated_model(self.model)
+
+
+def _cv_rms(model: RobotModel, data: Measurements, names: Sequence[str], folds: int, seed: int, **kw: Any) -> tuple[float, float]:
+    """Mean and standard error over folds of the held-fold RMS position error, m."""
+    idx = np.random.default_rng(seed).permutation(len(data))
+    parts = np.array_split(idx, folds)
+    rms = []
+    for k in range(folds):
+        test = parts[k]
+        train = np.concatenate([parts[j] for j in range(folds) if j != k])
+        res = identify(model, data.subset(train), names, **kw)
+        e = position_errors(model, res.parameters, data.subset(test))
+        rms.append(np.sqrt(np.mean(np.sum(e**2, axis=1))))
+    rms = np.array(rms)
+    return float(rms.mean()), float(rms.std(ddof=1) / np.sqrt(folds))
+
+
+def candidate_sets(model: RobotModel, data: Measurements, frames: list[str]) -> list[list[str]]:
+    """Nested parameter sets for ``auto``: frames, + joint offsets, + the rest in pivoted-QR order."""
+    all_idx = select_parameters(model, "all")
+    names = [model.parameter_names[i] for i in all_idx]
+    _, J = parameter_jacobian(model, data.q)
+    A = (J[:, :3][:, :, all_idx] * model.parameter_scales[all_idx]).reshape(-1, len(all_idx))
+    s = np.linalg.svd(A, compute_uv=False)
+    rank = int(np.sum(s > 1e-8 * s[0]))
+    _, _, piv = scipy.linalg.qr(A, mode="economic", pivoting=True)
+    order = [names[i] for i in piv[:rank]]
+    offsets = parameter_groups(model)["joint_offsets"]
+    sets = [list(frames)]
+    with_offsets = list(frames) + [n for n in offsets if n not in frames]
+    sets.append(with_offsets)
+    rest = [n for n in order if n not in with_offsets]
+    step = max(1, int(np.ceil(len(rest) / 8)))
+    current = list(with_offsets)
+    for i in range(0, len(rest), step):
+        current = current + rest[i : i + step]
+        sets.append(list(current))
+    return sets
+
+
+def calibrate(
+    model: RobotModel,
+    data: Measurements,
+    parameters: str | Sequence[str] = "auto",
+    *,
+    holdout: float = 0.25,
+    folds: int | None = None,
+    seed: int = 0,
+    register_frames: bool = True,
+    **identify_options: Any,
+) -> CalibrationResult:
+    """Calibrate ``model`` from ``data`` with held-out accuracy (see the module docstring).
+
+    Parameters
+    ----------
+    model : RobotModel
+        The nominal robot.
+    data : Measurements
+        Measured poses in the device frame.
+    parameters : str or sequence of str
+        ``"auto"`` (cross-validated choice) or names, patterns and groups.
+    holdout : float
+        Fraction of poses held out, in [0, 0.9]; 0 uses all.
+    folds : int, optional
+        K-fold cross-validation of the accuracy instead of one held-out part (K >= 2).
+    seed : int
+        Seed of the split and of the cross-validation folds.
+    register_frames : bool
+        Estimate the device frame and tool point in closed form first.
+    **identify_options
+        Passed to :func:`robotcal.identification.identify` (method, loss, weights, ...).
+    """
+    N = len(data)
+    if not (0.0 <= holdout <= 0.9):
+        raise DataError(f"--holdout must be a fraction in [0, 0.9], got {holdout}")
+    if folds is not None and not (2 <= folds <= N):
+        raise DataError(f"--folds must be between 2 and the number of poses ({N}), got {folds}")
+    rng = np.random.default_rng(seed)
+    perm = rng.permutation(N)
+    n_hold = 0 if folds else int(round(holdout * N))
+    held_idx, fit_idx = np.sort(perm[:n_hold]), np.sort(perm[n_hold:])
+    fit = data.subset(fit_idx)
+    warnings: list[str] = []
+
+    reg = register(model, fit) if register_frames else Registration(np.eye(4), np.zeros(3), float("nan"), 0)
+    start = reg.apply(model) if register_frames else model
+    frames = [model.parameter_names[i] for i in select_parameters(start, FRAMES)]
+    opts = dict(identify_options)
+
+    cv_curve: list[dict[str, Any]] = []
+    if isinstance(parameters, str) and parameters.strip() == "auto":
+        folds_cv = min(CV_FOLDS, len(fit))
+        if len(fit) < 2 * folds_cv or folds_cv < 2:
+            raise DataError(f"--params auto needs at least 10 fit poses for its cross-validation, got {len(fit)}")
+        sets = candidate_sets(start, fit, frames)
+        for names in sets:
+            try:
+                mean, se = _cv_rms(start, fit, names, folds_cv, seed, **opts)
+            except DataError:
+                break  # too many parameters for the folds' poses: stop growing
+            cv_curve.append({"count": len(names), "parameters": names, "cv_rms_mm": mean * 1e3, "cv_se_mm": se * 1e3})
+        best = min(range(len(cv_curve)), key=lambda i: cv_curve[i]["cv_rms_mm"])
+        limit = cv_curve[best]["cv_rms_mm"] + cv_curve[best]["cv_se_mm"]
+        chosen = next(i for i in range(len(cv_curve)) if cv_curve[i]["cv_rms_mm"] <= limit)
+        for i, row in enumerate(cv_curve):
+            row["chosen"] = i == chosen
+        spec: str | Sequence[str] = cv_curve[chosen]["parameters"]
+    else:
+        spec = parameters
+
+    before = identify(start, fit, frames, **{k: v for k, v in opts.items() if k != "unidentifiable"})
+    result = identify(start, fit, spec, **opts)
+    warnings += result.warnings
+
+    if folds:
+        idx = np.random.default_rng(seed).permutation(N)
+        parts = np.array_split(idx, folds)
+        err_b, err_a = np.zeros((N, 3)), np.zeros((N, 3))
+        for k in range(folds):
+            test, train = parts[k], np.concatenate([parts[j] for j in range(folds) if j != k])
+            r_k = reg.apply(model) if not register_frames else register(model, data.subset(train)).apply(model)
+            b_k = identify(r_k, data.subset(train), frames)
+            a_k = identify(r_k, data.subset(train), result.names if spec != "auto" else spec, **opts)
+            err_b[test] = position_errors(r_k, b_k.parameters, data.subset(test))
+            err_a[test] = position_errors(r_k, a_k.parameters, data.subset(test))
+        hold = {"method": f"{folds}-fold cross-validation", "count": N, "before_mm": error_stats(err_b), "after_mm": error_stats(err_a)}
+    elif n_hold:
+        held = data.subset(held_idx)
+        hold = {"method": "holdout", "fraction": holdout, "count": n_hold,
+                "before_mm": error_stats(position_errors(start, before.parameters, held)),
+                "after_mm": error_stats(position_errors(start, result.parameters, held))}
+    else:
+        hold = {"method": "none", "count": 0, "before_mm": error_stats(np.zeros((0, 3))), "after_mm": error_stats(np.zeros((0, 3)))}
+        warnings.append("no poses were held out (--holdout 0): the accuracy figures are on the fit data only")
+    fit_stats = {"before_mm": error_stats(before.residuals[:, :3]), "after_mm": error_stats(result.residuals[:, :3])}
+    poses = {"total": N, "used": fit_idx.tolist(), "held_out": held_idx.tolist(),
+             "outliers": fit_idx[result.outliers].tolist(), "fit": fit_stats}
+    return CalibrationResult(start, result, before, reg, parameters if isinstance(parameters, str) else ",".join(parameters),
+                             cv_curve, hold, poses, warnings)

@@ -1,0 +1,392 @@
+"""Measurement files: CSV from laser trackers, CMMs and motion capture, and the native format.
+
+CSV
+---
+One row per pose. Lines starting with ``#`` are comments; a comment ``# units: length=mm
+angle=deg`` declares the units (``length`` m, mm or cm; ``angle`` rad or deg). The first other
+line is the header. Columns are found by name:
+
+* joints: the chain's joint names, else ``q1 .. qn``, or the names given (``joints=``);
+* position: ``x, y, z``, or the names given (``position=``);
+* orientation (optional): ``qw, qx, qy, qz`` (a unit quaternion) or ``roll, pitch, yaw``
+  (URDF convention, in the angle unit), or the names given (``orientation=``);
+* ``t`` or ``time`` (optional, s).
+
+Other columns are ignored. Units are converted to SI at the edge; without a declaration SI is
+assumed and the scale checks still apply: positions beyond 20 m look like millimetres, and
+revolute joint values beyond 2 pi look like degrees; both are errors with a hint.
+
+Every problem names the file, the row (the line in the file) and the column: an empty file, a
+missing column, a wrong number of cells, a non-numeric or non-finite cell, a joint value
+outside its limits, a pose that repeats an earlier one, a quaternion that is not of unit norm.
+With ``drop_invalid=True`` the offending rows are dropped instead, and listed in the returned
+:class:`ReadReport`; nothing is dropped silently.
+
+Native format
+-------------
+``.npz`` (numpy, no pickles) with the arrays of a :class:`~robotcal.measurements.Measurements`
+in SI and a JSON ``meta`` entry: format name and version, robot, units, device, date, noise,
+joint names. :func:`write_native` writes it (atomically), :func:`read_measurements` reads both.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+import re
+import tempfile
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.spatial.transform import Rotation
+
+from robotcal.errors import DataError
+from robotcal.measurements import Measurements
+from robotcal.robot import RobotModel
+from robotcal.transforms import rpy_to_matrix
+
+LENGTH_UNITS = {"m": 1.0, "mm": 1e-3, "cm": 1e-2}
+ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
+NATIVE_FORMAT = "robotcal-measurements"
+NATIVE_VERSION = 1
+MAX_POSITION_M = 20.0
+"""Positions beyond this (after unit conversion) are taken for a unit mistake."""
+
+
+@dataclass
+class ReadReport:
+    """What a reader did with a file.
+
+    Attributes
+    ----------
+    path : str
+    rows : int
+        Data rows in the file.
+    used : int
+        Poses returned.
+    dropped : list of dict
+        Rows dropped with ``drop_invalid`` (``row`` is the line in the file, ``reason`` why).
+    units : dict
+        The units the file was read in.
+    columns : dict
+        Which columns held the joints, the position and the orientation.
+    """
+
+    path: str
+    rows: int = 0
+    used: int = 0
+    dropped: list[dict[str, Any]] = field(default_factory=list)
+    units: dict[str, str] = field(default_factory=dict)
+    columns: dict[str, list[str]] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"path": self.path, "rows": self.rows, "used": self.used, "dropped": list(self.dropped),
+                "units": dict(self.units), "columns": {k: list(v) for k, v in self.columns.items()}}
+
+
+def _units_line(text: str, path: str, line_no: int) -> dict[str, str]:
+    out = {}
+    for key, val in re.findall(r"(length|angle)\s*[=:]\s*([A-Za-z]+)", text):
+        table = LENGTH_UNITS if key == "length" else ANGLE_UNITS
+        if val not in table:
+            raise DataError(f"{path}: line {line_no}: unknown {key} unit {val!r}; use one of {', '.join(table)}")
+        out[key] = val
+    if not out:
+        raise DataError(f"{path}: line {line_no}: a units line needs length=m|mm|cm and/or angle=rad|deg")
+    return out
+
+
+def _resolve_unit(kind: str, declared: str | None, given: str | None, path: str) -> str:
+    table = LENGTH_UNITS if kind == "length" else ANGLE_UNITS
+    if given is not None and given not in table:
+        raise DataError(f"unknown {kind} unit {given!r}; use one of {', '.join(table)}")
+    if declared and given and declared != given:
+        raise DataError(f"{path}: the file declares {kind} unit {declared!r} but {given!r} was given")
+    return given or declared or ("m" if kind == "length" else "rad")
+
+
+def _pick(header: list[str], names: Sequence[str] | None, defaults: list[list[str]], what: str, path: str,
+          optional: bool = False) -> list[int] | None:
+    where = {h: i for i, h in enumerate(header)}
+    if names is not None:
+        missing = [n for n in names if n not in where]
+        if missing:
+            raise DataError(f"{path}: no column {missing[0]!r} for the {what} (columns: {', '.join(header)})")
+        return [where[n] for n in names]
+    for cand in defaults:
+        if all(c in where for c in cand):
+            return [where[c] for c in cand]
+    if optional:
+        return None
+    want = " or ".join(",".join(c) for c in defaults)
+    raise DataError(f"{path}: no {what} columns; expected {want} (columns: {', '.join(header)}); name them with the column options")
+
+
+def read_csv(
+    path: str | Path,
+    model: RobotModel,
+    *,
+    joints: Sequence[str] | None = None,
+    position: Sequence[str] | None = None,
+    orientation: Sequence[str] | None = None,
+    length_unit: str | None = None,
+    angle_unit: str | None = None,
+    drop_invalid: bool = False,
+) -> tuple[Measurements, ReadReport]:
+    """Read a CSV measurement file (see the module docstring).
+
+    Parameters
+    ----------
+    path : str or Path
+    model : RobotModel
+        The robot measured: its joint names, count, types and limits check the file.
+    joints, position, orientation : sequence of str, optional
+        Column names to use instead of the defaults (n, 3, and 4 for a quaternion w, x, y, z
+        or 3 for roll, pitch, yaw).
+    length_unit, angle_unit : str, optional
+        Units of the file; must agree with a ``# units:`` line when both are present.
+    drop_invalid : bool
+        Drop and report bad rows instead of failing on the first.
+
+    Returns
+    -------
+    Measurements
+        In SI units.
+    ReadReport
+
+    Raises
+    ------
+    DataError
+        Naming the file, the row (line) and the column.
+    """
+    p = Path(path)
+    src = str(p)
+    try:
+        text = p.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise DataError(f"{src}: no such measurement file") from None
+    except (OSError, UnicodeDecodeError) as e:
+        raise DataError(f"{src}: cannot read it ({e})") from None
+    declared: dict[str, str] = {}
+    header: list[str] | None = None
+    rows: list[tuple[int, list[str]]] = []
+    for line_no, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if not line:
+            continue
+        if line.startswith("#"):
+            if re.match(r"#\s*units\s*:", line):
+                declared.update(_units_line(line, src, line_no))
+            continue
+        cells = next(csv.reader(io.StringIO(line), skipinitialspace=True))
+        cells = [c.strip() for c in cells]
+        if header is None:
+            header = cells
+            dup = sorted({h for h in header if header.count(h) > 1})
+            if dup:
+                raise DataError(f"{src}: line {line_no}: column {dup[0]!r} appears twice in the header")
+        else:
+            rows.append((line_no, cells))
+    if header is None:
+        raise DataError(f"{src}: the file is empty (no header and no data rows)")
+    if not rows:
+        raise DataError(f"{src}: no data rows after the header")
+
+    lu = _resolve_unit("length", declared.get("length"), length_unit, src)
+    au = _resolve_unit("angle", declared.get("angle"), angle_unit, src)
+    L, A = LENGTH_UNITS[lu], ANGLE_UNITS[au]
+    n = model.n_joints
+    jcols = _pick(header, joints, [list(model.joint_names), [f"q{i}" for i in range(1, n + 1)]], "joint", src)
+    if len(jcols) != n:
+        raise DataError(f"{src}: {len(jcols)} joint columns given, model {model.name!r} has {n} joints")
+    pcols = _pick(header, position, [["x", "y", "z"]], "position", src)
+    if len(pcols) != 3:
+        raise DataError(f"{src}: the position needs 3 columns, {len(pcols)} given")
+    ocols = _pick(header, orientation, [["qw", "qx", "qy", "qz"], ["roll", "pitch", "yaw"]], "orientation", src, optional=True)
+    if ocols is not None and len(ocols) not in (3, 4):
+        raise DataError(f"{src}: the orientation needs 4 (quaternion w, x, y, z) or 3 (roll, pitch, yaw) columns")
+    tcols = _pick(header, None, [["t"], ["time"]], "time", src, optional=True)
+    q_scale = np.array([A if j.revolute else L for j in model.joints])
+    lim = model.joint_limits
+
+    report = ReadReport(path=src, rows=len(rows), units={"length": lu, "angle": au},
+                        columns={"joints": [header[i] for i in jcols], "position": [header[i] for i in pcols],
+                                 "orientation": [header[i] for i in ocols] if ocols else []})
+    qs, ps, Rs, ts, lines = [], [], [], [], []
+    seen: dict[bytes, int] = {}
+
+    def bad(line_no: int, msg: str) -> None:
+        if not drop_invalid:
+            raise DataError(f"{src}: row {line_no}: {msg}")
+        report.dropped.append({"row": line_no, "reason": msg})
+
+    for line_no, cells in rows:
+        if len(cells) != len(header):
+            bad(line_no, f"{len(cells)} cells, the header has {len(header)} columns")
+            continue
+        try:
+            vals = {}
+            for i in {*jcols, *pcols, *(ocols or []), *(tcols or [])}:
+                cell = cells[i]
+                try:
+                    v = float(cell)
+                except ValueError:
+                    raise DataError(f"column {header[i]!r}: {cell!r} is not a number") from None
+                if not math.isfinite(v):
+                    raise DataError(f"column {header[i]!r}: {cell!r} is not finite")
+                vals[i] = v
+        except DataError as e:
+            bad(line_no, str(e))
+            continue
+        q = np.array([vals[i] for i in jcols]) * q_scale
+        out = np.flatnonzero((q < lim[:, 0] - 1e-12) | (q > lim[:, 1] + 1e-12))
+        if out.size:
+            k = int(out[0])
+            unit = "rad" if model.joints[k].revolute else "m"
+            bad(line_no, f"column {header[jcols[k]]!r}: {q[k]:.6g} {unit} is outside the joint limits "
+                         f"[{lim[k, 0]:.6g}, {lim[k, 1]:.6g}] {unit}")
+            continue
+        key = q.tobytes()
+        if key in seen:
+            bad(line_no, f"the joint values repeat row {seen[key]} (a duplicated pose)")
+            continue
+        R = None
+        if ocols:
+            o = np.array([vals[i] for i in ocols])
+            if len(o) == 4:
+                norm = float(np.linalg.norm(o))
+                if abs(norm - 1.0) > 1e-3:
+                    bad(line_no, f"columns {', '.join(header[i] for i in ocols)!r}: quaternion norm {norm:.6g} is not 1")
+                    continue
+                R = Rotation.from_quat(o[[1, 2, 3, 0]] / norm).as_matrix()
+            else:
+                R = rpy_to_matrix(o * A)
+        seen[key] = line_no
+        qs.append(q)
+        ps.append(np.array([vals[i] for i in pcols]) * L)
+        Rs.append(R)
+        ts.append(vals[tcols[0]] if tcols else None)
+        lines.append(line_no)
+    if not qs:
+        raise DataError(f"{src}: no valid rows ({len(report.dropped)} dropped)")
+    Q, P = np.array(qs), np.array(ps)
+    big = float(np.abs(P).max())
+    if big > MAX_POSITION_M:
+        raise DataError(
+            f"{src}: positions reach {big:.6g} m with the length unit {lu!r}; the values look like millimetres: "
+            "declare the unit with --length-unit mm or a '# units: length=mm' line"
+        )
+    rev = [k for k, j in enumerate(model.joints) if j.revolute]
+    if rev and au == "rad" and np.abs(Q[:, rev]).max() > 2 * math.pi + 1e-9:
+        k = rev[int(np.argmax(np.abs(Q[:, rev]).max(axis=0)))]
+        raise DataError(
+            f"{src}: column {header[jcols[k]]!r} reaches {np.abs(Q[:, k]).max():.6g} rad, beyond 2 pi; the values look "
+            "like degrees: declare the unit with --angle-unit deg or a '# units: angle=deg' line"
+        )
+    report.used = len(Q)
+    meta = {"source": src, "rows": lines, "units_read": dict(report.units)}
+    time = np.array(ts) if tcols else None
+    orient = np.array(Rs) if ocols else None
+    return Measurements(Q, P, time, None, meta, orient), report
+
+
+def write_native(path: str | Path, data: Measurements, model: RobotModel | None = None, **meta: Any) -> Path:
+    """Write measurements in the native ``.npz`` format (SI units, JSON metadata), atomically.
+
+    Parameters
+    ----------
+    path : str or Path
+    data : Measurements
+    model : RobotModel, optional
+        The robot measured (its name and joint names go into the metadata).
+    **meta
+        More metadata (device, date, noise, ...); must be JSON-serialisable.
+    """
+    p = Path(path)
+    info = {"format": NATIVE_FORMAT, "version": NATIVE_VERSION, "units": {"length": "m", "angle": "rad"},
+            **dict(data.meta), **meta}
+    if model is not None:
+        info.update(robot=model.name, joint_names=list(model.joint_names))
+    arrays: dict[str, Any] = {"q": data.q, "position": data.position, "meta": np.array(json.dumps(info, allow_nan=False))}
+    for name in ("time", "command", "orientation"):
+        if getattr(data, name) is not None:
+            arrays[name] = getattr(data, name)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".npz")
+    os.close(fd)
+    try:
+        np.savez(tmp, **arrays)
+        os.replace(tmp, p)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return p
+
+
+def read_native(path: str | Path, model: RobotModel | None = None) -> tuple[Measurements, ReadReport]:
+    """Read a native ``.npz`` measurement file; checks it against ``model`` when given."""
+    p = Path(path)
+    src = str(p)
+    try:
+        with np.load(p, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except FileNotFoundError:
+        raise DataError(f"{src}: no such measurement file") from None
+    except (OSError, ValueError) as e:
+        raise DataError(f"{src}: not a readable .npz file ({e})") from None
+    try:
+        meta = json.loads(str(arrays.pop("meta")))
+    except (KeyError, json.JSONDecodeError):
+        raise DataError(f"{src}: no valid 'meta' entry: not a robotcal measurement file") from None
+    if meta.get("format") != NATIVE_FORMAT:
+        raise DataError(f"{src}: format {meta.get('format')!r} is not {NATIVE_FORMAT!r}")
+    for k in ("q", "position"):
+        if k not in arrays:
+            raise DataError(f"{src}: the array {k!r} is missing")
+    try:
+        data = Measurements(arrays["q"], arrays["position"], arrays.get("time"), arrays.get("command"), meta,
+                            arrays.get("orientation"))
+    except DataError as e:
+        raise DataError(f"{src}: {e}") from None
+    if model is not None:
+        if data.q.shape[1] != model.n_joints:
+            raise DataError(f"{src}: {data.q.shape[1]} joints in the file, model {model.name!r} has {model.n_joints}")
+        names = meta.get("joint_names")
+        if names and list(names) != list(model.joint_names):
+            raise DataError(f"{src}: joint names {names} differ from model {model.name!r}'s {list(model.joint_names)}")
+    report = ReadReport(path=src, rows=len(data), used=len(data), units={"length": "m", "angle": "rad"},
+                        columns={"joints": list(meta.get("joint_names", [])), "position": ["x", "y", "z"],
+                                 "orientation": ["R"] if data.orientation is not None else []})
+    return data, report
+
+
+def read_measurements(path: str | Path, model: RobotModel, **options: Any) -> tuple[Measurements, ReadReport]:
+    """Read a measurement file by its extension: ``.npz`` native, anything else CSV."""
+    if Path(path).suffix.lower() == ".npz":
+        unknown = {k for k, v in options.items() if v not in (None, False)}
+        if unknown:
+            raise DataError(f"{path}: column and unit options ({', '.join(sorted(unknown))}) do not apply to a native .npz file")
+        return read_native(path, model)
+    return read_csv(path, model, **options)
+
+
+def write_csv(path: str | Path, data: Measurements, model: RobotModel, *, length_unit: str = "m", angle_unit: str = "rad",
+              columns: dict[str, Sequence[str]] | None = None) -> Path:
+    """Write measurements as CSV in the given units, with a ``# units:`` line (for tests and exchange)."""
+    from robotcal.files import write_text_atomic
+
+    L, A = LENGTH_UNITS[length_unit], ANGLE_UNITS[angle_unit]
+    cols = columns or {}
+    jn = list(cols.get("joints", model.joint_names))
+    pn = list(cols.get("position", ["x", "y", "z"]))
+    q = data.q / np.array([A if j.revolute else L for j in model.joints])
+    lines = [f"# units: length={length_unit} angle={angle_unit}", ",".join(jn + pn)]
+    lines += [",".join(f"{v:.17g}" for v in np.concatenate([qk, pk / L])) for qk, pk in zip(q, data.position)]
+    return write_text_atomic(path, "\n".join(lines) + "\n")
