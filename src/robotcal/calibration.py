@@ -29,6 +29,7 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from robotcal.errors import DataError
+from robotcal.identifiability import TIE_BREAK
 from robotcal.identification import IdentificationResult, identify
 from robotcal.kinematics import forward_kinematics, parameter_jacobian
 from robotcal.measurements import Measurements
@@ -128,7 +129,8 @@ def candidate_sets(model: RobotModel, data: Measurements, frames: list[str]) -> 
     A = (J[:, :3][:, :, all_idx] * model.parameter_scales[all_idx]).reshape(-1, len(all_idx))
     s = np.linalg.svd(A, compute_uv=False)
     rank = int(np.sum(s > 1e-8 * s[0]))
-    _, _, piv = scipy.linalg.qr(A, mode="economic", pivoting=True)
+    k = len(all_idx)
+    _, _, piv = scipy.linalg.qr(A * (1.0 + TIE_BREAK * (k - np.arange(k)) / k), mode="economic", pivoting=True)
     order = [names[i] for i in piv[:rank]]
     offsets = parameter_groups(model)["joint_offsets"]
     sets = [list(frames)]

@@ -296,8 +296,13 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
     data, report = _read(args, model)
     quiet = args.quiet or args.json
     opts = dict(method=args.method, loss=args.loss, unidentifiable="error" if args.strict else "reduce")
+    from robotcal.errors import DataError
+
     with (out.status(f"calibrating {model.name} from {len(data)} poses") if not quiet else _null()):
-        c = calibrate(model, data, args.params, holdout=args.holdout, folds=args.folds, seed=args.seed, **opts)
+        try:
+            c = calibrate(model, data, args.params, holdout=args.holdout, folds=args.folds, seed=args.seed, **opts)
+        except DataError as e:
+            raise DataError(f"{args.data}: {e}") from None
     r = c.result
     outdir = Path(args.out)
     nominal = c.model.parameters

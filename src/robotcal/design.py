@@ -7,8 +7,8 @@ DETMAX (Mitchell, 1974) that swap a chosen pose for a candidate while that impro
 
 A pose is *near-singular* when the smallest singular value of the position part of its
 joint Jacobian (3 x n, m/rad) is below ``min_sigma_ratio`` times the arm's characteristic
-length (the sum over joints of :math:`\sqrt{a^2 + d^2}` plus the tool offset): there the tool
-cannot move in some direction and the poses carry little information.
+length (the sum of its link lengths plus the tool offset, see :func:`characteristic_length`):
+there the tool cannot move in some direction and the poses carry little information.
 """
 
 from __future__ import annotations
@@ -33,10 +33,19 @@ CRITERIA = ("O1", "O2", "O3", "O4", "O5")
 MIN_SIGMA_RATIO = 0.08
 """Default floor on sigma_min(J_position) as a fraction of the characteristic length."""
 
+LIMIT_MARGIN = 0.02
+"""Candidates keep this fraction of each joint's range away from its limits, so that a servo
+deflected by gravity still settles inside them."""
+
 
 def characteristic_length(model: RobotModel) -> float:
-    """Sum of the link lengths sqrt(a^2 + d^2) and the tool offset, m."""
-    links = sum(float(np.hypot(j.a, j.d)) for j in model.joints)
+    """Sum of the link lengths and the tool offset, m.
+
+    A DH row's link length is sqrt(a^2 + d^2); a urdf joint's, the length of its origin's
+    translation.
+    """
+    links = sum(float(np.linalg.norm(j.origin_matrix[:3, 3])) if j.convention == "urdf" else float(np.hypot(j.a, j.d))
+                for j in model.joints)
     return links + float(np.linalg.norm(model.tool[:3, 3]))
 
 
@@ -88,7 +97,7 @@ def select_from_trajectory(
 def candidate_poses(
     model: RobotModel, count: int, *, seed: int, min_sigma_ratio: float = MIN_SIGMA_RATIO, max_draws: int | None = None
 ) -> NDArray[np.float64]:
-    """Random configurations within the joint limits, near-singular ones rejected.
+    """Random configurations within the joint limits (less :data:`LIMIT_MARGIN`), near-singular ones rejected.
 
     Parameters
     ----------
@@ -116,6 +125,8 @@ def candidate_poses(
         raise DataError(f"candidate count must be at least 1, got {count}")
     rng = np.random.default_rng(seed)
     lim = model.joint_limits
+    margin = LIMIT_MARGIN * (lim[:, 1] - lim[:, 0])
+    lim = np.stack([lim[:, 0] + margin, lim[:, 1] - margin], axis=1)
     floor = min_sigma_ratio * characteristic_length(model)
     max_draws = max_draws or 50 * count
     kept: list[NDArray[np.float64]] = []

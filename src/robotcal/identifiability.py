@@ -21,7 +21,8 @@ Numerical rank
 Base set
     A QR factorisation with column pivoting of the scaled Jacobian orders the parameters by how
     much new information each adds; the first ``rank`` form the base set, the rest are held at
-    their nominal values. Each base parameter then estimates itself plus a linear combination
+    their nominal values. Near-ties are broken in favour of the earlier parameter, so the same
+    data give the same base set whatever the rounding. Each base parameter then estimates itself plus a linear combination
     of the held ones (``combinations``).
 """
 
@@ -37,6 +38,9 @@ from numpy.typing import NDArray
 
 RANK_TOL = 1e-8
 """Relative singular-value floor of the numerical rank."""
+
+TIE_BREAK = 1e-6
+"""Columns whose norms agree to this relative precision are pivoted in model order."""
 
 COMBINATION_TOL = 1e-6
 """Coefficients (scaled units) below this are left out of the reported combinations."""
@@ -183,7 +187,10 @@ def analyze_jacobian(
     if rank == k:
         base_idx, lost_idx = list(range(k)), []
     else:
-        _, _, piv = scipy.linalg.qr(As, mode="economic", pivoting=True)
+        # Redundant columns often have equal norms (d1 and base_z); the pivot choice between them
+        # must not hang on rounding, so near-ties (within 1e-6) go to the earlier parameter.
+        tiebreak = 1.0 + TIE_BREAK * (k - np.arange(k)) / k
+        _, _, piv = scipy.linalg.qr(As * tiebreak, mode="economic", pivoting=True)
         base_idx, lost_idx = sorted(piv[:rank].tolist()), sorted(piv[rank:].tolist())
     combos: dict[str, dict[str, float]] = {}
     if lost_idx and base_idx:

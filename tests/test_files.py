@@ -1,0 +1,245 @@
+"""Measurement files, the file-based command line and calibration from a device anywhere."""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from robotcal import forward_kinematics, load_builtin, load_model
+from robotcal.calibration import calibrate
+from robotcal.cli import main
+from robotcal.datafiles import read_csv, read_native, write_csv
+from robotcal.design import candidate_poses
+from robotcal.errors import DataError
+from robotcal.transforms import axis_angle_matrix
+from robotcal.urdf import read_urdf
+
+from conftest import measure, perturbed
+
+MODEL = "kuka-iiwa14"
+
+
+def _run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory):
+    d = tmp_path_factory.mktemp("sim")
+    assert main(["simulate", "--model", MODEL, "--errors", "1,1", "--random", "60", "--seed", "4",
+                 "--out", str(d / "m.npz"), "--truth", str(d / "truth.yaml"), "--quiet"]) == 0
+    assert main(["identify", "--model", MODEL, "--data", str(d / "m.npz"), "--params", "all", "--out", str(d / "res"),
+                 "--quiet"]) == 0
+    return d
+
+
+def test_simulate_identify_recovers_the_as_built_arm(simulated):
+    d = simulated
+    truth = load_model(d / "truth.yaml")
+    s = json.loads((d / "res" / "result.json").read_text())
+    assert s["status"] == "converged" and s["holdout"]["method"] == "holdout" and s["holdout"]["count"] == 15
+    assert s["holdout"]["after_mm"]["max"] < 1e-6  # noise-free: the truth, to ~1e-9 m
+    assert s["holdout"]["before_mm"]["rms"] > 1.0  # frames alone leave millimetres
+    q = candidate_poses(truth, 300, seed=9)
+    ref = forward_kinematics(truth, q)[:, :3, 3]
+    cal = load_model(d / "res" / "calibrated.yaml")
+    assert np.abs(forward_kinematics(cal, q)[:, :3, 3] - ref).max() < 1e-9
+    urdf = read_urdf(d / "res" / "calibrated.urdf", tip_link="tool")
+    assert np.abs(forward_kinematics(urdf, q)[:, :3, 3] - ref).max() < 1e-9
+    from robotcal.mjcf import read_mjcf
+
+    mj = read_mjcf(d / "res" / "calibrated.xml", tip_site="tool")
+    assert np.abs(forward_kinematics(mj, q)[:, :3, 3] - ref).max() < 1e-9
+    for key in ("status", "message", "parameters", "unidentifiable", "identifiability", "holdout", "iterations", "poses"):
+        assert key in s
+    assert {"rank", "condition_number", "observability"} <= set(s["identifiability"])
+    assert set(s["identifiability"]["observability"]) == {"O1", "O2", "O3", "O4", "O5"}
+    for side in ("before_mm", "after_mm"):
+        assert set(s["holdout"][side]) >= {"mean", "rms", "std", "max", "p95", "count"}
+    assert {"used", "held_out", "dropped", "outliers"} <= set(s["poses"])
+    assert {"name", "unit", "nominal", "identified", "std"} <= set(s["parameters"][0])
+
+
+def test_validate_against_another_file(simulated, capsys, tmp_path):
+    d = simulated
+    assert main(["simulate", "--model", str(d / "truth.yaml"), "--random", "30", "--seed", "11",
+                 "--out", str(tmp_path / "v.csv"), "--length-unit", "mm", "--angle-unit", "deg", "--quiet"]) == 0
+    code, out, _ = _run(capsys, "validate", "--result", d / "res", "--data", tmp_path / "v.csv", "--out", tmp_path, "--json")
+    assert code == 0
+    v = json.loads((tmp_path / "validation.json").read_text())
+    assert v == json.loads(out)
+    assert v["count"] == 30 and v["after_mm"]["max"] < 1e-6 < 1.0 < v["before_mm"]["rms"]
+
+
+def test_same_data_in_mm_and_degrees_with_renamed_columns(tmp_path, capsys):
+    model = load_builtin("ur5e")
+    truth = perturbed(model, np.random.default_rng(2))
+    data = measure(truth, candidate_poses(model, 50, seed=3), 5e-5, 1)
+    write_csv(tmp_path / "si.csv", data, model)
+    names = {"joints": [f"axis{i}" for i in range(1, 7)], "position": ["X_mm", "Y_mm", "Z_mm"]}
+    write_csv(tmp_path / "mm.csv", data, model, length_unit="mm", angle_unit="deg", columns=names)
+    assert (tmp_path / "mm.csv").read_text().startswith("# units: length=mm angle=deg")
+    common = ["identify", "--model", "ur5e", "--params", "all", "--quiet"]
+    assert main(common + ["--data", str(tmp_path / "si.csv"), "--out", str(tmp_path / "a")]) == 0
+    assert main(common + ["--data", str(tmp_path / "mm.csv"), "--joints", ",".join(names["joints"]),
+                          "--position", ",".join(names["position"]), "--out", str(tmp_path / "b")]) == 0
+    a = json.loads((tmp_path / "a" / "result.json").read_text())
+    b = json.loads((tmp_path / "b" / "result.json").read_text())
+    assert [p["name"] for p in a["parameters"]] == [p["name"] for p in b["parameters"]]
+    np.testing.assert_allclose([p["identified"] for p in a["parameters"]], [p["identified"] for p in b["parameters"]],
+                               rtol=0, atol=1e-9)
+    assert b["read"]["units"] == {"length": "mm", "angle": "deg"}
+
+
+def test_device_anywhere_and_unknown_marker(tmp_path):
+    """A device rotated 180 degrees about an arbitrary axis, 3 m away, marker 0.1 m off the flange."""
+    model = load_builtin(MODEL)
+    truth = perturbed(model, np.random.default_rng(5))
+    q = candidate_poses(model, 60, seed=6)
+    D = np.eye(4)
+    D[:3, :3] = axis_angle_matrix([0.3, -0.5, 0.8], np.pi)
+    D[:3, 3] = 3.0 * np.array([0.6, 0.0, 0.8])
+    tool = np.array(truth.tool)
+    tool[:3, 3] += tool[:3, :3] @ np.array([0.06, -0.05, 0.0632])  # |offset| = 0.1 m
+    seen = replace(truth, base=D @ truth.base, tool=tool)
+    in_base = calibrate(model, measure(replace(truth, tool=tool), q), "all", holdout=0.2, seed=1)
+    in_device = calibrate(model, measure(seen, q), "all", holdout=0.2, seed=1)
+    for c in (in_base, in_device):
+        assert c.result.converged and c.holdout["after_mm"]["max"] < 1e-6
+    held = candidate_poses(model, 200, seed=7)
+    # the arm's kinematics, seen from its own base, are the same whatever the device frame
+    rel = lambda m: np.linalg.inv(m.base) @ forward_kinematics(m, held)  # noqa: E731
+    assert np.abs(rel(in_base.calibrated) - rel(in_device.calibrated)).max() < 1e-9
+    assert np.abs(forward_kinematics(in_device.calibrated, held)[:, :3, 3]
+                  - forward_kinematics(seen, held)[:, :3, 3]).max() < 1e-9
+
+
+def test_auto_parameters_stop_before_overfitting(tmp_path):
+    """26 noisy poses: cross-validation picks fewer than all parameters and reports its curve."""
+    model = load_builtin(MODEL)
+    truth = perturbed(model, np.random.default_rng(8), length=3e-4, angle=3e-4)
+    c = calibrate(model, measure(truth, candidate_poses(model, 35, seed=9), 3e-4, 2), "auto", holdout=0.25, seed=0)
+    curve = c.cv_curve
+    assert len(curve) >= 3 and sum(r["chosen"] for r in curve) == 1
+    chosen = next(r for r in curve if r["chosen"])
+    best = min(curve, key=lambda r: r["cv_rms_mm"])
+    assert chosen["count"] <= best["count"] and chosen["cv_rms_mm"] <= best["cv_rms_mm"] + best["cv_se_mm"]
+    assert curve[0]["parameters"] == [n for n in model.parameter_names if n.startswith(("base_", "tool_")) and
+                                      n in ("base_x", "base_y", "base_z", "base_rx", "base_ry", "base_rz",
+                                            "tool_x", "tool_y", "tool_z")]
+
+
+def test_folds_cross_validate_every_pose(tmp_path):
+    model = load_builtin(MODEL)
+    truth = perturbed(model, np.random.default_rng(3))
+    c = calibrate(model, measure(truth, candidate_poses(model, 50, seed=2), 5e-5, 1), "dh,base,tool", folds=5, seed=0)
+    assert c.holdout["method"] == "5-fold cross-validation" and c.holdout["count"] == 50
+    assert c.holdout["after_mm"]["rms"] < 0.2 < 1.0 < c.holdout["before_mm"]["rms"]
+
+
+# ----------------------------------------------------------------------------- malformed input
+
+HEADER = "iiwa_joint_1,iiwa_joint_2,iiwa_joint_3,iiwa_joint_4,iiwa_joint_5,iiwa_joint_6,iiwa_joint_7,x,y,z"
+GOOD = ["0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.5,0.1,0.9", "0.2,0.1,0.3,0.4,0.5,0.6,0.7,0.5,0.2,0.8",
+        "0.3,0.2,0.1,0.4,0.5,0.6,0.7,0.4,0.1,0.9", "-0.3,0.2,0.1,-0.4,0.5,0.6,0.7,0.3,0.1,1.0"]
+BAD_CASES = [
+    ("nan", GOOD + ["0.1,0.2,nan,0.4,0.5,0.6,0.7,0.5,0.1,0.9"], r"row 6: column 'iiwa_joint_3': 'nan' is not finite"),
+    ("inf", GOOD + ["0.1,0.2,0.3,0.4,0.5,0.6,0.7,inf,0.1,0.9"], r"row 6: column 'x': 'inf' is not finite"),
+    ("text", GOOD + ["0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.5,abc,0.9"], r"row 6: column 'y': 'abc' is not a number"),
+    ("short", GOOD + ["0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.5,0.1"], r"row 6: 9 cells, the header has 10 columns"),
+    ("limits", GOOD + ["0.1,2.5,0.3,0.4,0.5,0.6,0.7,0.5,0.1,0.9"], r"row 6: column 'iiwa_joint_2': 2.5 rad is outside the joint limits"),
+    ("duplicate", GOOD + [GOOD[1]], r"row 6: the joint values repeat row 3"),
+    ("mm", [g.rsplit(",", 3)[0] + ",500,100,900" for g in GOOD], r"positions reach 900 m .* look like millimetres: declare the unit with --length-unit mm"),
+    ("deg", ["10,20,30,40,50,60,70,0.5,0.1,0.9"], r"outside the joint limits|look like degrees"),
+    ("empty-body", [], r"no data rows after the header"),
+    ("missing-column", None, r"no joint columns; expected"),
+    ("too-few", GOOD[:2], r"fewer than|at least|equations"),
+]
+
+
+@pytest.mark.parametrize("case,rows,pattern", BAD_CASES, ids=[c[0] for c in BAD_CASES])
+def test_malformed_csv_exits_2_naming_file_row_column(tmp_path, capsys, case, rows, pattern):
+    p = tmp_path / f"{case}.csv"
+    if rows is None:
+        p.write_text("a,b,c,x,y,z\n1,2,3,4,5,6\n")
+    else:
+        p.write_text("\n".join([HEADER] + rows) + "\n")
+    code, _, err = _run(capsys, "identify", "--model", MODEL, "--data", p, "--params", "joint_offsets", "--holdout", "0",
+                        "--out", tmp_path / "out")
+    assert code == 2, err
+    line = [l for l in err.splitlines() if l.strip()]
+    assert len(line) == 1 and line[0].startswith("robotcal: error: ") and "Traceback" not in err
+    assert str(p) in line[0] and re.search(pattern, line[0]), line[0]
+    assert not (tmp_path / "out" / "result.json").exists()
+
+
+def test_empty_file_and_bad_units(tmp_path, capsys):
+    model = load_builtin(MODEL)
+    (tmp_path / "e.csv").write_text("")
+    with pytest.raises(DataError, match=r"e\.csv: the file is empty"):
+        read_csv(tmp_path / "e.csv", model)
+    (tmp_path / "u.csv").write_text("# units: length=inch\n" + HEADER + "\n" + GOOD[0] + "\n")
+    with pytest.raises(DataError, match=r"u\.csv: line 1: unknown length unit 'inch'"):
+        read_csv(tmp_path / "u.csv", model)
+    (tmp_path / "c.csv").write_text("# units: length=mm\n" + HEADER + "\n" + GOOD[0] + "\n")
+    with pytest.raises(DataError, match=r"declares length unit 'mm' but 'm' was given"):
+        read_csv(tmp_path / "c.csv", model, length_unit="m")
+    with pytest.raises(DataError, match="no such measurement file"):
+        read_native(tmp_path / "nothing.npz")
+
+
+def test_drop_invalid_lists_and_counts_what_it_dropped(tmp_path):
+    model = load_builtin(MODEL)
+    truth = perturbed(model, np.random.default_rng(1))
+    data = measure(truth, candidate_poses(model, 40, seed=1))
+    write_csv(tmp_path / "g.csv", data, model)
+    lines = (tmp_path / "g.csv").read_text().splitlines()
+    lines[5] = lines[5].replace(lines[5].split(",")[8], "oops", 1)
+    lines.insert(9, lines[8])  # a duplicated pose
+    (tmp_path / "d.csv").write_text("\n".join(lines) + "\n")
+    with pytest.raises(DataError, match=r"d\.csv: row 6: column 'y'"):
+        read_csv(tmp_path / "d.csv", model)
+    kept, report = read_csv(tmp_path / "d.csv", model, drop_invalid=True)
+    assert len(kept) == 39 and report.rows == 41 and report.used == 39
+    assert [d["row"] for d in report.dropped] == [6, 10]
+    assert "repeat row 9" in report.dropped[1]["reason"]
+    assert main(["identify", "--model", MODEL, "--data", str(tmp_path / "d.csv"), "--drop-invalid", "--params", "dh,base,tool",
+                 "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    s = json.loads((tmp_path / "o" / "result.json").read_text())
+    assert [d["row"] for d in s["poses"]["dropped"]] == [6, 10] and s["read"]["used"] == 39
+
+
+def test_orientation_columns_are_read(tmp_path):
+    model = load_builtin("franka-panda")
+    data = measure(model, candidate_poses(model, 5, seed=1), orientation=True)
+    from scipy.spatial.transform import Rotation
+
+    quat = Rotation.from_matrix(data.orientation).as_quat()[:, [3, 0, 1, 2]]
+    rows = [",".join(f"{v:.17g}" for v in np.concatenate([qk, pk, ok])) for qk, pk, ok in zip(data.q, data.position, quat)]
+    p = tmp_path / "o.csv"
+    p.write_text(",".join(list(model.joint_names) + ["x", "y", "z", "qw", "qx", "qy", "qz"]) + "\n" + "\n".join(rows) + "\n")
+    back, rep = read_csv(p, model)
+    np.testing.assert_allclose(back.orientation, data.orientation, atol=1e-12)
+    assert rep.columns["orientation"] == ["qw", "qx", "qy", "qz"]
+
+
+def test_urdf_model_through_the_command_line(tmp_path, capsys):
+    from test_urdf import ARM
+
+    (tmp_path / "arm.urdf").write_text(ARM)  # its meshes do not exist
+    common = ["--model", str(tmp_path / "arm.urdf"), "--base-link", "world", "--tip-link", "flange"]
+    assert main(["simulate", *common, "--errors", "1,1", "--random", "40", "--out", str(tmp_path / "m.npz"),
+                 "--truth", str(tmp_path / "t.yaml"), "--quiet"]) == 0
+    assert main(["identify", *common, "--data", str(tmp_path / "m.npz"), "--params", "all", "--out", str(tmp_path / "r"),
+                 "--quiet"]) == 0
+    s = json.loads((tmp_path / "r" / "result.json").read_text())
+    assert s["status"] == "converged" and s["holdout"]["after_mm"]["max"] < 1e-6
+    code, _, err = _run(capsys, "identify", "--model", tmp_path / "arm.urdf", "--data", tmp_path / "m.npz", "--out", tmp_path / "x")
+    assert code == 2 and "end in 2 tips" in err
