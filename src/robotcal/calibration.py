@@ -94,6 +94,9 @@ class CalibrationResult:
     holdout: dict[str, Any] = field(default_factory=dict)
     poses: dict[str, Any] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    heldout_errors: tuple[NDArray[np.float64], NDArray[np.float64]] = field(
+        default_factory=lambda: (np.zeros((0, 3)), np.zeros((0, 3))))
+    """Per-pose held-out position errors (before, after), each (n, 3), m."""
 
     @property
     def calibrated(self) -> RobotModel:
@@ -231,16 +234,18 @@ def calibrate(
             err_b[test] = position_errors(r_k, b_k.parameters, data.subset(test))
             err_a[test] = position_errors(r_k, a_k.parameters, data.subset(test))
         hold = {"method": f"{folds}-fold cross-validation", "count": N, "before_mm": error_stats(err_b), "after_mm": error_stats(err_a)}
+        errors = (err_b, err_a)
     elif n_hold:
         held = data.subset(held_idx)
+        errors = (position_errors(start, before.parameters, held), position_errors(start, result.parameters, held))
         hold = {"method": "holdout", "fraction": holdout, "count": n_hold,
-                "before_mm": error_stats(position_errors(start, before.parameters, held)),
-                "after_mm": error_stats(position_errors(start, result.parameters, held))}
+                "before_mm": error_stats(errors[0]), "after_mm": error_stats(errors[1])}
     else:
-        hold = {"method": "none", "count": 0, "before_mm": error_stats(np.zeros((0, 3))), "after_mm": error_stats(np.zeros((0, 3)))}
+        errors = (np.zeros((0, 3)), np.zeros((0, 3)))
+        hold = {"method": "none", "count": 0, "before_mm": error_stats(errors[0]), "after_mm": error_stats(errors[1])}
         warnings.append("no poses were held out (--holdout 0): the accuracy figures are on the fit data only")
     fit_stats = {"before_mm": error_stats(before.residuals[:, :3]), "after_mm": error_stats(result.residuals[:, :3])}
     poses = {"total": N, "used": fit_idx.tolist(), "held_out": held_idx.tolist(),
              "outliers": fit_idx[result.outliers].tolist(), "fit": fit_stats}
     return CalibrationResult(start, result, before, reg, parameters if isinstance(parameters, str) else ",".join(parameters),
-                             cv_curve, hold, poses, warnings)
+                             cv_curve, hold, poses, warnings, errors)

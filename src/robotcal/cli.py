@@ -107,15 +107,16 @@ def _print_demo(s: dict, files: list[str], out: Console) -> None:
 
 
 def _cmd_poses(args: argparse.Namespace, out: Console) -> int:
-    from robotcal.builtin import resolve_model_path
     from robotcal.design import candidate_poses, design_poses
     from robotcal.files import write_text_atomic
-    from robotcal.robot import load_model
 
-    model = load_model(resolve_model_path(args.model))
-    pool = candidate_poses(model, args.candidates, seed=args.seed)
-    plan = design_poses(model, pool, args.count, args.params, criterion=args.criterion,
-                        use_orientation=args.orientation)
+    from robotcal.loading import load_robot
+
+    model = load_robot(args.model)
+    with (out.status(f"designing {args.count} poses from {args.candidates} candidates") if not (args.quiet or args.json) else _null()):
+        pool = candidate_poses(model, args.candidates, seed=args.seed)
+        plan = design_poses(model, pool, args.count, args.params, criterion=args.criterion,
+                            use_orientation=args.orientation)
     deg = args.angle_unit == "deg"
     scale = np.array([np.degrees(1.0) if (j.revolute and deg) else 1.0 for j in model.joints])
     units = f"# units: angle={'deg' if deg else 'rad'} length=m"
@@ -287,6 +288,7 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
 
     from robotcal.calibration import calibrate
     from robotcal.files import write_json_atomic, write_text_atomic
+    from robotcal.kinematics import forward_kinematics
     from robotcal.mjcf import mjcf_string
     from robotcal.robot import model_to_dict
     from robotcal.urdf import urdf_string
@@ -326,6 +328,19 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
         "warnings": c.warnings,
         "files": ["result.json", "calibrated.yaml", "calibrated.urdf", "calibrated.xml", "frames_only.yaml"],
     }
+    from robotcal.uncertainty import accuracy_map
+
+    amap = accuracy_map(c.model, r, 1000, seed=args.seed)
+    summary["accuracy_map"] = amap.to_dict()
+    arrays = {"heldout_before": c.heldout_errors[0], "heldout_after": c.heldout_errors[1],
+              "accuracy_position": amap.position, "accuracy_std": amap.std}
+    if data.time is not None:  # a trajectory: the paper-style plots
+        order = np.argsort(data.time)
+        arrays.update(time=data.time[order], traj_measured=data.position[order],
+                      traj_before=forward_kinematics(c.before_model, data.q[order])[:, :3, 3],
+                      traj_after=forward_kinematics(c.calibrated, data.q[order])[:, :3, 3])
+    _write_npz(outdir / "report_data.npz", arrays)
+    summary["files"].append("report_data.npz")
     write_text_atomic(outdir / "calibrated.yaml", yaml.safe_dump(model_to_dict(c.calibrated), sort_keys=False))
     write_text_atomic(outdir / "frames_only.yaml", yaml.safe_dump(model_to_dict(c.before_model), sort_keys=False))
     write_text_atomic(outdir / "calibrated.urdf", urdf_string(c.calibrated))
@@ -336,6 +351,24 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
     elif not args.quiet:
         _print_identify(summary, out)
     return EXIT_OK if r.converged else EXIT_NOT_CONVERGED
+
+
+def _write_npz(path, arrays: dict) -> None:
+    from robotcal.files import write_npz_atomic
+
+    write_npz_atomic(path, arrays)
+
+
+def _cmd_report(args: argparse.Namespace, out: Console) -> int:
+    from robotcal.report import write_report
+
+    with (out.status("writing the report") if not (args.quiet or args.json) else _null()):
+        path = write_report(args.result)
+    if args.json:
+        print(json.dumps({"report": str(path)}))
+    elif not args.quiet:
+        out.print(f"Wrote {path}")
+    return EXIT_OK
 
 
 def _print_identify(s: dict, out: Console) -> None:
@@ -502,6 +535,15 @@ def build_parser() -> argparse.ArgumentParser:
     va.add_argument("--quiet", action="store_true", help="print nothing")
     va.add_argument("--json", action="store_true", help="print validation.json on stdout")
     va.set_defaults(func=_cmd_validate)
+
+    rp = sub.add_parser("report", help="write a self-contained HTML report of an identification",
+                        description="Read DIR/result.json and DIR/report_data.npz (from robotcal identify) and write "
+                                    "DIR/report.html: accuracy, parameters, identifiability, correlations, residuals, "
+                                    "trajectory plots and the accuracy map, with every warning. Images are embedded.")
+    rp.add_argument("result", metavar="DIR", help="output folder of robotcal identify")
+    rp.add_argument("--quiet", action="store_true", help="print nothing")
+    rp.add_argument("--json", action="store_true", help="print the report's path as JSON")
+    rp.set_defaults(func=_cmd_report)
 
     m = sub.add_parser("models", help="list the built-in robot models")
     m.add_argument("--json", action="store_true", help="print the list as JSON")

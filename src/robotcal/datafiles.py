@@ -35,9 +35,7 @@ import csv
 import io
 import json
 import math
-import os
 import re
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -48,6 +46,7 @@ from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
 from robotcal.errors import DataError
+from robotcal.files import write_npz_atomic
 from robotcal.measurements import Measurements
 from robotcal.robot import RobotModel
 from robotcal.transforms import rpy_to_matrix
@@ -318,15 +317,7 @@ def write_native(path: str | Path, data: Measurements, model: RobotModel | None 
     for name in ("time", "command", "orientation"):
         if getattr(data, name) is not None:
             arrays[name] = getattr(data, name)
-    p.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=p.parent, prefix=f".{p.name}.", suffix=".npz")
-    os.close(fd)
-    try:
-        np.savez(tmp, **arrays)
-        os.replace(tmp, p)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    write_npz_atomic(p, arrays)
     return p
 
 

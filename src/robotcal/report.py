@@ -1,0 +1,267 @@
+"""A calibration report a person can read: one self-contained HTML file.
+
+``robotcal report DIR`` reads ``DIR/result.json`` and ``DIR/report_data.npz`` (both written by
+``robotcal identify``) and writes ``DIR/report.html``: the outcome and every warning, held-out
+accuracy before and after with error histograms, the parameters with their uncertainty,
+identifiability (rank, condition number, observability, what was held and what absorbs it),
+the correlation matrix, residuals per pose and per axis with outlier flags, the
+cross-validation curve, the paper-style trajectory plots when the data are a trajectory, and
+the task-space accuracy map. Figures are PNG embedded as data URIs; the page loads nothing
+from anywhere.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from robotcal.errors import DataError  # noqa: E402
+from robotcal.files import write_text_atomic  # noqa: E402
+
+_CSS = """
+body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
+h1{font-size:1.6em} h2{font-size:1.25em;border-bottom:1px solid #ddd;padding-bottom:.2em;margin-top:1.6em}
+table{border-collapse:collapse;margin:.6em 0;font-size:.92em} th,td{border:1px solid #ddd;padding:.25em .6em;text-align:right}
+th{background:#f4f4f4} td.l,th.l{text-align:left} .ok{color:#16692b} .bad{color:#a11} .warn{background:#fff6d6;border-left:4px solid #e0a800;padding:.4em .8em;margin:.3em 0}
+img{max-width:100%;height:auto;border:1px solid #eee} .muted{color:#666;font-size:.9em} code{background:#f4f4f4;padding:0 .2em}
+"""
+
+
+def _png(fig: Any) -> str:
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=90, bbox_inches="tight")
+    plt.close(fig)
+    return "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
+
+
+def _img(uri: str, alt: str) -> str:
+    return f'<figure><img src="{uri}" alt="{html.escape(alt)}"><figcaption class="muted">{html.escape(alt)}</figcaption></figure>'
+
+
+def _table(head: list[str], rows: list[list[Any]], left: int = 1) -> str:
+    th = "".join(f'<th class="{"l" if i < left else ""}">{html.escape(str(h))}</th>' for i, h in enumerate(head))
+    body = "".join(
+        "<tr>" + "".join(f'<td class="{"l" if i < left else ""}">{html.escape(str(c))}</td>' for i, c in enumerate(r)) + "</tr>"
+        for r in rows
+    )
+    return f"<table><thead><tr>{th}</tr></thead><tbody>{body}</tbody></table>"
+
+
+def _fmt(v: float, unit: str) -> tuple[str, str]:
+    """Value in the unit a person reads: mm or deg (and mdeg for small changes)."""
+    return (f"{v * 1e3:.4f}", "mm") if unit == "m" else (f"{np.degrees(v):.5f}", "deg")
+
+
+def _histograms(before: np.ndarray, after: np.ndarray) -> str:
+    fig, ax = plt.subplots(figsize=(7, 3.2))
+    eb, ea = np.linalg.norm(before, axis=1) * 1e3, np.linalg.norm(after, axis=1) * 1e3
+    hi = max(float(eb.max(initial=0)), float(ea.max(initial=0)), 1e-9)
+    bins = np.linspace(0, hi, 30)
+    ax.hist(eb, bins=bins, alpha=0.6, color="tab:red", label=f"before (frames fitted): RMS {np.sqrt(np.mean(eb**2)):.3g} mm")
+    ax.hist(ea, bins=bins, alpha=0.7, color="tab:blue", label=f"after calibration: RMS {np.sqrt(np.mean(ea**2)):.3g} mm")
+    ax.set_xlabel("position error on held-out poses [mm]")
+    ax.set_ylabel("poses")
+    ax.legend(fontsize=8)
+    return _png(fig)
+
+
+def _residuals(res: np.ndarray, outliers: list[int], used: list[int]) -> str:
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    k = np.arange(len(res))
+    for a, label in enumerate("xyz"):
+        axes[0].plot(k, res[:, a] * 1e3, ".", ms=4, label=label)
+    axes[0].set_ylabel("residual per axis [mm]")
+    axes[0].legend(fontsize=8, ncol=3)
+    norm = np.linalg.norm(res[:, :3], axis=1) * 1e3
+    axes[1].bar(k, norm, color="tab:gray")
+    pos = {p: i for i, p in enumerate(used)}
+    flagged = [pos[o] for o in outliers if o in pos]
+    if flagged:
+        axes[1].bar(flagged, norm[flagged], color="tab:red", label="flagged as outlier")
+        axes[1].legend(fontsize=8)
+    axes[1].set_ylabel("|residual| [mm]")
+    axes[1].set_xlabel("fit pose")
+    return _png(fig)
+
+
+def _correlation(names: list[str], C: np.ndarray) -> str:
+    n = len(names)
+    fig, ax = plt.subplots(figsize=(min(2 + 0.28 * n, 11), min(1.6 + 0.28 * n, 10)))
+    im = ax.imshow(C, vmin=-1, vmax=1, cmap="coolwarm")
+    ax.set_xticks(range(n), names, rotation=90, fontsize=7)
+    ax.set_yticks(range(n), names, fontsize=7)
+    fig.colorbar(im, ax=ax, label="correlation")
+    return _png(fig)
+
+
+def _cv(curve: list[dict[str, Any]]) -> str:
+    fig, ax = plt.subplots(figsize=(6.5, 3.2))
+    c = [r["count"] for r in curve]
+    m = np.array([r["cv_rms_mm"] for r in curve])
+    se = np.array([r["cv_se_mm"] for r in curve])
+    ax.errorbar(c, m, yerr=se, fmt="o-", capsize=3)
+    for r in curve:
+        if r.get("chosen"):
+            ax.plot([r["count"]], [r["cv_rms_mm"]], "s", ms=12, mfc="none", mec="tab:red", label="chosen (one-SE rule)")
+    ax.set_yscale("log")
+    ax.set_xlabel("parameters asked for")
+    ax.set_ylabel("cross-validated RMS [mm]")
+    ax.legend(fontsize=8)
+    return _png(fig)
+
+
+def _trajectory(t: np.ndarray, meas: np.ndarray, before: np.ndarray, after: np.ndarray) -> str:
+    fig, axes = plt.subplots(4, 1, figsize=(8, 9), sharex=True)
+    for a, label in enumerate("xyz"):
+        axes[a].plot(t, meas[:, a], color="black", lw=2.5, alpha=0.5, label="measured")
+        axes[a].plot(t, before[:, a], ":", color="tab:red", label="before (frames fitted)")
+        axes[a].plot(t, after[:, a], "--", color="tab:blue", label="calibrated")
+        axes[a].set_ylabel(f"{label} [m]")
+    axes[0].legend(fontsize=8)
+    axes[3].semilogy(t, np.maximum(np.linalg.norm(before - meas, axis=1) * 1e3, 1e-12), ":", color="tab:red", label="before")
+    axes[3].semilogy(t, np.maximum(np.linalg.norm(after - meas, axis=1) * 1e3, 1e-12), "--", color="tab:blue", label="after")
+    axes[3].set_ylabel("|error| [mm]")
+    axes[3].set_xlabel("time [s]")
+    axes[3].legend(fontsize=8)
+    return _png(fig)
+
+
+def _accuracy(pos: np.ndarray, std: np.ndarray) -> str:
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2))
+    s = std * 1e3
+    for ax, (i, j) in zip(axes, ((0, 1), (0, 2))):
+        sc = ax.scatter(pos[:, i], pos[:, j], c=s, s=6, cmap="viridis")
+        ax.set_xlabel(f"{'xyz'[i]} [m]")
+        ax.set_ylabel(f"{'xyz'[j]} [m]")
+        ax.set_aspect("equal", adjustable="datalim")
+    fig.colorbar(sc, ax=list(axes), label="predicted position std [mm]")
+    return _png(fig)
+
+
+def write_report(result_dir: str | Path) -> Path:
+    """Write ``result_dir/report.html`` from the files ``robotcal identify`` wrote there.
+
+    Raises
+    ------
+    DataError
+        If the folder does not hold a readable ``result.json``.
+    """
+    d = Path(result_dir)
+    try:
+        s = json.loads((d / "result.json").read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DataError(f"{d}: no result.json (run robotcal identify --out {d} first)") from None
+    except (OSError, json.JSONDecodeError) as e:
+        raise DataError(f"{d / 'result.json'}: not readable ({e})") from None
+    arrays: dict[str, np.ndarray] = {}
+    if (d / "report_data.npz").exists():
+        with np.load(d / "report_data.npz", allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+
+    status_class = "ok" if s["status"] == "converged" else "bad"
+    h = s["holdout"]
+    parts = [
+        f"<h1>Calibration report: {html.escape(s['model'])}</h1>",
+        f'<p>Status: <b class="{status_class}">{html.escape(s["status"])}</b>: {html.escape(s["message"])} '
+        f"({html.escape(s['method'])}, {html.escape(s['loss'])} loss). "
+        f"Data: <code>{html.escape(s['data'])}</code>, {s['read']['used']} poses read "
+        f"({len(s['poses']['dropped'])} dropped), {len(s['poses']['used'])} fitted, {len(s['poses']['held_out'])} held out. "
+        f"Model: <code>{html.escape(s['model_source'])}</code>.</p>",
+    ]
+    warnings = list(s.get("warnings", []))
+    for drop in s["poses"]["dropped"]:
+        warnings.append(f"row {drop['row']} dropped: {drop['reason']}")
+    parts.append("<h2>Warnings</h2>" + ("".join(f'<div class="warn">{html.escape(w)}</div>' for w in warnings) or "<p>None.</p>"))
+
+    parts.append(f"<h2>Accuracy on held-out poses ({html.escape(h['method'])}, {h['count']} poses)</h2>")
+    parts.append('<p class="muted">"Before" is the nominal kinematics with the base and tool frames fitted, so the '
+                 "improvement shown is the calibration's, not the frames'.</p>")
+    keys = ("mean", "rms", "std", "max", "p95")
+    parts.append(_table(["position error [mm]", "mean", "RMS", "std", "max", "95th percentile"],
+                        [[label, *(f"{h[k][x]:.4g}" for x in keys)] for label, k in
+                         (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm"))]))
+    if "heldout_before" in arrays and len(arrays["heldout_before"]):
+        parts.append(_img(_histograms(arrays["heldout_before"], arrays["heldout_after"]), "Histogram of held-out position errors, before and after"))
+
+    rows = []
+    for p in s["parameters"]:
+        nom, unit = _fmt(p["nominal"], p["unit"])
+        ident, _ = _fmt(p["identified"], p["unit"])
+        change, _ = _fmt(p["identified"] - p["nominal"], p["unit"])
+        std, _ = _fmt(p["std"], p["unit"])
+        rows.append([p["name"], unit, nom, ident, change, std])
+    parts.append("<h2>Identified parameters</h2>")
+    parts.append('<p class="muted">Base and tool entries are corrections to the registered device frame and tool point; '
+                 "standard errors from the residual noise level.</p>")
+    parts.append(_table(["parameter", "unit", "nominal", "identified", "change", "std"], rows, left=2))
+
+    ident = s["identifiability"]
+    obs = ident.get("observability", {})
+    parts.append("<h2>Identifiability</h2>")
+    cond = ident.get("condition_number")
+    parts.append(_table(["rank", "parameters asked", "condition number", "O1", "O2", "O3", "O4", "O5"],
+                        [[ident["rank"], len(ident["parameters"]), "inf" if cond is None else f"{cond:.4g}",
+                          *(f"{obs.get(k, 0):.4g}" for k in ("O1", "O2", "O3", "O4", "O5"))]], left=0))
+    if s["unidentifiable"]:
+        parts.append(f"<p>Held at nominal (not identifiable from these data): <code>{html.escape(', '.join(s['unidentifiable']))}</code></p>")
+        combos = ident.get("combinations", {})
+        if combos:
+            parts.append(_table(["base parameter", "also absorbs"],
+                                [[b, " ".join(f"{c:+.4g} {j}" for j, c in cm.items())] for b, cm in combos.items()]))
+    if s.get("high_correlations"):
+        parts.append(_table(["parameter", "parameter", "correlation"],
+                            [[c["a"], c["b"], f"{c['correlation']:+.4f}"] for c in s["high_correlations"]], left=2))
+    if s.get("correlation"):
+        parts.append(_img(_correlation([p["name"] for p in s["parameters"]], np.array(s["correlation"])), "Correlation matrix of the identified parameters"))
+
+    if s.get("cv_curve"):
+        parts.append("<h2>Parameter choice (cross-validation)</h2>")
+        parts.append(_img(_cv(s["cv_curve"]), "Cross-validated RMS error against the number of parameters"))
+        parts.append(_table(["parameters", "CV RMS [mm]", "standard error [mm]", "chosen"],
+                            [[r["count"], f"{r['cv_rms_mm']:.4g}", f"{r['cv_se_mm']:.3g}", "yes" if r.get("chosen") else ""]
+                             for r in s["cv_curve"]], left=0))
+
+    parts.append("<h2>Residuals of the fit</h2>")
+    res = np.array(s["residuals_m"])
+    if res.size:
+        parts.append(_img(_residuals(res, s["poses"]["outliers"], s["poses"]["used"]), "Residuals per fit pose and per axis"))
+    if s["poses"]["outliers"]:
+        parts.append(f"<p>Poses flagged as outliers (indices in the file): {s['poses']['outliers']}</p>")
+
+    if "time" in arrays:
+        parts.append("<h2>Trajectory</h2>")
+        parts.append(_img(_trajectory(arrays["time"], arrays["traj_measured"], arrays["traj_before"], arrays["traj_after"]),
+                          "x, y, z against time: measured, before and after calibration, and the position error"))
+
+    if "accuracy_position" in arrays:
+        am = s.get("accuracy_map", {})
+        parts.append("<h2>Task-space accuracy map</h2>")
+        parts.append(f"<p>Predicted position standard deviation of the calibrated model over {am.get('samples', '')} random "
+                     f"configurations: median {am.get('median_mm', 0):.3g} mm, 95th percentile {am.get('p95_mm', 0):.3g} mm, "
+                     f"max {am.get('max_mm', 0):.3g} mm.</p>")
+        parts.append(_img(_accuracy(arrays["accuracy_position"], arrays["accuracy_std"]), "Predicted position uncertainty over the workspace"))
+
+    reg = s.get("registration", {})
+    if reg:
+        parts.append("<h2>Device frame</h2>")
+        parts.append(f"<p>Registered in closed form: base at {np.round(reg['base_xyz_m'], 4).tolist()} m, "
+                     f"rpy {np.round(reg['base_rpy_deg'], 3).tolist()} deg; tool point {np.round(reg['tool_point_m'], 5).tolist()} m "
+                     f"(registration RMS {reg['rms_mm']:.3g} mm before the fit).</p>")
+    parts.append('<p class="muted" id="render-check">figures not yet checked</p>')
+    script = ("<script>window.addEventListener('load',function(){var im=Array.prototype.slice.call(document.images);"
+              "var ok=im.filter(function(i){return i.complete&&i.naturalWidth>0}).length;"
+              "document.getElementById('render-check').textContent='figures rendered: '+ok+'/'+im.length;});</script>")
+    doc = ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+           f"<title>robotcal report: {html.escape(s['model'])}</title><style>{_CSS}</style></head><body>"
+           + "\n".join(parts) + script + "</body></html>\n")
+    return write_text_atomic(d / "report.html", doc)

@@ -1,0 +1,128 @@
+"""Property-based tests: malformed CSV and YAML never give a traceback or a partial result."""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from robotcal import load_builtin, load_model
+from robotcal.builtin import builtin_path
+from robotcal.cli import main
+from robotcal.datafiles import read_csv
+from robotcal.errors import RobotcalError
+
+MODEL = load_builtin("kuka-iiwa14")
+HEADER = list(MODEL.joint_names) + ["x", "y", "z"]
+
+cells = st.one_of(
+    st.floats(allow_nan=True, allow_infinity=True).map(repr),
+    st.floats(-3, 3).map(lambda v: f"{v:.6g}"),
+    st.sampled_from(["", "nan", "inf", "-inf", "abc", "1e400", "0x10", "1,2", '"3"', " ", "1e-3", "--1"]),
+    st.text(max_size=6),
+)
+rows = st.lists(st.lists(cells, min_size=0, max_size=12), min_size=0, max_size=12)
+prefixes = st.sampled_from(["", "# units: length=mm angle=deg\n", "# units: length=furlong\n", "# units:\n", "\ufeff"])
+
+
+def _csv(prefix: str, header: list[str], body: list[list[str]]) -> str:
+    return prefix + ",".join(header) + "\n" + "\n".join(",".join(r) for r in body) + "\n"
+
+
+@settings(max_examples=300, deadline=None)
+@given(prefix=prefixes, body=rows, drop=st.booleans(), header=st.sampled_from([HEADER, HEADER[:-1], ["a", "b"], HEADER + ["t"]]))
+def test_csv_reader_never_raises_anything_but_a_robotcal_error(prefix, body, drop, header):
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "f.csv"
+        p.write_text(_csv(prefix, header, body), encoding="utf-8")
+        try:
+            data, report = read_csv(p, MODEL, drop_invalid=drop)
+        except RobotcalError as e:
+            assert str(p) in str(e)
+        else:
+            assert np.all(np.isfinite(data.q)) and np.all(np.isfinite(data.position))
+            assert report.used == len(data) and report.used + len(report.dropped) == report.rows
+
+
+@settings(max_examples=300, deadline=None)
+@given(text=st.text(max_size=200))
+def test_csv_reader_survives_arbitrary_text(text):
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "f.csv"
+        p.write_text(text, encoding="utf-8")
+        try:
+            read_csv(p, MODEL)
+        except RobotcalError:
+            pass
+
+
+DOC = yaml.safe_load(builtin_path("paper-arm").read_text())
+values = st.recursive(
+    st.one_of(st.none(), st.booleans(), st.integers(-10, 10), st.floats(allow_nan=True, allow_infinity=True),
+              st.text(max_size=5)),
+    lambda inner: st.one_of(st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=5), inner, max_size=3)),
+    max_leaves=6,
+)
+
+
+@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(joint=st.integers(0, 6), key=st.sampled_from(["theta", "d", "a", "alpha", "limits", "inertial", "type",
+                                                      "convention", "name", "beta", "hayati", "origin", "axis"]),
+       value=values, top=st.sampled_from([None, "units", "base", "tool", "joints", "name", "as_built", "convention"]),
+       top_value=values)
+def test_yaml_loader_never_raises_anything_but_a_robotcal_error(joint, key, value, top, top_value):
+    import copy
+
+    doc = copy.deepcopy(DOC)
+    doc["joints"][joint][key] = value
+    if top is not None:
+        doc[top] = top_value
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "m.yaml"
+        p.write_text(yaml.safe_dump(doc))
+        try:
+            load_model(p)
+        except RobotcalError as e:
+            assert str(p) in str(e) or "model" in str(e)
+
+
+@settings(max_examples=200, deadline=None)
+@given(text=st.text(max_size=300))
+def test_yaml_loader_survives_arbitrary_text(text):
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "m.yaml"
+        p.write_text(text, encoding="utf-8")
+        try:
+            load_model(p)
+        except RobotcalError:
+            pass
+
+
+GOOD = np.random.default_rng(0).uniform(-1, 1, size=(30, 7))
+
+
+@settings(max_examples=25, deadline=None)
+@given(bad=st.lists(st.tuples(st.integers(0, 29), st.integers(0, 9), cells), min_size=1, max_size=4))
+def test_identify_never_leaves_a_partial_result(bad):
+    from robotcal import forward_kinematics
+
+    pos = forward_kinematics(MODEL, GOOD)[:, :3, 3]
+    body = [[f"{v:.17g}" for v in np.concatenate([q, p])] for q, p in zip(GOOD, pos)]
+    for r, c, v in bad:
+        body[r][c] = v
+    with tempfile.TemporaryDirectory() as d:
+        p, out = Path(d) / "f.csv", Path(d) / "out"
+        p.write_text(_csv("", HEADER, body))
+        code = main(["identify", "--model", "kuka-iiwa14", "--data", str(p), "--params", "joint_offsets",
+                     "--holdout", "0", "--out", str(out), "--quiet"])
+        assert code in (0, 1, 2)
+        files = sorted(f.name for f in out.iterdir()) if out.exists() else []
+        assert not [f for f in files if f.startswith(".")], files  # no temporary leftovers
+        if code == 2:
+            assert "result.json" not in files
+        else:
+            assert "result.json" in files
