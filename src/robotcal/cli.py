@@ -499,7 +499,8 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--length-unit", choices=["m", "mm", "cm"], help="lengths of a CSV output (default: m)")
     sm.add_argument("--angle-unit", choices=["rad", "deg"], help="angles of a CSV output (default: rad)")
     sm.add_argument("--out", required=True, metavar="FILE", help="output: .npz (native, with metadata) or .csv")
-    sm.add_argument("--truth", metavar="FILE", help="also write the simulated (as-built) robot as YAML, for evaluation")
+    sm.add_argument("--truth", metavar="FILE", help="also write the simulated robot (as-built, marker included, in the world "
+                                                    "frame) as YAML, for evaluation")
     sm.add_argument("--quiet", action="store_true", help="print nothing")
     sm.add_argument("--json", action="store_true", help="print a JSON summary")
     sm.set_defaults(func=_cmd_simulate)
