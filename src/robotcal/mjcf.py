@@ -18,15 +18,13 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import defusedxml.ElementTree as SafeET
 import mujoco
 import numpy as np
-from defusedxml import DefusedXmlException
 
+from robotcal._formats import merge_inertials, move_inertial, parse_xml
 from robotcal.errors import ModelError
 from robotcal.robot import Joint, RobotModel
 from robotcal.simulation import mjcf_xml
-from robotcal.urdf import _merge, _moved
 
 
 def mjcf_string(model: RobotModel) -> str:
@@ -60,14 +58,7 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
         ball or free joint.
     """
     p = Path(path)
-    try:
-        SafeET.fromstring(p.read_bytes())
-    except FileNotFoundError:
-        raise ModelError(f"{p}: no such MJCF file") from None
-    except DefusedXmlException as e:
-        raise ModelError(f"{p}: refused unsafe XML ({type(e).__name__}: entities and external references are not allowed)") from None
-    except SafeET.ParseError as e:
-        raise ModelError(f"{p}: not valid XML ({e})") from None
+    parse_xml(p, "MJCF")  # refuse unsafe XML before MuJoCo reads it
     try:
         spec = mujoco.MjSpec.from_file(str(p))
         for g in list(spec.geoms):
@@ -121,7 +112,7 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
         if nj == 0:
             pending = pending @ T
             if rows:
-                parts.append(_moved(part, pending))
+                parts.append(move_inertial(part, pending))
             continue
         if nj > 1:
             raise ModelError(f"{p}: body {bname!r} has {nj} joints; one hinge or slide per body is supported")
@@ -152,5 +143,5 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
 def _with(j: Joint, parts: list) -> Joint:
     from dataclasses import replace
 
-    inertial = _merge([q for q in parts if q[0] > 1e-5])
+    inertial = merge_inertials([q for q in parts if q[0] > 1e-5])
     return replace(j, inertial=inertial) if inertial is not None else j

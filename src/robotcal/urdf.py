@@ -18,14 +18,13 @@ from pathlib import Path
 from typing import Any
 from xml.etree.ElementTree import Element
 
-import defusedxml.ElementTree as SafeET
 import numpy as np
-from defusedxml import DefusedXmlException
 from numpy.typing import NDArray
 
+from robotcal._formats import merge_inertials, move_inertial, parse_xml
 from robotcal.errors import ModelError
 from robotcal.kinematics import row_at_zero
-from robotcal.robot import Inertial, Joint, RobotModel
+from robotcal.robot import Joint, RobotModel
 from robotcal.transforms import matrix_to_rpy, rpy_to_matrix, xyz_rpy_to_matrix
 
 _MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
@@ -71,26 +70,6 @@ def _inertial(link: Element | None, where: str) -> tuple[float, NDArray[np.float
     return mass, T[:3, 3], R @ I @ R.T
 
 
-def _merge(parts: list[tuple[float, NDArray[np.float64], NDArray[np.float64]]]) -> Inertial | None:
-    """One rigid body's mass properties from several (mass, com, inertia about com), same frame."""
-    parts = [p for p in parts if p[0] > 0]
-    if not parts:
-        return None
-    m = sum(p[0] for p in parts)
-    c = sum(p[0] * p[1] for p in parts) / m
-    I = np.zeros((3, 3))
-    for mi, ci, Ii in parts:
-        d = ci - c
-        I += Ii + mi * (np.dot(d, d) * np.eye(3) - np.outer(d, d))
-    return Inertial(m, tuple(c), (I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]))
-
-
-def _moved(part: tuple[float, NDArray, NDArray], T: NDArray[np.float64]) -> tuple[float, NDArray, NDArray]:
-    m, c, I = part
-    R = T[:3, :3]
-    return m, T[:3, :3] @ c + T[:3, 3], R @ I @ R.T
-
-
 def read_urdf(path: str | Path, base_link: str | None = None, tip_link: str | None = None) -> RobotModel:
     """Load the chain from ``base_link`` to ``tip_link`` of a URDF file.
 
@@ -115,14 +94,7 @@ def read_urdf(path: str | Path, base_link: str | None = None, tip_link: str | No
         tips, unsupported joint types, malformed numbers.
     """
     p = Path(path)
-    try:
-        root = SafeET.fromstring(p.read_bytes())
-    except FileNotFoundError:
-        raise ModelError(f"{p}: no such URDF file") from None
-    except DefusedXmlException as e:
-        raise ModelError(f"{p}: refused unsafe XML ({type(e).__name__}: entities and external references are not allowed)") from None
-    except SafeET.ParseError as e:
-        raise ModelError(f"{p}: not valid XML ({e})") from None
+    root = parse_xml(p, "URDF")
     if root.tag != "robot":
         raise ModelError(f"{p}: the root element is <{root.tag}>, not <robot>")
     src = str(p)
@@ -180,7 +152,7 @@ def read_urdf(path: str | Path, base_link: str | None = None, tip_link: str | No
         if jtype == "fixed":
             pending = pending @ T
             if part is not None and rows:
-                body_parts.append(_moved(part, pending))
+                body_parts.append(move_inertial(part, pending))
             continue
         if jtype not in _MOVING:
             raise ModelError(f"{where}: type {jtype!r} is not supported (revolute, continuous, prismatic, fixed)")
@@ -213,7 +185,7 @@ def read_urdf(path: str | Path, base_link: str | None = None, tip_link: str | No
 def _with_inertial(j: Joint, parts: list[tuple[float, NDArray, NDArray]]) -> Joint:
     from dataclasses import replace
 
-    inertial = _merge(parts)
+    inertial = merge_inertials(parts)
     return replace(j, inertial=inertial) if inertial is not None else j
 
 
