@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 from robotcal.errors import DataError
 from robotcal.identifiability import TIE_BREAK
 from robotcal.identification import IdentificationResult, identify
-from robotcal.kinematics import forward_kinematics, parameter_jacobian
+from robotcal.kinematics import marker_jacobian, marker_points
 from robotcal.measurements import Measurements
 from robotcal.parameters import parameter_groups, select_parameters
 from robotcal.registration import Registration, register
@@ -56,8 +56,8 @@ def error_stats(errors: NDArray[np.float64]) -> dict[str, float]:
 
 
 def position_errors(model: RobotModel, params: NDArray[np.float64] | None, data: Measurements) -> NDArray[np.float64]:
-    """Model minus measured positions, (N, 3), m."""
-    return forward_kinematics(model, data.q, params)[:, :3, 3] - data.position
+    """Model minus measured positions, (N, 3), m (each row's marker)."""
+    return marker_points(model, data.q, data.marker, params) - data.position
 
 
 @dataclass
@@ -109,10 +109,21 @@ class CalibrationResult:
         return self.before.calibrated_model(self.model)
 
 
+def pose_groups(data: Measurements) -> NDArray[np.intp]:
+    """Pose number of every row, shape (N,): rows of one pose (several markers) share it."""
+    return np.unique(data.q, axis=0, return_inverse=True)[1].ravel()
+
+
+def _folds(data: Measurements, folds: int, seed: int) -> list[NDArray[np.intp]]:
+    """Row indices of ``folds`` parts, split by pose, seeded."""
+    groups = pose_groups(data)
+    order = np.random.default_rng(seed).permutation(groups.max() + 1)
+    return [np.flatnonzero(np.isin(groups, part)) for part in np.array_split(order, folds)]
+
+
 def _cv_rms(model: RobotModel, data: Measurements, names: Sequence[str], folds: int, seed: int, **kw: Any) -> tuple[float, float]:
     """Mean and standard error over folds of the held-fold RMS position error, m."""
-    idx = np.random.default_rng(seed).permutation(len(data))
-    parts = np.array_split(idx, folds)
+    parts = _folds(data, folds, seed)
     rms = []
     for k in range(folds):
         test = parts[k]
@@ -128,8 +139,9 @@ def candidate_sets(model: RobotModel, data: Measurements, frames: list[str]) -> 
     """Nested parameter sets for ``auto``: frames, + joint offsets, + the rest in pivoted-QR order."""
     all_idx = select_parameters(model, "all")
     names = [model.parameter_names[i] for i in all_idx]
-    _, J = parameter_jacobian(model, data.q)
-    A = (J[:, :3][:, :, all_idx] * model.parameter_scales[all_idx]).reshape(-1, len(all_idx))
+    marker = data.marker if data.marker is not None else np.zeros(len(data), dtype=int)
+    _, J = marker_jacobian(model, data.q, marker)
+    A = (J[:, :, all_idx] * model.parameter_scales[all_idx]).reshape(-1, len(all_idx))
     s = np.linalg.svd(A, compute_uv=False)
     rank = int(np.sum(s > 1e-8 * s[0]))
     k = len(all_idx)
@@ -181,27 +193,35 @@ def calibrate(
         Passed to :func:`robotcal.identification.identify` (method, loss, weights, ...).
     """
     N = len(data)
+    groups = pose_groups(data)
+    n_poses = int(groups.max()) + 1
     if not (0.0 <= holdout <= 0.9):
         raise DataError(f"--holdout must be a fraction in [0, 0.9], got {holdout}")
-    if folds is not None and not (2 <= folds <= N):
-        raise DataError(f"--folds must be between 2 and the number of poses ({N}), got {folds}")
-    rng = np.random.default_rng(seed)
-    perm = rng.permutation(N)
-    n_hold = 0 if folds else int(round(holdout * N))
-    held_idx, fit_idx = np.sort(perm[:n_hold]), np.sort(perm[n_hold:])
+    if folds is not None and not (2 <= folds <= n_poses):
+        raise DataError(f"--folds must be between 2 and the number of poses ({n_poses}), got {folds}")
+    perm = np.random.default_rng(seed).permutation(n_poses)  # split by pose, never a pose's markers apart
+    held_poses = perm[: 0 if folds else int(round(holdout * n_poses))]
+    held_mask = np.isin(groups, held_poses)
+    held_idx, fit_idx = np.flatnonzero(held_mask), np.flatnonzero(~held_mask)
+    n_hold = len(held_idx)
     fit = data.subset(fit_idx)
     warnings: list[str] = []
 
+    if data.n_markers > model.n_markers:  # markers the description does not know: registration places them
+        from dataclasses import replace
+
+        model = replace(model, markers=model.markers + ((0.0, 0.0, 0.0),) * (data.n_markers - model.n_markers))
     reg = register(model, fit) if register_frames else Registration(np.eye(4), np.zeros(3), float("nan"), 0)
     start = reg.apply(model) if register_frames else model
-    frames = [model.parameter_names[i] for i in select_parameters(start, FRAMES)]
+    frames = [start.parameter_names[i] for i in select_parameters(start, FRAMES + (",markers" if start.markers else ""))]
     opts = dict(identify_options)
 
     cv_curve: list[dict[str, Any]] = []
     if isinstance(parameters, str) and parameters.strip() == "auto":
-        folds_cv = min(CV_FOLDS, len(fit))
-        if len(fit) < 2 * folds_cv or folds_cv < 2:
-            raise DataError(f"--params auto needs at least 10 fit poses for its cross-validation, got {len(fit)}")
+        fit_poses = int(pose_groups(fit).max()) + 1
+        folds_cv = min(CV_FOLDS, fit_poses)
+        if fit_poses < 2 * folds_cv or folds_cv < 2:
+            raise DataError(f"--params auto needs at least 10 fit poses for its cross-validation, got {fit_poses}")
         sets = candidate_sets(start, fit, frames)
         for names in sets:
             try:
@@ -223,8 +243,7 @@ def calibrate(
     warnings += result.warnings
 
     if folds:
-        idx = np.random.default_rng(seed).permutation(N)
-        parts = np.array_split(idx, folds)
+        parts = _folds(data, folds, seed)
         err_b, err_a = np.zeros((N, 3)), np.zeros((N, 3))
         for k in range(folds):
             test, train = parts[k], np.concatenate([parts[j] for j in range(folds) if j != k])
@@ -233,12 +252,13 @@ def calibrate(
             a_k = identify(r_k, data.subset(train), result.names if spec != "auto" else spec, **opts)
             err_b[test] = position_errors(r_k, b_k.parameters, data.subset(test))
             err_a[test] = position_errors(r_k, a_k.parameters, data.subset(test))
-        hold = {"method": f"{folds}-fold cross-validation", "count": N, "before_mm": error_stats(err_b), "after_mm": error_stats(err_a)}
+        hold = {"method": f"{folds}-fold cross-validation", "count": N, "poses": n_poses,
+                "before_mm": error_stats(err_b), "after_mm": error_stats(err_a)}
         errors = (err_b, err_a)
     elif n_hold:
         held = data.subset(held_idx)
         errors = (position_errors(start, before.parameters, held), position_errors(start, result.parameters, held))
-        hold = {"method": "holdout", "fraction": holdout, "count": n_hold,
+        hold = {"method": "holdout", "fraction": holdout, "count": n_hold, "poses": len(held_poses),
                 "before_mm": error_stats(errors[0]), "after_mm": error_stats(errors[1])}
     else:
         errors = (np.zeros((0, 3)), np.zeros((0, 3)))

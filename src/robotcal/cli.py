@@ -288,7 +288,7 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
 
     from robotcal.calibration import calibrate
     from robotcal.files import write_json_atomic, write_text_atomic
-    from robotcal.kinematics import forward_kinematics
+    from robotcal.kinematics import marker_points
     from robotcal.mjcf import mjcf_string
     from robotcal.robot import model_to_dict
     from robotcal.urdf import urdf_string
@@ -336,9 +336,10 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
               "accuracy_position": amap.position, "accuracy_std": amap.std}
     if data.time is not None:  # a trajectory: the paper-style plots
         order = np.argsort(data.time)
+        mk = None if data.marker is None else data.marker[order]
         arrays.update(time=data.time[order], traj_measured=data.position[order],
-                      traj_before=forward_kinematics(c.before_model, data.q[order])[:, :3, 3],
-                      traj_after=forward_kinematics(c.calibrated, data.q[order])[:, :3, 3])
+                      traj_before=marker_points(c.before_model, data.q[order], mk),
+                      traj_after=marker_points(c.calibrated, data.q[order], mk))
     _write_npz(outdir / "report_data.npz", arrays)
     summary["files"].append("report_data.npz")
     write_text_atomic(outdir / "calibrated.yaml", yaml.safe_dump(model_to_dict(c.calibrated), sort_keys=False))

@@ -7,7 +7,9 @@ angle=deg`` declares the units (``length`` m, mm or cm; ``angle`` rad or deg). T
 line is the header. Columns are found by name:
 
 * joints: the chain's joint names, else ``q1 .. qn``, or the names given (``joints=``);
-* position: ``x, y, z``, or the names given (``position=``);
+* position: ``x, y, z``; or, for several markers, ``x1, y1, z1, x2, y2, z2, ...``; or the names
+  given (``position=``, three per marker). A marker the device did not see in a row has
+  three empty cells: that row then has no measurement of it, and the report counts it;
 * orientation (optional): ``qw, qx, qy, qz`` (a unit quaternion) or ``roll, pitch, yaw``
   (URDF convention, in the angle unit), or the names given (``orientation=``);
 * ``t`` or ``time`` (optional, s).
@@ -72,6 +74,8 @@ class ReadReport:
         Poses returned.
     dropped : list of dict
         Rows dropped with ``drop_invalid`` (``row`` is the line in the file, ``reason`` why).
+    missing_markers : list of dict
+        Markers not seen (empty cells): ``row`` and ``marker`` (1-based).
     units : dict
         The units the file was read in.
     columns : dict
@@ -84,10 +88,12 @@ class ReadReport:
     dropped: list[dict[str, Any]] = field(default_factory=list)
     units: dict[str, str] = field(default_factory=dict)
     columns: dict[str, list[str]] = field(default_factory=dict)
+    missing_markers: list[dict[str, int]] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return {"path": self.path, "rows": self.rows, "used": self.used, "dropped": list(self.dropped),
-                "units": dict(self.units), "columns": {k: list(v) for k, v in self.columns.items()}}
+                "units": dict(self.units), "columns": {k: list(v) for k, v in self.columns.items()},
+                "missing_markers": list(self.missing_markers)}
 
 
 def _units_line(text: str, path: str, line_no: int) -> dict[str, str]:
@@ -205,12 +211,18 @@ def read_csv(
     jcols = _pick(header, joints, [list(model.joint_names), [f"q{i}" for i in range(1, n + 1)]], "joint", src)
     if len(jcols) != n:
         raise DataError(f"{src}: {len(jcols)} joint columns given, model {model.name!r} has {n} joints")
-    pcols = _pick(header, position, [["x", "y", "z"]], "position", src)
-    if len(pcols) != 3:
-        raise DataError(f"{src}: the position needs 3 columns, {len(pcols)} given")
+    numbered = []
+    while all(f"{a}{len(numbered) // 3 + 1}" in header for a in "xyz"):  # x1, y1, z1, x2, ...
+        numbered += [f"{a}{len(numbered) // 3 + 1}" for a in "xyz"]
+    pcols = _pick(header, position, [["x", "y", "z"]] + ([numbered] if numbered else []), "position", src)
+    if len(pcols) % 3 or not pcols:
+        raise DataError(f"{src}: the position needs 3 columns per marker, {len(pcols)} given")
+    n_markers = len(pcols) // 3
     ocols = _pick(header, orientation, [["qw", "qx", "qy", "qz"], ["roll", "pitch", "yaw"]], "orientation", src, optional=True)
     if ocols is not None and len(ocols) not in (3, 4):
         raise DataError(f"{src}: the orientation needs 4 (quaternion w, x, y, z) or 3 (roll, pitch, yaw) columns")
+    if ocols is not None and n_markers > 1:
+        raise DataError(f"{src}: orientation columns with several markers are not supported")
     tcols = _pick(header, None, [["t"], ["time"]], "time", src, optional=True)
     q_scale = np.array([A if j.revolute else L for j in model.joints])
     lim = model.joint_limits
@@ -218,7 +230,7 @@ def read_csv(
     report = ReadReport(path=src, rows=len(rows), units={"length": lu, "angle": au},
                         columns={"joints": [header[i] for i in jcols], "position": [header[i] for i in pcols],
                                  "orientation": [header[i] for i in ocols] if ocols else []})
-    qs, ps, Rs, ts, lines = [], [], [], [], []
+    qs, ps, Rs, ts, lines, ks = [], [], [], [], [], []
     seen: dict[bytes, int] = {}
 
     def bad(line_no: int, msg: str) -> None:
@@ -230,9 +242,17 @@ def read_csv(
         if len(cells) != len(header):
             bad(line_no, f"{len(cells)} cells, the header has {len(header)} columns")
             continue
+        seen_markers = [m for m in range(n_markers) if any(cells[i] for i in pcols[3 * m : 3 * m + 3])]
         try:
+            for m in seen_markers:
+                empty = [header[i] for i in pcols[3 * m : 3 * m + 3] if not cells[i]]
+                if empty:
+                    raise DataError(f"column {empty[0]!r} is empty but the marker's other coordinates are not")
+            if not seen_markers:
+                raise DataError("no marker position in this row")
+            used_p = [i for m in seen_markers for i in pcols[3 * m : 3 * m + 3]]
             vals = {}
-            for i in {*jcols, *pcols, *(ocols or []), *(tcols or [])}:
+            for i in {*jcols, *used_p, *(ocols or []), *(tcols or [])}:
                 cell = cells[i]
                 try:
                     v = float(cell)
@@ -268,11 +288,16 @@ def read_csv(
             else:
                 R = rpy_to_matrix(o * A)
         seen[key] = line_no
-        qs.append(q)
-        ps.append(np.array([vals[i] for i in pcols]) * L)
-        Rs.append(R)
-        ts.append(vals[tcols[0]] if tcols else None)
-        lines.append(line_no)
+        for m in range(n_markers):
+            if m not in seen_markers:
+                report.missing_markers.append({"row": line_no, "marker": m + 1})
+                continue
+            qs.append(q)
+            ps.append(np.array([vals[i] for i in pcols[3 * m : 3 * m + 3]]) * L)
+            Rs.append(R)
+            ts.append(vals[tcols[0]] if tcols else None)
+            lines.append(line_no)
+            ks.append(m)
     if not qs:
         raise DataError(f"{src}: no valid rows ({len(report.dropped)} dropped)")
     Q, P = np.array(qs), np.array(ps)
@@ -289,11 +314,12 @@ def read_csv(
             f"{src}: column {header[jcols[k]]!r} reaches {np.abs(Q[:, k]).max():.6g} rad, beyond 2 pi; the values look "
             "like degrees: declare the unit with --angle-unit deg or a '# units: angle=deg' line"
         )
-    report.used = len(Q)
-    meta = {"source": src, "rows": lines, "units_read": dict(report.units)}
+    report.used = len(seen)
+    meta = {"source": src, "rows": lines, "units_read": dict(report.units), "markers": n_markers}
     time = np.array(ts) if tcols else None
     orient = np.array(Rs) if ocols else None
-    return Measurements(Q, P, time, None, meta, orient), report
+    marker = np.array(ks, dtype=np.int64) if n_markers > 1 else None
+    return Measurements(Q, P, time, None, meta, orient, marker), report
 
 
 def write_native(path: str | Path, data: Measurements, model: RobotModel | None = None, **meta: Any) -> Path:
@@ -314,7 +340,7 @@ def write_native(path: str | Path, data: Measurements, model: RobotModel | None 
     if model is not None:
         info.update(robot=model.name, joint_names=list(model.joint_names))
     arrays: dict[str, Any] = {"q": data.q, "position": data.position, "meta": np.array(json.dumps(info, allow_nan=False))}
-    for name in ("time", "command", "orientation"):
+    for name in ("time", "command", "orientation", "marker"):
         if getattr(data, name) is not None:
             arrays[name] = getattr(data, name)
     write_npz_atomic(p, arrays)
@@ -343,7 +369,7 @@ def read_native(path: str | Path, model: RobotModel | None = None) -> tuple[Meas
             raise DataError(f"{src}: the array {k!r} is missing")
     try:
         data = Measurements(arrays["q"], arrays["position"], arrays.get("time"), arrays.get("command"), meta,
-                            arrays.get("orientation"))
+                            arrays.get("orientation"), arrays.get("marker"))
     except DataError as e:
         raise DataError(f"{src}: {e}") from None
     if model is not None:

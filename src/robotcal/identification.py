@@ -49,7 +49,7 @@ from scipy.spatial.transform import Rotation
 
 from robotcal.errors import DataError, IdentifiabilityError
 from robotcal.identifiability import RANK_TOL, IdentifiabilityReport, analyze_jacobian
-from robotcal.kinematics import parameter_jacobian
+from robotcal.kinematics import marker_jacobian, parameter_jacobian
 from robotcal.measurements import Measurements
 from robotcal.parameters import select_parameters
 from robotcal.robot import RobotModel
@@ -257,6 +257,11 @@ class _Problem:
 
     def residuals(self, phi: NDArray[np.float64], idx: Sequence[int]) -> tuple[NDArray, NDArray, NDArray]:
         """Unwhitened residuals (N, d), whitened residuals (N, d) and whitened Jacobian (N, d, k)."""
+        if self.data.marker is not None and not self.use_orientation:
+            pts, Jm = marker_jacobian(self.model, self.data.q, self.data.marker, phi)
+            r, A = self.data.position - pts, Jm[:, :, idx]
+            W = self.whitener
+            return r, r @ W.T, W @ A
         T, J = parameter_jacobian(self.model, self.data.q, phi)
         r = self.data.position - T[:, :3, 3]
         A = J[:, :3][:, :, idx]
@@ -314,9 +319,9 @@ def _check_inputs(model: RobotModel, data: Measurements, names: list[str]) -> No
     N = len(data)
     if N == 0:
         raise DataError("no poses to identify from")
-    if N > 1 and np.all(np.ptp(data.q, axis=0) == 0):
+    if N > 1 and np.all(np.ptp(data.q, axis=0) == 0) and data.n_markers == 1:
         raise DataError(f"all {N} poses have the same joint values: they carry the information of one pose")
-    frames = sorted({n.split("_")[0] for n in names if n.startswith(("base_", "tool_"))})
+    frames = sorted({n.split("_")[0] for n in names if n.startswith(("base_", "tool_", "marker"))})
     if frames and N < 3:
         raise DataError(f"identifying the {' and '.join(frames)} frame needs at least 3 poses, got {N}")
 
@@ -410,6 +415,10 @@ def identify(
         use_orientation = data.orientation is not None
     if use_orientation and data.orientation is None:
         raise DataError("orientation residuals asked for, but the measurements have no orientation")
+    if data.marker is not None and data.n_markers > model.n_markers:
+        raise DataError(f"the measurements hold {data.n_markers} markers, model {model.name!r} has {model.n_markers}")
+    if use_orientation and data.marker is not None and np.any(data.marker > 0):
+        raise DataError("orientation data with several markers are not supported: give one or the other")
     dim = 6 if use_orientation else 3
     W, variance_known = _whitener(dim, weights, covariance)
     problem = _Problem(model, data, bool(use_orientation), W)

@@ -72,7 +72,7 @@ def _compile(model: RobotModel) -> _Chain:
     n = model.n_joints
     P = len(model.parameter_names)
     motions: list[_Motion] = [_Motion(FIXED, fixed=np.array(model.base))]
-    motions += _frame_motions(P - 12)
+    motions += _frame_motions(model.parameter_index("base_x"))
     link_ends = []
     for i, j in enumerate(model.joints):
         k = {f: model.parameter_index(f"{f}{i + 1}") for f in j.fields}
@@ -100,7 +100,7 @@ def _compile(model: RobotModel) -> _Chain:
         motions += row
         link_ends.append(len(motions) - 1)
     motions.append(_Motion(FIXED, fixed=np.array(model.tool)))
-    motions += _frame_motions(P - 6)
+    motions += _frame_motions(model.parameter_index("tool_x"))
     return _Chain(tuple(motions), tuple(link_ends), len(model.parameter_names), n)
 
 
@@ -297,3 +297,61 @@ def joint_jacobian(
     qa, single = _check_q(model, q)
     T, _, J, _ = _evaluate(model, qa, _check_params(model, params), joint_jac=True)
     return (T[0], J[0]) if single else (T, J)
+
+
+def marker_jacobian(
+    model: RobotModel, q: ArrayLike, marker: ArrayLike, params: ArrayLike | None = None
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Positions of the measured markers and their Jacobian with respect to every parameter.
+
+    Parameters
+    ----------
+    model : RobotModel
+    q : array_like, shape (N, n)
+    marker : array_like of int, shape (N,)
+        Which marker each row measures: 0 is the tool frame's origin, k >= 1 the model's
+        ``markers[k - 1]``.
+    params : array_like, shape (P,), optional
+
+    Returns
+    -------
+    points : ndarray, shape (N, 3)
+        Marker positions, m.
+    J : ndarray, shape (N, 3, P)
+        ``d point / d parameter``: the tool's position Jacobian moved to the marker,
+        ``J_p - skew(R o) J_w``, plus ``R`` in the columns of the row's own marker offset.
+    """
+    qa, _ = _check_q(model, q)
+    phi = _check_params(model, params)
+    k = np.asarray(marker, dtype=int)
+    if k.shape != (qa.shape[0],) or (k.size and (k.min() < 0 or k.max() >= model.n_markers)):
+        raise DataError(f"marker indices must be 0..{model.n_markers - 1}, one per pose")
+    T, J = _evaluate(model, qa, phi, param_jac=True)[:2]
+    R, p = T[:, :3, :3], T[:, :3, 3]
+    t = model.parameter_index("tool_x")
+    offsets = np.zeros((model.n_markers, 3))
+    for m in range(1, model.n_markers):
+        offsets[m] = np.array(model.markers[m - 1]) + phi[t + 6 + 3 * (m - 1) : t + 9 + 3 * (m - 1)]
+    lever = np.einsum("nij,nj->ni", R, offsets[k])  # R o, world frame
+    points = p + lever
+    Jm = J[:, :3] - np.cross(lever[:, :, None], J[:, 3:], axis=1)  # J_p + w x (R o) = J_p - (R o) x w
+    for m in range(1, model.n_markers):
+        rows = k == m
+        c = t + 6 + 3 * (m - 1)
+        Jm[rows, :, c : c + 3] = R[rows]
+    return points, Jm
+
+
+def marker_points(model: RobotModel, q: ArrayLike, marker: ArrayLike | None = None, params: ArrayLike | None = None) -> NDArray[np.float64]:
+    """Positions (N, 3), m, of the marker each row measures (``marker`` None: the tool origin)."""
+    T = forward_kinematics(model, q, params)
+    T = T[None] if T.ndim == 2 else T
+    if marker is None:
+        return T[:, :3, 3]
+    phi = _check_params(model, params)
+    t = model.parameter_index("tool_x")
+    offsets = np.zeros((model.n_markers, 3))
+    for m in range(1, model.n_markers):
+        offsets[m] = np.array(model.markers[m - 1]) + phi[t + 6 + 3 * (m - 1) : t + 9 + 3 * (m - 1)]
+    k = np.asarray(marker, dtype=int)
+    return T[:, :3, 3] + np.einsum("nij,nj->ni", T[:, :3, :3], offsets[k])

@@ -48,6 +48,10 @@ class Measurements:
         Commanded joint values at the sample times; for tracking-error reports only.
     orientation : ndarray, shape (N, 3, 3), optional
         Measured tool orientation (rotation matrices) in the measurement frame, for 6-DoF data.
+    marker : ndarray of int, shape (N,), optional
+        Which marker each row measured (0 is the tool frame's origin, k the model's marker
+        k + 1); None when every row measured marker 0. A pose seen with several markers has
+        one row per marker.
     meta : dict
         Free metadata (robot, source, noise, seed); serialisable to JSON.
     """
@@ -58,6 +62,7 @@ class Measurements:
     command: NDArray[np.float64] | None = None
     meta: Mapping[str, Any] = field(default_factory=dict)
     orientation: NDArray[np.float64] | None = None
+    marker: NDArray[np.int64] | None = None
 
     def __post_init__(self) -> None:
         q = np.asarray(self.q, dtype=float)
@@ -87,6 +92,13 @@ class Measurements:
             if bad.size:
                 raise DataError(f"measurements: orientation in row {int(bad[0])} is not a rotation matrix")
             object.__setattr__(self, "orientation", R)
+        if self.marker is not None:
+            k = np.array(self.marker)
+            if k.shape != (N,) or not np.issubdtype(k.dtype, np.integer) or (k.size and k.min() < 0):
+                raise DataError(f"measurements: marker must hold {N} non-negative integers")
+            k = k.astype(np.int64)
+            k.setflags(write=False)
+            object.__setattr__(self, "marker", k)
         object.__setattr__(self, "meta", dict(self.meta))
 
     def __len__(self) -> int:
@@ -94,15 +106,21 @@ class Measurements:
 
     @property
     def n_poses(self) -> int:
-        """Number of poses N."""
+        """Number of rows N (poses, or pose-marker pairs with several markers)."""
         return len(self)
+
+    @property
+    def n_markers(self) -> int:
+        """Markers that appear in the rows (1 without a marker column)."""
+        return 1 if self.marker is None or not len(self.marker) else int(self.marker.max()) + 1
 
     def subset(self, index: ArrayLike) -> "Measurements":
         """The poses at ``index`` (integer array or boolean mask), as a new object."""
         idx = np.asarray(index)
         pick = lambda a: None if a is None else a[idx]  # noqa: E731
         meta = dict(self.meta)
-        return Measurements(self.q[idx], self.position[idx], pick(self.time), pick(self.command), meta, pick(self.orientation))
+        return Measurements(self.q[idx], self.position[idx], pick(self.time), pick(self.command), meta,
+                            pick(self.orientation), pick(self.marker))
 
     def with_noise(
         self,

@@ -13,7 +13,9 @@ Groups
 ``tool``
     the tool point: ``tool_x, tool_y, tool_z`` (what position measurements can see);
 ``tool_frame``
-    the tool frame, point and rotation (needs orientation measurements).
+    the tool frame, point and rotation (needs orientation measurements);
+``markers``
+    the offsets of markers 2, 3, ... on the tool (``marker{k}_x/y/z``).
 
 An item starting with ``-`` removes what it matches: ``all,-tool_r*``.
 """
@@ -30,7 +32,7 @@ from robotcal.robot import FRAME_FIELDS, RobotModel
 def parameter_groups(model: RobotModel) -> dict[str, list[str]]:
     """The named groups of ``model``'s parameters (see the module docstring)."""
     names = list(model.parameter_names)
-    n_rows = len(names) - 12
+    n_rows = model.parameter_index("base_x")
     return {
         "all": names,
         "dh": names[:n_rows],
@@ -38,6 +40,7 @@ def parameter_groups(model: RobotModel) -> dict[str, list[str]]:
         "base": [f"base_{f}" for f in FRAME_FIELDS],
         "tool": ["tool_x", "tool_y", "tool_z"],
         "tool_frame": [f"tool_{f}" for f in FRAME_FIELDS],
+        "markers": [n for n in names if n.startswith("marker")],
     }
 
 

@@ -12,7 +12,7 @@ solution for :math:`t` and :math:`t_B`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -54,16 +54,20 @@ class Registration:
     tool_point: NDArray[np.float64]
     rms: float
     iterations: int
+    markers: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
+    """Further markers in the (registered) tool frame, shape (M - 1, 3), m."""
 
     def apply(self, model: RobotModel) -> RobotModel:
         """``model`` seen from the device: base in the device frame, tool at the measured point."""
         tool = np.array(model.tool)
         tool[:3, 3] = tool[:3, 3] + tool[:3, :3] @ self.tool_point
-        return replace(model, base=self.base @ model.base, tool=tool)
+        markers = tuple(tuple(m) for m in self.markers) if len(self.markers) else model.markers
+        return replace(model, base=self.base @ model.base, tool=tool, markers=markers)
 
     def to_dict(self) -> dict[str, Any]:
         return {"base_xyz_m": self.base[:3, 3].tolist(), "base_rpy_deg": np.degrees(matrix_to_rpy(self.base[:3, :3])).tolist(),
-                "tool_point_m": self.tool_point.tolist(), "rms_mm": self.rms * 1e3, "iterations": self.iterations}
+                "tool_point_m": self.tool_point.tolist(), "markers_m": self.markers.tolist(), "rms_mm": self.rms * 1e3,
+                "iterations": self.iterations}
 
 
 def register(model: RobotModel, data: Measurements, *, tool_point: bool = True, max_iterations: int = 100,
@@ -95,25 +99,31 @@ def register(model: RobotModel, data: Measurements, *, tool_point: bool = True, 
     spread = np.linalg.svd(y - y.mean(axis=0), compute_uv=False)
     if spread[1] < 1e-6 * max(spread[0], 1e-12):
         raise DataError("the measured points are (nearly) collinear: the device frame cannot be registered")
-    t = np.zeros(3)
-    R = np.eye(3)
-    tb = np.zeros(3)
+    mk = np.zeros(len(y), dtype=int) if data.marker is None else np.asarray(data.marker)
+    M = max(int(mk.max()) + 1, model.n_markers)
+    t = np.zeros((M, 3))  # every marker's point in the tool frame; marker 0 starts at the tool origin
+    for m in range(1, model.n_markers):
+        t[m] = model.markers[m - 1]
+    point = lambda: pk + np.einsum("nij,nj->ni", Rk, t[mk])  # noqa: E731
+    N = len(y)
     for it in range(1, max_iterations + 1):
-        R, tb = kabsch(pk + np.einsum("nij,j->ni", Rk, t), y)
+        R, tb = kabsch(point(), y)
         if not tool_point:
             break
-        # y_k - R p_k = (R R_k) t + t_B: linear in (t, t_B)
-        A = np.concatenate([np.einsum("ij,njk->nik", R, Rk), np.broadcast_to(np.eye(3), (len(y), 3, 3))], axis=2).reshape(-1, 6)
-        b = (y - pk @ R.T).ravel()
-        sol, *_ = np.linalg.lstsq(A, b, rcond=None)
-        t_new = sol[:3]
-        moved = float(np.linalg.norm(t_new - t))
+        # y_k - R p_k = (R R_k) t_{m(k)} + t_B: linear in every marker point and t_B
+        A = np.zeros((N, 3, 3 * M + 3))
+        RRk = np.einsum("ij,njk->nik", R, Rk)
+        for m in range(M):
+            A[mk == m, :, 3 * m : 3 * m + 3] = RRk[mk == m]
+        A[:, :, 3 * M :] = np.eye(3)
+        sol, *_ = np.linalg.lstsq(A.reshape(-1, 3 * M + 3), (y - pk @ R.T).ravel(), rcond=None)
+        t_new = sol[: 3 * M].reshape(M, 3)
+        moved = float(np.abs(t_new - t).max())
         t = t_new
         if moved < tol:
             break
-    R, tb = kabsch(pk + np.einsum("nij,j->ni", Rk, t), y)
+    R, tb = kabsch(point(), y)
     B = np.eye(4)
     B[:3, :3], B[:3, 3] = R, tb
-    pred = (pk + np.einsum("nij,j->ni", Rk, t)) @ R.T + tb
-    rms = float(np.sqrt(np.mean(np.sum((pred - y) ** 2, axis=1))))
-    return Registration(B, t, rms, it)
+    rms = float(np.sqrt(np.mean(np.sum((point() @ R.T + tb - y) ** 2, axis=1))))
+    return Registration(B, t[0].copy(), rms, it, t[1:] - t[0])

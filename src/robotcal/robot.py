@@ -222,6 +222,9 @@ class RobotModel:
         Last link frame to the tool (end-effector) frame; its origin is the measured point.
     description : str
         Free text (origin of the numbers).
+    markers : tuple of (x, y, z)
+        Further measured points fixed to the tool, in the tool frame, m: markers 2, 3, ...
+        (marker 1 is the tool frame's origin). Each adds parameters ``marker{k}_x/y/z``.
     """
 
     name: str
@@ -229,6 +232,7 @@ class RobotModel:
     base: NDArray[np.float64] = field(default_factory=lambda: _readonly(np.eye(4)))
     tool: NDArray[np.float64] = field(default_factory=lambda: _readonly(np.eye(4)))
     description: str = ""
+    markers: tuple[tuple[float, float, float], ...] = ()
 
     def __post_init__(self) -> None:
         joints = tuple(self.joints)
@@ -240,6 +244,9 @@ class RobotModel:
             for i, j in enumerate(joints)
         )
         object.__setattr__(self, "joints", joints)
+        object.__setattr__(self, "markers", tuple(tuple(float(v) for v in m) for m in self.markers))
+        if any(len(m) != 3 or not all(math.isfinite(v) for v in m) for m in self.markers):
+            raise ModelError(f"model {self.name!r}: each marker needs 3 finite coordinates")
         object.__setattr__(self, "base", _readonly(self.base))
         object.__setattr__(self, "tool", _readonly(self.tool))
         _check_model(self)
@@ -263,18 +270,28 @@ class RobotModel:
     def _layout(self) -> tuple[tuple[int, str], ...]:
         """(joint index or -1 for base / -2 for tool, field) of every parameter."""
         rows = [(i, f) for i, j in enumerate(self.joints) for f in j.fields]
-        return tuple(rows + [(-1, f) for f in FRAME_FIELDS] + [(-2, f) for f in FRAME_FIELDS])
+        marks = [(-3 - k, f) for k in range(len(self.markers)) for f in ("x", "y", "z")]
+        return tuple(rows + [(-1, f) for f in FRAME_FIELDS] + [(-2, f) for f in FRAME_FIELDS] + marks)
 
     @cached_property
     def parameter_names(self) -> tuple[str, ...]:
         """Names of the full kinematic parameter vector, shape (P,)."""
-        prefix = {-1: "base_", -2: "tool_"}
-        return tuple(f"{prefix[i]}{f}" if i < 0 else f"{f}{i + 1}" for i, f in self._layout)
+        def name(i: int, f: str) -> str:
+            if i >= 0:
+                return f"{f}{i + 1}"
+            return {-1: "base_", -2: "tool_"}.get(i, f"marker{-i - 1}_") + f  # markers 2, 3, ...
+
+        return tuple(name(i, f) for i, f in self._layout)
 
     @cached_property
     def parameter_units(self) -> tuple[str, ...]:
         """Unit of every parameter, ``'m'`` or ``'rad'``, shape (P,)."""
         return tuple("m" if f in ("d", "a", "x", "y", "z") else "rad" for _, f in self._layout)
+
+    @property
+    def n_markers(self) -> int:
+        """Measured points on the tool: 1 plus the extra markers."""
+        return 1 + len(self.markers)
 
     @property
     def parameter_scales(self) -> NDArray[np.float64]:
@@ -348,10 +365,11 @@ class RobotModel:
             replace(j, **c) if j.convention == "urdf" else replace(j, hayati=j.beta is not None, **c)
             for j, c in zip(self.joints, changes)
         )
-        P = len(vec)
-        base = self.base @ _correction(vec[P - 12 : P - 6])
-        tool = self.tool @ _correction(vec[P - 6 :])
-        return replace(self, joints=joints, base=base, tool=tool)
+        b, t = self._index["base_x"], self._index["tool_x"]
+        base = self.base @ _correction(vec[b : b + 6])
+        tool = self.tool @ _correction(vec[t : t + 6])
+        markers = tuple(tuple(np.array(m) + vec[t + 6 + 3 * k : t + 9 + 3 * k]) for k, m in enumerate(self.markers))
+        return replace(self, joints=joints, base=base, tool=tool, markers=markers)
 
 
 def _correction(c: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -459,7 +477,7 @@ def _parse(doc: Any, source: str) -> tuple[RobotModel, dict[str, float]]:
     r = _Reader(source)
     if not isinstance(doc, Mapping):
         raise ModelError(f"{source}: expected a mapping at the top level, got {type(doc).__name__}")
-    known = {"name", "description", "units", "convention", "base", "tool", "joints", "as_built", "source"}
+    known = {"name", "description", "units", "convention", "base", "tool", "joints", "as_built", "source", "markers"}
     unknown = sorted(set(doc) - known)
     if unknown:
         raise r.fail("top level", f"unknown field(s) {', '.join(map(str, unknown))}")
@@ -564,8 +582,13 @@ def _parse(doc: Any, source: str) -> tuple[RobotModel, dict[str, float]]:
     desc = doc.get("description", "") or ""
     if doc.get("source"):
         desc = f"{desc}\nSource: {doc['source']}".strip()
+    mk = doc.get("markers") or []
+    if not isinstance(mk, list):
+        raise r.fail("markers", "expected a list of [x, y, z] points in the tool frame")
+    markers = tuple(tuple(v * L for v in r.vector({"m": m}, "m", f"markers[{k + 2}]", 3)) for k, m in enumerate(mk))
     try:
-        model = RobotModel(name=name, joints=tuple(joints), base=frame("base"), tool=frame("tool"), description=str(desc))
+        model = RobotModel(name=name, joints=tuple(joints), base=frame("base"), tool=frame("tool"), description=str(desc),
+                           markers=markers)
     except ModelError as e:
         raise ModelError(f"{source}: {e}") from None
 
@@ -648,7 +671,7 @@ def model_to_dict(model: RobotModel) -> dict[str, Any]:
         if j.inertial is not None:
             jd["inertial"] = {"mass": j.inertial.mass, "com": list(j.inertial.com), "inertia": list(j.inertial.inertia)}
         joints.append(jd)
-    return {
+    doc = {
         "name": model.name,
         "description": model.description,
         "units": {"length": "m", "angle": "deg"},
@@ -656,6 +679,9 @@ def model_to_dict(model: RobotModel) -> dict[str, Any]:
         "tool": frame(model.tool),
         "joints": joints,
     }
+    if model.markers:
+        doc["markers"] = [list(m) for m in model.markers]
+    return doc
 
 
 def save_model(model: RobotModel, path: str | Path) -> None:

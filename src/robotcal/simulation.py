@@ -161,6 +161,8 @@ def mjcf_xml(model: RobotModel, *, timestep: float = 1e-3, servo: ServoSettings 
         depth += 1
     ind = "  " * depth
     lines.append(f'{ind}<site name="tool" pos="{_num(model.tool[:3, 3])}" quat="{_num(_quat(model.tool[:3, :3]))}" size="0.01"/>')
+    for k, m in enumerate(model.markers, start=2):  # further markers, in the tool frame
+        lines.append(f'{ind}<site name="marker{k}" pos="{_num(model.tool[:3, 3] + model.tool[:3, :3] @ np.array(m))}" size="0.008"/>')
     for d in range(depth - 1, 1, -1):
         lines.append("  " * d + "</body>")
     lines += ["  </worldbody>", "  <actuator>"]

@@ -249,6 +249,12 @@ def urdf_string(model: RobotModel) -> str:
     out.append(f"    {_origin_xml(prev_post @ np.array(model.tool))}")
     out.append("  </joint>")
     out.append('  <link name="tool"/>')
+    for k, m in enumerate(model.markers, start=2):  # further markers, fixed to the tool
+        out.append(f'  <joint name="marker{k}_joint" type="fixed">')
+        out.append(f'    <parent link="tool"/>\n    <child link="marker{k}"/>')
+        out.append(f'    <origin xyz="{_fmt(m)}" rpy="0 0 0"/>')
+        out.append("  </joint>")
+        out.append(f'  <link name="marker{k}"/>')
     out.append("</robot>")
     return "\n".join(out) + "\n"
 
