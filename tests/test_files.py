@@ -157,7 +157,7 @@ BAD_CASES = [
     ("limits", GOOD + ["0.1,2.5,0.3,0.4,0.5,0.6,0.7,0.5,0.1,0.9"], r"row 6: column 'iiwa_joint_2': 2.5 rad is outside the joint limits"),
     ("duplicate", GOOD + [GOOD[1]], r"row 6: the joint values repeat row 3"),
     ("mm", [g.rsplit(",", 3)[0] + ",500,100,900" for g in GOOD], r"positions reach 900 m .* look like millimetres: declare the unit with --length-unit mm"),
-    ("deg", ["10,20,30,40,50,60,70,0.5,0.1,0.9"], r"outside the joint limits|look like degrees"),
+    ("deg", ["10,20,30,40,50,60,70,0.5,0.1,0.9"], r"row 2: column 'iiwa_joint_1': 10 rad is outside the joint limits .* look like degrees: declare --angle-unit deg"),
     ("empty-body", [], r"no data rows after the header"),
     ("missing-column", None, r"no joint columns; expected"),
     ("too-few", GOOD[:2], r"fewer than|at least|equations"),

@@ -169,6 +169,7 @@ def calibrate(
     folds: int | None = None,
     seed: int = 0,
     register_frames: bool = True,
+    progress: Any = None,
     **identify_options: Any,
 ) -> CalibrationResult:
     """Calibrate ``model`` from ``data`` with held-out accuracy (see the module docstring).
@@ -189,9 +190,12 @@ def calibrate(
         Seed of the split and of the cross-validation folds.
     register_frames : bool
         Estimate the device frame and tool point in closed form first.
+    progress : callable, optional
+        Called as ``progress(done, total, what)`` as the work advances.
     **identify_options
         Passed to :func:`robotcal.identification.identify` (method, loss, weights, ...).
     """
+    tell = progress or (lambda done, total, what: None)
     N = len(data)
     groups = pose_groups(data)
     n_poses = int(groups.max()) + 1
@@ -223,7 +227,8 @@ def calibrate(
         if fit_poses < 2 * folds_cv or folds_cv < 2:
             raise DataError(f"--params auto needs at least 10 fit poses for its cross-validation, got {fit_poses}")
         sets = candidate_sets(start, fit, frames)
-        for names in sets:
+        for step, names in enumerate(sets):
+            tell(step, len(sets) + 1, f"cross-validating {len(names)} parameters")
             try:
                 mean, se = _cv_rms(start, fit, names, folds_cv, seed, **opts)
             except DataError:
@@ -238,6 +243,7 @@ def calibrate(
     else:
         spec = parameters
 
+    tell(len(cv_curve), len(cv_curve) + 1, "fitting the chosen parameters")
     before = identify(start, fit, frames, **{k: v for k, v in opts.items() if k != "unidentifiable"})
     result = identify(start, fit, spec, **opts)
     warnings += result.warnings
@@ -264,6 +270,7 @@ def calibrate(
         errors = (np.zeros((0, 3)), np.zeros((0, 3)))
         hold = {"method": "none", "count": 0, "before_mm": error_stats(errors[0]), "after_mm": error_stats(errors[1])}
         warnings.append("no poses were held out (--holdout 0): the accuracy figures are on the fit data only")
+    tell(1, 1, "done")
     fit_stats = {"before_mm": error_stats(before.residuals[:, :3]), "after_mm": error_stats(result.residuals[:, :3])}
     poses = {"total": N, "used": fit_idx.tolist(), "held_out": held_idx.tolist(),
              "outliers": fit_idx[result.outliers].tolist(), "fit": fit_stats}

@@ -300,9 +300,19 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
     opts = dict(method=args.method, loss=args.loss, unidentifiable="error" if args.strict else "reduce")
     from robotcal.errors import DataError
 
-    with (out.status(f"calibrating {model.name} from {len(data)} poses") if not quiet else _null()):
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    bar = Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=out, transient=True,
+                   disable=quiet)
+    with bar:
+        task = bar.add_task(f"calibrating {model.name}", total=1)
+
+        def progress(done: int, total: int, what: str) -> None:
+            bar.update(task, completed=done, total=total, description=what)
+
         try:
-            c = calibrate(model, data, args.params, holdout=args.holdout, folds=args.folds, seed=args.seed, **opts)
+            c = calibrate(model, data, args.params, holdout=args.holdout, folds=args.folds, seed=args.seed,
+                          progress=progress, **opts)
         except DataError as e:
             raise DataError(f"{args.data}: {e}") from None
     r = c.result

@@ -269,8 +269,13 @@ def read_csv(
         if out.size:
             k = int(out[0])
             unit = "rad" if model.joints[k].revolute else "m"
+            hint = ""
+            if model.joints[k].revolute and au == "rad" and abs(q[k]) > 2 * math.pi:
+                hint = "; beyond 2 pi the values look like degrees: declare --angle-unit deg or '# units: angle=deg'"
+            elif not model.joints[k].revolute and lu == "m" and abs(q[k]) > 10:
+                hint = "; the values look like millimetres: declare --length-unit mm or '# units: length=mm'"
             bad(line_no, f"column {header[jcols[k]]!r}: {q[k]:.6g} {unit} is outside the joint limits "
-                         f"[{lim[k, 0]:.6g}, {lim[k, 1]:.6g}] {unit}")
+                         f"[{lim[k, 0]:.6g}, {lim[k, 1]:.6g}] {unit}{hint}")
             continue
         key = q.tobytes()
         if key in seen:
