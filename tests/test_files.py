@@ -243,3 +243,19 @@ def test_urdf_model_through_the_command_line(tmp_path, capsys):
     assert s["status"] == "converged" and s["holdout"]["after_mm"]["max"] < 1e-6
     code, _, err = _run(capsys, "identify", "--model", tmp_path / "arm.urdf", "--data", tmp_path / "m.npz", "--out", tmp_path / "x")
     assert code == 2 and "end in 2 tips" in err
+
+
+def test_designed_poses_drive_the_simulation(tmp_path, capsys):
+    assert main(["poses", "--model", "ur5e", "--count", "12", "--candidates", "300", "--angle-unit", "deg",
+                 "--out", str(tmp_path / "p.csv"), "--quiet"]) == 0
+    assert main(["simulate", "--model", "ur5e", "--poses", str(tmp_path / "p.csv"), "--out", str(tmp_path / "m.npz"),
+                 "--quiet"]) == 0
+    from robotcal.datafiles import read_poses
+
+    q = read_poses(tmp_path / "p.csv", load_builtin("ur5e"))
+    data, _ = read_native(tmp_path / "m.npz", load_builtin("ur5e"))
+    np.testing.assert_allclose(data.command, q)  # settled at the designed poses...
+    assert 0 < np.abs(data.q - q).max() < 0.05  # ...and recorded where the servos came to rest
+    (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
+    code, _, err = _run(capsys, "simulate", "--model", "ur5e", "--poses", tmp_path / "bad.csv", "--out", tmp_path / "x.npz")
+    assert code == 2 and "bad.csv: line 1: header" in err

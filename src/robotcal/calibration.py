@@ -108,6 +108,35 @@ class CalibrationResult:
         """Nominal kinematics with the fitted base and tool frames."""
         return self.before.calibrated_model(self.model)
 
+    def to_dict(self, **extra: Any) -> dict[str, Any]:
+        """The ``result.json`` document (SI units; accuracy statistics in mm); ``extra`` is merged in."""
+        r = self.result
+        nominal = self.model.parameters
+        report = r.identifiability
+        poses = dict(self.poses)
+        read = extra.get("read", {})
+        poses.setdefault("dropped", read.get("dropped", []))
+        poses["outlier_scores"] = r.outlier_scores.tolist()
+        return {
+            "status": r.status, "message": r.message, "model": self.model.name, "method": r.method, "loss": r.loss,
+            "parameters_asked": self.parameters,
+            "parameters": [{"name": n, "unit": u, "nominal": float(nominal[self.model.parameter_index(n)]),
+                            "identified": float(v), "std": float(s)}
+                           for n, u, v, s in zip(r.names, r.units, r.identified, r.std)],
+            "unidentifiable": r.unidentifiable,
+            "identifiability": {**report.to_dict(),
+                                "condition_number": r.condition_number if np.isfinite(r.condition_number) else None},
+            "holdout": self.holdout, "cv_curve": self.cv_curve, "registration": self.registration.to_dict(),
+            "iterations": r.iterations, "noise_sigma_m": r.noise_sigma,
+            "high_correlations": [{"a": a, "b": b, "correlation": x} for a, b, x in r.high_correlations()],
+            "correlation": r.correlation.tolist(),
+            "poses": poses,
+            "residuals_m": r.residuals.tolist(),
+            "history": [vars(h) for h in r.history],
+            "warnings": list(self.warnings),
+            **extra,
+        }
+
 
 def pose_groups(data: Measurements) -> NDArray[np.intp]:
     """Pose number of every row, shape (N,): rows of one pose (several markers) share it."""

@@ -107,8 +107,8 @@ def _print_demo(s: dict, files: list[str], out: Console) -> None:
 
 
 def _cmd_poses(args: argparse.Namespace, out: Console) -> int:
+    from robotcal.datafiles import write_poses
     from robotcal.design import candidate_poses, design_poses
-    from robotcal.files import write_text_atomic
 
     from robotcal.loading import load_robot
 
@@ -117,14 +117,9 @@ def _cmd_poses(args: argparse.Namespace, out: Console) -> int:
         pool = candidate_poses(model, args.candidates, seed=args.seed)
         plan = design_poses(model, pool, args.count, args.params, criterion=args.criterion,
                             use_orientation=args.orientation)
-    deg = args.angle_unit == "deg"
-    scale = np.array([np.degrees(1.0) if (j.revolute and deg) else 1.0 for j in model.joints])
-    units = f"# units: angle={'deg' if deg else 'rad'} length=m"
-    meta = (f"# robotcal poses: model={model.name} count={args.count} criterion={args.criterion} "
+    meta = (f"robotcal poses: model={model.name} count={args.count} criterion={args.criterion} "
             f"value={plan.value:.6g} candidates={args.candidates} seed={args.seed} params={args.params}")
-    lines = [meta, units, ",".join(model.joint_names)]
-    lines += [",".join(f"{v:.12g}" for v in row) for row in plan.q * scale]
-    write_text_atomic(args.out, "\n".join(lines) + "\n")
+    write_poses(args.out, plan.q, model, angle_unit=args.angle_unit, comment=meta)
     summary = {"out": str(args.out), **plan.to_dict()}
     if args.json:
         print(json.dumps(summary, indent=2))
@@ -175,15 +170,15 @@ def _read(args: argparse.Namespace, model):
 def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
     from dataclasses import replace
 
-    from robotcal.datafiles import write_csv, write_native
-    from robotcal.demo import DURATION_S, SAMPLE_DT_S, heldout_trajectory
+    import yaml
+
+    from robotcal.datafiles import read_poses, write_csv, write_native
+    from robotcal.demo import heldout_trajectory
+    from robotcal.errors import DataError
     from robotcal.files import write_text_atomic
     from robotcal.robot import model_to_dict
     from robotcal.simulation import SineTrajectory, Simulator
     from robotcal.transforms import xyz_rpy_to_matrix
-    import yaml
-
-    from robotcal.errors import DataError
 
     model = _robot(args, as_built=args.as_built)
     truth = model
@@ -204,9 +199,7 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
         raise DataError("give either --poses or --random, not both")
     with out.status("simulating in MuJoCo") if not args.quiet else _null():
         if args.poses:
-            from robotcal.datafiles import LENGTH_UNITS
-
-            q = _read_pose_csv(args.poses, model)
+            q = read_poses(args.poses, model)
             data = sim.settle(q)
         elif args.random:
             from robotcal.design import candidate_poses
@@ -236,37 +229,6 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
     elif not args.quiet:
         out.print(f"Wrote {len(data)} poses of {model.name} to {args.out}" + (f"; truth in {args.truth}" if args.truth else ""))
     return EXIT_OK
-
-
-def _read_pose_csv(path: str, model) -> np.ndarray:
-    """Joint values of a poses file (``robotcal poses`` output): header of joint names, # units line."""
-    from robotcal.datafiles import ANGLE_UNITS, LENGTH_UNITS
-    from robotcal.errors import DataError
-    import re
-
-    lines = [l.strip() for l in open(path, encoding="utf-8").read().splitlines() if l.strip()]
-    au, lu = "rad", "m"
-    for l in lines:
-        m = re.match(r"#\s*units\s*:(.*)", l)
-        if m:
-            au = (re.findall(r"angle\s*[=:]\s*(\w+)", m.group(1)) or ["rad"])[0]
-            lu = (re.findall(r"length\s*[=:]\s*(\w+)", m.group(1)) or ["m"])[0]
-    body = [l for l in lines if not l.startswith("#")]
-    if len(body) < 2:
-        raise DataError(f"{path}: a poses file needs a header and at least one row")
-    header = [h.strip() for h in body[0].split(",")]
-    if header != list(model.joint_names):
-        raise DataError(f"{path}: header {header} is not the joint names {list(model.joint_names)}")
-    scale = np.array([ANGLE_UNITS[au] if j.revolute else LENGTH_UNITS[lu] for j in model.joints])
-    rows = []
-    for k, l in enumerate(body[1:], start=2):
-        try:
-            rows.append([float(v) for v in l.split(",")])
-        except ValueError:
-            raise DataError(f"{path}: row {k}: not a list of numbers") from None
-        if len(rows[-1]) != model.n_joints:
-            raise DataError(f"{path}: row {k}: {len(rows[-1])} values, {model.n_joints} joints")
-    return np.array(rows) * scale
 
 
 class _null:
@@ -317,27 +279,8 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
             raise DataError(f"{args.data}: {e}") from None
     r = c.result
     outdir = Path(args.out)
-    nominal = c.model.parameters
-    summary = {
-        "status": r.status, "message": r.message, "model": model.name, "model_source": str(args.model),
-        "data": str(args.data), "read": report.to_dict(), "method": r.method, "loss": r.loss,
-        "parameters_asked": c.parameters,
-        "parameters": [{"name": n, "unit": u, "nominal": float(nominal[model.parameter_index(n)]), "identified": float(v),
-                        "std": float(s)} for n, u, v, s in zip(r.names, r.units, r.identified, r.std)],
-        "unidentifiable": r.unidentifiable,
-        "identifiability": {**r.identifiability.to_dict(), "rank": r.identifiability.rank,
-                            "condition_number": r.condition_number if np.isfinite(r.condition_number) else None,
-                            "observability": r.identifiability.observability},
-        "holdout": c.holdout, "cv_curve": c.cv_curve, "registration": c.registration.to_dict(),
-        "iterations": r.iterations, "noise_sigma_m": r.noise_sigma,
-        "high_correlations": [{"a": a, "b": b, "correlation": x} for a, b, x in r.high_correlations()],
-        "correlation": r.correlation.tolist(),
-        "poses": {**c.poses, "dropped": report.dropped, "outlier_scores": r.outlier_scores.tolist()},
-        "residuals_m": r.residuals.tolist(),
-        "history": [h.__dict__ for h in r.history],
-        "warnings": c.warnings,
-        "files": ["result.json", "calibrated.yaml", "calibrated.urdf", "calibrated.xml", "frames_only.yaml"],
-    }
+    summary = c.to_dict(read=report.to_dict(), model_source=str(args.model), data=str(args.data))
+    summary["files"] = ["result.json", "calibrated.yaml", "calibrated.urdf", "calibrated.xml", "frames_only.yaml"]
     from robotcal.uncertainty import accuracy_map
 
     amap = accuracy_map(c.model, r, 1000, seed=args.seed)

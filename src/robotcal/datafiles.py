@@ -412,3 +412,60 @@ def write_csv(path: str | Path, data: Measurements, model: RobotModel, *, length
     lines = [f"# units: length={length_unit} angle={angle_unit}", ",".join(jn + pn)]
     lines += [",".join(f"{v:.17g}" for v in np.concatenate([qk, pk / L])) for qk, pk in zip(q, data.position)]
     return write_text_atomic(path, "\n".join(lines) + "\n")
+
+
+def write_poses(path: str | Path, q: NDArray[np.float64], model: RobotModel, *, angle_unit: str = "rad",
+                comment: str = "") -> Path:
+    """Write joint configurations (K, n) as a poses CSV: a comment, a ``# units:`` line, joint names."""
+    from robotcal.files import write_text_atomic
+
+    A = ANGLE_UNITS[angle_unit]
+    scale = np.array([1.0 / A if j.revolute else 1.0 for j in model.joints])
+    lines = ([f"# {comment}"] if comment else []) + [f"# units: angle={angle_unit} length=m", ",".join(model.joint_names)]
+    lines += [",".join(f"{v:.12g}" for v in row) for row in np.asarray(q) * scale]
+    return write_text_atomic(path, "\n".join(lines) + "\n")
+
+
+def read_poses(path: str | Path, model: RobotModel) -> NDArray[np.float64]:
+    """Joint configurations (K, n), SI, of a poses CSV (``robotcal poses`` output).
+
+    Raises
+    ------
+    DataError
+        Naming the file and the row: missing file, wrong header, non-numeric or non-finite
+        values, a wrong count, values outside the joint limits.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8-sig")
+    except FileNotFoundError:
+        raise DataError(f"{p}: no such poses file") from None
+    declared: dict[str, str] = {}
+    body: list[tuple[int, str]] = []
+    for line_no, raw in enumerate(text.splitlines(), start=1):
+        line = raw.strip()
+        if re.match(r"#\s*units\s*:", line):
+            declared.update(_units_line(line, str(p), line_no))
+        elif line and not line.startswith("#"):
+            body.append((line_no, line))
+    if len(body) < 2:
+        raise DataError(f"{p}: a poses file needs a header of joint names and at least one row")
+    header = [h.strip() for h in body[0][1].split(",")]
+    if header != list(model.joint_names):
+        raise DataError(f"{p}: line {body[0][0]}: header {header} is not the joint names {list(model.joint_names)}")
+    A, L = ANGLE_UNITS[declared.get("angle", "rad")], LENGTH_UNITS[declared.get("length", "m")]
+    scale = np.array([A if j.revolute else L for j in model.joints])
+    lim = model.joint_limits
+    rows = []
+    for line_no, line in body[1:]:
+        try:
+            vals = np.array([float(v) for v in line.split(",")])
+        except ValueError:
+            raise DataError(f"{p}: row {line_no}: not a list of numbers") from None
+        if vals.shape != (model.n_joints,) or not np.all(np.isfinite(vals)):
+            raise DataError(f"{p}: row {line_no}: expected {model.n_joints} finite values")
+        q = vals * scale
+        if np.any((q < lim[:, 0]) | (q > lim[:, 1])):
+            raise DataError(f"{p}: row {line_no}: outside the joint limits")
+        rows.append(q)
+    return np.array(rows)
