@@ -6,6 +6,11 @@ The flow follows the calibration steps of the paper the project starts from:
 2. measurement: :mod:`robotcal.simulation` (MuJoCo) produces :mod:`robotcal.measurements`;
 3. identification: :mod:`robotcal.identification` (Gauss-Newton);
 4. validation: :mod:`robotcal.validation`.
+
+Beyond the paper: :mod:`robotcal.identifiability`, :mod:`robotcal.uncertainty`,
+:mod:`robotcal.design` (pose design), :mod:`robotcal.datafiles` (measurement files),
+:mod:`robotcal.urdf` and :mod:`robotcal.mjcf`, :mod:`robotcal.registration` and
+:mod:`robotcal.calibration` (the file-to-calibrated-robot workflow), :mod:`robotcal.report`.
 """
 
 from robotcal.errors import (
@@ -26,10 +31,14 @@ from robotcal.kinematics import (
 )
 from robotcal.measurements import Measurements
 from robotcal.identification import IdentificationResult, identify
+from robotcal.calibration import CalibrationResult, calibrate
+from robotcal.datafiles import read_measurements, write_native
+from robotcal.loading import load_robot
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "CalibrationResult",
     "DataError",
     "IdentifiabilityError",
     "IdentificationResult",
@@ -42,6 +51,7 @@ __all__ = [
     "RobotcalError",
     "SimulationError",
     "builtin_models",
+    "calibrate",
     "forward_kinematics",
     "identify",
     "joint_jacobian",
@@ -49,6 +59,9 @@ __all__ = [
     "load_builtin",
     "load_builtin_as_built",
     "load_model",
+    "load_robot",
     "parameter_jacobian",
+    "read_measurements",
     "save_model",
+    "write_native",
 ]

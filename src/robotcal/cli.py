@@ -369,7 +369,8 @@ def _data_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("measurement file")
     g.add_argument("--data", required=True, metavar="FILE", help="measurements: CSV (one row per pose) or native .npz")
     g.add_argument("--joints", metavar="A,B,...", help="CSV columns of the joint values (default: joint names, else q1..qn)")
-    g.add_argument("--position", metavar="X,Y,Z", help="CSV columns of the measured point (default: x,y,z)")
+    g.add_argument("--position", metavar="X,Y,Z", help="CSV columns of the measured point, 3 per marker (default: x,y,z, "
+                                                     "or x1,y1,z1,x2,... for several markers)")
     g.add_argument("--orientation", metavar="COLS", help="CSV columns of the orientation: qw,qx,qy,qz or roll,pitch,yaw")
     g.add_argument("--length-unit", choices=["m", "mm", "cm"], help="unit of lengths in the CSV (default: a '# units:' line, else m)")
     g.add_argument("--angle-unit", choices=["rad", "deg"], help="unit of angles in the CSV (default: a '# units:' line, else rad)")
