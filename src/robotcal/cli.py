@@ -385,6 +385,11 @@ def _model_options(p: argparse.ArgumentParser, required: bool = True) -> None:
     g.add_argument("--tip-site", metavar="S", help="MJCF: site whose frame is the tool frame")
 
 
+def _output_options(p: argparse.ArgumentParser, json_help: str, quiet: str = "print nothing") -> None:
+    p.add_argument("--quiet", action="store_true", help=quiet)
+    p.add_argument("--json", action="store_true", help=json_help)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="robotcal", description="Kinematic calibration of robot manipulators.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
@@ -407,8 +412,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--strict", action="store_true",
                    help="fail (exit 2) when the poses cannot determine every parameter, instead of holding "
                         "the unidentifiable ones at nominal")
-    d.add_argument("--quiet", action="store_true", help="print nothing; the exit status tells the outcome")
-    d.add_argument("--json", action="store_true", help="print the summary (identified.json) on stdout")
+    _output_options(d, "print the summary (identified.json) on stdout", quiet="print nothing; the exit status tells the outcome")
     d.set_defaults(func=_cmd_demo)
 
     ps = sub.add_parser("poses", help="design calibration poses that maximise an observability index",
@@ -427,8 +431,7 @@ def build_parser() -> argparse.ArgumentParser:
     ps.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the candidate pool (default: 0)")
     ps.add_argument("--angle-unit", default="rad", choices=["rad", "deg"], help="unit of revolute joints in the file")
     ps.add_argument("--out", required=True, metavar="FILE", help="CSV file: one row per pose, joint names as header")
-    ps.add_argument("--quiet", action="store_true", help="print nothing")
-    ps.add_argument("--json", action="store_true", help="print the design as JSON")
+    _output_options(ps, "print the design as JSON", quiet="print nothing")
     ps.set_defaults(func=_cmd_poses)
 
     sm = sub.add_parser("simulate", help="simulate measurements of a robot in MuJoCo and write a measurement file",
@@ -456,8 +459,7 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--out", required=True, metavar="FILE", help="output: .npz (native, with metadata) or .csv")
     sm.add_argument("--truth", metavar="FILE", help="also write the simulated robot (as-built, marker included, in the world "
                                                     "frame) as YAML, for evaluation")
-    sm.add_argument("--quiet", action="store_true", help="print nothing")
-    sm.add_argument("--json", action="store_true", help="print a JSON summary")
+    _output_options(sm, "print a JSON summary", quiet="print nothing")
     sm.set_defaults(func=_cmd_simulate)
 
     idf = sub.add_parser("identify", help="calibrate a robot from a measurement file",
@@ -478,8 +480,7 @@ def build_parser() -> argparse.ArgumentParser:
     idf.add_argument("--strict", action="store_true", help="fail (exit 2) when a parameter asked for is not identifiable")
     idf.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the held-out split and the folds (default: 0)")
     idf.add_argument("--out", required=True, metavar="DIR", help="output folder")
-    idf.add_argument("--quiet", action="store_true", help="print nothing; the exit status tells the outcome")
-    idf.add_argument("--json", action="store_true", help="print result.json on stdout")
+    _output_options(idf, "print result.json on stdout", quiet="print nothing; the exit status tells the outcome")
     idf.set_defaults(func=_cmd_identify)
 
     va = sub.add_parser("validate", help="check an earlier calibration against another measurement file",
@@ -488,8 +489,7 @@ def build_parser() -> argparse.ArgumentParser:
     va.add_argument("--result", required=True, metavar="DIR", help="output folder of an earlier robotcal identify")
     _data_options(va)
     va.add_argument("--out", metavar="DIR", help="folder for validation.json (default: the result folder)")
-    va.add_argument("--quiet", action="store_true", help="print nothing")
-    va.add_argument("--json", action="store_true", help="print validation.json on stdout")
+    _output_options(va, "print validation.json on stdout", quiet="print nothing")
     va.set_defaults(func=_cmd_validate)
 
     rp = sub.add_parser("report", help="write a self-contained HTML report of an identification",
@@ -497,8 +497,7 @@ def build_parser() -> argparse.ArgumentParser:
                                     "DIR/report.html: accuracy, parameters, identifiability, correlations, residuals, "
                                     "trajectory plots and the accuracy map, with every warning. Images are embedded.")
     rp.add_argument("result", metavar="DIR", help="output folder of robotcal identify")
-    rp.add_argument("--quiet", action="store_true", help="print nothing")
-    rp.add_argument("--json", action="store_true", help="print the report's path as JSON")
+    _output_options(rp, "print the report's path as JSON", quiet="print nothing")
     rp.set_defaults(func=_cmd_report)
 
     m = sub.add_parser("models", help="list the built-in robot models")
