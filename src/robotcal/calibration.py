@@ -35,24 +35,11 @@ from robotcal.kinematics import marker_jacobian, marker_points
 from robotcal.measurements import Measurements
 from robotcal.parameters import parameter_groups, select_parameters
 from robotcal.registration import Registration, register
+from robotcal.validation import error_stats
 from robotcal.robot import RobotModel
 
 FRAMES = "base,tool"
 CV_FOLDS = 5
-
-
-def error_stats(errors: NDArray[np.float64]) -> dict[str, float]:
-    """ISO 9283-style statistics of per-pose position errors (N, 3), m, returned in mm.
-
-    ``mean``, ``rms`` (root of the mean squared error), ``std`` (standard deviation of the error
-    norm), ``max`` and ``p95`` (95th percentile) of the error norms, and ``count``.
-    """
-    e = np.linalg.norm(errors, axis=1) * 1e3
-    if e.size == 0:
-        return {"count": 0, "mean": 0.0, "rms": 0.0, "std": 0.0, "max": 0.0, "p95": 0.0}
-    return {"count": int(e.size), "mean": float(e.mean()), "rms": float(np.sqrt(np.mean(e**2))),
-            "std": float(e.std(ddof=1)) if e.size > 1 else 0.0, "max": float(e.max()),
-            "p95": float(np.percentile(e, 95))}
 
 
 def position_errors(model: RobotModel, params: NDArray[np.float64] | None, data: Measurements) -> NDArray[np.float64]:

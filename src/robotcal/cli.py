@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from contextlib import nullcontext
 from collections.abc import Sequence
 
 import numpy as np
@@ -113,7 +114,7 @@ def _cmd_poses(args: argparse.Namespace, out: Console) -> int:
     from robotcal.loading import load_robot
 
     model = load_robot(args.model)
-    with (out.status(f"designing {args.count} poses from {args.candidates} candidates") if not (args.quiet or args.json) else _null()):
+    with (out.status(f"designing {args.count} poses from {args.candidates} candidates") if not (args.quiet or args.json) else nullcontext()):
         pool = candidate_poses(model, args.candidates, seed=args.seed)
         plan = design_poses(model, pool, args.count, args.params, criterion=args.criterion,
                             use_orientation=args.orientation)
@@ -197,7 +198,7 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
     sources = [s for s in (args.poses, args.random) if s]
     if len(sources) > 1:
         raise DataError("give either --poses or --random, not both")
-    with out.status("simulating in MuJoCo") if not args.quiet else _null():
+    with out.status("simulating in MuJoCo") if not args.quiet else nullcontext():
         if args.poses:
             q = read_poses(args.poses, model)
             data = sim.settle(q)
@@ -229,14 +230,6 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
     elif not args.quiet:
         out.print(f"Wrote {len(data)} poses of {model.name} to {args.out}" + (f"; truth in {args.truth}" if args.truth else ""))
     return EXIT_OK
-
-
-class _null:
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *a):
-        return False
 
 
 def _now() -> str:
@@ -316,7 +309,7 @@ def _write_npz(path, arrays: dict) -> None:
 def _cmd_report(args: argparse.Namespace, out: Console) -> int:
     from robotcal.report import write_report
 
-    with (out.status("writing the report") if not (args.quiet or args.json) else _null()):
+    with (out.status("writing the report") if not (args.quiet or args.json) else nullcontext()):
         path = write_report(args.result)
     if args.json:
         print(json.dumps({"report": str(path)}))
@@ -344,7 +337,8 @@ def _print_identify(s: dict, out: Console) -> None:
 def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     from pathlib import Path
 
-    from robotcal.calibration import error_stats, position_errors
+    from robotcal.calibration import position_errors
+    from robotcal.validation import error_stats
     from robotcal.files import write_json_atomic
     from robotcal.robot import load_model
 

@@ -55,6 +55,12 @@ def position_sigma_min(model: RobotModel, q: NDArray[np.float64]) -> NDArray[np.
     return np.linalg.svd(J[:, :3, :], compute_uv=False)[:, -1]
 
 
+def _far_from_singular(model: RobotModel, q: NDArray[np.float64], min_sigma_ratio: float) -> tuple[NDArray[np.bool_], float]:
+    """Which rows of ``q`` (N, n) pass the singularity floor, and the floor (m/rad)."""
+    floor = min_sigma_ratio * characteristic_length(model)
+    return position_sigma_min(model, q) >= floor, floor
+
+
 def select_from_trajectory(
     model: RobotModel, data: Measurements, count: int = 14, *, min_sigma_ratio: float = MIN_SIGMA_RATIO
 ) -> NDArray[np.intp]:
@@ -83,8 +89,8 @@ def select_from_trajectory(
     """
     if count < 1:
         raise DataError(f"pose count must be at least 1, got {count}")
-    floor = min_sigma_ratio * characteristic_length(model)
-    ok = np.flatnonzero(position_sigma_min(model, data.q) >= floor)
+    mask, floor = _far_from_singular(model, data.q, min_sigma_ratio)
+    ok = np.flatnonzero(mask)
     if ok.size < count:
         raise DataError(
             f"only {ok.size} of {len(data)} samples are away from singular configurations "
@@ -127,7 +133,7 @@ def candidate_poses(
     lim = model.joint_limits
     margin = LIMIT_MARGIN * (lim[:, 1] - lim[:, 0])
     lim = np.stack([lim[:, 0] + margin, lim[:, 1] - margin], axis=1)
-    floor = min_sigma_ratio * characteristic_length(model)
+    floor = 0.0
     max_draws = max_draws or 50 * count
     kept: list[NDArray[np.float64]] = []
     drawn = 0
@@ -135,7 +141,8 @@ def candidate_poses(
         batch = min(max(count, 256), max_draws - drawn)
         q = rng.uniform(lim[:, 0], lim[:, 1], size=(batch, model.n_joints))
         drawn += batch
-        kept.append(q[position_sigma_min(model, q) >= floor])
+        mask, floor = _far_from_singular(model, q, min_sigma_ratio)
+        kept.append(q[mask])
     pool = np.concatenate(kept) if kept else np.zeros((0, model.n_joints))
     if len(pool) < count:
         raise DataError(
@@ -148,8 +155,7 @@ def candidate_poses(
 def filter_candidates(model: RobotModel, q: ArrayLike, *, min_sigma_ratio: float = MIN_SIGMA_RATIO) -> NDArray[np.float64]:
     """The configurations of ``q`` (C, n) away from singularities; raises if none is."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    floor = min_sigma_ratio * characteristic_length(model)
-    ok = position_sigma_min(model, q) >= floor
+    ok, floor = _far_from_singular(model, q, min_sigma_ratio)
     if not ok.any():
         raise DataError(f"every one of the {len(q)} candidate poses is near-singular (sigma_min < {floor:.3g} m/rad)")
     return q[ok]

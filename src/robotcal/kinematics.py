@@ -70,7 +70,6 @@ def _frame_motions(first: int) -> list[_Motion]:
 @lru_cache(maxsize=128)
 def _compile(model: RobotModel) -> _Chain:
     n = model.n_joints
-    P = len(model.parameter_names)
     motions: list[_Motion] = [_Motion(FIXED, fixed=np.array(model.base))]
     motions += _frame_motions(model.parameter_index("base_x"))
     link_ends = []
@@ -299,6 +298,15 @@ def joint_jacobian(
     return (T[0], J[0]) if single else (T, J)
 
 
+def _marker_offsets(model: RobotModel, phi: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Every marker's point in the tool frame, with its corrections, shape (M, 3); marker 0 at the origin."""
+    t = model.parameter_index("tool_x")
+    offsets = np.zeros((model.n_markers, 3))
+    for m in range(1, model.n_markers):
+        offsets[m] = np.array(model.markers[m - 1]) + phi[t + 6 + 3 * (m - 1) : t + 9 + 3 * (m - 1)]
+    return offsets
+
+
 def marker_jacobian(
     model: RobotModel, q: ArrayLike, marker: ArrayLike, params: ArrayLike | None = None
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -329,10 +337,7 @@ def marker_jacobian(
     T, J = _evaluate(model, qa, phi, param_jac=True)[:2]
     R, p = T[:, :3, :3], T[:, :3, 3]
     t = model.parameter_index("tool_x")
-    offsets = np.zeros((model.n_markers, 3))
-    for m in range(1, model.n_markers):
-        offsets[m] = np.array(model.markers[m - 1]) + phi[t + 6 + 3 * (m - 1) : t + 9 + 3 * (m - 1)]
-    lever = np.einsum("nij,nj->ni", R, offsets[k])  # R o, world frame
+    lever = np.einsum("nij,nj->ni", R, _marker_offsets(model, phi)[k])  # R o, world frame
     points = p + lever
     Jm = J[:, :3] - np.cross(lever[:, :, None], J[:, 3:], axis=1)  # J_p + w x (R o) = J_p - (R o) x w
     for m in range(1, model.n_markers):
@@ -348,10 +353,6 @@ def marker_points(model: RobotModel, q: ArrayLike, marker: ArrayLike | None = No
     T = T[None] if T.ndim == 2 else T
     if marker is None:
         return T[:, :3, 3]
-    phi = _check_params(model, params)
-    t = model.parameter_index("tool_x")
-    offsets = np.zeros((model.n_markers, 3))
-    for m in range(1, model.n_markers):
-        offsets[m] = np.array(model.markers[m - 1]) + phi[t + 6 + 3 * (m - 1) : t + 9 + 3 * (m - 1)]
+    offsets = _marker_offsets(model, _check_params(model, params))
     k = np.asarray(marker, dtype=int)
     return T[:, :3, 3] + np.einsum("nij,nj->ni", T[:, :3, :3], offsets[k])

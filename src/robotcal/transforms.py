@@ -52,19 +52,12 @@ def matrix_to_rpy(R: ArrayLike) -> NDArray[np.float64]:
     return np.array([roll, pitch, yaw])
 
 
-def homogeneous(R: ArrayLike | None = None, p: ArrayLike | None = None) -> NDArray[np.float64]:
-    """Homogeneous transform (4, 4) from a rotation (3, 3) and a translation (3,) in m."""
-    T = np.eye(4)
-    if R is not None:
-        T[:3, :3] = np.asarray(R, dtype=float)
-    if p is not None:
-        T[:3, 3] = np.asarray(p, dtype=float)
-    return T
-
-
 def xyz_rpy_to_matrix(xyz: ArrayLike, rpy: ArrayLike) -> NDArray[np.float64]:
     """Homogeneous transform (4, 4) from a translation ``xyz`` (3,) in m and ``rpy`` (3,) in rad."""
-    return homogeneous(rpy_to_matrix(rpy), xyz)
+    T = np.eye(4)
+    T[:3, :3] = rpy_to_matrix(rpy)
+    T[:3, 3] = np.asarray(xyz, dtype=float)
+    return T
 
 
 def rotation_angle(R: ArrayLike) -> NDArray[np.float64]:

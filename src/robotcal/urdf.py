@@ -222,7 +222,7 @@ def urdf_string(model: RobotModel) -> str:
     Link ``link{i}`` follows joint i; a fixed joint ``tool_joint`` carries the tool frame to the
     link ``tool``; the base transform is the first joint's parent offset from ``base_link``.
     """
-    out = [f'<?xml version="1.0"?>', f'<robot name="{model.name}">', '  <link name="base_link"/>']
+    out = ['<?xml version="1.0"?>', f'<robot name="{model.name}">', '  <link name="base_link"/>']
     prev_post, parent = np.array(model.base), "base_link"
     for i, j in enumerate(model.joints, start=1):
         pre, post, axis = _row_split(j)

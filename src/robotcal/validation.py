@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -23,24 +22,35 @@ class ErrorStats:
     Attributes
     ----------
     count : int
-    mean, rms, max : float
-        Mean, root-mean-square and largest error norm, m.
+    mean, rms, std, max, p95 : float
+        Mean, root-mean-square, standard deviation, largest and 95th percentile of the error
+        norms, m (ISO 9283 style); all 0 for no poses.
     """
 
     count: int
     mean: float
     rms: float
     max: float
+    std: float = 0.0
+    p95: float = 0.0
 
     @classmethod
     def of(cls, errors: NDArray[np.float64]) -> "ErrorStats":
         """Statistics of error vectors (N, 3), m."""
         e = np.linalg.norm(errors, axis=1)
-        return cls(int(e.size), float(e.mean()), float(np.sqrt(np.mean(e**2))), float(e.max()))
+        if e.size == 0:
+            return cls(0, 0.0, 0.0, 0.0)
+        return cls(int(e.size), float(e.mean()), float(np.sqrt(np.mean(e**2))), float(e.max()),
+                   float(e.std(ddof=1)) if e.size > 1 else 0.0, float(np.percentile(e, 95)))
 
     def to_mm(self) -> dict[str, float]:
         """The statistics in mm (``count`` unchanged)."""
-        return {"count": self.count, "mean": self.mean * 1e3, "rms": self.rms * 1e3, "max": self.max * 1e3}
+        return {"count": self.count, **{k: getattr(self, k) * 1e3 for k in ("mean", "rms", "std", "max", "p95")}}
+
+
+def error_stats(errors: NDArray[np.float64]) -> dict[str, float]:
+    """:class:`ErrorStats` of position errors (N, 3), m, as a dictionary in mm."""
+    return ErrorStats.of(errors).to_mm()
 
 
 @dataclass(frozen=True)
@@ -65,9 +75,6 @@ class Comparison:
 
     def stats(self, label: str) -> ErrorStats:
         return ErrorStats.of(self.errors(label))
-
-    def to_dict(self) -> dict[str, Any]:
-        return {label: self.stats(label).to_mm() for label in self.predicted}
 
 
 def compare(name: str, models: Mapping[str, RobotModel], data: Measurements) -> Comparison:
