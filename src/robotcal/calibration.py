@@ -15,7 +15,11 @@
    one-standard-error rule), since with few poses a large set overfits.
 5. Fit that set, starting from the registered model.
 6. Report the per-pose position error on the held-out poses, before and after: mean, RMS,
-   standard deviation, maximum and 95th percentile (ISO 9283 style), in mm.
+   standard deviation, maximum and 95th percentile (ISO 9283 style), in mm, with 95 %
+   confidence intervals on both RMS values and on their paired difference
+   (:func:`robotcal.validation.compare_errors`). When the improvement over the frames-only
+   model is not significant, a warning says so. With ``holdout=0`` there is no held-out
+   figure: the fit residuals are reported instead, labelled as such.
 """
 
 from __future__ import annotations
@@ -35,7 +39,7 @@ from robotcal.kinematics import marker_jacobian, marker_points
 from robotcal.measurements import Measurements
 from robotcal.parameters import parameter_groups, select_parameters
 from robotcal.registration import Registration, register
-from robotcal.validation import error_stats
+from robotcal.validation import compare_errors, describe_comparison, error_stats
 from robotcal.robot import RobotModel
 
 FRAMES = "base,tool"
@@ -65,8 +69,10 @@ class CalibrationResult:
     cv_curve : list of dict
         With ``auto``: each candidate set's size, names and cross-validated RMS (mm).
     holdout : dict
-        ``count``, ``before_mm`` and ``after_mm`` (see :func:`error_stats`), and the method
-        (``holdout``, ``folds`` or ``none``).
+        The method (``holdout``, ``K-fold cross-validation`` or ``none``) and, unless it is
+        ``none``, the statistics of :func:`robotcal.validation.compare_errors`: ``count``,
+        ``poses``, ``before_mm`` and ``after_mm`` (with ``rms_ci95``), ``difference_mm`` and
+        ``verdict``.
     poses : dict
         Indices of the poses used for the fit and held out, with the outlier flags.
     warnings : list of str
@@ -84,6 +90,27 @@ class CalibrationResult:
     heldout_errors: tuple[NDArray[np.float64], NDArray[np.float64]] = field(
         default_factory=lambda: (np.zeros((0, 3)), np.zeros((0, 3))))
     """Per-pose held-out position errors (before, after), each (n, 3), m."""
+    registered: bool = True
+    """Whether the device frame and tool point were registered in closed form."""
+    seed: int = 0
+    """The seed of the split, the folds and the intervals."""
+
+    @property
+    def quantities(self) -> tuple[str, ...]:
+        """What was fitted: ``('position',)`` or ``('position', 'orientation')``."""
+        return fitted_quantities(self.result)
+
+    @property
+    def noise_sigmas(self) -> dict[str, float]:
+        """Noise level per fitted quantity, SI (m, rad)."""
+        return noise_sigmas(self.result)
+
+    @property
+    def fit_residuals(self) -> dict[str, Any]:
+        """Statistics of the fit residuals (the poses that were fitted), before and after, mm."""
+        return {"label": "fit residuals (the fitted poses themselves: optimistic, not an accuracy)",
+                "count": int(len(self.result.residuals)),
+                "before_mm": error_stats(self.before.residuals[:, :3]), "after_mm": error_stats(self.result.residuals[:, :3])}
 
     @property
     def calibrated(self) -> RobotModel:
@@ -101,11 +128,14 @@ class CalibrationResult:
         nominal = self.model.parameters
         report = r.identifiability
         poses = dict(self.poses)
-        read = extra.get("read", {})
+        read = extra.get("read") or {}
         poses.setdefault("dropped", read.get("dropped", []))
         poses["outlier_scores"] = r.outlier_scores.tolist()
+        reg = {**self.registration.to_dict(), "registered": self.registered}
         return {
             "status": r.status, "message": r.message, "model": self.model.name, "method": r.method, "loss": r.loss,
+            "model_source": None, "data": None, "read": None, "seed": self.seed,
+            "quantities": list(self.quantities), "noise_sigmas": self.noise_sigmas,
             "parameters_asked": self.parameters,
             "parameters": [{"name": n, "unit": u, "nominal": float(nominal[self.model.parameter_index(n)]),
                             "identified": float(v), "std": float(s)}
@@ -113,7 +143,7 @@ class CalibrationResult:
             "unidentifiable": r.unidentifiable,
             "identifiability": {**report.to_dict(),
                                 "condition_number": r.condition_number if np.isfinite(r.condition_number) else None},
-            "holdout": self.holdout, "cv_curve": self.cv_curve, "registration": self.registration.to_dict(),
+            "holdout": self.holdout, "fit_residuals": self.fit_residuals, "cv_curve": self.cv_curve, "registration": reg,
             "iterations": r.iterations, "noise_sigma_m": r.noise_sigma,
             "high_correlations": [{"a": a, "b": b, "correlation": x} for a, b, x in r.high_correlations()],
             "correlation": r.correlation.tolist(),
@@ -123,6 +153,22 @@ class CalibrationResult:
             "warnings": list(self.warnings),
             **extra,
         }
+
+
+def fitted_quantities(result: IdentificationResult) -> tuple[str, ...]:
+    """What a fit used: ``('position',)`` or ``('position', 'orientation')``."""
+    q = getattr(result, "quantities", None)
+    if q:
+        return tuple(q)
+    return ("position", "orientation") if result.residuals.ndim == 2 and result.residuals.shape[1] == 6 else ("position",)
+
+
+def noise_sigmas(result: IdentificationResult) -> dict[str, float]:
+    """Noise level of each fitted quantity, SI (m; rad), as the fit used it."""
+    given = getattr(result, "noise_sigmas", None)
+    if given:
+        return {k: float(v) for k, v in given.items()}
+    return {q: float(result.noise_sigma) for q in fitted_quantities(result)}
 
 
 def pose_groups(data: Measurements) -> NDArray[np.intp]:
@@ -216,9 +262,9 @@ def calibrate(
     groups = pose_groups(data)
     n_poses = int(groups.max()) + 1
     if not (0.0 <= holdout <= 0.9):
-        raise DataError(f"--holdout must be a fraction in [0, 0.9], got {holdout}")
+        raise DataError(f"holdout= must be a fraction in [0, 0.9], got {holdout}")
     if folds is not None and not (2 <= folds <= n_poses):
-        raise DataError(f"--folds must be between 2 and the number of poses ({n_poses}), got {folds}")
+        raise DataError(f"folds= must be between 2 and the number of poses ({n_poses}), got {folds}")
     perm = np.random.default_rng(seed).permutation(n_poses)  # split by pose, never a pose's markers apart
     held_poses = perm[: 0 if folds else int(round(holdout * n_poses))]
     held_mask = np.isin(groups, held_poses)
@@ -231,7 +277,11 @@ def calibrate(
         from dataclasses import replace
 
         model = replace(model, markers=model.markers + ((0.0, 0.0, 0.0),) * (data.n_markers - model.n_markers))
-    reg = register(model, fit) if register_frames else Registration(np.eye(4), np.zeros(3), float("nan"), 0)
+    if register_frames:
+        reg = register(model, fit)
+    else:  # no registration: its RMS is the nominal model's distance to the data, as they are
+        e = position_errors(model, None, fit)
+        reg = Registration(np.eye(4), np.zeros(3), float(np.sqrt(np.mean(np.sum(e**2, axis=1)))), 0)
     start = reg.apply(model) if register_frames else model
     frames = [start.parameter_names[i] for i in select_parameters(start, FRAMES + (",markers" if start.markers else ""))]
     opts = dict(identify_options)
@@ -274,21 +324,29 @@ def calibrate(
             a_k = identify(r_k, data.subset(train), result.names if spec != "auto" else spec, **opts)
             err_b[test] = position_errors(r_k, b_k.parameters, data.subset(test))
             err_a[test] = position_errors(r_k, a_k.parameters, data.subset(test))
-        hold = {"method": f"{folds}-fold cross-validation", "count": N, "poses": n_poses,
-                "before_mm": error_stats(err_b), "after_mm": error_stats(err_a)}
+        hold = {"method": f"{folds}-fold cross-validation", **compare_errors(err_b, err_a, groups, seed=seed)}
         errors = (err_b, err_a)
     elif n_hold:
         held = data.subset(held_idx)
         errors = (position_errors(start, before.parameters, held), position_errors(start, result.parameters, held))
-        hold = {"method": "holdout", "fraction": holdout, "count": n_hold, "poses": len(held_poses),
-                "before_mm": error_stats(errors[0]), "after_mm": error_stats(errors[1])}
+        hold = {"method": "holdout", "fraction": holdout, **compare_errors(*errors, groups[held_idx], seed=seed)}
     else:
         errors = (np.zeros((0, 3)), np.zeros((0, 3)))
-        hold = {"method": "none", "count": 0, "before_mm": error_stats(errors[0]), "after_mm": error_stats(errors[1])}
-        warnings.append("no poses were held out (--holdout 0): the accuracy figures are on the fit data only")
+        hold = {"method": "none", "count": 0, "poses": 0}
+        warnings.append("no poses were held out (holdout=0): there is no accuracy figure; the fit residuals shown are "
+                        "those of the fitted poses themselves, an optimistic figure")
+    if hold["method"] != "none":
+        verdict = hold["verdict"]
+        line = describe_comparison(hold, "held-out poses")
+        if verdict == "worse":
+            warnings.append(f"the calibrated model is significantly worse than the frames-only model: {line}")
+        elif verdict == "not significant":
+            warnings.append(f"the improvement over the frames-only model is not significant: {line}")
+        elif verdict == "too few poses":
+            warnings.append(f"too few held-out poses ({hold['poses']}) for a confidence interval: {line}")
     tell(1, 1, "done")
     fit_stats = {"before_mm": error_stats(before.residuals[:, :3]), "after_mm": error_stats(result.residuals[:, :3])}
     poses = {"total": N, "used": fit_idx.tolist(), "held_out": held_idx.tolist(),
              "outliers": fit_idx[result.outliers].tolist(), "fit": fit_stats}
     return CalibrationResult(start, result, before, reg, parameters if isinstance(parameters, str) else ",".join(parameters),
-                             cv_curve, hold, poses, warnings, errors)
+                             cv_curve, hold, poses, warnings, errors, register_frames, seed)

@@ -1,7 +1,8 @@
 """The ``robotcal`` command line.
 
-Exit status: 0 on success, 1 when an identification did not converge, 2 on bad input (the
-message names the problem on one line).
+Exit status: 0 on success, 1 when an identification did not converge (or ``validate`` finds the
+calibrated model significantly worse than the frames-only one), 2 on bad input (the message
+names the problem on one line), 130 when interrupted (Ctrl-C; no partial output is left).
 """
 
 from __future__ import annotations
@@ -16,9 +17,9 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from robotcal.errors import RobotcalError
+from robotcal.errors import DataError, RobotcalError
 
-EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def _cmd_models(args: argparse.Namespace, out: Console) -> int:
@@ -32,6 +33,10 @@ def _cmd_models(args: argparse.Namespace, out: Console) -> int:
                      "description": m.description.split(";")[0].split(". ")[0].strip() if m.description else ""})
     if args.json:
         print(json.dumps(rows, indent=2))
+        return EXIT_OK
+    if args.quiet:  # the names only, one a line, for scripts
+        for r in rows:
+            print(r["name"])
         return EXIT_OK
     table = Table(title="Built-in models")
     for col in ("name", "joints", "convention", "description"):
@@ -181,11 +186,27 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
     from robotcal.simulation import SineTrajectory, Simulator
     from robotcal.transforms import xyz_rpy_to_matrix
 
-    model = _robot(args, as_built=args.as_built)
+    from robotcal.errors import ModelError
+
+    error_seed = args.seed if args.error_seed is None else args.error_seed
+    noise_seed = args.seed if args.noise_seed is None else args.noise_seed
+    if args.noise_mrad and not args.orientation:
+        raise DataError("--noise-mrad is the orientation noise: it needs --orientation")
+    if args.noise_mrad < 0 or not np.isfinite(args.noise_mrad):
+        raise DataError(f"--noise-mrad must be a finite non-negative number, got {args.noise_mrad}")
+    if args.orientation and str(args.out).lower().endswith(".csv"):
+        raise DataError("--orientation: a CSV output holds positions only; write the native .npz instead")
+    try:
+        model = _robot(args, as_built=args.as_built)
+    except ModelError as e:
+        if args.as_built and "no 'as_built' section" in str(e):
+            raise ModelError(f"{e}; a --truth file is the simulated robot itself: simulate it with --model FILE, "
+                             "without --as-built") from None
+        raise
     truth = model
     if args.errors:
         mm, mrad = _floats(args.errors, 2, "--errors")
-        rng = np.random.default_rng(np.random.SeedSequence(args.seed).spawn(2)[1])
+        rng = np.random.default_rng(np.random.SeedSequence(error_seed).spawn(2)[1])
         units = np.array(model.parameter_units)
         phi = model.parameters + np.where(units == "m", rng.normal(0, mm * 1e-3, units.size), rng.normal(0, mrad * 1e-3, units.size))
         truth = model.with_parameters(phi)
@@ -215,10 +236,15 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
         Dinv = np.linalg.inv(D)
         data = replace(data, position=data.position @ Dinv[:3, :3].T + Dinv[:3, 3],
                        orientation=None if data.orientation is None else Dinv[:3, :3] @ data.orientation)
-    if args.noise_mm or args.joint_noise_mrad:
-        data = data.with_noise(args.noise_mm * 1e-3, args.joint_noise_mrad * 1e-3, seed=np.random.SeedSequence(args.seed).spawn(2)[0])
+    if not args.orientation:  # the device measures positions only: record nothing else
+        data = replace(data, orientation=None)
+    if args.noise_mm or args.joint_noise_mrad or args.noise_mrad:
+        data = data.with_noise(args.noise_mm * 1e-3, args.joint_noise_mrad * 1e-3, orientation_sigma=args.noise_mrad * 1e-3,
+                               seed=np.random.SeedSequence(noise_seed).spawn(2)[0])
     meta = {"device": "mujoco" + ("" if device is None else f" seen from device frame {device.tolist()}"),
-            "date": _now(), "seed": args.seed, "noise_mm": args.noise_mm, "joint_noise_mrad": args.joint_noise_mrad}
+            "measured": ["position", "orientation"] if args.orientation else ["position"],
+            "date": _now(), "seed": args.seed, "error_seed": error_seed, "noise_seed": noise_seed,
+            "noise_mm": args.noise_mm, "noise_mrad": args.noise_mrad, "joint_noise_mrad": args.joint_noise_mrad}
     if str(args.out).lower().endswith(".csv"):
         write_csv(args.out, data, model, length_unit=args.length_unit or "m", angle_unit=args.angle_unit or "rad")
     else:
@@ -228,7 +254,8 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
     if args.json:
         print(json.dumps({"out": str(args.out), "poses": len(data), **meta}, indent=2))
     elif not args.quiet:
-        out.print(f"Wrote {len(data)} poses of {model.name} to {args.out}" + (f"; truth in {args.truth}" if args.truth else ""))
+        out.print(f"Wrote {len(data)} poses of {model.name} ({' and '.join(meta['measured'])}) to {args.out}"
+                  + (f"; truth in {args.truth}" if args.truth else ""))
     return EXIT_OK
 
 
@@ -238,22 +265,36 @@ def _now() -> str:
     return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
 
 
-def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
+def _check_out(path, force: bool) -> None:
+    """Refuse an unusable --out before any work is done (the library checks again under its lock)."""
     from pathlib import Path
 
-    from robotcal.calibration import calibrate
-    from robotcal.files import write_json_atomic, write_text_atomic
-    from robotcal.kinematics import marker_points
-    from robotcal.mjcf import mjcf_string
-    from robotcal.robot import model_to_dict
-    from robotcal.urdf import urdf_string
-    import yaml
+    from robotcal.files import OutputError, check_output_folder, holds_result
 
+    out = Path(path)
+    if out.is_dir() and holds_result(out) and not force:
+        raise OutputError(f"{out}: holds a result already; pass --force to replace it")
+    check_output_folder(out, force)
+
+
+def _print_dropped(report, out: Console) -> None:
+    for d in report.dropped:
+        out.print(f"[yellow]dropped[/yellow] row {d['row']}: {d['reason']}", markup=True, highlight=False)
+
+
+def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
+    from robotcal.bundle import write_bundle
+    from robotcal.calibration import calibrate
+
+    if not (0.0 <= args.holdout <= 0.9):
+        raise DataError(f"--holdout must be a fraction in [0, 0.9], got {args.holdout}")
+    _check_out(args.out, args.force)
     model = _robot(args)
     data, report = _read(args, model)
     quiet = args.quiet or args.json
+    if not quiet:
+        _print_dropped(report, out)
     opts = dict(method=args.method, loss=args.loss, unidentifiable="error" if args.strict else "reduce")
-    from robotcal.errors import DataError
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -269,41 +310,17 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
             c = calibrate(model, data, args.params, holdout=args.holdout, folds=args.folds, seed=args.seed,
                           progress=progress, **opts)
         except DataError as e:
-            raise DataError(f"{args.data}: {e}") from None
-    r = c.result
-    outdir = Path(args.out)
-    summary = c.to_dict(read=report.to_dict(), model_source=str(args.model), data=str(args.data))
-    summary["files"] = ["result.json", "calibrated.yaml", "calibrated.urdf", "calibrated.xml", "frames_only.yaml"]
-    from robotcal.uncertainty import accuracy_map
-
-    amap = accuracy_map(c.model, r, 1000, seed=args.seed)
-    summary["accuracy_map"] = amap.to_dict()
-    arrays = {"heldout_before": c.heldout_errors[0], "heldout_after": c.heldout_errors[1],
-              "accuracy_position": amap.position, "accuracy_std": amap.std}
-    if data.time is not None:  # a trajectory: the paper-style plots
-        order = np.argsort(data.time)
-        mk = None if data.marker is None else data.marker[order]
-        arrays.update(time=data.time[order], traj_measured=data.position[order],
-                      traj_before=marker_points(c.before_model, data.q[order], mk),
-                      traj_after=marker_points(c.calibrated, data.q[order], mk))
-    _write_npz(outdir / "report_data.npz", arrays)
-    summary["files"].append("report_data.npz")
-    write_text_atomic(outdir / "calibrated.yaml", yaml.safe_dump(model_to_dict(c.calibrated), sort_keys=False))
-    write_text_atomic(outdir / "frames_only.yaml", yaml.safe_dump(model_to_dict(c.before_model), sort_keys=False))
-    write_text_atomic(outdir / "calibrated.urdf", urdf_string(c.calibrated))
-    write_text_atomic(outdir / "calibrated.xml", mjcf_string(c.calibrated))
-    write_json_atomic(outdir / "result.json", summary)  # last: its presence means the rest is there
+            msg = str(e).replace("folds=", "--folds").replace("holdout=", "--holdout")
+            raise DataError(f"{args.data}: {msg}") from None
+        bar.update(task, description="writing the result folder")
+        summary = write_bundle(c, args.out, data, force=args.force,
+                               sources={"read": report.to_dict(), "model_source": str(args.model), "data": str(args.data)})
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(json.dumps(summary, indent=2, allow_nan=False))
     elif not args.quiet:
         _print_identify(summary, out)
-    return EXIT_OK if r.converged else EXIT_NOT_CONVERGED
-
-
-def _write_npz(path, arrays: dict) -> None:
-    from robotcal.files import write_npz_atomic
-
-    write_npz_atomic(path, arrays)
+        out.print(f"Wrote {args.out}: " + ", ".join(summary["files"] + ["manifest.json"]), highlight=False)
+    return EXIT_OK if c.result.converged else EXIT_NOT_CONVERGED
 
 
 def _cmd_report(args: argparse.Namespace, out: Console) -> int:
@@ -318,45 +335,93 @@ def _cmd_report(args: argparse.Namespace, out: Console) -> int:
     return EXIT_OK
 
 
-def _print_identify(s: dict, out: Console) -> None:
-    h = s["holdout"]
-    out.print(f"[bold]{s['model']}[/bold]: {s['status']} in {s['iterations']} iterations; {len(s['parameters'])} parameters "
-              f"identified ({s['parameters_asked']}), {len(s['unidentifiable'])} held at nominal; "
-              f"{s['read']['used']} poses read, {len(s['poses']['dropped'])} dropped")
-    t = Table(title=f"Position error on {h['count']} held-out poses ({h['method']}), mm")
-    for col in ("", "mean", "RMS", "std", "max", "p95"):
+def _ci(x) -> str:
+    return "-" if x is None else f"[{x[0]:.3g}, {x[1]:.3g}]"
+
+
+_VERDICT = {"better": "a significant improvement", "worse": "significantly WORSE",
+            "not significant": "NOT significant: these poses cannot tell the two models apart",
+            "too few poses": "too few poses for an interval"}
+
+
+def _print_comparison(c: dict, title: str, out: Console) -> None:
+    t = Table(title=title)
+    for col in ("", "mean", "RMS", "RMS 95 % interval", "std", "max", "p95"):
         t.add_column(col, justify="right")
     for label, key in (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm")):
-        v = h[key]
-        t.add_row(label, *(f"{v[k]:.4g}" for k in ("mean", "rms", "std", "max", "p95")))
+        v = c[key]
+        t.add_row(label, f"{v['mean']:.4g}", f"{v['rms']:.4g}", _ci(v.get("rms_ci95")),
+                  *(f"{v[k]:.4g}" for k in ("std", "max", "p95")))
     out.print(t)
+    d = c["difference_mm"]
+    out.print(f"RMS after minus before: {d['rms']:+.4g} mm"
+              + ("" if d["ci95"] is None else f", 95 % interval [{d['ci95'][0]:+.4g}, {d['ci95'][1]:+.4g}] mm")
+              + f" (paired over the same {c['poses']} poses): {_VERDICT.get(c['verdict'], c['verdict'])}", highlight=False)
+
+
+def _print_identify(s: dict, out: Console) -> None:
+    h = s["holdout"]
+    sig = ", ".join(f"{q} {v * 1e3:.3g} {'mm' if q == 'position' else 'mrad'}" for q, v in s["noise_sigmas"].items())
+    read = s.get("read") or {}
+    out.print(f"[bold]{s['model']}[/bold]: {s['status']} in {s['iterations']} iterations; {len(s['parameters'])} parameters "
+              f"identified ({s['parameters_asked']}), {len(s['unidentifiable'])} held at nominal; "
+              f"{read.get('used', len(s['poses']['used']) + len(s['poses']['held_out']))} poses read, "
+              f"{len(s['poses']['dropped'])} dropped")
+    out.print(f"Fitted: {' and '.join(s['quantities'])} (noise level {sig})", highlight=False)
+    if h["method"] == "none":
+        f = s["fit_residuals"]
+        t = Table(title=f"Fit residuals of the {f['count']} fitted poses (no poses held out: not an accuracy figure), mm")
+        for col in ("", "mean", "RMS", "std", "max", "p95"):
+            t.add_column(col, justify="right")
+        for label, key in (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm")):
+            t.add_row(label, *(f"{f[key][k]:.4g}" for k in ("mean", "rms", "std", "max", "p95")))
+        out.print(t)
+    else:
+        _print_comparison(h, f"Position error on {h['poses']} held-out poses ({h['method']}), mm", out)
     for w in s["warnings"]:
-        out.print(f"[yellow]warning:[/yellow] {w}")
+        out.print(f"[yellow]warning:[/yellow] {w}", highlight=False)
 
 
 def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     from pathlib import Path
 
-    from robotcal.calibration import position_errors
-    from robotcal.validation import error_stats
-    from robotcal.files import write_json_atomic
-    from robotcal.robot import load_model
+    from robotcal.bundle import read_bundle
+    from robotcal.calibration import pose_groups, position_errors
+    from robotcal.files import folder_lock, write_json_atomic
+    from robotcal.validation import compare_errors, describe_comparison
 
     rdir = Path(args.result)
-    calibrated, before = load_model(rdir / "calibrated.yaml"), load_model(rdir / "frames_only.yaml")
+    bundle = read_bundle(rdir)
+    calibrated, before = bundle.calibrated, bundle.before
     args.model = str(rdir / "calibrated.yaml")
     data, report = _read(args, calibrated)
-    res = {"result": str(rdir), "data": str(args.data), "count": len(data),
-           "before_mm": error_stats(position_errors(before, None, data)),
-           "after_mm": error_stats(position_errors(calibrated, None, data)), "read": report.to_dict()}
-    write_json_atomic(Path(args.out or rdir) / "validation.json", res)
+    quiet = args.quiet or args.json
+    if not quiet:
+        _print_dropped(report, out)
+    cmp = compare_errors(position_errors(before, None, data), position_errors(calibrated, None, data), pose_groups(data),
+                         seed=0)
+    warnings = []
+    line = describe_comparison(cmp, "validation poses")
+    worse = cmp["after_mm"]["rms"] > cmp["before_mm"]["rms"]
+    if worse:
+        sig = "significantly " if cmp["verdict"] == "worse" else ""
+        warnings.append(f"the calibrated model is {sig}worse than the frames-only model on these data: {line}; "
+                        "are they from the same robot, tool and device set-up?")
+    elif cmp["verdict"] == "not significant":
+        warnings.append(f"the improvement over the frames-only model is not significant on these data: {line}")
+    res = {"result": str(rdir), "result_sha256": bundle.result_id, "data": str(args.data), **cmp,
+           "worse_than_before": bool(worse), "warnings": warnings, "read": report.to_dict()}
+    target = Path(args.out or rdir)
+    with folder_lock(target):
+        write_json_atomic(target / "validation.json", res)
     if args.json:
         print(json.dumps(res, indent=2))
     elif not args.quiet:
-        b, a = res["before_mm"], res["after_mm"]
-        out.print(f"{len(data)} poses: RMS {b['rms']:.4g} mm before (frames fitted), {a['rms']:.4g} mm after; "
-                  f"max {b['max']:.4g} -> {a['max']:.4g} mm, p95 {b['p95']:.4g} -> {a['p95']:.4g} mm")
-    return EXIT_OK
+        _print_comparison(cmp, f"Position error on {cmp['poses']} validation poses of {args.data}, mm", out)
+        for w in warnings:
+            out.print(f"[yellow]warning:[/yellow] {w}", highlight=False)
+        out.print(f"Wrote {target / 'validation.json'}", highlight=False)
+    return EXIT_NOT_CONVERGED if cmp["verdict"] == "worse" else EXIT_OK
 
 
 def _data_options(p: argparse.ArgumentParser) -> None:
@@ -447,7 +512,14 @@ def build_parser() -> argparse.ArgumentParser:
                     help="pose of the measuring device in the world (m, and roll, pitch, yaw in deg); data are in its frame")
     sm.add_argument("--noise-mm", type=float, default=0.0, metavar="SIGMA", help="position noise per axis, mm (default: 0)")
     sm.add_argument("--joint-noise-mrad", type=float, default=0.0, metavar="SIGMA", help="joint-value noise, mrad (default: 0)")
-    sm.add_argument("--seed", type=int, default=0, metavar="S", help="seed of errors, poses and noise (default: 0)")
+    sm.add_argument("--orientation", action="store_true",
+                    help="the device measures the tool orientation too (default: positions only)")
+    sm.add_argument("--noise-mrad", type=float, default=0.0, metavar="SIGMA",
+                    help="orientation noise per axis, mrad; needs --orientation (default: 0)")
+    sm.add_argument("--seed", type=int, default=0, metavar="S",
+                    help="seed of the random poses, and the default of --error-seed and --noise-seed (default: 0)")
+    sm.add_argument("--error-seed", type=int, metavar="S", help="seed of the --errors draw: the same robot (default: --seed)")
+    sm.add_argument("--noise-seed", type=int, metavar="S", help="seed of the measurement noise (default: --seed)")
     sm.add_argument("--length-unit", choices=["m", "mm", "cm"], help="lengths of a CSV output (default: m)")
     sm.add_argument("--angle-unit", choices=["rad", "deg"], help="angles of a CSV output (default: rad)")
     sm.add_argument("--out", required=True, metavar="FILE", help="output: .npz (native, with metadata) or .csv")
@@ -473,7 +545,10 @@ def build_parser() -> argparse.ArgumentParser:
     idf.add_argument("--loss", default="linear", choices=["linear", "huber", "cauchy"], help="robust loss (default: linear)")
     idf.add_argument("--strict", action="store_true", help="fail (exit 2) when a parameter asked for is not identifiable")
     idf.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the held-out split and the folds (default: 0)")
-    idf.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    idf.add_argument("--out", required=True, metavar="DIR",
+                     help="output folder, written as a unit with a manifest; it must not exist, be empty, or (with --force) "
+                          "hold an earlier result")
+    idf.add_argument("--force", action="store_true", help="replace an output folder that holds an earlier result")
     _output_options(idf, "print result.json on stdout", quiet="print nothing; the exit status tells the outcome")
     idf.set_defaults(func=_cmd_identify)
 
@@ -495,7 +570,7 @@ def build_parser() -> argparse.ArgumentParser:
     rp.set_defaults(func=_cmd_report)
 
     m = sub.add_parser("models", help="list the built-in robot models")
-    m.add_argument("--json", action="store_true", help="print the list as JSON")
+    _output_options(m, "print the list as JSON", quiet="print the names only, one a line")
     m.set_defaults(func=_cmd_models)
     return p
 
@@ -511,6 +586,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         msg = " ".join(str(e).split())
         print(f"robotcal: error: {msg}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except OSError as e:  # the file system refused (permissions, full disk): the user's to fix, never a traceback
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"robotcal: error: {where}{e.strerror or e}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except KeyboardInterrupt:  # outputs are written whole or not at all: nothing partial is left
+        print("robotcal: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
 
 
 if __name__ == "__main__":  # pragma: no cover

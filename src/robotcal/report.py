@@ -1,8 +1,12 @@
 """A calibration report a person can read: one self-contained HTML file.
 
-``robotcal report DIR`` reads ``DIR/result.json`` and ``DIR/report_data.npz`` (both written by
-``robotcal identify``) and writes ``DIR/report.html``: the outcome and every warning, held-out
-accuracy before and after with error histograms, the parameters with their uncertainty,
+``robotcal report DIR`` reads the result bundle in ``DIR`` (:func:`robotcal.bundle.read_bundle`,
+which checks every file against the folder's manifest; written by ``robotcal identify`` or by
+:func:`robotcal.bundle.write_bundle` from Python) and writes ``DIR/report.html``: the outcome
+and every warning, what was fitted (positions, orientations) with each noise level, held-out
+accuracy before and after with 95 % confidence intervals and error histograms (or, with no
+held-out poses, the fit residuals, labelled as such), a later validation when one was made,
+the parameters with their uncertainty,
 identifiability (rank, condition number, observability, what was held and what absorbs it),
 the correlation matrix, residuals per pose and per axis with outlier flags, the
 cross-validation curve, the paper-style trajectory plots when the data are a trajectory, and
@@ -25,8 +29,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from robotcal.errors import DataError  # noqa: E402
-from robotcal.files import write_text_atomic  # noqa: E402
+from robotcal.bundle import Bundle, read_bundle  # noqa: E402
+from robotcal.files import folder_lock, write_text_atomic  # noqa: E402
 
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
@@ -62,14 +66,14 @@ def _fmt(v: float, unit: str) -> tuple[str, str]:
     return (f"{v * 1e3:.4f}", "mm") if unit == "m" else (f"{np.degrees(v):.5f}", "deg")
 
 
-def _histograms(before: np.ndarray, after: np.ndarray) -> str:
+def _histograms(before: np.ndarray, after: np.ndarray, what: str = "held-out poses") -> str:
     fig, ax = plt.subplots(figsize=(7, 3.2))
     eb, ea = np.linalg.norm(before, axis=1) * 1e3, np.linalg.norm(after, axis=1) * 1e3
     hi = max(float(eb.max(initial=0)), float(ea.max(initial=0)), 1e-9)
     bins = np.linspace(0, hi, 30)
     ax.hist(eb, bins=bins, alpha=0.6, color="tab:red", label=f"before (frames fitted): RMS {np.sqrt(np.mean(eb**2)):.3g} mm")
     ax.hist(ea, bins=bins, alpha=0.7, color="tab:blue", label=f"after calibration: RMS {np.sqrt(np.mean(ea**2)):.3g} mm")
-    ax.set_xlabel("position error on held-out poses [mm]")
+    ax.set_xlabel(f"position error on {what} [mm]")
     ax.set_ylabel("poses")
     ax.legend(fontsize=8)
     return _png(fig)
@@ -148,50 +152,86 @@ def _accuracy(pos: np.ndarray, std: np.ndarray) -> str:
     return _png(fig)
 
 
-def write_report(result_dir: str | Path) -> Path:
-    """Write ``result_dir/report.html`` from the files ``robotcal identify`` wrote there.
+def _ci(x: list[float] | None) -> str:
+    return "" if x is None else f"[{x[0]:.4g}, {x[1]:.4g}]"
 
-    Raises
-    ------
-    DataError
-        If the folder does not hold a readable ``result.json``.
-    """
-    d = Path(result_dir)
-    try:
-        s = json.loads((d / "result.json").read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise DataError(f"{d}: no result.json (run robotcal identify --out {d} first)") from None
-    except (OSError, json.JSONDecodeError) as e:
-        raise DataError(f"{d / 'result.json'}: not readable ({e})") from None
-    arrays: dict[str, np.ndarray] = {}
-    if (d / "report_data.npz").exists():
-        with np.load(d / "report_data.npz", allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
 
+def _comparison(c: dict[str, Any], what: str) -> list[str]:
+    """Tables of a before/after comparison with its intervals (held-out poses or validation data)."""
+    keys = ("mean", "rms", "std", "max", "p95")
+    rows = [[label, *(f"{c[k][x]:.4g}" for x in keys), _ci(c[k].get("rms_ci95"))] for label, k in
+            (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm"))]
+    out = [_table(["position error [mm]", "mean", "RMS", "std", "max", "95th percentile", "RMS 95 % interval"], rows)]
+    d = c.get("difference_mm", {})
+    verdict = c.get("verdict", "")
+    cls = {"better": "ok", "worse": "bad"}.get(verdict, "")
+    text = {"better": "a significant improvement", "worse": "significantly worse",
+            "not significant": "not significant: these poses cannot tell the two models apart",
+            "too few poses": "too few poses for an interval"}.get(verdict, verdict)
+    out.append(f'<p>RMS after minus before, paired over the same {c.get("poses", "")} {html.escape(what)}: '
+               f'<b class="{cls}">{d.get("rms", 0):+.4g} mm</b>'
+               + (f", 95 % interval {_ci(d['ci95'])} mm" if d.get("ci95") else "")
+               + f': <b class="{cls}">{html.escape(text)}</b>.'
+               + (f' <span class="muted">({html.escape(d["method"])})</span>' if d.get("method") else "") + "</p>")
+    return out
+
+
+def render_report(bundle: Bundle) -> str:
+    """The report of a result bundle, as one self-contained HTML document."""
+    s = bundle.summary
+    arrays = bundle.arrays
     status_class = "ok" if s["status"] == "converged" else "bad"
     h = s["holdout"]
+    read = s.get("read") or {}
+    dropped = s["poses"].get("dropped", [])
+    data = s.get("data")
+    source = s.get("model_source")
+    quantities = s.get("quantities", ["position"])
+    sig = s.get("noise_sigmas", {})
+    sig_txt = ", ".join(f"{q} {v * 1e3:.3g} {'mm' if q == 'position' else 'mrad'}" for q, v in sig.items())
     parts = [
         f"<h1>Calibration report: {html.escape(s['model'])}</h1>",
         f'<p>Status: <b class="{status_class}">{html.escape(s["status"])}</b>: {html.escape(s["message"])} '
         f"({html.escape(s['method'])}, {html.escape(s['loss'])} loss). "
-        f"Data: <code>{html.escape(s['data'])}</code>, {s['read']['used']} poses read "
-        f"({len(s['poses']['dropped'])} dropped), {len(s['poses']['used'])} fitted, {len(s['poses']['held_out'])} held out. "
-        f"Model: <code>{html.escape(s['model_source'])}</code>.</p>",
+        + (f"Data: <code>{html.escape(str(data))}</code>, " if data else "Data: given from Python, ")
+        + (f"{read['used']} poses read ({len(dropped)} dropped), " if "used" in read else "")
+        + f"{len(s['poses']['used'])} fitted, {len(s['poses']['held_out'])} held out. "
+        + (f"Model: <code>{html.escape(str(source))}</code>." if source else "") + "</p>",
+        f"<p>Fitted quantities: <b>{html.escape(' and '.join(quantities))}</b>"
+        + (f" (noise level {html.escape(sig_txt)})" if sig_txt else "") + ".</p>",
     ]
     warnings = list(s.get("warnings", []))
-    for drop in s["poses"]["dropped"]:
+    for drop in dropped:
         warnings.append(f"row {drop['row']} dropped: {drop['reason']}")
     parts.append("<h2>Warnings</h2>" + ("".join(f'<div class="warn">{html.escape(w)}</div>' for w in warnings) or "<p>None.</p>"))
 
-    parts.append(f"<h2>Accuracy on held-out poses ({html.escape(h['method'])}, {h['count']} poses)</h2>")
-    parts.append('<p class="muted">"Before" is the nominal kinematics with the base and tool frames fitted, so the '
-                 "improvement shown is the calibration's, not the frames'.</p>")
-    keys = ("mean", "rms", "std", "max", "p95")
-    parts.append(_table(["position error [mm]", "mean", "RMS", "std", "max", "95th percentile"],
-                        [[label, *(f"{h[k][x]:.4g}" for x in keys)] for label, k in
-                         (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm"))]))
-    if "heldout_before" in arrays and len(arrays["heldout_before"]):
-        parts.append(_img(_histograms(arrays["heldout_before"], arrays["heldout_after"]), "Histogram of held-out position errors, before and after"))
+    if h["method"] == "none":
+        fr = s.get("fit_residuals", {})
+        parts.append(f"<h2>Fit residuals (no poses held out, {fr.get('count', '')} fitted poses)</h2>")
+        parts.append('<p class="muted">No pose was held out, so there is no accuracy figure. These are the residuals of '
+                     "the poses that were fitted, which are optimistic: the models were made to fit them.</p>")
+        keys = ("mean", "rms", "std", "max", "p95")
+        if fr:
+            parts.append(_table(["fit residual [mm]", "mean", "RMS", "std", "max", "95th percentile"],
+                                [[label, *(f"{fr[k][x]:.4g}" for x in keys)] for label, k in
+                                 (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm"))]))
+        if "fit_before" in arrays and len(arrays["fit_before"]):
+            parts.append(_img(_histograms(arrays["fit_before"], arrays["fit_after"], "fitted poses (fit residuals)"),
+                              "Histogram of fit residuals, before and after"))
+    else:
+        parts.append(f"<h2>Accuracy on held-out poses ({html.escape(h['method'])}, {h['poses']} poses)</h2>")
+        parts.append('<p class="muted">"Before" is the nominal kinematics with the base and tool frames fitted, so the '
+                     "improvement shown is the calibration's, not the frames'. Intervals: 95 % confidence, from a "
+                     "paired bootstrap over the held-out poses.</p>")
+        parts += _comparison(h, "held-out poses")
+        if "heldout_before" in arrays and len(arrays["heldout_before"]):
+            parts.append(_img(_histograms(arrays["heldout_before"], arrays["heldout_after"]),
+                              "Histogram of held-out position errors, before and after"))
+    v = bundle.validation()
+    if v is not None:
+        parts.append(f"<h2>Validation on other data ({v['poses']} poses)</h2>")
+        parts.append(f"<p>Data: <code>{html.escape(str(v.get('data')))}</code>.</p>")
+        parts += _comparison(v, "validation poses")
 
     rows = []
     for p in s["parameters"]:
@@ -261,7 +301,23 @@ def write_report(result_dir: str | Path) -> Path:
     script = ("<script>window.addEventListener('load',function(){var im=Array.prototype.slice.call(document.images);"
               "var ok=im.filter(function(i){return i.complete&&i.naturalWidth>0}).length;"
               "document.getElementById('render-check').textContent='figures rendered: '+ok+'/'+im.length;});</script>")
-    doc = ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-           f"<title>robotcal report: {html.escape(s['model'])}</title><style>{_CSS}</style></head><body>"
-           + "\n".join(parts) + script + "</body></html>\n")
-    return write_text_atomic(d / "report.html", doc)
+    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            f'<meta name="robotcal-result-sha256" content="{bundle.result_id}">'
+            f"<title>robotcal report: {html.escape(s['model'])}</title><style>{_CSS}</style></head><body>"
+            + "\n".join(parts) + script + "</body></html>\n")
+
+
+def write_report(result_dir: str | Path) -> Path:
+    """Write ``result_dir/report.html`` from the result bundle there.
+
+    Raises
+    ------
+    DataError
+        If the folder does not hold one complete result (see :func:`robotcal.bundle.read_bundle`).
+    robotcal.files.OutputError
+        If the report cannot be written, or another run is writing the folder.
+    """
+    d = Path(result_dir)
+    with folder_lock(d):
+        doc = render_report(read_bundle(d))
+        return write_text_atomic(d / "report.html", doc)

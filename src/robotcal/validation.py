@@ -53,6 +53,124 @@ def error_stats(errors: NDArray[np.float64]) -> dict[str, float]:
     return ErrorStats.of(errors).to_mm()
 
 
+CONFIDENCE = 0.95
+"""Level of every interval reported on held-out figures."""
+BOOTSTRAP_RESAMPLES = 2000
+"""Bootstrap resamples of the poses."""
+BOOTSTRAP_MAX_POSES = 2000
+"""Above this many poses the intervals come from the normal (delta-method) approximation."""
+MIN_POSES_FOR_INTERVAL = 5
+"""Fewer poses than this get no interval (a bootstrap over 1-4 poses means nothing)."""
+
+
+def _pose_sums(errors: NDArray[np.float64], groups: NDArray[np.intp]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Per pose: the sum of squared error norms (m^2) and the number of rows."""
+    e2 = np.sum(np.asarray(errors, dtype=float) ** 2, axis=1)
+    return np.bincount(groups, weights=e2), np.bincount(groups).astype(float)
+
+
+def compare_errors(
+    before: NDArray[np.float64],
+    after: NDArray[np.float64],
+    groups: NDArray[np.intp] | None = None,
+    *,
+    seed: int = 0,
+    level: float = CONFIDENCE,
+    resamples: int = BOOTSTRAP_RESAMPLES,
+) -> dict:
+    """Before/after statistics of the same poses, with confidence intervals on the RMS.
+
+    The per-pose error norms of both models are statistics of the same poses, so the
+    difference of their RMS is judged *paired*: the poses are resampled with replacement
+    (a seeded bootstrap, ``resamples`` draws; the rows of one pose, its markers, stay
+    together), and each draw gives the RMS before, after, and their difference. The
+    intervals are the draws' ``(1 - level) / 2`` and ``(1 + level) / 2`` percentiles.
+    Above :data:`BOOTSTRAP_MAX_POSES` poses the normal approximation of the mean squared
+    error (delta method) is used instead. Fewer than :data:`MIN_POSES_FOR_INTERVAL` poses get
+    no interval.
+
+    Parameters
+    ----------
+    before, after : ndarray, shape (N, 3)
+        Model minus measured positions of the same rows, m.
+    groups : ndarray of int, shape (N,), optional
+        Pose number of every row (0..P-1); default: every row its own pose.
+    seed : int
+        Seed of the bootstrap.
+    level : float
+        Confidence level, in (0, 1).
+    resamples : int
+
+    Returns
+    -------
+    dict
+        ``count`` (rows), ``poses``, ``before_mm`` and ``after_mm`` (:func:`error_stats`, each
+        with ``rms_ci95``: [low, high] or None), ``difference_mm`` (``rms``: after minus
+        before, ``ci95``, ``method``) and ``verdict``: ``'better'`` (the interval of the
+        difference lies below 0), ``'worse'`` (above 0), ``'not significant'`` or
+        ``'too few poses'``. Figures in mm.
+    """
+    before, after = np.asarray(before, dtype=float), np.asarray(after, dtype=float)
+    N = len(before)
+    groups = np.arange(N) if groups is None else np.unique(np.asarray(groups), return_inverse=True)[1].ravel()
+    P = int(groups.max()) + 1 if N else 0
+    sb, cnt = _pose_sums(before, groups) if N else (np.zeros(0), np.zeros(0))
+    sa, _ = _pose_sums(after, groups) if N else (np.zeros(0), np.zeros(0))
+    out_b, out_a = error_stats(before), error_stats(after)
+    rms_b, rms_a = out_b["rms"] * 1e-3, out_a["rms"] * 1e-3
+    lo_q, hi_q = 100 * (1 - level) / 2, 100 * (1 + level) / 2
+    ci_b = ci_a = ci_d = None
+    method = None
+    if P >= MIN_POSES_FOR_INTERVAL and P <= BOOTSTRAP_MAX_POSES:
+        method = f"paired bootstrap over {P} poses, {resamples} resamples, seed {seed}"
+        rng = np.random.default_rng(seed)
+        idx = rng.integers(0, P, size=(resamples, P))
+        n = cnt[idx].sum(axis=1)
+        b = np.sqrt(sb[idx].sum(axis=1) / n)
+        a = np.sqrt(sa[idx].sum(axis=1) / n)
+        ci_b, ci_a, ci_d = (np.percentile(x, [lo_q, hi_q]) for x in (b, a, a - b))
+    elif P > BOOTSTRAP_MAX_POSES:
+        from scipy.stats import norm
+
+        method = f"normal approximation over {P} poses (delta method)"
+        z = float(norm.ppf((1 + level) / 2))
+        n_rows = cnt.sum()
+        # per-pose contributions to the mean squared error, and their covariance
+        xb, xa = sb - cnt * rms_b**2, sa - cnt * rms_a**2
+        var = lambda u, v: float(np.sum(u * v)) * P / (P - 1) / n_rows**2  # noqa: E731
+        gb = 0.5 / max(rms_b, 1e-300)
+        ga = 0.5 / max(rms_a, 1e-300)
+        se_b, se_a = np.sqrt(var(xb, xb)) * gb, np.sqrt(var(xa, xa)) * ga
+        se_d = np.sqrt(max(ga**2 * var(xa, xa) + gb**2 * var(xb, xb) - 2 * ga * gb * var(xa, xb), 0.0))
+        ci_b = np.array([max(rms_b - z * se_b, 0.0), rms_b + z * se_b])
+        ci_a = np.array([max(rms_a - z * se_a, 0.0), rms_a + z * se_a])
+        ci_d = np.array([rms_a - rms_b - z * se_d, rms_a - rms_b + z * se_d])
+    mm = lambda ci: None if ci is None else [float(ci[0]) * 1e3, float(ci[1]) * 1e3]  # noqa: E731
+    out_b["rms_ci95"], out_a["rms_ci95"] = mm(ci_b), mm(ci_a)
+    if ci_d is None:
+        verdict = "too few poses"
+    elif ci_d[1] < 0:
+        verdict = "better"
+    elif ci_d[0] > 0:
+        verdict = "worse"
+    else:
+        verdict = "not significant"
+    return {"count": N, "poses": P, "before_mm": out_b, "after_mm": out_a, "confidence": level,
+            "difference_mm": {"rms": (rms_a - rms_b) * 1e3, "ci95": mm(ci_d), "method": method},
+            "verdict": verdict}
+
+
+def describe_comparison(c: dict, what: str = "held-out poses") -> str:
+    """One line: the before and after RMS with their intervals and the paired difference, mm."""
+    def ci(x: list[float] | None) -> str:
+        return "" if x is None else f" [{x[0]:.3g}, {x[1]:.3g}]"
+
+    b, a, d = c["before_mm"], c["after_mm"], c["difference_mm"]
+    return (f"RMS on {c['poses']} {what}: {b['rms']:.4g}{ci(b['rms_ci95'])} mm before, {a['rms']:.4g}{ci(a['rms_ci95'])} mm "
+            f"after; difference {d['rms']:+.3g} mm" + ("" if d["ci95"] is None else
+                                                        f", 95 % interval [{d['ci95'][0]:+.3g}, {d['ci95'][1]:+.3g}] mm"))
+
+
 @dataclass(frozen=True)
 class Comparison:
     """Measured tool positions of one data set against the predictions of several models.
