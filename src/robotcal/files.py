@@ -336,7 +336,7 @@ def verify_folder(folder: str | Path) -> dict[str, Any]:
     try:
         doc = json.loads(mpath.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        what = "holds a result.json but no manifest.json" if (folder / "result.json").exists() else "holds no result"
+        what = "a result.json but no manifest.json" if (folder / "result.json").exists() else "no result.json and no manifest.json"
         raise DataError(f"{folder}: {what}: not a complete robotcal result (run robotcal identify --out {folder})") from None
     except (OSError, ValueError) as e:
         raise DataError(f"{mpath}: not readable ({e})") from None
