@@ -80,7 +80,8 @@ def bundle_files(
                       traj_before=marker_points(result.before_model, data.q[order], mk),
                       traj_after=marker_points(result.calibrated, data.q[order], mk))
     summary["files"] = list(RESULT_FILES)
-    dump = lambda m: yaml.safe_dump(model_to_dict(m), sort_keys=False).encode("utf-8")  # noqa: E731
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml when there: the same text, faster
+    dump = lambda m: yaml.dump(model_to_dict(m), Dumper=dumper, sort_keys=False).encode("utf-8")  # noqa: E731
     files = {
         "result.json": json_bytes(summary),
         "calibrated.yaml": dump(result.calibrated),
