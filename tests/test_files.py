@@ -258,3 +258,75 @@ def test_designed_poses_drive_the_simulation(tmp_path, capsys):
     (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
     code, _, err = _run(capsys, "simulate", "--model", "ur5e", "--poses", tmp_path / "bad.csv", "--out", tmp_path / "x.npz")
     assert code == 2 and "bad.csv: line 1: header" in err
+
+
+# ----------------------------------------------------------------------------- what is measured, and seeds
+
+
+def test_simulate_records_positions_only_unless_asked(tmp_path, capsys):
+    common = ["simulate", "--model", "ur5e", "--random", 25, "--noise-mm", 0.05, "--seed", 3]
+    code, out, _ = _run(capsys, *common, "--out", tmp_path / "p.npz")
+    assert code == 0 and "(position)" in out
+    data, _ = read_native(tmp_path / "p.npz")
+    assert data.orientation is None and data.meta["measured"] == ["position"]
+    assert _run(capsys, *common, "--orientation", "--noise-mrad", 0.5, "--out", tmp_path / "o.npz")[0] == 0
+    both, _ = read_native(tmp_path / "o.npz")
+    assert both.meta["measured"] == ["position", "orientation"] and both.meta["noise_mrad"] == 0.5
+    np.testing.assert_array_equal(both.position, data.position)  # the orientation noise is a stream of its own
+    from robotcal.kinematics import forward_kinematics as fk
+    from scipy.spatial.transform import Rotation
+
+    exact = fk(load_builtin("ur5e"), both.q)[:, :3, :3]
+    angle = Rotation.from_matrix(both.orientation @ np.swapaxes(exact, 1, 2)).magnitude()
+    assert 0.3e-3 < np.sqrt(np.mean(angle**2) / 3) < 0.7e-3  # 0.5 mrad per axis
+    code, out, _ = _run(capsys, "identify", "--model", "ur5e", "--data", tmp_path / "p.npz", "--params",
+                        "joint_offsets,base,tool", "--out", tmp_path / "rp")
+    assert code == 0 and "Fitted: position (noise level position" in " ".join(out.split())
+    code, out, _ = _run(capsys, "identify", "--model", "ur5e", "--data", tmp_path / "o.npz", "--params",
+                        "joint_offsets,base,tool_frame", "--out", tmp_path / "ro")
+    s = json.loads((tmp_path / "ro" / "result.json").read_text())
+    assert code == 0 and s["quantities"] == ["position", "orientation"] and set(s["noise_sigmas"]) == {"position", "orientation"}
+    assert "Fitted: position and orientation" in " ".join(out.split())
+    assert json.loads((tmp_path / "rp" / "result.json").read_text())["quantities"] == ["position"]
+    code, _, err = _run(capsys, *common, "--noise-mrad", 0.5, "--out", tmp_path / "x.npz")
+    assert code == 2 and "--noise-mrad is the orientation noise: it needs --orientation" in err
+
+
+def test_error_and_noise_seeds_are_separate_and_truth_files_simulate_again(tmp_path, capsys):
+    sim = ["simulate", "--model", MODEL, "--errors", "1,1", "--random", 12, "--noise-mm", 0.05, "--quiet"]
+    assert main([str(a) for a in sim + ["--seed", 4, "--out", tmp_path / "a.npz", "--truth", tmp_path / "a.yaml"]]) == 0
+    assert main([str(a) for a in sim + ["--seed", 0, "--error-seed", 4, "--out", tmp_path / "b.npz",
+                                        "--truth", tmp_path / "b.yaml"]]) == 0
+    assert main([str(a) for a in sim + ["--seed", 4, "--noise-seed", 9, "--out", tmp_path / "c.npz",
+                                        "--truth", tmp_path / "c.yaml"]]) == 0
+    assert main([str(a) for a in sim + ["--seed", 4, "--error-seed", 5, "--out", tmp_path / "d.npz",
+                                        "--truth", tmp_path / "d.yaml"]]) == 0
+    a, b, c = (read_native(tmp_path / f"{k}.npz")[0] for k in "abc")
+    text = {k: (tmp_path / f"{k}.yaml").read_text() for k in "abcd"}
+    assert text["a"] == text["b"] == text["c"] != text["d"]  # the robot follows --error-seed, whose default is --seed
+    assert np.abs(b.q - a.q).max() > 0.1  # other poses (--seed)...
+    np.testing.assert_array_equal(c.q, a.q)  # ...or the same poses,
+    assert 1e-5 < np.abs(c.position - a.position).max() < 1e-3  # with other noise only
+    assert c.meta["error_seed"] == 4 and c.meta["noise_seed"] == 9
+    # a truth file is the simulated robot: simulated again it gives the same measurements
+    assert main(["simulate", "--model", str(tmp_path / "a.yaml"), "--random", "12", "--noise-mm", "0.05", "--seed", "4",
+                 "--out", str(tmp_path / "again.npz"), "--quiet"]) == 0
+    again = read_native(tmp_path / "again.npz")[0]
+    assert np.abs(again.q - a.q).max() < 1e-9 and np.abs(again.position - a.position).max() < 1e-9
+    code, _, err = _run(capsys, "simulate", "--model", tmp_path / "a.yaml", "--as-built", "--random", 5, "--out", tmp_path / "x.npz")
+    assert code == 2 and "a --truth file is the simulated robot itself: simulate it with --model FILE" in err
+
+
+def test_models_quiet_and_dropped_rows_on_the_console(tmp_path, capsys):
+    from robotcal.builtin import builtin_models
+
+    code, out, _ = _run(capsys, "models", "--quiet")
+    assert code == 0 and out.split() == list(builtin_models())
+    model = load_builtin(MODEL)
+    write_csv(tmp_path / "g.csv", measure(perturbed(model, np.random.default_rng(1)), candidate_poses(model, 30, seed=1)), model)
+    lines = (tmp_path / "g.csv").read_text().splitlines()
+    lines[5] = lines[5].replace(lines[5].split(",")[8], "oops", 1)
+    (tmp_path / "d.csv").write_text("\n".join(lines) + "\n")
+    code, out, _ = _run(capsys, "identify", "--model", MODEL, "--data", tmp_path / "d.csv", "--drop-invalid",
+                        "--params", "joint_offsets,base,tool", "--out", tmp_path / "o")
+    assert code == 0 and "dropped row 6: column 'y': 'oops' is not a number" in out
