@@ -10,7 +10,8 @@ The flow follows the calibration steps of the paper the project starts from:
 Beyond the paper: :mod:`robotcal.identifiability`, :mod:`robotcal.uncertainty`,
 :mod:`robotcal.design` (pose design), :mod:`robotcal.datafiles` (measurement files),
 :mod:`robotcal.urdf` and :mod:`robotcal.mjcf`, :mod:`robotcal.registration` and
-:mod:`robotcal.calibration` (the file-to-calibrated-robot workflow), :mod:`robotcal.report`.
+:mod:`robotcal.calibration` (the file-to-calibrated-robot workflow), :mod:`robotcal.bundle`
+(the result folder) and :mod:`robotcal.report`.
 """
 
 from robotcal.errors import (
@@ -32,6 +33,7 @@ from robotcal.kinematics import (
 from robotcal.measurements import Measurements
 from robotcal.identification import IdentificationResult, identify
 from robotcal.calibration import CalibrationResult, calibrate
+from robotcal.bundle import read_bundle, write_bundle
 from robotcal.datafiles import read_measurements, write_native
 from robotcal.loading import load_robot
 
@@ -61,7 +63,9 @@ __all__ = [
     "load_model",
     "load_robot",
     "parameter_jacobian",
+    "read_bundle",
     "read_measurements",
     "save_model",
+    "write_bundle",
     "write_native",
 ]

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 
 import numpy as np
 from rich.console import Console
+from rich.markup import escape
 from rich.table import Table
 
 from robotcal.errors import DataError, RobotcalError
@@ -279,7 +280,7 @@ def _check_out(path, force: bool) -> None:
 
 def _print_dropped(report, out: Console) -> None:
     for d in report.dropped:
-        out.print(f"[yellow]dropped[/yellow] row {d['row']}: {d['reason']}", markup=True, highlight=False)
+        out.print(f"[yellow]dropped[/yellow] row {d['row']}: {escape(d['reason'])}", highlight=False)
 
 
 def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
@@ -379,7 +380,7 @@ def _print_identify(s: dict, out: Console) -> None:
     else:
         _print_comparison(h, f"Position error on {h['poses']} held-out poses ({h['method']}), mm", out)
     for w in s["warnings"]:
-        out.print(f"[yellow]warning:[/yellow] {w}", highlight=False)
+        out.print(f"[yellow]warning:[/yellow] {escape(w)}", highlight=False)
 
 
 def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
@@ -419,7 +420,7 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     elif not args.quiet:
         _print_comparison(cmp, f"Position error on {cmp['poses']} validation poses of {args.data}, mm", out)
         for w in warnings:
-            out.print(f"[yellow]warning:[/yellow] {w}", highlight=False)
+            out.print(f"[yellow]warning:[/yellow] {escape(w)}", highlight=False)
         out.print(f"Wrote {target / 'validation.json'}", highlight=False)
     return EXIT_NOT_CONVERGED if cmp["verdict"] == "worse" else EXIT_OK
 
@@ -531,7 +532,8 @@ def build_parser() -> argparse.ArgumentParser:
     idf = sub.add_parser("identify", help="calibrate a robot from a measurement file",
                          description="Register the device frame, fit the base and tool frames (the 'before' model), "
                                      "choose the parameters (auto: by cross-validation), identify them, and report "
-                                     "held-out accuracy. Writes DIR/result.json and DIR/calibrated.{yaml,urdf,xml}.")
+                                     "held-out accuracy with 95 % intervals. Writes the folder DIR as a unit: result.json, "
+                                     "calibrated.{yaml,urdf,xml}, frames_only.yaml, report_data.npz and manifest.json.")
     _model_options(idf)
     _data_options(idf)
     idf.add_argument("--params", default="auto", metavar="P",
@@ -553,8 +555,10 @@ def build_parser() -> argparse.ArgumentParser:
     idf.set_defaults(func=_cmd_identify)
 
     va = sub.add_parser("validate", help="check an earlier calibration against another measurement file",
-                        description="Evaluate DIR/calibrated.yaml (after) and DIR/frames_only.yaml (before: nominal "
-                                    "kinematics with fitted frames) on a measurement file; writes validation.json.")
+                        description="Check DIR against its manifest, evaluate DIR/calibrated.yaml (after) and "
+                                    "DIR/frames_only.yaml (before: nominal kinematics with fitted frames) on a measurement "
+                                    "file, with 95 % intervals on the RMS and on the paired difference; warns when the "
+                                    "calibrated model is worse (exit 1 when significantly worse); writes validation.json.")
     va.add_argument("--result", required=True, metavar="DIR", help="output folder of an earlier robotcal identify")
     _data_options(va)
     va.add_argument("--out", metavar="DIR", help="folder for validation.json (default: the result folder)")
@@ -562,9 +566,10 @@ def build_parser() -> argparse.ArgumentParser:
     va.set_defaults(func=_cmd_validate)
 
     rp = sub.add_parser("report", help="write a self-contained HTML report of an identification",
-                        description="Read DIR/result.json and DIR/report_data.npz (from robotcal identify) and write "
-                                    "DIR/report.html: accuracy, parameters, identifiability, correlations, residuals, "
-                                    "trajectory plots and the accuracy map, with every warning. Images are embedded.")
+                        description="Read the result folder DIR (from robotcal identify, checked against its manifest) "
+                                    "and write DIR/report.html: fitted quantities, accuracy with its intervals, "
+                                    "parameters, identifiability, correlations, residuals, trajectory plots and the "
+                                    "accuracy map, with every warning. Images are embedded.")
     rp.add_argument("result", metavar="DIR", help="output folder of robotcal identify")
     _output_options(rp, "print the report's path as JSON", quiet="print nothing")
     rp.set_defaults(func=_cmd_report)
