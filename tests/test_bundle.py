@@ -114,7 +114,7 @@ def test_force_replaces_the_whole_folder(tmp_path, capsys, npz):
     res = tmp_path / "res"
     common = ["identify", "--model", MODEL, "--data", npz, "--params", "joint_offsets,base,tool", "--out", res, "--quiet"]
     assert _run(capsys, *common, "--seed", 1)[0] == 0
-    assert _run(capsys, "report", res, "--quiet")[0] == 0
+    (res / "report.html").write_text("<html>an old report</html>")
     assert _run(capsys, "validate", "--result", res, "--data", npz, "--quiet")[0] == 0
     first = (res / "result.json").read_bytes()
     assert json.loads((res / "validation.json").read_text())["result_sha256"] == hashlib.sha256(first).hexdigest()
@@ -263,10 +263,13 @@ def test_an_improvement_that_is_not_significant_is_said_so(data):
 
 
 def test_validate_warns_when_the_calibration_is_worse(tmp_path, capsys):
-    sim = ["simulate", "--model", MODEL, "--errors", "1,1", "--random", 30, "--noise-mm", 0.02, "--quiet"]
-    assert _run(capsys, *sim, "--error-seed", 1, "--seed", 1, "--out", tmp_path / "a.npz")[0] == 0
-    assert _run(capsys, *sim, "--error-seed", 2, "--seed", 2, "--out", tmp_path / "other.npz")[0] == 0  # another robot
-    assert _run(capsys, "identify", "--model", MODEL, "--data", tmp_path / "a.npz", "--params", "all",
+    from robotcal.datafiles import write_native
+
+    model = load_builtin(MODEL)
+    robot_a = perturbed(model, np.random.default_rng(1), 2e-3, names=["a2", "a3", "d4", "d5", "d6"])  # calibrated ...
+    for name, truth, seed in (("a", robot_a, 1), ("other", model, 2)):  # ... and validated on another robot
+        write_native(tmp_path / f"{name}.npz", measure(truth, candidate_poses(model, 30, seed=seed), 2e-5, seed), model)
+    assert _run(capsys, "identify", "--model", MODEL, "--data", tmp_path / "a.npz", "--params", "a2,a3,d4,d5,d6,base,tool",
                 "--out", tmp_path / "res", "--quiet")[0] == 0
     code, out, _ = _run(capsys, "validate", "--result", tmp_path / "res", "--data", tmp_path / "other.npz")
     v = json.loads((tmp_path / "res" / "validation.json").read_text())
