@@ -64,6 +64,9 @@ class CalibrationResult:
     before : IdentificationResult
         The frames-only fit (the "before" model).
     registration : Registration
+        The closed-form device frame and tool point; with ``register_frames=False``, the
+        identity frame and a zero tool point, with the RMS distance of the nominal model to
+        the fit data (never NaN).
     parameters : str
         The parameter specification asked for (``auto`` or names).
     cv_curve : list of dict
