@@ -279,3 +279,22 @@ def test_validate_warns_when_the_calibration_is_worse(tmp_path, capsys):
     assert v["warnings"][0].startswith("the calibrated model is significantly worse")
     html = write_report(tmp_path / "res").read_text()
     assert "Validation on other data (30 poses)" in html and "significantly worse" in html
+
+
+def test_folder_swap_without_renameat2_and_recovery_after_a_kill(tmp_path, monkeypatch):
+    import robotcal.files as files
+
+    target = tmp_path / "res"
+    files.write_folder(target, {"result.json": b"{}\n", "a.txt": b"one"})
+    monkeypatch.setattr(files, "_exchange", lambda a, b: False)  # a platform without an atomic exchange
+    files.write_folder(target, {"result.json": b"{}\n", "a.txt": b"two"}, force=True)
+    assert (target / "a.txt").read_bytes() == b"two" and verify_folder(target)["files"]["a.txt"]["bytes"] == 3
+    assert _siblings(target) == []
+    # killed between the two renames: the old folder is aside, the new one never arrived
+    target.rename(tmp_path / ".res.old-x")
+    (tmp_path / ".res.tmp-y").mkdir()
+    with pytest.raises(OutputError, match="holds a result already"):
+        files.write_folder(target, {"result.json": b"{}\n", "a.txt": b"three"})  # the old result came back first
+    assert (target / "a.txt").read_bytes() == b"two" and _siblings(target) == []
+    with pytest.raises(ValueError, match="not a plain result file name"):
+        files.write_folder(tmp_path / "x", {"../evil": b""})

@@ -287,10 +287,13 @@ def write_folder(folder: str | Path, files: Mapping[str, bytes], *, force: bool 
         if name == MANIFEST or "/" in name or name.startswith("."):
             raise ValueError(f"files: {name!r} is not a plain result file name")
     with folder_lock(folder) as target:
+        try:
+            _clean_stale(target)  # first: an old result set aside by a killed run comes back before the check
+        except OSError as e:
+            raise _oserror(folder, e, "clean up after an earlier run") from None
         check_output_folder(target, force)
         tmp: Path | None = None
         try:
-            _clean_stale(target)
             tmp = Path(tempfile.mkdtemp(dir=target.parent, prefix=f".{target.name}.tmp-"))
             for name, data in files.items():
                 _write_file(tmp / name, data)
