@@ -205,9 +205,11 @@ def check_output_folder(folder: str | Path, force: bool = False) -> None:
 
 def _clean_stale(folder: Path) -> None:
     """Remove temporary siblings left by killed runs (call with the lock held)."""
-    for p in folder.parent.glob(f".{folder.name}.tmp-*"):
-        shutil.rmtree(p, ignore_errors=True)
-    for p in folder.parent.glob(f".{folder.name}.old-*"):
+    names = os.listdir(folder.parent)  # not glob: the folder's name may hold [, * or ?
+    for n in names:
+        if n.startswith(f".{folder.name}.tmp-"):
+            shutil.rmtree(folder.parent / n, ignore_errors=True)
+    for p in (folder.parent / n for n in names if n.startswith(f".{folder.name}.old-")):
         if folder.exists():
             shutil.rmtree(p, ignore_errors=True)
         else:  # killed between the two renames of the fallback: the old result comes back
