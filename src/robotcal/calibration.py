@@ -147,7 +147,7 @@ class CalibrationResult:
             "identifiability": {**report.to_dict(),
                                 "condition_number": r.condition_number if np.isfinite(r.condition_number) else None},
             "holdout": self.holdout, "fit_residuals": self.fit_residuals, "cv_curve": self.cv_curve, "registration": reg,
-            "iterations": r.iterations, "noise_sigma_m": r.noise_sigma,
+            "iterations": r.iterations, "noise_sigma_m": float(r.noise_sigma) if np.isfinite(r.noise_sigma) else None,
             "high_correlations": [{"a": a, "b": b, "correlation": x} for a, b, x in r.high_correlations()],
             "correlation": r.correlation.tolist(),
             "poses": poses,
@@ -169,9 +169,8 @@ def fitted_quantities(result: IdentificationResult) -> tuple[str, ...]:
 def noise_sigmas(result: IdentificationResult) -> dict[str, float]:
     """Noise level of each fitted quantity, SI (m; rad), as the fit used it."""
     given = getattr(result, "noise_sigmas", None)
-    if given:
-        return {k: float(v) for k, v in given.items()}
-    return {q: float(result.noise_sigma) for q in fitted_quantities(result)}
+    vals = dict(given) if given else {q: result.noise_sigma for q in fitted_quantities(result)}
+    return {k: float(v) for k, v in vals.items() if np.isfinite(v)}  # JSON has no NaN: an unknown level is left out
 
 
 def pose_groups(data: Measurements) -> NDArray[np.intp]:
