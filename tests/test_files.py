@@ -129,7 +129,9 @@ def test_auto_parameters_stop_before_overfitting(tmp_path):
     assert len(curve) >= 3 and sum(r["chosen"] for r in curve) == 1
     chosen = next(r for r in curve if r["chosen"])
     best = min(curve, key=lambda r: r["cv_rms_mm"])
-    assert chosen["count"] <= best["count"] and chosen["cv_rms_mm"] <= best["cv_rms_mm"] + best["cv_se_mm"]
+    # the smallest set that the best beats by no more than 2 standard errors of the paired difference
+    assert chosen["count"] <= best["count"] and chosen["excess_mse_mm2"] <= 2 * chosen["excess_se_mm2"]
+    assert all(r["excess_mse_mm2"] > 2 * r["excess_se_mm2"] for r in curve if r["count"] < chosen["count"])
     assert curve[0]["parameters"] == [n for n in model.parameter_names if n.startswith(("base_", "tool_")) and
                                       n in ("base_x", "base_y", "base_z", "base_rx", "base_ry", "base_rz",
                                             "tool_x", "tool_y", "tool_z")]

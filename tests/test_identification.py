@@ -87,7 +87,7 @@ def test_max_iterations_status_is_explicit():
     assert np.all(np.isfinite(res.identified))
 
 
-def test_far_starts_have_explicit_status_and_lm_is_more_robust():
+def test_far_starts_have_explicit_status_and_both_solvers_are_robust():
     rng = np.random.default_rng(6)
     model = random_model(rng, 4, "mdh")
     q = rng.uniform(-3, 3, size=(20, 4))
@@ -108,11 +108,13 @@ def test_far_starts_have_explicit_status_and_lm_is_more_robust():
                 # converged means at the truth here: noise-free data, no local minimum reached
                 assert res.rms_residual < 1e-9, res.message
                 reached[method] += 1
-            if res.status in ("diverged", "singular"):
-                # the best iterate is returned, not the blown-up one
+            else:
+                # every other exit returns the best iterate, not the last one, and says so
                 assert res.rms_residual <= min(h.rms_residual for h in res.history) + 1e-12
-    assert statuses["gn"] & {"diverged", "singular"}, statuses
-    assert reached["lm"] >= 18 and reached["lm"] > reached["gn"], reached
+                assert "best" in res.message
+    # Gauss-Newton backtracks along its step, so neither solver blows up from these starts
+    assert not (statuses["gn"] | statuses["lm"]) & {"diverged", "singular"}, statuses
+    assert reached["lm"] >= 18 and reached["gn"] >= 18, reached
 
 
 def test_levenberg_marquardt_never_raises_the_cost():

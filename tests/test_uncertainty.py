@@ -90,11 +90,19 @@ def test_correlations_are_flagged_for_the_paper_poses():
 
     design = load_builtin("paper-arm")
     rec = Simulator(load_builtin_as_built("paper-arm")).run(SineTrajectory.paper(7), DURATION_S, SAMPLE_DT_S)
-    res = identify(design, rec.subset(select_from_trajectory(design, rec, 14)).with_noise(SIGMA, seed=0), "d*")
+    data = rec.subset(select_from_trajectory(design, rec, 14)).with_noise(SIGMA, seed=0)
+    # all seven d, as the paper fits them
+    res = identify(design, data, "d*", noise_floor=False)
     pairs = {(a, b) for a, b, _ in res.high_correlations()}
     assert ("d3", "d5") in pairs
     assert np.allclose(np.diag(res.correlation), 1.0) and np.all(np.abs(res.correlation) <= 1 + 1e-12)
     assert any("highly correlated" in w for w in res.warnings)
+    assert any("amplified" in w and "d3" in w for w in res.warnings) and res.std.max() > 5e-4
+    # by default the direction below the noise is held, and reported as a combination
+    res = identify(design, data, "d*")
+    assert res.converged and res.unidentifiable == ["d3"]
+    assert res.identifiability.combinations["d5"]["d3"] == pytest.approx(1.0, abs=0.01)
+    assert res.std.max() < 1e-4 and not res.high_correlations(0.999)
 
 
 if __name__ == "__main__":

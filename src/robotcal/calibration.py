@@ -39,7 +39,11 @@ from robotcal.validation import error_stats
 from robotcal.robot import RobotModel
 
 FRAMES = "base,tool"
+FRAMES_6DOF = "base,tool_frame"
 CV_FOLDS = 5
+SIGNIFICANCE = 2.0
+"""``auto`` takes a larger parameter set only when it lowers the cross-validated squared error
+by more than this many standard errors of the paired, per-pose difference."""
 
 
 def position_errors(model: RobotModel, params: NDArray[np.float64] | None, data: Measurements) -> NDArray[np.float64]:
@@ -137,18 +141,76 @@ def _folds(data: Measurements, folds: int, seed: int) -> list[NDArray[np.intp]]:
     return [np.flatnonzero(np.isin(groups, part)) for part in np.array_split(order, folds)]
 
 
-def _cv_rms(model: RobotModel, data: Measurements, names: Sequence[str], folds: int, seed: int, **kw: Any) -> tuple[float, float]:
-    """Mean and standard error over folds of the held-fold RMS position error, m."""
+def _cv_errors(model: RobotModel, data: Measurements, names: Sequence[str], folds: int, seed: int,
+               **kw: Any) -> NDArray[np.float64]:
+    """Out-of-fold squared position error of every row, shape (N,), m^2: each pose predicted by
+    the fit to the other folds."""
     parts = _folds(data, folds, seed)
-    rms = []
+    sq = np.zeros(len(data))
     for k in range(folds):
         test = parts[k]
         train = np.concatenate([parts[j] for j in range(folds) if j != k])
         res = identify(model, data.subset(train), names, **kw)
         e = position_errors(model, res.parameters, data.subset(test))
-        rms.append(np.sqrt(np.mean(np.sum(e**2, axis=1))))
-    rms = np.array(rms)
-    return float(rms.mean()), float(rms.std(ddof=1) / np.sqrt(folds))
+        sq[test] = np.sum(e**2, axis=1)
+    return sq
+
+
+def _choose(curve_sq: list[NDArray[np.float64]], groups: NDArray[np.intp]) -> tuple[int, list[dict[str, float]]]:
+    """The smallest candidate that no larger one beats by more than its uncertainty.
+
+    ``curve_sq`` holds each candidate's out-of-fold squared errors per row. Differences are
+    paired by pose: the best candidate (lowest mean) is compared with each smaller one, and
+    the smallest whose mean squared error exceeds the best's by less than
+    :data:`SIGNIFICANCE` standard errors of the paired difference is chosen.
+    """
+    per_pose = [np.bincount(groups, weights=sq) for sq in curve_sq]  # summed over a pose's markers
+    means = [float(p.mean()) for p in per_pose]
+    best = int(np.argmin(means))
+    stats = []
+    for p in per_pose:
+        d = p - per_pose[best]
+        se = float(d.std(ddof=1) / np.sqrt(d.size)) if d.size > 1 else 0.0
+        stats.append({"diff": float(d.mean()), "se": se})
+    chosen = next(i for i, st in enumerate(stats) if st["diff"] <= SIGNIFICANCE * st["se"] or i == best)
+    return chosen, stats
+
+
+def _with_frames(model: RobotModel, parameters: str | Sequence[str], frames: list[str]) -> list[str]:
+    """The selection plus the frames, in model order."""
+    chosen = set(select_parameters(model, parameters)) | {model.parameter_index(n) for n in frames}
+    return [model.parameter_names[i] for i in sorted(chosen)]
+
+
+def _auto(start: RobotModel, fit: Measurements, frames: list[str], seed: int, opts: dict[str, Any], tell: Any,
+          cv_curve: list[dict[str, Any]]) -> list[str]:
+    """``parameters="auto"``: cross-validate nested candidate sets and choose one (see :func:`_choose`)."""
+    groups = pose_groups(fit)
+    fit_poses = int(groups.max()) + 1
+    folds_cv = min(CV_FOLDS, fit_poses)
+    if fit_poses < 2 * folds_cv or folds_cv < 2:
+        raise DataError(f"parameters='auto' needs at least 10 fit poses for its cross-validation, got {fit_poses}")
+    sets = candidate_sets(start, fit, frames)
+    squared = []
+    for step, names in enumerate(sets):
+        tell(step, len(sets) + 1, f"cross-validating {len(names)} parameters")
+        try:
+            sq = _cv_errors(start, fit, names, folds_cv, seed, **opts)
+        except DataError:
+            break  # too many parameters for the folds' poses: stop growing
+        squared.append(sq)
+        per_pose = np.bincount(groups, weights=sq)
+        rms = float(np.sqrt(per_pose.mean()))
+        se_mse = float(per_pose.std(ddof=1) / np.sqrt(per_pose.size))
+        # standard error of the RMS by the delta method: se(mse) / (2 rms)
+        cv_curve.append({"count": len(names), "parameters": names, "cv_rms_mm": rms * 1e3,
+                         "cv_se_mm": se_mse / (2 * rms) * 1e3 if rms > 0 else 0.0})
+    chosen, stats = _choose(squared, groups)
+    for i, (row, st) in enumerate(zip(cv_curve, stats)):
+        row["chosen"] = i == chosen
+        row["excess_mse_mm2"] = st["diff"] * 1e6
+        row["excess_se_mm2"] = st["se"] * 1e6
+    return list(cv_curve[chosen]["parameters"])
 
 
 def candidate_sets(model: RobotModel, data: Measurements, frames: list[str]) -> list[list[str]]:
@@ -233,31 +295,17 @@ def calibrate(
         model = replace(model, markers=model.markers + ((0.0, 0.0, 0.0),) * (data.n_markers - model.n_markers))
     reg = register(model, fit) if register_frames else Registration(np.eye(4), np.zeros(3), float("nan"), 0)
     start = reg.apply(model) if register_frames else model
-    frames = [start.parameter_names[i] for i in select_parameters(start, FRAMES + (",markers" if start.markers else ""))]
     opts = dict(identify_options)
+    six_dof = fit.orientation is not None and opts.get("use_orientation", True) is not False
+    frames = [start.parameter_names[i] for i in
+              select_parameters(start, (FRAMES_6DOF if six_dof else FRAMES) + (",markers" if start.markers else ""))]
 
     cv_curve: list[dict[str, Any]] = []
     if isinstance(parameters, str) and parameters.strip() == "auto":
-        fit_poses = int(pose_groups(fit).max()) + 1
-        folds_cv = min(CV_FOLDS, fit_poses)
-        if fit_poses < 2 * folds_cv or folds_cv < 2:
-            raise DataError(f"--params auto needs at least 10 fit poses for its cross-validation, got {fit_poses}")
-        sets = candidate_sets(start, fit, frames)
-        for step, names in enumerate(sets):
-            tell(step, len(sets) + 1, f"cross-validating {len(names)} parameters")
-            try:
-                mean, se = _cv_rms(start, fit, names, folds_cv, seed, **opts)
-            except DataError:
-                break  # too many parameters for the folds' poses: stop growing
-            cv_curve.append({"count": len(names), "parameters": names, "cv_rms_mm": mean * 1e3, "cv_se_mm": se * 1e3})
-        best = min(range(len(cv_curve)), key=lambda i: cv_curve[i]["cv_rms_mm"])
-        limit = cv_curve[best]["cv_rms_mm"] + cv_curve[best]["cv_se_mm"]
-        chosen = next(i for i in range(len(cv_curve)) if cv_curve[i]["cv_rms_mm"] <= limit)
-        for i, row in enumerate(cv_curve):
-            row["chosen"] = i == chosen
-        spec: str | Sequence[str] = cv_curve[chosen]["parameters"]
+        spec: str | Sequence[str] = _auto(start, fit, frames, seed, opts, tell, cv_curve)
     else:
-        spec = parameters
+        # registration only estimated the device frame and the tool point: they are fitted along
+        spec = _with_frames(start, parameters, frames) if register_frames else parameters
 
     tell(len(cv_curve), len(cv_curve) + 1, "fitting the chosen parameters")
     before = identify(start, fit, frames, **{k: v for k, v in opts.items() if k != "unidentifiable"})

@@ -141,9 +141,10 @@ def run_paper_demo(
 
     # Step 3: identification (the paper: d1..d7 from 14 poses).
     say(f"identifying {parameters} by Gauss-Newton")
-    # The paper measures positions only (3 N equations), though MuJoCo gives orientations too.
+    # The paper measures positions only (3 N equations), though MuJoCo gives orientations too,
+    # and fits every d that its poses can tell apart (noise_floor=False), however poorly.
     result = identify(design, measured.subset(picks), parameters, use_orientation=False,
-                      unidentifiable="error" if strict else "reduce")
+                      unidentifiable="error" if strict else "reduce", noise_floor=False)
     calibrated = result.calibrated_model(design)
 
     # Step 4: validation on the paper's trajectory and on a held-out one.
@@ -281,7 +282,8 @@ def _pose_design_comparison(
                            "candidate_seed": cand_seed, "designed_q": plan.q.tolist()}
     results = {}
     for label, data in fits.items():
-        res = identify(design, data, parameters, use_orientation=False, unidentifiable="error" if strict else "reduce")
+        res = identify(design, data, parameters, use_orientation=False, unidentifiable="error" if strict else "reduce",
+                       noise_floor=False)
         results[label] = res
         idx = [design.parameter_index(n) for n in res.names]
         err = res.identified - truth[idx]

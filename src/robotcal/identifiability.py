@@ -13,15 +13,17 @@ parameter moves the measured point. With singular values :math:`\sigma_1 \ge \do
 * :math:`O_5 = 1 / \sum_i 1/\sigma_i` (Sun and Hollerbach).
 
 Numerical rank
-    A singular value counts when it exceeds ``rank_tol`` times the largest (default
-    :data:`RANK_TOL` = 1e-8); directions below that are not identifiable from these poses.
+    A singular value counts when it exceeds :data:`BASE_MARGIN` ``* rank_tol`` times the
+    largest (1e-6 by default: a margin of 100 above the solver's cutoff :data:`RANK_TOL`);
+    directions below that are not identifiable from these poses.
     Once the noise level is known (after a first fit), a direction must also exceed the noise:
     one whose singular value is below it would be determined no better than its nominal
     uncertainty.
 Base set
     A QR factorisation with column pivoting of the scaled Jacobian orders the parameters by how
     much new information each adds; the first ``rank`` form the base set, the rest are held at
-    their nominal values. Near-ties are broken in favour of the earlier parameter, so the same
+    their nominal values; while the chosen columns' own smallest singular value is below the
+    floor, the last of them is dropped too. Near-ties are broken in favour of the earlier parameter, so the same
     data give the same base set whatever the rounding. Each base parameter then estimates itself plus a linear combination
     of the held ones (``combinations``).
 """
@@ -41,6 +43,11 @@ RANK_TOL = 1e-8
 
 TIE_BREAK = 1e-6
 """Columns whose norms agree to this relative precision are pivoted in model order."""
+
+BASE_MARGIN = 100.0
+"""The base set's columns must have their own smallest scaled singular value above
+``BASE_MARGIN * rank_tol`` times the largest: a margin above the solver's cutoff, so that a
+direction admitted here cannot collapse below the cutoff at the solution."""
 
 COMBINATION_TOL = 1e-6
 """Coefficients (scaled units) below this are left out of the reported combinations."""
@@ -183,7 +190,8 @@ def analyze_jacobian(
     if not np.all(np.isfinite(As)):
         raise ValueError("Jacobian has non-finite entries")
     s = np.linalg.svd(As, compute_uv=False) if k else np.zeros(0)
-    rank = int(np.sum(s > max(rank_tol * s[0], noise_floor))) if s.size and s[0] > 0 else 0
+    floor = max(BASE_MARGIN * rank_tol * s[0], noise_floor) if s.size else 0.0
+    rank = int(np.sum(s > floor)) if s.size and s[0] > 0 else 0
     if rank == k:
         base_idx, lost_idx = list(range(k)), []
     else:
@@ -191,6 +199,10 @@ def analyze_jacobian(
         # must not hang on rounding, so near-ties (within 1e-6) go to the earlier parameter.
         tiebreak = 1.0 + TIE_BREAK * (k - np.arange(k)) / k
         _, _, piv = scipy.linalg.qr(As * tiebreak, mode="economic", pivoting=True)
+        # The chosen columns' own smallest singular value must clear the floor too: pivoted QR
+        # can pick columns that are worse conditioned among themselves than the rank suggests.
+        while rank > 0 and np.linalg.svd(As[:, piv[:rank]], compute_uv=False)[-1] <= floor:
+            rank -= 1
         base_idx, lost_idx = sorted(piv[:rank].tolist()), sorted(piv[rank:].tolist())
     combos: dict[str, dict[str, float]] = {}
     if lost_idx and base_idx:

@@ -25,13 +25,20 @@ flags the poses above the 99.9 % point (4.03 for positions), whatever the loss.
 
 Before solving, :func:`robotcal.identifiability.analyze_jacobian` checks what the poses can
 determine. By default the identifiable base set is solved for and the rest held at nominal,
-with a warning; ``unidentifiable="error"`` raises instead. Nominal values can sit at special
-points (a tool point on a wrist axis) where a parameter has no first-order effect; so when
-parameters were held, identifiability is judged again at the solution and the fit repeated
-with the larger base set (at most three rounds). There a direction joins only if the data
-determine it better than its nominal uncertainty: its singular value must exceed the noise
-level estimated from the residuals. Noise-free data thus recover every parameter that the
-as-built arm makes visible, and noisy data do not chase the ones below the noise.
+with a warning; ``unidentifiable="error"`` raises instead. The base set then follows the
+solution, both ways: nominal values can sit at special points (a tool point on a wrist axis)
+where a parameter has no first-order effect, and a direction that was visible at the start can
+collapse at the solution. So after each fit the set is judged again at the solution, and the
+fit repeated with the new set, until it no longer changes. A parameter belongs to the set when
+the chosen columns' own smallest scaled singular value clears the solver's cutoff with a margin
+(:data:`robotcal.identifiability.BASE_MARGIN`) and, with ``noise_floor``, the noise level
+estimated from the residuals: otherwise the data would determine it no better than its nominal
+uncertainty. A rank drop inside an iteration ends that round, and the next one judges the set
+where it happened. Every exit that is not ``converged`` returns the best iterate seen.
+
+With orientation data, position rows (m) and orientation rows (rad) each get their own noise
+scale, estimated from their own residuals (unless weights or a covariance are given): the two
+are never pooled into one noise estimate.
 """
 
 from __future__ import annotations
@@ -54,9 +61,27 @@ from robotcal.measurements import Measurements
 from robotcal.parameters import select_parameters
 from robotcal.robot import RobotModel
 
-COND_WARN = 100.0
-"""Condition number of the scaled base-set Jacobian above which the result warns that noise
-reaches the parameters amplified."""
+AMPLIFICATION_WARN = 10.0
+"""The result warns when a parameter's standard error is this many times the one it would have
+if its Jacobian column were orthogonal to the others (the root of its variance inflation
+factor) ..."""
+STD_WARN = 0.1
+"""... and that standard error is above this fraction of its nominal uncertainty: only then does
+noise reach a reported parameter amplified."""
+
+MAX_ROUNDS = 8
+"""Rounds of fit and re-judging of the base set before it is taken as it is."""
+PROBE_ITERATIONS = 10
+"""Iterations of the first round before the base set is judged against the noise."""
+RESOLUTION = 1e-10
+"""Residuals below this fraction of the workspace size are rounding, not noise: it floors the
+robust scale and the per-quantity noise estimates."""
+RESOLUTION_SI = 1e-12
+"""Floor of a per-quantity noise estimate, m or rad."""
+BLOCK_TOL = 0.01
+"""The per-quantity noise scales are re-estimated until they change by less than 1 %."""
+QUANTITY_COLUMNS = {"position": slice(0, 3), "orientation": slice(3, 6)}
+"""Residual columns of each measured quantity."""
 
 CORRELATION_WARN = 0.95
 """Pairs of identified parameters whose correlation exceeds this in magnitude are flagged."""
@@ -144,6 +169,14 @@ class IdentificationResult:
         Poses whose score exceeds the 99.9 % point of a clean residual.
     method, loss : str
     warnings : list of str
+    quantities : tuple of str
+        What was fitted: ``('position',)`` or ``('position', 'orientation')``.
+    noise_sigmas : dict of str to float
+        Per-axis noise of each fitted quantity, SI (m, rad): estimated from its own residuals,
+        or implied by the weights or covariance given.
+    covariance_factor : ndarray, shape (k, k)
+        ``L`` with ``covariance = L.T @ L``: propagate uncertainty through it, so that no
+        variance can come out negative.
     """
 
     model: str
@@ -172,6 +205,9 @@ class IdentificationResult:
     method: str = "gauss-newton"
     loss: str = "linear"
     warnings: list[str] = field(default_factory=list)
+    quantities: tuple[str, ...] = ("position",)
+    noise_sigmas: dict[str, float] = field(default_factory=dict)
+    covariance_factor: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))
 
     @property
     def converged(self) -> bool:
@@ -218,6 +254,8 @@ class IdentificationResult:
             "rms_residual_m": self.rms_residual,
             "noise_sigma": self.noise_sigma,
             "noise_sigma_source": self.noise_sigma_source,
+            "quantities": list(self.quantities),
+            "noise_sigmas": dict(self.noise_sigmas),
             "covariance": self.covariance.tolist(),
             "correlation": self.correlation.tolist(),
             "high_correlations": [{"a": a, "b": b, "correlation": c} for a, b, c in self.high_correlations()],
@@ -251,26 +289,31 @@ class _Problem:
     use_orientation: bool
     whitener: NDArray[np.float64]  # (d, d)
 
-    @property
-    def dim(self) -> int:
-        return 6 if self.use_orientation else 3
-
     def residuals(self, phi: NDArray[np.float64], idx: Sequence[int]) -> tuple[NDArray, NDArray, NDArray]:
         """Unwhitened residuals (N, d), whitened residuals (N, d) and whitened Jacobian (N, d, k)."""
         if self.data.marker is not None and not self.use_orientation:
             pts, Jm = marker_jacobian(self.model, self.data.q, self.data.marker, phi)
             r, A = self.data.position - pts, Jm[:, :, idx]
-            W = self.whitener
-            return r, r @ W.T, W @ A
-        T, J = parameter_jacobian(self.model, self.data.q, phi)
-        r = self.data.position - T[:, :3, 3]
-        A = J[:, :3][:, :, idx]
-        if self.use_orientation:
-            rot = Rotation.from_matrix(self.data.orientation @ np.swapaxes(T[:, :3, :3], 1, 2)).as_rotvec()
-            r = np.concatenate([r, rot], axis=1)
-            A = np.concatenate([A, J[:, 3:][:, :, idx]], axis=1)
+        else:
+            T, J = parameter_jacobian(self.model, self.data.q, phi)
+            r = self.data.position - T[:, :3, 3]
+            A = J[:, :3][:, :, idx]
+            if self.use_orientation:
+                rot = Rotation.from_matrix(self.data.orientation @ np.swapaxes(T[:, :3, :3], 1, 2)).as_rotvec()
+                r = np.concatenate([r, rot], axis=1)
+                A = np.concatenate([A, J[:, 3:][:, :, idx]], axis=1)
         W = self.whitener
         return r, r @ W.T, W @ A
+
+    @property
+    def resolution(self) -> float:
+        """Smallest meaningful whitened residual: 1e-10 of the whitened workspace size.
+
+        Floors the robust scale and the per-quantity noise estimates, so that noise-free data
+        (residuals at rounding level) neither reweight at random nor admit every direction.
+        """
+        p = self.data.position @ self.whitener[:3, :3].T
+        return RESOLUTION * max(float(np.sqrt(np.mean(np.sum(p**2, axis=1)))), 1e-300)
 
 
 def _whitener(dim: int, weights: ArrayLike | None, covariance: ArrayLike | None) -> tuple[NDArray[np.float64], bool]:
@@ -280,11 +323,11 @@ def _whitener(dim: int, weights: ArrayLike | None, covariance: ArrayLike | None)
     if covariance is not None:
         C = np.asarray(covariance, dtype=float)
         if C.shape != (dim, dim) or not np.all(np.isfinite(C)) or not np.allclose(C, C.T):
-            raise DataError(f"measurement covariance must be a finite symmetric ({dim}, {dim}) matrix, got shape {C.shape}")
+            raise DataError(f"covariance must be a finite symmetric ({dim}, {dim}) matrix, got shape {C.shape}")
         try:
             L = np.linalg.cholesky(C)
         except np.linalg.LinAlgError:
-            raise DataError("measurement covariance is not positive definite") from None
+            raise DataError("covariance is not positive definite") from None
         return scipy.linalg.solve_triangular(L, np.eye(dim), lower=True), True
     if weights is not None:
         w = np.asarray(weights, dtype=float)
@@ -294,13 +337,31 @@ def _whitener(dim: int, weights: ArrayLike | None, covariance: ArrayLike | None)
     return np.eye(dim), False
 
 
-def _robust_scale(rw: NDArray[np.float64], k: int) -> float:
+def _block_whitener(r: NDArray[np.float64], w: NDArray[np.float64], k: int, floor: float) -> tuple[NDArray[np.float64], dict[str, float]]:
+    """Whitener that gives position and orientation rows each their own estimated noise scale.
+
+    ``r`` (N, 6) are unwhitened residuals (m, rad), ``w`` (N,) the robust weights and ``k`` the
+    number of parameters fitted; the degrees of freedom are shared between the two quantities
+    in proportion to their rows. ``floor`` (m, and rad) keeps noise-free data finite.
+    """
+    N = len(r)
+    dof = N * 6 - k
+    sig = {}
+    for name, cols in QUANTITY_COLUMNS.items():
+        ssr = float(np.sum(w[:, None] * r[:, cols] ** 2))
+        dof_b = dof * 0.5
+        sig[name] = max(np.sqrt(ssr / dof_b) if dof_b > 0 else 0.0, floor)
+    return np.diag([1 / sig["position"]] * 3 + [1 / sig["orientation"]] * 3), sig
+
+
+def _robust_scale(rw: NDArray[np.float64], k: int, floor: float = 0.0) -> float:
     """Median-based estimate of the per-axis standard deviation of whitened residuals (N, d)."""
     N, d = rw.shape
     norms = np.linalg.norm(rw, axis=1)
     s = float(np.median(norms)) / _chi(0.5, d)
     dof = N * d - k
-    return s * np.sqrt(N * d / dof) if dof > 0 else s
+    s = s * np.sqrt(N * d / dof) if dof > 0 else s
+    return max(s, floor)
 
 
 def _robust_weights(rw: NDArray[np.float64], loss: str, scale: float) -> NDArray[np.float64]:
@@ -311,6 +372,19 @@ def _robust_weights(rw: NDArray[np.float64], loss: str, scale: float) -> NDArray
     if loss == "huber":
         return np.minimum(1.0, c / np.maximum(u, 1e-300))
     return 1.0 / (1.0 + (u / c) ** 2)
+
+
+def _objective(rw: NDArray[np.float64], loss: str, scale: float) -> float:
+    """The robust objective sum rho(|r_i| / s) s^2 of whitened residuals (N, d), at a fixed scale."""
+    if loss == "linear" or scale <= 0:
+        return 0.5 * float(np.sum(rw**2))
+    c = _chi(0.95, rw.shape[1])
+    u = np.linalg.norm(rw, axis=1) / scale
+    if loss == "huber":
+        rho = np.where(u <= c, 0.5 * u**2, c * u - 0.5 * c**2)
+    else:
+        rho = 0.5 * c**2 * np.log1p((u / c) ** 2)
+    return float(np.sum(rho)) * scale**2
 
 
 def _check_inputs(model: RobotModel, data: Measurements, names: list[str]) -> None:
@@ -324,6 +398,25 @@ def _check_inputs(model: RobotModel, data: Measurements, names: list[str]) -> No
     frames = sorted({n.split("_")[0] for n in names if n.startswith(("base_", "tool_", "marker"))})
     if frames and N < 3:
         raise DataError(f"identifying the {' and '.join(frames)} frame needs at least 3 poses, got {N}")
+
+
+def _check_options(method: str, loss: str, unidentifiable: str, xtol: float, ftol: float, max_iterations: int,
+                   loss_scale: float | None, noise_sigma: float | None) -> str:
+    """Validate the solver options; returns the canonical method name."""
+    method = _ALIASES.get(method, method)
+    if method not in METHODS:
+        raise DataError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
+    if loss not in LOSSES:
+        raise DataError(f"unknown loss {loss!r}; use one of {', '.join(LOSSES)}")
+    if unidentifiable not in ("reduce", "error"):
+        raise DataError(f"unidentifiable= must be 'reduce' or 'error', got {unidentifiable!r}")
+    if not (xtol > 0 and ftol >= 0 and max_iterations >= 1):
+        raise DataError("xtol= must be positive, ftol= non-negative and max_iterations= at least 1")
+    if loss_scale is not None and not (np.isfinite(loss_scale) and loss_scale > 0):
+        raise DataError(f"loss_scale= must be a positive number, got {loss_scale}")
+    if noise_sigma is not None and not (np.isfinite(noise_sigma) and noise_sigma > 0):
+        raise DataError(f"noise_sigma= must be a positive number, got {noise_sigma}")
+    return method
 
 
 def identify(
@@ -340,6 +433,7 @@ def identify(
     covariance: ArrayLike | None = None,
     noise_sigma: float | None = None,
     unidentifiable: str = "reduce",
+    noise_floor: bool = True,
     xtol: float = 1e-8,
     ftol: float = 1e-14,
     max_iterations: int = 50,
@@ -373,13 +467,20 @@ def identify(
     unidentifiable : {'reduce', 'error'}
         What to do with parameters the poses cannot determine: hold them at nominal and solve
         for the base set (with a warning), or raise :class:`IdentifiabilityError`.
+    noise_floor : bool
+        Judge the base set against the noise as well: at the solution, a direction whose
+        scaled singular value is below the noise level (a standard error above the nominal
+        uncertainty) is held. False keeps every direction above the numerical floor, as the
+        paper's fit of all seven d does.
     xtol : float
         Converged when the correction, in units of the parameter scales, has norm below this.
     ftol : float
         Converged when an accepted step lowers the cost by less than this fraction.
     max_iterations : int
+        Iterations per round of the base-set fixed point.
     rank_tol : float
-        Relative singular-value floor of the numerical rank.
+        Relative singular-value cutoff of the least-squares solver; the base set keeps a margin
+        of :data:`robotcal.identifiability.BASE_MARGIN` above it.
 
     Returns
     -------
@@ -394,27 +495,14 @@ def identify(
     IdentifiabilityError
         With ``unidentifiable="error"``, when the poses cannot determine every parameter.
     """
-    method = _ALIASES.get(method, method)
-    if method not in METHODS:
-        raise DataError(f"unknown method {method!r}; use one of {', '.join(METHODS)}")
-    if loss not in LOSSES:
-        raise DataError(f"unknown loss {loss!r}; use one of {', '.join(LOSSES)}")
-    if unidentifiable not in ("reduce", "error"):
-        raise DataError(f"unidentifiable must be 'reduce' or 'error', got {unidentifiable!r}")
-    if not (xtol > 0 and ftol >= 0 and max_iterations >= 1):
-        raise DataError("xtol must be positive, ftol non-negative and max_iterations at least 1")
-    if loss_scale is not None and not (np.isfinite(loss_scale) and loss_scale > 0):
-        raise DataError(f"loss_scale must be a positive number, got {loss_scale}")
-    if noise_sigma is not None and not (np.isfinite(noise_sigma) and noise_sigma > 0):
-        raise DataError(f"noise_sigma must be a positive number, got {noise_sigma}")
-
+    method = _check_options(method, loss, unidentifiable, xtol, ftol, max_iterations, loss_scale, noise_sigma)
     asked = select_parameters(model, parameters)
     asked_names = [model.parameter_names[i] for i in asked]
     _check_inputs(model, data, asked_names)
     if use_orientation is None:
         use_orientation = data.orientation is not None
     if use_orientation and data.orientation is None:
-        raise DataError("orientation residuals asked for, but the measurements have no orientation")
+        raise DataError("use_orientation=True, but the measurements have no orientation")
     if data.marker is not None and data.n_markers > model.n_markers:
         raise DataError(f"the measurements hold {data.n_markers} markers, model {model.name!r} has {model.n_markers}")
     if use_orientation and data.marker is not None and np.any(data.marker > 0):
@@ -423,114 +511,215 @@ def identify(
     W, variance_known = _whitener(dim, weights, covariance)
     problem = _Problem(model, data, bool(use_orientation), W)
     N = len(data)
-    m_eq = N * dim
-    if m_eq < len(asked):
-        raise DataError(f"{N} poses give {m_eq} equations, fewer than the {len(asked)} parameters to identify")
-
+    if N * dim < len(asked):
+        raise DataError(f"{N} poses give {N * dim} equations, fewer than the {len(asked)} parameters to identify")
     phi = model.parameters if initial is None else np.array(initial, dtype=float)
     if phi.shape != model.parameters.shape or not np.all(np.isfinite(phi)):
-        raise DataError(f"initial parameter vector must be finite with shape {model.parameters.shape}")
-    phi0 = phi.copy()
-    all_scales = model.parameter_scales
+        raise DataError(f"initial= must be a finite parameter vector of shape {model.parameters.shape}")
+    scales = model.parameter_scales
 
-    # What can these poses determine?
-    r, rw, A = problem.residuals(phi, asked)
-    report = analyze_jacobian(A.reshape(m_eq, -1), asked_names, all_scales[asked], N, rank_tol)
-    warnings: list[str] = []
+    # What can these poses determine at the start?
+    _, _, A = problem.residuals(phi, asked)
+    report = analyze_jacobian(A.reshape(N * dim, -1), asked_names, scales[asked], N, rank_tol)
     if report.unidentifiable and unidentifiable == "error":
-            raise IdentifiabilityError(
-                f"these poses determine only {report.rank} of the {len(asked)} parameters; not identifiable: "
-                f"{', '.join(report.unidentifiable)} (they are linear combinations of the others; choose other "
-                "poses or fewer parameters)"
-            )
-    # Nominal values often sit at special points (axes through the tool point, zero offsets)
-    # where a parameter has no first-order effect that it has at the as-built values. So the
-    # base set is judged again at the solution, and the fit repeated while it grows.
+        raise IdentifiabilityError(
+            f"these poses determine only {report.rank} of the {len(asked)} parameters; not identifiable: "
+            f"{', '.join(report.unidentifiable)} (they are linear combinations of the others; choose other "
+            "poses or fewer parameters)"
+        )
+    opts = _SolveOptions(method, loss, loss_scale, xtol, ftol, max_iterations, rank_tol)
+    known = noise_sigma if noise_sigma is not None else (1.0 if variance_known else None)
+    blocks = use_orientation and weights is None and covariance is None
+    fit = _fixed_point(problem, phi, asked, report, opts, known_noise=known, estimate_blocks=blocks,
+                       noise_floor=noise_floor)
+    if unidentifiable == "error" and fit.report.unidentifiable:
+        raise IdentifiabilityError(
+            f"at the solution the data determine only {len(fit.report.base)} of the {len(asked)} parameters; "
+            f"held: {', '.join(fit.report.unidentifiable)} (below the numerical floor or the noise level)"
+        )
+    return _result(fit, phi, known, variance_known and noise_sigma is None)
+
+
+@dataclass(frozen=True)
+class _SolveOptions:
+    method: str
+    loss: str
+    loss_scale: float | None
+    xtol: float
+    ftol: float
+    max_iterations: int
+    rank_tol: float
+
+
+@dataclass
+class _Fit:
+    """Where the base-set fixed point ended."""
+
+    problem: _Problem
+    state: "_State"
+    idx: list[int]
+    report: IdentifiabilityReport
+    history: list[Iteration]
+    notes: list[str]
+    block_sigmas: dict[str, float] | None
+
+
+def _noise_level(state: "_State", k: int) -> float:
+    """Standard deviation of the (robustly weighted) whitened residuals, with k parameters fitted."""
+    dof = state.rw.size - k
+    return float(np.sqrt(np.sum(state.w[:, None] * state.rw**2) / dof)) if dof > 0 else 0.0
+
+
+def _linearised_noise(state: "_State", scales: NDArray[np.float64], rank_tol: float) -> float:
+    """Noise level left by the best linearised step at ``state``: ``|b - J z| / sqrt(dof)``."""
+    N, d = state.rw.shape
+    k = len(scales)
+    sw = np.sqrt(state.w)[:, None]
+    Js = (state.A * sw[:, :, None]).reshape(N * d, k) * scales
+    b = (state.rw * sw).ravel()
+    z, *_ = scipy.linalg.lstsq(Js, b, cond=rank_tol, lapack_driver="gelsd")
+    dof = N * d - k
+    return float(np.linalg.norm(b - Js @ z) / np.sqrt(dof)) if dof > 0 else 0.0
+
+
+def _fixed_point(problem: _Problem, phi: NDArray[np.float64], asked: list[int], report: IdentifiabilityReport,
+                 opts: _SolveOptions, *, known_noise: float | None, estimate_blocks: bool, noise_floor: bool) -> _Fit:
+    """Fit, judge the base set again at the solution, refit, until the set (and the whitening) settle.
+
+    The base set may shrink as well as grow: at each solution it is the pivoted-QR base of the
+    asked columns whose own smallest scaled singular value clears the numerical floor (with its
+    margin) and, with ``noise_floor``, the noise level. A rank drop inside the solver ends the
+    round at the current iterate, and the next round judges the set there.
+    """
+    model, N = problem.model, len(problem.data)
+    asked_names = [model.parameter_names[i] for i in asked]
+    scales = model.parameter_scales[asked]
     history: list[Iteration] = []
-    for _round in range(3):
+    notes: list[str] = []
+    seen: set[tuple[str, ...]] = {tuple(report.base)}
+    block_sigmas = None
+    final = False
+    phi_start = phi.copy()
+    for round_ in range(MAX_ROUNDS):
         idx = [model.parameter_index(n) for n in report.base]
-        r, rw, A = problem.residuals(phi, idx)
-        state = _solve(problem, phi, idx, all_scales[idx], r, rw, A, method=method, loss=loss, loss_scale=loss_scale,
-                       xtol=xtol, ftol=ftol, max_iterations=max_iterations, rank_tol=rank_tol)
+        # The first round is a probe: a well-posed problem converges within PROBE_ITERATIONS; one
+        # that does not is judged against the noise of its linearised problem before going on.
+        probe = round_ == 0 and noise_floor and opts.max_iterations > PROBE_ITERATIONS
+        state = _solve(problem, phi, idx, replace(opts, max_iterations=PROBE_ITERATIONS) if probe else opts)
         history += [replace(h, iteration=len(history) + i + 1) for i, h in enumerate(state.history)]
         phi = state.phi
-        if not report.unidentifiable or state.status in ("diverged", "singular"):
+        changed = False
+        if estimate_blocks:
+            W, block_sigmas = _block_whitener(state.r, state.w, len(idx), RESOLUTION_SI)
+            if np.max(np.abs(np.log(np.diag(W) / np.diag(problem.whitener)))) > BLOCK_TOL:
+                problem = replace(problem, whitener=W)
+                changed = True
+        if state.status == "diverged" or final:
             break
-        _, _, A_all = problem.residuals(phi, asked)
-        dof_now = m_eq - len(idx)
-        noise_now = float(np.sqrt(np.sum(state.w[:, None] * state.rw**2) / dof_now)) if dof_now > 0 else 0.0
-        again = analyze_jacobian(A_all.reshape(m_eq, -1), asked_names, all_scales[asked], N, rank_tol,
-                                 noise_floor=noise_now)
-        if again.rank <= report.rank:
+        _, _, A = problem.residuals(phi, asked)
+        floor = 0.0
+        if noise_floor and state.status in ("converged", "max_iterations"):
+            # At a solution the residuals are the noise. A round that ran out of iterations has
+            # usually wandered along directions the data do not determine: the residual of its
+            # linearised problem estimates the noise there.
+            if known_noise is not None:
+                noise = known_noise
+            elif state.status == "converged":
+                noise = _noise_level(state, len(idx))
+            else:
+                noise = _linearised_noise(state, model.parameter_scales[idx], opts.rank_tol)
+            floor = max(noise, problem.resolution)
+        again = analyze_jacobian(A.reshape(-1, len(asked)), asked_names, scales, N, opts.rank_tol, noise_floor=floor)
+        if not again.base and floor > 0:  # nothing above that level: it is not noise (a local minimum)
+            again = analyze_jacobian(A.reshape(-1, len(asked)), asked_names, scales, N, opts.rank_tol)
+        if again.base != report.base:
+            lost = [n for n in report.base if n not in again.base]
+            gained = [n for n in again.base if n not in report.base]
+            why = "the Jacobian lost rank" if state.status == "rank_drop" else "judged at the solution"
+            notes.append(f"round {round_ + 1}: {why}; base set " + ", ".join(
+                part for part in (f"+{' +'.join(gained)}" if gained else "", f"-{' -'.join(lost)}" if lost else "") if part))
+            # a parameter that leaves the set goes back to its starting value: where the round
+            # left it was set by a direction the data do not determine
+            phi = phi.copy()
+            phi[[model.parameter_index(n) for n in lost]] = phi_start[[model.parameter_index(n) for n in lost]]
+            final = tuple(again.base) in seen  # a set seen before: take it and stop after one more fit
+            seen.add(tuple(again.base))
+            report = again
+            changed = True
+        else:
+            report = again
+        if not changed and state.status != "rank_drop" and not (probe and state.status == "max_iterations"):
             break
-        report = again
-    state.history = history
-    k = len(idx)
-    scales = all_scales[idx]
-    r, rw, A, w = state.r, state.rw, state.A, state.w
-
-    # Uncertainty of the base set at the solution.
-    sw = np.sqrt(w)[:, None]
-    Aw = (A * sw[:, :, None]).reshape(m_eq, k)
-    As = Aw * scales
-    _, sv, Vt = np.linalg.svd(As, full_matrices=False)
-    cond = float(sv[0] / sv[-1]) if sv[-1] > 0 else float("inf")
-    dof = m_eq - k
-    if noise_sigma is not None:
-        sigma, source = float(noise_sigma), "given"
-    elif variance_known:
-        sigma, source = 1.0, "given"
     else:
-        sigma = float(np.sqrt(np.sum((rw * sw) ** 2) / dof)) if dof > 0 else 0.0
-        source = "estimated"
+        notes.append(f"the base set did not settle in {MAX_ROUNDS} rounds; the last one is reported")
+    if state.status == "rank_drop":
+        state.status, state.message = "singular", state.message
+    return _Fit(problem, state, idx, report, history, notes, block_sigmas)
+
+
+def _result(fit: _Fit, phi0: NDArray[np.float64], known_noise: float | None, cov_given: bool) -> IdentificationResult:
+    """Uncertainty, diagnostics and warnings of the fit at its solution."""
+    problem, state, idx, report = fit.problem, fit.state, fit.idx, fit.report
+    model, N = problem.model, len(problem.data)
+    k = len(idx)
+    scales = model.parameter_scales[idx]
+    r, rw, A, w = state.r, state.rw, state.A, state.w
+    dim = rw.shape[1]
+    m_eq = N * dim
+    warnings: list[str] = []
+
+    Aw = (A * np.sqrt(w)[:, None, None]).reshape(m_eq, k)
+    _, sv, Vt = np.linalg.svd(Aw * scales, full_matrices=False)
+    cond = float(sv[0] / sv[-1]) if sv.size and sv[-1] > 0 else float("inf")
+    dof = m_eq - k
+    if known_noise is not None:
+        sigma, source = float(known_noise), "given"
+    else:
+        sigma, source = _noise_level(state, k), "estimated"
         if dof == 0:
             warnings.append(f"{m_eq} equations for {k} parameters: no redundancy, so no uncertainty estimate")
-    Wv = (Vt / np.where(sv > 0, sv, np.inf)[:, None]) * scales  # rows of V^T / s, unscaled
-    cov = sigma**2 * (Wv.T @ Wv)
-    std = np.sqrt(np.diag(cov))
+    # cov = L^T L with L = sigma S^-1 V^T diag(scales): a factor, so no variance can be negative
+    L = sigma * (Vt / np.where(sv > 0, sv, np.inf)[:, None]) * scales
+    cov = L.T @ L
+    std = np.sqrt(np.sum(L**2, axis=0))
     with np.errstate(invalid="ignore", divide="ignore"):
         corr = cov / np.outer(std, std)
     corr = np.where(np.isfinite(corr), corr, 0.0)
     np.fill_diagonal(corr, 1.0)
 
-    scale_now = loss_scale if loss_scale is not None else _robust_scale(rw, k)
+    floor = problem.resolution
+    scale_now = state.loss_scale if state.loss_scale is not None else _robust_scale(rw, k, floor)
     scores = np.linalg.norm(rw, axis=1) / scale_now if scale_now > 0 else np.zeros(N)
     flags = scores > _chi(0.999, dim)
 
+    quantities = ("position", "orientation") if problem.use_orientation else ("position",)
+    if fit.block_sigmas is not None:
+        noise = {q: float(s * sigma) for q, s in fit.block_sigmas.items()}
+    else:
+        Winv = np.linalg.inv(problem.whitener)
+        per_axis = sigma * np.sqrt(np.diag(Winv @ Winv.T))  # SI noise of each axis implied by the whitening
+        noise = {q: float(np.sqrt(np.mean(per_axis[cols] ** 2))) for q, cols in QUANTITY_COLUMNS.items() if q in quantities}
+
+    warnings += fit.notes
     if report.unidentifiable:
         warnings.append(report.describe())
-    if cond > COND_WARN:
+    amp = _amplification(Aw, std, sigma)
+    bad = [i for i in range(k) if amp[i] > AMPLIFICATION_WARN and std[i] > STD_WARN * scales[i]]
+    if bad:
+        shown = ", ".join(f"{model.parameter_names[idx[i]]} ({amp[i]:.0f}x, std {_fmt(std[i], model.parameter_units[idx[i]])})"
+                          for i in sorted(bad, key=lambda i: -amp[i])[:6])
         warnings.append(
-            f"the poses determine the parameters poorly (condition number {cond:.0f} > {COND_WARN:.0f}): "
-            "measurement noise reaches them amplified; see the standard errors, or use better-spread poses"
+            f"the poses determine the parameters poorly: noise reaches {len(bad)} of them amplified "
+            f"(condition number {cond:.0f}): {shown}; see the standard errors, or use better-spread poses"
         )
     result = IdentificationResult(
-        model=model.name,
-        names=[model.parameter_names[i] for i in idx],
-        units=[model.parameter_units[i] for i in idx],
-        initial=phi0[idx],
-        identified=phi[idx],
-        std=std,
-        parameters=phi,
-        status=state.status,
-        message=state.message,
-        iterations=len(state.history),
-        history=state.history,
-        singular_values=sv,
-        condition_number=cond,
-        residuals=r,
-        covariance=cov,
-        correlation=corr,
-        noise_sigma=sigma,
-        noise_sigma_source=source,
-        identifiability=report,
-        unidentifiable=list(report.unidentifiable),
-        weights=w,
-        outlier_scores=scores,
-        outliers=flags,
-        method=method,
-        loss=loss,
-        warnings=warnings,
+        model=model.name, names=[model.parameter_names[i] for i in idx], units=[model.parameter_units[i] for i in idx],
+        initial=phi0[idx], identified=state.phi[idx], std=std, parameters=state.phi, status=state.status,
+        message=state.message, iterations=len(fit.history), history=fit.history, singular_values=sv,
+        condition_number=cond, residuals=r, covariance=cov, correlation=corr, noise_sigma=sigma,
+        noise_sigma_source=source, identifiability=report, unidentifiable=list(report.unidentifiable), weights=w,
+        outlier_scores=scores, outliers=flags, method=state.method, loss=state.loss, warnings=warnings,
+        quantities=quantities, noise_sigmas=noise, covariance_factor=L,
     )
     pairs = result.high_correlations()
     if pairs:
@@ -539,6 +728,20 @@ def identify(
     if flags.any():
         warnings.append(f"{int(flags.sum())} pose(s) flagged as outliers: {np.flatnonzero(flags)[:20].tolist()}")
     return result
+
+
+def _fmt(value: float, unit: str) -> str:
+    return f"{value * 1e3:.3g} mm" if unit == "m" else f"{value * 1e3:.3g} mrad" if unit == "rad" else f"{value:.3g}"
+
+
+def _amplification(Aw: NDArray[np.float64], std: NDArray[np.float64], sigma: float) -> NDArray[np.float64]:
+    """Each parameter's standard error over the one it would have if its column were orthogonal to
+    the others (the square root of its variance inflation factor), shape (k,)."""
+    norms = np.linalg.norm(Aw, axis=0)
+    alone = np.where(norms > 0, sigma / np.where(norms > 0, norms, 1.0), np.inf)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        amp = np.where(alone > 0, std / alone, 1.0)
+    return np.where(np.isfinite(amp), amp, 1.0)
 
 
 @dataclass
@@ -551,45 +754,40 @@ class _State:
     status: str
     message: str
     history: list[Iteration]
+    method: str = "gauss-newton"
+    loss: str = "linear"
+    loss_scale: float | None = None
 
 
-def _solve(
-    problem: _Problem,
-    phi: NDArray[np.float64],
-    idx: list[int],
-    scales: NDArray[np.float64],
-    r: NDArray[np.float64],
-    rw: NDArray[np.float64],
-    A: NDArray[np.float64],
-    *,
-    method: str,
-    loss: str,
-    loss_scale: float | None,
-    xtol: float,
-    ftol: float,
-    max_iterations: int,
-    rank_tol: float,
-) -> _State:
-    """The iteration shared by Gauss-Newton and Levenberg-Marquardt (with IRLS weights)."""
+def _solve(problem: _Problem, phi: NDArray[np.float64], idx: list[int], opts: _SolveOptions) -> _State:
+    """Gauss-Newton or Levenberg-Marquardt iterations (with IRLS weights) on the parameters ``idx``.
+
+    Gauss-Newton backtracks along its step when the full step raises the cost; a rank drop
+    ends the round (status ``rank_drop``) at the current iterate for the caller to re-judge
+    the base set. Every exit that is not ``converged`` returns the best iterate seen.
+    """
+    scales = problem.model.parameter_scales[idx]
+    r, rw, A = problem.residuals(phi, idx)
     N, d = rw.shape
     k = len(idx)
-    lm = method == "levenberg-marquardt"
+    lm = opts.method == "levenberg-marquardt"
+    loss, floor = opts.loss, problem.resolution
     lam = 1e-3
     rms = lambda res: float(np.sqrt(np.mean(np.sum(res[:, :3] ** 2, axis=1))))  # noqa: E731
 
-    def weights_of(res_w: NDArray[np.float64]) -> NDArray[np.float64]:
-        s = loss_scale if loss_scale is not None else _robust_scale(res_w, k)
-        return _robust_weights(res_w, loss, s)
+    def scale_of(res_w: NDArray[np.float64]) -> float:
+        return opts.loss_scale if opts.loss_scale is not None else _robust_scale(res_w, k, floor)
 
     def cost(res_w: NDArray[np.float64], w: NDArray[np.float64]) -> float:
         return 0.5 * float(np.sum(w[:, None] * res_w**2))
 
-    w = weights_of(rw)
+    s_ref = scale_of(rw)  # the robust objective that ranks iterates uses one fixed scale
+    w = _robust_weights(rw, loss, s_ref)
     rms0 = rms(r)
-    best = (cost(rw, w), phi, r, rw, A, w)
+    best = (_objective(rw, loss, s_ref), 0, phi, r, rw, A, w)
     history: list[Iteration] = []
-    status, message = "max_iterations", f"stopped after {max_iterations} iterations without meeting a convergence test"
-    for it in range(1, max_iterations + 1):
+    status, message = "max_iterations", f"stopped after {opts.max_iterations} iterations without meeting a convergence test"
+    for it in range(1, opts.max_iterations + 1):
         sw = np.sqrt(w)[:, None]
         Js = (A * sw[:, :, None]).reshape(N * d, k) * scales
         b = (rw * sw).ravel()
@@ -597,56 +795,72 @@ def _solve(
         if lm:
             D = np.sqrt(np.sum(Js**2, axis=0))
             D[D == 0] = 1.0
+        else:
+            z, _, rank, _ = scipy.linalg.lstsq(Js, b, cond=opts.rank_tol, lapack_driver="gelsd")
+            if rank < k:
+                history.append(Iteration(it, rms(r), 0.0, 0.0, c0, 0.0))
+                status, message = "rank_drop", (
+                    f"iteration {it}: the Jacobian lost rank ({rank} of {k}); the parameters became dependent here")
+                break
+        t = 1.0
         while True:
             if lm:
                 M = np.vstack([Js, np.sqrt(lam) * np.diag(D)])
-                z, _, rank, _ = scipy.linalg.lstsq(M, np.concatenate([b, np.zeros(k)]), lapack_driver="gelsd")
+                z, *_ = scipy.linalg.lstsq(M, np.concatenate([b, np.zeros(k)]), lapack_driver="gelsd")
+                step_z = z
             else:
-                z, _, rank, _ = scipy.linalg.lstsq(Js, b, cond=rank_tol, lapack_driver="gelsd")
-            step = z * scales
+                step_z = t * z
+            step = step_z * scales
             trial = phi.copy()
             trial[idx] += step
-            ok = np.all(np.isfinite(trial))
+            ok = bool(np.all(np.isfinite(trial)))
             if ok:
                 r_t, rw_t, A_t = problem.residuals(trial, idx)
                 c_t = cost(rw_t, w)
                 ok = bool(np.isfinite(c_t))
-            if not lm or (ok and c_t <= c0):
+            small = float(np.linalg.norm(step_z)) < opts.xtol
+            if ok and (c_t <= c0 or small):
                 break
-            lam *= 10.0  # LM: a failed step; damp more and try again
-            if lam > 1e16:
-                break
-        history.append(Iteration(it, rms(r), float(np.linalg.norm(step)), float(np.linalg.norm(z)), c0, lam if lm else 0.0))
-        if not lm and rank < k:
-            status, message = "singular", (
-                f"iteration {it}: the Jacobian lost rank ({rank} of {k}); the parameters became dependent at this point"
-            )
-            break
+            if lm:
+                lam *= 10.0  # a failed step; damp more and try again
+                if lam > 1e16:
+                    break
+            else:
+                t *= 0.5  # Gauss-Newton: backtrack along the step
+                if t < 2.0**-20:
+                    break
+        history.append(Iteration(it, rms(r), float(np.linalg.norm(step)), float(np.linalg.norm(step_z)), c0,
+                                 lam if lm else 0.0))
         if lm and lam > 1e16:
             status, message = "converged", f"no damped step lowers the cost any more (ftol) after {it} iterations"
             break
-        if not ok or rms(r_t) > 1e3 * max(rms0, 1e-3):
+        if not ok or rms(r_t) > 1e3 * max(rms0, 1e-3) or (not lm and t < 2.0**-20):
             status, message = "diverged", (
-                f"iteration {it}: the residual grew to {rms(r_t) if ok else float('inf'):.3g} m from {rms0:.3g} m at the "
-                "start; returned the best iterate; the starting values may be too far from the truth for Gauss-Newton "
-                "(try method='levenberg-marquardt')"
+                f"iteration {it}: " + (f"the residual grew to {rms(r_t) if ok else float('inf'):.3g} m from {rms0:.3g} m"
+                                       if lm or t >= 2.0**-20 else "no step along the Gauss-Newton direction lowers the cost")
+                + "; the starting values may be too far from the truth (try method='levenberg-marquardt')"
             )
             break
         phi, r, rw, A = trial, r_t, rw_t, A_t
         if lm:
             lam = max(lam / 10.0, 1e-12)
-        w_new = weights_of(rw)
-        c_new = cost(rw, w_new)
-        if c_new < best[0] or loss != "linear":
-            best = (c_new, phi, r, rw, A, w_new)
+        w_new = _robust_weights(rw, loss, scale_of(rw))
+        obj = _objective(rw, loss, s_ref)
+        if obj < best[0]:
+            best = (obj, it, phi, r, rw, A, w_new)
         weights_settled = np.max(np.abs(w_new - w)) < 1e-6
         w = w_new
-        if np.linalg.norm(z) < xtol and weights_settled:
-            status, message = "converged", f"step below xtol = {xtol:g} (in parameter scales) after {it} iterations"
+        if float(np.linalg.norm(step_z)) < opts.xtol and weights_settled:
+            status, message = "converged", f"step below xtol = {opts.xtol:g} (in parameter scales) after {it} iterations"
             break
-        if c0 > 0 and 0 <= (c0 - c_t) <= ftol * c0 and weights_settled:
-            status, message = "converged", f"cost changed by less than ftol = {ftol:g} after {it} iterations"
+        if c0 > 0 and 0 <= (c0 - c_t) <= opts.ftol * c0 and weights_settled:
+            status, message = "converged", f"cost changed by less than ftol = {opts.ftol:g} after {it} iterations"
             break
-    if status in ("diverged", "singular"):
-        _, phi, r, rw, A, w = best
-    return _State(phi, r, rw, A, w, status, message, history)
+    if status not in ("converged", "rank_drop") and best[1] != len(history):
+        _, it_best, phi, r, rw, A, w = best
+        message += f"; returned the best iterate (iteration {it_best} of this round)" if it_best else \
+            "; returned the starting values, the best point seen"
+    elif status != "converged" and status != "rank_drop":
+        message += "; the last iterate is the best seen"
+    return _State(phi, r, rw, A, w, status, message, history, opts.method, loss,
+                  opts.loss_scale if opts.loss_scale is not None else scale_of(rw))
