@@ -62,7 +62,7 @@ def test_urdf_without_meshes_loads_with_its_kinematics(arm_file):
     model = read_urdf(arm_file, base_link="world", tip_link="flange")
     assert model.joint_names == ("j1", "j2", "j3")
     assert [j.type for j in model.joints] == ["revolute", "revolute", "prismatic"]
-    assert model.joints[0].limits == (-3.0, 3.0) and model.joints[1].limits == (-np.pi, np.pi)
+    assert model.joints[0].limits == (-3.0, 3.0) and model.joints[1].limits == (-np.inf, np.inf)  # continuous
     assert model.joints[0].inertial.mass == 2.0
     q = np.random.default_rng(0).uniform(-0.1, 0.1, (50, 3))
     np.testing.assert_allclose(forward_kinematics(model, q), np.array([_hand_fk(qk) for qk in q]), atol=1e-12)

@@ -224,7 +224,7 @@ def read_csv(
     if ocols is not None and n_markers > 1:
         raise DataError(f"{src}: orientation columns with several markers are not supported")
     tcols = _pick(header, None, [["t"], ["time"]], "time", src, optional=True)
-    q_scale = np.array([A if j.revolute else L for j in model.joints])
+    q_scale = np.array([A if j.revolute else L for j in model.independent_joints])
     lim = model.joint_limits
 
     report = ReadReport(path=src, rows=len(rows), units={"length": lu, "angle": au},
@@ -268,11 +268,11 @@ def read_csv(
         out = np.flatnonzero((q < lim[:, 0] - 1e-12) | (q > lim[:, 1] + 1e-12))
         if out.size:
             k = int(out[0])
-            unit = "rad" if model.joints[k].revolute else "m"
+            unit = "rad" if model.independent_joints[k].revolute else "m"
             hint = ""
-            if model.joints[k].revolute and au == "rad" and abs(q[k]) > 2 * math.pi:
+            if model.independent_joints[k].revolute and au == "rad" and abs(q[k]) > 2 * math.pi:
                 hint = "; beyond 2 pi the values look like degrees: declare --angle-unit deg or '# units: angle=deg'"
-            elif not model.joints[k].revolute and lu == "m" and abs(q[k]) > 10:
+            elif not model.independent_joints[k].revolute and lu == "m" and abs(q[k]) > 10:
                 hint = "; the values look like millimetres: declare --length-unit mm or '# units: length=mm'"
             bad(line_no, f"column {header[jcols[k]]!r}: {q[k]:.6g} {unit} is outside the joint limits "
                          f"[{lim[k, 0]:.6g}, {lim[k, 1]:.6g}] {unit}{hint}")
@@ -312,7 +312,7 @@ def read_csv(
             f"{src}: positions reach {big:.6g} m with the length unit {lu!r}; the values look like millimetres: "
             "declare the unit with --length-unit mm or a '# units: length=mm' line"
         )
-    rev = [k for k, j in enumerate(model.joints) if j.revolute]
+    rev = [k for k, j in enumerate(model.independent_joints) if j.revolute]
     if rev and au == "rad" and np.abs(Q[:, rev]).max() > 2 * math.pi + 1e-9:
         k = rev[int(np.argmax(np.abs(Q[:, rev]).max(axis=0)))]
         raise DataError(
@@ -408,7 +408,7 @@ def write_csv(path: str | Path, data: Measurements, model: RobotModel, *, length
     cols = columns or {}
     jn = list(cols.get("joints", model.joint_names))
     pn = list(cols.get("position", ["x", "y", "z"]))
-    q = data.q / np.array([A if j.revolute else L for j in model.joints])
+    q = data.q / np.array([A if j.revolute else L for j in model.independent_joints])
     lines = [f"# units: length={length_unit} angle={angle_unit}", ",".join(jn + pn)]
     lines += [",".join(f"{v:.17g}" for v in np.concatenate([qk, pk / L])) for qk, pk in zip(q, data.position)]
     return write_text_atomic(path, "\n".join(lines) + "\n")
@@ -420,7 +420,7 @@ def write_poses(path: str | Path, q: NDArray[np.float64], model: RobotModel, *, 
     from robotcal.files import write_text_atomic
 
     A = ANGLE_UNITS[angle_unit]
-    scale = np.array([1.0 / A if j.revolute else 1.0 for j in model.joints])
+    scale = np.array([1.0 / A if j.revolute else 1.0 for j in model.independent_joints])
     lines = ([f"# {comment}"] if comment else []) + [f"# units: angle={angle_unit} length=m", ",".join(model.joint_names)]
     lines += [",".join(f"{v:.12g}" for v in row) for row in np.asarray(q) * scale]
     return write_text_atomic(path, "\n".join(lines) + "\n")
@@ -454,7 +454,7 @@ def read_poses(path: str | Path, model: RobotModel) -> NDArray[np.float64]:
     if header != list(model.joint_names):
         raise DataError(f"{p}: line {body[0][0]}: header {header} is not the joint names {list(model.joint_names)}")
     A, L = ANGLE_UNITS[declared.get("angle", "rad")], LENGTH_UNITS[declared.get("length", "m")]
-    scale = np.array([A if j.revolute else L for j in model.joints])
+    scale = np.array([A if j.revolute else L for j in model.independent_joints])
     lim = model.joint_limits
     rows = []
     for line_no, line in body[1:]:

@@ -130,7 +130,7 @@ def candidate_poses(
     if count < 1:
         raise DataError(f"candidate count must be at least 1, got {count}")
     rng = np.random.default_rng(seed)
-    lim = model.joint_limits
+    lim = model.sampling_limits  # finite: unlimited joints are drawn within +-pi (or +-1 m)
     margin = LIMIT_MARGIN * (lim[:, 1] - lim[:, 0])
     lim = np.stack([lim[:, 0] + margin, lim[:, 1] - margin], axis=1)
     floor = 0.0

@@ -30,3 +30,7 @@ class IdentifiabilityError(RobotcalError):
 
 class SimulationError(RobotcalError):
     """The multibody simulation could not be built or became unstable."""
+
+
+class RobotcalWarning(UserWarning):
+    """Something was accepted but changed or doubtful (an inertia made consistent); the message names it."""

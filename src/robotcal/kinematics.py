@@ -50,9 +50,11 @@ class _Motion:
 @dataclass(frozen=True)
 class _Chain:
     motions: tuple[_Motion, ...]
-    link_ends: tuple[int, ...]  # index of the motion completing link frame i, shape (n,)
+    link_ends: tuple[int, ...]  # index of the motion completing link frame i, shape (rows,)
     n_params: int
-    n_joints: int
+    n_joints: int  # independent joints: the columns of q
+    source: NDArray[np.int64]  # per row: the column of q it takes its value from, shape (rows,)
+    mimic_param: NDArray[np.int64]  # per row: index of its mimic multiplier, or -1, shape (rows,)
 
 
 def _frame_motions(first: int) -> list[_Motion]:
@@ -100,7 +102,37 @@ def _compile(model: RobotModel) -> _Chain:
         link_ends.append(len(motions) - 1)
     motions.append(_Motion(FIXED, fixed=np.array(model.tool)))
     motions += _frame_motions(model.parameter_index("tool_x"))
-    return _Chain(tuple(motions), tuple(link_ends), len(model.parameter_names), n)
+    src = np.array([c for c, _ in model.mimic_map], dtype=np.int64)
+    mp = np.array([k for _, k in model.mimic_map], dtype=np.int64)
+    return _Chain(tuple(motions), tuple(link_ends), len(model.parameter_names), n, src, mp)
+
+
+def _row_gains(chain: _Chain, params: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Per row: 1, or the mimic multiplier of a follower, shape (rows,)."""
+    return np.where(chain.mimic_param >= 0, params[np.maximum(chain.mimic_param, 0)], 1.0)
+
+
+def joint_values(model: RobotModel, q: ArrayLike, params: ArrayLike | None = None) -> NDArray[np.float64]:
+    """The value of every joint of the chain, mimic followers included.
+
+    Parameters
+    ----------
+    model : RobotModel
+    q : array_like, shape (N, n) or (n,)
+        Independent joint values (``model.joint_names``), rad or m.
+    params : array_like, shape (P,), optional
+        Parameter vector (its ``mimic{i}`` multipliers are used); default nominal.
+
+    Returns
+    -------
+    ndarray, shape (N, len(model.joints)) or (len(model.joints),)
+        Row i is ``q[leader] * mimic{i}`` for a follower (its offset is the row's ``theta{i}``
+        or ``d{i}``, applied by the kinematics) and its own column otherwise.
+    """
+    qa, single = _check_q(model, q)
+    chain = _compile(model)
+    full = qa[:, chain.source] * _row_gains(chain, _check_params(model, params))
+    return full[0] if single else full
 
 
 def row_at_zero(j: Joint) -> NDArray[np.float64]:
@@ -165,6 +197,8 @@ def _evaluate(
     links: bool = False,
 ) -> tuple[NDArray[np.float64], NDArray | None, NDArray | None, NDArray | None]:
     chain = _compile(model)
+    q_ind = q
+    q = q_ind[:, chain.source] * _row_gains(chain, params)  # one column per row of the chain
     N = q.shape[0]
     R = np.broadcast_to(np.eye(3), (N, 3, 3)).copy()
     p = np.zeros((N, 3))
@@ -205,21 +239,27 @@ def _evaluate(
 
     Jp = np.zeros((N, 6, chain.n_params)) if param_jac else None
     Jq = np.zeros((N, 6, chain.n_joints)) if joint_jac else None
+    gains = _row_gains(chain, params)
     for m, u, o in axes:
         if m.kind < TRANS_X:
             col_p, col_w = np.cross(u, p - o), u
         else:
             col_p, col_w = u, None
-        for J, i in ((Jp, m.param), (Jq, m.joint)):
+        cols = [(Jp, m.param, None)]
+        if m.joint >= 0:  # the joint's own motion: its column of q, scaled by a mimic multiplier
+            cols.append((Jq, int(chain.source[m.joint]), gains[m.joint]))
+            if chain.mimic_param[m.joint] >= 0:  # d value / d multiplier = q_leader
+                cols.append((Jp, int(chain.mimic_param[m.joint]), q_ind[:, chain.source[m.joint], None]))
+        for J, i, g in cols:
             if J is None or i < 0:
                 continue
-            J[:, :3, i] += col_p
+            J[:, :3, i] += col_p if g is None else g * col_p
             if col_w is not None:
-                J[:, 3:, i] += col_w
+                J[:, 3:, i] += col_w if g is None else g * col_w
 
     L = None
     if links:
-        L = np.zeros((N, chain.n_joints, 4, 4))
+        L = np.zeros((N, len(chain.link_ends), 4, 4))
         L[:, :, :3, :3] = np.stack(link_R, axis=1)
         L[:, :, :3, 3] = np.stack(link_p, axis=1)
         L[:, :, 3, 3] = 1.0
@@ -249,7 +289,12 @@ def forward_kinematics(model: RobotModel, q: ArrayLike, params: ArrayLike | None
 
 
 def link_frames(model: RobotModel, q: ArrayLike, params: ArrayLike | None = None) -> NDArray[np.float64]:
-    """World frames of every link (DH frame i after joint i), shape (N, n, 4, 4) or (n, 4, 4)."""
+    """World frames of every link (DH frame i after joint i, mimic followers included).
+
+    Returns
+    -------
+    ndarray, shape (N, len(model.joints), 4, 4) or (len(model.joints), 4, 4)
+    """
     qa, single = _check_q(model, q)
     L = _evaluate(model, qa, _check_params(model, params), links=True)[3]
     return L[0] if single else L

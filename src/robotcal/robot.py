@@ -67,6 +67,8 @@ LENGTH_SCALE = 1e-3
 """Nominal uncertainty of a length parameter, m; scales the identification problem."""
 ANGLE_SCALE = 1e-3
 """Nominal uncertainty of an angle parameter, rad (about 0.06 degrees)."""
+MIMIC_SCALE = 1e-3
+"""Nominal uncertainty of a mimic multiplier (dimensionless, or m/rad)."""
 
 _LENGTH_UNITS = {"m": 1.0, "mm": 1e-3, "cm": 1e-2}
 _ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
@@ -98,6 +100,118 @@ class Inertial:
             raise ModelError("inertial: com needs 3 values and inertia 6 (ixx, iyy, izz, ixy, ixz, iyz)")
 
 
+NAME_REFUSED = "\"'<>&,"
+"""Characters refused in joint and link names (besides whitespace and control characters):
+quotes and XML's markup characters, and the comma that separates CSV columns. A joint or link
+name is a token of 1 to 256 printable characters; it may not start with ``#`` (a CSV comment).
+Robot names follow the same rule, except that they may contain spaces."""
+
+MAX_NAME = 256
+
+
+def name_problem(name: Any, *, spaces: bool = False) -> str | None:
+    """Why ``name`` is not an acceptable joint, link (or, with ``spaces``, robot) name; None if it is."""
+    if not isinstance(name, str) or not name:
+        return "is empty or not a string"
+    if len(name) > MAX_NAME:
+        return f"is longer than {MAX_NAME} characters"
+    if name.startswith("#"):
+        return "starts with '#'"
+    for ch in name:
+        if ch in NAME_REFUSED:
+            return f"contains {ch!r}"
+        if (ch.isspace() and not (spaces and ch == " ")) or not ch.isprintable():
+            return f"contains the character {ch!r} (whitespace or control characters are refused)"
+    return None
+
+
+def check_name(name: Any, what: str, *, spaces: bool = False) -> str:
+    """``name`` if acceptable (see :data:`NAME_REFUSED`), else :class:`ModelError` naming ``what``."""
+    problem = name_problem(name, spaces=spaces)
+    if problem:
+        raise ModelError(f"{what} {name!r}: the name {problem}; names may not contain quotes, <, >, &, commas, "
+                         "whitespace or control characters")
+    return name
+
+
+def inertia_problem(mass: float, inertia: Sequence[float]) -> str | None:
+    """What is physically wrong with a body's mass properties, or None.
+
+    Parameters
+    ----------
+    mass : float
+        kg; 0 (a massless link) is accepted.
+    inertia : sequence of float, shape (6,)
+        ``(ixx, iyy, izz, ixy, ixz, iyz)`` about the centre of mass, kg m^2.
+
+    Notes
+    -----
+    A rigid body's inertia matrix is positive definite and its principal moments satisfy the
+    triangle inequality (A + B >= C for every ordering): MuJoCo refuses anything else.
+    """
+    vals = (mass, *inertia)
+    if not all(math.isfinite(v) for v in vals):
+        return "mass or inertia is not finite"
+    if mass < 0:
+        return f"mass {mass:g} kg is negative"
+    if mass == 0:
+        return None
+    e = np.linalg.eigvalsh(_inertia_matrix(inertia))
+    if e[0] <= 0:
+        return f"inertia matrix is not positive definite (principal moments {', '.join(f'{v:.4g}' for v in e)} kg m^2)"
+    if e[0] + e[1] < e[2] * (1 - 1e-12):
+        return (f"principal moments {e[0]:.4g}, {e[1]:.4g}, {e[2]:.4g} kg m^2 violate the triangle inequality "
+                f"({e[0]:.4g} + {e[1]:.4g} < {e[2]:.4g})")
+    return None
+
+
+def repair_inertia(mass: float, inertia: Sequence[float]) -> tuple[float, tuple[float, ...]] | None:
+    """Physically consistent mass properties close to the given ones, or None for a massless body.
+
+    A negative mass gives None (the link is treated as massless). Otherwise the principal
+    moments are floored at 1e-6 of the largest (at least 1e-12 kg m^2), and when the largest
+    exceeds the sum of the other two, both smaller ones are raised by half the deficit plus
+    0.1 % of the largest, keeping the principal axes.
+
+    Returns
+    -------
+    (mass, inertia (6,)) or None
+    """
+    if not (math.isfinite(mass) and mass > 0) or not all(math.isfinite(v) for v in inertia):
+        return None
+    e, V = np.linalg.eigh(_inertia_matrix(inertia))
+    e = np.maximum(e, max(1e-6 * float(np.abs(e).max()), 1e-12))
+    order = np.argsort(e)
+    a, b, c = e[order]
+    deficit = c - (a + b)
+    if deficit > -1e-9 * c:
+        a, b = a + (deficit + 1e-3 * c) / 2, b + (deficit + 1e-3 * c) / 2
+    e[order] = a, b, c
+    I = V @ np.diag(e) @ V.T
+    return float(mass), (I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2])
+
+
+@dataclass(frozen=True)
+class Mimic:
+    """A joint that follows another: ``q = multiplier * q_leader`` (plus the row's joint offset).
+
+    Attributes
+    ----------
+    joint : str
+        Name of the leader joint (an independent joint of the same chain).
+    multiplier : float
+        Dimensionless for two joints of the same type (m/rad or rad/m otherwise). It is the
+        kinematic parameter ``mimic{i}`` of the follower's row i; URDF's mimic ``offset`` is the
+        row's joint offset ``theta{i}`` (revolute) or ``d{i}`` (prismatic).
+    """
+
+    joint: str
+    multiplier: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "multiplier", float(self.multiplier))
+
+
 @dataclass(frozen=True)
 class Joint:
     """One joint of a serial chain and the link it moves.
@@ -120,6 +234,13 @@ class Joint:
         Hayati rotation about y (rad) of a row joining parallel axes; None for a plain DH row.
     hayati : bool or None
         True or False forces the Hayati row on or off; None (default) decides from the twist.
+    mimic : Mimic or None
+        When set, the joint is not independent: it follows its leader and has no column in the
+        joint arrays ``q``; its multiplier is the parameter ``mimic{i}``.
+    link : str
+        Name of the link (URDF) or body (MJCF) this joint moves, for messages; may be empty.
+
+    Limits may be infinite (``-inf``, ``inf``): an unlimited (URDF ``continuous``) joint.
     """
 
     name: str
@@ -136,8 +257,17 @@ class Joint:
     origin: tuple[float, ...] | None = None
     axis: tuple[float, float, float] = (0.0, 0.0, 1.0)
     axis_point: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    mimic: Mimic | None = None
+    link: str = ""
 
     def __post_init__(self) -> None:
+        check_name(self.name, "joint")
+        if self.link:
+            check_name(self.link, f"joint {self.name!r}: link")
+        if self.mimic is not None:
+            check_name(self.mimic.joint, f"joint {self.name!r}: mimic leader")
+            if not math.isfinite(self.mimic.multiplier):
+                raise ModelError(f"joint {self.name!r}: mimic multiplier is not finite")
         for f in JOINT_FIELDS:
             object.__setattr__(self, f, float(getattr(self, f)))
         if self.convention == "urdf":
@@ -164,6 +294,11 @@ class Joint:
         object.__setattr__(self, "limits", (float(self.limits[0]), float(self.limits[1])))
 
     @property
+    def limited(self) -> bool:
+        """False when either limit is infinite (an unlimited or continuous joint)."""
+        return math.isfinite(self.limits[0]) and math.isfinite(self.limits[1])
+
+    @property
     def revolute(self) -> bool:
         """True for a revolute joint."""
         return self.type == "revolute"
@@ -175,12 +310,15 @@ class Joint:
         theta, d, a, alpha (and beta on a Hayati row) for DH rows; the joint offset (theta or d)
         and the origin corrections x, y, z, rx, ry, rz for urdf joints.
         """
+        mimic = ("mimic",) if self.mimic is not None else ()
         if self.convention == "urdf":
-            return (self.offset_field,) + FRAME_FIELDS
-        return HAYATI_FIELDS if self.beta is not None else JOINT_FIELDS
+            return (self.offset_field,) + FRAME_FIELDS + mimic
+        return (HAYATI_FIELDS if self.beta is not None else JOINT_FIELDS) + mimic
 
     def value(self, field: str) -> float:
         """Nominal value of a parameter field (origin corrections are 0 in a description)."""
+        if field == "mimic":
+            return self.mimic.multiplier if self.mimic is not None else 1.0
         return 0.0 if field in FRAME_FIELDS else float(getattr(self, field))
 
     @property
@@ -251,20 +389,60 @@ class RobotModel:
         object.__setattr__(self, "tool", _readonly(self.tool))
         _check_model(self)
 
+    @cached_property
+    def independent_joints(self) -> tuple[Joint, ...]:
+        """The joints that have a value of their own (every joint but mimic followers), shape (n,).
+
+        They are the columns of every joint array ``q`` (N, n): measurement files, poses,
+        pose design and the simulator's commands. ``joints`` holds every row of the chain.
+        """
+        return tuple(j for j in self.joints if j.mimic is None)
+
     @property
     def n_joints(self) -> int:
-        """Number of joints n."""
-        return len(self.joints)
+        """Number of independent joints n: the columns of ``q`` (mimic followers are not counted)."""
+        return len(self.independent_joints)
 
     @property
     def joint_names(self) -> tuple[str, ...]:
-        """Joint names, shape (n,)."""
-        return tuple(j.name for j in self.joints)
+        """Names of the independent joints, shape (n,)."""
+        return tuple(j.name for j in self.independent_joints)
 
     @property
     def joint_limits(self) -> NDArray[np.float64]:
-        """Joint limits, shape (n, 2), rad or m."""
-        return np.array([j.limits for j in self.joints], dtype=float)
+        """Limits of the independent joints, shape (n, 2), rad or m; infinite for unlimited joints."""
+        return np.array([j.limits for j in self.independent_joints], dtype=float).reshape(-1, 2)
+
+    @property
+    def sampling_limits(self) -> NDArray[np.float64]:
+        """Finite ranges, shape (n, 2), to draw random configurations from.
+
+        The joint limits, where an infinite end is replaced by a range of 2 pi (revolute) or
+        2 m (prismatic) from the other end, or by [-pi, pi] (or [-1, 1] m) when both are.
+        """
+        lim = self.joint_limits.copy()
+        for k, j in enumerate(self.independent_joints):
+            half = math.pi if j.revolute else 1.0
+            lo, hi = lim[k]
+            if not math.isfinite(lo) and not math.isfinite(hi):
+                lim[k] = (-half, half)
+            elif not math.isfinite(lo):
+                lim[k, 0] = hi - 2 * half
+            elif not math.isfinite(hi):
+                lim[k, 1] = lo + 2 * half
+        return lim
+
+    @cached_property
+    def mimic_map(self) -> tuple[tuple[int, int], ...]:
+        """Per chain row: (column of ``q`` it takes its value from, index of its ``mimic`` parameter or -1)."""
+        col = {j.name: k for k, j in enumerate(self.independent_joints)}
+        out = []
+        for i, j in enumerate(self.joints):
+            if j.mimic is None:
+                out.append((col[j.name], -1))
+            else:
+                out.append((col[j.mimic.joint], self.parameter_index(f"mimic{i + 1}")))
+        return tuple(out)
 
     @cached_property
     def _layout(self) -> tuple[tuple[int, str], ...]:
@@ -285,8 +463,15 @@ class RobotModel:
 
     @cached_property
     def parameter_units(self) -> tuple[str, ...]:
-        """Unit of every parameter, ``'m'`` or ``'rad'``, shape (P,)."""
-        return tuple("m" if f in ("d", "a", "x", "y", "z") else "rad" for _, f in self._layout)
+        """Unit of every parameter, ``'m'``, ``'rad'`` or a mimic multiplier's (``'1'``, ``'m/rad'``, ``'rad/m'``), shape (P,)."""
+        def unit(i: int, f: str) -> str:
+            if f == "mimic":
+                j = self.joints[i]
+                lead = next(k for k in self.joints if k.name == j.mimic.joint)
+                return "1" if lead.revolute == j.revolute else ("m/rad" if lead.revolute else "rad/m")
+            return "m" if f in ("d", "a", "x", "y", "z") else "rad"
+
+        return tuple(unit(i, f) for i, f in self._layout)
 
     @property
     def n_markers(self) -> int:
@@ -295,8 +480,13 @@ class RobotModel:
 
     @property
     def parameter_scales(self) -> NDArray[np.float64]:
-        """Nominal uncertainty of every parameter (:data:`LENGTH_SCALE`, :data:`ANGLE_SCALE`), shape (P,)."""
-        return np.array([LENGTH_SCALE if u == "m" else ANGLE_SCALE for u in self.parameter_units])
+        """Nominal uncertainty of every parameter, shape (P,).
+
+        :data:`LENGTH_SCALE` for lengths, :data:`ANGLE_SCALE` for angles and :data:`MIMIC_SCALE`
+        for mimic multipliers.
+        """
+        return np.array([LENGTH_SCALE if u == "m" else ANGLE_SCALE if u == "rad" else MIMIC_SCALE
+                         for u in self.parameter_units])
 
     @cached_property
     def _index(self) -> dict[str, int]:
@@ -355,6 +545,8 @@ class RobotModel:
         for (i, f), v in zip(self._layout, vec):
             if i >= 0 and f in FRAME_FIELDS:
                 corrections[i][FRAME_FIELDS.index(f)] = float(v)
+            elif i >= 0 and f == "mimic":
+                changes[i]["mimic"] = Mimic(self.joints[i].mimic.joint, float(v))
             elif i >= 0:
                 changes[i][f] = float(v)
         for j, c, corr in zip(self.joints, changes, corrections):
@@ -381,14 +573,15 @@ def _correction(c: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def _check_model(model: RobotModel) -> None:
+    check_name(model.name, "model", spaces=True)
     where = f"model {model.name!r}"
     if model.n_joints == 0:
-        raise ModelError(f"{where}: the chain has no joints")
-    seen: set[str] = set()
+        raise ModelError(f"{where}: the chain has no independent joints")
+    seen: dict[str, Joint] = {}
     for i, j in enumerate(model.joints, start=1):
         if j.name in seen:
             raise ModelError(f"{where}: joint {i}: duplicate joint name {j.name!r}")
-        seen.add(j.name)
+        seen[j.name] = j
         if j.type not in JOINT_TYPES:
             raise ModelError(f"{where}: joint {i} ({j.name}): unknown type {j.type!r}; use one of {JOINT_TYPES}")
         if j.convention not in CONVENTIONS:
@@ -399,18 +592,29 @@ def _check_model(model: RobotModel) -> None:
             if not math.isfinite(j.value(f)):
                 raise ModelError(f"{where}: joint {i} ({j.name}): {f} is not finite")
         lo, hi = j.limits
-        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
-            raise ModelError(f"{where}: joint {i} ({j.name}): limits must be finite with lower < upper, got {j.limits}")
+        if math.isnan(lo) or math.isnan(hi) or not lo < hi or lo == math.inf or hi == -math.inf:
+            raise ModelError(f"{where}: joint {i} ({j.name}): limits must have lower < upper (either may be "
+                             f"infinite: unlimited), got {j.limits}")
         if j.inertial is not None:
             m = j.inertial
-            if not (math.isfinite(m.mass) and m.mass > 0):
-                raise ModelError(f"{where}: joint {i} ({j.name}): mass must be positive, got {m.mass}")
-            vals = (*m.com, *m.inertia)
-            if not all(math.isfinite(v) for v in vals):
-                raise ModelError(f"{where}: joint {i} ({j.name}): inertial values must be finite")
-            I = _inertia_matrix(m.inertia)
-            if np.linalg.eigvalsh(I).min() <= 0:
-                raise ModelError(f"{where}: joint {i} ({j.name}): inertia matrix is not positive definite")
+            problem = inertia_problem(m.mass, m.inertia) or (None if m.mass > 0 else "mass must be positive")
+            if not all(math.isfinite(v) for v in m.com):
+                problem = "centre of mass is not finite"
+            if problem:
+                link = f", link {j.link!r}" if j.link else ""
+                raise ModelError(f"{where}: joint {i} ({j.name}{link}): {problem}")
+    for i, j in enumerate(model.joints, start=1):
+        if j.mimic is None:
+            continue
+        lead = seen.get(j.mimic.joint)
+        if lead is None:
+            raise ModelError(f"{where}: joint {j.name!r} mimics joint {j.mimic.joint!r}, which is not in the chain "
+                             f"({', '.join(seen)})")
+        if lead is j:
+            raise ModelError(f"{where}: joint {j.name!r} mimics itself")
+        if lead.mimic is not None:
+            raise ModelError(f"{where}: joint {j.name!r} mimics {lead.name!r}, which itself mimics "
+                             f"{lead.mimic.joint!r}; chained mimic joints are not supported")
     for label, T in (("base", model.base), ("tool", model.tool)):
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise ModelError(f"{where}: {label} transform must be a finite 4x4 matrix")
@@ -466,6 +670,21 @@ class _Reader:
             raise self.fail(f"{where}.{key}", f"expected a list of {length} numbers, got {v!r}")
         return [self._float(x, f"{where}.{key}[{k}]") for k, x in enumerate(v)]
 
+    def limits(self, d: Mapping[str, Any], where: str) -> list[float]:
+        """Joint limits: 2 numbers; ``-.inf`` and ``.inf`` (YAML's infinities) mean unlimited."""
+        v = d.get("limits")
+        if isinstance(v, (list, tuple)) and len(v) == 2:
+            out = []
+            for k, x in enumerate(v):
+                if isinstance(x, float) and math.isinf(x):
+                    out.append(x)
+                elif isinstance(x, str) and x.strip().lower() in ("inf", "-inf", "+inf", ".inf", "-.inf", "+.inf"):
+                    out.append(-math.inf if x.strip().startswith("-") else math.inf)
+                else:
+                    out.append(self._float(x, f"{where}.limits[{k}]"))
+            return out
+        return self.vector(d, "limits", where, 2)
+
     def choice(self, d: Mapping[str, Any], key: str, where: str, options: Sequence[str], default: str) -> str:
         v = d.get(key, default)
         if v not in options:
@@ -473,7 +692,23 @@ class _Reader:
         return str(v)
 
 
-def _parse(doc: Any, source: str) -> tuple[RobotModel, dict[str, float]]:
+def _joint_or_fail(source: str, where: str, **fields: Any) -> Joint:
+    try:
+        return Joint(**fields)
+    except ModelError as e:
+        raise ModelError(f"{source}: {where}: {e}") from None
+
+
+def warn_repair(message: str) -> None:
+    """Warn (:class:`~robotcal.errors.RobotcalWarning`) that mass properties were made consistent."""
+    import warnings
+
+    from robotcal.errors import RobotcalWarning
+
+    warnings.warn(message, RobotcalWarning, stacklevel=3)
+
+
+def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dict[str, float]]:
     r = _Reader(source)
     if not isinstance(doc, Mapping):
         raise ModelError(f"{source}: expected a mapping at the top level, got {type(doc).__name__}")
@@ -500,7 +735,8 @@ def _parse(doc: Any, source: str) -> tuple[RobotModel, dict[str, float]]:
         where = f"joints[{i}]"
         if not isinstance(jd, Mapping):
             raise r.fail(where, f"expected a mapping, got {jd!r}")
-        jknown = {"name", "type", "convention", *HAYATI_FIELDS, "hayati", "limits", "inertial", "origin", "axis", "axis_point"}
+        jknown = {"name", "type", "convention", *HAYATI_FIELDS, "hayati", "limits", "inertial", "origin", "axis", "axis_point",
+                  "mimic", "link"}
         junknown = sorted(set(jd) - jknown)
         if junknown:
             raise r.fail(where, f"unknown field(s) {', '.join(map(str, junknown))}")
@@ -532,7 +768,7 @@ def _parse(doc: Any, source: str) -> tuple[RobotModel, dict[str, float]]:
         if hayati is False and beta is not None:
             raise r.fail(where, "beta is given but hayati is false")
         scale_q = A if jtype == "revolute" else L
-        lim = r.vector(jd, "limits", where, 2)
+        lim = r.limits(jd, where)
         if not lim[0] < lim[1]:
             raise r.fail(f"{where}.limits", f"lower limit must be below upper limit, got {lim}")
         inertial = None
@@ -542,15 +778,32 @@ def _parse(doc: Any, source: str) -> tuple[RobotModel, dict[str, float]]:
                 raise r.fail(f"{where}.inertial", "expected a mapping with mass, com, inertia")
             iw = f"{where}.inertial"
             mass = r.number(idoc, "mass", iw)
-            if mass <= 0:
+            if mass <= 0 and not repair:
                 raise r.fail(f"{iw}.mass", f"must be positive, got {mass}")
             com = r.vector(idoc, "com", iw, 3, default=(0.0, 0.0, 0.0))
             inertia = r.vector(idoc, "inertia", iw, 6)
-            if np.linalg.eigvalsh(_inertia_matrix(inertia)).min() <= 0:
-                raise r.fail(f"{iw}.inertia", "inertia matrix (ixx, iyy, izz, ixy, ixz, iyz) is not positive definite")
-            inertial = Inertial(mass, tuple(c * L for c in com), tuple(v * L * L for v in inertia))  # type: ignore[arg-type]
+            problem = inertia_problem(mass, inertia)
+            fixed: tuple[float, tuple[float, ...]] | None = (mass, tuple(inertia))
+            if problem and not repair:
+                raise r.fail(f"{iw}.inertia", f"{problem} (ixx, iyy, izz, ixy, ixz, iyz); repair_inertia=True "
+                                              "makes it consistent")
+            if problem or mass <= 0:
+                fixed = repair_inertia(mass, inertia)
+                warn_repair(f"{source}: {where} ({jname}): {problem or 'mass is not positive'}; "
+                            + ("repaired" if fixed else "the link is taken as massless"))
+            if fixed is not None:
+                inertial = Inertial(fixed[0], tuple(c * L for c in com), tuple(v * L * L for v in fixed[1]))  # type: ignore[arg-type]
+        mimic = None
+        if "mimic" in jd:
+            md = jd["mimic"]
+            if not isinstance(md, Mapping) or not isinstance(md.get("joint"), str) or set(md) - {"joint", "multiplier"}:
+                raise r.fail(f"{where}.mimic", "expected {joint: LEADER, multiplier: M} (the offset is theta or d)")
+            mimic = Mimic(md["joint"], r.number(md, "multiplier", f"{where}.mimic", default=1.0))
+        link = jd.get("link", "")
+        if not isinstance(link, str):
+            raise r.fail(f"{where}.link", f"expected a link name, got {link!r}")
         joints.append(
-            Joint(
+            _joint_or_fail(source, where,
                 name=jname,
                 theta=values["theta"] * A,
                 d=values["d"] * L,
@@ -565,6 +818,8 @@ def _parse(doc: Any, source: str) -> tuple[RobotModel, dict[str, float]]:
                 origin=origin,
                 axis=axis if axis is not None else (0.0, 0.0, 1.0),
                 axis_point=axis_point if axis_point is not None else (0.0, 0.0, 0.0),
+                mimic=mimic,
+                link=link,
             )
         )
 
@@ -618,8 +873,14 @@ def _read_yaml(path: str | Path) -> tuple[Any, str]:
         raise ModelError(f"{p}: not valid YAML ({' '.join(str(e).split())})") from None
 
 
-def load_model(path: str | Path) -> RobotModel:
+def load_model(path: str | Path, *, repair_inertia: bool = False) -> RobotModel:
     """Load the design (nominal) robot of a YAML description file.
+
+    Parameters
+    ----------
+    path : str or Path
+    repair_inertia : bool
+        Make physically invalid mass properties consistent (with a warning) instead of raising.
 
     Raises
     ------
@@ -627,10 +888,10 @@ def load_model(path: str | Path) -> RobotModel:
         Naming the file and field, for any missing, malformed or non-finite entry.
     """
     doc, src = _read_yaml(path)
-    return _parse(doc, src)[0]
+    return _parse(doc, src, repair_inertia)[0]
 
 
-def load_as_built(path: str | Path) -> RobotModel:
+def load_as_built(path: str | Path, *, repair_inertia: bool = False) -> RobotModel:
     """Load the *as-built* robot of a description file: the design with its ``as_built`` values.
 
     This is the simulated truth of a study. Keep it apart from the model being calibrated.
@@ -641,7 +902,7 @@ def load_as_built(path: str | Path) -> RobotModel:
         If the file has no ``as_built`` section or is malformed.
     """
     doc, src = _read_yaml(path)
-    model, as_built = _parse(doc, src)
+    model, as_built = _parse(doc, src, repair_inertia)
     if not as_built:
         raise ModelError(f"{src}: no 'as_built' section")
     return model.with_parameters(as_built)
@@ -670,6 +931,10 @@ def model_to_dict(model: RobotModel) -> dict[str, Any]:
             jd["hayati"] = False
         if j.inertial is not None:
             jd["inertial"] = {"mass": j.inertial.mass, "com": list(j.inertial.com), "inertia": list(j.inertial.inertia)}
+        if j.mimic is not None:
+            jd["mimic"] = {"joint": j.mimic.joint, "multiplier": j.mimic.multiplier}
+        if j.link:
+            jd["link"] = j.link
         joints.append(jd)
     doc = {
         "name": model.name,

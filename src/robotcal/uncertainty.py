@@ -73,7 +73,7 @@ def accuracy_map(model: RobotModel, result: IdentificationResult, count: int = 1
     """
     if count < 1:
         raise DataError(f"accuracy map needs at least one sample, got {count}")
-    lim = model.joint_limits
+    lim = model.sampling_limits
     q = np.random.default_rng(seed).uniform(lim[:, 0], lim[:, 1], size=(count, model.n_joints))
     pos = forward_kinematics(model, q, result.parameters)[:, :3, 3]
     return AccuracyMap(q, pos, position_std(model, result, q))

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from pathlib import Path
 from typing import Any
-from xml.etree.ElementTree import Element
+from xml.etree.ElementTree import Element, SubElement, indent, tostring
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,34 +24,56 @@ from numpy.typing import NDArray
 from robotcal._formats import merge_inertials, move_inertial, parse_xml
 from robotcal.errors import ModelError
 from robotcal.kinematics import row_at_zero
-from robotcal.robot import Joint, RobotModel
+from robotcal.robot import Joint, Mimic, RobotModel, check_name, inertia_problem, repair_inertia, warn_repair
 from robotcal.transforms import matrix_to_rpy, rpy_to_matrix, xyz_rpy_to_matrix
 
 _MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
+_KNOWN_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
+
+MAX_LENGTH = 1e4
+"""Largest coordinate accepted in a URDF origin, m (10 km); larger values are refused."""
+MAX_ANGLE = 1e4
+"""Largest rpy angle accepted in a URDF origin, rad."""
+MAX_MASS = 1e6
+"""Largest mass (kg) and inertia entry (kg m^2) accepted."""
+UNLIMITED = 1e4
+"""A joint limit beyond this magnitude (rad or m) is taken as no limit at that end."""
+GRIPPER_WORDS = ("finger", "gripper", "knuckle", "jaw", "claw")
+"""Joint or link names containing one of these (any case) count as gripper joints: an automatic
+chain (no ``tip_link``) never ends in them."""
 
 
-def _floats(text: str | None, n: int, where: str, default: tuple[float, ...]) -> NDArray[np.float64]:
+def _floats(text: str | None, n: int, where: str, default: tuple[float, ...], bound: float = MAX_LENGTH) -> NDArray[np.float64]:
     if text is None:
         return np.array(default, dtype=float)
+    parts = text.split()
+    if len(parts) != n:
+        raise ModelError(f"{where}: expected {n} numbers, got {text[:80]!r}")
     try:
-        vals = np.array([float(v) for v in text.split()], dtype=float)
+        vals = np.array([float(v) for v in parts], dtype=float)
     except ValueError:
-        raise ModelError(f"{where}: expected {n} numbers, got {text!r}") from None
-    if vals.shape != (n,) or not np.all(np.isfinite(vals)):
-        raise ModelError(f"{where}: expected {n} finite numbers, got {text!r}")
+        raise ModelError(f"{where}: expected {n} numbers, got {text[:80]!r}") from None
+    if not np.all(np.isfinite(vals)):
+        raise ModelError(f"{where}: expected {n} finite numbers, got {text[:80]!r}")
+    if np.abs(vals).max(initial=0.0) > bound:
+        raise ModelError(f"{where}: {text[:80]!r} is beyond the accepted magnitude {bound:g}")
     return vals
 
 
 def _origin(el: Element | None, where: str) -> NDArray[np.float64]:
     if el is None:
         return np.eye(4)
-    xyz = _floats(el.get("xyz"), 3, f"{where} origin xyz", (0.0, 0.0, 0.0))
-    rpy = _floats(el.get("rpy"), 3, f"{where} origin rpy", (0.0, 0.0, 0.0))
+    xyz = _floats(el.get("xyz"), 3, f"{where} origin xyz", (0.0, 0.0, 0.0), MAX_LENGTH)
+    rpy = _floats(el.get("rpy"), 3, f"{where} origin rpy", (0.0, 0.0, 0.0), MAX_ANGLE)
     return xyz_rpy_to_matrix(xyz, rpy)
 
 
-def _inertial(link: Element | None, where: str) -> tuple[float, NDArray[np.float64], NDArray[np.float64]] | None:
-    """(mass, com (3,), inertia (3, 3) about the com in link axes) of a link, or None."""
+def _inertial(link: Element | None, where: str, repair: bool) -> tuple[float, NDArray[np.float64], NDArray[np.float64]] | None:
+    """(mass, com (3,), inertia (3, 3) about the com in link axes) of a link, or None.
+
+    Invalid mass properties raise, naming the link, unless ``repair`` makes them consistent
+    (with a :class:`~robotcal.errors.RobotcalWarning`).
+    """
     if link is None:
         return None
     el = link.find("inertial")
@@ -61,16 +83,145 @@ def _inertial(link: Element | None, where: str) -> tuple[float, NDArray[np.float
     m_el, i_el = el.find("mass"), el.find("inertia")
     if m_el is None or i_el is None:
         raise ModelError(f"{where}: inertial needs <mass> and <inertia>")
-    mass = float(_floats(m_el.get("value"), 1, f"{where} mass", (0.0,))[0])
+    mass = float(_floats(m_el.get("value"), 1, f"{where} mass", (0.0,), MAX_MASS)[0])
     names = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
-    vals = [float(_floats(i_el.get(k), 1, f"{where} inertia {k}", (0.0,))[0]) for k in names]
+    vals = tuple(float(_floats(i_el.get(k), 1, f"{where} inertia {k}", (0.0,), MAX_MASS)[0]) for k in names)
+    problem = inertia_problem(mass, vals)
+    if problem:
+        if not repair:
+            raise ModelError(f"{where}: physically invalid inertial: {problem}; pass repair_inertia=True to make it consistent")
+        fixed = repair_inertia(mass, vals)
+        warn_repair(f"{where}: {problem}; " + ("made consistent" if fixed else "the link is taken as massless"))
+        if fixed is None:
+            return None
+        mass, vals = fixed
     ixx, iyy, izz, ixy, ixz, iyz = vals
     I = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
     R = T[:3, :3]
     return mass, T[:3, 3], R @ I @ R.T
 
 
-def read_urdf(path: str | Path, base_link: str | None = None, tip_link: str | None = None) -> RobotModel:
+class _Tree:
+    """The links and joints of a URDF, checked: unique names, one parent per link, no cycle."""
+
+    def __init__(self, root: Element, src: str):
+        self.src = src
+        self.links: dict[str, Element] = {}
+        for el in root.findall("link"):
+            name = el.get("name")
+            check_name(name, f"{src}: link")
+            if name in self.links:
+                raise ModelError(f"{src}: link {name!r} is defined twice")
+            self.links[name] = el
+        self.joints: dict[str, Element] = {}
+        self.parent_joint: dict[str, str] = {}  # child link -> joint
+        self.children: dict[str, list[str]] = {}
+        for el in root.findall("joint"):
+            name = el.get("name")
+            check_name(name, f"{src}: joint")
+            if name in self.joints:
+                raise ModelError(f"{src}: joint {name!r} is defined twice")
+            jtype = el.get("type")
+            if jtype not in _KNOWN_TYPES:
+                raise ModelError(f"{src}: joint {name!r}: unknown type {jtype!r} ({', '.join(_KNOWN_TYPES)})")
+            ends = []
+            for tag in ("parent", "child"):
+                e = el.find(tag)
+                link = e.get("link") if e is not None else None
+                if link is None:
+                    raise ModelError(f"{src}: joint {name!r}: needs <{tag} link=...>")
+                if link not in self.links:
+                    raise ModelError(f"{src}: joint {name!r}: {tag} link {link!r} is not a <link> of the file")
+                ends.append(link)
+            parent, child = ends
+            if parent == child:
+                raise ModelError(f"{src}: joint {name!r}: link {child!r} is its own parent (a cycle)")
+            if child in self.parent_joint:
+                raise ModelError(f"{src}: link {child!r} has two parents: joints {self.parent_joint[child]!r} and {name!r}; "
+                                 "a URDF is a tree")
+            self.joints[name] = el
+            self.parent_joint[child] = name
+            self.children.setdefault(parent, []).append(child)
+        self._check_cycles()
+
+    def parent(self, link: str) -> str:
+        return self.joints[self.parent_joint[link]].find("parent").get("link")
+
+    def _check_cycles(self) -> None:
+        state: dict[str, int] = {}  # 1: on the current path, 2: leads to a root
+        for start in self.links:
+            path = []
+            n = start
+            while state.get(n) is None and n in self.parent_joint:
+                state[n] = 1
+                path.append(n)
+                n = self.parent(n)
+            if state.get(n) == 1:  # came back onto the current path
+                loop = path[path.index(n):] + [n]
+                raise ModelError(f"{self.src}: links {' -> '.join(reversed(loop))} form a cycle; a URDF is a tree")
+            for k in path:
+                state[k] = 2
+            state.setdefault(n, 2)
+
+    def below(self, base: str) -> list[str]:
+        """Every link below ``base`` (depth first), ``base`` included."""
+        out, stack = [], [base]
+        while stack:
+            n = stack.pop()
+            out.append(n)
+            stack += reversed(self.children.get(n, []))
+        return out
+
+    def path(self, base: str, tip: str) -> list[Element]:
+        """The joints from ``base`` down to ``tip``."""
+        chain, n = [], tip
+        while n != base:
+            if n not in self.parent_joint:
+                raise ModelError(f"{self.src}: tip link {tip!r} is not below base link {base!r}")
+            chain.append(self.joints[self.parent_joint[n]])
+            n = self.parent(n)
+        return chain[::-1]
+
+
+def _listing(names: list[str], limit: int = 20) -> str:
+    shown = ", ".join(names[:limit])
+    return shown + (f", ... ({len(names) - limit} more)" if len(names) > limit else "")
+
+
+def _default_tip(tree: _Tree, base: str) -> str:
+    """The tip when none is given: the only leaf below ``base``, unless the chain ends in a gripper."""
+    src = tree.src
+    below = tree.below(base)
+    leaves = [n for n in below if not tree.children.get(n)]
+    if len(leaves) != 1:
+        paths = [set(j.find("child").get("link") for j in tree.path(base, leaf)) for leaf in leaves]
+        common = set.intersection(*paths) if paths else set()
+        branch = next((n for n in reversed(below) if n in common), base) if common else base
+        raise ModelError(f"{src}: links below {base!r} end in {len(leaves)} tips ({_listing(leaves)}), branching at "
+                         f"{branch!r}; pass tip_link= to choose the chain (one of them, or {branch!r} or a link above it)")
+    leaf = leaves[0]
+    chain = [j for j in tree.path(base, leaf) if j.get("type") != "fixed"]
+
+    def gripper(j: Element) -> bool:
+        words = (j.get("name") + " " + j.find("child").get("link")).lower()
+        return j.find("mimic") is not None or any(w in words for w in GRIPPER_WORDS)
+
+    trailing = []
+    for j in reversed(chain):
+        if not gripper(j):
+            break
+        trailing.insert(0, j)
+    if trailing and len(trailing) < len(chain):
+        arm_end = trailing[0].find("parent").get("link")
+        names = ", ".join(j.get("name") for j in trailing)
+        raise ModelError(f"{src}: the only chain below {base!r} ends in gripper or mimic joint(s) {names}; pass "
+                         f"tip_link= to choose where the arm ends (tip_link={arm_end!r} for the arm alone, "
+                         f"tip_link={leaf!r} to include them)")
+    return leaf
+
+
+def read_urdf(path: str | Path, base_link: str | None = None, tip_link: str | None = None, *,
+              repair_inertia: bool = False) -> RobotModel:
     """Load the chain from ``base_link`` to ``tip_link`` of a URDF file.
 
     Parameters
@@ -79,66 +230,48 @@ def read_urdf(path: str | Path, base_link: str | None = None, tip_link: str | No
     base_link : str, optional
         Default: the root link (the one that is no joint's child).
     tip_link : str, optional
-        Default: the only leaf link below the base; required when there are several.
+        Default: the only leaf link below the base; required when there are several, or when
+        the only chain ends in gripper or mimic joints (see :data:`GRIPPER_WORDS`).
+    repair_inertia : bool
+        Make physically invalid inertials of the chain's links consistent (with a
+        :class:`~robotcal.errors.RobotcalWarning` naming the link) instead of raising.
 
     Returns
     -------
     RobotModel
         ``urdf`` joint rows; the base transform is the identity (the world frame is the base
-        link's) and the tool transform the fixed joints after the last moving joint.
+        link's) and the tool transform the fixed joints after the last moving joint. A mimic
+        joint of the chain follows its leader (``Joint.mimic``; its offset is the row's joint
+        offset); mimic joints outside the chain are ignored. ``continuous`` joints are unlimited.
 
     Raises
     ------
     ModelError
-        Naming the file and the element: unreadable XML, entities, unknown links, several
-        tips, unsupported joint types, malformed numbers.
+        Naming the file and the element: unreadable XML, entities, refused names (see
+        :data:`robotcal.robot.NAME_REFUSED`), duplicate links or joints, a link with two
+        parents, a cycle, unknown links, several tips, unsupported joint types, malformed or
+        out-of-range numbers, invalid inertias, a mimic joint whose leader is not in the chain.
     """
     p = Path(path)
     root = parse_xml(p, "URDF")
     if root.tag != "robot":
         raise ModelError(f"{p}: the root element is <{root.tag}>, not <robot>")
     src = str(p)
-    links = {el.get("name"): el for el in root.findall("link")}
-    joints: dict[str, Element] = {}
-    by_child: dict[str, Element] = {}
-    for el in root.findall("joint"):
-        name, jtype = el.get("name"), el.get("type")
-        parent, child = el.find("parent"), el.find("child")
-        if not name or parent is None or child is None:
-            raise ModelError(f"{src}: a <joint> needs a name, <parent link=...> and <child link=...>")
-        if el.find("mimic") is not None:
-            raise ModelError(f"{src}: joint {name!r}: <mimic> joints are not supported")
-        joints[name] = el
-        by_child[child.get("link")] = el
-    children: dict[str, list[str]] = {}
-    for el in joints.values():
-        children.setdefault(el.find("parent").get("link"), []).append(el.find("child").get("link"))
-    roots = [n for n in links if n not in by_child]
+    rname = root.get("name") or p.stem
+    check_name(rname, f"{src}: robot", spaces=True)
+    tree = _Tree(root, src)
+    roots = [n for n in tree.links if n not in tree.parent_joint]
     if base_link is None:
         if len(roots) != 1:
-            raise ModelError(f"{src}: {len(roots)} root links ({', '.join(roots)}); pass the base link")
+            raise ModelError(f"{src}: {len(roots)} root links ({_listing(roots)}); pass base_link=")
         base_link = roots[0]
     for label, name in (("base", base_link), ("tip", tip_link)):
-        if name is not None and name not in links:
-            raise ModelError(f"{src}: {label} link {name!r} is not in the file (links: {', '.join(links)})")
+        if name is not None and name not in tree.links:
+            raise ModelError(f"{src}: {label} link {name!r} is not in the file (links: {_listing(list(tree.links))}); "
+                             f"pass {label}_link= with one of them")
     if tip_link is None:
-        leaves, stack = [], [base_link]
-        while stack:
-            n = stack.pop()
-            kids = children.get(n, [])
-            leaves += [] if kids else [n]
-            stack += kids
-        if len(leaves) != 1:
-            raise ModelError(f"{src}: links below {base_link!r} end in {len(leaves)} tips ({', '.join(leaves)}); pass the tip link")
-        tip_link = leaves[0]
-    chain: list[Element] = []
-    n = tip_link
-    while n != base_link:
-        if n not in by_child:
-            raise ModelError(f"{src}: tip link {tip_link!r} is not below base link {base_link!r}")
-        chain.append(by_child[n])
-        n = by_child[n].find("parent").get("link")
-    chain.reverse()
+        tip_link = _default_tip(tree, base_link)
+    chain = tree.path(base_link, tip_link)
 
     rows: list[Joint] = []
     pending = np.eye(4)  # fixed transforms since the last moving joint
@@ -147,8 +280,8 @@ def read_urdf(path: str | Path, base_link: str | None = None, tip_link: str | No
         name, jtype = el.get("name"), el.get("type")
         where = f"{src}: joint {name!r}"
         T = _origin(el.find("origin"), where)
-        child = links.get(el.find("child").get("link"))
-        part = _inertial(child, f"{src}: link {el.find('child').get('link')!r}")
+        child_name = el.find("child").get("link")
+        part = _inertial(tree.links[child_name], f"{src}: link {child_name!r}", repair_inertia)
         if jtype == "fixed":
             pending = pending @ T
             if part is not None and rows:
@@ -158,28 +291,55 @@ def read_urdf(path: str | Path, base_link: str | None = None, tip_link: str | No
             raise ModelError(f"{where}: type {jtype!r} is not supported (revolute, continuous, prismatic, fixed)")
         if rows:
             rows[-1] = _with_inertial(rows[-1], body_parts)
-        axis = _floats(el.find("axis").get("xyz") if el.find("axis") is not None else None, 3, f"{where} axis", (1.0, 0.0, 0.0))
+        axis_el = el.find("axis")
+        axis = _floats(axis_el.get("xyz") if axis_el is not None else None, 3, f"{where} axis", (1.0, 0.0, 0.0), 1e6)
         if np.linalg.norm(axis) < 1e-12:
             raise ModelError(f"{where}: axis is zero")
-        lim = el.find("limit")
-        if jtype == "continuous" or lim is None:
-            limits = (-np.pi, np.pi) if _MOVING[jtype] == "revolute" else (-1.0, 1.0)
-        else:
-            lo = float(_floats(lim.get("lower"), 1, f"{where} limit lower", (0.0,))[0])
-            hi = float(_floats(lim.get("upper"), 1, f"{where} limit upper", (0.0,))[0])
-            if not lo < hi:
-                raise ModelError(f"{where}: limit lower {lo} is not below upper {hi}")
-            limits = (lo, hi)
         rows.append(Joint(name=name, theta=0.0, d=0.0, a=0.0, alpha=0.0, type=_MOVING[jtype], convention="urdf",
-                          limits=limits, origin=tuple((pending @ T).ravel()), axis=tuple(axis)))
+                          limits=_limits(el, jtype, where), origin=tuple((pending @ T).ravel()), axis=tuple(axis),
+                          link=child_name, **_mimic(el, jtype, where)))
         pending = np.eye(4)
         body_parts = [part] if part is not None else []
     if not rows:
         raise ModelError(f"{src}: no moving joint between {base_link!r} and {tip_link!r}")
     rows[-1] = _with_inertial(rows[-1], body_parts)
-    name = root.get("name") or p.stem
-    return RobotModel(name=name, joints=tuple(rows), tool=pending,
-                      description=f"URDF {p.name}, chain {base_link} -> {tip_link}")
+    in_chain = {j.name for j in rows}
+    for j in rows:
+        if j.mimic is not None and j.mimic.joint not in in_chain:
+            where = "is a fixed joint of the chain" if j.mimic.joint in {e.get("name") for e in chain} else (
+                "is in the file but not in the chain" if j.mimic.joint in tree.joints else "is not in the file")
+            raise ModelError(f"{src}: joint {j.name!r} mimics joint {j.mimic.joint!r}, which {where} "
+                             f"{base_link!r} -> {tip_link!r}; choose base_link= and tip_link= so that both are in it")
+    try:
+        return RobotModel(name=rname, joints=tuple(rows), tool=pending,
+                          description=f"URDF {p.name}, chain {base_link} -> {tip_link}")
+    except ModelError as e:
+        raise ModelError(f"{src}: {e}") from None
+
+
+def _limits(el: Element, jtype: str, where: str) -> tuple[float, float]:
+    """Joint limits: the file's; none (infinite) for continuous joints and joints without <limit>."""
+    lim = el.find("limit")
+    if jtype == "continuous" or lim is None:
+        return (-np.inf, np.inf)
+    lo = float(_floats(lim.get("lower"), 1, f"{where} limit lower", (0.0,), np.inf)[0])
+    hi = float(_floats(lim.get("upper"), 1, f"{where} limit upper", (0.0,), np.inf)[0])
+    if not lo < hi:
+        raise ModelError(f"{where}: limit lower {lo:g} is not below upper {hi:g} (absent values are 0 in URDF)")
+    return (-np.inf if lo < -UNLIMITED else lo, np.inf if hi > UNLIMITED else hi)
+
+
+def _mimic(el: Element, jtype: str, where: str) -> dict[str, Any]:
+    """``mimic=`` and the joint offset (``theta`` or ``d``) of a <mimic> element, or nothing."""
+    m = el.find("mimic")
+    if m is None:
+        return {}
+    leader = m.get("joint")
+    if not leader:
+        raise ModelError(f"{where}: <mimic> needs joint=...")
+    mult = float(_floats(m.get("multiplier"), 1, f"{where} mimic multiplier", (1.0,), 1e6)[0])
+    off = float(_floats(m.get("offset"), 1, f"{where} mimic offset", (0.0,), MAX_LENGTH)[0])
+    return {"mimic": Mimic(leader, mult), ("theta" if _MOVING[jtype] == "revolute" else "d"): off}
 
 
 def _with_inertial(j: Joint, parts: list[tuple[float, NDArray, NDArray]]) -> Joint:
@@ -212,49 +372,70 @@ def _fmt(v: Any) -> str:
     return " ".join(f"{float(x):.17g}" for x in np.atleast_1d(v))
 
 
-def _origin_xml(T: NDArray[np.float64]) -> str:
-    return f'<origin xyz="{_fmt(T[:3, 3])}" rpy="{_fmt(matrix_to_rpy(T[:3, :3]))}"/>'
+def _origin_el(parent: Element, T: NDArray[np.float64]) -> None:
+    SubElement(parent, "origin", xyz=_fmt(T[:3, 3]), rpy=_fmt(matrix_to_rpy(T[:3, :3])))
+
+
+def _unique(name: str, taken: set[str]) -> str:
+    out, k = name, 1
+    while out in taken:
+        k += 1
+        out = f"{name}_{k}"
+    taken.add(out)
+    return out
 
 
 def urdf_string(model: RobotModel) -> str:
     """The URDF document of ``model`` (any convention); its kinematics equal the model's.
 
-    Link ``link{i}`` follows joint i; a fixed joint ``tool_joint`` carries the tool frame to the
-    link ``tool``; the base transform is the first joint's parent offset from ``base_link``.
+    Built with :mod:`xml.etree.ElementTree`, so every name is escaped. Link ``link{i}``
+    follows joint i; a fixed joint ``tool_joint`` carries the tool frame to the link ``tool``;
+    the base transform is the first joint's parent offset from ``base_link``. Unlimited
+    revolute joints are ``continuous``; a mimic joint keeps its ``<mimic>`` (its offset is
+    folded into the origin). Generated joint names that a model joint already uses get a
+    ``_2`` suffix.
     """
-    out = ['<?xml version="1.0"?>', f'<robot name="{model.name}">', '  <link name="base_link"/>']
+    robot = Element("robot", name=model.name)
+    SubElement(robot, "link", name="base_link")
+    taken = set(model.joint_names) | {j.name for j in model.joints}
     prev_post, parent = np.array(model.base), "base_link"
     for i, j in enumerate(model.joints, start=1):
         pre, post, axis = _row_split(j)
-        jtype = "revolute" if j.revolute else "prismatic"
-        out.append(f'  <joint name="{j.name}" type="{jtype}">')
-        out.append(f"    <parent link=\"{parent}\"/>\n    <child link=\"link{i}\"/>")
-        out.append(f"    {_origin_xml(prev_post @ pre)}")
-        out.append(f'    <axis xyz="{_fmt(axis)}"/>')
-        out.append(f'    <limit lower="{j.limits[0]:.17g}" upper="{j.limits[1]:.17g}" effort="1000" velocity="10"/>')
-        out.append("  </joint>")
-        out.append(f'  <link name="link{i}">')
+        lo, hi = j.limits
+        jtype = ("continuous" if not j.limited else "revolute") if j.revolute else "prismatic"
+        je = SubElement(robot, "joint", name=j.name, type=jtype)
+        SubElement(je, "parent", link=parent)
+        SubElement(je, "child", link=f"link{i}")
+        _origin_el(je, prev_post @ pre)
+        SubElement(je, "axis", xyz=_fmt(axis))
+        if jtype == "continuous":
+            SubElement(je, "limit", effort="1000", velocity="10")
+        elif j.limited or j.revolute or np.isfinite(lo) or np.isfinite(hi):
+            big = 1e16  # a half-open range: read back as unlimited at that end
+            SubElement(je, "limit", lower=f"{lo if np.isfinite(lo) else -big:.17g}",
+                       upper=f"{hi if np.isfinite(hi) else big:.17g}", effort="1000", velocity="10")
+        if j.mimic is not None:
+            SubElement(je, "mimic", joint=j.mimic.joint, multiplier=f"{j.mimic.multiplier:.17g}", offset="0")
+        le = SubElement(robot, "link", name=f"link{i}")
         if j.inertial is not None:
             c = post @ np.append(np.array(j.inertial.com), 1.0)
             ixx, iyy, izz, ixy, ixz, iyz = j.inertial.inertia
-            out.append("    <inertial>")
-            out.append(f'      <origin xyz="{_fmt(c[:3])}" rpy="{_fmt(matrix_to_rpy(post[:3, :3]))}"/>')
-            out.append(f'      <mass value="{j.inertial.mass:.17g}"/>')
-            out.append(f'      <inertia ixx="{ixx:.17g}" iyy="{iyy:.17g}" izz="{izz:.17g}" ixy="{ixy:.17g}" ixz="{ixz:.17g}" iyz="{iyz:.17g}"/>')
-            out.append("    </inertial>")
-        out.append("  </link>")
+            ie = SubElement(le, "inertial")
+            SubElement(ie, "origin", xyz=_fmt(c[:3]), rpy=_fmt(matrix_to_rpy(post[:3, :3])))
+            SubElement(ie, "mass", value=f"{j.inertial.mass:.17g}")
+            SubElement(ie, "inertia", **{k: f"{v:.17g}" for k, v in zip(("ixx", "iyy", "izz", "ixy", "ixz", "iyz"),
+                                                                        (ixx, iyy, izz, ixy, ixz, iyz))})
         prev_post, parent = post, f"link{i}"
-    out.append('  <joint name="tool_joint" type="fixed">')
-    out.append(f"    <parent link=\"{parent}\"/>\n    <child link=\"tool\"/>")
-    out.append(f"    {_origin_xml(prev_post @ np.array(model.tool))}")
-    out.append("  </joint>")
-    out.append('  <link name="tool"/>')
+    te = SubElement(robot, "joint", name=_unique("tool_joint", taken), type="fixed")
+    SubElement(te, "parent", link=parent)
+    SubElement(te, "child", link="tool")
+    _origin_el(te, prev_post @ np.array(model.tool))
+    SubElement(robot, "link", name="tool")
     for k, m in enumerate(model.markers, start=2):  # further markers, fixed to the tool
-        out.append(f'  <joint name="marker{k}_joint" type="fixed">')
-        out.append(f'    <parent link="tool"/>\n    <child link="marker{k}"/>')
-        out.append(f'    <origin xyz="{_fmt(m)}" rpy="0 0 0"/>')
-        out.append("  </joint>")
-        out.append(f'  <link name="marker{k}"/>')
-    out.append("</robot>")
-    return "\n".join(out) + "\n"
-
+        me = SubElement(robot, "joint", name=_unique(f"marker{k}_joint", taken), type="fixed")
+        SubElement(me, "parent", link="tool")
+        SubElement(me, "child", link=f"marker{k}")
+        SubElement(me, "origin", xyz=_fmt(m), rpy="0 0 0")
+        SubElement(robot, "link", name=f"marker{k}")
+    indent(robot)
+    return '<?xml version="1.0"?>\n' + tostring(robot, encoding="unicode") + "\n"
