@@ -45,6 +45,10 @@ def _cmd_models(args: argparse.Namespace, out: Console) -> int:
 def _cmd_demo(args: argparse.Namespace, out: Console) -> int:
     from robotcal.demo import run_paper_demo
 
+    _robot(args, as_built=True)  # the same checks as every command: the demo needs an as-built section
+    if args.repair_inertia:
+        raise RobotcalError("the demo simulates the file's own inertias; --repair-inertia applies to poses, simulate, "
+                            "identify and validate")
     quiet = args.quiet or args.json
     kwargs = dict(noise_mm=args.noise_mm, seed=args.seed, model=args.model, parameters=args.params, n_poses=args.poses,
                   strict=args.strict)
@@ -111,9 +115,7 @@ def _cmd_poses(args: argparse.Namespace, out: Console) -> int:
     from robotcal.datafiles import write_poses
     from robotcal.design import candidate_poses, design_poses
 
-    from robotcal.loading import load_robot
-
-    model = load_robot(args.model)
+    model = _robot(args)
     with (out.status(f"designing {args.count} poses from {args.candidates} candidates") if not (args.quiet or args.json) else nullcontext()):
         pool = candidate_poses(model, args.candidates, seed=args.seed)
         plan = design_poses(model, pool, args.count, args.params, criterion=args.criterion,
@@ -155,9 +157,25 @@ def _names(text: str | None) -> list[str] | None:
 
 
 def _robot(args: argparse.Namespace, as_built: bool = False):
-    from robotcal.loading import load_robot
+    """The model of the shared robot options (``_model_options``); chain errors name the options."""
+    import re
+    import warnings
 
-    return load_robot(args.model, base_link=args.base_link, tip_link=args.tip_link, tip_site=args.tip_site, as_built=as_built)
+    from robotcal.errors import ModelError, RobotcalWarning
+    from robotcal.loading import CHAIN_OPTIONS, load_robot
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RobotcalWarning)
+        try:
+            model = load_robot(args.model, base_link=args.base_link, tip_link=args.tip_link, tip_site=args.tip_site,
+                               as_built=as_built, repair_inertia=args.repair_inertia)
+        except ModelError as e:
+            flags = re.sub(r"\b(" + "|".join(CHAIN_OPTIONS) + r")=", lambda m: CHAIN_OPTIONS[m.group(1)] + " ", str(e))
+            raise ModelError(flags.replace("--repair-inertia True", "--repair-inertia")) from None
+    for w in caught:
+        if issubclass(w.category, RobotcalWarning) and not getattr(args, "quiet", False):
+            Console(stderr=True).print(f"[yellow]warning:[/yellow] {w.message}", highlight=False)
+    return model
 
 
 def _read(args: argparse.Namespace, model):
@@ -344,6 +362,14 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
 
     rdir = Path(args.result)
     calibrated, before = load_model(rdir / "calibrated.yaml"), load_model(rdir / "frames_only.yaml")
+    if args.model is not None:  # the same robot options as identify: check that they name the calibrated chain
+        chosen = _robot(args)
+        if [j.name for j in chosen.joints] != [j.name for j in calibrated.joints]:
+            from robotcal.errors import ModelError
+
+            raise ModelError(f"--model {args.model}: its chain ({', '.join(j.name for j in chosen.joints)}) is not the "
+                             f"calibrated one in {rdir} ({', '.join(j.name for j in calibrated.joints)}); pass the same "
+                             "--base-link/--tip-link as to identify")
     args.model = str(rdir / "calibrated.yaml")
     data, report = _read(args, calibrated)
     res = {"result": str(rdir), "data": str(args.data), "count": len(data),
@@ -371,12 +397,18 @@ def _data_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--drop-invalid", action="store_true", help="drop and list invalid rows instead of failing (exit 2)")
 
 
-def _model_options(p: argparse.ArgumentParser, required: bool = True) -> None:
+def _model_options(p: argparse.ArgumentParser, required: bool = True, default: str | None = None,
+                   model_help: str = "built-in name, YAML description, URDF or MJCF (.xml)") -> None:
+    """The robot options shared by every command that takes --model (see robotcal.loading.load_robot)."""
     g = p.add_argument_group("robot")
-    g.add_argument("--model", required=required, metavar="M", help="built-in name, YAML description, URDF or MJCF (.xml)")
+    g.add_argument("--model", required=required and default is None, default=default, metavar="M",
+                   help=model_help + (" (default: %(default)s)" if default else ""))
     g.add_argument("--base-link", metavar="B", help="URDF: first link of the chain (default: the root)")
-    g.add_argument("--tip-link", metavar="T", help="URDF: last link of the chain; MJCF: tip body (default: the only leaf)")
+    g.add_argument("--tip-link", metavar="T", help="URDF: last link of the chain; MJCF: tip body (default: the only "
+                                                   "leaf, unless the chain ends in gripper or mimic joints)")
     g.add_argument("--tip-site", metavar="S", help="MJCF: site whose frame is the tool frame")
+    g.add_argument("--repair-inertia", action="store_true",
+                   help="make physically invalid link inertias consistent (with a warning naming the link) instead of failing")
 
 
 def _output_options(p: argparse.ArgumentParser, json_help: str, quiet: str = "print nothing") -> None:
@@ -397,8 +429,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--noise-mm", type=float, default=0.0, metavar="SIGMA",
                    help="measurement noise, standard deviation per position axis in mm (default: 0)")
     d.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the noise (default: 0)")
-    d.add_argument("--model", default="paper-arm", metavar="M",
-                   help="built-in model name or YAML file with an 'as_built' section (default: %(default)s)")
+    _model_options(d, default="paper-arm", model_help="built-in model name or YAML file with an 'as_built' section")
     d.add_argument("--params", default="d*", metavar="P",
                    help="parameters to identify: names or patterns such as 'd*', 'd3,alpha2' (default: %(default)s)")
     d.add_argument("--poses", type=int, default=14, metavar="N",
@@ -413,7 +444,7 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Draw random candidate configurations within the joint limits (near-singular "
                                     "ones rejected), then choose COUNT of them by greedy addition and DETMAX "
                                     "exchanges to maximise the chosen observability index.")
-    ps.add_argument("--model", required=True, metavar="M", help="built-in model name or YAML description")
+    _model_options(ps)
     ps.add_argument("--count", type=int, required=True, metavar="K", help="number of poses to choose")
     ps.add_argument("--criterion", default="O1", choices=["O1", "O2", "O3", "O4", "O5"],
                     help="observability index to maximise (default: %(default)s)")
@@ -481,6 +512,8 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Evaluate DIR/calibrated.yaml (after) and DIR/frames_only.yaml (before: nominal "
                                     "kinematics with fitted frames) on a measurement file; writes validation.json.")
     va.add_argument("--result", required=True, metavar="DIR", help="output folder of an earlier robotcal identify")
+    _model_options(va, required=False, model_help="optional: the robot given to identify, checked against the result's "
+                                                  "chain (the result's calibrated.yaml is what is evaluated)")
     _data_options(va)
     va.add_argument("--out", metavar="DIR", help="folder for validation.json (default: the result folder)")
     _output_options(va, "print validation.json on stdout", quiet="print nothing")

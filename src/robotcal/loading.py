@@ -1,4 +1,8 @@
-"""Loading a robot description from whatever the user names: built-in, YAML, URDF or MJCF."""
+"""Loading a robot description from whatever the user names: built-in, YAML, URDF or MJCF.
+
+:func:`load_robot` is the one entry point that every command uses, so a chain is chosen the
+same way everywhere (``base_link``, ``tip_link``, ``tip_site``, ``repair_inertia``).
+"""
 
 from __future__ import annotations
 
@@ -8,9 +12,13 @@ from robotcal.builtin import resolve_model_path
 from robotcal.errors import ModelError
 from robotcal.robot import RobotModel, load_as_built, load_model
 
+CHAIN_OPTIONS = {"base_link": "--base-link", "tip_link": "--tip-link", "tip_site": "--tip-site",
+                 "repair_inertia": "--repair-inertia"}
+"""The library's chain-selection parameters and the command-line options that set them."""
+
 
 def load_robot(spec: str | Path, *, base_link: str | None = None, tip_link: str | None = None,
-               tip_site: str | None = None, as_built: bool = False) -> RobotModel:
+               tip_site: str | None = None, as_built: bool = False, repair_inertia: bool = False) -> RobotModel:
     """A robot from a built-in name or a file, by its extension.
 
     Parameters
@@ -18,27 +26,42 @@ def load_robot(spec: str | Path, *, base_link: str | None = None, tip_link: str 
     spec : str or Path
         Built-in name, ``.yaml``/``.yml`` description, ``.urdf`` or MJCF ``.xml``.
     base_link, tip_link : str, optional
-        URDF: the chain's ends. MJCF: ``tip_link`` names the tip body.
+        URDF: the chain's ends (default: the root, and the only leaf). MJCF: ``tip_link`` names
+        the tip body; the chain starts at the world.
     tip_site : str, optional
         MJCF: the site whose frame is the tool frame.
     as_built : bool
         YAML and built-in only: the as-built robot of the file's ``as_built`` section.
+    repair_inertia : bool
+        Make physically invalid inertias consistent, with a
+        :class:`~robotcal.errors.RobotcalWarning` naming the link, instead of raising.
+
+    Raises
+    ------
+    ModelError
+        Naming the file and what is wrong; chain errors say which parameter to pass.
     """
     p = Path(spec)
     suffix = p.suffix.lower()
     if suffix == ".urdf":
         if as_built:
             raise ModelError(f"{p}: a URDF has no as-built section")
+        if tip_site:
+            raise ModelError(f"{p}: tip_site= applies to MJCF files; in a URDF, pass the tool link as tip_link=")
         from robotcal.urdf import read_urdf
 
-        return read_urdf(p, base_link=base_link, tip_link=tip_link)
+        return read_urdf(p, base_link=base_link, tip_link=tip_link, repair_inertia=repair_inertia)
     if suffix == ".xml":
         if as_built:
             raise ModelError(f"{p}: an MJCF file has no as-built section")
+        if base_link:
+            raise ModelError(f"{p}: base_link= applies to URDF files; an MJCF chain starts at the world body")
         from robotcal.mjcf import read_mjcf
 
-        return read_mjcf(p, tip_body=tip_link, tip_site=tip_site)
+        return read_mjcf(p, tip_body=tip_link, tip_site=tip_site, repair_inertia=repair_inertia)
     if base_link or tip_link or tip_site:
-        raise ModelError(f"{spec}: --base-link, --tip-link and --tip-site apply to URDF and MJCF files only")
+        raise ModelError(f"{spec}: base_link=, tip_link= and tip_site= apply to URDF and MJCF files only")
     path = resolve_model_path(spec)
-    return load_as_built(path) if as_built else load_model(path)
+    if as_built:
+        return load_as_built(path, repair_inertia=repair_inertia)
+    return load_model(path, repair_inertia=repair_inertia)

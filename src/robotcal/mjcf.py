@@ -16,6 +16,7 @@ precision.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 
 import mujoco
@@ -23,7 +24,7 @@ import numpy as np
 
 from robotcal._formats import merge_inertials, move_inertial, parse_xml
 from robotcal.errors import ModelError
-from robotcal.robot import Joint, RobotModel
+from robotcal.robot import Joint, Mimic, RobotModel, repair_inertia, warn_repair
 from robotcal.simulation import mjcf_xml
 
 
@@ -40,7 +41,46 @@ def _pose(pos: np.ndarray, quat: np.ndarray) -> np.ndarray:
     return T
 
 
-def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | None = None) -> RobotModel:
+MAX_LENGTH = 1e4
+"""Largest body or site coordinate accepted, m."""
+
+
+def _compile(spec: mujoco.MjSpec, p: Path, repair: bool) -> mujoco.MjModel:
+    """Compile, naming the body of an invalid inertial; ``repair`` makes such inertials consistent."""
+    for _ in range(len(spec.bodies) + 1):
+        try:
+            return spec.compile()
+        except ValueError as e:
+            msg = " ".join(str(e).split())
+            found = re.search(r"Element name '([^']*)'", msg)
+            body = spec.body(found.group(1)) if found and found.group(1) else None
+            if body is None or "inertia" not in msg and "mass" not in msg:
+                raise ModelError(f"{p}: MuJoCo cannot read it ({msg})") from None
+            what = msg.split("Element name")[0].replace("Error:", "").strip().rstrip(";, ")
+            if not repair:
+                raise ModelError(f"{p}: body {body.name!r}: physically invalid inertial ({what}); pass "
+                                 "repair_inertia=True to make it consistent") from None
+            full = np.array(body.fullinertia, dtype=float)
+            six = full if np.all(np.isfinite(full)) else np.r_[np.array(body.inertia, dtype=float), 0.0, 0.0, 0.0]
+            fixed = repair_inertia(float(body.mass), six)
+            warn_repair(f"{p}: body {body.name!r}: {what}; " + ("made consistent" if fixed else "taken as massless"))
+            body.mass, body.fullinertia = (fixed[0], fixed[1]) if fixed else (0.0, [1e-9, 1e-9, 1e-9, 0.0, 0.0, 0.0])
+    raise ModelError(f"{p}: MuJoCo cannot compile it after repairing the inertials")
+
+
+def _mimics(m: mujoco.MjModel, p: Path) -> dict[int, tuple[int, float, float, bool]]:
+    """Active joint equalities ``q1 - ref1 = c0 + c1 (q2 - ref2)``: follower -> (leader or -1, c1, c0, non-linear)."""
+    out = {}
+    for e in range(m.neq):
+        if m.eq_type[e] != mujoco.mjtEq.mjEQ_JOINT or not m.eq_active0[e]:
+            continue
+        c = m.eq_data[e][:5]
+        out[int(m.eq_obj1id[e])] = (int(m.eq_obj2id[e]), float(c[1]), float(c[0]), bool(np.any(c[2:] != 0)))
+    return out
+
+
+def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | None = None, *,
+              repair_inertia: bool = False) -> RobotModel:
     """Load the chain from the world to ``tip_body`` of an MJCF file.
 
     Parameters
@@ -50,12 +90,23 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
         Default: the site's body when ``tip_site`` is given, else the only leaf body.
     tip_site : str, optional
         Site whose frame becomes the tool frame.
+    repair_inertia : bool
+        Make physically invalid inertials consistent (with a warning naming the body) instead
+        of raising.
+
+    Returns
+    -------
+    RobotModel
+        Joints without a range are unlimited. A joint of the chain coupled to another by an
+        active linear ``<equality><joint>`` is a mimic joint (multiplier ``polycoef[1]``);
+        couplings outside the chain are ignored.
 
     Raises
     ------
     ModelError
         Unsafe or invalid XML, unknown names, several leaves, a body with several joints or a
-        ball or free joint.
+        ball or free joint, an invalid inertial, a coupling to a joint outside the chain or a
+        non-linear one, coordinates beyond :data:`MAX_LENGTH`.
     """
     p = Path(path)
     parse_xml(p, "MJCF")  # refuse unsafe XML before MuJoCo reads it
@@ -67,28 +118,29 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
         for m in list(spec.meshes):
             spec.delete(m)
         spec.compiler.boundmass, spec.compiler.boundinertia = 1e-6, 1e-9  # bodies that lost their mesh
-        m = spec.compile()
     except ValueError as e:
         raise ModelError(f"{p}: MuJoCo cannot read it ({' '.join(str(e).split())})") from None
+    m = _compile(spec, p, repair_inertia)
     name_of = lambda obj, i: mujoco.mj_id2name(m, obj, i)  # noqa: E731
     site = -1
     if tip_site is not None:
         site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, tip_site)
         if site < 0:
-            raise ModelError(f"{p}: no site {tip_site!r}")
+            raise ModelError(f"{p}: no site {tip_site!r}; pass tip_site= with one of the file's sites")
         if tip_body is None:
             tip_body = name_of(mujoco.mjtObj.mjOBJ_BODY, int(m.site_bodyid[site]))
     if tip_body is None:
         parents = set(m.body_parentid[1:].tolist())
         leaves = [b for b in range(1, m.nbody) if b not in parents]
         if len(leaves) != 1:
-            names = ", ".join(name_of(mujoco.mjtObj.mjOBJ_BODY, b) or f"#{b}" for b in leaves)
-            raise ModelError(f"{p}: the body tree ends in {len(leaves)} leaves ({names}); pass the tip body")
+            names = ", ".join(name_of(mujoco.mjtObj.mjOBJ_BODY, b) or f"#{b}" for b in leaves[:20])
+            raise ModelError(f"{p}: the body tree ends in {len(leaves)} leaves ({names}); pass tip_link= (the tip "
+                             "body) or tip_site=")
         tip = leaves[0]
     else:
         tip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, tip_body)
         if tip < 0:
-            raise ModelError(f"{p}: no body {tip_body!r}")
+            raise ModelError(f"{p}: no body {tip_body!r}; pass tip_link= with a body of the file")
     if site >= 0 and int(m.site_bodyid[site]) != tip:
         raise ModelError(f"{p}: site {tip_site!r} is not on body {tip_body!r}")
     path_bodies = []
@@ -98,16 +150,20 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
         b = int(m.body_parentid[b])
     path_bodies.reverse()
 
+    couplings = _mimics(m, p)
     rows: list[Joint] = []
     parts: list = []
     pending = np.eye(4)
+    in_chain: dict[int, str] = {}
     for b in path_bodies:
+        bname = name_of(mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}"
+        if np.abs(m.body_pos[b]).max() > MAX_LENGTH:
+            raise ModelError(f"{p}: body {bname!r}: position {m.body_pos[b].tolist()} is beyond {MAX_LENGTH:g} m")
         T = _pose(m.body_pos[b], m.body_quat[b])
         R = np.zeros(9)
         mujoco.mju_quat2Mat(R, m.body_iquat[b])
         R = R.reshape(3, 3)
         part = (float(m.body_mass[b]), m.body_ipos[b].copy(), R @ np.diag(m.body_inertia[b]) @ R.T)
-        bname = name_of(mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}"
         nj = int(m.body_jntnum[b])
         if nj == 0:
             pending = pending @ T
@@ -124,20 +180,45 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
             rows[-1] = _with(rows[-1], parts)
         revolute = jtype == mujoco.mjtJoint.mjJNT_HINGE
         ref = float(m.qpos0[m.jnt_qposadr[jid]])
-        limits = tuple(m.jnt_range[jid]) if m.jnt_limited[jid] else ((-np.pi, np.pi) if revolute else (-1.0, 1.0))
-        rows.append(Joint(
-            name=name_of(mujoco.mjtObj.mjOBJ_JOINT, jid) or f"joint{len(rows) + 1}",
-            theta=-ref if revolute else 0.0, d=0.0 if revolute else -ref, a=0.0, alpha=0.0,
-            type="revolute" if revolute else "prismatic", convention="urdf", limits=limits,
-            origin=tuple((pending @ T).ravel()), axis=tuple(m.jnt_axis[jid]), axis_point=tuple(m.jnt_pos[jid]),
-        ))
+        offset = -ref
+        jname = name_of(mujoco.mjtObj.mjOBJ_JOINT, jid) or f"joint{len(rows) + 1}"
+        mimic = None
+        if jid in couplings:
+            leader, c1, c0, nonlinear = couplings[jid]
+            lname = name_of(mujoco.mjtObj.mjOBJ_JOINT, leader) if leader >= 0 else None
+            if leader < 0 or nonlinear:
+                raise ModelError(f"{p}: joint {jname!r} is held by a {'constant' if leader < 0 else 'non-linear'} "
+                                 "joint equality; only linear couplings to another joint (mimic) are supported")
+            lref = float(m.qpos0[m.jnt_qposadr[leader]])
+            mimic = Mimic(lname or f"#{leader}", c1)
+            offset = c0 - c1 * lref  # row angle q1 - ref1 = c0 + c1 (q2 - ref2), with q2 the leader's value
+        in_chain[jid] = jname
+        limits = tuple(m.jnt_range[jid]) if m.jnt_limited[jid] else (-np.inf, np.inf)
+        try:
+            rows.append(Joint(
+                name=jname, theta=offset if revolute else 0.0, d=0.0 if revolute else offset, a=0.0, alpha=0.0,
+                type="revolute" if revolute else "prismatic", convention="urdf", limits=limits,
+                origin=tuple((pending @ T).ravel()), axis=tuple(m.jnt_axis[jid]), axis_point=tuple(m.jnt_pos[jid]),
+                mimic=mimic, link=bname if name_of(mujoco.mjtObj.mjOBJ_BODY, b) else "",
+            ))
+        except ModelError as e:
+            raise ModelError(f"{p}: body {bname!r}: {e}") from None
         pending = np.eye(4)
         parts = [part]
     if not rows:
         raise ModelError(f"{p}: no hinge or slide joint between the world and the tip body")
+    for j in rows:
+        if j.mimic is not None and j.mimic.joint not in in_chain.values():
+            raise ModelError(f"{p}: joint {j.name!r} mimics joint {j.mimic.joint!r}, which is not in the chain to "
+                             f"{name_of(mujoco.mjtObj.mjOBJ_BODY, tip) or 'the tip'}; choose tip_link= so that both are in it")
     rows[-1] = _with(rows[-1], parts)
     tool = pending @ (_pose(m.site_pos[site], m.site_quat[site]) if site >= 0 else np.eye(4))
-    return RobotModel(name=spec.modelname or p.stem, joints=tuple(rows), tool=tool, description=f"MJCF {p.name}")
+    if np.abs(tool[:3, 3]).max() > MAX_LENGTH:
+        raise ModelError(f"{p}: the tool frame is beyond {MAX_LENGTH:g} m")
+    try:
+        return RobotModel(name=spec.modelname or p.stem, joints=tuple(rows), tool=tool, description=f"MJCF {p.name}")
+    except ModelError as e:
+        raise ModelError(f"{p}: {e}") from None
 
 
 def _with(j: Joint, parts: list) -> Joint:

@@ -148,11 +148,13 @@ def mjcf_xml(model: RobotModel, *, timestep: float = 1e-3, servo: ServoSettings 
         else:  # the joint moves about/along z of the previous frame, seen from this body
             axis, jpos = R0.T @ np.array([0.0, 0.0, 1.0]), -R0.T @ p0
         jtype = "hinge" if j.revolute else "slide"
+        limited = j.limited and j.mimic is None  # a mimic follower's range is its leader's business
         lines += [
             f'{ind}<body name="link{i}" pos="{_num(p0)}" quat="{_num(_quat(R0))}">',
             f'{ind}  <inertial pos="{_num(inertial.com)}" mass="{_num(inertial.mass)}" fullinertia="{_num(inertial.inertia)}"/>',
-            f'{ind}  <joint name={q(j.name)} type="{jtype}" axis="{_num(axis)}" pos="{_num(jpos)}" '
-            f'range="{_num(j.limits)}" limited="true" armature="{_num(servo.armature)}"/>',
+            f'{ind}  <joint name={q(j.name)} type="{jtype}" axis="{_num(axis)}" pos="{_num(jpos)}" ' +
+            (f'range="{_num(j.limits)}" limited="true" ' if limited else 'limited="false" ') +
+            f'armature="{_num(servo.armature)}"/>',
         ]
         start = -R0.T @ p0  # a thin visual capsule from the parent's origin (no mass, no contact)
         if np.linalg.norm(start) > 1e-6:
@@ -167,8 +169,13 @@ def mjcf_xml(model: RobotModel, *, timestep: float = 1e-3, servo: ServoSettings 
         lines.append("  " * d + "</body>")
     lines += ["  </worldbody>", "  <actuator>"]
     lines += [f'    <position name={q("servo_" + j.name)} joint={q(j.name)} kp="{_num(servo.kp)}" dampratio="{_num(servo.dampratio)}"/>'
-              for j in model.joints]
-    lines += ["  </actuator>", "</mujoco>"]
+              for j in model.independent_joints]
+    lines += ["  </actuator>"]
+    mimics = [j for j in model.joints if j.mimic is not None]  # follower = multiplier * leader (offset in the body)
+    if mimics:
+        lines += ["  <equality>"] + [f'    <joint joint1={q(j.name)} joint2={q(j.mimic.joint)} polycoef="0 {_num(j.mimic.multiplier)} 0 0 0"/>'
+                                     for j in mimics] + ["  </equality>"]
+    lines += ["</mujoco>"]
     return "\n".join(lines) + "\n"
 
 
@@ -179,6 +186,20 @@ def build_spec(model: RobotModel, *, timestep: float = 1e-3, servo: ServoSetting
     site ``tool`` sits at the tool frame.
     """
     return mujoco.MjSpec.from_string(mjcf_xml(model, timestep=timestep, servo=servo, gravity=gravity))
+
+
+def _our_names(model: RobotModel, message: str) -> str:
+    """MuJoCo's message with its body names ``link{i}`` replaced by the model's joint and link names."""
+    import re
+
+    def name(mt: re.Match) -> str:
+        i = int(mt.group(1))
+        if not 1 <= i <= len(model.joints):
+            return mt.group(0)
+        j = model.joints[i - 1]
+        return f"link {j.link!r} (moved by joint {j.name!r})" if j.link else f"the link of joint {j.name!r}"
+
+    return re.sub(r"'link(\d+)'", name, " ".join(message.split()))
 
 
 class Simulator:
@@ -202,10 +223,18 @@ class Simulator:
         try:
             self.mj_model = build_spec(model, timestep=timestep, servo=servo).compile()
         except ValueError as e:  # MuJoCo reports compile problems as ValueError
-            raise SimulationError(f"cannot build MuJoCo model of {model.name!r}: {e}") from None
+            raise SimulationError(f"cannot build MuJoCo model of {model.name!r}: {_our_names(model, str(e))}") from None
         self.mj_data = mujoco.MjData(self.mj_model)
+        self._ind = np.array([i for i, j in enumerate(model.joints) if j.mimic is None])  # qpos of q's columns
+        self._mimic = len(self._ind) < len(model.joints)
         self._site = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_SITE, "tool")
-        self._bodies = [mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_BODY, f"link{i}") for i in range(1, model.n_joints + 1)]
+        self._bodies = [mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_BODY, f"link{i}") for i in range(1, len(model.joints) + 1)]
+
+    def _qpos(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Every joint's qpos (mimic followers included) from independent values ``q`` (n,)."""
+        from robotcal.kinematics import joint_values
+
+        return joint_values(self.robot, q) if self._mimic else q
 
     @property
     def timestep(self) -> float:
@@ -227,11 +256,11 @@ class Simulator:
         """
         q = np.atleast_2d(np.asarray(q, dtype=float))
         m, d = self.mj_model, self.mj_data
-        N, n = q.shape
+        N, n = q.shape[0], len(self._bodies)
         tool = np.tile(np.eye(4), (N, 1, 1))
         links = np.tile(np.eye(4), (N, n, 1, 1))
         for k in range(N):  # MuJoCo evaluates one state at a time
-            d.qpos[:] = q[k]
+            d.qpos[:] = self._qpos(q[k])
             mujoco.mj_kinematics(m, d)
             tool[k, :3, :3] = d.site_xmat[self._site].reshape(3, 3)
             tool[k, :3, 3] = d.site_xpos[self._site]
@@ -242,13 +271,20 @@ class Simulator:
     def _reset(self, q0: NDArray[np.float64]) -> None:
         m, d = self.mj_model, self.mj_data
         mujoco.mj_resetData(m, d)
-        d.qpos[:] = q0
+        d.qpos[:] = self._qpos(q0)
         d.qvel[:] = 0.0
         d.ctrl[:] = q0
         mujoco.mj_forward(m, d)
 
     def _sample(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         m, d = self.mj_model, self.mj_data
+        if self._mimic:  # record the state with the followers exactly on their mimic law (the equality is soft)
+            qpos = d.qpos.copy()
+            d.qpos[:] = self._qpos(qpos[self._ind])
+            mujoco.mj_kinematics(m, d)
+            out = d.qpos[self._ind].copy(), d.site_xpos[self._site].copy(), d.site_xmat[self._site].reshape(3, 3).copy()
+            d.qpos[:] = qpos
+            return out
         mujoco.mj_kinematics(m, d)  # positions of the current qpos, not of the previous step
         return d.qpos.copy(), d.site_xpos[self._site].copy(), d.site_xmat[self._site].reshape(3, 3).copy()
 
