@@ -173,7 +173,7 @@ def mjcf_xml(model: RobotModel, *, timestep: float = 1e-3, servo: ServoSettings 
     lines += ["  </actuator>"]
     mimics = [j for j in model.joints if j.mimic is not None]  # follower = multiplier * leader (offset in the body)
     if mimics:
-        lines += ["  <equality>"] + [f'    <joint joint1={q(j.name)} joint2={q(j.mimic.joint)} polycoef="0 {_num(j.mimic.multiplier)} 0 0 0"/>'
+        lines += ["  <equality>"] + [f'    <joint joint1={q(j.name)} joint2={q(j.mimic.joint)} polycoef="0 {_num(j.mimic.multiplier)} 0 0 0" solref="0.002 1" solimp="0.99 0.999 0.001"/>'
                                      for j in mimics] + ["  </equality>"]
     lines += ["</mujoco>"]
     return "\n".join(lines) + "\n"

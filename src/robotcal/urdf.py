@@ -295,9 +295,10 @@ def read_urdf(path: str | Path, base_link: str | None = None, tip_link: str | No
         axis = _floats(axis_el.get("xyz") if axis_el is not None else None, 3, f"{where} axis", (1.0, 0.0, 0.0), 1e6)
         if np.linalg.norm(axis) < 1e-12:
             raise ModelError(f"{where}: axis is zero")
-        rows.append(Joint(name=name, theta=0.0, d=0.0, a=0.0, alpha=0.0, type=_MOVING[jtype], convention="urdf",
+        fields = {"theta": 0.0, "d": 0.0, **_mimic(el, jtype, where)}
+        rows.append(Joint(name=name, a=0.0, alpha=0.0, type=_MOVING[jtype], convention="urdf",
                           limits=_limits(el, jtype, where), origin=tuple((pending @ T).ravel()), axis=tuple(axis),
-                          link=child_name, **_mimic(el, jtype, where)))
+                          link=child_name, **fields))
         pending = np.eye(4)
         body_parts = [part] if part is not None else []
     if not rows:
