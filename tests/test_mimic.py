@@ -36,7 +36,7 @@ ARM = f"""<?xml version="1.0"?>
   <joint name="j3" type="revolute"><parent link="l2"/><child link="l3"/><origin xyz="0.3 0 0" rpy="0 0.1 0"/><axis xyz="0 1 0"/>
     <limit lower="-2" upper="2" effort="1" velocity="1"/><mimic joint="j2" multiplier="-0.5" offset="0.2"/></joint>
   <joint name="j4" type="continuous"><parent link="l3"/><child link="l4"/><origin xyz="0.3 0 0"/><axis xyz="1 0 0"/></joint>
-  <joint name="flange" type="fixed"><parent link="l4"/><child link="tool0"/><origin xyz="0.05 0.02 0.1"/></joint>
+  <joint name="flange" type="fixed"><parent link="l4"/><child link="tool0"/><origin xyz="0.05 0.25 0.15"/></joint>
   <joint name="finger_l_joint" type="prismatic"><parent link="tool0"/><child link="finger_l"/><axis xyz="0 1 0"/>
     <limit lower="0" upper="0.04" effort="1" velocity="1"/></joint>
   <joint name="finger_r_joint" type="prismatic"><parent link="tool0"/><child link="finger_r"/><axis xyz="0 -1 0"/>
@@ -71,7 +71,7 @@ def test_finger_mimic_outside_the_chain_is_ignored_and_the_follower_is_no_column
         q3 = -0.5 * qk[1] + 0.2
         E = (xyz_rpy_to_matrix([0, 0, 0.3], [0, 0, 0]) @ _rot([0, 0, 1], qk[0]) @ xyz_rpy_to_matrix([0, 0, 0.2], [0, 0, 0])
              @ _rot([0, 1, 0], qk[1]) @ xyz_rpy_to_matrix([0.3, 0, 0], [0, 0.1, 0]) @ _rot([0, 1, 0], q3)
-             @ xyz_rpy_to_matrix([0.3, 0, 0], [0, 0, 0]) @ _rot([1, 0, 0], qk[2]) @ xyz_rpy_to_matrix([0.05, 0.02, 0.1], [0, 0, 0]))
+             @ xyz_rpy_to_matrix([0.3, 0, 0], [0, 0, 0]) @ _rot([1, 0, 0], qk[2]) @ xyz_rpy_to_matrix([0.05, 0.25, 0.15], [0, 0, 0]))
         np.testing.assert_allclose(T, E, atol=1e-12)
     np.testing.assert_allclose(joint_values(model, q)[:, 2], -0.5 * q[:, 1])  # the offset is applied by the row
     assert link_frames(model, q).shape == (2, 4, 4, 4)

@@ -64,7 +64,12 @@ def _compile(spec: mujoco.MjSpec, p: Path, repair: bool) -> mujoco.MjModel:
             six = full if np.all(np.isfinite(full)) else np.r_[np.array(body.inertia, dtype=float), 0.0, 0.0, 0.0]
             fixed = repair_inertia(float(body.mass), six)
             warn_repair(f"{p}: body {body.name!r}: {what}; " + ("made consistent" if fixed else "taken as massless"))
-            body.mass, body.fullinertia = (fixed[0], fixed[1]) if fixed else (0.0, [1e-9, 1e-9, 1e-9, 0.0, 0.0, 0.0])
+            six = fixed[1] if fixed else (1e-9, 1e-9, 1e-9, 0.0, 0.0, 0.0)
+            body.mass = fixed[0] if fixed else 0.0
+            if np.all(np.isfinite(full)):
+                body.fullinertia = list(six)
+            else:  # a diagonal inertia stays diagonal: raising two moments keeps the principal axes
+                body.inertia = list(six[:3])
     raise ModelError(f"{p}: MuJoCo cannot compile it after repairing the inertials")
 
 

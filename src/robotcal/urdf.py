@@ -14,6 +14,7 @@ identification reduces them to their identifiable base set.
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 from xml.etree.ElementTree import Element, SubElement, indent, tostring
@@ -43,16 +44,20 @@ GRIPPER_WORDS = ("finger", "gripper", "knuckle", "jaw", "claw")
 chain (no ``tip_link``) never ends in them."""
 
 
+_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+
+
 def _floats(text: str | None, n: int, where: str, default: tuple[float, ...], bound: float = MAX_LENGTH) -> NDArray[np.float64]:
     if text is None:
         return np.array(default, dtype=float)
     parts = text.split()
     if len(parts) != n:
         raise ModelError(f"{where}: expected {n} numbers, got {text[:80]!r}")
-    try:
-        vals = np.array([float(v) for v in parts], dtype=float)
-    except ValueError:
-        raise ModelError(f"{where}: expected {n} numbers, got {text[:80]!r}") from None
+    if not all(_NUMBER.fullmatch(v) for v in parts):  # plain ASCII decimals only: no 1_0, no other digits
+        if all(_NUMBER.fullmatch(v) or v.lower().lstrip("+-") in ("nan", "inf", "infinity") for v in parts):
+            raise ModelError(f"{where}: expected {n} finite numbers, got {text[:80]!r}")
+        raise ModelError(f"{where}: expected {n} numbers, got {text[:80]!r}")
+    vals = np.array([float(v) for v in parts], dtype=float)
     if not np.all(np.isfinite(vals)):
         raise ModelError(f"{where}: expected {n} finite numbers, got {text[:80]!r}")
     if np.abs(vals).max(initial=0.0) > bound:
