@@ -18,7 +18,10 @@ rate ``u``; a translation gives :math:`\partial p/\partial\phi = u` and no rotat
 columns per parameter gives the parameter Jacobian; per joint, the joint Jacobian.
 
 All functions take joint arrays ``q`` of shape (N, n) (rad for revolute, m for prismatic joints)
-and loop over the chain's motions, never over poses. A 1-D ``q`` of shape (n,) is one pose and
+and loop over the chain's motions, never over poses. The n columns are the independent joints
+(``model.joint_names``): a mimic follower's value is expanded inside, ``multiplier * q_leader``
+(:func:`joint_values`), so its motion column counts in its leader's joint Jacobian column
+(times the multiplier) and, times ``q_leader``, in the column of its ``mimic{i}`` parameter. A 1-D ``q`` of shape (n,) is one pose and
 returns results without the leading N axis.
 """
 

@@ -13,7 +13,8 @@ Every model exposes one flat vector of kinematic parameters, in SI units (m, rad
     base_x, base_y, base_z, base_rx, base_ry, base_rz,
     tool_x, tool_y, tool_z, tool_rx, tool_ry, tool_rz
 
-Per joint, ``theta`` is the joint-angle offset of a revolute joint (``theta_i = q_i + theta``)
+A mimic joint's row also holds ``mimic{i}``, its multiplier (see :class:`Mimic`). Per joint,
+``theta`` is the joint-angle offset of a revolute joint (``theta_i = q_i + theta``)
 and ``d`` the offset of a prismatic one (``d_i = q_i + d``). Parameters are named by the row of
 the table they sit in: with the modified (Craig) convention row ``i`` holds
 ``alpha_{i-1}, a_{i-1}, theta_i, d_i``, so ``alpha2`` is Craig's alpha_1. The base and tool

@@ -246,12 +246,13 @@ class Simulator:
         Parameters
         ----------
         q : array_like, shape (N, n)
+            Independent joint values; mimic followers are set from their leaders.
 
         Returns
         -------
         tool : ndarray, shape (N, 4, 4)
             World frame of the tool site.
-        links : ndarray, shape (N, n, 4, 4)
+        links : ndarray, shape (N, len(model.joints), 4, 4)
             World frames of the link bodies.
         """
         q = np.atleast_2d(np.asarray(q, dtype=float))
