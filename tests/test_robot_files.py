@@ -154,10 +154,18 @@ def test_invalid_mjcf_inertia_names_the_body(tmp_path, capsys):
     with pytest.warns(RobotcalWarning, match="body 'upper_arm'"):
         m = read_mjcf(p, tip_site="s", repair_inertia=True)
     assert sum(m.joints[0].inertial.inertia[:2]) >= m.joints[0].inertial.inertia[2]
-    assert main(["poses", "--model", str(p), "--tip-site", "s", "--repair-inertia", "--count", "2", "--candidates", "20",
-                 "--out", str(tmp_path / "q.csv"), "--quiet"]) in (0, 2)
-    assert "--repair-inertia" in (main(["poses", "--model", str(p), "--tip-site", "s", "--count", "2",
-                                        "--out", str(tmp_path / "q.csv")]) == 2 and capsys.readouterr().err)
+    capsys.readouterr()
+    assert main(["poses", "--model", str(p), "--tip-site", "s", "--count", "2", "--out", str(tmp_path / "q.csv")]) == 2
+    err = capsys.readouterr().err
+    assert "body 'upper_arm': physically invalid inertial" in err and "pass --repair-inertia to make it" in err
+    main(["poses", "--model", str(p), "--tip-site", "s", "--repair-inertia", "--count", "2", "--candidates", "20",
+          "--out", str(tmp_path / "q.csv")])
+    assert "warning: " in capsys.readouterr().err.replace("\n", " ") and "upper_arm" in err
+
+
+def test_chain_errors_from_the_cli_name_the_options(capsys, tmp_path):
+    assert main(["demo", "--tip-link", "x", "--out", str(tmp_path / "d")]) == 2
+    assert "--base-link, --tip-link and --tip-site apply to URDF and MJCF files only" in capsys.readouterr().err
 
 
 def test_simulator_errors_name_the_link_not_mujocos_body():

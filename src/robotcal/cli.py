@@ -170,7 +170,7 @@ def _robot(args: argparse.Namespace, as_built: bool = False):
             model = load_robot(args.model, base_link=args.base_link, tip_link=args.tip_link, tip_site=args.tip_site,
                                as_built=as_built, repair_inertia=args.repair_inertia)
         except ModelError as e:
-            flags = re.sub(r"\b(" + "|".join(CHAIN_OPTIONS) + r")=", lambda m: CHAIN_OPTIONS[m.group(1)] + " ", str(e))
+            flags = re.sub(r"\b(" + "|".join(CHAIN_OPTIONS) + r")\b=?", lambda m: CHAIN_OPTIONS[m.group(1)] + " " * m.group(0).endswith("="), str(e))
             raise ModelError(flags.replace("--repair-inertia True", "--repair-inertia")) from None
     for w in caught:
         if issubclass(w.category, RobotcalWarning) and not getattr(args, "quiet", False):
