@@ -239,6 +239,8 @@ def test_awkward_names_survive_every_export(tmp_path):
     save_model(model, tmp_path / "a.yaml")
     urdf_joints = [j.get("name") for j in ET.parse(tmp_path / "a.urdf").getroot().iter("joint")]
     assert urdf_joints[:6] == AWKWARD and ET.parse(tmp_path / "a.urdf").getroot().attrib == {"name": model.name}
+    mjcf = ET.parse(tmp_path / "a.xml").getroot()
+    assert [j.get("name") for j in mjcf.iter("joint")] == AWKWARD and mjcf.attrib == {"model": model.name}
     q = rng.uniform(-1, 1, (200, 6)) * np.array([1, 1, 0.4, 1, 1, 1])
     for back in (read_urdf(tmp_path / "a.urdf", tip_link="tool"), read_mjcf(tmp_path / "a.xml", tip_site="tool"),
                  load_model(tmp_path / "a.yaml")):

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from typing import Any
-from xml.sax.saxutils import quoteattr
+import xml.etree.ElementTree as ET
 
 import mujoco
 import numpy as np
@@ -111,7 +111,8 @@ def mjcf_xml(model: RobotModel, *, timestep: float = 1e-3, servo: ServoSettings 
     """MJCF document of ``model``: bodies in the link frames, joints, servos and a tool site.
 
     Numbers are written in full precision, so the document's kinematics are the model's to
-    machine precision. :func:`build_spec` parses exactly this text, so the simulator and an
+    machine precision. The document is built with :mod:`xml.etree.ElementTree`, which escapes
+    every name. :func:`build_spec` parses exactly this text, so the simulator and an
     exported file cannot differ.
 
     Parameters
@@ -125,21 +126,16 @@ def mjcf_xml(model: RobotModel, *, timestep: float = 1e-3, servo: ServoSettings 
     gravity : bool
         Gravity -9.81 m/s^2 along the world z axis when True.
     """
-    q = quoteattr
-    lines = [
-        f"<mujoco model={q(model.name)}>",
-        '  <compiler angle="radian" autolimits="false"/>',
-        f'  <option timestep="{_num(timestep)}" integrator="implicitfast" gravity="0 0 {-9.81 if gravity else 0.0!r}">',
-        '    <flag contact="disable"/>',
-        "  </option>",
-        "  <worldbody>",
-        f'    <body name="base" pos="{_num(model.base[:3, 3])}" quat="{_num(_quat(model.base[:3, :3]))}">',
-    ]
-    depth = 3
+    root = ET.Element("mujoco", model=model.name)  # ElementTree escapes every name
+    ET.SubElement(root, "compiler", angle="radian", autolimits="false")
+    opt = ET.SubElement(root, "option", timestep=_num(timestep), integrator="implicitfast",
+                        gravity=f"0 0 {-9.81 if gravity else 0.0!r}")
+    ET.SubElement(opt, "flag", contact="disable")
+    body = ET.SubElement(ET.SubElement(root, "worldbody"), "body", name="base", pos=_num(model.base[:3, 3]),
+                         quat=_num(_quat(model.base[:3, :3])))
     for i, j in enumerate(model.joints, start=1):
         A0 = row_at_zero(j)
         R0, p0 = A0[:3, :3], A0[:3, 3]
-        ind = "  " * depth
         inertial = j.inertial or _DEFAULT_INERTIAL
         if j.convention == "urdf":
             axis, jpos = np.array(j.axis), np.array(j.axis_point)
@@ -147,36 +143,31 @@ def mjcf_xml(model: RobotModel, *, timestep: float = 1e-3, servo: ServoSettings 
             axis, jpos = np.array([0.0, 0.0, 1.0]), np.zeros(3)
         else:  # the joint moves about/along z of the previous frame, seen from this body
             axis, jpos = R0.T @ np.array([0.0, 0.0, 1.0]), -R0.T @ p0
-        jtype = "hinge" if j.revolute else "slide"
+        body = ET.SubElement(body, "body", name=f"link{i}", pos=_num(p0), quat=_num(_quat(R0)))
+        ET.SubElement(body, "inertial", pos=_num(inertial.com), mass=_num(inertial.mass), fullinertia=_num(inertial.inertia))
         limited = j.limited and j.mimic is None  # a mimic follower's range is its leader's business
-        lines += [
-            f'{ind}<body name="link{i}" pos="{_num(p0)}" quat="{_num(_quat(R0))}">',
-            f'{ind}  <inertial pos="{_num(inertial.com)}" mass="{_num(inertial.mass)}" fullinertia="{_num(inertial.inertia)}"/>',
-            f'{ind}  <joint name={q(j.name)} type="{jtype}" axis="{_num(axis)}" pos="{_num(jpos)}" ' +
-            (f'range="{_num(j.limits)}" limited="true" ' if limited else 'limited="false" ') +
-            f'armature="{_num(servo.armature)}"/>',
-        ]
+        rng = {"range": _num(j.limits), "limited": "true"} if limited else {"limited": "false"}
+        ET.SubElement(body, "joint", name=j.name, type="hinge" if j.revolute else "slide", axis=_num(axis), pos=_num(jpos),
+                      **rng, armature=_num(servo.armature))
         start = -R0.T @ p0  # a thin visual capsule from the parent's origin (no mass, no contact)
         if np.linalg.norm(start) > 1e-6:
-            lines.append(f'{ind}  <geom type="capsule" fromto="{_num(start)} 0 0 0" size="0.02" contype="0" '
-                         'conaffinity="0" mass="0" rgba="0.6 0.6 0.7 1"/>')
-        depth += 1
-    ind = "  " * depth
-    lines.append(f'{ind}<site name="tool" pos="{_num(model.tool[:3, 3])}" quat="{_num(_quat(model.tool[:3, :3]))}" size="0.01"/>')
+            ET.SubElement(body, "geom", type="capsule", fromto=f"{_num(start)} 0 0 0", size="0.02", contype="0",
+                          conaffinity="0", mass="0", rgba="0.6 0.6 0.7 1")
+    ET.SubElement(body, "site", name="tool", pos=_num(model.tool[:3, 3]), quat=_num(_quat(model.tool[:3, :3])), size="0.01")
     for k, m in enumerate(model.markers, start=2):  # further markers, in the tool frame
-        lines.append(f'{ind}<site name="marker{k}" pos="{_num(model.tool[:3, 3] + model.tool[:3, :3] @ np.array(m))}" size="0.008"/>')
-    for d in range(depth - 1, 1, -1):
-        lines.append("  " * d + "</body>")
-    lines += ["  </worldbody>", "  <actuator>"]
-    lines += [f'    <position name={q("servo_" + j.name)} joint={q(j.name)} kp="{_num(servo.kp)}" dampratio="{_num(servo.dampratio)}"/>'
-              for j in model.independent_joints]
-    lines += ["  </actuator>"]
+        ET.SubElement(body, "site", name=f"marker{k}", pos=_num(model.tool[:3, 3] + model.tool[:3, :3] @ np.array(m)),
+                      size="0.008")
+    act = ET.SubElement(root, "actuator")
+    for j in model.independent_joints:
+        ET.SubElement(act, "position", name="servo_" + j.name, joint=j.name, kp=_num(servo.kp), dampratio=_num(servo.dampratio))
     mimics = [j for j in model.joints if j.mimic is not None]  # follower = multiplier * leader (offset in the body)
     if mimics:
-        lines += ["  <equality>"] + [f'    <joint joint1={q(j.name)} joint2={q(j.mimic.joint)} polycoef="0 {_num(j.mimic.multiplier)} 0 0 0" solref="0.002 1" solimp="0.99 0.999 0.001"/>'
-                                     for j in mimics] + ["  </equality>"]
-    lines += ["</mujoco>"]
-    return "\n".join(lines) + "\n"
+        eq = ET.SubElement(root, "equality")
+        for j in mimics:
+            ET.SubElement(eq, "joint", joint1=j.name, joint2=j.mimic.joint, polycoef=f"0 {_num(j.mimic.multiplier)} 0 0 0",
+                          solref="0.002 1", solimp="0.99 0.999 0.001")
+    ET.indent(root)
+    return ET.tostring(root, encoding="unicode") + "\n"
 
 
 def build_spec(model: RobotModel, *, timestep: float = 1e-3, servo: ServoSettings = ServoSettings(), gravity: bool = True) -> mujoco.MjSpec:
