@@ -181,3 +181,17 @@ def test_measurement_and_poses_files_use_the_independent_joints(arm, tmp_path):
     write_csv(tmp_path / "m.csv", measure(model, q), model, angle_unit="deg")
     data, _ = read_measurements(tmp_path / "m.csv", model)
     np.testing.assert_allclose(data.q, q, atol=1e-12)
+
+
+def test_mjcf_automatic_chain_lists_leaves_and_never_ends_in_a_gripper(tmp_path):
+    arm = ('<body name="link1"><joint name="j1" axis="0 0 1"/><geom size="0.05" mass="1"/>'
+           '<body name="hand" pos="0.3 0 0"><geom size="0.03" mass="0.5"/>{}</body></body>')
+    finger = '<body name="{0}" pos="0 0.02 0"><joint name="{0}_joint" type="slide" axis="0 1 0" range="0 0.04"/><geom size="0.01" mass="0.05"/></body>'
+    p = tmp_path / "g.xml"
+    p.write_text(f"<mujoco><worldbody>{arm.format(finger.format('left_finger') + finger.format('right_finger'))}</worldbody></mujoco>")
+    with pytest.raises(ModelError, match=r"ends in 2 leaves \(left_finger, right_finger\), branching at 'hand'; pass tip_link="):
+        read_mjcf(p)
+    p.write_text(f"<mujoco><worldbody>{arm.format(finger.format('left_finger'))}</worldbody></mujoco>")
+    with pytest.raises(ModelError, match=r"ends in gripper or coupled joint\(s\) left_finger_joint; pass tip_link=.*'hand'"):
+        read_mjcf(p)
+    assert read_mjcf(p, tip_body="hand").joint_names == ("j1",)

@@ -25,6 +25,7 @@ import numpy as np
 from robotcal._formats import merge_inertials, move_inertial, parse_xml
 from robotcal.errors import ModelError
 from robotcal.robot import Joint, Mimic, RobotModel, repair_inertia, warn_repair
+from robotcal.urdf import GRIPPER_WORDS
 from robotcal.simulation import mjcf_xml
 
 
@@ -73,6 +74,15 @@ def _compile(spec: mujoco.MjSpec, p: Path, repair: bool) -> mujoco.MjModel:
     raise ModelError(f"{p}: MuJoCo cannot compile it after repairing the inertials")
 
 
+def _ancestors(m: mujoco.MjModel, b: int) -> list[int]:
+    """Body ``b`` and its ancestors up to the world (0)."""
+    out = [b]
+    while b != 0:
+        b = int(m.body_parentid[b])
+        out.append(b)
+    return out
+
+
 def _mimics(m: mujoco.MjModel, p: Path) -> dict[int, tuple[int, float, float, bool]]:
     """Active joint equalities ``q1 - ref1 = c0 + c1 (q2 - ref2)``: follower -> (leader or -1, c1, c0, non-linear)."""
     out = {}
@@ -92,7 +102,8 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
     ----------
     path : str or Path
     tip_body : str, optional
-        Default: the site's body when ``tip_site`` is given, else the only leaf body.
+        Default: the site's body when ``tip_site`` is given, else the only leaf body, unless the
+        chain to it ends in coupled or gripper joints (see :data:`robotcal.urdf.GRIPPER_WORDS`).
     tip_site : str, optional
         Site whose frame becomes the tool frame.
     repair_inertia : bool
@@ -134,12 +145,17 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
             raise ModelError(f"{p}: no site {tip_site!r}; pass tip_site= with one of the file's sites")
         if tip_body is None:
             tip_body = name_of(mujoco.mjtObj.mjOBJ_BODY, int(m.site_bodyid[site]))
-    if tip_body is None:
+    automatic = tip_body is None
+    if automatic:
         parents = set(m.body_parentid[1:].tolist())
         leaves = [b for b in range(1, m.nbody) if b not in parents]
         if len(leaves) != 1:
             names = ", ".join(name_of(mujoco.mjtObj.mjOBJ_BODY, b) or f"#{b}" for b in leaves[:20])
-            raise ModelError(f"{p}: the body tree ends in {len(leaves)} leaves ({names}); pass tip_link= (the tip "
+            paths = [set(_ancestors(m, b)) for b in leaves]
+            common = set.intersection(*paths) - {0} if paths else set()
+            branch = max(common, key=lambda b: len(_ancestors(m, b)), default=0)
+            at = f", branching at {name_of(mujoco.mjtObj.mjOBJ_BODY, branch) or 'the world'!r}" if leaves else ""
+            raise ModelError(f"{p}: the body tree ends in {len(leaves)} leaves ({names}){at}; pass tip_link= (the tip "
                              "body) or tip_site=")
         tip = leaves[0]
     else:
@@ -156,6 +172,20 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
     path_bodies.reverse()
 
     couplings = _mimics(m, p)
+    if automatic:  # an automatic chain never ends in gripper joints
+        moving = [b for b in path_bodies if m.body_jntnum[b] > 0]
+        trailing = []
+        for b in reversed(moving):
+            jid = int(m.body_jntadr[b])
+            words = f"{name_of(mujoco.mjtObj.mjOBJ_JOINT, jid) or ''} {name_of(mujoco.mjtObj.mjOBJ_BODY, b) or ''}".lower()
+            if jid not in couplings and not any(w in words for w in GRIPPER_WORDS):
+                break
+            trailing.insert(0, b)
+        if trailing and len(trailing) < len(moving):
+            arm_end = name_of(mujoco.mjtObj.mjOBJ_BODY, int(m.body_parentid[trailing[0]]))
+            names = ", ".join(name_of(mujoco.mjtObj.mjOBJ_JOINT, int(m.body_jntadr[b])) or "?" for b in trailing)
+            raise ModelError(f"{p}: the only chain ends in gripper or coupled joint(s) {names}; pass tip_link= to "
+                             f"choose where the arm ends (tip_link={arm_end!r} for the arm alone)")
     rows: list[Joint] = []
     parts: list = []
     pending = np.eye(4)
@@ -164,6 +194,8 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
         bname = name_of(mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}"
         if np.abs(m.body_pos[b]).max() > MAX_LENGTH:
             raise ModelError(f"{p}: body {bname!r}: position {m.body_pos[b].tolist()} is beyond {MAX_LENGTH:g} m")
+        if m.body_jntnum[b] and np.abs(m.jnt_pos[m.body_jntadr[b]]).max() > MAX_LENGTH:
+            raise ModelError(f"{p}: body {bname!r}: joint position is beyond {MAX_LENGTH:g} m")
         T = _pose(m.body_pos[b], m.body_quat[b])
         R = np.zeros(9)
         mujoco.mju_quat2Mat(R, m.body_iquat[b])
