@@ -506,7 +506,8 @@ class RobotModel:
         except KeyError:
             raise ParameterError(
                 f"unknown parameter {name!r} for model {self.name!r}; "
-                f"parameters are theta1..theta{self.n_joints}, d*, a*, alpha*, beta* (Hayati rows), base_*, tool_*"
+                f"parameters are theta1..theta{len(self.joints)}, d*, a*, alpha*, beta* (Hayati rows), mimic* (mimic rows), "
+                "base_*, tool_*"
             ) from None
 
     @property
