@@ -195,3 +195,19 @@ def test_mjcf_automatic_chain_lists_leaves_and_never_ends_in_a_gripper(tmp_path)
     with pytest.raises(ModelError, match=r"ends in gripper or coupled joint\(s\) left_finger_joint; pass tip_link=.*'hand'"):
         read_mjcf(p)
     assert read_mjcf(p, tip_body="hand").joint_names == ("j1",)
+
+
+@pytest.mark.parametrize("leader, message", [
+    ("nope", r"joint 'b' mimics joint 'nope', which is not in the chain \(a, b, c\)"),
+    ("c", r"joint 'b' mimics 'c', which itself mimics 'a'; chained mimic joints are not supported"),
+    ("b", r"joint 'b' mimics itself"),
+])
+def test_yaml_mimic_errors_name_both_joints(tmp_path, leader, message):
+    import yaml
+
+    row = {"type": "revolute", "theta": 0, "d": 0.1, "a": 0.2, "alpha": 0, "limits": [-1, 1]}
+    doc = {"name": "y", "joints": [{"name": "a", **row}, {"name": "b", **row, "mimic": {"joint": leader, "multiplier": 2}},
+                                   {"name": "c", **row, "mimic": {"joint": "a"}}]}
+    (tmp_path / "y.yaml").write_text(yaml.safe_dump(doc))
+    with pytest.raises(ModelError, match=message):
+        load_model(tmp_path / "y.yaml")
