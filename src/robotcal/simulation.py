@@ -29,6 +29,49 @@ from robotcal.robot import Inertial, RobotModel
 from robotcal.kinematics import row_at_zero
 
 _DEFAULT_INERTIAL = Inertial(0.1, (0.0, 0.0, 0.0), (1e-4, 1e-4, 1e-4, 0.0, 0.0, 0.0))
+_INERTIA_SAMPLES, _INERTIA_SAMPLE_SEED = 256, 0  # configurations the servo gains are scaled over
+
+DEFAULT_SETTLE_TIME = 5.0
+"""Longest wait for a pose to settle, s."""
+MAX_SIMULATION_STEPS = 10_000_000
+"""Most physics steps one :meth:`Simulator.run` takes (10,000 s at 1 ms); a longer request is refused."""
+
+
+def _positive(value: Any, name: str, unit: str, *, zero: bool = False) -> float:
+    """``value`` as a float, refusing non-numbers, NaN, infinities and values <= 0 (< 0 with ``zero``)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise DataError(f"{name}= must be a number of {unit}, got {value!r}") from None
+    if isinstance(value, bool) or not np.isfinite(v) or v < 0 or (v == 0 and not zero):
+        raise DataError(f"{name}= must be a finite {'non-negative' if zero else 'positive'} number of {unit}, got {value!r}")
+    return v
+
+
+class SettleError(SimulationError):
+    """A pose did not settle: which pose, which joint was still moving, and how fast.
+
+    Attributes
+    ----------
+    pose : int
+        Index of the pose in the array given to :meth:`Simulator.settle` (0-based).
+    joint : str
+        The joint moving fastest when the wait ran out.
+    speed : float
+        Its speed, rad/s or m/s.
+    offset : float
+        Its distance from the commanded value, rad or m.
+    settle_time : float
+        The wait, s.
+    detail : str
+        The message without the pose and without the advice (for callers that phrase those).
+    """
+
+    def __init__(self, message: str, *, pose: int, joint: str, speed: float, offset: float, settle_time: float,
+                 detail: str = ""):
+        super().__init__(message)
+        self.pose, self.joint, self.speed, self.offset, self.settle_time = pose, joint, speed, offset, settle_time
+        self.detail = detail or message
 
 
 @dataclass(frozen=True)
@@ -80,21 +123,59 @@ class SineTrajectory:
 
 @dataclass(frozen=True)
 class ServoSettings:
-    """Position servos of the simulated arm.
+    r"""Position servos of the simulated arm.
+
+    Each joint i gets the stiffness :math:`k_{p,i} = \max(k_p, (2 \pi f)^2 M_{ii}^{max})`,
+    where f is ``bandwidth`` and :math:`M_{ii}^{max}` the largest diagonal entry of the
+    joint-space inertia matrix (armature included) over the zero pose and 256 seeded
+    configurations within the joint limits: the joint's own load, the other joints held. A
+    light arm keeps the fixed gain ``kp``; a heavy one gets gains that hold it at the
+    bandwidth everywhere. A joint whose gain was raised is damped at ``dampratio`` for its
+    largest inertia (so over-damped elsewhere); one that kept ``kp`` is damped as MuJoCo's
+    ``dampratio`` does it, at the zero pose, but at least so much that its motion decays at
+    ``dampratio * 2 pi f / 4`` (1/s) at its largest inertia and settles within seconds. The
+    built-in arms keep ``kp`` and MuJoCo's damping on every joint.
 
     Attributes
     ----------
     kp : float
-        Stiffness, N m/rad (revolute) or N/m (prismatic).
+        Smallest stiffness, N m/rad (revolute) or N/m (prismatic); 0 for bandwidth-only gains.
     dampratio : float
-        Damping ratio of each servo about the zero pose (MuJoCo computes kv from it).
+        Damping ratio of each servo (MuJoCo computes kv from it at the zero pose).
     armature : float
         Reflected rotor inertia per joint, kg m^2 (or kg); geared actuators have one.
+    bandwidth : float
+        Natural frequency each joint's servo reaches at least, Hz, whatever its load; 0 keeps
+        the fixed gain ``kp`` on every joint.
+    gravity_compensation : bool or None
+        Add each link's gravity torque to its joints (MuJoCo ``gravcomp``), as an industrial
+        controller does: the arm then settles at its commands instead of sagging by
+        (gravity torque) / kp. None (the default) turns it on exactly when the bandwidth raised
+        some joint's stiffness above ``kp`` (a heavy arm); the built-in arms keep the plain
+        servo and sag. The recorded joint values are the simulator's state either way.
     """
 
     kp: float = 2000.0
     dampratio: float = 1.0
     armature: float = 0.05
+    bandwidth: float = 2.0
+    gravity_compensation: bool | None = None
+
+    def __post_init__(self) -> None:
+        if self.gravity_compensation not in (None, True, False):
+            raise SimulationError(f"servo gravity_compensation= must be True, False or None, got {self.gravity_compensation!r}")
+        for name in ("kp", "dampratio", "armature", "bandwidth"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not np.isfinite(v) or v < 0:
+                raise SimulationError(f"servo {name}= must be a finite non-negative number, got {v!r}")
+        if self.dampratio <= 0:
+            raise SimulationError(f"servo dampratio= must be positive, got {self.dampratio!r}")
+        if self.kp == 0 and self.bandwidth == 0:
+            raise SimulationError("servo kp= and bandwidth= are both 0: the joints would have no stiffness")
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"kp_min": float(self.kp), "bandwidth_hz": float(self.bandwidth), "dampratio": float(self.dampratio),
+                "armature": float(self.armature), "gravity_compensation": self.gravity_compensation}
 
 
 def _quat(R: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -191,21 +272,86 @@ class Simulator:
     timestep : float
         Physics step, s (1 ms or finer).
     servo : ServoSettings
-        Servo gains.
+        Servo gains (scaled to each joint's load, see :class:`ServoSettings`).
+    settle_time : float
+        Longest wait per pose in :meth:`settle`, s.
+
+    Attributes
+    ----------
+    kp, kv : ndarray, shape (n,)
+        The servo stiffness (N m/rad or N/m) and damping (N m s/rad or N s/m) of each joint.
+    joint_inertia : ndarray, shape (n,)
+        The largest diagonal entry of the joint-space inertia matrix seen for each joint,
+        kg m^2 (or kg), which the gains are scaled to.
     """
 
-    def __init__(self, model: RobotModel, *, timestep: float = 1e-3, servo: ServoSettings = ServoSettings()):
+    def __init__(self, model: RobotModel, *, timestep: float = 1e-3, servo: ServoSettings = ServoSettings(),
+                 settle_time: float = DEFAULT_SETTLE_TIME):
         if not (0 < timestep <= 1e-3):
             raise SimulationError(f"physics step must be in (0, 1 ms], got {timestep} s")
+        self.settle_time = _positive(settle_time, "settle_time", "s")
         self.robot = model
         self.servo = servo
-        try:
-            self.mj_model = build_spec(model, timestep=timestep, servo=servo).compile()
-        except ValueError as e:  # MuJoCo reports compile problems as ValueError
-            raise SimulationError(f"cannot build MuJoCo model of {model.name!r}: {e}") from None
+        self.mj_model = self._compile(timestep, servo.gravity_compensation is True)
         self.mj_data = mujoco.MjData(self.mj_model)
+        kp, kv, raised = self._load_scaled_gains()
+        auto = servo.gravity_compensation is None
+        self.gravity_compensation = bool(raised.any()) if auto else bool(servo.gravity_compensation)
+        if auto and self.gravity_compensation:  # a heavy arm: compensate gravity, as its controller would
+            self.mj_model = self._compile(timestep, True)
+            self.mj_data = mujoco.MjData(self.mj_model)
+        m = self.mj_model
+        m.actuator_gainprm[:, 0] = kp
+        m.actuator_biasprm[:, 1] = -kp
+        m.actuator_biasprm[:, 2] = -kv
+        self.kp, self.kv = kp, kv
         self._site = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_SITE, "tool")
         self._bodies = [mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_BODY, f"link{i}") for i in range(1, model.n_joints + 1)]
+
+    def _compile(self, timestep: float, gravcomp: bool) -> mujoco.MjModel:
+        model = self.robot
+        try:
+            spec = build_spec(model, timestep=timestep, servo=self.servo)
+            if gravcomp:  # every link's weight is carried by its joints' actuators, exactly, at every state
+                for i in range(1, model.n_joints + 1):
+                    spec.body(f"link{i}").gravcomp = 1.0
+            return spec.compile()
+        except ValueError as e:  # MuJoCo reports compile problems as ValueError
+            raise SimulationError(f"cannot build MuJoCo model of {model.name!r}: {e}") from None
+
+    def _load_scaled_gains(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_]]:
+        """Servo stiffness and damping raised to the bandwidth for each joint's largest load (see ServoSettings).
+
+        Returns kp (n,), kv (n,) and which joints' stiffness was raised above ``servo.kp``.
+        """
+        m, d, sv = self.mj_model, self.mj_data, self.servo
+        n = self.robot.n_joints
+        lim = self.robot.joint_limits
+        rng = np.random.default_rng(_INERTIA_SAMPLE_SEED)
+        qs = np.vstack([np.zeros(n), rng.uniform(lim[:, 0], lim[:, 1], size=(_INERTIA_SAMPLES, n))])
+        M = np.zeros((m.nv, m.nv))
+        diag = np.zeros((len(qs), n))
+        for k, q in enumerate(qs):  # a few hundred inertia evaluations, once per simulator
+            d.qpos[:] = q
+            mujoco.mj_kinematics(m, d)
+            mujoco.mj_comPos(m, d)
+            mujoco.mj_crb(m, d)
+            mujoco.mj_fullM(m, d, M)
+            diag[k] = np.diag(M)
+        mujoco.mj_resetData(m, d)
+        self.joint_inertia = diag.max(axis=0)
+        omega = 2.0 * np.pi * sv.bandwidth
+        kp = np.maximum(sv.kp, omega**2 * self.joint_inertia)
+        raised = kp > sv.kp
+        kv = -m.actuator_biasprm[:, 2].copy()  # MuJoCo's kv from dampratio at the zero pose
+        kv[raised] = 2.0 * sv.dampratio * np.sqrt(kp[raised] * self.joint_inertia[raised])
+        # at its largest inertia a joint's motion decays at kv / (2 M): at least a quarter of the bandwidth
+        kv = np.maximum(kv, 2.0 * self.joint_inertia * sv.dampratio * omega / 4.0)
+        return kp, kv, raised
+
+    def _servo_meta(self) -> dict[str, Any]:
+        return {**self.servo.to_dict(), "gravity_compensation": self.gravity_compensation,
+                "kp": self.kp.tolist(), "kv": self.kv.tolist()}
 
     @property
     def timestep(self) -> float:
@@ -265,43 +411,60 @@ class Simulator:
         trajectory : SineTrajectory
             Joint commands; the arm starts at rest at the command for t = 0.
         duration : float
-            Simulated time, s.
+            Simulated time, s; positive, at most :data:`MAX_SIMULATION_STEPS` physics steps.
         sample_dt : float
-            Sampling period, s; a multiple of the physics step.
+            Sampling period, s; a multiple of the physics step, at most ``duration``.
 
         Returns
         -------
         Measurements
             ``round(duration / sample_dt) + 1`` samples with ``q`` from ``qpos``, ``position`` and
             ``orientation`` of the tool site, ``time`` and the ``command`` at each sample.
+
+        Raises
+        ------
+        DataError
+            For a duration or sampling period that is not a positive finite time, a period that
+            is longer than the duration or not a multiple of the step, or too many steps.
         """
         n = self.robot.n_joints
         if trajectory.n_joints != n:
             raise DataError(f"trajectory has {trajectory.n_joints} joints, robot {self.robot.name!r} has {n}")
+        duration = _positive(duration, "duration", "seconds")
+        sample_dt = _positive(sample_dt, "sample_dt", "seconds")
+        if sample_dt > duration:
+            raise DataError(f"sample_dt= {sample_dt:g} s is longer than duration= {duration:g} s")
         dt = self.timestep
         every = int(round(sample_dt / dt))
         if every < 1 or abs(every * dt - sample_dt) > 1e-9 * max(sample_dt, 1.0):
             raise DataError(f"sample period {sample_dt} s is not a multiple of the physics step {dt} s")
         n_samples = int(round(duration / sample_dt)) + 1
         n_steps = (n_samples - 1) * every
-        t_steps = np.arange(n_steps + 1) * dt
-        commands = trajectory(t_steps)
+        if n_steps > MAX_SIMULATION_STEPS:
+            raise DataError(f"duration= {duration:g} s needs {n_steps:.3g} physics steps of {dt:g} s; "
+                            f"the limit is {MAX_SIMULATION_STEPS:.0e} (MAX_SIMULATION_STEPS)")
         m, d = self.mj_model, self.mj_data
-        self._reset(commands[0])
-        qs, ps, Rs = [], [], []
-        for step in range(n_steps + 1):
-            if step % every == 0:
-                qk, pk, Rk = self._sample()
-                qs.append(qk)
-                ps.append(pk)
-                Rs.append(Rk)
-            if step == n_steps:
-                break
-            d.ctrl[:] = commands[step]
-            mujoco.mj_step(m, d)
-            if step % every == 0:
-                self._check_state(d.time)
         sample_idx = np.arange(n_samples) * every
+        times = sample_idx * dt
+        qs, ps, Rs = [], [], []
+        chunk = 100 * every  # commands are evaluated a chunk of steps at a time, never all at once
+        for start in range(0, n_steps + 1, chunk):
+            steps = np.arange(start, min(start + chunk, n_steps + 1))
+            commands = trajectory(steps * dt)
+            if start == 0:
+                self._reset(commands[0])
+            for step, command in zip(steps, commands):
+                if step % every == 0:
+                    qk, pk, Rk = self._sample()
+                    qs.append(qk)
+                    ps.append(pk)
+                    Rs.append(Rk)
+                if step == n_steps:
+                    break
+                d.ctrl[:] = command
+                mujoco.mj_step(m, d)
+                if step % every == 0:
+                    self._check_state(d.time)
         meta = {
             "robot": self.robot.name,
             "source": "mujoco",
@@ -309,19 +472,21 @@ class Simulator:
             "timestep_s": dt,
             "sample_dt_s": sample_dt,
             "trajectory": {"type": "sine", **trajectory.to_dict()},
-            "servo": {"kp": self.servo.kp, "dampratio": self.servo.dampratio, "armature": self.servo.armature},
+            "servo": self._servo_meta(),
         }
-        return Measurements(np.array(qs), np.array(ps), t_steps[sample_idx], commands[sample_idx], meta, np.array(Rs))
+        return Measurements(np.array(qs), np.array(ps), times, trajectory(times), meta, np.array(Rs))
 
-    def settle(self, poses: ArrayLike, *, max_time: float = 5.0, velocity_tol: float = 1e-6, min_time: float = 0.2) -> Measurements:
+    def settle(self, poses: ArrayLike, *, max_time: float | None = None, velocity_tol: float = 1e-6,
+               min_time: float = 0.2) -> Measurements:
         """Drive the arm to each pose in turn, wait until it is still, and record it.
 
         Parameters
         ----------
         poses : array_like, shape (K, n)
-            Commanded joint values, rad or m.
-        max_time : float
-            Longest wait per pose, s; a pose not settled by then raises.
+            Commanded joint values, rad or m; K >= 1.
+        max_time : float, optional
+            Longest wait per pose, s; a pose not settled by then raises. Default: the
+            simulator's ``settle_time``.
         velocity_tol : float
             Settled when every joint speed is below this, rad/s (or m/s).
         min_time : float
@@ -331,17 +496,22 @@ class Simulator:
         -------
         Measurements
             K samples; ``q`` is the settled ``qpos`` (it differs from the command by the
-            servo's deflection under gravity), ``command`` the targets.
+            servo's deflection under gravity, unless the servos compensate gravity),
+            ``command`` the targets.
 
         Raises
         ------
-        SimulationError
-            If a pose does not settle within ``max_time``.
+        SettleError
+            If a pose does not settle within ``max_time``: it names the pose and the joint
+            still moving, and what to change.
         """
         poses = np.atleast_2d(np.asarray(poses, dtype=float))
         n = self.robot.n_joints
-        if poses.shape[1] != n or not np.all(np.isfinite(poses)):
-            raise DataError(f"poses must be finite with shape (K, {n}), got {poses.shape}")
+        if poses.ndim != 2 or poses.shape[1] != n or poses.shape[0] < 1 or not np.all(np.isfinite(poses)):
+            raise DataError(f"poses must be finite with shape (K, {n}), K >= 1, got {poses.shape}")
+        max_time = self.settle_time if max_time is None else _positive(max_time, "max_time", "s")
+        velocity_tol = _positive(velocity_tol, "velocity_tol", "rad/s")
+        min_time = _positive(min_time, "min_time", "s", zero=True)
         m, d = self.mj_model, self.mj_data
         self._reset(poses[0])
         qs, ps, Rs = [], [], []
@@ -355,9 +525,7 @@ class Simulator:
                 if waited >= min_time and np.max(np.abs(d.qvel)) < velocity_tol:
                     break
                 if waited > max_time:
-                    raise SimulationError(
-                        f"pose {k} did not settle within {max_time} s (max joint speed {np.max(np.abs(d.qvel)):.3g})"
-                    )
+                    raise self._not_settled(k, len(poses), target, max_time, velocity_tol)
                 if int(round(waited / dt)) % 100 == 0:
                     self._check_state(d.time)
             qk, pk, Rk = self._sample()
@@ -365,5 +533,25 @@ class Simulator:
             ps.append(pk)
             Rs.append(Rk)
         meta = {"robot": self.robot.name, "source": "mujoco", "mujoco_version": mujoco.__version__,
-                "timestep_s": dt, "settle_velocity_tol": velocity_tol}
+                "timestep_s": dt, "settle_velocity_tol": velocity_tol, "settle_time_s": max_time,
+                "servo": self._servo_meta()}
         return Measurements(np.array(qs), np.array(ps), None, poses.copy(), meta, np.array(Rs))
+
+    def _not_settled(self, k: int, count: int, target: NDArray[np.float64], max_time: float,
+                     velocity_tol: float) -> SettleError:
+        d = self.mj_data
+        speed = np.abs(d.qvel)
+        j = int(np.argmax(speed))
+        joint = self.robot.joints[j]
+        unit = "rad" if joint.revolute else "m"
+        offset = float(d.qpos[j] - target[j])
+        detail = (f"did not settle within {max_time:g} s: joint {joint.name!r} still moves at {speed[j]:.3g} {unit}/s "
+                  f"(settled means below {velocity_tol:g} {unit}/s), {offset:+.3g} {unit} from its command "
+                  f"(servo kp {self.kp[j]:.4g}, bandwidth {self.servo.bandwidth:g} Hz, gravity compensation "
+                  f"{'on' if self.gravity_compensation else 'off'})")
+        hint = "raise settle_time= (or max_time=), or stiffen the servos with ServoSettings(bandwidth=..., kp=...)"
+        if not self.gravity_compensation:
+            hint += " or ServoSettings(gravity_compensation=True)"
+        q = ", ".join(f"{v:.4g}" for v in target)
+        return SettleError(f"poses[{k}] of {count} (q = [{q}]) {detail}; {hint}", pose=k, joint=joint.name,
+                           speed=float(speed[j]), offset=offset, settle_time=max_time, detail=detail)
