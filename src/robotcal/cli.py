@@ -113,13 +113,14 @@ def _cmd_poses(args: argparse.Namespace, out: Console) -> int:
 
     from robotcal.loading import load_robot
 
-    model = load_robot(args.model)
+    model = _with_marker(load_robot(args.model), args.marker)  # design for the point the device will measure
     with (out.status(f"designing {args.count} poses from {args.candidates} candidates") if not (args.quiet or args.json) else nullcontext()):
         pool = candidate_poses(model, args.candidates, seed=args.seed)
         plan = design_poses(model, pool, args.count, args.params, criterion=args.criterion,
                             use_orientation=args.orientation)
     meta = (f"robotcal poses: model={model.name} count={args.count} criterion={args.criterion} "
-            f"value={plan.value:.6g} candidates={args.candidates} seed={args.seed} params={args.params}")
+            f"value={plan.value:.6g} candidates={args.candidates} seed={args.seed} params={args.params}"
+            + (f" marker={args.marker}" if args.marker else ""))
     write_poses(args.out, plan.q, model, angle_unit=args.angle_unit, comment=meta)
     summary = {"out": str(args.out), **plan.to_dict()}
     if args.json:
@@ -150,6 +151,26 @@ def _floats(text: str | None, n: int, what: str) -> np.ndarray | None:
     return vals
 
 
+def _check_number(value: float, flag: str, unit: str, *, zero: bool = False) -> None:
+    """Refuse NaN, infinities and values <= 0 (< 0 with ``zero``) of a numeric option, naming it."""
+    from robotcal.errors import DataError
+
+    if not np.isfinite(value) or value < 0 or (value == 0 and not zero):
+        raise DataError(f"{flag} must be a finite {'non-negative' if zero else 'positive'} number ({unit}), got {value:g}")
+
+
+def _with_marker(model, text: str | None):
+    """``model`` with its tool point moved by ``--marker X,Y,Z`` (m, in the tool frame)."""
+    from dataclasses import replace
+
+    marker = _floats(text, 3, "--marker")
+    if marker is None:
+        return model
+    tool = np.array(model.tool)
+    tool[:3, 3] += tool[:3, :3] @ marker
+    return replace(model, tool=tool)
+
+
 def _names(text: str | None) -> list[str] | None:
     return None if text is None else [t.strip() for t in text.split(",") if t.strip()]
 
@@ -178,7 +199,8 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
     from robotcal.errors import DataError
     from robotcal.files import write_text_atomic
     from robotcal.robot import model_to_dict
-    from robotcal.simulation import SineTrajectory, Simulator
+    from robotcal.errors import SimulationError
+    from robotcal.simulation import ServoSettings, SettleError, SineTrajectory, Simulator
     from robotcal.transforms import xyz_rpy_to_matrix
 
     model = _robot(args, as_built=args.as_built)
@@ -189,26 +211,42 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
         units = np.array(model.parameter_units)
         phi = model.parameters + np.where(units == "m", rng.normal(0, mm * 1e-3, units.size), rng.normal(0, mrad * 1e-3, units.size))
         truth = model.with_parameters(phi)
-    marker = _floats(args.marker, 3, "--marker")
-    if marker is not None:
-        tool = np.array(truth.tool)
-        tool[:3, 3] += tool[:3, :3] @ marker
-        truth = replace(truth, tool=tool)
-    sim = Simulator(truth)
-    sources = [s for s in (args.poses, args.random) if s]
-    if len(sources) > 1:
+    truth = _with_marker(truth, args.marker)
+    if args.poses is not None and args.random is not None:
         raise DataError("give either --poses or --random, not both")
+    if args.random is not None and args.random < 1:
+        raise DataError(f"--random must be a positive number of poses, got {args.random}")
+    _check_number(args.duration, "--duration", "s")
+    _check_number(args.sample_dt, "--sample-dt", "s")
+    _check_number(args.settle_time, "--settle-time", "s")
+    _check_number(args.kp, "--kp", "N m/rad", zero=True)
+    _check_number(args.servo_bandwidth, "--servo-bandwidth", "Hz", zero=True)
+    if args.kp == 0 and args.servo_bandwidth == 0:
+        raise DataError("--kp 0 with --servo-bandwidth 0 leaves the joints without stiffness")
+    if args.poses is None and args.random is None and args.sample_dt > args.duration:
+        raise DataError(f"--sample-dt {args.sample_dt:g} s is longer than --duration {args.duration:g} s")
+    gravcomp = {"auto": None, "on": True, "off": False}[args.gravity_compensation]
+    sim = Simulator(truth, servo=ServoSettings(kp=args.kp, bandwidth=args.servo_bandwidth, gravity_compensation=gravcomp),
+                    settle_time=args.settle_time)
     with out.status("simulating in MuJoCo") if not args.quiet else nullcontext():
-        if args.poses:
-            q = read_poses(args.poses, model)
-            data = sim.settle(q)
-        elif args.random:
-            from robotcal.design import candidate_poses
+        try:
+            if args.poses is not None:
+                q = read_poses(args.poses, model)
+                data = sim.settle(q)
+            elif args.random is not None:
+                from robotcal.design import candidate_poses
 
-            data = sim.settle(candidate_poses(model, args.random, seed=args.seed))
-        else:
-            traj = {"paper": SineTrajectory.paper(model.n_joints), "heldout": heldout_trajectory(model.n_joints)}[args.trajectory]
-            data = sim.run(traj, args.duration, args.sample_dt)
+                q = candidate_poses(model, args.random, seed=args.seed)
+                data = sim.settle(q)
+            else:
+                traj = {"paper": SineTrajectory.paper(model.n_joints), "heldout": heldout_trajectory(model.n_joints)}[args.trajectory]
+                data = sim.run(traj, args.duration, args.sample_dt)
+        except SettleError as e:
+            where = f"pose {e.pose + 1} of {len(q)}" + (f" in {args.poses}" if args.poses is not None else " (--random)")
+            hint = "raise --settle-time, --servo-bandwidth or --kp"
+            if not sim.gravity_compensation:
+                hint += ", or give --gravity-compensation on"
+            raise SimulationError(f"{where} (q = [{', '.join(f'{v:.4g}' for v in q[e.pose])}]) {e.detail}; {hint}") from None
     device = _floats(args.device_frame, 6, "--device-frame")
     if device is not None:  # the device's pose in the world: express what it measures in its frame
         D = xyz_rpy_to_matrix(device[:3], np.radians(device[3:]))
@@ -226,7 +264,7 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
     if args.truth:
         write_text_atomic(args.truth, yaml.safe_dump(model_to_dict(truth), sort_keys=False))
     if args.json:
-        print(json.dumps({"out": str(args.out), "poses": len(data), **meta}, indent=2))
+        print(json.dumps({"out": str(args.out), "poses": len(data), **meta, "servo": data.meta.get("servo")}, indent=2))
     elif not args.quiet:
         out.print(f"Wrote {len(data)} poses of {model.name} to {args.out}" + (f"; truth in {args.truth}" if args.truth else ""))
     return EXIT_OK
@@ -422,6 +460,9 @@ def build_parser() -> argparse.ArgumentParser:
     ps.add_argument("--params", default="all", metavar="P",
                     help="parameters the poses must determine (names, patterns, groups; default: %(default)s)")
     ps.add_argument("--orientation", action="store_true", help="design for position and orientation measurements")
+    ps.add_argument("--marker", metavar="X,Y,Z",
+                    help="measured point's offset on the tool frame, m (as simulate's --marker): the design then "
+                         "counts the parameters that this point, not the tool frame's origin, can determine")
     ps.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the candidate pool (default: 0)")
     ps.add_argument("--angle-unit", default="rad", choices=["rad", "deg"], help="unit of revolute joints in the file")
     ps.add_argument("--out", required=True, metavar="FILE", help="CSV file: one row per pose, joint names as header")
@@ -443,6 +484,17 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--poses", metavar="FILE", help="settle at each pose of a poses CSV (robotcal poses output) instead")
     sm.add_argument("--random", type=int, metavar="K", help="settle at K random non-singular poses instead (seeded)")
     sm.add_argument("--marker", metavar="X,Y,Z", help="measured point's offset on the tool frame, m")
+    sv = sm.add_argument_group("servos (each joint: kp_i = max(KP, (2 pi HZ)^2 x its largest joint-space inertia))")
+    sv.add_argument("--settle-time", type=float, default=5.0, metavar="S",
+                    help="longest wait for a pose to settle (every joint below 1e-6 rad/s), s (default: 5)")
+    sv.add_argument("--servo-bandwidth", type=float, default=2.0, metavar="HZ",
+                    help="natural frequency every joint's servo reaches at least, whatever its load, Hz; "
+                         "0 keeps the fixed gain --kp (default: 2)")
+    sv.add_argument("--kp", type=float, default=2000.0, metavar="N",
+                    help="smallest servo stiffness, N m/rad (N/m for prismatic joints) (default: 2000)")
+    sv.add_argument("--gravity-compensation", default="auto", choices=["auto", "on", "off"],
+                    help="add each link's gravity torque to its joints, so that the arm settles at its commands; "
+                         "auto: on when the bandwidth raised a gain above --kp (a heavy arm) (default: auto)")
     sm.add_argument("--device-frame", metavar="X,Y,Z,R,P,Y",
                     help="pose of the measuring device in the world (m, and roll, pitch, yaw in deg); data are in its frame")
     sm.add_argument("--noise-mm", type=float, default=0.0, metavar="SIGMA", help="position noise per axis, mm (default: 0)")
