@@ -186,7 +186,13 @@ def _read(args: argparse.Namespace, model):
 
     return read_measurements(args.data, model, joints=_names(args.joints), position=_names(args.position),
                              orientation=_names(args.orientation), length_unit=args.length_unit,
-                             angle_unit=args.angle_unit, drop_invalid=args.drop_invalid)
+                             angle_unit=args.angle_unit, drop_invalid=args.drop_invalid,
+                             joint_limits=args.joint_limits, max_position=_max_position(args))
+
+
+def _max_position(args: argparse.Namespace) -> float:
+    _check_number(args.max_position, "--max-position", "m")
+    return args.max_position
 
 
 def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
@@ -226,12 +232,13 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
     if args.poses is None and args.random is None and args.sample_dt > args.duration:
         raise DataError(f"--sample-dt {args.sample_dt:g} s is longer than --duration {args.duration:g} s")
     gravcomp = {"auto": None, "on": True, "off": False}[args.gravity_compensation]
+    warnings: list[str] = []
     sim = Simulator(truth, servo=ServoSettings(kp=args.kp, bandwidth=args.servo_bandwidth, gravity_compensation=gravcomp),
                     settle_time=args.settle_time)
     with out.status("simulating in MuJoCo") if not args.quiet else nullcontext():
         try:
             if args.poses is not None:
-                q = read_poses(args.poses, model)
+                q = read_poses(args.poses, model, joint_limits=args.joint_limits, warnings=warnings)
                 data = sim.settle(q)
             elif args.random is not None:
                 from robotcal.design import candidate_poses
@@ -264,8 +271,11 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
     if args.truth:
         write_text_atomic(args.truth, yaml.safe_dump(model_to_dict(truth), sort_keys=False))
     if args.json:
-        print(json.dumps({"out": str(args.out), "poses": len(data), **meta, "servo": data.meta.get("servo")}, indent=2))
+        print(json.dumps({"out": str(args.out), "poses": len(data), **meta, "servo": data.meta.get("servo"),
+                          "warnings": warnings}, indent=2))
     elif not args.quiet:
+        for w in warnings:
+            out.print(f"[yellow]warning:[/yellow] {w}")
         out.print(f"Wrote {len(data)} poses of {model.name} to {args.out}" + (f"; truth in {args.truth}" if args.truth else ""))
     return EXIT_OK
 
@@ -311,6 +321,7 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
     r = c.result
     outdir = Path(args.out)
     summary = c.to_dict(read=report.to_dict(), model_source=str(args.model), data=str(args.data))
+    summary["warnings"] = list(report.warnings) + summary["warnings"]  # what the reader accepted, first
     summary["files"] = ["result.json", "calibrated.yaml", "calibrated.urdf", "calibrated.xml", "frames_only.yaml"]
     from robotcal.uncertainty import accuracy_map
 
@@ -386,7 +397,8 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     data, report = _read(args, calibrated)
     res = {"result": str(rdir), "data": str(args.data), "count": len(data),
            "before_mm": error_stats(position_errors(before, None, data)),
-           "after_mm": error_stats(position_errors(calibrated, None, data)), "read": report.to_dict()}
+           "after_mm": error_stats(position_errors(calibrated, None, data)), "read": report.to_dict(),
+           "warnings": list(report.warnings)}
     write_json_atomic(Path(args.out or rdir) / "validation.json", res)
     if args.json:
         print(json.dumps(res, indent=2))
@@ -394,6 +406,8 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
         b, a = res["before_mm"], res["after_mm"]
         out.print(f"{len(data)} poses: RMS {b['rms']:.4g} mm before (frames fitted), {a['rms']:.4g} mm after; "
                   f"max {b['max']:.4g} -> {a['max']:.4g} mm, p95 {b['p95']:.4g} -> {a['p95']:.4g} mm")
+        for w in res["warnings"]:
+            out.print(f"[yellow]warning:[/yellow] {w}")
     return EXIT_OK
 
 
@@ -407,6 +421,17 @@ def _data_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--length-unit", choices=["m", "mm", "cm"], help="unit of lengths in the CSV (default: a '# units:' line, else m)")
     g.add_argument("--angle-unit", choices=["rad", "deg"], help="unit of angles in the CSV (default: a '# units:' line, else rad)")
     g.add_argument("--drop-invalid", action="store_true", help="drop and list invalid rows instead of failing (exit 2)")
+    _joint_limits_option(g)
+    g.add_argument("--max-position", type=float, default=20.0, metavar="M",
+                   help="positions beyond this, m, are taken for millimetres and refused; raise it for a larger "
+                        "set-up (default: 20)")
+
+
+def _joint_limits_option(g) -> None:
+    g.add_argument("--joint-limits", default="warn", choices=["warn", "strict", "ignore"],
+                   help="joint values beyond a limit: warn accepts and lists those within 1 mrad (revolute) or "
+                        "0.5 mm (prismatic) and refuses the rest; strict refuses any; ignore does not check "
+                        "(default: warn)")
 
 
 def _model_options(p: argparse.ArgumentParser, required: bool = True) -> None:
@@ -483,6 +508,7 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--sample-dt", type=float, default=0.1, metavar="S", help="sampling period, s (default: 0.1)")
     sm.add_argument("--poses", metavar="FILE", help="settle at each pose of a poses CSV (robotcal poses output) instead")
     sm.add_argument("--random", type=int, metavar="K", help="settle at K random non-singular poses instead (seeded)")
+    _joint_limits_option(sm)
     sm.add_argument("--marker", metavar="X,Y,Z", help="measured point's offset on the tool frame, m")
     sv = sm.add_argument_group("servos (each joint: kp_i = max(KP, (2 pi HZ)^2 x its largest joint-space inertia))")
     sv.add_argument("--settle-time", type=float, default=5.0, metavar="S",

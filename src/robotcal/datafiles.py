@@ -15,8 +15,12 @@ line is the header. Columns are found by name:
 * ``t`` or ``time`` (optional, s).
 
 Other columns are ignored. Units are converted to SI at the edge; without a declaration SI is
-assumed and the scale checks still apply: positions beyond 20 m look like millimetres, and
-revolute joint values beyond 2 pi look like degrees; both are errors with a hint.
+assumed and the scale checks still apply: positions beyond ``max_position`` (20 m) look like
+millimetres, and revolute joint values several beyond 2 pi and all within +-360 look like
+degrees; both are errors with a hint. Joint values are checked against the limits by
+:mod:`robotcal.limits`: by default a value beyond its limit by at most 1 mrad (revolute) or
+0.5 mm (prismatic) is accepted and listed in ``ReadReport.warnings``, and one further out is an
+error (``joint_limits="strict"`` refuses any, ``"ignore"`` checks none).
 
 Every problem names the file, the row (the line in the file) and the column: an empty file, a
 missing column, a wrong number of cells, a non-numeric or non-finite cell, a joint value
@@ -49,6 +53,7 @@ from scipy.spatial.transform import Rotation
 
 from robotcal.errors import DataError
 from robotcal.files import write_npz_atomic
+from robotcal.limits import MAX_POSITION_M, check_angle_scale, check_joint_limits, check_position_scale
 from robotcal.measurements import Measurements
 from robotcal.robot import RobotModel
 from robotcal.transforms import rpy_to_matrix
@@ -57,8 +62,6 @@ LENGTH_UNITS = {"m": 1.0, "mm": 1e-3, "cm": 1e-2}
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 NATIVE_FORMAT = "robotcal-measurements"
 NATIVE_VERSION = 1
-MAX_POSITION_M = 20.0
-"""Positions beyond this (after unit conversion) are taken for a unit mistake."""
 
 
 @dataclass
@@ -76,6 +79,11 @@ class ReadReport:
         Rows dropped with ``drop_invalid`` (``row`` is the line in the file, ``reason`` why).
     missing_markers : list of dict
         Markers not seen (empty cells): ``row`` and ``marker`` (1-based).
+    joint_limits : dict
+        How the joint values were checked (``mode``, ``tolerance``) and the values accepted
+        beyond a limit within the tolerance (``beyond``), see :mod:`robotcal.limits`.
+    warnings : list of str
+        What the reader accepted but the user should know (values beyond a limit).
     units : dict
         The units the file was read in.
     columns : dict
@@ -89,11 +97,21 @@ class ReadReport:
     units: dict[str, str] = field(default_factory=dict)
     columns: dict[str, list[str]] = field(default_factory=dict)
     missing_markers: list[dict[str, int]] = field(default_factory=list)
+    joint_limits: dict[str, Any] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
         return {"path": self.path, "rows": self.rows, "used": self.used, "dropped": list(self.dropped),
                 "units": dict(self.units), "columns": {k: list(v) for k, v in self.columns.items()},
-                "missing_markers": list(self.missing_markers)}
+                "missing_markers": list(self.missing_markers), "joint_limits": dict(self.joint_limits),
+                "warnings": list(self.warnings)}
+
+    def add_limit_check(self, check: Any) -> None:
+        """Record a :class:`robotcal.limits.LimitCheck`: its mode, accepted values and warning."""
+        self.joint_limits = check.to_dict()
+        self.dropped += check.dropped
+        if check.warning:
+            self.warnings.append(check.warning)
 
 
 def _units_line(text: str, path: str, line_no: int) -> dict[str, str]:
@@ -144,6 +162,8 @@ def read_csv(
     length_unit: str | None = None,
     angle_unit: str | None = None,
     drop_invalid: bool = False,
+    joint_limits: str = "warn",
+    max_position: float = MAX_POSITION_M,
 ) -> tuple[Measurements, ReadReport]:
     """Read a CSV measurement file (see the module docstring).
 
@@ -159,6 +179,12 @@ def read_csv(
         Units of the file; must agree with a ``# units:`` line when both are present.
     drop_invalid : bool
         Drop and report bad rows instead of failing on the first.
+    joint_limits : {"warn", "strict", "ignore"}
+        Joint values beyond a limit: ``warn`` accepts and lists those within a tolerance of
+        the joint type and refuses the rest, ``strict`` refuses any, ``ignore`` does not check
+        (see :mod:`robotcal.limits`).
+    max_position : float
+        Positions beyond this, m, are taken for a unit mistake (default 20 m).
 
     Returns
     -------
@@ -225,7 +251,6 @@ def read_csv(
         raise DataError(f"{src}: orientation columns with several markers are not supported")
     tcols = _pick(header, None, [["t"], ["time"]], "time", src, optional=True)
     q_scale = np.array([A if j.revolute else L for j in model.joints])
-    lim = model.joint_limits
 
     report = ReadReport(path=src, rows=len(rows), units={"length": lu, "angle": au},
                         columns={"joints": [header[i] for i in jcols], "position": [header[i] for i in pcols],
@@ -265,18 +290,6 @@ def read_csv(
             bad(line_no, str(e))
             continue
         q = np.array([vals[i] for i in jcols]) * q_scale
-        out = np.flatnonzero((q < lim[:, 0] - 1e-12) | (q > lim[:, 1] + 1e-12))
-        if out.size:
-            k = int(out[0])
-            unit = "rad" if model.joints[k].revolute else "m"
-            hint = ""
-            if model.joints[k].revolute and au == "rad" and abs(q[k]) > 2 * math.pi:
-                hint = "; beyond 2 pi the values look like degrees: declare --angle-unit deg or '# units: angle=deg'"
-            elif not model.joints[k].revolute and lu == "m" and abs(q[k]) > 10:
-                hint = "; the values look like millimetres: declare --length-unit mm or '# units: length=mm'"
-            bad(line_no, f"column {header[jcols[k]]!r}: {q[k]:.6g} {unit} is outside the joint limits "
-                         f"[{lim[k, 0]:.6g}, {lim[k, 1]:.6g}] {unit}{hint}")
-            continue
         key = q.tobytes()
         if key in seen:
             bad(line_no, f"the joint values repeat row {seen[key]} (a duplicated pose)")
@@ -303,22 +316,20 @@ def read_csv(
             ts.append(vals[tcols[0]] if tcols else None)
             lines.append(line_no)
             ks.append(m)
+    jnames = [header[i] for i in jcols]
+    if qs:  # joint limits and units, on the parsed arrays (robotcal.limits)
+        lc = check_joint_limits(np.array(qs), model, joint_limits=joint_limits, rows=lines, columns=jnames, source=src,
+                                angle_unit=au, length_unit=lu, drop_invalid=drop_invalid)
+        report.add_limit_check(lc)
+        if not lc.keep.all():
+            qs, ps, Rs, ts, lines, ks = ([v for v, k in zip(a, lc.keep) if k] for a in (qs, ps, Rs, ts, lines, ks))
+            kept = set(lines)
+            seen = {key: line for key, line in seen.items() if line in kept}
     if not qs:
         raise DataError(f"{src}: no valid rows ({len(report.dropped)} dropped)")
     Q, P = np.array(qs), np.array(ps)
-    big = float(np.abs(P).max())
-    if big > MAX_POSITION_M:
-        raise DataError(
-            f"{src}: positions reach {big:.6g} m with the length unit {lu!r}; the values look like millimetres: "
-            "declare the unit with --length-unit mm or a '# units: length=mm' line"
-        )
-    rev = [k for k, j in enumerate(model.joints) if j.revolute]
-    if rev and au == "rad" and np.abs(Q[:, rev]).max() > 2 * math.pi + 1e-9:
-        k = rev[int(np.argmax(np.abs(Q[:, rev]).max(axis=0)))]
-        raise DataError(
-            f"{src}: column {header[jcols[k]]!r} reaches {np.abs(Q[:, k]).max():.6g} rad, beyond 2 pi; the values look "
-            "like degrees: declare the unit with --angle-unit deg or a '# units: angle=deg' line"
-        )
+    check_position_scale(P, source=src, length_unit=lu, max_position=max_position)
+    check_angle_scale(Q, model, columns=jnames, source=src, angle_unit=au)
     report.used = len(seen)
     meta = {"source": src, "rows": lines, "units_read": dict(report.units), "markers": n_markers}
     time = np.array(ts) if tcols else None
@@ -352,8 +363,12 @@ def write_native(path: str | Path, data: Measurements, model: RobotModel | None 
     return p
 
 
-def read_native(path: str | Path, model: RobotModel | None = None) -> tuple[Measurements, ReadReport]:
-    """Read a native ``.npz`` measurement file; checks it against ``model`` when given."""
+def read_native(path: str | Path, model: RobotModel | None = None, *,
+                joint_limits: str = "warn") -> tuple[Measurements, ReadReport]:
+    """Read a native ``.npz`` measurement file; checks it against ``model`` when given.
+
+    ``joint_limits`` is as for :func:`read_csv`; a native file's rows are numbered from 0.
+    """
     p = Path(path)
     src = str(p)
     try:
@@ -386,16 +401,20 @@ def read_native(path: str | Path, model: RobotModel | None = None) -> tuple[Meas
     report = ReadReport(path=src, rows=len(data), used=len(data), units={"length": "m", "angle": "rad"},
                         columns={"joints": list(meta.get("joint_names", [])), "position": ["x", "y", "z"],
                                  "orientation": ["R"] if data.orientation is not None else []})
+    if model is not None:
+        report.add_limit_check(check_joint_limits(data.q, model, joint_limits=joint_limits, source=src))
     return data, report
 
 
 def read_measurements(path: str | Path, model: RobotModel, **options: Any) -> tuple[Measurements, ReadReport]:
     """Read a measurement file by its extension: ``.npz`` native, anything else CSV."""
     if Path(path).suffix.lower() == ".npz":
+        limits = options.pop("joint_limits", "warn")
+        options.pop("max_position", None)  # native files are SI by construction: no unit guess to make
         unknown = {k for k, v in options.items() if v not in (None, False)}
         if unknown:
             raise DataError(f"{path}: column and unit options ({', '.join(sorted(unknown))}) do not apply to a native .npz file")
-        return read_native(path, model)
+        return read_native(path, model, joint_limits=limits)
     return read_csv(path, model, **options)
 
 
@@ -426,8 +445,12 @@ def write_poses(path: str | Path, q: NDArray[np.float64], model: RobotModel, *, 
     return write_text_atomic(path, "\n".join(lines) + "\n")
 
 
-def read_poses(path: str | Path, model: RobotModel) -> NDArray[np.float64]:
+def read_poses(path: str | Path, model: RobotModel, *, joint_limits: str = "warn",
+               warnings: list[str] | None = None) -> NDArray[np.float64]:
     """Joint configurations (K, n), SI, of a poses CSV (``robotcal poses`` output).
+
+    ``joint_limits`` is as for :func:`read_csv`; the warning about values accepted beyond a
+    limit is appended to ``warnings`` when a list is given.
 
     Raises
     ------
@@ -455,8 +478,7 @@ def read_poses(path: str | Path, model: RobotModel) -> NDArray[np.float64]:
         raise DataError(f"{p}: line {body[0][0]}: header {header} is not the joint names {list(model.joint_names)}")
     A, L = ANGLE_UNITS[declared.get("angle", "rad")], LENGTH_UNITS[declared.get("length", "m")]
     scale = np.array([A if j.revolute else L for j in model.joints])
-    lim = model.joint_limits
-    rows = []
+    rows, lines = [], []
     for line_no, line in body[1:]:
         try:
             vals = np.array([float(v) for v in line.split(",")])
@@ -464,8 +486,11 @@ def read_poses(path: str | Path, model: RobotModel) -> NDArray[np.float64]:
             raise DataError(f"{p}: row {line_no}: not a list of numbers") from None
         if vals.shape != (model.n_joints,) or not np.all(np.isfinite(vals)):
             raise DataError(f"{p}: row {line_no}: expected {model.n_joints} finite values")
-        q = vals * scale
-        if np.any((q < lim[:, 0]) | (q > lim[:, 1])):
-            raise DataError(f"{p}: row {line_no}: outside the joint limits")
-        rows.append(q)
-    return np.array(rows)
+        rows.append(vals * scale)
+        lines.append(line_no)
+    q = np.array(rows)
+    lc = check_joint_limits(q, model, joint_limits=joint_limits, rows=lines, source=str(p),
+                            angle_unit=declared.get("angle", "rad"), length_unit=declared.get("length", "m"))
+    if lc.warning and warnings is not None:
+        warnings.append(lc.warning)
+    return q
