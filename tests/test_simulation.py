@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 import pytest
 
+import robotcal
 from robotcal import forward_kinematics, link_frames, load_builtin_as_built
 from robotcal.errors import DataError, SimulationError
-from robotcal.simulation import SineTrajectory, Simulator
+from robotcal.simulation import ServoSettings, SineTrajectory, Simulator
 from robotcal.transforms import rotation_angle
 
 from conftest import random_model
@@ -126,3 +128,80 @@ def test_bad_simulation_requests():
         sim.run(SineTrajectory.paper(7), 1.0, 0.00015)
     with pytest.raises(DataError, match="shape"):
         sim.settle(np.zeros((2, 3)))
+
+
+@pytest.mark.parametrize("name", ["paper-arm", "ur5e", "kuka-iiwa14", "franka-panda"])
+def test_built_in_arms_keep_the_fixed_servo(name):
+    """Light arms: the bandwidth asks less than kp = 2000 of every joint, so the servos (and the
+    demo's figures) are those of a fixed gain, damped as MuJoCo's dampratio does it."""
+    model = load_builtin_as_built(name) if name == "paper-arm" else robotcal.load_builtin(name)
+    sim = Simulator(model)
+    assert np.all(sim.kp == 2000.0) and not sim.gravity_compensation
+    assert np.all((2 * np.pi * 2.0) ** 2 * sim.joint_inertia < 2000.0)
+    fixed = Simulator(model, servo=ServoSettings(bandwidth=0.0))
+    np.testing.assert_array_equal(sim.kv, fixed.kv)
+    np.testing.assert_array_equal(sim.mj_model.actuator_biasprm, fixed.mj_model.actuator_biasprm)
+
+
+def test_gravity_compensation_settles_at_the_command():
+    model = load_builtin_as_built("paper-arm")
+    poses = np.array([[0.3, 0.5, -0.2, 1.0, 0.1, -0.4, 0.2], [-0.5, 0.8, 0.4, 1.4, -0.3, 0.6, -0.1]])
+    plain = Simulator(model).settle(poses)
+    held = Simulator(model, servo=ServoSettings(gravity_compensation=True)).settle(poses)
+    assert np.abs(plain.q - poses).max() > 1e-3  # the plain servo sags by (gravity torque) / kp
+    assert np.abs(held.q - poses).max() < 1e-6
+    np.testing.assert_allclose(held.position, forward_kinematics(model, held.q)[:, :3, 3], atol=1e-12)
+
+
+def test_bandwidth_only_gains():
+    """kp = 0: every gain from the bandwidth, (2 pi f)^2 times the joint's largest inertia."""
+    model = load_builtin_as_built("paper-arm")
+    sim = Simulator(model, servo=ServoSettings(kp=0.0, bandwidth=5.0, gravity_compensation=False))
+    np.testing.assert_allclose(sim.kp, (2 * np.pi * 5.0) ** 2 * sim.joint_inertia, rtol=1e-12)
+    np.testing.assert_allclose(sim.kv, 2 * np.sqrt(sim.kp * sim.joint_inertia), rtol=1e-12)  # critical at the largest
+    # the largest inertia is at least what the zero pose and any sampled pose have
+    lim = model.joint_limits
+    q = np.random.default_rng(1).uniform(lim[:, 0], lim[:, 1], (30, 7))
+    diag = []
+    for qk in q:
+        sim.mj_data.qpos[:] = qk
+        mujoco.mj_forward(sim.mj_model, sim.mj_data)
+        M = np.zeros((7, 7))
+        mujoco.mj_fullM(sim.mj_model, sim.mj_data, M)
+        diag.append(np.diag(M))
+    assert np.all(np.max(diag, axis=0) <= sim.joint_inertia * 1.05)
+    data = sim.settle(q[:2] * 0.5)
+    assert len(data) == 2
+
+
+@pytest.mark.parametrize("kwargs,pattern", [
+    (dict(duration=-1.0), r"duration= must be a finite positive number of seconds, got -1"),
+    (dict(duration=float("nan")), r"duration= must be a finite positive number of seconds, got nan"),
+    (dict(duration=0.0), r"duration= must be a finite positive"),
+    (dict(sample_dt=0.0), r"sample_dt= must be a finite positive"),
+    (dict(sample_dt=float("inf")), r"sample_dt= must be a finite positive"),
+    (dict(duration=1.0, sample_dt=2.0), r"sample_dt= 2 s is longer than duration= 1 s"),
+    (dict(duration=1e9), r"duration= 1e\+09 s needs 1e\+12 physics steps .* limit is 1e\+07"),
+    (dict(duration="ten"), r"duration= must be a number of seconds, got 'ten'"),
+])
+def test_run_refuses_bad_times(kwargs, pattern):
+    sim = Simulator(load_builtin_as_built("paper-arm"))
+    with pytest.raises(DataError, match=pattern):
+        sim.run(SineTrajectory.paper(7), **kwargs)
+
+
+def test_bad_servo_and_settle_settings():
+    model = load_builtin_as_built("paper-arm")
+    with pytest.raises(SimulationError, match=r"servo kp= must be a finite non-negative number, got -1"):
+        ServoSettings(kp=-1.0)
+    with pytest.raises(SimulationError, match=r"servo bandwidth= must be a finite non-negative number, got nan"):
+        ServoSettings(bandwidth=float("nan"))
+    with pytest.raises(SimulationError, match=r"kp= and bandwidth= are both 0"):
+        ServoSettings(kp=0.0, bandwidth=0.0)
+    with pytest.raises(DataError, match=r"settle_time= must be a finite positive number of s, got 0"):
+        Simulator(model, settle_time=0.0)
+    sim = Simulator(model)
+    with pytest.raises(DataError, match=r"K >= 1"):
+        sim.settle(np.zeros((0, 7)))
+    with pytest.raises(DataError, match=r"max_time= must be a finite positive"):
+        sim.settle(np.zeros((1, 7)), max_time=float("nan"))
