@@ -190,7 +190,8 @@ def check_joint_limits(
                    f"{lim[k, 1]:.6g}] {u}{allowed}{hints[k]}")
             if not drop_invalid:
                 raise DataError(f"{source}: row {rows[i]}: {msg}" if source else f"row {rows[i]}: {msg}")
-            out.dropped.append({"row": rows[i], "reason": msg})
+            if not out.dropped or out.dropped[-1]["row"] != rows[i]:  # several markers of one pose share a row
+                out.dropped.append({"row": rows[i], "reason": msg})
         out.keep[bad_rows] = False
         near &= out.keep[:, None]
     seen: set[tuple[int, int]] = set()
