@@ -45,6 +45,10 @@ def _cmd_models(args: argparse.Namespace, out: Console) -> int:
 def _cmd_demo(args: argparse.Namespace, out: Console) -> int:
     from robotcal.demo import run_paper_demo
 
+    _robot(args, as_built=True)  # the same checks as every command: the demo needs an as-built section
+    if args.repair_inertia:
+        raise RobotcalError("the demo simulates the file's own inertias; --repair-inertia applies to poses, simulate, "
+                            "identify and validate")
     quiet = args.quiet or args.json
     kwargs = dict(noise_mm=args.noise_mm, seed=args.seed, model=args.model, parameters=args.params, n_poses=args.poses,
                   strict=args.strict)
@@ -111,15 +115,14 @@ def _cmd_poses(args: argparse.Namespace, out: Console) -> int:
     from robotcal.datafiles import write_poses
     from robotcal.design import candidate_poses, design_poses
 
-    from robotcal.loading import load_robot
-
-    model = load_robot(args.model)
+    model = _with_marker(_robot(args), args.marker)  # design for the point the device will measure
     with (out.status(f"designing {args.count} poses from {args.candidates} candidates") if not (args.quiet or args.json) else nullcontext()):
         pool = candidate_poses(model, args.candidates, seed=args.seed)
         plan = design_poses(model, pool, args.count, args.params, criterion=args.criterion,
                             use_orientation=args.orientation)
     meta = (f"robotcal poses: model={model.name} count={args.count} criterion={args.criterion} "
-            f"value={plan.value:.6g} candidates={args.candidates} seed={args.seed} params={args.params}")
+            f"value={plan.value:.6g} candidates={args.candidates} seed={args.seed} params={args.params}"
+            + (f" marker={args.marker}" if args.marker else ""))
     write_poses(args.out, plan.q, model, angle_unit=args.angle_unit, comment=meta)
     summary = {"out": str(args.out), **plan.to_dict()}
     if args.json:
@@ -150,14 +153,50 @@ def _floats(text: str | None, n: int, what: str) -> np.ndarray | None:
     return vals
 
 
+def _check_number(value: float, flag: str, unit: str, *, zero: bool = False) -> None:
+    """Refuse NaN, infinities and values <= 0 (< 0 with ``zero``) of a numeric option, naming it."""
+    from robotcal.errors import DataError
+
+    if not np.isfinite(value) or value < 0 or (value == 0 and not zero):
+        raise DataError(f"{flag} must be a finite {'non-negative' if zero else 'positive'} number ({unit}), got {value:g}")
+
+
+def _with_marker(model, text: str | None):
+    """``model`` with its tool point moved by ``--marker X,Y,Z`` (m, in the tool frame)."""
+    from dataclasses import replace
+
+    marker = _floats(text, 3, "--marker")
+    if marker is None:
+        return model
+    tool = np.array(model.tool)
+    tool[:3, 3] += tool[:3, :3] @ marker
+    return replace(model, tool=tool)
+
+
 def _names(text: str | None) -> list[str] | None:
     return None if text is None else [t.strip() for t in text.split(",") if t.strip()]
 
 
 def _robot(args: argparse.Namespace, as_built: bool = False):
-    from robotcal.loading import load_robot
+    """The model of the shared robot options (``_model_options``); chain errors name the options."""
+    import re
+    import warnings
 
-    return load_robot(args.model, base_link=args.base_link, tip_link=args.tip_link, tip_site=args.tip_site, as_built=as_built)
+    from robotcal.errors import ModelError, RobotcalWarning
+    from robotcal.loading import CHAIN_OPTIONS, load_robot
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", RobotcalWarning)
+        try:
+            model = load_robot(args.model, base_link=args.base_link, tip_link=args.tip_link, tip_site=args.tip_site,
+                               as_built=as_built, repair_inertia=args.repair_inertia)
+        except ModelError as e:
+            flags = re.sub(r"\b(" + "|".join(CHAIN_OPTIONS) + r")\b=?", lambda m: CHAIN_OPTIONS[m.group(1)] + " " * m.group(0).endswith("="), str(e))
+            raise ModelError(flags.replace("--repair-inertia True", "--repair-inertia")) from None
+    for w in caught:
+        if issubclass(w.category, RobotcalWarning) and not getattr(args, "quiet", False):
+            Console(stderr=True).print(f"[yellow]warning:[/yellow] {w.message}", highlight=False)
+    return model
 
 
 def _read(args: argparse.Namespace, model):
@@ -165,7 +204,13 @@ def _read(args: argparse.Namespace, model):
 
     return read_measurements(args.data, model, joints=_names(args.joints), position=_names(args.position),
                              orientation=_names(args.orientation), length_unit=args.length_unit,
-                             angle_unit=args.angle_unit, drop_invalid=args.drop_invalid)
+                             angle_unit=args.angle_unit, drop_invalid=args.drop_invalid,
+                             joint_limits=args.joint_limits, max_position=_max_position(args))
+
+
+def _max_position(args: argparse.Namespace) -> float:
+    _check_number(args.max_position, "--max-position", "m")
+    return args.max_position
 
 
 def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
@@ -178,7 +223,8 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
     from robotcal.errors import DataError
     from robotcal.files import write_text_atomic
     from robotcal.robot import model_to_dict
-    from robotcal.simulation import SineTrajectory, Simulator
+    from robotcal.errors import SimulationError
+    from robotcal.simulation import ServoSettings, SettleError, SineTrajectory, Simulator
     from robotcal.transforms import xyz_rpy_to_matrix
 
     model = _robot(args, as_built=args.as_built)
@@ -189,26 +235,43 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
         units = np.array(model.parameter_units)
         phi = model.parameters + np.where(units == "m", rng.normal(0, mm * 1e-3, units.size), rng.normal(0, mrad * 1e-3, units.size))
         truth = model.with_parameters(phi)
-    marker = _floats(args.marker, 3, "--marker")
-    if marker is not None:
-        tool = np.array(truth.tool)
-        tool[:3, 3] += tool[:3, :3] @ marker
-        truth = replace(truth, tool=tool)
-    sim = Simulator(truth)
-    sources = [s for s in (args.poses, args.random) if s]
-    if len(sources) > 1:
+    truth = _with_marker(truth, args.marker)
+    if args.poses is not None and args.random is not None:
         raise DataError("give either --poses or --random, not both")
+    if args.random is not None and args.random < 1:
+        raise DataError(f"--random must be a positive number of poses, got {args.random}")
+    _check_number(args.duration, "--duration", "s")
+    _check_number(args.sample_dt, "--sample-dt", "s")
+    _check_number(args.settle_time, "--settle-time", "s")
+    _check_number(args.kp, "--kp", "N m/rad", zero=True)
+    _check_number(args.servo_bandwidth, "--servo-bandwidth", "Hz", zero=True)
+    if args.kp == 0 and args.servo_bandwidth == 0:
+        raise DataError("--kp 0 with --servo-bandwidth 0 leaves the joints without stiffness")
+    if args.poses is None and args.random is None and args.sample_dt > args.duration:
+        raise DataError(f"--sample-dt {args.sample_dt:g} s is longer than --duration {args.duration:g} s")
+    gravcomp = {"auto": None, "on": True, "off": False}[args.gravity_compensation]
+    warnings: list[str] = []
+    sim = Simulator(truth, servo=ServoSettings(kp=args.kp, bandwidth=args.servo_bandwidth, gravity_compensation=gravcomp),
+                    settle_time=args.settle_time)
     with out.status("simulating in MuJoCo") if not args.quiet else nullcontext():
-        if args.poses:
-            q = read_poses(args.poses, model)
-            data = sim.settle(q)
-        elif args.random:
-            from robotcal.design import candidate_poses
+        try:
+            if args.poses is not None:
+                q = read_poses(args.poses, model, joint_limits=args.joint_limits, warnings=warnings)
+                data = sim.settle(q)
+            elif args.random is not None:
+                from robotcal.design import candidate_poses
 
-            data = sim.settle(candidate_poses(model, args.random, seed=args.seed))
-        else:
-            traj = {"paper": SineTrajectory.paper(model.n_joints), "heldout": heldout_trajectory(model.n_joints)}[args.trajectory]
-            data = sim.run(traj, args.duration, args.sample_dt)
+                q = candidate_poses(model, args.random, seed=args.seed)
+                data = sim.settle(q)
+            else:
+                traj = {"paper": SineTrajectory.paper(model.n_joints), "heldout": heldout_trajectory(model.n_joints)}[args.trajectory]
+                data = sim.run(traj, args.duration, args.sample_dt)
+        except SettleError as e:
+            where = f"pose {e.pose + 1} of {len(q)}" + (f" in {args.poses}" if args.poses is not None else " (--random)")
+            hint = "raise --settle-time, --servo-bandwidth or --kp"
+            if not sim.gravity_compensation:
+                hint += ", or give --gravity-compensation on"
+            raise SimulationError(f"{where} (q = [{', '.join(f'{v:.4g}' for v in q[e.pose])}]) {e.detail}; {hint}") from None
     device = _floats(args.device_frame, 6, "--device-frame")
     if device is not None:  # the device's pose in the world: express what it measures in its frame
         D = xyz_rpy_to_matrix(device[:3], np.radians(device[3:]))
@@ -226,8 +289,11 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
     if args.truth:
         write_text_atomic(args.truth, yaml.safe_dump(model_to_dict(truth), sort_keys=False))
     if args.json:
-        print(json.dumps({"out": str(args.out), "poses": len(data), **meta}, indent=2))
+        print(json.dumps({"out": str(args.out), "poses": len(data), **meta, "servo": data.meta.get("servo"),
+                          "warnings": warnings}, indent=2))
     elif not args.quiet:
+        for w in warnings:
+            out.print(f"[yellow]warning:[/yellow] {w}")
         out.print(f"Wrote {len(data)} poses of {model.name} to {args.out}" + (f"; truth in {args.truth}" if args.truth else ""))
     return EXIT_OK
 
@@ -273,6 +339,7 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
     r = c.result
     outdir = Path(args.out)
     summary = c.to_dict(read=report.to_dict(), model_source=str(args.model), data=str(args.data))
+    summary["warnings"] = list(report.warnings) + summary["warnings"]  # what the reader accepted, first
     summary["files"] = ["result.json", "calibrated.yaml", "calibrated.urdf", "calibrated.xml", "frames_only.yaml"]
     from robotcal.uncertainty import accuracy_map
 
@@ -344,11 +411,20 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
 
     rdir = Path(args.result)
     calibrated, before = load_model(rdir / "calibrated.yaml"), load_model(rdir / "frames_only.yaml")
+    if args.model is not None:  # the same robot options as identify: check that they name the calibrated chain
+        chosen = _robot(args)
+        if [j.name for j in chosen.joints] != [j.name for j in calibrated.joints]:
+            from robotcal.errors import ModelError
+
+            raise ModelError(f"--model {args.model}: its chain ({', '.join(j.name for j in chosen.joints)}) is not the "
+                             f"calibrated one in {rdir} ({', '.join(j.name for j in calibrated.joints)}); pass the same "
+                             "--base-link/--tip-link as to identify")
     args.model = str(rdir / "calibrated.yaml")
     data, report = _read(args, calibrated)
     res = {"result": str(rdir), "data": str(args.data), "count": len(data),
            "before_mm": error_stats(position_errors(before, None, data)),
-           "after_mm": error_stats(position_errors(calibrated, None, data)), "read": report.to_dict()}
+           "after_mm": error_stats(position_errors(calibrated, None, data)), "read": report.to_dict(),
+           "warnings": list(report.warnings)}
     write_json_atomic(Path(args.out or rdir) / "validation.json", res)
     if args.json:
         print(json.dumps(res, indent=2))
@@ -356,6 +432,8 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
         b, a = res["before_mm"], res["after_mm"]
         out.print(f"{len(data)} poses: RMS {b['rms']:.4g} mm before (frames fitted), {a['rms']:.4g} mm after; "
                   f"max {b['max']:.4g} -> {a['max']:.4g} mm, p95 {b['p95']:.4g} -> {a['p95']:.4g} mm")
+        for w in res["warnings"]:
+            out.print(f"[yellow]warning:[/yellow] {w}")
     return EXIT_OK
 
 
@@ -369,14 +447,31 @@ def _data_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--length-unit", choices=["m", "mm", "cm"], help="unit of lengths in the CSV (default: a '# units:' line, else m)")
     g.add_argument("--angle-unit", choices=["rad", "deg"], help="unit of angles in the CSV (default: a '# units:' line, else rad)")
     g.add_argument("--drop-invalid", action="store_true", help="drop and list invalid rows instead of failing (exit 2)")
+    _joint_limits_option(g)
+    g.add_argument("--max-position", type=float, default=20.0, metavar="M",
+                   help="positions beyond this, m, are taken for millimetres and refused; raise it for a larger "
+                        "set-up (default: 20)")
 
 
-def _model_options(p: argparse.ArgumentParser, required: bool = True) -> None:
+def _joint_limits_option(g) -> None:
+    g.add_argument("--joint-limits", default="warn", choices=["warn", "strict", "ignore"],
+                   help="joint values beyond a limit: warn accepts and lists those within 1 mrad (revolute) or "
+                        "0.5 mm (prismatic) and refuses the rest; strict refuses any; ignore does not check "
+                        "(default: warn)")
+
+
+def _model_options(p: argparse.ArgumentParser, required: bool = True, default: str | None = None,
+                   model_help: str = "built-in name, YAML description, URDF or MJCF (.xml)") -> None:
+    """The robot options shared by every command that takes --model (see robotcal.loading.load_robot)."""
     g = p.add_argument_group("robot")
-    g.add_argument("--model", required=required, metavar="M", help="built-in name, YAML description, URDF or MJCF (.xml)")
+    g.add_argument("--model", required=required and default is None, default=default, metavar="M",
+                   help=model_help + (" (default: %(default)s)" if default else ""))
     g.add_argument("--base-link", metavar="B", help="URDF: first link of the chain (default: the root)")
-    g.add_argument("--tip-link", metavar="T", help="URDF: last link of the chain; MJCF: tip body (default: the only leaf)")
+    g.add_argument("--tip-link", metavar="T", help="URDF: last link of the chain; MJCF: tip body (default: the only "
+                                                   "leaf, unless the chain ends in gripper or mimic joints)")
     g.add_argument("--tip-site", metavar="S", help="MJCF: site whose frame is the tool frame")
+    g.add_argument("--repair-inertia", action="store_true",
+                   help="make physically invalid link inertias consistent (with a warning naming the link) instead of failing")
 
 
 def _output_options(p: argparse.ArgumentParser, json_help: str, quiet: str = "print nothing") -> None:
@@ -397,8 +492,7 @@ def build_parser() -> argparse.ArgumentParser:
     d.add_argument("--noise-mm", type=float, default=0.0, metavar="SIGMA",
                    help="measurement noise, standard deviation per position axis in mm (default: 0)")
     d.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the noise (default: 0)")
-    d.add_argument("--model", default="paper-arm", metavar="M",
-                   help="built-in model name or YAML file with an 'as_built' section (default: %(default)s)")
+    _model_options(d, default="paper-arm", model_help="built-in model name or YAML file with an 'as_built' section")
     d.add_argument("--params", default="d*", metavar="P",
                    help="parameters to identify: names or patterns such as 'd*', 'd3,alpha2' (default: %(default)s)")
     d.add_argument("--poses", type=int, default=14, metavar="N",
@@ -413,7 +507,7 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Draw random candidate configurations within the joint limits (near-singular "
                                     "ones rejected), then choose COUNT of them by greedy addition and DETMAX "
                                     "exchanges to maximise the chosen observability index.")
-    ps.add_argument("--model", required=True, metavar="M", help="built-in model name or YAML description")
+    _model_options(ps)
     ps.add_argument("--count", type=int, required=True, metavar="K", help="number of poses to choose")
     ps.add_argument("--criterion", default="O1", choices=["O1", "O2", "O3", "O4", "O5"],
                     help="observability index to maximise (default: %(default)s)")
@@ -422,6 +516,9 @@ def build_parser() -> argparse.ArgumentParser:
     ps.add_argument("--params", default="all", metavar="P",
                     help="parameters the poses must determine (names, patterns, groups; default: %(default)s)")
     ps.add_argument("--orientation", action="store_true", help="design for position and orientation measurements")
+    ps.add_argument("--marker", metavar="X,Y,Z",
+                    help="measured point's offset on the tool frame, m (as simulate's --marker): the design then "
+                         "counts the parameters that this point, not the tool frame's origin, can determine")
     ps.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the candidate pool (default: 0)")
     ps.add_argument("--angle-unit", default="rad", choices=["rad", "deg"], help="unit of revolute joints in the file")
     ps.add_argument("--out", required=True, metavar="FILE", help="CSV file: one row per pose, joint names as header")
@@ -442,7 +539,19 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument("--sample-dt", type=float, default=0.1, metavar="S", help="sampling period, s (default: 0.1)")
     sm.add_argument("--poses", metavar="FILE", help="settle at each pose of a poses CSV (robotcal poses output) instead")
     sm.add_argument("--random", type=int, metavar="K", help="settle at K random non-singular poses instead (seeded)")
+    _joint_limits_option(sm)
     sm.add_argument("--marker", metavar="X,Y,Z", help="measured point's offset on the tool frame, m")
+    sv = sm.add_argument_group("servos (each joint: kp_i = max(KP, (2 pi HZ)^2 x its largest joint-space inertia))")
+    sv.add_argument("--settle-time", type=float, default=5.0, metavar="S",
+                    help="longest wait for a pose to settle (every joint below 1e-6 rad/s), s (default: 5)")
+    sv.add_argument("--servo-bandwidth", type=float, default=2.0, metavar="HZ",
+                    help="natural frequency every joint's servo reaches at least, whatever its load, Hz; "
+                         "0 keeps the fixed gain --kp (default: 2)")
+    sv.add_argument("--kp", type=float, default=2000.0, metavar="N",
+                    help="smallest servo stiffness, N m/rad (N/m for prismatic joints) (default: 2000)")
+    sv.add_argument("--gravity-compensation", default="auto", choices=["auto", "on", "off"],
+                    help="add each link's gravity torque to its joints, so that the arm settles at its commands; "
+                         "auto: on when the bandwidth raised a gain above --kp (a heavy arm) (default: auto)")
     sm.add_argument("--device-frame", metavar="X,Y,Z,R,P,Y",
                     help="pose of the measuring device in the world (m, and roll, pitch, yaw in deg); data are in its frame")
     sm.add_argument("--noise-mm", type=float, default=0.0, metavar="SIGMA", help="position noise per axis, mm (default: 0)")
@@ -481,6 +590,8 @@ def build_parser() -> argparse.ArgumentParser:
                         description="Evaluate DIR/calibrated.yaml (after) and DIR/frames_only.yaml (before: nominal "
                                     "kinematics with fitted frames) on a measurement file; writes validation.json.")
     va.add_argument("--result", required=True, metavar="DIR", help="output folder of an earlier robotcal identify")
+    _model_options(va, required=False, model_help="optional: the robot given to identify, checked against the result's "
+                                                  "chain (the result's calibrated.yaml is what is evaluated)")
     _data_options(va)
     va.add_argument("--out", metavar="DIR", help="folder for validation.json (default: the result folder)")
     _output_options(va, "print validation.json on stdout", quiet="print nothing")
