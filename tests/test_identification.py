@@ -103,7 +103,7 @@ def test_far_starts_have_explicit_status_and_both_solvers_are_robust():
             res = identify(model, data, names, initial=far, method=method, max_iterations=100)
             statuses[method].add(res.status)
             assert np.all(np.isfinite(res.identified)) and np.all(np.isfinite(res.std))
-            assert res.status in {"converged", "max_iterations", "diverged", "singular"} and res.message
+            assert res.status in {"converged", "max_iterations", "stalled", "diverged", "singular"} and res.message
             if res.status == "converged":
                 # converged means at the truth here: noise-free data, no local minimum reached
                 assert res.rms_residual < 1e-9, res.message

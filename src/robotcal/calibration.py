@@ -142,18 +142,21 @@ def _folds(data: Measurements, folds: int, seed: int) -> list[NDArray[np.intp]]:
 
 
 def _cv_errors(model: RobotModel, data: Measurements, names: Sequence[str], folds: int, seed: int,
-               **kw: Any) -> NDArray[np.float64]:
+               starts: list[NDArray[np.float64]] | None = None, **kw: Any) -> tuple[NDArray[np.float64], list]:
     """Out-of-fold squared position error of every row, shape (N,), m^2: each pose predicted by
-    the fit to the other folds."""
+    the fit to the other folds; and each fold's solution. ``starts`` warm-starts each fold's
+    fit (the nested smaller set's solution on the same fold)."""
     parts = _folds(data, folds, seed)
     sq = np.zeros(len(data))
+    solutions = []
     for k in range(folds):
         test = parts[k]
         train = np.concatenate([parts[j] for j in range(folds) if j != k])
-        res = identify(model, data.subset(train), names, **kw)
+        res = identify(model, data.subset(train), names, initial=None if starts is None else starts[k], **kw)
         e = position_errors(model, res.parameters, data.subset(test))
         sq[test] = np.sum(e**2, axis=1)
-    return sq
+        solutions.append(res.parameters)
+    return sq, solutions
 
 
 def _choose(curve_sq: list[NDArray[np.float64]], groups: NDArray[np.intp]) -> tuple[int, list[dict[str, float]]]:
@@ -191,14 +194,18 @@ def _auto(start: RobotModel, fit: Measurements, frames: list[str], seed: int, op
     if fit_poses < 2 * folds_cv or folds_cv < 2:
         raise DataError(f"parameters='auto' needs at least 10 fit poses for its cross-validation, got {fit_poses}")
     sets = candidate_sets(start, fit, frames)
-    squared = []
+    squared: list[NDArray[np.float64]] = []
+    starts = None
     for step, names in enumerate(sets):
         tell(step, len(sets) + 1, f"cross-validating {len(names)} parameters")
         try:
-            sq = _cv_errors(start, fit, names, folds_cv, seed, **opts)
+            sq, starts = _cv_errors(start, fit, names, folds_cv, seed, starts, **{k: v for k, v in opts.items() if k != "initial"})
         except DataError:
             break  # too many parameters for the folds' poses: stop growing
         squared.append(sq)
+        stats = _choose(squared, groups)[1]
+        if len(squared) >= 3 and all(stats[i]["diff"] > stats[i]["se"] > 0 for i in (-1, -2)):
+            break  # the last two sets are both worse than a smaller one by over a standard error: stop growing
         per_pose = np.bincount(groups, weights=sq)
         rms = float(np.sqrt(per_pose.mean()))
         se_mse = float(per_pose.std(ddof=1) / np.sqrt(per_pose.size))

@@ -43,6 +43,7 @@ are never pooled into one noise estimate.
 
 from __future__ import annotations
 
+import functools
 import json
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
@@ -56,7 +57,7 @@ from scipy.spatial.transform import Rotation
 
 from robotcal.errors import DataError, IdentifiabilityError
 from robotcal.identifiability import RANK_TOL, IdentifiabilityReport, analyze_jacobian
-from robotcal.kinematics import marker_jacobian, parameter_jacobian
+from robotcal.kinematics import forward_kinematics, marker_jacobian, marker_points, parameter_jacobian
 from robotcal.measurements import Measurements
 from robotcal.parameters import select_parameters
 from robotcal.robot import RobotModel
@@ -69,9 +70,11 @@ STD_WARN = 0.1
 """... and that standard error is above this fraction of its nominal uncertainty: only then does
 noise reach a reported parameter amplified."""
 
+MIN_STEP = 2.0**-10
+"""Gauss-Newton halves a step that raises the cost down to this fraction, then stops the round."""
 MAX_ROUNDS = 8
 """Rounds of fit and re-judging of the base set before it is taken as it is."""
-PROBE_ITERATIONS = 10
+PROBE_ITERATIONS = 6
 """Iterations of the first round before the base set is judged against the noise."""
 RESOLUTION = 1e-10
 """Residuals below this fraction of the workspace size are rounding, not noise: it floors the
@@ -91,6 +94,7 @@ LOSSES = ("linear", "huber", "cauchy")
 _ALIASES = {"gn": "gauss-newton", "lm": "levenberg-marquardt"}
 
 
+@functools.lru_cache(maxsize=64)
 def _chi(q: float, dof: int) -> float:
     return float(np.sqrt(scipy.stats.chi2.ppf(q, dof)))
 
@@ -139,7 +143,8 @@ class IdentificationResult:
         Starting values, identified values and standard errors (SI).
     parameters : ndarray, shape (P,)
         The whole parameter vector after the fit (use :meth:`calibrated_model`).
-    status : {'converged', 'max_iterations', 'diverged', 'singular'}
+    status : {'converged', 'max_iterations', 'stalled', 'diverged', 'singular'}
+        ``stalled``: no step along the Gauss-Newton direction lowers the cost.
     message : str
         Why the iteration stopped; for ``converged`` it names the test (step or cost).
     iterations : int
@@ -304,6 +309,18 @@ class _Problem:
                 A = np.concatenate([A, J[:, 3:][:, :, idx]], axis=1)
         W = self.whitener
         return r, r @ W.T, W @ A
+
+    def residuals_only(self, phi: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
+        """Unwhitened and whitened residuals (N, d), without the Jacobian (for trial steps)."""
+        if self.data.marker is not None and not self.use_orientation:
+            r = self.data.position - marker_points(self.model, self.data.q, self.data.marker, phi)
+        else:
+            T = forward_kinematics(self.model, self.data.q, phi)
+            r = self.data.position - T[:, :3, 3]
+            if self.use_orientation:
+                rot = Rotation.from_matrix(self.data.orientation @ np.swapaxes(T[:, :3, :3], 1, 2)).as_rotvec()
+                r = np.concatenate([r, rot], axis=1)
+        return r, r @ self.whitener.T
 
     @property
     def resolution(self) -> float:
@@ -618,7 +635,7 @@ def _fixed_point(problem: _Problem, phi: NDArray[np.float64], asked: list[int], 
             break
         _, _, A = problem.residuals(phi, asked)
         floor = 0.0
-        if noise_floor and state.status in ("converged", "max_iterations"):
+        if noise_floor and state.status in ("converged", "max_iterations", "stalled"):
             # At a solution the residuals are the noise. A round that ran out of iterations has
             # usually wandered along directions the data do not determine: the residual of its
             # linearised problem estimates the noise there.
@@ -648,7 +665,7 @@ def _fixed_point(problem: _Problem, phi: NDArray[np.float64], asked: list[int], 
             changed = True
         else:
             report = again
-        if not changed and state.status != "rank_drop" and not (probe and state.status == "max_iterations"):
+        if not changed and state.status != "rank_drop" and not (probe and state.status in ("max_iterations", "stalled")):
             break
     else:
         notes.append(f"the base set did not settle in {MAX_ROUNDS} rounds; the last one is reported")
@@ -815,7 +832,7 @@ def _solve(problem: _Problem, phi: NDArray[np.float64], idx: list[int], opts: _S
             trial[idx] += step
             ok = bool(np.all(np.isfinite(trial)))
             if ok:
-                r_t, rw_t, A_t = problem.residuals(trial, idx)
+                r_t, rw_t = problem.residuals_only(trial)
                 c_t = cost(rw_t, w)
                 ok = bool(np.isfinite(c_t))
             small = float(np.linalg.norm(step_z)) < opts.xtol
@@ -827,20 +844,25 @@ def _solve(problem: _Problem, phi: NDArray[np.float64], idx: list[int], opts: _S
                     break
             else:
                 t *= 0.5  # Gauss-Newton: backtrack along the step
-                if t < 2.0**-20:
+                if t < MIN_STEP:
                     break
         history.append(Iteration(it, rms(r), float(np.linalg.norm(step)), float(np.linalg.norm(step_z)), c0,
                                  lam if lm else 0.0))
         if lm and lam > 1e16:
             status, message = "converged", f"no damped step lowers the cost any more (ftol) after {it} iterations"
             break
-        if not ok or rms(r_t) > 1e3 * max(rms0, 1e-3) or (not lm and t < 2.0**-20):
+        if not lm and t < MIN_STEP:
+            status, message = "stalled", (
+                f"iteration {it}: no step along the Gauss-Newton direction lowers the cost "
+                "(try method='levenberg-marquardt')")
+            break
+        if not ok or rms(r_t) > 1e3 * max(rms0, 1e-3):
             status, message = "diverged", (
-                f"iteration {it}: " + (f"the residual grew to {rms(r_t) if ok else float('inf'):.3g} m from {rms0:.3g} m"
-                                       if lm or t >= 2.0**-20 else "no step along the Gauss-Newton direction lowers the cost")
-                + "; the starting values may be too far from the truth (try method='levenberg-marquardt')"
+                f"iteration {it}: the residual grew to {rms(r_t) if ok else float('inf'):.3g} m from {rms0:.3g} m; "
+                "the starting values may be too far from the truth (try method='levenberg-marquardt')"
             )
             break
+        r_t, rw_t, A_t = problem.residuals(trial, idx)  # the Jacobian only where a step is taken
         phi, r, rw, A = trial, r_t, rw_t, A_t
         if lm:
             lam = max(lam / 10.0, 1e-12)

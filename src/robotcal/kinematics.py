@@ -243,9 +243,12 @@ def _evaluate(
     Jp = np.zeros((N, 6, chain.n_params)) if param_jac else None
     Jq = np.zeros((N, 6, chain.n_joints)) if joint_jac else None
     gains = _row_gains(chain, params)
+    # every rotation's column u x (p - o) in one vectorised cross product, shape (M, N, 3)
+    rot = [a for a in axes if a[0].kind < TRANS_X]
+    moments = iter(np.cross(np.stack([u for _, u, _ in rot]), p[None] - np.stack([o for _, _, o in rot]))) if rot else iter(())
     for m, u, o in axes:
         if m.kind < TRANS_X:
-            col_p, col_w = np.cross(u, p - o), u
+            col_p, col_w = next(moments), u
         else:
             col_p, col_w = u, None
         cols = [(Jp, m.param, None)]
