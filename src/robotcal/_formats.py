@@ -12,24 +12,37 @@ from numpy.typing import NDArray
 
 from robotcal.errors import ModelError
 from robotcal.robot import Inertial
+from robotcal.safe_io import Limits, current_limits, read_bounded
 
 
-def parse_xml(path: Path, kind: str) -> Element:
-    """Parse an XML file with defusedxml (no entity expansion, no external references).
+def parse_xml(path: Path, kind: str, limits: Limits | None = None) -> Element:
+    """Parse an XML file with defusedxml (no entity expansion, no external references), bounded.
+
+    The file must be a regular file of at most ``max_model_bytes``, and its elements nest at
+    most ``max_depth`` deep (:mod:`robotcal.safe_io`).
 
     Raises
     ------
     ModelError
-        Naming the file: missing, unsafe or not XML.
+        Naming the file: missing, not a regular file, unreadable, too large, too deep, unsafe
+        or not XML.
     """
+    lim = current_limits(limits)
+    data = read_bounded(path, f"{kind} file", lim.max_model_bytes, limits=lim)
     try:
-        return SafeET.fromstring(path.read_bytes())
-    except FileNotFoundError:
-        raise ModelError(f"{path}: no such {kind} file") from None
+        root = SafeET.fromstring(data)
     except DefusedXmlException as e:
         raise ModelError(f"{path}: refused unsafe XML ({type(e).__name__}: entities and external references are not allowed)") from None
     except SafeET.ParseError as e:
         raise ModelError(f"{path}: not valid XML ({e})") from None
+    stack = [(root, 1)]
+    while stack:
+        el, depth = stack.pop()
+        if depth > lim.max_depth:
+            raise ModelError(f"{path}: <{el.tag}> is nested {depth} elements deep, beyond the limit of {lim.max_depth}; "
+                             f"{lim.hint('max_depth')}")
+        stack.extend((child, depth + 1) for child in el)
+    return root
 
 
 def merge_inertials(parts: list[tuple[float, NDArray[np.float64], NDArray[np.float64]]]) -> Inertial | None:

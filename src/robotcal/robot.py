@@ -47,6 +47,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from robotcal.errors import ModelError, ParameterError
 from robotcal.transforms import matrix_to_rpy, rot_x, rot_y, rot_z, xyz_rpy_to_matrix
+from robotcal.safe_io import Limits, load_yaml, parse_number, short
 
 CONVENTIONS = ("mdh", "dh", "urdf")
 """Joint conventions: ``mdh`` (modified, Craig: RotX(alpha) TransX(a) RotZ(theta) TransZ(d)),
@@ -439,37 +440,43 @@ class _Reader:
     def number(self, d: Mapping[str, Any], key: str, where: str, default: float | None = None) -> float:
         if key not in d:
             if default is None:
-                raise self.fail(where, f"missing field {key!r}")
+                raise self.fail(where, f"missing field {short(key)}")
             return default
         return self._float(d[key], f"{where}.{key}")
 
     def _float(self, v: Any, where: str) -> float:
-        # PyYAML reads "1e-3" (no dot) as a string: accept any string float() accepts.
+        # A quoted number is accepted, in the same plain ASCII decimal syntax as data files
+        # (no 1_0, no non-ASCII digits, no hex or YAML 1.1 octal or sexagesimal forms).
+        given = v
         if isinstance(v, str):
-            try:
-                v = float(v)
-            except ValueError:
-                raise self.fail(where, f"expected a number, got {v!r}") from None
+            parsed = parse_number(v.strip())
+            if isinstance(parsed, str):
+                raise self.fail(where, f"expected a number, got {short(v)} (plain ASCII decimals such as -1.5e-3 only)")
+            v = parsed
         if isinstance(v, bool) or not isinstance(v, (int, float)):
-            raise self.fail(where, f"expected a number, got {v!r}")
+            raise self.fail(where, f"expected a number, got {short(v)}")
+        try:
+            v = float(v)
+        except OverflowError:
+            v = math.inf
         if not math.isfinite(v):
-            raise self.fail(where, f"value is not finite ({v!r})")
-        return float(v)
+            raise self.fail(where, f"value is not finite ({short(given)})")
+        return v
 
     def vector(self, d: Mapping[str, Any], key: str, where: str, length: int, default: Sequence[float] | None = None) -> list[float]:
         if key not in d:
             if default is None:
-                raise self.fail(where, f"missing field {key!r}")
+                raise self.fail(where, f"missing field {short(key)}")
             return list(default)
         v = d[key]
         if not isinstance(v, (list, tuple)) or len(v) != length:
-            raise self.fail(f"{where}.{key}", f"expected a list of {length} numbers, got {v!r}")
+            raise self.fail(f"{where}.{key}", f"expected a list of {length} numbers, got {short(v)}")
         return [self._float(x, f"{where}.{key}[{k}]") for k, x in enumerate(v)]
 
     def choice(self, d: Mapping[str, Any], key: str, where: str, options: Sequence[str], default: str) -> str:
         v = d.get(key, default)
         if v not in options:
-            raise self.fail(f"{where}.{key}", f"unknown value {v!r}; use one of {', '.join(options)}")
+            raise self.fail(f"{where}.{key}", f"unknown value {short(v)}; use one of {', '.join(options)}")
         return str(v)
 
 
@@ -499,7 +506,7 @@ def _parse(doc: Any, source: str) -> tuple[RobotModel, dict[str, float]]:
     for i, jd in enumerate(joints_doc, start=1):
         where = f"joints[{i}]"
         if not isinstance(jd, Mapping):
-            raise r.fail(where, f"expected a mapping, got {jd!r}")
+            raise r.fail(where, f"expected a mapping, got {short(jd)}")
         jknown = {"name", "type", "convention", *HAYATI_FIELDS, "hayati", "limits", "inertial", "origin", "axis", "axis_point"}
         junknown = sorted(set(jd) - jknown)
         if junknown:
@@ -508,7 +515,7 @@ def _parse(doc: Any, source: str) -> tuple[RobotModel, dict[str, float]]:
         conv = r.choice(jd, "convention", where, CONVENTIONS, default_conv)
         jname = jd.get("name", f"joint{i}")
         if not isinstance(jname, str) or not jname:
-            raise r.fail(f"{where}.name", f"expected a non-empty string, got {jname!r}")
+            raise r.fail(f"{where}.name", f"expected a non-empty string, got {short(jname)}")
         urdf_row = conv == "urdf"
         values = {f: r.number(jd, f, where, default=0.0 if urdf_row else None) for f in JOINT_FIELDS}
         origin = axis = axis_point = None
@@ -528,7 +535,7 @@ def _parse(doc: Any, source: str) -> tuple[RobotModel, dict[str, float]]:
         beta = r.number(jd, "beta", where) * A if "beta" in jd else None
         hayati = jd.get("hayati")
         if hayati is not None and not isinstance(hayati, bool):
-            raise r.fail(f"{where}.hayati", f"expected true or false, got {hayati!r}")
+            raise r.fail(f"{where}.hayati", f"expected true or false, got {short(hayati)}")
         if hayati is False and beta is not None:
             raise r.fail(where, "beta is given but hayati is false")
         scale_q = A if jtype == "revolute" else L
@@ -598,39 +605,38 @@ def _parse(doc: Any, source: str) -> tuple[RobotModel, dict[str, float]]:
         raise r.fail("as_built", "expected a mapping of parameter name to value")
     for pname, v in ab.items():
         if not isinstance(pname, str) or pname not in model.parameter_names:
-            raise r.fail("as_built", f"unknown parameter {pname!r}")
+            raise r.fail("as_built", f"unknown parameter {short(pname)}")
         val = r.number(ab, pname, "as_built")
         as_built[pname] = val * (L if model.parameter_units[model.parameter_index(pname)] == "m" else A)
     return model, as_built
 
 
-def _read_yaml(path: str | Path) -> tuple[Any, str]:
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise ModelError(f"{p}: no such model file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise ModelError(f"{p}: cannot read model file ({e})") from None
-    try:
-        return yaml.safe_load(text), str(p)
-    except yaml.YAMLError as e:
-        raise ModelError(f"{p}: not valid YAML ({' '.join(str(e).split())})") from None
+def _read_yaml(path: str | Path, limits: Limits | None = None) -> tuple[Any, str]:
+    # Regular files only, bounded size, depth and alias expansion (robotcal.safe_io).
+    return load_yaml(path, "model file", limits), str(Path(path))
 
 
-def load_model(path: str | Path) -> RobotModel:
+def load_model(path: str | Path, *, limits: Limits | None = None) -> RobotModel:
     """Load the design (nominal) robot of a YAML description file.
+
+    Parameters
+    ----------
+    path : str or Path
+    limits : robotcal.safe_io.Limits, optional
+        Bounds on size, depth and alias expansion (default: the module constants, raised by
+        the environment).
 
     Raises
     ------
     ModelError
-        Naming the file and field, for any missing, malformed or non-finite entry.
+        Naming the file and field, for any missing, malformed or non-finite entry, or a file
+        beyond the limits.
     """
-    doc, src = _read_yaml(path)
+    doc, src = _read_yaml(path, limits)
     return _parse(doc, src)[0]
 
 
-def load_as_built(path: str | Path) -> RobotModel:
+def load_as_built(path: str | Path, *, limits: Limits | None = None) -> RobotModel:
     """Load the *as-built* robot of a description file: the design with its ``as_built`` values.
 
     This is the simulated truth of a study. Keep it apart from the model being calibrated.
@@ -640,7 +646,7 @@ def load_as_built(path: str | Path) -> RobotModel:
     ModelError
         If the file has no ``as_built`` section or is malformed.
     """
-    doc, src = _read_yaml(path)
+    doc, src = _read_yaml(path, limits)
     model, as_built = _parse(doc, src)
     if not as_built:
         raise ModelError(f"{src}: no 'as_built' section")
