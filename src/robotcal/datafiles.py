@@ -38,6 +38,7 @@ import io
 import json
 import math
 import re
+import zipfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -51,7 +52,7 @@ from robotcal.errors import DataError
 from robotcal.files import write_npz_atomic
 from robotcal.measurements import Measurements
 from robotcal.robot import RobotModel
-from robotcal.transforms import rpy_to_matrix
+from robotcal.safe_io import Limits, current_limits, open_regular, parse_number, short
 
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3, "cm": 1e-2}
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
@@ -117,13 +118,294 @@ def _resolve_unit(kind: str, declared: str | None, given: str | None, path: str)
     return given or declared or ("m" if kind == "length" else "rad")
 
 
-def _pick(header: list[str], names: Sequence[str] | None, defaults: list[list[str]], what: str, path: str,
-          optional: bool = False) -> list[int] | None:
-    where = {h: i for i, h in enumerate(header)}
+# --------------------------------------------------------------------------- bounded CSV reading
+
+_BLOCK = 8 * 2**20
+"""Bytes read at a time; the body is validated and parsed one block (of whole lines) at a time."""
+_NUM = rb"[ \t]*[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?[ \t]*"
+_EMPTY_OR_NUM = rb"(?:" + _NUM + rb"|[ \t]*)"
+_OTHER = rb"[\t\x20-\x21\x24-\x2b\x2d-\x7e]*"  # printable ASCII except '"', '#' and ','
+_LINE_BREAK = re.compile(r"\r\n|\r|\n")
+
+
+def _cells(line: str) -> list[str]:
+    return [c.strip(" \t") for c in next(csv.reader([line], skipinitialspace=True))]
+
+
+def _count_lines(chunk: bytes) -> int:
+    return chunk.count(b"\n") + chunk.count(b"\r") - chunk.count(b"\r\n")
+
+
+@dataclass
+class _Table:
+    """The cells a CSV reader uses, for every data row (Python-side checks done, numbers parsed).
+
+    ``vals`` (N, U) holds the used columns in SI-free file units, NaN where a cell is empty or
+    refused; ``empty`` (N, U) marks empty cells; ``count_errors`` and ``cell_errors`` map a row
+    index to the first problem found while reading it.
+    """
+
+    header: list[str]
+    header_line: int
+    used: list[int]
+    declared: dict[str, str]
+    line: NDArray[np.int64]
+    vals: NDArray[np.float64]
+    empty: NDArray[np.bool_]
+    count_errors: dict[int, str]
+    cell_errors: dict[int, str]
+
+
+class _TableReader:
+    """Streaming reader of a CSV file: ``#`` lines and the header in Python, the body by blocks.
+
+    A block whose every line is ``n`` plain ASCII numbers (or empty cells where allowed) is
+    validated by one regular expression and parsed by numpy's C parser; any other block (quoted
+    cells, comments, blank lines, CR-only line ends, bad cells) goes through the exact
+    line-by-line path, which names the row and the column of every problem.
+    """
+
+    def __init__(self, src: str, what: str, lim: Limits, choose: Any):
+        self.src, self.what, self.lim, self.choose = src, what, lim, choose
+        self.header: list[str] | None = None
+        self.header_line = 0
+        self.declared: dict[str, str] = {}
+        self.declared_at: dict[str, tuple[int, str]] = {}
+        self.parts: list[tuple[NDArray, NDArray, NDArray]] = []
+        self.count_errors: dict[int, str] = {}
+        self.cell_errors: dict[int, str] = {}
+        self.n_rows = 0
+
+    # ---- lines handled in Python
+    def _units(self, line: str, line_no: int) -> None:
+        for key, val in _units_line(line, self.src, line_no).items():
+            if key in self.declared_at and self.declared_at[key][1] != val:
+                first, old = self.declared_at[key]
+                raise DataError(f"{self.src}: line {line_no}: {key} unit {val!r} contradicts line {first}, which "
+                                f"declares {old!r}")
+            self.declared_at.setdefault(key, (line_no, val))
+            self.declared[key] = val
+
+    def _set_header(self, line: str, line_no: int) -> None:
+        try:
+            cells = _cells(line)
+        except csv.Error as e:
+            raise DataError(f"{self.src}: line {line_no}: the header cannot be read as CSV ({e})") from None
+        if len(cells) > self.lim.max_columns:
+            raise DataError(f"{self.src}: line {line_no}: {len(cells)} columns, more than the limit of "
+                            f"{self.lim.max_columns}; {self.lim.hint('max_columns')}")
+        first: dict[str, int] = {}
+        for c in cells:
+            if c in first:
+                raise DataError(f"{self.src}: line {line_no}: column {c!r} appears twice in the header")
+            first[c] = 1
+        self.header, self.header_line = cells, line_no
+        self.used, self.may_be_empty = self.choose(cells, line_no)
+        n = len(cells)
+        col = {i: (_EMPTY_OR_NUM if i in self.may_be_empty else _NUM) for i in self.used}
+        cells_rx = rb",".join(col.get(i, _OTHER) for i in range(n))
+        self.fast = re.compile(rb"(?:" + cells_rx + rb"\r?\n)*(?:" + cells_rx + rb")?")
+        self.can_be_empty = bool(self.may_be_empty) or len(self.used) < n
+
+    def _exact(self, text: str, line0: int) -> None:
+        """The exact path: one line at a time."""
+        lines = _LINE_BREAK.split(text)
+        if lines and lines[-1] == "":
+            lines.pop()
+        rows_line, rows_vals, rows_empty = [], [], []
+        n_used = len(self.used) if self.header is not None else 0
+        for k, raw in enumerate(lines):
+            line_no = line0 + k
+            line = raw.strip(" \t\f\v")
+            if not line:
+                continue
+            if line.startswith("#"):
+                if re.match(r"#\s*units\s*:", line):
+                    self._units(line, line_no)
+                continue
+            if self.header is None:
+                self._set_header(line, line_no)
+                n_used = len(self.used)
+                continue
+            row = self.n_rows + len(rows_line)
+            vals = np.full(n_used, np.nan)
+            empty = np.ones(n_used, dtype=bool)
+            try:
+                cells = _cells(line)
+            except csv.Error as e:
+                cells = None
+                self.count_errors[row] = f"cannot be read as CSV ({e})"
+            if cells is None:
+                pass
+            elif len(cells) != len(self.header):
+                self.count_errors[row] = f"{len(cells)} cells, the header has {len(self.header)} columns"
+            else:
+                for u, i in enumerate(self.used):
+                    cell = cells[i]
+                    if cell == "" and i in self.may_be_empty:
+                        continue
+                    empty[u] = False
+                    v = parse_number(cell) if cell else "is not a number"
+                    if isinstance(v, float) and not math.isfinite(v):
+                        v = "is not finite"
+                    if isinstance(v, str):
+                        self.cell_errors.setdefault(row, f"column {self.header[i]!r}: {short(cell)} {v}")
+                    else:
+                        vals[u] = v
+            rows_line.append(line_no)
+            rows_vals.append(vals)
+            rows_empty.append(empty)
+        if rows_line:
+            self.parts.append((np.array(rows_line, dtype=np.int64), np.array(rows_vals).reshape(-1, n_used),
+                               np.array(rows_empty).reshape(-1, n_used)))
+            self.n_rows += len(rows_line)
+
+    def _fast(self, chunk: bytes, line0: int) -> bool:
+        """The vectorised path; False when the block needs the exact one."""
+        if self.fast.fullmatch(chunk) is None:
+            return False
+        body = chunk
+        if self.can_be_empty:  # empty cells (unseen markers, ignored columns) become nan, which no valid cell is
+            body = b"\n" + body.replace(b"\r\n", b"\n")
+            for _ in range(2):
+                body = body.replace(b",,", b",nan,")
+            body = body.replace(b",\n", b",nan\n").replace(b"\n,", b"\nnan,")[1:]
+            if body.endswith(b","):
+                body += b"nan"
+        try:
+            vals = np.loadtxt(io.StringIO(body.decode("ascii")), delimiter=",", usecols=self.used, dtype=np.float64,
+                              comments=None, ndmin=2)
+        except ValueError:
+            return False
+        n = _count_lines(chunk) + (0 if chunk.endswith((b"\n", b"\r")) else 1)
+        if vals.shape[0] != n or not np.all(np.isfinite(vals) | np.isnan(vals)):
+            return False  # an overflow such as 1e400: the exact path names it
+        empty = np.isnan(vals)
+        self.parts.append((line0 + np.arange(n, dtype=np.int64), vals, empty))
+        self.n_rows += n
+        return True
+
+    def _chunk(self, chunk: bytes, line0: int) -> None:
+        starts = np.flatnonzero((np.frombuffer(chunk, np.uint8) == 10) | (np.frombuffer(chunk, np.uint8) == 13))
+        if starts.size:
+            gaps = np.diff(np.concatenate([[-1], starts, [len(chunk)]]))
+            longest = int(np.argmax(gaps))
+            if gaps[longest] - 1 > self.lim.max_line_bytes:
+                raise DataError(f"{self.src}: line {line0 + _count_lines(chunk[: starts[longest - 1] + 1]) if longest else line0}: "
+                                f"longer than the limit of {self.lim.max_line_bytes} bytes; {self.lim.hint('max_line_bytes')}")
+        elif len(chunk) > self.lim.max_line_bytes:
+            raise DataError(f"{self.src}: line {line0}: longer than the limit of {self.lim.max_line_bytes} bytes; "
+                            f"{self.lim.hint('max_line_bytes')}")
+        if self.header is None:  # comments and the header, one line at a time
+            pos, line_no = 0, line0
+            for m in re.finditer(rb"\r\n|\r|\n", chunk):
+                raw = chunk[pos : m.end()]
+                self._exact(self._decode(raw, line_no), line_no)
+                pos, line_no = m.end(), line_no + 1
+                if self.header is not None:
+                    break
+            else:
+                if pos < len(chunk):
+                    self._exact(self._decode(chunk[pos:], line_no), line_no)
+                return
+            chunk, line0 = chunk[pos:], line_no
+            if not chunk:
+                return
+        if not self._fast(chunk, line0):
+            self._exact(self._decode(chunk, line0), line0)
+
+    def _decode(self, chunk: bytes, line0: int) -> str:
+        try:
+            return chunk.decode("utf-8")
+        except UnicodeDecodeError as e:
+            raise DataError(f"{self.src}: line {line0 + _count_lines(chunk[: e.start])}: not UTF-8 text "
+                            f"(byte {chunk[e.start]:#04x}); save the file as UTF-8") from None
+
+    def read(self, f: Any) -> _Table:
+        cap, line_no, buf, total, first = self.lim.max_data_bytes, 1, b"", 0, True
+        while True:
+            data = f.read(_BLOCK)
+            total += len(data)
+            if total > cap:
+                raise DataError(f"{self.src}: more than the limit of {cap} bytes for a {self.what}; "
+                                f"{self.lim.hint('max_data_bytes')}")
+            buf += data
+            if first and len(buf) >= 3 or not data:
+                if first and buf.startswith(b"\xef\xbb\xbf"):
+                    buf = buf[3:]
+                first = False
+            if not data:
+                cut = len(buf)
+            else:
+                body = buf[:-1] if buf.endswith(b"\r") else buf  # a CR may be the first half of a CRLF
+                cut = max(body.rfind(b"\n"), body.rfind(b"\r")) + 1
+            if cut > 0:
+                chunk, buf = buf[:cut], buf[cut:]
+                self._chunk(chunk, line_no)
+                line_no += _count_lines(chunk)
+            if len(buf) > self.lim.max_line_bytes:
+                raise DataError(f"{self.src}: line {line_no}: longer than the limit of {self.lim.max_line_bytes} bytes; "
+                                f"{self.lim.hint('max_line_bytes')}")
+            if not data:
+                break
+        if self.header is None:
+            raise DataError(f"{self.src}: the file is empty (no header and no data rows)")
+        if not self.n_rows:
+            raise DataError(f"{self.src}: no data rows after the header")
+        u = len(self.used)
+        line = np.concatenate([p[0] for p in self.parts])
+        vals = np.concatenate([p[1] for p in self.parts]).reshape(-1, u)
+        empty = np.concatenate([p[2] for p in self.parts]).reshape(-1, u)
+        self.parts = []
+        return _Table(self.header, self.header_line, list(self.used), self.declared, line, vals, empty,
+                      self.count_errors, self.cell_errors)
+
+
+def _read_table(path: str | Path, what: str, choose: Any, limits: Limits | None) -> _Table:
+    """Read a CSV file within the limits; ``choose(header, line) -> (used columns, columns that may be empty)``."""
+    lim = current_limits(limits)
+    src = str(path)
+    with open_regular(path, what, lim.max_data_bytes, error=DataError, limit_name="max_data_bytes") as f:
+        return _TableReader(src, what, lim, choose).read(f)
+
+
+def joint_limit_violations(q: NDArray[np.float64], model: RobotModel) -> NDArray[np.bool_]:
+    """Where joint values are outside the model's limits: the one limit check of every reader.
+
+    Parameters
+    ----------
+    q : ndarray, shape (N, n)
+        Joint values, SI (rad, m).
+    model : RobotModel
+
+    Returns
+    -------
+    ndarray of bool, shape (N, n)
+        True where ``q`` is below the lower or above the upper limit (by more than 1e-12).
+    """
+    lim = model.joint_limits
+    return (q < lim[:, 0] - 1e-12) | (q > lim[:, 1] + 1e-12)
+
+
+def _limit_message(q: NDArray[np.float64], k: int, model: RobotModel, column: str, lu: str, au: str) -> str:
+    """The message for joint ``k`` of the row ``q`` (n,) outside its limits, with a unit hint."""
+    lim = model.joint_limits
+    unit = "rad" if model.joints[k].revolute else "m"
+    hint = ""
+    if model.joints[k].revolute and au == "rad" and abs(q[k]) > 2 * math.pi:
+        hint = "; beyond 2 pi the values look like degrees: declare --angle-unit deg or '# units: angle=deg'"
+    elif not model.joints[k].revolute and lu == "m" and abs(q[k]) > 10:
+        hint = "; the values look like millimetres: declare --length-unit mm or '# units: length=mm'"
+    return (f"column {column!r}: {q[k]:.6g} {unit} is outside the joint limits "
+            f"[{lim[k, 0]:.6g}, {lim[k, 1]:.6g}] {unit}{hint}")
+
+
+def _pick(header: list[str], where: dict[str, int], names: Sequence[str] | None, defaults: list[list[str]], what: str,
+          path: str, optional: bool = False) -> list[int] | None:
     if names is not None:
         missing = [n for n in names if n not in where]
         if missing:
-            raise DataError(f"{path}: no column {missing[0]!r} for the {what} (columns: {', '.join(header)})")
+            raise DataError(f"{path}: no column {missing[0]!r} for the {what} (columns: {_listing(header)})")
         return [where[n] for n in names]
     for cand in defaults:
         if all(c in where for c in cand):
@@ -131,7 +413,11 @@ def _pick(header: list[str], names: Sequence[str] | None, defaults: list[list[st
     if optional:
         return None
     want = " or ".join(",".join(c) for c in defaults)
-    raise DataError(f"{path}: no {what} columns; expected {want} (columns: {', '.join(header)}); name them with the column options")
+    raise DataError(f"{path}: no {what} columns; expected {want} (columns: {_listing(header)}); name them with the column options")
+
+
+def _listing(header: list[str], n: int = 20) -> str:
+    return ", ".join(header[:n]) + (f", ... ({len(header)} columns)" if len(header) > n else "")
 
 
 def read_csv(
@@ -144,21 +430,26 @@ def read_csv(
     length_unit: str | None = None,
     angle_unit: str | None = None,
     drop_invalid: bool = False,
+    limits: Limits | None = None,
 ) -> tuple[Measurements, ReadReport]:
     """Read a CSV measurement file (see the module docstring).
 
     Parameters
     ----------
     path : str or Path
+        A regular file of at most ``limits.max_data_bytes``.
     model : RobotModel
         The robot measured: its joint names, count, types and limits check the file.
     joints, position, orientation : sequence of str, optional
         Column names to use instead of the defaults (n, 3, and 4 for a quaternion w, x, y, z
-        or 3 for roll, pitch, yaw).
+        or 3 for roll, pitch, yaw). A column may serve only one of these (and the time).
     length_unit, angle_unit : str, optional
         Units of the file; must agree with a ``# units:`` line when both are present.
     drop_invalid : bool
         Drop and report bad rows instead of failing on the first.
+    limits : robotcal.safe_io.Limits, optional
+        File size, line length and column count bounds (default: the module constants of
+        :mod:`robotcal.safe_io`, raised by the environment).
 
     Returns
     -------
@@ -171,141 +462,116 @@ def read_csv(
     DataError
         Naming the file, the row (line) and the column.
     """
-    p = Path(path)
-    src = str(p)
-    try:
-        text = p.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise DataError(f"{src}: no such measurement file") from None
-    except (OSError, UnicodeDecodeError) as e:
-        raise DataError(f"{src}: cannot read it ({e})") from None
-    declared: dict[str, str] = {}
-    header: list[str] | None = None
-    rows: list[tuple[int, list[str]]] = []
-    for line_no, raw in enumerate(text.splitlines(), start=1):
-        line = raw.strip()
-        if not line:
-            continue
-        if line.startswith("#"):
-            if re.match(r"#\s*units\s*:", line):
-                declared.update(_units_line(line, src, line_no))
-            continue
-        cells = next(csv.reader(io.StringIO(line), skipinitialspace=True))
-        cells = [c.strip() for c in cells]
-        if header is None:
-            header = cells
-            dup = sorted({h for h in header if header.count(h) > 1})
-            if dup:
-                raise DataError(f"{src}: line {line_no}: column {dup[0]!r} appears twice in the header")
-        else:
-            rows.append((line_no, cells))
-    if header is None:
-        raise DataError(f"{src}: the file is empty (no header and no data rows)")
-    if not rows:
-        raise DataError(f"{src}: no data rows after the header")
-
-    lu = _resolve_unit("length", declared.get("length"), length_unit, src)
-    au = _resolve_unit("angle", declared.get("angle"), angle_unit, src)
-    L, A = LENGTH_UNITS[lu], ANGLE_UNITS[au]
+    src = str(Path(path))
     n = model.n_joints
-    jcols = _pick(header, joints, [list(model.joint_names), [f"q{i}" for i in range(1, n + 1)]], "joint", src)
-    if len(jcols) != n:
-        raise DataError(f"{src}: {len(jcols)} joint columns given, model {model.name!r} has {n} joints")
-    numbered = []
-    while all(f"{a}{len(numbered) // 3 + 1}" in header for a in "xyz"):  # x1, y1, z1, x2, ...
-        numbered += [f"{a}{len(numbered) // 3 + 1}" for a in "xyz"]
-    pcols = _pick(header, position, [["x", "y", "z"]] + ([numbered] if numbered else []), "position", src)
-    if len(pcols) % 3 or not pcols:
-        raise DataError(f"{src}: the position needs 3 columns per marker, {len(pcols)} given")
-    n_markers = len(pcols) // 3
-    ocols = _pick(header, orientation, [["qw", "qx", "qy", "qz"], ["roll", "pitch", "yaw"]], "orientation", src, optional=True)
-    if ocols is not None and len(ocols) not in (3, 4):
-        raise DataError(f"{src}: the orientation needs 4 (quaternion w, x, y, z) or 3 (roll, pitch, yaw) columns")
-    if ocols is not None and n_markers > 1:
-        raise DataError(f"{src}: orientation columns with several markers are not supported")
-    tcols = _pick(header, None, [["t"], ["time"]], "time", src, optional=True)
-    q_scale = np.array([A if j.revolute else L for j in model.joints])
-    lim = model.joint_limits
+    roles: dict[str, Any] = {}
 
-    report = ReadReport(path=src, rows=len(rows), units={"length": lu, "angle": au},
+    def choose(header: list[str], line_no: int) -> tuple[list[int], set[int]]:
+        where = {h: i for i, h in enumerate(header)}
+        jcols = _pick(header, where, joints, [list(model.joint_names), [f"q{i}" for i in range(1, n + 1)]], "joint", src)
+        if len(jcols) != n:
+            raise DataError(f"{src}: {len(jcols)} joint columns given, model {model.name!r} has {n} joints")
+        numbered: list[str] = []
+        while all(f"{a}{len(numbered) // 3 + 1}" in where for a in "xyz"):  # x1, y1, z1, x2, ...
+            numbered += [f"{a}{len(numbered) // 3 + 1}" for a in "xyz"]
+        pcols = _pick(header, where, position, [["x", "y", "z"]] + ([numbered] if numbered else []), "position", src)
+        if len(pcols) % 3 or not pcols:
+            raise DataError(f"{src}: the position needs 3 columns per marker, {len(pcols)} given")
+        ocols = _pick(header, where, orientation, [["qw", "qx", "qy", "qz"], ["roll", "pitch", "yaw"]], "orientation",
+                      src, optional=True)
+        if ocols is not None and len(ocols) not in (3, 4):
+            raise DataError(f"{src}: the orientation needs 4 (quaternion w, x, y, z) or 3 (roll, pitch, yaw) columns")
+        if ocols is not None and len(pcols) > 3:
+            raise DataError(f"{src}: orientation columns with several markers are not supported")
+        tcols = _pick(header, where, None, [["t"], ["time"]], "time", src, optional=True)
+        role_of: dict[int, str] = {}
+        for role, cols in (("joints", jcols), ("position", pcols), ("orientation", ocols or []), ("time", tcols or [])):
+            for i in cols:
+                if i in role_of:
+                    again = "twice in the " + role if role_of[i] == role else f"for both the {role_of[i]} and the {role}"
+                    raise DataError(f"{src}: column {header[i]!r} is used {again}; each column may serve once")
+                role_of[i] = role
+        roles.update(j=jcols, p=pcols, o=ocols, t=tcols)
+        return sorted(role_of), set(pcols)
+
+    table = _read_table(path, "measurement file", choose, limits)
+    header, line, vals, empty = table.header, table.line, table.vals, table.empty
+    col = {i: u for u, i in enumerate(table.used)}
+    jcols, pcols, ocols, tcols = roles["j"], roles["p"], roles["o"], roles["t"]
+    ju, pu = [col[i] for i in jcols], [col[i] for i in pcols]
+    ou, tu = [col[i] for i in ocols or []], [col[i] for i in tcols or []]
+    n_markers = len(pcols) // 3
+    lu = _resolve_unit("length", table.declared.get("length"), length_unit, src)
+    au = _resolve_unit("angle", table.declared.get("angle"), angle_unit, src)
+    L, A = LENGTH_UNITS[lu], ANGLE_UNITS[au]
+    N = len(line)
+    report = ReadReport(path=src, rows=N, units={"length": lu, "angle": au},
                         columns={"joints": [header[i] for i in jcols], "position": [header[i] for i in pcols],
                                  "orientation": [header[i] for i in ocols] if ocols else []})
-    qs, ps, Rs, ts, lines, ks = [], [], [], [], [], []
-    seen: dict[bytes, int] = {}
 
-    def bad(line_no: int, msg: str) -> None:
+    # Every check on all rows at once; a row's reason is the first check it fails, in this order.
+    reason: dict[int, str] = dict(table.count_errors)
+    ok = np.ones(N, dtype=bool)
+    ok[list(reason)] = False
+    E = empty[:, pu].reshape(N, n_markers, 3)
+    seen = ~E.all(axis=2)  # (N, markers)
+    partial = seen & E.any(axis=2)
+    for r in np.flatnonzero(ok & partial.any(axis=1)):
+        m = int(np.argmax(partial[r]))
+        c = int(np.argmax(E[r, m]))
+        reason[int(r)] = f"column {header[pcols[3 * m + c]]!r} is empty but the marker's other coordinates are not"
+    ok &= ~partial.any(axis=1)
+    for r in np.flatnonzero(ok & ~seen.any(axis=1)):
+        reason[int(r)] = "no marker position in this row"
+    ok &= seen.any(axis=1)
+    for r, msg in table.cell_errors.items():
+        if ok[r]:
+            reason[r] = msg
+            ok[r] = False
+    q_scale = np.array([A if j.revolute else L for j in model.joints])
+    q = vals[:, ju] * q_scale
+    viol = joint_limit_violations(np.where(ok[:, None], q, 0.0), model)
+    for r in np.flatnonzero(ok & viol.any(axis=1)):
+        k = int(np.argmax(viol[r]))
+        reason[int(r)] = _limit_message(q[r], k, model, header[jcols[k]], lu, au)
+    ok &= ~viol.any(axis=1)
+    quat_ok = np.ones(N, dtype=bool)
+    if len(ou) == 4:
+        norm = np.linalg.norm(np.where(ok[:, None], vals[:, ou], 1.0), axis=1)
+        quat_ok = np.abs(norm - 1.0) <= 1e-3
+    # A repeated pose: the same joint values as an earlier row that passed every other check.
+    cand = np.flatnonzero(ok)
+    qc = np.ascontiguousarray(q[cand])
+    keys = qc.view(np.dtype((np.void, qc.itemsize * n))).ravel()
+    _, group = np.unique(keys, return_inverse=True)
+    group = group.ravel()
+    first_kept = np.full(group.max() + 1 if group.size else 0, len(cand))
+    good = quat_ok[cand]
+    np.minimum.at(first_kept, group[good], np.flatnonzero(good))
+    dup = first_kept[group] < np.arange(len(cand))
+    for k in np.flatnonzero(dup):
+        reason[int(cand[k])] = f"the joint values repeat row {line[cand[first_kept[group[k]]]]} (a duplicated pose)"
+    for k in np.flatnonzero(~dup & ~good):
+        r = int(cand[k])
+        reason[r] = (f"columns {', '.join(header[i] for i in ocols)!r}: quaternion norm "
+                     f"{np.linalg.norm(vals[r, ou]):.6g} is not 1")
+    ok[cand[dup | ~good]] = False
+
+    if reason:
+        rows = sorted(reason)
         if not drop_invalid:
-            raise DataError(f"{src}: row {line_no}: {msg}")
-        report.dropped.append({"row": line_no, "reason": msg})
-
-    for line_no, cells in rows:
-        if len(cells) != len(header):
-            bad(line_no, f"{len(cells)} cells, the header has {len(header)} columns")
-            continue
-        seen_markers = [m for m in range(n_markers) if any(cells[i] for i in pcols[3 * m : 3 * m + 3])]
-        try:
-            for m in seen_markers:
-                empty = [header[i] for i in pcols[3 * m : 3 * m + 3] if not cells[i]]
-                if empty:
-                    raise DataError(f"column {empty[0]!r} is empty but the marker's other coordinates are not")
-            if not seen_markers:
-                raise DataError("no marker position in this row")
-            used_p = [i for m in seen_markers for i in pcols[3 * m : 3 * m + 3]]
-            vals = {}
-            for i in {*jcols, *used_p, *(ocols or []), *(tcols or [])}:
-                cell = cells[i]
-                try:
-                    v = float(cell)
-                except ValueError:
-                    raise DataError(f"column {header[i]!r}: {cell!r} is not a number") from None
-                if not math.isfinite(v):
-                    raise DataError(f"column {header[i]!r}: {cell!r} is not finite")
-                vals[i] = v
-        except DataError as e:
-            bad(line_no, str(e))
-            continue
-        q = np.array([vals[i] for i in jcols]) * q_scale
-        out = np.flatnonzero((q < lim[:, 0] - 1e-12) | (q > lim[:, 1] + 1e-12))
-        if out.size:
-            k = int(out[0])
-            unit = "rad" if model.joints[k].revolute else "m"
-            hint = ""
-            if model.joints[k].revolute and au == "rad" and abs(q[k]) > 2 * math.pi:
-                hint = "; beyond 2 pi the values look like degrees: declare --angle-unit deg or '# units: angle=deg'"
-            elif not model.joints[k].revolute and lu == "m" and abs(q[k]) > 10:
-                hint = "; the values look like millimetres: declare --length-unit mm or '# units: length=mm'"
-            bad(line_no, f"column {header[jcols[k]]!r}: {q[k]:.6g} {unit} is outside the joint limits "
-                         f"[{lim[k, 0]:.6g}, {lim[k, 1]:.6g}] {unit}{hint}")
-            continue
-        key = q.tobytes()
-        if key in seen:
-            bad(line_no, f"the joint values repeat row {seen[key]} (a duplicated pose)")
-            continue
-        R = None
-        if ocols:
-            o = np.array([vals[i] for i in ocols])
-            if len(o) == 4:
-                norm = float(np.linalg.norm(o))
-                if abs(norm - 1.0) > 1e-3:
-                    bad(line_no, f"columns {', '.join(header[i] for i in ocols)!r}: quaternion norm {norm:.6g} is not 1")
-                    continue
-                R = Rotation.from_quat(o[[1, 2, 3, 0]] / norm).as_matrix()
-            else:
-                R = rpy_to_matrix(o * A)
-        seen[key] = line_no
-        for m in range(n_markers):
-            if m not in seen_markers:
-                report.missing_markers.append({"row": line_no, "marker": m + 1})
-                continue
-            qs.append(q)
-            ps.append(np.array([vals[i] for i in pcols[3 * m : 3 * m + 3]]) * L)
-            Rs.append(R)
-            ts.append(vals[tcols[0]] if tcols else None)
-            lines.append(line_no)
-            ks.append(m)
-    if not qs:
+            raise DataError(f"{src}: row {line[rows[0]]}: {reason[rows[0]]}")
+        report.dropped = [{"row": int(line[r]), "reason": reason[r]} for r in rows]
+    kept = np.flatnonzero(ok)
+    if not kept.size:
         raise DataError(f"{src}: no valid rows ({len(report.dropped)} dropped)")
-    Q, P = np.array(qs), np.array(ps)
+    sk = seen[kept]
+    miss_r, miss_m = np.nonzero(~sk)
+    report.missing_markers = [{"row": int(line[kept[r]]), "marker": int(m) + 1} for r, m in zip(miss_r, miss_m)]
+    rr, mm = np.nonzero(sk)  # row-major: a row's markers together, in order
+    rows_of = kept[rr]
+    Q = q[rows_of]
+    P = vals[:, pu].reshape(N, n_markers, 3)[rows_of, mm] * L
     big = float(np.abs(P).max())
     if big > MAX_POSITION_M:
         raise DataError(
@@ -319,11 +585,17 @@ def read_csv(
             f"{src}: column {header[jcols[k]]!r} reaches {np.abs(Q[:, k]).max():.6g} rad, beyond 2 pi; the values look "
             "like degrees: declare the unit with --angle-unit deg or a '# units: angle=deg' line"
         )
-    report.used = len(seen)
-    meta = {"source": src, "rows": lines, "units_read": dict(report.units), "markers": n_markers}
-    time = np.array(ts) if tcols else None
-    orient = np.array(Rs) if ocols else None
-    marker = np.array(ks, dtype=np.int64) if n_markers > 1 else None
+    orient = None
+    if ocols:
+        o = vals[rows_of][:, ou]
+        if len(ou) == 4:
+            orient = Rotation.from_quat(o[:, [1, 2, 3, 0]] / np.linalg.norm(o, axis=1, keepdims=True)).as_matrix()
+        else:  # URDF roll, pitch, yaw: Rz(yaw) Ry(pitch) Rx(roll)
+            orient = Rotation.from_euler("ZYX", o[:, ::-1] * A).as_matrix()
+    report.used = int(kept.size)
+    meta = {"source": src, "rows": line[rows_of].tolist(), "units_read": dict(report.units), "markers": n_markers}
+    time = vals[rows_of, tu[0]] if tcols else None
+    marker = mm.astype(np.int64) if n_markers > 1 else None
     return Measurements(Q, P, time, None, meta, orient, marker), report
 
 
@@ -352,17 +624,51 @@ def write_native(path: str | Path, data: Measurements, model: RobotModel | None 
     return p
 
 
-def read_native(path: str | Path, model: RobotModel | None = None) -> tuple[Measurements, ReadReport]:
-    """Read a native ``.npz`` measurement file; checks it against ``model`` when given."""
+def _npz_arrays(path: str | Path, lim: Limits) -> dict[str, NDArray]:
+    """The arrays of an ``.npz`` file, refusing pickles and more than ``max_data_bytes`` in all."""
+    src = str(path)
+    cap = lim.max_data_bytes
+    with open_regular(path, "measurement file", cap, error=DataError, limit_name="max_data_bytes") as f:
+        try:
+            arrays: dict[str, NDArray] = {}
+            total = 0
+            with zipfile.ZipFile(f) as zf:
+                infos = zf.infolist()
+                if len(infos) > 64:
+                    raise DataError(f"{src}: {len(infos)} entries: not a robotcal measurement file")
+                for info in infos:
+                    if not info.filename.endswith(".npy"):
+                        raise DataError(f"{src}: entry {info.filename!r} is not a numpy array")
+                    with zf.open(info) as m:
+                        version = np.lib.format.read_magic(m)
+                        read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                                       else np.lib.format.read_array_header_2_0)
+                        shape, _, dtype = read_header(m)
+                        if dtype.hasobject:
+                            raise DataError(f"{src}: entry {info.filename!r} holds Python objects (pickles are refused)")
+                        total += int(np.prod(shape, dtype=object)) * dtype.itemsize
+                        if total > cap:
+                            raise DataError(f"{src}: the arrays hold more than the limit of {cap} bytes; "
+                                            f"{lim.hint('max_data_bytes')}")
+                    with zf.open(info) as m:
+                        arrays[info.filename[:-4]] = np.lib.format.read_array(m, allow_pickle=False)
+            return arrays
+        except DataError:
+            raise
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, RuntimeError) as e:
+            raise DataError(f"{src}: not a readable .npz file ({' '.join(str(e).split())[:200]})") from None
+
+
+def read_native(path: str | Path, model: RobotModel | None = None, *, limits: Limits | None = None
+                ) -> tuple[Measurements, ReadReport]:
+    """Read a native ``.npz`` measurement file; checks it against ``model`` when given.
+
+    The file must be a regular file within ``limits`` (file size, and the arrays' total size:
+    no zip bomb); object arrays (pickles) are refused.
+    """
     p = Path(path)
     src = str(p)
-    try:
-        with np.load(p, allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-    except FileNotFoundError:
-        raise DataError(f"{src}: no such measurement file") from None
-    except (OSError, ValueError) as e:
-        raise DataError(f"{src}: not a readable .npz file ({e})") from None
+    arrays = _npz_arrays(p, current_limits(limits))
     try:
         meta = json.loads(str(arrays.pop("meta")))
     except (KeyError, json.JSONDecodeError):
@@ -389,14 +695,15 @@ def read_native(path: str | Path, model: RobotModel | None = None) -> tuple[Meas
     return data, report
 
 
-def read_measurements(path: str | Path, model: RobotModel, **options: Any) -> tuple[Measurements, ReadReport]:
-    """Read a measurement file by its extension: ``.npz`` native, anything else CSV."""
+def read_measurements(path: str | Path, model: RobotModel, *, limits: Limits | None = None,
+                      **options: Any) -> tuple[Measurements, ReadReport]:
+    """Read a measurement file by its extension: ``.npz`` native, anything else CSV (``limits`` bound both)."""
     if Path(path).suffix.lower() == ".npz":
         unknown = {k for k, v in options.items() if v not in (None, False)}
         if unknown:
             raise DataError(f"{path}: column and unit options ({', '.join(sorted(unknown))}) do not apply to a native .npz file")
-        return read_native(path, model)
-    return read_csv(path, model, **options)
+        return read_native(path, model, limits=limits)
+    return read_csv(path, model, limits=limits, **options)
 
 
 def write_csv(path: str | Path, data: Measurements, model: RobotModel, *, length_unit: str = "m", angle_unit: str = "rad",
@@ -426,8 +733,15 @@ def write_poses(path: str | Path, q: NDArray[np.float64], model: RobotModel, *, 
     return write_text_atomic(path, "\n".join(lines) + "\n")
 
 
-def read_poses(path: str | Path, model: RobotModel) -> NDArray[np.float64]:
+def read_poses(path: str | Path, model: RobotModel, *, limits: Limits | None = None) -> NDArray[np.float64]:
     """Joint configurations (K, n), SI, of a poses CSV (``robotcal poses`` output).
+
+    Parameters
+    ----------
+    path : str or Path
+        A regular file within ``limits`` (see :func:`read_csv`).
+    model : RobotModel
+    limits : robotcal.safe_io.Limits, optional
 
     Raises
     ------
@@ -435,37 +749,29 @@ def read_poses(path: str | Path, model: RobotModel) -> NDArray[np.float64]:
         Naming the file and the row: missing file, wrong header, non-numeric or non-finite
         values, a wrong count, values outside the joint limits.
     """
-    p = Path(path)
+    src = str(Path(path))
+
+    def choose(header: list[str], line_no: int) -> tuple[list[int], set[int]]:
+        if header != list(model.joint_names):
+            raise DataError(f"{src}: line {line_no}: header {_listing(header)!r} is not the joint names "
+                            f"{list(model.joint_names)}")
+        return list(range(len(header))), set()
+
     try:
-        text = p.read_text(encoding="utf-8-sig")
-    except FileNotFoundError:
-        raise DataError(f"{p}: no such poses file") from None
-    declared: dict[str, str] = {}
-    body: list[tuple[int, str]] = []
-    for line_no, raw in enumerate(text.splitlines(), start=1):
-        line = raw.strip()
-        if re.match(r"#\s*units\s*:", line):
-            declared.update(_units_line(line, str(p), line_no))
-        elif line and not line.startswith("#"):
-            body.append((line_no, line))
-    if len(body) < 2:
-        raise DataError(f"{p}: a poses file needs a header of joint names and at least one row")
-    header = [h.strip() for h in body[0][1].split(",")]
-    if header != list(model.joint_names):
-        raise DataError(f"{p}: line {body[0][0]}: header {header} is not the joint names {list(model.joint_names)}")
-    A, L = ANGLE_UNITS[declared.get("angle", "rad")], LENGTH_UNITS[declared.get("length", "m")]
-    scale = np.array([A if j.revolute else L for j in model.joints])
-    lim = model.joint_limits
-    rows = []
-    for line_no, line in body[1:]:
-        try:
-            vals = np.array([float(v) for v in line.split(",")])
-        except ValueError:
-            raise DataError(f"{p}: row {line_no}: not a list of numbers") from None
-        if vals.shape != (model.n_joints,) or not np.all(np.isfinite(vals)):
-            raise DataError(f"{p}: row {line_no}: expected {model.n_joints} finite values")
-        q = vals * scale
-        if np.any((q < lim[:, 0]) | (q > lim[:, 1])):
-            raise DataError(f"{p}: row {line_no}: outside the joint limits")
-        rows.append(q)
-    return np.array(rows)
+        table = _read_table(path, "poses file", choose, limits)
+    except DataError as e:
+        if "no data rows" in str(e) or "the file is empty" in str(e):
+            raise DataError(f"{src}: a poses file needs a header of joint names and at least one row") from None
+        raise
+    for r, msg in sorted({**table.cell_errors, **table.count_errors}.items())[:1]:
+        raise DataError(f"{src}: row {table.line[r]}: {msg}")
+    A = ANGLE_UNITS[table.declared.get("angle", "rad")]
+    L = LENGTH_UNITS[table.declared.get("length", "m")]
+    q = table.vals * np.array([A if j.revolute else L for j in model.joints])
+    bad = joint_limit_violations(q, model)
+    if bad.any():
+        r = int(np.argmax(bad.any(axis=1)))
+        k = int(np.argmax(bad[r]))
+        raise DataError(f"{src}: row {table.line[r]}: outside the joint limits: "
+                        f"{_limit_message(q[r], k, model, model.joint_names[k], 'm', 'rad')}")
+    return q

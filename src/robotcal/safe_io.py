@@ -357,12 +357,14 @@ def load_yaml(path: str | Path, what: str = "model file", limits: Limits | None 
         raise ModelError(f"{src}: cannot read the {what}: not UTF-8 (byte {e.start})") from None
     loader_cls = type("_Loader", (_BoundedLoader,), {"max_nodes": lim.max_yaml_nodes, "max_depth": lim.max_depth,
                                                     "source": src})
-    loader = loader_cls(text)
+    loader = None
     try:
+        loader = loader_cls(text)
         return loader.get_single_data()
     except yaml.YAMLError as e:
-        raise ModelError(f"{src}: not valid YAML ({' '.join(str(e).split())})") from None
+        raise ModelError(f"{src}: not valid YAML ({' '.join(str(e).split())[:300]})") from None
     except (ValueError, RecursionError) as e:
         raise ModelError(f"{src}: not a valid description ({type(e).__name__}: {' '.join(str(e).split())[:200]})") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
