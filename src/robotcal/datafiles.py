@@ -126,6 +126,7 @@ _NUM = rb"[ \t]*[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?[ \t]*"
 _EMPTY_OR_NUM = rb"(?:" + _NUM + rb"|[ \t]*)"
 _OTHER = rb"[\t\x20-\x21\x24-\x2b\x2d-\x7e]*"  # printable ASCII except '"', '#' and ','
 _LINE_BREAK = re.compile(r"\r\n|\r|\n")
+_NUMERIC_BYTES = b"0123456789+-.eE \t,\n"
 
 
 def _cells(line: str) -> list[str]:
@@ -204,8 +205,8 @@ class _TableReader:
         n = len(cells)
         col = {i: (_EMPTY_OR_NUM if i in self.may_be_empty else _NUM) for i in self.used}
         cells_rx = rb",".join(col.get(i, _OTHER) for i in range(n))
-        self.fast = re.compile(rb"(?:" + cells_rx + rb"\r?\n)*(?:" + cells_rx + rb")?")
-        self.can_be_empty = bool(self.may_be_empty) or len(self.used) < n
+        self.fast = re.compile(rb"(?:" + cells_rx + rb"\n)*(?:" + cells_rx + rb")?")
+        self.required = [u for u, i in enumerate(self.used) if i not in self.may_be_empty]
 
     def _exact(self, text: str, line0: int) -> None:
         """The exact path: one line at a time."""
@@ -262,25 +263,36 @@ class _TableReader:
 
     def _fast(self, chunk: bytes, line0: int) -> bool:
         """The vectorised path; False when the block needs the exact one."""
-        if self.fast.fullmatch(chunk) is None:
+        body = chunk.replace(b"\r\n", b"\n") if b"\r" in chunk else chunk
+        if b"\r" in body or not body.strip():
+            return False  # CR-only line ends, or only blank lines
+        numeric = not body.translate(None, _NUMERIC_BYTES)
+        # Only digits, signs, dots, e, blanks and commas: numpy's parser then accepts exactly the
+        # plain decimal grammar. Otherwise (text in other columns) one regular expression checks it.
+        if not numeric and self.fast.fullmatch(body) is None:
             return False
-        body = chunk
-        if self.can_be_empty:  # empty cells (unseen markers, ignored columns) become nan, which no valid cell is
-            body = b"\n" + body.replace(b"\r\n", b"\n")
+        if b",," in body or b",\n" in body or b"\n," in body or body[:1] == b"," or body[-1:] == b",":
+            body = b"\n" + body  # empty cells become nan, which no valid cell is
             for _ in range(2):
                 body = body.replace(b",,", b",nan,")
             body = body.replace(b",\n", b",nan\n").replace(b"\n,", b"\nnan,")[1:]
             if body.endswith(b","):
                 body += b"nan"
         try:
-            vals = np.loadtxt(io.StringIO(body.decode("ascii")), delimiter=",", usecols=self.used, dtype=np.float64,
-                              comments=None, ndmin=2)
+            vals = np.loadtxt(io.StringIO(body.decode("ascii")), delimiter=",", usecols=None if numeric else self.used,
+                              dtype=np.float64, comments=None, ndmin=2)
         except ValueError:
             return False
-        n = _count_lines(chunk) + (0 if chunk.endswith((b"\n", b"\r")) else 1)
-        if vals.shape[0] != n or not np.all(np.isfinite(vals) | np.isnan(vals)):
-            return False  # an overflow such as 1e400: the exact path names it
+        n = body.count(b"\n") + (0 if body.endswith(b"\n") else 1)
+        if numeric:
+            if vals.shape[1] != len(self.header):
+                return False
+            vals = vals[:, self.used]
+        if vals.shape[0] != n:
+            return False  # blank lines, which numpy skips
         empty = np.isnan(vals)
+        if empty[:, self.required].any() or np.isinf(vals).any():
+            return False  # an empty required cell, or an overflow such as 1e400: the exact path names it
         self.parts.append((line0 + np.arange(n, dtype=np.int64), vals, empty))
         self.n_rows += n
         return True
