@@ -7,10 +7,12 @@ from pathlib import Path
 from robotcal.builtin import resolve_model_path
 from robotcal.errors import ModelError
 from robotcal.robot import RobotModel, load_as_built, load_model
+from robotcal.safe_io import Limits, with_limits
 
 
+@with_limits
 def load_robot(spec: str | Path, *, base_link: str | None = None, tip_link: str | None = None,
-               tip_site: str | None = None, as_built: bool = False) -> RobotModel:
+               tip_site: str | None = None, as_built: bool = False, limits: Limits | None = None) -> RobotModel:
     """A robot from a built-in name or a file, by its extension.
 
     Parameters
@@ -23,6 +25,11 @@ def load_robot(spec: str | Path, *, base_link: str | None = None, tip_link: str 
         MJCF: the site whose frame is the tool frame.
     as_built : bool
         YAML and built-in only: the as-built robot of the file's ``as_built`` section.
+    limits : robotcal.safe_io.Limits, optional
+        Bounds on the file's size and nesting (and YAML alias expansion), applied by
+        ``@with_limits`` to every reader called; default: the constants of
+        :mod:`robotcal.safe_io`, raised by the environment. Anything that is not a regular file
+        is refused before it is read.
     """
     p = Path(spec)
     suffix = p.suffix.lower()

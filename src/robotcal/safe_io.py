@@ -25,13 +25,14 @@ from __future__ import annotations
 import contextlib
 import contextvars
 import dataclasses
+import functools
 import os
 import re
 import stat
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, Callable, TypeVar
 
 import yaml
 
@@ -49,6 +50,8 @@ MAX_YAML_NODES = 100_000
 """Most YAML nodes in a description, an alias counting as the nodes it stands for."""
 MAX_DEPTH = 100
 """Deepest nesting of YAML collections or XML elements."""
+
+F = TypeVar("F", bound=Callable[..., Any])
 
 _ENV = {
     "max_data_bytes": "ROBOTCAL_MAX_DATA_BYTES",
@@ -132,6 +135,27 @@ def raised_limits(**values: int) -> Iterator[Limits]:
         yield current_limits()
     finally:
         _override.reset(token)
+
+
+@contextlib.contextmanager
+def using_limits(limits: Limits | None) -> Iterator[Limits]:
+    """Make ``limits`` (all of its fields) the limits inside a ``with`` block; None changes nothing."""
+    if limits is None:
+        yield current_limits()
+        return
+    with raised_limits(**dataclasses.asdict(limits)) as lim:
+        yield lim
+
+
+def with_limits(func: F) -> F:
+    """Decorator: a ``limits=`` keyword of ``func`` applies to every reader it calls."""
+
+    @functools.wraps(func)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        with using_limits(kwargs.get("limits")):
+            return func(*args, **kwargs)
+
+    return wrapper  # type: ignore[return-value]
 
 
 def _kind(mode: int) -> str:

@@ -1,0 +1,30 @@
+"""A robust loss on noise-free data must converge: the robust scale estimate needs a floor.
+
+Issue 8, item 3: ``--loss cauchy`` on noise-free data ends ``max_iterations`` on a 5e-13 mm
+fit, because the scale estimated from residuals near zero collapses with them. The fix belongs
+in ``robotcal.identification._robust_scale`` (the lead's); until it lands this test is xfail.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robotcal import identify, load_builtin
+from robotcal.design import candidate_poses
+
+from conftest import base_set, measure, perturbed_vector
+
+
+@pytest.mark.xfail(reason="lead", strict=False)
+@pytest.mark.parametrize("loss", ["cauchy", "huber"])
+def test_robust_loss_converges_on_noise_free_data(loss):
+    model = load_builtin("kuka-iiwa14")
+    q = candidate_poses(model, 60, seed=30)
+    names = base_set(model, q, "all")
+    phi = perturbed_vector(model, np.random.default_rng(31), names=names)
+    clean = measure(model.with_parameters(phi), q, 0.0, 0)
+    res = identify(model, clean, names, loss=loss)
+    idx = [model.parameter_index(n) for n in names]
+    assert np.abs(res.identified - phi[idx]).max() < 1e-9  # the truth is found ...
+    assert res.converged, res.message  # ... and the fit says so, instead of running out of iterations
