@@ -2,19 +2,21 @@
 
 from __future__ import annotations
 
+import re
 import tempfile
 from pathlib import Path
 
 import numpy as np
 import yaml
-from hypothesis import HealthCheck, given, settings
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from robotcal import load_builtin, load_model
+from robotcal import forward_kinematics, load_builtin, load_model
 from robotcal.builtin import builtin_path
 from robotcal.cli import main
 from robotcal.datafiles import read_csv
-from robotcal.errors import RobotcalError
+from robotcal.errors import DataError, RobotcalError
 
 MODEL = load_builtin("kuka-iiwa14")
 HEADER = list(MODEL.joint_names) + ["x", "y", "z"]
@@ -126,3 +128,50 @@ def test_identify_never_leaves_a_partial_result(bad):
             assert "result.json" not in files
         else:
             assert "result.json" in files
+
+
+# ----------------------------------------------------------------------------- the number grammar
+
+_GRAMMAR = re.compile(r"[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+_DIGITS = ["\u0660", "\u06f0", "\u0966", "\u09e6", "\uff10", "\U0001d7ce"]  # Arabic-Indic ... mathematical bold
+_SPACES = ["\u00a0", "\u2003", "\u3000", "\u2009", "\x85"]
+
+
+@st.composite
+def disguised_numbers(draw):
+    """Cells that Python's float() reads as a number but that are not plain ASCII decimals."""
+    text = draw(st.floats(-3, 3, allow_nan=False).map(lambda v: f"{v:.6g}"))
+    how = draw(st.sampled_from(["underscore", "digits", "space", "nonfinite"]))
+    if how == "underscore":
+        pairs = [k for k in range(1, len(text)) if text[k - 1].isdigit() and text[k].isdigit()]
+        assume(pairs)
+        k = draw(st.sampled_from(pairs))
+        text = text[:k] + "_" + text[k:]
+    elif how == "digits":
+        zero = draw(st.sampled_from(_DIGITS))
+        keep = draw(st.lists(st.booleans(), min_size=len(text), max_size=len(text)))
+        text = "".join(chr(ord(zero) + int(c)) if c.isdigit() and not k else c for c, k in zip(text, keep))
+    elif how == "space":
+        s = draw(st.sampled_from(_SPACES))
+        text = draw(st.sampled_from([s + text, text + s, s + text + s]))
+    else:
+        text = draw(st.sampled_from(["", "+", "-"])) + draw(st.sampled_from(["nan", "NaN", "inf", "Inf", "INFINITY", "infinity"]))
+    float(text)  # the premise: Python would read it
+    assume(not _GRAMMAR.fullmatch(text))
+    return text
+
+
+@settings(max_examples=200, deadline=None)
+@given(cell=disguised_numbers(), row=st.integers(0, 3), column=st.integers(0, len(HEADER) - 1))
+def test_float_accepts_it_but_the_grammar_refuses_it(cell, row, column):
+    pos = forward_kinematics(MODEL, GOOD[:4])[:, :3, 3]
+    body = [[f"{v:.17g}" for v in np.concatenate([q, p])] for q, p in zip(GOOD[:4], pos)]
+    body[row][column] = cell
+    with tempfile.TemporaryDirectory() as d:
+        p = Path(d) / "f.csv"
+        p.write_text(_csv("", HEADER, body), encoding="utf-8")
+        with pytest.raises(DataError) as e:
+            read_csv(p, MODEL)
+        want = "is not finite" if "n" in cell.lower() else "is not a number"
+        assert str(e.value).startswith(f"{p}: row {row + 2}: column {HEADER[column]!r}: "), str(e.value)
+        assert want in str(e.value), str(e.value)

@@ -217,7 +217,7 @@ class _TableReader:
         n_used = len(self.used) if self.header is not None else 0
         for k, raw in enumerate(lines):
             line_no = line0 + k
-            line = raw.strip(" \t\f\v")
+            line = raw.strip(" \t")
             if not line:
                 continue
             if line.startswith("#"):
