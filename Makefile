@@ -28,6 +28,7 @@ bench: $(VENV)/.installed
 	$(BIN)/python bench/run.py
 	$(BIN)/python bench/noise_study.py
 	$(BIN)/python bench/robust_study.py
+	$(BIN)/python bench/csv_bench.py
 
 clean:
 	rm -rf $(VENV) results build *.egg-info src/*.egg-info
