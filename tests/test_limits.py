@@ -444,3 +444,23 @@ def test_errors_of_the_fast_path_name_row_and_column(tmp_path):
     rows[4] = ",".join(rows[4].split(",")[:1] + [""] + rows[4].split(",")[2:])
     with pytest.raises(DataError, match=r"row 6: column 'iiwa_joint_2': '' is not a number"):
         read_csv(_csv(tmp_path, [HEADER] + rows, "j.csv"), MODEL)
+
+
+def test_files_an_mjcf_names_are_checked_before_mujoco_opens_them(tmp_path):
+    body = MJCF.split("<worldbody>")[1]
+    os.mkfifo(tmp_path / "inc.xml")
+    (tmp_path / "a.xml").write_text('<mujoco model="a"><include file="inc.xml"/><worldbody>' + body)
+    with _bounded(), pytest.raises(ModelError, match=r"a\.xml: <include file='inc\.xml'>: .*inc\.xml is not a regular file"):
+        load_robot(tmp_path / "a.xml")
+    os.mkfifo(tmp_path / "tex.png")
+    (tmp_path / "b.xml").write_text('<mujoco model="b"><asset><texture name="t" type="2d" file="tex.png"/></asset>'
+                                    "<worldbody>" + body)
+    with _bounded(), pytest.raises(ModelError, match=r"b\.xml: <texture file='tex\.png'>: .*tex\.png is not a regular file"):
+        load_robot(tmp_path / "b.xml")
+    (tmp_path / "c.xml").write_text('<mujoco model="c"><include file="d.xml"/><worldbody>' + body)
+    (tmp_path / "d.xml").write_text('<mujoco><include file="c.xml"/></mujoco>')
+    with _bounded(), pytest.raises(ModelError, match=r"d\.xml: <include file='c\.xml'> closes an include cycle"):
+        load_robot(tmp_path / "c.xml")
+    (tmp_path / "e.xml").write_text('<mujoco model="e"><include file="f.xml"/><worldbody>' + body)
+    (tmp_path / "f.xml").write_text("<mujoco><default><joint damping='0.1'/></default></mujoco>")
+    assert load_robot(tmp_path / "e.xml").n_joints == 2  # a good include still loads

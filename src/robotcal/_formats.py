@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import stat
 from pathlib import Path
 from xml.etree.ElementTree import Element
 
@@ -42,7 +44,36 @@ def parse_xml(path: Path, kind: str, limits: Limits | None = None) -> Element:
             raise ModelError(f"{path}: <{el.tag}> is nested {depth} elements deep, beyond the limit of {lim.max_depth}; "
                              f"{lim.hint('max_depth')}")
         stack.extend((child, depth + 1) for child in el)
+    if kind == "MJCF":
+        _check_mjcf_files(path, root, lim, path.parent, {path.resolve()})
     return root
+
+
+def _check_mjcf_files(path: Path, root: Element, lim: Limits, base: Path, seen: set[Path]) -> None:
+    """MuJoCo opens the files an MJCF names (``<include>``, textures, height fields, ...) itself:
+    refuse any that exists but is not a regular file, and read every include within the limits."""
+    dirs = [""] + [c.get(a) or "" for c in root.iter("compiler") for a in ("assetdir", "meshdir", "texturedir")]
+    for el in root.iter():
+        for attr, name in el.attrib.items():
+            if not attr.startswith("file") or not name:
+                continue
+            for d in dict.fromkeys(dirs):
+                cand = base / d / name
+                try:
+                    st = os.stat(cand)
+                except (OSError, ValueError):
+                    continue
+                if not stat.S_ISREG(st.st_mode):
+                    raise ModelError(f"{path}: <{el.tag} {attr}={name!r}>: {cand} is not a regular file; refused")
+            if el.tag == "include" and attr == "file":
+                inc = base / name
+                if inc.resolve() in seen:
+                    raise ModelError(f"{path}: <include file={name!r}> closes an include cycle")
+                if len(seen) > lim.max_depth:
+                    raise ModelError(f"{path}: more than {lim.max_depth} nested includes")
+                sub = parse_xml(inc, "MJCF include", lim) if inc.exists() else None
+                if sub is not None:
+                    _check_mjcf_files(inc, sub, lim, base, seen | {inc.resolve()})
 
 
 def merge_inertials(parts: list[tuple[float, NDArray[np.float64], NDArray[np.float64]]]) -> Inertial | None:
