@@ -464,3 +464,19 @@ def test_files_an_mjcf_names_are_checked_before_mujoco_opens_them(tmp_path):
     (tmp_path / "e.xml").write_text('<mujoco model="e"><include file="f.xml"/><worldbody>' + body)
     (tmp_path / "f.xml").write_text("<mujoco><default><joint damping='0.1'/></default></mujoco>")
     assert load_robot(tmp_path / "e.xml").n_joints == 2  # a good include still loads
+
+
+def test_a_block_with_comments_quotes_and_bad_rows_keeps_its_order(tmp_path):
+    rows = list(BODY)
+    rows[2] = ",".join(f'"{c}"' for c in rows[2].split(","))  # quoted: unquoted, then parsed with the rest
+    rows[5] = rows[5].replace(rows[5].split(",")[0], "1_0", 1)  # bad: read alone, named, dropped
+    lines = [HEADER] + rows[:4] + ["# a comment", ""] + rows[4:]
+    p = _csv(tmp_path, lines)
+    with pytest.raises(DataError, match=r"m\.csv: row 9: column 'iiwa_joint_1': '1_0' is not a number"):
+        read_csv(p, MODEL)
+    data, report = read_csv(p, MODEL, drop_invalid=True)
+    want = [k for k in range(12) if k != 5]
+    assert report.dropped[0]["row"] == 9 and len(report.dropped) == 1
+    assert data.meta["rows"] == [2, 3, 4, 5, 8, 10, 11, 12, 13, 14, 15]
+    np.testing.assert_array_equal(data.q, Q[want])
+    np.testing.assert_array_equal(data.position, P[want])

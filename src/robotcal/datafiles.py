@@ -149,9 +149,10 @@ def _count_lines(chunk: bytes) -> int:
 class _Table:
     """The cells a CSV reader uses, for every data row (Python-side checks done, numbers parsed).
 
-    ``vals`` (N, U) holds the used columns in SI-free file units, NaN where a cell is empty or
-    refused; ``empty`` (N, U) marks empty cells; ``count_errors`` and ``cell_errors`` map a row
-    index to the first problem found while reading it.
+    ``line`` (N,) is each row's line in the file, increasing; ``vals`` (N, U) holds the used
+    columns in the file's units, NaN where a cell is empty or refused; ``empty`` (N, U) marks
+    empty cells; ``count_errors`` and ``cell_errors`` map a row index to the first problem
+    found while reading it.
     """
 
     header: list[str]
@@ -169,9 +170,11 @@ class _TableReader:
     """Streaming reader of a CSV file: ``#`` lines and the header in Python, the body by blocks.
 
     A block whose every line is ``n`` plain ASCII numbers (or empty cells where allowed) is
-    validated by one regular expression and parsed by numpy's C parser; any other block (quoted
-    cells, comments, blank lines, CR-only line ends, bad cells) goes through the exact
-    line-by-line path, which names the row and the column of every problem.
+    validated at once (its byte set, or one regular expression when other columns hold text)
+    and parsed by numpy's C parser. Any other block (quoted cells, comments, blank lines,
+    CR-only line ends, bad cells) is split into lines in Python; its plain lines are then parsed
+    together the same way, and only lines that still fail are read one by one, naming the row
+    and the column of every problem.
     """
 
     def __init__(self, src: str, what: str, lim: Limits, choose: Any):
@@ -213,16 +216,21 @@ class _TableReader:
         n = len(cells)
         col = {i: (_EMPTY_OR_NUM if i in self.may_be_empty else _NUM) for i in self.used}
         cells_rx = rb",".join(col.get(i, _OTHER) for i in range(n))
-        self.fast = re.compile(rb"(?:" + cells_rx + rb"\n)*(?:" + cells_rx + rb")?")
+        self.fast = re.compile(rb"(?:" + cells_rx + rb"\n)*+(?:" + cells_rx + rb")?+")  # possessive: fails fast
         self.required = [u for u, i in enumerate(self.used) if i not in self.may_be_empty]
 
     def _exact(self, text: str, line0: int) -> None:
-        """The exact path: one line at a time."""
+        """The exact path: comments, blank lines and quotes handled line by line in Python.
+
+        The plain data lines of the block (quoted cells unquoted) are then parsed together by
+        the vectorised path when they pass its check, else one at a time by :meth:`_row`.
+        """
         lines = _LINE_BREAK.split(text)
         if lines and lines[-1] == "":
             lines.pop()
-        rows_line, rows_vals, rows_empty = [], [], []
-        n_used = len(self.used) if self.header is not None else 0
+        plain: list[str] = []
+        plain_no: list[int] = []
+        hard: list[tuple[int, str]] = []
         for k, raw in enumerate(lines):
             line_no = line0 + k
             line = raw.strip(" \t")
@@ -234,50 +242,70 @@ class _TableReader:
                 continue
             if self.header is None:
                 self._set_header(line, line_no)
-                n_used = len(self.used)
                 continue
-            row = self.n_rows + len(rows_line)
-            vals = np.full(n_used, np.nan)
-            empty = np.ones(n_used, dtype=bool)
+            if '"' in line:
+                try:
+                    cells = _cells(line)
+                except csv.Error:
+                    hard.append((line_no, line))
+                    continue
+                if len(cells) != len(self.header) or any("," in c or '"' in c for c in cells):
+                    hard.append((line_no, line))
+                    continue
+                line = ",".join(cells)
+            plain.append(line)
+            plain_no.append(line_no)
+        if plain:
+            body = "\n".join(plain).encode("utf-8")
+            if not self._fast(body, np.array(plain_no, dtype=np.int64)):
+                hard.extend(zip(plain_no, plain))
+        if hard:
+            self._rows(hard)
+
+    def _rows(self, rows: list[tuple[int, str]]) -> None:
+        """Each row on its own, recording the first problem of each (the exact path)."""
+        n_used = len(self.used)
+        vals = np.full((len(rows), n_used), np.nan)
+        empty = np.ones((len(rows), n_used), dtype=bool)
+        header = self.header
+        assert header is not None
+        for r, (line_no, line) in enumerate(rows):
             try:
                 cells = _cells(line)
             except csv.Error as e:
-                cells = None
-                self.count_errors[row] = f"cannot be read as CSV ({e})"
-            if cells is None:
-                pass
-            elif len(cells) != len(self.header):
-                self.count_errors[row] = f"{len(cells)} cells, the header has {len(self.header)} columns"
-            else:
-                for u, i in enumerate(self.used):
-                    cell = cells[i]
-                    if cell == "" and i in self.may_be_empty:
-                        continue
-                    empty[u] = False
-                    v = parse_number(cell) if cell else "is not a number"
-                    if isinstance(v, float) and not math.isfinite(v):
-                        v = "is not finite"
-                    if isinstance(v, str):
-                        self.cell_errors.setdefault(row, f"column {self.header[i]!r}: {short(cell)} {v}")
-                    else:
-                        vals[u] = v
-            rows_line.append(line_no)
-            rows_vals.append(vals)
-            rows_empty.append(empty)
-        if rows_line:
-            self.parts.append((np.array(rows_line, dtype=np.int64), np.array(rows_vals).reshape(-1, n_used),
-                               np.array(rows_empty).reshape(-1, n_used)))
-            self.n_rows += len(rows_line)
+                self.count_errors[line_no] = f"cannot be read as CSV ({e})"
+                continue
+            if len(cells) != len(header):
+                self.count_errors[line_no] = f"{len(cells)} cells, the header has {len(header)} columns"
+                continue
+            for u, i in enumerate(self.used):
+                cell = cells[i]
+                if cell == "" and i in self.may_be_empty:
+                    continue
+                empty[r, u] = False
+                v = parse_number(cell) if cell else "is not a number"
+                if isinstance(v, float) and not math.isfinite(v):
+                    v = "is not finite"
+                if isinstance(v, str):
+                    self.cell_errors.setdefault(line_no, f"column {header[i]!r}: {short(cell)} {v}")
+                else:
+                    vals[r, u] = v
+        self.parts.append((np.array([r[0] for r in rows], dtype=np.int64), vals, empty))
+        self.n_rows += len(rows)
 
-    def _fast(self, chunk: bytes, line0: int) -> bool:
-        """The vectorised path; False when the block needs the exact one."""
+    def _fast(self, chunk: bytes, line0: int | NDArray[np.int64]) -> bool:
+        """The vectorised path; False when the block needs the exact one.
+
+        ``line0`` is the line of the block's first line (consecutive lines), or the lines of
+        each of its lines.
+        """
         body = chunk.replace(b"\r\n", b"\n") if b"\r" in chunk else chunk
         if b"\r" in body or not body.strip():
             return False  # CR-only line ends, or only blank lines
         numeric = not body.translate(None, _NUMERIC_BYTES)
         # Only digits, signs, dots, e, blanks and commas: numpy's parser then accepts exactly the
         # plain decimal grammar. Otherwise (text in other columns) one regular expression checks it.
-        if not numeric and self.fast.fullmatch(body) is None:
+        if not numeric and (b"#" in body or b'"' in body or self.fast.fullmatch(body) is None):
             return False
         if b",," in body or b",\n" in body or b"\n," in body or body[:1] == b"," or body[-1:] == b",":
             body = b"\n" + body  # empty cells become nan, which no valid cell is
@@ -292,16 +320,17 @@ class _TableReader:
         except ValueError:
             return False
         n = body.count(b"\n") + (0 if body.endswith(b"\n") else 1)
+        lines = line0 + np.arange(n, dtype=np.int64) if isinstance(line0, int) else line0
         if numeric:
             if vals.shape[1] != len(self.header):
                 return False
             vals = vals[:, self.used]
-        if vals.shape[0] != n:
+        if vals.shape[0] != n or len(lines) != n:
             return False  # blank lines, which numpy skips
         empty = np.isnan(vals)
         if empty[:, self.required].any() or np.isinf(vals).any():
             return False  # an empty required cell, or an overflow such as 1e400: the exact path names it
-        self.parts.append((line0 + np.arange(n, dtype=np.int64), vals, empty))
+        self.parts.append((lines, vals, empty))
         self.n_rows += n
         return True
 
@@ -377,8 +406,12 @@ class _TableReader:
         vals = np.concatenate([p[1] for p in self.parts]).reshape(-1, u)
         empty = np.concatenate([p[2] for p in self.parts]).reshape(-1, u)
         self.parts = []
+        if np.any(np.diff(line) < 0):  # a block's plain and hard lines came back apart
+            order = np.argsort(line, kind="stable")
+            line, vals, empty = line[order], vals[order], empty[order]
+        row = lambda errors: {int(np.searchsorted(line, k)): v for k, v in errors.items()}  # noqa: E731
         return _Table(self.header, self.header_line, list(self.used), self.declared, line, vals, empty,
-                      self.count_errors, self.cell_errors)
+                      row(self.count_errors), row(self.cell_errors))
 
 
 def _read_table(path: str | Path, what: str, choose: Any, limits: Limits | None) -> _Table:
