@@ -147,6 +147,9 @@ def test_contradictory_units_lines_name_both(tmp_path):
     late = _csv(tmp_path, ["# units: angle=rad"] + mm[:5] + ["# units: angle=deg"] + mm[5:], "late.csv")
     with pytest.raises(DataError, match=r"late\.csv: line 7: angle unit 'deg' contradicts line 1"):
         read_csv(late, MODEL)
+    one = _csv(tmp_path, ["# units: length=mm angle=rad length=m"] + mm, "one.csv")
+    with pytest.raises(DataError, match=r"one\.csv: line 1: length unit 'm' contradicts 'mm' on the same line"):
+        read_csv(one, MODEL)
     same = _csv(tmp_path, ["# units: length=mm", "# units: length=mm angle=rad"] + mm, "same.csv")
     data, report = read_csv(same, MODEL)  # an identical repeat is accepted
     assert report.units == {"length": "mm", "angle": "rad"}
@@ -288,9 +291,10 @@ def test_file_size_limit_and_how_to_raise_it(tmp_path, monkeypatch):
         read_measurements(p, MODEL)
     with raised_limits(max_data_bytes=size):  # exactly the size: accepted
         assert len(read_csv(p, MODEL)[0]) == 12
-    monkeypatch.setenv("ROBOTCAL_MAX_DATA_BYTES", "lots")
-    with pytest.raises(RobotcalError, match="ROBOTCAL_MAX_DATA_BYTES='lots' is not a positive integer"):
-        read_csv(p, MODEL)
+    for bad in ("lots", "0", "-5"):
+        monkeypatch.setenv("ROBOTCAL_MAX_DATA_BYTES", bad)
+        with pytest.raises(RobotcalError, match=f"ROBOTCAL_MAX_DATA_BYTES='{bad}' is not a positive integer"):
+            read_csv(p, MODEL)
     monkeypatch.delenv("ROBOTCAL_MAX_DATA_BYTES")
     big = tmp_path / "big.urdf"
     big.write_text(URDF.replace("</robot>", "<!--" + "x" * 5000 + "--></robot>"))

@@ -47,7 +47,7 @@ import json
 import math
 import re
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -111,6 +111,8 @@ def _units_line(text: str, path: str, line_no: int) -> dict[str, str]:
         table = LENGTH_UNITS if key == "length" else ANGLE_UNITS
         if val not in table:
             raise DataError(f"{path}: line {line_no}: unknown {key} unit {val!r}; use one of {', '.join(table)}")
+        if out.get(key, val) != val:
+            raise DataError(f"{path}: line {line_no}: {key} unit {val!r} contradicts {out[key]!r} on the same line")
         out[key] = val
     if not out:
         raise DataError(f"{path}: line {line_no}: a units line needs length=m|mm|cm and/or angle=rad|deg")
@@ -135,6 +137,10 @@ _EMPTY_OR_NUM = rb"(?:" + _NUM + rb"|[ \t]*)"
 _OTHER = rb"[\t\x20-\x21\x24-\x2b\x2d-\x7e]*"  # printable ASCII except '"', '#' and ','
 _LINE_BREAK = re.compile(r"\r\n|\r|\n")
 _NUMERIC_BYTES = b"0123456789+-.eE \t,\n"
+
+
+Chooser = Callable[[list[str], int], tuple[list[int], set[int]]]
+"""``choose(header, line)``: the columns used (sorted) and those of them that may be empty."""
 
 
 def _cells(line: str) -> list[str]:
@@ -177,7 +183,7 @@ class _TableReader:
     and the column of every problem.
     """
 
-    def __init__(self, src: str, what: str, lim: Limits, choose: Any):
+    def __init__(self, src: str, what: str, lim: Limits, choose: Chooser):
         self.src, self.what, self.lim, self.choose = src, what, lim, choose
         self.header: list[str] | None = None
         self.header_line = 0
@@ -414,7 +420,7 @@ class _TableReader:
                       row(self.count_errors), row(self.cell_errors))
 
 
-def _read_table(path: str | Path, what: str, choose: Any, limits: Limits | None) -> _Table:
+def _read_table(path: str | Path, what: str, choose: Chooser, limits: Limits | None) -> _Table:
     """Read a CSV file within the limits; ``choose(header, line) -> (used columns, columns that may be empty)``."""
     lim = current_limits(limits)
     src = str(path)

@@ -116,7 +116,7 @@ def current_limits(limits: Limits | None = None) -> Limits:
         text = os.environ.get(env)
         if text is None or not text.strip():
             continue
-        if not re.fullmatch(r"[0-9]{1,19}", text.strip()):
+        if not re.fullmatch(r"[0-9]{1,19}", text.strip()) or int(text) < 1:
             raise RobotcalError(f"environment variable {env}={text!r} is not a positive integer")
         values[name] = int(text)
     values.update(_override.get())
