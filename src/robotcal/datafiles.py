@@ -215,21 +215,29 @@ class _TableReader:
         first: dict[str, int] = {}
         for c in cells:
             if c in first:
-                raise DataError(f"{self.src}: line {line_no}: column {c!r} appears twice in the header")
+                raise DataError(f"{self.src}: line {line_no}: column {short(c)} appears twice in the header")
             first[c] = 1
         self.header, self.header_line = cells, line_no
         self.used, self.may_be_empty = self.choose(cells, line_no)
-        n = len(cells)
-        col = {i: (_EMPTY_OR_NUM if i in self.may_be_empty else _NUM) for i in self.used}
-        cells_rx = rb",".join(col.get(i, _OTHER) for i in range(n))
-        self.fast = re.compile(rb"(?:" + cells_rx + rb"\n)*+(?:" + cells_rx + rb")?+")  # possessive: fails fast
+        self._fast_rx: re.Pattern[bytes] | None = None
         self.required = [u for u, i in enumerate(self.used) if i not in self.may_be_empty]
+
+    @property
+    def fast(self) -> re.Pattern[bytes]:
+        """One regular expression for a block of data lines: numbers in the used columns (or
+        empty where allowed), any printable ASCII but '"', '#' and ',' in the others."""
+        if self._fast_rx is None:
+            assert self.header is not None
+            col = {i: (_EMPTY_OR_NUM if i in self.may_be_empty else _NUM) for i in self.used}
+            cells_rx = rb",".join(col.get(i, _OTHER) for i in range(len(self.header)))
+            self._fast_rx = re.compile(rb"(?:" + cells_rx + rb"\n)*+(?:" + cells_rx + rb")?+")  # possessive: fails fast
+        return self._fast_rx
 
     def _exact(self, text: str, line0: int) -> None:
         """The exact path: comments, blank lines and quotes handled line by line in Python.
 
         The plain data lines of the block (quoted cells unquoted) are then parsed together by
-        the vectorised path when they pass its check, else one at a time by :meth:`_row`.
+        the vectorised path when they pass its check, else one at a time by :meth:`_rows`.
         """
         lines = _LINE_BREAK.split(text)
         if lines and lines[-1] == "":
@@ -589,7 +597,7 @@ def read_csv(
             ok[r] = False
     q_scale = np.array([A if j.revolute else L for j in model.joints])
     q = vals[:, ju] * q_scale
-    viol = joint_limit_violations(np.where(ok[:, None], q, 0.0), model)
+    viol = joint_limit_violations(q, model) & ok[:, None]  # NaN (refused cells) compares False
     for r in np.flatnonzero(ok & viol.any(axis=1)):
         k = int(np.argmax(viol[r]))
         reason[int(r)] = _limit_message(q[r], k, model, header[jcols[k]], lu, au)
