@@ -484,7 +484,8 @@ def _pick(header: list[str], where: dict[str, int], names: Sequence[str] | None,
 
 
 def _listing(header: list[str], n: int = 20) -> str:
-    return ", ".join(header[:n]) + (f", ... ({len(header)} columns)" if len(header) > n else "")
+    names = [h if h.isprintable() and len(h) <= 40 else short(h) for h in header[:n]]  # no control characters
+    return ", ".join(names) + (f", ... ({len(header)} columns)" if len(header) > n else "")
 
 
 def read_csv(
