@@ -362,7 +362,8 @@ def test_deep_yaml_and_a_5001_digit_integer_are_one_line_errors(tmp_path, capsys
     deep = _yaml(tmp_path, "[" * 100_000 + "]" * 100_000, "deep.yaml")
     with _bounded():
         _one_line(capsys, ["identify", "--model", deep, "--data", "x.csv", "--out", tmp_path / "o"],
-                  rf"deep\.yaml: line 1: YAML nesting deeper than the limit of {MAX_DEPTH}")
+                  rf"deep\.yaml: (line 1: YAML nesting deeper than the limit of {MAX_DEPTH}"
+                  r"|not valid YAML \(.*exceeded maximum nesting depth)")  # libyaml stops at 1000 by itself
     from robotcal.builtin import builtin_path
 
     doc = builtin_path("paper-arm").read_text()
@@ -371,8 +372,8 @@ def test_deep_yaml_and_a_5001_digit_integer_are_one_line_errors(tmp_path, capsys
     line = _one_line(capsys, ["identify", "--model", big, "--data", "x.csv", "--out", tmp_path / "o"],
                      r"big\.yaml: joints\[1\]\.d: value is not finite \('9999.*\(5001 characters\)\)")
     assert len(line) < 300
-    with raised_limits(max_depth=200_001):  # raised: the composer's own depth is then the bound, still an error
-        with pytest.raises(ModelError, match=r"deep\.yaml: not a valid description \(RecursionError"):
+    with raised_limits(max_depth=200_001):  # raised: the parser's own bound then stops it, still one line
+        with pytest.raises(ModelError, match=r"deep\.yaml: not (a valid description \(RecursionError|valid YAML \(.*nesting)"):
             load_model(deep)
 
 
@@ -484,3 +485,20 @@ def test_a_block_with_comments_quotes_and_bad_rows_keeps_its_order(tmp_path):
     assert data.meta["rows"] == [2, 3, 4, 5, 8, 10, 11, 12, 13, 14, 15]
     np.testing.assert_array_equal(data.q, Q[want])
     np.testing.assert_array_equal(data.position, P[want])
+
+
+@pytest.mark.parametrize("loader", range(len(__import__("robotcal.safe_io").safe_io._LOADERS)))
+def test_both_yaml_parsers_bound_and_read_alike(tmp_path, monkeypatch, loader):
+    from robotcal import safe_io
+    from robotcal.builtin import builtin_path
+
+    monkeypatch.setattr(safe_io, "_LOADERS", [safe_io._LOADERS[loader]])
+    bomb = "a: &a [x, x, x, x, x, x, x, x, x, x]\n" + "".join(
+        f"{chr(98 + k)}: &{chr(98 + k)} [{', '.join([f'*{chr(97 + k)}'] * 10)}]\n" for k in range(6))
+    with _bounded(), pytest.raises(ModelError, match=r"more than 100000 YAML nodes"):
+        load_model(_yaml(tmp_path, bomb, "bomb.yaml"))
+    with _bounded(), pytest.raises(ModelError, match=r"nesting deeper than the limit"):
+        load_model(_yaml(tmp_path, "a:\n" + "".join(" " * (k + 1) + "- \n" for k in range(150)), "deep.yaml"))
+    with pytest.raises(ModelError, match=r"joints\[1\]\.d: expected a number, got '1_0'"):
+        load_model(_yaml(tmp_path, re.sub(r"(?m)^(\s*)d: \S+", r"\1d: 1_0", builtin_path("paper-arm").read_text(), count=1)))
+    assert load_model(builtin_path("ur5e")).n_joints == 6

@@ -296,33 +296,30 @@ def short(value: Any, n: int = 40) -> str:
 # --------------------------------------------------------------------------- YAML
 
 
-class _BoundedLoader(yaml.SafeLoader):
-    """SafeLoader that bounds the nesting depth and the node count after alias expansion, and
-    reads only plain decimal numbers as numbers (YAML 1.1 octal ``010``, sexagesimal ``1:30``,
-    ``1_000`` and hex stay strings, which the description reader then refuses as numbers)."""
+class _Bounds:
+    """Composer hooks that bound the nesting depth and the node count after alias expansion."""
 
     max_nodes = MAX_YAML_NODES
     max_depth = MAX_DEPTH
     source = ""
 
-    def __init__(self, stream: Any) -> None:
-        super().__init__(stream)
+    def _start(self) -> None:
         self._nodes = 0
         self._depth = 0
         self._size: dict[int, int] = {}
 
     def _mark(self) -> str:
-        ev = self.peek_event()
+        ev = self.peek_event()  # type: ignore[attr-defined]
         return f"line {ev.start_mark.line + 1}" if ev is not None and ev.start_mark is not None else "end"
 
     def compose_node(self, parent: Any, index: Any) -> Any:  # noqa: D102
-        if self.check_event(yaml.AliasEvent):
-            ev = self.peek_event()
-            node = self.anchors.get(ev.anchor)
+        if self.check_event(yaml.AliasEvent):  # type: ignore[attr-defined]
+            ev = self.peek_event()  # type: ignore[attr-defined]
+            node = self.anchors.get(ev.anchor)  # type: ignore[attr-defined]
             if node is not None and id(node) not in self._size:
                 raise ModelError(f"{self.source}: line {ev.start_mark.line + 1}: recursive alias *{ev.anchor} refused")
             self._count(self._size.get(id(node), 1) if node is not None else 1)
-            return super().compose_node(parent, index)
+            return super().compose_node(parent, index)  # type: ignore[misc]
         self._depth += 1
         if self._depth > self.max_depth:
             raise ModelError(f"{self.source}: {self._mark()}: YAML nesting deeper than the limit of {self.max_depth}; "
@@ -330,7 +327,7 @@ class _BoundedLoader(yaml.SafeLoader):
         self._count(1)
         before = self._nodes
         try:
-            node = super().compose_node(parent, index)
+            node = super().compose_node(parent, index)  # type: ignore[misc]
         finally:
             self._depth -= 1
         self._size[id(node)] = self._nodes - before + 1
@@ -343,24 +340,52 @@ class _BoundedLoader(yaml.SafeLoader):
                              f"expanded (an alias bomb?); {Limits().hint('max_yaml_nodes')}")
 
 
-_BoundedLoader.yaml_implicit_resolvers = {k: [(t, r) for t, r in v if t not in (
-    "tag:yaml.org,2002:int", "tag:yaml.org,2002:float")] for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
-_BoundedLoader.add_implicit_resolver("tag:yaml.org,2002:int", re.compile(r"^[-+]?(?:0|[1-9][0-9]*)$"), list("-+0123456789"))
-_BoundedLoader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^(?:[-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+(?=[eE]))(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)|\.(?:nan|NaN|NAN))$"),
-    list("-+0123456789."),
-)
+class _PyLoader(_Bounds, yaml.SafeLoader):
+    """Pure-Python SafeLoader with the bounds (when PyYAML has no libyaml)."""
+
+    def __init__(self, stream: Any) -> None:
+        yaml.SafeLoader.__init__(self, stream)
+        self._start()
 
 
-def _construct_int(loader: yaml.SafeLoader, node: yaml.ScalarNode) -> int | str:
+_LOADERS: list[type] = [_PyLoader]
+if getattr(yaml, "__with_libyaml__", False):
+    from yaml._yaml import CParser  # libyaml's scanner and parser: about 10x faster than PyYAML's
+
+    class _CLoader(_Bounds, yaml.composer.Composer, CParser, yaml.constructor.SafeConstructor, yaml.resolver.Resolver):
+        """libyaml's events, composed by PyYAML's composer with the bounds, safe constructors."""
+
+        def __init__(self, stream: Any) -> None:
+            CParser.__init__(self, stream)
+            yaml.composer.Composer.__init__(self)
+            yaml.constructor.SafeConstructor.__init__(self)
+            yaml.resolver.Resolver.__init__(self)
+            self._start()
+
+    _LOADERS.append(_CLoader)
+
+
+def _construct_int(loader: Any, node: yaml.ScalarNode) -> int | str:
     text = loader.construct_scalar(node)
     if len(text.lstrip("+-")) > 100:  # beyond any sane value; float() of it gives a clear message
         return str(text)
     return int(text)
 
 
-_BoundedLoader.add_constructor("tag:yaml.org,2002:int", _construct_int)
+# Numbers are plain decimals (YAML 1.2 core): YAML 1.1's octal ``010``, sexagesimal ``1:30``,
+# ``1_000`` and hex stay strings, which the description reader then refuses as numbers.
+for _cls in _LOADERS:
+    _cls.yaml_implicit_resolvers = {k: [(t, r) for t, r in v if t not in (  # type: ignore[attr-defined]
+        "tag:yaml.org,2002:int", "tag:yaml.org,2002:float")] for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
+    _cls.add_implicit_resolver("tag:yaml.org,2002:int", re.compile(r"^[-+]?(?:0|[1-9][0-9]*)$"),  # type: ignore[attr-defined]
+                               list("-+0123456789"))
+    _cls.add_implicit_resolver(  # type: ignore[attr-defined]
+        "tag:yaml.org,2002:float",
+        re.compile(r"^(?:[-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+(?=[eE]))(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)"
+                   r"|\.(?:nan|NaN|NAN))$"),
+        list("-+0123456789."),
+    )
+    _cls.add_constructor("tag:yaml.org,2002:int", _construct_int)  # type: ignore[attr-defined]
 
 
 def load_yaml(path: str | Path, what: str = "model file", limits: Limits | None = None) -> Any:
@@ -379,7 +404,7 @@ def load_yaml(path: str | Path, what: str = "model file", limits: Limits | None 
         text = data.decode("utf-8")
     except UnicodeDecodeError as e:
         raise ModelError(f"{src}: cannot read the {what}: not UTF-8 (byte {e.start})") from None
-    loader_cls = type("_Loader", (_BoundedLoader,), {"max_nodes": lim.max_yaml_nodes, "max_depth": lim.max_depth,
+    loader_cls = type("_Loader", (_LOADERS[-1],), {"max_nodes": lim.max_yaml_nodes, "max_depth": lim.max_depth,
                                                     "source": src})
     loader = None
     try:
