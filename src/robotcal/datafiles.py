@@ -416,10 +416,15 @@ class _TableReader:
         if not self.n_rows:
             raise DataError(f"{self.src}: no data rows after the header")
         u = len(self.used)
-        line = np.concatenate([p[0] for p in self.parts])
-        vals = np.concatenate([p[1] for p in self.parts]).reshape(-1, u)
-        empty = np.concatenate([p[2] for p in self.parts]).reshape(-1, u)
-        self.parts = []
+        line = np.empty(self.n_rows, dtype=np.int64)
+        vals = np.empty((self.n_rows, u))
+        empty = np.empty((self.n_rows, u), dtype=bool)
+        k = 0
+        self.parts.reverse()
+        while self.parts:  # one block at a time, so that the memory is not held twice
+            pl, pv, pe = self.parts.pop()
+            line[k : k + len(pl)], vals[k : k + len(pl)], empty[k : k + len(pl)] = pl, pv.reshape(-1, u), pe.reshape(-1, u)
+            k += len(pl)
         if np.any(np.diff(line) < 0):  # a block's plain and hard lines came back apart
             order = np.argsort(line, kind="stable")
             line, vals, empty = line[order], vals[order], empty[order]
@@ -434,6 +439,20 @@ def _read_table(path: str | Path, what: str, choose: Chooser, limits: Limits | N
     src = str(path)
     with open_regular(path, what, lim.max_data_bytes, error=DataError, limit_name="max_data_bytes") as f:
         return _TableReader(src, what, lim, choose).read(f)
+
+
+def _same_rows(a: NDArray[np.float64]) -> NDArray[np.int64]:
+    """Group labels (N,) of the rows of ``a`` (N, n): equal rows share one (by sorting; linear memory)."""
+    if not len(a):
+        return np.zeros(0, dtype=np.int64)
+    order = np.lexsort(a.T[::-1])
+    differs = np.zeros(len(a) - 1, dtype=bool)
+    for c in range(a.shape[1]):
+        col = a[order, c]
+        differs |= col[1:] != col[:-1]
+    group = np.empty(len(a), dtype=np.int64)
+    group[order] = np.concatenate([[0], np.cumsum(differs)])
+    return group
 
 
 def joint_limit_violations(q: NDArray[np.float64], model: RobotModel) -> NDArray[np.bool_]:
@@ -609,10 +628,7 @@ def read_csv(
         quat_ok = np.abs(norm - 1.0) <= 1e-3
     # A repeated pose: the same joint values as an earlier row that passed every other check.
     cand = np.flatnonzero(ok)
-    qc = np.ascontiguousarray(q[cand])
-    keys = qc.view(np.dtype((np.void, qc.itemsize * n))).ravel()
-    _, group = np.unique(keys, return_inverse=True)
-    group = group.ravel()
+    group = _same_rows(q[cand])
     first_kept = np.full(group.max() + 1 if group.size else 0, len(cand))
     good = quat_ok[cand]
     np.minimum.at(first_kept, group[good], np.flatnonzero(good))
