@@ -132,6 +132,16 @@ def test_a_column_serves_once(tmp_path, opts, pattern):
     assert str(p) in str(e.value)
 
 
+def test_columns_found_by_default_names_are_not_taken_twice(tmp_path):
+    # A joint column named 't' is not also read as the time; explicit naming still refuses it.
+    header = HEADER.replace("iiwa_joint_7", "t")
+    p = _csv(tmp_path, [header] + BODY)
+    joints = JOINTS[:6] + ["t"]
+    data, report = read_csv(p, MODEL, joints=joints)
+    assert data.time is None and report.columns["joints"][-1] == "t"
+    np.testing.assert_array_equal(data.q, Q)
+
+
 def test_cli_position_x_x_z_exits_2(tmp_path, capsys):
     p = _csv(tmp_path, [HEADER] + BODY)
     _one_line(capsys, ["identify", "--model", "kuka-iiwa14", "--data", p, "--position", "x,x,z", "--out", tmp_path / "o"],

@@ -564,13 +564,17 @@ def read_csv(
         pcols = _pick(header, where, position, [["x", "y", "z"]] + ([numbered] if numbered else []), "position", src)
         if len(pcols) % 3 or not pcols:
             raise DataError(f"{src}: the position needs 3 columns per marker, {len(pcols)} given")
-        ocols = _pick(header, where, orientation, [["qw", "qx", "qy", "qz"], ["roll", "pitch", "yaw"]], "orientation",
-                      src, optional=True)
+        taken = {*jcols, *pcols}
+        # Columns found by their default names are a guess: one already taken is not used again.
+        free = lambda cands: [c for c in cands if not any(where.get(x) in taken for x in c)]  # noqa: E731
+        ocols = _pick(header, where, orientation, free([["qw", "qx", "qy", "qz"], ["roll", "pitch", "yaw"]]),
+                      "orientation", src, optional=True)
         if ocols is not None and len(ocols) not in (3, 4):
             raise DataError(f"{src}: the orientation needs 4 (quaternion w, x, y, z) or 3 (roll, pitch, yaw) columns")
         if ocols is not None and len(pcols) > 3:
             raise DataError(f"{src}: orientation columns with several markers are not supported")
-        tcols = _pick(header, where, None, [["t"], ["time"]], "time", src, optional=True)
+        taken.update(ocols or [])
+        tcols = _pick(header, where, None, free([["t"], ["time"]]), "time", src, optional=True)
         role_of: dict[int, str] = {}
         for role, cols in (("joints", jcols), ("position", pcols), ("orientation", ocols or []), ("time", tcols or [])):
             for i in cols:
