@@ -21,6 +21,9 @@ revolute joint values beyond 2 pi look like degrees; both are errors with a hint
 Every problem names the file, the row (the line in the file) and the column: an empty file, a
 missing column, a wrong number of cells, a non-numeric or non-finite cell, a joint value
 outside its limits, a pose that repeats an earlier one, a quaternion that is not of unit norm.
+With ``drop_invalid=True`` the offending rows are dropped instead, and listed in the returned
+:class:`ReadReport`; nothing is dropped silently.
+
 A number is a plain ASCII decimal with an optional exponent (:data:`robotcal.safe_io.NUMBER`):
 ``1_0``, non-ASCII digits, hex, ``nan`` and ``inf`` are refused. A column serves one role only
 (``position=["x", "x", "z"]`` is an error), and two ``# units:`` lines that disagree are an
@@ -29,8 +32,6 @@ error naming both.
 Files are read within the bounds of :mod:`robotcal.safe_io` (regular files only; size, line
 length, column count), in 8 MiB blocks: a block of plain numbers is validated at once and
 parsed by numpy; any other block goes through an exact line-by-line path.
-With ``drop_invalid=True`` the offending rows are dropped instead, and listed in the returned
-:class:`ReadReport`; nothing is dropped silently.
 
 Native format
 -------------
