@@ -380,7 +380,7 @@ def test_deep_yaml_and_a_5001_digit_integer_are_one_line_errors(tmp_path, capsys
     digits = "9" * 5001
     big = _yaml(tmp_path, re.sub(r"(?m)^(\s*d: )\S+", lambda m: m.group(1) + digits, doc, count=1), "big.yaml")
     line = _one_line(capsys, ["identify", "--model", big, "--data", "x.csv", "--out", tmp_path / "o"],
-                     r"big\.yaml: joints\[1\]\.d: value is not finite \('9999.*\(5001 characters\)\)")
+                     r"big\.yaml: joints\[1\]\.d: value is not finite \('9999.*\(5001 characters\) is beyond the float range\)")
     assert len(line) < 300
     with raised_limits(max_depth=200_001):  # raised: the parser's own bound then stops it, still one line
         with pytest.raises(ModelError, match=r"deep\.yaml: not (a valid description \(RecursionError|valid YAML \(.*nesting)"):

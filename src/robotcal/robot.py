@@ -460,7 +460,8 @@ class _Reader:
         except OverflowError:
             v = math.inf
         if not math.isfinite(v):
-            raise self.fail(where, f"value is not finite ({short(given)})")
+            huge = math.isinf(v) and isinstance(given, (int, str)) and isinstance(parse_number(str(given).strip()), float)
+            raise self.fail(where, f"value is not finite ({short(given)}{' is beyond the float range' if huge else ''})")
         return v
 
     def vector(self, d: Mapping[str, Any], key: str, where: str, length: int, default: Sequence[float] | None = None) -> list[float]:
