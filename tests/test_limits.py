@@ -512,3 +512,27 @@ def test_both_yaml_parsers_bound_and_read_alike(tmp_path, monkeypatch, loader):
     with pytest.raises(ModelError, match=r"joints\[1\]\.d: expected a number, got '1_0'"):
         load_model(_yaml(tmp_path, re.sub(r"(?m)^(\s*)d: \S+", r"\1d: 1_0", builtin_path("paper-arm").read_text(), count=1)))
     assert load_model(builtin_path("ur5e")).n_joints == 6
+
+
+_META = '{"format": "robotcal-measurements", "version": 1}'
+
+
+@pytest.mark.parametrize("case,arrays,pattern", [
+    ("deep-meta", {"meta": "[" * 100_000 + "]" * 100_000}, r"no valid 'meta' entry"),
+    ("list-meta", {"meta": "[1]"}, r"no valid 'meta' entry"),
+    ("text-q", {"q": np.array([["a"] * 7] * 3)}, r"the array 'q' holds <U1 values, not real numbers"),
+    ("complex-q", {"q": np.zeros((3, 7), complex)}, r"the array 'q' holds complex128 values"),
+    ("text-time", {"time": np.array(["x"] * 3)}, r"the array 'time' holds <U1 values"),
+    ("names", {"meta": '{"format": "robotcal-measurements", "joint_names": 5}'}, r"'joint_names' is not a list of names"),
+])
+def test_malformed_npz_is_one_line(tmp_path, case, arrays, pattern):
+    base = {"q": Q[:3], "position": P[:3], "meta": _META}
+    base.update(arrays)
+    p = tmp_path / f"{case}.npz"
+    np.savez(p, **{k: np.array(v) for k, v in base.items()})
+    with pytest.raises(DataError, match=pattern) as e:
+        read_native(p, MODEL)
+    assert str(e.value).startswith(f"{p}: ") and "\n" not in str(e.value)
+    ok = tmp_path / "ok.npz"
+    np.savez(ok, q=Q[:3], position=P[:3], meta=np.array(_META))
+    np.testing.assert_array_equal(read_native(ok, MODEL)[0].q, Q[:3])

@@ -760,24 +760,32 @@ def read_native(path: str | Path, model: RobotModel | None = None, *, limits: Li
     arrays = _npz_arrays(p, current_limits(limits))
     try:
         meta = json.loads(str(arrays.pop("meta")))
-    except (KeyError, json.JSONDecodeError):
-        raise DataError(f"{src}: no valid 'meta' entry: not a robotcal measurement file") from None
+    except (KeyError, ValueError, RecursionError):
+        meta = None
+    if not isinstance(meta, dict):
+        raise DataError(f"{src}: no valid 'meta' entry: not a robotcal measurement file")
     if meta.get("format") != NATIVE_FORMAT:
-        raise DataError(f"{src}: format {meta.get('format')!r} is not {NATIVE_FORMAT!r}")
+        raise DataError(f"{src}: format {short(meta.get('format'))} is not {NATIVE_FORMAT!r}")
+    names = meta.get("joint_names")
+    if names is not None and not (isinstance(names, list) and all(isinstance(n, str) for n in names)):
+        raise DataError(f"{src}: meta 'joint_names' is not a list of names")
     for k in ("q", "position"):
         if k not in arrays:
             raise DataError(f"{src}: the array {k!r} is missing")
+    for k, a in arrays.items():
+        if a.dtype.kind not in ("f", "i", "u") and not (k == "marker" and a.dtype.kind == "b"):
+            raise DataError(f"{src}: the array {k!r} holds {a.dtype} values, not real numbers")
     try:
         data = Measurements(arrays["q"], arrays["position"], arrays.get("time"), arrays.get("command"), meta,
                             arrays.get("orientation"), arrays.get("marker"))
-    except DataError as e:
-        raise DataError(f"{src}: {e}") from None
+    except (DataError, ValueError, TypeError) as e:
+        raise DataError(f"{src}: {' '.join(str(e).split())[:200]}") from None
     if model is not None:
         if data.q.shape[1] != model.n_joints:
             raise DataError(f"{src}: {data.q.shape[1]} joints in the file, model {model.name!r} has {model.n_joints}")
-        names = meta.get("joint_names")
         if names and list(names) != list(model.joint_names):
-            raise DataError(f"{src}: joint names {names} differ from model {model.name!r}'s {list(model.joint_names)}")
+            raise DataError(f"{src}: joint names {short(names, 200)} differ from model {model.name!r}'s "
+                            f"{list(model.joint_names)}")
     report = ReadReport(path=src, rows=len(data), used=len(data), units={"length": "m", "angle": "rad"},
                         columns={"joints": list(meta.get("joint_names", [])), "position": ["x", "y", "z"],
                                  "orientation": ["R"] if data.orientation is not None else []})
