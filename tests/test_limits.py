@@ -511,6 +511,11 @@ def test_both_yaml_parsers_bound_and_read_alike(tmp_path, monkeypatch, loader):
         load_model(_yaml(tmp_path, "a:\n" + "".join(" " * (k + 1) + "- \n" for k in range(150)), "deep.yaml"))
     with pytest.raises(ModelError, match=r"joints\[1\]\.d: expected a number, got '1_0'"):
         load_model(_yaml(tmp_path, re.sub(r"(?m)^(\s*)d: \S+", r"\1d: 1_0", builtin_path("paper-arm").read_text(), count=1)))
+    dup = "name: r\njoints:\n  - {theta: 0, d: 0.1, a: 0, alpha: 0, limits: [-1, 1], d: 0.2}\n"
+    with pytest.raises(ModelError, match=r"dup\.yaml: line 3: key 'd' appears twice in a mapping \(first on line 3\)"):
+        load_model(_yaml(tmp_path, dup, "dup.yaml"))
+    with pytest.raises(ModelError, match=r"line 6: key 'name' appears twice in a mapping \(first on line 1\)"):
+        load_model(_yaml(tmp_path, dup.replace("{", "{").replace("d: 0.2}", "d2: 0}") + "\n\nname: s\n", "dup2.yaml"))
     assert load_model(builtin_path("ur5e")).n_joints == 6
 
 

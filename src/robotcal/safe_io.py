@@ -333,6 +333,19 @@ class _Bounds:
         self._size[id(node)] = self._nodes - before + 1
         return node
 
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:  # noqa: D102
+        # A key given twice would silently keep the last value: refuse it (merge keys aside).
+        if isinstance(node, yaml.MappingNode):
+            first: dict[tuple[str, str], int] = {}
+            for key, _ in node.value:
+                if isinstance(key, yaml.ScalarNode) and key.tag != "tag:yaml.org,2002:merge":
+                    line = key.start_mark.line + 1
+                    if (key.tag, key.value) in first:
+                        raise ModelError(f"{self.source}: line {line}: key {short(key.value)} appears twice in a "
+                                         f"mapping (first on line {first[key.tag, key.value]})")
+                    first[key.tag, key.value] = line
+        return super().construct_mapping(node, deep)  # type: ignore[misc]
+
     def _count(self, k: int) -> None:
         self._nodes += k
         if self._nodes > self.max_nodes:
