@@ -209,6 +209,8 @@ def open_regular(path: str | Path, what: str, max_bytes: int, *, error: type[Rob
         st = os.stat(src)
     except OSError as e:
         raise _os_error(src, what, e, error) from None
+    except ValueError:  # an embedded NUL character
+        raise error(f"{src!r}: not a valid path for a {what}") from None
     if not stat.S_ISREG(st.st_mode):
         raise error(f"{src}: {_kind(st.st_mode)}, not a regular file; refused (the {what} must be a regular file)")
     try:
