@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+import stat
 from pathlib import Path
 from xml.etree.ElementTree import Element
 
@@ -12,24 +14,66 @@ from numpy.typing import NDArray
 
 from robotcal.errors import ModelError
 from robotcal.robot import Inertial
+from robotcal.safe_io import Limits, current_limits, read_bounded
 
 
-def parse_xml(path: Path, kind: str) -> Element:
-    """Parse an XML file with defusedxml (no entity expansion, no external references).
+def parse_xml(path: Path, kind: str, limits: Limits | None = None) -> Element:
+    """Parse an XML file with defusedxml (no entity expansion, no external references), bounded.
+
+    The file must be a regular file of at most ``max_model_bytes``, and its elements nest at
+    most ``max_depth`` deep (:mod:`robotcal.safe_io`).
 
     Raises
     ------
     ModelError
-        Naming the file: missing, unsafe or not XML.
+        Naming the file: missing, not a regular file, unreadable, too large, too deep, unsafe
+        or not XML.
     """
+    lim = current_limits(limits)
+    data = read_bounded(path, f"{kind} file", lim.max_model_bytes, limits=lim)
     try:
-        return SafeET.fromstring(path.read_bytes())
-    except FileNotFoundError:
-        raise ModelError(f"{path}: no such {kind} file") from None
+        root = SafeET.fromstring(data)
     except DefusedXmlException as e:
         raise ModelError(f"{path}: refused unsafe XML ({type(e).__name__}: entities and external references are not allowed)") from None
     except SafeET.ParseError as e:
         raise ModelError(f"{path}: not valid XML ({e})") from None
+    stack = [(root, 1)]
+    while stack:
+        el, depth = stack.pop()
+        if depth > lim.max_depth:
+            raise ModelError(f"{path}: <{el.tag}> is nested {depth} elements deep, beyond the limit of {lim.max_depth}; "
+                             f"{lim.hint('max_depth')}")
+        stack.extend((child, depth + 1) for child in el)
+    if kind == "MJCF":
+        _check_mjcf_files(path, root, lim, path.parent, {path.resolve()})
+    return root
+
+
+def _check_mjcf_files(path: Path, root: Element, lim: Limits, base: Path, seen: set[Path]) -> None:
+    """MuJoCo opens the files an MJCF names (``<include>``, textures, height fields, ...) itself:
+    refuse any that exists but is not a regular file, and read every include within the limits."""
+    dirs = [""] + [c.get(a) or "" for c in root.iter("compiler") for a in ("assetdir", "meshdir", "texturedir")]
+    for el in root.iter():
+        for attr, name in el.attrib.items():
+            if not attr.startswith("file") or not name:
+                continue
+            for d in dict.fromkeys(dirs):
+                cand = base / d / name
+                try:
+                    st = os.stat(cand)
+                except (OSError, ValueError):
+                    continue
+                if not stat.S_ISREG(st.st_mode):
+                    raise ModelError(f"{path}: <{el.tag} {attr}={name!r}>: {cand} is not a regular file; refused")
+            if el.tag == "include" and attr == "file":
+                inc = base / name
+                if inc.resolve() in seen:
+                    raise ModelError(f"{path}: <include file={name!r}> closes an include cycle")
+                if len(seen) > lim.max_depth:
+                    raise ModelError(f"{path}: more than {lim.max_depth} nested includes")
+                sub = parse_xml(inc, "MJCF include", lim) if inc.exists() else None
+                if sub is not None:
+                    _check_mjcf_files(inc, sub, lim, base, seen | {inc.resolve()})
 
 
 def merge_inertials(parts: list[tuple[float, NDArray[np.float64], NDArray[np.float64]]]) -> Inertial | None:

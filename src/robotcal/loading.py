@@ -11,14 +11,17 @@ from pathlib import Path
 from robotcal.builtin import resolve_model_path
 from robotcal.errors import ModelError
 from robotcal.robot import RobotModel, load_as_built, load_model
+from robotcal.safe_io import Limits, with_limits
 
 CHAIN_OPTIONS = {"base_link": "--base-link", "tip_link": "--tip-link", "tip_site": "--tip-site",
                  "repair_inertia": "--repair-inertia"}
 """The library's chain-selection parameters and the command-line options that set them."""
 
 
+@with_limits
 def load_robot(spec: str | Path, *, base_link: str | None = None, tip_link: str | None = None,
-               tip_site: str | None = None, as_built: bool = False, repair_inertia: bool = False) -> RobotModel:
+               tip_site: str | None = None, as_built: bool = False, repair_inertia: bool = False,
+               limits: Limits | None = None) -> RobotModel:
     """A robot from a built-in name or a file, by its extension.
 
     Parameters
@@ -35,6 +38,11 @@ def load_robot(spec: str | Path, *, base_link: str | None = None, tip_link: str 
     repair_inertia : bool
         Make physically invalid inertias consistent, with a
         :class:`~robotcal.errors.RobotcalWarning` naming the link, instead of raising.
+    limits : robotcal.safe_io.Limits, optional
+        Bounds on the file's size and nesting (and YAML alias expansion), applied by
+        ``@with_limits`` to every reader called; default: the constants of
+        :mod:`robotcal.safe_io`, raised by the environment. Anything that is not a regular file
+        is refused before it is read.
 
     Raises
     ------
