@@ -287,7 +287,9 @@ def test_simulate_records_positions_only_unless_asked(tmp_path, capsys):
     code, out, _ = _run(capsys, "identify", "--model", "ur5e", "--data", tmp_path / "o.npz", "--params",
                         "joint_offsets,base,tool_frame", "--out", tmp_path / "ro")
     s = json.loads((tmp_path / "ro" / "result.json").read_text())
-    assert code == 0 and s["quantities"] == ["position", "orientation"] and set(s["noise_sigmas"]) == {"position", "orientation"}
+    assert code == 0 and s["quantities"] == ["position", "orientation"]
+    assert s["noise_sigmas"]["position"] == pytest.approx(5e-5, rel=0.3)  # each quantity its own noise level
+    assert s["noise_sigmas"]["orientation"] == pytest.approx(5e-4, rel=0.3)
     assert "Fitted: position and orientation" in " ".join(out.split())
     assert json.loads((tmp_path / "rp" / "result.json").read_text())["quantities"] == ["position"]
     code, _, err = _run(capsys, *common, "--noise-mrad", 0.5, "--out", tmp_path / "x.npz")
