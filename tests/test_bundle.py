@@ -243,6 +243,9 @@ def test_intervals_cover_the_true_rms():
     assert (hi - lo) / 2 == pytest.approx(1.96 * sigma * 1e3 / np.sqrt(2 * n), rel=0.08)
     assert c["verdict"] == "worse" and "normal approximation" in c["difference_mm"]["method"]
     assert compare_errors(np.ones((4, 3)), np.zeros((4, 3)))["verdict"] == "too few poses"
+    # two models that agree to rounding are not told apart, however tight the interval
+    tiny = compare_errors(rng.normal(0, 1e-16, (30, 3)), rng.normal(0, 3e-16, (30, 3)))
+    assert tiny["difference_mm"]["ci95"][0] > 0 and tiny["verdict"] == "not significant"
 
 
 def test_an_improvement_that_is_not_significant_is_said_so(data):

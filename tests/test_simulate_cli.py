@@ -70,8 +70,10 @@ def test_poses_marker_designs_for_the_offset_point(tmp_path, capsys):
     assert offset["value"] == pytest.approx(plan.value, rel=1e-12) and offset["value"] != plain["value"]
     np.testing.assert_allclose(read_poses(tmp_path / "marker.csv", model), plan.q, atol=1e-11)
     # the fit on data measured at that point identifies what the design counted
+    # simulate records positions only unless --orientation: from positions alone, with the tool point fitted
+    # (identify always fits it), theta6 is one combination with tool_x/tool_y; the orientation determines it
     code, _, err = _run(capsys, "simulate", "--model", "ur5e", "--errors", "0.5,0.5", "--poses", tmp_path / "marker.csv",
-                        "--marker", "0.1,0,0", "--out", tmp_path / "m.npz", "--quiet")
+                        "--marker", "0.1,0,0", "--orientation", "--out", tmp_path / "m.npz", "--quiet")
     assert code == 0, err
     code, _, err = _run(capsys, "identify", "--model", "ur5e", "--data", tmp_path / "m.npz", "--params", "joint_offsets",
                         "--holdout", "0", "--out", tmp_path / "res", "--quiet")

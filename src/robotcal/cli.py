@@ -456,7 +456,7 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     from robotcal.bundle import read_bundle
     from robotcal.calibration import pose_groups, position_errors
     from robotcal.files import folder_lock, write_json_atomic
-    from robotcal.validation import compare_errors, describe_comparison
+    from robotcal.validation import RESOLUTION_M, compare_errors, describe_comparison
 
     rdir = Path(args.result)
     bundle = read_bundle(rdir)
@@ -478,7 +478,7 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
                          seed=0)
     warnings = list(report.warnings)  # what the reader accepted, first
     line = describe_comparison(cmp, "validation poses")
-    worse = cmp["after_mm"]["rms"] > cmp["before_mm"]["rms"]
+    worse = cmp["difference_mm"]["rms"] * 1e-3 > RESOLUTION_M  # after above before by more than rounding
     if worse:
         sig = "significantly " if cmp["verdict"] == "worse" else ""
         warnings.append(f"the calibrated model is {sig}worse than the frames-only model on these data: {line}; "

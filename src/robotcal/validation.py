@@ -61,6 +61,8 @@ BOOTSTRAP_MAX_POSES = 2000
 """Above this many poses the intervals come from the normal (delta-method) approximation."""
 MIN_POSES_FOR_INTERVAL = 5
 """Fewer poses than this get no interval (a bootstrap over 1-4 poses means nothing)."""
+RESOLUTION_M = 1e-9
+"""Differences of RMS error below this (1 nm) are no difference: rounding, not calibration."""
 
 
 def _pose_sums(errors: NDArray[np.float64], groups: NDArray[np.intp]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -84,7 +86,9 @@ def compare_errors(
     difference of their RMS is judged *paired*: the poses are resampled with replacement
     (a seeded bootstrap, ``resamples`` draws; the rows of one pose, its markers, stay
     together), and each draw gives the RMS before, after, and their difference. The
-    intervals are the draws' ``(1 - level) / 2`` and ``(1 + level) / 2`` percentiles.
+    intervals are the draws' ``(1 - level) / 2`` and ``(1 + level) / 2`` percentiles. A
+    difference is significant when its interval lies beyond :data:`RESOLUTION_M` (1 nm) of
+    zero: below that, the two models agree to rounding.
     Above :data:`BOOTSTRAP_MAX_POSES` poses the normal approximation of the mean squared
     error (delta method) is used instead. Fewer than :data:`MIN_POSES_FOR_INTERVAL` poses get
     no interval.
@@ -107,7 +111,7 @@ def compare_errors(
         ``count`` (rows), ``poses``, ``before_mm`` and ``after_mm`` (:func:`error_stats`, each
         with ``rms_ci95``: [low, high] or None), ``difference_mm`` (``rms``: after minus
         before, ``ci95``, ``method``) and ``verdict``: ``'better'`` (the interval of the
-        difference lies below 0), ``'worse'`` (above 0), ``'not significant'`` or
+        difference lies below -1 nm), ``'worse'`` (above +1 nm), ``'not significant'`` or
         ``'too few poses'``. Figures in mm.
     """
     before, after = np.asarray(before, dtype=float), np.asarray(after, dtype=float)
@@ -149,9 +153,9 @@ def compare_errors(
     out_b["rms_ci95"], out_a["rms_ci95"] = mm(ci_b), mm(ci_a)
     if ci_d is None:
         verdict = "too few poses"
-    elif ci_d[1] < 0:
+    elif ci_d[1] < -RESOLUTION_M:
         verdict = "better"
-    elif ci_d[0] > 0:
+    elif ci_d[0] > RESOLUTION_M:
         verdict = "worse"
     else:
         verdict = "not significant"
