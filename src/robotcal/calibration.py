@@ -41,6 +41,9 @@ from robotcal.robot import RobotModel
 FRAMES = "base,tool"
 FRAMES_6DOF = "base,tool_frame"
 CV_FOLDS = 5
+MIN_REDUNDANCY = 2
+"""``auto`` cross-validates only sets with at least this many equations per parameter in every
+fold's fit."""
 SIGNIFICANCE = 2.0
 """``auto`` takes a larger parameter set only when it lowers the cross-validated squared error
 by more than this many standard errors of the paired, per-pose difference."""
@@ -194,6 +197,10 @@ def _auto(start: RobotModel, fit: Measurements, frames: list[str], seed: int, op
     if fit_poses < 2 * folds_cv or folds_cv < 2:
         raise DataError(f"parameters='auto' needs at least 10 fit poses for its cross-validation, got {fit_poses}")
     sets = candidate_sets(start, fit, frames)
+    # A fold's fit needs at least MIN_REDUNDANCY equations per parameter to say anything
+    dim = 6 if (fit.orientation is not None and opts.get("use_orientation", True) is not False) else 3
+    train_rows = len(fit) - max(len(part) for part in _folds(fit, folds_cv, seed))
+    sets = [names for i, names in enumerate(sets) if i == 0 or len(names) * MIN_REDUNDANCY <= train_rows * dim]
     squared: list[NDArray[np.float64]] = []
     starts = None
     for step, names in enumerate(sets):
@@ -203,9 +210,6 @@ def _auto(start: RobotModel, fit: Measurements, frames: list[str], seed: int, op
         except DataError:
             break  # too many parameters for the folds' poses: stop growing
         squared.append(sq)
-        stats = _choose(squared, groups)[1]
-        if len(squared) >= 3 and all(stats[i]["diff"] > stats[i]["se"] > 0 for i in (-1, -2)):
-            break  # the last two sets are both worse than a smaller one by over a standard error: stop growing
         per_pose = np.bincount(groups, weights=sq)
         rms = float(np.sqrt(per_pose.mean()))
         se_mse = float(per_pose.std(ddof=1) / np.sqrt(per_pose.size))

@@ -820,6 +820,7 @@ def _solve(problem: _Problem, phi: NDArray[np.float64], idx: list[int], opts: _S
                     f"iteration {it}: the Jacobian lost rank ({rank} of {k}); the parameters became dependent here")
                 break
         t = 1.0
+        first = True  # the first trial is evaluated with its Jacobian (usually taken); retries without
         while True:
             if lm:
                 M = np.vstack([Js, np.sqrt(lam) * np.diag(D)])
@@ -831,8 +832,13 @@ def _solve(problem: _Problem, phi: NDArray[np.float64], idx: list[int], opts: _S
             trial = phi.copy()
             trial[idx] += step
             ok = bool(np.all(np.isfinite(trial)))
+            A_t = None
             if ok:
-                r_t, rw_t = problem.residuals_only(trial)
+                if first:
+                    r_t, rw_t, A_t = problem.residuals(trial, idx)
+                else:
+                    r_t, rw_t = problem.residuals_only(trial)
+                first = False
                 c_t = cost(rw_t, w)
                 ok = bool(np.isfinite(c_t))
             small = float(np.linalg.norm(step_z)) < opts.xtol
@@ -862,7 +868,8 @@ def _solve(problem: _Problem, phi: NDArray[np.float64], idx: list[int], opts: _S
                 "the starting values may be too far from the truth (try method='levenberg-marquardt')"
             )
             break
-        r_t, rw_t, A_t = problem.residuals(trial, idx)  # the Jacobian only where a step is taken
+        if A_t is None:  # a retried step: its Jacobian now that it is taken
+            r_t, rw_t, A_t = problem.residuals(trial, idx)
         phi, r, rw, A = trial, r_t, rw_t, A_t
         if lm:
             lam = max(lam / 10.0, 1e-12)
