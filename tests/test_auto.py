@@ -35,3 +35,30 @@ def test_auto_is_never_significantly_worse_than_the_frames():
         assert row["excess_mse_mm2"] <= 2 * row["excess_se_mm2"] + 1e-12
     assert converged == 30 and worse == 0, (converged, worse)
     assert chose_more >= 1  # 1 mrad offsets are visible above 0.5 mm of noise in some seeds
+
+
+def test_tool_point_on_the_last_axis_warns_only_when_it_means_something():
+    """Issue 7, item 7: a marker 0.1 m along the flange axis, designed poses, 0.05 mm of noise.
+
+    The fit sits at the noise floor; it must not report pairs correlated at 1.000 (each such
+    pair is one combination) nor warn of amplified noise.
+    """
+    from dataclasses import replace
+
+    from robotcal.design import design_poses
+    from robotcal.transforms import xyz_rpy_to_matrix
+
+    model = load_builtin("ur5e")
+    marker = xyz_rpy_to_matrix([0, 0, 0.1], [0, 0, 0])
+    pointed = replace(model, tool=np.array(model.tool) @ marker)  # what `robotcal poses --marker 0,0,0.1` designs for
+    q = design_poses(pointed, candidate_poses(pointed, 1000, seed=1), 40, "all").q
+    for seed in range(3):
+        truth = perturbed(model, np.random.default_rng(seed))
+        truth = replace(truth, tool=np.array(truth.tool) @ marker)
+        c = calibrate(model, measure(truth, q, 5e-5, seed=10 + seed), "auto", seed=seed)
+        r = c.result
+        assert r.converged
+        assert not r.high_correlations(0.9995), r.high_correlations(0.9995)
+        assert not any("amplified" in w for w in r.warnings), r.warnings
+        rms_after = float(np.sqrt(np.mean(np.sum(c.heldout_errors[1] ** 2, axis=1))))
+        assert rms_after < 1.5 * np.sqrt(3) * 5e-5, rms_after
