@@ -27,6 +27,7 @@ test: $(VENV)/.installed-test
 bench: $(VENV)/.installed
 	$(BIN)/python bench/run.py
 	$(BIN)/python bench/noise_study.py
+	$(BIN)/python bench/pose_design_study.py
 	$(BIN)/python bench/robust_study.py
 	$(BIN)/python bench/csv_bench.py
 

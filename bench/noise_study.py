@@ -32,7 +32,7 @@ def main() -> None:
     for seed in range(args.seeds):
         s_fit, s_val, _ = np.random.SeedSequence(seed).spawn(3)  # as the demo does
         fit, val = paper.with_noise(sigma, seed=s_fit), held.with_noise(sigma, seed=s_val)
-        res = identify(design, fit.subset(select_from_trajectory(design, fit, 14)), "d*")
+        res = identify(design, fit.subset(select_from_trajectory(design, fit, 14)), "d*", noise_floor=False)  # as the demo
         c = compare("heldout", {"design": design, "identified": res.calibrated_model(design)}, val)
         b, a = c.stats("design").rms, c.stats("identified").rms
         wins += a < b
