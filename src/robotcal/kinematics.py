@@ -59,6 +59,15 @@ class _Chain:
     source: NDArray[np.int64]  # per row: the column of q it takes its value from, shape (rows,)
     mimic_param: NDArray[np.int64]  # per row: index of its mimic multiplier, or -1, shape (rows,)
 
+    @property
+    def has_mimic(self) -> bool:
+        """True when some row follows another joint (else q's columns are the rows' values)."""
+        return bool(np.any(self.mimic_param >= 0))
+
+
+STACK_POSES = 256
+"""Up to this many poses the Jacobian's cross products are computed in one call."""
+
 
 def _frame_motions(first: int) -> list[_Motion]:
     """Correction of a base or tool frame: Trans(x, y, z) Rz(rz) Ry(ry) Rx(rx)."""
@@ -201,7 +210,8 @@ def _evaluate(
 ) -> tuple[NDArray[np.float64], NDArray | None, NDArray | None, NDArray | None]:
     chain = _compile(model)
     q_ind = q
-    q = q_ind[:, chain.source] * _row_gains(chain, params)  # one column per row of the chain
+    if chain.has_mimic:
+        q = q_ind[:, chain.source] * _row_gains(chain, params)  # one column per row of the chain
     N = q.shape[0]
     R = np.broadcast_to(np.eye(3), (N, 3, 3)).copy()
     p = np.zeros((N, 3))
@@ -243,17 +253,19 @@ def _evaluate(
     Jp = np.zeros((N, 6, chain.n_params)) if param_jac else None
     Jq = np.zeros((N, 6, chain.n_joints)) if joint_jac else None
     gains = _row_gains(chain, params)
-    # every rotation's column u x (p - o) in one vectorised cross product, shape (M, N, 3)
+    # Every rotation's column is u x (p - o). For few poses, one cross product over all of them,
+    # shape (M, N, 3), saves the per-call overhead; for many, stacking would cost more than it saves.
     rot = [a for a in axes if a[0].kind < TRANS_X]
-    moments = iter(np.cross(np.stack([u for _, u, _ in rot]), p[None] - np.stack([o for _, _, o in rot]))) if rot else iter(())
+    stacked = iter(np.cross(np.stack([u for _, u, _ in rot]), p[None] - np.stack([o for _, _, o in rot]))) \
+        if rot and N <= STACK_POSES else None
     for m, u, o in axes:
         if m.kind < TRANS_X:
-            col_p, col_w = next(moments), u
+            col_p, col_w = (next(stacked) if stacked is not None else np.cross(u, p - o)), u
         else:
             col_p, col_w = u, None
         cols = [(Jp, m.param, None)]
         if m.joint >= 0:  # the joint's own motion: its column of q, scaled by a mimic multiplier
-            cols.append((Jq, int(chain.source[m.joint]), gains[m.joint]))
+            cols.append((Jq, int(chain.source[m.joint]), gains[m.joint] if chain.mimic_param[m.joint] >= 0 else None))
             if chain.mimic_param[m.joint] >= 0:  # d value / d multiplier = q_leader
                 cols.append((Jp, int(chain.mimic_param[m.joint]), q_ind[:, chain.source[m.joint], None]))
         for J, i, g in cols:

@@ -481,7 +481,7 @@ class Simulator:
             commands = trajectory(steps * dt)
             if start == 0:
                 self._reset(commands[0])
-            for step, command in zip(steps, commands):
+            for step, command in enumerate(commands, start=start):  # Python ints: cheap per step
                 if step % every == 0:
                     qk, pk, Rk = self._sample()
                     qs.append(qk)
