@@ -111,3 +111,29 @@ if __name__ == "__main__":
     ratio = np.trace(S @ np.cov(est.T) @ S) / np.trace(S @ covs.mean(axis=0) @ S)
     print(f"{len(names)} base parameters, 500 trials at 0.05 mm: trace(empirical)/trace(predicted) = {ratio:.3f}; "
           f"held-out RMS / noise floor = {held.mean() / (np.sqrt(3) * SIGMA):.3f}; condition number {res.condition_number:.3g}")
+
+
+def test_predicted_std_cannot_go_negative_for_a_near_singular_covariance():
+    """Issue 7, item 1: ``J C J^T`` formed directly loses its sign to rounding when ``C`` spans
+    16 orders of magnitude along a direction the tool barely feels; propagated through the
+    covariance factor it cannot."""
+    from dataclasses import replace
+
+    from robotcal.kinematics import parameter_jacobian
+    from robotcal.uncertainty import position_covariance
+
+    model = load_builtin("ur5e")
+    res = identify(model, measure(model, candidate_poses(model, 30, seed=6), 5e-5, seed=7), "joint_offsets")
+    idx = [model.parameter_index(n) for n in res.names]
+    rng = np.random.default_rng(0)
+    q0 = candidate_poses(model, 1, seed=5)
+    q = q0 + 1e-9 * rng.normal(size=(200, model.n_joints))  # poses where direction v is invisible
+    v = np.linalg.svd(parameter_jacobian(model, q0, res.parameters)[1][0][:3][:, idx])[2][-1]
+    L = np.vstack([1e8 * v, 1e-6 * rng.normal(size=(len(idx) - 1, len(idx)))])
+    bad = replace(res, covariance=L.T @ L, covariance_factor=L)
+    Jp = parameter_jacobian(model, q, res.parameters)[1][:, :3, idx]
+    direct = np.trace(np.einsum("nij,jk,nlk->nil", Jp, bad.covariance, Jp), axis1=1, axis2=2)
+    std = position_std(model, bad, q)
+    assert np.any(direct < 0)  # the hazard is real for this covariance...
+    assert np.all(np.isfinite(std)) and np.all(std >= 0)  # ...and the factor avoids it
+    assert np.all(np.linalg.eigvalsh(position_covariance(model, bad, q)) >= -1e-12 * max(std.max(), 1e-30) ** 2)

@@ -20,18 +20,39 @@ from robotcal.kinematics import forward_kinematics, parameter_jacobian
 from robotcal.robot import RobotModel
 
 
-def position_covariance(model: RobotModel, result: IdentificationResult, q: ArrayLike) -> NDArray[np.float64]:
-    """Predicted covariance of the tool position, shape (N, 3, 3), m^2, at joint values ``q`` (N, n)."""
+def _factor(result: IdentificationResult) -> NDArray[np.float64]:
+    """``L`` (k, k) with ``covariance = L.T @ L`` (from the result, or by eigendecomposition)."""
+    L = result.covariance_factor
+    if L.shape == result.covariance.shape:
+        return L
+    w, V = np.linalg.eigh(result.covariance)
+    return (V * np.sqrt(np.clip(w, 0.0, None))).T
+
+
+def _projected(model: RobotModel, result: IdentificationResult, q: ArrayLike) -> NDArray[np.float64]:
+    """``J_i L^T``, shape (N, 3, k): the position Jacobian through the covariance factor."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
     idx = [model.parameter_index(n) for n in result.names]
     _, J = parameter_jacobian(model, q, result.parameters)
-    Jp = J[:, :3, idx]
-    return np.einsum("nij,jk,nlk->nil", Jp, result.covariance, Jp)
+    return J[:, :3, idx] @ _factor(result).T
+
+
+def position_covariance(model: RobotModel, result: IdentificationResult, q: ArrayLike) -> NDArray[np.float64]:
+    """Predicted covariance of the tool position, shape (N, 3, 3), m^2, at joint values ``q`` (N, n).
+
+    Computed as ``(J L^T)(J L^T)^T`` from the covariance factor, so it is positive semi-definite
+    by construction.
+    """
+    B = _projected(model, result, q)
+    return B @ np.swapaxes(B, 1, 2)
 
 
 def position_std(model: RobotModel, result: IdentificationResult, q: ArrayLike) -> NDArray[np.float64]:
-    """Predicted standard deviation of the tool position, shape (N,), m: sqrt of the covariance's trace."""
-    return np.sqrt(np.trace(position_covariance(model, result, q), axis1=1, axis2=2))
+    """Predicted standard deviation of the tool position, shape (N,), m: sqrt of the covariance's trace.
+
+    A sum of squares, so never negative and never NaN.
+    """
+    return np.sqrt(np.sum(_projected(model, result, q) ** 2, axis=(1, 2)))
 
 
 @dataclass(frozen=True)
