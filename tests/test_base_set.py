@@ -71,3 +71,19 @@ def test_cli_and_python_agree_without_a_device_frame(tmp_path):
     rms = lambda e: float(np.sqrt(np.mean(e**2)))  # noqa: E731
     # at 0.02 mm of noise both are a few hundredths of a millimetre off, and the CLI no worse
     assert rms(err_py) < 1e-4 and rms(err_cli) < 1.5 * rms(err_py) + 1e-5, (rms(err_py), rms(err_cli))
+
+
+def test_strict_names_only_the_asked_parameters_not_the_frames_fitted_along():
+    """With ``unidentifiable="error"`` the frames that registration estimated are nuisance
+    parameters: ``d1`` against ``base_z`` is no reason to refuse ``joint_offsets``; the tool
+    point on the last axis (theta7 invisible) is."""
+    from robotcal.calibration import calibrate
+    from robotcal.errors import IdentifiabilityError
+
+    model = load_builtin("kuka-iiwa14")
+    truth = _truth(model, "offsets", seed=3)
+    data = measure(truth, candidate_poses(model, 40, seed=4))
+    with pytest.raises(IdentifiabilityError, match=r"cannot determine theta7 \("):
+        calibrate(model, data, "joint_offsets", unidentifiable="error")
+    c = calibrate(model, data, "joint_offsets,-theta7", unidentifiable="error")
+    assert c.result.converged and c.holdout["after_mm"]["max"] < 1e-6

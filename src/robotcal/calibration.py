@@ -32,7 +32,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from robotcal.errors import DataError
+from robotcal.errors import DataError, IdentifiabilityError
 from robotcal.identifiability import TIE_BREAK
 from robotcal.identification import IdentificationResult, identify
 from robotcal.kinematics import marker_jacobian, marker_points
@@ -372,7 +372,24 @@ def calibrate(
 
     tell(len(cv_curve), len(cv_curve) + 1, "fitting the chosen parameters")
     before = identify(start, fit, frames, **{k: v for k, v in opts.items() if k != "unidentifiable"})
-    result = identify(start, fit, spec, **opts)
+    strict = opts.get("unidentifiable") == "error"
+    result = identify(start, fit, spec, **{**opts, "unidentifiable": "reduce"} if strict else opts)
+    if strict and not (isinstance(parameters, str) and parameters.strip() == "auto"):
+        # the frames are fitted along as nuisance parameters: only the parameters asked for must be identifiable
+        asked = {start.parameter_names[i] for i in select_parameters(start, parameters)}
+        lost = sorted(asked & set(result.unidentifiable), key=start.parameter_index)
+        combos = result.identifiability.combinations if result.identifiability else {}
+        # a frame parameter that stands for one asked for (base_rz for theta1) gives way to it
+        swap = {b for b, c in combos.items() if b in frames and b not in asked
+                and any(h in lost and abs(v) > 0.5 for h, v in c.items())}
+        if swap:
+            spec = [n for n in _with_frames(start, spec, frames) if n not in swap]
+            result = identify(start, fit, spec, **{**opts, "unidentifiable": "reduce"})
+            lost = sorted(asked & set(result.unidentifiable), key=start.parameter_index)
+        if lost:
+            raise IdentifiabilityError(
+                f"these poses cannot determine {', '.join(lost)} (with the device frame and tool point fitted "
+                f"along); {result.identifiability.describe() if result.identifiability else ''}")
     warnings += result.warnings
 
     if folds:
