@@ -48,3 +48,27 @@ def test_pooled_units_would_be_wrong():
     pooled = identify(model, data, "all", weights=np.ones(6))  # relative weights given: one pooled scale
     assert own.noise_sigmas["orientation"] / own.noise_sigmas["position"] > 3
     assert abs(pooled.noise_sigmas["orientation"] - pooled.noise_sigmas["position"]) < 1e-12
+
+
+def test_auto_with_orientation_data_fits_the_tool_rotation():
+    """With orientations measured, the frames that ``auto`` starts from are the whole tool frame,
+    and a tool rotation error is recovered; with positions only it is invisible and not asked."""
+    from dataclasses import replace
+
+    from robotcal.calibration import calibrate
+    from robotcal.transforms import xyz_rpy_to_matrix
+
+    model = load_builtin("ur5e")
+    truth = perturbed(model, np.random.default_rng(5), names=["theta2", "theta3"])
+    truth = replace(truth, tool=np.array(truth.tool) @ xyz_rpy_to_matrix([0, 0, 0], [0.002, -0.001, 0.003]))
+    q = candidate_poses(model, 30, seed=6)
+    six = calibrate(model, measure(truth, q, orientation=True), "auto")
+    assert {"tool_rx", "tool_ry", "tool_rz"} <= set(six.cv_curve[0]["parameters"])
+    assert six.result.quantities == ("position", "orientation") and six.result.converged
+    from robotcal import forward_kinematics
+
+    qv = candidate_poses(model, 50, seed=7)  # tool orientations at other poses (tool_rz and theta6 are one)
+    R_cal = forward_kinematics(six.calibrated, qv)[:, :3, :3]
+    assert np.abs(R_cal - forward_kinematics(truth, qv)[:, :3, :3]).max() < 1e-9
+    three = calibrate(model, replace(measure(truth, q, orientation=True), orientation=None), "auto")
+    assert not any(n.startswith("tool_r") for n in three.cv_curve[0]["parameters"])
