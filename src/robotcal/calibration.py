@@ -159,7 +159,7 @@ class CalibrationResult:
             "correlation": r.correlation.tolist(),
             "poses": poses,
             "residuals_m": r.residuals.tolist(),
-            "history": [vars(h) for h in r.history],
+            "history": [vars(h) for h in r.history], "base_set_rounds": list(r.base_set_rounds),
             "warnings": list(self.warnings),
             **extra,
         }

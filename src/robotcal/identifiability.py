@@ -49,6 +49,10 @@ BASE_MARGIN = 100.0
 ``BASE_MARGIN * rank_tol`` times the largest: a margin above the solver's cutoff, so that a
 direction admitted here cannot collapse below the cutoff at the solution."""
 
+DESCRIBE_TOL = 0.01
+"""Terms of a combination below this (SI: m per m, rad per rad, or per nominal uncertainty)
+are left out of :meth:`IdentifiabilityReport.describe`, which is for people."""
+
 COMBINATION_TOL = 1e-6
 """Coefficients (scaled units) below this are left out of the reported combinations."""
 
@@ -143,16 +147,20 @@ class IdentifiabilityReport:
         """One paragraph for people: what is lost and where it goes."""
         if self.full_rank:
             return f"all {len(self.names)} parameters are identifiable (condition number {self.condition_number:.3g})"
-        parts = []
+        parts, small = [], False
         for b, combo in self.combinations.items():
-            terms = " ".join(f"{'+' if c >= 0 else '-'} {abs(c):.3g} {j}" for j, c in combo.items())
-            parts.append(f"{b} {terms}")
+            shown = {j: c for j, c in combo.items() if abs(c) >= DESCRIBE_TOL}
+            small = small or len(shown) < len(combo)
+            if shown:
+                parts.append(f"{b} " + " ".join(f"{'+' if c >= 0 else '-'} {abs(c):.3g} {j}" for j, c in shown.items()))
         text = (
             f"{len(self.unidentifiable)} of {len(self.names)} parameters cannot be identified from these data "
             f"(rank {self.rank}): {', '.join(self.unidentifiable)}; they are held at nominal"
         )
         if parts:
             text += "; the base parameters estimate " + "; ".join(parts)
+        if small:
+            text += f" (terms below {DESCRIBE_TOL:g} left out; the report's `combinations` hold every term)"
         return text
 
 

@@ -182,6 +182,9 @@ class IdentificationResult:
     covariance_factor : ndarray, shape (k, k)
         ``L`` with ``covariance = L.T @ L``: propagate uncertainty through it, so that no
         variance can come out negative.
+    base_set_rounds : list of str
+        How the base set changed from round to round of the fixed point (information, not a
+        warning; a set that did not settle is also a warning).
     """
 
     model: str
@@ -213,6 +216,7 @@ class IdentificationResult:
     quantities: tuple[str, ...] = ("position",)
     noise_sigmas: dict[str, float] = field(default_factory=dict)
     covariance_factor: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))
+    base_set_rounds: list[str] = field(default_factory=list)
 
     @property
     def converged(self) -> bool:
@@ -261,6 +265,7 @@ class IdentificationResult:
             "noise_sigma_source": self.noise_sigma_source,
             "quantities": list(self.quantities),
             "noise_sigmas": dict(self.noise_sigmas),
+            "base_set_rounds": list(self.base_set_rounds),
             "covariance": self.covariance.tolist(),
             "correlation": self.correlation.tolist(),
             "high_correlations": [{"a": a, "b": b, "correlation": c} for a, b, c in self.high_correlations()],
@@ -579,6 +584,7 @@ class _Fit:
     history: list[Iteration]
     notes: list[str]
     block_sigmas: dict[str, float] | None
+    settled: bool = True
 
 
 def _noise_level(state: "_State", k: int) -> float:
@@ -616,6 +622,7 @@ def _fixed_point(problem: _Problem, phi: NDArray[np.float64], asked: list[int], 
     seen: set[tuple[str, ...]] = {tuple(report.base)}
     block_sigmas = None
     final = False
+    settled = True
     phi_start = phi.copy()
     for round_ in range(MAX_ROUNDS):
         idx = [model.parameter_index(n) for n in report.base]
@@ -669,9 +676,10 @@ def _fixed_point(problem: _Problem, phi: NDArray[np.float64], asked: list[int], 
             break
     else:
         notes.append(f"the base set did not settle in {MAX_ROUNDS} rounds; the last one is reported")
+        settled = False
     if state.status == "rank_drop":
         state.status, state.message = "singular", state.message
-    return _Fit(problem, state, idx, report, history, notes, block_sigmas)
+    return _Fit(problem, state, idx, report, history, notes, block_sigmas, settled)
 
 
 def _result(fit: _Fit, phi0: NDArray[np.float64], known_noise: float | None, cov_given: bool) -> IdentificationResult:
@@ -717,7 +725,8 @@ def _result(fit: _Fit, phi0: NDArray[np.float64], known_noise: float | None, cov
         per_axis = sigma * np.sqrt(np.diag(Winv @ Winv.T))  # SI noise of each axis implied by the whitening
         noise = {q: float(np.sqrt(np.mean(per_axis[cols] ** 2))) for q, cols in QUANTITY_COLUMNS.items() if q in quantities}
 
-    warnings += fit.notes
+    if not fit.settled:
+        warnings.append(fit.notes[-1])
     if report.unidentifiable:
         warnings.append(report.describe())
     amp = _amplification(Aw, std, sigma)
@@ -736,7 +745,7 @@ def _result(fit: _Fit, phi0: NDArray[np.float64], known_noise: float | None, cov
         condition_number=cond, residuals=r, covariance=cov, correlation=corr, noise_sigma=sigma,
         noise_sigma_source=source, identifiability=report, unidentifiable=list(report.unidentifiable), weights=w,
         outlier_scores=scores, outliers=flags, method=state.method, loss=state.loss, warnings=warnings,
-        quantities=quantities, noise_sigmas=noise, covariance_factor=L,
+        quantities=quantities, noise_sigmas=noise, covariance_factor=L, base_set_rounds=list(fit.notes),
     )
     pairs = result.high_correlations()
     if pairs:
