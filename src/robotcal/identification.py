@@ -559,7 +559,7 @@ def identify(
             f"at the solution the data determine only {len(fit.report.base)} of the {len(asked)} parameters; "
             f"held: {', '.join(fit.report.unidentifiable)} (below the numerical floor or the noise level)"
         )
-    return _result(fit, phi, known, variance_known and noise_sigma is None)
+    return _result(fit, phi, known)
 
 
 @dataclass(frozen=True)
@@ -682,7 +682,7 @@ def _fixed_point(problem: _Problem, phi: NDArray[np.float64], asked: list[int], 
     return _Fit(problem, state, idx, report, history, notes, block_sigmas, settled)
 
 
-def _result(fit: _Fit, phi0: NDArray[np.float64], known_noise: float | None, cov_given: bool) -> IdentificationResult:
+def _result(fit: _Fit, phi0: NDArray[np.float64], known_noise: float | None) -> IdentificationResult:
     """Uncertainty, diagnostics and warnings of the fit at its solution."""
     problem, state, idx, report = fit.problem, fit.state, fit.idx, fit.report
     model, N = problem.model, len(problem.data)
