@@ -62,3 +62,21 @@ def test_tool_point_on_the_last_axis_warns_only_when_it_means_something():
         assert not any("amplified" in w for w in r.warnings), r.warnings
         rms_after = float(np.sqrt(np.mean(np.sum(c.heldout_errors[1] ** 2, axis=1))))
         assert rms_after < 1.5 * np.sqrt(3) * 5e-5, rms_after
+
+
+def test_auto_reaches_the_noise_floor_on_urdf_rows(tmp_path):
+    """A URDF-style arm has seven parameters per joint, so the identifiable set is a small part
+    of the candidates: ``auto`` must still try sets large enough to reach it (30 poses, 0.05 mm)."""
+    from robotcal.urdf import read_urdf, urdf_string
+
+    (tmp_path / "ur5e.urdf").write_text(urdf_string(load_builtin("ur5e")))
+    model = read_urdf(tmp_path / "ur5e.urdf")
+    assert all(j.convention == "urdf" for j in model.joints)
+    truth = perturbed(model, np.random.default_rng(1))
+    data = measure(truth, candidate_poses(model, 30, seed=2), 5e-5, seed=3)
+    c = calibrate(model, data, "auto", seed=0)
+    before, after = (float(np.sqrt(np.mean(np.sum(e**2, axis=1)))) for e in c.heldout_errors)
+    assert c.result.converged and before > 1e-3
+    assert max(r["count"] for r in c.cv_curve) >= 33  # sets that hold the identifiable ones were tried
+    # within twice the noise floor: 22 fit poses cannot show the last few parameters significant
+    assert after < 2 * np.sqrt(3) * 5e-5, (after, [(r["count"], r["cv_rms_mm"]) for r in c.cv_curve])

@@ -33,7 +33,7 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from robotcal.errors import DataError, IdentifiabilityError
-from robotcal.identifiability import TIE_BREAK
+from robotcal.identifiability import BASE_MARGIN, RANK_TOL, TIE_BREAK
 from robotcal.identification import IdentificationResult, identify
 from robotcal.kinematics import marker_jacobian, marker_points
 from robotcal.measurements import Measurements
@@ -45,9 +45,9 @@ from robotcal.robot import RobotModel
 FRAMES = "base,tool"
 FRAMES_6DOF = "base,tool_frame"
 CV_FOLDS = 5
-MIN_REDUNDANCY = 2
-"""``auto`` cross-validates only sets with at least this many equations per parameter in every
-fold's fit."""
+MIN_REDUNDANCY = 1.5
+"""``auto`` cross-validates only sets with at least this many equations per identifiable
+parameter in every fold's fit."""
 SIGNIFICANCE = 2.0
 """``auto`` takes a larger parameter set only when it lowers the cross-validated squared error
 by more than this many standard errors of the paired, per-pose difference."""
@@ -245,10 +245,11 @@ def _auto(start: RobotModel, fit: Measurements, frames: list[str], seed: int, op
     if fit_poses < 2 * folds_cv or folds_cv < 2:
         raise DataError(f"parameters='auto' needs at least 10 fit poses for its cross-validation, got {fit_poses}")
     sets = candidate_sets(start, fit, frames)
-    # A fold's fit needs at least MIN_REDUNDANCY equations per parameter to say anything
+    # A fold's fit needs MIN_REDUNDANCY equations per identifiable parameter to say anything
     dim = 6 if (fit.orientation is not None and opts.get("use_orientation", True) is not False) else 3
     train_rows = len(fit) - max(len(part) for part in _folds(fit, folds_cv, seed))
-    sets = [names for i, names in enumerate(sets) if i == 0 or len(names) * MIN_REDUNDANCY <= train_rows * dim]
+    sizes = _base_sizes(start, fit, sets)
+    sets = [names for i, names in enumerate(sets) if i == 0 or sizes[i] * MIN_REDUNDANCY <= train_rows * dim]
     squared: list[NDArray[np.float64]] = []
     starts = None
     for step, names in enumerate(sets):
@@ -270,6 +271,18 @@ def _auto(start: RobotModel, fit: Measurements, frames: list[str], seed: int, op
         row["excess_mse_mm2"] = st["diff"] * 1e6
         row["excess_se_mm2"] = st["se"] * 1e6
     return list(cv_curve[chosen]["parameters"])
+
+
+def _base_sizes(model: RobotModel, data: Measurements, sets: list[list[str]]) -> list[int]:
+    """How many parameters of each set the data can determine at the start (positions, scaled rank)."""
+    marker = data.marker if data.marker is not None else np.zeros(len(data), dtype=int)
+    _, J = marker_jacobian(model, data.q, marker)
+    sizes = []
+    for names in sets:
+        idx = [model.parameter_index(n) for n in names]
+        s = np.linalg.svd((J[:, :, idx] * model.parameter_scales[idx]).reshape(-1, len(idx)), compute_uv=False)
+        sizes.append(int(np.sum(s > BASE_MARGIN * RANK_TOL * s[0])) if s.size and s[0] > 0 else 0)
+    return sizes
 
 
 def candidate_sets(model: RobotModel, data: Measurements, frames: list[str]) -> list[list[str]]:
