@@ -78,3 +78,25 @@ def test_bad_mjcf(tmp_path):
     p.write_text("<mujoco><worldbody><body name='b' pos='a b c'/></worldbody></mujoco>")
     with pytest.raises(ModelError, match="MuJoCo cannot read it"):
         read_mjcf(p)
+
+
+def test_exported_mjcf_reloads_with_its_tool_frame_without_options(tmp_path):
+    """robotcal's MJCF names its tool site ``tool``; reading it back needs no tip_site=."""
+    import warnings
+    from dataclasses import replace
+
+    from robotcal.mjcf import mjcf_string, read_mjcf
+    from robotcal.transforms import xyz_rpy_to_matrix
+
+    from conftest import perturbed
+
+    model = perturbed(load_builtin("kuka-iiwa14"), np.random.default_rng(3))
+    model = replace(model, tool=np.array(model.tool) @ xyz_rpy_to_matrix([0.02, -0.01, 0.2], [0.1, 0.2, 0.3]))
+    (tmp_path / "cal.xml").write_text(mjcf_string(model))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no warning: the tool site is found
+        back = read_mjcf(tmp_path / "cal.xml")
+    from robotcal.design import candidate_poses
+
+    q = candidate_poses(model, 50, seed=4)
+    assert np.abs(forward_kinematics(back, q) - forward_kinematics(model, q)).max() < 1e-9

@@ -75,3 +75,39 @@ def test_bad_robust_options(setup):
         identify(model, data, "d*", loss="huber", loss_scale=-1.0)
     with pytest.raises(DataError, match="unknown method 'newton'"):
         identify(model, data, "d*", method="newton")
+
+
+def test_calibrate_names_outliers_by_the_rows_of_the_data():
+    """identify numbers the fit poses; calibrate's warning must name the data's own rows."""
+    import re
+    from dataclasses import replace
+
+    from robotcal.calibration import calibrate
+
+    model = load_builtin("ur5e")
+    data = measure(model, candidate_poses(model, 40, seed=1), 5e-5, 2)
+    bad = [2, 7, 21]  # none of them in the held-out quarter (seed 0)
+    pos = np.array(data.position)
+    pos[bad] += 5e-3
+    c = calibrate(replace(model), replace(data, position=pos), "joint_offsets", seed=0)
+    flagged = sorted(c.poses["outliers"])
+    warning = next(w for w in c.warnings if "flagged as outliers" in w)
+    named = [int(v) for v in re.search(r"rows \[([\d, ]+)\]", warning).group(1).split(",")]
+    held = set(c.poses["held_out"])
+    assert sorted(named) == flagged == [b for b in bad if b not in held]
+
+
+def test_calibrate_warns_when_the_residuals_cannot_be_a_device_noise():
+    """A scrambled joint column converges to a fit whose residuals are hundreds of mm: say so."""
+    from dataclasses import replace
+
+    from robotcal.calibration import calibrate
+
+    model = load_builtin("ur5e")
+    data = measure(model, candidate_poses(model, 40, seed=1), 5e-5, 2)
+    good = calibrate(model, data, "joint_offsets", seed=0)
+    assert not any("far above any measuring device" in w for w in good.warnings)
+    q = np.array(data.q)
+    q[:, 1] = q[::-1, 1]
+    bad = calibrate(model, replace(data, q=q), "joint_offsets", seed=0)
+    assert any("far above any measuring device" in w for w in bad.warnings)

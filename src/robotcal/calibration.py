@@ -48,6 +48,9 @@ CV_FOLDS = 5
 MIN_REDUNDANCY = 1.5
 """``auto`` cross-validates only sets with at least this many equations per identifiable
 parameter in every fold's fit."""
+IMPLAUSIBLE_NOISE_M = 5e-3
+"""Position noise left after calibration above which the data or the model must be wrong:
+laser trackers, CMMs and motion capture measure to well under a millimetre."""
 SIGNIFICANCE = 2.0
 """``auto`` takes a larger parameter set only when it lowers the cross-validated squared error
 by more than this many standard errors of the paired, per-pose difference."""
@@ -403,7 +406,19 @@ def calibrate(
             raise IdentifiabilityError(
                 f"these poses cannot determine {', '.join(lost)} (with the device frame and tool point fitted "
                 f"along); {result.identifiability.describe() if result.identifiability else ''}")
-    warnings += result.warnings
+    noise = noise_sigmas(result).get("position", 0.0)
+    if noise > IMPLAUSIBLE_NOISE_M:
+        warnings.append(
+            f"after calibration the position residuals are {noise * 1e3:.3g} mm per axis, far above any measuring "
+            "device's noise: the data or the robot are likely wrong (units, joint columns, the chain's tip, corrupted rows)")
+    # identify numbers the poses it was given; here they are the data's rows (and the file's lines)
+    flagged = fit_idx[result.outliers]
+    lines = data.meta.get("rows") if isinstance(data.meta, dict) else None
+    where = f"rows {flagged[:20].tolist()} of the data"
+    if isinstance(lines, list) and len(lines) == N:
+        where += f" (lines {[int(lines[i]) for i in flagged[:20]]} of {data.meta.get('source', 'the file')})"
+    warnings += [f"{len(flagged)} pose(s) flagged as outliers: {where}" if w.startswith(f"{len(flagged)} pose(s) flagged")
+                 else w for w in result.warnings]
 
     if folds:
         parts = _folds(data, folds, seed)

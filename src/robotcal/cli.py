@@ -434,7 +434,8 @@ def _print_identify(s: dict, out: Console) -> None:
     out.print(f"[bold]{s['model']}[/bold]: {s['status']} in {s['iterations']} iterations; {len(s['parameters'])} parameters "
               f"identified ({s['parameters_asked']}), {len(s['unidentifiable'])} held at nominal; "
               f"{read.get('used', len(s['poses']['used']) + len(s['poses']['held_out']))} poses read, "
-              f"{len(s['poses']['dropped'])} dropped")
+              f"{len(s['poses']['dropped'])} dropped"
+              + (f", {len(read['missing_markers'])} marker readings missing (empty cells)" if read.get("missing_markers") else ""))
     out.print(f"Fitted: {' and '.join(s['quantities'])} (noise level {sig})", highlight=False)
     if h["method"] == "none":
         f = s["fit_residuals"]

@@ -775,7 +775,7 @@ def read_native(path: str | Path, model: RobotModel | None = None, *, joint_limi
         if data.q.shape[1] != model.n_joints:
             raise DataError(f"{src}: {data.q.shape[1]} joints in the file, model {model.name!r} has {model.n_joints}")
         if names and list(names) != list(model.joint_names):
-            raise DataError(f"{src}: joint names {short(names, 200)} differ from model {model.name!r}'s "
+            raise DataError(f"{src}: joint names {short(names, 200)} differ from those of model {model.name!r} "
                             f"{list(model.joint_names)}")
     report = ReadReport(path=src, rows=len(data), used=len(data), units={"length": "m", "angle": "rad"},
                         columns={"joints": list(meta.get("joint_names", [])), "position": ["x", "y", "z"],

@@ -17,13 +17,14 @@ precision.
 from __future__ import annotations
 
 import re
+import warnings
 from pathlib import Path
 
 import mujoco
 import numpy as np
 
 from robotcal._formats import merge_inertials, move_inertial, parse_xml
-from robotcal.errors import ModelError
+from robotcal.errors import ModelError, RobotcalWarning
 from robotcal.robot import Joint, Mimic, RobotModel, repair_inertia, warn_repair
 from robotcal.urdf import GRIPPER_WORDS
 from robotcal.simulation import mjcf_xml
@@ -105,7 +106,9 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
         Default: the site's body when ``tip_site`` is given, else the only leaf body, unless the
         chain to it ends in coupled or gripper joints (see :data:`robotcal.urdf.GRIPPER_WORDS`).
     tip_site : str, optional
-        Site whose frame becomes the tool frame.
+        Site whose frame becomes the tool frame. Default: the tip body's site named ``tool``
+        (as robotcal's own export writes it), else the tip body's frame, with a warning when
+        the body has other sites.
     repair_inertia : bool
         Make physically invalid inertials consistent (with a warning naming the body) instead
         of raising.
@@ -164,6 +167,16 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
             raise ModelError(f"{p}: no body {tip_body!r}; pass tip_link= with a body of the file")
     if site >= 0 and int(m.site_bodyid[site]) != tip:
         raise ModelError(f"{p}: site {tip_site!r} is not on body {tip_body!r}")
+    if site < 0:  # no site asked for: robotcal's own export names its tool frame "tool"
+        on_tip = [i for i in range(m.nsite) if int(m.site_bodyid[i]) == tip]
+        named = [i for i in on_tip if name_of(mujoco.mjtObj.mjOBJ_SITE, i) == "tool"]
+        if named:
+            site = named[0]
+        elif on_tip:
+            sites = ", ".join(name_of(mujoco.mjtObj.mjOBJ_SITE, i) or f"#{i}" for i in on_tip[:10])
+            warnings.warn(RobotcalWarning(
+                f"{p}: the tool frame is the frame of body {name_of(mujoco.mjtObj.mjOBJ_BODY, tip)!r}; the body has "
+                f"site(s) {sites}: pass tip_site= to measure at one"), stacklevel=2)
     path_bodies = []
     b = tip
     while b != 0:
