@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from robotcal import forward_kinematics, load_builtin
-from robotcal.errors import ModelError
+from robotcal.errors import ModelError, RobotcalWarning
 from robotcal.mjcf import mjcf_string, read_mjcf
 from robotcal.simulation import Simulator
 from robotcal.transforms import axis_angle_matrix, xyz_rpy_to_matrix
@@ -100,3 +100,21 @@ def test_exported_mjcf_reloads_with_its_tool_frame_without_options(tmp_path):
 
     q = candidate_poses(model, 50, seed=4)
     assert np.abs(forward_kinematics(back, q) - forward_kinematics(model, q)).max() < 1e-9
+
+
+def test_a_loop_closure_through_the_chain_is_ignored_with_a_warning(tmp_path):
+    """A gripper's connect constraint closes a loop that a serial chain cannot hold: say so."""
+    (tmp_path / "loop.xml").write_text("""<mujoco>
+  <worldbody>
+    <body name="a"><joint name="j1" axis="0 0 1"/><geom size="0.05" mass="1"/>
+      <body name="b" pos="0 0 0.3"><joint name="j2" axis="0 1 0"/><geom size="0.05" mass="1"/>
+        <body name="c" pos="0.3 0 0"><joint name="j3" axis="0 1 0"/><geom size="0.05" mass="1"/></body>
+      </body>
+      <body name="side" pos="0 0.1 0.3"><joint name="js" axis="0 1 0"/><geom size="0.05" mass="1"/></body>
+    </body>
+  </worldbody>
+  <equality><connect body1="c" body2="side" anchor="0 0 0"/></equality>
+</mujoco>""")
+    with pytest.warns(RobotcalWarning, match="close a loop"):
+        model = read_mjcf(tmp_path / "loop.xml", tip_body="c")
+    assert model.n_joints == 3

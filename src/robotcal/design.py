@@ -145,9 +145,11 @@ def candidate_poses(
         kept.append(q[mask])
     pool = np.concatenate(kept) if kept else np.zeros((0, model.n_joints))
     if len(pool) < count:
+        short = (f"; its chain has only {model.n_joints} joint{'s' if model.n_joints != 1 else ''}, fewer than the 3 "
+                 "that move a point in space: check the chain's tip (tip_link=)") if model.n_joints < 3 else ""
         raise DataError(
             f"only {len(pool)} of {drawn} random configurations of {model.name!r} are away from singularities "
-            f"(sigma_min of the position Jacobian >= {floor:.3g} m/rad); {count} candidates were asked for"
+            f"(sigma_min of the position Jacobian >= {floor:.3g} m/rad); {count} candidates were asked for{short}"
         )
     return pool[:count]
 

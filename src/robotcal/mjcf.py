@@ -185,6 +185,13 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
     path_bodies.reverse()
 
     couplings = _mimics(m, p)
+    loop_types = {int(mujoco.mjtEq.mjEQ_CONNECT), int(mujoco.mjtEq.mjEQ_WELD)}
+    closures = [e for e in range(m.neq) if int(m.eq_type[e]) in loop_types
+                and m.eq_active0[e] and {int(m.eq_obj1id[e]), int(m.eq_obj2id[e])} & set(path_bodies)]
+    if closures:
+        warnings.warn(RobotcalWarning(
+            f"{p}: {len(closures)} connect/weld equality constraint(s) close a loop through the chain; the chain is "
+            "read as an open one and the loop is ignored"), stacklevel=2)
     if automatic:  # an automatic chain never ends in gripper joints
         moving = [b for b in path_bodies if m.body_jntnum[b] > 0]
         trailing = []
