@@ -10,9 +10,12 @@
    is the calibration's, not the frames'.
 4. Choose the parameter set. ``"auto"`` compares, by cross-validation on the fit poses only,
    the frames alone, then the frames with the joint offsets, then more and more of the
-   identifiable set in the order of a pivoted QR of the scaled Jacobian, and takes the
-   smallest set whose cross-validated error is within one standard error of the best (the
-   one-standard-error rule), since with few poses a large set overfits.
+   identifiable set in the order of a pivoted QR of the scaled Jacobian (while every fold
+   has :data:`MIN_REDUNDANCY` equations per identifiable parameter). Each pose is predicted
+   by the fit to the other folds, and the smallest set that the best one does not beat by
+   more than :data:`SIGNIFICANCE` standard errors of the paired, per-pose difference is
+   taken, since with few poses a large set overfits. A set given by name is fitted with the
+   frames, which registration only estimated.
 5. Fit that set, starting from the registered model.
 6. Report the per-pose position error on the held-out poses, before and after: mean, RMS,
    standard deviation, maximum and 95th percentile (ISO 9283 style), in mm, with 95 %

@@ -115,7 +115,7 @@ def _cv(curve: list[dict[str, Any]]) -> str:
     ax.errorbar(c, m, yerr=se, fmt="o-", capsize=3)
     for r in curve:
         if r.get("chosen"):
-            ax.plot([r["count"]], [r["cv_rms_mm"]], "s", ms=12, mfc="none", mec="tab:red", label="chosen (one-SE rule)")
+            ax.plot([r["count"]], [r["cv_rms_mm"]], "s", ms=12, mfc="none", mec="tab:red", label="chosen (smallest within 2 paired SE of the best)")
     ax.set_yscale("log")
     ax.set_xlabel("parameters asked for")
     ax.set_ylabel("cross-validated RMS [mm]")
