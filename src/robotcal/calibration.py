@@ -114,12 +114,12 @@ class CalibrationResult:
     @property
     def quantities(self) -> tuple[str, ...]:
         """What was fitted: ``('position',)`` or ``('position', 'orientation')``."""
-        return fitted_quantities(self.result)
+        return tuple(self.result.quantities)
 
     @property
     def noise_sigmas(self) -> dict[str, float]:
-        """Noise level per fitted quantity, SI (m, rad)."""
-        return noise_sigmas(self.result)
+        """Noise level per fitted quantity, SI (m, rad); a level that is not finite is left out (JSON has no NaN)."""
+        return {k: float(v) for k, v in self.result.noise_sigmas.items() if np.isfinite(v)}
 
     @property
     def fit_residuals(self) -> dict[str, Any]:
@@ -169,21 +169,6 @@ class CalibrationResult:
             "warnings": list(self.warnings),
             **extra,
         }
-
-
-def fitted_quantities(result: IdentificationResult) -> tuple[str, ...]:
-    """What a fit used: ``('position',)`` or ``('position', 'orientation')``."""
-    q = getattr(result, "quantities", None)
-    if q:
-        return tuple(q)
-    return ("position", "orientation") if result.residuals.ndim == 2 and result.residuals.shape[1] == 6 else ("position",)
-
-
-def noise_sigmas(result: IdentificationResult) -> dict[str, float]:
-    """Noise level of each fitted quantity, SI (m; rad), as the fit used it."""
-    given = getattr(result, "noise_sigmas", None)
-    vals = dict(given) if given else {q: result.noise_sigma for q in fitted_quantities(result)}
-    return {k: float(v) for k, v in vals.items() if np.isfinite(v)}  # JSON has no NaN: an unknown level is left out
 
 
 def pose_groups(data: Measurements) -> NDArray[np.intp]:
@@ -242,8 +227,8 @@ def _with_frames(model: RobotModel, parameters: str | Sequence[str], frames: lis
     return [model.parameter_names[i] for i in sorted(chosen)]
 
 
-def _auto(start: RobotModel, fit: Measurements, frames: list[str], seed: int, opts: dict[str, Any], tell: Any,
-          cv_curve: list[dict[str, Any]]) -> list[str]:
+def _auto(start: RobotModel, fit: Measurements, frames: list[str], six_dof: bool, seed: int, opts: dict[str, Any],
+          tell: Any, cv_curve: list[dict[str, Any]]) -> list[str]:
     """``parameters="auto"``: cross-validate nested candidate sets and choose one (see :func:`_choose`)."""
     groups = pose_groups(fit)
     fit_poses = int(groups.max()) + 1
@@ -252,7 +237,7 @@ def _auto(start: RobotModel, fit: Measurements, frames: list[str], seed: int, op
         raise DataError(f"parameters='auto' needs at least 10 fit poses for its cross-validation, got {fit_poses}")
     sets = candidate_sets(start, fit, frames)
     # A fold's fit needs MIN_REDUNDANCY equations per identifiable parameter to say anything
-    dim = 6 if (fit.orientation is not None and opts.get("use_orientation", True) is not False) else 3
+    dim = 6 if six_dof else 3
     train_rows = len(fit) - max(len(part) for part in _folds(fit, folds_cv, seed))
     sizes = _base_sizes(start, fit, sets)
     sets = [names for i, names in enumerate(sets) if i == 0 or sizes[i] * MIN_REDUNDANCY <= train_rows * dim]
@@ -384,7 +369,7 @@ def calibrate(
 
     cv_curve: list[dict[str, Any]] = []
     if isinstance(parameters, str) and parameters.strip() == "auto":
-        spec: str | Sequence[str] = _auto(start, fit, frames, seed, opts, tell, cv_curve)
+        spec: str | Sequence[str] = _auto(start, fit, frames, six_dof, seed, opts, tell, cv_curve)
     else:
         # registration only estimated the device frame and the tool point: they are fitted along
         spec = _with_frames(start, parameters, frames) if register_frames else parameters
@@ -409,7 +394,7 @@ def calibrate(
             raise IdentifiabilityError(
                 f"these poses cannot determine {', '.join(lost)} (with the device frame and tool point fitted "
                 f"along); {result.identifiability.describe() if result.identifiability else ''}")
-    noise = noise_sigmas(result).get("position", 0.0)
+    noise = result.noise_sigmas.get("position", 0.0)
     if noise > IMPLAUSIBLE_NOISE_M:
         warnings.append(
             f"after calibration the position residuals are {noise * 1e3:.3g} mm per axis, far above any measuring "

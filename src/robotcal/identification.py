@@ -299,33 +299,29 @@ class _Problem:
     use_orientation: bool
     whitener: NDArray[np.float64]  # (d, d)
 
-    def residuals(self, phi: NDArray[np.float64], idx: Sequence[int]) -> tuple[NDArray, NDArray, NDArray]:
-        """Unwhitened residuals (N, d), whitened residuals (N, d) and whitened Jacobian (N, d, k)."""
+    def residuals(self, phi: NDArray[np.float64], idx: Sequence[int] | None = None
+                  ) -> tuple[NDArray, NDArray, NDArray | None]:
+        """Unwhitened residuals (N, d), whitened residuals (N, d) and whitened Jacobian (N, d, k)
+        of the parameters ``idx``; no Jacobian (None) when ``idx`` is None, for trial steps."""
+        q, pos, A = self.data.q, self.data.position, None
         if self.data.marker is not None and not self.use_orientation:
-            pts, Jm = marker_jacobian(self.model, self.data.q, self.data.marker, phi)
-            r, A = self.data.position - pts, Jm[:, :, idx]
+            if idx is None:
+                r = pos - marker_points(self.model, q, self.data.marker, phi)
+            else:
+                pts, Jm = marker_jacobian(self.model, q, self.data.marker, phi)
+                r, A = pos - pts, Jm[:, :, idx]
         else:
-            T, J = parameter_jacobian(self.model, self.data.q, phi)
-            r = self.data.position - T[:, :3, 3]
-            A = J[:, :3][:, :, idx]
+            if idx is None:
+                T = forward_kinematics(self.model, q, phi)
+            else:
+                T, J = parameter_jacobian(self.model, q, phi)
+                A = J[:, :6 if self.use_orientation else 3][:, :, idx]
+            r = pos - T[:, :3, 3]
             if self.use_orientation:
                 rot = Rotation.from_matrix(self.data.orientation @ np.swapaxes(T[:, :3, :3], 1, 2)).as_rotvec()
                 r = np.concatenate([r, rot], axis=1)
-                A = np.concatenate([A, J[:, 3:][:, :, idx]], axis=1)
         W = self.whitener
-        return r, r @ W.T, W @ A
-
-    def residuals_only(self, phi: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
-        """Unwhitened and whitened residuals (N, d), without the Jacobian (for trial steps)."""
-        if self.data.marker is not None and not self.use_orientation:
-            r = self.data.position - marker_points(self.model, self.data.q, self.data.marker, phi)
-        else:
-            T = forward_kinematics(self.model, self.data.q, phi)
-            r = self.data.position - T[:, :3, 3]
-            if self.use_orientation:
-                rot = Rotation.from_matrix(self.data.orientation @ np.swapaxes(T[:, :3, :3], 1, 2)).as_rotvec()
-                r = np.concatenate([r, rot], axis=1)
-        return r, r @ self.whitener.T
+        return r, r @ W.T, None if A is None else W @ A
 
     @property
     def resolution(self) -> float:
@@ -846,7 +842,7 @@ def _solve(problem: _Problem, phi: NDArray[np.float64], idx: list[int], opts: _S
                 if first:
                     r_t, rw_t, A_t = problem.residuals(trial, idx)
                 else:
-                    r_t, rw_t = problem.residuals_only(trial)
+                    r_t, rw_t, _ = problem.residuals(trial)
                 first = False
                 c_t = cost(rw_t, w)
                 ok = bool(np.isfinite(c_t))
