@@ -211,3 +211,22 @@ def test_yaml_mimic_errors_name_both_joints(tmp_path, leader, message):
     (tmp_path / "y.yaml").write_text(yaml.safe_dump(doc))
     with pytest.raises(ModelError, match=message):
         load_model(tmp_path / "y.yaml")
+
+
+def test_as_built_mimic_multiplier_is_a_ratio_not_an_angle(tmp_path):
+    """``units: {angle: deg}`` converts angles in ``as_built``; a revolute-revolute multiplier stays as written."""
+    from robotcal.robot import load_as_built
+
+    (tmp_path / "m.yaml").write_text("""name: m
+units: {length: m, angle: deg}
+joints:
+  - {name: j1, theta: 0, d: 0.3, a: 0, alpha: 0, limits: [-170, 170]}
+  - {name: j2, theta: 0, d: 0, a: 0.4, alpha: 90, limits: [-170, 170]}
+  - {name: j3, theta: 0, d: 0, a: 0.3, alpha: 0, limits: [-170, 170], mimic: {joint: j2, multiplier: -1}}
+as_built:
+  mimic3: -1.002
+  theta1: 0.1
+""")
+    truth = load_as_built(tmp_path / "m.yaml")
+    assert truth.joints[2].mimic.multiplier == pytest.approx(-1.002, abs=1e-12)
+    assert truth.joints[0].theta == pytest.approx(np.radians(0.1), abs=1e-12)

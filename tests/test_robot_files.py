@@ -387,3 +387,38 @@ def test_mjcf_reader_on_random_trees_returns_a_model_or_a_robotcal_error(tmp_pat
     else:
         assert isinstance(model, RobotModel)
         assert np.all(np.isfinite(forward_kinematics(model, np.zeros(model.n_joints))))
+
+
+def test_cli_chain_errors_keep_link_names_that_look_like_parameters(tmp_path, capsys):
+    """Only ``base_link=`` (the keyword) becomes ``--base-link``: a link or file named base_link stays."""
+    from robotcal.cli import main
+
+    f = tmp_path / "base_link.urdf"
+    f.write_text('<robot name="r"><link name="root"/><link name="l1"/>'
+                 '<joint name="j1" type="revolute"><parent link="root"/><child link="l1"/>'
+                 '<axis xyz="0 0 1"/><limit lower="-1" upper="1"/></joint></robot>')
+    code = main(["poses", "--model", str(f), "--base-link", "base_link", "--count", "5", "--out", str(tmp_path / "p.csv")])
+    err = capsys.readouterr().err
+    assert code == 2 and "base_link.urdf" in err and "'base_link'" in err and "--base-link" in err, err
+
+
+def test_a_half_open_joint_range_survives_export(tmp_path):
+    """A joint limited at one end only keeps that end through URDF and MJCF, and in the simulator."""
+    import math
+    from dataclasses import replace
+
+    from robotcal import load_builtin
+    from robotcal.mjcf import mjcf_string, read_mjcf
+    from robotcal.simulation import Simulator
+    from robotcal.urdf import read_urdf, urdf_string
+
+    model = load_builtin("ur5e")
+    joints = list(model.joints)
+    joints[1] = replace(joints[1], limits=(-1.0, math.inf))
+    model = replace(model, joints=tuple(joints))
+    (tmp_path / "m.urdf").write_text(urdf_string(model))
+    (tmp_path / "m.xml").write_text(mjcf_string(model))
+    for back in (read_urdf(tmp_path / "m.urdf"), read_mjcf(tmp_path / "m.xml")):
+        assert back.joint_limits[1, 0] == -1.0 and back.joint_limits[1, 1] == math.inf
+    m = Simulator(model).mj_model
+    assert m.jnt_limited[1] and m.jnt_range[1, 0] == -1.0

@@ -19,11 +19,11 @@ validate`` and ``robotcal report`` refuse a folder whose files do not match it.
 
 from __future__ import annotations
 
+import io
+import json
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-
-import json
 
 import numpy as np
 import yaml
@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 
 from robotcal.calibration import CalibrationResult
 from robotcal.errors import DataError
-from robotcal.files import json_bytes, npz_bytes, sha256, verify_folder, write_folder
+from robotcal.files import json_bytes, npz_bytes, read_folder, write_folder
 from robotcal.kinematics import marker_points
 from robotcal.measurements import Measurements
 from robotcal.robot import RobotModel, load_model, model_to_dict
@@ -121,7 +121,7 @@ def write_bundle(
         not empty, locked by another run, full disk); the old folder is then left as it was.
     """
     files, summary = bundle_files(result, data, sources=sources, accuracy_samples=accuracy_samples)
-    write_folder(folder, files, force=force, result_sha256=sha256(files["result.json"]))
+    write_folder(folder, files, force=force)
     return summary
 
 
@@ -180,13 +180,13 @@ def read_bundle(folder: str | Path) -> Bundle:
         :func:`robotcal.files.verify_folder`), or a manifest without the bundle's files.
     """
     folder = Path(folder)
-    manifest = verify_folder(folder)
+    manifest, contents = read_folder(folder)
     missing = [f for f in RESULT_FILES if f not in manifest["files"]]
     if missing:
         raise DataError(f"{folder}: the manifest does not list {', '.join(missing)}: not a robotcal identify result")
-    try:
-        summary = json.loads((folder / "result.json").read_text(encoding="utf-8"))
-        with np.load(folder / "report_data.npz", allow_pickle=False) as z:
+    try:  # the bytes that matched the manifest, not the files read again
+        summary = json.loads(contents["result.json"].decode("utf-8"))
+        with np.load(io.BytesIO(contents["report_data.npz"]), allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
     except (OSError, ValueError) as e:
         raise DataError(f"{folder}: result files not readable ({e})") from None

@@ -42,7 +42,7 @@ from robotcal.kinematics import marker_jacobian, marker_points
 from robotcal.measurements import Measurements
 from robotcal.parameters import parameter_groups, select_parameters
 from robotcal.registration import Registration, register
-from robotcal.validation import compare_errors, describe_comparison, error_stats
+from robotcal.validation import compare_errors, comparison_warnings, error_stats
 from robotcal.robot import RobotModel
 
 FRAMES = "base,tool"
@@ -430,14 +430,7 @@ def calibrate(
         warnings.append("no poses were held out (holdout=0): there is no accuracy figure; the fit residuals shown are "
                         "those of the fitted poses themselves, an optimistic figure")
     if hold["method"] != "none":
-        verdict = hold["verdict"]
-        line = describe_comparison(hold, "held-out poses")
-        if verdict == "worse":
-            warnings.append(f"the calibrated model is significantly worse than the frames-only model: {line}")
-        elif verdict == "not significant":
-            warnings.append(f"the improvement over the frames-only model is not significant: {line}")
-        elif verdict == "too few poses":
-            warnings.append(f"too few held-out poses ({hold['poses']}) for a confidence interval: {line}")
+        warnings += comparison_warnings(hold, "held-out poses")
     tell(1, 1, "done")
     fit_stats = {"before_mm": error_stats(before.residuals[:, :3]), "after_mm": error_stats(result.residuals[:, :3])}
     poses = {"total": N, "used": fit_idx.tolist(), "held_out": held_idx.tolist(),

@@ -19,6 +19,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from robotcal.errors import DataError, RobotcalError
+from robotcal.validation import VERDICTS, describe_noise, format_interval
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -197,7 +198,9 @@ def _robot(args: argparse.Namespace, as_built: bool = False):
             model = load_robot(args.model, base_link=args.base_link, tip_link=args.tip_link, tip_site=args.tip_site,
                                as_built=as_built, repair_inertia=args.repair_inertia)
         except ModelError as e:
-            flags = re.sub(r"\b(" + "|".join(CHAIN_OPTIONS) + r")\b=?", lambda m: CHAIN_OPTIONS[m.group(1)] + " " * m.group(0).endswith("="), str(e))
+            # only the keyword form ``tip_link=`` is a parameter: a link may well be named base_link
+            flags = re.sub(r"\b(" + "|".join(CHAIN_OPTIONS) + r")=(\S?)", lambda m: CHAIN_OPTIONS[m.group(1)]
+                           + (m.group(2) if m.group(2) in ("", ",", ";", ")") else " " + m.group(2)), str(e))
             raise ModelError(flags.replace("--repair-inertia True", "--repair-inertia")) from None
     for w in caught:
         if issubclass(w.category, RobotcalWarning) and not getattr(args, "quiet", False):
@@ -403,33 +406,24 @@ def _cmd_report(args: argparse.Namespace, out: Console) -> int:
     return EXIT_OK
 
 
-def _ci(x) -> str:
-    return "-" if x is None else f"[{x[0]:.3g}, {x[1]:.3g}]"
-
-
-_VERDICT = {"better": "a significant improvement", "worse": "significantly WORSE",
-            "not significant": "NOT significant: these poses cannot tell the two models apart",
-            "too few poses": "too few poses for an interval"}
-
-
 def _print_comparison(c: dict, title: str, out: Console) -> None:
     t = Table(title=title)
     for col in ("", "mean", "RMS", "RMS 95 % interval", "std", "max", "p95"):
         t.add_column(col, justify="right")
     for label, key in (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm")):
         v = c[key]
-        t.add_row(label, f"{v['mean']:.4g}", f"{v['rms']:.4g}", _ci(v.get("rms_ci95")),
+        t.add_row(label, f"{v['mean']:.4g}", f"{v['rms']:.4g}", format_interval(v.get("rms_ci95"), empty="-"),
                   *(f"{v[k]:.4g}" for k in ("std", "max", "p95")))
     out.print(t)
     d = c["difference_mm"]
     out.print(f"RMS after minus before: {d['rms']:+.4g} mm"
               + ("" if d["ci95"] is None else f", 95 % interval [{d['ci95'][0]:+.4g}, {d['ci95'][1]:+.4g}] mm")
-              + f" (paired over the same {c['poses']} poses): {_VERDICT.get(c['verdict'], c['verdict'])}", highlight=False)
+              + f" (paired over the same {c['poses']} poses): {VERDICTS.get(c['verdict'], c['verdict'])}", highlight=False)
 
 
 def _print_identify(s: dict, out: Console) -> None:
     h = s["holdout"]
-    sig = ", ".join(f"{q} {v * 1e3:.3g} {'mm' if q == 'position' else 'mrad'}" for q, v in s["noise_sigmas"].items())
+    sig = describe_noise(s["noise_sigmas"])
     read = s.get("read") or {}
     out.print(f"[bold]{s['model']}[/bold]: {s['status']} in {s['iterations']} iterations; {len(s['parameters'])} parameters "
               f"identified ({s['parameters_asked']}), {len(s['unidentifiable'])} held at nominal; "
@@ -457,7 +451,7 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     from robotcal.bundle import read_bundle
     from robotcal.calibration import pose_groups, position_errors
     from robotcal.files import folder_lock, write_json_atomic
-    from robotcal.validation import RESOLUTION_M, compare_errors, describe_comparison
+    from robotcal.validation import RESOLUTION_M, compare_errors, comparison_warnings
 
     rdir = Path(args.result)
     bundle = read_bundle(rdir)
@@ -477,15 +471,10 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
         _print_dropped(report, out)
     cmp = compare_errors(position_errors(before, None, data), position_errors(calibrated, None, data), pose_groups(data),
                          seed=0)
-    warnings = list(report.warnings)  # what the reader accepted, first
-    line = describe_comparison(cmp, "validation poses")
+    # what the reader accepted, first
+    warnings = list(report.warnings) + comparison_warnings(
+        cmp, "validation poses", "; are they from the same robot, tool and device set-up?")
     worse = cmp["difference_mm"]["rms"] * 1e-3 > RESOLUTION_M  # after above before by more than rounding
-    if worse:
-        sig = "significantly " if cmp["verdict"] == "worse" else ""
-        warnings.append(f"the calibrated model is {sig}worse than the frames-only model on these data: {line}; "
-                        "are they from the same robot, tool and device set-up?")
-    elif cmp["verdict"] == "not significant":
-        warnings.append(f"the improvement over the frames-only model is not significant on these data: {line}")
     res = {"result": str(rdir), "result_sha256": bundle.result_id, "data": str(args.data), **cmp,
            "worse_than_before": bool(worse), "warnings": warnings, "read": report.to_dict()}
     target = Path(args.out or rdir)

@@ -326,7 +326,14 @@ def write_folder(folder: str | Path, files: Mapping[str, bytes], *, force: bool 
 
 
 def verify_folder(folder: str | Path) -> dict[str, Any]:
-    """Check a result folder against its manifest and return the manifest.
+    """Check a result folder against its manifest and return the manifest (see :func:`read_folder`)."""
+    return read_folder(folder)[0]
+
+
+def read_folder(folder: str | Path) -> tuple[dict[str, Any], dict[str, bytes]]:
+    """The manifest of a result folder and the bytes of every file it lists, each checked.
+
+    Parse what is returned, not the files again: these are the bytes that matched.
 
     Raises
     ------
@@ -347,6 +354,7 @@ def verify_folder(folder: str | Path) -> dict[str, Any]:
         raise DataError(f"{mpath}: not readable ({e})") from None
     if not isinstance(doc, dict) or doc.get("format") != MANIFEST_FORMAT or not isinstance(doc.get("files"), dict):
         raise DataError(f"{mpath}: not a robotcal result manifest")
+    contents: dict[str, bytes] = {}
     for name, entry in doc["files"].items():
         p = folder / name
         try:
@@ -358,4 +366,5 @@ def verify_folder(folder: str | Path) -> dict[str, Any]:
         if len(data) != entry.get("bytes") or sha256(data) != entry.get("sha256"):
             raise DataError(f"{folder}: {name} does not match its manifest entry (size or SHA-256 differs): "
                             "the folder's files do not belong to one result")
-    return doc
+        contents[name] = data
+    return doc, contents

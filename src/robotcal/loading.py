@@ -68,7 +68,7 @@ def load_robot(spec: str | Path, *, base_link: str | None = None, tip_link: str 
 
         return read_mjcf(p, tip_body=tip_link, tip_site=tip_site, repair_inertia=repair_inertia)
     if base_link or tip_link or tip_site:
-        raise ModelError(f"{spec}: base_link, tip_link and tip_site apply to URDF and MJCF files only")
+        raise ModelError(f"{spec}: base_link=, tip_link= and tip_site= apply to URDF and MJCF files only")
     path = resolve_model_path(spec)
     if as_built:
         return load_as_built(path, repair_inertia=repair_inertia)

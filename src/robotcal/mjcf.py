@@ -26,7 +26,7 @@ import numpy as np
 from robotcal._formats import merge_inertials, move_inertial, parse_xml
 from robotcal.errors import ModelError, RobotcalWarning
 from robotcal.robot import Joint, Mimic, RobotModel, repair_inertia, warn_repair
-from robotcal.urdf import GRIPPER_WORDS
+from robotcal.urdf import GRIPPER_WORDS, UNLIMITED
 from robotcal.simulation import mjcf_xml
 
 
@@ -250,7 +250,8 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
             mimic = Mimic(lname or f"#{leader}", c1)
             offset = c0 - c1 * lref  # row angle q1 - ref1 = c0 + c1 (q2 - ref2), with q2 the leader's value
         in_chain[jid] = jname
-        limits = tuple(m.jnt_range[jid]) if m.jnt_limited[jid] else (-np.inf, np.inf)
+        lo, hi = m.jnt_range[jid] if m.jnt_limited[jid] else (-np.inf, np.inf)
+        limits = (-np.inf if lo < -UNLIMITED else float(lo), np.inf if hi > UNLIMITED else float(hi))  # as for URDF
         try:
             rows.append(Joint(
                 name=jname, theta=offset if revolute else 0.0, d=0.0 if revolute else offset, a=0.0, alpha=0.0,

@@ -30,6 +30,7 @@ import numpy as np  # noqa: E402
 
 from robotcal.bundle import Bundle, read_bundle  # noqa: E402
 from robotcal.files import folder_lock, write_text_atomic  # noqa: E402
+from robotcal.validation import VERDICTS, describe_noise, format_interval  # noqa: E402
 
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
@@ -151,25 +152,19 @@ def _accuracy(pos: np.ndarray, std: np.ndarray) -> str:
     return _png(fig)
 
 
-def _ci(x: list[float] | None) -> str:
-    return "" if x is None else f"[{x[0]:.4g}, {x[1]:.4g}]"
-
-
 def _comparison(c: dict[str, Any], what: str) -> list[str]:
     """Tables of a before/after comparison with its intervals (held-out poses or validation data)."""
     keys = ("mean", "rms", "std", "max", "p95")
-    rows = [[label, *(f"{c[k][x]:.4g}" for x in keys), _ci(c[k].get("rms_ci95"))] for label, k in
+    rows = [[label, *(f"{c[k][x]:.4g}" for x in keys), format_interval(c[k].get("rms_ci95"), ".4g")] for label, k in
             (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm"))]
     out = [_table(["position error [mm]", "mean", "RMS", "std", "max", "95th percentile", "RMS 95 % interval"], rows)]
     d = c.get("difference_mm", {})
     verdict = c.get("verdict", "")
     cls = {"better": "ok", "worse": "bad"}.get(verdict, "")
-    text = {"better": "a significant improvement", "worse": "significantly worse",
-            "not significant": "not significant: these poses cannot tell the two models apart",
-            "too few poses": "too few poses for an interval"}.get(verdict, verdict)
+    text = VERDICTS.get(verdict, verdict)
     out.append(f'<p>RMS after minus before, paired over the same {c.get("poses", "")} {html.escape(what)}: '
                f'<b class="{cls}">{d.get("rms", 0):+.4g} mm</b>'
-               + (f", 95 % interval {_ci(d['ci95'])} mm" if d.get("ci95") else "")
+               + (f", 95 % interval {format_interval(d['ci95'], '.4g')} mm" if d.get("ci95") else "")
                + f': <b class="{cls}">{html.escape(text)}</b>.'
                + (f' <span class="muted">({html.escape(d["method"])})</span>' if d.get("method") else "") + "</p>")
     return out
@@ -187,7 +182,7 @@ def render_report(bundle: Bundle) -> str:
     source = s.get("model_source")
     quantities = s.get("quantities", ["position"])
     sig = s.get("noise_sigmas", {})
-    sig_txt = ", ".join(f"{q} {v * 1e3:.3g} {'mm' if q == 'position' else 'mrad'}" for q, v in sig.items())
+    sig_txt = describe_noise(sig)
     parts = [
         f"<h1>Calibration report: {html.escape(s['model'])}</h1>",
         f'<p>Status: <b class="{status_class}">{html.escape(s["status"])}</b>: {html.escape(s["message"])} '
@@ -220,8 +215,8 @@ def render_report(bundle: Bundle) -> str:
     else:
         parts.append(f"<h2>Accuracy on held-out poses ({html.escape(h['method'])}, {h['poses']} poses)</h2>")
         parts.append('<p class="muted">"Before" is the nominal kinematics with the base and tool frames fitted, so the '
-                     "improvement shown is the calibration's, not the frames'. Intervals: 95 % confidence, from a "
-                     "paired bootstrap over the held-out poses.</p>")
+                     "improvement shown is the calibration's, not the frames'. Intervals: 95 % confidence, paired over "
+                     "the held-out poses (the method is named beside the difference).</p>")
         parts += _comparison(h, "held-out poses")
         if "heldout_before" in arrays and len(arrays["heldout_before"]):
             parts.append(_img(_histograms(arrays["heldout_before"], arrays["heldout_after"]),

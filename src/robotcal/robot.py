@@ -865,7 +865,8 @@ def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dic
         if not isinstance(pname, str) or pname not in model.parameter_names:
             raise r.fail("as_built", f"unknown parameter {short(pname)}")
         val = r.number(ab, pname, "as_built")
-        as_built[pname] = val * (L if model.parameter_units[model.parameter_index(pname)] == "m" else A)
+        unit = model.parameter_units[model.parameter_index(pname)]
+        as_built[pname] = val * {"m": L, "rad": A, "m/rad": L / A, "rad/m": A / L}.get(unit, 1.0)  # "1": a ratio
     return model, as_built
 
 

@@ -15,6 +15,8 @@ tracking error.
 
 from __future__ import annotations
 
+import math
+
 from dataclasses import dataclass
 from typing import Any
 import xml.etree.ElementTree as ET
@@ -226,8 +228,11 @@ def mjcf_xml(model: RobotModel, *, timestep: float = 1e-3, servo: ServoSettings 
             axis, jpos = R0.T @ np.array([0.0, 0.0, 1.0]), -R0.T @ p0
         body = ET.SubElement(body, "body", name=f"link{i}", pos=_num(p0), quat=_num(_quat(R0)))
         ET.SubElement(body, "inertial", pos=_num(inertial.com), mass=_num(inertial.mass), fullinertia=_num(inertial.inertia))
-        limited = j.limited and j.mimic is None  # a mimic follower's range is its leader's business
-        rng = {"range": _num(j.limits), "limited": "true"} if limited else {"limited": "false"}
+        lo, hi = j.limits
+        limited = (math.isfinite(lo) or math.isfinite(hi)) and j.mimic is None  # a follower's range is its leader's
+        big = 1e10  # MuJoCo has no half-open range: an open end far away
+        rng = ({"range": _num([lo if math.isfinite(lo) else -big, hi if math.isfinite(hi) else big]), "limited": "true"}
+               if limited else {"limited": "false"})
         ET.SubElement(body, "joint", name=j.name, type="hinge" if j.revolute else "slide", axis=_num(axis), pos=_num(jpos),
                       **rng, armature=_num(servo.armature))
         start = -R0.T @ p0  # a thin visual capsule from the parent's origin (no mass, no contact)

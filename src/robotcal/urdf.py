@@ -408,7 +408,8 @@ def urdf_string(model: RobotModel) -> str:
     for i, j in enumerate(model.joints, start=1):
         pre, post, axis = _row_split(j)
         lo, hi = j.limits
-        jtype = ("continuous" if not j.limited else "revolute") if j.revolute else "prismatic"
+        unlimited = not (np.isfinite(lo) or np.isfinite(hi))  # a half-open range is a limit at one end
+        jtype = ("continuous" if unlimited else "revolute") if j.revolute else "prismatic"
         je = SubElement(robot, "joint", name=j.name, type=jtype)
         SubElement(je, "parent", link=parent)
         SubElement(je, "child", link=f"link{i}")
@@ -416,7 +417,7 @@ def urdf_string(model: RobotModel) -> str:
         SubElement(je, "axis", xyz=_fmt(axis))
         if jtype == "continuous":
             SubElement(je, "limit", effort="1000", velocity="10")
-        elif j.limited or j.revolute or np.isfinite(lo) or np.isfinite(hi):
+        elif not unlimited:
             big = 1e16  # a half-open range: read back as unlimited at that end
             SubElement(je, "limit", lower=f"{lo if np.isfinite(lo) else -big:.17g}",
                        upper=f"{hi if np.isfinite(hi) else big:.17g}", effort="1000", velocity="10")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -164,15 +164,48 @@ def compare_errors(
             "verdict": verdict}
 
 
+VERDICTS = {"better": "a significant improvement", "worse": "significantly worse",
+            "not significant": "not significant: these poses cannot tell the two models apart",
+            "too few poses": "too few poses for an interval"}
+"""What each verdict of :func:`compare_errors` says, for people."""
+
+
+def format_interval(x: Sequence[float] | None, fmt: str = ".3g", empty: str = "") -> str:
+    """``[lo, hi]`` of an interval, or ``empty`` when there is none."""
+    return empty if x is None else f"[{x[0]:{fmt}}, {x[1]:{fmt}}]"
+
+
+def describe_noise(sigmas: Mapping[str, float]) -> str:
+    """The noise level of each fitted quantity, in mm and mrad."""
+    return ", ".join(f"{q} {v * 1e3:.3g} {'mm' if q == 'position' else 'mrad'}" for q, v in sigmas.items())
+
+
 def describe_comparison(c: dict, what: str = "held-out poses") -> str:
     """One line: the before and after RMS with their intervals and the paired difference, mm."""
     def ci(x: list[float] | None) -> str:
-        return "" if x is None else f" [{x[0]:.3g}, {x[1]:.3g}]"
+        return "" if x is None else " " + format_interval(x)
 
     b, a, d = c["before_mm"], c["after_mm"], c["difference_mm"]
     return (f"RMS on {c['poses']} {what}: {b['rms']:.4g}{ci(b['rms_ci95'])} mm before, {a['rms']:.4g}{ci(a['rms_ci95'])} mm "
             f"after; difference {d['rms']:+.3g} mm" + ("" if d["ci95"] is None else
-                                                        f", 95 % interval [{d['ci95'][0]:+.3g}, {d['ci95'][1]:+.3g}] mm"))
+                                                        f", 95 % interval {format_interval(d['ci95'], '+.3g')} mm"))
+
+
+def comparison_warnings(c: dict, what: str, hint: str = "") -> list[str]:
+    """The warnings a before/after comparison calls for: the calibrated model significantly
+    worse than the frames-only one, an improvement that is not significant (saying when the
+    calibrated model is even a little worse), or too few poses for an interval. ``hint`` is
+    appended when the calibrated model is worse."""
+    line = describe_comparison(c, what)
+    worse = c["difference_mm"]["rms"] * 1e-3 > RESOLUTION_M
+    if c["verdict"] == "worse":
+        return [f"the calibrated model is significantly worse than the frames-only model on the {what}: {line}{hint}"]
+    if c["verdict"] == "not significant":
+        return [f"the improvement over the frames-only model is not significant"
+                + (" (the calibrated model is even a little worse)" if worse else "") + f": {line}{hint if worse else ''}"]
+    if c["verdict"] == "too few poses":
+        return [f"too few {what} ({c['poses']}) for a confidence interval: {line}"]
+    return []
 
 
 @dataclass(frozen=True)
