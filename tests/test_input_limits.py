@@ -541,3 +541,32 @@ def test_malformed_npz_is_one_line(tmp_path, case, arrays, pattern):
     ok = tmp_path / "ok.npz"
     np.savez(ok, q=Q[:3], position=P[:3], meta=np.array(_META))
     np.testing.assert_array_equal(read_native(ok, MODEL)[0].q, Q[:3])
+
+
+def test_mjcf_includes_are_checked_with_the_asset_folders_of_the_including_file(tmp_path):
+    """An included file's mesh is looked up under the main file's meshdir, where a FIFO waits."""
+    import os
+
+    from robotcal.mjcf import read_mjcf
+
+    (tmp_path / "assets").mkdir()
+    os.mkfifo(tmp_path / "assets" / "m.stl")
+    (tmp_path / "a.xml").write_text('<mujoco><asset><mesh name="m" file="m.stl"/></asset></mujoco>')
+    (tmp_path / "main.xml").write_text('<mujoco><compiler meshdir="assets"/><include file="a.xml"/>'
+                                       '<worldbody><body><joint/><geom size="0.1"/></body></worldbody></mujoco>')
+    with pytest.raises(ModelError, match="not a regular file"):
+        read_mjcf(tmp_path / "main.xml")
+
+
+def test_an_mjcf_included_many_times_is_read_once(tmp_path):
+    """Fourteen levels, each including the next twice: checked in well under a second, not 2^14 reads."""
+    import time
+
+    from robotcal._formats import parse_xml
+
+    for k in range(14):
+        inner = f'<include file="l{k + 1}.xml"/><include file="l{k + 1}.xml"/>' if k < 13 else ""
+        (tmp_path / f"l{k}.xml").write_text(f"<mujoco>{inner}</mujoco>")
+    t = time.perf_counter()
+    parse_xml(tmp_path / "l0.xml", "MJCF")
+    assert time.perf_counter() - t < 1.0

@@ -182,3 +182,26 @@ def test_position_cap_is_an_option(tmp_path, capsys):
     assert res["status"] == "converged"
     code = main(["identify", "--model", "ur5e", "--data", str(path), "--max-position", "-1", "--out", str(tmp_path / "r2")])
     assert code == 2 and "--max-position must be a finite positive number" in capsys.readouterr().err
+
+
+def test_a_poses_file_in_degrees_is_refused_even_when_limits_are_ignored(tmp_path):
+    """The unit check applies in every joint_limits mode, to poses files as to measurement files."""
+    from robotcal.datafiles import read_poses
+
+    model = load_builtin("ur5e")
+    rows = "\n".join(",".join(str(10.0 * (i + k)) for k in range(6)) for i in range(1, 6))
+    (tmp_path / "p.csv").write_text(",".join(model.joint_names) + "\n" + rows + "\n")
+    with pytest.raises(DataError, match="look like degrees"):
+        read_poses(tmp_path / "p.csv", model, joint_limits="ignore")
+
+
+def test_many_values_past_a_limit_are_counted_not_all_listed():
+    """An encoder at its end stop on every row: the report lists a hundred and counts them all."""
+    from robotcal.limits import MAX_LISTED, check_joint_limits
+
+    model = load_builtin("ur5e")
+    q = np.zeros((5000, 6))
+    q[:, 1] = model.joint_limits[1, 1] + 1e-4
+    lc = check_joint_limits(q, model)
+    assert lc.beyond_count == 5000 and len(lc.beyond) == MAX_LISTED and lc.keep.all()
+    assert lc.warning.startswith("5000 joint values beyond") and "and 4995 more" in lc.warning

@@ -49,15 +49,23 @@ def parse_xml(path: Path, kind: str, limits: Limits | None = None) -> Element:
     return root
 
 
-def _check_mjcf_files(path: Path, root: Element, lim: Limits, base: Path, seen: set[Path]) -> None:
+def _check_mjcf_files(path: Path, root: Element, lim: Limits, base: Path, seen: set[Path],
+                      inherited: tuple[str, ...] = ("",), checked: set[Path] | None = None) -> None:
     """MuJoCo opens the files an MJCF names (``<include>``, textures, height fields, ...) itself:
-    refuse any that exists but is not a regular file, and read every include within the limits."""
-    dirs = [""] + [c.get(a) or "" for c in root.iter("compiler") for a in ("assetdir", "meshdir", "texturedir")]
+    refuse any that exists but is not a regular file, and read every include within the limits.
+
+    ``seen`` is the chain of includes (a cycle is refused), ``inherited`` the asset folders that
+    the including files declared (they apply to an included file too) and ``checked`` the files
+    already checked, so a file included many times is read once.
+    """
+    checked = set() if checked is None else checked
+    dirs = tuple(dict.fromkeys(inherited + tuple(c.get(a) or "" for c in root.iter("compiler")
+                                                  for a in ("assetdir", "meshdir", "texturedir"))))
     for el in root.iter():
         for attr, name in el.attrib.items():
             if not attr.startswith("file") or not name:
                 continue
-            for d in dict.fromkeys(dirs):
+            for d in dirs:
                 cand = base / d / name
                 try:
                     st = os.stat(cand)
@@ -67,13 +75,16 @@ def _check_mjcf_files(path: Path, root: Element, lim: Limits, base: Path, seen: 
                     raise ModelError(f"{path}: <{el.tag} {attr}={name!r}>: {cand} is not a regular file; refused")
             if el.tag == "include" and attr == "file":
                 inc = base / name
-                if inc.resolve() in seen:
+                key = inc.resolve()
+                if key in seen:
                     raise ModelError(f"{path}: <include file={name!r}> closes an include cycle")
                 if len(seen) > lim.max_depth:
                     raise ModelError(f"{path}: more than {lim.max_depth} nested includes")
-                sub = parse_xml(inc, "MJCF include", lim) if inc.exists() else None
-                if sub is not None:
-                    _check_mjcf_files(inc, sub, lim, base, seen | {inc.resolve()})
+                if key in checked or not inc.exists():
+                    continue
+                checked.add(key)
+                sub = parse_xml(inc, "MJCF include", lim)
+                _check_mjcf_files(inc, sub, lim, base, seen | {key}, dirs, checked)
 
 
 def merge_inertials(parts: list[tuple[float, NDArray[np.float64], NDArray[np.float64]]]) -> Inertial | None:

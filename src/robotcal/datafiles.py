@@ -63,7 +63,7 @@ from scipy.spatial.transform import Rotation
 
 from robotcal.errors import DataError
 from robotcal.files import write_npz_atomic
-from robotcal.limits import MAX_POSITION_M, check_angle_scale, check_joint_limits, check_position_scale
+from robotcal.limits import MAX_POSITION_M, LimitCheck, check_angle_scale, check_joint_limits, check_position_scale
 from robotcal.measurements import Measurements
 from robotcal.robot import RobotModel
 from robotcal.safe_io import Limits, current_limits, open_regular, parse_number, short
@@ -116,10 +116,10 @@ class ReadReport:
                 "missing_markers": list(self.missing_markers), "joint_limits": dict(self.joint_limits),
                 "warnings": list(self.warnings)}
 
-    def add_limit_check(self, check: Any) -> None:
-        """Record a :class:`robotcal.limits.LimitCheck`: its mode, accepted values and warning."""
+    def add_limit_check(self, check: LimitCheck) -> None:
+        """Record a :class:`robotcal.limits.LimitCheck`: its mode, accepted values and warning
+        (rows it drops are the reader's to record, among the others)."""
         self.joint_limits = check.to_dict()
-        self.dropped += check.dropped
         if check.warning:
             self.warnings.append(check.warning)
 
@@ -625,7 +625,6 @@ def read_csv(
     for r, d in zip(cand[~lc.keep], lc.dropped):
         reason[int(r)] = d["reason"]
     ok[cand[~lc.keep]] = False
-    lc.dropped = []
     report.add_limit_check(lc)
     quat_ok = np.ones(N, dtype=bool)
     if len(ou) == 4:
@@ -868,4 +867,5 @@ def read_poses(path: str | Path, model: RobotModel, *, joint_limits: str = "warn
                             angle_unit=table.declared.get("angle", "rad"), length_unit=table.declared.get("length", "m"))
     if lc.warning and warnings is not None:
         warnings.append(lc.warning)
+    check_angle_scale(q, model, source=src, angle_unit=table.declared.get("angle", "rad"))  # in every mode, as read_csv
     return q

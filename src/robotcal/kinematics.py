@@ -210,8 +210,9 @@ def _evaluate(
 ) -> tuple[NDArray[np.float64], NDArray | None, NDArray | None, NDArray | None]:
     chain = _compile(model)
     q_ind = q
+    gains = _row_gains(chain, params)
     if chain.has_mimic:
-        q = q_ind[:, chain.source] * _row_gains(chain, params)  # one column per row of the chain
+        q = q_ind[:, chain.source] * gains  # one column per row of the chain
     N = q.shape[0]
     R = np.broadcast_to(np.eye(3), (N, 3, 3)).copy()
     p = np.zeros((N, 3))
@@ -252,7 +253,6 @@ def _evaluate(
 
     Jp = np.zeros((N, 6, chain.n_params)) if param_jac else None
     Jq = np.zeros((N, 6, chain.n_joints)) if joint_jac else None
-    gains = _row_gains(chain, params)
     # Every rotation's column is u x (p - o). For few poses, one cross product over all of them,
     # shape (M, N, 3), saves the per-call overhead; for many, stacking would cost more than it saves.
     rot = [a for a in axes if a[0].kind < TRANS_X]

@@ -40,6 +40,8 @@ STRICT_TOLERANCE = 1e-12
 MAX_POSITION_M = 20.0
 """Default ``max_position``: positions beyond this (after unit conversion) are taken for a unit mistake."""
 _WARN_LIST = 5  # joint values listed by name in a warning; the rest are counted
+MAX_LISTED = 100
+"""Values accepted beyond a limit that the report lists one by one; all are counted (``beyond_count``)."""
 
 DEGREES_HINT = "; beyond 2 pi the values look like degrees: declare --angle-unit deg or '# units: angle=deg'"
 MILLIMETRES_HINT = "; the values look like millimetres: declare --length-unit mm or '# units: length=mm'"
@@ -57,7 +59,10 @@ class LimitCheck:
         ``revolute_rad`` and ``prismatic_m`` allowed beyond a limit (0 with ``strict``).
     beyond : list of dict
         Accepted values beyond a limit, within the tolerance: ``row`` (the file's line, or the
-        row index), ``column``, ``value``, ``limit`` and ``excess`` (SI), ``unit``.
+        row index), ``column``, ``value``, ``limit`` and ``excess`` (SI), ``unit``; the first
+        :data:`MAX_LISTED`.
+    beyond_count : int
+        How many values were accepted beyond a limit.
     dropped : list of dict
         Rows dropped (with ``drop_invalid``): ``row`` and ``reason``.
     keep : ndarray of bool, shape (N,)
@@ -69,6 +74,7 @@ class LimitCheck:
     mode: str
     tolerance: dict[str, float]
     beyond: list[dict[str, Any]] = field(default_factory=list)
+    beyond_count: int = 0
     dropped: list[dict[str, Any]] = field(default_factory=list)
     keep: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
     source: str = ""
@@ -76,21 +82,22 @@ class LimitCheck:
     @property
     def warning(self) -> str | None:
         """One line listing the accepted values beyond a limit, or None."""
-        if not self.beyond:
+        if not self.beyond_count:
             return None
         tol = self.tolerance
         items = [f"row {b['row']} {b['column']!r} {b['value']:.8g} {b['unit']}, {_fmt(b['excess'], b['unit'])} past its "
                  f"{'lower' if b['value'] < b['limit'] else 'upper'} limit {b['limit']:.6g}"
                  for b in self.beyond[:_WARN_LIST]]
-        more = len(self.beyond) - _WARN_LIST
+        more = self.beyond_count - min(len(self.beyond), _WARN_LIST)
         where = f"{self.source}: " if self.source else ""
-        return (f"{where}{len(self.beyond)} joint value{'s' if len(self.beyond) > 1 else ''} beyond the joint limits "
+        return (f"{where}{self.beyond_count} joint value{'s' if self.beyond_count > 1 else ''} beyond the joint limits "
                 f"by at most the tolerance ({tol['revolute_rad'] * 1e3:g} mrad revolute, "
                 f"{tol['prismatic_m'] * 1e3:g} mm prismatic) accepted: " + "; ".join(items)
                 + (f"; and {more} more" if more > 0 else ""))
 
     def to_dict(self) -> dict[str, Any]:
-        return {"mode": self.mode, "tolerance": dict(self.tolerance), "beyond": list(self.beyond)}
+        return {"mode": self.mode, "tolerance": dict(self.tolerance), "beyond": list(self.beyond),
+                "beyond_count": self.beyond_count}
 
 
 def _fmt(v: float, unit: str) -> str:
@@ -190,15 +197,11 @@ def check_joint_limits(
                    f"{lim[k, 1]:.6g}] {u}{allowed}{hints[k]}")
             if not drop_invalid:
                 raise DataError(f"{source}: row {rows[i]}: {msg}" if source else f"row {rows[i]}: {msg}")
-            if not out.dropped or out.dropped[-1]["row"] != rows[i]:  # several markers of one pose share a row
-                out.dropped.append({"row": rows[i], "reason": msg})
+            out.dropped.append({"row": rows[i], "reason": msg})
         out.keep[bad_rows] = False
         near &= out.keep[:, None]
-    seen: set[tuple[int, int]] = set()
-    for i, k in zip(*np.nonzero(near)):
-        if (rows[i], k) in seen:  # several markers of one pose share a row
-            continue
-        seen.add((rows[i], k))
+    out.beyond_count = int(near.sum())
+    for i, k in np.argwhere(near)[:MAX_LISTED]:  # the first ones listed, all counted
         limit = lim[k, 0] if q[i, k] < lim[k, 0] else lim[k, 1]
         out.beyond.append({"row": rows[i], "column": columns[k], "value": float(q[i, k]), "limit": float(limit),
                            "excess": float(excess[i, k]), "unit": str(units[k])})

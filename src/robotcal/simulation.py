@@ -28,7 +28,7 @@ from numpy.typing import ArrayLike, NDArray
 from robotcal.errors import DataError, SimulationError
 from robotcal.measurements import Measurements
 from robotcal.robot import Inertial, RobotModel
-from robotcal.kinematics import row_at_zero
+from robotcal.kinematics import joint_values, row_at_zero
 
 _DEFAULT_INERTIAL = Inertial(0.1, (0.0, 0.0, 0.0), (1e-4, 1e-4, 1e-4, 0.0, 0.0, 0.0))
 _INERTIA_SAMPLES, _INERTIA_SAMPLE_SEED = 256, 0  # configurations the servo gains are scaled over
@@ -328,9 +328,7 @@ class Simulator:
         self._bodies = [mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_BODY, f"link{i}") for i in range(1, len(model.joints) + 1)]
 
     def _qpos(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Every joint's qpos (mimic followers included) from independent values ``q`` (n,)."""
-        from robotcal.kinematics import joint_values
-
+        """Every joint's qpos (mimic followers included) from independent values ``q`` (n,) or (N, n)."""
         return joint_values(self.robot, q) if self._mimic else q
 
     def _compile(self, timestep: float, gravcomp: bool) -> mujoco.MjModel:
@@ -356,8 +354,8 @@ class Simulator:
         qs = np.vstack([np.zeros(n), rng.uniform(lim[:, 0], lim[:, 1], size=(_INERTIA_SAMPLES, n))])
         M = np.zeros((m.nv, m.nv))
         diag = np.zeros((len(qs), n))
-        for k, q in enumerate(qs):  # a few hundred inertia evaluations, once per simulator
-            d.qpos[:] = self._qpos(q)
+        for k, q in enumerate(self._qpos(qs)):  # a few hundred inertia evaluations, once per simulator
+            d.qpos[:] = q
             mujoco.mj_kinematics(m, d)
             mujoco.mj_comPos(m, d)
             mujoco.mj_crb(m, d)
@@ -402,8 +400,9 @@ class Simulator:
         N, n = q.shape[0], len(self._bodies)
         tool = np.tile(np.eye(4), (N, 1, 1))
         links = np.tile(np.eye(4), (N, n, 1, 1))
+        qpos = self._qpos(q)  # mimic followers expanded once, not per pose
         for k in range(N):  # MuJoCo evaluates one state at a time
-            d.qpos[:] = self._qpos(q[k])
+            d.qpos[:] = qpos[k]
             mujoco.mj_kinematics(m, d)
             tool[k, :3, :3] = d.site_xmat[self._site].reshape(3, 3)
             tool[k, :3, 3] = d.site_xpos[self._site]
