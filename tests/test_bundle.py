@@ -91,7 +91,7 @@ def test_python_calibration_writes_a_bundle_and_a_report_without_the_cli(tmp_pat
     assert f"{h['after_mm']['rms']:.4g}" in html and f"[{lo:.4g}, {hi:.4g}]" in html
     assert "a significant improvement" in html
     path = write_report(tmp_path / "res")
-    assert path.read_text() == html and verify_folder(tmp_path / "res")  # report.html is not in the manifest
+    assert path.read_text() == html and "report.html" not in verify_folder(tmp_path / "res")["files"]
 
 
 def test_a_folder_whose_files_do_not_match_is_refused(tmp_path, capsys, data, npz):
@@ -203,7 +203,9 @@ def test_ctrl_c_exits_130_and_leaves_no_partial_output(tmp_path, capsys, npz, mo
 
     monkeypatch.setattr(robotcal.calibration, "identify", stop)
     code, out, err = _run(capsys, *common)
-    assert code == 130 and _one_line(err) == "robotcal: interrupted" and not (tmp_path / "res").exists()
+    # interrupted while computing: nothing was started on disk, not even a lock or a temporary folder
+    assert code == 130 and _one_line(err) == "robotcal: interrupted"
+    assert not (tmp_path / "res").exists() and _siblings(tmp_path / "res") == []
 
 
 def test_holdout_zero_shows_fit_residuals_labelled_as_such(tmp_path, capsys, npz):
