@@ -29,6 +29,7 @@ bench: $(VENV)/.installed
 	$(BIN)/python bench/noise_study.py
 	$(BIN)/python bench/pose_design_study.py
 	$(BIN)/python bench/robust_study.py
+	$(BIN)/python bench/auto_study.py
 	$(BIN)/python bench/csv_bench.py
 
 clean:
