@@ -242,8 +242,7 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
     noise_seed = args.seed if args.noise_seed is None else args.noise_seed
     if args.noise_mrad and not args.orientation:
         raise DataError("--noise-mrad is the orientation noise: it needs --orientation")
-    if args.noise_mrad < 0 or not np.isfinite(args.noise_mrad):
-        raise DataError(f"--noise-mrad must be a finite non-negative number, got {args.noise_mrad}")
+    _check_number(args.noise_mrad, "--noise-mrad", "mrad", zero=True)
     if args.orientation and str(args.out).lower().endswith(".csv"):
         raise DataError("--orientation: a CSV output holds positions only; write the native .npz instead")
     try:
@@ -464,7 +463,6 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
             raise ModelError(f"--model {args.model}: its chain ({', '.join(j.name for j in chosen.joints)}) is not the "
                              f"calibrated one in {rdir} ({', '.join(j.name for j in calibrated.joints)}); pass the same "
                              "--base-link/--tip-link as to identify")
-    args.model = str(rdir / "calibrated.yaml")
     data, report = _read(args, calibrated)
     quiet = args.quiet or args.json
     if not quiet:

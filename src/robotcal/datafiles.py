@@ -66,7 +66,7 @@ from robotcal.files import write_npz_atomic
 from robotcal.limits import MAX_POSITION_M, LimitCheck, check_angle_scale, check_joint_limits, check_position_scale
 from robotcal.measurements import Measurements
 from robotcal.robot import RobotModel
-from robotcal.safe_io import Limits, current_limits, open_regular, parse_number, short
+from robotcal.safe_io import NUMBER, Limits, current_limits, open_regular, parse_number, short
 
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3, "cm": 1e-2}
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
@@ -151,7 +151,7 @@ def _resolve_unit(kind: str, declared: str | None, given: str | None, path: str)
 
 _BLOCK = 8 * 2**20
 """Bytes read at a time; the body is validated and parsed one block (of whole lines) at a time."""
-_NUM = rb"[ \t]*[+-]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][+-]?[0-9]+)?[ \t]*"
+_NUM = rb"[ \t]*" + NUMBER.encode() + rb"[ \t]*"  # the one number grammar (robotcal.safe_io)
 _EMPTY_OR_NUM = rb"(?:" + _NUM + rb"|[ \t]*)"
 _OTHER = rb"[\t\x20-\x21\x24-\x2b\x2d-\x7e]*"  # printable ASCII except '"', '#' and ','
 _LINE_BREAK = re.compile(r"\r\n|\r|\n")

@@ -26,7 +26,7 @@ import numpy as np
 from robotcal._formats import merge_inertials, move_inertial, parse_xml
 from robotcal.errors import ModelError, RobotcalWarning
 from robotcal.robot import Joint, Mimic, RobotModel, repair_inertia, warn_repair
-from robotcal.urdf import GRIPPER_WORDS, UNLIMITED
+from robotcal.urdf import GRIPPER_WORDS, MAX_LENGTH, UNLIMITED
 from robotcal.simulation import mjcf_xml
 
 
@@ -41,10 +41,6 @@ def _pose(pos: np.ndarray, quat: np.ndarray) -> np.ndarray:
     mujoco.mju_quat2Mat(R, np.asarray(quat, dtype=float))
     T[:3, :3], T[:3, 3] = R.reshape(3, 3), pos
     return T
-
-
-MAX_LENGTH = 1e4
-"""Largest body or site coordinate accepted, m."""
 
 
 def _compile(spec: mujoco.MjSpec, p: Path, repair: bool) -> mujoco.MjModel:

@@ -26,6 +26,7 @@ from robotcal._formats import merge_inertials, move_inertial, parse_xml
 from robotcal.errors import ModelError
 from robotcal.kinematics import row_at_zero
 from robotcal.robot import Joint, Mimic, RobotModel, check_name, inertia_problem, repair_inertia, warn_repair
+from robotcal.safe_io import NUMBER
 from robotcal.transforms import matrix_to_rpy, rpy_to_matrix, xyz_rpy_to_matrix
 
 _MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
@@ -44,7 +45,7 @@ GRIPPER_WORDS = ("finger", "gripper", "knuckle", "jaw", "claw")
 chain (no ``tip_link``) never ends in them."""
 
 
-_NUMBER = re.compile(r"[+-]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][+-]?[0-9]+)?")
+_NUMBER = re.compile(NUMBER)  # the one number grammar (robotcal.safe_io)
 
 
 def _floats(text: str | None, n: int, where: str, default: tuple[float, ...], bound: float = MAX_LENGTH) -> NDArray[np.float64]:

@@ -201,7 +201,7 @@ def comparison_warnings(c: dict, what: str, hint: str = "") -> list[str]:
     if c["verdict"] == "worse":
         return [f"the calibrated model is significantly worse than the frames-only model on the {what}: {line}{hint}"]
     if c["verdict"] == "not significant":
-        return [f"the improvement over the frames-only model is not significant"
+        return ["the improvement over the frames-only model is not significant"
                 + (" (the calibrated model is even a little worse)" if worse else "") + f": {line}{hint if worse else ''}"]
     if c["verdict"] == "too few poses":
         return [f"too few {what} ({c['poses']}) for a confidence interval: {line}"]
