@@ -13,9 +13,9 @@ import time
 import numpy as np
 
 from robotcal import Measurements, forward_kinematics, load_builtin
-from robotcal.calibration import calibrate
-from robotcal.design import candidate_poses
-from robotcal.parameters import parameter_groups
+from robotcal.design._poses import candidate_poses
+from robotcal.params._groups import parameter_groups
+from robotcal.workflow._calibrate import calibrate
 
 
 def main() -> None:
@@ -36,8 +36,10 @@ def main() -> None:
         before, after = c.heldout_errors
         d = np.sum(after**2, axis=1) - np.sum(before**2, axis=1)
         worse += bool(d.mean() > 2 * d.std(ddof=1) / np.sqrt(d.size))
-    print(f"auto, UR5e, 20 poses, 0.5 mm, offset errors, {args.seeds} seeds: converged {converged}/{args.seeds}, "
-          f"significantly worse than frames only {worse}/{args.seeds}, {time.perf_counter() - start:.1f} s")
+    print(
+        f"auto, UR5e, 20 poses, 0.5 mm, offset errors, {args.seeds} seeds: converged {converged}/{args.seeds}, "
+        f"significantly worse than frames only {worse}/{args.seeds}, {time.perf_counter() - start:.1f} s"
+    )
 
 
 if __name__ == "__main__":

@@ -1,7 +1,7 @@
 """CSV reading: time and peak memory at 10^4, 10^5 and 10^6 rows (issue 8).
 
 Each size is written once (kuka-iiwa14: 7 joints and x, y, z, 17 significant digits, about
-200 bytes a row) to a temporary folder, then read by ``robotcal.datafiles.read_csv`` in a fresh
+200 bytes a row) to a temporary folder, then read by ``robotcal.io._datafiles.read_csv`` in a fresh
 Python process, which reports its wall time and its peak resident memory (``ru_maxrss``), and
 the resident memory after the imports, before reading.
 
@@ -22,7 +22,7 @@ import numpy as np
 CHILD = r"""
 import json, resource, sys, time
 from robotcal import load_builtin
-from robotcal.datafiles import read_csv
+from robotcal.io._datafiles import read_csv
 model = load_builtin("kuka-iiwa14")
 base = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 t0 = time.perf_counter()
@@ -61,8 +61,11 @@ def main(argv: list[str]) -> int:
             out = subprocess.run([sys.executable, "-c", CHILD, str(path)], capture_output=True, text=True, check=True)
             r = json.loads(out.stdout)
             assert r["rows"] == n
-            print(f"{n:>9} {path.stat().st_size / 1e6:>7.1f} {r['seconds']:>8.2f} {r['peak_mib']:>9.0f} "
-                  f"{r['after_imports_mib']:>12.0f}   (file written in {made:.1f} s)", flush=True)
+            print(
+                f"{n:>9} {path.stat().st_size / 1e6:>7.1f} {r['seconds']:>8.2f} {r['peak_mib']:>9.0f} "
+                f"{r['after_imports_mib']:>12.0f}   (file written in {made:.1f} s)",
+                flush=True,
+            )
             path.unlink()
     return 0
 

@@ -12,10 +12,10 @@ import argparse
 import numpy as np
 
 from robotcal import identify, load_builtin, load_builtin_as_built
-from robotcal.demo import DURATION_S, SAMPLE_DT_S, heldout_trajectory
-from robotcal.design import select_from_trajectory
-from robotcal.simulation import SineTrajectory, Simulator
-from robotcal.validation import compare
+from robotcal.apps.demo import DURATION_S, SAMPLE_DT_S, heldout_trajectory
+from robotcal.design._poses import select_from_trajectory
+from robotcal.simulation._mujoco import Simulator, SineTrajectory
+from robotcal.validation._compare import compare
 
 
 def main() -> None:
@@ -32,17 +32,21 @@ def main() -> None:
     for seed in range(args.seeds):
         s_fit, s_val, _ = np.random.SeedSequence(seed).spawn(3)  # as the demo does
         fit, val = paper.with_noise(sigma, seed=s_fit), held.with_noise(sigma, seed=s_val)
-        res = identify(design, fit.subset(select_from_trajectory(design, fit, 14)), "d*", noise_floor=False)  # as the demo
+        res = identify(
+            design, fit.subset(select_from_trajectory(design, fit, 14)), "d*", noise_floor=False
+        )  # as the demo
         c = compare("heldout", {"design": design, "identified": res.calibrated_model(design)}, val)
         b, a = c.stats("design").rms, c.stats("identified").rms
         wins += a < b
         before.append(b)
         after.append(a)
         d_err.append(np.abs(res.identified - truth.parameters[[design.parameter_index(n) for n in res.names]]).max())
-    print(f"paper poses, {args.noise_mm} mm noise, {args.seeds} seeds: identified beats design on the held-out "
-          f"trajectory in {wins}/{args.seeds} ({100 * wins / args.seeds:.0f} %); held-out RMS median "
-          f"{np.median(before) * 1e3:.2f} mm before, {np.median(after) * 1e3:.2f} mm after; "
-          f"largest d error median {np.median(d_err) * 1e3:.2f} mm")
+    print(
+        f"paper poses, {args.noise_mm} mm noise, {args.seeds} seeds: identified beats design on the held-out "
+        f"trajectory in {wins}/{args.seeds} ({100 * wins / args.seeds:.0f} %); held-out RMS median "
+        f"{np.median(before) * 1e3:.2f} mm before, {np.median(after) * 1e3:.2f} mm after; "
+        f"largest d error median {np.median(d_err) * 1e3:.2f} mm"
+    )
 
 
 if __name__ == "__main__":

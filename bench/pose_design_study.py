@@ -14,9 +14,15 @@ import argparse
 import numpy as np
 
 from robotcal import load_builtin, load_builtin_as_built
-from robotcal.demo import COMPARISON_NOISE_MM, DURATION_S, SAMPLE_DT_S, _pose_design_comparison, heldout_trajectory
-from robotcal.design import select_from_trajectory
-from robotcal.simulation import SineTrajectory, Simulator
+from robotcal.apps.demo import (
+    COMPARISON_NOISE_MM,
+    DURATION_S,
+    SAMPLE_DT_S,
+    _pose_design_comparison,
+    heldout_trajectory,
+)
+from robotcal.design._poses import select_from_trajectory
+from robotcal.simulation._mujoco import Simulator, SineTrajectory
 
 
 def main() -> None:
@@ -31,8 +37,9 @@ def main() -> None:
     ratio, held_paper, held_designed = [], [], []
     for seed in range(args.seeds):
         noise_seeds = np.random.SeedSequence(seed).spawn(4)  # as the demo does
-        cmp, _ = _pose_design_comparison(design, sim, recorded, picks, held, "d*", 14, COMPARISON_NOISE_MM,
-                                         noise_seeds[3], False)
+        cmp, _ = _pose_design_comparison(
+            design, sim, recorded, picks, held, "d*", 14, COMPARISON_NOISE_MM, noise_seeds[3], False
+        )
         p, d = cmp["paper_poses"], cmp["designed_poses"]
         ratio.append(p["param_rms_error_mm"] / d["param_rms_error_mm"])
         held_paper.append(p["holdout_rms_mm"])
@@ -42,9 +49,11 @@ def main() -> None:
         lo, med, hi = np.percentile(v, [10, 50, 90])
         return f"median {med:{fmt}}, 10-90 % {lo:{fmt}}-{hi:{fmt}}"
 
-    print(f"pose design, {COMPARISON_NOISE_MM} mm noise, {args.seeds} seeds: d RMS error paper / designed "
-          f"{dist(ratio, '.0f')}x; held-out RMS paper {dist(held_paper, '.2f')} mm, designed "
-          f"{dist(held_designed, '.3f')} mm (noise floor {np.sqrt(3) * COMPARISON_NOISE_MM:.3f} mm)")
+    print(
+        f"pose design, {COMPARISON_NOISE_MM} mm noise, {args.seeds} seeds: d RMS error paper / designed "
+        f"{dist(ratio, '.0f')}x; held-out RMS paper {dist(held_paper, '.2f')} mm, designed "
+        f"{dist(held_designed, '.3f')} mm (noise floor {np.sqrt(3) * COMPARISON_NOISE_MM:.3f} mm)"
+    )
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from robotcal import Measurements, forward_kinematics, identify, load_builtin
-from robotcal.design import candidate_poses
+from robotcal.design._poses import candidate_poses
 
 
 def main(seeds: int = 5) -> None:
@@ -43,8 +43,10 @@ def main(seeds: int = 5) -> None:
                 caught += int(res.outliers[bad].sum())
                 false += int(res.outliers.sum() - res.outliers[bad].sum())
     for loss, v in ratios.items():
-        print(f"{loss:7s}: parameter error on contaminated data / clean-data error, {seeds} seeds: "
-              f"{min(v):.2f} to {max(v):.2f}")
+        print(
+            f"{loss:7s}: parameter error on contaminated data / clean-data error, {seeds} seeds: "
+            f"{min(v):.2f} to {max(v):.2f}"
+        )
     print(f"cauchy flags: {caught}/{10 * seeds} displaced poses caught, {false}/{190 * seeds} clean poses flagged")
 
 

@@ -12,7 +12,7 @@ import time
 import numpy as np
 
 from robotcal import forward_kinematics, load_builtin, load_builtin_as_built, parameter_jacobian
-from robotcal.simulation import SineTrajectory, Simulator
+from robotcal.simulation._mujoco import Simulator, SineTrajectory
 
 
 def best_of(fn, repeat: int = 5) -> float:
@@ -56,12 +56,16 @@ def main() -> None:
         for c in range(P):
             e = np.zeros(P)
             e[c] = 1e-6
-            J[:, :, c] = (forward_kinematics(model, q, phi + e)[:, :3, 3] - forward_kinematics(model, q, phi - e)[:, :3, 3]) / 2e-6
+            J[:, :, c] = (
+                forward_kinematics(model, q, phi + e)[:, :3, 3] - forward_kinematics(model, q, phi - e)[:, :3, 3]
+            ) / 2e-6
         return J
 
     t_an = best_of(lambda: parameter_jacobian(model, q))
     t_fd = best_of(fd, repeat=2)
-    print(f"parameter Jacobian ({P} columns, 5000 poses): analytic is {t_fd / t_an:.1f}x faster than central differences")
+    print(
+        f"parameter Jacobian ({P} columns, 5000 poses): analytic is {t_fd / t_an:.1f}x faster than central differences"
+    )
 
     sim = Simulator(load_builtin_as_built("paper-arm"))
     traj = SineTrajectory.paper(7)

@@ -7,12 +7,16 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from robotcal.robot import Inertial, Joint, RobotModel
-from robotcal.transforms import xyz_rpy_to_matrix
+from robotcal.core._transforms import xyz_rpy_to_matrix
+from robotcal.model._robot import Inertial, Joint, RobotModel
 
 
 def random_model(
-    rng: np.random.Generator, n: int = 6, convention: str = "mdh", prismatic: tuple[int, ...] = (), parallel: tuple[int, ...] = ()
+    rng: np.random.Generator,
+    n: int = 6,
+    convention: str = "mdh",
+    prismatic: tuple[int, ...] = (),
+    parallel: tuple[int, ...] = (),
 ) -> RobotModel:
     if convention == "urdf":
         return random_urdf_model(rng, n, prismatic)
@@ -102,14 +106,24 @@ def chain(request: pytest.FixtureRequest) -> RobotModel:
     return model
 
 
-def perturbed(model: RobotModel, rng: np.random.Generator, length: float = 1e-3, angle: float = 1e-3,
-              names: list[str] | None = None) -> RobotModel:
+def perturbed(
+    model: RobotModel,
+    rng: np.random.Generator,
+    length: float = 1e-3,
+    angle: float = 1e-3,
+    names: list[str] | None = None,
+) -> RobotModel:
     """An as-built robot: small random errors in every parameter (or only in ``names``)."""
     return model.with_parameters(perturbed_vector(model, rng, length, angle, names))
 
 
-def perturbed_vector(model: RobotModel, rng: np.random.Generator, length: float = 1e-3, angle: float = 1e-3,
-                     names: list[str] | None = None) -> np.ndarray:
+def perturbed_vector(
+    model: RobotModel,
+    rng: np.random.Generator,
+    length: float = 1e-3,
+    angle: float = 1e-3,
+    names: list[str] | None = None,
+) -> np.ndarray:
     """The as-built parameter vector of :func:`perturbed`, in ``model``'s parameterisation (SI)."""
     phi = model.parameters.copy()
     units = np.array(model.parameter_units)

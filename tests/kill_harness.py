@@ -5,7 +5,7 @@ once and forks a child per trial, which runs ``robotcal identify ... --force`` i
 its own ``--seed``. Writing is slowed (a short sleep after each file) and the child tells the
 harness through a pipe when it starts writing; the harness then kills it after a random delay
 spread over the measured writing time (and a little beyond, so that some runs finish). After
-every kill it checks the folder with :func:`robotcal.bundle.read_bundle` (the manifest check) and
+every kill it checks the folder with :func:`robotcal.workflow._bundle.read_bundle` (the manifest check) and
 prints one JSON line: which result the folder holds, the old or the new one.
 """
 
@@ -19,19 +19,19 @@ import sys
 import time
 
 import numpy as np
-
-import robotcal.bundle  # noqa: F401  (imported before forking, so that children start at once)
-import robotcal.calibration  # noqa: F401
-import robotcal.cli
-import robotcal.datafiles  # noqa: F401
-import robotcal.files as files
-import robotcal.loading  # noqa: F401
-import robotcal.mjcf  # noqa: F401
-import robotcal.uncertainty  # noqa: F401
-import robotcal.urdf  # noqa: F401
 import rich.progress  # noqa: F401
 import scipy.linalg  # noqa: F401
-from robotcal.errors import RobotcalError
+
+import robotcal.apps.cli
+import robotcal.identification._uncertainty  # noqa: F401
+import robotcal.io._datafiles  # noqa: F401
+import robotcal.io._files as files
+import robotcal.io._loading  # noqa: F401
+import robotcal.io._mjcf  # noqa: F401
+import robotcal.io._urdf  # noqa: F401
+import robotcal.workflow._bundle  # noqa: F401  (imported before forking, so that children start at once)
+import robotcal.workflow._calibrate  # noqa: F401
+from robotcal.core._errors import RobotcalError
 
 PAUSE = 0.004  # s after each file, so that kills land inside the writing phase
 _notify = -1
@@ -68,14 +68,27 @@ def run(folder: str, data: str, model: str, seed: int, kill_after: float | None)
     """One identify run in a child; killed ``kill_after`` s after it starts writing (None: not killed)."""
     global _notify
     r, w = os.pipe()
-    argv = ["identify", "--model", model, "--data", data, "--params", "joint_offsets,base,tool", "--out", folder,
-            "--seed", str(seed), "--force", "--quiet"]
+    argv = [
+        "identify",
+        "--model",
+        model,
+        "--data",
+        data,
+        "--params",
+        "joint_offsets,base,tool",
+        "--out",
+        folder,
+        "--seed",
+        str(seed),
+        "--force",
+        "--quiet",
+    ]
     pid = os.fork()
     if pid == 0:  # the child
         os.close(r)
         _notify = w
         try:
-            code = robotcal.cli.main(argv)
+            code = robotcal.apps.cli.main(argv)
         except BaseException:  # pragma: no cover - reported through the exit status
             code = 99
         os._exit(code)
@@ -110,20 +123,38 @@ def main() -> int:
         new = 2000 + i
         run(folder, data, model, new, float(delay))
         try:
-            b = robotcal.bundle.read_bundle(folder)
+            b = robotcal.workflow._bundle.read_bundle(folder)
             held = b.summary["seed"]
             state = "old" if held == current else "new" if held == new else f"unexpected seed {held}"
         except RobotcalError as e:
             state = f"refused: {e}"
         if state == "new":
             current = new
-        print(json.dumps({"trial": i, "delay_s": float(delay), "state": state,
-                          "stray": sorted(n for n in os.listdir(folder) if n.startswith("."))}), flush=True)
+        print(
+            json.dumps(
+                {
+                    "trial": i,
+                    "delay_s": float(delay),
+                    "state": state,
+                    "stray": sorted(n for n in os.listdir(folder) if n.startswith(".")),
+                }
+            ),
+            flush=True,
+        )
     code, _ = run(folder, data, model, 3000, None)  # a complete run afterwards cleans up
     parent, name = os.path.split(os.path.abspath(folder))
     left = sorted(n for n in os.listdir(parent) if n.startswith(f".{name}.") and not n.endswith(".lock"))
-    print(json.dumps({"final_exit": code, "t_write_s": t_write, "left": left,
-                      "final_seed": robotcal.bundle.read_bundle(folder).summary["seed"]}), flush=True)
+    print(
+        json.dumps(
+            {
+                "final_exit": code,
+                "t_write_s": t_write,
+                "left": left,
+                "final_seed": robotcal.workflow._bundle.read_bundle(folder).summary["seed"],
+            }
+        ),
+        flush=True,
+    )
     return 0
 
 

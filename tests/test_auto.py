@@ -11,9 +11,9 @@ import numpy as np
 
 from conftest import measure, perturbed
 from robotcal import load_builtin
-from robotcal.calibration import calibrate
-from robotcal.design import candidate_poses
-from robotcal.parameters import parameter_groups
+from robotcal.design._poses import candidate_poses
+from robotcal.params._groups import parameter_groups
+from robotcal.workflow._calibrate import calibrate
 
 
 def test_auto_is_never_significantly_worse_than_the_frames():
@@ -45,8 +45,8 @@ def test_tool_point_on_the_last_axis_warns_only_when_it_means_something():
     """
     from dataclasses import replace
 
-    from robotcal.design import design_poses
-    from robotcal.transforms import xyz_rpy_to_matrix
+    from robotcal.core._transforms import xyz_rpy_to_matrix
+    from robotcal.design._poses import design_poses
 
     model = load_builtin("ur5e")
     marker = xyz_rpy_to_matrix([0, 0, 0.1], [0, 0, 0])
@@ -67,7 +67,7 @@ def test_tool_point_on_the_last_axis_warns_only_when_it_means_something():
 def test_auto_reaches_the_noise_floor_on_urdf_rows(tmp_path):
     """A URDF-style arm has seven parameters per joint, so the identifiable set is a small part
     of the candidates: ``auto`` must still try sets large enough to reach it (30 poses, 0.05 mm)."""
-    from robotcal.urdf import read_urdf, urdf_string
+    from robotcal.io._urdf import read_urdf, urdf_string
 
     (tmp_path / "ur5e.urdf").write_text(urdf_string(load_builtin("ur5e")))
     model = read_urdf(tmp_path / "ur5e.urdf")

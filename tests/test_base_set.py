@@ -15,18 +15,21 @@ import pytest
 
 from conftest import measure, perturbed
 from robotcal import identify, load_builtin
-from robotcal.cli import main
-from robotcal.datafiles import write_native
-from robotcal.design import candidate_poses
-from robotcal.parameters import parameter_groups
+from robotcal.apps.cli import main
+from robotcal.design._poses import candidate_poses
+from robotcal.io._datafiles import write_native
+from robotcal.params._groups import parameter_groups
 
 ARMS = ["paper-arm", "franka-panda", "kuka-iiwa14", "ur5e"]
 ERRORS = {"d": "d*", "offsets": "joint_offsets", "all": "all"}
 
 
 def _truth(model, kind: str, seed: int):
-    names = {"all": None, "offsets": parameter_groups(model)["joint_offsets"],
-             "d": [n for n in model.parameter_names if n.startswith("d") and n[1:].isdigit()]}[kind]
+    names = {
+        "all": None,
+        "offsets": parameter_groups(model)["joint_offsets"],
+        "d": [n for n in model.parameter_names if n.startswith("d") and n[1:].isdigit()],
+    }[kind]
     return perturbed(model, np.random.default_rng(seed), names=names)
 
 
@@ -39,8 +42,20 @@ def test_noise_free_fits_of_every_builtin_arm_converge(tmp_path, capsys, arm, ki
     write_native(tmp_path / "m.npz", measure(truth, q), model)
     for params in ("auto", "all"):
         out = tmp_path / params
-        code = main(["identify", "--model", arm, "--data", str(tmp_path / "m.npz"), "--params", params,
-                     "--out", str(out), "--quiet"])
+        code = main(
+            [
+                "identify",
+                "--model",
+                arm,
+                "--data",
+                str(tmp_path / "m.npz"),
+                "--params",
+                params,
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
         s = json.loads((out / "result.json").read_text())
         assert code == 0 and s["status"] == "converged", (params, s["message"], s["warnings"])
         assert s["holdout"]["count"] >= 10
@@ -57,8 +72,25 @@ def test_cli_and_python_agree_without_a_device_frame(tmp_path):
     data = measure(truth, q, 2e-5, seed=9)
     write_native(tmp_path / "m.npz", data, model)
     py = identify(model, data, "dh")
-    assert main(["identify", "--model", "kuka-iiwa14", "--data", str(tmp_path / "m.npz"), "--params", "dh",
-                 "--holdout", "0", "--out", str(tmp_path / "r"), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "identify",
+                "--model",
+                "kuka-iiwa14",
+                "--data",
+                str(tmp_path / "m.npz"),
+                "--params",
+                "dh",
+                "--holdout",
+                "0",
+                "--out",
+                str(tmp_path / "r"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     s = json.loads((tmp_path / "r" / "result.json").read_text())
     assert py.converged and s["status"] == "converged"
     qv = candidate_poses(model, 200, seed=10)
@@ -77,8 +109,8 @@ def test_strict_names_only_the_asked_parameters_not_the_frames_fitted_along():
     """With ``unidentifiable="error"`` the frames that registration estimated are nuisance
     parameters: ``d1`` against ``base_z`` is no reason to refuse ``joint_offsets``; the tool
     point on the last axis (theta7 invisible) is."""
-    from robotcal.calibration import calibrate
-    from robotcal.errors import IdentifiabilityError
+    from robotcal.core._errors import IdentifiabilityError
+    from robotcal.workflow._calibrate import calibrate
 
     model = load_builtin("kuka-iiwa14")
     truth = _truth(model, "offsets", seed=3)

@@ -10,17 +10,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from robotcal import load_builtin
-from robotcal.bundle import RESULT_FILES, read_bundle, write_bundle
-from robotcal.calibration import calibrate, position_errors
-from robotcal.cli import main
-from robotcal.design import candidate_poses
-from robotcal.errors import DataError
-from robotcal.files import OutputError, folder_lock, verify_folder
-from robotcal.report import render_report, write_report
-from robotcal.validation import compare_errors
-
 from conftest import measure, perturbed
+from robotcal import load_builtin
+from robotcal.apps.cli import main
+from robotcal.core._errors import DataError
+from robotcal.design._poses import candidate_poses
+from robotcal.io._files import OutputError, folder_lock, verify_folder
+from robotcal.report._html import render_report, write_report
+from robotcal.validation._compare import compare_errors
+from robotcal.workflow._bundle import RESULT_FILES, read_bundle, write_bundle
+from robotcal.workflow._calibrate import calibrate, position_errors
 
 MODEL = "ur5e"
 
@@ -51,7 +50,7 @@ def data():
 
 @pytest.fixture(scope="module")
 def npz(tmp_path_factory, data):
-    from robotcal.datafiles import write_native
+    from robotcal.io._datafiles import write_native
 
     model, d = data
     p = tmp_path_factory.mktemp("npz") / "m.npz"
@@ -112,7 +111,18 @@ def test_a_folder_whose_files_do_not_match_is_refused(tmp_path, capsys, data, np
 
 def test_force_replaces_the_whole_folder(tmp_path, capsys, npz):
     res = tmp_path / "res"
-    common = ["identify", "--model", MODEL, "--data", npz, "--params", "joint_offsets,base,tool", "--out", res, "--quiet"]
+    common = [
+        "identify",
+        "--model",
+        MODEL,
+        "--data",
+        npz,
+        "--params",
+        "joint_offsets,base,tool",
+        "--out",
+        res,
+        "--quiet",
+    ]
     assert _run(capsys, *common, "--seed", 1)[0] == 0
     (res / "report.html").write_text("<html>an old report</html>")
     assert _run(capsys, "validate", "--result", res, "--data", npz, "--quiet")[0] == 0
@@ -122,7 +132,9 @@ def test_force_replaces_the_whole_folder(tmp_path, capsys, npz):
     assert code == 2 and "holds a result already; pass --force to replace it" in _one_line(err)
     assert (res / "result.json").read_bytes() == first and (res / "report.html").exists()
     assert _run(capsys, *common, "--seed", 2, "--force")[0] == 0
-    assert sorted(p.name for p in res.iterdir()) == sorted([*RESULT_FILES, "manifest.json"])  # no old report or validation
+    assert sorted(p.name for p in res.iterdir()) == sorted(
+        [*RESULT_FILES, "manifest.json"]
+    )  # no old report or validation
     s = json.loads((res / "result.json").read_text())
     assert s["seed"] == 2 and verify_folder(res) and _siblings(res) == []
     (tmp_path / "notes").mkdir()
@@ -132,7 +144,7 @@ def test_force_replaces_the_whole_folder(tmp_path, capsys, npz):
 
 
 def test_output_problems_are_one_line_errors(tmp_path, capsys, npz, monkeypatch):
-    import robotcal.files as files
+    import robotcal.io._files as files
 
     common = ["identify", "--model", MODEL, "--data", npz, "--params", "joint_offsets,base,tool"]
     (tmp_path / "afile").write_text("x")
@@ -179,10 +191,20 @@ def test_output_problems_are_one_line_errors(tmp_path, capsys, npz, monkeypatch)
 
 
 def test_ctrl_c_exits_130_and_leaves_no_partial_output(tmp_path, capsys, npz, monkeypatch):
-    import robotcal.calibration
-    import robotcal.files as files
+    import robotcal.io._files as files
+    import robotcal.workflow._calibrate
 
-    common = ["identify", "--model", MODEL, "--data", npz, "--params", "joint_offsets,base,tool", "--out", tmp_path / "res"]
+    common = [
+        "identify",
+        "--model",
+        MODEL,
+        "--data",
+        npz,
+        "--params",
+        "joint_offsets,base,tool",
+        "--out",
+        tmp_path / "res",
+    ]
     real = files._write_file
     calls = []
 
@@ -201,7 +223,7 @@ def test_ctrl_c_exits_130_and_leaves_no_partial_output(tmp_path, capsys, npz, mo
     def stop(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(robotcal.calibration, "identify", stop)
+    monkeypatch.setattr(robotcal.workflow._calibrate, "identify", stop)
     code, out, err = _run(capsys, *common)
     # interrupted while computing: nothing was started on disk, not even a lock or a temporary folder
     assert code == 130 and _one_line(err) == "robotcal: interrupted"
@@ -209,8 +231,20 @@ def test_ctrl_c_exits_130_and_leaves_no_partial_output(tmp_path, capsys, npz, mo
 
 
 def test_holdout_zero_shows_fit_residuals_labelled_as_such(tmp_path, capsys, npz):
-    code, out, _ = _run(capsys, "identify", "--model", MODEL, "--data", npz, "--params", "joint_offsets,base,tool",
-                        "--holdout", 0, "--out", tmp_path / "res")
+    code, out, _ = _run(
+        capsys,
+        "identify",
+        "--model",
+        MODEL,
+        "--data",
+        npz,
+        "--params",
+        "joint_offsets,base,tool",
+        "--holdout",
+        0,
+        "--out",
+        tmp_path / "res",
+    )
     assert code == 0
     text = " ".join(out.split())
     assert "held-out poses" not in text.replace("no poses held out", "")
@@ -218,7 +252,9 @@ def test_holdout_zero_shows_fit_residuals_labelled_as_such(tmp_path, capsys, npz
     s = json.loads((tmp_path / "res" / "result.json").read_text())
     assert s["holdout"] == {"method": "none", "count": 0, "poses": 0}
     res = np.array(s["residuals_m"])
-    assert s["fit_residuals"]["after_mm"]["rms"] == pytest.approx(1e3 * np.sqrt(np.mean(np.sum(res**2, axis=1))), rel=1e-12)
+    assert s["fit_residuals"]["after_mm"]["rms"] == pytest.approx(
+        1e3 * np.sqrt(np.mean(np.sum(res**2, axis=1))), rel=1e-12
+    )
     assert f"{s['fit_residuals']['after_mm']['rms']:.4g}" in text
     write_report(tmp_path / "res")
     html = (tmp_path / "res" / "report.html").read_text()
@@ -256,7 +292,7 @@ def test_an_improvement_that_is_not_significant_is_said_so(data):
     q = candidate_poses(model, 60, seed=5)
     from dataclasses import replace
 
-    from robotcal.transforms import xyz_rpy_to_matrix
+    from robotcal.core._transforms import xyz_rpy_to_matrix
 
     truth = replace(model, base=xyz_rpy_to_matrix([0.01, -0.02, 0.005], [0.001, 0.002, -0.001]) @ model.base)
     c = calibrate(model, measure(truth, q, 1e-4, 3), "joint_offsets,base,tool", holdout=0.3, seed=0)
@@ -268,14 +304,28 @@ def test_an_improvement_that_is_not_significant_is_said_so(data):
 
 
 def test_validate_warns_when_the_calibration_is_worse(tmp_path, capsys):
-    from robotcal.datafiles import write_native
+    from robotcal.io._datafiles import write_native
 
     model = load_builtin(MODEL)
     robot_a = perturbed(model, np.random.default_rng(1), 2e-3, names=["a2", "a3", "d4", "d5", "d6"])  # calibrated ...
     for name, truth, seed in (("a", robot_a, 1), ("other", model, 2)):  # ... and validated on another robot
         write_native(tmp_path / f"{name}.npz", measure(truth, candidate_poses(model, 30, seed=seed), 2e-5, seed), model)
-    assert _run(capsys, "identify", "--model", MODEL, "--data", tmp_path / "a.npz", "--params", "a2,a3,d4,d5,d6,base,tool",
-                "--out", tmp_path / "res", "--quiet")[0] == 0
+    assert (
+        _run(
+            capsys,
+            "identify",
+            "--model",
+            MODEL,
+            "--data",
+            tmp_path / "a.npz",
+            "--params",
+            "a2,a3,d4,d5,d6,base,tool",
+            "--out",
+            tmp_path / "res",
+            "--quiet",
+        )[0]
+        == 0
+    )
     code, out, _ = _run(capsys, "validate", "--result", tmp_path / "res", "--data", tmp_path / "other.npz")
     v = json.loads((tmp_path / "res" / "validation.json").read_text())
     assert code == 1 and v["verdict"] == "worse" and v["worse_than_before"] is True
@@ -287,7 +337,7 @@ def test_validate_warns_when_the_calibration_is_worse(tmp_path, capsys):
 
 
 def test_folder_swap_without_renameat2_and_recovery_after_a_kill(tmp_path, monkeypatch):
-    import robotcal.files as files
+    import robotcal.io._files as files
 
     target = tmp_path / "res"
     files.write_folder(target, {"result.json": b"{}\n", "a.txt": b"one"})

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 
-from robotcal.cli import main
+from robotcal.apps.cli import main
 
 AS_BUILT = [0.0028, 0.0002, 0.3636, 0.0015, 0.2650, 0.0015, 0.0005]
 

@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 
 from robotcal import identify, load_builtin, load_builtin_as_built
-from robotcal.cli import main
-from robotcal.demo import DURATION_S, SAMPLE_DT_S
-from robotcal.design import (
+from robotcal.apps.cli import main
+from robotcal.apps.demo import DURATION_S, SAMPLE_DT_S
+from robotcal.core._errors import DataError
+from robotcal.design._poses import (
     CRITERIA,
     _criterion_values,
     candidate_poses,
@@ -16,10 +17,9 @@ from robotcal.design import (
     filter_candidates,
     select_from_trajectory,
 )
-from robotcal.errors import DataError
-from robotcal.kinematics import parameter_jacobian
-from robotcal.parameters import select_parameters
-from robotcal.simulation import SineTrajectory, Simulator
+from robotcal.kinematics._chain import parameter_jacobian
+from robotcal.params._groups import select_parameters
+from robotcal.simulation._mujoco import Simulator, SineTrajectory
 
 
 def _information(model, q, names):
@@ -78,7 +78,8 @@ def test_singular_pools_are_refused():
     with pytest.raises(DataError, match="every one of the 5 candidate poses is near-singular"):
         filter_candidates(model, np.zeros((5, 7)))  # arm hanging straight: all axes aligned
     from dataclasses import replace
-    from robotcal.robot import RobotModel
+
+    from robotcal.model._robot import RobotModel
 
     tight = RobotModel(model.name, tuple(replace(j, limits=(-1e-4, 1e-4)) for j in model.joints))
     with pytest.raises(DataError, match="away from singularities"):
@@ -92,8 +93,27 @@ def test_singular_pools_are_refused():
 def test_cli_poses_writes_a_reproducible_csv(tmp_path, capsys):
     a, b = tmp_path / "a.csv", tmp_path / "b.csv"
     for out in (a, b):
-        assert main(["poses", "--model", "franka-panda", "--count", "12", "--candidates", "400",
-                     "--seed", "3", "--params", "dh", "--out", str(out), "--quiet"]) == 0
+        assert (
+            main(
+                [
+                    "poses",
+                    "--model",
+                    "franka-panda",
+                    "--count",
+                    "12",
+                    "--candidates",
+                    "400",
+                    "--seed",
+                    "3",
+                    "--params",
+                    "dh",
+                    "--out",
+                    str(out),
+                    "--quiet",
+                ]
+            )
+            == 0
+        )
     assert a.read_bytes() == b.read_bytes()
     lines = a.read_text().splitlines()
     assert lines[0].startswith("# robotcal poses: model=franka-panda count=12 criterion=O1")
@@ -103,8 +123,29 @@ def test_cli_poses_writes_a_reproducible_csv(tmp_path, capsys):
     assert q.shape == (12, 7)
     lim = load_builtin("franka-panda").joint_limits
     assert np.all((q >= lim[:, 0]) & (q <= lim[:, 1]))
-    assert main(["poses", "--model", "franka-panda", "--count", "12", "--candidates", "400", "--seed", "3",
-                 "--params", "dh", "--angle-unit", "deg", "--out", str(tmp_path / "deg.csv"), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "poses",
+                "--model",
+                "franka-panda",
+                "--count",
+                "12",
+                "--candidates",
+                "400",
+                "--seed",
+                "3",
+                "--params",
+                "dh",
+                "--angle-unit",
+                "deg",
+                "--out",
+                str(tmp_path / "deg.csv"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     qd = np.loadtxt(tmp_path / "deg.csv", delimiter=",", skiprows=3)
     np.testing.assert_allclose(np.radians(qd), q, atol=1e-9)
     code = main(["poses", "--model", "nope", "--count", "3", "--out", str(tmp_path / "x.csv"), "--quiet"])

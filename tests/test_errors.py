@@ -9,13 +9,12 @@ import numpy as np
 import pytest
 import yaml
 
-from robotcal import load_model, save_model, forward_kinematics, load_builtin
-from robotcal.builtin import builtin_path
-from robotcal.cli import main
-from robotcal.errors import ModelError, RobotcalError
-from robotcal.robot import load_as_built
-
 from conftest import random_model
+from robotcal import forward_kinematics, load_builtin, load_model, save_model
+from robotcal.apps.cli import main
+from robotcal.core._errors import ModelError, RobotcalError
+from robotcal.io._builtin import builtin_path
+from robotcal.io._yaml import load_as_built
 
 
 def _doc() -> dict:
@@ -35,11 +34,13 @@ def _mutations():
     def setj(key, value, i=2):
         def f(d):
             d["joints"][i][key] = value
+
         return f
 
     def top(key, value):
         def f(d):
             d[key] = value
+
         return f
 
     return [
@@ -61,7 +62,11 @@ def _mutations():
         ("top-convention", top("convention", "hartenberg"), r"convention: unknown value 'hartenberg'"),
         ("bad-unit", top("units", {"length": "inch"}), r"units\.length: unknown value 'inch'"),
         ("negative-mass", lambda d: d["joints"][0]["inertial"].update(mass=-1), r"inertial\.mass: must be positive"),
-        ("bad-inertia", lambda d: d["joints"][0]["inertial"].update(inertia=[1, 1, 1, 5, 0, 0]), r"not positive definite"),
+        (
+            "bad-inertia",
+            lambda d: d["joints"][0]["inertial"].update(inertia=[1, 1, 1, 5, 0, 0]),
+            r"not positive definite",
+        ),
         ("duplicate-joint", setj("name", "shoulder_1", i=1), r"duplicate joint name 'shoulder_1'"),
         ("as-built-unknown", top("as_built", {"d9": 0.1}), r"as_built: unknown parameter 'd9'"),
     ]
@@ -139,6 +144,7 @@ def _assert_one_line_error(code, err, pattern):
     assert lines[0].startswith("robotcal: error: ")
     assert "Traceback" not in err
     import re
+
     assert re.search(pattern, lines[0]), lines[0]
 
 
@@ -187,7 +193,7 @@ def test_cli_usage_error_exits_2(capsys):
 
 
 def test_every_error_is_a_robotcal_error():
-    from robotcal import errors
+    from robotcal import core as errors
 
     for name in ("ModelError", "ParameterError", "DataError", "IdentifiabilityError", "SimulationError"):
         assert issubclass(getattr(errors, name), RobotcalError)

@@ -9,16 +9,15 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from robotcal import forward_kinematics, load_builtin, load_model
-from robotcal.calibration import calibrate
-from robotcal.cli import main
-from robotcal.datafiles import read_csv, read_native, write_csv
-from robotcal.design import candidate_poses
-from robotcal.errors import DataError
-from robotcal.transforms import axis_angle_matrix
-from robotcal.urdf import read_urdf
-
 from conftest import measure, perturbed
+from robotcal import forward_kinematics, load_builtin, load_model
+from robotcal.apps.cli import main
+from robotcal.core._errors import DataError
+from robotcal.core._transforms import axis_angle_matrix
+from robotcal.design._poses import candidate_poses
+from robotcal.io._datafiles import read_csv, read_native, write_csv
+from robotcal.io._urdf import read_urdf
+from robotcal.workflow._calibrate import calibrate
 
 MODEL = "kuka-iiwa14"
 
@@ -32,10 +31,44 @@ def _run(capsys, *argv):
 @pytest.fixture(scope="module")
 def simulated(tmp_path_factory):
     d = tmp_path_factory.mktemp("sim")
-    assert main(["simulate", "--model", MODEL, "--errors", "1,1", "--random", "60", "--seed", "4",
-                 "--out", str(d / "m.npz"), "--truth", str(d / "truth.yaml"), "--quiet"]) == 0
-    assert main(["identify", "--model", MODEL, "--data", str(d / "m.npz"), "--params", "all", "--out", str(d / "res"),
-                 "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--model",
+                MODEL,
+                "--errors",
+                "1,1",
+                "--random",
+                "60",
+                "--seed",
+                "4",
+                "--out",
+                str(d / "m.npz"),
+                "--truth",
+                str(d / "truth.yaml"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "identify",
+                "--model",
+                MODEL,
+                "--data",
+                str(d / "m.npz"),
+                "--params",
+                "all",
+                "--out",
+                str(d / "res"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     return d
 
 
@@ -52,11 +85,20 @@ def test_simulate_identify_recovers_the_as_built_arm(simulated):
     assert np.abs(forward_kinematics(cal, q)[:, :3, 3] - ref).max() < 1e-9
     urdf = read_urdf(d / "res" / "calibrated.urdf", tip_link="tool")
     assert np.abs(forward_kinematics(urdf, q)[:, :3, 3] - ref).max() < 1e-9
-    from robotcal.mjcf import read_mjcf
+    from robotcal.io._mjcf import read_mjcf
 
     mj = read_mjcf(d / "res" / "calibrated.xml", tip_site="tool")
     assert np.abs(forward_kinematics(mj, q)[:, :3, 3] - ref).max() < 1e-9
-    for key in ("status", "message", "parameters", "unidentifiable", "identifiability", "holdout", "iterations", "poses"):
+    for key in (
+        "status",
+        "message",
+        "parameters",
+        "unidentifiable",
+        "identifiability",
+        "holdout",
+        "iterations",
+        "poses",
+    ):
         assert key in s
     assert {"rank", "condition_number", "observability"} <= set(s["identifiability"])
     assert set(s["identifiability"]["observability"]) == {"O1", "O2", "O3", "O4", "O5"}
@@ -68,9 +110,30 @@ def test_simulate_identify_recovers_the_as_built_arm(simulated):
 
 def test_validate_against_another_file(simulated, capsys, tmp_path):
     d = simulated
-    assert main(["simulate", "--model", str(d / "truth.yaml"), "--random", "30", "--seed", "11",
-                 "--out", str(tmp_path / "v.csv"), "--length-unit", "mm", "--angle-unit", "deg", "--quiet"]) == 0
-    code, out, _ = _run(capsys, "validate", "--result", d / "res", "--data", tmp_path / "v.csv", "--out", tmp_path, "--json")
+    assert (
+        main(
+            [
+                "simulate",
+                "--model",
+                str(d / "truth.yaml"),
+                "--random",
+                "30",
+                "--seed",
+                "11",
+                "--out",
+                str(tmp_path / "v.csv"),
+                "--length-unit",
+                "mm",
+                "--angle-unit",
+                "deg",
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    code, out, _ = _run(
+        capsys, "validate", "--result", d / "res", "--data", tmp_path / "v.csv", "--out", tmp_path, "--json"
+    )
     assert code == 0
     v = json.loads((tmp_path / "validation.json").read_text())
     assert v == json.loads(out)
@@ -87,13 +150,28 @@ def test_same_data_in_mm_and_degrees_with_renamed_columns(tmp_path, capsys):
     assert (tmp_path / "mm.csv").read_text().startswith("# units: length=mm angle=deg")
     common = ["identify", "--model", "ur5e", "--params", "all", "--quiet"]
     assert main(common + ["--data", str(tmp_path / "si.csv"), "--out", str(tmp_path / "a")]) == 0
-    assert main(common + ["--data", str(tmp_path / "mm.csv"), "--joints", ",".join(names["joints"]),
-                          "--position", ",".join(names["position"]), "--out", str(tmp_path / "b")]) == 0
+    assert (
+        main(
+            common
+            + [
+                "--data",
+                str(tmp_path / "mm.csv"),
+                "--joints",
+                ",".join(names["joints"]),
+                "--position",
+                ",".join(names["position"]),
+                "--out",
+                str(tmp_path / "b"),
+            ]
+        )
+        == 0
+    )
     a = json.loads((tmp_path / "a" / "result.json").read_text())
     b = json.loads((tmp_path / "b" / "result.json").read_text())
     assert [p["name"] for p in a["parameters"]] == [p["name"] for p in b["parameters"]]
-    np.testing.assert_allclose([p["identified"] for p in a["parameters"]], [p["identified"] for p in b["parameters"]],
-                               rtol=0, atol=1e-9)
+    np.testing.assert_allclose(
+        [p["identified"] for p in a["parameters"]], [p["identified"] for p in b["parameters"]], rtol=0, atol=1e-9
+    )
     assert b["read"]["units"] == {"length": "mm", "angle": "deg"}
 
 
@@ -116,8 +194,12 @@ def test_device_anywhere_and_unknown_marker(tmp_path):
     # the arm's kinematics, seen from its own base, are the same whatever the device frame
     rel = lambda m: np.linalg.inv(m.base) @ forward_kinematics(m, held)  # noqa: E731
     assert np.abs(rel(in_base.calibrated) - rel(in_device.calibrated)).max() < 1e-9
-    assert np.abs(forward_kinematics(in_device.calibrated, held)[:, :3, 3]
-                  - forward_kinematics(seen, held)[:, :3, 3]).max() < 1e-9
+    assert (
+        np.abs(
+            forward_kinematics(in_device.calibrated, held)[:, :3, 3] - forward_kinematics(seen, held)[:, :3, 3]
+        ).max()
+        < 1e-9
+    )
 
 
 def test_auto_parameters_stop_before_overfitting(tmp_path):
@@ -132,9 +214,12 @@ def test_auto_parameters_stop_before_overfitting(tmp_path):
     # the smallest set that the best beats by no more than 2 standard errors of the paired difference
     assert chosen["count"] <= best["count"] and chosen["excess_mse_mm2"] <= 2 * chosen["excess_se_mm2"]
     assert all(r["excess_mse_mm2"] > 2 * r["excess_se_mm2"] for r in curve if r["count"] < chosen["count"])
-    assert curve[0]["parameters"] == [n for n in model.parameter_names if n.startswith(("base_", "tool_")) and
-                                      n in ("base_x", "base_y", "base_z", "base_rx", "base_ry", "base_rz",
-                                            "tool_x", "tool_y", "tool_z")]
+    assert curve[0]["parameters"] == [
+        n
+        for n in model.parameter_names
+        if n.startswith(("base_", "tool_"))
+        and n in ("base_x", "base_y", "base_z", "base_rx", "base_ry", "base_rz", "tool_x", "tool_y", "tool_z")
+    ]
 
 
 def test_folds_cross_validate_every_pose(tmp_path):
@@ -148,17 +233,33 @@ def test_folds_cross_validate_every_pose(tmp_path):
 # ----------------------------------------------------------------------------- malformed input
 
 HEADER = "iiwa_joint_1,iiwa_joint_2,iiwa_joint_3,iiwa_joint_4,iiwa_joint_5,iiwa_joint_6,iiwa_joint_7,x,y,z"
-GOOD = ["0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.5,0.1,0.9", "0.2,0.1,0.3,0.4,0.5,0.6,0.7,0.5,0.2,0.8",
-        "0.3,0.2,0.1,0.4,0.5,0.6,0.7,0.4,0.1,0.9", "-0.3,0.2,0.1,-0.4,0.5,0.6,0.7,0.3,0.1,1.0"]
+GOOD = [
+    "0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.5,0.1,0.9",
+    "0.2,0.1,0.3,0.4,0.5,0.6,0.7,0.5,0.2,0.8",
+    "0.3,0.2,0.1,0.4,0.5,0.6,0.7,0.4,0.1,0.9",
+    "-0.3,0.2,0.1,-0.4,0.5,0.6,0.7,0.3,0.1,1.0",
+]
 BAD_CASES = [
     ("nan", GOOD + ["0.1,0.2,nan,0.4,0.5,0.6,0.7,0.5,0.1,0.9"], r"row 6: column 'iiwa_joint_3': 'nan' is not finite"),
     ("inf", GOOD + ["0.1,0.2,0.3,0.4,0.5,0.6,0.7,inf,0.1,0.9"], r"row 6: column 'x': 'inf' is not finite"),
     ("text", GOOD + ["0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.5,abc,0.9"], r"row 6: column 'y': 'abc' is not a number"),
     ("short", GOOD + ["0.1,0.2,0.3,0.4,0.5,0.6,0.7,0.5,0.1"], r"row 6: 9 cells, the header has 10 columns"),
-    ("limits", GOOD + ["0.1,2.5,0.3,0.4,0.5,0.6,0.7,0.5,0.1,0.9"], r"row 6: column 'iiwa_joint_2': 2.5 rad is outside the joint limits"),
+    (
+        "limits",
+        GOOD + ["0.1,2.5,0.3,0.4,0.5,0.6,0.7,0.5,0.1,0.9"],
+        r"row 6: column 'iiwa_joint_2': 2.5 rad is outside the joint limits",
+    ),
     ("duplicate", GOOD + [GOOD[1]], r"row 6: the joint values repeat row 3"),
-    ("mm", [g.rsplit(",", 3)[0] + ",500,100,900" for g in GOOD], r"positions reach 900 m .* look like millimetres: declare the unit with --length-unit mm"),
-    ("deg", ["10,20,30,40,50,60,70,0.5,0.1,0.9"], r"row 2: column 'iiwa_joint_1': 10 rad is outside the joint limits .* look like degrees: declare --angle-unit deg"),
+    (
+        "mm",
+        [g.rsplit(",", 3)[0] + ",500,100,900" for g in GOOD],
+        r"positions reach 900 m .* look like millimetres: declare the unit with --length-unit mm",
+    ),
+    (
+        "deg",
+        ["10,20,30,40,50,60,70,0.5,0.1,0.9"],
+        r"row 2: column 'iiwa_joint_1': 10 rad is outside the joint limits .* look like degrees: declare --angle-unit deg",
+    ),
     ("empty-body", [], r"no data rows after the header"),
     ("missing-column", None, r"no joint columns; expected"),
     ("too-few", GOOD[:2], r"fewer than|at least|equations"),
@@ -172,8 +273,20 @@ def test_malformed_csv_exits_2_naming_file_row_column(tmp_path, capsys, case, ro
         p.write_text("a,b,c,x,y,z\n1,2,3,4,5,6\n")
     else:
         p.write_text("\n".join([HEADER] + rows) + "\n")
-    code, _, err = _run(capsys, "identify", "--model", MODEL, "--data", p, "--params", "joint_offsets", "--holdout", "0",
-                        "--out", tmp_path / "out")
+    code, _, err = _run(
+        capsys,
+        "identify",
+        "--model",
+        MODEL,
+        "--data",
+        p,
+        "--params",
+        "joint_offsets",
+        "--holdout",
+        "0",
+        "--out",
+        tmp_path / "out",
+    )
     assert code == 2, err
     line = [l for l in err.splitlines() if l.strip()]
     assert len(line) == 1 and line[0].startswith("robotcal: error: ") and "Traceback" not in err
@@ -211,8 +324,24 @@ def test_drop_invalid_lists_and_counts_what_it_dropped(tmp_path):
     assert len(kept) == 39 and report.rows == 41 and report.used == 39
     assert [d["row"] for d in report.dropped] == [6, 10]
     assert "repeat row 9" in report.dropped[1]["reason"]
-    assert main(["identify", "--model", MODEL, "--data", str(tmp_path / "d.csv"), "--drop-invalid", "--params", "dh,base,tool",
-                 "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "identify",
+                "--model",
+                MODEL,
+                "--data",
+                str(tmp_path / "d.csv"),
+                "--drop-invalid",
+                "--params",
+                "dh,base,tool",
+                "--out",
+                str(tmp_path / "o"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     s = json.loads((tmp_path / "o" / "result.json").read_text())
     assert [d["row"] for d in s["poses"]["dropped"]] == [6, 10] and s["read"]["used"] == 39
 
@@ -223,9 +352,13 @@ def test_orientation_columns_are_read(tmp_path):
     from scipy.spatial.transform import Rotation
 
     quat = Rotation.from_matrix(data.orientation).as_quat()[:, [3, 0, 1, 2]]
-    rows = [",".join(f"{v:.17g}" for v in np.concatenate([qk, pk, ok])) for qk, pk, ok in zip(data.q, data.position, quat)]
+    rows = [
+        ",".join(f"{v:.17g}" for v in np.concatenate([qk, pk, ok])) for qk, pk, ok in zip(data.q, data.position, quat)
+    ]
     p = tmp_path / "o.csv"
-    p.write_text(",".join(list(model.joint_names) + ["x", "y", "z", "qw", "qx", "qy", "qz"]) + "\n" + "\n".join(rows) + "\n")
+    p.write_text(
+        ",".join(list(model.joint_names) + ["x", "y", "z", "qw", "qx", "qy", "qz"]) + "\n" + "\n".join(rows) + "\n"
+    )
     back, rep = read_csv(p, model)
     np.testing.assert_allclose(back.orientation, data.orientation, atol=1e-12)
     assert rep.columns["orientation"] == ["qw", "qx", "qy", "qz"]
@@ -236,29 +369,93 @@ def test_urdf_model_through_the_command_line(tmp_path, capsys):
 
     (tmp_path / "arm.urdf").write_text(ARM)  # its meshes do not exist
     common = ["--model", str(tmp_path / "arm.urdf"), "--base-link", "world", "--tip-link", "flange"]
-    assert main(["simulate", *common, "--errors", "1,1", "--random", "40", "--out", str(tmp_path / "m.npz"),
-                 "--truth", str(tmp_path / "t.yaml"), "--quiet"]) == 0
-    assert main(["identify", *common, "--data", str(tmp_path / "m.npz"), "--params", "all", "--out", str(tmp_path / "r"),
-                 "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                *common,
+                "--errors",
+                "1,1",
+                "--random",
+                "40",
+                "--out",
+                str(tmp_path / "m.npz"),
+                "--truth",
+                str(tmp_path / "t.yaml"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "identify",
+                *common,
+                "--data",
+                str(tmp_path / "m.npz"),
+                "--params",
+                "all",
+                "--out",
+                str(tmp_path / "r"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     s = json.loads((tmp_path / "r" / "result.json").read_text())
     assert s["status"] == "converged" and s["holdout"]["after_mm"]["max"] < 1e-6
-    code, _, err = _run(capsys, "identify", "--model", tmp_path / "arm.urdf", "--data", tmp_path / "m.npz", "--out", tmp_path / "x")
+    code, _, err = _run(
+        capsys, "identify", "--model", tmp_path / "arm.urdf", "--data", tmp_path / "m.npz", "--out", tmp_path / "x"
+    )
     assert code == 2 and "end in 2 tips" in err
 
 
 def test_designed_poses_drive_the_simulation(tmp_path, capsys):
-    assert main(["poses", "--model", "ur5e", "--count", "12", "--candidates", "300", "--angle-unit", "deg",
-                 "--out", str(tmp_path / "p.csv"), "--quiet"]) == 0
-    assert main(["simulate", "--model", "ur5e", "--poses", str(tmp_path / "p.csv"), "--out", str(tmp_path / "m.npz"),
-                 "--quiet"]) == 0
-    from robotcal.datafiles import read_poses
+    assert (
+        main(
+            [
+                "poses",
+                "--model",
+                "ur5e",
+                "--count",
+                "12",
+                "--candidates",
+                "300",
+                "--angle-unit",
+                "deg",
+                "--out",
+                str(tmp_path / "p.csv"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "simulate",
+                "--model",
+                "ur5e",
+                "--poses",
+                str(tmp_path / "p.csv"),
+                "--out",
+                str(tmp_path / "m.npz"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    from robotcal.io._datafiles import read_poses
 
     q = read_poses(tmp_path / "p.csv", load_builtin("ur5e"))
     data, _ = read_native(tmp_path / "m.npz", load_builtin("ur5e"))
     np.testing.assert_allclose(data.command, q)  # settled at the designed poses...
     assert 0 < np.abs(data.q - q).max() < 0.05  # ...and recorded where the servos came to rest
     (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
-    code, _, err = _run(capsys, "simulate", "--model", "ur5e", "--poses", tmp_path / "bad.csv", "--out", tmp_path / "x.npz")
+    code, _, err = _run(
+        capsys, "simulate", "--model", "ur5e", "--poses", tmp_path / "bad.csv", "--out", tmp_path / "x.npz"
+    )
     assert code == 2 and "bad.csv: line 1: header" in err
 
 
@@ -275,17 +472,38 @@ def test_simulate_records_positions_only_unless_asked(tmp_path, capsys):
     both, _ = read_native(tmp_path / "o.npz")
     assert both.meta["measured"] == ["position", "orientation"] and both.meta["noise_mrad"] == 0.5
     np.testing.assert_array_equal(both.position, data.position)  # the orientation noise is a stream of its own
-    from robotcal.kinematics import forward_kinematics as fk
     from scipy.spatial.transform import Rotation
+
+    from robotcal.kinematics._chain import forward_kinematics as fk
 
     exact = fk(load_builtin("ur5e"), both.q)[:, :3, :3]
     angle = Rotation.from_matrix(both.orientation @ np.swapaxes(exact, 1, 2)).magnitude()
     assert 0.3e-3 < np.sqrt(np.mean(angle**2) / 3) < 0.7e-3  # 0.5 mrad per axis
-    code, out, _ = _run(capsys, "identify", "--model", "ur5e", "--data", tmp_path / "p.npz", "--params",
-                        "joint_offsets,base,tool", "--out", tmp_path / "rp")
+    code, out, _ = _run(
+        capsys,
+        "identify",
+        "--model",
+        "ur5e",
+        "--data",
+        tmp_path / "p.npz",
+        "--params",
+        "joint_offsets,base,tool",
+        "--out",
+        tmp_path / "rp",
+    )
     assert code == 0 and "Fitted: position (noise level position" in " ".join(out.split())
-    code, out, _ = _run(capsys, "identify", "--model", "ur5e", "--data", tmp_path / "o.npz", "--params",
-                        "joint_offsets,base,tool_frame", "--out", tmp_path / "ro")
+    code, out, _ = _run(
+        capsys,
+        "identify",
+        "--model",
+        "ur5e",
+        "--data",
+        tmp_path / "o.npz",
+        "--params",
+        "joint_offsets,base,tool_frame",
+        "--out",
+        tmp_path / "ro",
+    )
     s = json.loads((tmp_path / "ro" / "result.json").read_text())
     assert code == 0 and s["quantities"] == ["position", "orientation"]
     assert s["noise_sigmas"]["position"] == pytest.approx(5e-5, rel=0.3)  # each quantity its own noise level
@@ -299,12 +517,36 @@ def test_simulate_records_positions_only_unless_asked(tmp_path, capsys):
 def test_error_and_noise_seeds_are_separate_and_truth_files_simulate_again(tmp_path, capsys):
     sim = ["simulate", "--model", MODEL, "--errors", "1,1", "--random", 12, "--noise-mm", 0.05, "--quiet"]
     assert main([str(a) for a in sim + ["--seed", 4, "--out", tmp_path / "a.npz", "--truth", tmp_path / "a.yaml"]]) == 0
-    assert main([str(a) for a in sim + ["--seed", 0, "--error-seed", 4, "--out", tmp_path / "b.npz",
-                                        "--truth", tmp_path / "b.yaml"]]) == 0
-    assert main([str(a) for a in sim + ["--seed", 4, "--noise-seed", 9, "--out", tmp_path / "c.npz",
-                                        "--truth", tmp_path / "c.yaml"]]) == 0
-    assert main([str(a) for a in sim + ["--seed", 4, "--error-seed", 5, "--out", tmp_path / "d.npz",
-                                        "--truth", tmp_path / "d.yaml"]]) == 0
+    assert (
+        main(
+            [
+                str(a)
+                for a in sim
+                + ["--seed", 0, "--error-seed", 4, "--out", tmp_path / "b.npz", "--truth", tmp_path / "b.yaml"]
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                str(a)
+                for a in sim
+                + ["--seed", 4, "--noise-seed", 9, "--out", tmp_path / "c.npz", "--truth", tmp_path / "c.yaml"]
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                str(a)
+                for a in sim
+                + ["--seed", 4, "--error-seed", 5, "--out", tmp_path / "d.npz", "--truth", tmp_path / "d.yaml"]
+            ]
+        )
+        == 0
+    )
     a, b, c = (read_native(tmp_path / f"{k}.npz")[0] for k in "abc")
     text = {k: (tmp_path / f"{k}.yaml").read_text() for k in "abcd"}
     assert text["a"] == text["b"] == text["c"] != text["d"]  # the robot follows --error-seed, whose default is --seed
@@ -313,24 +555,58 @@ def test_error_and_noise_seeds_are_separate_and_truth_files_simulate_again(tmp_p
     assert 1e-5 < np.abs(c.position - a.position).max() < 1e-3  # with other noise only
     assert c.meta["error_seed"] == 4 and c.meta["noise_seed"] == 9
     # a truth file is the simulated robot: simulated again it gives the same measurements
-    assert main(["simulate", "--model", str(tmp_path / "a.yaml"), "--random", "12", "--noise-mm", "0.05", "--seed", "4",
-                 "--out", str(tmp_path / "again.npz"), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                "--model",
+                str(tmp_path / "a.yaml"),
+                "--random",
+                "12",
+                "--noise-mm",
+                "0.05",
+                "--seed",
+                "4",
+                "--out",
+                str(tmp_path / "again.npz"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     again = read_native(tmp_path / "again.npz")[0]
     assert np.abs(again.q - a.q).max() < 1e-9 and np.abs(again.position - a.position).max() < 1e-9
-    code, _, err = _run(capsys, "simulate", "--model", tmp_path / "a.yaml", "--as-built", "--random", 5, "--out", tmp_path / "x.npz")
+    code, _, err = _run(
+        capsys, "simulate", "--model", tmp_path / "a.yaml", "--as-built", "--random", 5, "--out", tmp_path / "x.npz"
+    )
     assert code == 2 and "a --truth file is the simulated robot itself: simulate it with --model FILE" in err
 
 
 def test_models_quiet_and_dropped_rows_on_the_console(tmp_path, capsys):
-    from robotcal.builtin import builtin_models
+    from robotcal.io._builtin import builtin_models
 
     code, out, _ = _run(capsys, "models", "--quiet")
     assert code == 0 and out.split() == list(builtin_models())
     model = load_builtin(MODEL)
-    write_csv(tmp_path / "g.csv", measure(perturbed(model, np.random.default_rng(1)), candidate_poses(model, 30, seed=1)), model)
+    write_csv(
+        tmp_path / "g.csv",
+        measure(perturbed(model, np.random.default_rng(1)), candidate_poses(model, 30, seed=1)),
+        model,
+    )
     lines = (tmp_path / "g.csv").read_text().splitlines()
     lines[5] = lines[5].replace(lines[5].split(",")[8], "oops", 1)
     (tmp_path / "d.csv").write_text("\n".join(lines) + "\n")
-    code, out, _ = _run(capsys, "identify", "--model", MODEL, "--data", tmp_path / "d.csv", "--drop-invalid",
-                        "--params", "joint_offsets,base,tool", "--out", tmp_path / "o")
+    code, out, _ = _run(
+        capsys,
+        "identify",
+        "--model",
+        MODEL,
+        "--data",
+        tmp_path / "d.csv",
+        "--drop-invalid",
+        "--params",
+        "joint_offsets,base,tool",
+        "--out",
+        tmp_path / "o",
+    )
     assert code == 0 and "dropped row 6: column 'y': 'oops' is not a number" in out

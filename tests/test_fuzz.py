@@ -7,16 +7,16 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import yaml
 import pytest
+import yaml
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from robotcal import forward_kinematics, load_builtin, load_model
-from robotcal.builtin import builtin_path
-from robotcal.cli import main
-from robotcal.datafiles import read_csv
-from robotcal.errors import DataError, RobotcalError
+from robotcal.apps.cli import main
+from robotcal.core._errors import DataError, RobotcalError
+from robotcal.io._builtin import builtin_path
+from robotcal.io._datafiles import read_csv
 
 MODEL = load_builtin("kuka-iiwa14")
 HEADER = list(MODEL.joint_names) + ["x", "y", "z"]
@@ -36,7 +36,12 @@ def _csv(prefix: str, header: list[str], body: list[list[str]]) -> str:
 
 
 @settings(max_examples=300, deadline=None)
-@given(prefix=prefixes, body=rows, drop=st.booleans(), header=st.sampled_from([HEADER, HEADER[:-1], ["a", "b"], HEADER + ["t"]]))
+@given(
+    prefix=prefixes,
+    body=rows,
+    drop=st.booleans(),
+    header=st.sampled_from([HEADER, HEADER[:-1], ["a", "b"], HEADER + ["t"]]),
+)
 def test_csv_reader_never_raises_anything_but_a_robotcal_error(prefix, body, drop, header):
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "f.csv"
@@ -64,18 +69,42 @@ def test_csv_reader_survives_arbitrary_text(text):
 
 DOC = yaml.safe_load(builtin_path("paper-arm").read_text())
 values = st.recursive(
-    st.one_of(st.none(), st.booleans(), st.integers(-10, 10), st.floats(allow_nan=True, allow_infinity=True),
-              st.text(max_size=5)),
+    st.one_of(
+        st.none(),
+        st.booleans(),
+        st.integers(-10, 10),
+        st.floats(allow_nan=True, allow_infinity=True),
+        st.text(max_size=5),
+    ),
     lambda inner: st.one_of(st.lists(inner, max_size=4), st.dictionaries(st.text(max_size=5), inner, max_size=3)),
     max_leaves=6,
 )
 
 
 @settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(joint=st.integers(0, 6), key=st.sampled_from(["theta", "d", "a", "alpha", "limits", "inertial", "type",
-                                                      "convention", "name", "beta", "hayati", "origin", "axis"]),
-       value=values, top=st.sampled_from([None, "units", "base", "tool", "joints", "name", "as_built", "convention"]),
-       top_value=values)
+@given(
+    joint=st.integers(0, 6),
+    key=st.sampled_from(
+        [
+            "theta",
+            "d",
+            "a",
+            "alpha",
+            "limits",
+            "inertial",
+            "type",
+            "convention",
+            "name",
+            "beta",
+            "hayati",
+            "origin",
+            "axis",
+        ]
+    ),
+    value=values,
+    top=st.sampled_from([None, "units", "base", "tool", "joints", "name", "as_built", "convention"]),
+    top_value=values,
+)
 def test_yaml_loader_never_raises_anything_but_a_robotcal_error(joint, key, value, top, top_value):
     import copy
 
@@ -119,8 +148,22 @@ def test_identify_never_leaves_a_partial_result(bad):
     with tempfile.TemporaryDirectory() as d:
         p, out = Path(d) / "f.csv", Path(d) / "out"
         p.write_text(_csv("", HEADER, body))
-        code = main(["identify", "--model", "kuka-iiwa14", "--data", str(p), "--params", "joint_offsets",
-                     "--holdout", "0", "--out", str(out), "--quiet"])
+        code = main(
+            [
+                "identify",
+                "--model",
+                "kuka-iiwa14",
+                "--data",
+                str(p),
+                "--params",
+                "joint_offsets",
+                "--holdout",
+                "0",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
         assert code in (0, 1, 2)
         files = sorted(f.name for f in out.iterdir()) if out.exists() else []
         assert not [f for f in files if f.startswith(".")], files  # no temporary leftovers
@@ -155,7 +198,9 @@ def disguised_numbers(draw):
         s = draw(st.sampled_from(_SPACES))
         text = draw(st.sampled_from([s + text, text + s, s + text + s]))
     else:
-        text = draw(st.sampled_from(["", "+", "-"])) + draw(st.sampled_from(["nan", "NaN", "inf", "Inf", "INFINITY", "infinity"]))
+        text = draw(st.sampled_from(["", "+", "-"])) + draw(
+            st.sampled_from(["nan", "NaN", "inf", "Inf", "INFINITY", "infinity"])
+        )
     float(text)  # the premise: Python would read it
     assume(not _GRAMMAR.fullmatch(text))
     return text

@@ -7,11 +7,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from robotcal import forward_kinematics, identify, load_builtin
-from robotcal.design import candidate_poses, design_poses
-from robotcal.robot import RobotModel
-
 from conftest import measure, perturbed
+from robotcal import forward_kinematics, identify, load_builtin
+from robotcal.design._poses import candidate_poses, design_poses
+from robotcal.model._robot import RobotModel
 
 SIGMA = 5e-5
 
@@ -50,6 +49,8 @@ def test_ur5e_calibration_gives_small_lengths_and_reaches_the_noise_floor(ur5e):
 def test_plain_dh_cannot_represent_the_tilt(ur5e):
     """Without beta, the as-built tilt between parallel axes has no small DH equivalent."""
     model, truth, data, held = ur5e
-    plain = RobotModel(model.name, tuple(replace(j, beta=None, hayati=False) for j in model.joints), model.base, model.tool)
+    plain = RobotModel(
+        model.name, tuple(replace(j, beta=None, hayati=False) for j in model.joints), model.base, model.tool
+    )
     res = identify(plain, data, "all", method="levenberg-marquardt", max_iterations=200)
     assert _heldout_rms(plain, res.parameters, held) > 2 * np.sqrt(3) * SIGMA

@@ -14,10 +14,11 @@ import pytest
 
 import robotcal
 from robotcal import forward_kinematics
-from robotcal.cli import main
-from robotcal.design import candidate_poses, design_poses
-from robotcal.loading import load_robot
-from robotcal.simulation import ServoSettings, SettleError, Simulator
+from robotcal.apps.cli import main
+from robotcal.design._poses import candidate_poses, design_poses
+from robotcal.io._loading import load_robot
+from robotcal.io._mjcf_writer import ServoSettings
+from robotcal.simulation._mujoco import SettleError, Simulator
 
 HEAVY = Path(__file__).parent / "models" / "kr210-like.yaml"
 # what the test perturbs and identifies: every one is identifiable from tool positions with the
@@ -91,8 +92,21 @@ def test_heavy_arm_calibrates_from_designed_poses(heavy):
 
 
 def test_cli_settle_failure_names_pose_joint_and_options(tmp_path, capsys):
-    code = main(["simulate", "--model", str(HEAVY), "--random", "2", "--servo-bandwidth", "0", "--settle-time", "1",
-                 "--out", str(tmp_path / "m.npz")])
+    code = main(
+        [
+            "simulate",
+            "--model",
+            str(HEAVY),
+            "--random",
+            "2",
+            "--servo-bandwidth",
+            "0",
+            "--settle-time",
+            "1",
+            "--out",
+            str(tmp_path / "m.npz"),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and "Traceback" not in err
     line = [ln for ln in err.splitlines() if ln.strip()]

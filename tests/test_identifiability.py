@@ -5,12 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robotcal import forward_kinematics, identify, load_builtin
-from robotcal.design import candidate_poses
-from robotcal.errors import IdentifiabilityError
-from robotcal.identifiability import analyze_jacobian, observability_indices
-
 from conftest import measure, perturbed
+from robotcal import forward_kinematics, identify, load_builtin
+from robotcal.core._errors import IdentifiabilityError
+from robotcal.design._poses import candidate_poses
+from robotcal.identification._identifiability import analyze_jacobian, observability_indices
 
 
 def test_observability_indices_match_hand_computed_values():

@@ -5,12 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robotcal import Measurements, forward_kinematics, identify, load_builtin, load_builtin_as_built
-from robotcal.errors import DataError, IdentifiabilityError, ParameterError
-from robotcal.identifiability import analyze_jacobian
-from robotcal.parameters import select_parameters
-
 from conftest import random_model
+from robotcal import Measurements, forward_kinematics, identify, load_builtin, load_builtin_as_built
+from robotcal.core._errors import DataError, IdentifiabilityError, ParameterError
+from robotcal.identification._identifiability import analyze_jacobian
+from robotcal.params._groups import select_parameters
 
 
 def _measure(truth, q):

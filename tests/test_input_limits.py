@@ -18,12 +18,19 @@ import numpy as np
 import pytest
 
 from robotcal import forward_kinematics, load_builtin, load_model
-from robotcal.cli import main
-from robotcal.datafiles import read_csv, read_measurements, read_native, read_poses, write_native, write_poses
-from robotcal.errors import DataError, ModelError, RobotcalError
-from robotcal.loading import load_robot
-from robotcal.measurements import Measurements
-from robotcal.safe_io import MAX_COLUMNS, MAX_DEPTH, MAX_LINE_BYTES, Limits, raised_limits
+from robotcal.apps.cli import main
+from robotcal.core._errors import DataError, ModelError, RobotcalError
+from robotcal.core._safe_io import MAX_COLUMNS, MAX_DEPTH, MAX_LINE_BYTES, Limits, raised_limits
+from robotcal.io._datafiles import (
+    read_csv,
+    read_measurements,
+    read_native,
+    read_poses,
+    write_native,
+    write_poses,
+)
+from robotcal.io._loading import load_robot
+from robotcal.measure._measurements import Measurements
 
 MODEL = load_builtin("kuka-iiwa14")
 JOINTS = list(MODEL.joint_names)
@@ -82,17 +89,20 @@ def _one_line(capsys, argv, pattern):
 # ----------------------------------------------------------------------------- strict numbers
 
 
-@pytest.mark.parametrize("cell,reason", [
-    ("1_0", "is not a number"),                       # Python's digit separator: float() reads 10
-    ("\u0661\u0660", "is not a number"),              # Arabic-Indic digits: float() reads 10
-    ("\uff11.5", "is not a number"),                  # a fullwidth digit
-    ("\u00a01.5", "is not a number"),                 # a no-break space around it
-    ("0x1", "is not a number"),
-    ("1.5f", "is not a number"),
-    ("nan", "is not finite"),
-    ("-Infinity", "is not finite"),
-    ("1e400", "is not finite"),
-])
+@pytest.mark.parametrize(
+    "cell,reason",
+    [
+        ("1_0", "is not a number"),  # Python's digit separator: float() reads 10
+        ("\u0661\u0660", "is not a number"),  # Arabic-Indic digits: float() reads 10
+        ("\uff11.5", "is not a number"),  # a fullwidth digit
+        ("\u00a01.5", "is not a number"),  # a no-break space around it
+        ("0x1", "is not a number"),
+        ("1.5f", "is not a number"),
+        ("nan", "is not finite"),
+        ("-Infinity", "is not finite"),
+        ("1e400", "is not finite"),
+    ],
+)
 def test_a_cell_must_be_a_plain_ascii_decimal(tmp_path, cell, reason):
     cells = BODY[3].split(",")
     cells[8] = cell  # column 'y' of the 4th data row, line 5
@@ -118,13 +128,19 @@ def test_plain_forms_are_read_exactly(tmp_path):
 # ----------------------------------------------------------------------------- columns and units
 
 
-@pytest.mark.parametrize("opts,pattern", [
-    ({"position": ["x", "x", "z"]}, r"column 'x' is used twice in the position"),
-    ({"joints": JOINTS[:6] + [JOINTS[0]]}, r"column 'iiwa_joint_1' is used twice in the joints"),
-    ({"joints": JOINTS[:6] + ["x"]}, r"column 'x' is used for both the joints and the position"),
-    ({"position": ["x", "y", "iiwa_joint_7"]}, r"column 'iiwa_joint_7' is used for both the joints and the position"),
-    ({"orientation": ["y", "x", "z"]}, r"column 'y' is used for both the position and the orientation"),
-])
+@pytest.mark.parametrize(
+    "opts,pattern",
+    [
+        ({"position": ["x", "x", "z"]}, r"column 'x' is used twice in the position"),
+        ({"joints": JOINTS[:6] + [JOINTS[0]]}, r"column 'iiwa_joint_1' is used twice in the joints"),
+        ({"joints": JOINTS[:6] + ["x"]}, r"column 'x' is used for both the joints and the position"),
+        (
+            {"position": ["x", "y", "iiwa_joint_7"]},
+            r"column 'iiwa_joint_7' is used for both the joints and the position",
+        ),
+        ({"orientation": ["y", "x", "z"]}, r"column 'y' is used for both the position and the orientation"),
+    ],
+)
 def test_a_column_serves_once(tmp_path, opts, pattern):
     p = _csv(tmp_path, [HEADER] + BODY)
     with pytest.raises(DataError, match=pattern) as e:
@@ -144,13 +160,18 @@ def test_columns_found_by_default_names_are_not_taken_twice(tmp_path):
 
 def test_cli_position_x_x_z_exits_2(tmp_path, capsys):
     p = _csv(tmp_path, [HEADER] + BODY)
-    _one_line(capsys, ["identify", "--model", "kuka-iiwa14", "--data", p, "--position", "x,x,z", "--out", tmp_path / "o"],
-              r"m\.csv: column 'x' is used twice in the position")
+    _one_line(
+        capsys,
+        ["identify", "--model", "kuka-iiwa14", "--data", p, "--position", "x,x,z", "--out", tmp_path / "o"],
+        r"m\.csv: column 'x' is used twice in the position",
+    )
     assert not (tmp_path / "o" / "result.json").exists()
 
 
 def test_contradictory_units_lines_name_both(tmp_path):
-    mm = [HEADER] + [",".join(c if k < 7 else f"{float(c) * 1e3:.17g}" for k, c in enumerate(b.split(","))) for b in BODY]
+    mm = [HEADER] + [
+        ",".join(c if k < 7 else f"{float(c) * 1e3:.17g}" for k, c in enumerate(b.split(","))) for b in BODY
+    ]
     p = _csv(tmp_path, ["# units: length=mm", "# device: tracker", "# units: length=m angle=rad"] + mm)
     with pytest.raises(DataError, match=r"c\.csv: line 3: length unit 'm' contradicts line 1, which declares 'mm'"):
         read_csv(p.rename(tmp_path / "c.csv"), MODEL)
@@ -207,12 +228,21 @@ def test_devices_and_directories_are_refused(tmp_path, kind, device):
 def test_cli_refuses_dev_zero_and_a_fifo(tmp_path, capsys):
     os.mkfifo(tmp_path / "arm.yaml")
     with _bounded():
-        _one_line(capsys, ["identify", "--model", "kuka-iiwa14", "--data", "/dev/zero", "--out", tmp_path / "o"],
-                  r"/dev/zero: a character device, not a regular file")
-        _one_line(capsys, ["identify", "--model", tmp_path / "arm.yaml", "--data", "/dev/zero", "--out", tmp_path / "o"],
-                  r"arm\.yaml: a FIFO")
-        _one_line(capsys, ["simulate", "--model", "ur5e", "--poses", "/dev/urandom", "--out", tmp_path / "x.npz"],
-                  r"/dev/urandom: a character device")
+        _one_line(
+            capsys,
+            ["identify", "--model", "kuka-iiwa14", "--data", "/dev/zero", "--out", tmp_path / "o"],
+            r"/dev/zero: a character device, not a regular file",
+        )
+        _one_line(
+            capsys,
+            ["identify", "--model", tmp_path / "arm.yaml", "--data", "/dev/zero", "--out", tmp_path / "o"],
+            r"arm\.yaml: a FIFO",
+        )
+        _one_line(
+            capsys,
+            ["simulate", "--model", "ur5e", "--poses", "/dev/urandom", "--out", tmp_path / "x.npz"],
+            r"/dev/urandom: a character device",
+        )
 
 
 # ----------------------------------------------------------------------------- permission denied
@@ -220,10 +250,15 @@ def test_cli_refuses_dev_zero_and_a_fifo(tmp_path, capsys):
 
 def _files(tmp_path: Path) -> dict[str, Path]:
     data = Measurements(Q, P)
-    files = {"csv": _csv(tmp_path, [HEADER] + BODY, "m.csv"), "npz": write_native(tmp_path / "m.npz", data, MODEL),
-             "poses": write_poses(tmp_path / "p.csv", Q, MODEL), "yaml": tmp_path / "arm.yaml",
-             "urdf": tmp_path / "arm.urdf", "mjcf": tmp_path / "arm.xml"}
-    from robotcal.builtin import builtin_path
+    files = {
+        "csv": _csv(tmp_path, [HEADER] + BODY, "m.csv"),
+        "npz": write_native(tmp_path / "m.npz", data, MODEL),
+        "poses": write_poses(tmp_path / "p.csv", Q, MODEL),
+        "yaml": tmp_path / "arm.yaml",
+        "urdf": tmp_path / "arm.urdf",
+        "mjcf": tmp_path / "arm.xml",
+    }
+    from robotcal.io._builtin import builtin_path
 
     files["yaml"].write_text(builtin_path("paper-arm").read_text())
     files["urdf"].write_text(URDF)
@@ -250,8 +285,14 @@ def test_permission_denied_is_one_line(tmp_path, monkeypatch, kind):
 
 
 def _what(kind: str) -> str:
-    return {"csv": "measurement file", "npz": "measurement file", "poses": "poses file", "yaml": "model file",
-            "urdf": "URDF file", "mjcf": "MJCF file"}[kind]
+    return {
+        "csv": "measurement file",
+        "npz": "measurement file",
+        "poses": "poses file",
+        "yaml": "model file",
+        "urdf": "URDF file",
+        "mjcf": "MJCF file",
+    }[kind]
 
 
 @pytest.mark.skipif(os.geteuid() == 0, reason="root reads a chmod 000 file; the monkeypatched variant covers it")
@@ -259,22 +300,41 @@ def test_chmod_000_is_one_line(tmp_path, capsys):
     files = _files(tmp_path)
     for p in files.values():
         p.chmod(0)
-    _one_line(capsys, ["identify", "--model", files["urdf"], "--data", files["npz"], "--out", tmp_path / "o"],
-              "arm.urdf: cannot read the URDF file: permission denied")
-    _one_line(capsys, ["identify", "--model", "kuka-iiwa14", "--data", files["csv"], "--out", tmp_path / "o"],
-              "m.csv: cannot read the measurement file: permission denied")
+    _one_line(
+        capsys,
+        ["identify", "--model", files["urdf"], "--data", files["npz"], "--out", tmp_path / "o"],
+        "arm.urdf: cannot read the URDF file: permission denied",
+    )
+    _one_line(
+        capsys,
+        ["identify", "--model", "kuka-iiwa14", "--data", files["csv"], "--out", tmp_path / "o"],
+        "m.csv: cannot read the measurement file: permission denied",
+    )
 
 
 def test_cli_permission_denied_exits_2(tmp_path, capsys, monkeypatch):
     files = _files(tmp_path)
     real_open = os.open
     denied = {str(files["mjcf"]), str(files["poses"])}
-    monkeypatch.setattr(os, "open", lambda p, *a, **k: (_ for _ in ()).throw(PermissionError(13, "Permission denied"))
-                        if os.fspath(p) in denied else real_open(p, *a, **k))
-    _one_line(capsys, ["identify", "--model", files["mjcf"], "--data", files["npz"], "--out", tmp_path / "o"],
-              r"arm\.xml: cannot read the MJCF file: permission denied")
-    _one_line(capsys, ["simulate", "--model", "kuka-iiwa14", "--poses", files["poses"], "--out", tmp_path / "x.npz"],
-              r"p\.csv: cannot read the poses file: permission denied")
+    monkeypatch.setattr(
+        os,
+        "open",
+        lambda p, *a, **k: (
+            (_ for _ in ()).throw(PermissionError(13, "Permission denied"))
+            if os.fspath(p) in denied
+            else real_open(p, *a, **k)
+        ),
+    )
+    _one_line(
+        capsys,
+        ["identify", "--model", files["mjcf"], "--data", files["npz"], "--out", tmp_path / "o"],
+        r"arm\.xml: cannot read the MJCF file: permission denied",
+    )
+    _one_line(
+        capsys,
+        ["simulate", "--model", "kuka-iiwa14", "--poses", files["poses"], "--out", tmp_path / "x.npz"],
+        r"p\.csv: cannot read the poses file: permission denied",
+    )
 
 
 # ----------------------------------------------------------------------------- sizes, lines, columns
@@ -286,7 +346,10 @@ def test_a_50_mb_line_is_refused_fast(tmp_path):
         f.write((HEADER + "\n" + BODY[0] + "\n").encode())
         f.write(b"1," * (25 * 2**20))
     t0 = time.perf_counter()
-    with _bounded(), pytest.raises(DataError, match=rf"long\.csv: line 3: longer than the limit of {MAX_LINE_BYTES} bytes"):
+    with (
+        _bounded(),
+        pytest.raises(DataError, match=rf"long\.csv: line 3: longer than the limit of {MAX_LINE_BYTES} bytes"),
+    ):
         read_csv(p, MODEL)
     assert time.perf_counter() - t0 < 3.0
 
@@ -294,7 +357,9 @@ def test_a_50_mb_line_is_refused_fast(tmp_path):
 def test_file_size_limit_and_how_to_raise_it(tmp_path, monkeypatch):
     p = _csv(tmp_path, [HEADER] + BODY)
     size = p.stat().st_size
-    with pytest.raises(DataError, match=rf"m\.csv: {size} bytes, more than the limit of 1000 bytes .*ROBOTCAL_MAX_DATA_BYTES"):
+    with pytest.raises(
+        DataError, match=rf"m\.csv: {size} bytes, more than the limit of 1000 bytes .*ROBOTCAL_MAX_DATA_BYTES"
+    ):
         read_csv(p, MODEL, limits=Limits(max_data_bytes=1000))
     monkeypatch.setenv("ROBOTCAL_MAX_DATA_BYTES", "1000")
     with pytest.raises(DataError, match="more than the limit of 1000 bytes"):
@@ -361,7 +426,10 @@ def test_a_2_kb_anchor_bomb_is_refused_fast(tmp_path):
     assert len(text) < 2048
     p = _yaml(tmp_path, text)
     t0 = time.perf_counter()
-    with _bounded(), pytest.raises(ModelError, match=r"arm\.yaml: line \d+: more than 100000 YAML nodes once aliases are expanded"):
+    with (
+        _bounded(),
+        pytest.raises(ModelError, match=r"arm\.yaml: line \d+: more than 100000 YAML nodes once aliases are expanded"),
+    ):
         load_model(p)
     assert time.perf_counter() - t0 < 1.0
     with pytest.raises(ModelError, match="recursive alias"):
@@ -371,33 +439,44 @@ def test_a_2_kb_anchor_bomb_is_refused_fast(tmp_path):
 def test_deep_yaml_and_a_5001_digit_integer_are_one_line_errors(tmp_path, capsys):
     deep = _yaml(tmp_path, "[" * 100_000 + "]" * 100_000, "deep.yaml")
     with _bounded():
-        _one_line(capsys, ["identify", "--model", deep, "--data", "x.csv", "--out", tmp_path / "o"],
-                  rf"deep\.yaml: (line 1: YAML nesting deeper than the limit of {MAX_DEPTH}"
-                  r"|not valid YAML \(.*exceeded maximum nesting depth)")  # libyaml stops at 1000 by itself
-    from robotcal.builtin import builtin_path
+        _one_line(
+            capsys,
+            ["identify", "--model", deep, "--data", "x.csv", "--out", tmp_path / "o"],
+            rf"deep\.yaml: (line 1: YAML nesting deeper than the limit of {MAX_DEPTH}"
+            r"|not valid YAML \(.*exceeded maximum nesting depth)",
+        )  # libyaml stops at 1000 by itself
+    from robotcal.io._builtin import builtin_path
 
     doc = builtin_path("paper-arm").read_text()
     digits = "9" * 5001
     big = _yaml(tmp_path, re.sub(r"(?m)^(\s*d: )\S+", lambda m: m.group(1) + digits, doc, count=1), "big.yaml")
-    line = _one_line(capsys, ["identify", "--model", big, "--data", "x.csv", "--out", tmp_path / "o"],
-                     r"big\.yaml: joints\[1\]\.d: value is not finite \('9999.*\(5001 characters\) is beyond the float range\)")
+    line = _one_line(
+        capsys,
+        ["identify", "--model", big, "--data", "x.csv", "--out", tmp_path / "o"],
+        r"big\.yaml: joints\[1\]\.d: value is not finite \('9999.*\(5001 characters\) is beyond the float range\)",
+    )
     assert len(line) < 300
     with raised_limits(max_depth=200_001):  # raised: the parser's own bound then stops it, still one line
-        with pytest.raises(ModelError, match=r"deep\.yaml: not (a valid description \(RecursionError|valid YAML \(.*nesting)"):
+        with pytest.raises(
+            ModelError, match=r"deep\.yaml: not (a valid description \(RecursionError|valid YAML \(.*nesting)"
+        ):
             load_model(deep)
 
 
-@pytest.mark.parametrize("text,value", [("d: 1_0", "'1_0'"), ("d: 1:30", "'1:30'"), ("d: 0x1F", "'0x1F'"),
-                                        ("d: '\u0661'", "'\u0661'")])
+@pytest.mark.parametrize(
+    "text,value", [("d: 1_0", "'1_0'"), ("d: 1:30", "'1:30'"), ("d: 0x1F", "'0x1F'"), ("d: '\u0661'", "'\u0661'")]
+)
 def test_yaml_numbers_are_plain_decimals(tmp_path, text, value):
-    from robotcal.builtin import builtin_path
+    from robotcal.io._builtin import builtin_path
 
     doc = builtin_path("paper-arm").read_text()
     p = _yaml(tmp_path, re.sub(r"(?m)^(\s*)d: \S+", lambda m: m.group(1) + text, doc, count=1))
     with pytest.raises(ModelError, match=rf"joints\[1\]\.d: expected a number, got {re.escape(value)}"):
         load_model(p)
     # YAML 1.1 would read 010 as octal 8; it is the decimal 10 here, as anyone reading the file means
-    m = load_model(_yaml(tmp_path, re.sub(r"(?m)^(\s*)d: \S+", lambda m: m.group(1) + "d: 010", doc, count=1), "o.yaml"))
+    m = load_model(
+        _yaml(tmp_path, re.sub(r"(?m)^(\s*)d: \S+", lambda m: m.group(1) + "d: 010", doc, count=1), "o.yaml")
+    )
     assert m.joints[0].d == pytest.approx(10.0 * (1e-3 if "length: mm" in doc else 1.0))
 
 
@@ -405,7 +484,10 @@ def test_deep_and_large_xml_is_refused(tmp_path):
     n = 100_000
     deep = tmp_path / "deep.urdf"
     deep.write_text("<robot name='r'>" + "<a>" * n + "</a>" * n + "</robot>")
-    with _bounded(), pytest.raises(ModelError, match=rf"deep\.urdf: <a> is nested {MAX_DEPTH + 1} elements deep, beyond the limit"):
+    with (
+        _bounded(),
+        pytest.raises(ModelError, match=rf"deep\.urdf: <a> is nested {MAX_DEPTH + 1} elements deep, beyond the limit"),
+    ):
         load_robot(deep)
     mj = tmp_path / "deep.xml"
     mj.write_text("<mujoco><worldbody>" + "<body>" * 200 + "</body>" * 200 + "</worldbody></mujoco>")
@@ -427,7 +509,9 @@ def test_vectorised_and_line_by_line_paths_agree(tmp_path):
     fast = _csv(tmp_path, ["# units: length=m", HEADER] + rows, "fast.csv")
     # A quoted cell in the last row sends its block through the exact, line-by-line path.
     cells = rows[-1].split(",")
-    slow = _csv(tmp_path, ["# units: length=m", HEADER] + rows[:-1] + [",".join(cells[:-1] + [f'"{cells[-1]}"'])], "slow.csv")
+    slow = _csv(
+        tmp_path, ["# units: length=m", HEADER] + rows[:-1] + [",".join(cells[:-1] + [f'"{cells[-1]}"'])], "slow.csv"
+    )
     a, ra = read_csv(fast, MODEL)
     b, rb = read_csv(slow, MODEL)
     np.testing.assert_array_equal(a.q, q)
@@ -452,8 +536,10 @@ def test_errors_of_the_fast_path_name_row_and_column(tmp_path):
     rows[9] = ",".join(rows[9].split(",")[:7] + ["", "", ""])
     rows[10] = ",".join(rows[10].split(",")[:7] + ["1", "", "2"])
     data, report = read_csv(_csv(tmp_path, [HEADER] + rows, "e.csv"), MODEL, drop_invalid=True)
-    assert report.dropped == [{"row": 11, "reason": "no marker position in this row"},
-                              {"row": 12, "reason": "column 'y' is empty but the marker's other coordinates are not"}]
+    assert report.dropped == [
+        {"row": 11, "reason": "no marker position in this row"},
+        {"row": 12, "reason": "column 'y' is empty but the marker's other coordinates are not"},
+    ]
     assert len(data) == 10
     rows = list(BODY)
     rows[4] = ",".join(rows[4].split(",")[:1] + [""] + rows[4].split(",")[2:])
@@ -465,12 +551,19 @@ def test_files_an_mjcf_names_are_checked_before_mujoco_opens_them(tmp_path):
     body = MJCF.split("<worldbody>")[1]
     os.mkfifo(tmp_path / "inc.xml")
     (tmp_path / "a.xml").write_text('<mujoco model="a"><include file="inc.xml"/><worldbody>' + body)
-    with _bounded(), pytest.raises(ModelError, match=r"a\.xml: <include file='inc\.xml'>: .*inc\.xml is not a regular file"):
+    with (
+        _bounded(),
+        pytest.raises(ModelError, match=r"a\.xml: <include file='inc\.xml'>: .*inc\.xml is not a regular file"),
+    ):
         load_robot(tmp_path / "a.xml")
     os.mkfifo(tmp_path / "tex.png")
-    (tmp_path / "b.xml").write_text('<mujoco model="b"><asset><texture name="t" type="2d" file="tex.png"/></asset>'
-                                    "<worldbody>" + body)
-    with _bounded(), pytest.raises(ModelError, match=r"b\.xml: <texture file='tex\.png'>: .*tex\.png is not a regular file"):
+    (tmp_path / "b.xml").write_text(
+        '<mujoco model="b"><asset><texture name="t" type="2d" file="tex.png"/></asset><worldbody>' + body
+    )
+    with (
+        _bounded(),
+        pytest.raises(ModelError, match=r"b\.xml: <texture file='tex\.png'>: .*tex\.png is not a regular file"),
+    ):
         load_robot(tmp_path / "b.xml")
     (tmp_path / "c.xml").write_text('<mujoco model="c"><include file="d.xml"/><worldbody>' + body)
     (tmp_path / "d.xml").write_text('<mujoco><include file="c.xml"/></mujoco>')
@@ -497,20 +590,23 @@ def test_a_block_with_comments_quotes_and_bad_rows_keeps_its_order(tmp_path):
     np.testing.assert_array_equal(data.position, P[want])
 
 
-@pytest.mark.parametrize("loader", range(len(__import__("robotcal.safe_io").safe_io._LOADERS)))
+@pytest.mark.parametrize("loader", range(len(__import__("robotcal.core._safe_io", fromlist=["_LOADERS"])._LOADERS)))
 def test_both_yaml_parsers_bound_and_read_alike(tmp_path, monkeypatch, loader):
-    from robotcal import safe_io
-    from robotcal.builtin import builtin_path
+    from robotcal.core import _safe_io as safe_io
+    from robotcal.io._builtin import builtin_path
 
     monkeypatch.setattr(safe_io, "_LOADERS", [safe_io._LOADERS[loader]])
     bomb = "a: &a [x, x, x, x, x, x, x, x, x, x]\n" + "".join(
-        f"{chr(98 + k)}: &{chr(98 + k)} [{', '.join([f'*{chr(97 + k)}'] * 10)}]\n" for k in range(6))
+        f"{chr(98 + k)}: &{chr(98 + k)} [{', '.join([f'*{chr(97 + k)}'] * 10)}]\n" for k in range(6)
+    )
     with _bounded(), pytest.raises(ModelError, match=r"more than 100000 YAML nodes"):
         load_model(_yaml(tmp_path, bomb, "bomb.yaml"))
     with _bounded(), pytest.raises(ModelError, match=r"nesting deeper than the limit"):
         load_model(_yaml(tmp_path, "a:\n" + "".join(" " * (k + 1) + "- \n" for k in range(150)), "deep.yaml"))
     with pytest.raises(ModelError, match=r"joints\[1\]\.d: expected a number, got '1_0'"):
-        load_model(_yaml(tmp_path, re.sub(r"(?m)^(\s*)d: \S+", r"\1d: 1_0", builtin_path("paper-arm").read_text(), count=1)))
+        load_model(
+            _yaml(tmp_path, re.sub(r"(?m)^(\s*)d: \S+", r"\1d: 1_0", builtin_path("paper-arm").read_text(), count=1))
+        )
     dup = "name: r\njoints:\n  - {theta: 0, d: 0.1, a: 0, alpha: 0, limits: [-1, 1], d: 0.2}\n"
     with pytest.raises(ModelError, match=r"dup\.yaml: line 3: key 'd' appears twice in a mapping \(first on line 3\)"):
         load_model(_yaml(tmp_path, dup, "dup.yaml"))
@@ -522,14 +618,21 @@ def test_both_yaml_parsers_bound_and_read_alike(tmp_path, monkeypatch, loader):
 _META = '{"format": "robotcal-measurements", "version": 1}'
 
 
-@pytest.mark.parametrize("case,arrays,pattern", [
-    ("deep-meta", {"meta": "[" * 100_000 + "]" * 100_000}, r"no valid 'meta' entry"),
-    ("list-meta", {"meta": "[1]"}, r"no valid 'meta' entry"),
-    ("text-q", {"q": np.array([["a"] * 7] * 3)}, r"the array 'q' holds <U1 values, not real numbers"),
-    ("complex-q", {"q": np.zeros((3, 7), complex)}, r"the array 'q' holds complex128 values"),
-    ("text-time", {"time": np.array(["x"] * 3)}, r"the array 'time' holds <U1 values"),
-    ("names", {"meta": '{"format": "robotcal-measurements", "joint_names": 5}'}, r"'joint_names' is not a list of names"),
-])
+@pytest.mark.parametrize(
+    "case,arrays,pattern",
+    [
+        ("deep-meta", {"meta": "[" * 100_000 + "]" * 100_000}, r"no valid 'meta' entry"),
+        ("list-meta", {"meta": "[1]"}, r"no valid 'meta' entry"),
+        ("text-q", {"q": np.array([["a"] * 7] * 3)}, r"the array 'q' holds <U1 values, not real numbers"),
+        ("complex-q", {"q": np.zeros((3, 7), complex)}, r"the array 'q' holds complex128 values"),
+        ("text-time", {"time": np.array(["x"] * 3)}, r"the array 'time' holds <U1 values"),
+        (
+            "names",
+            {"meta": '{"format": "robotcal-measurements", "joint_names": 5}'},
+            r"'joint_names' is not a list of names",
+        ),
+    ],
+)
 def test_malformed_npz_is_one_line(tmp_path, case, arrays, pattern):
     base = {"q": Q[:3], "position": P[:3], "meta": _META}
     base.update(arrays)
@@ -547,13 +650,15 @@ def test_mjcf_includes_are_checked_with_the_asset_folders_of_the_including_file(
     """An included file's mesh is looked up under the main file's meshdir, where a FIFO waits."""
     import os
 
-    from robotcal.mjcf import read_mjcf
+    from robotcal.io._mjcf import read_mjcf
 
     (tmp_path / "assets").mkdir()
     os.mkfifo(tmp_path / "assets" / "m.stl")
     (tmp_path / "a.xml").write_text('<mujoco><asset><mesh name="m" file="m.stl"/></asset></mujoco>')
-    (tmp_path / "main.xml").write_text('<mujoco><compiler meshdir="assets"/><include file="a.xml"/>'
-                                       '<worldbody><body><joint/><geom size="0.1"/></body></worldbody></mujoco>')
+    (tmp_path / "main.xml").write_text(
+        '<mujoco><compiler meshdir="assets"/><include file="a.xml"/>'
+        '<worldbody><body><joint/><geom size="0.1"/></body></worldbody></mujoco>'
+    )
     with pytest.raises(ModelError, match="not a regular file"):
         read_mjcf(tmp_path / "main.xml")
 
@@ -562,7 +667,7 @@ def test_an_mjcf_included_many_times_is_read_once(tmp_path):
     """Fourteen levels, each including the next twice: checked in well under a second, not 2^14 reads."""
     import time
 
-    from robotcal._formats import parse_xml
+    from robotcal.io._xml import parse_xml
 
     for k in range(14):
         inner = f'<include file="l{k + 1}.xml"/><include file="l{k + 1}.xml"/>' if k < 13 else ""

@@ -11,11 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from robotcal import load_builtin
-from robotcal.datafiles import write_native
-from robotcal.design import candidate_poses
-
 from conftest import measure, perturbed
+from robotcal import load_builtin
+from robotcal.design._poses import candidate_poses
+from robotcal.io._datafiles import write_native
 
 TRIALS = 50
 
@@ -27,9 +26,21 @@ def test_identify_killed_while_writing_leaves_old_or_new_result(tmp_path):
     write_native(tmp_path / "m.npz", data, model)
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     env["PYTHONPATH"] = os.pathsep.join([str(Path(__file__).parent), env.get("PYTHONPATH", "")])
-    run = subprocess.run([sys.executable, str(Path(__file__).parent / "kill_harness.py"), str(tmp_path / "res"),
-                          str(tmp_path / "m.npz"), "ur5e", str(TRIALS), "7"],
-                         capture_output=True, text=True, timeout=300, env=env)
+    run = subprocess.run(
+        [
+            sys.executable,
+            str(Path(__file__).parent / "kill_harness.py"),
+            str(tmp_path / "res"),
+            str(tmp_path / "m.npz"),
+            "ur5e",
+            str(TRIALS),
+            "7",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+    )
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-3000:]
     lines = [json.loads(l) for l in run.stdout.splitlines()]
     trials, final = lines[:-1], lines[-1]

@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robotcal import forward_kinematics, joint_jacobian, link_frames, load_builtin, parameter_jacobian
-from robotcal.errors import DataError, ParameterError
-
 from conftest import random_model
+from robotcal import forward_kinematics, joint_jacobian, link_frames, load_builtin, parameter_jacobian
+from robotcal.core._errors import DataError, ParameterError
 
 
 def eq4(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
@@ -106,7 +105,9 @@ def test_link_frames_end_with_tool(chain):
 def _vee_log_small(Rp, Rm):
     """Angular increment between two nearby rotations, world frame: vee(Rp Rm^T)."""
     D = Rp @ np.swapaxes(Rm, -1, -2)
-    return 0.5 * np.stack([D[..., 2, 1] - D[..., 1, 2], D[..., 0, 2] - D[..., 2, 0], D[..., 1, 0] - D[..., 0, 1]], axis=-1)
+    return 0.5 * np.stack(
+        [D[..., 2, 1] - D[..., 1, 2], D[..., 0, 2] - D[..., 2, 0], D[..., 1, 0] - D[..., 0, 1]], axis=-1
+    )
 
 
 def _assert_columns_match(J, Jfd, names):
@@ -189,10 +190,12 @@ def test_bad_shapes_are_named():
 
 
 def test_hayati_rows_are_chosen_for_parallel_axes():
-    from robotcal.robot import Joint, RobotModel
+    from robotcal.model._robot import Joint, RobotModel
 
     def chain(conv, alphas, **kw):
-        return RobotModel("h", tuple(Joint(f"j{i}", 0.0, 0.1, 0.2, a, convention=conv, **kw) for i, a in enumerate(alphas)))
+        return RobotModel(
+            "h", tuple(Joint(f"j{i}", 0.0, 0.1, 0.2, a, convention=conv, **kw) for i, a in enumerate(alphas))
+        )
 
     # modified: row 1's twist is to the base frame, not a joint axis; rows 2.. join two joint axes
     m = chain("mdh", [0.0, np.pi / 2, 0.0, np.pi, 0.01])
@@ -207,7 +210,7 @@ def test_hayati_rows_are_chosen_for_parallel_axes():
 
 def test_with_parameters_keeps_the_parameter_layout():
     """A twist moving across the Hayati threshold must not add or drop a beta."""
-    from robotcal.robot import Joint, RobotModel
+    from robotcal.model._robot import Joint, RobotModel
 
     m = RobotModel("h", tuple(Joint(f"j{i}", 0.0, 0.1, 0.2, a) for i, a in enumerate([0.3, 0.05, 0.0])))
     assert [j.beta is not None for j in m.joints] == [False, False, True]

@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 
 from robotcal import forward_kinematics, load_builtin
-from robotcal.cli import main
-from robotcal.datafiles import read_csv, read_native, read_poses, write_native, write_poses
-from robotcal.design import candidate_poses
-from robotcal.errors import DataError
-from robotcal.limits import PRISMATIC_TOLERANCE, REVOLUTE_TOLERANCE, check_joint_limits
-from robotcal.loading import load_robot
-from robotcal.measurements import Measurements
+from robotcal.apps.cli import main
+from robotcal.core._errors import DataError
+from robotcal.design._poses import candidate_poses
+from robotcal.io._datafiles import read_csv, read_native, read_poses, write_native, write_poses
+from robotcal.io._loading import load_robot
+from robotcal.measure._limits import PRISMATIC_TOLERANCE, REVOLUTE_TOLERANCE, check_joint_limits
+from robotcal.measure._measurements import Measurements
 
 TORSO = load_robot(Path(__file__).parent / "models" / "torso-arm.yaml")
 UR5E = load_builtin("ur5e")
@@ -65,11 +65,16 @@ def test_far_beyond_is_an_error_without_a_false_unit_hint(tmp_path):
     with pytest.raises(DataError) as e:
         read_csv(path, TORSO)
     msg = str(e.value)
-    assert re.search(r"t\.csv: row 6: column 'torso_lift': 0\.4 m is outside the joint limits \[0, 0\.35\] m by more "
-                     r"than the tolerance of 0\.5 mm$", msg), msg
+    assert re.search(
+        r"t\.csv: row 6: column 'torso_lift': 0\.4 m is outside the joint limits \[0, 0\.35\] m by more "
+        r"than the tolerance of 0\.5 mm$",
+        msg,
+    ), msg
     # strict refuses the 0.18 mm reading too; ignore accepts 50 mm without a word
     q[4, 0] = 0.35 + 0.18e-3
-    with pytest.raises(DataError, match=r"row 6: column 'torso_lift': 0\.35018 m is outside the joint limits \[0, 0\.35\] m$"):
+    with pytest.raises(
+        DataError, match=r"row 6: column 'torso_lift': 0\.35018 m is outside the joint limits \[0, 0\.35\] m$"
+    ):
         read_csv(_csv(tmp_path / "s.csv", TORSO, q), TORSO, joint_limits="strict")
     q[4, 0] = 0.4
     data, report = read_csv(_csv(tmp_path / "i.csv", TORSO, q), TORSO, joint_limits="ignore")
@@ -83,7 +88,9 @@ def test_drop_invalid_drops_rows_far_beyond_and_keeps_the_near_ones(tmp_path):
     q[2, 0], q[5, 0] = 0.45, 0.3502
     data, report = read_csv(_csv(tmp_path / "t.csv", TORSO, q), TORSO, drop_invalid=True)
     assert len(data) == 11 and report.used == 11
-    assert [d["row"] for d in report.dropped] == [4] and "0.45 m is outside the joint limits" in report.dropped[0]["reason"]
+    assert [d["row"] for d in report.dropped] == [4] and "0.45 m is outside the joint limits" in report.dropped[0][
+        "reason"
+    ]
     assert [b["row"] for b in report.joint_limits["beyond"]] == [7]
 
 
@@ -92,8 +99,11 @@ def test_millimetre_hint_only_when_the_values_look_like_millimetres(tmp_path):
     mm = q.copy()
     mm[:, 0] *= 1000.0  # a torso column written in mm, the rest in rad
     mm[:, 0] = np.maximum(mm[:, 0], 20.0)
-    with pytest.raises(DataError, match=r"mm\.csv: row 0: column 'torso_lift': .* m is outside the joint limits .* "
-                                        r"the values look like millimetres: declare --length-unit mm"):
+    with pytest.raises(
+        DataError,
+        match=r"mm\.csv: row 0: column 'torso_lift': .* m is outside the joint limits .* "
+        r"the values look like millimetres: declare --length-unit mm",
+    ):
         check_joint_limits(mm, TORSO, source="mm.csv")
     q[0, 0] = 0.5  # one reading 0.15 m out is no unit mistake
     with pytest.raises(DataError) as e:
@@ -116,8 +126,11 @@ def test_ur5e_reading_just_past_two_pi_is_not_taken_for_degrees(tmp_path):
     assert "by more than the tolerance of 1 mrad" in str(e.value) and "degrees" not in str(e.value)
     # a file in degrees still gets the hint
     deg = np.degrees(candidate_poses(UR5E, 10, seed=2))
-    with pytest.raises(DataError, match=r"row \d+: column '\w+': .* rad is outside the joint limits .* look like degrees: "
-                                         r"declare --angle-unit deg"):
+    with pytest.raises(
+        DataError,
+        match=r"row \d+: column '\w+': .* rad is outside the joint limits .* look like degrees: "
+        r"declare --angle-unit deg",
+    ):
         read_csv(_csv(tmp_path / "d.csv", UR5E, deg), UR5E)
     with pytest.raises(DataError, match=r"column '\w+' reaches .* rad, beyond 2 pi; the values look like degrees"):
         read_csv(tmp_path / "d.csv", UR5E, joint_limits="ignore")  # the unit check applies in every mode
@@ -127,16 +140,44 @@ def test_cli_warning_reaches_console_result_and_read_info(tmp_path, capsys):
     q = candidate_poses(UR5E, 16, seed=3)
     q[5, 1] = -2 * math.pi - 3e-4
     path = _csv(tmp_path / "u.csv", UR5E, q)
-    code = main(["identify", "--model", "ur5e", "--data", str(path), "--params", "joint_offsets", "--holdout", "0",
-                 "--out", str(tmp_path / "res")])
+    code = main(
+        [
+            "identify",
+            "--model",
+            "ur5e",
+            "--data",
+            str(path),
+            "--params",
+            "joint_offsets",
+            "--holdout",
+            "0",
+            "--out",
+            str(tmp_path / "res"),
+        ]
+    )
     out, err = capsys.readouterr()
     assert code == 0, err
     assert "warning:" in out and "row 7 'shoulder_lift'" in " ".join(out.split())
     res = json.loads((tmp_path / "res" / "result.json").read_text())
     assert any("row 7 'shoulder_lift'" in w for w in res["warnings"])
     assert res["read"]["joint_limits"]["beyond"][0]["row"] == 7 and res["read"]["warnings"]
-    code = main(["identify", "--model", "ur5e", "--data", str(path), "--params", "joint_offsets", "--holdout", "0",
-                 "--joint-limits", "strict", "--out", str(tmp_path / "res2")])
+    code = main(
+        [
+            "identify",
+            "--model",
+            "ur5e",
+            "--data",
+            str(path),
+            "--params",
+            "joint_offsets",
+            "--holdout",
+            "0",
+            "--joint-limits",
+            "strict",
+            "--out",
+            str(tmp_path / "res2"),
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and "row 7: column 'shoulder_lift'" in err and "Traceback" not in err
     code = main(["validate", "--result", str(tmp_path / "res"), "--data", str(path), "--json"])
@@ -168,25 +209,46 @@ def test_position_cap_is_an_option(tmp_path, capsys):
     """A 25 m gantry set-up: refused by the 20 m default with the hint, accepted with the option."""
     q = candidate_poses(UR5E, 16, seed=4)
     path = _csv(tmp_path / "g.csv", UR5E, q, offset=(24.5, 0.0, 0.0))
-    with pytest.raises(DataError, match=r"g\.csv: positions reach 2\d\.\d+ m .* beyond 20 m; the values look like "
-                                        r"millimetres: declare the unit with --length-unit mm .*--max-position"):
+    with pytest.raises(
+        DataError,
+        match=r"g\.csv: positions reach 2\d\.\d+ m .* beyond 20 m; the values look like "
+        r"millimetres: declare the unit with --length-unit mm .*--max-position",
+    ):
         read_csv(path, UR5E)
     data, _ = read_csv(path, UR5E, max_position=30.0)
     assert np.abs(data.position).max() > 24.0
     with pytest.raises(DataError, match=r"max_position= must be a positive finite distance"):
         read_csv(path, UR5E, max_position=float("nan"))
-    code = main(["identify", "--model", "ur5e", "--data", str(path), "--params", "joint_offsets", "--holdout", "0",
-                 "--max-position", "30", "--out", str(tmp_path / "res"), "--quiet"])
+    code = main(
+        [
+            "identify",
+            "--model",
+            "ur5e",
+            "--data",
+            str(path),
+            "--params",
+            "joint_offsets",
+            "--holdout",
+            "0",
+            "--max-position",
+            "30",
+            "--out",
+            str(tmp_path / "res"),
+            "--quiet",
+        ]
+    )
     assert code == 0, capsys.readouterr().err
     res = json.loads((tmp_path / "res" / "result.json").read_text())
     assert res["status"] == "converged"
-    code = main(["identify", "--model", "ur5e", "--data", str(path), "--max-position", "-1", "--out", str(tmp_path / "r2")])
+    code = main(
+        ["identify", "--model", "ur5e", "--data", str(path), "--max-position", "-1", "--out", str(tmp_path / "r2")]
+    )
     assert code == 2 and "--max-position must be a finite positive number" in capsys.readouterr().err
 
 
 def test_a_poses_file_in_degrees_is_refused_even_when_limits_are_ignored(tmp_path):
     """The unit check applies in every joint_limits mode, to poses files as to measurement files."""
-    from robotcal.datafiles import read_poses
+    from robotcal.io._datafiles import read_poses
 
     model = load_builtin("ur5e")
     rows = "\n".join(",".join(str(10.0 * (i + k)) for k in range(6)) for i in range(1, 6))
@@ -197,7 +259,7 @@ def test_a_poses_file_in_degrees_is_refused_even_when_limits_are_ignored(tmp_pat
 
 def test_many_values_past_a_limit_are_counted_not_all_listed():
     """An encoder at its end stop on every row: the report lists a hundred and counts them all."""
-    from robotcal.limits import MAX_LISTED, check_joint_limits
+    from robotcal.measure._limits import MAX_LISTED, check_joint_limits
 
     model = load_builtin("ur5e")
     q = np.zeros((5000, 6))

@@ -7,14 +7,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from robotcal import Measurements, forward_kinematics, load_builtin, load_model, save_model
-from robotcal.calibration import calibrate
-from robotcal.datafiles import read_csv, read_native, write_native
-from robotcal.design import candidate_poses
-from robotcal.errors import DataError
-from robotcal.kinematics import marker_jacobian, marker_points
-
 from conftest import perturbed, random_model
+from robotcal import Measurements, forward_kinematics, load_builtin, load_model, save_model
+from robotcal.core._errors import DataError
+from robotcal.design._poses import candidate_poses
+from robotcal.io._datafiles import read_csv, read_native, write_native
+from robotcal.kinematics._chain import marker_jacobian, marker_points
+from robotcal.workflow._calibrate import calibrate
 
 OFFSETS = ((0.08, 0.0, 0.02), (-0.03, 0.07, 0.05))
 
@@ -36,7 +35,9 @@ def test_marker_jacobian_matches_central_differences():
         err = np.linalg.norm(J[:, :, c] - fd, axis=1) / np.maximum(np.linalg.norm(fd, axis=1), 1e-3)
         assert err.max() < 1e-6, model.parameter_names[c]
     # marker 1 is the tool frame's origin
-    np.testing.assert_allclose(marker_points(model, q, np.zeros(30, int)), forward_kinematics(model, q)[:, :3, 3], atol=1e-15)
+    np.testing.assert_allclose(
+        marker_points(model, q, np.zeros(30, int)), forward_kinematics(model, q)[:, :3, 3], atol=1e-15
+    )
     # the offsets fold into the model and survive YAML
     moved = model.with_parameters(phi)
     np.testing.assert_allclose(marker_points(moved, q, k), pts, atol=1e-14)
@@ -76,7 +77,9 @@ def test_several_markers_calibrate_to_the_truth(tmp_path):
     save_model(c.calibrated, tmp_path / "cal.yaml")
     back = load_model(tmp_path / "cal.yaml")
     assert back.n_markers == 3
-    np.testing.assert_allclose(marker_points(back, held, np.full(100, 2)), marker_points(truth, held, np.full(100, 2)), atol=1e-9)
+    np.testing.assert_allclose(
+        marker_points(back, held, np.full(100, 2)), marker_points(truth, held, np.full(100, 2)), atol=1e-9
+    )
     write_native(tmp_path / "m.npz", data, model)
     again, _ = read_native(tmp_path / "m.npz", model)
     np.testing.assert_array_equal(again.marker, data.marker)
@@ -104,11 +107,14 @@ def test_half_a_marker_is_an_error(tmp_path):
     cells[-2] = ""
     lines[3] = ",".join(cells)
     (tmp_path / "m.csv").write_text("\n".join(lines) + "\n")
-    with pytest.raises(DataError, match=r"m\.csv: row 4: column 'y3' is empty but the marker's other coordinates are not"):
+    with pytest.raises(
+        DataError, match=r"m\.csv: row 4: column 'y3' is empty but the marker's other coordinates are not"
+    ):
         read_csv(tmp_path / "m.csv", model)
     with pytest.raises(DataError, match="orientation data with several markers"):
         from robotcal import identify
 
-        d = Measurements(q[:3].repeat(2, 0), np.zeros((6, 3)), orientation=np.tile(np.eye(3), (6, 1, 1)),
-                         marker=np.array([0, 1] * 3))
+        d = Measurements(
+            q[:3].repeat(2, 0), np.zeros((6, 3)), orientation=np.tile(np.eye(3), (6, 1, 1)), marker=np.array([0, 1] * 3)
+        )
         identify(truth, d, "d*", use_orientation=True)

@@ -5,16 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robotcal import forward_kinematics, identify
-from robotcal.errors import ModelError
-from robotcal.kinematics import joint_jacobian, joint_values, link_frames, parameter_jacobian
-from robotcal.mjcf import mjcf_string, read_mjcf
-from robotcal.robot import load_model, save_model
-from robotcal.simulation import Simulator
-from robotcal.transforms import axis_angle_matrix, xyz_rpy_to_matrix
-from robotcal.urdf import read_urdf, urdf_string
-
 from conftest import measure
+from robotcal import forward_kinematics, identify
+from robotcal.core._errors import ModelError
+from robotcal.core._transforms import axis_angle_matrix, xyz_rpy_to_matrix
+from robotcal.io._mjcf import mjcf_string, read_mjcf
+from robotcal.io._urdf import read_urdf, urdf_string
+from robotcal.io._yaml import load_model, save_model
+from robotcal.kinematics._chain import joint_jacobian, joint_values, link_frames, parameter_jacobian
+from robotcal.simulation._mujoco import Simulator
 
 _IN = '<inertial><origin xyz="{c}"/><mass value="{m}"/><inertia ixx="{i}" iyy="{i}" izz="{i}" ixy="0" ixz="0" iyz="0"/></inertial>'
 
@@ -69,9 +68,17 @@ def test_finger_mimic_outside_the_chain_is_ignored_and_the_follower_is_no_column
     q = np.array([[0.3, -0.7, 3.5], [-1.0, 0.4, -2.0]])  # 3.5 rad = 200 degrees on the continuous joint
     for qk, T in zip(q, forward_kinematics(model, q)):
         q3 = -0.5 * qk[1] + 0.2
-        E = (xyz_rpy_to_matrix([0, 0, 0.3], [0, 0, 0]) @ _rot([0, 0, 1], qk[0]) @ xyz_rpy_to_matrix([0, 0, 0.2], [0, 0, 0])
-             @ _rot([0, 1, 0], qk[1]) @ xyz_rpy_to_matrix([0.3, 0, 0], [0, 0.1, 0]) @ _rot([0, 1, 0], q3)
-             @ xyz_rpy_to_matrix([0.3, 0, 0], [0, 0, 0]) @ _rot([1, 0, 0], qk[2]) @ xyz_rpy_to_matrix([0.05, 0.25, 0.15], [0, 0, 0]))
+        E = (
+            xyz_rpy_to_matrix([0, 0, 0.3], [0, 0, 0])
+            @ _rot([0, 0, 1], qk[0])
+            @ xyz_rpy_to_matrix([0, 0, 0.2], [0, 0, 0])
+            @ _rot([0, 1, 0], qk[1])
+            @ xyz_rpy_to_matrix([0.3, 0, 0], [0, 0.1, 0])
+            @ _rot([0, 1, 0], q3)
+            @ xyz_rpy_to_matrix([0.3, 0, 0], [0, 0, 0])
+            @ _rot([1, 0, 0], qk[2])
+            @ xyz_rpy_to_matrix([0.05, 0.25, 0.15], [0, 0, 0])
+        )
         np.testing.assert_allclose(T, E, atol=1e-12)
     np.testing.assert_allclose(joint_values(model, q)[:, 2], -0.5 * q[:, 1])  # the offset is applied by the row
     assert link_frames(model, q).shape == (2, 4, 4, 4)
@@ -88,13 +95,17 @@ def test_mimic_jacobians_match_finite_differences(arm):
         k = model.parameter_index(name)
         e = np.zeros_like(phi)
         e[k] = h
-        fd = (forward_kinematics(model, q, phi + e)[:, :3, 3] - forward_kinematics(model, q, phi - e)[:, :3, 3]) / (2 * h)
+        fd = (forward_kinematics(model, q, phi + e)[:, :3, 3] - forward_kinematics(model, q, phi - e)[:, :3, 3]) / (
+            2 * h
+        )
         assert np.abs(fd - J[:, :3, k]).max() < 1e-6 * max(1.0, np.abs(fd).max()), name
     _, Jq = joint_jacobian(model, q, phi)
     for c in range(3):
         dq = np.zeros(3)
         dq[c] = h
-        fd = (forward_kinematics(model, q + dq, phi)[:, :3, 3] - forward_kinematics(model, q - dq, phi)[:, :3, 3]) / (2 * h)
+        fd = (forward_kinematics(model, q + dq, phi)[:, :3, 3] - forward_kinematics(model, q - dq, phi)[:, :3, 3]) / (
+            2 * h
+        )
         assert np.abs(fd - Jq[:, :3, c]).max() < 1e-8
 
 
@@ -122,11 +133,16 @@ def test_mimic_is_kept_by_every_export(arm, tmp_path):
     (tmp_path / "m.urdf").write_text(urdf_string(model))
     (tmp_path / "m.xml").write_text(mjcf_string(model))
     save_model(model, tmp_path / "m.yaml")
-    backs = [read_urdf(tmp_path / "m.urdf", tip_link="tool"), read_mjcf(tmp_path / "m.xml", tip_site="tool"),
-             load_model(tmp_path / "m.yaml")]
+    backs = [
+        read_urdf(tmp_path / "m.urdf", tip_link="tool"),
+        read_mjcf(tmp_path / "m.xml", tip_site="tool"),
+        load_model(tmp_path / "m.yaml"),
+    ]
     q = np.random.default_rng(2).uniform(-2, 2, (100, 3))
     for back in backs:
-        assert back.joint_names == model.joint_names and back.joints[2].mimic.multiplier == pytest.approx(0.7, abs=1e-15)
+        assert back.joint_names == model.joint_names and back.joints[2].mimic.multiplier == pytest.approx(
+            0.7, abs=1e-15
+        )
         assert np.abs(forward_kinematics(back, q) - forward_kinematics(model, q)).max() < 1e-9
         assert back.joint_limits[2].tolist() == [-np.inf, np.inf]
 
@@ -143,7 +159,9 @@ def test_default_chain_lists_tips_and_never_ends_in_a_gripper(arm, tmp_path):
         read_urdf(path)
     one = tmp_path / "one.urdf"  # a single leaf, reached through a gripper joint
     one.write_text(ARM.replace('<link name="finger_r"/>', "").split('<joint name="finger_r_joint"')[0] + "</robot>")
-    with pytest.raises(ModelError, match=r"ends in gripper or mimic joint\(s\) finger_l_joint; pass tip_link=.*'tool0'"):
+    with pytest.raises(
+        ModelError, match=r"ends in gripper or mimic joint\(s\) finger_l_joint; pass tip_link=.*'tool0'"
+    ):
         read_urdf(one)
     assert read_urdf(one, tip_link="finger_l").n_joints == 4  # when asked for, it is included
 
@@ -162,8 +180,13 @@ def test_mjcf_joint_equality_is_a_mimic(tmp_path):
     # MuJoCo's law: qb - refb = 0.05 + 2 (qa - refa); the row angle of b is qb - refb
     q = np.array([[0.4], [-0.6]])
     for qa, T in zip(q[:, 0], forward_kinematics(m, q)):
-        E = (xyz_rpy_to_matrix([0, 0, 0.2], [0, 0, 0]) @ _rot([0, 0, 1], qa - 0.3) @ xyz_rpy_to_matrix([0.3, 0, 0], [0, 0, 0])
-             @ _rot([0, 1, 0], 0.05 + 2 * (qa - 0.3)) @ xyz_rpy_to_matrix([0.2, 0, 0], [0, 0, 0]))
+        E = (
+            xyz_rpy_to_matrix([0, 0, 0.2], [0, 0, 0])
+            @ _rot([0, 0, 1], qa - 0.3)
+            @ xyz_rpy_to_matrix([0.3, 0, 0], [0, 0, 0])
+            @ _rot([0, 1, 0], 0.05 + 2 * (qa - 0.3))
+            @ xyz_rpy_to_matrix([0.2, 0, 0], [0, 0, 0])
+        )
         np.testing.assert_allclose(T, E, atol=1e-12)
     p.write_text(p.read_text().replace('joint1="jb" joint2="ja"', 'joint1="jb" joint2="jo"'))
     with pytest.raises(ModelError, match=r"joint 'jb' mimics joint 'jo', which is not in the chain"):
@@ -171,7 +194,7 @@ def test_mjcf_joint_equality_is_a_mimic(tmp_path):
 
 
 def test_measurement_and_poses_files_use_the_independent_joints(arm, tmp_path):
-    from robotcal.datafiles import read_measurements, read_poses, write_csv, write_poses
+    from robotcal.io._datafiles import read_measurements, read_poses, write_csv, write_poses
 
     model, _ = arm
     q = np.array([[0.1, 0.2, 3.49], [0.3, -0.4, -3.49]])  # +-200 degrees on the continuous wrist
@@ -184,30 +207,47 @@ def test_measurement_and_poses_files_use_the_independent_joints(arm, tmp_path):
 
 
 def test_mjcf_automatic_chain_lists_leaves_and_never_ends_in_a_gripper(tmp_path):
-    arm = ('<body name="link1"><joint name="j1" axis="0 0 1"/><geom size="0.05" mass="1"/>'
-           '<body name="hand" pos="0.3 0 0"><geom size="0.03" mass="0.5"/>{}</body></body>')
+    arm = (
+        '<body name="link1"><joint name="j1" axis="0 0 1"/><geom size="0.05" mass="1"/>'
+        '<body name="hand" pos="0.3 0 0"><geom size="0.03" mass="0.5"/>{}</body></body>'
+    )
     finger = '<body name="{0}" pos="0 0.02 0"><joint name="{0}_joint" type="slide" axis="0 1 0" range="0 0.04"/><geom size="0.01" mass="0.05"/></body>'
     p = tmp_path / "g.xml"
-    p.write_text(f"<mujoco><worldbody>{arm.format(finger.format('left_finger') + finger.format('right_finger'))}</worldbody></mujoco>")
-    with pytest.raises(ModelError, match=r"ends in 2 leaves \(left_finger, right_finger\), branching at 'hand'; pass tip_link="):
+    p.write_text(
+        f"<mujoco><worldbody>{arm.format(finger.format('left_finger') + finger.format('right_finger'))}</worldbody></mujoco>"
+    )
+    with pytest.raises(
+        ModelError, match=r"ends in 2 leaves \(left_finger, right_finger\), branching at 'hand'; pass tip_link="
+    ):
         read_mjcf(p)
     p.write_text(f"<mujoco><worldbody>{arm.format(finger.format('left_finger'))}</worldbody></mujoco>")
-    with pytest.raises(ModelError, match=r"ends in gripper or coupled joint\(s\) left_finger_joint; pass tip_link=.*'hand'"):
+    with pytest.raises(
+        ModelError, match=r"ends in gripper or coupled joint\(s\) left_finger_joint; pass tip_link=.*'hand'"
+    ):
         read_mjcf(p)
     assert read_mjcf(p, tip_body="hand").joint_names == ("j1",)
 
 
-@pytest.mark.parametrize("leader, message", [
-    ("nope", r"joint 'b' mimics joint 'nope', which is not in the chain \(a, b, c\)"),
-    ("c", r"joint 'b' mimics 'c', which itself mimics 'a'; chained mimic joints are not supported"),
-    ("b", r"joint 'b' mimics itself"),
-])
+@pytest.mark.parametrize(
+    "leader, message",
+    [
+        ("nope", r"joint 'b' mimics joint 'nope', which is not in the chain \(a, b, c\)"),
+        ("c", r"joint 'b' mimics 'c', which itself mimics 'a'; chained mimic joints are not supported"),
+        ("b", r"joint 'b' mimics itself"),
+    ],
+)
 def test_yaml_mimic_errors_name_both_joints(tmp_path, leader, message):
     import yaml
 
     row = {"type": "revolute", "theta": 0, "d": 0.1, "a": 0.2, "alpha": 0, "limits": [-1, 1]}
-    doc = {"name": "y", "joints": [{"name": "a", **row}, {"name": "b", **row, "mimic": {"joint": leader, "multiplier": 2}},
-                                   {"name": "c", **row, "mimic": {"joint": "a"}}]}
+    doc = {
+        "name": "y",
+        "joints": [
+            {"name": "a", **row},
+            {"name": "b", **row, "mimic": {"joint": leader, "multiplier": 2}},
+            {"name": "c", **row, "mimic": {"joint": "a"}},
+        ],
+    }
     (tmp_path / "y.yaml").write_text(yaml.safe_dump(doc))
     with pytest.raises(ModelError, match=message):
         load_model(tmp_path / "y.yaml")
@@ -215,7 +255,7 @@ def test_yaml_mimic_errors_name_both_joints(tmp_path, leader, message):
 
 def test_as_built_mimic_multiplier_is_a_ratio_not_an_angle(tmp_path):
     """``units: {angle: deg}`` converts angles in ``as_built``; a revolute-revolute multiplier stays as written."""
-    from robotcal.robot import load_as_built
+    from robotcal.io._yaml import load_as_built
 
     (tmp_path / "m.yaml").write_text("""name: m
 units: {length: m, angle: deg}

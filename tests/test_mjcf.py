@@ -5,13 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robotcal import forward_kinematics, load_builtin
-from robotcal.errors import ModelError, RobotcalWarning
-from robotcal.mjcf import mjcf_string, read_mjcf
-from robotcal.simulation import Simulator
-from robotcal.transforms import axis_angle_matrix, xyz_rpy_to_matrix
-
 from conftest import perturbed, random_model
+from robotcal import forward_kinematics, load_builtin
+from robotcal.core._errors import ModelError, RobotcalWarning
+from robotcal.core._transforms import axis_angle_matrix, xyz_rpy_to_matrix
+from robotcal.io._mjcf import mjcf_string, read_mjcf
+from robotcal.simulation._mujoco import Simulator
 
 HAND = """<mujoco model="t">
   <compiler angle="degree"/>
@@ -43,8 +42,12 @@ def test_mjcf_with_missing_mesh_loads_with_its_kinematics(tmp_path):
     for qk, T in zip(q, forward_kinematics(model, q)):
         R = np.eye(4)
         R[:3, :3] = axis_angle_matrix([0, 0, 1], qk[0] - np.radians(10))
-        expected = (xyz_rpy_to_matrix([0, 0, 0.3], [0, 0, np.radians(30)]) @ R
-                    @ xyz_rpy_to_matrix([0.3 + qk[1], 0, 0], [0, 0, 0]) @ xyz_rpy_to_matrix([0.1, 0, 0], [0, 0, 0]))
+        expected = (
+            xyz_rpy_to_matrix([0, 0, 0.3], [0, 0, np.radians(30)])
+            @ R
+            @ xyz_rpy_to_matrix([0.3 + qk[1], 0, 0], [0, 0, 0])
+            @ xyz_rpy_to_matrix([0.1, 0, 0], [0, 0, 0])
+        )
         np.testing.assert_allclose(T, expected, atol=1e-12)
 
 
@@ -61,7 +64,9 @@ def test_exported_mjcf_round_trips_and_simulates(tmp_path, kind):
     # the loaded MJCF is usable as the simulated robot
     tool, _ = Simulator(back).frames_at(q[:20])
     assert np.abs(tool - T[:20]).max() < 1e-9
-    np.testing.assert_allclose([j.inertial.mass for j in back.joints], [j.inertial.mass for j in model.joints], rtol=1e-9)
+    np.testing.assert_allclose(
+        [j.inertial.mass for j in back.joints], [j.inertial.mass for j in model.joints], rtol=1e-9
+    )
 
 
 def test_bad_mjcf(tmp_path):
@@ -72,7 +77,9 @@ def test_bad_mjcf(tmp_path):
     p.write_text('<mujoco><worldbody><body name="b"><joint type="ball"/><geom size="0.1"/></body></worldbody></mujoco>')
     with pytest.raises(ModelError, match="only hinge and slide"):
         read_mjcf(p)
-    p.write_text("<mujoco><worldbody><body name='b'><geom size='0.1'/></body><body name='c'><geom size='0.1'/></body></worldbody></mujoco>")
+    p.write_text(
+        "<mujoco><worldbody><body name='b'><geom size='0.1'/></body><body name='c'><geom size='0.1'/></body></worldbody></mujoco>"
+    )
     with pytest.raises(ModelError, match="2 leaves"):
         read_mjcf(p)
     p.write_text("<mujoco><worldbody><body name='b' pos='a b c'/></worldbody></mujoco>")
@@ -85,10 +92,9 @@ def test_exported_mjcf_reloads_with_its_tool_frame_without_options(tmp_path):
     import warnings
     from dataclasses import replace
 
-    from robotcal.mjcf import mjcf_string, read_mjcf
-    from robotcal.transforms import xyz_rpy_to_matrix
-
     from conftest import perturbed
+    from robotcal.core._transforms import xyz_rpy_to_matrix
+    from robotcal.io._mjcf import mjcf_string, read_mjcf
 
     model = perturbed(load_builtin("kuka-iiwa14"), np.random.default_rng(3))
     model = replace(model, tool=np.array(model.tool) @ xyz_rpy_to_matrix([0.02, -0.01, 0.2], [0.1, 0.2, 0.3]))
@@ -96,7 +102,7 @@ def test_exported_mjcf_reloads_with_its_tool_frame_without_options(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no warning: the tool site is found
         back = read_mjcf(tmp_path / "cal.xml")
-    from robotcal.design import candidate_poses
+    from robotcal.design._poses import candidate_poses
 
     q = candidate_poses(model, 50, seed=4)
     assert np.abs(forward_kinematics(back, q) - forward_kinematics(model, q)).max() < 1e-9

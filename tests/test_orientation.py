@@ -5,12 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robotcal import forward_kinematics, identify, load_builtin
-from robotcal.design import candidate_poses
-from robotcal.errors import DataError
-from robotcal.transforms import rotation_angle
-
 from conftest import measure, perturbed
+from robotcal import forward_kinematics, identify, load_builtin
+from robotcal.core._errors import DataError
+from robotcal.core._transforms import rotation_angle
+from robotcal.design._poses import candidate_poses
 
 
 def test_orientation_data_determine_the_tool_frame():

@@ -11,7 +11,7 @@ import numpy as np
 
 from conftest import measure, perturbed, perturbed_vector
 from robotcal import identify, load_builtin
-from robotcal.design import candidate_poses
+from robotcal.design._poses import candidate_poses
 
 SIGMA_P, SIGMA_O = 5e-5, 2e-4  # m, rad
 
@@ -43,7 +43,8 @@ def test_pooled_units_would_be_wrong():
     model = load_builtin("ur5e")
     truth = perturbed(model, np.random.default_rng(3))
     data = measure(truth, candidate_poses(model, 30, seed=4), orientation=True).with_noise(
-        SIGMA_P, orientation_sigma=SIGMA_O, seed=0)
+        SIGMA_P, orientation_sigma=SIGMA_O, seed=0
+    )
     own = identify(model, data, "all")
     pooled = identify(model, data, "all", weights=np.ones(6))  # relative weights given: one pooled scale
     assert own.noise_sigmas["orientation"] / own.noise_sigmas["position"] > 3
@@ -55,8 +56,8 @@ def test_auto_with_orientation_data_fits_the_tool_rotation():
     and a tool rotation error is recovered; with positions only it is invisible and not asked."""
     from dataclasses import replace
 
-    from robotcal.calibration import calibrate
-    from robotcal.transforms import xyz_rpy_to_matrix
+    from robotcal.core._transforms import xyz_rpy_to_matrix
+    from robotcal.workflow._calibrate import calibrate
 
     model = load_builtin("ur5e")
     truth = perturbed(model, np.random.default_rng(5), names=["theta2", "theta3"])

@@ -38,14 +38,24 @@ def test_the_file_workflow_block_runs_as_written(tmp_path):
     assert len(blocks) == 1, "the section should hold one shell block"
     script = blocks[0]
     assert "other.csv" in script and "robotcal validate" in script and "robotcal report" in script
-    env = dict(os.environ, PATH=os.pathsep.join([str(Path(exe).parent), os.environ.get("PATH", "")]),
-               OPENBLAS_NUM_THREADS="1")
-    run = subprocess.run(["bash", "-euo", "pipefail", "-c", script], cwd=tmp_path, env=env, capture_output=True,
-                         text=True, timeout=600)
+    env = dict(
+        os.environ, PATH=os.pathsep.join([str(Path(exe).parent), os.environ.get("PATH", "")]), OPENBLAS_NUM_THREADS="1"
+    )
+    run = subprocess.run(
+        ["bash", "-euo", "pipefail", "-c", script], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600
+    )
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-3000:]
     assert "Traceback" not in run.stderr and "warning: the calibrated model is" not in run.stdout
-    for f in ("poses.csv", "meas.npz", "truth.yaml", "other.csv", "res/result.json", "res/manifest.json",
-              "res/validation.json", "res/report.html"):
+    for f in (
+        "poses.csv",
+        "meas.npz",
+        "truth.yaml",
+        "other.csv",
+        "res/result.json",
+        "res/manifest.json",
+        "res/validation.json",
+        "res/report.html",
+    ):
         assert (tmp_path / f).exists(), f
     s = json.loads((tmp_path / "res" / "result.json").read_text())
     v = json.loads((tmp_path / "res" / "validation.json").read_text())

@@ -12,17 +12,17 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from robotcal import forward_kinematics, load_builtin
-from robotcal.cli import main
-from robotcal.design import candidate_poses
-from robotcal.errors import ModelError, RobotcalError, RobotcalWarning
-from robotcal.loading import load_robot
-from robotcal.mjcf import mjcf_string, read_mjcf
-from robotcal.robot import Joint, RobotModel, load_model, save_model
-from robotcal.simulation import Simulator
-from robotcal.urdf import read_urdf, urdf_string
-
 from conftest import random_urdf_model
+from robotcal import forward_kinematics, load_builtin
+from robotcal.apps.cli import main
+from robotcal.core._errors import ModelError, RobotcalError, RobotcalWarning
+from robotcal.design._poses import candidate_poses
+from robotcal.io._loading import load_robot
+from robotcal.io._mjcf import mjcf_string, read_mjcf
+from robotcal.io._urdf import read_urdf, urdf_string
+from robotcal.io._yaml import load_model, save_model
+from robotcal.model._robot import Joint, RobotModel
+from robotcal.simulation._mujoco import Simulator
 
 GRIPPER = """
   <link name="hand"/><link name="finger_a"/><link name="finger_b"/>
@@ -56,21 +56,72 @@ def test_every_command_that_takes_a_model_has_the_same_robot_options(capsys):
 
 def test_poses_simulate_identify_validate_with_a_tip_link(ur_gripper, tmp_path, capsys):
     chain = ["--model", str(ur_gripper), "--tip-link", "tool"]
-    assert main(["poses", *chain, "--count", "12", "--candidates", "300", "--out", str(tmp_path / "p.csv"), "--quiet"]) == 0
+    assert (
+        main(["poses", *chain, "--count", "12", "--candidates", "300", "--out", str(tmp_path / "p.csv"), "--quiet"])
+        == 0
+    )
     assert (tmp_path / "p.csv").read_text().splitlines()[2].split(",") == list(load_builtin("ur5e").joint_names)
-    assert main(["simulate", *chain, "--poses", str(tmp_path / "p.csv"), "--errors", "1,1",
-                 "--out", str(tmp_path / "m.npz"), "--quiet"]) == 0
-    assert main(["identify", *chain, "--data", str(tmp_path / "m.npz"), "--params", "joint_offsets,base,tool",
-                 "--holdout", "0", "--out", str(tmp_path / "res"), "--quiet"]) in (0, 1)
-    assert main(["validate", "--result", str(tmp_path / "res"), *chain, "--data", str(tmp_path / "m.npz"), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                *chain,
+                "--poses",
+                str(tmp_path / "p.csv"),
+                "--errors",
+                "1,1",
+                "--out",
+                str(tmp_path / "m.npz"),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
+    assert main(
+        [
+            "identify",
+            *chain,
+            "--data",
+            str(tmp_path / "m.npz"),
+            "--params",
+            "joint_offsets,base,tool",
+            "--holdout",
+            "0",
+            "--out",
+            str(tmp_path / "res"),
+            "--quiet",
+        ]
+    ) in (0, 1)
+    assert (
+        main(["validate", "--result", str(tmp_path / "res"), *chain, "--data", str(tmp_path / "m.npz"), "--quiet"]) == 0
+    )
     capsys.readouterr()
     # without the tip link: a one-line error naming the option and the candidates, exit 2
     assert main(["poses", "--model", str(ur_gripper), "--count", "5", "--out", str(tmp_path / "q.csv")]) == 2
     err = capsys.readouterr().err
-    assert "--tip-link" in err and "finger_a, finger_b" in err and "branching at 'hand'" in err and len(err.splitlines()) == 1
+    assert (
+        "--tip-link" in err
+        and "finger_a, finger_b" in err
+        and "branching at 'hand'" in err
+        and len(err.splitlines()) == 1
+    )
     # validate refuses a chain other than the calibrated one
-    assert main(["validate", "--result", str(tmp_path / "res"), "--model", str(ur_gripper), "--tip-link", "finger_a",
-                 "--data", str(tmp_path / "m.npz")]) == 2
+    assert (
+        main(
+            [
+                "validate",
+                "--result",
+                str(tmp_path / "res"),
+                "--model",
+                str(ur_gripper),
+                "--tip-link",
+                "finger_a",
+                "--data",
+                str(tmp_path / "m.npz"),
+            ]
+        )
+        == 2
+    )
     assert "is not the calibrated one" in capsys.readouterr().err
 
 
@@ -92,8 +143,10 @@ def test_chain_options_are_checked_by_the_one_loader(ur_gripper, tmp_path):
 def test_continuous_and_rangeless_joints_are_unlimited_and_usable(tmp_path):
     rng = np.random.default_rng(7)
     model = random_urdf_model(rng, 4)
-    model = replace(model, joints=tuple(replace(j, limits=(-np.inf, np.inf)) if i in (0, 3) else j
-                                        for i, j in enumerate(model.joints)))
+    model = replace(
+        model,
+        joints=tuple(replace(j, limits=(-np.inf, np.inf)) if i in (0, 3) else j for i, j in enumerate(model.joints)),
+    )
     text = urdf_string(model)
     assert text.count('type="continuous"') == 2
     (tmp_path / "c.urdf").write_text(text)
@@ -121,15 +174,20 @@ BAD_INERTIA = """<robot name="r"><link name="base"/>
 </robot>"""
 
 
-@pytest.mark.parametrize("values, problem", [
-    (dict(m=2, a=0.01, b=0.01, c=0.05, d=0), "violate the triangle inequality"),
-    (dict(m=2, a=0.01, b=0.01, c=0.01, d=0.02), "not positive definite"),
-    (dict(m=-1, a=0.01, b=0.01, c=0.01, d=0), "mass -1 kg is negative"),
-])
+@pytest.mark.parametrize(
+    "values, problem",
+    [
+        (dict(m=2, a=0.01, b=0.01, c=0.05, d=0), "violate the triangle inequality"),
+        (dict(m=2, a=0.01, b=0.01, c=0.01, d=0.02), "not positive definite"),
+        (dict(m=-1, a=0.01, b=0.01, c=0.01, d=0), "mass -1 kg is negative"),
+    ],
+)
 def test_invalid_inertia_names_the_link_or_is_repaired(tmp_path, values, problem):
     p = tmp_path / "r.urdf"
     p.write_text(BAD_INERTIA.format(**values))
-    with pytest.raises(ModelError, match=rf"link 'arm_1_link': physically invalid inertial: .*{problem}.*repair_inertia=True"):
+    with pytest.raises(
+        ModelError, match=rf"link 'arm_1_link': physically invalid inertial: .*{problem}.*repair_inertia=True"
+    ):
         read_urdf(p)
     with pytest.warns(RobotcalWarning, match=rf"link 'arm_1_link': .*{problem}"):
         model = read_urdf(p, repair_inertia=True)
@@ -141,15 +199,21 @@ def test_invalid_inertia_names_the_link_or_is_repaired(tmp_path, values, problem
     else:
         assert inertial is None  # a negative mass: taken as massless
     Simulator(model).settle(np.array([[0.2, -0.3]]))  # MuJoCo accepts it
-    assert main(["poses", "--model", str(p), "--count", "3", "--candidates", "50", "--out", str(tmp_path / "q.csv")]) == 2
+    assert (
+        main(["poses", "--model", str(p), "--count", "3", "--candidates", "50", "--out", str(tmp_path / "q.csv")]) == 2
+    )
 
 
 def test_invalid_mjcf_inertia_names_the_body(tmp_path, capsys):
     p = tmp_path / "b.xml"
-    p.write_text('<mujoco><worldbody><body name="upper_arm" pos="0 0 0.1"><joint name="j1" axis="0 0 1" range="-1 1"/>'
-                 '<inertial pos="0 0 0" mass="1" diaginertia="0.1 0.1 0.5"/><site name="s" pos="0.2 0 0"/>'
-                 '</body></worldbody></mujoco>')
-    with pytest.raises(ModelError, match=r"body 'upper_arm': physically invalid inertial \(inertia must satisfy A \+ B >= C"):
+    p.write_text(
+        '<mujoco><worldbody><body name="upper_arm" pos="0 0 0.1"><joint name="j1" axis="0 0 1" range="-1 1"/>'
+        '<inertial pos="0 0 0" mass="1" diaginertia="0.1 0.1 0.5"/><site name="s" pos="0.2 0 0"/>'
+        "</body></worldbody></mujoco>"
+    )
+    with pytest.raises(
+        ModelError, match=r"body 'upper_arm': physically invalid inertial \(inertia must satisfy A \+ B >= C"
+    ):
         read_mjcf(p, tip_site="s")
     with pytest.warns(RobotcalWarning, match="body 'upper_arm'"):
         m = read_mjcf(p, tip_site="s", repair_inertia=True)
@@ -158,8 +222,22 @@ def test_invalid_mjcf_inertia_names_the_body(tmp_path, capsys):
     assert main(["poses", "--model", str(p), "--tip-site", "s", "--count", "2", "--out", str(tmp_path / "q.csv")]) == 2
     err = capsys.readouterr().err
     assert "body 'upper_arm': physically invalid inertial" in err and "pass --repair-inertia to make it" in err
-    main(["poses", "--model", str(p), "--tip-site", "s", "--repair-inertia", "--count", "2", "--candidates", "20",
-          "--out", str(tmp_path / "q.csv")])
+    main(
+        [
+            "poses",
+            "--model",
+            str(p),
+            "--tip-site",
+            "s",
+            "--repair-inertia",
+            "--count",
+            "2",
+            "--candidates",
+            "20",
+            "--out",
+            str(tmp_path / "q.csv"),
+        ]
+    )
     assert "warning: " in capsys.readouterr().err.replace("\n", " ") and "upper_arm" in err
 
 
@@ -169,16 +247,19 @@ def test_chain_errors_from_the_cli_name_the_options(capsys, tmp_path):
 
 
 def test_simulator_errors_name_the_link_not_mujocos_body():
-    from robotcal.simulation import _our_names
+    from robotcal.simulation._mujoco import _our_names
 
     model = replace(random_urdf_model(np.random.default_rng(1), 3))
     model = replace(model, joints=(replace(model.joints[0], link="arm_1_link"),) + model.joints[1:])
-    msg = _our_names(model, "Error: mass and inertia of moving bodies must be larger than mjMINVAL\nElement name 'link1', id 2")
+    msg = _our_names(
+        model, "Error: mass and inertia of moving bodies must be larger than mjMINVAL\nElement name 'link1', id 2"
+    )
     assert "link 'arm_1_link' (moved by joint 'u1')" in msg and "'link1'" not in msg
     assert "the link of joint 'u2'" in _our_names(model, "Element name 'link2'")
 
 
 # ------------------------------------------------------------------ malformed trees
+
 
 def _urdf(tmp_path, body: str):
     p = tmp_path / "t.urdf"
@@ -189,14 +270,17 @@ def _urdf(tmp_path, body: str):
 REV = '<joint name="{n}" type="revolute"><parent link="{p}"/><child link="{c}"/><axis xyz="0 0 1"/><limit lower="-1" upper="1"/>{x}</joint>'
 
 
-@pytest.mark.parametrize("joints, message", [
-    ([("j1", "a", "b"), ("j2", "c", "b")], "link 'b' has two parents: joints 'j1' and 'j2'"),
-    ([("j1", "a", "b"), ("j2", "b", "c"), ("j3", "c", "b")], "has two parents"),
-    ([("j1", "b", "c"), ("j2", "c", "b")], "links .* form a cycle"),
-    ([("j1", "a", "a")], "link 'a' is its own parent"),
-    ([("j1", "a", "b"), ("j1", "b", "c")], "joint 'j1' is defined twice"),
-    ([("j1", "a", "b"), ("j2", "b", "zz")], "child link 'zz' is not a <link> of the file"),
-])
+@pytest.mark.parametrize(
+    "joints, message",
+    [
+        ([("j1", "a", "b"), ("j2", "c", "b")], "link 'b' has two parents: joints 'j1' and 'j2'"),
+        ([("j1", "a", "b"), ("j2", "b", "c"), ("j3", "c", "b")], "has two parents"),
+        ([("j1", "b", "c"), ("j2", "c", "b")], "links .* form a cycle"),
+        ([("j1", "a", "a")], "link 'a' is its own parent"),
+        ([("j1", "a", "b"), ("j1", "b", "c")], "joint 'j1' is defined twice"),
+        ([("j1", "a", "b"), ("j2", "b", "zz")], "child link 'zz' is not a <link> of the file"),
+    ],
+)
 def test_malformed_trees_fail_fast_with_the_name(tmp_path, joints, message):
     p = _urdf(tmp_path, "".join(REV.format(n=n, p=a, c=b, x="") for n, a, b in joints))
     t0 = time.perf_counter()
@@ -205,14 +289,19 @@ def test_malformed_trees_fail_fast_with_the_name(tmp_path, joints, message):
     assert time.perf_counter() - t0 < 0.5
 
 
-@pytest.mark.parametrize("origin, message", [
-    ('xyz="1e300 0 0"', r"joint 'j2' origin xyz: '1e300 0 0' is beyond the accepted magnitude"),
-    ('xyz="nan 0 0"', r"joint 'j2' origin xyz: expected 3 finite numbers"),
-    ('rpy="0 inf 0"', r"joint 'j2' origin rpy: expected 3 finite numbers"),
-    ('xyz="1_0 0 0"', r"joint 'j2' origin xyz: expected 3 numbers"),
-])
+@pytest.mark.parametrize(
+    "origin, message",
+    [
+        ('xyz="1e300 0 0"', r"joint 'j2' origin xyz: '1e300 0 0' is beyond the accepted magnitude"),
+        ('xyz="nan 0 0"', r"joint 'j2' origin xyz: expected 3 finite numbers"),
+        ('rpy="0 inf 0"', r"joint 'j2' origin rpy: expected 3 finite numbers"),
+        ('xyz="1_0 0 0"', r"joint 'j2' origin xyz: expected 3 numbers"),
+    ],
+)
 def test_out_of_range_origins_name_the_joint(tmp_path, origin, message):
-    p = _urdf(tmp_path, REV.format(n="j1", p="a", c="b", x="") + REV.format(n="j2", p="b", c="c", x=f"<origin {origin}/>"))
+    p = _urdf(
+        tmp_path, REV.format(n="j1", p="a", c="b", x="") + REV.format(n="j2", p="b", c="c", x=f"<origin {origin}/>")
+    )
     with pytest.raises(ModelError, match=message):
         read_urdf(p)
     assert main(["poses", "--model", str(p), "--count", "2", "--out", str(tmp_path / "q.csv")]) == 2
@@ -232,7 +321,9 @@ AWKWARD = ["Gelenk-ä.1", "j/2:b", "j[3]+(x)", "@j$4%", "関節5", "j;6=*?"]
 def test_awkward_names_survive_every_export(tmp_path):
     rng = np.random.default_rng(11)
     model = random_urdf_model(rng, 6, (2,))
-    model = replace(model, name="Robot ä (v1.2) ;=", joints=tuple(replace(j, name=n) for j, n in zip(model.joints, AWKWARD)))
+    model = replace(
+        model, name="Robot ä (v1.2) ;=", joints=tuple(replace(j, name=n) for j, n in zip(model.joints, AWKWARD))
+    )
     model = model.with_parameters(model.parameters + rng.normal(0, 1e-3, len(model.parameter_names)))
     (tmp_path / "a.urdf").write_text(urdf_string(model), encoding="utf-8")
     (tmp_path / "a.xml").write_text(mjcf_string(model), encoding="utf-8")
@@ -242,8 +333,11 @@ def test_awkward_names_survive_every_export(tmp_path):
     mjcf = ET.parse(tmp_path / "a.xml").getroot()
     assert [j.get("name") for j in mjcf.iter("joint")] == AWKWARD and mjcf.attrib == {"model": model.name}
     q = rng.uniform(-1, 1, (200, 6)) * np.array([1, 1, 0.4, 1, 1, 1])
-    for back in (read_urdf(tmp_path / "a.urdf", tip_link="tool"), read_mjcf(tmp_path / "a.xml", tip_site="tool"),
-                 load_model(tmp_path / "a.yaml")):
+    for back in (
+        read_urdf(tmp_path / "a.urdf", tip_link="tool"),
+        read_mjcf(tmp_path / "a.xml", tip_site="tool"),
+        load_model(tmp_path / "a.yaml"),
+    ):
         assert back.joint_names == tuple(AWKWARD) and back.name == model.name
         assert np.abs(forward_kinematics(back, q) - forward_kinematics(model, q)).max() < 1e-9
 
@@ -275,6 +369,7 @@ def test_refused_robot_names(name):
 
 # ------------------------------------------------------------------ property-based: random trees
 
+
 def _pick(rng: np.random.Generator, good: list[str], bad: list[str], p_bad: float = 0.08) -> str:
     pool = bad if bad and rng.random() < p_bad else good
     return pool[rng.integers(len(pool))]
@@ -296,28 +391,52 @@ def urdf_trees(draw):
     for link in links:
         ET.SubElement(root, "link", name=link)
     pairs = [(int(rng.integers(i)), i) for i in range(1, n)]
-    pairs += [(int(rng.integers(n)), int(rng.integers(n))) for _ in range(int(rng.random() < 0.15) + int(rng.random() < 0.05))]
+    pairs += [
+        (int(rng.integers(n)), int(rng.integers(n))) for _ in range(int(rng.random() < 0.15) + int(rng.random() < 0.05))
+    ]
     nums = ["0", "0.1", "-0.3", "0.25"]
     for k, (a, b) in enumerate(pairs):
-        j = ET.SubElement(root, "joint", name=_pick(rng, [f"j{k}"], ["j0", "j 1"], 0.05),
-                          type=_pick(rng, ["revolute", "continuous", "prismatic", "fixed"], ["floating", "bogus"], 0.04))
+        j = ET.SubElement(
+            root,
+            "joint",
+            name=_pick(rng, [f"j{k}"], ["j0", "j 1"], 0.05),
+            type=_pick(rng, ["revolute", "continuous", "prismatic", "fixed"], ["floating", "bogus"], 0.04),
+        )
         ET.SubElement(j, "parent", link=links[a])
         ET.SubElement(j, "child", link=links[b])
         if rng.random() < 0.7:
-            ET.SubElement(j, "origin", xyz=" ".join(_pick(rng, nums, ["1e300", "nan", "2 3", "x", "1_0"], 0.02) for _ in range(3)),
-                          rpy=" ".join(_pick(rng, nums, ["inf"], 0.01) for _ in range(3)))
+            ET.SubElement(
+                j,
+                "origin",
+                xyz=" ".join(_pick(rng, nums, ["1e300", "nan", "2 3", "x", "1_0"], 0.02) for _ in range(3)),
+                rpy=" ".join(_pick(rng, nums, ["inf"], 0.01) for _ in range(3)),
+            )
         if rng.random() < 0.6:
-            ET.SubElement(j, "limit", lower=_pick(rng, ["-1", "-2.5"], ["0", "-1e20", "nan"]),
-                          upper=_pick(rng, ["1", "2"], ["1e20", "-3"]))
+            ET.SubElement(
+                j,
+                "limit",
+                lower=_pick(rng, ["-1", "-2.5"], ["0", "-1e20", "nan"]),
+                upper=_pick(rng, ["1", "2"], ["1e20", "-3"]),
+            )
         if rng.random() < 0.15:
-            ET.SubElement(j, "mimic", joint=f"j{rng.integers(len(pairs) + 1)}", multiplier=_pick(rng, ["-1", "0.5"], ["nan"]))
+            ET.SubElement(
+                j, "mimic", joint=f"j{rng.integers(len(pairs) + 1)}", multiplier=_pick(rng, ["-1", "0.5"], ["nan"])
+            )
         if rng.random() < 0.7:
             ET.SubElement(j, "axis", xyz=_pick(rng, ["0 0 1", "0 1 0", "1 1 0"], ["0 0 0", "nan 0 0"]))
         if rng.random() < 0.3:
             inertial = ET.SubElement(root.find(f"link[@name='{links[b]}']"), "inertial")
             ET.SubElement(inertial, "mass", value=_pick(rng, ["1", "0"], ["-1"]))
-            ET.SubElement(inertial, "inertia", ixx="0.01", iyy="0.01", izz=_pick(rng, ["0.01"], ["0.05"], 0.2),
-                          ixy="0", ixz="0", iyz="0")
+            ET.SubElement(
+                inertial,
+                "inertia",
+                ixx="0.01",
+                iyy="0.01",
+                izz=_pick(rng, ["0.01"], ["0.05"], 0.2),
+                ixy="0",
+                ixz="0",
+                iyz="0",
+            )
     base = None if rng.random() < 0.7 else _pick(rng, links, [])
     tip = None if rng.random() < 0.4 else _pick(rng, links, ["nope"], 0.05)
     return ET.tostring(root), base, tip, bool(rng.random() < 0.5)
@@ -347,15 +466,24 @@ def mjcf_trees(draw):
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     root = ET.Element("mujoco", model="m")
     ET.SubElement(root, "compiler", angle="radian")
-    world = ET.SubElement(ET.SubElement(root, "worldbody"), "body", name="top", pos=_pick(rng, ["0 0 0"], ["0 0 1e300"], 0.03))
+    world = ET.SubElement(
+        ET.SubElement(root, "worldbody"), "body", name="top", pos=_pick(rng, ["0 0 0"], ["0 0 1e300"], 0.03)
+    )
     stack, joints, sites = [world], [], []
     for k in range(int(rng.integers(0, 8))):
         parent = stack[-1] if rng.random() < 0.8 else stack[int(rng.integers(len(stack)))]
-        b = ET.SubElement(parent, "body", name=_pick(rng, [f"b{k}"], ["b0"], 0.04), pos=_pick(rng, ["0.1 0 0", "0 0.2 0.1"], []))
-        ET.SubElement(b, "inertial", pos="0 0 0", mass="1", diaginertia=_pick(rng, ["0.01 0.01 0.01"], ["0.01 0.01 0.05"], 0.05))
+        b = ET.SubElement(
+            parent, "body", name=_pick(rng, [f"b{k}"], ["b0"], 0.04), pos=_pick(rng, ["0.1 0 0", "0 0.2 0.1"], [])
+        )
+        ET.SubElement(
+            b, "inertial", pos="0 0 0", mass="1", diaginertia=_pick(rng, ["0.01 0.01 0.01"], ["0.01 0.01 0.05"], 0.05)
+        )
         for _ in range(int(rng.choice([0, 1, 1, 1, 1, 1, 2]))):
-            attrs = {"name": f"j{len(joints)}", "type": _pick(rng, ["hinge", "slide"], ["ball"], 0.05),
-                     "axis": _pick(rng, ["0 0 1", "1 0 0", "0 1 1"], [])}
+            attrs = {
+                "name": f"j{len(joints)}",
+                "type": _pick(rng, ["hinge", "slide"], ["ball"], 0.05),
+                "axis": _pick(rng, ["0 0 1", "1 0 0", "0 1 1"], []),
+            }
             joints.append(attrs["name"])
             if attrs["type"] != "ball" and rng.random() < 0.5:
                 attrs["range"] = _pick(rng, ["-1 1", "0 2"], [])
@@ -366,8 +494,13 @@ def mjcf_trees(draw):
         stack.append(b)
     if len(joints) >= 2 and rng.random() < 0.3:
         j1, j2 = rng.choice(joints, 2, replace=False)
-        ET.SubElement(ET.SubElement(root, "equality"), "joint", joint1=str(j1), joint2=str(j2),
-                      polycoef=_pick(rng, ["0 1 0 0 0", "0.1 -2 0 0 0"], ["0 1 1 0 0"], 0.2))
+        ET.SubElement(
+            ET.SubElement(root, "equality"),
+            "joint",
+            joint1=str(j1),
+            joint2=str(j2),
+            polycoef=_pick(rng, ["0 1 0 0 0", "0.1 -2 0 0 0"], ["0 1 1 0 0"], 0.2),
+        )
     site = _pick(rng, sites, ["nosite"], 0.05) if sites and rng.random() < 0.7 else None
     return ET.tostring(root), site, bool(rng.random() < 0.5)
 
@@ -391,13 +524,17 @@ def test_mjcf_reader_on_random_trees_returns_a_model_or_a_robotcal_error(tmp_pat
 
 def test_cli_chain_errors_keep_link_names_that_look_like_parameters(tmp_path, capsys):
     """Only ``base_link=`` (the keyword) becomes ``--base-link``: a link or file named base_link stays."""
-    from robotcal.cli import main
+    from robotcal.apps.cli import main
 
     f = tmp_path / "base_link.urdf"
-    f.write_text('<robot name="r"><link name="root"/><link name="l1"/>'
-                 '<joint name="j1" type="revolute"><parent link="root"/><child link="l1"/>'
-                 '<axis xyz="0 0 1"/><limit lower="-1" upper="1"/></joint></robot>')
-    code = main(["poses", "--model", str(f), "--base-link", "base_link", "--count", "5", "--out", str(tmp_path / "p.csv")])
+    f.write_text(
+        '<robot name="r"><link name="root"/><link name="l1"/>'
+        '<joint name="j1" type="revolute"><parent link="root"/><child link="l1"/>'
+        '<axis xyz="0 0 1"/><limit lower="-1" upper="1"/></joint></robot>'
+    )
+    code = main(
+        ["poses", "--model", str(f), "--base-link", "base_link", "--count", "5", "--out", str(tmp_path / "p.csv")]
+    )
     err = capsys.readouterr().err
     assert code == 2 and "base_link.urdf" in err and "'base_link'" in err and "--base-link" in err, err
 
@@ -408,9 +545,9 @@ def test_a_half_open_joint_range_survives_export(tmp_path):
     from dataclasses import replace
 
     from robotcal import load_builtin
-    from robotcal.mjcf import mjcf_string, read_mjcf
-    from robotcal.simulation import Simulator
-    from robotcal.urdf import read_urdf, urdf_string
+    from robotcal.io._mjcf import mjcf_string, read_mjcf
+    from robotcal.io._urdf import read_urdf, urdf_string
+    from robotcal.simulation._mujoco import Simulator
 
     model = load_builtin("ur5e")
     joints = list(model.joints)

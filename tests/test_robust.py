@@ -5,11 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robotcal import Measurements, identify, load_builtin
-from robotcal.design import candidate_poses
-from robotcal.errors import DataError
-
 from conftest import base_set, measure, perturbed_vector
+from robotcal import Measurements, identify, load_builtin
+from robotcal.core._errors import DataError
+from robotcal.design._poses import candidate_poses
 
 
 @pytest.fixture(scope="module")
@@ -48,7 +47,9 @@ def test_outliers_do_not_move_the_robust_fit(setup, loss):
         assert err(res) <= 2.0 * e_clean, (err(res), e_clean)
         assert e_ls > 4 * e_clean  # least squares is pulled away: the test has teeth
         # outliers lose almost all weight; clean poses keep most (Cauchy trims them a little)
-        assert np.all(res.weights[bad] < 0.2) and np.median(np.delete(res.weights, bad)) > (0.9 if loss == "huber" else 0.7)
+        assert np.all(res.weights[bad] < 0.2) and np.median(np.delete(res.weights, bad)) > (
+            0.9 if loss == "huber" else 0.7
+        )
         caught += int(res.outliers[bad].sum())
         false += int(res.outliers.sum() - res.outliers[bad].sum())
     assert caught >= 0.9 * 30 and false <= 0.02 * 570
@@ -82,7 +83,7 @@ def test_calibrate_names_outliers_by_the_rows_of_the_data():
     import re
     from dataclasses import replace
 
-    from robotcal.calibration import calibrate
+    from robotcal.workflow._calibrate import calibrate
 
     model = load_builtin("ur5e")
     data = measure(model, candidate_poses(model, 40, seed=1), 5e-5, 2)
@@ -101,7 +102,7 @@ def test_calibrate_warns_when_the_residuals_cannot_be_a_device_noise():
     """A scrambled joint column converges to a fit whose residuals are hundreds of mm: say so."""
     from dataclasses import replace
 
-    from robotcal.calibration import calibrate
+    from robotcal.workflow._calibrate import calibrate
 
     model = load_builtin("ur5e")
     data = measure(model, candidate_poses(model, 40, seed=1), 5e-5, 2)

@@ -2,7 +2,7 @@
 
 Issue 8, item 3: ``--loss cauchy`` on noise-free data ends ``max_iterations`` on a 5e-13 mm
 fit, because the scale estimated from residuals near zero collapses with them. The fix belongs
-in ``robotcal.identification._robust_scale``: the scale is floored at 1e-10 of the workspace
+in ``robotcal.identification._solve._robust_scale``: the scale is floored at 1e-10 of the workspace
 size (``RESOLUTION``), below which residuals are rounding, not noise.
 """
 
@@ -11,10 +11,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robotcal import identify, load_builtin
-from robotcal.design import candidate_poses
-
 from conftest import base_set, measure, perturbed_vector
+from robotcal import identify, load_builtin
+from robotcal.design._poses import candidate_poses
 
 
 @pytest.mark.parametrize("loss", ["cauchy", "huber"])

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from robotcal import load_builtin
-from robotcal.cli import main
-from robotcal.datafiles import read_poses
-from robotcal.design import candidate_poses, design_poses
+from robotcal.apps.cli import main
+from robotcal.design._poses import candidate_poses, design_poses
+from robotcal.io._datafiles import read_poses
 
 
 def _run(capsys, *argv):
@@ -20,19 +20,25 @@ def _run(capsys, *argv):
     return code, out, err
 
 
-@pytest.mark.parametrize("args,pattern", [
-    (["--random", "0"], "--random must be a positive number of poses, got 0"),
-    (["--random", "-3"], "--random must be a positive number of poses, got -3"),
-    (["--duration", "-1"], "--duration must be a finite positive number (s), got -1"),
-    (["--duration", "nan"], "--duration must be a finite positive number (s), got nan"),
-    (["--sample-dt", "0"], "--sample-dt must be a finite positive number (s), got 0"),
-    (["--sample-dt", "nan"], "--sample-dt must be a finite positive number (s), got nan"),
-    (["--duration", "1", "--sample-dt", "2"], "--sample-dt 2 s is longer than --duration 1 s"),
-    (["--settle-time", "inf", "--random", "2"], "--settle-time must be a finite positive number (s), got inf"),
-    (["--servo-bandwidth", "-2"], "--servo-bandwidth must be a finite non-negative number (Hz), got -2"),
-    (["--kp", "0", "--servo-bandwidth", "0"], "--kp 0 with --servo-bandwidth 0 leaves the joints without stiffness"),
-    (["--random", "2", "--poses", "p.csv"], "give either --poses or --random, not both"),
-])
+@pytest.mark.parametrize(
+    "args,pattern",
+    [
+        (["--random", "0"], "--random must be a positive number of poses, got 0"),
+        (["--random", "-3"], "--random must be a positive number of poses, got -3"),
+        (["--duration", "-1"], "--duration must be a finite positive number (s), got -1"),
+        (["--duration", "nan"], "--duration must be a finite positive number (s), got nan"),
+        (["--sample-dt", "0"], "--sample-dt must be a finite positive number (s), got 0"),
+        (["--sample-dt", "nan"], "--sample-dt must be a finite positive number (s), got nan"),
+        (["--duration", "1", "--sample-dt", "2"], "--sample-dt 2 s is longer than --duration 1 s"),
+        (["--settle-time", "inf", "--random", "2"], "--settle-time must be a finite positive number (s), got inf"),
+        (["--servo-bandwidth", "-2"], "--servo-bandwidth must be a finite non-negative number (Hz), got -2"),
+        (
+            ["--kp", "0", "--servo-bandwidth", "0"],
+            "--kp 0 with --servo-bandwidth 0 leaves the joints without stiffness",
+        ),
+        (["--random", "2", "--poses", "p.csv"], "give either --poses or --random, not both"),
+    ],
+)
 def test_bad_simulate_options_exit_2_with_one_line(tmp_path, capsys, args, pattern):
     code, _, err = _run(capsys, "simulate", "--model", "paper-arm", "--out", tmp_path / "m.npz", *args)
     lines = [ln for ln in err.splitlines() if ln.strip()]
@@ -42,8 +48,25 @@ def test_bad_simulate_options_exit_2_with_one_line(tmp_path, capsys, args, patte
 
 
 def test_simulate_servo_options_reach_the_simulator(tmp_path, capsys):
-    code, out, err = _run(capsys, "simulate", "--model", "paper-arm", "--random", "2", "--kp", "0", "--servo-bandwidth", "6",
-                          "--gravity-compensation", "on", "--settle-time", "3", "--out", tmp_path / "m.npz", "--json")
+    code, out, err = _run(
+        capsys,
+        "simulate",
+        "--model",
+        "paper-arm",
+        "--random",
+        "2",
+        "--kp",
+        "0",
+        "--servo-bandwidth",
+        "6",
+        "--gravity-compensation",
+        "on",
+        "--settle-time",
+        "3",
+        "--out",
+        tmp_path / "m.npz",
+        "--json",
+    )
     assert code == 0, err
     servo = json.loads(out)["servo"]
     assert servo["kp_min"] == 0 and servo["bandwidth_hz"] == 6 and servo["gravity_compensation"] is True
@@ -72,11 +95,38 @@ def test_poses_marker_designs_for_the_offset_point(tmp_path, capsys):
     # the fit on data measured at that point identifies what the design counted
     # simulate records positions only unless --orientation: from positions alone, with the tool point fitted
     # (identify always fits it), theta6 is one combination with tool_x/tool_y; the orientation determines it
-    code, _, err = _run(capsys, "simulate", "--model", "ur5e", "--errors", "0.5,0.5", "--poses", tmp_path / "marker.csv",
-                        "--marker", "0.1,0,0", "--orientation", "--out", tmp_path / "m.npz", "--quiet")
+    code, _, err = _run(
+        capsys,
+        "simulate",
+        "--model",
+        "ur5e",
+        "--errors",
+        "0.5,0.5",
+        "--poses",
+        tmp_path / "marker.csv",
+        "--marker",
+        "0.1,0,0",
+        "--orientation",
+        "--out",
+        tmp_path / "m.npz",
+        "--quiet",
+    )
     assert code == 0, err
-    code, _, err = _run(capsys, "identify", "--model", "ur5e", "--data", tmp_path / "m.npz", "--params", "joint_offsets",
-                        "--holdout", "0", "--out", tmp_path / "res", "--quiet")
+    code, _, err = _run(
+        capsys,
+        "identify",
+        "--model",
+        "ur5e",
+        "--data",
+        tmp_path / "m.npz",
+        "--params",
+        "joint_offsets",
+        "--holdout",
+        "0",
+        "--out",
+        tmp_path / "res",
+        "--quiet",
+    )
     res = json.loads((tmp_path / "res" / "result.json").read_text())
     assert code == 0, err
     assert "theta6" in [p["name"] for p in res["parameters"]] and "theta6" not in res["unidentifiable"]

@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 import robotcal
-from robotcal import forward_kinematics, link_frames, load_builtin_as_built
-from robotcal.errors import DataError, SimulationError
-from robotcal.simulation import ServoSettings, SineTrajectory, Simulator
-from robotcal.transforms import rotation_angle
-
 from conftest import random_model
+from robotcal import forward_kinematics, link_frames, load_builtin_as_built
+from robotcal.core._errors import DataError, SimulationError
+from robotcal.core._transforms import rotation_angle
+from robotcal.io._mjcf_writer import ServoSettings
+from robotcal.simulation._mujoco import Simulator, SineTrajectory
 
 
 def _q(model, rng, N):
@@ -22,8 +22,16 @@ def _q(model, rng, N):
 
 @pytest.mark.parametrize(
     "convention,prismatic,parallel",
-    [("mdh", (), ()), ("dh", (), ()), ("mdh", (2,), ()), ("dh", (1, 4), ()), ("mdh", (), (2, 3)), ("dh", (0,), (1, 2)),
-     ("urdf", (), ()), ("urdf", (1, 3), ())],
+    [
+        ("mdh", (), ()),
+        ("dh", (), ()),
+        ("mdh", (2,), ()),
+        ("dh", (1, 4), ()),
+        ("mdh", (), (2, 3)),
+        ("dh", (0,), (1, 2)),
+        ("urdf", (), ()),
+        ("urdf", (1, 3), ()),
+    ],
 )
 def test_mujoco_frames_equal_forward_kinematics(convention, prismatic, parallel):
     """1000 random configurations: tool site and every link frame to 1e-12 m and 1e-12 rad."""
@@ -104,8 +112,12 @@ def test_noise_is_seeded_and_added_after(paper_run):
 def test_other_trajectories_and_static_poses():
     model = load_builtin_as_built("paper-arm")
     sim = Simulator(model)
-    traj = SineTrajectory(amplitude=np.linspace(0.2, 0.8, 7), frequency=np.linspace(0.5, 1.5, 7),
-                          phase=np.linspace(0, 3, 7), offset=np.full(7, 0.1))
+    traj = SineTrajectory(
+        amplitude=np.linspace(0.2, 0.8, 7),
+        frequency=np.linspace(0.5, 1.5, 7),
+        phase=np.linspace(0, 3, 7),
+        offset=np.full(7, 0.1),
+    )
     meas = sim.run(traj, 2.0, 0.05)
     assert len(meas) == 41
     np.testing.assert_allclose(meas.command, traj(meas.time))
@@ -174,16 +186,19 @@ def test_bandwidth_only_gains():
     assert len(data) == 2
 
 
-@pytest.mark.parametrize("kwargs,pattern", [
-    (dict(duration=-1.0), r"duration= must be a finite positive number of seconds, got -1"),
-    (dict(duration=float("nan")), r"duration= must be a finite positive number of seconds, got nan"),
-    (dict(duration=0.0), r"duration= must be a finite positive"),
-    (dict(sample_dt=0.0), r"sample_dt= must be a finite positive"),
-    (dict(sample_dt=float("inf")), r"sample_dt= must be a finite positive"),
-    (dict(duration=1.0, sample_dt=2.0), r"sample_dt= 2 s is longer than duration= 1 s"),
-    (dict(duration=1e9), r"duration= 1e\+09 s needs 1e\+12 physics steps .* limit is 1e\+07"),
-    (dict(duration="ten"), r"duration= must be a number of seconds, got 'ten'"),
-])
+@pytest.mark.parametrize(
+    "kwargs,pattern",
+    [
+        (dict(duration=-1.0), r"duration= must be a finite positive number of seconds, got -1"),
+        (dict(duration=float("nan")), r"duration= must be a finite positive number of seconds, got nan"),
+        (dict(duration=0.0), r"duration= must be a finite positive"),
+        (dict(sample_dt=0.0), r"sample_dt= must be a finite positive"),
+        (dict(sample_dt=float("inf")), r"sample_dt= must be a finite positive"),
+        (dict(duration=1.0, sample_dt=2.0), r"sample_dt= 2 s is longer than duration= 1 s"),
+        (dict(duration=1e9), r"duration= 1e\+09 s needs 1e\+12 physics steps .* limit is 1e\+07"),
+        (dict(duration="ten"), r"duration= must be a number of seconds, got 'ten'"),
+    ],
+)
 def test_run_refuses_bad_times(kwargs, pattern):
     sim = Simulator(load_builtin_as_built("paper-arm"))
     with pytest.raises(DataError, match=pattern):

@@ -5,11 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robotcal import forward_kinematics, identify, load_builtin
-from robotcal.design import candidate_poses, design_poses
-from robotcal.uncertainty import accuracy_map, position_std
-
 from conftest import base_set, measure, perturbed_vector
+from robotcal import forward_kinematics, identify, load_builtin
+from robotcal.design._poses import candidate_poses, design_poses
+from robotcal.identification._uncertainty import accuracy_map, position_std
 
 SIGMA = 5e-5  # 0.05 mm
 
@@ -83,10 +82,10 @@ def test_accuracy_map_predicts_the_actual_scatter(monte_carlo):
 
 
 def test_correlations_are_flagged_for_the_paper_poses():
-    from robotcal.demo import DURATION_S, SAMPLE_DT_S
-    from robotcal.design import select_from_trajectory
-    from robotcal.simulation import SineTrajectory, Simulator
     from robotcal import load_builtin_as_built
+    from robotcal.apps.demo import DURATION_S, SAMPLE_DT_S
+    from robotcal.design._poses import select_from_trajectory
+    from robotcal.simulation._mujoco import Simulator, SineTrajectory
 
     design = load_builtin("paper-arm")
     rec = Simulator(load_builtin_as_built("paper-arm")).run(SineTrajectory.paper(7), DURATION_S, SAMPLE_DT_S)
@@ -109,8 +108,10 @@ if __name__ == "__main__":
     model, phi_true, names, est, covs, held, res = monte_carlo_study()
     S = np.diag(1 / model.parameter_scales[[model.parameter_index(n) for n in names]])
     ratio = np.trace(S @ np.cov(est.T) @ S) / np.trace(S @ covs.mean(axis=0) @ S)
-    print(f"{len(names)} base parameters, 500 trials at 0.05 mm: trace(empirical)/trace(predicted) = {ratio:.3f}; "
-          f"held-out RMS / noise floor = {held.mean() / (np.sqrt(3) * SIGMA):.3f}; condition number {res.condition_number:.3g}")
+    print(
+        f"{len(names)} base parameters, 500 trials at 0.05 mm: trace(empirical)/trace(predicted) = {ratio:.3f}; "
+        f"held-out RMS / noise floor = {held.mean() / (np.sqrt(3) * SIGMA):.3f}; condition number {res.condition_number:.3g}"
+    )
 
 
 def test_predicted_std_cannot_go_negative_for_a_near_singular_covariance():
@@ -119,8 +120,8 @@ def test_predicted_std_cannot_go_negative_for_a_near_singular_covariance():
     covariance factor it cannot."""
     from dataclasses import replace
 
-    from robotcal.kinematics import parameter_jacobian
-    from robotcal.uncertainty import position_covariance
+    from robotcal.identification._uncertainty import position_covariance
+    from robotcal.kinematics._chain import parameter_jacobian
 
     model = load_builtin("ur5e")
     res = identify(model, measure(model, candidate_poses(model, 30, seed=6), 5e-5, seed=7), "joint_offsets")

@@ -5,13 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robotcal import forward_kinematics, identify, load_builtin
-from robotcal.design import candidate_poses
-from robotcal.errors import ModelError
-from robotcal.transforms import axis_angle_matrix, xyz_rpy_to_matrix
-from robotcal.urdf import read_urdf, urdf_string
-
 from conftest import measure, perturbed, random_model
+from robotcal import forward_kinematics, identify, load_builtin
+from robotcal.core._errors import ModelError
+from robotcal.core._transforms import axis_angle_matrix, xyz_rpy_to_matrix
+from robotcal.design._poses import candidate_poses
+from robotcal.io._urdf import read_urdf, urdf_string
 
 ARM = """<?xml version="1.0"?>
 <robot name="three">

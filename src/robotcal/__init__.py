@@ -2,19 +2,19 @@
 
 The flow follows the calibration steps of the paper the project starts from:
 
-1. modelling: :mod:`robotcal.robot` (descriptions) and :mod:`robotcal.kinematics`;
-2. measurement: :mod:`robotcal.simulation` (MuJoCo) produces :mod:`robotcal.measurements`;
-3. identification: :mod:`robotcal.identification` (Gauss-Newton);
-4. validation: :mod:`robotcal.validation`.
+1. modelling: :mod:`robotcal.model._robot` (descriptions) and :mod:`robotcal.kinematics._chain`;
+2. measurement: :mod:`robotcal.simulation._mujoco` (MuJoCo) produces :mod:`robotcal.measure._measurements`;
+3. identification: :mod:`robotcal.identification._solve` (Gauss-Newton);
+4. validation: :mod:`robotcal.validation._compare`.
 
-Beyond the paper: :mod:`robotcal.identifiability`, :mod:`robotcal.uncertainty`,
-:mod:`robotcal.design` (pose design), :mod:`robotcal.datafiles` (measurement files),
-:mod:`robotcal.urdf` and :mod:`robotcal.mjcf`, :mod:`robotcal.registration` and
-:mod:`robotcal.calibration` (the file-to-calibrated-robot workflow), :mod:`robotcal.bundle`
-(the result folder) and :mod:`robotcal.report`.
+Beyond the paper: :mod:`robotcal.identification._identifiability`, :mod:`robotcal.identification._uncertainty`,
+:mod:`robotcal.design._poses` (pose design), :mod:`robotcal.io._datafiles` (measurement files),
+:mod:`robotcal.io._urdf` and :mod:`robotcal.io._mjcf`, :mod:`robotcal.identification._registration` and
+:mod:`robotcal.workflow._calibrate` (the file-to-calibrated-robot workflow), :mod:`robotcal.workflow._bundle`
+(the result folder) and :mod:`robotcal.report._html`.
 """
 
-from robotcal.errors import (
+from robotcal.core._errors import (
     DataError,
     IdentifiabilityError,
     ModelError,
@@ -22,20 +22,16 @@ from robotcal.errors import (
     RobotcalError,
     SimulationError,
 )
-from robotcal.robot import Inertial, Joint, RobotModel, load_model, save_model
-from robotcal.builtin import builtin_models, load_builtin, load_builtin_as_built
-from robotcal.kinematics import (
-    forward_kinematics,
-    joint_jacobian,
-    link_frames,
-    parameter_jacobian,
-)
-from robotcal.measurements import Measurements
-from robotcal.identification import IdentificationResult, identify
-from robotcal.calibration import CalibrationResult, calibrate
-from robotcal.bundle import read_bundle, write_bundle
-from robotcal.datafiles import read_measurements, write_native
-from robotcal.loading import load_robot
+from robotcal.identification._solve import IdentificationResult, identify
+from robotcal.io._builtin import builtin_models, load_builtin, load_builtin_as_built
+from robotcal.io._datafiles import read_measurements, write_native
+from robotcal.io._loading import load_robot
+from robotcal.io._yaml import load_model, save_model
+from robotcal.kinematics._chain import forward_kinematics, joint_jacobian, link_frames, parameter_jacobian
+from robotcal.measure._measurements import Measurements
+from robotcal.model._robot import Inertial, Joint, RobotModel
+from robotcal.workflow._bundle import read_bundle, write_bundle
+from robotcal.workflow._calibrate import CalibrationResult, calibrate
 
 __version__ = "0.1.0"
 

@@ -10,29 +10,35 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from contextlib import nullcontext
 from collections.abc import Sequence
+from contextlib import nullcontext
 
 import numpy as np
 from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from robotcal.errors import DataError, RobotcalError
-from robotcal.validation import VERDICTS, describe_noise, format_interval
+from robotcal.core._errors import DataError, RobotcalError
+from robotcal.validation._compare import VERDICTS, describe_noise, format_interval
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
 
 def _cmd_models(args: argparse.Namespace, out: Console) -> int:
-    from robotcal.builtin import builtin_models, load_builtin
+    from robotcal.io._builtin import builtin_models, load_builtin
 
     rows = []
     for name in builtin_models():
         m = load_builtin(name)
         conv = sorted({j.convention for j in m.joints})
-        rows.append({"name": name, "joints": m.n_joints, "convention": ",".join(conv),
-                     "description": m.description.split(";")[0].split(". ")[0].strip() if m.description else ""})
+        rows.append(
+            {
+                "name": name,
+                "joints": m.n_joints,
+                "convention": ",".join(conv),
+                "description": m.description.split(";")[0].split(". ")[0].strip() if m.description else "",
+            }
+        )
     if args.json:
         print(json.dumps(rows, indent=2))
         return EXIT_OK
@@ -50,15 +56,23 @@ def _cmd_models(args: argparse.Namespace, out: Console) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace, out: Console) -> int:
-    from robotcal.demo import run_paper_demo
+    from robotcal.apps.demo import run_paper_demo
 
     _robot(args, as_built=True)  # the same checks as every command: the demo needs an as-built section
     if args.repair_inertia:
-        raise RobotcalError("the demo simulates the file's own inertias; --repair-inertia applies to poses, simulate, "
-                            "identify and validate")
+        raise RobotcalError(
+            "the demo simulates the file's own inertias; --repair-inertia applies to poses, simulate, "
+            "identify and validate"
+        )
     quiet = args.quiet or args.json
-    kwargs = dict(noise_mm=args.noise_mm, seed=args.seed, model=args.model, parameters=args.params, n_poses=args.poses,
-                  strict=args.strict)
+    kwargs = dict(
+        noise_mm=args.noise_mm,
+        seed=args.seed,
+        model=args.model,
+        parameters=args.params,
+        n_poses=args.poses,
+        strict=args.strict,
+    )
     if quiet:
         outcome = run_paper_demo(args.out, **kwargs)
     else:
@@ -80,34 +94,54 @@ def _print_demo(s: dict, files: list[str], out: Console) -> None:
         f"{m['samples']} samples; servo tracking error up to {m['tracking_error_max_mrad']:.1f} mrad "
         "(joint angles recorded from the simulator state)"
     )
-    t = Table(title=f"Identification: {s['status']} in {s['iterations']} iterations, "
-                    f"{s['poses']['count']} poses, condition number {s['condition_number']:.3g}")
+    t = Table(
+        title=f"Identification: {s['status']} in {s['iterations']} iterations, "
+        f"{s['poses']['count']} poses, condition number {s['condition_number']:.3g}"
+    )
     for col in ("parameter", "initial", "identified", "std", "as-built", "error"):
         t.add_column(col, justify="right")
     for p in s["parameters"]:
         # lengths in m and mm, angles in deg and mdeg: the units a user reads
-        big, small, u1, u2 = (1.0, 1e3, "m", "mm") if p["unit"] == "m" else (57.29577951308232, 57295.77951308232, "deg", "mdeg")
-        t.add_row(p["name"], f"{p['initial'] * big:.4f} {u1}", f"{p['identified'] * big:.6f} {u1}",
-                  f"{p['std'] * small:.3g} {u2}", f"{p['truth'] * big:.4f} {u1}", f"{p['error'] * small:+.3g} {u2}")
+        big, small, u1, u2 = (
+            (1.0, 1e3, "m", "mm") if p["unit"] == "m" else (57.29577951308232, 57295.77951308232, "deg", "mdeg")
+        )
+        t.add_row(
+            p["name"],
+            f"{p['initial'] * big:.4f} {u1}",
+            f"{p['identified'] * big:.6f} {u1}",
+            f"{p['std'] * small:.3g} {u2}",
+            f"{p['truth'] * big:.4f} {u1}",
+            f"{p['error'] * small:+.3g} {u2}",
+        )
     out.print(t)
     v = Table(title="Validation: tool position error, design model (before) vs identified (after)")
     for col in ("trajectory", "RMS before", "RMS after", "max before", "max after", "predicted* after"):
         v.add_column(col, justify="right")
     for key, label in (("paper", "paper (fit poses from it)"), ("heldout", "held-out")):
         r = s["validation"]["trajectories"][key]
-        v.add_row(label, f"{r['rms_before_mm']:.4g}", f"{r['rms_after_mm']:.4g}",
-                  f"{r['max_before_mm']:.4g}", f"{r['max_after_mm']:.4g}", f"{r['predicted_model_rms_mm']:.3g}")
+        v.add_row(
+            label,
+            f"{r['rms_before_mm']:.4g}",
+            f"{r['rms_after_mm']:.4g}",
+            f"{r['max_before_mm']:.4g}",
+            f"{r['max_after_mm']:.4g}",
+            f"{r['predicted_model_rms_mm']:.3g}",
+        )
     out.print(v)
     out.print("All figures in mm. *RMS error expected from the parameters' standard errors alone.")
     for w in s["warnings"]:
         out.print(f"[yellow]warning:[/yellow] {w}")
     if s["noise_mm"] > 0:
-        out.print(f"Noise floor of the after-figures: RMS {s['validation']['noise_floor_rms_mm']:.3g} mm "
-                  "(measurement noise alone, for a perfect model)")
+        out.print(
+            f"Noise floor of the after-figures: RMS {s['validation']['noise_floor_rms_mm']:.3g} mm "
+            "(measurement noise alone, for a perfect model)"
+        )
     pdz = s.get("pose_design")
     if pdz:
-        t = Table(title=f"Pose design: the paper's {pdz['paper_poses']['poses']} sine poses against "
-                        f"{pdz['designed_poses']['poses']} designed poses (O1, DETMAX), {pdz['noise_mm']:g} mm noise")
+        t = Table(
+            title=f"Pose design: the paper's {pdz['paper_poses']['poses']} sine poses against "
+            f"{pdz['designed_poses']['poses']} designed poses (O1, DETMAX), {pdz['noise_mm']:g} mm noise"
+        )
         for col in ("poses", "param RMS error [mm]", "held-out RMS [mm]", "condition number", "O1"):
             t.add_column(col, justify="right")
         for key, label in (("paper_poses", "paper (sine)"), ("designed_poses", "designed")):
@@ -119,26 +153,35 @@ def _print_demo(s: dict, files: list[str], out: Console) -> None:
 
 
 def _cmd_poses(args: argparse.Namespace, out: Console) -> int:
-    from robotcal.datafiles import write_poses
-    from robotcal.design import candidate_poses, design_poses
+    from robotcal.design._poses import candidate_poses, design_poses
+    from robotcal.io._datafiles import write_poses
 
     model = _with_marker(_robot(args), args.marker)  # design for the point the device will measure
-    with (out.status(f"designing {args.count} poses from {args.candidates} candidates") if not (args.quiet or args.json) else nullcontext()):
+    with (
+        out.status(f"designing {args.count} poses from {args.candidates} candidates")
+        if not (args.quiet or args.json)
+        else nullcontext()
+    ):
         pool = candidate_poses(model, args.candidates, seed=args.seed)
-        plan = design_poses(model, pool, args.count, args.params, criterion=args.criterion,
-                            use_orientation=args.orientation)
-    meta = (f"robotcal poses: model={model.name} count={args.count} criterion={args.criterion} "
-            f"value={plan.value:.6g} candidates={args.candidates} seed={args.seed} params={args.params}"
-            + (f" marker={args.marker}" if args.marker else ""))
+        plan = design_poses(
+            model, pool, args.count, args.params, criterion=args.criterion, use_orientation=args.orientation
+        )
+    meta = (
+        f"robotcal poses: model={model.name} count={args.count} criterion={args.criterion} "
+        f"value={plan.value:.6g} candidates={args.candidates} seed={args.seed} params={args.params}"
+        + (f" marker={args.marker}" if args.marker else "")
+    )
     write_poses(args.out, plan.q, model, angle_unit=args.angle_unit, comment=meta)
     summary = {"out": str(args.out), **plan.to_dict()}
     if args.json:
         print(json.dumps(summary, indent=2))
     elif not args.quiet:
         obs = ", ".join(f"{k} {v:.4g}" for k, v in plan.observability.items())
-        out.print(f"Designed {args.count} poses of {model.name} from {args.candidates} candidates "
-                  f"({len(plan.parameters)} identifiable parameters): {args.criterion} = {plan.value:.4g} "
-                  f"(greedy {plan.greedy_value:.4g}, {plan.swaps} exchanges in {plan.passes} passes)")
+        out.print(
+            f"Designed {args.count} poses of {model.name} from {args.candidates} candidates "
+            f"({len(plan.parameters)} identifiable parameters): {args.criterion} = {plan.value:.4g} "
+            f"(greedy {plan.greedy_value:.4g}, {plan.swaps} exchanges in {plan.passes} passes)"
+        )
         out.print(f"Observability: {obs}")
         if plan.unidentifiable:
             out.print(f"[yellow]warning:[/yellow] no poses of this pool determine: {', '.join(plan.unidentifiable)}")
@@ -147,7 +190,7 @@ def _cmd_poses(args: argparse.Namespace, out: Console) -> int:
 
 
 def _floats(text: str | None, n: int, what: str) -> np.ndarray | None:
-    from robotcal.errors import DataError
+    from robotcal.core._errors import DataError
 
     if text is None:
         return None
@@ -162,10 +205,12 @@ def _floats(text: str | None, n: int, what: str) -> np.ndarray | None:
 
 def _check_number(value: float, flag: str, unit: str, *, zero: bool = False) -> None:
     """Refuse NaN, infinities and values <= 0 (< 0 with ``zero``) of a numeric option, naming it."""
-    from robotcal.errors import DataError
+    from robotcal.core._errors import DataError
 
     if not np.isfinite(value) or value < 0 or (value == 0 and not zero):
-        raise DataError(f"{flag} must be a finite {'non-negative' if zero else 'positive'} number ({unit}), got {value:g}")
+        raise DataError(
+            f"{flag} must be a finite {'non-negative' if zero else 'positive'} number ({unit}), got {value:g}"
+        )
 
 
 def _with_marker(model, text: str | None):
@@ -189,18 +234,29 @@ def _robot(args: argparse.Namespace, as_built: bool = False):
     import re
     import warnings
 
-    from robotcal.errors import ModelError, RobotcalWarning
-    from robotcal.loading import CHAIN_OPTIONS, load_robot
+    from robotcal.core._errors import ModelError, RobotcalWarning
+    from robotcal.io._loading import CHAIN_OPTIONS, load_robot
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RobotcalWarning)
         try:
-            model = load_robot(args.model, base_link=args.base_link, tip_link=args.tip_link, tip_site=args.tip_site,
-                               as_built=as_built, repair_inertia=args.repair_inertia)
+            model = load_robot(
+                args.model,
+                base_link=args.base_link,
+                tip_link=args.tip_link,
+                tip_site=args.tip_site,
+                as_built=as_built,
+                repair_inertia=args.repair_inertia,
+            )
         except ModelError as e:
             # only the keyword form ``tip_link=`` is a parameter: a link may well be named base_link
-            flags = re.sub(r"\b(" + "|".join(CHAIN_OPTIONS) + r")=(\S?)", lambda m: CHAIN_OPTIONS[m.group(1)]
-                           + (m.group(2) if m.group(2) in ("", ",", ";", ")") else " " + m.group(2)), str(e))
+            flags = re.sub(
+                r"\b(" + "|".join(CHAIN_OPTIONS) + r")=(\S?)",
+                lambda m: (
+                    CHAIN_OPTIONS[m.group(1)] + (m.group(2) if m.group(2) in ("", ",", ";", ")") else " " + m.group(2))
+                ),
+                str(e),
+            )
             raise ModelError(flags.replace("--repair-inertia True", "--repair-inertia")) from None
     for w in caught:
         if issubclass(w.category, RobotcalWarning) and not getattr(args, "quiet", False):
@@ -209,12 +265,20 @@ def _robot(args: argparse.Namespace, as_built: bool = False):
 
 
 def _read(args: argparse.Namespace, model):
-    from robotcal.datafiles import read_measurements
+    from robotcal.io._datafiles import read_measurements
 
-    return read_measurements(args.data, model, joints=_names(args.joints), position=_names(args.position),
-                             orientation=_names(args.orientation), length_unit=args.length_unit,
-                             angle_unit=args.angle_unit, drop_invalid=args.drop_invalid,
-                             joint_limits=args.joint_limits, max_position=_max_position(args))
+    return read_measurements(
+        args.data,
+        model,
+        joints=_names(args.joints),
+        position=_names(args.position),
+        orientation=_names(args.orientation),
+        length_unit=args.length_unit,
+        angle_unit=args.angle_unit,
+        drop_invalid=args.drop_invalid,
+        joint_limits=args.joint_limits,
+        max_position=_max_position(args),
+    )
 
 
 def _max_position(args: argparse.Namespace) -> float:
@@ -227,16 +291,14 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
 
     import yaml
 
-    from robotcal.datafiles import read_poses, write_csv, write_native
-    from robotcal.demo import heldout_trajectory
-    from robotcal.errors import DataError
-    from robotcal.files import write_text_atomic
-    from robotcal.robot import model_to_dict
-    from robotcal.errors import SimulationError
-    from robotcal.simulation import ServoSettings, SettleError, SineTrajectory, Simulator
-    from robotcal.transforms import xyz_rpy_to_matrix
-
-    from robotcal.errors import ModelError
+    from robotcal.apps.demo import heldout_trajectory
+    from robotcal.core._errors import DataError, ModelError, SimulationError
+    from robotcal.core._transforms import xyz_rpy_to_matrix
+    from robotcal.io._datafiles import read_poses, write_csv, write_native
+    from robotcal.io._files import write_text_atomic
+    from robotcal.io._mjcf_writer import ServoSettings
+    from robotcal.io._yaml import model_to_dict
+    from robotcal.simulation._mujoco import SettleError, Simulator, SineTrajectory
 
     error_seed = args.seed if args.error_seed is None else args.error_seed
     noise_seed = args.seed if args.noise_seed is None else args.noise_seed
@@ -249,15 +311,18 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
         model = _robot(args, as_built=args.as_built)
     except ModelError as e:
         if args.as_built and "no 'as_built' section" in str(e):
-            raise ModelError(f"{e}; a --truth file is the simulated robot itself: simulate it with --model FILE, "
-                             "without --as-built") from None
+            raise ModelError(
+                f"{e}; a --truth file is the simulated robot itself: simulate it with --model FILE, without --as-built"
+            ) from None
         raise
     truth = model
     if args.errors:
         mm, mrad = _floats(args.errors, 2, "--errors")
         rng = np.random.default_rng(np.random.SeedSequence(error_seed).spawn(2)[1])
         units = np.array(model.parameter_units)
-        phi = model.parameters + np.where(units == "m", rng.normal(0, mm * 1e-3, units.size), rng.normal(0, mrad * 1e-3, units.size))
+        phi = model.parameters + np.where(
+            units == "m", rng.normal(0, mm * 1e-3, units.size), rng.normal(0, mrad * 1e-3, units.size)
+        )
         truth = model.with_parameters(phi)
     truth = _with_marker(truth, args.marker)
     if args.poses is not None and args.random is not None:
@@ -275,42 +340,65 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
         raise DataError(f"--sample-dt {args.sample_dt:g} s is longer than --duration {args.duration:g} s")
     gravcomp = {"auto": None, "on": True, "off": False}[args.gravity_compensation]
     warnings: list[str] = []
-    sim = Simulator(truth, servo=ServoSettings(kp=args.kp, bandwidth=args.servo_bandwidth, gravity_compensation=gravcomp),
-                    settle_time=args.settle_time)
+    sim = Simulator(
+        truth,
+        servo=ServoSettings(kp=args.kp, bandwidth=args.servo_bandwidth, gravity_compensation=gravcomp),
+        settle_time=args.settle_time,
+    )
     with out.status("simulating in MuJoCo") if not args.quiet else nullcontext():
         try:
             if args.poses is not None:
                 q = read_poses(args.poses, model, joint_limits=args.joint_limits, warnings=warnings)
                 data = sim.settle(q)
             elif args.random is not None:
-                from robotcal.design import candidate_poses
+                from robotcal.design._poses import candidate_poses
 
                 q = candidate_poses(model, args.random, seed=args.seed)
                 data = sim.settle(q)
             else:
-                traj = {"paper": SineTrajectory.paper(model.n_joints), "heldout": heldout_trajectory(model.n_joints)}[args.trajectory]
+                traj = {"paper": SineTrajectory.paper(model.n_joints), "heldout": heldout_trajectory(model.n_joints)}[
+                    args.trajectory
+                ]
                 data = sim.run(traj, args.duration, args.sample_dt)
         except SettleError as e:
-            where = f"pose {e.pose + 1} of {len(q)}" + (f" in {args.poses}" if args.poses is not None else " (--random)")
+            where = f"pose {e.pose + 1} of {len(q)}" + (
+                f" in {args.poses}" if args.poses is not None else " (--random)"
+            )
             hint = "raise --settle-time, --servo-bandwidth or --kp"
             if not sim.gravity_compensation:
                 hint += ", or give --gravity-compensation on"
-            raise SimulationError(f"{where} (q = [{', '.join(f'{v:.4g}' for v in q[e.pose])}]) {e.detail}; {hint}") from None
+            raise SimulationError(
+                f"{where} (q = [{', '.join(f'{v:.4g}' for v in q[e.pose])}]) {e.detail}; {hint}"
+            ) from None
     device = _floats(args.device_frame, 6, "--device-frame")
     if device is not None:  # the device's pose in the world: express what it measures in its frame
         D = xyz_rpy_to_matrix(device[:3], np.radians(device[3:]))
         Dinv = np.linalg.inv(D)
-        data = replace(data, position=data.position @ Dinv[:3, :3].T + Dinv[:3, 3],
-                       orientation=None if data.orientation is None else Dinv[:3, :3] @ data.orientation)
+        data = replace(
+            data,
+            position=data.position @ Dinv[:3, :3].T + Dinv[:3, 3],
+            orientation=None if data.orientation is None else Dinv[:3, :3] @ data.orientation,
+        )
     if not args.orientation:  # the device measures positions only: record nothing else
         data = replace(data, orientation=None)
     if args.noise_mm or args.joint_noise_mrad or args.noise_mrad:
-        data = data.with_noise(args.noise_mm * 1e-3, args.joint_noise_mrad * 1e-3, orientation_sigma=args.noise_mrad * 1e-3,
-                               seed=np.random.SeedSequence(noise_seed).spawn(2)[0])
-    meta = {"device": "mujoco" + ("" if device is None else f" seen from device frame {device.tolist()}"),
-            "measured": ["position", "orientation"] if args.orientation else ["position"],
-            "date": _now(), "seed": args.seed, "error_seed": error_seed, "noise_seed": noise_seed,
-            "noise_mm": args.noise_mm, "noise_mrad": args.noise_mrad, "joint_noise_mrad": args.joint_noise_mrad}
+        data = data.with_noise(
+            args.noise_mm * 1e-3,
+            args.joint_noise_mrad * 1e-3,
+            orientation_sigma=args.noise_mrad * 1e-3,
+            seed=np.random.SeedSequence(noise_seed).spawn(2)[0],
+        )
+    meta = {
+        "device": "mujoco" + ("" if device is None else f" seen from device frame {device.tolist()}"),
+        "measured": ["position", "orientation"] if args.orientation else ["position"],
+        "date": _now(),
+        "seed": args.seed,
+        "error_seed": error_seed,
+        "noise_seed": noise_seed,
+        "noise_mm": args.noise_mm,
+        "noise_mrad": args.noise_mrad,
+        "joint_noise_mrad": args.joint_noise_mrad,
+    }
     if str(args.out).lower().endswith(".csv"):
         write_csv(args.out, data, model, length_unit=args.length_unit or "m", angle_unit=args.angle_unit or "rad")
     else:
@@ -318,27 +406,39 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
     if args.truth:
         write_text_atomic(args.truth, yaml.safe_dump(model_to_dict(truth), sort_keys=False))
     if args.json:
-        print(json.dumps({"out": str(args.out), "poses": len(data), **meta, "servo": data.meta.get("servo"),
-                          "warnings": warnings}, indent=2))
+        print(
+            json.dumps(
+                {
+                    "out": str(args.out),
+                    "poses": len(data),
+                    **meta,
+                    "servo": data.meta.get("servo"),
+                    "warnings": warnings,
+                },
+                indent=2,
+            )
+        )
     elif not args.quiet:
         for w in warnings:
             out.print(f"[yellow]warning:[/yellow] {escape(w)}", highlight=False)
-        out.print(f"Wrote {len(data)} poses of {model.name} ({' and '.join(meta['measured'])}) to {args.out}"
-                  + (f"; truth in {args.truth}" if args.truth else ""))
+        out.print(
+            f"Wrote {len(data)} poses of {model.name} ({' and '.join(meta['measured'])}) to {args.out}"
+            + (f"; truth in {args.truth}" if args.truth else "")
+        )
     return EXIT_OK
 
 
 def _now() -> str:
     import datetime
 
-    return datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds")
+    return datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds")
 
 
 def _check_out(path, force: bool) -> None:
     """Refuse an unusable --out before any work is done (the library checks again under its lock)."""
     from pathlib import Path
 
-    from robotcal.files import OutputError, check_output_folder, holds_result
+    from robotcal.io._files import OutputError, check_output_folder, holds_result
 
     out = Path(path)
     if out.is_dir() and holds_result(out) and not force:
@@ -352,8 +452,8 @@ def _print_dropped(report, out: Console) -> None:
 
 
 def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
-    from robotcal.bundle import write_bundle
-    from robotcal.calibration import calibrate
+    from robotcal.workflow._bundle import write_bundle
+    from robotcal.workflow._calibrate import calibrate
 
     if not (0.0 <= args.holdout <= 0.9):
         raise DataError(f"--holdout must be a fraction in [0, 0.9], got {args.holdout}")
@@ -367,8 +467,9 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    bar = Progress(TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=out, transient=True,
-                   disable=quiet)
+    bar = Progress(
+        TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=out, transient=True, disable=quiet
+    )
     with bar:
         task = bar.add_task(f"calibrating {model.name}", total=1)
 
@@ -376,15 +477,28 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
             bar.update(task, completed=done, total=total, description=what)
 
         try:
-            c = calibrate(model, data, args.params, holdout=args.holdout, folds=args.folds, seed=args.seed,
-                          progress=progress, **opts)
+            c = calibrate(
+                model,
+                data,
+                args.params,
+                holdout=args.holdout,
+                folds=args.folds,
+                seed=args.seed,
+                progress=progress,
+                **opts,
+            )
         except DataError as e:
             msg = str(e).replace("folds=", "--folds").replace("holdout=", "--holdout")
             raise DataError(f"{args.data}: {msg}") from None
         c.warnings = list(report.warnings) + c.warnings  # what the reader accepted, first
         bar.update(task, description="writing the result folder")
-        summary = write_bundle(c, args.out, data, force=args.force,
-                               sources={"read": report.to_dict(), "model_source": str(args.model), "data": str(args.data)})
+        summary = write_bundle(
+            c,
+            args.out,
+            data,
+            force=args.force,
+            sources={"read": report.to_dict(), "model_source": str(args.model), "data": str(args.data)},
+        )
     if args.json:
         print(json.dumps(summary, indent=2, allow_nan=False))
     elif not args.quiet:
@@ -394,9 +508,9 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
 
 
 def _cmd_report(args: argparse.Namespace, out: Console) -> int:
-    from robotcal.report import write_report
+    from robotcal.report._html import write_report
 
-    with (out.status("writing the report") if not (args.quiet or args.json) else nullcontext()):
+    with out.status("writing the report") if not (args.quiet or args.json) else nullcontext():
         path = write_report(args.result)
     if args.json:
         print(json.dumps({"report": str(path)}))
@@ -411,28 +525,44 @@ def _print_comparison(c: dict, title: str, out: Console) -> None:
         t.add_column(col, justify="right")
     for label, key in (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm")):
         v = c[key]
-        t.add_row(label, f"{v['mean']:.4g}", f"{v['rms']:.4g}", format_interval(v.get("rms_ci95"), empty="-"),
-                  *(f"{v[k]:.4g}" for k in ("std", "max", "p95")))
+        t.add_row(
+            label,
+            f"{v['mean']:.4g}",
+            f"{v['rms']:.4g}",
+            format_interval(v.get("rms_ci95"), empty="-"),
+            *(f"{v[k]:.4g}" for k in ("std", "max", "p95")),
+        )
     out.print(t)
     d = c["difference_mm"]
-    out.print(f"RMS after minus before: {d['rms']:+.4g} mm"
-              + ("" if d["ci95"] is None else f", 95 % interval [{d['ci95'][0]:+.4g}, {d['ci95'][1]:+.4g}] mm")
-              + f" (paired over the same {c['poses']} poses): {VERDICTS.get(c['verdict'], c['verdict'])}", highlight=False)
+    out.print(
+        f"RMS after minus before: {d['rms']:+.4g} mm"
+        + ("" if d["ci95"] is None else f", 95 % interval [{d['ci95'][0]:+.4g}, {d['ci95'][1]:+.4g}] mm")
+        + f" (paired over the same {c['poses']} poses): {VERDICTS.get(c['verdict'], c['verdict'])}",
+        highlight=False,
+    )
 
 
 def _print_identify(s: dict, out: Console) -> None:
     h = s["holdout"]
     sig = describe_noise(s["noise_sigmas"])
     read = s.get("read") or {}
-    out.print(f"[bold]{s['model']}[/bold]: {s['status']} in {s['iterations']} iterations; {len(s['parameters'])} parameters "
-              f"identified ({s['parameters_asked']}), {len(s['unidentifiable'])} held at nominal; "
-              f"{read.get('used', len(s['poses']['used']) + len(s['poses']['held_out']))} poses read, "
-              f"{len(s['poses']['dropped'])} dropped"
-              + (f", {len(read['missing_markers'])} marker readings missing (empty cells)" if read.get("missing_markers") else ""))
+    out.print(
+        f"[bold]{s['model']}[/bold]: {s['status']} in {s['iterations']} iterations; {len(s['parameters'])} parameters "
+        f"identified ({s['parameters_asked']}), {len(s['unidentifiable'])} held at nominal; "
+        f"{read.get('used', len(s['poses']['used']) + len(s['poses']['held_out']))} poses read, "
+        f"{len(s['poses']['dropped'])} dropped"
+        + (
+            f", {len(read['missing_markers'])} marker readings missing (empty cells)"
+            if read.get("missing_markers")
+            else ""
+        )
+    )
     out.print(f"Fitted: {' and '.join(s['quantities'])} (noise level {sig})", highlight=False)
     if h["method"] == "none":
         f = s["fit_residuals"]
-        t = Table(title=f"Fit residuals of the {f['count']} fitted poses (no poses held out: not an accuracy figure), mm")
+        t = Table(
+            title=f"Fit residuals of the {f['count']} fitted poses (no poses held out: not an accuracy figure), mm"
+        )
         for col in ("", "mean", "RMS", "std", "max", "p95"):
             t.add_column(col, justify="right")
         for label, key in (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm")):
@@ -447,10 +577,10 @@ def _print_identify(s: dict, out: Console) -> None:
 def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     from pathlib import Path
 
-    from robotcal.bundle import read_bundle
-    from robotcal.calibration import pose_groups, position_errors
-    from robotcal.files import folder_lock, write_json_atomic
-    from robotcal.validation import RESOLUTION_M, compare_errors, comparison_warnings
+    from robotcal.io._files import folder_lock, write_json_atomic
+    from robotcal.validation._compare import RESOLUTION_M, compare_errors, comparison_warnings
+    from robotcal.workflow._bundle import read_bundle
+    from robotcal.workflow._calibrate import pose_groups, position_errors
 
     rdir = Path(args.result)
     bundle = read_bundle(rdir)
@@ -458,23 +588,34 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     if args.model is not None:  # the same robot options as identify: check that they name the calibrated chain
         chosen = _robot(args)
         if [j.name for j in chosen.joints] != [j.name for j in calibrated.joints]:
-            from robotcal.errors import ModelError
+            from robotcal.core._errors import ModelError
 
-            raise ModelError(f"--model {args.model}: its chain ({', '.join(j.name for j in chosen.joints)}) is not the "
-                             f"calibrated one in {rdir} ({', '.join(j.name for j in calibrated.joints)}); pass the same "
-                             "--base-link/--tip-link as to identify")
+            raise ModelError(
+                f"--model {args.model}: its chain ({', '.join(j.name for j in chosen.joints)}) is not the "
+                f"calibrated one in {rdir} ({', '.join(j.name for j in calibrated.joints)}); pass the same "
+                "--base-link/--tip-link as to identify"
+            )
     data, report = _read(args, calibrated)
     quiet = args.quiet or args.json
     if not quiet:
         _print_dropped(report, out)
-    cmp = compare_errors(position_errors(before, None, data), position_errors(calibrated, None, data), pose_groups(data),
-                         seed=0)
+    cmp = compare_errors(
+        position_errors(before, None, data), position_errors(calibrated, None, data), pose_groups(data), seed=0
+    )
     # what the reader accepted, first
     warnings = list(report.warnings) + comparison_warnings(
-        cmp, "validation poses", "; are they from the same robot, tool and device set-up?")
+        cmp, "validation poses", "; are they from the same robot, tool and device set-up?"
+    )
     worse = cmp["difference_mm"]["rms"] * 1e-3 > RESOLUTION_M  # after above before by more than rounding
-    res = {"result": str(rdir), "result_sha256": bundle.result_id, "data": str(args.data), **cmp,
-           "worse_than_before": bool(worse), "warnings": warnings, "read": report.to_dict()}
+    res = {
+        "result": str(rdir),
+        "result_sha256": bundle.result_id,
+        "data": str(args.data),
+        **cmp,
+        "worse_than_before": bool(worse),
+        "warnings": warnings,
+        "read": report.to_dict(),
+    }
     target = Path(args.out or rdir)
     with folder_lock(target):
         write_json_atomic(target / "validation.json", res)
@@ -491,38 +632,76 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
 def _data_options(p: argparse.ArgumentParser) -> None:
     g = p.add_argument_group("measurement file")
     g.add_argument("--data", required=True, metavar="FILE", help="measurements: CSV (one row per pose) or native .npz")
-    g.add_argument("--joints", metavar="A,B,...", help="CSV columns of the joint values (default: joint names, else q1..qn)")
-    g.add_argument("--position", metavar="X,Y,Z", help="CSV columns of the measured point, 3 per marker (default: x,y,z, "
-                                                     "or x1,y1,z1,x2,... for several markers)")
-    g.add_argument("--orientation", metavar="COLS", help="CSV columns of the orientation: qw,qx,qy,qz or roll,pitch,yaw")
-    g.add_argument("--length-unit", choices=["m", "mm", "cm"], help="unit of lengths in the CSV (default: a '# units:' line, else m)")
-    g.add_argument("--angle-unit", choices=["rad", "deg"], help="unit of angles in the CSV (default: a '# units:' line, else rad)")
+    g.add_argument(
+        "--joints", metavar="A,B,...", help="CSV columns of the joint values (default: joint names, else q1..qn)"
+    )
+    g.add_argument(
+        "--position",
+        metavar="X,Y,Z",
+        help="CSV columns of the measured point, 3 per marker (default: x,y,z, or x1,y1,z1,x2,... for several markers)",
+    )
+    g.add_argument(
+        "--orientation", metavar="COLS", help="CSV columns of the orientation: qw,qx,qy,qz or roll,pitch,yaw"
+    )
+    g.add_argument(
+        "--length-unit",
+        choices=["m", "mm", "cm"],
+        help="unit of lengths in the CSV (default: a '# units:' line, else m)",
+    )
+    g.add_argument(
+        "--angle-unit", choices=["rad", "deg"], help="unit of angles in the CSV (default: a '# units:' line, else rad)"
+    )
     g.add_argument("--drop-invalid", action="store_true", help="drop and list invalid rows instead of failing (exit 2)")
     _joint_limits_option(g)
-    g.add_argument("--max-position", type=float, default=20.0, metavar="M",
-                   help="positions beyond this, m, are taken for millimetres and refused; raise it for a larger "
-                        "set-up (default: 20)")
+    g.add_argument(
+        "--max-position",
+        type=float,
+        default=20.0,
+        metavar="M",
+        help="positions beyond this, m, are taken for millimetres and refused; raise it for a larger "
+        "set-up (default: 20)",
+    )
 
 
 def _joint_limits_option(g) -> None:
-    g.add_argument("--joint-limits", default="warn", choices=["warn", "strict", "ignore"],
-                   help="joint values beyond a limit: warn accepts and lists those within 1 mrad (revolute) or "
-                        "0.5 mm (prismatic) and refuses the rest; strict refuses any; ignore does not check "
-                        "(default: warn)")
+    g.add_argument(
+        "--joint-limits",
+        default="warn",
+        choices=["warn", "strict", "ignore"],
+        help="joint values beyond a limit: warn accepts and lists those within 1 mrad (revolute) or "
+        "0.5 mm (prismatic) and refuses the rest; strict refuses any; ignore does not check "
+        "(default: warn)",
+    )
 
 
-def _model_options(p: argparse.ArgumentParser, required: bool = True, default: str | None = None,
-                   model_help: str = "built-in name, YAML description, URDF or MJCF (.xml)") -> None:
-    """The robot options shared by every command that takes --model (see robotcal.loading.load_robot)."""
+def _model_options(
+    p: argparse.ArgumentParser,
+    required: bool = True,
+    default: str | None = None,
+    model_help: str = "built-in name, YAML description, URDF or MJCF (.xml)",
+) -> None:
+    """The robot options shared by every command that takes --model (see robotcal.io._loading.load_robot)."""
     g = p.add_argument_group("robot")
-    g.add_argument("--model", required=required and default is None, default=default, metavar="M",
-                   help=model_help + (" (default: %(default)s)" if default else ""))
+    g.add_argument(
+        "--model",
+        required=required and default is None,
+        default=default,
+        metavar="M",
+        help=model_help + (" (default: %(default)s)" if default else ""),
+    )
     g.add_argument("--base-link", metavar="B", help="URDF: first link of the chain (default: the root)")
-    g.add_argument("--tip-link", metavar="T", help="URDF: last link of the chain; MJCF: tip body (default: the only "
-                                                   "leaf, unless the chain ends in gripper or mimic joints)")
+    g.add_argument(
+        "--tip-link",
+        metavar="T",
+        help="URDF: last link of the chain; MJCF: tip body (default: the only "
+        "leaf, unless the chain ends in gripper or mimic joints)",
+    )
     g.add_argument("--tip-site", metavar="S", help="MJCF: site whose frame is the tool frame")
-    g.add_argument("--repair-inertia", action="store_true",
-                   help="make physically invalid link inertias consistent (with a warning naming the link) instead of failing")
+    g.add_argument(
+        "--repair-inertia",
+        action="store_true",
+        help="make physically invalid link inertias consistent (with a warning naming the link) instead of failing",
+    )
 
 
 def _output_options(p: argparse.ArgumentParser, json_help: str, quiet: str = "print nothing") -> None:
@@ -534,138 +713,277 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="robotcal", description="Kinematic calibration of robot manipulators.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
 
-    d = sub.add_parser("demo", help="reproduce the paper end to end (MuJoCo measurement, Gauss-Newton, validation)",
-                       description="Simulate the as-built paper-arm in MuJoCo along q_i = sin(t), identify d1..d7 "
-                                   "from 14 poses by Gauss-Newton, and validate on the paper's and a held-out "
-                                   "trajectory.")
-    d.add_argument("--out", default="results/paper-arm", metavar="DIR",
-                   help="output folder for identified.json, table3.md and the PNG figures (default: %(default)s)")
-    d.add_argument("--noise-mm", type=float, default=0.0, metavar="SIGMA",
-                   help="measurement noise, standard deviation per position axis in mm (default: 0)")
+    d = sub.add_parser(
+        "demo",
+        help="reproduce the paper end to end (MuJoCo measurement, Gauss-Newton, validation)",
+        description="Simulate the as-built paper-arm in MuJoCo along q_i = sin(t), identify d1..d7 "
+        "from 14 poses by Gauss-Newton, and validate on the paper's and a held-out "
+        "trajectory.",
+    )
+    d.add_argument(
+        "--out",
+        default="results/paper-arm",
+        metavar="DIR",
+        help="output folder for identified.json, table3.md and the PNG figures (default: %(default)s)",
+    )
+    d.add_argument(
+        "--noise-mm",
+        type=float,
+        default=0.0,
+        metavar="SIGMA",
+        help="measurement noise, standard deviation per position axis in mm (default: 0)",
+    )
     d.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the noise (default: 0)")
     _model_options(d, default="paper-arm", model_help="built-in model name or YAML file with an 'as_built' section")
-    d.add_argument("--params", default="d*", metavar="P",
-                   help="parameters to identify: names or patterns such as 'd*', 'd3,alpha2' (default: %(default)s)")
-    d.add_argument("--poses", type=int, default=14, metavar="N",
-                   help="number of poses picked from the recorded trajectory (default: %(default)s)")
-    d.add_argument("--strict", action="store_true",
-                   help="fail (exit 2) when the poses cannot determine every parameter, instead of holding "
-                        "the unidentifiable ones at nominal")
-    _output_options(d, "print the summary (identified.json) on stdout", quiet="print nothing; the exit status tells the outcome")
+    d.add_argument(
+        "--params",
+        default="d*",
+        metavar="P",
+        help="parameters to identify: names or patterns such as 'd*', 'd3,alpha2' (default: %(default)s)",
+    )
+    d.add_argument(
+        "--poses",
+        type=int,
+        default=14,
+        metavar="N",
+        help="number of poses picked from the recorded trajectory (default: %(default)s)",
+    )
+    d.add_argument(
+        "--strict",
+        action="store_true",
+        help="fail (exit 2) when the poses cannot determine every parameter, instead of holding "
+        "the unidentifiable ones at nominal",
+    )
+    _output_options(
+        d, "print the summary (identified.json) on stdout", quiet="print nothing; the exit status tells the outcome"
+    )
     d.set_defaults(func=_cmd_demo)
 
-    ps = sub.add_parser("poses", help="design calibration poses that maximise an observability index",
-                        description="Draw random candidate configurations within the joint limits (near-singular "
-                                    "ones rejected), then choose COUNT of them by greedy addition and DETMAX "
-                                    "exchanges to maximise the chosen observability index.")
+    ps = sub.add_parser(
+        "poses",
+        help="design calibration poses that maximise an observability index",
+        description="Draw random candidate configurations within the joint limits (near-singular "
+        "ones rejected), then choose COUNT of them by greedy addition and DETMAX "
+        "exchanges to maximise the chosen observability index.",
+    )
     _model_options(ps)
     ps.add_argument("--count", type=int, required=True, metavar="K", help="number of poses to choose")
-    ps.add_argument("--criterion", default="O1", choices=["O1", "O2", "O3", "O4", "O5"],
-                    help="observability index to maximise (default: %(default)s)")
-    ps.add_argument("--candidates", type=int, default=2000, metavar="N",
-                    help="size of the random candidate pool (default: %(default)s)")
-    ps.add_argument("--params", default="all", metavar="P",
-                    help="parameters the poses must determine (names, patterns, groups; default: %(default)s)")
+    ps.add_argument(
+        "--criterion",
+        default="O1",
+        choices=["O1", "O2", "O3", "O4", "O5"],
+        help="observability index to maximise (default: %(default)s)",
+    )
+    ps.add_argument(
+        "--candidates",
+        type=int,
+        default=2000,
+        metavar="N",
+        help="size of the random candidate pool (default: %(default)s)",
+    )
+    ps.add_argument(
+        "--params",
+        default="all",
+        metavar="P",
+        help="parameters the poses must determine (names, patterns, groups; default: %(default)s)",
+    )
     ps.add_argument("--orientation", action="store_true", help="design for position and orientation measurements")
-    ps.add_argument("--marker", metavar="X,Y,Z",
-                    help="measured point's offset on the tool frame, m (as simulate's --marker): the design then "
-                         "counts the parameters that this point, not the tool frame's origin, can determine")
+    ps.add_argument(
+        "--marker",
+        metavar="X,Y,Z",
+        help="measured point's offset on the tool frame, m (as simulate's --marker): the design then "
+        "counts the parameters that this point, not the tool frame's origin, can determine",
+    )
     ps.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the candidate pool (default: 0)")
     ps.add_argument("--angle-unit", default="rad", choices=["rad", "deg"], help="unit of revolute joints in the file")
     ps.add_argument("--out", required=True, metavar="FILE", help="CSV file: one row per pose, joint names as header")
     _output_options(ps, "print the design as JSON", quiet="print nothing")
     ps.set_defaults(func=_cmd_poses)
 
-    sm = sub.add_parser("simulate", help="simulate measurements of a robot in MuJoCo and write a measurement file",
-                        description="Drive a robot along a trajectory or to a list of poses in MuJoCo and record the "
-                                    "measured joint values and tool point (from the simulator's state), with optional "
-                                    "as-built errors, marker offset, device frame and noise.")
+    sm = sub.add_parser(
+        "simulate",
+        help="simulate measurements of a robot in MuJoCo and write a measurement file",
+        description="Drive a robot along a trajectory or to a list of poses in MuJoCo and record the "
+        "measured joint values and tool point (from the simulator's state), with optional "
+        "as-built errors, marker offset, device frame and noise.",
+    )
     _model_options(sm)
     sm.add_argument("--as-built", action="store_true", help="simulate the file's as_built robot (YAML and built-ins)")
-    sm.add_argument("--errors", metavar="MM,MRAD",
-                    help="random as-built errors in every parameter: std of lengths in mm and of angles in mrad (seeded)")
-    sm.add_argument("--trajectory", default="paper", choices=["paper", "heldout"],
-                    help="sine trajectory: the paper's q_i = sin t, or the demo's held-out one (default: paper)")
+    sm.add_argument(
+        "--errors",
+        metavar="MM,MRAD",
+        help="random as-built errors in every parameter: std of lengths in mm and of angles in mrad (seeded)",
+    )
+    sm.add_argument(
+        "--trajectory",
+        default="paper",
+        choices=["paper", "heldout"],
+        help="sine trajectory: the paper's q_i = sin t, or the demo's held-out one (default: paper)",
+    )
     sm.add_argument("--duration", type=float, default=10.0, metavar="S", help="trajectory duration, s (default: 10)")
     sm.add_argument("--sample-dt", type=float, default=0.1, metavar="S", help="sampling period, s (default: 0.1)")
-    sm.add_argument("--poses", metavar="FILE", help="settle at each pose of a poses CSV (robotcal poses output) instead")
+    sm.add_argument(
+        "--poses", metavar="FILE", help="settle at each pose of a poses CSV (robotcal poses output) instead"
+    )
     sm.add_argument("--random", type=int, metavar="K", help="settle at K random non-singular poses instead (seeded)")
     _joint_limits_option(sm)
     sm.add_argument("--marker", metavar="X,Y,Z", help="measured point's offset on the tool frame, m")
     sv = sm.add_argument_group("servos (each joint: kp_i = max(KP, (2 pi HZ)^2 x its largest joint-space inertia))")
-    sv.add_argument("--settle-time", type=float, default=5.0, metavar="S",
-                    help="longest wait for a pose to settle (every joint below 1e-6 rad/s), s (default: 5)")
-    sv.add_argument("--servo-bandwidth", type=float, default=2.0, metavar="HZ",
-                    help="natural frequency every joint's servo reaches at least, whatever its load, Hz; "
-                         "0 keeps the fixed gain --kp (default: 2)")
-    sv.add_argument("--kp", type=float, default=2000.0, metavar="N",
-                    help="smallest servo stiffness, N m/rad (N/m for prismatic joints) (default: 2000)")
-    sv.add_argument("--gravity-compensation", default="auto", choices=["auto", "on", "off"],
-                    help="add each link's gravity torque to its joints, so that the arm settles at its commands; "
-                         "auto: on when the bandwidth raised a gain above --kp (a heavy arm) (default: auto)")
-    sm.add_argument("--device-frame", metavar="X,Y,Z,R,P,Y",
-                    help="pose of the measuring device in the world (m, and roll, pitch, yaw in deg); data are in its frame")
-    sm.add_argument("--noise-mm", type=float, default=0.0, metavar="SIGMA", help="position noise per axis, mm (default: 0)")
-    sm.add_argument("--joint-noise-mrad", type=float, default=0.0, metavar="SIGMA", help="joint-value noise, mrad (default: 0)")
-    sm.add_argument("--orientation", action="store_true",
-                    help="the device measures the tool orientation too (default: positions only)")
-    sm.add_argument("--noise-mrad", type=float, default=0.0, metavar="SIGMA",
-                    help="orientation noise per axis, mrad; needs --orientation (default: 0)")
-    sm.add_argument("--seed", type=int, default=0, metavar="S",
-                    help="seed of the random poses, and the default of --error-seed and --noise-seed (default: 0)")
-    sm.add_argument("--error-seed", type=int, metavar="S", help="seed of the --errors draw: the same robot (default: --seed)")
+    sv.add_argument(
+        "--settle-time",
+        type=float,
+        default=5.0,
+        metavar="S",
+        help="longest wait for a pose to settle (every joint below 1e-6 rad/s), s (default: 5)",
+    )
+    sv.add_argument(
+        "--servo-bandwidth",
+        type=float,
+        default=2.0,
+        metavar="HZ",
+        help="natural frequency every joint's servo reaches at least, whatever its load, Hz; "
+        "0 keeps the fixed gain --kp (default: 2)",
+    )
+    sv.add_argument(
+        "--kp",
+        type=float,
+        default=2000.0,
+        metavar="N",
+        help="smallest servo stiffness, N m/rad (N/m for prismatic joints) (default: 2000)",
+    )
+    sv.add_argument(
+        "--gravity-compensation",
+        default="auto",
+        choices=["auto", "on", "off"],
+        help="add each link's gravity torque to its joints, so that the arm settles at its commands; "
+        "auto: on when the bandwidth raised a gain above --kp (a heavy arm) (default: auto)",
+    )
+    sm.add_argument(
+        "--device-frame",
+        metavar="X,Y,Z,R,P,Y",
+        help="pose of the measuring device in the world (m, and roll, pitch, yaw in deg); data are in its frame",
+    )
+    sm.add_argument(
+        "--noise-mm", type=float, default=0.0, metavar="SIGMA", help="position noise per axis, mm (default: 0)"
+    )
+    sm.add_argument(
+        "--joint-noise-mrad", type=float, default=0.0, metavar="SIGMA", help="joint-value noise, mrad (default: 0)"
+    )
+    sm.add_argument(
+        "--orientation",
+        action="store_true",
+        help="the device measures the tool orientation too (default: positions only)",
+    )
+    sm.add_argument(
+        "--noise-mrad",
+        type=float,
+        default=0.0,
+        metavar="SIGMA",
+        help="orientation noise per axis, mrad; needs --orientation (default: 0)",
+    )
+    sm.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        metavar="S",
+        help="seed of the random poses, and the default of --error-seed and --noise-seed (default: 0)",
+    )
+    sm.add_argument(
+        "--error-seed", type=int, metavar="S", help="seed of the --errors draw: the same robot (default: --seed)"
+    )
     sm.add_argument("--noise-seed", type=int, metavar="S", help="seed of the measurement noise (default: --seed)")
     sm.add_argument("--length-unit", choices=["m", "mm", "cm"], help="lengths of a CSV output (default: m)")
     sm.add_argument("--angle-unit", choices=["rad", "deg"], help="angles of a CSV output (default: rad)")
     sm.add_argument("--out", required=True, metavar="FILE", help="output: .npz (native, with metadata) or .csv")
-    sm.add_argument("--truth", metavar="FILE", help="also write the simulated robot (as-built, marker included, in the world "
-                                                    "frame) as YAML, for evaluation")
+    sm.add_argument(
+        "--truth",
+        metavar="FILE",
+        help="also write the simulated robot (as-built, marker included, in the world frame) as YAML, for evaluation",
+    )
     _output_options(sm, "print a JSON summary", quiet="print nothing")
     sm.set_defaults(func=_cmd_simulate)
 
-    idf = sub.add_parser("identify", help="calibrate a robot from a measurement file",
-                         description="Register the device frame, fit the base and tool frames (the 'before' model), "
-                                     "choose the parameters (auto: by cross-validation), identify them, and report "
-                                     "held-out accuracy with 95 % intervals. Writes the folder DIR as a unit: result.json, "
-                                     "calibrated.{yaml,urdf,xml}, frames_only.yaml, report_data.npz and manifest.json.")
+    idf = sub.add_parser(
+        "identify",
+        help="calibrate a robot from a measurement file",
+        description="Register the device frame, fit the base and tool frames (the 'before' model), "
+        "choose the parameters (auto: by cross-validation), identify them, and report "
+        "held-out accuracy with 95 % intervals. Writes the folder DIR as a unit: result.json, "
+        "calibrated.{yaml,urdf,xml}, frames_only.yaml, report_data.npz and manifest.json.",
+    )
     _model_options(idf)
     _data_options(idf)
-    idf.add_argument("--params", default="auto", metavar="P",
-                     help="parameters: auto (cross-validated choice), or names, patterns and groups such as "
-                          "'all', 'dh', 'joint_offsets,base,tool' (default: auto)")
-    idf.add_argument("--holdout", type=float, default=0.25, metavar="FRACTION",
-                     help="fraction of poses held out for the accuracy figures, seeded; 0 uses all (default: 0.25)")
-    idf.add_argument("--folds", type=int, metavar="K", help="K-fold cross-validation of the accuracy instead of one held-out part")
-    idf.add_argument("--method", default="gauss-newton", choices=["gauss-newton", "levenberg-marquardt", "gn", "lm"],
-                     help="solver (default: gauss-newton)")
-    idf.add_argument("--loss", default="linear", choices=["linear", "huber", "cauchy"], help="robust loss (default: linear)")
-    idf.add_argument("--strict", action="store_true", help="fail (exit 2) when a parameter asked for is not identifiable")
-    idf.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the held-out split and the folds (default: 0)")
-    idf.add_argument("--out", required=True, metavar="DIR",
-                     help="output folder, written as a unit with a manifest; it must not exist, be empty, or (with --force) "
-                          "hold an earlier result")
+    idf.add_argument(
+        "--params",
+        default="auto",
+        metavar="P",
+        help="parameters: auto (cross-validated choice), or names, patterns and groups such as "
+        "'all', 'dh', 'joint_offsets,base,tool' (default: auto)",
+    )
+    idf.add_argument(
+        "--holdout",
+        type=float,
+        default=0.25,
+        metavar="FRACTION",
+        help="fraction of poses held out for the accuracy figures, seeded; 0 uses all (default: 0.25)",
+    )
+    idf.add_argument(
+        "--folds", type=int, metavar="K", help="K-fold cross-validation of the accuracy instead of one held-out part"
+    )
+    idf.add_argument(
+        "--method",
+        default="gauss-newton",
+        choices=["gauss-newton", "levenberg-marquardt", "gn", "lm"],
+        help="solver (default: gauss-newton)",
+    )
+    idf.add_argument(
+        "--loss", default="linear", choices=["linear", "huber", "cauchy"], help="robust loss (default: linear)"
+    )
+    idf.add_argument(
+        "--strict", action="store_true", help="fail (exit 2) when a parameter asked for is not identifiable"
+    )
+    idf.add_argument(
+        "--seed", type=int, default=0, metavar="S", help="seed of the held-out split and the folds (default: 0)"
+    )
+    idf.add_argument(
+        "--out",
+        required=True,
+        metavar="DIR",
+        help="output folder, written as a unit with a manifest; it must not exist, be empty, or (with --force) "
+        "hold an earlier result",
+    )
     idf.add_argument("--force", action="store_true", help="replace an output folder that holds an earlier result")
     _output_options(idf, "print result.json on stdout", quiet="print nothing; the exit status tells the outcome")
     idf.set_defaults(func=_cmd_identify)
 
-    va = sub.add_parser("validate", help="check an earlier calibration against another measurement file",
-                        description="Check DIR against its manifest, evaluate DIR/calibrated.yaml (after) and "
-                                    "DIR/frames_only.yaml (before: nominal kinematics with fitted frames) on a measurement "
-                                    "file, with 95 % intervals on the RMS and on the paired difference; warns when the "
-                                    "calibrated model is worse (exit 1 when significantly worse); writes validation.json.")
+    va = sub.add_parser(
+        "validate",
+        help="check an earlier calibration against another measurement file",
+        description="Check DIR against its manifest, evaluate DIR/calibrated.yaml (after) and "
+        "DIR/frames_only.yaml (before: nominal kinematics with fitted frames) on a measurement "
+        "file, with 95 % intervals on the RMS and on the paired difference; warns when the "
+        "calibrated model is worse (exit 1 when significantly worse); writes validation.json.",
+    )
     va.add_argument("--result", required=True, metavar="DIR", help="output folder of an earlier robotcal identify")
-    _model_options(va, required=False, model_help="optional: the robot given to identify, checked against the result's "
-                                                  "chain (the result's calibrated.yaml is what is evaluated)")
+    _model_options(
+        va,
+        required=False,
+        model_help="optional: the robot given to identify, checked against the result's "
+        "chain (the result's calibrated.yaml is what is evaluated)",
+    )
     _data_options(va)
     va.add_argument("--out", metavar="DIR", help="folder for validation.json (default: the result folder)")
     _output_options(va, "print validation.json on stdout", quiet="print nothing")
     va.set_defaults(func=_cmd_validate)
 
-    rp = sub.add_parser("report", help="write a self-contained HTML report of an identification",
-                        description="Read the result folder DIR (from robotcal identify, checked against its manifest) "
-                                    "and write DIR/report.html: fitted quantities, accuracy with its intervals, "
-                                    "parameters, identifiability, correlations, residuals, trajectory plots and the "
-                                    "accuracy map, with every warning. Images are embedded.")
+    rp = sub.add_parser(
+        "report",
+        help="write a self-contained HTML report of an identification",
+        description="Read the result folder DIR (from robotcal identify, checked against its manifest) "
+        "and write DIR/report.html: fitted quantities, accuracy with its intervals, "
+        "parameters, identifiability, correlations, residuals, trajectory plots and the "
+        "accuracy map, with every warning. Images are embedded.",
+    )
     rp.add_argument("result", metavar="DIR", help="output folder of robotcal identify")
     _output_options(rp, "print the report's path as JSON", quiet="print nothing")
     rp.set_defaults(func=_cmd_report)

@@ -19,23 +19,29 @@ from typing import Any
 
 import numpy as np
 
-from robotcal.builtin import resolve_model_path
-from robotcal.design import candidate_poses, design_poses, position_sigma_min, select_from_trajectory
-from robotcal.errors import DataError
-from robotcal.files import write_json_atomic, write_text_atomic
-from robotcal.identification import IdentificationResult, identify
-from robotcal.measurements import Measurements
-from robotcal.robot import load_as_built, load_model
-from robotcal.plotting import plot_accuracy_maps, plot_comparison, plot_convergence
-from robotcal.simulation import SineTrajectory, Simulator
-from robotcal.uncertainty import accuracy_map
-from robotcal.validation import Comparison, compare, predicted_model_rms
+from robotcal.core._errors import DataError
+from robotcal.design._poses import (
+    candidate_poses,
+    design_poses,
+    position_sigma_min,
+    select_from_trajectory,
+)
+from robotcal.identification._solve import IdentificationResult, identify
+from robotcal.identification._uncertainty import accuracy_map
+from robotcal.io._builtin import resolve_model_path
+from robotcal.io._files import write_json_atomic, write_text_atomic
+from robotcal.io._yaml import load_as_built, load_model
+from robotcal.measure._measurements import Measurements
+from robotcal.report._plots import plot_accuracy_maps, plot_comparison, plot_convergence
+from robotcal.simulation._mujoco import Simulator, SineTrajectory
+from robotcal.validation._compare import Comparison, compare, predicted_model_rms
 
 DURATION_S = 10.0
 SAMPLE_DT_S = 0.1
 N_POSES = 14
 COMPARISON_NOISE_MM = 0.05
 N_CANDIDATES = 2000
+
 
 def heldout_trajectory(n: int) -> SineTrajectory:
     """Held-out validation trajectory for n joints: no joint shares another's motion.
@@ -63,8 +69,14 @@ class DemoOutcome:
 
 def _table3(result: IdentificationResult, truth: dict[str, float]) -> str:
     names = result.names
-    head = "| | " + " | ".join(f"Link {n[1:]} [m]" if n[0] == "d" and n[1:].isdigit() else f"{n} [{u}]"
-                               for n, u in zip(names, result.units)) + " |"
+    head = (
+        "| | "
+        + " | ".join(
+            f"Link {n[1:]} [m]" if n[0] == "d" and n[1:].isdigit() else f"{n} [{u}]"
+            for n, u in zip(names, result.units)
+        )
+        + " |"
+    )
     sep = "|---" * (len(names) + 1) + "|"
     row = lambda label, vals: f"| {label} | " + " | ".join(f"{v:.4f}" for v in vals) + " |"  # noqa: E731
     lines = [
@@ -108,7 +120,7 @@ def run_paper_demo(
     model : str
         Built-in model name, or a YAML description with an ``as_built`` section.
     parameters : str
-        Parameters to identify (names or patterns, see :func:`robotcal.parameters.select_parameters`).
+        Parameters to identify (names or patterns, see :func:`robotcal.params._groups.select_parameters`).
     n_poses : int
         Number of poses picked from the recorded trajectory.
     strict : bool
@@ -143,8 +155,14 @@ def run_paper_demo(
     say(f"identifying {parameters} by Gauss-Newton")
     # The paper measures positions only (3 N equations), though MuJoCo gives orientations too,
     # and fits every d that its poses can tell apart (noise_floor=False), however poorly.
-    result = identify(design, measured.subset(picks), parameters, use_orientation=False,
-                      unidentifiable="error" if strict else "reduce", noise_floor=False)
+    result = identify(
+        design,
+        measured.subset(picks),
+        parameters,
+        use_orientation=False,
+        unidentifiable="error" if strict else "reduce",
+        noise_floor=False,
+    )
     calibrated = result.calibrated_model(design)
 
     # Step 4: validation on the paper's trajectory and on a held-out one.
@@ -160,7 +178,9 @@ def run_paper_demo(
     # Truth enters only here, for the report, after the fit.
     truth_model = simulator.robot
     truth = {name: float(truth_model.parameters[truth_model.parameter_index(name)]) for name in result.names}
-    summary = _summary(design.name, result, truth, comparisons, predicted, recorded, measured, picks, noise_mm, seed, design)
+    summary = _summary(
+        design.name, result, truth, comparisons, predicted, recorded, measured, picks, noise_mm, seed, design
+    )
     summary["validation"]["heldout_trajectory"] = heldout_traj.to_dict()
 
     # Beyond the paper: its 14 sine poses against 14 designed poses, at the same noise.
@@ -175,10 +195,14 @@ def run_paper_demo(
     files = [
         write_json_atomic(out / "identified.json", summary),
         write_text_atomic(out / "table3.md", _table3(result, truth)),
-        plot_comparison(comparisons["paper"], out / "validation_paper.png",
-                        "Paper trajectory (q_i = sin t): simulation vs models"),
-        plot_comparison(comparisons["heldout"], out / "validation_heldout.png",
-                        "Held-out trajectory (other amplitudes, frequencies, phases)"),
+        plot_comparison(
+            comparisons["paper"], out / "validation_paper.png", "Paper trajectory (q_i = sin t): simulation vs models"
+        ),
+        plot_comparison(
+            comparisons["heldout"],
+            out / "validation_heldout.png",
+            "Held-out trajectory (other amplitudes, frequencies, phases)",
+        ),
         plot_convergence(result, out / "convergence.png"),
         plot_accuracy_maps(
             {label: accuracy_map(design, res, 1000, seed=seed) for label, res in results.items()},
@@ -210,10 +234,16 @@ def _summary(
     vals = {}
     for key, comp in comparisons.items():
         b, a = comp.stats("design"), comp.stats("identified")
-        vals[key] = {"samples": b.count, "rms_before_mm": b.rms * 1e3, "rms_after_mm": a.rms * 1e3,
-                     "max_before_mm": b.max * 1e3, "max_after_mm": a.max * 1e3,
-                     "mean_before_mm": b.mean * 1e3, "mean_after_mm": a.mean * 1e3,
-                     "predicted_model_rms_mm": predicted[key] * 1e3}
+        vals[key] = {
+            "samples": b.count,
+            "rms_before_mm": b.rms * 1e3,
+            "rms_after_mm": a.rms * 1e3,
+            "max_before_mm": b.max * 1e3,
+            "max_after_mm": a.max * 1e3,
+            "mean_before_mm": b.mean * 1e3,
+            "mean_after_mm": a.mean * 1e3,
+            "predicted_model_rms_mm": predicted[key] * 1e3,
+        }
     headline = dict(vals["heldout"])
     headline["trajectory"] = "heldout"
     headline["trajectories"] = vals
@@ -278,12 +308,23 @@ def _pose_design_comparison(
         "designed_poses": simulator.settle(plan.q).with_noise(sigma, seed=s_designed),
     }
     truth = simulator.robot.parameters
-    out: dict[str, Any] = {"noise_mm": noise_mm, "criterion": "O1", "candidates": N_CANDIDATES,
-                           "candidate_seed": cand_seed, "designed_q": plan.q.tolist()}
+    out: dict[str, Any] = {
+        "noise_mm": noise_mm,
+        "criterion": "O1",
+        "candidates": N_CANDIDATES,
+        "candidate_seed": cand_seed,
+        "designed_q": plan.q.tolist(),
+    }
     results = {}
     for label, data in fits.items():
-        res = identify(design, data, parameters, use_orientation=False, unidentifiable="error" if strict else "reduce",
-                       noise_floor=False)
+        res = identify(
+            design,
+            data,
+            parameters,
+            use_orientation=False,
+            unidentifiable="error" if strict else "reduce",
+            noise_floor=False,
+        )
         results[label] = res
         idx = [design.parameter_index(n) for n in res.names]
         err = res.identified - truth[idx]

@@ -8,7 +8,7 @@ Every reader opens its file through :func:`open_regular` (or :func:`read_bounded
 * refuses a file larger than the limit for its kind, and never reads more than the limit even
   when the file grows while it is read;
 * turns a missing file, a permission error or any other OS error into a one-line
-  :class:`~robotcal.errors.RobotcalError` naming the file.
+  :class:`~robotcal.core._errors.RobotcalError` naming the file.
 
 Limits
 ------
@@ -29,14 +29,14 @@ import functools
 import os
 import re
 import stat
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any, Callable, TypeVar
+from typing import IO, Any, TypeVar
 
 import yaml
 
-from robotcal.errors import ModelError, RobotcalError
+from robotcal.core._errors import ModelError, RobotcalError
 
 MAX_DATA_BYTES = 512 * 2**20
 """Largest measurement file (CSV, poses CSV, npz), and largest total of an npz's arrays, bytes."""
@@ -159,9 +159,13 @@ def with_limits(func: F) -> F:
 
 
 def _kind(mode: int) -> str:
-    for test, name in ((stat.S_ISDIR, "a directory"), (stat.S_ISFIFO, "a FIFO (named pipe)"),
-                       (stat.S_ISCHR, "a character device"), (stat.S_ISBLK, "a block device"),
-                       (stat.S_ISSOCK, "a socket")):
+    for test, name in (
+        (stat.S_ISDIR, "a directory"),
+        (stat.S_ISFIFO, "a FIFO (named pipe)"),
+        (stat.S_ISCHR, "a character device"),
+        (stat.S_ISBLK, "a block device"),
+        (stat.S_ISSOCK, "a socket"),
+    ):
         if test(mode):
             return name
     return "not a regular file"
@@ -177,8 +181,14 @@ def _os_error(path: str, what: str, e: OSError, error: type[RobotcalError]) -> R
     return error(f"{path}: cannot read the {what} ({e.strerror or type(e).__name__})")
 
 
-def open_regular(path: str | Path, what: str, max_bytes: int, *, error: type[RobotcalError] = ModelError,
-                 limit_name: str = "max_model_bytes") -> IO[bytes]:
+def open_regular(
+    path: str | Path,
+    what: str,
+    max_bytes: int,
+    *,
+    error: type[RobotcalError] = ModelError,
+    limit_name: str = "max_model_bytes",
+) -> IO[bytes]:
     """Open a regular file for binary reading, after refusing anything else.
 
     Parameters
@@ -222,8 +232,10 @@ def open_regular(path: str | Path, what: str, max_bytes: int, *, error: type[Rob
         if not stat.S_ISREG(st.st_mode):  # replaced between stat and open
             raise error(f"{src}: {_kind(st.st_mode)}, not a regular file; refused (the {what} must be a regular file)")
         if st.st_size > max_bytes:
-            raise error(f"{src}: {st.st_size} bytes, more than the limit of {max_bytes} bytes for a {what}; "
-                        f"{Limits().hint(limit_name)}")
+            raise error(
+                f"{src}: {st.st_size} bytes, more than the limit of {max_bytes} bytes for a {what}; "
+                f"{Limits().hint(limit_name)}"
+            )
         if hasattr(os, "set_blocking"):
             os.set_blocking(fd, True)
         return os.fdopen(fd, "rb")
@@ -232,8 +244,15 @@ def open_regular(path: str | Path, what: str, max_bytes: int, *, error: type[Rob
         raise
 
 
-def read_all(f: IO[bytes], path: str | Path, what: str, max_bytes: int, *, error: type[RobotcalError] = ModelError,
-             limit_name: str = "max_model_bytes") -> bytes:
+def read_all(
+    f: IO[bytes],
+    path: str | Path,
+    what: str,
+    max_bytes: int,
+    *,
+    error: type[RobotcalError] = ModelError,
+    limit_name: str = "max_model_bytes",
+) -> bytes:
     """All of an opened file, refusing it if it holds more than ``max_bytes`` (it may have grown)."""
     try:
         data = f.read(max_bytes + 1)
@@ -244,11 +263,17 @@ def read_all(f: IO[bytes], path: str | Path, what: str, max_bytes: int, *, error
     return data
 
 
-def read_bounded(path: str | Path, what: str, max_bytes: int | None = None, *,
-                 error: type[RobotcalError] = ModelError, limits: Limits | None = None) -> bytes:
+def read_bounded(
+    path: str | Path,
+    what: str,
+    max_bytes: int | None = None,
+    *,
+    error: type[RobotcalError] = ModelError,
+    limits: Limits | None = None,
+) -> bytes:
     """The bytes of a regular file of at most ``max_bytes`` (default: the ``max_model_bytes`` limit).
 
-    The one call that the URDF and MJCF readers (through :func:`robotcal._formats.parse_xml`)
+    The one call that the URDF and MJCF readers (through :func:`robotcal.io._xml.parse_xml`)
     and the YAML reader make to read a description.
 
     Raises
@@ -324,8 +349,10 @@ class _Bounds:
             return super().compose_node(parent, index)  # type: ignore[misc]
         self._depth += 1
         if self._depth > self.max_depth:
-            raise ModelError(f"{self.source}: {self._mark()}: YAML nesting deeper than the limit of {self.max_depth}; "
-                             f"{Limits().hint('max_depth')}")
+            raise ModelError(
+                f"{self.source}: {self._mark()}: YAML nesting deeper than the limit of {self.max_depth}; "
+                f"{Limits().hint('max_depth')}"
+            )
         self._count(1)
         before = self._nodes
         try:
@@ -343,16 +370,20 @@ class _Bounds:
                 if isinstance(key, yaml.ScalarNode) and key.tag != "tag:yaml.org,2002:merge":
                     line = key.start_mark.line + 1
                     if (key.tag, key.value) in first:
-                        raise ModelError(f"{self.source}: line {line}: key {short(key.value)} appears twice in a "
-                                         f"mapping (first on line {first[key.tag, key.value]})")
+                        raise ModelError(
+                            f"{self.source}: line {line}: key {short(key.value)} appears twice in a "
+                            f"mapping (first on line {first[key.tag, key.value]})"
+                        )
                     first[key.tag, key.value] = line
         return super().construct_mapping(node, deep)  # type: ignore[misc]
 
     def _count(self, k: int) -> None:
         self._nodes += k
         if self._nodes > self.max_nodes:
-            raise ModelError(f"{self.source}: {self._mark()}: more than {self.max_nodes} YAML nodes once aliases are "
-                             f"expanded (an alias bomb?); {Limits().hint('max_yaml_nodes')}")
+            raise ModelError(
+                f"{self.source}: {self._mark()}: more than {self.max_nodes} YAML nodes once aliases are "
+                f"expanded (an alias bomb?); {Limits().hint('max_yaml_nodes')}"
+            )
 
 
 class _PyLoader(_Bounds, yaml.SafeLoader):
@@ -390,14 +421,29 @@ def _construct_int(loader: Any, node: yaml.ScalarNode) -> int | str:
 # Numbers are plain decimals (YAML 1.2 core): YAML 1.1's octal ``010``, sexagesimal ``1:30``,
 # ``1_000`` and hex stay strings, which the description reader then refuses as numbers.
 for _cls in _LOADERS:
-    _cls.yaml_implicit_resolvers = {k: [(t, r) for t, r in v if t not in (  # type: ignore[attr-defined]
-        "tag:yaml.org,2002:int", "tag:yaml.org,2002:float")] for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()}
-    _cls.add_implicit_resolver("tag:yaml.org,2002:int", re.compile(r"^[-+]?(?:0|[1-9][0-9]*)$"),  # type: ignore[attr-defined]
-                               list("-+0123456789"))
+    _cls.yaml_implicit_resolvers = {
+        k: [
+            (t, r)
+            for t, r in v
+            if t
+            not in (  # type: ignore[attr-defined]
+                "tag:yaml.org,2002:int",
+                "tag:yaml.org,2002:float",
+            )
+        ]
+        for k, v in yaml.SafeLoader.yaml_implicit_resolvers.items()
+    }
+    _cls.add_implicit_resolver(
+        "tag:yaml.org,2002:int",
+        re.compile(r"^[-+]?(?:0|[1-9][0-9]*)$"),  # type: ignore[attr-defined]
+        list("-+0123456789"),
+    )
     _cls.add_implicit_resolver(  # type: ignore[attr-defined]
         "tag:yaml.org,2002:float",
-        re.compile(r"^(?:[-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+(?=[eE]))(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)"
-                   r"|\.(?:nan|NaN|NAN))$"),
+        re.compile(
+            r"^(?:[-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+(?=[eE]))(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)"
+            r"|\.(?:nan|NaN|NAN))$"
+        ),
         list("-+0123456789."),
     )
     _cls.add_constructor("tag:yaml.org,2002:int", _construct_int)  # type: ignore[attr-defined]
@@ -419,8 +465,9 @@ def load_yaml(path: str | Path, what: str = "model file", limits: Limits | None 
         text = data.decode("utf-8")
     except UnicodeDecodeError as e:
         raise ModelError(f"{src}: cannot read the {what}: not UTF-8 (byte {e.start})") from None
-    loader_cls = type("_Loader", (_LOADERS[-1],), {"max_nodes": lim.max_yaml_nodes, "max_depth": lim.max_depth,
-                                                    "source": src})
+    loader_cls = type(
+        "_Loader", (_LOADERS[-1],), {"max_nodes": lim.max_yaml_nodes, "max_depth": lim.max_depth, "source": src}
+    )
     loader = None
     try:
         loader = loader_cls(text)
@@ -428,7 +475,9 @@ def load_yaml(path: str | Path, what: str = "model file", limits: Limits | None 
     except yaml.YAMLError as e:
         raise ModelError(f"{src}: not valid YAML ({' '.join(str(e).split())[:300]})") from None
     except (ValueError, RecursionError) as e:
-        raise ModelError(f"{src}: not a valid description ({type(e).__name__}: {' '.join(str(e).split())[:200]})") from None
+        raise ModelError(
+            f"{src}: not a valid description ({type(e).__name__}: {' '.join(str(e).split())[:200]})"
+        ) from None
     finally:
         if loader is not None:
             loader.dispose()

@@ -2,7 +2,7 @@ r"""Choosing the poses to calibrate from.
 
 Two ways: pick evenly spread samples of a recorded trajectory (as the paper does), or *design*
 the poses, choosing from a pool of candidates the set that maximises an observability index
-(see :mod:`robotcal.identifiability`): greedy addition, then exchange passes in the manner of
+(see :mod:`robotcal.identification._identifiability`): greedy addition, then exchange passes in the manner of
 DETMAX (Mitchell, 1974) that swap a chosen pose for a candidate while that improves the index.
 
 A pose is *near-singular* when the smallest singular value of the position part of its
@@ -14,19 +14,18 @@ there the tool cannot move in some direction and the poses carry little informat
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from dataclasses import dataclass, field
-from typing import Any
-
-from robotcal.errors import DataError
-from robotcal.identifiability import RANK_TOL, analyze_jacobian, observability_indices
-from robotcal.kinematics import joint_jacobian, parameter_jacobian
-from robotcal.measurements import Measurements
-from robotcal.parameters import select_parameters
-from robotcal.robot import RobotModel
+from robotcal.core._errors import DataError
+from robotcal.identification._identifiability import RANK_TOL, analyze_jacobian, observability_indices
+from robotcal.kinematics._chain import joint_jacobian, parameter_jacobian
+from robotcal.measure._measurements import Measurements
+from robotcal.model._robot import RobotModel
+from robotcal.params._groups import select_parameters
 
 CRITERIA = ("O1", "O2", "O3", "O4", "O5")
 
@@ -44,8 +43,10 @@ def characteristic_length(model: RobotModel) -> float:
     A DH row's link length is sqrt(a^2 + d^2); a urdf joint's, the length of its origin's
     translation.
     """
-    links = sum(float(np.linalg.norm(j.origin_matrix[:3, 3])) if j.convention == "urdf" else float(np.hypot(j.a, j.d))
-                for j in model.joints)
+    links = sum(
+        float(np.linalg.norm(j.origin_matrix[:3, 3])) if j.convention == "urdf" else float(np.hypot(j.a, j.d))
+        for j in model.joints
+    )
     return links + float(np.linalg.norm(model.tool[:3, 3]))
 
 
@@ -55,7 +56,9 @@ def position_sigma_min(model: RobotModel, q: NDArray[np.float64]) -> NDArray[np.
     return np.linalg.svd(J[:, :3, :], compute_uv=False)[:, -1]
 
 
-def _far_from_singular(model: RobotModel, q: NDArray[np.float64], min_sigma_ratio: float) -> tuple[NDArray[np.bool_], float]:
+def _far_from_singular(
+    model: RobotModel, q: NDArray[np.float64], min_sigma_ratio: float
+) -> tuple[NDArray[np.bool_], float]:
     """Which rows of ``q`` (N, n) pass the singularity floor, and the floor (m/rad)."""
     floor = min_sigma_ratio * characteristic_length(model)
     return position_sigma_min(model, q) >= floor, floor
@@ -145,8 +148,14 @@ def candidate_poses(
         kept.append(q[mask])
     pool = np.concatenate(kept) if kept else np.zeros((0, model.n_joints))
     if len(pool) < count:
-        short = (f"; its chain has only {model.n_joints} joint{'s' if model.n_joints != 1 else ''}, fewer than the 3 "
-                 "that move a point in space: check the chain's tip (tip_link=)") if model.n_joints < 3 else ""
+        short = (
+            (
+                f"; its chain has only {model.n_joints} joint{'s' if model.n_joints != 1 else ''}, fewer than the 3 "
+                "that move a point in space: check the chain's tip (tip_link=)"
+            )
+            if model.n_joints < 3
+            else ""
+        )
         raise DataError(
             f"only {len(pool)} of {drawn} random configurations of {model.name!r} are away from singularities "
             f"(sigma_min of the position Jacobian >= {floor:.3g} m/rad); {count} candidates were asked for{short}"
@@ -154,7 +163,9 @@ def candidate_poses(
     return pool[:count]
 
 
-def filter_candidates(model: RobotModel, q: ArrayLike, *, min_sigma_ratio: float = MIN_SIGMA_RATIO) -> NDArray[np.float64]:
+def filter_candidates(
+    model: RobotModel, q: ArrayLike, *, min_sigma_ratio: float = MIN_SIGMA_RATIO
+) -> NDArray[np.float64]:
     """The configurations of ``q`` (C, n) away from singularities; raises if none is."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
     ok, floor = _far_from_singular(model, q, min_sigma_ratio)
@@ -201,10 +212,18 @@ class PoseDesign:
     passes: int = 0
 
     def to_dict(self) -> dict[str, Any]:
-        return {"criterion": self.criterion, "value": self.value, "greedy_value": self.greedy_value,
-                "swaps": self.swaps, "passes": self.passes, "observability": dict(self.observability),
-                "parameters": list(self.parameters), "unidentifiable": list(self.unidentifiable),
-                "indices": self.indices.tolist(), "q": self.q.tolist()}
+        return {
+            "criterion": self.criterion,
+            "value": self.value,
+            "greedy_value": self.greedy_value,
+            "swaps": self.swaps,
+            "passes": self.passes,
+            "observability": dict(self.observability),
+            "parameters": list(self.parameters),
+            "unidentifiable": list(self.unidentifiable),
+            "indices": self.indices.tolist(),
+            "q": self.q.tolist(),
+        }
 
 
 def _criterion_values(M: NDArray[np.float64], criterion: str, n_poses: int) -> NDArray[np.float64]:
@@ -314,7 +333,7 @@ def design_poses(
     value = float(_criterion_values(M, criterion, count))
     greedy_value = value
     swaps = passes = 0
-    for passes in range(1, max_passes + 1):
+    for passes in range(1, max_passes + 1):  # noqa: B007 (the count is reported after the loop)
         improved = False
         for pos in range(count):
             out = chosen[pos]

@@ -2,7 +2,7 @@ r"""What the data can and cannot determine: rank, observability indices and the 
 
 Everything here works on the identification Jacobian with each column multiplied by its
 parameter's *scale* (nominal uncertainty: 1 mm for lengths, 1 mrad for angles, see
-:mod:`robotcal.robot`), so every column says by how many metres one nominal uncertainty of its
+:mod:`robotcal.model._robot`), so every column says by how many metres one nominal uncertainty of its
 parameter moves the measured point. With singular values :math:`\sigma_1 \ge \dots \ge
 \sigma_L` of that matrix (L parameters, m poses) the observability indices are
 

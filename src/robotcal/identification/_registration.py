@@ -18,11 +18,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.errors import DataError
-from robotcal.kinematics import forward_kinematics
-from robotcal.measurements import Measurements
-from robotcal.robot import RobotModel
-from robotcal.transforms import matrix_to_rpy
+from robotcal.core._errors import DataError
+from robotcal.core._transforms import matrix_to_rpy
+from robotcal.kinematics._chain import forward_kinematics
+from robotcal.measure._measurements import Measurements
+from robotcal.model._robot import RobotModel
 
 
 def kabsch(x: NDArray[np.float64], y: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -65,13 +65,19 @@ class Registration:
         return replace(model, base=self.base @ model.base, tool=tool, markers=markers)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"base_xyz_m": self.base[:3, 3].tolist(), "base_rpy_deg": np.degrees(matrix_to_rpy(self.base[:3, :3])).tolist(),
-                "tool_point_m": self.tool_point.tolist(), "markers_m": self.markers.tolist(), "rms_mm": self.rms * 1e3,
-                "iterations": self.iterations}
+        return {
+            "base_xyz_m": self.base[:3, 3].tolist(),
+            "base_rpy_deg": np.degrees(matrix_to_rpy(self.base[:3, :3])).tolist(),
+            "tool_point_m": self.tool_point.tolist(),
+            "markers_m": self.markers.tolist(),
+            "rms_mm": self.rms * 1e3,
+            "iterations": self.iterations,
+        }
 
 
-def register(model: RobotModel, data: Measurements, *, tool_point: bool = True, max_iterations: int = 100,
-             tol: float = 1e-12) -> Registration:
+def register(
+    model: RobotModel, data: Measurements, *, tool_point: bool = True, max_iterations: int = 100, tol: float = 1e-12
+) -> Registration:
     """Estimate the device frame (and the tool point) from nominal kinematics and measured points.
 
     Parameters
@@ -106,7 +112,7 @@ def register(model: RobotModel, data: Measurements, *, tool_point: bool = True, 
         t[m] = model.markers[m - 1]
     point = lambda: pk + np.einsum("nij,nj->ni", Rk, t[mk])  # noqa: E731
     N = len(y)
-    for it in range(1, max_iterations + 1):
+    for it in range(1, max_iterations + 1):  # noqa: B007 (the count is reported after the loop)
         R, tb = kabsch(point(), y)
         if not tool_point:
             break

@@ -23,7 +23,7 @@ Cauchy ``w = 1 / (1 + (u/c)^2)``, with ``c`` the 95 % point of the chi distribut
 residual norm (2.80 for positions). Every result carries a per-pose outlier score ``u`` and
 flags the poses above the 99.9 % point (4.03 for positions), whatever the loss.
 
-Before solving, :func:`robotcal.identifiability.analyze_jacobian` checks what the poses can
+Before solving, :func:`robotcal.identification._identifiability.analyze_jacobian` checks what the poses can
 determine. By default the identifiable base set is solved for and the rest held at nominal,
 with a warning; ``unidentifiable="error"`` raises instead. The base set then follows the
 solution, both ways: nominal values can sit at special points (a tool point on a wrist axis)
@@ -31,7 +31,7 @@ where a parameter has no first-order effect, and a direction that was visible at
 collapse at the solution. So after each fit the set is judged again at the solution, and the
 fit repeated with the new set, until it no longer changes. A parameter belongs to the set when
 the chosen columns' own smallest scaled singular value clears the solver's cutoff with a margin
-(:data:`robotcal.identifiability.BASE_MARGIN`) and, with ``noise_floor``, the noise level
+(:data:`robotcal.identification._identifiability.BASE_MARGIN`) and, with ``noise_floor``, the noise level
 estimated from the residuals: otherwise the data would determine it no better than its nominal
 uncertainty. A rank drop inside an iteration ends that round, and the next one judges the set
 where it happened. Every exit that is not ``converged`` returns the best iterate seen.
@@ -55,12 +55,17 @@ import scipy.stats
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
-from robotcal.errors import DataError, IdentifiabilityError
-from robotcal.identifiability import RANK_TOL, IdentifiabilityReport, analyze_jacobian
-from robotcal.kinematics import forward_kinematics, marker_jacobian, marker_points, parameter_jacobian
-from robotcal.measurements import Measurements
-from robotcal.parameters import select_parameters
-from robotcal.robot import RobotModel
+from robotcal.core._errors import DataError, IdentifiabilityError
+from robotcal.identification._identifiability import RANK_TOL, IdentifiabilityReport, analyze_jacobian
+from robotcal.kinematics._chain import (
+    forward_kinematics,
+    marker_jacobian,
+    marker_points,
+    parameter_jacobian,
+)
+from robotcal.measure._measurements import Measurements
+from robotcal.model._robot import RobotModel
+from robotcal.params._groups import select_parameters
 
 AMPLIFICATION_WARN = 10.0
 """The result warns when a parameter's standard error is this many times the one it would have
@@ -299,8 +304,9 @@ class _Problem:
     use_orientation: bool
     whitener: NDArray[np.float64]  # (d, d)
 
-    def residuals(self, phi: NDArray[np.float64], idx: Sequence[int] | None = None
-                  ) -> tuple[NDArray, NDArray, NDArray | None]:
+    def residuals(
+        self, phi: NDArray[np.float64], idx: Sequence[int] | None = None
+    ) -> tuple[NDArray, NDArray, NDArray | None]:
         """Unwhitened residuals (N, d), whitened residuals (N, d) and whitened Jacobian (N, d, k)
         of the parameters ``idx``; no Jacobian (None) when ``idx`` is None, for trial steps."""
         q, pos, A = self.data.q, self.data.position, None
@@ -315,7 +321,7 @@ class _Problem:
                 T = forward_kinematics(self.model, q, phi)
             else:
                 T, J = parameter_jacobian(self.model, q, phi)
-                A = J[:, :6 if self.use_orientation else 3][:, :, idx]
+                A = J[:, : 6 if self.use_orientation else 3][:, :, idx]
             r = pos - T[:, :3, 3]
             if self.use_orientation:
                 rot = Rotation.from_matrix(self.data.orientation @ np.swapaxes(T[:, :3, :3], 1, 2)).as_rotvec()
@@ -350,12 +356,16 @@ def _whitener(dim: int, weights: ArrayLike | None, covariance: ArrayLike | None)
     if weights is not None:
         w = np.asarray(weights, dtype=float)
         if w.shape != (dim,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
-            raise DataError(f"weights must be {dim} positive numbers (x, y, z{', rx, ry, rz' if dim == 6 else ''}), got {w.tolist()}")
+            raise DataError(
+                f"weights must be {dim} positive numbers (x, y, z{', rx, ry, rz' if dim == 6 else ''}), got {w.tolist()}"
+            )
         return np.diag(np.sqrt(w)), False
     return np.eye(dim), False
 
 
-def _block_whitener(r: NDArray[np.float64], w: NDArray[np.float64], k: int, floor: float) -> tuple[NDArray[np.float64], dict[str, float]]:
+def _block_whitener(
+    r: NDArray[np.float64], w: NDArray[np.float64], k: int, floor: float
+) -> tuple[NDArray[np.float64], dict[str, float]]:
     """Whitener that gives position and orientation rows each their own estimated noise scale.
 
     ``r`` (N, 6) are unwhitened residuals (m, rad), ``w`` (N,) the robust weights and ``k`` the
@@ -407,7 +417,9 @@ def _objective(rw: NDArray[np.float64], loss: str, scale: float) -> float:
 
 def _check_inputs(model: RobotModel, data: Measurements, names: list[str]) -> None:
     if data.q.shape[1] != model.n_joints:
-        raise DataError(f"measurements have {data.q.shape[1]} joint columns, model {model.name!r} has {model.n_joints} joints")
+        raise DataError(
+            f"measurements have {data.q.shape[1]} joint columns, model {model.name!r} has {model.n_joints} joints"
+        )
     N = len(data)
     if N == 0:
         raise DataError("no poses to identify from")
@@ -418,8 +430,16 @@ def _check_inputs(model: RobotModel, data: Measurements, names: list[str]) -> No
         raise DataError(f"identifying the {' and '.join(frames)} frame needs at least 3 poses, got {N}")
 
 
-def _check_options(method: str, loss: str, unidentifiable: str, xtol: float, ftol: float, max_iterations: int,
-                   loss_scale: float | None, noise_sigma: float | None) -> str:
+def _check_options(
+    method: str,
+    loss: str,
+    unidentifiable: str,
+    xtol: float,
+    ftol: float,
+    max_iterations: int,
+    loss_scale: float | None,
+    noise_sigma: float | None,
+) -> str:
     """Validate the solver options; returns the canonical method name."""
     method = _ALIASES.get(method, method)
     if method not in METHODS:
@@ -466,7 +486,7 @@ def identify(
     data : Measurements
         N poses: ``q`` (N, n), ``position`` (N, 3) m, optionally ``orientation`` (N, 3, 3).
     parameters : str or sequence of str
-        Names, patterns or groups (see :func:`robotcal.parameters.select_parameters`).
+        Names, patterns or groups (see :func:`robotcal.params._groups.select_parameters`).
     method : {'gauss-newton', 'levenberg-marquardt'} (or 'gn', 'lm')
     loss : {'linear', 'huber', 'cauchy'}
     loss_scale : float, optional
@@ -498,7 +518,7 @@ def identify(
         Iterations per round of the base-set fixed point.
     rank_tol : float
         Relative singular-value cutoff of the least-squares solver; the base set keeps a margin
-        of :data:`robotcal.identifiability.BASE_MARGIN` above it.
+        of :data:`robotcal.identification._identifiability.BASE_MARGIN` above it.
 
     Returns
     -------
@@ -548,8 +568,9 @@ def identify(
     opts = _SolveOptions(method, loss, loss_scale, xtol, ftol, max_iterations, rank_tol)
     known = noise_sigma if noise_sigma is not None else (1.0 if variance_known else None)
     blocks = use_orientation and weights is None and covariance is None
-    fit = _fixed_point(problem, phi, asked, report, opts, known_noise=known, estimate_blocks=blocks,
-                       noise_floor=noise_floor)
+    fit = _fixed_point(
+        problem, phi, asked, report, opts, known_noise=known, estimate_blocks=blocks, noise_floor=noise_floor
+    )
     if unidentifiable == "error" and fit.report.unidentifiable:
         raise IdentifiabilityError(
             f"at the solution the data determine only {len(fit.report.base)} of the {len(asked)} parameters; "
@@ -574,7 +595,7 @@ class _Fit:
     """Where the base-set fixed point ended."""
 
     problem: _Problem
-    state: "_State"
+    state: _State
     idx: list[int]
     report: IdentifiabilityReport
     history: list[Iteration]
@@ -583,13 +604,13 @@ class _Fit:
     settled: bool = True
 
 
-def _noise_level(state: "_State", k: int) -> float:
+def _noise_level(state: _State, k: int) -> float:
     """Standard deviation of the (robustly weighted) whitened residuals, with k parameters fitted."""
     dof = state.rw.size - k
     return float(np.sqrt(np.sum(state.w[:, None] * state.rw**2) / dof)) if dof > 0 else 0.0
 
 
-def _linearised_noise(state: "_State", scales: NDArray[np.float64], rank_tol: float) -> float:
+def _linearised_noise(state: _State, scales: NDArray[np.float64], rank_tol: float) -> float:
     """Noise level left by the best linearised step at ``state``: ``|b - J z| / sqrt(dof)``."""
     N, d = state.rw.shape
     k = len(scales)
@@ -601,8 +622,17 @@ def _linearised_noise(state: "_State", scales: NDArray[np.float64], rank_tol: fl
     return float(np.linalg.norm(b - Js @ z) / np.sqrt(dof)) if dof > 0 else 0.0
 
 
-def _fixed_point(problem: _Problem, phi: NDArray[np.float64], asked: list[int], report: IdentifiabilityReport,
-                 opts: _SolveOptions, *, known_noise: float | None, estimate_blocks: bool, noise_floor: bool) -> _Fit:
+def _fixed_point(
+    problem: _Problem,
+    phi: NDArray[np.float64],
+    asked: list[int],
+    report: IdentifiabilityReport,
+    opts: _SolveOptions,
+    *,
+    known_noise: float | None,
+    estimate_blocks: bool,
+    noise_floor: bool,
+) -> _Fit:
     """Fit, judge the base set again at the solution, refit, until the set (and the whitening) settle.
 
     The base set may shrink as well as grow: at each solution it is the pivoted-QR base of the
@@ -656,8 +686,14 @@ def _fixed_point(problem: _Problem, phi: NDArray[np.float64], asked: list[int], 
             lost = [n for n in report.base if n not in again.base]
             gained = [n for n in again.base if n not in report.base]
             why = "the Jacobian lost rank" if state.status == "rank_drop" else "judged at the solution"
-            notes.append(f"round {round_ + 1}: {why}; base set " + ", ".join(
-                part for part in (f"+{' +'.join(gained)}" if gained else "", f"-{' -'.join(lost)}" if lost else "") if part))
+            notes.append(
+                f"round {round_ + 1}: {why}; base set "
+                + ", ".join(
+                    part
+                    for part in (f"+{' +'.join(gained)}" if gained else "", f"-{' -'.join(lost)}" if lost else "")
+                    if part
+                )
+            )
             # a parameter that leaves the set goes back to its starting value: where the round
             # left it was set by a direction the data do not determine
             phi = phi.copy()
@@ -668,7 +704,11 @@ def _fixed_point(problem: _Problem, phi: NDArray[np.float64], asked: list[int], 
             changed = True
         else:
             report = again
-        if not changed and state.status != "rank_drop" and not (probe and state.status in ("max_iterations", "stalled")):
+        if (
+            not changed
+            and state.status != "rank_drop"
+            and not (probe and state.status in ("max_iterations", "stalled"))
+        ):
             break
     else:
         notes.append(f"the base set did not settle in {MAX_ROUNDS} rounds; the last one is reported")
@@ -719,7 +759,9 @@ def _result(fit: _Fit, phi0: NDArray[np.float64], known_noise: float | None) -> 
     else:
         Winv = np.linalg.inv(problem.whitener)
         per_axis = sigma * np.sqrt(np.diag(Winv @ Winv.T))  # SI noise of each axis implied by the whitening
-        noise = {q: float(np.sqrt(np.mean(per_axis[cols] ** 2))) for q, cols in QUANTITY_COLUMNS.items() if q in quantities}
+        noise = {
+            q: float(np.sqrt(np.mean(per_axis[cols] ** 2))) for q, cols in QUANTITY_COLUMNS.items() if q in quantities
+        }
 
     if not fit.settled:
         warnings.append(fit.notes[-1])
@@ -728,25 +770,52 @@ def _result(fit: _Fit, phi0: NDArray[np.float64], known_noise: float | None) -> 
     amp = _amplification(Aw, std, sigma)
     bad = [i for i in range(k) if amp[i] > AMPLIFICATION_WARN and std[i] > STD_WARN * scales[i]]
     if bad:
-        shown = ", ".join(f"{model.parameter_names[idx[i]]} ({amp[i]:.0f}x, std {_fmt(std[i], model.parameter_units[idx[i]])})"
-                          for i in sorted(bad, key=lambda i: -amp[i])[:6])
+        shown = ", ".join(
+            f"{model.parameter_names[idx[i]]} ({amp[i]:.0f}x, std {_fmt(std[i], model.parameter_units[idx[i]])})"
+            for i in sorted(bad, key=lambda i: -amp[i])[:6]
+        )
         warnings.append(
             f"the poses determine the parameters poorly: noise reaches {len(bad)} of them amplified "
             f"(condition number {cond:.0f}): {shown}; see the standard errors, or use better-spread poses"
         )
     result = IdentificationResult(
-        model=model.name, names=[model.parameter_names[i] for i in idx], units=[model.parameter_units[i] for i in idx],
-        initial=phi0[idx], identified=state.phi[idx], std=std, parameters=state.phi, status=state.status,
-        message=state.message, iterations=len(fit.history), history=fit.history, singular_values=sv,
-        condition_number=cond, residuals=r, covariance=cov, correlation=corr, noise_sigma=sigma,
-        noise_sigma_source=source, identifiability=report, unidentifiable=list(report.unidentifiable), weights=w,
-        outlier_scores=scores, outliers=flags, method=state.method, loss=state.loss, warnings=warnings,
-        quantities=quantities, noise_sigmas=noise, covariance_factor=L, base_set_rounds=list(fit.notes),
+        model=model.name,
+        names=[model.parameter_names[i] for i in idx],
+        units=[model.parameter_units[i] for i in idx],
+        initial=phi0[idx],
+        identified=state.phi[idx],
+        std=std,
+        parameters=state.phi,
+        status=state.status,
+        message=state.message,
+        iterations=len(fit.history),
+        history=fit.history,
+        singular_values=sv,
+        condition_number=cond,
+        residuals=r,
+        covariance=cov,
+        correlation=corr,
+        noise_sigma=sigma,
+        noise_sigma_source=source,
+        identifiability=report,
+        unidentifiable=list(report.unidentifiable),
+        weights=w,
+        outlier_scores=scores,
+        outliers=flags,
+        method=state.method,
+        loss=state.loss,
+        warnings=warnings,
+        quantities=quantities,
+        noise_sigmas=noise,
+        covariance_factor=L,
+        base_set_rounds=list(fit.notes),
     )
     pairs = result.high_correlations()
     if pairs:
         shown = ", ".join(f"{a}/{b} ({c:+.3f})" for a, b, c in pairs[:5])
-        warnings.append(f"{len(pairs)} highly correlated parameter pair(s), |correlation| > {CORRELATION_WARN}: {shown}")
+        warnings.append(
+            f"{len(pairs)} highly correlated parameter pair(s), |correlation| > {CORRELATION_WARN}: {shown}"
+        )
     if flags.any():
         warnings.append(f"{int(flags.sum())} pose(s) flagged as outliers: {np.flatnonzero(flags)[:20].tolist()}")
     return result
@@ -808,7 +877,10 @@ def _solve(problem: _Problem, phi: NDArray[np.float64], idx: list[int], opts: _S
     rms0 = rms(r)
     best = (_objective(rw, loss, s_ref), 0, phi, r, rw, A, w)
     history: list[Iteration] = []
-    status, message = "max_iterations", f"stopped after {opts.max_iterations} iterations without meeting a convergence test"
+    status, message = (
+        "max_iterations",
+        f"stopped after {opts.max_iterations} iterations without meeting a convergence test",
+    )
     for it in range(1, opts.max_iterations + 1):
         sw = np.sqrt(w)[:, None]
         Js = (A * sw[:, :, None]).reshape(N * d, k) * scales
@@ -821,8 +893,10 @@ def _solve(problem: _Problem, phi: NDArray[np.float64], idx: list[int], opts: _S
             z, _, rank, _ = scipy.linalg.lstsq(Js, b, cond=opts.rank_tol, lapack_driver="gelsd")
             if rank < k:
                 history.append(Iteration(it, rms(r), 0.0, 0.0, c0, 0.0))
-                status, message = "rank_drop", (
-                    f"iteration {it}: the Jacobian lost rank ({rank} of {k}); the parameters became dependent here")
+                status, message = (
+                    "rank_drop",
+                    (f"iteration {it}: the Jacobian lost rank ({rank} of {k}); the parameters became dependent here"),
+                )
                 break
         t = 1.0
         first = True  # the first trial is evaluated with its Jacobian (usually taken); retries without
@@ -857,20 +931,28 @@ def _solve(problem: _Problem, phi: NDArray[np.float64], idx: list[int], opts: _S
                 t *= 0.5  # Gauss-Newton: backtrack along the step
                 if t < MIN_STEP:
                     break
-        history.append(Iteration(it, rms(r), float(np.linalg.norm(step)), float(np.linalg.norm(step_z)), c0,
-                                 lam if lm else 0.0))
+        history.append(
+            Iteration(it, rms(r), float(np.linalg.norm(step)), float(np.linalg.norm(step_z)), c0, lam if lm else 0.0)
+        )
         if lm and lam > 1e16:
             status, message = "converged", f"no damped step lowers the cost any more (ftol) after {it} iterations"
             break
         if not lm and t < MIN_STEP:
-            status, message = "stalled", (
-                f"iteration {it}: no step along the Gauss-Newton direction lowers the cost "
-                "(try method='levenberg-marquardt')")
+            status, message = (
+                "stalled",
+                (
+                    f"iteration {it}: no step along the Gauss-Newton direction lowers the cost "
+                    "(try method='levenberg-marquardt')"
+                ),
+            )
             break
         if not ok or rms(r_t) > 1e3 * max(rms0, 1e-3):
-            status, message = "diverged", (
-                f"iteration {it}: the residual grew to {rms(r_t) if ok else float('inf'):.3g} m from {rms0:.3g} m; "
-                "the starting values may be too far from the truth (try method='levenberg-marquardt')"
+            status, message = (
+                "diverged",
+                (
+                    f"iteration {it}: the residual grew to {rms(r_t) if ok else float('inf'):.3g} m from {rms0:.3g} m; "
+                    "the starting values may be too far from the truth (try method='levenberg-marquardt')"
+                ),
             )
             break
         if A_t is None:  # a retried step: its Jacobian now that it is taken
@@ -885,16 +967,33 @@ def _solve(problem: _Problem, phi: NDArray[np.float64], idx: list[int], opts: _S
         weights_settled = np.max(np.abs(w_new - w)) < 1e-6
         w = w_new
         if float(np.linalg.norm(step_z)) < opts.xtol and weights_settled:
-            status, message = "converged", f"step below xtol = {opts.xtol:g} (in parameter scales) after {it} iterations"
+            status, message = (
+                "converged",
+                f"step below xtol = {opts.xtol:g} (in parameter scales) after {it} iterations",
+            )
             break
         if c0 > 0 and 0 <= (c0 - c_t) <= opts.ftol * c0 and weights_settled:
             status, message = "converged", f"cost changed by less than ftol = {opts.ftol:g} after {it} iterations"
             break
     if status not in ("converged", "rank_drop") and best[1] != len(history):
         _, it_best, phi, r, rw, A, w = best
-        message += f"; returned the best iterate (iteration {it_best} of this round)" if it_best else \
-            "; returned the starting values, the best point seen"
+        message += (
+            f"; returned the best iterate (iteration {it_best} of this round)"
+            if it_best
+            else "; returned the starting values, the best point seen"
+        )
     elif status != "converged" and status != "rank_drop":
         message += "; the last iterate is the best seen"
-    return _State(phi, r, rw, A, w, status, message, history, opts.method, loss,
-                  opts.loss_scale if opts.loss_scale is not None else scale_of(rw))
+    return _State(
+        phi,
+        r,
+        rw,
+        A,
+        w,
+        status,
+        message,
+        history,
+        opts.method,
+        loss,
+        opts.loss_scale if opts.loss_scale is not None else scale_of(rw),
+    )

@@ -14,10 +14,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.errors import DataError
-from robotcal.identification import IdentificationResult
-from robotcal.kinematics import forward_kinematics, parameter_jacobian
-from robotcal.robot import RobotModel
+from robotcal.core._errors import DataError
+from robotcal.identification._solve import IdentificationResult
+from robotcal.kinematics._chain import forward_kinematics, parameter_jacobian
+from robotcal.model._robot import RobotModel
 
 
 def _factor(result: IdentificationResult) -> NDArray[np.float64]:
@@ -76,8 +76,13 @@ class AccuracyMap:
     def to_dict(self) -> dict[str, Any]:
         """Summary in mm: mean, median, 95th percentile and maximum of ``std``."""
         s = self.std * 1e3
-        return {"samples": int(s.size), "mean_mm": float(s.mean()), "median_mm": float(np.median(s)),
-                "p95_mm": float(np.percentile(s, 95)), "max_mm": float(s.max())}
+        return {
+            "samples": int(s.size),
+            "mean_mm": float(s.mean()),
+            "median_mm": float(np.median(s)),
+            "p95_mm": float(np.percentile(s, 95)),
+            "max_mm": float(s.max()),
+        }
 
 
 def accuracy_map(model: RobotModel, result: IdentificationResult, count: int = 1000, *, seed: int = 0) -> AccuracyMap:

@@ -5,8 +5,9 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-from robotcal.errors import ModelError
-from robotcal.robot import RobotModel, load_as_built, load_model
+from robotcal.core._errors import ModelError
+from robotcal.io._yaml import load_as_built, load_model
+from robotcal.model._robot import RobotModel
 
 
 def _models_dir() -> Path:

@@ -18,7 +18,7 @@ Other columns are ignored. Units are converted to SI at the edge; without a decl
 assumed and the scale checks still apply: positions beyond ``max_position`` (20 m) look like
 millimetres, and revolute joint values several beyond 2 pi and all within +-360 look like
 degrees; both are errors with a hint. Joint values are checked against the limits by
-:mod:`robotcal.limits`: by default a value beyond its limit by at most 1 mrad (revolute) or
+:mod:`robotcal.measure._limits`: by default a value beyond its limit by at most 1 mrad (revolute) or
 0.5 mm (prismatic) is accepted and listed in ``ReadReport.warnings``, and one further out is an
 error (``joint_limits="strict"`` refuses any, ``"ignore"`` checks none).
 
@@ -28,18 +28,18 @@ outside its limits, a pose that repeats an earlier one, a quaternion that is not
 With ``drop_invalid=True`` the offending rows are dropped instead, and listed in the returned
 :class:`ReadReport`; nothing is dropped silently.
 
-A number is a plain ASCII decimal with an optional exponent (:data:`robotcal.safe_io.NUMBER`):
+A number is a plain ASCII decimal with an optional exponent (:data:`robotcal.core._safe_io.NUMBER`):
 ``1_0``, non-ASCII digits, hex, ``nan`` and ``inf`` are refused. A column serves one role only
 (``position=["x", "x", "z"]`` is an error), and two ``# units:`` lines that disagree are an
 error naming both.
 
-Files are read within the bounds of :mod:`robotcal.safe_io` (regular files only; size, line
+Files are read within the bounds of :mod:`robotcal.core._safe_io` (regular files only; size, line
 length, column count), in 8 MiB blocks: a block of plain numbers is validated at once and
 parsed by numpy; any other block goes through an exact line-by-line path.
 
 Native format
 -------------
-``.npz`` (numpy, no pickles) with the arrays of a :class:`~robotcal.measurements.Measurements`
+``.npz`` (numpy, no pickles) with the arrays of a :class:`~robotcal.measure._measurements.Measurements`
 in SI and a JSON ``meta`` entry: format name and version, robot, units, device, date, noise,
 joint names. :func:`write_native` writes it (atomically), :func:`read_measurements` reads both.
 """
@@ -61,12 +61,18 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.spatial.transform import Rotation
 
-from robotcal.errors import DataError
-from robotcal.files import write_npz_atomic
-from robotcal.limits import MAX_POSITION_M, LimitCheck, check_angle_scale, check_joint_limits, check_position_scale
-from robotcal.measurements import Measurements
-from robotcal.robot import RobotModel
-from robotcal.safe_io import NUMBER, Limits, current_limits, open_regular, parse_number, short
+from robotcal.core._errors import DataError
+from robotcal.core._safe_io import NUMBER, Limits, current_limits, open_regular, parse_number, short
+from robotcal.io._files import write_npz_atomic
+from robotcal.measure._limits import (
+    MAX_POSITION_M,
+    LimitCheck,
+    check_angle_scale,
+    check_joint_limits,
+    check_position_scale,
+)
+from robotcal.measure._measurements import Measurements
+from robotcal.model._robot import RobotModel
 
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3, "cm": 1e-2}
 ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
@@ -91,7 +97,7 @@ class ReadReport:
         Markers not seen (empty cells): ``row`` and ``marker`` (1-based).
     joint_limits : dict
         How the joint values were checked (``mode``, ``tolerance``) and the values accepted
-        beyond a limit within the tolerance (``beyond``), see :mod:`robotcal.limits`.
+        beyond a limit within the tolerance (``beyond``), see :mod:`robotcal.measure._limits`.
     warnings : list of str
         What the reader accepted but the user should know (values beyond a limit).
     units : dict
@@ -111,13 +117,20 @@ class ReadReport:
     warnings: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"path": self.path, "rows": self.rows, "used": self.used, "dropped": list(self.dropped),
-                "units": dict(self.units), "columns": {k: list(v) for k, v in self.columns.items()},
-                "missing_markers": list(self.missing_markers), "joint_limits": dict(self.joint_limits),
-                "warnings": list(self.warnings)}
+        return {
+            "path": self.path,
+            "rows": self.rows,
+            "used": self.used,
+            "dropped": list(self.dropped),
+            "units": dict(self.units),
+            "columns": {k: list(v) for k, v in self.columns.items()},
+            "missing_markers": list(self.missing_markers),
+            "joint_limits": dict(self.joint_limits),
+            "warnings": list(self.warnings),
+        }
 
     def add_limit_check(self, check: LimitCheck) -> None:
-        """Record a :class:`robotcal.limits.LimitCheck`: its mode, accepted values and warning
+        """Record a :class:`robotcal.measure._limits.LimitCheck`: its mode, accepted values and warning
         (rows it drops are the reader's to record, among the others)."""
         self.joint_limits = check.to_dict()
         if check.warning:
@@ -151,7 +164,7 @@ def _resolve_unit(kind: str, declared: str | None, given: str | None, path: str)
 
 _BLOCK = 8 * 2**20
 """Bytes read at a time; the body is validated and parsed one block (of whole lines) at a time."""
-_NUM = rb"[ \t]*" + NUMBER.encode() + rb"[ \t]*"  # the one number grammar (robotcal.safe_io)
+_NUM = rb"[ \t]*" + NUMBER.encode() + rb"[ \t]*"  # the one number grammar (robotcal.core._safe_io)
 _EMPTY_OR_NUM = rb"(?:" + _NUM + rb"|[ \t]*)"
 _OTHER = rb"[\t\x20-\x21\x24-\x2b\x2d-\x7e]*"  # printable ASCII except '"', '#' and ','
 _LINE_BREAK = re.compile(r"\r\n|\r|\n")
@@ -218,8 +231,9 @@ class _TableReader:
         for key, val in _units_line(line, self.src, line_no).items():
             if key in self.declared_at and self.declared_at[key][1] != val:
                 first, old = self.declared_at[key]
-                raise DataError(f"{self.src}: line {line_no}: {key} unit {val!r} contradicts line {first}, which "
-                                f"declares {old!r}")
+                raise DataError(
+                    f"{self.src}: line {line_no}: {key} unit {val!r} contradicts line {first}, which declares {old!r}"
+                )
             self.declared_at.setdefault(key, (line_no, val))
             self.declared[key] = val
 
@@ -229,8 +243,10 @@ class _TableReader:
         except csv.Error as e:
             raise DataError(f"{self.src}: line {line_no}: the header cannot be read as CSV ({e})") from None
         if len(cells) > self.lim.max_columns:
-            raise DataError(f"{self.src}: line {line_no}: {len(cells)} columns, more than the limit of "
-                            f"{self.lim.max_columns}; {self.lim.hint('max_columns')}")
+            raise DataError(
+                f"{self.src}: line {line_no}: {len(cells)} columns, more than the limit of "
+                f"{self.lim.max_columns}; {self.lim.hint('max_columns')}"
+            )
         first: dict[str, int] = {}
         for c in cells:
             if c in first:
@@ -348,8 +364,14 @@ class _TableReader:
             if body.endswith(b","):
                 body += b"nan"
         try:
-            vals = np.loadtxt(io.StringIO(body.decode("ascii")), delimiter=",", usecols=None if numeric else self.used,
-                              dtype=np.float64, comments=None, ndmin=2)
+            vals = np.loadtxt(
+                io.StringIO(body.decode("ascii")),
+                delimiter=",",
+                usecols=None if numeric else self.used,
+                dtype=np.float64,
+                comments=None,
+                ndmin=2,
+            )
         except ValueError:
             return False
         n = body.count(b"\n") + (0 if body.endswith(b"\n") else 1)
@@ -373,11 +395,15 @@ class _TableReader:
             gaps = np.diff(np.concatenate([[-1], starts, [len(chunk)]]))
             longest = int(np.argmax(gaps))
             if gaps[longest] - 1 > self.lim.max_line_bytes:
-                raise DataError(f"{self.src}: line {line0 + _count_lines(chunk[: starts[longest - 1] + 1]) if longest else line0}: "
-                                f"longer than the limit of {self.lim.max_line_bytes} bytes; {self.lim.hint('max_line_bytes')}")
+                raise DataError(
+                    f"{self.src}: line {line0 + _count_lines(chunk[: starts[longest - 1] + 1]) if longest else line0}: "
+                    f"longer than the limit of {self.lim.max_line_bytes} bytes; {self.lim.hint('max_line_bytes')}"
+                )
         elif len(chunk) > self.lim.max_line_bytes:
-            raise DataError(f"{self.src}: line {line0}: longer than the limit of {self.lim.max_line_bytes} bytes; "
-                            f"{self.lim.hint('max_line_bytes')}")
+            raise DataError(
+                f"{self.src}: line {line0}: longer than the limit of {self.lim.max_line_bytes} bytes; "
+                f"{self.lim.hint('max_line_bytes')}"
+            )
         if self.header is None:  # comments and the header, one line at a time
             pos, line_no = 0, line0
             for m in re.finditer(rb"\r\n|\r|\n", chunk):
@@ -400,8 +426,10 @@ class _TableReader:
         try:
             return chunk.decode("utf-8")
         except UnicodeDecodeError as e:
-            raise DataError(f"{self.src}: line {line0 + _count_lines(chunk[: e.start])}: not UTF-8 text "
-                            f"(byte {chunk[e.start]:#04x}); save the file as UTF-8") from None
+            raise DataError(
+                f"{self.src}: line {line0 + _count_lines(chunk[: e.start])}: not UTF-8 text "
+                f"(byte {chunk[e.start]:#04x}); save the file as UTF-8"
+            ) from None
 
     def read(self, f: Any) -> _Table:
         cap, line_no, buf, total, first = self.lim.max_data_bytes, 1, b"", 0, True
@@ -409,8 +437,10 @@ class _TableReader:
             data = f.read(_BLOCK)
             total += len(data)
             if total > cap:
-                raise DataError(f"{self.src}: more than the limit of {cap} bytes for a {self.what}; "
-                                f"{self.lim.hint('max_data_bytes')}")
+                raise DataError(
+                    f"{self.src}: more than the limit of {cap} bytes for a {self.what}; "
+                    f"{self.lim.hint('max_data_bytes')}"
+                )
             buf += data
             if first and len(buf) >= 3 or not data:
                 if first and buf.startswith(b"\xef\xbb\xbf"):
@@ -426,8 +456,10 @@ class _TableReader:
                 self._chunk(chunk, line_no)
                 line_no += _count_lines(chunk)
             if len(buf) > self.lim.max_line_bytes:
-                raise DataError(f"{self.src}: line {line_no}: longer than the limit of {self.lim.max_line_bytes} bytes; "
-                                f"{self.lim.hint('max_line_bytes')}")
+                raise DataError(
+                    f"{self.src}: line {line_no}: longer than the limit of {self.lim.max_line_bytes} bytes; "
+                    f"{self.lim.hint('max_line_bytes')}"
+                )
             if not data:
                 break
         if self.header is None:
@@ -442,14 +474,27 @@ class _TableReader:
         self.parts.reverse()
         while self.parts:  # one block at a time, so that the memory is not held twice
             pl, pv, pe = self.parts.pop()
-            line[k : k + len(pl)], vals[k : k + len(pl)], empty[k : k + len(pl)] = pl, pv.reshape(-1, u), pe.reshape(-1, u)
+            line[k : k + len(pl)], vals[k : k + len(pl)], empty[k : k + len(pl)] = (
+                pl,
+                pv.reshape(-1, u),
+                pe.reshape(-1, u),
+            )
             k += len(pl)
         if np.any(np.diff(line) < 0):  # a block's plain and hard lines came back apart
             order = np.argsort(line, kind="stable")
             line, vals, empty = line[order], vals[order], empty[order]
         row = lambda errors: {int(np.searchsorted(line, k)): v for k, v in errors.items()}  # noqa: E731
-        return _Table(self.header, self.header_line, list(self.used), self.declared, line, vals, empty,
-                      row(self.count_errors), row(self.cell_errors))
+        return _Table(
+            self.header,
+            self.header_line,
+            list(self.used),
+            self.declared,
+            line,
+            vals,
+            empty,
+            row(self.count_errors),
+            row(self.cell_errors),
+        )
 
 
 def _read_table(path: str | Path, what: str, choose: Chooser, limits: Limits | None) -> _Table:
@@ -474,8 +519,15 @@ def _same_rows(a: NDArray[np.float64]) -> NDArray[np.int64]:
     return group
 
 
-def _pick(header: list[str], where: dict[str, int], names: Sequence[str] | None, defaults: list[list[str]], what: str,
-          path: str, optional: bool = False) -> list[int] | None:
+def _pick(
+    header: list[str],
+    where: dict[str, int],
+    names: Sequence[str] | None,
+    defaults: list[list[str]],
+    what: str,
+    path: str,
+    optional: bool = False,
+) -> list[int] | None:
     if names is not None:
         missing = [n for n in names if n not in where]
         if missing:
@@ -487,7 +539,9 @@ def _pick(header: list[str], where: dict[str, int], names: Sequence[str] | None,
     if optional:
         return None
     want = " or ".join(",".join(c) for c in defaults)
-    raise DataError(f"{path}: no {what} columns; expected {want} (columns: {_listing(header)}); name them with the column options")
+    raise DataError(
+        f"{path}: no {what} columns; expected {want} (columns: {_listing(header)}); name them with the column options"
+    )
 
 
 def _listing(header: list[str], n: int = 20) -> str:
@@ -527,12 +581,12 @@ def read_csv(
     joint_limits : {"warn", "strict", "ignore"}
         Joint values beyond a limit: ``warn`` accepts and lists those within a tolerance of
         the joint type and refuses the rest, ``strict`` refuses any, ``ignore`` does not check
-        (see :mod:`robotcal.limits`).
+        (see :mod:`robotcal.measure._limits`).
     max_position : float
         Positions beyond this, m, are taken for a unit mistake (default 20 m).
-    limits : robotcal.safe_io.Limits, optional
+    limits : robotcal.core._safe_io.Limits, optional
         File size, line length and column count bounds (default: the module constants of
-        :mod:`robotcal.safe_io`, raised by the environment).
+        :mod:`robotcal.core._safe_io`, raised by the environment).
 
     Returns
     -------
@@ -551,7 +605,9 @@ def read_csv(
 
     def choose(header: list[str], line_no: int) -> tuple[list[int], set[int]]:
         where = {h: i for i, h in enumerate(header)}
-        jcols = _pick(header, where, joints, [list(model.joint_names), [f"q{i}" for i in range(1, n + 1)]], "joint", src)
+        jcols = _pick(
+            header, where, joints, [list(model.joint_names), [f"q{i}" for i in range(1, n + 1)]], "joint", src
+        )
         if len(jcols) != n:
             raise DataError(f"{src}: {len(jcols)} joint columns given, model {model.name!r} has {n} joints")
         numbered: list[str] = []
@@ -563,8 +619,15 @@ def read_csv(
         taken = {*jcols, *pcols}
         # Columns found by their default names are a guess: one already taken is not used again.
         free = lambda cands: [c for c in cands if not any(where.get(x) in taken for x in c)]  # noqa: E731
-        ocols = _pick(header, where, orientation, free([["qw", "qx", "qy", "qz"], ["roll", "pitch", "yaw"]]),
-                      "orientation", src, optional=True)
+        ocols = _pick(
+            header,
+            where,
+            orientation,
+            free([["qw", "qx", "qy", "qz"], ["roll", "pitch", "yaw"]]),
+            "orientation",
+            src,
+            optional=True,
+        )
         if ocols is not None and len(ocols) not in (3, 4):
             raise DataError(f"{src}: the orientation needs 4 (quaternion w, x, y, z) or 3 (roll, pitch, yaw) columns")
         if ocols is not None and len(pcols) > 3:
@@ -575,7 +638,9 @@ def read_csv(
         for role, cols in (("joints", jcols), ("position", pcols), ("orientation", ocols or []), ("time", tcols or [])):
             for i in cols:
                 if i in role_of:
-                    again = "twice in the " + role if role_of[i] == role else f"for both the {role_of[i]} and the {role}"
+                    again = (
+                        "twice in the " + role if role_of[i] == role else f"for both the {role_of[i]} and the {role}"
+                    )
                     raise DataError(f"{src}: column {header[i]!r} is used {again}; each column may serve once")
                 role_of[i] = role
         roles.update(j=jcols, p=pcols, o=ocols, t=tcols)
@@ -592,9 +657,16 @@ def read_csv(
     au = _resolve_unit("angle", table.declared.get("angle"), angle_unit, src)
     L, A = LENGTH_UNITS[lu], ANGLE_UNITS[au]
     N = len(line)
-    report = ReadReport(path=src, rows=N, units={"length": lu, "angle": au},
-                        columns={"joints": [header[i] for i in jcols], "position": [header[i] for i in pcols],
-                                 "orientation": [header[i] for i in ocols] if ocols else []})
+    report = ReadReport(
+        path=src,
+        rows=N,
+        units={"length": lu, "angle": au},
+        columns={
+            "joints": [header[i] for i in jcols],
+            "position": [header[i] for i in pcols],
+            "orientation": [header[i] for i in ocols] if ocols else [],
+        },
+    )
 
     # Every check on all rows at once; a row's reason is the first check it fails, in this order.
     reason: dict[int, str] = dict(table.count_errors)
@@ -617,11 +689,19 @@ def read_csv(
             ok[r] = False
     q_scale = np.array([A if j.revolute else L for j in model.independent_joints])
     q = vals[:, ju] * q_scale
-    # the one joint-limit check (robotcal.limits), on the rows that passed so far
+    # the one joint-limit check (robotcal.measure._limits), on the rows that passed so far
     cand = np.flatnonzero(ok)
-    lc = check_joint_limits(q[cand], model, joint_limits=joint_limits, rows=line[cand].tolist(),
-                            columns=[header[i] for i in jcols], source=src, angle_unit=au, length_unit=lu,
-                            drop_invalid=True)
+    lc = check_joint_limits(
+        q[cand],
+        model,
+        joint_limits=joint_limits,
+        rows=line[cand].tolist(),
+        columns=[header[i] for i in jcols],
+        source=src,
+        angle_unit=au,
+        length_unit=lu,
+        drop_invalid=True,
+    )
     for r, d in zip(cand[~lc.keep], lc.dropped):
         reason[int(r)] = d["reason"]
     ok[cand[~lc.keep]] = False
@@ -641,8 +721,10 @@ def read_csv(
         reason[int(cand[k])] = f"the joint values repeat row {line[cand[first_kept[group[k]]]]} (a duplicated pose)"
     for k in np.flatnonzero(~dup & ~good):
         r = int(cand[k])
-        reason[r] = (f"columns {', '.join(header[i] for i in ocols)!r}: quaternion norm "
-                     f"{np.linalg.norm(vals[r, ou]):.6g} is not 1")
+        reason[r] = (
+            f"columns {', '.join(header[i] for i in ocols)!r}: quaternion norm "
+            f"{np.linalg.norm(vals[r, ou]):.6g} is not 1"
+        )
     ok[cand[dup | ~good]] = False
 
     if reason:
@@ -689,11 +771,20 @@ def write_native(path: str | Path, data: Measurements, model: RobotModel | None 
         More metadata (device, date, noise, ...); must be JSON-serialisable.
     """
     p = Path(path)
-    info = {"format": NATIVE_FORMAT, "version": NATIVE_VERSION, "units": {"length": "m", "angle": "rad"},
-            **dict(data.meta), **meta}
+    info = {
+        "format": NATIVE_FORMAT,
+        "version": NATIVE_VERSION,
+        "units": {"length": "m", "angle": "rad"},
+        **dict(data.meta),
+        **meta,
+    }
     if model is not None:
         info.update(robot=model.name, joint_names=list(model.joint_names))
-    arrays: dict[str, Any] = {"q": data.q, "position": data.position, "meta": np.array(json.dumps(info, allow_nan=False))}
+    arrays: dict[str, Any] = {
+        "q": data.q,
+        "position": data.position,
+        "meta": np.array(json.dumps(info, allow_nan=False)),
+    }
     for name in ("time", "command", "orientation", "marker"):
         if getattr(data, name) is not None:
             arrays[name] = getattr(data, name)
@@ -718,15 +809,22 @@ def _npz_arrays(path: str | Path, lim: Limits) -> dict[str, NDArray]:
                         raise DataError(f"{src}: entry {info.filename!r} is not a numpy array")
                     with zf.open(info) as m:
                         version = np.lib.format.read_magic(m)
-                        read_header = (np.lib.format.read_array_header_1_0 if version == (1, 0)
-                                       else np.lib.format.read_array_header_2_0)
+                        read_header = (
+                            np.lib.format.read_array_header_1_0
+                            if version == (1, 0)
+                            else np.lib.format.read_array_header_2_0
+                        )
                         shape, _, dtype = read_header(m)
                         if dtype.hasobject:
-                            raise DataError(f"{src}: entry {info.filename!r} holds Python objects (pickles are refused)")
+                            raise DataError(
+                                f"{src}: entry {info.filename!r} holds Python objects (pickles are refused)"
+                            )
                         total += int(np.prod(shape, dtype=object)) * dtype.itemsize
                         if total > cap:
-                            raise DataError(f"{src}: the arrays hold more than the limit of {cap} bytes; "
-                                            f"{lim.hint('max_data_bytes')}")
+                            raise DataError(
+                                f"{src}: the arrays hold more than the limit of {cap} bytes; "
+                                f"{lim.hint('max_data_bytes')}"
+                            )
                     with zf.open(info) as m:
                         arrays[info.filename[:-4]] = np.lib.format.read_array(m, allow_pickle=False)
             return arrays
@@ -736,8 +834,9 @@ def _npz_arrays(path: str | Path, lim: Limits) -> dict[str, NDArray]:
             raise DataError(f"{src}: not a readable .npz file ({' '.join(str(e).split())[:200]})") from None
 
 
-def read_native(path: str | Path, model: RobotModel | None = None, *, joint_limits: str = "warn",
-                limits: Limits | None = None) -> tuple[Measurements, ReadReport]:
+def read_native(
+    path: str | Path, model: RobotModel | None = None, *, joint_limits: str = "warn", limits: Limits | None = None
+) -> tuple[Measurements, ReadReport]:
     """Read a native ``.npz`` measurement file; checks it against ``model`` when given.
 
     ``joint_limits`` is as for :func:`read_csv`; a native file's rows are numbered from 0.
@@ -766,41 +865,68 @@ def read_native(path: str | Path, model: RobotModel | None = None, *, joint_limi
         if a.dtype.kind not in ("f", "i", "u") and not (k == "marker" and a.dtype.kind == "b"):
             raise DataError(f"{src}: the array {k!r} holds {a.dtype} values, not real numbers")
     try:
-        data = Measurements(arrays["q"], arrays["position"], arrays.get("time"), arrays.get("command"), meta,
-                            arrays.get("orientation"), arrays.get("marker"))
+        data = Measurements(
+            arrays["q"],
+            arrays["position"],
+            arrays.get("time"),
+            arrays.get("command"),
+            meta,
+            arrays.get("orientation"),
+            arrays.get("marker"),
+        )
     except (DataError, ValueError, TypeError) as e:
         raise DataError(f"{src}: {' '.join(str(e).split())[:200]}") from None
     if model is not None:
         if data.q.shape[1] != model.n_joints:
             raise DataError(f"{src}: {data.q.shape[1]} joints in the file, model {model.name!r} has {model.n_joints}")
         if names and list(names) != list(model.joint_names):
-            raise DataError(f"{src}: joint names {short(names, 200)} differ from those of model {model.name!r} "
-                            f"{list(model.joint_names)}")
-    report = ReadReport(path=src, rows=len(data), used=len(data), units={"length": "m", "angle": "rad"},
-                        columns={"joints": list(meta.get("joint_names", [])), "position": ["x", "y", "z"],
-                                 "orientation": ["R"] if data.orientation is not None else []})
+            raise DataError(
+                f"{src}: joint names {short(names, 200)} differ from those of model {model.name!r} "
+                f"{list(model.joint_names)}"
+            )
+    report = ReadReport(
+        path=src,
+        rows=len(data),
+        used=len(data),
+        units={"length": "m", "angle": "rad"},
+        columns={
+            "joints": list(meta.get("joint_names", [])),
+            "position": ["x", "y", "z"],
+            "orientation": ["R"] if data.orientation is not None else [],
+        },
+    )
     if model is not None:
         report.add_limit_check(check_joint_limits(data.q, model, joint_limits=joint_limits, source=src))
     return data, report
 
 
-def read_measurements(path: str | Path, model: RobotModel, *, limits: Limits | None = None,
-                      **options: Any) -> tuple[Measurements, ReadReport]:
+def read_measurements(
+    path: str | Path, model: RobotModel, *, limits: Limits | None = None, **options: Any
+) -> tuple[Measurements, ReadReport]:
     """Read a measurement file by its extension: ``.npz`` native, anything else CSV (``limits`` bound both)."""
     if Path(path).suffix.lower() == ".npz":
         mode = options.pop("joint_limits", "warn")
         options.pop("max_position", None)  # native files are SI by construction: no unit guess to make
         unknown = {k for k, v in options.items() if v not in (None, False)}
         if unknown:
-            raise DataError(f"{path}: column and unit options ({', '.join(sorted(unknown))}) do not apply to a native .npz file")
+            raise DataError(
+                f"{path}: column and unit options ({', '.join(sorted(unknown))}) do not apply to a native .npz file"
+            )
         return read_native(path, model, joint_limits=mode, limits=limits)
     return read_csv(path, model, limits=limits, **options)
 
 
-def write_csv(path: str | Path, data: Measurements, model: RobotModel, *, length_unit: str = "m", angle_unit: str = "rad",
-              columns: dict[str, Sequence[str]] | None = None) -> Path:
+def write_csv(
+    path: str | Path,
+    data: Measurements,
+    model: RobotModel,
+    *,
+    length_unit: str = "m",
+    angle_unit: str = "rad",
+    columns: dict[str, Sequence[str]] | None = None,
+) -> Path:
     """Write measurements as CSV in the given units, with a ``# units:`` line (for tests and exchange)."""
-    from robotcal.files import write_text_atomic
+    from robotcal.io._files import write_text_atomic
 
     L, A = LENGTH_UNITS[length_unit], ANGLE_UNITS[angle_unit]
     cols = columns or {}
@@ -812,20 +938,30 @@ def write_csv(path: str | Path, data: Measurements, model: RobotModel, *, length
     return write_text_atomic(path, "\n".join(lines) + "\n")
 
 
-def write_poses(path: str | Path, q: NDArray[np.float64], model: RobotModel, *, angle_unit: str = "rad",
-                comment: str = "") -> Path:
+def write_poses(
+    path: str | Path, q: NDArray[np.float64], model: RobotModel, *, angle_unit: str = "rad", comment: str = ""
+) -> Path:
     """Write joint configurations (K, n) as a poses CSV: a comment, a ``# units:`` line, joint names."""
-    from robotcal.files import write_text_atomic
+    from robotcal.io._files import write_text_atomic
 
     A = ANGLE_UNITS[angle_unit]
     scale = np.array([1.0 / A if j.revolute else 1.0 for j in model.independent_joints])
-    lines = ([f"# {comment}"] if comment else []) + [f"# units: angle={angle_unit} length=m", ",".join(model.joint_names)]
+    lines = ([f"# {comment}"] if comment else []) + [
+        f"# units: angle={angle_unit} length=m",
+        ",".join(model.joint_names),
+    ]
     lines += [",".join(f"{v:.12g}" for v in row) for row in np.asarray(q) * scale]
     return write_text_atomic(path, "\n".join(lines) + "\n")
 
 
-def read_poses(path: str | Path, model: RobotModel, *, joint_limits: str = "warn", warnings: list[str] | None = None,
-               limits: Limits | None = None) -> NDArray[np.float64]:
+def read_poses(
+    path: str | Path,
+    model: RobotModel,
+    *,
+    joint_limits: str = "warn",
+    warnings: list[str] | None = None,
+    limits: Limits | None = None,
+) -> NDArray[np.float64]:
     """Joint configurations (K, n), SI, of a poses CSV (``robotcal poses`` output).
 
     ``joint_limits`` is as for :func:`read_csv`; the warning about values accepted beyond a
@@ -836,7 +972,7 @@ def read_poses(path: str | Path, model: RobotModel, *, joint_limits: str = "warn
     path : str or Path
         A regular file within ``limits`` (see :func:`read_csv`).
     model : RobotModel
-    limits : robotcal.safe_io.Limits, optional
+    limits : robotcal.core._safe_io.Limits, optional
 
     Raises
     ------
@@ -848,8 +984,9 @@ def read_poses(path: str | Path, model: RobotModel, *, joint_limits: str = "warn
 
     def choose(header: list[str], line_no: int) -> tuple[list[int], set[int]]:
         if header != list(model.joint_names):
-            raise DataError(f"{src}: line {line_no}: header {_listing(header)!r} is not the joint names "
-                            f"{list(model.joint_names)}")
+            raise DataError(
+                f"{src}: line {line_no}: header {_listing(header)!r} is not the joint names {list(model.joint_names)}"
+            )
         return list(range(len(header))), set()
 
     try:
@@ -863,8 +1000,15 @@ def read_poses(path: str | Path, model: RobotModel, *, joint_limits: str = "warn
     A = ANGLE_UNITS[table.declared.get("angle", "rad")]
     L = LENGTH_UNITS[table.declared.get("length", "m")]
     q = table.vals * np.array([A if j.revolute else L for j in model.independent_joints])
-    lc = check_joint_limits(q, model, joint_limits=joint_limits, rows=table.line.tolist(), source=src,
-                            angle_unit=table.declared.get("angle", "rad"), length_unit=table.declared.get("length", "m"))
+    lc = check_joint_limits(
+        q,
+        model,
+        joint_limits=joint_limits,
+        rows=table.line.tolist(),
+        source=src,
+        angle_unit=table.declared.get("angle", "rad"),
+        length_unit=table.declared.get("length", "m"),
+    )
     if lc.warning and warnings is not None:
         warnings.append(lc.warning)
     check_angle_scale(q, model, source=src, angle_unit=table.declared.get("angle", "rad"))  # in every mode, as read_csv

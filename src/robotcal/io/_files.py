@@ -34,7 +34,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from robotcal.errors import DataError, RobotcalError
+from robotcal.core._errors import DataError, RobotcalError
 
 MANIFEST = "manifest.json"
 """Name of the manifest file in a result folder."""
@@ -159,8 +159,10 @@ def folder_lock(folder: str | Path) -> Iterator[Path]:
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
-            raise OutputError(f"{folder}: another robotcal run is writing this folder (lock {lock.name} is held); "
-                              "wait for it to finish or choose another output folder") from None
+            raise OutputError(
+                f"{folder}: another robotcal run is writing this folder (lock {lock.name} is held); "
+                "wait for it to finish or choose another output folder"
+            ) from None
         yield folder
     finally:
         os.close(fd)  # closing releases the lock
@@ -199,8 +201,10 @@ def check_output_folder(folder: str | Path, force: bool = False) -> None:
         if not force:
             raise OutputError(f"{folder}: holds a result already; replace it with force=True")
     elif any(folder.iterdir()):
-        raise OutputError(f"{folder}: is not empty and holds no robotcal result; only result folders are replaced: "
-                          "choose another output folder")
+        raise OutputError(
+            f"{folder}: is not empty and holds no robotcal result; only result folders are replaced: "
+            "choose another output folder"
+        )
 
 
 def _clean_stale(folder: Path) -> None:
@@ -255,8 +259,12 @@ def _exchange(a: Path, b: Path) -> bool:
 
 def manifest_document(files: Mapping[str, bytes], **meta: Any) -> dict[str, Any]:
     """The manifest of a result folder: each file's size and SHA-256."""
-    return {"format": MANIFEST_FORMAT, "version": 1, **meta,
-            "files": {name: {"bytes": len(data), "sha256": sha256(data)} for name, data in files.items()}}
+    return {
+        "format": MANIFEST_FORMAT,
+        "version": 1,
+        **meta,
+        "files": {name: {"bytes": len(data), "sha256": sha256(data)} for name, data in files.items()},
+    }
 
 
 def write_folder(folder: str | Path, files: Mapping[str, bytes], *, force: bool = False, **meta: Any) -> Path:
@@ -348,8 +356,14 @@ def read_folder(folder: str | Path) -> tuple[dict[str, Any], dict[str, bytes]]:
     try:
         doc = json.loads(mpath.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        what = "a result.json but no manifest.json" if (folder / "result.json").exists() else "no result.json and no manifest.json"
-        raise DataError(f"{folder}: {what}: not a complete robotcal result (run robotcal identify --out {folder})") from None
+        what = (
+            "a result.json but no manifest.json"
+            if (folder / "result.json").exists()
+            else "no result.json and no manifest.json"
+        )
+        raise DataError(
+            f"{folder}: {what}: not a complete robotcal result (run robotcal identify --out {folder})"
+        ) from None
     except (OSError, ValueError) as e:
         raise DataError(f"{mpath}: not readable ({e})") from None
     if not isinstance(doc, dict) or doc.get("format") != MANIFEST_FORMAT or not isinstance(doc.get("files"), dict):
@@ -360,11 +374,15 @@ def read_folder(folder: str | Path) -> tuple[dict[str, Any], dict[str, bytes]]:
         try:
             data = p.read_bytes()
         except FileNotFoundError:
-            raise DataError(f"{folder}: {name} is listed in the manifest but missing: not one complete result") from None
+            raise DataError(
+                f"{folder}: {name} is listed in the manifest but missing: not one complete result"
+            ) from None
         except OSError as e:
             raise DataError(f"{p}: not readable ({e.strerror})") from None
         if len(data) != entry.get("bytes") or sha256(data) != entry.get("sha256"):
-            raise DataError(f"{folder}: {name} does not match its manifest entry (size or SHA-256 differs): "
-                            "the folder's files do not belong to one result")
+            raise DataError(
+                f"{folder}: {name} does not match its manifest entry (size or SHA-256 differs): "
+                "the folder's files do not belong to one result"
+            )
         contents[name] = data
     return doc, contents

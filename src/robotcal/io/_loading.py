@@ -8,20 +8,32 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from robotcal.builtin import resolve_model_path
-from robotcal.errors import ModelError
-from robotcal.robot import RobotModel, load_as_built, load_model
-from robotcal.safe_io import Limits, with_limits
+from robotcal.core._errors import ModelError
+from robotcal.core._safe_io import Limits, with_limits
+from robotcal.io._builtin import resolve_model_path
+from robotcal.io._yaml import load_as_built, load_model
+from robotcal.model._robot import RobotModel
 
-CHAIN_OPTIONS = {"base_link": "--base-link", "tip_link": "--tip-link", "tip_site": "--tip-site",
-                 "repair_inertia": "--repair-inertia"}
+CHAIN_OPTIONS = {
+    "base_link": "--base-link",
+    "tip_link": "--tip-link",
+    "tip_site": "--tip-site",
+    "repair_inertia": "--repair-inertia",
+}
 """The library's chain-selection parameters and the command-line options that set them."""
 
 
 @with_limits
-def load_robot(spec: str | Path, *, base_link: str | None = None, tip_link: str | None = None,
-               tip_site: str | None = None, as_built: bool = False, repair_inertia: bool = False,
-               limits: Limits | None = None) -> RobotModel:
+def load_robot(
+    spec: str | Path,
+    *,
+    base_link: str | None = None,
+    tip_link: str | None = None,
+    tip_site: str | None = None,
+    as_built: bool = False,
+    repair_inertia: bool = False,
+    limits: Limits | None = None,
+) -> RobotModel:
     """A robot from a built-in name or a file, by its extension.
 
     Parameters
@@ -37,11 +49,11 @@ def load_robot(spec: str | Path, *, base_link: str | None = None, tip_link: str 
         YAML and built-in only: the as-built robot of the file's ``as_built`` section.
     repair_inertia : bool
         Make physically invalid inertias consistent, with a
-        :class:`~robotcal.errors.RobotcalWarning` naming the link, instead of raising.
-    limits : robotcal.safe_io.Limits, optional
+        :class:`~robotcal.core._errors.RobotcalWarning` naming the link, instead of raising.
+    limits : robotcal.core._safe_io.Limits, optional
         Bounds on the file's size and nesting (and YAML alias expansion), applied by
         ``@with_limits`` to every reader called; default: the constants of
-        :mod:`robotcal.safe_io`, raised by the environment. Anything that is not a regular file
+        :mod:`robotcal.core._safe_io`, raised by the environment. Anything that is not a regular file
         is refused before it is read.
 
     Raises
@@ -56,7 +68,7 @@ def load_robot(spec: str | Path, *, base_link: str | None = None, tip_link: str 
             raise ModelError(f"{p}: a URDF has no as-built section")
         if tip_site:
             raise ModelError(f"{p}: tip_site= applies to MJCF files; in a URDF, pass the tool link as tip_link=")
-        from robotcal.urdf import read_urdf
+        from robotcal.io._urdf import read_urdf
 
         return read_urdf(p, base_link=base_link, tip_link=tip_link, repair_inertia=repair_inertia)
     if suffix == ".xml":
@@ -64,7 +76,7 @@ def load_robot(spec: str | Path, *, base_link: str | None = None, tip_link: str 
             raise ModelError(f"{p}: an MJCF file has no as-built section")
         if base_link:
             raise ModelError(f"{p}: base_link= applies to URDF files; an MJCF chain starts at the world body")
-        from robotcal.mjcf import read_mjcf
+        from robotcal.io._mjcf import read_mjcf
 
         return read_mjcf(p, tip_body=tip_link, tip_site=tip_site, repair_inertia=repair_inertia)
     if base_link or tip_link or tip_site:

@@ -9,7 +9,7 @@ body frame) the joint motion, and ``-ref`` the joint offset. Bodies without join
 into the next row's origin or, after the last joint, into the tool transform (with the tip
 site's pose when one is named).
 
-Writing is :func:`robotcal.simulation.mjcf_xml`, the text the simulator itself is built
+Writing is :func:`robotcal.io._mjcf_writer.mjcf_xml`, the text the simulator itself is built
 from: bodies in the link frames, joints, position servos and the ``tool`` site, in full
 precision.
 """
@@ -23,11 +23,12 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from robotcal._formats import merge_inertials, move_inertial, parse_xml
-from robotcal.errors import ModelError, RobotcalWarning
-from robotcal.robot import Joint, Mimic, RobotModel, repair_inertia, warn_repair
-from robotcal.urdf import GRIPPER_WORDS, MAX_LENGTH, UNLIMITED
-from robotcal.simulation import mjcf_xml
+from robotcal.core._errors import ModelError, RobotcalWarning
+from robotcal.io._mjcf_writer import mjcf_xml
+from robotcal.io._urdf import GRIPPER_WORDS, MAX_LENGTH, UNLIMITED
+from robotcal.io._xml import merge_inertials, move_inertial, parse_xml
+from robotcal.io._yaml import warn_repair
+from robotcal.model._robot import Joint, Mimic, RobotModel, repair_inertia
 
 
 def mjcf_string(model: RobotModel) -> str:
@@ -56,8 +57,10 @@ def _compile(spec: mujoco.MjSpec, p: Path, repair: bool) -> mujoco.MjModel:
                 raise ModelError(f"{p}: MuJoCo cannot read it ({msg})") from None
             what = msg.split("Element name")[0].replace("Error:", "").strip().rstrip(";, ")
             if not repair:
-                raise ModelError(f"{p}: body {body.name!r}: physically invalid inertial ({what}); pass "
-                                 "repair_inertia=True to make it consistent") from None
+                raise ModelError(
+                    f"{p}: body {body.name!r}: physically invalid inertial ({what}); pass "
+                    "repair_inertia=True to make it consistent"
+                ) from None
             full = np.array(body.fullinertia, dtype=float)
             six = full if np.all(np.isfinite(full)) else np.r_[np.array(body.inertia, dtype=float), 0.0, 0.0, 0.0]
             fixed = repair_inertia(float(body.mass), six)
@@ -91,8 +94,9 @@ def _mimics(m: mujoco.MjModel, p: Path) -> dict[int, tuple[int, float, float, bo
     return out
 
 
-def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | None = None, *,
-              repair_inertia: bool = False) -> RobotModel:
+def read_mjcf(
+    path: str | Path, tip_body: str | None = None, tip_site: str | None = None, *, repair_inertia: bool = False
+) -> RobotModel:
     """Load the chain from the world to ``tip_body`` of an MJCF file.
 
     Parameters
@@ -100,7 +104,7 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
     path : str or Path
     tip_body : str, optional
         Default: the site's body when ``tip_site`` is given, else the only leaf body, unless the
-        chain to it ends in coupled or gripper joints (see :data:`robotcal.urdf.GRIPPER_WORDS`).
+        chain to it ends in coupled or gripper joints (see :data:`robotcal.io._urdf.GRIPPER_WORDS`).
     tip_site : str, optional
         Site whose frame becomes the tool frame. Default: the tip body's site named ``tool``
         (as robotcal's own export writes it), else the tip body's frame, with a warning when
@@ -154,8 +158,10 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
             common = set.intersection(*paths) - {0} if paths else set()
             branch = max(common, key=lambda b: len(_ancestors(m, b)), default=0)
             at = f", branching at {name_of(mujoco.mjtObj.mjOBJ_BODY, branch) or 'the world'!r}" if leaves else ""
-            raise ModelError(f"{p}: the body tree ends in {len(leaves)} leaves ({names}){at}; pass tip_link= (the tip "
-                             "body) or tip_site=")
+            raise ModelError(
+                f"{p}: the body tree ends in {len(leaves)} leaves ({names}){at}; pass tip_link= (the tip "
+                "body) or tip_site="
+            )
         tip = leaves[0]
     else:
         tip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, tip_body)
@@ -170,9 +176,13 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
             site = named[0]
         elif on_tip:
             sites = ", ".join(name_of(mujoco.mjtObj.mjOBJ_SITE, i) or f"#{i}" for i in on_tip[:10])
-            warnings.warn(RobotcalWarning(
-                f"{p}: the tool frame is the frame of body {name_of(mujoco.mjtObj.mjOBJ_BODY, tip)!r}; the body has "
-                f"site(s) {sites}: pass tip_site= to measure at one"), stacklevel=2)
+            warnings.warn(
+                RobotcalWarning(
+                    f"{p}: the tool frame is the frame of body {name_of(mujoco.mjtObj.mjOBJ_BODY, tip)!r}; the body has "
+                    f"site(s) {sites}: pass tip_site= to measure at one"
+                ),
+                stacklevel=2,
+            )
     path_bodies = []
     b = tip
     while b != 0:
@@ -182,26 +192,39 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
 
     couplings = _mimics(m, p)
     loop_types = {int(mujoco.mjtEq.mjEQ_CONNECT), int(mujoco.mjtEq.mjEQ_WELD)}
-    closures = [e for e in range(m.neq) if int(m.eq_type[e]) in loop_types
-                and m.eq_active0[e] and {int(m.eq_obj1id[e]), int(m.eq_obj2id[e])} & set(path_bodies)]
+    closures = [
+        e
+        for e in range(m.neq)
+        if int(m.eq_type[e]) in loop_types
+        and m.eq_active0[e]
+        and {int(m.eq_obj1id[e]), int(m.eq_obj2id[e])} & set(path_bodies)
+    ]
     if closures:
-        warnings.warn(RobotcalWarning(
-            f"{p}: {len(closures)} connect/weld equality constraint(s) close a loop through the chain; the chain is "
-            "read as an open one and the loop is ignored"), stacklevel=2)
+        warnings.warn(
+            RobotcalWarning(
+                f"{p}: {len(closures)} connect/weld equality constraint(s) close a loop through the chain; the chain is "
+                "read as an open one and the loop is ignored"
+            ),
+            stacklevel=2,
+        )
     if automatic:  # an automatic chain never ends in gripper joints
         moving = [b for b in path_bodies if m.body_jntnum[b] > 0]
         trailing = []
         for b in reversed(moving):
             jid = int(m.body_jntadr[b])
-            words = f"{name_of(mujoco.mjtObj.mjOBJ_JOINT, jid) or ''} {name_of(mujoco.mjtObj.mjOBJ_BODY, b) or ''}".lower()
+            words = (
+                f"{name_of(mujoco.mjtObj.mjOBJ_JOINT, jid) or ''} {name_of(mujoco.mjtObj.mjOBJ_BODY, b) or ''}".lower()
+            )
             if jid not in couplings and not any(w in words for w in GRIPPER_WORDS):
                 break
             trailing.insert(0, b)
         if trailing and len(trailing) < len(moving):
             arm_end = name_of(mujoco.mjtObj.mjOBJ_BODY, int(m.body_parentid[trailing[0]]))
             names = ", ".join(name_of(mujoco.mjtObj.mjOBJ_JOINT, int(m.body_jntadr[b])) or "?" for b in trailing)
-            raise ModelError(f"{p}: the only chain ends in gripper or coupled joint(s) {names}; pass tip_link= to "
-                             f"choose where the arm ends (tip_link={arm_end!r} for the arm alone)")
+            raise ModelError(
+                f"{p}: the only chain ends in gripper or coupled joint(s) {names}; pass tip_link= to "
+                f"choose where the arm ends (tip_link={arm_end!r} for the arm alone)"
+            )
     rows: list[Joint] = []
     parts: list = []
     pending = np.eye(4)
@@ -240,8 +263,10 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
             leader, c1, c0, nonlinear = couplings[jid]
             lname = name_of(mujoco.mjtObj.mjOBJ_JOINT, leader) if leader >= 0 else None
             if leader < 0 or nonlinear:
-                raise ModelError(f"{p}: joint {jname!r} is held by a {'constant' if leader < 0 else 'non-linear'} "
-                                 "joint equality; only linear couplings to another joint (mimic) are supported")
+                raise ModelError(
+                    f"{p}: joint {jname!r} is held by a {'constant' if leader < 0 else 'non-linear'} "
+                    "joint equality; only linear couplings to another joint (mimic) are supported"
+                )
             lref = float(m.qpos0[m.jnt_qposadr[leader]])
             mimic = Mimic(lname or f"#{leader}", c1)
             offset = c0 - c1 * lref  # row angle q1 - ref1 = c0 + c1 (q2 - ref2), with q2 the leader's value
@@ -249,12 +274,23 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
         lo, hi = m.jnt_range[jid] if m.jnt_limited[jid] else (-np.inf, np.inf)
         limits = (-np.inf if lo < -UNLIMITED else float(lo), np.inf if hi > UNLIMITED else float(hi))  # as for URDF
         try:
-            rows.append(Joint(
-                name=jname, theta=offset if revolute else 0.0, d=0.0 if revolute else offset, a=0.0, alpha=0.0,
-                type="revolute" if revolute else "prismatic", convention="urdf", limits=limits,
-                origin=tuple((pending @ T).ravel()), axis=tuple(m.jnt_axis[jid]), axis_point=tuple(m.jnt_pos[jid]),
-                mimic=mimic, link=bname if name_of(mujoco.mjtObj.mjOBJ_BODY, b) else "",
-            ))
+            rows.append(
+                Joint(
+                    name=jname,
+                    theta=offset if revolute else 0.0,
+                    d=0.0 if revolute else offset,
+                    a=0.0,
+                    alpha=0.0,
+                    type="revolute" if revolute else "prismatic",
+                    convention="urdf",
+                    limits=limits,
+                    origin=tuple((pending @ T).ravel()),
+                    axis=tuple(m.jnt_axis[jid]),
+                    axis_point=tuple(m.jnt_pos[jid]),
+                    mimic=mimic,
+                    link=bname if name_of(mujoco.mjtObj.mjOBJ_BODY, b) else "",
+                )
+            )
         except ModelError as e:
             raise ModelError(f"{p}: body {bname!r}: {e}") from None
         pending = np.eye(4)
@@ -263,8 +299,10 @@ def read_mjcf(path: str | Path, tip_body: str | None = None, tip_site: str | Non
         raise ModelError(f"{p}: no hinge or slide joint between the world and the tip body")
     for j in rows:
         if j.mimic is not None and j.mimic.joint not in in_chain.values():
-            raise ModelError(f"{p}: joint {j.name!r} mimics joint {j.mimic.joint!r}, which is not in the chain to "
-                             f"{name_of(mujoco.mjtObj.mjOBJ_BODY, tip) or 'the tip'}; choose tip_link= so that both are in it")
+            raise ModelError(
+                f"{p}: joint {j.name!r} mimics joint {j.mimic.joint!r}, which is not in the chain to "
+                f"{name_of(mujoco.mjtObj.mjOBJ_BODY, tip) or 'the tip'}; choose tip_link= so that both are in it"
+            )
     rows[-1] = _with(rows[-1], parts)
     tool = pending @ (_pose(m.site_pos[site], m.site_quat[site]) if site >= 0 else np.eye(4))
     if np.abs(tool[:3, 3]).max() > MAX_LENGTH:

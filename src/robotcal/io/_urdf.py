@@ -1,7 +1,7 @@
 """URDF in and out: the kinematic chain of a URDF file, and a calibrated robot as URDF.
 
 Reading takes the chain from a base link to a tip link. Revolute, continuous and prismatic
-joints become ``urdf`` rows of a :class:`~robotcal.robot.RobotModel` (origin, axis); fixed
+joints become ``urdf`` rows of a :class:`~robotcal.model._robot.RobotModel` (origin, axis); fixed
 joints are folded into the next joint's origin (or, after the last joint, into the tool
 transform). Meshes, visuals and collisions are never opened, so a URDF whose ``package://``
 meshes are absent still loads. The XML is parsed with :mod:`defusedxml`, which refuses entity
@@ -22,12 +22,13 @@ from xml.etree.ElementTree import Element, SubElement, indent, tostring
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal._formats import merge_inertials, move_inertial, parse_xml
-from robotcal.errors import ModelError
-from robotcal.kinematics import row_at_zero
-from robotcal.robot import Joint, Mimic, RobotModel, check_name, inertia_problem, repair_inertia, warn_repair
-from robotcal.safe_io import NUMBER
-from robotcal.transforms import matrix_to_rpy, rpy_to_matrix, xyz_rpy_to_matrix
+from robotcal.core._errors import ModelError
+from robotcal.core._safe_io import NUMBER
+from robotcal.core._transforms import matrix_to_rpy, rpy_to_matrix, xyz_rpy_to_matrix
+from robotcal.io._xml import merge_inertials, move_inertial, parse_xml
+from robotcal.io._yaml import warn_repair
+from robotcal.kinematics._chain import row_at_zero
+from robotcal.model._robot import Joint, Mimic, RobotModel, check_name, inertia_problem, repair_inertia
 
 _MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
 _KNOWN_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
@@ -45,10 +46,12 @@ GRIPPER_WORDS = ("finger", "gripper", "knuckle", "jaw", "claw")
 chain (no ``tip_link``) never ends in them."""
 
 
-_NUMBER = re.compile(NUMBER)  # the one number grammar (robotcal.safe_io)
+_NUMBER = re.compile(NUMBER)  # the one number grammar (robotcal.core._safe_io)
 
 
-def _floats(text: str | None, n: int, where: str, default: tuple[float, ...], bound: float = MAX_LENGTH) -> NDArray[np.float64]:
+def _floats(
+    text: str | None, n: int, where: str, default: tuple[float, ...], bound: float = MAX_LENGTH
+) -> NDArray[np.float64]:
     if text is None:
         return np.array(default, dtype=float)
     parts = text.split()
@@ -74,11 +77,13 @@ def _origin(el: Element | None, where: str) -> NDArray[np.float64]:
     return xyz_rpy_to_matrix(xyz, rpy)
 
 
-def _inertial(link: Element | None, where: str, repair: bool) -> tuple[float, NDArray[np.float64], NDArray[np.float64]] | None:
+def _inertial(
+    link: Element | None, where: str, repair: bool
+) -> tuple[float, NDArray[np.float64], NDArray[np.float64]] | None:
     """(mass, com (3,), inertia (3, 3) about the com in link axes) of a link, or None.
 
     Invalid mass properties raise, naming the link, unless ``repair`` makes them consistent
-    (with a :class:`~robotcal.errors.RobotcalWarning`).
+    (with a :class:`~robotcal.core._errors.RobotcalWarning`).
     """
     if link is None:
         return None
@@ -95,7 +100,9 @@ def _inertial(link: Element | None, where: str, repair: bool) -> tuple[float, ND
     problem = inertia_problem(mass, vals)
     if problem:
         if not repair:
-            raise ModelError(f"{where}: physically invalid inertial: {problem}; pass repair_inertia=True to make it consistent")
+            raise ModelError(
+                f"{where}: physically invalid inertial: {problem}; pass repair_inertia=True to make it consistent"
+            )
         fixed = repair_inertia(mass, vals)
         warn_repair(f"{where}: {problem}; " + ("made consistent" if fixed else "the link is taken as massless"))
         if fixed is None:
@@ -143,8 +150,10 @@ class _Tree:
             if parent == child:
                 raise ModelError(f"{src}: joint {name!r}: link {child!r} is its own parent (a cycle)")
             if child in self.parent_joint:
-                raise ModelError(f"{src}: link {child!r} has two parents: joints {self.parent_joint[child]!r} and {name!r}; "
-                                 "a URDF is a tree")
+                raise ModelError(
+                    f"{src}: link {child!r} has two parents: joints {self.parent_joint[child]!r} and {name!r}; "
+                    "a URDF is a tree"
+                )
             self.joints[name] = el
             self.parent_joint[child] = name
             self.children.setdefault(parent, []).append(child)
@@ -163,7 +172,7 @@ class _Tree:
                 path.append(n)
                 n = self.parent(n)
             if state.get(n) == 1:  # came back onto the current path
-                loop = path[path.index(n):] + [n]
+                loop = path[path.index(n) :] + [n]
                 raise ModelError(f"{self.src}: links {' -> '.join(reversed(loop))} form a cycle; a URDF is a tree")
             for k in path:
                 state[k] = 2
@@ -203,8 +212,10 @@ def _default_tip(tree: _Tree, base: str) -> str:
         paths = [set(j.find("child").get("link") for j in tree.path(base, leaf)) for leaf in leaves]
         common = set.intersection(*paths) if paths else set()
         branch = next((n for n in reversed(below) if n in common), base) if common else base
-        raise ModelError(f"{src}: links below {base!r} end in {len(leaves)} tips ({_listing(leaves)}), branching at "
-                         f"{branch!r}; pass tip_link= to choose the chain (one of them, or {branch!r} or a link above it)")
+        raise ModelError(
+            f"{src}: links below {base!r} end in {len(leaves)} tips ({_listing(leaves)}), branching at "
+            f"{branch!r}; pass tip_link= to choose the chain (one of them, or {branch!r} or a link above it)"
+        )
     leaf = leaves[0]
     chain = [j for j in tree.path(base, leaf) if j.get("type") != "fixed"]
 
@@ -220,14 +231,17 @@ def _default_tip(tree: _Tree, base: str) -> str:
     if trailing and len(trailing) < len(chain):
         arm_end = trailing[0].find("parent").get("link")
         names = ", ".join(j.get("name") for j in trailing)
-        raise ModelError(f"{src}: the only chain below {base!r} ends in gripper or mimic joint(s) {names}; pass "
-                         f"tip_link= to choose where the arm ends (tip_link={arm_end!r} for the arm alone, "
-                         f"tip_link={leaf!r} to include them)")
+        raise ModelError(
+            f"{src}: the only chain below {base!r} ends in gripper or mimic joint(s) {names}; pass "
+            f"tip_link= to choose where the arm ends (tip_link={arm_end!r} for the arm alone, "
+            f"tip_link={leaf!r} to include them)"
+        )
     return leaf
 
 
-def read_urdf(path: str | Path, base_link: str | None = None, tip_link: str | None = None, *,
-              repair_inertia: bool = False) -> RobotModel:
+def read_urdf(
+    path: str | Path, base_link: str | None = None, tip_link: str | None = None, *, repair_inertia: bool = False
+) -> RobotModel:
     """Load the chain from ``base_link`` to ``tip_link`` of a URDF file.
 
     Parameters
@@ -240,7 +254,7 @@ def read_urdf(path: str | Path, base_link: str | None = None, tip_link: str | No
         the only chain ends in gripper or mimic joints (see :data:`GRIPPER_WORDS`).
     repair_inertia : bool
         Make physically invalid inertials of the chain's links consistent (with a
-        :class:`~robotcal.errors.RobotcalWarning` naming the link) instead of raising.
+        :class:`~robotcal.core._errors.RobotcalWarning` naming the link) instead of raising.
 
     Returns
     -------
@@ -254,7 +268,7 @@ def read_urdf(path: str | Path, base_link: str | None = None, tip_link: str | No
     ------
     ModelError
         Naming the file and the element: unreadable XML, entities, refused names (see
-        :data:`robotcal.robot.NAME_REFUSED`), duplicate links or joints, a link with two
+        :data:`robotcal.model._robot.NAME_REFUSED`), duplicate links or joints, a link with two
         parents, a cycle, unknown links, several tips, unsupported joint types, malformed or
         out-of-range numbers, invalid inertias, a mimic joint whose leader is not in the chain.
     """
@@ -273,8 +287,10 @@ def read_urdf(path: str | Path, base_link: str | None = None, tip_link: str | No
         base_link = roots[0]
     for label, name in (("base", base_link), ("tip", tip_link)):
         if name is not None and name not in tree.links:
-            raise ModelError(f"{src}: {label} link {name!r} is not in the file (links: {_listing(list(tree.links))}); "
-                             f"pass {label}_link= with one of them")
+            raise ModelError(
+                f"{src}: {label} link {name!r} is not in the file (links: {_listing(list(tree.links))}); "
+                f"pass {label}_link= with one of them"
+            )
     if tip_link is None:
         tip_link = _default_tip(tree, base_link)
     chain = tree.path(base_link, tip_link)
@@ -302,9 +318,20 @@ def read_urdf(path: str | Path, base_link: str | None = None, tip_link: str | No
         if np.linalg.norm(axis) < 1e-12:
             raise ModelError(f"{where}: axis is zero")
         fields = {"theta": 0.0, "d": 0.0, **_mimic(el, jtype, where)}
-        rows.append(Joint(name=name, a=0.0, alpha=0.0, type=_MOVING[jtype], convention="urdf",
-                          limits=_limits(el, jtype, where), origin=tuple((pending @ T).ravel()), axis=tuple(axis),
-                          link=child_name, **fields))
+        rows.append(
+            Joint(
+                name=name,
+                a=0.0,
+                alpha=0.0,
+                type=_MOVING[jtype],
+                convention="urdf",
+                limits=_limits(el, jtype, where),
+                origin=tuple((pending @ T).ravel()),
+                axis=tuple(axis),
+                link=child_name,
+                **fields,
+            )
+        )
         pending = np.eye(4)
         body_parts = [part] if part is not None else []
     if not rows:
@@ -313,13 +340,19 @@ def read_urdf(path: str | Path, base_link: str | None = None, tip_link: str | No
     in_chain = {j.name for j in rows}
     for j in rows:
         if j.mimic is not None and j.mimic.joint not in in_chain:
-            where = "is a fixed joint of the chain" if j.mimic.joint in {e.get("name") for e in chain} else (
-                "is in the file but not in the chain" if j.mimic.joint in tree.joints else "is not in the file")
-            raise ModelError(f"{src}: joint {j.name!r} mimics joint {j.mimic.joint!r}, which {where} "
-                             f"{base_link!r} -> {tip_link!r}; choose base_link= and tip_link= so that both are in it")
+            where = (
+                "is a fixed joint of the chain"
+                if j.mimic.joint in {e.get("name") for e in chain}
+                else ("is in the file but not in the chain" if j.mimic.joint in tree.joints else "is not in the file")
+            )
+            raise ModelError(
+                f"{src}: joint {j.name!r} mimics joint {j.mimic.joint!r}, which {where} "
+                f"{base_link!r} -> {tip_link!r}; choose base_link= and tip_link= so that both are in it"
+            )
     try:
-        return RobotModel(name=rname, joints=tuple(rows), tool=pending,
-                          description=f"URDF {p.name}, chain {base_link} -> {tip_link}")
+        return RobotModel(
+            name=rname, joints=tuple(rows), tool=pending, description=f"URDF {p.name}, chain {base_link} -> {tip_link}"
+        )
     except ModelError as e:
         raise ModelError(f"{src}: {e}") from None
 
@@ -420,8 +453,14 @@ def urdf_string(model: RobotModel) -> str:
             SubElement(je, "limit", effort="1000", velocity="10")
         elif not unlimited:
             big = 1e16  # a half-open range: read back as unlimited at that end
-            SubElement(je, "limit", lower=f"{lo if np.isfinite(lo) else -big:.17g}",
-                       upper=f"{hi if np.isfinite(hi) else big:.17g}", effort="1000", velocity="10")
+            SubElement(
+                je,
+                "limit",
+                lower=f"{lo if np.isfinite(lo) else -big:.17g}",
+                upper=f"{hi if np.isfinite(hi) else big:.17g}",
+                effort="1000",
+                velocity="10",
+            )
         if j.mimic is not None:
             SubElement(je, "mimic", joint=j.mimic.joint, multiplier=f"{j.mimic.multiplier:.17g}", offset="0")
         le = SubElement(robot, "link", name=f"link{i}")
@@ -431,8 +470,14 @@ def urdf_string(model: RobotModel) -> str:
             ie = SubElement(le, "inertial")
             SubElement(ie, "origin", xyz=_fmt(c[:3]), rpy=_fmt(matrix_to_rpy(post[:3, :3])))
             SubElement(ie, "mass", value=f"{j.inertial.mass:.17g}")
-            SubElement(ie, "inertia", **{k: f"{v:.17g}" for k, v in zip(("ixx", "iyy", "izz", "ixy", "ixz", "iyz"),
-                                                                        (ixx, iyy, izz, ixy, ixz, iyz))})
+            SubElement(
+                ie,
+                "inertia",
+                **{
+                    k: f"{v:.17g}"
+                    for k, v in zip(("ixx", "iyy", "izz", "ixy", "ixz", "iyz"), (ixx, iyy, izz, ixy, ixz, iyz))
+                },
+            )
         prev_post, parent = post, f"link{i}"
     te = SubElement(robot, "joint", name=_unique("tool_joint", taken), type="fixed")
     SubElement(te, "parent", link=parent)

@@ -12,16 +12,16 @@ import numpy as np
 from defusedxml import DefusedXmlException
 from numpy.typing import NDArray
 
-from robotcal.errors import ModelError
-from robotcal.robot import Inertial
-from robotcal.safe_io import Limits, current_limits, read_bounded
+from robotcal.core._errors import ModelError
+from robotcal.core._safe_io import Limits, current_limits, read_bounded
+from robotcal.model._robot import Inertial
 
 
 def parse_xml(path: Path, kind: str, limits: Limits | None = None) -> Element:
     """Parse an XML file with defusedxml (no entity expansion, no external references), bounded.
 
     The file must be a regular file of at most ``max_model_bytes``, and its elements nest at
-    most ``max_depth`` deep (:mod:`robotcal.safe_io`).
+    most ``max_depth`` deep (:mod:`robotcal.core._safe_io`).
 
     Raises
     ------
@@ -34,23 +34,34 @@ def parse_xml(path: Path, kind: str, limits: Limits | None = None) -> Element:
     try:
         root = SafeET.fromstring(data)
     except DefusedXmlException as e:
-        raise ModelError(f"{path}: refused unsafe XML ({type(e).__name__}: entities and external references are not allowed)") from None
+        raise ModelError(
+            f"{path}: refused unsafe XML ({type(e).__name__}: entities and external references are not allowed)"
+        ) from None
     except SafeET.ParseError as e:
         raise ModelError(f"{path}: not valid XML ({e})") from None
     stack = [(root, 1)]
     while stack:
         el, depth = stack.pop()
         if depth > lim.max_depth:
-            raise ModelError(f"{path}: <{el.tag}> is nested {depth} elements deep, beyond the limit of {lim.max_depth}; "
-                             f"{lim.hint('max_depth')}")
+            raise ModelError(
+                f"{path}: <{el.tag}> is nested {depth} elements deep, beyond the limit of {lim.max_depth}; "
+                f"{lim.hint('max_depth')}"
+            )
         stack.extend((child, depth + 1) for child in el)
     if kind == "MJCF":
         _check_mjcf_files(path, root, lim, path.parent, {path.resolve()})
     return root
 
 
-def _check_mjcf_files(path: Path, root: Element, lim: Limits, base: Path, seen: set[Path],
-                      inherited: tuple[str, ...] = ("",), checked: set[Path] | None = None) -> None:
+def _check_mjcf_files(
+    path: Path,
+    root: Element,
+    lim: Limits,
+    base: Path,
+    seen: set[Path],
+    inherited: tuple[str, ...] = ("",),
+    checked: set[Path] | None = None,
+) -> None:
     """MuJoCo opens the files an MJCF names (``<include>``, textures, height fields, ...) itself:
     refuse any that exists but is not a regular file, and read every include within the limits.
 
@@ -59,8 +70,12 @@ def _check_mjcf_files(path: Path, root: Element, lim: Limits, base: Path, seen: 
     already checked, so a file included many times is read once.
     """
     checked = set() if checked is None else checked
-    dirs = tuple(dict.fromkeys(inherited + tuple(c.get(a) or "" for c in root.iter("compiler")
-                                                  for a in ("assetdir", "meshdir", "texturedir"))))
+    dirs = tuple(
+        dict.fromkeys(
+            inherited
+            + tuple(c.get(a) or "" for c in root.iter("compiler") for a in ("assetdir", "meshdir", "texturedir"))
+        )
+    )
     for el in root.iter():
         for attr, name in el.attrib.items():
             if not attr.startswith("file") or not name:
@@ -109,5 +124,3 @@ def move_inertial(part: tuple[float, NDArray, NDArray], T: NDArray[np.float64]) 
     m, c, I = part
     R = T[:3, :3]
     return m, T[:3, :3] @ c + T[:3, 3], R @ I @ R.T
-
-

@@ -7,7 +7,7 @@ for the joint's own motion). One joint row is
 * modified DH (Craig, the paper's Eq. 4):
   :math:`{}^{i-1}T_i = R_x(\alpha_{i-1})\,T_x(a_{i-1})\,R_z(\theta_i)\,T_z(d_i)`;
 * standard DH: :math:`{}^{i-1}T_i = R_z(\theta_i)\,T_z(d_i)\,T_x(a_i)\,R_x(\alpha_i)`;
-* a Hayati row (parallel axes) adds :math:`R_y(\beta)` after the x motions (see :mod:`robotcal.robot`);
+* a Hayati row (parallel axes) adds :math:`R_y(\beta)` after the x motions (see :mod:`robotcal.model._robot`);
 
 and the chain is ``base @ base-correction @ rows... @ tool @ tool-correction``.
 
@@ -33,9 +33,9 @@ from functools import lru_cache
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.errors import DataError, ParameterError
-from robotcal.robot import Joint, RobotModel
-from robotcal.transforms import align_z, axis_angle_matrix, rot_x, rot_y, rot_z
+from robotcal.core._errors import DataError, ParameterError
+from robotcal.core._transforms import align_z, axis_angle_matrix, rot_x, rot_y, rot_z
+from robotcal.model._robot import Joint, RobotModel
 
 ROT_X, ROT_Y, ROT_Z, TRANS_X, TRANS_Y, TRANS_Z, FIXED = range(7)
 # Columns mixed by a rotation about x, y, z: R @ Rot_k(c, s) updates (a, b) to (c a + s b, c b - s a).
@@ -103,13 +103,27 @@ def _compile(model: RobotModel) -> _Chain:
             row = [_Motion(FIXED, fixed=j.origin_matrix)]
             row += [_Motion(kind, k[f]) for kind, f in zip((TRANS_X, TRANS_Y, TRANS_Z), ("x", "y", "z"))]
             row += [_Motion(ROT_Z, k["rz"]), _Motion(ROT_Y, k["ry"]), _Motion(ROT_X, k["rx"])]
-            row += [_Motion(FIXED, fixed=pre), _Motion(ROT_Z if j.revolute else TRANS_Z, off, i), _Motion(FIXED, fixed=post)]
+            row += [
+                _Motion(FIXED, fixed=pre),
+                _Motion(ROT_Z if j.revolute else TRANS_Z, off, i),
+                _Motion(FIXED, fixed=post),
+            ]
         elif j.convention == "mdh":
-            row = [_Motion(ROT_X, k["alpha"]), _Motion(TRANS_X, k["a"]), *beta,
-                   _Motion(ROT_Z, k["theta"], jr), _Motion(TRANS_Z, k["d"], jp)]
+            row = [
+                _Motion(ROT_X, k["alpha"]),
+                _Motion(TRANS_X, k["a"]),
+                *beta,
+                _Motion(ROT_Z, k["theta"], jr),
+                _Motion(TRANS_Z, k["d"], jp),
+            ]
         else:
-            row = [_Motion(ROT_Z, k["theta"], jr), _Motion(TRANS_Z, k["d"], jp),
-                   _Motion(TRANS_X, k["a"]), _Motion(ROT_X, k["alpha"]), *beta]
+            row = [
+                _Motion(ROT_Z, k["theta"], jr),
+                _Motion(TRANS_Z, k["d"], jp),
+                _Motion(TRANS_X, k["a"]),
+                _Motion(ROT_X, k["alpha"]),
+                *beta,
+            ]
         motions += row
         link_ends.append(len(motions) - 1)
     motions.append(_Motion(FIXED, fixed=np.array(model.tool)))
@@ -170,16 +184,13 @@ def row_at_zero(j: Joint) -> NDArray[np.float64]:
     return T
 
 
-
 def _check_q(model: RobotModel, q: ArrayLike) -> tuple[NDArray[np.float64], bool]:
     arr = np.asarray(q, dtype=float)
     single = arr.ndim == 1
     if single:
         arr = arr[None, :]
     if arr.ndim != 2 or arr.shape[1] != model.n_joints:
-        raise DataError(
-            f"joint array has shape {np.shape(q)}, expected (N, {model.n_joints}) for model {model.name!r}"
-        )
+        raise DataError(f"joint array has shape {np.shape(q)}, expected (N, {model.n_joints}) for model {model.name!r}")
     if not np.all(np.isfinite(arr)):
         rows = np.flatnonzero(~np.all(np.isfinite(arr), axis=1))
         raise DataError(f"joint array has non-finite values in row(s) {rows[:10].tolist()}")
@@ -256,8 +267,11 @@ def _evaluate(
     # Every rotation's column is u x (p - o). For few poses, one cross product over all of them,
     # shape (M, N, 3), saves the per-call overhead; for many, stacking would cost more than it saves.
     rot = [a for a in axes if a[0].kind < TRANS_X]
-    stacked = iter(np.cross(np.stack([u for _, u, _ in rot]), p[None] - np.stack([o for _, _, o in rot]))) \
-        if rot and N <= STACK_POSES else None
+    stacked = (
+        iter(np.cross(np.stack([u for _, u, _ in rot]), p[None] - np.stack([o for _, _, o in rot])))
+        if rot and N <= STACK_POSES
+        else None
+    )
     for m, u, o in axes:
         if m.kind < TRANS_X:
             col_p, col_w = (next(stacked) if stacked is not None else np.cross(u, p - o)), u
@@ -294,7 +308,7 @@ def forward_kinematics(model: RobotModel, q: ArrayLike, params: ArrayLike | None
     q : array_like, shape (N, n) or (n,)
         Joint values, rad (revolute) or m (prismatic).
     params : array_like, shape (P,), optional
-        Full kinematic parameter vector (see :mod:`robotcal.robot`); default the model's nominal.
+        Full kinematic parameter vector (see :mod:`robotcal.model._robot`); default the model's nominal.
 
     Returns
     -------
@@ -410,7 +424,9 @@ def marker_jacobian(
     return points, Jm
 
 
-def marker_points(model: RobotModel, q: ArrayLike, marker: ArrayLike | None = None, params: ArrayLike | None = None) -> NDArray[np.float64]:
+def marker_points(
+    model: RobotModel, q: ArrayLike, marker: ArrayLike | None = None, params: ArrayLike | None = None
+) -> NDArray[np.float64]:
     """Positions (N, 3), m, of the marker each row measures (``marker`` None: the tool origin)."""
     T = forward_kinematics(model, q, params)
     T = T[None] if T.ndim == 2 else T

@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.errors import DataError
-from robotcal.robot import RobotModel
+from robotcal.core._errors import DataError
+from robotcal.model._robot import RobotModel
 
 JOINT_LIMIT_MODES = ("strict", "warn", "ignore")
 REVOLUTE_TOLERANCE = 1e-3
@@ -85,19 +85,28 @@ class LimitCheck:
         if not self.beyond_count:
             return None
         tol = self.tolerance
-        items = [f"row {b['row']} {b['column']!r} {b['value']:.8g} {b['unit']}, {_fmt(b['excess'], b['unit'])} past its "
-                 f"{'lower' if b['value'] < b['limit'] else 'upper'} limit {b['limit']:.6g}"
-                 for b in self.beyond[:_WARN_LIST]]
+        items = [
+            f"row {b['row']} {b['column']!r} {b['value']:.8g} {b['unit']}, {_fmt(b['excess'], b['unit'])} past its "
+            f"{'lower' if b['value'] < b['limit'] else 'upper'} limit {b['limit']:.6g}"
+            for b in self.beyond[:_WARN_LIST]
+        ]
         more = self.beyond_count - min(len(self.beyond), _WARN_LIST)
         where = f"{self.source}: " if self.source else ""
-        return (f"{where}{self.beyond_count} joint value{'s' if self.beyond_count > 1 else ''} beyond the joint limits "
-                f"by at most the tolerance ({tol['revolute_rad'] * 1e3:g} mrad revolute, "
-                f"{tol['prismatic_m'] * 1e3:g} mm prismatic) accepted: " + "; ".join(items)
-                + (f"; and {more} more" if more > 0 else ""))
+        return (
+            f"{where}{self.beyond_count} joint value{'s' if self.beyond_count > 1 else ''} beyond the joint limits "
+            f"by at most the tolerance ({tol['revolute_rad'] * 1e3:g} mrad revolute, "
+            f"{tol['prismatic_m'] * 1e3:g} mm prismatic) accepted: "
+            + "; ".join(items)
+            + (f"; and {more} more" if more > 0 else "")
+        )
 
     def to_dict(self) -> dict[str, Any]:
-        return {"mode": self.mode, "tolerance": dict(self.tolerance), "beyond": list(self.beyond),
-                "beyond_count": self.beyond_count}
+        return {
+            "mode": self.mode,
+            "tolerance": dict(self.tolerance),
+            "beyond": list(self.beyond),
+            "beyond_count": self.beyond_count,
+        }
 
 
 def _fmt(v: float, unit: str) -> str:
@@ -171,9 +180,15 @@ def check_joint_limits(
     revolute = np.array([j.revolute for j in model.independent_joints], dtype=bool)
     strict = joint_limits == "strict"
     tol = np.where(revolute, REVOLUTE_TOLERANCE, PRISMATIC_TOLERANCE) * (0.0 if strict else 1.0)
-    out = LimitCheck(mode=joint_limits, tolerance={"revolute_rad": 0.0 if strict else REVOLUTE_TOLERANCE,
-                                                   "prismatic_m": 0.0 if strict else PRISMATIC_TOLERANCE},
-                     keep=np.ones(N, dtype=bool), source=source)
+    out = LimitCheck(
+        mode=joint_limits,
+        tolerance={
+            "revolute_rad": 0.0 if strict else REVOLUTE_TOLERANCE,
+            "prismatic_m": 0.0 if strict else PRISMATIC_TOLERANCE,
+        },
+        keep=np.ones(N, dtype=bool),
+        source=source,
+    )
     if joint_limits == "ignore" or N == 0:
         return out
     lim = model.joint_limits
@@ -193,8 +208,10 @@ def check_joint_limits(
             k = int(np.flatnonzero(far[i])[0])
             u = units[k]
             allowed = "" if strict else f" by more than the tolerance of {_fmt(tol[k], u)}"
-            msg = (f"column {columns[k]!r}: {q[i, k]:.6g} {u} is outside the joint limits [{lim[k, 0]:.6g}, "
-                   f"{lim[k, 1]:.6g}] {u}{allowed}{hints[k]}")
+            msg = (
+                f"column {columns[k]!r}: {q[i, k]:.6g} {u} is outside the joint limits [{lim[k, 0]:.6g}, "
+                f"{lim[k, 1]:.6g}] {u}{allowed}{hints[k]}"
+            )
             if not drop_invalid:
                 raise DataError(f"{source}: row {rows[i]}: {msg}" if source else f"row {rows[i]}: {msg}")
             out.dropped.append({"row": rows[i], "reason": msg})
@@ -203,13 +220,22 @@ def check_joint_limits(
     out.beyond_count = int(near.sum())
     for i, k in np.argwhere(near)[:MAX_LISTED]:  # the first ones listed, all counted
         limit = lim[k, 0] if q[i, k] < lim[k, 0] else lim[k, 1]
-        out.beyond.append({"row": rows[i], "column": columns[k], "value": float(q[i, k]), "limit": float(limit),
-                           "excess": float(excess[i, k]), "unit": str(units[k])})
+        out.beyond.append(
+            {
+                "row": rows[i],
+                "column": columns[k],
+                "value": float(q[i, k]),
+                "limit": float(limit),
+                "excess": float(excess[i, k]),
+                "unit": str(units[k]),
+            }
+        )
     return out
 
 
-def check_angle_scale(q: ArrayLike, model: RobotModel, *, columns: Sequence[str] | None = None, source: str = "",
-                      angle_unit: str = "rad") -> None:
+def check_angle_scale(
+    q: ArrayLike, model: RobotModel, *, columns: Sequence[str] | None = None, source: str = "", angle_unit: str = "rad"
+) -> None:
     """Refuse revolute readings that look like degrees in a file read in radians.
 
     A column looks like degrees when several of its values lie beyond 2 pi and all within
@@ -230,12 +256,15 @@ def check_angle_scale(q: ArrayLike, model: RobotModel, *, columns: Sequence[str]
             continue
         v = q[:, k]
         if _looks_like_degrees(v):
-            raise DataError(f"{source}: column {columns[k]!r} reaches {np.abs(v).max():.6g} rad, beyond 2 pi; the values "
-                            "look like degrees: declare the unit with --angle-unit deg or a '# units: angle=deg' line")
+            raise DataError(
+                f"{source}: column {columns[k]!r} reaches {np.abs(v).max():.6g} rad, beyond 2 pi; the values "
+                "look like degrees: declare the unit with --angle-unit deg or a '# units: angle=deg' line"
+            )
 
 
-def check_position_scale(position: ArrayLike, *, source: str = "", length_unit: str = "m",
-                         max_position: float = MAX_POSITION_M) -> None:
+def check_position_scale(
+    position: ArrayLike, *, source: str = "", length_unit: str = "m", max_position: float = MAX_POSITION_M
+) -> None:
     """Refuse measured positions beyond ``max_position`` (m): they look like a unit mistake.
 
     Raises

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.errors import DataError
+from robotcal.core._errors import DataError
 
 
 def _frozen(a: ArrayLike | None, name: str, shape_tail: tuple[int, ...] | None = None) -> NDArray[np.float64] | None:
@@ -114,13 +114,20 @@ class Measurements:
         """Markers that appear in the rows (1 without a marker column)."""
         return 1 if self.marker is None or not len(self.marker) else int(self.marker.max()) + 1
 
-    def subset(self, index: ArrayLike) -> "Measurements":
+    def subset(self, index: ArrayLike) -> Measurements:
         """The poses at ``index`` (integer array or boolean mask), as a new object."""
         idx = np.asarray(index)
         pick = lambda a: None if a is None else a[idx]  # noqa: E731
         meta = dict(self.meta)
-        return Measurements(self.q[idx], self.position[idx], pick(self.time), pick(self.command), meta,
-                            pick(self.orientation), pick(self.marker))
+        return Measurements(
+            self.q[idx],
+            self.position[idx],
+            pick(self.time),
+            pick(self.command),
+            meta,
+            pick(self.orientation),
+            pick(self.marker),
+        )
 
     def with_noise(
         self,
@@ -129,7 +136,7 @@ class Measurements:
         *,
         orientation_sigma: float = 0.0,
         seed: int | np.random.SeedSequence,
-    ) -> "Measurements":
+    ) -> Measurements:
         """A copy with independent zero-mean Gaussian noise added.
 
         Parameters
@@ -155,9 +162,12 @@ class Measurements:
 
             R = Rotation.from_rotvec(rng.standard_normal((len(self), 3)) * orientation_sigma).as_matrix() @ R
         meta = dict(self.meta)
-        meta["noise"] = {"position_sigma_m": float(position_sigma), "joint_sigma": float(joint_sigma),
-                         "orientation_sigma_rad": float(orientation_sigma),
-                         "seed": seed if isinstance(seed, int) else str(seed.entropy)}
+        meta["noise"] = {
+            "position_sigma_m": float(position_sigma),
+            "joint_sigma": float(joint_sigma),
+            "orientation_sigma_rad": float(orientation_sigma),
+            "seed": seed if isinstance(seed, int) else str(seed.entropy),
+        }
         return replace(self, q=self.q + q_noise, position=self.position + pos_noise, orientation=R, meta=meta)
 
     def tracking_error(self) -> NDArray[np.float64] | None:

@@ -25,8 +25,8 @@ from __future__ import annotations
 import fnmatch
 from collections.abc import Sequence
 
-from robotcal.errors import ParameterError
-from robotcal.robot import FRAME_FIELDS, RobotModel
+from robotcal.core._errors import ParameterError
+from robotcal.model._robot import FRAME_FIELDS, RobotModel
 
 
 def parameter_groups(model: RobotModel) -> dict[str, list[str]]:

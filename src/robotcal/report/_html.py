@@ -1,8 +1,8 @@
 """A calibration report a person can read: one self-contained HTML file.
 
-``robotcal report DIR`` reads the result bundle in ``DIR`` (:func:`robotcal.bundle.read_bundle`,
+``robotcal report DIR`` reads the result bundle in ``DIR`` (:func:`robotcal.workflow._bundle.read_bundle`,
 which checks every file against the folder's manifest; written by ``robotcal identify`` or by
-:func:`robotcal.bundle.write_bundle` from Python) and writes ``DIR/report.html``: the outcome
+:func:`robotcal.workflow._bundle.write_bundle` from Python) and writes ``DIR/report.html``: the outcome
 and every warning, what was fitted (positions, orientations) with each noise level, held-out
 accuracy before and after with 95 % confidence intervals and error histograms (or, with no
 held-out poses, the fit residuals, labelled as such), a later validation when one was made,
@@ -28,9 +28,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from robotcal.bundle import Bundle, read_bundle  # noqa: E402
-from robotcal.files import folder_lock, write_text_atomic  # noqa: E402
-from robotcal.validation import VERDICTS, describe_noise, format_interval  # noqa: E402
+from robotcal.io._files import folder_lock, write_text_atomic  # noqa: E402
+from robotcal.validation._compare import VERDICTS, describe_noise, format_interval  # noqa: E402
+from robotcal.workflow._bundle import Bundle, read_bundle  # noqa: E402
 
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}
@@ -55,7 +55,9 @@ def _img(uri: str, alt: str) -> str:
 def _table(head: list[str], rows: list[list[Any]], left: int = 1) -> str:
     th = "".join(f'<th class="{"l" if i < left else ""}">{html.escape(str(h))}</th>' for i, h in enumerate(head))
     body = "".join(
-        "<tr>" + "".join(f'<td class="{"l" if i < left else ""}">{html.escape(str(c))}</td>' for i, c in enumerate(r)) + "</tr>"
+        "<tr>"
+        + "".join(f'<td class="{"l" if i < left else ""}">{html.escape(str(c))}</td>' for i, c in enumerate(r))
+        + "</tr>"
         for r in rows
     )
     return f"<table><thead><tr>{th}</tr></thead><tbody>{body}</tbody></table>"
@@ -71,8 +73,12 @@ def _histograms(before: np.ndarray, after: np.ndarray, what: str = "held-out pos
     eb, ea = np.linalg.norm(before, axis=1) * 1e3, np.linalg.norm(after, axis=1) * 1e3
     hi = max(float(eb.max(initial=0)), float(ea.max(initial=0)), 1e-9)
     bins = np.linspace(0, hi, 30)
-    ax.hist(eb, bins=bins, alpha=0.6, color="tab:red", label=f"before (frames fitted): RMS {np.sqrt(np.mean(eb**2)):.3g} mm")
-    ax.hist(ea, bins=bins, alpha=0.7, color="tab:blue", label=f"after calibration: RMS {np.sqrt(np.mean(ea**2)):.3g} mm")
+    ax.hist(
+        eb, bins=bins, alpha=0.6, color="tab:red", label=f"before (frames fitted): RMS {np.sqrt(np.mean(eb**2)):.3g} mm"
+    )
+    ax.hist(
+        ea, bins=bins, alpha=0.7, color="tab:blue", label=f"after calibration: RMS {np.sqrt(np.mean(ea**2)):.3g} mm"
+    )
     ax.set_xlabel(f"position error on {what} [mm]")
     ax.set_ylabel("poses")
     ax.legend(fontsize=8)
@@ -116,7 +122,15 @@ def _cv(curve: list[dict[str, Any]]) -> str:
     ax.errorbar(c, m, yerr=se, fmt="o-", capsize=3)
     for r in curve:
         if r.get("chosen"):
-            ax.plot([r["count"]], [r["cv_rms_mm"]], "s", ms=12, mfc="none", mec="tab:red", label="chosen (smallest within 2 paired SE of the best)")
+            ax.plot(
+                [r["count"]],
+                [r["cv_rms_mm"]],
+                "s",
+                ms=12,
+                mfc="none",
+                mec="tab:red",
+                label="chosen (smallest within 2 paired SE of the best)",
+            )
     ax.set_yscale("log")
     ax.set_xlabel("parameters asked for")
     ax.set_ylabel("cross-validated RMS [mm]")
@@ -132,8 +146,12 @@ def _trajectory(t: np.ndarray, meas: np.ndarray, before: np.ndarray, after: np.n
         axes[a].plot(t, after[:, a], "--", color="tab:blue", label="calibrated")
         axes[a].set_ylabel(f"{label} [m]")
     axes[0].legend(fontsize=8)
-    axes[3].semilogy(t, np.maximum(np.linalg.norm(before - meas, axis=1) * 1e3, 1e-12), ":", color="tab:red", label="before")
-    axes[3].semilogy(t, np.maximum(np.linalg.norm(after - meas, axis=1) * 1e3, 1e-12), "--", color="tab:blue", label="after")
+    axes[3].semilogy(
+        t, np.maximum(np.linalg.norm(before - meas, axis=1) * 1e3, 1e-12), ":", color="tab:red", label="before"
+    )
+    axes[3].semilogy(
+        t, np.maximum(np.linalg.norm(after - meas, axis=1) * 1e3, 1e-12), "--", color="tab:blue", label="after"
+    )
     axes[3].set_ylabel("|error| [mm]")
     axes[3].set_xlabel("time [s]")
     axes[3].legend(fontsize=8)
@@ -155,18 +173,23 @@ def _accuracy(pos: np.ndarray, std: np.ndarray) -> str:
 def _comparison(c: dict[str, Any], what: str) -> list[str]:
     """Tables of a before/after comparison with its intervals (held-out poses or validation data)."""
     keys = ("mean", "rms", "std", "max", "p95")
-    rows = [[label, *(f"{c[k][x]:.4g}" for x in keys), format_interval(c[k].get("rms_ci95"), ".4g")] for label, k in
-            (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm"))]
+    rows = [
+        [label, *(f"{c[k][x]:.4g}" for x in keys), format_interval(c[k].get("rms_ci95"), ".4g")]
+        for label, k in (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm"))
+    ]
     out = [_table(["position error [mm]", "mean", "RMS", "std", "max", "95th percentile", "RMS 95 % interval"], rows)]
     d = c.get("difference_mm", {})
     verdict = c.get("verdict", "")
     cls = {"better": "ok", "worse": "bad"}.get(verdict, "")
     text = VERDICTS.get(verdict, verdict)
-    out.append(f'<p>RMS after minus before, paired over the same {c.get("poses", "")} {html.escape(what)}: '
-               f'<b class="{cls}">{d.get("rms", 0):+.4g} mm</b>'
-               + (f", 95 % interval {format_interval(d['ci95'], '.4g')} mm" if d.get("ci95") else "")
-               + f': <b class="{cls}">{html.escape(text)}</b>.'
-               + (f' <span class="muted">({html.escape(d["method"])})</span>' if d.get("method") else "") + "</p>")
+    out.append(
+        f"<p>RMS after minus before, paired over the same {c.get('poses', '')} {html.escape(what)}: "
+        f'<b class="{cls}">{d.get("rms", 0):+.4g} mm</b>'
+        + (f", 95 % interval {format_interval(d['ci95'], '.4g')} mm" if d.get("ci95") else "")
+        + f': <b class="{cls}">{html.escape(text)}</b>.'
+        + (f' <span class="muted">({html.escape(d["method"])})</span>' if d.get("method") else "")
+        + "</p>"
+    )
     return out
 
 
@@ -190,37 +213,59 @@ def render_report(bundle: Bundle) -> str:
         + (f"Data: <code>{html.escape(str(data))}</code>, " if data else "Data: given from Python, ")
         + (f"{read['used']} poses read ({len(dropped)} dropped), " if "used" in read else "")
         + f"{len(s['poses']['used'])} fitted, {len(s['poses']['held_out'])} held out. "
-        + (f"Model: <code>{html.escape(str(source))}</code>." if source else "") + "</p>",
+        + (f"Model: <code>{html.escape(str(source))}</code>." if source else "")
+        + "</p>",
         f"<p>Fitted quantities: <b>{html.escape(' and '.join(quantities))}</b>"
-        + (f" (noise level {html.escape(sig_txt)})" if sig_txt else "") + ".</p>",
+        + (f" (noise level {html.escape(sig_txt)})" if sig_txt else "")
+        + ".</p>",
     ]
     warnings = list(s.get("warnings", []))
     for drop in dropped:
         warnings.append(f"row {drop['row']} dropped: {drop['reason']}")
-    parts.append("<h2>Warnings</h2>" + ("".join(f'<div class="warn">{html.escape(w)}</div>' for w in warnings) or "<p>None.</p>"))
+    parts.append(
+        "<h2>Warnings</h2>" + ("".join(f'<div class="warn">{html.escape(w)}</div>' for w in warnings) or "<p>None.</p>")
+    )
 
     if h["method"] == "none":
         fr = s.get("fit_residuals", {})
         parts.append(f"<h2>Fit residuals (no poses held out, {fr.get('count', '')} fitted poses)</h2>")
-        parts.append('<p class="muted">No pose was held out, so there is no accuracy figure. These are the residuals of '
-                     "the poses that were fitted, which are optimistic: the models were made to fit them.</p>")
+        parts.append(
+            '<p class="muted">No pose was held out, so there is no accuracy figure. These are the residuals of '
+            "the poses that were fitted, which are optimistic: the models were made to fit them.</p>"
+        )
         keys = ("mean", "rms", "std", "max", "p95")
         if fr:
-            parts.append(_table(["fit residual [mm]", "mean", "RMS", "std", "max", "95th percentile"],
-                                [[label, *(f"{fr[k][x]:.4g}" for x in keys)] for label, k in
-                                 (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm"))]))
+            parts.append(
+                _table(
+                    ["fit residual [mm]", "mean", "RMS", "std", "max", "95th percentile"],
+                    [
+                        [label, *(f"{fr[k][x]:.4g}" for x in keys)]
+                        for label, k in (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm"))
+                    ],
+                )
+            )
         if "fit_before" in arrays and len(arrays["fit_before"]):
-            parts.append(_img(_histograms(arrays["fit_before"], arrays["fit_after"], "fitted poses (fit residuals)"),
-                              "Histogram of fit residuals, before and after"))
+            parts.append(
+                _img(
+                    _histograms(arrays["fit_before"], arrays["fit_after"], "fitted poses (fit residuals)"),
+                    "Histogram of fit residuals, before and after",
+                )
+            )
     else:
         parts.append(f"<h2>Accuracy on held-out poses ({html.escape(h['method'])}, {h['poses']} poses)</h2>")
-        parts.append('<p class="muted">"Before" is the nominal kinematics with the base and tool frames fitted, so the '
-                     "improvement shown is the calibration's, not the frames'. Intervals: 95 % confidence, paired over "
-                     "the held-out poses (the method is named beside the difference).</p>")
+        parts.append(
+            '<p class="muted">"Before" is the nominal kinematics with the base and tool frames fitted, so the '
+            "improvement shown is the calibration's, not the frames'. Intervals: 95 % confidence, paired over "
+            "the held-out poses (the method is named beside the difference).</p>"
+        )
         parts += _comparison(h, "held-out poses")
         if "heldout_before" in arrays and len(arrays["heldout_before"]):
-            parts.append(_img(_histograms(arrays["heldout_before"], arrays["heldout_after"]),
-                              "Histogram of held-out position errors, before and after"))
+            parts.append(
+                _img(
+                    _histograms(arrays["heldout_before"], arrays["heldout_after"]),
+                    "Histogram of held-out position errors, before and after",
+                )
+            )
     v = bundle.validation()
     if v is not None:
         parts.append(f"<h2>Validation on other data ({v['poses']} poses)</h2>")
@@ -235,70 +280,127 @@ def render_report(bundle: Bundle) -> str:
         std, _ = _fmt(p["std"], p["unit"])
         rows.append([p["name"], unit, nom, ident, change, std])
     parts.append("<h2>Identified parameters</h2>")
-    parts.append('<p class="muted">Base and tool entries are corrections to the registered device frame and tool point; '
-                 "standard errors from the residual noise level.</p>")
+    parts.append(
+        '<p class="muted">Base and tool entries are corrections to the registered device frame and tool point; '
+        "standard errors from the residual noise level.</p>"
+    )
     parts.append(_table(["parameter", "unit", "nominal", "identified", "change", "std"], rows, left=2))
 
     ident = s["identifiability"]
     obs = ident.get("observability", {})
     parts.append("<h2>Identifiability</h2>")
     cond = ident.get("condition_number")
-    parts.append(_table(["rank", "parameters asked", "condition number", "O1", "O2", "O3", "O4", "O5"],
-                        [[ident["rank"], len(ident["parameters"]), "inf" if cond is None else f"{cond:.4g}",
-                          *(f"{obs.get(k, 0):.4g}" for k in ("O1", "O2", "O3", "O4", "O5"))]], left=0))
+    parts.append(
+        _table(
+            ["rank", "parameters asked", "condition number", "O1", "O2", "O3", "O4", "O5"],
+            [
+                [
+                    ident["rank"],
+                    len(ident["parameters"]),
+                    "inf" if cond is None else f"{cond:.4g}",
+                    *(f"{obs.get(k, 0):.4g}" for k in ("O1", "O2", "O3", "O4", "O5")),
+                ]
+            ],
+            left=0,
+        )
+    )
     if s["unidentifiable"]:
-        parts.append(f"<p>Held at nominal (not identifiable from these data): <code>{html.escape(', '.join(s['unidentifiable']))}</code></p>")
+        parts.append(
+            f"<p>Held at nominal (not identifiable from these data): <code>{html.escape(', '.join(s['unidentifiable']))}</code></p>"
+        )
         combos = ident.get("combinations", {})
         if combos:
-            parts.append(_table(["base parameter", "also absorbs"],
-                                [[b, " ".join(f"{c:+.4g} {j}" for j, c in cm.items())] for b, cm in combos.items()]))
+            parts.append(
+                _table(
+                    ["base parameter", "also absorbs"],
+                    [[b, " ".join(f"{c:+.4g} {j}" for j, c in cm.items())] for b, cm in combos.items()],
+                )
+            )
     if s.get("high_correlations"):
-        parts.append(_table(["parameter", "parameter", "correlation"],
-                            [[c["a"], c["b"], f"{c['correlation']:+.4f}"] for c in s["high_correlations"]], left=2))
+        parts.append(
+            _table(
+                ["parameter", "parameter", "correlation"],
+                [[c["a"], c["b"], f"{c['correlation']:+.4f}"] for c in s["high_correlations"]],
+                left=2,
+            )
+        )
     if s.get("correlation"):
-        parts.append(_img(_correlation([p["name"] for p in s["parameters"]], np.array(s["correlation"])), "Correlation matrix of the identified parameters"))
+        parts.append(
+            _img(
+                _correlation([p["name"] for p in s["parameters"]], np.array(s["correlation"])),
+                "Correlation matrix of the identified parameters",
+            )
+        )
 
     if s.get("cv_curve"):
         parts.append("<h2>Parameter choice (cross-validation)</h2>")
         parts.append(_img(_cv(s["cv_curve"]), "Cross-validated RMS error against the number of parameters"))
-        parts.append(_table(["parameters", "CV RMS [mm]", "standard error [mm]", "chosen"],
-                            [[r["count"], f"{r['cv_rms_mm']:.4g}", f"{r['cv_se_mm']:.3g}", "yes" if r.get("chosen") else ""]
-                             for r in s["cv_curve"]], left=0))
+        parts.append(
+            _table(
+                ["parameters", "CV RMS [mm]", "standard error [mm]", "chosen"],
+                [
+                    [r["count"], f"{r['cv_rms_mm']:.4g}", f"{r['cv_se_mm']:.3g}", "yes" if r.get("chosen") else ""]
+                    for r in s["cv_curve"]
+                ],
+                left=0,
+            )
+        )
 
     parts.append("<h2>Residuals of the fit</h2>")
     res = np.array(s["residuals_m"])
     if res.size:
-        parts.append(_img(_residuals(res, s["poses"]["outliers"], s["poses"]["used"]), "Residuals per fit pose and per axis"))
+        parts.append(
+            _img(_residuals(res, s["poses"]["outliers"], s["poses"]["used"]), "Residuals per fit pose and per axis")
+        )
     if s["poses"]["outliers"]:
         parts.append(f"<p>Poses flagged as outliers (indices in the file): {s['poses']['outliers']}</p>")
 
     if "time" in arrays:
         parts.append("<h2>Trajectory</h2>")
-        parts.append(_img(_trajectory(arrays["time"], arrays["traj_measured"], arrays["traj_before"], arrays["traj_after"]),
-                          "x, y, z against time: measured, before and after calibration, and the position error"))
+        parts.append(
+            _img(
+                _trajectory(arrays["time"], arrays["traj_measured"], arrays["traj_before"], arrays["traj_after"]),
+                "x, y, z against time: measured, before and after calibration, and the position error",
+            )
+        )
 
     if "accuracy_position" in arrays:
         am = s.get("accuracy_map", {})
         parts.append("<h2>Task-space accuracy map</h2>")
-        parts.append(f"<p>Predicted position standard deviation of the calibrated model over {am.get('samples', '')} random "
-                     f"configurations: median {am.get('median_mm', 0):.3g} mm, 95th percentile {am.get('p95_mm', 0):.3g} mm, "
-                     f"max {am.get('max_mm', 0):.3g} mm.</p>")
-        parts.append(_img(_accuracy(arrays["accuracy_position"], arrays["accuracy_std"]), "Predicted position uncertainty over the workspace"))
+        parts.append(
+            f"<p>Predicted position standard deviation of the calibrated model over {am.get('samples', '')} random "
+            f"configurations: median {am.get('median_mm', 0):.3g} mm, 95th percentile {am.get('p95_mm', 0):.3g} mm, "
+            f"max {am.get('max_mm', 0):.3g} mm.</p>"
+        )
+        parts.append(
+            _img(
+                _accuracy(arrays["accuracy_position"], arrays["accuracy_std"]),
+                "Predicted position uncertainty over the workspace",
+            )
+        )
 
     reg = s.get("registration", {})
     if reg:
         parts.append("<h2>Device frame</h2>")
-        parts.append(f"<p>Registered in closed form: base at {np.round(reg['base_xyz_m'], 4).tolist()} m, "
-                     f"rpy {np.round(reg['base_rpy_deg'], 3).tolist()} deg; tool point {np.round(reg['tool_point_m'], 5).tolist()} m "
-                     f"(registration RMS {reg['rms_mm']:.3g} mm before the fit).</p>")
+        parts.append(
+            f"<p>Registered in closed form: base at {np.round(reg['base_xyz_m'], 4).tolist()} m, "
+            f"rpy {np.round(reg['base_rpy_deg'], 3).tolist()} deg; tool point {np.round(reg['tool_point_m'], 5).tolist()} m "
+            f"(registration RMS {reg['rms_mm']:.3g} mm before the fit).</p>"
+        )
     parts.append('<p class="muted" id="render-check">figures not yet checked</p>')
-    script = ("<script>window.addEventListener('load',function(){var im=Array.prototype.slice.call(document.images);"
-              "var ok=im.filter(function(i){return i.complete&&i.naturalWidth>0}).length;"
-              "document.getElementById('render-check').textContent='figures rendered: '+ok+'/'+im.length;});</script>")
-    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
-            f'<meta name="robotcal-result-sha256" content="{bundle.result_id}">'
-            f"<title>robotcal report: {html.escape(s['model'])}</title><style>{_CSS}</style></head><body>"
-            + "\n".join(parts) + script + "</body></html>\n")
+    script = (
+        "<script>window.addEventListener('load',function(){var im=Array.prototype.slice.call(document.images);"
+        "var ok=im.filter(function(i){return i.complete&&i.naturalWidth>0}).length;"
+        "document.getElementById('render-check').textContent='figures rendered: '+ok+'/'+im.length;});</script>"
+    )
+    return (
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        f'<meta name="robotcal-result-sha256" content="{bundle.result_id}">'
+        f"<title>robotcal report: {html.escape(s['model'])}</title><style>{_CSS}</style></head><body>"
+        + "\n".join(parts)
+        + script
+        + "</body></html>\n"
+    )
 
 
 def write_report(result_dir: str | Path) -> Path:
@@ -307,8 +409,8 @@ def write_report(result_dir: str | Path) -> Path:
     Raises
     ------
     DataError
-        If the folder does not hold one complete result (see :func:`robotcal.bundle.read_bundle`).
-    robotcal.files.OutputError
+        If the folder does not hold one complete result (see :func:`robotcal.workflow._bundle.read_bundle`).
+    robotcal.io._files.OutputError
         If the report cannot be written, or another run is writing the folder.
     """
     d = Path(result_dir)

@@ -10,8 +10,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from robotcal.identification import IdentificationResult  # noqa: E402
-from robotcal.validation import Comparison  # noqa: E402
+from robotcal.identification._solve import IdentificationResult  # noqa: E402
+from robotcal.validation._compare import Comparison  # noqa: E402
 
 _STYLE = {"design": dict(ls=":", lw=1.5, color="tab:red"), "identified": dict(ls="--", lw=1.5, color="tab:blue")}
 
@@ -60,7 +60,9 @@ def plot_convergence(result: IdentificationResult, path: str | Path) -> Path:
     """Residual RMS and step norm against iteration, as a PNG."""
     it = [h.iteration for h in result.history]
     fig, ax = plt.subplots(figsize=(6, 4))
-    ax.semilogy(it, [max(h.rms_residual * 1e3, 1e-16) for h in result.history], "o-", label="residual RMS before step [mm]")
+    ax.semilogy(
+        it, [max(h.rms_residual * 1e3, 1e-16) for h in result.history], "o-", label="residual RMS before step [mm]"
+    )
     ax.semilogy(it, [max(h.step_norm * 1e3, 1e-16) for h in result.history], "s--", label="step norm [mm]")
     ax.set_xlabel("Gauss-Newton iteration")
     ax.grid(alpha=0.3, which="both")
@@ -78,7 +80,7 @@ def plot_accuracy_maps(maps: dict, path: str | Path, title: str) -> Path:
 
     Parameters
     ----------
-    maps : dict of str to robotcal.uncertainty.AccuracyMap
+    maps : dict of str to robotcal.identification._uncertainty.AccuracyMap
     path : str or Path
     title : str
     """
@@ -95,8 +97,10 @@ def plot_accuracy_maps(maps: dict, path: str | Path, title: str) -> Path:
             ax.set_xlabel(f"{'xyz'[i]} [m]")
             ax.set_ylabel(f"{'xyz'[j]} [m]")
             ax.set_aspect("equal", adjustable="datalim")
-            ax.set_title(f"{label.replace('_', ' ')} ({name})\nmedian {np.median(s):.3g} mm, 95 % {np.percentile(s, 95):.3g} mm",
-                         fontsize=9)
+            ax.set_title(
+                f"{label.replace('_', ' ')} ({name})\nmedian {np.median(s):.3g} mm, 95 % {np.percentile(s, 95):.3g} mm",
+                fontsize=9,
+            )
         fig.colorbar(sc, ax=axes[r].tolist(), label="predicted position std [mm]")
     fig.suptitle(title)
     path = Path(path)

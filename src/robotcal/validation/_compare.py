@@ -8,11 +8,11 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.identification import IdentificationResult
-from robotcal.kinematics import forward_kinematics
-from robotcal.measurements import Measurements
-from robotcal.robot import RobotModel
-from robotcal.uncertainty import position_std
+from robotcal.identification._solve import IdentificationResult
+from robotcal.identification._uncertainty import position_std
+from robotcal.kinematics._chain import forward_kinematics
+from robotcal.measure._measurements import Measurements
+from robotcal.model._robot import RobotModel
 
 
 @dataclass(frozen=True)
@@ -35,13 +35,19 @@ class ErrorStats:
     p95: float = 0.0
 
     @classmethod
-    def of(cls, errors: NDArray[np.float64]) -> "ErrorStats":
+    def of(cls, errors: NDArray[np.float64]) -> ErrorStats:
         """Statistics of error vectors (N, 3), m."""
         e = np.linalg.norm(errors, axis=1)
         if e.size == 0:
             return cls(0, 0.0, 0.0, 0.0)
-        return cls(int(e.size), float(e.mean()), float(np.sqrt(np.mean(e**2))), float(e.max()),
-                   float(e.std(ddof=1)) if e.size > 1 else 0.0, float(np.percentile(e, 95)))
+        return cls(
+            int(e.size),
+            float(e.mean()),
+            float(np.sqrt(np.mean(e**2))),
+            float(e.max()),
+            float(e.std(ddof=1)) if e.size > 1 else 0.0,
+            float(np.percentile(e, 95)),
+        )
 
     def to_mm(self) -> dict[str, float]:
         """The statistics in mm (``count`` unchanged)."""
@@ -65,7 +71,9 @@ RESOLUTION_M = 1e-9
 """Differences of RMS error below this (1 nm) are no difference: rounding, not calibration."""
 
 
-def _pose_sums(errors: NDArray[np.float64], groups: NDArray[np.intp]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _pose_sums(
+    errors: NDArray[np.float64], groups: NDArray[np.intp]
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Per pose: the sum of squared error norms (m^2) and the number of rows."""
     e2 = np.sum(np.asarray(errors, dtype=float) ** 2, axis=1)
     return np.bincount(groups, weights=e2), np.bincount(groups).astype(float)
@@ -159,14 +167,23 @@ def compare_errors(
         verdict = "worse"
     else:
         verdict = "not significant"
-    return {"count": N, "poses": P, "before_mm": out_b, "after_mm": out_a, "confidence": level,
-            "difference_mm": {"rms": (rms_a - rms_b) * 1e3, "ci95": mm(ci_d), "method": method},
-            "verdict": verdict}
+    return {
+        "count": N,
+        "poses": P,
+        "before_mm": out_b,
+        "after_mm": out_a,
+        "confidence": level,
+        "difference_mm": {"rms": (rms_a - rms_b) * 1e3, "ci95": mm(ci_d), "method": method},
+        "verdict": verdict,
+    }
 
 
-VERDICTS = {"better": "a significant improvement", "worse": "significantly worse",
-            "not significant": "not significant: these poses cannot tell the two models apart",
-            "too few poses": "too few poses for an interval"}
+VERDICTS = {
+    "better": "a significant improvement",
+    "worse": "significantly worse",
+    "not significant": "not significant: these poses cannot tell the two models apart",
+    "too few poses": "too few poses for an interval",
+}
 """What each verdict of :func:`compare_errors` says, for people."""
 
 
@@ -182,13 +199,16 @@ def describe_noise(sigmas: Mapping[str, float]) -> str:
 
 def describe_comparison(c: dict, what: str = "held-out poses") -> str:
     """One line: the before and after RMS with their intervals and the paired difference, mm."""
+
     def ci(x: list[float] | None) -> str:
         return "" if x is None else " " + format_interval(x)
 
     b, a, d = c["before_mm"], c["after_mm"], c["difference_mm"]
-    return (f"RMS on {c['poses']} {what}: {b['rms']:.4g}{ci(b['rms_ci95'])} mm before, {a['rms']:.4g}{ci(a['rms_ci95'])} mm "
-            f"after; difference {d['rms']:+.3g} mm" + ("" if d["ci95"] is None else
-                                                        f", 95 % interval {format_interval(d['ci95'], '+.3g')} mm"))
+    return (
+        f"RMS on {c['poses']} {what}: {b['rms']:.4g}{ci(b['rms_ci95'])} mm before, {a['rms']:.4g}{ci(a['rms_ci95'])} mm "
+        f"after; difference {d['rms']:+.3g} mm"
+        + ("" if d["ci95"] is None else f", 95 % interval {format_interval(d['ci95'], '+.3g')} mm")
+    )
 
 
 def comparison_warnings(c: dict, what: str, hint: str = "") -> list[str]:
@@ -201,8 +221,11 @@ def comparison_warnings(c: dict, what: str, hint: str = "") -> list[str]:
     if c["verdict"] == "worse":
         return [f"the calibrated model is significantly worse than the frames-only model on the {what}: {line}{hint}"]
     if c["verdict"] == "not significant":
-        return ["the improvement over the frames-only model is not significant"
-                + (" (the calibrated model is even a little worse)" if worse else "") + f": {line}{hint if worse else ''}"]
+        return [
+            "the improvement over the frames-only model is not significant"
+            + (" (the calibrated model is even a little worse)" if worse else "")
+            + f": {line}{hint if worse else ''}"
+        ]
     if c["verdict"] == "too few poses":
         return [f"too few {what} ({c['poses']}) for a confidence interval: {line}"]
     return []
@@ -251,7 +274,7 @@ def predicted_model_rms(model: RobotModel, result: IdentificationResult, q: NDAr
     """RMS tool-position error expected from the parameters' uncertainty alone, m.
 
     The root of the mean over the poses of ``q`` (N, n) of the predicted position variance
-    (see :func:`robotcal.uncertainty.position_std`). Measurement noise in validation data adds
+    (see :func:`robotcal.identification._uncertainty.position_std`). Measurement noise in validation data adds
     ``sqrt(3) sigma`` on top.
     """
     return float(np.sqrt(np.mean(position_std(model, result, q) ** 2)))

@@ -1,8 +1,8 @@
 """The result bundle: one folder that holds a calibration, written and read by the library.
 
 :func:`write_bundle` writes what ``robotcal identify`` writes, from a
-:class:`~robotcal.calibration.CalibrationResult` made anywhere (the command line or a
-Python :func:`~robotcal.calibration.calibrate` call):
+:class:`~robotcal.workflow._calibrate.CalibrationResult` made anywhere (the command line or a
+Python :func:`~robotcal.workflow._calibrate.calibrate` call):
 
 * ``result.json``: :meth:`CalibrationResult.to_dict` with the accuracy-map summary and the
   file list (SI units; accuracy statistics in mm; no NaN or infinity);
@@ -11,7 +11,7 @@ Python :func:`~robotcal.calibration.calibrate` call):
 * ``report_data.npz``: the arrays the report plots;
 * ``manifest.json``: every file's size and SHA-256.
 
-The folder is written as a unit (:func:`robotcal.files.write_folder`): under a lock, into a
+The folder is written as a unit (:func:`robotcal.io._files.write_folder`): under a lock, into a
 temporary sibling, then swapped into place, so it is always one complete result.
 :func:`read_bundle` checks the manifest before anything else reads the folder; ``robotcal
 validate`` and ``robotcal report`` refuse a folder whose files do not match it.
@@ -29,14 +29,22 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-from robotcal.calibration import CalibrationResult
-from robotcal.errors import DataError
-from robotcal.files import json_bytes, npz_bytes, read_folder, write_folder
-from robotcal.kinematics import marker_points
-from robotcal.measurements import Measurements
-from robotcal.robot import RobotModel, load_model, model_to_dict
+from robotcal.core._errors import DataError
+from robotcal.io._files import json_bytes, npz_bytes, read_folder, write_folder
+from robotcal.io._yaml import load_model, model_to_dict
+from robotcal.kinematics._chain import marker_points
+from robotcal.measure._measurements import Measurements
+from robotcal.model._robot import RobotModel
+from robotcal.workflow._calibrate import CalibrationResult
 
-RESULT_FILES = ("result.json", "calibrated.yaml", "frames_only.yaml", "calibrated.urdf", "calibrated.xml", "report_data.npz")
+RESULT_FILES = (
+    "result.json",
+    "calibrated.yaml",
+    "frames_only.yaml",
+    "calibrated.urdf",
+    "calibrated.xml",
+    "report_data.npz",
+)
 """The files of a result bundle (besides ``manifest.json``)."""
 ACCURACY_SAMPLES = 1000
 """Random configurations of the accuracy map."""
@@ -63,22 +71,30 @@ def bundle_files(
     accuracy_samples : int
         Random configurations of the task-space accuracy map (seeded by ``result.seed``).
     """
-    from robotcal.mjcf import mjcf_string
-    from robotcal.uncertainty import accuracy_map
-    from robotcal.urdf import urdf_string
+    from robotcal.identification._uncertainty import accuracy_map
+    from robotcal.io._mjcf import mjcf_string
+    from robotcal.io._urdf import urdf_string
 
     summary = result.to_dict(**(sources or {}))
     amap = accuracy_map(result.model, result.result, accuracy_samples, seed=result.seed)
     summary["accuracy_map"] = amap.to_dict()
-    arrays: dict[str, NDArray[Any]] = {"heldout_before": result.heldout_errors[0], "heldout_after": result.heldout_errors[1],
-                                       "fit_before": result.before.residuals[:, :3], "fit_after": result.result.residuals[:, :3],
-                                       "accuracy_position": amap.position, "accuracy_std": amap.std}
+    arrays: dict[str, NDArray[Any]] = {
+        "heldout_before": result.heldout_errors[0],
+        "heldout_after": result.heldout_errors[1],
+        "fit_before": result.before.residuals[:, :3],
+        "fit_after": result.result.residuals[:, :3],
+        "accuracy_position": amap.position,
+        "accuracy_std": amap.std,
+    }
     if data is not None and data.time is not None:  # a trajectory: the paper-style plots
         order = np.argsort(data.time)
         mk = None if data.marker is None else data.marker[order]
-        arrays.update(time=data.time[order], traj_measured=data.position[order],
-                      traj_before=marker_points(result.before_model, data.q[order], mk),
-                      traj_after=marker_points(result.calibrated, data.q[order], mk))
+        arrays.update(
+            time=data.time[order],
+            traj_measured=data.position[order],
+            traj_before=marker_points(result.before_model, data.q[order], mk),
+            traj_after=marker_points(result.calibrated, data.q[order], mk),
+        )
     summary["files"] = list(RESULT_FILES)
     dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml when there: the same text, faster
     dump = lambda m: yaml.dump(model_to_dict(m), Dumper=dumper, sort_keys=False).encode("utf-8")  # noqa: E731
@@ -116,7 +132,7 @@ def write_bundle(
 
     Raises
     ------
-    robotcal.files.OutputError
+    robotcal.io._files.OutputError
         The folder cannot be written (a file, read-only, holds a result without ``force``,
         not empty, locked by another run, full disk); the old folder is then left as it was.
     """
@@ -177,7 +193,7 @@ def read_bundle(folder: str | Path) -> Bundle:
     ------
     DataError
         No folder, no manifest, or files that do not match it (see
-        :func:`robotcal.files.verify_folder`), or a manifest without the bundle's files.
+        :func:`robotcal.io._files.verify_folder`), or a manifest without the bundle's files.
     """
     folder = Path(folder)
     manifest, contents = read_folder(folder)

@@ -5,7 +5,7 @@
 1. Hold out part of the poses (``holdout`` fraction, seeded), or run ``folds``-fold
    cross-validation; ``holdout=0`` uses every pose for the fit.
 2. Register the measuring device (base frame and tool point) in closed form from the nominal
-   model (:mod:`robotcal.registration`), so the fit converges wherever the device stands.
+   model (:mod:`robotcal.identification._registration`), so the fit converges wherever the device stands.
 3. Fit the base and tool frames alone: that is the *before* model. The improvement reported
    is the calibration's, not the frames'.
 4. Choose the parameter set. ``"auto"`` compares, by cross-validation on the fit poses only,
@@ -20,7 +20,7 @@
 6. Report the per-pose position error on the held-out poses, before and after: mean, RMS,
    standard deviation, maximum and 95th percentile (ISO 9283 style), in mm, with 95 %
    confidence intervals on both RMS values and on their paired difference
-   (:func:`robotcal.validation.compare_errors`). When the improvement over the frames-only
+   (:func:`robotcal.validation._compare.compare_errors`). When the improvement over the frames-only
    model is not significant, a warning says so. With ``holdout=0`` there is no held-out
    figure: the fit residuals are reported instead, labelled as such.
 """
@@ -35,15 +35,15 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from robotcal.errors import DataError, IdentifiabilityError
-from robotcal.identifiability import BASE_MARGIN, RANK_TOL, TIE_BREAK
-from robotcal.identification import IdentificationResult, identify
-from robotcal.kinematics import marker_jacobian, marker_points
-from robotcal.measurements import Measurements
-from robotcal.parameters import parameter_groups, select_parameters
-from robotcal.registration import Registration, register
-from robotcal.validation import compare_errors, comparison_warnings, error_stats
-from robotcal.robot import RobotModel
+from robotcal.core._errors import DataError, IdentifiabilityError
+from robotcal.identification._identifiability import BASE_MARGIN, RANK_TOL, TIE_BREAK
+from robotcal.identification._registration import Registration, register
+from robotcal.identification._solve import IdentificationResult, identify
+from robotcal.kinematics._chain import marker_jacobian, marker_points
+from robotcal.measure._measurements import Measurements
+from robotcal.model._robot import RobotModel
+from robotcal.params._groups import parameter_groups, select_parameters
+from robotcal.validation._compare import compare_errors, comparison_warnings, error_stats
 
 FRAMES = "base,tool"
 FRAMES_6DOF = "base,tool_frame"
@@ -86,7 +86,7 @@ class CalibrationResult:
         With ``auto``: each candidate set's size, names and cross-validated RMS (mm).
     holdout : dict
         The method (``holdout``, ``K-fold cross-validation`` or ``none``) and, unless it is
-        ``none``, the statistics of :func:`robotcal.validation.compare_errors`: ``count``,
+        ``none``, the statistics of :func:`robotcal.validation._compare.compare_errors`: ``count``,
         ``poses``, ``before_mm`` and ``after_mm`` (with ``rms_ci95``), ``difference_mm`` and
         ``verdict``.
     poses : dict
@@ -104,7 +104,8 @@ class CalibrationResult:
     poses: dict[str, Any] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     heldout_errors: tuple[NDArray[np.float64], NDArray[np.float64]] = field(
-        default_factory=lambda: (np.zeros((0, 3)), np.zeros((0, 3))))
+        default_factory=lambda: (np.zeros((0, 3)), np.zeros((0, 3)))
+    )
     """Per-pose held-out position errors (before, after), each (n, 3), m."""
     registered: bool = True
     """Whether the device frame and tool point were registered in closed form."""
@@ -124,9 +125,12 @@ class CalibrationResult:
     @property
     def fit_residuals(self) -> dict[str, Any]:
         """Statistics of the fit residuals (the poses that were fitted), before and after, mm."""
-        return {"label": "fit residuals (the fitted poses themselves: optimistic, not an accuracy)",
-                "count": int(len(self.result.residuals)),
-                "before_mm": error_stats(self.before.residuals[:, :3]), "after_mm": error_stats(self.result.residuals[:, :3])}
+        return {
+            "label": "fit residuals (the fitted poses themselves: optimistic, not an accuracy)",
+            "count": int(len(self.result.residuals)),
+            "before_mm": error_stats(self.before.residuals[:, :3]),
+            "after_mm": error_stats(self.result.residuals[:, :3]),
+        }
 
     @property
     def calibrated(self) -> RobotModel:
@@ -149,23 +153,45 @@ class CalibrationResult:
         poses["outlier_scores"] = r.outlier_scores.tolist()
         reg = {**self.registration.to_dict(), "registered": self.registered}
         return {
-            "status": r.status, "message": r.message, "model": self.model.name, "method": r.method, "loss": r.loss,
-            "model_source": None, "data": None, "read": None, "seed": self.seed,
-            "quantities": list(self.quantities), "noise_sigmas": self.noise_sigmas,
+            "status": r.status,
+            "message": r.message,
+            "model": self.model.name,
+            "method": r.method,
+            "loss": r.loss,
+            "model_source": None,
+            "data": None,
+            "read": None,
+            "seed": self.seed,
+            "quantities": list(self.quantities),
+            "noise_sigmas": self.noise_sigmas,
             "parameters_asked": self.parameters,
-            "parameters": [{"name": n, "unit": u, "nominal": float(nominal[self.model.parameter_index(n)]),
-                            "identified": float(v), "std": float(s)}
-                           for n, u, v, s in zip(r.names, r.units, r.identified, r.std)],
+            "parameters": [
+                {
+                    "name": n,
+                    "unit": u,
+                    "nominal": float(nominal[self.model.parameter_index(n)]),
+                    "identified": float(v),
+                    "std": float(s),
+                }
+                for n, u, v, s in zip(r.names, r.units, r.identified, r.std)
+            ],
             "unidentifiable": r.unidentifiable,
-            "identifiability": {**report.to_dict(),
-                                "condition_number": r.condition_number if np.isfinite(r.condition_number) else None},
-            "holdout": self.holdout, "fit_residuals": self.fit_residuals, "cv_curve": self.cv_curve, "registration": reg,
-            "iterations": r.iterations, "noise_sigma_m": float(r.noise_sigma) if np.isfinite(r.noise_sigma) else None,
+            "identifiability": {
+                **report.to_dict(),
+                "condition_number": r.condition_number if np.isfinite(r.condition_number) else None,
+            },
+            "holdout": self.holdout,
+            "fit_residuals": self.fit_residuals,
+            "cv_curve": self.cv_curve,
+            "registration": reg,
+            "iterations": r.iterations,
+            "noise_sigma_m": float(r.noise_sigma) if np.isfinite(r.noise_sigma) else None,
             "high_correlations": [{"a": a, "b": b, "correlation": x} for a, b, x in r.high_correlations()],
             "correlation": r.correlation.tolist(),
             "poses": poses,
             "residuals_m": r.residuals.tolist(),
-            "history": [vars(h) for h in r.history], "base_set_rounds": list(r.base_set_rounds),
+            "history": [vars(h) for h in r.history],
+            "base_set_rounds": list(r.base_set_rounds),
             "warnings": list(self.warnings),
             **extra,
         }
@@ -183,8 +209,15 @@ def _folds(data: Measurements, folds: int, seed: int) -> list[NDArray[np.intp]]:
     return [np.flatnonzero(np.isin(groups, part)) for part in np.array_split(order, folds)]
 
 
-def _cv_errors(model: RobotModel, data: Measurements, names: Sequence[str], folds: int, seed: int,
-               starts: list[NDArray[np.float64]] | None = None, **kw: Any) -> tuple[NDArray[np.float64], list]:
+def _cv_errors(
+    model: RobotModel,
+    data: Measurements,
+    names: Sequence[str],
+    folds: int,
+    seed: int,
+    starts: list[NDArray[np.float64]] | None = None,
+    **kw: Any,
+) -> tuple[NDArray[np.float64], list]:
     """Out-of-fold squared position error of every row, shape (N,), m^2: each pose predicted by
     the fit to the other folds; and each fold's solution. ``starts`` warm-starts each fold's
     fit (the nested smaller set's solution on the same fold)."""
@@ -227,8 +260,16 @@ def _with_frames(model: RobotModel, parameters: str | Sequence[str], frames: lis
     return [model.parameter_names[i] for i in sorted(chosen)]
 
 
-def _auto(start: RobotModel, fit: Measurements, frames: list[str], six_dof: bool, seed: int, opts: dict[str, Any],
-          tell: Any, cv_curve: list[dict[str, Any]]) -> list[str]:
+def _auto(
+    start: RobotModel,
+    fit: Measurements,
+    frames: list[str],
+    six_dof: bool,
+    seed: int,
+    opts: dict[str, Any],
+    tell: Any,
+    cv_curve: list[dict[str, Any]],
+) -> list[str]:
     """``parameters="auto"``: cross-validate nested candidate sets and choose one (see :func:`_choose`)."""
     groups = pose_groups(fit)
     fit_poses = int(groups.max()) + 1
@@ -246,7 +287,9 @@ def _auto(start: RobotModel, fit: Measurements, frames: list[str], six_dof: bool
     for step, names in enumerate(sets):
         tell(step, len(sets) + 1, f"cross-validating {len(names)} parameters")
         try:
-            sq, starts = _cv_errors(start, fit, names, folds_cv, seed, starts, **{k: v for k, v in opts.items() if k != "initial"})
+            sq, starts = _cv_errors(
+                start, fit, names, folds_cv, seed, starts, **{k: v for k, v in opts.items() if k != "initial"}
+            )
         except DataError:
             break  # too many parameters for the folds' poses: stop growing
         squared.append(sq)
@@ -254,8 +297,14 @@ def _auto(start: RobotModel, fit: Measurements, frames: list[str], six_dof: bool
         rms = float(np.sqrt(per_pose.mean()))
         se_mse = float(per_pose.std(ddof=1) / np.sqrt(per_pose.size))
         # standard error of the RMS by the delta method: se(mse) / (2 rms)
-        cv_curve.append({"count": len(names), "parameters": names, "cv_rms_mm": rms * 1e3,
-                         "cv_se_mm": se_mse / (2 * rms) * 1e3 if rms > 0 else 0.0})
+        cv_curve.append(
+            {
+                "count": len(names),
+                "parameters": names,
+                "cv_rms_mm": rms * 1e3,
+                "cv_se_mm": se_mse / (2 * rms) * 1e3 if rms > 0 else 0.0,
+            }
+        )
     chosen, stats = _choose(squared, groups)
     for i, (row, st) in enumerate(zip(cv_curve, stats)):
         row["chosen"] = i == chosen
@@ -334,7 +383,7 @@ def calibrate(
     progress : callable, optional
         Called as ``progress(done, total, what)`` as the work advances.
     **identify_options
-        Passed to :func:`robotcal.identification.identify` (method, loss, weights, ...).
+        Passed to :func:`robotcal.identification._solve.identify` (method, loss, weights, ...).
     """
     tell = progress or (lambda done, total, what: None)
     N = len(data)
@@ -364,8 +413,10 @@ def calibrate(
     start = reg.apply(model) if register_frames else model
     opts = dict(identify_options)
     six_dof = fit.orientation is not None and opts.get("use_orientation", True) is not False
-    frames = [start.parameter_names[i] for i in
-              select_parameters(start, (FRAMES_6DOF if six_dof else FRAMES) + (",markers" if start.markers else ""))]
+    frames = [
+        start.parameter_names[i]
+        for i in select_parameters(start, (FRAMES_6DOF if six_dof else FRAMES) + (",markers" if start.markers else ""))
+    ]
 
     cv_curve: list[dict[str, Any]] = []
     if isinstance(parameters, str) and parameters.strip() == "auto":
@@ -384,8 +435,11 @@ def calibrate(
         lost = sorted(asked & set(result.unidentifiable), key=start.parameter_index)
         combos = result.identifiability.combinations if result.identifiability else {}
         # a frame parameter that stands for one asked for (base_rz for theta1) gives way to it
-        swap = {b for b, c in combos.items() if b in frames and b not in asked
-                and any(h in lost and abs(v) > 0.5 for h, v in c.items())}
+        swap = {
+            b
+            for b, c in combos.items()
+            if b in frames and b not in asked and any(h in lost and abs(v) > 0.5 for h, v in c.items())
+        }
         if swap:
             spec = [n for n in _with_frames(start, spec, frames) if n not in swap]
             result = identify(start, fit, spec, **{**opts, "unidentifiable": "reduce"})
@@ -393,20 +447,24 @@ def calibrate(
         if lost:
             raise IdentifiabilityError(
                 f"these poses cannot determine {', '.join(lost)} (with the device frame and tool point fitted "
-                f"along); {result.identifiability.describe() if result.identifiability else ''}")
+                f"along); {result.identifiability.describe() if result.identifiability else ''}"
+            )
     noise = result.noise_sigmas.get("position", 0.0)
     if noise > IMPLAUSIBLE_NOISE_M:
         warnings.append(
             f"after calibration the position residuals are {noise * 1e3:.3g} mm per axis, far above any measuring "
-            "device's noise: the data or the robot are likely wrong (units, joint columns, the chain's tip, corrupted rows)")
+            "device's noise: the data or the robot are likely wrong (units, joint columns, the chain's tip, corrupted rows)"
+        )
     # identify numbers the poses it was given; here they are the data's rows (and the file's lines)
     flagged = fit_idx[result.outliers]
     lines = data.meta.get("rows") if isinstance(data.meta, dict) else None
     where = f"rows {flagged[:20].tolist()} of the data"
     if isinstance(lines, list) and len(lines) == N:
         where += f" (lines {[int(lines[i]) for i in flagged[:20]]} of {data.meta.get('source', 'the file')})"
-    warnings += [f"{len(flagged)} pose(s) flagged as outliers: {where}" if w.startswith(f"{len(flagged)} pose(s) flagged")
-                 else w for w in result.warnings]
+    warnings += [
+        f"{len(flagged)} pose(s) flagged as outliers: {where}" if w.startswith(f"{len(flagged)} pose(s) flagged") else w
+        for w in result.warnings
+    ]
 
     if folds:
         parts = _folds(data, folds, seed)
@@ -427,13 +485,32 @@ def calibrate(
     else:
         errors = (np.zeros((0, 3)), np.zeros((0, 3)))
         hold = {"method": "none", "count": 0, "poses": 0}
-        warnings.append("no poses were held out (holdout=0): there is no accuracy figure; the fit residuals shown are "
-                        "those of the fitted poses themselves, an optimistic figure")
+        warnings.append(
+            "no poses were held out (holdout=0): there is no accuracy figure; the fit residuals shown are "
+            "those of the fitted poses themselves, an optimistic figure"
+        )
     if hold["method"] != "none":
         warnings += comparison_warnings(hold, "held-out poses")
     tell(1, 1, "done")
     fit_stats = {"before_mm": error_stats(before.residuals[:, :3]), "after_mm": error_stats(result.residuals[:, :3])}
-    poses = {"total": N, "used": fit_idx.tolist(), "held_out": held_idx.tolist(),
-             "outliers": fit_idx[result.outliers].tolist(), "fit": fit_stats}
-    return CalibrationResult(start, result, before, reg, parameters if isinstance(parameters, str) else ",".join(parameters),
-                             cv_curve, hold, poses, warnings, errors, register_frames, seed)
+    poses = {
+        "total": N,
+        "used": fit_idx.tolist(),
+        "held_out": held_idx.tolist(),
+        "outliers": fit_idx[result.outliers].tolist(),
+        "fit": fit_stats,
+    }
+    return CalibrationResult(
+        start,
+        result,
+        before,
+        reg,
+        parameters if isinstance(parameters, str) else ",".join(parameters),
+        cv_curve,
+        hold,
+        poses,
+        warnings,
+        errors,
+        register_frames,
+        seed,
+    )

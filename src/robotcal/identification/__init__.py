@@ -1,0 +1,39 @@
+"""Identification: residuals, Gauss-Newton and Levenberg-Marquardt, identifiability, registration and covariance (layer 7)."""
+
+from robotcal.identification._identifiability import (
+    BASE_MARGIN,
+    RANK_TOL,
+    TIE_BREAK,
+    IdentifiabilityReport,
+    analyze_jacobian,
+    observability_indices,
+)
+from robotcal.identification._registration import (
+    Registration,
+    register,
+)
+from robotcal.identification._solve import (
+    IdentificationResult,
+    identify,
+)
+from robotcal.identification._uncertainty import (
+    accuracy_map,
+    position_covariance,
+    position_std,
+)
+
+__all__ = [
+    "BASE_MARGIN",
+    "IdentifiabilityReport",
+    "IdentificationResult",
+    "RANK_TOL",
+    "Registration",
+    "TIE_BREAK",
+    "accuracy_map",
+    "analyze_jacobian",
+    "identify",
+    "observability_indices",
+    "position_covariance",
+    "position_std",
+    "register",
+]

@@ -1,0 +1,111 @@
+"""Files in and out: YAML, URDF and MJCF descriptions, CSV and native measurement files, result folders, built-in robots (layer 5)."""
+
+from robotcal.io._builtin import (
+    builtin_models,
+    builtin_path,
+    load_builtin,
+    load_builtin_as_built,
+    resolve_model_path,
+)
+from robotcal.io._datafiles import (
+    read_csv,
+    read_measurements,
+    read_native,
+    read_poses,
+    write_csv,
+    write_native,
+    write_poses,
+)
+from robotcal.io._files import (
+    OutputError,
+    check_output_folder,
+    folder_lock,
+    holds_result,
+    json_bytes,
+    npz_bytes,
+    read_folder,
+    verify_folder,
+    write_folder,
+    write_json_atomic,
+    write_npz_atomic,
+    write_text_atomic,
+)
+from robotcal.io._loading import (
+    CHAIN_OPTIONS,
+    load_robot,
+)
+from robotcal.io._mjcf import (
+    mjcf_string,
+    read_mjcf,
+)
+from robotcal.io._mjcf_writer import (
+    ServoSettings,
+    build_spec,
+    mjcf_xml,
+)
+from robotcal.io._urdf import (
+    GRIPPER_WORDS,
+    MAX_LENGTH,
+    UNLIMITED,
+    read_urdf,
+    urdf_string,
+)
+from robotcal.io._xml import (
+    merge_inertials,
+    move_inertial,
+    parse_xml,
+)
+from robotcal.io._yaml import (
+    load_as_built,
+    load_model,
+    model_to_dict,
+    save_model,
+    warn_repair,
+)
+
+__all__ = [
+    "CHAIN_OPTIONS",
+    "GRIPPER_WORDS",
+    "MAX_LENGTH",
+    "OutputError",
+    "ServoSettings",
+    "UNLIMITED",
+    "build_spec",
+    "builtin_models",
+    "builtin_path",
+    "check_output_folder",
+    "folder_lock",
+    "holds_result",
+    "json_bytes",
+    "load_as_built",
+    "load_builtin",
+    "load_builtin_as_built",
+    "load_model",
+    "load_robot",
+    "merge_inertials",
+    "mjcf_string",
+    "mjcf_xml",
+    "model_to_dict",
+    "move_inertial",
+    "npz_bytes",
+    "parse_xml",
+    "read_csv",
+    "read_folder",
+    "read_measurements",
+    "read_mjcf",
+    "read_native",
+    "read_poses",
+    "read_urdf",
+    "resolve_model_path",
+    "save_model",
+    "urdf_string",
+    "verify_folder",
+    "warn_repair",
+    "write_csv",
+    "write_folder",
+    "write_json_atomic",
+    "write_native",
+    "write_npz_atomic",
+    "write_poses",
+    "write_text_atomic",
+]

@@ -1,0 +1,30 @@
+"""Measurement data: joint readings with what was measured at each pose, and checks of readings against the robot (layer 4)."""
+
+from robotcal.measure._limits import (
+    MAX_LISTED,
+    MAX_POSITION_M,
+    PRISMATIC_TOLERANCE,
+    REVOLUTE_TOLERANCE,
+    LimitCheck,
+    check_angle_scale,
+    check_joint_limits,
+    check_position_scale,
+)
+from robotcal.measure._measurements import (
+    Measurements,
+)
+from robotcal.measure._sets import DistanceData, PlaneContacts
+
+__all__ = [
+    "DistanceData",
+    "PlaneContacts",
+    "LimitCheck",
+    "MAX_LISTED",
+    "MAX_POSITION_M",
+    "Measurements",
+    "PRISMATIC_TOLERANCE",
+    "REVOLUTE_TOLERANCE",
+    "check_angle_scale",
+    "check_joint_limits",
+    "check_position_scale",
+]

@@ -1,0 +1,178 @@
+"""The package's layers: a module imports only from its own layer or a lower one, and no cycles.
+
+The order follows the paper's flow, description to report, with the applications on top. The
+top-level ``robotcal/__init__.py`` is the public facade and may import from any layer.
+"""
+
+from __future__ import annotations
+
+import ast
+import shutil
+from pathlib import Path
+
+import pytest
+
+LAYERS = (
+    "core",
+    "model",
+    "params",
+    "kinematics",
+    "measure",
+    "io",
+    "simulation",
+    "identification",
+    "design",
+    "validation",
+    "workflow",
+    "report",
+    "apps",
+)
+PACKAGE = Path(__file__).resolve().parents[1] / "src" / "robotcal"
+
+
+def _module_name(path: Path, root: Path) -> str:
+    parts = list(path.relative_to(root.parent).with_suffix("").parts)
+    if parts[-1] == "__init__":
+        parts.pop()
+    return ".".join(parts)
+
+
+def _imports(path: Path, module: str) -> set[str]:
+    """Every ``robotcal`` module that ``path`` imports, at module level or inside functions."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    found: set[str] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            found.update(a.name for a in node.names if a.name.split(".")[0] == "robotcal")
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = package.split(".")[: len(package.split(".")) - node.level + 1]
+                target = ".".join(base + ([node.module] if node.module else []))
+            else:
+                target = node.module or ""
+            if target.split(".")[0] == "robotcal":
+                found.add(target)
+    return found
+
+
+def layer_violations(root: Path) -> list[str]:
+    """Upward imports and import cycles in the package at ``root``, as readable lines."""
+    graph: dict[str, set[str]] = {}
+    for path in sorted(root.rglob("*.py")):
+        graph[_module_name(path, root)] = _imports(path, _module_name(path, root))
+    problems = []
+
+    def layer(name: str) -> int | None:
+        parts = name.split(".")
+        if len(parts) < 2:
+            return None  # the facade
+        if parts[1] not in LAYERS:
+            return -1  # a new top-level module: must be placed in a layer
+        return LAYERS.index(parts[1])
+
+    for mod, targets in sorted(graph.items()):
+        here = layer(mod)
+        if here == -1:
+            problems.append(f"{mod} is not in any layer ({', '.join(LAYERS)})")
+            continue
+        for t in sorted(targets):
+            there = layer(t)
+            if here is not None and (there is None or (there > here)):
+                problems.append(f"{mod} ({LAYERS[here]}) imports {t} from a higher layer")
+    # cycles among modules (packages resolved to their __init__)
+    state: dict[str, int] = {}
+
+    def visit(m: str, stack: list[str]) -> None:
+        state[m] = 1
+        for t in sorted(graph.get(m, ())):
+            if t not in graph or t == m:
+                continue
+            if state.get(t) == 1:
+                problems.append("import cycle: " + " -> ".join(stack[stack.index(t) :] + [t]))
+            elif t not in state:
+                visit(t, stack + [t])
+        state[m] = 2
+
+    for m in sorted(graph):
+        if m not in state:
+            visit(m, [m])
+    return problems
+
+
+def test_the_package_respects_its_layers():
+    assert layer_violations(PACKAGE) == []
+
+
+def test_every_subpackage_declares_its_public_names():
+    for name in LAYERS:
+        init = PACKAGE / name / "__init__.py"
+        tree = ast.parse(init.read_text(encoding="utf-8"))
+        declared = [
+            n
+            for n in tree.body
+            if isinstance(n, (ast.Assign, ast.AnnAssign))
+            and any(
+                getattr(t, "id", None) == "__all__" for t in (n.targets if isinstance(n, ast.Assign) else [n.target])
+            )
+        ]
+        assert declared, f"{name}/__init__.py declares no __all__"
+
+
+@pytest.mark.parametrize(
+    "where, line, expected",
+    [
+        (
+            "model/_robot.py",
+            "from robotcal.identification import identify",
+            "robotcal.model._robot (model) imports robotcal.identification",
+        ),
+        (
+            "kinematics/_chain.py",
+            "    from robotcal.io._yaml import load_model",
+            "robotcal.kinematics._chain (kinematics) imports robotcal.io._yaml",
+        ),
+        (
+            "core/_transforms.py",
+            "from .. import calibrate",
+            "robotcal.core._transforms (core) imports robotcal from a higher layer",
+        ),
+        (
+            "measure/_limits.py",
+            "import robotcal.apps.cli",
+            "robotcal.measure._limits (measure) imports robotcal.apps.cli",
+        ),
+    ],
+)
+def test_an_upward_import_is_found(tmp_path, where, line, expected):
+    copy = tmp_path / "robotcal"
+    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__", "data"))
+    target = copy / where
+    text = target.read_text(encoding="utf-8")
+    if line.startswith("    "):
+        text += "\n\ndef _late():\n" + line + "\n"
+    else:
+        text += "\n" + line + "\n"
+    target.write_text(text, encoding="utf-8")
+    problems = layer_violations(copy)
+    assert any(p.startswith(expected) for p in problems), problems
+
+
+def test_a_cycle_within_a_layer_is_found(tmp_path):
+    copy = tmp_path / "robotcal"
+    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__", "data"))
+    (copy / "io" / "_xml.py").write_text(
+        (copy / "io" / "_xml.py").read_text(encoding="utf-8") + "\nfrom robotcal.io._urdf import read_urdf\n",
+        encoding="utf-8",
+    )
+    problems = layer_violations(copy)
+    assert any(
+        p.startswith("import cycle:") and "robotcal.io._xml" in p and "robotcal.io._urdf" in p for p in problems
+    ), problems
+
+
+def test_a_module_outside_the_layers_is_found(tmp_path):
+    copy = tmp_path / "robotcal"
+    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__", "data"))
+    (copy / "helpers.py").write_text("X = 1\n", encoding="utf-8")
+    assert "robotcal.helpers is not in any layer" in layer_violations(copy)[0]
