@@ -1,17 +1,23 @@
 """robotcal: kinematic calibration and non-linear parameter identification of robot arms.
 
-The flow follows the calibration steps of the paper the project starts from:
+The subpackages follow the calibration steps of the paper the project starts from, lowest layer
+first; a module imports only from its own layer or a lower one:
 
-1. modelling: :mod:`robotcal.model._robot` (descriptions) and :mod:`robotcal.kinematics._chain`;
-2. measurement: :mod:`robotcal.simulation._mujoco` (MuJoCo) produces :mod:`robotcal.measure._measurements`;
-3. identification: :mod:`robotcal.identification._solve` (Gauss-Newton);
-4. validation: :mod:`robotcal.validation._compare`.
+- :mod:`robotcal.core`: errors, rigid transforms, bounds on untrusted input;
+- :mod:`robotcal.model`: robot descriptions (joints, links, frames);
+- :mod:`robotcal.params`: the parameter vector, its groups and patterns;
+- :mod:`robotcal.kinematics`: batched forward kinematics and analytic Jacobians;
+- :mod:`robotcal.measure`: measurement data and checks of readings;
+- :mod:`robotcal.io`: YAML, URDF, MJCF, CSV and native files, result folders, built-in robots;
+- :mod:`robotcal.simulation`: the MuJoCo simulation that measures an as-built arm;
+- :mod:`robotcal.identification`: Gauss-Newton and Levenberg-Marquardt, identifiability, registration, covariance;
+- :mod:`robotcal.design`: pose design;
+- :mod:`robotcal.validation`: held-out comparisons;
+- :mod:`robotcal.workflow`: file-to-calibrated-robot calibration and the result bundle;
+- :mod:`robotcal.report`: the HTML report and figures;
+- :mod:`robotcal.apps`: the command line and the paper demo.
 
-Beyond the paper: :mod:`robotcal.identification._identifiability`, :mod:`robotcal.identification._uncertainty`,
-:mod:`robotcal.design._poses` (pose design), :mod:`robotcal.io._datafiles` (measurement files),
-:mod:`robotcal.io._urdf` and :mod:`robotcal.io._mjcf`, :mod:`robotcal.identification._registration` and
-:mod:`robotcal.workflow._calibrate` (the file-to-calibrated-robot workflow), :mod:`robotcal.workflow._bundle`
-(the result folder) and :mod:`robotcal.report._html`.
+The names below are the top-level API.
 """
 
 from robotcal.core._errors import (

@@ -1,4 +1,7 @@
-"""Foundations every layer uses: the error types, rigid transforms, units and bounded, strict reading of untrusted input."""
+"""Foundations every layer uses.
+
+The error types, rigid transforms, and the bounds on untrusted input (:class:`Limits`).
+"""
 
 from robotcal.core._errors import (
     DataError,
@@ -11,18 +14,13 @@ from robotcal.core._errors import (
 )
 from robotcal.core._safe_io import (
     MAX_COLUMNS,
+    MAX_DATA_BYTES,
     MAX_DEPTH,
     MAX_LINE_BYTES,
-    NUMBER,
+    MAX_MODEL_BYTES,
+    MAX_YAML_NODES,
     Limits,
-    current_limits,
-    load_yaml,
-    open_regular,
-    parse_number,
     raised_limits,
-    read_bounded,
-    short,
-    with_limits,
 )
 from robotcal.core._transforms import (
     align_z,
@@ -41,29 +39,24 @@ __all__ = [
     "IdentifiabilityError",
     "Limits",
     "MAX_COLUMNS",
+    "MAX_DATA_BYTES",
     "MAX_DEPTH",
     "MAX_LINE_BYTES",
+    "MAX_MODEL_BYTES",
+    "MAX_YAML_NODES",
     "ModelError",
-    "NUMBER",
     "ParameterError",
     "RobotcalError",
     "RobotcalWarning",
     "SimulationError",
     "align_z",
     "axis_angle_matrix",
-    "current_limits",
-    "load_yaml",
     "matrix_to_rpy",
-    "open_regular",
-    "parse_number",
     "raised_limits",
-    "read_bounded",
     "rot_x",
     "rot_y",
     "rot_z",
     "rotation_angle",
     "rpy_to_matrix",
-    "short",
-    "with_limits",
     "xyz_rpy_to_matrix",
 ]
