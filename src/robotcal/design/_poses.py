@@ -43,10 +43,7 @@ def characteristic_length(model: RobotModel) -> float:
     A DH row's link length is sqrt(a^2 + d^2); a urdf joint's, the length of its origin's
     translation.
     """
-    links = sum(
-        float(np.linalg.norm(j.origin_matrix[:3, 3])) if j.convention == "urdf" else float(np.hypot(j.a, j.d))
-        for j in model.joints
-    )
+    links = sum(j.row.link_length for j in model.joints)
     return links + float(np.linalg.norm(model.tool[:3, 3]))
 
 

@@ -148,12 +148,7 @@ def mjcf_xml(
         A0 = row_at_zero(j)
         R0, p0 = A0[:3, :3], A0[:3, 3]
         inertial = j.inertial or _DEFAULT_INERTIAL
-        if j.convention == "urdf":
-            axis, jpos = np.array(j.axis), np.array(j.axis_point)
-        elif j.convention == "mdh":
-            axis, jpos = np.array([0.0, 0.0, 1.0]), np.zeros(3)
-        else:  # the joint moves about/along z of the previous frame, seen from this body
-            axis, jpos = R0.T @ np.array([0.0, 0.0, 1.0]), -R0.T @ p0
+        axis, jpos = j.row.joint_axis()  # the joint's line in this body's frame
         body = ET.SubElement(body, "body", name=f"link{i}", pos=_num(p0), quat=_num(_quat(R0)))
         ET.SubElement(
             body, "inertial", pos=_num(inertial.com), mass=_num(inertial.mass), fullinertia=_num(inertial.inertia)

@@ -24,10 +24,9 @@ from numpy.typing import NDArray
 
 from robotcal.core._errors import ModelError
 from robotcal.core._safe_io import NUMBER
-from robotcal.core._transforms import matrix_to_rpy, rpy_to_matrix, xyz_rpy_to_matrix
+from robotcal.core._transforms import matrix_to_rpy, xyz_rpy_to_matrix
 from robotcal.io._xml import merge_inertials, move_inertial, parse_xml
 from robotcal.io._yaml import warn_repair
-from robotcal.kinematics._chain import row_at_zero
 from robotcal.model._robot import Joint, Mimic, RobotModel, check_name, inertia_problem, repair_inertia
 
 _MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
@@ -392,22 +391,6 @@ def _with_inertial(j: Joint, parts: list[tuple[float, NDArray, NDArray]]) -> Joi
 # ----------------------------------------------------------------------------- writing
 
 
-def _row_split(j: Joint) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[float, float, float]]:
-    """(pre, post, axis): the row is pre @ Motion(axis, q) @ post with the motion through pre's origin."""
-    A0 = row_at_zero(j)
-    if j.convention == "urdf":
-        p = np.array(j.axis_point)
-        pre = j.origin_matrix @ xyz_rpy_to_matrix(p, (0, 0, 0))
-        return pre, np.linalg.inv(pre) @ A0, j.axis
-    if j.convention == "mdh":  # RotZ(q) / TransZ(q) commute with the row's end
-        return A0, np.eye(4), (0.0, 0.0, 1.0)
-    pre = np.eye(4)  # standard DH: the joint moves first, about/along z of the previous frame
-    pre[:3, :3] = rpy_to_matrix((0.0, 0.0, j.theta))
-    if not j.revolute:
-        pre[:3, 3] = pre[:3, :3] @ np.array([0.0, 0.0, j.d])
-    return pre, np.linalg.inv(pre) @ A0, (0.0, 0.0, 1.0)
-
-
 def _fmt(v: Any) -> str:
     return " ".join(f"{float(x):.17g}" for x in np.atleast_1d(v))
 
@@ -440,7 +423,7 @@ def urdf_string(model: RobotModel) -> str:
     taken = set(model.joint_names) | {j.name for j in model.joints}
     prev_post, parent = np.array(model.base), "base_link"
     for i, j in enumerate(model.joints, start=1):
-        pre, post, axis = _row_split(j)
+        pre, post, axis = j.row.split()
         lo, hi = j.limits
         unlimited = not (np.isfinite(lo) or np.isfinite(hi))  # a half-open range is a limit at one end
         jtype = ("continuous" if unlimited else "revolute") if j.revolute else "prismatic"

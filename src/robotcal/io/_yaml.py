@@ -13,13 +13,10 @@ from numpy.typing import NDArray
 
 from robotcal.core._errors import ModelError
 from robotcal.core._safe_io import Limits, load_yaml, parse_number, short
-from robotcal.core._transforms import matrix_to_rpy, xyz_rpy_to_matrix
+from robotcal.core._transforms import xyz_rpy_to_matrix
 from robotcal.model._robot import (
     _ANGLE_UNITS,
     _LENGTH_UNITS,
-    CONVENTIONS,
-    HAYATI_FIELDS,
-    JOINT_FIELDS,
     JOINT_TYPES,
     Inertial,
     Joint,
@@ -27,6 +24,16 @@ from robotcal.model._robot import (
     RobotModel,
     inertia_problem,
     repair_inertia,
+)
+from robotcal.model._rows import (
+    CONVENTIONS,
+    HAYATI_FIELDS,
+    JOINT_FIELDS,
+    ROW_KINDS,
+    ModifiedDH,
+    OriginAxis,
+    StandardDH,
+    frame_doc,
 )
 
 
@@ -120,12 +127,29 @@ def warn_repair(message: str) -> None:
     warnings.warn(message, RobotcalWarning, stacklevel=3)
 
 
+_TOP_KEYS = {"name", "description", "units", "convention", "base", "tool", "joints", "as_built", "source", "markers"}
+_JOINT_KEYS = {
+    "name",
+    "type",
+    "convention",
+    *HAYATI_FIELDS,
+    "hayati",
+    "limits",
+    "inertial",
+    "origin",
+    "axis",
+    "axis_point",
+    "mimic",
+    "link",
+}
+
+
 def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dict[str, float]]:
+    """The model and the ``as_built`` values (SI, by parameter name) of a parsed YAML document."""
     r = _Reader(source)
     if not isinstance(doc, Mapping):
         raise ModelError(f"{source}: expected a mapping at the top level, got {type(doc).__name__}")
-    known = {"name", "description", "units", "convention", "base", "tool", "joints", "as_built", "source", "markers"}
-    unknown = sorted(set(doc) - known)
+    unknown = sorted(set(doc) - _TOP_KEYS)
     if unknown:
         raise r.fail("top level", f"unknown field(s) {', '.join(map(str, unknown))}")
     name = doc.get("name")
@@ -142,128 +166,139 @@ def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dic
     joints_doc = doc.get("joints")
     if not isinstance(joints_doc, list) or not joints_doc:
         raise r.fail("top level", "missing field 'joints' (a non-empty list)")
-    joints = []
-    for i, jd in enumerate(joints_doc, start=1):
-        where = f"joints[{i}]"
-        if not isinstance(jd, Mapping):
-            raise r.fail(where, f"expected a mapping, got {short(jd)}")
-        jknown = {
-            "name",
-            "type",
-            "convention",
-            *HAYATI_FIELDS,
-            "hayati",
-            "limits",
-            "inertial",
-            "origin",
-            "axis",
-            "axis_point",
-            "mimic",
-            "link",
-        }
-        junknown = sorted(set(jd) - jknown)
-        if junknown:
-            raise r.fail(where, f"unknown field(s) {', '.join(map(str, junknown))}")
-        jtype = r.choice(jd, "type", where, JOINT_TYPES, "revolute")
-        conv = r.choice(jd, "convention", where, CONVENTIONS, default_conv)
-        jname = jd.get("name", f"joint{i}")
-        if not isinstance(jname, str) or not jname:
-            raise r.fail(f"{where}.name", f"expected a non-empty string, got {short(jname)}")
-        urdf_row = conv == "urdf"
-        values = {f: r.number(jd, f, where, default=0.0 if urdf_row else None) for f in JOINT_FIELDS}
-        origin = axis = axis_point = None
-        if urdf_row:
-            od = jd.get("origin")
-            if not isinstance(od, Mapping):
-                raise r.fail(where, "a urdf joint needs 'origin: {xyz: [...], rpy: [...]}'")
-            oxyz = np.array(r.vector(od, "xyz", f"{where}.origin", 3, default=(0, 0, 0))) * L
-            orpy = np.array(r.vector(od, "rpy", f"{where}.origin", 3, default=(0, 0, 0))) * A
-            origin = tuple(xyz_rpy_to_matrix(oxyz, orpy).ravel())
-            axis = tuple(r.vector(jd, "axis", where, 3))
-            if np.linalg.norm(axis) < 1e-9:
-                raise r.fail(f"{where}.axis", "must not be zero")
-            axis_point = tuple(v * L for v in r.vector(jd, "axis_point", where, 3, default=(0, 0, 0)))
-        elif any(k in jd for k in ("origin", "axis", "axis_point")):
-            raise r.fail(where, "origin, axis and axis_point belong to urdf joints (convention: urdf)")
-        beta = r.number(jd, "beta", where) * A if "beta" in jd else None
-        hayati = jd.get("hayati")
-        if hayati is not None and not isinstance(hayati, bool):
-            raise r.fail(f"{where}.hayati", f"expected true or false, got {short(hayati)}")
-        if hayati is False and beta is not None:
-            raise r.fail(where, "beta is given but hayati is false")
-        scale_q = A if jtype == "revolute" else L
-        lim = r.limits(jd, where)
-        if not lim[0] < lim[1]:
-            raise r.fail(f"{where}.limits", f"lower limit must be below upper limit, got {lim}")
-        inertial = None
-        if "inertial" in jd:
-            idoc = jd["inertial"]
-            if not isinstance(idoc, Mapping):
-                raise r.fail(f"{where}.inertial", "expected a mapping with mass, com, inertia")
-            iw = f"{where}.inertial"
-            mass = r.number(idoc, "mass", iw)
-            if mass <= 0 and not repair:
-                raise r.fail(f"{iw}.mass", f"must be positive, got {mass}")
-            com = r.vector(idoc, "com", iw, 3, default=(0.0, 0.0, 0.0))
-            inertia = r.vector(idoc, "inertia", iw, 6)
-            problem = inertia_problem(mass, inertia)
-            fixed: tuple[float, tuple[float, ...]] | None = (mass, tuple(inertia))
-            if problem and not repair:
-                raise r.fail(
-                    f"{iw}.inertia",
-                    f"{problem} (ixx, iyy, izz, ixy, ixz, iyz); repair_inertia=True makes it consistent",
-                )
-            if problem or mass <= 0:
-                fixed = repair_inertia(mass, inertia)
-                warn_repair(
-                    f"{source}: {where} ({jname}): {problem or 'mass is not positive'}; "
-                    + ("repaired" if fixed else "the link is taken as massless")
-                )
-            if fixed is not None:
-                inertial = Inertial(fixed[0], tuple(c * L for c in com), tuple(v * L * L for v in fixed[1]))  # type: ignore[arg-type]
-        mimic = None
-        if "mimic" in jd:
-            md = jd["mimic"]
-            if not isinstance(md, Mapping) or not isinstance(md.get("joint"), str) or set(md) - {"joint", "multiplier"}:
-                raise r.fail(f"{where}.mimic", "expected {joint: LEADER, multiplier: M} (the offset is theta or d)")
-            mimic = Mimic(md["joint"], r.number(md, "multiplier", f"{where}.mimic", default=1.0))
-        link = jd.get("link", "")
-        if not isinstance(link, str):
-            raise r.fail(f"{where}.link", f"expected a link name, got {link!r}")
-        joints.append(
-            _joint_or_fail(
-                source,
-                where,
-                name=jname,
-                theta=values["theta"] * A,
-                d=values["d"] * L,
-                a=values["a"] * L,
-                alpha=values["alpha"] * A,
-                type=jtype,
-                convention=conv,
-                limits=(lim[0] * scale_q, lim[1] * scale_q),
-                inertial=inertial,
-                beta=beta,
-                hayati=hayati,
-                origin=origin,
-                axis=axis if axis is not None else (0.0, 0.0, 1.0),
-                axis_point=axis_point if axis_point is not None else (0.0, 0.0, 0.0),
-                mimic=mimic,
-                link=link,
-            )
+    joints = [_joint(r, jd, i, default_conv, L, A, repair) for i, jd in enumerate(joints_doc, start=1)]
+    model = _model(r, doc, name, joints, L, A)
+    return model, _as_built(r, doc, model, L, A)
+
+
+def _joint(r: _Reader, jd: Any, i: int, default_conv: str, L: float, A: float, repair: bool) -> Joint:
+    """Joint ``i`` (1-based) of the document; lengths times ``L`` and angles times ``A`` are SI."""
+    where = f"joints[{i}]"
+    if not isinstance(jd, Mapping):
+        raise r.fail(where, f"expected a mapping, got {short(jd)}")
+    junknown = sorted(set(jd) - _JOINT_KEYS)
+    if junknown:
+        raise r.fail(where, f"unknown field(s) {', '.join(map(str, junknown))}")
+    jtype = r.choice(jd, "type", where, JOINT_TYPES, "revolute")
+    conv = r.choice(jd, "convention", where, CONVENTIONS, default_conv)
+    jname = jd.get("name", f"joint{i}")
+    if not isinstance(jname, str) or not jname:
+        raise r.fail(f"{where}.name", f"expected a non-empty string, got {short(jname)}")
+    row = _ROW_READERS[ROW_KINDS[conv]](r, jd, where, L, A)
+    beta = r.number(jd, "beta", where) * A if "beta" in jd else None
+    hayati = jd.get("hayati")
+    if hayati is not None and not isinstance(hayati, bool):
+        raise r.fail(f"{where}.hayati", f"expected true or false, got {short(hayati)}")
+    if hayati is False and beta is not None:
+        raise r.fail(where, "beta is given but hayati is false")
+    scale_q = A if jtype == "revolute" else L
+    lim = r.limits(jd, where)
+    if not lim[0] < lim[1]:
+        raise r.fail(f"{where}.limits", f"lower limit must be below upper limit, got {lim}")
+    inertial = _inertial(r, jd, where, jname, L, repair) if "inertial" in jd else None
+    mimic = None
+    if "mimic" in jd:
+        md = jd["mimic"]
+        if not isinstance(md, Mapping) or not isinstance(md.get("joint"), str) or set(md) - {"joint", "multiplier"}:
+            raise r.fail(f"{where}.mimic", "expected {joint: LEADER, multiplier: M} (the offset is theta or d)")
+        mimic = Mimic(md["joint"], r.number(md, "multiplier", f"{where}.mimic", default=1.0))
+    link = jd.get("link", "")
+    if not isinstance(link, str):
+        raise r.fail(f"{where}.link", f"expected a link name, got {link!r}")
+    return _joint_or_fail(
+        r.source,
+        where,
+        name=jname,
+        type=jtype,
+        convention=conv,
+        limits=(lim[0] * scale_q, lim[1] * scale_q),
+        inertial=inertial,
+        beta=beta,
+        hayati=hayati,
+        mimic=mimic,
+        link=link,
+        **row,
+    )
+
+
+def _row_numbers(
+    r: _Reader, jd: Mapping[str, Any], where: str, L: float, A: float, default: float | None
+) -> dict[str, float]:
+    values = {f: r.number(jd, f, where, default=default) for f in JOINT_FIELDS}
+    return {"theta": values["theta"] * A, "d": values["d"] * L, "a": values["a"] * L, "alpha": values["alpha"] * A}
+
+
+def _read_dh(r: _Reader, jd: Mapping[str, Any], where: str, L: float, A: float) -> dict[str, Any]:
+    """Joint fields of a DH row (:class:`ModifiedDH`, :class:`StandardDH`): theta, d, a, alpha, all required."""
+    values = _row_numbers(r, jd, where, L, A, None)
+    if any(k in jd for k in ("origin", "axis", "axis_point")):
+        raise r.fail(where, "origin, axis and axis_point belong to urdf joints (convention: urdf)")
+    return values
+
+
+def _read_origin_axis(r: _Reader, jd: Mapping[str, Any], where: str, L: float, A: float) -> dict[str, Any]:
+    """Joint fields of an :class:`OriginAxis` row: origin (xyz, rpy), axis, axis_point; offsets default 0."""
+    values = _row_numbers(r, jd, where, L, A, 0.0)
+    od = jd.get("origin")
+    if not isinstance(od, Mapping):
+        raise r.fail(where, "a urdf joint needs 'origin: {xyz: [...], rpy: [...]}'")
+    oxyz = np.array(r.vector(od, "xyz", f"{where}.origin", 3, default=(0, 0, 0))) * L
+    orpy = np.array(r.vector(od, "rpy", f"{where}.origin", 3, default=(0, 0, 0))) * A
+    axis = tuple(r.vector(jd, "axis", where, 3))
+    if np.linalg.norm(axis) < 1e-9:
+        raise r.fail(f"{where}.axis", "must not be zero")
+    axis_point = tuple(v * L for v in r.vector(jd, "axis_point", where, 3, default=(0, 0, 0)))
+    return {**values, "origin": tuple(xyz_rpy_to_matrix(oxyz, orpy).ravel()), "axis": axis, "axis_point": axis_point}
+
+
+_ROW_READERS = {ModifiedDH: _read_dh, StandardDH: _read_dh, OriginAxis: _read_origin_axis}
+"""How the document describes each row kind."""
+
+
+def _inertial(r: _Reader, jd: Mapping[str, Any], where: str, jname: str, L: float, repair: bool) -> Inertial | None:
+    """The ``inertial`` mapping of a joint (SI), repaired (with a warning) if ``repair``; None if massless."""
+    idoc = jd["inertial"]
+    if not isinstance(idoc, Mapping):
+        raise r.fail(f"{where}.inertial", "expected a mapping with mass, com, inertia")
+    iw = f"{where}.inertial"
+    mass = r.number(idoc, "mass", iw)
+    if mass <= 0 and not repair:
+        raise r.fail(f"{iw}.mass", f"must be positive, got {mass}")
+    com = r.vector(idoc, "com", iw, 3, default=(0.0, 0.0, 0.0))
+    inertia = r.vector(idoc, "inertia", iw, 6)
+    problem = inertia_problem(mass, inertia)
+    fixed: tuple[float, tuple[float, ...]] | None = (mass, tuple(inertia))
+    if problem and not repair:
+        raise r.fail(
+            f"{iw}.inertia",
+            f"{problem} (ixx, iyy, izz, ixy, ixz, iyz); repair_inertia=True makes it consistent",
         )
+    if problem or mass <= 0:
+        fixed = repair_inertia(mass, inertia)
+        warn_repair(
+            f"{r.source}: {where} ({jname}): {problem or 'mass is not positive'}; "
+            + ("repaired" if fixed else "the link is taken as massless")
+        )
+    if fixed is None:
+        return None
+    return Inertial(fixed[0], tuple(c * L for c in com), tuple(v * L * L for v in fixed[1]))  # type: ignore[arg-type]
 
-    def frame(key: str) -> NDArray[np.float64]:
-        fd = doc.get(key, {}) or {}
-        if not isinstance(fd, Mapping):
-            raise r.fail(key, "expected a mapping with xyz and rpy")
-        extra = sorted(set(fd) - {"xyz", "rpy"})
-        if extra:
-            raise r.fail(key, f"unknown field(s) {', '.join(map(str, extra))}")
-        xyz = np.array(r.vector(fd, "xyz", key, 3, default=(0, 0, 0))) * L
-        rpy = np.array(r.vector(fd, "rpy", key, 3, default=(0, 0, 0))) * A
-        return xyz_rpy_to_matrix(xyz, rpy)
 
+def _frame(r: _Reader, doc: Mapping[str, Any], key: str, L: float, A: float) -> NDArray[np.float64]:
+    """The ``base`` or ``tool`` transform (4, 4) of the document, m."""
+    fd = doc.get(key, {}) or {}
+    if not isinstance(fd, Mapping):
+        raise r.fail(key, "expected a mapping with xyz and rpy")
+    extra = sorted(set(fd) - {"xyz", "rpy"})
+    if extra:
+        raise r.fail(key, f"unknown field(s) {', '.join(map(str, extra))}")
+    xyz = np.array(r.vector(fd, "xyz", key, 3, default=(0, 0, 0))) * L
+    rpy = np.array(r.vector(fd, "rpy", key, 3, default=(0, 0, 0))) * A
+    return xyz_rpy_to_matrix(xyz, rpy)
+
+
+def _model(r: _Reader, doc: Mapping[str, Any], name: str, joints: list[Joint], L: float, A: float) -> RobotModel:
+    """The model of the document: its joints, base, tool, description and markers."""
     desc = doc.get("description", "") or ""
     if doc.get("source"):
         desc = f"{desc}\nSource: {doc['source']}".strip()
@@ -272,17 +307,20 @@ def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dic
         raise r.fail("markers", "expected a list of [x, y, z] points in the tool frame")
     markers = tuple(tuple(v * L for v in r.vector({"m": m}, "m", f"markers[{k + 2}]", 3)) for k, m in enumerate(mk))
     try:
-        model = RobotModel(
+        return RobotModel(
             name=name,
             joints=tuple(joints),
-            base=frame("base"),
-            tool=frame("tool"),
+            base=_frame(r, doc, "base", L, A),
+            tool=_frame(r, doc, "tool", L, A),
             description=str(desc),
             markers=markers,
         )
     except ModelError as e:
-        raise ModelError(f"{source}: {e}") from None
+        raise ModelError(f"{r.source}: {e}") from None
 
+
+def _as_built(r: _Reader, doc: Mapping[str, Any], model: RobotModel, L: float, A: float) -> dict[str, float]:
+    """The ``as_built`` section: parameter name to value, SI."""
     as_built: dict[str, float] = {}
     ab = doc.get("as_built") or {}
     if not isinstance(ab, Mapping):
@@ -293,7 +331,7 @@ def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dic
         val = r.number(ab, pname, "as_built")
         unit = model.parameter_units[model.parameter_index(pname)]
         as_built[pname] = val * {"m": L, "rad": A, "m/rad": L / A, "rad/m": A / L}.get(unit, 1.0)  # "1": a ratio
-    return model, as_built
+    return as_built
 
 
 def _read_yaml(path: str | Path, limits: Limits | None = None) -> tuple[Any, str]:
@@ -344,18 +382,11 @@ def model_to_dict(model: RobotModel) -> dict[str, Any]:
     """The YAML document of ``model`` (lengths in m, angles in degrees)."""
     deg = 180.0 / math.pi
 
-    def frame(T: NDArray[np.float64]) -> dict[str, list[float]]:
-        return {"xyz": [float(v) for v in T[:3, 3]], "rpy": [float(v) * deg for v in matrix_to_rpy(T[:3, :3])]}
-
     joints = []
     for j in model.joints:
         q_scale = deg if j.revolute else 1.0
         jd: dict[str, Any] = {"name": j.name, "type": j.type, "convention": j.convention}
-        if j.convention == "urdf":
-            jd.update(origin=frame(j.origin_matrix), axis=list(j.axis), axis_point=list(j.axis_point))
-            jd["theta" if j.revolute else "d"] = j.theta * deg if j.revolute else j.d
-        else:
-            jd.update(theta=j.theta * deg, d=j.d, a=j.a, alpha=j.alpha * deg)
+        jd.update(j.row.export(deg))
         jd["limits"] = [j.limits[0] * q_scale, j.limits[1] * q_scale]
         if j.beta is not None:
             jd["beta"] = j.beta * deg
@@ -372,8 +403,8 @@ def model_to_dict(model: RobotModel) -> dict[str, Any]:
         "name": model.name,
         "description": model.description,
         "units": {"length": "m", "angle": "deg"},
-        "base": frame(model.base),
-        "tool": frame(model.tool),
+        "base": frame_doc(model.base, deg),
+        "tool": frame_doc(model.tool, deg),
         "joints": joints,
     }
     if model.markers:

@@ -1,6 +1,8 @@
 """Batched forward kinematics and analytic Jacobians of a robot description (layer 3)."""
 
 from robotcal.kinematics._chain import (
+    Chain,
+    compile_chain,
     forward_kinematics,
     joint_jacobian,
     joint_values,
@@ -12,6 +14,8 @@ from robotcal.kinematics._chain import (
 )
 
 __all__ = [
+    "Chain",
+    "compile_chain",
     "forward_kinematics",
     "joint_jacobian",
     "joint_values",

@@ -8,8 +8,12 @@ for the joint's own motion). One joint row is
   :math:`{}^{i-1}T_i = R_x(\alpha_{i-1})\,T_x(a_{i-1})\,R_z(\theta_i)\,T_z(d_i)`;
 * standard DH: :math:`{}^{i-1}T_i = R_z(\theta_i)\,T_z(d_i)\,T_x(a_i)\,R_x(\alpha_i)`;
 * a Hayati row (parallel axes) adds :math:`R_y(\beta)` after the x motions (see :mod:`robotcal.model._robot`);
+* a URDF-style row: its origin, the origin's corrections, then the joint's motion about/along its axis;
 
-and the chain is ``base @ base-correction @ rows... @ tool @ tool-correction``.
+and the chain is ``base @ base-correction @ rows... @ tool @ tool-correction``. Each row kind
+lists its own motions (:mod:`robotcal.model._rows`); :func:`compile_chain` turns a model into a
+:class:`Chain` whose motions address the parameter vector, once per model (it is kept with
+the model, :meth:`~robotcal.model._robot.RobotModel.derived`).
 
 Because every motion acts along a unit axis ``u`` through a point ``o`` (both in world
 coordinates), the derivative of the end-effector pose with respect to that motion's value is
@@ -22,22 +26,22 @@ and loop over the chain's motions, never over poses. The n columns are the indep
 (``model.joint_names``): a mimic follower's value is expanded inside, ``multiplier * q_leader``
 (:func:`joint_values`), so its motion column counts in its leader's joint Jacobian column
 (times the multiplier) and, times ``q_leader``, in the column of its ``mimic{i}`` parameter. A 1-D ``q`` of shape (n,) is one pose and
-returns results without the leading N axis.
+returns results without the leading N axis. Every function takes a :class:`RobotModel` or a
+compiled :class:`Chain`; the chain has the same functions as methods.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import DataError, ParameterError
-from robotcal.core._transforms import align_z, axis_angle_matrix, rot_x, rot_y, rot_z
 from robotcal.model._robot import Joint, RobotModel
+from robotcal.model._rows import FIXED, FRAME_MOTIONS, TRANS_X, Motion
 
-ROT_X, ROT_Y, ROT_Z, TRANS_X, TRANS_Y, TRANS_Z, FIXED = range(7)
 # Columns mixed by a rotation about x, y, z: R @ Rot_k(c, s) updates (a, b) to (c a + s b, c b - s a).
 _PAIRS = ((1, 2), (2, 0), (0, 1))
 
@@ -50,100 +54,159 @@ class _Motion:
     fixed: NDArray[np.float64] | None = None
 
 
-@dataclass(frozen=True)
-class _Chain:
+@dataclass(frozen=True, eq=False)
+class Chain:
+    """A robot compiled for batched kinematics: its elementary motions, addressing a parameter vector.
+
+    Made by :func:`compile_chain`; immutable. The kinematics functions of this module take a
+    chain wherever they take a model, and the chain has them as methods
+    (``chain.forward_kinematics(q, params)``); results are the same, bit for bit.
+
+    Attributes
+    ----------
+    name : str
+        The model's name, for messages.
+    motions : tuple
+        Elementary motions from the world frame to the tool frame (base, rows, tool).
+    link_ends : tuple of int, shape (rows,)
+        Index of the motion completing link frame i.
+    n_params : int
+        Length P of the parameter vector.
+    n_joints : int
+        Independent joints n: the columns of ``q``.
+    source : ndarray of int, shape (rows,)
+        Per row: the column of ``q`` it takes its value from.
+    mimic_param : ndarray of int, shape (rows,)
+        Per row: index of its mimic multiplier in the parameter vector, or -1.
+    parameter_names : tuple of str, shape (P,)
+        Names of the parameter vector the motions address.
+    nominal : ndarray, shape (P,)
+        Nominal parameter vector (read-only), SI; the default ``params``.
+    """
+
+    name: str
     motions: tuple[_Motion, ...]
-    link_ends: tuple[int, ...]  # index of the motion completing link frame i, shape (rows,)
+    link_ends: tuple[int, ...]
     n_params: int
-    n_joints: int  # independent joints: the columns of q
-    source: NDArray[np.int64]  # per row: the column of q it takes its value from, shape (rows,)
-    mimic_param: NDArray[np.int64]  # per row: index of its mimic multiplier, or -1, shape (rows,)
+    n_joints: int
+    source: NDArray[np.int64]
+    mimic_param: NDArray[np.int64]
+    parameter_names: tuple[str, ...]
+    nominal: NDArray[np.float64]
 
     @property
     def has_mimic(self) -> bool:
         """True when some row follows another joint (else q's columns are the rows' values)."""
         return bool(np.any(self.mimic_param >= 0))
 
+    @property
+    def parameters(self) -> NDArray[np.float64]:
+        """A copy of the nominal parameter vector, shape (P,)."""
+        return self.nominal.copy()
+
+    def forward_kinematics(self, q: ArrayLike, params: ArrayLike | None = None) -> NDArray[np.float64]:
+        """Tool frames (N, 4, 4): :func:`forward_kinematics` of this chain."""
+        return forward_kinematics(self, q, params)
+
+    def link_frames(self, q: ArrayLike, params: ArrayLike | None = None) -> NDArray[np.float64]:
+        """Link frames (N, rows, 4, 4): :func:`link_frames` of this chain."""
+        return link_frames(self, q, params)
+
+    def parameter_jacobian(
+        self, q: ArrayLike, params: ArrayLike | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Tool frames and parameter Jacobian (N, 6, P): :func:`parameter_jacobian` of this chain."""
+        return parameter_jacobian(self, q, params)
+
+    def joint_jacobian(
+        self, q: ArrayLike, params: ArrayLike | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Tool frames and joint Jacobian (N, 6, n): :func:`joint_jacobian` of this chain."""
+        return joint_jacobian(self, q, params)
+
+    def joint_values(self, q: ArrayLike, params: ArrayLike | None = None) -> NDArray[np.float64]:
+        """Every row's joint value (N, rows): :func:`joint_values` of this chain."""
+        return joint_values(self, q, params)
+
 
 STACK_POSES = 256
 """Up to this many poses the Jacobian's cross products are computed in one call."""
 
 
-def _frame_motions(first: int) -> list[_Motion]:
-    """Correction of a base or tool frame: Trans(x, y, z) Rz(rz) Ry(ry) Rx(rx)."""
-    return [
-        _Motion(TRANS_X, first + 0),
-        _Motion(TRANS_Y, first + 1),
-        _Motion(TRANS_Z, first + 2),
-        _Motion(ROT_Z, first + 5),
-        _Motion(ROT_Y, first + 4),
-        _Motion(ROT_X, first + 3),
-    ]
+def _compiled(m: Motion, index: dict[str, int], prefix: str, suffix: str, joint: int) -> _Motion:
+    """One elementary motion addressing the parameter ``prefix + field + suffix`` (and joint ``joint``)."""
+    if m.field is None:
+        return _Motion(m.kind, fixed=m.fixed)
+    return _Motion(m.kind, index[f"{prefix}{m.field}{suffix}"], joint if m.joint else -1)
 
 
-@lru_cache(maxsize=128)
-def _compile(model: RobotModel) -> _Chain:
-    n = model.n_joints
+def _compile(model: RobotModel) -> Chain:
+    """The chain of ``model`` (no memo: :func:`compile_chain` keeps it with the model)."""
+    index = {name: k for k, name in enumerate(model.parameter_names)}
     motions: list[_Motion] = [_Motion(FIXED, fixed=np.array(model.base))]
-    motions += _frame_motions(model.parameter_index("base_x"))
+    motions += [_compiled(m, index, "base_", "", -1) for m in FRAME_MOTIONS]
     link_ends = []
     for i, j in enumerate(model.joints):
-        k = {f: model.parameter_index(f"{f}{i + 1}") for f in j.fields}
-        jr = i if j.revolute else -1
-        jp = -1 if j.revolute else i
-        beta = [_Motion(ROT_Y, k["beta"])] if "beta" in k else []
-        if j.convention == "urdf":
-            # origin, its corrections, then the joint motion about/along the axis through axis_point
-            Ra = align_z(j.axis)
-            p = np.array(j.axis_point)
-            pre, post = np.eye(4), np.eye(4)
-            pre[:3, :3], pre[:3, 3] = Ra, p
-            post[:3, :3], post[:3, 3] = Ra.T, -Ra.T @ p
-            off = k[j.offset_field]
-            row = [_Motion(FIXED, fixed=j.origin_matrix)]
-            row += [_Motion(kind, k[f]) for kind, f in zip((TRANS_X, TRANS_Y, TRANS_Z), ("x", "y", "z"))]
-            row += [_Motion(ROT_Z, k["rz"]), _Motion(ROT_Y, k["ry"]), _Motion(ROT_X, k["rx"])]
-            row += [
-                _Motion(FIXED, fixed=pre),
-                _Motion(ROT_Z if j.revolute else TRANS_Z, off, i),
-                _Motion(FIXED, fixed=post),
-            ]
-        elif j.convention == "mdh":
-            row = [
-                _Motion(ROT_X, k["alpha"]),
-                _Motion(TRANS_X, k["a"]),
-                *beta,
-                _Motion(ROT_Z, k["theta"], jr),
-                _Motion(TRANS_Z, k["d"], jp),
-            ]
-        else:
-            row = [
-                _Motion(ROT_Z, k["theta"], jr),
-                _Motion(TRANS_Z, k["d"], jp),
-                _Motion(TRANS_X, k["a"]),
-                _Motion(ROT_X, k["alpha"]),
-                *beta,
-            ]
-        motions += row
+        motions += [_compiled(m, index, "", str(i + 1), i) for m in j.row.motions]
         link_ends.append(len(motions) - 1)
     motions.append(_Motion(FIXED, fixed=np.array(model.tool)))
-    motions += _frame_motions(model.parameter_index("tool_x"))
+    motions += [_compiled(m, index, "tool_", "", -1) for m in FRAME_MOTIONS]
     src = np.array([c for c, _ in model.mimic_map], dtype=np.int64)
     mp = np.array([k for _, k in model.mimic_map], dtype=np.int64)
-    return _Chain(tuple(motions), tuple(link_ends), len(model.parameter_names), n, src, mp)
+    nominal = model.parameters
+    nominal.setflags(write=False)
+    return Chain(
+        model.name, tuple(motions), tuple(link_ends), len(model.parameter_names), model.n_joints, src, mp,
+        model.parameter_names, nominal,
+    )  # fmt: skip
 
 
-def _row_gains(chain: _Chain, params: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Per row: 1, or the mimic multiplier of a follower, shape (rows,)."""
-    return np.where(chain.mimic_param >= 0, params[np.maximum(chain.mimic_param, 0)], 1.0)
-
-
-def joint_values(model: RobotModel, q: ArrayLike, params: ArrayLike | None = None) -> NDArray[np.float64]:
-    """The value of every joint of the chain, mimic followers included.
+def compile_chain(model: RobotModel, space: Any = None) -> Chain:
+    """The compiled kinematic chain of ``model``, built once per model and then reused.
 
     Parameters
     ----------
     model : RobotModel
+    space : None
+        Which parameter vector the chain's motions address. None (the only value accepted
+        today) means the model's own vector, ``model.parameter_names`` (P,), SI units. It is
+        the hook for a ``ParameterSpace`` (``robotcal.params``: an ordered set of named
+        blocks), whose chain would address that space's vector instead.
+
+    Returns
+    -------
+    Chain
+        Immutable. With ``space=None`` the chain is kept with the model
+        (:meth:`~robotcal.model._robot.RobotModel.derived`), so the kinematics functions
+        compile a model once, however often they are called, and no cache outlives the model.
+
+    Raises
+    ------
+    ParameterError
+        If ``space`` is not None.
+    """
+    if space is not None:
+        raise ParameterError(
+            "space= must be None (the model's own parameter vector); a ParameterSpace is not wired into the kinematics yet"
+        )
+    return model.derived("kinematics.chain", lambda: _compile(model))
+
+
+def _chain_of(model: RobotModel | Chain) -> Chain:
+    return model if isinstance(model, Chain) else compile_chain(model)
+
+
+def _row_gains(chain: Chain, params: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Per row: 1, or the mimic multiplier of a follower, shape (rows,)."""
+    return np.where(chain.mimic_param >= 0, params[np.maximum(chain.mimic_param, 0)], 1.0)
+
+
+def joint_values(model: RobotModel | Chain, q: ArrayLike, params: ArrayLike | None = None) -> NDArray[np.float64]:
+    """The value of every joint of the chain, mimic followers included.
+
+    Parameters
+    ----------
+    model : RobotModel or Chain
     q : array_like, shape (N, n) or (n,)
         Independent joint values (``model.joint_names``), rad or m.
     params : array_like, shape (P,), optional
@@ -155,36 +218,18 @@ def joint_values(model: RobotModel, q: ArrayLike, params: ArrayLike | None = Non
         Row i is ``q[leader] * mimic{i}`` for a follower (its offset is the row's ``theta{i}``
         or ``d{i}``, applied by the kinematics) and its own column otherwise.
     """
-    qa, single = _check_q(model, q)
-    chain = _compile(model)
-    full = qa[:, chain.source] * _row_gains(chain, _check_params(model, params))
+    chain = _chain_of(model)
+    qa, single = _check_q(chain, q)
+    full = qa[:, chain.source] * _row_gains(chain, _check_params(chain, params))
     return full[0] if single else full
 
 
 def row_at_zero(j: Joint) -> NDArray[np.float64]:
     """Transform (4, 4) of one joint row at joint value 0 (offsets included), in the parent frame."""
-    T = np.eye(4)
-    if j.convention == "urdf":  # origin, then the joint offset about/along the axis through axis_point
-        p = np.array(j.axis_point)
-        M = np.eye(4)
-        if j.revolute:
-            M[:3, :3] = axis_angle_matrix(j.axis, j.theta)
-            M[:3, 3] = p - M[:3, :3] @ p
-        else:
-            M[:3, 3] = np.array(j.axis) * j.d
-        return j.origin_matrix @ M
-    Ry = rot_y(j.beta) if j.beta is not None else np.eye(3)
-    if j.convention == "mdh":
-        R = rot_x(j.alpha) @ Ry @ rot_z(j.theta)
-        p = np.array([j.a, 0.0, 0.0]) + rot_x(j.alpha) @ Ry @ np.array([0.0, 0.0, j.d])
-    else:
-        R = rot_z(j.theta) @ rot_x(j.alpha) @ Ry
-        p = rot_z(j.theta) @ np.array([j.a, 0.0, j.d])
-    T[:3, :3], T[:3, 3] = R, p
-    return T
+    return j.row.at_zero()
 
 
-def _check_q(model: RobotModel, q: ArrayLike) -> tuple[NDArray[np.float64], bool]:
+def _check_q(model: RobotModel | Chain, q: ArrayLike) -> tuple[NDArray[np.float64], bool]:
     arr = np.asarray(q, dtype=float)
     single = arr.ndim == 1
     if single:
@@ -197,7 +242,7 @@ def _check_q(model: RobotModel, q: ArrayLike) -> tuple[NDArray[np.float64], bool
     return arr, single
 
 
-def _check_params(model: RobotModel, params: ArrayLike | None) -> NDArray[np.float64]:
+def _check_params(model: RobotModel | Chain, params: ArrayLike | None) -> NDArray[np.float64]:
     if params is None:
         return model.parameters
     vec = np.asarray(params, dtype=float)
@@ -210,25 +255,20 @@ def _check_params(model: RobotModel, params: ArrayLike | None) -> NDArray[np.flo
     return vec
 
 
-def _evaluate(
-    model: RobotModel,
-    q: NDArray[np.float64],
-    params: NDArray[np.float64],
-    *,
-    param_jac: bool = False,
-    joint_jac: bool = False,
-    links: bool = False,
-) -> tuple[NDArray[np.float64], NDArray | None, NDArray | None, NDArray | None]:
-    chain = _compile(model)
-    q_ind = q
-    gains = _row_gains(chain, params)
-    if chain.has_mimic:
-        q = q_ind[:, chain.source] * gains  # one column per row of the chain
+_Axis = tuple[_Motion, NDArray[np.float64], NDArray[np.float64]]  # motion, its unit axis u and point o (world)
+
+
+def _walk(
+    chain: Chain, q: NDArray[np.float64], params: NDArray[np.float64], need_axes: bool, links: bool
+) -> tuple[NDArray[np.float64], NDArray[np.float64], list[_Axis], list[NDArray], list[NDArray]]:
+    """Apply the chain's motions to every pose: tool (R (N, 3, 3), p (N, 3)), motion axes, link frames.
+
+    ``q`` (N, rows) holds every row's joint value (mimic followers expanded).
+    """
     N = q.shape[0]
     R = np.broadcast_to(np.eye(3), (N, 3, 3)).copy()
     p = np.zeros((N, 3))
-    need_axes = param_jac or joint_jac
-    axes: list[tuple[_Motion, NDArray, NDArray]] = []
+    axes: list[_Axis] = []
     link_R, link_p = [], []
     link_set = set(chain.link_ends)
     for idx, m in enumerate(chain.motions):
@@ -256,14 +296,20 @@ def _evaluate(
         if links and idx in link_set:
             link_R.append(R.copy())
             link_p.append(p.copy())
+    return R, p, axes, link_R, link_p
 
-    T = np.zeros((N, 4, 4))
-    T[:, :3, :3] = R
-    T[:, :3, 3] = p
-    T[:, 3, 3] = 1.0
 
-    Jp = np.zeros((N, 6, chain.n_params)) if param_jac else None
-    Jq = np.zeros((N, 6, chain.n_joints)) if joint_jac else None
+def _add_columns(
+    chain: Chain,
+    axes: list[_Axis],
+    p: NDArray[np.float64],
+    q_ind: NDArray[np.float64],
+    gains: NDArray[np.float64],
+    Jp: NDArray[np.float64] | None,
+    Jq: NDArray[np.float64] | None,
+) -> None:
+    """Add every motion's column to the parameter (Jp, (N, 6, P)) and joint (Jq, (N, 6, n)) Jacobians."""
+    N = p.shape[0]
     # Every rotation's column is u x (p - o). For few poses, one cross product over all of them,
     # shape (M, N, 3), saves the per-call overhead; for many, stacking would cost more than it saves.
     rot = [a for a in axes if a[0].kind < TRANS_X]
@@ -289,6 +335,32 @@ def _evaluate(
             if col_w is not None:
                 J[:, 3:, i] += col_w if g is None else g * col_w
 
+
+def _evaluate(
+    chain: Chain,
+    q: NDArray[np.float64],
+    params: NDArray[np.float64],
+    *,
+    param_jac: bool = False,
+    joint_jac: bool = False,
+    links: bool = False,
+) -> tuple[NDArray[np.float64], NDArray | None, NDArray | None, NDArray | None]:
+    q_ind = q
+    gains = _row_gains(chain, params)
+    if chain.has_mimic:
+        q = q_ind[:, chain.source] * gains  # one column per row of the chain
+    N = q.shape[0]
+    R, p, axes, link_R, link_p = _walk(chain, q, params, param_jac or joint_jac, links)
+
+    T = np.zeros((N, 4, 4))
+    T[:, :3, :3] = R
+    T[:, :3, 3] = p
+    T[:, 3, 3] = 1.0
+
+    Jp = np.zeros((N, 6, chain.n_params)) if param_jac else None
+    Jq = np.zeros((N, 6, chain.n_joints)) if joint_jac else None
+    _add_columns(chain, axes, p, q_ind, gains, Jp, Jq)
+
     L = None
     if links:
         L = np.zeros((N, len(chain.link_ends), 4, 4))
@@ -298,13 +370,13 @@ def _evaluate(
     return T, Jp, Jq, L
 
 
-def forward_kinematics(model: RobotModel, q: ArrayLike, params: ArrayLike | None = None) -> NDArray[np.float64]:
+def forward_kinematics(model: RobotModel | Chain, q: ArrayLike, params: ArrayLike | None = None) -> NDArray[np.float64]:
     """Tool (end-effector) frames in the world frame.
 
     Parameters
     ----------
-    model : RobotModel
-        The chain.
+    model : RobotModel or Chain
+        The chain (a model is compiled once, :func:`compile_chain`).
     q : array_like, shape (N, n) or (n,)
         Joint values, rad (revolute) or m (prismatic).
     params : array_like, shape (P,), optional
@@ -315,31 +387,33 @@ def forward_kinematics(model: RobotModel, q: ArrayLike, params: ArrayLike | None
     ndarray, shape (N, 4, 4) or (4, 4)
         Homogeneous transforms; translations in m.
     """
-    qa, single = _check_q(model, q)
-    T = _evaluate(model, qa, _check_params(model, params))[0]
+    chain = _chain_of(model)
+    qa, single = _check_q(chain, q)
+    T = _evaluate(chain, qa, _check_params(chain, params))[0]
     return T[0] if single else T
 
 
-def link_frames(model: RobotModel, q: ArrayLike, params: ArrayLike | None = None) -> NDArray[np.float64]:
+def link_frames(model: RobotModel | Chain, q: ArrayLike, params: ArrayLike | None = None) -> NDArray[np.float64]:
     """World frames of every link (DH frame i after joint i, mimic followers included).
 
     Returns
     -------
     ndarray, shape (N, len(model.joints), 4, 4) or (len(model.joints), 4, 4)
     """
-    qa, single = _check_q(model, q)
-    L = _evaluate(model, qa, _check_params(model, params), links=True)[3]
+    chain = _chain_of(model)
+    qa, single = _check_q(chain, q)
+    L = _evaluate(chain, qa, _check_params(chain, params), links=True)[3]
     return L[0] if single else L
 
 
 def parameter_jacobian(
-    model: RobotModel, q: ArrayLike, params: ArrayLike | None = None
+    model: RobotModel | Chain, q: ArrayLike, params: ArrayLike | None = None
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Tool frames and the Jacobian of the tool pose with respect to every kinematic parameter.
 
     Parameters
     ----------
-    model : RobotModel
+    model : RobotModel or Chain
     q : array_like, shape (N, n) or (n,)
         Joint values, rad or m.
     params : array_like, shape (P,), optional
@@ -354,13 +428,14 @@ def parameter_jacobian(
         rate of the tool frame in world coordinates (rad per unit), so that
         ``dR = skew(J[:, 3:] @ dphi) @ R``. Columns follow ``model.parameter_names``.
     """
-    qa, single = _check_q(model, q)
-    T, J, _, _ = _evaluate(model, qa, _check_params(model, params), param_jac=True)
+    chain = _chain_of(model)
+    qa, single = _check_q(chain, q)
+    T, J, _, _ = _evaluate(chain, qa, _check_params(chain, params), param_jac=True)
     return (T[0], J[0]) if single else (T, J)
 
 
 def joint_jacobian(
-    model: RobotModel, q: ArrayLike, params: ArrayLike | None = None
+    model: RobotModel | Chain, q: ArrayLike, params: ArrayLike | None = None
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Tool frames and the geometric Jacobian with respect to the joint values.
 
@@ -370,8 +445,9 @@ def joint_jacobian(
     J : ndarray, shape (N, 6, n)
         Linear (rows 0-2, m per rad or m per m) and angular (rows 3-5, world frame) parts.
     """
-    qa, single = _check_q(model, q)
-    T, _, J, _ = _evaluate(model, qa, _check_params(model, params), joint_jac=True)
+    chain = _chain_of(model)
+    qa, single = _check_q(chain, q)
+    T, _, J, _ = _evaluate(chain, qa, _check_params(chain, params), joint_jac=True)
     return (T[0], J[0]) if single else (T, J)
 
 
@@ -411,7 +487,7 @@ def marker_jacobian(
     k = np.asarray(marker, dtype=int)
     if k.shape != (qa.shape[0],) or (k.size and (k.min() < 0 or k.max() >= model.n_markers)):
         raise DataError(f"marker indices must be 0..{model.n_markers - 1}, one per pose")
-    T, J = _evaluate(model, qa, phi, param_jac=True)[:2]
+    T, J = _evaluate(compile_chain(model), qa, phi, param_jac=True)[:2]
     R, p = T[:, :3, :3], T[:, :3, 3]
     t = model.parameter_index("tool_x")
     lever = np.einsum("nij,nj->ni", R, _marker_offsets(model, phi)[k])  # R o, world frame

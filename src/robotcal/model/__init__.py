@@ -1,10 +1,11 @@
-"""Robot descriptions: immutable joints, links, inertias, base and tool frames (layer 1, above ``core``)."""
+"""Robot descriptions: immutable joints, links, inertias, base and tool frames (layer 1, above ``core``).
+
+Each joint's row is one of the row kinds :class:`ModifiedDH`, :class:`StandardDH` and
+:class:`OriginAxis` (``joint.row``), which know their parameter fields, their elementary motions
+(:class:`Motion`) and their entries in a description file.
+"""
 
 from robotcal.model._robot import (
-    CONVENTIONS,
-    FRAME_FIELDS,
-    HAYATI_FIELDS,
-    JOINT_FIELDS,
     JOINT_TYPES,
     Inertial,
     Joint,
@@ -13,6 +14,18 @@ from robotcal.model._robot import (
     check_name,
     inertia_problem,
     repair_inertia,
+)
+from robotcal.model._rows import (
+    CONVENTIONS,
+    FRAME_FIELDS,
+    HAYATI_FIELDS,
+    JOINT_FIELDS,
+    ROW_KINDS,
+    ModifiedDH,
+    Motion,
+    OriginAxis,
+    Row,
+    StandardDH,
 )
 
 __all__ = [
@@ -24,7 +37,13 @@ __all__ = [
     "JOINT_TYPES",
     "Joint",
     "Mimic",
+    "ModifiedDH",
+    "Motion",
+    "OriginAxis",
+    "ROW_KINDS",
     "RobotModel",
+    "Row",
+    "StandardDH",
     "check_name",
     "inertia_problem",
     "repair_inertia",

@@ -36,28 +36,26 @@ joint says ``hayati: false``; ``beta`` in a file forces it.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import ModelError, ParameterError
-from robotcal.core._transforms import rot_x, rot_y, rot_z
-
-CONVENTIONS = ("mdh", "dh", "urdf")
-"""Joint conventions: ``mdh`` (modified, Craig: RotX(alpha) TransX(a) RotZ(theta) TransZ(d)),
-``dh`` (standard: RotZ(theta) TransZ(d) TransX(a) RotX(alpha)) and ``urdf`` (a fixed origin
-transform, then a rotation about or a translation along an arbitrary axis, as URDF and MJCF
-describe joints)."""
+from robotcal.model._rows import (
+    CONVENTIONS,
+    FRAME_FIELDS,
+    JOINT_FIELDS,
+    ROW_KINDS,
+    Row,
+)
+from robotcal.model._rows import frame_correction as _correction
 
 JOINT_TYPES = ("revolute", "prismatic")
-JOINT_FIELDS = ("theta", "d", "a", "alpha")
-HAYATI_FIELDS = JOINT_FIELDS + ("beta",)
-FRAME_FIELDS = ("x", "y", "z", "rx", "ry", "rz")
-"""Corrections of a frame (base, tool, or a urdf joint's origin): Trans(x, y, z) Rz Ry Rx."""
+_T = TypeVar("_T")
 
 HAYATI_THRESHOLD = math.radians(2.0)
 """A row whose twist is within this angle of 0 or pi connects (nearly) parallel axes."""
@@ -227,8 +225,9 @@ class Joint:
         Nominal DH parameters of the joint's row (rad, m, m, rad). For a revolute joint
         ``theta`` is the offset added to the joint value; for a prismatic one ``d`` is.
     type : {'revolute', 'prismatic'}
-    convention : {'mdh', 'dh'}
-        Modified (Craig) or standard Denavit-Hartenberg.
+    convention : {'mdh', 'dh', 'urdf'}
+        Name of the row kind (:data:`~robotcal.model._rows.ROW_KINDS`): modified (Craig) or
+        standard Denavit-Hartenberg, or a URDF-style origin plus axis; :attr:`row` is that row.
     limits : tuple of float, shape (2,)
         Lower and upper joint limit (rad or m).
     inertial : Inertial or None
@@ -237,6 +236,9 @@ class Joint:
         Hayati rotation about y (rad) of a row joining parallel axes; None for a plain DH row.
     hayati : bool or None
         True or False forces the Hayati row on or off; None (default) decides from the twist.
+    origin, axis, axis_point : tuple of float
+        Of a urdf joint: origin transform (16 values, row-major 4x4), unit joint axis and a point
+        of the axis line (m), both in the origin's frame; unused by DH rows.
     mimic : Mimic or None
         When set, the joint is not independent: it follows its leader and has no column in the
         joint arrays ``q``; its multiplier is the parameter ``mimic{i}``.
@@ -273,21 +275,9 @@ class Joint:
                 raise ModelError(f"joint {self.name!r}: mimic multiplier is not finite")
         for f in JOINT_FIELDS:
             object.__setattr__(self, f, float(getattr(self, f)))
-        if self.convention == "urdf":
-            if self.origin is None:
-                raise ModelError(f"joint {self.name!r}: a urdf joint needs an origin transform")
-            T = np.asarray(self.origin, dtype=float).reshape(4, 4)
-            if not np.all(np.isfinite(T)) or np.abs(T[:3, :3].T @ T[:3, :3] - np.eye(3)).max() > 1e-9:
-                raise ModelError(f"joint {self.name!r}: origin is not a finite rigid transform")
-            object.__setattr__(self, "origin", tuple(float(v) for v in T.ravel()))
-            a = np.asarray(self.axis, dtype=float)
-            if a.shape != (3,) or not np.all(np.isfinite(a)) or np.linalg.norm(a) < 1e-9:
-                raise ModelError(f"joint {self.name!r}: axis must be a non-zero 3-vector, got {self.axis!r}")
-            object.__setattr__(self, "axis", tuple(float(v) for v in a / np.linalg.norm(a)))
-            object.__setattr__(self, "axis_point", tuple(float(v) for v in self.axis_point))
-            if self.beta is not None:
-                raise ModelError(f"joint {self.name!r}: beta belongs to DH rows, not urdf joints")
-            object.__setattr__(self, "hayati", False)
+        kind = ROW_KINDS.get(self.convention)  # an unknown one is reported by RobotModel
+        for f, v in (kind.check(self) if kind is not None else {}).items():
+            object.__setattr__(self, f, v)
         if self.beta is not None:
             if self.hayati is False:
                 raise ModelError(f"joint {self.name!r}: beta is given but hayati is false")
@@ -306,23 +296,26 @@ class Joint:
         """True for a revolute joint."""
         return self.type == "revolute"
 
+    @cached_property
+    def row(self) -> Row:
+        """The joint's row (:class:`~robotcal.model._rows.ModifiedDH`, ``StandardDH`` or ``OriginAxis``)."""
+        return ROW_KINDS[self.convention].of(self)
+
     @property
     def fields(self) -> tuple[str, ...]:
         """Kinematic parameter fields of this row.
 
         theta, d, a, alpha (and beta on a Hayati row) for DH rows; the joint offset (theta or d)
-        and the origin corrections x, y, z, rx, ry, rz for urdf joints.
+        and the origin corrections x, y, z, rx, ry, rz for urdf joints (the row's ``fields``);
+        then ``mimic`` for a mimic follower.
         """
-        mimic = ("mimic",) if self.mimic is not None else ()
-        if self.convention == "urdf":
-            return (self.offset_field,) + FRAME_FIELDS + mimic
-        return (HAYATI_FIELDS if self.beta is not None else JOINT_FIELDS) + mimic
+        return self.row.fields + (("mimic",) if self.mimic is not None else ())
 
     def value(self, field: str) -> float:
         """Nominal value of a parameter field (origin corrections are 0 in a description)."""
         if field == "mimic":
             return self.mimic.multiplier if self.mimic is not None else 1.0
-        return 0.0 if field in FRAME_FIELDS else float(getattr(self, field))
+        return self.row.value(field)
 
     @property
     def origin_matrix(self) -> NDArray[np.float64]:
@@ -337,7 +330,7 @@ class Joint:
 
 def _joins_parallel_axes(j: Joint, row: int, n: int) -> bool:
     """True when row ``row`` (0-based) of an n-joint chain joins two parallel joint axes."""
-    connects_joints = row >= 1 if j.convention == "mdh" else row <= n - 2
+    connects_joints = j.convention in ROW_KINDS and j.row.connects_axes(row, n)
     return connects_joints and abs(math.sin(j.alpha)) < math.sin(HAYATI_THRESHOLD)
 
 
@@ -391,6 +384,18 @@ class RobotModel:
         object.__setattr__(self, "base", _readonly(self.base))
         object.__setattr__(self, "tool", _readonly(self.tool))
         _check_model(self)
+
+    def derived(self, key: str, build: Callable[[], _T]) -> _T:
+        """A value computed from this (immutable) model once, by ``build()``, and kept with it.
+
+        Higher layers keep what they compile from a model here (the kinematics its
+        :class:`~robotcal.kinematics._chain.Chain`): it lives and dies with the model, so no
+        cache keyed on object identity is needed. ``key`` names the value.
+        """
+        memo = self.__dict__.setdefault("_derived", {})
+        if key not in memo:
+            memo[key] = build()
+        return memo[key]
 
     @cached_property
     def independent_joints(self) -> tuple[Joint, ...]:
@@ -546,35 +551,19 @@ class RobotModel:
             bad = [self.parameter_names[i] for i in np.flatnonzero(~np.isfinite(vec))]
             raise ParameterError(f"non-finite parameter values: {', '.join(bad)}")
         changes: list[dict[str, Any]] = [{} for _ in self.joints]
-        corrections = [np.zeros(6) for _ in self.joints]
+        values: list[dict[str, float]] = [{} for _ in self.joints]  # the row's fields
         for (i, f), v in zip(self._layout, vec):
-            if i >= 0 and f in FRAME_FIELDS:
-                corrections[i][FRAME_FIELDS.index(f)] = float(v)
-            elif i >= 0 and f == "mimic":
+            if i >= 0 and f == "mimic":
                 changes[i]["mimic"] = Mimic(self.joints[i].mimic.joint, float(v))
             elif i >= 0:
-                changes[i][f] = float(v)
-        for j, c, corr in zip(self.joints, changes, corrections):
-            if j.convention == "urdf":  # fold origin corrections into the origin
-                c["origin"] = tuple((j.origin_matrix @ _correction(corr)).ravel())
-        # the layout must not change: keep each row's Hayati decision, whatever its new twist
-        joints = tuple(
-            replace(j, **c) if j.convention == "urdf" else replace(j, hayati=j.beta is not None, **c)
-            for j, c in zip(self.joints, changes)
-        )
+                values[i][f] = float(v)
+        # the row folds origin corrections into its origin and keeps its Hayati decision (the layout must not change)
+        joints = tuple(replace(j, **j.row.replaced(vals), **c) for j, c, vals in zip(self.joints, changes, values))
         b, t = self._index["base_x"], self._index["tool_x"]
         base = self.base @ _correction(vec[b : b + 6])
         tool = self.tool @ _correction(vec[t : t + 6])
         markers = tuple(tuple(np.array(m) + vec[t + 6 + 3 * k : t + 9 + 3 * k]) for k, m in enumerate(self.markers))
         return replace(self, joints=joints, base=base, tool=tool, markers=markers)
-
-
-def _correction(c: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Transform ``Trans(x, y, z) Rz(rz) Ry(ry) Rx(rx)`` of a correction (x, y, z, rx, ry, rz)."""
-    T = np.eye(4)
-    T[:3, :3] = rot_z(c[5]) @ rot_y(c[4]) @ rot_x(c[3])
-    T[:3, 3] = c[:3]
-    return T
 
 
 def _check_model(model: RobotModel) -> None:
