@@ -272,7 +272,7 @@ def _walk(
     link_R, link_p = [], []
     link_set = set(chain.link_ends)
     for idx, m in enumerate(chain.motions):
-        if m.kind == FIXED:
+        if m.fixed is not None:  # kind FIXED
             p = p + R @ m.fixed[:3, 3]
             R = R @ m.fixed[:3, :3]
         else:
@@ -323,7 +323,7 @@ def _add_columns(
             col_p, col_w = (next(stacked) if stacked is not None else np.cross(u, p - o)), u
         else:
             col_p, col_w = u, None
-        cols = [(Jp, m.param, None)]
+        cols: list[tuple[NDArray[np.float64] | None, int, NDArray[np.float64] | None]] = [(Jp, m.param, None)]
         if m.joint >= 0:  # the joint's own motion: its column of q, scaled by a mimic multiplier
             cols.append((Jq, int(chain.source[m.joint]), gains[m.joint] if chain.mimic_param[m.joint] >= 0 else None))
             if chain.mimic_param[m.joint] >= 0:  # d value / d multiplier = q_leader

@@ -551,14 +551,14 @@ class RobotModel:
             bad = [self.parameter_names[i] for i in np.flatnonzero(~np.isfinite(vec))]
             raise ParameterError(f"non-finite parameter values: {', '.join(bad)}")
         changes: list[dict[str, Any]] = [{} for _ in self.joints]
-        values: list[dict[str, float]] = [{} for _ in self.joints]  # the row's fields
+        row_values: list[dict[str, float]] = [{} for _ in self.joints]  # the row's fields
         for (i, f), v in zip(self._layout, vec):
             if i >= 0 and f == "mimic":
                 changes[i]["mimic"] = Mimic(self.joints[i].mimic.joint, float(v))
             elif i >= 0:
-                values[i][f] = float(v)
+                row_values[i][f] = float(v)
         # the row folds origin corrections into its origin and keeps its Hayati decision (the layout must not change)
-        joints = tuple(replace(j, **j.row.replaced(vals), **c) for j, c, vals in zip(self.joints, changes, values))
+        joints = tuple(replace(j, **j.row.replaced(vals), **c) for j, c, vals in zip(self.joints, changes, row_values))
         b, t = self._index["base_x"], self._index["tool_x"]
         base = self.base @ _correction(vec[b : b + 6])
         tool = self.tool @ _correction(vec[t : t + 6])
