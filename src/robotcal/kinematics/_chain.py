@@ -94,6 +94,9 @@ class Chain:
     parameter_names: tuple[str, ...]
     nominal: NDArray[np.float64]
 
+    def __repr__(self) -> str:
+        return f"Chain({self.name!r}, rows={len(self.link_ends)}, n_joints={self.n_joints}, n_params={self.n_params})"
+
     @property
     def has_mimic(self) -> bool:
         """True when some row follows another joint (else q's columns are the rows' values)."""

@@ -27,6 +27,7 @@ A row is derived from its :class:`~robotcal.model._robot.Joint` (``joint.row``);
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import cached_property
@@ -118,7 +119,7 @@ def frame_doc(T: NDArray[np.float64], deg: float) -> dict[str, list[float]]:
 
 
 @dataclass(frozen=True)
-class Row:
+class Row(ABC):
     """Base of the row kinds. ``revolute`` says whether the joint value adds to ``theta`` or ``d``."""
 
     convention: ClassVar[str]
@@ -126,24 +127,34 @@ class Row:
 
     revolute: bool
 
+    @classmethod
+    @abstractmethod
+    def of(cls, joint: Any) -> Row:
+        """The row of a :class:`~robotcal.model._robot.Joint` (read from its fields)."""
+
+    @classmethod
+    @abstractmethod
+    def check(cls, joint: Any) -> dict[str, Any]:
+        """Joint fields normalised for this kind (raises ModelError naming the joint)."""
+
     @property
     def offset_field(self) -> str:
         """The field the joint value adds to: ``theta`` (revolute) or ``d`` (prismatic)."""
         return "theta" if self.revolute else "d"
 
     @property
+    @abstractmethod
     def fields(self) -> tuple[str, ...]:
         """Parameter fields of the row, in the order of the parameter vector."""
-        raise NotImplementedError
 
     def value(self, field: str) -> float:
         """Nominal value of a field (rad or m)."""
         return float(getattr(self, field))
 
-    @cached_property
+    @property
+    @abstractmethod
     def motions(self) -> tuple[Motion, ...]:
         """The elementary motions whose product is the row's transform."""
-        raise NotImplementedError
 
     def transform(self, q: float = 0.0) -> NDArray[np.float64]:
         """Product (4, 4) of the row's motions at joint value ``q`` (rad or m), one pose.
@@ -156,34 +167,34 @@ class Row:
             T = T @ m.matrix(v)
         return T
 
+    @abstractmethod
     def at_zero(self) -> NDArray[np.float64]:
         """Closed-form transform (4, 4) of the row at joint value 0 (offsets included), parent frame."""
-        raise NotImplementedError
 
+    @abstractmethod
     def joint_axis(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """(axis (3,), point (3,), m): the joint's line of motion in the row's child frame at zero (MJCF)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def split(self) -> tuple[NDArray[np.float64], NDArray[np.float64], tuple[float, float, float]]:
         """(pre, post, axis): the row is ``pre @ Motion(axis, q) @ post``, the motion through pre's origin (URDF)."""
-        raise NotImplementedError
 
     @property
+    @abstractmethod
     def link_length(self) -> float:
         """Length (m) the row contributes to the arm's size."""
-        raise NotImplementedError
 
     def connects_axes(self, row: int, n: int) -> bool:
         """True when row ``row`` (0-based) of an n-row chain is the one joining two joint axes."""
         return False
 
+    @abstractmethod
     def replaced(self, values: Mapping[str, float]) -> dict[str, Any]:
         """Joint fields to replace for the new field ``values`` (every field of the row, SI)."""
-        raise NotImplementedError
 
+    @abstractmethod
     def export(self, deg: float) -> dict[str, Any]:
         """The row's entries of the YAML description (lengths in m, angles in rad times ``deg``)."""
-        raise NotImplementedError
 
 
 @dataclass(frozen=True)
@@ -399,9 +410,7 @@ class OriginAxis(Row):
         return out
 
 
-ROW_KINDS: dict[str, type[ModifiedDH] | type[StandardDH] | type[OriginAxis]] = {
-    k.convention: k for k in (ModifiedDH, StandardDH, OriginAxis)
-}
+ROW_KINDS: dict[str, type[Row]] = {k.convention: k for k in (ModifiedDH, StandardDH, OriginAxis)}
 """Row kind of each ``convention`` name of the description files."""
 
 CONVENTIONS = tuple(ROW_KINDS)
