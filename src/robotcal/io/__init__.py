@@ -42,6 +42,7 @@ from robotcal.io._mjcf_writer import (
     ServoSettings,
     build_spec,
     mjcf_xml,
+    spec_xml,
 )
 from robotcal.io._urdf import (
     GRIPPER_WORDS,
@@ -98,6 +99,7 @@ __all__ = [
     "read_urdf",
     "resolve_model_path",
     "save_model",
+    "spec_xml",
     "urdf_string",
     "verify_folder",
     "warn_repair",

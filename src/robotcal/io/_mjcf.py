@@ -9,9 +9,9 @@ body frame) the joint motion, and ``-ref`` the joint offset. Bodies without join
 into the next row's origin or, after the last joint, into the tool transform (with the tip
 site's pose when one is named).
 
-Writing is :func:`robotcal.io._mjcf_writer.mjcf_xml`, the text the simulator itself is built
-from: bodies in the link frames, joints, position servos and the ``tool`` site, in full
-precision.
+Writing is :func:`robotcal.io._mjcf_writer.mjcf_xml`: the text of the :class:`mujoco.MjSpec`
+the simulator itself is built from (bodies in the link frames, joints, position servos and the
+``tool`` site), in full precision.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ from robotcal.model._robot import Joint, Mimic, RobotModel, repair_inertia
 
 
 def mjcf_string(model: RobotModel) -> str:
-    """The MJCF document of ``model``, exactly what the simulator builds it from."""
+    """The MJCF document of ``model``: it compiles to exactly the simulator's MuJoCo model."""
     return mjcf_xml(model)
 
 

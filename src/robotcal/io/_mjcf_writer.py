@@ -1,4 +1,16 @@
-"""The MJCF the simulator is built from: bodies in the link frames, joints, servos and sites."""
+"""The MuJoCo model of a robot: an :class:`mujoco.MjSpec` built by calls, and its MJCF export.
+
+:func:`build_spec` adds the bodies (one per link, in the link frame), joints, inertials, visual
+capsules, sites, position servos and mimic equalities to an empty :class:`mujoco.MjSpec` by
+calls; the simulator compiles that spec. :func:`mjcf_xml` writes the same spec as MJCF text.
+
+It does not use ``MjSpec.to_xml``: in MuJoCo 4.0.1 that prints 6 significant digits (and the
+compiled, not the specified, values: inertias diagonalised, quaternions and axes normalised),
+so a file written by it moves a body by up to ~5e-7 m and a mass by ~5e-6 kg. :func:`spec_xml`
+writes the elements and attributes that :func:`build_spec` sets, every number as Python's
+shortest round-tripping ``repr``, so the exported file compiles to the simulator's model bit
+for bit (``tests/test_mjspec.py`` checks both facts).
+"""
 
 from __future__ import annotations
 
@@ -13,7 +25,7 @@ from numpy.typing import NDArray
 
 from robotcal.core._errors import DataError, SimulationError
 from robotcal.kinematics._chain import row_at_zero
-from robotcal.model._robot import Inertial, RobotModel
+from robotcal.model._robot import Inertial, Joint, RobotModel
 
 _DEFAULT_INERTIAL = Inertial(0.1, (0.0, 0.0, 0.0), (1e-4, 1e-4, 1e-4, 0.0, 0.0, 0.0))
 
@@ -106,19 +118,94 @@ def _quat(R: NDArray[np.float64]) -> NDArray[np.float64]:
     return q
 
 
-def _num(v: Any) -> str:
-    return " ".join(repr(float(x)) for x in np.atleast_1d(v))
+def _joint_frame(j: Joint, A0: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Axis (3,) and position (3,) of joint ``j`` in its body, whose frame is ``A0`` (4, 4) in the parent's."""
+    if j.convention == "urdf":
+        return np.array(j.axis, dtype=float), np.array(j.axis_point, dtype=float)
+    if j.convention == "mdh":
+        return np.array([0.0, 0.0, 1.0]), np.zeros(3)
+    R0, p0 = A0[:3, :3], A0[:3, 3]  # standard DH: about/along z of the previous frame, seen from this body
+    return R0.T @ np.array([0.0, 0.0, 1.0]), -R0.T @ p0
 
 
-def mjcf_xml(
+def _joint_range(j: Joint) -> tuple[bool, list[float]]:
+    """(limited, range) of joint ``j``: MuJoCo has no half-open range, so an open end is far away."""
+    lo, hi = j.limits
+    limited = (math.isfinite(lo) or math.isfinite(hi)) and j.mimic is None  # a follower's range is its leader's
+    big = 1e10
+    return limited, [lo if math.isfinite(lo) else -big, hi if math.isfinite(hi) else big] if limited else [0.0, 0.0]
+
+
+def _add_link(parent: Any, i: int, j: Joint, servo: ServoSettings) -> Any:
+    """Body ``link{i}`` under ``parent`` in the frame of row ``j``, with its inertial, joint and capsule."""
+    A0 = row_at_zero(j)
+    R0, p0 = A0[:3, :3], A0[:3, 3]
+    inertial = j.inertial or _DEFAULT_INERTIAL
+    body = parent.add_body(name=f"link{i}", pos=p0, quat=_quat(R0))
+    body.explicitinertial = True
+    body.ipos, body.mass, body.fullinertia = list(inertial.com), float(inertial.mass), list(inertial.inertia)
+    axis, jpos = _joint_frame(j, A0)
+    limited, rng = _joint_range(j)
+    body.add_joint(
+        name=j.name,
+        type=mujoco.mjtJoint.mjJNT_HINGE if j.revolute else mujoco.mjtJoint.mjJNT_SLIDE,
+        axis=axis,
+        pos=jpos,
+        limited=mujoco.mjtLimited.mjLIMITED_TRUE if limited else mujoco.mjtLimited.mjLIMITED_FALSE,
+        range=rng,
+        armature=float(servo.armature),
+    )
+    start = -R0.T @ p0  # a thin visual capsule from the parent's origin (no mass, no contact)
+    if np.linalg.norm(start) > 1e-6:
+        body.add_geom(
+            type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+            fromto=[*start, 0.0, 0.0, 0.0],
+            size=[0.02, 0.0, 0.0],
+            contype=0,
+            conaffinity=0,
+            mass=0.0,
+            rgba=[0.6, 0.6, 0.7, 1.0],
+        )
+    return body
+
+
+def _add_sites(body: Any, model: RobotModel) -> None:
+    """Site ``tool`` at the tool frame and ``marker{k}`` (k = 2, 3, ...) at the further markers."""
+    tool = np.asarray(model.tool, dtype=float)
+    body.add_site(name="tool", pos=tool[:3, 3], quat=_quat(tool[:3, :3]), size=[0.01, 0.005, 0.005])
+    for k, m in enumerate(model.markers, start=2):  # in the tool frame
+        body.add_site(name=f"marker{k}", pos=tool[:3, 3] + tool[:3, :3] @ np.array(m), size=[0.008, 0.005, 0.005])
+
+
+def _add_servos(spec: mujoco.MjSpec, model: RobotModel, servo: ServoSettings) -> None:
+    """A position servo ``servo_{name}`` per independent joint, and the mimic laws as joint equalities."""
+    for j in model.independent_joints:
+        act = spec.add_actuator(name="servo_" + j.name, target=j.name, trntype=mujoco.mjtTrn.mjTRN_JOINT)
+        act.set_to_position(kp=float(servo.kp), dampratio=float(servo.dampratio))
+    for j in model.joints:  # follower = multiplier * leader (the offset is in the body)
+        if j.mimic is not None:
+            eq = spec.add_equality(
+                type=mujoco.mjtEq.mjEQ_JOINT,
+                objtype=mujoco.mjtObj.mjOBJ_JOINT,
+                name1=j.name,
+                name2=j.mimic.joint,
+                solref=[0.002, 1.0],
+            )
+            data, imp = np.array(eq.data), np.array(eq.solimp)  # MuJoCo's defaults beyond what is set
+            data[:5] = [0.0, float(j.mimic.multiplier), 0.0, 0.0, 0.0]  # polycoef
+            imp[:3] = [0.99, 0.999, 0.001]
+            eq.data, eq.solimp = data, imp
+
+
+def build_spec(
     model: RobotModel, *, timestep: float = 1e-3, servo: ServoSettings = ServoSettings(), gravity: bool = True
-) -> str:
-    """MJCF document of ``model``: bodies in the link frames, joints, servos and a tool site.
+) -> mujoco.MjSpec:
+    """MuJoCo specification of ``model``, built by :class:`mujoco.MjSpec` calls.
 
-    Numbers are written in full precision, so the document's kinematics are the model's to
-    machine precision. The document is built with :mod:`xml.etree.ElementTree`, which escapes
-    every name. :func:`build_spec` parses exactly this text, so the simulator and an
-    exported file cannot differ.
+    Body ``link{i}`` (in the frame of row i) carries joint ``model.joints[i-1].name`` and servo
+    ``servo_{name}``; the site ``tool`` sits at the tool frame and ``marker{k}`` at the further
+    markers; a mimic joint follows its leader through a joint equality. Angles are radians,
+    contacts are off and the integrator is ``implicitfast``.
 
     Parameters
     ----------
@@ -131,103 +218,132 @@ def mjcf_xml(
     gravity : bool
         Gravity -9.81 m/s^2 along the world z axis when True.
     """
-    root = ET.Element("mujoco", model=model.name)  # ElementTree escapes every name
-    ET.SubElement(root, "compiler", angle="radian", autolimits="false")
-    opt = ET.SubElement(
-        root, "option", timestep=_num(timestep), integrator="implicitfast", gravity=f"0 0 {-9.81 if gravity else 0.0!r}"
-    )
-    ET.SubElement(opt, "flag", contact="disable")
-    body = ET.SubElement(
-        ET.SubElement(root, "worldbody"),
-        "body",
-        name="base",
-        pos=_num(model.base[:3, 3]),
-        quat=_num(_quat(model.base[:3, :3])),
-    )
+    spec = mujoco.MjSpec()
+    spec.modelname = model.name
+    spec.compiler.degree, spec.compiler.autolimits = False, False
+    spec.option.timestep = float(timestep)
+    spec.option.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    spec.option.gravity = [0.0, 0.0, -9.81 if gravity else 0.0]
+    spec.option.disableflags |= mujoco.mjtDisableBit.mjDSBL_CONTACT
+    base = np.asarray(model.base, dtype=float)
+    body = spec.worldbody.add_body(name="base", pos=base[:3, 3], quat=_quat(base[:3, :3]))
     for i, j in enumerate(model.joints, start=1):
-        A0 = row_at_zero(j)
-        R0, p0 = A0[:3, :3], A0[:3, 3]
-        inertial = j.inertial or _DEFAULT_INERTIAL
-        if j.convention == "urdf":
-            axis, jpos = np.array(j.axis), np.array(j.axis_point)
-        elif j.convention == "mdh":
-            axis, jpos = np.array([0.0, 0.0, 1.0]), np.zeros(3)
-        else:  # the joint moves about/along z of the previous frame, seen from this body
-            axis, jpos = R0.T @ np.array([0.0, 0.0, 1.0]), -R0.T @ p0
-        body = ET.SubElement(body, "body", name=f"link{i}", pos=_num(p0), quat=_num(_quat(R0)))
+        body = _add_link(body, i, j, servo)
+    _add_sites(body, model)
+    _add_servos(spec, model, servo)
+    return spec
+
+
+# ----------------------------------------------------------------------------- export
+
+
+def _num(v: Any) -> str:
+    return " ".join(repr(float(x)) for x in np.atleast_1d(v))
+
+
+def _body_xml(parent: ET.Element, b: Any) -> None:
+    """``b`` and its subtree as MJCF under ``parent``: inertial, joints, geoms, sites, then the child bodies."""
+    el = ET.SubElement(parent, "body", name=b.name, pos=_num(b.pos), quat=_num(b.quat))
+    if b.explicitinertial:
+        ET.SubElement(el, "inertial", pos=_num(b.ipos), mass=_num(b.mass), fullinertia=_num(b.fullinertia))
+    for jt in b.joints:
+        slide = jt.type == mujoco.mjtJoint.mjJNT_SLIDE
+        limited = jt.limited == mujoco.mjtLimited.mjLIMITED_TRUE
+        rng = {"range": _num(jt.range), "limited": "true"} if limited else {"limited": "false"}
+        kind = "slide" if slide else "hinge"
         ET.SubElement(
-            body, "inertial", pos=_num(inertial.com), mass=_num(inertial.mass), fullinertia=_num(inertial.inertia)
-        )
-        lo, hi = j.limits
-        limited = (math.isfinite(lo) or math.isfinite(hi)) and j.mimic is None  # a follower's range is its leader's
-        big = 1e10  # MuJoCo has no half-open range: an open end far away
-        rng = (
-            {"range": _num([lo if math.isfinite(lo) else -big, hi if math.isfinite(hi) else big]), "limited": "true"}
-            if limited
-            else {"limited": "false"}
-        )
-        ET.SubElement(
-            body,
+            el,
             "joint",
-            name=j.name,
-            type="hinge" if j.revolute else "slide",
-            axis=_num(axis),
-            pos=_num(jpos),
+            name=jt.name,
+            type=kind,
+            axis=_num(jt.axis),
+            pos=_num(jt.pos),
             **rng,
-            armature=_num(servo.armature),
+            armature=_num(jt.armature),
         )
-        start = -R0.T @ p0  # a thin visual capsule from the parent's origin (no mass, no contact)
-        if np.linalg.norm(start) > 1e-6:
+    for g in b.geoms:  # the visual capsules
+        ET.SubElement(
+            el,
+            "geom",
+            type="capsule",
+            fromto=_num(g.fromto),
+            size=_num(g.size[0]),
+            contype=str(g.contype),
+            conaffinity=str(g.conaffinity),
+            mass=_num(g.mass),
+            rgba=" ".join(str(x) for x in np.asarray(g.rgba, dtype=np.float32)),  # float32: its shortest text
+        )
+    for s in b.sites:
+        ET.SubElement(el, "site", name=s.name, pos=_num(s.pos), quat=_num(s.quat), size=_num(s.size))
+    for child in b.bodies:
+        _body_xml(el, child)
+
+
+def _actuators_xml(root: ET.Element, spec: mujoco.MjSpec) -> None:
+    """The position servos (``biasprm[2]`` > 0 is a damping ratio) and the joint equalities."""
+    if spec.actuators:
+        act = ET.SubElement(root, "actuator")
+        for a in spec.actuators:
             ET.SubElement(
-                body,
-                "geom",
-                type="capsule",
-                fromto=f"{_num(start)} 0 0 0",
-                size="0.02",
-                contype="0",
-                conaffinity="0",
-                mass="0",
-                rgba="0.6 0.6 0.7 1",
+                act, "position", name=a.name, joint=a.target, kp=_num(a.gainprm[0]), dampratio=_num(a.biasprm[2])
             )
-    ET.SubElement(
-        body, "site", name="tool", pos=_num(model.tool[:3, 3]), quat=_num(_quat(model.tool[:3, :3])), size="0.01"
-    )
-    for k, m in enumerate(model.markers, start=2):  # further markers, in the tool frame
-        ET.SubElement(
-            body,
-            "site",
-            name=f"marker{k}",
-            pos=_num(model.tool[:3, 3] + model.tool[:3, :3] @ np.array(m)),
-            size="0.008",
-        )
-    act = ET.SubElement(root, "actuator")
-    for j in model.independent_joints:
-        ET.SubElement(
-            act, "position", name="servo_" + j.name, joint=j.name, kp=_num(servo.kp), dampratio=_num(servo.dampratio)
-        )
-    mimics = [j for j in model.joints if j.mimic is not None]  # follower = multiplier * leader (offset in the body)
-    if mimics:
+    if spec.equalities:
         eq = ET.SubElement(root, "equality")
-        for j in mimics:
+        for e in spec.equalities:
             ET.SubElement(
                 eq,
                 "joint",
-                joint1=j.name,
-                joint2=j.mimic.joint,
-                polycoef=f"0 {_num(j.mimic.multiplier)} 0 0 0",
-                solref="0.002 1",
-                solimp="0.99 0.999 0.001",
+                joint1=e.name1,
+                joint2=e.name2,
+                polycoef=_num(e.data[:5]),
+                solref=_num(e.solref),
+                solimp=_num(e.solimp),
             )
+
+
+def spec_xml(spec: mujoco.MjSpec) -> str:
+    """MJCF text of a spec made by :func:`build_spec`, every number in full precision.
+
+    Writes the elements and attributes :func:`build_spec` sets (not a general MJCF writer);
+    the text compiles to the same :class:`mujoco.MjModel` as ``spec`` itself, bit for bit.
+    Built with :mod:`xml.etree.ElementTree`, which escapes every name.
+    """
+    root = ET.Element("mujoco", model=spec.modelname)
+    ET.SubElement(root, "compiler", angle="degree" if spec.compiler.degree else "radian", autolimits="false")
+    opt = ET.SubElement(
+        root,
+        "option",
+        timestep=_num(spec.option.timestep),
+        integrator=mujoco.mjtIntegrator(spec.option.integrator).name.removeprefix("mjINT_").lower(),
+        gravity=_num(spec.option.gravity),
+    )
+    if spec.option.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT:
+        ET.SubElement(opt, "flag", contact="disable")
+    world = ET.SubElement(root, "worldbody")
+    for b in spec.worldbody.bodies:
+        _body_xml(world, b)
+    _actuators_xml(root, spec)
     ET.indent(root)
     return ET.tostring(root, encoding="unicode") + "\n"
 
 
-def build_spec(
+def mjcf_xml(
     model: RobotModel, *, timestep: float = 1e-3, servo: ServoSettings = ServoSettings(), gravity: bool = True
-) -> mujoco.MjSpec:
-    """MuJoCo specification of ``model``, parsed from :func:`mjcf_xml`.
+) -> str:
+    """MJCF document of ``model``: the text of :func:`build_spec`'s spec (see :func:`spec_xml`).
 
-    Body ``link{i}`` carries joint ``model.joints[i-1].name`` and servo ``servo_{name}``; the
-    site ``tool`` sits at the tool frame.
+    Numbers are written in full precision, so the document compiles to the simulator's model
+    exactly and its kinematics are the model's to machine precision.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The robot to simulate (for a calibration study, the *as-built* robot).
+    timestep : float
+        Physics step, s.
+    servo : ServoSettings
+        Position-servo gains.
+    gravity : bool
+        Gravity -9.81 m/s^2 along the world z axis when True.
     """
-    return mujoco.MjSpec.from_string(mjcf_xml(model, timestep=timestep, servo=servo, gravity=gravity))
+    return spec_xml(build_spec(model, timestep=timestep, servo=servo, gravity=gravity))
