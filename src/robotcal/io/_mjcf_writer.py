@@ -186,7 +186,6 @@ def _add_servos(spec: mujoco.MjSpec, model: RobotModel, servo: ServoSettings) ->
         if j.mimic is not None:
             eq = spec.add_equality(
                 type=mujoco.mjtEq.mjEQ_JOINT,
-                objtype=mujoco.mjtObj.mjOBJ_JOINT,
                 name1=j.name,
                 name2=j.mimic.joint,
                 solref=[0.002, 1.0],
