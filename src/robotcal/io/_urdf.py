@@ -280,6 +280,23 @@ def read_urdf(
     rname = root.get("name") or p.stem
     check_name(rname, f"{src}: robot", spaces=True)
     tree = _Tree(root, src)
+    base_link, tip_link = _chain_ends(tree, base_link, tip_link)
+    chain = tree.path(base_link, tip_link)
+    rows, tool = _rows(tree, chain, repair_inertia)
+    if not rows:
+        raise ModelError(f"{src}: no moving joint between {base_link!r} and {tip_link!r}")
+    _check_leaders(tree, chain, rows, base_link, tip_link)
+    try:
+        return RobotModel(
+            name=rname, joints=tuple(rows), tool=tool, description=f"URDF {p.name}, chain {base_link} -> {tip_link}"
+        )
+    except ModelError as e:
+        raise ModelError(f"{src}: {e}") from None
+
+
+def _chain_ends(tree: _Tree, base_link: str | None, tip_link: str | None) -> tuple[str, str]:
+    """The base link (default: the only root) and the tip link (default: see :func:`_default_tip`)."""
+    src = tree.src
     roots = [n for n in tree.links if n not in tree.parent_joint]
     if base_link is None:
         if len(roots) != 1:
@@ -291,10 +308,16 @@ def read_urdf(
                 f"{src}: {label} link {name!r} is not in the file (links: {_listing(list(tree.links))}); "
                 f"pass {label}_link= with one of them"
             )
-    if tip_link is None:
-        tip_link = _default_tip(tree, base_link)
-    chain = tree.path(base_link, tip_link)
+    return base_link, _default_tip(tree, base_link) if tip_link is None else tip_link
 
+
+def _rows(tree: _Tree, chain: list[Element], repair: bool) -> tuple[list[Joint], NDArray[np.float64]]:
+    """The ``urdf`` rows of the chain's moving joints, and the tool transform (the fixed joints after the last).
+
+    A fixed joint folds into the next moving joint's origin, and its child link's mass into the
+    moving link before it.
+    """
+    src = tree.src
     rows: list[Joint] = []
     pending = np.eye(4)  # fixed transforms since the last moving joint
     body_parts: list[tuple[float, NDArray, NDArray]] = []
@@ -303,7 +326,7 @@ def read_urdf(
         where = f"{src}: joint {name!r}"
         T = _origin(el.find("origin"), where)
         child_name = el.find("child").get("link")
-        part = _inertial(tree.links[child_name], f"{src}: link {child_name!r}", repair_inertia)
+        part = _inertial(tree.links[child_name], f"{src}: link {child_name!r}", repair)
         if jtype == "fixed":
             pending = pending @ T
             if part is not None and rows:
@@ -313,30 +336,37 @@ def read_urdf(
             raise ModelError(f"{where}: type {jtype!r} is not supported (revolute, continuous, prismatic, fixed)")
         if rows:
             rows[-1] = _with_inertial(rows[-1], body_parts)
-        axis_el = el.find("axis")
-        axis = _floats(axis_el.get("xyz") if axis_el is not None else None, 3, f"{where} axis", (1.0, 0.0, 0.0), 1e6)
-        if np.linalg.norm(axis) < 1e-12:
-            raise ModelError(f"{where}: axis is zero")
-        fields = {"theta": 0.0, "d": 0.0, **_mimic(el, jtype, where)}
-        rows.append(
-            Joint(
-                name=name,
-                a=0.0,
-                alpha=0.0,
-                type=_MOVING[jtype],
-                convention="urdf",
-                limits=_limits(el, jtype, where),
-                origin=tuple((pending @ T).ravel()),
-                axis=tuple(axis),
-                link=child_name,
-                **fields,
-            )
-        )
+        rows.append(_moving_row(el, jtype, where, pending @ T, child_name))
         pending = np.eye(4)
         body_parts = [part] if part is not None else []
-    if not rows:
-        raise ModelError(f"{src}: no moving joint between {base_link!r} and {tip_link!r}")
-    rows[-1] = _with_inertial(rows[-1], body_parts)
+    if rows:
+        rows[-1] = _with_inertial(rows[-1], body_parts)
+    return rows, pending
+
+
+def _moving_row(el: Element, jtype: str, where: str, origin: NDArray[np.float64], child: str) -> Joint:
+    """The row of a revolute, continuous or prismatic joint whose origin (4, 4) is ``origin``."""
+    axis_el = el.find("axis")
+    axis = _floats(axis_el.get("xyz") if axis_el is not None else None, 3, f"{where} axis", (1.0, 0.0, 0.0), 1e6)
+    if np.linalg.norm(axis) < 1e-12:
+        raise ModelError(f"{where}: axis is zero")
+    fields = {"theta": 0.0, "d": 0.0, **_mimic(el, jtype, where)}
+    return Joint(
+        name=el.get("name"),
+        a=0.0,
+        alpha=0.0,
+        type=_MOVING[jtype],
+        convention="urdf",
+        limits=_limits(el, jtype, where),
+        origin=tuple(origin.ravel()),
+        axis=tuple(axis),
+        link=child,
+        **fields,
+    )
+
+
+def _check_leaders(tree: _Tree, chain: list[Element], rows: list[Joint], base_link: str, tip_link: str) -> None:
+    """Refuse a mimic joint whose leader is not a moving joint of the chain, saying where the leader is."""
     in_chain = {j.name for j in rows}
     for j in rows:
         if j.mimic is not None and j.mimic.joint not in in_chain:
@@ -346,15 +376,9 @@ def read_urdf(
                 else ("is in the file but not in the chain" if j.mimic.joint in tree.joints else "is not in the file")
             )
             raise ModelError(
-                f"{src}: joint {j.name!r} mimics joint {j.mimic.joint!r}, which {where} "
+                f"{tree.src}: joint {j.name!r} mimics joint {j.mimic.joint!r}, which {where} "
                 f"{base_link!r} -> {tip_link!r}; choose base_link= and tip_link= so that both are in it"
             )
-    try:
-        return RobotModel(
-            name=rname, joints=tuple(rows), tool=pending, description=f"URDF {p.name}, chain {base_link} -> {tip_link}"
-        )
-    except ModelError as e:
-        raise ModelError(f"{src}: {e}") from None
 
 
 def _limits(el: Element, jtype: str, where: str) -> tuple[float, float]:
