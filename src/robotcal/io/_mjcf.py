@@ -129,68 +129,108 @@ def read_mjcf(
     """
     p = Path(path)
     parse_xml(p, "MJCF")  # refuse unsafe XML before MuJoCo reads it
+    spec = _load_spec(p)
+    m = _compile(spec, p, repair_inertia)
+    tip, site, automatic = _tip(m, p, tip_body, tip_site)
+    site = _tool_site(m, p, tip, site, tip_site, tip_body)
+    path_bodies = _ancestors(m, tip)[-2::-1]  # world (excluded) to tip
+    couplings = _mimics(m, p)
+    _warn_loops(m, p, path_bodies)
+    if automatic:  # an automatic chain never ends in gripper joints
+        _refuse_gripper_end(m, p, path_bodies, couplings)
+    rows, parts, pending, in_chain = _rows(m, p, path_bodies, couplings)
+    if not rows:
+        raise ModelError(f"{p}: no hinge or slide joint between the world and the tip body")
+    for j in rows:
+        if j.mimic is not None and j.mimic.joint not in in_chain.values():
+            raise ModelError(
+                f"{p}: joint {j.name!r} mimics joint {j.mimic.joint!r}, which is not in the chain to "
+                f"{_name(m, _BODY, tip) or 'the tip'}; choose tip_link= so that both are in it"
+            )
+    rows[-1] = _with(rows[-1], parts)
+    tool = pending @ (_pose(m.site_pos[site], m.site_quat[site]) if site >= 0 else np.eye(4))
+    if np.abs(tool[:3, 3]).max() > MAX_LENGTH:
+        raise ModelError(f"{p}: the tool frame is beyond {MAX_LENGTH:g} m")
+    try:
+        return RobotModel(name=spec.modelname or p.stem, joints=tuple(rows), tool=tool, description=f"MJCF {p.name}")
+    except ModelError as e:
+        raise ModelError(f"{p}: {e}") from None
+
+
+_BODY, _JOINT, _SITE = mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_SITE
+
+
+def _name(m: mujoco.MjModel, obj: mujoco.mjtObj, i: int) -> str | None:
+    return mujoco.mj_id2name(m, obj, i)
+
+
+def _load_spec(p: Path) -> mujoco.MjSpec:
+    """MuJoCo's spec of the file without its mesh geoms and mesh assets (no mesh file is opened)."""
     try:
         spec = mujoco.MjSpec.from_file(str(p))
         for g in list(spec.geoms):
             if g.type == mujoco.mjtGeom.mjGEOM_MESH:
                 spec.delete(g)
-        for m in list(spec.meshes):
-            spec.delete(m)
+        for mesh in list(spec.meshes):
+            spec.delete(mesh)
         spec.compiler.boundmass, spec.compiler.boundinertia = 1e-6, 1e-9  # bodies that lost their mesh
     except ValueError as e:
         raise ModelError(f"{p}: MuJoCo cannot read it ({' '.join(str(e).split())})") from None
-    m = _compile(spec, p, repair_inertia)
-    name_of = lambda obj, i: mujoco.mj_id2name(m, obj, i)  # noqa: E731
+    return spec
+
+
+def _tip(m: mujoco.MjModel, p: Path, tip_body: str | None, tip_site: str | None) -> tuple[int, int, bool]:
+    """(tip body, tip site or -1, whether the tip was chosen automatically as the only leaf)."""
     site = -1
     if tip_site is not None:
-        site = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, tip_site)
+        site = mujoco.mj_name2id(m, _SITE, tip_site)
         if site < 0:
             raise ModelError(f"{p}: no site {tip_site!r}; pass tip_site= with one of the file's sites")
         if tip_body is None:
-            tip_body = name_of(mujoco.mjtObj.mjOBJ_BODY, int(m.site_bodyid[site]))
-    automatic = tip_body is None
-    if automatic:
-        parents = set(m.body_parentid[1:].tolist())
-        leaves = [b for b in range(1, m.nbody) if b not in parents]
-        if len(leaves) != 1:
-            names = ", ".join(name_of(mujoco.mjtObj.mjOBJ_BODY, b) or f"#{b}" for b in leaves[:20])
-            paths = [set(_ancestors(m, b)) for b in leaves]
-            common = set.intersection(*paths) - {0} if paths else set()
-            branch = max(common, key=lambda b: len(_ancestors(m, b)), default=0)
-            at = f", branching at {name_of(mujoco.mjtObj.mjOBJ_BODY, branch) or 'the world'!r}" if leaves else ""
-            raise ModelError(
-                f"{p}: the body tree ends in {len(leaves)} leaves ({names}){at}; pass tip_link= (the tip "
-                "body) or tip_site="
-            )
-        tip = leaves[0]
-    else:
-        tip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, tip_body)
+            tip_body = _name(m, _BODY, int(m.site_bodyid[site]))
+    if tip_body is not None:
+        tip = mujoco.mj_name2id(m, _BODY, tip_body)
         if tip < 0:
             raise ModelError(f"{p}: no body {tip_body!r}; pass tip_link= with a body of the file")
-    if site >= 0 and int(m.site_bodyid[site]) != tip:
-        raise ModelError(f"{p}: site {tip_site!r} is not on body {tip_body!r}")
-    if site < 0:  # no site asked for: robotcal's own export names its tool frame "tool"
-        on_tip = [i for i in range(m.nsite) if int(m.site_bodyid[i]) == tip]
-        named = [i for i in on_tip if name_of(mujoco.mjtObj.mjOBJ_SITE, i) == "tool"]
-        if named:
-            site = named[0]
-        elif on_tip:
-            sites = ", ".join(name_of(mujoco.mjtObj.mjOBJ_SITE, i) or f"#{i}" for i in on_tip[:10])
-            warnings.warn(
-                RobotcalWarning(
-                    f"{p}: the tool frame is the frame of body {name_of(mujoco.mjtObj.mjOBJ_BODY, tip)!r}; the body has "
-                    f"site(s) {sites}: pass tip_site= to measure at one"
-                ),
-                stacklevel=2,
-            )
-    path_bodies = []
-    b = tip
-    while b != 0:
-        path_bodies.append(b)
-        b = int(m.body_parentid[b])
-    path_bodies.reverse()
+        return tip, site, False
+    parents = set(m.body_parentid[1:].tolist())
+    leaves = [b for b in range(1, m.nbody) if b not in parents]
+    if len(leaves) != 1:
+        names = ", ".join(_name(m, _BODY, b) or f"#{b}" for b in leaves[:20])
+        paths = [set(_ancestors(m, b)) for b in leaves]
+        common = set.intersection(*paths) - {0} if paths else set()
+        branch = max(common, key=lambda b: len(_ancestors(m, b)), default=0)
+        at = f", branching at {_name(m, _BODY, branch) or 'the world'!r}" if leaves else ""
+        raise ModelError(
+            f"{p}: the body tree ends in {len(leaves)} leaves ({names}){at}; pass tip_link= (the tip body) or tip_site="
+        )
+    return leaves[0], site, True
 
-    couplings = _mimics(m, p)
+
+def _tool_site(m: mujoco.MjModel, p: Path, tip: int, site: int, tip_site: str | None, tip_body: str | None) -> int:
+    """The site of the tool frame: the one asked for (on the tip body), else the tip's ``tool``, else -1."""
+    if site >= 0:
+        if int(m.site_bodyid[site]) != tip:
+            raise ModelError(f"{p}: site {tip_site!r} is not on body {tip_body!r}")
+        return site
+    on_tip = [i for i in range(m.nsite) if int(m.site_bodyid[i]) == tip]
+    named = [i for i in on_tip if _name(m, _SITE, i) == "tool"]  # robotcal's own export names its tool frame so
+    if named:
+        return named[0]
+    if on_tip:
+        sites = ", ".join(_name(m, _SITE, i) or f"#{i}" for i in on_tip[:10])
+        warnings.warn(
+            RobotcalWarning(
+                f"{p}: the tool frame is the frame of body {_name(m, _BODY, tip)!r}; the body has "
+                f"site(s) {sites}: pass tip_site= to measure at one"
+            ),
+            stacklevel=3,  # read_mjcf's caller
+        )
+    return -1
+
+
+def _warn_loops(m: mujoco.MjModel, p: Path, path_bodies: list[int]) -> None:
+    """Warn that active connect or weld equalities through the chain are ignored (it is read as open)."""
     loop_types = {int(mujoco.mjtEq.mjEQ_CONNECT), int(mujoco.mjtEq.mjEQ_WELD)}
     closures = [
         e
@@ -205,32 +245,43 @@ def read_mjcf(
                 f"{p}: {len(closures)} connect/weld equality constraint(s) close a loop through the chain; the chain is "
                 "read as an open one and the loop is ignored"
             ),
-            stacklevel=2,
+            stacklevel=3,  # read_mjcf's caller
         )
-    if automatic:  # an automatic chain never ends in gripper joints
-        moving = [b for b in path_bodies if m.body_jntnum[b] > 0]
-        trailing = []
-        for b in reversed(moving):
-            jid = int(m.body_jntadr[b])
-            words = (
-                f"{name_of(mujoco.mjtObj.mjOBJ_JOINT, jid) or ''} {name_of(mujoco.mjtObj.mjOBJ_BODY, b) or ''}".lower()
-            )
-            if jid not in couplings and not any(w in words for w in GRIPPER_WORDS):
-                break
-            trailing.insert(0, b)
-        if trailing and len(trailing) < len(moving):
-            arm_end = name_of(mujoco.mjtObj.mjOBJ_BODY, int(m.body_parentid[trailing[0]]))
-            names = ", ".join(name_of(mujoco.mjtObj.mjOBJ_JOINT, int(m.body_jntadr[b])) or "?" for b in trailing)
-            raise ModelError(
-                f"{p}: the only chain ends in gripper or coupled joint(s) {names}; pass tip_link= to "
-                f"choose where the arm ends (tip_link={arm_end!r} for the arm alone)"
-            )
+
+
+def _refuse_gripper_end(m: mujoco.MjModel, p: Path, path_bodies: list[int], couplings: dict) -> None:
+    """Refuse an automatic chain that ends in gripper or coupled joints after the arm's."""
+    moving = [b for b in path_bodies if m.body_jntnum[b] > 0]
+    trailing = []
+    for b in reversed(moving):
+        jid = int(m.body_jntadr[b])
+        words = f"{_name(m, _JOINT, jid) or ''} {_name(m, _BODY, b) or ''}".lower()
+        if jid not in couplings and not any(w in words for w in GRIPPER_WORDS):
+            break
+        trailing.insert(0, b)
+    if trailing and len(trailing) < len(moving):
+        arm_end = _name(m, _BODY, int(m.body_parentid[trailing[0]]))
+        names = ", ".join(_name(m, _JOINT, int(m.body_jntadr[b])) or "?" for b in trailing)
+        raise ModelError(
+            f"{p}: the only chain ends in gripper or coupled joint(s) {names}; pass tip_link= to "
+            f"choose where the arm ends (tip_link={arm_end!r} for the arm alone)"
+        )
+
+
+def _rows(
+    m: mujoco.MjModel, p: Path, path_bodies: list[int], couplings: dict
+) -> tuple[list[Joint], list, np.ndarray, dict[int, str]]:
+    """The rows of the chain's bodies with a joint; the mass parts and the pose since the last joint.
+
+    Returns rows (the last without its inertial yet), the last row's mass parts, the transform
+    (4, 4) of the bodies after the last joint and the chain's joint names by id.
+    """
     rows: list[Joint] = []
     parts: list = []
     pending = np.eye(4)
     in_chain: dict[int, str] = {}
     for b in path_bodies:
-        bname = name_of(mujoco.mjtObj.mjOBJ_BODY, b) or f"body{b}"
+        bname = _name(m, _BODY, b) or f"body{b}"
         if np.abs(m.body_pos[b]).max() > MAX_LENGTH:
             raise ModelError(f"{p}: body {bname!r}: position {m.body_pos[b].tolist()} is beyond {MAX_LENGTH:g} m")
         if m.body_jntnum[b] and np.abs(m.jnt_pos[m.body_jntadr[b]]).max() > MAX_LENGTH:
@@ -248,69 +299,57 @@ def read_mjcf(
             continue
         if nj > 1:
             raise ModelError(f"{p}: body {bname!r} has {nj} joints; one hinge or slide per body is supported")
-        jid = int(m.body_jntadr[b])
-        jtype = int(m.jnt_type[jid])
-        if jtype not in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
-            raise ModelError(f"{p}: body {bname!r}: only hinge and slide joints are supported")
         if rows:
             rows[-1] = _with(rows[-1], parts)
-        revolute = jtype == mujoco.mjtJoint.mjJNT_HINGE
-        ref = float(m.qpos0[m.jnt_qposadr[jid]])
-        offset = -ref
-        jname = name_of(mujoco.mjtObj.mjOBJ_JOINT, jid) or f"joint{len(rows) + 1}"
-        mimic = None
-        if jid in couplings:
-            leader, c1, c0, nonlinear = couplings[jid]
-            lname = name_of(mujoco.mjtObj.mjOBJ_JOINT, leader) if leader >= 0 else None
-            if leader < 0 or nonlinear:
-                raise ModelError(
-                    f"{p}: joint {jname!r} is held by a {'constant' if leader < 0 else 'non-linear'} "
-                    "joint equality; only linear couplings to another joint (mimic) are supported"
-                )
-            lref = float(m.qpos0[m.jnt_qposadr[leader]])
-            mimic = Mimic(lname or f"#{leader}", c1)
-            offset = c0 - c1 * lref  # row angle q1 - ref1 = c0 + c1 (q2 - ref2), with q2 the leader's value
-        in_chain[jid] = jname
-        lo, hi = m.jnt_range[jid] if m.jnt_limited[jid] else (-np.inf, np.inf)
-        limits = (-np.inf if lo < -UNLIMITED else float(lo), np.inf if hi > UNLIMITED else float(hi))  # as for URDF
-        try:
-            rows.append(
-                Joint(
-                    name=jname,
-                    theta=offset if revolute else 0.0,
-                    d=0.0 if revolute else offset,
-                    a=0.0,
-                    alpha=0.0,
-                    type="revolute" if revolute else "prismatic",
-                    convention="urdf",
-                    limits=limits,
-                    origin=tuple((pending @ T).ravel()),
-                    axis=tuple(m.jnt_axis[jid]),
-                    axis_point=tuple(m.jnt_pos[jid]),
-                    mimic=mimic,
-                    link=bname if name_of(mujoco.mjtObj.mjOBJ_BODY, b) else "",
-                )
-            )
-        except ModelError as e:
-            raise ModelError(f"{p}: body {bname!r}: {e}") from None
+        jid = int(m.body_jntadr[b])
+        rows.append(_row(m, p, b, jid, couplings, pending @ T, len(rows)))
+        in_chain[jid] = rows[-1].name
         pending = np.eye(4)
         parts = [part]
-    if not rows:
-        raise ModelError(f"{p}: no hinge or slide joint between the world and the tip body")
-    for j in rows:
-        if j.mimic is not None and j.mimic.joint not in in_chain.values():
+    return rows, parts, pending, in_chain
+
+
+def _row(m: mujoco.MjModel, p: Path, b: int, jid: int, couplings: dict, origin: np.ndarray, k: int) -> Joint:
+    """The ``urdf`` row of joint ``jid`` of body ``b`` (the ``k``-th row), its body at ``origin`` (4, 4)."""
+    bname = _name(m, _BODY, b) or f"body{b}"
+    jtype = int(m.jnt_type[jid])
+    if jtype not in (mujoco.mjtJoint.mjJNT_HINGE, mujoco.mjtJoint.mjJNT_SLIDE):
+        raise ModelError(f"{p}: body {bname!r}: only hinge and slide joints are supported")
+    revolute = jtype == mujoco.mjtJoint.mjJNT_HINGE
+    offset = -float(m.qpos0[m.jnt_qposadr[jid]])  # -ref
+    jname = _name(m, _JOINT, jid) or f"joint{k + 1}"
+    mimic = None
+    if jid in couplings:
+        leader, c1, c0, nonlinear = couplings[jid]
+        lname = _name(m, _JOINT, leader) if leader >= 0 else None
+        if leader < 0 or nonlinear:
             raise ModelError(
-                f"{p}: joint {j.name!r} mimics joint {j.mimic.joint!r}, which is not in the chain to "
-                f"{name_of(mujoco.mjtObj.mjOBJ_BODY, tip) or 'the tip'}; choose tip_link= so that both are in it"
+                f"{p}: joint {jname!r} is held by a {'constant' if leader < 0 else 'non-linear'} "
+                "joint equality; only linear couplings to another joint (mimic) are supported"
             )
-    rows[-1] = _with(rows[-1], parts)
-    tool = pending @ (_pose(m.site_pos[site], m.site_quat[site]) if site >= 0 else np.eye(4))
-    if np.abs(tool[:3, 3]).max() > MAX_LENGTH:
-        raise ModelError(f"{p}: the tool frame is beyond {MAX_LENGTH:g} m")
+        lref = float(m.qpos0[m.jnt_qposadr[leader]])
+        mimic = Mimic(lname or f"#{leader}", c1)
+        offset = c0 - c1 * lref  # row angle q1 - ref1 = c0 + c1 (q2 - ref2), with q2 the leader's value
+    lo, hi = m.jnt_range[jid] if m.jnt_limited[jid] else (-np.inf, np.inf)
+    limits = (-np.inf if lo < -UNLIMITED else float(lo), np.inf if hi > UNLIMITED else float(hi))  # as for URDF
     try:
-        return RobotModel(name=spec.modelname or p.stem, joints=tuple(rows), tool=tool, description=f"MJCF {p.name}")
+        return Joint(
+            name=jname,
+            theta=offset if revolute else 0.0,
+            d=0.0 if revolute else offset,
+            a=0.0,
+            alpha=0.0,
+            type="revolute" if revolute else "prismatic",
+            convention="urdf",
+            limits=limits,
+            origin=tuple(origin.ravel()),
+            axis=tuple(m.jnt_axis[jid]),
+            axis_point=tuple(m.jnt_pos[jid]),
+            mimic=mimic,
+            link=bname if _name(m, _BODY, b) else "",
+        )
     except ModelError as e:
-        raise ModelError(f"{p}: {e}") from None
+        raise ModelError(f"{p}: body {bname!r}: {e}") from None
 
 
 def _with(j: Joint, parts: list) -> Joint:
