@@ -30,6 +30,10 @@ from robotcal.io._files import (
     write_npz_atomic,
     write_text_atomic,
 )
+from robotcal.io._inertia import (
+    checked_inertia,
+    warn_repair,
+)
 from robotcal.io._loading import (
     CHAIN_OPTIONS,
     load_robot,
@@ -45,13 +49,13 @@ from robotcal.io._mjcf_writer import (
     spec_xml,
 )
 from robotcal.io._urdf import (
-    GRIPPER_WORDS,
     MAX_LENGTH,
     UNLIMITED,
     read_urdf,
     urdf_string,
 )
 from robotcal.io._xml import (
+    GRIPPER_WORDS,
     merge_inertials,
     move_inertial,
     parse_xml,
@@ -61,7 +65,6 @@ from robotcal.io._yaml import (
     load_model,
     model_to_dict,
     save_model,
-    warn_repair,
 )
 
 __all__ = [
@@ -75,6 +78,7 @@ __all__ = [
     "builtin_models",
     "builtin_path",
     "check_output_folder",
+    "checked_inertia",
     "folder_lock",
     "holds_result",
     "json_bytes",

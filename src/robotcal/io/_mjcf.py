@@ -24,11 +24,11 @@ import mujoco
 import numpy as np
 
 from robotcal.core._errors import ModelError, RobotcalWarning
+from robotcal.io._inertia import checked_inertia
 from robotcal.io._mjcf_writer import mjcf_xml
-from robotcal.io._urdf import GRIPPER_WORDS, MAX_LENGTH, UNLIMITED
-from robotcal.io._xml import merge_inertials, move_inertial, parse_xml
-from robotcal.io._yaml import warn_repair
-from robotcal.model._robot import Joint, Mimic, RobotModel, repair_inertia
+from robotcal.io._urdf import MAX_LENGTH, UNLIMITED
+from robotcal.io._xml import gripper_tail, merge_inertials, move_inertial, parse_xml
+from robotcal.model._robot import Joint, Mimic, RobotModel
 
 
 def mjcf_string(model: RobotModel) -> str:
@@ -56,15 +56,21 @@ def _compile(spec: mujoco.MjSpec, p: Path, repair: bool) -> mujoco.MjModel:
             if body is None or "inertia" not in msg and "mass" not in msg:
                 raise ModelError(f"{p}: MuJoCo cannot read it ({msg})") from None
             what = msg.split("Element name")[0].replace("Error:", "").strip().rstrip(";, ")
-            if not repair:
-                raise ModelError(
-                    f"{p}: body {body.name!r}: physically invalid inertial ({what}); pass "
-                    "repair_inertia=True to make it consistent"
-                ) from None
             full = np.array(body.fullinertia, dtype=float)
             six = full if np.all(np.isfinite(full)) else np.r_[np.array(body.inertia, dtype=float), 0.0, 0.0, 0.0]
-            fixed = repair_inertia(float(body.mass), six)
-            warn_repair(f"{p}: body {body.name!r}: {what}; " + ("made consistent" if fixed else "taken as massless"))
+            fixed = checked_inertia(
+                float(body.mass),
+                six,
+                repair=repair,
+                problem=what,
+                refuse=lambda problem, name=body.name: ModelError(
+                    f"{p}: body {name!r}: physically invalid inertial ({problem}); pass "
+                    "repair_inertia=True to make it consistent"
+                ),
+                warning=lambda problem, ok, name=body.name: (
+                    f"{p}: body {name!r}: {problem}; " + ("made consistent" if ok else "taken as massless")
+                ),
+            )
             six = fixed[1] if fixed else (1e-9, 1e-9, 1e-9, 0.0, 0.0, 0.0)
             body.mass = fixed[0] if fixed else 0.0
             if np.all(np.isfinite(full)):
@@ -104,7 +110,7 @@ def read_mjcf(
     path : str or Path
     tip_body : str, optional
         Default: the site's body when ``tip_site`` is given, else the only leaf body, unless the
-        chain to it ends in coupled or gripper joints (see :data:`robotcal.io._urdf.GRIPPER_WORDS`).
+        chain to it ends in coupled or gripper joints (see :data:`robotcal.io._xml.GRIPPER_WORDS`).
     tip_site : str, optional
         Site whose frame becomes the tool frame. Default: the tip body's site named ``tool``
         (as robotcal's own export writes it), else the tip body's frame, with a warning when
@@ -252,13 +258,9 @@ def _warn_loops(m: mujoco.MjModel, p: Path, path_bodies: list[int]) -> None:
 def _refuse_gripper_end(m: mujoco.MjModel, p: Path, path_bodies: list[int], couplings: dict) -> None:
     """Refuse an automatic chain that ends in gripper or coupled joints after the arm's."""
     moving = [b for b in path_bodies if m.body_jntnum[b] > 0]
-    trailing = []
-    for b in reversed(moving):
-        jid = int(m.body_jntadr[b])
-        words = f"{_name(m, _JOINT, jid) or ''} {_name(m, _BODY, b) or ''}".lower()
-        if jid not in couplings and not any(w in words for w in GRIPPER_WORDS):
-            break
-        trailing.insert(0, b)
+    words = [f"{_name(m, _JOINT, int(m.body_jntadr[b])) or ''} {_name(m, _BODY, b) or ''}" for b in moving]
+    k = gripper_tail([(w, int(m.body_jntadr[b]) in couplings) for w, b in zip(words, moving)])
+    trailing = moving[len(moving) - k :]
     if trailing and len(trailing) < len(moving):
         arm_end = _name(m, _BODY, int(m.body_parentid[trailing[0]]))
         names = ", ".join(_name(m, _JOINT, int(m.body_jntadr[b])) or "?" for b in trailing)

@@ -25,10 +25,10 @@ from numpy.typing import NDArray
 from robotcal.core._errors import ModelError
 from robotcal.core._safe_io import NUMBER
 from robotcal.core._transforms import matrix_to_rpy, rpy_to_matrix, xyz_rpy_to_matrix
-from robotcal.io._xml import merge_inertials, move_inertial, parse_xml
-from robotcal.io._yaml import warn_repair
+from robotcal.io._inertia import checked_inertia
+from robotcal.io._xml import GRIPPER_WORDS, gripper_tail, merge_inertials, move_inertial, parse_xml  # noqa: F401
 from robotcal.kinematics._chain import row_at_zero
-from robotcal.model._robot import Joint, Mimic, RobotModel, check_name, inertia_problem, repair_inertia
+from robotcal.model._robot import Joint, Mimic, RobotModel, check_name
 
 _MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
 _KNOWN_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")
@@ -41,9 +41,6 @@ MAX_MASS = 1e6
 """Largest mass (kg) and inertia entry (kg m^2) accepted."""
 UNLIMITED = 1e4
 """A joint limit beyond this magnitude (rad or m) is taken as no limit at that end."""
-GRIPPER_WORDS = ("finger", "gripper", "knuckle", "jaw", "claw")
-"""Joint or link names containing one of these (any case) count as gripper joints: an automatic
-chain (no ``tip_link``) never ends in them."""
 
 
 _NUMBER = re.compile(NUMBER)  # the one number grammar (robotcal.core._safe_io)
@@ -97,17 +94,20 @@ def _inertial(
     mass = float(_floats(m_el.get("value"), 1, f"{where} mass", (0.0,), MAX_MASS)[0])
     names = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
     vals = tuple(float(_floats(i_el.get(k), 1, f"{where} inertia {k}", (0.0,), MAX_MASS)[0]) for k in names)
-    problem = inertia_problem(mass, vals)
-    if problem:
-        if not repair:
-            raise ModelError(
-                f"{where}: physically invalid inertial: {problem}; pass repair_inertia=True to make it consistent"
-            )
-        fixed = repair_inertia(mass, vals)
-        warn_repair(f"{where}: {problem}; " + ("made consistent" if fixed else "the link is taken as massless"))
-        if fixed is None:
-            return None
-        mass, vals = fixed
+    fixed = checked_inertia(
+        mass,
+        vals,
+        repair=repair,
+        refuse=lambda problem: ModelError(
+            f"{where}: physically invalid inertial: {problem}; pass repair_inertia=True to make it consistent"
+        ),
+        warning=lambda problem, ok: (
+            f"{where}: {problem}; " + ("made consistent" if ok else "the link is taken as massless")
+        ),
+    )
+    if fixed is None:
+        return None
+    mass, vals = fixed
     ixx, iyy, izz, ixy, ixz, iyz = vals
     I = np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
     R = T[:3, :3]
@@ -218,16 +218,8 @@ def _default_tip(tree: _Tree, base: str) -> str:
         )
     leaf = leaves[0]
     chain = [j for j in tree.path(base, leaf) if j.get("type") != "fixed"]
-
-    def gripper(j: Element) -> bool:
-        words = (j.get("name") + " " + j.find("child").get("link")).lower()
-        return j.find("mimic") is not None or any(w in words for w in GRIPPER_WORDS)
-
-    trailing = []
-    for j in reversed(chain):
-        if not gripper(j):
-            break
-        trailing.insert(0, j)
+    k = gripper_tail([(f"{j.get('name')} {j.find('child').get('link')}", j.find("mimic") is not None) for j in chain])
+    trailing = chain[len(chain) - k :]
     if trailing and len(trailing) < len(chain):
         arm_end = trailing[0].find("parent").get("link")
         names = ", ".join(j.get("name") for j in trailing)

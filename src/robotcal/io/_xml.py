@@ -1,9 +1,10 @@
-"""Helpers shared by the URDF and MJCF readers: safe XML parsing and merging mass properties."""
+"""Helpers shared by the URDF and MJCF readers: safe XML parsing, gripper joints, merging mass properties."""
 
 from __future__ import annotations
 
 import os
 import stat
+from collections.abc import Sequence
 from pathlib import Path
 from xml.etree.ElementTree import Element
 
@@ -15,6 +16,28 @@ from numpy.typing import NDArray
 from robotcal.core._errors import ModelError
 from robotcal.core._safe_io import Limits, current_limits, read_bounded
 from robotcal.model._robot import Inertial
+
+GRIPPER_WORDS = ("finger", "gripper", "knuckle", "jaw", "claw")
+"""Joint or link names containing one of these (any case) count as gripper joints: an automatic
+chain (no ``tip_link``) never ends in them."""
+
+
+def gripper_tail(joints: Sequence[tuple[str, bool]]) -> int:
+    """How many joints at the end of a chain are gripper joints.
+
+    Parameters
+    ----------
+    joints : sequence of (str, bool)
+        The chain's moving joints, base to tip: the joint's and its link's names (one string),
+        and whether the joint follows another (a mimic or joint equality). A follower, or a
+        joint whose names contain one of :data:`GRIPPER_WORDS` (any case), is a gripper joint.
+    """
+    n = 0
+    for words, follower in reversed(joints):
+        if not follower and not any(w in words.lower() for w in GRIPPER_WORDS):
+            break
+        n += 1
+    return n
 
 
 def parse_xml(path: Path, kind: str, limits: Limits | None = None) -> Element:
