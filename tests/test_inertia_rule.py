@@ -48,7 +48,8 @@ def _read(kind: str, tmp_path, repair: bool):
 def test_every_reader_refuses_or_repairs_an_invalid_inertia_the_same_way(kind, where, tmp_path):
     with pytest.raises(ModelError, match=rf"{where}.*repair_inertia=True") as e:
         _read(kind, tmp_path, False)
-    assert "\n" not in str(e.value) and e.value.__suppress_context__  # one line, no chained MuJoCo error
+    assert "\n" not in str(e.value)
+    assert e.value.__context__ is None or e.value.__suppress_context__  # no chained MuJoCo error
     with pytest.warns(RobotcalWarning, match=where):
         model = _read(kind, tmp_path, True)
     inertial = model.joints[0].inertial

@@ -215,3 +215,13 @@ def test_mjspec_to_xml_loses_precision_so_export_does_not_use_it():
     assert 'pos="0.1 0.333333' in text  # base body: 0.1 + 1e-13, 1/3
     assert all(1e-9 < v < 1e-4 for v in lost.values()), lost
     assert "fullinertia" not in text  # the compiled (diagonalised) inertia, not the one given
+
+
+def test_export_keeps_the_gravity_compensation_the_simulator_adds(tmp_path):
+    from robotcal.io._mjcf_writer import spec_xml
+
+    spec = build_spec(CASES["kr210-like"](tmp_path))
+    for b in spec.bodies[2:]:  # link1, link2, ...
+        b.gravcomp = 1.0
+    assert _differences(_compile_text(spec_xml(spec)), spec.compile()) == []
+    assert np.count_nonzero(spec.compile().body_gravcomp) == 6

@@ -32,7 +32,6 @@ from robotcal.io._files import (
 )
 from robotcal.io._inertia import (
     checked_inertia,
-    warn_repair,
 )
 from robotcal.io._loading import (
     CHAIN_OPTIONS,
@@ -65,6 +64,7 @@ from robotcal.io._yaml import (
     load_model,
     model_to_dict,
     save_model,
+    warn_repair,
 )
 
 __all__ = [

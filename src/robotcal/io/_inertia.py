@@ -1,10 +1,12 @@
 """Mass properties read from a file: kept when consistent, else refused or made consistent.
 
-One rule for the YAML, URDF and MJCF readers: physically invalid mass properties (see
+One rule for the robot-file readers: physically invalid mass properties (see
 :func:`robotcal.model._robot.inertia_problem`) raise the reader's error, unless the caller asked
 for ``repair_inertia=True``; then they are made consistent
 (:func:`robotcal.model._robot.repair_inertia`) with a :class:`~robotcal.core._errors.RobotcalWarning`,
-or the link is taken as massless when they cannot be.
+or the link is taken as massless when they cannot be. The URDF and MJCF readers call
+:func:`checked_inertia`; the YAML reader applies the same rule in its own code
+(``tests/test_inertia_rule.py`` checks all three).
 """
 
 from __future__ import annotations

@@ -32,7 +32,7 @@ from robotcal.model._robot import Joint, Mimic, RobotModel
 
 
 def mjcf_string(model: RobotModel) -> str:
-    """The MJCF document of ``model``: it compiles to exactly the simulator's MuJoCo model."""
+    """The MJCF document of ``model``, exactly what the simulator builds it from."""
     return mjcf_xml(model)
 
 
@@ -56,28 +56,33 @@ def _compile(spec: mujoco.MjSpec, p: Path, repair: bool) -> mujoco.MjModel:
             if body is None or "inertia" not in msg and "mass" not in msg:
                 raise ModelError(f"{p}: MuJoCo cannot read it ({msg})") from None
             what = msg.split("Element name")[0].replace("Error:", "").strip().rstrip(";, ")
-            full = np.array(body.fullinertia, dtype=float)
-            six = full if np.all(np.isfinite(full)) else np.r_[np.array(body.inertia, dtype=float), 0.0, 0.0, 0.0]
-            fixed = checked_inertia(
-                float(body.mass),
-                six,
-                repair=repair,
-                problem=what,
-                refuse=lambda problem, name=body.name: ModelError(
-                    f"{p}: body {name!r}: physically invalid inertial ({problem}); pass "
-                    "repair_inertia=True to make it consistent"
-                ),
-                warning=lambda problem, ok, name=body.name: (
-                    f"{p}: body {name!r}: {problem}; " + ("made consistent" if ok else "taken as massless")
-                ),
-            )
-            six = fixed[1] if fixed else (1e-9, 1e-9, 1e-9, 0.0, 0.0, 0.0)
-            body.mass = fixed[0] if fixed else 0.0
-            if np.all(np.isfinite(full)):
-                body.fullinertia = list(six)
-            else:  # a diagonal inertia stays diagonal: raising two moments keeps the principal axes
-                body.inertia = list(six[:3])
+            _repair_body(body, what, p, repair)
     raise ModelError(f"{p}: MuJoCo cannot compile it after repairing the inertials")
+
+
+def _repair_body(body: mujoco.MjsBody, what: str, p: Path, repair: bool) -> None:
+    """Make the inertial that MuJoCo refused (``what``) consistent, or raise without ``repair``."""
+    full = np.array(body.fullinertia, dtype=float)
+    six = full if np.all(np.isfinite(full)) else np.r_[np.array(body.inertia, dtype=float), 0.0, 0.0, 0.0]
+    fixed = checked_inertia(
+        float(body.mass),
+        six.tolist(),
+        repair=repair,
+        problem=what,
+        refuse=lambda problem: ModelError(
+            f"{p}: body {body.name!r}: physically invalid inertial ({problem}); pass "
+            "repair_inertia=True to make it consistent"
+        ),
+        warning=lambda problem, ok: (
+            f"{p}: body {body.name!r}: {problem}; " + ("made consistent" if ok else "taken as massless")
+        ),
+    )
+    six = fixed[1] if fixed else (1e-9, 1e-9, 1e-9, 0.0, 0.0, 0.0)
+    body.mass = fixed[0] if fixed else 0.0
+    if np.all(np.isfinite(full)):
+        body.fullinertia = list(six)
+    else:  # a diagonal inertia stays diagonal: raising two moments keeps the principal axes
+        body.inertia = list(six[:3])
 
 
 def _ancestors(m: mujoco.MjModel, b: int) -> list[int]:
@@ -289,7 +294,7 @@ def _rows(
         if m.body_jntnum[b] and np.abs(m.jnt_pos[m.body_jntadr[b]]).max() > MAX_LENGTH:
             raise ModelError(f"{p}: body {bname!r}: joint position is beyond {MAX_LENGTH:g} m")
         T = _pose(m.body_pos[b], m.body_quat[b])
-        R = np.zeros(9)
+        R: np.ndarray = np.zeros(9)
         mujoco.mju_quat2Mat(R, m.body_iquat[b])
         R = R.reshape(3, 3)
         part = (float(m.body_mass[b]), m.body_ipos[b].copy(), R @ np.diag(m.body_inertia[b]) @ R.T)

@@ -6,7 +6,7 @@ calls; the simulator compiles that spec. :func:`mjcf_xml` writes the same spec a
 
 It does not use ``MjSpec.to_xml``: in MuJoCo 4.0.1 that prints 6 significant digits (and the
 compiled, not the specified, values: inertias diagonalised, quaternions and axes normalised),
-so a file written by it moves a body by up to ~5e-7 m and a mass by ~5e-6 kg. :func:`spec_xml`
+so a file written by it moves a body by up to ~5e-7 m and changes a mass by up to ~5e-6 kg. :func:`spec_xml`
 writes the elements and attributes that :func:`build_spec` sets, every number as Python's
 shortest round-tripping ``repr``, so the exported file compiles to the simulator's model bit
 for bit (``tests/test_mjspec.py`` checks both facts).
@@ -133,7 +133,7 @@ def _joint_range(j: Joint) -> tuple[bool, list[float]]:
     lo, hi = j.limits
     limited = (math.isfinite(lo) or math.isfinite(hi)) and j.mimic is None  # a follower's range is its leader's
     big = 1e10
-    return limited, [lo if math.isfinite(lo) else -big, hi if math.isfinite(hi) else big] if limited else [0.0, 0.0]
+    return limited, ([lo if math.isfinite(lo) else -big, hi if math.isfinite(hi) else big] if limited else [0.0, 0.0])
 
 
 def _add_link(parent: Any, i: int, j: Joint, servo: ServoSettings) -> Any:
@@ -243,23 +243,16 @@ def _num(v: Any) -> str:
 def _body_xml(parent: ET.Element, b: Any) -> None:
     """``b`` and its subtree as MJCF under ``parent``: inertial, joints, geoms, sites, then the child bodies."""
     el = ET.SubElement(parent, "body", name=b.name, pos=_num(b.pos), quat=_num(b.quat))
+    if b.gravcomp:  # not set by build_spec; the simulator may add it
+        el.set("gravcomp", _num(b.gravcomp))
     if b.explicitinertial:
         ET.SubElement(el, "inertial", pos=_num(b.ipos), mass=_num(b.mass), fullinertia=_num(b.fullinertia))
     for jt in b.joints:
         slide = jt.type == mujoco.mjtJoint.mjJNT_SLIDE
         limited = jt.limited == mujoco.mjtLimited.mjLIMITED_TRUE
-        rng = {"range": _num(jt.range), "limited": "true"} if limited else {"limited": "false"}
-        kind = "slide" if slide else "hinge"
-        ET.SubElement(
-            el,
-            "joint",
-            name=jt.name,
-            type=kind,
-            axis=_num(jt.axis),
-            pos=_num(jt.pos),
-            **rng,
-            armature=_num(jt.armature),
-        )
+        attrs = {"name": jt.name, "type": "slide" if slide else "hinge", "axis": _num(jt.axis), "pos": _num(jt.pos)}
+        attrs |= {"range": _num(jt.range), "limited": "true"} if limited else {"limited": "false"}
+        ET.SubElement(el, "joint", attrs, armature=_num(jt.armature))
     for g in b.geoms:  # the visual capsules
         ET.SubElement(
             el,

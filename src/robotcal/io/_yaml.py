@@ -14,7 +14,6 @@ from numpy.typing import NDArray
 from robotcal.core._errors import ModelError
 from robotcal.core._safe_io import Limits, load_yaml, parse_number, short
 from robotcal.core._transforms import matrix_to_rpy, xyz_rpy_to_matrix
-from robotcal.io._inertia import checked_inertia, warn_repair  # noqa: F401 (warn_repair: its old home)
 from robotcal.model._robot import (
     _ANGLE_UNITS,
     _LENGTH_UNITS,
@@ -27,6 +26,7 @@ from robotcal.model._robot import (
     Mimic,
     RobotModel,
     inertia_problem,
+    repair_inertia,
 )
 
 
@@ -109,6 +109,15 @@ def _joint_or_fail(source: str, where: str, **fields: Any) -> Joint:
         return Joint(**fields)
     except ModelError as e:
         raise ModelError(f"{source}: {where}: {e}") from None
+
+
+def warn_repair(message: str) -> None:
+    """Warn (:class:`~robotcal.core._errors.RobotcalWarning`) that mass properties were made consistent."""
+    import warnings
+
+    from robotcal.core._errors import RobotcalWarning
+
+    warnings.warn(message, RobotcalWarning, stacklevel=3)
 
 
 def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dict[str, float]]:
@@ -197,19 +206,19 @@ def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dic
                 raise r.fail(f"{iw}.mass", f"must be positive, got {mass}")
             com = r.vector(idoc, "com", iw, 3, default=(0.0, 0.0, 0.0))
             inertia = r.vector(idoc, "inertia", iw, 6)
-            fixed = checked_inertia(
-                mass,
-                inertia,
-                repair=repair,
-                problem=inertia_problem(mass, inertia) or (None if mass > 0 else "mass is not positive"),
-                refuse=lambda problem, at=f"{iw}.inertia": r.fail(
-                    at,
+            problem = inertia_problem(mass, inertia)
+            fixed: tuple[float, tuple[float, ...]] | None = (mass, tuple(inertia))
+            if problem and not repair:
+                raise r.fail(
+                    f"{iw}.inertia",
                     f"{problem} (ixx, iyy, izz, ixy, ixz, iyz); repair_inertia=True makes it consistent",
-                ),
-                warning=lambda problem, ok, at=f"{source}: {where} ({jname})": (
-                    f"{at}: {problem}; " + ("repaired" if ok else "the link is taken as massless")
-                ),
-            )
+                )
+            if problem or mass <= 0:
+                fixed = repair_inertia(mass, inertia)
+                warn_repair(
+                    f"{source}: {where} ({jname}): {problem or 'mass is not positive'}; "
+                    + ("repaired" if fixed else "the link is taken as massless")
+                )
             if fixed is not None:
                 inertial = Inertial(fixed[0], tuple(c * L for c in com), tuple(v * L * L for v in fixed[1]))  # type: ignore[arg-type]
         mimic = None
