@@ -30,6 +30,9 @@ from robotcal.io._files import (
     write_npz_atomic,
     write_text_atomic,
 )
+from robotcal.io._inertia import (
+    checked_inertia,
+)
 from robotcal.io._loading import (
     CHAIN_OPTIONS,
     load_robot,
@@ -42,15 +45,16 @@ from robotcal.io._mjcf_writer import (
     ServoSettings,
     build_spec,
     mjcf_xml,
+    spec_xml,
 )
 from robotcal.io._urdf import (
-    GRIPPER_WORDS,
     MAX_LENGTH,
     UNLIMITED,
     read_urdf,
     urdf_string,
 )
 from robotcal.io._xml import (
+    GRIPPER_WORDS,
     merge_inertials,
     move_inertial,
     parse_xml,
@@ -60,7 +64,6 @@ from robotcal.io._yaml import (
     load_model,
     model_to_dict,
     save_model,
-    warn_repair,
 )
 
 __all__ = [
@@ -74,6 +77,7 @@ __all__ = [
     "builtin_models",
     "builtin_path",
     "check_output_folder",
+    "checked_inertia",
     "folder_lock",
     "holds_result",
     "json_bytes",
@@ -98,9 +102,9 @@ __all__ = [
     "read_urdf",
     "resolve_model_path",
     "save_model",
+    "spec_xml",
     "urdf_string",
     "verify_folder",
-    "warn_repair",
     "write_csv",
     "write_folder",
     "write_json_atomic",
