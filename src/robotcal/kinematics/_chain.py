@@ -23,6 +23,11 @@ and loop over the chain's motions, never over poses. The n columns are the indep
 (:func:`joint_values`), so its motion column counts in its leader's joint Jacobian column
 (times the multiplier) and, times ``q_leader``, in the column of its ``mimic{i}`` parameter. A 1-D ``q`` of shape (n,) is one pose and
 returns results without the leading N axis.
+
+The columns of ``q`` are encoder readings: joint i's value is ``(1 + gain_i) q_i`` (plus the row's
+offset), so the Jacobian column of ``gain{i}`` is exactly ``q_i`` times the joint's own column (and
+a mimic follower adds ``multiplier * q_leader`` times its column to its leader's gain column); the
+joint Jacobian is taken with respect to the readings (the joint's column times ``1 + gain_i``).
 """
 
 from __future__ import annotations
@@ -58,6 +63,7 @@ class _Chain:
     n_joints: int  # independent joints: the columns of q
     source: NDArray[np.int64]  # per row: the column of q it takes its value from, shape (rows,)
     mimic_param: NDArray[np.int64]  # per row: index of its mimic multiplier, or -1, shape (rows,)
+    gain_param: NDArray[np.int64]  # per column of q: index of its encoder gain, shape (n,)
 
     @property
     def has_mimic(self) -> bool:
@@ -130,12 +136,19 @@ def _compile(model: RobotModel) -> _Chain:
     motions += _frame_motions(model.parameter_index("tool_x"))
     src = np.array([c for c, _ in model.mimic_map], dtype=np.int64)
     mp = np.array([k for _, k in model.mimic_map], dtype=np.int64)
-    return _Chain(tuple(motions), tuple(link_ends), len(model.parameter_names), n, src, mp)
+    gp = np.array([model.parameter_index(g) for g in model.gain_names], dtype=np.int64)
+    return _Chain(tuple(motions), tuple(link_ends), len(model.parameter_names), n, src, mp, gp)
 
 
 def _row_gains(chain: _Chain, params: NDArray[np.float64]) -> NDArray[np.float64]:
     """Per row: 1, or the mimic multiplier of a follower, shape (rows,)."""
     return np.where(chain.mimic_param >= 0, params[np.maximum(chain.mimic_param, 0)], 1.0)
+
+
+def _corrected(chain: _Chain, params: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """Per column of q: ``1 + gain``, shape (n,), or None when every gain is 0 (``q`` is then the joint value)."""
+    k = params[chain.gain_param]
+    return 1.0 + k if np.any(k != 0.0) else None
 
 
 def joint_values(model: RobotModel, q: ArrayLike, params: ArrayLike | None = None) -> NDArray[np.float64]:
@@ -147,17 +160,20 @@ def joint_values(model: RobotModel, q: ArrayLike, params: ArrayLike | None = Non
     q : array_like, shape (N, n) or (n,)
         Independent joint values (``model.joint_names``), rad or m.
     params : array_like, shape (P,), optional
-        Parameter vector (its ``mimic{i}`` multipliers are used); default nominal.
+        Parameter vector (its ``mimic{i}`` multipliers and ``gain{i}`` encoder gains are used);
+        default nominal.
 
     Returns
     -------
     ndarray, shape (N, len(model.joints)) or (len(model.joints),)
-        Row i is ``q[leader] * mimic{i}`` for a follower (its offset is the row's ``theta{i}``
-        or ``d{i}``, applied by the kinematics) and its own column otherwise.
+        Row i is ``(1 + gain) q[leader] * mimic{i}`` for a follower (its offset is the row's
+        ``theta{i}`` or ``d{i}``, applied by the kinematics) and ``(1 + gain_i) q_i`` otherwise.
     """
     qa, single = _check_q(model, q)
     chain = _compile(model)
-    full = qa[:, chain.source] * _row_gains(chain, _check_params(model, params))
+    phi = _check_params(model, params)
+    enc = _corrected(chain, phi)
+    full = (qa if enc is None else qa * enc)[:, chain.source] * _row_gains(chain, phi)
     return full[0] if single else full
 
 
@@ -220,7 +236,10 @@ def _evaluate(
     links: bool = False,
 ) -> tuple[NDArray[np.float64], NDArray | None, NDArray | None, NDArray | None]:
     chain = _compile(model)
-    q_ind = q
+    q_read = q
+    enc = _corrected(chain, params)
+    q_ind = q if enc is None else q * enc  # the corrected joint values
+    q = q_ind
     gains = _row_gains(chain, params)
     if chain.has_mimic:
         q = q_ind[:, chain.source] * gains  # one column per row of the chain
@@ -279,9 +298,14 @@ def _evaluate(
             col_p, col_w = u, None
         cols = [(Jp, m.param, None)]
         if m.joint >= 0:  # the joint's own motion: its column of q, scaled by a mimic multiplier
-            cols.append((Jq, int(chain.source[m.joint]), gains[m.joint] if chain.mimic_param[m.joint] >= 0 else None))
-            if chain.mimic_param[m.joint] >= 0:  # d value / d multiplier = q_leader
-                cols.append((Jp, int(chain.mimic_param[m.joint]), q_ind[:, chain.source[m.joint], None]))
+            c, follows = int(chain.source[m.joint]), chain.mimic_param[m.joint] >= 0
+            mult = gains[m.joint] if follows else None
+            dq = mult if enc is None else enc[c] * (1.0 if mult is None else mult)  # d value / d reading
+            cols.append((Jq, c, dq))
+            if follows:  # d value / d multiplier = the leader's corrected value
+                cols.append((Jp, int(chain.mimic_param[m.joint]), q_ind[:, c, None]))
+            # d value / d gain = the reading (times a follower's multiplier)
+            cols.append((Jp, int(chain.gain_param[c]), q_read[:, c, None] * (1.0 if mult is None else mult)))
         for J, i, g in cols:
             if J is None or i < 0:
                 continue

@@ -11,7 +11,8 @@ Every model exposes one flat vector of kinematic parameters, in SI units (m, rad
 
     theta1, d1, a1, alpha1, [beta1], ..., thetan, dn, an, alphan, [betan],
     base_x, base_y, base_z, base_rx, base_ry, base_rz,
-    tool_x, tool_y, tool_z, tool_rx, tool_ry, tool_rz
+    tool_x, tool_y, tool_z, tool_rx, tool_ry, tool_rz,
+    [marker2_x, ...], gain{i} for every independent joint i
 
 A mimic joint's row also holds ``mimic{i}``, its multiplier (see :class:`Mimic`). Per joint,
 ``theta`` is the joint-angle offset of a revolute joint (``theta_i = q_i + theta``)
@@ -21,6 +22,16 @@ the table they sit in: with the modified (Craig) convention row ``i`` holds
 entries are small corrections applied after the nominal base and tool transforms
 (``T_base_nominal @ Trans(x, y, z) @ Rz(rz) @ Ry(ry) @ Rx(rx)``); they are zero in a nominal
 model and folded into the transforms by :meth:`RobotModel.with_parameters`.
+
+Encoder gains
+-------------
+Every independent joint i has an encoder gain ``gain{i}`` (unit ``1``, nominal :attr:`Joint.gain`,
+0 unless a file says otherwise), appended after the layout above so that the other parameters keep
+their indices. The joint value the kinematics use is ``(1 + gain_i) * q_i + offset_i``, with ``q_i``
+the encoder reading: the issue's ``measured = (1 + k) true + offset`` written on the correction
+side, which is the same to first order in k (``1 / (1 + k) = 1 - k + O(k^2)``). A mimic follower
+has no gain of its own: it follows its leader's corrected value. The gains are not in the group
+``all`` (see :mod:`robotcal.params._groups`), so fits that do not ask for them are unchanged.
 
 Parallel axes (Hayati)
 ----------------------
@@ -36,6 +47,7 @@ joint says ``hayati: false``; ``beta`` in a file forces it.
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
@@ -46,6 +58,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import ModelError, ParameterError
 from robotcal.core._transforms import rot_x, rot_y, rot_z
+from robotcal.core._units import ANGLE_UNITS, LENGTH_UNITS, is_angle, is_length, joint_unit, quotient
 
 CONVENTIONS = ("mdh", "dh", "urdf")
 """Joint conventions: ``mdh`` (modified, Craig: RotX(alpha) TransX(a) RotZ(theta) TransZ(d)),
@@ -69,8 +82,10 @@ ANGLE_SCALE = 1e-3
 MIMIC_SCALE = 1e-3
 """Nominal uncertainty of a mimic multiplier (dimensionless, or m/rad)."""
 
-_LENGTH_UNITS = {"m": 1.0, "mm": 1e-3, "cm": 1e-2}
-_ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
+GAIN_SCALE = 1e-3
+"""Nominal uncertainty of an encoder gain (dimensionless: 1e-3 is 0.1 %)."""
+
+_LENGTH_UNITS, _ANGLE_UNITS = LENGTH_UNITS, ANGLE_UNITS  # the file units, from robotcal.core._units
 
 
 @dataclass(frozen=True)
@@ -242,6 +257,10 @@ class Joint:
         joint arrays ``q``; its multiplier is the parameter ``mimic{i}``.
     link : str
         Name of the link (URDF) or body (MJCF) this joint moves, for messages; may be empty.
+    gain : float
+        Encoder gain k (dimensionless, > -1): the joint's value is ``(1 + k) q + offset`` for the
+        encoder reading q. It is the parameter ``gain{i}``; 0 on a mimic follower, which follows
+        its leader's corrected value.
 
     Limits may be infinite (``-inf``, ``inf``): an unlimited (URDF ``continuous``) joint.
     """
@@ -262,9 +281,17 @@ class Joint:
     axis_point: tuple[float, float, float] = (0.0, 0.0, 0.0)
     mimic: Mimic | None = None
     link: str = ""
+    gain: float = 0.0
 
     def __post_init__(self) -> None:
         check_name(self.name, "joint")
+        object.__setattr__(self, "gain", float(self.gain))
+        if not (math.isfinite(self.gain) and self.gain > -1.0):
+            raise ModelError(f"joint {self.name!r}: encoder gain {self.gain!r} must be a finite number above -1")
+        if self.gain != 0.0 and self.mimic is not None:
+            raise ModelError(
+                f"joint {self.name!r}: a mimic joint has no encoder gain; it follows {self.mimic.joint!r}, whose gain applies"
+            )
         if self.link:
             check_name(self.link, f"joint {self.name!r}: link")
         if self.mimic is not None:
@@ -452,7 +479,8 @@ class RobotModel:
         """(joint index or -1 for base / -2 for tool, field) of every parameter."""
         rows = [(i, f) for i, j in enumerate(self.joints) for f in j.fields]
         marks = [(-3 - k, f) for k in range(len(self.markers)) for f in ("x", "y", "z")]
-        return tuple(rows + [(-1, f) for f in FRAME_FIELDS] + [(-2, f) for f in FRAME_FIELDS] + marks)
+        gains = [(i, "gain") for i, j in enumerate(self.joints) if j.mimic is None]  # last: the rest keep their index
+        return tuple(rows + [(-1, f) for f in FRAME_FIELDS] + [(-2, f) for f in FRAME_FIELDS] + marks + gains)
 
     @cached_property
     def parameter_names(self) -> tuple[str, ...]:
@@ -467,13 +495,18 @@ class RobotModel:
 
     @cached_property
     def parameter_units(self) -> tuple[str, ...]:
-        """Unit of every parameter, ``'m'``, ``'rad'`` or a mimic multiplier's (``'1'``, ``'m/rad'``, ``'rad/m'``), shape (P,)."""
+        """Unit of every parameter (see :mod:`robotcal.core._units`), shape (P,).
+
+        ``'m'``, ``'rad'``, ``'1'`` for a gain, a mimic multiplier's (``'1'``, ``'m/rad'``, ``'rad/m'``).
+        """
 
         def unit(i: int, f: str) -> str:
+            if f == "gain":
+                return "1"
             if f == "mimic":
                 j = self.joints[i]
                 lead = next(k for k in self.joints if k.name == j.mimic.joint)
-                return "1" if lead.revolute == j.revolute else ("m/rad" if lead.revolute else "rad/m")
+                return quotient(joint_unit(j.revolute), joint_unit(lead.revolute))
             return "m" if f in ("d", "a", "x", "y", "z") else "rad"
 
         return tuple(unit(i, f) for i, f in self._layout)
@@ -487,12 +520,31 @@ class RobotModel:
     def parameter_scales(self) -> NDArray[np.float64]:
         """Nominal uncertainty of every parameter, shape (P,).
 
-        :data:`LENGTH_SCALE` for lengths, :data:`ANGLE_SCALE` for angles and :data:`MIMIC_SCALE`
-        for mimic multipliers.
+        :data:`LENGTH_SCALE` for lengths, :data:`ANGLE_SCALE` for angles, :data:`GAIN_SCALE` for
+        encoder gains and :data:`MIMIC_SCALE` for mimic multipliers.
         """
         return np.array(
-            [LENGTH_SCALE if u == "m" else ANGLE_SCALE if u == "rad" else MIMIC_SCALE for u in self.parameter_units]
+            [
+                GAIN_SCALE
+                if f == "gain"
+                else LENGTH_SCALE
+                if is_length(u)
+                else ANGLE_SCALE
+                if is_angle(u)
+                else MIMIC_SCALE
+                for (_, f), u in zip(self._layout, self.parameter_units)
+            ]
         )
+
+    @cached_property
+    def gain_names(self) -> tuple[str, ...]:
+        """Names of the encoder gains ``gain{i}``, one per independent joint, shape (n,)."""
+        return tuple(f"gain{i + 1}" for i, j in enumerate(self.joints) if j.mimic is None)
+
+    @property
+    def encoder_gains(self) -> NDArray[np.float64]:
+        """Nominal encoder gain of every independent joint, shape (n,), dimensionless."""
+        return np.array([j.gain for j in self.independent_joints], dtype=float)
 
     @cached_property
     def _index(self) -> dict[str, int]:
@@ -510,9 +562,10 @@ class RobotModel:
             return self._index[name]
         except KeyError:
             raise ParameterError(
-                f"unknown parameter {name!r} for model {self.name!r}; "
+                gain_problem(self, name)
+                or f"unknown parameter {name!r} for model {self.name!r}; "
                 f"parameters are theta1..theta{len(self.joints)}, d*, a*, alpha*, beta* (Hayati rows), mimic* (mimic rows), "
-                "base_*, tool_*"
+                "base_*, tool_*, gain* (independent joints)"
             ) from None
 
     @property
@@ -567,6 +620,24 @@ class RobotModel:
         tool = self.tool @ _correction(vec[t : t + 6])
         markers = tuple(tuple(np.array(m) + vec[t + 6 + 3 * k : t + 9 + 3 * k]) for k, m in enumerate(self.markers))
         return replace(self, joints=joints, base=base, tool=tool, markers=markers)
+
+
+def gain_problem(model: RobotModel, name: Any) -> str | None:
+    """Why ``name``, spelled like an encoder gain ``gain{i}``, is not one of ``model``'s; None otherwise."""
+    found = re.fullmatch(r"gain(\d+)", name) if isinstance(name, str) else None
+    if not found or name in model.gain_names:
+        return None
+    row = int(found.group(1))
+    have = f"its gains are {model.gain_names[0]}..{model.gain_names[-1]}" if len(model.gain_names) > 1 else ""
+    have = have or f"its gain is {model.gain_names[0]}"
+    if not 1 <= row <= len(model.joints):
+        return f"encoder gain {name!r}: model {model.name!r} has no joint {row} (it has {len(model.joints)} joints; {have})"
+    j = model.joints[row - 1]
+    lead = next(i for i, k in enumerate(model.joints, start=1) if k.name == j.mimic.joint)  # type: ignore[union-attr]
+    return (
+        f"encoder gain {name!r}: joint {row} ({j.name!r}) of model {model.name!r} mimics {j.mimic.joint!r} "  # type: ignore[union-attr]
+        f"and has no encoder; its leader's gain is gain{lead}"
+    )
 
 
 def _correction(c: NDArray[np.float64]) -> NDArray[np.float64]:

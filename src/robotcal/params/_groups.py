@@ -3,7 +3,9 @@
 Groups
 ------
 ``all``
-    every parameter of the model (joint rows, base frame, tool frame);
+    every geometric parameter of the model (joint rows, base frame, tool frame, markers): every
+    parameter but the encoder gains, which change what a joint reading means and are asked for
+    by name (``all,gains``);
 ``dh``
     every joint-row parameter (theta, d, a, alpha and the Hayati beta);
 ``joint_offsets``
@@ -15,7 +17,9 @@ Groups
 ``tool_frame``
     the tool frame, point and rotation (needs orientation measurements);
 ``markers``
-    the offsets of markers 2, 3, ... on the tool (``marker{k}_x/y/z``).
+    the offsets of markers 2, 3, ... on the tool (``marker{k}_x/y/z``);
+``gains``
+    the encoder gains ``gain{i}``, one per independent joint (``gain*`` selects them too).
 
 An item starting with ``-`` removes what it matches: ``all,-tool_r*``.
 """
@@ -26,21 +30,23 @@ import fnmatch
 from collections.abc import Sequence
 
 from robotcal.core._errors import ParameterError
-from robotcal.model._robot import FRAME_FIELDS, RobotModel
+from robotcal.model._robot import FRAME_FIELDS, RobotModel, gain_problem
 
 
 def parameter_groups(model: RobotModel) -> dict[str, list[str]]:
     """The named groups of ``model``'s parameters (see the module docstring)."""
     names = list(model.parameter_names)
     n_rows = model.parameter_index("base_x")
+    gains = set(model.gain_names)
     return {
-        "all": names,
+        "all": [n for n in names if n not in gains],
         "dh": names[:n_rows],
         "joint_offsets": [f"{j.offset_field}{i}" for i, j in enumerate(model.joints, start=1)],
         "base": [f"base_{f}" for f in FRAME_FIELDS],
         "tool": ["tool_x", "tool_y", "tool_z"],
         "tool_frame": [f"tool_{f}" for f in FRAME_FIELDS],
         "markers": [n for n in names if n.startswith("marker")],
+        "gains": list(model.gain_names),
     }
 
 
@@ -52,7 +58,7 @@ def select_parameters(model: RobotModel, spec: str | Sequence[str]) -> list[int]
     model : RobotModel
     spec : str or sequence of str
         Names (``d3``), shell-style patterns (``d*``, ``alpha[2-4]``) and groups (``all``,
-        ``dh``, ``joint_offsets``, ``base``, ``tool``, ``tool_frame``); a string may hold several
+        ``dh``, ``joint_offsets``, ``base``, ``tool``, ``tool_frame``, ``markers``, ``gains``); a string may hold several
         separated by commas or spaces; ``-item`` removes. The result follows the model's order.
 
     Returns
@@ -80,8 +86,9 @@ def select_parameters(model: RobotModel, spec: str | Sequence[str]) -> list[int]
             hits = [i for i, n in enumerate(names) if fnmatch.fnmatchcase(n, pattern)]
         if not hits:
             raise ParameterError(
-                f"parameter {pattern!r} matches no parameter of model {model.name!r} (parameters: "
-                f"theta1..theta{model.n_joints}, d1.., a1.., alpha1.., beta<i> on Hayati rows, base_x.., tool_x..; "
+                gain_problem(model, pattern)
+                or f"parameter {pattern!r} matches no parameter of model {model.name!r} (parameters: "
+                f"theta1..theta{model.n_joints}, d1.., a1.., alpha1.., beta<i> on Hayati rows, base_x.., tool_x.., gain1..; "
                 f"groups: {', '.join(groups)})"
             )
         if remove:
