@@ -27,12 +27,17 @@ from robotcal.core._errors import ModelError, RobotcalWarning
 from robotcal.io._mjcf_writer import mjcf_xml
 from robotcal.io._urdf import GRIPPER_WORDS, MAX_LENGTH, UNLIMITED
 from robotcal.io._xml import merge_inertials, move_inertial, parse_xml
-from robotcal.io._yaml import warn_repair
+from robotcal.io._yaml import warn_gains, warn_repair
 from robotcal.model._robot import Joint, Mimic, RobotModel, repair_inertia
 
 
 def mjcf_string(model: RobotModel) -> str:
-    """The MJCF document of ``model``, exactly what the simulator builds it from."""
+    """The MJCF document of ``model``, exactly what the simulator builds it from.
+
+    MJCF has no encoder gain: non-zero ones give a :class:`~robotcal.core._errors.RobotcalWarning`
+    naming the joints (the simulator applies them to its readings and commands, outside the MJCF).
+    """
+    warn_gains(model, "MJCF")
     return mjcf_xml(model)
 
 

@@ -26,7 +26,7 @@ from robotcal.core._errors import ModelError
 from robotcal.core._safe_io import NUMBER
 from robotcal.core._transforms import matrix_to_rpy, rpy_to_matrix, xyz_rpy_to_matrix
 from robotcal.io._xml import merge_inertials, move_inertial, parse_xml
-from robotcal.io._yaml import warn_repair
+from robotcal.io._yaml import warn_gains, warn_repair
 from robotcal.kinematics._chain import row_at_zero
 from robotcal.model._robot import Joint, Mimic, RobotModel, check_name, inertia_problem, repair_inertia
 
@@ -433,8 +433,10 @@ def urdf_string(model: RobotModel) -> str:
     the base transform is the first joint's parent offset from ``base_link``. Unlimited
     revolute joints are ``continuous``; a mimic joint keeps its ``<mimic>`` (its offset is
     folded into the origin). Generated joint names that a model joint already uses get a
-    ``_2`` suffix.
+    ``_2`` suffix. Encoder gains cannot be expressed: non-zero ones give a
+    :class:`~robotcal.core._errors.RobotcalWarning` naming the joints.
     """
+    warn_gains(model, "URDF")
     robot = Element("robot", name=model.name)
     SubElement(robot, "link", name="base_link")
     taken = set(model.joint_names) | {j.name for j in model.joints}

@@ -14,9 +14,8 @@ from numpy.typing import NDArray
 from robotcal.core._errors import ModelError
 from robotcal.core._safe_io import Limits, load_yaml, parse_number, short
 from robotcal.core._transforms import matrix_to_rpy, xyz_rpy_to_matrix
+from robotcal.core._units import ANGLE_UNITS, LENGTH_UNITS, PER_SI, file_factor
 from robotcal.model._robot import (
-    _ANGLE_UNITS,
-    _LENGTH_UNITS,
     CONVENTIONS,
     HAYATI_FIELDS,
     JOINT_FIELDS,
@@ -25,6 +24,7 @@ from robotcal.model._robot import (
     Joint,
     Mimic,
     RobotModel,
+    gain_problem,
     inertia_problem,
     repair_inertia,
 )
@@ -120,6 +120,27 @@ def warn_repair(message: str) -> None:
     warnings.warn(message, RobotcalWarning, stacklevel=3)
 
 
+def warn_gains(model: RobotModel, fmt: str) -> None:
+    """Warn (:class:`~robotcal.core._errors.RobotcalWarning`) that ``fmt`` cannot hold ``model``'s non-zero encoder gains.
+
+    The exported joints are the physical ones: a joint reading q moves them by ``(1 + k) q``, which
+    the file cannot say; the YAML description keeps the gains.
+    """
+    import warnings
+
+    from robotcal.core._errors import RobotcalWarning
+
+    gained = [(j.name, j.gain) for j in model.independent_joints if j.gain != 0.0]
+    if gained:
+        listed = ", ".join(f"{name!r} ({k * 1e6:+.6g} ppm)" for name, k in gained)
+        warnings.warn(
+            f"model {model.name!r}: {fmt} has no encoder gain; the gains of joint(s) {listed} are left out "
+            f"(the exported joint is the physical one, (1 + gain) times the reading; save_model keeps them)",
+            RobotcalWarning,
+            stacklevel=3,
+        )
+
+
 def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dict[str, float]]:
     r = _Reader(source)
     if not isinstance(doc, Mapping):
@@ -134,9 +155,9 @@ def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dic
     units = doc.get("units", {}) or {}
     if not isinstance(units, Mapping):
         raise r.fail("units", "expected a mapping like {length: m, angle: deg}")
-    lu = r.choice(units, "length", "units", tuple(_LENGTH_UNITS), "m")
-    au = r.choice(units, "angle", "units", tuple(_ANGLE_UNITS), "rad")
-    L, A = _LENGTH_UNITS[lu], _ANGLE_UNITS[au]
+    lu = r.choice(units, "length", "units", tuple(LENGTH_UNITS), "m")
+    au = r.choice(units, "angle", "units", tuple(ANGLE_UNITS), "rad")
+    L, A = LENGTH_UNITS[lu], ANGLE_UNITS[au]
     default_conv = r.choice(doc, "convention", "top level", CONVENTIONS, "mdh")
 
     joints_doc = doc.get("joints")
@@ -160,6 +181,7 @@ def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dic
             "axis_point",
             "mimic",
             "link",
+            "gain",
         }
         junknown = sorted(set(jd) - jknown)
         if junknown:
@@ -250,6 +272,7 @@ def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dic
                 axis_point=axis_point if axis_point is not None else (0.0, 0.0, 0.0),
                 mimic=mimic,
                 link=link,
+                gain=r.number(jd, "gain", where, default=0.0),  # dimensionless: no unit applies
             )
         )
 
@@ -289,10 +312,10 @@ def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dic
         raise r.fail("as_built", "expected a mapping of parameter name to value")
     for pname in ab:
         if not isinstance(pname, str) or pname not in model.parameter_names:
-            raise r.fail("as_built", f"unknown parameter {short(pname)}")
+            raise r.fail("as_built", gain_problem(model, pname) or f"unknown parameter {short(pname)}")
         val = r.number(ab, pname, "as_built")
         unit = model.parameter_units[model.parameter_index(pname)]
-        as_built[pname] = val * {"m": L, "rad": A, "m/rad": L / A, "rad/m": A / L}.get(unit, 1.0)  # "1": a ratio
+        as_built[pname] = val * file_factor(unit, length=lu, angle=au)  # "1" (a gain, a ratio): as written
     return model, as_built
 
 
@@ -342,7 +365,7 @@ def load_as_built(path: str | Path, *, repair_inertia: bool = False, limits: Lim
 
 def model_to_dict(model: RobotModel) -> dict[str, Any]:
     """The YAML document of ``model`` (lengths in m, angles in degrees)."""
-    deg = 180.0 / math.pi
+    deg = PER_SI["deg"]
 
     def frame(T: NDArray[np.float64]) -> dict[str, list[float]]:
         return {"xyz": [float(v) for v in T[:3, 3]], "rpy": [float(v) * deg for v in matrix_to_rpy(T[:3, :3])]}
@@ -367,6 +390,8 @@ def model_to_dict(model: RobotModel) -> dict[str, Any]:
             jd["mimic"] = {"joint": j.mimic.joint, "multiplier": j.mimic.multiplier}
         if j.link:
             jd["link"] = j.link
+        if j.gain != 0.0:
+            jd["gain"] = j.gain
         joints.append(jd)
     doc = {
         "name": model.name,

@@ -11,6 +11,12 @@ Recorded joint values are the simulator's ``qpos`` and recorded positions are th
 world position computed from that same state (``mj_step`` leaves positions one step behind, so
 the kinematics are recomputed before each sample); the commands are kept only to report the
 tracking error.
+
+Encoder gains: the MuJoCo joint is the physical one, and the bodies carry the row offsets, so
+``qpos = (1 + k) q`` for the encoder reading ``q`` of a joint with gain k. The simulator reports
+readings, ``q = qpos / (1 + k)``, and its servos track commands given in reading units (their
+target is ``qpos = (1 + k) command``), as a controller closing its loop on the encoder does. A
+mimic follower's ``qpos`` follows its leader's ``qpos`` (the corrected value).
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import DataError, SimulationError
+from robotcal.core._units import joint_unit
 from robotcal.io._mjcf_writer import ServoSettings, _positive, build_spec
 from robotcal.kinematics._chain import joint_values
 from robotcal.measure._measurements import Measurements
@@ -165,6 +172,8 @@ class Simulator:
         self.servo = servo
         self._ind = np.array([i for i, j in enumerate(model.joints) if j.mimic is None])  # qpos of q's columns
         self._mimic = len(self._ind) < len(model.joints)
+        self._enc = 1.0 + model.encoder_gains  # qpos per reading, shape (n,)
+        self._gained = bool(np.any(self._enc != 1.0))
         self.mj_model = self._compile(timestep, servo.gravity_compensation is True)
         self.mj_data = mujoco.MjData(self.mj_model)
         kp, kv, raised = self._load_scaled_gains()
@@ -185,8 +194,16 @@ class Simulator:
         ]
 
     def _qpos(self, q: NDArray[np.float64]) -> NDArray[np.float64]:
-        """Every joint's qpos (mimic followers included) from independent values ``q`` (n,) or (N, n)."""
-        return joint_values(self.robot, q) if self._mimic else q
+        """Every joint's qpos (mimic followers included) from readings ``q`` (n,) or (N, n)."""
+        return joint_values(self.robot, q) if self._mimic or self._gained else q
+
+    def _target(self, command: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Servo targets (qpos of the independent joints) of commands in reading units."""
+        return command * self._enc if self._gained else command
+
+    def _reading(self, qpos: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Encoder readings of the independent joints' ``qpos`` (n,)."""
+        return qpos / self._enc if self._gained else qpos
 
     def _compile(self, timestep: float, gravcomp: bool) -> mujoco.MjModel:
         model = self.robot
@@ -276,20 +293,28 @@ class Simulator:
         mujoco.mj_resetData(m, d)
         d.qpos[:] = self._qpos(q0)
         d.qvel[:] = 0.0
-        d.ctrl[:] = q0
+        d.ctrl[:] = self._target(q0)
         mujoco.mj_forward(m, d)
 
     def _sample(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         m, d = self.mj_model, self.mj_data
         if self._mimic:  # record the state with the followers exactly on their mimic law (the equality is soft)
             qpos = d.qpos.copy()
-            d.qpos[:] = self._qpos(qpos[self._ind])
+            d.qpos[:] = self._qpos(self._reading(qpos[self._ind]))
             mujoco.mj_kinematics(m, d)
-            out = d.qpos[self._ind].copy(), d.site_xpos[self._site].copy(), d.site_xmat[self._site].reshape(3, 3).copy()
+            out = (
+                self._reading(d.qpos[self._ind]),
+                d.site_xpos[self._site].copy(),
+                d.site_xmat[self._site].reshape(3, 3).copy(),
+            )
             d.qpos[:] = qpos
             return out
         mujoco.mj_kinematics(m, d)  # positions of the current qpos, not of the previous step
-        return d.qpos.copy(), d.site_xpos[self._site].copy(), d.site_xmat[self._site].reshape(3, 3).copy()
+        return (
+            self._reading(d.qpos.copy()),
+            d.site_xpos[self._site].copy(),
+            d.site_xmat[self._site].reshape(3, 3).copy(),
+        )
 
     def _check_state(self, t: float) -> None:
         d = self.mj_data
@@ -348,6 +373,7 @@ class Simulator:
             commands = trajectory(steps * dt)
             if start == 0:
                 self._reset(commands[0])
+            commands = self._target(commands)
             for step, command in enumerate(commands, start=start):  # Python ints: cheap per step
                 if step % every == 0:
                     qk, pk, Rk = self._sample()
@@ -413,7 +439,7 @@ class Simulator:
         qs, ps, Rs = [], [], []
         dt = self.timestep
         for k, target in enumerate(poses):
-            d.ctrl[:] = target
+            d.ctrl[:] = self._target(target)
             t0 = d.time
             while True:
                 mujoco.mj_step(m, d)
@@ -443,11 +469,11 @@ class Simulator:
         self, k: int, count: int, target: NDArray[np.float64], max_time: float, velocity_tol: float
     ) -> SettleError:
         d = self.mj_data
-        speed = np.abs(d.qvel[self._ind])  # the independent joints: the columns of target and kp
+        speed = np.abs(self._reading(d.qvel[self._ind]))  # the independent joints, in reading units
         j = int(np.argmax(speed))
         joint = self.robot.independent_joints[j]
-        unit = "rad" if joint.revolute else "m"
-        offset = float(d.qpos[self._ind][j] - target[j])
+        unit = joint_unit(joint.revolute)
+        offset = float(self._reading(d.qpos[self._ind])[j] - target[j])
         detail = (
             f"did not settle within {max_time:g} s: joint {joint.name!r} still moves at {speed[j]:.3g} {unit}/s "
             f"(settled means below {velocity_tol:g} {unit}/s), {offset:+.3g} {unit} from its command "
