@@ -113,7 +113,7 @@ def perturbed(
     angle: float = 1e-3,
     names: list[str] | None = None,
 ) -> RobotModel:
-    """An as-built robot: small random errors in every parameter (or only in ``names``)."""
+    """An as-built robot: small random errors in every geometric parameter (or only in ``names``); no gain errors."""
     return model.with_parameters(perturbed_vector(model, rng, length, angle, names))
 
 
@@ -125,9 +125,13 @@ def perturbed_vector(
     names: list[str] | None = None,
 ) -> np.ndarray:
     """The as-built parameter vector of :func:`perturbed`, in ``model``'s parameterisation (SI)."""
+    from robotcal.core import is_length
+
     phi = model.parameters.copy()
-    units = np.array(model.parameter_units)
-    noise = np.where(units == "m", rng.normal(0, length, phi.size), rng.normal(0, angle, phi.size))
+    geometric = np.array([n not in model.gain_names for n in model.parameter_names])  # the gains stay nominal
+    lengths = np.array([is_length(u) for u in model.parameter_units])[geometric]
+    noise = np.zeros(phi.size)
+    noise[geometric] = np.where(lengths, rng.normal(0, length, lengths.size), rng.normal(0, angle, lengths.size))
     if names is not None:
         mask = np.zeros(phi.size, dtype=bool)
         mask[[model.parameter_index(n) for n in names]] = True

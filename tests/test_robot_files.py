@@ -324,7 +324,10 @@ def test_awkward_names_survive_every_export(tmp_path):
     model = replace(
         model, name="Robot ä (v1.2) ;=", joints=tuple(replace(j, name=n) for j, n in zip(model.joints, AWKWARD))
     )
-    model = model.with_parameters(model.parameters + rng.normal(0, 1e-3, len(model.parameter_names)))
+    geometric = [i for i, n in enumerate(model.parameter_names) if n not in model.gain_names]  # URDF has no gains
+    phi = model.parameters
+    phi[geometric] += rng.normal(0, 1e-3, len(geometric))
+    model = model.with_parameters(phi)
     (tmp_path / "a.urdf").write_text(urdf_string(model), encoding="utf-8")
     (tmp_path / "a.xml").write_text(mjcf_string(model), encoding="utf-8")
     save_model(model, tmp_path / "a.yaml")

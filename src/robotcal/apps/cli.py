@@ -19,6 +19,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from robotcal.core._errors import DataError, RobotcalError
+from robotcal.core._units import from_si, is_length, table_units
 from robotcal.validation._compare import VERDICTS, describe_noise, format_interval
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -101,17 +102,15 @@ def _print_demo(s: dict, files: list[str], out: Console) -> None:
     for col in ("parameter", "initial", "identified", "std", "as-built", "error"):
         t.add_column(col, justify="right")
     for p in s["parameters"]:
-        # lengths in m and mm, angles in deg and mdeg: the units a user reads
-        big, small, u1, u2 = (
-            (1.0, 1e3, "m", "mm") if p["unit"] == "m" else (57.29577951308232, 57295.77951308232, "deg", "mdeg")
-        )
+        # lengths in m and mm, angles in deg and mdeg, gains in % and ppm: the units a user reads
+        u, (u1, u2) = p["unit"], table_units(p["unit"])
         t.add_row(
             p["name"],
-            f"{p['initial'] * big:.4f} {u1}",
-            f"{p['identified'] * big:.6f} {u1}",
-            f"{p['std'] * small:.3g} {u2}",
-            f"{p['truth'] * big:.4f} {u1}",
-            f"{p['error'] * small:+.3g} {u2}",
+            f"{from_si(p['initial'], u, u1):.4f} {u1}",
+            f"{from_si(p['identified'], u, u1):.6f} {u1}",
+            f"{from_si(p['std'], u, u2):.3g} {u2}",
+            f"{from_si(p['truth'], u, u1):.4f} {u1}",
+            f"{from_si(p['error'], u, u2):+.3g} {u2}",
         )
     out.print(t)
     v = Table(title="Validation: tool position error, design model (before) vs identified (after)")
@@ -319,10 +318,11 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
     if args.errors:
         mm, mrad = _floats(args.errors, 2, "--errors")
         rng = np.random.default_rng(np.random.SeedSequence(error_seed).spawn(2)[1])
-        units = np.array(model.parameter_units)
-        phi = model.parameters + np.where(
-            units == "m", rng.normal(0, mm * 1e-3, units.size), rng.normal(0, mrad * 1e-3, units.size)
-        )
+        geometric = np.array([n not in model.gain_names for n in model.parameter_names])  # the gains keep theirs
+        lengths = np.array([is_length(u) for u in model.parameter_units])[geometric]
+        k = lengths.size
+        phi = model.parameters
+        phi[geometric] += np.where(lengths, rng.normal(0, mm * 1e-3, k), rng.normal(0, mrad * 1e-3, k))
         truth = model.with_parameters(phi)
     truth = _with_marker(truth, args.marker)
     if args.poses is not None and args.random is not None:

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from robotcal.core._errors import DataError
+from robotcal.core._units import is_length
 from robotcal.design._poses import (
     candidate_poses,
     design_poses,
@@ -328,7 +329,7 @@ def _pose_design_comparison(
         results[label] = res
         idx = [design.parameter_index(n) for n in res.names]
         err = res.identified - truth[idx]
-        lengths = [i for i, u in enumerate(res.units) if u == "m"]
+        lengths = [i for i, u in enumerate(res.units) if is_length(u)]
         cmp = compare("heldout", {"identified": res.calibrated_model(design)}, heldout)
         out[label] = {
             "poses": len(data),

@@ -117,6 +117,11 @@ DISPLAY: dict[str, tuple[str, str]] = {
 """Per SI unit: the display unit of values and the one of small numbers (errors, standard errors, noise)."""
 
 
+TABLE: dict[str, tuple[str, str]] = {"m": ("m", "mm"), "rad": ("deg", "mdeg")}
+"""Per SI unit, for tables whose values span metres: the display unit of values and of small numbers
+(other units as :data:`DISPLAY`)."""
+
+
 def check_unit(unit: str) -> str:
     """``unit`` if it is one of :data:`UNITS`, else :class:`ParameterError` naming it."""
     if unit not in UNITS:
@@ -182,6 +187,11 @@ def file_factor(unit: str, *, length: str = "m", angle: str = "rad") -> float:
 def display_unit(unit: str, *, small: bool = False) -> str:
     """The unit a person reads an SI ``unit`` in: of values, or with ``small`` of errors and noise."""
     return DISPLAY[check_unit(unit)][1 if small else 0]
+
+
+def table_units(unit: str) -> tuple[str, str]:
+    """Display units ``(values, small numbers)`` of an SI ``unit`` in a table (see :data:`TABLE`)."""
+    return TABLE.get(unit) or DISPLAY[check_unit(unit)]
 
 
 def _same_dimension(si: str, shown: str) -> None:

@@ -56,6 +56,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
 from robotcal.core._errors import DataError, IdentifiabilityError
+from robotcal.core._units import format_value
 from robotcal.identification._identifiability import RANK_TOL, IdentifiabilityReport, analyze_jacobian
 from robotcal.kinematics._chain import (
     forward_kinematics,
@@ -143,7 +144,7 @@ class IdentificationResult:
     names : list of str
         Identified parameters (the base set), shape (k,).
     units : list of str
-        Their units (``'m'`` or ``'rad'``).
+        Their units (``'m'``, ``'rad'``, ``'1'`` for a gain; see :mod:`robotcal.core._units`).
     initial, identified, std : ndarray, shape (k,)
         Starting values, identified values and standard errors (SI).
     parameters : ndarray, shape (P,)
@@ -822,7 +823,7 @@ def _result(fit: _Fit, phi0: NDArray[np.float64], known_noise: float | None) -> 
 
 
 def _fmt(value: float, unit: str) -> str:
-    return f"{value * 1e3:.3g} mm" if unit == "m" else f"{value * 1e3:.3g} mrad" if unit == "rad" else f"{value:.3g}"
+    return format_value(value, unit, ".3g", small=True)  # mm, mrad, ppm, ...
 
 
 def _amplification(Aw: NDArray[np.float64], std: NDArray[np.float64], sigma: float) -> NDArray[np.float64]:

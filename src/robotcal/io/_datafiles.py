@@ -63,6 +63,7 @@ from scipy.spatial.transform import Rotation
 
 from robotcal.core._errors import DataError
 from robotcal.core._safe_io import NUMBER, Limits, current_limits, open_regular, parse_number, short
+from robotcal.core._units import ANGLE_UNITS, LENGTH_UNITS  # the file units (also importable from here)
 from robotcal.io._files import write_npz_atomic
 from robotcal.measure._limits import (
     MAX_POSITION_M,
@@ -74,8 +75,6 @@ from robotcal.measure._limits import (
 from robotcal.measure._measurements import Measurements
 from robotcal.model._robot import RobotModel
 
-LENGTH_UNITS = {"m": 1.0, "mm": 1e-3, "cm": 1e-2}
-ANGLE_UNITS = {"rad": 1.0, "deg": math.pi / 180.0}
 NATIVE_FORMAT = "robotcal-measurements"
 NATIVE_VERSION = 1
 

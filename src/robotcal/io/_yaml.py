@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from robotcal.core._errors import ModelError
 from robotcal.core._safe_io import Limits, load_yaml, parse_number, short
 from robotcal.core._transforms import matrix_to_rpy, xyz_rpy_to_matrix
-from robotcal.core._units import ANGLE_UNITS, LENGTH_UNITS, PER_SI, file_factor
+from robotcal.core._units import ANGLE_UNITS, LENGTH_UNITS, PER_SI, file_factor, format_value
 from robotcal.model._robot import (
     CONVENTIONS,
     HAYATI_FIELDS,
@@ -130,15 +130,21 @@ def warn_gains(model: RobotModel, fmt: str) -> None:
 
     from robotcal.core._errors import RobotcalWarning
 
-    gained = [(j.name, j.gain) for j in model.independent_joints if j.gain != 0.0]
-    if gained:
-        listed = ", ".join(f"{name!r} ({k * 1e6:+.6g} ppm)" for name, k in gained)
+    listed = gains_listed(model)
+    if listed:
         warnings.warn(
             f"model {model.name!r}: {fmt} has no encoder gain; the gains of joint(s) {listed} are left out "
             f"(the exported joint is the physical one, (1 + gain) times the reading; save_model keeps them)",
             RobotcalWarning,
             stacklevel=3,
         )
+
+
+def gains_listed(model: RobotModel) -> str:
+    """The joints with a non-zero encoder gain and their gains, ``'j1' (+1000 ppm), ...``; empty if none."""
+    return ", ".join(
+        f"{j.name!r} ({format_value(j.gain, '1', '+.6g', small=True)})" for j in model.independent_joints if j.gain
+    )
 
 
 def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dict[str, float]]:

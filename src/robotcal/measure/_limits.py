@@ -28,6 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import DataError
+from robotcal.core._units import format_value, joint_unit
 from robotcal.model._robot import RobotModel
 
 JOINT_LIMIT_MODES = ("strict", "warn", "ignore")
@@ -110,7 +111,7 @@ class LimitCheck:
 
 
 def _fmt(v: float, unit: str) -> str:
-    return f"{v * 1e3:.3g} mrad" if unit == "rad" else f"{v * 1e3:.3g} mm"
+    return format_value(v, unit, ".3g", small=True)
 
 
 def _looks_like_degrees(v: NDArray[np.float64]) -> bool:
@@ -195,7 +196,7 @@ def check_joint_limits(
     excess = np.maximum(lim[:, 0] - q, q - lim[:, 1])  # (N, n), > 0 beyond a limit
     far = excess > tol + STRICT_TOLERANCE
     near = (excess > STRICT_TOLERANCE) & ~far
-    units = np.where(revolute, "rad", "m")
+    units = [joint_unit(r) for r in revolute]
     bad_rows = np.flatnonzero(far.any(axis=1))
     if bad_rows.size:
         hints = [""] * n

@@ -10,9 +10,9 @@ Parameter vector
 Every model exposes one flat vector of kinematic parameters, in SI units (m, rad)::
 
     theta1, d1, a1, alpha1, [beta1], ..., thetan, dn, an, alphan, [betan],
+    gain1, ..., gainn  (one per independent joint: the encoder gains),
     base_x, base_y, base_z, base_rx, base_ry, base_rz,
-    tool_x, tool_y, tool_z, tool_rx, tool_ry, tool_rz,
-    [marker2_x, ...], gain{i} for every independent joint i
+    tool_x, tool_y, tool_z, tool_rx, tool_ry, tool_rz, [marker2_x, ...]
 
 A mimic joint's row also holds ``mimic{i}``, its multiplier (see :class:`Mimic`). Per joint,
 ``theta`` is the joint-angle offset of a revolute joint (``theta_i = q_i + theta``)
@@ -26,8 +26,7 @@ model and folded into the transforms by :meth:`RobotModel.with_parameters`.
 Encoder gains
 -------------
 Every independent joint i has an encoder gain ``gain{i}`` (unit ``1``, nominal :attr:`Joint.gain`,
-0 unless a file says otherwise), appended after the layout above so that the other parameters keep
-their indices. The joint value the kinematics use is ``(1 + gain_i) * q_i + offset_i``, with ``q_i``
+0 unless a file says otherwise), between the joint rows and the base frame. The joint value the kinematics use is ``(1 + gain_i) * q_i + offset_i``, with ``q_i``
 the encoder reading: the issue's ``measured = (1 + k) true + offset`` written on the correction
 side, which is the same to first order in k (``1 / (1 + k) = 1 - k + O(k^2)``). A mimic follower
 has no gain of its own: it follows its leader's corrected value. The gains are not in the group
@@ -479,8 +478,8 @@ class RobotModel:
         """(joint index or -1 for base / -2 for tool, field) of every parameter."""
         rows = [(i, f) for i, j in enumerate(self.joints) for f in j.fields]
         marks = [(-3 - k, f) for k in range(len(self.markers)) for f in ("x", "y", "z")]
-        gains = [(i, "gain") for i, j in enumerate(self.joints) if j.mimic is None]  # last: the rest keep their index
-        return tuple(rows + [(-1, f) for f in FRAME_FIELDS] + [(-2, f) for f in FRAME_FIELDS] + marks + gains)
+        gains = [(i, "gain") for i, j in enumerate(self.joints) if j.mimic is None]  # after the rows, before the frames
+        return tuple(rows + gains + [(-1, f) for f in FRAME_FIELDS] + [(-2, f) for f in FRAME_FIELDS] + marks)
 
     @cached_property
     def parameter_names(self) -> tuple[str, ...]:

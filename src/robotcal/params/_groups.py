@@ -40,7 +40,7 @@ def parameter_groups(model: RobotModel) -> dict[str, list[str]]:
     gains = set(model.gain_names)
     return {
         "all": [n for n in names if n not in gains],
-        "dh": names[:n_rows],
+        "dh": [n for n in names[:n_rows] if n not in gains],
         "joint_offsets": [f"{j.offset_field}{i}" for i, j in enumerate(model.joints, start=1)],
         "base": [f"base_{f}" for f in FRAME_FIELDS],
         "tool": ["tool_x", "tool_y", "tool_z"],

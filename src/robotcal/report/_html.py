@@ -28,6 +28,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from robotcal.core._units import display_unit, from_si, is_length  # noqa: E402
 from robotcal.io._files import folder_lock, write_text_atomic  # noqa: E402
 from robotcal.validation._compare import VERDICTS, describe_noise, format_interval  # noqa: E402
 from robotcal.workflow._bundle import Bundle, read_bundle  # noqa: E402
@@ -64,8 +65,8 @@ def _table(head: list[str], rows: list[list[Any]], left: int = 1) -> str:
 
 
 def _fmt(v: float, unit: str) -> tuple[str, str]:
-    """Value in the unit a person reads: mm or deg (and mdeg for small changes)."""
-    return (f"{v * 1e3:.4f}", "mm") if unit == "m" else (f"{np.degrees(v):.5f}", "deg")
+    """Value in the unit a person reads (mm, deg, % for a gain; see :mod:`robotcal.core._units`) and that unit."""
+    return f"{from_si(v, unit):.{4 if is_length(unit) else 5}f}", display_unit(unit)
 
 
 def _histograms(before: np.ndarray, after: np.ndarray, what: str = "held-out poses") -> str:

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from robotcal.core._units import QUANTITY_UNITS, format_value
 from robotcal.identification._solve import IdentificationResult
 from robotcal.identification._uncertainty import position_std
 from robotcal.kinematics._chain import forward_kinematics
@@ -194,7 +195,9 @@ def format_interval(x: Sequence[float] | None, fmt: str = ".3g", empty: str = ""
 
 def describe_noise(sigmas: Mapping[str, float]) -> str:
     """The noise level of each fitted quantity, in mm and mrad."""
-    return ", ".join(f"{q} {v * 1e3:.3g} {'mm' if q == 'position' else 'mrad'}" for q, v in sigmas.items())
+    return ", ".join(
+        f"{q} {format_value(v, QUANTITY_UNITS.get(q, 'rad'), '.3g', small=True)}" for q, v in sigmas.items()
+    )
 
 
 def describe_comparison(c: dict, what: str = "held-out poses") -> str:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import io
 import json
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -29,7 +30,7 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError
+from robotcal.core._errors import DataError, RobotcalWarning
 from robotcal.io._files import json_bytes, npz_bytes, read_folder, write_folder
 from robotcal.io._yaml import load_model, model_to_dict
 from robotcal.kinematics._chain import marker_points
@@ -74,8 +75,16 @@ def bundle_files(
     from robotcal.identification._uncertainty import accuracy_map
     from robotcal.io._mjcf import mjcf_string
     from robotcal.io._urdf import urdf_string
+    from robotcal.io._yaml import gains_listed
 
     summary = result.to_dict(**(sources or {}))
+    gained = gains_listed(result.calibrated)
+    if gained:  # said once, in the result, instead of a warning per export
+        summary["warnings"].append(
+            f"calibrated.urdf and calibrated.xml leave out the encoder gains of joint(s) {gained}: URDF and MJCF "
+            "cannot express a gain (their joints are the physical ones, (1 + gain) times the reading); "
+            "calibrated.yaml keeps them"
+        )
     amap = accuracy_map(result.model, result.result, accuracy_samples, seed=result.seed)
     summary["accuracy_map"] = amap.to_dict()
     arrays: dict[str, NDArray[Any]] = {
@@ -98,12 +107,15 @@ def bundle_files(
     summary["files"] = list(RESULT_FILES)
     dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml when there: the same text, faster
     dump = lambda m: yaml.dump(model_to_dict(m), Dumper=dumper, sort_keys=False).encode("utf-8")  # noqa: E731
+    with warnings.catch_warnings():  # the gains they cannot hold are in the result's warnings
+        warnings.simplefilter("ignore", RobotcalWarning)
+        urdf, mjcf = urdf_string(result.calibrated), mjcf_string(result.calibrated)
     files = {
         "result.json": json_bytes(summary),
         "calibrated.yaml": dump(result.calibrated),
         "frames_only.yaml": dump(result.before_model),
-        "calibrated.urdf": urdf_string(result.calibrated).encode("utf-8"),
-        "calibrated.xml": mjcf_string(result.calibrated).encode("utf-8"),
+        "calibrated.urdf": urdf.encode("utf-8"),
+        "calibrated.xml": mjcf.encode("utf-8"),
         "report_data.npz": npz_bytes(arrays),
     }
     return files, summary
