@@ -812,7 +812,7 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument(
         "--errors",
         metavar="MM,MRAD",
-        help="random as-built errors in every parameter: std of lengths in mm and of angles in mrad (seeded)",
+        help="random as-built errors in every geometric parameter (not the encoder gains): std of lengths in mm and of angles in mrad (seeded)",
     )
     sm.add_argument(
         "--trajectory",
