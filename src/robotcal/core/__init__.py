@@ -38,7 +38,9 @@ from robotcal.core._transforms import (
 from robotcal.core._units import (
     ANGLE_UNITS,
     LENGTH_UNITS,
+    QUANTITY_UNITS,
     UNITS,
+    check_unit,
     display_unit,
     file_factor,
     format_value,
@@ -48,13 +50,16 @@ from robotcal.core._units import (
     joint_unit,
     kind,
     quotient,
+    table_units,
     to_si,
 )
 
 __all__ = [
     "ANGLE_UNITS",
     "LENGTH_UNITS",
+    "QUANTITY_UNITS",
     "UNITS",
+    "check_unit",
     "display_unit",
     "file_factor",
     "format_value",
@@ -64,6 +69,7 @@ __all__ = [
     "joint_unit",
     "kind",
     "quotient",
+    "table_units",
     "to_si",
     "DataError",
     "IdentifiabilityError",
