@@ -14,15 +14,15 @@ from numpy.typing import NDArray
 from robotcal.core._errors import ModelError
 from robotcal.core._safe_io import Limits, load_yaml, parse_number, short
 from robotcal.core._transforms import xyz_rpy_to_matrix
+from robotcal.core._units import ANGLE_UNITS, LENGTH_UNITS, PER_SI, file_factor, format_value
 from robotcal.io._inertia import checked_inertia
 from robotcal.model._robot import (
-    _ANGLE_UNITS,
-    _LENGTH_UNITS,
     JOINT_TYPES,
     Inertial,
     Joint,
     Mimic,
     RobotModel,
+    gain_problem,
     inertia_problem,
 )
 from robotcal.model._rows import (
@@ -132,7 +132,35 @@ _JOINT_KEYS = {
     "axis_point",
     "mimic",
     "link",
+    "gain",
 }
+
+
+def warn_gains(model: RobotModel, fmt: str) -> None:
+    """Warn (:class:`~robotcal.core._errors.RobotcalWarning`) that ``fmt`` cannot hold ``model``'s non-zero encoder gains.
+
+    The exported joints are the physical ones: a joint reading q moves them by ``(1 + k) q``, which
+    the file cannot say; the YAML description keeps the gains.
+    """
+    import warnings
+
+    from robotcal.core._errors import RobotcalWarning
+
+    listed = gains_listed(model)
+    if listed:
+        warnings.warn(
+            f"model {model.name!r}: {fmt} has no encoder gain; the gains of joint(s) {listed} are left out "
+            f"(the exported joint is the physical one, (1 + gain) times the reading; save_model keeps them)",
+            RobotcalWarning,
+            stacklevel=3,
+        )
+
+
+def gains_listed(model: RobotModel) -> str:
+    """The joints with a non-zero encoder gain and their gains, ``'j1' (+1000 ppm), ...``; empty if none."""
+    return ", ".join(
+        f"{j.name!r} ({format_value(j.gain, '1', '+.6g', small=True)})" for j in model.independent_joints if j.gain
+    )
 
 
 def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dict[str, float]]:
@@ -149,9 +177,9 @@ def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dic
     units = doc.get("units", {}) or {}
     if not isinstance(units, Mapping):
         raise r.fail("units", "expected a mapping like {length: m, angle: deg}")
-    lu = r.choice(units, "length", "units", tuple(_LENGTH_UNITS), "m")
-    au = r.choice(units, "angle", "units", tuple(_ANGLE_UNITS), "rad")
-    L, A = _LENGTH_UNITS[lu], _ANGLE_UNITS[au]
+    lu = r.choice(units, "length", "units", tuple(LENGTH_UNITS), "m")
+    au = r.choice(units, "angle", "units", tuple(ANGLE_UNITS), "rad")
+    L, A = LENGTH_UNITS[lu], ANGLE_UNITS[au]
     default_conv = r.choice(doc, "convention", "top level", CONVENTIONS, "mdh")
 
     joints_doc = doc.get("joints")
@@ -159,7 +187,7 @@ def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dic
         raise r.fail("top level", "missing field 'joints' (a non-empty list)")
     joints = [_joint(r, jd, i, default_conv, L, A, repair) for i, jd in enumerate(joints_doc, start=1)]
     model = _model(r, doc, name, joints, L, A)
-    return model, _as_built(r, doc, model, L, A)
+    return model, _as_built(r, doc, model, lu, au)
 
 
 def _joint(r: _Reader, jd: Any, i: int, default_conv: str, L: float, A: float, repair: bool) -> Joint:
@@ -208,6 +236,7 @@ def _joint(r: _Reader, jd: Any, i: int, default_conv: str, L: float, A: float, r
         hayati=hayati,
         mimic=mimic,
         link=link,
+        gain=r.number(jd, "gain", where, default=0.0),  # dimensionless: no unit applies
         **row,
     )
 
@@ -309,18 +338,18 @@ def _model(r: _Reader, doc: Mapping[str, Any], name: str, joints: list[Joint], L
         raise ModelError(f"{r.source}: {e}") from None
 
 
-def _as_built(r: _Reader, doc: Mapping[str, Any], model: RobotModel, L: float, A: float) -> dict[str, float]:
-    """The ``as_built`` section: parameter name to value, SI."""
+def _as_built(r: _Reader, doc: Mapping[str, Any], model: RobotModel, lu: str, au: str) -> dict[str, float]:
+    """The ``as_built`` section: parameter name to value, SI (the file's length unit ``lu``, angle unit ``au``)."""
     as_built: dict[str, float] = {}
     ab = doc.get("as_built") or {}
     if not isinstance(ab, Mapping):
         raise r.fail("as_built", "expected a mapping of parameter name to value")
     for pname in ab:
         if not isinstance(pname, str) or pname not in model.parameter_names:
-            raise r.fail("as_built", f"unknown parameter {short(pname)}")
+            raise r.fail("as_built", gain_problem(model, pname) or f"unknown parameter {short(pname)}")
         val = r.number(ab, pname, "as_built")
         unit = model.parameter_units[model.parameter_index(pname)]
-        as_built[pname] = val * {"m": L, "rad": A, "m/rad": L / A, "rad/m": A / L}.get(unit, 1.0)  # "1": a ratio
+        as_built[pname] = val * file_factor(unit, length=lu, angle=au)  # "1" (a gain, a ratio): as written
     return as_built
 
 
@@ -370,7 +399,7 @@ def load_as_built(path: str | Path, *, repair_inertia: bool = False, limits: Lim
 
 def model_to_dict(model: RobotModel) -> dict[str, Any]:
     """The YAML document of ``model`` (lengths in m, angles in degrees)."""
-    deg = 180.0 / math.pi
+    deg = PER_SI["deg"]
 
     joints = []
     for j in model.joints:
@@ -388,6 +417,8 @@ def model_to_dict(model: RobotModel) -> dict[str, Any]:
             jd["mimic"] = {"joint": j.mimic.joint, "multiplier": j.mimic.multiplier}
         if j.link:
             jd["link"] = j.link
+        if j.gain != 0.0:
+            jd["gain"] = j.gain
         joints.append(jd)
     doc = {
         "name": model.name,

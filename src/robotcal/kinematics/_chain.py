@@ -28,6 +28,11 @@ and loop over the chain's motions, never over poses. The n columns are the indep
 (times the multiplier) and, times ``q_leader``, in the column of its ``mimic{i}`` parameter. A 1-D ``q`` of shape (n,) is one pose and
 returns results without the leading N axis. Every function takes a :class:`RobotModel` or a
 compiled :class:`Chain`; the chain has the same functions as methods.
+
+The columns of ``q`` are encoder readings: joint i's value is ``(1 + gain_i) q_i`` (plus the row's
+offset), so the Jacobian column of ``gain{i}`` is exactly ``q_i`` times the joint's own column (and
+a mimic follower adds ``multiplier * q_leader`` times its column to its leader's gain column); the
+joint Jacobian is taken with respect to the readings (the joint's column times ``1 + gain_i``).
 """
 
 from __future__ import annotations
@@ -82,6 +87,8 @@ class Chain:
         Names of the parameter vector the motions address.
     nominal : ndarray, shape (P,)
         Nominal parameter vector (read-only), SI; the default ``params``.
+    gain_param : ndarray of int, shape (n,)
+        Per column of ``q``: index of its encoder gain ``gain{i}`` in the parameter vector.
     """
 
     name: str
@@ -93,6 +100,7 @@ class Chain:
     mimic_param: NDArray[np.int64]
     parameter_names: tuple[str, ...]
     nominal: NDArray[np.float64]
+    gain_param: NDArray[np.int64]
 
     def __repr__(self) -> str:
         return f"Chain({self.name!r}, rows={len(self.link_ends)}, n_joints={self.n_joints}, n_params={self.n_params})"
@@ -156,11 +164,12 @@ def _compile(model: RobotModel) -> Chain:
     motions += [_compiled(m, index, "tool_", "", -1) for m in FRAME_MOTIONS]
     src = np.array([c for c, _ in model.mimic_map], dtype=np.int64)
     mp = np.array([k for _, k in model.mimic_map], dtype=np.int64)
+    gp = np.array([index[g] for g in model.gain_names], dtype=np.int64)
     nominal = model.parameters
     nominal.setflags(write=False)
     return Chain(
         model.name, tuple(motions), tuple(link_ends), len(model.parameter_names), model.n_joints, src, mp,
-        model.parameter_names, nominal,
+        model.parameter_names, nominal, gp,
     )  # fmt: skip
 
 
@@ -204,6 +213,12 @@ def _row_gains(chain: Chain, params: NDArray[np.float64]) -> NDArray[np.float64]
     return np.where(chain.mimic_param >= 0, params[np.maximum(chain.mimic_param, 0)], 1.0)
 
 
+def _corrected(chain: Chain, params: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """Per column of q: ``1 + gain``, shape (n,), or None when every gain is 0 (``q`` is then the joint value)."""
+    k = params[chain.gain_param]
+    return 1.0 + k if np.any(k != 0.0) else None
+
+
 def joint_values(model: RobotModel | Chain, q: ArrayLike, params: ArrayLike | None = None) -> NDArray[np.float64]:
     """The value of every joint of the chain, mimic followers included.
 
@@ -223,7 +238,9 @@ def joint_values(model: RobotModel | Chain, q: ArrayLike, params: ArrayLike | No
     """
     chain = _chain_of(model)
     qa, single = _check_q(chain, q)
-    full = qa[:, chain.source] * _row_gains(chain, _check_params(chain, params))
+    phi = _check_params(chain, params)
+    enc = _corrected(chain, phi)
+    full = (qa if enc is None else qa * enc)[:, chain.source] * _row_gains(chain, phi)
     return full[0] if single else full
 
 
@@ -306,12 +323,17 @@ def _add_columns(
     chain: Chain,
     axes: list[_Axis],
     p: NDArray[np.float64],
-    q_ind: NDArray[np.float64],
+    q_read: NDArray[np.float64],
+    enc: NDArray[np.float64] | None,
     gains: NDArray[np.float64],
     Jp: NDArray[np.float64] | None,
     Jq: NDArray[np.float64] | None,
 ) -> None:
-    """Add every motion's column to the parameter (Jp, (N, 6, P)) and joint (Jq, (N, 6, n)) Jacobians."""
+    """Add every motion's column to the parameter (Jp, (N, 6, P)) and joint (Jq, (N, 6, n)) Jacobians.
+
+    ``q_read`` (N, n) are the readings, ``enc`` (n,) their ``1 + gain`` (None: all gains 0).
+    """
+    q_ind = q_read if enc is None else q_read * enc  # the corrected joint values
     N = p.shape[0]
     # Every rotation's column is u x (p - o). For few poses, one cross product over all of them,
     # shape (M, N, 3), saves the per-call overhead; for many, stacking would cost more than it saves.
@@ -327,10 +349,15 @@ def _add_columns(
         else:
             col_p, col_w = u, None
         cols: list[tuple[NDArray[np.float64] | None, int, NDArray[np.float64] | None]] = [(Jp, m.param, None)]
-        if m.joint >= 0:  # the joint's own motion: its column of q, scaled by a mimic multiplier
-            cols.append((Jq, int(chain.source[m.joint]), gains[m.joint] if chain.mimic_param[m.joint] >= 0 else None))
-            if chain.mimic_param[m.joint] >= 0:  # d value / d multiplier = q_leader
-                cols.append((Jp, int(chain.mimic_param[m.joint]), q_ind[:, chain.source[m.joint], None]))
+        if m.joint >= 0:  # the joint's own motion: its column of q, scaled by a mimic multiplier and 1 + gain
+            c, follows = int(chain.source[m.joint]), chain.mimic_param[m.joint] >= 0
+            mult = gains[m.joint] if follows else None
+            dq = mult if enc is None else enc[c] * (1.0 if mult is None else mult)  # d value / d reading
+            cols.append((Jq, c, dq))
+            if follows:  # d value / d multiplier = the leader's corrected value
+                cols.append((Jp, int(chain.mimic_param[m.joint]), q_ind[:, c, None]))
+            # d value / d gain = the reading (times a follower's multiplier)
+            cols.append((Jp, int(chain.gain_param[c]), q_read[:, c, None] * (1.0 if mult is None else mult)))
         for J, i, g in cols:
             if J is None or i < 0:
                 continue
@@ -348,7 +375,10 @@ def _evaluate(
     joint_jac: bool = False,
     links: bool = False,
 ) -> tuple[NDArray[np.float64], NDArray | None, NDArray | None, NDArray | None]:
-    q_ind = q
+    q_read = q
+    enc = _corrected(chain, params)
+    q_ind = q if enc is None else q * enc  # the corrected joint values
+    q = q_ind
     gains = _row_gains(chain, params)
     if chain.has_mimic:
         q = q_ind[:, chain.source] * gains  # one column per row of the chain
@@ -362,7 +392,7 @@ def _evaluate(
 
     Jp = np.zeros((N, 6, chain.n_params)) if param_jac else None
     Jq = np.zeros((N, 6, chain.n_joints)) if joint_jac else None
-    _add_columns(chain, axes, p, q_ind, gains, Jp, Jq)
+    _add_columns(chain, axes, p, q_read, enc, gains, Jp, Jq)
 
     L = None
     if links:
