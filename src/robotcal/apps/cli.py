@@ -12,6 +12,7 @@ import json
 import sys
 from collections.abc import Sequence
 from contextlib import nullcontext
+from typing import Any, overload
 
 import numpy as np
 from rich.console import Console
@@ -27,7 +28,7 @@ EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 def _cmd_models(args: argparse.Namespace, out: Console) -> int:
     from robotcal.io._builtin import builtin_models, load_builtin
 
-    rows = []
+    rows: list[dict[str, Any]] = []
     for name in builtin_models():
         m = load_builtin(name)
         conv = sorted({j.convention for j in m.joints})
@@ -189,6 +190,10 @@ def _cmd_poses(args: argparse.Namespace, out: Console) -> int:
     return EXIT_OK
 
 
+@overload
+def _floats(text: str, n: int, what: str) -> np.ndarray: ...
+@overload
+def _floats(text: str | None, n: int, what: str) -> np.ndarray | None: ...
 def _floats(text: str | None, n: int, what: str) -> np.ndarray | None:
     from robotcal.core._errors import DataError
 

@@ -394,7 +394,7 @@ class _PyLoader(_Bounds, yaml.SafeLoader):
         self._start()
 
 
-_LOADERS: list[type] = [_PyLoader]
+_LOADERS: list[Any] = [_PyLoader]  # yaml has no stubs here: the classes are Any
 if getattr(yaml, "__with_libyaml__", False):
     from yaml._yaml import CParser  # libyaml's scanner and parser: about 10x faster than PyYAML's
 
@@ -426,7 +426,7 @@ for _cls in _LOADERS:
             (t, r)
             for t, r in v
             if t
-            not in (  # type: ignore[attr-defined]
+            not in (
                 "tag:yaml.org,2002:int",
                 "tag:yaml.org,2002:float",
             )
@@ -435,10 +435,10 @@ for _cls in _LOADERS:
     }
     _cls.add_implicit_resolver(
         "tag:yaml.org,2002:int",
-        re.compile(r"^[-+]?(?:0|[1-9][0-9]*)$"),  # type: ignore[attr-defined]
+        re.compile(r"^[-+]?(?:0|[1-9][0-9]*)$"),
         list("-+0123456789"),
     )
-    _cls.add_implicit_resolver(  # type: ignore[attr-defined]
+    _cls.add_implicit_resolver(
         "tag:yaml.org,2002:float",
         re.compile(
             r"^(?:[-+]?(?:[0-9]+\.[0-9]*|\.[0-9]+|[0-9]+(?=[eE]))(?:[eE][-+]?[0-9]+)?|[-+]?\.(?:inf|Inf|INF)"
@@ -446,7 +446,7 @@ for _cls in _LOADERS:
         ),
         list("-+0123456789."),
     )
-    _cls.add_constructor("tag:yaml.org,2002:int", _construct_int)  # type: ignore[attr-defined]
+    _cls.add_constructor("tag:yaml.org,2002:int", _construct_int)
 
 
 def load_yaml(path: str | Path, what: str = "model file", limits: Limits | None = None) -> Any:

@@ -53,7 +53,8 @@ def characteristic_length(model: RobotModel) -> float:
 def position_sigma_min(model: RobotModel, q: NDArray[np.float64]) -> NDArray[np.float64]:
     """Smallest singular value of the position Jacobian, shape (N,), m/rad, at joint values ``q`` (N, n)."""
     _, J = joint_jacobian(model, q)
-    return np.linalg.svd(J[:, :3, :], compute_uv=False)[:, -1]
+    s: NDArray[Any] = np.linalg.svd(J[:, :3, :], compute_uv=False)
+    return s[:, -1]
 
 
 def _far_from_singular(

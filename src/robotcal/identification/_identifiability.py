@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 import scipy.linalg
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 RANK_TOL = 1e-8
 """Relative singular-value floor of the numerical rank."""
@@ -57,7 +57,7 @@ COMBINATION_TOL = 1e-6
 """Coefficients (scaled units) below this are left out of the reported combinations."""
 
 
-def observability_indices(singular_values: Sequence[float], n_poses: int) -> dict[str, float]:
+def observability_indices(singular_values: ArrayLike, n_poses: int) -> dict[str, float]:
     """The observability indices O1-O5 of a scaled Jacobian's singular values.
 
     Parameters
@@ -197,7 +197,7 @@ def analyze_jacobian(
     As = A * scales
     if not np.all(np.isfinite(As)):
         raise ValueError("Jacobian has non-finite entries")
-    s = np.linalg.svd(As, compute_uv=False) if k else np.zeros(0)
+    s: NDArray[Any] = np.linalg.svd(As, compute_uv=False) if k else np.zeros(0)
     floor = max(BASE_MARGIN * rank_tol * s[0], noise_floor) if s.size else 0.0
     rank = int(np.sum(s > floor)) if s.size and s[0] > 0 else 0
     if rank == k:
@@ -222,7 +222,7 @@ def analyze_jacobian(
                     row[names[j]] = float(X[bi, li] * scales[b] / scales[j])
             if row:
                 combos[names[b]] = row
-    sb = np.linalg.svd(As[:, base_idx], compute_uv=False) if base_idx else np.zeros(0)
+    sb: NDArray[Any] = np.linalg.svd(As[:, base_idx], compute_uv=False) if base_idx else np.zeros(0)
     cond = float(sb[0] / sb[-1]) if sb.size and sb[-1] > 0 else float("inf")
     return IdentifiabilityReport(
         names=names,

@@ -107,7 +107,7 @@ def register(
         raise DataError("the measured points are (nearly) collinear: the device frame cannot be registered")
     mk = np.zeros(len(y), dtype=int) if data.marker is None else np.asarray(data.marker)
     M = max(int(mk.max()) + 1, model.n_markers)
-    t = np.zeros((M, 3))  # every marker's point in the tool frame; marker 0 starts at the tool origin
+    t: NDArray[Any] = np.zeros((M, 3))  # every marker's point in the tool frame; marker 0 starts at the tool origin
     for m in range(1, model.n_markers):
         t[m] = model.markers[m - 1]
     point = lambda: pk + np.einsum("nij,nj->ni", Rk, t[mk])  # noqa: E731

@@ -47,7 +47,7 @@ import functools
 import json
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 import scipy.linalg
@@ -304,6 +304,10 @@ class _Problem:
     use_orientation: bool
     whitener: NDArray[np.float64]  # (d, d)
 
+    @overload
+    def residuals(self, phi: NDArray[np.float64], idx: None = None) -> tuple[NDArray, NDArray, None]: ...
+    @overload
+    def residuals(self, phi: NDArray[np.float64], idx: Sequence[int]) -> tuple[NDArray, NDArray, NDArray]: ...
     def residuals(
         self, phi: NDArray[np.float64], idx: Sequence[int] | None = None
     ) -> tuple[NDArray, NDArray, NDArray | None]:
@@ -324,6 +328,7 @@ class _Problem:
                 A = J[:, : 6 if self.use_orientation else 3][:, :, idx]
             r = pos - T[:, :3, 3]
             if self.use_orientation:
+                assert self.data.orientation is not None  # _Problem is built with orientation data only then
                 rot = Rotation.from_matrix(self.data.orientation @ np.swapaxes(T[:, :3, :3], 1, 2)).as_rotvec()
                 r = np.concatenate([r, rot], axis=1)
         W = self.whitener

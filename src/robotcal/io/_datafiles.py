@@ -55,7 +55,7 @@ import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 from numpy.typing import NDArray
@@ -138,7 +138,7 @@ class ReadReport:
 
 
 def _units_line(text: str, path: str, line_no: int) -> dict[str, str]:
-    out = {}
+    out: dict[str, str] = {}
     for key, val in re.findall(r"(length|angle)\s*[=:]\s*([A-Za-z]+)", text):
         table = LENGTH_UNITS if key == "length" else ANGLE_UNITS
         if val not in table:
@@ -377,6 +377,7 @@ class _TableReader:
         n = body.count(b"\n") + (0 if body.endswith(b"\n") else 1)
         lines = line0 + np.arange(n, dtype=np.int64) if isinstance(line0, int) else line0
         if numeric:
+            assert self.header is not None  # _fast runs on data lines, after the header
             if vals.shape[1] != len(self.header):
                 return False
             vals = vals[:, self.used]
@@ -519,6 +520,26 @@ def _same_rows(a: NDArray[np.float64]) -> NDArray[np.int64]:
     return group
 
 
+@overload
+def _pick(
+    header: list[str],
+    where: dict[str, int],
+    names: Sequence[str] | None,
+    defaults: list[list[str]],
+    what: str,
+    path: str,
+    optional: Literal[False] = False,
+) -> list[int]: ...
+@overload
+def _pick(
+    header: list[str],
+    where: dict[str, int],
+    names: Sequence[str] | None,
+    defaults: list[list[str]],
+    what: str,
+    path: str,
+    optional: bool = False,
+) -> list[int] | None: ...
 def _pick(
     header: list[str],
     where: dict[str, int],
@@ -673,14 +694,14 @@ def read_csv(
     ok = np.ones(N, dtype=bool)
     ok[list(reason)] = False
     E = empty[:, pu].reshape(N, n_markers, 3)
-    seen = ~E.all(axis=2)  # (N, markers)
-    partial = seen & E.any(axis=2)
-    for r in np.flatnonzero(ok & partial.any(axis=1)):
+    seen = ~np.all(E, axis=2)  # (N, markers)
+    partial = seen & np.any(E, axis=2)
+    for r in np.flatnonzero(ok & partial.any(axis=1)).tolist():
         m = int(np.argmax(partial[r]))
         c = int(np.argmax(E[r, m]))
         reason[int(r)] = f"column {header[pcols[3 * m + c]]!r} is empty but the marker's other coordinates are not"
     ok &= ~partial.any(axis=1)
-    for r in np.flatnonzero(ok & ~seen.any(axis=1)):
+    for r in np.flatnonzero(ok & ~seen.any(axis=1)).tolist():
         reason[int(r)] = "no marker position in this row"
     ok &= seen.any(axis=1)
     for r, msg in table.cell_errors.items():

@@ -63,7 +63,7 @@ def _compile(spec: mujoco.MjSpec, p: Path, repair: bool) -> mujoco.MjModel:
                 ) from None
             full = np.array(body.fullinertia, dtype=float)
             six = full if np.all(np.isfinite(full)) else np.r_[np.array(body.inertia, dtype=float), 0.0, 0.0, 0.0]
-            fixed = repair_inertia(float(body.mass), six)
+            fixed = repair_inertia(float(body.mass), six.tolist())
             warn_repair(f"{p}: body {body.name!r}: {what}; " + ("made consistent" if fixed else "taken as massless"))
             six = fixed[1] if fixed else (1e-9, 1e-9, 1e-9, 0.0, 0.0, 0.0)
             body.mass = fixed[0] if fixed else 0.0
@@ -209,7 +209,7 @@ def read_mjcf(
         )
     if automatic:  # an automatic chain never ends in gripper joints
         moving = [b for b in path_bodies if m.body_jntnum[b] > 0]
-        trailing = []
+        trailing: list[int] = []
         for b in reversed(moving):
             jid = int(m.body_jntadr[b])
             words = (
@@ -236,7 +236,7 @@ def read_mjcf(
         if m.body_jntnum[b] and np.abs(m.jnt_pos[m.body_jntadr[b]]).max() > MAX_LENGTH:
             raise ModelError(f"{p}: body {bname!r}: joint position is beyond {MAX_LENGTH:g} m")
         T = _pose(m.body_pos[b], m.body_quat[b])
-        R = np.zeros(9)
+        R: np.ndarray = np.zeros(9)
         mujoco.mju_quat2Mat(R, m.body_iquat[b])
         R = R.reshape(3, 3)
         part = (float(m.body_mass[b]), m.body_ipos[b].copy(), R @ np.diag(m.body_inertia[b]) @ R.T)

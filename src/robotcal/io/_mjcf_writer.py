@@ -161,7 +161,7 @@ def mjcf_xml(
         lo, hi = j.limits
         limited = (math.isfinite(lo) or math.isfinite(hi)) and j.mimic is None  # a follower's range is its leader's
         big = 1e10  # MuJoCo has no half-open range: an open end far away
-        rng = (
+        rng: dict[str, Any] = (
             {"range": _num([lo if math.isfinite(lo) else -big, hi if math.isfinite(hi) else big]), "limited": "true"}
             if limited
             else {"limited": "false"}
@@ -209,6 +209,7 @@ def mjcf_xml(
     if mimics:
         eq = ET.SubElement(root, "equality")
         for j in mimics:
+            assert j.mimic is not None
             ET.SubElement(
                 eq,
                 "joint",

@@ -69,6 +69,14 @@ def _floats(
     return vals
 
 
+def _link(joint: Element, tag: str) -> str:
+    """The link of a joint's ``<parent>`` or ``<child>`` (``_Tree`` has checked that it is there)."""
+    end = joint.find(tag)
+    link = end.get("link") if end is not None else None
+    assert link is not None
+    return link
+
+
 def _origin(el: Element | None, where: str) -> NDArray[np.float64]:
     if el is None:
         return np.eye(4)
@@ -121,8 +129,7 @@ class _Tree:
         self.src = src
         self.links: dict[str, Element] = {}
         for el in root.findall("link"):
-            name = el.get("name")
-            check_name(name, f"{src}: link")
+            name = check_name(el.get("name"), f"{src}: link")
             if name in self.links:
                 raise ModelError(f"{src}: link {name!r} is defined twice")
             self.links[name] = el
@@ -130,8 +137,7 @@ class _Tree:
         self.parent_joint: dict[str, str] = {}  # child link -> joint
         self.children: dict[str, list[str]] = {}
         for el in root.findall("joint"):
-            name = el.get("name")
-            check_name(name, f"{src}: joint")
+            name = check_name(el.get("name"), f"{src}: joint")
             if name in self.joints:
                 raise ModelError(f"{src}: joint {name!r} is defined twice")
             jtype = el.get("type")
@@ -160,7 +166,7 @@ class _Tree:
         self._check_cycles()
 
     def parent(self, link: str) -> str:
-        return self.joints[self.parent_joint[link]].find("parent").get("link")
+        return _link(self.joints[self.parent_joint[link]], "parent")
 
     def _check_cycles(self) -> None:
         state: dict[str, int] = {}  # 1: on the current path, 2: leads to a root
@@ -209,7 +215,7 @@ def _default_tip(tree: _Tree, base: str) -> str:
     below = tree.below(base)
     leaves = [n for n in below if not tree.children.get(n)]
     if len(leaves) != 1:
-        paths = [set(j.find("child").get("link") for j in tree.path(base, leaf)) for leaf in leaves]
+        paths = [set(_link(j, "child") for j in tree.path(base, leaf)) for leaf in leaves]
         common = set.intersection(*paths) if paths else set()
         branch = next((n for n in reversed(below) if n in common), base) if common else base
         raise ModelError(
@@ -220,17 +226,17 @@ def _default_tip(tree: _Tree, base: str) -> str:
     chain = [j for j in tree.path(base, leaf) if j.get("type") != "fixed"]
 
     def gripper(j: Element) -> bool:
-        words = (j.get("name") + " " + j.find("child").get("link")).lower()
+        words = (j.get("name", "") + " " + _link(j, "child")).lower()
         return j.find("mimic") is not None or any(w in words for w in GRIPPER_WORDS)
 
-    trailing = []
+    trailing: list[Element] = []
     for j in reversed(chain):
         if not gripper(j):
             break
         trailing.insert(0, j)
     if trailing and len(trailing) < len(chain):
-        arm_end = trailing[0].find("parent").get("link")
-        names = ", ".join(j.get("name") for j in trailing)
+        arm_end = _link(trailing[0], "parent")
+        names = ", ".join(j.get("name", "") for j in trailing)
         raise ModelError(
             f"{src}: the only chain below {base!r} ends in gripper or mimic joint(s) {names}; pass "
             f"tip_link= to choose where the arm ends (tip_link={arm_end!r} for the arm alone, "
@@ -299,10 +305,10 @@ def read_urdf(
     pending = np.eye(4)  # fixed transforms since the last moving joint
     body_parts: list[tuple[float, NDArray, NDArray]] = []
     for el in chain:
-        name, jtype = el.get("name"), el.get("type")
+        name, jtype = el.get("name", ""), el.get("type")
         where = f"{src}: joint {name!r}"
         T = _origin(el.find("origin"), where)
-        child_name = el.find("child").get("link")
+        child_name = _link(el, "child")
         part = _inertial(tree.links[child_name], f"{src}: link {child_name!r}", repair_inertia)
         if jtype == "fixed":
             pending = pending @ T
@@ -473,7 +479,7 @@ def urdf_string(model: RobotModel) -> str:
             SubElement(
                 ie,
                 "inertia",
-                **{
+                {
                     k: f"{v:.17g}"
                     for k, v in zip(("ixx", "iyy", "izz", "ixy", "ixz", "iyz"), (ixx, iyy, izz, ixy, ixz, iyz))
                 },

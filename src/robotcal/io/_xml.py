@@ -111,7 +111,7 @@ def merge_inertials(parts: list[tuple[float, NDArray[np.float64], NDArray[np.flo
     if not parts:
         return None
     m = sum(p[0] for p in parts)
-    c = sum(p[0] * p[1] for p in parts) / m
+    c = sum((p[0] * p[1] for p in parts), np.zeros(3)) / m
     I = np.zeros((3, 3))
     for mi, ci, Ii in parts:
         d = ci - c

@@ -278,7 +278,7 @@ def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dic
             base=frame("base"),
             tool=frame("tool"),
             description=str(desc),
-            markers=markers,
+            markers=markers,  # type: ignore[arg-type]  # RobotModel checks that each has 3 values
         )
     except ModelError as e:
         raise ModelError(f"{source}: {e}") from None
@@ -368,7 +368,7 @@ def model_to_dict(model: RobotModel) -> dict[str, Any]:
         if j.link:
             jd["link"] = j.link
         joints.append(jd)
-    doc = {
+    doc: dict[str, Any] = {
         "name": model.name,
         "description": model.description,
         "units": {"length": "m", "angle": "deg"},

@@ -233,6 +233,7 @@ def _evaluate(
     link_set = set(chain.link_ends)
     for idx, m in enumerate(chain.motions):
         if m.kind == FIXED:
+            assert m.fixed is not None  # a FIXED motion carries its transform
             p = p + R @ m.fixed[:3, 3]
             R = R @ m.fixed[:3, :3]
         else:
@@ -277,7 +278,7 @@ def _evaluate(
             col_p, col_w = (next(stacked) if stacked is not None else np.cross(u, p - o)), u
         else:
             col_p, col_w = u, None
-        cols = [(Jp, m.param, None)]
+        cols: list[tuple[NDArray | None, int, NDArray | None]] = [(Jp, m.param, None)]
         if m.joint >= 0:  # the joint's own motion: its column of q, scaled by a mimic multiplier
             cols.append((Jq, int(chain.source[m.joint]), gains[m.joint] if chain.mimic_param[m.joint] >= 0 else None))
             if chain.mimic_param[m.joint] >= 0:  # d value / d multiplier = q_leader
@@ -329,6 +330,7 @@ def link_frames(model: RobotModel, q: ArrayLike, params: ArrayLike | None = None
     """
     qa, single = _check_q(model, q)
     L = _evaluate(model, qa, _check_params(model, params), links=True)[3]
+    assert L is not None
     return L[0] if single else L
 
 
@@ -356,6 +358,7 @@ def parameter_jacobian(
     """
     qa, single = _check_q(model, q)
     T, J, _, _ = _evaluate(model, qa, _check_params(model, params), param_jac=True)
+    assert J is not None
     return (T[0], J[0]) if single else (T, J)
 
 
@@ -372,6 +375,7 @@ def joint_jacobian(
     """
     qa, single = _check_q(model, q)
     T, _, J, _ = _evaluate(model, qa, _check_params(model, params), joint_jac=True)
+    assert J is not None
     return (T[0], J[0]) if single else (T, J)
 
 
@@ -412,6 +416,7 @@ def marker_jacobian(
     if k.shape != (qa.shape[0],) or (k.size and (k.min() < 0 or k.max() >= model.n_markers)):
         raise DataError(f"marker indices must be 0..{model.n_markers - 1}, one per pose")
     T, J = _evaluate(model, qa, phi, param_jac=True)[:2]
+    assert J is not None
     R, p = T[:, :3, :3], T[:, :3, 3]
     t = model.parameter_index("tool_x")
     lever = np.einsum("nij,nj->ni", R, _marker_offsets(model, phi)[k])  # R o, world frame

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -18,6 +18,10 @@ from numpy.typing import ArrayLike, NDArray
 from robotcal.core._errors import DataError
 
 
+@overload
+def _frozen(a: None, name: str, shape_tail: tuple[int, ...] | None = None) -> None: ...
+@overload
+def _frozen(a: ArrayLike, name: str, shape_tail: tuple[int, ...] | None = None) -> NDArray[np.float64]: ...
 def _frozen(a: ArrayLike | None, name: str, shape_tail: tuple[int, ...] | None = None) -> NDArray[np.float64] | None:
     if a is None:
         return None

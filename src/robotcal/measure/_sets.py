@@ -18,7 +18,7 @@ from robotcal.core._errors import DataError
 
 
 def _readonly(a: ArrayLike, name: str, what: str, dtype: type = float) -> NDArray[Any]:
-    arr = np.array(a, dtype=dtype)
+    arr: NDArray[Any] = np.array(a, dtype=dtype)
     if dtype is float and not np.all(np.isfinite(arr)):
         row = int(np.argwhere(~np.isfinite(arr))[0][0])
         raise DataError(f"{what}: {name} has a non-finite value in row {row}")

@@ -472,6 +472,7 @@ class RobotModel:
         def unit(i: int, f: str) -> str:
             if f == "mimic":
                 j = self.joints[i]
+                assert j.mimic is not None  # the layout has a mimic field for mimic joints only
                 lead = next(k for k in self.joints if k.name == j.mimic.joint)
                 return "1" if lead.revolute == j.revolute else ("m/rad" if lead.revolute else "rad/m")
             return "m" if f in ("d", "a", "x", "y", "z") else "rad"
@@ -551,7 +552,7 @@ class RobotModel:
             if i >= 0 and f in FRAME_FIELDS:
                 corrections[i][FRAME_FIELDS.index(f)] = float(v)
             elif i >= 0 and f == "mimic":
-                changes[i]["mimic"] = Mimic(self.joints[i].mimic.joint, float(v))
+                changes[i]["mimic"] = Mimic(self.joints[i].mimic.joint, float(v))  # type: ignore[union-attr]
             elif i >= 0:
                 changes[i][f] = float(v)
         for j, c, corr in zip(self.joints, changes, corrections):

@@ -72,7 +72,7 @@ def _histograms(before: np.ndarray, after: np.ndarray, what: str = "held-out pos
     fig, ax = plt.subplots(figsize=(7, 3.2))
     eb, ea = np.linalg.norm(before, axis=1) * 1e3, np.linalg.norm(after, axis=1) * 1e3
     hi = max(float(eb.max(initial=0)), float(ea.max(initial=0)), 1e-9)
-    bins = np.linspace(0, hi, 30)
+    bins = np.linspace(0, hi, 30).tolist()
     ax.hist(
         eb, bins=bins, alpha=0.6, color="tab:red", label=f"before (frames fitted): RMS {np.sqrt(np.mean(eb**2)):.3g} mm"
     )

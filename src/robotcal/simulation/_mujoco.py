@@ -340,7 +340,7 @@ class Simulator:
             )
         m, d = self.mj_model, self.mj_data
         sample_idx = np.arange(n_samples) * every
-        times = sample_idx * dt
+        times: NDArray[Any] = sample_idx * dt
         qs, ps, Rs = [], [], []
         chunk = 100 * every  # commands are evaluated a chunk of steps at a time, never all at once
         for start in range(0, n_steps + 1, chunk):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -71,9 +72,7 @@ RESOLUTION_M = 1e-9
 """Differences of RMS error below this (1 nm) are no difference: rounding, not calibration."""
 
 
-def _pose_sums(
-    errors: NDArray[np.float64], groups: NDArray[np.intp]
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def _pose_sums(errors: NDArray[np.float64], groups: NDArray[np.intp]) -> tuple[NDArray[Any], NDArray[np.float64]]:
     """Per pose: the sum of squared error norms (m^2) and the number of rows."""
     e2 = np.sum(np.asarray(errors, dtype=float) ** 2, axis=1)
     return np.bincount(groups, weights=e2), np.bincount(groups).astype(float)
@@ -128,7 +127,8 @@ def compare_errors(
     P = int(groups.max()) + 1 if N else 0
     sb, cnt = _pose_sums(before, groups) if N else (np.zeros(0), np.zeros(0))
     sa, _ = _pose_sums(after, groups) if N else (np.zeros(0), np.zeros(0))
-    out_b, out_a = error_stats(before), error_stats(after)
+    out_b: dict[str, Any] = error_stats(before)
+    out_a: dict[str, Any] = error_stats(after)
     rms_b, rms_a = out_b["rms"] * 1e-3, out_a["rms"] * 1e-3
     lo_q, hi_q = 100 * (1 - level) / 2, 100 * (1 + level) / 2
     ci_b = ci_a = ci_d = None

@@ -147,6 +147,7 @@ class CalibrationResult:
         r = self.result
         nominal = self.model.parameters
         report = r.identifiability
+        assert report is not None  # identify() always reports it
         poses = dict(self.poses)
         read = extra.get("read") or {}
         poses.setdefault("dropped", read.get("dropped", []))
