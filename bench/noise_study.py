@@ -2,7 +2,7 @@
 
 Simulates the demo's trajectories once, then for many noise seeds repeats the demo's
 identification (14 poses of the paper's sine trajectory, d1..d7) and counts how often the
-identified model beats the design model on the held-out trajectory. Run by `make bench`.
+identified model beats the nominal model on the held-out trajectory. Run by `make bench`.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ def main() -> None:
     ap.add_argument("--seeds", type=int, default=200)
     ap.add_argument("--noise-mm", type=float, default=0.05)
     args = ap.parse_args()
-    design, truth = load_builtin("paper-arm"), load_builtin_as_built("paper-arm")
+    nominal, truth = load_builtin("paper-arm"), load_builtin_as_built("paper-arm")
     sim = Simulator(truth)
     paper = sim.run(SineTrajectory.paper(7), DURATION_S, SAMPLE_DT_S)
     held = sim.run(heldout_trajectory(7), DURATION_S, SAMPLE_DT_S)
@@ -33,16 +33,16 @@ def main() -> None:
         s_fit, s_val, _ = np.random.SeedSequence(seed).spawn(3)  # as the demo does
         fit, val = paper.with_noise(sigma, seed=s_fit), held.with_noise(sigma, seed=s_val)
         res = identify(
-            design, fit.subset(select_from_trajectory(design, fit, 14)), "d*", noise_floor=False
+            nominal, fit.subset(select_from_trajectory(nominal, fit, 14)), "d*", noise_floor=False
         )  # as the demo
-        c = compare("heldout", {"design": design, "identified": res.calibrated_model(design)}, val)
-        b, a = c.stats("design").rms, c.stats("identified").rms
+        c = compare("heldout", {"nominal": nominal, "identified": res.calibrated_model(nominal)}, val)
+        b, a = c.stats("nominal").rms, c.stats("identified").rms
         wins += a < b
         before.append(b)
         after.append(a)
-        d_err.append(np.abs(res.identified - truth.parameters[[design.parameter_index(n) for n in res.names]]).max())
+        d_err.append(np.abs(res.identified - truth.parameters[[nominal.parameter_index(n) for n in res.names]]).max())
     print(
-        f"paper poses, {args.noise_mm} mm noise, {args.seeds} seeds: identified beats design on the held-out "
+        f"paper poses, {args.noise_mm} mm noise, {args.seeds} seeds: identified beats nominal on the held-out "
         f"trajectory in {wins}/{args.seeds} ({100 * wins / args.seeds:.0f} %); held-out RMS median "
         f"{np.median(before) * 1e3:.2f} mm before, {np.median(after) * 1e3:.2f} mm after; "
         f"largest d error median {np.median(d_err) * 1e3:.2f} mm"

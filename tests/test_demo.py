@@ -31,7 +31,7 @@ def test_noise_free_demo_recovers_the_as_built_arm(clean):
     np.testing.assert_allclose([p["truth"] for p in s["parameters"]], AS_BUILT)
     v = s["validation"]
     assert v["rms_after_mm"] < 0.001 and v["max_after_mm"] < 0.001
-    # the design model is millimetres off the as-built arm, on both trajectories
+    # the nominal model is millimetres off the as-built arm, on both trajectories
     assert v["rms_before_mm"] > 1.0
     assert v["trajectories"]["paper"]["rms_after_mm"] < 0.001
     assert v["trajectories"]["paper"]["rms_before_mm"] > 1.0
@@ -61,7 +61,7 @@ def test_noisy_demo_is_honest_and_reproducible(tmp_path):
     s = json.loads((a / "identified.json").read_text())
     v = s["validation"]
     assert v["trajectory"] == "heldout"
-    # the identified model beats the design model on the held-out trajectory...
+    # the identified model beats the nominal model on the held-out trajectory...
     assert v["rms_after_mm"] < v["rms_before_mm"]
     # ...but not below the noise floor, which the summary states
     assert v["noise_floor_rms_mm"] == pytest.approx(np.sqrt(3) * 0.05)

@@ -197,3 +197,35 @@ def test_every_error_is_a_robotcal_error():
 
     for name in ("ModelError", "ParameterError", "DataError", "IdentifiabilityError", "SimulationError"):
         assert issubclass(getattr(errors, name), RobotcalError)
+
+
+def test_library_errors_name_the_parameter_and_the_cli_its_option(tmp_path, capsys):
+    """The library says ``holdout=``; the CLI shows the same error with its option ``--holdout``."""
+    from conftest import measure
+    from robotcal import calibrate
+    from robotcal.apps.cli import PARAMETER_FLAGS, cli_message
+    from robotcal.core._errors import DataError
+    from robotcal.design import candidate_poses
+    from robotcal.io._datafiles import write_csv
+
+    model = load_builtin("ur5e")
+    data = measure(model, candidate_poses(model, 12, seed=1))
+    with pytest.raises(DataError, match=r"^holdout= must be a fraction in \[0, 0\.9\], got 0\.95$"):
+        calibrate(model, data, "joint_offsets", holdout=0.95)
+    with pytest.raises(DataError, match=r"^parameters='auto' needs at least 10 fit poses"):
+        calibrate(model, data.subset(np.arange(8)), "auto", holdout=0.0)
+    csv = write_csv(tmp_path / "m.csv", data, model)
+    common = ["identify", "--model", "ur5e", "--data", str(csv), "--out", str(tmp_path / "o")]
+    code, _, err = _run(capsys, *common, "--params", "joint_offsets", "--holdout", "0.95")
+    _assert_one_line_error(code, err, r"m\.csv: --holdout must be a fraction in \[0, 0\.9\], got 0\.95$")
+    assert "holdout=" not in err and not (tmp_path / "o").exists()
+    code, _, err = _run(capsys, *common, "--params", "auto", "--holdout", "0.5")
+    _assert_one_line_error(code, err, r"--params auto needs at least 10 fit poses for its cross-validation, got 6")
+    # the mapping: values follow the option, switches stand alone, a name that is not a keyword stays
+    assert cli_message("declare length_unit='mm' or angle_unit='deg'") == "declare --length-unit mm or --angle-unit deg"
+    assert cli_message("pass repair_inertia=True to fix it") == "pass --repair-inertia to fix it"
+    assert cli_message("no link 'base_link'; pass base_link=, or tip_link=l2") == (
+        "no link 'base_link'; pass --base-link, or --tip-link l2"
+    )
+    assert cli_message("(tip_link='a b' for the arm)") == "(--tip-link 'a b' for the arm)"
+    assert all(flag.startswith("--") and "_" not in flag for flag in PARAMETER_FLAGS.values())

@@ -102,7 +102,7 @@ def test_millimetre_hint_only_when_the_values_look_like_millimetres(tmp_path):
     with pytest.raises(
         DataError,
         match=r"mm\.csv: row 0: column 'torso_lift': .* m is outside the joint limits .* "
-        r"the values look like millimetres: declare --length-unit mm",
+        r"the values look like millimetres: declare length_unit='mm'",
     ):
         check_joint_limits(mm, TORSO, source="mm.csv")
     q[0, 0] = 0.5  # one reading 0.15 m out is no unit mistake
@@ -129,7 +129,7 @@ def test_ur5e_reading_just_past_two_pi_is_not_taken_for_degrees(tmp_path):
     with pytest.raises(
         DataError,
         match=r"row \d+: column '\w+': .* rad is outside the joint limits .* look like degrees: "
-        r"declare --angle-unit deg",
+        r"declare angle_unit='deg'",
     ):
         read_csv(_csv(tmp_path / "d.csv", UR5E, deg), UR5E)
     with pytest.raises(DataError, match=r"column '\w+' reaches .* rad, beyond 2 pi; the values look like degrees"):
@@ -212,7 +212,7 @@ def test_position_cap_is_an_option(tmp_path, capsys):
     with pytest.raises(
         DataError,
         match=r"g\.csv: positions reach 2\d\.\d+ m .* beyond 20 m; the values look like "
-        r"millimetres: declare the unit with --length-unit mm .*--max-position",
+        r"millimetres: declare the unit with length_unit='mm' .*max_position=",
     ):
         read_csv(path, UR5E)
     data, _ = read_csv(path, UR5E, max_position=30.0)

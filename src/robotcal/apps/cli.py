@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import sys
 from collections.abc import Sequence
 from contextlib import nullcontext
@@ -23,6 +24,50 @@ from robotcal.core._errors import DataError, RobotcalError
 from robotcal.validation._compare import VERDICTS, describe_noise, format_interval
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+PARAMETER_FLAGS = {
+    "base_link": "--base-link",
+    "tip_link": "--tip-link",
+    "tip_site": "--tip-site",
+    "repair_inertia": "--repair-inertia",
+    "parameters": "--params",
+    "holdout": "--holdout",
+    "folds": "--folds",
+    "method": "--method",
+    "loss": "--loss",
+    "length_unit": "--length-unit",
+    "angle_unit": "--angle-unit",
+    "max_position": "--max-position",
+    "joint_limits": "--joint-limits",
+    "drop_invalid": "--drop-invalid",
+    "noise_mm": "--noise-mm",
+    "duration": "--duration",
+    "sample_dt": "--sample-dt",
+    "settle_time": "--settle-time",
+}
+"""The library parameters that a command-line option sets, and that option: library errors name
+the parameter (``holdout=``), and :func:`cli_message` shows the option (``--holdout``) instead."""
+
+_PARAMETER_RX = re.compile(r"\b(" + "|".join(PARAMETER_FLAGS) + r")=(True\b|'[\w.+-]*'|\"[\w.+-]*\")?")
+
+
+def cli_message(message: str) -> str:
+    """A library message with the command line's words: ``holdout=`` becomes ``--holdout``.
+
+    Only the keyword form is a parameter (a link named ``base_link`` stays). A value follows the
+    option: ``length_unit='mm'`` becomes ``--length-unit mm``; ``repair_inertia=True`` a bare switch.
+    """
+
+    def flag(m: re.Match[str]) -> str:
+        option, value = PARAMETER_FLAGS[m.group(1)], m.group(2)
+        if value == "True":
+            return option
+        if value:
+            return f"{option} {value[1:-1]}"
+        glued = m.end() == len(m.string) or m.string[m.end()] in " ,;)"
+        return option if glued else option + " "
+
+    return _PARAMETER_RX.sub(flag, message)
 
 
 def _cmd_models(args: argparse.Namespace, out: Console) -> int:
@@ -115,7 +160,7 @@ def _print_demo(s: dict, files: list[str], out: Console) -> None:
             f"{p['error'] * small:+.3g} {u2}",
         )
     out.print(t)
-    v = Table(title="Validation: tool position error, design model (before) vs identified (after)")
+    v = Table(title="Validation: tool position error, nominal model (before) vs identified (after)")
     for col in ("trajectory", "RMS before", "RMS after", "max before", "max after", "predicted* after"):
         v.add_column(col, justify="right")
     for key, label in (("paper", "paper (fit poses from it)"), ("heldout", "held-out")):
@@ -236,33 +281,21 @@ def _names(text: str | None) -> list[str] | None:
 
 def _robot(args: argparse.Namespace, as_built: bool = False):
     """The model of the shared robot options (``_model_options``); chain errors name the options."""
-    import re
     import warnings
 
-    from robotcal.core._errors import ModelError, RobotcalWarning
-    from robotcal.io._loading import CHAIN_OPTIONS, load_robot
+    from robotcal.core._errors import RobotcalWarning
+    from robotcal.io._loading import load_robot
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RobotcalWarning)
-        try:
-            model = load_robot(
-                args.model,
-                base_link=args.base_link,
-                tip_link=args.tip_link,
-                tip_site=args.tip_site,
-                as_built=as_built,
-                repair_inertia=args.repair_inertia,
-            )
-        except ModelError as e:
-            # only the keyword form ``tip_link=`` is a parameter: a link may well be named base_link
-            flags = re.sub(
-                r"\b(" + "|".join(CHAIN_OPTIONS) + r")=(\S?)",
-                lambda m: (
-                    CHAIN_OPTIONS[m.group(1)] + (m.group(2) if m.group(2) in ("", ",", ";", ")") else " " + m.group(2))
-                ),
-                str(e),
-            )
-            raise ModelError(flags.replace("--repair-inertia True", "--repair-inertia")) from None
+        model = load_robot(
+            args.model,
+            base_link=args.base_link,
+            tip_link=args.tip_link,
+            tip_site=args.tip_site,
+            as_built=as_built,
+            repair_inertia=args.repair_inertia,
+        )
     for w in caught:
         if issubclass(w.category, RobotcalWarning) and not getattr(args, "quiet", False):
             Console(stderr=True).print(f"[yellow]warning:[/yellow] {w.message}", highlight=False)
@@ -460,8 +493,6 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
     from robotcal.workflow._bundle import write_bundle
     from robotcal.workflow._calibrate import calibrate
 
-    if not (0.0 <= args.holdout <= 0.9):
-        raise DataError(f"--holdout must be a fraction in [0, 0.9], got {args.holdout}")
     _check_out(args.out, args.force)
     model = _robot(args)
     data, report = _read(args, model)
@@ -493,8 +524,7 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
                 **opts,
             )
         except DataError as e:
-            msg = str(e).replace("folds=", "--folds").replace("holdout=", "--holdout")
-            raise DataError(f"{args.data}: {msg}") from None
+            raise DataError(f"{args.data}: {e}") from None
         c.warnings = list(report.warnings) + c.warnings  # what the reader accepted, first
         bar.update(task, description="writing the result folder")
         summary = write_bundle(
@@ -1007,7 +1037,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args, out))
     except RobotcalError as e:
-        msg = " ".join(str(e).split())
+        msg = cli_message(" ".join(str(e).split()))
         print(f"robotcal: error: {msg}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except OSError as e:  # the file system refused (permissions, full disk): the user's to fix, never a traceback

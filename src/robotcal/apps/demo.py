@@ -1,12 +1,12 @@
 """The paper reproduced end to end: model, MuJoCo measurement, Gauss-Newton, validation.
 
 ``robotcal demo`` (and ``make demo``) run :func:`run_paper_demo`. The as-built arm (the paper's
-identified values, Table 3) is simulated; the design model (Table 1) is calibrated from 14 poses
+identified values, Table 3) is simulated; the nominal model (Table 1) is calibrated from 14 poses
 of the paper's sine trajectory; both models are then compared on the paper's trajectory and on
 a held-out trajectory with other amplitudes, frequencies and phases.
 
 The as-built model is used for two things only: to build the simulator, and, after the fit, to
-print the truth beside the identified values. The estimator sees the design model and the
+print the truth beside the identified values. The estimator sees the nominal model and the
 measurements.
 """
 
@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from robotcal.core._errors import DataError
 from robotcal.design._poses import (
@@ -27,11 +28,12 @@ from robotcal.design._poses import (
     select_from_trajectory,
 )
 from robotcal.identification._solve import IdentificationResult, identify
-from robotcal.identification._uncertainty import accuracy_map
+from robotcal.identification._uncertainty import AccuracyMap, accuracy_map
 from robotcal.io._builtin import resolve_model_path
 from robotcal.io._files import write_json_atomic, write_text_atomic
 from robotcal.io._yaml import load_as_built, load_model
 from robotcal.measure._measurements import Measurements
+from robotcal.model._robot import RobotModel
 from robotcal.report._plots import plot_accuracy_maps, plot_comparison, plot_convergence
 from robotcal.simulation._mujoco import Simulator, SineTrajectory
 from robotcal.validation._compare import Comparison, compare, predicted_model_rms
@@ -50,7 +52,7 @@ def heldout_trajectory(n: int) -> SineTrajectory:
     golden-ratio steps, so no two joints move alike; joint 4 (an elbow on 7-DoF arms) is
     offset by 0.8 rad to stay bent.
     """
-    i = np.arange(n)
+    i = np.arange(n, dtype=float)
     amplitude = 0.6 + 0.6 * ((i * 0.618034 + 0.5) % 1.0)
     frequency = 0.6 + 0.9 * ((i * 0.381966 + 0.1) % 1.0)
     offset = np.where(i == 3, 0.8, 0.0)
@@ -133,107 +135,134 @@ def run_paper_demo(
     DemoOutcome
     """
     if not np.isfinite(noise_mm) or noise_mm < 0:
-        raise DataError(f"--noise-mm must be a non-negative number, got {noise_mm}")
+        raise DataError(f"noise_mm= must be a non-negative number, got {noise_mm}")
     say = progress or (lambda _msg: None)
     out = Path(out_dir)
-    sigma = noise_mm * 1e-3
     noise_seeds = np.random.SeedSequence(seed).spawn(4)
+    run = _run_paper_steps(model, noise_mm * 1e-3, noise_seeds, parameters, n_poses, strict, say)
+    nominal, result = run.nominal, run.result
 
-    # Step 1: modelling. The design model is what we calibrate; the as-built one is simulated.
+    # Truth enters only here, for the report, after the fit.
+    truth_model = run.simulator.robot
+    truth = {name: float(truth_model.parameters[truth_model.parameter_index(name)]) for name in result.names}
+    summary = _summary(run, truth, noise_mm, seed)
+    summary["validation"]["heldout_trajectory"] = run.heldout_trajectory.to_dict()
+
+    # Beyond the paper: its 14 sine poses against 14 designed poses, at the same noise.
+    say("designing poses and comparing them with the paper's")
+    cmp_noise = noise_mm if noise_mm > 0 else COMPARISON_NOISE_MM
+    comparison, results = _pose_design_comparison(run, parameters, n_poses, cmp_noise, noise_seeds[3], strict)
+    summary["pose_design"] = comparison
+
+    say(f"writing results to {out}")
+    maps = {label: accuracy_map(nominal, res, 1000, seed=seed) for label, res in results.items()}
+    files = [
+        write_json_atomic(out / "identified.json", summary),
+        write_text_atomic(out / "table3.md", _table3(result, truth)),
+        *_write_figures(out, run, maps, cmp_noise),
+    ]
+    return DemoOutcome(summary, result, run.comparisons, files)
+
+
+@dataclass
+class _PaperRun:
+    """Steps 1-4 of the paper: the robots, the recordings, the fit and its validation."""
+
+    nominal: RobotModel
+    simulator: Simulator
+    recorded: Measurements
+    measured: Measurements
+    picks: NDArray[np.intp]
+    result: IdentificationResult
+    comparisons: dict[str, Comparison]
+    heldout_trajectory: SineTrajectory
+    heldout_clean: Measurements
+    predicted: dict[str, float]
+
+
+def _run_paper_steps(
+    model: str,
+    sigma: float,
+    noise_seeds: list[np.random.SeedSequence],
+    parameters: str,
+    n_poses: int,
+    strict: bool,
+    say: Callable[[str], None],
+) -> _PaperRun:
+    """Model, measure along the paper's trajectory, identify from its poses, validate (noise ``sigma``, m)."""
+    # Step 1: modelling. The nominal model is what we calibrate; the as-built one is simulated.
     path = resolve_model_path(model)
-    design = load_model(path)
+    nominal = load_model(path)
     simulator = Simulator(load_as_built(path))
-    n = design.n_joints
+    n = nominal.n_joints
 
     # Step 2: measurement along the paper's trajectory, every joint sin(t).
     say("simulating the paper's sine trajectory in MuJoCo")
     recorded = simulator.run(SineTrajectory.paper(n), DURATION_S, SAMPLE_DT_S)
     measured = recorded.with_noise(sigma, seed=noise_seeds[0]) if sigma > 0 else recorded
-    picks = select_from_trajectory(design, measured, n_poses)
+    picks = select_from_trajectory(nominal, measured, n_poses)
 
     # Step 3: identification (the paper: d1..d7 from 14 poses).
     say(f"identifying {parameters} by Gauss-Newton")
     # The paper measures positions only (3 N equations), though MuJoCo gives orientations too,
     # and fits every d that its poses can tell apart (noise_floor=False), however poorly.
     result = identify(
-        design,
+        nominal,
         measured.subset(picks),
         parameters,
         use_orientation=False,
         unidentifiable="error" if strict else "reduce",
         noise_floor=False,
     )
-    calibrated = result.calibrated_model(design)
+    calibrated = result.calibrated_model(nominal)
 
     # Step 4: validation on the paper's trajectory and on a held-out one.
     say("validating on the paper's and a held-out trajectory")
-    models = {"design": design, "identified": calibrated}
+    models = {"nominal": nominal, "identified": calibrated}
     comparisons = {"paper": compare("paper", models, measured)}
     heldout_traj = heldout_trajectory(n)
     heldout_clean = simulator.run(heldout_traj, DURATION_S, SAMPLE_DT_S)
     heldout = heldout_clean.with_noise(sigma, seed=noise_seeds[1]) if sigma > 0 else heldout_clean
     comparisons["heldout"] = compare("heldout", models, heldout)
-    predicted = {key: predicted_model_rms(design, result, comp.data.q) for key, comp in comparisons.items()}
-
-    # Truth enters only here, for the report, after the fit.
-    truth_model = simulator.robot
-    truth = {name: float(truth_model.parameters[truth_model.parameter_index(name)]) for name in result.names}
-    summary = _summary(
-        design.name, result, truth, comparisons, predicted, recorded, measured, picks, noise_mm, seed, design
+    predicted = {key: predicted_model_rms(nominal, result, comp.data.q) for key, comp in comparisons.items()}
+    return _PaperRun(
+        nominal, simulator, recorded, measured, picks, result, comparisons, heldout_traj, heldout_clean, predicted
     )
-    summary["validation"]["heldout_trajectory"] = heldout_traj.to_dict()
 
-    # Beyond the paper: its 14 sine poses against 14 designed poses, at the same noise.
-    say("designing poses and comparing them with the paper's")
-    cmp_noise = noise_mm if noise_mm > 0 else COMPARISON_NOISE_MM
-    comparison, results = _pose_design_comparison(
-        design, simulator, recorded, picks, heldout_clean, parameters, n_poses, cmp_noise, noise_seeds[3], strict
-    )
-    summary["pose_design"] = comparison
 
-    say(f"writing results to {out}")
-    files = [
-        write_json_atomic(out / "identified.json", summary),
-        write_text_atomic(out / "table3.md", _table3(result, truth)),
+def _write_figures(out: Path, run: _PaperRun, maps: dict[str, AccuracyMap], cmp_noise: float) -> list[Path]:
+    """The demo's PNG figures: both validations, the convergence, the accuracy maps."""
+    return [
         plot_comparison(
-            comparisons["paper"], out / "validation_paper.png", "Paper trajectory (q_i = sin t): simulation vs models"
+            run.comparisons["paper"],
+            out / "validation_paper.png",
+            "Paper trajectory (q_i = sin t): simulation vs models",
         ),
         plot_comparison(
-            comparisons["heldout"],
+            run.comparisons["heldout"],
             out / "validation_heldout.png",
             "Held-out trajectory (other amplitudes, frequencies, phases)",
         ),
-        plot_convergence(result, out / "convergence.png"),
+        plot_convergence(run.result, out / "convergence.png"),
         plot_accuracy_maps(
-            {label: accuracy_map(design, res, 1000, seed=seed) for label, res in results.items()},
+            maps,
             out / "accuracy_map.png",
             f"Predicted tool-position uncertainty over the workspace ({cmp_noise:g} mm measurement noise)",
         ),
     ]
-    return DemoOutcome(summary, result, comparisons, files)
 
 
-def _summary(
-    model: str,
-    result: IdentificationResult,
-    truth: dict[str, float],
-    comparisons: dict[str, Comparison],
-    predicted: dict[str, float],
-    recorded: Measurements,
-    measured: Measurements,
-    picks: np.ndarray,
-    noise_mm: float,
-    seed: int,
-    design: Any,
-) -> dict[str, Any]:
+def _summary(run: _PaperRun, truth: dict[str, float], noise_mm: float, seed: int) -> dict[str, Any]:
+    result, recorded, measured, picks = run.result, run.recorded, run.measured, run.picks
     res = result.to_dict()
     for p in res["parameters"]:
         p["truth"] = truth[p["name"]]
         p["error"] = p["identified"] - p["truth"]
     tracking = recorded.tracking_error()
+    assert tracking is not None and measured.time is not None  # the simulator records commands and times
     vals = {}
-    for key, comp in comparisons.items():
-        b, a = comp.stats("design"), comp.stats("identified")
+    for key, comp in run.comparisons.items():
+        b, a = comp.stats("nominal"), comp.stats("identified")
         vals[key] = {
             "samples": b.count,
             "rms_before_mm": b.rms * 1e3,
@@ -242,15 +271,15 @@ def _summary(
             "max_after_mm": a.max * 1e3,
             "mean_before_mm": b.mean * 1e3,
             "mean_after_mm": a.mean * 1e3,
-            "predicted_model_rms_mm": predicted[key] * 1e3,
+            "predicted_model_rms_mm": run.predicted[key] * 1e3,
         }
-    headline = dict(vals["heldout"])
+    headline: dict[str, Any] = dict(vals["heldout"])
     headline["trajectory"] = "heldout"
     headline["trajectories"] = vals
     # Position noise adds sqrt(3) sigma to an error norm even for a perfect model.
     headline["noise_floor_rms_mm"] = float(np.sqrt(3.0) * noise_mm)
     return {
-        "model": model,
+        "model": run.nominal.name,
         "parameters": res["parameters"],
         "iterations": res["iterations"],
         "status": res["status"],
@@ -267,7 +296,7 @@ def _summary(
             "count": int(len(picks)),
             "indices": picks.tolist(),
             "times_s": measured.time[picks].tolist(),
-            "sigma_min_m_per_rad": position_sigma_min(design, measured.q[picks]).tolist(),
+            "sigma_min_m_per_rad": position_sigma_min(run.nominal, measured.q[picks]).tolist(),
         },
         "measurement": {
             "simulator": recorded.meta.get("source"),
@@ -285,11 +314,7 @@ def _summary(
 
 
 def _pose_design_comparison(
-    design: Any,
-    simulator: Simulator,
-    recorded: Measurements,
-    picks: np.ndarray,
-    heldout_clean: Measurements,
+    run: _PaperRun,
     parameters: str,
     n_poses: int,
     noise_mm: float,
@@ -297,14 +322,15 @@ def _pose_design_comparison(
     strict: bool,
 ) -> tuple[dict[str, Any], dict[str, IdentificationResult]]:
     """Identify from the paper's poses and from designed poses at the same noise; compare."""
+    nominal, simulator = run.nominal, run.simulator
     sigma = noise_mm * 1e-3
     s_paper, s_designed, s_heldout, s_candidates = seed.spawn(4)
-    heldout = heldout_clean.with_noise(sigma, seed=s_heldout)
+    heldout = run.heldout_clean.with_noise(sigma, seed=s_heldout)
     cand_seed = int(s_candidates.generate_state(1)[0])
-    pool = candidate_poses(design, N_CANDIDATES, seed=cand_seed)
-    plan = design_poses(design, pool, n_poses, parameters, criterion="O1")
+    pool = candidate_poses(nominal, N_CANDIDATES, seed=cand_seed)
+    plan = design_poses(nominal, pool, n_poses, parameters, criterion="O1")
     fits = {
-        "paper_poses": recorded.subset(picks).with_noise(sigma, seed=s_paper),
+        "paper_poses": run.recorded.subset(run.picks).with_noise(sigma, seed=s_paper),
         "designed_poses": simulator.settle(plan.q).with_noise(sigma, seed=s_designed),
     }
     truth = simulator.robot.parameters
@@ -318,7 +344,7 @@ def _pose_design_comparison(
     results = {}
     for label, data in fits.items():
         res = identify(
-            design,
+            nominal,
             data,
             parameters,
             use_orientation=False,
@@ -326,18 +352,20 @@ def _pose_design_comparison(
             noise_floor=False,
         )
         results[label] = res
-        idx = [design.parameter_index(n) for n in res.names]
+        report = res.identifiability
+        assert report is not None  # identify() always reports it
+        idx = [nominal.parameter_index(n) for n in res.names]
         err = res.identified - truth[idx]
         lengths = [i for i, u in enumerate(res.units) if u == "m"]
-        cmp = compare("heldout", {"identified": res.calibrated_model(design)}, heldout)
+        cmp = compare("heldout", {"identified": res.calibrated_model(nominal)}, heldout)
         out[label] = {
             "poses": len(data),
             "param_rms_error_mm": float(np.sqrt(np.mean(err[lengths] ** 2)) * 1e3) if lengths else None,
             "param_max_error_mm": float(np.abs(err[lengths]).max() * 1e3) if lengths else None,
             "holdout_rms_mm": cmp.stats("identified").rms * 1e3,
             "condition_number": res.condition_number,
-            "O1": res.identifiability.observability["O1"],
-            "observability": res.identifiability.observability,
-            "accuracy_map": accuracy_map(design, res, 1000, seed=0).to_dict(),
+            "O1": report.observability["O1"],
+            "observability": report.observability,
+            "accuracy_map": accuracy_map(nominal, res, 1000, seed=0).to_dict(),
         }
     return out, results

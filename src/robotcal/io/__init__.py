@@ -31,7 +31,6 @@ from robotcal.io._files import (
     write_text_atomic,
 )
 from robotcal.io._loading import (
-    CHAIN_OPTIONS,
     load_robot,
 )
 from robotcal.io._mjcf import (
@@ -64,7 +63,6 @@ from robotcal.io._yaml import (
 )
 
 __all__ = [
-    "CHAIN_OPTIONS",
     "GRIPPER_WORDS",
     "MAX_LENGTH",
     "OutputError",

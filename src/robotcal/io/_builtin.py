@@ -42,7 +42,7 @@ def resolve_model_path(name_or_path: str | Path) -> Path:
 
 
 def load_builtin(name: str) -> RobotModel:
-    """The design model of a built-in robot (what a calibration starts from)."""
+    """The nominal model of a built-in robot (what a calibration starts from)."""
     return load_model(builtin_path(name))
 
 

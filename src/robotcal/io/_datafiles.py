@@ -154,9 +154,9 @@ def _units_line(text: str, path: str, line_no: int) -> dict[str, str]:
 def _resolve_unit(kind: str, declared: str | None, given: str | None, path: str) -> str:
     table = LENGTH_UNITS if kind == "length" else ANGLE_UNITS
     if given is not None and given not in table:
-        raise DataError(f"unknown {kind} unit {given!r}; use one of {', '.join(table)}")
+        raise DataError(f"{kind}_unit= {given!r} is not a {kind} unit; use one of {', '.join(table)}")
     if declared and given and declared != given:
-        raise DataError(f"{path}: the file declares {kind} unit {declared!r} but {given!r} was given")
+        raise DataError(f"{path}: the file declares {kind} unit {declared!r} but {given!r} was given ({kind}_unit=)")
     return given or declared or ("m" if kind == "length" else "rad")
 
 

@@ -351,7 +351,7 @@ def read_folder(folder: str | Path) -> tuple[dict[str, Any], dict[str, bytes]]:
     """
     folder = Path(folder)
     if not folder.is_dir():
-        raise DataError(f"{folder}: no such result folder (run robotcal identify --out {folder} first)")
+        raise DataError(f"{folder}: no such result folder (write_bundle() or the identify command writes one)")
     mpath = folder / MANIFEST
     try:
         doc = json.loads(mpath.read_text(encoding="utf-8"))
@@ -362,7 +362,7 @@ def read_folder(folder: str | Path) -> tuple[dict[str, Any], dict[str, bytes]]:
             else "no result.json and no manifest.json"
         )
         raise DataError(
-            f"{folder}: {what}: not a complete robotcal result (run robotcal identify --out {folder})"
+            f"{folder}: {what}: not a complete robotcal result (write_bundle() or the identify command writes one)"
         ) from None
     except (OSError, ValueError) as e:
         raise DataError(f"{mpath}: not readable ({e})") from None

@@ -14,14 +14,6 @@ from robotcal.io._builtin import resolve_model_path
 from robotcal.io._yaml import load_as_built, load_model
 from robotcal.model._robot import RobotModel
 
-CHAIN_OPTIONS = {
-    "base_link": "--base-link",
-    "tip_link": "--tip-link",
-    "tip_site": "--tip-site",
-    "repair_inertia": "--repair-inertia",
-}
-"""The library's chain-selection parameters and the command-line options that set them."""
-
 
 @with_limits
 def load_robot(

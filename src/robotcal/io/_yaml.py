@@ -302,7 +302,7 @@ def _read_yaml(path: str | Path, limits: Limits | None = None) -> tuple[Any, str
 
 
 def load_model(path: str | Path, *, repair_inertia: bool = False, limits: Limits | None = None) -> RobotModel:
-    """Load the design (nominal) robot of a YAML description file.
+    """Load the nominal (design) robot of a YAML description file.
 
     Parameters
     ----------
@@ -324,7 +324,7 @@ def load_model(path: str | Path, *, repair_inertia: bool = False, limits: Limits
 
 
 def load_as_built(path: str | Path, *, repair_inertia: bool = False, limits: Limits | None = None) -> RobotModel:
-    """Load the *as-built* robot of a description file: the design with its ``as_built`` values.
+    """Load the *as-built* robot of a description file: the nominal robot with its ``as_built`` values.
 
     This is the simulated truth of a study. Keep it apart from the model being calibrated.
 

@@ -43,8 +43,8 @@ _WARN_LIST = 5  # joint values listed by name in a warning; the rest are counted
 MAX_LISTED = 100
 """Values accepted beyond a limit that the report lists one by one; all are counted (``beyond_count``)."""
 
-DEGREES_HINT = "; beyond 2 pi the values look like degrees: declare --angle-unit deg or '# units: angle=deg'"
-MILLIMETRES_HINT = "; the values look like millimetres: declare --length-unit mm or '# units: length=mm'"
+DEGREES_HINT = "; beyond 2 pi the values look like degrees: declare angle_unit='deg' or '# units: angle=deg'"
+MILLIMETRES_HINT = "; the values look like millimetres: declare length_unit='mm' or '# units: length=mm'"
 
 
 @dataclass
@@ -258,7 +258,7 @@ def check_angle_scale(
         if _looks_like_degrees(v):
             raise DataError(
                 f"{source}: column {columns[k]!r} reaches {np.abs(v).max():.6g} rad, beyond 2 pi; the values "
-                "look like degrees: declare the unit with --angle-unit deg or a '# units: angle=deg' line"
+                "look like degrees: declare the unit with angle_unit='deg' or a '# units: angle=deg' line"
             )
 
 
@@ -279,6 +279,6 @@ def check_position_scale(
     if big > max_position:
         raise DataError(
             f"{source}: positions reach {big:.6g} m with the length unit {length_unit!r}, beyond {max_position:g} m; "
-            "the values look like millimetres: declare the unit with --length-unit mm or a '# units: length=mm' line, "
-            "or raise the cap (--max-position, max_position=) for a larger set-up"
+            "the values look like millimetres: declare the unit with length_unit='mm' or a '# units: length=mm' line, "
+            "or raise the cap (max_position=) for a larger set-up"
         )

@@ -13,7 +13,7 @@ import numpy as np  # noqa: E402
 from robotcal.identification._solve import IdentificationResult  # noqa: E402
 from robotcal.validation._compare import Comparison  # noqa: E402
 
-_STYLE = {"design": dict(ls=":", lw=1.5, color="tab:red"), "identified": dict(ls="--", lw=1.5, color="tab:blue")}
+_STYLE = {"nominal": dict(ls=":", lw=1.5, color="tab:red"), "identified": dict(ls="--", lw=1.5, color="tab:blue")}
 
 
 def plot_comparison(comp: Comparison, path: str | Path, title: str) -> Path:

@@ -263,7 +263,7 @@ def compare(name: str, models: Mapping[str, RobotModel], data: Measurements) -> 
     name : str
         Label of the data set.
     models : mapping of label to RobotModel
-        For instance ``{"design": nominal, "identified": calibrated}``.
+        For instance ``{"nominal": nominal, "identified": calibrated}``.
     data : Measurements
     """
     predicted = {label: forward_kinematics(m, data.q)[:, :3, 3] for label, m in models.items()}
