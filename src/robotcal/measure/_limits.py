@@ -180,15 +180,9 @@ def check_joint_limits(
     revolute = np.array([j.revolute for j in model.independent_joints], dtype=bool)
     strict = joint_limits == "strict"
     tol = np.where(revolute, REVOLUTE_TOLERANCE, PRISMATIC_TOLERANCE) * (0.0 if strict else 1.0)
-    out = LimitCheck(
-        mode=joint_limits,
-        tolerance={
-            "revolute_rad": 0.0 if strict else REVOLUTE_TOLERANCE,
-            "prismatic_m": 0.0 if strict else PRISMATIC_TOLERANCE,
-        },
-        keep=np.ones(N, dtype=bool),
-        source=source,
-    )
+    allowed = {"revolute_rad": REVOLUTE_TOLERANCE, "prismatic_m": PRISMATIC_TOLERANCE}
+    allowed = {k: 0.0 if strict else v for k, v in allowed.items()}
+    out = LimitCheck(mode=joint_limits, tolerance=allowed, keep=np.ones(N, dtype=bool), source=source)
     if joint_limits == "ignore" or N == 0:
         return out
     lim = model.joint_limits
@@ -198,29 +192,66 @@ def check_joint_limits(
     units = np.where(revolute, "rad", "m")
     bad_rows = np.flatnonzero(far.any(axis=1))
     if bad_rows.size:
-        hints = [""] * n
-        for k in range(n):
-            if revolute[k] and angle_unit == "rad" and _looks_like_degrees(q[:, k]):
-                hints[k] = DEGREES_HINT
-            elif not revolute[k] and length_unit == "m" and _looks_like_millimetres(q[:, k], *lim[k]):
-                hints[k] = MILLIMETRES_HINT
+        hints = _unit_hints(q, revolute, lim, angle_unit, length_unit)
         for i in bad_rows:
-            k = int(np.flatnonzero(far[i])[0])
-            u = units[k]
-            allowed = "" if strict else f" by more than the tolerance of {_fmt(tol[k], u)}"
-            msg = (
-                f"column {columns[k]!r}: {q[i, k]:.6g} {u} is outside the joint limits [{lim[k, 0]:.6g}, "
-                f"{lim[k, 1]:.6g}] {u}{allowed}{hints[k]}"
-            )
+            msg = _outside(q[i], far[i], lim, tol, units, columns, hints, strict)
             if not drop_invalid:
                 raise DataError(f"{source}: row {rows[i]}: {msg}" if source else f"row {rows[i]}: {msg}")
             out.dropped.append({"row": rows[i], "reason": msg})
         out.keep[bad_rows] = False
         near &= out.keep[:, None]
     out.beyond_count = int(near.sum())
-    for i, k in np.argwhere(near)[:MAX_LISTED]:  # the first ones listed, all counted
+    out.beyond = _beyond(near, q, lim, excess, rows, columns, units)
+    return out
+
+
+def _unit_hints(
+    q: NDArray[np.float64], revolute: NDArray[np.bool_], lim: NDArray[np.float64], angle_unit: str, length_unit: str
+) -> list[str]:
+    """Per joint: the degree or millimetre hint when its column looks like that unit, else ''."""
+    hints = [""] * q.shape[1]
+    for k in range(q.shape[1]):
+        if revolute[k] and angle_unit == "rad" and _looks_like_degrees(q[:, k]):
+            hints[k] = DEGREES_HINT
+        elif not revolute[k] and length_unit == "m" and _looks_like_millimetres(q[:, k], *lim[k]):
+            hints[k] = MILLIMETRES_HINT
+    return hints
+
+
+def _outside(
+    qi: NDArray[np.float64],
+    far_i: NDArray[np.bool_],
+    lim: NDArray[np.float64],
+    tol: NDArray[np.float64],
+    units: NDArray[np.str_],
+    columns: list[str],
+    hints: list[str],
+    strict: bool,
+) -> str:
+    """Why one row is refused: its first joint beyond the tolerance, with the limits and the hint."""
+    k = int(np.flatnonzero(far_i)[0])
+    u = units[k]
+    allowed = "" if strict else f" by more than the tolerance of {_fmt(tol[k], u)}"
+    return (
+        f"column {columns[k]!r}: {qi[k]:.6g} {u} is outside the joint limits [{lim[k, 0]:.6g}, "
+        f"{lim[k, 1]:.6g}] {u}{allowed}{hints[k]}"
+    )
+
+
+def _beyond(
+    near: NDArray[np.bool_],
+    q: NDArray[np.float64],
+    lim: NDArray[np.float64],
+    excess: NDArray[np.float64],
+    rows: list[int],
+    columns: list[str],
+    units: NDArray[np.str_],
+) -> list[dict[str, Any]]:
+    """The accepted values beyond a limit, the first :data:`MAX_LISTED` of them (all are counted)."""
+    listed = []
+    for i, k in np.argwhere(near)[:MAX_LISTED]:
         limit = lim[k, 0] if q[i, k] < lim[k, 0] else lim[k, 1]
-        out.beyond.append(
+        listed.append(
             {
                 "row": rows[i],
                 "column": columns[k],
@@ -230,7 +261,7 @@ def check_joint_limits(
                 "unit": str(units[k]),
             }
         )
-    return out
+    return listed
 
 
 def check_angle_scale(
