@@ -21,7 +21,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import DataError
-from robotcal.identification._identifiability import RANK_TOL, analyze_jacobian, observability_indices
+from robotcal.identification._identifiability import (
+    RANK_TOL,
+    IdentifiabilityReport,
+    analyze_jacobian,
+    observability_indices,
+)
 from robotcal.kinematics._chain import joint_jacobian, parameter_jacobian
 from robotcal.measure._measurements import Measurements
 from robotcal.model._robot import RobotModel
@@ -293,64 +298,15 @@ def design_poses(
     C = len(cand)
     if count < 1 or count > C:
         raise DataError(f"cannot choose {count} poses from a pool of {C} candidates")
-    idx = select_parameters(model, parameters)
-    names = [model.parameter_names[i] for i in idx]
-    rows = slice(0, 6) if use_orientation else slice(0, 3)
-    _, J = parameter_jacobian(model, cand)
-    A = J[:, rows][:, :, idx] * model.parameter_scales[idx]  # (C, d, k)
-    d = A.shape[1]
-    pool = analyze_jacobian(A.reshape(C * d, -1), names, np.ones(len(idx)), C, rank_tol)
-    keep = [names.index(b) for b in pool.base]
-    A = A[:, :, keep]
-    k = len(keep)
+    info, pool = _information(model, cand, parameters, use_orientation, rank_tol)
+    k, d = info.k, info.d
     if count * d < k:
         raise DataError(f"{count} poses give {count * d} equations, fewer than the {k} identifiable parameters")
-    G = np.einsum("cdi,cdj->cij", A, A)  # per-candidate information (C, k, k)
-    reg = 1e-12 * np.trace(G.sum(axis=0)) / k * np.eye(k)
-
-    def scores(base: NDArray[np.float64], n_poses: int) -> NDArray[np.float64]:
-        """The index of ``base + G_c`` for every candidate c."""
-        if criterion != "O1":
-            return _criterion_values(base + G, criterion, n_poses)
-        # log det(base + A_c^T A_c) = log det(base) + log det(I + A_c base^-1 A_c^T): d x d, not k x k
-        L = np.linalg.cholesky(base)
-        X = np.linalg.solve(L, A.transpose(2, 0, 1).reshape(k, -1))  # L^-1 A_c^T, all c at once
-        X = X.reshape(k, C, d).transpose(1, 2, 0)  # rows of A_c L^-T
-        B = np.eye(d) + np.einsum("cik,cjk->cij", X, X)
-        logdet_base = 2.0 * np.sum(np.log(np.diag(L)))
-        # O1 = (prod sigma)^(1/k) / sqrt(m), and prod sigma = sqrt(det): hence 2 k
-        return (logdet_base + np.linalg.slogdet(B)[1]) / (2 * k) - 0.5 * np.log(n_poses)
-
-    chosen: list[int] = []
-    M = reg.copy()
-    free = np.ones(C, dtype=bool)
-    for step in range(count):
-        vals = scores(M, step + 1)
-        vals[~free] = -np.inf
-        c = int(np.argmax(vals))
-        chosen.append(c)
-        free[c] = False
-        M = M + G[c]
+    chosen, M, free = info.greedy(count, criterion)
     value = float(_criterion_values(M, criterion, count))
     greedy_value = value
-    swaps = passes = 0
-    for passes in range(1, max_passes + 1):  # noqa: B007 (the count is reported after the loop)
-        improved = False
-        for pos in range(count):
-            out = chosen[pos]
-            M_out = M - G[out]
-            vals = scores(M_out, count)
-            vals[~free] = -np.inf
-            c = int(np.argmax(vals))
-            if vals[c] > value + 1e-12 * max(abs(value), 1.0):
-                chosen[pos] = c
-                free[c], free[out] = False, True
-                M = M_out + G[c]
-                value = float(vals[c])
-                swaps += 1
-                improved = True
-        if not improved:
-            break
+    chosen, M, value, swaps, passes = info.exchange(chosen, M, free, value, criterion, max_passes)
+    reg = info.reg
     order = np.array(chosen)
     sv = np.sqrt(np.clip(np.linalg.eigvalsh(M - reg), 0.0, None))[::-1]
     obs = observability_indices(sv, count)
@@ -368,3 +324,103 @@ def design_poses(
         swaps=swaps,
         passes=passes,
     )
+
+
+@dataclass(frozen=True)
+class _Information:
+    """The candidates' scaled Jacobians A (C, d, k) on the pool's base set, and G_c = A_c^T A_c."""
+
+    A: NDArray[np.float64]
+    G: NDArray[np.float64]
+    reg: NDArray[np.float64]  # a tiny ridge that keeps the first information matrices invertible
+
+    @property
+    def k(self) -> int:
+        return int(self.A.shape[2])
+
+    @property
+    def d(self) -> int:
+        return int(self.A.shape[1])
+
+    def scores(self, base: NDArray[np.float64], n_poses: int, criterion: str) -> NDArray[np.float64]:
+        """The index of ``base + G_c`` for every candidate c."""
+        A, k, d, C = self.A, self.k, self.d, len(self.A)
+        if criterion != "O1":
+            return _criterion_values(base + self.G, criterion, n_poses)
+        # log det(base + A_c^T A_c) = log det(base) + log det(I + A_c base^-1 A_c^T): d x d, not k x k
+        L = np.linalg.cholesky(base)
+        X = np.linalg.solve(L, A.transpose(2, 0, 1).reshape(k, -1))  # L^-1 A_c^T, all c at once
+        X = X.reshape(k, C, d).transpose(1, 2, 0)  # rows of A_c L^-T
+        B = np.eye(d) + np.einsum("cik,cjk->cij", X, X)
+        logdet_base = 2.0 * np.sum(np.log(np.diag(L)))
+        # O1 = (prod sigma)^(1/k) / sqrt(m), and prod sigma = sqrt(det): hence 2 k
+        return (logdet_base + np.linalg.slogdet(B)[1]) / (2 * k) - 0.5 * np.log(n_poses)
+
+    def greedy(self, count: int, criterion: str) -> tuple[list[int], NDArray[np.float64], NDArray[np.bool_]]:
+        """Add, one at a time, the candidate that most raises the index: chosen, information, free mask."""
+        chosen: list[int] = []
+        M = self.reg.copy()
+        free = np.ones(len(self.A), dtype=bool)
+        for step in range(count):
+            vals = self.scores(M, step + 1, criterion)
+            vals[~free] = -np.inf
+            c = int(np.argmax(vals))
+            chosen.append(c)
+            free[c] = False
+            M = M + self.G[c]
+        return chosen, M, free
+
+    def exchange(
+        self,
+        chosen: list[int],
+        M: NDArray[np.float64],
+        free: NDArray[np.bool_],
+        value: float,
+        criterion: str,
+        max_passes: int,
+    ) -> tuple[list[int], NDArray[np.float64], float, int, int]:
+        """Swap chosen poses for better free ones until a pass changes nothing: chosen, M, value, swaps, passes."""
+        count, G = len(chosen), self.G
+        swaps = passes = 0
+        for passes in range(1, max_passes + 1):  # noqa: B007 (the count is reported after the loop)
+            improved = False
+            for pos in range(count):
+                out = chosen[pos]
+                M_out = M - G[out]
+                vals = self.scores(M_out, count, criterion)
+                vals[~free] = -np.inf
+                c = int(np.argmax(vals))
+                if vals[c] > value + 1e-12 * max(abs(value), 1.0):
+                    chosen[pos] = c
+                    free[c], free[out] = False, True
+                    M = M_out + G[c]
+                    value = float(vals[c])
+                    swaps += 1
+                    improved = True
+            if not improved:
+                break
+        return chosen, M, value, swaps, passes
+
+
+def _information(
+    model: RobotModel,
+    cand: NDArray[np.float64],
+    parameters: str | Sequence[str],
+    use_orientation: bool,
+    rank_tol: float,
+) -> tuple[_Information, IdentifiabilityReport]:
+    """The candidates' information on the identifiable base set of ``parameters`` over the whole pool."""
+    C = len(cand)
+    idx = select_parameters(model, parameters)
+    names = [model.parameter_names[i] for i in idx]
+    rows = slice(0, 6) if use_orientation else slice(0, 3)
+    _, J = parameter_jacobian(model, cand)
+    A = J[:, rows][:, :, idx] * model.parameter_scales[idx]  # (C, d, k)
+    d = A.shape[1]
+    pool = analyze_jacobian(A.reshape(C * d, -1), names, np.ones(len(idx)), C, rank_tol)
+    keep = [names.index(b) for b in pool.base]
+    A = A[:, :, keep]
+    k = len(keep)
+    G = np.einsum("cdi,cdj->cij", A, A)  # per-candidate information (C, k, k)
+    reg = 1e-12 * np.trace(G.sum(axis=0)) / k * np.eye(k)
+    return _Information(A, G, reg), pool
