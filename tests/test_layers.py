@@ -176,3 +176,54 @@ def test_a_module_outside_the_layers_is_found(tmp_path):
     shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__", "data"))
     (copy / "helpers.py").write_text("X = 1\n", encoding="utf-8")
     assert "robotcal.helpers is not in any layer" in layer_violations(copy)[0]
+
+
+# ----------------------------------------------------------------------------- function length
+
+MAX_FUNCTION_LINES = 80
+"""No function in the library is longer than this, from its ``def`` line to its last line."""
+
+BEING_SPLIT = {
+    # Split on other branches of issue 9 while this test landed; the lead removes each entry (and,
+    # at the end, this allow-list) when the branch that splits the function is merged.
+    ("identification/_solve.py", "identify"),  # h3
+    ("identification/_solve.py", "_solve"),  # h3
+    ("identification/_solve.py", "_fixed_point"),  # h3
+    ("identification/_solve.py", "_result"),  # h3
+    ("validation/_compare.py", "compare_errors"),  # h3
+    ("workflow/_calibrate.py", "calibrate"),  # h3
+    ("io/_datafiles.py", "read_csv"),  # h4
+    ("apps/cli.py", "build_parser"),  # h4
+    ("apps/cli.py", "_cmd_simulate"),  # h4
+    ("io/_mjcf_writer.py", "mjcf_xml"),  # h5
+    ("io/_mjcf.py", "read_mjcf"),  # h5
+    ("io/_urdf.py", "read_urdf"),  # h5
+    ("io/_yaml.py", "_parse"),  # h2
+    ("kinematics/_chain.py", "_evaluate"),  # h2
+}
+
+
+def long_functions(root: Path, limit: int = MAX_FUNCTION_LINES) -> dict[tuple[str, str], int]:
+    """Every function (methods and nested ones too) over ``limit`` lines: (file, name) -> lines."""
+    found = {}
+    for path in sorted(root.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                lines = node.end_lineno - node.lineno + 1
+                if lines > limit:
+                    found[(path.relative_to(root).as_posix(), node.name)] = lines
+    return found
+
+
+def test_no_function_is_over_80_lines():
+    too_long = {k: n for k, n in long_functions(PACKAGE).items() if k not in BEING_SPLIT}
+    assert too_long == {}, "split these: " + ", ".join(f"{f}:{name} ({n} lines)" for (f, name), n in too_long.items())
+
+
+def test_a_long_function_is_found(tmp_path):
+    (tmp_path / "m.py").write_text(
+        "def short():\n    return 1\n\n\ndef long():\n" + "    x = 1\n" * 80 + "\n\nclass C:\n    def f(self):\n"
+        + "        pass\n" * 79,
+        encoding="utf-8",
+    )  # fmt: skip
+    assert long_functions(tmp_path) == {("m.py", "long"): 81}

@@ -194,11 +194,44 @@ def _comparison(c: dict[str, Any], what: str) -> list[str]:
 
 
 def render_report(bundle: Bundle) -> str:
-    """The report of a result bundle, as one self-contained HTML document."""
-    s = bundle.summary
-    arrays = bundle.arrays
+    """The report of a result bundle, as one self-contained HTML document.
+
+    Everything shown comes from the bundle (:func:`robotcal.workflow._bundle.read_bundle`):
+    ``result.json``, ``report_data.npz`` and, when one was made for this result,
+    ``validation.json``; a bundle written from Python has the same sections as one written by
+    ``robotcal identify``.
+    """
+    s, arrays = bundle.summary, bundle.arrays
+    parts = _overview(s)
+    parts += _fit_residuals(s, arrays) if s["holdout"]["method"] == "none" else _heldout(s["holdout"], arrays)
+    v = bundle.validation()
+    if v is not None:
+        parts.append(f"<h2>Validation on other data ({v['poses']} poses)</h2>")
+        parts.append(f"<p>Data: <code>{html.escape(str(v.get('data')))}</code>.</p>")
+        parts += _comparison(v, "validation poses")
+    parts += _parameters(s)
+    parts += _identifiability(s)
+    parts += _parameter_choice(s)
+    parts += _fit_figures(s, arrays)
+    parts.append('<p class="muted" id="render-check">figures not yet checked</p>')
+    script = (
+        "<script>window.addEventListener('load',function(){var im=Array.prototype.slice.call(document.images);"
+        "var ok=im.filter(function(i){return i.complete&&i.naturalWidth>0}).length;"
+        "document.getElementById('render-check').textContent='figures rendered: '+ok+'/'+im.length;});</script>"
+    )
+    return (
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        f'<meta name="robotcal-result-sha256" content="{bundle.result_id}">'
+        f"<title>robotcal report: {html.escape(s['model'])}</title><style>{_CSS}</style></head><body>"
+        + "\n".join(parts)
+        + script
+        + "</body></html>\n"
+    )
+
+
+def _overview(s: dict[str, Any]) -> list[str]:
+    """Title, outcome, data and fitted quantities, and every warning (the reader's dropped rows too)."""
     status_class = "ok" if s["status"] == "converged" else "bad"
-    h = s["holdout"]
     read = s.get("read") or {}
     dropped = s["poses"].get("dropped", [])
     data = s.get("data")
@@ -225,53 +258,59 @@ def render_report(bundle: Bundle) -> str:
     parts.append(
         "<h2>Warnings</h2>" + ("".join(f'<div class="warn">{html.escape(w)}</div>' for w in warnings) or "<p>None.</p>")
     )
+    return parts
 
-    if h["method"] == "none":
-        fr = s.get("fit_residuals", {})
-        parts.append(f"<h2>Fit residuals (no poses held out, {fr.get('count', '')} fitted poses)</h2>")
-        parts.append(
-            '<p class="muted">No pose was held out, so there is no accuracy figure. These are the residuals of '
-            "the poses that were fitted, which are optimistic: the models were made to fit them.</p>"
-        )
-        keys = ("mean", "rms", "std", "max", "p95")
-        if fr:
-            parts.append(
-                _table(
-                    ["fit residual [mm]", "mean", "RMS", "std", "max", "95th percentile"],
-                    [
-                        [label, *(f"{fr[k][x]:.4g}" for x in keys)]
-                        for label, k in (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm"))
-                    ],
-                )
-            )
-        if "fit_before" in arrays and len(arrays["fit_before"]):
-            parts.append(
-                _img(
-                    _histograms(arrays["fit_before"], arrays["fit_after"], "fitted poses (fit residuals)"),
-                    "Histogram of fit residuals, before and after",
-                )
-            )
-    else:
-        parts.append(f"<h2>Accuracy on held-out poses ({html.escape(h['method'])}, {h['poses']} poses)</h2>")
-        parts.append(
-            '<p class="muted">"Before" is the nominal kinematics with the base and tool frames fitted, so the '
-            "improvement shown is the calibration's, not the frames'. Intervals: 95 % confidence, paired over "
-            "the held-out poses (the method is named beside the difference).</p>"
-        )
-        parts += _comparison(h, "held-out poses")
-        if "heldout_before" in arrays and len(arrays["heldout_before"]):
-            parts.append(
-                _img(
-                    _histograms(arrays["heldout_before"], arrays["heldout_after"]),
-                    "Histogram of held-out position errors, before and after",
-                )
-            )
-    v = bundle.validation()
-    if v is not None:
-        parts.append(f"<h2>Validation on other data ({v['poses']} poses)</h2>")
-        parts.append(f"<p>Data: <code>{html.escape(str(v.get('data')))}</code>.</p>")
-        parts += _comparison(v, "validation poses")
 
+def _fit_residuals(s: dict[str, Any], arrays: dict[str, np.ndarray]) -> list[str]:
+    """With no pose held out: the fit residuals, labelled as the optimistic figures they are."""
+    fr = s.get("fit_residuals", {})
+    parts = [f"<h2>Fit residuals (no poses held out, {fr.get('count', '')} fitted poses)</h2>"]
+    parts.append(
+        '<p class="muted">No pose was held out, so there is no accuracy figure. These are the residuals of '
+        "the poses that were fitted, which are optimistic: the models were made to fit them.</p>"
+    )
+    keys = ("mean", "rms", "std", "max", "p95")
+    if fr:
+        parts.append(
+            _table(
+                ["fit residual [mm]", "mean", "RMS", "std", "max", "95th percentile"],
+                [
+                    [label, *(f"{fr[k][x]:.4g}" for x in keys)]
+                    for label, k in (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm"))
+                ],
+            )
+        )
+    if "fit_before" in arrays and len(arrays["fit_before"]):
+        parts.append(
+            _img(
+                _histograms(arrays["fit_before"], arrays["fit_after"], "fitted poses (fit residuals)"),
+                "Histogram of fit residuals, before and after",
+            )
+        )
+    return parts
+
+
+def _heldout(h: dict[str, Any], arrays: dict[str, np.ndarray]) -> list[str]:
+    """Accuracy on the held-out poses, before and after, with intervals and histograms."""
+    parts = [f"<h2>Accuracy on held-out poses ({html.escape(h['method'])}, {h['poses']} poses)</h2>"]
+    parts.append(
+        '<p class="muted">"Before" is the nominal kinematics with the base and tool frames fitted, so the '
+        "improvement shown is the calibration's, not the frames'. Intervals: 95 % confidence, paired over "
+        "the held-out poses (the method is named beside the difference).</p>"
+    )
+    parts += _comparison(h, "held-out poses")
+    if "heldout_before" in arrays and len(arrays["heldout_before"]):
+        parts.append(
+            _img(
+                _histograms(arrays["heldout_before"], arrays["heldout_after"]),
+                "Histogram of held-out position errors, before and after",
+            )
+        )
+    return parts
+
+
+def _parameters(s: dict[str, Any]) -> list[str]:
+    """The identified parameters against the nominal ones, in mm and deg, with standard errors."""
     rows = []
     for p in s["parameters"]:
         nom, unit = _fmt(p["nominal"], p["unit"])
@@ -279,16 +318,19 @@ def render_report(bundle: Bundle) -> str:
         change, _ = _fmt(p["identified"] - p["nominal"], p["unit"])
         std, _ = _fmt(p["std"], p["unit"])
         rows.append([p["name"], unit, nom, ident, change, std])
-    parts.append("<h2>Identified parameters</h2>")
-    parts.append(
+    return [
+        "<h2>Identified parameters</h2>",
         '<p class="muted">Base and tool entries are corrections to the registered device frame and tool point; '
-        "standard errors from the residual noise level.</p>"
-    )
-    parts.append(_table(["parameter", "unit", "nominal", "identified", "change", "std"], rows, left=2))
+        "standard errors from the residual noise level.</p>",
+        _table(["parameter", "unit", "nominal", "identified", "change", "std"], rows, left=2),
+    ]
 
+
+def _identifiability(s: dict[str, Any]) -> list[str]:
+    """Rank, condition number, observability; what was held and what absorbs it; correlations."""
     ident = s["identifiability"]
     obs = ident.get("observability", {})
-    parts.append("<h2>Identifiability</h2>")
+    parts = ["<h2>Identifiability</h2>"]
     cond = ident.get("condition_number")
     parts.append(
         _table(
@@ -331,22 +373,30 @@ def render_report(bundle: Bundle) -> str:
                 "Correlation matrix of the identified parameters",
             )
         )
+    return parts
 
-    if s.get("cv_curve"):
-        parts.append("<h2>Parameter choice (cross-validation)</h2>")
-        parts.append(_img(_cv(s["cv_curve"]), "Cross-validated RMS error against the number of parameters"))
-        parts.append(
-            _table(
-                ["parameters", "CV RMS [mm]", "standard error [mm]", "chosen"],
-                [
-                    [r["count"], f"{r['cv_rms_mm']:.4g}", f"{r['cv_se_mm']:.3g}", "yes" if r.get("chosen") else ""]
-                    for r in s["cv_curve"]
-                ],
-                left=0,
-            )
-        )
 
-    parts.append("<h2>Residuals of the fit</h2>")
+def _parameter_choice(s: dict[str, Any]) -> list[str]:
+    """The cross-validation curve of ``parameters="auto"`` (nothing when the parameters were given)."""
+    if not s.get("cv_curve"):
+        return []
+    return [
+        "<h2>Parameter choice (cross-validation)</h2>",
+        _img(_cv(s["cv_curve"]), "Cross-validated RMS error against the number of parameters"),
+        _table(
+            ["parameters", "CV RMS [mm]", "standard error [mm]", "chosen"],
+            [
+                [r["count"], f"{r['cv_rms_mm']:.4g}", f"{r['cv_se_mm']:.3g}", "yes" if r.get("chosen") else ""]
+                for r in s["cv_curve"]
+            ],
+            left=0,
+        ),
+    ]
+
+
+def _fit_figures(s: dict[str, Any], arrays: dict[str, np.ndarray]) -> list[str]:
+    """Residuals per pose, the trajectory plots, the accuracy map and the registered device frame."""
+    parts = ["<h2>Residuals of the fit</h2>"]
     res = np.array(s["residuals_m"])
     if res.size:
         parts.append(
@@ -387,20 +437,7 @@ def render_report(bundle: Bundle) -> str:
             f"rpy {np.round(reg['base_rpy_deg'], 3).tolist()} deg; tool point {np.round(reg['tool_point_m'], 5).tolist()} m "
             f"(registration RMS {reg['rms_mm']:.3g} mm before the fit).</p>"
         )
-    parts.append('<p class="muted" id="render-check">figures not yet checked</p>')
-    script = (
-        "<script>window.addEventListener('load',function(){var im=Array.prototype.slice.call(document.images);"
-        "var ok=im.filter(function(i){return i.complete&&i.naturalWidth>0}).length;"
-        "document.getElementById('render-check').textContent='figures rendered: '+ok+'/'+im.length;});</script>"
-    )
-    return (
-        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
-        f'<meta name="robotcal-result-sha256" content="{bundle.result_id}">'
-        f"<title>robotcal report: {html.escape(s['model'])}</title><style>{_CSS}</style></head><body>"
-        + "\n".join(parts)
-        + script
-        + "</body></html>\n"
-    )
+    return parts
 
 
 def write_report(result_dir: str | Path) -> Path:
