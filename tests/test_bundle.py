@@ -353,3 +353,36 @@ def test_folder_swap_without_renameat2_and_recovery_after_a_kill(tmp_path, monke
     assert (target / "a.txt").read_bytes() == b"two" and _siblings(target) == []
     with pytest.raises(ValueError, match="not a plain result file name"):
         files.write_folder(tmp_path / "x", {"../evil": b""})
+
+
+def test_a_python_user_gets_the_cli_report_for_the_same_data(tmp_path, capsys):
+    """calibrate + write_bundle + write_report from Python give the CLI's bundle and report, byte for byte."""
+    from robotcal import Measurements
+    from robotcal.io._datafiles import read_measurements, write_native
+    from robotcal.io._loading import load_robot
+
+    model = load_builtin(MODEL)
+    truth = perturbed(model, np.random.default_rng(5))
+    q = candidate_poses(model, 16, seed=6)
+    q[5, 0] = model.joint_limits[0, 1] + 5e-4  # past the limit within the tolerance: a reader's warning
+    m = measure(truth, q, 5e-5, 2)
+    npz = write_native(tmp_path / "m.npz", Measurements(m.q, m.position, time=0.1 * np.arange(len(q))), model)
+    params = "joint_offsets,base,tool"
+    code, _, err = _run(capsys, "identify", "--model", MODEL, "--data", npz, "--params", params, "--out", tmp_path / "cli", "--quiet")  # fmt: skip
+    assert code == 0, err
+    assert _run(capsys, "report", tmp_path / "cli", "--quiet")[0] == 0
+
+    robot = load_robot(MODEL)
+    data, read = read_measurements(npz, robot)
+    c = calibrate(robot, data, params)
+    write_bundle(c, tmp_path / "py", data, sources={"read": read.to_dict(), "model_source": MODEL, "data": str(npz)})
+    page = write_report(tmp_path / "py").read_text()
+    cli_page = (tmp_path / "cli" / "report.html").read_text()
+    assert (tmp_path / "py" / "result.json").read_bytes() == (tmp_path / "cli" / "result.json").read_bytes()
+    assert page == cli_page
+    assert "joint value beyond the joint limits" in page and "<h2>Trajectory" in page and "m.npz" in page
+    # without provenance only the header says less: every section after the warnings is the CLI's
+    write_bundle(c, tmp_path / "bare", data)
+    bare = render_report(read_bundle(tmp_path / "bare"))
+    assert "Data: given from Python" in bare and "joint value beyond" not in bare
+    assert bare.split("<h2>Accuracy on held-out poses")[1] == cli_page.split("<h2>Accuracy on held-out poses")[1]

@@ -525,7 +525,6 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
             )
         except DataError as e:
             raise DataError(f"{args.data}: {e}") from None
-        c.warnings = list(report.warnings) + c.warnings  # what the reader accepted, first
         bar.update(task, description="writing the result folder")
         summary = write_bundle(
             c,

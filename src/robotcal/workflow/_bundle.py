@@ -67,7 +67,9 @@ def bundle_files(
         paper-style trajectory plots to the report.
     sources : dict, optional
         Provenance merged into ``result.json``: ``model_source``, ``data`` (paths) and
-        ``read`` (the reader's report), as the command line gives them.
+        ``read`` (the reader's report, whose dropped rows and warnings the report shows), as
+        the command line gives them: with the same ones, a bundle written from Python is the
+        command line's, byte for byte, and so is its report.
     accuracy_samples : int
         Random configurations of the task-space accuracy map (seeded by ``result.seed``).
     """

@@ -143,7 +143,10 @@ class CalibrationResult:
         return self.before.calibrated_model(self.model)
 
     def to_dict(self, **extra: Any) -> dict[str, Any]:
-        """The ``result.json`` document (SI units; accuracy statistics in mm); ``extra`` is merged in."""
+        """The ``result.json`` document (SI units; accuracy statistics in mm); ``extra`` is merged in.
+
+        ``read=`` (a reader's :meth:`~robotcal.io._datafiles.ReadReport.to_dict`) also puts its
+        dropped rows in ``poses`` and its warnings first in ``warnings``."""
         r = self.result
         nominal = self.model.parameters
         report = r.identifiability
@@ -193,7 +196,7 @@ class CalibrationResult:
             "residuals_m": r.residuals.tolist(),
             "history": [vars(h) for h in r.history],
             "base_set_rounds": list(r.base_set_rounds),
-            "warnings": list(self.warnings),
+            "warnings": list(read.get("warnings", [])) + list(self.warnings),  # what the reader accepted, first
             **extra,
         }
 
