@@ -9,7 +9,8 @@ from conftest import measure
 from robotcal import forward_kinematics, identify
 from robotcal.core._errors import ModelError
 from robotcal.core._transforms import axis_angle_matrix, xyz_rpy_to_matrix
-from robotcal.io._mjcf import mjcf_string, read_mjcf
+from robotcal.io._mjcf import read_mjcf
+from robotcal.io._mjcf_writer import mjcf_xml
 from robotcal.io._urdf import read_urdf, urdf_string
 from robotcal.io._yaml import load_model, save_model
 from robotcal.kinematics._chain import joint_jacobian, joint_values, link_frames, parameter_jacobian
@@ -131,7 +132,7 @@ def test_mimic_is_kept_by_every_export(arm, tmp_path):
     model, _ = arm
     model = model.with_parameters({"mimic3": 0.7, "theta3": -0.1, "z2": 3e-3})
     (tmp_path / "m.urdf").write_text(urdf_string(model))
-    (tmp_path / "m.xml").write_text(mjcf_string(model))
+    (tmp_path / "m.xml").write_text(mjcf_xml(model))
     save_model(model, tmp_path / "m.yaml")
     backs = [
         read_urdf(tmp_path / "m.urdf", tip_link="tool"),

@@ -9,7 +9,8 @@ from conftest import perturbed, random_model
 from robotcal import forward_kinematics, load_builtin
 from robotcal.core._errors import ModelError, RobotcalWarning
 from robotcal.core._transforms import axis_angle_matrix, xyz_rpy_to_matrix
-from robotcal.io._mjcf import mjcf_string, read_mjcf
+from robotcal.io._mjcf import read_mjcf
+from robotcal.io._mjcf_writer import mjcf_xml
 from robotcal.simulation._mujoco import Simulator
 
 HAND = """<mujoco model="t">
@@ -56,7 +57,7 @@ def test_exported_mjcf_round_trips_and_simulates(tmp_path, kind):
     rng = np.random.default_rng(6)
     model = perturbed(load_builtin("franka-panda"), rng) if kind == "panda" else random_model(rng, 5, kind, (1,))
     p = tmp_path / "m.xml"
-    p.write_text(mjcf_string(model))
+    p.write_text(mjcf_xml(model))
     back = read_mjcf(p, tip_site="tool")
     q = rng.uniform(model.joint_limits[:, 0], model.joint_limits[:, 1], (300, model.n_joints))
     T, Tb = forward_kinematics(model, q), forward_kinematics(back, q)
@@ -94,11 +95,12 @@ def test_exported_mjcf_reloads_with_its_tool_frame_without_options(tmp_path):
 
     from conftest import perturbed
     from robotcal.core._transforms import xyz_rpy_to_matrix
-    from robotcal.io._mjcf import mjcf_string, read_mjcf
+    from robotcal.io._mjcf import read_mjcf
+    from robotcal.io._mjcf_writer import mjcf_xml
 
     model = perturbed(load_builtin("kuka-iiwa14"), np.random.default_rng(3))
     model = replace(model, tool=np.array(model.tool) @ xyz_rpy_to_matrix([0.02, -0.01, 0.2], [0.1, 0.2, 0.3]))
-    (tmp_path / "cal.xml").write_text(mjcf_string(model))
+    (tmp_path / "cal.xml").write_text(mjcf_xml(model))
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no warning: the tool site is found
         back = read_mjcf(tmp_path / "cal.xml")

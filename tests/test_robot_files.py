@@ -18,7 +18,8 @@ from robotcal.apps.cli import main
 from robotcal.core._errors import ModelError, RobotcalError, RobotcalWarning
 from robotcal.design._poses import candidate_poses
 from robotcal.io._loading import load_robot
-from robotcal.io._mjcf import mjcf_string, read_mjcf
+from robotcal.io._mjcf import read_mjcf
+from robotcal.io._mjcf_writer import mjcf_xml
 from robotcal.io._urdf import read_urdf, urdf_string
 from robotcal.io._yaml import load_model, save_model
 from robotcal.model._robot import Joint, RobotModel
@@ -132,7 +133,7 @@ def test_chain_options_are_checked_by_the_one_loader(ur_gripper, tmp_path):
         load_robot("ur5e", tip_link="tool")
     with pytest.raises(ModelError, match="tip_site= applies to MJCF"):
         load_robot(ur_gripper, tip_site="tool")
-    (tmp_path / "m.xml").write_text(mjcf_string(m))
+    (tmp_path / "m.xml").write_text(mjcf_xml(m))
     with pytest.raises(ModelError, match="base_link= applies to URDF"):
         load_robot(tmp_path / "m.xml", base_link="base")
 
@@ -150,7 +151,7 @@ def test_continuous_and_rangeless_joints_are_unlimited_and_usable(tmp_path):
     text = urdf_string(model)
     assert text.count('type="continuous"') == 2
     (tmp_path / "c.urdf").write_text(text)
-    (tmp_path / "c.xml").write_text(mjcf_string(model))
+    (tmp_path / "c.xml").write_text(mjcf_xml(model))
     for back in (read_urdf(tmp_path / "c.urdf", tip_link="tool"), read_mjcf(tmp_path / "c.xml", tip_site="tool")):
         assert back.joint_limits[[0, 3]].tolist() == [[-np.inf, np.inf]] * 2
         assert back.joint_limits[1].tolist() == list(model.joints[1].limits)
@@ -326,7 +327,7 @@ def test_awkward_names_survive_every_export(tmp_path):
     )
     model = model.with_parameters(model.parameters + rng.normal(0, 1e-3, len(model.parameter_names)))
     (tmp_path / "a.urdf").write_text(urdf_string(model), encoding="utf-8")
-    (tmp_path / "a.xml").write_text(mjcf_string(model), encoding="utf-8")
+    (tmp_path / "a.xml").write_text(mjcf_xml(model), encoding="utf-8")
     save_model(model, tmp_path / "a.yaml")
     urdf_joints = [j.get("name") for j in ET.parse(tmp_path / "a.urdf").getroot().iter("joint")]
     assert urdf_joints[:6] == AWKWARD and ET.parse(tmp_path / "a.urdf").getroot().attrib == {"name": model.name}
@@ -545,7 +546,8 @@ def test_a_half_open_joint_range_survives_export(tmp_path):
     from dataclasses import replace
 
     from robotcal import load_builtin
-    from robotcal.io._mjcf import mjcf_string, read_mjcf
+    from robotcal.io._mjcf import read_mjcf
+    from robotcal.io._mjcf_writer import mjcf_xml
     from robotcal.io._urdf import read_urdf, urdf_string
     from robotcal.simulation._mujoco import Simulator
 
@@ -554,7 +556,7 @@ def test_a_half_open_joint_range_survives_export(tmp_path):
     joints[1] = replace(joints[1], limits=(-1.0, math.inf))
     model = replace(model, joints=tuple(joints))
     (tmp_path / "m.urdf").write_text(urdf_string(model))
-    (tmp_path / "m.xml").write_text(mjcf_string(model))
+    (tmp_path / "m.xml").write_text(mjcf_xml(model))
     for back in (read_urdf(tmp_path / "m.urdf"), read_mjcf(tmp_path / "m.xml")):
         assert back.joint_limits[1, 0] == -1.0 and back.joint_limits[1, 1] == math.inf
     m = Simulator(model).mj_model

@@ -44,7 +44,6 @@ are never pooled into one noise estimate.
 from __future__ import annotations
 
 import functools
-import json
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any, overload
@@ -134,7 +133,7 @@ class Iteration:
 
 @dataclass
 class IdentificationResult:
-    """Outcome of :func:`identify`; serialises with :meth:`to_dict` / :meth:`to_json`.
+    """Outcome of :func:`identify`; serialises with :meth:`to_dict`.
 
     Attributes
     ----------
@@ -286,10 +285,6 @@ class IdentificationResult:
             "history": [asdict(h) for h in self.history],
             "warnings": list(self.warnings),
         }
-
-    def to_json(self, **kwargs: Any) -> str:
-        """:meth:`to_dict` as a JSON string."""
-        return json.dumps(self.to_dict(), allow_nan=False, **kwargs)
 
 
 # ----------------------------------------------------------------------------- the problem

@@ -34,7 +34,6 @@ from robotcal.io._loading import (
     load_robot,
 )
 from robotcal.io._mjcf import (
-    mjcf_string,
     read_mjcf,
 )
 from robotcal.io._mjcf_writer import (
@@ -61,6 +60,9 @@ from robotcal.io._yaml import (
     save_model,
     warn_repair,
 )
+
+mjcf_string = mjcf_xml
+"""Deprecated: :func:`mjcf_xml`, of which it was a pass-through."""
 
 __all__ = [
     "GRIPPER_WORDS",

@@ -24,16 +24,10 @@ import mujoco
 import numpy as np
 
 from robotcal.core._errors import ModelError, RobotcalWarning
-from robotcal.io._mjcf_writer import mjcf_xml
 from robotcal.io._urdf import GRIPPER_WORDS, MAX_LENGTH, UNLIMITED
 from robotcal.io._xml import merge_inertials, move_inertial, parse_xml
 from robotcal.io._yaml import warn_repair
 from robotcal.model._robot import Joint, Mimic, RobotModel, repair_inertia
-
-
-def mjcf_string(model: RobotModel) -> str:
-    """The MJCF document of ``model``, exactly what the simulator builds it from."""
-    return mjcf_xml(model)
 
 
 def _pose(pos: np.ndarray, quat: np.ndarray) -> np.ndarray:

@@ -109,11 +109,6 @@ class Measurements:
         return int(self.q.shape[0])
 
     @property
-    def n_poses(self) -> int:
-        """Number of rows N (poses, or pose-marker pairs with several markers)."""
-        return len(self)
-
-    @property
     def n_markers(self) -> int:
         """Markers that appear in the rows (1 without a marker column)."""
         return 1 if self.marker is None or not len(self.marker) else int(self.marker.max()) + 1

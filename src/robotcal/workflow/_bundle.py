@@ -74,7 +74,7 @@ def bundle_files(
         Random configurations of the task-space accuracy map (seeded by ``result.seed``).
     """
     from robotcal.identification._uncertainty import accuracy_map
-    from robotcal.io._mjcf import mjcf_string
+    from robotcal.io._mjcf_writer import mjcf_xml
     from robotcal.io._urdf import urdf_string
 
     summary = result.to_dict(**(sources or {}))
@@ -105,7 +105,7 @@ def bundle_files(
         "calibrated.yaml": dump(result.calibrated),
         "frames_only.yaml": dump(result.before_model),
         "calibrated.urdf": urdf_string(result.calibrated).encode("utf-8"),
-        "calibrated.xml": mjcf_string(result.calibrated).encode("utf-8"),
+        "calibrated.xml": mjcf_xml(result.calibrated).encode("utf-8"),
         "report_data.npz": npz_bytes(arrays),
     }
     return files, summary

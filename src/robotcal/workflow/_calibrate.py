@@ -477,7 +477,7 @@ def calibrate(
             test, train = parts[k], np.concatenate([parts[j] for j in range(folds) if j != k])
             r_k = reg.apply(model) if not register_frames else register(model, data.subset(train)).apply(model)
             b_k = identify(r_k, data.subset(train), frames)
-            a_k = identify(r_k, data.subset(train), result.names if spec != "auto" else spec, **opts)
+            a_k = identify(r_k, data.subset(train), result.names, **opts)
             err_b[test] = position_errors(r_k, b_k.parameters, data.subset(test))
             err_a[test] = position_errors(r_k, a_k.parameters, data.subset(test))
         hold = {"method": f"{folds}-fold cross-validation", **compare_errors(err_b, err_a, groups, seed=seed)}
