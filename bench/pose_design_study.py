@@ -29,16 +29,16 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--seeds", type=int, default=100)
     args = ap.parse_args()
-    design, truth = load_builtin("paper-arm"), load_builtin_as_built("paper-arm")
+    nominal, truth = load_builtin("paper-arm"), load_builtin_as_built("paper-arm")
     sim = Simulator(truth)
     recorded = sim.run(SineTrajectory.paper(7), DURATION_S, SAMPLE_DT_S)
     held = sim.run(heldout_trajectory(7), DURATION_S, SAMPLE_DT_S)
-    picks = select_from_trajectory(design, recorded, 14)
+    picks = select_from_trajectory(nominal, recorded, 14)
     ratio, held_paper, held_designed = [], [], []
     for seed in range(args.seeds):
         noise_seeds = np.random.SeedSequence(seed).spawn(4)  # as the demo does
         cmp, _ = _pose_design_comparison(
-            design, sim, recorded, picks, held, "d*", 14, COMPARISON_NOISE_MM, noise_seeds[3], False
+            nominal, sim, recorded, picks, held, "d*", 14, COMPARISON_NOISE_MM, noise_seeds[3], False
         )
         p, d = cmp["paper_poses"], cmp["designed_poses"]
         ratio.append(p["param_rms_error_mm"] / d["param_rms_error_mm"])

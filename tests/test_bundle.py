@@ -368,7 +368,9 @@ def test_a_python_user_gets_the_cli_report_for_the_same_data(tmp_path, capsys):
     m = measure(truth, q, 5e-5, 2)
     npz = write_native(tmp_path / "m.npz", Measurements(m.q, m.position, time=0.1 * np.arange(len(q))), model)
     params = "joint_offsets,base,tool"
-    code, _, err = _run(capsys, "identify", "--model", MODEL, "--data", npz, "--params", params, "--out", tmp_path / "cli", "--quiet")  # fmt: skip
+    code, _, err = _run(
+        capsys, "identify", "--model", MODEL, "--data", npz, "--params", params, "--out", tmp_path / "cli", "--quiet"
+    )
     assert code == 0, err
     assert _run(capsys, "report", tmp_path / "cli", "--quiet")[0] == 0
 
@@ -386,3 +388,9 @@ def test_a_python_user_gets_the_cli_report_for_the_same_data(tmp_path, capsys):
     bare = render_report(read_bundle(tmp_path / "bare"))
     assert "Data: given from Python" in bare and "joint value beyond" not in bare
     assert bare.split("<h2>Accuracy on held-out poses")[1] == cli_page.split("<h2>Accuracy on held-out poses")[1]
+    # .model is a robot and .parameters values everywhere; the old names still answer, with a warning
+    assert c.model.name == c.result.model_name == MODEL and c.parameters_asked == params
+    with pytest.warns(DeprecationWarning, match=r"use \.parameters_asked"):
+        assert c.parameters == params
+    with pytest.warns(DeprecationWarning, match=r"use \.model_name"):
+        assert c.result.model == MODEL

@@ -35,7 +35,7 @@ def test_no_single_swap_improves_the_design(criterion):
     pool = candidate_poses(model, 60, seed=5)
     plan = design_poses(model, pool, 8, "d*", criterion=criterion)
     assert plan.value >= plan.greedy_value * (1 - 1e-9)
-    G = _information(model, pool, plan.parameters)
+    G = _information(model, pool, plan.names)
     chosen = list(plan.indices)
     M = G[chosen].sum(axis=0)
     best = float(_criterion_values(M, criterion, 8))
@@ -44,6 +44,8 @@ def test_no_single_swap_improves_the_design(criterion):
             trial = M - G[chosen[i]] + G[c]
             assert float(_criterion_values(trial, criterion, 8)) <= best + 1e-9 * abs(best)
     assert plan.observability[criterion] == pytest.approx(plan.value)
+    with pytest.warns(DeprecationWarning, match=r"use \.names"):
+        assert plan.parameters == plan.names == plan.to_dict()["parameters"]
 
 
 def test_design_is_reproducible_and_sized():

@@ -222,8 +222,10 @@ def test_no_function_is_over_80_lines():
 
 def test_a_long_function_is_found(tmp_path):
     (tmp_path / "m.py").write_text(
-        "def short():\n    return 1\n\n\ndef long():\n" + "    x = 1\n" * 80 + "\n\nclass C:\n    def f(self):\n"
+        "def short():\n    return 1\n\n\ndef long():\n"
+        + "    x = 1\n" * 80
+        + "\n\nclass C:\n    def f(self):\n"
         + "        pass\n" * 79,
         encoding="utf-8",
-    )  # fmt: skip
+    )
     assert long_functions(tmp_path) == {("m.py", "long"): 81}

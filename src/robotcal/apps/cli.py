@@ -225,7 +225,7 @@ def _cmd_poses(args: argparse.Namespace, out: Console) -> int:
         obs = ", ".join(f"{k} {v:.4g}" for k, v in plan.observability.items())
         out.print(
             f"Designed {args.count} poses of {model.name} from {args.candidates} candidates "
-            f"({len(plan.parameters)} identifiable parameters): {args.criterion} = {plan.value:.4g} "
+            f"({len(plan.names)} identifiable parameters): {args.criterion} = {plan.value:.4g} "
             f"(greedy {plan.greedy_value:.4g}, {plan.swaps} exchanges in {plan.passes} passes)"
         )
         out.print(f"Observability: {obs}")

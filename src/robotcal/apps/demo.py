@@ -151,7 +151,18 @@ def run_paper_demo(
     # Beyond the paper: its 14 sine poses against 14 designed poses, at the same noise.
     say("designing poses and comparing them with the paper's")
     cmp_noise = noise_mm if noise_mm > 0 else COMPARISON_NOISE_MM
-    comparison, results = _pose_design_comparison(run, parameters, n_poses, cmp_noise, noise_seeds[3], strict)
+    comparison, results = _pose_design_comparison(
+        nominal,
+        run.simulator,
+        run.recorded,
+        run.picks,
+        run.heldout_clean,
+        parameters,
+        n_poses,
+        cmp_noise,
+        noise_seeds[3],
+        strict,
+    )
     summary["pose_design"] = comparison
 
     say(f"writing results to {out}")
@@ -314,7 +325,11 @@ def _summary(run: _PaperRun, truth: dict[str, float], noise_mm: float, seed: int
 
 
 def _pose_design_comparison(
-    run: _PaperRun,
+    nominal: RobotModel,
+    simulator: Simulator,
+    recorded: Measurements,
+    picks: NDArray[np.intp],
+    heldout_clean: Measurements,
     parameters: str,
     n_poses: int,
     noise_mm: float,
@@ -322,15 +337,14 @@ def _pose_design_comparison(
     strict: bool,
 ) -> tuple[dict[str, Any], dict[str, IdentificationResult]]:
     """Identify from the paper's poses and from designed poses at the same noise; compare."""
-    nominal, simulator = run.nominal, run.simulator
     sigma = noise_mm * 1e-3
     s_paper, s_designed, s_heldout, s_candidates = seed.spawn(4)
-    heldout = run.heldout_clean.with_noise(sigma, seed=s_heldout)
+    heldout = heldout_clean.with_noise(sigma, seed=s_heldout)
     cand_seed = int(s_candidates.generate_state(1)[0])
     pool = candidate_poses(nominal, N_CANDIDATES, seed=cand_seed)
     plan = design_poses(nominal, pool, n_poses, parameters, criterion="O1")
     fits = {
-        "paper_poses": run.recorded.subset(run.picks).with_noise(sigma, seed=s_paper),
+        "paper_poses": recorded.subset(picks).with_noise(sigma, seed=s_paper),
         "designed_poses": simulator.settle(plan.q).with_noise(sigma, seed=s_designed),
     }
     truth = simulator.robot.parameters

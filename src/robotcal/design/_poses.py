@@ -13,6 +13,7 @@ there the tool cannot move in some direction and the poses carry little informat
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -196,8 +197,9 @@ class PoseDesign:
         Its value for the chosen set.
     observability : dict of str to float
         All five indices for the chosen set.
-    parameters : list of str
-        The base parameters designed for (the identifiable set over the whole pool).
+    names : list of str
+        The base parameters designed for (the identifiable set over the whole pool);
+        ``parameters``, a deprecated alias, said the same.
     unidentifiable : list of str
         Parameters asked for that no choice of poses from this pool can determine.
     greedy_value : float
@@ -211,11 +213,17 @@ class PoseDesign:
     criterion: str
     value: float
     observability: dict[str, float]
-    parameters: list[str]
+    names: list[str]
     unidentifiable: list[str] = field(default_factory=list)
     greedy_value: float = 0.0
     swaps: int = 0
     passes: int = 0
+
+    @property
+    def parameters(self) -> list[str]:
+        """Deprecated: :attr:`names` (``.parameters`` is a vector of values elsewhere)."""
+        warnings.warn("PoseDesign.parameters is deprecated; use .names", DeprecationWarning, stacklevel=2)
+        return self.names
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -225,7 +233,7 @@ class PoseDesign:
             "swaps": self.swaps,
             "passes": self.passes,
             "observability": dict(self.observability),
-            "parameters": list(self.parameters),
+            "parameters": list(self.names),
             "unidentifiable": list(self.unidentifiable),
             "indices": self.indices.tolist(),
             "q": self.q.tolist(),
@@ -318,7 +326,7 @@ def design_poses(
         criterion=criterion,
         value=obs[criterion],
         observability=obs,
-        parameters=list(pool.base),
+        names=list(pool.base),
         unidentifiable=list(pool.unidentifiable),
         greedy_value=float(np.exp(greedy_value)) if criterion == "O1" else greedy_value,
         swaps=swaps,

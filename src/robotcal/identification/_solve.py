@@ -44,6 +44,7 @@ are never pooled into one noise estimate.
 from __future__ import annotations
 
 import functools
+import warnings
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any, overload
@@ -137,8 +138,8 @@ class IdentificationResult:
 
     Attributes
     ----------
-    model : str
-        Name of the model that was calibrated.
+    model_name : str
+        Name of the model that was calibrated (``model``, a deprecated alias, said the same).
     names : list of str
         Identified parameters (the base set), shape (k,).
     units : list of str
@@ -191,7 +192,7 @@ class IdentificationResult:
         warning; a set that did not settle is also a warning).
     """
 
-    model: str
+    model_name: str
     names: list[str]
     units: list[str]
     initial: NDArray[np.float64]
@@ -228,6 +229,12 @@ class IdentificationResult:
         return self.status == "converged"
 
     @property
+    def model(self) -> str:
+        """Deprecated: :attr:`model_name` (``.model`` is a robot elsewhere)."""
+        warnings.warn("IdentificationResult.model is deprecated; use .model_name", DeprecationWarning, stacklevel=2)
+        return self.model_name
+
+    @property
     def rms_residual(self) -> float:
         """RMS of the per-pose position error norm at the solution, m."""
         r = self.residuals[:, :3]
@@ -252,7 +259,7 @@ class IdentificationResult:
         """JSON-ready dictionary (SI units)."""
         finite = lambda v: float(v) if np.isfinite(v) else None  # noqa: E731
         return {
-            "model": self.model,
+            "model": self.model_name,
             "status": self.status,
             "message": self.message,
             "method": self.method,
@@ -779,7 +786,7 @@ def _result(fit: _Fit, phi0: NDArray[np.float64], known_noise: float | None) -> 
             f"(condition number {cond:.0f}): {shown}; see the standard errors, or use better-spread poses"
         )
     result = IdentificationResult(
-        model=model.name,
+        model_name=model.name,
         names=[model.parameter_names[i] for i in idx],
         units=[model.parameter_units[i] for i in idx],
         initial=phi0[idx],

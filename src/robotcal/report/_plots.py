@@ -67,7 +67,7 @@ def plot_convergence(result: IdentificationResult, path: str | Path) -> Path:
     ax.set_xlabel("Gauss-Newton iteration")
     ax.grid(alpha=0.3, which="both")
     ax.legend()
-    ax.set_title(f"{result.model}: {result.status} after {result.iterations} iterations")
+    ax.set_title(f"{result.model_name}: {result.status} after {result.iterations} iterations")
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)

@@ -27,6 +27,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -80,8 +81,9 @@ class CalibrationResult:
         The closed-form device frame and tool point; with ``register_frames=False``, the
         identity frame and a zero tool point, with the RMS distance of the nominal model to
         the fit data (never NaN).
-    parameters : str
-        The parameter specification asked for (``auto`` or names).
+    parameters_asked : str
+        The parameter specification asked for (``auto`` or names); ``parameters``, a
+        deprecated alias, said the same (``.parameters`` is a vector of values elsewhere).
     cv_curve : list of dict
         With ``auto``: each candidate set's size, names and cross-validated RMS (mm).
     holdout : dict
@@ -98,7 +100,7 @@ class CalibrationResult:
     result: IdentificationResult
     before: IdentificationResult
     registration: Registration
-    parameters: str
+    parameters_asked: str
     cv_curve: list[dict[str, Any]] = field(default_factory=list)
     holdout: dict[str, Any] = field(default_factory=dict)
     poses: dict[str, Any] = field(default_factory=dict)
@@ -111,6 +113,14 @@ class CalibrationResult:
     """Whether the device frame and tool point were registered in closed form."""
     seed: int = 0
     """The seed of the split, the folds and the intervals."""
+
+    @property
+    def parameters(self) -> str:
+        """Deprecated: :attr:`parameters_asked`."""
+        warnings.warn(
+            "CalibrationResult.parameters is deprecated; use .parameters_asked", DeprecationWarning, stacklevel=2
+        )
+        return self.parameters_asked
 
     @property
     def quantities(self) -> tuple[str, ...]:
@@ -168,7 +178,7 @@ class CalibrationResult:
             "seed": self.seed,
             "quantities": list(self.quantities),
             "noise_sigmas": self.noise_sigmas,
-            "parameters_asked": self.parameters,
+            "parameters_asked": self.parameters_asked,
             "parameters": [
                 {
                     "name": n,
