@@ -44,10 +44,10 @@ are never pooled into one noise estimate.
 from __future__ import annotations
 
 import functools
-import json
+import warnings
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 import scipy.linalg
@@ -135,12 +135,12 @@ class Iteration:
 
 @dataclass
 class IdentificationResult:
-    """Outcome of :func:`identify`; serialises with :meth:`to_dict` / :meth:`to_json`.
+    """Outcome of :func:`identify`; serialises with :meth:`to_dict`.
 
     Attributes
     ----------
-    model : str
-        Name of the model that was calibrated.
+    model_name : str
+        Name of the model that was calibrated (``model``, a deprecated alias, said the same).
     names : list of str
         Identified parameters (the base set), shape (k,).
     units : list of str
@@ -193,7 +193,7 @@ class IdentificationResult:
         warning; a set that did not settle is also a warning).
     """
 
-    model: str
+    model_name: str
     names: list[str]
     units: list[str]
     initial: NDArray[np.float64]
@@ -230,6 +230,12 @@ class IdentificationResult:
         return self.status == "converged"
 
     @property
+    def model(self) -> str:
+        """Deprecated: :attr:`model_name` (``.model`` is a robot elsewhere)."""
+        warnings.warn("IdentificationResult.model is deprecated; use .model_name", DeprecationWarning, stacklevel=2)
+        return self.model_name
+
+    @property
     def rms_residual(self) -> float:
         """RMS of the per-pose position error norm at the solution, m."""
         r = self.residuals[:, :3]
@@ -254,7 +260,7 @@ class IdentificationResult:
         """JSON-ready dictionary (SI units)."""
         finite = lambda v: float(v) if np.isfinite(v) else None  # noqa: E731
         return {
-            "model": self.model,
+            "model": self.model_name,
             "status": self.status,
             "message": self.message,
             "method": self.method,
@@ -288,10 +294,6 @@ class IdentificationResult:
             "warnings": list(self.warnings),
         }
 
-    def to_json(self, **kwargs: Any) -> str:
-        """:meth:`to_dict` as a JSON string."""
-        return json.dumps(self.to_dict(), allow_nan=False, **kwargs)
-
 
 # ----------------------------------------------------------------------------- the problem
 
@@ -305,6 +307,10 @@ class _Problem:
     use_orientation: bool
     whitener: NDArray[np.float64]  # (d, d)
 
+    @overload
+    def residuals(self, phi: NDArray[np.float64], idx: None = None) -> tuple[NDArray, NDArray, None]: ...
+    @overload
+    def residuals(self, phi: NDArray[np.float64], idx: Sequence[int]) -> tuple[NDArray, NDArray, NDArray]: ...
     def residuals(
         self, phi: NDArray[np.float64], idx: Sequence[int] | None = None
     ) -> tuple[NDArray, NDArray, NDArray | None]:
@@ -325,6 +331,7 @@ class _Problem:
                 A = J[:, : 6 if self.use_orientation else 3][:, :, idx]
             r = pos - T[:, :3, 3]
             if self.use_orientation:
+                assert self.data.orientation is not None  # _Problem is built with orientation data only then
                 rot = Rotation.from_matrix(self.data.orientation @ np.swapaxes(T[:, :3, :3], 1, 2)).as_rotvec()
                 r = np.concatenate([r, rot], axis=1)
         W = self.whitener
@@ -780,7 +787,7 @@ def _result(fit: _Fit, phi0: NDArray[np.float64], known_noise: float | None) -> 
             f"(condition number {cond:.0f}): {shown}; see the standard errors, or use better-spread poses"
         )
     result = IdentificationResult(
-        model=model.name,
+        model_name=model.name,
         names=[model.parameter_names[i] for i in idx],
         units=[model.parameter_units[i] for i in idx],
         initial=phi0[idx],

@@ -34,11 +34,9 @@ from robotcal.io._inertia import (
     checked_inertia,
 )
 from robotcal.io._loading import (
-    CHAIN_OPTIONS,
     load_robot,
 )
 from robotcal.io._mjcf import (
-    mjcf_string,
     read_mjcf,
 )
 from robotcal.io._mjcf_writer import (
@@ -66,8 +64,10 @@ from robotcal.io._yaml import (
     save_model,
 )
 
+mjcf_string = mjcf_xml
+"""Deprecated: :func:`mjcf_xml`, of which it was a pass-through."""
+
 __all__ = [
-    "CHAIN_OPTIONS",
     "GRIPPER_WORDS",
     "MAX_LENGTH",
     "OutputError",

@@ -121,8 +121,7 @@ class _Tree:
         self.src = src
         self.links: dict[str, Element] = {}
         for el in root.findall("link"):
-            name = el.get("name")
-            check_name(name, f"{src}: link")
+            name = check_name(el.get("name"), f"{src}: link")
             if name in self.links:
                 raise ModelError(f"{src}: link {name!r} is defined twice")
             self.links[name] = el
@@ -130,8 +129,7 @@ class _Tree:
         self.parent_joint: dict[str, str] = {}  # child link -> joint
         self.children: dict[str, list[str]] = {}
         for el in root.findall("joint"):
-            name = el.get("name")
-            check_name(name, f"{src}: joint")
+            name = check_name(el.get("name"), f"{src}: joint")
             if name in self.joints:
                 raise ModelError(f"{src}: joint {name!r} is defined twice")
             jtype = el.get("type")
@@ -160,7 +158,9 @@ class _Tree:
         self._check_cycles()
 
     def parent(self, link: str) -> str:
-        return self.joints[self.parent_joint[link]].find("parent").get("link")
+        el = self.joints[self.parent_joint[link]].find("parent")
+        assert el is not None  # checked when the tree was read
+        return str(el.get("link"))
 
     def _check_cycles(self) -> None:
         state: dict[str, int] = {}  # 1: on the current path, 2: leads to a root
@@ -203,13 +203,20 @@ def _listing(names: list[str], limit: int = 20) -> str:
     return shown + (f", ... ({len(names) - limit} more)" if len(names) > limit else "")
 
 
+def _end(el: Element, tag: str) -> str:
+    """The link named by joint ``el``'s ``<parent>`` or ``<child>`` (checked when the tree was read)."""
+    e = el.find(tag)
+    assert e is not None
+    return str(e.get("link"))
+
+
 def _default_tip(tree: _Tree, base: str) -> str:
     """The tip when none is given: the only leaf below ``base``, unless the chain ends in a gripper."""
     src = tree.src
     below = tree.below(base)
     leaves = [n for n in below if not tree.children.get(n)]
     if len(leaves) != 1:
-        paths = [set(j.find("child").get("link") for j in tree.path(base, leaf)) for leaf in leaves]
+        paths = [set(_end(j, "child") for j in tree.path(base, leaf)) for leaf in leaves]
         common = set.intersection(*paths) if paths else set()
         branch = next((n for n in reversed(below) if n in common), base) if common else base
         raise ModelError(
@@ -218,11 +225,11 @@ def _default_tip(tree: _Tree, base: str) -> str:
         )
     leaf = leaves[0]
     chain = [j for j in tree.path(base, leaf) if j.get("type") != "fixed"]
-    k = gripper_tail([(f"{j.get('name')} {j.find('child').get('link')}", j.find("mimic") is not None) for j in chain])
+    k = gripper_tail([(f"{j.get('name')} {_end(j, 'child')}", j.find("mimic") is not None) for j in chain])
     trailing = chain[len(chain) - k :]
     if trailing and len(trailing) < len(chain):
-        arm_end = trailing[0].find("parent").get("link")
-        names = ", ".join(j.get("name") for j in trailing)
+        arm_end = _end(trailing[0], "parent")
+        names = ", ".join(str(j.get("name")) for j in trailing)
         raise ModelError(
             f"{src}: the only chain below {base!r} ends in gripper or mimic joint(s) {names}; pass "
             f"tip_link= to choose where the arm ends (tip_link={arm_end!r} for the arm alone, "
@@ -317,7 +324,7 @@ def _rows(tree: _Tree, chain: list[Element], repair: bool) -> tuple[list[Joint],
         name, jtype = el.get("name"), el.get("type")
         where = f"{src}: joint {name!r}"
         T = _origin(el.find("origin"), where)
-        child_name = el.find("child").get("link")
+        child_name = _end(el, "child")
         part = _inertial(tree.links[child_name], f"{src}: link {child_name!r}", repair)
         if jtype == "fixed":
             pending = pending @ T
@@ -344,7 +351,7 @@ def _moving_row(el: Element, jtype: str, where: str, origin: NDArray[np.float64]
         raise ModelError(f"{where}: axis is zero")
     fields = {"theta": 0.0, "d": 0.0, **_mimic(el, jtype, where)}
     return Joint(
-        name=el.get("name"),
+        name=str(el.get("name")),
         a=0.0,
         alpha=0.0,
         type=_MOVING[jtype],
@@ -475,7 +482,7 @@ def urdf_string(model: RobotModel) -> str:
             SubElement(
                 ie,
                 "inertia",
-                **{
+                {
                     k: f"{v:.17g}"
                     for k, v in zip(("ixx", "iyy", "izz", "ixy", "ixz", "iyz"), (ixx, iyy, izz, ixy, ixz, iyz))
                 },

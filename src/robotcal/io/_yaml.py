@@ -332,7 +332,7 @@ def _model(r: _Reader, doc: Mapping[str, Any], name: str, joints: list[Joint], L
             base=_frame(r, doc, "base", L, A),
             tool=_frame(r, doc, "tool", L, A),
             description=str(desc),
-            markers=markers,
+            markers=markers,  # type: ignore[arg-type]  # RobotModel checks that each has 3 values
         )
     except ModelError as e:
         raise ModelError(f"{r.source}: {e}") from None
@@ -359,7 +359,7 @@ def _read_yaml(path: str | Path, limits: Limits | None = None) -> tuple[Any, str
 
 
 def load_model(path: str | Path, *, repair_inertia: bool = False, limits: Limits | None = None) -> RobotModel:
-    """Load the design (nominal) robot of a YAML description file.
+    """Load the nominal (design) robot of a YAML description file.
 
     Parameters
     ----------
@@ -381,7 +381,7 @@ def load_model(path: str | Path, *, repair_inertia: bool = False, limits: Limits
 
 
 def load_as_built(path: str | Path, *, repair_inertia: bool = False, limits: Limits | None = None) -> RobotModel:
-    """Load the *as-built* robot of a description file: the design with its ``as_built`` values.
+    """Load the *as-built* robot of a description file: the nominal robot with its ``as_built`` values.
 
     This is the simulated truth of a study. Keep it apart from the model being calibrated.
 
@@ -420,7 +420,7 @@ def model_to_dict(model: RobotModel) -> dict[str, Any]:
         if j.gain != 0.0:
             jd["gain"] = j.gain
         joints.append(jd)
-    doc = {
+    doc: dict[str, Any] = {
         "name": model.name,
         "description": model.description,
         "units": {"length": "m", "angle": "deg"},

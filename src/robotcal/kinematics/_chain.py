@@ -436,6 +436,7 @@ def link_frames(model: RobotModel | Chain, q: ArrayLike, params: ArrayLike | Non
     chain = _chain_of(model)
     qa, single = _check_q(chain, q)
     L = _evaluate(chain, qa, _check_params(chain, params), links=True)[3]
+    assert L is not None
     return L[0] if single else L
 
 
@@ -464,6 +465,7 @@ def parameter_jacobian(
     chain = _chain_of(model)
     qa, single = _check_q(chain, q)
     T, J, _, _ = _evaluate(chain, qa, _check_params(chain, params), param_jac=True)
+    assert J is not None
     return (T[0], J[0]) if single else (T, J)
 
 
@@ -481,6 +483,7 @@ def joint_jacobian(
     chain = _chain_of(model)
     qa, single = _check_q(chain, q)
     T, _, J, _ = _evaluate(chain, qa, _check_params(chain, params), joint_jac=True)
+    assert J is not None
     return (T[0], J[0]) if single else (T, J)
 
 
@@ -521,6 +524,7 @@ def marker_jacobian(
     if k.shape != (qa.shape[0],) or (k.size and (k.min() < 0 or k.max() >= model.n_markers)):
         raise DataError(f"marker indices must be 0..{model.n_markers - 1}, one per pose")
     T, J = _evaluate(compile_chain(model), qa, phi, param_jac=True)[:2]
+    assert J is not None
     R, p = T[:, :3, :3], T[:, :3, 3]
     t = model.parameter_index("tool_x")
     lever = np.einsum("nij,nj->ni", R, _marker_offsets(model, phi)[k])  # R o, world frame

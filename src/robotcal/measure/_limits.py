@@ -44,8 +44,8 @@ _WARN_LIST = 5  # joint values listed by name in a warning; the rest are counted
 MAX_LISTED = 100
 """Values accepted beyond a limit that the report lists one by one; all are counted (``beyond_count``)."""
 
-DEGREES_HINT = "; beyond 2 pi the values look like degrees: declare --angle-unit deg or '# units: angle=deg'"
-MILLIMETRES_HINT = "; the values look like millimetres: declare --length-unit mm or '# units: length=mm'"
+DEGREES_HINT = "; beyond 2 pi the values look like degrees: declare angle_unit='deg' or '# units: angle=deg'"
+MILLIMETRES_HINT = "; the values look like millimetres: declare length_unit='mm' or '# units: length=mm'"
 
 
 @dataclass
@@ -181,47 +181,78 @@ def check_joint_limits(
     revolute = np.array([j.revolute for j in model.independent_joints], dtype=bool)
     strict = joint_limits == "strict"
     tol = np.where(revolute, REVOLUTE_TOLERANCE, PRISMATIC_TOLERANCE) * (0.0 if strict else 1.0)
-    out = LimitCheck(
-        mode=joint_limits,
-        tolerance={
-            "revolute_rad": 0.0 if strict else REVOLUTE_TOLERANCE,
-            "prismatic_m": 0.0 if strict else PRISMATIC_TOLERANCE,
-        },
-        keep=np.ones(N, dtype=bool),
-        source=source,
-    )
+    allowed = {"revolute_rad": REVOLUTE_TOLERANCE, "prismatic_m": PRISMATIC_TOLERANCE}
+    allowed = {k: 0.0 if strict else v for k, v in allowed.items()}
+    out = LimitCheck(mode=joint_limits, tolerance=allowed, keep=np.ones(N, dtype=bool), source=source)
     if joint_limits == "ignore" or N == 0:
         return out
     lim = model.joint_limits
     excess = np.maximum(lim[:, 0] - q, q - lim[:, 1])  # (N, n), > 0 beyond a limit
     far = excess > tol + STRICT_TOLERANCE
     near = (excess > STRICT_TOLERANCE) & ~far
-    units = [joint_unit(r) for r in revolute]
+    units = np.array([joint_unit(r) for r in revolute])
     bad_rows = np.flatnonzero(far.any(axis=1))
     if bad_rows.size:
-        hints = [""] * n
-        for k in range(n):
-            if revolute[k] and angle_unit == "rad" and _looks_like_degrees(q[:, k]):
-                hints[k] = DEGREES_HINT
-            elif not revolute[k] and length_unit == "m" and _looks_like_millimetres(q[:, k], *lim[k]):
-                hints[k] = MILLIMETRES_HINT
+        hints = _unit_hints(q, revolute, lim, angle_unit, length_unit)
         for i in bad_rows:
-            k = int(np.flatnonzero(far[i])[0])
-            u = units[k]
-            allowed = "" if strict else f" by more than the tolerance of {_fmt(tol[k], u)}"
-            msg = (
-                f"column {columns[k]!r}: {q[i, k]:.6g} {u} is outside the joint limits [{lim[k, 0]:.6g}, "
-                f"{lim[k, 1]:.6g}] {u}{allowed}{hints[k]}"
-            )
+            msg = _outside(q[i], far[i], lim, tol, units, columns, hints, strict)
             if not drop_invalid:
                 raise DataError(f"{source}: row {rows[i]}: {msg}" if source else f"row {rows[i]}: {msg}")
             out.dropped.append({"row": rows[i], "reason": msg})
         out.keep[bad_rows] = False
         near &= out.keep[:, None]
     out.beyond_count = int(near.sum())
-    for i, k in np.argwhere(near)[:MAX_LISTED]:  # the first ones listed, all counted
+    out.beyond = _beyond(near, q, lim, excess, rows, columns, units)
+    return out
+
+
+def _unit_hints(
+    q: NDArray[np.float64], revolute: NDArray[np.bool_], lim: NDArray[np.float64], angle_unit: str, length_unit: str
+) -> list[str]:
+    """Per joint: the degree or millimetre hint when its column looks like that unit, else ''."""
+    hints = [""] * q.shape[1]
+    for k in range(q.shape[1]):
+        if revolute[k] and angle_unit == "rad" and _looks_like_degrees(q[:, k]):
+            hints[k] = DEGREES_HINT
+        elif not revolute[k] and length_unit == "m" and _looks_like_millimetres(q[:, k], *lim[k]):
+            hints[k] = MILLIMETRES_HINT
+    return hints
+
+
+def _outside(
+    qi: NDArray[np.float64],
+    far_i: NDArray[np.bool_],
+    lim: NDArray[np.float64],
+    tol: NDArray[np.float64],
+    units: NDArray[np.str_],
+    columns: list[str],
+    hints: list[str],
+    strict: bool,
+) -> str:
+    """Why one row is refused: its first joint beyond the tolerance, with the limits and the hint."""
+    k = int(np.flatnonzero(far_i)[0])
+    u = units[k]
+    allowed = "" if strict else f" by more than the tolerance of {_fmt(tol[k], u)}"
+    return (
+        f"column {columns[k]!r}: {qi[k]:.6g} {u} is outside the joint limits [{lim[k, 0]:.6g}, "
+        f"{lim[k, 1]:.6g}] {u}{allowed}{hints[k]}"
+    )
+
+
+def _beyond(
+    near: NDArray[np.bool_],
+    q: NDArray[np.float64],
+    lim: NDArray[np.float64],
+    excess: NDArray[np.float64],
+    rows: list[int],
+    columns: list[str],
+    units: NDArray[np.str_],
+) -> list[dict[str, Any]]:
+    """The accepted values beyond a limit, the first :data:`MAX_LISTED` of them (all are counted)."""
+    listed = []
+    for i, k in np.argwhere(near)[:MAX_LISTED]:
         limit = lim[k, 0] if q[i, k] < lim[k, 0] else lim[k, 1]
-        out.beyond.append(
+        listed.append(
             {
                 "row": rows[i],
                 "column": columns[k],
@@ -231,7 +262,7 @@ def check_joint_limits(
                 "unit": str(units[k]),
             }
         )
-    return out
+    return listed
 
 
 def check_angle_scale(
@@ -259,7 +290,7 @@ def check_angle_scale(
         if _looks_like_degrees(v):
             raise DataError(
                 f"{source}: column {columns[k]!r} reaches {np.abs(v).max():.6g} rad, beyond 2 pi; the values "
-                "look like degrees: declare the unit with --angle-unit deg or a '# units: angle=deg' line"
+                "look like degrees: declare the unit with angle_unit='deg' or a '# units: angle=deg' line"
             )
 
 
@@ -280,6 +311,6 @@ def check_position_scale(
     if big > max_position:
         raise DataError(
             f"{source}: positions reach {big:.6g} m with the length unit {length_unit!r}, beyond {max_position:g} m; "
-            "the values look like millimetres: declare the unit with --length-unit mm or a '# units: length=mm' line, "
-            "or raise the cap (--max-position, max_position=) for a larger set-up"
+            "the values look like millimetres: declare the unit with length_unit='mm' or a '# units: length=mm' line, "
+            "or raise the cap (max_position=) for a larger set-up"
         )

@@ -511,6 +511,7 @@ class RobotModel:
                 return "1"
             if f == "mimic":
                 j = self.joints[i]
+                assert j.mimic is not None  # the layout has a mimic field for mimic joints only
                 lead = next(k for k in self.joints if k.name == j.mimic.joint)
                 return quotient(joint_unit(j.revolute), joint_unit(lead.revolute))
             return "m" if f in ("d", "a", "x", "y", "z") else "rad"
@@ -608,7 +609,7 @@ class RobotModel:
         row_values: list[dict[str, float]] = [{} for _ in self.joints]  # the row's fields
         for (i, f), v in zip(self._layout, vec):
             if i >= 0 and f == "mimic":
-                changes[i]["mimic"] = Mimic(self.joints[i].mimic.joint, float(v))
+                changes[i]["mimic"] = Mimic(self.joints[i].mimic.joint, float(v))  # type: ignore[union-attr]
             elif i >= 0 and f == "gain":
                 changes[i]["gain"] = float(v)
             elif i >= 0:

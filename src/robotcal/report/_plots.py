@@ -13,7 +13,7 @@ import numpy as np  # noqa: E402
 from robotcal.identification._solve import IdentificationResult  # noqa: E402
 from robotcal.validation._compare import Comparison  # noqa: E402
 
-_STYLE = {"design": dict(ls=":", lw=1.5, color="tab:red"), "identified": dict(ls="--", lw=1.5, color="tab:blue")}
+_STYLE = {"nominal": dict(ls=":", lw=1.5, color="tab:red"), "identified": dict(ls="--", lw=1.5, color="tab:blue")}
 
 
 def plot_comparison(comp: Comparison, path: str | Path, title: str) -> Path:
@@ -67,7 +67,7 @@ def plot_convergence(result: IdentificationResult, path: str | Path) -> Path:
     ax.set_xlabel("Gauss-Newton iteration")
     ax.grid(alpha=0.3, which="both")
     ax.legend()
-    ax.set_title(f"{result.model}: {result.status} after {result.iterations} iterations")
+    ax.set_title(f"{result.model_name}: {result.status} after {result.iterations} iterations")
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)

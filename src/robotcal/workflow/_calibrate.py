@@ -27,6 +27,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -80,8 +81,9 @@ class CalibrationResult:
         The closed-form device frame and tool point; with ``register_frames=False``, the
         identity frame and a zero tool point, with the RMS distance of the nominal model to
         the fit data (never NaN).
-    parameters : str
-        The parameter specification asked for (``auto`` or names).
+    parameters_asked : str
+        The parameter specification asked for (``auto`` or names); ``parameters``, a
+        deprecated alias, said the same (``.parameters`` is a vector of values elsewhere).
     cv_curve : list of dict
         With ``auto``: each candidate set's size, names and cross-validated RMS (mm).
     holdout : dict
@@ -98,7 +100,7 @@ class CalibrationResult:
     result: IdentificationResult
     before: IdentificationResult
     registration: Registration
-    parameters: str
+    parameters_asked: str
     cv_curve: list[dict[str, Any]] = field(default_factory=list)
     holdout: dict[str, Any] = field(default_factory=dict)
     poses: dict[str, Any] = field(default_factory=dict)
@@ -111,6 +113,14 @@ class CalibrationResult:
     """Whether the device frame and tool point were registered in closed form."""
     seed: int = 0
     """The seed of the split, the folds and the intervals."""
+
+    @property
+    def parameters(self) -> str:
+        """Deprecated: :attr:`parameters_asked`."""
+        warnings.warn(
+            "CalibrationResult.parameters is deprecated; use .parameters_asked", DeprecationWarning, stacklevel=2
+        )
+        return self.parameters_asked
 
     @property
     def quantities(self) -> tuple[str, ...]:
@@ -143,10 +153,14 @@ class CalibrationResult:
         return self.before.calibrated_model(self.model)
 
     def to_dict(self, **extra: Any) -> dict[str, Any]:
-        """The ``result.json`` document (SI units; accuracy statistics in mm); ``extra`` is merged in."""
+        """The ``result.json`` document (SI units; accuracy statistics in mm); ``extra`` is merged in.
+
+        ``read=`` (a reader's :meth:`~robotcal.io._datafiles.ReadReport.to_dict`) also puts its
+        dropped rows in ``poses`` and its warnings first in ``warnings``."""
         r = self.result
         nominal = self.model.parameters
         report = r.identifiability
+        assert report is not None  # identify() always reports it
         poses = dict(self.poses)
         read = extra.get("read") or {}
         poses.setdefault("dropped", read.get("dropped", []))
@@ -164,7 +178,7 @@ class CalibrationResult:
             "seed": self.seed,
             "quantities": list(self.quantities),
             "noise_sigmas": self.noise_sigmas,
-            "parameters_asked": self.parameters,
+            "parameters_asked": self.parameters_asked,
             "parameters": [
                 {
                     "name": n,
@@ -192,7 +206,7 @@ class CalibrationResult:
             "residuals_m": r.residuals.tolist(),
             "history": [vars(h) for h in r.history],
             "base_set_rounds": list(r.base_set_rounds),
-            "warnings": list(self.warnings),
+            "warnings": list(read.get("warnings", [])) + list(self.warnings),  # what the reader accepted, first
             **extra,
         }
 
@@ -473,7 +487,7 @@ def calibrate(
             test, train = parts[k], np.concatenate([parts[j] for j in range(folds) if j != k])
             r_k = reg.apply(model) if not register_frames else register(model, data.subset(train)).apply(model)
             b_k = identify(r_k, data.subset(train), frames)
-            a_k = identify(r_k, data.subset(train), result.names if spec != "auto" else spec, **opts)
+            a_k = identify(r_k, data.subset(train), result.names, **opts)
             err_b[test] = position_errors(r_k, b_k.parameters, data.subset(test))
             err_a[test] = position_errors(r_k, a_k.parameters, data.subset(test))
         hold = {"method": f"{folds}-fold cross-validation", **compare_errors(err_b, err_a, groups, seed=seed)}
