@@ -8,6 +8,18 @@ from robotcal.identification._identifiability import (
     analyze_jacobian,
     observability_indices,
 )
+from robotcal.identification._measurement import (
+    POSE_COMPONENTS,
+    BlockStats,
+    DistanceModel,
+    MeasurementModel,
+    PlaneModel,
+    PointModel,
+    PoseModel,
+    fit_plane,
+    measurement_model,
+)
+from robotcal.identification._problem import LOSSES
 from robotcal.identification._registration import (
     Registration,
     register,
@@ -16,6 +28,7 @@ from robotcal.identification._solve import (
     IdentificationResult,
     identify,
 )
+from robotcal.identification._steps import STEPS, Iteration
 from robotcal.identification._uncertainty import (
     accuracy_map,
     position_covariance,
@@ -24,6 +37,18 @@ from robotcal.identification._uncertainty import (
 
 __all__ = [
     "BASE_MARGIN",
+    "BlockStats",
+    "DistanceModel",
+    "Iteration",
+    "LOSSES",
+    "MeasurementModel",
+    "POSE_COMPONENTS",
+    "PlaneModel",
+    "PointModel",
+    "PoseModel",
+    "STEPS",
+    "fit_plane",
+    "measurement_model",
     "IdentifiabilityReport",
     "IdentificationResult",
     "RANK_TOL",

@@ -32,9 +32,13 @@ def _factor(result: IdentificationResult) -> NDArray[np.float64]:
 def _projected(model: RobotModel, result: IdentificationResult, q: ArrayLike) -> NDArray[np.float64]:
     """``J_i L^T``, shape (N, 3, k): the position Jacobian through the covariance factor."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    idx = [model.parameter_index(n) for n in result.names]
+    robot = set(model.parameter_names)
     _, J = parameter_jacobian(model, q, result.parameters)
-    return J[:, :3, idx] @ _factor(result).T
+    if robot.issuperset(result.names):
+        return J[:, :3, [model.parameter_index(n) for n in result.names]] @ _factor(result).T
+    # the nuisance parameters of the measurement set-up do not move the tool: zero columns
+    cols = [J[:, :3, model.parameter_index(n)] if n in robot else np.zeros((len(q), 3)) for n in result.names]
+    return np.stack(cols, axis=2) @ _factor(result).T
 
 
 def position_covariance(model: RobotModel, result: IdentificationResult, q: ArrayLike) -> NDArray[np.float64]:

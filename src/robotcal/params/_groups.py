@@ -17,6 +17,10 @@ Groups
 ``markers``
     the offsets of markers 2, 3, ... on the tool (``marker{k}_x/y/z``).
 
+Given a :class:`~robotcal.params.ParameterSpace` with nuisance blocks, every block's name is a
+group too (``bar_length``, ``plane_table``), ``nuisance`` is all of them and ``all`` takes them
+along; patterns match their names (``plane_*``).
+
 An item starting with ``-`` removes what it matches: ``all,-tool_r*``.
 """
 
@@ -27,6 +31,7 @@ from collections.abc import Sequence
 
 from robotcal.core._errors import ParameterError
 from robotcal.model._robot import FRAME_FIELDS, RobotModel
+from robotcal.params._space import ROBOT_BLOCK, ParameterSpace
 
 
 def parameter_groups(model: RobotModel) -> dict[str, list[str]]:
@@ -44,12 +49,26 @@ def parameter_groups(model: RobotModel) -> dict[str, list[str]]:
     }
 
 
-def select_parameters(model: RobotModel, spec: str | Sequence[str]) -> list[int]:
-    """Indices into ``model.parameter_names`` chosen by names, patterns and groups.
+def _space_groups(space: ParameterSpace) -> dict[str, list[str]]:
+    """The robot's groups, plus one per nuisance block, ``nuisance`` and an ``all`` that takes them along."""
+    if space.model is None:
+        raise ParameterError("a parameter space without its robot model has no groups")
+    groups = parameter_groups(space.model)
+    extra = [b for b in space.blocks if b.name != ROBOT_BLOCK]
+    for b in extra:
+        groups.setdefault(b.name, list(b.names))
+    groups["nuisance"] = [n for b in extra for n in b.names]
+    groups["all"] = list(space.names)
+    return groups
+
+
+def select_parameters(model: RobotModel | ParameterSpace, spec: str | Sequence[str]) -> list[int]:
+    """Indices into ``model.parameter_names`` (or a space's names) chosen by names, patterns and groups.
 
     Parameters
     ----------
-    model : RobotModel
+    model : RobotModel or ParameterSpace
+        With a space, nuisance parameters can be chosen too (see the module docstring).
     spec : str or sequence of str
         Names (``d3``), shell-style patterns (``d*``, ``alpha[2-4]``) and groups (``all``,
         ``dh``, ``joint_offsets``, ``base``, ``tool``, ``tool_frame``); a string may hold several
@@ -68,20 +87,25 @@ def select_parameters(model: RobotModel, spec: str | Sequence[str]) -> list[int]
     items = spec.replace(",", " ").split() if isinstance(spec, str) else [str(s).strip() for s in spec]
     if not items:
         raise ParameterError("no parameters selected")
-    names = model.parameter_names
-    groups = parameter_groups(model)
+    if isinstance(model, ParameterSpace):
+        space, robot = model, model.model
+        names, groups = space.names, _space_groups(space)
+    else:
+        space, robot = ParameterSpace.from_model(model), model
+        names, groups = model.parameter_names, parameter_groups(model)
+    assert robot is not None
     chosen: set[int] = set()
     for item in items:
         remove = item.startswith("-")
         pattern = item[1:] if remove else item
         if pattern in groups:
-            hits = [model.parameter_index(n) for n in groups[pattern]]
+            hits = [space.index(n) for n in groups[pattern]]
         else:
             hits = [i for i, n in enumerate(names) if fnmatch.fnmatchcase(n, pattern)]
         if not hits:
             raise ParameterError(
-                f"parameter {pattern!r} matches no parameter of model {model.name!r} (parameters: "
-                f"theta1..theta{model.n_joints}, d1.., a1.., alpha1.., beta<i> on Hayati rows, base_x.., tool_x..; "
+                f"parameter {pattern!r} matches no parameter of model {robot.name!r} (parameters: "
+                f"theta1..theta{robot.n_joints}, d1.., a1.., alpha1.., beta<i> on Hayati rows, base_x.., tool_x..; "
                 f"groups: {', '.join(groups)})"
             )
         if remove:

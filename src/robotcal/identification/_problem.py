@@ -1,0 +1,286 @@
+"""The stacked least-squares problem of :func:`~robotcal.identification.identify`: residual blocks,
+their whitening, and the losses.
+
+Every block is a measurement model (:mod:`robotcal.identification._measurement`) with its own
+whitener (d, d) and relative weight. The stacked residual has one row per measurement row of
+every block; blocks of different dimensions are padded with zero columns (which carry no
+equation: ``dims`` holds each row's true dimension, and every count of equations uses it).
+A problem of one block is that block's arrays as they are.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+import scipy.linalg
+import scipy.stats
+from numpy.typing import ArrayLike, NDArray
+
+from robotcal.core._errors import DataError
+from robotcal.identification._measurement import MeasurementModel, PointModel, PoseModel
+from robotcal.model._robot import RobotModel
+from robotcal.params._space import ParameterSpace
+
+RESOLUTION = 1e-10
+"""Residuals below this fraction of the workspace size are rounding, not noise: it floors the
+robust scale and the per-quantity noise estimates."""
+
+
+@functools.lru_cache(maxsize=64)
+def _chi(q: float, dof: int) -> float:
+    return float(np.sqrt(scipy.stats.chi2.ppf(q, dof)))
+
+
+def chi_points(q: float, dims: NDArray[np.int64] | None, d: int) -> float | NDArray[np.float64]:
+    """The ``q`` point of the chi distribution of a clean residual norm: per row with ``dims``, else of dimension d."""
+    if dims is None:
+        return _chi(q, d)
+    values = {int(k): _chi(q, int(k)) for k in np.unique(dims)}
+    return np.array([values[int(k)] for k in dims])
+
+
+# ----------------------------------------------------------------------------- losses
+
+LossFunction = Callable[[NDArray[np.float64], "float | NDArray[np.float64]"], tuple[NDArray, NDArray]]
+"""A robust loss: ``loss(u, c) -> (rho, weight)`` of the normalised residual norms ``u`` (N,) and the
+95 % point ``c`` of a clean one: the loss rho(u) (N,) and the IRLS weight rho'(u) / u (N,)."""
+
+
+def _huber(u: NDArray[np.float64], c: float | NDArray[np.float64]) -> tuple[NDArray, NDArray]:
+    rho = np.where(u <= c, 0.5 * u**2, c * u - 0.5 * c**2)
+    return rho, np.minimum(1.0, c / np.maximum(u, 1e-300))
+
+
+def _cauchy(u: NDArray[np.float64], c: float | NDArray[np.float64]) -> tuple[NDArray, NDArray]:
+    return 0.5 * c**2 * np.log1p((u / c) ** 2), 1.0 / (1.0 + (u / c) ** 2)
+
+
+def _linear(u: NDArray[np.float64], c: float | NDArray[np.float64]) -> tuple[NDArray, NDArray]:
+    return 0.5 * u**2, np.ones_like(u)
+
+
+LOSSES: dict[str, LossFunction] = {"linear": _linear, "huber": _huber, "cauchy": _cauchy}
+"""The losses by name; :func:`identify` also takes a callable of the same signature."""
+
+
+def loss_name(loss: str | LossFunction) -> str:
+    return loss if isinstance(loss, str) else getattr(loss, "__name__", "custom")
+
+
+def robust_scale(rw: NDArray[np.float64], k: int, floor: float = 0.0, dims: NDArray[np.int64] | None = None) -> float:
+    """Median-based estimate of the per-axis standard deviation of whitened residuals (N, d)."""
+    N, d = rw.shape
+    norms = np.linalg.norm(rw, axis=1)
+    if dims is None:
+        s = float(np.median(norms)) / _chi(0.5, d)
+        n_eq = N * d
+    else:
+        s = float(np.median(norms / chi_points(0.5, dims, d)))
+        n_eq = int(dims.sum())
+    dof = n_eq - k
+    s = s * np.sqrt(n_eq / dof) if dof > 0 else s
+    return max(s, floor)
+
+
+def robust_weights(
+    rw: NDArray[np.float64], loss: str | LossFunction, scale: float, dims: NDArray[np.int64] | None = None
+) -> NDArray[np.float64]:
+    """IRLS weight of every row (N,) of whitened residuals, at the robust scale ``scale``."""
+    if loss == "linear" or scale <= 0:
+        return np.ones(len(rw))
+    fn = LOSSES[loss] if isinstance(loss, str) else loss
+    u = np.linalg.norm(rw, axis=1) / scale
+    return np.asarray(fn(u, chi_points(0.95, dims, rw.shape[1]))[1], dtype=float)
+
+
+def objective(
+    rw: NDArray[np.float64], loss: str | LossFunction, scale: float, dims: NDArray[np.int64] | None = None
+) -> float:
+    """The robust objective sum rho(|r_i| / s) s^2 of whitened residuals (N, d), at a fixed scale."""
+    if loss == "linear" or scale <= 0:
+        return 0.5 * float(np.sum(rw**2))
+    fn = LOSSES[loss] if isinstance(loss, str) else loss
+    u = np.linalg.norm(rw, axis=1) / scale
+    return float(np.sum(fn(u, chi_points(0.95, dims, rw.shape[1]))[0])) * scale**2
+
+
+# ----------------------------------------------------------------------------- whitening
+
+
+def whitener(dim: int, weights: ArrayLike | None, covariance: ArrayLike | None) -> tuple[NDArray[np.float64], bool]:
+    """Whitening matrix (d, d) and whether it makes the residual variance known (covariance)."""
+    if weights is not None and covariance is not None:
+        raise DataError("give per-axis weights or a measurement covariance, not both")
+    if covariance is not None:
+        C = np.asarray(covariance, dtype=float)
+        if C.shape != (dim, dim) or not np.all(np.isfinite(C)) or not np.allclose(C, C.T):
+            raise DataError(f"covariance must be a finite symmetric ({dim}, {dim}) matrix, got shape {C.shape}")
+        try:
+            L = np.linalg.cholesky(C)
+        except np.linalg.LinAlgError:
+            raise DataError("covariance is not positive definite") from None
+        return scipy.linalg.solve_triangular(L, np.eye(dim), lower=True), True
+    if weights is not None:
+        w = np.asarray(weights, dtype=float)
+        if w.shape != (dim,) or not np.all(np.isfinite(w)) or np.any(w <= 0):
+            raise DataError(
+                f"weights must be {dim} positive numbers (x, y, z{', rx, ry, rz' if dim == 6 else ''}), got {w.tolist()}"
+            )
+        return np.diag(np.sqrt(w)), False
+    return np.eye(dim), False
+
+
+# ----------------------------------------------------------------------------- the problem
+
+
+@dataclass(frozen=True)
+class ResidualBlock:
+    """One measurement model in the stack: its whitener (d, d), weight and nuisance columns."""
+
+    measurement: MeasurementModel
+    whitener: NDArray[np.float64]
+    nuisance: slice
+    weight: float = 1.0
+    label: str = ""
+
+
+@dataclass(frozen=True)
+class Problem:
+    """The robot, the parameter space and the residual blocks."""
+
+    model: RobotModel
+    space: ParameterSpace
+    blocks: tuple[ResidualBlock, ...]
+
+    @property
+    def n_rows(self) -> int:
+        return sum(len(b.measurement) for b in self.blocks)
+
+    @property
+    def width(self) -> int:
+        """Columns of the stacked residual: the largest block dimension."""
+        return max(b.measurement.dim for b in self.blocks)
+
+    @functools.cached_property
+    def dims(self) -> NDArray[np.int64] | None:
+        """Each stacked row's dimension (N,), or None when every block has the stack's width."""
+        if all(b.measurement.dim == self.width for b in self.blocks):
+            return None
+        return np.concatenate([np.full(len(b.measurement), b.measurement.dim) for b in self.blocks])
+
+    @property
+    def n_equations(self) -> int:
+        return self.n_rows * self.width if self.dims is None else int(self.dims.sum())
+
+    def real_rows(self, A: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The equations of a stacked (N, d, k) array as (n_equations, k), padding left out."""
+        flat = A.reshape(-1, A.shape[-1])
+        if self.dims is None:
+            return flat
+        mask = np.arange(self.width)[None, :] < self.dims[:, None]
+        return flat[mask.ravel()]
+
+    def with_whiteners(self, whiteners: Sequence[NDArray[np.float64]]) -> Problem:
+        return replace(self, blocks=tuple(replace(b, whitener=W) for b, W in zip(self.blocks, whiteners)))
+
+    def residuals(
+        self, phi: NDArray[np.float64], idx: Sequence[int] | None = None
+    ) -> tuple[NDArray, NDArray, NDArray | None]:
+        """Unwhitened residuals (N, d), whitened residuals (N, d) and whitened Jacobian (N, d, k)
+        of the space parameters ``idx``; no Jacobian (None) when ``idx`` is None, for trial steps."""
+        P = len(self.model.parameter_names)
+        parts = []
+        for b in self.blocks:
+            theta, extra = phi[:P], phi[b.nuisance]
+            if idx is None:
+                r, A = b.measurement.residual(self.model, theta, extra), None
+            else:
+                r, Jr, Jn = b.measurement.jacobian(self.model, theta, extra)
+                A = self._columns(Jr, Jn, b.nuisance, idx)
+            W = b.whitener
+            parts.append((r, r @ W.T, None if A is None else W @ A))
+        if len(parts) == 1:
+            return parts[0]
+        D = self.width
+        pad = (
+            lambda x: (
+                x
+                if x.shape[1] == D
+                else np.concatenate(  # noqa: E731
+                    [x, np.zeros((x.shape[0], D - x.shape[1]) + x.shape[2:])], axis=1
+                )
+            )
+        )
+        r, rw = (np.concatenate([pad(p[i]) for p in parts]) for i in (0, 1))
+        return r, rw, None if idx is None else np.concatenate([pad(p[2]) for p in parts])
+
+    def _columns(self, Jr: NDArray, Jn: NDArray, cols: slice, idx: Sequence[int]) -> NDArray:
+        """The block's Jacobian in the columns ``idx`` of the space (N, d, k)."""
+        S = len(self.space)
+        if Jr.shape[2] == S:
+            return Jr[:, :, idx]
+        full = np.zeros(Jr.shape[:2] + (S,))
+        full[:, :, : Jr.shape[2]] = Jr
+        full[:, :, cols] = Jn
+        return full[:, :, idx]
+
+    @functools.cached_property
+    def resolution(self) -> float:
+        """Smallest meaningful whitened residual: 1e-10 of the whitened workspace size.
+
+        Floors the robust scale and the per-quantity noise estimates, so that noise-free data
+        (residuals at rounding level) neither reweight at random nor admit every direction.
+        """
+        sizes = []
+        for b in self.blocks:
+            m = b.measurement
+            if isinstance(m, (PointModel, PoseModel)):
+                p = m.data.position @ b.whitener[:3, :3].T
+                sizes.append(float(np.sqrt(np.mean(np.sum(p**2, axis=1)))))
+            else:
+                sizes.append(m.size(self.model) * float(np.abs(b.whitener[0, 0])))
+        return RESOLUTION * max(max(sizes), 1e-300)
+
+    def quantities(self) -> list[tuple[str, int, slice]]:
+        """(name, block index, columns) of every measured quantity; names made unique across blocks."""
+        out, seen = [], set()
+        for i, b in enumerate(self.blocks):
+            for q, cols in b.measurement.quantities.items():
+                name = q if q not in seen else f"{q}#{i + 1}"
+                seen.add(name)
+                out.append((name, i, cols))
+        return out
+
+    def block_rows(self) -> list[slice]:
+        """The stacked rows of every block."""
+        out, start = [], 0
+        for b in self.blocks:
+            out.append(slice(start, start + len(b.measurement)))
+            start += len(b.measurement)
+        return out
+
+
+def block_whiteners(
+    problem: Problem, r: NDArray[np.float64], w: NDArray[np.float64], k: int, floor: float
+) -> tuple[list[NDArray[np.float64]], dict[str, float]]:
+    """Whiteners that give every quantity of every block its own estimated noise scale.
+
+    ``r`` (N, d) are the stacked unwhitened residuals (m, rad), ``w`` (N,) the robust weights and
+    ``k`` the number of parameters fitted; the degrees of freedom are shared between the
+    quantities in proportion to their equations. ``floor`` (m, and rad) keeps noise-free data finite.
+    """
+    dof = problem.n_equations - k
+    sig: dict[str, float] = {}
+    rows = problem.block_rows()
+    diag = [np.ones(b.measurement.dim) for b in problem.blocks]
+    for name, i, cols in problem.quantities():
+        block_r, block_w = r[rows[i]], w[rows[i]]
+        ssr = float(np.sum(block_w[:, None] * block_r[:, cols] ** 2))
+        share = len(block_r) * (cols.stop - cols.start) / problem.n_equations
+        dof_b = dof * share
+        sig[name] = max(np.sqrt(ssr / dof_b) if dof_b > 0 else 0.0, floor)
+        diag[i][cols] = 1 / sig[name]
+    return [np.diag(d) for d in diag], sig

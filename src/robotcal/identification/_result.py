@@ -1,0 +1,371 @@
+"""The outcome of an identification: the frozen result type and its construction from the fit."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from robotcal.identification._fixed_point import Fit, noise_level
+from robotcal.identification._identifiability import IdentifiabilityReport
+from robotcal.identification._measurement import BlockStats, DistanceModel, PlaneModel
+from robotcal.identification._problem import chi_points, loss_name, robust_scale
+from robotcal.identification._steps import Iteration
+from robotcal.model._robot import RobotModel
+
+AMPLIFICATION_WARN = 10.0
+"""The result warns when a parameter's standard error is this many times the one it would have
+if its Jacobian column were orthogonal to the others (the root of its variance inflation
+factor) ..."""
+STD_WARN = 0.1
+"""... and that standard error is above this fraction of its nominal uncertainty: only then does
+noise reach a reported parameter amplified."""
+CORRELATION_WARN = 0.95
+"""Pairs of identified parameters whose correlation exceeds this in magnitude are flagged."""
+
+
+@dataclass(frozen=True)
+class IdentificationResult:
+    """Outcome of :func:`~robotcal.identification.identify` (frozen); serialises with :meth:`to_dict`.
+
+    Attributes
+    ----------
+    model : str
+        Name of the model that was calibrated.
+    names : list of str
+        Identified parameters (the base set), shape (k,): the robot's, then the nuisance
+        parameters of the measurement set-up (``bar_length``, ``plane_<name>_u/v/d``).
+    units : list of str
+        Their units (``'m'``, ``'rad'``, ...).
+    initial, identified, std : ndarray, shape (k,)
+        Starting values, identified values and standard errors (SI).
+    parameters : ndarray, shape (P,)
+        The robot's whole parameter vector after the fit (use :meth:`calibrated_model`).
+    status : {'converged', 'max_iterations', 'stalled', 'diverged', 'singular'}
+        ``stalled``: no step along the Gauss-Newton direction lowers the cost.
+    message : str
+        Why the iteration stopped; for ``converged`` it names the test (step or cost).
+    iterations : int
+    history : list of Iteration
+    singular_values : ndarray, shape (k,)
+        Singular values of the final scaled, weighted Jacobian, m per nominal uncertainty.
+    condition_number : float
+    residuals : ndarray, shape (N, d)
+        Measured minus model (m; and rad for orientation rows) at the solution, unwhitened:
+        the rows of every block stacked, each padded with zeros to the widest block's d
+        (``blocks`` holds each block's own).
+    covariance : ndarray, shape (k, k)
+        Parameter covariance, SI squared.
+    correlation : ndarray, shape (k, k)
+    noise_sigma : float
+        Standard deviation of the whitened residuals used for the covariance: estimated from
+        the residuals, or the one given.
+    noise_sigma_source : {'estimated', 'given'}
+    identifiability : IdentifiabilityReport
+        The analysis of the parameters asked for, at the start and, when parameters were held,
+        again at the solution (the last one that decided the base set).
+    unidentifiable : list of str
+        Parameters asked for but held at nominal.
+    weights : ndarray, shape (N,)
+        Final robust weight of each pose (1 for the linear loss).
+    outlier_scores : ndarray, shape (N,)
+        Residual norm of each pose over the robust noise scale.
+    outliers : ndarray of bool, shape (N,)
+        Poses whose score exceeds the 99.9 % point of a clean residual.
+    method, loss : str
+    warnings : list of str
+    quantities : tuple of str
+        What was fitted: ``('position',)`` or ``('position', 'orientation')``.
+    noise_sigmas : dict of str to float
+        Per-axis noise of each fitted quantity, SI (m, rad): estimated from its own residuals,
+        or implied by the weights or covariance given.
+    covariance_factor : ndarray, shape (k, k)
+        ``L`` with ``covariance = L.T @ L``: propagate uncertainty through it, so that no
+        variance can come out negative.
+    base_set_rounds : list of str
+        How the base set changed from round to round of the fixed point (information, not a
+        warning; a set that did not settle is also a warning).
+    blocks : tuple of BlockStats
+        Per measurement block: kind, count, RMS, noise, residuals and kind-specific results.
+    space_names : tuple of str, shape (S,)
+        Every parameter of the space: the robot's, then the nuisance blocks'.
+    space_values : ndarray, shape (S,)
+        Their values after the fit, SI.
+    """
+
+    model: str
+    names: list[str]
+    units: list[str]
+    initial: NDArray[np.float64]
+    identified: NDArray[np.float64]
+    std: NDArray[np.float64]
+    parameters: NDArray[np.float64]
+    status: str
+    message: str
+    iterations: int
+    history: list[Iteration] = field(default_factory=list)
+    singular_values: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    condition_number: float = float("inf")
+    residuals: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 3)))
+    covariance: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))
+    correlation: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))
+    noise_sigma: float = 0.0
+    noise_sigma_source: str = "estimated"
+    identifiability: IdentifiabilityReport | None = None
+    unidentifiable: list[str] = field(default_factory=list)
+    weights: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    outlier_scores: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    outliers: NDArray[np.bool_] = field(default_factory=lambda: np.zeros(0, dtype=bool))
+    method: str = "gauss-newton"
+    loss: str = "linear"
+    warnings: list[str] = field(default_factory=list)
+    quantities: tuple[str, ...] = ("position",)
+    noise_sigmas: dict[str, float] = field(default_factory=dict)
+    covariance_factor: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))
+    base_set_rounds: list[str] = field(default_factory=list)
+    blocks: tuple[BlockStats, ...] = ()
+    space_names: tuple[str, ...] = ()
+    space_values: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+
+    @property
+    def converged(self) -> bool:
+        """True when a convergence test was met."""
+        return self.status == "converged"
+
+    @property
+    def rms_residual(self) -> float:
+        """RMS of the per-pose position error norm at the solution, m."""
+        r = self.residuals[:, :3]
+        return float(np.sqrt(np.mean(np.sum(r**2, axis=1)))) if len(r) else 0.0
+
+    def high_correlations(self, threshold: float = CORRELATION_WARN) -> list[tuple[str, str, float]]:
+        """Pairs of identified parameters with ``|correlation| > threshold``, strongest first."""
+        C = self.correlation
+        pairs = [
+            (self.names[i], self.names[j], float(C[i, j]))
+            for i in range(len(self.names))
+            for j in range(i + 1, len(self.names))
+            if abs(C[i, j]) > threshold
+        ]
+        return sorted(pairs, key=lambda p: -abs(p[2]))
+
+    @property
+    def nuisance(self) -> dict[str, float]:
+        """The nuisance parameters of the measurement set-up after the fit, SI."""
+        P = len(self.parameters)
+        return {n: float(v) for n, v in zip(self.space_names[P:], self.space_values[P:])}
+
+    def calibrated_model(self, model: RobotModel) -> RobotModel:
+        """``model`` with the identified parameters, as a new description."""
+        return model.with_parameters(self.parameters)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready dictionary (SI units)."""
+        finite = lambda v: float(v) if np.isfinite(v) else None  # noqa: E731
+        return {
+            "model": self.model,
+            "status": self.status,
+            "message": self.message,
+            "method": self.method,
+            "loss": self.loss,
+            "iterations": self.iterations,
+            "parameters": [
+                {"name": n, "unit": u, "initial": float(a), "identified": float(b), "std": float(s)}
+                for n, u, a, b, s in zip(self.names, self.units, self.initial, self.identified, self.std)
+            ],
+            "unidentifiable": list(self.unidentifiable),
+            "identifiability": self.identifiability.to_dict() if self.identifiability else None,
+            "rms_residual_m": self.rms_residual,
+            "noise_sigma": self.noise_sigma,
+            "noise_sigma_source": self.noise_sigma_source,
+            "quantities": list(self.quantities),
+            "noise_sigmas": dict(self.noise_sigmas),
+            "base_set_rounds": list(self.base_set_rounds),
+            "covariance": self.covariance.tolist(),
+            "correlation": self.correlation.tolist(),
+            "high_correlations": [{"a": a, "b": b, "correlation": c} for a, b, c in self.high_correlations()],
+            "singular_values": [float(s) for s in self.singular_values],
+            # JSON has no infinity: an exactly singular Jacobian reports null
+            "condition_number": finite(self.condition_number),
+            "poses": {
+                "count": int(len(self.residuals)),
+                "weights": self.weights.tolist(),
+                "outlier_scores": self.outlier_scores.tolist(),
+                "outliers": np.flatnonzero(self.outliers).tolist(),
+            },
+            "history": [asdict(h) for h in self.history],
+            "blocks": [b.to_dict() for b in self.blocks],
+            "nuisance": self.nuisance,
+            "warnings": list(self.warnings),
+        }
+
+    def to_json(self, **kwargs: Any) -> str:
+        """:meth:`to_dict` as a JSON string."""
+        return json.dumps(self.to_dict(), allow_nan=False, **kwargs)
+
+
+def _fmt(value: float, unit: str) -> str:
+    return f"{value * 1e3:.3g} mm" if unit == "m" else f"{value * 1e3:.3g} mrad" if unit == "rad" else f"{value:.3g}"
+
+
+def _amplification(Aw: NDArray[np.float64], std: NDArray[np.float64], sigma: float) -> NDArray[np.float64]:
+    """Each parameter's standard error over the one it would have if its column were orthogonal to
+    the others (the square root of its variance inflation factor), shape (k,)."""
+    norms = np.linalg.norm(Aw, axis=0)
+    alone = np.where(norms > 0, sigma / np.where(norms > 0, norms, 1.0), np.inf)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        amp = np.where(alone > 0, std / alone, 1.0)
+    return np.where(np.isfinite(amp), amp, 1.0)
+
+
+@dataclass(frozen=True)
+class _Covariance:
+    Aw: NDArray[np.float64]
+    sv: NDArray[np.float64]
+    cond: float
+    sigma: float
+    source: str
+    L: NDArray[np.float64]
+    cov: NDArray[np.float64]
+    std: NDArray[np.float64]
+    corr: NDArray[np.float64]
+
+
+def _covariance(fit: Fit, known_noise: float | None, warnings: list[str]) -> _Covariance:
+    """Singular values, noise level and the parameter covariance (as its factor) at the solution."""
+    problem, state, k = fit.problem, fit.state, len(fit.idx)
+    scales = problem.space.scales[fit.idx]
+    m_eq = problem.n_equations
+    Aw = problem.real_rows(state.A * np.sqrt(state.w)[:, None, None])
+    _, sv, Vt = np.linalg.svd(Aw * scales, full_matrices=False)
+    cond = float(sv[0] / sv[-1]) if sv.size and sv[-1] > 0 else float("inf")
+    if known_noise is not None:
+        sigma, source = float(known_noise), "given"
+    else:
+        sigma, source = noise_level(state, k, m_eq), "estimated"
+        if m_eq - k == 0:
+            warnings.append(f"{m_eq} equations for {k} parameters: no redundancy, so no uncertainty estimate")
+    # cov = L^T L with L = sigma S^-1 V^T diag(scales): a factor, so no variance can be negative
+    L = sigma * (Vt / np.where(sv > 0, sv, np.inf)[:, None]) * scales
+    cov = L.T @ L
+    std = np.sqrt(np.sum(L**2, axis=0))
+    with np.errstate(invalid="ignore", divide="ignore"):
+        corr = cov / np.outer(std, std)
+    corr = np.where(np.isfinite(corr), corr, 0.0)
+    np.fill_diagonal(corr, 1.0)
+    return _Covariance(Aw, sv, cond, sigma, source, L, cov, std, corr)
+
+
+def _noise_sigmas(fit: Fit, sigma: float) -> dict[str, float]:
+    """Per-axis noise of every quantity of every block, SI: estimated, or implied by the whitening."""
+    if fit.block_sigmas is not None:
+        return {q: float(s * sigma) for q, s in fit.block_sigmas.items()}
+    out = {}
+    for name, i, cols in fit.problem.quantities():
+        Winv = np.linalg.inv(fit.problem.blocks[i].whitener)
+        per_axis = sigma * np.sqrt(np.diag(Winv @ Winv.T))  # SI noise of each axis implied by the whitening
+        out[name] = float(np.sqrt(np.mean(per_axis[cols] ** 2)))
+    return out
+
+
+def _block_stats(fit: Fit, noise: dict[str, float]) -> tuple[BlockStats, ...]:
+    """Per-block statistics at the solution."""
+    problem, phi = fit.problem, fit.state.phi
+    names = problem.quantities()
+    out = []
+    for i, (b, rows) in enumerate(zip(problem.blocks, problem.block_rows())):
+        m = b.measurement
+        r = fit.state.r[rows, : m.dim]
+        rms = float(np.sqrt(np.mean(np.sum(r[:, :3] ** 2, axis=1)))) if len(r) else 0.0
+        extra: dict[str, Any] = {}
+        if isinstance(m, PlaneModel):
+            extra["planes"] = m.describe_planes(phi[b.nuisance])
+        elif isinstance(m, DistanceModel) and not m.data.length_known:
+            extra["bar_length_m"] = float(phi[b.nuisance][0])
+        sig = {q: noise[q] for q, j, _ in names if j == i and q in noise}
+        out.append(BlockStats(m.kind, len(m), rms, sig, b.weight, r, extra))
+    return tuple(out)
+
+
+def _parameter_warnings(fit: Fit, c: _Covariance) -> list[str]:
+    """The base set that did not settle, the parameters held, and noise amplified into parameters."""
+    space, idx, report = fit.problem.space, fit.idx, fit.report
+    scales = space.scales[idx]
+    warnings = [fit.notes[-1]] if not fit.settled else []
+    if report.unidentifiable:
+        warnings.append(report.describe())
+    amp = _amplification(c.Aw, c.std, c.sigma)
+    bad = [i for i in range(len(idx)) if amp[i] > AMPLIFICATION_WARN and c.std[i] > STD_WARN * scales[i]]
+    if bad:
+        shown = ", ".join(
+            f"{space.names[idx[i]]} ({amp[i]:.0f}x, std {_fmt(c.std[i], space.units[idx[i]])})"
+            for i in sorted(bad, key=lambda i: -amp[i])[:6]
+        )
+        warnings.append(
+            f"the poses determine the parameters poorly: noise reaches {len(bad)} of them amplified "
+            f"(condition number {c.cond:.0f}): {shown}; see the standard errors, or use better-spread poses"
+        )
+    return warnings
+
+
+def build_result(fit: Fit, phi0: NDArray[np.float64], known_noise: float | None) -> IdentificationResult:
+    """Uncertainty, diagnostics and warnings of the fit at its solution."""
+    problem, state, idx, report = fit.problem, fit.state, fit.idx, fit.report
+    space, P = problem.space, len(problem.model.parameter_names)
+    warnings: list[str] = []
+    c = _covariance(fit, known_noise, warnings)
+    k, rw = len(idx), state.rw
+    scale_now = (
+        state.loss_scale if state.loss_scale is not None else robust_scale(rw, k, problem.resolution, problem.dims)
+    )
+    scores = np.linalg.norm(rw, axis=1) / scale_now if scale_now > 0 else np.zeros(len(rw))
+    flags = scores > chi_points(0.999, problem.dims, rw.shape[1])
+    noise = _noise_sigmas(fit, c.sigma)
+    warnings += _parameter_warnings(fit, c)
+    result = IdentificationResult(
+        model=problem.model.name,
+        names=[space.names[i] for i in idx],
+        units=[space.units[i] for i in idx],
+        initial=phi0[idx],
+        identified=state.phi[idx],
+        std=c.std,
+        parameters=state.phi[:P],
+        status=state.status,
+        message=state.message,
+        iterations=len(fit.history),
+        history=fit.history,
+        singular_values=c.sv,
+        condition_number=c.cond,
+        residuals=state.r,
+        covariance=c.cov,
+        correlation=c.corr,
+        noise_sigma=c.sigma,
+        noise_sigma_source=c.source,
+        identifiability=report,
+        unidentifiable=list(report.unidentifiable),
+        weights=state.w,
+        outlier_scores=scores,
+        outliers=flags,
+        method=state.method,
+        loss=loss_name(state.loss),
+        warnings=warnings,
+        quantities=tuple(noise),
+        noise_sigmas=noise,
+        covariance_factor=c.L,
+        base_set_rounds=list(fit.notes),
+        blocks=_block_stats(fit, noise),
+        space_names=space.names,
+        space_values=state.phi,
+    )
+    pairs = result.high_correlations()
+    if pairs:
+        shown = ", ".join(f"{a}/{b} ({x:+.3f})" for a, b, x in pairs[:5])
+        warnings.append(
+            f"{len(pairs)} highly correlated parameter pair(s), |correlation| > {CORRELATION_WARN}: {shown}"
+        )
+    if flags.any():
+        warnings.append(f"{int(flags.sum())} pose(s) flagged as outliers: {np.flatnonzero(flags)[:20].tolist()}")
+    return result

@@ -1,0 +1,260 @@
+"""The iterations of one round of :func:`~robotcal.identification.identify`: one step function per
+method, dispatched by name (:data:`STEPS`), with IRLS weights for the robust losses.
+
+A step function takes the scaled, weighted linear problem ``Js z ~ b`` at the current iterate
+and returns the trial it accepted (or why it found none): Gauss-Newton backtracks along the
+least-squares step, Levenberg-Marquardt damps it (Marquardt's scaling) until the cost drops.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+from robotcal.identification._problem import LossFunction, Problem, objective, robust_scale, robust_weights
+
+MIN_STEP = 2.0**-10
+"""Gauss-Newton halves a step that raises the cost down to this fraction, then stops the round."""
+MAX_DAMPING = 1e16
+"""Levenberg-Marquardt gives up raising its damping above this: no damped step lowers the cost."""
+
+
+@dataclass(frozen=True)
+class Iteration:
+    """One iteration of the solver.
+
+    Attributes
+    ----------
+    iteration : int
+        1-based iteration number.
+    rms_residual : float
+        RMS of the per-pose position error norm before the step, m.
+    step_norm : float
+        Euclidean norm of the correction, SI (m and rad).
+    scaled_step : float
+        Norm of the correction in units of the parameter scales.
+    cost : float
+        Half the weighted sum of squared (whitened) residuals before the step.
+    damping : float
+        Levenberg-Marquardt lambda used for the step (0 for Gauss-Newton).
+    """
+
+    iteration: int
+    rms_residual: float
+    step_norm: float
+    scaled_step: float = 0.0
+    cost: float = 0.0
+    damping: float = 0.0
+
+
+@dataclass(frozen=True)
+class SolveOptions:
+    method: str
+    loss: str | LossFunction
+    loss_scale: float | None
+    xtol: float
+    ftol: float
+    max_iterations: int
+    rank_tol: float
+
+
+@dataclass
+class State:
+    phi: NDArray[np.float64]
+    r: NDArray[np.float64]
+    rw: NDArray[np.float64]
+    A: NDArray[np.float64]
+    w: NDArray[np.float64]
+    status: str
+    message: str
+    history: list[Iteration]
+    method: str = "gauss-newton"
+    loss: str | LossFunction = "linear"
+    loss_scale: float | None = None
+
+
+def _rms(res: NDArray[np.float64]) -> float:
+    return float(np.sqrt(np.mean(np.sum(res[:, :3] ** 2, axis=1))))
+
+
+@dataclass
+class _Ctx:
+    """What a step function needs: the problem, the iterate, its linear problem and the weights."""
+
+    problem: Problem
+    phi: NDArray[np.float64]
+    idx: list[int]
+    scales: NDArray[np.float64]
+    w: NDArray[np.float64]
+    opts: SolveOptions
+    lam: float = 1e-3
+    Js: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))
+    b: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    c0: float = 0.0
+
+
+@dataclass
+class _Step:
+    """A step function's outcome: the trial (accepted unless ``stop``) and why the round ends."""
+
+    step: NDArray[np.float64]
+    step_z: NDArray[np.float64]
+    trial: NDArray[np.float64]
+    ok: bool
+    r: NDArray | None = None
+    rw: NDArray | None = None
+    A: NDArray | None = None
+    cost: float = float("nan")
+    stop: tuple[str, str] | None = None
+    damping: float = 0.0
+
+
+def _try(ctx: _Ctx, step_z: NDArray[np.float64], first: bool) -> _Step:
+    """Evaluate the trial ``phi + step_z * scales``; with its Jacobian when ``first``."""
+    step = step_z * ctx.scales
+    trial = ctx.phi.copy()
+    trial[ctx.idx] += step
+    out = _Step(step, step_z, trial, bool(np.all(np.isfinite(trial))))
+    if out.ok:
+        if first:
+            out.r, out.rw, out.A = ctx.problem.residuals(trial, ctx.idx)
+        else:
+            out.r, out.rw, _ = ctx.problem.residuals(trial)
+        out.cost = 0.5 * float(np.sum(ctx.w[:, None] * out.rw**2))
+        out.ok = bool(np.isfinite(out.cost))
+    return out
+
+
+def _accepted(ctx: _Ctx, s: _Step) -> bool:
+    return s.ok and (s.cost <= ctx.c0 or float(np.linalg.norm(s.step_z)) < ctx.opts.xtol)
+
+
+def gauss_newton_step(ctx: _Ctx, it: int) -> _Step:
+    """The least-squares step, halved while it raises the cost (down to :data:`MIN_STEP`)."""
+    k = len(ctx.idx)
+    z, _, rank, _ = scipy.linalg.lstsq(ctx.Js, ctx.b, cond=ctx.opts.rank_tol, lapack_driver="gelsd")
+    if rank < k:
+        why = f"iteration {it}: the Jacobian lost rank ({rank} of {k}); the parameters became dependent here"
+        return _Step(np.zeros(k), np.zeros(k), ctx.phi, False, stop=("rank_drop", why))
+    t, first = 1.0, True
+    while True:
+        s = _try(ctx, t * z, first)
+        first = False
+        if _accepted(ctx, s):
+            return s
+        t *= 0.5  # backtrack along the step
+        if t < MIN_STEP:
+            s.stop = (
+                "stalled",
+                f"iteration {it}: no step along the Gauss-Newton direction lowers the cost "
+                "(try method='levenberg-marquardt')",
+            )
+            return s
+
+
+def levenberg_marquardt_step(ctx: _Ctx, it: int) -> _Step:
+    """The damped step with Marquardt's scaling; the damping grows tenfold after each failure."""
+    k = len(ctx.idx)
+    D = np.sqrt(np.sum(ctx.Js**2, axis=0))
+    D[D == 0] = 1.0
+    first = True
+    while True:
+        M = np.vstack([ctx.Js, np.sqrt(ctx.lam) * np.diag(D)])
+        z, *_ = scipy.linalg.lstsq(M, np.concatenate([ctx.b, np.zeros(k)]), lapack_driver="gelsd")
+        s = _try(ctx, z, first)
+        first = False
+        s.damping = ctx.lam
+        if _accepted(ctx, s):
+            ctx.lam = max(ctx.lam / 10.0, 1e-12)
+            return s
+        ctx.lam *= 10.0  # a failed step; damp more and try again
+        if ctx.lam > MAX_DAMPING:
+            s.damping = ctx.lam
+            s.stop = ("converged", f"no damped step lowers the cost any more (ftol) after {it} iterations")
+            return s
+
+
+STEPS: dict[str, Callable[[_Ctx, int], _Step]] = {
+    "gauss-newton": gauss_newton_step,
+    "levenberg-marquardt": levenberg_marquardt_step,
+}
+"""The step function of each method."""
+
+
+def solve(problem: Problem, phi: NDArray[np.float64], idx: list[int], opts: SolveOptions) -> State:
+    """Iterations (with IRLS weights) on the space parameters ``idx`` by the step function of ``opts.method``.
+
+    A rank drop ends the round (status ``rank_drop``) at the current iterate for the caller to
+    re-judge the base set. Every exit that is not ``converged`` returns the best iterate seen.
+    """
+    scales = problem.space.scales[idx]
+    r, rw, A = problem.residuals(phi, idx)
+    assert A is not None
+    N, d = rw.shape
+    k, dims, floor = len(idx), problem.dims, problem.resolution
+    scale_of = lambda res_w: (  # noqa: E731
+        opts.loss_scale if opts.loss_scale is not None else robust_scale(res_w, k, floor, dims)
+    )
+    s_ref = scale_of(rw)  # the robust objective that ranks iterates uses one fixed scale
+    ctx = _Ctx(problem, phi, idx, scales, robust_weights(rw, opts.loss, s_ref, dims), opts)
+    rms0 = _rms(r)
+    best = (objective(rw, opts.loss, s_ref, dims), 0, phi, r, rw, A, ctx.w)
+    history: list[Iteration] = []
+    status, message = (
+        "max_iterations",
+        f"stopped after {opts.max_iterations} iterations without meeting a convergence test",
+    )
+    for it in range(1, opts.max_iterations + 1):
+        sw = np.sqrt(ctx.w)[:, None]
+        ctx.Js, ctx.b = (A * sw[:, :, None]).reshape(N * d, k) * scales, (rw * sw).ravel()
+        ctx.phi, ctx.c0 = phi, 0.5 * float(np.sum(ctx.w[:, None] * rw**2))
+        s = STEPS[opts.method](ctx, it)
+        norms = (float(np.linalg.norm(s.step)), float(np.linalg.norm(s.step_z)))
+        history.append(Iteration(it, _rms(r), *norms, ctx.c0, s.damping) if s.stop is None or s.stop[0] != "rank_drop"
+                       else Iteration(it, _rms(r), 0.0, 0.0, ctx.c0, 0.0))  # fmt: skip
+        if s.stop is not None:
+            status, message = s.stop
+            break
+        if not s.ok or _rms(s.r) > 1e3 * max(rms0, 1e-3):
+            grown = f"{_rms(s.r) if s.ok else float('inf'):.3g}"
+            status, message = (
+                "diverged",
+                (
+                    f"iteration {it}: the residual grew to {grown} m from {rms0:.3g} m; "
+                    "the starting values may be too far from the truth (try method='levenberg-marquardt')"
+                ),
+            )
+            break
+        if s.A is None:  # a retried step: its Jacobian now that it is taken
+            s.r, s.rw, s.A = problem.residuals(s.trial, idx)
+        phi, r, rw, A = s.trial, s.r, s.rw, s.A
+        w_new = robust_weights(rw, opts.loss, scale_of(rw), dims)
+        obj = objective(rw, opts.loss, s_ref, dims)
+        if obj < best[0]:
+            best = (obj, it, phi, r, rw, A, w_new)
+        settled = np.max(np.abs(w_new - ctx.w)) < 1e-6
+        ctx.w = w_new
+        if norms[1] < opts.xtol and settled:
+            status, message = (
+                "converged",
+                f"step below xtol = {opts.xtol:g} (in parameter scales) after {it} iterations",
+            )
+            break
+        if ctx.c0 > 0 and 0 <= (ctx.c0 - s.cost) <= opts.ftol * ctx.c0 and settled:
+            status, message = "converged", f"cost changed by less than ftol = {opts.ftol:g} after {it} iterations"
+            break
+    if status not in ("converged", "rank_drop") and best[1] != len(history):
+        _, it_best, phi, r, rw, A, ctx.w = best
+        message += (
+            f"; returned the best iterate (iteration {it_best} of this round)"
+            if it_best
+            else "; returned the starting values, the best point seen"
+        )
+    elif status not in ("converged", "rank_drop"):
+        message += "; the last iterate is the best seen"
+    loss_scale = opts.loss_scale if opts.loss_scale is not None else scale_of(rw)
+    return State(phi, r, rw, A, ctx.w, status, message, history, opts.method, opts.loss, loss_scale)

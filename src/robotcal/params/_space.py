@@ -1,0 +1,171 @@
+"""The parameter space of an identification: the robot's own parameters, then nuisance blocks.
+
+A :class:`ParameterSpace` is an ordered tuple of :class:`Block` s. Its first block is the robot's
+parameter vector as :attr:`RobotModel.parameter_names <robotcal.model.RobotModel.parameter_names>`
+lays it out (joint rows, base and tool frames, markers and whatever else the model declares), so
+a new parameter family of the model comes in without a change here. The blocks after it belong to
+the measurement set-up, not to the robot: a ball bar's length, the planes a tool touched. They are
+estimated with the robot but never written into a :class:`~robotcal.model.RobotModel`.
+
+The full vector is the concatenation of the blocks' values, SI units.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from robotcal.core._errors import ParameterError
+from robotcal.model._robot import RobotModel
+
+ROBOT_BLOCK = "robot"
+"""Name of the block holding the robot's own parameters."""
+
+
+@dataclass(frozen=True)
+class Block:
+    """A named group of parameters with their units, scales and nominal values.
+
+    Attributes
+    ----------
+    name : str
+        Name of the block (``robot``, ``bar_length``, ``plane_table``, ...); usable as a group
+        name in a parameter selection.
+    names : tuple of str, shape (k,)
+        Parameter names, unique within a space.
+    units : tuple of str, shape (k,)
+        Their units (``'m'``, ``'rad'``, ``'1'``, ...).
+    scales : ndarray, shape (k,)
+        Nominal uncertainty of each parameter (SI): the identification problem's scaling.
+    nominal : ndarray, shape (k,)
+        Nominal (starting) values, SI.
+    """
+
+    name: str
+    names: tuple[str, ...]
+    units: tuple[str, ...]
+    scales: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    nominal: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+
+    def __post_init__(self) -> None:
+        names, units = tuple(str(n) for n in self.names), tuple(str(u) for u in self.units)
+        k = len(names)
+        scales = np.array(self.scales, dtype=float).reshape(-1)
+        nominal = np.array(self.nominal, dtype=float).reshape(-1)
+        if len(units) != k or scales.shape != (k,) or nominal.shape != (k,):
+            raise ParameterError(
+                f"block {self.name!r}: {k} names need {k} units, scales and nominal values, got "
+                f"{len(units)}, {scales.size} and {nominal.size}"
+            )
+        if not (np.all(np.isfinite(scales)) and np.all(scales > 0) and np.all(np.isfinite(nominal))):
+            raise ParameterError(f"block {self.name!r}: scales must be positive and values finite")
+        scales.setflags(write=False)
+        nominal.setflags(write=False)
+        object.__setattr__(self, "names", names)
+        object.__setattr__(self, "units", units)
+        object.__setattr__(self, "scales", scales)
+        object.__setattr__(self, "nominal", nominal)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+
+@dataclass(frozen=True)
+class ParameterSpace:
+    """An ordered tuple of parameter blocks; see the module docstring.
+
+    Attributes
+    ----------
+    blocks : tuple of Block
+    model : RobotModel or None
+        The robot whose layout the first block is (set by :meth:`from_model`).
+    """
+
+    blocks: tuple[Block, ...]
+    model: RobotModel | None = None
+
+    def __post_init__(self) -> None:
+        blocks = tuple(self.blocks)
+        object.__setattr__(self, "blocks", blocks)
+        seen: dict[str, str] = {}
+        for b in blocks:
+            for n in b.names:
+                if n in seen:
+                    raise ParameterError(f"parameter {n!r} is in block {seen[n]!r} and in block {b.name!r}")
+                seen[n] = b.name
+        if len({b.name for b in blocks}) != len(blocks):
+            raise ParameterError(f"block names must be distinct, got {[b.name for b in blocks]}")
+        object.__setattr__(self, "_index", {n: i for i, n in enumerate(self.names)})
+
+    @classmethod
+    def from_model(cls, model: RobotModel) -> ParameterSpace:
+        """The robot's own parameter layout as one block ``robot`` (``model.parameter_names``)."""
+        block = Block(
+            ROBOT_BLOCK, model.parameter_names, model.parameter_units, model.parameter_scales, model.parameters
+        )
+        return cls((block,), model)
+
+    def with_blocks(self, *extra: Block) -> ParameterSpace:
+        """This space with the blocks ``extra`` appended (nuisance parameters of the set-up)."""
+        return ParameterSpace(self.blocks + tuple(extra), self.model)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Every parameter name, shape (S,)."""
+        return tuple(n for b in self.blocks for n in b.names)
+
+    @property
+    def units(self) -> tuple[str, ...]:
+        """Every parameter's unit, shape (S,)."""
+        return tuple(u for b in self.blocks for u in b.units)
+
+    @property
+    def scales(self) -> NDArray[np.float64]:
+        """Every parameter's nominal uncertainty, shape (S,), SI."""
+        return np.concatenate([b.scales for b in self.blocks]) if self.blocks else np.zeros(0)
+
+    @property
+    def nominal(self) -> NDArray[np.float64]:
+        """The nominal vector, shape (S,), SI (a fresh copy)."""
+        return np.concatenate([b.nominal for b in self.blocks]) if self.blocks else np.zeros(0)
+
+    def __len__(self) -> int:
+        return sum(len(b) for b in self.blocks)
+
+    def index(self, name: str) -> int:
+        """Position of parameter ``name`` in the full vector.
+
+        Raises
+        ------
+        ParameterError
+            If no block holds that parameter.
+        """
+        try:
+            return self._index[name]  # type: ignore[attr-defined, no-any-return]
+        except KeyError:
+            raise ParameterError(
+                f"unknown parameter {name!r}; blocks: "
+                + ", ".join(f"{b.name} ({b.names[0]}..)" if b.names else b.name for b in self.blocks)
+            ) from None
+
+    def slice(self, block_name: str) -> slice:
+        """The positions of block ``block_name`` in the full vector."""
+        start = 0
+        for b in self.blocks:
+            if b.name == block_name:
+                return slice(start, start + len(b))
+            start += len(b)
+        raise ParameterError(f"no parameter block {block_name!r}; blocks: {', '.join(b.name for b in self.blocks)}")
+
+    def block(self, block_name: str) -> Block:
+        """The block named ``block_name``."""
+        for b in self.blocks:
+            if b.name == block_name:
+                return b
+        raise ParameterError(f"no parameter block {block_name!r}; blocks: {', '.join(b.name for b in self.blocks)}")
+
+    def values(self, vector: ArrayLike, block_name: str) -> NDArray[np.float64]:
+        """The part of a full vector (S,) that block ``block_name`` holds."""
+        return np.asarray(vector, dtype=float)[self.slice(block_name)]
