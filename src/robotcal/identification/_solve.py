@@ -54,8 +54,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import DataError, IdentifiabilityError
-from robotcal.identification._fixed_point import fixed_point
-from robotcal.identification._identifiability import RANK_TOL, analyze_jacobian
+from robotcal.identification._fixed_point import Fit, fixed_point
+from robotcal.identification._identifiability import RANK_TOL, IdentifiabilityReport, analyze_jacobian
 from robotcal.identification._measurement import (
     DistanceModel,
     MeasurementModel,
@@ -227,53 +227,33 @@ def identify(
     model : RobotModel
         The model being calibrated (its nominal parameters are the starting point).
     data : Measurements, DistanceData, PlaneContacts, a measurement model, or a list of them
-        Measurements: N poses, ``q`` (N, n), ``position`` (N, 3) m, optionally ``orientation``
-        (N, 3, 3). DistanceData: ball-bar distances between pairs of poses. PlaneContacts: tool
-        contacts with planes. A list stacks several blocks in one fit; an item may be a
-        ``(data, weight)`` pair, the weight a relative inverse variance of that block's residuals
-        (which then keeps the noise scales of the blocks fixed instead of estimating one per
-        quantity). A :class:`~robotcal.identification.PoseModel` gives a mask of pose components.
+        Measurements: ``q`` (N, n), ``position`` (N, 3) m, optionally ``orientation`` (N, 3, 3);
+        DistanceData: ball-bar distances between pairs of poses; PlaneContacts: tool contacts
+        with planes; a :class:`~robotcal.identification.PoseModel` to mask pose components. A
+        list stacks blocks in one fit; an item ``(data, weight)`` gives a block a relative
+        inverse variance (the noise scales are then fixed, not estimated per quantity).
     parameters : str or sequence of str
-        Names, patterns or groups of the robot's parameters (see
-        :func:`robotcal.params.select_parameters`); the nuisance parameters of the blocks
-        (``bar_length``, ``plane_<name>_u/v/d``) are always fitted along.
+        Names, patterns, groups (``select_parameters``); nuisance parameters are always fitted.
     method : {'gauss-newton', 'levenberg-marquardt'} (or 'gn', 'lm')
-    loss : {'linear', 'huber', 'cauchy'} or callable
-        A callable ``loss(u, c) -> (rho, weight)`` of the normalised residual norms ``u`` (N,)
-        and the 95 % point ``c`` of a clean one (see :data:`robotcal.identification._problem.LOSSES`).
+    loss : {'linear', 'huber', 'cauchy'} or a callable ``loss(u, c) -> (rho, weight)`` (see ``LOSSES``)
     loss_scale : float, optional
-        Per-axis noise scale of the whitened residuals for the robust loss, m; default a
-        median-based estimate, updated every iteration.
+        Noise scale of the whitened residuals for the robust loss; default a median-based estimate.
     initial : array_like, shape (P,) or (S,), optional
-        Full starting parameter vector of the robot (or of the whole space, nuisance included);
-        default ``model.parameters`` and the blocks' closed-form starting values.
-    use_orientation : bool, optional
-        Use orientation residuals; default True when ``data.orientation`` is present.
-    weights : array_like, shape (3,) or (6,), optional
-        Relative per-axis weights (inverse variances) of x, y, z (and rx, ry, rz) of the point and
-        pose blocks.
-    covariance : array_like, shape (3, 3) or (6, 6), optional
-        Covariance of one pose's measurement (m^2, rad^2); makes the noise level known (point and
-        pose data only).
+        Start of the robot (or the whole space); default nominal and the blocks' closed-form values.
+    use_orientation : bool, optional (default: when ``data.orientation`` is present)
+    weights, covariance : array_like, shape (d,) or (d, d), optional
+        Per-axis inverse variances, or one pose's covariance (m^2, rad^2: the noise level is then
+        known), of the point and pose data (d = 3, or 6 with orientation).
     noise_sigma : float, optional
         Known standard deviation of the (whitened) residuals; default estimated from them.
     unidentifiable : {'reduce', 'error'}
-        What to do with parameters the poses cannot determine: hold them at nominal and solve
-        for the base set (with a warning), or raise :class:`IdentifiabilityError`.
+        Hold what the data cannot determine at nominal (a warning), or raise IdentifiabilityError.
     noise_floor : bool
-        Judge the base set against the noise as well: at the solution, a direction whose
-        scaled singular value is below the noise level (a standard error above the nominal
-        uncertainty) is held. False keeps every direction above the numerical floor, as the
-        paper's fit of all seven d does.
-    xtol : float
-        Converged when the correction, in units of the parameter scales, has norm below this.
-    ftol : float
-        Converged when an accepted step lowers the cost by less than this fraction.
-    max_iterations : int
-        Iterations per round of the base-set fixed point.
-    rank_tol : float
-        Relative singular-value cutoff of the least-squares solver; the base set keeps a margin
-        of :data:`robotcal.identification._identifiability.BASE_MARGIN` above it.
+        Also hold directions whose scaled singular value is below the noise level.
+    xtol, ftol, max_iterations, rank_tol
+        Scaled step and relative cost change that converge; iterations per round of the base-set
+        fixed point; the solver's relative singular-value cutoff (the base set keeps
+        :data:`~robotcal.identification.BASE_MARGIN` above it).
 
     Returns
     -------
@@ -281,27 +261,40 @@ def identify(
 
     Raises
     ------
-    ParameterError
-        A name, pattern or group matches no parameter.
-    DataError
-        Too few poses or equations, identical poses, or malformed options.
-    IdentifiabilityError
-        With ``unidentifiable="error"``, when the poses cannot determine every parameter.
+    ParameterError, DataError, IdentifiabilityError
+        An unknown parameter; too few poses or equations, identical poses, malformed options;
+        with ``unidentifiable="error"``, parameters the data cannot determine.
     """
     method = _check_options(method, loss, unidentifiable, xtol, ftol, max_iterations, loss_scale, noise_sigma)
     start = None if initial is None else np.array(initial, dtype=float)
     problem, asked, variance_known, block_weights = _problem(
         model, data, parameters, use_orientation, weights, covariance, start
     )
-    space = problem.space
-    if problem.n_equations < len(asked):
-        points = all(isinstance(b.measurement, (PointModel, PoseModel)) for b in problem.blocks)
-        raise DataError(
-            f"{problem.n_rows} {'poses' if points else 'rows'} give {problem.n_equations} equations, "
-            f"fewer than the {len(asked)} parameters to identify"
+    phi = _initial(model, problem, asked, start)
+    report = _start_report(problem, phi, asked, rank_tol, unidentifiable)
+    opts, known = SolveOptions(method, loss, loss_scale, xtol, ftol, max_iterations, rank_tol), noise_sigma
+    known = known if known is not None else (1.0 if variance_known else None)
+    estimate = len(problem.quantities()) > 1 and weights is None and covariance is None and not block_weights
+    fit = fixed_point(
+        problem, phi, asked, report, opts, known_noise=known, estimate_blocks=estimate, noise_floor=noise_floor
+    )
+    _check_final(fit, len(asked), unidentifiable)
+    return build_result(fit, phi, known)
+
+
+def _check_final(fit: Fit, n_asked: int, unidentifiable: str) -> None:
+    if unidentifiable == "error" and fit.report.unidentifiable:
+        raise IdentifiabilityError(
+            f"at the solution the data determine only {len(fit.report.base)} of the {n_asked} parameters; "
+            f"held: {', '.join(fit.report.unidentifiable)} (below the numerical floor or the noise level)"
         )
-    phi = _initial(model, space, start)
-    # What can these data determine at the start?
+
+
+def _start_report(
+    problem: Problem, phi: NDArray[np.float64], asked: list[int], rank_tol: float, unidentifiable: str
+) -> IdentifiabilityReport:
+    """What can these data determine at the start?"""
+    space = problem.space
     _, _, A = problem.residuals(phi, asked)
     assert A is not None
     names = [space.names[i] for i in asked]
@@ -312,23 +305,20 @@ def identify(
             f"{', '.join(report.unidentifiable)} (they are linear combinations of the others; choose other "
             "poses or fewer parameters)"
         )
-    opts = SolveOptions(method, loss, loss_scale, xtol, ftol, max_iterations, rank_tol)
-    known = noise_sigma if noise_sigma is not None else (1.0 if variance_known else None)
-    several = len(problem.quantities()) > 1
-    estimate = several and weights is None and covariance is None and not block_weights
-    fit = fixed_point(
-        problem, phi, asked, report, opts, known_noise=known, estimate_blocks=estimate, noise_floor=noise_floor
-    )
-    if unidentifiable == "error" and fit.report.unidentifiable:
-        raise IdentifiabilityError(
-            f"at the solution the data determine only {len(fit.report.base)} of the {len(asked)} parameters; "
-            f"held: {', '.join(fit.report.unidentifiable)} (below the numerical floor or the noise level)"
-        )
-    return build_result(fit, phi, known)
+    return report
 
 
-def _initial(model: RobotModel, space: ParameterSpace, start: NDArray[np.float64] | None) -> NDArray[np.float64]:
+def _initial(
+    model: RobotModel, problem: Problem, asked: list[int], start: NDArray[np.float64] | None
+) -> NDArray[np.float64]:
     """The starting vector of the space (S,): ``initial=`` (robot or whole space), else nominal."""
+    space = problem.space
+    if problem.n_equations < len(asked):
+        points = all(isinstance(b.measurement, (PointModel, PoseModel)) for b in problem.blocks)
+        raise DataError(
+            f"{problem.n_rows} {'poses' if points else 'rows'} give {problem.n_equations} equations, "
+            f"fewer than the {len(asked)} parameters to identify"
+        )
     phi = space.nominal
     if start is None:
         return phi
