@@ -82,9 +82,9 @@ def _judge(
         else:
             noise = _linearised_noise(state, space.scales[idx], opts.rank_tol, problem.n_equations)
         floor = max(noise, problem.resolution)
-    again = analyze_jacobian(A, names, scales, problem.n_rows, opts.rank_tol, noise_floor=floor)
+    again = analyze_jacobian(A, names, scales, problem.n_rows, opts.rank_tol, floor, problem.nuisance_names)
     if not again.base and floor > 0:  # nothing above that level: it is not noise (a local minimum)
-        again = analyze_jacobian(A, names, scales, problem.n_rows, opts.rank_tol)
+        again = analyze_jacobian(A, names, scales, problem.n_rows, opts.rank_tol, first=problem.nuisance_names)
     return again
 
 

@@ -164,6 +164,18 @@ class IdentifiabilityReport:
         return text
 
 
+def _pivots(As: NDArray[np.float64], first: list[int], floor: float) -> NDArray[np.intp]:
+    """Column order of a pivoted QR of ``As``, with the columns ``first`` ahead when they clear the floor."""
+    if first and np.linalg.svd(As[:, first], compute_uv=False)[-1] > floor:
+        rest = [i for i in range(As.shape[1]) if i not in first]
+        Q, _ = np.linalg.qr(As[:, first])
+        left = As[:, rest] - Q @ (Q.T @ As[:, rest])  # what the others add beyond the first ones
+        _, _, p = scipy.linalg.qr(left, mode="economic", pivoting=True)
+        return np.array(first + [rest[i] for i in p], dtype=np.intp)
+    _, _, piv = scipy.linalg.qr(As, mode="economic", pivoting=True)
+    return np.asarray(piv, dtype=np.intp)
+
+
 def analyze_jacobian(
     A: NDArray[np.float64],
     names: Sequence[str],
@@ -171,6 +183,7 @@ def analyze_jacobian(
     n_poses: int,
     rank_tol: float = RANK_TOL,
     noise_floor: float = 0.0,
+    first: Sequence[str] = (),
 ) -> IdentifiabilityReport:
     """Identifiability of the parameters of a (whitened) identification Jacobian.
 
@@ -187,6 +200,10 @@ def analyze_jacobian(
         Absolute singular-value floor, m per nominal uncertainty: with the residual noise level
         here, a direction whose singular value is below it would be determined no better than
         its nominal uncertainty (standard error above one scale unit).
+    first : sequence of str
+        Parameters that enter the base set before the others when they are determined by
+        themselves (the nuisance parameters of the measurement set-up: a plane's offset rather
+        than the base frame's translation that it can stand for).
 
     Returns
     -------
@@ -206,7 +223,7 @@ def analyze_jacobian(
         # Redundant columns often have equal norms (d1 and base_z); the pivot choice between them
         # must not hang on rounding, so near-ties (within 1e-6) go to the earlier parameter.
         tiebreak = 1.0 + TIE_BREAK * (k - np.arange(k)) / k
-        _, _, piv = scipy.linalg.qr(As * tiebreak, mode="economic", pivoting=True)
+        piv = _pivots(As * tiebreak, [names.index(n) for n in first if n in names], floor)
         # The chosen columns' own smallest singular value must clear the floor too: pivoted QR
         # can pick columns that are worse conditioned among themselves than the rank suggests.
         while rank > 0 and np.linalg.svd(As[:, piv[:rank]], compute_uv=False)[-1] <= floor:

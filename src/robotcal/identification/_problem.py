@@ -156,6 +156,11 @@ class Problem:
     blocks: tuple[ResidualBlock, ...]
 
     @property
+    def nuisance_names(self) -> tuple[str, ...]:
+        """The parameters of the measurement set-up (after the robot's in the space)."""
+        return self.space.names[len(self.model.parameter_names) :]
+
+    @property
     def n_rows(self) -> int:
         return sum(len(b.measurement) for b in self.blocks)
 

@@ -158,6 +158,14 @@ class IdentificationResult:
         P = len(self.parameters)
         return {n: float(v) for n, v in zip(self.space_names[P:], self.space_values[P:])}
 
+    def planes(self) -> dict[str, tuple[NDArray[np.float64], float]]:
+        """Every identified plane by name: unit normal (3,) and offset (m), ``n . p = offset``."""
+        return {
+            p["name"]: (np.array(p["normal"]), float(p["offset_m"]))
+            for b in self.blocks
+            for p in b.extra.get("planes", [])
+        }
+
     def calibrated_model(self, model: RobotModel) -> RobotModel:
         """``model`` with the identified parameters, as a new description."""
         return model.with_parameters(self.parameters)

@@ -129,6 +129,8 @@ def _items(data: Any) -> list[tuple[DataSet, float | None]]:
     kinds = (Measurements, DistanceData, PlaneContacts, PointModel, PoseModel, DistanceModel, PlaneModel)
     if isinstance(data, kinds):
         return [(data, None)]
+    if isinstance(data, tuple) and len(data) == 2 and isinstance(data[0], kinds) and not isinstance(data[1], kinds):
+        data = [data]  # one (data, weight) pair
     if not isinstance(data, (list, tuple)) or not data:
         raise DataError(
             "data= must be Measurements, DistanceData, PlaneContacts, or a non-empty list of them or of "
@@ -298,7 +300,9 @@ def _start_report(
     _, _, A = problem.residuals(phi, asked)
     assert A is not None
     names = [space.names[i] for i in asked]
-    report = analyze_jacobian(problem.real_rows(A), names, space.scales[asked], problem.n_rows, rank_tol)
+    report = analyze_jacobian(
+        problem.real_rows(A), names, space.scales[asked], problem.n_rows, rank_tol, first=problem.nuisance_names
+    )
     if report.unidentifiable and unidentifiable == "error":
         raise IdentifiabilityError(
             f"these poses determine only {report.rank} of the {len(asked)} parameters; not identifiable: "

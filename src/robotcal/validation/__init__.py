@@ -10,6 +10,7 @@ from robotcal.validation._compare import (
     describe_noise,
     error_stats,
     format_interval,
+    heldout_residuals,
     predicted_model_rms,
 )
 
@@ -23,5 +24,6 @@ __all__ = [
     "describe_noise",
     "error_stats",
     "format_interval",
+    "heldout_residuals",
     "predicted_model_rms",
 ]

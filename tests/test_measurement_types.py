@@ -1,0 +1,276 @@
+"""Ball-bar distances, plane contacts and mixed data sets: the measurement models and their fits.
+
+The data come from an as-built RobotModel's own kinematics (its forward_kinematics is the truth);
+the estimator gets only the nominal model and the data. Plane contacts are made by choosing
+random poses and moving the as-built tool onto the plane with Newton steps on the one joint that
+moves it most along the plane's normal.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import perturbed_vector, random_model
+from robotcal import Measurements, forward_kinematics
+from robotcal.core import DataError, ParameterError
+from robotcal.identification import (
+    DistanceModel,
+    PlaneModel,
+    PointModel,
+    PoseModel,
+    identify,
+    measurement_model,
+)
+from robotcal.kinematics import joint_jacobian
+from robotcal.measure import DistanceData, PlaneContacts
+from robotcal.params import Block, ParameterSpace, select_parameters
+from robotcal.validation import heldout_residuals
+
+NORMALS = np.array([[1.0, 0.2, 0.1], [-0.1, 1.0, 0.3], [0.2, -0.1, 1.0]])
+NORMALS = NORMALS / np.linalg.norm(NORMALS, axis=1)[:, None]
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return random_model(np.random.default_rng(7), 6, "mdh")
+
+
+def _poses(model, count, seed):
+    lim = model.sampling_limits
+    return np.random.default_rng(seed).uniform(lim[:, 0], lim[:, 1], (count, model.n_joints))
+
+
+def _pairs(count, n_pairs, seed):
+    rng = np.random.default_rng(seed)
+    i = rng.integers(0, count, n_pairs)
+    j = (i + rng.integers(1, count, n_pairs)) % count
+    return np.stack([i, j], axis=1)
+
+
+def _distances(truth, q, pairs, sigma=0.0, seed=0):
+    p = forward_kinematics(truth, q)[:, :3, 3]
+    L = np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=1)
+    return DistanceData(q, pairs, L + np.random.default_rng(seed).normal(0, sigma, len(L)))
+
+
+def _contacts(truth, count, seed, offsets=None):
+    """``count`` contacts of ``truth``'s tool point with each of the three planes (NORMALS, offsets
+    through its workspace): random poses, then Newton steps on the joint that moves the point most
+    along the plane's normal; poses where Newton does not close the gap are left out."""
+    q = _poses(truth, 6 * count, seed) * 0.7
+    plane = np.repeat(np.arange(3), 2 * count)
+    p0 = forward_kinematics(truth, q)[:, :3, 3]
+    d = np.array([np.median(p0[plane == k] @ NORMALS[k]) for k in range(3)]) if offsets is None else offsets
+    rows = np.arange(len(q))
+    for _ in range(30):
+        T, J = joint_jacobian(truth, q)
+        f = np.sum(NORMALS[plane] * T[:, :3, 3], axis=1) - d[plane]
+        g = np.einsum("ni,nij->nj", NORMALS[plane], J[:, :3])
+        j = np.argmax(np.abs(g), axis=1)
+        q[rows, j] -= np.clip(f / g[rows, j], -0.3, 0.3)
+    gap = np.sum(NORMALS[plane] * forward_kinematics(truth, q)[:, :3, 3], axis=1) - d[plane]
+    keep = np.concatenate([np.flatnonzero((plane == k) & (np.abs(gap) < 1e-14))[:count] for k in range(3)])
+    assert len(keep) == 3 * count
+    return PlaneContacts(q[keep], plane[keep], ("floor", "wall", "ramp")), d
+
+
+def _truth(model, names, seed):
+    """The as-built robot and its parameter vector in ``model``'s parameterisation."""
+    phi = perturbed_vector(model, np.random.default_rng(seed), 2e-3, 2e-3, names)
+    return model.with_parameters(phi), phi
+
+
+def _base_set(model, data, spec):
+    """The robot parameters of ``spec`` the data's design can determine (fit of the nominal's own data)."""
+    res = identify(model, data, spec)
+    return [n for n in res.names if n in model.parameter_names]
+
+
+# ----------------------------------------------------------------------------- parameter space
+
+
+def test_parameter_space_blocks_and_selection(arm):
+    space = ParameterSpace.from_model(arm).with_blocks(
+        Block("bar_length", ("bar_length",), ("m",), [1e-3], [0.3]),
+        Block("plane_t", ("plane_t_u", "plane_t_v", "plane_t_d"), ("rad", "rad", "m"), [1e-3] * 3, [0, 0, 0.5]),
+    )
+    P = len(arm.parameter_names)
+    assert space.names[:P] == arm.parameter_names and len(space) == P + 4
+    assert space.index("plane_t_d") == P + 3 and space.slice("plane_t") == slice(P + 1, P + 4)
+    assert space.units[P:] == ("m", "rad", "rad", "m") and space.nominal[P] == 0.3
+    np.testing.assert_array_equal(space.scales[:P], arm.parameter_scales)
+    assert select_parameters(space, "plane_*") == [P + 1, P + 2, P + 3]
+    assert select_parameters(space, "d*,bar_length") == select_parameters(arm, "d*") + [P]
+    assert select_parameters(space, "all,-nuisance,-tool_r*") == select_parameters(arm, "all,-tool_r*")
+    with pytest.raises(ParameterError, match="plane_x"):
+        select_parameters(space, "plane_x*")
+    with pytest.raises(ParameterError, match="bar_length"):
+        space.with_blocks(Block("again", ("bar_length",), ("m",), [1e-3], [0.0]))
+
+
+# ----------------------------------------------------------------------------- Jacobians
+
+
+def _check_jacobian(model, mm, nuisance, tol=1e-6, at_nominal=False):
+    phi = model.parameters if at_nominal else perturbed_vector(model, np.random.default_rng(3), 1e-3, 1e-3)
+    _, J, Jn = mm.jacobian(model, phi, nuisance)
+    h = 1e-6
+    for c in range(len(phi)):
+        e = np.zeros_like(phi)
+        e[c] = h
+        fd = -(mm.residual(model, phi + e, nuisance) - mm.residual(model, phi - e, nuisance)) / (2 * h)
+        np.testing.assert_allclose(J[:, :, c], fd, atol=tol, err_msg=model.parameter_names[c])
+    for c in range(len(nuisance)):
+        e = np.zeros(len(nuisance))
+        e[c] = h
+        fd = -(mm.residual(model, phi, nuisance + e) - mm.residual(model, phi, nuisance - e)) / (2 * h)
+        np.testing.assert_allclose(Jn[:, :, c], fd, atol=tol)
+    assert J.shape == (len(mm), mm.dim, len(phi)) and Jn.shape == (len(mm), mm.dim, len(nuisance))
+
+
+def test_jacobians_against_finite_differences(arm):
+    q = _poses(arm, 12, 1)
+    T = forward_kinematics(arm, q)
+    points = Measurements(q, T[:, :3, 3] + 1e-3, orientation=T[:, :3, :3])
+    _check_jacobian(arm, PointModel(points), np.zeros(0))
+    # orientation rows linearise the rotation vector with the angular rate: exact at zero residual
+    at_truth = Measurements(q, T[:, :3, 3], orientation=T[:, :3, :3])
+    _check_jacobian(arm, PoseModel(at_truth, (True, False, True, True, False, True)), np.zeros(0), at_nominal=True)
+    dist = measurement_model(arm, DistanceData(q, _pairs(12, 20, 2), np.full(20, 0.1), length_known=False))
+    assert isinstance(dist, DistanceModel) and dist.nuisance[0].names == ("bar_length",)
+    _check_jacobian(arm, dist, np.array([0.05]))
+    contacts, _ = _contacts(arm, 5, 4)
+    planes = measurement_model(arm, contacts)
+    assert isinstance(planes, PlaneModel)
+    _check_jacobian(arm, planes, np.concatenate([b.nominal for b in planes.nuisance]) + 0.01)
+
+
+# ----------------------------------------------------------------------------- distances
+
+
+def test_distance_only_recovers_identifiable_parameters(arm):
+    q = _poses(arm, 40, 11)
+    pairs = _pairs(40, 240, 12)
+    base = _base_set(arm, _distances(arm, q, pairs), "all")
+    assert not any(n.startswith("base_") for n in base)
+    truth, phi = _truth(arm, base, 13)
+    res = identify(arm, _distances(truth, q, pairs), "all")
+    assert res.converged and res.rms_residual < 1e-12
+    # the base frame (6 dof) is not observable from distances, and the result says so
+    frame = [f"base_{f}" for f in ("x", "y", "z", "rx", "ry", "rz")]
+    assert set(frame) <= set(res.unidentifiable)
+    assert any(all(n in w for n in frame) and "cannot be identified" in w for w in res.warnings)
+    for n in base:
+        i = arm.parameter_index(n)
+        assert abs(res.parameters[i] - phi[i]) < 1e-9, n
+    # and the calibrated model's distances between new poses are the truth's
+    q_new = _poses(arm, 30, 14)
+    pairs_new = _pairs(30, 60, 15)
+    np.testing.assert_allclose(heldout_residuals(arm, res, _distances(truth, q_new, pairs_new)), 0.0, atol=1e-9)
+    assert res.blocks[0].kind == "distance" and res.blocks[0].count == 240
+
+
+def test_distance_noise_reaches_the_floor_on_heldout_pairs(arm):
+    sigma = 1e-5
+    q = _poses(arm, 40, 21)
+    truth, _ = _truth(arm, None, 22)
+    fit = _distances(truth, q, _pairs(40, 400, 23), sigma, seed=24)
+    res = identify(arm, fit, "all")
+    assert res.converged
+    held = _distances(truth, _poses(arm, 60, 25), _pairs(60, 500, 26), sigma, seed=27)
+    rms = float(np.sqrt(np.mean(heldout_residuals(arm, res, held) ** 2)))
+    assert abs(rms / sigma - 1) < 0.15, rms / sigma
+    assert abs(res.blocks[0].noise_sigmas["distance"] / sigma - 1) < 0.15
+
+
+def test_unknown_bar_length_is_a_nuisance_parameter(arm):
+    q = _poses(arm, 30, 31)
+    pairs = _pairs(30, 150, 32)
+    base = _base_set(arm, _distances(arm, q, pairs), "all")
+    truth, _ = _truth(arm, base, 33)
+    known = _distances(truth, q, pairs)
+    bar = 0.4
+    res = identify(arm, DistanceData(q, pairs, known.length - bar, length_known=False), "all")
+    assert res.converged and "bar_length" in res.names
+    assert res.units[res.names.index("bar_length")] == "m"
+    # the unknown length takes the scale away: one more direction is lost, the bar itself is found
+    assert abs(res.nuisance["bar_length"] - bar) < 1e-6
+    assert res.to_dict()["nuisance"]["bar_length"] == res.nuisance["bar_length"]
+
+
+# ----------------------------------------------------------------------------- planes
+
+
+def _plane_spec(model):
+    """Plane contacts fix no scale (a larger arm touching farther planes fits as well) and cannot tell d6 from
+    the tool point: the longest length and d6 are left out, so the base set has no arbitrary choice left."""
+    lengths = [n for n, u in zip(model.parameter_names, model.parameter_units) if u == "m" and n[0] in "ad"]
+    longest = max(lengths, key=lambda n: abs(model.parameters[model.parameter_index(n)]))
+    return f"dh,tool,-d6,-{longest}"
+
+
+def test_plane_contacts_recover_arm_and_planes(arm):
+    spec = _plane_spec(arm)  # the base frame is the planes' frame: the planes are identified in it
+    nominal_contacts, _ = _contacts(arm, 20, 41)
+    base = _base_set(arm, nominal_contacts, spec)
+    truth, phi = _truth(arm, base, 42)
+    contacts, offsets = _contacts(truth, 20, 43)
+    res = identify(arm, contacts, spec)
+    assert res.converged and res.rms_residual < 1e-12
+    assert [n for n in res.names if n in arm.parameter_names] == base
+    assert {"plane_floor_u", "plane_wall_d", "plane_ramp_v"} <= set(res.names)
+    for n in base:
+        i = arm.parameter_index(n)
+        assert abs(res.parameters[i] - phi[i]) < 1e-9, n
+    planes = res.planes()
+    for k, name in enumerate(contacts.names):
+        normal, offset = planes[name]
+        np.testing.assert_allclose(normal, NORMALS[k], atol=1e-9)
+        assert abs(offset - offsets[k]) < 1e-9
+    held, _ = _contacts(truth, 5, 44, offsets)
+    np.testing.assert_allclose(heldout_residuals(arm, res, held), 0.0, atol=1e-9)
+
+
+def test_points_with_plane_contacts_lower_the_standard_errors(arm):
+    truth, _ = _truth(arm, _base_set(arm, _contacts(arm, 20, 50)[0], "dh,tool,-d6"), 51)
+    sigma = 1e-5
+    contacts, _ = _contacts(truth, 20, 54)
+    spec = _base_set(arm, contacts, _plane_spec(arm))  # what the contacts determine: the same set in all fits
+    q = _poses(arm, 20, 52)
+    points = Measurements(q, forward_kinematics(truth, q)[:, :3, 3]).with_noise(sigma, seed=53)
+    kw = dict(noise_floor=False, noise_sigma=1.0)
+    alone_p = identify(arm, (points, 1 / sigma**2), spec, **kw)
+    alone_c = identify(arm, (contacts, 1 / sigma**2), spec, **kw)
+    both = identify(arm, [(points, 1 / sigma**2), (contacts, 1 / sigma**2)], spec, **kw)
+    assert [b.kind for b in both.blocks] == ["point", "plane"]
+    assert alone_p.names == spec and both.names == alone_c.names
+    std = dict(zip(both.names, both.std))
+    for alone in (alone_p, alone_c):
+        for n, s in zip(alone.names, alone.std):
+            assert std[n] <= s * (1 + 1e-9), n
+    # without weights, every block's noise is estimated from its own residuals
+    free = identify(arm, [points, contacts], "dh,tool,-d6")
+    assert set(free.noise_sigmas) == {"position", "plane"}
+    assert abs(free.blocks[0].noise_sigmas["position"] / sigma - 1) < 0.3
+
+
+# ----------------------------------------------------------------------------- bad input
+
+
+def test_bad_distance_and_plane_input(arm):
+    q = _poses(arm, 5, 61)
+    with pytest.raises(DataError, match="pair 1 names pose"):
+        identify(arm, DistanceData(q, [[0, 1], [2, 7]], [0.1, 0.2]), "all")
+    with pytest.raises(DataError, match="plane 'b' has 2 contacts"):
+        identify(arm, PlaneContacts(q, [0, 0, 0, 1, 1], ("a", "b")), "all")
+    with pytest.raises(DataError, match="4 joint columns"):
+        identify(arm, DistanceData(q[:, :4], [[0, 1]], [0.1]), "all")
+    with pytest.raises(DataError, match=r"data=\[1\]"):
+        identify(arm, [DistanceData(q, [[0, 1]], [0.1]), "points"], "all")
+    with pytest.raises(DataError, match="weight"):
+        identify(arm, [(DistanceData(q, [[0, 1]], [0.1]), -1.0)], "all")
+    with pytest.raises(DataError, match="weights= and covariance="):
+        identify(arm, DistanceData(q, [[0, 1]], [0.1]), "all", weights=[1, 1, 1])
+    with pytest.raises(ParameterError, match="plane_nope"):
+        identify(arm, PlaneContacts(q[:3], [0, 0, 0], ("a",)), "plane_nope")
