@@ -274,3 +274,38 @@ def test_bad_distance_and_plane_input(arm):
         identify(arm, DistanceData(q, [[0, 1]], [0.1]), "all", weights=[1, 1, 1])
     with pytest.raises(ParameterError, match="plane_nope"):
         identify(arm, PlaneContacts(q[:3], [0, 0, 0], ("a",)), "plane_nope")
+
+
+# ----------------------------------------------------------------------------- calibrate
+
+
+def test_calibrate_distance_and_plane_data(arm):
+    import json
+
+    from robotcal.workflow import calibrate
+
+    sigma = 1e-5
+    q = _poses(arm, 40, 71)
+    truth, _ = _truth(arm, None, 72)
+    data = _distances(truth, q, _pairs(40, 400, 73), sigma, seed=74)
+    c = calibrate(arm, data, "all", holdout=0.25, seed=3)
+    hold = c.holdout
+    assert hold["method"] == "holdout" and hold["kind"] == "distance" and hold["count"] == 100
+    assert hold["verdict"] == "better"
+    assert abs(hold["after_mm"]["rms"] * 1e-3 / sigma - 1) < 0.25  # 100 held-out pairs
+    assert {f"base_{f}" for f in ("x", "y", "z", "rx", "ry", "rz")} <= set(c.result.unidentifiable)
+    assert not c.registered and c.before.names == ["tool_x", "tool_y", "tool_z"]
+    json.dumps(c.to_dict(), allow_nan=False)
+    with pytest.raises(DataError, match="parameters="):
+        calibrate(arm, data, "auto")
+    with pytest.raises(DataError, match="folds="):
+        calibrate(arm, data, "all", folds=3)
+    contacts, _ = _contacts(truth, 12, 75)
+    spec = _plane_spec(arm)
+    c = calibrate(arm, [contacts, data], spec, holdout=0.25, seed=3)
+    kinds = [b["kind"] for b in c.holdout["blocks"]]
+    assert kinds == ["plane", "distance"] and c.holdout["blocks"][0]["count"] == 9  # 3 of 12 per plane
+    assert [b.kind for b in c.result.blocks] == ["plane", "distance"]
+    d = c.to_dict()
+    nominal = {p["name"]: p["nominal"] for p in d["parameters"]}
+    assert "plane_floor_d" in nominal and json.dumps(d, allow_nan=False)

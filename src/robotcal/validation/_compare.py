@@ -132,43 +132,16 @@ def compare_errors(
     sa, _ = _pose_sums(after, groups) if N else (np.zeros(0), np.zeros(0))
     out_b, out_a = error_stats(before), error_stats(after)
     rms_b, rms_a = out_b["rms"] * 1e-3, out_a["rms"] * 1e-3
-    lo_q, hi_q = 100 * (1 - level) / 2, 100 * (1 + level) / 2
     ci_b = ci_a = ci_d = None
     method = None
     if P >= MIN_POSES_FOR_INTERVAL and P <= BOOTSTRAP_MAX_POSES:
         method = f"paired bootstrap over {P} poses, {resamples} resamples, seed {seed}"
-        rng = np.random.default_rng(seed)
-        idx = rng.integers(0, P, size=(resamples, P))
-        n = cnt[idx].sum(axis=1)
-        b = np.sqrt(sb[idx].sum(axis=1) / n)
-        a = np.sqrt(sa[idx].sum(axis=1) / n)
-        ci_b, ci_a, ci_d = (np.percentile(x, [lo_q, hi_q]) for x in (b, a, a - b))
+        ci_b, ci_a, ci_d = _bootstrap(sb, sa, cnt, seed, level, resamples)
     elif P > BOOTSTRAP_MAX_POSES:
-        from scipy.stats import norm
-
         method = f"normal approximation over {P} poses (delta method)"
-        z = float(norm.ppf((1 + level) / 2))
-        n_rows = cnt.sum()
-        # per-pose contributions to the mean squared error, and their covariance
-        xb, xa = sb - cnt * rms_b**2, sa - cnt * rms_a**2
-        var = lambda u, v: float(np.sum(u * v)) * P / (P - 1) / n_rows**2  # noqa: E731
-        gb = 0.5 / max(rms_b, 1e-300)
-        ga = 0.5 / max(rms_a, 1e-300)
-        se_b, se_a = np.sqrt(var(xb, xb)) * gb, np.sqrt(var(xa, xa)) * ga
-        se_d = np.sqrt(max(ga**2 * var(xa, xa) + gb**2 * var(xb, xb) - 2 * ga * gb * var(xa, xb), 0.0))
-        ci_b = np.array([max(rms_b - z * se_b, 0.0), rms_b + z * se_b])
-        ci_a = np.array([max(rms_a - z * se_a, 0.0), rms_a + z * se_a])
-        ci_d = np.array([rms_a - rms_b - z * se_d, rms_a - rms_b + z * se_d])
+        ci_b, ci_a, ci_d = _delta_method(sb, sa, cnt, rms_b, rms_a, level)
     mm = lambda ci: None if ci is None else [float(ci[0]) * 1e3, float(ci[1]) * 1e3]  # noqa: E731
     out_b["rms_ci95"], out_a["rms_ci95"] = mm(ci_b), mm(ci_a)
-    if ci_d is None:
-        verdict = "too few poses"
-    elif ci_d[1] < -RESOLUTION_M:
-        verdict = "better"
-    elif ci_d[0] > RESOLUTION_M:
-        verdict = "worse"
-    else:
-        verdict = "not significant"
     return {
         "count": N,
         "poses": P,
@@ -176,8 +149,54 @@ def compare_errors(
         "after_mm": out_a,
         "confidence": level,
         "difference_mm": {"rms": (rms_a - rms_b) * 1e3, "ci95": mm(ci_d), "method": method},
-        "verdict": verdict,
+        "verdict": _verdict(ci_d),
     }
+
+
+def _verdict(ci_d: NDArray[np.float64] | None) -> str:
+    if ci_d is None:
+        return "too few poses"
+    if ci_d[1] < -RESOLUTION_M:
+        return "better"
+    if ci_d[0] > RESOLUTION_M:
+        return "worse"
+    return "not significant"
+
+
+def _bootstrap(
+    sb: NDArray[np.float64], sa: NDArray[np.float64], cnt: NDArray[np.float64], seed: int, level: float, resamples: int
+) -> tuple[NDArray[np.float64], ...]:
+    """Percentile intervals of the RMS before, after and of their difference over resampled poses."""
+    lo_q, hi_q = 100 * (1 - level) / 2, 100 * (1 + level) / 2
+    P = len(sb)
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, P, size=(resamples, P))
+    n = cnt[idx].sum(axis=1)
+    b = np.sqrt(sb[idx].sum(axis=1) / n)
+    a = np.sqrt(sa[idx].sum(axis=1) / n)
+    return tuple(np.percentile(x, [lo_q, hi_q]) for x in (b, a, a - b))
+
+
+def _delta_method(
+    sb: NDArray[np.float64], sa: NDArray[np.float64], cnt: NDArray[np.float64], rms_b: float, rms_a: float, level: float
+) -> tuple[NDArray[np.float64], ...]:
+    """Normal-approximation intervals of the RMS before, after and of their difference."""
+    from scipy.stats import norm
+
+    P = len(sb)
+    z = float(norm.ppf((1 + level) / 2))
+    n_rows = cnt.sum()
+    # per-pose contributions to the mean squared error, and their covariance
+    xb, xa = sb - cnt * rms_b**2, sa - cnt * rms_a**2
+    var = lambda u, v: float(np.sum(u * v)) * P / (P - 1) / n_rows**2  # noqa: E731
+    gb = 0.5 / max(rms_b, 1e-300)
+    ga = 0.5 / max(rms_a, 1e-300)
+    se_b, se_a = np.sqrt(var(xb, xb)) * gb, np.sqrt(var(xa, xa)) * ga
+    se_d = np.sqrt(max(ga**2 * var(xa, xa) + gb**2 * var(xb, xb) - 2 * ga * gb * var(xa, xb), 0.0))
+    ci_b = np.array([max(rms_b - z * se_b, 0.0), rms_b + z * se_b])
+    ci_a = np.array([max(rms_a - z * se_a, 0.0), rms_a + z * se_a])
+    ci_d = np.array([rms_a - rms_b - z * se_d, rms_a - rms_b + z * se_d])
+    return ci_b, ci_a, ci_d
 
 
 VERDICTS = {

@@ -28,7 +28,7 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -41,9 +41,10 @@ from robotcal.identification._registration import Registration, register
 from robotcal.identification._solve import IdentificationResult, identify
 from robotcal.kinematics._chain import marker_jacobian, marker_points
 from robotcal.measure._measurements import Measurements
+from robotcal.measure._sets import DistanceData, PlaneContacts
 from robotcal.model._robot import RobotModel
 from robotcal.params._groups import parameter_groups, select_parameters
-from robotcal.validation._compare import compare_errors, comparison_warnings, error_stats
+from robotcal.validation._compare import compare_errors, comparison_warnings, error_stats, heldout_residuals
 
 FRAMES = "base,tool"
 FRAMES_6DOF = "base,tool_frame"
@@ -145,7 +146,7 @@ class CalibrationResult:
     def to_dict(self, **extra: Any) -> dict[str, Any]:
         """The ``result.json`` document (SI units; accuracy statistics in mm); ``extra`` is merged in."""
         r = self.result
-        nominal = self.model.parameters
+        nominal, names = self.model.parameters, set(self.model.parameter_names)
         report = r.identifiability
         poses = dict(self.poses)
         read = extra.get("read") or {}
@@ -169,11 +170,11 @@ class CalibrationResult:
                 {
                     "name": n,
                     "unit": u,
-                    "nominal": float(nominal[self.model.parameter_index(n)]),
+                    "nominal": float(nominal[self.model.parameter_index(n)]) if n in names else float(a),
                     "identified": float(v),
                     "std": float(s),
                 }
-                for n, u, v, s in zip(r.names, r.units, r.identified, r.std)
+                for n, u, v, s, a in zip(r.names, r.units, r.identified, r.std, r.initial)
             ],
             "unidentifiable": r.unidentifiable,
             "identifiability": {
@@ -352,7 +353,7 @@ def candidate_sets(model: RobotModel, data: Measurements, frames: list[str]) -> 
 
 def calibrate(
     model: RobotModel,
-    data: Measurements,
+    data: Measurements | DistanceData | PlaneContacts | Sequence[Any],
     parameters: str | Sequence[str] = "auto",
     *,
     holdout: float = 0.25,
@@ -368,8 +369,10 @@ def calibrate(
     ----------
     model : RobotModel
         The nominal robot.
-    data : Measurements
-        Measured poses in the device frame.
+    data : Measurements, DistanceData, PlaneContacts, or a list of them (a mixed set)
+        Measured poses in the device frame, ball-bar distances, plane contacts. Except for one
+        Measurements, ``parameters`` must be named (not ``auto``), the held-out part is taken
+        per block (poses, pairs, contacts) and only points are registered.
     parameters : str or sequence of str
         ``"auto"`` (cross-validated choice) or names, patterns and groups.
     holdout : float
@@ -383,33 +386,18 @@ def calibrate(
     progress : callable, optional
         Called as ``progress(done, total, what)`` as the work advances.
     **identify_options
-        Passed to :func:`robotcal.identification._solve.identify` (method, loss, weights, ...).
+        Passed to :func:`robotcal.identification.identify` (method, loss, weights, ...).
     """
     tell = progress or (lambda done, total, what: None)
-    N = len(data)
-    groups = pose_groups(data)
-    n_poses = int(groups.max()) + 1
     if not (0.0 <= holdout <= 0.9):
         raise DataError(f"holdout= must be a fraction in [0, 0.9], got {holdout}")
-    if folds is not None and not (2 <= folds <= n_poses):
-        raise DataError(f"folds= must be between 2 and the number of poses ({n_poses}), got {folds}")
-    perm = np.random.default_rng(seed).permutation(n_poses)  # split by pose, never a pose's markers apart
-    held_poses = perm[: 0 if folds else int(round(holdout * n_poses))]
-    held_mask = np.isin(groups, held_poses)
-    held_idx, fit_idx = np.flatnonzero(held_mask), np.flatnonzero(~held_mask)
-    n_hold = len(held_idx)
-    fit = data.subset(fit_idx)
-    warnings: list[str] = []
-
+    if not isinstance(data, Measurements):
+        return calibrate_blocks(model, data, parameters, holdout, folds, seed, register_frames, tell, identify_options)
+    split = _split(data, holdout, folds, seed)
+    fit = data.subset(split.fit_idx)
     if data.n_markers > model.n_markers:  # markers the description does not know: registration places them
-        from dataclasses import replace
-
         model = replace(model, markers=model.markers + ((0.0, 0.0, 0.0),) * (data.n_markers - model.n_markers))
-    if register_frames:
-        reg = register(model, fit)
-    else:  # no registration: its RMS is the nominal model's distance to the data, as they are
-        e = position_errors(model, None, fit)
-        reg = Registration(np.eye(4), np.zeros(3), float(np.sqrt(np.mean(np.sum(e**2, axis=1)))), 0)
+    reg = _registration(model, fit, register_frames)
     start = reg.apply(model) if register_frames else model
     opts = dict(identify_options)
     six_dof = fit.orientation is not None and opts.get("use_orientation", True) is not False
@@ -417,38 +405,141 @@ def calibrate(
         start.parameter_names[i]
         for i in select_parameters(start, (FRAMES_6DOF if six_dof else FRAMES) + (",markers" if start.markers else ""))
     ]
-
     cv_curve: list[dict[str, Any]] = []
-    if isinstance(parameters, str) and parameters.strip() == "auto":
+    if _is_auto(parameters):
         spec: str | Sequence[str] = _auto(start, fit, frames, six_dof, seed, opts, tell, cv_curve)
     else:
         # registration only estimated the device frame and the tool point: they are fitted along
         spec = _with_frames(start, parameters, frames) if register_frames else parameters
-
     tell(len(cv_curve), len(cv_curve) + 1, "fitting the chosen parameters")
     before = identify(start, fit, frames, **{k: v for k, v in opts.items() if k != "unidentifiable"})
+    result = _fit_chosen(start, fit, parameters, spec, frames, opts)
+    warnings = _fit_warnings(result, data, split.fit_idx)
+    if folds:
+        hold, errors = _cross_validated(
+            model, data, split.groups, reg, register_frames, frames, result, spec, folds, seed, opts
+        )
+    else:
+        hold, errors = _holdout(data, split, start, before, result, holdout, seed)
+    if hold["method"] == "none":
+        warnings.append(NO_HOLDOUT)
+    else:
+        warnings += comparison_warnings(hold, "held-out poses")
+    tell(1, 1, "done")
+    asked = parameters if isinstance(parameters, str) else ",".join(parameters)
+    poses = _poses(data, split, before, result)
+    return CalibrationResult(
+        start, result, before, reg, asked, cv_curve, hold, poses, warnings, errors, register_frames, seed
+    )
+
+
+def _holdout(
+    data: Measurements,
+    split: _Split,
+    start: RobotModel,
+    before: IdentificationResult,
+    result: IdentificationResult,
+    holdout: float,
+    seed: int,
+) -> tuple[dict[str, Any], tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """Held-out position errors before and after, and their comparison (method ``none`` without any)."""
+    if not len(split.held_idx):
+        return {"method": "none", "count": 0, "poses": 0}, (np.zeros((0, 3)), np.zeros((0, 3)))
+    held = data.subset(split.held_idx)
+    errors = (position_errors(start, before.parameters, held), position_errors(start, result.parameters, held))
+    hold = {
+        "method": "holdout",
+        "fraction": holdout,
+        **compare_errors(*errors, split.groups[split.held_idx], seed=seed),
+    }
+    return hold, errors
+
+
+def _poses(data: Measurements, split: _Split, before: IdentificationResult, result: IdentificationResult) -> dict:
+    return {
+        "total": len(data),
+        "used": split.fit_idx.tolist(),
+        "held_out": split.held_idx.tolist(),
+        "outliers": split.fit_idx[result.outliers].tolist(),
+        "fit": {"before_mm": error_stats(before.residuals[:, :3]), "after_mm": error_stats(result.residuals[:, :3])},
+    }
+
+
+NO_HOLDOUT = (
+    "no poses were held out (holdout=0): there is no accuracy figure; the fit residuals shown are "
+    "those of the fitted poses themselves, an optimistic figure"
+)
+
+
+def _is_auto(parameters: str | Sequence[str]) -> bool:
+    return isinstance(parameters, str) and parameters.strip() == "auto"
+
+
+@dataclass(frozen=True)
+class _Split:
+    groups: NDArray[np.intp]
+    fit_idx: NDArray[np.intp]
+    held_idx: NDArray[np.intp]
+
+
+def _split(data: Measurements, holdout: float, folds: int | None, seed: int) -> _Split:
+    """The rows fitted and held out, split by pose (a pose's markers stay together), seeded."""
+    groups = pose_groups(data)
+    n_poses = int(groups.max()) + 1
+    if folds is not None and not (2 <= folds <= n_poses):
+        raise DataError(f"folds= must be between 2 and the number of poses ({n_poses}), got {folds}")
+    perm = np.random.default_rng(seed).permutation(n_poses)  # split by pose, never a pose's markers apart
+    held_poses = perm[: 0 if folds else int(round(holdout * n_poses))]
+    held_mask = np.isin(groups, held_poses)
+    return _Split(groups, np.flatnonzero(~held_mask), np.flatnonzero(held_mask))
+
+
+def _registration(model: RobotModel, fit: Measurements, register_frames: bool) -> Registration:
+    if register_frames:
+        return register(model, fit)
+    # no registration: its RMS is the nominal model's distance to the data, as they are
+    e = position_errors(model, None, fit)
+    return Registration(np.eye(4), np.zeros(3), float(np.sqrt(np.mean(np.sum(e**2, axis=1)))), 0)
+
+
+def _fit_chosen(
+    start: RobotModel,
+    fit: Measurements,
+    parameters: str | Sequence[str],
+    spec: str | Sequence[str],
+    frames: list[str],
+    opts: dict[str, Any],
+) -> IdentificationResult:
+    """The fit of the chosen set; with ``unidentifiable="error"`` only the parameters asked for must be identifiable."""
     strict = opts.get("unidentifiable") == "error"
     result = identify(start, fit, spec, **{**opts, "unidentifiable": "reduce"} if strict else opts)
-    if strict and not (isinstance(parameters, str) and parameters.strip() == "auto"):
-        # the frames are fitted along as nuisance parameters: only the parameters asked for must be identifiable
-        asked = {start.parameter_names[i] for i in select_parameters(start, parameters)}
+    if not strict or _is_auto(parameters):
+        return result
+    # the frames are fitted along as nuisance parameters: only the parameters asked for must be identifiable
+    asked = {start.parameter_names[i] for i in select_parameters(start, parameters)}
+    lost = sorted(asked & set(result.unidentifiable), key=start.parameter_index)
+    combos = result.identifiability.combinations if result.identifiability else {}
+    # a frame parameter that stands for one asked for (base_rz for theta1) gives way to it
+    swap = {
+        b
+        for b, c in combos.items()
+        if b in frames and b not in asked and any(h in lost and abs(v) > 0.5 for h, v in c.items())
+    }
+    if swap:
+        spec = [n for n in _with_frames(start, spec, frames) if n not in swap]
+        result = identify(start, fit, spec, **{**opts, "unidentifiable": "reduce"})
         lost = sorted(asked & set(result.unidentifiable), key=start.parameter_index)
-        combos = result.identifiability.combinations if result.identifiability else {}
-        # a frame parameter that stands for one asked for (base_rz for theta1) gives way to it
-        swap = {
-            b
-            for b, c in combos.items()
-            if b in frames and b not in asked and any(h in lost and abs(v) > 0.5 for h, v in c.items())
-        }
-        if swap:
-            spec = [n for n in _with_frames(start, spec, frames) if n not in swap]
-            result = identify(start, fit, spec, **{**opts, "unidentifiable": "reduce"})
-            lost = sorted(asked & set(result.unidentifiable), key=start.parameter_index)
-        if lost:
-            raise IdentifiabilityError(
-                f"these poses cannot determine {', '.join(lost)} (with the device frame and tool point fitted "
-                f"along); {result.identifiability.describe() if result.identifiability else ''}"
-            )
+    if lost:
+        raise IdentifiabilityError(
+            f"these poses cannot determine {', '.join(lost)} (with the device frame and tool point fitted "
+            f"along); {result.identifiability.describe() if result.identifiability else ''}"
+        )
+    return result
+
+
+def _fit_warnings(result: IdentificationResult, data: Measurements, fit_idx: NDArray[np.intp]) -> list[str]:
+    """The fit's warnings, with implausible noise and outliers named by the data's rows (and the file's lines)."""
+    warnings: list[str] = []
     noise = result.noise_sigmas.get("position", 0.0)
     if noise > IMPLAUSIBLE_NOISE_M:
         warnings.append(
@@ -459,58 +550,153 @@ def calibrate(
     flagged = fit_idx[result.outliers]
     lines = data.meta.get("rows") if isinstance(data.meta, dict) else None
     where = f"rows {flagged[:20].tolist()} of the data"
-    if isinstance(lines, list) and len(lines) == N:
+    if isinstance(lines, list) and len(lines) == len(data):
         where += f" (lines {[int(lines[i]) for i in flagged[:20]]} of {data.meta.get('source', 'the file')})"
-    warnings += [
+    return warnings + [
         f"{len(flagged)} pose(s) flagged as outliers: {where}" if w.startswith(f"{len(flagged)} pose(s) flagged") else w
         for w in result.warnings
     ]
 
-    if folds:
-        parts = _folds(data, folds, seed)
-        err_b, err_a = np.zeros((N, 3)), np.zeros((N, 3))
-        for k in range(folds):
-            test, train = parts[k], np.concatenate([parts[j] for j in range(folds) if j != k])
-            r_k = reg.apply(model) if not register_frames else register(model, data.subset(train)).apply(model)
-            b_k = identify(r_k, data.subset(train), frames)
-            a_k = identify(r_k, data.subset(train), result.names if spec != "auto" else spec, **opts)
-            err_b[test] = position_errors(r_k, b_k.parameters, data.subset(test))
-            err_a[test] = position_errors(r_k, a_k.parameters, data.subset(test))
-        hold = {"method": f"{folds}-fold cross-validation", **compare_errors(err_b, err_a, groups, seed=seed)}
-        errors = (err_b, err_a)
-    elif n_hold:
-        held = data.subset(held_idx)
-        errors = (position_errors(start, before.parameters, held), position_errors(start, result.parameters, held))
-        hold = {"method": "holdout", "fraction": holdout, **compare_errors(*errors, groups[held_idx], seed=seed)}
-    else:
-        errors = (np.zeros((0, 3)), np.zeros((0, 3)))
-        hold = {"method": "none", "count": 0, "poses": 0}
-        warnings.append(
-            "no poses were held out (holdout=0): there is no accuracy figure; the fit residuals shown are "
-            "those of the fitted poses themselves, an optimistic figure"
-        )
-    if hold["method"] != "none":
-        warnings += comparison_warnings(hold, "held-out poses")
-    tell(1, 1, "done")
-    fit_stats = {"before_mm": error_stats(before.residuals[:, :3]), "after_mm": error_stats(result.residuals[:, :3])}
-    poses = {
-        "total": N,
-        "used": fit_idx.tolist(),
-        "held_out": held_idx.tolist(),
-        "outliers": fit_idx[result.outliers].tolist(),
-        "fit": fit_stats,
-    }
-    return CalibrationResult(
-        start,
-        result,
-        before,
-        reg,
-        parameters if isinstance(parameters, str) else ",".join(parameters),
-        cv_curve,
-        hold,
-        poses,
-        warnings,
-        errors,
-        register_frames,
-        seed,
+
+def _cross_validated(
+    model: RobotModel,
+    data: Measurements,
+    groups: NDArray[np.intp],
+    reg: Registration,
+    register_frames: bool,
+    frames: list[str],
+    result: IdentificationResult,
+    spec: str | Sequence[str],
+    folds: int,
+    seed: int,
+    opts: dict[str, Any],
+) -> tuple[dict[str, Any], tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """``folds``-fold held-out errors before and after, each fold registered and fitted on the others."""
+    N = len(data)
+    parts = _folds(data, folds, seed)
+    err_b, err_a = np.zeros((N, 3)), np.zeros((N, 3))
+    for k in range(folds):
+        test, train = parts[k], np.concatenate([parts[j] for j in range(folds) if j != k])
+        r_k = reg.apply(model) if not register_frames else register(model, data.subset(train)).apply(model)
+        b_k = identify(r_k, data.subset(train), frames)
+        a_k = identify(r_k, data.subset(train), result.names if spec != "auto" else spec, **opts)
+        err_b[test] = position_errors(r_k, b_k.parameters, data.subset(test))
+        err_a[test] = position_errors(r_k, a_k.parameters, data.subset(test))
+    hold = {"method": f"{folds}-fold cross-validation", **compare_errors(err_b, err_a, groups, seed=seed)}
+    return hold, (err_b, err_a)
+
+
+# ----------------------------------------------------------------------------- other measurement types
+
+Block = Measurements | DistanceData | PlaneContacts
+
+
+def _held_rows(data: Block, holdout: float, rng: np.random.Generator) -> NDArray[np.intp]:
+    """Rows of one data set to hold out: poses of points, pairs of distances, contacts per plane (3 stay)."""
+    if isinstance(data, Measurements):
+        groups = pose_groups(data)
+        held = rng.permutation(int(groups.max()) + 1)[: int(round(holdout * (int(groups.max()) + 1)))]
+        return np.flatnonzero(np.isin(groups, held))
+    if isinstance(data, DistanceData):
+        return np.sort(rng.permutation(len(data))[: int(round(holdout * len(data)))])
+    rows = [np.flatnonzero(data.plane == k) for k in range(len(data.names))]
+    return np.sort(np.concatenate([rng.permutation(r)[: min(int(round(holdout * len(r))), len(r) - 3)] for r in rows]))
+
+
+def _rows(data: Block, rows: NDArray[np.intp]) -> Block:
+    if isinstance(data, Measurements):
+        return data.subset(rows)
+    if isinstance(data, DistanceData):
+        return DistanceData(data.q, data.pairs[rows], data.length[rows], data.length_known, data.meta)
+    return PlaneContacts(data.q[rows], data.plane[rows], data.names, data.meta)
+
+
+def _blocks_of(data: Any) -> list[tuple[Block, float | None]]:
+    items = (
+        [data]
+        if isinstance(data, (DistanceData, PlaneContacts))
+        or (isinstance(data, tuple) and len(data) == 2 and isinstance(data[1], (int, float)))
+        else list(data)
     )
+    out: list[tuple[Block, float | None]] = []
+    for i, item in enumerate(items):
+        d, w = item if isinstance(item, tuple) else (item, None)
+        if not isinstance(d, (Measurements, DistanceData, PlaneContacts)):
+            raise DataError(f"data=[{i}] is a {type(d).__name__}, not Measurements, DistanceData or PlaneContacts")
+        out.append((d, w))
+    return out
+
+
+def _held_out(
+    start: RobotModel, before: IdentificationResult, result: IdentificationResult, held: list[Block], seed: int
+) -> list[dict[str, Any]]:
+    """Per block with held-out rows: its kind and the before/after comparison of :func:`compare_errors`."""
+    out = []
+    for d in held:
+        if len(d) == 0:
+            continue
+        e_b, e_a = heldout_residuals(start, before, d), heldout_residuals(start, result, d)
+        groups = pose_groups(d) if isinstance(d, Measurements) else None
+        kind = {Measurements: "point", DistanceData: "distance", PlaneContacts: "plane"}[type(d)]
+        out.append({"kind": kind, **compare_errors(e_b, e_a, groups, seed=seed), "_errors": (e_b, e_a)})
+    return out
+
+
+def calibrate_blocks(
+    model: RobotModel,
+    data: Any,
+    parameters: str | Sequence[str],
+    holdout: float,
+    folds: int | None,
+    seed: int,
+    register_frames: bool,
+    tell: Any,
+    opts: dict[str, Any],
+) -> CalibrationResult:
+    """:func:`calibrate` of distance data, plane contacts or a mixed list: a held-out part per block,
+    registration of the points only, the tool point (and the frames, with points) as the *before* fit."""
+    if _is_auto(parameters):
+        raise DataError(
+            "parameters='auto' cross-validates point data only; name the parameters for distance and plane data, "
+            "for example parameters='all' or parameters='dh,tool'"
+        )
+    if folds:
+        raise DataError("folds= cross-validates point data only; use holdout= with distance and plane data")
+    items = _blocks_of(data)
+    rng = np.random.default_rng(seed)
+    held_rows = [_held_rows(d, holdout, rng) for d, _ in items]
+    fit_rows = [np.setdiff1d(np.arange(len(d)), h) for (d, _), h in zip(items, held_rows)]
+    fit = [(_rows(d, r), w) for (d, w), r in zip(items, fit_rows)]
+    points = [d for d, _ in fit if isinstance(d, Measurements)]
+    registered = register_frames and bool(points)
+    reg = register(model, points[0]) if registered else Registration(np.eye(4), np.zeros(3), 0.0, 0)
+    start = reg.apply(model) if registered else model
+    frames = [start.parameter_names[i] for i in select_parameters(start, FRAMES if points else "tool")]
+    spec = _with_frames(start, parameters, frames) if registered else parameters
+    tell(0, 1, "fitting the chosen parameters")
+    fit_data = [d if w is None else (d, w) for d, w in fit]
+    before = identify(start, fit_data, frames, **{k: v for k, v in opts.items() if k != "unidentifiable"})
+    result = identify(start, fit_data, spec, **opts)
+    warnings = list(result.warnings)
+    blocks = _held_out(start, before, result, [_rows(d, h) for (d, _), h in zip(items, held_rows)], seed)
+    if blocks:
+        errors = blocks[0].pop("_errors")
+        for b in blocks[1:]:
+            b.pop("_errors")
+        hold = {"method": "holdout", "fraction": holdout, **blocks[0], "blocks": blocks}
+        for b in blocks:
+            warnings += comparison_warnings(b, f"held-out {b['kind']} rows")
+    else:
+        errors, hold = (np.zeros((0, 3)), np.zeros((0, 3))), {"method": "none", "count": 0, "poses": 0}
+        warnings.append(NO_HOLDOUT)
+    tell(1, 1, "done")
+    offsets = np.cumsum([0] + [len(d) for d, _ in items])
+    poses = {
+        "total": int(offsets[-1]),
+        "used": np.concatenate([r + o for r, o in zip(fit_rows, offsets)]).tolist(),
+        "held_out": np.concatenate([r + o for r, o in zip(held_rows, offsets)]).tolist(),
+        "outliers": np.flatnonzero(result.outliers).tolist(),
+        "fit": {"before_mm": error_stats(before.residuals[:, :3]), "after_mm": error_stats(result.residuals[:, :3])},
+    }
+    asked = parameters if isinstance(parameters, str) else ",".join(parameters)
+    return CalibrationResult(start, result, before, reg, asked, [], hold, poses, warnings, errors, registered, seed)
