@@ -329,3 +329,20 @@ def test_readme_measurement_types_block_runs(capsys):
     assert out[2].startswith("converged ['point', 'plane']") and "plane_table_d" in out[2]
     assert out[3].startswith("distance") and float(out[3].split()[1]) < 1e-9
     assert float(out[4]) < 1e-12
+
+
+def test_losses_by_name_or_callable(arm):
+    from robotcal.identification import LOSSES
+
+    q = _poses(arm, 20, 81)
+    truth, _ = _truth(arm, None, 82)
+    data = _distances(truth, q, _pairs(20, 100, 83), 1e-5, seed=84)
+    length = data.length.copy()
+    length[:4] += 5e-3  # four bad readings
+    bad = DistanceData(data.q, data.pairs, length)
+    named = identify(arm, bad, "dh,tool", loss="cauchy")
+    mine = identify(arm, bad, "dh,tool", loss=lambda u, c: LOSSES["cauchy"](u, c))
+    np.testing.assert_array_equal(named.parameters, mine.parameters)
+    assert mine.loss == "<lambda>" and named.outliers[:4].all() and named.outliers.sum() <= 5
+    with pytest.raises(DataError, match="unknown loss"):
+        identify(arm, bad, "dh,tool", loss="tukey")

@@ -324,7 +324,9 @@ def _distance_model(model: RobotModel, data: DistanceData, params: ArrayLike | N
         return DistanceModel(data)
     bare = DistanceModel(data)
     start = float(np.mean(bare.modelled(model, params) - data.length))
-    return DistanceModel(data, (Block("bar_length", ("bar_length",), ("m",), [LENGTH_SCALE], [start]),))
+    return DistanceModel(
+        data, (Block("bar_length", ("bar_length",), ("m",), np.array([LENGTH_SCALE]), np.array([start])),)
+    )
 
 
 def _plane_model(model: RobotModel, data: PlaneContacts, params: ArrayLike | None) -> PlaneModel:
@@ -340,7 +342,13 @@ def _plane_model(model: RobotModel, data: PlaneContacts, params: ArrayLike | Non
         tangents.append(_tangents(n))
         names = tuple(f"plane_{name}_{c}" for c in ("u", "v", "d"))
         blocks.append(
-            Block(f"plane_{name}", names, ("rad", "rad", "m"), [ANGLE_SCALE, ANGLE_SCALE, LENGTH_SCALE], [0, 0, d])
+            Block(
+                f"plane_{name}",
+                names,
+                ("rad", "rad", "m"),
+                np.array([ANGLE_SCALE, ANGLE_SCALE, LENGTH_SCALE]),
+                np.array([0.0, 0.0, d]),
+            )
         )
     return PlaneModel(data, np.array(normals), np.array(tangents), tuple(blocks))
 

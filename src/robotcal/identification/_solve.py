@@ -186,10 +186,13 @@ def _problem(
         raise DataError("weights= and covariance= apply to point and pose data; give block weights in data= instead")
     if covariance is not None and len(pts) != len(items):
         raise DataError("covariance= makes the noise of the points known, not of the other blocks; give noise_sigma=")
-    blocks, known, col = [], False, len(model.parameter_names)
+    blocks: list[ResidualBlock] = []
+    known, col = False, len(model.parameter_names)
     for i, (d, w) in enumerate(items):
-        m = built.get(i) or (
-            d if not isinstance(d, Measurements) else _point_model(model, d, names, use_orientation, len(items) == 1)
+        m: MeasurementModel = (
+            built[i]
+            if not isinstance(d, Measurements)
+            else _point_model(model, d, names, use_orientation, len(items) == 1)
         )
         W = np.eye(m.dim)
         if i in pts:

@@ -192,8 +192,9 @@ def solve(problem: Problem, phi: NDArray[np.float64], idx: list[int], opts: Solv
     re-judge the base set. Every exit that is not ``converged`` returns the best iterate seen.
     """
     scales = problem.space.scales[idx]
-    r, rw, A = problem.residuals(phi, idx)
-    assert A is not None
+    r, rw, A_start = problem.residuals(phi, idx)
+    assert A_start is not None
+    A: NDArray[np.float64] = A_start
     N, d = rw.shape
     k, dims, floor = len(idx), problem.dims, problem.resolution
     scale_of = lambda res_w: (  # noqa: E731
@@ -219,8 +220,8 @@ def solve(problem: Problem, phi: NDArray[np.float64], idx: list[int], opts: Solv
         if s.stop is not None:
             status, message = s.stop
             break
-        if not s.ok or _rms(s.r) > 1e3 * max(rms0, 1e-3):
-            grown = f"{_rms(s.r) if s.ok else float('inf'):.3g}"
+        if not s.ok or s.r is None or _rms(s.r) > 1e3 * max(rms0, 1e-3):
+            grown = f"{_rms(s.r) if s.ok and s.r is not None else float('inf'):.3g}"
             status, message = (
                 "diverged",
                 (
@@ -231,6 +232,7 @@ def solve(problem: Problem, phi: NDArray[np.float64], idx: list[int], opts: Solv
             break
         if s.A is None:  # a retried step: its Jacobian now that it is taken
             s.r, s.rw, s.A = problem.residuals(s.trial, idx)
+        assert s.rw is not None and s.A is not None
         phi, r, rw, A = s.trial, s.r, s.rw, s.A
         w_new = robust_weights(rw, opts.loss, scale_of(rw), dims)
         obj = objective(rw, opts.loss, s_ref, dims)
