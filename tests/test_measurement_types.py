@@ -346,3 +346,17 @@ def test_losses_by_name_or_callable(arm):
     assert mine.loss == "<lambda>" and named.outliers[:4].all() and named.outliers.sum() <= 5
     with pytest.raises(DataError, match="unknown loss"):
         identify(arm, bad, "dh,tool", loss="tukey")
+
+
+def test_pose_mask_fits_the_components_measured(arm):
+    q = _poses(arm, 15, 91)
+    truth, phi = _truth(arm, _base_set(arm, Measurements(q, forward_kinematics(arm, q)[:, :3, 3]), "dh,tool"), 92)
+    T = forward_kinematics(truth, q)
+    data = Measurements(q, T[:, :3, 3], orientation=T[:, :3, :3])
+    mask = (True, True, False, True, True, True)  # no z reading
+    res = identify(arm, PoseModel(data, mask), "dh,tool")
+    assert res.converged and res.residuals.shape == (15, 5) and set(res.noise_sigmas) == {"position", "orientation"}
+    for n in res.names:
+        assert abs(res.parameters[arm.parameter_index(n)] - phi[arm.parameter_index(n)]) < 1e-9, n
+    with pytest.raises(DataError, match="mask="):
+        PoseModel(data, (False,) * 6)

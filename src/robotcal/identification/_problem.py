@@ -242,7 +242,7 @@ class Problem:
         sizes = []
         for b in self.blocks:
             m = b.measurement
-            if isinstance(m, (PointModel, PoseModel)):
+            if isinstance(m, PointModel) or (isinstance(m, PoseModel) and all(m.mask[:3])):
                 p = m.data.position @ b.whitener[:3, :3].T
                 sizes.append(float(np.sqrt(np.mean(np.sum(p**2, axis=1)))))
             else:
