@@ -276,6 +276,16 @@ def test_bad_distance_and_plane_input(arm):
         identify(arm, DistanceData(q, [[0, 1]], [0.1]), "all", weights=[1, 1, 1])
     with pytest.raises(ParameterError, match="plane_nope"):
         identify(arm, PlaneContacts(q[:3], [0, 0, 0], ("a",)), "plane_nope")
+    from robotcal.workflow import calibrate
+
+    with pytest.raises(DataError, match=r"data=\[1\] is a str"):
+        calibrate(arm, [DistanceData(q, [[0, 1]], [0.1]), "points"], "all")
+    with pytest.raises(DataError, match="4 joint columns"):
+        calibrate(arm, PlaneContacts(q[:, :4], [0, 0, 0, 0, 0], ("a",)), "all", holdout=0)
+    with pytest.raises(DataError, match="lie on a line"):
+        identify(arm, PlaneContacts(np.repeat(q[:1], 3, axis=0), [0, 0, 0], ("a",)), "d*")
+    with pytest.raises(DataError, match="result="):
+        heldout_residuals(arm, None, DistanceData(q, [[0, 1]], [0.1], length_known=False))
 
 
 # ----------------------------------------------------------------------------- calibrate
