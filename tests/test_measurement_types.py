@@ -196,7 +196,7 @@ def test_unknown_bar_length_is_a_nuisance_parameter(arm):
     res = identify(arm, DistanceData(q, pairs, known.length - bar, length_known=False), "all")
     assert res.converged and "bar_length" in res.names
     assert res.units[res.names.index("bar_length")] == "m"
-    # the unknown length takes the scale away: one more direction is lost, the bar itself is found
+    # the readings' spread still fixes the scale: the bar itself is found
     assert abs(res.nuisance["bar_length"] - bar) < 1e-6
     assert res.to_dict()["nuisance"]["bar_length"] == res.nuisance["bar_length"]
 
@@ -220,6 +220,7 @@ def test_plane_contacts_recover_arm_and_planes(arm):
     contacts, offsets = _contacts(truth, 20, 43)
     res = identify(arm, contacts, spec)
     assert res.converged and res.rms_residual < 1e-12
+    assert any("fix no scale" in w for w in res.warnings)
     assert [n for n in res.names if n in arm.parameter_names] == base
     assert {"plane_floor_u", "plane_wall_d", "plane_ramp_v"} <= set(res.names)
     for n in base:
