@@ -186,12 +186,6 @@ MAX_FUNCTION_LINES = 80
 BEING_SPLIT = {
     # Split on other branches of issue 9 while this test landed; the lead removes each entry (and,
     # at the end, this allow-list) when the branch that splits the function is merged.
-    ("identification/_solve.py", "identify"),  # h3
-    ("identification/_solve.py", "_solve"),  # h3
-    ("identification/_solve.py", "_fixed_point"),  # h3
-    ("identification/_solve.py", "_result"),  # h3
-    ("validation/_compare.py", "compare_errors"),  # h3
-    ("workflow/_calibrate.py", "calibrate"),  # h3
     ("io/_datafiles.py", "read_csv"),  # h4
     ("apps/cli.py", "build_parser"),  # h4
     ("apps/cli.py", "_cmd_simulate"),  # h4
