@@ -53,7 +53,7 @@ import math
 import re
 import zipfile
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -72,6 +72,7 @@ from robotcal.measure._limits import (
     check_position_scale,
 )
 from robotcal.measure._measurements import Measurements
+from robotcal.measure._sets import DistanceData, PlaneContacts
 from robotcal.model._robot import RobotModel
 
 LENGTH_UNITS = {"m": 1.0, "mm": 1e-3, "cm": 1e-2}
@@ -102,6 +103,9 @@ class ReadReport:
         What the reader accepted but the user should know (values beyond a limit).
     units : dict
         The units the file was read in.
+    blocks : dict
+        For a file with plane contacts or distances: the count of each block read (``points``
+        rows, ``planes`` contacts, ``distances``); empty for a points file.
     columns : dict
         Which columns held the joints, the position and the orientation.
     """
@@ -115,8 +119,10 @@ class ReadReport:
     missing_markers: list[dict[str, int]] = field(default_factory=list)
     joint_limits: dict[str, Any] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    blocks: dict[str, int] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
+        blocks = {"blocks": dict(self.blocks)} if self.blocks else {}
         return {
             "path": self.path,
             "rows": self.rows,
@@ -127,6 +133,7 @@ class ReadReport:
             "missing_markers": list(self.missing_markers),
             "joint_limits": dict(self.joint_limits),
             "warnings": list(self.warnings),
+            **blocks,
         }
 
     def add_limit_check(self, check: LimitCheck) -> None:
@@ -139,15 +146,18 @@ class ReadReport:
 
 def _units_line(text: str, path: str, line_no: int) -> dict[str, str]:
     out = {}
-    for key, val in re.findall(r"(length|angle)\s*[=:]\s*([A-Za-z]+)", text):
-        table = LENGTH_UNITS if key == "length" else ANGLE_UNITS
+    for key, val in re.findall(r"(length|angle|position|distance)\s*[=:]\s*([A-Za-z]+)", text):
+        table = ANGLE_UNITS if key == "angle" else LENGTH_UNITS
         if val not in table:
             raise DataError(f"{path}: line {line_no}: unknown {key} unit {val!r}; use one of {', '.join(table)}")
         if out.get(key, val) != val:
             raise DataError(f"{path}: line {line_no}: {key} unit {val!r} contradicts {out[key]!r} on the same line")
         out[key] = val
     if not out:
-        raise DataError(f"{path}: line {line_no}: a units line needs length=m|mm|cm and/or angle=rad|deg")
+        raise DataError(
+            f"{path}: line {line_no}: a units line needs length=m|mm|cm and/or angle=rad|deg "
+            "(position= and distance= may name the length unit of those columns)"
+        )
     return out
 
 
@@ -202,6 +212,7 @@ class _Table:
     empty: NDArray[np.bool_]
     count_errors: dict[int, str]
     cell_errors: dict[int, str]
+    declared_at: dict[str, tuple[int, str]] = field(default_factory=dict)
 
 
 class _TableReader:
@@ -494,6 +505,7 @@ class _TableReader:
             empty,
             row(self.count_errors),
             row(self.cell_errors),
+            dict(self.declared_at),
         )
 
 
@@ -549,6 +561,149 @@ def _listing(header: list[str], n: int = 20) -> str:
     return ", ".join(names) + (f", ... ({len(header)} columns)" if len(header) > n else "")
 
 
+MeasurementSet = Measurements | DistanceData | PlaneContacts
+"""One block of measurements: points (and poses), ball-bar distances or plane contacts."""
+MeasurementData = MeasurementSet | list[MeasurementSet]
+"""What a measurement file holds: one block, or a list of blocks (points, planes, distances in this order)."""
+
+_PAIR = ("pose_a", "pose_b", "distance")
+
+
+@dataclass
+class _Roles:
+    """The columns of a CSV measurement file by role (indices into the header)."""
+
+    joints: list[int]
+    position: list[int] | None
+    orientation: list[int] | None
+    time: list[int] | None
+    pose: int | None
+    plane: int | None
+    pair: list[int] | None  # pose_a, pose_b, distance
+    used: list[int]
+    may_be_empty: set[int]
+
+    @property
+    def sets(self) -> bool:
+        """True when the file declares plane contacts or distances (a mixed file)."""
+        return self.plane is not None or self.pair is not None
+
+
+@dataclass
+class _Ctx:
+    """What every row check of one CSV file needs."""
+
+    src: str
+    model: RobotModel
+    header: list[str]
+    lu: str
+    au: str
+    joint_limits: str
+    max_position: float
+    report: ReadReport
+
+    @property
+    def L(self) -> float:
+        return LENGTH_UNITS[self.lu]
+
+    @property
+    def A(self) -> float:
+        return ANGLE_UNITS[self.au]
+
+    def q_scale(self) -> NDArray[np.float64]:
+        return np.array([self.A if j.revolute else self.L for j in self.model.independent_joints])
+
+
+def _set_columns(
+    header: list[str], where: dict[str, int], line_no: int, src: str
+) -> tuple[int | None, list[int] | None]:
+    """The ``plane`` column and the ``pose_a, pose_b, distance`` columns, when the header has them."""
+    plane = where.get("plane")
+    if not any(c in where for c in _PAIR):
+        return plane, None
+    missing = [c for c in ("pose", *_PAIR) if c not in where]
+    if missing:
+        raise DataError(
+            f"{src}: line {line_no}: distance rows need the columns pose, pose_a, pose_b and distance; "
+            f"no column {missing[0]!r} (columns: {_listing(header)})"
+        )
+    return plane, [where[c] for c in _PAIR]
+
+
+def _csv_roles(
+    header: list[str],
+    line_no: int,
+    model: RobotModel,
+    names: dict[str, Sequence[str] | None],
+    src: str,
+) -> _Roles:
+    """Which column serves which role (``names``: the ``joints``, ``position``, ``orientation`` given)."""
+    n = model.n_joints
+    where = {h: i for i, h in enumerate(header)}
+    default_joints = [list(model.joint_names), [f"q{i}" for i in range(1, n + 1)]]
+    jcols = _pick(header, where, names["joints"], default_joints, "joint", src)
+    assert jcols is not None
+    if len(jcols) != n:
+        raise DataError(f"{src}: {len(jcols)} joint columns given, model {model.name!r} has {n} joints")
+    plane, pair = _set_columns(header, where, line_no, src)
+    sets = plane is not None or pair is not None
+    numbered: list[str] = []
+    while all(f"{a}{len(numbered) // 3 + 1}" in where for a in "xyz"):  # x1, y1, z1, x2, ...
+        numbered += [f"{a}{len(numbered) // 3 + 1}" for a in "xyz"]
+    defaults = [["x", "y", "z"]] + ([numbered] if numbered else [])
+    pcols = _pick(header, where, names["position"], defaults, "position", src, optional=sets)
+    if pcols is not None and (len(pcols) % 3 or not pcols):
+        raise DataError(f"{src}: the position needs 3 columns per marker, {len(pcols)} given")
+    taken = {*jcols, *(pcols or [])}
+    # Columns found by their default names are a guess: one already taken is not used again.
+    free = lambda cands: [c for c in cands if not any(where.get(x) in taken for x in c)]  # noqa: E731
+    orient_defaults = free([["qw", "qx", "qy", "qz"], ["roll", "pitch", "yaw"]])
+    ocols = _pick(header, where, names["orientation"], orient_defaults, "orientation", src, optional=True)
+    if ocols is not None and len(ocols) not in (3, 4):
+        raise DataError(f"{src}: the orientation needs 4 (quaternion w, x, y, z) or 3 (roll, pitch, yaw) columns")
+    if ocols is not None and (pcols is None or len(pcols) > 3):
+        what = "with several markers are not supported" if pcols else "need the position columns x, y, z"
+        raise DataError(f"{src}: orientation columns {what}")
+    taken.update(ocols or [])
+    tcols = _pick(header, where, None, free([["t"], ["time"]]), "time", src, optional=True)
+    pose = where["pose"] if pair is not None else None
+    role_of: dict[int, str] = {}
+    for role, cols in (
+        ("joints", jcols),
+        ("position", pcols or []),
+        ("orientation", ocols or []),
+        ("time", tcols or []),
+        ("pose", [] if pose is None else [pose]),
+        ("plane", [] if plane is None else [plane]),
+        ("distance", pair or []),
+    ):
+        for i in cols:
+            if i in role_of:
+                again = "twice in the " + role if role_of[i] == role else f"for both the {role_of[i]} and the {role}"
+                raise DataError(f"{src}: column {header[i]!r} is used {again}; each column may serve once")
+            role_of[i] = role
+    # a mixed file: a row holds the cells of its kind only, checked by the row rules (_classify)
+    empty = set(role_of) - (set() if pair is not None else set(jcols)) if sets else set(pcols or [])
+    return _Roles(jcols, pcols, ocols, tcols, pose, plane, pair, sorted(role_of), empty)
+
+
+def _csv_units(table: _Table, length_unit: str | None, angle_unit: str | None, src: str) -> tuple[str, str]:
+    """The length and angle units of a CSV file: one length unit for its positions and distances."""
+    lengths = [(k, *table.declared_at[k]) for k in ("length", "position", "distance") if k in table.declared_at]
+    for key, line_no, val in lengths[1:]:
+        k0, line0, val0 = lengths[0]
+        if val != val0:
+            column = {"length": "every length column", "position": "columns x, y, z", "distance": "column 'distance'"}
+            raise DataError(
+                f"{src}: line {line_no}: {key} unit {val!r} ({column[key]}) disagrees with {k0} unit {val0!r} "
+                f"(line {line0}); the positions and distances of one file share one length unit"
+            )
+    declared = lengths[0][2] if lengths else None
+    lu = _resolve_unit("length", declared, length_unit, src)
+    au = _resolve_unit("angle", table.declared.get("angle"), angle_unit, src)
+    return lu, au
+
+
 def read_csv(
     path: str | Path,
     model: RobotModel,
@@ -562,7 +717,7 @@ def read_csv(
     joint_limits: str = "warn",
     max_position: float = MAX_POSITION_M,
     limits: Limits | None = None,
-) -> tuple[Measurements, ReadReport]:
+) -> tuple[Any, ReadReport]:
     """Read a CSV measurement file (see the module docstring).
 
     Parameters
@@ -583,15 +738,17 @@ def read_csv(
         the joint type and refuses the rest, ``strict`` refuses any, ``ignore`` does not check
         (see :mod:`robotcal.measure._limits`).
     max_position : float
-        Positions beyond this, m, are taken for a unit mistake (default 20 m).
+        Positions (and distances) beyond this, m, are taken for a unit mistake (default 20 m).
     limits : robotcal.core._safe_io.Limits, optional
         File size, line length and column count bounds (default: the module constants of
         :mod:`robotcal.core._safe_io`, raised by the environment).
 
     Returns
     -------
-    Measurements
-        In SI units.
+    Measurements, DistanceData, PlaneContacts or list of them
+        In SI units: a point file gives :class:`Measurements`; a file with a ``plane`` or a
+        ``distance`` column gives its one block, or the list of its blocks in the order points,
+        plane contacts, distances (see :data:`MeasurementData`).
     ReadReport
 
     Raises
@@ -600,75 +757,59 @@ def read_csv(
         Naming the file, the row (line) and the column.
     """
     src = str(Path(path))
-    n = model.n_joints
-    roles: dict[str, Any] = {}
+    got: list[_Roles] = []
+    names = {"joints": joints, "position": position, "orientation": orientation}
 
     def choose(header: list[str], line_no: int) -> tuple[list[int], set[int]]:
-        where = {h: i for i, h in enumerate(header)}
-        jcols = _pick(
-            header, where, joints, [list(model.joint_names), [f"q{i}" for i in range(1, n + 1)]], "joint", src
-        )
-        if len(jcols) != n:
-            raise DataError(f"{src}: {len(jcols)} joint columns given, model {model.name!r} has {n} joints")
-        numbered: list[str] = []
-        while all(f"{a}{len(numbered) // 3 + 1}" in where for a in "xyz"):  # x1, y1, z1, x2, ...
-            numbered += [f"{a}{len(numbered) // 3 + 1}" for a in "xyz"]
-        pcols = _pick(header, where, position, [["x", "y", "z"]] + ([numbered] if numbered else []), "position", src)
-        if len(pcols) % 3 or not pcols:
-            raise DataError(f"{src}: the position needs 3 columns per marker, {len(pcols)} given")
-        taken = {*jcols, *pcols}
-        # Columns found by their default names are a guess: one already taken is not used again.
-        free = lambda cands: [c for c in cands if not any(where.get(x) in taken for x in c)]  # noqa: E731
-        ocols = _pick(
-            header,
-            where,
-            orientation,
-            free([["qw", "qx", "qy", "qz"], ["roll", "pitch", "yaw"]]),
-            "orientation",
-            src,
-            optional=True,
-        )
-        if ocols is not None and len(ocols) not in (3, 4):
-            raise DataError(f"{src}: the orientation needs 4 (quaternion w, x, y, z) or 3 (roll, pitch, yaw) columns")
-        if ocols is not None and len(pcols) > 3:
-            raise DataError(f"{src}: orientation columns with several markers are not supported")
-        taken.update(ocols or [])
-        tcols = _pick(header, where, None, free([["t"], ["time"]]), "time", src, optional=True)
-        role_of: dict[int, str] = {}
-        for role, cols in (("joints", jcols), ("position", pcols), ("orientation", ocols or []), ("time", tcols or [])):
-            for i in cols:
-                if i in role_of:
-                    again = (
-                        "twice in the " + role if role_of[i] == role else f"for both the {role_of[i]} and the {role}"
-                    )
-                    raise DataError(f"{src}: column {header[i]!r} is used {again}; each column may serve once")
-                role_of[i] = role
-        roles.update(j=jcols, p=pcols, o=ocols, t=tcols)
-        return sorted(role_of), set(pcols)
+        got.append(_csv_roles(header, line_no, model, names, src))
+        return got[0].used, got[0].may_be_empty
 
     table = _read_table(path, "measurement file", choose, limits)
+    roles, header = got[0], table.header
+    lu, au = _csv_units(table, length_unit, angle_unit, src)
+    columns = {
+        "joints": [header[i] for i in roles.joints],
+        "position": [header[i] for i in roles.position or []],
+        "orientation": [header[i] for i in roles.orientation or []],
+    }
+    if roles.plane is not None:
+        columns["plane"] = [header[roles.plane]]
+    if roles.pair is not None:
+        columns["distance"] = ["pose"] + list(_PAIR)
+    report = ReadReport(path=src, rows=len(table.line), units={"length": lu, "angle": au}, columns=columns)
+    ctx = _Ctx(src, model, header, lu, au, joint_limits, max_position, report)
+    if roles.sets:
+        return _read_sets(table, roles, ctx, drop_invalid), report
+    reason, state = _point_rows(table, roles, ctx, check_limits=True)
+    _raise_or_drop(reason, table.line, drop_invalid, ctx)
+    data = _point_data(table, roles, ctx, state)
+    if data is None:
+        raise DataError(f"{src}: no valid rows ({len(report.dropped)} dropped)")
+    return data, report
+
+
+def _raise_or_drop(reason: dict[int, str], line: NDArray[np.int64], drop_invalid: bool, ctx: _Ctx) -> None:
+    """Fail on the first row with a reason, or (``drop_invalid``) list them all as dropped."""
+    if reason:
+        rows = sorted(reason)
+        if not drop_invalid:
+            raise DataError(f"{ctx.src}: row {line[rows[0]]}: {reason[rows[0]]}")
+        ctx.report.dropped = [{"row": int(line[r]), "reason": reason[r]} for r in rows]
+
+
+def _point_rows(
+    table: _Table, roles: _Roles, ctx: _Ctx, *, check_limits: bool
+) -> tuple[dict[int, str], dict[str, Any]]:
+    """Every check of the point rows at once; a row's reason is the first check it fails, in this order.
+
+    Returns the reasons (row index: message) and what :func:`_point_data` builds from.
+    """
     header, line, vals, empty = table.header, table.line, table.vals, table.empty
     col = {i: u for u, i in enumerate(table.used)}
-    jcols, pcols, ocols, tcols = roles["j"], roles["p"], roles["o"], roles["t"]
-    ju, pu = [col[i] for i in jcols], [col[i] for i in pcols]
-    ou, tu = [col[i] for i in ocols or []], [col[i] for i in tcols or []]
-    n_markers = len(pcols) // 3
-    lu = _resolve_unit("length", table.declared.get("length"), length_unit, src)
-    au = _resolve_unit("angle", table.declared.get("angle"), angle_unit, src)
-    L, A = LENGTH_UNITS[lu], ANGLE_UNITS[au]
-    N = len(line)
-    report = ReadReport(
-        path=src,
-        rows=N,
-        units={"length": lu, "angle": au},
-        columns={
-            "joints": [header[i] for i in jcols],
-            "position": [header[i] for i in pcols],
-            "orientation": [header[i] for i in ocols] if ocols else [],
-        },
-    )
-
-    # Every check on all rows at once; a row's reason is the first check it fails, in this order.
+    assert roles.position is not None
+    ju, pu = [col[i] for i in roles.joints], [col[i] for i in roles.position]
+    ou = [col[i] for i in roles.orientation or []]
+    n_markers, N = len(pu) // 3, len(line)
     reason: dict[int, str] = dict(table.count_errors)
     ok = np.ones(N, dtype=bool)
     ok[list(reason)] = False
@@ -678,7 +819,9 @@ def read_csv(
     for r in np.flatnonzero(ok & partial.any(axis=1)):
         m = int(np.argmax(partial[r]))
         c = int(np.argmax(E[r, m]))
-        reason[int(r)] = f"column {header[pcols[3 * m + c]]!r} is empty but the marker's other coordinates are not"
+        reason[int(r)] = (
+            f"column {header[roles.position[3 * m + c]]!r} is empty but the marker's other coordinates are not"
+        )
     ok &= ~partial.any(axis=1)
     for r in np.flatnonzero(ok & ~seen.any(axis=1)):
         reason[int(r)] = "no marker position in this row"
@@ -687,25 +830,14 @@ def read_csv(
         if ok[r]:
             reason[r] = msg
             ok[r] = False
-    q_scale = np.array([A if j.revolute else L for j in model.independent_joints])
-    q = vals[:, ju] * q_scale
-    # the one joint-limit check (robotcal.measure._limits), on the rows that passed so far
-    cand = np.flatnonzero(ok)
-    lc = check_joint_limits(
-        q[cand],
-        model,
-        joint_limits=joint_limits,
-        rows=line[cand].tolist(),
-        columns=[header[i] for i in jcols],
-        source=src,
-        angle_unit=au,
-        length_unit=lu,
-        drop_invalid=True,
-    )
-    for r, d in zip(cand[~lc.keep], lc.dropped):
-        reason[int(r)] = d["reason"]
-    ok[cand[~lc.keep]] = False
-    report.add_limit_check(lc)
+    q = vals[:, ju] * ctx.q_scale()
+    if check_limits:  # the one joint-limit check (robotcal.measure._limits), on the rows that passed so far
+        cand = np.flatnonzero(ok)
+        lc = _limit_check(q[cand], line[cand], roles, ctx)
+        for r, d in zip(cand[~lc.keep], lc.dropped):
+            reason[int(r)] = d["reason"]
+        ok[cand[~lc.keep]] = False
+        ctx.report.add_limit_check(lc)
     quat_ok = np.ones(N, dtype=bool)
     if len(ou) == 4:
         norm = np.linalg.norm(np.where(ok[:, None], vals[:, ou], 1.0), axis=1)
@@ -721,73 +853,378 @@ def read_csv(
         reason[int(cand[k])] = f"the joint values repeat row {line[cand[first_kept[group[k]]]]} (a duplicated pose)"
     for k in np.flatnonzero(~dup & ~good):
         r = int(cand[k])
-        reason[r] = (
-            f"columns {', '.join(header[i] for i in ocols)!r}: quaternion norm "
-            f"{np.linalg.norm(vals[r, ou]):.6g} is not 1"
-        )
+        names = ", ".join(header[i] for i in roles.orientation or [])
+        reason[r] = f"columns {names!r}: quaternion norm {np.linalg.norm(vals[r, ou]):.6g} is not 1"
     ok[cand[dup | ~good]] = False
+    return reason, {"ok": ok, "q": q, "seen": seen}
 
-    if reason:
-        rows = sorted(reason)
-        if not drop_invalid:
-            raise DataError(f"{src}: row {line[rows[0]]}: {reason[rows[0]]}")
-        report.dropped = [{"row": int(line[r]), "reason": reason[r]} for r in rows]
-    kept = np.flatnonzero(ok)
+
+def _limit_check(q: NDArray[np.float64], rows: NDArray[np.int64], roles: _Roles, ctx: _Ctx) -> LimitCheck:
+    return check_joint_limits(
+        q,
+        ctx.model,
+        joint_limits=ctx.joint_limits,
+        rows=rows.tolist(),
+        columns=[ctx.header[i] for i in roles.joints],
+        source=ctx.src,
+        angle_unit=ctx.au,
+        length_unit=ctx.lu,
+        drop_invalid=True,
+    )
+
+
+def _point_data(table: _Table, roles: _Roles, ctx: _Ctx, state: dict[str, Any]) -> Measurements | None:
+    """The :class:`Measurements` of the rows that passed :func:`_point_rows` (None when none did)."""
+    header, line, vals, report, src = table.header, table.line, table.vals, ctx.report, ctx.src
+    col = {i: u for u, i in enumerate(table.used)}
+    assert roles.position is not None
+    pu, ou = [col[i] for i in roles.position], [col[i] for i in roles.orientation or []]
+    n_markers, N = len(pu) // 3, len(line)
+    kept = np.flatnonzero(state["ok"])
     if not kept.size:
-        raise DataError(f"{src}: no valid rows ({len(report.dropped)} dropped)")
-    sk = seen[kept]
+        return None
+    sk = state["seen"][kept]
     miss_r, miss_m = np.nonzero(~sk)
-    report.missing_markers = [{"row": int(line[kept[r]]), "marker": int(m) + 1} for r, m in zip(miss_r, miss_m)]
+    report.missing_markers += [{"row": int(line[kept[r]]), "marker": int(m) + 1} for r, m in zip(miss_r, miss_m)]
     rr, mm = np.nonzero(sk)  # row-major: a row's markers together, in order
     rows_of = kept[rr]
-    Q = q[rows_of]
-    P = vals[:, pu].reshape(N, n_markers, 3)[rows_of, mm] * L
-    check_position_scale(P, source=src, length_unit=lu, max_position=max_position)
-    check_angle_scale(Q, model, columns=[header[i] for i in jcols], source=src, angle_unit=au)
+    Q = state["q"][rows_of]
+    P = vals[:, pu].reshape(N, n_markers, 3)[rows_of, mm] * ctx.L
+    check_position_scale(P, source=src, length_unit=ctx.lu, max_position=ctx.max_position)
+    check_angle_scale(Q, ctx.model, columns=[header[i] for i in roles.joints], source=src, angle_unit=ctx.au)
     orient = None
-    if ocols:
+    if ou:
         o = vals[rows_of][:, ou]
         if len(ou) == 4:
             orient = Rotation.from_quat(o[:, [1, 2, 3, 0]] / np.linalg.norm(o, axis=1, keepdims=True)).as_matrix()
         else:  # URDF roll, pitch, yaw: Rz(yaw) Ry(pitch) Rx(roll)
-            orient = Rotation.from_euler("ZYX", o[:, ::-1] * A).as_matrix()
-    report.used = int(kept.size)
+            orient = Rotation.from_euler("ZYX", o[:, ::-1] * ctx.A).as_matrix()
+    report.used += int(kept.size)
     meta = {"source": src, "rows": line[rows_of].tolist(), "units_read": dict(report.units), "markers": n_markers}
-    time = vals[rows_of, tu[0]] if tcols else None
+    time = vals[rows_of, col[roles.time[0]]] if roles.time else None
     marker = mm.astype(np.int64) if n_markers > 1 else None
-    return Measurements(Q, P, time, None, meta, orient, marker), report
+    return Measurements(Q, P, time, None, meta, orient, marker)
 
 
-def write_native(path: str | Path, data: Measurements, model: RobotModel | None = None, **meta: Any) -> Path:
+# --------------------------------------------------------------------------- mixed files: planes, distances
+
+
+def _subtable(table: _Table, idx: NDArray[np.int64]) -> _Table:
+    """The rows ``idx`` (increasing) of a table, their errors renumbered."""
+    new = {int(r): k for k, r in enumerate(idx)}
+    pick = lambda errors: {new[r]: m for r, m in errors.items() if r in new}  # noqa: E731
+    return replace(
+        table,
+        line=table.line[idx],
+        vals=table.vals[idx],
+        empty=table.empty[idx],
+        count_errors=pick(table.count_errors),
+        cell_errors=pick(table.cell_errors),
+    )
+
+
+def _integral(v: NDArray[np.float64]) -> NDArray[np.bool_]:
+    """Which values are integers (pose ids, plane labels): finite, whole, within 2**53."""
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(v) & (v == np.round(v)) & (np.abs(v) < 2.0**53)
+
+
+def _label(v: float) -> str:
+    return f"{v:.0f}" if math.isfinite(v) and v == round(v) else f"{v:.17g}"
+
+
+class _Rows:
+    """A mixed file's rows being checked: each row's kind and the first reason it is refused for."""
+
+    POINT, CONTACT, BARE, DISTANCE, UNREADABLE = "p", "c", "b", "d", "x"
+
+    def __init__(self, table: _Table, roles: _Roles, ctx: _Ctx):
+        self.table, self.roles, self.ctx = table, roles, ctx
+        self.col = {i: u for u, i in enumerate(table.used)}
+        N = len(table.line)
+        filled = lambda cols: (~table.empty[:, [self.col[i] for i in cols]]).any(axis=1)  # noqa: E731
+        is_d = filled(roles.pair[2:]) if roles.pair else np.zeros(N, dtype=bool)
+        is_c = ~is_d & (filled([roles.plane]) if roles.plane is not None else False)
+        is_p = ~is_d & ~is_c & (filled(roles.position) if roles.position else False)
+        self.kind = np.full(N, self.BARE)
+        self.kind[is_p], self.kind[is_c], self.kind[is_d] = self.POINT, self.CONTACT, self.DISTANCE
+        self.reason: dict[int, str] = dict(table.count_errors)
+        self.kind[list(self.reason)] = self.UNREADABLE
+
+    def of(self, *kinds: str) -> NDArray[np.int64]:
+        """The rows of these kinds not refused so far."""
+        rows = np.flatnonzero(np.isin(self.kind, kinds))
+        return rows[~np.isin(rows, list(self.reason))] if self.reason else rows
+
+    def refuse(self, rows: Any, message: str | Sequence[str]) -> None:
+        """Give each row its first reason (one message for all, or one each)."""
+        for k, r in enumerate(np.asarray(rows, dtype=np.int64).ravel()):
+            self.reason.setdefault(int(r), message if isinstance(message, str) else message[k])
+
+    def cells(self, kinds: Sequence[str], cols: Sequence[int], refuse_filled: bool, message: str) -> None:
+        """Refuse the rows of ``kinds`` with a filled (``refuse_filled``) or else an empty cell among ``cols``."""
+        if not cols:
+            return
+        rows = self.of(*kinds)
+        E = self.table.empty[np.ix_(rows, [self.col[i] for i in cols])]
+        bad = ~E if refuse_filled else E
+        hit = bad.any(axis=1)
+        where = np.argmax(bad, axis=1)
+        names = [self.ctx.header[cols[c]] for c in where[hit]]
+        self.refuse(rows[hit], [message.format(col=c) for c in names])
+
+    def value(self, column: int) -> NDArray[np.float64]:
+        return self.table.vals[:, self.col[column]]
+
+
+def _row_rules(rows: _Rows) -> None:
+    """Each kind holds the cells of its kind only, and every cell it needs."""
+    r, P, C, B, D = rows.roles, rows.POINT, rows.CONTACT, rows.BARE, rows.DISTANCE
+    others = r.joints + (r.position or []) + (r.orientation or []) + (r.time or []) + [r.pose, r.plane]
+    pair = r.pair or []
+    rows.cells(
+        [D],
+        [c for c in others if c is not None],
+        True,
+        "column {col!r} holds a value, but a distance row (column 'distance' filled) holds only pose_a, pose_b and "
+        "distance",
+    )
+    rows.cells([D], pair[:2], False, "column {col!r} is empty; a distance row names two poses")
+    rows.cells([P, C, B], pair[:2], True, "column {col!r} holds a value, but column 'distance' is empty")
+    rows.cells([P, C, B], r.joints, False, "column {col!r} is empty; a pose row needs every joint value")
+    rows.cells(
+        [C],
+        (r.position or []) + (r.orientation or []),
+        True,
+        "column {col!r} holds a value, but a plane contact row (column 'plane' filled) measures no position",
+    )
+    rows.cells([P], (r.orientation or []) + (r.time or []), False, "column {col!r} is empty")
+    if r.pose is None:
+        rows.refuse(rows.of(B), "nothing is measured in this row: no x, y, z, plane or distance")
+    else:
+        rows.cells(
+            [B], [r.pose], False, "nothing is measured in this row: no x, y, z, plane, or pose id for a distance"
+        )
+    for k, msg in rows.table.cell_errors.items():  # unreadable cells (the point rows' are the point checks')
+        if rows.kind[k] != P:
+            rows.refuse([k], msg)
+
+
+def _pose_ids(rows: _Rows) -> dict[float, int]:
+    """The pose ids of the pose rows: integers, each given once. Returns id -> row."""
+    pose_rows = np.flatnonzero(np.isin(rows.kind, [rows.POINT, rows.CONTACT, rows.BARE]))
+    pose_rows = pose_rows[~rows.table.empty[pose_rows, rows.col[rows.roles.pose]]]
+    ids = rows.value(rows.roles.pose)[pose_rows]
+    whole = _integral(ids)
+    rows.refuse(pose_rows[~whole], [f"column 'pose': {_label(v)} is not a pose id (an integer)" for v in ids[~whole]])
+    pose_rows, ids = pose_rows[whole], ids[whole]
+    _, first, inverse = np.unique(ids, return_index=True, return_inverse=True)
+    again = first[inverse] != np.arange(len(ids))
+    line = rows.table.line
+    rows.refuse(
+        pose_rows[again],
+        [
+            f"column 'pose': pose {_label(v)} is given again (row {line[pose_rows[first[i]]]})"
+            for v, i in zip(ids[again], inverse[again])
+        ],
+    )
+    return {float(ids[k]): int(pose_rows[k]) for k in first}
+
+
+def _contact_rules(rows: _Rows, q: NDArray[np.float64]) -> None:
+    """A contact's plane is an integer label; a contact repeating an earlier one's joint values is refused."""
+    cand = rows.of(rows.CONTACT)
+    label = rows.value(rows.roles.plane)[cand]
+    whole = _integral(label)
+    rows.refuse(cand[~whole], [f"column 'plane': {_label(v)} is not a plane label (an integer)" for v in label[~whole]])
+    cand = cand[whole]
+    group = _same_rows(q[cand])
+    _, first, inverse = np.unique(group, return_index=True, return_inverse=True)
+    again = first[inverse] != np.arange(len(cand))
+    line = rows.table.line
+    rows.refuse(
+        cand[again],
+        [f"the joint values repeat row {line[cand[first[i]]]} (a duplicated contact)" for i in inverse[again]],
+    )
+
+
+def _distance_rules(rows: _Rows, ids: dict[float, int]) -> NDArray[np.int64]:
+    """Each distance row names two valid, different poses and a positive length; a bare pose that no valid
+    distance names is refused. Returns the pose rows (M, 2) of every row (-1 where not a valid distance)."""
+    assert rows.roles.pair is not None
+    a_col, b_col, d_col = rows.roles.pair
+    line = rows.table.line
+    ends = np.full((len(line), 2), -1, dtype=np.int64)
+    for r in rows.of(rows.DISTANCE):  # one row at a time: a distance file holds a few hundred pairs
+        named = []
+        for c in (a_col, b_col):
+            v = float(rows.table.vals[r, rows.col[c]])
+            name = rows.ctx.header[c]
+            if not _integral(np.array([v]))[0]:
+                rows.refuse([r], f"column {name!r}: {_label(v)} is not a pose id (an integer)")
+            elif v not in ids:
+                rows.refuse([r], f"column {name!r}: pose {_label(v)} does not exist (no row has it in column 'pose')")
+            elif ids[v] in rows.reason:
+                rows.refuse([r], f"column {name!r}: pose {_label(v)} (row {line[ids[v]]}) is refused")
+            named.append(v)
+        if r in rows.reason:
+            continue
+        if named[0] == named[1]:
+            rows.refuse([r], f"column 'pose_b': pose {_label(named[1])} is joined to itself")
+            continue
+        d = float(rows.table.vals[r, rows.col[d_col]])
+        if not d > 0:
+            rows.refuse([r], f"column 'distance': {d:g} is not a positive length")
+            continue
+        ends[r] = ids[named[0]], ids[named[1]]
+    named_rows = set(ends[ends[:, 0] >= 0].ravel().tolist())
+    for r in rows.of(rows.BARE):
+        if int(r) not in named_rows:
+            pid = _label(float(rows.value(rows.roles.pose)[r]))
+            rows.refuse([r], f"column 'pose': pose {pid} is named by no distance row, and nothing else is measured")
+    return ends
+
+
+def _read_sets(table: _Table, roles: _Roles, ctx: _Ctx, drop_invalid: bool) -> MeasurementData:
+    """A file with plane contacts or distances, and maybe points: every row checked, then the blocks built."""
+    rows = _Rows(table, roles, ctx)
+    _row_rules(rows)
+    q = table.vals[:, [rows.col[i] for i in roles.joints]] * ctx.q_scale()
+    poses = rows.of(rows.POINT, rows.CONTACT, rows.BARE)  # the one joint-limit check, on every pose row
+    lc = _limit_check(q[poses], table.line[poses], roles, ctx)
+    rows.refuse(poses[~lc.keep], [d["reason"] for d in lc.dropped])
+    ctx.report.add_limit_check(lc)
+    points = rows.of(rows.POINT)
+    state = None
+    if points.size:
+        sub = _subtable(table, points)
+        found, state = _point_rows(sub, roles, ctx, check_limits=False)
+        rows.refuse(points[sorted(found)], [found[k] for k in sorted(found)])
+    if roles.plane is not None:
+        _contact_rules(rows, q)
+    ends = None
+    if roles.pair is not None:
+        ends = _distance_rules(rows, _pose_ids(rows))
+    _raise_or_drop(rows.reason, table.line, drop_invalid, ctx)
+    blocks: list[Any] = []
+    if state is not None:
+        pts = _point_data(_subtable(table, points), roles, ctx, state)
+        blocks += [pts] if pts is not None else []
+    if roles.plane is not None and rows.of(rows.CONTACT).size:
+        blocks.append(_contacts(rows, q))
+    if ends is not None and (ends[:, 0] >= 0).any():
+        blocks.append(_distances(rows, q, ends))
+    if not blocks:
+        raise DataError(f"{ctx.src}: no valid rows ({len(ctx.report.dropped)} dropped)")
+    check_angle_scale(
+        np.vstack([b.q for b in blocks]),
+        ctx.model,
+        columns=[ctx.header[i] for i in roles.joints],
+        source=ctx.src,
+        angle_unit=ctx.au,
+    )
+    ctx.report.blocks = {_BLOCK_NAME[type(b)]: len(b) for b in blocks}
+    return blocks[0] if len(blocks) == 1 else blocks
+
+
+def _contacts(rows: _Rows, q: NDArray[np.float64]) -> PlaneContacts:
+    """The plane contacts of the valid contact rows; a plane with fewer than three is an error naming them."""
+    kept = rows.of(rows.CONTACT)
+    label = rows.value(rows.roles.plane)[kept]
+    names, index, counts = np.unique(label, return_inverse=True, return_counts=True)
+    line, src = rows.table.line, rows.ctx.src
+    for k in np.flatnonzero(counts < 3):
+        at = line[kept[index == k]].tolist()
+        raise DataError(
+            f"{src}: row {at[0]}: column 'plane': plane {_label(names[k])} has {counts[k]} contact"
+            f"{'s' if counts[k] != 1 else ''} (rows {', '.join(map(str, at))}); a plane needs at least 3"
+        )
+    rows.ctx.report.used += int(kept.size)
+    meta = {"source": src, "rows": line[kept].tolist(), "units_read": dict(rows.ctx.report.units)}
+    return PlaneContacts(q[kept], index.astype(np.int64), tuple(_label(v) for v in names), meta)
+
+
+def _distances(rows: _Rows, q: NDArray[np.float64], ends: NDArray[np.int64]) -> DistanceData:
+    """The distances of the valid distance rows, between the poses they name (in file order)."""
+    assert rows.roles.pair is not None
+    kept = np.flatnonzero(ends[:, 0] >= 0)
+    pose_rows, pairs = np.unique(ends[kept], return_inverse=True)
+    length = rows.value(rows.roles.pair[2])[kept] * rows.ctx.L
+    src, line = rows.ctx.src, rows.table.line
+    check_position_scale(length, source=src, length_unit=rows.ctx.lu, max_position=rows.ctx.max_position)
+    rows.ctx.report.used += int(kept.size + (rows.kind[pose_rows] == rows.BARE).sum())
+    meta = {
+        "source": src,
+        "rows": line[kept].tolist(),
+        "pose_rows": line[pose_rows].tolist(),
+        "pose_ids": [_label(float(v)) for v in rows.value(rows.roles.pose)[pose_rows]],
+        "units_read": dict(rows.ctx.report.units),
+    }
+    return DistanceData(q[pose_rows], pairs.reshape(-1, 2).astype(np.int64), length, True, meta)
+
+
+_BLOCK_NAME: dict[type, str] = {Measurements: "points", PlaneContacts: "planes", DistanceData: "distances"}
+
+
+def _blocks(data: Any, what: str = "data") -> list[Any]:
+    """The blocks of ``data`` (one block or a list), at most one of each kind, in the order points, planes,
+    distances."""
+    blocks = list(data) if isinstance(data, (list, tuple)) else [data]
+    kinds = [_BLOCK_NAME.get(type(b)) for b in blocks]
+    if not blocks or None in kinds or len(set(kinds)) != len(kinds):
+        got = ", ".join(type(b).__name__ for b in blocks) or "nothing"
+        raise DataError(
+            f"{what}= must be Measurements, PlaneContacts, DistanceData or a list of them (one of each), got {got}"
+        )
+    order = list(_BLOCK_NAME.values())
+    return sorted(blocks, key=lambda b: order.index(_BLOCK_NAME[type(b)]))
+
+
+def write_native(path: str | Path, data: Any, model: RobotModel | None = None, **meta: Any) -> Path:
     """Write measurements in the native ``.npz`` format (SI units, JSON metadata), atomically.
 
     Parameters
     ----------
     path : str or Path
-    data : Measurements
+    data : Measurements, PlaneContacts, DistanceData or list of them
+        One block of each kind at most (:data:`MeasurementData`). A points-only file is as it
+        always was; plane contacts add the arrays ``plane_q`` (N, n) and ``plane_index`` (N,),
+        distances ``distance_q`` (P, n), ``distance_pairs`` (M, 2) and ``distance_length`` (M,),
+        and the metadata then lists the ``blocks``.
     model : RobotModel, optional
         The robot measured (its name and joint names go into the metadata).
     **meta
         More metadata (device, date, noise, ...); must be JSON-serialisable.
     """
     p = Path(path)
+    blocks = {_BLOCK_NAME[type(b)]: b for b in _blocks(data)}
+    points = blocks.get("points")
     info = {
         "format": NATIVE_FORMAT,
         "version": NATIVE_VERSION,
         "units": {"length": "m", "angle": "rad"},
-        **dict(data.meta),
+        **(dict(points.meta) if points is not None else {}),
         **meta,
     }
+    if list(blocks) != ["points"]:
+        info["blocks"] = list(blocks)
     if model is not None:
         info.update(robot=model.name, joint_names=list(model.joint_names))
-    arrays: dict[str, Any] = {
-        "q": data.q,
-        "position": data.position,
-        "meta": np.array(json.dumps(info, allow_nan=False)),
-    }
-    for name in ("time", "command", "orientation", "marker"):
-        if getattr(data, name) is not None:
-            arrays[name] = getattr(data, name)
+    arrays: dict[str, Any] = {}
+    if points is not None:
+        arrays.update(q=points.q, position=points.position)
+        for name in ("time", "command", "orientation", "marker"):
+            if getattr(points, name) is not None:
+                arrays[name] = getattr(points, name)
+    if "planes" in blocks:
+        c = blocks["planes"]
+        arrays.update(plane_q=c.q, plane_index=c.plane)
+        info["planes"] = {"names": list(c.names), "meta": dict(c.meta)}
+    if "distances" in blocks:
+        d = blocks["distances"]
+        arrays.update(distance_q=d.q, distance_pairs=d.pairs, distance_length=d.length)
+        info["distances"] = {"length_known": d.length_known, "meta": dict(d.meta)}
+    arrays["meta"] = np.array(json.dumps(info, allow_nan=False))
     write_npz_atomic(p, arrays)
     return p
 
@@ -834,12 +1271,71 @@ def _npz_arrays(path: str | Path, lim: Limits) -> dict[str, NDArray]:
             raise DataError(f"{src}: not a readable .npz file ({' '.join(str(e).split())[:200]})") from None
 
 
+_NATIVE_ARRAYS = {
+    "points": ("q", "position"),
+    "planes": ("plane_q", "plane_index"),
+    "distances": ("distance_q", "distance_pairs", "distance_length"),
+}
+
+
+def _native_blocks(arrays: dict[str, NDArray], meta: dict[str, Any], src: str) -> list[Any]:
+    """The blocks of a native file's arrays and metadata (``blocks`` absent: points only)."""
+    kinds = meta.get("blocks", ["points"])
+    if not (isinstance(kinds, list) and kinds and all(k in _NATIVE_ARRAYS for k in kinds)):
+        raise DataError(f"{src}: meta 'blocks' {short(kinds)} is not a list of {', '.join(_NATIVE_ARRAYS)}")
+    for k in (k for kind in kinds for k in _NATIVE_ARRAYS[kind]):
+        if k not in arrays:
+            raise DataError(f"{src}: the array {k!r} is missing")
+    for k, a in arrays.items():
+        if a.dtype.kind not in ("f", "i", "u") and not (k == "marker" and a.dtype.kind == "b"):
+            raise DataError(f"{src}: the array {k!r} holds {a.dtype} values, not real numbers")
+    blocks: list[Any] = []
+    try:
+        if "points" in kinds:
+            blocks.append(
+                Measurements(
+                    arrays["q"],
+                    arrays["position"],
+                    arrays.get("time"),
+                    arrays.get("command"),
+                    meta,
+                    arrays.get("orientation"),
+                    arrays.get("marker"),
+                )
+            )
+        if "planes" in kinds:
+            info = meta.get("planes") if isinstance(meta.get("planes"), dict) else {}
+            names = info.get("names")
+            if not (isinstance(names, list) and all(isinstance(n, str) for n in names)):
+                raise DataError("meta 'planes' has no list of plane 'names'")
+            blocks.append(PlaneContacts(arrays["plane_q"], arrays["plane_index"], tuple(names), info.get("meta", {})))
+        if "distances" in kinds:
+            info = meta.get("distances") if isinstance(meta.get("distances"), dict) else {}
+            known = info.get("length_known", True)
+            if not isinstance(known, bool):
+                raise DataError("meta 'distances' 'length_known' is not true or false")
+            blocks.append(
+                DistanceData(
+                    arrays["distance_q"],
+                    arrays["distance_pairs"],
+                    arrays["distance_length"],
+                    known,
+                    info.get("meta", {}),
+                )
+            )
+    except (DataError, ValueError, TypeError) as e:
+        raise DataError(f"{src}: {' '.join(str(e).split())[:200]}") from None
+    return blocks
+
+
 def read_native(
     path: str | Path, model: RobotModel | None = None, *, joint_limits: str = "warn", limits: Limits | None = None
-) -> tuple[Measurements, ReadReport]:
+) -> tuple[Any, ReadReport]:
     """Read a native ``.npz`` measurement file; checks it against ``model`` when given.
 
     ``joint_limits`` is as for :func:`read_csv`; a native file's rows are numbered from 0.
+    Returns what :func:`write_native` was given: :class:`Measurements` for a points file, else
+    the one block or the list of blocks (points, plane contacts, distances).
 
     The file must be a regular file within ``limits`` (file size, and the arrays' total size:
     no zip bomb); object arrays (pickles) are refused.
@@ -858,52 +1354,46 @@ def read_native(
     names = meta.get("joint_names")
     if names is not None and not (isinstance(names, list) and all(isinstance(n, str) for n in names)):
         raise DataError(f"{src}: meta 'joint_names' is not a list of names")
-    for k in ("q", "position"):
-        if k not in arrays:
-            raise DataError(f"{src}: the array {k!r} is missing")
-    for k, a in arrays.items():
-        if a.dtype.kind not in ("f", "i", "u") and not (k == "marker" and a.dtype.kind == "b"):
-            raise DataError(f"{src}: the array {k!r} holds {a.dtype} values, not real numbers")
-    try:
-        data = Measurements(
-            arrays["q"],
-            arrays["position"],
-            arrays.get("time"),
-            arrays.get("command"),
-            meta,
-            arrays.get("orientation"),
-            arrays.get("marker"),
-        )
-    except (DataError, ValueError, TypeError) as e:
-        raise DataError(f"{src}: {' '.join(str(e).split())[:200]}") from None
+    blocks = _native_blocks(arrays, meta, src)
+    q = np.vstack([b.q for b in blocks]) if len({b.q.shape[1] for b in blocks}) == 1 else None
+    if q is None:
+        raise DataError(f"{src}: the blocks hold different numbers of joints")
     if model is not None:
-        if data.q.shape[1] != model.n_joints:
-            raise DataError(f"{src}: {data.q.shape[1]} joints in the file, model {model.name!r} has {model.n_joints}")
+        if q.shape[1] != model.n_joints:
+            raise DataError(f"{src}: {q.shape[1]} joints in the file, model {model.name!r} has {model.n_joints}")
         if names and list(names) != list(model.joint_names):
             raise DataError(
                 f"{src}: joint names {short(names, 200)} differ from those of model {model.name!r} "
                 f"{list(model.joint_names)}"
             )
+    rows = sum(len(b) for b in blocks)
+    points = blocks[0] if isinstance(blocks[0], Measurements) else None
     report = ReadReport(
         path=src,
-        rows=len(data),
-        used=len(data),
+        rows=rows,
+        used=rows,
         units={"length": "m", "angle": "rad"},
         columns={
             "joints": list(meta.get("joint_names", [])),
-            "position": ["x", "y", "z"],
-            "orientation": ["R"] if data.orientation is not None else [],
+            "position": ["x", "y", "z"] if points is not None else [],
+            "orientation": ["R"] if points is not None and points.orientation is not None else [],
         },
     )
+    if "blocks" in meta:
+        report.blocks = {_BLOCK_NAME[type(b)]: len(b) for b in blocks}
     if model is not None:
-        report.add_limit_check(check_joint_limits(data.q, model, joint_limits=joint_limits, source=src))
-    return data, report
+        report.add_limit_check(check_joint_limits(q, model, joint_limits=joint_limits, source=src))
+    return (blocks[0] if len(blocks) == 1 else blocks), report
 
 
 def read_measurements(
     path: str | Path, model: RobotModel, *, limits: Limits | None = None, **options: Any
-) -> tuple[Measurements, ReadReport]:
-    """Read a measurement file by its extension: ``.npz`` native, anything else CSV (``limits`` bound both)."""
+) -> tuple[Any, ReadReport]:
+    """Read a measurement file by its extension: ``.npz`` native, anything else CSV (``limits`` bound both).
+
+    Returns :class:`Measurements` for a points file, as always; a file with plane contacts or
+    distances gives its one block, or the list of its blocks (:data:`MeasurementData`).
+    """
     if Path(path).suffix.lower() == ".npz":
         mode = options.pop("joint_limits", "warn")
         options.pop("max_position", None)  # native files are SI by construction: no unit guess to make
@@ -918,23 +1408,67 @@ def read_measurements(
 
 def write_csv(
     path: str | Path,
-    data: Measurements,
+    data: Any,
     model: RobotModel,
     *,
     length_unit: str = "m",
     angle_unit: str = "rad",
     columns: dict[str, Sequence[str]] | None = None,
 ) -> Path:
-    """Write measurements as CSV in the given units, with a ``# units:`` line (for tests and exchange)."""
+    """Write measurements as CSV in the given units, with a ``# units:`` line (for tests and exchange).
+
+    ``data`` is :class:`Measurements` (columns: joints, ``x, y, z``), or plane contacts,
+    distances, or a list of blocks (:data:`MeasurementData`): the file then has the columns of
+    its kinds (``plane``; ``pose, pose_a, pose_b, distance``), one row per point, contact,
+    distance pose and distance (see the module docstring). Plane names must be integers.
+    """
     from robotcal.io._files import write_text_atomic
 
     L, A = LENGTH_UNITS[length_unit], ANGLE_UNITS[angle_unit]
     cols = columns or {}
     jn = list(cols.get("joints", model.joint_names))
-    pn = list(cols.get("position", ["x", "y", "z"]))
-    q = data.q / np.array([A if j.revolute else L for j in model.independent_joints])
-    lines = [f"# units: length={length_unit} angle={angle_unit}", ",".join(jn + pn)]
-    lines += [",".join(f"{v:.17g}" for v in np.concatenate([qk, pk / L])) for qk, pk in zip(q, data.position)]
+    q_unit = np.array([A if j.revolute else L for j in model.independent_joints])
+    units = f"# units: length={length_unit} angle={angle_unit}"
+    if isinstance(data, Measurements):
+        pn = list(cols.get("position", ["x", "y", "z"]))
+        lines = [units, ",".join(jn + pn)]
+        q = data.q / q_unit
+        lines += [",".join(f"{v:.17g}" for v in np.concatenate([qk, pk / L])) for qk, pk in zip(q, data.position)]
+        return write_text_atomic(path, "\n".join(lines) + "\n")
+    blocks = {_BLOCK_NAME[type(b)]: b for b in _blocks(data)}
+    if "distances" in blocks and not blocks["distances"].length_known:
+        raise DataError("distance data: a CSV holds known bar lengths only (length_known=True); write a .npz file")
+    header = (["pose"] if "distances" in blocks else []) + jn
+    header += ["x", "y", "z"] if "points" in blocks else []
+    header += ["plane"] if "planes" in blocks else []
+    header += list(_PAIR) if "distances" in blocks else []
+    at = {h: i for i, h in enumerate(header)}
+    table: list[list[str]] = []
+
+    def add(cells: dict[str, Any]) -> None:
+        row = [""] * len(header)
+        for k, v in cells.items():
+            row[at[k]] = v if isinstance(v, str) else f"{v:.17g}"
+        table.append(row)
+
+    fmt = lambda q: dict(zip(jn, q / q_unit))  # noqa: E731
+    if "points" in blocks:
+        for qk, pk in zip(blocks["points"].q, blocks["points"].position / L):
+            add({**fmt(qk), "x": pk[0], "y": pk[1], "z": pk[2]})
+    if "planes" in blocks:
+        c = blocks["planes"]
+        bad = [n for n in c.names if not re.fullmatch(r"-?[0-9]+", n)]
+        if bad:
+            raise DataError(f"plane contacts: plane {bad[0]!r}: a CSV names planes by integers; write a .npz file")
+        for qk, k in zip(c.q, c.plane):
+            add({**fmt(qk), "plane": c.names[k]})
+    if "distances" in blocks:
+        d = blocks["distances"]
+        for k, qk in enumerate(d.q):
+            add({"pose": str(k + 1), **fmt(qk)})
+        for (a, b), length in zip(d.pairs, d.length / L):
+            add({"pose_a": str(a + 1), "pose_b": str(b + 1), "distance": length})
+    lines = [units, ",".join(header)] + [",".join(r) for r in table]
     return write_text_atomic(path, "\n".join(lines) + "\n")
 
 
