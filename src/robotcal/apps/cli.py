@@ -286,27 +286,64 @@ def _max_position(args: argparse.Namespace) -> float:
     return args.max_position
 
 
-def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
-    from dataclasses import replace
+KINDS = ("point", "plane", "distance")
 
-    import yaml
 
-    from robotcal.apps.demo import heldout_trajectory
-    from robotcal.core._errors import DataError, ModelError, SimulationError
-    from robotcal.core._transforms import xyz_rpy_to_matrix
-    from robotcal.io._datafiles import read_poses, write_csv, write_native
-    from robotcal.io._files import write_text_atomic
-    from robotcal.io._mjcf_writer import ServoSettings
-    from robotcal.io._yaml import model_to_dict
-    from robotcal.simulation._mujoco import SettleError, Simulator, SineTrajectory
+def _kinds(args: argparse.Namespace) -> list[str]:
+    """The measurement kinds of ``simulate --kind`` (a comma list of point, plane, distance)."""
+    kinds = _names(args.kind) or []
+    bad = [k for k in kinds if k not in KINDS]
+    if bad or not kinds or len(set(kinds)) != len(kinds):
+        raise DataError(f"--kind must list some of {', '.join(KINDS)} once each, got {args.kind!r}")
+    if "point" not in kinds:
+        given = [
+            f
+            for f, v in (
+                ("--poses", args.poses),
+                ("--random", args.random),
+                ("--orientation", args.orientation),
+                ("--device-frame", args.device_frame),
+            )
+            if v
+        ]
+        if given:
+            raise DataError(f"{given[0]} applies to --kind point (the tool positions), not to {args.kind}")
+    for flag, v in (("--planes", args.planes), ("--contacts", args.contacts), ("--pairs", args.pairs)):
+        if v < 1:
+            raise DataError(f"{flag} must be a positive count, got {v}")
+    if args.contacts < 3:
+        raise DataError(f"--contacts must be at least 3 (contacts per plane), got {args.contacts}")
+    _check_number(args.bar_length, "--bar-length", "m")
+    return [k for k in KINDS if k in kinds]
 
-    error_seed = args.seed if args.error_seed is None else args.error_seed
-    noise_seed = args.seed if args.noise_seed is None else args.noise_seed
+
+def _simulate_checks(args: argparse.Namespace) -> list[str]:
+    """Refuse inconsistent ``simulate`` options before any work; returns the kinds to simulate."""
     if args.noise_mrad and not args.orientation:
         raise DataError("--noise-mrad is the orientation noise: it needs --orientation")
     _check_number(args.noise_mrad, "--noise-mrad", "mrad", zero=True)
     if args.orientation and str(args.out).lower().endswith(".csv"):
         raise DataError("--orientation: a CSV output holds positions only; write the native .npz instead")
+    if args.poses is not None and args.random is not None:
+        raise DataError("give either --poses or --random, not both")
+    if args.random is not None and args.random < 1:
+        raise DataError(f"--random must be a positive number of poses, got {args.random}")
+    _check_number(args.duration, "--duration", "s")
+    _check_number(args.sample_dt, "--sample-dt", "s")
+    _check_number(args.settle_time, "--settle-time", "s")
+    _check_number(args.kp, "--kp", "N m/rad", zero=True)
+    _check_number(args.servo_bandwidth, "--servo-bandwidth", "Hz", zero=True)
+    if args.kp == 0 and args.servo_bandwidth == 0:
+        raise DataError("--kp 0 with --servo-bandwidth 0 leaves the joints without stiffness")
+    if args.poses is None and args.random is None and args.sample_dt > args.duration:
+        raise DataError(f"--sample-dt {args.sample_dt:g} s is longer than --duration {args.duration:g} s")
+    return _kinds(args)
+
+
+def _simulated_robot(args: argparse.Namespace, error_seed: int):
+    """The nominal model of --model and the simulated truth (--errors drawn from ``error_seed``, --marker)."""
+    from robotcal.core._errors import ModelError
+
     try:
         model = _robot(args, as_built=args.as_built)
     except ModelError as e:
@@ -324,52 +361,38 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
             units == "m", rng.normal(0, mm * 1e-3, units.size), rng.normal(0, mrad * 1e-3, units.size)
         )
         truth = model.with_parameters(phi)
-    truth = _with_marker(truth, args.marker)
-    if args.poses is not None and args.random is not None:
-        raise DataError("give either --poses or --random, not both")
-    if args.random is not None and args.random < 1:
-        raise DataError(f"--random must be a positive number of poses, got {args.random}")
-    _check_number(args.duration, "--duration", "s")
-    _check_number(args.sample_dt, "--sample-dt", "s")
-    _check_number(args.settle_time, "--settle-time", "s")
-    _check_number(args.kp, "--kp", "N m/rad", zero=True)
-    _check_number(args.servo_bandwidth, "--servo-bandwidth", "Hz", zero=True)
-    if args.kp == 0 and args.servo_bandwidth == 0:
-        raise DataError("--kp 0 with --servo-bandwidth 0 leaves the joints without stiffness")
-    if args.poses is None and args.random is None and args.sample_dt > args.duration:
-        raise DataError(f"--sample-dt {args.sample_dt:g} s is longer than --duration {args.duration:g} s")
-    gravcomp = {"auto": None, "on": True, "off": False}[args.gravity_compensation]
-    warnings: list[str] = []
-    sim = Simulator(
-        truth,
-        servo=ServoSettings(kp=args.kp, bandwidth=args.servo_bandwidth, gravity_compensation=gravcomp),
-        settle_time=args.settle_time,
-    )
-    with out.status("simulating in MuJoCo") if not args.quiet else nullcontext():
-        try:
-            if args.poses is not None:
-                q = read_poses(args.poses, model, joint_limits=args.joint_limits, warnings=warnings)
-                data = sim.settle(q)
-            elif args.random is not None:
-                from robotcal.design._poses import candidate_poses
+    return model, _with_marker(truth, args.marker)
 
-                q = candidate_poses(model, args.random, seed=args.seed)
-                data = sim.settle(q)
-            else:
-                traj = {"paper": SineTrajectory.paper(model.n_joints), "heldout": heldout_trajectory(model.n_joints)}[
-                    args.trajectory
-                ]
-                data = sim.run(traj, args.duration, args.sample_dt)
-        except SettleError as e:
-            where = f"pose {e.pose + 1} of {len(q)}" + (
-                f" in {args.poses}" if args.poses is not None else " (--random)"
-            )
-            hint = "raise --settle-time, --servo-bandwidth or --kp"
-            if not sim.gravity_compensation:
-                hint += ", or give --gravity-compensation on"
-            raise SimulationError(
-                f"{where} (q = [{', '.join(f'{v:.4g}' for v in q[e.pose])}]) {e.detail}; {hint}"
-            ) from None
+
+def _simulate_points(args: argparse.Namespace, model, sim, warnings: list[str], noise_seed: int):
+    """The point measurements of ``simulate`` (poses, random poses or a trajectory), in the device frame."""
+    from dataclasses import replace
+
+    from robotcal.apps.demo import heldout_trajectory
+    from robotcal.core._errors import SimulationError
+    from robotcal.core._transforms import xyz_rpy_to_matrix
+    from robotcal.io._datafiles import read_poses
+    from robotcal.simulation._mujoco import SettleError, SineTrajectory
+
+    q = None
+    try:
+        if args.poses is not None:
+            q = read_poses(args.poses, model, joint_limits=args.joint_limits, warnings=warnings)
+            data = sim.settle(q)
+        elif args.random is not None:
+            from robotcal.design._poses import candidate_poses
+
+            q = candidate_poses(model, args.random, seed=args.seed)
+            data = sim.settle(q)
+        else:
+            traj = {"paper": SineTrajectory.paper(model.n_joints), "heldout": heldout_trajectory(model.n_joints)}
+            data = sim.run(traj[args.trajectory], args.duration, args.sample_dt)
+    except SettleError as e:
+        assert q is not None
+        where = f"pose {e.pose + 1} of {len(q)}" + (f" in {args.poses}" if args.poses is not None else " (--random)")
+        raise SimulationError(
+            f"{where} (q = [{', '.join(f'{v:.4g}' for v in q[e.pose])}]) {e.detail}; {_hint(sim)}"
+        ) from None
     device = _floats(args.device_frame, 6, "--device-frame")
     if device is not None:  # the device's pose in the world: express what it measures in its frame
         D = xyz_rpy_to_matrix(device[:3], np.radians(device[3:]))
@@ -388,9 +411,76 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
             orientation_sigma=args.noise_mrad * 1e-3,
             seed=np.random.SeedSequence(noise_seed).spawn(2)[0],
         )
+    return data, device
+
+
+def _hint(sim) -> str:
+    hint = "raise --settle-time, --servo-bandwidth or --kp"
+    return hint + ("" if sim.gravity_compensation else ", or give --gravity-compensation on")
+
+
+def _simulate_sets(args: argparse.Namespace, kinds: list[str], model, sim, noise_seed: int) -> tuple[list, dict]:
+    """The plane contacts and ball-bar distances of ``simulate``, and their set-up (truth)."""
+    from robotcal.core._errors import SimulationError
+    from robotcal.design._poses import candidate_poses
+    from robotcal.simulation._contacts import (
+        bar_poses,
+        contact_starts,
+        plane_setup,
+        simulate_distances,
+        touch_planes,
+    )
+    from robotcal.simulation._mujoco import SettleError
+
+    blocks, setup = [], {}
+    seeds = np.random.SeedSequence(noise_seed).spawn(4)
+    noise, joint_noise = args.noise_mm * 1e-3, args.joint_noise_mrad * 1e-3
+    try:
+        if "plane" in kinds:
+            cand = candidate_poses(model, max(200, 10 * args.planes * args.contacts), seed=args.seed + 1)
+            planes = plane_setup(model, cand, args.planes, seed=args.seed)
+            starts, which = contact_starts(model, cand, planes, args.contacts)
+            contacts, info = touch_planes(
+                sim, model, planes, starts, which, noise=noise, joint_noise=joint_noise, seed=seeds[2]
+            )
+            blocks.append(contacts)
+            setup.update(planes=[p.to_dict() for p in planes], touch=info)
+        if "distance" in kinds:
+            cand = candidate_poses(model, max(100, 6 * args.pairs), seed=args.seed + 2)
+            poses, pairs = bar_poses(model, cand, args.pairs, args.bar_length)
+            blocks.append(simulate_distances(sim, poses, pairs, noise=noise, joint_noise=joint_noise, seed=seeds[3]))
+            setup.update(bar_length_m=args.bar_length, pairs=args.pairs)
+    except SettleError as e:
+        raise SimulationError(f"--kind {args.kind}: a pose {e.detail}; {_hint(sim)}") from None
+    return blocks, setup
+
+
+def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
+    from robotcal.io._mjcf_writer import ServoSettings
+    from robotcal.simulation._mujoco import Simulator
+
+    error_seed = args.seed if args.error_seed is None else args.error_seed
+    noise_seed = args.seed if args.noise_seed is None else args.noise_seed
+    kinds = _simulate_checks(args)
+    model, truth = _simulated_robot(args, error_seed)
+    gravcomp = {"auto": None, "on": True, "off": False}[args.gravity_compensation]
+    warnings: list[str] = []
+    sim = Simulator(
+        truth,
+        servo=ServoSettings(kp=args.kp, bandwidth=args.servo_bandwidth, gravity_compensation=gravcomp),
+        settle_time=args.settle_time,
+    )
+    blocks, device = [], None
+    with out.status("simulating in MuJoCo") if not args.quiet else nullcontext():
+        if "point" in kinds:
+            points, device = _simulate_points(args, model, sim, warnings, noise_seed)
+            blocks.append(points)
+        sets, setup = _simulate_sets(args, kinds, model, sim, noise_seed)
+        blocks += sets
+    measured = (["position", "orientation"] if args.orientation else ["position"]) if "point" in kinds else []
     meta = {
         "device": "mujoco" + ("" if device is None else f" seen from device frame {device.tolist()}"),
-        "measured": ["position", "orientation"] if args.orientation else ["position"],
+        "measured": measured + [{"plane": "plane contacts", "distance": "distances"}[k] for k in kinds if k != "point"],
         "date": _now(),
         "seed": args.seed,
         "error_seed": error_seed,
@@ -399,33 +489,56 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
         "noise_mrad": args.noise_mrad,
         "joint_noise_mrad": args.joint_noise_mrad,
     }
+    _write_simulated(args, blocks, model, truth, meta, setup)
+    _print_simulated(args, blocks, model, meta, warnings, out)
+    return EXIT_OK
+
+
+def _write_simulated(args: argparse.Namespace, blocks: list, model, truth, meta: dict, setup: dict) -> None:
+    """The measurement file (CSV or native) and the --truth file: the robot, and the set-up as a comment."""
+    import yaml
+
+    from robotcal.io._datafiles import write_csv, write_native
+    from robotcal.io._files import write_text_atomic
+    from robotcal.io._yaml import model_to_dict
+
+    data = blocks[0] if len(blocks) == 1 else blocks
     if str(args.out).lower().endswith(".csv"):
         write_csv(args.out, data, model, length_unit=args.length_unit or "m", angle_unit=args.angle_unit or "rad")
     else:
         write_native(args.out, data, model, **meta)
     if args.truth:
-        write_text_atomic(args.truth, yaml.safe_dump(model_to_dict(truth), sort_keys=False))
+        head = ""
+        if setup:  # a YAML comment: the file stays a robot description that --model reads
+            head = f"{SETUP_COMMENT} {json.dumps(setup, allow_nan=False)}\n"
+        write_text_atomic(args.truth, head + yaml.safe_dump(model_to_dict(truth), sort_keys=False))
+
+
+SETUP_COMMENT = "# robotcal simulate set-up (truth; never read by the estimator):"
+"""The first line of a --truth file of plane or distance measurements, followed by the set-up as JSON."""
+
+
+def _print_simulated(
+    args: argparse.Namespace, blocks: list, model, meta: dict, warnings: list[str], out: Console
+) -> None:
+    from robotcal.io._datafiles import _BLOCK_NAME
+
+    counts = {_BLOCK_NAME[type(b)]: len(b) for b in blocks}
     if args.json:
-        print(
-            json.dumps(
-                {
-                    "out": str(args.out),
-                    "poses": len(data),
-                    **meta,
-                    "servo": data.meta.get("servo"),
-                    "warnings": warnings,
-                },
-                indent=2,
-            )
-        )
+        servo = next((b.meta.get("servo") for b in blocks if "servo" in b.meta), None)
+        summary = {"out": str(args.out), "poses": len(blocks[0]), "blocks": counts, **meta, "servo": servo}
+        print(json.dumps({**summary, "warnings": warnings}, indent=2))
     elif not args.quiet:
         for w in warnings:
             out.print(f"[yellow]warning:[/yellow] {escape(w)}", highlight=False)
+        what = {"points": "poses", "planes": "plane contacts", "distances": "distances"}
+        listing = " and ".join(f"{n} {what[k]}" for k, n in counts.items())
         out.print(
-            f"Wrote {len(data)} poses of {model.name} ({' and '.join(meta['measured'])}) to {args.out}"
+            f"Wrote {listing} of {model.name}"
+            + (f" ({' and '.join(meta['measured'][:2])})" if "points" in counts else "")
+            + f" to {args.out}"
             + (f"; truth in {args.truth}" if args.truth else "")
         )
-    return EXIT_OK
 
 
 def _now() -> str:
@@ -712,7 +825,17 @@ def _output_options(p: argparse.ArgumentParser, json_help: str, quiet: str = "pr
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="robotcal", description="Kinematic calibration of robot manipulators.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    _add_demo(sub)
+    _add_poses(sub)
+    _add_simulate(sub)
+    _add_identify(sub)
+    _add_validate(sub)
+    _add_report(sub)
+    _add_models(sub)
+    return p
 
+
+def _add_demo(sub) -> None:
     d = sub.add_parser(
         "demo",
         help="reproduce the paper end to end (MuJoCo measurement, Gauss-Newton, validation)",
@@ -759,6 +882,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     d.set_defaults(func=_cmd_demo)
 
+
+def _add_poses(sub) -> None:
     ps = sub.add_parser(
         "poses",
         help="design calibration poses that maximise an observability index",
@@ -800,34 +925,8 @@ def build_parser() -> argparse.ArgumentParser:
     _output_options(ps, "print the design as JSON", quiet="print nothing")
     ps.set_defaults(func=_cmd_poses)
 
-    sm = sub.add_parser(
-        "simulate",
-        help="simulate measurements of a robot in MuJoCo and write a measurement file",
-        description="Drive a robot along a trajectory or to a list of poses in MuJoCo and record the "
-        "measured joint values and tool point (from the simulator's state), with optional "
-        "as-built errors, marker offset, device frame and noise.",
-    )
-    _model_options(sm)
-    sm.add_argument("--as-built", action="store_true", help="simulate the file's as_built robot (YAML and built-ins)")
-    sm.add_argument(
-        "--errors",
-        metavar="MM,MRAD",
-        help="random as-built errors in every parameter: std of lengths in mm and of angles in mrad (seeded)",
-    )
-    sm.add_argument(
-        "--trajectory",
-        default="paper",
-        choices=["paper", "heldout"],
-        help="sine trajectory: the paper's q_i = sin t, or the demo's held-out one (default: paper)",
-    )
-    sm.add_argument("--duration", type=float, default=10.0, metavar="S", help="trajectory duration, s (default: 10)")
-    sm.add_argument("--sample-dt", type=float, default=0.1, metavar="S", help="sampling period, s (default: 0.1)")
-    sm.add_argument(
-        "--poses", metavar="FILE", help="settle at each pose of a poses CSV (robotcal poses output) instead"
-    )
-    sm.add_argument("--random", type=int, metavar="K", help="settle at K random non-singular poses instead (seeded)")
-    _joint_limits_option(sm)
-    sm.add_argument("--marker", metavar="X,Y,Z", help="measured point's offset on the tool frame, m")
+
+def _servo_options(sm) -> None:
     sv = sm.add_argument_group("servos (each joint: kp_i = max(KP, (2 pi HZ)^2 x its largest joint-space inertia))")
     sv.add_argument(
         "--settle-time",
@@ -858,13 +957,72 @@ def build_parser() -> argparse.ArgumentParser:
         help="add each link's gravity torque to its joints, so that the arm settles at its commands; "
         "auto: on when the bandwidth raised a gain above --kp (a heavy arm) (default: auto)",
     )
+
+
+def _kind_options(sm) -> None:
+    g = sm.add_argument_group("what is measured: tool points, plane contacts (touch probe), ball-bar distances")
+    g.add_argument(
+        "--kind",
+        default="point",
+        metavar="K[,K]",
+        help="point (tool positions, the pose options above), plane (touch-probe contacts on planes of the "
+        "set-up) or distance (ball-bar pairs), or a comma list for a mixed file, e.g. point,plane (default: point)",
+    )
+    g.add_argument("--planes", type=int, default=3, metavar="K", help="planes of the set-up (default: 3)")
+    g.add_argument("--contacts", type=int, default=8, metavar="N", help="contacts per plane, >= 3 (default: 8)")
+    g.add_argument("--pairs", type=int, default=20, metavar="M", help="ball-bar pairs of poses (default: 20)")
+    g.add_argument(
+        "--bar-length",
+        type=float,
+        default=0.3,
+        metavar="L",
+        help="ball-bar length, m: each pair's nominal tool points are L apart (default: 0.3)",
+    )
+
+
+def _add_simulate(sub) -> None:
+    sm = sub.add_parser(
+        "simulate",
+        help="simulate measurements of a robot in MuJoCo and write a measurement file",
+        description="Drive a robot along a trajectory or to a list of poses in MuJoCo and record the "
+        "measured joint values and tool point (from the simulator's state), with optional "
+        "as-built errors, marker offset, device frame and noise.",
+    )
+    _model_options(sm)
+    sm.add_argument("--as-built", action="store_true", help="simulate the file's as_built robot (YAML and built-ins)")
+    sm.add_argument(
+        "--errors",
+        metavar="MM,MRAD",
+        help="random as-built errors in every parameter: std of lengths in mm and of angles in mrad (seeded)",
+    )
+    sm.add_argument(
+        "--trajectory",
+        default="paper",
+        choices=["paper", "heldout"],
+        help="sine trajectory: the paper's q_i = sin t, or the demo's held-out one (default: paper)",
+    )
+    sm.add_argument("--duration", type=float, default=10.0, metavar="S", help="trajectory duration, s (default: 10)")
+    sm.add_argument("--sample-dt", type=float, default=0.1, metavar="S", help="sampling period, s (default: 0.1)")
+    sm.add_argument(
+        "--poses", metavar="FILE", help="settle at each pose of a poses CSV (robotcal poses output) instead"
+    )
+    sm.add_argument("--random", type=int, metavar="K", help="settle at K random non-singular poses instead (seeded)")
+    _joint_limits_option(sm)
+    sm.add_argument("--marker", metavar="X,Y,Z", help="measured point's offset on the tool frame, m")
+    _servo_options(sm)
+    _kind_options(sm)
     sm.add_argument(
         "--device-frame",
         metavar="X,Y,Z,R,P,Y",
         help="pose of the measuring device in the world (m, and roll, pitch, yaw in deg); data are in its frame",
     )
     sm.add_argument(
-        "--noise-mm", type=float, default=0.0, metavar="SIGMA", help="position noise per axis, mm (default: 0)"
+        "--noise-mm",
+        type=float,
+        default=0.0,
+        metavar="SIGMA",
+        help="position noise per axis, mm; for --kind distance the noise of each distance, for plane the "
+        "probe's trigger noise along the normal (default: 0)",
     )
     sm.add_argument(
         "--joint-noise-mrad", type=float, default=0.0, metavar="SIGMA", help="joint-value noise, mrad (default: 0)"
@@ -898,11 +1056,14 @@ def build_parser() -> argparse.ArgumentParser:
     sm.add_argument(
         "--truth",
         metavar="FILE",
-        help="also write the simulated robot (as-built, marker included, in the world frame) as YAML, for evaluation",
+        help="also write the simulated robot (as-built, marker included, in the world frame) as YAML, for "
+        "evaluation; with plane or distance kinds its first line is a comment holding the set-up (planes, bar) as JSON",
     )
     _output_options(sm, "print a JSON summary", quiet="print nothing")
     sm.set_defaults(func=_cmd_simulate)
 
+
+def _add_identify(sub) -> None:
     idf = sub.add_parser(
         "identify",
         help="calibrate a robot from a measurement file",
@@ -956,6 +1117,8 @@ def build_parser() -> argparse.ArgumentParser:
     _output_options(idf, "print result.json on stdout", quiet="print nothing; the exit status tells the outcome")
     idf.set_defaults(func=_cmd_identify)
 
+
+def _add_validate(sub) -> None:
     va = sub.add_parser(
         "validate",
         help="check an earlier calibration against another measurement file",
@@ -976,6 +1139,8 @@ def build_parser() -> argparse.ArgumentParser:
     _output_options(va, "print validation.json on stdout", quiet="print nothing")
     va.set_defaults(func=_cmd_validate)
 
+
+def _add_report(sub) -> None:
     rp = sub.add_parser(
         "report",
         help="write a self-contained HTML report of an identification",
@@ -988,10 +1153,11 @@ def build_parser() -> argparse.ArgumentParser:
     _output_options(rp, "print the report's path as JSON", quiet="print nothing")
     rp.set_defaults(func=_cmd_report)
 
+
+def _add_models(sub) -> None:
     m = sub.add_parser("models", help="list the built-in robot models")
     _output_options(m, "print the list as JSON", quiet="print the names only, one a line")
     m.set_defaults(func=_cmd_models)
-    return p
 
 
 def main(argv: Sequence[str] | None = None) -> int:

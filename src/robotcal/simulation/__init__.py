@@ -1,5 +1,14 @@
 """The MuJoCo multibody simulation that measures an as-built arm from its state (layer 6)."""
 
+from robotcal.simulation._contacts import (
+    TOUCH_TOLERANCE,
+    Plane,
+    bar_poses,
+    contact_starts,
+    plane_setup,
+    simulate_distances,
+    touch_planes,
+)
 from robotcal.simulation._mujoco import (
     SettleError,
     Simulator,
@@ -7,6 +16,13 @@ from robotcal.simulation._mujoco import (
 )
 
 __all__ = [
+    "Plane",
+    "TOUCH_TOLERANCE",
+    "bar_poses",
+    "contact_starts",
+    "plane_setup",
+    "simulate_distances",
+    "touch_planes",
     "SettleError",
     "Simulator",
     "SineTrajectory",
