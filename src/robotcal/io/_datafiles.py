@@ -788,13 +788,25 @@ def read_csv(
     return data, report
 
 
-def _raise_or_drop(reason: dict[int, str], line: NDArray[np.int64], drop_invalid: bool, ctx: _Ctx) -> None:
-    """Fail on the first row with a reason, or (``drop_invalid``) list them all as dropped."""
-    if reason:
-        rows = sorted(reason)
+def _raise_or_drop(
+    reason: dict[int, str],
+    line: NDArray[np.int64],
+    drop_invalid: bool,
+    ctx: _Ctx,
+    consequent: dict[int, str] | None = None,
+) -> None:
+    """Fail on the first row with a reason, or (``drop_invalid``) list them all as dropped.
+
+    ``consequent`` reasons follow from others (a distance naming a refused pose): a failure names
+    the first row of ``reason`` while there is one.
+    """
+    later = consequent or {}
+    if reason or later:
         if not drop_invalid:
-            raise DataError(f"{ctx.src}: row {line[rows[0]]}: {reason[rows[0]]}")
-        ctx.report.dropped = [{"row": int(line[r]), "reason": reason[r]} for r in rows]
+            first = min(reason) if reason else min(later)
+            raise DataError(f"{ctx.src}: row {line[first]}: {(reason or later)[first]}")
+        both = {**later, **reason}
+        ctx.report.dropped = [{"row": int(line[r]), "reason": both[r]} for r in sorted(both)]
 
 
 def _point_rows(
@@ -950,11 +962,13 @@ class _Rows:
         self.kind[is_p], self.kind[is_c], self.kind[is_d] = self.POINT, self.CONTACT, self.DISTANCE
         self.reason: dict[int, str] = dict(table.count_errors)
         self.kind[list(self.reason)] = self.UNREADABLE
+        self.consequent: dict[int, str] = {}  # refused because another row is
 
     def of(self, *kinds: str) -> NDArray[np.int64]:
         """The rows of these kinds not refused so far."""
         rows = np.flatnonzero(np.isin(self.kind, kinds))
-        return rows[~np.isin(rows, list(self.reason))] if self.reason else rows
+        refused = [*self.reason, *self.consequent]
+        return rows[~np.isin(rows, refused)] if refused else rows
 
     def refuse(self, rows: Any, message: str | Sequence[str]) -> None:
         """Give each row its first reason (one message for all, or one each)."""
@@ -1065,9 +1079,9 @@ def _distance_rules(rows: _Rows, ids: dict[float, int]) -> NDArray[np.int64]:
             elif v not in ids:
                 rows.refuse([r], f"column {name!r}: pose {_label(v)} does not exist (no row has it in column 'pose')")
             elif ids[v] in rows.reason:
-                rows.refuse([r], f"column {name!r}: pose {_label(v)} (row {line[ids[v]]}) is refused")
+                rows.consequent.setdefault(int(r), f"column {name!r}: pose {_label(v)} (row {line[ids[v]]}) is refused")
             named.append(v)
-        if r in rows.reason:
+        if r in rows.reason or r in rows.consequent:
             continue
         if named[0] == named[1]:
             rows.refuse([r], f"column 'pose_b': pose {_label(named[1])} is joined to itself")
@@ -1078,10 +1092,16 @@ def _distance_rules(rows: _Rows, ids: dict[float, int]) -> NDArray[np.int64]:
             continue
         ends[r] = ids[named[0]], ids[named[1]]
     named_rows = set(ends[ends[:, 0] >= 0].ravel().tolist())
+    named_ids = set(rows.value(a_col)[rows.kind == rows.DISTANCE]) | set(rows.value(b_col)[rows.kind == rows.DISTANCE])
     for r in rows.of(rows.BARE):
         if int(r) not in named_rows:
-            pid = _label(float(rows.value(rows.roles.pose)[r]))
-            rows.refuse([r], f"column 'pose': pose {pid} is named by no distance row, and nothing else is measured")
+            v = float(rows.value(rows.roles.pose)[r])
+            if v in named_ids:  # named by refused distance rows only: theirs is the error
+                rows.consequent[int(r)] = f"column 'pose': pose {_label(v)} is named by refused distance rows only"
+            else:
+                rows.refuse(
+                    [r], f"column 'pose': pose {_label(v)} is named by no distance row, and nothing else is measured"
+                )
     return ends
 
 
@@ -1105,7 +1125,7 @@ def _read_sets(table: _Table, roles: _Roles, ctx: _Ctx, drop_invalid: bool) -> M
     ends = None
     if roles.pair is not None:
         ends = _distance_rules(rows, _pose_ids(rows))
-    _raise_or_drop(rows.reason, table.line, drop_invalid, ctx)
+    _raise_or_drop(rows.reason, table.line, drop_invalid, ctx, rows.consequent)
     blocks: list[Any] = []
     if state is not None:
         pts = _point_data(_subtable(table, points), roles, ctx, state)
