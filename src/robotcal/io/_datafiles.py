@@ -14,6 +14,22 @@ line is the header. Columns are found by name:
   (URDF convention, in the angle unit), or the names given (``orientation=``);
 * ``t`` or ``time`` (optional, s).
 
+Plane contacts and ball-bar distances (:mod:`robotcal.measure._sets`) are declared by columns too:
+
+* ``plane``: the plane a row's tool point touched, an integer label (``1``, ``2``, ...). A row
+  with a label is a contact: its joint values, no ``x, y, z``. Each plane needs 3 contacts.
+* ``pose, pose_a, pose_b, distance`` (all four): a row with a ``distance`` is a distance row,
+  holding only ``pose_a, pose_b`` (integer pose ids) and the distance between the tool points
+  at those two poses (in the length unit). A pose row gives its id in ``pose`` and its joint
+  values; it may be a point or a contact too, or only an end of distances.
+
+One file may mix points, contacts and distances: each row is of the kind its filled cells say,
+and holds the cells of that kind only. Such a file reads as the list of its blocks (points,
+plane contacts, distances); a file of one kind as that block. A ``# units:`` line may name
+``position=`` and ``distance=`` units: a file has one length unit, and one that disagrees with
+``length=`` (or with each other) is an error naming both lines. Labels and ids are numbers, so
+the body still goes through the streaming numeric parser below.
+
 Other columns are ignored. Units are converted to SI at the edge; without a declaration SI is
 assumed and the scale checks still apply: positions beyond ``max_position`` (20 m) look like
 millimetres, and revolute joint values several beyond 2 pi and all within +-360 look like
@@ -41,7 +57,9 @@ Native format
 -------------
 ``.npz`` (numpy, no pickles) with the arrays of a :class:`~robotcal.measure._measurements.Measurements`
 in SI and a JSON ``meta`` entry: format name and version, robot, units, device, date, noise,
-joint names. :func:`write_native` writes it (atomically), :func:`read_measurements` reads both.
+joint names. Plane contacts add ``plane_q`` and ``plane_index`` (names in ``meta['planes']``),
+distances ``distance_q``, ``distance_pairs`` and ``distance_length`` (``meta['distances']``),
+and ``meta['blocks']`` then lists the blocks. :func:`write_native` writes it (atomically), :func:`read_measurements` reads both.
 """
 
 from __future__ import annotations
