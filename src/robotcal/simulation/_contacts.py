@@ -2,7 +2,7 @@
 
 Both read what they record from the simulator's state, never from the commands:
 
-* **ball bar** (:func:`simulate_distances`): the arm settles at each pose; the distance of a
+* **ball bar** (:func:`simulate_distances`): the arm settles (from rest) at each pose; the distance of a
   pair is the one between the tool site's positions at its two settled poses (plus noise).
   :func:`bar_poses` plans pairs whose *nominal* tool points are one bar length apart, as a
   ball bar's sockets are.
@@ -153,6 +153,7 @@ def simulate_distances(
     noise: float = 0.0,
     joint_noise: float = 0.0,
     seed: int | np.random.SeedSequence = 0,
+    min_time: float = 0.05,
 ) -> DistanceData:
     """Ball-bar distances: settle at ``poses`` (P, n), measure |p_a - p_b| between the settled tool sites.
 
@@ -170,19 +171,24 @@ def simulate_distances(
         Standard deviation of the joint readings, rad (or m).
     seed : int or SeedSequence
         Seed of the noise.
+    min_time : float
+        Shortest wait at a pose, s.
 
     Returns
     -------
     DistanceData
         ``q`` the settled ``qpos`` (plus joint noise), ``length`` the distances (known bar).
     """
-    m = sim.settle(poses)
+    poses = np.atleast_2d(np.asarray(poses, dtype=float))
+    q, p = np.empty_like(poses), np.empty((len(poses), 3))
+    for k, pose in enumerate(poses):  # each pose settles from rest at its command, as the touches do
+        m = sim.settle(pose, min_time=min_time)
+        q[k], p[k] = m.q[0], m.position[0]  # the tool site from the state
     pairs = np.asarray(pairs, dtype=np.int64)
-    p = m.position  # the tool site from the state
     length = np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=1)
     rng = np.random.default_rng(seed)
     length = length + rng.standard_normal(length.shape) * noise
-    q = m.q + rng.standard_normal(m.q.shape) * joint_noise
+    q = q + rng.standard_normal(q.shape) * joint_noise
     meta = {**_sim_meta(m.meta), "noise_m": noise, "joint_noise": joint_noise}
     return DistanceData(q, pairs, length, True, meta)
 
