@@ -980,6 +980,29 @@ def _kind_options(sm) -> None:
     )
 
 
+def _simulate_output_options(sm) -> None:
+    sm.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        metavar="S",
+        help="seed of the random poses, and the default of --error-seed and --noise-seed (default: 0)",
+    )
+    sm.add_argument(
+        "--error-seed", type=int, metavar="S", help="seed of the --errors draw: the same robot (default: --seed)"
+    )
+    sm.add_argument("--noise-seed", type=int, metavar="S", help="seed of the measurement noise (default: --seed)")
+    sm.add_argument("--length-unit", choices=["m", "mm", "cm"], help="lengths of a CSV output (default: m)")
+    sm.add_argument("--angle-unit", choices=["rad", "deg"], help="angles of a CSV output (default: rad)")
+    sm.add_argument("--out", required=True, metavar="FILE", help="output: .npz (native, with metadata) or .csv")
+    sm.add_argument(
+        "--truth",
+        metavar="FILE",
+        help="also write the simulated robot (as-built, marker included, in the world frame) as YAML, for "
+        "evaluation; with plane or distance kinds its first line is a comment holding the set-up (planes, bar) as JSON",
+    )
+
+
 def _add_simulate(sub) -> None:
     sm = sub.add_parser(
         "simulate",
@@ -1039,26 +1062,7 @@ def _add_simulate(sub) -> None:
         metavar="SIGMA",
         help="orientation noise per axis, mrad; needs --orientation (default: 0)",
     )
-    sm.add_argument(
-        "--seed",
-        type=int,
-        default=0,
-        metavar="S",
-        help="seed of the random poses, and the default of --error-seed and --noise-seed (default: 0)",
-    )
-    sm.add_argument(
-        "--error-seed", type=int, metavar="S", help="seed of the --errors draw: the same robot (default: --seed)"
-    )
-    sm.add_argument("--noise-seed", type=int, metavar="S", help="seed of the measurement noise (default: --seed)")
-    sm.add_argument("--length-unit", choices=["m", "mm", "cm"], help="lengths of a CSV output (default: m)")
-    sm.add_argument("--angle-unit", choices=["rad", "deg"], help="angles of a CSV output (default: rad)")
-    sm.add_argument("--out", required=True, metavar="FILE", help="output: .npz (native, with metadata) or .csv")
-    sm.add_argument(
-        "--truth",
-        metavar="FILE",
-        help="also write the simulated robot (as-built, marker included, in the world frame) as YAML, for "
-        "evaluation; with plane or distance kinds its first line is a comment holding the set-up (planes, bar) as JSON",
-    )
+    _simulate_output_options(sm)
     _output_options(sm, "print a JSON summary", quiet="print nothing")
     sm.set_defaults(func=_cmd_simulate)
 

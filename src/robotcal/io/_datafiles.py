@@ -785,16 +785,9 @@ def read_csv(
     table = _read_table(path, "measurement file", choose, limits)
     roles, header = got[0], table.header
     lu, au = _csv_units(table, length_unit, angle_unit, src)
-    columns = {
-        "joints": [header[i] for i in roles.joints],
-        "position": [header[i] for i in roles.position or []],
-        "orientation": [header[i] for i in roles.orientation or []],
-    }
-    if roles.plane is not None:
-        columns["plane"] = [header[roles.plane]]
-    if roles.pair is not None:
-        columns["distance"] = ["pose"] + list(_PAIR)
-    report = ReadReport(path=src, rows=len(table.line), units={"length": lu, "angle": au}, columns=columns)
+    report = ReadReport(
+        path=src, rows=len(table.line), units={"length": lu, "angle": au}, columns=_columns(roles, header)
+    )
     ctx = _Ctx(src, model, header, lu, au, joint_limits, max_position, report)
     if roles.sets:
         return _read_sets(table, roles, ctx, drop_invalid), report
@@ -804,6 +797,20 @@ def read_csv(
     if data is None:
         raise DataError(f"{src}: no valid rows ({len(report.dropped)} dropped)")
     return data, report
+
+
+def _columns(roles: _Roles, header: list[str]) -> dict[str, list[str]]:
+    """The columns of each role, for the read report."""
+    columns = {
+        "joints": [header[i] for i in roles.joints],
+        "position": [header[i] for i in roles.position or []],
+        "orientation": [header[i] for i in roles.orientation or []],
+    }
+    if roles.plane is not None:
+        columns["plane"] = [header[roles.plane]]
+    if roles.pair is not None:
+        columns["distance"] = ["pose"] + list(_PAIR)
+    return columns
 
 
 def _raise_or_drop(
