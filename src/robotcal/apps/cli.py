@@ -565,6 +565,9 @@ def _print_dropped(report, out: Console) -> None:
 
 
 def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
+    import re
+
+    from robotcal.measure._measurements import Measurements
     from robotcal.workflow._bundle import write_bundle
     from robotcal.workflow._calibrate import calibrate
 
@@ -602,13 +605,15 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
             )
         except DataError as e:
             msg = str(e).replace("folds=", "--folds").replace("holdout=", "--holdout")
+            msg = re.sub(r"parameters='([^']*)'", r"--params \1", msg)
             raise DataError(f"{args.data}: {msg}") from None
         c.warnings = list(report.warnings) + c.warnings  # what the reader accepted, first
         bar.update(task, description="writing the result folder")
+        points = next((b for b in (data if isinstance(data, list) else [data]) if isinstance(b, Measurements)), None)
         summary = write_bundle(
             c,
             args.out,
-            data,
+            points,  # a trajectory's plots
             force=args.force,
             sources={"read": report.to_dict(), "model_source": str(args.model), "data": str(args.data)},
         )
@@ -655,6 +660,21 @@ def _print_comparison(c: dict, title: str, out: Console) -> None:
     )
 
 
+BLOCK_ERRORS = {
+    "point": ("Position error", "poses"),
+    "pose": ("Position error", "poses"),
+    "distance": ("Distance error", "pairs"),
+    "plane": ("Distance from the fitted plane", "contacts"),
+}
+"""What the statistics of each kind of block measure, and what its rows are."""
+
+
+def _block_title(c: dict, which: str) -> str:
+    """``Distance error on 12 held-out pairs``: the title of one block's comparison."""
+    what, rows = BLOCK_ERRORS.get(c.get("kind", "point"), ("Error", "rows"))
+    return f"{what} on {c['poses']} {which} {rows}"
+
+
 def _print_identify(s: dict, out: Console) -> None:
     h = s["holdout"]
     sig = describe_noise(s["noise_sigmas"])
@@ -682,7 +702,8 @@ def _print_identify(s: dict, out: Console) -> None:
             t.add_row(label, *(f"{f[key][k]:.4g}" for k in ("mean", "rms", "std", "max", "p95")))
         out.print(t)
     else:
-        _print_comparison(h, f"Position error on {h['poses']} held-out poses ({h['method']}), mm", out)
+        for b in h.get("blocks") or [h]:  # one table per block of a mixed set
+            _print_comparison(b, f"{_block_title(b, 'held-out')} ({h['method']}), mm", out)
     for w in s["warnings"]:
         out.print(f"[yellow]warning:[/yellow] {escape(w)}", highlight=False)
 
@@ -691,9 +712,8 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     from pathlib import Path
 
     from robotcal.io._files import folder_lock, write_json_atomic
-    from robotcal.validation._compare import RESOLUTION_M, compare_errors, comparison_warnings
+    from robotcal.validation._compare import RESOLUTION_M, comparison_warnings
     from robotcal.workflow._bundle import read_bundle
-    from robotcal.workflow._calibrate import pose_groups, position_errors
 
     rdir = Path(args.result)
     bundle = read_bundle(rdir)
@@ -712,19 +732,22 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     quiet = args.quiet or args.json
     if not quiet:
         _print_dropped(report, out)
-    cmp = compare_errors(
-        position_errors(before, None, data), position_errors(calibrated, None, data), pose_groups(data), seed=0
-    )
-    # what the reader accepted, first
-    warnings = list(report.warnings) + comparison_warnings(
-        cmp, "validation poses", "; are they from the same robot, tool and device set-up?"
-    )
-    worse = cmp["difference_mm"]["rms"] * 1e-3 > RESOLUTION_M  # after above before by more than rounding
+    blocks = _validation_blocks(before, calibrated, data)
+    cmp = blocks[0]  # the first block's figures at the top, as for a points file; each block in "blocks"
+    warnings = list(report.warnings)  # what the reader accepted, first
+    for b in blocks:
+        what = f"validation {BLOCK_ERRORS[b['kind']][1]}" if len(blocks) > 1 or b["kind"] != "point" else ""
+        warnings += comparison_warnings(
+            b, what or "validation poses", "; are they from the same robot, tool and device set-up?"
+        )
+    # after above before by more than rounding
+    worse = any(b["difference_mm"]["rms"] * 1e-3 > RESOLUTION_M for b in blocks)
     res = {
         "result": str(rdir),
         "result_sha256": bundle.result_id,
         "data": str(args.data),
-        **cmp,
+        **{k: v for k, v in cmp.items() if k != "kind"},
+        **({"blocks": blocks} if len(blocks) > 1 or cmp["kind"] != "point" else {}),
         "worse_than_before": bool(worse),
         "warnings": warnings,
         "read": report.to_dict(),
@@ -735,11 +758,62 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     if args.json:
         print(json.dumps(res, indent=2))
     elif not args.quiet:
-        _print_comparison(cmp, f"Position error on {cmp['poses']} validation poses of {args.data}, mm", out)
+        for b in blocks:
+            _print_comparison(b, f"{_block_title(b, 'validation')} of {args.data}, mm", out)
         for w in warnings:
             out.print(f"[yellow]warning:[/yellow] {escape(w)}", highlight=False)
         out.print(f"Wrote {target / 'validation.json'}", highlight=False)
-    return EXIT_NOT_CONVERGED if cmp["verdict"] == "worse" else EXIT_OK
+    return EXIT_NOT_CONVERGED if any(b["verdict"] == "worse" for b in blocks) else EXIT_OK
+
+
+def _validation_blocks(before, calibrated, data) -> list[dict]:
+    """The before/after comparison of each block of a validation file (points, distances, plane contacts).
+
+    Points: the tool positions; distances: the measured minus modelled distance; plane contacts:
+    the distance of each contact's modelled tool point from the plane fitted to that plane's
+    contacts (their flatness: the planes' poses need not be those of the calibration).
+    """
+    from robotcal.measure._measurements import Measurements
+    from robotcal.measure._sets import DistanceData
+    from robotcal.validation._compare import compare_errors
+    from robotcal.workflow._calibrate import pose_groups, position_errors
+
+    out = []
+    for block in data if isinstance(data, list) else [data]:
+        if isinstance(block, Measurements):
+            b, a = position_errors(before, None, block), position_errors(calibrated, None, block)
+            cmp = compare_errors(b, a, pose_groups(block), seed=0)
+        else:
+            residual = _distance_residuals if isinstance(block, DistanceData) else _flatness
+            cmp = compare_errors(residual(before, block), residual(calibrated, block), seed=0)
+        kind = {"Measurements": "point", "DistanceData": "distance", "PlaneContacts": "plane"}[type(block).__name__]
+        out.append({"kind": kind, **cmp})
+    return out
+
+
+def _distance_residuals(model, data):
+    """Measured minus modelled distances (M, 1), m; a validation needs the bar's length."""
+    from robotcal.validation._compare import heldout_residuals
+
+    if not data.length_known:
+        raise DataError("validation of distances needs a known bar length (the file's distances are relative)")
+    return heldout_residuals(model, None, data)
+
+
+def _flatness(model, data):
+    """Distance of each contact's modelled tool point from the plane fitted to its plane's contacts (N, 1), m."""
+    from robotcal.identification._measurement import fit_plane
+    from robotcal.kinematics._chain import forward_kinematics
+
+    p = forward_kinematics(model, data.q)[:, :3, 3]
+    gap = np.zeros((len(data), 1))
+    for k, name in enumerate(data.names):  # a few planes
+        rows = np.flatnonzero(data.plane == k)
+        if rows.size < 4:
+            raise DataError(f"plane {name!r}: {rows.size} contacts; a validation needs 4 on each plane (3 define it)")
+        n, d = fit_plane(p[rows])
+        gap[rows, 0] = p[rows] @ n - d
+    return gap
 
 
 def _data_options(p: argparse.ArgumentParser) -> None:

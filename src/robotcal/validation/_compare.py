@@ -214,8 +214,8 @@ def format_interval(x: Sequence[float] | None, fmt: str = ".3g", empty: str = ""
 
 
 def describe_noise(sigmas: Mapping[str, float]) -> str:
-    """The noise level of each fitted quantity, in mm and mrad."""
-    return ", ".join(f"{q} {v * 1e3:.3g} {'mm' if q == 'position' else 'mrad'}" for q, v in sigmas.items())
+    """The noise level of each fitted quantity, in mm (positions, distances, plane gaps) and mrad (orientation)."""
+    return ", ".join(f"{q} {v * 1e3:.3g} {'mrad' if q == 'orientation' else 'mm'}" for q, v in sigmas.items())
 
 
 def describe_comparison(c: dict, what: str = "held-out poses") -> str:
