@@ -368,7 +368,6 @@ def _simulate_points(args: argparse.Namespace, model, sim, warnings: list[str], 
     """The point measurements of ``simulate`` (poses, random poses or a trajectory), in the device frame."""
     from dataclasses import replace
 
-    from robotcal.apps.demo import heldout_trajectory
     from robotcal.core._errors import SimulationError
     from robotcal.core._transforms import xyz_rpy_to_matrix
     from robotcal.io._datafiles import read_poses
@@ -385,6 +384,8 @@ def _simulate_points(args: argparse.Namespace, model, sim, warnings: list[str], 
             q = candidate_poses(model, args.random, seed=args.seed)
             data = sim.settle(q)
         else:
+            from robotcal.apps.demo import heldout_trajectory  # (the demo imports the plotting: only here)
+
             traj = {"paper": SineTrajectory.paper(model.n_joints), "heldout": heldout_trajectory(model.n_joints)}
             data = sim.run(traj[args.trajectory], args.duration, args.sample_dt)
     except SettleError as e:

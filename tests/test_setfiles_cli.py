@@ -1,0 +1,116 @@
+"""End to end from the command line: simulate -> identify -> held-out check, for ball-bar distances, plane
+contacts and a mixed file of points and plane contacts.
+
+The as-built arm is the nominal one with errors in the parameters that the data determine (found by a
+fit to the nominal arm's own data), so that noise-free data recover it exactly.
+"""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import yaml
+
+from robotcal import load_builtin
+from robotcal.apps.cli import main
+from robotcal.identification import identify
+from robotcal.io._datafiles import read_measurements
+from robotcal.io._yaml import model_to_dict
+
+SERVO = ["--gravity-compensation", "on"]  # a touch then settles at once from rest
+
+
+def _cli(capsys, *argv) -> int:
+    code = main([str(a) for a in argv])
+    capsys.readouterr()
+    return code
+
+
+def _as_built(tmp_path, capsys, model: str, kind: list[str], spec: str):
+    """The nominal model, an as-built YAML with 1e-3 errors in the parameters ``spec`` determines from data
+    of ``kind``, and those parameters."""
+    nominal = load_builtin(model)
+    f = tmp_path / "nominal.csv"
+    assert _cli(capsys, "simulate", "--model", model, *kind, *SERVO, "--out", f) == 0
+    data, _ = read_measurements(f, nominal)
+    base = [n for n in identify(nominal, data, spec).names if n in nominal.parameter_names]
+    phi = nominal.parameters.copy()
+    rng = np.random.default_rng(5)
+    for n in base:
+        phi[nominal.parameter_index(n)] += rng.normal(0, 1e-3)
+    truth = tmp_path / "truth.yaml"
+    truth.write_text(yaml.safe_dump(model_to_dict(nominal.with_parameters(phi)), sort_keys=False))
+    return nominal, truth, base, phi
+
+
+def _recover(tmp_path, capsys, model, kind, spec, validate_kind):
+    nominal, truth, base, phi = _as_built(tmp_path, capsys, model, kind, spec)
+    meas, res = tmp_path / "meas.csv", tmp_path / "res"
+    assert _cli(capsys, "simulate", "--model", truth, *kind, *SERVO, "--seed", 1, "--out", meas) == 0
+    assert _cli(capsys, "identify", "--model", model, "--data", meas, "--params", spec, "--out", res) == 0
+    s = json.loads((res / "result.json").read_text())
+    got = {p["name"]: p["identified"] for p in s["parameters"]}
+    errors = [abs(got[n] - phi[nominal.parameter_index(n)]) for n in base]
+    held = s["holdout"]["blocks"][0]
+    # held-out check on other poses of the same arm, through validate
+    other = tmp_path / "other.csv"
+    assert _cli(capsys, "simulate", "--model", truth, *validate_kind, *SERVO, "--seed", 2, "--out", other) == 0
+    assert _cli(capsys, "validate", "--result", res, "--data", other) == 0
+    v = json.loads((res / "validation.json").read_text())
+    return base, errors, held, v
+
+
+def test_distances_recover_the_arm_from_the_command_line(tmp_path, capsys):
+    kind = ["--kind", "distance", "--pairs", 60]
+    base, errors, held, v = _recover(tmp_path, capsys, "ur5e", kind, "all", ["--kind", "distance", "--pairs", 20])
+    assert len(base) >= 15 and not any(n.startswith("base_") for n in base)  # no base frame from distances
+    assert max(errors) < 1e-9
+    assert held["kind"] == "distance" and held["after_mm"]["rms"] < 1e-6 < 0.1 < held["before_mm"]["rms"]
+    (block,) = v["blocks"]
+    assert block["kind"] == "distance" and block["poses"] == 20 and block["verdict"] == "better"
+    assert block["after_mm"]["rms"] < 1e-6 < 0.1 < block["before_mm"]["rms"]
+
+
+def test_plane_contacts_recover_the_arm_from_the_command_line(tmp_path, capsys):
+    # plane contacts fix no scale and cannot tell d7 from the tool: one length (d5) and d7 are held
+    kind = ["--kind", "plane", "--contacts", 20]
+    spec = "dh,tool,-d7,-d5"
+    base, errors, held, v = _recover(tmp_path, capsys, "franka-panda", kind, spec, ["--kind", "plane", "--contacts", 5])
+    assert len(base) >= 15 and max(errors) < 1e-9
+    assert held["kind"] == "plane" and held["after_mm"]["rms"] < 1e-6 < 0.01 < held["before_mm"]["rms"]
+    (block,) = v["blocks"]
+    assert block["kind"] == "plane" and block["poses"] == 15 and block["verdict"] == "better"
+    assert block["after_mm"]["rms"] < 1e-6 < 0.01 < block["before_mm"]["rms"]
+
+
+def test_a_mixed_file_of_points_and_plane_contacts_is_one_fit(tmp_path, capsys):
+    meas, res = tmp_path / "mixed.csv", tmp_path / "res"
+    argv = ["simulate", "--model", "ur5e", "--errors", "1,1", "--kind", "point,plane", "--random", 25]
+    assert _cli(capsys, *argv, "--contacts", 12, *SERVO, "--out", meas, "--truth", tmp_path / "t.yaml") == 0
+    header = meas.read_text().splitlines()[1].split(",")
+    assert header[-4:] == ["x", "y", "z", "plane"]
+    code = main(["identify", "--model", "ur5e", "--data", str(meas), "--params", "all", "--out", str(res)])
+    out = capsys.readouterr().out
+    assert code == 0 and "Position error on 6 held-out poses" in out and "fitted plane on 9 held-out contacts" in out
+    s = json.loads((res / "result.json").read_text())
+    kinds = [b["kind"] for b in s["holdout"]["blocks"]]
+    assert kinds == ["point", "plane"] and s["read"]["blocks"] == {"points": 25, "planes": 36}
+    for b in s["holdout"]["blocks"]:
+        assert b["after_mm"]["rms"] < 1e-6 < 0.01 < b["before_mm"]["rms"], b["kind"]
+
+
+def test_auto_parameters_with_set_data_exit_2_naming_the_flag(tmp_path, capsys):
+    f = tmp_path / "d.csv"
+    assert _cli(capsys, "simulate", "--model", "ur5e", "--kind", "distance", "--pairs", 5, *SERVO, "--out", f) == 0
+    code = main(["identify", "--model", "ur5e", "--data", str(f), "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err.startswith(f"robotcal: error: {f}: --params auto cross-validates point data only")
+
+
+def test_simulated_files_are_the_same_bytes_for_the_same_seeds(tmp_path, capsys):
+    argv = ["simulate", "--model", "ur5e", "--errors", "1,1", "--kind", "plane,distance", "--contacts", 3]
+    argv += ["--pairs", 3, "--noise-mm", "0.01", *SERVO]
+    for name in ("a", "b"):
+        assert _cli(capsys, *argv, "--out", tmp_path / f"{name}.csv") == 0
+    assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
