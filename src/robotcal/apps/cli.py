@@ -12,6 +12,7 @@ import json
 import sys
 from collections.abc import Sequence
 from contextlib import nullcontext
+from typing import Any
 
 import numpy as np
 from rich.console import Console
@@ -433,7 +434,8 @@ def _simulate_sets(args: argparse.Namespace, kinds: list[str], model, sim, noise
     )
     from robotcal.simulation._mujoco import SettleError
 
-    blocks, setup = [], {}
+    blocks: list[Any] = []
+    setup: dict[str, Any] = {}
     seeds = np.random.SeedSequence(noise_seed).spawn(4)
     noise, joint_noise = args.noise_mm * 1e-3, args.joint_noise_mrad * 1e-3
     try:

@@ -1012,7 +1012,8 @@ class _Rows:
         names = [self.ctx.header[cols[c]] for c in where[hit]]
         self.refuse(rows[hit], [message.format(col=c) for c in names])
 
-    def value(self, column: int) -> NDArray[np.float64]:
+    def value(self, column: int | None) -> NDArray[np.float64]:
+        assert column is not None
         return self.table.vals[:, self.col[column]]
 
 
@@ -1051,6 +1052,7 @@ def _row_rules(rows: _Rows) -> None:
 
 def _pose_ids(rows: _Rows) -> dict[float, int]:
     """The pose ids of the pose rows: integers, each given once. Returns id -> row."""
+    assert rows.roles.pose is not None
     pose_rows = np.flatnonzero(np.isin(rows.kind, [rows.POINT, rows.CONTACT, rows.BARE]))
     pose_rows = pose_rows[~rows.table.empty[pose_rows, rows.col[rows.roles.pose]]]
     ids = rows.value(rows.roles.pose)[pose_rows]
@@ -1349,13 +1351,13 @@ def _native_blocks(arrays: dict[str, NDArray], meta: dict[str, Any], src: str) -
                 )
             )
         if "planes" in kinds:
-            info = meta.get("planes") if isinstance(meta.get("planes"), dict) else {}
+            info: dict[str, Any] = meta["planes"] if isinstance(meta.get("planes"), dict) else {}
             names = info.get("names")
             if not (isinstance(names, list) and all(isinstance(n, str) for n in names)):
                 raise DataError("meta 'planes' has no list of plane 'names'")
             blocks.append(PlaneContacts(arrays["plane_q"], arrays["plane_index"], tuple(names), info.get("meta", {})))
         if "distances" in kinds:
-            info = meta.get("distances") if isinstance(meta.get("distances"), dict) else {}
+            info = meta["distances"] if isinstance(meta.get("distances"), dict) else {}
             known = info.get("length_known", True)
             if not isinstance(known, bool):
                 raise DataError("meta 'distances' 'length_known' is not true or false")
