@@ -70,6 +70,16 @@ def test_distances_recover_the_arm_from_the_command_line(tmp_path, capsys):
     (block,) = v["blocks"]
     assert block["kind"] == "distance" and block["poses"] == 20 and block["verdict"] == "better"
     assert block["after_mm"]["rms"] < 1e-6 < 0.1 < block["before_mm"]["rms"]
+    # every pair in the fit (--holdout 0), and the report of such a result
+    res0 = tmp_path / "res0"
+    meas = tmp_path / "meas.csv"
+    assert (
+        _cli(capsys, "identify", "--model", "ur5e", "--data", meas, "--params", "all", "--holdout", 0, "--out", res0)
+        == 0
+    )
+    s = json.loads((res0 / "result.json").read_text())
+    assert s["holdout"]["method"] == "none" and s["fit_residuals"]["after_mm"]["rms"] < 1e-9
+    assert _cli(capsys, "report", res0) == 0 and (res0 / "report.html").stat().st_size > 10_000
 
 
 def test_plane_contacts_recover_the_arm_from_the_command_line(tmp_path, capsys):

@@ -88,7 +88,7 @@ def _histograms(before: np.ndarray, after: np.ndarray, what: str = "held-out pos
 def _residuals(res: np.ndarray, outliers: list[int], used: list[int]) -> str:
     fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
     k = np.arange(len(res))
-    for a, label in enumerate("xyz"):
+    for a, label in enumerate("xyz" if res.shape[1] >= 3 else ["distance or plane gap"]):  # (N, 3) or (M, 1)
         axes[0].plot(k, res[:, a] * 1e3, ".", ms=4, label=label)
     axes[0].set_ylabel("residual per axis [mm]")
     axes[0].legend(fontsize=8, ncol=3)

@@ -678,7 +678,7 @@ def calibrate_blocks(
     before = identify(start, fit_data, frames, **{k: v for k, v in opts.items() if k != "unidentifiable"})
     result = identify(start, fit_data, spec, **opts)
     warnings = list(result.warnings)
-    blocks = _held_out(start, before, result, [_rows(d, h) for (d, _), h in zip(items, held_rows)], seed)
+    blocks = _held_out(start, before, result, [_rows(d, h) for (d, _), h in zip(items, held_rows) if h.size], seed)
     if blocks:
         errors = blocks[0].pop("_errors")
         for b in blocks[1:]:
