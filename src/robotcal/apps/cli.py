@@ -670,6 +670,8 @@ BLOCK_ERRORS = {
     "plane": ("Distance from the fitted plane", "contacts"),
 }
 """What the statistics of each kind of block measure, and what its rows are."""
+BLOCK_ROWS = {"points": "points", "planes": "plane contacts", "distances": "distances"}
+"""The rows of each block of a file (ReadReport.blocks)."""
 
 
 def _block_title(c: dict, which: str) -> str:
@@ -685,8 +687,12 @@ def _print_identify(s: dict, out: Console) -> None:
     out.print(
         f"[bold]{s['model']}[/bold]: {s['status']} in {s['iterations']} iterations; {len(s['parameters'])} parameters "
         f"identified ({s['parameters_asked']}), {len(s['unidentifiable'])} held at nominal; "
-        f"{read.get('used', len(s['poses']['used']) + len(s['poses']['held_out']))} poses read, "
-        f"{len(s['poses']['dropped'])} dropped"
+        + (
+            f"{read.get('used', len(s['poses']['used']) + len(s['poses']['held_out']))} poses read, "
+            if not read.get("blocks")
+            else f"{', '.join(f'{n} {BLOCK_ROWS[k]}' for k, n in read['blocks'].items())} read, "
+        )
+        + f"{len(s['poses']['dropped'])} dropped"
         + (
             f", {len(read['missing_markers'])} marker readings missing (empty cells)"
             if read.get("missing_markers")
