@@ -196,7 +196,7 @@ def test_unknown_bar_length_is_a_nuisance_parameter(arm):
     res = identify(arm, DistanceData(q, pairs, known.length - bar, length_known=False), "all")
     assert res.converged and "bar_length" in res.names
     assert res.units[res.names.index("bar_length")] == "m"
-    # the unknown length takes the scale away: one more direction is lost, the bar itself is found
+    # the readings' spread still fixes the scale: the bar itself is found
     assert abs(res.nuisance["bar_length"] - bar) < 1e-6
     assert res.to_dict()["nuisance"]["bar_length"] == res.nuisance["bar_length"]
 
@@ -220,6 +220,7 @@ def test_plane_contacts_recover_arm_and_planes(arm):
     contacts, offsets = _contacts(truth, 20, 43)
     res = identify(arm, contacts, spec)
     assert res.converged and res.rms_residual < 1e-12
+    assert any("fix no scale" in w for w in res.warnings)
     assert [n for n in res.names if n in arm.parameter_names] == base
     assert {"plane_floor_u", "plane_wall_d", "plane_ramp_v"} <= set(res.names)
     for n in base:
@@ -276,6 +277,16 @@ def test_bad_distance_and_plane_input(arm):
         identify(arm, DistanceData(q, [[0, 1]], [0.1]), "all", weights=[1, 1, 1])
     with pytest.raises(ParameterError, match="plane_nope"):
         identify(arm, PlaneContacts(q[:3], [0, 0, 0], ("a",)), "plane_nope")
+    from robotcal.workflow import calibrate
+
+    with pytest.raises(DataError, match=r"data=\[1\] is a str"):
+        calibrate(arm, [DistanceData(q, [[0, 1]], [0.1]), "points"], "all")
+    with pytest.raises(DataError, match="4 joint columns"):
+        calibrate(arm, PlaneContacts(q[:, :4], [0, 0, 0, 0, 0], ("a",)), "all", holdout=0)
+    with pytest.raises(DataError, match="lie on a line"):
+        identify(arm, PlaneContacts(np.repeat(q[:1], 3, axis=0), [0, 0, 0], ("a",)), "d*")
+    with pytest.raises(DataError, match="result="):
+        heldout_residuals(arm, None, DistanceData(q, [[0, 1]], [0.1], length_known=False))
 
 
 # ----------------------------------------------------------------------------- calibrate
@@ -329,3 +340,34 @@ def test_readme_measurement_types_block_runs(capsys):
     assert out[2].startswith("converged ['point', 'plane']") and "plane_table_d" in out[2]
     assert out[3].startswith("distance") and float(out[3].split()[1]) < 1e-9
     assert float(out[4]) < 1e-12
+
+
+def test_losses_by_name_or_callable(arm):
+    from robotcal.identification import LOSSES
+
+    q = _poses(arm, 20, 81)
+    truth, _ = _truth(arm, None, 82)
+    data = _distances(truth, q, _pairs(20, 100, 83), 1e-5, seed=84)
+    length = data.length.copy()
+    length[:4] += 5e-3  # four bad readings
+    bad = DistanceData(data.q, data.pairs, length)
+    named = identify(arm, bad, "dh,tool", loss="cauchy")
+    mine = identify(arm, bad, "dh,tool", loss=lambda u, c: LOSSES["cauchy"](u, c))
+    np.testing.assert_array_equal(named.parameters, mine.parameters)
+    assert mine.loss == "<lambda>" and named.outliers[:4].all() and named.outliers.sum() <= 5
+    with pytest.raises(DataError, match="unknown loss"):
+        identify(arm, bad, "dh,tool", loss="tukey")
+
+
+def test_pose_mask_fits_the_components_measured(arm):
+    q = _poses(arm, 15, 91)
+    truth, phi = _truth(arm, _base_set(arm, Measurements(q, forward_kinematics(arm, q)[:, :3, 3]), "dh,tool"), 92)
+    T = forward_kinematics(truth, q)
+    data = Measurements(q, T[:, :3, 3], orientation=T[:, :3, :3])
+    mask = (True, True, False, True, True, True)  # no z reading
+    res = identify(arm, PoseModel(data, mask), "dh,tool")
+    assert res.converged and res.residuals.shape == (15, 5) and set(res.noise_sigmas) == {"position", "orientation"}
+    for n in res.names:
+        assert abs(res.parameters[arm.parameter_index(n)] - phi[arm.parameter_index(n)]) < 1e-9, n
+    with pytest.raises(DataError, match="mask="):
+        PoseModel(data, (False,) * 6)
