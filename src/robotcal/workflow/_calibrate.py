@@ -600,7 +600,9 @@ def _held_rows(data: Block, holdout: float, rng: np.random.Generator) -> NDArray
     if isinstance(data, DistanceData):
         return np.sort(rng.permutation(len(data))[: int(round(holdout * len(data)))])
     rows = [np.flatnonzero(data.plane == k) for k in range(len(data.names))]
-    return np.sort(np.concatenate([rng.permutation(r)[: min(int(round(holdout * len(r))), len(r) - 3)] for r in rows]))
+    # 3 stay in the fit, and a plane's held-out contacts are 3 or none (PlaneContacts needs 3 a plane)
+    count = [min(int(round(holdout * len(r))), len(r) - 3) for r in rows]
+    return np.sort(np.concatenate([rng.permutation(r)[: c if c >= 3 else 0] for r, c in zip(rows, count)]))
 
 
 def _rows(data: Block, rows: NDArray[np.intp]) -> Block:
