@@ -14,9 +14,14 @@ import yaml
 
 from robotcal import load_builtin
 from robotcal.apps.cli import main
+from robotcal.design._poses import candidate_poses
 from robotcal.identification import identify
 from robotcal.io._datafiles import read_measurements
 from robotcal.io._yaml import model_to_dict
+from robotcal.kinematics._chain import forward_kinematics
+from robotcal.measure import Measurements, PlaneContacts
+from robotcal.simulation._contacts import contact_starts, plane_setup
+from robotcal.workflow._calibrate import calibrate
 
 SERVO = ["--gravity-compensation", "on"]  # a touch then settles at once from rest
 
@@ -124,3 +129,16 @@ def test_simulated_files_are_the_same_bytes_for_the_same_seeds(tmp_path, capsys)
     for name in ("a", "b"):
         assert _cli(capsys, *argv, "--out", tmp_path / f"{name}.csv") == 0
     assert (tmp_path / "a.csv").read_bytes() == (tmp_path / "b.csv").read_bytes()
+
+
+def test_few_contacts_a_plane_hold_none_out():
+    """6 contacts a plane at 25 %: 3 must stay in the fit and a held-out part needs 3, so none is held out."""
+    ur5e = load_builtin("ur5e")
+    cand = candidate_poses(ur5e, 200, seed=3)
+    planes = plane_setup(ur5e, cand, 3, seed=3)
+    q, which = contact_starts(ur5e, cand, planes, 6)  # on the planes, for the nominal arm itself
+    contacts = PlaneContacts(q, which, ("1", "2", "3"))
+    points = Measurements(cand[-20:], forward_kinematics(ur5e, cand[-20:])[:, :3, 3])
+    c = calibrate(ur5e, [points, contacts], "dh,tool", holdout=0.25)
+    assert [b["kind"] for b in c.holdout["blocks"]] == ["point"] and c.result.converged
+    assert len(c.poses["held_out"]) == 5  # 5 of the 20 points, no contact
