@@ -183,14 +183,6 @@ def test_a_module_outside_the_layers_is_found(tmp_path):
 MAX_FUNCTION_LINES = 80
 """No function in the library is longer than this, from its ``def`` line to its last line."""
 
-BEING_SPLIT = {
-    # Split on other branches of issue 9 while this test landed; the lead removes each entry (and,
-    # at the end, this allow-list) when the branch that splits the function is merged.
-    ("io/_datafiles.py", "read_csv"),  # h4
-    ("apps/cli.py", "build_parser"),  # h4
-    ("apps/cli.py", "_cmd_simulate"),  # h4
-}
-
 
 def long_functions(root: Path, limit: int = MAX_FUNCTION_LINES) -> dict[tuple[str, str], int]:
     """Every function (methods and nested ones too) over ``limit`` lines: (file, name) -> lines."""
@@ -205,7 +197,7 @@ def long_functions(root: Path, limit: int = MAX_FUNCTION_LINES) -> dict[tuple[st
 
 
 def test_no_function_is_over_80_lines():
-    too_long = {k: n for k, n in long_functions(PACKAGE).items() if k not in BEING_SPLIT}
+    too_long = long_functions(PACKAGE)
     assert too_long == {}, "split these: " + ", ".join(f"{f}:{name} ({n} lines)" for (f, name), n in too_long.items())
 
 
