@@ -173,6 +173,22 @@ def test_distance_only_recovers_identifiable_parameters(arm):
     assert res.blocks[0].kind == "distance" and res.blocks[0].count == 240
 
 
+def test_encoder_gains_plug_into_distance_data(arm):
+    """The gains family and the distance model meet only in identify: 0.1 % gains from a ball bar."""
+    q = _poses(arm, 40, 21)
+    pairs = _pairs(40, 240, 22)
+    base = _base_set(arm, _distances(arm, q, pairs), "dh,gains")
+    gains = [n for n in base if n.startswith("gain")]
+    assert len(gains) == len(arm.gain_names)  # a bar sees every encoder's scale
+    truth, phi = _truth(arm, [n for n in base if not n.startswith("gain")], 23)
+    truth = truth.with_parameters({g: 1e-3 * (1 + k) for k, g in enumerate(arm.gain_names)})
+    res = identify(arm, _distances(truth, q, pairs), "dh,gains")
+    assert res.converged and res.rms_residual < 1e-12
+    for k, g in enumerate(arm.gain_names):
+        true = 1e-3 * (1 + k)
+        assert abs(res.parameters[arm.parameter_index(g)] - true) < 1e-6 * true, g  # 1e-6 relative
+
+
 def test_distance_noise_reaches_the_floor_on_heldout_pairs(arm):
     sigma = 1e-5
     q = _poses(arm, 40, 21)

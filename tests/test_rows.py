@@ -24,6 +24,7 @@ from robotcal.kinematics import (
     parameter_jacobian,
 )
 from robotcal.model import ROW_KINDS, Joint, ModifiedDH, OriginAxis, StandardDH
+from robotcal.params import Block, ParameterSpace
 from test_kinematics import eq4, roty, standard_dh
 
 
@@ -162,7 +163,32 @@ def test_chain_is_compiled_once_per_model_and_dies_with_it(monkeypatch):
     assert ref() is None
 
 
-def test_space_other_than_none_is_refused():
+def test_space_other_than_a_parameter_space_is_refused():
     model = random_model(np.random.default_rng(1), 3, "dh")
     with pytest.raises(ParameterError, match="space="):
         compile_chain(model, space=object())
+    other = random_model(np.random.default_rng(2), 4, "dh")
+    with pytest.raises(ParameterError, match="must start with the parameters of model"):
+        compile_chain(model, space=ParameterSpace.from_model(other))
+
+
+def test_chain_over_a_space_addresses_its_whole_vector():
+    rng = np.random.default_rng(3)
+    model = random_model(rng, 5, "mdh")
+    plane = Block("plane_table", ("plane_table_u", "plane_table_v", "plane_table_d"), ("rad", "rad", "m"),
+                  np.full(3, 1e-3), np.array([0.0, 0.0, 0.4]))  # fmt: skip
+    space = ParameterSpace.from_model(model).with_blocks(plane)
+    chain = compile_chain(model, space)
+    assert compile_chain(model, ParameterSpace.from_model(model)) is compile_chain(model)
+    P = len(model.parameter_names)
+    assert chain.n_params == P + 3 and chain.parameter_names == space.names
+    q = rng.uniform(-1, 1, (7, 5))
+    phi = model.parameters + rng.normal(0, 1e-2, P)
+    full = np.concatenate([phi, [0.01, -0.02, 0.5]])
+    T, J = chain.parameter_jacobian(q, full)
+    T0, J0 = parameter_jacobian(model, q, phi)
+    assert np.array_equal(T, T0) and np.array_equal(J[:, :, :P], J0)
+    assert np.all(J[:, :, P:] == 0.0)  # a plane moves no motion of the arm
+    np.testing.assert_array_equal(chain.forward_kinematics(q), forward_kinematics(model, q))
+    with pytest.raises(ParameterError):
+        chain.forward_kinematics(q, phi)  # the space's vector has S entries, not P

@@ -178,7 +178,7 @@ def filter_candidates(
     return q[ok]
 
 
-@dataclass
+@dataclass(frozen=True)
 class PoseDesign:
     """Poses chosen by :func:`design_poses`.
 

@@ -37,8 +37,7 @@ joint Jacobian is taken with respect to the readings (the joint's column times `
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import Any
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -46,6 +45,7 @@ from numpy.typing import ArrayLike, NDArray
 from robotcal.core._errors import DataError, ParameterError
 from robotcal.model._robot import Joint, RobotModel
 from robotcal.model._rows import FIXED, FRAME_MOTIONS, TRANS_X, Motion
+from robotcal.params._space import ROBOT_BLOCK, ParameterSpace
 
 # Columns mixed by a rotation about x, y, z: R @ Rot_k(c, s) updates (a, b) to (c a + s b, c b - s a).
 _PAIRS = ((1, 2), (2, 0), (0, 1))
@@ -173,35 +173,49 @@ def _compile(model: RobotModel) -> Chain:
     )  # fmt: skip
 
 
-def compile_chain(model: RobotModel, space: Any = None) -> Chain:
+def compile_chain(model: RobotModel, space: ParameterSpace | None = None) -> Chain:
     """The compiled kinematic chain of ``model``, built once per model and then reused.
 
     Parameters
     ----------
     model : RobotModel
-    space : None
-        Which parameter vector the chain's motions address. None (the only value accepted
-        today) means the model's own vector, ``model.parameter_names`` (P,), SI units. It is
-        the hook for a ``ParameterSpace`` (``robotcal.params``: an ordered set of named
-        blocks), whose chain would address that space's vector instead.
+    space : ParameterSpace, optional
+        Which parameter vector the chain's motions address. None means the model's own vector,
+        ``model.parameter_names`` (P,), SI units. A :class:`~robotcal.params.ParameterSpace`
+        whose first block is the model's (``ParameterSpace.from_model(model)``, then nuisance
+        blocks) gives a chain over the space's whole vector (S,): the robot's parameters keep
+        their places, and the nuisance parameters (a plane, a bar length) move no motion, so
+        their Jacobian columns are zero.
 
     Returns
     -------
     Chain
         Immutable. With ``space=None`` the chain is kept with the model
         (:meth:`~robotcal.model._robot.RobotModel.derived`), so the kinematics functions
-        compile a model once, however often they are called, and no cache outlives the model.
+        compile a model once, however often they are called, and no cache outlives the model;
+        a space's chain shares its motions.
 
     Raises
     ------
     ParameterError
-        If ``space`` is not None.
+        If ``space`` does not start with ``model``'s parameters.
     """
-    if space is not None:
+    own = model.derived("kinematics.chain", lambda: _compile(model))
+    if space is None:
+        return own
+    if not isinstance(space, ParameterSpace):
+        raise ParameterError(f"space= must be a ParameterSpace or None, got {type(space).__name__}")
+    first = space.blocks[0] if space.blocks else None
+    if first is None or first.name != ROBOT_BLOCK or tuple(first.names) != model.parameter_names:
         raise ParameterError(
-            "space= must be None (the model's own parameter vector); a ParameterSpace is not wired into the kinematics yet"
+            f"space= must start with the parameters of model {model.name!r} (its block {ROBOT_BLOCK!r}); "
+            "build it with ParameterSpace.from_model(model).with_blocks(...)"
         )
-    return model.derived("kinematics.chain", lambda: _compile(model))
+    if len(space) == own.n_params:
+        return own
+    nominal = np.array(space.nominal, dtype=float)
+    nominal.setflags(write=False)
+    return replace(own, n_params=len(space), parameter_names=tuple(space.names), nominal=nominal)
 
 
 def _chain_of(model: RobotModel | Chain) -> Chain:

@@ -155,7 +155,7 @@ def write_bundle(
     return summary
 
 
-@dataclass
+@dataclass(frozen=True)
 class Bundle:
     """A result folder, checked against its manifest.
 

@@ -66,7 +66,7 @@ def position_errors(model: RobotModel, params: NDArray[np.float64] | None, data:
     return marker_points(model, data.q, data.marker, params) - data.position
 
 
-@dataclass
+@dataclass(frozen=True)
 class CalibrationResult:
     """Outcome of :func:`calibrate`.
 
