@@ -82,9 +82,13 @@ def _judge(
         else:
             noise = _linearised_noise(state, space.scales[idx], opts.rank_tol, problem.n_equations)
         floor = max(noise, problem.resolution)
-    again = analyze_jacobian(A, names, scales, problem.n_rows, opts.rank_tol, floor, problem.nuisance_names)
+    # the set so far stays while the data determine it: a held parameter is one the data cannot
+    # tell from the base set's, and which one of those is held is not decided again at each solution
+    keep = [space.names[i] for i in idx]
+    first = problem.nuisance_names
+    again = analyze_jacobian(A, names, scales, problem.n_rows, opts.rank_tol, floor, first, keep)
     if not again.base and floor > 0:  # nothing above that level: it is not noise (a local minimum)
-        again = analyze_jacobian(A, names, scales, problem.n_rows, opts.rank_tol, first=problem.nuisance_names)
+        again = analyze_jacobian(A, names, scales, problem.n_rows, opts.rank_tol, first=first, keep=keep)
     return again
 
 

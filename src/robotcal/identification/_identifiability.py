@@ -164,16 +164,28 @@ class IdentifiabilityReport:
         return text
 
 
-def _pivots(As: NDArray[np.float64], first: list[int], floor: float) -> NDArray[np.intp]:
-    """Column order of a pivoted QR of ``As``, with the columns ``first`` ahead when they clear the floor."""
-    if first and np.linalg.svd(As[:, first], compute_uv=False)[-1] > floor:
-        rest = [i for i in range(As.shape[1]) if i not in first]
-        Q, _ = np.linalg.qr(As[:, first])
-        left = As[:, rest] - Q @ (Q.T @ As[:, rest])  # what the others add beyond the first ones
-        _, _, p = scipy.linalg.qr(left, mode="economic", pivoting=True)
-        return np.array(first + [rest[i] for i in p], dtype=np.intp)
-    _, _, piv = scipy.linalg.qr(As, mode="economic", pivoting=True)
-    return np.asarray(piv, dtype=np.intp)
+def _qr_order(As: NDArray[np.float64], chosen: list[int], cols: list[int]) -> list[int]:
+    """``cols`` in the order of a pivoted QR of what they add beyond the columns ``chosen``."""
+    if not cols:
+        return []
+    left = As[:, cols]
+    if chosen:
+        Q, _ = np.linalg.qr(As[:, chosen])
+        left = left - Q @ (Q.T @ left)
+    _, _, p = scipy.linalg.qr(left, mode="economic", pivoting=True)
+    return [cols[i] for i in p]
+
+
+def _pivots(As: NDArray[np.float64], first: list[int], floor: float, keep: Sequence[int] = ()) -> NDArray[np.intp]:
+    """Column order of a pivoted QR of ``As``: the columns ``first`` ahead when they clear the floor,
+    then as many of the columns ``keep`` as clear it with them, then the others."""
+    chosen = list(first) if first and np.linalg.svd(As[:, first], compute_uv=False)[-1] > floor else []
+    order = _qr_order(As, chosen, [i for i in keep if i not in chosen])
+    m = len(order)
+    while m > 0 and np.linalg.svd(As[:, chosen + order[:m]], compute_uv=False)[-1] <= floor:
+        m -= 1  # the longest leading run of the kept columns that the data still determine
+    chosen += order[:m]
+    return np.array(chosen + _qr_order(As, chosen, [i for i in range(As.shape[1]) if i not in chosen]), dtype=np.intp)
 
 
 def analyze_jacobian(
@@ -184,6 +196,7 @@ def analyze_jacobian(
     rank_tol: float = RANK_TOL,
     noise_floor: float = 0.0,
     first: Sequence[str] = (),
+    keep: Sequence[str] = (),
 ) -> IdentifiabilityReport:
     """Identifiability of the parameters of a (whitened) identification Jacobian.
 
@@ -204,6 +217,11 @@ def analyze_jacobian(
         Parameters that enter the base set before the others when they are determined by
         themselves (the nuisance parameters of the measurement set-up: a plane's offset rather
         than the base frame's translation that it can stand for).
+    keep : sequence of str
+        The base set so far: after ``first``, these stay in the base set as long as the data
+        determine them (with ``first``, above the floor), ahead of the others. Among columns
+        the data cannot tell apart (d2, d3 and d4 on parallel axes), which one is held is then
+        decided once, not again by rounding or by the as-built errors at each solution.
 
     Returns
     -------
@@ -223,7 +241,8 @@ def analyze_jacobian(
         # Redundant columns often have equal norms (d1 and base_z); the pivot choice between them
         # must not hang on rounding, so near-ties (within 1e-6) go to the earlier parameter.
         tiebreak = 1.0 + TIE_BREAK * (k - np.arange(k)) / k
-        piv = _pivots(As * tiebreak, [names.index(n) for n in first if n in names], floor)
+        index = lambda group: [names.index(n) for n in group if n in names]  # noqa: E731
+        piv = _pivots(As * tiebreak, index(first), floor, index(keep))
         # The chosen columns' own smallest singular value must clear the floor too: pivoted QR
         # can pick columns that are worse conditioned among themselves than the rank suggests.
         while rank > 0 and np.linalg.svd(As[:, piv[:rank]], compute_uv=False)[-1] <= floor:
