@@ -71,3 +71,22 @@ def test_combinations_describe_what_base_parameters_absorb():
     kept7 = "d7" if "d7" in res.names else "tool_z"
     assert abs(next(iter(combos[kept1].values())) - 1.0) < 1e-9
     assert abs(next(iter(combos[kept7].values())) - 1.0) < 1e-9
+
+
+def test_the_base_set_so_far_stays_while_the_data_determine_it():
+    """Columns the data cannot tell apart: ``keep`` (the set of the round before) decides which one is
+    held, not the rounding of their norms; a kept column the data no longer determine leaves."""
+    rng = np.random.default_rng(3)
+    a, b = rng.standard_normal((2, 8))
+    A = np.stack([a, b, b * (1 + 1e-3), a + b], axis=1)  # c is b, a bit longer; d is a + b
+    names = ["a", "b", "c", "d"]
+    rep = analyze_jacobian(A, names, np.ones(4), 8)
+    assert rep.base == ["a", "c"]  # the longest of the equal directions, by pivoting
+    kept = analyze_jacobian(A, names, np.ones(4), 8, keep=["b", "d"])
+    assert kept.rank == 2 and kept.base == ["b", "d"] and kept.unidentifiable == ["a", "c"]
+    # what the kept ones absorb: c = 1.001 b and a = d - b
+    assert kept.combinations["b"]["c"] == pytest.approx(1.001, rel=1e-9)
+    assert kept.combinations["d"]["a"] == pytest.approx(1.0) and kept.combinations["b"]["a"] == pytest.approx(-1.0)
+    # b and c both kept: they are one direction, so only the first in pivoted order stays, with d
+    both = analyze_jacobian(A, names, np.ones(4), 8, keep=["b", "c", "d"])
+    assert both.rank == 2 and len(both.base) == 2 and "d" in both.base

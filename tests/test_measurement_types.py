@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from conftest import perturbed_vector, random_model
-from robotcal import Measurements, forward_kinematics
+from robotcal import Measurements, forward_kinematics, load_builtin
 from robotcal.core import DataError, ParameterError
 from robotcal.identification import (
     DistanceModel,
@@ -233,6 +233,33 @@ def test_plane_contacts_recover_arm_and_planes(arm):
         assert abs(offset - offsets[k]) < 1e-9
     held, _ = _contacts(truth, 5, 44, offsets)
     np.testing.assert_allclose(heldout_residuals(arm, res, held), 0.0, atol=1e-9)
+
+
+def test_plane_contacts_recover_the_ur5e_whose_joints_2_to_4_are_parallel():
+    """d2, d3 and d4 of the UR5e move the tool along parallel axes: the data determine their sum only.
+    With the as-built tilts of those axes, holding d2 or d4 gives two equivalent arms whose other
+    parameters differ at second order (theta2..4, a3 by 1e-6): the held ones are chosen once, at the
+    start, and not swapped at the solution, so an arm built in the start's base set is recovered."""
+    ur5e = load_builtin("ur5e")
+    spec = "dh,tool,-d6,-a2"  # a2 fixes the scale
+    base = _base_set(ur5e, _contacts(ur5e, 16, 41)[0], spec)
+    assert "d2" in base and "d3" not in base and "d4" not in base
+    truth, phi = _truth(ur5e, base, 42)
+    contacts, offsets = _contacts(truth, 16, 43)
+    res = identify(ur5e, contacts, spec)
+    assert res.converged and res.rms_residual < 1e-12
+    robot = [n for n in res.names if n in ur5e.parameter_names]
+    assert set(base) <= set(robot) and {"d3", "d4"} <= set(res.unidentifiable)
+    assert not any("-d2" in r for r in res.base_set_rounds)
+    combo = res.identifiability.combinations["d2"]
+    assert combo["d3"] == pytest.approx(1.0, abs=1e-2) and combo["d4"] == pytest.approx(1.0, abs=1e-2)
+    assert any("d2 + 1 d3 + 1 d4" in w for w in res.warnings)
+    for n in robot:
+        i = ur5e.parameter_index(n)
+        assert abs(res.parameters[i] - phi[i]) < 1e-9, n
+    for k, (normal, offset) in enumerate(res.planes()[name] for name in contacts.names):
+        np.testing.assert_allclose(normal, NORMALS[k], atol=1e-9)
+        assert abs(offset - offsets[k]) < 1e-9
 
 
 def test_points_with_plane_contacts_lower_the_standard_errors(arm):
