@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 
 import numpy as np
+import pytest
 import yaml
 
 from robotcal import load_builtin
@@ -87,11 +88,15 @@ def test_distances_recover_the_arm_from_the_command_line(tmp_path, capsys):
     assert _cli(capsys, "report", res0) == 0 and (res0 / "report.html").stat().st_size > 10_000
 
 
-def test_plane_contacts_recover_the_arm_from_the_command_line(tmp_path, capsys):
-    # plane contacts fix no scale and cannot tell d7 from the tool: one length (d5) and d7 are held
+@pytest.mark.parametrize(
+    "arm, spec",
+    # plane contacts fix no scale and cannot tell the last d from the tool: one length and that d are
+    # held; on the UR5e d2, d3 and d4 are one sum (parallel axes), of which d2 is kept from start to end
+    [("franka-panda", "dh,tool,-d7,-d5"), ("ur5e", "dh,tool,-d6,-a2")],
+)
+def test_plane_contacts_recover_the_arm_from_the_command_line(tmp_path, capsys, arm, spec):
     kind = ["--kind", "plane", "--contacts", 20]
-    spec = "dh,tool,-d7,-d5"
-    base, errors, held, v = _recover(tmp_path, capsys, "franka-panda", kind, spec, ["--kind", "plane", "--contacts", 5])
+    base, errors, held, v = _recover(tmp_path, capsys, arm, kind, spec, ["--kind", "plane", "--contacts", 5])
     assert len(base) >= 15 and max(errors) < 1e-9
     assert held["kind"] == "plane" and held["after_mm"]["rms"] < 1e-6 < 0.01 < held["before_mm"]["rms"]
     (block,) = v["blocks"]

@@ -115,7 +115,9 @@ def fixed_point(
 
     The base set may shrink as well as grow: at each solution it is the pivoted-QR base of the
     asked columns whose own smallest scaled singular value clears the numerical floor (with its
-    margin) and, with ``noise_floor``, the noise level. A rank drop inside the solver ends the
+    margin) and, with ``noise_floor``, the noise level, with the set so far ahead of the others
+    (``keep``): a parameter leaves when the data no longer determine it, not for another that
+    the data cannot tell from it. A rank drop inside the solver ends the
     round at the current iterate, and the next round judges the set there.
     """
     space = problem.space
