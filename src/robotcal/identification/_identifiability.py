@@ -188,6 +188,24 @@ def _pivots(As: NDArray[np.float64], first: list[int], floor: float, keep: Seque
     return np.array(chosen + _qr_order(As, chosen, [i for i in range(As.shape[1]) if i not in chosen]), dtype=np.intp)
 
 
+def _combinations(
+    As: NDArray[np.float64], names: list[str], scales: NDArray[np.float64], base_idx: list[int], lost_idx: list[int]
+) -> dict[str, dict[str, float]]:
+    """For each base parameter, the held ones its estimate absorbs and the SI coefficients."""
+    combos: dict[str, dict[str, float]] = {}
+    if not (lost_idx and base_idx):
+        return combos
+    X, *_ = np.linalg.lstsq(As[:, base_idx], As[:, lost_idx], rcond=None)
+    for bi, b in enumerate(base_idx):
+        row = {}
+        for li, j in enumerate(lost_idx):
+            if abs(X[bi, li]) > COMBINATION_TOL:
+                row[names[j]] = float(X[bi, li] * scales[b] / scales[j])
+        if row:
+            combos[names[b]] = row
+    return combos
+
+
 def analyze_jacobian(
     A: NDArray[np.float64],
     names: Sequence[str],
@@ -248,16 +266,7 @@ def analyze_jacobian(
         while rank > 0 and np.linalg.svd(As[:, piv[:rank]], compute_uv=False)[-1] <= floor:
             rank -= 1
         base_idx, lost_idx = sorted(piv[:rank].tolist()), sorted(piv[rank:].tolist())
-    combos: dict[str, dict[str, float]] = {}
-    if lost_idx and base_idx:
-        X, *_ = np.linalg.lstsq(As[:, base_idx], As[:, lost_idx], rcond=None)
-        for bi, b in enumerate(base_idx):
-            row = {}
-            for li, j in enumerate(lost_idx):
-                if abs(X[bi, li]) > COMBINATION_TOL:
-                    row[names[j]] = float(X[bi, li] * scales[b] / scales[j])
-            if row:
-                combos[names[b]] = row
+    combos = _combinations(As, names, scales, base_idx, lost_idx)
     sb: NDArray[Any] = np.linalg.svd(As[:, base_idx], compute_uv=False) if base_idx else np.zeros(0)
     cond = float(sb[0] / sb[-1]) if sb.size and sb[-1] > 0 else float("inf")
     return IdentifiabilityReport(
