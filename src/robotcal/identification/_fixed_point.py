@@ -82,9 +82,13 @@ def _judge(
         else:
             noise = _linearised_noise(state, space.scales[idx], opts.rank_tol, problem.n_equations)
         floor = max(noise, problem.resolution)
-    again = analyze_jacobian(A, names, scales, problem.n_rows, opts.rank_tol, floor, problem.nuisance_names)
+    # the set so far stays while the data determine it: a held parameter is one the data cannot
+    # tell from the base set's, and which one of those is held is not decided again at each solution
+    keep = [space.names[i] for i in idx]
+    first = problem.nuisance_names
+    again = analyze_jacobian(A, names, scales, problem.n_rows, opts.rank_tol, floor, first, keep)
     if not again.base and floor > 0:  # nothing above that level: it is not noise (a local minimum)
-        again = analyze_jacobian(A, names, scales, problem.n_rows, opts.rank_tol, first=problem.nuisance_names)
+        again = analyze_jacobian(A, names, scales, problem.n_rows, opts.rank_tol, first=first, keep=keep)
     return again
 
 
@@ -111,7 +115,9 @@ def fixed_point(
 
     The base set may shrink as well as grow: at each solution it is the pivoted-QR base of the
     asked columns whose own smallest scaled singular value clears the numerical floor (with its
-    margin) and, with ``noise_floor``, the noise level. A rank drop inside the solver ends the
+    margin) and, with ``noise_floor``, the noise level, with the set so far ahead of the others
+    (``keep``): a parameter leaves when the data no longer determine it, not for another that
+    the data cannot tell from it. A rank drop inside the solver ends the
     round at the current iterate, and the next round judges the set there.
     """
     space = problem.space
