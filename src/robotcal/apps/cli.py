@@ -575,7 +575,11 @@ def _print_simulated(
         listing = " and ".join(f"{n} {what[k]}" for k, n in counts.items())
         out.print(
             f"Wrote {listing} of {model.name}"
-            + (f" ({' and '.join(meta['measured'][:2])})" if "points" in counts else "")
+            + (
+                f" ({' and '.join(m for m in meta['measured'] if m in ('position', 'orientation'))})"
+                if "points" in counts
+                else ""
+            )
             + f" to {args.out}"
             + (f"; truth in {args.truth}" if args.truth else "")
         )

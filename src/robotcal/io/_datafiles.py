@@ -1145,6 +1145,8 @@ def _distance_rules(rows: _Rows, ids: dict[float, int]) -> NDArray[np.int64]:
             v = float(rows.value(rows.roles.pose)[r])
             if v in named_ids:  # named by refused distance rows only: theirs is the error
                 rows.consequent[int(r)] = f"column 'pose': pose {_label(v)} is named by refused distance rows only"
+            elif rows.reason:  # a refused row (a mistyped pose id, an empty cell) may be the one that named it
+                rows.consequent[int(r)] = f"column 'pose': pose {_label(v)} is named by no valid distance row"
             else:
                 rows.refuse(
                     [r], f"column 'pose': pose {_label(v)} is named by no distance row, and nothing else is measured"

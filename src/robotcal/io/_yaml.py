@@ -394,7 +394,10 @@ def load_as_built(path: str | Path, *, repair_inertia: bool = False, limits: Lim
     model, as_built = _parse(doc, src, repair_inertia)
     if not as_built:
         raise ModelError(f"{src}: no 'as_built' section")
-    return model.with_parameters(as_built)
+    try:
+        return model.with_parameters(as_built)
+    except ModelError as e:  # a value the robot cannot take (a gain of -1): name the file and the section
+        raise ModelError(f"{src}: as_built: {e}") from None
 
 
 def model_to_dict(model: RobotModel) -> dict[str, Any]:

@@ -1,0 +1,66 @@
+"""Found trying the new measurement types as a user: the error a mistake causes is the one named."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+
+from robotcal import load_builtin
+from robotcal.apps.cli import main
+from robotcal.core._errors import ModelError
+from robotcal.io import load_as_built
+from robotcal.io._datafiles import read_csv
+from robotcal.measure import DistanceData
+
+UR5E = load_builtin("ur5e")
+DIST_HEAD = f"pose,{','.join(UR5E.joint_names)},pose_a,pose_b,distance"
+
+
+def _q(k: int) -> str:
+    return ",".join(f"{0.1 * k + 0.01 * j:.3f}" for j in range(6))
+
+
+def _poses(n: int) -> list[str]:
+    return [DIST_HEAD] + [f"{k},{_q(k)},,," for k in range(1, n + 1)]
+
+
+@pytest.mark.parametrize(
+    "last,message",
+    [  # the mistake in the last row leaves pose 3 named by no distance: the mistake is the error
+        (",,,,,,,2,9,0.3", "row 6: column 'pose_b': pose 9 does not exist"),
+        (",,,,,,,2,3,", "row 6: column 'pose_a' holds a value, but column 'distance' is empty"),
+        (",,,,,,,3,3,0.3", "row 6: column 'pose_b': pose 3 is joined to itself"),
+    ],
+)
+def test_a_bad_distance_row_is_named_before_the_pose_it_leaves_alone(tmp_path, capsys, last, message):
+    f = tmp_path / "bar.csv"
+    f.write_text("\n".join(_poses(3) + [",,,,,,,1,2,0.3", last]) + "\n")
+    code = main(["identify", "--model", "ur5e", "--data", str(f), "--params", "all", "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and err.startswith(f"robotcal: error: {f}: {message}"), err
+    data, report = read_csv(f, UR5E, drop_invalid=True)  # dropping the bad row drops the pose it named
+    assert isinstance(data, DistanceData) and len(data) == 1 and len(data.q) == 2
+    assert [d["row"] for d in report.dropped] == [4, 6]
+    assert "column 'pose': pose 3 is named by" in report.dropped[0]["reason"]
+
+
+def test_an_as_built_gain_the_joint_cannot_take_names_the_file(tmp_path, capsys):
+    text = (tmp_path / "x.yaml").write_text
+    text(
+        "name: two\njoints:\n- {theta: 0, d: 0, a: 0.3, alpha: 0, limits: [-3, 3]}\n- {theta: 0, d: 0, a: 0.2, alpha: 0, limits: [-3, 3]}\nas_built: {gain2: -1.0}\n"
+    )
+    f = tmp_path / "x.yaml"
+    with pytest.raises(
+        ModelError, match="^" + re.escape(f"{f}: as_built:") + r" joint 'joint2': encoder gain -1.0 must be"
+    ):
+        load_as_built(f)
+    code = main(["simulate", "--model", str(f), "--as-built", "--random", "3", "--out", str(tmp_path / "m.npz")])
+    assert code == 2 and capsys.readouterr().err.startswith(f"robotcal: error: {f}: as_built: ")
+
+
+def test_simulate_says_what_a_mixed_file_holds(tmp_path, capsys):
+    argv = ["simulate", "--model", "ur5e", "--kind", "point,distance", "--random", "4", "--pairs", "3"]
+    assert main([*argv, "--gravity-compensation", "on", "--out", str(tmp_path / "m.csv")]) == 0
+    out = " ".join(capsys.readouterr().out.split())
+    assert "Wrote 4 poses and 3 distances of ur5e (position) to" in out, out
