@@ -4,14 +4,18 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
 import pytest
 
-from robotcal import load_builtin
+import robotcal
+from robotcal import calibrate, load_builtin
 from robotcal.apps.cli import main
 from robotcal.core._errors import ModelError
 from robotcal.io import load_as_built
 from robotcal.io._datafiles import read_csv
 from robotcal.measure import DistanceData
+from robotcal.report._html import _read_counts, render_report
+from robotcal.workflow._bundle import read_bundle, write_bundle
 
 UR5E = load_builtin("ur5e")
 DIST_HEAD = f"pose,{','.join(UR5E.joint_names)},pose_a,pose_b,distance"
@@ -64,3 +68,29 @@ def test_simulate_says_what_a_mixed_file_holds(tmp_path, capsys):
     assert main([*argv, "--gravity-compensation", "on", "--out", str(tmp_path / "m.csv")]) == 0
     out = " ".join(capsys.readouterr().out.split())
     assert "Wrote 4 poses and 3 distances of ur5e (position) to" in out, out
+
+
+def _sets(design, truth):
+    """Points at 12 poses and ball-bar distances between 10 others, of ``truth``, noise-free."""
+    lim = design.sampling_limits
+    q = np.random.default_rng(5).uniform(lim[:, 0], lim[:, 1], (22, design.n_joints))
+    p = robotcal.forward_kinematics(truth, q)[:, :3, 3]
+    pairs = np.array([(i, (i + k) % 10) for i in range(10) for k in (1, 3)])
+    d = np.linalg.norm(p[12:][pairs[:, 0]] - p[12:][pairs[:, 1]], axis=1)
+    return robotcal.Measurements(q[:12], p[:12]), DistanceData(q[12:], pairs, d)
+
+
+def test_the_report_shows_every_block_by_its_own_error(tmp_path):
+    truth = UR5E.with_parameters({"d2": UR5E.parameters[UR5E.parameter_index("d2")] + 1e-3})
+    points, bar = _sets(UR5E, truth)
+    pages = {}
+    for name, data in (("bar", bar), ("mixed", [points, bar])):
+        write_bundle(calibrate(UR5E, data, "d*,tool", holdout=0.25, seed=0), tmp_path / name)
+        pages[name] = render_report(read_bundle(tmp_path / name))
+    bar_page, mixed = pages["bar"], pages["mixed"]
+    assert "<h2>Accuracy on held-out pairs (holdout, 5 pairs)</h2>" in bar_page
+    assert "distance error [mm]" in bar_page and "position error [mm]" not in bar_page
+    assert "Device frame" not in bar_page  # distances register no device
+    assert _read_counts({"used": 60, "blocks": {"points": 25, "distances": 20}}) == "25 points, 20 distances"
+    assert "<h2>Accuracy on held-out data (holdout, 3 poses, 5 pairs)</h2>" in mixed
+    assert "position error [mm]" in mixed and "distance error [mm]" in mixed and "Device frame" in mixed

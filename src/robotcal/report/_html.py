@@ -171,14 +171,43 @@ def _accuracy(pos: np.ndarray, std: np.ndarray) -> str:
     return _png(fig)
 
 
-def _comparison(c: dict[str, Any], what: str) -> list[str]:
+BLOCK_LABELS = {
+    "point": ("position error [mm]", "poses"),
+    "plane": ("distance from the fitted plane [mm]", "contacts"),
+    "distance": ("distance error [mm]", "pairs"),
+}
+"""Per measurement kind: the error a comparison table shows, and what its rows are."""
+
+
+def _blocks(c: dict[str, Any], what: str) -> list[str]:
+    """A comparison per measurement block (``c['blocks']``), or the one of ``c`` when it has none."""
+    blocks = c.get("blocks") or []
+    if not blocks:
+        return _comparison(c, what, c.get("kind", "point"))
+    out = []
+    for b in blocks:
+        label, rows = BLOCK_LABELS.get(b["kind"], BLOCK_LABELS["point"])
+        out.append(f"<h3>{html.escape(label[: label.index(' [')].capitalize())} ({b['poses']} {rows})</h3>")
+        out += _comparison(b, what.replace("poses", rows), b["kind"])
+    return out
+
+
+def _counts(c: dict[str, Any]) -> tuple[str, str]:
+    """What a comparison's rows are (``'poses'``, ``'pairs'``, or ``'data'`` for several blocks) and their counts."""
+    blocks = c.get("blocks") or [{"kind": c.get("kind", "point"), "poses": c["poses"]}]
+    rows = [BLOCK_LABELS.get(b["kind"], BLOCK_LABELS["point"])[1] for b in blocks]
+    return (rows[0] if len(rows) == 1 else "data"), ", ".join(f"{b['poses']} {r}" for b, r in zip(blocks, rows))
+
+
+def _comparison(c: dict[str, Any], what: str, kind: str = "point") -> list[str]:
     """Tables of a before/after comparison with its intervals (held-out poses or validation data)."""
     keys = ("mean", "rms", "std", "max", "p95")
     rows = [
         [label, *(f"{c[k][x]:.4g}" for x in keys), format_interval(c[k].get("rms_ci95"), ".4g")]
         for label, k in (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm"))
     ]
-    out = [_table(["position error [mm]", "mean", "RMS", "std", "max", "95th percentile", "RMS 95 % interval"], rows)]
+    head = BLOCK_LABELS.get(kind, BLOCK_LABELS["point"])[0]
+    out = [_table([head, "mean", "RMS", "std", "max", "95th percentile", "RMS 95 % interval"], rows)]
     d = c.get("difference_mm", {})
     verdict = c.get("verdict", "")
     cls = {"better": "ok", "worse": "bad"}.get(verdict, "")
@@ -207,9 +236,9 @@ def render_report(bundle: Bundle) -> str:
     parts += _fit_residuals(s, arrays) if s["holdout"]["method"] == "none" else _heldout(s["holdout"], arrays)
     v = bundle.validation()
     if v is not None:
-        parts.append(f"<h2>Validation on other data ({v['poses']} poses)</h2>")
+        parts.append(f"<h2>Validation on other data ({_counts(v)[1]})</h2>")
         parts.append(f"<p>Data: <code>{html.escape(str(v.get('data')))}</code>.</p>")
-        parts += _comparison(v, "validation poses")
+        parts += _blocks(v, "validation poses")
     parts += _parameters(s)
     parts += _identifiability(s)
     parts += _parameter_choice(s)
@@ -245,7 +274,7 @@ def _overview(s: dict[str, Any]) -> list[str]:
         f'<p>Status: <b class="{status_class}">{html.escape(s["status"])}</b>: {html.escape(s["message"])} '
         f"({html.escape(s['method'])}, {html.escape(s['loss'])} loss). "
         + (f"Data: <code>{html.escape(str(data))}</code>, " if data else "Data: given from Python, ")
-        + (f"{read['used']} poses read ({len(dropped)} dropped), " if "used" in read else "")
+        + (f"{_read_counts(read)} read ({len(dropped)} dropped), " if "used" in read else "")
         + f"{len(s['poses']['used'])} fitted, {len(s['poses']['held_out'])} held out. "
         + (f"Model: <code>{html.escape(str(source))}</code>." if source else "")
         + "</p>",
@@ -260,6 +289,15 @@ def _overview(s: dict[str, Any]) -> list[str]:
         "<h2>Warnings</h2>" + ("".join(f'<div class="warn">{html.escape(w)}</div>' for w in warnings) or "<p>None.</p>")
     )
     return parts
+
+
+def _read_counts(read: dict[str, Any]) -> str:
+    """What the reader kept: ``'40 poses'``, or per block (``'25 points, 36 plane contacts, 20 distances'``)."""
+    names = {"points": "points", "planes": "plane contacts", "distances": "distances"}
+    blocks = read.get("blocks") or {}
+    if not blocks:
+        return f"{read['used']} poses"
+    return ", ".join(f"{n} {names.get(k, k)}" for k, n in blocks.items())
 
 
 def _fit_residuals(s: dict[str, Any], arrays: dict[str, np.ndarray]) -> list[str]:
@@ -293,15 +331,16 @@ def _fit_residuals(s: dict[str, Any], arrays: dict[str, np.ndarray]) -> list[str
 
 def _heldout(h: dict[str, Any], arrays: dict[str, np.ndarray]) -> list[str]:
     """Accuracy on the held-out poses, before and after, with intervals and histograms."""
-    parts = [f"<h2>Accuracy on held-out poses ({html.escape(h['method'])}, {h['poses']} poses)</h2>"]
+    what, counts = _counts(h)
+    parts = [f"<h2>Accuracy on held-out {what} ({html.escape(h['method'])}, {counts})</h2>"]
     parts.append(
         '<p class="muted">"Before" is the nominal kinematics with the base and tool frames fitted, so the '
         "improvement shown is the calibration's, not the frames'. Intervals: 95 % confidence, paired over "
         "the held-out poses (the method is named beside the difference).</p>"
     )
-    parts += _comparison(h, "held-out poses")
-    if "heldout_before" in arrays and len(arrays["heldout_before"]):
-        parts.append(
+    parts += _blocks(h, "held-out poses")
+    if "heldout_before" in arrays and len(arrays["heldout_before"]) and h.get("kind", "point") == "point":
+        parts.append(  # the arrays hold the first block's errors: points' positions, the histogram's x axis
             _img(
                 _histograms(arrays["heldout_before"], arrays["heldout_after"]),
                 "Histogram of held-out position errors, before and after",
@@ -431,7 +470,7 @@ def _fit_figures(s: dict[str, Any], arrays: dict[str, np.ndarray]) -> list[str]:
         )
 
     reg = s.get("registration", {})
-    if reg:
+    if reg and "position" in s.get("quantities", ["position"]):  # distances and contacts register no device
         parts.append("<h2>Device frame</h2>")
         parts.append(
             f"<p>Registered in closed form: base at {np.round(reg['base_xyz_m'], 4).tolist()} m, "
