@@ -10,11 +10,13 @@ import pytest
 import robotcal
 from robotcal import calibrate, load_builtin
 from robotcal.apps.cli import main
-from robotcal.core._errors import ModelError
+from robotcal.core._errors import IdentifiabilityError, ModelError
+from robotcal.design import candidate_poses
 from robotcal.io import load_as_built
 from robotcal.io._datafiles import read_csv
-from robotcal.measure import DistanceData
+from robotcal.measure import DistanceData, PlaneContacts
 from robotcal.report._html import _read_counts, render_report
+from robotcal.simulation._contacts import contact_starts, plane_setup
 from robotcal.workflow._bundle import read_bundle, write_bundle
 
 UR5E = load_builtin("ur5e")
@@ -94,3 +96,16 @@ def test_the_report_shows_every_block_by_its_own_error(tmp_path):
     assert _read_counts({"used": 60, "blocks": {"points": 25, "distances": 20}}) == "25 points, 20 distances"
     assert "<h2>Accuracy on held-out data (holdout, 3 poses, 5 pairs)</h2>" in mixed
     assert "position error [mm]" in mixed and "distance error [mm]" in mixed and "Device frame" in mixed
+
+
+def test_plane_contacts_that_let_the_arm_shrink_are_refused():
+    """Plane contacts fix no scale: with every length free but d1 (a base translation), a zero-size arm fits."""
+    errors = {"a2": 1e-3, "d4": 1e-3, "a3": -1e-3, "theta2": 1e-3}
+    truth = UR5E.with_parameters({k: UR5E.parameters[UR5E.parameter_index(k)] + v for k, v in errors.items()})
+    cand = candidate_poses(UR5E, 300, seed=4)
+    q, which = contact_starts(truth, cand, plane_setup(truth, cand, 3, seed=4), 20)  # on the planes, for truth
+    contacts = PlaneContacts(q, which, ("1", "2", "3"))
+    with pytest.raises(IdentifiabilityError, match=r"the fitted arm shrank: its contact points spread .* mm about"):
+        robotcal.identify(UR5E, contacts, "all")
+    res = robotcal.identify(UR5E, contacts, "dh,tool,-d6,-a2")  # a length across the arm held: no collapse
+    assert res.converged and res.blocks[0].rms < 1e-9

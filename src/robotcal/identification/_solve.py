@@ -67,6 +67,7 @@ from robotcal.identification._measurement import (
 from robotcal.identification._problem import LOSSES, LossFunction, Problem, ResidualBlock, whitener
 from robotcal.identification._result import IdentificationResult, build_result
 from robotcal.identification._steps import STEPS, Iteration, SolveOptions
+from robotcal.kinematics._chain import forward_kinematics
 from robotcal.measure._measurements import Measurements
 from robotcal.measure._sets import DistanceData, PlaneContacts
 from robotcal.model._robot import RobotModel
@@ -283,11 +284,42 @@ def identify(
     fit = fixed_point(
         problem, phi, asked, report, opts, known_noise=known, estimate_blocks=estimate, noise_floor=noise_floor
     )
-    _check_final(fit, len(asked), unidentifiable)
+    _check_final(fit, len(asked), unidentifiable, phi)
     return build_result(fit, phi, known)
 
 
-def _check_final(fit: Fit, n_asked: int, unidentifiable: str) -> None:
+COLLAPSE_RATIO = 0.5
+"""Plane contacts alone: a fit whose contact points spread less than this fraction of the nominal's has shrunk."""
+
+
+def _check_scale(fit: Fit, phi0: NDArray[np.float64]) -> None:
+    """Plane contacts fix no scale: refuse a fit that shrank the arm (every contact on the planes, at any size).
+
+    The contacts are touched at any scale of the arm, so when the lengths held do not fix it
+    (a length along the first joint axis is a base translation), a zero-size arm fits exactly.
+    """
+    problem = fit.problem
+    if not problem.blocks or not all(isinstance(b.measurement, PlaneModel) for b in problem.blocks):
+        return
+    P = len(problem.model.parameter_names)
+    q = np.vstack([b.measurement.data.q for b in problem.blocks])
+
+    def spread(theta: NDArray[np.float64]) -> float:
+        p = forward_kinematics(problem.model, q, theta)[:, :3, 3]
+        return float(np.sqrt(np.mean(np.sum((p - p.mean(axis=0)) ** 2, axis=1))))
+
+    before, after = spread(phi0[:P]), spread(fit.state.phi[:P])
+    if after < COLLAPSE_RATIO * before:
+        raise IdentifiabilityError(
+            f"plane contacts fix no scale, and the fitted arm shrank: its contact points spread {after * 1e3:.3g} mm "
+            f"about their centre against {before * 1e3:.3g} mm for the nominal arm, as every contact lies on the "
+            "planes at any size; leave a link length across the arm out of parameters= (as '-a2' does for a "
+            "UR5e's upper arm), or add points or ball-bar distances"
+        )
+
+
+def _check_final(fit: Fit, n_asked: int, unidentifiable: str, phi0: NDArray[np.float64]) -> None:
+    _check_scale(fit, phi0)
     if unidentifiable == "error" and fit.report.unidentifiable:
         raise IdentifiabilityError(
             f"at the solution the data determine only {len(fit.report.base)} of the {n_asked} parameters; "
