@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import re
 
 import numpy as np
@@ -13,7 +14,7 @@ from robotcal.apps.cli import main
 from robotcal.core._errors import IdentifiabilityError, ModelError
 from robotcal.design import candidate_poses
 from robotcal.io import load_as_built
-from robotcal.io._datafiles import read_csv
+from robotcal.io._datafiles import read_csv, write_native
 from robotcal.measure import DistanceData, PlaneContacts
 from robotcal.report._html import _read_counts, render_report
 from robotcal.simulation._contacts import contact_starts, plane_setup
@@ -109,3 +110,16 @@ def test_plane_contacts_that_let_the_arm_shrink_are_refused():
         robotcal.identify(UR5E, contacts, "all")
     res = robotcal.identify(UR5E, contacts, "dh,tool,-d6,-a2")  # a length across the arm held: no collapse
     assert res.converged and res.blocks[0].rms < 1e-9
+
+
+def test_validating_a_distance_calibration_on_points_says_the_base_frame_is_unknown(tmp_path, capsys):
+    truth = UR5E.with_parameters({"d2": UR5E.parameters[UR5E.parameter_index("d2")] + 1e-3})
+    points, bar = _sets(UR5E, truth)
+    write_bundle(calibrate(UR5E, bar, "d*,tool", holdout=0.25, seed=0), tmp_path / "bar")
+    write_bundle(calibrate(UR5E, points, "d*,tool", holdout=0.25, seed=0), tmp_path / "pts")
+    write_native(tmp_path / "p.npz", points, UR5E)
+    said = "the calibration fitted ball-bar distances only, which see no external frame"
+    for name, warned in (("bar", True), ("pts", False)):
+        main(["validate", "--result", str(tmp_path / name), "--data", str(tmp_path / "p.npz"), "--json"])
+        v = json.loads(capsys.readouterr().out)
+        assert any(w.startswith(said) for w in v["warnings"]) == warned, v["warnings"]

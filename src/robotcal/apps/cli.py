@@ -784,6 +784,7 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
         warnings += comparison_warnings(
             b, what or "validation poses", "; are they from the same robot, tool and device set-up?"
         )
+    warnings += _frame_warning(bundle.summary, blocks)
     # after above before by more than rounding
     worse = any(b["difference_mm"]["rms"] * 1e-3 > RESOLUTION_M for b in blocks)
     res = {
@@ -808,6 +809,21 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
             out.print(f"[yellow]warning:[/yellow] {escape(w)}", highlight=False)
         out.print(f"Wrote {target / 'validation.json'}", highlight=False)
     return EXIT_NOT_CONVERGED if any(b["verdict"] == "worse" for b in blocks) else EXIT_OK
+
+
+SEEN = {"distance": "ball-bar distances", "plane": "plane contacts"}
+
+
+def _frame_warning(summary: dict, blocks: list[dict]) -> list[str]:
+    """Points validating a calibration that saw no external frame (distances, plane contacts): say so."""
+    if "position" in summary.get("quantities", ["position"]) or not any(b["kind"] == "point" for b in blocks):
+        return []
+    return [
+        f"the calibration fitted {' and '.join(SEEN.get(q, q) for q in summary.get('quantities', []))} only, which "
+        "see no external frame: "
+        "its base frame is the nominal one, so the position errors of these points include the base frame's "
+        "error, not only the calibration's; compare distances or plane contacts, or calibrate with points too"
+    ]
 
 
 def _validation_blocks(before, calibrated, data) -> list[dict]:
