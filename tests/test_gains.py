@@ -152,6 +152,9 @@ def test_yaml_round_trip_keeps_gains_and_exports_warn(arm, tmp_path):
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             export(truth.with_parameters(dict.fromkeys(truth.gain_names, 0.0)))  # zero gains: silent
+            export(truth.with_parameters(dict.fromkeys(truth.gain_names, 5e-17)))  # a fit's rounding: silent too
+        with pytest.warns(RobotcalWarning, match=r"'j1' \(\+0\.001 ppm\)"):
+            export(truth.with_parameters(dict.fromkeys(truth.gain_names, 0.0) | {"gain1": 1e-9}))
 
 
 def test_bad_gains_name_the_parameter(arm, tmp_path, capsys):

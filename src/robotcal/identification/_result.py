@@ -308,8 +308,8 @@ def _parameter_warnings(fit: Fit, c: _Covariance) -> list[str]:
     warnings = [fit.notes[-1]] if not fit.settled else []
     if all(isinstance(b.measurement, PlaneModel) for b in fit.problem.blocks):
         warnings.append(
-            "plane contacts alone fix no scale (a larger arm touching farther planes fits as well), so a length "
-            "is held at nominal; hold a long link yourself, or add points or ball-bar distances"
+            "plane contacts alone fix no scale (a larger arm touching farther planes fits as well): the scale is "
+            "that of the lengths held at nominal; hold a long link across the arm, or add points or ball-bar distances"
         )
     if report.unidentifiable:
         warnings.append(report.describe())

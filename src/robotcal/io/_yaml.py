@@ -156,10 +156,16 @@ def warn_gains(model: RobotModel, fmt: str) -> None:
         )
 
 
+GAIN_NEGLIGIBLE = 1e-12
+"""Encoder gains below this (1e-6 ppm; a fit's rounding) are not worth a warning when a format drops them."""
+
+
 def gains_listed(model: RobotModel) -> str:
-    """The joints with a non-zero encoder gain and their gains, ``'j1' (+1000 ppm), ...``; empty if none."""
+    """The joints with an encoder gain above :data:`GAIN_NEGLIGIBLE` and their gains, ``'j1' (+1000 ppm), ...``."""
     return ", ".join(
-        f"{j.name!r} ({format_value(j.gain, '1', '+.6g', small=True)})" for j in model.independent_joints if j.gain
+        f"{j.name!r} ({format_value(j.gain, '1', '+.6g', small=True)})"
+        for j in model.independent_joints
+        if abs(j.gain) > GAIN_NEGLIGIBLE
     )
 
 
