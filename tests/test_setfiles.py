@@ -199,3 +199,15 @@ def test_drop_invalid_drops_a_distance_with_its_refused_pose(tmp_path):
     assert isinstance(data, DistanceData) and len(data) == 1 and data.length.tolist() == [0.4]
     assert [d["row"] for d in report.dropped] == [3, 5]
     assert "column 'pose_b': pose 2 (row 3) is refused" in report.dropped[1]["reason"]
+
+
+def test_drop_invalid_drops_a_plane_with_too_few_contacts(tmp_path):
+    f = _write(tmp_path, [PLANE_HEAD] + [f"{_q(k)},1" for k in range(4)] + [f"{_q(k)},2" for k in range(4, 6)])
+    data, report = read_csv(f, UR5E, drop_invalid=True)
+    assert isinstance(data, PlaneContacts) and data.names == ("1",) and len(data) == 4
+    np.testing.assert_array_equal(data.plane, 0)
+    assert [d["row"] for d in report.dropped] == [6, 7]
+    assert "plane 2 has 2 contacts" in report.dropped[0]["reason"]
+    only = _write(tmp_path, [PLANE_HEAD, f"{_q(1)},5", f"{_q(2)},5"], "only.csv")
+    with pytest.raises(DataError, match="no valid rows"):
+        read_csv(only, UR5E, drop_invalid=True)

@@ -1180,7 +1180,8 @@ def _read_sets(table: _Table, roles: _Roles, ctx: _Ctx, drop_invalid: bool) -> M
         pts = _point_data(_subtable(table, points), roles, ctx, state)
         blocks += [pts] if pts is not None else []
     if roles.plane is not None and rows.of(rows.CONTACT).size:
-        blocks.append(_contacts(rows, q))
+        contacts = _contacts(rows, q, drop_invalid)
+        blocks += [contacts] if contacts is not None else []
     if ends is not None and (ends[:, 0] >= 0).any():
         blocks.append(_distances(rows, q, ends))
     if not blocks:
@@ -1196,18 +1197,28 @@ def _read_sets(table: _Table, roles: _Roles, ctx: _Ctx, drop_invalid: bool) -> M
     return blocks[0] if len(blocks) == 1 else blocks
 
 
-def _contacts(rows: _Rows, q: NDArray[np.float64]) -> PlaneContacts:
-    """The plane contacts of the valid contact rows; a plane with fewer than three is an error naming them."""
+def _contacts(rows: _Rows, q: NDArray[np.float64], drop_invalid: bool) -> PlaneContacts | None:
+    """The plane contacts of the valid contact rows; a plane with fewer than three is an error naming them
+    (with ``drop_invalid``, its rows are dropped; None when no plane is left)."""
     kept = rows.of(rows.CONTACT)
     label = rows.value(rows.roles.plane)[kept]
     names, index, counts = np.unique(label, return_inverse=True, return_counts=True)
     line, src = rows.table.line, rows.ctx.src
     for k in np.flatnonzero(counts < 3):
         at = line[kept[index == k]].tolist()
-        raise DataError(
-            f"{src}: row {at[0]}: column 'plane': plane {_label(names[k])} has {counts[k]} contact"
+        msg = (
+            f"column 'plane': plane {_label(names[k])} has {counts[k]} contact"
             f"{'s' if counts[k] != 1 else ''} (rows {', '.join(map(str, at))}); a plane needs at least 3"
         )
+        if not drop_invalid:
+            raise DataError(f"{src}: row {at[0]}: {msg}")
+        rows.ctx.report.dropped += [{"row": r, "reason": msg} for r in at]
+    if drop_invalid and (counts < 3).any():
+        enough = counts[index] >= 3
+        kept, label = kept[enough], label[enough]
+        if not kept.size:
+            return None
+        names, index = np.unique(label, return_inverse=True)
     rows.ctx.report.used += int(kept.size)
     meta = {"source": src, "rows": line[kept].tolist(), "units_read": dict(rows.ctx.report.units)}
     return PlaneContacts(q[kept], index.astype(np.int64), tuple(_label(v) for v in names), meta)
