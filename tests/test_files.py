@@ -138,6 +138,15 @@ def test_validate_against_another_file(simulated, capsys, tmp_path):
     v = json.loads((tmp_path / "validation.json").read_text())
     assert v == json.loads(out)
     assert v["count"] == 30 and v["after_mm"]["max"] < 1e-6 < 1.0 < v["before_mm"]["rms"]
+    # the library gives the same figures to a Python user
+    from robotcal import read_bundle, read_measurements, validate
+
+    bundle = read_bundle(d / "res")
+    lib = validate(bundle, read_measurements(tmp_path / "v.csv", bundle.calibrated)[0])
+    assert lib["worse_than_before"] == v["worse_than_before"] and lib["warnings"] == v["warnings"]
+    assert {k: x for k, x in lib["blocks"][0].items() if k != "kind"} == {
+        k: v[k] for k in lib["blocks"][0] if k != "kind"
+    }
 
 
 def test_same_data_in_mm_and_degrees_with_renamed_columns(tmp_path, capsys):

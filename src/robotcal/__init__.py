@@ -38,6 +38,7 @@ from robotcal.measure._measurements import Measurements
 from robotcal.model._robot import Inertial, Joint, RobotModel
 from robotcal.workflow._bundle import read_bundle, write_bundle
 from robotcal.workflow._calibrate import CalibrationResult, calibrate
+from robotcal.workflow._validate import validate
 
 __version__ = "0.1.0"
 
@@ -68,6 +69,7 @@ __all__ = [
     "read_bundle",
     "read_measurements",
     "save_model",
+    "validate",
     "write_bundle",
     "write_native",
 ]

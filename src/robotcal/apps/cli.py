@@ -756,12 +756,12 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     from pathlib import Path
 
     from robotcal.io._files import folder_lock, write_json_atomic
-    from robotcal.validation._compare import RESOLUTION_M, comparison_warnings
     from robotcal.workflow._bundle import read_bundle
+    from robotcal.workflow._validate import validate
 
     rdir = Path(args.result)
     bundle = read_bundle(rdir)
-    calibrated, before = bundle.calibrated, bundle.before
+    calibrated = bundle.calibrated
     if args.model is not None:  # the same robot options as identify: check that they name the calibrated chain
         chosen = _robot(args)
         if [j.name for j in chosen.joints] != [j.name for j in calibrated.joints]:
@@ -776,17 +776,11 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     quiet = args.quiet or args.json
     if not quiet:
         _print_dropped(report, out)
-    blocks = _validation_blocks(before, calibrated, data)
+    checked = validate(bundle, data)
+    blocks = checked["blocks"]
     cmp = blocks[0]  # the first block's figures at the top, as for a points file; each block in "blocks"
-    warnings = list(report.warnings)  # what the reader accepted, first
-    for b in blocks:
-        what = f"validation {BLOCK_ERRORS[b['kind']][1]}" if len(blocks) > 1 or b["kind"] != "point" else ""
-        warnings += comparison_warnings(
-            b, what or "validation poses", "; are they from the same robot, tool and device set-up?"
-        )
-    warnings += _frame_warning(bundle.summary, blocks)
-    # after above before by more than rounding
-    worse = any(b["difference_mm"]["rms"] * 1e-3 > RESOLUTION_M for b in blocks)
+    warnings = list(report.warnings) + checked["warnings"]  # what the reader accepted, first
+    worse = checked["worse_than_before"]
     res = {
         "result": str(rdir),
         "result_sha256": bundle.result_id,
@@ -809,71 +803,6 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
             out.print(f"[yellow]warning:[/yellow] {escape(w)}", highlight=False)
         out.print(f"Wrote {target / 'validation.json'}", highlight=False)
     return EXIT_NOT_CONVERGED if any(b["verdict"] == "worse" for b in blocks) else EXIT_OK
-
-
-SEEN = {"distance": "ball-bar distances", "plane": "plane contacts"}
-
-
-def _frame_warning(summary: dict, blocks: list[dict]) -> list[str]:
-    """Points validating a calibration that saw no external frame (distances, plane contacts): say so."""
-    if "position" in summary.get("quantities", ["position"]) or not any(b["kind"] == "point" for b in blocks):
-        return []
-    return [
-        f"the calibration fitted {' and '.join(SEEN.get(q, q) for q in summary.get('quantities', []))} only, which "
-        "see no external frame: "
-        "its base frame is the nominal one, so the position errors of these points include the base frame's "
-        "error, not only the calibration's; compare distances or plane contacts, or calibrate with points too"
-    ]
-
-
-def _validation_blocks(before, calibrated, data) -> list[dict]:
-    """The before/after comparison of each block of a validation file (points, distances, plane contacts).
-
-    Points: the tool positions; distances: the measured minus modelled distance; plane contacts:
-    the distance of each contact's modelled tool point from the plane fitted to that plane's
-    contacts (their flatness: the planes' poses need not be those of the calibration).
-    """
-    from robotcal.measure._measurements import Measurements
-    from robotcal.measure._sets import DistanceData
-    from robotcal.validation._compare import compare_errors
-    from robotcal.workflow._calibrate import pose_groups, position_errors
-
-    out = []
-    for block in data if isinstance(data, list) else [data]:
-        if isinstance(block, Measurements):
-            b, a = position_errors(before, None, block), position_errors(calibrated, None, block)
-            cmp = compare_errors(b, a, pose_groups(block), seed=0)
-        else:
-            residual = _distance_residuals if isinstance(block, DistanceData) else _flatness
-            cmp = compare_errors(residual(before, block), residual(calibrated, block), seed=0)
-        kind = {"Measurements": "point", "DistanceData": "distance", "PlaneContacts": "plane"}[type(block).__name__]
-        out.append({"kind": kind, **cmp})
-    return out
-
-
-def _distance_residuals(model, data):
-    """Measured minus modelled distances (M, 1), m; a validation needs the bar's length."""
-    from robotcal.validation._compare import heldout_residuals
-
-    if not data.length_known:
-        raise DataError("validation of distances needs a known bar length (the file's distances are relative)")
-    return heldout_residuals(model, None, data)
-
-
-def _flatness(model, data):
-    """Distance of each contact's modelled tool point from the plane fitted to its plane's contacts (N, 1), m."""
-    from robotcal.identification._measurement import fit_plane
-    from robotcal.kinematics._chain import forward_kinematics
-
-    p = forward_kinematics(model, data.q)[:, :3, 3]
-    gap = np.zeros((len(data), 1))
-    for k, name in enumerate(data.names):  # a few planes
-        rows = np.flatnonzero(data.plane == k)
-        if rows.size < 4:
-            raise DataError(f"plane {name!r}: {rows.size} contacts; a validation needs 4 on each plane (3 define it)")
-        n, d = fit_plane(p[rows])
-        gap[rows, 0] = p[rows] @ n - d
-    return gap
 
 
 def _data_options(p: argparse.ArgumentParser) -> None:

@@ -12,6 +12,7 @@ from robotcal.workflow._calibrate import (
     pose_groups,
     position_errors,
 )
+from robotcal.workflow._validate import frame_warning, validate, validation_blocks
 
 __all__ = [
     "Bundle",
@@ -21,5 +22,8 @@ __all__ = [
     "pose_groups",
     "position_errors",
     "read_bundle",
+    "validate",
+    "validation_blocks",
+    "frame_warning",
     "write_bundle",
 ]

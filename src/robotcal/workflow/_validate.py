@@ -1,0 +1,113 @@
+"""Validation of a result bundle on other data: the calibrated and frames-only models, block by block.
+
+What ``robotcal validate`` computes, for a Python user: :func:`validate` takes a
+:class:`~robotcal.workflow.Bundle` (``read_bundle(folder)``) and measurements read from another
+file, and compares the bundle's calibrated model with its frames-only one on each block of the
+data, with the same intervals and verdicts as the held-out part of :func:`~robotcal.calibrate`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from robotcal.core._errors import DataError
+from robotcal.identification._measurement import fit_plane
+from robotcal.kinematics._chain import forward_kinematics
+from robotcal.measure._measurements import Measurements
+from robotcal.measure._sets import DistanceData, PlaneContacts
+from robotcal.model._robot import RobotModel
+from robotcal.validation._compare import RESOLUTION_M, compare_errors, comparison_warnings, heldout_residuals
+from robotcal.workflow._bundle import Bundle
+from robotcal.workflow._calibrate import pose_groups, position_errors
+
+ROWS = {"point": "poses", "pose": "poses", "distance": "pairs", "plane": "contacts"}
+"""What the rows of each kind of block are, for messages."""
+SEEN = {"distance": "ball-bar distances", "plane": "plane contacts"}
+"""The measured quantities that see no external frame, named for messages."""
+
+
+def validate(bundle: Bundle, data: Any) -> dict[str, Any]:
+    """Compare a result's calibrated and frames-only models on other measurements.
+
+    Parameters
+    ----------
+    bundle : Bundle
+        A result folder, :func:`~robotcal.workflow.read_bundle`.
+    data : Measurements, DistanceData, PlaneContacts or a list of them
+        The validation data (``read_measurements(path, bundle.calibrated)``).
+
+    Returns
+    -------
+    dict
+        ``blocks``: one comparison per block (``kind`` and the figures of
+        :func:`~robotcal.validation.compare_errors`, in mm); ``worse_than_before``: True when
+        the calibrated model is above the frames-only one by more than rounding in a block;
+        ``warnings``: what the comparisons call for.
+    """
+    blocks = validation_blocks(bundle.before, bundle.calibrated, data)
+    warnings: list[str] = []
+    for b in blocks:
+        what = f"validation {ROWS[b['kind']]}" if len(blocks) > 1 or b["kind"] != "point" else "validation poses"
+        warnings += comparison_warnings(b, what, "; are they from the same robot, tool and device set-up?")
+    warnings += frame_warning(bundle.summary.get("quantities", ["position"]), blocks)
+    worse = any(b["difference_mm"]["rms"] * 1e-3 > RESOLUTION_M for b in blocks)
+    return {"blocks": blocks, "worse_than_before": bool(worse), "warnings": warnings}
+
+
+def validation_blocks(before: RobotModel, calibrated: RobotModel, data: Any) -> list[dict[str, Any]]:
+    """The before/after comparison of each block of a validation data set.
+
+    Points: the tool positions; distances: the measured minus modelled distance; plane contacts:
+    the distance of each contact's modelled tool point from the plane fitted to that plane's
+    contacts (their flatness: the planes' poses need not be those of the calibration).
+    """
+    out = []
+    for block in data if isinstance(data, list) else [data]:
+        if isinstance(block, Measurements):
+            b, a = position_errors(before, None, block), position_errors(calibrated, None, block)
+            cmp = compare_errors(b, a, pose_groups(block), seed=0)
+            kind = "point"
+        elif isinstance(block, DistanceData):
+            cmp = compare_errors(_distance_residuals(before, block), _distance_residuals(calibrated, block), seed=0)
+            kind = "distance"
+        elif isinstance(block, PlaneContacts):
+            cmp = compare_errors(_flatness(before, block), _flatness(calibrated, block), seed=0)
+            kind = "plane"
+        else:
+            raise DataError(f"data= holds a {type(block).__name__}, not Measurements, DistanceData or PlaneContacts")
+        out.append({"kind": kind, **cmp})
+    return out
+
+
+def frame_warning(quantities: list[str], blocks: list[dict[str, Any]]) -> list[str]:
+    """Points validating a calibration that saw no external frame (distances, plane contacts): say so."""
+    if "position" in quantities or not any(b["kind"] == "point" for b in blocks):
+        return []
+    return [
+        f"the calibration fitted {' and '.join(SEEN.get(q, q) for q in quantities)} only, which see no external "
+        "frame: its base frame is the nominal one, so the position errors of these points include the base frame's "
+        "error, not only the calibration's; compare distances or plane contacts, or calibrate with points too"
+    ]
+
+
+def _distance_residuals(model: RobotModel, data: DistanceData) -> NDArray[np.float64]:
+    """Measured minus modelled distances (M, 1), m; a validation needs the bar's length."""
+    if not data.length_known:
+        raise DataError("validation of distances needs a known bar length (the file's distances are relative)")
+    return heldout_residuals(model, None, data)
+
+
+def _flatness(model: RobotModel, data: PlaneContacts) -> NDArray[np.float64]:
+    """Distance of each contact's modelled tool point from the plane fitted to its plane's contacts (N, 1), m."""
+    p = forward_kinematics(model, data.q)[:, :3, 3]
+    gap = np.zeros((len(data), 1))
+    for k, name in enumerate(data.names):  # a few planes
+        rows = np.flatnonzero(data.plane == k)
+        if rows.size < 4:
+            raise DataError(f"plane {name!r}: {rows.size} contacts; a validation needs 4 on each plane (3 define it)")
+        n, d = fit_plane(p[rows])
+        gap[rows, 0] = p[rows] @ n - d
+    return gap
