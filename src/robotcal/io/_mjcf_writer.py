@@ -23,24 +23,11 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError, SimulationError
+from robotcal.core._errors import SimulationError
 from robotcal.kinematics._chain import row_at_zero
 from robotcal.model._robot import Inertial, Joint, RobotModel
 
 _DEFAULT_INERTIAL = Inertial(0.1, (0.0, 0.0, 0.0), (1e-4, 1e-4, 1e-4, 0.0, 0.0, 0.0))
-
-
-def _positive(value: Any, name: str, unit: str, *, zero: bool = False) -> float:
-    """``value`` as a float, refusing non-numbers, NaN, infinities and values <= 0 (< 0 with ``zero``)."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise DataError(f"{name}= must be a number of {unit}, got {value!r}") from None
-    if isinstance(value, bool) or not np.isfinite(v) or v < 0 or (v == 0 and not zero):
-        raise DataError(
-            f"{name}= must be a finite {'non-negative' if zero else 'positive'} number of {unit}, got {value!r}"
-        )
-    return v
 
 
 @dataclass(frozen=True)

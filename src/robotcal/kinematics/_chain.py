@@ -338,6 +338,7 @@ def _add_columns(
     axes: list[_Axis],
     p: NDArray[np.float64],
     q_read: NDArray[np.float64],
+    q_ind: NDArray[np.float64],
     enc: NDArray[np.float64] | None,
     gains: NDArray[np.float64],
     Jp: NDArray[np.float64] | None,
@@ -345,9 +346,9 @@ def _add_columns(
 ) -> None:
     """Add every motion's column to the parameter (Jp, (N, 6, P)) and joint (Jq, (N, 6, n)) Jacobians.
 
-    ``q_read`` (N, n) are the readings, ``enc`` (n,) their ``1 + gain`` (None: all gains 0).
+    ``q_read`` (N, n) are the readings, ``q_ind`` (N, n) the corrected joint values and ``enc`` (n,)
+    their ratio ``1 + gain`` (None: all gains 0).
     """
-    q_ind = q_read if enc is None else q_read * enc  # the corrected joint values
     N = p.shape[0]
     # Every rotation's column is u x (p - o). For few poses, one cross product over all of them,
     # shape (M, N, 3), saves the per-call overhead; for many, stacking would cost more than it saves.
@@ -391,13 +392,11 @@ def _evaluate(
 ) -> tuple[NDArray[np.float64], NDArray | None, NDArray | None, NDArray | None]:
     q_read = q
     enc = _corrected(chain, params)
-    q_ind = q if enc is None else q * enc  # the corrected joint values
-    q = q_ind
+    q_ind = q_read if enc is None else q_read * enc  # the corrected joint values
     gains = _row_gains(chain, params)
-    if chain.has_mimic:
-        q = q_ind[:, chain.source] * gains  # one column per row of the chain
-    N = q.shape[0]
-    R, p, axes, link_R, link_p = _walk(chain, q, params, param_jac or joint_jac, links)
+    q_rows = q_ind[:, chain.source] * gains if chain.has_mimic else q_ind  # one column per row of the chain
+    N = q_rows.shape[0]
+    R, p, axes, link_R, link_p = _walk(chain, q_rows, params, param_jac or joint_jac, links)
 
     T = np.zeros((N, 4, 4))
     T[:, :3, :3] = R
@@ -406,7 +405,7 @@ def _evaluate(
 
     Jp = np.zeros((N, 6, chain.n_params)) if param_jac else None
     Jq = np.zeros((N, 6, chain.n_joints)) if joint_jac else None
-    _add_columns(chain, axes, p, q_read, enc, gains, Jp, Jq)
+    _add_columns(chain, axes, p, q_read, q_ind, enc, gains, Jp, Jq)
 
     L = None
     if links:

@@ -19,19 +19,24 @@ from robotcal.core._errors import DataError
 
 
 @overload
-def _frozen(a: None, name: str, shape_tail: tuple[int, ...] | None = None) -> None: ...
+def _frozen(a: None, name: str, shape_tail: tuple[int, ...] | None = None, what: str = ...) -> None: ...
 @overload
-def _frozen(a: ArrayLike, name: str, shape_tail: tuple[int, ...] | None = None) -> NDArray[np.float64]: ...
-def _frozen(a: ArrayLike | None, name: str, shape_tail: tuple[int, ...] | None = None) -> NDArray[np.float64] | None:
+def _frozen(
+    a: ArrayLike, name: str, shape_tail: tuple[int, ...] | None = None, what: str = ...
+) -> NDArray[np.float64]: ...
+def _frozen(
+    a: ArrayLike | None, name: str, shape_tail: tuple[int, ...] | None = None, what: str = "measurements"
+) -> NDArray[np.float64] | None:
+    """``a`` as a read-only float array, refusing a wrong shape tail and non-finite values (``what`` names the data)."""
     if a is None:
         return None
     arr = np.array(a, dtype=float)
     if shape_tail is not None and (arr.ndim != 1 + len(shape_tail) or arr.shape[1:] != shape_tail):
-        raise DataError(f"measurements: {name} has shape {arr.shape}, expected (N, {', '.join(map(str, shape_tail))})")
+        raise DataError(f"{what}: {name} has shape {arr.shape}, expected (N, {', '.join(map(str, shape_tail))})")
     bad = ~np.isfinite(arr)
     if bad.any():
         row = int(np.argwhere(bad)[0][0])
-        raise DataError(f"measurements: {name} has a non-finite value in row {row}")
+        raise DataError(f"{what}: {name} has a non-finite value in row {row}")
     arr.setflags(write=False)
     return arr
 

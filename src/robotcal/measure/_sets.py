@@ -15,19 +15,17 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import DataError
+from robotcal.measure._measurements import _frozen
 
 
-def _readonly(a: ArrayLike, name: str, what: str, dtype: type = float) -> NDArray[Any]:
-    arr: NDArray[Any] = np.array(a, dtype=dtype)
-    if dtype is float and not np.all(np.isfinite(arr)):
-        row = int(np.argwhere(~np.isfinite(arr))[0][0])
-        raise DataError(f"{what}: {name} has a non-finite value in row {row}")
+def _indices(a: NDArray[Any]) -> NDArray[np.int64]:
+    arr = a.astype(np.int64)
     arr.setflags(write=False)
     return arr
 
 
 def _joint_rows(q: ArrayLike, what: str) -> NDArray[np.float64]:
-    arr = _readonly(q, "q", what)
+    arr = _frozen(q, "q", what=what)
     if arr.ndim != 2 or arr.shape[0] < 1:
         raise DataError(f"{what}: q has shape {arr.shape}, expected (P, n) with P >= 1")
     return arr
@@ -72,8 +70,8 @@ class DistanceData:
         same = np.flatnonzero(pairs[:, 0] == pairs[:, 1])
         if same.size:
             raise DataError(f"{what}: pair {int(same[0])} joins pose {int(pairs[same[0], 0])} to itself")
-        object.__setattr__(self, "pairs", _readonly(pairs, "pairs", what, np.int64))
-        length = _readonly(self.length, "length", what)
+        object.__setattr__(self, "pairs", _indices(pairs))
+        length = _frozen(self.length, "length", what=what)
         if length.shape != (pairs.shape[0],):
             raise DataError(f"{what}: length has shape {length.shape}, expected ({pairs.shape[0]},)")
         if self.length_known and (length <= 0).any():
@@ -126,7 +124,7 @@ class PlaneContacts:
         if few.size:
             k = int(few[0])
             raise DataError(f"{what}: plane {names[k]!r} has {int(counts[k])} contacts; a plane needs at least 3")
-        object.__setattr__(self, "plane", _readonly(plane, "plane", what, np.int64))
+        object.__setattr__(self, "plane", _indices(plane))
         object.__setattr__(self, "names", names)
         object.__setattr__(self, "meta", dict(self.meta))
 

@@ -30,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import DataError, SimulationError
 from robotcal.core._units import joint_unit
-from robotcal.io._mjcf_writer import ServoSettings, _positive, build_spec
+from robotcal.io._mjcf_writer import ServoSettings, build_spec
 from robotcal.kinematics._chain import joint_values
 from robotcal.measure._measurements import Measurements
 from robotcal.model._robot import RobotModel
@@ -41,6 +41,19 @@ DEFAULT_SETTLE_TIME = 5.0
 """Longest wait for a pose to settle, s."""
 MAX_SIMULATION_STEPS = 10_000_000
 """Most physics steps one :meth:`Simulator.run` takes (10,000 s at 1 ms); a longer request is refused."""
+
+
+def _positive(value: Any, name: str, unit: str, *, zero: bool = False) -> float:
+    """``value`` as a float, refusing non-numbers, NaN, infinities and values <= 0 (< 0 with ``zero``)."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise DataError(f"{name}= must be a number of {unit}, got {value!r}") from None
+    if isinstance(value, bool) or not np.isfinite(v) or v < 0 or (v == 0 and not zero):
+        raise DataError(
+            f"{name}= must be a finite {'non-negative' if zero else 'positive'} number of {unit}, got {value!r}"
+        )
+    return v
 
 
 class SettleError(SimulationError):

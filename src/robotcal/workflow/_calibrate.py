@@ -431,7 +431,7 @@ def calibrate(
     warnings = _fit_warnings(result, data, split.fit_idx)
     if folds:
         hold, errors = _cross_validated(
-            model, data, split.groups, reg, register_frames, frames, result, spec, folds, seed, opts
+            model, data, split.groups, reg, register_frames, frames, result, folds, seed, opts
         )
     else:
         hold, errors = _holdout(data, split, start, before, result, holdout, seed)
@@ -580,7 +580,6 @@ def _cross_validated(
     register_frames: bool,
     frames: list[str],
     result: IdentificationResult,
-    spec: str | Sequence[str],
     folds: int,
     seed: int,
     opts: dict[str, Any],
