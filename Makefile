@@ -37,6 +37,7 @@ bench: $(VENV)/.installed
 	$(BIN)/python bench/robust_study.py
 	$(BIN)/python bench/auto_study.py
 	$(BIN)/python bench/csv_bench.py
+	$(BIN)/python bench/measurement_study.py
 
 clean:
 	rm -rf $(VENV) results build *.egg-info src/*.egg-info
