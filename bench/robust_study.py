@@ -11,16 +11,18 @@ import numpy as np
 
 from robotcal import Measurements, forward_kinematics, identify, load_builtin
 from robotcal.design._poses import candidate_poses
+from robotcal.params import ParameterSpace
 
 
 def main(seeds: int = 5) -> None:
     model = load_builtin("kuka-iiwa14")
     q = candidate_poses(model, 200, seed=20)
     names = identify(model, Measurements(q, forward_kinematics(model, q)[:, :3, 3]), "all").names
-    idx = [model.parameter_index(n) for n in names]
-    scales = model.parameter_scales[idx]
+    space = ParameterSpace.from_model(model)  # the robot's parameters and the device frame
+    idx = [space.index(n) for n in names]
+    scales = space.scales[idx]
     rng = np.random.default_rng(21)
-    phi = model.parameters.copy()
+    phi = space.nominal
     phi[idx] += np.where(scales > 0, rng.normal(0, 1, len(idx)) * scales, 0.0)
     truth = model.with_parameters(phi)
     exact = forward_kinematics(truth, q)[:, :3, 3]

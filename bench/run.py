@@ -12,6 +12,8 @@ import time
 import numpy as np
 
 from robotcal import forward_kinematics, load_builtin, load_builtin_as_built, parameter_jacobian
+from robotcal.kinematics import compile_chain
+from robotcal.params import ParameterSpace
 from robotcal.simulation._mujoco import Simulator, SineTrajectory
 
 
@@ -48,7 +50,10 @@ def main() -> None:
     t_loop = best_of(lambda: per_pose_fk(model, q), repeat=2)
     print(f"forward kinematics, 5000 poses: batched is {t_loop / t_batch:.0f}x faster than a per-pose Eq. 4 loop")
 
-    phi = model.parameters
+    # the calibration's vector: the robot's parameters, then the device frame base_* of the set-up
+    space = ParameterSpace.from_model(model)
+    chain = compile_chain(model, space)
+    phi = space.nominal
     P = len(phi)
 
     def fd():
@@ -57,11 +62,11 @@ def main() -> None:
             e = np.zeros(P)
             e[c] = 1e-6
             J[:, :, c] = (
-                forward_kinematics(model, q, phi + e)[:, :3, 3] - forward_kinematics(model, q, phi - e)[:, :3, 3]
+                forward_kinematics(chain, q, phi + e)[:, :3, 3] - forward_kinematics(chain, q, phi - e)[:, :3, 3]
             ) / 2e-6
         return J
 
-    t_an = best_of(lambda: parameter_jacobian(model, q))
+    t_an = best_of(lambda: parameter_jacobian(chain, q, phi))
     t_fd = best_of(fd, repeat=2)
     print(
         f"parameter Jacobian ({P} columns, 5000 poses): analytic is {t_fd / t_an:.1f}x faster than central differences"

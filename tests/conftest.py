@@ -113,8 +113,39 @@ def perturbed(
     angle: float = 1e-3,
     names: list[str] | None = None,
 ) -> RobotModel:
-    """An as-built robot: small random errors in every geometric parameter (or only in ``names``); no gain errors."""
-    return model.with_parameters(perturbed_vector(model, rng, length, angle, names))
+    """An as-built robot: small random errors in every geometric parameter and in the device frame
+    and markers (or only in ``names``); no gain errors."""
+    return model.with_parameters(perturbed_values(model, rng, length, angle, names))
+
+
+def _draw_order(model: RobotModel) -> list[str]:
+    """The geometric parameters of the robot and its set-up in the order the errors are drawn:
+    joint rows, device frame, tool, markers (the order of the parameter vector before the set-up
+    left it, so that a seed gives the same as-built robot as then)."""
+    rows = [n for n in model.parameter_names if n not in model.gain_names and not n.startswith("tool_")]
+    tool = [n for n in model.parameter_names if n.startswith("tool_")]
+    return rows + list(model.setup_names[:6]) + tool + list(model.setup_names[6:])
+
+
+def perturbed_values(
+    model: RobotModel,
+    rng: np.random.Generator,
+    length: float = 1e-3,
+    angle: float = 1e-3,
+    names: list[str] | None = None,
+) -> dict[str, float]:
+    """The as-built values of :func:`perturbed` by name (SI): the robot's parameters and the set-up's."""
+    from robotcal.params import ParameterSpace
+
+    space = ParameterSpace.from_model(model)
+    order = _draw_order(model)
+    lengths = np.array([space.units[space.index(n)] == "m" for n in order])
+    noise = np.where(lengths, rng.normal(0, length, lengths.size), rng.normal(0, angle, lengths.size))
+    if names is not None:
+        unknown = set(names) - set(space.names)
+        assert not unknown, unknown
+        noise = np.where([n in names for n in order], noise, 0.0)
+    return {n: float(space.nominal[space.index(n)] + e) for n, e in zip(order, noise)}
 
 
 def perturbed_vector(
@@ -124,19 +155,19 @@ def perturbed_vector(
     angle: float = 1e-3,
     names: list[str] | None = None,
 ) -> np.ndarray:
-    """The as-built parameter vector of :func:`perturbed`, in ``model``'s parameterisation (SI)."""
-    from robotcal.core import is_length
+    """The as-built values of :func:`perturbed` as a vector of ``model``'s calibration space (SI), shape (C,):
+    the robot's parameters (``model.parameter_names``, so a robot parameter's index is its own),
+    then the set-up's (``model.setup_names``); ``model.with_parameters`` takes it."""
+    values = perturbed_values(model, rng, length, angle, names)
+    space = calibration_space(model)
+    return np.array([values.get(n, v) for n, v in zip(space.names, space.nominal)])
 
-    phi = model.parameters.copy()
-    geometric = np.array([n not in model.gain_names for n in model.parameter_names])  # the gains stay nominal
-    lengths = np.array([is_length(u) for u in model.parameter_units])[geometric]
-    noise = np.zeros(phi.size)
-    noise[geometric] = np.where(lengths, rng.normal(0, length, lengths.size), rng.normal(0, angle, lengths.size))
-    if names is not None:
-        mask = np.zeros(phi.size, dtype=bool)
-        mask[[model.parameter_index(n) for n in names]] = True
-        noise = np.where(mask, noise, 0.0)
-    return phi + noise
+
+def calibration_space(model: RobotModel):
+    """``ParameterSpace.from_model(model)``: the robot's parameters, the device frame, the markers."""
+    from robotcal.params import ParameterSpace
+
+    return ParameterSpace.from_model(model)
 
 
 def measure(truth: RobotModel, q: np.ndarray, sigma: float = 0.0, seed: int = 0, orientation: bool = False):

@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from conftest import measure, perturbed
+from conftest import calibration_space, measure, perturbed
 from robotcal import forward_kinematics, load_builtin, load_model
 from robotcal.apps.cli import main
 from robotcal.core._errors import DataError
@@ -225,7 +225,7 @@ def test_auto_parameters_stop_before_overfitting(tmp_path):
     assert all(r["excess_mse_mm2"] > 2 * r["excess_se_mm2"] for r in curve if r["count"] < chosen["count"])
     assert curve[0]["parameters"] == [
         n
-        for n in model.parameter_names
+        for n in calibration_space(model).names
         if n.startswith(("base_", "tool_"))
         and n in ("base_x", "base_y", "base_z", "base_rx", "base_ry", "base_rz", "tool_x", "tool_y", "tool_z")
     ]

@@ -22,7 +22,7 @@ from robotcal.io._urdf import urdf_string
 from robotcal.io._yaml import load_as_built, load_model, model_to_dict, save_model
 from robotcal.kinematics._chain import joint_jacobian, joint_values, parameter_jacobian
 from robotcal.measure import Measurements
-from robotcal.params._groups import select_parameters
+from robotcal.params._groups import select_names, select_parameters
 from robotcal.report._html import _fmt
 from robotcal.simulation import Simulator
 
@@ -50,12 +50,12 @@ def arm(tmp_path):
 def test_layout_units_scales_and_groups(arm):
     model, truth, _ = arm
     assert model.gain_names == ("gain1", "gain2", "gain4", "gain5")  # none on the follower (row 3)
-    rows = model.parameter_index("base_x")
+    rows = model.parameter_index("tool_x")  # the gains sit between the joint rows and the tool frame
     assert [model.parameter_index(g) for g in model.gain_names] == list(range(rows - 4, rows))
     assert all(model.parameter_units[model.parameter_index(g)] == "1" for g in model.gain_names)
     assert np.all(model.parameter_scales[[model.parameter_index(g) for g in model.gain_names]] == 1e-3)
     assert np.all(model.encoder_gains == 0.0) and truth.encoder_gains.tolist() == [0.001, -0.002, 0.003, 0.0]
-    names = lambda spec: [model.parameter_names[i] for i in select_parameters(model, spec)]  # noqa: E731
+    names = lambda spec: select_names(model, spec)  # noqa: E731
     assert names("gains") == names("gain*") == list(model.gain_names)
     assert not set(names("all")) & set(model.gain_names) and not set(names("dh")) & set(model.gain_names)
     assert names("all,gains,-gain5") == sorted(set(names("all")) | {"gain1", "gain2", "gain4"}, key=names("*").index)

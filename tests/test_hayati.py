@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from conftest import measure, perturbed
+from conftest import calibration_space, measure, perturbed
 from robotcal import forward_kinematics, identify, load_builtin
 from robotcal.design._poses import candidate_poses, design_poses
 from robotcal.model._robot import RobotModel
@@ -24,8 +24,9 @@ def ur5e():
     return model, truth, measure(truth, fit_q, SIGMA, 1), held
 
 
-def _heldout_rms(model, params, held):
-    e = forward_kinematics(model, held.q, params)[:, :3, 3] - held.position
+def _heldout_rms(model, res, held):
+    """Held-out RMS position error of ``model`` as the fit ``res`` left it (device frame included)."""
+    e = forward_kinematics(res.calibrated_model(model), held.q)[:, :3, 3] - held.position
     return float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
 
 
@@ -39,11 +40,12 @@ def test_ur5e_calibration_gives_small_lengths_and_reaches_the_noise_floor(ur5e):
     model, truth, data, held = ur5e
     res = identify(model, data, "all")
     assert res.converged
-    idx = [model.parameter_index(n) for n in res.names]
+    space = calibration_space(model)
+    idx = [space.index(n) for n in res.names]
     lengths = [k for k, u in enumerate(res.units) if u == "m"]
-    assert np.abs(res.identified[lengths] - model.parameters[idx][lengths]).max() < 10e-3
+    assert np.abs(res.identified[lengths] - space.nominal[idx][lengths]).max() < 10e-3
     floor = np.sqrt(3) * SIGMA
-    assert _heldout_rms(model, res.parameters, held) < 1.1 * floor
+    assert _heldout_rms(model, res, held) < 1.1 * floor
 
 
 def test_plain_dh_cannot_represent_the_tilt(ur5e):
@@ -53,4 +55,4 @@ def test_plain_dh_cannot_represent_the_tilt(ur5e):
         model.name, tuple(replace(j, beta=None, hayati=False) for j in model.joints), model.base, model.tool
     )
     res = identify(plain, data, "all", method="levenberg-marquardt", max_iterations=200)
-    assert _heldout_rms(plain, res.parameters, held) > 2 * np.sqrt(3) * SIGMA
+    assert _heldout_rms(plain, res, held) > 2 * np.sqrt(3) * SIGMA

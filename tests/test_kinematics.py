@@ -171,12 +171,22 @@ def test_joint_offset_column_equals_joint_column(chain):
 
 
 def test_with_parameters_folds_base_and_tool_corrections(chain):
+    from robotcal.kinematics import compile_chain
+    from robotcal.params import ParameterSpace
+
     rng = np.random.default_rng(9)
-    phi = chain.parameters + rng.normal(0, 0.05, len(chain.parameter_names))
+    space = ParameterSpace.from_model(chain)  # the robot's vector, then the device frame base_*
+    phi = space.nominal + rng.normal(0, 0.05, len(space))
     q = random_q(chain, rng, 50)
-    moved = chain.with_parameters(phi)
-    np.testing.assert_allclose(forward_kinematics(moved, q), forward_kinematics(chain, q, phi), atol=1e-14)
-    np.testing.assert_array_equal(moved.parameters[-12:], 0.0)
+    moved = chain.with_parameters(dict(zip(space.names, phi)))  # base_* by name: folded into the base
+    expected = forward_kinematics(compile_chain(chain, space), q, phi)
+    np.testing.assert_allclose(forward_kinematics(moved, q), expected, atol=1e-14)
+    np.testing.assert_array_equal(moved.parameters[-6:], 0.0)  # the tool corrections, folded
+    assert not np.allclose(moved.base, chain.base)  # and the frame's
+    P = len(chain.parameter_names)
+    np.testing.assert_allclose(
+        forward_kinematics(chain.with_parameters(phi[:P]), q), forward_kinematics(chain, q, phi[:P]), atol=1e-14
+    )
 
 
 def test_bad_shapes_are_named():

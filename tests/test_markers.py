@@ -12,7 +12,8 @@ from robotcal import Measurements, forward_kinematics, load_builtin, load_model,
 from robotcal.core._errors import DataError
 from robotcal.design._poses import candidate_poses
 from robotcal.io._datafiles import read_csv, read_native, write_native
-from robotcal.kinematics._chain import marker_jacobian, marker_points
+from robotcal.kinematics._chain import compile_chain, marker_jacobian, marker_points
+from robotcal.params import ParameterSpace
 from robotcal.workflow._calibrate import calibrate
 
 OFFSETS = ((0.08, 0.0, 0.02), (-0.03, 0.07, 0.05))
@@ -21,25 +22,36 @@ OFFSETS = ((0.08, 0.0, 0.02), (-0.03, 0.07, 0.05))
 def test_marker_jacobian_matches_central_differences():
     rng = np.random.default_rng(1)
     model = replace(random_model(rng, 5, "mdh"), markers=OFFSETS)
-    assert model.n_markers == 3 and "marker3_z" in model.parameter_names
+    # the markers' offsets are set-up parameters: in the calibration space, not in the robot's vector
+    space = ParameterSpace.from_model(model)
+    assert model.n_markers == 3 and "marker3_z" in space.names and "marker3_z" not in model.parameter_names
+    assert [b.name for b in space.blocks] == ["robot", "frame", "markers"]
+    chain = compile_chain(model, space)
     q = rng.uniform(-2, 2, (30, 5))
     k = rng.integers(0, 3, 30)
-    phi = model.parameters + rng.normal(0, 0.02, len(model.parameter_names))
-    pts, J = marker_jacobian(model, q, k, phi)
-    np.testing.assert_allclose(pts, marker_points(model, q, k, phi), atol=1e-15)
+    phi = space.nominal + rng.normal(0, 0.02, len(space))
+    pts, J = marker_jacobian(chain, q, k, phi)
+    np.testing.assert_allclose(pts, marker_points(chain, q, k, phi), atol=1e-15)
     h = 1e-6
     for c in range(len(phi)):
         e = np.zeros_like(phi)
         e[c] = h
-        fd = (marker_points(model, q, k, phi + e) - marker_points(model, q, k, phi - e)) / (2 * h)
+        fd = (marker_points(chain, q, k, phi + e) - marker_points(chain, q, k, phi - e)) / (2 * h)
         err = np.linalg.norm(J[:, :, c] - fd, axis=1) / np.maximum(np.linalg.norm(fd, axis=1), 1e-3)
-        assert err.max() < 1e-6, model.parameter_names[c]
+        assert err.max() < 1e-6, space.names[c]
     # marker 1 is the tool frame's origin
     np.testing.assert_allclose(
         marker_points(model, q, np.zeros(30, int)), forward_kinematics(model, q)[:, :3, 3], atol=1e-15
     )
-    # the offsets fold into the model and survive YAML
-    moved = model.with_parameters(phi)
+    # the robot's own chain holds the markers at their nominal points
+    P = len(model.parameter_names)
+    np.testing.assert_allclose(
+        marker_points(model, q, k, phi[:P]),
+        marker_points(chain, q, k, np.r_[phi[:P], np.zeros(len(space) - P)]),
+        atol=1e-15,
+    )
+    # the offsets (and the device frame) fold into the model by name and survive YAML
+    moved = model.with_parameters(dict(zip(space.names, phi)))
     np.testing.assert_allclose(marker_points(moved, q, k), pts, atol=1e-14)
 
 

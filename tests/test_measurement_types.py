@@ -13,7 +13,7 @@ import re
 import numpy as np
 import pytest
 
-from conftest import perturbed_vector, random_model
+from conftest import calibration_space, perturbed_vector, random_model
 from robotcal import Measurements, forward_kinematics, load_builtin
 from robotcal.core import DataError, ParameterError
 from robotcal.identification import (
@@ -24,7 +24,7 @@ from robotcal.identification import (
     identify,
     measurement_model,
 )
-from robotcal.kinematics import joint_jacobian
+from robotcal.kinematics import compile_chain, joint_jacobian
 from robotcal.measure import DistanceData, PlaneContacts
 from robotcal.params import Block, ParameterSpace, select_parameters
 from robotcal.validation import heldout_residuals
@@ -98,13 +98,18 @@ def test_parameter_space_blocks_and_selection(arm):
         Block("plane_t", ("plane_t_u", "plane_t_v", "plane_t_d"), ("rad", "rad", "m"), [1e-3] * 3, [0, 0, 0.5]),
     )
     P = len(arm.parameter_names)
-    assert space.names[:P] == arm.parameter_names and len(space) == P + 4
-    assert space.index("plane_t_d") == P + 3 and space.slice("plane_t") == slice(P + 1, P + 4)
-    assert space.units[P:] == ("m", "rad", "rad", "m") and space.nominal[P] == 0.3
+    F = P + 6  # the set-up's device frame base_* comes right after the robot
+    assert space.names[:P] == arm.parameter_names and len(space) == F + 4
+    assert space.names[P:F] == arm.setup_names and "base_x" not in arm.parameter_names
+    assert [b.name for b in space.blocks] == ["robot", "frame", "bar_length", "plane_t"]
+    assert space.index("plane_t_d") == F + 3 and space.slice("plane_t") == slice(F + 1, F + 4)
+    assert space.units[F:] == ("m", "rad", "rad", "m") and space.nominal[F] == 0.3
     np.testing.assert_array_equal(space.scales[:P], arm.parameter_scales)
-    assert select_parameters(space, "plane_*") == [P + 1, P + 2, P + 3]
-    assert select_parameters(space, "d*,bar_length") == select_parameters(arm, "d*") + [P]
-    assert select_parameters(space, "all,-nuisance,-tool_r*") == select_parameters(arm, "all,-tool_r*")
+    assert select_parameters(space, "plane_*") == [F + 1, F + 2, F + 3]
+    assert select_parameters(space, "d*,bar_length") == select_parameters(arm, "d*") + [F]
+    assert select_parameters(space, "base") == list(range(P, F)) == select_parameters(arm, "base")
+    # the device frame is a nuisance block of the set-up, like the bar and the planes
+    assert select_parameters(space, "all,-nuisance,-tool_r*") == select_parameters(arm, "all,-base,-tool_r*")
     with pytest.raises(ParameterError, match="plane_x"):
         select_parameters(space, "plane_x*")
     with pytest.raises(ParameterError, match="bar_length"):
@@ -115,18 +120,20 @@ def test_parameter_space_blocks_and_selection(arm):
 
 
 def _check_jacobian(model, mm, nuisance, tol=1e-6, at_nominal=False):
-    phi = model.parameters if at_nominal else perturbed_vector(model, np.random.default_rng(3), 1e-3, 1e-3)
-    _, J, Jn = mm.jacobian(model, phi, nuisance)
+    space = calibration_space(model)  # the chain applies the device frame (and markers) of the set-up
+    chain = compile_chain(model, space)
+    phi = space.nominal if at_nominal else perturbed_vector(model, np.random.default_rng(3), 1e-3, 1e-3)
+    _, J, Jn = mm.jacobian(chain, phi, nuisance)
     h = 1e-6
     for c in range(len(phi)):
         e = np.zeros_like(phi)
         e[c] = h
-        fd = -(mm.residual(model, phi + e, nuisance) - mm.residual(model, phi - e, nuisance)) / (2 * h)
-        np.testing.assert_allclose(J[:, :, c], fd, atol=tol, err_msg=model.parameter_names[c])
+        fd = -(mm.residual(chain, phi + e, nuisance) - mm.residual(chain, phi - e, nuisance)) / (2 * h)
+        np.testing.assert_allclose(J[:, :, c], fd, atol=tol, err_msg=space.names[c])
     for c in range(len(nuisance)):
         e = np.zeros(len(nuisance))
         e[c] = h
-        fd = -(mm.residual(model, phi, nuisance + e) - mm.residual(model, phi, nuisance - e)) / (2 * h)
+        fd = -(mm.residual(chain, phi, nuisance + e) - mm.residual(chain, phi, nuisance - e)) / (2 * h)
         np.testing.assert_allclose(Jn[:, :, c], fd, atol=tol)
     assert J.shape == (len(mm), mm.dim, len(phi)) and Jn.shape == (len(mm), mm.dim, len(nuisance))
 

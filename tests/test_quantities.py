@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from conftest import measure, perturbed, perturbed_vector
+from conftest import calibration_space, measure, perturbed, perturbed_vector
 from robotcal import identify, load_builtin
 from robotcal.design._poses import candidate_poses
 
@@ -27,7 +27,7 @@ def test_coverage_with_orientation_recorded_is_95_percent():
         data = clean.with_noise(SIGMA_P, orientation_sigma=SIGMA_O, seed=seed)
         res = identify(model, data, names)
         assert res.converged and res.quantities == ("position", "orientation") and res.names == names
-        idx = [model.parameter_index(n) for n in res.names]
+        idx = [calibration_space(model).index(n) for n in res.names]
         inside += int(np.sum(np.abs(res.identified - phi[idx]) < 1.96 * res.std))
         total += len(idx)
         est_p.append(res.noise_sigmas["position"])

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import base_set, measure, perturbed_vector
+from conftest import base_set, calibration_space, measure, perturbed_vector
 from robotcal import Measurements, identify, load_builtin
 from robotcal.core._errors import DataError
 from robotcal.design._poses import candidate_poses
@@ -33,8 +33,9 @@ def _contaminate(clean: Measurements, rng: np.random.Generator, fraction: float 
 def test_outliers_do_not_move_the_robust_fit(setup, loss):
     model, q, names, phi = setup
     truth = model.with_parameters(phi)
-    idx = [model.parameter_index(n) for n in names]
-    scales = model.parameter_scales[idx]
+    space = calibration_space(model)
+    idx = [space.index(n) for n in names]
+    scales = space.scales[idx]
     err = lambda r: np.sqrt(np.mean(((r.identified - phi[idx]) / scales) ** 2))  # noqa: E731
     caught = false = 0
     for seed in range(3):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import base_set, measure, perturbed_vector
+from conftest import base_set, calibration_space, measure, perturbed_vector
 from robotcal import identify, load_builtin
 from robotcal.design._poses import candidate_poses
 
@@ -24,6 +24,6 @@ def test_robust_loss_converges_on_noise_free_data(loss):
     phi = perturbed_vector(model, np.random.default_rng(31), names=names)
     clean = measure(model.with_parameters(phi), q, 0.0, 0)
     res = identify(model, clean, names, loss=loss)
-    idx = [model.parameter_index(n) for n in names]
+    idx = [calibration_space(model).index(n) for n in names]
     assert np.abs(res.identified - phi[idx]).max() < 1e-9  # the truth is found ...
     assert res.converged, res.message  # ... and the fit says so, instead of running out of iterations

@@ -179,16 +179,30 @@ def test_chain_over_a_space_addresses_its_whole_vector():
                   np.full(3, 1e-3), np.array([0.0, 0.0, 0.4]))  # fmt: skip
     space = ParameterSpace.from_model(model).with_blocks(plane)
     chain = compile_chain(model, space)
-    assert compile_chain(model, ParameterSpace.from_model(model)) is compile_chain(model)
+    own = ParameterSpace.from_model(model)  # the robot, then the set-up's device frame
+    assert compile_chain(model, own) is compile_chain(model, own) and compile_chain(model, own) is not compile_chain(
+        model
+    )
     P = len(model.parameter_names)
-    assert chain.n_params == P + 3 and chain.parameter_names == space.names
+    assert [b.name for b in space.blocks] == ["robot", "frame", "plane_table"]
+    assert chain.n_params == P + 6 + 3 and chain.parameter_names == space.names
     q = rng.uniform(-1, 1, (7, 5))
     phi = model.parameters + rng.normal(0, 1e-2, P)
-    full = np.concatenate([phi, [0.01, -0.02, 0.5]])
+    full = np.concatenate([phi, np.zeros(6), [0.01, -0.02, 0.5]])
     T, J = chain.parameter_jacobian(q, full)
     T0, J0 = parameter_jacobian(model, q, phi)
     assert np.array_equal(T, T0) and np.array_equal(J[:, :, :P], J0)
-    assert np.all(J[:, :, P:] == 0.0)  # a plane moves no motion of the arm
+    assert np.all(J[:, :, P + 6 :] == 0.0)  # a plane moves no motion of the arm
+    # the device frame's columns: a base translation moves every tool point by itself, x then y then z
+    np.testing.assert_allclose(J[:, :3, P : P + 3], np.broadcast_to(model.base[:3, :3], (7, 3, 3)), atol=1e-15)
+    moved = full.copy()
+    moved[P : P + 6] = [0.01, -0.02, 0.03, 0.001, -0.002, 0.003]
+    np.testing.assert_allclose(
+        chain.forward_kinematics(q, moved),
+        model.with_parameters(dict(zip(space.names[: P + 6], moved))).base
+        @ np.linalg.solve(model.base, forward_kinematics(model, q, phi)),
+        atol=1e-14,
+    )
     np.testing.assert_array_equal(chain.forward_kinematics(q), forward_kinematics(model, q))
     with pytest.raises(ParameterError):
         chain.forward_kinematics(q, phi)  # the space's vector has S entries, not P

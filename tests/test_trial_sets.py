@@ -123,3 +123,23 @@ def test_validating_a_distance_calibration_on_points_says_the_base_frame_is_unkn
         main(["validate", "--result", str(tmp_path / name), "--data", str(tmp_path / "p.npz"), "--json"])
         v = json.loads(capsys.readouterr().out)
         assert any(w.startswith(said) for w in v["warnings"]) == warned, v["warnings"]
+
+
+def test_validating_a_distance_calibration_registers_the_device_frame_on_the_points():
+    """Distances see no device frame: points from a tracker 2 m away are compared after registering it."""
+    from robotcal.workflow import validation_blocks
+
+    truth = UR5E.with_parameters({"d2": UR5E.parameters[UR5E.parameter_index("d2")] + 1e-3, "a3": -8e-4})
+    device = truth.with_parameters({"base_x": 2.0, "base_y": -0.5, "base_z": 0.3, "base_rz": 0.7})  # the tracker's view
+    lim = UR5E.sampling_limits
+    q = np.random.default_rng(6).uniform(lim[:, 0], lim[:, 1], (80, UR5E.n_joints))
+    p = robotcal.forward_kinematics(truth, q)[:, :3, 3]
+    pairs = np.array([(i, (i + k) % 60) for i in range(60) for k in (1, 7, 19)])
+    bar = DistanceData(q[:60], pairs, np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=1))
+    res = robotcal.identify(UR5E, bar, "d2,a3")
+    calibrated = res.calibrated_model(UR5E)
+    seen = robotcal.Measurements(q[60:], robotcal.forward_kinematics(device, q[60:])[:, :3, 3])
+    raw = validation_blocks(UR5E, calibrated, seen)[0]
+    registered = validation_blocks(UR5E, calibrated, seen, register_frame=True)[0]
+    assert raw["after_mm"]["rms"] > 1000  # the nominal base is 2 m from where the tracker sees it
+    assert registered["after_mm"]["rms"] < 1e-6 < registered["before_mm"]["rms"]  # the arm itself is exact

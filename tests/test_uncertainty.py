@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import base_set, measure, perturbed_vector
+from conftest import base_set, calibration_space, measure, perturbed_vector
 from robotcal import forward_kinematics, identify, load_builtin
 from robotcal.design._poses import candidate_poses, design_poses
 from robotcal.identification._uncertainty import accuracy_map, position_std
+from robotcal.kinematics import compile_chain
 
 SIGMA = 5e-5  # 0.05 mm
 
@@ -46,14 +47,15 @@ def monte_carlo_study(trials: int = 500):
 
 def test_predicted_covariance_matches_monte_carlo(monte_carlo):
     model, phi_true, names, est, covs, _, _ = monte_carlo
-    scales = model.parameter_scales[[model.parameter_index(n) for n in names]]
+    space = calibration_space(model)  # the robot's parameters and the device frame
+    scales = space.scales[[space.index(n) for n in names]]
     S = np.diag(1 / scales)  # compare lengths and angles in their nominal uncertainties
     empirical = S @ np.cov(est.T) @ S
     predicted = S @ covs.mean(axis=0) @ S
     ratio = np.trace(empirical) / np.trace(predicted)
     assert 0.85 <= ratio <= 1.15, ratio
     # unbiased: the mean estimate is the truth, within its Monte Carlo error
-    truth_vec = phi_true[[model.parameter_index(n) for n in names]]
+    truth_vec = phi_true[[space.index(n) for n in names]]
     z = (est.mean(axis=0) - truth_vec) / (est.std(axis=0) / np.sqrt(len(est)))
     assert np.abs(z).max() < 4.5
 
@@ -72,11 +74,13 @@ def test_accuracy_map_predicts_the_actual_scatter(monte_carlo):
     assert summary["samples"] == 200 and summary["median_mm"] <= summary["p95_mm"] <= summary["max_mm"]
     # predicted position std at some configurations against the scatter of the 500 fits there
     q = amap.q[:5]
+    space = calibration_space(model)
+    chain = compile_chain(model, space)
     pos = []
     for e in est[:500]:
-        phi = model.parameters.copy()
-        phi[[model.parameter_index(n) for n in names]] = e
-        pos.append(forward_kinematics(model, q, phi)[:, :3, 3])
+        phi = space.nominal
+        phi[[space.index(n) for n in names]] = e
+        pos.append(forward_kinematics(chain, q, phi)[:, :3, 3])
     scatter = np.sqrt(np.sum(np.var(np.array(pos), axis=0), axis=1))
     np.testing.assert_allclose(position_std(model, res, q), scatter, rtol=0.2)
 
@@ -106,7 +110,8 @@ def test_correlations_are_flagged_for_the_paper_poses():
 
 if __name__ == "__main__":
     model, phi_true, names, est, covs, held, res = monte_carlo_study()
-    S = np.diag(1 / model.parameter_scales[[model.parameter_index(n) for n in names]])
+    space = calibration_space(model)
+    S = np.diag(1 / space.scales[[space.index(n) for n in names]])
     ratio = np.trace(S @ np.cov(est.T) @ S) / np.trace(S @ covs.mean(axis=0) @ S)
     print(
         f"{len(names)} base parameters, 500 trials at 0.05 mm: trace(empirical)/trace(predicted) = {ratio:.3f}; "

@@ -380,6 +380,7 @@ def _simulate_checks(args: argparse.Namespace) -> list[str]:
 def _simulated_robot(args: argparse.Namespace, error_seed: int):
     """The nominal model of --model and the simulated truth (--errors drawn from ``error_seed``, --marker)."""
     from robotcal.core._errors import ModelError
+    from robotcal.params._space import ParameterSpace
 
     try:
         model = _robot(args, as_built=args.as_built)
@@ -393,12 +394,14 @@ def _simulated_robot(args: argparse.Namespace, error_seed: int):
     if args.errors:
         mm, mrad = _floats(args.errors, 2, "--errors")
         rng = np.random.default_rng(np.random.SeedSequence(error_seed).spawn(2)[1])
-        geometric = np.array([n not in model.gain_names for n in model.parameter_names])  # the gains keep theirs
-        lengths = np.array([is_length(u) for u in model.parameter_units])[geometric]
+        space = ParameterSpace.from_model(model)  # the robot's, the device frame's, the markers'
+        rows = [n for n in model.parameter_names if n not in model.gain_names and not n.startswith("tool_")]
+        tool = [n for n in model.parameter_names if n.startswith("tool_")]  # the gains keep theirs
+        names = rows + list(model.setup_names[:6]) + tool + list(model.setup_names[6:])  # the draws' order
+        lengths = np.array([is_length(space.units[space.index(n)]) for n in names])
         k = lengths.size
-        phi = model.parameters
-        phi[geometric] += np.where(lengths, rng.normal(0, mm * 1e-3, k), rng.normal(0, mrad * 1e-3, k))
-        truth = model.with_parameters(phi)
+        draws = np.where(lengths, rng.normal(0, mm * 1e-3, k), rng.normal(0, mrad * 1e-3, k))
+        truth = model.with_parameters({n: space.nominal[space.index(n)] + v for n, v in zip(names, draws)})
     return model, _with_marker(truth, args.marker)
 
 

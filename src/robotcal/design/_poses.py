@@ -28,10 +28,11 @@ from robotcal.identification._identifiability import (
     analyze_jacobian,
     observability_indices,
 )
-from robotcal.kinematics._chain import joint_jacobian, parameter_jacobian
+from robotcal.kinematics._chain import compile_chain, joint_jacobian, parameter_jacobian
 from robotcal.measure._measurements import Measurements
 from robotcal.model._robot import RobotModel
 from robotcal.params._groups import select_parameters
+from robotcal.params._space import ParameterSpace
 
 CRITERIA = ("O1", "O2", "O3", "O4", "O5")
 
@@ -416,11 +417,12 @@ def _information(
 ) -> tuple[_Information, IdentifiabilityReport]:
     """The candidates' information on the identifiable base set of ``parameters`` over the whole pool."""
     C = len(cand)
-    idx = select_parameters(model, parameters)
-    names = [model.parameter_names[i] for i in idx]
+    space = ParameterSpace.from_model(model)  # the robot's parameters, the device frame, the markers
+    idx = select_parameters(space, parameters)
+    names = [space.names[i] for i in idx]
     rows = slice(0, 6) if use_orientation else slice(0, 3)
-    _, J = parameter_jacobian(model, cand)
-    A = J[:, rows][:, :, idx] * model.parameter_scales[idx]  # (C, d, k)
+    _, J = parameter_jacobian(compile_chain(model, space), cand)
+    A = J[:, rows][:, :, idx] * space.scales[idx]  # (C, d, k)
     d = A.shape[1]
     pool = analyze_jacobian(A.reshape(C * d, -1), names, np.ones(len(idx)), C, rank_tol)
     keep = [names.index(b) for b in pool.base]

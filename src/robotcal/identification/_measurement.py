@@ -7,12 +7,16 @@ A measurement model is bound to its data. It has
 * ``nuisance``: the parameter blocks of the measurement set-up it adds to the
   :class:`~robotcal.params.ParameterSpace` (a bar length, a plane), with closed-form starting
   values computed from the nominal robot when the model is built;
-* ``residual(model, params, nuisance)``: shape (N, dim), **measured minus modelled**, the one sign
-  convention of every block;
-* ``jacobian(model, params, nuisance)``: the residuals with the sensitivity of the *modelled*
-  values, ``J = -d residual / d phi``, to the robot's parameters (N, dim, P) and to the block's
-  nuisance parameters (N, dim, Q), from the analytic kinematics Jacobians
+* ``residual(chain, phi, nuisance)``: shape (N, dim), **measured minus modelled**, the one sign
+  convention of every block; ``chain`` is compiled over the problem's
+  :class:`~robotcal.params.ParameterSpace` (so the device frame ``base_*`` and the markers'
+  offsets are motions of it) and ``phi`` (S,) is the space's vector, ``nuisance`` the block's own part;
+* ``jacobian(chain, phi, nuisance)``: the residuals with the sensitivity of the *modelled*
+  values, ``J = -d residual / d phi``, to the chain's parameters (N, dim, S) and to the block's
+  own nuisance parameters (N, dim, Q), from the analytic kinematics Jacobians
   (:func:`~robotcal.kinematics.parameter_jacobian`, :func:`~robotcal.kinematics.marker_jacobian`).
+
+A robot model works in place of the chain, with its own vector (P,): the set-up at nominal.
 
 The four models:
 
@@ -46,7 +50,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
 from robotcal.core._errors import DataError
-from robotcal.kinematics._chain import forward_kinematics, marker_jacobian, marker_points, parameter_jacobian
+from robotcal.kinematics._chain import Chain, forward_kinematics, marker_jacobian, marker_points, parameter_jacobian
 from robotcal.measure._measurements import Measurements
 from robotcal.measure._sets import DistanceData, PlaneContacts
 from robotcal.model._robot import ANGLE_SCALE, LENGTH_SCALE, RobotModel
@@ -69,7 +73,11 @@ def _check_joints(model: RobotModel, q: NDArray[np.float64], what: str) -> None:
 
 @dataclass(frozen=True, eq=False)
 class PointModel:
-    """Measured tool points, or markers on the tool (``data.marker``); residual (N, 3), m."""
+    """Measured tool points, or markers on the tool (``data.marker``); residual (N, 3), m.
+
+    Its set-up parameters, the device frame ``base_*`` and the markers' offsets, are the blocks
+    ``frame`` and ``markers`` of the calibration space: the chain applies them.
+    """
 
     data: Measurements
     kind: str = "point"
@@ -86,19 +94,19 @@ class PointModel:
     def __len__(self) -> int:
         return len(self.data)
 
-    def size(self, model: RobotModel) -> float:
+    def size(self, model: RobotModel | Chain) -> float:
         """Typical size of the measured values, m: the RMS norm of the measured points."""
         return _rms_norm(self.data.position)
 
-    def residual(self, model: RobotModel, params: ArrayLike, nuisance: ArrayLike = ()) -> NDArray[np.float64]:
+    def residual(self, model: RobotModel | Chain, params: ArrayLike, nuisance: ArrayLike = ()) -> NDArray[np.float64]:
         """Measured minus modelled points, shape (N, 3), m."""
         d = self.data
         if d.marker is not None:
             return d.position - marker_points(model, d.q, d.marker, params)
         return d.position - forward_kinematics(model, d.q, params)[:, :3, 3]
 
-    def jacobian(self, model: RobotModel, params: ArrayLike, nuisance: ArrayLike = ()) -> _Jac:
-        """Residuals (N, 3), d(modelled)/d(params) (N, 3, P) and an empty nuisance part (N, 3, 0)."""
+    def jacobian(self, model: RobotModel | Chain, params: ArrayLike, nuisance: ArrayLike = ()) -> _Jac:
+        """Residuals (N, 3), d(modelled)/d(params) (N, 3, S) and an empty nuisance part (N, 3, 0)."""
         d = self.data
         if d.marker is not None:
             pts, J = marker_jacobian(model, d.q, d.marker, params)
@@ -138,7 +146,7 @@ class PoseModel:
     def __len__(self) -> int:
         return len(self.data)
 
-    def size(self, model: RobotModel) -> float:
+    def size(self, model: RobotModel | Chain) -> float:
         return _rms_norm(self.data.position)
 
     def _rows(self, r: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -153,12 +161,12 @@ class PoseModel:
             r = np.concatenate([r, rot], axis=1)
         return r
 
-    def residual(self, model: RobotModel, params: ArrayLike, nuisance: ArrayLike = ()) -> NDArray[np.float64]:
+    def residual(self, model: RobotModel | Chain, params: ArrayLike, nuisance: ArrayLike = ()) -> NDArray[np.float64]:
         """Measured minus modelled position (m) and rotation vector (rad), the masked components."""
         return self._rows(self._residual(forward_kinematics(model, self.data.q, params)))
 
-    def jacobian(self, model: RobotModel, params: ArrayLike, nuisance: ArrayLike = ()) -> _Jac:
-        """Residuals (N, dim), the tool's position Jacobian and angular rate (N, dim, P), no nuisance."""
+    def jacobian(self, model: RobotModel | Chain, params: ArrayLike, nuisance: ArrayLike = ()) -> _Jac:
+        """Residuals (N, dim), the tool's position Jacobian and angular rate (N, dim, S), no nuisance."""
         T, J = parameter_jacobian(model, self.data.q, params)
         r = self._residual(T)
         J = J[:, : r.shape[1]]
@@ -186,10 +194,10 @@ class DistanceModel:
     def __len__(self) -> int:
         return len(self.data)
 
-    def size(self, model: RobotModel) -> float:
+    def size(self, model: RobotModel | Chain) -> float:
         return float(np.sqrt(np.mean(self.modelled(model, None) ** 2)))
 
-    def modelled(self, model: RobotModel, params: ArrayLike | None) -> NDArray[np.float64]:
+    def modelled(self, model: RobotModel | Chain, params: ArrayLike | None) -> NDArray[np.float64]:
         """Distances |p_i - p_j| of the model's tool points, shape (M,), m."""
         p = forward_kinematics(model, self.data.q, params)[:, :3, 3]
         i, j = self.data.pairs.T
@@ -199,11 +207,11 @@ class DistanceModel:
         extra = np.asarray(nuisance, dtype=float)
         return self.data.length + (extra[0] if not self.data.length_known else 0.0)
 
-    def residual(self, model: RobotModel, params: ArrayLike, nuisance: ArrayLike = ()) -> NDArray[np.float64]:
+    def residual(self, model: RobotModel | Chain, params: ArrayLike, nuisance: ArrayLike = ()) -> NDArray[np.float64]:
         """Measured minus modelled distances, shape (M, 1), m."""
         return (self._measured(nuisance) - self.modelled(model, params))[:, None]
 
-    def jacobian(self, model: RobotModel, params: ArrayLike, nuisance: ArrayLike = ()) -> _Jac:
+    def jacobian(self, model: RobotModel | Chain, params: ArrayLike, nuisance: ArrayLike = ()) -> _Jac:
         """Residuals (M, 1), ``u . (J_i - J_j)`` (M, 1, P) and, with an unknown bar, -1 for ``bar_length``."""
         T, J = parameter_jacobian(model, self.data.q, params)
         p = T[:, :3, 3]
@@ -272,7 +280,7 @@ class PlaneModel:
     def __len__(self) -> int:
         return len(self.data)
 
-    def size(self, model: RobotModel) -> float:
+    def size(self, model: RobotModel | Chain) -> float:
         return _rms_norm(forward_kinematics(model, self.data.q)[:, :3, 3])
 
     def planes(self, nuisance: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
@@ -281,14 +289,14 @@ class PlaneModel:
         m = self.normals0 + v[:, 0, None] * self.tangents[:, 0] + v[:, 1, None] * self.tangents[:, 1]
         return m / np.linalg.norm(m, axis=1)[:, None], v[:, 2].copy()
 
-    def residual(self, model: RobotModel, params: ArrayLike, nuisance: ArrayLike = ()) -> NDArray[np.float64]:
+    def residual(self, model: RobotModel | Chain, params: ArrayLike, nuisance: ArrayLike = ()) -> NDArray[np.float64]:
         """``d_k - n_k . p`` of every contact, shape (N, 1), m."""
         n, d = self.planes(nuisance)
         k = self.data.plane
         p = forward_kinematics(model, self.data.q, params)[:, :3, 3]
         return (d[k] - np.sum(n[k] * p, axis=1))[:, None]
 
-    def jacobian(self, model: RobotModel, params: ArrayLike, nuisance: ArrayLike = ()) -> _Jac:
+    def jacobian(self, model: RobotModel | Chain, params: ArrayLike, nuisance: ArrayLike = ()) -> _Jac:
         """Residuals (N, 1), ``n . J_p`` (N, 1, P) and the plane columns (N, 1, 3K)."""
         v = np.asarray(nuisance, dtype=float).reshape(-1, 3)
         n, d = self.planes(nuisance)
@@ -325,7 +333,7 @@ def _distance_model(model: RobotModel, data: DistanceData, params: ArrayLike | N
     bare = DistanceModel(data)
     start = float(np.mean(bare.modelled(model, params) - data.length))
     return DistanceModel(
-        data, (Block("bar_length", ("bar_length",), ("m",), np.array([LENGTH_SCALE]), np.array([start])),)
+        data, (Block("bar_length", ("bar_length",), ("m",), np.array([LENGTH_SCALE]), np.array([start]), always=True),)
     )
 
 
@@ -348,6 +356,7 @@ def _plane_model(model: RobotModel, data: PlaneContacts, params: ArrayLike | Non
                 ("rad", "rad", "m"),
                 np.array([ANGLE_SCALE, ANGLE_SCALE, LENGTH_SCALE]),
                 np.array([0.0, 0.0, d]),
+                always=True,
             )
         )
     return PlaneModel(data, np.array(normals), np.array(tangents), tuple(blocks))

@@ -21,6 +21,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import DataError
 from robotcal.identification._measurement import MeasurementModel, PointModel, PoseModel
+from robotcal.kinematics._chain import Chain, compile_chain
 from robotcal.model._robot import RobotModel
 from robotcal.params._space import ParameterSpace
 
@@ -155,10 +156,15 @@ class Problem:
     space: ParameterSpace
     blocks: tuple[ResidualBlock, ...]
 
+    @functools.cached_property
+    def chain(self) -> Chain:
+        """The robot compiled over the space: the device frame and the markers are its motions."""
+        return compile_chain(self.model, self.space)
+
     @property
     def nuisance_names(self) -> tuple[str, ...]:
-        """The parameters of the measurement set-up (after the robot's in the space)."""
-        return self.space.names[len(self.model.parameter_names) :]
+        """The parameters the measurement models add (always fitted: planes, a bar length)."""
+        return tuple(self.space.names[i] for i in self.space.always_fitted)
 
     @property
     def n_rows(self) -> int:
@@ -196,14 +202,13 @@ class Problem:
     ) -> tuple[NDArray, NDArray, NDArray | None]:
         """Unwhitened residuals (N, d), whitened residuals (N, d) and whitened Jacobian (N, d, k)
         of the space parameters ``idx``; no Jacobian (None) when ``idx`` is None, for trial steps."""
-        P = len(self.model.parameter_names)
         parts = []
         for b in self.blocks:
-            theta, extra = phi[:P], phi[b.nuisance]
+            extra = phi[b.nuisance]
             if idx is None:
-                r, A = b.measurement.residual(self.model, theta, extra), None
+                r, A = b.measurement.residual(self.chain, phi, extra), None
             else:
-                r, Jr, Jn = b.measurement.jacobian(self.model, theta, extra)
+                r, Jr, Jn = b.measurement.jacobian(self.chain, phi, extra)
                 A = self._columns(Jr, Jn, b.nuisance, idx)
             W = b.whitener
             parts.append((r, r @ W.T, None if A is None else W @ A))
@@ -223,13 +228,12 @@ class Problem:
         return r, rw, None if idx is None else np.concatenate([pad(p[2]) for p in parts])
 
     def _columns(self, Jr: NDArray, Jn: NDArray, cols: slice, idx: Sequence[int]) -> NDArray:
-        """The block's Jacobian in the columns ``idx`` of the space (N, d, k)."""
-        S = len(self.space)
-        if Jr.shape[2] == S:
+        """The block's Jacobian in the columns ``idx`` of the space (N, d, k): the chain's (N, d, S)
+        plus the block's own nuisance columns ``cols``."""
+        if Jn.shape[2] == 0:
             return Jr[:, :, idx]
-        full = np.zeros(Jr.shape[:2] + (S,))
-        full[:, :, : Jr.shape[2]] = Jr
-        full[:, :, cols] = Jn
+        full = np.array(Jr)
+        full[:, :, cols] += Jn
         return full[:, :, idx]
 
     @functools.cached_property
@@ -246,7 +250,7 @@ class Problem:
                 p = m.data.position @ b.whitener[:3, :3].T
                 sizes.append(float(np.sqrt(np.mean(np.sum(p**2, axis=1)))))
             else:
-                sizes.append(m.size(self.model) * float(np.abs(b.whitener[0, 0])))
+                sizes.append(m.size(self.chain) * float(np.abs(b.whitener[0, 0])))
         return RESOLUTION * max(max(sizes), 1e-300)
 
     def quantities(self) -> list[tuple[str, int, slice]]:

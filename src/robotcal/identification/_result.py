@@ -16,6 +16,7 @@ from robotcal.identification._measurement import BlockStats, DistanceModel, Plan
 from robotcal.identification._problem import chi_points, loss_name, robust_scale
 from robotcal.identification._steps import Iteration
 from robotcal.model._robot import RobotModel
+from robotcal.params._space import ParameterSpace
 
 AMPLIFICATION_WARN = 10.0
 """The result warns when a parameter's standard error is this many times the one it would have
@@ -24,6 +25,8 @@ factor) ..."""
 STD_WARN = 0.1
 """... and that standard error is above this fraction of its nominal uncertainty: only then does
 noise reach a reported parameter amplified."""
+_SETUP_PREFIXES = ("base_", "marker")  # the names of the set-up's frame and markers blocks
+
 CORRELATION_WARN = 0.95
 """Pairs of identified parameters whose correlation exceeds this in magnitude are flagged."""
 
@@ -44,7 +47,8 @@ class IdentificationResult:
     initial, identified, std : ndarray, shape (k,)
         Starting values, identified values and standard errors (SI).
     parameters : ndarray, shape (P,)
-        The robot's whole parameter vector after the fit (use :meth:`calibrated_model`).
+        The robot's own parameter vector after the fit; the set-up's frame and markers are in
+        :attr:`setup` (:meth:`calibrated_model` applies both).
     status : {'converged', 'max_iterations', 'stalled', 'diverged', 'singular'}
         ``stalled``: no step along the Gauss-Newton direction lowers the cost.
     message : str
@@ -155,9 +159,27 @@ class IdentificationResult:
 
     @property
     def nuisance(self) -> dict[str, float]:
-        """The nuisance parameters of the measurement set-up after the fit, SI."""
+        """The parameters the measurement models added (a bar length, the planes) after the fit, SI.
+
+        The set-up's device frame and marker offsets are in :attr:`setup`.
+        """
         P = len(self.parameters)
-        return {n: float(v) for n, v in zip(self.space_names[P:], self.space_values[P:])}
+        return {
+            n: float(v)
+            for n, v in zip(self.space_names[P:], self.space_values[P:])
+            if not n.startswith(_SETUP_PREFIXES)
+        }
+
+    @property
+    def setup(self) -> dict[str, float]:
+        """The set-up's device frame (``base_*``) and marker offsets (``marker*``) after the fit, SI.
+
+        Corrections of the nominal base and markers; 0 where they were held.
+        """
+        P = len(self.parameters)
+        return {
+            n: float(v) for n, v in zip(self.space_names[P:], self.space_values[P:]) if n.startswith(_SETUP_PREFIXES)
+        }
 
     def planes(self) -> dict[str, tuple[NDArray[np.float64], float]]:
         """Every identified plane by name: unit normal (3,) and offset (m), ``n . p = offset``."""
@@ -167,9 +189,24 @@ class IdentificationResult:
             for p in b.extra.get("planes", [])
         }
 
+    def calibration_vector(self, model: RobotModel) -> tuple[ParameterSpace, NDArray[np.float64]]:
+        """The calibration space of ``model`` (robot, frame, markers) and its values after the fit, shape (C,).
+
+        ``compile_chain(model, space)`` with this vector predicts what the fitted model does,
+        device frame included.
+        """
+        space = ParameterSpace.from_model(model)
+        values = dict(zip(model.parameter_names, self.parameters)) | self.setup
+        return space, np.array([values.get(n, v) for n, v in zip(space.names, space.nominal)], dtype=float)
+
     def calibrated_model(self, model: RobotModel) -> RobotModel:
-        """``model`` with the identified parameters, as a new description."""
-        return model.with_parameters(self.parameters)
+        """``model`` with the identified parameters, as a new description.
+
+        The robot's parameters become its joints and tool; the device frame found is folded
+        into its base (the calibrated model predicts in the device's frame) and the markers'
+        offsets into its markers.
+        """
+        return model.with_parameters({**dict(zip(model.parameter_names, self.parameters)), **self.setup})
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready dictionary (SI units)."""

@@ -180,7 +180,7 @@ def _problem(
     built = {i: measurement_model(model, d, start) for i, (d, _) in enumerate(items) if not isinstance(d, Measurements)}
     space = ParameterSpace.from_model(model).with_blocks(*(b for m in built.values() for b in m.nuisance))
     asked = select_parameters(space, parameters)
-    asked = sorted(set(asked) | set(range(len(model.parameter_names), len(space))))  # nuisance always fitted
+    asked = sorted(set(asked) | set(space.always_fitted))  # the planes and a bar length are always fitted
     names = [space.names[i] for i in asked]
     pts = [i for i, (d, _) in enumerate(items) if isinstance(d, (Measurements, PointModel, PoseModel))]
     if (weights is not None or covariance is not None) and not pts:
@@ -188,7 +188,7 @@ def _problem(
     if covariance is not None and len(pts) != len(items):
         raise DataError("covariance= makes the noise of the points known, not of the other blocks; give noise_sigma=")
     blocks: list[ResidualBlock] = []
-    known, col = False, len(model.parameter_names)
+    known, col = False, len(space) - len(space.always_fitted)  # the measurement models' blocks come last
     for i, (d, w) in enumerate(items):
         m: MeasurementModel = (
             built[i]
@@ -244,8 +244,8 @@ def identify(
     loss : {'linear', 'huber', 'cauchy'} or a callable ``loss(u, c) -> (rho, weight)`` (see ``LOSSES``)
     loss_scale : float, optional
         Noise scale of the whitened residuals for the robust loss; default a median-based estimate.
-    initial : array_like, shape (P,) or (S,), optional
-        Start of the robot (or the whole space); default nominal and the blocks' closed-form values.
+    initial : array_like, shape (P,), (C,) or (S,), optional
+        The robot's start (P,), with the set-up's frame and markers (C,), or the whole space's.
     use_orientation : bool, optional (default: when ``data.orientation`` is present)
     weights, covariance : array_like, shape (d,) or (d, d), optional
         Per-axis inverse variances, or one pose's covariance (m^2, rad^2: the noise level is then
@@ -301,14 +301,13 @@ def _check_scale(fit: Fit, phi0: NDArray[np.float64]) -> None:
     problem = fit.problem
     if not problem.blocks or not all(isinstance(b.measurement, PlaneModel) for b in problem.blocks):
         return
-    P = len(problem.model.parameter_names)
     q = np.vstack([b.measurement.data.q for b in problem.blocks])
 
-    def spread(theta: NDArray[np.float64]) -> float:
-        p = forward_kinematics(problem.model, q, theta)[:, :3, 3]
+    def spread(phi: NDArray[np.float64]) -> float:
+        p = forward_kinematics(problem.chain, q, phi)[:, :3, 3]
         return float(np.sqrt(np.mean(np.sum((p - p.mean(axis=0)) ** 2, axis=1))))
 
-    before, after = spread(phi0[:P]), spread(fit.state.phi[:P])
+    before, after = spread(phi0), spread(fit.state.phi)
     if after < COLLAPSE_RATIO * before:
         raise IdentifiabilityError(
             f"plane contacts fix no scale, and the fitted arm shrank: its contact points spread {after * 1e3:.3g} mm "
@@ -361,11 +360,12 @@ def _initial(
     phi = space.nominal
     if start is None:
         return phi
-    P = len(model.parameter_names)
-    if start.shape not in ((P,), (len(space),)) or not np.all(np.isfinite(start)):
+    P, C = len(model.parameter_names), len(space) - len(space.always_fitted)
+    if start.shape not in {(P,), (C,), (len(space),)} or not np.all(np.isfinite(start)):
         raise DataError(
-            f"initial= must be a finite parameter vector of shape {model.parameters.shape}"
-            + (f" or ({len(space)},) with the nuisance parameters" if len(space) > P else "")
+            f"initial= must be a finite parameter vector of shape {model.parameters.shape} (the robot's), "
+            f"({C},) with the set-up's frame and markers"
+            + (f" or ({len(space)},) with the measurement models' parameters" if len(space) > C else "")
         )
     phi[: len(start)] = start
     return phi

@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import DataError
 from robotcal.identification._solve import IdentificationResult
-from robotcal.kinematics._chain import forward_kinematics, parameter_jacobian
+from robotcal.kinematics._chain import compile_chain, forward_kinematics, parameter_jacobian
 from robotcal.model._robot import RobotModel
 
 
@@ -32,12 +32,13 @@ def _factor(result: IdentificationResult) -> NDArray[np.float64]:
 def _projected(model: RobotModel, result: IdentificationResult, q: ArrayLike) -> NDArray[np.float64]:
     """``J_i L^T``, shape (N, 3, k): the position Jacobian through the covariance factor."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    robot = set(model.parameter_names)
-    _, J = parameter_jacobian(model, q, result.parameters)
-    if robot.issuperset(result.names):
-        return J[:, :3, [model.parameter_index(n) for n in result.names]] @ _factor(result).T
-    # the nuisance parameters of the measurement set-up do not move the tool: zero columns
-    cols = [J[:, :3, model.parameter_index(n)] if n in robot else np.zeros((len(q), 3)) for n in result.names]
+    space, phi = result.calibration_vector(model)
+    _, J = parameter_jacobian(compile_chain(model, space), q, phi)
+    names = set(space.names)
+    if names.issuperset(result.names):
+        return J[:, :3, [space.index(n) for n in result.names]] @ _factor(result).T
+    # the planes and a bar length do not move the tool: zero columns
+    cols = [J[:, :3, space.index(n)] if n in names else np.zeros((len(q), 3)) for n in result.names]
     return np.stack(cols, axis=2) @ _factor(result).T
 
 
@@ -105,5 +106,6 @@ def accuracy_map(model: RobotModel, result: IdentificationResult, count: int = 1
         raise DataError(f"accuracy map needs at least one sample, got {count}")
     lim = model.sampling_limits
     q = np.random.default_rng(seed).uniform(lim[:, 0], lim[:, 1], size=(count, model.n_joints))
-    pos = forward_kinematics(model, q, result.parameters)[:, :3, 3]
+    space, phi = result.calibration_vector(model)
+    pos = forward_kinematics(compile_chain(model, space), q, phi)[:, :3, 3]
     return AccuracyMap(q, pos, position_std(model, result, q))

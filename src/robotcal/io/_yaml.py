@@ -350,11 +350,12 @@ def _as_built(r: _Reader, doc: Mapping[str, Any], model: RobotModel, lu: str, au
     ab = doc.get("as_built") or {}
     if not isinstance(ab, Mapping):
         raise r.fail("as_built", "expected a mapping of parameter name to value")
+    units = dict(zip(model.parameter_names + model.setup_names, model.parameter_units + model.setup_units))
     for pname in ab:
-        if not isinstance(pname, str) or pname not in model.parameter_names:
+        if not isinstance(pname, str) or pname not in units:  # the set-up's base_* and marker* fold into the file's
             raise r.fail("as_built", gain_problem(model, pname) or f"unknown parameter {short(pname)}")
         val = r.number(ab, pname, "as_built")
-        unit = model.parameter_units[model.parameter_index(pname)]
+        unit = units[pname]
         as_built[pname] = val * file_factor(unit, length=lu, angle=au)  # "1" (a gain, a ratio): as written
     return as_built
 

@@ -10,7 +10,9 @@ for the joint's own motion). One joint row is
 * a Hayati row (parallel axes) adds :math:`R_y(\beta)` after the x motions (see :mod:`robotcal.model._robot`);
 * a URDF-style row: its origin, the origin's corrections, then the joint's motion about/along its axis;
 
-and the chain is ``base @ base-correction @ rows... @ tool @ tool-correction``. Each row kind
+and the chain is ``base @ base-correction @ rows... @ tool @ tool-correction``, the base
+correction (the device frame, ``base_*``) being there when the parameter vector is a space with
+the set-up's ``frame`` block. Each row kind
 lists its own motions (:mod:`robotcal.model._rows`); :func:`compile_chain` turns a model into a
 :class:`Chain` whose motions address the parameter vector, once per model (it is kept with
 the model, :meth:`~robotcal.model._robot.RobotModel.derived`).
@@ -37,7 +39,7 @@ joint Jacobian is taken with respect to the readings (the joint's column times `
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -89,6 +91,11 @@ class Chain:
         Nominal parameter vector (read-only), SI; the default ``params``.
     gain_param : ndarray of int, shape (n,)
         Per column of ``q``: index of its encoder gain ``gain{i}`` in the parameter vector.
+    markers : ndarray, shape (M, 3)
+        Nominal point of every marker in the tool frame, m; row 0 (the tool origin) is zero.
+    marker_param : ndarray of int, shape (M,)
+        Per marker: index of its ``marker{k}_x`` (then y, z) in the parameter vector, or -1
+        (the tool origin, and every marker of a chain whose vector has no ``markers`` block).
     """
 
     name: str
@@ -101,6 +108,13 @@ class Chain:
     parameter_names: tuple[str, ...]
     nominal: NDArray[np.float64]
     gain_param: NDArray[np.int64]
+    markers: NDArray[np.float64]
+    marker_param: NDArray[np.int64]
+
+    @property
+    def n_markers(self) -> int:
+        """Measured points on the tool: 1 plus the extra markers."""
+        return len(self.markers)
 
     def __repr__(self) -> str:
         return f"Chain({self.name!r}, rows={len(self.link_ends)}, n_joints={self.n_joints}, n_params={self.n_params})"
@@ -151,11 +165,21 @@ def _compiled(m: Motion, index: dict[str, int], prefix: str, suffix: str, joint:
     return _Motion(m.kind, index[f"{prefix}{m.field}{suffix}"], joint if m.joint else -1)
 
 
-def _compile(model: RobotModel) -> Chain:
-    """The chain of ``model`` (no memo: :func:`compile_chain` keeps it with the model)."""
-    index = {name: k for k, name in enumerate(model.parameter_names)}
+def _compile(
+    model: RobotModel, names: tuple[str, ...] | None = None, nominal: NDArray[np.float64] | None = None
+) -> Chain:
+    """The chain of ``model`` over the parameter vector ``names`` (default the model's own, with its
+    nominal values; no memo: :func:`compile_chain` keeps it).
+
+    The device frame's corrections are motions only when ``names`` has them (the ``frame`` block
+    of a space); so are the markers' offsets.
+    """
+    names = model.parameter_names if names is None else names
+    nominal = model.parameters if nominal is None else nominal
+    index = {name: k for k, name in enumerate(names)}
     motions: list[_Motion] = [_Motion(FIXED, fixed=np.array(model.base))]
-    motions += [_compiled(m, index, "base_", "", -1) for m in FRAME_MOTIONS]
+    if "base_x" in index:
+        motions += [_compiled(m, index, "base_", "", -1) for m in FRAME_MOTIONS]
     link_ends = []
     for i, j in enumerate(model.joints):
         motions += [_compiled(m, index, "", str(i + 1), i) for m in j.row.motions]
@@ -165,44 +189,48 @@ def _compile(model: RobotModel) -> Chain:
     src = np.array([c for c, _ in model.mimic_map], dtype=np.int64)
     mp = np.array([k for _, k in model.mimic_map], dtype=np.int64)
     gp = np.array([index[g] for g in model.gain_names], dtype=np.int64)
-    nominal = model.parameters
-    nominal.setflags(write=False)
+    markers = np.vstack([np.zeros((1, 3)), np.array(model.markers, dtype=float).reshape(-1, 3)])
+    mk = np.array([-1] + [index.get(f"marker{k}_x", -1) for k in range(2, model.n_markers + 1)], dtype=np.int64)
+    nominal = np.array(nominal, dtype=float)
+    for a in (nominal, markers):
+        a.setflags(write=False)
     return Chain(
-        model.name, tuple(motions), tuple(link_ends), len(model.parameter_names), model.n_joints, src, mp,
-        model.parameter_names, nominal, gp,
+        model.name, tuple(motions), tuple(link_ends), len(names), model.n_joints, src, mp, names, nominal, gp,
+        markers, mk,
     )  # fmt: skip
 
 
 def compile_chain(model: RobotModel, space: ParameterSpace | None = None) -> Chain:
-    """The compiled kinematic chain of ``model``, built once per model and then reused.
+    """The compiled kinematic chain of ``model``, built once per model (and space) and then reused.
 
     Parameters
     ----------
     model : RobotModel
     space : ParameterSpace, optional
         Which parameter vector the chain's motions address. None means the model's own vector,
-        ``model.parameter_names`` (P,), SI units. A :class:`~robotcal.params.ParameterSpace`
-        whose first block is the model's (``ParameterSpace.from_model(model)``, then nuisance
-        blocks) gives a chain over the space's whole vector (S,): the robot's parameters keep
-        their places, and the nuisance parameters (a plane, a bar length) move no motion, so
-        their Jacobian columns are zero.
+        ``model.parameter_names`` (P,), SI units: the base is the description's, markers sit
+        at their nominal points. A :class:`~robotcal.params.ParameterSpace` whose first block
+        is the model's (``ParameterSpace.from_model(model)``, then nuisance blocks) gives a
+        chain over the space's whole vector (S,): the robot's parameters keep their places,
+        its ``frame`` block corrects the base and its ``markers`` block the markers, and the
+        other nuisance parameters (a plane, a bar length) move no motion, so their Jacobian
+        columns are zero.
 
     Returns
     -------
     Chain
-        Immutable. With ``space=None`` the chain is kept with the model
-        (:meth:`~robotcal.model._robot.RobotModel.derived`), so the kinematics functions
-        compile a model once, however often they are called, and no cache outlives the model;
-        a space's chain shares its motions.
+        Immutable, and kept with the model
+        (:meth:`~robotcal.model._robot.RobotModel.derived`, one per layout of the vector), so the
+        kinematics functions compile a model once, however often they are called, and no cache
+        outlives the model.
 
     Raises
     ------
     ParameterError
         If ``space`` does not start with ``model``'s parameters.
     """
-    own = model.derived("kinematics.chain", lambda: _compile(model))
     if space is None:
-        return own
+        return model.derived("kinematics.chain", lambda: _compile(model))
     if not isinstance(space, ParameterSpace):
         raise ParameterError(f"space= must be a ParameterSpace or None, got {type(space).__name__}")
     first = space.blocks[0] if space.blocks else None
@@ -211,11 +239,13 @@ def compile_chain(model: RobotModel, space: ParameterSpace | None = None) -> Cha
             f"space= must start with the parameters of model {model.name!r} (its block {ROBOT_BLOCK!r}); "
             "build it with ParameterSpace.from_model(model).with_blocks(...)"
         )
-    if len(space) == own.n_params:
-        return own
-    nominal = np.array(space.nominal, dtype=float)
-    nominal.setflags(write=False)
-    return replace(own, n_params=len(space), parameter_names=tuple(space.names), nominal=nominal)
+    names = tuple(space.names)
+    # the motions depend on which set-up blocks the space has; the nuisance values on nothing here
+    key = "kinematics.chain:" + "|".join(b.name for b in space.blocks) + f":{len(names)}"
+    chain = model.derived(key, lambda: _compile(model, names, space.nominal))
+    if chain.parameter_names != names or not np.array_equal(chain.nominal, space.nominal):
+        return _compile(model, names, space.nominal)
+    return chain
 
 
 def _chain_of(model: RobotModel | Chain) -> Chain:
@@ -500,23 +530,32 @@ def joint_jacobian(
     return (T[0], J[0]) if single else (T, J)
 
 
-def _marker_offsets(model: RobotModel, phi: NDArray[np.float64]) -> NDArray[np.float64]:
+def _marker_offsets(chain: Chain, phi: NDArray[np.float64]) -> NDArray[np.float64]:
     """Every marker's point in the tool frame, with its corrections, shape (M, 3); marker 0 at the origin."""
-    t = model.parameter_index("tool_x")
-    offsets = np.zeros((model.n_markers, 3))
-    for m in range(1, model.n_markers):
-        offsets[m] = np.array(model.markers[m - 1]) + phi[t + 6 + 3 * (m - 1) : t + 9 + 3 * (m - 1)]
+    offsets = np.array(chain.markers)
+    for m, c in enumerate(chain.marker_param):
+        if c >= 0:
+            offsets[m] += phi[c : c + 3]
     return offsets
 
 
+def _check_markers(chain: Chain, marker: ArrayLike, n: int) -> NDArray[np.int64]:
+    k = np.asarray(marker, dtype=int)
+    if k.shape != (n,) or (k.size and (k.min() < 0 or k.max() >= chain.n_markers)):
+        raise DataError(f"marker indices must be 0..{chain.n_markers - 1}, one per pose")
+    return k
+
+
 def marker_jacobian(
-    model: RobotModel, q: ArrayLike, marker: ArrayLike, params: ArrayLike | None = None
+    model: RobotModel | Chain, q: ArrayLike, marker: ArrayLike, params: ArrayLike | None = None
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Positions of the measured markers and their Jacobian with respect to every parameter.
 
     Parameters
     ----------
-    model : RobotModel
+    model : RobotModel or Chain
+        A chain over a :class:`~robotcal.params.ParameterSpace` with a ``markers`` block has
+        columns for the markers' offsets; a model's own chain holds them at their nominal points.
     q : array_like, shape (N, n)
     marker : array_like of int, shape (N,)
         Which marker each row measures: 0 is the tool frame's origin, k >= 1 the model's
@@ -531,33 +570,32 @@ def marker_jacobian(
         ``d point / d parameter``: the tool's position Jacobian moved to the marker,
         ``J_p - skew(R o) J_w``, plus ``R`` in the columns of the row's own marker offset.
     """
-    qa, _ = _check_q(model, q)
-    phi = _check_params(model, params)
-    k = np.asarray(marker, dtype=int)
-    if k.shape != (qa.shape[0],) or (k.size and (k.min() < 0 or k.max() >= model.n_markers)):
-        raise DataError(f"marker indices must be 0..{model.n_markers - 1}, one per pose")
-    T, J = _evaluate(compile_chain(model), qa, phi, param_jac=True)[:2]
+    chain = _chain_of(model)
+    qa, _ = _check_q(chain, q)
+    phi = _check_params(chain, params)
+    k = _check_markers(chain, marker, qa.shape[0])
+    T, J = _evaluate(chain, qa, phi, param_jac=True)[:2]
     assert J is not None
     R, p = T[:, :3, :3], T[:, :3, 3]
-    t = model.parameter_index("tool_x")
-    lever = np.einsum("nij,nj->ni", R, _marker_offsets(model, phi)[k])  # R o, world frame
+    lever = np.einsum("nij,nj->ni", R, _marker_offsets(chain, phi)[k])  # R o, world frame
     points = p + lever
     Jm = J[:, :3] - np.cross(lever[:, :, None], J[:, 3:], axis=1)  # J_p + w x (R o) = J_p - (R o) x w
-    for m in range(1, model.n_markers):
-        rows = k == m
-        c = t + 6 + 3 * (m - 1)
-        Jm[rows, :, c : c + 3] = R[rows]
+    for m, c in enumerate(chain.marker_param):
+        if c >= 0:
+            rows = k == m
+            Jm[rows, :, c : c + 3] = R[rows]
     return points, Jm
 
 
 def marker_points(
-    model: RobotModel, q: ArrayLike, marker: ArrayLike | None = None, params: ArrayLike | None = None
+    model: RobotModel | Chain, q: ArrayLike, marker: ArrayLike | None = None, params: ArrayLike | None = None
 ) -> NDArray[np.float64]:
     """Positions (N, 3), m, of the marker each row measures (``marker`` None: the tool origin)."""
-    T = forward_kinematics(model, q, params)
+    chain = _chain_of(model)
+    T = forward_kinematics(chain, q, params)
     T = T[None] if T.ndim == 2 else T
     if marker is None:
         return T[:, :3, 3]
-    offsets = _marker_offsets(model, _check_params(model, params))
-    k = np.asarray(marker, dtype=int)
+    k = _check_markers(chain, marker, T.shape[0])
+    offsets = _marker_offsets(chain, _check_params(chain, params))
     return T[:, :3, 3] + np.einsum("nij,nj->ni", T[:, :3, :3], offsets[k])

@@ -7,12 +7,17 @@ objects. :meth:`RobotModel.with_parameters` returns a new model.
 
 Parameter vector
 ----------------
-Every model exposes one flat vector of kinematic parameters, in SI units (m, rad)::
+Every model exposes one flat vector of its own kinematic parameters, in SI units (m, rad)::
 
     theta1, d1, a1, alpha1, [beta1], ..., thetan, dn, an, alphan, [betan],
     gain1, ..., gainn  (one per independent joint: the encoder gains),
-    base_x, base_y, base_z, base_rx, base_ry, base_rz,
-    tool_x, tool_y, tool_z, tool_rx, tool_ry, tool_rz, [marker2_x, ...]
+    tool_x, tool_y, tool_z, tool_rx, tool_ry, tool_rz
+
+Where the measuring device sees the base (``base_x .. base_rz``) and where markers 2, 3, ... sit
+on the tool (``marker{k}_x/y/z``) belong to the measurement set-up, not to the robot: they are
+:attr:`RobotModel.setup_names`, blocks ``frame`` and ``markers`` of a
+:class:`~robotcal.params.ParameterSpace`, and only :meth:`RobotModel.with_parameters` (by name)
+folds them into the description's :attr:`~RobotModel.base` and :attr:`~RobotModel.markers`.
 
 A mimic joint's row also holds ``mimic{i}``, its multiplier (see :class:`Mimic`). Per joint,
 ``theta`` is the joint-angle offset of a revolute joint (``theta_i = q_i + theta``)
@@ -26,7 +31,7 @@ model and folded into the transforms by :meth:`RobotModel.with_parameters`.
 Encoder gains
 -------------
 Every independent joint i has an encoder gain ``gain{i}`` (unit ``1``, nominal :attr:`Joint.gain`,
-0 unless a file says otherwise), between the joint rows and the base frame. The joint value the kinematics use is ``(1 + gain_i) * q_i + offset_i``, with ``q_i``
+0 unless a file says otherwise), between the joint rows and the tool frame. The joint value the kinematics use is ``(1 + gain_i) * q_i + offset_i``, with ``q_i``
 the encoder reading: the issue's ``measured = (1 + k) true + offset`` written on the correction
 side, which is the same to first order in k (``1 / (1 + k) = 1 - k + O(k^2)``). A mimic follower
 has no gain of its own: it follows its leader's corrected value. The gains are not in the group
@@ -68,6 +73,9 @@ from robotcal.model._rows import frame_correction as _correction
 
 JOINT_TYPES = ("revolute", "prismatic")
 _T = TypeVar("_T")
+
+FRAME_NAMES = tuple(f"base_{f}" for f in FRAME_FIELDS)
+"""The device frame's corrections: a parameter block of the measurement set-up, not of the robot."""
 
 HAYATI_THRESHOLD = math.radians(2.0)
 """A row whose twist is within this angle of 0 or pi connects (nearly) parallel axes."""
@@ -386,7 +394,8 @@ class RobotModel:
         Free text (origin of the numbers).
     markers : tuple of (x, y, z)
         Further measured points fixed to the tool, in the tool frame, m: markers 2, 3, ...
-        (marker 1 is the tool frame's origin). Each adds parameters ``marker{k}_x/y/z``.
+        (marker 1 is the tool frame's origin): the nominal geometry. Their corrections
+        ``marker{k}_x/y/z`` are set-up parameters (:attr:`setup_names`), not in this model's vector.
     """
 
     name: str
@@ -482,22 +491,28 @@ class RobotModel:
 
     @cached_property
     def _layout(self) -> tuple[tuple[int, str], ...]:
-        """(joint index or -1 for base / -2 for tool, field) of every parameter."""
+        """(joint index, or -1 for the tool frame, field) of every parameter."""
         rows = [(i, f) for i, j in enumerate(self.joints) for f in j.fields]
-        marks = [(-3 - k, f) for k in range(len(self.markers)) for f in ("x", "y", "z")]
-        gains = [(i, "gain") for i, j in enumerate(self.joints) if j.mimic is None]  # after the rows, before the frames
-        return tuple(rows + gains + [(-1, f) for f in FRAME_FIELDS] + [(-2, f) for f in FRAME_FIELDS] + marks)
+        gains = [(i, "gain") for i, j in enumerate(self.joints) if j.mimic is None]  # after the rows, before the tool
+        return tuple(rows + gains + [(-1, f) for f in FRAME_FIELDS])
 
     @cached_property
     def parameter_names(self) -> tuple[str, ...]:
-        """Names of the full kinematic parameter vector, shape (P,)."""
+        """Names of the robot's own parameter vector, shape (P,): joint rows, gains, tool frame."""
+        return tuple(f"{f}{i + 1}" if i >= 0 else f"tool_{f}" for i, f in self._layout)
 
-        def name(i: int, f: str) -> str:
-            if i >= 0:
-                return f"{f}{i + 1}"
-            return {-1: "base_", -2: "tool_"}.get(i, f"marker{-i - 1}_") + f  # markers 2, 3, ...
+    @cached_property
+    def setup_names(self) -> tuple[str, ...]:
+        """The parameters of a measurement set-up with this robot, not in its own vector, shape (6 + 3 (M - 1),).
 
-        return tuple(name(i, f) for i, f in self._layout)
+        The device frame's corrections ``base_x .. base_rz`` (where the measuring device sees the
+        base), then the offsets ``marker{k}_x/y/z`` of markers 2, 3, ... . They are blocks of a
+        :class:`~robotcal.params.ParameterSpace` (``frame`` and ``markers``);
+        :meth:`with_parameters` accepts them by name and folds them into :attr:`base` and
+        :attr:`markers`.
+        """
+        marks = [f"marker{k}_{f}" for k in range(2, self.n_markers + 1) for f in ("x", "y", "z")]
+        return FRAME_NAMES + tuple(marks)
 
     @cached_property
     def parameter_units(self) -> tuple[str, ...]:
@@ -517,6 +532,11 @@ class RobotModel:
             return "m" if f in ("d", "a", "x", "y", "z") else "rad"
 
         return tuple(unit(i, f) for i, f in self._layout)
+
+    @property
+    def setup_units(self) -> tuple[str, ...]:
+        """Units of :attr:`setup_names`: m and rad."""
+        return tuple("rad" if n.startswith("base_r") else "m" for n in self.setup_names)
 
     @property
     def n_markers(self) -> int:
@@ -563,21 +583,28 @@ class RobotModel:
         Raises
         ------
         ParameterError
-            If the model has no such parameter.
+            If the model has no such parameter (a set-up parameter, ``base_*`` or ``marker*``,
+            is named as one: it is in a :class:`~robotcal.params.ParameterSpace`, not here).
         """
         try:
             return self._index[name]
         except KeyError:
+            if name in self.setup_names:
+                raise ParameterError(
+                    f"{name!r} is a parameter of the measurement set-up ({'the device frame' if name.startswith('base_') else 'a marker'}), "
+                    f"not of robot {self.name!r}: it is in ParameterSpace.from_model(model), block "
+                    f"{'frame' if name.startswith('base_') else 'markers'!r}"
+                ) from None
             raise ParameterError(
                 gain_problem(self, name)
                 or f"unknown parameter {name!r} for model {self.name!r}; "
                 f"parameters are theta1..theta{len(self.joints)}, d*, a*, alpha*, beta* (Hayati rows), mimic* (mimic rows), "
-                "base_*, tool_*, gain* (independent joints)"
+                "tool_*, gain* (independent joints); the set-up adds base_* and marker*"
             ) from None
 
     @property
     def parameters(self) -> NDArray[np.float64]:
-        """Nominal parameter vector, shape (P,), SI units (base and tool corrections are 0)."""
+        """Nominal parameter vector, shape (P,), SI units (the tool corrections are 0)."""
         return np.array([self.joints[i].value(f) if i >= 0 else 0.0 for i, f in self._layout], dtype=float)
 
     def with_parameters(self, values: ArrayLike | Mapping[str, float]) -> RobotModel:
@@ -585,25 +612,41 @@ class RobotModel:
 
         Parameters
         ----------
-        values : array_like, shape (P,), or mapping of name to value
-            A full parameter vector (SI), or the parameters to change by name.
+        values : array_like, shape (P,) or (C,), or mapping of name to value
+            The robot's parameter vector (SI); or the vector of its calibration space
+            (``ParameterSpace.from_model(model)``: the robot's, then the set-up's corrections
+            :attr:`setup_names`, ``base_*`` and ``marker*``, C = P + 6 + 3 (M - 1)); or the
+            parameters to change by name, the set-up's included.
 
         Returns
         -------
         RobotModel
-            New model; base and tool corrections are folded into its base and tool transforms,
-            so its own base and tool correction parameters are zero.
+            New model; tool corrections are folded into its tool transform (and, by name, the
+            device frame's into :attr:`base` and the markers' into :attr:`markers`), so its own
+            correction parameters are zero.
         """
+        setup = np.zeros(len(self.setup_names))
         if isinstance(values, Mapping):
             vec = self.parameters
+            where = {n: k for k, n in enumerate(self.setup_names)}
             for name, v in values.items():
-                vec[self.parameter_index(name)] = float(v)
+                if name in where:
+                    setup[where[name]] = float(v)
+                else:
+                    vec[self.parameter_index(name)] = float(v)
         else:
             vec = np.asarray(values, dtype=float)
-            if vec.shape != (len(self.parameter_names),):
-                raise ParameterError(f"parameter vector has shape {vec.shape}, expected ({len(self.parameter_names)},)")
-        if not np.all(np.isfinite(vec)):
-            bad = [self.parameter_names[i] for i in np.flatnonzero(~np.isfinite(vec))]
+            P, C = len(self.parameter_names), len(self.parameter_names) + len(self.setup_names)
+            if vec.shape == (C,):  # the calibration space's vector: the robot's, then the set-up's
+                vec, setup = vec[:P].copy(), vec[P:].copy()
+            elif vec.shape != (P,):
+                raise ParameterError(
+                    f"parameter vector has shape {vec.shape}, expected ({P},) (the robot's) or ({C},) "
+                    "(with the set-up's base_* and marker*)"
+                )
+        if not (np.all(np.isfinite(vec)) and np.all(np.isfinite(setup))):
+            names = self.parameter_names + self.setup_names
+            bad = [names[i] for i in np.flatnonzero(~np.isfinite(np.concatenate([vec, setup])))]
             raise ParameterError(f"non-finite parameter values: {', '.join(bad)}")
         changes: list[dict[str, Any]] = [{} for _ in self.joints]
         row_values: list[dict[str, float]] = [{} for _ in self.joints]  # the row's fields
@@ -616,10 +659,10 @@ class RobotModel:
                 row_values[i][f] = float(v)
         # the row folds origin corrections into its origin and keeps its Hayati decision (the layout must not change)
         joints = tuple(replace(j, **j.row.replaced(vals), **c) for j, c, vals in zip(self.joints, changes, row_values))
-        b, t = self._index["base_x"], self._index["tool_x"]
-        base = self.base @ _correction(vec[b : b + 6])
+        t = self._index["tool_x"]
+        base = self.base @ _correction(setup[:6])
         tool = self.tool @ _correction(vec[t : t + 6])
-        markers = tuple(tuple(np.array(m) + vec[t + 6 + 3 * k : t + 9 + 3 * k]) for k, m in enumerate(self.markers))
+        markers = tuple(tuple(np.array(m) + setup[6 + 3 * k : 9 + 3 * k]) for k, m in enumerate(self.markers))
         return replace(self, joints=joints, base=base, tool=tool, markers=markers)
 
 

@@ -2,14 +2,18 @@
 
 from robotcal.params._groups import (
     parameter_groups,
+    select_names,
     select_parameters,
 )
-from robotcal.params._space import ROBOT_BLOCK, Block, ParameterSpace
+from robotcal.params._space import FRAME_BLOCK, MARKERS_BLOCK, ROBOT_BLOCK, Block, ParameterSpace
 
 __all__ = [
     "Block",
+    "FRAME_BLOCK",
+    "MARKERS_BLOCK",
     "ParameterSpace",
     "ROBOT_BLOCK",
     "parameter_groups",
+    "select_names",
     "select_parameters",
 ]

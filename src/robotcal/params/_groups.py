@@ -3,7 +3,8 @@
 Groups
 ------
 ``all``
-    every geometric parameter of the model (joint rows, base frame, tool frame, markers): every
+    every geometric parameter of the model and its set-up (joint rows, tool frame, the device
+    frame ``base_*``, markers): every
     parameter but the encoder gains, which change what a joint reading means and are asked for
     by name (``all,gains``);
 ``dh``
@@ -39,18 +40,17 @@ from robotcal.params._space import ROBOT_BLOCK, ParameterSpace
 
 
 def parameter_groups(model: RobotModel) -> dict[str, list[str]]:
-    """The named groups of ``model``'s parameters (see the module docstring)."""
-    names = list(model.parameter_names)
-    n_rows = model.parameter_index("base_x")
+    """The named groups of the parameters of ``model`` and its set-up (see the module docstring)."""
+    names = list(model.parameter_names) + list(model.setup_names)
     gains = set(model.gain_names)
     return {
         "all": [n for n in names if n not in gains],
-        "dh": [n for n in names[:n_rows] if n not in gains],
+        "dh": [n for n in model.parameter_names if n not in gains and not n.startswith("tool_")],
         "joint_offsets": [f"{j.offset_field}{i}" for i, j in enumerate(model.joints, start=1)],
         "base": [f"base_{f}" for f in FRAME_FIELDS],
         "tool": ["tool_x", "tool_y", "tool_z"],
         "tool_frame": [f"tool_{f}" for f in FRAME_FIELDS],
-        "markers": [n for n in names if n.startswith("marker")],
+        "markers": [n for n in model.setup_names if n.startswith("marker")],
         "gains": list(model.gain_names),
     }
 
@@ -64,17 +64,26 @@ def _space_groups(space: ParameterSpace) -> dict[str, list[str]]:
     for b in extra:
         groups.setdefault(b.name, list(b.names))
     groups["nuisance"] = [n for b in extra for n in b.names]
-    groups["all"] = groups["all"] + groups["nuisance"]  # the gains stay out, as for the robot alone
+    # the frame and the markers are in both; the gains stay out, as for the robot alone
+    groups["all"] = list(dict.fromkeys(groups["all"] + groups["nuisance"]))
     return groups
 
 
+def select_names(model: RobotModel | ParameterSpace, spec: str | Sequence[str]) -> list[str]:
+    """The names :func:`select_parameters` chooses, in the space's order."""
+    space = model if isinstance(model, ParameterSpace) else ParameterSpace.from_model(model)
+    return [space.names[i] for i in select_parameters(space, spec)]
+
+
 def select_parameters(model: RobotModel | ParameterSpace, spec: str | Sequence[str]) -> list[int]:
-    """Indices into ``model.parameter_names`` (or a space's names) chosen by names, patterns and groups.
+    """Indices into a parameter space's names chosen by names, patterns and groups.
 
     Parameters
     ----------
     model : RobotModel or ParameterSpace
-        With a space, nuisance parameters can be chosen too (see the module docstring).
+        A robot stands for its calibration space, ``ParameterSpace.from_model(model)``: its own
+        parameters, then the set-up's frame ``base_*`` and markers ``marker*``. A space with
+        further blocks lets nuisance parameters be chosen too (see the module docstring).
     spec : str or sequence of str
         Names (``d3``), shell-style patterns (``d*``, ``alpha[2-4]``) and groups (``all``,
         ``dh``, ``joint_offsets``, ``base``, ``tool``, ``tool_frame``, ``markers``, ``gains``); a string may hold several
@@ -83,7 +92,8 @@ def select_parameters(model: RobotModel | ParameterSpace, spec: str | Sequence[s
     Returns
     -------
     list of int
-        Sorted parameter indices.
+        Sorted indices into the space's names (the robot's own parameters come first, so an index
+        below ``len(model.parameter_names)`` is one of the robot's).
 
     Raises
     ------
@@ -93,12 +103,9 @@ def select_parameters(model: RobotModel | ParameterSpace, spec: str | Sequence[s
     items = spec.replace(",", " ").split() if isinstance(spec, str) else [str(s).strip() for s in spec]
     if not items:
         raise ParameterError("no parameters selected")
-    if isinstance(model, ParameterSpace):
-        space, robot = model, model.model
-        names, groups = space.names, _space_groups(space)
-    else:
-        space, robot = ParameterSpace.from_model(model), model
-        names, groups = model.parameter_names, parameter_groups(model)
+    space = model if isinstance(model, ParameterSpace) else ParameterSpace.from_model(model)
+    robot = space.model
+    names, groups = space.names, _space_groups(space)
     assert robot is not None
     chosen: set[int] = set()
     for item in items:

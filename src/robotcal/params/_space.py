@@ -2,10 +2,22 @@
 
 A :class:`ParameterSpace` is an ordered tuple of :class:`Block` s. Its first block is the robot's
 parameter vector as :attr:`RobotModel.parameter_names <robotcal.model.RobotModel.parameter_names>`
-lays it out (joint rows, base and tool frames, markers and whatever else the model declares), so
+lays it out (joint rows, encoder gains, the tool frame and whatever else the model declares), so
 a new parameter family of the model comes in without a change here. The blocks after it belong to
-the measurement set-up, not to the robot: a ball bar's length, the planes a tool touched. They are
-estimated with the robot but never written into a :class:`~robotcal.model.RobotModel`.
+the measurement set-up, not to the robot:
+
+* ``frame``: where the measuring device sees the robot's base, ``base_x .. base_rz``
+  (:data:`FRAME_BLOCK`; every calibration space has it, and the kinematics apply it after the
+  nominal base transform);
+* ``markers``: the offsets ``marker{k}_x/y/z`` of markers 2, 3, ... on the tool
+  (:data:`MARKERS_BLOCK`, when the robot's description has further markers);
+* the blocks the measurement models add (:attr:`Block.always`): a ball bar's length, the planes
+  a tool touched. They have no nominal value worth holding, so they are always fitted.
+
+The set-up blocks are estimated with the robot. They are written into a
+:class:`~robotcal.model.RobotModel` only where the description has a place for them (the
+calibrated model's base and markers, :meth:`RobotModel.with_parameters
+<robotcal.model.RobotModel.with_parameters>` by name), never into its parameter vector.
 
 The full vector is the concatenation of the blocks' values, SI units.
 """
@@ -18,10 +30,15 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import ParameterError
-from robotcal.model._robot import RobotModel
+from robotcal.core._units import is_angle
+from robotcal.model._robot import ANGLE_SCALE, LENGTH_SCALE, RobotModel
 
 ROBOT_BLOCK = "robot"
 """Name of the block holding the robot's own parameters."""
+FRAME_BLOCK = "frame"
+"""Name of the block of the device frame's corrections ``base_*``."""
+MARKERS_BLOCK = "markers"
+"""Name of the block of the marker offsets ``marker{k}_*``."""
 
 
 @dataclass(frozen=True)
@@ -41,6 +58,9 @@ class Block:
         Nominal uncertainty of each parameter (SI): the identification problem's scaling.
     nominal : ndarray, shape (k,)
         Nominal (starting) values, SI.
+    always : bool
+        Fitted whatever the parameter selection (a plane, a bar length: there is no nominal
+        value to hold them at); the robot's, the frame's and the markers' are fitted when asked.
     """
 
     name: str
@@ -48,6 +68,7 @@ class Block:
     units: tuple[str, ...]
     scales: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     nominal: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    always: bool = False
 
     def __post_init__(self) -> None:
         names, units = tuple(str(n) for n in self.names), tuple(str(u) for u in self.units)
@@ -101,11 +122,28 @@ class ParameterSpace:
 
     @classmethod
     def from_model(cls, model: RobotModel) -> ParameterSpace:
-        """The robot's own parameter layout as one block ``robot`` (``model.parameter_names``)."""
+        """The calibration space of ``model``: its own block ``robot`` (``model.parameter_names``),
+        then the set-up's ``frame`` and, when the description has further markers, ``markers``
+        (``model.setup_names``, nominal 0: corrections of ``model.base`` and ``model.markers``)."""
         block = Block(
             ROBOT_BLOCK, model.parameter_names, model.parameter_units, model.parameter_scales, model.parameters
         )
-        return cls((block,), model)
+        names, units = model.setup_names, model.setup_units
+        scales = np.array([ANGLE_SCALE if is_angle(u) else LENGTH_SCALE for u in units])
+        frame = Block(FRAME_BLOCK, names[:6], units[:6], scales[:6], np.zeros(6))
+        markers = (Block(MARKERS_BLOCK, names[6:], units[6:], scales[6:], np.zeros(len(names) - 6)),)
+        return cls((block, frame) + (markers if len(names) > 6 else ()), model)
+
+    @property
+    def always_fitted(self) -> list[int]:
+        """Positions of the parameters fitted whatever the selection (blocks with ``always``)."""
+        out: list[int] = []
+        start = 0
+        for b in self.blocks:
+            if b.always:
+                out += range(start, start + len(b))
+            start += len(b)
+        return out
 
     def with_blocks(self, *extra: Block) -> ParameterSpace:
         """This space with the blocks ``extra`` appended (nuisance parameters of the set-up)."""

@@ -40,11 +40,12 @@ from robotcal.core._errors import DataError, IdentifiabilityError
 from robotcal.identification._identifiability import BASE_MARGIN, RANK_TOL, TIE_BREAK
 from robotcal.identification._registration import Registration, register
 from robotcal.identification._solve import IdentificationResult, identify
-from robotcal.kinematics._chain import marker_jacobian, marker_points
+from robotcal.kinematics._chain import compile_chain, marker_jacobian, marker_points
 from robotcal.measure._measurements import Measurements
 from robotcal.measure._sets import DistanceData, PlaneContacts
 from robotcal.model._robot import RobotModel
-from robotcal.params._groups import parameter_groups, select_parameters
+from robotcal.params._groups import parameter_groups, select_names, select_parameters
+from robotcal.params._space import ParameterSpace
 from robotcal.validation._compare import compare_errors, comparison_warnings, error_stats, heldout_residuals
 
 FRAMES = "base,tool"
@@ -61,9 +62,20 @@ SIGNIFICANCE = 2.0
 by more than this many standard errors of the paired, per-pose difference."""
 
 
-def position_errors(model: RobotModel, params: NDArray[np.float64] | None, data: Measurements) -> NDArray[np.float64]:
-    """Model minus measured positions, (N, 3), m (each row's marker)."""
-    return marker_points(model, data.q, data.marker, params) - data.position
+def position_errors(model: RobotModel, fit: IdentificationResult | None, data: Measurements) -> NDArray[np.float64]:
+    """Model minus measured positions, (N, 3), m (each row's marker): of ``model`` as ``fit`` left it
+    (its robot parameters, device frame and markers), or of ``model`` itself (``fit`` None)."""
+    if fit is None:
+        return marker_points(model, data.q, data.marker) - data.position
+    space, phi = fit.calibration_vector(model)
+    return marker_points(compile_chain(model, space), data.q, data.marker, phi) - data.position
+
+
+def _calibration_jacobian(model: RobotModel, data: Measurements) -> tuple[ParameterSpace, NDArray[np.float64]]:
+    """The calibration space of ``model`` and the nominal marker Jacobian over it, (N, 3, C)."""
+    space = ParameterSpace.from_model(model)
+    marker = data.marker if data.marker is not None else np.zeros(len(data), dtype=int)
+    return space, marker_jacobian(compile_chain(model, space), data.q, marker)[1]
 
 
 @dataclass(frozen=True)
@@ -243,9 +255,9 @@ def _cv_errors(
         test = parts[k]
         train = np.concatenate([parts[j] for j in range(folds) if j != k])
         res = identify(model, data.subset(train), names, initial=None if starts is None else starts[k], **kw)
-        e = position_errors(model, res.parameters, data.subset(test))
+        e = position_errors(model, res, data.subset(test))
         sq[test] = np.sum(e**2, axis=1)
-        solutions.append(res.parameters)
+        solutions.append(res.calibration_vector(model)[1])
     return sq, solutions
 
 
@@ -270,9 +282,10 @@ def _choose(curve_sq: list[NDArray[np.float64]], groups: NDArray[np.intp]) -> tu
 
 
 def _with_frames(model: RobotModel, parameters: str | Sequence[str], frames: list[str]) -> list[str]:
-    """The selection plus the frames, in model order."""
-    chosen = set(select_parameters(model, parameters)) | {model.parameter_index(n) for n in frames}
-    return [model.parameter_names[i] for i in sorted(chosen)]
+    """The selection plus the frames, in the calibration space's order."""
+    space = ParameterSpace.from_model(model)
+    chosen = set(select_parameters(space, parameters)) | {space.index(n) for n in frames}
+    return [space.names[i] for i in sorted(chosen)]
 
 
 def _auto(
@@ -330,23 +343,21 @@ def _auto(
 
 def _base_sizes(model: RobotModel, data: Measurements, sets: list[list[str]]) -> list[int]:
     """How many parameters of each set the data can determine at the start (positions, scaled rank)."""
-    marker = data.marker if data.marker is not None else np.zeros(len(data), dtype=int)
-    _, J = marker_jacobian(model, data.q, marker)
+    space, J = _calibration_jacobian(model, data)
     sizes = []
     for names in sets:
-        idx = [model.parameter_index(n) for n in names]
-        s = np.linalg.svd((J[:, :, idx] * model.parameter_scales[idx]).reshape(-1, len(idx)), compute_uv=False)
+        idx = [space.index(n) for n in names]
+        s = np.linalg.svd((J[:, :, idx] * space.scales[idx]).reshape(-1, len(idx)), compute_uv=False)
         sizes.append(int(np.sum(s > BASE_MARGIN * RANK_TOL * s[0])) if s.size and s[0] > 0 else 0)
     return sizes
 
 
 def candidate_sets(model: RobotModel, data: Measurements, frames: list[str]) -> list[list[str]]:
     """Nested parameter sets for ``auto``: frames, + joint offsets, + the rest in pivoted-QR order."""
-    all_idx = select_parameters(model, "all")
-    names = [model.parameter_names[i] for i in all_idx]
-    marker = data.marker if data.marker is not None else np.zeros(len(data), dtype=int)
-    _, J = marker_jacobian(model, data.q, marker)
-    A = (J[:, :, all_idx] * model.parameter_scales[all_idx]).reshape(-1, len(all_idx))
+    space, J = _calibration_jacobian(model, data)
+    all_idx = select_parameters(space, "all")
+    names = [space.names[i] for i in all_idx]
+    A = (J[:, :, all_idx] * space.scales[all_idx]).reshape(-1, len(all_idx))
     s = np.linalg.svd(A, compute_uv=False)
     rank = int(np.sum(s > 1e-8 * s[0]))
     k = len(all_idx)
@@ -415,10 +426,7 @@ def calibrate(
     start = reg.apply(model) if register_frames else model
     opts = dict(identify_options)
     six_dof = fit.orientation is not None and opts.get("use_orientation", True) is not False
-    frames = [
-        start.parameter_names[i]
-        for i in select_parameters(start, (FRAMES_6DOF if six_dof else FRAMES) + (",markers" if start.markers else ""))
-    ]
+    frames = select_names(start, (FRAMES_6DOF if six_dof else FRAMES) + (",markers" if start.markers else ""))
     cv_curve: list[dict[str, Any]] = []
     if _is_auto(parameters):
         spec: str | Sequence[str] = _auto(start, fit, frames, six_dof, seed, opts, tell, cv_curve)
@@ -460,7 +468,7 @@ def _holdout(
     if not len(split.held_idx):
         return {"method": "none", "count": 0, "poses": 0}, (np.zeros((0, 3)), np.zeros((0, 3)))
     held = data.subset(split.held_idx)
-    errors = (position_errors(start, before.parameters, held), position_errors(start, result.parameters, held))
+    errors = (position_errors(start, before, held), position_errors(start, result, held))
     hold = {
         "method": "holdout",
         "fraction": holdout,
@@ -530,8 +538,9 @@ def _fit_chosen(
     if not strict or _is_auto(parameters):
         return result
     # the frames are fitted along as nuisance parameters: only the parameters asked for must be identifiable
-    asked = {start.parameter_names[i] for i in select_parameters(start, parameters)}
-    lost = sorted(asked & set(result.unidentifiable), key=start.parameter_index)
+    space = ParameterSpace.from_model(start)
+    asked = set(select_names(space, parameters))
+    lost = sorted(asked & set(result.unidentifiable), key=space.index)
     combos = result.identifiability.combinations if result.identifiability else {}
     # a frame parameter that stands for one asked for (base_rz for theta1) gives way to it
     swap = {
@@ -542,7 +551,7 @@ def _fit_chosen(
     if swap:
         spec = [n for n in _with_frames(start, spec, frames) if n not in swap]
         result = identify(start, fit, spec, **{**opts, "unidentifiable": "reduce"})
-        lost = sorted(asked & set(result.unidentifiable), key=start.parameter_index)
+        lost = sorted(asked & set(result.unidentifiable), key=space.index)
     if lost:
         raise IdentifiabilityError(
             f"these poses cannot determine {', '.join(lost)} (with the device frame and tool point fitted "
@@ -593,8 +602,8 @@ def _cross_validated(
         r_k = reg.apply(model) if not register_frames else register(model, data.subset(train)).apply(model)
         b_k = identify(r_k, data.subset(train), frames)
         a_k = identify(r_k, data.subset(train), result.names, **opts)
-        err_b[test] = position_errors(r_k, b_k.parameters, data.subset(test))
-        err_a[test] = position_errors(r_k, a_k.parameters, data.subset(test))
+        err_b[test] = position_errors(r_k, b_k, data.subset(test))
+        err_a[test] = position_errors(r_k, a_k, data.subset(test))
     hold = {"method": f"{folds}-fold cross-validation", **compare_errors(err_b, err_a, groups, seed=seed)}
     return hold, (err_b, err_a)
 
@@ -686,7 +695,7 @@ def calibrate_blocks(
     registered = register_frames and bool(points)
     reg = register(model, points[0]) if registered else Registration(np.eye(4), np.zeros(3), 0.0, 0)
     start = reg.apply(model) if registered else model
-    frames = [start.parameter_names[i] for i in select_parameters(start, FRAMES if points else "tool")]
+    frames = select_names(start, FRAMES if points else "tool")
     spec = _with_frames(start, parameters, frames) if registered else parameters
     tell(0, 1, "fitting the chosen parameters")
     fit_data = [d if w is None else (d, w) for d, w in fit]

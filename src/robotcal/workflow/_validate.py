@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from robotcal.core._errors import DataError
 from robotcal.identification._measurement import fit_plane
+from robotcal.identification._registration import register
 from robotcal.kinematics._chain import forward_kinematics
 from robotcal.measure._measurements import Measurements
 from robotcal.measure._sets import DistanceData, PlaneContacts
@@ -47,27 +48,36 @@ def validate(bundle: Bundle, data: Any) -> dict[str, Any]:
         the calibrated model is above the frames-only one by more than rounding in a block;
         ``warnings``: what the comparisons call for.
     """
-    blocks = validation_blocks(bundle.before, bundle.calibrated, data)
+    quantities = bundle.summary.get("quantities", ["position"])
+    blocks = validation_blocks(bundle.before, bundle.calibrated, data, register_frame="position" not in quantities)
     warnings: list[str] = []
     for b in blocks:
         what = f"validation {ROWS[b['kind']]}" if len(blocks) > 1 or b["kind"] != "point" else "validation poses"
         warnings += comparison_warnings(b, what, "; are they from the same robot, tool and device set-up?")
-    warnings += frame_warning(bundle.summary.get("quantities", ["position"]), blocks)
+    warnings += frame_warning(quantities, blocks)
     worse = any(b["difference_mm"]["rms"] * 1e-3 > RESOLUTION_M for b in blocks)
     return {"blocks": blocks, "worse_than_before": bool(worse), "warnings": warnings}
 
 
-def validation_blocks(before: RobotModel, calibrated: RobotModel, data: Any) -> list[dict[str, Any]]:
+def validation_blocks(
+    before: RobotModel, calibrated: RobotModel, data: Any, *, register_frame: bool = False
+) -> list[dict[str, Any]]:
     """The before/after comparison of each block of a validation data set.
 
     Points: the tool positions; distances: the measured minus modelled distance; plane contacts:
     the distance of each contact's modelled tool point from the plane fitted to that plane's
     contacts (their flatness: the planes' poses need not be those of the calibration).
+    ``register_frame``: the models know no device frame (a calibration from distances or plane
+    contacts), so each is first registered on the points (:func:`register`, the frame only:
+    6 parameters fitted on the validation data, as the planes are).
     """
     out = []
     for block in data if isinstance(data, list) else [data]:
         if isinstance(block, Measurements):
-            b, a = position_errors(before, None, block), position_errors(calibrated, None, block)
+            seen = [
+                register(m, block, tool_point=False).apply(m) if register_frame else m for m in (before, calibrated)
+            ]
+            b, a = position_errors(seen[0], None, block), position_errors(seen[1], None, block)
             cmp = compare_errors(b, a, pose_groups(block), seed=0)
             kind = "point"
         elif isinstance(block, DistanceData):
@@ -83,13 +93,14 @@ def validation_blocks(before: RobotModel, calibrated: RobotModel, data: Any) -> 
 
 
 def frame_warning(quantities: list[str], blocks: list[dict[str, Any]]) -> list[str]:
-    """Points validating a calibration that saw no external frame (distances, plane contacts): say so."""
+    """Points validating a calibration that saw no external frame (distances, plane contacts): say how they were."""
     if "position" in quantities or not any(b["kind"] == "point" for b in blocks):
         return []
     return [
         f"the calibration fitted {' and '.join(SEEN.get(q, q) for q in quantities)} only, which see no external "
-        "frame: its base frame is the nominal one, so the position errors of these points include the base frame's "
-        "error, not only the calibration's; compare distances or plane contacts, or calibrate with points too"
+        "frame: the device frame was registered on these points, for the models before and after alike (6 "
+        "parameters fitted to them), so their errors are slightly optimistic; calibrate with points too for a "
+        "frame found on other data"
     ]
 
 
