@@ -145,7 +145,8 @@ def run_paper_demo(
 
     # Truth enters only here, for the report, after the fit.
     truth_model = run.simulator.robot
-    truth = {name: float(truth_model.parameters[truth_model.parameter_index(name)]) for name in result.names}
+    values = dict(zip(truth_model.parameter_names, truth_model.parameters)) | truth_model.setup_values(nominal)
+    truth = {name: float(values[name]) for name in result.names}
     summary = _summary(run, truth, noise_mm, seed)
     summary["validation"]["heldout_trajectory"] = run.heldout_trajectory.to_dict()
 
@@ -348,7 +349,8 @@ def _pose_design_comparison(
         "paper_poses": recorded.subset(picks).with_noise(sigma, seed=s_paper),
         "designed_poses": simulator.settle(plan.q).with_noise(sigma, seed=s_designed),
     }
-    truth = simulator.robot.parameters
+    robot = simulator.robot
+    truth = dict(zip(robot.parameter_names, robot.parameters)) | robot.setup_values(nominal)
     out: dict[str, Any] = {
         "noise_mm": noise_mm,
         "criterion": "O1",
@@ -369,8 +371,7 @@ def _pose_design_comparison(
         results[label] = res
         report = res.identifiability
         assert report is not None  # identify() always reports it
-        idx = [nominal.parameter_index(n) for n in res.names]
-        err = res.identified - truth[idx]
+        err = res.identified - np.array([truth[n] for n in res.names])
         lengths = [i for i, u in enumerate(res.units) if is_length(u)]
         cmp = compare("heldout", {"identified": res.calibrated_model(nominal)}, heldout)
         out[label] = {

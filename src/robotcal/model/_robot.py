@@ -61,6 +61,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import ModelError, ParameterError
+from robotcal.core._transforms import matrix_to_rpy
 from robotcal.core._units import ANGLE_UNITS, LENGTH_UNITS, is_angle, is_length, joint_unit, quotient
 from robotcal.model._rows import (
     CONVENTIONS,
@@ -606,6 +607,27 @@ class RobotModel:
     def parameters(self) -> NDArray[np.float64]:
         """Nominal parameter vector, shape (P,), SI units (the tool corrections are 0)."""
         return np.array([self.joints[i].value(f) if i >= 0 else 0.0 for i, f in self._layout], dtype=float)
+
+    def setup_values(self, reference: RobotModel) -> dict[str, float]:
+        """The set-up's values (:attr:`setup_names`, SI) that take ``reference``'s base and markers to this model's.
+
+        What :meth:`with_parameters` folds, read back: ``reference.with_parameters(
+        {**robot, **self.setup_values(reference)})`` has this model's base and markers. For a
+        simulated truth against the nominal model it gives the true device frame and marker offsets.
+
+        Raises
+        ------
+        ModelError
+            If the two models have different numbers of markers.
+        """
+        if len(reference.markers) != len(self.markers):
+            raise ModelError(
+                f"model {self.name!r} has {self.n_markers} markers, model {reference.name!r} {reference.n_markers}"
+            )
+        C = np.linalg.solve(reference.base, self.base)
+        frame = list(C[:3, 3]) + list(matrix_to_rpy(C[:3, :3]))  # x, y, z, rx, ry, rz
+        marks = (np.array(self.markers, dtype=float) - np.array(reference.markers, dtype=float)).ravel().tolist()
+        return {n: float(v) for n, v in zip(self.setup_names, frame + marks)}
 
     def with_parameters(self, values: ArrayLike | Mapping[str, float]) -> RobotModel:
         """A new model whose kinematics are those of the parameter vector ``values``.
