@@ -17,7 +17,7 @@ from robotcal import Measurements, forward_kinematics, identify, load_builtin
 from robotcal.design import candidate_poses, design_poses
 from robotcal.io import build_spec, mjcf_xml
 from robotcal.measure import DistanceData
-from robotcal.params import select_parameters
+from robotcal.params import ParameterSpace, select_parameters
 from robotcal.simulation import Simulator
 from robotcal.validation import heldout_residuals
 
@@ -80,7 +80,8 @@ def ball_bar_noise_ratio(sigma: float = 1e-5) -> float:
 def to_xml_loss() -> dict[str, float]:
     model = load_builtin("paper-arm")
     rng = np.random.default_rng(0)
-    model = model.with_parameters(model.parameters + rng.normal(0, 1e-3 / 3, len(model.parameters)))
+    space = ParameterSpace.from_model(model)  # the arm's parameters, gains and device frame all perturbed
+    model = model.with_parameters(space.nominal + rng.normal(0, 1e-3 / 3, len(space)))
     spec = build_spec(model)
     m = spec.compile()
     ours = mujoco.MjSpec.from_string(mjcf_xml(model)).compile()

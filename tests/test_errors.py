@@ -162,6 +162,39 @@ def test_cli_unknown_parameter(tmp_path, capsys):
     _assert_one_line_error(code, err, r"parameter 'zeta3' matches no parameter")
 
 
+def test_cli_markers_on_a_model_without_markers_and_a_urdf_rows_fields(tmp_path, capsys):
+    code, _, err = _run(capsys, "demo", "--params", "d*,markers", "--out", str(tmp_path / "o"), "--quiet")
+    _assert_one_line_error(code, err, r"group 'markers' is empty: model 'paper-arm' has no marker besides the tool")
+    from robotcal.core import ParameterError
+    from robotcal.params import select_parameters
+
+    urdf = random_model(np.random.default_rng(0), 3, "urdf")
+    with pytest.raises(
+        ParameterError, match=r"\(parameters: theta<i>, x<i>, y<i>, z<i>, rx<i>, ry<i>, rz<i> for rows 1\.\.3, gain"
+    ):
+        select_parameters(urdf, "d9")
+
+
+def test_cli_takes_negative_numbers_in_comma_lists(tmp_path, capsys):
+    """``--marker -0.05,0,0`` is a value, not an option (argparse alone wants ``--marker=-0.05,0,0``)."""
+    out = tmp_path / "m.npz"
+    code, _, err = _run(
+        capsys, "simulate", "--model", "ur5e", "--random", "4", "--marker", "-0.05,0,0.1",
+        "--device-frame", "-2,1.5,0.3,20,-10,75", "--out", str(out), "--truth", str(tmp_path / "t.yaml"),
+    )  # fmt: skip
+    assert code == 0, err
+    from robotcal.core._transforms import xyz_rpy_to_matrix
+    from robotcal.io._datafiles import read_native
+
+    truth = load_model(tmp_path / "t.yaml")  # the simulated robot, in the world frame, marker included
+    model = load_builtin("ur5e")
+    np.testing.assert_allclose(truth.tool[:3, 3] - model.tool[:3, 3], model.tool[:3, :3] @ [-0.05, 0, 0.1], atol=1e-12)
+    data, _ = read_native(out, model)
+    D = xyz_rpy_to_matrix([-2, 1.5, 0.3], np.radians([20, -10, 75]))  # the device's pose, negative numbers and all
+    p = (forward_kinematics(truth, data.q)[:, :3, 3] - D[:3, 3]) @ D[:3, :3]  # seen in the device's frame
+    np.testing.assert_allclose(data.position, p, atol=1e-6)  # the simulator's settling, not the frame
+
+
 def test_cli_too_few_poses(tmp_path, capsys):
     code, _, err = _run(capsys, "demo", "--poses", "2", "--out", str(tmp_path / "o"), "--quiet")
     _assert_one_line_error(code, err, r"2 poses give 6 equations, fewer than the 7 parameters")

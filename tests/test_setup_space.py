@@ -114,3 +114,72 @@ def test_an_as_built_file_may_move_the_device_frame(tmp_path):
     np.testing.assert_allclose(truth.base[:2, :2], [[0, -1], [1, 0]], atol=1e-15)
     assert truth.setup_values(model)["base_rz"] == pytest.approx(np.pi / 2, abs=1e-15)
     assert truth.parameters[truth.parameter_index("d1")] == pytest.approx(0.3005, abs=1e-15)
+
+
+def test_registration_keeps_the_markers_no_row_measured(tracked):
+    """Data of the tool point alone: the model's other markers stay where they are on the tool."""
+    from robotcal.identification import register
+
+    device = tracked.with_parameters({"base_x": 0.8, "base_rz": 0.4})
+    q = np.random.default_rng(8).uniform(-2, 2, (30, 6))
+    tool = np.array(tracked.tool)
+    tool[:3, 3] += tool[:3, :3] @ [0.01, -0.02, 0.03]  # the measured point is off the nominal one (tool frame)
+    seen = replace(device, tool=tool)
+    reg = register(tracked, Measurements(q, forward_kinematics(seen, q)[:, :3, 3]))
+    np.testing.assert_allclose(reg.tool_point, [0.01, -0.02, 0.03], atol=1e-9)
+    # the markers keep their place on the tool, expressed from the registered (moved) tool origin
+    np.testing.assert_allclose(reg.markers, np.array(MARKERS) - reg.tool_point, atol=1e-12)
+    moved = reg.apply(tracked)
+    ks = np.full(30, 2)
+    np.testing.assert_allclose(
+        marker_points(moved, q, ks), marker_points(replace(device, tool=tracked.tool), q, ks), atol=1e-9
+    )
+
+
+def test_calibrate_reports_the_device_frame_it_found(tracked, tmp_path):
+    from robotcal.core._transforms import xyz_rpy_to_matrix
+    from robotcal.report._html import render_report
+    from robotcal.workflow import read_bundle, write_bundle
+
+    setup = {"base_x": 1.5, "base_y": 0.2, "base_rx": 0.01, "base_rz": 2.0}
+    truth = tracked.with_parameters(setup)
+    D = truth.base @ np.linalg.inv(tracked.base)  # the nominal world frame to the device's
+    q = np.random.default_rng(9).uniform(-2, 2, (40, 6))
+    data = Measurements(q, forward_kinematics(truth, q)[:, :3, 3])
+    c = robotcal.calibrate(tracked, data, "base,tool", holdout=0.25, seed=0)
+    frame = c.to_dict()["device_frame"]
+    assert frame["fitted"] == list(FRAME) and frame["held"] == []
+    np.testing.assert_allclose(xyz_rpy_to_matrix(frame["xyz_m"], np.radians(frame["rpy_deg"])), D, atol=1e-9)
+    assert c.result.to_dict()["setup"] == c.result.setup
+    # with the joint rows too, the frame's directions a row stands for are held, and said so
+    d2 = tracked.parameters[tracked.parameter_index("d2")] + 1e-3
+    truth = tracked.with_parameters(setup | {"d2": d2})
+    data = Measurements(q, forward_kinematics(truth, q)[:, :3, 3])
+    c = robotcal.calibrate(tracked, data, "all", holdout=0.25, seed=0)
+    frame = c.to_dict()["device_frame"]
+    assert frame["held"] and set(frame["fitted"]) | set(frame["held"]) == set(FRAME)
+    np.testing.assert_allclose(forward_kinematics(c.calibrated, q), forward_kinematics(truth, q), atol=1e-9)
+    write_bundle(c, tmp_path / "res")
+    page = render_report(read_bundle(tmp_path / "res"))
+    assert "After the fit: base at" in page and f"held at the registration's: {', '.join(frame['held'])}" in page
+
+
+def test_initial_takes_the_robots_the_calibrations_or_the_whole_vector_and_says_what_is_wrong(tracked):
+    from robotcal.core import DataError
+
+    q = np.random.default_rng(10).uniform(-2, 2, (30, 6))
+    k = np.tile([0, 1, 2], 10)
+    data = Measurements(q, marker_points(tracked, q, k), marker=k)
+    space = ParameterSpace.from_model(tracked)
+    P, C = len(tracked.parameter_names), len(space)
+    plain = identify(tracked, data, "all")
+    for start in (tracked.parameters, space.nominal):
+        np.testing.assert_array_equal(identify(tracked, data, "all", initial=start).identified, plain.identified)
+    with pytest.raises(DataError, match=rf"initial= has shape \(7,\); it must be \({P},\) \(the robot's\) or \({C},\)"):
+        identify(tracked, data, "all", initial=np.zeros(7))
+    bad = space.nominal
+    bad[[1, P + 2]] = np.nan
+    with pytest.raises(DataError, match="initial= holds non-finite values for d1, base_z"):
+        identify(tracked, data, "all", initial=bad)
+    with pytest.raises(DataError, match="initial= must be a vector of numbers, got str 'abc'"):
+        identify(tracked, data, "all", initial="abc")

@@ -143,3 +143,23 @@ def test_validating_a_distance_calibration_registers_the_device_frame_on_the_poi
     registered = validation_blocks(UR5E, calibrated, seen, register_frame=True)[0]
     assert raw["after_mm"]["rms"] > 1000  # the nominal base is 2 m from where the tracker sees it
     assert registered["after_mm"]["rms"] < 1e-6 < registered["before_mm"]["rms"]  # the arm itself is exact
+
+
+def test_a_small_cluster_of_validation_points_is_said_to_prove_little(tmp_path):
+    """Registered on points within a millimetre, a frame absorbs the errors: the figures would mislead."""
+    from robotcal.workflow import validate
+
+    truth = UR5E.with_parameters({"d2": UR5E.parameters[UR5E.parameter_index("d2")] + 1e-3})
+    points, bar = _sets(UR5E, truth)
+    write_bundle(calibrate(UR5E, bar, "d*,tool", holdout=0.25, seed=0, register_frames=False), tmp_path / "bar")
+    bundle = read_bundle(tmp_path / "bar")
+    q = points.q[:1] + np.random.default_rng(0).uniform(-0.02, 0.02, (8, 6)) * [0, 0, 0, 1, 1, 1]
+    # only the wrist moves, a little: the tool points lie within a few millimetres
+    cluster = robotcal.Measurements(q, robotcal.forward_kinematics(truth, q)[:, :3, 3])
+    said = "validation points spread only"
+    assert any(said in w for w in validate(bundle, cluster)["warnings"])
+    assert not any(said in w for w in validate(bundle, points)["warnings"])
+    # the result folder takes the distances it was calibrated from (they draw no trajectory)
+    c = calibrate(UR5E, bar, "d*,tool", holdout=0.25, seed=0)
+    write_bundle(c, tmp_path / "again", bar)
+    assert (tmp_path / "again" / "result.json").is_file()

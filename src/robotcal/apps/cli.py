@@ -1230,10 +1230,25 @@ def _add_models(sub) -> None:
     m.set_defaults(func=_cmd_models)
 
 
+_NEGATIVE_LIST = re.compile(r"-\.?\d[\w.+-]*(,[\w.+-]*)*")
+"""A value such as ``-0.05,0,0``: argparse takes it for an option unless it is glued (``--marker=-0.05,0,0``)."""
+
+
+def _glue_negative_values(argv: Sequence[str]) -> list[str]:
+    """``--marker -0.05,0,0`` as ``--marker=-0.05,0,0``: a negative first number is a value, never an option."""
+    out: list[str] = []
+    for token in argv:
+        if out and out[-1].startswith("--") and "=" not in out[-1] and _NEGATIVE_LIST.fullmatch(token):
+            out[-1] = f"{out[-1]}={token}"
+        else:
+            out.append(token)
+    return out
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``robotcal`` console script; returns the exit status."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_glue_negative_values(sys.argv[1:] if argv is None else argv))
     out = Console(stderr=False)
     try:
         return int(args.func(args, out))

@@ -116,14 +116,16 @@ def register(
         R, tb = kabsch(point(), y)
         if not tool_point:
             break
-        # y_k - R p_k = (R R_k) t_{m(k)} + t_B: linear in every marker point and t_B
-        A = np.zeros((N, 3, 3 * M + 3))
+        # y_k - R p_k = (R R_k) t_{m(k)} + t_B: linear in the point of every marker seen, and t_B
+        seen = np.unique(mk)  # a marker no row measured keeps its nominal point
+        A = np.zeros((N, 3, 3 * len(seen) + 3))
         RRk = np.einsum("ij,njk->nik", R, Rk)
-        for m in range(M):
-            A[mk == m, :, 3 * m : 3 * m + 3] = RRk[mk == m]
-        A[:, :, 3 * M :] = np.eye(3)
-        sol, *_ = np.linalg.lstsq(A.reshape(-1, 3 * M + 3), (y - pk @ R.T).ravel(), rcond=None)
-        t_new = sol[: 3 * M].reshape(M, 3)
+        for c, m in enumerate(seen):
+            A[mk == m, :, 3 * c : 3 * c + 3] = RRk[mk == m]
+        A[:, :, -3:] = np.eye(3)
+        sol, *_ = np.linalg.lstsq(A.reshape(N * 3, -1), (y - pk @ R.T).ravel(), rcond=None)
+        t_new = t.copy()
+        t_new[seen] = sol[:-3].reshape(len(seen), 3)
         moved = float(np.abs(t_new - t).max())
         t = t_new
         if moved < tol:

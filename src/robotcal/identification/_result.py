@@ -25,7 +25,8 @@ factor) ..."""
 STD_WARN = 0.1
 """... and that standard error is above this fraction of its nominal uncertainty: only then does
 noise reach a reported parameter amplified."""
-_SETUP_PREFIXES = ("base_", "marker")  # the names of the set-up's frame and markers blocks
+_SETUP_PREFIXES = ("base_", "marker")
+"""How the names of the set-up's ``frame`` and ``markers`` blocks start (``RobotModel.setup_names``)."""
 
 CORRELATION_WARN = 0.95
 """Pairs of identified parameters whose correlation exceeds this in magnitude are flagged."""
@@ -202,6 +203,10 @@ class IdentificationResult:
     def calibrated_model(self, model: RobotModel) -> RobotModel:
         """``model`` with the identified parameters, as a new description.
 
+        ``model`` must be the model that was fitted: the set-up's values are corrections of its
+        base and markers. After :func:`~robotcal.calibrate`, that is the registered
+        ``CalibrationResult.model``, not the nominal one (``CalibrationResult.calibrated`` does it).
+
         The robot's parameters become its joints and tool; the device frame found is folded
         into its base (the calibrated model predicts in the device's frame) and the markers'
         offsets into its markers.
@@ -245,6 +250,7 @@ class IdentificationResult:
             "history": [asdict(h) for h in self.history],
             "blocks": [b.to_dict() for b in self.blocks],
             "nuisance": self.nuisance,
+            "setup": self.setup,
             "warnings": list(self.warnings),
         }
 

@@ -98,6 +98,16 @@ def _check_inputs(model: RobotModel, data: Measurements, names: list[str]) -> No
         raise DataError(f"identifying the {' and '.join(frames)} frame needs at least 3 poses, got {N}")
 
 
+def _vector(value: Any, what: str) -> NDArray[np.float64]:
+    """``value`` as a float array, or a DataError naming the parameter ``what``."""
+    try:
+        return np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise DataError(
+            f"{what}= must be a vector of numbers, got {type(value).__name__} {str(value)[:40]!r}"
+        ) from None
+
+
 def _check_options(
     method: str,
     loss: str | LossFunction,
@@ -272,7 +282,7 @@ def identify(
         with ``unidentifiable="error"``, parameters the data cannot determine.
     """
     method = _check_options(method, loss, unidentifiable, xtol, ftol, max_iterations, loss_scale, noise_sigma)
-    start = None if initial is None else np.array(initial, dtype=float)
+    start = None if initial is None else _vector(initial, "initial")
     problem, asked, variance_known, block_weights = _problem(
         model, data, parameters, use_orientation, weights, covariance, start
     )
@@ -361,11 +371,12 @@ def _initial(
     if start is None:
         return phi
     P, C = len(model.parameter_names), len(space) - len(space.always_fitted)
-    if start.shape not in {(P,), (C,), (len(space),)} or not np.all(np.isfinite(start)):
-        raise DataError(
-            f"initial= must be a finite parameter vector of shape {model.parameters.shape} (the robot's), "
-            f"({C},) with the set-up's frame and markers"
-            + (f" or ({len(space)},) with the measurement models' parameters" if len(space) > C else "")
-        )
+    shapes = [f"({P},) (the robot's)", f"({C},) (with the set-up's frame and markers)"]
+    shapes += [f"({len(space)},) (with the measurement models' parameters)"] if len(space) > C else []
+    if start.shape not in {(P,), (C,), (len(space),)}:
+        raise DataError(f"initial= has shape {start.shape}; it must be " + ", ".join(shapes[:-1]) + " or " + shapes[-1])
+    if not np.all(np.isfinite(start)):
+        bad = [space.names[i] for i in np.flatnonzero(~np.isfinite(start))]
+        raise DataError(f"initial= holds non-finite values for {', '.join(bad[:6])}{' ...' if len(bad) > 6 else ''}")
     phi[: len(start)] = start
     return phi

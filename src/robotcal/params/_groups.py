@@ -69,6 +69,20 @@ def _space_groups(space: ParameterSpace) -> dict[str, list[str]]:
     return groups
 
 
+def _no_match(robot: RobotModel, pattern: str, groups: dict[str, list[str]]) -> str:
+    """Why ``pattern`` selects nothing, with what the model has."""
+    if pattern == "markers":
+        return (
+            f"group 'markers' is empty: model {robot.name!r} has no marker besides the tool point (list them under "
+            "'markers:' in its YAML file; calibrate() adds those the data hold)"
+        )
+    rows = ", ".join(f"{f}<i>" for f in dict.fromkeys(f for j in robot.joints for f in j.fields))
+    return (
+        f"parameter {pattern!r} matches no parameter of model {robot.name!r} (parameters: {rows} for rows 1.."
+        f"{len(robot.joints)}, gain<i>, tool_x.., and the set-up's base_x..; groups: {', '.join(groups)})"
+    )
+
+
 def select_names(model: RobotModel | ParameterSpace, spec: str | Sequence[str]) -> list[str]:
     """The names :func:`select_parameters` chooses, in the space's order."""
     space = model if isinstance(model, ParameterSpace) else ParameterSpace.from_model(model)
@@ -116,12 +130,7 @@ def select_parameters(model: RobotModel | ParameterSpace, spec: str | Sequence[s
         else:
             hits = [i for i, n in enumerate(names) if fnmatch.fnmatchcase(n, pattern)]
         if not hits:
-            raise ParameterError(
-                gain_problem(robot, pattern)
-                or f"parameter {pattern!r} matches no parameter of model {robot.name!r} (parameters: "
-                f"theta1..theta{robot.n_joints}, d1.., a1.., alpha1.., beta<i> on Hayati rows, base_x.., tool_x.., gain1..; "
-                f"groups: {', '.join(groups)})"
-            )
+            raise ParameterError(gain_problem(robot, pattern) or _no_match(robot, pattern, groups))
         if remove:
             chosen.difference_update(hits)
         else:

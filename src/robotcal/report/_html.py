@@ -477,6 +477,14 @@ def _fit_figures(s: dict[str, Any], arrays: dict[str, np.ndarray]) -> list[str]:
             f"rpy {np.round(reg['base_rpy_deg'], 3).tolist()} deg; tool point {np.round(reg['tool_point_m'], 5).tolist()} m "
             f"(registration RMS {reg['rms_mm']:.3g} mm before the fit).</p>"
         )
+        frame = s.get("device_frame")  # result folders written before it was reported have none
+        if frame:
+            names = lambda key: html.escape(", ".join(str(n) for n in frame.get(key, [])))  # noqa: E731
+            held = f"; held at the registration's: {names('held')}" if frame.get("held") else ""
+            parts.append(
+                f"<p>After the fit: base at {np.round(frame['xyz_m'], 5).tolist()} m, rpy "
+                f"{np.round(frame['rpy_deg'], 4).tolist()} deg (fitted: {names('fitted') or 'none'}{held}).</p>"
+            )
     return parts
 
 

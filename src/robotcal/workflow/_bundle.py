@@ -53,7 +53,7 @@ ACCURACY_SAMPLES = 1000
 
 def bundle_files(
     result: CalibrationResult,
-    data: Measurements | None = None,
+    data: Any = None,
     *,
     sources: dict[str, Any] | None = None,
     accuracy_samples: int = ACCURACY_SAMPLES,
@@ -63,9 +63,9 @@ def bundle_files(
     Parameters
     ----------
     result : CalibrationResult
-    data : Measurements, optional
-        The measurements that were calibrated from; a trajectory (with times) adds the
-        paper-style trajectory plots to the report.
+    data : Measurements, DistanceData, PlaneContacts or a list of them, optional
+        The measurements that were calibrated from; points along a trajectory (with times) add
+        the paper-style trajectory plots to the report (the other kinds add nothing).
     sources : dict, optional
         Provenance merged into ``result.json``: ``model_source``, ``data`` (paths) and
         ``read`` (the reader's report, whose dropped rows and warnings the report shows), as
@@ -97,7 +97,7 @@ def bundle_files(
         "accuracy_position": amap.position,
         "accuracy_std": amap.std,
     }
-    if data is not None and data.time is not None:  # a trajectory: the paper-style plots
+    if isinstance(data, Measurements) and data.time is not None:  # a trajectory: the paper-style plots
         order = np.argsort(data.time)
         mk = None if data.marker is None else data.marker[order]
         arrays.update(
@@ -126,7 +126,7 @@ def bundle_files(
 def write_bundle(
     result: CalibrationResult,
     folder: str | Path,
-    data: Measurements | None = None,
+    data: Any = None,
     *,
     sources: dict[str, Any] | None = None,
     force: bool = False,

@@ -37,6 +37,7 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from robotcal.core._errors import DataError, IdentifiabilityError
+from robotcal.core._transforms import matrix_to_rpy
 from robotcal.identification._identifiability import BASE_MARGIN, RANK_TOL, TIE_BREAK
 from robotcal.identification._registration import Registration, register
 from robotcal.identification._solve import IdentificationResult, identify
@@ -165,6 +166,26 @@ class CalibrationResult:
         """Nominal kinematics with the fitted base and tool frames."""
         return self.before.calibrated_model(self.model)
 
+    @property
+    def device_frame(self) -> dict[str, Any] | None:
+        """Where the device sees the robot after the fit, or None when no block measured points.
+
+        ``xyz_m`` and ``rpy_deg`` of the transform from the nominal model's world frame to the
+        device's (the closed-form registration, then the fitted ``base_*``); ``fitted``: the
+        ``base_*`` the fit determined; ``held``: those it held at the registration's value
+        (another parameter stands for them, such as ``theta1`` for ``base_rz``).
+        """
+        if "position" not in self.quantities:
+            return None
+        D = self.calibrated.base @ np.linalg.solve(self.model.base, self.registration.base)
+        frame = [n for n in self.model.setup_names[:6]]
+        return {
+            "xyz_m": D[:3, 3].tolist(),
+            "rpy_deg": np.degrees(matrix_to_rpy(D[:3, :3])).tolist(),
+            "fitted": [n for n in frame if n in self.result.names],
+            "held": [n for n in frame if n not in self.result.names],
+        }
+
     def to_dict(self, **extra: Any) -> dict[str, Any]:
         """The ``result.json`` document (SI units; accuracy statistics in mm); ``extra`` is merged in.
 
@@ -211,6 +232,7 @@ class CalibrationResult:
             "fit_residuals": self.fit_residuals,
             "cv_curve": self.cv_curve,
             "registration": reg,
+            "device_frame": self.device_frame,
             "iterations": r.iterations,
             "noise_sigma_m": float(r.noise_sigma) if np.isfinite(r.noise_sigma) else None,
             "high_correlations": [{"a": a, "b": b, "correlation": x} for a, b, x in r.high_correlations()],

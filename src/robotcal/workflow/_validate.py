@@ -55,6 +55,10 @@ def validate(bundle: Bundle, data: Any) -> dict[str, Any]:
         what = f"validation {ROWS[b['kind']]}" if len(blocks) > 1 or b["kind"] != "point" else "validation poses"
         warnings += comparison_warnings(b, what, "; are they from the same robot, tool and device set-up?")
     warnings += frame_warning(quantities, blocks)
+    if "position" not in quantities:
+        warnings += [
+            w for b in _blocks(data) if isinstance(b, Measurements) for w in spread_warning(bundle.calibrated, b)
+        ]
     worse = any(b["difference_mm"]["rms"] * 1e-3 > RESOLUTION_M for b in blocks)
     return {"blocks": blocks, "worse_than_before": bool(worse), "warnings": warnings}
 
@@ -72,7 +76,7 @@ def validation_blocks(
     6 parameters fitted on the validation data, as the planes are).
     """
     out = []
-    for block in data if isinstance(data, list) else [data]:
+    for block in _blocks(data):
         if isinstance(block, Measurements):
             seen = [
                 register(m, block, tool_point=False).apply(m) if register_frame else m for m in (before, calibrated)
@@ -102,6 +106,34 @@ def frame_warning(quantities: list[str], blocks: list[dict[str, Any]]) -> list[s
         "parameters fitted to them), so their errors are slightly optimistic; calibrate with points too for a "
         "frame found on other data"
     ]
+
+
+SPREAD_RATIO = 0.1
+"""Points registered on span less than this fraction of the arm's workspace: the frame absorbs the errors."""
+
+
+def spread_warning(model: RobotModel, points: Measurements) -> list[str]:
+    """Points a device frame is registered on that cluster in a small part of the workspace: say what that means.
+
+    The spread is the RMS distance of the points from their centre; the workspace's is that of
+    the tool points of 256 configurations drawn (seed 0) within the model's joint ranges.
+    """
+    lim = model.sampling_limits
+    q = np.random.default_rng(0).uniform(lim[:, 0], lim[:, 1], (256, model.n_joints))
+    reach = forward_kinematics(model, q)[:, :3, 3]
+    size = lambda p: float(np.sqrt(np.mean(np.sum((p - p.mean(axis=0)) ** 2, axis=1))))  # noqa: E731
+    spread, workspace = size(points.position), size(reach)
+    if spread >= SPREAD_RATIO * workspace:
+        return []
+    return [
+        f"the {len(points)} validation points spread only {spread * 1e3:.3g} mm about their centre, against "
+        f"{workspace * 1e3:.3g} mm for the arm's workspace: a device frame registered on so small a cluster "
+        "absorbs most of any calibration error, so these figures say little; measure points across the workspace"
+    ]
+
+
+def _blocks(data: Any) -> list[Any]:
+    return data if isinstance(data, list) else [data]
 
 
 def _distance_residuals(model: RobotModel, data: DistanceData) -> NDArray[np.float64]:
