@@ -8,7 +8,9 @@ import pytest
 from robotcal import load_builtin
 from robotcal.apps.cli import main
 from robotcal.core._errors import DataError
+from robotcal.identification import identify
 from robotcal.io._datafiles import read_csv, read_measurements, write_csv, write_native
+from robotcal.kinematics._chain import forward_kinematics
 from robotcal.measure import DistanceData, Measurements, PlaneContacts
 
 UR5E = load_builtin("ur5e")
@@ -54,14 +56,77 @@ def test_round_trip_is_exact(tmp_path, which, ext):
     assert report.blocks == {names[type(b)]: len(b) for b in blocks}
 
 
-def test_unknown_bar_length_round_trips_in_npz_and_is_refused_by_csv(tmp_path):
+def test_unknown_bar_length_round_trips_in_npz_and_csv(tmp_path):
     dd = DistanceData(np.eye(6)[:2] * 0.1, [[0, 1]], [-1e-4], length_known=False, meta={"bar": "A"})
     write_native(tmp_path / "d.npz", dd, UR5E)
     back, _ = read_measurements(tmp_path / "d.npz", UR5E)
     _same(dd, back)
     assert back.meta == {"bar": "A"}
-    with pytest.raises(DataError, match="length_known=True"):
-        write_csv(tmp_path / "d.csv", dd, UR5E)
+    write_csv(tmp_path / "d.csv", dd, UR5E)
+    assert (tmp_path / "d.csv").read_text().splitlines()[1].endswith(",pose_a,pose_b,distance_change")
+    back, report = read_measurements(tmp_path / "d.csv", UR5E)
+    _same(dd, back)  # length_known=False, and the value to the last bit
+    assert report.columns["distance"] == ["pose", "pose_a", "pose_b", "distance_change"]
+
+
+BAR = 0.3  # m, the bar's length the changes are relative to
+
+
+def bar_changes(seed: int = 1, count: int = 24, n_pairs: int = 80):
+    """Noise-free distance changes (true distance minus BAR) of a perturbed UR5e.
+
+    Returns the ``DistanceData`` (length_known=False), the true parameter vector and the robot parameters
+    the design determines (a fit of the nominal arm's own changes), the ones perturbed by 1e-3.
+    """
+    rng = np.random.default_rng(seed)
+    lim = UR5E.sampling_limits
+    q = rng.uniform(lim[:, 0], lim[:, 1], (count, UR5E.n_joints))
+    i = rng.integers(0, count, n_pairs)
+    pairs = np.stack([i, (i + rng.integers(1, count, n_pairs)) % count], axis=1)
+
+    def changes(model):
+        p = forward_kinematics(model, q)[:, :3, 3]
+        return np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=1) - BAR
+
+    nominal = DistanceData(q, pairs, changes(UR5E), length_known=False)
+    base = [n for n in identify(UR5E, nominal, "all").names if n in UR5E.parameter_names]
+    phi = UR5E.parameters.copy()
+    phi[[UR5E.parameter_index(n) for n in base]] += rng.normal(0, 1e-3, len(base))
+    return DistanceData(q, pairs, changes(UR5E.with_parameters(phi)), length_known=False), phi, base
+
+
+def test_distance_changes_from_csv_recover_the_bar_length_and_the_arm(tmp_path):
+    data, phi, base = bar_changes()
+    assert (data.length < 0).any() and (data.length > 0).any()  # changes of either sign
+    f = tmp_path / "bar.csv"
+    write_csv(f, data, UR5E)
+    back, report = read_csv(f, UR5E)
+    assert isinstance(back, DistanceData) and back.length_known is False and report.blocks == {"distances": 80}
+    np.testing.assert_array_equal(back.length, data.length)
+    np.testing.assert_array_equal(back.q, data.q)
+    np.testing.assert_array_equal(back.pairs, data.pairs)
+    res = identify(UR5E, back, "all")
+    assert res.converged and abs(res.nuisance["bar_length"] - BAR) < 1e-9
+    robot = [n for n in res.names if n in UR5E.parameter_names]
+    assert len(base) >= 15 and set(base) <= set(robot)
+    errors = [abs(res.parameters[UR5E.parameter_index(n)] - phi[UR5E.parameter_index(n)]) for n in robot]
+    assert max(errors) < 1e-9
+
+
+def test_distance_changes_may_be_zero_or_negative_in_the_distance_unit(tmp_path):
+    f = _write(
+        tmp_path,
+        ["# units: distance=mm", CHANGE_HEAD, f"1,{_q(1)},,,", f"2,{_q(2)},,,", f"3,{_q(3)},,,"]
+        + [",,,,,,,1,2,0", ",,,,,,,2,3,-12.5", ",,,,,,,3,1,2.5e1"],
+    )
+    data, report = read_csv(f, UR5E)
+    assert isinstance(data, DistanceData) and data.length_known is False
+    np.testing.assert_allclose(data.length, [0.0, -0.0125, 0.025], rtol=0, atol=1e-18)
+    assert data.pairs.tolist() == [[0, 1], [1, 2], [2, 0]] and report.units["length"] == "mm"
+    # a known bar length stays positive
+    known = _write(tmp_path, [DIST_HEAD, f"1,{_q(1)},,,", f"2,{_q(2)},,,", ",,,,,,,1,2,0"], "known.csv")
+    with pytest.raises(DataError, match="row 4: column 'distance': 0 is not a positive length"):
+        read_csv(known, UR5E)
 
 
 def test_a_points_file_reads_as_before(tmp_path):
@@ -102,6 +167,7 @@ def _identify_error(tmp_path, capsys, f, *extra) -> str:
 
 
 DIST_HEAD = f"pose,{JOINTS},pose_a,pose_b,distance"
+CHANGE_HEAD = f"pose,{JOINTS},pose_a,pose_b,distance_change"
 PLANE_HEAD = f"{JOINTS},plane"
 
 
@@ -181,6 +247,45 @@ PLANE_HEAD = f"{JOINTS},plane"
         (
             [f"{JOINTS},pose_a,distance"],
             "line 1: distance rows need the columns pose, pose_a, pose_b and distance; no column 'pose'",
+        ),
+        # distance_change: changes from an unknown bar length
+        (
+            [f"{DIST_HEAD},distance_change", f"1,{_q(1)},,,,", f"2,{_q(2)},,,,", ",,,,,,,1,2,0.3,"],
+            "line 1: the header has both columns 'distance' and 'distance_change'; a file's distances are either",
+        ),
+        (
+            [CHANGE_HEAD, f"1,{_q(1)},,,", f"2,{_q(2)},,,", ",,,,,,,1,2,-0.001", ",,,,,,,2,1,0.2mm"],
+            "row 5: column 'distance_change': '0.2mm' is not a number",
+        ),
+        (
+            [CHANGE_HEAD, f"1,{_q(1)},,,", f"2,{_q(2)},,,", ",,,,,,,1,2,-0.001", ",,,,,,,1,7,0.002"],
+            "row 5: column 'pose_b': pose 7 does not exist (no row has it in column 'pose')",
+        ),
+        (
+            [CHANGE_HEAD, f"1,{_q(1)},,,", f"2,{_q(2)},,,", ",,,,,,,,2,-0.001"],
+            "row 4: column 'pose_a' is empty; a distance row names two poses",
+        ),
+        (
+            [CHANGE_HEAD, f"1,{_q(1)},,,", f"2,{_q(2)},,,", f"3,{_q(3)},1,2,0"],
+            "row 4: column 'shoulder_pan' holds a value, but a distance row (column 'distance_change' filled) holds "
+            "only pose_a, pose_b and distance_change",
+        ),
+        (
+            [CHANGE_HEAD, f"1,{_q(1)},,,", f"2,{_q(2)},1,,", ",,,,,,,1,2,0"],
+            "row 3: column 'pose_a' holds a value, but column 'distance_change' is empty",
+        ),
+        (
+            [f"{JOINTS},pose_a,pose_b,distance_change"],
+            "line 1: distance rows need the columns pose, pose_a, pose_b and distance_change; no column 'pose'",
+        ),
+        (
+            [f"pose,{JOINTS},pose_a,pose_b"],
+            "line 1: distance rows need the columns pose, pose_a, pose_b and distance (or distance_change); no "
+            "column 'distance'",
+        ),
+        (
+            ["# units: length=mm", "# units: distance=m", CHANGE_HEAD, f"1,{_q(1)},,,"],
+            "line 2: distance unit 'm' (column 'distance_change') disagrees with length unit 'mm' (line 1)",
         ),
     ],
 )

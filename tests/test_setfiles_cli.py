@@ -17,12 +17,13 @@ from robotcal import load_builtin
 from robotcal.apps.cli import main
 from robotcal.design._poses import candidate_poses
 from robotcal.identification import identify
-from robotcal.io._datafiles import read_measurements
+from robotcal.io._datafiles import read_measurements, write_csv
 from robotcal.io._yaml import model_to_dict
 from robotcal.kinematics._chain import forward_kinematics
 from robotcal.measure import Measurements, PlaneContacts
 from robotcal.simulation._contacts import contact_starts, plane_setup
 from robotcal.workflow._calibrate import calibrate
+from test_setfiles import BAR, bar_changes
 
 SERVO = ["--gravity-compensation", "on"]  # a touch then settles at once from rest
 
@@ -86,6 +87,28 @@ def test_distances_recover_the_arm_from_the_command_line(tmp_path, capsys):
     s = json.loads((res0 / "result.json").read_text())
     assert s["holdout"]["method"] == "none" and s["fit_residuals"]["after_mm"]["rms"] < 1e-9
     assert _cli(capsys, "report", res0) == 0 and (res0 / "report.html").stat().st_size > 10_000
+
+
+def test_distance_changes_fit_the_bar_length_from_the_command_line(tmp_path, capsys):
+    """A CSV of changes from an unknown bar length (column distance_change, in mm and deg): identify fits
+    bar_length, result.json and the report list it with the arm's parameters."""
+    nominal = load_builtin("ur5e")
+    data, phi, base = bar_changes()
+    f, res = tmp_path / "bar.csv", tmp_path / "res"
+    write_csv(f, data, nominal, length_unit="mm", angle_unit="deg")
+    assert f.read_text().splitlines()[1].endswith(",pose_a,pose_b,distance_change")
+    for holdout, out in ((["--holdout", 0], res), ([], tmp_path / "res-holdout")):
+        argv = ["identify", "--model", "ur5e", "--data", f, "--params", "all", *holdout, "--out", out]
+        assert _cli(capsys, *argv) == 0
+        s = json.loads((out / "result.json").read_text())
+        got = {p["name"]: p for p in s["parameters"]}
+        assert got["bar_length"]["unit"] == "m" and abs(got["bar_length"]["identified"] - BAR) < 1e-9
+        assert s["read"]["columns"]["distance"][-1] == "distance_change" and s["read"]["units"]["length"] == "mm"
+        robot = [n for n in got if n != "bar_length"]
+        assert set(base) <= set(robot)
+        assert max(abs(got[n]["identified"] - phi[nominal.parameter_index(n)]) for n in robot) < 1e-9
+    assert _cli(capsys, "report", res) == 0
+    assert '<td class="l">bar_length</td><td class="l">mm</td>' in (res / "report.html").read_text()
 
 
 @pytest.mark.parametrize(

@@ -22,13 +22,21 @@ Plane contacts and ball-bar distances (:mod:`robotcal.measure._sets`) are declar
   holding only ``pose_a, pose_b`` (integer pose ids) and the distance between the tool points
   at those two poses (in the length unit). A pose row gives its id in ``pose`` and its joint
   values; it may be a point or a contact too, or only an end of distances.
+* ``pose, pose_a, pose_b, distance_change``: the same, for a bar of unknown length (a telescoping
+  bar's readings, or the deviations from an uncalibrated nominal): each value is the distance
+  minus the bar's length, in the length unit, and may be zero or negative. The block reads as
+  :class:`~robotcal.measure._sets.DistanceData` with ``length_known=False``, and ``identify`` fits
+  the bar's length as ``bar_length`` (distance = bar_length + change). A distance row then reads
+  ``,,,,,,,1,2,-0.00153`` under ``pose,q1,q2,q3,q4,q5,q6,pose_a,pose_b,distance_change``. A file
+  has ``distance`` or ``distance_change``, not both.
 
 One file may mix points, contacts and distances: each row is of the kind its filled cells say,
 and holds the cells of that kind only. Such a file reads as the list of its blocks (points,
 plane contacts, distances); a file of one kind as that block. A ``# units:`` line may name
-``position=`` and ``distance=`` units: a file has one length unit, and one that disagrees with
-``length=`` (or with each other) is an error naming both lines. Labels and ids are numbers, so
-the body still goes through the streaming numeric parser below.
+``position=`` and ``distance=`` units (``distance=`` is the unit of ``distance_change`` too): a
+file has one length unit, and one that disagrees with ``length=`` (or with each other) is an
+error naming both lines. Labels and ids are numbers, so the body still goes through the
+streaming numeric parser below.
 
 Other columns are ignored. Units are converted to SI at the edge; without a declaration SI is
 assumed and the scale checks still apply: positions beyond ``max_position`` (20 m) look like
@@ -605,6 +613,8 @@ MeasurementData = MeasurementSet | list[MeasurementSet]
 """What a measurement file holds: one block, or a list of blocks (points, planes, distances in this order)."""
 
 _PAIR = ("pose_a", "pose_b", "distance")
+_CHANGE = "distance_change"
+"""The column that replaces ``distance`` for changes from an unknown bar length (``length_known=False``)."""
 
 
 @dataclass
@@ -617,9 +627,10 @@ class _Roles:
     time: list[int] | None
     pose: int | None
     plane: int | None
-    pair: list[int] | None  # pose_a, pose_b, distance
+    pair: list[int] | None  # pose_a, pose_b, distance (or distance_change)
     used: list[int]
     may_be_empty: set[int]
+    length_known: bool = True  # False: the distance column is distance_change
 
     @property
     def sets(self) -> bool:
@@ -655,17 +666,25 @@ class _Ctx:
 def _set_columns(
     header: list[str], where: dict[str, int], line_no: int, src: str
 ) -> tuple[int | None, list[int] | None]:
-    """The ``plane`` column and the ``pose_a, pose_b, distance`` columns, when the header has them."""
+    """The ``plane`` column and the ``pose_a, pose_b, distance`` (or ``distance_change``) columns, when the
+    header has them."""
     plane = where.get("plane")
-    if not any(c in where for c in _PAIR):
+    if not any(c in where for c in (*_PAIR, _CHANGE)):
         return plane, None
-    missing = [c for c in ("pose", *_PAIR) if c not in where]
-    if missing:
+    if _PAIR[2] in where and _CHANGE in where:
         raise DataError(
-            f"{src}: line {line_no}: distance rows need the columns pose, pose_a, pose_b and distance; "
+            f"{src}: line {line_no}: the header has both columns 'distance' and 'distance_change'; a file's "
+            "distances are either bar lengths (distance) or changes from an unknown bar length (distance_change)"
+        )
+    name = _CHANGE if _CHANGE in where else _PAIR[2]
+    missing = [c for c in ("pose", *_PAIR[:2], name) if c not in where]
+    if missing:
+        which = name if name in where else "distance (or distance_change)"
+        raise DataError(
+            f"{src}: line {line_no}: distance rows need the columns pose, pose_a, pose_b and {which}; "
             f"no column {missing[0]!r} (columns: {_listing(header)})"
         )
-    return plane, [where[c] for c in _PAIR]
+    return plane, [where[c] for c in (*_PAIR[:2], name)]
 
 
 def _csv_roles(
@@ -722,7 +741,8 @@ def _csv_roles(
             role_of[i] = role
     # a mixed file: a row holds the cells of its kind only, checked by the row rules (_classify)
     empty = set(role_of) - (set() if pair is not None else set(jcols)) if sets else set(pcols or [])
-    return _Roles(jcols, pcols, ocols, tcols, pose, plane, pair, sorted(role_of), empty)
+    known = pair is None or header[pair[2]] != _CHANGE
+    return _Roles(jcols, pcols, ocols, tcols, pose, plane, pair, sorted(role_of), empty, known)
 
 
 def _csv_units(table: _Table, length_unit: str | None, angle_unit: str | None, src: str) -> tuple[str, str]:
@@ -731,7 +751,8 @@ def _csv_units(table: _Table, length_unit: str | None, angle_unit: str | None, s
     for key, line_no, val in lengths[1:]:
         k0, line0, val0 = lengths[0]
         if val != val0:
-            column = {"length": "every length column", "position": "columns x, y, z", "distance": "column 'distance'"}
+            dname = _CHANGE if _CHANGE in table.header else _PAIR[2]
+            column = {"length": "every length column", "position": "columns x, y, z", "distance": f"column {dname!r}"}
             raise DataError(
                 f"{src}: line {line_no}: {key} unit {val!r} ({column[key]}) disagrees with {k0} unit {val0!r} "
                 f"(line {line0}); the positions and distances of one file share one length unit"
@@ -784,8 +805,8 @@ def read_csv(
     Returns
     -------
     Measurements, DistanceData, PlaneContacts or list of them
-        In SI units: a point file gives :class:`Measurements`; a file with a ``plane`` or a
-        ``distance`` column gives its one block, or the list of its blocks in the order points,
+        In SI units: a point file gives :class:`Measurements`; a file with a ``plane``, a
+        ``distance`` or a ``distance_change`` column gives its one block, or the list of its blocks in the order points,
         plane contacts, distances (see :data:`MeasurementData`).
     ReadReport
 
@@ -829,7 +850,7 @@ def _columns(roles: _Roles, header: list[str]) -> dict[str, list[str]]:
     if roles.plane is not None:
         columns["plane"] = [header[roles.plane]]
     if roles.pair is not None:
-        columns["distance"] = ["pose"] + list(_PAIR)
+        columns["distance"] = ["pose", *_PAIR[:2], header[roles.pair[2]]]
     return columns
 
 
@@ -1042,15 +1063,16 @@ def _row_rules(rows: _Rows) -> None:
     r, P, C, B, D = rows.roles, rows.POINT, rows.CONTACT, rows.BARE, rows.DISTANCE
     others = r.joints + (r.position or []) + (r.orientation or []) + (r.time or []) + [r.pose, r.plane]
     pair = r.pair or []
+    dname = rows.ctx.header[pair[2]] if pair else _PAIR[2]
     rows.cells(
         [D],
         [c for c in others if c is not None],
         True,
-        "column {col!r} holds a value, but a distance row (column 'distance' filled) holds only pose_a, pose_b and "
-        "distance",
+        f"column {{col!r}} holds a value, but a distance row (column {dname!r} filled) holds only pose_a, pose_b "
+        f"and {dname}",
     )
     rows.cells([D], pair[:2], False, "column {col!r} is empty; a distance row names two poses")
-    rows.cells([P, C, B], pair[:2], True, "column {col!r} holds a value, but column 'distance' is empty")
+    rows.cells([P, C, B], pair[:2], True, f"column {{col!r}} holds a value, but column {dname!r} is empty")
     rows.cells([P, C, B], r.joints, False, "column {col!r} is empty; a pose row needs every joint value")
     rows.cells(
         [C],
@@ -1110,8 +1132,9 @@ def _contact_rules(rows: _Rows, q: NDArray[np.float64]) -> None:
 
 
 def _distance_rules(rows: _Rows, ids: dict[float, int]) -> NDArray[np.int64]:
-    """Each distance row names two valid, different poses and a positive length; a bare pose that no valid
-    distance names is refused. Returns the pose rows (M, 2) of every row (-1 where not a valid distance)."""
+    """Each distance row names two valid, different poses and a positive length (any change of length in a
+    ``distance_change`` column); a bare pose that no valid distance names is refused. Returns the pose rows
+    (M, 2) of every row (-1 where not a valid distance)."""
     assert rows.roles.pair is not None
     a_col, b_col, d_col = rows.roles.pair
     line = rows.table.line
@@ -1134,7 +1157,7 @@ def _distance_rules(rows: _Rows, ids: dict[float, int]) -> NDArray[np.int64]:
             rows.refuse([r], f"column 'pose_b': pose {_label(named[1])} is joined to itself")
             continue
         d = float(rows.table.vals[r, rows.col[d_col]])
-        if not d > 0:
+        if rows.roles.length_known and not d > 0:  # a change from an unknown bar length may be <= 0
             rows.refuse([r], f"column 'distance': {d:g} is not a positive length")
             continue
         ends[r] = ids[named[0]], ids[named[1]]
@@ -1240,7 +1263,8 @@ def _distances(rows: _Rows, q: NDArray[np.float64], ends: NDArray[np.int64]) -> 
         "pose_ids": [_label(float(v)) for v in rows.value(rows.roles.pose)[pose_rows]],
         "units_read": dict(rows.ctx.report.units),
     }
-    return DistanceData(q[pose_rows], pairs.reshape(-1, 2).astype(np.int64), length, True, meta)
+    pairs = pairs.reshape(-1, 2).astype(np.int64)
+    return DistanceData(q[pose_rows], pairs, length, rows.roles.length_known, meta)
 
 
 _BLOCK_NAME: dict[type, str] = {Measurements: "points", PlaneContacts: "planes", DistanceData: "distances"}
@@ -1500,7 +1524,10 @@ def write_csv(
     ``data`` is :class:`Measurements` (columns: joints, ``x, y, z``), or plane contacts,
     distances, or a list of blocks (:data:`MeasurementData`): the file then has the columns of
     its kinds (``plane``; ``pose, pose_a, pose_b, distance``), one row per point, contact,
-    distance pose and distance (see the module docstring). Plane names must be integers.
+    distance pose and distance (see the module docstring). Distances of an unknown bar length
+    (``length_known=False``) go into a ``distance_change`` column instead of ``distance``. Plane
+    names must be integers. Values are written with 17 significant digits: a file in m and rad
+    reads back to the same numbers, bit for bit.
     """
     from robotcal.io._files import write_text_atomic
 
@@ -1516,12 +1543,12 @@ def write_csv(
         lines += [",".join(f"{v:.17g}" for v in np.concatenate([qk, pk / L])) for qk, pk in zip(q, data.position)]
         return write_text_atomic(path, "\n".join(lines) + "\n")
     blocks = {_BLOCK_NAME[type(b)]: b for b in _blocks(data)}
-    if "distances" in blocks and not blocks["distances"].length_known:
-        raise DataError("distance data: a CSV holds known bar lengths only (length_known=True); write a .npz file")
+    known = "distances" not in blocks or blocks["distances"].length_known
+    dname = _PAIR[2] if known else _CHANGE  # changes from an unknown bar length: distance_change
     header = (["pose"] if "distances" in blocks else []) + jn
     header += ["x", "y", "z"] if "points" in blocks else []
     header += ["plane"] if "planes" in blocks else []
-    header += list(_PAIR) if "distances" in blocks else []
+    header += [*_PAIR[:2], dname] if "distances" in blocks else []
     at = {h: i for i, h in enumerate(header)}
     table: list[list[str]] = []
 
@@ -1547,7 +1574,7 @@ def write_csv(
         for k, qk in enumerate(d.q):
             add({"pose": str(k + 1), **fmt(qk)})
         for (a, b), length in zip(d.pairs, d.length / L):
-            add({"pose_a": str(a + 1), "pose_b": str(b + 1), "distance": length})
+            add({"pose_a": str(a + 1), "pose_b": str(b + 1), dname: length})
     lines = [units, ",".join(header)] + [",".join(r) for r in table]
     return write_text_atomic(path, "\n".join(lines) + "\n")
 
