@@ -257,6 +257,10 @@ PLANE_HEAD = f"{JOINTS},plane"
             [CHANGE_HEAD, f"1,{_q(1)},,,", f"2,{_q(2)},,,", ",,,,,,,1,2,-0.001", ",,,,,,,2,1,0.2mm"],
             "row 5: column 'distance_change': '0.2mm' is not a number",
         ),
+        (  # in millimetres without saying so: the change's column named, not "positions"
+            [CHANGE_HEAD, f"1,{_q(1)},,,", f"2,{_q(2)},,,", ",,,,,,,1,2,-25", ",,,,,,,2,1,1.5"],
+            "the values of column 'distance_change' reach 25 m with the length unit 'm', beyond 20 m",
+        ),
         (
             [CHANGE_HEAD, f"1,{_q(1)},,,", f"2,{_q(2)},,,", ",,,,,,,1,2,-0.001", ",,,,,,,1,7,0.002"],
             "row 5: column 'pose_b': pose 7 does not exist (no row has it in column 'pose')",

@@ -109,6 +109,10 @@ def test_distance_changes_fit_the_bar_length_from_the_command_line(tmp_path, cap
         assert max(abs(got[n]["identified"] - phi[nominal.parameter_index(n)]) for n in robot) < 1e-9
     assert _cli(capsys, "report", res) == 0
     assert '<td class="l">bar_length</td><td class="l">mm</td>' in (res / "report.html").read_text()
+    # validating needs distances of a known length: the file is named, exit 2
+    code = main(["validate", "--result", str(res), "--data", str(f), "--length-unit", "mm", "--angle-unit", "deg"])
+    err = capsys.readouterr().err
+    assert code == 2 and err.startswith(f"robotcal: error: {f}: validation of distances needs a known bar length")
 
 
 @pytest.mark.parametrize(

@@ -779,7 +779,10 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     quiet = args.quiet or args.json
     if not quiet:
         _print_dropped(report, out)
-    checked = validate(bundle, data)
+    try:
+        checked = validate(bundle, data)
+    except DataError as e:  # what the data cannot do (relative distances, collinear points): name the file
+        raise DataError(f"{args.data}: {e}") from None
     blocks = checked["blocks"]
     cmp = blocks[0]  # the first block's figures at the top, as for a points file; each block in "blocks"
     warnings = list(report.warnings) + checked["warnings"]  # what the reader accepted, first

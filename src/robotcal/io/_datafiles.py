@@ -1254,7 +1254,8 @@ def _distances(rows: _Rows, q: NDArray[np.float64], ends: NDArray[np.int64]) -> 
     pose_rows, pairs = np.unique(ends[kept], return_inverse=True)
     length = rows.value(rows.roles.pair[2])[kept] * rows.ctx.L
     src, line = rows.ctx.src, rows.table.line
-    check_position_scale(length, source=src, length_unit=rows.ctx.lu, max_position=rows.ctx.max_position)
+    what = f"the values of column {rows.table.header[rows.roles.pair[2]]!r}"
+    check_position_scale(length, source=src, length_unit=rows.ctx.lu, max_position=rows.ctx.max_position, what=what)
     rows.ctx.report.used += int(kept.size + (rows.kind[pose_rows] == rows.BARE).sum())
     meta = {
         "source": src,

@@ -295,9 +295,14 @@ def check_angle_scale(
 
 
 def check_position_scale(
-    position: ArrayLike, *, source: str = "", length_unit: str = "m", max_position: float = MAX_POSITION_M
+    position: ArrayLike,
+    *,
+    source: str = "",
+    length_unit: str = "m",
+    max_position: float = MAX_POSITION_M,
+    what: str = "positions",
 ) -> None:
-    """Refuse measured positions beyond ``max_position`` (m): they look like a unit mistake.
+    """Refuse measured positions (or distances: ``what``) beyond ``max_position`` (m): they look like a unit mistake.
 
     Raises
     ------
@@ -310,7 +315,7 @@ def check_position_scale(
     big = float(np.abs(p).max()) if p.size else 0.0
     if big > max_position:
         raise DataError(
-            f"{source}: positions reach {big:.6g} m with the length unit {length_unit!r}, beyond {max_position:g} m; "
+            f"{source}: {what} reach {big:.6g} m with the length unit {length_unit!r}, beyond {max_position:g} m; "
             "the values look like millimetres: declare the unit with length_unit='mm' or a '# units: length=mm' line, "
             "or raise the cap (max_position=) for a larger set-up"
         )
