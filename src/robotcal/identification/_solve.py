@@ -54,6 +54,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import DataError, IdentifiabilityError
+from robotcal.core._threads import blas_threads
 from robotcal.identification._fixed_point import Fit, fixed_point
 from robotcal.identification._identifiability import RANK_TOL, IdentifiabilityReport, analyze_jacobian
 from robotcal.identification._measurement import (
@@ -287,15 +288,30 @@ def identify(
         model, data, parameters, use_orientation, weights, covariance, start
     )
     phi = _initial(model, problem, asked, start)
-    report = _start_report(problem, phi, asked, rank_tol, unidentifiable)
-    opts, known = SolveOptions(method, loss, loss_scale, xtol, ftol, max_iterations, rank_tol), noise_sigma
-    known = known if known is not None else (1.0 if variance_known else None)
+    opts = SolveOptions(method, loss, loss_scale, xtol, ftol, max_iterations, rank_tol)
+    known = noise_sigma if noise_sigma is not None else (1.0 if variance_known else None)
     estimate = len(problem.quantities()) > 1 and weights is None and covariance is None and not block_weights
-    fit = fixed_point(
-        problem, phi, asked, report, opts, known_noise=known, estimate_blocks=estimate, noise_floor=noise_floor
-    )
-    _check_final(fit, len(asked), unidentifiable, phi)
-    return build_result(fit, phi, known)
+    return _solve(problem, phi, asked, opts, known, estimate, noise_floor, unidentifiable)
+
+
+def _solve(
+    problem: Problem,
+    phi: NDArray[np.float64],
+    asked: list[int],
+    opts: SolveOptions,
+    known: float | None,
+    estimate: bool,
+    noise_floor: bool,
+    unidentifiable: str,
+) -> IdentificationResult:
+    """The base-set fixed point from ``phi`` and the result at its solution, on one BLAS thread when small."""
+    with blas_threads(problem.n_equations * len(asked)):  # small dense solves: threads cost more than they save
+        report = _start_report(problem, phi, asked, opts.rank_tol, unidentifiable)
+        fit = fixed_point(
+            problem, phi, asked, report, opts, known_noise=known, estimate_blocks=estimate, noise_floor=noise_floor
+        )
+        _check_final(fit, len(asked), unidentifiable, phi)
+        return build_result(fit, phi, known)
 
 
 COLLAPSE_RATIO = 0.5
