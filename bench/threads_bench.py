@@ -11,17 +11,13 @@ other load on the machine, the case the rule is for.
 
 from __future__ import annotations
 
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
 import robotcal
 from robotcal.core import _threads
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
-from conftest import perturbed  # noqa: E402
+from robotcal.params import ParameterSpace
 
 
 def best_of(fn, repeat: int = 3) -> float:
@@ -36,7 +32,10 @@ def best_of(fn, repeat: int = 3) -> float:
 
 def main() -> None:
     model = robotcal.load_builtin("kuka-iiwa14")
-    truth = perturbed(model, np.random.default_rng(1))
+    space = ParameterSpace.from_model(model)  # 1 mm / 1 mrad errors in every parameter but the gains
+    errors = 1e-3 * np.random.default_rng(1).normal(size=len(space))
+    errors[[space.index(g) for g in model.gain_names]] = 0.0
+    truth = model.with_parameters(space.nominal + errors)
     lim = model.sampling_limits
     shipped = _threads.ONE_THREAD_ELEMENTS
     for n in (50, 200, 2000, 10000, 20000):
