@@ -1,4 +1,4 @@
-"""BLAS threads for the small dense problems of an identification.
+"""BLAS threads for the small dense problems of an identification and a pose design.
 
 numpy's linear algebra runs in OpenBLAS (or MKL) threads. The matrices of a calibration are
 tall and thin (3 N rows, tens of columns): splitting their SVDs and least-squares solves over

@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import DataError
+from robotcal.core._threads import blas_threads
 from robotcal.identification._identifiability import (
     RANK_TOL,
     IdentifiabilityReport,
@@ -304,14 +305,15 @@ def design_poses(
     C = len(cand)
     if count < 1 or count > C:
         raise DataError(f"cannot choose {count} poses from a pool of {C} candidates")
-    info, pool = _information(model, cand, parameters, use_orientation, rank_tol)
-    k, d = info.k, info.d
-    if count * d < k:
-        raise DataError(f"{count} poses give {count * d} equations, fewer than the {k} identifiable parameters")
-    chosen, M, free = info.greedy(count, criterion)
-    value = float(_criterion_values(M, criterion, count))
-    greedy_value = value
-    chosen, M, value, swaps, passes = info.exchange(chosen, M, free, value, criterion, max_passes)
+    with blas_threads(C * (6 if use_orientation else 3) * len(ParameterSpace.from_model(model))):  # small solves
+        info, pool = _information(model, cand, parameters, use_orientation, rank_tol)
+        k, d = info.k, info.d
+        if count * d < k:
+            raise DataError(f"{count} poses give {count * d} equations, fewer than the {k} identifiable parameters")
+        chosen, M, free = info.greedy(count, criterion)
+        value = float(_criterion_values(M, criterion, count))
+        greedy_value = value
+        chosen, M, value, swaps, passes = info.exchange(chosen, M, free, value, criterion, max_passes)
     reg = info.reg
     order = np.array(chosen)
     sv = np.sqrt(np.clip(np.linalg.eigvalsh(M - reg), 0.0, None))[::-1]
