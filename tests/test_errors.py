@@ -262,3 +262,30 @@ def test_library_errors_name_the_parameter_and_the_cli_its_option(tmp_path, caps
     )
     assert cli_message("(tip_link='a b' for the arm)") == "(--tip-link 'a b' for the arm)"
     assert all(flag.startswith("--") and "_" not in flag for flag in PARAMETER_FLAGS.values())
+
+
+@pytest.mark.parametrize(
+    "argv, said",
+    [
+        (
+            ["simulate", "--model", "ur5e", "--random", "5", "--errors", "-1,1"],
+            r"--errors -1,1: the standard deviations",
+        ),
+        (["simulate", "--model", "ur5e", "--random", "5", "--errors", "1e300,1"], r"between 0 and 1000 \(mm, mrad\)"),
+        (
+            ["simulate", "--model", "ur5e", "--random", "5", "--seed", "-3"],
+            r"--seed must be a non-negative integer, got -3",
+        ),
+        (
+            ["simulate", "--model", "ur5e", "--random", "5", "--noise-seed", "-2"],
+            r"--noise-seed must be a non-negative",
+        ),
+        (["poses", "--model", "ur5e", "--count", "10", "--seed", "-1"], r"--seed must be a non-negative integer"),
+    ],
+)
+def test_cli_negative_seeds_and_implausible_errors_are_one_line(tmp_path, capsys, argv, said):
+    code, _, err = _run(
+        capsys, *argv, "--out", str(tmp_path / "o.npz" if argv[0] == "simulate" else tmp_path / "p.csv")
+    )
+    _assert_one_line_error(code, err, said)
+    assert not list(tmp_path.iterdir())

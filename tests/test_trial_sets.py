@@ -153,7 +153,7 @@ def test_a_small_cluster_of_validation_points_is_said_to_prove_little(tmp_path):
     points, bar = _sets(UR5E, truth)
     write_bundle(calibrate(UR5E, bar, "d*,tool", holdout=0.25, seed=0, register_frames=False), tmp_path / "bar")
     bundle = read_bundle(tmp_path / "bar")
-    q = points.q[:1] + np.random.default_rng(0).uniform(-0.02, 0.02, (8, 6)) * [0, 0, 0, 1, 1, 1]
+    q = points.q[:1] + np.random.default_rng(0).uniform(-0.02, 0.02, (12, 6)) * [0, 0, 0, 1, 1, 1]
     # only the wrist moves, a little: the tool points lie within a few millimetres
     cluster = robotcal.Measurements(q, robotcal.forward_kinematics(truth, q)[:, :3, 3])
     said = "validation points spread only"
@@ -163,3 +163,30 @@ def test_a_small_cluster_of_validation_points_is_said_to_prove_little(tmp_path):
     c = calibrate(UR5E, bar, "d*,tool", holdout=0.25, seed=0)
     write_bundle(c, tmp_path / "again", bar)
     assert (tmp_path / "again" / "result.json").is_file()
+
+
+def test_an_outlying_distance_is_named_by_its_row_of_the_data():
+    """The fit numbers its own rows; the result names the data's (a held-out split in between)."""
+    lim = UR5E.sampling_limits
+    q = np.random.default_rng(7).uniform(lim[:, 0], lim[:, 1], (40, UR5E.n_joints))
+    p = robotcal.forward_kinematics(UR5E, q)[:, :3, 3]
+    pairs = np.array([(i, (i + k) % 40) for i in range(40) for k in (1, 9)])
+    length = np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=1)
+    length = length + np.random.default_rng(8).normal(0, 1e-5, len(length))
+    clean = calibrate(UR5E, DistanceData(q, pairs, length), "d*", holdout=0.25, seed=0)
+    bad = clean.poses["used"][5]
+    assert bad not in clean.poses["held_out"] and clean.poses["used"].index(bad) == 5
+    length[bad] += 5e-3  # one bar reading 5 mm off
+    c = calibrate(UR5E, DistanceData(q, pairs, length), "d*", holdout=0.25, seed=0, loss="cauchy")
+    assert c.poses["used"] == clean.poses["used"] and c.poses["outliers"] == [bad]
+    assert f"1 row(s) flagged as outliers: rows [{bad}] of the data" in " ".join(c.warnings)
+
+
+def test_a_few_validation_points_are_said_to_prove_little(tmp_path):
+    from robotcal.workflow import validate
+
+    truth = UR5E.with_parameters({"d2": UR5E.parameters[UR5E.parameter_index("d2")] + 1e-3})
+    points, bar = _sets(UR5E, truth)
+    write_bundle(calibrate(UR5E, bar, "d*,tool", holdout=0.25, seed=0), tmp_path / "bar")
+    said = validate(read_bundle(tmp_path / "bar"), points.subset(np.arange(4)))["warnings"]
+    assert any(w.startswith("only 4 validation poses for a device frame of 6 parameters: 6 of their 12") for w in said)

@@ -393,6 +393,11 @@ def _simulated_robot(args: argparse.Namespace, error_seed: int):
     truth = model
     if args.errors:
         mm, mrad = _floats(args.errors, 2, "--errors")
+        if not (0 <= mm <= MAX_ERRORS and 0 <= mrad <= MAX_ERRORS):
+            raise DataError(
+                f"--errors {args.errors}: the standard deviations of the as-built errors must be between 0 and "
+                f"{MAX_ERRORS:g} (mm, mrad)"
+            )
         rng = np.random.default_rng(np.random.SeedSequence(error_seed).spawn(2)[1])
         space = ParameterSpace.from_model(model)  # the robot's, the device frame's, the markers'
         rows = [n for n in model.parameter_names if n not in model.gain_names and not n.startswith("tool_")]
@@ -678,6 +683,9 @@ def _cmd_report(args: argparse.Namespace, out: Console) -> int:
     return EXIT_OK
 
 
+_ROW_WORDS = {"point": "poses", "pose": "poses", "distance": "pairs", "plane": "contacts"}
+
+
 def _print_comparison(c: dict, title: str, out: Console) -> None:
     t = Table(title=title)
     for col in ("", "mean", "RMS", "RMS 95 % interval", "std", "max", "p95"):
@@ -696,7 +704,7 @@ def _print_comparison(c: dict, title: str, out: Console) -> None:
     out.print(
         f"RMS after minus before: {d['rms']:+.4g} mm"
         + ("" if d["ci95"] is None else f", 95 % interval [{d['ci95'][0]:+.4g}, {d['ci95'][1]:+.4g}] mm")
-        + f" (paired over the same {c['poses']} poses): {VERDICTS.get(c['verdict'], c['verdict'])}",
+        + f" (paired over the same {c['poses']} {_ROW_WORDS.get(c.get('kind', 'point'), 'poses')}): {VERDICTS.get(c['verdict'], c['verdict'])}",
         highlight=False,
     )
 
@@ -1233,6 +1241,20 @@ def _add_models(sub) -> None:
     m.set_defaults(func=_cmd_models)
 
 
+MAX_ERRORS = 1000.0
+"""Largest ``simulate --errors`` standard deviation, mm and mrad: beyond, an as-built arm is no arm."""
+
+SEEDS = ("seed", "error_seed", "noise_seed")
+"""The seed options; numpy's generators take non-negative integers only."""
+
+
+def _check_seeds(args: argparse.Namespace) -> None:
+    for name in SEEDS:
+        value = getattr(args, name, None)
+        if value is not None and value < 0:
+            raise DataError(f"--{name.replace('_', '-')} must be a non-negative integer, got {value}")
+
+
 _NEGATIVE_LIST = re.compile(r"-\.?\d[\w.+-]*(,[\w.+-]*)*")
 """A value such as ``-0.05,0,0``: argparse takes it for an option unless it is glued (``--marker=-0.05,0,0``)."""
 
@@ -1254,6 +1276,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(_glue_negative_values(sys.argv[1:] if argv is None else argv))
     out = Console(stderr=False)
     try:
+        _check_seeds(args)
         return int(args.func(args, out))
     except RobotcalError as e:
         msg = cli_message(" ".join(str(e).split()))

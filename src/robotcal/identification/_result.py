@@ -426,5 +426,6 @@ def build_result(fit: Fit, phi0: NDArray[np.float64], known_noise: float | None)
             f"{len(pairs)} highly correlated parameter pair(s), |correlation| > {CORRELATION_WARN}: {shown}"
         )
     if flags.any():
-        warnings.append(f"{int(flags.sum())} pose(s) flagged as outliers: {np.flatnonzero(flags)[:20].tolist()}")
+        what = "pose(s)" if all(b.kind in ("point", "pose") for b in result.blocks) else "row(s)"
+        warnings.append(f"{int(flags.sum())} {what} flagged as outliers: {np.flatnonzero(flags)[:20].tolist()}")
     return result

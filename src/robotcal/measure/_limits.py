@@ -314,8 +314,13 @@ def check_position_scale(
     p = np.asarray(position, dtype=float)
     big = float(np.abs(p).max()) if p.size else 0.0
     if big > max_position:
-        raise DataError(
-            f"{source}: {what} reach {big:.6g} m with the length unit {length_unit!r}, beyond {max_position:g} m; "
+        hint = (
             "the values look like millimetres: declare the unit with length_unit='mm' or a '# units: length=mm' line, "
             "or raise the cap (max_position=) for a larger set-up"
+            if length_unit == "m"
+            else "no robot's measurements reach so far: check the unit and the rows, or raise the cap (max_position=) "
+            "for a larger set-up"
+        )
+        raise DataError(
+            f"{source}: {what} reach {big:.6g} m with the length unit {length_unit!r}, beyond {max_position:g} m; {hint}"
         )

@@ -603,6 +603,18 @@ def _fit_warnings(result: IdentificationResult, data: Measurements, fit_idx: NDA
     ]
 
 
+def _outliers_named(result: IdentificationResult, used: NDArray[np.intp]) -> list[str]:
+    """The fit's warnings, its outliers named by the data's rows (numbered across the blocks, in order)."""
+    flagged = used[result.outliers]
+    return [
+        f"{len(flagged)} row(s) flagged as outliers: rows {flagged[:20].tolist()} of the data (numbered across its "
+        "blocks, in order)"
+        if w.startswith(f"{len(flagged)} ") and " flagged as outliers: " in w
+        else w
+        for w in result.warnings
+    ]
+
+
 def _cross_validated(
     model: RobotModel,
     data: Measurements,
@@ -723,7 +735,9 @@ def calibrate_blocks(
     fit_data = [d if w is None else (d, w) for d, w in fit]
     before = identify(start, fit_data, frames, **{k: v for k, v in opts.items() if k != "unidentifiable"})
     result = identify(start, fit_data, spec, **opts)
-    warnings = list(result.warnings)
+    offsets = np.cumsum([0] + [len(d) for d, _ in items])
+    used = np.concatenate([r + o for r, o in zip(fit_rows, offsets)])  # the fit's stacked rows, as the data's
+    warnings = _outliers_named(result, used)
     blocks = _held_out(start, before, result, [_rows(d, h) for (d, _), h in zip(items, held_rows) if h.size], seed)
     if blocks:
         errors = blocks[0].pop("_errors")
@@ -736,12 +750,11 @@ def calibrate_blocks(
         errors, hold = (np.zeros((0, 3)), np.zeros((0, 3))), {"method": "none", "count": 0, "poses": 0}
         warnings.append(NO_HOLDOUT)
     tell(1, 1, "done")
-    offsets = np.cumsum([0] + [len(d) for d, _ in items])
     poses = {
         "total": int(offsets[-1]),
-        "used": np.concatenate([r + o for r, o in zip(fit_rows, offsets)]).tolist(),
+        "used": used.tolist(),
         "held_out": np.concatenate([r + o for r, o in zip(held_rows, offsets)]).tolist(),
-        "outliers": np.flatnonzero(result.outliers).tolist(),
+        "outliers": used[result.outliers].tolist(),
         "fit": {"before_mm": error_stats(before.residuals[:, :3]), "after_mm": error_stats(result.residuals[:, :3])},
     }
     asked = parameters if isinstance(parameters, str) else ",".join(parameters)

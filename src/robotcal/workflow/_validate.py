@@ -108,6 +108,8 @@ def frame_warning(quantities: list[str], blocks: list[dict[str, Any]]) -> list[s
     ]
 
 
+MIN_REGISTERED = 10
+"""Fewer validation poses than this, with a device frame registered on them, get a warning."""
 SPREAD_RATIO = 0.1
 """Points registered on span less than this fraction of the arm's workspace: the frame absorbs the errors."""
 
@@ -118,6 +120,13 @@ def spread_warning(model: RobotModel, points: Measurements) -> list[str]:
     The spread is the RMS distance of the points from their centre; the workspace's is that of
     the tool points of 256 configurations drawn (seed 0) within the model's joint ranges.
     """
+    n = len(np.unique(points.q, axis=0))
+    if n < MIN_REGISTERED:
+        return [
+            f"only {n} validation poses for a device frame of 6 parameters: {3 * n - 6} of their {3 * n} equations "
+            f"are left to judge the calibration, so these figures are far too optimistic; measure {MIN_REGISTERED} "
+            "or more, across the workspace"
+        ]
     lim = model.sampling_limits
     q = np.random.default_rng(0).uniform(lim[:, 0], lim[:, 1], (256, model.n_joints))
     reach = forward_kinematics(model, q)[:, :3, 3]
