@@ -175,6 +175,16 @@ def test_cli_markers_on_a_model_without_markers_and_a_urdf_rows_fields(tmp_path,
         select_parameters(urdf, "d9")
 
 
+def test_cli_values_that_start_with_a_dash_are_values(tmp_path, capsys):
+    """After an option that takes a value, ``-foo`` is that value: the error is about it, not "expected one argument"."""
+    code, _, err = _run(
+        capsys, "simulate", "--model", "ur5e", "--random", "5", "--marker", "-foo,0,0", "--out", str(tmp_path / "m.npz")
+    )
+    _assert_one_line_error(code, err, r"--marker: expected 3 comma-separated numbers, got '-foo,0,0'")
+    code, _, err = _run(capsys, "simulate", "--model", "-ur5e", "--random", "5", "--out", str(tmp_path / "m.npz"))
+    _assert_one_line_error(code, err, r"unknown model '-ur5e'")
+
+
 def test_cli_takes_negative_numbers_in_comma_lists(tmp_path, capsys):
     """``--marker -0.05,0,0`` is a value, not an option (argparse alone wants ``--marker=-0.05,0,0``)."""
     out = tmp_path / "m.npz"

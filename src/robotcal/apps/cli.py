@@ -1255,15 +1255,26 @@ def _check_seeds(args: argparse.Namespace) -> None:
             raise DataError(f"--{name.replace('_', '-')} must be a non-negative integer, got {value}")
 
 
-_NEGATIVE_LIST = re.compile(r"-\.?\d[\w.+-]*(,[\w.+-]*)*")
-"""A value such as ``-0.05,0,0``: argparse takes it for an option unless it is glued (``--marker=-0.05,0,0``)."""
+def _value_options(parser: argparse.ArgumentParser) -> tuple[set[str], set[str]]:
+    """The options of every command that take a value, and every option string."""
+    takes, every = set(), set()
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    for p in [parser] + [q for s in subs for q in s.choices.values()]:
+        for a in p._actions:
+            every.update(a.option_strings)
+            if a.option_strings and a.nargs is None and isinstance(a, (argparse._StoreAction, argparse._AppendAction)):
+                takes.update(a.option_strings)
+    return takes, every
 
 
-def _glue_negative_values(argv: Sequence[str]) -> list[str]:
-    """``--marker -0.05,0,0`` as ``--marker=-0.05,0,0``: a negative first number is a value, never an option."""
+def _glue_dash_values(argv: Sequence[str], parser: argparse.ArgumentParser) -> list[str]:
+    """``--marker -0.05,0,0`` as ``--marker=-0.05,0,0``: after an option that takes a value, a token that
+    starts with a dash but is no option is that value (argparse alone wants it glued by ``=``)."""
+    takes, every = _value_options(parser)
     out: list[str] = []
     for token in argv:
-        if out and out[-1].startswith("--") and "=" not in out[-1] and _NEGATIVE_LIST.fullmatch(token):
+        glue = out and out[-1] in takes and token.startswith("-") and token.split("=")[0] not in every
+        if glue:
             out[-1] = f"{out[-1]}={token}"
         else:
             out.append(token)
@@ -1273,7 +1284,7 @@ def _glue_negative_values(argv: Sequence[str]) -> list[str]:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``robotcal`` console script; returns the exit status."""
     parser = build_parser()
-    args = parser.parse_args(_glue_negative_values(sys.argv[1:] if argv is None else argv))
+    args = parser.parse_args(_glue_dash_values(sys.argv[1:] if argv is None else argv, parser))
     out = Console(stderr=False)
     try:
         _check_seeds(args)
