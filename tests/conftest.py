@@ -118,15 +118,6 @@ def perturbed(
     return model.with_parameters(perturbed_values(model, rng, length, angle, names))
 
 
-def _draw_order(model: RobotModel) -> list[str]:
-    """The geometric parameters of the robot and its set-up in the order the errors are drawn:
-    joint rows, device frame, tool, markers (the order of the parameter vector before the set-up
-    left it, so that a seed gives the same as-built robot as then)."""
-    rows = [n for n in model.parameter_names if n not in model.gain_names and not n.startswith("tool_")]
-    tool = [n for n in model.parameter_names if n.startswith("tool_")]
-    return rows + list(model.setup_names[:6]) + tool + list(model.setup_names[6:])
-
-
 def perturbed_values(
     model: RobotModel,
     rng: np.random.Generator,
@@ -135,17 +126,9 @@ def perturbed_values(
     names: list[str] | None = None,
 ) -> dict[str, float]:
     """The as-built values of :func:`perturbed` by name (SI): the robot's parameters and the set-up's."""
-    from robotcal.params import ParameterSpace
+    from robotcal.simulation import as_built_values
 
-    space = ParameterSpace.from_model(model)
-    order = _draw_order(model)
-    lengths = np.array([space.units[space.index(n)] == "m" for n in order])
-    noise = np.where(lengths, rng.normal(0, length, lengths.size), rng.normal(0, angle, lengths.size))
-    if names is not None:
-        unknown = set(names) - set(space.names)
-        assert not unknown, unknown
-        noise = np.where([n in names for n in order], noise, 0.0)
-    return {n: float(space.nominal[space.index(n)] + e) for n, e in zip(order, noise)}
+    return as_built_values(model, rng, length, angle, names)
 
 
 def perturbed_vector(

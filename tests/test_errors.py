@@ -299,3 +299,21 @@ def test_cli_negative_seeds_and_implausible_errors_are_one_line(tmp_path, capsys
     )
     _assert_one_line_error(code, err, said)
     assert not list(tmp_path.iterdir())
+
+
+def test_library_seeds_numpy_refuses_are_named():
+    from robotcal import Measurements, calibrate
+    from robotcal.core import DataError
+    from robotcal.design import candidate_poses
+
+    model = load_builtin("ur5e")
+    q = candidate_poses(model, 12, seed=1)
+    data = Measurements(q, forward_kinematics(model, q)[:, :3, 3])
+    for call in (
+        lambda: candidate_poses(model, 5, seed=-1),
+        lambda: data.with_noise(1e-5, seed=-2),
+        lambda: calibrate(model, data, "d*", seed=-3),
+        lambda: calibrate(model, data, "d*", seed="x"),
+    ):
+        with pytest.raises(DataError, match=r"^seed= must be a non-negative integer, got "):
+            call()

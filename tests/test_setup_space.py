@@ -183,3 +183,19 @@ def test_initial_takes_the_robots_the_calibrations_or_the_whole_vector_and_says_
         identify(tracked, data, "all", initial=bad)
     with pytest.raises(DataError, match="initial= must be a vector of numbers, got str 'abc'"):
         identify(tracked, data, "all", initial="abc")
+
+
+def test_as_built_values_draw_the_robot_and_the_set_up_in_one_order(tracked):
+    from robotcal.core import DataError
+    from robotcal.simulation import as_built_values, draw_order
+
+    order = draw_order(tracked)
+    assert order.index("base_x") < order.index("tool_x") < order.index("marker2_x")  # the order of old
+    assert not set(order) & set(tracked.gain_names)
+    full = as_built_values(tracked, np.random.default_rng(4), 1e-3, 2e-3)
+    some = as_built_values(tracked, np.random.default_rng(4), 1e-3, 2e-3, names=["d2", "base_rz"])
+    assert list(full) == order and {n for n in order if some[n] != full[n]} == set(order) - {"d2", "base_rz"}
+    with pytest.raises(DataError, match="length= and angle= must be finite and non-negative"):
+        as_built_values(tracked, np.random.default_rng(0), -1e-3)
+    with pytest.raises(DataError, match="names= holds gain1, zz"):
+        as_built_values(tracked, np.random.default_rng(0), names=["zz", "gain1"])

@@ -21,7 +21,7 @@ from rich.markup import escape
 from rich.table import Table
 
 from robotcal.core._errors import DataError, RobotcalError
-from robotcal.core._units import from_si, is_length, table_units
+from robotcal.core._units import from_si, table_units
 from robotcal.validation._compare import VERDICTS, describe_noise, format_interval
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -380,7 +380,7 @@ def _simulate_checks(args: argparse.Namespace) -> list[str]:
 def _simulated_robot(args: argparse.Namespace, error_seed: int):
     """The nominal model of --model and the simulated truth (--errors drawn from ``error_seed``, --marker)."""
     from robotcal.core._errors import ModelError
-    from robotcal.params._space import ParameterSpace
+    from robotcal.simulation._as_built import as_built_values
 
     try:
         model = _robot(args, as_built=args.as_built)
@@ -399,14 +399,7 @@ def _simulated_robot(args: argparse.Namespace, error_seed: int):
                 f"{MAX_ERRORS:g} (mm, mrad)"
             )
         rng = np.random.default_rng(np.random.SeedSequence(error_seed).spawn(2)[1])
-        space = ParameterSpace.from_model(model)  # the robot's, the device frame's, the markers'
-        rows = [n for n in model.parameter_names if n not in model.gain_names and not n.startswith("tool_")]
-        tool = [n for n in model.parameter_names if n.startswith("tool_")]  # the gains keep theirs
-        names = rows + list(model.setup_names[:6]) + tool + list(model.setup_names[6:])  # the draws' order
-        lengths = np.array([is_length(space.units[space.index(n)]) for n in names])
-        k = lengths.size
-        draws = np.where(lengths, rng.normal(0, mm * 1e-3, k), rng.normal(0, mrad * 1e-3, k))
-        truth = model.with_parameters({n: space.nominal[space.index(n)] + v for n, v in zip(names, draws)})
+        truth = model.with_parameters(as_built_values(model, rng, mm * 1e-3, mrad * 1e-3))  # the gains keep theirs
     return model, _with_marker(truth, args.marker)
 
 

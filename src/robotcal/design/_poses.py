@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import DataError
+from robotcal.core._random import generator
 from robotcal.core._threads import blas_threads
 from robotcal.identification._identifiability import (
     RANK_TOL,
@@ -138,7 +139,7 @@ def candidate_poses(
     """
     if count < 1:
         raise DataError(f"candidate count must be at least 1, got {count}")
-    rng = np.random.default_rng(seed)
+    rng = generator(seed)
     lim = model.sampling_limits  # finite: unlimited joints are drawn within +-pi (or +-1 m)
     margin = LIMIT_MARGIN * (lim[:, 1] - lim[:, 0])
     lim = np.stack([lim[:, 0] + margin, lim[:, 1] - margin], axis=1)

@@ -15,6 +15,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import DataError
+from robotcal.core._random import generator
 from robotcal.identification._solve import IdentificationResult
 from robotcal.kinematics._chain import compile_chain, forward_kinematics, parameter_jacobian
 from robotcal.model._robot import RobotModel
@@ -105,7 +106,7 @@ def accuracy_map(model: RobotModel, result: IdentificationResult, count: int = 1
     if count < 1:
         raise DataError(f"accuracy map needs at least one sample, got {count}")
     lim = model.sampling_limits
-    q = np.random.default_rng(seed).uniform(lim[:, 0], lim[:, 1], size=(count, model.n_joints))
+    q = generator(seed).uniform(lim[:, 0], lim[:, 1], size=(count, model.n_joints))
     space, phi = result.calibration_vector(model)
     pos = forward_kinematics(compile_chain(model, space), q, phi)[:, :3, 3]
     return AccuracyMap(q, pos, position_std(model, result, q))

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import DataError
+from robotcal.core._random import generator
 
 
 @overload
@@ -157,7 +158,7 @@ class Measurements:
         sig = (position_sigma, joint_sigma, orientation_sigma)
         if min(sig) < 0 or not np.all(np.isfinite(sig)):
             raise DataError("noise standard deviations must be finite and non-negative")
-        rng = np.random.default_rng(seed)
+        rng = generator(seed)
         pos_noise = rng.standard_normal(self.position.shape) * position_sigma
         q_noise = rng.standard_normal(self.q.shape) * joint_sigma
         R = self.orientation

@@ -1,5 +1,6 @@
 """The MuJoCo multibody simulation that measures an as-built arm from its state (layer 6)."""
 
+from robotcal.simulation._as_built import as_built_values, draw_order
 from robotcal.simulation._contacts import (
     TOUCH_TOLERANCE,
     Plane,
@@ -16,6 +17,8 @@ from robotcal.simulation._mujoco import (
 )
 
 __all__ = [
+    "as_built_values",
+    "draw_order",
     "Plane",
     "TOUCH_TOLERANCE",
     "bar_poses",

@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
 from robotcal.core._errors import DataError, SimulationError
+from robotcal.core._random import generator
 from robotcal.kinematics._chain import forward_kinematics, joint_jacobian
 from robotcal.measure._sets import DistanceData, PlaneContacts
 from robotcal.model._robot import RobotModel
@@ -74,7 +75,7 @@ def plane_setup(nominal: RobotModel, q: ArrayLike, count: int = 3, *, seed: int 
     """
     if count < 1:
         raise DataError(f"count= must be a positive number of planes, got {count}")
-    rng = np.random.default_rng(seed)
+    rng = generator(seed)
     centre = forward_kinematics(nominal, np.atleast_2d(q))[:, :3, 3].mean(axis=0)
     axes = Rotation.random(random_state=rng).as_matrix().T
     extra = rng.standard_normal((max(count - 3, 0), 3))
@@ -186,7 +187,7 @@ def simulate_distances(
         q[k], p[k] = m.q[0], m.position[0]  # the tool site from the state
     pairs = np.asarray(pairs, dtype=np.int64)
     length = np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=1)
-    rng = np.random.default_rng(seed)
+    rng = generator(seed)
     length = length + rng.standard_normal(length.shape) * noise
     q = q + rng.standard_normal(q.shape) * joint_noise
     meta = {**_sim_meta(m.meta), "noise_m": noise, "joint_noise": joint_noise}
@@ -283,7 +284,7 @@ def touch_planes(
     """
     cmd = np.atleast_2d(np.asarray(commands, dtype=float)).copy()
     which = np.asarray(plane, dtype=np.int64)
-    rng = np.random.default_rng(seed)
+    rng = generator(seed)
     target = rng.standard_normal(len(cmd)) * noise
     normals = np.array([pl.normal for pl in planes])[which]
     offsets = np.array([pl.offset for pl in planes])[which] + target

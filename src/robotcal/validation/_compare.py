@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robotcal.core._errors import DataError
+from robotcal.core._random import generator
 from robotcal.core._units import QUANTITY_UNITS, format_value
 from robotcal.identification._solve import IdentificationResult
 from robotcal.identification._uncertainty import position_std
@@ -170,7 +171,7 @@ def _bootstrap(
     """Percentile intervals of the RMS before, after and of their difference over resampled poses."""
     lo_q, hi_q = 100 * (1 - level) / 2, 100 * (1 + level) / 2
     P = len(sb)
-    rng = np.random.default_rng(seed)
+    rng = generator(seed)
     idx = rng.integers(0, P, size=(resamples, P))
     n = cnt[idx].sum(axis=1)
     b = np.sqrt(sb[idx].sum(axis=1) / n)

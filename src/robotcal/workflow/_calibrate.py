@@ -37,6 +37,7 @@ import scipy.linalg
 from numpy.typing import NDArray
 
 from robotcal.core._errors import DataError, IdentifiabilityError
+from robotcal.core._random import generator
 from robotcal.core._transforms import matrix_to_rpy
 from robotcal.identification._identifiability import BASE_MARGIN, RANK_TOL, TIE_BREAK
 from robotcal.identification._registration import Registration, register
@@ -254,7 +255,7 @@ def pose_groups(data: Measurements) -> NDArray[np.intp]:
 def _folds(data: Measurements, folds: int, seed: int) -> list[NDArray[np.intp]]:
     """Row indices of ``folds`` parts, split by pose, seeded."""
     groups = pose_groups(data)
-    order = np.random.default_rng(seed).permutation(groups.max() + 1)
+    order = generator(seed).permutation(groups.max() + 1)
     return [np.flatnonzero(np.isin(groups, part)) for part in np.array_split(order, folds)]
 
 
@@ -532,7 +533,7 @@ def _split(data: Measurements, holdout: float, folds: int | None, seed: int) -> 
     n_poses = int(groups.max()) + 1
     if folds is not None and not (2 <= folds <= n_poses):
         raise DataError(f"folds= must be between 2 and the number of poses ({n_poses}), got {folds}")
-    perm = np.random.default_rng(seed).permutation(n_poses)  # split by pose, never a pose's markers apart
+    perm = generator(seed).permutation(n_poses)  # split by pose, never a pose's markers apart
     held_poses = perm[: 0 if folds else int(round(holdout * n_poses))]
     held_mask = np.isin(groups, held_poses)
     return _Split(groups, np.flatnonzero(~held_mask), np.flatnonzero(held_mask))
@@ -594,21 +595,17 @@ def _fit_warnings(result: IdentificationResult, data: Measurements, fit_idx: NDA
     # identify numbers the poses it was given; here they are the data's rows (and the file's lines)
     flagged = fit_idx[result.outliers]
     lines = data.meta.get("rows") if isinstance(data.meta, dict) else None
-    where = f"rows {flagged[:20].tolist()} of the data"
+    where = ""
     if isinstance(lines, list) and len(lines) == len(data):
-        where += f" (lines {[int(lines[i]) for i in flagged[:20]]} of {data.meta.get('source', 'the file')})"
-    return warnings + [
-        f"{len(flagged)} pose(s) flagged as outliers: {where}" if w.startswith(f"{len(flagged)} pose(s) flagged") else w
-        for w in result.warnings
-    ]
+        where = f" (lines {[int(lines[i]) for i in flagged[:20]]} of {data.meta.get('source', 'the file')})"
+    return warnings + _outliers_named(result, fit_idx, "pose(s)", where)
 
 
-def _outliers_named(result: IdentificationResult, used: NDArray[np.intp]) -> list[str]:
-    """The fit's warnings, its outliers named by the data's rows (numbered across the blocks, in order)."""
-    flagged = used[result.outliers]
+def _outliers_named(result: IdentificationResult, rows: NDArray[np.intp], what: str, where: str) -> list[str]:
+    """The fit's warnings, its outliers named by the data's ``rows`` (the fit's row i is the data's ``rows[i]``)."""
+    flagged = rows[result.outliers]
     return [
-        f"{len(flagged)} row(s) flagged as outliers: rows {flagged[:20].tolist()} of the data (numbered across its "
-        "blocks, in order)"
+        f"{len(flagged)} {what} flagged as outliers: rows {flagged[:20].tolist()} of the data{where}"
         if w.startswith(f"{len(flagged)} ") and " flagged as outliers: " in w
         else w
         for w in result.warnings
@@ -721,7 +718,7 @@ def calibrate_blocks(
     if folds:
         raise DataError("folds= cross-validates point data only; use holdout= with distance and plane data")
     items = _blocks_of(data)
-    rng = np.random.default_rng(seed)
+    rng = generator(seed)
     held_rows = [_held_rows(d, holdout, rng) for d, _ in items]
     fit_rows = [np.setdiff1d(np.arange(len(d)), h) for (d, _), h in zip(items, held_rows)]
     fit = [(_rows(d, r), w) for (d, w), r in zip(items, fit_rows)]
@@ -737,7 +734,7 @@ def calibrate_blocks(
     result = identify(start, fit_data, spec, **opts)
     offsets = np.cumsum([0] + [len(d) for d, _ in items])
     used = np.concatenate([r + o for r, o in zip(fit_rows, offsets)])  # the fit's stacked rows, as the data's
-    warnings = _outliers_named(result, used)
+    warnings = _outliers_named(result, used, "row(s)", " (numbered across its blocks, in order)")
     blocks = _held_out(start, before, result, [_rows(d, h) for (d, _), h in zip(items, held_rows) if h.size], seed)
     if blocks:
         errors = blocks[0].pop("_errors")

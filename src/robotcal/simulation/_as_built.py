@@ -1,0 +1,65 @@
+"""Random as-built arms for calibration studies: small errors in every geometric parameter.
+
+The errors cover the robot's own geometric parameters and its set-up's (the device frame
+``base_*`` and the markers' offsets), never the encoder gains, which a study sets by name. They
+are drawn in one fixed order: joint rows, device frame, tool, markers (the order of the robot's
+vector before the set-up left it, so that a seed gives the same arm as it always did).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from robotcal.core._errors import DataError
+from robotcal.core._units import is_length
+from robotcal.model._robot import RobotModel
+from robotcal.params._space import ParameterSpace
+
+
+def draw_order(model: RobotModel) -> list[str]:
+    """The geometric parameters of ``model`` and its set-up, in the order their errors are drawn."""
+    rows = [n for n in model.parameter_names if n not in model.gain_names and not n.startswith("tool_")]
+    tool = [n for n in model.parameter_names if n.startswith("tool_")]
+    return rows + list(model.setup_names[:6]) + tool + list(model.setup_names[6:])
+
+
+def as_built_values(
+    model: RobotModel,
+    rng: np.random.Generator,
+    length: float = 1e-3,
+    angle: float = 1e-3,
+    names: Sequence[str] | None = None,
+) -> dict[str, float]:
+    """As-built values by name (SI): nominal plus N(0, length) or N(0, angle) errors.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The nominal robot.
+    rng : numpy.random.Generator
+        The draws' generator (seeded by the caller).
+    length, angle : float
+        Standard deviations of the errors of lengths (m) and of angles (rad).
+    names : sequence of str, optional
+        Only these parameters get their error (the others stay nominal; every error is still
+        drawn, so a seed gives the same error to a parameter whatever ``names`` holds).
+
+    Returns
+    -------
+    dict of str to float
+        Every name of :func:`draw_order`; ``model.with_parameters`` takes it.
+    """
+    if not all(np.isfinite(v) and v >= 0 for v in (length, angle)):
+        raise DataError(f"length= and angle= must be finite and non-negative, got {length!r} and {angle!r}")
+    space = ParameterSpace.from_model(model)
+    order = draw_order(model)
+    lengths = np.array([is_length(space.units[space.index(n)]) for n in order])
+    errors = np.where(lengths, rng.normal(0, length, lengths.size), rng.normal(0, angle, lengths.size))
+    if names is not None:
+        unknown = sorted(set(names) - set(order))
+        if unknown:
+            raise DataError(f"names= holds {', '.join(unknown)}, not geometric parameters of model {model.name!r}")
+        errors = np.where([n in names for n in order], errors, 0.0)
+    return {n: float(space.nominal[space.index(n)] + e) for n, e in zip(order, errors)}
