@@ -32,9 +32,7 @@ def main() -> None:
     for seed in range(args.seeds):
         s_fit, s_val, _ = np.random.SeedSequence(seed).spawn(3)  # as the demo does
         fit, val = paper.with_noise(sigma, seed=s_fit), held.with_noise(sigma, seed=s_val)
-        res = identify(
-            nominal, fit.subset(select_from_trajectory(nominal, fit, 14)), "d*", noise_floor=False
-        )  # as the demo
+        res = identify(nominal, fit.subset(select_from_trajectory(nominal, fit, 14)), "d*", prior="off")  # as the demo
         c = compare("heldout", {"nominal": nominal, "identified": res.calibrated_model(nominal)}, val)
         b, a = c.stats("nominal").rms, c.stats("identified").rms
         wins += a < b

@@ -69,7 +69,7 @@ def test_designed_poses_beat_the_paper_poses_tenfold():
     errors = {"paper": [], "designed": []}
     for seed in range(10):
         for label, data in (("paper", paper), ("designed", designed)):
-            res = identify(design, data.with_noise(5e-5, seed=seed), "d*", noise_floor=False)  # all seven, as the demo
+            res = identify(design, data.with_noise(5e-5, seed=seed), "d*", prior="off")  # all seven, as the demo
             errors[label].append(np.sqrt(np.mean((res.identified - truth.parameters[idx]) ** 2)))
     ratio = np.mean(errors["paper"]) / np.mean(errors["designed"])
     assert ratio >= 10, ratio

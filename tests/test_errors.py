@@ -219,7 +219,7 @@ def test_cli_singular_problem(tmp_path, capsys):
 
     s = json.loads((tmp_path / "p" / "identified.json").read_text())
     assert s["unidentifiable"] in (["d1"], ["base_z"])
-    assert any("cannot be identified" in w for w in s["warnings"])
+    assert any("not identifiable by any poses" in w for w in s["warnings"])
 
 
 def test_cli_bad_noise_and_unknown_model(tmp_path, capsys):

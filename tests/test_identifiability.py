@@ -48,7 +48,7 @@ def test_full_paper_arm_calibration_names_what_is_lost_and_reproduces_the_truth(
     assert ("theta1" in lost) != ("base_rz" in lost)  # same rotation about the first axis
     assert ("d7" in lost) != ("tool_z" in lost)  # same translation along the last axis
     assert len(res.names) == 31 and len(lost) == 9  # 4 x 7 + 6 - 3 for a 7R arm seen by positions
-    assert any("cannot be identified" in w and "held at nominal" in w for w in res.warnings)
+    assert any("not identifiable by any poses" in w and "held at nominal" in w for w in res.warnings)
     assert res.to_dict()["identifiability"]["unidentifiable"] == res.unidentifiable
     cal = res.calibrated_model(model)
     err = forward_kinematics(cal, held_q)[:, :3, 3] - forward_kinematics(truth, held_q)[:, :3, 3]

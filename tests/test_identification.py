@@ -132,8 +132,19 @@ def test_levenberg_marquardt_never_raises_the_cost():
 def test_fewer_equations_than_parameters():
     model = load_builtin("paper-arm")
     data = _measure(model, np.array([[0.5] * 7, [0.6] * 7]))
-    with pytest.raises(DataError, match="6 equations, fewer than the 7"):
+    with pytest.raises(DataError, match="6 equations, not more than the 6 parameters they can determine"):
         identify(model, data, "d*")
+
+
+def test_fewer_equations_than_asked_fits_what_the_data_determine():
+    """Equations are counted against the base set: 10 poses (30 equations) for the 38 parameters of a UR5e's
+    ``all``, of which points determine 25, fit those (noise-free, to rounding) and hold the rest, said so."""
+    model = load_builtin("ur5e")
+    truth = model.with_parameters({"d2": model.joints[1].d + 1e-3, "a3": model.joints[2].a + 1e-3})
+    q = np.random.default_rng(3).uniform(-1, 1, size=(10, 6))
+    res = identify(model, _measure(truth, q), "all")
+    assert len(res.names) + len(res.unidentifiable) > 30 > len(res.names)
+    assert res.converged and res.rms_residual < 1e-12
 
 
 def test_singular_problem_names_the_parameters():
@@ -146,7 +157,7 @@ def test_singular_problem_names_the_parameters():
     # by default the base set is solved and the held parameter named
     res = identify(model, data, "d1 base_z")
     assert len(res.names) == 1 and res.unidentifiable in (["d1"], ["base_z"])
-    assert any("cannot be identified" in w for w in res.warnings)
+    assert any("not identifiable by any poses: " in w and "d1 + 1 base_z" in w for w in res.warnings)
 
 
 def test_identical_poses_are_an_error():

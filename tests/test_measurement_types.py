@@ -292,7 +292,7 @@ def test_points_with_plane_contacts_lower_the_standard_errors(arm):
     spec = _base_set(arm, contacts, _plane_spec(arm))  # what the contacts determine: the same set in all fits
     q = _poses(arm, 20, 52)
     points = Measurements(q, forward_kinematics(truth, q)[:, :3, 3]).with_noise(sigma, seed=53)
-    kw = dict(noise_floor=False, noise_sigma=1.0)
+    kw = dict(prior="off", noise_sigma=1.0)
     alone_p = identify(arm, (points, 1 / sigma**2), spec, **kw)
     alone_c = identify(arm, (contacts, 1 / sigma**2), spec, **kw)
     both = identify(arm, [(points, 1 / sigma**2), (contacts, 1 / sigma**2)], spec, **kw)

@@ -61,7 +61,7 @@ def test_report_is_self_contained_and_complete(report):
     ):
         assert f"<h2>{section}" in text, section
     assert len(re.findall(r'<img src="data:image/png;base64,', text)) >= 6
-    assert "cannot be identified" in text  # the warnings are shown
+    assert "not identifiable by any poses" in text or "cannot be identified" in text  # the warnings are shown
 
 
 def test_report_needs_a_result(tmp_path, capsys):

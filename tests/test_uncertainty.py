@@ -95,7 +95,7 @@ def test_correlations_are_flagged_for_the_paper_poses():
     rec = Simulator(load_builtin_as_built("paper-arm")).run(SineTrajectory.paper(7), DURATION_S, SAMPLE_DT_S)
     data = rec.subset(select_from_trajectory(design, rec, 14)).with_noise(SIGMA, seed=0)
     # all seven d, as the paper fits them
-    res = identify(design, data, "d*", noise_floor=False)
+    res = identify(design, data, "d*", prior="off")
     pairs = {(a, b) for a, b, _ in res.high_correlations()}
     assert ("d3", "d5") in pairs
     assert np.allclose(np.diag(res.correlation), 1.0) and np.all(np.abs(res.correlation) <= 1 + 1e-12)

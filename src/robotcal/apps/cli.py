@@ -45,6 +45,8 @@ PARAMETER_FLAGS = {
     "duration": "--duration",
     "sample_dt": "--sample-dt",
     "settle_time": "--settle-time",
+    "prior": "--prior",
+    "param_scales": "--param-scales",
 }
 """The library parameters that a command-line option sets, and that option: library errors name
 the parameter (``holdout=``), and :func:`cli_message` shows the option (``--holdout``) instead."""
@@ -609,6 +611,15 @@ def _print_dropped(report, out: Console) -> None:
         out.print(f"[yellow]dropped[/yellow] row {d['row']}: {escape(d['reason'])}", highlight=False)
 
 
+def _prior_options(args: argparse.Namespace, model) -> dict:
+    """``prior=`` and ``param_scales=`` of ``--prior`` and ``--param-scales`` (parsed against ``model``)."""
+    from robotcal.identification._prior import parse_param_scales
+    from robotcal.params._space import ParameterSpace
+
+    scales = parse_param_scales(args.param_scales, ParameterSpace.from_model(model)) if args.param_scales else None
+    return {"prior": args.prior, "param_scales": scales}
+
+
 def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
 
     from robotcal.measure._measurements import Measurements
@@ -622,6 +633,7 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
     if not quiet:
         _print_dropped(report, out)
     opts = dict(method=args.method, loss=args.loss, unidentifiable="error" if args.strict else "reduce")
+    opts |= _prior_options(args, model)
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -739,6 +751,8 @@ def _print_identify(s: dict, out: Console) -> None:
         )
     )
     out.print(f"Fitted: {' and '.join(s['quantities'])} (noise level {sig})", highlight=False)
+    if s.get("prior"):
+        out.print(f"Prior: {escape(s['prior'].get('summary', s['prior']['rule']))}", highlight=False)
     if h["method"] == "none":
         f = s["fit_residuals"]
         t = Table(
@@ -1176,6 +1190,20 @@ def _add_identify(sub) -> None:
     )
     idf.add_argument(
         "--strict", action="store_true", help="fail (exit 2) when a parameter asked for is not identifiable"
+    )
+    idf.add_argument(
+        "--prior",
+        default="estimated",
+        choices=["estimated", "fixed", "off"],
+        help="Gaussian prior on the robot's corrections: its scale per family (lengths, angles, gains) "
+        "estimated from the data by marginal likelihood, fixed at the parameter scales, or none "
+        "(default: %(default)s)",
+    )
+    idf.add_argument(
+        "--param-scales",
+        metavar="K=V,...",
+        help="prior scales by family, parameter or pattern, with units: 'length=2mm,angle=1mrad,gain=500ppm,d3=5mm' "
+        "(default: the nominal uncertainties, 1 mm, 1 mrad, 1000 ppm)",
     )
     idf.add_argument(
         "--seed", type=int, default=0, metavar="S", help="seed of the held-out split and the folds (default: 0)"

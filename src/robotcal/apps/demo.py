@@ -218,14 +218,14 @@ def _run_paper_steps(
     # Step 3: identification (the paper: d1..d7 from 14 poses).
     say(f"identifying {parameters} by Gauss-Newton")
     # The paper measures positions only (3 N equations), though MuJoCo gives orientations too,
-    # and fits every d that its poses can tell apart (noise_floor=False), however poorly.
+    # and fits every d that its poses can tell apart (prior="off"), however poorly.
     result = identify(
         nominal,
         measured.subset(picks),
         parameters,
         use_orientation=False,
         unidentifiable="error" if strict else "reduce",
-        noise_floor=False,
+        prior="off",
     )
     calibrated = result.calibrated_model(nominal)
 
@@ -366,7 +366,7 @@ def _pose_design_comparison(
             parameters,
             use_orientation=False,
             unidentifiable="error" if strict else "reduce",
-            noise_floor=False,
+            prior="off",
         )
         results[label] = res
         report = res.identifiability

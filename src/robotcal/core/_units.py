@@ -122,6 +122,11 @@ TABLE: dict[str, tuple[str, str]] = {"m": ("m", "mm"), "rad": ("deg", "mdeg")}
 (other units as :data:`DISPLAY`)."""
 
 
+def si_unit(shown: str) -> str | None:
+    """The SI unit a display or file unit belongs to (``'mm'`` -> ``'m'``, ``'ppm'`` -> ``'1'``); None if unknown."""
+    return _DISPLAY_SI.get(shown)
+
+
 def check_unit(unit: str) -> str:
     """``unit`` if it is one of :data:`UNITS`, else :class:`ParameterError` naming it."""
     if unit not in UNITS:

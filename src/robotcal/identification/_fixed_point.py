@@ -3,24 +3,22 @@ again at the solution, refit, until the set (and the per-quantity whitening) set
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
-import scipy.linalg
 from numpy.typing import NDArray
 
 from robotcal.identification._identifiability import IdentifiabilityReport, analyze_jacobian
-from robotcal.identification._problem import Problem, block_whiteners
+from robotcal.identification._prior import PriorState, estimate
+from robotcal.identification._prior import changed as changed_prior
+from robotcal.identification._problem import RESOLUTION, Problem, block_whiteners
 from robotcal.identification._steps import Iteration, SolveOptions, State, solve
 
 MAX_ROUNDS = 8
 """Rounds of fit and re-judging of the base set before it is taken as it is."""
-PROBE_ITERATIONS = 6
-"""Iterations of the first round before the base set is judged against the noise."""
-RESOLUTION_SI = 1e-12
-"""Floor of a per-quantity noise estimate, m or rad."""
 BLOCK_TOL = 0.01
-"""The per-quantity noise scales are re-estimated until they change by less than 1 %."""
+"""The per-quantity noise scales, and the prior's noise level and factors, are re-estimated until
+they change by less than 1 %."""
 
 
 @dataclass
@@ -34,7 +32,9 @@ class Fit:
     history: list[Iteration]
     notes: list[str]
     block_sigmas: dict[str, float] | None
+    prior: PriorState
     settled: bool = True
+    floored: dict[str, float] = field(default_factory=dict)
 
 
 def noise_level(state: State, k: int, n_equations: int) -> float:
@@ -43,53 +43,55 @@ def noise_level(state: State, k: int, n_equations: int) -> float:
     return float(np.sqrt(np.sum(state.w[:, None] * state.rw**2) / dof)) if dof > 0 else 0.0
 
 
-def _linearised_noise(state: State, scales: NDArray[np.float64], rank_tol: float, n_equations: int) -> float:
-    """Noise level left by the best linearised step at ``state``: ``|b - J z| / sqrt(dof)``."""
-    N, d = state.rw.shape
-    k = len(scales)
-    sw = np.sqrt(state.w)[:, None]
-    Js = (state.A * sw[:, :, None]).reshape(N * d, k) * scales
-    b = (state.rw * sw).ravel()
-    z, *_ = scipy.linalg.lstsq(Js, b, cond=rank_tol, lapack_driver="gelsd")
-    dof = n_equations - k
-    return float(np.linalg.norm(b - Js @ z) / np.sqrt(dof)) if dof > 0 else 0.0
-
-
 def _judge(
-    problem: Problem,
-    state: State,
-    asked: list[int],
-    idx: list[int],
-    opts: SolveOptions,
-    known_noise: float | None,
-    noise_floor: bool,
+    problem: Problem, state: State, asked: list[int], idx: list[int], opts: SolveOptions
 ) -> IdentifiabilityReport:
-    """The base set of the asked parameters at the round's solution."""
+    """The base set of the asked parameters at the round's solution: what the data determine at all.
+
+    Only the numerical floor (with its margin) decides; weakly determined directions stay in the
+    set and the prior (:mod:`robotcal.identification._prior`) decides how far they move.
+    """
     space = problem.space
     names, scales = [space.names[i] for i in asked], space.scales[asked]
     _, _, A = problem.residuals(state.phi, asked)
     assert A is not None
-    A = problem.real_rows(A)
-    floor = 0.0
-    if noise_floor and state.status in ("converged", "max_iterations", "stalled"):
-        # At a solution the residuals are the noise. A round that ran out of iterations has
-        # usually wandered along directions the data do not determine: the residual of its
-        # linearised problem estimates the noise there.
-        if known_noise is not None:
-            noise = known_noise
-        elif state.status == "converged":
-            noise = noise_level(state, len(idx), problem.n_equations)
-        else:
-            noise = _linearised_noise(state, space.scales[idx], opts.rank_tol, problem.n_equations)
-        floor = max(noise, problem.resolution)
     # the set so far stays while the data determine it: a held parameter is one the data cannot
     # tell from the base set's, and which one of those is held is not decided again at each solution
     keep = [space.names[i] for i in idx]
-    first = problem.nuisance_names
-    again = analyze_jacobian(A, names, scales, problem.n_rows, opts.rank_tol, floor, first, keep)
-    if not again.base and floor > 0:  # nothing above that level: it is not noise (a local minimum)
-        again = analyze_jacobian(A, names, scales, problem.n_rows, opts.rank_tol, first=first, keep=keep)
-    return again
+    return analyze_jacobian(
+        problem.real_rows(A),
+        names,
+        scales,
+        problem.n_rows,
+        opts.rank_tol,
+        0.0,
+        problem.nuisance_names,
+        keep,
+        groups=problem.row_groups(),
+    )
+
+
+def estimate_prior(
+    problem: Problem,
+    phi: NDArray[np.float64],
+    idx: list[int],
+    prior: PriorState,
+    w: NDArray[np.float64] | None,
+    known_noise: float | None,
+) -> PriorState:
+    """The prior's noise level and family factors re-estimated on the problem linearised at ``phi``."""
+    if not prior.active or not idx:
+        return prior
+    space = problem.space
+    scales = space.scales[idx]
+    _, rw, A = problem.residuals(phi, idx)
+    assert A is not None
+    sw = np.ones(len(rw)) if w is None else np.sqrt(w)
+    Js = problem.real_rows(A * sw[:, None, None]) * scales
+    b = problem.real_rows((rw * sw[:, None])[:, :, None])[:, 0]
+    z = (phi[idx] - prior.mean[idx]) / scales
+    names = [space.names[i] for i in idx]
+    return estimate(prior, Js, b + Js @ z, idx, scales, names, sigma_known=known_noise, sigma_floor=problem.resolution)
 
 
 def _change_note(round_: int, state: State, old: IdentifiabilityReport, new: IdentifiabilityReport) -> str:
@@ -109,42 +111,44 @@ def fixed_point(
     *,
     known_noise: float | None,
     estimate_blocks: bool,
-    noise_floor: bool,
+    prior: PriorState,
 ) -> Fit:
-    """Fit, judge the base set again at the solution, refit, until the set (and the whitening) settle.
+    """Fit, judge the base set again at the solution, refit, until the set, the whitening and the prior settle.
 
     The base set may shrink as well as grow: at each solution it is the pivoted-QR base of the
     asked columns whose own smallest scaled singular value clears the numerical floor (with its
-    margin) and, with ``noise_floor``, the noise level, with the set so far ahead of the others
-    (``keep``): a parameter leaves when the data no longer determine it, not for another that
-    the data cannot tell from it. A rank drop inside the solver ends the
-    round at the current iterate, and the next round judges the set there.
+    margin), with the set so far ahead of the others (``keep``): a parameter leaves when the data
+    no longer determine it, not for another that the data cannot tell from it. A rank drop inside
+    the solver ends the round at the current iterate, and the next round judges the set there.
+    The prior's noise level and factors are estimated before the first round (at the start) and
+    again at each solution; a change of more than :data:`BLOCK_TOL` fits again.
     """
     space = problem.space
     history: list[Iteration] = []
     notes: list[str] = []
     seen: set[tuple[str, ...]] = {tuple(report.base)}
-    block_sigmas = None
+    block_sigmas: dict[str, float] | None = None
+    floored: dict[str, float] = {}
     final, settled = False, True
     phi_start = phi.copy()
+    length = problem.resolution / RESOLUTION  # the workspace's size, m (the whitening is still the given one)
+    idx = [space.index(n) for n in report.base]
+    prior = estimate_prior(problem, phi, idx, prior, None, known_noise)
     for round_ in range(MAX_ROUNDS):
         idx = [space.index(n) for n in report.base]
-        # The first round is a probe: a well-posed problem converges within PROBE_ITERATIONS; one
-        # that does not is judged against the noise of its linearised problem before going on.
-        probe = round_ == 0 and noise_floor and opts.max_iterations > PROBE_ITERATIONS
-        state = solve(problem, phi, idx, replace(opts, max_iterations=PROBE_ITERATIONS) if probe else opts)
+        state = solve(problem, phi, idx, opts, (prior.rows(idx), prior.mean[idx]) if prior.active else None)
         history += [replace(h, iteration=len(history) + i + 1) for i, h in enumerate(state.history)]
         phi = state.phi
         changed = False
         if estimate_blocks:
-            Ws, block_sigmas = block_whiteners(problem, state.r, state.w, len(idx), RESOLUTION_SI)
+            Ws, block_sigmas, floored = block_whiteners(problem, state.r, state.w, len(idx), length)
             old = np.concatenate([np.diag(b.whitener) for b in problem.blocks])
             if np.max(np.abs(np.log(np.concatenate([np.diag(W) for W in Ws]) / old))) > BLOCK_TOL:
                 problem = problem.with_whiteners(Ws)
                 changed = True
         if state.status == "diverged" or final:
             break
-        again = _judge(problem, state, asked, idx, opts, known_noise, noise_floor)
+        again = _judge(problem, state, asked, idx, opts)
         if again.base != report.base:
             notes.append(_change_note(round_, state, report, again))
             # a parameter that leaves the set goes back to its starting value: where the round
@@ -156,15 +160,15 @@ def fixed_point(
             seen.add(tuple(again.base))
             changed = True
         report = again
-        if (
-            not changed
-            and state.status != "rank_drop"
-            and not (probe and state.status in ("max_iterations", "stalled"))
-        ):
+        new = estimate_prior(problem, phi, [space.index(n) for n in report.base], prior, state.w, known_noise)
+        # a round that ran out of iterations is not fitted again for the prior's sake: max_iterations holds
+        changed = changed or (state.status == "converged" and changed_prior(prior, new, BLOCK_TOL))
+        prior = new
+        if not changed and state.status != "rank_drop":
             break
     else:
         notes.append(f"the base set did not settle in {MAX_ROUNDS} rounds; the last one is reported")
         settled = False
     if state.status == "rank_drop":
         state.status = "singular"
-    return Fit(problem, state, idx, report, history, notes, block_sigmas, settled)
+    return Fit(problem, state, idx, report, history, notes, block_sigmas, prior, settled, floored)

@@ -206,6 +206,19 @@ def _combinations(
     return combos
 
 
+def _equalised(As: NDArray[np.float64], groups: Sequence[NDArray[np.bool_]] | None) -> NDArray[np.float64]:
+    """``As`` with each group's rows divided by that group's largest singular value (unchanged for one group)."""
+    if not groups or len(groups) < 2 or not As.shape[1]:
+        return As
+    out = np.array(As)
+    for g in groups:
+        if g.any():
+            top = np.linalg.norm(As[g], 2)
+            if top > 0:
+                out[g] /= top
+    return out
+
+
 def analyze_jacobian(
     A: NDArray[np.float64],
     names: Sequence[str],
@@ -215,6 +228,7 @@ def analyze_jacobian(
     noise_floor: float = 0.0,
     first: Sequence[str] = (),
     keep: Sequence[str] = (),
+    groups: Sequence[NDArray[np.bool_]] | None = None,
 ) -> IdentifiabilityReport:
     """Identifiability of the parameters of a (whitened) identification Jacobian.
 
@@ -240,6 +254,10 @@ def analyze_jacobian(
         determine them (with ``first``, above the floor), ahead of the others. Among columns
         the data cannot tell apart (d2, d3 and d4 on parallel axes), which one is held is then
         decided once, not again by rounding or by the as-built errors at each solution.
+    groups : sequence of ndarray of bool, shape (m_eq,) each, optional
+        The equations of each measured quantity (positions, orientations, ...). Rank is then
+        judged with every quantity's rows scaled to the same largest singular value: a direction
+        one quantity determines counts however much more another quantity weighs.
 
     Returns
     -------
@@ -251,8 +269,10 @@ def analyze_jacobian(
     if not np.all(np.isfinite(As)):
         raise ValueError("Jacobian has non-finite entries")
     s: NDArray[Any] = np.linalg.svd(As, compute_uv=False) if k else np.zeros(0)
-    floor = max(BASE_MARGIN * rank_tol * s[0], noise_floor) if s.size else 0.0
-    rank = int(np.sum(s > floor)) if s.size and s[0] > 0 else 0
+    shown, As = As, _equalised(As, groups)  # rank on the equalised rows; figures on the Jacobian as it is
+    s_rank = s if As is shown else (np.linalg.svd(As, compute_uv=False) if k else np.zeros(0))
+    floor = max(BASE_MARGIN * rank_tol * s_rank[0], noise_floor) if s_rank.size else 0.0
+    rank = int(np.sum(s_rank > floor)) if s_rank.size and s_rank[0] > 0 else 0
     if rank == k:
         base_idx, lost_idx = list(range(k)), []
     else:
@@ -267,7 +287,7 @@ def analyze_jacobian(
             rank -= 1
         base_idx, lost_idx = sorted(piv[:rank].tolist()), sorted(piv[rank:].tolist())
     combos = _combinations(As, names, scales, base_idx, lost_idx)
-    sb: NDArray[Any] = np.linalg.svd(As[:, base_idx], compute_uv=False) if base_idx else np.zeros(0)
+    sb: NDArray[Any] = np.linalg.svd(shown[:, base_idx], compute_uv=False) if base_idx else np.zeros(0)
     cond = float(sb[0] / sb[-1]) if sb.size and sb[-1] > 0 else float("inf")
     return IdentifiabilityReport(
         names=names,

@@ -263,6 +263,18 @@ class Problem:
                 out.append((name, i, cols))
         return out
 
+    def row_groups(self) -> list[NDArray[np.bool_]] | None:
+        """Which equations (``real_rows`` order, n_equations) each measured quantity holds; None for one quantity."""
+        names = self.quantities()
+        if len(names) < 2:
+            return None
+        label = np.full((self.n_rows, self.width), -1)
+        rows = self.block_rows()
+        for g, (_, i, cols) in enumerate(names):
+            label[rows[i], cols] = g
+        flat = self.real_rows(label[:, :, None])[:, 0]
+        return [flat == g for g in range(len(names))]
+
     def block_rows(self) -> list[slice]:
         """The stacked rows of every block."""
         out, start = [], 0
@@ -272,24 +284,62 @@ class Problem:
         return out
 
 
+NOISE_FLOOR_SI = 1e-9
+"""Smallest per-axis noise a quantity's estimate may take, SI (1e-9 m, 1e-9 rad): below it the data
+are exact for any device, and they are weighted as if their noise were this."""
+RELATIVE_FLOOR = 1e-6
+"""... nor below this fraction of another quantity's noise in comparable units (radians times the
+workspace's size): exact orientations beside noisy positions must not outweigh them a billion to
+one, which would leave the directions only the positions see below the solver's relative cutoff."""
+_LENGTH_UNITS = {"position": True, "distance": True, "plane": True, "orientation": False}
+
+
+def noise_floors(sig: dict[str, float], length: float) -> dict[str, float]:
+    """Each quantity's noise floor, SI: :data:`NOISE_FLOOR_SI`, and :data:`RELATIVE_FLOOR` of the others'.
+
+    ``sig`` maps each quantity (``position``, ``orientation``, ``distance#2``, ...) to its raw
+    estimate (SI); ``length`` (m) converts radians to metres.
+    """
+    metres = lambda q: _LENGTH_UNITS.get(q.split("#")[0], True)  # noqa: E731
+    as_m = {q: v if metres(q) else v * length for q, v in sig.items()}
+    out = {}
+    for q in sig:
+        others = [v for p, v in as_m.items() if p != q]
+        rel = RELATIVE_FLOOR * max(others) if others else 0.0
+        out[q] = max(NOISE_FLOOR_SI, rel if metres(q) else rel / max(length, 1e-300))
+    return out
+
+
 def block_whiteners(
-    problem: Problem, r: NDArray[np.float64], w: NDArray[np.float64], k: int, floor: float
-) -> tuple[list[NDArray[np.float64]], dict[str, float]]:
+    problem: Problem, r: NDArray[np.float64], w: NDArray[np.float64], k: int, length: float
+) -> tuple[list[NDArray[np.float64]], dict[str, float], dict[str, float]]:
     """Whiteners that give every quantity of every block its own estimated noise scale.
 
     ``r`` (N, d) are the stacked unwhitened residuals (m, rad), ``w`` (N,) the robust weights and
     ``k`` the number of parameters fitted; the degrees of freedom are shared between the
-    quantities in proportion to their equations. ``floor`` (m, and rad) keeps noise-free data finite.
+    quantities in proportion to their equations. Each estimate is floored (:func:`noise_floors`,
+    with ``length`` the workspace's size, m), so that exact data weigh as data at the floor.
+
+    Returns
+    -------
+    whiteners : list of ndarray, shape (d, d) each
+    sigmas : dict of str to float
+        The noise scale used for each quantity, SI (the floor where the estimate was below it).
+    floored : dict of str to float
+        The quantities whose estimate was below its floor, with that estimate (SI): exact data.
     """
     dof = problem.n_equations - k
-    sig: dict[str, float] = {}
+    raw: dict[str, float] = {}
     rows = problem.block_rows()
-    diag = [np.ones(b.measurement.dim) for b in problem.blocks]
     for name, i, cols in problem.quantities():
         block_r, block_w = r[rows[i]], w[rows[i]]
         ssr = float(np.sum(block_w[:, None] * block_r[:, cols] ** 2))
-        share = len(block_r) * (cols.stop - cols.start) / problem.n_equations
-        dof_b = dof * share
-        sig[name] = max(np.sqrt(ssr / dof_b) if dof_b > 0 else 0.0, floor)
+        dof_b = dof * len(block_r) * (cols.stop - cols.start) / problem.n_equations
+        raw[name] = float(np.sqrt(ssr / dof_b)) if dof_b > 0 else 0.0
+    floors = noise_floors(raw, length)
+    sig = {q: max(v, floors[q]) for q, v in raw.items()}
+    floored = {q: raw[q] for q in raw if raw[q] < floors[q]}
+    diag = [np.ones(b.measurement.dim) for b in problem.blocks]
+    for name, i, cols in problem.quantities():
         diag[i][cols] = 1 / sig[name]
-    return [np.diag(d) for d in diag], sig
+    return [np.diag(d) for d in diag], sig, floored

@@ -15,6 +15,7 @@ from robotcal.identification._identifiability import IdentifiabilityReport
 from robotcal.identification._measurement import BlockStats, DistanceModel, PlaneModel
 from robotcal.identification._problem import chi_points, loss_name, robust_scale
 from robotcal.identification._steps import Iteration
+from robotcal.kinematics._chain import parameter_jacobian
 from robotcal.model._robot import RobotModel
 from robotcal.params._space import ParameterSpace
 
@@ -100,6 +101,10 @@ class IdentificationResult:
         Every parameter of the space: the robot's, then the nuisance blocks'.
     space_values : ndarray, shape (S,)
         Their values after the fit, SI.
+    prior : dict
+        The prior in force (:mod:`robotcal.identification._prior`): ``rule`` (``estimated``,
+        ``fixed`` or ``off``), per family its ``scale``, ``factor`` and resulting ``std`` (SI), each
+        fitted parameter's ``data_fraction`` and the ``weakly_determined`` ones.
     """
 
     model_name: str
@@ -135,6 +140,7 @@ class IdentificationResult:
     blocks: tuple[BlockStats, ...] = ()
     space_names: tuple[str, ...] = ()
     space_values: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    prior: dict[str, Any] = field(default_factory=lambda: {"rule": "off"})
 
     @property
     def converged(self) -> bool:
@@ -146,6 +152,21 @@ class IdentificationResult:
         """RMS of the per-pose position error norm at the solution, m."""
         r = self.residuals[:, :3]
         return float(np.sqrt(np.mean(np.sum(r**2, axis=1)))) if len(r) else 0.0
+
+    def stands_for(self, name: str) -> str:
+        """What the estimate of ``name`` determines: itself, or itself plus the held parameters it absorbs.
+
+        ``'d5 + 0.997 d3'`` for a base parameter that stands for a combination
+        (:attr:`IdentifiabilityReport.combinations`); its standard error is the combination's.
+        """
+        combo = self.identifiability.combinations.get(name, {}) if self.identifiability else {}
+        terms = [f"{'+' if c >= 0 else '-'} {abs(c):.3g} {j}" for j, c in combo.items() if abs(c) >= 1e-3]
+        return " ".join([name, *terms])
+
+    def label(self, name: str) -> str:
+        """``name``, with the combination it stands for in brackets: ``'d5 (+0.997 d3)'``."""
+        full = self.stands_for(name)
+        return name if full == name else f"{name} ({full[len(name) + 1 :].replace('+ ', '+').replace('- ', '-')})"
 
     def high_correlations(self, threshold: float = CORRELATION_WARN) -> list[tuple[str, str, float]]:
         """Pairs of identified parameters with ``|correlation| > threshold``, strongest first."""
@@ -225,8 +246,10 @@ class IdentificationResult:
             "iterations": self.iterations,
             "parameters": [
                 {"name": n, "unit": u, "initial": float(a), "identified": float(b), "std": float(s)}
+                | ({"stands_for": self.stands_for(n)} if self.stands_for(n) != n else {})
                 for n, u, a, b, s in zip(self.names, self.units, self.initial, self.identified, self.std)
             ],
+            "prior": self.prior,
             "unidentifiable": list(self.unidentifiable),
             "identifiability": self.identifiability.to_dict() if self.identifiability else None,
             "rms_residual_m": self.rms_residual,
@@ -294,16 +317,22 @@ def _covariance(fit: Fit, known_noise: float | None, warnings: list[str]) -> _Co
     scales = problem.space.scales[fit.idx]
     m_eq = problem.n_equations
     Aw = problem.real_rows(state.A * np.sqrt(state.w)[:, None, None])
-    _, sv, Vt = np.linalg.svd(Aw * scales, full_matrices=False)
+    sv = np.asarray(np.linalg.svd(Aw * scales, compute_uv=False), dtype=float)
     cond = float(sv[0] / sv[-1]) if sv.size and sv[-1] > 0 else float("inf")
     if known_noise is not None:
         sigma, source = float(known_noise), "given"
+    elif fit.prior.active:
+        sigma, source = fit.prior.sigma, "estimated"  # with the prior's rows: the marginal-likelihood estimate
     else:
         sigma, source = noise_level(state, k, m_eq), "estimated"
         if m_eq - k == 0:
             warnings.append(f"{m_eq} equations for {k} parameters: no redundancy, so no uncertainty estimate")
+    # The posterior: the data's rows and the prior's, sigma^2 (Js^T Js + D^2)^-1 in scaled units.
     # cov = L^T L with L = sigma S^-1 V^T diag(scales): a factor, so no variance can be negative
-    L = sigma * (Vt / np.where(sv > 0, sv, np.inf)[:, None]) * scales
+    D = fit.prior.rows(fit.idx) * scales * (sigma / fit.prior.sigma if fit.prior.active else 0.0)
+    M = np.vstack([Aw * scales, np.diag(D)]) if np.any(D > 0) else Aw * scales
+    _, s_post, Vt = np.linalg.svd(M, full_matrices=False)
+    L = sigma * (Vt / np.where(s_post > 0, s_post, np.inf)[:, None]) * scales
     cov = L.T @ L
     std = np.sqrt(np.sum(L**2, axis=0))
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -344,6 +373,95 @@ def _block_stats(fit: Fit, noise: dict[str, float]) -> tuple[BlockStats, ...]:
     return tuple(out)
 
 
+STRUCTURE_POSES = 200
+"""Random poses within the joint limits on which a held parameter is judged structural (no poses
+determine it) or a matter of these poses."""
+
+
+def structural(fit: Fit) -> list[str] | None:
+    """The held parameters that no poses can determine: on :data:`STRUCTURE_POSES` random poses, their
+    column still lies in the span of the base set's.
+
+    None where that cannot be judged from poses alone: data other than points and poses (distances,
+    planes see other combinations), or marker offsets.
+    """
+    problem, report = fit.problem, fit.report
+    kinds = {type(b.measurement).__name__ for b in problem.blocks}
+    if not kinds <= {"PointModel", "PoseModel"} or any(n.startswith("marker") for n in report.names):
+        return None
+    rows = 6 if "PoseModel" in kinds else 3
+    space, model = problem.space, problem.model
+    lim = model.sampling_limits
+    q = lim[:, 0] + (lim[:, 1] - lim[:, 0]) * np.random.default_rng(0).random((STRUCTURE_POSES, model.n_joints))
+    _, J = parameter_jacobian(problem.chain, q, fit.state.phi)
+    col = lambda names: (
+        J[:, :rows, [space.index(n) for n in names]].reshape(-1, len(names))
+        * space.scales[  # noqa: E731
+            [space.index(n) for n in names]
+        ]
+    )
+    B = col(report.base)
+    out = []
+    for n in report.unidentifiable:
+        a = col([n])[:, 0]
+        x, *_ = np.linalg.lstsq(B, a, rcond=None)
+        if np.linalg.norm(a - B @ x) <= STRUCTURE_TOL * max(float(np.linalg.norm(a)), 1e-300):
+            out.append(n)
+    return out
+
+
+STRUCTURE_TOL = 1e-6
+"""A held parameter's scaled column within this relative distance of the base set's span is structural."""
+
+
+def _held_warning(fit: Fit) -> str:
+    """What is held at nominal: what no poses determine (the structure), and what these poses do not."""
+    report = fit.report
+    never = structural(fit)
+    if never is None:
+        return report.describe()
+    these = [n for n in report.unidentifiable if n not in never]
+    parts = []
+    if never:
+        combos = []
+        for b, combo in report.combinations.items():
+            terms = [
+                f"{'+' if c >= 0 else '-'} {abs(c):.3g} {j}" for j, c in combo.items() if j in never and abs(c) >= 1e-2
+            ]
+            if terms:
+                combos.append(" ".join([b, *terms]))
+        parts.append(
+            f"not identifiable by any poses: {', '.join(never)}, held at nominal"
+            + (f" (the base parameters stand for {'; '.join(combos)})" if combos else "")
+        )
+    if these:
+        parts.append(
+            f"not determined by these poses, though other poses would: {', '.join(these)}, held at nominal; "
+            f"`robotcal poses --params {','.join(these[:8])}` designs poses that determine them"
+        )
+    return "; ".join(parts)
+
+
+def _weak_warning(fit: Fit) -> str:
+    """The parameters the prior decides more than the data do, with their joints and the command that designs poses for them."""
+    weak = fit.prior.weak()
+    if not weak:
+        return ""
+    model = fit.problem.model
+    joints = []
+    for n in weak:
+        row = model.parameter_joint(n) if n in model.parameter_names else None
+        if row is not None and model.joint_names[row] not in joints:
+            joints.append(model.joint_names[row])
+    shown = ", ".join(f"{n} ({fit.prior.gamma[n]:.2f})" for n in weak[:8]) + (" ..." if len(weak) > 8 else "")
+    where = f"add poses that move joint(s) {', '.join(joints)} and the joints before them; " if joints else ""
+    return (
+        f"weakly determined by these poses: {shown} (data fraction: 1 = the data alone, 0 = the prior alone); "
+        f"the prior keeps them near nominal and their standard errors say how little is known; "
+        f"{where}`robotcal poses --params {','.join(weak[:8])}` designs poses that determine them"
+    )
+
+
 def _parameter_warnings(fit: Fit, c: _Covariance) -> list[str]:
     """The base set that did not settle, the parameters held, and noise amplified into parameters."""
     space, idx, report = fit.problem.space, fit.idx, fit.report
@@ -354,8 +472,18 @@ def _parameter_warnings(fit: Fit, c: _Covariance) -> list[str]:
             "plane contacts alone fix no scale (a larger arm touching farther planes fits as well): the scale is "
             "that of the lengths held at nominal; hold a long link across the arm, or add points or ball-bar distances"
         )
+    for q, raw in fit.floored.items():
+        unit = "m" if not q.startswith("orientation") else "rad"
+        warnings.append(
+            f"{q}: its noise estimate ({_fmt(raw, unit)}) is below what a measurement resolves: these data are "
+            f"taken as exact and weighted as noise {_fmt(fit.block_sigmas[q] if fit.block_sigmas else 0.0, unit)} "
+            "(1e-9 SI, or 1e-6 of another quantity's noise); give noise_sigma= or weights= if that is not so"
+        )
     if report.unidentifiable:
-        warnings.append(report.describe())
+        warnings.append(_held_warning(fit))
+    weak = _weak_warning(fit)
+    if weak:
+        warnings.append(weak)
     amp = _amplification(c.Aw, c.std, c.sigma)
     bad = [i for i in range(len(idx)) if amp[i] > AMPLIFICATION_WARN and c.std[i] > STD_WARN * scales[i]]
     if bad:
@@ -418,6 +546,7 @@ def build_result(fit: Fit, phi0: NDArray[np.float64], known_noise: float | None)
         blocks=_block_stats(fit, noise),
         space_names=space.names,
         space_values=state.phi,
+        prior=fit.prior.to_dict(space) | {"summary": fit.prior.describe(space)},
     )
     pairs = result.high_correlations()
     if pairs:

@@ -24,16 +24,17 @@ residual norm (2.80 for positions). Every result carries a per-pose outlier scor
 flags the poses above the 99.9 % point (4.03 for positions), whatever the loss.
 
 Before solving, :func:`robotcal.identification._identifiability.analyze_jacobian` checks what the poses can
-determine. By default the identifiable base set is solved for and the rest held at nominal,
+determine at all. By default the identifiable base set is solved for and the rest held at nominal,
 with a warning; ``unidentifiable="error"`` raises instead. The base set then follows the
 solution, both ways: nominal values can sit at special points (a tool point on a wrist axis)
 where a parameter has no first-order effect, and a direction that was visible at the start can
 collapse at the solution. So after each fit the set is judged again at the solution, and the
 fit repeated with the new set, until it no longer changes. A parameter belongs to the set when
 the chosen columns' own smallest scaled singular value clears the solver's cutoff with a margin
-(:data:`robotcal.identification._identifiability.BASE_MARGIN`) and, with ``noise_floor``, the noise level
-estimated from the residuals: otherwise the data would determine it no better than its nominal
-uncertainty. A rank drop inside an iteration ends that round, and the next one judges the set
+(:data:`robotcal.identification._identifiability.BASE_MARGIN`). Directions the data determine only
+weakly are not held: the stated prior (``prior=``, :mod:`robotcal.identification._prior`) shrinks
+them towards nominal by as much as the data justify, and the posterior covariance says how well
+each is known. A rank drop inside an iteration ends that round, and the next one judges the set
 where it happened. Every exit that is not ``converged`` returns the best iterate seen.
 
 With orientation data, position rows (m) and orientation rows (rad) each get their own noise
@@ -47,7 +48,7 @@ the planes) are fitted along.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -65,6 +66,7 @@ from robotcal.identification._measurement import (
     PoseModel,
     measurement_model,
 )
+from robotcal.identification._prior import PriorState, initial_prior
 from robotcal.identification._problem import LOSSES, LossFunction, Problem, ResidualBlock, whitener
 from robotcal.identification._result import IdentificationResult, build_result
 from robotcal.identification._steps import STEPS, Iteration, SolveOptions
@@ -231,7 +233,8 @@ def identify(
     covariance: ArrayLike | None = None,
     noise_sigma: float | None = None,
     unidentifiable: str = "reduce",
-    noise_floor: bool = True,
+    prior: str = "estimated",
+    param_scales: Mapping[str, float] | None = None,
     xtol: float = 1e-8,
     ftol: float = 1e-14,
     max_iterations: int = 50,
@@ -264,9 +267,16 @@ def identify(
     noise_sigma : float, optional
         Known standard deviation of the (whitened) residuals; default estimated from them.
     unidentifiable : {'reduce', 'error'}
-        Hold what the data cannot determine at nominal (a warning), or raise IdentifiabilityError.
-    noise_floor : bool
-        Also hold directions whose scaled singular value is below the noise level.
+        Hold what no poses of these data can determine (the numerical rank) at nominal (a
+        warning), or raise IdentifiabilityError.
+    prior : {'estimated', 'fixed', 'off'}
+        The Gaussian prior on the robot's corrections (:mod:`robotcal.identification._prior`):
+        its scale per family estimated from the data by marginal likelihood, fixed at the
+        parameter scales, or no prior. Weakly determined directions shrink towards nominal as
+        much as the data justify; the covariance is the posterior one.
+    param_scales : mapping of str to float, optional
+        Prior scales (SI: m, rad, 1) by family (``length``, ``angle``, ``gain``), parameter name or
+        pattern, in place of the nominal uncertainties.
     xtol, ftol, max_iterations, rank_tol
         Scaled step and relative cost change that converge; iterations per round of the base-set
         fixed point; the solver's relative singular-value cutoff (the base set keeps
@@ -288,10 +298,11 @@ def identify(
         model, data, parameters, use_orientation, weights, covariance, start
     )
     phi = _initial(model, problem, asked, start)
+    belief = initial_prior(prior, problem.space, param_scales, problem.space.nominal)
     opts = SolveOptions(method, loss, loss_scale, xtol, ftol, max_iterations, rank_tol)
     known = noise_sigma if noise_sigma is not None else (1.0 if variance_known else None)
     estimate = len(problem.quantities()) > 1 and weights is None and covariance is None and not block_weights
-    return _solve(problem, phi, asked, opts, known, estimate, noise_floor, unidentifiable)
+    return _solve(problem, phi, asked, opts, known, estimate, belief, unidentifiable)
 
 
 def _solve(
@@ -301,15 +312,14 @@ def _solve(
     opts: SolveOptions,
     known: float | None,
     estimate: bool,
-    noise_floor: bool,
+    prior: PriorState,
     unidentifiable: str,
 ) -> IdentificationResult:
     """The base-set fixed point from ``phi`` and the result at its solution, on one BLAS thread when small."""
     with blas_threads(problem.n_equations * len(asked)):  # small dense solves: threads cost more than they save
         report = _start_report(problem, phi, asked, opts.rank_tol, unidentifiable)
-        fit = fixed_point(
-            problem, phi, asked, report, opts, known_noise=known, estimate_blocks=estimate, noise_floor=noise_floor
-        )
+        _check_equations(problem, report)
+        fit = fixed_point(problem, phi, asked, report, opts, known_noise=known, estimate_blocks=estimate, prior=prior)
         _check_final(fit, len(asked), unidentifiable, phi)
         return build_result(fit, phi, known)
 
@@ -348,7 +358,7 @@ def _check_final(fit: Fit, n_asked: int, unidentifiable: str, phi0: NDArray[np.f
     if unidentifiable == "error" and fit.report.unidentifiable:
         raise IdentifiabilityError(
             f"at the solution the data determine only {len(fit.report.base)} of the {n_asked} parameters; "
-            f"held: {', '.join(fit.report.unidentifiable)} (below the numerical floor or the noise level)"
+            f"held: {', '.join(fit.report.unidentifiable)} (no poses of these data tell them from the others)"
         )
 
 
@@ -361,7 +371,13 @@ def _start_report(
     assert A is not None
     names = [space.names[i] for i in asked]
     report = analyze_jacobian(
-        problem.real_rows(A), names, space.scales[asked], problem.n_rows, rank_tol, first=problem.nuisance_names
+        problem.real_rows(A),
+        names,
+        space.scales[asked],
+        problem.n_rows,
+        rank_tol,
+        first=problem.nuisance_names,
+        groups=problem.row_groups(),
     )
     if report.unidentifiable and unidentifiable == "error":
         raise IdentifiabilityError(
@@ -372,17 +388,24 @@ def _start_report(
     return report
 
 
+def _check_equations(problem: Problem, report: IdentifiabilityReport) -> None:
+    """Refuse data with fewer equations than the parameters they can determine (the base set), plus one
+    for the noise; parameters asked for beyond that are held, as the identifiability report says."""
+    if problem.n_equations > len(report.base):
+        return
+    points = all(isinstance(b.measurement, (PointModel, PoseModel)) for b in problem.blocks)
+    raise DataError(
+        f"{problem.n_rows} {'poses' if points else 'rows'} give {problem.n_equations} equations, not more than "
+        f"the {len(report.base)} parameters they can determine (of {len(report.names)} asked): "
+        "no equation is left to estimate the noise; add data or ask for fewer parameters"
+    )
+
+
 def _initial(
     model: RobotModel, problem: Problem, asked: list[int], start: NDArray[np.float64] | None
 ) -> NDArray[np.float64]:
     """The starting vector of the space (S,): ``initial=`` (robot or whole space), else nominal."""
     space = problem.space
-    if problem.n_equations < len(asked):
-        points = all(isinstance(b.measurement, (PointModel, PoseModel)) for b in problem.blocks)
-        raise DataError(
-            f"{problem.n_rows} {'poses' if points else 'rows'} give {problem.n_equations} equations, "
-            f"fewer than the {len(asked)} parameters to identify"
-        )
     phi = space.nominal
     if start is None:
         return phi

@@ -95,6 +95,24 @@ class _Ctx:
     Js: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))
     b: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     c0: float = 0.0
+    prior_D: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    prior_mu: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+
+    def prior_residual(self, phi: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The prior rows' residuals at ``phi`` (k,): ``D (phi - mu)``, in whitened units."""
+        return self.prior_D * (phi[self.idx] - self.prior_mu)
+
+    def prior_cost(self, phi: NDArray[np.float64]) -> float:
+        return 0.5 * float(np.sum(self.prior_residual(phi) ** 2)) if self.prior_D.size else 0.0
+
+    def augmented(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The scaled linear problem with the prior rows below the data's: ``[Js; D s] z ~ [b; -D (phi - mu)]``."""
+        if not self.prior_D.size or not np.any(self.prior_D):
+            return self.Js, self.b
+        return (
+            np.vstack([self.Js, np.diag(self.prior_D * self.scales)]),
+            np.concatenate([self.b, -self.prior_residual(self.phi)]),
+        )
 
 
 @dataclass
@@ -124,7 +142,7 @@ def _try(ctx: _Ctx, step_z: NDArray[np.float64], first: bool) -> _Step:
             out.r, out.rw, out.A = ctx.problem.residuals(trial, ctx.idx)
         else:
             out.r, out.rw, _ = ctx.problem.residuals(trial)
-        out.cost = 0.5 * float(np.sum(ctx.w[:, None] * out.rw**2))
+        out.cost = 0.5 * float(np.sum(ctx.w[:, None] * out.rw**2)) + ctx.prior_cost(trial)
         out.ok = bool(np.isfinite(out.cost))
     return out
 
@@ -136,7 +154,8 @@ def _accepted(ctx: _Ctx, s: _Step) -> bool:
 def gauss_newton_step(ctx: _Ctx, it: int) -> _Step:
     """The least-squares step, halved while it raises the cost (down to :data:`MIN_STEP`)."""
     k = len(ctx.idx)
-    z, _, rank, _ = scipy.linalg.lstsq(ctx.Js, ctx.b, cond=ctx.opts.rank_tol, lapack_driver="gelsd")
+    Js, b = ctx.augmented()
+    z, _, rank, _ = scipy.linalg.lstsq(Js, b, cond=ctx.opts.rank_tol, lapack_driver="gelsd")
     if rank < k:
         why = f"iteration {it}: the Jacobian lost rank ({rank} of {k}); the parameters became dependent here"
         return _Step(np.zeros(k), np.zeros(k), ctx.phi, False, stop=("rank_drop", why))
@@ -159,12 +178,13 @@ def gauss_newton_step(ctx: _Ctx, it: int) -> _Step:
 def levenberg_marquardt_step(ctx: _Ctx, it: int) -> _Step:
     """The damped step with Marquardt's scaling; the damping grows tenfold after each failure."""
     k = len(ctx.idx)
-    D = np.sqrt(np.sum(ctx.Js**2, axis=0))
+    Js, b = ctx.augmented()
+    D = np.sqrt(np.sum(Js**2, axis=0))
     D[D == 0] = 1.0
     first = True
     while True:
-        M = np.vstack([ctx.Js, np.sqrt(ctx.lam) * np.diag(D)])
-        z, *_ = scipy.linalg.lstsq(M, np.concatenate([ctx.b, np.zeros(k)]), lapack_driver="gelsd")
+        M = np.vstack([Js, np.sqrt(ctx.lam) * np.diag(D)])
+        z, *_ = scipy.linalg.lstsq(M, np.concatenate([b, np.zeros(k)]), lapack_driver="gelsd")
         s = _try(ctx, z, first)
         first = False
         s.damping = ctx.lam
@@ -185,8 +205,17 @@ STEPS: dict[str, Callable[[_Ctx, int], _Step]] = {
 """The step function of each method."""
 
 
-def solve(problem: Problem, phi: NDArray[np.float64], idx: list[int], opts: SolveOptions) -> State:
+def solve(
+    problem: Problem,
+    phi: NDArray[np.float64],
+    idx: list[int],
+    opts: SolveOptions,
+    prior: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+) -> State:
     """Iterations (with IRLS weights) on the space parameters ``idx`` by the step function of ``opts.method``.
+
+    ``prior`` is ``(D, mu)``, each (k,): the prior rows ``D (phi - mu)`` added to the whitened
+    residuals (:mod:`robotcal.identification._prior`), so that the fit is the MAP estimate.
 
     A rank drop ends the round (status ``rank_drop``) at the current iterate for the caller to
     re-judge the base set. Every exit that is not ``converged`` returns the best iterate seen.
@@ -202,8 +231,10 @@ def solve(problem: Problem, phi: NDArray[np.float64], idx: list[int], opts: Solv
     )
     s_ref = scale_of(rw)  # the robust objective that ranks iterates uses one fixed scale
     ctx = _Ctx(problem, phi, idx, scales, robust_weights(rw, opts.loss, s_ref, dims), opts)
+    if prior is not None:
+        ctx.prior_D, ctx.prior_mu = prior
     rms0 = _rms(r)
-    best = (objective(rw, opts.loss, s_ref, dims), 0, phi, r, rw, A, ctx.w)
+    best = (objective(rw, opts.loss, s_ref, dims) + ctx.prior_cost(phi), 0, phi, r, rw, A, ctx.w)
     history: list[Iteration] = []
     status, message = (
         "max_iterations",
@@ -212,7 +243,7 @@ def solve(problem: Problem, phi: NDArray[np.float64], idx: list[int], opts: Solv
     for it in range(1, opts.max_iterations + 1):
         sw = np.sqrt(ctx.w)[:, None]
         ctx.Js, ctx.b = (A * sw[:, :, None]).reshape(N * d, k) * scales, (rw * sw).ravel()
-        ctx.phi, ctx.c0 = phi, 0.5 * float(np.sum(ctx.w[:, None] * rw**2))
+        ctx.phi, ctx.c0 = phi, 0.5 * float(np.sum(ctx.w[:, None] * rw**2)) + ctx.prior_cost(phi)
         s = STEPS[opts.method](ctx, it)
         norms = (float(np.linalg.norm(s.step)), float(np.linalg.norm(s.step_z)))
         history.append(Iteration(it, _rms(r), *norms, ctx.c0, s.damping) if s.stop is None or s.stop[0] != "rank_drop"
@@ -235,7 +266,7 @@ def solve(problem: Problem, phi: NDArray[np.float64], idx: list[int], opts: Solv
         assert s.rw is not None and s.A is not None
         phi, r, rw, A = s.trial, s.r, s.rw, s.A
         w_new = robust_weights(rw, opts.loss, scale_of(rw), dims)
-        obj = objective(rw, opts.loss, s_ref, dims)
+        obj = objective(rw, opts.loss, s_ref, dims) + ctx.prior_cost(phi)
         if obj < best[0]:
             best = (obj, it, phi, r, rw, A, w_new)
         settled = np.max(np.abs(w_new - ctx.w)) < 1e-6

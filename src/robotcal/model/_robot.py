@@ -574,6 +574,11 @@ class RobotModel:
         """Nominal encoder gain of every independent joint, shape (n,), dimensionless."""
         return np.array([j.gain for j in self.independent_joints], dtype=float)
 
+    def parameter_joint(self, name: str) -> int | None:
+        """Index of the joint whose row or gain holds parameter ``name``; None for the tool frame."""
+        row = self._layout[self.parameter_index(name)][0]
+        return row if row >= 0 else None
+
     @cached_property
     def _index(self) -> dict[str, int]:
         return {n: i for i, n in enumerate(self.parameter_names)}

@@ -357,11 +357,19 @@ def _parameters(s: dict[str, Any]) -> list[str]:
         ident, _ = _fmt(p["identified"], p["unit"])
         change, _ = _fmt(p["identified"] - p["nominal"], p["unit"])
         std, _ = _fmt(p["std"], p["unit"])
-        rows.append([p["name"], unit, nom, ident, change, std])
+        name = p["name"] + (f" (stands for {p['stands_for']}; std of the combination)" if p.get("stands_for") else "")
+        rows.append([name, unit, nom, ident, change, std])
+    prior = s.get("prior") or {}
+    weak = set(prior.get("weakly_determined", []))
+    note = (
+        f" Prior: {prior['summary']}; weakly determined (the prior more than the data): {', '.join(sorted(weak))}."
+        if prior.get("summary") and weak
+        else (f" Prior: {prior['summary']}." if prior.get("summary") else "")
+    )
     return [
         "<h2>Identified parameters</h2>",
         '<p class="muted">Base and tool entries are corrections to the registered device frame and tool point; '
-        "standard errors from the residual noise level.</p>",
+        "standard errors are the posterior ones (the residual noise level and the prior)." + html.escape(note) + "</p>",
         _table(["parameter", "unit", "nominal", "identified", "change", "std"], rows, left=2),
     ]
 

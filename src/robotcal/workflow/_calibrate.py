@@ -222,8 +222,10 @@ class CalibrationResult:
                     "identified": float(v),
                     "std": float(s),
                 }
+                | ({"stands_for": r.stands_for(n)} if r.stands_for(n) != n else {})
                 for n, u, v, s, a in zip(r.names, r.units, r.identified, r.std, r.initial)
             ],
+            "prior": r.prior,
             "unidentifiable": r.unidentifiable,
             "identifiability": {
                 **report.to_dict(),

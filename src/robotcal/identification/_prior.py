@@ -1,0 +1,538 @@
+r"""The stated prior of an identification: a Gaussian on every robot parameter, its scale estimated from the data.
+
+A calibration starts from a nominal robot whose parameters are known to within manufacturing
+tolerances. :func:`~robotcal.identification.identify` says so explicitly: every parameter of the
+robot's own block gets a zero-mean Gaussian prior on its correction,
+
+.. math::  \varphi_j - \varphi_{j}^{nom} \sim \mathcal{N}\!\left(0, (\lambda_f \tau_j)^2\right),
+
+with :math:`\tau_j` the parameter's scale (its nominal uncertainty, 1 mm, 1 mrad, 1e-3 by default,
+or what ``param_scales=`` gives) and :math:`\lambda_f` one factor per *family* of parameters
+(:func:`family`: lengths, angles, encoder gains, ...). The fit is then the maximum a posteriori
+(Tikhonov) estimate: the whitened residuals and, for each parameter, one prior row
+:math:`\sigma (\varphi_j - \varphi_j^{nom}) / (\lambda_f \tau_j)` in the same least-squares problem,
+with :math:`\sigma` the noise level of the whitened residuals.
+
+``prior="estimated"`` (the default) finds :math:`\sigma` and the factors by marginal likelihood
+(empirical Bayes, MacKay's evidence approximation) of the problem linearised at the current
+solution: for the whitened, scaled Jacobian :math:`J` (n x k) and the residual of the linear model
+:math:`y = r + J z`, with prior variances :math:`V = \mathrm{diag}(v_j)`,
+
+.. math::  -2 \log p(y) = n \log \sigma^2 + \log |V| + \log |A| + \frac{|y - J m|^2}{\sigma^2} + m^T V^{-1} m,
+   \qquad A = J^T J / \sigma^2 + V^{-1}, \quad m = A^{-1} J^T y / \sigma^2
+
+(constants left out). The directions the data determine well are then unaffected; weak ones shrink
+towards nominal by as much as the data justify, and the errors of the well-determined parameters of
+a family tell how large its weak ones are likely to be. A factor is bounded to
+:data:`FACTOR_BOUNDS`. ``prior="fixed"`` keeps every factor at 1 (the scales are the prior),
+``prior="off"`` fits without a prior (only the structurally undetermined directions are held).
+
+Only the robot's own block has a prior. The set-up's device frame, the markers and the measurement
+models' parameters (planes, a bar length) are where the set-up put them, not a manufacturing
+tolerance: they are fitted without one (a flat prior).
+
+The reported covariance is the posterior one, :math:`\sigma^2 (J^T J + \sigma^2 V^{-1})^{-1}`
+(scaled), so that every prediction made from it carries what the prior contributes in weak
+directions. Each parameter's data fraction :math:`\gamma_j = 1 - (A^{-1})_{jj} / v_j` (1: the data
+alone determine it, 0: only the prior does) says which is which.
+"""
+
+from __future__ import annotations
+
+import fnmatch
+import re
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+from numpy.typing import NDArray
+
+from robotcal.core._errors import DataError
+from robotcal.core._units import SI_PER, format_value, kind
+from robotcal.core._units import si_unit as unit_of
+from robotcal.params._space import ROBOT_BLOCK, ParameterSpace
+
+PRIOR_MODES = ("estimated", "fixed", "off")
+"""The rules :func:`~robotcal.identification.identify` takes as ``prior=``."""
+
+FACTOR_BOUNDS = (1e-3, 1e3)
+"""Bounds of an estimated family factor: a prior never narrower than 1/1000 of the scale, and one
+1000 times wider than it is taken as no prior at all."""
+
+SHRUNK_FRACTION = 0.5
+"""A parameter whose data fraction is below this is reported as weakly determined: the prior
+decides it more than the data do."""
+
+_GAIN = re.compile(r"gain\d+")
+
+
+def family(name: str, unit: str) -> str:
+    """The prior family of a parameter: ``gain`` for encoder gains, else what its unit measures.
+
+    Parameters
+    ----------
+    name : str
+        Parameter name (``d3``, ``gain2``, ``tool_x``).
+    unit : str
+        Its SI unit (``'m'``, ``'rad'``, ``'1'``, ...).
+
+    Returns
+    -------
+    str
+        ``'length'``, ``'angle'``, ``'gain'``, ``'ratio'`` (mimic multipliers) or the unit's kind.
+    """
+    if _GAIN.fullmatch(name):
+        return "gain"
+    return kind(unit)
+
+
+@dataclass(frozen=True)
+class PriorState:
+    """The prior in force during a fit, over the space (S,).
+
+    Attributes
+    ----------
+    mode : {'estimated', 'fixed', 'off'}
+    mean : ndarray, shape (S,)
+        Prior mean: the nominal values, SI.
+    tau : ndarray, shape (S,)
+        Each parameter's prior scale before its family factor, SI; 0 for a flat prior.
+    families : tuple of str, shape (S,)
+        Each parameter's family ('' for a flat prior).
+    factors : dict of str to float
+        The factor of every family with a prior.
+    sigma : float
+        Noise level of the whitened residuals the prior rows are scaled with.
+    gamma : dict of str to float
+        Data fraction of each fitted parameter at the last estimate.
+    """
+
+    mode: str
+    mean: NDArray[np.float64]
+    tau: NDArray[np.float64]
+    families: tuple[str, ...]
+    factors: dict[str, float] = field(default_factory=dict)
+    sigma: float = 1.0
+    gamma: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def active(self) -> bool:
+        return self.mode != "off"
+
+    def std(self, idx: Sequence[int]) -> NDArray[np.float64]:
+        """Prior standard deviations of the parameters ``idx`` (k,), SI; inf where flat."""
+        tau = self.tau[list(idx)]
+        f = np.array([self.factors.get(self.families[i], 1.0) for i in idx])
+        return np.where(tau > 0, tau * f, np.inf)
+
+    def rows(self, idx: Sequence[int]) -> NDArray[np.float64]:
+        """The prior rows' weights ``sigma / (factor tau)`` of the parameters ``idx`` (k,); 0 where flat."""
+        if not self.active:
+            return np.zeros(len(idx))
+        return self.sigma / self.std(idx)
+
+    def to_dict(self, space: ParameterSpace) -> dict[str, Any]:
+        """JSON-ready: the rule, each fitted family's factor and resulting prior std (SI), the weak parameters."""
+        fitted = [space.index(n) for n in self.gamma]
+        fams: dict[str, dict[str, Any]] = {}
+        for i in fitted:
+            f = self.families[i]
+            if f and f not in fams:
+                taus = sorted({float(self.tau[j]) for j in fitted if self.families[j] == f})
+                factor = self.factors.get(f, 1.0)
+                fams[f] = {
+                    "unit": space.units[i],
+                    "factor": factor,
+                    "scale": taus[0] if len(taus) == 1 else None,
+                    "std": taus[0] * factor if len(taus) == 1 else None,
+                }
+        return {
+            "rule": self.mode,
+            "families": fams,
+            "data_fraction": dict(self.gamma),
+            "weakly_determined": self.weak(),
+        }
+
+    def weak(self) -> list[str]:
+        """Fitted parameters the prior decides more than the data do (data fraction below :data:`SHRUNK_FRACTION`)."""
+        return [n for n, g in self.gamma.items() if g < SHRUNK_FRACTION]
+
+    def describe(self, space: ParameterSpace) -> str:
+        """One line for people: the rule and the prior std of each fitted family."""
+        if not self.active:
+            return "no prior (prior='off'): only what no poses can determine is held"
+        parts = []
+        for f, e in self.to_dict(space)["families"].items():
+            std = "per-parameter scales" if e["std"] is None else format_value(e["std"], e["unit"], ".3g", small=True)
+            parts.append(f"{f} {std} (x{e['factor']:.3g})")
+        how = "scale estimated from the data" if self.mode == "estimated" else "fixed at the scales"
+        return f"Gaussian prior on the robot's corrections, {how}: std " + ", ".join(parts)
+
+
+def prior_scales(
+    space: ParameterSpace, param_scales: Mapping[str, float] | None
+) -> tuple[NDArray[np.float64], tuple[str, ...]]:
+    """Each parameter's prior scale (S,) and family (S,): the robot's block only, the rest flat (0, '').
+
+    Parameters
+    ----------
+    space : ParameterSpace
+    param_scales : mapping of str to float, optional
+        Prior scales (SI) by family (``length``, ``angle``, ``gain``, ...), parameter name or
+        pattern (``d*``); a name or pattern wins over a family.
+
+    Raises
+    ------
+    DataError
+        A key that names no family or parameter of the robot, or a scale that is not a positive
+        finite number (naming ``param_scales=``).
+    """
+    robot = space.slice(ROBOT_BLOCK)
+    tau = np.zeros(len(space))
+    fams = [""] * len(space)
+    for i in range(robot.start, robot.stop):
+        tau[i] = space.scales[i]
+        fams[i] = family(space.names[i], space.units[i])
+    if not param_scales:
+        return tau, tuple(fams)
+    names = space.names[robot]
+    present = set(fams) - {""}
+    by_name: dict[int, float] = {}
+    for key, value in param_scales.items():
+        v = _scale_value(key, value)
+        if key in present:
+            for i in range(robot.start, robot.stop):
+                if fams[i] == key and i not in by_name:
+                    tau[i] = v
+            continue
+        hits = [robot.start + j for j, n in enumerate(names) if fnmatch.fnmatchcase(n, key)]
+        if not hits:
+            raise DataError(
+                f"param_scales= names {key!r}, which is no family ({', '.join(sorted(present))}) and no parameter "
+                f"of the robot ({', '.join(names[:8])}{', ...' if len(names) > 8 else ''})"
+            )
+        for i in hits:
+            by_name[i] = v
+    for i, v in by_name.items():
+        tau[i] = v
+    return tau, tuple(fams)
+
+
+_VALUE = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z%/() ]*?)\s*")
+
+
+def parse_param_scales(text: str, space: ParameterSpace) -> dict[str, float]:
+    """Prior scales from text such as ``"length=2mm, angle=0.5mrad, d3=5mm, gain=500ppm"``, SI.
+
+    Each item is ``KEY=VALUE UNIT`` with KEY a family (``length``, ``angle``, ``gain``, ...), a
+    parameter name or a pattern of the robot, and UNIT one that fits it (``mm``, ``m``, ``um``;
+    ``mrad``, ``deg``, ``rad``; ``ppm``, ``%``, ``1``). A bare number is SI.
+
+    Raises
+    ------
+    DataError
+        A malformed item, an unknown key, a unit that does not fit the key's parameters, or a scale
+        that is not positive and finite (naming ``param_scales=``).
+    """
+    robot = space.slice(ROBOT_BLOCK)
+    out: dict[str, float] = {}
+    for item in (t for t in text.split(",") if t.strip()):
+        key, sep, value = item.partition("=")
+        key = key.strip()
+        m = _VALUE.fullmatch(value) if sep else None
+        if not key or m is None:
+            raise DataError(f"param_scales= item {item.strip()!r} is not KEY=VALUE UNIT (as 'length=2mm')")
+        units = {
+            space.units[i]
+            for i in range(robot.start, robot.stop)
+            if family(space.names[i], space.units[i]) == key or fnmatch.fnmatchcase(space.names[i], key)
+        }
+        if not units:
+            prior_scales(space, {key: 1.0})  # the error that names the families and parameters
+        number, unit = float(m.group(1)), m.group(2).strip() or None
+        if unit is None:
+            out[key] = _scale_value(key, number)
+            continue
+        fits = [u for u in units if SI_PER.get(unit) is not None and unit_of(unit) == u]
+        if len(fits) != len(units):
+            raise DataError(
+                f"param_scales= gives {key!r} in {unit!r}, which is not a unit of its parameters ({', '.join(sorted(units))})"
+            )
+        out[key] = _scale_value(key, number * SI_PER[unit])
+    return out
+
+
+def _scale_value(key: str, value: Any) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise DataError(f"param_scales= gives {key!r} the value {value!r}, not a number") from None
+    if not (np.isfinite(v) and v > 0):
+        raise DataError(f"param_scales= gives {key!r} the scale {value!r}: a prior scale must be positive and finite")
+    return v
+
+
+def initial_prior(
+    mode: str, space: ParameterSpace, param_scales: Mapping[str, float] | None, mean: NDArray[np.float64]
+) -> PriorState:
+    """The prior before any estimate: every factor 1."""
+    if mode not in PRIOR_MODES:
+        raise DataError(f"prior= must be one of {', '.join(map(repr, PRIOR_MODES))}, got {mode!r}")
+    tau, fams = prior_scales(space, param_scales)
+    if mode == "off":
+        tau, fams = np.zeros(len(space)), ("",) * len(space)
+    factors = {f: 1.0 for f in fams if f}
+    return PriorState(mode, np.array(mean, dtype=float), tau, fams, factors)
+
+
+def neg_log_evidence(
+    theta: NDArray[np.float64],
+    G: NDArray[np.float64],
+    h: NDArray[np.float64],
+    yy: float,
+    n: int,
+    v0: NDArray[np.float64],
+    fam: NDArray[np.intp],
+    sigma_known: float | None,
+) -> tuple[float, NDArray[np.float64]]:
+    r"""``-2 log p(y)`` (constants dropped) and its gradient at ``theta = [log sigma, log factor_f ...]``.
+
+    The gradient is exact: :math:`\partial / \partial \log v_j = \gamma_j - m_j^2 / v_j` and
+    :math:`\partial / \partial \log \sigma^2 = n - \sum_j \gamma_j - |y - J m|^2 / \sigma^2`.
+    With ``sigma_known`` the noise is that value and its derivative 0.
+    """
+    sigma2 = sigma_known**2 if sigma_known is not None else float(np.exp(2 * theta[0]))
+    lam2 = np.exp(2 * theta[1:])
+    prior = v0 > 0
+    v = np.where(prior, v0 * lam2[fam] if len(lam2) else v0, np.inf)
+    prec = np.where(prior, 1.0 / np.where(prior, v, 1.0), 0.0)
+    A = G / sigma2 + np.diag(prec)
+    bad = (float("inf"), np.zeros(len(theta)))
+    try:
+        c = scipy.linalg.cho_factor(A, lower=True, check_finite=False)
+    except np.linalg.LinAlgError:
+        return bad
+    Ainv = scipy.linalg.cho_solve(c, np.eye(len(v0)), check_finite=False)
+    m = Ainv @ h / sigma2
+    ssr = max(yy - 2 * float(m @ h) + float(m @ G @ m), 0.0)
+    logdet = 2 * float(np.sum(np.log(np.diag(c[0]))))
+    value = n * np.log(sigma2) + float(np.sum(np.log(v[prior]))) + logdet + ssr / sigma2 + float(prec @ m**2)
+    if not np.isfinite(value):
+        return bad
+    gamma = np.where(prior, 1.0 - prec * np.diag(Ainv), 1.0)
+    grad = np.zeros(len(theta))
+    if sigma_known is None:
+        grad[0] = 2 * (n - float(np.sum(gamma)) - ssr / sigma2)
+    per = np.where(prior, gamma - m**2 * prec, 0.0)
+    for f in range(len(lam2)):
+        grad[1 + f] = 2 * float(np.sum(per[fam == f]))
+    return float(value), grad
+
+
+def estimate(
+    state: PriorState,
+    Js: NDArray[np.float64],
+    y: NDArray[np.float64],
+    idx: Sequence[int],
+    scales: NDArray[np.float64],
+    names: Sequence[str],
+    *,
+    sigma_known: float | None,
+    sigma_floor: float,
+) -> PriorState:
+    """The prior re-estimated on the linear model ``y = Js z + e`` of the fitted parameters ``idx``.
+
+    Parameters
+    ----------
+    state : PriorState
+    Js : ndarray, shape (n, k)
+        Whitened, weighted Jacobian with columns times ``scales`` (the solver's scaled problem).
+    y : ndarray, shape (n,)
+        Whitened residual of the linear model at the prior mean: ``r + Js z`` with ``z`` the
+        solution's offset from the prior mean in scaled units.
+    idx : sequence of int, shape (k,)
+        Space positions of the fitted parameters.
+    scales : ndarray, shape (k,)
+        Their solver scales, SI.
+    names : sequence of str, shape (k,)
+        Their names (the keys of ``gamma``).
+    sigma_known : float, optional
+        The noise level of the whitened residuals when it is known (given, or a covariance).
+    sigma_floor : float
+        Smallest noise level (rounding of noise-free data).
+
+    Returns
+    -------
+    PriorState
+        With ``sigma``, the factors (``mode='estimated'``) and the data fractions at the optimum.
+    """
+    if not state.active or not len(idx):
+        return state
+    idx = list(idx)
+    n, k = Js.shape
+    names_f = sorted({state.families[i] for i in idx if state.families[i]})
+    fam = np.array([names_f.index(state.families[i]) if state.families[i] else 0 for i in idx], dtype=np.intp)
+    v0 = np.array([(state.tau[i] / s) ** 2 if state.tau[i] > 0 else 0.0 for i, s in zip(idx, scales)])
+    G, h, yy = Js.T @ Js, Js.T @ y, float(y @ y)
+    lam2 = np.array([state.factors.get(f, 1.0) ** 2 for f in names_f])
+    sigma2 = sigma_known**2 if sigma_known is not None else max(yy / max(n - k, 1), sigma_floor**2)
+    sigma2, lam2 = evidence_fixed_point(
+        G,
+        h,
+        yy,
+        n,
+        v0,
+        fam,
+        lam2,
+        sigma2,
+        estimate_factors=state.mode == "estimated",
+        sigma_known=sigma_known,
+        sigma_floor=sigma_floor,
+    )
+    if state.mode == "estimated" and len(lam2):
+        sigma2, lam2 = _best_evidence(G, h, yy, n, v0, fam, lam2, sigma2, sigma_known, sigma_floor)
+    factors = dict(state.factors)
+    factors.update({f: float(np.sqrt(v)) for f, v in zip(names_f, lam2)})
+    out = replace(state, sigma=float(np.sqrt(sigma2)), factors=factors)
+    return replace(out, gamma=dict(zip(names, map(float, data_fractions(out, Js, idx, scales)))))
+
+
+def _best_evidence(
+    G: NDArray[np.float64],
+    h: NDArray[np.float64],
+    yy: float,
+    n: int,
+    v0: NDArray[np.float64],
+    fam: NDArray[np.intp],
+    lam2: NDArray[np.float64],
+    sigma2: float,
+    sigma_known: float | None,
+    sigma_floor: float,
+) -> tuple[float, NDArray[np.float64]]:
+    """The largest evidence found by L-BFGS-B (exact gradient) from the fixed point and from uniform factors.
+
+    The evidence of several factors can have more than one maximum; the fixed point finds one
+    of them, and starts at 1/100, 1 and 100 times the scales look for a better one.
+    """
+    F = len(lam2)
+    lo, hi = np.log(FACTOR_BOUNDS[0]), np.log(FACTOR_BOUNDS[1])
+    s_lo = np.log(sigma_floor)
+    s_hi = np.log(max(np.sqrt(yy / max(n, 1)), sigma_floor) * 10)
+    bounds = [(s_lo, max(s_hi, s_lo))] + [(lo, hi)] * F
+    starts = [np.log(lam2) / 2] + [np.full(F, np.log(x)) for x in (1e-2, 1.0, 1e2)]
+    s0 = 0.5 * np.log(sigma2)
+    args = (G, h, yy, n, v0, fam, sigma_known)
+    best = (neg_log_evidence(np.concatenate([[s0], starts[0]]), *args)[0], sigma2, lam2)
+    for x in starts:
+        x0 = np.clip(np.concatenate([[s0], x]), [b[0] for b in bounds], [b[1] for b in bounds])
+        res = scipy.optimize.minimize(neg_log_evidence, x0, args=args, jac=True, method="L-BFGS-B", bounds=bounds)
+        if np.isfinite(res.fun) and res.fun < best[0] - 1e-9:
+            sig = sigma_known**2 if sigma_known is not None else float(np.exp(2 * res.x[0]))
+            best = (float(res.fun), sig, np.exp(2 * np.asarray(res.x[1:])))
+    return best[1], best[2]
+
+
+EB_ITERATIONS = 500
+"""Iterations of the evidence fixed point at most (it usually settles in tens)."""
+EB_TOL = 1e-7
+"""... until the noise variance and every factor change by less than this, relative."""
+
+
+def evidence_fixed_point(
+    G: NDArray[np.float64],
+    h: NDArray[np.float64],
+    yy: float,
+    n: int,
+    v0: NDArray[np.float64],
+    fam: NDArray[np.intp],
+    lam2: NDArray[np.float64],
+    sigma2: float,
+    *,
+    estimate_factors: bool,
+    sigma_known: float | None,
+    sigma_floor: float,
+) -> tuple[float, NDArray[np.float64]]:
+    r"""The noise variance and family factors (squared) that maximise the evidence: MacKay's fixed point.
+
+    With the posterior :math:`A = G/\sigma^2 + V^{-1}`, :math:`m = A^{-1} h / \sigma^2` and the data
+    fractions :math:`\gamma_j = 1 - (A^{-1})_{jj} / v_j` (1 for a flat prior), the stationary
+    conditions of :func:`_neg_log_evidence` are
+
+    .. math::  \lambda_f^2 = \frac{\sum_{j \in f} m_j^2 / v_{0j}}{\sum_{j \in f} \gamma_j}, \qquad
+               \sigma^2 = \frac{|y - J m|^2}{n - \sum_j \gamma_j},
+
+    iterated until they hold (factors within :data:`FACTOR_BOUNDS`, the noise above ``sigma_floor``).
+
+    Parameters
+    ----------
+    G, h, yy, n
+        ``J^T J`` (k, k), ``J^T y`` (k,), ``y^T y`` and the number of equations.
+    v0 : ndarray, shape (k,)
+        Prior variances before the factors (scaled units); 0 for a flat prior.
+    fam : ndarray of int, shape (k,)
+        Each parameter's family (an index into ``lam2``).
+    lam2 : ndarray, shape (F,)
+        Starting factors, squared.
+    sigma2 : float
+        Starting noise variance.
+    """
+    prior = v0 > 0
+    lo, hi = FACTOR_BOUNDS[0] ** 2, FACTOR_BOUNDS[1] ** 2
+    lam2 = np.array(lam2, dtype=float)
+    for _ in range(EB_ITERATIONS):
+        prec = np.zeros(len(v0))
+        prec[prior] = 1.0 / (v0[prior] * lam2[fam[prior]])
+        A = G / sigma2 + np.diag(prec)
+        try:
+            c = scipy.linalg.cho_factor(A, lower=True, check_finite=False)
+        except np.linalg.LinAlgError:
+            break
+        Ainv = scipy.linalg.cho_solve(c, np.eye(len(v0)), check_finite=False)
+        m = Ainv @ h / sigma2
+        gamma = np.where(prior, 1.0 - prec * np.diag(Ainv), 1.0)
+        new_lam2 = lam2.copy()
+        if estimate_factors:
+            for f in range(len(lam2)):
+                sel = prior & (fam == f)
+                g = float(np.sum(gamma[sel]))
+                t = float(np.sum(m[sel] ** 2 / v0[sel]))
+                new_lam2[f] = np.clip(t / g, lo, hi) if g > 1e-12 else lo
+        new_sigma2 = sigma2
+        if sigma_known is None:
+            ssr = max(yy - 2 * float(m @ h) + float(m @ G @ m), 0.0)
+            dof = n - float(np.sum(gamma))
+            new_sigma2 = max(ssr / dof if dof > 0 else ssr, sigma_floor**2)
+        moved = max(
+            abs(np.log(new_sigma2 / sigma2)), float(np.max(np.abs(np.log(new_lam2 / lam2)))) if len(lam2) else 0.0
+        )
+        sigma2, lam2 = new_sigma2, new_lam2
+        if moved < EB_TOL:
+            break
+    return sigma2, lam2
+
+
+def data_fractions(
+    state: PriorState, Js: NDArray[np.float64], idx: Sequence[int], scales: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    r"""Each fitted parameter's data fraction :math:`1 - \mathrm{posterior\ var} / \mathrm{prior\ var}`, shape (k,).
+
+    1 where the prior is flat (or absent), 0 where only the prior determines the parameter.
+    """
+    D = state.rows(idx) * scales  # the prior rows of the scaled problem: sigma / sqrt(v)
+    M = np.vstack([Js, np.diag(D)]) / state.sigma
+    _, s, Vt = np.linalg.svd(M, full_matrices=False)
+    post = np.sum((Vt / np.where(s > 0, s, np.inf)[:, None]) ** 2, axis=0)  # posterior variance, scaled
+    with np.errstate(divide="ignore"):
+        prior_var = np.where(D > 0, (state.sigma / np.where(D > 0, D, 1.0)) ** 2, np.inf)
+    return np.where(np.isfinite(prior_var), np.clip(1.0 - post / prior_var, 0.0, 1.0), 1.0)
+
+
+def changed(old: PriorState, new: PriorState, tol: float) -> bool:
+    """Whether the noise level or a factor moved by more than ``tol`` (relative)."""
+    if not new.active:
+        return False
+    pairs = [(old.sigma, new.sigma)] + [(old.factors.get(f, 1.0), v) for f, v in new.factors.items()]
+    return any(abs(np.log(max(b, 1e-300) / max(a, 1e-300))) > tol for a, b in pairs)
