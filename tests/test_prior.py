@@ -53,10 +53,10 @@ def test_evidence_gradient_matches_finite_differences():
 def test_fixed_point_is_a_maximum_of_the_evidence():
     """MacKay's updates stop where the exact gradient vanishes, and no nearby point has more evidence."""
     G, h, yy, n, v0, fam = _linear_problem(1)
-    s2, lam2 = evidence_fixed_point(
+    s2, lam2, settled = evidence_fixed_point(
         G, h, yy, n, v0, fam, np.ones(2), 1.0, estimate_factors=True, sigma_known=None, sigma_floor=1e-12
     )
-    assert np.all((lam2 > FACTOR_BOUNDS[0] ** 2) & (lam2 < FACTOR_BOUNDS[1] ** 2))
+    assert settled and np.all((lam2 > FACTOR_BOUNDS[0] ** 2) & (lam2 < FACTOR_BOUNDS[1] ** 2))
     theta = np.concatenate([[0.5 * np.log(s2)], 0.5 * np.log(lam2)])
     value, grad = neg_log_evidence(theta, G, h, yy, n, v0, fam, None)
     assert np.max(np.abs(grad)) < 1e-4

@@ -17,8 +17,10 @@ from robotcal.identification._steps import Iteration, SolveOptions, State, solve
 MAX_ROUNDS = 8
 """Rounds of fit and re-judging of the base set before it is taken as it is."""
 BLOCK_TOL = 0.01
-"""The per-quantity noise scales, and the prior's noise level and factors, are re-estimated until
-they change by less than 1 %."""
+"""The per-quantity noise scales are re-estimated until they change by less than 1 %."""
+PRIOR_TOL = 0.05
+"""The prior's noise level and factors are re-estimated until they change by less than 5 %: a change
+that small moves a weak parameter by a small fraction of its standard error."""
 
 
 @dataclass
@@ -78,13 +80,18 @@ def estimate_prior(
     prior: PriorState,
     w: NDArray[np.float64] | None,
     known_noise: float | None,
+    state: State | None = None,
 ) -> PriorState:
-    """The prior's noise level and family factors re-estimated on the problem linearised at ``phi``."""
+    """The prior's noise level and family factors re-estimated on the problem linearised at ``phi``
+    (with ``state``'s residuals and Jacobian when they are of ``phi``, ``idx`` and this whitening)."""
     if not prior.active or not idx:
         return prior
     space = problem.space
     scales = space.scales[idx]
-    _, rw, A = problem.residuals(phi, idx)
+    if state is not None:
+        rw, A = state.rw, state.A
+    else:
+        _, rw, A = problem.residuals(phi, idx)
     assert A is not None
     sw = np.ones(len(rw)) if w is None else np.sqrt(w)
     Js = problem.real_rows(A * sw[:, None, None]) * scales
@@ -121,7 +128,7 @@ def fixed_point(
     no longer determine it, not for another that the data cannot tell from it. A rank drop inside
     the solver ends the round at the current iterate, and the next round judges the set there.
     The prior's noise level and factors are estimated before the first round (at the start) and
-    again at each solution; a change of more than :data:`BLOCK_TOL` fits again.
+    again at each solution; a change of more than :data:`PRIOR_TOL` fits again.
     """
     space = problem.space
     history: list[Iteration] = []
@@ -159,10 +166,13 @@ def fixed_point(
             final = tuple(again.base) in seen  # a set seen before: take it and stop after one more fit
             seen.add(tuple(again.base))
             changed = True
+        same = not changed  # the state's Jacobian is of this base set and whitening
         report = again
-        new = estimate_prior(problem, phi, [space.index(n) for n in report.base], prior, state.w, known_noise)
+        new = estimate_prior(
+            problem, phi, [space.index(n) for n in report.base], prior, state.w, known_noise, state if same else None
+        )
         # a round that ran out of iterations is not fitted again for the prior's sake: max_iterations holds
-        changed = changed or (state.status == "converged" and changed_prior(prior, new, BLOCK_TOL))
+        changed = changed or (state.status == "converged" and changed_prior(prior, new, PRIOR_TOL))
         prior = new
         if not changed and state.status != "rank_drop":
             break

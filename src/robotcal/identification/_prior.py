@@ -379,20 +379,11 @@ def estimate(
     G, h, yy = Js.T @ Js, Js.T @ y, float(y @ y)
     lam2 = np.array([state.factors.get(f, 1.0) ** 2 for f in names_f])
     sigma2 = sigma_known**2 if sigma_known is not None else max(yy / max(n - k, 1), sigma_floor**2)
-    sigma2, lam2 = evidence_fixed_point(
-        G,
-        h,
-        yy,
-        n,
-        v0,
-        fam,
-        lam2,
-        sigma2,
-        estimate_factors=state.mode == "estimated",
-        sigma_known=sigma_known,
-        sigma_floor=sigma_floor,
+    estimated = state.mode == "estimated"
+    sigma2, lam2, settled = evidence_fixed_point(
+        G, h, yy, n, v0, fam, lam2, sigma2, estimate_factors=estimated, sigma_known=sigma_known, sigma_floor=sigma_floor
     )
-    if state.mode == "estimated" and len(lam2):
+    if estimated and len(lam2) and not settled:
         sigma2, lam2 = _best_evidence(G, h, yy, n, v0, fam, lam2, sigma2, sigma_known, sigma_floor)
     factors = dict(state.factors)
     factors.update({f: float(np.sqrt(v)) for f, v in zip(names_f, lam2)})
@@ -412,11 +403,8 @@ def _best_evidence(
     sigma_known: float | None,
     sigma_floor: float,
 ) -> tuple[float, NDArray[np.float64]]:
-    """The largest evidence found by L-BFGS-B (exact gradient) from the fixed point and from uniform factors.
-
-    The evidence of several factors can have more than one maximum; the fixed point finds one
-    of them, and starts at 1/100, 1 and 100 times the scales look for a better one.
-    """
+    """The largest evidence found by L-BFGS-B (exact gradient) from where the fixed point stopped and from
+    uniform factors: for the rare case where MacKay's updates do not settle (a factor creeping to a bound)."""
     F = len(lam2)
     lo, hi = np.log(FACTOR_BOUNDS[0]), np.log(FACTOR_BOUNDS[1])
     s_lo = np.log(sigma_floor)
@@ -454,7 +442,7 @@ def evidence_fixed_point(
     estimate_factors: bool,
     sigma_known: float | None,
     sigma_floor: float,
-) -> tuple[float, NDArray[np.float64]]:
+) -> tuple[float, NDArray[np.float64], bool]:
     r"""The noise variance and family factors (squared) that maximise the evidence: MacKay's fixed point.
 
     With the posterior :math:`A = G/\sigma^2 + V^{-1}`, :math:`m = A^{-1} h / \sigma^2` and the data
@@ -478,6 +466,13 @@ def evidence_fixed_point(
         Starting factors, squared.
     sigma2 : float
         Starting noise variance.
+
+    Returns
+    -------
+    sigma2 : float
+    lam2 : ndarray, shape (F,)
+    settled : bool
+        Whether the updates settled within :data:`EB_ITERATIONS` (else the caller looks further).
     """
     prior = v0 > 0
     lo, hi = FACTOR_BOUNDS[0] ** 2, FACTOR_BOUNDS[1] ** 2
@@ -510,8 +505,8 @@ def evidence_fixed_point(
         )
         sigma2, lam2 = new_sigma2, new_lam2
         if moved < EB_TOL:
-            break
-    return sigma2, lam2
+            return sigma2, lam2, True
+    return sigma2, lam2, False
 
 
 def data_fractions(

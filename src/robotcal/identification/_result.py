@@ -373,7 +373,7 @@ def _block_stats(fit: Fit, noise: dict[str, float]) -> tuple[BlockStats, ...]:
     return tuple(out)
 
 
-STRUCTURE_POSES = 200
+STRUCTURE_POSES = 100
 """Random poses within the joint limits on which a held parameter is judged structural (no poses
 determine it) or a matter of these poses."""
 
@@ -400,14 +400,10 @@ def structural(fit: Fit) -> list[str] | None:
             [space.index(n) for n in names]
         ]
     )
-    B = col(report.base)
-    out = []
-    for n in report.unidentifiable:
-        a = col([n])[:, 0]
-        x, *_ = np.linalg.lstsq(B, a, rcond=None)
-        if np.linalg.norm(a - B @ x) <= STRUCTURE_TOL * max(float(np.linalg.norm(a)), 1e-300):
-            out.append(n)
-    return out
+    B, H = col(report.base), col(report.unidentifiable)
+    X, *_ = np.linalg.lstsq(B, H, rcond=None)
+    left = np.linalg.norm(H - B @ X, axis=0)
+    return [n for n, r, a in zip(report.unidentifiable, left, np.linalg.norm(H, axis=0)) if r <= STRUCTURE_TOL * max(a, 1e-300)]
 
 
 STRUCTURE_TOL = 1e-6
