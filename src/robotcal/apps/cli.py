@@ -12,14 +12,14 @@ import json
 import re
 import sys
 from collections.abc import Sequence
-from contextlib import nullcontext
 from typing import Any, overload
 
 import numpy as np
-from rich.console import Console
+from rich.console import Console, JustifyMethod
 from rich.markup import escape
 from rich.table import Table
 
+from robotcal.apps._progress import activity
 from robotcal.core._errors import DataError, RobotcalError
 from robotcal.core._units import from_si, table_units
 from robotcal.validation._compare import VERDICTS, describe_noise, format_interval
@@ -71,6 +71,47 @@ def cli_message(message: str) -> str:
     return _PARAMETER_RX.sub(flag, message)
 
 
+def figure(value: float) -> str:
+    """A figure of a table: 4 significant digits, 3 in exponent form (``4.83e-13``), so a column stays narrow."""
+    text = f"{value:.4g}"
+    return f"{value:.3g}" if "e" in text else text
+
+
+def print_figures(
+    out: Console,
+    title: str,
+    header: Sequence[str],
+    rows: Sequence[Sequence[str]],
+    caption: str | None = None,
+    justify: JustifyMethod = "right",
+) -> None:
+    """Print a table that never cuts a figure: each column is at least as wide as its longest word
+    (a number, a unit, an interval's bound), and folds rather than cuts what is wider still.
+
+    Rich shrinks the columns to the console's width by cutting their cells with an ellipsis
+    (``2.286e-…``); here the cells wrap between words instead, and every number stays whole. A
+    table wider than the console even so is printed whole (not cropped): the terminal wraps it.
+    """
+    t = Table(title=title, caption=caption)
+    for i, name in enumerate(header):
+        longest = max((len(w) for r in rows for w in str(r[i]).split()), default=1)
+        t.add_column(name, justify=justify, overflow="fold", min_width=longest)
+    for r in rows:
+        t.add_row(*r)
+    out.print(t, crop=False)
+
+
+def _shown(args: argparse.Namespace) -> dict[str, bool]:
+    """How a command shows its progress (:func:`~robotcal.apps._progress.activity`): not with --quiet,
+    on the standard error with --json."""
+    return {"quiet": bool(getattr(args, "quiet", False)), "json": bool(getattr(args, "json", False))}
+
+
+def _warn(out: Console, text: str) -> None:
+    """Print a warning of the library in the command line's words (``--params``, not ``parameters=``)."""
+    out.print(f"[yellow]warning:[/yellow] {escape(cli_message(text))}", highlight=False)
+
+
 def _cmd_models(args: argparse.Namespace, out: Console) -> int:
     from robotcal.io._builtin import builtin_models, load_builtin
 
@@ -93,12 +134,8 @@ def _cmd_models(args: argparse.Namespace, out: Console) -> int:
         for r in rows:
             print(r["name"])
         return EXIT_OK
-    table = Table(title="Built-in models")
-    for col in ("name", "joints", "convention", "description"):
-        table.add_column(col)
-    for r in rows:
-        table.add_row(r["name"], str(r["joints"]), r["convention"], r["description"])
-    out.print(table)
+    cells = [(r["name"], str(r["joints"]), r["convention"], r["description"]) for r in rows]
+    print_figures(out, "Built-in models", ("name", "joints", "convention", "description"), cells, justify="left")
     return EXIT_OK
 
 
@@ -111,7 +148,6 @@ def _cmd_demo(args: argparse.Namespace, out: Console) -> int:
             "the demo simulates the file's own inertias; --repair-inertia applies to poses, simulate, "
             "identify and validate"
         )
-    quiet = args.quiet or args.json
     kwargs = dict(
         noise_mm=args.noise_mm,
         seed=args.seed,
@@ -120,11 +156,8 @@ def _cmd_demo(args: argparse.Namespace, out: Console) -> int:
         n_poses=args.poses,
         strict=args.strict,
     )
-    if quiet:
-        outcome = run_paper_demo(args.out, **kwargs)
-    else:
-        with out.status("starting") as status:
-            outcome = run_paper_demo(args.out, **kwargs, progress=lambda msg: status.update(msg))
+    with activity(out, f"demo of {args.model}", quiet=args.quiet, json=args.json) as tell:
+        outcome = run_paper_demo(args.out, **kwargs, progress=tell)
     s = outcome.summary
     if args.json:
         print(json.dumps(s, indent=2))
@@ -141,60 +174,58 @@ def _print_demo(s: dict, files: list[str], out: Console) -> None:
         f"{m['samples']} samples; servo tracking error up to {m['tracking_error_max_mrad']:.1f} mrad "
         "(joint angles recorded from the simulator state)"
     )
-    t = Table(
-        title=f"Identification: {s['status']} in {s['iterations']} iterations, "
-        f"{s['poses']['count']} poses, condition number {s['condition_number']:.3g}"
-    )
-    for col in ("parameter", "initial", "identified", "std", "as-built", "error"):
-        t.add_column(col, justify="right")
+    rows: list[tuple[str, ...]] = []
     for p in s["parameters"]:
         # lengths in m and mm, angles in deg and mdeg, gains in % and ppm: the units a user reads
         u, (u1, u2) = p["unit"], table_units(p["unit"])
-        t.add_row(
-            p["name"],
-            f"{from_si(p['initial'], u, u1):.4f} {u1}",
-            f"{from_si(p['identified'], u, u1):.6f} {u1}",
-            f"{from_si(p['std'], u, u2):.3g} {u2}",
-            f"{from_si(p['truth'], u, u1):.4f} {u1}",
-            f"{from_si(p['error'], u, u2):+.3g} {u2}",
+        rows.append(
+            (
+                p["name"],
+                f"{from_si(p['initial'], u, u1):.4f} {u1}",
+                f"{from_si(p['identified'], u, u1):.6f} {u1}",
+                f"{from_si(p['std'], u, u2):.3g} {u2}",
+                f"{from_si(p['truth'], u, u1):.4f} {u1}",
+                f"{from_si(p['error'], u, u2):+.3g} {u2}",
+            )
         )
-    out.print(t)
-    v = Table(title="Validation: tool position error, nominal model (before) vs identified (after)")
-    for col in ("trajectory", "RMS before", "RMS after", "max before", "max after", "predicted* after"):
-        v.add_column(col, justify="right")
+    title = (
+        f"Identification: {s['status']} in {s['iterations']} iterations, "
+        f"{s['poses']['count']} poses, condition number {s['condition_number']:.3g}"
+    )
+    print_figures(out, title, ("parameter", "initial", "identified", "std", "as-built", "error"), rows)
+    rows = []  # the validation table
     for key, label in (("paper", "paper (fit poses from it)"), ("heldout", "held-out")):
         r = s["validation"]["trajectories"][key]
-        v.add_row(
-            label,
-            f"{r['rms_before_mm']:.4g}",
-            f"{r['rms_after_mm']:.4g}",
-            f"{r['max_before_mm']:.4g}",
-            f"{r['max_after_mm']:.4g}",
-            f"{r['predicted_model_rms_mm']:.3g}",
-        )
-    out.print(v)
+        keys = ("rms_before_mm", "rms_after_mm", "max_before_mm", "max_after_mm", "predicted_model_rms_mm")
+        rows.append((label, *(figure(r[k]) for k in keys)))
+    title = "Validation: tool position error, nominal model (before) vs identified (after)"
+    print_figures(
+        out, title, ("trajectory", "RMS before", "RMS after", "max before", "max after", "predicted* after"), rows
+    )
     out.print("All figures in mm. *RMS error expected from the parameters' standard errors alone.")
     for w in s["warnings"]:
-        out.print(f"[yellow]warning:[/yellow] {w}")
+        _warn(out, w)
     if s["noise_mm"] > 0:
         out.print(
             f"Noise floor of the after-figures: RMS {s['validation']['noise_floor_rms_mm']:.3g} mm "
             "(measurement noise alone, for a perfect model)"
         )
-    pdz = s.get("pose_design")
-    if pdz:
-        t = Table(
-            title=f"Pose design: the paper's {pdz['paper_poses']['poses']} sine poses against "
-            f"{pdz['designed_poses']['poses']} designed poses (O1, DETMAX), {pdz['noise_mm']:g} mm noise"
-        )
-        for col in ("poses", "param RMS error [mm]", "held-out RMS [mm]", "condition number", "O1"):
-            t.add_column(col, justify="right")
-        for key, label in (("paper_poses", "paper (sine)"), ("designed_poses", "designed")):
-            r = pdz[key]
-            err = "-" if r["param_rms_error_mm"] is None else f"{r['param_rms_error_mm']:.3g}"
-            t.add_row(label, err, f"{r['holdout_rms_mm']:.3g}", f"{r['condition_number']:.3g}", f"{r['O1']:.3g}")
-        out.print(t)
+    if s.get("pose_design"):
+        _print_pose_design(s["pose_design"], out)
     out.print("Wrote " + ", ".join(files))
+
+
+def _print_pose_design(pdz: dict, out: Console) -> None:
+    rows = []
+    for key, label in (("paper_poses", "paper (sine)"), ("designed_poses", "designed")):
+        r = pdz[key]
+        err = "-" if r["param_rms_error_mm"] is None else f"{r['param_rms_error_mm']:.3g}"
+        rows.append((label, err, f"{r['holdout_rms_mm']:.3g}", f"{r['condition_number']:.3g}", f"{r['O1']:.3g}"))
+    title = (
+        f"Pose design: the paper's {pdz['paper_poses']['poses']} sine poses against "
+        f"{pdz['designed_poses']['poses']} designed poses (O1, DETMAX), {pdz['noise_mm']:g} mm noise"
+    )
+    print_figures(out, title, ("poses", "param RMS error [mm]", "held-out RMS [mm]", "condition number", "O1"), rows)
 
 
 def _cmd_poses(args: argparse.Namespace, out: Console) -> int:
@@ -202,11 +233,7 @@ def _cmd_poses(args: argparse.Namespace, out: Console) -> int:
     from robotcal.io._datafiles import write_poses
 
     model = _with_marker(_robot(args), args.marker)  # design for the point the device will measure
-    with (
-        out.status(f"designing {args.count} poses from {args.candidates} candidates")
-        if not (args.quiet or args.json)
-        else nullcontext()
-    ):
+    with activity(out, f"designing {args.count} poses from {args.candidates} candidates", **_shown(args)):
         pool = candidate_poses(model, args.candidates, seed=args.seed)
         plan = design_poses(
             model, pool, args.count, args.params, criterion=args.criterion, use_orientation=args.orientation
@@ -297,7 +324,7 @@ def _robot(args: argparse.Namespace, as_built: bool = False):
         )
     for w in caught:
         if issubclass(w.category, RobotcalWarning) and not getattr(args, "quiet", False):
-            Console(stderr=True).print(f"[yellow]warning:[/yellow] {w.message}", highlight=False)
+            _warn(Console(stderr=True), str(w.message))
     return model
 
 
@@ -391,15 +418,20 @@ def _simulated_robot(args: argparse.Namespace, error_seed: int):
             ) from None
         raise
     truth = model
-    if args.errors:
-        mm, mrad = _floats(args.errors, 2, "--errors")
+    gains = args.gain_errors
+    if gains is not None and not (np.isfinite(gains) and 0 <= gains <= MAX_GAIN_PPM):
+        raise DataError(f"--gain-errors must be between 0 and {MAX_GAIN_PPM:g} (ppm), got {gains:g}")
+    if args.errors or gains is not None:
+        mm, mrad = _floats(args.errors, 2, "--errors") if args.errors else (0.0, 0.0)
         if not (0 <= mm <= MAX_ERRORS and 0 <= mrad <= MAX_ERRORS):
             raise DataError(
                 f"--errors {args.errors}: the standard deviations of the as-built errors must be between 0 and "
                 f"{MAX_ERRORS:g} (mm, mrad)"
             )
         rng = np.random.default_rng(np.random.SeedSequence(error_seed).spawn(2)[1])
-        truth = model.with_parameters(as_built_values(model, rng, mm * 1e-3, mrad * 1e-3))  # the gains keep theirs
+        # the gains are drawn after the geometry: without --gain-errors, every seed gives the arm it always did
+        gain_std = None if gains is None else gains * 1e-6
+        truth = model.with_parameters(as_built_values(model, rng, mm * 1e-3, mrad * 1e-3, gain_std=gain_std))
     return model, _with_marker(truth, args.marker)
 
 
@@ -512,7 +544,7 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
         settle_time=args.settle_time,
     )
     blocks, device = [], None
-    with out.status("simulating in MuJoCo") if not args.quiet else nullcontext():
+    with activity(out, f"simulating {model.name} in MuJoCo", **_shown(args)):
         if "point" in kinds:
             points, device = _simulate_points(args, model, sim, warnings, noise_seed)
             blocks.append(points)
@@ -571,7 +603,7 @@ def _print_simulated(
         print(json.dumps({**summary, "warnings": warnings}, indent=2))
     elif not args.quiet:
         for w in warnings:
-            out.print(f"[yellow]warning:[/yellow] {escape(w)}", highlight=False)
+            _warn(out, w)
         what = {"points": "poses", "planes": "plane contacts", "distances": "distances"}
         listing = " and ".join(f"{n} {what[k]}" for k, n in counts.items())
         out.print(
@@ -606,7 +638,7 @@ def _check_out(path, force: bool) -> None:
 
 def _print_dropped(report, out: Console) -> None:
     for d in report.dropped:
-        out.print(f"[yellow]dropped[/yellow] row {d['row']}: {escape(d['reason'])}", highlight=False)
+        out.print(f"[yellow]dropped[/yellow] row {d['row']}: {escape(cli_message(d['reason']))}", highlight=False)
 
 
 def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
@@ -618,21 +650,13 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
     _check_out(args.out, args.force)
     model = _robot(args)
     data, report = _read(args, model)
-    quiet = args.quiet or args.json
-    if not quiet:
+    if not (args.quiet or args.json):
         _print_dropped(report, out)
     opts = dict(method=args.method, loss=args.loss, unidentifiable="error" if args.strict else "reduce")
-
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
-    bar = Progress(
-        TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(), console=out, transient=True, disable=quiet
-    )
-    with bar:
-        task = bar.add_task(f"calibrating {model.name}", total=1)
+    with activity(out, f"calibrating {model.name}", bar=True, **_shown(args)) as tell:
 
         def progress(done: int, total: int, what: str) -> None:
-            bar.update(task, completed=done, total=total, description=what)
+            tell(what, done, total)
 
         try:
             c = calibrate(
@@ -647,7 +671,7 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
             )
         except DataError as e:
             raise DataError(f"{args.data}: {e}") from None
-        bar.update(task, description="writing the result folder")
+        tell("writing the result folder")
         points = next((b for b in (data if isinstance(data, list) else [data]) if isinstance(b, Measurements)), None)
         summary = write_bundle(
             c,
@@ -667,7 +691,7 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
 def _cmd_report(args: argparse.Namespace, out: Console) -> int:
     from robotcal.report._html import write_report
 
-    with out.status("writing the report") if not (args.quiet or args.json) else nullcontext():
+    with activity(out, "writing the report", **_shown(args)):
         path = write_report(args.result)
     if args.json:
         print(json.dumps({"report": str(path)}))
@@ -676,23 +700,20 @@ def _cmd_report(args: argparse.Namespace, out: Console) -> int:
     return EXIT_OK
 
 
+BEFORE_AFTER = "before: the nominal robot with its frames fitted; after: the calibrated robot"
+"""The caption of every before/after table (its rows say only "before" and "after", to keep it narrow)."""
+
 _ROW_WORDS = {"point": "poses", "pose": "poses", "distance": "pairs", "plane": "contacts"}
 
 
 def _print_comparison(c: dict, title: str, out: Console) -> None:
-    t = Table(title=title)
-    for col in ("", "mean", "RMS", "RMS 95 % interval", "std", "max", "p95"):
-        t.add_column(col, justify="right")
-    for label, key in (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm")):
+    rows = []
+    for label, key in (("before", "before_mm"), ("after", "after_mm")):
         v = c[key]
-        t.add_row(
-            label,
-            f"{v['mean']:.4g}",
-            f"{v['rms']:.4g}",
-            format_interval(v.get("rms_ci95"), empty="-"),
-            *(f"{v[k]:.4g}" for k in ("std", "max", "p95")),
-        )
-    out.print(t)
+        rms = (figure(v["mean"]), figure(v["rms"]), format_interval(v.get("rms_ci95"), empty="-"))
+        rows.append((label, *rms, *(figure(v[k]) for k in ("std", "max", "p95"))))
+    header = ("", "mean", "RMS", "RMS 95 % interval", "std", "max", "p95")
+    print_figures(out, title, header, rows, BEFORE_AFTER)
     d = c["difference_mm"]
     out.print(
         f"RMS after minus before: {d['rms']:+.4g} mm"
@@ -741,19 +762,18 @@ def _print_identify(s: dict, out: Console) -> None:
     out.print(f"Fitted: {' and '.join(s['quantities'])} (noise level {sig})", highlight=False)
     if h["method"] == "none":
         f = s["fit_residuals"]
-        t = Table(
-            title=f"Fit residuals of the {f['count']} fitted poses (no poses held out: not an accuracy figure), mm"
-        )
-        for col in ("", "mean", "RMS", "std", "max", "p95"):
-            t.add_column(col, justify="right")
-        for label, key in (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm")):
-            t.add_row(label, *(f"{f[key][k]:.4g}" for k in ("mean", "rms", "std", "max", "p95")))
-        out.print(t)
+        title = f"Fit residuals of the {f['count']} fitted poses (no poses held out: not an accuracy figure), mm"
+        keys = ("mean", "rms", "std", "max", "p95")
+        rows = [
+            (label, *(figure(f[key][k]) for k in keys))
+            for label, key in (("before", "before_mm"), ("after", "after_mm"))
+        ]
+        print_figures(out, title, ("", "mean", "RMS", "std", "max", "p95"), rows, BEFORE_AFTER)
     else:
         for b in h.get("blocks") or [h]:  # one table per block of a mixed set
             _print_comparison(b, f"{_block_title(b, 'held-out')} ({h['method']}), mm", out)
     for w in s["warnings"]:
-        out.print(f"[yellow]warning:[/yellow] {escape(w)}", highlight=False)
+        _warn(out, w)
 
 
 def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
@@ -807,7 +827,7 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
         for b in blocks:
             _print_comparison(b, f"{_block_title(b, 'validation')} of {args.data}, mm", out)
         for w in warnings:
-            out.print(f"[yellow]warning:[/yellow] {escape(w)}", highlight=False)
+            _warn(out, w)
         out.print(f"Wrote {target / 'validation.json'}", highlight=False)
     return EXIT_NOT_CONVERGED if any(b["verdict"] == "worse" for b in blocks) else EXIT_OK
 
@@ -1086,7 +1106,15 @@ def _add_simulate(sub) -> None:
     sm.add_argument(
         "--errors",
         metavar="MM,MRAD",
-        help="random as-built errors in every geometric parameter (not the encoder gains): std of lengths in mm and of angles in mrad (seeded)",
+        help="random as-built errors in every geometric parameter: std of lengths in mm and of angles in mrad "
+        "(seeded; the encoder gains only with --gain-errors)",
+    )
+    sm.add_argument(
+        "--gain-errors",
+        type=float,
+        metavar="PPM",
+        help="random as-built errors in every encoder gain too: their std, parts per million (100 is 0.01 %%); "
+        "drawn after --errors' from the same seed, which stay as they are (default: nominal gains)",
     )
     sm.add_argument(
         "--trajectory",
@@ -1236,6 +1264,8 @@ def _add_models(sub) -> None:
 
 MAX_ERRORS = 1000.0
 """Largest ``simulate --errors`` standard deviation, mm and mrad: beyond, an as-built arm is no arm."""
+MAX_GAIN_PPM = 1e4
+"""Largest ``simulate --gain-errors`` standard deviation, ppm (1 %): beyond, an encoder is no encoder."""
 
 SEEDS = ("seed", "error_seed", "noise_seed")
 """The seed options; numpy's generators take non-negative integers only."""

@@ -3,6 +3,7 @@ again at the solution, refit, until the set (and the per-quantity whitening) set
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -100,6 +101,20 @@ def _change_note(round_: int, state: State, old: IdentifiabilityReport, new: Ide
     return f"round {round_ + 1}: {why}; base set " + ", ".join(p for p in parts if p)
 
 
+def total_message(message: str, iterations: int, rounds: int) -> str:
+    """The last round's stop message with the count of the whole fit, the one ``iterations`` holds.
+
+    ``after 4 iterations`` (of the last round) becomes ``after 10 iterations (4 in the last of 3
+    rounds)``; a message without a count gets ``; 10 iterations in 3 rounds``. One round: unchanged.
+    """
+    if rounds == 1:
+        return message
+    said = re.compile(r"\bafter (\d+) iterations\b")
+    if said.search(message):
+        return said.sub(lambda m: f"after {iterations} iterations ({m[1]} in the last of {rounds} rounds)", message, 1)
+    return f"{message}; {iterations} iterations in {rounds} rounds"
+
+
 def fixed_point(
     problem: Problem,
     phi: NDArray[np.float64],
@@ -167,4 +182,5 @@ def fixed_point(
         settled = False
     if state.status == "rank_drop":
         state.status = "singular"
+    state.message = total_message(state.message, len(history), round_ + 1)
     return Fit(problem, state, idx, report, history, notes, block_sigmas, settled)

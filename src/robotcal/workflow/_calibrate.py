@@ -266,15 +266,18 @@ def _cv_errors(
     folds: int,
     seed: int,
     starts: list[NDArray[np.float64]] | None = None,
+    on_fold: Any = None,
     **kw: Any,
 ) -> tuple[NDArray[np.float64], list]:
     """Out-of-fold squared position error of every row, shape (N,), m^2: each pose predicted by
     the fit to the other folds; and each fold's solution. ``starts`` warm-starts each fold's
-    fit (the nested smaller set's solution on the same fold)."""
+    fit (the nested smaller set's solution on the same fold); ``on_fold(k)`` is called as fold k starts."""
     parts = _folds(data, folds, seed)
     sq = np.zeros(len(data))
     solutions = []
     for k in range(folds):
+        if on_fold is not None:
+            on_fold(k)
         test = parts[k]
         train = np.concatenate([parts[j] for j in range(folds) if j != k])
         res = identify(model, data.subset(train), names, initial=None if starts is None else starts[k], **kw)
@@ -336,10 +339,12 @@ def _auto(
     squared: list[NDArray[np.float64]] = []
     starts = None
     for step, names in enumerate(sets):
-        tell(step, len(sets) + 1, f"cross-validating {len(names)} parameters")
+        what = f"cross-validating {len(names)} parameters"
+        tell(step, len(sets) + 1, what)
+        fold = lambda k, s=step, w=what: tell(s, len(sets) + 1, f"{w}: fold {k + 1}/{folds_cv}")  # noqa: E731
         try:
             sq, starts = _cv_errors(
-                start, fit, names, folds_cv, seed, starts, **{k: v for k, v in opts.items() if k != "initial"}
+                start, fit, names, folds_cv, seed, starts, fold, **{k: v for k, v in opts.items() if k != "initial"}
             )
         except DataError:
             break  # too many parameters for the folds' poses: stop growing
