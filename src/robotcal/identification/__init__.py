@@ -19,6 +19,7 @@ from robotcal.identification._measurement import (
     fit_plane,
     measurement_model,
 )
+from robotcal.identification._planes import scale_length
 from robotcal.identification._problem import LOSSES
 from robotcal.identification._registration import (
     Registration,
@@ -58,6 +59,7 @@ __all__ = [
     "analyze_jacobian",
     "identify",
     "observability_indices",
+    "scale_length",
     "position_covariance",
     "position_std",
     "register",

@@ -40,6 +40,7 @@ from robotcal.core._errors import DataError, IdentifiabilityError
 from robotcal.core._random import generator
 from robotcal.core._transforms import matrix_to_rpy
 from robotcal.identification._identifiability import BASE_MARGIN, RANK_TOL, TIE_BREAK
+from robotcal.identification._planes import is_planes_only, scale_length, scale_warning
 from robotcal.identification._registration import Registration, register
 from robotcal.identification._solve import IdentificationResult, identify
 from robotcal.kinematics._chain import compile_chain, marker_jacobian, marker_points
@@ -128,6 +129,9 @@ class CalibrationResult:
     """Whether the device frame and tool point were registered in closed form."""
     seed: int = 0
     """The seed of the split, the folds and the intervals."""
+    scale_length: str | None = None
+    """Plane contacts alone: the length held at nominal to fix the scale, when the parameters asked
+    for fixed none (:func:`robotcal.identification._planes.scale_length`), else None."""
 
     @property
     def parameters(self) -> str:
@@ -242,6 +246,7 @@ class CalibrationResult:
             "residuals_m": r.residuals.tolist(),
             "history": [vars(h) for h in r.history],
             "base_set_rounds": list(r.base_set_rounds),
+            "scale_length": self.scale_length,
             "warnings": list(read.get("warnings", [])) + list(self.warnings),  # what the reader accepted, first
             **extra,
         }
@@ -733,6 +738,10 @@ def calibrate_blocks(
     start = reg.apply(model) if registered else model
     frames = select_names(start, FRAMES if points else "tool")
     spec = _with_frames(start, parameters, frames) if registered else parameters
+    planes = [d for d, _ in fit if isinstance(d, PlaneContacts)]
+    held = scale_length(start, planes, spec) if is_planes_only(fit) else None
+    if held:  # plane contacts alone fix no scale: hold the length it depends on most
+        spec = f"{spec},-{held}" if isinstance(spec, str) else [*spec, f"-{held}"]
     tell(0, 1, "fitting the chosen parameters")
     fit_data = [d if w is None else (d, w) for d, w in fit]
     before = identify(start, fit_data, frames, **{k: v for k, v in opts.items() if k != "unidentifiable"})
@@ -740,6 +749,7 @@ def calibrate_blocks(
     offsets = np.cumsum([0] + [len(d) for d, _ in items])
     used = np.concatenate([r + o for r, o in zip(fit_rows, offsets)])  # the fit's stacked rows, as the data's
     warnings = _outliers_named(result, used, "row(s)", " (numbered across its blocks, in order)")
+    warnings = ([scale_warning(held)] if held else []) + warnings
     blocks = _held_out(start, before, result, [_rows(d, h) for (d, _), h in zip(items, held_rows) if h.size], seed)
     if blocks:
         errors = blocks[0].pop("_errors")
@@ -760,4 +770,6 @@ def calibrate_blocks(
         "fit": {"before_mm": error_stats(before.residuals[:, :3]), "after_mm": error_stats(result.residuals[:, :3])},
     }
     asked = parameters if isinstance(parameters, str) else ",".join(parameters)
-    return CalibrationResult(start, result, before, reg, asked, [], hold, poses, warnings, errors, registered, seed)
+    return CalibrationResult(
+        start, result, before, reg, asked, [], hold, poses, warnings, errors, registered, seed, scale_length=held
+    )
