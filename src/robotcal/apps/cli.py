@@ -642,18 +642,20 @@ def _print_dropped(report, out: Console) -> None:
 
 
 def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
+    from pathlib import Path
 
     from robotcal.measure._measurements import Measurements
     from robotcal.workflow._bundle import write_bundle
     from robotcal.workflow._calibrate import calibrate
 
     _check_out(args.out, args.force)
-    model = _robot(args)
-    data, report = _read(args, model)
-    if not (args.quiet or args.json):
-        _print_dropped(report, out)
     opts = dict(method=args.method, loss=args.loss, unidentifiable="error" if args.strict else "reduce")
-    with activity(out, f"calibrating {model.name}", bar=True, **_shown(args)) as tell:
+    with activity(out, f"calibrating {Path(str(args.model)).stem}", bar=True, **_shown(args)) as tell:
+        tell("reading the robot and the data")  # a large description or file takes a while too
+        model = _robot(args)
+        data, report = _read(args, model)
+        if not (args.quiet or args.json):
+            _print_dropped(report, out)
 
         def progress(done: int, total: int, what: str) -> None:
             tell(what, done, total)
