@@ -45,6 +45,9 @@ PARAMETER_FLAGS = {
     "duration": "--duration",
     "sample_dt": "--sample-dt",
     "settle_time": "--settle-time",
+    "kp": "--kp",
+    "bandwidth": "--servo-bandwidth",
+    "gravity_compensation": "--gravity-compensation",
 }
 """The library parameters that a command-line option sets, and that option: library errors name
 the parameter (``holdout=``), and :func:`cli_message` shows the option (``--holdout``) instead."""
@@ -803,7 +806,8 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     if not quiet:
         _print_dropped(report, out)
     try:
-        checked = validate(bundle, data)
+        with activity(out, f"validating {rdir}", **_shown(args)):
+            checked = validate(bundle, data)
     except DataError as e:  # what the data cannot do (relative distances, collinear points): name the file
         raise DataError(f"{args.data}: {e}") from None
     blocks = checked["blocks"]
