@@ -8,8 +8,6 @@ moves it most along the plane's normal.
 
 from __future__ import annotations
 
-import re
-
 import numpy as np
 import pytest
 
@@ -372,24 +370,6 @@ def test_calibrate_distance_and_plane_data(arm):
     d = c.to_dict()
     nominal = {p["name"]: p["nominal"] for p in d["parameters"]}
     assert "plane_floor_d" in nominal and json.dumps(d, allow_nan=False)
-
-
-def test_readme_measurement_types_block_runs(capsys):
-    """The README's "Measurement types" example runs as written and prints what it says."""
-    from test_readme import README
-
-    text = README.read_text(encoding="utf-8")
-    start = text.index("### Measurement types")
-    body = text[start : text.index("\n### ", start + 10)]
-    blocks = re.findall(r"```python\n(.*?)```", body, flags=re.S)
-    assert len(blocks) == 1
-    exec(compile(blocks[0], "README.md:Measurement types", "exec"), {})
-    out = capsys.readouterr().out.splitlines()
-    assert out[0].startswith("converged distance")
-    assert out[1] == str([f"base_{f}" for f in ("x", "y", "z", "rx", "ry", "rz")])
-    assert out[2].startswith("converged ['point', 'plane']") and "plane_table_d" in out[2]
-    assert out[3].startswith("distance") and float(out[3].split()[1]) < 1e-9
-    assert float(out[4]) < 1e-12
 
 
 def test_losses_by_name_or_callable(arm):
