@@ -157,6 +157,8 @@ def test_readme_is_short():
     assert README.stat().st_size <= 15 * 1024
     text = README.read_text(encoding="utf-8")
     assert not re.search(r"\b\d+ tests\b", text), "test counts belong to CI's output, not to prose"
+    links = re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", text)
+    assert links and all((ROOT / link).is_file() for link in links if "://" not in link), links
 
 
 def test_the_file_workflow_block_runs_as_written(runner: Runner) -> None:
