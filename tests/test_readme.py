@@ -227,13 +227,32 @@ def test_every_public_subpackage_has_an_api_page():
     assert robotcal.__all__
 
 
-def test_cli_reference_lists_every_command_and_option():
-    """The generated command-line page names every sub-command and every option string of the parser."""
+def _hooks():
     sys.path.insert(0, str(ROOT / "tools"))
     try:
-        from docs_hooks import cli_reference
+        import docs_hooks
     finally:
         sys.path.remove(str(ROOT / "tools"))
+    return docs_hooks
+
+
+def test_nav_leaves_out_absent_pages_and_keeps_the_rest():
+    hooks = _hooks()
+    nav = [
+        {"Home": "index.md"},
+        {"Guide": [{"Files": "guide.md"}, {"Intervals": "intervals.md"}]},
+        {"Later": [{"Limits": "limits.md"}]},
+        {"Site": "https://example.org/"},
+    ]
+    pruned = hooks._prune(nav, {"index.md", "guide.md", "cli.md"})
+    assert pruned == [{"Home": "index.md"}, {"Guide": [{"Files": "guide.md"}]}, {"Site": "https://example.org/"}]
+    assert hooks._nav_paths(pruned) == ["index.md", "guide.md", "https://example.org/"]
+    assert hooks._prune(["limits.md"], set()) is None
+
+
+def test_cli_reference_lists_every_command_and_option():
+    """The generated command-line page names every sub-command and every option string of the parser."""
+    cli_reference = _hooks().cli_reference
     import argparse
 
     from robotcal.apps.cli import build_parser
