@@ -1,4 +1,4 @@
-"""Robust fitting under gross outliers: the figures behind the README (run by `make bench`).
+"""Robust fitting under gross outliers: the figures behind docs/python.md (robust fitting) (run by `make bench`).
 
 KUKA iiwa 14, 200 random poses, 0.05 mm noise, the identifiable base set of all parameters
 with as-built errors in each; 5 % of the poses displaced by 5 mm in random directions.
