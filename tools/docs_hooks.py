@@ -18,7 +18,7 @@ from typing import Any
 log = logging.getLogger("mkdocs.hooks.robotcal")
 
 CLI_PAGE = "cli.md"
-_ROLE = re.compile(r":(?:py:)?(?:func|class|meth|attr|mod|data|exc|obj|const):(<code>)(?:~[\w.]*\.)?")
+_ROLE = re.compile(r":(?:py:)?(?:func|class|meth|attr|mod|data|exc|obj|const|math):(<code>)(?:~[\w.]*\.)?")
 
 
 def _md(text: str) -> str:
