@@ -57,7 +57,9 @@ nav:
       - The file workflow: guide.md
       - Python API usage: python.md
       - Measurement types: measurement-types.md
+      - The prior, and what is held: prior.md
       - Held-out intervals: intervals.md
+      - Console output: console.md
       - The paper demo: demo.md
   - Reference:
       - File formats: file-formats.md

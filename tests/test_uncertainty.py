@@ -35,7 +35,7 @@ def monte_carlo_study(trials: int = 500):
     est, covs, held_rms = [], [], []
     for trial in range(trials):
         seeds = np.random.SeedSequence(trial).spawn(2)
-        res = identify(model, clean.with_noise(SIGMA, seed=seeds[0]), names)
+        res = identify(model, clean.with_noise(SIGMA, seed=seeds[0]), names, prior="off")  # the LS estimator's scatter
         assert res.converged and res.names == names
         est.append(res.identified)
         covs.append(res.covariance)
