@@ -1,4 +1,5 @@
-# Quick start: `make demo` and `make test`. Both create .venv and install what they need.
+# Quick start: `make demo` and `make test`. Both create .venv and install what they need: the demo
+# simulates and draws, so both install robotcal[all] (the core install is `pip install .`, docs/install.md).
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
@@ -11,11 +12,11 @@ $(BIN)/python:
 
 # Stamp files so that `make` re-installs only when pyproject.toml changes.
 $(VENV)/.installed: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e .
+	$(BIN)/python -m pip install --quiet -e '.[all]'
 	touch $@
 
 $(VENV)/.installed-test: pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e '.[test,dev]'
+	$(BIN)/python -m pip install --quiet -e '.[all,test,dev]'
 	touch $@ $(VENV)/.installed
 
 demo: $(VENV)/.installed

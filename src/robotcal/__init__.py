@@ -20,25 +20,32 @@ first; a module imports only from its own layer or a lower one:
 The names below are the top-level API.
 """
 
-from robotcal.core._errors import (
-    DataError,
-    IdentifiabilityError,
-    ModelError,
-    ParameterError,
-    RobotcalError,
-    SimulationError,
-)
-from robotcal.identification._solve import IdentificationResult, identify
-from robotcal.io._builtin import builtin_models, load_builtin, load_builtin_as_built
-from robotcal.io._datafiles import read_measurements, write_native
-from robotcal.io._loading import load_robot
-from robotcal.io._yaml import load_model, save_model
-from robotcal.kinematics._chain import forward_kinematics, joint_jacobian, link_frames, parameter_jacobian
-from robotcal.measure._measurements import Measurements
-from robotcal.model._robot import Inertial, Joint, RobotModel
-from robotcal.workflow._bundle import read_bundle, write_bundle
-from robotcal.workflow._calibrate import CalibrationResult, calibrate
-from robotcal.workflow._validate import validate
+from typing import TYPE_CHECKING
+
+from robotcal.core._lazy import lazy_exports
+
+if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
+    from robotcal.core._errors import (
+        DataError,
+        IdentifiabilityError,
+        ModelError,
+        ParameterError,
+        RobotcalError,
+        SimulationError,
+    )
+    from robotcal.identification._solve import IdentificationResult, identify
+    from robotcal.io._builtin import builtin_models, load_builtin, load_builtin_as_built
+    from robotcal.io._datafiles import read_measurements, write_native
+    from robotcal.io._loading import load_robot
+    from robotcal.io._yaml import load_model, save_model
+    from robotcal.kinematics._chain import forward_kinematics, joint_jacobian, link_frames, parameter_jacobian
+    from robotcal.measure._measurements import Measurements
+    from robotcal.model._robot import Inertial, Joint, RobotModel
+    from robotcal.workflow._bundle import read_bundle, write_bundle
+    from robotcal.workflow._calibrate import CalibrationResult, calibrate
+    from robotcal.workflow._validate import validate
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __version__ = "0.1.0"
 

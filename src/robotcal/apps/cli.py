@@ -2,7 +2,9 @@
 
 Exit status: 0 on success, 1 when an identification did not converge (or ``validate`` finds the
 calibrated model significantly worse than the frames-only one), 2 on bad input (the message
-names the problem on one line), 130 when interrupted (Ctrl-C; no partial output is left).
+names the problem on one line), 130 when interrupted (Ctrl-C) and 143 when terminated (SIGTERM): no
+partial output is left (the console script is :func:`robotcal.apps._entry.main`, which handles both
+signals from the start).
 """
 
 from __future__ import annotations
@@ -13,18 +15,17 @@ import re
 import sys
 from collections.abc import Sequence
 from contextlib import nullcontext
-from typing import Any, overload
+from typing import TYPE_CHECKING, Any, overload
 
-import numpy as np
-from rich.console import Console
-from rich.markup import escape
-from rich.table import Table
-
+from robotcal.apps._signals import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated, stopped  # noqa: F401
 from robotcal.core._errors import DataError, RobotcalError
 from robotcal.core._units import from_si, table_units
-from robotcal.validation._compare import VERDICTS, describe_noise, format_interval
 
-EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+if TYPE_CHECKING:  # imported where used, so that `robotcal --help` stays light (bench/startup_bench.py)
+    import numpy as np
+    from rich.console import Console
+
+EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT = 0, 1, 2
 
 PARAMETER_FLAGS = {
     "base_link": "--base-link",
@@ -72,6 +73,8 @@ def cli_message(message: str) -> str:
 
 
 def _cmd_models(args: argparse.Namespace, out: Console) -> int:
+    from rich.table import Table
+
     from robotcal.io._builtin import builtin_models, load_builtin
 
     rows: list[dict[str, Any]] = []
@@ -134,6 +137,8 @@ def _cmd_demo(args: argparse.Namespace, out: Console) -> int:
 
 
 def _print_demo(s: dict, files: list[str], out: Console) -> None:
+    from rich.table import Table
+
     out.print(f"[bold]robotcal demo[/bold]: {s['model']}, noise {s['noise_mm']:g} mm per axis, seed {s['seed']}")
     m = s["measurement"]
     out.print(
@@ -239,6 +244,8 @@ def _floats(text: str, n: int, what: str) -> np.ndarray: ...
 @overload
 def _floats(text: str | None, n: int, what: str) -> np.ndarray | None: ...
 def _floats(text: str | None, n: int, what: str) -> np.ndarray | None:
+    import numpy as np
+
     from robotcal.core._errors import DataError
 
     if text is None:
@@ -254,6 +261,8 @@ def _floats(text: str | None, n: int, what: str) -> np.ndarray | None:
 
 def _check_number(value: float, flag: str, unit: str, *, zero: bool = False) -> None:
     """Refuse NaN, infinities and values <= 0 (< 0 with ``zero``) of a numeric option, naming it."""
+    import numpy as np
+
     from robotcal.core._errors import DataError
 
     if not np.isfinite(value) or value < 0 or (value == 0 and not zero):
@@ -265,6 +274,8 @@ def _check_number(value: float, flag: str, unit: str, *, zero: bool = False) -> 
 def _with_marker(model, text: str | None):
     """``model`` with its tool point moved by ``--marker X,Y,Z`` (m, in the tool frame)."""
     from dataclasses import replace
+
+    import numpy as np
 
     marker = _floats(text, 3, "--marker")
     if marker is None:
@@ -281,6 +292,8 @@ def _names(text: str | None) -> list[str] | None:
 def _robot(args: argparse.Namespace, as_built: bool = False):
     """The model of the shared robot options (``_model_options``); chain errors name the options."""
     import warnings
+
+    from rich.console import Console
 
     from robotcal.core._errors import RobotcalWarning
     from robotcal.io._loading import load_robot
@@ -379,6 +392,8 @@ def _simulate_checks(args: argparse.Namespace) -> list[str]:
 
 def _simulated_robot(args: argparse.Namespace, error_seed: int):
     """The nominal model of --model and the simulated truth (--errors drawn from ``error_seed``, --marker)."""
+    import numpy as np
+
     from robotcal.core._errors import ModelError
     from robotcal.simulation._as_built import as_built_values
 
@@ -406,6 +421,8 @@ def _simulated_robot(args: argparse.Namespace, error_seed: int):
 def _simulate_points(args: argparse.Namespace, model, sim, warnings: list[str], noise_seed: int):
     """The point measurements of ``simulate`` (poses, random poses or a trajectory), in the device frame."""
     from dataclasses import replace
+
+    import numpy as np
 
     from robotcal.core._errors import SimulationError
     from robotcal.core._transforms import xyz_rpy_to_matrix
@@ -461,6 +478,8 @@ def _hint(sim) -> str:
 
 def _simulate_sets(args: argparse.Namespace, kinds: list[str], model, sim, noise_seed: int) -> tuple[list, dict]:
     """The plane contacts and ball-bar distances of ``simulate``, and their set-up (truth)."""
+    import numpy as np
+
     from robotcal.core._errors import SimulationError
     from robotcal.design._poses import candidate_poses
     from robotcal.simulation._contacts import (
@@ -562,6 +581,8 @@ SETUP_COMMENT = "# robotcal simulate set-up (truth; never read by the estimator)
 def _print_simulated(
     args: argparse.Namespace, blocks: list, model, meta: dict, warnings: list[str], out: Console
 ) -> None:
+    from rich.markup import escape
+
     from robotcal.io._datafiles import _BLOCK_NAME
 
     counts = {_BLOCK_NAME[type(b)]: len(b) for b in blocks}
@@ -605,6 +626,8 @@ def _check_out(path, force: bool) -> None:
 
 
 def _print_dropped(report, out: Console) -> None:
+    from rich.markup import escape
+
     for d in report.dropped:
         out.print(f"[yellow]dropped[/yellow] row {d['row']}: {escape(d['reason'])}", highlight=False)
 
@@ -680,6 +703,10 @@ _ROW_WORDS = {"point": "poses", "pose": "poses", "distance": "pairs", "plane": "
 
 
 def _print_comparison(c: dict, title: str, out: Console) -> None:
+    from rich.table import Table
+
+    from robotcal.validation._compare import VERDICTS, format_interval
+
     t = Table(title=title)
     for col in ("", "mean", "RMS", "RMS 95 % interval", "std", "max", "p95"):
         t.add_column(col, justify="right")
@@ -720,6 +747,11 @@ def _block_title(c: dict, which: str) -> str:
 
 
 def _print_identify(s: dict, out: Console) -> None:
+    from rich.markup import escape
+    from rich.table import Table
+
+    from robotcal.validation._compare import describe_noise
+
     h = s["holdout"]
     sig = describe_noise(s["noise_sigmas"])
     read = s.get("read") or {}
@@ -758,6 +790,8 @@ def _print_identify(s: dict, out: Console) -> None:
 
 def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     from pathlib import Path
+
+    from rich.markup import escape
 
     from robotcal.io._files import folder_lock, write_json_atomic
     from robotcal.workflow._bundle import read_bundle
@@ -1278,6 +1312,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``robotcal`` console script; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(_glue_dash_values(sys.argv[1:] if argv is None else argv, parser))
+    from rich.console import Console  # after parsing: `--help` and usage errors need no rich
+
     out = Console(stderr=False)
     try:
         _check_seeds(args)
@@ -1290,9 +1326,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         where = f"{e.filename}: " if e.filename else ""
         print(f"robotcal: error: {where}{e.strerror or e}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:  # outputs are written whole or not at all: nothing partial is left
-        print("robotcal: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except (KeyboardInterrupt, Terminated) as e:  # outputs are written whole or not at all: nothing partial is left
+        return stopped(e)
 
 
 if __name__ == "__main__":  # pragma: no cover

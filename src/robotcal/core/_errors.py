@@ -34,3 +34,33 @@ class SimulationError(RobotcalError):
 
 class RobotcalWarning(UserWarning):
     """Something was accepted but changed or doubtful (an inertia made consistent); the message names it."""
+
+
+EXTRAS = {
+    "mujoco": ("MuJoCo", "sim", "the simulation and MJCF files"),
+    "matplotlib": ("matplotlib", "report", "the report and its figures"),
+}
+"""The optional dependencies: ``{module: (name, extra that installs it, what needs it)}``. The core
+install (``pip install robotcal``) has neither; ``robotcal[all]`` has both."""
+
+
+class MissingExtraError(RobotcalError, ImportError):
+    """An optional dependency is not installed; the message names the extra that brings it.
+
+    Both a :class:`RobotcalError` (the command line prints it on one line, exit status 2) and an
+    :class:`ImportError` (what Python code expects of a missing package).
+
+    Parameters
+    ----------
+    module : str
+        The module that could not be imported, a key of :data:`EXTRAS`.
+    reason : str
+        Why the import failed (the original :class:`ImportError`'s message).
+    """
+
+    def __init__(self, module: str, reason: str = "") -> None:
+        what, extra, needs = EXTRAS[module]
+        why = f" ({reason})" if reason else ""
+        super().__init__(f"{needs} need {what}, which is not installed{why}: pip install 'robotcal[{extra}]'")
+        self.name = module
+        self.extra = extra

@@ -1,13 +1,20 @@
 """Pose design: choosing the poses that make the parameters best determined (layer 8)."""
 
-from robotcal.design._poses import (
-    CRITERIA,
-    candidate_poses,
-    design_poses,
-    filter_candidates,
-    position_sigma_min,
-    select_from_trajectory,
-)
+from typing import TYPE_CHECKING
+
+from robotcal.core._lazy import lazy_exports
+
+if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
+    from robotcal.design._poses import (
+        CRITERIA,
+        candidate_poses,
+        design_poses,
+        filter_candidates,
+        position_sigma_min,
+        select_from_trajectory,
+    )
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "CRITERIA",

@@ -1,39 +1,46 @@
 """Identification: residuals, Gauss-Newton and Levenberg-Marquardt, identifiability, registration and covariance (layer 7)."""
 
-from robotcal.identification._identifiability import (
-    BASE_MARGIN,
-    RANK_TOL,
-    TIE_BREAK,
-    IdentifiabilityReport,
-    analyze_jacobian,
-    observability_indices,
-)
-from robotcal.identification._measurement import (
-    POSE_COMPONENTS,
-    BlockStats,
-    DistanceModel,
-    MeasurementModel,
-    PlaneModel,
-    PointModel,
-    PoseModel,
-    fit_plane,
-    measurement_model,
-)
-from robotcal.identification._problem import LOSSES
-from robotcal.identification._registration import (
-    Registration,
-    register,
-)
-from robotcal.identification._solve import (
-    IdentificationResult,
-    identify,
-)
-from robotcal.identification._steps import STEPS, Iteration
-from robotcal.identification._uncertainty import (
-    accuracy_map,
-    position_covariance,
-    position_std,
-)
+from typing import TYPE_CHECKING
+
+from robotcal.core._lazy import lazy_exports
+
+if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
+    from robotcal.identification._identifiability import (
+        BASE_MARGIN,
+        RANK_TOL,
+        TIE_BREAK,
+        IdentifiabilityReport,
+        analyze_jacobian,
+        observability_indices,
+    )
+    from robotcal.identification._measurement import (
+        POSE_COMPONENTS,
+        BlockStats,
+        DistanceModel,
+        MeasurementModel,
+        PlaneModel,
+        PointModel,
+        PoseModel,
+        fit_plane,
+        measurement_model,
+    )
+    from robotcal.identification._problem import LOSSES
+    from robotcal.identification._registration import (
+        Registration,
+        register,
+    )
+    from robotcal.identification._solve import (
+        IdentificationResult,
+        identify,
+    )
+    from robotcal.identification._steps import STEPS, Iteration
+    from robotcal.identification._uncertainty import (
+        accuracy_map,
+        position_covariance,
+        position_std,
+    )
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "BASE_MARGIN",

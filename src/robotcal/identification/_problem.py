@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg
-import scipy.stats
+import scipy.special
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import DataError
@@ -32,7 +32,9 @@ robust scale and the per-quantity noise estimates."""
 
 @functools.lru_cache(maxsize=64)
 def _chi(q: float, dof: int) -> float:
-    return float(np.sqrt(scipy.stats.chi2.ppf(q, dof)))
+    # the chi-square quantile as scipy.stats.chi2.ppf computes it (2 P^-1(dof/2, q)), without importing
+    # scipy.stats: that module alone was half of the time of `import robotcal`
+    return float(np.sqrt(2.0 * scipy.special.gammaincinv(dof / 2, q)))
 
 
 def chi_points(q: float, dims: NDArray[np.int64] | None, d: int) -> float | NDArray[np.float64]:

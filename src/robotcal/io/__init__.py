@@ -1,71 +1,76 @@
 """Files in and out: YAML, URDF and MJCF descriptions, CSV and native measurement files, result folders, built-in robots (layer 5)."""
 
-from robotcal.io._builtin import (
-    builtin_models,
-    builtin_path,
-    load_builtin,
-    load_builtin_as_built,
-    resolve_model_path,
-)
-from robotcal.io._datafiles import (
-    read_csv,
-    read_measurements,
-    read_native,
-    read_poses,
-    write_csv,
-    write_native,
-    write_poses,
-)
-from robotcal.io._files import (
-    OutputError,
-    check_output_folder,
-    folder_lock,
-    holds_result,
-    json_bytes,
-    npz_bytes,
-    read_folder,
-    verify_folder,
-    write_folder,
-    write_json_atomic,
-    write_npz_atomic,
-    write_text_atomic,
-)
-from robotcal.io._inertia import (
-    checked_inertia,
-)
-from robotcal.io._loading import (
-    load_robot,
-)
-from robotcal.io._mjcf import (
-    read_mjcf,
-)
-from robotcal.io._mjcf_writer import (
-    ServoSettings,
-    build_spec,
-    mjcf_xml,
-    spec_xml,
-)
-from robotcal.io._urdf import (
-    MAX_LENGTH,
-    UNLIMITED,
-    read_urdf,
-    urdf_string,
-)
-from robotcal.io._xml import (
-    GRIPPER_WORDS,
-    merge_inertials,
-    move_inertial,
-    parse_xml,
-)
-from robotcal.io._yaml import (
-    load_as_built,
-    load_model,
-    model_to_dict,
-    save_model,
-)
+from typing import TYPE_CHECKING
 
-mjcf_string = mjcf_xml
-"""Deprecated: :func:`mjcf_xml`, of which it was a pass-through."""
+from robotcal.core._lazy import lazy_exports
+
+if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
+    from robotcal.io._builtin import (
+        builtin_models,
+        builtin_path,
+        load_builtin,
+        load_builtin_as_built,
+        resolve_model_path,
+    )
+    from robotcal.io._datafiles import (
+        read_csv,
+        read_measurements,
+        read_native,
+        read_poses,
+        write_csv,
+        write_native,
+        write_poses,
+    )
+    from robotcal.io._files import (
+        OutputError,
+        check_output_folder,
+        folder_lock,
+        holds_result,
+        json_bytes,
+        npz_bytes,
+        read_folder,
+        verify_folder,
+        write_folder,
+        write_json_atomic,
+        write_npz_atomic,
+        write_text_atomic,
+    )
+    from robotcal.io._inertia import (
+        checked_inertia,
+    )
+    from robotcal.io._loading import (
+        load_robot,
+    )
+    from robotcal.io._mjcf import (
+        mjcf_string,
+        read_mjcf,
+    )
+    from robotcal.io._mjcf_writer import (
+        ServoSettings,
+        build_spec,
+        mjcf_xml,
+        spec_xml,
+    )
+    from robotcal.io._urdf import (
+        MAX_LENGTH,
+        UNLIMITED,
+        read_urdf,
+        urdf_string,
+    )
+    from robotcal.io._xml import (
+        GRIPPER_WORDS,
+        merge_inertials,
+        move_inertial,
+        parse_xml,
+    )
+    from robotcal.io._yaml import (
+        load_as_built,
+        load_model,
+        model_to_dict,
+        save_model,
+    )
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "GRIPPER_WORDS",

@@ -20,16 +20,20 @@ import re
 import warnings
 from pathlib import Path
 
-import mujoco
 import numpy as np
 
-from robotcal.core._errors import ModelError, RobotcalWarning
+from robotcal.core._errors import MissingExtraError, ModelError, RobotcalWarning
 from robotcal.io._inertia import checked_inertia
 from robotcal.io._mjcf_writer import mjcf_xml
 from robotcal.io._urdf import MAX_LENGTH, UNLIMITED
 from robotcal.io._xml import gripper_tail, merge_inertials, move_inertial, parse_xml
 from robotcal.io._yaml import warn_gains
 from robotcal.model._robot import Joint, Mimic, RobotModel
+
+try:
+    import mujoco
+except ImportError as _e:  # the [sim] extra
+    raise MissingExtraError("mujoco", str(_e)) from None
 
 
 def mjcf_string(model: RobotModel) -> str:

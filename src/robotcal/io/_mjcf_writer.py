@@ -19,13 +19,17 @@ import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from typing import Any
 
-import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import SimulationError
+from robotcal.core._errors import MissingExtraError, SimulationError
 from robotcal.kinematics._chain import row_at_zero
 from robotcal.model._robot import Inertial, Joint, RobotModel
+
+try:
+    import mujoco
+except ImportError as _e:  # the [sim] extra
+    raise MissingExtraError("mujoco", str(_e)) from None
 
 _DEFAULT_INERTIAL = Inertial(0.1, (0.0, 0.0, 0.0), (1e-4, 1e-4, 1e-4, 0.0, 0.0, 0.0))
 

@@ -1,17 +1,24 @@
 """Batched forward kinematics and analytic Jacobians of a robot description (layer 3)."""
 
-from robotcal.kinematics._chain import (
-    Chain,
-    compile_chain,
-    forward_kinematics,
-    joint_jacobian,
-    joint_values,
-    link_frames,
-    marker_jacobian,
-    marker_points,
-    parameter_jacobian,
-    row_at_zero,
-)
+from typing import TYPE_CHECKING
+
+from robotcal.core._lazy import lazy_exports
+
+if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
+    from robotcal.kinematics._chain import (
+        Chain,
+        compile_chain,
+        forward_kinematics,
+        joint_jacobian,
+        joint_values,
+        link_frames,
+        marker_jacobian,
+        marker_points,
+        parameter_jacobian,
+        row_at_zero,
+    )
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "Chain",

@@ -1,19 +1,26 @@
 """Measurement data: joint readings with what was measured at each pose, and checks of readings against the robot (layer 4)."""
 
-from robotcal.measure._limits import (
-    MAX_LISTED,
-    MAX_POSITION_M,
-    PRISMATIC_TOLERANCE,
-    REVOLUTE_TOLERANCE,
-    LimitCheck,
-    check_angle_scale,
-    check_joint_limits,
-    check_position_scale,
-)
-from robotcal.measure._measurements import (
-    Measurements,
-)
-from robotcal.measure._sets import DistanceData, PlaneContacts
+from typing import TYPE_CHECKING
+
+from robotcal.core._lazy import lazy_exports
+
+if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
+    from robotcal.measure._limits import (
+        MAX_LISTED,
+        MAX_POSITION_M,
+        PRISMATIC_TOLERANCE,
+        REVOLUTE_TOLERANCE,
+        LimitCheck,
+        check_angle_scale,
+        check_joint_limits,
+        check_position_scale,
+    )
+    from robotcal.measure._measurements import (
+        Measurements,
+    )
+    from robotcal.measure._sets import DistanceData, PlaneContacts
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "DistanceData",

@@ -5,28 +5,35 @@ Each joint's row is one of the row kinds :class:`ModifiedDH`, :class:`StandardDH
 (:class:`Motion`) and their entries in a description file.
 """
 
-from robotcal.model._robot import (
-    JOINT_TYPES,
-    Inertial,
-    Joint,
-    Mimic,
-    RobotModel,
-    check_name,
-    inertia_problem,
-    repair_inertia,
-)
-from robotcal.model._rows import (
-    CONVENTIONS,
-    FRAME_FIELDS,
-    HAYATI_FIELDS,
-    JOINT_FIELDS,
-    ROW_KINDS,
-    ModifiedDH,
-    Motion,
-    OriginAxis,
-    Row,
-    StandardDH,
-)
+from typing import TYPE_CHECKING
+
+from robotcal.core._lazy import lazy_exports
+
+if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
+    from robotcal.model._robot import (
+        JOINT_TYPES,
+        Inertial,
+        Joint,
+        Mimic,
+        RobotModel,
+        check_name,
+        inertia_problem,
+        repair_inertia,
+    )
+    from robotcal.model._rows import (
+        CONVENTIONS,
+        FRAME_FIELDS,
+        HAYATI_FIELDS,
+        JOINT_FIELDS,
+        ROW_KINDS,
+        ModifiedDH,
+        Motion,
+        OriginAxis,
+        Row,
+        StandardDH,
+    )
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "CONVENTIONS",

@@ -1,11 +1,18 @@
 """The parameter vector: its blocks (robot and nuisance) and the groups and patterns that select parameters by name (layer 2)."""
 
-from robotcal.params._groups import (
-    parameter_groups,
-    select_names,
-    select_parameters,
-)
-from robotcal.params._space import FRAME_BLOCK, MARKERS_BLOCK, ROBOT_BLOCK, Block, ParameterSpace
+from typing import TYPE_CHECKING
+
+from robotcal.core._lazy import lazy_exports
+
+if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
+    from robotcal.params._groups import (
+        parameter_groups,
+        select_names,
+        select_parameters,
+    )
+    from robotcal.params._space import FRAME_BLOCK, MARKERS_BLOCK, ROBOT_BLOCK, Block, ParameterSpace
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "Block",

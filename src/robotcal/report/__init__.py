@@ -1,14 +1,21 @@
 """The HTML report and the figures (layer 11)."""
 
-from robotcal.report._html import (
-    render_report,
-    write_report,
-)
-from robotcal.report._plots import (
-    plot_accuracy_maps,
-    plot_comparison,
-    plot_convergence,
-)
+from typing import TYPE_CHECKING
+
+from robotcal.core._lazy import lazy_exports
+
+if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
+    from robotcal.report._html import (
+        render_report,
+        write_report,
+    )
+    from robotcal.report._plots import (
+        plot_accuracy_maps,
+        plot_comparison,
+        plot_convergence,
+    )
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "plot_accuracy_maps",

@@ -22,16 +22,21 @@ import io
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from robotcal.core._errors import MissingExtraError
+from robotcal.core._units import display_unit, from_si, is_length
+from robotcal.io._files import folder_lock, write_text_atomic
+from robotcal.validation._compare import VERDICTS, describe_noise, format_interval
+from robotcal.workflow._bundle import Bundle, read_bundle
 
-from robotcal.core._units import display_unit, from_si, is_length  # noqa: E402
-from robotcal.io._files import folder_lock, write_text_atomic  # noqa: E402
-from robotcal.validation._compare import VERDICTS, describe_noise, format_interval  # noqa: E402
-from robotcal.workflow._bundle import Bundle, read_bundle  # noqa: E402
+try:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+except ImportError as _e:  # the [report] extra
+    raise MissingExtraError("matplotlib", str(_e)) from None
 
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Helvetica,Arial,sans-serif;max-width:1100px;margin:2em auto;padding:0 1em;color:#222}

@@ -4,14 +4,19 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+from robotcal.core._errors import MissingExtraError
+from robotcal.identification._solve import IdentificationResult
+from robotcal.validation._compare import Comparison
 
-from robotcal.identification._solve import IdentificationResult  # noqa: E402
-from robotcal.validation._compare import Comparison  # noqa: E402
+try:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+except ImportError as _e:  # the [report] extra
+    raise MissingExtraError("matplotlib", str(_e)) from None
 
 _STYLE = {"nominal": dict(ls=":", lw=1.5, color="tab:red"), "identified": dict(ls="--", lw=1.5, color="tab:blue")}
 

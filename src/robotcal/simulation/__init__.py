@@ -1,20 +1,27 @@
 """The MuJoCo multibody simulation that measures an as-built arm from its state (layer 6)."""
 
-from robotcal.simulation._as_built import as_built_values, draw_order
-from robotcal.simulation._contacts import (
-    TOUCH_TOLERANCE,
-    Plane,
-    bar_poses,
-    contact_starts,
-    plane_setup,
-    simulate_distances,
-    touch_planes,
-)
-from robotcal.simulation._mujoco import (
-    SettleError,
-    Simulator,
-    SineTrajectory,
-)
+from typing import TYPE_CHECKING
+
+from robotcal.core._lazy import lazy_exports
+
+if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
+    from robotcal.simulation._as_built import as_built_values, draw_order
+    from robotcal.simulation._contacts import (
+        TOUCH_TOLERANCE,
+        Plane,
+        bar_poses,
+        contact_starts,
+        plane_setup,
+        simulate_distances,
+        touch_planes,
+    )
+    from robotcal.simulation._mujoco import (
+        SettleError,
+        Simulator,
+        SineTrajectory,
+    )
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "as_built_values",

@@ -24,16 +24,20 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-import mujoco
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.core._errors import DataError, SimulationError
+from robotcal.core._errors import DataError, MissingExtraError, SimulationError
 from robotcal.core._units import joint_unit
 from robotcal.io._mjcf_writer import ServoSettings, build_spec
 from robotcal.kinematics._chain import joint_values
 from robotcal.measure._measurements import Measurements
 from robotcal.model._robot import RobotModel
+
+try:
+    import mujoco
+except ImportError as _e:  # the [sim] extra
+    raise MissingExtraError("mujoco", str(_e)) from None
 
 _INERTIA_SAMPLES, _INERTIA_SAMPLE_SEED = 256, 0  # configurations the servo gains are scaled over
 

@@ -1,18 +1,25 @@
 """Workflows: file-to-calibrated-robot calibration, cross-validation and the result bundle (layer 10)."""
 
-from robotcal.workflow._bundle import (
-    RESULT_FILES,
-    Bundle,
-    read_bundle,
-    write_bundle,
-)
-from robotcal.workflow._calibrate import (
-    CalibrationResult,
-    calibrate,
-    pose_groups,
-    position_errors,
-)
-from robotcal.workflow._validate import frame_warning, validate, validation_blocks
+from typing import TYPE_CHECKING
+
+from robotcal.core._lazy import lazy_exports
+
+if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
+    from robotcal.workflow._bundle import (
+        RESULT_FILES,
+        Bundle,
+        read_bundle,
+        write_bundle,
+    )
+    from robotcal.workflow._calibrate import (
+        CalibrationResult,
+        calibrate,
+        pose_groups,
+        position_errors,
+    )
+    from robotcal.workflow._validate import frame_warning, validate, validation_blocks
+
+__getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "Bundle",

@@ -22,6 +22,7 @@ from __future__ import annotations
 import io
 import json
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,7 +31,7 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError, RobotcalWarning
+from robotcal.core._errors import DataError, MissingExtraError, RobotcalWarning
 from robotcal.io._files import json_bytes, npz_bytes, read_folder, write_folder
 from robotcal.io._yaml import load_model, model_to_dict
 from robotcal.kinematics._chain import marker_points
@@ -47,6 +48,9 @@ RESULT_FILES = (
     "report_data.npz",
 )
 """The files of a result bundle (besides ``manifest.json``)."""
+OPTIONAL_FILES = ("calibrated.xml",)
+"""The files that need an extra: without MuJoCo (the core install, no ``robotcal[sim]``) there is no
+``calibrated.xml``, and ``result.json``'s warnings say so."""
 ACCURACY_SAMPLES = 1000
 """Random configurations of the accuracy map."""
 
@@ -75,7 +79,6 @@ def bundle_files(
         Random configurations of the task-space accuracy map (seeded by ``result.seed``).
     """
     from robotcal.identification._uncertainty import accuracy_map
-    from robotcal.io._mjcf import mjcf_string
     from robotcal.io._urdf import urdf_string
     from robotcal.io._yaml import gains_listed
 
@@ -106,21 +109,32 @@ def bundle_files(
             traj_before=marker_points(result.before_model, data.q[order], mk),
             traj_after=marker_points(result.calibrated, data.q[order], mk),
         )
-    summary["files"] = list(RESULT_FILES)
+    mjcf_string = _mjcf_writer(summary["warnings"])
+    summary["files"] = [f for f in RESULT_FILES if mjcf_string or f not in OPTIONAL_FILES]
     dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml when there: the same text, faster
     dump = lambda m: yaml.dump(model_to_dict(m), Dumper=dumper, sort_keys=False).encode("utf-8")  # noqa: E731
     with warnings.catch_warnings():  # the gains they cannot hold are in the result's warnings
         warnings.simplefilter("ignore", RobotcalWarning)
-        urdf, mjcf = urdf_string(result.calibrated), mjcf_string(result.calibrated)
+        urdf, mjcf = urdf_string(result.calibrated), mjcf_string and mjcf_string(result.calibrated)
     files = {
         "result.json": json_bytes(summary),
         "calibrated.yaml": dump(result.calibrated),
         "frames_only.yaml": dump(result.before_model),
         "calibrated.urdf": urdf.encode("utf-8"),
-        "calibrated.xml": mjcf.encode("utf-8"),
+        "calibrated.xml": (mjcf or "").encode("utf-8"),
         "report_data.npz": npz_bytes(arrays),
     }
-    return files, summary
+    return {k: v for k, v in files.items() if k in summary["files"]}, summary
+
+
+def _mjcf_writer(notes: list[str]) -> Callable[[RobotModel], str] | None:
+    """:func:`robotcal.io.mjcf_string`, or None (with a warning) when MuJoCo is not installed."""
+    try:
+        from robotcal.io._mjcf import mjcf_string
+    except MissingExtraError as e:
+        notes.append(f"calibrated.xml is not written: {e}")
+        return None
+    return mjcf_string
 
 
 def write_bundle(
@@ -211,7 +225,7 @@ def read_bundle(folder: str | Path) -> Bundle:
     """
     folder = Path(folder)
     manifest, contents = read_folder(folder)
-    missing = [f for f in RESULT_FILES if f not in manifest["files"]]
+    missing = [f for f in RESULT_FILES if f not in manifest["files"] and f not in OPTIONAL_FILES]
     if missing:
         raise DataError(f"{folder}: the manifest does not list {', '.join(missing)}: not a robotcal identify result")
     try:  # the bytes that matched the manifest, not the files read again
