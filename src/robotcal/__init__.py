@@ -20,14 +20,13 @@ first; a module imports only from its own layer or a lower one:
 The names below are the top-level API.
 """
 
-from typing import TYPE_CHECKING
-
-from robotcal.core._lazy import lazy_exports
+from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.core._errors import (
         DataError,
         IdentifiabilityError,
+        MissingExtraError,
         ModelError,
         ParameterError,
         RobotcalError,
@@ -57,6 +56,7 @@ __all__ = [
     "Inertial",
     "Joint",
     "Measurements",
+    "MissingExtraError",
     "ModelError",
     "ParameterError",
     "RobotModel",

@@ -13,7 +13,11 @@ from __future__ import annotations
 
 import signal
 import sys
-from types import FrameType
+
+from robotcal.core._lazy import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from types import FrameType
 
 EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143
 """128 + SIGINT and 128 + SIGTERM, as a shell reports a process those signals ended."""

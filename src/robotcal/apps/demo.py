@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError
+from robotcal.core._errors import DataError, MissingExtraError
 from robotcal.core._units import is_length
 from robotcal.design._poses import (
     candidate_poses,
@@ -35,9 +35,12 @@ from robotcal.io._files import write_json_atomic, write_text_atomic
 from robotcal.io._yaml import load_as_built, load_model
 from robotcal.measure._measurements import Measurements
 from robotcal.model._robot import RobotModel
-from robotcal.report._plots import plot_accuracy_maps, plot_comparison, plot_convergence
-from robotcal.simulation._mujoco import Simulator, SineTrajectory
 from robotcal.validation._compare import Comparison, compare, predicted_model_rms
+
+try:  # the demo simulates and draws (the figures: _check_figures): robotcal[all]
+    from robotcal.simulation._mujoco import Simulator, SineTrajectory
+except MissingExtraError:
+    raise MissingExtraError("mujoco", needs="the paper demo needs", extra="all") from None
 
 DURATION_S = 10.0
 SAMPLE_DT_S = 0.1
@@ -137,6 +140,7 @@ def run_paper_demo(
     """
     if not np.isfinite(noise_mm) or noise_mm < 0:
         raise DataError(f"noise_mm= must be a non-negative number, got {noise_mm}")
+    _check_figures()
     say = progress or (lambda _msg: None)
     out = Path(out_dir)
     noise_seeds = np.random.SeedSequence(seed).spawn(4)
@@ -243,8 +247,19 @@ def _run_paper_steps(
     )
 
 
+def _check_figures() -> None:
+    """Before the work: the figures need matplotlib (imported here only, so that ``robotcal simulate
+    --trajectory heldout``, which uses :func:`heldout_trajectory`, needs MuJoCo alone)."""
+    try:
+        import robotcal.report._plots  # noqa: F401
+    except MissingExtraError:
+        raise MissingExtraError("matplotlib", needs="the paper demo needs", extra="all") from None
+
+
 def _write_figures(out: Path, run: _PaperRun, maps: dict[str, AccuracyMap], cmp_noise: float) -> list[Path]:
     """The demo's PNG figures: both validations, the convergence, the accuracy maps."""
+    from robotcal.report._plots import plot_accuracy_maps, plot_comparison, plot_convergence
+
     return [
         plot_comparison(
             run.comparisons["paper"],

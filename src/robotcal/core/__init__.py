@@ -3,14 +3,14 @@
 The error types, rigid transforms, and the bounds on untrusted input (:class:`Limits`).
 """
 
-from typing import TYPE_CHECKING
-
-from robotcal.core._lazy import lazy_exports
+from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.core._errors import (
+        EXTRAS,
         DataError,
         IdentifiabilityError,
+        MissingExtraError,
         ModelError,
         ParameterError,
         RobotcalError,
@@ -77,6 +77,8 @@ __all__ = [
     "table_units",
     "to_si",
     "DataError",
+    "EXTRAS",
+    "MissingExtraError",
     "IdentifiabilityError",
     "Limits",
     "MAX_COLUMNS",

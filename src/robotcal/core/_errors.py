@@ -56,11 +56,15 @@ class MissingExtraError(RobotcalError, ImportError):
         The module that could not be imported, a key of :data:`EXTRAS`.
     reason : str
         Why the import failed (the original :class:`ImportError`'s message).
+    needs, extra : str, optional
+        What needs it and the extra to install, when not those of :data:`EXTRAS` (the demo needs
+        both extras: ``extra="all"``).
     """
 
-    def __init__(self, module: str, reason: str = "") -> None:
-        what, extra, needs = EXTRAS[module]
+    def __init__(self, module: str, reason: str = "", *, needs: str | None = None, extra: str | None = None) -> None:
+        what, default_extra, default_needs = EXTRAS[module]
+        extra, needs = extra or default_extra, needs or f"{default_needs} need"
         why = f" ({reason})" if reason else ""
-        super().__init__(f"{needs} need {what}, which is not installed{why}: pip install 'robotcal[{extra}]'")
+        super().__init__(f"{needs} {what}, which is not installed{why}: pip install 'robotcal[{extra}]'")
         self.name = module
         self.extra = extra

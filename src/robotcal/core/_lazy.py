@@ -13,8 +13,14 @@ imports under ``TYPE_CHECKING`` are the single list to edit (with ``__all__``).
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable
-from typing import Any
+
+TYPE_CHECKING = False
+"""``typing.TYPE_CHECKING`` without importing :mod:`typing` (a few ms, in the time before the console
+script handles signals): False at run time, and taken as True by type checkers, which go by the name."""
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+    from typing import Any
 
 
 def _typing_imports(init_file: str, package: str) -> dict[str, tuple[str, str]]:

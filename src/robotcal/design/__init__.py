@@ -1,8 +1,6 @@
 """Pose design: choosing the poses that make the parameters best determined (layer 8)."""
 
-from typing import TYPE_CHECKING
-
-from robotcal.core._lazy import lazy_exports
+from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.design._poses import (

@@ -1,8 +1,6 @@
 """Identification: residuals, Gauss-Newton and Levenberg-Marquardt, identifiability, registration and covariance (layer 7)."""
 
-from typing import TYPE_CHECKING
-
-from robotcal.core._lazy import lazy_exports
+from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.identification._identifiability import (

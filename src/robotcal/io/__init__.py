@@ -1,8 +1,6 @@
 """Files in and out: YAML, URDF and MJCF descriptions, CSV and native measurement files, result folders, built-in robots (layer 5)."""
 
-from typing import TYPE_CHECKING
-
-from robotcal.core._lazy import lazy_exports
+from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.io._builtin import (

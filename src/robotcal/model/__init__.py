@@ -5,9 +5,7 @@ Each joint's row is one of the row kinds :class:`ModifiedDH`, :class:`StandardDH
 (:class:`Motion`) and their entries in a description file.
 """
 
-from typing import TYPE_CHECKING
-
-from robotcal.core._lazy import lazy_exports
+from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.model._robot import (

@@ -1,8 +1,6 @@
 """The MuJoCo multibody simulation that measures an as-built arm from its state (layer 6)."""
 
-from typing import TYPE_CHECKING
-
-from robotcal.core._lazy import lazy_exports
+from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.simulation._as_built import as_built_values, draw_order

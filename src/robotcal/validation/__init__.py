@@ -1,8 +1,6 @@
 """Validation: held-out errors before and after calibration, with intervals and verdicts (layer 9)."""
 
-from typing import TYPE_CHECKING
-
-from robotcal.core._lazy import lazy_exports
+from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.validation._compare import (

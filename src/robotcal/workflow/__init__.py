@@ -1,8 +1,6 @@
 """Workflows: file-to-calibrated-robot calibration, cross-validation and the result bundle (layer 10)."""
 
-from typing import TYPE_CHECKING
-
-from robotcal.core._lazy import lazy_exports
+from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.workflow._bundle import (
