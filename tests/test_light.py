@@ -10,6 +10,7 @@ from __future__ import annotations
 import ast
 import json
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -237,3 +238,18 @@ def test_report_without_matplotlib_refuses_naming_the_extra(full_result):
     assert run.returncode == 2 and "Traceback" not in run.stderr
     assert run.stderr.count("\n") == 1 and "pip install 'robotcal[report]'" in run.stderr
     assert sorted(os.listdir(out)) == before  # no report.html, nothing else touched
+
+
+def test_the_core_install_and_the_extras():
+    import tomllib
+
+    root = PACKAGE.parents[1]
+    project = tomllib.loads((root / "pyproject.toml").read_text(encoding="utf-8"))["project"]
+    names = {re.split(r"[<>=!~ \[]", d)[0].lower() for d in project["dependencies"]}
+    assert names == {"numpy", "scipy", "pyyaml", "defusedxml", "rich", "threadpoolctl"}
+    extras = project["optional-dependencies"]
+    assert extras["sim"] == ["mujoco==4.0.1"] and [d.split(">")[0] for d in extras["report"]] == ["matplotlib"]
+    assert extras["all"] == ["robotcal[sim,report]"] and {"test", "dev"} <= set(extras)
+    assert project["scripts"] == {"robotcal": "robotcal.apps._entry:main"}
+    makefile = (root / "Makefile").read_text(encoding="utf-8")
+    assert "pip install --quiet -e '.[all]'" in makefile and "pip install --quiet -e '.[all,test,dev]'" in makefile

@@ -17,7 +17,10 @@ first; a module imports only from its own layer or a lower one:
 - :mod:`robotcal.report`: the HTML report and figures;
 - :mod:`robotcal.apps`: the command line and the paper demo.
 
-The names below are the top-level API.
+The names below are the top-level API. They are imported on first use (PEP 562, see
+:mod:`robotcal.core._lazy`), and so are every subpackage's: ``import robotcal`` loads almost
+nothing, and no name of the core install loads MuJoCo or matplotlib (the ``[sim]`` and ``[report]``
+extras).
 """
 
 from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
