@@ -40,6 +40,7 @@ bench: $(VENV)/.installed
 	$(BIN)/python bench/csv_bench.py
 	$(BIN)/python bench/measurement_study.py
 	$(BIN)/python bench/threads_bench.py
+	$(BIN)/python bench/startup_bench.py
 	@# Pinocchio is optional: a failure of the benchmark itself still fails `make bench`.
 	if $(BIN)/python -c 'import pinocchio' 2>/dev/null; then $(BIN)/python bench/pinocchio_bench.py; \
 	else echo "pinocchio not installed: pip install -e '.[bench]' for bench/pinocchio_bench.py"; fi
