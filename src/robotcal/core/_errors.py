@@ -34,3 +34,37 @@ class SimulationError(RobotcalError):
 
 class RobotcalWarning(UserWarning):
     """Something was accepted but changed or doubtful (an inertia made consistent); the message names it."""
+
+
+EXTRAS = {
+    "mujoco": ("MuJoCo", "sim", "the simulation and MJCF files"),
+    "matplotlib": ("matplotlib", "report", "the report and its figures"),
+}
+"""The optional dependencies: ``{module: (name, extra that installs it, what needs it)}``. The core
+install (``pip install robotcal``) has neither; ``robotcal[all]`` has both."""
+
+
+class MissingExtraError(RobotcalError, ImportError):
+    """An optional dependency is not installed; the message names the extra that brings it.
+
+    Both a :class:`RobotcalError` (the command line prints it on one line, exit status 2) and an
+    :class:`ImportError` (what Python code expects of a missing package).
+
+    Parameters
+    ----------
+    module : str
+        The module that could not be imported, a key of :data:`EXTRAS`.
+    reason : str
+        Why the import failed (the original :class:`ImportError`'s message).
+    needs, extra : str, optional
+        What needs it and the extra to install, when not those of :data:`EXTRAS` (the demo needs
+        both extras: ``extra="all"``).
+    """
+
+    def __init__(self, module: str, reason: str = "", *, needs: str | None = None, extra: str | None = None) -> None:
+        what, default_extra, default_needs = EXTRAS[module]
+        extra, needs = extra or default_extra, needs or f"{default_needs} need"
+        why = f" ({reason})" if reason else ""
+        super().__init__(f"{needs} {what}, which is not installed{why}: pip install 'robotcal[{extra}]'")
+        self.name = module
+        self.extra = extra

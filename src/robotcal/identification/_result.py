@@ -403,7 +403,11 @@ def structural(fit: Fit) -> list[str] | None:
     B, H = col(report.base), col(report.unidentifiable)
     X, *_ = np.linalg.lstsq(B, H, rcond=None)
     left = np.linalg.norm(H - B @ X, axis=0)
-    return [n for n, r, a in zip(report.unidentifiable, left, np.linalg.norm(H, axis=0)) if r <= STRUCTURE_TOL * max(a, 1e-300)]
+    return [
+        n
+        for n, r, a in zip(report.unidentifiable, left, np.linalg.norm(H, axis=0))
+        if r <= STRUCTURE_TOL * max(a, 1e-300)
+    ]
 
 
 STRUCTURE_TOL = 1e-6
