@@ -48,7 +48,13 @@ from robotcal.measure._sets import DistanceData, PlaneContacts
 from robotcal.model._robot import RobotModel
 from robotcal.params._groups import parameter_groups, select_names, select_parameters
 from robotcal.params._space import ParameterSpace
-from robotcal.validation._compare import compare_errors, comparison_warnings, error_stats, heldout_residuals
+from robotcal.validation._compare import (
+    compare_errors,
+    comparison_warnings,
+    error_stats,
+    format_interval,
+    heldout_residuals,
+)
 
 FRAMES = "base,tool"
 FRAMES_6DOF = "base,tool_frame"
@@ -59,6 +65,17 @@ parameter in every fold's fit."""
 IMPLAUSIBLE_NOISE_M = 5e-3
 """Position noise left after calibration above which the data or the model must be wrong:
 laser trackers, CMMs and motion capture measure to well under a millimetre."""
+FRAME_RULES = ("fit", "known")
+"""``frame="fit"``: the data are in a device frame, registered and fitted; ``"known"``: they are in the
+robot's base frame, so nothing is registered and ``base_*`` is held at nominal."""
+KNOWN_FRAME_NOISE_RATIO = 10.0
+"""With ``frame="known"``, position residuals (RMS per axis) above this many times the declared noise
+(``covariance=``) after the fit say the data are not in the base frame..."""
+KNOWN_FRAME_LIMIT_M = 1e-3
+"""... or above this (1 mm per axis) when no noise is declared; and only when a device frame registered
+on the nominal model at least halves them (:data:`KNOWN_FRAME_REGISTERED`): a frame explains the misfit."""
+KNOWN_FRAME_REGISTERED = 0.5
+"""The fraction of the residual RMS below which the registered nominal model must come for the check to fail."""
 SIGNIFICANCE = 2.0
 """``auto`` takes a larger parameter set only when it lowers the cross-validated squared error
 by more than this many standard errors of the paired, per-pose difference."""
@@ -128,6 +145,20 @@ class CalibrationResult:
     """Whether the device frame and tool point were registered in closed form."""
     seed: int = 0
     """The seed of the split, the folds and the intervals."""
+    frame: dict[str, Any] = field(default_factory=lambda: {"rule": "fit"})
+    """The frame rule (``rule``: ``fit`` or ``known``, with ``meaning``), the frame parameters ``held``, the
+    check of ``known`` (``check``: ``passed``, figures, ``message``) and the frames-only model against the
+    nominal one on the held-out poses (``frames_vs_nominal``, a :func:`compare_errors` comparison)."""
+    written: dict[str, Any] = field(default_factory=dict)
+    """Which model was written (``model``: ``calibrated`` or ``frames-only``), why (``reason``), and whether
+    the fallback was allowed (``fallback``)."""
+    rejected: IdentificationResult | None = None
+    """The calibrated fit that the fallback set aside (None when it is :attr:`result`)."""
+
+    @property
+    def frame_failed(self) -> bool:
+        """``frame="known"`` and the data plainly not in the base frame (see :data:`KNOWN_FRAME_LIMIT_M`)."""
+        return self.frame.get("check", {}).get("passed") is False
 
     @property
     def parameters(self) -> str:
@@ -242,6 +273,8 @@ class CalibrationResult:
             "residuals_m": r.residuals.tolist(),
             "history": [vars(h) for h in r.history],
             "base_set_rounds": list(r.base_set_rounds),
+            "frame": self.frame,
+            "model_written": self.written,
             "warnings": list(read.get("warnings", [])) + list(self.warnings),  # what the reader accepted, first
             **extra,
         }
@@ -320,14 +353,16 @@ def _auto(
     opts: dict[str, Any],
     tell: Any,
     cv_curve: list[dict[str, Any]],
+    held: Sequence[str] = (),
 ) -> list[str]:
-    """``parameters="auto"``: cross-validate nested candidate sets and choose one (see :func:`_choose`)."""
+    """``parameters="auto"``: cross-validate nested candidate sets and choose one (see :func:`_choose`);
+    ``held`` (the frame rule's) are in none of them."""
     groups = pose_groups(fit)
     fit_poses = int(groups.max()) + 1
     folds_cv = min(CV_FOLDS, fit_poses)
     if fit_poses < 2 * folds_cv or folds_cv < 2:
         raise DataError(f"parameters='auto' needs at least 10 fit poses for its cross-validation, got {fit_poses}")
-    sets = candidate_sets(start, fit, frames)
+    sets = candidate_sets(start, fit, frames, held)
     # A fold's fit needs MIN_REDUNDANCY equations per identifiable parameter to say anything
     dim = 6 if six_dof else 3
     train_rows = len(fit) - max(len(part) for part in _folds(fit, folds_cv, seed))
@@ -375,10 +410,12 @@ def _base_sizes(model: RobotModel, data: Measurements, sets: list[list[str]]) ->
     return sizes
 
 
-def candidate_sets(model: RobotModel, data: Measurements, frames: list[str]) -> list[list[str]]:
-    """Nested parameter sets for ``auto``: frames, + joint offsets, + the rest in pivoted-QR order."""
+def candidate_sets(
+    model: RobotModel, data: Measurements, frames: list[str], held: Sequence[str] = ()
+) -> list[list[str]]:
+    """Nested parameter sets for ``auto``: frames, + joint offsets, + the rest in pivoted-QR order (never ``held``)."""
     space, J = _calibration_jacobian(model, data)
-    all_idx = select_parameters(space, "all")
+    all_idx = [i for i in select_parameters(space, "all") if space.names[i] not in held]
     names = [space.names[i] for i in all_idx]
     A = (J[:, :, all_idx] * space.scales[all_idx]).reshape(-1, len(all_idx))
     s = np.linalg.svd(A, compute_uv=False)
@@ -408,6 +445,8 @@ def calibrate(
     folds: int | None = None,
     seed: int = 0,
     register_frames: bool = True,
+    frame: str = "fit",
+    fallback: bool = True,
     progress: Any = None,
     **identify_options: Any,
 ) -> CalibrationResult:
@@ -430,7 +469,15 @@ def calibrate(
     seed : int
         Seed of the split and of the cross-validation folds.
     register_frames : bool
-        Estimate the device frame and tool point in closed form first.
+        Estimate the device frame and tool point in closed form first (with ``frame="fit"``).
+    frame : {'fit', 'known'}
+        ``"fit"``: the data are in a measuring device's frame, registered and fitted (``base_*``);
+        ``"known"``: they are in the robot's base frame, so nothing is registered and ``base_*`` is held
+        at nominal (the tool point is fitted along either way). With ``"known"``, data that are plainly
+        not in the base frame (see :data:`KNOWN_FRAME_LIMIT_M`) fail ``frame["check"]`` of the result.
+    fallback : bool
+        When the calibrated model is significantly worse than the frames-only one on the held-out
+        poses, write the frames-only model instead (with a warning); ``False`` keeps the calibrated one.
     progress : callable, optional
         Called as ``progress(done, total, what)`` as the work advances.
     **identify_options
@@ -440,22 +487,28 @@ def calibrate(
     if not (0.0 <= holdout <= 0.9):
         raise DataError(f"holdout= must be a fraction in [0, 0.9], got {holdout}")
     if not isinstance(data, Measurements):
-        return calibrate_blocks(model, data, parameters, holdout, folds, seed, register_frames, tell, identify_options)
+        return calibrate_blocks(
+            model, data, parameters, holdout, folds, seed, register_frames, tell, identify_options,
+            frame=frame, fallback=fallback,
+        )  # fmt: skip
     split = _split(data, holdout, folds, seed)
     fit = data.subset(split.fit_idx)
     if data.n_markers > model.n_markers:  # markers the description does not know: registration places them
         model = replace(model, markers=model.markers + ((0.0, 0.0, 0.0),) * (data.n_markers - model.n_markers))
+    known = _frame_rule(frame)
+    register_frames = register_frames and not known
     reg = _registration(model, fit, register_frames)
     start = reg.apply(model) if register_frames else model
     opts = dict(identify_options)
     six_dof = fit.orientation is not None and opts.get("use_orientation", True) is not False
-    frames = select_names(start, (FRAMES_6DOF if six_dof else FRAMES) + (",markers" if start.markers else ""))
+    frames, held = _frame_names(start, six_dof, known)
     cv_curve: list[dict[str, Any]] = []
     if _is_auto(parameters):
-        spec: str | Sequence[str] = _auto(start, fit, frames, six_dof, seed, opts, tell, cv_curve)
+        spec: str | Sequence[str] = _auto(start, fit, frames, six_dof, seed, opts, tell, cv_curve, held)
     else:
         # registration only estimated the device frame and the tool point: they are fitted along
-        spec = _with_frames(start, parameters, frames) if register_frames else parameters
+        spec = _with_frames(start, parameters, frames) if register_frames or known else parameters
+        spec = [n for n in select_names(start, spec) if n not in held] if known else spec
     tell(len(cv_curve), len(cv_curve) + 1, "fitting the chosen parameters")
     before = identify(start, fit, frames, **{k: v for k, v in opts.items() if k != "unidentifiable"})
     result = _fit_chosen(start, fit, parameters, spec, frames, opts)
@@ -470,12 +523,177 @@ def calibrate(
         warnings.append(NO_HOLDOUT)
     else:
         warnings += comparison_warnings(hold, "held-out poses")
+    rows = np.arange(len(data)) if folds else split.held_idx
+    rule = _frame_report(start, data.subset(rows), split.groups[rows], errors[0], held, known, register_frames, seed)
+    rule["check"] = _known_frame_check(start, fit, result, opts) if known else None
+    warnings += _frame_warnings(rule)
+    written, rejected = _model_written([hold], fallback), None
+    if written["model"] == "frames-only":
+        result, rejected = before, result
+    warnings += written.pop("warnings")
     tell(1, 1, "done")
     asked = parameters if isinstance(parameters, str) else ",".join(parameters)
     poses = _poses(data, split, before, result)
     return CalibrationResult(
-        start, result, before, reg, asked, cv_curve, hold, poses, warnings, errors, register_frames, seed
+        start,
+        result,
+        before,
+        reg,
+        asked,
+        cv_curve,
+        hold,
+        poses,
+        warnings,
+        errors,
+        register_frames,
+        seed,
+        rule,
+        written,
+        rejected,
     )
+
+
+# ----------------------------------------------------------------------------- the frame rule and the fallback
+
+FRAME_MEANING = {
+    "fit": "the data are in a measuring device's frame: registered in closed form and fitted (base_*)",
+    "known": "the data are in the robot's base frame: nothing registered, base_* held at nominal",
+}
+
+
+def _frame_rule(frame: str) -> bool:
+    """Whether ``frame`` is ``"known"``; a DataError names ``frame=`` for anything but the two rules."""
+    if frame not in FRAME_RULES:
+        raise DataError(f"frame= must be 'fit' or 'known', got {frame!r}")
+    return frame == "known"
+
+
+def _frame_names(start: RobotModel, six_dof: bool, known: bool) -> tuple[list[str], list[str]]:
+    """The frame parameters of the frames-only fit, and those held: ``known`` holds ``base_*``."""
+    frames = select_names(start, (FRAMES_6DOF if six_dof else FRAMES) + (",markers" if start.markers else ""))
+    held = select_names(start, "base") if known else []
+    return [n for n in frames if n not in held], held
+
+
+def _frame_report(
+    start: RobotModel,
+    held_data: Measurements,
+    groups: NDArray[np.intp],
+    frames_errors: NDArray[np.float64],
+    held: list[str],
+    known: bool,
+    registered: bool,
+    seed: int,
+) -> dict[str, Any]:
+    """The frame rule, and the frames-only model against the nominal one (registered, with ``fit``) on the held-out rows."""
+    rule: dict[str, Any] = {"rule": "known" if known else "fit", "meaning": FRAME_MEANING["known" if known else "fit"]}
+    rule["held"] = held
+    rule["frames_vs_nominal"] = None
+    if len(held_data):
+        nominal = position_errors(start, None, held_data)  # the start: the nominal model, registered with fit
+        cmp = compare_errors(nominal, frames_errors, groups, seed=seed)
+        rule["frames_vs_nominal"] = {"nominal": "registered" if registered else "as given", **cmp}
+    return rule
+
+
+def _frame_warnings(rule: dict[str, Any]) -> list[str]:
+    """What the frame rule calls for: frames the data fix worse than the nominal model, a failed ``known`` check."""
+    out = []
+    c = rule.get("frames_vs_nominal")
+    if c is not None and c["verdict"] == "worse":
+        b, a, d = c["before_mm"]["rms"], c["after_mm"]["rms"], c["difference_mm"]
+        hint = (
+            "if the measurements are in the robot's base frame, pass frame='known'"
+            if rule["rule"] == "fit"
+            else "measure poses that spread over the workspace"
+        )
+        out.append(
+            f"the frames fitted alone (the frames-only model) are significantly worse than the nominal model"
+            f"{' registered on the fit poses' if c['nominal'] == 'registered' else ''} on the held-out poses: "
+            f"{a:.4g} mm against {b:.4g} mm RMS, difference {d['rms']:+.3g} mm, 95 % interval "
+            f"{format_interval(d['ci95'], '+.3g')} mm; these poses fix the frame worse than the nominal model; {hint}"
+        )
+    check = rule.get("check")
+    if check is not None and not check["passed"]:
+        out.append(check["message"])
+    return out
+
+
+def _declared_sigma(opts: dict[str, Any]) -> float | None:
+    """The position noise per axis that ``covariance=`` declares, m (None without it)."""
+    cov = opts.get("covariance")
+    if cov is None:
+        return None
+    c = np.asarray(cov, dtype=float)
+    diag = np.diag(c)[:3] if c.ndim == 2 else c[:3]
+    return float(np.sqrt(np.mean(diag))) if np.all(np.isfinite(diag)) and np.all(diag > 0) else None
+
+
+def _known_frame_check(
+    start: RobotModel, fit: Measurements, result: IdentificationResult, opts: dict[str, Any]
+) -> dict[str, Any]:
+    """``frame="known"``: are the data plainly not in the base frame? (:data:`KNOWN_FRAME_LIMIT_M`)
+
+    The per-axis RMS of the fit's position residuals is judged against :data:`KNOWN_FRAME_NOISE_RATIO`
+    times the declared noise, or :data:`KNOWN_FRAME_LIMIT_M`; above it, and when a device frame
+    registered on the nominal model brings it below :data:`KNOWN_FRAME_REGISTERED` of it, the check fails.
+    """
+    rms = float(np.sqrt(np.mean(result.residuals[:, :3] ** 2)))
+    sigma = _declared_sigma(opts)
+    limit = KNOWN_FRAME_NOISE_RATIO * sigma if sigma is not None else KNOWN_FRAME_LIMIT_M
+    try:
+        registered = float(register(start, fit).rms / np.sqrt(3.0))  # per axis, as rms
+    except DataError:
+        registered = 0.0  # too few or collinear points: the residual alone decides
+    passed = not (rms > limit and registered < KNOWN_FRAME_REGISTERED * rms)
+    basis = f"{KNOWN_FRAME_NOISE_RATIO:g} times the declared noise" if sigma is not None else "no noise declared"
+    check: dict[str, Any] = {
+        "passed": bool(passed),
+        "residual_rms_mm": rms * 1e3,
+        "limit_mm": limit * 1e3,
+        "limit_basis": basis,
+        "registered_rms_mm": registered * 1e3,
+        "message": None,
+    }
+    if not passed:
+        check["message"] = (
+            f"frame='known' says the measurements are in the robot's base frame, but after the fit the position "
+            f"residuals are {rms * 1e3:.4g} mm RMS per axis, above {limit * 1e3:.3g} mm ({basis}), and a device "
+            f"frame registered on the nominal model brings them to {registered * 1e3:.4g} mm: the data are not in "
+            "the base frame; calibrate with frame='fit'"
+        )
+    return check
+
+
+def _model_written(comparisons: list[dict[str, Any]], fallback: bool) -> dict[str, Any]:
+    """Which model is written, and why: the frames-only one when the calibrated one is significantly worse on
+    the held-out rows (unless ``fallback`` is False). ``warnings``: what to tell (popped by the caller)."""
+    compared = [c for c in comparisons if c.get("method", "holdout") != "none" and "verdict" in c]
+    worse = [c for c in compared if c["verdict"] == "worse"]
+    out: dict[str, Any] = {"model": "calibrated", "fallback": bool(fallback), "warnings": []}
+    if not compared:
+        out["reason"] = "no rows held out: nothing to compare the calibrated model with"
+    elif worse:
+        d = worse[0]["difference_mm"]
+        why = (
+            f"the calibrated model is significantly worse than the frames-only model on the held-out rows "
+            f"(RMS difference {d['rms']:+.3g} mm, 95 % interval {format_interval(d['ci95'], '+.3g')} mm)"
+        )
+        if fallback:
+            out.update(model="frames-only", reason=f"{why}: the frames-only model was written instead")
+            out["warnings"].append(f"{out['reason']}; pass fallback=False to write the calibrated model anyway")
+        else:
+            out["reason"] = f"{why}: written anyway (fallback=False)"
+            out["warnings"].append(out["reason"])
+    elif all(c["verdict"] == "better" for c in compared):
+        out["reason"] = "significantly better than the frames-only model on the held-out rows"
+    elif any(c["verdict"] == "not significant" for c in compared):
+        out["reason"] = (
+            "not significantly different from the frames-only model on the held-out rows: the calibrated model is kept"
+        )
+    else:
+        out["reason"] = "too few held-out rows for an interval: the calibrated model is kept without a verdict"
+    return out
 
 
 def _holdout(
@@ -707,9 +925,13 @@ def calibrate_blocks(
     register_frames: bool,
     tell: Any,
     opts: dict[str, Any],
+    *,
+    frame: str = "fit",
+    fallback: bool = True,
 ) -> CalibrationResult:
     """:func:`calibrate` of distance data, plane contacts or a mixed list: a held-out part per block,
-    registration of the points only, the tool point (and the frames, with points) as the *before* fit."""
+    registration of the points only, the tool point (and the frames, with points) as the *before* fit.
+    ``frame="known"`` registers nothing and holds ``base_*``; ``fallback`` as for :func:`calibrate`."""
     if _is_auto(parameters):
         raise DataError(
             "parameters='auto' cross-validates point data only; name the parameters for distance and plane data, "
@@ -717,17 +939,20 @@ def calibrate_blocks(
         )
     if folds:
         raise DataError("folds= cross-validates point data only; use holdout= with distance and plane data")
+    known = _frame_rule(frame)
     items = _blocks_of(data)
     rng = generator(seed)
     held_rows = [_held_rows(d, holdout, rng) for d, _ in items]
     fit_rows = [np.setdiff1d(np.arange(len(d)), h) for (d, _), h in zip(items, held_rows)]
     fit = [(_rows(d, r), w) for (d, w), r in zip(items, fit_rows)]
     points = [d for d, _ in fit if isinstance(d, Measurements)]
-    registered = register_frames and bool(points)
+    registered = register_frames and bool(points) and not known
     reg = register(model, points[0]) if registered else Registration(np.eye(4), np.zeros(3), 0.0, 0)
     start = reg.apply(model) if registered else model
-    frames = select_names(start, FRAMES if points else "tool")
+    frames = select_names(start, FRAMES if points and not known else "tool")
+    held = select_names(start, "base") if known else []
     spec = _with_frames(start, parameters, frames) if registered else parameters
+    spec = [n for n in select_names(start, spec) if n not in held] if known else spec
     tell(0, 1, "fitting the chosen parameters")
     fit_data = [d if w is None else (d, w) for d, w in fit]
     before = identify(start, fit_data, frames, **{k: v for k, v in opts.items() if k != "unidentifiable"})
@@ -746,6 +971,12 @@ def calibrate_blocks(
     else:
         errors, hold = (np.zeros((0, 3)), np.zeros((0, 3))), {"method": "none", "count": 0, "poses": 0}
         warnings.append(NO_HOLDOUT)
+    rule = {"rule": "known" if known else "fit", "meaning": FRAME_MEANING["known" if known else "fit"]}
+    rule.update(held=held, frames_vs_nominal=None, check=None)
+    written, rejected = _model_written(blocks, fallback), None
+    if written["model"] == "frames-only":
+        result, rejected = before, result
+    warnings += written.pop("warnings")
     tell(1, 1, "done")
     poses = {
         "total": int(offsets[-1]),
@@ -755,4 +986,6 @@ def calibrate_blocks(
         "fit": {"before_mm": error_stats(before.residuals[:, :3]), "after_mm": error_stats(result.residuals[:, :3])},
     }
     asked = parameters if isinstance(parameters, str) else ",".join(parameters)
-    return CalibrationResult(start, result, before, reg, asked, [], hold, poses, warnings, errors, registered, seed)
+    return CalibrationResult(
+        start, result, before, reg, asked, [], hold, poses, warnings, errors, registered, seed, rule, written, rejected
+    )
