@@ -45,23 +45,26 @@ PARAMETER_FLAGS = {
     "duration": "--duration",
     "sample_dt": "--sample-dt",
     "settle_time": "--settle-time",
+    "frame": "--frame",
+    "fallback": "--no-fallback",
 }
 """The library parameters that a command-line option sets, and that option: library errors name
 the parameter (``holdout=``), and :func:`cli_message` shows the option (``--holdout``) instead."""
 
-_PARAMETER_RX = re.compile(r"\b(" + "|".join(PARAMETER_FLAGS) + r")=(True\b|'[\w.+-]*'|\"[\w.+-]*\")?")
+_PARAMETER_RX = re.compile(r"\b(" + "|".join(PARAMETER_FLAGS) + r")=(True\b|False\b|'[\w.+-]*'|\"[\w.+-]*\")?")
 
 
 def cli_message(message: str) -> str:
     """A library message with the command line's words: ``holdout=`` becomes ``--holdout``.
 
     Only the keyword form is a parameter (a link named ``base_link`` stays). A value follows the
-    option: ``length_unit='mm'`` becomes ``--length-unit mm``; ``repair_inertia=True`` a bare switch.
+    option: ``length_unit='mm'`` becomes ``--length-unit mm``; ``repair_inertia=True`` a bare switch,
+    and so does ``fallback=False`` (``--no-fallback``).
     """
 
     def flag(m: re.Match[str]) -> str:
         option, value = PARAMETER_FLAGS[m.group(1)], m.group(2)
-        if value == "True":
+        if value == "True" or (value == "False" and option.startswith("--no-")):
             return option
         if value:
             return f"{option} {value[1:-1]}"
@@ -642,6 +645,8 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
                 holdout=args.holdout,
                 folds=args.folds,
                 seed=args.seed,
+                frame=args.frame,
+                fallback=not args.no_fallback,
                 progress=progress,
                 **opts,
             )
@@ -661,6 +666,9 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
     elif not args.quiet:
         _print_identify(summary, out)
         out.print(f"Wrote {args.out}: " + ", ".join(summary["files"] + ["manifest.json"]), highlight=False)
+    if c.frame_failed:  # the data are plainly not in the base frame: the result says so, and so does the exit
+        print(f"robotcal: error: {cli_message(c.frame['check']['message'])}", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
     return EXIT_OK if c.result.converged else EXIT_NOT_CONVERGED
 
 
@@ -752,8 +760,29 @@ def _print_identify(s: dict, out: Console) -> None:
     else:
         for b in h.get("blocks") or [h]:  # one table per block of a mixed set
             _print_comparison(b, f"{_block_title(b, 'held-out')} ({h['method']}), mm", out)
+    _print_frame(s, out)
     for w in s["warnings"]:
         out.print(f"[yellow]warning:[/yellow] {escape(w)}", highlight=False)
+
+
+def _print_frame(s: dict, out: Console) -> None:
+    """The frame rule, the frames-only model against the nominal one, and which model was written (and why)."""
+    rule = s.get("frame") or {"rule": "fit"}
+    out.print(f"Frame: --frame {rule['rule']} ({escape(cli_message(rule.get('meaning', '')))})", highlight=False)
+    c = rule.get("frames_vs_nominal")
+    if c:
+        d = c["difference_mm"]
+        out.print(
+            f"Frames-only against the nominal model ({c['nominal']}) on the held-out poses: "
+            f"{c['after_mm']['rms']:.4g} mm against {c['before_mm']['rms']:.4g} mm RMS, difference {d['rms']:+.4g} mm"
+            + ("" if d["ci95"] is None else f", 95 % interval {format_interval(d['ci95'], '+.4g')} mm")
+            + f": {VERDICTS.get(c['verdict'], c['verdict'])}",
+            highlight=False,
+        )
+    w = s.get("model_written") or {}
+    if w:
+        hint = "; pass --no-fallback to write the calibrated model anyway" if w["model"] == "frames-only" else ""
+        out.print(f"Model written: {w['model']}: {escape(cli_message(w['reason']))}{hint}", highlight=False)
 
 
 def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
@@ -781,7 +810,7 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     if not quiet:
         _print_dropped(report, out)
     try:
-        checked = validate(bundle, data)
+        checked = validate(bundle, data, frame=args.frame)
     except DataError as e:  # what the data cannot do (relative distances, collinear points): name the file
         raise DataError(f"{args.data}: {e}") from None
     blocks = checked["blocks"]
@@ -795,6 +824,7 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
         **{k: v for k, v in cmp.items() if k != "kind"},
         **({"blocks": blocks} if len(blocks) > 1 or cmp["kind"] != "point" else {}),
         "worse_than_before": bool(worse),
+        "frame": checked["frame"],
         "warnings": warnings,
         "read": report.to_dict(),
     }
@@ -806,6 +836,11 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     elif not args.quiet:
         for b in blocks:
             _print_comparison(b, f"{_block_title(b, 'validation')} of {args.data}, mm", out)
+        f = checked["frame"]
+        out.print(
+            f"Frame: --frame {f['rule']} ({f['meaning']}; the result's rule: --frame {f['result_rule']})",
+            highlight=False,
+        )
         for w in warnings:
             out.print(f"[yellow]warning:[/yellow] {escape(w)}", highlight=False)
         out.print(f"Wrote {target / 'validation.json'}", highlight=False)
@@ -1177,6 +1212,18 @@ def _add_identify(sub) -> None:
     idf.add_argument(
         "--strict", action="store_true", help="fail (exit 2) when a parameter asked for is not identifiable"
     )
+    _frame_option(
+        idf,
+        "fit: the data are in a measuring device's frame, registered and fitted (base_*); known: "
+        "they are in the robot's base frame, nothing registered and base_* held (exit 1 when the residuals "
+        "say they plainly are not)",
+    )
+    idf.add_argument(
+        "--no-fallback",
+        action="store_true",
+        help="write the calibrated model even when it is significantly worse than the frames-only one on the "
+        "held-out poses (default: write the frames-only model then, with a warning)",
+    )
     idf.add_argument(
         "--seed", type=int, default=0, metavar="S", help="seed of the held-out split and the folds (default: 0)"
     )
@@ -1190,6 +1237,15 @@ def _add_identify(sub) -> None:
     idf.add_argument("--force", action="store_true", help="replace an output folder that holds an earlier result")
     _output_options(idf, "print result.json on stdout", quiet="print nothing; the exit status tells the outcome")
     idf.set_defaults(func=_cmd_identify)
+
+
+def _frame_option(p: argparse.ArgumentParser, what: str, default: str | None = "fit") -> None:
+    p.add_argument(
+        "--frame",
+        choices=["fit", "known"],
+        default=default,
+        help=what + f" (default: {default or 'the rule of the result'})",
+    )
 
 
 def _add_validate(sub) -> None:
@@ -1209,6 +1265,12 @@ def _add_validate(sub) -> None:
         "chain (the result's calibrated.yaml is what is evaluated)",
     )
     _data_options(va)
+    _frame_option(
+        va,
+        "the frame of the validation data: fit, the device frame the calibration fitted (or the base frame, "
+        "for a result of --frame known); known, the robot's base frame (the device frame is taken off the models)",
+        default=None,
+    )
     va.add_argument("--out", metavar="DIR", help="folder for validation.json (default: the result folder)")
     _output_options(va, "print validation.json on stdout", quiet="print nothing")
     va.set_defaults(func=_cmd_validate)

@@ -233,11 +233,18 @@ def render_report(bundle: Bundle) -> str:
     """
     s, arrays = bundle.summary, bundle.arrays
     parts = _overview(s)
+    parts += _frame_and_model(s)
     parts += _fit_residuals(s, arrays) if s["holdout"]["method"] == "none" else _heldout(s["holdout"], arrays)
     v = bundle.validation()
     if v is not None:
         parts.append(f"<h2>Validation on other data ({_counts(v)[1]})</h2>")
         parts.append(f"<p>Data: <code>{html.escape(str(v.get('data')))}</code>.</p>")
+        if v.get("frame"):
+            f = v["frame"]
+            parts.append(
+                f"<p>Frame rule of the validation: <b>{html.escape(f['rule'])}</b> "
+                f"(<code>--frame {html.escape(f['rule'])}</code>): {html.escape(f['meaning'])}.</p>"
+            )
         parts += _blocks(v, "validation poses")
     parts += _parameters(s)
     parts += _identifiability(s)
@@ -288,6 +295,43 @@ def _overview(s: dict[str, Any]) -> list[str]:
     parts.append(
         "<h2>Warnings</h2>" + ("".join(f'<div class="warn">{html.escape(w)}</div>' for w in warnings) or "<p>None.</p>")
     )
+    return parts
+
+
+def _frame_and_model(s: dict[str, Any]) -> list[str]:
+    """The frame rule, the frames-only model against the nominal one, and which model was written and why."""
+    rule, written = s.get("frame"), s.get("model_written")
+    if not rule and not written:  # result folders written before they were reported
+        return []
+    parts = ["<h2>Frame rule and model written</h2>"]
+    if rule:
+        parts.append(
+            f"<p>Frame rule: <b>{html.escape(rule['rule'])}</b> (<code>--frame {html.escape(rule['rule'])}</code>, "
+            f"<code>frame=&quot;{html.escape(rule['rule'])}&quot;</code>): {html.escape(rule['meaning'])}.</p>"
+        )
+        c = rule.get("frames_vs_nominal")
+        if c:
+            d = c["difference_mm"]
+            parts.append(
+                f"<p>Frames-only model against the nominal one ({html.escape(c['nominal'])}) on the held-out poses: "
+                f"{c['after_mm']['rms']:.4g} mm against {c['before_mm']['rms']:.4g} mm RMS, difference "
+                f"{d['rms']:+.4g} mm {html.escape(format_interval(d['ci95'], '+.4g'))}: "
+                f"<b>{html.escape(VERDICTS.get(c['verdict'], c['verdict']))}</b>.</p>"
+            )
+        check = rule.get("check")
+        if check:
+            cls = "ok" if check["passed"] else "bad"
+            parts.append(
+                f'<p>Check of the known frame: <b class="{cls}">{"passed" if check["passed"] else "failed"}</b>: '
+                f"residuals {check['residual_rms_mm']:.4g} mm RMS per axis against a limit of "
+                f"{check['limit_mm']:.3g} mm ({html.escape(check['limit_basis'])}); a registered device frame "
+                f"gives {check['registered_rms_mm']:.4g} mm.</p>"
+            )
+    if written:
+        fb = "" if written.get("fallback", True) else " (fallback off)"
+        parts.append(
+            f"<p>Model written: <b>{html.escape(written['model'])}</b>{fb}: {html.escape(written['reason'])}.</p>"
+        )
     return parts
 
 

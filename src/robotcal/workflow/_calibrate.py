@@ -158,7 +158,7 @@ class CalibrationResult:
     @property
     def frame_failed(self) -> bool:
         """``frame="known"`` and the data plainly not in the base frame (see :data:`KNOWN_FRAME_LIMIT_M`)."""
-        return self.frame.get("check", {}).get("passed") is False
+        return (self.frame.get("check") or {}).get("passed") is False
 
     @property
     def parameters(self) -> str:
@@ -491,6 +491,27 @@ def calibrate(
             model, data, parameters, holdout, folds, seed, register_frames, tell, identify_options,
             frame=frame, fallback=fallback,
         )  # fmt: skip
+    return _calibrate_points(
+        model, data, parameters, holdout, folds, seed, register_frames, tell, identify_options,
+        frame=frame, fallback=fallback,
+    )  # fmt: skip
+
+
+def _calibrate_points(
+    model: RobotModel,
+    data: Measurements,
+    parameters: str | Sequence[str],
+    holdout: float,
+    folds: int | None,
+    seed: int,
+    register_frames: bool,
+    tell: Any,
+    identify_options: dict[str, Any],
+    *,
+    frame: str,
+    fallback: bool,
+) -> CalibrationResult:
+    """:func:`calibrate` of point measurements (see the module docstring for the steps)."""
     split = _split(data, holdout, folds, seed)
     fit = data.subset(split.fit_idx)
     if data.n_markers > model.n_markers:  # markers the description does not know: registration places them
@@ -971,7 +992,7 @@ def calibrate_blocks(
     else:
         errors, hold = (np.zeros((0, 3)), np.zeros((0, 3))), {"method": "none", "count": 0, "poses": 0}
         warnings.append(NO_HOLDOUT)
-    rule = {"rule": "known" if known else "fit", "meaning": FRAME_MEANING["known" if known else "fit"]}
+    rule: dict[str, Any] = {"rule": "known" if known else "fit", "meaning": FRAME_MEANING["known" if known else "fit"]}
     rule.update(held=held, frames_vs_nominal=None, check=None)
     written, rejected = _model_written(blocks, fallback), None
     if written["model"] == "frames-only":

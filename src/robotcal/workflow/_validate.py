@@ -22,7 +22,7 @@ from robotcal.measure._sets import DistanceData, PlaneContacts
 from robotcal.model._robot import RobotModel
 from robotcal.validation._compare import RESOLUTION_M, compare_errors, comparison_warnings, heldout_residuals
 from robotcal.workflow._bundle import Bundle
-from robotcal.workflow._calibrate import pose_groups, position_errors
+from robotcal.workflow._calibrate import FRAME_RULES, pose_groups, position_errors
 
 ROWS = {"point": "poses", "pose": "poses", "distance": "pairs", "plane": "contacts"}
 """What the rows of each kind of block are, for messages."""
@@ -30,7 +30,7 @@ SEEN = {"distance": "ball-bar distances", "plane": "plane contacts"}
 """The measured quantities that see no external frame, named for messages."""
 
 
-def validate(bundle: Bundle, data: Any) -> dict[str, Any]:
+def validate(bundle: Bundle, data: Any, frame: str | None = None) -> dict[str, Any]:
     """Compare a result's calibrated and frames-only models on other measurements.
 
     Parameters
@@ -39,6 +39,15 @@ def validate(bundle: Bundle, data: Any) -> dict[str, Any]:
         A result folder, :func:`~robotcal.workflow.read_bundle`.
     data : Measurements, DistanceData, PlaneContacts or a list of them
         The validation data (``read_measurements(path, bundle.calibrated)``).
+    frame : {'fit', 'known'}, optional
+        The frame of the validation points. ``"known"``: the robot's base frame, the frame of a
+        result of ``frame="known"`` (or of one that saw no frame: distances, plane contacts), whose
+        models are evaluated as written; a result whose device frame was fitted cannot be put back in
+        the base frame (the fit mixed it with the first joint's parameters), and is refused.
+        ``"fit"``: a device frame. The one a ``frame="fit"`` result fitted (its models as written);
+        for a result that fitted none, a device frame is registered on the points for each model (6
+        parameters, :func:`register`), with a warning. Default: the result's rule (``result.json``
+        ``frame``; ``"fit"`` for results written before it was recorded).
 
     Returns
     -------
@@ -46,21 +55,46 @@ def validate(bundle: Bundle, data: Any) -> dict[str, Any]:
         ``blocks``: one comparison per block (``kind`` and the figures of
         :func:`~robotcal.validation.compare_errors`, in mm); ``worse_than_before``: True when
         the calibrated model is above the frames-only one by more than rounding in a block;
-        ``warnings``: what the comparisons call for.
+        ``frame``: the rule used (``rule``, ``result_rule``, ``meaning``); ``warnings``: what the
+        comparisons call for.
     """
     quantities = bundle.summary.get("quantities", ["position"])
-    blocks = validation_blocks(bundle.before, bundle.calibrated, data, register_frame="position" not in quantities)
+    rule = validation_frame(bundle, frame)
+    framed = "position" in quantities and rule["result_rule"] == "fit"  # the models hold a fitted device frame
+    if rule["rule"] == "known" and framed:
+        raise DataError(
+            "frame='known' says the validation data are in the robot's base frame, but this result fitted a "
+            "device frame together with the robot (base_z with d1, base_rz with theta1): its models cannot be "
+            "put back in the base frame; validate with frame='fit' on data in the calibration's device frame, "
+            "or calibrate with frame='known'"
+        )
+    before, calibrated = bundle.before, bundle.calibrated
+    register_frame = rule["rule"] == "fit" and not framed
+    blocks = validation_blocks(before, calibrated, data, register_frame=register_frame)
     warnings: list[str] = []
     for b in blocks:
         what = f"validation {ROWS[b['kind']]}" if len(blocks) > 1 or b["kind"] != "point" else "validation poses"
         warnings += comparison_warnings(b, what, "; are they from the same robot, tool and device set-up?")
-    warnings += frame_warning(quantities, blocks)
-    if "position" not in quantities:
-        warnings += [
-            w for b in _blocks(data) if isinstance(b, Measurements) for w in spread_warning(bundle.calibrated, b)
-        ]
+    if register_frame:
+        warnings += frame_warning(quantities, blocks) or _registered_warning(blocks)
+        warnings += [w for b in _blocks(data) if isinstance(b, Measurements) for w in spread_warning(calibrated, b)]
     worse = any(b["difference_mm"]["rms"] * 1e-3 > RESOLUTION_M for b in blocks)
-    return {"blocks": blocks, "worse_than_before": bool(worse), "warnings": warnings}
+    return {"blocks": blocks, "worse_than_before": bool(worse), "frame": rule, "warnings": warnings}
+
+
+VALIDATION_FRAMES = {
+    "fit": "the validation data are in a device frame: the one the calibration fitted, or one registered on them",
+    "known": "the validation data are in the robot's base frame: the models are evaluated as written",
+}
+
+
+def validation_frame(bundle: Bundle, frame: str | None) -> dict[str, Any]:
+    """The frame rule of a validation: ``frame`` (default: the result's), checked, with its meaning."""
+    result_rule = (bundle.summary.get("frame") or {}).get("rule", "fit")
+    rule = result_rule if frame is None else frame
+    if rule not in FRAME_RULES:
+        raise DataError(f"frame= must be 'fit' or 'known', got {rule!r}")
+    return {"rule": rule, "result_rule": result_rule, "meaning": VALIDATION_FRAMES[rule]}
 
 
 def validation_blocks(
@@ -105,6 +139,17 @@ def frame_warning(quantities: list[str], blocks: list[dict[str, Any]]) -> list[s
         "frame: the device frame was registered on these points, for the models before and after alike (6 "
         "parameters fitted to them), so their errors are slightly optimistic; calibrate with points too for a "
         "frame found on other data"
+    ]
+
+
+def _registered_warning(blocks: list[dict[str, Any]]) -> list[str]:
+    """Points in a device frame validating a result of ``frame="known"``: say that a frame was registered on them."""
+    if not any(b["kind"] == "point" for b in blocks):
+        return []
+    return [
+        "frame='fit' on a result calibrated in the robot's base frame (frame='known'): a device frame was "
+        "registered on these points, for the models before and after alike (6 parameters fitted to them), so "
+        "their errors are slightly optimistic"
     ]
 
 
