@@ -65,6 +65,7 @@ def paper(tmp_path_factory):
     fit = recorded.subset(select_from_trajectory(nominal, recorded, N_POSES))
     folder = tmp_path_factory.mktemp("paper")
     write_native(folder / "p14.npz", fit, nominal)
+    write_native(folder / "paper.npz", recorded, nominal)  # the whole trajectory: 101 samples
     write_native(folder / "held.npz", held, nominal)
     return nominal, fit, held, folder
 
@@ -112,6 +113,28 @@ def test_known_frame_from_the_command_line(paper, capsys):
         assert v["after_mm"]["rms"] < 0.9 * nominal_mm
     else:
         pytest.xfail("the noise floor holds d3 at nominal (issue 14 point 1: the estimated prior)")
+
+
+def test_known_frame_on_the_paper_trajectory_beats_nominal(paper, capsys):
+    """Finding 6 on the paper's whole trajectory (101 samples, 0.05 mm): with --frame fit these poses fix the
+    device frame several times worse than the nominal model; with --frame known the calibration beats nominal."""
+    nominal, _, held, folder = paper
+    nominal_mm = _rms_mm(position_errors(nominal, None, held))
+    figures = {}
+    for rule in ("known", "fit"):
+        out = folder / f"whole-{rule}"
+        code, _, err = _run(
+            capsys, "identify", "--model", "paper-arm", "--data", folder / "paper.npz", "--params", "d*",
+            "--frame", rule, "--out", out, "--quiet",
+        )  # fmt: skip
+        assert code == 0, err
+        code, _, err = _run(capsys, "validate", "--result", out, "--data", folder / "held.npz", "--quiet")
+        v = json.loads((out / "validation.json").read_text())
+        assert v["frame"]["rule"] == rule
+        figures[rule] = (v["before_mm"]["rms"], v["after_mm"]["rms"])
+    assert figures["known"][1] < 0.9 * nominal_mm  # today: 1.45 mm against 2.06 mm
+    assert figures["fit"][0] > 2.0 * nominal_mm  # today: 7.5 mm, the frame these poses fix
+    assert figures["known"][1] < 0.6 * figures["fit"][1]
 
 
 def test_known_frame_with_data_in_a_device_frame_exits_1(capsys, tmp_path):
