@@ -103,9 +103,12 @@ def test_known_frame_from_the_command_line(paper, capsys):
     doc = json.loads((out / "result.json").read_text())
     assert doc["frame"]["rule"] == "known" and doc["registration"]["registered"] is False
     assert doc["model_written"]["model"] == "calibrated"
+    html = render_report(read_bundle(out))
+    assert "Frame rule: <b>known</b>" in html and "Not registered: the data are in the robot's base frame" in html
     code, text, err = _run(capsys, "validate", "--result", out, "--data", folder / "held.npz", "--json")
     v = json.loads((out / "validation.json").read_text())
     assert v["frame"] == {**v["frame"], "rule": "known", "result_rule": "known"}
+    assert "Frame rule of the validation: <b>known</b>" in render_report(read_bundle(out))
     # the frames-only model of a known frame is the nominal one with the tool point fitted: near it
     nominal_mm = _rms_mm(position_errors(nominal, None, held))
     assert v["before_mm"]["rms"] < 1.6 * nominal_mm

@@ -514,7 +514,18 @@ def _fit_figures(s: dict[str, Any], arrays: dict[str, np.ndarray]) -> list[str]:
         )
 
     reg = s.get("registration", {})
-    if reg and "position" in s.get("quantities", ["position"]):  # distances and contacts register no device
+    if reg and not reg.get("registered", True) and "position" in s.get("quantities", ["position"]):
+        parts.append("<h2>Device frame</h2>")
+        known = (s.get("frame") or {}).get("rule") == "known"
+        parts.append(
+            "<p>Not registered: "
+            + (
+                "the data are in the robot's base frame (frame rule <b>known</b>); base_* held at nominal.</p>"
+                if known
+                else "the fit started from the nominal frames (no closed-form registration).</p>"
+            )
+        )
+    elif reg and "position" in s.get("quantities", ["position"]):  # distances and contacts register no device
         parts.append("<h2>Device frame</h2>")
         parts.append(
             f"<p>Registered in closed form: base at {np.round(reg['base_xyz_m'], 4).tolist()} m, "
