@@ -259,28 +259,39 @@ def test_no_fallback_when_not_significant_or_better():
     assert c.holdout["verdict"] == "better" and c.written["model"] == "calibrated"
     assert "significantly better" in c.written["reason"] and c.rejected is None
     # the nominal robot itself: the calibration cannot beat the frames; kept, and said so
-    n = measure(model, candidate_poses(model, 40, seed=8), 5e-5, 3)
+    n = measure(model, candidate_poses(model, 40, seed=8), 5e-5, 2)
     k = calibrate(model, n, "joint_offsets", holdout=0.3, seed=1)
-    if k.holdout["verdict"] == "not significant":
-        assert k.written["model"] == "calibrated" and "not significantly different" in k.written["reason"]
+    assert k.holdout["verdict"] == "not significant" and k.holdout["difference_mm"]["ci95"][0] < 0
+    assert k.written["model"] == "calibrated" and "not significantly different" in k.written["reason"]
+    assert k.rejected is None and not any("written instead" in w for w in k.warnings)
 
 
 def test_frames_worse_than_nominal_are_reported():
-    """A frame fitted on poses bunched in a corner of the workspace extrapolates worse than the nominal one."""
+    """A tool point fitted on poses bunched in one corner, whose points carry a 1 mm offset (a device glitch),
+    extrapolates worse than the nominal model to poses across the workspace: the result says so."""
     model = load_builtin("ur5e")
-    q0 = candidate_poses(model, 1, seed=2)[0]
-    rng = np.random.default_rng(1)
-    q = q0 + rng.normal(0, 0.05, (30, model.n_joints))  # 30 poses within ~3 degrees of one another
-    d = measure(model, q, 2e-4, 5)
+    q = candidate_poses(model, 40, seed=3)
+    q[:, 0] = 0.3 + 1e-3 * np.arange(40)  # rows in the order of their values: pose k is row k
+    probe = calibrate(model, measure(model, q, 5e-5, 4), "joint_offsets", holdout=0.3, seed=0, frame="known")
+    held = np.isin(np.arange(40), probe.poses["held_out"])
+    cluster = q[0] + np.random.default_rng(1).normal(0, 0.05, (40, model.n_joints))
+    cluster[:, 0] = q[:, 0]
+    q = np.where(held[:, None], q, cluster)  # fit poses within ~3 degrees, held-out poses spread
+    d = measure(model, q, 5e-5, 5)
+    d = replace(d, position=d.position + np.where(held[:, None], 0.0, np.array([1e-3, 0.0, 0.0])))
     c = calibrate(model, d, "joint_offsets", holdout=0.3, seed=0, frame="known")
+    assert np.isin(np.arange(40), c.poses["held_out"]).tolist() == held.tolist()
     cmp = c.frame["frames_vs_nominal"]
-    assert cmp["nominal"] == "as given" and cmp["poses"] == len(c.poses["held_out"])
-    nominal = position_errors(model, None, d.subset(c.poses["held_out"]))
-    assert cmp["before_mm"]["rms"] == pytest.approx(_rms_mm(nominal))
-    if cmp["verdict"] == "worse":
-        assert any("frames fitted alone" in w and "worse than the nominal model" in w for w in c.warnings)
-    else:
-        assert not any("frames fitted alone" in w for w in c.warnings)
+    assert cmp["nominal"] == "as given" and cmp["poses"] == int(held.sum())
+    assert cmp["before_mm"]["rms"] == pytest.approx(
+        _rms_mm(position_errors(model, None, d.subset(np.flatnonzero(held))))
+    )
+    assert cmp["verdict"] == "worse" and cmp["after_mm"]["rms"] > 5 * cmp["before_mm"]["rms"]
+    assert any("frames fitted alone" in w and "worse than the nominal model" in w for w in c.warnings)
+    # the same data without the glitch: the frames-only model is no worse than nominal, and nothing is said
+    clean = calibrate(model, measure(model, q, 5e-5, 5), "joint_offsets", holdout=0.3, seed=0, frame="known")
+    assert clean.frame["frames_vs_nominal"]["verdict"] != "worse"
+    assert not any("frames fitted alone" in w for w in clean.warnings)
 
 
 def test_validate_frame_rule(tmp_path):
