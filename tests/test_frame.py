@@ -186,6 +186,7 @@ def test_bad_frame_is_named():
         calibrate(model, d, "joint_offsets", frame="base")
     assert cli_message("calibrate with frame='fit'") == "calibrate with --frame fit"
     assert cli_message("pass fallback=False to write it") == "pass --no-fallback to write it"
+    assert cli_message("holdout=False is no fraction") == "--holdout False is no fraction"
 
 
 @pytest.fixture(scope="module")

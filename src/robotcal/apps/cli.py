@@ -66,6 +66,8 @@ def cli_message(message: str) -> str:
         option, value = PARAMETER_FLAGS[m.group(1)], m.group(2)
         if value == "True" or (value == "False" and option.startswith("--no-")):
             return option
+        if value == "False":  # no switch says it: the value stays, as it was
+            return f"{option} False"
         if value:
             return f"{option} {value[1:-1]}"
         glued = m.end() == len(m.string) or m.string[m.end()] in " ,;)"
