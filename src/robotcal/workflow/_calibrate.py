@@ -6,8 +6,10 @@
    cross-validation; ``holdout=0`` uses every pose for the fit.
 2. Register the measuring device (base frame and tool point) in closed form from the nominal
    model (:mod:`robotcal.identification._registration`), so the fit converges wherever the device stands.
-3. Fit the base and tool frames alone: that is the *before* model. The improvement reported
-   is the calibration's, not the frames'.
+   With ``frame="known"`` the data are in the robot's base frame: nothing is registered and
+   ``base_*`` is held at nominal, in every fit below.
+3. Fit the base and tool frames alone (the tool point only, with ``frame="known"``): that is the
+   *before* (frames-only) model. The improvement reported is the calibration's, not the frames'.
 4. Choose the parameter set. ``"auto"`` compares, by cross-validation on the fit poses only,
    the frames alone, then the frames with the joint offsets, then more and more of the
    identifiable set in the order of a pivoted QR of the scaled Jacobian (while every fold
@@ -23,6 +25,16 @@
    (:func:`robotcal.validation._compare.compare_errors`). When the improvement over the frames-only
    model is not significant, a warning says so. With ``holdout=0`` there is no held-out
    figure: the fit residuals are reported instead, labelled as such.
+7. Judge the frames and the result (``frame``, ``written`` of the result):
+
+   * the frames-only model against the nominal one (registered, with ``frame="fit"``) on the
+     held-out poses: a frame the data fix significantly worse than the nominal one gets a warning;
+   * with ``frame="known"``, residuals far above the noise that a registered device frame
+     explains fail the check (:data:`KNOWN_FRAME_LIMIT_M`): the data are not in the base frame;
+   * when the calibrated model is significantly worse than the frames-only one on the held-out
+     poses, the frames-only model is the result (the fit is kept as ``rejected``), with a
+     warning; ``fallback=False`` keeps the calibrated one. A difference that is not significant
+     keeps the calibrated model, and the result says so.
 """
 
 from __future__ import annotations
