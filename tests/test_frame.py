@@ -105,7 +105,9 @@ def test_known_frame_from_the_command_line(paper, capsys):
     assert doc["model_written"]["model"] == "calibrated"
     html = render_report(read_bundle(out))
     assert "Frame rule: <b>known</b>" in html and "Not registered: the data are in the robot's base frame" in html
-    code, text, err = _run(capsys, "validate", "--result", out, "--data", folder / "held.npz", "--json")
+    code, text, err = _run(capsys, "validate", "--result", out, "--data", folder / "held.npz")
+    text = " ".join(text.split())
+    assert "Frame: --frame known (the validation data are in the robot's base frame" in text
     v = json.loads((out / "validation.json").read_text())
     assert v["frame"] == {**v["frame"], "rule": "known", "result_rule": "known"}
     assert "Frame rule of the validation: <b>known</b>" in render_report(read_bundle(out))
