@@ -568,22 +568,9 @@ def _calibrate_points(
     asked = parameters if isinstance(parameters, str) else ",".join(parameters)
     poses = _poses(data, split, before, result)
     return CalibrationResult(
-        start,
-        result,
-        before,
-        reg,
-        asked,
-        cv_curve,
-        hold,
-        poses,
-        warnings,
-        errors,
-        register_frames,
-        seed,
-        rule,
-        written,
-        rejected,
-    )
+        start, result, before, reg, asked, cv_curve, hold, poses, warnings, errors, register_frames, seed,
+        frame=rule, written=written, rejected=rejected,
+    )  # fmt: skip
 
 
 # ----------------------------------------------------------------------------- the frame rule and the fallback
@@ -1020,5 +1007,6 @@ def calibrate_blocks(
     }
     asked = parameters if isinstance(parameters, str) else ",".join(parameters)
     return CalibrationResult(
-        start, result, before, reg, asked, [], hold, poses, warnings, errors, registered, seed, rule, written, rejected
-    )
+        start, result, before, reg, asked, [], hold, poses, warnings, errors, registered, seed,
+        frame=rule, written=written, rejected=rejected,
+    )  # fmt: skip
