@@ -50,24 +50,29 @@ PARAMETER_FLAGS = {
     "gravity_compensation": "--gravity-compensation",
     "prior": "--prior",
     "param_scales": "--param-scales",
+    "frame": "--frame",
+    "fallback": "--no-fallback",
 }
 """The library parameters that a command-line option sets, and that option: library errors name
 the parameter (``holdout=``), and :func:`cli_message` shows the option (``--holdout``) instead."""
 
-_PARAMETER_RX = re.compile(r"\b(" + "|".join(PARAMETER_FLAGS) + r")=(True\b|'[\w.+-]*'|\"[\w.+-]*\")?")
+_PARAMETER_RX = re.compile(r"\b(" + "|".join(PARAMETER_FLAGS) + r")=(True\b|False\b|'[\w.+-]*'|\"[\w.+-]*\")?")
 
 
 def cli_message(message: str) -> str:
     """A library message with the command line's words: ``holdout=`` becomes ``--holdout``.
 
     Only the keyword form is a parameter (a link named ``base_link`` stays). A value follows the
-    option: ``length_unit='mm'`` becomes ``--length-unit mm``; ``repair_inertia=True`` a bare switch.
+    option: ``length_unit='mm'`` becomes ``--length-unit mm``; ``repair_inertia=True`` a bare switch,
+    and so does ``fallback=False`` (``--no-fallback``).
     """
 
     def flag(m: re.Match[str]) -> str:
         option, value = PARAMETER_FLAGS[m.group(1)], m.group(2)
-        if value == "True":
+        if value == "True" or (value == "False" and option.startswith("--no-")):
             return option
+        if value == "False":  # no switch says it: the value stays, as it was
+            return f"{option} False"
         if value:
             return f"{option} {value[1:-1]}"
         glued = m.end() == len(m.string) or m.string[m.end()] in " ,;)"
@@ -710,6 +715,8 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
                 holdout=args.holdout,
                 folds=args.folds,
                 seed=args.seed,
+                frame=args.frame,
+                fallback=not args.no_fallback,
                 progress=progress,
                 **opts,
             )
@@ -729,6 +736,9 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
     elif not args.quiet:
         _print_identify(summary, out)
         out.print(f"Wrote {args.out}: " + ", ".join(summary["files"] + ["manifest.json"]), highlight=False)
+    if c.frame_failed:  # the data are plainly not in the base frame: the result says so, and so does the exit
+        print(f"robotcal: error: {cli_message(c.frame['check']['message'])}", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
     return EXIT_OK if c.result.converged else EXIT_NOT_CONVERGED
 
 
@@ -825,8 +835,33 @@ def _print_identify(s: dict, out: Console) -> None:
     else:
         for b in h.get("blocks") or [h]:  # one table per block of a mixed set
             _print_comparison(b, f"{_block_title(b, 'held-out')} ({h['method']}), mm", out)
+    _print_frame(s, out)
     for w in s["warnings"]:
         _warn(out, w)
+
+
+def _print_frame(s: dict, out: Console) -> None:
+    """The frame rule, the frames-only model against the nominal one, and which model was written (and why)."""
+    from rich.markup import escape
+
+    from robotcal.validation._compare import VERDICTS, format_interval
+
+    rule = s.get("frame") or {"rule": "fit"}
+    out.print(f"Frame: --frame {rule['rule']} ({escape(cli_message(rule.get('meaning', '')))})", highlight=False)
+    c = rule.get("frames_vs_nominal")
+    if c:
+        d = c["difference_mm"]
+        out.print(
+            f"Frames-only against the nominal model ({c['nominal']}) on the held-out poses: "
+            f"{c['after_mm']['rms']:.4g} mm against {c['before_mm']['rms']:.4g} mm RMS, difference {d['rms']:+.4g} mm"
+            + ("" if d["ci95"] is None else f", 95 % interval {format_interval(d['ci95'], '+.4g')} mm")
+            + f": {VERDICTS.get(c['verdict'], c['verdict'])}",
+            highlight=False,
+        )
+    w = s.get("model_written") or {}
+    if w:
+        hint = "; pass --no-fallback to write the calibrated model anyway" if w["model"] == "frames-only" else ""
+        out.print(f"Model written: {w['model']}: {escape(cli_message(w['reason']))}{hint}", highlight=False)
 
 
 def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
@@ -856,7 +891,7 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
         _print_dropped(report, out)
     try:
         with activity(out, f"validating {rdir}", **_shown(args)):
-            checked = validate(bundle, data)
+            checked = validate(bundle, data, frame=args.frame)
     except DataError as e:  # what the data cannot do (relative distances, collinear points): name the file
         raise DataError(f"{args.data}: {e}") from None
     blocks = checked["blocks"]
@@ -870,6 +905,7 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
         **{k: v for k, v in cmp.items() if k != "kind"},
         **({"blocks": blocks} if len(blocks) > 1 or cmp["kind"] != "point" else {}),
         "worse_than_before": bool(worse),
+        "frame": checked["frame"],
         "warnings": warnings,
         "read": report.to_dict(),
     }
@@ -881,6 +917,11 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     elif not args.quiet:
         for b in blocks:
             _print_comparison(b, f"{_block_title(b, 'validation')} of {args.data}, mm", out)
+        f = checked["frame"]
+        out.print(
+            f"Frame: --frame {f['rule']} ({f['meaning']}; the result's rule: --frame {f['result_rule']})",
+            highlight=False,
+        )
         for w in warnings:
             _warn(out, w)
         out.print(f"Wrote {target / 'validation.json'}", highlight=False)
@@ -1260,6 +1301,18 @@ def _add_identify(sub) -> None:
     idf.add_argument(
         "--strict", action="store_true", help="fail (exit 2) when a parameter asked for is not identifiable"
     )
+    _frame_option(
+        idf,
+        "fit: the data are in a measuring device's frame, registered and fitted (base_*); known: "
+        "they are in the robot's base frame, nothing registered and base_* held (exit 1 when the residuals "
+        "say they plainly are not)",
+    )
+    idf.add_argument(
+        "--no-fallback",
+        action="store_true",
+        help="write the calibrated model even when it is significantly worse than the frames-only one on the "
+        "held-out poses (default: write the frames-only model then, with a warning)",
+    )
     idf.add_argument(
         "--prior",
         default="estimated",
@@ -1289,6 +1342,15 @@ def _add_identify(sub) -> None:
     idf.set_defaults(func=_cmd_identify)
 
 
+def _frame_option(p: argparse.ArgumentParser, what: str, default: str | None = "fit") -> None:
+    p.add_argument(
+        "--frame",
+        choices=["fit", "known"],
+        default=default,
+        help=what + f" (default: {default or 'the rule of the result'})",
+    )
+
+
 def _add_validate(sub) -> None:
     va = sub.add_parser(
         "validate",
@@ -1306,6 +1368,12 @@ def _add_validate(sub) -> None:
         "chain (the result's calibrated.yaml is what is evaluated)",
     )
     _data_options(va)
+    _frame_option(
+        va,
+        "the frame of the validation data: fit, the device frame the calibration fitted (or the base frame, "
+        "for a result of --frame known); known, the robot's base frame (the device frame is taken off the models)",
+        default=None,
+    )
     va.add_argument("--out", metavar="DIR", help="folder for validation.json (default: the result folder)")
     _output_options(va, "print validation.json on stdout", quiet="print nothing")
     va.set_defaults(func=_cmd_validate)
