@@ -99,17 +99,22 @@ def test_calibrate_names_outliers_by_the_rows_of_the_data():
     assert sorted(named) == flagged == [b for b in bad if b not in held]
 
 
-def test_calibrate_warns_when_the_residuals_cannot_be_a_device_noise():
-    """A scrambled joint column converges to a fit whose residuals are hundreds of mm: say so."""
+def test_calibrate_fails_when_the_residuals_cannot_be_a_device_noise():
+    """A scrambled joint column converges to a fit whose residuals are hundreds of mm: implausible, not a result."""
     from dataclasses import replace
 
+    from robotcal.core._errors import ImplausibleError
     from robotcal.workflow._calibrate import calibrate
 
     model = load_builtin("ur5e")
     data = measure(model, candidate_poses(model, 40, seed=1), 5e-5, 2)
     good = calibrate(model, data, "joint_offsets", seed=0)
-    assert not any("far above any measuring device" in w for w in good.warnings)
+    assert good.status == "converged" and "plausibility" not in good.to_dict()
     q = np.array(data.q)
     q[:, 1] = q[::-1, 1]
-    bad = calibrate(model, replace(data, q=q), "joint_offsets", seed=0)
-    assert any("far above any measuring device" in w for w in bad.warnings)
+    with pytest.raises(ImplausibleError, match="the model does not fit these data") as e:
+        calibrate(model, replace(data, q=q), "joint_offsets", seed=0)
+    assert e.value.result.status == "implausible" and e.value.result.plausibility.findings
+    bad = calibrate(model, replace(data, q=q), "joint_offsets", seed=0, accept_implausible=True)
+    assert bad.status == "implausible" and bad.to_dict()["plausibility"]["accepted"] is True
+    assert bad.warnings[0].startswith("accepted although implausible")

@@ -1,7 +1,8 @@
 """The ``robotcal`` command line.
 
-Exit status: 0 on success, 1 when an identification did not converge (or ``validate`` finds the
-calibrated model significantly worse than the frames-only one), 2 on bad input (the message
+Exit status: 0 on success, 1 when an identification did not converge or is implausible (a result
+that must not be trusted; or ``validate`` finds the calibrated model significantly worse than the
+frames-only one), 2 on bad input (the message
 names the problem on one line), 130 when interrupted (Ctrl-C; no partial output is left).
 """
 
@@ -20,7 +21,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from robotcal.core._errors import DataError, RobotcalError
+from robotcal.core._errors import DataError, ImplausibleError, RobotcalError
 from robotcal.core._units import from_si, table_units
 from robotcal.validation._compare import VERDICTS, describe_noise, format_interval
 
@@ -45,6 +46,7 @@ PARAMETER_FLAGS = {
     "duration": "--duration",
     "sample_dt": "--sample-dt",
     "settle_time": "--settle-time",
+    "accept_implausible": "--accept-implausible",
 }
 """The library parameters that a command-line option sets, and that option: library errors name
 the parameter (``holdout=``), and :func:`cli_message` shows the option (``--holdout``) instead."""
@@ -643,10 +645,16 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
                 folds=args.folds,
                 seed=args.seed,
                 progress=progress,
+                accept_implausible=args.accept_implausible,
                 **opts,
             )
+        except ImplausibleError as e:
+            raise ImplausibleError(
+                f"{args.data}: {e}; nothing was written (--accept-implausible writes it, marked implausible)"
+            ) from None
         except DataError as e:
-            raise DataError(f"{args.data}: {e}") from None
+            where = f"{args.data}: "
+            raise DataError(str(e) if str(e).startswith(where) else where + str(e)) from None
         bar.update(task, description="writing the result folder")
         points = next((b for b in (data if isinstance(data, list) else [data]) if isinstance(b, Measurements)), None)
         summary = write_bundle(
@@ -661,7 +669,7 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
     elif not args.quiet:
         _print_identify(summary, out)
         out.print(f"Wrote {args.out}: " + ", ".join(summary["files"] + ["manifest.json"]), highlight=False)
-    return EXIT_OK if c.result.converged else EXIT_NOT_CONVERGED
+    return EXIT_OK if c.result.converged and c.status != "implausible" else EXIT_NOT_CONVERGED
 
 
 def _cmd_report(args: argparse.Namespace, out: Console) -> int:
@@ -1178,6 +1186,12 @@ def _add_identify(sub) -> None:
         "--strict", action="store_true", help="fail (exit 2) when a parameter asked for is not identifiable"
     )
     idf.add_argument(
+        "--accept-implausible",
+        action="store_true",
+        help="write an implausible result anyway (data off the robot's scale, a robot length moved by more than "
+        "20%% of the reach, residuals no device explains), marked implausible; the exit status stays 1",
+    )
+    idf.add_argument(
         "--seed", type=int, default=0, metavar="S", help="seed of the held-out split and the folds (default: 0)"
     )
     idf.add_argument(
@@ -1282,6 +1296,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         _check_seeds(args)
         return int(args.func(args, out))
+    except ImplausibleError as e:  # a result that must not be trusted: not bad input, and nothing written
+        print(f"robotcal: error: {cli_message(' '.join(str(e).split()))}", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
     except RobotcalError as e:
         msg = cli_message(" ".join(str(e).split()))
         print(f"robotcal: error: {msg}", file=sys.stderr)

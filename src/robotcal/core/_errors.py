@@ -34,3 +34,12 @@ class SimulationError(RobotcalError):
 
 class RobotcalWarning(UserWarning):
     """Something was accepted but changed or doubtful (an inertia made consistent); the message names it."""
+
+
+class ImplausibleError(RobotcalError):
+    """A fit converged to a result that must not be trusted (a robot of another scale, residuals no device
+    explains); the command line exits with status 1. ``result`` holds the result, marked ``implausible``."""
+
+    def __init__(self, message: str, result: object = None):
+        super().__init__(message)
+        self.result = result

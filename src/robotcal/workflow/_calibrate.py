@@ -36,7 +36,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError, IdentifiabilityError
+from robotcal.core._errors import DataError, IdentifiabilityError, ImplausibleError
 from robotcal.core._random import generator
 from robotcal.core._transforms import matrix_to_rpy
 from robotcal.identification._identifiability import BASE_MARGIN, RANK_TOL, TIE_BREAK
@@ -49,6 +49,7 @@ from robotcal.model._robot import RobotModel
 from robotcal.params._groups import parameter_groups, select_names, select_parameters
 from robotcal.params._space import ParameterSpace
 from robotcal.validation._compare import compare_errors, comparison_warnings, error_stats, heldout_residuals
+from robotcal.validation._plausible import MAX_RESIDUAL_M, Plausibility, check_extent, check_fit
 
 FRAMES = "base,tool"
 FRAMES_6DOF = "base,tool_frame"
@@ -56,9 +57,8 @@ CV_FOLDS = 5
 MIN_REDUNDANCY = 1.5
 """``auto`` cross-validates only sets with at least this many equations per identifiable
 parameter in every fold's fit."""
-IMPLAUSIBLE_NOISE_M = 5e-3
-"""Position noise left after calibration above which the data or the model must be wrong:
-laser trackers, CMMs and motion capture measure to well under a millimetre."""
+IMPLAUSIBLE_NOISE_M = MAX_RESIDUAL_M
+"""Deprecated alias of :data:`robotcal.validation._plausible.MAX_RESIDUAL_M`."""
 SIGNIFICANCE = 2.0
 """``auto`` takes a larger parameter set only when it lowers the cross-validated squared error
 by more than this many standard errors of the paired, per-pose difference."""
@@ -128,6 +128,20 @@ class CalibrationResult:
     """Whether the device frame and tool point were registered in closed form."""
     seed: int = 0
     """The seed of the split, the folds and the intervals."""
+    plausibility: Plausibility | None = None
+    """What :func:`robotcal.validation._plausible.check_fit` found; None until it ran, and for a plausible fit
+    no trace in ``result.json``."""
+
+    @property
+    def status(self) -> str:
+        """``implausible`` when the plausibility checks found a problem, else the fit's status."""
+        return "implausible" if self.plausibility is not None and self.plausibility.implausible else self.result.status
+
+    @property
+    def message(self) -> str:
+        """The plausibility findings, else the fit's message."""
+        p = self.plausibility
+        return p.message if p is not None and p.implausible else self.result.message
 
     @property
     def parameters(self) -> str:
@@ -201,9 +215,12 @@ class CalibrationResult:
         poses.setdefault("dropped", read.get("dropped", []))
         poses["outlier_scores"] = r.outlier_scores.tolist()
         reg = {**self.registration.to_dict(), "registered": self.registered}
+        p = self.plausibility
+        judged = {"plausibility": p.to_dict()} if p is not None and p.implausible else {}  # a plausible fit: no trace
         return {
-            "status": r.status,
-            "message": r.message,
+            "status": self.status,
+            "message": self.message,
+            **judged,
             "model": self.model.name,
             "method": r.method,
             "loss": r.loss,
@@ -409,9 +426,14 @@ def calibrate(
     seed: int = 0,
     register_frames: bool = True,
     progress: Any = None,
+    accept_implausible: bool = False,
     **identify_options: Any,
 ) -> CalibrationResult:
     """Calibrate ``model`` from ``data`` with held-out accuracy (see the module docstring).
+
+    Before the fit the data's extent is compared with the nominal robot's
+    (:func:`robotcal.validation._plausible.check_extent`); after it, the fitted robot with the
+    nominal one and the residuals with the noise (:func:`robotcal.validation._plausible.check_fit`).
 
     Parameters
     ----------
@@ -433,14 +455,62 @@ def calibrate(
         Estimate the device frame and tool point in closed form first.
     progress : callable, optional
         Called as ``progress(done, total, what)`` as the work advances.
+    accept_implausible : bool
+        Return an implausible result (status ``implausible``, its findings in ``plausibility`` and the
+        warnings) instead of raising, and fit data whose extent is off (a warning instead of the refusal).
     **identify_options
         Passed to :func:`robotcal.identification.identify` (method, loss, weights, ...).
+
+    Raises
+    ------
+    DataError
+        Bad input; data whose extent is below 1/100 or above 100 times the nominal robot's, naming
+        the unit the data most likely are in.
+    ImplausibleError
+        The fit is implausible (a robot length moved by more than 20 % of the reach, residuals no
+        device explains); its ``result`` is the :class:`CalibrationResult`, marked ``implausible``.
     """
     tell = progress or (lambda done, total, what: None)
     if not (0.0 <= holdout <= 0.9):
         raise DataError(f"holdout= must be a fraction in [0, 0.9], got {holdout}")
-    if not isinstance(data, Measurements):
-        return calibrate_blocks(model, data, parameters, holdout, folds, seed, register_frames, tell, identify_options)
+    blocks = [data] if isinstance(data, Measurements) else [d for d, _ in _blocks_of(data)]
+    extent, problems = check_extent(model, blocks, refuse=not accept_implausible)
+    if isinstance(data, Measurements):
+        c = _calibrate_points(model, data, parameters, holdout, folds, seed, register_frames, tell, identify_options)
+    else:
+        c = calibrate_blocks(model, data, parameters, holdout, folds, seed, register_frames, tell, identify_options)
+    return _judged(c, blocks, extent, problems, accept_implausible)
+
+
+ACCEPTED = "accepted although implausible (accept_implausible=True); do not use it as a calibration: "
+
+
+def _judged(
+    c: CalibrationResult, blocks: list[Any], extent: list[Any], problems: list[str], accept: bool
+) -> CalibrationResult:
+    """``c`` with its plausibility; an implausible one raises :class:`ImplausibleError` unless ``accept``."""
+    p = check_fit(c.model, c.result, blocks, accepted=accept, extent=extent)
+    p = replace(p, findings=tuple(problems) + p.findings)
+    c = replace(c, plausibility=p)
+    if not p.implausible:
+        return c
+    if not accept:
+        raise ImplausibleError(p.message, c)
+    return replace(c, warnings=[ACCEPTED + p.message] + list(c.warnings))
+
+
+def _calibrate_points(
+    model: RobotModel,
+    data: Measurements,
+    parameters: str | Sequence[str],
+    holdout: float,
+    folds: int | None,
+    seed: int,
+    register_frames: bool,
+    tell: Any,
+    identify_options: dict[str, Any],
+) -> CalibrationResult:
+    """:func:`calibrate` of one block of points (see the module docstring)."""
     split = _split(data, holdout, folds, seed)
     fit = data.subset(split.fit_idx)
     if data.n_markers > model.n_markers:  # markers the description does not know: registration places them
@@ -584,14 +654,9 @@ def _fit_chosen(
 
 
 def _fit_warnings(result: IdentificationResult, data: Measurements, fit_idx: NDArray[np.intp]) -> list[str]:
-    """The fit's warnings, with implausible noise and outliers named by the data's rows (and the file's lines)."""
+    """The fit's warnings, with outliers named by the data's rows (and the file's lines); residuals no device's
+    noise explains make the result implausible (:func:`robotcal.validation._plausible.check_fit`)."""
     warnings: list[str] = []
-    noise = result.noise_sigmas.get("position", 0.0)
-    if noise > IMPLAUSIBLE_NOISE_M:
-        warnings.append(
-            f"after calibration the position residuals are {noise * 1e3:.3g} mm per axis, far above any measuring "
-            "device's noise: the data or the robot are likely wrong (units, joint columns, the chain's tip, corrupted rows)"
-        )
     # identify numbers the poses it was given; here they are the data's rows (and the file's lines)
     flagged = fit_idx[result.outliers]
     lines = data.meta.get("rows") if isinstance(data.meta, dict) else None
