@@ -47,6 +47,7 @@ PARAMETER_FLAGS = {
     "sample_dt": "--sample-dt",
     "settle_time": "--settle-time",
     "accept_implausible": "--accept-implausible",
+    "joints": "--joints",
 }
 """The library parameters that a command-line option sets, and that option: library errors name
 the parameter (``holdout=``), and :func:`cli_message` shows the option (``--holdout``) instead."""

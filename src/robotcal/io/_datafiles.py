@@ -38,7 +38,10 @@ file has one length unit, and one that disagrees with ``length=`` (or with each 
 error naming both lines. Labels and ids are numbers, so the body still goes through the
 streaming numeric parser below.
 
-Other columns are ignored. Units are converted to SI at the edge; without a declaration SI is
+Other columns are ignored; one named after a mimic follower of the chain (a joint whose value
+the model computes from its leader's) is listed in the report's warnings and in
+``meta["ignored_columns"]``, and joint columns ``q1 .. q{n+1}`` for a chain with followers (which
+would be read shifted) are refused. Units are converted to SI at the edge; without a declaration SI is
 assumed and the scale checks still apply: positions beyond ``max_position`` (20 m) look like
 millimetres, and revolute joint values several beyond 2 pi and all within +-360 look like
 degrees; both are errors with a hint. Joint values are checked against the limits by
@@ -631,6 +634,7 @@ class _Roles:
     used: list[int]
     may_be_empty: set[int]
     length_known: bool = True  # False: the distance column is distance_change
+    ignored: dict[str, str] = field(default_factory=dict)  # a column named after a joint that has no column: why
 
     @property
     def sets(self) -> bool:
@@ -702,6 +706,7 @@ def _csv_roles(
     assert jcols is not None
     if len(jcols) != n:
         raise DataError(f"{src}: {len(jcols)} joint columns given, model {model.name!r} has {n} joints")
+    ignored = _mimic_columns(header, where, jcols, model, src)
     plane, pair = _set_columns(header, where, line_no, src)
     sets = plane is not None or pair is not None
     numbered: list[str] = []
@@ -742,7 +747,40 @@ def _csv_roles(
     # a mixed file: a row holds the cells of its kind only, checked by the row rules (_classify)
     empty = set(role_of) - (set() if pair is not None else set(jcols)) if sets else set(pcols or [])
     known = pair is None or header[pair[2]] != _CHANGE
-    return _Roles(jcols, pcols, ocols, tcols, pose, plane, pair, sorted(role_of), empty, known)
+    return _Roles(jcols, pcols, ocols, tcols, pose, plane, pair, sorted(role_of), empty, known, ignored)
+
+
+def _mimic_columns(
+    header: list[str], where: dict[str, int], jcols: list[int], model: RobotModel, src: str
+) -> dict[str, str]:
+    """The columns named after a mimic follower of the chain, which has no column: each with why it is not used.
+
+    A file whose joint columns are numbered ``q1 .. q{n+k}`` for the chain's ``n + k`` joints (followers
+    included) would be read shifted: it is refused."""
+    followers = [(i, j) for i, j in enumerate(model.joints) if j.mimic is not None]
+    if not followers:
+        return {}
+    n = model.n_joints
+    numbered = [f"q{i}" for i in range(1, len(model.joints) + 1)]
+    if [header[c] for c in jcols] == numbered[:n] and numbered[n] in where:
+        i, j = followers[0]
+        raise DataError(
+            f"{src}: the file has joint columns q1 .. q{n + 1} or more, but model {model.name!r} has {n} joints "
+            f"of its own: joint {j.name!r} (the chain's joint {i + 1}) follows {j.mimic.joint!r} as a mimic and has no "  # type: ignore[union-attr]
+            f"column, so the columns would be read shifted; name the joint columns after the model's joints "
+            f"({', '.join(model.joint_names)}) or list them with joints="
+        )
+    out = {}
+    for _, j in followers:
+        if j.name in where and where[j.name] not in jcols:
+            m = j.mimic
+            assert m is not None
+            out[j.name] = (
+                f"column {j.name!r} is not used: joint {j.name!r} of model {model.name!r} follows {m.joint!r} as a "
+                f"mimic (its value is {m.multiplier:g} times {m.joint!r} plus the row's offset), so the file's "
+                f"values for it are ignored; if the joint moves on its own, remove the mimic from the model"
+            )
+    return out
 
 
 def _csv_units(table: _Table, length_unit: str | None, angle_unit: str | None, src: str) -> tuple[str, str]:
@@ -830,14 +868,24 @@ def read_csv(
         path=src, rows=len(table.line), units={"length": lu, "angle": au}, columns=_columns(roles, header)
     )
     ctx = _Ctx(src, model, header, lu, au, joint_limits, max_position, report)
+    report.warnings.extend(roles.ignored.values())  # never silently unused: a joint's column that is not read
     if roles.sets:
-        return _read_sets(table, roles, ctx, drop_invalid), report
+        return _noted(_read_sets(table, roles, ctx, drop_invalid), roles.ignored), report
     reason, state = _point_rows(table, roles, ctx, check_limits=True)
     _raise_or_drop(reason, table.line, drop_invalid, ctx)
     data = _point_data(table, roles, ctx, state)
     if data is None:
         raise DataError(f"{src}: no valid rows ({len(report.dropped)} dropped)")
-    return data, report
+    return _noted(data, roles.ignored), report
+
+
+def _noted(data: Any, ignored: dict[str, str]) -> Any:
+    """``data`` (a block or a list) with ``meta["ignored_columns"]``, when columns were not used."""
+    if not ignored:
+        return data
+    if isinstance(data, list):
+        return [_noted(b, ignored) for b in data]
+    return replace(data, meta={**data.meta, "ignored_columns": dict(ignored)})
 
 
 def _columns(roles: _Roles, header: list[str]) -> dict[str, list[str]]:

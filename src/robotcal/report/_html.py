@@ -282,6 +282,14 @@ def _overview(s: dict[str, Any]) -> list[str]:
         + (f" (noise level {html.escape(sig_txt)})" if sig_txt else "")
         + ".</p>",
     ]
+    judged = s.get("plausibility") or {}
+    if judged.get("implausible"):  # written anyway (--accept-implausible): say so before anything else
+        parts.append(
+            '<div class="warn" id="implausible"><b>Implausible result, written anyway (--accept-implausible): '
+            "do not use it as a calibration.</b><ul>"
+            + "".join(f"<li>{html.escape(str(f))}</li>" for f in judged.get("findings", []))
+            + "</ul></div>"
+        )
     warnings = list(s.get("warnings", []))
     for drop in dropped:
         warnings.append(f"row {drop['row']} dropped: {drop['reason']}")
