@@ -23,6 +23,7 @@ The names below are the top-level API.
 from robotcal.core._errors import (
     DataError,
     IdentifiabilityError,
+    ImplausibleError,
     ModelError,
     ParameterError,
     RobotcalError,
@@ -46,6 +47,7 @@ __all__ = [
     "CalibrationResult",
     "DataError",
     "IdentifiabilityError",
+    "ImplausibleError",
     "IdentificationResult",
     "Inertial",
     "Joint",

@@ -6,6 +6,7 @@ The error types, rigid transforms, and the bounds on untrusted input (:class:`Li
 from robotcal.core._errors import (
     DataError,
     IdentifiabilityError,
+    ImplausibleError,
     ModelError,
     ParameterError,
     RobotcalError,
@@ -71,6 +72,7 @@ __all__ = [
     "to_si",
     "DataError",
     "IdentifiabilityError",
+    "ImplausibleError",
     "Limits",
     "MAX_COLUMNS",
     "MAX_DATA_BYTES",

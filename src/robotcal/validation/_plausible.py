@@ -60,9 +60,10 @@ laser trackers, CMMs, motion capture and ball bars measure to well under a milli
 NOISE_FACTOR = 10.0
 """Residual noise above this many times the noise the data declare (``meta["noise"]``), and above
 :data:`MIN_MISFIT_M`, means the model does not fit the data."""
-MIN_MISFIT_M = 1e-3
+MIN_MISFIT_M = 2e-3
 """Residual noise (m, per axis) below which a fit is never called a misfit, whatever noise the data
-declare: the errors no kinematic model holds (elasticity, heat, a few outliers) reach a fraction of it."""
+declare: a partial parameter set (joint offsets and frames only) on a real arm leaves a millimetre or
+two, and so do the errors no kinematic model holds (elasticity, heat)."""
 UNIT_NAMES = {"m": "metres", "cm": "centimetres", "mm": "millimetres"}
 
 _DOES_NOT_FIT_CHECKS = (
