@@ -93,11 +93,13 @@ class Extent:
 
     @property
     def ratio(self) -> float:
-        """Data over model (1 when the units agree)."""
-        return self.data_m / self.model_m
+        """Data over model (1 when the units agree; infinite when the model's tool points do not move)."""
+        return self.data_m / self.model_m if self.model_m > 0 else math.inf
 
     def to_dict(self) -> dict[str, Any]:
-        return {"kind": self.kind, "data_m": self.data_m, "model_m": self.model_m, "ratio": self.ratio}
+        """JSON-ready (no infinity: the ratio is None when the model's extent is below :data:`MIN_MODEL_EXTENT_M`)."""
+        ratio = self.ratio if self.model_m >= MIN_MODEL_EXTENT_M else None
+        return {"kind": self.kind, "data_m": self.data_m, "model_m": self.model_m, "ratio": ratio, "unit": self.unit}
 
 
 @dataclass(frozen=True)
@@ -212,21 +214,27 @@ def _spread(p: NDArray[np.float64]) -> float:
     return float(np.sqrt(np.mean(np.sum((p - p.mean(axis=0)) ** 2, axis=1))))
 
 
+def _extent(model: RobotModel, d: Measurements | DistanceData | PlaneContacts) -> Extent | None:
+    """The extent of one block and the nominal model's (see the module docstring); None for a block without lengths."""
+    unit = _unit_read(d)[0]
+    if isinstance(d, Measurements) and len(d) >= 2:
+        fits = d.marker is None or int(d.marker.max()) <= model.n_markers
+        p = marker_points(model, d.q, d.marker) if fits else forward_kinematics(model, d.q)[:, :3, 3]
+        return Extent("point", _spread(d.position), _spread(p), unit)
+    if isinstance(d, DistanceData) and d.length_known and len(d):
+        p = forward_kinematics(model, d.q)[:, :3, 3]
+        nominal = np.linalg.norm(p[d.pairs[:, 0]] - p[d.pairs[:, 1]], axis=1)
+        return Extent("distance", _rms(d.length), _rms(nominal), unit)
+    return None
+
+
+def _rms(v: NDArray[np.float64]) -> float:
+    return float(np.sqrt(np.mean(np.square(v))))
+
+
 def data_extents(model: RobotModel, blocks: Sequence[Measurements | DistanceData | PlaneContacts]) -> list[Extent]:
     """The extent of every block that has lengths (see the module docstring), with the nominal model's."""
-    out = []
-    for d in blocks:
-        unit = _unit_read(d)[0]
-        if isinstance(d, Measurements) and len(d) >= 2:
-            fits = d.marker is None or int(d.marker.max()) <= model.n_markers
-            p = marker_points(model, d.q, d.marker) if fits else forward_kinematics(model, d.q)[:, :3, 3]
-            out.append(Extent("point", _spread(d.position), _spread(p), unit))
-        elif isinstance(d, DistanceData) and d.length_known and len(d):
-            p = forward_kinematics(model, d.q)[:, :3, 3]
-            nominal = np.linalg.norm(p[d.pairs[:, 0]] - p[d.pairs[:, 1]], axis=1)
-            rms = lambda v: float(np.sqrt(np.mean(np.square(v))))  # noqa: E731
-            out.append(Extent("distance", rms(d.length), rms(nominal), unit))
-    return out
+    return [e for e in (_extent(model, d) for d in blocks) if e is not None]
 
 
 def check_extent(
@@ -253,26 +261,24 @@ def check_extent(
     DataError
         Naming the block, both extents, the ratio and the unit the data most likely are in.
     """
-    extents, problems = data_extents(model, blocks), []
-    for d, e in zip([b for b in blocks if _has_extent(b)], extents):
-        if e.model_m < MIN_MODEL_EXTENT_M or 1 / EXTENT_RATIO <= e.ratio <= EXTENT_RATIO:
+    extents, problems = [], []
+    for d in blocks:
+        e = _extent(model, d)
+        if e is not None:
+            extents.append(e)
+        if e is None or e.model_m < MIN_MODEL_EXTENT_M or 1 / EXTENT_RATIO <= e.ratio <= EXTENT_RATIO:
             continue
         what = {"point": "the measured points span", "distance": "the bar lengths measure"}[e.kind]
         src = d.meta.get("source") if isinstance(d.meta, dict) else None
         problems.append(
             f"{src + ': ' if src else ''}{what} {e.data_m:.3g} m (RMS, read in {e.unit}) where model "
-            f"{model.name!r} gives {e.model_m:.3g} m at the same joint values: {e.ratio:.3g} times, beyond the "
+            f"{model.name!r} gives {e.model_m:.3g} m at the same joint values: the data are {e.ratio:.3g} times "
+            "the model, beyond the "
             f"factor of {EXTENT_RATIO:g} any calibration allows; {unit_hint(e.ratio, e.unit, _unit_read(d)[1])}"
         )
     if problems and refuse:
         raise DataError(problems[0])
     return extents, problems
-
-
-def _has_extent(d: Any) -> bool:
-    return (isinstance(d, Measurements) and len(d) >= 2) or (
-        isinstance(d, DistanceData) and d.length_known and len(d) > 0
-    )
 
 
 def _ignored_columns(d: Any) -> dict[str, str]:
