@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import re
 import tempfile
 from pathlib import Path
@@ -148,26 +150,29 @@ def test_identify_never_leaves_a_partial_result(bad):
     with tempfile.TemporaryDirectory() as d:
         p, out = Path(d) / "f.csv", Path(d) / "out"
         p.write_text(_csv("", HEADER, body))
-        code = main(
-            [
-                "identify",
-                "--model",
-                "kuka-iiwa14",
-                "--data",
-                str(p),
-                "--params",
-                "joint_offsets",
-                "--holdout",
-                "0",
-                "--out",
-                str(out),
-                "--quiet",
-            ]
-        )
+        err = io.StringIO()
+        with contextlib.redirect_stderr(err):
+            code = main(
+                [
+                    "identify",
+                    "--model",
+                    "kuka-iiwa14",
+                    "--data",
+                    str(p),
+                    "--params",
+                    "joint_offsets",
+                    "--holdout",
+                    "0",
+                    "--out",
+                    str(out),
+                    "--quiet",
+                ]
+            )
         assert code in (0, 1, 2)
         files = sorted(f.name for f in out.iterdir()) if out.exists() else []
         assert not [f for f in files if f.startswith(".")], files  # no temporary leftovers
-        if code == 2:
+        implausible = code == 1 and "nothing was written (--accept-implausible" in err.getvalue()
+        if code == 2 or implausible:  # bad input, or a result that must not be trusted: nothing written
             assert "result.json" not in files
         else:
             assert "result.json" in files

@@ -327,8 +327,15 @@ def residual_noise(result: IdentificationResult) -> dict[str, float]:
 
 
 def _residual_findings(result: IdentificationResult, declared: float, ignored: str) -> list[str]:
-    """ "The model does not fit these data" for each block whose residual noise no device explains."""
+    """The findings "the model does not fit these data": one per block whose residual noise no device explains."""
     out = []
+    flagged = int(np.count_nonzero(result.outliers))
+    outliers = (
+        f"{flagged} row(s) are flagged as outliers, and a few gross ones drag every residual with the linear loss: "
+        "drop them or try loss='huber'; "
+        if flagged and result.loss == "linear"
+        else ""
+    )
     for kind, s in residual_noise(result).items():
         relative = max(NOISE_FACTOR * declared, MIN_MISFIT_M)
         if s > MAX_RESIDUAL_M:
@@ -344,7 +351,7 @@ def _residual_findings(result: IdentificationResult, declared: float, ignored: s
         out.append(
             f"the model does not fit these data: after calibration the {what[kind.split('#')[0]]} residuals are "
             f"{s * 1e3:.3g} mm per axis (robust: 1.4826 median absolute residual), {why}; "
-            f"{ignored}{_DOES_NOT_FIT_CHECKS}"
+            f"{ignored}{outliers}{_DOES_NOT_FIT_CHECKS}"
         )
     return out
 
