@@ -29,6 +29,7 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
     from robotcal.core._errors import (
         DataError,
         IdentifiabilityError,
+        ImplausibleError,
         MissingExtraError,
         ModelError,
         ParameterError,
@@ -55,6 +56,7 @@ __all__ = [
     "CalibrationResult",
     "DataError",
     "IdentifiabilityError",
+    "ImplausibleError",
     "IdentificationResult",
     "Inertial",
     "Joint",

@@ -1,10 +1,11 @@
 """The ``robotcal`` command line.
 
-Exit status: 0 on success, 1 when an identification did not converge (or ``validate`` finds the
-calibrated model significantly worse than the frames-only one), 2 on bad input (the message
-names the problem on one line), 130 when interrupted (Ctrl-C) and 143 when terminated (SIGTERM): no
-partial output is left (the console script is :func:`robotcal.apps._entry.main`, which handles both
-signals from the start).
+Exit status: 0 on success, 1 when an identification did not converge or is implausible (a result
+that must not be trusted), when ``--frame known`` data are plainly not in the base frame, or when
+``validate`` finds the calibrated model significantly worse than the frames-only one; 2 on bad input
+(the message names the problem on one line), 130 when interrupted (Ctrl-C) and 143 when terminated
+(SIGTERM): no partial output is left (the console script is :func:`robotcal.apps._entry.main`, which
+handles both signals from the start).
 """
 
 from __future__ import annotations
@@ -17,7 +18,7 @@ from collections.abc import Sequence
 from typing import TYPE_CHECKING, Any, overload
 
 from robotcal.apps._signals import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated, stopped  # noqa: F401
-from robotcal.core._errors import DataError, RobotcalError
+from robotcal.core._errors import DataError, ImplausibleError, RobotcalError
 from robotcal.core._units import from_si, table_units
 
 if TYPE_CHECKING:  # imported where used, so that `robotcal --help` stays light (bench/startup_bench.py)
@@ -52,6 +53,8 @@ PARAMETER_FLAGS = {
     "param_scales": "--param-scales",
     "frame": "--frame",
     "fallback": "--no-fallback",
+    "accept_implausible": "--accept-implausible",
+    "joints": "--joints",
 }
 """The library parameters that a command-line option sets, and that option: library errors name
 the parameter (``holdout=``), and :func:`cli_message` shows the option (``--holdout``) instead."""
@@ -718,10 +721,16 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
                 frame=args.frame,
                 fallback=not args.no_fallback,
                 progress=progress,
+                accept_implausible=args.accept_implausible,
                 **opts,
             )
+        except ImplausibleError as e:
+            raise ImplausibleError(
+                f"{args.data}: {e}; nothing was written (--accept-implausible writes it, marked implausible)"
+            ) from None
         except DataError as e:
-            raise DataError(f"{args.data}: {e}") from None
+            where = f"{args.data}: "
+            raise DataError(str(e) if str(e).startswith(where) else where + str(e)) from None
         tell("writing the result folder")
         points = next((b for b in (data if isinstance(data, list) else [data]) if isinstance(b, Measurements)), None)
         summary = write_bundle(
@@ -739,7 +748,7 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
     if c.frame_failed:  # the data are plainly not in the base frame: the result says so, and so does the exit
         print(f"robotcal: error: {cli_message(c.frame['check']['message'])}", file=sys.stderr)
         return EXIT_NOT_CONVERGED
-    return EXIT_OK if c.result.converged else EXIT_NOT_CONVERGED
+    return EXIT_OK if c.result.converged and c.status != "implausible" else EXIT_NOT_CONVERGED
 
 
 def _cmd_report(args: argparse.Namespace, out: Console) -> int:
@@ -1328,6 +1337,12 @@ def _add_identify(sub) -> None:
         "(default: the nominal uncertainties, 1 mm, 1 mrad, 1000 ppm)",
     )
     idf.add_argument(
+        "--accept-implausible",
+        action="store_true",
+        help="write an implausible result anyway (data off the robot's scale, a robot length moved by more than "
+        "20%% of the reach, residuals no device explains), marked implausible; the exit status stays 1",
+    )
+    idf.add_argument(
         "--seed", type=int, default=0, metavar="S", help="seed of the held-out split and the folds (default: 0)"
     )
     idf.add_argument(
@@ -1451,6 +1466,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         _check_seeds(args)
         return int(args.func(args, out))
+    except ImplausibleError as e:  # a result that must not be trusted: not bad input, and nothing written
+        print(f"robotcal: error: {cli_message(' '.join(str(e).split()))}", file=sys.stderr)
+        return EXIT_NOT_CONVERGED
     except RobotcalError as e:
         msg = cli_message(" ".join(str(e).split()))
         print(f"robotcal: error: {msg}", file=sys.stderr)

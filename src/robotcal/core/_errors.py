@@ -68,3 +68,12 @@ class MissingExtraError(RobotcalError, ImportError):
         super().__init__(f"{needs} {what}, which is not installed{why}: pip install 'robotcal[{extra}]'")
         self.name = module
         self.extra = extra
+
+
+class ImplausibleError(RobotcalError):
+    """A fit converged to a result that must not be trusted (a robot of another scale, residuals no device
+    explains); the command line exits with status 1. ``result`` holds the result, marked ``implausible``."""
+
+    def __init__(self, message: str, result: object = None):
+        super().__init__(message)
+        self.result = result
