@@ -5,6 +5,9 @@ from __future__ import annotations
 import errno
 import hashlib
 import json
+import subprocess
+import sys
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -15,7 +18,7 @@ from robotcal import load_builtin
 from robotcal.apps.cli import main
 from robotcal.core._errors import DataError
 from robotcal.design._poses import candidate_poses
-from robotcal.io._files import OutputError, folder_lock, verify_folder
+from robotcal.io._files import OutputError, verify_folder
 from robotcal.report._html import render_report, write_report
 from robotcal.validation._compare import compare_errors
 from robotcal.workflow._bundle import RESULT_FILES, read_bundle, write_bundle
@@ -34,6 +37,20 @@ def _one_line(err: str) -> str:
     lines = [l for l in err.splitlines() if l.strip()]
     assert len(lines) == 1 and "Traceback" not in err, err
     return lines[0]
+
+
+@contextmanager
+def held_lock(folder: Path):
+    """The lock of ``folder`` held by another process for the block."""
+    code = "import sys; from robotcal.io._files import folder_lock\nwith folder_lock(sys.argv[1]):\n print('held', flush=True); sys.stdin.read()"
+    p = subprocess.Popen(
+        [sys.executable, "-c", code, str(folder)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert p.stdout.readline() == "held\n"
+        yield
+    finally:
+        p.communicate("", timeout=30)
 
 
 def _siblings(folder: Path) -> list[str]:
@@ -124,7 +141,7 @@ def test_force_replaces_the_whole_folder(tmp_path, capsys, npz):
         "--quiet",
     ]
     assert _run(capsys, *common, "--seed", 1)[0] == 0
-    (res / "report.html").write_text("<html>an old report</html>")
+    assert _run(capsys, "report", res, "--quiet")[0] == 0
     assert _run(capsys, "validate", "--result", res, "--data", npz, "--quiet")[0] == 0
     first = (res / "result.json").read_bytes()
     assert json.loads((res / "validation.json").read_text())["result_sha256"] == hashlib.sha256(first).hexdigest()
@@ -184,9 +201,9 @@ def test_output_problems_are_one_line_errors(tmp_path, capsys, npz, monkeypatch)
     assert code == 2 and "m.npz: cannot write (no space left on the device)" in _one_line(err)
     assert list(tmp_path.glob("*m.npz*")) == []
 
-    with folder_lock(res):  # another run is writing
+    with held_lock(res):  # another run is writing
         code, _, err = _run(capsys, *common, "--out", res, "--force", "--seed", 5)
-    assert code == 2 and "another robotcal run is writing this folder" in _one_line(err)
+    assert code == 2 and "another robotcal run is writing this folder (lock " in _one_line(err)
     assert {p.name: p.read_bytes() for p in res.iterdir()} == old
 
 

@@ -11,8 +11,8 @@ import argparse
 import json
 import re
 import sys
-from collections.abc import Sequence
-from contextlib import nullcontext
+from collections.abc import Iterator, Sequence
+from contextlib import ExitStack, contextmanager, nullcontext
 from typing import Any, overload
 
 import numpy as np
@@ -45,6 +45,7 @@ PARAMETER_FLAGS = {
     "duration": "--duration",
     "sample_dt": "--sample-dt",
     "settle_time": "--settle-time",
+    "force": "--force",
 }
 """The library parameters that a command-line option sets, and that option: library errors name
 the parameter (``holdout=``), and :func:`cli_message` shows the option (``--holdout``) instead."""
@@ -503,6 +504,11 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
     error_seed = args.seed if args.error_seed is None else args.error_seed
     noise_seed = args.seed if args.noise_seed is None else args.noise_seed
     kinds = _simulate_checks(args)
+    from robotcal.io._files import check_output_file
+
+    for path in (args.out, args.truth):  # before any work: every output can be written
+        if path:
+            check_output_file(path)
     model, truth = _simulated_robot(args, error_seed)
     gravcomp = {"auto": None, "on": True, "off": False}[args.gravity_compensation]
     warnings: list[str] = []
@@ -594,14 +600,30 @@ def _now() -> str:
 
 def _check_out(path, force: bool) -> None:
     """Refuse an unusable --out before any work is done (the library checks again under its lock)."""
-    from pathlib import Path
+    from robotcal.io._files import check_output_folder
 
-    from robotcal.io._files import OutputError, check_output_folder, holds_result
+    check_output_folder(path, force)
 
-    out = Path(path)
-    if out.is_dir() and holds_result(out) and not force:
-        raise OutputError(f"{out}: holds a result already; pass --force to replace it")
-    check_output_folder(out, force)
+
+@contextmanager
+def _locked(path, args: argparse.Namespace) -> Iterator[None]:
+    """Hold the lock of an output folder for the whole command: a second run into it is refused at once.
+
+    What the lock's clean-up did (a temporary sibling of an interrupted run removed) is a note.
+    """
+    import warnings
+
+    from robotcal.core._errors import RobotcalWarning
+    from robotcal.io._files import folder_lock
+
+    with ExitStack() as stack:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", RobotcalWarning)
+            stack.enter_context(folder_lock(path))
+        for w in caught:
+            if issubclass(w.category, RobotcalWarning) and not (args.quiet or getattr(args, "json", False)):
+                print(f"robotcal: note: {w.message}", file=sys.stderr)
+        yield
 
 
 def _print_dropped(report, out: Console) -> None:
@@ -610,12 +632,16 @@ def _print_dropped(report, out: Console) -> None:
 
 
 def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
+    _check_out(args.out, args.force)
+    with _locked(args.out, args):
+        return _identify(args, out)
 
+
+def _identify(args: argparse.Namespace, out: Console) -> int:
     from robotcal.measure._measurements import Measurements
     from robotcal.workflow._bundle import write_bundle
     from robotcal.workflow._calibrate import calibrate
 
-    _check_out(args.out, args.force)
     model = _robot(args)
     data, report = _read(args, model)
     quiet = args.quiet or args.json
@@ -759,7 +785,20 @@ def _print_identify(s: dict, out: Console) -> None:
 def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     from pathlib import Path
 
-    from robotcal.io._files import folder_lock, write_json_atomic
+    from robotcal.io._files import check_output_file
+    from robotcal.workflow._bundle import read_bundle
+
+    read_bundle(args.result).validation()  # a folder that is no result is refused before a lock is taken
+    target = Path(args.out or args.result)
+    check_output_file(target / "validation.json")
+    with _locked(target, args):
+        return _validate(args, out, target)
+
+
+def _validate(args: argparse.Namespace, out: Console, target) -> int:
+    from pathlib import Path
+
+    from robotcal.io._files import write_json_atomic
     from robotcal.workflow._bundle import read_bundle
     from robotcal.workflow._validate import validate
 
@@ -798,9 +837,7 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
         "warnings": warnings,
         "read": report.to_dict(),
     }
-    target = Path(args.out or rdir)
-    with folder_lock(target):
-        write_json_atomic(target / "validation.json", res)
+    write_json_atomic(target / "validation.json", res)
     if args.json:
         print(json.dumps(res, indent=2))
     elif not args.quiet:

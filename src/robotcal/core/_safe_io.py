@@ -160,6 +160,7 @@ def with_limits(func: F) -> F:
 
 def _kind(mode: int) -> str:
     for test, name in (
+        (stat.S_ISLNK, "a symbolic link"),
         (stat.S_ISDIR, "a directory"),
         (stat.S_ISFIFO, "a FIFO (named pipe)"),
         (stat.S_ISCHR, "a character device"),
@@ -188,6 +189,7 @@ def open_regular(
     *,
     error: type[RobotcalError] = ModelError,
     limit_name: str = "max_model_bytes",
+    follow: bool = True,
 ) -> IO[bytes]:
     """Open a regular file for binary reading, after refusing anything else.
 
@@ -202,6 +204,8 @@ def open_regular(
         The RobotcalError subclass raised.
     limit_name : str
         The :class:`Limits` field that ``max_bytes`` came from (for the hint).
+    follow : bool
+        Follow a symbolic link; with False a link is refused (as not a regular file).
 
     Returns
     -------
@@ -216,7 +220,7 @@ def open_regular(
     """
     src = str(path)
     try:
-        st = os.stat(src)
+        st = os.stat(src, follow_symlinks=follow)
     except OSError as e:
         raise _os_error(src, what, e, error) from None
     except ValueError:  # an embedded NUL character
@@ -224,7 +228,8 @@ def open_regular(
     if not stat.S_ISREG(st.st_mode):
         raise error(f"{src}: {_kind(st.st_mode)}, not a regular file; refused (the {what} must be a regular file)")
     try:
-        fd = os.open(src, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+        nofollow = 0 if follow else getattr(os, "O_NOFOLLOW", 0)
+        fd = os.open(src, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0) | nofollow)
     except OSError as e:
         raise _os_error(src, what, e, error) from None
     try:

@@ -81,7 +81,7 @@ import zipfile
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Literal, overload
+from typing import IO, Any, Literal, overload
 
 import numpy as np
 from numpy.typing import NDArray
@@ -1336,44 +1336,55 @@ def write_native(path: str | Path, data: Any, model: RobotModel | None = None, *
 
 def _npz_arrays(path: str | Path, lim: Limits) -> dict[str, NDArray]:
     """The arrays of an ``.npz`` file, refusing pickles and more than ``max_data_bytes`` in all."""
-    src = str(path)
     cap = lim.max_data_bytes
     with open_regular(path, "measurement file", cap, error=DataError, limit_name="max_data_bytes") as f:
-        try:
-            arrays: dict[str, NDArray] = {}
-            total = 0
-            with zipfile.ZipFile(f) as zf:
-                infos = zf.infolist()
-                if len(infos) > 64:
-                    raise DataError(f"{src}: {len(infos)} entries: not a robotcal measurement file")
-                for info in infos:
-                    if not info.filename.endswith(".npy"):
-                        raise DataError(f"{src}: entry {info.filename!r} is not a numpy array")
-                    with zf.open(info) as m:
-                        version = np.lib.format.read_magic(m)
-                        read_header = (
-                            np.lib.format.read_array_header_1_0
-                            if version == (1, 0)
-                            else np.lib.format.read_array_header_2_0
+        return npz_arrays(f, str(path), lim)
+
+
+def npz_arrays(f: IO[bytes], src: str, lim: Limits, what: str = "robotcal measurement file") -> dict[str, NDArray]:
+    """The arrays of an opened ``.npz`` file (or bytes in a ``BytesIO``), read as untrusted input.
+
+    At most 64 entries, each a numpy array (``.npy``) without Python objects, and at most the
+    ``max_data_bytes`` limit in all once decompressed (no zip bomb).
+
+    Raises
+    ------
+    DataError
+        Naming ``src`` and what is wrong.
+    """
+    cap = lim.max_data_bytes
+    try:
+        arrays: dict[str, NDArray] = {}
+        total = 0
+        with zipfile.ZipFile(f) as zf:
+            infos = zf.infolist()
+            if len(infos) > 64:
+                raise DataError(f"{src}: {len(infos)} entries: not a {what}")
+            for info in infos:
+                if not info.filename.endswith(".npy"):
+                    raise DataError(f"{src}: entry {info.filename!r} is not a numpy array")
+                with zf.open(info) as m:
+                    version = np.lib.format.read_magic(m)
+                    read_header = (
+                        np.lib.format.read_array_header_1_0
+                        if version == (1, 0)
+                        else np.lib.format.read_array_header_2_0
+                    )
+                    shape, _, dtype = read_header(m)
+                    if dtype.hasobject:
+                        raise DataError(f"{src}: entry {info.filename!r} holds Python objects (pickles are refused)")
+                    total += int(np.prod(shape, dtype=object)) * dtype.itemsize
+                    if total > cap:
+                        raise DataError(
+                            f"{src}: the arrays hold more than the limit of {cap} bytes; {lim.hint('max_data_bytes')}"
                         )
-                        shape, _, dtype = read_header(m)
-                        if dtype.hasobject:
-                            raise DataError(
-                                f"{src}: entry {info.filename!r} holds Python objects (pickles are refused)"
-                            )
-                        total += int(np.prod(shape, dtype=object)) * dtype.itemsize
-                        if total > cap:
-                            raise DataError(
-                                f"{src}: the arrays hold more than the limit of {cap} bytes; "
-                                f"{lim.hint('max_data_bytes')}"
-                            )
-                    with zf.open(info) as m:
-                        arrays[info.filename[:-4]] = np.lib.format.read_array(m, allow_pickle=False)
-            return arrays
-        except DataError:
-            raise
-        except (OSError, ValueError, EOFError, zipfile.BadZipFile, RuntimeError) as e:
-            raise DataError(f"{src}: not a readable .npz file ({' '.join(str(e).split())[:200]})") from None
+                with zf.open(info) as m:
+                    arrays[info.filename[:-4]] = np.lib.format.read_array(m, allow_pickle=False)
+        return arrays
+    except DataError:
+        raise
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, RuntimeError) as e:
+        raise DataError(f"{src}: not a readable .npz file ({' '.join(str(e).split())[:200]})") from None
 
 
 _NATIVE_ARRAYS = {

@@ -28,8 +28,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from robotcal.core._errors import DataError  # noqa: E402
 from robotcal.core._units import display_unit, from_si, is_length  # noqa: E402
-from robotcal.io._files import folder_lock, write_text_atomic  # noqa: E402
+from robotcal.io._files import check_output_file, folder_lock, write_text_atomic  # noqa: E402
 from robotcal.validation._compare import VERDICTS, describe_noise, format_interval  # noqa: E402
 from robotcal.workflow._bundle import Bundle, read_bundle  # noqa: E402
 
@@ -499,6 +500,15 @@ def write_report(result_dir: str | Path) -> Path:
         If the report cannot be written, or another run is writing the folder.
     """
     d = Path(result_dir)
+    read_bundle(d).validation()  # a folder that is no result is refused before a lock is taken
+    check_output_file(d / "report.html")
     with folder_lock(d):
-        doc = render_report(read_bundle(d))
+        bundle = read_bundle(d)  # again, under the lock
+        try:
+            doc = render_report(bundle)
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError) as e:
+            raise DataError(
+                f"{d / 'result.json'}: a field the report shows is malformed ({type(e).__name__}: "
+                f"{' '.join(str(e).split())[:120]})"
+            ) from None
         return write_text_atomic(d / "report.html", doc)

@@ -20,7 +20,6 @@ validate`` and ``robotcal report`` refuse a folder whose files do not match it.
 from __future__ import annotations
 
 import io
-import json
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +30,17 @@ import yaml
 from numpy.typing import NDArray
 
 from robotcal.core._errors import DataError, RobotcalWarning
-from robotcal.io._files import json_bytes, npz_bytes, read_folder, write_folder
+from robotcal.core._safe_io import current_limits
+from robotcal.io._datafiles import npz_arrays
+from robotcal.io._files import (
+    _strict_json,
+    check_output_folder,
+    json_bytes,
+    npz_bytes,
+    read_folder,
+    read_member,
+    write_folder,
+)
 from robotcal.io._yaml import load_model, model_to_dict
 from robotcal.kinematics._chain import marker_points
 from robotcal.measure._measurements import Measurements
@@ -49,6 +58,47 @@ RESULT_FILES = (
 """The files of a result bundle (besides ``manifest.json``)."""
 ACCURACY_SAMPLES = 1000
 """Random configurations of the accuracy map."""
+_NUMBER = (int, float)
+RESULT_SCHEMA: dict[str, tuple[type | tuple[type, ...], bool]] = {
+    "status": (str, True),
+    "message": (str, True),
+    "model": (str, True),
+    "seed": (int, True),
+    "iterations": (int, True),
+    "quantities": (list, True),
+    "parameters": (list, True),
+    "unidentifiable": (list, True),
+    "identifiability": (dict, True),
+    "holdout": (dict, True),
+    "poses": (dict, True),
+    "residuals_m": (list, True),
+    "correlation": (list, True),
+    "high_correlations": (list, True),
+    "cv_curve": (list, True),
+    "warnings": (list, True),
+    "files": (list, True),
+    "read": (dict, False),
+    "noise_sigmas": (dict, False),
+    "fit_residuals": (dict, False),
+    "registration": (dict, False),
+    "device_frame": ((dict, type(None)), False),
+    "accuracy_map": (dict, False),
+    "model_source": ((str, type(None)), False),
+    "data": ((str, type(None)), False),
+}
+"""The fields of ``result.json`` that ``validate`` and ``report`` read: type, and whether required
+(an optional field may also be null)."""
+REPORT_ARRAYS = {
+    "heldout_before": 2,
+    "heldout_after": 2,
+    "fit_before": 2,
+    "fit_after": 2,
+    "accuracy_position": 2,
+    "accuracy_std": 1,
+}
+"""The arrays of ``report_data.npz`` and their number of dimensions (2: one row of x, y, z per pose)."""
+TRAJECTORY_ARRAYS = {"time": 1, "traj_measured": 2, "traj_before": 2, "traj_after": 2}
+"""The optional arrays of a trajectory."""
 
 
 def bundle_files(
@@ -150,6 +200,7 @@ def write_bundle(
         The folder cannot be written (a file, read-only, holds a result without ``force``,
         not empty, locked by another run, full disk); the old folder is then left as it was.
     """
+    check_output_folder(folder, force)  # before the accuracy map and the exports
     files, summary = bundle_files(result, data, sources=sources, accuracy_samples=accuracy_samples)
     write_folder(folder, files, force=force)
     return summary
@@ -191,13 +242,84 @@ class Bundle:
         return load_model(self.folder / "frames_only.yaml")
 
     def validation(self) -> dict[str, Any] | None:
-        """``validation.json`` of this result, if one was written for it (else None)."""
+        """``validation.json`` of this result, if one was written for it (else None).
+
+        Raises
+        ------
+        DataError
+            A ``validation.json`` that is not a regular file, too large, not JSON, or not a
+            validation (naming the file); one of another result is ignored (None).
+        """
         p = self.folder / "validation.json"
-        try:
-            doc = json.loads(p.read_text(encoding="utf-8"))
-        except (OSError, ValueError):
+        raw = read_member(self.folder, "validation.json", current_limits().max_data_bytes, "validation file")
+        if raw is None:
             return None
-        return doc if isinstance(doc, dict) and doc.get("result_sha256") == self.result_id else None
+        doc = _strict_json(raw, p)
+        if not isinstance(doc, dict) or not isinstance(doc.get("result_sha256"), str):
+            raise DataError(f'{p}: not a robotcal validation (no "result_sha256")')
+        if doc["result_sha256"] != self.result_id:
+            return None
+        for key, kind in (("poses", int), ("before_mm", dict), ("after_mm", dict), ("verdict", str)):
+            if not isinstance(doc.get(key), kind) or isinstance(doc.get(key), bool):
+                raise DataError(f"{p}: field {key!r} is missing or not {_TYPE_WORDS.get(kind, kind.__name__)}")
+        return doc
+
+
+_TYPE_WORDS = {str: "a string", int: "an integer", dict: "an object", list: "a list", float: "a number"}
+
+
+def _type_word(kind: type | tuple[type, ...]) -> str:
+    kinds = kind if isinstance(kind, tuple) else (kind,)
+    return " or ".join(_TYPE_WORDS.get(k, "null") for k in kinds)
+
+
+def check_result_document(doc: Any, path: str | Path) -> dict[str, Any]:
+    """Refuse a ``result.json`` whose fields are not those ``validate`` and ``report`` read.
+
+    Raises
+    ------
+    DataError
+        One line naming the file and the field.
+    """
+    if not isinstance(doc, dict):
+        raise DataError(f"{path}: not a robotcal result (a JSON {type(doc).__name__}, not an object)")
+    for key, (kind, required) in RESULT_SCHEMA.items():
+        if key not in doc:
+            if required:
+                raise DataError(f"{path}: field {key!r} is missing: not a robotcal result")
+            continue
+        v = doc[key]
+        if v is None and not required:
+            continue
+        if isinstance(v, bool) or not isinstance(v, kind):
+            raise DataError(f"{path}: field {key!r} is {type(v).__name__}, not {_type_word(kind)}")
+    for key in ("quantities", "warnings", "unidentifiable", "files"):
+        if not all(isinstance(x, str) for x in doc[key]):
+            raise DataError(f"{path}: field {key!r} is not a list of strings")
+    for i, p in enumerate(doc["parameters"]):
+        if not (isinstance(p, dict) and isinstance(p.get("name"), str)) or not all(
+            isinstance(p.get(k), _NUMBER) and not isinstance(p.get(k), bool) for k in ("nominal", "identified")
+        ):
+            raise DataError(f"{path}: parameters[{i}] is not a parameter (name, nominal, identified)")
+    if not isinstance(doc["holdout"].get("method"), str):
+        raise DataError(f"{path}: field 'holdout' has no method")
+    for key in ("used", "held_out", "dropped"):
+        if not isinstance(doc["poses"].get(key), list):
+            raise DataError(f"{path}: field 'poses' has no list {key!r}")
+    return doc
+
+
+def _check_arrays(arrays: dict[str, NDArray[Any]], path: Path) -> None:
+    """Refuse report arrays that are missing, of the wrong shape, or not finite numbers."""
+    optional = TRAJECTORY_ARRAYS if "time" in arrays else {}
+    for key, ndim in {**REPORT_ARRAYS, **optional}.items():
+        a = arrays.get(key)
+        if a is None:
+            raise DataError(f"{path}: array {key!r} is missing")
+        if a.dtype.kind not in "fi" or a.ndim != ndim or (ndim == 2 and a.shape[1] != 3):
+            raise DataError(f"{path}: array {key!r} is {a.dtype} of shape {a.shape}, not numbers of {ndim} dimensions")
+        if not np.isfinite(a).all():
+            raise DataError(f"{path}: array {key!r} holds NaN or infinity")
 
 
 def read_bundle(folder: str | Path) -> Bundle:
@@ -214,10 +336,13 @@ def read_bundle(folder: str | Path) -> Bundle:
     missing = [f for f in RESULT_FILES if f not in manifest["files"]]
     if missing:
         raise DataError(f"{folder}: the manifest does not list {', '.join(missing)}: not a robotcal identify result")
-    try:  # the bytes that matched the manifest, not the files read again
-        summary = json.loads(contents["result.json"].decode("utf-8"))
-        with np.load(io.BytesIO(contents["report_data.npz"]), allow_pickle=False) as z:
-            arrays = {k: z[k] for k in z.files}
-    except (OSError, ValueError) as e:
-        raise DataError(f"{folder}: result files not readable ({e})") from None
+    # the bytes that matched the manifest, not the files read again
+    summary = check_result_document(
+        _strict_json(contents["result.json"], folder / "result.json"), folder / "result.json"
+    )
+    npz = folder / "report_data.npz"
+    arrays = npz_arrays(
+        io.BytesIO(contents["report_data.npz"]), str(npz), current_limits(), "robotcal report data file"
+    )
+    _check_arrays(arrays, npz)
     return Bundle(folder, summary, manifest, arrays)
