@@ -123,7 +123,7 @@ def test_a_folder_whose_files_do_not_match_is_refused(tmp_path, capsys, data, np
     assert not (tmp_path / "res" / "report.html").exists() and not (tmp_path / "res" / "validation.json").exists()
     (tmp_path / "res" / "manifest.json").unlink()
     code, _, err = _run(capsys, "report", tmp_path / "res")
-    assert code == 2 and "a result.json but no manifest.json" in _one_line(err)
+    assert code == 2 and "manifest.json is missing (a result.json is there)" in _one_line(err)
 
 
 def test_force_replaces_the_whole_folder(tmp_path, capsys, npz):

@@ -1,4 +1,4 @@
-"""SIGKILL during the writing of a result folder: always the old complete result or the new one."""
+"""SIGKILL while identify, validate, report or simulate writes: always the old complete output or the new one."""
 
 from __future__ import annotations
 
@@ -16,11 +16,13 @@ from robotcal import load_builtin
 from robotcal.design._poses import candidate_poses
 from robotcal.io._datafiles import write_native
 
-TRIALS = 50
+TRIALS = {"identify": 50, "validate": 20, "report": 20, "simulate": 10}
+"""Kills per command (simulate runs MuJoCo for each, so fewer)."""
 
 
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="the harness forks")
-def test_identify_killed_while_writing_leaves_old_or_new_result(tmp_path):
+@pytest.mark.parametrize("command", list(TRIALS))
+def test_killed_while_writing_leaves_old_or_new_output(tmp_path, command):
     model = load_builtin("ur5e")
     data = measure(perturbed(model, np.random.default_rng(1)), candidate_poses(model, 16, seed=2), 5e-5, 3)
     write_native(tmp_path / "m.npz", data, model)
@@ -33,8 +35,9 @@ def test_identify_killed_while_writing_leaves_old_or_new_result(tmp_path):
             str(tmp_path / "res"),
             str(tmp_path / "m.npz"),
             "ur5e",
-            str(TRIALS),
+            str(TRIALS[command]),
             "7",
+            command,
         ],
         capture_output=True,
         text=True,
@@ -44,9 +47,12 @@ def test_identify_killed_while_writing_leaves_old_or_new_result(tmp_path):
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-3000:]
     lines = [json.loads(l) for l in run.stdout.splitlines()]
     trials, final = lines[:-1], lines[-1]
-    assert len(trials) == TRIALS
+    assert len(trials) == TRIALS[command]
     states = [t["state"] for t in trials]
     assert set(states) <= {"old", "new"}, [t for t in trials if t["state"] not in ("old", "new")]
-    assert states.count("old") >= 5 and states.count("new") >= 2, states  # kills landed before and after the swap
-    assert all(t["stray"] == [] for t in trials)  # never a temporary file inside the result folder
-    assert final["final_exit"] == 0 and final["final_seed"] == 3000 and final["left"] == []
+    n = TRIALS[command]
+    assert states.count("old") >= n // 10 and states.count("new") >= 2, states  # kills before and after the swap
+    if command == "identify":  # never a temporary file inside the result folder (validate's is, until the next run)
+        assert all(t["stray"] == [] for t in trials), [t for t in trials if t["stray"]]
+    # a complete run afterwards removes what the kills left: temporary siblings, lock files
+    assert final["final_exit"] == 0 and final["final_seed"] == 3000 and final["left"] == [], final

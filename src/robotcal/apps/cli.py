@@ -498,17 +498,24 @@ def _simulate_sets(args: argparse.Namespace, kinds: list[str], model, sim, noise
 
 
 def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
-    from robotcal.io._mjcf_writer import ServoSettings
-    from robotcal.simulation._mujoco import Simulator
+    from robotcal.io._files import check_output_file
 
     error_seed = args.seed if args.error_seed is None else args.error_seed
     noise_seed = args.seed if args.noise_seed is None else args.noise_seed
     kinds = _simulate_checks(args)
-    from robotcal.io._files import check_output_file
+    outputs = [p for p in (args.out, args.truth) if p]
+    for path in outputs:  # before any work: every output can be written
+        check_output_file(path)
+    with ExitStack() as stack:  # and no other run writes them meanwhile
+        for path in outputs:
+            stack.enter_context(_locked(path, args))
+        return _simulate(args, out, kinds, error_seed, noise_seed)
 
-    for path in (args.out, args.truth):  # before any work: every output can be written
-        if path:
-            check_output_file(path)
+
+def _simulate(args: argparse.Namespace, out: Console, kinds: list[str], error_seed: int, noise_seed: int) -> int:
+    from robotcal.io._mjcf_writer import ServoSettings
+    from robotcal.simulation._mujoco import Simulator
+
     model, truth = _simulated_robot(args, error_seed)
     gravcomp = {"auto": None, "on": True, "off": False}[args.gravity_compensation]
     warnings: list[str] = []
@@ -611,19 +618,32 @@ def _locked(path, args: argparse.Namespace) -> Iterator[None]:
 
     What the lock's clean-up did (a temporary sibling of an interrupted run removed) is a note.
     """
-    import warnings
-
-    from robotcal.core._errors import RobotcalWarning
     from robotcal.io._files import folder_lock
 
     with ExitStack() as stack:
+        with _noted(args, "note"):
+            stack.enter_context(folder_lock(path))
+        yield
+
+
+@contextmanager
+def _noted(args: argparse.Namespace, word: str) -> Iterator[None]:
+    """The library's RobotcalWarnings inside the block, as one ``robotcal: WORD: ...`` line each on stderr."""
+    import warnings
+
+    from robotcal.core._errors import RobotcalWarning
+
+    caught: list[warnings.WarningMessage] = []
+    try:
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always", RobotcalWarning)
-            stack.enter_context(folder_lock(path))
+            yield
+    finally:
         for w in caught:
-            if issubclass(w.category, RobotcalWarning) and not (args.quiet or getattr(args, "json", False)):
-                print(f"robotcal: note: {w.message}", file=sys.stderr)
-        yield
+            if not issubclass(w.category, RobotcalWarning):  # not ours: as Python would have shown it
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+            elif not (args.quiet or getattr(args, "json", False)):
+                print(f"robotcal: {word}: {w.message}", file=sys.stderr)
 
 
 def _print_dropped(report, out: Console) -> None:
@@ -675,13 +695,14 @@ def _identify(args: argparse.Namespace, out: Console) -> int:
             raise DataError(f"{args.data}: {e}") from None
         bar.update(task, description="writing the result folder")
         points = next((b for b in (data if isinstance(data, list) else [data]) if isinstance(b, Measurements)), None)
-        summary = write_bundle(
-            c,
-            args.out,
-            points,  # a trajectory's plots
-            force=args.force,
-            sources={"read": report.to_dict(), "model_source": str(args.model), "data": str(args.data)},
-        )
+        with _noted(args, "warning"):  # what the writing had to say (a folder that could not be synced)
+            summary = write_bundle(
+                c,
+                args.out,
+                points,  # a trajectory's plots
+                force=args.force,
+                sources={"read": report.to_dict(), "model_source": str(args.model), "data": str(args.data)},
+            )
     if args.json:
         print(json.dumps(summary, indent=2, allow_nan=False))
     elif not args.quiet:

@@ -464,8 +464,13 @@ def load_yaml(path: str | Path, what: str = "model file", limits: Limits | None 
         deep or too many nodes.
     """
     lim = current_limits(limits)
-    src = str(path)
     data = read_bounded(path, what, lim.max_model_bytes, limits=lim)
+    return parse_yaml(data, str(path), what, lim)
+
+
+def parse_yaml(data: bytes, src: str, what: str = "model file", limits: Limits | None = None) -> Any:
+    """Parse the bytes of a YAML file (read already, bounded) safely and within bounds; see :func:`load_yaml`."""
+    lim = current_limits(limits)
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError as e:

@@ -86,10 +86,8 @@ def write_bytes_atomic(path: str | Path, data: bytes) -> Path:
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
+        os.close(fd)
+        _write_file(Path(tmp), data)
         publish(tmp, path)
     except OSError as e:
         if tmp:
@@ -181,7 +179,7 @@ def _check_creatable(path: str | Path) -> None:
         raise OutputError(f"{path}: cannot be made: {parent} is a dangling link")
     if not parent.is_dir():
         raise OutputError(f"{path}: cannot be made: {parent} is a file, not a folder")
-    if not os.access(parent, os.W_OK | os.X_OK):
+    if not os.access(parent, os.W_OK | os.X_OK) or not parent.stat().st_mode & 0o222:
         raise OutputError(f"{path}: cannot be written: the folder {parent} is read-only")
 
 
@@ -394,6 +392,9 @@ def _clean_stale(folder: Path) -> list[str]:
         if n.startswith(f".{folder.name}.tmp-"):
             _rm(folder.parent / n)
             notes.append(f"removed {folder.parent / n}, a temporary folder left by an interrupted robotcal run")
+        elif n.startswith(f".{folder.name}.") and n.endswith(".tmp"):  # of write_bytes_atomic: an output file
+            _rm(folder.parent / n)
+            notes.append(f"removed {folder.parent / n}, a temporary file left by an interrupted robotcal run")
     for p in (folder.parent / n for n in names if n.startswith(f".{folder.name}.old-")):
         if folder.exists():
             _rm(p)
@@ -487,8 +488,25 @@ def _swap_in(tmp: Path, target: Path) -> None:
         os.rmdir(old)
         os.rename(target, old)
         os.rename(tmp, target)
-    _fsync_dir(target.parent)
-    _remove_old(old, target)
+    # the new result is in place: what follows only makes it durable and tidies up, and never undoes it
+    try:
+        _fsync_dir(target.parent)
+    except OSError as e:
+        warnings.warn(
+            f"{target}: the new result is in place, but its folder could not be synced to disk "
+            f"({e.strerror or e}): a power loss now may bring the old one back",
+            RobotcalWarning,
+            stacklevel=3,
+        )
+    try:
+        _remove_old(old, target)
+    except OSError as e:
+        warnings.warn(
+            f"{target}: the new result is in place, but {old} could not be removed ({e.strerror or e}); the next "
+            "run into this folder removes it",
+            RobotcalWarning,
+            stacklevel=3,
+        )
 
 
 def write_folder(folder: str | Path, files: Mapping[str, bytes], *, force: bool = False, **meta: Any) -> Path:
@@ -653,9 +671,10 @@ def read_folder(folder: str | Path) -> tuple[dict[str, Any], dict[str, bytes]]:
     mpath = folder / MANIFEST
     raw = read_member(folder, MANIFEST, MAX_MANIFEST_BYTES, "result manifest")
     if raw is None:
-        what = "a result.json but no manifest.json" if os.path.lexists(folder / "result.json") else "no manifest.json"
+        what = " (a result.json is there)" if os.path.lexists(folder / "result.json") else ""
         raise DataError(
-            f"{folder}: {what}: not a complete robotcal result (write_bundle() or the identify command writes one)"
+            f"{folder}: manifest.json is missing{what}: not a complete robotcal result (write_bundle() or the "
+            "identify command writes one)"
         )
     doc = _strict_json(raw, mpath)
     cap = current_limits().max_data_bytes
@@ -670,7 +689,7 @@ def read_folder(folder: str | Path) -> tuple[dict[str, Any], dict[str, bytes]]:
         else:
             data = read_member(folder, name, cap)
         if data is None:
-            raise DataError(f"{folder}: {name} is listed in the manifest but missing: not one complete result")
+            raise DataError(f"{folder}: {name} is missing (the manifest lists it): not one complete result")
         if len(data) != entry["bytes"] or sha256(data) != entry["sha256"]:
             raise DataError(
                 f"{folder}: {name} does not match its manifest entry (size or SHA-256 differs): "

@@ -12,7 +12,7 @@ import yaml
 from numpy.typing import NDArray
 
 from robotcal.core._errors import ModelError
-from robotcal.core._safe_io import Limits, load_yaml, parse_number, short
+from robotcal.core._safe_io import Limits, current_limits, load_yaml, parse_number, parse_yaml, short
 from robotcal.core._transforms import xyz_rpy_to_matrix
 from robotcal.core._units import ANGLE_UNITS, LENGTH_UNITS, PER_SI, file_factor, format_value
 from robotcal.io._inertia import checked_inertia
@@ -385,6 +385,19 @@ def load_model(path: str | Path, *, repair_inertia: bool = False, limits: Limits
     """
     doc, src = _read_yaml(path, limits)
     return _parse(doc, src, repair_inertia)[0]
+
+
+def model_from_bytes(data: bytes, source: str) -> RobotModel:
+    """The robot of a YAML description's bytes (read and checked already, as a result folder's files are).
+
+    Raises
+    ------
+    ModelError
+        Naming ``source`` and the field, as :func:`load_model` does.
+    """
+    if len(data) > current_limits().max_model_bytes:
+        raise ModelError(f"{source}: more than the limit of {current_limits().max_model_bytes} bytes for a model file")
+    return _parse(parse_yaml(data, source), source)[0]
 
 
 def load_as_built(path: str | Path, *, repair_inertia: bool = False, limits: Limits | None = None) -> RobotModel:

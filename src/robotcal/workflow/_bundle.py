@@ -41,7 +41,7 @@ from robotcal.io._files import (
     read_member,
     write_folder,
 )
-from robotcal.io._yaml import load_model, model_to_dict
+from robotcal.io._yaml import load_model, model_from_bytes, model_to_dict
 from robotcal.kinematics._chain import marker_points
 from robotcal.measure._measurements import Measurements
 from robotcal.model._robot import RobotModel
@@ -225,6 +225,7 @@ class Bundle:
     summary: dict[str, Any]
     manifest: dict[str, Any]
     arrays: dict[str, NDArray[Any]] = field(default_factory=dict)
+    models: dict[str, RobotModel] = field(default_factory=dict, repr=False)
 
     @property
     def result_id(self) -> str:
@@ -233,13 +234,13 @@ class Bundle:
 
     @property
     def calibrated(self) -> RobotModel:
-        """The calibrated robot (``calibrated.yaml``)."""
-        return load_model(self.folder / "calibrated.yaml")
+        """The calibrated robot (``calibrated.yaml``, as it matched the manifest)."""
+        return self.models.get("calibrated.yaml") or load_model(self.folder / "calibrated.yaml")
 
     @property
     def before(self) -> RobotModel:
-        """The frames-only before model (``frames_only.yaml``)."""
-        return load_model(self.folder / "frames_only.yaml")
+        """The frames-only before model (``frames_only.yaml``, as it matched the manifest)."""
+        return self.models.get("frames_only.yaml") or load_model(self.folder / "frames_only.yaml")
 
     def validation(self) -> dict[str, Any] | None:
         """``validation.json`` of this result, if one was written for it (else None).
@@ -345,4 +346,5 @@ def read_bundle(folder: str | Path) -> Bundle:
         io.BytesIO(contents["report_data.npz"]), str(npz), current_limits(), "robotcal report data file"
     )
     _check_arrays(arrays, npz)
-    return Bundle(folder, summary, manifest, arrays)
+    models = {n: model_from_bytes(contents[n], str(folder / n)) for n in ("calibrated.yaml", "frames_only.yaml")}
+    return Bundle(folder, summary, manifest, arrays, models)
