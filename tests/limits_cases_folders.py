@@ -244,6 +244,30 @@ CASES: list[dict[str, Any]] = [
         )[-1],
     },
     {
+        "id": "report-over-users-file",
+        "input": "report into a result folder whose report.html the user wrote",
+        "outcome": "refused",
+        "exit": 2,
+        "message": "report.html: exists and robotcal did not write it; it is never replaced",
+        "setup": lambda ctx: (
+            ctx.result.joinpath("report.html").write_text("<p>mine</p>"),
+            ["report", str(ctx.result)],
+        )[-1],
+        "check": lambda ctx: ctx.result.joinpath("report.html").read_text() == "<p>mine</p>",
+    },
+    {
+        "id": "validate-over-users-file",
+        "input": "validate into a folder whose validation.json the user wrote",
+        "outcome": "refused",
+        "exit": 2,
+        "message": "validation.json: exists and robotcal did not write it",
+        "setup": lambda ctx: (
+            ctx.result.joinpath("validation.json").write_text("{}"),
+            ["validate", "--result", str(ctx.result), "--data", str(ctx.data)],
+        )[-1],
+        "check": lambda ctx: ctx.result.joinpath("validation.json").read_text() == "{}",
+    },
+    {
         "id": "simulate-out-is-folder",
         "input": "simulate --out naming a folder",
         "outcome": "refused",

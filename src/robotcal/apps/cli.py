@@ -806,13 +806,14 @@ def _print_identify(s: dict, out: Console) -> None:
 def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     from pathlib import Path
 
-    from robotcal.io._files import check_output_file
+    from robotcal.io._files import check_derived_file
     from robotcal.workflow._bundle import read_bundle
 
-    read_bundle(args.result).validation()  # a folder that is no result is refused before a lock is taken
+    read_bundle(args.result)  # a folder that is no result is refused before a lock is taken
     target = Path(args.out or args.result)
-    check_output_file(target / "validation.json")
+    check_derived_file(target, "validation.json")
     with _locked(target, args):
+        check_derived_file(target, "validation.json")  # again, under the lock
         return _validate(args, out, target)
 
 

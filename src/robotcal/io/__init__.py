@@ -18,6 +18,8 @@ from robotcal.io._datafiles import (
 )
 from robotcal.io._files import (
     OutputError,
+    check_derived_file,
+    check_output_file,
     check_output_folder,
     folder_lock,
     holds_result,
@@ -76,6 +78,8 @@ __all__ = [
     "build_spec",
     "builtin_models",
     "builtin_path",
+    "check_derived_file",
+    "check_output_file",
     "check_output_folder",
     "checked_inertia",
     "folder_lock",

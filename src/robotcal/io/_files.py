@@ -1,21 +1,28 @@
-"""Writing result files safely: whole or not at all.
+"""Writing result files safely: whole or not at all, and never over a file robotcal did not write.
 
 Single files (:func:`write_text_atomic`, :func:`write_json_atomic`, :func:`write_npz_atomic`)
 go through a temporary file in the same folder and a rename. A result *folder*
 (:func:`write_folder`) is written as a unit:
 
-1. an advisory lock (``fcntl.flock``) on ``.NAME.lock`` beside the folder, so that two runs
-   into the same folder cannot mix their files (the second one is refused at once);
-2. every file, and ``manifest.json`` with each file's size and SHA-256, into a temporary
+1. the output is checked before any work (:func:`check_output_folder`,
+   :func:`check_output_file`): it can be made and written, it is not below a file or a
+   dangling link, and an existing folder is robotcal's own (a valid manifest that lists every
+   file in it, besides a ``report.html`` and ``validation.json`` robotcal wrote); anything
+   else is refused, with or without ``force``;
+2. an advisory lock (``fcntl.flock`` on ``.NAME.lock`` beside the folder, removed at the end),
+   so that two runs into the same folder cannot mix their files (the second one is refused at
+   once); the command line holds it for the whole command, the library takes it again inside;
+3. every file, and ``manifest.json`` with each file's size and SHA-256, into a temporary
    sibling folder ``.NAME.tmp-XXXX``, each file flushed and ``fsync``-ed;
-3. the finished folder swapped with the old one in one step (``renameat2`` with
+4. the finished folder swapped with the old one in one step (``renameat2`` with
    ``RENAME_EXCHANGE`` on Linux; elsewhere two renames), the parent folder ``fsync``-ed, and
-   the old contents deleted.
+   the old result's files deleted (only those).
 
 A kill at any moment leaves either the old complete folder or the new complete one (plus,
-at worst, a stale ``.NAME.tmp-*`` sibling, which the next run removes). :func:`verify_folder`
-checks a folder against its manifest, so a folder whose files do not belong together is
-refused by whoever reads it.
+at worst, a stale ``.NAME.tmp-*`` sibling and the lock file, which the next run removes with a
+note). :func:`read_folder` reads a folder as untrusted input (bounded reads, regular files
+only, plain names, the manifest's schema) and checks it against its manifest, so a folder
+whose files do not belong together is refused by whoever reads it.
 """
 
 from __future__ import annotations
@@ -195,6 +202,29 @@ def check_output_file(path: str | Path) -> Path:
     if p.is_dir():
         raise OutputError(f"{path}: is a folder, not a file")
     _check_creatable(path)
+    return p
+
+
+def check_derived_file(folder: str | Path, name: str) -> Path:
+    """Refuse to write ``folder/name`` (``report.html``, ``validation.json``) over a file robotcal did not write.
+
+    Returns
+    -------
+    Path
+        The absolute path to write.
+
+    Raises
+    ------
+    OutputError
+        As :func:`check_output_file`, or the file exists and is not one robotcal wrote (it lacks
+        the SHA-256 of the result it was made from).
+    """
+    p = check_output_file(Path(folder) / name)
+    if os.path.lexists(p) and not _derived(p.parent, p.name):
+        raise OutputError(
+            f"{Path(folder) / name}: exists and robotcal did not write it; it is never replaced: move it out of "
+            "the folder first"
+        )
     return p
 
 

@@ -30,7 +30,7 @@ import numpy as np  # noqa: E402
 
 from robotcal.core._errors import DataError  # noqa: E402
 from robotcal.core._units import display_unit, from_si, is_length  # noqa: E402
-from robotcal.io._files import check_output_file, folder_lock, write_text_atomic  # noqa: E402
+from robotcal.io._files import check_derived_file, folder_lock, write_text_atomic  # noqa: E402
 from robotcal.validation._compare import VERDICTS, describe_noise, format_interval  # noqa: E402
 from robotcal.workflow._bundle import Bundle, read_bundle  # noqa: E402
 
@@ -501,9 +501,10 @@ def write_report(result_dir: str | Path) -> Path:
     """
     d = Path(result_dir)
     read_bundle(d).validation()  # a folder that is no result is refused before a lock is taken
-    check_output_file(d / "report.html")
+    check_derived_file(d, "report.html")
     with folder_lock(d):
         bundle = read_bundle(d)  # again, under the lock
+        check_derived_file(d, "report.html")
         try:
             doc = render_report(bundle)
         except (KeyError, TypeError, ValueError, IndexError, AttributeError) as e:
