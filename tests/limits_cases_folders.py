@@ -310,6 +310,18 @@ CASES: list[dict[str, Any]] = [
         "check": lambda ctx: not ctx.result.parent.joinpath(f".{ctx.result.name}.tmp-killed").exists(),
     },
     {
+        "id": "stale-temporary-file",
+        "input": "report into a result folder holding the temporary file of a killed report",
+        "outcome": "warned",
+        "exit": 0,
+        "message": "a temporary file left by an interrupted robotcal run",
+        "setup": lambda ctx: (
+            ctx.result.joinpath(".report.html.k1ll3d.tmp").write_text("<html>"),
+            ["report", str(ctx.result)],
+        )[-1],
+        "check": lambda ctx: sorted(p.name for p in ctx.result.iterdir() if p.name.startswith(".")) == [],
+    },
+    {
         "id": "interrupted-while-writing",
         "input": "Ctrl-C while identify writes the result folder",
         "outcome": "interrupted",

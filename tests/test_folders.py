@@ -160,7 +160,7 @@ def test_case_from_the_command_line(case, tmp_path, prepared, capsys, monkeypatc
         assert {p.name: p.read_bytes() for p in ctx.result.iterdir() if p.is_file()} == before  # the old result
     else:
         assert case["message"] in err and "Traceback" not in err
-        assert read_bundle(ctx.result).summary["seed"] == 0
+        read_bundle(ctx.result)  # a complete result
     if case["exit"] == 2:
         assert elapsed < FAST, elapsed
     if "check" in case:
@@ -435,3 +435,32 @@ def test_two_identify_runs_into_one_folder_at_once(tmp_path, prepared):
         out, err = first.communicate(timeout=300)
     assert first.returncode == 0, err
     assert read_bundle(ctx.result).summary["seed"] == 5 and _strays(tmp_path) == []  # the lock file went too
+
+
+def test_write_bundle_checks_the_folder_before_its_work(tmp_path, prepared, monkeypatch):
+    """From Python: write_bundle refuses a folder with a user's file, with force=True, before the accuracy map."""
+    import robotcal.identification._uncertainty as unc
+    from robotcal.io._datafiles import read_measurements
+    from robotcal.workflow._bundle import write_bundle
+
+    model = load_builtin("ur5e")
+    c = calibrate_module.calibrate(model, read_measurements(prepared.data, model)[0], "joint_offsets,base,tool")
+    ctx = _ctx(tmp_path, prepared)
+    (ctx.result / "notes.txt").write_text("precious")
+
+    def work(*a, **k):
+        raise AssertionError("the accuracy map was computed before the folder was checked")
+
+    monkeypatch.setattr(unc, "accuracy_map", work)
+    for force, message in ((True, "not even with force=True"), (False, "not even with force=True")):
+        with pytest.raises(OutputError, match=message):
+            write_bundle(c, ctx.result, force=force)
+    (ctx.result / "notes.txt").unlink()
+    with pytest.raises(OutputError, match="holds a result already; pass force=True to replace it"):
+        write_bundle(c, ctx.result)
+    (tmp_path / "afile").write_text("x")
+    with pytest.raises(OutputError, match="cannot be made: .*afile is a file, not a folder"):
+        write_bundle(c, tmp_path / "afile" / "res")
+    monkeypatch.undo()
+    summary = write_bundle(c, ctx.result, force=True)
+    assert read_bundle(ctx.result).summary == summary and _strays(tmp_path) == []

@@ -714,7 +714,7 @@ def _identify(args: argparse.Namespace, out: Console) -> int:
 def _cmd_report(args: argparse.Namespace, out: Console) -> int:
     from robotcal.report._html import write_report
 
-    with out.status("writing the report") if not (args.quiet or args.json) else nullcontext():
+    with out.status("writing the report") if not (args.quiet or args.json) else nullcontext(), _noted(args, "note"):
         path = write_report(args.result)
     if args.json:
         print(json.dumps({"report": str(path)}))
