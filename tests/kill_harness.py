@@ -70,8 +70,18 @@ def _slow_exchange(a, b):
     return ok
 
 
+_real_publish = files.publish
+
+
+def _slow_publish(tmp, path):
+    time.sleep(25 * PAUSE)  # a single file (validate, report, simulate): kills land before its rename too
+    _real_publish(tmp, path)
+    time.sleep(PAUSE)
+
+
 files._write_file = _slow_write
 files._exchange = _slow_exchange
+files.publish = _slow_publish
 
 
 def _copy(data: str, seed: int) -> str:

@@ -16,12 +16,14 @@ from robotcal import load_builtin
 from robotcal.design._poses import candidate_poses
 from robotcal.io._datafiles import write_native
 
-TRIALS = {"identify": 50, "validate": 20, "report": 20, "simulate": 10}
-"""Kills per command (simulate runs MuJoCo for each, so fewer)."""
+TRIALS = {"identify": 50, "validate": 15, "report": 8, "simulate": 8}
+"""Kills per command (a report draws its figures and simulate runs MuJoCo for each, so fewer)."""
 
 
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="the harness forks")
-@pytest.mark.parametrize("command", list(TRIALS))
+@pytest.mark.parametrize(
+    "command", ["identify", *(pytest.param(c, marks=pytest.mark.slow) for c in ("validate", "report", "simulate"))]
+)
 def test_killed_while_writing_leaves_old_or_new_output(tmp_path, command):
     model = load_builtin("ur5e")
     data = measure(perturbed(model, np.random.default_rng(1)), candidate_poses(model, 16, seed=2), 5e-5, 3)
@@ -41,7 +43,7 @@ def test_killed_while_writing_leaves_old_or_new_output(tmp_path, command):
         ],
         capture_output=True,
         text=True,
-        timeout=300,
+        timeout=900,
         env=env,
     )
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-3000:]
@@ -51,7 +53,7 @@ def test_killed_while_writing_leaves_old_or_new_output(tmp_path, command):
     states = [t["state"] for t in trials]
     assert set(states) <= {"old", "new"}, [t for t in trials if t["state"] not in ("old", "new")]
     n = TRIALS[command]
-    assert states.count("old") >= n // 10 and states.count("new") >= 2, states  # kills before and after the swap
+    assert states.count("old") >= max(1, n // 10) and states.count("new") >= 2, states  # kills before and after the swap
     if command == "identify":  # never a temporary file inside the result folder (validate's is, until the next run)
         assert all(t["stray"] == [] for t in trials), [t for t in trials if t["stray"]]
     # a complete run afterwards removes what the kills left: temporary siblings, lock files

@@ -96,7 +96,8 @@ REPORT_ARRAYS = {
     "accuracy_position": 2,
     "accuracy_std": 1,
 }
-"""The arrays of ``report_data.npz`` and their number of dimensions (2: one row of x, y, z per pose)."""
+"""The arrays of ``report_data.npz`` and their number of dimensions (2: a row per pose, x, y, z; the
+residuals of distances and planes have fewer columns)."""
 TRAJECTORY_ARRAYS = {"time": 1, "traj_measured": 2, "traj_before": 2, "traj_after": 2}
 """The optional arrays of a trajectory."""
 
@@ -317,8 +318,12 @@ def _check_arrays(arrays: dict[str, NDArray[Any]], path: Path) -> None:
         a = arrays.get(key)
         if a is None:
             raise DataError(f"{path}: array {key!r} is missing")
-        if a.dtype.kind not in "fi" or a.ndim != ndim or (ndim == 2 and a.shape[1] != 3):
-            raise DataError(f"{path}: array {key!r} is {a.dtype} of shape {a.shape}, not numbers of {ndim} dimensions")
+        columns = (1, 2, 3) if key.startswith(("heldout_", "fit_")) else (3,)  # residuals: 1 for a distance
+        if a.dtype.kind not in "fi" or a.ndim != ndim or (ndim == 2 and a.shape[1] not in columns):
+            raise DataError(
+                f"{path}: array {key!r} is {a.dtype} of shape {a.shape}, not numbers of {ndim} dimensions"
+                + (f" with {' or '.join(map(str, columns))} columns" if ndim == 2 else "")
+            )
         if not np.isfinite(a).all():
             raise DataError(f"{path}: array {key!r} holds NaN or infinity")
 
