@@ -701,7 +701,7 @@ def read_folder(folder: str | Path) -> tuple[dict[str, Any], dict[str, bytes]]:
     mpath = folder / MANIFEST
     raw = read_member(folder, MANIFEST, MAX_MANIFEST_BYTES, "result manifest")
     if raw is None:
-        what = " (a result.json is there)" if os.path.lexists(folder / "result.json") else ""
+        what = " (a result.json is there)" if os.path.lexists(folder / "result.json") else " (no result.json either)"
         raise DataError(
             f"{folder}: manifest.json is missing{what}: not a complete robotcal result (write_bundle() or the "
             "identify command writes one)"
