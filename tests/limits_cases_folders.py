@@ -322,6 +322,18 @@ CASES: list[dict[str, Any]] = [
         "check": lambda ctx: sorted(p.name for p in ctx.result.iterdir() if p.name.startswith(".")) == [],
     },
     {
+        "id": "stale-temporary-file-force",
+        "input": "identify --force into a result folder holding the temporary file of a killed validate",
+        "outcome": "warned",
+        "exit": 0,
+        "message": "a temporary file left by an interrupted robotcal run",
+        "setup": lambda ctx: (
+            ctx.result.joinpath(".validation.json.k1ll3d.tmp").write_text("{"),
+            [a for a in identify(ctx, ctx.result, "--force") if a != "--quiet"],
+        )[-1],
+        "check": lambda ctx: sorted(p.name for p in ctx.result.iterdir() if p.name.startswith(".")) == [],
+    },
+    {
         "id": "interrupted-while-writing",
         "input": "Ctrl-C while identify writes the result folder",
         "outcome": "interrupted",

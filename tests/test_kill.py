@@ -53,7 +53,9 @@ def test_killed_while_writing_leaves_old_or_new_output(tmp_path, command):
     states = [t["state"] for t in trials]
     assert set(states) <= {"old", "new"}, [t for t in trials if t["state"] not in ("old", "new")]
     n = TRIALS[command]
-    assert states.count("old") >= max(1, n // 10) and states.count("new") >= 2, states  # kills before and after the swap
+    assert states.count("old") >= max(1, n // 10) and states.count("new") >= 2, (
+        states
+    )  # kills before and after the swap
     if command == "identify":  # never a temporary file inside the result folder (validate's is, until the next run)
         assert all(t["stray"] == [] for t in trials), [t for t in trials if t["stray"]]
     # a complete run afterwards removes what the kills left: temporary siblings, lock files

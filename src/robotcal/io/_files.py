@@ -259,7 +259,8 @@ def _check_contents(folder: Path, force: bool, shown: str | Path) -> None:
             f"{shown}: is not empty and holds no robotcal result ({_listing(names)}); only result folders are "
             "replaced: choose another output folder"
         ) from None
-    foreign = [n for n in names if n != MANIFEST and n not in manifest["files"] and not _derived(folder, n)]
+    own = {MANIFEST, *manifest["files"]}
+    foreign = [n for n in names if n not in own and not _derived(folder, n) and not _stale_file(n)]
     if foreign:
         raise OutputError(
             f"{shown}: holds {_listing(foreign)}, which robotcal did not write; a folder with other files is never "
@@ -267,6 +268,11 @@ def _check_contents(folder: Path, force: bool, shown: str | Path) -> None:
         )
     if not force:
         raise OutputError(f"{shown}: holds a result already; pass force=True to replace it")
+
+
+def _stale_file(name: str) -> bool:
+    """A temporary file of a killed ``report`` or ``validate`` (removed under the lock, see :func:`_clean_stale`)."""
+    return any(name.startswith(f".{d}.") and name.endswith(".tmp") for d in DERIVED_FILES)
 
 
 def _listing(names: list[str], n: int = 5) -> str:
@@ -434,7 +440,7 @@ def _clean_stale(folder: Path) -> list[str]:
             notes.append(f"restored {folder} from {p.name}, set aside by an interrupted robotcal run")
     if folder.is_dir() and not folder.is_symlink():  # single files written into the folder (report, validation)
         for n in os.listdir(folder):
-            if any(n.startswith(f".{d}.") and n.endswith(".tmp") for d in DERIVED_FILES):
+            if _stale_file(n):
                 _rm(folder / n)
                 notes.append(f"removed {folder / n}, a temporary file left by an interrupted robotcal run")
     return notes
