@@ -464,3 +464,24 @@ def test_write_bundle_checks_the_folder_before_its_work(tmp_path, prepared, monk
     monkeypatch.undo()
     summary = write_bundle(c, ctx.result, force=True)
     assert read_bundle(ctx.result).summary == summary and _strays(tmp_path) == []
+
+
+def test_the_console_script_refuses_a_fifo_manifest_at_once(tmp_path, prepared):
+    """From a real process: a manifest that is a FIFO, or a link to /dev/zero, is one line and exit 2, no hang."""
+    ctx = _ctx(tmp_path, prepared)
+    (ctx.result / "manifest.json").unlink()
+    os.mkfifo(ctx.result / "manifest.json")
+    run = subprocess.run(
+        [sys.executable, "-c", _CLI, "report", str(ctx.result)], capture_output=True, text=True, timeout=120
+    )
+    assert run.returncode == 2 and "manifest.json: a FIFO (named pipe), not a regular file" in _line(run.stderr)
+    (ctx.result / "manifest.json").unlink()
+    (ctx.result / "manifest.json").symlink_to("/dev/zero")
+    run = subprocess.run(
+        [sys.executable, "-c", _CLI, "validate", "--result", str(ctx.result), "--data", str(ctx.data)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert run.returncode == 2 and "manifest.json: is a symbolic link" in _line(run.stderr)
+    assert _strays(tmp_path) == []
