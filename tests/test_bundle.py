@@ -16,7 +16,7 @@ import pytest
 from conftest import measure, perturbed
 from robotcal import load_builtin
 from robotcal.apps.cli import main
-from robotcal.core._errors import DataError
+from robotcal.core._errors import DataError, RobotcalWarning
 from robotcal.design._poses import candidate_poses
 from robotcal.io._files import OutputError, verify_folder
 from robotcal.report._html import render_report, write_report
@@ -365,8 +365,14 @@ def test_folder_swap_without_renameat2_and_recovery_after_a_kill(tmp_path, monke
     # killed between the two renames: the old folder is aside, the new one never arrived
     target.rename(tmp_path / ".res.old-x")
     (tmp_path / ".res.tmp-y").mkdir()
-    with pytest.raises(OutputError, match="holds a result already"):
+    with (
+        pytest.raises(OutputError, match="holds a result already"),
+        pytest.warns(RobotcalWarning) as notes,
+    ):
         files.write_folder(target, {"result.json": b"{}\n", "a.txt": b"three"})  # the old result came back first
+    said = [str(w.message) for w in notes]
+    assert any(m.startswith("restored ") and "from .res.old-x" in m for m in said), said
+    assert any(m.startswith("removed ") and ".res.tmp-y, a temporary folder" in m for m in said), said
     assert (target / "a.txt").read_bytes() == b"two" and _siblings(target) == []
     with pytest.raises(ValueError, match="not a plain result file name"):
         files.write_folder(tmp_path / "x", {"../evil": b""})
