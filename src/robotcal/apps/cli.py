@@ -14,7 +14,8 @@ import argparse
 import json
 import re
 import sys
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import ExitStack, contextmanager
 from typing import TYPE_CHECKING, Any, overload
 
 from robotcal.apps._signals import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated, stopped  # noqa: F401
@@ -55,6 +56,7 @@ PARAMETER_FLAGS = {
     "fallback": "--no-fallback",
     "accept_implausible": "--accept-implausible",
     "joints": "--joints",
+    "force": "--force",
 }
 """The library parameters that a command-line option sets, and that option: library errors name
 the parameter (``holdout=``), and :func:`cli_message` shows the option (``--holdout``) instead."""
@@ -564,13 +566,25 @@ def _simulate_sets(args: argparse.Namespace, kinds: list[str], model, sim, noise
 
 
 def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
-    from robotcal.apps._progress import activity
-    from robotcal.io._mjcf_writer import ServoSettings
-    from robotcal.simulation._mujoco import Simulator
+    from robotcal.io._files import check_output_file
 
     error_seed = args.seed if args.error_seed is None else args.error_seed
     noise_seed = args.seed if args.noise_seed is None else args.noise_seed
     kinds = _simulate_checks(args)
+    outputs = [p for p in (args.out, args.truth) if p]
+    for path in outputs:  # before any work: every output can be written
+        check_output_file(path)
+    with ExitStack() as stack:  # and no other run writes them meanwhile
+        for path in outputs:
+            stack.enter_context(_locked(path, args))
+        return _simulate(args, out, kinds, error_seed, noise_seed)
+
+
+def _simulate(args: argparse.Namespace, out: Console, kinds: list[str], error_seed: int, noise_seed: int) -> int:
+    from robotcal.apps._progress import activity
+    from robotcal.io._mjcf_writer import ServoSettings
+    from robotcal.simulation._mujoco import Simulator
+
     model, truth = _simulated_robot(args, error_seed)
     gravcomp = {"auto": None, "on": True, "off": False}[args.gravity_compensation]
     warnings: list[str] = []
@@ -663,14 +677,43 @@ def _now() -> str:
 
 def _check_out(path, force: bool) -> None:
     """Refuse an unusable --out before any work is done (the library checks again under its lock)."""
-    from pathlib import Path
+    from robotcal.io._files import check_output_folder
 
-    from robotcal.io._files import OutputError, check_output_folder, holds_result
+    check_output_folder(path, force)
 
-    out = Path(path)
-    if out.is_dir() and holds_result(out) and not force:
-        raise OutputError(f"{out}: holds a result already; pass --force to replace it")
-    check_output_folder(out, force)
+
+@contextmanager
+def _locked(path, args: argparse.Namespace) -> Iterator[None]:
+    """Hold the lock of an output folder for the whole command: a second run into it is refused at once.
+
+    What the lock's clean-up did (a temporary sibling of an interrupted run removed) is a note.
+    """
+    from robotcal.io._files import folder_lock
+
+    with ExitStack() as stack:
+        with _noted(args, "note"):
+            stack.enter_context(folder_lock(path))
+        yield
+
+
+@contextmanager
+def _noted(args: argparse.Namespace, word: str) -> Iterator[None]:
+    """The library's RobotcalWarnings inside the block, as one ``robotcal: WORD: ...`` line each on stderr."""
+    import warnings
+
+    from robotcal.core._errors import RobotcalWarning
+
+    caught: list[warnings.WarningMessage] = []
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", RobotcalWarning)
+            yield
+    finally:
+        for w in caught:
+            if not issubclass(w.category, RobotcalWarning):  # not ours: as Python would have shown it
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+            elif not (args.quiet or getattr(args, "json", False)):
+                print(f"robotcal: {word}: {w.message}", file=sys.stderr)
 
 
 def _print_dropped(report, out: Console) -> None:
@@ -690,6 +733,12 @@ def _prior_options(args: argparse.Namespace, model) -> dict:
 
 
 def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
+    _check_out(args.out, args.force)
+    with _locked(args.out, args):
+        return _identify(args, out)
+
+
+def _identify(args: argparse.Namespace, out: Console) -> int:
     from pathlib import Path
 
     from robotcal.apps._progress import activity
@@ -697,7 +746,6 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
     from robotcal.workflow._bundle import write_bundle
     from robotcal.workflow._calibrate import calibrate
 
-    _check_out(args.out, args.force)
     opts = dict(method=args.method, loss=args.loss, unidentifiable="error" if args.strict else "reduce")
     with activity(out, f"calibrating {Path(str(args.model)).stem}", bar=True, **_shown(args)) as tell:
         tell("reading the robot and the data")  # a large description or file takes a while too
@@ -733,13 +781,14 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
             raise DataError(str(e) if str(e).startswith(where) else where + str(e)) from None
         tell("writing the result folder")
         points = next((b for b in (data if isinstance(data, list) else [data]) if isinstance(b, Measurements)), None)
-        summary = write_bundle(
-            c,
-            args.out,
-            points,  # a trajectory's plots
-            force=args.force,
-            sources={"read": report.to_dict(), "model_source": str(args.model), "data": str(args.data)},
-        )
+        with _noted(args, "warning"):  # what the writing had to say (a folder that could not be synced)
+            summary = write_bundle(
+                c,
+                args.out,
+                points,  # a trajectory's plots
+                force=args.force,
+                sources={"read": report.to_dict(), "model_source": str(args.model), "data": str(args.data)},
+            )
     if args.json:
         print(json.dumps(summary, indent=2, allow_nan=False))
     elif not args.quiet:
@@ -755,7 +804,7 @@ def _cmd_report(args: argparse.Namespace, out: Console) -> int:
     from robotcal.apps._progress import activity
     from robotcal.report._html import write_report
 
-    with activity(out, "writing the report", **_shown(args)):
+    with activity(out, "writing the report", **_shown(args)), _noted(args, "note"):
         path = write_report(args.result)
     if args.json:
         print(json.dumps({"report": str(path)}))
@@ -876,8 +925,22 @@ def _print_frame(s: dict, out: Console) -> None:
 def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     from pathlib import Path
 
+    from robotcal.io._files import check_derived_file
+    from robotcal.workflow._bundle import read_bundle
+
+    read_bundle(args.result)  # a folder that is no result is refused before a lock is taken
+    target = Path(args.out or args.result)
+    check_derived_file(target, "validation.json")
+    with _locked(target, args):
+        check_derived_file(target, "validation.json")  # again, under the lock
+        return _validate(args, out, target)
+
+
+def _validate(args: argparse.Namespace, out: Console, target) -> int:
+    from pathlib import Path
+
     from robotcal.apps._progress import activity
-    from robotcal.io._files import folder_lock, write_json_atomic
+    from robotcal.io._files import write_json_atomic
     from robotcal.workflow._bundle import read_bundle
     from robotcal.workflow._validate import validate
 
@@ -918,9 +981,7 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
         "warnings": warnings,
         "read": report.to_dict(),
     }
-    target = Path(args.out or rdir)
-    with folder_lock(target):
-        write_json_atomic(target / "validation.json", res)
+    write_json_atomic(target / "validation.json", res)
     if args.json:
         print(json.dumps(res, indent=2))
     elif not args.quiet:

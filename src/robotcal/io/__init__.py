@@ -21,6 +21,8 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
     )
     from robotcal.io._files import (
         OutputError,
+        check_derived_file,
+        check_output_file,
         check_output_folder,
         folder_lock,
         holds_result,
@@ -79,6 +81,8 @@ __all__ = [
     "build_spec",
     "builtin_models",
     "builtin_path",
+    "check_derived_file",
+    "check_output_file",
     "check_output_folder",
     "checked_inertia",
     "folder_lock",
