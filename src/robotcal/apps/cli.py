@@ -22,7 +22,7 @@ from rich.table import Table
 
 from robotcal.core._errors import DataError, RobotcalError
 from robotcal.core._units import from_si, table_units
-from robotcal.validation._compare import VERDICTS, describe_noise, format_interval
+from robotcal.validation._compare import NO_INTERVAL, VERDICTS, describe_noise, format_interval
 
 EXIT_OK, EXIT_NOT_CONVERGED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -689,7 +689,7 @@ def _print_comparison(c: dict, title: str, out: Console) -> None:
             label,
             f"{v['mean']:.4g}",
             f"{v['rms']:.4g}",
-            format_interval(v.get("rms_ci95"), empty="-"),
+            format_interval(v.get("rms_ci95"), empty=NO_INTERVAL),
             *(f"{v[k]:.4g}" for k in ("std", "max", "p95")),
         )
     out.print(t)

@@ -30,7 +30,7 @@ import numpy as np  # noqa: E402
 
 from robotcal.core._units import display_unit, from_si, is_length  # noqa: E402
 from robotcal.io._files import folder_lock, write_text_atomic  # noqa: E402
-from robotcal.validation._compare import VERDICTS, describe_noise, format_interval  # noqa: E402
+from robotcal.validation._compare import NO_INTERVAL, VERDICTS, describe_noise, format_interval  # noqa: E402
 from robotcal.workflow._bundle import Bundle, read_bundle  # noqa: E402
 
 _CSS = """
@@ -203,7 +203,7 @@ def _comparison(c: dict[str, Any], what: str, kind: str = "point") -> list[str]:
     """Tables of a before/after comparison with its intervals (held-out poses or validation data)."""
     keys = ("mean", "rms", "std", "max", "p95")
     rows = [
-        [label, *(f"{c[k][x]:.4g}" for x in keys), format_interval(c[k].get("rms_ci95"), ".4g")]
+        [label, *(f"{c[k][x]:.4g}" for x in keys), format_interval(c[k].get("rms_ci95"), ".4g", NO_INTERVAL)]
         for label, k in (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm"))
     ]
     head = BLOCK_LABELS.get(kind, BLOCK_LABELS["point"])[0]
@@ -239,6 +239,7 @@ def render_report(bundle: Bundle) -> str:
         parts.append(f"<h2>Validation on other data ({_counts(v)[1]})</h2>")
         parts.append(f"<p>Data: <code>{html.escape(str(v.get('data')))}</code>.</p>")
         parts += _blocks(v, "validation poses")
+        parts += [f'<div class="warn">{html.escape(w)}</div>' for w in v.get("warnings", [])]
     parts += _parameters(s)
     parts += _identifiability(s)
     parts += _parameter_choice(s)

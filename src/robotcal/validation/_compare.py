@@ -67,11 +67,11 @@ def error_stats(errors: NDArray[np.float64]) -> dict[str, float]:
 CONFIDENCE = 0.95
 """Level of every interval reported on held-out figures."""
 BOOTSTRAP_RESAMPLES = 2000
-"""Bootstrap resamples of the poses."""
+"""Bootstrap resamples of the poses (the interval of the RMS difference)."""
 BOOTSTRAP_MAX_POSES = 2000
-"""Above this many poses the intervals come from the normal (delta-method) approximation."""
+"""Above this many poses the difference's interval comes from the normal approximation (delta method)."""
 MIN_POSES_FOR_INTERVAL = 5
-"""Fewer poses than this get no interval (a bootstrap over 1-4 poses means nothing)."""
+"""Fewer poses than this get no interval (a standard error from 1-4 poses means nothing)."""
 RESOLUTION_M = 1e-9
 """Differences of RMS error below this (1 nm) are no difference: rounding, not calibration."""
 
@@ -93,16 +93,37 @@ def compare_errors(
 ) -> dict:
     """Before/after statistics of the same poses, with confidence intervals on the RMS.
 
-    The per-pose error norms of both models are statistics of the same poses, so the
-    difference of their RMS is judged *paired*: the poses are resampled with replacement
-    (a seeded bootstrap, ``resamples`` draws; the rows of one pose, its markers, stay
-    together), and each draw gives the RMS before, after, and their difference. The
-    intervals are the draws' ``(1 - level) / 2`` and ``(1 + level) / 2`` percentiles. A
-    difference is significant when its interval lies beyond :data:`RESOLUTION_M` (1 nm) of
-    zero: below that, the two models agree to rounding.
-    Above :data:`BOOTSTRAP_MAX_POSES` poses the normal approximation of the mean squared
-    error (delta method) is used instead. Fewer than :data:`MIN_POSES_FOR_INTERVAL` poses get
-    no interval.
+    What the intervals are for: the poses are a sample of the poses the robot will be used in,
+    so each RMS estimates the *expected* RMS error over such poses (measurement noise
+    included), of these two models as they are. The intervals are on that RMS (not on the
+    mean squared error), before and after, and on the difference of the two RMS, after minus
+    before. The rows of one pose (its markers) count as one draw: per pose, the sum of its
+    squared error norms and its number of rows, the RMS being the root of their ratio.
+
+    - **RMS before, RMS after**: a Student t interval on the logarithm of the mean squared
+      error, ``log m -+ t(P-1) se(m) / m`` (``se`` by linearisation over the ``P`` poses,
+      the ratio estimator's for poses of several rows), whose ends are exponentiated and
+      square-rooted. The log takes the right skew of squared errors into account.
+    - **Difference**: a studentized (bootstrap-t) interval. The poses are resampled with
+      replacement (seeded, ``resamples`` draws, both models' errors of a pose together); each
+      draw gives ``T = (D* - D) / se*`` with the delta-method standard error ``se*`` of the
+      difference ``D*`` in that draw (draws of a single repeated value, whose ``se*`` is 0,
+      are left out), and the interval is ``[D - t_hi se, D - t_lo se]`` for the draws'
+      ``(1 + level) / 2`` and ``(1 - level) / 2`` quantiles of ``T``.
+
+    Chosen by measurement (``bench/interval_study.py``, ur5e with 1 mm / 1 mrad errors, 30
+    calibration poses, 0.1 mm noise, independent validation poses; 400 trials): the paired
+    percentile bootstrap used before covered 87-88 % at 8 poses, 90-91 % at 15 and 93-94 % at
+    30, and BCa hardly better (88-90 %); a t interval on the mean squared error itself covered
+    91-93 % at 8 poses. The log-t interval covers 93-96 % for each RMS from 5 to 30 poses,
+    narrower there than the bootstrap-t of the log, which is unstable at 5 poses; the
+    difference needs the bootstrap-t (93-96 %, where its delta-method t interval covers 92 %
+    at 8 poses).
+
+    A difference is significant when its interval lies beyond :data:`RESOLUTION_M` (1 nm) of
+    zero: below that, the two models agree to rounding. Above :data:`BOOTSTRAP_MAX_POSES`
+    poses the difference's interval is the normal (delta-method) one. Fewer than
+    :data:`MIN_POSES_FOR_INTERVAL` poses get no interval at all (None).
 
     Parameters
     ----------
@@ -115,15 +136,16 @@ def compare_errors(
     level : float
         Confidence level, in (0, 1).
     resamples : int
+        Bootstrap draws of the difference's interval.
 
     Returns
     -------
     dict
         ``count`` (rows), ``poses``, ``before_mm`` and ``after_mm`` (:func:`error_stats`, each
         with ``rms_ci95``: [low, high] or None), ``difference_mm`` (``rms``: after minus
-        before, ``ci95``, ``method``) and ``verdict``: ``'better'`` (the interval of the
-        difference lies below -1 nm), ``'worse'`` (above +1 nm), ``'not significant'`` or
-        ``'too few poses'``. Figures in mm.
+        before, ``ci95``, ``method``: how the intervals were made, None without any) and
+        ``verdict``: ``'better'`` (the interval of the difference lies below -1 nm),
+        ``'worse'`` (above +1 nm), ``'not significant'`` or ``'too few poses'``. Figures in mm.
     """
     before, after = np.asarray(before, dtype=float), np.asarray(after, dtype=float)
     N = len(before)
@@ -136,12 +158,8 @@ def compare_errors(
     rms_b, rms_a = out_b["rms"] * 1e-3, out_a["rms"] * 1e-3
     ci_b = ci_a = ci_d = None
     method = None
-    if P >= MIN_POSES_FOR_INTERVAL and P <= BOOTSTRAP_MAX_POSES:
-        method = f"paired bootstrap over {P} poses, {resamples} resamples, seed {seed}"
-        ci_b, ci_a, ci_d = _bootstrap(sb, sa, cnt, seed, level, resamples)
-    elif P > BOOTSTRAP_MAX_POSES:
-        method = f"normal approximation over {P} poses (delta method)"
-        ci_b, ci_a, ci_d = _delta_method(sb, sa, cnt, rms_b, rms_a, level)
+    if P >= MIN_POSES_FOR_INTERVAL:
+        ci_b, ci_a, ci_d, method = _intervals(sb, sa, cnt, seed, level, resamples)
     mm = lambda ci: None if ci is None else [float(ci[0]) * 1e3, float(ci[1]) * 1e3]  # noqa: E731
     out_b["rms_ci95"], out_a["rms_ci95"] = mm(ci_b), mm(ci_a)
     return {
@@ -165,40 +183,65 @@ def _verdict(ci_d: NDArray[np.float64] | None) -> str:
     return "not significant"
 
 
-def _bootstrap(
+def _linearised(
+    sb: NDArray[np.float64], sa: NDArray[np.float64], cnt: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], ...]:
+    """Mean squared errors and standard errors by linearisation over the poses (last axis, P >= 2).
+
+    Parameters
+    ----------
+    sb, sa : ndarray, shape (..., P)
+        Per pose: the sum of squared error norms before and after, m^2.
+    cnt : ndarray, shape (..., P)
+        Per pose: its number of rows.
+
+    Returns
+    -------
+    tuple of ndarray, each shape (...)
+        ``m_b, m_a`` (mean squared errors, m^2), ``se_b, se_a`` (their standard errors, m^2),
+        ``d`` (RMS after minus before, m) and ``se_d`` (its delta-method standard error, m).
+    """
+    P = sb.shape[-1]
+    n = cnt.sum(axis=-1, keepdims=True)
+    m_b, m_a = sb.sum(axis=-1, keepdims=True) / n, sa.sum(axis=-1, keepdims=True) / n
+    u_b, u_a = (sb - cnt * m_b) * (P / n), (sa - cnt * m_a) * (P / n)  # per-pose influence on m, m^2
+    r_b, r_a = np.sqrt(m_b), np.sqrt(m_a)
+    w = u_a / (2 * np.maximum(r_a, 1e-300)) - u_b / (2 * np.maximum(r_b, 1e-300))  # on the RMS difference, m
+    se = lambda u: np.sqrt(np.sum(u**2, axis=-1) / (P * (P - 1)))  # noqa: E731
+    return m_b[..., 0], m_a[..., 0], se(u_b), se(u_a), (r_a - r_b)[..., 0], se(w)
+
+
+def _intervals(
     sb: NDArray[np.float64], sa: NDArray[np.float64], cnt: NDArray[np.float64], seed: int, level: float, resamples: int
-) -> tuple[NDArray[np.float64], ...]:
-    """Percentile intervals of the RMS before, after and of their difference over resampled poses."""
-    lo_q, hi_q = 100 * (1 - level) / 2, 100 * (1 + level) / 2
-    P = len(sb)
-    rng = generator(seed)
-    idx = rng.integers(0, P, size=(resamples, P))
-    n = cnt[idx].sum(axis=1)
-    b = np.sqrt(sb[idx].sum(axis=1) / n)
-    a = np.sqrt(sa[idx].sum(axis=1) / n)
-    return tuple(np.percentile(x, [lo_q, hi_q]) for x in (b, a, a - b))
-
-
-def _delta_method(
-    sb: NDArray[np.float64], sa: NDArray[np.float64], cnt: NDArray[np.float64], rms_b: float, rms_a: float, level: float
-) -> tuple[NDArray[np.float64], ...]:
-    """Normal-approximation intervals of the RMS before, after and of their difference."""
-    from scipy.stats import norm
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], str]:
+    """Intervals of the RMS before, after (log-t) and of their difference (bootstrap-t), m, and how they were made."""
+    from scipy.stats import norm, t
 
     P = len(sb)
-    z = float(norm.ppf((1 + level) / 2))
-    n_rows = cnt.sum()
-    # per-pose contributions to the mean squared error, and their covariance
-    xb, xa = sb - cnt * rms_b**2, sa - cnt * rms_a**2
-    var = lambda u, v: float(np.sum(u * v)) * P / (P - 1) / n_rows**2  # noqa: E731
-    gb = 0.5 / max(rms_b, 1e-300)
-    ga = 0.5 / max(rms_a, 1e-300)
-    se_b, se_a = np.sqrt(var(xb, xb)) * gb, np.sqrt(var(xa, xa)) * ga
-    se_d = np.sqrt(max(ga**2 * var(xa, xa) + gb**2 * var(xb, xb) - 2 * ga * gb * var(xa, xb), 0.0))
-    ci_b = np.array([max(rms_b - z * se_b, 0.0), rms_b + z * se_b])
-    ci_a = np.array([max(rms_a - z * se_a, 0.0), rms_a + z * se_a])
-    ci_d = np.array([rms_a - rms_b - z * se_d, rms_a - rms_b + z * se_d])
-    return ci_b, ci_a, ci_d
+    m_b, m_a, se_b, se_a, d, se_d = (float(x) for x in _linearised(sb, sa, cnt))
+    q = float(t.ppf((1 + level) / 2, P - 1))
+    ci_b, ci_a = _log_t(m_b, se_b, q), _log_t(m_a, se_a, q)
+    rms = f"RMS: t interval on the log mean squared error over {P} poses"
+    if P > BOOTSTRAP_MAX_POSES:
+        z = float(norm.ppf((1 + level) / 2))
+        return ci_b, ci_a, np.array([d - z * se_d, d + z * se_d]), f"{rms}; difference: normal approximation"
+    idx = generator(seed).integers(0, P, size=(resamples, P))
+    *_, d_star, se_star = _linearised(sb[idx], sa[idx], cnt[idx])
+    ok = se_star > 0
+    if se_d == 0 or not ok.any():  # every pose alike: no spread to judge by
+        ci_d = np.array([d, d])
+    else:
+        t_lo, t_hi = np.quantile((d_star[ok] - d) / se_star[ok], [(1 - level) / 2, (1 + level) / 2])
+        ci_d = np.array([d - t_hi * se_d, d - t_lo * se_d])
+    how = f"{rms}; difference: studentized paired bootstrap, {resamples} resamples, seed {seed}"
+    return ci_b, ci_a, ci_d, how
+
+
+def _log_t(m: float, se: float, q: float) -> NDArray[np.float64]:
+    """``sqrt(m exp(-+ q se / m))``: the RMS interval of a mean squared error ``m`` (m^2) of standard error ``se``."""
+    if m <= 0:
+        return np.zeros(2)
+    return np.sqrt(m) * np.exp(np.array([-0.5, 0.5]) * q * se / m)
 
 
 VERDICTS = {
@@ -210,8 +253,12 @@ VERDICTS = {
 """What each verdict of :func:`compare_errors` says, for people."""
 
 
+NO_INTERVAL = "\u2014"
+"""What tables show in place of an interval that was not made (too few poses): an em dash."""
+
+
 def format_interval(x: Sequence[float] | None, fmt: str = ".3g", empty: str = "") -> str:
-    """``[lo, hi]`` of an interval, or ``empty`` when there is none."""
+    """``[lo, hi]`` of an interval, or ``empty`` when there is none (tables pass :data:`NO_INTERVAL`)."""
     return empty if x is None else f"[{x[0]:{fmt}}, {x[1]:{fmt}}]"
 
 
@@ -253,7 +300,10 @@ def comparison_warnings(c: dict, what: str, hint: str = "") -> list[str]:
             + f": {line}{hint if worse else ''}"
         ]
     if c["verdict"] == "too few poses":
-        return [f"too few {what} ({c['poses']}) for a confidence interval: {line}"]
+        return [
+            f"too few {what} ({c['poses']}, fewer than {MIN_POSES_FOR_INTERVAL}) for a confidence interval: "
+            f"the figures are given without one: {line}"
+        ]
     return []
 
 
