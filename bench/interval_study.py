@@ -10,7 +10,8 @@ prints how often the intervals of the RMS before (frames-only model), the RMS af
 percentile bootstrap it replaced, with the mean widths. The same seeds as
 ``tests/test_intervals.py``: ``--trials 400`` gives the figures its slow test asserts.
 
-Usage: ``python bench/interval_study.py [--trials 400] [--sizes 8 15 30]``.
+Usage: ``python bench/interval_study.py [--trials 400] [--sizes 8 15 30] [--all]``; ``--all`` adds the
+BCa bootstrap and a t interval on the mean squared error, the alternatives measured.
 """
 
 from __future__ import annotations
@@ -59,6 +60,44 @@ def percentile_bootstrap(before, after, seed: int, resamples: int = 2000) -> lis
     return [np.percentile(x, [2.5, 97.5]).tolist() for x in (b, a, a - b)]
 
 
+def _sums(before, after) -> tuple[np.ndarray, np.ndarray]:
+    return np.sum(before**2, axis=1), np.sum(after**2, axis=1)
+
+
+def bca(before, after, seed: int, resamples: int = 2000) -> list[list[float]]:
+    """Bias-corrected and accelerated bootstrap (jackknife acceleration) of the RMS before, after, difference."""
+    from scipy.stats import norm
+
+    sb, sa = _sums(before, after)
+    P = len(sb)
+    idx = np.random.default_rng(seed).integers(0, P, size=(resamples, P))
+    b, a = np.sqrt(sb[idx].mean(axis=1)), np.sqrt(sa[idx].mean(axis=1))
+    jb, ja = np.sqrt((sb.sum() - sb) / (P - 1)), np.sqrt((sa.sum() - sa) / (P - 1))
+    rb, ra = np.sqrt(sb.mean()), np.sqrt(sa.mean())
+    out = []
+    for th, th0, jk in ((b, rb, jb), (a, ra, ja), (a - b, ra - rb, ja - jb)):
+        z0 = norm.ppf(np.clip(np.mean(th < th0), 1 / resamples, 1 - 1 / resamples))
+        d = jk.mean() - jk
+        acc = np.sum(d**3) / (6 * np.sum(d**2) ** 1.5) if np.any(d) else 0.0
+        z = norm.ppf([0.025, 0.975])
+        out.append(np.percentile(th, 100 * norm.cdf(z0 + (z0 + z) / (1 - acc * (z0 + z)))).tolist())
+    return out
+
+
+def t_on_mse(before, after, seed: int) -> list[list[float]]:
+    """Student t on each mean squared error (ends square-rooted), delta-method t on the RMS difference."""
+    from scipy.stats import t
+
+    sb, sa = _sums(before, after)
+    P, q = len(sb), t.ppf(0.975, len(sb) - 1)
+    mb, ma = sb.mean(), sa.mean()
+    se = lambda u: np.sqrt(np.sum(u**2) / (P * (P - 1)))  # noqa: E731
+    d, se_d = np.sqrt(ma) - np.sqrt(mb), se((sa - ma) / (2 * np.sqrt(ma)) - (sb - mb) / (2 * np.sqrt(mb)))
+    return [
+        np.sqrt(np.maximum([m - q * se(x - m), m + q * se(x - m)], 0)).tolist() for m, x in ((mb, sb), (ma, sa))
+    ] + [[d - q * se_d, d + q * se_d]]
+
+
 def ours(before, after, seed: int) -> list[list[float]]:
     c = compare_errors(before, after, seed=seed)
     cis = (c["before_mm"]["rms_ci95"], c["after_mm"]["rms_ci95"], c["difference_mm"]["ci95"])
@@ -69,9 +108,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--trials", type=int, default=400)
     ap.add_argument("--sizes", type=int, nargs="+", default=[8, 15, 30])
+    ap.add_argument("--all", action="store_true", help="also the BCa bootstrap and a t interval on the MSE")
     args = ap.parse_args()
     model, sizes = load_builtin("ur5e"), sorted(args.sizes)
     methods = {"percentile bootstrap (before)": percentile_bootstrap, "compare_errors (now)": ours}
+    if args.all:
+        methods |= {"BCa bootstrap": bca, "t on the mean squared error": t_on_mse}
     hits = np.zeros((len(methods), len(sizes), 3))
     width = np.zeros_like(hits)
     start = time.perf_counter()

@@ -93,37 +93,27 @@ def compare_errors(
 ) -> dict:
     """Before/after statistics of the same poses, with confidence intervals on the RMS.
 
-    What the intervals are for: the poses are a sample of the poses the robot will be used in,
-    so each RMS estimates the *expected* RMS error over such poses (measurement noise
-    included), of these two models as they are. The intervals are on that RMS (not on the
-    mean squared error), before and after, and on the difference of the two RMS, after minus
-    before. The rows of one pose (its markers) count as one draw: per pose, the sum of its
-    squared error norms and its number of rows, the RMS being the root of their ratio.
+    What the intervals are for: the poses are a sample of those the robot will be used in, so
+    each RMS estimates the *expected* RMS error over such poses (measurement noise included)
+    of these two models as they are. The intervals are on that RMS (not on the mean squared
+    error), before and after, and on the difference of the two, after minus before. The rows of
+    one pose (its markers) count as one draw: the RMS is the root of the ratio of the poses'
+    sums of squared error norms to their numbers of rows.
 
-    - **RMS before, RMS after**: a Student t interval on the logarithm of the mean squared
-      error, ``log m -+ t(P-1) se(m) / m`` (``se`` by linearisation over the ``P`` poses,
-      the ratio estimator's for poses of several rows), whose ends are exponentiated and
-      square-rooted. The log takes the right skew of squared errors into account.
+    - **RMS before, RMS after**: a Student t interval on the log of the mean squared error,
+      ``log m -+ t(P-1) se(m) / m`` (``se`` by linearisation over the ``P`` poses),
+      exponentiated and square-rooted.
     - **Difference**: a studentized (bootstrap-t) interval. The poses are resampled with
       replacement (seeded, ``resamples`` draws, both models' errors of a pose together); each
-      draw gives ``T = (D* - D) / se*`` with the delta-method standard error ``se*`` of the
-      difference ``D*`` in that draw (draws of a single repeated value, whose ``se*`` is 0,
-      are left out), and the interval is ``[D - t_hi se, D - t_lo se]`` for the draws'
-      ``(1 + level) / 2`` and ``(1 - level) / 2`` quantiles of ``T``.
+      draw gives ``T = (D* - D) / se*`` with the delta-method standard error ``se*`` of its
+      difference ``D*`` (draws with ``se*`` = 0 are left out); the interval is
+      ``[D - T_hi se, D - T_lo se]`` for the draws' quantiles ``T_lo``, ``T_hi`` of ``T``.
 
-    Chosen by measurement (``bench/interval_study.py``, ur5e with 1 mm / 1 mrad errors, 30
-    calibration poses, 0.1 mm noise, independent validation poses; 400 trials): the paired
-    percentile bootstrap used before covered 87-88 % at 8 poses, 90-91 % at 15 and 93-94 % at
-    30, and BCa hardly better (88-90 %); a t interval on the mean squared error itself covered
-    91-93 % at 8 poses. The log-t interval covers 93-96 % for each RMS from 5 to 30 poses,
-    narrower there than the bootstrap-t of the log, which is unstable at 5 poses; the
-    difference needs the bootstrap-t (93-96 %, where its delta-method t interval covers 92 %
-    at 8 poses).
+    Why these two: measured coverage, in :func:`_intervals` and ``docs/intervals.md``.
 
     A difference is significant when its interval lies beyond :data:`RESOLUTION_M` (1 nm) of
-    zero: below that, the two models agree to rounding. Above :data:`BOOTSTRAP_MAX_POSES`
-    poses the difference's interval is the normal (delta-method) one. Fewer than
-    :data:`MIN_POSES_FOR_INTERVAL` poses get no interval at all (None).
+    zero (below, the models agree to rounding). Above :data:`BOOTSTRAP_MAX_POSES` poses the
+    difference's interval is the normal one; below :data:`MIN_POSES_FOR_INTERVAL`, none.
 
     Parameters
     ----------
@@ -214,7 +204,24 @@ def _linearised(
 def _intervals(
     sb: NDArray[np.float64], sa: NDArray[np.float64], cnt: NDArray[np.float64], seed: int, level: float, resamples: int
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], str]:
-    """Intervals of the RMS before, after (log-t) and of their difference (bootstrap-t), m, and how they were made."""
+    """Intervals of the RMS before, after (log-t) and of their difference (bootstrap-t), m, and how they were made.
+
+    See :func:`compare_errors` for what they are. Chosen by measurement
+    (``bench/interval_study.py --trials 400 --all``: ur5e as built with 1 mm and 1 mrad
+    errors, calibrated on 30 poses with 0.1 mm noise, independent validation poses; coverage
+    of the RMS before / after / difference):
+
+    - the paired percentile bootstrap used before: 86.8 / 87.5 / 86.0 % at 8 poses, 90.2 /
+      91.0 / 90.5 % at 15, 93.8 / 92.5 / 93.8 % at 30; BCa hardly better (87.5-88.2 % at 8);
+    - a t interval on the mean squared error (delta-method t on the difference): 91.5 / 93.0 /
+      91.8 % at 8;
+    - these: 94.2 / 95.8 / 94.0 % at 8, 93.5 / 94.8 / 94.5 % at 15, 95.8 / 93.5 / 95.8 % at 30
+      (and 93.8 / 94.0 / 94.2 % at 5).
+
+    The log takes the right skew of squared errors into account; a bootstrap-t of the log
+    covers as well but blows up at 5 poses (draws that repeat one or two poses), so each RMS
+    takes the log-t interval, and the difference, which has no log scale, the bootstrap-t.
+    """
     from scipy.stats import norm, t
 
     P = len(sb)
