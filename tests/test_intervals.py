@@ -159,14 +159,17 @@ def test_fewer_than_5_poses_get_their_figures_without_an_interval_and_a_warning(
     assert c8["poses"] == 4 and c8["before_mm"]["rms_ci95"] is None
 
 
-def test_validate_on_4_poses_prints_a_dash_and_says_why(tmp_path, capsys, ur5e):
+def test_4_held_out_or_validation_poses_print_a_dash_and_say_why(tmp_path, capsys, ur5e):
     truth = ur5e.with_parameters(as_built_values(ur5e, np.random.default_rng(3), 1e-3, 1e-3))
     write_native(tmp_path / "fit.npz", measure(truth, candidate_poses(ur5e, 40, seed=4), 5e-5, 1), ur5e)
     write_native(tmp_path / "v4.npz", measure(truth, candidate_poses(ur5e, 4, seed=9), 5e-5, 2), ur5e)
     res = tmp_path / "res"
-    argv = ["identify", "--model", "ur5e", "--data", tmp_path / "fit.npz", "--params", "all", "--out", res, "--quiet"]
-    assert main([str(a) for a in argv]) == 0
-    capsys.readouterr()
+    argv = ["identify", "--model", "ur5e", "--data", tmp_path / "fit.npz", "--params", "all", "--holdout", 0.1]
+    assert main([str(a) for a in [*argv, "--out", res]]) == 0  # 4 of the 40 poses held out
+    out = " ".join(capsys.readouterr().out.split())
+    assert "too few held-out poses (4, fewer than 5) for a confidence interval" in out and out.count("—") == 2
+    h = json.loads((res / "result.json").read_text())["holdout"]
+    assert h["poses"] == 4 and h["after_mm"]["rms_ci95"] is None and h["verdict"] == "too few poses"
     assert main(["validate", "--result", str(res), "--data", str(tmp_path / "v4.npz")]) == 0
     out = " ".join(capsys.readouterr().out.split())
     assert "too few validation poses (4, fewer than 5) for a confidence interval" in out
@@ -175,6 +178,7 @@ def test_validate_on_4_poses_prints_a_dash_and_says_why(tmp_path, capsys, ur5e):
     assert v["before_mm"]["rms_ci95"] is None and v["difference_mm"]["ci95"] is None
     assert v["verdict"] == "too few poses" and v["before_mm"]["rms"] > v["after_mm"]["rms"] > 0
     html = write_report(res).read_text()
+    assert '<td class="">—</td>' in html[: html.index("Validation on other data")]  # the held-out table
     section = html[html.index("Validation on other data (4 poses)") :]
     assert '<td class="">—</td>' in section[: section.index("</table>")]
     assert "too few validation poses (4, fewer than 5)" in section
