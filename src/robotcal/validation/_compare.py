@@ -212,7 +212,7 @@ def _intervals(
     of the RMS before / after / difference):
 
     - the paired percentile bootstrap used before: 86.8 / 87.5 / 86.0 % at 8 poses, 90.2 /
-      91.0 / 90.5 % at 15, 93.8 / 92.5 / 93.8 % at 30; BCa hardly better (87.5-88.2 % at 8);
+      91.0 / 90.5 % at 15, 93.8 / 92.5 / 93.8 % at 30; BCa hardly better (87.5-88.5 % at 8);
     - a t interval on the mean squared error (delta-method t on the difference): 91.5 / 93.0 /
       91.8 % at 8;
     - these: 94.2 / 95.8 / 94.0 % at 8, 93.5 / 94.8 / 94.5 % at 15, 95.8 / 93.5 / 95.8 % at 30
