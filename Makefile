@@ -26,8 +26,12 @@ $(VENV)/.installed-docs: pyproject.toml | $(BIN)/python
 demo: $(VENV)/.installed
 	$(BIN)/robotcal demo
 
+# The default suite leaves out the studies marked `slow` (Monte Carlo coverage, many seeds): `make test-slow`.
 test: $(VENV)/.installed-test
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest -m "not slow"
+
+test-slow: $(VENV)/.installed-test
+	$(BIN)/python -m pytest -m slow
 
 # What CI checks before the tests: lint, format and types (versions pinned in the `dev` extra).
 lint: $(VENV)/.installed-test

@@ -820,12 +820,12 @@ _ROW_WORDS = {"point": "poses", "pose": "poses", "distance": "pairs", "plane": "
 
 
 def _print_comparison(c: dict, title: str, out: Console) -> None:
-    from robotcal.validation._compare import VERDICTS, format_interval
+    from robotcal.validation._compare import NO_INTERVAL, VERDICTS, format_interval
 
     rows = []
     for label, key in (("before", "before_mm"), ("after", "after_mm")):
         v = c[key]
-        rms = (figure(v["mean"]), figure(v["rms"]), format_interval(v.get("rms_ci95"), empty="-"))
+        rms = (figure(v["mean"]), figure(v["rms"]), format_interval(v.get("rms_ci95"), empty=NO_INTERVAL))
         rows.append((label, *rms, *(figure(v[k]) for k in ("std", "max", "p95"))))
     header = ("", "mean", "RMS", "RMS 95 % interval", "std", "max", "p95")
     print_figures(out, title, header, rows, BEFORE_AFTER)
