@@ -9,7 +9,7 @@ from robotcal.core._errors import ModelError, RobotcalWarning
 from robotcal.io._inertia import checked_inertia
 from robotcal.io._mjcf import read_mjcf
 from robotcal.io._urdf import read_urdf
-from robotcal.io._xml import gripper_tail
+from robotcal.io._xml import follower_tail, gripper_named
 from robotcal.io._yaml import load_model
 from robotcal.model._robot import repair_inertia
 
@@ -32,14 +32,15 @@ MJCF = """<mujoco><worldbody><body name="arm"><joint name="j1" axis="0 0 1" rang
   <inertial pos="0 0 0.1" mass="2.0" fullinertia="{0} {1} {2} {3} {4} {5}"/></body></worldbody></mujoco>"""
 
 
-def _read(kind: str, tmp_path, repair: bool):
+def _read(kind: str, tmp_path, repair: bool, kinematic: bool = False):
     if kind == "yaml":
         p = tmp_path / "r.yaml"
         p.write_text(YAML.format(i=", ".join(map(str, BAD))))
-        return load_model(p, repair_inertia=repair)
+        return load_model(p, repair_inertia=repair, kinematic=kinematic)
     p = tmp_path / ("r.urdf" if kind == "urdf" else "r.xml")
     p.write_text((URDF if kind == "urdf" else MJCF).format(*BAD))
-    return read_urdf(p, repair_inertia=repair) if kind == "urdf" else read_mjcf(p, repair_inertia=repair)
+    reader = read_urdf if kind == "urdf" else read_mjcf
+    return reader(p, repair_inertia=repair, kinematic=kinematic)
 
 
 @pytest.mark.parametrize(
@@ -68,24 +69,38 @@ def test_checked_inertia_keeps_refuses_repairs_or_drops():
         return f"{problem}: {'repaired' if ok else 'massless'}"
 
     good = (0.02, 0.03, 0.025, 0.001, -0.002, 0.0005)
-    assert checked_inertia(1.5, good, repair=False, refuse=refuse, warning=warning) == (1.5, good)
+    assert checked_inertia(1.5, good, repair="refuse", refuse=refuse, warning=warning) == (1.5, good)
     with pytest.raises(ModelError, match="bad: principal moments .* violate the triangle inequality"):
-        checked_inertia(1.5, BAD, repair=False, refuse=refuse, warning=warning)
+        checked_inertia(1.5, BAD, repair="refuse", refuse=refuse, warning=warning)
     with pytest.warns(RobotcalWarning, match="mass -1 kg is negative: massless"):
-        assert checked_inertia(-1.0, good, repair=True, refuse=refuse, warning=warning) is None
+        assert checked_inertia(-1.0, good, repair="repair", refuse=refuse, warning=warning) is None
     with pytest.warns(RobotcalWarning, match="MuJoCo says so: repaired"):  # a problem the caller found
-        assert checked_inertia(1.5, good, repair=True, refuse=refuse, warning=warning, problem="MuJoCo says so")
+        assert checked_inertia(1.5, good, repair="repair", refuse=refuse, warning=warning, problem="MuJoCo says so")
+    with pytest.warns(RobotcalWarning, match="violate the triangle inequality.*: massless"):  # left out: ok is None
+        assert checked_inertia(1.5, BAD, repair="keep", refuse=refuse, warning=warning) is None
 
 
 @pytest.mark.parametrize(
-    "joints, tail",
-    [
-        ([("j1 l1", False), ("j2 l2", False)], 0),
-        ([("j1 l1", False), ("hand_joint Left_FINGER", False)], 1),  # a gripper word in the link, any case
-        ([("j1 l1", False), ("j2 l2", True), ("Jaw b", False)], 2),  # a follower, then a jaw
-        ([("claw1 a", False), ("knuckle b", False)], 2),  # all of them (the caller keeps such a chain)
-        ([("gripper_base g", False), ("j2 l2", False)], 0),  # only the end counts
-    ],
+    "kind, where", [("yaml", r"joints\[1\]"), ("urdf", "link 'arm'"), ("mjcf", "body 'arm'")], ids=str
 )
-def test_gripper_tail_counts_the_gripper_joints_at_the_end(joints, tail):
-    assert gripper_tail(joints) == tail
+def test_a_kinematic_reader_leaves_an_invalid_inertia_out_with_a_warning(kind, where, tmp_path):
+    with pytest.warns(RobotcalWarning, match=rf"{where}.*(triangle inequality|A \+ B >= C).*left out") as rec:
+        model = _read(kind, tmp_path, False, kinematic=True)
+    assert len([w for w in rec if issubclass(w.category, RobotcalWarning)]) == 1
+    assert "repair_inertia=True" in str(rec[0].message)  # what a simulation of it needs
+    assert model.joints[0].inertial is None  # a model holds no invalid mass properties
+    np.testing.assert_allclose(model.joints[0].axis, [0.0, 0.0, 1.0])  # the kinematics are read as usual
+    with pytest.raises(ModelError, match="repair_inertia=True"):  # the default still refuses
+        _read(kind, tmp_path, False)
+
+
+@pytest.mark.parametrize(
+    "followers, tail", [([False, False], 0), ([False, True], 1), ([False, True, True], 2), ([True, False], 0)]
+)
+def test_follower_tail_counts_the_coupled_joints_at_the_end(followers, tail):
+    assert follower_tail(followers) == tail
+
+
+def test_gripper_names_only_inform():
+    assert gripper_named("hand_joint Left_FINGER") and gripper_named("jaw_1 b")
+    assert not gripper_named("wrist_3_joint wrist_3_link")

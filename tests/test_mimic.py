@@ -154,17 +154,31 @@ def test_mimic_leader_outside_the_chain_names_both_joints(arm):
         read_urdf(path, base_link="l2", tip_link="tool0")
 
 
-def test_default_chain_lists_tips_and_never_ends_in_a_gripper(arm, tmp_path):
+def test_default_chain_is_judged_by_the_tree_not_by_names(arm, tmp_path):
+    from robotcal.core._errors import RobotcalNote
+
     _, path = arm
-    with pytest.raises(ModelError, match=r"end in 2 tips \(finger_l, finger_r\), branching at 'tool0'; pass tip_link="):
-        read_urdf(path)
-    one = tmp_path / "one.urdf"  # a single leaf, reached through a gripper joint
-    one.write_text(ARM.replace('<link name="finger_r"/>', "").split('<joint name="finger_r_joint"')[0] + "</robot>")
-    with pytest.raises(
-        ModelError, match=r"ends in gripper or mimic joint\(s\) finger_l_joint; pass tip_link=.*'tool0'"
+    with pytest.warns(RobotcalNote, match=r"chain base -> tool0 \(4 moving joints\): the ROS-Industrial"):
+        ros = read_urdf(path)  # tool0 names the flange
+    assert [j.name for j in ros.joints] == ["j1", "j2", "j3", "j4"] and ros.n_joints == 3
+    hand = tmp_path / "hand.urdf"  # no tool0: the two fingers are short branches beside each other
+    hand.write_text(ARM.replace("tool0", "hand"))
+    with pytest.warns(
+        RobotcalNote, match=r"chain base -> hand \(4 moving joints\): side branch\(es\) at 'finger_l', 'finger_r'"
     ):
-        read_urdf(one)
-    assert read_urdf(one, tip_link="finger_l").n_joints == 4  # when asked for, it is included
+        m = read_urdf(hand)
+    np.testing.assert_allclose(m.tool, ros.tool, atol=1e-15)
+    one = tmp_path / "one.urdf"  # a single leaf, through a joint named like a gripper's: it is the arm's last joint
+    one.write_text(
+        ARM.replace("tool0", "hand").replace('<link name="finger_r"/>', "").split('<joint name="finger_r_joint"')[0]
+        + "</robot>"
+    )
+    with pytest.warns(
+        RobotcalNote, match=r"last joint 'finger_l_joint' is named like a gripper's: pass tip_link='hand'"
+    ):
+        m = read_urdf(one)
+    assert [j.name for j in m.joints] == ["j1", "j2", "j3", "j4", "finger_l_joint"]
+    assert read_urdf(one, tip_link="hand").n_joints == 3  # when asked for, the arm alone
 
 
 def test_mjcf_joint_equality_is_a_mimic(tmp_path):
@@ -207,7 +221,9 @@ def test_measurement_and_poses_files_use_the_independent_joints(arm, tmp_path):
     np.testing.assert_allclose(data.q, q, atol=1e-12)
 
 
-def test_mjcf_automatic_chain_lists_leaves_and_never_ends_in_a_gripper(tmp_path):
+def test_mjcf_automatic_chain_leaves_a_gripper_out_by_its_place_in_the_tree(tmp_path):
+    from robotcal.core._errors import RobotcalNote
+
     arm = (
         '<body name="link1"><joint name="j1" axis="0 0 1"/><geom size="0.05" mass="1"/>'
         '<body name="hand" pos="0.3 0 0"><geom size="0.03" mass="0.5"/>{}</body></body>'
@@ -217,15 +233,18 @@ def test_mjcf_automatic_chain_lists_leaves_and_never_ends_in_a_gripper(tmp_path)
     p.write_text(
         f"<mujoco><worldbody>{arm.format(finger.format('left_finger') + finger.format('right_finger'))}</worldbody></mujoco>"
     )
-    with pytest.raises(
-        ModelError, match=r"ends in 2 leaves \(left_finger, right_finger\), branching at 'hand'; pass tip_link="
+    with pytest.warns(
+        RobotcalNote,
+        match=r"chain the world -> 'hand' \(1 moving joints\): side branch\(es\) at 'left_finger', 'right_finger'",
     ):
-        read_mjcf(p)
+        m = read_mjcf(p)
+    assert m.joint_names == ("j1",)
+    np.testing.assert_allclose(m.tool[:3, 3], [0.3, 0.0, 0.0], atol=1e-12)
     p.write_text(f"<mujoco><worldbody>{arm.format(finger.format('left_finger'))}</worldbody></mujoco>")
-    with pytest.raises(
-        ModelError, match=r"ends in gripper or coupled joint\(s\) left_finger_joint; pass tip_link=.*'hand'"
+    with pytest.warns(
+        RobotcalNote, match=r"last joint 'left_finger_joint' is named like a gripper's: pass tip_link='hand'"
     ):
-        read_mjcf(p)
+        assert read_mjcf(p).joint_names == ("j1", "left_finger_joint")  # a single chain: the joint is the arm's
     assert read_mjcf(p, tip_body="hand").joint_names == ("j1",)
 
 

@@ -81,7 +81,7 @@ def test_bad_mjcf(tmp_path):
     p.write_text(
         "<mujoco><worldbody><body name='b'><geom size='0.1'/></body><body name='c'><geom size='0.1'/></body></worldbody></mujoco>"
     )
-    with pytest.raises(ModelError, match="2 leaves"):
+    with pytest.raises(ModelError, match="no hinge or slide joint"):  # two bodies, no joint: no chain
         read_mjcf(p)
     p.write_text("<mujoco><worldbody><body name='b' pos='a b c'/></worldbody></mujoco>")
     with pytest.raises(ModelError, match="MuJoCo cannot read it"):

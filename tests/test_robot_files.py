@@ -46,6 +46,16 @@ def ur_gripper(tmp_path):
 # ------------------------------------------------------------------ chain choice on every command
 
 
+def _chain_note(path):
+    """The model of ``path`` without chain options, and check that one note says which chain was chosen."""
+    from robotcal.core._errors import RobotcalNote
+
+    with pytest.warns(RobotcalNote, match=r"chain base_link -> hand \(6 moving joints\): side branch") as rec:
+        model = load_robot(path)
+    assert len([w for w in rec if issubclass(w.category, RobotcalNote)]) == 1
+    return model
+
+
 def test_every_command_that_takes_a_model_has_the_same_robot_options(capsys):
     for cmd in ("poses", "simulate", "identify", "validate", "demo"):
         with pytest.raises(SystemExit):
@@ -97,15 +107,14 @@ def test_poses_simulate_identify_validate_with_a_tip_link(ur_gripper, tmp_path, 
         main(["validate", "--result", str(tmp_path / "res"), *chain, "--data", str(tmp_path / "m.npz"), "--quiet"]) == 0
     )
     capsys.readouterr()
-    # without the tip link: a one-line error naming the option and the candidates, exit 2
+    # without the tip link: the chain the tree implies, the fingers (a side branch beside a sibling) left
+    # out, and a note that says so with the command line's option
+    model = _chain_note(ur_gripper)
+    assert [j.name for j in model.joints] == list(load_builtin("ur5e").joint_names)
+    assert model.description.endswith("chain base_link -> hand")
     assert main(["poses", "--model", str(ur_gripper), "--count", "5", "--out", str(tmp_path / "q.csv")]) == 2
-    err = capsys.readouterr().err
-    assert (
-        "--tip-link" in err
-        and "finger_a, finger_b" in err
-        and "branching at 'hand'" in err
-        and len(err.splitlines()) == 1
-    )
+    err = " ".join(capsys.readouterr().err.split())
+    assert "note:" in err and "'finger_a', 'finger_b' left out" in err and "--tip-link chooses another" in err
     # validate refuses a chain other than the calibrated one
     assert (
         main(
@@ -220,9 +229,12 @@ def test_invalid_mjcf_inertia_names_the_body(tmp_path, capsys):
         m = read_mjcf(p, tip_site="s", repair_inertia=True)
     assert sum(m.joints[0].inertial.inertia[:2]) >= m.joints[0].inertial.inertia[2]
     capsys.readouterr()
+    # a kinematic command warns, in the command line's words, and goes on (here: too few poses, exit 2)
     assert main(["poses", "--model", str(p), "--tip-site", "s", "--count", "2", "--out", str(tmp_path / "q.csv")]) == 2
-    err = capsys.readouterr().err
-    assert "body 'upper_arm': physically invalid inertial" in err and "pass --repair-inertia to make it" in err
+    err = " ".join(capsys.readouterr().err.split())
+    assert "warning:" in err and "body 'upper_arm': physically invalid inertial" in err
+    assert "left out, as the kinematics do not use it (a simulation of it needs --repair-inertia)" in err
+    assert "repair_inertia" not in err and "poses give 6 equations" in err
     main(
         [
             "poses",

@@ -117,8 +117,23 @@ def test_unsafe_or_broken_urdf_is_refused(tmp_path):
 
 
 def test_chain_choice_errors(arm_file):
-    with pytest.raises(ModelError, match="end in 2 tips"):
-        read_urdf(arm_file)
+    # the camera is a fixed frame beside the chain, no branch of moving joints: the chain is world -> flange
+    auto = read_urdf(arm_file)
+    assert auto.joint_names == ("j1", "j2", "j3") and auto.description.endswith("chain world -> flange")
+    q = np.random.default_rng(0).uniform(-0.1, 0.1, (5, 3))
+    np.testing.assert_allclose(forward_kinematics(auto, q), np.array([_hand_fk(qk) for qk in q]), atol=1e-12)
+    two = arm_file.with_name("two.urdf")  # a second arm of 3 joints on the base: a real choice, refused
+    extra = "".join(
+        f'<link name="b{i}"/><joint name="k{i}" type="revolute"><parent link="{"base" if i == 1 else f"b{i - 1}"}"/>'
+        f'<child link="b{i}"/><axis xyz="0 0 1"/><limit lower="-1" upper="1"/></joint>'
+        for i in (1, 2, 3)
+    )
+    two.write_text(ARM.replace("</robot>", extra + "</robot>"))
+    with pytest.raises(
+        ModelError,
+        match=r"below 'world', 2 branches of 3, 3 moving joints leave 'base', ending in 'flange', 'b3'.*tip_link=",
+    ):
+        read_urdf(two)
     with pytest.raises(ModelError, match="tip link 'nope' is not in the file"):
         read_urdf(arm_file, tip_link="nope")
     with pytest.raises(ModelError, match="is not below base link"):

@@ -201,7 +201,7 @@ def _cmd_poses(args: argparse.Namespace, out: Console) -> int:
     from robotcal.design._poses import candidate_poses, design_poses
     from robotcal.io._datafiles import write_poses
 
-    model = _with_marker(_robot(args), args.marker)  # design for the point the device will measure
+    model = _with_marker(_robot(args, kinematic=True), args.marker)  # design for the point the device will measure
     with (
         out.status(f"designing {args.count} poses from {args.candidates} candidates")
         if not (args.quiet or args.json)
@@ -278,11 +278,15 @@ def _names(text: str | None) -> list[str] | None:
     return None if text is None else [t.strip() for t in text.split(",") if t.strip()]
 
 
-def _robot(args: argparse.Namespace, as_built: bool = False):
-    """The model of the shared robot options (``_model_options``); chain errors name the options."""
+def _robot(args: argparse.Namespace, as_built: bool = False, kinematic: bool = False):
+    """The model of the shared robot options (``_model_options``); chain errors name the options.
+
+    ``kinematic``: the command uses the kinematics only, so invalid inertias are warnings. The
+    reader's warnings and notes (the chain chosen) are printed with the command line's words.
+    """
     import warnings
 
-    from robotcal.core._errors import RobotcalWarning
+    from robotcal.core._errors import RobotcalNote, RobotcalWarning
     from robotcal.io._loading import load_robot
 
     with warnings.catch_warnings(record=True) as caught:
@@ -294,10 +298,12 @@ def _robot(args: argparse.Namespace, as_built: bool = False):
             tip_site=args.tip_site,
             as_built=as_built,
             repair_inertia=args.repair_inertia,
+            kinematic=kinematic,
         )
     for w in caught:
         if issubclass(w.category, RobotcalWarning) and not getattr(args, "quiet", False):
-            Console(stderr=True).print(f"[yellow]warning:[/yellow] {w.message}", highlight=False)
+            label = "[cyan]note:[/cyan]" if issubclass(w.category, RobotcalNote) else "[yellow]warning:[/yellow]"
+            Console(stderr=True).print(f"{label} {escape(cli_message(str(w.message)))}", highlight=False)
     return model
 
 
@@ -616,7 +622,7 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
     from robotcal.workflow._calibrate import calibrate
 
     _check_out(args.out, args.force)
-    model = _robot(args)
+    model = _robot(args, kinematic=True)
     data, report = _read(args, model)
     quiet = args.quiet or args.json
     if not quiet:
@@ -767,7 +773,7 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     bundle = read_bundle(rdir)
     calibrated = bundle.calibrated
     if args.model is not None:  # the same robot options as identify: check that they name the calibrated chain
-        chosen = _robot(args)
+        chosen = _robot(args, kinematic=True)
         if [j.name for j in chosen.joints] != [j.name for j in calibrated.joints]:
             from robotcal.core._errors import ModelError
 
@@ -876,8 +882,8 @@ def _model_options(
     g.add_argument(
         "--tip-link",
         metavar="T",
-        help="URDF: last link of the chain; MJCF: tip body (default: the only "
-        "leaf, unless the chain ends in gripper or mimic joints)",
+        help="URDF: last link of the chain; MJCF: tip body (default: the chain the file implies: "
+        "tool0, or its only arm with a gripper or other short side branches left out; a note says which)",
     )
     g.add_argument("--tip-site", metavar="S", help="MJCF: site whose frame is the tool frame")
     g.add_argument(

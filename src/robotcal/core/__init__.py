@@ -9,6 +9,7 @@ from robotcal.core._errors import (
     ModelError,
     ParameterError,
     RobotcalError,
+    RobotcalNote,
     RobotcalWarning,
     SimulationError,
 )
@@ -81,6 +82,7 @@ __all__ = [
     "ModelError",
     "ParameterError",
     "RobotcalError",
+    "RobotcalNote",
     "RobotcalWarning",
     "SimulationError",
     "align_z",

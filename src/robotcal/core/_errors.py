@@ -34,3 +34,11 @@ class SimulationError(RobotcalError):
 
 class RobotcalWarning(UserWarning):
     """Something was accepted but changed or doubtful (an inertia made consistent); the message names it."""
+
+
+class RobotcalNote(RobotcalWarning):
+    """A choice made for the caller that shapes the result (the chain a robot file implies); the message says which.
+
+    A :class:`RobotcalWarning`, so filters and ``pytest.warns`` see it; the command line prints it
+    as a note, not a warning.
+    """

@@ -24,6 +24,7 @@ def load_robot(
     tip_site: str | None = None,
     as_built: bool = False,
     repair_inertia: bool = False,
+    kinematic: bool = False,
     limits: Limits | None = None,
 ) -> RobotModel:
     """A robot from a built-in name or a file, by its extension.
@@ -42,6 +43,11 @@ def load_robot(
     repair_inertia : bool
         Make physically invalid inertias consistent, with a
         :class:`~robotcal.core._errors.RobotcalWarning` naming the link, instead of raising.
+    kinematic : bool
+        The caller uses the kinematics only (pose design, identification, validation):
+        physically invalid inertias are a warning naming the link instead of an error, and are
+        kept as given (an MJCF's are made consistent, as MuJoCo compiles no other). The
+        simulator refuses them (``repair_inertia`` is for a simulation).
     limits : robotcal.core._safe_io.Limits, optional
         Bounds on the file's size and nesting (and YAML alias expansion), applied by
         ``@with_limits`` to every reader called; default: the constants of
@@ -62,7 +68,7 @@ def load_robot(
             raise ModelError(f"{p}: tip_site= applies to MJCF files; in a URDF, pass the tool link as tip_link=")
         from robotcal.io._urdf import read_urdf
 
-        return read_urdf(p, base_link=base_link, tip_link=tip_link, repair_inertia=repair_inertia)
+        return read_urdf(p, base_link=base_link, tip_link=tip_link, repair_inertia=repair_inertia, kinematic=kinematic)
     if suffix == ".xml":
         if as_built:
             raise ModelError(f"{p}: an MJCF file has no as-built section")
@@ -70,10 +76,10 @@ def load_robot(
             raise ModelError(f"{p}: base_link= applies to URDF files; an MJCF chain starts at the world body")
         from robotcal.io._mjcf import read_mjcf
 
-        return read_mjcf(p, tip_body=tip_link, tip_site=tip_site, repair_inertia=repair_inertia)
+        return read_mjcf(p, tip_body=tip_link, tip_site=tip_site, repair_inertia=repair_inertia, kinematic=kinematic)
     if base_link or tip_link or tip_site:
         raise ModelError(f"{spec}: base_link=, tip_link= and tip_site= apply to URDF and MJCF files only")
     path = resolve_model_path(spec)
     if as_built:
-        return load_as_built(path, repair_inertia=repair_inertia)
-    return load_model(path, repair_inertia=repair_inertia)
+        return load_as_built(path, repair_inertia=repair_inertia, kinematic=kinematic)
+    return load_model(path, repair_inertia=repair_inertia, kinematic=kinematic)

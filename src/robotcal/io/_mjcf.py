@@ -23,11 +23,11 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from robotcal.core._errors import ModelError, RobotcalWarning
-from robotcal.io._inertia import checked_inertia
+from robotcal.core._errors import ModelError, RobotcalNote, RobotcalWarning
+from robotcal.io._inertia import KEPT, InertiaRule, checked_inertia, inertia_rule
 from robotcal.io._mjcf_writer import mjcf_xml
 from robotcal.io._urdf import MAX_LENGTH, UNLIMITED
-from robotcal.io._xml import gripper_tail, merge_inertials, move_inertial, parse_xml
+from robotcal.io._xml import default_tip, follower_tail, gripper_named, merge_inertials, move_inertial, parse_xml
 from robotcal.io._yaml import warn_gains
 from robotcal.model._robot import Joint, Mimic, RobotModel
 
@@ -50,8 +50,12 @@ def _pose(pos: np.ndarray, quat: np.ndarray) -> np.ndarray:
     return T
 
 
-def _compile(spec: mujoco.MjSpec, p: Path, repair: bool) -> mujoco.MjModel:
-    """Compile, naming the body of an invalid inertial; ``repair`` makes such inertials consistent."""
+def _compile(spec: mujoco.MjSpec, p: Path, repair: InertiaRule) -> mujoco.MjModel:
+    """Compile, naming the body of an invalid inertial, refused, left out or made consistent by the rule ``repair``.
+
+    ``"keep"`` (a kinematic reader) compiles the body massless (MuJoCo's bound mass, which the
+    rows leave out), with a warning that says the kinematics do not use it.
+    """
     for _ in range(len(spec.bodies) + 1):
         try:
             return spec.compile()
@@ -66,8 +70,8 @@ def _compile(spec: mujoco.MjSpec, p: Path, repair: bool) -> mujoco.MjModel:
     raise ModelError(f"{p}: MuJoCo cannot compile it after repairing the inertials")
 
 
-def _repair_body(body: mujoco.MjsBody, what: str, p: Path, repair: bool) -> None:
-    """Make the inertial that MuJoCo refused (``what``) consistent, or raise without ``repair``."""
+def _repair_body(body: mujoco.MjsBody, what: str, p: Path, repair: InertiaRule) -> None:
+    """Make the inertial that MuJoCo refused (``what``) consistent, or raise by the rule ``"refuse"``."""
     full = np.array(body.fullinertia, dtype=float)
     six = full if np.all(np.isfinite(full)) else np.r_[np.array(body.inertia, dtype=float), 0.0, 0.0, 0.0]
     fixed = checked_inertia(
@@ -80,7 +84,8 @@ def _repair_body(body: mujoco.MjsBody, what: str, p: Path, repair: bool) -> None
             "repair_inertia=True to make it consistent"
         ),
         warning=lambda problem, ok: (
-            f"{p}: body {body.name!r}: {problem}; " + ("made consistent" if ok else "taken as massless")
+            f"{p}: body {body.name!r}: physically invalid inertial ({problem}); "
+            + (KEPT if ok is None else "made consistent" if ok else "taken as massless")
         ),
     )
     six = fixed[1] if fixed else (1e-9, 1e-9, 1e-9, 0.0, 0.0, 0.0)
@@ -112,7 +117,12 @@ def _mimics(m: mujoco.MjModel, p: Path) -> dict[int, tuple[int, float, float, bo
 
 
 def read_mjcf(
-    path: str | Path, tip_body: str | None = None, tip_site: str | None = None, *, repair_inertia: bool = False
+    path: str | Path,
+    tip_body: str | None = None,
+    tip_site: str | None = None,
+    *,
+    repair_inertia: bool = False,
+    kinematic: bool = False,
 ) -> RobotModel:
     """Load the chain from the world to ``tip_body`` of an MJCF file.
 
@@ -120,15 +130,21 @@ def read_mjcf(
     ----------
     path : str or Path
     tip_body : str, optional
-        Default: the site's body when ``tip_site`` is given, else the only leaf body, unless the
-        chain to it ends in coupled or gripper joints (see :data:`robotcal.io._xml.GRIPPER_WORDS`).
+        Default: the site's body when ``tip_site`` is given, else the chain the body tree implies
+        (:func:`_default_tip`: a gripper's fingers and other side branches, and coupled joints at
+        the end, are left out; of two arms, the only one that bears a site), with a
+        :class:`~robotcal.core._errors.RobotcalNote` saying which and why.
     tip_site : str, optional
-        Site whose frame becomes the tool frame. Default: the tip body's site named ``tool``
+        Site whose frame becomes the tool frame. Default: with an automatic chain, the only site
+        on the arm's end or the fixed bodies below it; else the tip body's site named ``tool``
         (as robotcal's own export writes it), else the tip body's frame, with a warning when
         the body has other sites.
     repair_inertia : bool
         Make physically invalid inertials consistent (with a warning naming the body) instead
         of raising.
+    kinematic : bool
+        The caller uses the kinematics only: a physically invalid inertial is left out, with a
+        warning naming the body, instead of raising.
 
     Returns
     -------
@@ -147,14 +163,12 @@ def read_mjcf(
     p = Path(path)
     parse_xml(p, "MJCF")  # refuse unsafe XML before MuJoCo reads it
     spec = _load_spec(p)
-    m = _compile(spec, p, repair_inertia)
-    tip, site, automatic = _tip(m, p, tip_body, tip_site)
+    m = _compile(spec, p, inertia_rule(repair_inertia, kinematic))
+    couplings = _mimics(m, p)
+    tip, site = _tip(m, p, tip_body, tip_site, couplings)
     site = _tool_site(m, p, tip, site, tip_site, tip_body)
     path_bodies = _ancestors(m, tip)[-2::-1]  # world (excluded) to tip
-    couplings = _mimics(m, p)
     _warn_loops(m, p, path_bodies)
-    if automatic:  # an automatic chain never ends in gripper joints
-        _refuse_gripper_end(m, p, path_bodies, couplings)
     rows, parts, pending, in_chain = _rows(m, p, path_bodies, couplings)
     if not rows:
         raise ModelError(f"{p}: no hinge or slide joint between the world and the tip body")
@@ -190,14 +204,45 @@ def _load_spec(p: Path) -> mujoco.MjSpec:
                 spec.delete(g)
         for mesh in list(spec.meshes):
             spec.delete(mesh)
+        _skip_missing_textures(spec, p)
         spec.compiler.boundmass, spec.compiler.boundinertia = 1e-6, 1e-9  # bodies that lost their mesh
     except ValueError as e:
         raise ModelError(f"{p}: MuJoCo cannot read it ({' '.join(str(e).split())})") from None
     return spec
 
 
-def _tip(m: mujoco.MjModel, p: Path, tip_body: str | None, tip_site: str | None) -> tuple[int, int, bool]:
-    """(tip body, tip site or -1, whether the tip was chosen automatically as the only leaf)."""
+def _skip_missing_textures(spec: mujoco.MjSpec, p: Path) -> None:
+    """Delete the textures whose image files are absent (and the materials' references to them), with a warning.
+
+    Like meshes, textures only draw the robot; unlike meshes, those present are kept.
+    """
+    folder = Path(spec.modelfiledir or p.parent) / (spec.compiler.texturedir or "")
+    missing = []
+    for t in list(spec.textures):
+        files = [f for f in [t.file, *getattr(t, "cubefiles", [])] if f]
+        if files and not all((folder / f).is_file() for f in files):
+            missing.append((t.name, next(f for f in files if not (folder / f).is_file())))
+            spec.delete(t)
+    if not missing:
+        return
+    gone = {name for name, _ in missing}
+    for mat in spec.materials:
+        refs = list(mat.textures)
+        if any(r in gone for r in refs):
+            mat.textures = ["" if r in gone else r for r in refs]
+    shown = ", ".join(f"{f!r}" for _, f in missing[:10]) + (
+        f", ... ({len(missing) - 10} more)" if len(missing) > 10 else ""
+    )
+    warnings.warn(
+        RobotcalWarning(
+            f"{p}: {len(missing)} texture file(s) not found ({shown}); skipped, as meshes are (only drawing uses them)"
+        ),
+        stacklevel=4,  # read_mjcf's caller
+    )
+
+
+def _tip(m: mujoco.MjModel, p: Path, tip_body: str | None, tip_site: str | None, couplings: dict) -> tuple[int, int]:
+    """(tip body, tip site or -1): the ones asked for, else those the body tree implies (:func:`_default_tip`)."""
     site = -1
     if tip_site is not None:
         site = mujoco.mj_name2id(m, _SITE, tip_site)
@@ -209,19 +254,77 @@ def _tip(m: mujoco.MjModel, p: Path, tip_body: str | None, tip_site: str | None)
         tip = mujoco.mj_name2id(m, _BODY, tip_body)
         if tip < 0:
             raise ModelError(f"{p}: no body {tip_body!r}; pass tip_link= with a body of the file")
-        return tip, site, False
-    parents = set(m.body_parentid[1:].tolist())
-    leaves = [b for b in range(1, m.nbody) if b not in parents]
-    if len(leaves) != 1:
-        names = ", ".join(_name(m, _BODY, b) or f"#{b}" for b in leaves[:20])
-        paths = [set(_ancestors(m, b)) for b in leaves]
-        common = set.intersection(*paths) - {0} if paths else set()
-        branch = max(common, key=lambda b: len(_ancestors(m, b)), default=0)
-        at = f", branching at {_name(m, _BODY, branch) or 'the world'!r}" if leaves else ""
-        raise ModelError(
-            f"{p}: the body tree ends in {len(leaves)} leaves ({names}){at}; pass tip_link= (the tip body) or tip_site="
+        return tip, site
+    return _default_tip(m, p, couplings)
+
+
+def _default_tip(m: mujoco.MjModel, p: Path, couplings: dict) -> tuple[int, int]:
+    """The tip body and site of the chain the body tree implies, with a note saying which and why.
+
+    The tree's shape decides (:func:`robotcal.io._xml.default_tip`: side branches such as a
+    gripper's fingers are left out, and where two arms leave one body the only one that bears a
+    site is taken); coupled joints at the end of the chain are left out; the only site on the
+    arm's end or the fixed bodies below it is the tool site.
+    """
+    children: dict[int, list[int]] = {b: [] for b in range(m.nbody)}
+    for b in range(1, m.nbody):
+        children[int(m.body_parentid[b])].append(b)
+    parent = {b: int(m.body_parentid[b]) for b in range(1, m.nbody)}
+    moving = {b: bool(m.body_jntnum[b]) for b in range(m.nbody)}
+    has_site = set(int(b) for b in m.site_bodyid)
+
+    def label(b: int) -> str:
+        return repr(_name(m, _BODY, b) or f"body #{b}") if b else "the world"
+
+    def bearing(b: int) -> bool:
+        return any(x in has_site for x in _below(children, b))
+
+    def refuse(what: str) -> ModelError:
+        return ModelError(f"{p}: {what}; pass tip_link= (the tip body) or tip_site= to choose the chain")
+
+    follower = {b: bool(m.body_jntnum[b]) and int(m.body_jntadr[b]) in couplings for b in range(m.nbody)}
+    choice = default_tip(children, parent, moving, 0, refuse=refuse, follower=follower, bearing=bearing, label=label)
+    notes = [choice.note] if choice.note else []
+    tip = choice.tip
+    moving_path = [b for b in _ancestors(m, tip)[-2::-1] if m.body_jntnum[b] > 0]
+    k = follower_tail([int(m.body_jntadr[b]) in couplings for b in moving_path])
+    if 0 < k < len(moving_path):  # coupled joints at the end of the only chain: a gripper's
+        tip = int(m.body_parentid[moving_path[-k]])
+        names = ", ".join(_name(m, _JOINT, int(m.body_jntadr[b])) or "?" for b in moving_path[-k:])
+        notes.append(f"coupled joint(s) {names} at its end left out")
+        moving_path = moving_path[:-k]
+    region = [b for b in _below(children, tip, set(choice.side))] if tip == choice.tip else [tip]
+    sites = [i for i in range(m.nsite) if int(m.site_bodyid[i]) in region]
+    site = -1
+    if len(sites) == 1:
+        site, tip = sites[0], int(m.site_bodyid[sites[0]])
+        if _name(m, _SITE, site) != "tool":  # robotcal's own export names its tool frame so: nothing to say
+            notes.append(f"its only site {_name(m, _SITE, site) or '#' + str(site)!r} is the tool frame")
+    last = moving_path[-1] if moving_path else None
+    if last is not None and gripper_named(f"{_name(m, _JOINT, int(m.body_jntadr[last]))} {_name(m, _BODY, last)}"):
+        notes.append(
+            f"its last joint {_name(m, _JOINT, int(m.body_jntadr[last]))!r} is named like a gripper's: pass "
+            f"tip_link={_name(m, _BODY, int(m.body_parentid[last]))!r} to end the arm before it"
         )
-    return leaves[0], site, True
+    if notes:
+        warnings.warn(
+            RobotcalNote(
+                f"{p}: chain the world -> {label(tip)} ({len(moving_path)} moving joints): {'; '.join(notes)}; "
+                "tip_link= or tip_site= chooses another"
+            ),
+            stacklevel=4,  # read_mjcf's caller
+        )
+    return tip, site
+
+
+def _below(children: dict[int, list[int]], b: int, skip: set[int] | None = None) -> list[int]:
+    """Body ``b`` and every body below it, but the subtrees of ``skip``."""
+    out, stack = [], [b]
+    while stack:
+        n = stack.pop()
+        out.append(n)
+        stack.extend(c for c in children[n] if not skip or c not in skip)
+    return out
 
 
 def _tool_site(m: mujoco.MjModel, p: Path, tip: int, site: int, tip_site: str | None, tip_body: str | None) -> int:
@@ -263,21 +366,6 @@ def _warn_loops(m: mujoco.MjModel, p: Path, path_bodies: list[int]) -> None:
                 "read as an open one and the loop is ignored"
             ),
             stacklevel=3,  # read_mjcf's caller
-        )
-
-
-def _refuse_gripper_end(m: mujoco.MjModel, p: Path, path_bodies: list[int], couplings: dict) -> None:
-    """Refuse an automatic chain that ends in gripper or coupled joints after the arm's."""
-    moving = [b for b in path_bodies if m.body_jntnum[b] > 0]
-    words = [f"{_name(m, _JOINT, int(m.body_jntadr[b])) or ''} {_name(m, _BODY, b) or ''}" for b in moving]
-    k = gripper_tail([(w, int(m.body_jntadr[b]) in couplings) for w, b in zip(words, moving)])
-    trailing = moving[len(moving) - k :]
-    if trailing and len(trailing) < len(moving):
-        arm_end = _name(m, _BODY, int(m.body_parentid[trailing[0]]))
-        names = ", ".join(_name(m, _JOINT, int(m.body_jntadr[b])) or "?" for b in trailing)
-        raise ModelError(
-            f"{p}: the only chain ends in gripper or coupled joint(s) {names}; pass tip_link= to "
-            f"choose where the arm ends (tip_link={arm_end!r} for the arm alone)"
         )
 
 

@@ -15,6 +15,7 @@ identification reduces them to their identifiable base set.
 from __future__ import annotations
 
 import re
+import warnings
 from pathlib import Path
 from typing import Any
 from xml.etree.ElementTree import Element, SubElement, indent, tostring
@@ -22,11 +23,19 @@ from xml.etree.ElementTree import Element, SubElement, indent, tostring
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import ModelError
+from robotcal.core._errors import ModelError, RobotcalNote
 from robotcal.core._safe_io import NUMBER
 from robotcal.core._transforms import matrix_to_rpy, xyz_rpy_to_matrix
-from robotcal.io._inertia import checked_inertia
-from robotcal.io._xml import GRIPPER_WORDS, gripper_tail, merge_inertials, move_inertial, parse_xml  # noqa: F401
+from robotcal.io._inertia import KEPT, InertiaRule, checked_inertia, inertia_rule
+from robotcal.io._xml import (  # noqa: F401
+    GRIPPER_WORDS,
+    default_tip,
+    follower_tail,
+    gripper_named,
+    merge_inertials,
+    move_inertial,
+    parse_xml,
+)
 from robotcal.io._yaml import warn_gains
 from robotcal.model._robot import Joint, Mimic, RobotModel, check_name
 
@@ -75,12 +84,12 @@ def _origin(el: Element | None, where: str) -> NDArray[np.float64]:
 
 
 def _inertial(
-    link: Element | None, where: str, repair: bool
+    link: Element | None, where: str, repair: InertiaRule
 ) -> tuple[float, NDArray[np.float64], NDArray[np.float64]] | None:
     """(mass, com (3,), inertia (3, 3) about the com in link axes) of a link, or None.
 
-    Invalid mass properties raise, naming the link, unless ``repair`` makes them consistent
-    (with a :class:`~robotcal.core._errors.RobotcalWarning`).
+    Invalid mass properties raise, naming the link, or are kept or made consistent (with a
+    :class:`~robotcal.core._errors.RobotcalWarning`), by the rule ``repair``.
     """
     if link is None:
         return None
@@ -102,7 +111,8 @@ def _inertial(
             f"{where}: physically invalid inertial: {problem}; pass repair_inertia=True to make it consistent"
         ),
         warning=lambda problem, ok: (
-            f"{where}: {problem}; " + ("made consistent" if ok else "the link is taken as massless")
+            f"{where}: physically invalid inertial: {problem}; "
+            + (KEPT if ok is None else "made consistent" if ok else "the link is taken as massless")
         ),
     )
     if fixed is None:
@@ -210,36 +220,50 @@ def _end(el: Element, tag: str) -> str:
     return str(e.get("link"))
 
 
-def _default_tip(tree: _Tree, base: str) -> str:
-    """The tip when none is given: the only leaf below ``base``, unless the chain ends in a gripper."""
+TOOL0 = "tool0"
+"""The ROS-Industrial tool flange link: a file that has it (below ``base_link``) implies the chain
+``base_link`` -> ``tool0`` when no ``tip_link`` is given."""
+
+
+def _default_tip(tree: _Tree, base: str) -> tuple[str, str]:
+    """The tip when none is given, by the tree's shape (:func:`robotcal.io._xml.default_tip`), and a note.
+
+    A real choice (several arms or legs) raises, naming the candidate ends and ``tip_link=``.
+    """
     src = tree.src
     below = tree.below(base)
-    leaves = [n for n in below if not tree.children.get(n)]
-    if len(leaves) != 1:
-        paths = [set(_end(j, "child") for j in tree.path(base, leaf)) for leaf in leaves]
-        common = set.intersection(*paths) if paths else set()
-        branch = next((n for n in reversed(below) if n in common), base) if common else base
-        raise ModelError(
-            f"{src}: links below {base!r} end in {len(leaves)} tips ({_listing(leaves)}), branching at "
-            f"{branch!r}; pass tip_link= to choose the chain (one of them, or {branch!r} or a link above it)"
+    moving = {n: n != base and tree.joints[tree.parent_joint[n]].get("type") != "fixed" for n in below}
+    parent = {n: tree.parent(n) for n in below if n != base}
+
+    def refuse(what: str) -> ModelError:
+        return ModelError(f"{src}: below {base!r}, {what}; pass tip_link= to choose the chain")
+
+    follower = {n: n != base and tree.joints[tree.parent_joint[n]].find("mimic") is not None for n in below}
+    choice = default_tip(tree.children, parent, moving, base, refuse=refuse, follower=follower)
+    chain = [j for j in tree.path(base, choice.tip) if j.get("type") != "fixed"]
+    k = follower_tail([j.find("mimic") is not None for j in chain])
+    notes = [choice.note] if choice.note else []
+    if 0 < k < len(chain):  # coupled joints at the end of the only chain: a gripper's
+        tip = _end(chain[-k], "parent")
+        notes.append(f"mimic joint(s) {', '.join(str(j.get('name')) for j in chain[-k:])} at its end left out")
+        chain = chain[:-k]
+    else:
+        tip = choice.tip
+    if chain and gripper_named(f"{chain[-1].get('name')} {_end(chain[-1], 'child')}"):
+        notes.append(
+            f"its last joint {chain[-1].get('name')!r} is named like a gripper's: pass "
+            f"tip_link={_end(chain[-1], 'parent')!r} to end the arm before it"
         )
-    leaf = leaves[0]
-    chain = [j for j in tree.path(base, leaf) if j.get("type") != "fixed"]
-    k = gripper_tail([(f"{j.get('name')} {_end(j, 'child')}", j.find("mimic") is not None) for j in chain])
-    trailing = chain[len(chain) - k :]
-    if trailing and len(trailing) < len(chain):
-        arm_end = _end(trailing[0], "parent")
-        names = ", ".join(str(j.get("name")) for j in trailing)
-        raise ModelError(
-            f"{src}: the only chain below {base!r} ends in gripper or mimic joint(s) {names}; pass "
-            f"tip_link= to choose where the arm ends (tip_link={arm_end!r} for the arm alone, "
-            f"tip_link={leaf!r} to include them)"
-        )
-    return leaf
+    return tip, "; ".join(notes)
 
 
 def read_urdf(
-    path: str | Path, base_link: str | None = None, tip_link: str | None = None, *, repair_inertia: bool = False
+    path: str | Path,
+    base_link: str | None = None,
+    tip_link: str | None = None,
+    *,
+    repair_inertia: bool = False,
+    kinematic: bool = False,
 ) -> RobotModel:
     """Load the chain from ``base_link`` to ``tip_link`` of a URDF file.
 
@@ -249,11 +273,17 @@ def read_urdf(
     base_link : str, optional
         Default: the root link (the one that is no joint's child).
     tip_link : str, optional
-        Default: the only leaf link below the base; required when there are several, or when
-        the only chain ends in gripper or mimic joints (see :data:`GRIPPER_WORDS`).
+        Default: ``tool0`` when the file has it (and the base, then, ``base_link`` when ``tool0``
+        is below it: the ROS-Industrial convention); else the chain that the tree's shape implies
+        (:func:`robotcal.io._xml.default_tip`: side branches such as a gripper's fingers and
+        mimic joints at the end are left out). A :class:`~robotcal.core._errors.RobotcalNote`
+        says which chain was chosen and why; several arms or legs are an error naming them.
     repair_inertia : bool
         Make physically invalid inertials of the chain's links consistent (with a
         :class:`~robotcal.core._errors.RobotcalWarning` naming the link) instead of raising.
+    kinematic : bool
+        The caller uses the kinematics only: physically invalid inertials are kept as given,
+        with a warning naming the link, instead of raising (``repair_inertia`` wins).
 
     Returns
     -------
@@ -281,7 +311,7 @@ def read_urdf(
     tree = _Tree(root, src)
     base_link, tip_link = _chain_ends(tree, base_link, tip_link)
     chain = tree.path(base_link, tip_link)
-    rows, tool = _rows(tree, chain, repair_inertia)
+    rows, tool = _rows(tree, chain, inertia_rule(repair_inertia, kinematic))
     if not rows:
         raise ModelError(f"{src}: no moving joint between {base_link!r} and {tip_link!r}")
     _check_leaders(tree, chain, rows, base_link, tip_link)
@@ -294,23 +324,51 @@ def read_urdf(
 
 
 def _chain_ends(tree: _Tree, base_link: str | None, tip_link: str | None) -> tuple[str, str]:
-    """The base link (default: the only root) and the tip link (default: see :func:`_default_tip`)."""
+    """The base link (default: the only root) and the tip link (default: see :func:`_default_tip`).
+
+    A chain chosen for the caller (``tool0``, a side branch or gripper left out) is stated by a
+    :class:`~robotcal.core._errors.RobotcalNote`.
+    """
     src = tree.src
     roots = [n for n in tree.links if n not in tree.parent_joint]
-    if base_link is None:
-        if len(roots) != 1:
-            raise ModelError(f"{src}: {len(roots)} root links ({_listing(roots)}); pass base_link=")
-        base_link = roots[0]
     for label, name in (("base", base_link), ("tip", tip_link)):
         if name is not None and name not in tree.links:
             raise ModelError(
                 f"{src}: {label} link {name!r} is not in the file (links: {_listing(list(tree.links))}); "
                 f"pass {label}_link= with one of them"
             )
-    return base_link, _default_tip(tree, base_link) if tip_link is None else tip_link
+    note = ""
+    if tip_link is None and TOOL0 in tree.links and (base_link is None or _is_below(tree, TOOL0, base_link)):
+        if base_link is None and _is_below(tree, TOOL0, "base_link"):
+            base_link = "base_link"
+        tip_link, note = TOOL0, "the ROS-Industrial base_link -> tool0 convention"
+    if base_link is None:
+        if len(roots) != 1:
+            raise ModelError(f"{src}: {len(roots)} root links ({_listing(roots)}); pass base_link=")
+        base_link = roots[0]
+    if tip_link is None:
+        tip_link, note = _default_tip(tree, base_link)
+    if note:
+        n = sum(j.get("type") != "fixed" for j in tree.path(base_link, tip_link))
+        warnings.warn(
+            RobotcalNote(
+                f"{src}: chain {base_link} -> {tip_link} ({n} moving joints): {note}; tip_link= chooses another"
+            ),
+            stacklevel=4,  # read_urdf's caller
+        )
+    return base_link, tip_link
 
 
-def _rows(tree: _Tree, chain: list[Element], repair: bool) -> tuple[list[Joint], NDArray[np.float64]]:
+def _is_below(tree: _Tree, link: str, base: str) -> bool:
+    """Whether ``link`` is ``base`` or below it."""
+    while link != base:
+        if link not in tree.parent_joint:
+            return False
+        link = tree.parent(link)
+    return True
+
+
+def _rows(tree: _Tree, chain: list[Element], repair: InertiaRule) -> tuple[list[Joint], NDArray[np.float64]]:
     """The ``urdf`` rows of the chain's moving joints, and the tool transform (the fixed joints after the last).
 
     A fixed joint folds into the next moving joint's origin, and its child link's mass into the

@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import os
 import stat
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Generic, TypeVar
 from xml.etree.ElementTree import Element
 
 import defusedxml.ElementTree as SafeET
@@ -18,23 +20,198 @@ from robotcal.core._safe_io import Limits, current_limits, read_bounded
 from robotcal.model._robot import Inertial
 
 GRIPPER_WORDS = ("finger", "gripper", "knuckle", "jaw", "claw")
-"""Joint or link names containing one of these (any case) count as gripper joints: an automatic
-chain (no ``tip_link``) never ends in them."""
+"""Joint or link names containing one of these (any case) look like a gripper's. A name never
+shapes the chain (that is judged by the joint's role in the tree, see :func:`default_tip`); an
+automatic chain whose last joint is named so gets a note saying how to end the arm before it."""
+
+SIDE_JOINTS = 2
+"""A leaf branch of at most this many moving joints beside a sibling is a side branch (a gripper's
+finger, a head on a torso link): an automatic chain leaves it out (:func:`default_tip`)."""
 
 
-def gripper_tail(joints: Sequence[tuple[str, bool]]) -> int:
-    """How many joints at the end of a chain are gripper joints.
+N = TypeVar("N", str, int)
+"""A node of a robot tree: a URDF link's name or an MJCF body's id."""
+
+
+@dataclass(frozen=True)
+class TipChoice(Generic[N]):
+    """The end of an automatic chain (:func:`default_tip`).
+
+    Attributes
+    ----------
+    tip : str
+        The tip node (URDF link or MJCF body).
+    arm_end : str
+        The last node reached by a moving joint of the chain, or where the side branches leave it.
+    side : tuple of str
+        The first node of each side branch left out (its joint moves it).
+    note : str
+        What was chosen and why, for a :class:`~robotcal.core._errors.RobotcalNote` ("" when the
+        tree is a single chain that needs no word).
+    """
+
+    tip: N
+    arm_end: N
+    side: tuple[N, ...]
+    note: str
+
+
+def _depths(children: Mapping[N, Sequence[N]], weight: Mapping[N, int], base: N) -> dict[N, int]:
+    """The largest sum of ``weight`` on a path from each node below ``base`` down to a leaf (no recursion)."""
+    order, stack = [], [base]
+    while stack:
+        n = stack.pop()
+        order.append(n)
+        stack.extend(children.get(n, ()))
+    depth: dict[N, int] = {}
+    for n in reversed(order):
+        depth[n] = max((weight[c] + depth[c] for c in children.get(n, ())), default=0)
+    return depth
+
+
+def _leaves(children: Mapping[N, Sequence[N]], node: N, skip: set[N]) -> list[N]:
+    out, stack = [], [node]
+    while stack:
+        n = stack.pop()
+        kids = [c for c in children.get(n, ()) if c not in skip]
+        if not kids:
+            out.append(n)
+        stack.extend(reversed(kids))
+    return out
+
+
+def _path_up(parent: Mapping[N, N], node: N, base: N) -> list[N]:
+    out = [node]
+    while node != base:
+        node = parent[node]
+        out.append(node)
+    return out
+
+
+def default_tip(
+    children: Mapping[N, Sequence[N]],
+    parent: Mapping[N, N],
+    moving: Mapping[N, bool],
+    base: N,
+    *,
+    refuse: Callable[[str], Exception],
+    follower: Mapping[N, bool] | None = None,
+    bearing: Callable[[N], bool] | None = None,
+    label: Callable[[N], str] = repr,
+) -> TipChoice[N]:
+    """The tip of the chain that a robot tree implies below ``base``, judged by the joints' roles.
+
+    From ``base`` down, a node with one branch that holds moving joints continues into it. Where
+    several branches leave one node, a branch of at most :data:`SIDE_JOINTS` independent moving
+    joints, or of fewer than the chain has above it, is a side branch (a gripper's fingers, a
+    hand's, a head): when one branch is longer, the chain continues into it and the side branches
+    are left out; when all are side branches after at least one joint of the chain, the arm ends
+    there (a gripper or hand). Two or more longer branches are a real choice
+    (two arms, legs): ``refuse(candidates)`` is raised, naming their ends, unless ``bearing``
+    holds for exactly one of them (an MJCF's only site-bearing end effector), which is taken.
+    Below the arm's end, only fixed nodes remain: the tip is their only leaf, or the deepest node
+    that all their leaves share.
 
     Parameters
     ----------
-    joints : sequence of (str, bool)
-        The chain's moving joints, base to tip: the joint's and its link's names (one string),
-        and whether the joint follows another (a mimic or joint equality). A follower, or a
-        joint whose names contain one of :data:`GRIPPER_WORDS` (any case), is a gripper joint.
+    children, parent : mapping
+        The tree's nodes (link or body names): children by node, parent by node.
+    moving : mapping of str to bool
+        Whether the joint into each node (but ``base``) is a moving one.
+    base : str
+    refuse : callable
+        ``refuse(message)`` is the error of a real choice; the message names the candidate ends.
+    follower : mapping of str to bool, optional
+        Whether the joint into a node follows another (mimic, joint equality): it moves, but
+        adds no joint to a branch's length.
+    bearing : callable, optional
+        ``bearing(node)``: the node's subtree holds the tool frame (an MJCF site).
+    label : callable
+        A node's name in messages (default ``repr``).
     """
+    weight = {n: int(moving[n] and not (follower or {}).get(n, False)) for n in moving}
+    depth = _depths(children, weight, base)
+    motion = _depths(children, {n: int(v) for n, v in moving.items()}, base)
+    n, joints = base, 0
+    side: list[N] = []
+    notes: list[str] = []
+    while True:
+        branches = [c for c in children.get(n, ()) if moving[c] or motion[c] > 0]
+        if not branches:
+            break
+        d = {c: weight[c] + depth[c] for c in branches}
+        long = [c for c in branches if d[c] > SIDE_JOINTS and d[c] >= joints]  # else: a side branch
+        if len(branches) == 1:
+            nxt = branches[0]
+        elif not long and joints > 0:  # the arm ends here: a gripper's fingers, a hand
+            side += branches
+            notes.append(
+                f"the arm ends at {label(n)}, where {len(branches)} branches shorter than the arm leave (a gripper or hand)"
+            )
+            break
+        elif len(long) == 1:
+            nxt = long[0]
+            side += [c for c in branches if c != nxt]
+        else:
+            nxt, note = _among(children, parent, base, n, long or branches, d, refuse, bearing, label)
+            side += [c for c in branches if c != nxt]
+            notes.append(note)
+        joints += weight[nxt]
+        n = nxt
+    tip = _fixed_tip(children, parent, n, set(side), base)
+    if side:
+        notes.insert(0, f"side branch(es) at {', '.join(label(c) for c in side)} left out")
+    return TipChoice(tip, n, tuple(side), "; ".join(notes))
+
+
+def _among(
+    children: Mapping[N, Sequence[N]],
+    parent: Mapping[N, N],
+    base: N,
+    n: N,
+    cands: list[N],
+    d: Mapping[N, int],
+    refuse: Callable[[str], Exception],
+    bearing: Callable[[N], bool] | None,
+    label: Callable[[N], str],
+) -> tuple[N, str]:
+    """The one of several long branches leaving ``n`` that alone bears the tool frame, and a note; else refused."""
+    ends = [max(_leaves(children, c, set()), key=lambda x: len(_path_up(parent, x, base))) for c in cands]
+    ends = [e if e not in ends[:i] else c for i, (e, c) in enumerate(zip(ends, cands))]
+    held = [c for c in cands if bearing is not None and bearing(c)]
+    if len(held) == 1:
+        k = cands.index(held[0])
+        return held[0], f"of the {len(cands)} branches at {label(n)}, only the one to {label(ends[k])} has a site"
+    raise refuse(
+        f"{len(cands)} branches of {', '.join(f'{d[c]}' for c in cands)} moving joints leave {label(n)}, "
+        f"ending in {', '.join(label(e) for e in ends)}"
+    )
+
+
+def _fixed_tip(children: Mapping[N, Sequence[N]], parent: Mapping[N, N], end: N, skip: set[N], base: N) -> N:
+    """The only fixed leaf below the arm's end ``end``, or the deepest node all of them share."""
+    leaves = _leaves(children, end, skip)
+    if len(leaves) == 1:
+        return leaves[0]
+    paths = [_path_up(parent, x, end)[::-1] for x in leaves]
+    tip = end
+    for step in zip(*paths):
+        if len(set(step)) != 1:
+            break
+        tip = step[0]
+    return tip
+
+
+def gripper_named(names: str) -> bool:
+    """Whether a joint's and link's names (one string) contain one of :data:`GRIPPER_WORDS` (any case)."""
+    return any(w in names.lower() for w in GRIPPER_WORDS)
+
+
+def follower_tail(joints: Sequence[bool]) -> int:
+    """How many joints at the end of a chain follow another (mimic or joint equality), base to tip."""
     n = 0
-    for words, follower in reversed(joints):
-        if not follower and not any(w in words.lower() for w in GRIPPER_WORDS):
+    for follower in reversed(joints):
+        if not follower:
             break
         n += 1
     return n

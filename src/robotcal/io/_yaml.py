@@ -15,7 +15,7 @@ from robotcal.core._errors import ModelError
 from robotcal.core._safe_io import Limits, load_yaml, parse_number, short
 from robotcal.core._transforms import xyz_rpy_to_matrix
 from robotcal.core._units import ANGLE_UNITS, LENGTH_UNITS, PER_SI, file_factor, format_value
-from robotcal.io._inertia import checked_inertia
+from robotcal.io._inertia import KEPT, InertiaRule, checked_inertia, inertia_rule
 from robotcal.model._robot import (
     JOINT_TYPES,
     Inertial,
@@ -169,7 +169,7 @@ def gains_listed(model: RobotModel) -> str:
     )
 
 
-def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dict[str, float]]:
+def _parse(doc: Any, source: str, repair: InertiaRule = "refuse") -> tuple[RobotModel, dict[str, float]]:
     """The model and the ``as_built`` values (SI, by parameter name) of a parsed YAML document."""
     r = _Reader(source)
     if not isinstance(doc, Mapping):
@@ -196,7 +196,7 @@ def _parse(doc: Any, source: str, repair: bool = False) -> tuple[RobotModel, dic
     return model, _as_built(r, doc, model, lu, au)
 
 
-def _joint(r: _Reader, jd: Any, i: int, default_conv: str, L: float, A: float, repair: bool) -> Joint:
+def _joint(r: _Reader, jd: Any, i: int, default_conv: str, L: float, A: float, repair: InertiaRule) -> Joint:
     """Joint ``i`` (1-based) of the document; lengths times ``L`` and angles times ``A`` are SI."""
     where = f"joints[{i}]"
     if not isinstance(jd, Mapping):
@@ -281,14 +281,16 @@ _ROW_READERS = {ModifiedDH: _read_dh, StandardDH: _read_dh, OriginAxis: _read_or
 """How the document describes each row kind."""
 
 
-def _inertial(r: _Reader, jd: Mapping[str, Any], where: str, jname: str, L: float, repair: bool) -> Inertial | None:
-    """The ``inertial`` mapping of a joint (SI), repaired (with a warning) if ``repair``; None if massless."""
+def _inertial(
+    r: _Reader, jd: Mapping[str, Any], where: str, jname: str, L: float, repair: InertiaRule
+) -> Inertial | None:
+    """The ``inertial`` mapping of a joint (SI), refused, kept or repaired by the rule ``repair``; None if massless."""
     idoc = jd["inertial"]
     if not isinstance(idoc, Mapping):
         raise r.fail(f"{where}.inertial", "expected a mapping with mass, com, inertia")
     iw = f"{where}.inertial"
     mass = r.number(idoc, "mass", iw)
-    if mass <= 0 and not repair:
+    if mass <= 0 and repair == "refuse":
         raise r.fail(f"{iw}.mass", f"must be positive, got {mass}")
     com = r.vector(idoc, "com", iw, 3, default=(0.0, 0.0, 0.0))
     inertia = r.vector(idoc, "inertia", iw, 6)
@@ -301,7 +303,8 @@ def _inertial(r: _Reader, jd: Mapping[str, Any], where: str, jname: str, L: floa
             f"{iw}.inertia", f"{pr} (ixx, iyy, izz, ixy, ixz, iyz); repair_inertia=True makes it consistent"
         ),
         warning=lambda pr, ok: (
-            f"{r.source}: {where} ({jname}): {pr}; " + ("repaired" if ok else "the link is taken as massless")
+            f"{r.source}: {where} ({jname}): {pr}; "
+            + (KEPT if ok is None else "repaired" if ok else "the link is taken as massless")
         ),
     )
     if fixed is None:
@@ -365,7 +368,9 @@ def _read_yaml(path: str | Path, limits: Limits | None = None) -> tuple[Any, str
     return load_yaml(path, "model file", limits), str(Path(path))
 
 
-def load_model(path: str | Path, *, repair_inertia: bool = False, limits: Limits | None = None) -> RobotModel:
+def load_model(
+    path: str | Path, *, repair_inertia: bool = False, kinematic: bool = False, limits: Limits | None = None
+) -> RobotModel:
     """Load the nominal (design) robot of a YAML description file.
 
     Parameters
@@ -373,6 +378,9 @@ def load_model(path: str | Path, *, repair_inertia: bool = False, limits: Limits
     path : str or Path
     repair_inertia : bool
         Make physically invalid mass properties consistent (with a warning) instead of raising.
+    kinematic : bool
+        The caller uses the kinematics only: physically invalid mass properties are kept as
+        given, with a warning, instead of raising (``repair_inertia`` wins).
     limits : robotcal.core._safe_io.Limits, optional
         Bounds on size, depth and alias expansion (default: the module constants, raised by
         the environment).
@@ -384,10 +392,12 @@ def load_model(path: str | Path, *, repair_inertia: bool = False, limits: Limits
         beyond the limits.
     """
     doc, src = _read_yaml(path, limits)
-    return _parse(doc, src, repair_inertia)[0]
+    return _parse(doc, src, inertia_rule(repair_inertia, kinematic))[0]
 
 
-def load_as_built(path: str | Path, *, repair_inertia: bool = False, limits: Limits | None = None) -> RobotModel:
+def load_as_built(
+    path: str | Path, *, repair_inertia: bool = False, kinematic: bool = False, limits: Limits | None = None
+) -> RobotModel:
     """Load the *as-built* robot of a description file: the nominal robot with its ``as_built`` values.
 
     This is the simulated truth of a study. Keep it apart from the model being calibrated.
@@ -398,7 +408,7 @@ def load_as_built(path: str | Path, *, repair_inertia: bool = False, limits: Lim
         If the file has no ``as_built`` section or is malformed.
     """
     doc, src = _read_yaml(path, limits)
-    model, as_built = _parse(doc, src, repair_inertia)
+    model, as_built = _parse(doc, src, inertia_rule(repair_inertia, kinematic))
     if not as_built:
         raise ModelError(f"{src}: no 'as_built' section")
     try:
