@@ -183,7 +183,14 @@ def read_mjcf(
     if np.abs(tool[:3, 3]).max() > MAX_LENGTH:
         raise ModelError(f"{p}: the tool frame is beyond {MAX_LENGTH:g} m")
     try:
-        return RobotModel(name=spec.modelname or p.stem, joints=tuple(rows), tool=tool, description=f"MJCF {p.name}")
+        tip_name = _name(m, _BODY, tip) or f"body #{tip}"
+        site_name = f", site {_name(m, _SITE, site)}" if site >= 0 else ""
+        return RobotModel(
+            name=spec.modelname or p.stem,
+            joints=tuple(rows),
+            tool=tool,
+            description=f"MJCF {p.name}, chain world -> {tip_name}{site_name}",
+        )
     except ModelError as e:
         raise ModelError(f"{p}: {e}") from None
 
