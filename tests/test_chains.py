@@ -119,13 +119,17 @@ def test_readme_file_workflow_on_a_urdf_with_an_invalid_inertia(tmp_path, capsys
     assert main(["identify", "--model", urdf, "--data", "meas.npz", "--out", "res"]) in (0, 1)
     err = " ".join(capsys.readouterr().err.split())
     assert "link 'link_3': physically invalid inertial" in err and "repair_inertia" not in err
+    import json
+
+    res = json.loads((tmp_path / "res" / "result.json").read_text())  # the chain and the inertia left out, stated
+    assert res["model_description"] == "URDF bad_inertia.urdf, chain base_link -> tool0"
+    assert "ROS-Industrial" in res["warnings"][0] and "link 'link_3'" in res["warnings"][1]
+    assert res["warnings"][:2] == res["model_warnings"] and "--repair-inertia" in res["warnings"][1]
     other = ["simulate", "--model", "truth.yaml", "--random", "30", "--seed", "1", "--noise-mm", "0.05", *dev]
     assert main([*other, "--out", "other.csv", "--length-unit", "mm", "--angle-unit", "deg"]) == 0
     capsys.readouterr()
     assert (
         main(["validate", "--result", "res", "--data", "other.csv", "--length-unit", "mm", "--angle-unit", "deg"]) == 0
     )
-    import json
-
     v = json.loads((tmp_path / "res" / "validation.json").read_text())
     assert v["count"] == 30 and v["after_mm"]["rms"] < 0.5 < v["before_mm"]["rms"]  # the calibration's gain, in mm

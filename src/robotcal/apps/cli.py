@@ -300,10 +300,12 @@ def _robot(args: argparse.Namespace, as_built: bool = False, kinematic: bool = F
             repair_inertia=args.repair_inertia,
             kinematic=kinematic,
         )
-    for w in caught:
-        if issubclass(w.category, RobotcalWarning) and not getattr(args, "quiet", False):
+    said = [w for w in caught if issubclass(w.category, RobotcalWarning)]
+    args.model_warnings = [cli_message(str(w.message)) for w in said]  # for result.json
+    for w, text in zip(said, args.model_warnings):
+        if not getattr(args, "quiet", False):
             label = "[cyan]note:[/cyan]" if issubclass(w.category, RobotcalNote) else "[yellow]warning:[/yellow]"
-            Console(stderr=True).print(f"{label} {escape(cli_message(str(w.message)))}", highlight=False)
+            Console(stderr=True).print(f"{label} {escape(text)}", highlight=False)
     return model
 
 
@@ -660,7 +662,13 @@ def _cmd_identify(args: argparse.Namespace, out: Console) -> int:
             args.out,
             points,  # a trajectory's plots
             force=args.force,
-            sources={"read": report.to_dict(), "model_source": str(args.model), "data": str(args.data)},
+            sources={
+                "read": report.to_dict(),
+                "model_source": str(args.model),
+                "model_description": model.description,
+                "model_warnings": args.model_warnings,
+                "data": str(args.data),
+            },
         )
     if args.json:
         print(json.dumps(summary, indent=2, allow_nan=False))
@@ -758,7 +766,7 @@ def _print_identify(s: dict, out: Console) -> None:
     else:
         for b in h.get("blocks") or [h]:  # one table per block of a mixed set
             _print_comparison(b, f"{_block_title(b, 'held-out')} ({h['method']}), mm", out)
-    for w in s["warnings"]:
+    for w in s["warnings"][len(s.get("model_warnings") or []) :]:  # the robot reader's were printed as it read
         out.print(f"[yellow]warning:[/yellow] {escape(w)}", highlight=False)
 
 

@@ -191,7 +191,8 @@ class CalibrationResult:
         """The ``result.json`` document (SI units; accuracy statistics in mm); ``extra`` is merged in.
 
         ``read=`` (a reader's :meth:`~robotcal.io._datafiles.ReadReport.to_dict`) also puts its
-        dropped rows in ``poses`` and its warnings first in ``warnings``."""
+        dropped rows in ``poses`` and its warnings first in ``warnings``; ``model_warnings=``
+        (the robot reader's notes and warnings) go before them."""
         r = self.result
         nominal, names = self.model.parameters, set(self.model.parameter_names)
         report = r.identifiability
@@ -242,7 +243,8 @@ class CalibrationResult:
             "residuals_m": r.residuals.tolist(),
             "history": [vars(h) for h in r.history],
             "base_set_rounds": list(r.base_set_rounds),
-            "warnings": list(read.get("warnings", [])) + list(self.warnings),  # what the reader accepted, first
+            # what the robot's and the data's readers accepted (the chain chosen, an inertia left out), first
+            "warnings": list(extra.get("model_warnings", [])) + list(read.get("warnings", [])) + list(self.warnings),
             **extra,
         }
 
