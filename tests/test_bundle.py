@@ -377,7 +377,8 @@ def test_a_python_user_gets_the_cli_report_for_the_same_data(tmp_path, capsys):
     robot = load_robot(MODEL)
     data, read = read_measurements(npz, robot)
     c = calibrate(robot, data, params)
-    write_bundle(c, tmp_path / "py", data, sources={"read": read.to_dict(), "model_source": MODEL, "data": str(npz)})
+    sources = {"read": read.to_dict(), "model_source": MODEL, "model_description": robot.description}
+    write_bundle(c, tmp_path / "py", data, sources={**sources, "model_warnings": [], "data": str(npz)})
     page = write_report(tmp_path / "py").read_text()
     cli_page = (tmp_path / "cli" / "report.html").read_text()
     assert (tmp_path / "py" / "result.json").read_bytes() == (tmp_path / "cli" / "result.json").read_bytes()
