@@ -153,7 +153,7 @@ def default_tip(
             nxt = long[0]
             side += [c for c in branches if c != nxt]
         else:
-            nxt, note = _among(children, parent, base, n, long or branches, d, refuse, bearing, label)
+            nxt, note = _among(children, parent, base, n, long or branches, d, refuse, bearing, label, moving, follower)
             side += [c for c in branches if c != nxt]
             notes.append(note)
         joints += weight[nxt]
@@ -174,10 +174,11 @@ def _among(
     refuse: Callable[[str], Exception],
     bearing: Callable[[N], bool] | None,
     label: Callable[[N], str],
+    moving: Mapping[N, bool],
+    follower: Mapping[N, bool] | None,
 ) -> tuple[N, str]:
     """The one of several long branches leaving ``n`` that alone bears the tool frame, and a note; else refused."""
-    ends = [max(_leaves(children, c, set()), key=lambda x: len(_path_up(parent, x, base))) for c in cands]
-    ends = [e if e not in ends[:i] else c for i, (e, c) in enumerate(zip(ends, cands))]
+    ends = [_branch_tip(children, parent, moving, follower, c, base) for c in cands]
     held = [c for c in cands if bearing is not None and bearing(c)]
     if len(held) == 1:
         k = cands.index(held[0])
@@ -186,6 +187,25 @@ def _among(
         f"{len(cands)} branches of {', '.join(f'{d[c]}' for c in cands)} moving joints leave {label(n)}, "
         f"ending in {', '.join(label(e) for e in ends)}"
     )
+
+
+class _Choice(Exception):
+    """A real choice inside a branch (the branch's tip is then its deepest leaf)."""
+
+
+def _branch_tip(
+    children: Mapping[N, Sequence[N]],
+    parent: Mapping[N, N],
+    moving: Mapping[N, bool],
+    follower: Mapping[N, bool] | None,
+    c: N,
+    base: N,
+) -> N:
+    """Where the chain into branch ``c`` would end by the same rules (a gripper left out), else its deepest leaf."""
+    try:
+        return default_tip(children, parent, moving, c, refuse=_Choice, follower=follower).tip
+    except _Choice:
+        return max(_leaves(children, c, set()), key=lambda x: len(_path_up(parent, x, base)))
 
 
 def _fixed_tip(children: Mapping[N, Sequence[N]], parent: Mapping[N, N], end: N, skip: set[N], base: N) -> N:
