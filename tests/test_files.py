@@ -414,10 +414,12 @@ def test_urdf_model_through_the_command_line(tmp_path, capsys):
     )
     s = json.loads((tmp_path / "r" / "result.json").read_text())
     assert s["status"] == "converged" and s["holdout"]["after_mm"]["max"] < 1e-6
+    # with no chain option, the chain the tree implies is the same one (the camera is a fixed frame beside it)
     code, _, err = _run(
         capsys, "identify", "--model", tmp_path / "arm.urdf", "--data", tmp_path / "m.npz", "--out", tmp_path / "x"
     )
-    assert code == 2 and "end in 2 tips" in err
+    x = json.loads((tmp_path / "x" / "result.json").read_text())
+    assert code == 0 and x["model_description"] == "URDF arm.urdf, chain world -> flange", err
 
 
 def test_designed_poses_drive_the_simulation(tmp_path, capsys):
