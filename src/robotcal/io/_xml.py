@@ -159,6 +159,10 @@ def default_tip(
         joints += weight[nxt]
         n = nxt
     tip = _fixed_tip(children, parent, n, set(side), base)
+    leaves = _leaves(children, n, set(side))
+    if len(leaves) > 1:  # several fixed frames below the arm's end: the tool frame is where they branch
+        shown = ", ".join(label(x) for x in leaves[:6]) + (", ..." if len(leaves) > 6 else "")
+        notes.append(f"the tool frame is {label(tip)}, which the fixed frames {shown} below the arm's end share")
     if side:
         notes.insert(0, f"side branch(es) at {', '.join(label(c) for c in side)} left out")
     return TipChoice(tip, n, tuple(side), "; ".join(notes))
