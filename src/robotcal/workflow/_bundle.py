@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import io
 import json
-import re
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -124,16 +123,6 @@ def bundle_files(
     return files, summary
 
 
-def _kinematic_model(path: Path) -> RobotModel:
-    """A result's model, read for its kinematics: invalid mass properties that the calibration kept
-    (its robot was read with ``kinematic=True``, and said so then) are kept again without a new warning."""
-    from robotcal.io._inertia import KEPT
-
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message=".*" + re.escape(KEPT), category=RobotcalWarning)
-        return load_model(path, kinematic=True)
-
-
 def write_bundle(
     result: CalibrationResult,
     folder: str | Path,
@@ -193,13 +182,13 @@ class Bundle:
 
     @property
     def calibrated(self) -> RobotModel:
-        """The calibrated robot (``calibrated.yaml``), for its kinematics (see :func:`_kinematic_model`)."""
-        return _kinematic_model(self.folder / "calibrated.yaml")
+        """The calibrated robot (``calibrated.yaml``)."""
+        return load_model(self.folder / "calibrated.yaml")
 
     @property
     def before(self) -> RobotModel:
-        """The frames-only before model (``frames_only.yaml``), for its kinematics."""
-        return _kinematic_model(self.folder / "frames_only.yaml")
+        """The frames-only before model (``frames_only.yaml``)."""
+        return load_model(self.folder / "frames_only.yaml")
 
     def validation(self) -> dict[str, Any] | None:
         """``validation.json`` of this result, if one was written for it (else None)."""
