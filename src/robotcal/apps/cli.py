@@ -255,7 +255,7 @@ def _cmd_poses(args: argparse.Namespace, out: Console) -> int:
     from robotcal.design._poses import candidate_poses, design_poses
     from robotcal.io._datafiles import write_poses
 
-    model = _with_marker(_robot(args), args.marker)  # design for the point the device will measure
+    model = _with_marker(_robot(args, kinematic=True), args.marker)  # design for the point the device will measure
     with activity(out, f"designing {args.count} poses from {args.candidates} candidates", **_shown(args)):
         pool = candidate_poses(model, args.candidates, seed=args.seed)
         plan = design_poses(
@@ -334,13 +334,18 @@ def _names(text: str | None) -> list[str] | None:
     return None if text is None else [t.strip() for t in text.split(",") if t.strip()]
 
 
-def _robot(args: argparse.Namespace, as_built: bool = False):
-    """The model of the shared robot options (``_model_options``); chain errors name the options."""
+def _robot(args: argparse.Namespace, as_built: bool = False, kinematic: bool = False):
+    """The model of the shared robot options (``_model_options``); chain errors name the options.
+
+    ``kinematic``: the command uses the kinematics only, so invalid inertias are warnings. The
+    reader's warnings and notes (the chain chosen) are printed with the command line's words.
+    """
     import warnings
 
     from rich.console import Console
+    from rich.markup import escape
 
-    from robotcal.core._errors import RobotcalWarning
+    from robotcal.core._errors import RobotcalNote, RobotcalWarning
     from robotcal.io._loading import load_robot
 
     with warnings.catch_warnings(record=True) as caught:
@@ -352,10 +357,14 @@ def _robot(args: argparse.Namespace, as_built: bool = False):
             tip_site=args.tip_site,
             as_built=as_built,
             repair_inertia=args.repair_inertia,
+            kinematic=kinematic,
         )
-    for w in caught:
-        if issubclass(w.category, RobotcalWarning) and not getattr(args, "quiet", False):
-            _warn(Console(stderr=True), str(w.message))
+    said = [w for w in caught if issubclass(w.category, RobotcalWarning)]
+    args.model_warnings = [cli_message(str(w.message)) for w in said]  # for result.json
+    for w, text in zip(said, args.model_warnings):
+        if not getattr(args, "quiet", False):
+            label = "[cyan]note:[/cyan]" if issubclass(w.category, RobotcalNote) else "[yellow]warning:[/yellow]"
+            Console(stderr=True).print(f"{label} {escape(text)}", highlight=False)
     return model
 
 
@@ -749,7 +758,7 @@ def _identify(args: argparse.Namespace, out: Console) -> int:
     opts = dict(method=args.method, loss=args.loss, unidentifiable="error" if args.strict else "reduce")
     with activity(out, f"calibrating {Path(str(args.model)).stem}", bar=True, **_shown(args)) as tell:
         tell("reading the robot and the data")  # a large description or file takes a while too
-        model = _robot(args)
+        model = _robot(args, kinematic=True)
         data, report = _read(args, model)
         opts |= _prior_options(args, model)
         if not (args.quiet or args.json):
@@ -787,7 +796,13 @@ def _identify(args: argparse.Namespace, out: Console) -> int:
                 args.out,
                 points,  # a trajectory's plots
                 force=args.force,
-                sources={"read": report.to_dict(), "model_source": str(args.model), "data": str(args.data)},
+                sources={
+                    "read": report.to_dict(),
+                    "model_source": str(args.model),
+                    "model_description": model.description,
+                    "model_warnings": args.model_warnings,
+                    "data": str(args.data),
+                },
             )
     if args.json:
         print(json.dumps(summary, indent=2, allow_nan=False))
@@ -894,7 +909,7 @@ def _print_identify(s: dict, out: Console) -> None:
         for b in h.get("blocks") or [h]:  # one table per block of a mixed set
             _print_comparison(b, f"{_block_title(b, 'held-out')} ({h['method']}), mm", out)
     _print_frame(s, out)
-    for w in s["warnings"]:
+    for w in s["warnings"][len(s.get("model_warnings") or []) :]:  # the robot reader's were printed as it read
         _warn(out, w)
 
 
@@ -948,7 +963,7 @@ def _validate(args: argparse.Namespace, out: Console, target) -> int:
     bundle = read_bundle(rdir)
     calibrated = bundle.calibrated
     if args.model is not None:  # the same robot options as identify: check that they name the calibrated chain
-        chosen = _robot(args)
+        chosen = _robot(args, kinematic=True)
         if [j.name for j in chosen.joints] != [j.name for j in calibrated.joints]:
             from robotcal.core._errors import ModelError
 
@@ -1062,8 +1077,8 @@ def _model_options(
     g.add_argument(
         "--tip-link",
         metavar="T",
-        help="URDF: last link of the chain; MJCF: tip body (default: the only "
-        "leaf, unless the chain ends in gripper or mimic joints)",
+        help="URDF: last link of the chain; MJCF: tip body (default: the chain the file implies: "
+        "tool0, or its only arm with a gripper or other short side branches left out; a note says which)",
     )
     g.add_argument("--tip-site", metavar="S", help="MJCF: site whose frame is the tool frame")
     g.add_argument(

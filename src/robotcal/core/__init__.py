@@ -15,6 +15,7 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         ModelError,
         ParameterError,
         RobotcalError,
+        RobotcalNote,
         RobotcalWarning,
         SimulationError,
     )
@@ -92,6 +93,7 @@ __all__ = [
     "ModelError",
     "ParameterError",
     "RobotcalError",
+    "RobotcalNote",
     "RobotcalWarning",
     "SimulationError",
     "align_z",

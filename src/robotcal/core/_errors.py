@@ -77,3 +77,11 @@ class ImplausibleError(RobotcalError):
     def __init__(self, message: str, result: object = None):
         super().__init__(message)
         self.result = result
+
+
+class RobotcalNote(RobotcalWarning):
+    """A choice made for the caller that shapes the result (the chain a robot file implies); the message says which.
+
+    A :class:`RobotcalWarning`, so filters and ``pytest.warns`` see it; the command line prints it
+    as a note, not a warning.
+    """
