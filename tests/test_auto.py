@@ -7,6 +7,8 @@ on the held-out poses than the frames-only (before) model.
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
 from conftest import measure, perturbed
@@ -41,7 +43,8 @@ def test_tool_point_on_the_last_axis_warns_only_when_it_means_something():
     """Issue 7, item 7: a marker 0.1 m along the flange axis, designed poses, 0.05 mm of noise.
 
     The fit sits at the noise floor; it must not report pairs correlated at 1.000 (each such
-    pair is one combination) nor warn of amplified noise.
+    pair is one combination). With the marker on the flange axis the poses see joint 5's row only
+    weakly: the prior keeps it near nominal, and any amplified-noise warning names that row only.
     """
     from dataclasses import replace
 
@@ -59,7 +62,9 @@ def test_tool_point_on_the_last_axis_warns_only_when_it_means_something():
         r = c.result
         assert r.converged
         assert not r.high_correlations(0.9995), r.high_correlations(0.9995)
-        assert not any("amplified" in w for w in r.warnings), r.warnings
+        for w in (w for w in r.warnings if "amplified" in w):
+            named = set(re.findall(r"(\w+) \(\d+x", w))
+            assert named <= {"theta5", "d5", "a5", "alpha5"}, w
         rms_after = float(np.sqrt(np.mean(np.sum(c.heldout_errors[1] ** 2, axis=1))))
         assert rms_after < 1.5 * np.sqrt(3) * 5e-5, rms_after
 

@@ -45,9 +45,12 @@ def test_known_covariance_gives_honest_standard_errors():
         stds.append(res.std)
     ratio = np.std(fits, axis=0) / np.mean(stds, axis=0)
     assert np.all((ratio > 0.8) & (ratio < 1.2)), ratio
-    # per-axis weights equal to the inverse variances give the same estimate, sigma estimated (~1)
+    # per-axis weights equal to the inverse variances give the same estimate, sigma estimated (~1): exactly
+    # without a prior, and with one to the prior's weight, which the noise level it is scaled with sets
     w = identify(model, noisy, "d1 d3 d5 a4 a7 tool_rx", weights=1 / np.diag(cov))
-    np.testing.assert_allclose(w.identified, res.identified, atol=1e-12)
+    np.testing.assert_allclose(w.identified, res.identified, atol=1e-9)
+    off = [identify(model, noisy, "d1 d3 d5 a4 a7 tool_rx", prior="off", **kw) for kw in ({"covariance": cov}, {"weights": 1 / np.diag(cov)})]
+    np.testing.assert_allclose(off[0].identified, off[1].identified, atol=1e-12)
     assert w.noise_sigma_source == "estimated" and 0.6 < w.noise_sigma < 1.4
 
 

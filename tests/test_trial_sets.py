@@ -107,9 +107,14 @@ def test_plane_contacts_that_let_the_arm_shrink_are_refused():
     q, which = contact_starts(truth, cand, plane_setup(truth, cand, 3, seed=4), 20)  # on the planes, for truth
     contacts = PlaneContacts(q, which, ("1", "2", "3"))
     with pytest.raises(IdentifiabilityError, match=r"the fitted arm shrank: its contact points spread .* mm about"):
-        robotcal.identify(UR5E, contacts, "all")
+        robotcal.identify(UR5E, contacts, "all", prior="off")
     res = robotcal.identify(UR5E, contacts, "dh,tool,-d6,-a2")  # a length across the arm held: no collapse
     assert res.converged and res.blocks[0].rms < 1e-9
+    # with the stated prior the scale the contacts leave free stays the nominal one: the arm does not shrink
+    res = robotcal.identify(UR5E, contacts, "all")
+    assert res.converged and res.blocks[0].rms < 1e-9
+    a2 = res.parameters[UR5E.parameter_index("a2")]
+    assert abs(a2 / UR5E.parameters[UR5E.parameter_index("a2")] - 1) < 0.01
 
 
 def test_validating_a_distance_calibration_on_points_says_the_base_frame_is_unknown(tmp_path, capsys):

@@ -101,11 +101,12 @@ def test_correlations_are_flagged_for_the_paper_poses():
     assert np.allclose(np.diag(res.correlation), 1.0) and np.all(np.abs(res.correlation) <= 1 + 1e-12)
     assert any("highly correlated" in w for w in res.warnings)
     assert any("amplified" in w and "d3" in w for w in res.warnings) and res.std.max() > 5e-4
-    # by default the direction below the noise is held, and reported as a combination
+    # by default nothing is held: the estimated prior bounds the weak combination, and every standard
+    # error is below the prior's and below the least-squares one
+    off = res
     res = identify(design, data, "d*")
-    assert res.converged and res.unidentifiable == ["d3"]
-    assert res.identifiability.combinations["d5"]["d3"] == pytest.approx(1.0, abs=0.01)
-    assert res.std.max() < 1e-4 and not res.high_correlations(0.999)
+    assert res.converged and res.unidentifiable == []
+    assert np.all(res.std < off.std) and res.std.max() < res.prior["families"]["length"]["std"]
 
 
 if __name__ == "__main__":

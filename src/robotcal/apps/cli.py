@@ -1346,6 +1346,23 @@ def _add_simulate(sub) -> None:
     sm.set_defaults(func=_cmd_simulate)
 
 
+def _prior_arguments(idf) -> None:
+    idf.add_argument(
+        "--prior",
+        default="estimated",
+        choices=["estimated", "fixed", "off"],
+        help="Gaussian prior on the robot's corrections: its scale per family (lengths, angles, gains) "
+        "estimated from the data by marginal likelihood, fixed at the parameter scales, or none "
+        "(default: %(default)s)",
+    )
+    idf.add_argument(
+        "--param-scales",
+        metavar="K=V,...",
+        help="prior scales by family, parameter or pattern, with units: 'length=2mm,angle=1mrad,gain=500ppm,d3=5mm' "
+        "(default: the nominal uncertainties, 1 mm, 1 mrad, 1000 ppm)",
+    )
+
+
 def _add_identify(sub) -> None:
     idf = sub.add_parser(
         "identify",
@@ -1398,20 +1415,7 @@ def _add_identify(sub) -> None:
         help="write the calibrated model even when it is significantly worse than the frames-only one on the "
         "held-out poses (default: write the frames-only model then, with a warning)",
     )
-    idf.add_argument(
-        "--prior",
-        default="estimated",
-        choices=["estimated", "fixed", "off"],
-        help="Gaussian prior on the robot's corrections: its scale per family (lengths, angles, gains) "
-        "estimated from the data by marginal likelihood, fixed at the parameter scales, or none "
-        "(default: %(default)s)",
-    )
-    idf.add_argument(
-        "--param-scales",
-        metavar="K=V,...",
-        help="prior scales by family, parameter or pattern, with units: 'length=2mm,angle=1mrad,gain=500ppm,d3=5mm' "
-        "(default: the nominal uncertainties, 1 mm, 1 mrad, 1000 ppm)",
-    )
+    _prior_arguments(idf)
     idf.add_argument(
         "--accept-implausible",
         action="store_true",

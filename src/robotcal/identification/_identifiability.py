@@ -206,6 +206,25 @@ def _combinations(
     return combos
 
 
+def _base_columns(
+    As: NDArray[np.float64], names: list[str], rank: int, floor: float, first: Sequence[str], keep: Sequence[str]
+) -> tuple[list[int], list[int]]:
+    """The base set's columns and the held ones (sorted), of a scaled Jacobian of numerical rank ``rank``."""
+    k = len(names)
+    if rank == k:
+        return list(range(k)), []
+    # Redundant columns often have equal norms (d1 and base_z); the pivot choice between them
+    # must not hang on rounding, so near-ties (within 1e-6) go to the earlier parameter.
+    tiebreak = 1.0 + TIE_BREAK * (k - np.arange(k)) / k
+    index = lambda group: [names.index(n) for n in group if n in names]  # noqa: E731
+    piv = _pivots(As * tiebreak, index(first), floor, index(keep))
+    # The chosen columns' own smallest singular value must clear the floor too: pivoted QR
+    # can pick columns that are worse conditioned among themselves than the rank suggests.
+    while rank > 0 and np.linalg.svd(As[:, piv[:rank]], compute_uv=False)[-1] <= floor:
+        rank -= 1
+    return sorted(piv[:rank].tolist()), sorted(piv[rank:].tolist())
+
+
 def _equalised(As: NDArray[np.float64], groups: Sequence[NDArray[np.bool_]] | None) -> NDArray[np.float64]:
     """``As`` with each group's rows divided by that group's largest singular value (unchanged for one group)."""
     if not groups or len(groups) < 2 or not As.shape[1]:
@@ -273,19 +292,8 @@ def analyze_jacobian(
     s_rank = s if As is shown else (np.linalg.svd(As, compute_uv=False) if k else np.zeros(0))
     floor = max(BASE_MARGIN * rank_tol * s_rank[0], noise_floor) if s_rank.size else 0.0
     rank = int(np.sum(s_rank > floor)) if s_rank.size and s_rank[0] > 0 else 0
-    if rank == k:
-        base_idx, lost_idx = list(range(k)), []
-    else:
-        # Redundant columns often have equal norms (d1 and base_z); the pivot choice between them
-        # must not hang on rounding, so near-ties (within 1e-6) go to the earlier parameter.
-        tiebreak = 1.0 + TIE_BREAK * (k - np.arange(k)) / k
-        index = lambda group: [names.index(n) for n in group if n in names]  # noqa: E731
-        piv = _pivots(As * tiebreak, index(first), floor, index(keep))
-        # The chosen columns' own smallest singular value must clear the floor too: pivoted QR
-        # can pick columns that are worse conditioned among themselves than the rank suggests.
-        while rank > 0 and np.linalg.svd(As[:, piv[:rank]], compute_uv=False)[-1] <= floor:
-            rank -= 1
-        base_idx, lost_idx = sorted(piv[:rank].tolist()), sorted(piv[rank:].tolist())
+    base_idx, lost_idx = _base_columns(As, names, rank, floor, first, keep)
+    rank = len(base_idx)
     combos = _combinations(As, names, scales, base_idx, lost_idx)
     sb: NDArray[Any] = np.linalg.svd(shown[:, base_idx], compute_uv=False) if base_idx else np.zeros(0)
     cond = float(sb[0] / sb[-1]) if sb.size and sb[-1] > 0 else float("inf")

@@ -451,8 +451,8 @@ def _weak_warning(fit: Fit) -> str:
     joints = []
     for n in weak:
         row = model.parameter_joint(n) if n in model.parameter_names else None
-        if row is not None and model.joint_names[row] not in joints:
-            joints.append(model.joint_names[row])
+        if row is not None and model.joints[row].name not in joints:
+            joints.append(model.joints[row].name)
     shown = ", ".join(f"{n} ({fit.prior.gamma[n]:.2f})" for n in weak[:8]) + (" ..." if len(weak) > 8 else "")
     where = f"add poses that move joint(s) {', '.join(joints)} and the joints before them; " if joints else ""
     return (

@@ -267,16 +267,12 @@ def identify(
     noise_sigma : float, optional
         Known standard deviation of the (whitened) residuals; default estimated from them.
     unidentifiable : {'reduce', 'error'}
-        Hold what no poses of these data can determine (the numerical rank) at nominal (a
-        warning), or raise IdentifiabilityError.
+        Hold what these data cannot determine at all at nominal (a warning), or raise.
     prior : {'estimated', 'fixed', 'off'}
-        The Gaussian prior on the robot's corrections (:mod:`robotcal.identification._prior`):
-        its scale per family estimated from the data by marginal likelihood, fixed at the
-        parameter scales, or no prior. Weakly determined directions shrink towards nominal as
-        much as the data justify; the covariance is the posterior one.
+        The Gaussian prior on the robot's corrections (:mod:`robotcal.identification._prior`), its
+        scale per family estimated by marginal likelihood, fixed at the scales, or none.
     param_scales : mapping of str to float, optional
-        Prior scales (SI: m, rad, 1) by family (``length``, ``angle``, ``gain``), parameter name or
-        pattern, in place of the nominal uncertainties.
+        Prior scales (SI) by family (``length``, ``angle``, ``gain``), parameter name or pattern.
     xtol, ftol, max_iterations, rank_tol
         Scaled step and relative cost change that converge; iterations per round of the base-set
         fixed point; the solver's relative singular-value cutoff (the base set keeps

@@ -205,6 +205,17 @@ STEPS: dict[str, Callable[[_Ctx, int], _Step]] = {
 """The step function of each method."""
 
 
+def _best_said(it_best: int, last: int) -> str:
+    """What a round that did not converge returns: its best iterate, the start, or the last one."""
+    if it_best == last:
+        return "; the last iterate is the best seen"
+    return (
+        f"; returned the best iterate (iteration {it_best} of this round)"
+        if it_best
+        else ("; returned the starting values, the best point seen")
+    )
+
+
 def solve(
     problem: Problem,
     phi: NDArray[np.float64],
@@ -214,11 +225,10 @@ def solve(
 ) -> State:
     """Iterations (with IRLS weights) on the space parameters ``idx`` by the step function of ``opts.method``.
 
-    ``prior`` is ``(D, mu)``, each (k,): the prior rows ``D (phi - mu)`` added to the whitened
-    residuals (:mod:`robotcal.identification._prior`), so that the fit is the MAP estimate.
-
-    A rank drop ends the round (status ``rank_drop``) at the current iterate for the caller to
-    re-judge the base set. Every exit that is not ``converged`` returns the best iterate seen.
+    ``prior`` is ``(D, mu)``, each (k,): the prior rows ``D (phi - mu)`` beside the whitened residuals
+    (:mod:`robotcal.identification._prior`): the fit is the MAP estimate. A rank drop ends the round
+    (status ``rank_drop``) for the caller to re-judge the base set. Every exit that is not
+    ``converged`` returns the best iterate seen.
     """
     scales = problem.space.scales[idx]
     r, rw, A_start = problem.residuals(phi, idx)
@@ -280,14 +290,9 @@ def solve(
         if ctx.c0 > 0 and 0 <= (ctx.c0 - s.cost) <= opts.ftol * ctx.c0 and settled:
             status, message = "converged", f"cost changed by less than ftol = {opts.ftol:g} after {it} iterations"
             break
-    if status not in ("converged", "rank_drop") and best[1] != len(history):
-        _, it_best, phi, r, rw, A, ctx.w = best
-        message += (
-            f"; returned the best iterate (iteration {it_best} of this round)"
-            if it_best
-            else "; returned the starting values, the best point seen"
-        )
-    elif status not in ("converged", "rank_drop"):
-        message += "; the last iterate is the best seen"
+    if status not in ("converged", "rank_drop"):
+        message += _best_said(best[1], len(history))
+        if best[1] != len(history):
+            _, _, phi, r, rw, A, ctx.w = best
     loss_scale = opts.loss_scale if opts.loss_scale is not None else scale_of(rw)
     return State(phi, r, rw, A, ctx.w, status, message, history, opts.method, opts.loss, loss_scale)

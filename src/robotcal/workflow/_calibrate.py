@@ -567,11 +567,17 @@ ACCEPTED = "accepted although implausible (accept_implausible=True); do not use 
 def _judged(
     c: CalibrationResult, blocks: list[Any], extent: list[Any], problems: list[str], accept: bool
 ) -> CalibrationResult:
-    """``c`` with its plausibility; an implausible one raises :class:`ImplausibleError` unless ``accept``."""
-    p = check_fit(c.model, c.result, blocks, accepted=accept, extent=extent)
+    """``c`` with its plausibility; an implausible one raises :class:`ImplausibleError` unless ``accept``.
+
+    The fit judged is the calibrated one, also when the fallback wrote the frames-only model (which
+    fits data that differ from the nominal robot no better than the nominal robot does). Data that
+    ``frame="known"`` says are in the base frame, and plainly are not, fail that check instead (its
+    message names ``frame="fit"``)."""
+    fitted = c.rejected if c.rejected is not None else c.result
+    p = check_fit(c.model, fitted, blocks, accepted=accept, extent=extent)
     p = replace(p, findings=tuple(problems) + p.findings)
     c = replace(c, plausibility=p)
-    if not p.implausible:
+    if not p.implausible or (c.frame_failed and not problems):
         return c
     if not accept:
         raise ImplausibleError(p.message, c)
