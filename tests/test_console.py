@@ -116,7 +116,8 @@ def test_library_warnings_are_printed_with_the_options(tmp_path, capsys, monkeyp
         == 0
     )
     err = " ".join(capsys.readouterr().err.split())
-    assert "site(s) probe: pass --tip-site to measure at one" in err and "tip_site=" not in err
+    assert "its only site 'probe' is the tool frame; --tip-link or --tip-site chooses another" in err
+    assert "tip_site=" not in err
 
 
 # ----------------------------------------------------------------------------- encoder-gain errors

@@ -84,6 +84,14 @@ def _entry_point() -> str | None:
     return str(here) if here.exists() else shutil.which("robotcal")
 
 
+def _block_folder(factory: pytest.TempPathFactory) -> Path:
+    """A fresh folder for one block, where ``tests/`` and ``bench/`` are the checkout's (as from its root)."""
+    folder = factory.mktemp("block")
+    for name in ("tests", "bench"):
+        (folder / name).symlink_to(ROOT / name, target_is_directory=True)
+    return folder
+
+
 class Runner:
     """Runs blocks in fresh folders; the same bash text runs once per test session."""
 
@@ -98,7 +106,7 @@ class Runner:
         exe = _entry_point()
         if exe is None:
             pytest.fail("the robotcal entry point is not installed (pip install -e .)")
-        folder = self.factory.mktemp("block")
+        folder = _block_folder(self.factory)
         path = os.pathsep.join([str(Path(exe).parent), os.environ.get("PATH", "")])
         env = dict(os.environ, PATH=path, OPENBLAS_NUM_THREADS="1")
         run = subprocess.run(
@@ -113,7 +121,7 @@ class Runner:
         """Run the block in a fresh namespace, in a fresh folder; return what it printed."""
         if code in self.printed:
             return self.printed[code]
-        folder = self.factory.mktemp("block")
+        folder = _block_folder(self.factory)
         out = io.StringIO()
         here = Path.cwd()
         os.chdir(folder)
