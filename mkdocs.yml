@@ -58,6 +58,9 @@ nav:
       - Python API usage: python.md
       - Measurement types: measurement-types.md
       - The prior, and what is held: prior.md
+      - The frame, and the fallback: frame.md
+      - Plausible results and units: plausibility.md
+      - Robot files and their chains: robot-files.md
       - Held-out intervals: intervals.md
       - Console output: console.md
       - The paper demo: demo.md

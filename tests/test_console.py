@@ -244,7 +244,9 @@ def test_scale_length_of_the_selections(contacts, spec, held):
 
 def test_calibrate_holds_the_scale_length_itself(contacts):
     with pytest.raises(IdentifiabilityError, match="the fitted arm shrank"):
-        identify(UR5E, contacts, "all", prior="off")  # identify without a prior refuses the shrunken arm: the safety net
+        identify(
+            UR5E, contacts, "all", prior="off"
+        )  # identify without a prior refuses the shrunken arm: the safety net
     c = calibrate(UR5E, contacts, "all", holdout=0.25, seed=0)
     assert c.scale_length == "a2" and "a2" not in c.result.names and c.result.converged
     assert c.result.blocks[0].rms < 1e-9 and c.holdout["after_mm"]["max"] < 1e-6  # m; mm: noise-free

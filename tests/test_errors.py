@@ -207,7 +207,9 @@ def test_cli_takes_negative_numbers_in_comma_lists(tmp_path, capsys):
 
 def test_cli_too_few_poses(tmp_path, capsys):
     code, _, err = _run(capsys, "demo", "--poses", "2", "--out", str(tmp_path / "o"), "--quiet")
-    _assert_one_line_error(code, err, r"2 poses give 6 equations, not more than the 6 parameters they can determine \(of 7 asked\)")
+    _assert_one_line_error(
+        code, err, r"2 poses give 6 equations, not more than the 6 parameters they can determine \(of 7 asked\)"
+    )
 
 
 def test_cli_singular_problem(tmp_path, capsys):

@@ -49,7 +49,10 @@ def test_known_covariance_gives_honest_standard_errors():
     # without a prior, and with one to the prior's weight, which the noise level it is scaled with sets
     w = identify(model, noisy, "d1 d3 d5 a4 a7 tool_rx", weights=1 / np.diag(cov))
     np.testing.assert_allclose(w.identified, res.identified, atol=1e-9)
-    off = [identify(model, noisy, "d1 d3 d5 a4 a7 tool_rx", prior="off", **kw) for kw in ({"covariance": cov}, {"weights": 1 / np.diag(cov)})]
+    off = [
+        identify(model, noisy, "d1 d3 d5 a4 a7 tool_rx", prior="off", **kw)
+        for kw in ({"covariance": cov}, {"weights": 1 / np.diag(cov)})
+    ]
     np.testing.assert_allclose(off[0].identified, off[1].identified, atol=1e-12)
     assert w.noise_sigma_source == "estimated" and 0.6 < w.noise_sigma < 1.4
 
