@@ -317,7 +317,7 @@ def _covariance(fit: Fit, known_noise: float | None, warnings: list[str]) -> _Co
     scales = problem.space.scales[fit.idx]
     m_eq = problem.n_equations
     Aw = problem.real_rows(state.A * np.sqrt(state.w)[:, None, None])
-    sv = np.asarray(np.linalg.svd(Aw * scales, compute_uv=False), dtype=float)
+    _, sv, Vt = np.linalg.svd(Aw * scales, full_matrices=False)
     cond = float(sv[0] / sv[-1]) if sv.size and sv[-1] > 0 else float("inf")
     if known_noise is not None:
         sigma, source = float(known_noise), "given"
@@ -330,8 +330,9 @@ def _covariance(fit: Fit, known_noise: float | None, warnings: list[str]) -> _Co
     # The posterior: the data's rows and the prior's, sigma^2 (Js^T Js + D^2)^-1 in scaled units.
     # cov = L^T L with L = sigma S^-1 V^T diag(scales): a factor, so no variance can be negative
     D = fit.prior.rows(fit.idx) * scales * (sigma / fit.prior.sigma if fit.prior.active else 0.0)
-    M = np.vstack([Aw * scales, np.diag(D)]) if np.any(D > 0) else Aw * scales
-    _, s_post, Vt = np.linalg.svd(M, full_matrices=False)
+    s_post = sv
+    if np.any(D > 0):
+        _, s_post, Vt = np.linalg.svd(np.vstack([Aw * scales, np.diag(D)]), full_matrices=False)
     L = sigma * (Vt / np.where(s_post > 0, s_post, np.inf)[:, None]) * scales
     cov = L.T @ L
     std = np.sqrt(np.sum(L**2, axis=0))
