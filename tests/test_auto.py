@@ -10,6 +10,7 @@ from __future__ import annotations
 import re
 
 import numpy as np
+import pytest
 
 from conftest import measure, perturbed
 from robotcal import load_builtin
@@ -18,6 +19,7 @@ from robotcal.params._groups import parameter_groups
 from robotcal.workflow._calibrate import calibrate
 
 
+@pytest.mark.slow  # a multi-seed study: make test-slow
 def test_auto_is_never_significantly_worse_than_the_frames():
     model = load_builtin("ur5e")
     offsets = parameter_groups(model)["joint_offsets"]

@@ -8,6 +8,7 @@ noise of each quantity is estimated on its own.
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from conftest import calibration_space, measure, perturbed, perturbed_vector
 from robotcal import identify, load_builtin
@@ -16,6 +17,7 @@ from robotcal.design._poses import candidate_poses
 SIGMA_P, SIGMA_O = 5e-5, 2e-4  # m, rad
 
 
+@pytest.mark.slow  # a multi-seed study: make test-slow
 def test_coverage_with_orientation_recorded_is_95_percent():
     model = load_builtin("ur5e")
     q = candidate_poses(model, 30, seed=4)

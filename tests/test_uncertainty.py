@@ -45,6 +45,7 @@ def monte_carlo_study(trials: int = 500):
     return model, phi_true, names, np.array(est), np.array(covs), np.array(held_rms), res
 
 
+@pytest.mark.slow  # a multi-seed study: make test-slow
 def test_predicted_covariance_matches_monte_carlo(monte_carlo):
     model, phi_true, names, est, covs, _, _ = monte_carlo
     space = calibration_space(model)  # the robot's parameters and the device frame
@@ -60,6 +61,7 @@ def test_predicted_covariance_matches_monte_carlo(monte_carlo):
     assert np.abs(z).max() < 4.5
 
 
+@pytest.mark.slow  # a multi-seed study: make test-slow
 def test_held_out_error_reaches_the_noise_floor(monte_carlo):
     *_, held_rms, _ = monte_carlo
     floor = np.sqrt(3) * SIGMA
