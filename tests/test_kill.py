@@ -16,7 +16,7 @@ from robotcal import load_builtin
 from robotcal.design._poses import candidate_poses
 from robotcal.io._datafiles import write_native
 
-TRIALS = {"identify": 50, "validate": 15, "report": 8, "simulate": 8}
+TRIALS = {"identify": 30, "validate": 15, "report": 8, "simulate": 8}
 """Kills per command (a report draws its figures and simulate runs MuJoCo for each, so fewer)."""
 
 

@@ -734,8 +734,8 @@ def _print_dropped(report, out: Console) -> None:
 
 def _prior_options(args: argparse.Namespace, model) -> dict:
     """``prior=`` and ``param_scales=`` of ``--prior`` and ``--param-scales`` (parsed against ``model``)."""
-    from robotcal.identification._prior import parse_param_scales
-    from robotcal.params._space import ParameterSpace
+    from robotcal.identification import parse_param_scales
+    from robotcal.params import ParameterSpace
 
     scales = parse_param_scales(args.param_scales, ParameterSpace.from_model(model)) if args.param_scales else None
     return {"prior": args.prior, "param_scales": scales}

@@ -23,6 +23,7 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         measurement_model,
     )
     from robotcal.identification._planes import scale_length
+    from robotcal.identification._prior import PRIOR_MODES, PriorState, parse_param_scales
     from robotcal.identification._problem import LOSSES
     from robotcal.identification._registration import (
         Registration,
@@ -68,4 +69,7 @@ __all__ = [
     "position_std",
     "register",
     "scale_length",
+    "PRIOR_MODES",
+    "PriorState",
+    "parse_param_scales",
 ]
