@@ -53,6 +53,12 @@ bench: $(VENV)/.installed
 	$(BIN)/python bench/measurement_study.py
 	$(BIN)/python bench/threads_bench.py
 	$(BIN)/python bench/startup_bench.py
+	$(BIN)/python bench/prior_speed.py
+	$(BIN)/python bench/prior_study.py --seeds 50
+	$(BIN)/python bench/prior_errors_study.py --errors 3,3 --seeds 30
+	$(BIN)/python bench/prior_errors_study.py --errors 1,1 --seeds 30
+	$(BIN)/python bench/prior_errors_study.py --errors 3,10 --poses 40 --seeds 20
+	$(BIN)/python bench/interval_study.py --trials 400 --all
 	@# Pinocchio is optional: a failure of the benchmark itself still fails `make bench`.
 	if $(BIN)/python -c 'import pinocchio' 2>/dev/null; then $(BIN)/python bench/pinocchio_bench.py; \
 	else echo "pinocchio not installed: pip install -e '.[bench]' for bench/pinocchio_bench.py"; fi
