@@ -306,30 +306,62 @@ def neg_log_evidence(
     """
     sigma2 = sigma_known**2 if sigma_known is not None else float(np.exp(2 * theta[0]))
     lam2 = np.exp(2 * theta[1:])
+    post = _posterior(G, h, yy, v0, fam, lam2, sigma2)
+    if post is None:
+        return float("inf"), np.zeros(len(theta))
     prior = v0 > 0
-    v = np.where(prior, v0 * lam2[fam] if len(lam2) else v0, np.inf)
-    prec = np.where(prior, 1.0 / np.where(prior, v, 1.0), 0.0)
-    A = G / sigma2 + np.diag(prec)
-    bad = (float("inf"), np.zeros(len(theta)))
-    try:
-        c = scipy.linalg.cho_factor(A, lower=True, check_finite=False)
-    except np.linalg.LinAlgError:
-        return bad
-    Ainv = scipy.linalg.cho_solve(c, np.eye(len(v0)), check_finite=False)
-    m = Ainv @ h / sigma2
-    ssr = max(yy - 2 * float(m @ h) + float(m @ G @ m), 0.0)
-    logdet = 2 * float(np.sum(np.log(np.diag(c[0]))))
-    value = n * np.log(sigma2) + float(np.sum(np.log(v[prior]))) + logdet + ssr / sigma2 + float(prec @ m**2)
+    logdet = 2 * float(np.sum(np.log(np.diag(post.factor))))
+    value = (
+        n * np.log(sigma2)
+        - float(np.sum(np.log(post.prec[prior])))
+        + logdet
+        + post.ssr / sigma2
+        + float(post.prec @ post.m**2)
+    )
     if not np.isfinite(value):
-        return bad
-    gamma = np.where(prior, 1.0 - prec * np.diag(Ainv), 1.0)
+        return float("inf"), np.zeros(len(theta))
     grad = np.zeros(len(theta))
     if sigma_known is None:
-        grad[0] = 2 * (n - float(np.sum(gamma)) - ssr / sigma2)
-    per = np.where(prior, gamma - m**2 * prec, 0.0)
+        grad[0] = 2 * (n - float(np.sum(post.gamma)) - post.ssr / sigma2)
+    per = np.where(prior, post.gamma - post.m**2 * post.prec, 0.0)
     for f in range(len(lam2)):
         grad[1 + f] = 2 * float(np.sum(per[fam == f]))
     return float(value), grad
+
+
+@dataclass(frozen=True)
+class _Posterior:
+    """The Gaussian posterior of the linear model at one noise variance and set of factors (scaled units)."""
+
+    factor: NDArray[np.float64]  # the Cholesky factor of the posterior precision A (lower)
+    prec: NDArray[np.float64]  # the prior precisions 1 / v (0 where flat), shape (k,)
+    m: NDArray[np.float64]  # the posterior mean, shape (k,)
+    gamma: NDArray[np.float64]  # the data fractions 1 - (A^-1)_jj / v_j (1 where flat), shape (k,)
+    ssr: float  # |y - J m|^2
+
+
+def _posterior(
+    G: NDArray[np.float64],
+    h: NDArray[np.float64],
+    yy: float,
+    v0: NDArray[np.float64],
+    fam: NDArray[np.intp],
+    lam2: NDArray[np.float64],
+    sigma2: float,
+) -> _Posterior | None:
+    """The posterior of prior variances ``v0 * lam2[fam]``; None when its precision is not positive definite."""
+    prior = v0 > 0
+    prec = np.zeros(len(v0))
+    prec[prior] = 1.0 / (v0[prior] * lam2[fam[prior]])
+    try:
+        c = scipy.linalg.cho_factor(G / sigma2 + np.diag(prec), lower=True, check_finite=False)
+    except np.linalg.LinAlgError:
+        return None
+    Ainv = scipy.linalg.cho_solve(c, np.eye(len(v0)), check_finite=False)
+    m = Ainv @ h / sigma2
+    gamma = np.where(prior, 1.0 - prec * np.diag(Ainv), 1.0)
+    ssr = max(yy - 2 * float(m @ h) + float(m @ G @ m), 0.0)
+    return _Posterior(np.tril(c[0]), prec, m, gamma, ssr)
 
 
 def estimate(
@@ -478,16 +510,10 @@ def evidence_fixed_point(
     lo, hi = FACTOR_BOUNDS[0] ** 2, FACTOR_BOUNDS[1] ** 2
     lam2 = np.array(lam2, dtype=float)
     for _ in range(EB_ITERATIONS):
-        prec = np.zeros(len(v0))
-        prec[prior] = 1.0 / (v0[prior] * lam2[fam[prior]])
-        A = G / sigma2 + np.diag(prec)
-        try:
-            c = scipy.linalg.cho_factor(A, lower=True, check_finite=False)
-        except np.linalg.LinAlgError:
+        post = _posterior(G, h, yy, v0, fam, lam2, sigma2)
+        if post is None:
             break
-        Ainv = scipy.linalg.cho_solve(c, np.eye(len(v0)), check_finite=False)
-        m = Ainv @ h / sigma2
-        gamma = np.where(prior, 1.0 - prec * np.diag(Ainv), 1.0)
+        m, gamma = post.m, post.gamma
         new_lam2 = lam2.copy()
         if estimate_factors:
             for f in range(len(lam2)):
@@ -497,9 +523,8 @@ def evidence_fixed_point(
                 new_lam2[f] = np.clip(t / g, lo, hi) if g > 1e-12 else lo
         new_sigma2 = sigma2
         if sigma_known is None:
-            ssr = max(yy - 2 * float(m @ h) + float(m @ G @ m), 0.0)
             dof = n - float(np.sum(gamma))
-            new_sigma2 = max(ssr / dof if dof > 0 else ssr, sigma_floor**2)
+            new_sigma2 = max(post.ssr / dof if dof > 0 else post.ssr, sigma_floor**2)
         moved = max(
             abs(np.log(new_sigma2 / sigma2)), float(np.max(np.abs(np.log(new_lam2 / lam2)))) if len(lam2) else 0.0
         )

@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 from robotcal.core._units import format_value
 from robotcal.identification._fixed_point import Fit, noise_level
 from robotcal.identification._identifiability import IdentifiabilityReport
-from robotcal.identification._measurement import BlockStats, DistanceModel, PlaneModel
+from robotcal.identification._measurement import BlockStats, DistanceModel, PlaneModel, PointModel, PoseModel
 from robotcal.identification._problem import chi_points, loss_name, robust_scale
 from robotcal.identification._steps import Iteration
 from robotcal.kinematics._chain import parameter_jacobian
@@ -329,7 +329,7 @@ def _covariance(fit: Fit, known_noise: float | None, warnings: list[str]) -> _Co
             warnings.append(f"{m_eq} equations for {k} parameters: no redundancy, so no uncertainty estimate")
     # The posterior: the data's rows and the prior's, sigma^2 (Js^T Js + D^2)^-1 in scaled units.
     # cov = L^T L with L = sigma S^-1 V^T diag(scales): a factor, so no variance can be negative
-    D = fit.prior.rows(fit.idx) * scales * (sigma / fit.prior.sigma if fit.prior.active else 0.0)
+    D = fit.prior.rows(fit.idx) * scales  # sigma / (factor tau), scaled; the prior's sigma is this sigma (0 if off)
     s_post = sv
     if np.any(D > 0):
         _, s_post, Vt = np.linalg.svd(np.vstack([Aw * scales, np.diag(D)]), full_matrices=False)
@@ -387,10 +387,12 @@ def structural(fit: Fit) -> list[str] | None:
     planes see other combinations), or marker offsets.
     """
     problem, report = fit.problem, fit.report
-    kinds = {type(b.measurement).__name__ for b in problem.blocks}
-    if not kinds <= {"PointModel", "PoseModel"} or any(n.startswith("marker") for n in report.names):
+    models = [b.measurement for b in problem.blocks]
+    if not all(isinstance(m, (PointModel, PoseModel)) for m in models) or any(
+        n.startswith("marker") for n in report.names
+    ):
         return None
-    rows = 6 if "PoseModel" in kinds else 3
+    rows = 6 if any(isinstance(m, PoseModel) for m in models) else 3
     space, model = problem.space, problem.model
     lim = model.sampling_limits
     q = lim[:, 0] + (lim[:, 1] - lim[:, 0]) * np.random.default_rng(0).random((STRUCTURE_POSES, model.n_joints))
