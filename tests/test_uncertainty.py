@@ -68,6 +68,7 @@ def test_held_out_error_reaches_the_noise_floor(monte_carlo):
     assert floor <= held_rms.mean() <= 1.1 * floor, held_rms.mean() / floor
 
 
+@pytest.mark.slow  # the 500-trial Monte Carlo: make test-slow
 def test_accuracy_map_predicts_the_actual_scatter(monte_carlo):
     model, _, names, est, covs, _, res = monte_carlo
     amap = accuracy_map(model, res, 200, seed=3)
