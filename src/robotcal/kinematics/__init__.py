@@ -1,4 +1,4 @@
-"""Batched forward kinematics and analytic Jacobians of a robot description (layer 3)."""
+"""Batched forward kinematics, analytic Jacobians and gravity torques of a robot description (layer 3)."""
 
 from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
 
@@ -15,13 +15,25 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         parameter_jacobian,
         row_at_zero,
     )
+    from robotcal.kinematics._statics import (
+        MAX_PAYLOAD_REACH,
+        STANDARD_GRAVITY,
+        Payload,
+        gravity_torque_jacobian,
+        gravity_torques,
+    )
 
 __getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
+    "MAX_PAYLOAD_REACH",
+    "STANDARD_GRAVITY",
     "Chain",
+    "Payload",
     "compile_chain",
     "forward_kinematics",
+    "gravity_torque_jacobian",
+    "gravity_torques",
     "joint_jacobian",
     "joint_values",
     "link_frames",
