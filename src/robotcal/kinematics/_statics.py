@@ -180,15 +180,16 @@ def _row_statics(
     q_rows = q_ind[:, chain.source] * _row_gains(chain, phi)
     R, p, axes, link_R, link_p = _walk(chain, q_rows, phi, True, True)
     joint_axes = [a for a in axes if a[0].joint >= 0]  # one per row, in row order
-    u = np.stack([a[1] for a in joint_axes], axis=1)  # (N, rows, 3)
-    o = np.stack([a[2] for a in joint_axes], axis=1)
     revolute = np.array([a[0].kind < TRANS_X for a in joint_axes])
     masses, coms = table
-    LR, Lp = np.stack(link_R, axis=1), np.stack(link_p, axis=1)  # (N, rows, 3, 3), (N, rows, 3)
-    first = masses[None, :, None] * (Lp + np.einsum("nrij,rj->nri", LR, coms))  # m_k c_k, (N, rows, 3)
+    N, rows = qa.shape[0], len(joint_axes)
+    u, o, first = np.empty((N, rows, 3)), np.empty((N, rows, 3)), np.empty((N, rows, 3))
+    for r, (_, axis, point) in enumerate(joint_axes):
+        u[:, r], o[:, r] = axis, point
+        first[:, r] = masses[r] * (link_p[r] + link_R[r].dot(coms[r]))  # m_k c_k, world frame
     mass = masses.copy()
     if payload is not None and payload.mass > 0:
-        first[:, -1] += payload.mass * (p + R @ np.array(payload.com))
+        first[:, -1] += payload.mass * (p + R.dot(np.array(payload.com)))
         mass[-1] += payload.mass
     S = np.cumsum(first[:, ::-1], axis=1)[:, ::-1]  # what each row moves: first moment and mass
     M = np.cumsum(mass[::-1])[::-1]
@@ -288,10 +289,10 @@ def gravity_torque_jacobian(
         the Hessian of the potential energy, so symmetric; the gravity part of a joint stiffness.
     """
     single, g, D, (tau_rows, u, w, revolute) = _prepare(model, q, params, gravity, payload, inertials, missing)
-    X = -np.einsum("nai,nbi->nab", u, np.cross(w, g))  # -g . (u_a x w_b) = -u_a . (w_b x g)
+    X = -u @ np.swapaxes(np.cross(w, g), 1, 2)  # -g . (u_a x w_b) = -u_a . (w_b x g)
     upper = np.triu(np.ones((len(revolute), len(revolute)), dtype=bool))  # a <= b: a nearer the base
     H = np.where(upper, X, np.swapaxes(X, 1, 2))
     near = np.minimum.outer(np.arange(len(revolute)), np.arange(len(revolute)))
     H = np.where(revolute[near], H, 0.0)  # a prismatic row a turns nothing downstream
-    tau, dtau = tau_rows @ D, np.einsum("ra,nrs,sb->nab", D, H, D)
+    tau, dtau = tau_rows @ D, D.T @ H @ D
     return (tau[0], dtau[0]) if single else (tau, dtau)
