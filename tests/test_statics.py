@@ -282,6 +282,11 @@ def test_a_chain_with_inertials_gives_the_models_torques(mimic_arm):
         gravity_torques(chain, q)
     with pytest.raises(DataError, match=r"inertials= has 2 entries, expected one per row of the chain \(5\)"):
         gravity_torques(chain, q, inertials=inertials[:2])
+    with pytest.raises(DataError, match=r"inertials= entry 1 must be an Inertial or None, got float"):
+        gravity_torques(chain, q, inertials=[inertials[0], 3.0, *inertials[2:]])  # type: ignore[list-item]
+    bad = Inertial(float("nan"), (0.0, 0.0, 0.0), (1, 1, 1, 0, 0, 0))  # a RobotModel refuses it; a list may hold it
+    with pytest.raises(ModelError, match=r"^inertials\[1\]: inertial mass nan .* must be finite"):
+        gravity_torques(chain, q, inertials=[inertials[0], bad, *inertials[2:]])
 
 
 @pytest.mark.parametrize(

@@ -145,7 +145,9 @@ def _mass_table(
         if x is not None and not isinstance(x, Inertial):
             raise DataError(f"inertials= entry {i} must be an Inertial or None, got {type(x).__name__}")
         if x is not None and not (math.isfinite(x.mass) and x.mass >= 0 and all(map(math.isfinite, x.com))):
-            raise ModelError(f"joint {names[i]}: inertial mass {x.mass!r} and com {x.com!r} must be finite, mass >= 0")
+            raise ModelError(
+                f"{'joint ' if isinstance(model, RobotModel) else ''}{names[i]}: inertial mass {x.mass!r} and com {x.com!r} must be finite, mass >= 0"
+            )
     masses = np.array([0.0 if x is None else x.mass for x in inertials])
     coms = np.array([(0.0, 0.0, 0.0) if x is None else x.com for x in inertials], dtype=float).reshape(rows, 3)
     return masses, coms
