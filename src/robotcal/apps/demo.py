@@ -50,17 +50,8 @@ N_CANDIDATES = 2000
 
 
 def heldout_trajectory(n: int) -> SineTrajectory:
-    """Held-out validation trajectory for n joints: no joint shares another's motion.
-
-    Amplitudes 0.6-1.2 rad, frequencies 0.6-1.5 rad/s and phases 0.7 i rad are spread with
-    golden-ratio steps, so no two joints move alike; joint 4 (an elbow on 7-DoF arms) is
-    offset by 0.8 rad to stay bent.
-    """
-    i = np.arange(n, dtype=float)
-    amplitude = 0.6 + 0.6 * ((i * 0.618034 + 0.5) % 1.0)
-    frequency = 0.6 + 0.9 * ((i * 0.381966 + 0.1) % 1.0)
-    offset = np.where(i == 3, 0.8, 0.0)
-    return SineTrajectory(amplitude, frequency, 0.7 * i, offset)
+    """The demo's held-out validation trajectory for n joints (:meth:`SineTrajectory.heldout`)."""
+    return SineTrajectory.heldout(n)
 
 
 @dataclass

@@ -5,10 +5,8 @@ the poses, choosing from a pool of candidates the set that maximises an observab
 (see :mod:`robotcal.identification._identifiability`): greedy addition, then exchange passes in the manner of
 DETMAX (Mitchell, 1974) that swap a chosen pose for a candidate while that improves the index.
 
-A pose is *near-singular* when the smallest singular value of the position part of its
-joint Jacobian (3 x n, m/rad) is below ``min_sigma_ratio`` times the arm's characteristic
-length (the sum of its link lengths plus the tool offset, see :func:`characteristic_length`):
-there the tool cannot move in some direction and the poses carry little information.
+Near-singular poses are rejected from both (:mod:`robotcal.kinematics._sampling`, which also
+draws the random candidates: :func:`candidate_poses`).
 """
 
 from __future__ import annotations
@@ -22,7 +20,6 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import DataError
-from robotcal.core._random import generator
 from robotcal.core._threads import blas_threads
 from robotcal.identification._identifiability import (
     RANK_TOL,
@@ -30,45 +27,21 @@ from robotcal.identification._identifiability import (
     analyze_jacobian,
     observability_indices,
 )
-from robotcal.kinematics._chain import compile_chain, joint_jacobian, parameter_jacobian
+from robotcal.kinematics._chain import compile_chain, parameter_jacobian
+from robotcal.kinematics._sampling import (  # noqa: F401 (public here too: robotcal.design)
+    LIMIT_MARGIN,
+    MIN_SIGMA_RATIO,
+    _far_from_singular,
+    candidate_poses,
+    characteristic_length,
+    position_sigma_min,
+)
 from robotcal.measure._measurements import Measurements
 from robotcal.model._robot import RobotModel
 from robotcal.params._groups import select_parameters
 from robotcal.params._space import ParameterSpace
 
 CRITERIA = ("O1", "O2", "O3", "O4", "O5")
-
-MIN_SIGMA_RATIO = 0.08
-"""Default floor on sigma_min(J_position) as a fraction of the characteristic length."""
-
-LIMIT_MARGIN = 0.02
-"""Candidates keep this fraction of each joint's range away from its limits, so that a servo
-deflected by gravity still settles inside them."""
-
-
-def characteristic_length(model: RobotModel) -> float:
-    """Sum of the link lengths and the tool offset, m.
-
-    A DH row's link length is sqrt(a^2 + d^2); a urdf joint's, the length of its origin's
-    translation.
-    """
-    links = sum(j.row.link_length for j in model.joints)
-    return links + float(np.linalg.norm(model.tool[:3, 3]))
-
-
-def position_sigma_min(model: RobotModel, q: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Smallest singular value of the position Jacobian, shape (N,), m/rad, at joint values ``q`` (N, n)."""
-    _, J = joint_jacobian(model, q)
-    s: NDArray[Any] = np.linalg.svd(J[:, :3, :], compute_uv=False)
-    return s[:, -1]
-
-
-def _far_from_singular(
-    model: RobotModel, q: NDArray[np.float64], min_sigma_ratio: float
-) -> tuple[NDArray[np.bool_], float]:
-    """Which rows of ``q`` (N, n) pass the singularity floor, and the floor (m/rad)."""
-    floor = min_sigma_ratio * characteristic_length(model)
-    return position_sigma_min(model, q) >= floor, floor
 
 
 def select_from_trajectory(
@@ -108,66 +81,6 @@ def select_from_trajectory(
         )
     pick = np.round(np.linspace(0, ok.size - 1, count)).astype(int)
     return ok[pick]
-
-
-def candidate_poses(
-    model: RobotModel, count: int, *, seed: int, min_sigma_ratio: float = MIN_SIGMA_RATIO, max_draws: int | None = None
-) -> NDArray[np.float64]:
-    """Random configurations within the joint limits (less :data:`LIMIT_MARGIN`), near-singular ones rejected.
-
-    Parameters
-    ----------
-    model : RobotModel
-    count : int
-        Number of candidates wanted.
-    seed : int
-        Seed of the sampling.
-    min_sigma_ratio : float
-        Rejection floor, as in :func:`select_from_trajectory`.
-    max_draws : int, optional
-        Give up after this many draws (default 50 x count).
-
-    Returns
-    -------
-    ndarray, shape (count, n)
-
-    Raises
-    ------
-    DataError
-        If not enough non-singular configurations are found (for instance every pose of the
-        arm's range is singular, or the limits are degenerate).
-    """
-    if count < 1:
-        raise DataError(f"candidate count must be at least 1, got {count}")
-    rng = generator(seed)
-    lim = model.sampling_limits  # finite: unlimited joints are drawn within +-pi (or +-1 m)
-    margin = LIMIT_MARGIN * (lim[:, 1] - lim[:, 0])
-    lim = np.stack([lim[:, 0] + margin, lim[:, 1] - margin], axis=1)
-    floor = 0.0
-    max_draws = max_draws or 50 * count
-    kept: list[NDArray[np.float64]] = []
-    drawn = 0
-    while sum(len(k) for k in kept) < count and drawn < max_draws:
-        batch = min(max(count, 256), max_draws - drawn)
-        q = rng.uniform(lim[:, 0], lim[:, 1], size=(batch, model.n_joints))
-        drawn += batch
-        mask, floor = _far_from_singular(model, q, min_sigma_ratio)
-        kept.append(q[mask])
-    pool = np.concatenate(kept) if kept else np.zeros((0, model.n_joints))
-    if len(pool) < count:
-        short = (
-            (
-                f"; its chain has only {model.n_joints} joint{'s' if model.n_joints != 1 else ''}, fewer than the 3 "
-                "that move a point in space: check the chain's tip (tip_link=)"
-            )
-            if model.n_joints < 3
-            else ""
-        )
-        raise DataError(
-            f"only {len(pool)} of {drawn} random configurations of {model.name!r} are away from singularities "
-            f"(sigma_min of the position Jacobian >= {floor:.3g} m/rad); {count} candidates were asked for{short}"
-        )
-    return pool[:count]
 
 
 def filter_candidates(

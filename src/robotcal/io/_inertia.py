@@ -30,7 +30,7 @@ def inertia_rule(repair_inertia: bool, kinematic: bool) -> InertiaRule:
     return "repair" if repair_inertia else ("keep" if kinematic else "refuse")
 
 
-KEPT = "left out, as the kinematics do not use it (a simulation of it needs repair_inertia=True)"
+KEPT = "left out, as the kinematics do not use it (a simulation makes it consistent, as repair_inertia=True does)"
 """The end of the warning about invalid mass properties that a kinematic reader leaves out."""
 
 
@@ -82,5 +82,24 @@ def checked_inertia(
         warn_repair(warning(problem, None), stacklevel=4)
         return None
     fixed = repair_inertia(mass, inertia)
-    warn_repair(warning(problem, fixed is not None), stacklevel=4)
+    said = warning(problem, fixed is not None)
+    warn_repair(said if fixed is None else f"{said}: {changed(inertia, fixed[1])}", stacklevel=4)
     return fixed
+
+
+def changed(inertia: Sequence[float], repaired: Sequence[float]) -> str:
+    """What a repair changed: ``principal moments 0.002, 0.004, 0.008 -> 0.003004, 0.005004, 0.008 kg m^2 (mass kept)``.
+
+    Parameters
+    ----------
+    inertia, repaired : sequence of float, shape (6,)
+        ``(ixx, iyy, izz, ixy, ixz, iyz)`` before and after, kg m^2.
+    """
+    import numpy as np
+
+    def moments(six: Sequence[float]) -> str:
+        ixx, iyy, izz, ixy, ixz, iyz = (float(v) for v in six)
+        e = np.linalg.eigvalsh(np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]]))
+        return ", ".join(f"{v:.4g}" for v in e)
+
+    return f"principal moments {moments(inertia)} -> {moments(repaired)} kg m^2 (mass kept)"

@@ -1,4 +1,5 @@
-"""The MuJoCo multibody simulation that measures an as-built arm from its state (layer 6)."""
+"""The MuJoCo multibody simulation that measures an as-built arm from its state, and the simulation study
+(:func:`study`, ``robotcal simulate`` in Python) (layer 6)."""
 
 from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
 
@@ -18,6 +19,15 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         Simulator,
         SineTrajectory,
     )
+    from robotcal.simulation._study import (
+        SETUP_COMMENT,
+        Noise,
+        PointPlan,
+        SetPlan,
+        Study,
+        as_built_truth,
+        study,
+    )
 
 __getattr__, __dir__ = lazy_exports(__name__, __file__)
 
@@ -34,4 +44,11 @@ __all__ = [
     "SettleError",
     "Simulator",
     "SineTrajectory",
+    "SETUP_COMMENT",
+    "Noise",
+    "PointPlan",
+    "SetPlan",
+    "Study",
+    "as_built_truth",
+    "study",
 ]

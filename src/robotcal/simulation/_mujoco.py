@@ -77,14 +77,36 @@ class SettleError(SimulationError):
         The wait, s.
     detail : str
         The message without the pose and without the advice (for callers that phrase those).
+    gravity_compensation : bool
+        Whether the simulator's servos compensated gravity (else turning it on is advice).
+    count : int
+        How many poses were given.
+    command : tuple of float
+        The pose's commanded joint values, rad or m.
+    kind : str
+        What the pose was for: ``"point"`` (a pose given to :meth:`Simulator.settle`), or, from
+        :func:`robotcal.simulation.study`, ``"plane"`` or ``"distance"`` (a pose the study chose).
     """
 
     def __init__(
-        self, message: str, *, pose: int, joint: str, speed: float, offset: float, settle_time: float, detail: str = ""
+        self,
+        message: str,
+        *,
+        pose: int,
+        joint: str,
+        speed: float,
+        offset: float,
+        settle_time: float,
+        detail: str = "",
+        gravity_compensation: bool = False,
+        count: int = 0,
+        command: tuple[float, ...] = (),
     ):
         super().__init__(message)
         self.pose, self.joint, self.speed, self.offset, self.settle_time = pose, joint, speed, offset, settle_time
         self.detail = detail or message
+        self.gravity_compensation, self.kind = gravity_compensation, "point"
+        self.count, self.command = count, tuple(command)
 
 
 @dataclass(frozen=True)
@@ -123,6 +145,20 @@ class SineTrajectory:
     def paper(cls, n: int) -> SineTrajectory:
         """The paper's trajectory: every joint follows sin(t)."""
         return cls(np.ones(n), np.ones(n), np.zeros(n), np.zeros(n))
+
+    @classmethod
+    def heldout(cls, n: int) -> SineTrajectory:
+        """The demo's held-out validation trajectory for n joints: no joint shares another's motion.
+
+        Amplitudes 0.6-1.2 rad, frequencies 0.6-1.5 rad/s and phases 0.7 i rad are spread with
+        golden-ratio steps, so no two joints move alike; joint 4 (an elbow on 7-DoF arms) is
+        offset by 0.8 rad to stay bent.
+        """
+        i = np.arange(n, dtype=float)
+        amplitude = 0.6 + 0.6 * ((i * 0.618034 + 0.5) % 1.0)
+        frequency = 0.6 + 0.9 * ((i * 0.381966 + 0.1) % 1.0)
+        offset = np.where(i == 3, 0.8, 0.0)
+        return cls(amplitude, frequency, 0.7 * i, offset)
 
     @property
     def n_joints(self) -> int:
@@ -509,4 +545,7 @@ class Simulator:
             offset=offset,
             settle_time=max_time,
             detail=detail,
+            gravity_compensation=self.gravity_compensation,
+            count=count,
+            command=tuple(float(v) for v in target),
         )
