@@ -13,10 +13,10 @@ robot, and xacro files are excluded by default) goes through the commands of REA
 3 m away and turned 180 degrees), ``identify`` (default ``--params auto``), a second ``simulate`` of
 the truth at 30 other poses (CSV in mm and degrees) and ``validate``.
 
-A file goes *straight through* when every step exits 0. When ``simulate`` refuses an invalid
-inertia (the simulator needs it, so only ``--repair-inertia`` makes it run), the step is run again
-with ``--repair-inertia`` and the row says so: the kinematic commands ran without it. Otherwise
-the row names the first step that failed, its exit status and the first line of its message.
+A file goes *straight through* when every step exits 0. When ``simulate`` made an invalid inertia
+consistent (the simulator needs it; the kinematic commands leave it out), the row says so, from
+its warning. Otherwise the row names the first step that failed, its exit status and the first
+line of its message.
 The table (file, chain chosen, joints, outcome) is printed, and written to ``--out`` as markdown.
 Meshes and textures are never needed; fetched files are not part of the project.
 """
@@ -89,7 +89,7 @@ def _run(cmd: list[str], cwd: Path, timeout: float) -> tuple[int, str]:
     except subprocess.TimeoutExpired:
         return -1, f"timed out after {timeout:g} s"
     err = [ln for ln in p.stderr.splitlines() if ln.startswith("robotcal: error:")]
-    return p.returncode, (err[-1].removeprefix("robotcal: error: ") if err else p.stderr.strip()[-300:])
+    return p.returncode, (err[-1].removeprefix("robotcal: error: ") if err else " ".join(p.stderr.split()))
 
 
 def workflow(path: Path, timeout: float) -> str:
@@ -98,12 +98,10 @@ def workflow(path: Path, timeout: float) -> str:
         repaired = False
         for name, cmd in _steps(str(path.resolve())):
             rc, msg = _run(cmd, Path(tmp), timeout)
-            if rc != 0 and name == "simulate" and "--repair-inertia" in msg:
-                rc, msg = _run(cmd + ["--repair-inertia"], Path(tmp), timeout)
-                repaired = rc == 0
             if rc != 0:
-                return f"{name} exit {rc}: {msg}"
-        return "straight through" + (" (simulate needed --repair-inertia)" if repaired else "")
+                return f"{name} exit {rc}: {msg[-300:]}"
+            repaired |= name == "simulate" and "physically invalid inertial" in msg and "made consistent" in msg
+        return "straight through" + (" (simulate made an inertia consistent)" if repaired else "")
 
 
 def main(argv: list[str] | None = None) -> int:

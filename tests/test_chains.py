@@ -14,10 +14,16 @@ import pytest
 
 from robotcal.apps.cli import main
 from robotcal.core._errors import ModelError, RobotcalNote, RobotcalWarning
+from robotcal.io import read_native
 from robotcal.io._loading import load_robot
 from robotcal.kinematics import forward_kinematics
 
 MODELS = Path(__file__).parent / "models" / "chains"
+
+
+def _matrix(six) -> np.ndarray:
+    ixx, iyy, izz, ixy, ixz, iyz = six
+    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
 
 
 def _zero_pose(model) -> np.ndarray:
@@ -101,21 +107,31 @@ def test_warnings_on_the_command_line_use_its_option_names(tmp_path, capsys):
 
 
 def test_readme_file_workflow_on_a_urdf_with_an_invalid_inertia(tmp_path, capsys, monkeypatch):
-    """poses, identify and validate run without --repair-inertia, with a warning; the simulator needs it."""
+    """The whole workflow runs without --repair-inertia: the kinematic commands leave the inertia out, and
+    simulate makes it consistent, each with a warning naming the link (issue 14)."""
     monkeypatch.chdir(tmp_path)
     urdf = str(MODELS / "bad_inertia.urdf")
     dev = ["--device-frame", "3,0,1,0,0,180"]
     assert main(["poses", "--model", urdf, "--count", "40", "--marker", "0,0,0.1", "--out", "poses.csv"]) == 0
     err = " ".join(capsys.readouterr().err.split())
     assert "warning:" in err and "link 'link_3': physically invalid inertial" in err and "0.002 + 0.004 < 0.008" in err
-    assert "left out, as the kinematics do not use it (a simulation of it needs --repair-inertia)" in err
+    assert (
+        "left out, as the kinematics do not use it (a simulation makes it consistent, as --repair-inertia does)" in err
+    )
     sim = ["simulate", "--model", urdf, "--errors", "1,1", "--poses", "poses.csv", "--noise-mm", "0.05", *dev]
     sim += ["--marker", "0,0,0.1", "--out", "meas.npz", "--truth", "truth.yaml"]
-    assert main(sim) == 2  # the simulator uses the inertias: refused, naming the option
+    assert main(sim) == 0  # the simulator needs the inertias: made consistent, saying what changed
     err = " ".join(capsys.readouterr().err.split())
-    assert "link 'link_3'" in err and "pass --repair-inertia to make it consistent" in err and "Traceback" not in err
-    assert main([*sim, "--repair-inertia"]) == 0
+    assert "warning:" in err and "link 'link_3': physically invalid inertial" in err and "Traceback" not in err
+    assert "made consistent: principal moments 0.002, 0.004, 0.008 -> 0.003004, 0.005004, 0.008 kg m^2" in err
+    truth = load_robot(tmp_path / "truth.yaml")  # the simulated robot, read strictly: its inertias are consistent
+    moments = [np.linalg.eigvalsh(_matrix(j.inertial.inertia)) for j in truth.joints if j.inertial is not None]
+    assert any(np.allclose(m, [0.003004, 0.005004, 0.008], rtol=1e-9, atol=0) for m in moments)
+    first = read_native(tmp_path / "meas.npz")[0]
+    assert main([*sim, "--repair-inertia"]) == 0  # still accepted, and the default: the same measurement
     capsys.readouterr()
+    again = read_native(tmp_path / "meas.npz")[0]
+    assert np.array_equal(first.q, again.q) and np.array_equal(first.position, again.position)
     assert main(["identify", "--model", urdf, "--data", "meas.npz", "--out", "res"]) in (0, 1)
     err = " ".join(capsys.readouterr().err.split())
     assert "link 'link_3': physically invalid inertial" in err and "repair_inertia" not in err

@@ -8,10 +8,11 @@ import numpy as np
 import pytest
 
 from robotcal import load_builtin
-from robotcal.apps.cli import SETUP_COMMENT, main
+from robotcal.apps.cli import main
 from robotcal.core._errors import DataError
 from robotcal.io._mjcf_writer import ServoSettings
 from robotcal.kinematics._chain import forward_kinematics
+from robotcal.simulation import SETUP_COMMENT
 from robotcal.simulation._contacts import bar_poses, contact_starts, plane_setup, simulate_distances, touch_planes
 from robotcal.simulation._mujoco import Simulator
 

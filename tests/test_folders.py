@@ -321,21 +321,21 @@ def _old(cmd: str, ctx: Ctx, capsys) -> None:
 @pytest.fixture
 def cached(monkeypatch):
     """The fits and simulated poses of a command line remembered: each injected fault re-runs only the writing."""
-    import robotcal.apps.cli as cli
+    import robotcal.simulation as simulation
 
     memo: dict = {}
-    fit, points = calibrate_module.calibrate, cli._simulate_points
+    fit, simulated = calibrate_module.calibrate, simulation.study
 
     def calibrate(*a, **k):
         key = ("fit", repr(a[2:]), repr(sorted(k.items())), a[1].q.tobytes())
         return memo[key] if key in memo else memo.setdefault(key, fit(*a, **k))
 
-    def simulate_points(args, model, sim, warnings, noise_seed):
-        key = ("points", repr(args), noise_seed)
-        return memo[key] if key in memo else memo.setdefault(key, points(args, model, sim, warnings, noise_seed))
+    def study(model, **k):
+        key = ("study", model.name, repr(sorted(k.items())))
+        return memo[key] if key in memo else memo.setdefault(key, simulated(model, **k))
 
     monkeypatch.setattr(calibrate_module, "calibrate", calibrate)
-    monkeypatch.setattr(cli, "_simulate_points", simulate_points)
+    monkeypatch.setattr(simulation, "study", study)
 
 
 def _fresh(cmd: str, work: Path, prepared: Ctx, capsys):

@@ -81,8 +81,9 @@ EXTRA_MODULES = (
     "robotcal.io._mjcf_writer",
     "robotcal.simulation._mujoco",
     "robotcal.simulation._contacts",
+    "robotcal.simulation._study",
 )
-"""The modules that are MuJoCo's (the simulation's contacts run the simulator); ``report`` is matplotlib's."""
+"""The modules that are MuJoCo's (the simulation's contacts and study run the simulator); ``report`` is matplotlib's."""
 
 
 def test_subpackage_names_load_no_extra_unless_they_are_the_extras():

@@ -233,7 +233,9 @@ def test_invalid_mjcf_inertia_names_the_body(tmp_path, capsys):
     assert main(["poses", "--model", str(p), "--tip-site", "s", "--count", "2", "--out", str(tmp_path / "q.csv")]) == 2
     err = " ".join(capsys.readouterr().err.split())
     assert "warning:" in err and "body 'upper_arm': physically invalid inertial" in err
-    assert "left out, as the kinematics do not use it (a simulation of it needs --repair-inertia)" in err
+    assert (
+        "left out, as the kinematics do not use it (a simulation makes it consistent, as --repair-inertia does)" in err
+    )
     assert "repair_inertia" not in err and "poses give 6 equations" in err
     main(
         [

@@ -37,6 +37,8 @@ def _run(capsys, *argv):
             "--kp 0 with --servo-bandwidth 0 leaves the joints without stiffness",
         ),
         (["--random", "2", "--poses", "p.csv"], "give either --poses or --random, not both"),
+        (["--noise-mm", "-1"], "--noise-mm must be a finite non-negative number (mm), got -1"),
+        (["--joint-noise-mrad", "nan"], "--joint-noise-mrad must be a finite non-negative number (mrad), got nan"),
     ],
 )
 def test_bad_simulate_options_exit_2_with_one_line(tmp_path, capsys, args, pattern):

@@ -147,8 +147,6 @@ def _identify(args: argparse.Namespace, out: Console) -> int:
     from pathlib import Path
 
     from robotcal.apps._progress import activity
-    from robotcal.measure._measurements import Measurements
-    from robotcal.workflow._bundle import write_bundle
     from robotcal.workflow._calibrate import calibrate
 
     opts = dict(method=args.method, loss=args.loss, unidentifiable="error" if args.strict else "reduce")
@@ -185,21 +183,7 @@ def _identify(args: argparse.Namespace, out: Console) -> int:
             where = f"{args.data}: "
             raise DataError(str(e) if str(e).startswith(where) else where + str(e)) from None
         tell("writing the result folder")
-        points = next((b for b in (data if isinstance(data, list) else [data]) if isinstance(b, Measurements)), None)
-        with _noted(args, "warning"):  # what the writing had to say (a folder that could not be synced)
-            summary = write_bundle(
-                c,
-                args.out,
-                points,  # a trajectory's plots
-                force=args.force,
-                sources={
-                    "read": report.to_dict(),
-                    "model_source": str(args.model),
-                    "model_description": model.description,
-                    "model_warnings": args.model_warnings,
-                    "data": str(args.data),
-                },
-            )
+        summary = _write_result(args, c, model, data, report)
     if args.json:
         print(json.dumps(summary, indent=2, allow_nan=False))
     elif not args.quiet:
@@ -209,6 +193,28 @@ def _identify(args: argparse.Namespace, out: Console) -> int:
         print(f"robotcal: error: {cli_message(c.frame['check']['message'])}", file=sys.stderr)
         return EXIT_NOT_CONVERGED
     return EXIT_OK if c.result.converged and c.status != "implausible" else EXIT_NOT_CONVERGED
+
+
+def _write_result(args: argparse.Namespace, c, model, data, report) -> dict[str, Any]:
+    """Write the result folder of ``identify`` (the calibration ``c``, the sources it came from); its summary."""
+    from robotcal.measure._measurements import Measurements
+    from robotcal.workflow._bundle import write_bundle
+
+    points = next((b for b in (data if isinstance(data, list) else [data]) if isinstance(b, Measurements)), None)
+    with _noted(args, "warning"):  # what the writing had to say (a folder that could not be synced)
+        return write_bundle(
+            c,
+            args.out,
+            points,  # a trajectory's plots
+            force=args.force,
+            sources={
+                "read": report.to_dict(),
+                "model_source": str(args.model),
+                "model_description": model.description,
+                "model_warnings": args.model_warnings,
+                "data": str(args.data),
+            },
+        )
 
 
 def _cmd_report(args: argparse.Namespace, out: Console) -> int:

@@ -160,6 +160,14 @@ def _add_simulate(sub) -> None:
         metavar="X,Y,Z,R,P,Y",
         help="pose of the measuring device in the world (m, and roll, pitch, yaw in deg); data are in its frame",
     )
+    _noise_options(sm)
+    _simulate_output_options(sm)
+    _output_options(sm, "print a JSON summary", quiet="print nothing")
+    sm.set_defaults(func=_cmd_simulate)
+
+
+def _noise_options(sm) -> None:
+    """What the device measures of the points, and the noise of every measurement."""
     sm.add_argument(
         "--noise-mm",
         type=float,
@@ -183,9 +191,6 @@ def _add_simulate(sub) -> None:
         metavar="SIGMA",
         help="orientation noise per axis, mrad; needs --orientation (default: 0)",
     )
-    _simulate_output_options(sm)
-    _output_options(sm, "print a JSON summary", quiet="print nothing")
-    sm.set_defaults(func=_cmd_simulate)
 
 
 def _servo_options(sm) -> None:
@@ -276,35 +281,7 @@ def _add_identify(sub) -> None:
     )
     _model_options(idf)
     _data_options(idf)
-    idf.add_argument(
-        "--params",
-        default="auto",
-        metavar="P",
-        help="parameters: auto (cross-validated choice), or names, patterns and groups such as "
-        "'all', 'dh', 'joint_offsets,base,tool' (default: auto)",
-    )
-    idf.add_argument(
-        "--holdout",
-        type=float,
-        default=0.25,
-        metavar="FRACTION",
-        help="fraction of poses held out for the accuracy figures, seeded; 0 uses all (default: 0.25)",
-    )
-    idf.add_argument(
-        "--folds", type=int, metavar="K", help="K-fold cross-validation of the accuracy instead of one held-out part"
-    )
-    idf.add_argument(
-        "--method",
-        default="gauss-newton",
-        choices=["gauss-newton", "levenberg-marquardt", "gn", "lm"],
-        help="solver (default: gauss-newton)",
-    )
-    idf.add_argument(
-        "--loss", default="linear", choices=["linear", "huber", "cauchy"], help="robust loss (default: linear)"
-    )
-    idf.add_argument(
-        "--strict", action="store_true", help="fail (exit 2) when a parameter asked for is not identifiable"
-    )
+    _fit_options(idf)
     _frame_option(
         idf,
         "fit: the data are in a measuring device's frame, registered and fitted (base_*); known: "
@@ -353,6 +330,39 @@ def _prior_arguments(idf) -> None:
         metavar="K=V,...",
         help="prior scales by family, parameter or pattern, with units: 'length=2mm,angle=1mrad,gain=500ppm,d3=5mm' "
         "(default: the nominal uncertainties, 1 mm, 1 mrad, 1000 ppm)",
+    )
+
+
+def _fit_options(idf) -> None:
+    """What ``identify`` fits, how, and on which poses."""
+    idf.add_argument(
+        "--params",
+        default="auto",
+        metavar="P",
+        help="parameters: auto (cross-validated choice), or names, patterns and groups such as "
+        "'all', 'dh', 'joint_offsets,base,tool' (default: auto)",
+    )
+    idf.add_argument(
+        "--holdout",
+        type=float,
+        default=0.25,
+        metavar="FRACTION",
+        help="fraction of poses held out for the accuracy figures, seeded; 0 uses all (default: 0.25)",
+    )
+    idf.add_argument(
+        "--folds", type=int, metavar="K", help="K-fold cross-validation of the accuracy instead of one held-out part"
+    )
+    idf.add_argument(
+        "--method",
+        default="gauss-newton",
+        choices=["gauss-newton", "levenberg-marquardt", "gn", "lm"],
+        help="solver (default: gauss-newton)",
+    )
+    idf.add_argument(
+        "--loss", default="linear", choices=["linear", "huber", "cauchy"], help="robust loss (default: linear)"
+    )
+    idf.add_argument(
+        "--strict", action="store_true", help="fail (exit 2) when a parameter asked for is not identifiable"
     )
 
 
@@ -484,7 +494,8 @@ def _model_options(
     g.add_argument(
         "--repair-inertia",
         action="store_true",
-        help="make physically invalid link inertias consistent (with a warning naming the link) instead of failing",
+        help="make physically invalid link inertias consistent (with a warning naming the link and the change); "
+        "simulate always does, and poses, identify and validate leave them out, with a warning",
     )
 
 

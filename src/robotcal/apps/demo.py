@@ -132,44 +132,43 @@ def run_paper_demo(
     if not np.isfinite(noise_mm) or noise_mm < 0:
         raise DataError(f"noise_mm= must be a non-negative number, got {noise_mm}")
     _check_figures()
-    say = progress or (lambda _msg: None)
-    out = Path(out_dir)
+    say, out = progress or (lambda _msg: None), Path(out_dir)
     noise_seeds = np.random.SeedSequence(seed).spawn(4)
     run = _run_paper_steps(model, noise_mm * 1e-3, noise_seeds, parameters, n_poses, strict, say)
     nominal, result = run.nominal, run.result
-
-    # Truth enters only here, for the report, after the fit.
-    truth_model = run.simulator.robot
-    values = dict(zip(truth_model.parameter_names, truth_model.parameters)) | truth_model.setup_values(nominal)
-    truth = {name: float(values[name]) for name in result.names}
+    truth = _truth_of(run)  # truth enters only here, for the report, after the fit
     summary = _summary(run, truth, noise_mm, seed)
     summary["validation"]["heldout_trajectory"] = run.heldout_trajectory.to_dict()
 
     # Beyond the paper: its 14 sine poses against 14 designed poses, at the same noise.
     say("designing poses and comparing them with the paper's")
     cmp_noise = noise_mm if noise_mm > 0 else COMPARISON_NOISE_MM
-    comparison, results = _pose_design_comparison(
-        nominal,
-        run.simulator,
-        run.recorded,
-        run.picks,
-        run.heldout_clean,
-        parameters,
-        n_poses,
-        cmp_noise,
-        noise_seeds[3],
-        strict,
+    design = (parameters, n_poses, cmp_noise, noise_seeds[3], strict)
+    summary["pose_design"], results = _pose_design_comparison(
+        nominal, run.simulator, run.recorded, run.picks, run.heldout_clean, *design
     )
-    summary["pose_design"] = comparison
 
     say(f"writing results to {out}")
     maps = {label: accuracy_map(nominal, res, 1000, seed=seed) for label, res in results.items()}
-    files = [
-        write_json_atomic(out / "identified.json", summary),
-        write_text_atomic(out / "table3.md", _table3(result, truth)),
-        *_write_figures(out, run, maps, cmp_noise),
-    ]
+    files = _write_outputs(out, run, summary, truth, maps, cmp_noise)
     return DemoOutcome(summary, result, run.comparisons, files)
+
+
+def _write_outputs(
+    out: Path, run: _PaperRun, summary: dict, truth: dict[str, float], maps: dict[str, AccuracyMap], cmp_noise: float
+) -> list[Path]:
+    """The demo's files: identified.json, table3.md and the figures."""
+    json_file = write_json_atomic(out / "identified.json", summary)
+    return [json_file, write_text_atomic(out / "table3.md", _table3(run.result, truth))] + _write_figures(
+        out, run, maps, cmp_noise
+    )
+
+
+def _truth_of(run: _PaperRun) -> dict[str, float]:
+    """The simulated truth of the identified parameters (for the report only, after the fit)."""
+    truth_model = run.simulator.robot
+    values = dict(zip(truth_model.parameter_names, truth_model.parameters)) | truth_model.setup_values(run.nominal)
+    return {name: float(values[name]) for name in run.result.names}
 
 
 @dataclass

@@ -269,10 +269,9 @@ def touch_planes(
         Standard deviation of the joint readings, rad (or m).
     seed : int or SeedSequence
         Seed of the noise.
-    velocity_tol : float
-        Settled when every joint is slower than this, rad/s.
-    min_time : float
-        Shortest wait of a touch, s.
+    velocity_tol, min_time : float
+        A touch has settled when every joint is slower than ``velocity_tol`` (rad/s), after
+        ``min_time`` s at least.
 
     Returns
     -------
@@ -283,18 +282,37 @@ def touch_planes(
         ``max_distance_m``, the largest distance of a settled tool site from its trigger point.
     """
     cmd = np.atleast_2d(np.asarray(commands, dtype=float)).copy()
-    which = np.asarray(plane, dtype=np.int64)
-    rng = generator(seed)
-    target = rng.standard_normal(len(cmd)) * noise
-    normals = np.array([pl.normal for pl in planes])[which]
-    offsets = np.array([pl.offset for pl in planes])[which] + target
+    which, rng = np.asarray(plane, dtype=np.int64), generator(seed)
+    target = rng.standard_normal(len(cmd)) * noise  # the probe triggers this far from the plane
+    q, s, it, m = _touch(sim, nominal, cmd, (planes, which, target), tol, max_iter, (velocity_tol, min_time))
+    info = {"iterations": it, "max_distance_m": float(np.max(np.abs(s))), "tolerance_m": tol}
+    meta = {**_sim_meta(m.meta), "noise_m": noise, "joint_noise": joint_noise, "probe": "touch"}
+    q = q + rng.standard_normal(q.shape) * joint_noise
+    return PlaneContacts(q, which, tuple(pl.name for pl in planes), meta), info
+
+
+def _touch(
+    sim: Simulator,
+    nominal: RobotModel,
+    cmd: NDArray[np.float64],
+    planes: tuple[list[Plane], NDArray[np.int64], NDArray[np.float64]],
+    tol: float,
+    max_iter: int,
+    settled: tuple[float, float],
+) -> tuple[NDArray[np.float64], NDArray[np.float64], int, Any]:
+    """Settle each command (N, n) onto its plane (the set-up, each contact's plane (N,) and trigger
+    distance (N,), m), correcting the commands (in place) by the nominal Jacobian; the settled ``q``,
+    the signed distances from the trigger points, the passes and the last recording."""
+    setup, which, target = planes
+    normals = np.array([pl.normal for pl in setup])[which]
+    offsets = np.array([pl.offset for pl in setup])[which] + target
     q = np.empty_like(cmd)
     s = np.full(len(cmd), np.inf)
     todo = np.arange(len(cmd))
     it = 0
     while todo.size and it <= max_iter:
         for k in todo:  # each touch settles from rest at its command: a slow, quasi-static approach
-            m = sim.settle(cmd[k], velocity_tol=velocity_tol, min_time=min_time)
+            m = sim.settle(cmd[k], velocity_tol=settled[0], min_time=settled[1])
             q[k] = m.q[0]
             s[k] = m.position[0] @ normals[k] - offsets[k]
         done = np.abs(s[todo]) <= tol
@@ -304,7 +322,4 @@ def touch_planes(
             g = np.einsum("ij,ijk->ik", normals[todo], J[:, :3])
             cmd[todo] -= (s[todo] / np.einsum("ij,ij->i", g, g))[:, None] * g
         it += 1
-    q = q + rng.standard_normal(q.shape) * joint_noise
-    info = {"iterations": it, "max_distance_m": float(np.max(np.abs(s))), "tolerance_m": tol}
-    meta = {**_sim_meta(m.meta), "noise_m": noise, "joint_noise": joint_noise, "probe": "touch"}
-    return PlaneContacts(q, which, tuple(pl.name for pl in planes), meta), info
+    return q, s, it, m

@@ -398,24 +398,8 @@ class Simulator:
             For a duration or sampling period that is not a positive finite time, a period that
             is longer than the duration or not a multiple of the step, or too many steps.
         """
-        n = self.robot.n_joints
-        if trajectory.n_joints != n:
-            raise DataError(f"trajectory has {trajectory.n_joints} joints, robot {self.robot.name!r} has {n}")
-        duration = _positive(duration, "duration", "seconds")
-        sample_dt = _positive(sample_dt, "sample_dt", "seconds")
-        if sample_dt > duration:
-            raise DataError(f"sample_dt= {sample_dt:g} s is longer than duration= {duration:g} s")
+        sample_dt, every, n_samples, n_steps = self._schedule(trajectory, duration, sample_dt)
         dt = self.timestep
-        every = int(round(sample_dt / dt))
-        if every < 1 or abs(every * dt - sample_dt) > 1e-9 * max(sample_dt, 1.0):
-            raise DataError(f"sample period {sample_dt} s is not a multiple of the physics step {dt} s")
-        n_samples = int(round(duration / sample_dt)) + 1
-        n_steps = (n_samples - 1) * every
-        if n_steps > MAX_SIMULATION_STEPS:
-            raise DataError(
-                f"duration= {duration:g} s needs {n_steps:.3g} physics steps of {dt:g} s; "
-                f"the limit is {MAX_SIMULATION_STEPS:.0e} (MAX_SIMULATION_STEPS)"
-            )
         m, d = self.mj_model, self.mj_data
         sample_idx = np.arange(n_samples) * every
         times: NDArray[Any] = sample_idx * dt
@@ -439,16 +423,35 @@ class Simulator:
                 mujoco.mj_step(m, d)
                 if step % every == 0:
                     self._check_state(d.time)
-        meta = {
-            "robot": self.robot.name,
-            "source": "mujoco",
-            "mujoco_version": mujoco.__version__,
-            "timestep_s": dt,
-            "sample_dt_s": sample_dt,
-            "trajectory": {"type": "sine", **trajectory.to_dict()},
-            "servo": self._servo_meta(),
-        }
+        meta = self._meta(sample_dt_s=sample_dt, trajectory={"type": "sine", **trajectory.to_dict()})
         return Measurements(np.array(qs), np.array(ps), times, trajectory(times), meta, np.array(Rs))
+
+    def _schedule(self, trajectory: SineTrajectory, duration: float, sample_dt: float) -> tuple[float, int, int, int]:
+        """The checked sampling of :meth:`run`: ``(sample_dt, steps per sample, samples, steps)``."""
+        n = self.robot.n_joints
+        if trajectory.n_joints != n:
+            raise DataError(f"trajectory has {trajectory.n_joints} joints, robot {self.robot.name!r} has {n}")
+        duration = _positive(duration, "duration", "seconds")
+        sample_dt = _positive(sample_dt, "sample_dt", "seconds")
+        if sample_dt > duration:
+            raise DataError(f"sample_dt= {sample_dt:g} s is longer than duration= {duration:g} s")
+        dt = self.timestep
+        every = int(round(sample_dt / dt))
+        if every < 1 or abs(every * dt - sample_dt) > 1e-9 * max(sample_dt, 1.0):
+            raise DataError(f"sample period {sample_dt} s is not a multiple of the physics step {dt} s")
+        n_samples = int(round(duration / sample_dt)) + 1
+        n_steps = (n_samples - 1) * every
+        if n_steps > MAX_SIMULATION_STEPS:
+            raise DataError(
+                f"duration= {duration:g} s needs {n_steps:.3g} physics steps of {dt:g} s; "
+                f"the limit is {MAX_SIMULATION_STEPS:.0e} (MAX_SIMULATION_STEPS)"
+            )
+        return sample_dt, every, n_samples, n_steps
+
+    def _meta(self, **what: Any) -> dict[str, Any]:
+        """The metadata of a recording: the robot, MuJoCo and its step, ``what`` was recorded, the servos."""
+        head = {"robot": self.robot.name, "source": "mujoco", "mujoco_version": mujoco.__version__}
+        return {**head, "timestep_s": self.timestep, **what, "servo": self._servo_meta()}
 
     def settle(
         self, poses: ArrayLike, *, max_time: float | None = None, velocity_tol: float = 1e-6, min_time: float = 0.2
@@ -480,10 +483,7 @@ class Simulator:
             If a pose does not settle within ``max_time``: it names the pose and the joint
             still moving, and what to change.
         """
-        poses = np.atleast_2d(np.asarray(poses, dtype=float))
-        n = self.robot.n_joints
-        if poses.ndim != 2 or poses.shape[1] != n or poses.shape[0] < 1 or not np.all(np.isfinite(poses)):
-            raise DataError(f"poses must be finite with shape (K, {n}), K >= 1, got {poses.shape}")
+        poses = self._poses(poses)
         max_time = self.settle_time if max_time is None else _positive(max_time, "max_time", "s")
         velocity_tol = _positive(velocity_tol, "velocity_tol", "rad/s")
         min_time = _positive(min_time, "min_time", "s", zero=True)
@@ -507,16 +507,15 @@ class Simulator:
             qs.append(qk)
             ps.append(pk)
             Rs.append(Rk)
-        meta = {
-            "robot": self.robot.name,
-            "source": "mujoco",
-            "mujoco_version": mujoco.__version__,
-            "timestep_s": dt,
-            "settle_velocity_tol": velocity_tol,
-            "settle_time_s": max_time,
-            "servo": self._servo_meta(),
-        }
+        meta = self._meta(settle_velocity_tol=velocity_tol, settle_time_s=max_time)
         return Measurements(np.array(qs), np.array(ps), None, poses.copy(), meta, np.array(Rs))
+
+    def _poses(self, poses: ArrayLike) -> NDArray[np.float64]:
+        q = np.atleast_2d(np.asarray(poses, dtype=float))
+        n = self.robot.n_joints
+        if q.ndim != 2 or q.shape[1] != n or q.shape[0] < 1 or not np.all(np.isfinite(q)):
+            raise DataError(f"poses must be finite with shape (K, {n}), K >= 1, got {q.shape}")
+        return q
 
     def _not_settled(
         self, k: int, count: int, target: NDArray[np.float64], max_time: float, velocity_tol: float
