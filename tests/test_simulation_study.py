@@ -103,6 +103,15 @@ def test_the_points_are_the_truths_kinematics_in_the_device_frame(ur5e):
     assert [float(v) for v in yaw] == pytest.approx([0.5, -0.2, 0.3, *np.degrees(frame[3:])], rel=1e-11)
 
 
+def test_a_csv_file_refuses_the_orientations_it_cannot_hold(ur5e, tmp_path):
+    s = study(ur5e, points=PointPlan(random=3, orientation=True), noise=Noise(orientation=1e-4))
+    assert s.blocks[0].orientation.shape == (3, 3, 3) and s.meta["measured"] == ["position", "orientation"]
+    with pytest.raises(DataError, match=r"m.csv.*a CSV file holds positions only"):
+        s.write(tmp_path / "m.csv")
+    assert not (tmp_path / "m.csv").exists()
+    assert s.write(tmp_path / "m.npz") == [tmp_path / "m.npz"]
+
+
 def test_the_seeds_keep_the_robot_the_poses_and_the_noise_apart(ur5e):
     def run(**k):
         return study(ur5e, points=PointPlan(random=30), errors=(1e-3, 1e-3), **k)

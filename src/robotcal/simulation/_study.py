@@ -102,7 +102,8 @@ class Study:
         Parameters
         ----------
         out : str or Path
-            The measurement file; a CSV holds positions only (no orientation).
+            The measurement file; a CSV holds positions only (points with their orientation are
+            refused: write a native file).
         truth : str or Path, optional
             The truth file (YAML, see :meth:`truth_yaml`): the robot that ``--model`` reads.
         length_unit, angle_unit : str
@@ -114,6 +115,8 @@ class Study:
             The files written.
         """
         if str(out).lower().endswith(".csv"):
+            if any(isinstance(b, Measurements) and b.orientation is not None for b in self.blocks):
+                raise DataError(f"out={str(out)!r}: a CSV file holds positions only; write the orientations to a .npz")
             written = [write_csv(out, self.data, self.model, length_unit=length_unit, angle_unit=angle_unit)]
         else:
             written = [write_native(out, self.data, self.model, **self.meta)]
