@@ -149,3 +149,21 @@ def test_the_seeds_keep_the_robot_the_poses_and_the_noise_apart(ur5e):
 def test_bad_study_arguments_name_the_parameter(ur5e, call, pattern):
     with pytest.raises(DataError, match=pattern):
         call(ur5e)
+
+
+@pytest.mark.parametrize("kind", ["plane", "distance"])
+def test_a_pose_that_does_not_settle_says_what_it_was_for(ur5e, kind, tmp_path, capsys):
+    from robotcal.simulation import SettleError
+
+    with pytest.raises(SettleError) as e:
+        study(ur5e, kinds=(kind,), settle_time=0.01)
+    assert e.value.kind == kind and e.value.settle_time == 0.01 and e.value.gravity_compensation is False
+    assert (
+        main(["simulate", "--model", "ur5e", "--kind", kind, "--settle-time", "0.01", "--out", str(tmp_path / "m.npz")])
+        == 2
+    )
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    assert err.startswith(f"robotcal: error: --kind {kind}: a pose did not settle within 0.01 s: joint ")
+    assert err.rstrip().endswith("raise --settle-time, --servo-bandwidth or --kp, or give --gravity-compensation on")
+    assert not (tmp_path / "m.npz").exists()

@@ -27,7 +27,7 @@ MAX_GAIN_PPM = 1e4
 
 
 KINDS = ("point", "plane", "distance")
-"""What ``--kind`` lists (:data:`robotcal.simulation.KINDS`, not imported: ``robotcal --help`` stays light)."""
+"""What ``--kind`` lists (:data:`robotcal.simulation._study.KINDS`, not imported: ``robotcal --help`` stays light)."""
 
 
 def _kinds(args: argparse.Namespace) -> list[str]:

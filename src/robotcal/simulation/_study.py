@@ -115,7 +115,7 @@ class Study:
             The files written.
         """
         if str(out).lower().endswith(".csv"):
-            if any(isinstance(b, Measurements) and b.orientation is not None for b in self.blocks):
+            if "orientation" in self.meta.get("measured", ()):
                 raise DataError(f"out={str(out)!r}: a CSV file holds positions only; write the orientations to a .npz")
             written = [write_csv(out, self.data, self.model, length_unit=length_unit, angle_unit=angle_unit)]
         else:
