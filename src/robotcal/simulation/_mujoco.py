@@ -77,14 +77,36 @@ class SettleError(SimulationError):
         The wait, s.
     detail : str
         The message without the pose and without the advice (for callers that phrase those).
+    gravity_compensation : bool
+        Whether the simulator's servos compensated gravity (else turning it on is advice).
+    count : int
+        How many poses were given.
+    command : tuple of float
+        The pose's commanded joint values, rad or m.
+    kind : str
+        What the pose was for: ``"point"`` (a pose given to :meth:`Simulator.settle`), or, from
+        :func:`robotcal.simulation.study`, ``"plane"`` or ``"distance"`` (a pose the study chose).
     """
 
     def __init__(
-        self, message: str, *, pose: int, joint: str, speed: float, offset: float, settle_time: float, detail: str = ""
+        self,
+        message: str,
+        *,
+        pose: int,
+        joint: str,
+        speed: float,
+        offset: float,
+        settle_time: float,
+        detail: str = "",
+        gravity_compensation: bool = False,
+        count: int = 0,
+        command: tuple[float, ...] = (),
     ):
         super().__init__(message)
         self.pose, self.joint, self.speed, self.offset, self.settle_time = pose, joint, speed, offset, settle_time
         self.detail = detail or message
+        self.gravity_compensation, self.kind = gravity_compensation, "point"
+        self.count, self.command = count, tuple(command)
 
 
 @dataclass(frozen=True)
@@ -123,6 +145,20 @@ class SineTrajectory:
     def paper(cls, n: int) -> SineTrajectory:
         """The paper's trajectory: every joint follows sin(t)."""
         return cls(np.ones(n), np.ones(n), np.zeros(n), np.zeros(n))
+
+    @classmethod
+    def heldout(cls, n: int) -> SineTrajectory:
+        """The demo's held-out validation trajectory for n joints: no joint shares another's motion.
+
+        Amplitudes 0.6-1.2 rad, frequencies 0.6-1.5 rad/s and phases 0.7 i rad are spread with
+        golden-ratio steps, so no two joints move alike; joint 4 (an elbow on 7-DoF arms) is
+        offset by 0.8 rad to stay bent.
+        """
+        i = np.arange(n, dtype=float)
+        amplitude = 0.6 + 0.6 * ((i * 0.618034 + 0.5) % 1.0)
+        frequency = 0.6 + 0.9 * ((i * 0.381966 + 0.1) % 1.0)
+        offset = np.where(i == 3, 0.8, 0.0)
+        return cls(amplitude, frequency, 0.7 * i, offset)
 
     @property
     def n_joints(self) -> int:
@@ -362,24 +398,8 @@ class Simulator:
             For a duration or sampling period that is not a positive finite time, a period that
             is longer than the duration or not a multiple of the step, or too many steps.
         """
-        n = self.robot.n_joints
-        if trajectory.n_joints != n:
-            raise DataError(f"trajectory has {trajectory.n_joints} joints, robot {self.robot.name!r} has {n}")
-        duration = _positive(duration, "duration", "seconds")
-        sample_dt = _positive(sample_dt, "sample_dt", "seconds")
-        if sample_dt > duration:
-            raise DataError(f"sample_dt= {sample_dt:g} s is longer than duration= {duration:g} s")
+        sample_dt, every, n_samples, n_steps = self._schedule(trajectory, duration, sample_dt)
         dt = self.timestep
-        every = int(round(sample_dt / dt))
-        if every < 1 or abs(every * dt - sample_dt) > 1e-9 * max(sample_dt, 1.0):
-            raise DataError(f"sample period {sample_dt} s is not a multiple of the physics step {dt} s")
-        n_samples = int(round(duration / sample_dt)) + 1
-        n_steps = (n_samples - 1) * every
-        if n_steps > MAX_SIMULATION_STEPS:
-            raise DataError(
-                f"duration= {duration:g} s needs {n_steps:.3g} physics steps of {dt:g} s; "
-                f"the limit is {MAX_SIMULATION_STEPS:.0e} (MAX_SIMULATION_STEPS)"
-            )
         m, d = self.mj_model, self.mj_data
         sample_idx = np.arange(n_samples) * every
         times: NDArray[Any] = sample_idx * dt
@@ -403,16 +423,35 @@ class Simulator:
                 mujoco.mj_step(m, d)
                 if step % every == 0:
                     self._check_state(d.time)
-        meta = {
-            "robot": self.robot.name,
-            "source": "mujoco",
-            "mujoco_version": mujoco.__version__,
-            "timestep_s": dt,
-            "sample_dt_s": sample_dt,
-            "trajectory": {"type": "sine", **trajectory.to_dict()},
-            "servo": self._servo_meta(),
-        }
+        meta = self._meta(sample_dt_s=sample_dt, trajectory={"type": "sine", **trajectory.to_dict()})
         return Measurements(np.array(qs), np.array(ps), times, trajectory(times), meta, np.array(Rs))
+
+    def _schedule(self, trajectory: SineTrajectory, duration: float, sample_dt: float) -> tuple[float, int, int, int]:
+        """The checked sampling of :meth:`run`: ``(sample_dt, steps per sample, samples, steps)``."""
+        n = self.robot.n_joints
+        if trajectory.n_joints != n:
+            raise DataError(f"trajectory has {trajectory.n_joints} joints, robot {self.robot.name!r} has {n}")
+        duration = _positive(duration, "duration", "seconds")
+        sample_dt = _positive(sample_dt, "sample_dt", "seconds")
+        if sample_dt > duration:
+            raise DataError(f"sample_dt= {sample_dt:g} s is longer than duration= {duration:g} s")
+        dt = self.timestep
+        every = int(round(sample_dt / dt))
+        if every < 1 or abs(every * dt - sample_dt) > 1e-9 * max(sample_dt, 1.0):
+            raise DataError(f"sample period {sample_dt} s is not a multiple of the physics step {dt} s")
+        n_samples = int(round(duration / sample_dt)) + 1
+        n_steps = (n_samples - 1) * every
+        if n_steps > MAX_SIMULATION_STEPS:
+            raise DataError(
+                f"duration= {duration:g} s needs {n_steps:.3g} physics steps of {dt:g} s; "
+                f"the limit is {MAX_SIMULATION_STEPS:.0e} (MAX_SIMULATION_STEPS)"
+            )
+        return sample_dt, every, n_samples, n_steps
+
+    def _meta(self, **what: Any) -> dict[str, Any]:
+        """The metadata of a recording: the robot, MuJoCo and its step, ``what`` was recorded, the servos."""
+        head = {"robot": self.robot.name, "source": "mujoco", "mujoco_version": mujoco.__version__}
+        return {**head, "timestep_s": self.timestep, **what, "servo": self._servo_meta()}
 
     def settle(
         self, poses: ArrayLike, *, max_time: float | None = None, velocity_tol: float = 1e-6, min_time: float = 0.2
@@ -444,10 +483,7 @@ class Simulator:
             If a pose does not settle within ``max_time``: it names the pose and the joint
             still moving, and what to change.
         """
-        poses = np.atleast_2d(np.asarray(poses, dtype=float))
-        n = self.robot.n_joints
-        if poses.ndim != 2 or poses.shape[1] != n or poses.shape[0] < 1 or not np.all(np.isfinite(poses)):
-            raise DataError(f"poses must be finite with shape (K, {n}), K >= 1, got {poses.shape}")
+        poses = self._poses(poses)
         max_time = self.settle_time if max_time is None else _positive(max_time, "max_time", "s")
         velocity_tol = _positive(velocity_tol, "velocity_tol", "rad/s")
         min_time = _positive(min_time, "min_time", "s", zero=True)
@@ -471,16 +507,15 @@ class Simulator:
             qs.append(qk)
             ps.append(pk)
             Rs.append(Rk)
-        meta = {
-            "robot": self.robot.name,
-            "source": "mujoco",
-            "mujoco_version": mujoco.__version__,
-            "timestep_s": dt,
-            "settle_velocity_tol": velocity_tol,
-            "settle_time_s": max_time,
-            "servo": self._servo_meta(),
-        }
+        meta = self._meta(settle_velocity_tol=velocity_tol, settle_time_s=max_time)
         return Measurements(np.array(qs), np.array(ps), None, poses.copy(), meta, np.array(Rs))
+
+    def _poses(self, poses: ArrayLike) -> NDArray[np.float64]:
+        q = np.atleast_2d(np.asarray(poses, dtype=float))
+        n = self.robot.n_joints
+        if q.ndim != 2 or q.shape[1] != n or q.shape[0] < 1 or not np.all(np.isfinite(q)):
+            raise DataError(f"poses must be finite with shape (K, {n}), K >= 1, got {q.shape}")
+        return q
 
     def _not_settled(
         self, k: int, count: int, target: NDArray[np.float64], max_time: float, velocity_tol: float
@@ -509,4 +544,7 @@ class Simulator:
             offset=offset,
             settle_time=max_time,
             detail=detail,
+            gravity_compensation=self.gravity_compensation,
+            count=count,
+            command=tuple(float(v) for v in target),
         )
