@@ -1,4 +1,5 @@
-"""Files in and out: YAML, URDF and MJCF descriptions, CSV and native measurement files, result folders, built-in robots (layer 5)."""
+"""Files in and out: YAML, URDF and MJCF descriptions, CSV and native measurement files (and the registry
+of each measurement type's file columns), result folders, built-in robots (layer 5)."""
 
 from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
 
@@ -10,14 +11,14 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         load_builtin_as_built,
         resolve_model_path,
     )
+    from robotcal.io._columns import (
+        Column,
+        FileColumns,
+    )
     from robotcal.io._datafiles import (
         read_csv,
         read_measurements,
-        read_native,
-        read_poses,
         write_csv,
-        write_native,
-        write_poses,
     )
     from robotcal.io._files import (
         OutputError,
@@ -51,6 +52,22 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         mjcf_xml,
         spec_xml,
     )
+    from robotcal.io._native import (
+        read_native,
+        write_native,
+    )
+    from robotcal.io._poses import (
+        read_poses,
+        write_poses,
+    )
+    from robotcal.io._registry import (
+        columns_of,
+        register_columns,
+        unregister_columns,
+    )
+    from robotcal.io._registry import (
+        registered as registered_columns,
+    )
     from robotcal.io._urdf import (
         MAX_LENGTH,
         UNLIMITED,
@@ -73,6 +90,8 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
 __getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
+    "Column",
+    "FileColumns",
     "GRIPPER_WORDS",
     "MAX_LENGTH",
     "OutputError",
@@ -85,6 +104,7 @@ __all__ = [
     "check_output_file",
     "check_output_folder",
     "checked_inertia",
+    "columns_of",
     "folder_lock",
     "holds_result",
     "json_bytes",
@@ -107,9 +127,12 @@ __all__ = [
     "read_native",
     "read_poses",
     "read_urdf",
+    "register_columns",
+    "registered_columns",
     "resolve_model_path",
     "save_model",
     "spec_xml",
+    "unregister_columns",
     "urdf_string",
     "verify_folder",
     "write_csv",
