@@ -264,3 +264,21 @@ def test_an_unregistered_type_is_refused_by_the_writers(tmp_path):
 def test_nothing_in_the_package_names_the_plugin():
     for path in SRC.rglob("*.py"):
         assert "TrackerDirections" not in path.read_text(encoding="utf-8"), path
+
+
+def test_its_rows_are_poses_that_distances_may_name(registered, tmp_path):
+    q = "0.1,0.2,0.3,0.4,0.5,0.6,{k}"
+    header = ",".join(["pose", *MODEL.joint_names, "station", "ux", "uy", "uz", "pose_a", "pose_b", "distance"])
+    rows = [f"{k},{q.format(k=0.1 * k)},2,0,0.6,0.8,,," for k in (1, 2, 3)]
+    rows += [",,,,,,,,,,,,1,2,0.25", ",,,,,,,,,,,,2,3,0.5"]
+    path = tmp_path / "dist_dirs.csv"
+    path.write_text("\n".join([header, *rows]) + "\n")
+    (dist, dirs), report = read_csv(path, MODEL)
+    assert type(dirs) is TrackerDirections and len(dirs) == 3
+    np.testing.assert_array_equal(dist.q, dirs.q)  # the distances' poses are the direction rows
+    np.testing.assert_array_equal(dist.pairs, [[0, 1], [1, 2]])
+    np.testing.assert_array_equal(dist.length, [0.25, 0.5])
+    assert report.blocks == {"distances": 2, "directions": 3}
+    path.write_text("\n".join([header, *rows[:2], rows[2].replace(",2,0,0.6", ",,0,0.6"), *rows[3:]]) + "\n")
+    with pytest.raises(DataError, match=r"row 4: column 'station' is empty; a direction row needs it"):
+        read_csv(path, MODEL)
