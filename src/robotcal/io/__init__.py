@@ -63,10 +63,8 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
     from robotcal.io._registry import (
         columns_of,
         register_columns,
+        registered_columns,
         unregister_columns,
-    )
-    from robotcal.io._registry import (
-        registered as registered_columns,
     )
     from robotcal.io._urdf import (
         MAX_LENGTH,

@@ -102,7 +102,7 @@ def unregister_columns(data_type: type) -> None:
     _REGISTRY.pop(data_type, None)
 
 
-def registered() -> list[FileColumns]:
+def registered_columns() -> list[FileColumns]:
     """The registered file columns, in the registry's order (the built-in ones first)."""
     return [spec for spec, _ in _REGISTRY.values()]
 
