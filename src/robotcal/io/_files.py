@@ -345,6 +345,23 @@ def _acquire(lock: Path) -> int:
     raise OSError(errno.EAGAIN, "the lock file keeps changing", str(lock))
 
 
+def _take_lock(folder: str | Path, target: Path, lock: Path, shown: Path) -> tuple[int, list[Path]]:
+    """Take the lock of a result folder (the lock file's descriptor), and the parent folders made for it."""
+    _check_creatable(folder)
+    made = [p for p in [target.parent, *target.parent.parents] if not p.exists()]
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+        fd = _acquire(lock)
+    except BlockingIOError:
+        raise OutputError(
+            f"{folder}: another robotcal run is writing this folder (lock {shown} is held); "
+            "wait for it to finish or choose another output folder"
+        ) from None
+    except OSError as e:
+        raise _oserror(Path(folder).parent, e, "create the lock file there") from None
+    return fd, made
+
+
 @contextmanager
 def folder_lock(folder: str | Path) -> Iterator[Path]:
     """Hold the advisory lock of a result folder (``.NAME.lock`` beside it) for the block.
@@ -352,9 +369,8 @@ def folder_lock(folder: str | Path) -> Iterator[Path]:
     The lock file is removed when the block ends (a process killed meanwhile leaves it, and the
     kernel releases its lock: the next run takes it). Re-entrant within a thread (the command
     line holds it for a whole command, and the library's writes inside take it again); another
-    thread or process is refused. On taking
-    the lock, temporary siblings left by a killed run are removed, with a
-    :class:`~robotcal.core._errors.RobotcalWarning` naming them.
+    thread or process is refused. On taking the lock, temporary siblings left by a killed run are
+    removed, with a :class:`~robotcal.core._errors.RobotcalWarning` naming them.
 
     Yields
     ------
@@ -378,18 +394,7 @@ def folder_lock(folder: str | Path) -> Iterator[Path]:
         finally:
             _held[key] -= 1
         return
-    _check_creatable(folder)
-    made = [p for p in [target.parent, *target.parent.parents] if not p.exists()]
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd = _acquire(lock)
-    except BlockingIOError:
-        raise OutputError(
-            f"{folder}: another robotcal run is writing this folder (lock {shown} is held); "
-            "wait for it to finish or choose another output folder"
-        ) from None
-    except OSError as e:
-        raise _oserror(Path(folder).parent, e, "create the lock file there") from None
+    fd, made = _take_lock(folder, target, lock, shown)
     _held[key] = 1
     try:
         try:

@@ -61,25 +61,35 @@ def load_robot(
     """
     p = Path(spec)
     suffix = p.suffix.lower()
+    _check_options(spec, suffix, as_built, base_link, tip_link, tip_site)
+    if suffix == ".urdf":
+        from robotcal.io._urdf import read_urdf
+
+        return read_urdf(p, base_link=base_link, tip_link=tip_link, repair_inertia=repair_inertia, kinematic=kinematic)
+    if suffix == ".xml":
+        from robotcal.io._mjcf import read_mjcf
+
+        return read_mjcf(p, tip_body=tip_link, tip_site=tip_site, repair_inertia=repair_inertia, kinematic=kinematic)
+    path = resolve_model_path(spec)
+    if as_built:
+        return load_as_built(path, repair_inertia=repair_inertia, kinematic=kinematic)
+    return load_model(path, repair_inertia=repair_inertia, kinematic=kinematic)
+
+
+def _check_options(
+    spec: str | Path, suffix: str, as_built: bool, base_link: str | None, tip_link: str | None, tip_site: str | None
+) -> None:
+    """Refuse the options of :func:`load_robot` that do not apply to the file's kind, naming them."""
+    p = Path(spec)
     if suffix == ".urdf":
         if as_built:
             raise ModelError(f"{p}: a URDF has no as-built section")
         if tip_site:
             raise ModelError(f"{p}: tip_site= applies to MJCF files; in a URDF, pass the tool link as tip_link=")
-        from robotcal.io._urdf import read_urdf
-
-        return read_urdf(p, base_link=base_link, tip_link=tip_link, repair_inertia=repair_inertia, kinematic=kinematic)
-    if suffix == ".xml":
+    elif suffix == ".xml":
         if as_built:
             raise ModelError(f"{p}: an MJCF file has no as-built section")
         if base_link:
             raise ModelError(f"{p}: base_link= applies to URDF files; an MJCF chain starts at the world body")
-        from robotcal.io._mjcf import read_mjcf
-
-        return read_mjcf(p, tip_body=tip_link, tip_site=tip_site, repair_inertia=repair_inertia, kinematic=kinematic)
-    if base_link or tip_link or tip_site:
+    elif base_link or tip_link or tip_site:
         raise ModelError(f"{spec}: base_link=, tip_link= and tip_site= apply to URDF and MJCF files only")
-    path = resolve_model_path(spec)
-    if as_built:
-        return load_as_built(path, repair_inertia=repair_inertia, kinematic=kinematic)
-    return load_model(path, repair_inertia=repair_inertia, kinematic=kinematic)

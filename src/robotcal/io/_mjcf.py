@@ -176,21 +176,40 @@ def read_mjcf(
     rows, parts, pending, in_chain = _rows(m, p, path_bodies, couplings)
     if not rows:
         raise ModelError(f"{p}: no hinge or slide joint between the world and the tip body")
+    _check_leaders(m, p, rows, in_chain, tip)
+    rows[-1] = _with(rows[-1], parts)
+    tool = _tool_frame(m, p, pending, site)
+    return _model(m, p, spec.modelname or p.stem, rows, tool, (tip, site))
+
+
+def _tool_frame(m: mujoco.MjModel, p: Path, pending: np.ndarray, site: int) -> np.ndarray:
+    """The tool frame (4, 4) in the last joint's: the fixed bodies after it, then the tool site (-1: none)."""
+    tool = pending @ (_pose(m.site_pos[site], m.site_quat[site]) if site >= 0 else np.eye(4))
+    if np.abs(tool[:3, 3]).max() > MAX_LENGTH:
+        raise ModelError(f"{p}: the tool frame is beyond {MAX_LENGTH:g} m")
+    return tool
+
+
+def _check_leaders(m: mujoco.MjModel, p: Path, rows: list[Joint], in_chain: dict, tip: int) -> None:
+    """A mimic joint of the chain follows a joint of the chain (else an error naming both)."""
     for j in rows:
         if j.mimic is not None and j.mimic.joint not in in_chain.values():
             raise ModelError(
                 f"{p}: joint {j.name!r} mimics joint {j.mimic.joint!r}, which is not in the chain to "
                 f"{_name(m, _BODY, tip) or 'the tip'}; choose tip_link= so that both are in it"
             )
-    rows[-1] = _with(rows[-1], parts)
-    tool = pending @ (_pose(m.site_pos[site], m.site_quat[site]) if site >= 0 else np.eye(4))
-    if np.abs(tool[:3, 3]).max() > MAX_LENGTH:
-        raise ModelError(f"{p}: the tool frame is beyond {MAX_LENGTH:g} m")
+
+
+def _model(
+    m: mujoco.MjModel, p: Path, name: str, rows: list[Joint], tool: np.ndarray, ends: tuple[int, int]
+) -> RobotModel:
+    """The robot of an MJCF chain (``ends``: the tip body and the tool site, -1 for none); errors name the file."""
+    tip, site = ends
     try:
         tip_name = _name(m, _BODY, tip) or f"body #{tip}"
         site_name = f", site {_name(m, _SITE, site)}" if site >= 0 else ""
         return RobotModel(
-            name=spec.modelname or p.stem,
+            name=name,
             joints=tuple(rows),
             tool=tool,
             description=f"MJCF {p.name}, chain world -> {tip_name}{site_name}",

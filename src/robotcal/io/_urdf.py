@@ -302,12 +302,8 @@ def read_urdf(
         out-of-range numbers, invalid inertias, a mimic joint whose leader is not in the chain.
     """
     p = Path(path)
-    root = parse_xml(p, "URDF")
-    if root.tag != "robot":
-        raise ModelError(f"{p}: the root element is <{root.tag}>, not <robot>")
     src = str(p)
-    rname = root.get("name") or p.stem
-    check_name(rname, f"{src}: robot", spaces=True)
+    root, rname = _robot_element(p)
     tree = _Tree(root, src)
     base_link, tip_link = _chain_ends(tree, base_link, tip_link)
     chain = tree.path(base_link, tip_link)
@@ -321,6 +317,16 @@ def read_urdf(
         )
     except ModelError as e:
         raise ModelError(f"{src}: {e}") from None
+
+
+def _robot_element(p: Path) -> tuple[Any, str]:
+    """The ``<robot>`` element of a URDF file and the robot's name (default: the file's stem)."""
+    root = parse_xml(p, "URDF")
+    if root.tag != "robot":
+        raise ModelError(f"{p}: the root element is <{root.tag}>, not <robot>")
+    rname = root.get("name") or p.stem
+    check_name(rname, f"{p}: robot", spaces=True)
+    return root, rname
 
 
 def _chain_ends(tree: _Tree, base_link: str | None, tip_link: str | None) -> tuple[str, str]:
@@ -532,19 +538,7 @@ def urdf_string(model: RobotModel) -> str:
             SubElement(je, "mimic", joint=j.mimic.joint, multiplier=f"{j.mimic.multiplier:.17g}", offset="0")
         le = SubElement(robot, "link", name=f"link{i}")
         if j.inertial is not None:
-            c = post @ np.append(np.array(j.inertial.com), 1.0)
-            ixx, iyy, izz, ixy, ixz, iyz = j.inertial.inertia
-            ie = SubElement(le, "inertial")
-            SubElement(ie, "origin", xyz=_fmt(c[:3]), rpy=_fmt(matrix_to_rpy(post[:3, :3])))
-            SubElement(ie, "mass", value=f"{j.inertial.mass:.17g}")
-            SubElement(
-                ie,
-                "inertia",
-                {
-                    k: f"{v:.17g}"
-                    for k, v in zip(("ixx", "iyy", "izz", "ixy", "ixz", "iyz"), (ixx, iyy, izz, ixy, ixz, iyz))
-                },
-            )
+            _inertial_el(le, j.inertial, post)
         prev_post, parent = post, f"link{i}"
     te = SubElement(robot, "joint", name=_unique("tool_joint", taken), type="fixed")
     SubElement(te, "parent", link=parent)
@@ -559,3 +553,14 @@ def urdf_string(model: RobotModel) -> str:
         SubElement(robot, "link", name=f"marker{k}")
     indent(robot)
     return '<?xml version="1.0"?>\n' + tostring(robot, encoding="unicode") + "\n"
+
+
+def _inertial_el(link: Element, inertial: Any, post: NDArray[np.float64]) -> None:
+    """The ``<inertial>`` of a link whose frame is ``post`` (4, 4) in the joint's: the centre of mass, mass and
+    inertia, the inertia axes those of the link's frame."""
+    c = post @ np.append(np.array(inertial.com), 1.0)
+    ie = SubElement(link, "inertial")
+    SubElement(ie, "origin", xyz=_fmt(c[:3]), rpy=_fmt(matrix_to_rpy(post[:3, :3])))
+    SubElement(ie, "mass", value=f"{inertial.mass:.17g}")
+    names = ("ixx", "iyy", "izz", "ixy", "ixz", "iyz")
+    SubElement(ie, "inertia", {k: f"{v:.17g}" for k, v in zip(names, inertial.inertia)})

@@ -130,6 +130,28 @@ def default_tip(
         A node's name in messages (default ``repr``).
     """
     weight = {n: int(moving[n] and not (follower or {}).get(n, False)) for n in moving}
+    n, side, notes = _arm_end(children, parent, moving, base, weight, (refuse, follower, bearing, label))
+    tip = _fixed_tip(children, parent, n, set(side), base)
+    leaves = _leaves(children, n, set(side))
+    if len(leaves) > 1:  # several fixed frames below the arm's end: the tool frame is where they branch
+        shown = ", ".join(label(x) for x in leaves[:6]) + (", ..." if len(leaves) > 6 else "")
+        notes.append(f"the tool frame is {label(tip)}, which the fixed frames {shown} below the arm's end share")
+    if side:
+        notes.insert(0, f"side branch(es) at {', '.join(label(c) for c in side)} left out")
+    return TipChoice(tip, n, tuple(side), "; ".join(notes))
+
+
+def _arm_end(
+    children: Mapping[N, Sequence[N]],
+    parent: Mapping[N, N],
+    moving: Mapping[N, bool],
+    base: N,
+    weight: Mapping[N, int],
+    how: tuple[Callable[[str], Exception], Mapping[N, bool] | None, Callable[[N], bool] | None, Callable[[N], str]],
+) -> tuple[N, list[N], list[str]]:
+    """The walk of :func:`default_tip` from ``base`` down to the arm's last moving joint: that node, the side
+    branches left out and the notes (``how``: its ``refuse``, ``follower``, ``bearing`` and ``label``)."""
+    refuse, follower, bearing, label = how
     depth = _depths(children, weight, base)
     motion = _depths(children, {n: int(v) for n, v in moving.items()}, base)
     n, joints = base, 0
@@ -158,14 +180,7 @@ def default_tip(
             notes.append(note)
         joints += weight[nxt]
         n = nxt
-    tip = _fixed_tip(children, parent, n, set(side), base)
-    leaves = _leaves(children, n, set(side))
-    if len(leaves) > 1:  # several fixed frames below the arm's end: the tool frame is where they branch
-        shown = ", ".join(label(x) for x in leaves[:6]) + (", ..." if len(leaves) > 6 else "")
-        notes.append(f"the tool frame is {label(tip)}, which the fixed frames {shown} below the arm's end share")
-    if side:
-        notes.insert(0, f"side branch(es) at {', '.join(label(c) for c in side)} left out")
-    return TipChoice(tip, n, tuple(side), "; ".join(notes))
+    return n, side, notes
 
 
 def _among(
