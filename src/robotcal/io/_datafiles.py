@@ -30,11 +30,6 @@ Plane contacts and ball-bar distances (:mod:`robotcal.measure._sets`) are declar
   ``,,,,,,,1,2,-0.00153`` under ``pose,q1,q2,q3,q4,q5,q6,pose_a,pose_b,distance_change``. A file
   has ``distance`` or ``distance_change``, not both.
 
-
-A registered measurement type (:func:`robotcal.io.register_columns`) adds its own columns: a row
-that fills one of them is a row of that type, holding its joint values and the type's columns
-(:mod:`robotcal.io._declared`); such a file reads as a mixed file too, and the type's block
-follows the built-in ones.
 One file may mix points, contacts and distances: each row is of the kind its filled cells say,
 and holds the cells of that kind only. Such a file reads as the list of its blocks (points,
 plane contacts, distances); a file of one kind as that block. A ``# units:`` line may name
@@ -42,6 +37,11 @@ plane contacts, distances); a file of one kind as that block. A ``# units:`` lin
 file has one length unit, and one that disagrees with ``length=`` (or with each other) is an
 error naming both lines. Labels and ids are numbers, so the body still goes through the
 streaming numeric parser below.
+
+A registered measurement type (:func:`robotcal.io.register_columns`) adds its own columns: a row
+that fills one of them is a row of that type, holding its joint values and the type's columns
+(:mod:`robotcal.io._declared`); such a file reads as a mixed file too, and the type's block
+follows the built-in ones.
 
 Other columns are ignored; one named after a mimic follower of the chain (a joint whose value
 the model computes from its leader's) is listed in the report's warnings and in
