@@ -107,7 +107,7 @@ def _distances(rows: _Rows, q: NDArray[np.float64], ends: NDArray[np.int64]) -> 
         "units_read": dict(rows.ctx.report.units),
     }
     pairs = pairs.reshape(-1, 2).astype(np.int64)
-    return DistanceData(q[pose_rows], pairs, length, rows.roles.length_known, meta)
+    return DistanceData(q=q[pose_rows], pairs=pairs, length=length, length_known=rows.roles.length_known, meta=meta)
 
 
 def _rules(rows: _Rows) -> None:
@@ -157,7 +157,7 @@ def _from_arrays(arrays: dict[str, NDArray[Any]], info: dict[str, Any], meta: di
     if not isinstance(known, bool):
         raise DataError("meta 'distances' 'length_known' is not true or false")
     q, pairs, length = arrays["distance_q"], arrays["distance_pairs"], arrays["distance_length"]
-    return DistanceData(q, pairs, length, known, info.get("meta", {}))
+    return DistanceData(q=q, pairs=pairs, length=length, length_known=known, meta=info.get("meta", {}))
 
 
 COLUMNS = FileColumns(

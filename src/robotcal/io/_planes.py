@@ -60,7 +60,7 @@ def _contacts(rows: _Rows, q: NDArray[np.float64], drop_invalid: bool) -> PlaneC
         names, index = np.unique(label, return_inverse=True)
     rows.ctx.report.used += int(kept.size)
     meta = {"source": src, "rows": line[kept].tolist(), "units_read": dict(rows.ctx.report.units)}
-    return PlaneContacts(q[kept], index.astype(np.int64), tuple(_label(v) for v in names), meta)
+    return PlaneContacts(q=q[kept], plane=index.astype(np.int64), names=tuple(_label(v) for v in names), meta=meta)
 
 
 def _rules(rows: _Rows) -> None:
@@ -92,7 +92,9 @@ def _from_arrays(arrays: dict[str, NDArray[Any]], info: dict[str, Any], meta: di
     names = info.get("names")
     if not (isinstance(names, list) and all(isinstance(n, str) for n in names)):
         raise DataError("meta 'planes' has no list of plane 'names'")
-    return PlaneContacts(arrays["plane_q"], arrays["plane_index"], tuple(names), info.get("meta", {}))
+    return PlaneContacts(
+        q=arrays["plane_q"], plane=arrays["plane_index"], names=tuple(names), meta=info.get("meta", {})
+    )
 
 
 COLUMNS = FileColumns(

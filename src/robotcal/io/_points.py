@@ -125,7 +125,7 @@ def _point_data(table: _Table, roles: _Roles, ctx: _Ctx, state: dict[str, Any]) 
     meta = {"source": src, "rows": line[rows_of].tolist(), "units_read": dict(report.units), "markers": n_markers}
     time = vals[rows_of, col[roles.time[0]]] if roles.time else None
     marker = mm.astype(np.int64) if n_markers > 1 else None
-    return Measurements(Q, P, time, None, meta, orient, marker)
+    return Measurements(q=Q, position=P, time=time, meta=meta, orientation=orient, marker=marker)
 
 
 # --------------------------------------------------------------------------- in a mixed file, and written
@@ -172,10 +172,8 @@ def _to_arrays(data: Measurements) -> tuple[dict[str, NDArray[Any]], dict[str, A
 
 
 def _from_arrays(arrays: dict[str, NDArray[Any]], info: dict[str, Any], meta: dict[str, Any]) -> Measurements:
-    get = arrays.get
-    return Measurements(
-        arrays["q"], arrays["position"], get("time"), get("command"), meta, get("orientation"), get("marker")
-    )
+    optional = {name: arrays.get(name) for name in _OPTIONAL}
+    return Measurements(q=arrays["q"], position=arrays["position"], meta=meta, **optional)
 
 
 COLUMNS = FileColumns(
