@@ -16,15 +16,21 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         BlockStats,
         DistanceModel,
         MeasurementModel,
+        MeasurementType,
         PlaneModel,
         PointModel,
         PoseModel,
         fit_plane,
         measurement_model,
+        measurement_type,
+        measurement_types,
+        register_measurement,
+        unregister_measurement,
     )
     from robotcal.identification._planes import scale_length
     from robotcal.identification._prior import PRIOR_MODES, PriorState, parse_param_scales
     from robotcal.identification._problem import LOSSES
+    from robotcal.identification._protocol import MeasurementBase
     from robotcal.identification._registration import (
         Registration,
         register,
@@ -48,7 +54,13 @@ __all__ = [
     "DistanceModel",
     "Iteration",
     "LOSSES",
+    "MeasurementBase",
     "MeasurementModel",
+    "MeasurementType",
+    "measurement_type",
+    "measurement_types",
+    "register_measurement",
+    "unregister_measurement",
     "POSE_COMPONENTS",
     "PlaneModel",
     "PointModel",

@@ -41,10 +41,10 @@ from numpy.typing import NDArray
 
 from robotcal.core._units import is_length
 from robotcal.identification._identifiability import RANK_TOL
-from robotcal.identification._measurement import PlaneModel, measurement_model
+from robotcal.identification._measurement import is_data, measurement_model
 from robotcal.identification._problem import Problem, ResidualBlock
+from robotcal.identification._protocol import MeasurementModel
 from robotcal.kinematics._chain import parameter_jacobian
-from robotcal.measure._sets import PlaneContacts
 from robotcal.model._robot import RobotModel
 from robotcal.params._groups import select_parameters
 from robotcal.params._space import ParameterSpace
@@ -53,14 +53,14 @@ SCALE_TOL = 1e-6
 """The lengths scale the arm when the scale motion's fit leaves less than this fraction of the points' spread."""
 
 
-def _problem(model: RobotModel, contacts: Sequence[PlaneContacts]) -> Problem:
+def _problem(model: RobotModel, contacts: Sequence[Any]) -> Problem:
     """The contacts' stacked problem at nominal (unit whitening), the planes after the robot's space."""
     models = [measurement_model(model, d) for d in contacts]
     space = ParameterSpace.from_model(model).with_blocks(*(b for m in models for b in m.nuisance))
     blocks, col = [], len(space) - len(space.always_fitted)
     for m in models:
         q = sum(len(b) for b in m.nuisance)
-        blocks.append(ResidualBlock(m, np.eye(1), slice(col, col + q)))
+        blocks.append(ResidualBlock(m, np.eye(m.dim), slice(col, col + q)))
         col += q
     return Problem(model, space, tuple(blocks))
 
@@ -70,7 +70,7 @@ def _scale_motion(problem: Problem, cols: list[int]) -> tuple[NDArray[np.float64
     centre, up to a rigid motion (which the planes absorb), in parameter scales (k,): the least-squares
     one of smallest norm, and the relative residual of that fit (0: the lengths scale the arm)."""
     space = problem.space
-    q = np.vstack([b.measurement.data.q for b in problem.blocks])
+    q = np.vstack([b.measurement.q for b in problem.blocks])
     T, J = parameter_jacobian(problem.chain, q, space.nominal)
     c = T[:, :3, 3] - T[:, :3, 3].mean(axis=0)  # (N, 3): what a scale motion moves each point by
     skew = np.zeros((len(c), 3, 3))
@@ -83,15 +83,16 @@ def _scale_motion(problem: Problem, cols: list[int]) -> tuple[NDArray[np.float64
     return sol[: len(cols)], rho
 
 
-def scale_length(model: RobotModel, contacts: PlaneContacts | Sequence[PlaneContacts], parameters: Any) -> str | None:
+def scale_length(model: RobotModel, contacts: Any, parameters: Any) -> str | None:
     """The length to hold so that plane contacts fix the arm's scale, or None (see the module docstring).
 
     Parameters
     ----------
     model : RobotModel
         The robot as it will be fitted.
-    contacts : PlaneContacts or a sequence of them
-        The plane contacts: the only data of the fit (with points or distances the scale is fixed).
+    contacts : PlaneContacts, a measurement model, or a sequence of them
+        The plane contacts (or other data that fix no scale, as their models): the only data of the
+        fit (with points or distances the scale is fixed).
     parameters : str or sequence of str
         The parameters asked for (names, patterns, groups, as :func:`~robotcal.identification.identify` takes).
 
@@ -102,7 +103,7 @@ def scale_length(model: RobotModel, contacts: PlaneContacts | Sequence[PlaneCont
         docstring; None when the lengths asked for cannot scale the arm (a length across it
         was left out), or when no single length would fix the scale.
     """
-    blocks = [contacts] if isinstance(contacts, PlaneContacts) else list(contacts)
+    blocks = [contacts] if is_data(contacts) else list(contacts)
     problem = _problem(model, blocks)
     space = problem.space
     asked = set(select_parameters(space, parameters))
@@ -127,8 +128,6 @@ def scale_warning(name: str) -> str:
     )
 
 
-def is_planes_only(data: Any) -> bool:
-    """Whether ``data`` (one data set, or a list of them or of (data, weight) pairs) holds plane contacts only."""
-    items = data if isinstance(data, (list, tuple)) and not isinstance(data, PlaneContacts) else [data]
-    sets = [d[0] if isinstance(d, tuple) else d for d in items]
-    return bool(sets) and all(isinstance(d, (PlaneContacts, PlaneModel)) for d in sets)
+def fixes_no_scale(models: Sequence[MeasurementModel]) -> bool:
+    """Whether measurement models (one or more) are all of data that fix no scale (plane contacts)."""
+    return bool(models) and not any(m.fixes_scale for m in models)

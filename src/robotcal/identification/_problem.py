@@ -20,7 +20,7 @@ import scipy.special
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import DataError
-from robotcal.identification._measurement import MeasurementModel, PointModel, PoseModel
+from robotcal.identification._protocol import MeasurementModel
 from robotcal.kinematics._chain import Chain, compile_chain
 from robotcal.model._robot import RobotModel
 from robotcal.params._space import ParameterSpace
@@ -245,14 +245,7 @@ class Problem:
         Floors the robust scale and the per-quantity noise estimates, so that noise-free data
         (residuals at rounding level) neither reweight at random nor admit every direction.
         """
-        sizes = []
-        for b in self.blocks:
-            m = b.measurement
-            if isinstance(m, PointModel) or (isinstance(m, PoseModel) and all(m.mask[:3])):
-                p = m.data.position @ b.whitener[:3, :3].T
-                sizes.append(float(np.sqrt(np.mean(np.sum(p**2, axis=1)))))
-            else:
-                sizes.append(m.size(self.chain) * float(np.abs(b.whitener[0, 0])))
+        sizes = [b.measurement.size(self.chain, b.whitener) for b in self.blocks]
         return RESOLUTION * max(max(sizes), 1e-300)
 
     def quantities(self) -> list[tuple[str, int, slice]]:

@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 from robotcal.core._units import format_value
 from robotcal.identification._fixed_point import Fit, noise_level
 from robotcal.identification._identifiability import IdentifiabilityReport
-from robotcal.identification._measurement import BlockStats, DistanceModel, PlaneModel, PointModel, PoseModel
+from robotcal.identification._measurement import BlockStats, measurement_type
 from robotcal.identification._problem import chi_points, loss_name, robust_scale
 from robotcal.identification._steps import Iteration
 from robotcal.kinematics._chain import parameter_jacobian
@@ -364,11 +364,7 @@ def _block_stats(fit: Fit, noise: dict[str, float]) -> tuple[BlockStats, ...]:
         m = b.measurement
         r = fit.state.r[rows, : m.dim]
         rms = float(np.sqrt(np.mean(np.sum(r[:, :3] ** 2, axis=1)))) if len(r) else 0.0
-        extra: dict[str, Any] = {}
-        if isinstance(m, PlaneModel):
-            extra["planes"] = m.describe_planes(phi[b.nuisance])
-        elif isinstance(m, DistanceModel) and not m.data.length_known:
-            extra["bar_length_m"] = float(phi[b.nuisance][0])
+        extra = m.describe(phi[b.nuisance])
         sig = {q: noise[q] for q, j, _ in names if j == i and q in noise}
         out.append(BlockStats(m.kind, len(m), rms, sig, b.weight, r, extra))
     return tuple(out)
@@ -388,11 +384,10 @@ def structural(fit: Fit) -> list[str] | None:
     """
     problem, report = fit.problem, fit.report
     models = [b.measurement for b in problem.blocks]
-    if not all(isinstance(m, (PointModel, PoseModel)) for m in models) or any(
-        n.startswith("marker") for n in report.names
-    ):
+    tool = [m.tool_rows for m in models]
+    if any(t is None for t in tool) or any(n.startswith("marker") for n in report.names):
         return None
-    rows = 6 if any(isinstance(m, PoseModel) for m in models) else 3
+    rows = max(t for t in tool if t is not None)
     space, model = problem.space, problem.model
     lim = model.sampling_limits
     q = lim[:, 0] + (lim[:, 1] - lim[:, 0]) * np.random.default_rng(0).random((STRUCTURE_POSES, model.n_joints))
@@ -465,14 +460,22 @@ def _weak_warning(fit: Fit) -> str:
     )
 
 
+def _no_scale(fit: Fit) -> str:
+    """``plane contacts alone fix no scale (why)``: the data that fix no scale, by their types' labels."""
+    types = list(dict.fromkeys(measurement_type(b.measurement.kind) for b in fit.problem.blocks))
+    labels = " and ".join(f"{t.label}s" if t else "these data" for t in types)
+    notes = "; ".join(t.scale_note for t in types if t and t.scale_note)
+    return f"{labels} alone fix no scale" + (f" ({notes})" if notes else "")
+
+
 def _parameter_warnings(fit: Fit, c: _Covariance) -> list[str]:
     """The base set that did not settle, the parameters held, and noise amplified into parameters."""
     space, idx, report = fit.problem.space, fit.idx, fit.report
     scales = space.scales[idx]
     warnings = [fit.notes[-1]] if not fit.settled else []
-    if all(isinstance(b.measurement, PlaneModel) for b in fit.problem.blocks):
+    if not any(b.measurement.fixes_scale for b in fit.problem.blocks):
         warnings.append(
-            "plane contacts alone fix no scale (a larger arm touching farther planes fits as well): the scale is "
+            f"{_no_scale(fit)}: the scale is "
             "that of the lengths held at nominal; hold a long link across the arm, or add points or ball-bar distances"
         )
     for q, raw in fit.floored.items():

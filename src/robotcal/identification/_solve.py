@@ -58,16 +58,10 @@ from robotcal.core._errors import DataError, IdentifiabilityError
 from robotcal.core._threads import blas_threads
 from robotcal.identification._fixed_point import Fit, fixed_point
 from robotcal.identification._identifiability import RANK_TOL, IdentifiabilityReport, analyze_jacobian
-from robotcal.identification._measurement import (
-    DistanceModel,
-    MeasurementModel,
-    PlaneModel,
-    PointModel,
-    PoseModel,
-    measurement_model,
-)
+from robotcal.identification._measurement import is_data, kinds_text, measurement_model
 from robotcal.identification._prior import PriorState, initial_prior
 from robotcal.identification._problem import LOSSES, LossFunction, Problem, ResidualBlock, whitener
+from robotcal.identification._protocol import MeasurementModel
 from robotcal.identification._result import IdentificationResult, build_result
 from robotcal.identification._steps import STEPS, Iteration, SolveOptions
 from robotcal.kinematics._chain import forward_kinematics
@@ -86,19 +80,11 @@ DataSet = Measurements | DistanceData | PlaneContacts | MeasurementModel
 """One measurement set: data, or a measurement model bound to its data (a pose model with a mask)."""
 
 
-def _check_inputs(model: RobotModel, data: Measurements, names: list[str]) -> None:
-    if data.q.shape[1] != model.n_joints:
-        raise DataError(
-            f"measurements have {data.q.shape[1]} joint columns, model {model.name!r} has {model.n_joints} joints"
-        )
-    N = len(data)
-    if N == 0:
-        raise DataError("no poses to identify from")
-    if N > 1 and np.all(np.ptp(data.q, axis=0) == 0) and data.n_markers == 1:
-        raise DataError(f"all {N} poses have the same joint values: they carry the information of one pose")
+def _check_frames(m: MeasurementModel, names: list[str]) -> None:
+    """One block that registers a frame: identifying a frame needs 3 of its poses."""
     frames = sorted({n.split("_")[0] for n in names if n.startswith(("base_", "tool_", "marker"))})
-    if frames and N < 3:
-        raise DataError(f"identifying the {' and '.join(frames)} frame needs at least 3 poses, got {N}")
+    if frames and m.points is not None and len(m) < 3:
+        raise DataError(f"identifying the {' and '.join(frames)} frame needs at least 3 poses, got {len(m)}")
 
 
 def _vector(value: Any, what: str) -> NDArray[np.float64]:
@@ -140,41 +126,24 @@ def _check_options(
 
 def _items(data: Any) -> list[tuple[DataSet, float | None]]:
     """``data`` as a list of (data set, weight or None)."""
-    kinds = (Measurements, DistanceData, PlaneContacts, PointModel, PoseModel, DistanceModel, PlaneModel)
-    if isinstance(data, kinds):
+    if is_data(data):
         return [(data, None)]
-    if isinstance(data, tuple) and len(data) == 2 and isinstance(data[0], kinds) and not isinstance(data[1], kinds):
+    if isinstance(data, tuple) and len(data) == 2 and is_data(data[0]) and not is_data(data[1]):
         data = [data]  # one (data, weight) pair
     if not isinstance(data, (list, tuple)) or not data:
         raise DataError(
-            "data= must be Measurements, DistanceData, PlaneContacts, or a non-empty list of them or of "
+            f"data= must be {kinds_text()}, a measurement model, or a non-empty list of them or of "
             f"(data, weight) pairs, got {type(data).__name__}"
         )
     out: list[tuple[DataSet, float | None]] = []
     for i, item in enumerate(data):
         d, w = item if isinstance(item, tuple) and len(item) == 2 else (item, None)
-        if not isinstance(d, kinds):
-            raise DataError(f"data=[{i}] is a {type(d).__name__}, not Measurements, DistanceData or PlaneContacts")
+        if not is_data(d):
+            raise DataError(f"data=[{i}] is a {type(d).__name__}, not {kinds_text()} or a measurement model")
         if w is not None and not (isinstance(w, (int, float)) and np.isfinite(w) and w > 0):
             raise DataError(f"data=[{i}]: the block weight must be a positive number, got {w!r}")
         out.append((d, None if w is None else float(w)))
     return out
-
-
-def _point_model(
-    model: RobotModel, data: Measurements, names: list[str], use_orientation: bool | None, single: bool
-) -> PointModel | PoseModel:
-    """The point or pose model of measured positions, after the checks of the data against the robot."""
-    _check_inputs(model, data, names if single else [])
-    if use_orientation is None:
-        use_orientation = data.orientation is not None
-    if use_orientation and data.orientation is None:
-        raise DataError("use_orientation=True, but the measurements have no orientation")
-    if data.marker is not None and data.n_markers > model.n_markers:
-        raise DataError(f"the measurements hold {data.n_markers} markers, model {model.name!r} has {model.n_markers}")
-    if use_orientation and data.marker is not None and np.any(data.marker > 0):
-        raise DataError("orientation data with several markers are not supported: give one or the other")
-    return PoseModel(data) if use_orientation else PointModel(data)
 
 
 def _problem(
@@ -190,24 +159,20 @@ def _problem(
     variance is known and whether any block weight was given."""
     items = _items(data)
     start = None if initial is None else initial[: len(model.parameter_names)]
-    built = {i: measurement_model(model, d, start) for i, (d, _) in enumerate(items) if not isinstance(d, Measurements)}
-    space = ParameterSpace.from_model(model).with_blocks(*(b for m in built.values() for b in m.nuisance))
+    built = [measurement_model(model, d, start, use_orientation=use_orientation) for d, _ in items]
+    space = ParameterSpace.from_model(model).with_blocks(*(b for m in built for b in m.nuisance))
     asked = select_parameters(space, parameters)
     asked = sorted(set(asked) | set(space.always_fitted))  # the planes and a bar length are always fitted
-    names = [space.names[i] for i in asked]
-    pts = [i for i, (d, _) in enumerate(items) if isinstance(d, (Measurements, PointModel, PoseModel))]
+    if len(built) == 1:
+        _check_frames(built[0], [space.names[i] for i in asked])
+    pts = [i for i, m in enumerate(built) if m.weighted]
     if (weights is not None or covariance is not None) and not pts:
         raise DataError("weights= and covariance= apply to point and pose data; give block weights in data= instead")
     if covariance is not None and len(pts) != len(items):
         raise DataError("covariance= makes the noise of the points known, not of the other blocks; give noise_sigma=")
     blocks: list[ResidualBlock] = []
     known, col = False, len(space) - len(space.always_fitted)  # the measurement models' blocks come last
-    for i, (d, w) in enumerate(items):
-        m: MeasurementModel = (
-            built[i]
-            if not isinstance(d, Measurements)
-            else _point_model(model, d, names, use_orientation, len(items) == 1)
-        )
+    for i, (m, (_, w)) in enumerate(zip(built, items)):
         W = np.eye(m.dim)
         if i in pts:
             W, known = whitener(m.dim, weights, covariance)
@@ -331,9 +296,9 @@ def _check_scale(fit: Fit, phi0: NDArray[np.float64]) -> None:
     (a length along the first joint axis is a base translation), a zero-size arm fits exactly.
     """
     problem = fit.problem
-    if not problem.blocks or not all(isinstance(b.measurement, PlaneModel) for b in problem.blocks):
+    if not problem.blocks or any(b.measurement.fixes_scale for b in problem.blocks):
         return
-    q = np.vstack([b.measurement.data.q for b in problem.blocks])
+    q = np.vstack([b.measurement.q for b in problem.blocks])
 
     def spread(phi: NDArray[np.float64]) -> float:
         p = forward_kinematics(problem.chain, q, phi)[:, :3, 3]
@@ -389,7 +354,7 @@ def _check_equations(problem: Problem, report: IdentifiabilityReport) -> None:
     for the noise; parameters asked for beyond that are held, as the identifiability report says."""
     if problem.n_equations > len(report.base):
         return
-    points = all(isinstance(b.measurement, (PointModel, PoseModel)) for b in problem.blocks)
+    points = all(b.measurement.points is not None for b in problem.blocks)
     raise DataError(
         f"{problem.n_rows} {'poses' if points else 'rows'} give {problem.n_equations} equations, not more than "
         f"the {len(report.base)} parameters they can determine (of {len(report.names)} asked): "

@@ -9,14 +9,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError
 from robotcal.core._random import generator
 from robotcal.core._units import QUANTITY_UNITS, format_value
+from robotcal.identification._measurement import measurement_model
 from robotcal.identification._solve import IdentificationResult
 from robotcal.identification._uncertainty import position_std
-from robotcal.kinematics._chain import forward_kinematics, marker_points
+from robotcal.kinematics._chain import forward_kinematics
 from robotcal.measure._measurements import Measurements
-from robotcal.measure._sets import DistanceData, PlaneContacts
 from robotcal.model._robot import RobotModel
 
 
@@ -363,12 +362,8 @@ def predicted_model_rms(model: RobotModel, result: IdentificationResult, q: NDAr
     return float(np.sqrt(np.mean(position_std(model, result, q) ** 2)))
 
 
-def heldout_residuals(
-    model: RobotModel,
-    result: IdentificationResult | None,
-    data: Measurements | DistanceData | PlaneContacts,
-) -> NDArray[np.float64]:
-    """Measured minus modelled on data the fit did not use, per measurement type.
+def heldout_residuals(model: RobotModel, result: IdentificationResult | None, data: Any) -> NDArray[np.float64]:
+    """Measured minus modelled on data the fit did not use, through the data's measurement model.
 
     Parameters
     ----------
@@ -377,13 +372,13 @@ def heldout_residuals(
     result : IdentificationResult or None
         Gives the calibrated robot and the nuisance parameters of the set-up: the bar length of
         distances measured with an unknown bar, the planes of contacts (by name).
-    data : Measurements, DistanceData or PlaneContacts
+    data : Measurements, DistanceData, PlaneContacts, data of a registered type, or a measurement model
 
     Returns
     -------
-    ndarray, shape (N, 3) or (M, 1)
-        Measured minus modelled points (each row's marker), distances, or plane gaps
-        ``d - n . p``, m.
+    ndarray, shape (N, dim)
+        The model's ``residual`` at the fit (see its ``fitted``): measured minus modelled points
+        (each row's marker; positions only for poses), distances, or plane gaps ``d - n . p``, m.
 
     Raises
     ------
@@ -391,25 +386,5 @@ def heldout_residuals(
         A plane of ``data`` that the fit did not identify, or a bar length it did not.
     """
     robot = result.calibrated_model(model) if result is not None else model
-    if isinstance(data, Measurements):
-        return data.position - marker_points(robot, data.q, data.marker)
-    p = forward_kinematics(robot, data.q)[:, :3, 3]
-    if isinstance(data, DistanceData):
-        measured = data.length
-        if not data.length_known:
-            if result is None or "bar_length" not in result.nuisance:
-                raise DataError(
-                    "distances with an unknown bar (length_known=False) need a result= that fitted bar_length"
-                )
-            measured = measured + result.nuisance["bar_length"]
-        i, j = data.pairs.T
-        return (measured - np.linalg.norm(p[i] - p[j], axis=1))[:, None]
-    planes = result.planes() if result is not None else {}
-    missing = [n for n in data.names if n not in planes]
-    if missing:
-        raise DataError(
-            f"plane {missing[0]!r} of the contacts was not identified by result= (planes: {sorted(planes)})"
-        )
-    normal = np.array([planes[n][0] for n in data.names])[data.plane]
-    offset = np.array([planes[n][1] for n in data.names])[data.plane]
-    return (offset - np.sum(normal * p, axis=1))[:, None]
+    held, nuisance = measurement_model(robot, data).fitted(result)
+    return held.residual(robot, None, nuisance)

@@ -39,10 +39,9 @@ from numpy.typing import NDArray
 
 from robotcal.core._errors import DataError
 from robotcal.core._units import LENGTH_UNITS
+from robotcal.identification._measurement import measurement_model
 from robotcal.identification._solve import IdentificationResult
-from robotcal.kinematics._chain import forward_kinematics, link_frames, marker_points
-from robotcal.measure._measurements import Measurements
-from robotcal.measure._sets import DistanceData, PlaneContacts
+from robotcal.kinematics._chain import forward_kinematics, link_frames
 from robotcal.model._robot import RobotModel
 
 EXTENT_RATIO = 100.0
@@ -201,45 +200,34 @@ def unit_hint(factor: float, declared: str, from_file: bool) -> str:
     return f"the data look like {UNIT_NAMES.get(unit, unit)}; give them in metres (times {LENGTH_UNITS[unit]:g})"
 
 
-def _unit_read(data: Measurements | DistanceData | PlaneContacts) -> tuple[str, bool]:
+def _meta(data: Any) -> dict[str, Any]:
+    """The data's metadata (the reader's), or none."""
+    meta = getattr(data, "meta", None)
+    return meta if isinstance(meta, dict) else {}
+
+
+def _unit_read(data: Any) -> tuple[str, bool]:
     """The length unit the data were read in, and whether a file declared it (the reader's ``units_read``)."""
-    read = data.meta.get("units_read") if isinstance(data.meta, dict) else None
+    read = _meta(data).get("units_read")
     if isinstance(read, dict) and read.get("length") in LENGTH_UNITS:
         return str(read["length"]), True
     return "m", False
 
 
-def _spread(p: NDArray[np.float64]) -> float:
-    """RMS distance of points (N, 3) from their centroid, m."""
-    return float(np.sqrt(np.mean(np.sum((p - p.mean(axis=0)) ** 2, axis=1))))
-
-
-def _extent(model: RobotModel, d: Measurements | DistanceData | PlaneContacts) -> Extent | None:
+def _extent(model: RobotModel, d: Any) -> Extent | None:
     """The extent of one block and the nominal model's (see the module docstring); None for a block without lengths."""
     unit = _unit_read(d)[0]
-    if isinstance(d, Measurements) and len(d) >= 2:
-        fits = d.marker is None or int(d.marker.max()) <= model.n_markers
-        p = marker_points(model, d.q, d.marker) if fits else forward_kinematics(model, d.q)[:, :3, 3]
-        return Extent("point", _spread(d.position), _spread(p), unit)
-    if isinstance(d, DistanceData) and d.length_known and len(d):
-        p = forward_kinematics(model, d.q)[:, :3, 3]
-        nominal = np.linalg.norm(p[d.pairs[:, 0]] - p[d.pairs[:, 1]], axis=1)
-        return Extent("distance", _rms(d.length), _rms(nominal), unit)
-    return None
+    m = measurement_model(model, d)
+    sizes = m.extent(model)
+    return None if sizes is None else Extent(m.fitted(None)[0].kind, sizes[0], sizes[1], unit)
 
 
-def _rms(v: NDArray[np.float64]) -> float:
-    return float(np.sqrt(np.mean(np.square(v))))
-
-
-def data_extents(model: RobotModel, blocks: Sequence[Measurements | DistanceData | PlaneContacts]) -> list[Extent]:
+def data_extents(model: RobotModel, blocks: Sequence[Any]) -> list[Extent]:
     """The extent of every block that has lengths (see the module docstring), with the nominal model's."""
     return [e for e in (_extent(model, d) for d in blocks) if e is not None]
 
 
-def check_extent(
-    model: RobotModel, blocks: Sequence[Measurements | DistanceData | PlaneContacts], *, refuse: bool = True
-) -> tuple[list[Extent], list[str]]:
+def check_extent(model: RobotModel, blocks: Sequence[Any], *, refuse: bool = True) -> tuple[list[Extent], list[str]]:
     """Compare the data's extent with the nominal model's; refuse one off by more than :data:`EXTENT_RATIO`.
 
     Parameters
@@ -269,7 +257,7 @@ def check_extent(
         if e is None or e.model_m < MIN_MODEL_EXTENT_M or 1 / EXTENT_RATIO <= e.ratio <= EXTENT_RATIO:
             continue
         what = {"point": "the measured points span", "distance": "the bar lengths measure"}[e.kind]
-        src = d.meta.get("source") if isinstance(d.meta, dict) else None
+        src = _meta(d).get("source")
         problems.append(
             f"{src + ': ' if src else ''}{what} {e.data_m:.3g} m (RMS, read in {e.unit}) where model "
             f"{model.name!r} gives {e.model_m:.3g} m at the same joint values: the data are {e.ratio:.3g} times "
@@ -283,7 +271,7 @@ def check_extent(
 
 def _ignored_columns(d: Any) -> dict[str, str]:
     """The reader's note of each column it did not use though it names a joint (``meta["ignored_columns"]``)."""
-    got = d.meta.get("ignored_columns") if isinstance(d.meta, dict) else None
+    got = _meta(d).get("ignored_columns")
     return got if isinstance(got, dict) else {}
 
 
@@ -291,7 +279,7 @@ def _declared_noise(blocks: Sequence[Any]) -> float:
     """The smallest positive position noise the data declare (``meta["noise"]["position_sigma_m"]``), m; 0 without."""
     sig = []
     for d in blocks:
-        noise = d.meta.get("noise") if isinstance(d.meta, dict) else None
+        noise = _meta(d).get("noise")
         s = noise.get("position_sigma_m") if isinstance(noise, dict) else None
         if isinstance(s, (int, float)) and math.isfinite(s) and s > 0:
             sig.append(float(s))
@@ -359,7 +347,7 @@ def _residual_findings(result: IdentificationResult, declared: float, ignored: s
 def check_fit(
     start: RobotModel,
     result: IdentificationResult,
-    blocks: Sequence[Measurements | DistanceData | PlaneContacts],
+    blocks: Sequence[Any],
     *,
     accepted: bool = False,
     extent: Sequence[Extent] = (),

@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 
 from robotcal.core._errors import DataError, MissingExtraError, RobotcalWarning
 from robotcal.core._safe_io import current_limits
+from robotcal.identification._measurement import is_data, measurement_model
 from robotcal.io._datafiles import npz_arrays
 from robotcal.io._files import (
     _strict_json,
@@ -44,7 +45,6 @@ from robotcal.io._files import (
 )
 from robotcal.io._yaml import load_model, model_from_bytes, model_to_dict
 from robotcal.kinematics._chain import marker_points
-from robotcal.measure._measurements import Measurements
 from robotcal.model._robot import RobotModel
 from robotcal.workflow._calibrate import CalibrationResult
 
@@ -151,7 +151,9 @@ def bundle_files(
         "accuracy_position": amap.position,
         "accuracy_std": amap.std,
     }
-    if isinstance(data, Measurements) and data.time is not None:  # a trajectory: the paper-style plots
+    traj = measurement_model(result.model, data).points if is_data(data) else None
+    if traj is not None and traj.time is not None:  # a trajectory: the paper-style plots
+        data = traj
         order = np.argsort(data.time)
         mk = None if data.marker is None else data.marker[order]
         arrays.update(

@@ -52,12 +52,14 @@ from robotcal.core._errors import DataError, IdentifiabilityError, ImplausibleEr
 from robotcal.core._random import generator
 from robotcal.core._transforms import matrix_to_rpy
 from robotcal.identification._identifiability import BASE_MARGIN, RANK_TOL, TIE_BREAK
-from robotcal.identification._planes import is_planes_only, scale_length, scale_warning
+from robotcal.identification._measurement import is_data, kinds_text, measurement_model, type_of
+from robotcal.identification._planes import fixes_no_scale, scale_length, scale_warning
+from robotcal.identification._point import pose_groups
+from robotcal.identification._protocol import MeasurementModel
 from robotcal.identification._registration import Registration, register
 from robotcal.identification._solve import IdentificationResult, identify
 from robotcal.kinematics._chain import compile_chain, marker_jacobian, marker_points
 from robotcal.measure._measurements import Measurements
-from robotcal.measure._sets import DistanceData, PlaneContacts
 from robotcal.model._robot import RobotModel
 from robotcal.params._groups import parameter_groups, select_names, select_parameters
 from robotcal.params._space import ParameterSpace
@@ -318,11 +320,6 @@ class CalibrationResult:
         }
 
 
-def pose_groups(data: Measurements) -> NDArray[np.intp]:
-    """Pose number of every row, shape (N,): rows of one pose (several markers) share it."""
-    return np.unique(data.q, axis=0, return_inverse=True)[1].ravel()
-
-
 def _folds(data: Measurements, folds: int, seed: int) -> list[NDArray[np.intp]]:
     """Row indices of ``folds`` parts, split by pose, seeded."""
     groups = pose_groups(data)
@@ -481,7 +478,7 @@ def candidate_sets(
 
 def calibrate(
     model: RobotModel,
-    data: Measurements | DistanceData | PlaneContacts | Sequence[Any],
+    data: Any,
     parameters: str | Sequence[str] = "auto",
     *,
     holdout: float = 0.25,
@@ -504,7 +501,7 @@ def calibrate(
     ----------
     model : RobotModel
         The nominal robot.
-    data : Measurements, DistanceData, PlaneContacts, or a list of them (a mixed set)
+    data : Measurements, DistanceData, PlaneContacts, data of a registered measurement type, or a list of them
         Measured poses in the device frame, ball-bar distances, plane contacts. Except for one
         Measurements, ``parameters`` must be named (not ``auto``), the held-out part is taken
         per block (poses, pairs, contacts) and only points are registered.
@@ -546,18 +543,13 @@ def calibrate(
     tell = progress or (lambda done, total, what: None)
     if not (0.0 <= holdout <= 0.9):
         raise DataError(f"holdout= must be a fraction in [0, 0.9], got {holdout}")
-    blocks = [data] if isinstance(data, Measurements) else [d for d, _ in _blocks_of(data)]
+    points = (mtype := type_of(data)) is not None and mtype.kind == "point"  # the paper's flow: one point set
+    blocks = [data] if points else [d for d, _ in _blocks_of(data)]
     extent, problems = check_extent(model, blocks, refuse=not accept_implausible)
-    if isinstance(data, Measurements):
-        c = _calibrate_points(
-            model, data, parameters, holdout, folds, seed, register_frames, tell, identify_options,
-            frame=frame, fallback=fallback,
-        )  # fmt: skip
-    else:
-        c = calibrate_blocks(
-            model, data, parameters, holdout, folds, seed, register_frames, tell, identify_options,
-            frame=frame, fallback=fallback,
-        )  # fmt: skip
+    c = (_calibrate_points if points else calibrate_blocks)(
+        model, data, parameters, holdout, folds, seed, register_frames, tell, identify_options,
+        frame=frame, fallback=fallback,
+    )  # fmt: skip
     return _judged(c, blocks, extent, problems, accept_implausible)
 
 
@@ -949,60 +941,70 @@ def _cross_validated(
 
 # ----------------------------------------------------------------------------- other measurement types
 
-Block = Measurements | DistanceData | PlaneContacts
 
-
-def _held_rows(data: Block, holdout: float, rng: np.random.Generator) -> NDArray[np.intp]:
-    """Rows of one data set to hold out: poses of points, pairs of distances, contacts per plane (3 stay)."""
-    if isinstance(data, Measurements):
-        groups = pose_groups(data)
-        held = rng.permutation(int(groups.max()) + 1)[: int(round(holdout * (int(groups.max()) + 1)))]
-        return np.flatnonzero(np.isin(groups, held))
-    if isinstance(data, DistanceData):
-        return np.sort(rng.permutation(len(data))[: int(round(holdout * len(data)))])
-    rows = [np.flatnonzero(data.plane == k) for k in range(len(data.names))]
-    # 3 stay in the fit, and a plane's held-out contacts are 3 or none (PlaneContacts needs 3 a plane)
-    count = [min(int(round(holdout * len(r))), len(r) - 3) for r in rows]
-    return np.sort(np.concatenate([rng.permutation(r)[: c if c >= 3 else 0] for r, c in zip(rows, count)]))
-
-
-def _rows(data: Block, rows: NDArray[np.intp]) -> Block:
-    if isinstance(data, Measurements):
-        return data.subset(rows)
-    if isinstance(data, DistanceData):
-        return DistanceData(data.q, data.pairs[rows], data.length[rows], data.length_known, data.meta)
-    return PlaneContacts(data.q[rows], data.plane[rows], data.names, data.meta)
-
-
-def _blocks_of(data: Any) -> list[tuple[Block, float | None]]:
-    items = (
-        [data]
-        if isinstance(data, (DistanceData, PlaneContacts))
-        or (isinstance(data, tuple) and len(data) == 2 and isinstance(data[1], (int, float)))
-        else list(data)
-    )
-    out: list[tuple[Block, float | None]] = []
+def _blocks_of(data: Any) -> list[tuple[Any, float | None]]:
+    """``data`` as (data set, weight or None) pairs: one data set, one (data, weight) pair, or a list of either."""
+    pair = isinstance(data, tuple) and len(data) == 2 and isinstance(data[1], (int, float))
+    items = [data] if is_data(data) or pair else list(data)
+    out: list[tuple[Any, float | None]] = []
     for i, item in enumerate(items):
         d, w = item if isinstance(item, tuple) else (item, None)
-        if not isinstance(d, (Measurements, DistanceData, PlaneContacts)):
-            raise DataError(f"data=[{i}] is a {type(d).__name__}, not Measurements, DistanceData or PlaneContacts")
+        if not is_data(d):
+            raise DataError(f"data=[{i}] is a {type(d).__name__}, not {kinds_text()}")
         out.append((d, w))
     return out
 
 
 def _held_out(
-    start: RobotModel, before: IdentificationResult, result: IdentificationResult, held: list[Block], seed: int
+    start: RobotModel,
+    before: IdentificationResult,
+    result: IdentificationResult,
+    held: list[MeasurementModel],
+    seed: int,
 ) -> list[dict[str, Any]]:
     """Per block with held-out rows: its kind and the before/after comparison of :func:`compare_errors`."""
     out = []
-    for d in held:
-        if len(d) == 0:
+    for m in held:
+        if len(m) == 0:
             continue
-        e_b, e_a = heldout_residuals(start, before, d), heldout_residuals(start, result, d)
-        groups = pose_groups(d) if isinstance(d, Measurements) else None
-        kind = {Measurements: "point", DistanceData: "distance", PlaneContacts: "plane"}[type(d)]
-        out.append({"kind": kind, **compare_errors(e_b, e_a, groups, seed=seed), "_errors": (e_b, e_a)})
+        e_b, e_a = heldout_residuals(start, before, m), heldout_residuals(start, result, m)
+        kind = m.fitted(before)[0].kind  # what is compared (a pose block's positions: point)
+        out.append({"kind": kind, **compare_errors(e_b, e_a, m.groups(), seed=seed), "_errors": (e_b, e_a)})
     return out
+
+
+@dataclass(frozen=True)
+class _Blocks:
+    """The blocks of a calibration from several data sets: fitted and held-out models, the rows of each."""
+
+    start: RobotModel
+    registration: Registration
+    registered: bool
+    fit: list[tuple[MeasurementModel, float | None]]
+    held: list[MeasurementModel]
+    fit_rows: list[NDArray[np.intp]]
+    held_rows: list[NDArray[np.intp]]
+
+
+def _split_blocks(model: RobotModel, data: Any, holdout: float, seed: int, register_frames: bool) -> _Blocks:
+    """Each block's held-out rows (its model's ``holdout_rows``, seeded), the device frame registered on the
+    fitted points of the first block that has them, and the models rebuilt at the registered robot."""
+    items = _blocks_of(data)
+    rng = generator(seed)
+    models = [measurement_model(model, d) for d, _ in items]
+    held_rows = [m.holdout_rows(rng, holdout) for m in models]
+    fit_rows = [np.setdiff1d(np.arange(len(m)), h) for m, h in zip(models, held_rows)]
+    points = [p for m, r in zip(models, fit_rows) if m.points is not None and (p := m.subset(r).points) is not None]
+    registered = register_frames and bool(points)
+    if registered:
+        reg = register(model, points[0])
+        start = reg.apply(model)
+        models = [measurement_model(start, d) for d, _ in items]  # the set-up started from the registered robot
+    else:
+        reg, start = Registration(np.eye(4), np.zeros(3), 0.0, 0), model
+    fit = [(m.subset(r), w) for m, r, (_, w) in zip(models, fit_rows, items)]
+    held = [m.subset(h) for m, h in zip(models, held_rows) if h.size]
+    return _Blocks(start, reg, registered, fit, held, fit_rows, held_rows)
 
 
 def calibrate_blocks(
@@ -1019,9 +1021,9 @@ def calibrate_blocks(
     frame: str = "fit",
     fallback: bool = True,
 ) -> CalibrationResult:
-    """:func:`calibrate` of distance data, plane contacts or a mixed list: a held-out part per block,
-    registration of the points only, the tool point (and the frames, with points) as the *before* fit.
-    ``frame="known"`` registers nothing and holds ``base_*``; ``fallback`` as for :func:`calibrate`."""
+    """:func:`calibrate` of distance data, plane contacts, other registered types or a mixed list: a held-out
+    part per block, registration of the points only, the tool point (and the frames, with points) as the
+    *before* fit. ``frame="known"`` registers nothing and holds ``base_*``; ``fallback`` as for :func:`calibrate`."""
     if _is_auto(parameters):
         raise DataError(
             "parameters='auto' cross-validates point data only; name the parameters for distance and plane data, "
@@ -1030,45 +1032,28 @@ def calibrate_blocks(
     if folds:
         raise DataError("folds= cross-validates point data only; use holdout= with distance and plane data")
     known = _frame_rule(frame)
-    items = _blocks_of(data)
-    rng = generator(seed)
-    held_rows = [_held_rows(d, holdout, rng) for d, _ in items]
-    fit_rows = [np.setdiff1d(np.arange(len(d)), h) for (d, _), h in zip(items, held_rows)]
-    fit = [(_rows(d, r), w) for (d, w), r in zip(items, fit_rows)]
-    points = [d for d, _ in fit if isinstance(d, Measurements)]
-    registered = register_frames and bool(points) and not known
-    reg = register(model, points[0]) if registered else Registration(np.eye(4), np.zeros(3), 0.0, 0)
-    start = reg.apply(model) if registered else model
+    b = _split_blocks(model, data, holdout, seed, register_frames and not known)
+    start, points = b.start, any(m.points is not None for m, _ in b.fit)
     frames = select_names(start, FRAMES if points and not known else "tool")
     held = select_names(start, "base") if known else []
-    spec = _with_frames(start, parameters, frames) if registered else parameters
+    spec = _with_frames(start, parameters, frames) if b.registered else parameters
     spec = [n for n in select_names(start, spec) if n not in held] if known else spec
-    planes = [d for d, _ in fit if isinstance(d, PlaneContacts)]
-    scale = scale_length(start, planes, spec) if is_planes_only(fit) else None
+    fitted = [m for m, _ in b.fit]
+    scale = scale_length(start, fitted, spec) if fixes_no_scale(fitted) else None
     if scale:  # plane contacts alone fix no scale: hold the length it depends on most
         spec = f"{spec},-{scale}" if isinstance(spec, str) else [*spec, f"-{scale}"]
     tell(0, 1, "fitting the chosen parameters")
-    fit_data = [d if w is None else (d, w) for d, w in fit]
+    fit_data = [m if w is None else (m, w) for m, w in b.fit]
     before = identify(start, fit_data, frames, **{k: v for k, v in opts.items() if k != "unidentifiable"})
     result = identify(start, fit_data, spec, **opts)
-    offsets = np.cumsum([0] + [len(d) for d, _ in items])
-    used = np.concatenate([r + o for r, o in zip(fit_rows, offsets)])  # the fit's stacked rows, as the data's
+    offsets = np.cumsum([0] + [len(m) + len(h) for m, h in zip(fitted, b.held_rows)])
+    used = np.concatenate([r + o for r, o in zip(b.fit_rows, offsets)])  # the fit's stacked rows, as the data's
     warnings = _outliers_named(result, used, "row(s)", " (numbered across its blocks, in order)")
     warnings = ([scale_warning(scale)] if scale else []) + warnings
-    blocks = _held_out(start, before, result, [_rows(d, h) for (d, _), h in zip(items, held_rows) if h.size], seed)
-    if blocks:
-        errors = blocks[0].pop("_errors")
-        for b in blocks[1:]:
-            b.pop("_errors")
-        hold = {"method": "holdout", "fraction": holdout, **blocks[0], "blocks": blocks}
-        for b in blocks:
-            warnings += comparison_warnings(b, f"held-out {b['kind']} rows")
-    else:
-        errors, hold = (np.zeros((0, 3)), np.zeros((0, 3))), {"method": "none", "count": 0, "poses": 0}
-        warnings.append(NO_HOLDOUT)
+    hold, errors = _blocks_holdout(_held_out(start, before, result, b.held, seed), holdout, warnings)
     rule: dict[str, Any] = {"rule": "known" if known else "fit", "meaning": FRAME_MEANING["known" if known else "fit"]}
     rule.update(held=held, frames_vs_nominal=None, check=None)
-    written, rejected = _model_written(blocks, fallback), None
+    written, rejected = _model_written(hold.get("blocks", []), fallback), None
     if written["model"] == "frames-only":
         result, rejected = before, result
     warnings += written.pop("warnings")
@@ -1076,12 +1061,28 @@ def calibrate_blocks(
     poses = {
         "total": int(offsets[-1]),
         "used": used.tolist(),
-        "held_out": np.concatenate([r + o for r, o in zip(held_rows, offsets)]).tolist(),
+        "held_out": np.concatenate([r + o for r, o in zip(b.held_rows, offsets)]).tolist(),
         "outliers": used[result.outliers].tolist(),
         "fit": {"before_mm": error_stats(before.residuals[:, :3]), "after_mm": error_stats(result.residuals[:, :3])},
     }
     asked = parameters if isinstance(parameters, str) else ",".join(parameters)
     return CalibrationResult(
-        start, result, before, reg, asked, [], hold, poses, warnings, errors, registered, seed,
+        start, result, before, b.registration, asked, [], hold, poses, warnings, errors, b.registered, seed,
         scale_length=scale, frame=rule, written=written, rejected=rejected,
     )  # fmt: skip
+
+
+def _blocks_holdout(
+    blocks: list[dict[str, Any]], holdout: float, warnings: list[str]
+) -> tuple[dict[str, Any], tuple[NDArray[np.float64], NDArray[np.float64]]]:
+    """The held-out record of several blocks (the first block's figures on top) and its errors; adds the
+    comparison warnings (or that nothing was held out) to ``warnings``."""
+    if not blocks:
+        warnings.append(NO_HOLDOUT)
+        return {"method": "none", "count": 0, "poses": 0}, (np.zeros((0, 3)), np.zeros((0, 3)))
+    errors = blocks[0].pop("_errors")
+    for b in blocks[1:]:
+        b.pop("_errors")
+    for b in blocks:
+        warnings += comparison_warnings(b, f"held-out {b['kind']} rows")
+    return {"method": "holdout", "fraction": holdout, **blocks[0], "blocks": blocks}, errors

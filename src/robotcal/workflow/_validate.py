@@ -11,23 +11,28 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from robotcal.core._errors import DataError
-from robotcal.identification._measurement import fit_plane
+from robotcal.identification._measurement import measurement_model, measurement_type
 from robotcal.identification._registration import register
 from robotcal.kinematics._chain import forward_kinematics
 from robotcal.measure._measurements import Measurements
-from robotcal.measure._sets import DistanceData, PlaneContacts
 from robotcal.model._robot import RobotModel
-from robotcal.validation._compare import RESOLUTION_M, compare_errors, comparison_warnings, heldout_residuals
+from robotcal.validation._compare import RESOLUTION_M, compare_errors, comparison_warnings
 from robotcal.workflow._bundle import Bundle
-from robotcal.workflow._calibrate import FRAME_RULES, pose_groups, position_errors
+from robotcal.workflow._calibrate import FRAME_RULES
 
-ROWS = {"point": "poses", "pose": "poses", "distance": "pairs", "plane": "contacts"}
-"""What the rows of each kind of block are, for messages."""
-SEEN = {"distance": "ball-bar distances", "plane": "plane contacts"}
-"""The measured quantities that see no external frame, named for messages."""
+
+def _rows_word(kind: str) -> str:
+    """What the rows of a kind of block are, for messages (the registry's ``row``)."""
+    mtype = measurement_type(kind)
+    return mtype.row if mtype is not None else "rows"
+
+
+def _seen(quantity: str) -> str:
+    """A measured quantity that sees no external frame, named for messages (``ball-bar distances``)."""
+    mtype = measurement_type(quantity.split("#")[0])
+    return f"{mtype.label}s" if mtype is not None else quantity
 
 
 def validate(bundle: Bundle, data: Any, frame: str | None = None) -> dict[str, Any]:
@@ -73,11 +78,12 @@ def validate(bundle: Bundle, data: Any, frame: str | None = None) -> dict[str, A
     blocks = validation_blocks(before, calibrated, data, register_frame=register_frame)
     warnings: list[str] = []
     for b in blocks:
-        what = f"validation {ROWS[b['kind']]}" if len(blocks) > 1 or b["kind"] != "point" else "validation poses"
+        what = f"validation {_rows_word(b['kind'])}" if len(blocks) > 1 or b["kind"] != "point" else "validation poses"
         warnings += comparison_warnings(b, what, "; are they from the same robot, tool and device set-up?")
     if register_frame:
         warnings += frame_warning(quantities, blocks) or _registered_warning(blocks)
-        warnings += [w for b in _blocks(data) if isinstance(b, Measurements) for w in spread_warning(calibrated, b)]
+        points = [p for b in _blocks(data) if (p := measurement_model(before, b).points) is not None]
+        warnings += [w for p in points for w in spread_warning(calibrated, p)]
     worse = any(b["difference_mm"]["rms"] * 1e-3 > RESOLUTION_M for b in blocks)
     return {"blocks": blocks, "worse_than_before": bool(worse), "frame": rule, "warnings": warnings}
 
@@ -111,22 +117,14 @@ def validation_blocks(
     """
     out = []
     for block in _blocks(data):
-        if isinstance(block, Measurements):
-            seen = [
-                register(m, block, tool_point=False).apply(m) if register_frame else m for m in (before, calibrated)
-            ]
-            b, a = position_errors(seen[0], None, block), position_errors(seen[1], None, block)
-            cmp = compare_errors(b, a, pose_groups(block), seed=0)
-            kind = "point"
-        elif isinstance(block, DistanceData):
-            cmp = compare_errors(_distance_residuals(before, block), _distance_residuals(calibrated, block), seed=0)
-            kind = "distance"
-        elif isinstance(block, PlaneContacts):
-            cmp = compare_errors(_flatness(before, block), _flatness(calibrated, block), seed=0)
-            kind = "plane"
-        else:
-            raise DataError(f"data= holds a {type(block).__name__}, not Measurements, DistanceData or PlaneContacts")
-        out.append({"kind": kind, **cmp})
+        m = measurement_model(before, block)
+        points = m.points
+        seen = [before, calibrated]
+        if register_frame and points is not None:
+            seen = [register(r, points, tool_point=False).apply(r) for r in seen]
+        out.append(
+            {"kind": m.fitted(None)[0].kind, **compare_errors(m.check(seen[0]), m.check(seen[1]), m.groups(), seed=0)}
+        )
     return out
 
 
@@ -135,7 +133,7 @@ def frame_warning(quantities: list[str], blocks: list[dict[str, Any]]) -> list[s
     if "position" in quantities or not any(b["kind"] == "point" for b in blocks):
         return []
     return [
-        f"the calibration fitted {' and '.join(SEEN.get(q, q) for q in quantities)} only, which see no external "
+        f"the calibration fitted {' and '.join(_seen(q) for q in quantities)} only, which see no external "
         "frame: the device frame was registered on these points, for the models before and after alike (6 "
         "parameters fitted to them), so their errors are slightly optimistic; calibrate with points too for a "
         "frame found on other data"
@@ -188,23 +186,3 @@ def spread_warning(model: RobotModel, points: Measurements) -> list[str]:
 
 def _blocks(data: Any) -> list[Any]:
     return data if isinstance(data, list) else [data]
-
-
-def _distance_residuals(model: RobotModel, data: DistanceData) -> NDArray[np.float64]:
-    """Measured minus modelled distances (M, 1), m; a validation needs the bar's length."""
-    if not data.length_known:
-        raise DataError("validation of distances needs a known bar length (the file's distances are relative)")
-    return heldout_residuals(model, None, data)
-
-
-def _flatness(model: RobotModel, data: PlaneContacts) -> NDArray[np.float64]:
-    """Distance of each contact's modelled tool point from the plane fitted to its plane's contacts (N, 1), m."""
-    p = forward_kinematics(model, data.q)[:, :3, 3]
-    gap = np.zeros((len(data), 1))
-    for k, name in enumerate(data.names):  # a few planes
-        rows = np.flatnonzero(data.plane == k)
-        if rows.size < 4:
-            raise DataError(f"plane {name!r}: {rows.size} contacts; a validation needs 4 on each plane (3 define it)")
-        n, d = fit_plane(p[rows])
-        gap[rows, 0] = p[rows] @ n - d
-    return gap
