@@ -751,7 +751,6 @@ def _identify(args: argparse.Namespace, out: Console) -> int:
     from pathlib import Path
 
     from robotcal.apps._progress import activity
-    from robotcal.measure._measurements import Measurements
     from robotcal.workflow._bundle import write_bundle
     from robotcal.workflow._calibrate import calibrate
 
@@ -789,7 +788,7 @@ def _identify(args: argparse.Namespace, out: Console) -> int:
             where = f"{args.data}: "
             raise DataError(str(e) if str(e).startswith(where) else where + str(e)) from None
         tell("writing the result folder")
-        points = next((b for b in (data if isinstance(data, list) else [data]) if isinstance(b, Measurements)), None)
+        points = data  # the bundle takes a trajectory's plots from its first block of points
         with _noted(args, "warning"):  # what the writing had to say (a folder that could not be synced)
             summary = write_bundle(
                 c,

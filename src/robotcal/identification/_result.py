@@ -105,6 +105,9 @@ class IdentificationResult:
         The prior in force (:mod:`robotcal.identification._prior`): ``rule`` (``estimated``,
         ``fixed`` or ``off``), per family its ``scale``, ``factor`` and resulting ``std`` (SI), each
         fitted parameter's ``data_fraction`` and the ``weakly_determined`` ones.
+    jacobian_check : dict or None
+        With ``identify(check_jacobian=True)``: the worst column of the measurement models'
+        Jacobians against finite differences (``parameter``, ``kind``, ``block``, ``relative_error``).
     """
 
     model_name: str
@@ -141,6 +144,7 @@ class IdentificationResult:
     space_names: tuple[str, ...] = ()
     space_values: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     prior: dict[str, Any] = field(default_factory=lambda: {"rule": "off"})
+    jacobian_check: dict[str, Any] | None = None
 
     @property
     def converged(self) -> bool:
@@ -275,7 +279,7 @@ class IdentificationResult:
             "nuisance": self.nuisance,
             "setup": self.setup,
             "warnings": list(self.warnings),
-        }
+        } | ({"jacobian_check": self.jacobian_check} if self.jacobian_check is not None else {})
 
     @property
     def model(self) -> str:

@@ -49,6 +49,7 @@ the planes) are fitted along.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -58,6 +59,7 @@ from robotcal.core._errors import DataError, IdentifiabilityError
 from robotcal.core._threads import blas_threads
 from robotcal.identification._fixed_point import Fit, fixed_point
 from robotcal.identification._identifiability import RANK_TOL, IdentifiabilityReport, analyze_jacobian
+from robotcal.identification._jacobian_check import check_jacobians
 from robotcal.identification._measurement import is_data, kinds_text, measurement_model
 from robotcal.identification._prior import PriorState, initial_prior
 from robotcal.identification._problem import LOSSES, LossFunction, Problem, ResidualBlock, whitener
@@ -204,6 +206,7 @@ def identify(
     ftol: float = 1e-14,
     max_iterations: int = 50,
     rank_tol: float = RANK_TOL,
+    check_jacobian: bool = False,
 ) -> IdentificationResult:
     """Identify kinematic parameters from measured joint values and what was measured at them.
 
@@ -242,6 +245,10 @@ def identify(
         Scaled step and relative cost change that converge; iterations per round of the base-set
         fixed point; the solver's relative singular-value cutoff (the base set keeps
         :data:`~robotcal.identification.BASE_MARGIN` above it).
+    check_jacobian : bool
+        Compare every measurement model's ``jacobian`` with central finite differences of its
+        ``residual`` at the start (:mod:`robotcal.identification._jacobian_check`): the worst column
+        is the result's ``jacobian_check``, and a DataError names it when they disagree.
 
     Returns
     -------
@@ -259,11 +266,13 @@ def identify(
         model, data, parameters, use_orientation, weights, covariance, start
     )
     phi = _initial(model, problem, asked, start)
+    checked = check_jacobians(problem, phi, asked).to_dict() if check_jacobian else None
     belief = initial_prior(prior, problem.space, param_scales, problem.space.nominal)
     opts = SolveOptions(method, loss, loss_scale, xtol, ftol, max_iterations, rank_tol)
     known = noise_sigma if noise_sigma is not None else (1.0 if variance_known else None)
     estimate = len(problem.quantities()) > 1 and weights is None and covariance is None and not block_weights
-    return _solve(problem, phi, asked, opts, known, estimate, belief, unidentifiable)
+    result = _solve(problem, phi, asked, opts, known, estimate, belief, unidentifiable)
+    return result if checked is None else replace(result, jacobian_check=checked)
 
 
 def _solve(

@@ -26,6 +26,7 @@ import numpy as np
 
 from robotcal.core._errors import DataError, MissingExtraError
 from robotcal.core._units import display_unit, from_si, is_length
+from robotcal.identification._measurement import measurement_type
 from robotcal.io._files import check_derived_file, folder_lock, write_text_atomic
 from robotcal.validation._compare import NO_INTERVAL, VERDICTS, describe_noise, format_interval
 from robotcal.workflow._bundle import Bundle, read_bundle
@@ -176,12 +177,12 @@ def _accuracy(pos: np.ndarray, std: np.ndarray) -> str:
     return _png(fig)
 
 
-BLOCK_LABELS = {
-    "point": ("position error [mm]", "poses"),
-    "plane": ("distance from the fitted plane [mm]", "contacts"),
-    "distance": ("distance error [mm]", "pairs"),
-}
-"""Per measurement kind: the error a comparison table shows, and what its rows are."""
+def _labels(kind: str) -> tuple[str, str]:
+    """The error a comparison table of a measurement kind shows, and what its rows are (the registry's
+    ``error`` and ``row``; a point's for a kind not registered)."""
+    mtype = measurement_type(kind) or measurement_type("point")
+    assert mtype is not None
+    return mtype.error, mtype.row
 
 
 def _blocks(c: dict[str, Any], what: str) -> list[str]:
@@ -191,7 +192,7 @@ def _blocks(c: dict[str, Any], what: str) -> list[str]:
         return _comparison(c, what, c.get("kind", "point"))
     out = []
     for b in blocks:
-        label, rows = BLOCK_LABELS.get(b["kind"], BLOCK_LABELS["point"])
+        label, rows = _labels(b["kind"])
         out.append(f"<h3>{html.escape(label[: label.index(' [')].capitalize())} ({b['poses']} {rows})</h3>")
         out += _comparison(b, what.replace("poses", rows), b["kind"])
     return out
@@ -200,7 +201,7 @@ def _blocks(c: dict[str, Any], what: str) -> list[str]:
 def _counts(c: dict[str, Any]) -> tuple[str, str]:
     """What a comparison's rows are (``'poses'``, ``'pairs'``, or ``'data'`` for several blocks) and their counts."""
     blocks = c.get("blocks") or [{"kind": c.get("kind", "point"), "poses": c["poses"]}]
-    rows = [BLOCK_LABELS.get(b["kind"], BLOCK_LABELS["point"])[1] for b in blocks]
+    rows = [_labels(b["kind"])[1] for b in blocks]
     return (rows[0] if len(rows) == 1 else "data"), ", ".join(f"{b['poses']} {r}" for b, r in zip(blocks, rows))
 
 
@@ -211,7 +212,7 @@ def _comparison(c: dict[str, Any], what: str, kind: str = "point") -> list[str]:
         [label, *(f"{c[k][x]:.4g}" for x in keys), format_interval(c[k].get("rms_ci95"), ".4g", NO_INTERVAL)]
         for label, k in (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm"))
     ]
-    head = BLOCK_LABELS.get(kind, BLOCK_LABELS["point"])[0]
+    head = _labels(kind)[0]
     out = [_table([head, "mean", "RMS", "std", "max", "95th percentile", "RMS 95 % interval"], rows)]
     d = c.get("difference_mm", {})
     verdict = c.get("verdict", "")

@@ -45,6 +45,7 @@ from robotcal.io._files import (
 )
 from robotcal.io._yaml import load_model, model_from_bytes, model_to_dict
 from robotcal.kinematics._chain import marker_points
+from robotcal.measure._measurements import Measurements
 from robotcal.model._robot import RobotModel
 from robotcal.workflow._calibrate import CalibrationResult
 
@@ -118,9 +119,9 @@ def bundle_files(
     Parameters
     ----------
     result : CalibrationResult
-    data : Measurements, DistanceData, PlaneContacts or a list of them, optional
-        The measurements that were calibrated from; points along a trajectory (with times) add
-        the paper-style trajectory plots to the report (the other kinds add nothing).
+    data : Measurements, DistanceData, PlaneContacts, other registered data, or a list of them, optional
+        The measurements that were calibrated from; points along a trajectory (with times, the
+        first block that has points) add the paper-style trajectory plots to the report.
     sources : dict, optional
         Provenance merged into ``result.json``: ``model_source``, ``data`` (paths) and
         ``read`` (the reader's report, whose dropped rows and warnings the report shows), as
@@ -151,8 +152,8 @@ def bundle_files(
         "accuracy_position": amap.position,
         "accuracy_std": amap.std,
     }
-    traj = measurement_model(result.model, data).points if is_data(data) else None
-    if traj is not None and traj.time is not None:  # a trajectory: the paper-style plots
+    traj = _trajectory(result.model, data)
+    if traj is not None:  # a trajectory: the paper-style plots
         data = traj
         order = np.argsort(data.time)
         mk = None if data.marker is None else data.marker[order]
@@ -178,6 +179,15 @@ def bundle_files(
         "report_data.npz": npz_bytes(arrays),
     }
     return {k: v for k, v in files.items() if k in summary["files"]}, summary
+
+
+def _trajectory(model: RobotModel, data: Any) -> Measurements | None:
+    """The measured points along a trajectory (with times) of the first block whose model has points, or None."""
+    for block in data if isinstance(data, list) else [data]:
+        points = measurement_model(model, block).points if is_data(block) else None
+        if points is not None:
+            return points if points.time is not None else None
+    return None
 
 
 def _mjcf_writer(notes: list[str]) -> Callable[[RobotModel], str] | None:
