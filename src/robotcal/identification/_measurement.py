@@ -38,6 +38,7 @@ from robotcal.identification._registry import (
     measurement_type,
     measurement_types,
     register_measurement,
+    type_kind,
     type_of,
     unregister_measurement,
 )
@@ -54,6 +55,7 @@ __all__ = [
     "measurement_type",
     "measurement_types",
     "register_measurement",
+    "type_kind",
     "type_of",
     "unregister_measurement",
     "PlaneModel",

@@ -143,6 +143,12 @@ def type_of(data: Any) -> MeasurementType | None:
     return next((_TYPES[t] for t in type(data).__mro__ if t in _TYPES), None)
 
 
+def type_kind(model: MeasurementModel) -> str:
+    """The kind of a model's registered type (a pose model's is ``point``), or the model's own kind."""
+    mtype = _KINDS.get(model.kind)
+    return mtype.kind if mtype is not None else model.kind
+
+
 def is_model(data: Any) -> bool:
     """Whether ``data`` is a measurement model already (it has the protocol's members)."""
     return isinstance(data, MeasurementModel)

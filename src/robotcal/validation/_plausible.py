@@ -39,7 +39,7 @@ from numpy.typing import NDArray
 
 from robotcal.core._errors import DataError
 from robotcal.core._units import LENGTH_UNITS
-from robotcal.identification._measurement import measurement_model
+from robotcal.identification._measurement import measurement_model, type_kind
 from robotcal.identification._solve import IdentificationResult
 from robotcal.kinematics._chain import forward_kinematics, link_frames
 from robotcal.model._robot import RobotModel
@@ -219,7 +219,7 @@ def _extent(model: RobotModel, d: Any) -> Extent | None:
     unit = _unit_read(d)[0]
     m = measurement_model(model, d)
     sizes = m.extent(model)
-    return None if sizes is None else Extent(m.fitted(None)[0].kind, sizes[0], sizes[1], unit)
+    return None if sizes is None else Extent(type_kind(m), sizes[0], sizes[1], unit)
 
 
 def data_extents(model: RobotModel, blocks: Sequence[Any]) -> list[Extent]:

@@ -52,7 +52,7 @@ from robotcal.core._errors import DataError, IdentifiabilityError, ImplausibleEr
 from robotcal.core._random import generator
 from robotcal.core._transforms import matrix_to_rpy
 from robotcal.identification._identifiability import BASE_MARGIN, RANK_TOL, TIE_BREAK
-from robotcal.identification._measurement import is_data, kinds_text, measurement_model, type_of
+from robotcal.identification._measurement import is_data, kinds_text, measurement_model, type_kind, type_of
 from robotcal.identification._planes import fixes_no_scale, scale_length, scale_warning
 from robotcal.identification._point import pose_groups
 from robotcal.identification._protocol import MeasurementModel
@@ -968,7 +968,7 @@ def _held_out(
         if len(m) == 0:
             continue
         e_b, e_a = heldout_residuals(start, before, m), heldout_residuals(start, result, m)
-        kind = m.fitted(before)[0].kind  # what is compared (a pose block's positions: point)
+        kind = type_kind(m)  # what is compared (a pose block's positions: point)
         out.append({"kind": kind, **compare_errors(e_b, e_a, m.groups(), seed=seed), "_errors": (e_b, e_a)})
     return out
 

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from robotcal.core._errors import DataError
-from robotcal.identification._measurement import measurement_model, measurement_type
+from robotcal.identification._measurement import measurement_model, measurement_type, type_kind
 from robotcal.identification._registration import register
 from robotcal.kinematics._chain import forward_kinematics
 from robotcal.measure._measurements import Measurements
@@ -122,9 +122,7 @@ def validation_blocks(
         seen = [before, calibrated]
         if register_frame and points is not None:
             seen = [register(r, points, tool_point=False).apply(r) for r in seen]
-        out.append(
-            {"kind": m.fitted(None)[0].kind, **compare_errors(m.check(seen[0]), m.check(seen[1]), m.groups(), seed=0)}
-        )
+        out.append({"kind": type_kind(m), **compare_errors(m.check(seen[0]), m.check(seen[1]), m.groups(), seed=0)})
     return out
 
 
