@@ -254,7 +254,9 @@ def test_registration_clashes_name_both(registered):
 
 
 def test_identify_refuses_data_of_no_registered_type(arm):
-    with pytest.raises(DataError, match=r"data= must be Measurements, DistanceData, PlaneContacts or Directions"):
+    with pytest.raises(
+        DataError, match=r"data= must be Measurements, DistanceData, PlaneContacts.* or Directions, got object"
+    ):
         measurement_model(arm, object())
 
 
