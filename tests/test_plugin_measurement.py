@@ -255,7 +255,8 @@ def test_registration_clashes_name_both(registered):
 
 def test_identify_refuses_data_of_no_registered_type(arm):
     with pytest.raises(
-        DataError, match=r"data= must be Measurements, DistanceData, PlaneContacts.* or Directions, got object"
+        DataError,
+        match=r"data= must be Measurements, DistanceData, PlaneContacts.* or Directions or a list of them, got object",
     ):
         measurement_model(arm, object())
 

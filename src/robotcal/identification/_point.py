@@ -228,19 +228,24 @@ def point_model(
     *,
     use_orientation: bool | None = None,
     mask: tuple[bool, ...] | None = None,
+    checked: bool = True,
     **_: Any,
 ) -> PointModel | PoseModel:
     """The point model of measured positions, or the pose model with orientations (``use_orientation``,
-    default when the data hold them) or a ``mask``, after the checks of the data against the robot."""
-    _check(model, data)
+    default when the data hold them) or a ``mask``, after the checks of the data against the robot
+    (``checked=False``: none, for a look at the data before a fit extends the robot's markers)."""
     if use_orientation is None:
         use_orientation = data.orientation is not None or (mask is not None and any(mask[3:]))
-    if use_orientation and data.orientation is None:
-        raise DataError("use_orientation=True, but the measurements have no orientation")
-    if data.marker is not None and data.n_markers > model.n_markers:
-        raise DataError(f"the measurements hold {data.n_markers} markers, model {model.name!r} has {model.n_markers}")
-    if use_orientation and data.marker is not None and np.any(data.marker > 0):
-        raise DataError("orientation data with several markers are not supported: give one or the other")
+    if checked:
+        _check(model, data)
+        if use_orientation and data.orientation is None:
+            raise DataError("use_orientation=True, but the measurements have no orientation")
+        if data.marker is not None and data.n_markers > model.n_markers:
+            raise DataError(
+                f"the measurements hold {data.n_markers} markers, model {model.name!r} has {model.n_markers}"
+            )
+        if use_orientation and data.marker is not None and np.any(data.marker > 0):
+            raise DataError("orientation data with several markers are not supported: give one or the other")
     if mask is not None or use_orientation:
         return PoseModel(data, tuple(mask) if mask is not None else (True,) * 6)
     return PointModel(data)

@@ -38,6 +38,8 @@ class MeasurementModel(Protocol):
     ----------
     kind : str
         The name of its measurement type in the registry (``point``, ``pose``, ``distance``, ...).
+    data : object
+        The data it is bound to (its builder's input: ``subset(rows).data`` rebuilds a model over rows).
     nuisance : tuple of Block
         The parameter blocks of its set-up, always fitted (a bar length, a plane, a station).
     dim : int
@@ -61,6 +63,9 @@ class MeasurementModel(Protocol):
 
     @property
     def kind(self) -> str: ...
+
+    @property
+    def data(self) -> Any: ...
 
     @property
     def nuisance(self) -> tuple[Block, ...]: ...

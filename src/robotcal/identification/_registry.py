@@ -26,7 +26,8 @@ from robotcal.model._robot import RobotModel
 
 Builder = Callable[..., MeasurementModel]
 """``build(robot, data, params, **options) -> model``: the model of ``data`` with its nuisance started
-from ``robot`` at ``params`` (None: nominal); ``options`` are identify's (``use_orientation``, ``mask``)."""
+from ``robot`` at ``params`` (None: nominal); ``options`` are identify's (``use_orientation``, ``mask``) and
+``checked=False`` (a look at the data, without the checks against the robot); a builder ignores the others."""
 
 RESERVED = re.compile(r"(base|tool|marker\d*)_.*|(d|a|theta|alpha|beta|gain|mimic|[xyz]|r[xyz])\d+(_.*)?")
 """Names of the robot's and the set-up's parameters, which a plug-in's nuisance parameters must not take."""

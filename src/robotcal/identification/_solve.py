@@ -60,7 +60,7 @@ from robotcal.core._threads import blas_threads
 from robotcal.identification._fixed_point import Fit, fixed_point
 from robotcal.identification._identifiability import RANK_TOL, IdentifiabilityReport, analyze_jacobian
 from robotcal.identification._jacobian_check import check_jacobians
-from robotcal.identification._measurement import is_data, kinds_text, measurement_model
+from robotcal.identification._measurement import is_data, kinds_text, measurement_model, measurement_type
 from robotcal.identification._prior import PriorState, initial_prior
 from robotcal.identification._problem import LOSSES, LossFunction, Problem, ResidualBlock, whitener
 from robotcal.identification._protocol import MeasurementModel
@@ -316,11 +316,17 @@ def _check_scale(fit: Fit, phi0: NDArray[np.float64]) -> None:
     before, after = spread(phi0), spread(fit.state.phi)
     if after < COLLAPSE_RATIO * before:
         raise IdentifiabilityError(
-            f"plane contacts fix no scale, and the fitted arm shrank: its contact points spread {after * 1e3:.3g} mm "
+            f"{_labels(problem)} fix no scale, and the fitted arm shrank: its contact points spread {after * 1e3:.3g} mm "
             f"about their centre against {before * 1e3:.3g} mm for the nominal arm, as every contact lies on the "
             "planes at any size; leave a link length across the arm out of parameters= (as '-a2' does for a "
             "UR5e's upper arm), or add points or ball-bar distances"
         )
+
+
+def _labels(problem: Problem) -> str:
+    """The blocks' measurement types as a plural for messages (``plane contacts``), by the registry's labels."""
+    types = dict.fromkeys(measurement_type(b.measurement.kind) for b in problem.blocks)
+    return " and ".join(f"{t.label}s" if t is not None else "these data" for t in types)
 
 
 def _check_final(fit: Fit, n_asked: int, unidentifiable: str, phi0: NDArray[np.float64]) -> None:

@@ -217,7 +217,7 @@ def _unit_read(data: Any) -> tuple[str, bool]:
 def _extent(model: RobotModel, d: Any) -> Extent | None:
     """The extent of one block and the nominal model's (see the module docstring); None for a block without lengths."""
     unit = _unit_read(d)[0]
-    m = measurement_model(model, d)
+    m = measurement_model(model, d, checked=False)  # the fit checks the data against the robot
     sizes = m.extent(model)
     return None if sizes is None else Extent(type_kind(m), sizes[0], sizes[1], unit)
 

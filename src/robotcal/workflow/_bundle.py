@@ -184,7 +184,7 @@ def bundle_files(
 def _trajectory(model: RobotModel, data: Any) -> Measurements | None:
     """The measured points along a trajectory (with times) of the first block whose model has points, or None."""
     for block in data if isinstance(data, list) else [data]:
-        points = measurement_model(model, block).points if is_data(block) else None
+        points = measurement_model(model, block, checked=False).points if is_data(block) else None
         if points is not None:
             return points if points.time is not None else None
     return None

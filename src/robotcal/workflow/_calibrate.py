@@ -975,20 +975,22 @@ def _held_out(
 
 @dataclass(frozen=True)
 class _Blocks:
-    """The blocks of a calibration from several data sets: fitted and held-out models, the rows of each."""
+    """The blocks of a calibration from several data sets: their models, the fitted data and held-out
+    models, the rows of each."""
 
     start: RobotModel
     registration: Registration
     registered: bool
-    fit: list[tuple[MeasurementModel, float | None]]
+    models: list[MeasurementModel]
+    fit: list[tuple[Any, float | None]]
     held: list[MeasurementModel]
     fit_rows: list[NDArray[np.intp]]
     held_rows: list[NDArray[np.intp]]
 
 
 def _split_blocks(model: RobotModel, data: Any, holdout: float, seed: int, register_frames: bool) -> _Blocks:
-    """Each block's held-out rows (its model's ``holdout_rows``, seeded), the device frame registered on the
-    fitted points of the first block that has them, and the models rebuilt at the registered robot."""
+    """Each block's held-out rows (its model's ``holdout_rows``, seeded) and the device frame registered on
+    the fitted points of the first block that has them."""
     items = _blocks_of(data)
     rng = generator(seed)
     models = [measurement_model(model, d) for d, _ in items]
@@ -999,12 +1001,11 @@ def _split_blocks(model: RobotModel, data: Any, holdout: float, seed: int, regis
     if registered:
         reg = register(model, points[0])
         start = reg.apply(model)
-        models = [measurement_model(start, d) for d, _ in items]  # the set-up started from the registered robot
     else:
         reg, start = Registration(np.eye(4), np.zeros(3), 0.0, 0), model
-    fit = [(m.subset(r), w) for m, r, (_, w) in zip(models, fit_rows, items)]
+    fit = [(m.subset(r).data, w) for m, r, (_, w) in zip(models, fit_rows, items)]  # identify builds their models
     held = [m.subset(h) for m, h in zip(models, held_rows) if h.size]
-    return _Blocks(start, reg, registered, fit, held, fit_rows, held_rows)
+    return _Blocks(start, reg, registered, models, fit, held, fit_rows, held_rows)
 
 
 def calibrate_blocks(
@@ -1033,20 +1034,19 @@ def calibrate_blocks(
         raise DataError("folds= cross-validates point data only; use holdout= with distance and plane data")
     known = _frame_rule(frame)
     b = _split_blocks(model, data, holdout, seed, register_frames and not known)
-    start, points = b.start, any(m.points is not None for m, _ in b.fit)
+    start, points = b.start, any(m.points is not None for m in b.models)
     frames = select_names(start, FRAMES if points and not known else "tool")
     held = select_names(start, "base") if known else []
     spec = _with_frames(start, parameters, frames) if b.registered else parameters
     spec = [n for n in select_names(start, spec) if n not in held] if known else spec
-    fitted = [m for m, _ in b.fit]
-    scale = scale_length(start, fitted, spec) if fixes_no_scale(fitted) else None
+    scale = scale_length(start, [d for d, _ in b.fit], spec) if fixes_no_scale(b.models) else None
     if scale:  # plane contacts alone fix no scale: hold the length it depends on most
         spec = f"{spec},-{scale}" if isinstance(spec, str) else [*spec, f"-{scale}"]
     tell(0, 1, "fitting the chosen parameters")
-    fit_data = [m if w is None else (m, w) for m, w in b.fit]
+    fit_data = [d if w is None else (d, w) for d, w in b.fit]
     before = identify(start, fit_data, frames, **{k: v for k, v in opts.items() if k != "unidentifiable"})
     result = identify(start, fit_data, spec, **opts)
-    offsets = np.cumsum([0] + [len(m) + len(h) for m, h in zip(fitted, b.held_rows)])
+    offsets = np.cumsum([0] + [len(m) for m in b.models])
     used = np.concatenate([r + o for r, o in zip(b.fit_rows, offsets)])  # the fit's stacked rows, as the data's
     warnings = _outliers_named(result, used, "row(s)", " (numbered across its blocks, in order)")
     warnings = ([scale_warning(scale)] if scale else []) + warnings
