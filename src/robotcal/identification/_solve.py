@@ -214,12 +214,11 @@ def identify(
     ----------
     model : RobotModel
         The model being calibrated (its nominal parameters are the starting point).
-    data : Measurements, DistanceData, PlaneContacts, a measurement model, or a list of them
-        Measurements: ``q`` (N, n), ``position`` (N, 3) m, optionally ``orientation`` (N, 3, 3);
-        DistanceData: ball-bar distances between pairs of poses; PlaneContacts: tool contacts
-        with planes; a :class:`~robotcal.identification.PoseModel` to mask pose components. A
-        list stacks blocks in one fit; an item ``(data, weight)`` gives a block a relative
-        inverse variance (the noise scales are then fixed, not estimated per quantity).
+    data : Measurements, DistanceData, PlaneContacts, other registered data, a measurement model, or a list
+        Measurements: ``q`` (N, n), ``position`` (N, 3) m, optionally ``orientation`` (N, 3, 3); DistanceData:
+        ball-bar distances between pairs of poses; PlaneContacts: tool contacts with planes; a
+        :class:`~robotcal.identification.PoseModel` to mask pose components. A list stacks blocks in one fit;
+        an item ``(data, weight)`` gives a block a relative inverse variance (noise scales then fixed).
     parameters : str or sequence of str
         Names, patterns, groups (``select_parameters``); nuisance parameters are always fitted.
     method : {'gauss-newton', 'levenberg-marquardt'} (or 'gn', 'lm')
@@ -246,9 +245,7 @@ def identify(
         fixed point; the solver's relative singular-value cutoff (the base set keeps
         :data:`~robotcal.identification.BASE_MARGIN` above it).
     check_jacobian : bool
-        Compare every measurement model's ``jacobian`` with central finite differences of its
-        ``residual`` at the start (:mod:`robotcal.identification._jacobian_check`): the worst column
-        is the result's ``jacobian_check``, and a DataError names it when they disagree.
+        Check each model's ``jacobian`` by finite differences first (``result.jacobian_check``, or a DataError).
 
     Returns
     -------
@@ -262,17 +259,13 @@ def identify(
     """
     method = _check_options(method, loss, unidentifiable, xtol, ftol, max_iterations, loss_scale, noise_sigma)
     start = None if initial is None else _vector(initial, "initial")
-    problem, asked, variance_known, block_weights = _problem(
-        model, data, parameters, use_orientation, weights, covariance, start
-    )
+    problem, asked, known_w, bw = _problem(model, data, parameters, use_orientation, weights, covariance, start)
     phi = _initial(model, problem, asked, start)
-    checked = check_jacobians(problem, phi, asked).to_dict() if check_jacobian else None
     belief = initial_prior(prior, problem.space, param_scales, problem.space.nominal)
     opts = SolveOptions(method, loss, loss_scale, xtol, ftol, max_iterations, rank_tol)
-    known = noise_sigma if noise_sigma is not None else (1.0 if variance_known else None)
-    estimate = len(problem.quantities()) > 1 and weights is None and covariance is None and not block_weights
-    result = _solve(problem, phi, asked, opts, known, estimate, belief, unidentifiable)
-    return result if checked is None else replace(result, jacobian_check=checked)
+    known = noise_sigma if noise_sigma is not None else (1.0 if known_w else None)
+    estimate = len(problem.quantities()) > 1 and weights is None and covariance is None and not bw
+    return _solve(problem, phi, asked, opts, known, estimate, belief, unidentifiable, check_jacobian)
 
 
 def _solve(
@@ -284,14 +277,18 @@ def _solve(
     estimate: bool,
     prior: PriorState,
     unidentifiable: str,
+    check: bool = False,
 ) -> IdentificationResult:
-    """The base-set fixed point from ``phi`` and the result at its solution, on one BLAS thread when small."""
+    """The base-set fixed point from ``phi`` and the result at its solution, on one BLAS thread when small;
+    ``check``: the models' Jacobians checked first (:func:`check_jacobians`), the worst column in the result."""
+    checked = check_jacobians(problem, phi, asked).to_dict() if check else None
     with blas_threads(problem.n_equations * len(asked)):  # small dense solves: threads cost more than they save
         report = _start_report(problem, phi, asked, opts.rank_tol, unidentifiable)
         _check_equations(problem, report)
         fit = fixed_point(problem, phi, asked, report, opts, known_noise=known, estimate_blocks=estimate, prior=prior)
         _check_final(fit, len(asked), unidentifiable, phi)
-        return build_result(fit, phi, known)
+        result = build_result(fit, phi, known)
+    return result if checked is None else replace(result, jacobian_check=checked)
 
 
 COLLAPSE_RATIO = 0.5
