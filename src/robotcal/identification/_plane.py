@@ -67,6 +67,8 @@ class PlaneModel(MeasurementBase):
     tangents: NDArray[np.float64]
     nuisance: tuple[Block, ...] = ()
     kind: str = "plane"
+    fixed: bool = False
+    """The planes are those of a fit (``fitted``): ``normals0`` are their normals, the nuisance their offsets."""
 
     @property
     def dim(self) -> int:
@@ -111,6 +113,8 @@ class PlaneModel(MeasurementBase):
     def planes(self, nuisance: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Unit normals (K, 3) and offsets (K,), m, of the planes at nuisance values (3K,)."""
         v = np.asarray(nuisance, dtype=float).reshape(-1, 3)
+        if self.fixed:
+            return self.normals0.copy(), v[:, 2].copy()
         m = self.normals0 + v[:, 0, None] * self.tangents[:, 0] + v[:, 1, None] * self.tangents[:, 1]
         return m / np.linalg.norm(m, axis=1)[:, None], v[:, 2].copy()
 
@@ -150,7 +154,7 @@ class PlaneModel(MeasurementBase):
         return {"planes": self.describe_planes(nuisance)}
 
     def fitted(self, result: Any) -> tuple[PlaneModel, NDArray[np.float64]]:
-        """The contacts in charts centred on the planes ``result`` identified (by name), at (0, 0, offset)."""
+        """The contacts on the planes ``result`` identified (by name): their normals as they are, (0, 0, offset)."""
         planes = result.planes() if result is not None else {}
         missing = [n for n in self.data.names if n not in planes]
         if missing:
@@ -160,7 +164,7 @@ class PlaneModel(MeasurementBase):
         normals = np.array([planes[n][0] for n in self.data.names])
         tangents = np.array([_tangents(n) for n in normals])
         values = np.array([[0.0, 0.0, planes[n][1]] for n in self.data.names]).ravel()
-        return PlaneModel(self.data, normals, tangents, self.nuisance), values
+        return PlaneModel(self.data, normals, tangents, self.nuisance, fixed=True), values
 
     def check(self, model: RobotModel | Chain) -> NDArray[np.float64]:
         """Distance of each contact's modelled tool point from the plane fitted to its plane's contacts (N, 1), m."""
