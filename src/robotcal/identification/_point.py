@@ -246,7 +246,7 @@ def point_model(
             )
         if use_orientation and data.marker is not None and np.any(data.marker > 0):
             raise DataError("orientation data with several markers are not supported: give one or the other")
-    if mask is not None or use_orientation:
+    if (mask is not None or use_orientation) and (checked or data.orientation is not None):
         return PoseModel(data, tuple(mask) if mask is not None else (True,) * 6)
     return PointModel(data)
 

@@ -161,10 +161,11 @@ def _problem(
     variance is known and whether any block weight was given."""
     items = _items(data)
     start = None if initial is None else initial[: len(model.parameter_names)]
-    built = [measurement_model(model, d, start, use_orientation=use_orientation) for d, _ in items]
+    built = [measurement_model(model, d, start, use_orientation=use_orientation, checked=False) for d, _ in items]
     space = ParameterSpace.from_model(model).with_blocks(*(b for m in built for b in m.nuisance))
     asked = select_parameters(space, parameters)
     asked = sorted(set(asked) | set(space.always_fitted))  # the planes and a bar length are always fitted
+    built = [measurement_model(model, d, start, use_orientation=use_orientation) for d, _ in items]  # checked
     if len(built) == 1:
         _check_frames(built[0], [space.names[i] for i in asked])
     pts = [i for i, m in enumerate(built) if m.weighted]
