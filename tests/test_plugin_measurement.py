@@ -30,6 +30,7 @@ from robotcal.identification import (
     MeasurementType,
     identify,
     measurement_model,
+    measurement_types,
     register_measurement,
     scale_length,
     unregister_measurement,
@@ -249,8 +250,13 @@ def test_registration_clashes_name_both(registered):
         register_measurement(MeasurementType(**{**clash, "kind": "other", "nuisance": ("bar_length",)}))
     with pytest.raises(DataError, match=r"nuisance name 'base_x' clashes with the robot's or the set-up's"):
         register_measurement(MeasurementType(**{**clash, "kind": "other", "nuisance": ("base_x",)}))
+    with pytest.raises(DataError, match=r"measurement type 'Bad kind': kind must be a lower-case name"):
+        register_measurement(MeasurementType(**{**clash, "kind": "Bad kind", "nuisance": ()}))
+    with pytest.raises(DataError, match=r"'other': data_type must be a class and build a callable"):
+        register_measurement(MeasurementType(**{**clash, "kind": "other", "build": None, "nuisance": ()}))
     with pytest.raises(DataError, match=r"'station_' of measurement type 'direction'"):
         register_measurement(MeasurementType(**{**clash, "kind": "other", "nuisance": ("station_C_x",)}))
+    assert [t.kind for t in measurement_types()] == ["point", "distance", "plane", "direction"]  # none of them added
 
 
 def test_identify_refuses_data_of_no_registered_type(arm):

@@ -87,6 +87,10 @@ def register_measurement(mtype: MeasurementType) -> MeasurementType:
         Its data type or kind is registered already, or a nuisance name clashes with another
         type's or with the robot's parameters (the error names both).
     """
+    if not (isinstance(mtype.kind, str) and re.fullmatch(r"[a-z][a-z0-9_]*", mtype.kind)):
+        raise DataError(f"measurement type {mtype.kind!r}: kind must be a lower-case name (letters, digits, _)")
+    if not isinstance(mtype.data_type, type) or not callable(mtype.build):
+        raise DataError(f"measurement type {mtype.kind!r}: data_type must be a class and build a callable")
     old = _TYPES.get(mtype.data_type)
     if old is not None:
         raise DataError(
