@@ -258,6 +258,10 @@ class Problem:
                 out.append((name, i, cols))
         return out
 
+    def units(self) -> dict[str, str]:
+        """The SI unit of every measured quantity (:meth:`quantities`' names), from the models' ``units``."""
+        return {q: self.blocks[i].measurement.units.get(q.split("#")[0], "m") for q, i, _ in self.quantities()}
+
     def row_groups(self) -> list[NDArray[np.bool_]] | None:
         """Which equations (``real_rows`` order, n_equations) each measured quantity holds; None for one quantity."""
         names = self.quantities()
@@ -289,13 +293,14 @@ one, which would leave the directions only the positions see below the solver's 
 _LENGTH_UNITS = {"position": True, "distance": True, "plane": True, "orientation": False}
 
 
-def noise_floors(sig: dict[str, float], length: float) -> dict[str, float]:
+def noise_floors(sig: dict[str, float], length: float, units: dict[str, str] | None = None) -> dict[str, float]:
     """Each quantity's noise floor, SI: :data:`NOISE_FLOOR_SI`, and :data:`RELATIVE_FLOOR` of the others'.
 
     ``sig`` maps each quantity (``position``, ``orientation``, ``distance#2``, ...) to its raw
-    estimate (SI); ``length`` (m) converts radians to metres.
+    estimate (SI); ``units`` gives each one's unit (``m`` is a length; default by the built-ins'
+    names); ``length`` (m) converts the others (rad, 1) to metres.
     """
-    metres = lambda q: _LENGTH_UNITS.get(q.split("#")[0], True)  # noqa: E731
+    metres = lambda q: units[q] == "m" if units and q in units else _LENGTH_UNITS.get(q.split("#")[0], True)  # noqa: E731
     as_m = {q: v if metres(q) else v * length for q, v in sig.items()}
     out = {}
     for q in sig:
@@ -331,7 +336,7 @@ def block_whiteners(
         ssr = float(np.sum(block_w[:, None] * block_r[:, cols] ** 2))
         dof_b = dof * len(block_r) * (cols.stop - cols.start) / problem.n_equations
         raw[name] = float(np.sqrt(ssr / dof_b)) if dof_b > 0 else 0.0
-    floors = noise_floors(raw, length)
+    floors = noise_floors(raw, length, problem.units())
     sig = {q: max(v, floors[q]) for q, v in raw.items()}
     floored = {q: raw[q] for q in raw if raw[q] < floors[q]}
     diag = [np.ones(b.measurement.dim) for b in problem.blocks]

@@ -482,8 +482,9 @@ def _parameter_warnings(fit: Fit, c: _Covariance) -> list[str]:
             f"{_no_scale(fit)}: the scale is "
             "that of the lengths held at nominal; hold a long link across the arm, or add points or ball-bar distances"
         )
+    units = fit.problem.units()
     for q, raw in fit.floored.items():
-        unit = "m" if not q.startswith("orientation") else "rad"
+        unit = units.get(q, "m")
         warnings.append(
             f"{q}: its noise estimate ({_fmt(raw, unit)}) is below what a measurement resolves: these data are "
             f"taken as exact and weighted as noise {_fmt(fit.block_sigmas[q] if fit.block_sigmas else 0.0, unit)} "
