@@ -297,3 +297,14 @@ def test_calibrate_validate_bundle_and_report(arm, case, tmp_path):
     page = write_report(tmp_path / "result").read_text()
     assert "Direction error (20 directions)" in page and "direction error [mrad]" in page
     assert "Accuracy on held-out directions (holdout, 20 directions)" in page
+
+
+def test_nothing_in_the_package_names_the_plugin():
+    from pathlib import Path
+
+    import robotcal
+
+    root = Path(robotcal.__file__).parent
+    text = "\n".join(p.read_text(encoding="utf-8") for p in root.rglob("*.py"))
+    for name in ("DirectionModel", "Directions", "direction_model", "station_", "tracker direction"):
+        assert name not in text, name
