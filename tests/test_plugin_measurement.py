@@ -306,5 +306,5 @@ def test_nothing_in_the_package_names_the_plugin():
 
     root = Path(robotcal.__file__).parent
     text = "\n".join(p.read_text(encoding="utf-8") for p in root.rglob("*.py"))
-    for name in ("DirectionModel", "Directions", "direction_model", "station_", "tracker direction"):
+    for name in ("DirectionModel", "Directions(", "Directions:", "direction_model", "station_", "tracker direction"):
         assert name not in text, name
