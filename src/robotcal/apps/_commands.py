@@ -197,15 +197,13 @@ def _identify(args: argparse.Namespace, out: Console) -> int:
 
 def _write_result(args: argparse.Namespace, c, model, data, report) -> dict[str, Any]:
     """Write the result folder of ``identify`` (the calibration ``c``, the sources it came from); its summary."""
-    from robotcal.measure._measurements import Measurements
     from robotcal.workflow._bundle import write_bundle
 
-    points = next((b for b in (data if isinstance(data, list) else [data]) if isinstance(b, Measurements)), None)
     with _noted(args, "warning"):  # what the writing had to say (a folder that could not be synced)
         return write_bundle(
             c,
             args.out,
-            points,  # a trajectory's plots
+            data,  # the bundle takes a trajectory's plots from its first block of points
             force=args.force,
             sources={
                 "read": report.to_dict(),
