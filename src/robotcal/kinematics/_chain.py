@@ -39,14 +39,16 @@ joint Jacobian is taken with respect to the readings (the joint's column times `
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import DataError, ParameterError
+from robotcal.model._families import Family
 from robotcal.model._robot import Joint, RobotModel
-from robotcal.model._rows import FIXED, FRAME_MOTIONS, TRANS_X, Motion
+from robotcal.model._rows import FIXED, TRANS_X, Motion
 from robotcal.params._space import ROBOT_BLOCK, ParameterSpace
 
 # Columns mixed by a rotation about x, y, z: R @ Rot_k(c, s) updates (a, b) to (c a + s b, c b - s a).
@@ -62,6 +64,40 @@ class _Motion:
 
 
 @dataclass(frozen=True, eq=False)
+class Term:
+    """A parameter family compiled against a parameter vector.
+
+    Attributes
+    ----------
+    family : Family
+    index : ndarray of int, shape (k,)
+        Positions of the family's parameters in the vector.
+    row_scale : ndarray of int, shape (rows,), or None
+        Per row: position in the vector of the parameter multiplying its joint value, or -1.
+    point_offsets : ndarray of int, shape (M,), or None
+        Per measured point: position in the vector of its offset's x (then y, z), or -1.
+    joint : bool
+        Whether the family maps the readings to joint values (:meth:`Family.joint_map`).
+    """
+
+    family: Family
+    index: NDArray[np.int64]
+    row_scale: NDArray[np.int64] | None = None
+    point_offsets: NDArray[np.int64] | None = None
+    joint: bool = False
+
+
+def _term(model: RobotModel, f: Family, idx: NDArray[np.int64]) -> Term:
+    """The family ``f`` of ``model`` whose parameters sit at ``idx`` of the vector."""
+
+    def placed(local: NDArray[np.int64] | None) -> NDArray[np.int64] | None:
+        return None if local is None else np.where(local >= 0, idx[np.maximum(local, 0)] if len(idx) else -1, -1)
+
+    joint = any(getattr(type(f), m) is not getattr(Family, m) for m in ("joint_map", "joint_partials", "joint_rate"))
+    return Term(f, idx, placed(f.row_scale(model)), placed(f.point_offsets(model)), joint)
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
 class Chain:
     """A robot compiled for batched kinematics: its elementary motions, addressing a parameter vector.
 
@@ -74,7 +110,8 @@ class Chain:
     name : str
         The model's name, for messages.
     motions : tuple
-        Elementary motions from the world frame to the tool frame (base, rows, tool).
+        Elementary motions from the world frame to the tool frame (base, rows, tool), each
+        addressing a parameter of the family that made it.
     link_ends : tuple of int, shape (rows,)
         Index of the motion completing link frame i.
     n_params : int
@@ -83,19 +120,16 @@ class Chain:
         Independent joints n: the columns of ``q``.
     source : ndarray of int, shape (rows,)
         Per row: the column of ``q`` it takes its value from.
-    mimic_param : ndarray of int, shape (rows,)
-        Per row: index of its mimic multiplier in the parameter vector, or -1.
     parameter_names : tuple of str, shape (P,)
         Names of the parameter vector the motions address.
     nominal : ndarray, shape (P,)
         Nominal parameter vector (read-only), SI; the default ``params``.
-    gain_param : ndarray of int, shape (n,)
-        Per column of ``q``: index of its encoder gain ``gain{i}`` in the parameter vector.
     markers : ndarray, shape (M, 3)
         Nominal point of every marker in the tool frame, m; row 0 (the tool origin) is zero.
-    marker_param : ndarray of int, shape (M,)
-        Per marker: index of its ``marker{k}_x`` (then y, z) in the parameter vector, or -1
-        (the tool origin, and every marker of a chain whose vector has no ``markers`` block).
+    terms : tuple of Term
+        Every parameter family of the vector with the positions of its parameters: the robot's
+        (``model.layout``) and the space's set-up blocks that have one (``Block.family``). Their
+        joint-value, row-multiplier and measured-point contributions are summed at evaluation.
     """
 
     name: str
@@ -104,12 +138,22 @@ class Chain:
     n_params: int
     n_joints: int
     source: NDArray[np.int64]
-    mimic_param: NDArray[np.int64]
     parameter_names: tuple[str, ...]
     nominal: NDArray[np.float64]
-    gain_param: NDArray[np.int64]
     markers: NDArray[np.float64]
-    marker_param: NDArray[np.int64]
+    terms: tuple[Term, ...]
+
+    def __post_init__(self) -> None:
+        row_param = np.full(len(self.link_ends), -1, dtype=np.int64)  # per row: the parameter scaling its value
+        point_param = np.full(len(self.markers), -1, dtype=np.int64)  # per marker: its offset's x
+        for t in self.terms:
+            for out, placed in ((row_param, t.row_scale), (point_param, t.point_offsets)):
+                if placed is not None:
+                    out[placed >= 0] = placed[placed >= 0]
+        object.__setattr__(self, "row_param", row_param)
+        object.__setattr__(self, "point_param", point_param)
+        object.__setattr__(self, "joint_terms", tuple(t for t in self.terms if t.joint))
+        object.__setattr__(self, "has_mimic", bool(np.any(row_param >= 0)))
 
     @property
     def n_markers(self) -> int:
@@ -119,10 +163,14 @@ class Chain:
     def __repr__(self) -> str:
         return f"Chain({self.name!r}, rows={len(self.link_ends)}, n_joints={self.n_joints}, n_params={self.n_params})"
 
-    @property
-    def has_mimic(self) -> bool:
-        """True when some row follows another joint (else q's columns are the rows' values)."""
-        return bool(np.any(self.mimic_param >= 0))
+    row_param: NDArray[np.int64] = field(init=False, repr=False)
+    """Per row (rows,): the position of the parameter multiplying its joint value (a mimic multiplier), or -1."""
+    point_param: NDArray[np.int64] = field(init=False, repr=False)
+    """Per marker (M,): the position of its offset's x (then y, z), or -1."""
+    joint_terms: tuple[Term, ...] = field(init=False, repr=False)
+    """The terms that map readings to joint values."""
+    has_mimic: bool = field(init=False, repr=False)
+    """True when some row's value is scaled (a mimic follower: else q's columns are the rows' values)."""
 
     @property
     def parameters(self) -> NDArray[np.float64]:
@@ -158,46 +206,58 @@ STACK_POSES = 256
 """Up to this many poses the Jacobian's cross products are computed in one call."""
 
 
-def _compiled(m: Motion, index: dict[str, int], prefix: str, suffix: str, joint: int) -> _Motion:
-    """One elementary motion addressing the parameter ``prefix + field + suffix`` (and joint ``joint``)."""
-    if m.field is None:
+def _compiled(m: Motion, k: int, idx: NDArray[np.int64], joint: int) -> _Motion:
+    """One elementary motion addressing the family's parameter ``k`` (at ``idx[k]``) and joint ``joint``."""
+    if k < 0:
         return _Motion(m.kind, fixed=m.fixed)
-    return _Motion(m.kind, index[f"{prefix}{m.field}{suffix}"], joint if m.joint else -1)
+    return _Motion(m.kind, int(idx[k]), joint if m.joint else -1)
 
 
 def _compile(
-    model: RobotModel, names: tuple[str, ...] | None = None, nominal: NDArray[np.float64] | None = None
+    model: RobotModel,
+    names: tuple[str, ...] | None = None,
+    nominal: NDArray[np.float64] | None = None,
+    setup: tuple[Term, ...] = (),
 ) -> Chain:
     """The chain of ``model`` over the parameter vector ``names`` (default the model's own, with its
     nominal values; no memo: :func:`compile_chain` keeps it).
 
-    The device frame's corrections are motions only when ``names`` has them (the ``frame`` block
-    of a space); so are the markers' offsets.
+    Its families are the model's (``model.layout``) and the set-up's ``setup`` terms (the device
+    frame's corrections and the markers' offsets of a space's blocks); each gives its motions
+    after the base, in each row and after the tool.
     """
     names = model.parameter_names if names is None else names
     nominal = model.parameters if nominal is None else nominal
-    index = {name: k for k, name in enumerate(names)}
-    motions: list[_Motion] = [_Motion(FIXED, fixed=np.array(model.base))]
-    if "base_x" in index:
-        motions += [_compiled(m, index, "base_", "", -1) for m in FRAME_MOTIONS]
+    terms = tuple(_term(model, f, idx) for f, idx in model.layout.members) + setup
+
+    def stage(where: str | int, joint: int) -> list[_Motion]:
+        return [_compiled(m, k, t.index, joint) for t in terms for m, k in t.family.motions(model, where)]
+
+    motions: list[_Motion] = [_Motion(FIXED, fixed=np.array(model.base)), *stage("base", -1)]
     link_ends = []
-    for i, j in enumerate(model.joints):
-        motions += [_compiled(m, index, "", str(i + 1), i) for m in j.row.motions]
+    for i in range(len(model.joints)):
+        motions += stage(i, i)
         link_ends.append(len(motions) - 1)
-    motions.append(_Motion(FIXED, fixed=np.array(model.tool)))
-    motions += [_compiled(m, index, "tool_", "", -1) for m in FRAME_MOTIONS]
-    src = np.array([c for c, _ in model.mimic_map], dtype=np.int64)
-    mp = np.array([k for _, k in model.mimic_map], dtype=np.int64)
-    gp = np.array([index[g] for g in model.gain_names], dtype=np.int64)
+    motions += [_Motion(FIXED, fixed=np.array(model.tool)), *stage("tool", -1)]
     markers = np.vstack([np.zeros((1, 3)), np.array(model.markers, dtype=float).reshape(-1, 3)])
-    mk = np.array([-1] + [index.get(f"marker{k}_x", -1) for k in range(2, model.n_markers + 1)], dtype=np.int64)
     nominal = np.array(nominal, dtype=float)
     for a in (nominal, markers):
         a.setflags(write=False)
     return Chain(
-        model.name, tuple(motions), tuple(link_ends), len(names), model.n_joints, src, mp, names, nominal, gp,
-        markers, mk,
+        name=model.name, motions=tuple(motions), link_ends=tuple(link_ends), n_params=len(names),
+        n_joints=model.n_joints, source=np.array(model.row_sources, dtype=np.int64), parameter_names=names,
+        nominal=nominal, markers=markers, terms=terms,
     )  # fmt: skip
+
+
+def _setup_terms(model: RobotModel, space: ParameterSpace) -> tuple[Term, ...]:
+    """The terms of the space's set-up blocks that have a family (``frame``, ``markers``)."""
+    out, start = [], 0
+    for b in space.blocks:
+        if b.family is not None and b.name != ROBOT_BLOCK:
+            out.append(_term(model, b.family, np.arange(start, start + len(b), dtype=np.int64)))
+        start += len(b)
+    return tuple(out)
 
 
 def compile_chain(model: RobotModel, space: ParameterSpace | None = None) -> Chain:
@@ -242,9 +302,9 @@ def compile_chain(model: RobotModel, space: ParameterSpace | None = None) -> Cha
     names = tuple(space.names)
     # the motions depend on which set-up blocks the space has; the nuisance values on nothing here
     key = "kinematics.chain:" + "|".join(b.name for b in space.blocks) + f":{len(names)}"
-    chain = model.derived(key, lambda: _compile(model, names, space.nominal))
+    chain = model.derived(key, lambda: _compile(model, names, space.nominal, _setup_terms(model, space)))
     if chain.parameter_names != names or not np.array_equal(chain.nominal, space.nominal):
-        return _compile(model, names, space.nominal)
+        return _compile(model, names, space.nominal, _setup_terms(model, space))
     return chain
 
 
@@ -254,13 +314,44 @@ def _chain_of(model: RobotModel | Chain) -> Chain:
 
 def _row_gains(chain: Chain, params: NDArray[np.float64]) -> NDArray[np.float64]:
     """Per row: 1, or the mimic multiplier of a follower, shape (rows,)."""
-    return np.where(chain.mimic_param >= 0, params[np.maximum(chain.mimic_param, 0)], 1.0)
+    return np.where(chain.row_param >= 0, params[np.maximum(chain.row_param, 0)], 1.0)
 
 
-def _corrected(chain: Chain, params: NDArray[np.float64]) -> NDArray[np.float64] | None:
-    """Per column of q: ``1 + gain``, shape (n,), or None when every gain is 0 (``q`` is then the joint value)."""
-    k = params[chain.gain_param]
-    return 1.0 + k if np.any(k != 0.0) else None
+@dataclass(frozen=True)
+class _Joints:
+    """The joint values of a batch of readings and their derivatives, as the families make them.
+
+    ``value`` (N, n) is ``q * scale + offset``; ``rate`` is ``d value / d reading``: None (1),
+    shape (n,) or (N, n); ``partials[c]`` lists (parameter position, factor (N, 1)) moving column c.
+    """
+
+    value: NDArray[np.float64]
+    rate: NDArray[np.float64] | None
+    partials: tuple[list[tuple[int, NDArray[np.float64]]], ...] = ()
+
+
+def _joint_values(chain: Chain, q: NDArray[np.float64], params: NDArray[np.float64], partials: bool) -> _Joints:
+    """The corrected joint values of readings ``q`` (N, n): each joint family's scale and offset."""
+    scale: NDArray[np.float64] | None = None
+    offset: NDArray[np.float64] | None = None
+    rate: NDArray[np.float64] | None = None
+    cols: tuple[list[tuple[int, NDArray[np.float64]]], ...] = tuple([] for _ in range(chain.n_joints))
+    for t in chain.joint_terms:
+        phi = params[t.index]
+        s, o = t.family.joint_map(q, phi)
+        r = t.family.joint_rate(q, phi) if o is not None else None
+        scale = s if scale is None else scale if s is None else scale * s
+        offset = o if offset is None else offset if o is None else offset + o
+        rate = r if rate is None else rate if r is None else rate + r
+        got = t.family.joint_partials(q, phi) if partials else None
+        if got is not None:
+            for k, (c, f) in enumerate(zip(got[0].tolist(), got[1].T)):
+                cols[c].append((int(t.index[k]), f[:, None]))
+    value = q if scale is None else q * scale
+    if offset is not None:
+        value = value + offset
+    rate = scale if rate is None else (1.0 if scale is None else scale) + rate
+    return _Joints(value, rate, cols)
 
 
 def joint_values(model: RobotModel | Chain, q: ArrayLike, params: ArrayLike | None = None) -> NDArray[np.float64]:
@@ -283,8 +374,7 @@ def joint_values(model: RobotModel | Chain, q: ArrayLike, params: ArrayLike | No
     chain = _chain_of(model)
     qa, single = _check_q(chain, q)
     phi = _check_params(chain, params)
-    enc = _corrected(chain, phi)
-    full = (qa if enc is None else qa * enc)[:, chain.source] * _row_gains(chain, phi)
+    full = _joint_values(chain, qa, phi, False).value[:, chain.source] * _row_gains(chain, phi)
     return full[0] if single else full
 
 
@@ -367,19 +457,18 @@ def _add_columns(
     chain: Chain,
     axes: list[_Axis],
     p: NDArray[np.float64],
-    q_read: NDArray[np.float64],
-    q_ind: NDArray[np.float64],
-    enc: NDArray[np.float64] | None,
+    joints: _Joints,
     gains: NDArray[np.float64],
     Jp: NDArray[np.float64] | None,
     Jq: NDArray[np.float64] | None,
 ) -> None:
     """Add every motion's column to the parameter (Jp, (N, 6, P)) and joint (Jq, (N, 6, n)) Jacobians.
 
-    ``q_read`` (N, n) are the readings, ``q_ind`` (N, n) the corrected joint values and ``enc`` (n,)
-    their ratio ``1 + gain`` (None: all gains 0).
+    ``joints`` holds the corrected joint values (N, n), their rate per reading and the joint
+    families' partials; ``gains`` (rows,) the rows' multipliers.
     """
     N = p.shape[0]
+    rate = joints.rate
     # Every rotation's column is u x (p - o). For few poses, one cross product over all of them,
     # shape (M, N, 3), saves the per-call overhead; for many, stacking would cost more than it saves.
     rot = [a for a in axes if a[0].kind < TRANS_X]
@@ -393,16 +482,19 @@ def _add_columns(
             col_p, col_w = (next(stacked) if stacked is not None else np.cross(u, p - o)), u
         else:
             col_p, col_w = u, None
-        cols: list[tuple[NDArray[np.float64] | None, int, NDArray[np.float64] | None]] = [(Jp, m.param, None)]
-        if m.joint >= 0:  # the joint's own motion: its column of q, scaled by a mimic multiplier and 1 + gain
-            c, follows = int(chain.source[m.joint]), chain.mimic_param[m.joint] >= 0
+        cols: list[tuple[NDArray[np.float64] | None, int, Any]] = [(Jp, m.param, None)]
+        if m.joint >= 0:  # the joint's own motion: its column of q, scaled by a row multiplier and the rate
+            c, follows = int(chain.source[m.joint]), chain.row_param[m.joint] >= 0
             mult = gains[m.joint] if follows else None
-            dq = mult if enc is None else enc[c] * (1.0 if mult is None else mult)  # d value / d reading
+            if rate is None:
+                dq = mult  # d value / d reading
+            else:
+                dq = (rate[c] if rate.ndim == 1 else rate[:, c, None]) * (1.0 if mult is None else mult)
             cols.append((Jq, c, dq))
             if follows:  # d value / d multiplier = the leader's corrected value
-                cols.append((Jp, int(chain.mimic_param[m.joint]), q_ind[:, c, None]))
-            # d value / d gain = the reading (times a follower's multiplier)
-            cols.append((Jp, int(chain.gain_param[c]), q_read[:, c, None] * (1.0 if mult is None else mult)))
+                cols.append((Jp, int(chain.row_param[m.joint]), joints.value[:, c, None]))
+            # d value / d a joint family's parameter (a gain: the reading), times a follower's multiplier
+            cols += [(Jp, i, f * (1.0 if mult is None else mult)) for i, f in joints.partials[c]]
         for J, i, g in cols:
             if J is None or i < 0:
                 continue
@@ -420,11 +512,9 @@ def _evaluate(
     joint_jac: bool = False,
     links: bool = False,
 ) -> tuple[NDArray[np.float64], NDArray | None, NDArray | None, NDArray | None]:
-    q_read = q
-    enc = _corrected(chain, params)
-    q_ind = q_read if enc is None else q_read * enc  # the corrected joint values
+    joints = _joint_values(chain, q, params, param_jac)
     gains = _row_gains(chain, params)
-    q_rows = q_ind[:, chain.source] * gains if chain.has_mimic else q_ind  # one column per row of the chain
+    q_rows = joints.value[:, chain.source] * gains if chain.has_mimic else joints.value  # one column per row
     N = q_rows.shape[0]
     R, p, axes, link_R, link_p = _walk(chain, q_rows, params, param_jac or joint_jac, links)
 
@@ -435,7 +525,7 @@ def _evaluate(
 
     Jp = np.zeros((N, 6, chain.n_params)) if param_jac else None
     Jq = np.zeros((N, 6, chain.n_joints)) if joint_jac else None
-    _add_columns(chain, axes, p, q_read, q_ind, enc, gains, Jp, Jq)
+    _add_columns(chain, axes, p, joints, gains, Jp, Jq)
 
     L = None
     if links:
@@ -533,7 +623,7 @@ def joint_jacobian(
 def _marker_offsets(chain: Chain, phi: NDArray[np.float64]) -> NDArray[np.float64]:
     """Every marker's point in the tool frame, with its corrections, shape (M, 3); marker 0 at the origin."""
     offsets = np.array(chain.markers)
-    for m, c in enumerate(chain.marker_param):
+    for m, c in enumerate(chain.point_param):
         if c >= 0:
             offsets[m] += phi[c : c + 3]
     return offsets
@@ -580,7 +670,7 @@ def marker_jacobian(
     lever = np.einsum("nij,nj->ni", R, _marker_offsets(chain, phi)[k])  # R o, world frame
     points = p + lever
     Jm = J[:, :3] - np.cross(lever[:, :, None], J[:, 3:], axis=1)  # J_p + w x (R o) = J_p - (R o) x w
-    for m, c in enumerate(chain.marker_param):
+    for m, c in enumerate(chain.point_param):
         if c >= 0:
             rows = k == m
             Jm[rows, :, c : c + 3] = R[rows]

@@ -62,7 +62,20 @@ from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import ModelError, ParameterError
 from robotcal.core._transforms import matrix_to_rpy
-from robotcal.core._units import ANGLE_UNITS, LENGTH_UNITS, is_angle, is_length, joint_unit, quotient
+from robotcal.core._units import ANGLE_UNITS, LENGTH_UNITS
+from robotcal.model._families import (  # the scales are the families'; re-exported for the layers above
+    ANGLE_SCALE,  # noqa: F401
+    GAIN_SCALE,  # noqa: F401
+    LENGTH_SCALE,  # noqa: F401
+    MIMIC_SCALE,  # noqa: F401
+    ROBOT_FAMILIES,
+    SETUP_FAMILIES,
+    Family,
+    Folding,
+    Layout,
+    family_class,
+    layout,
+)
 from robotcal.model._rows import (
     CONVENTIONS,
     FRAME_FIELDS,
@@ -70,7 +83,6 @@ from robotcal.model._rows import (
     ROW_KINDS,
     Row,
 )
-from robotcal.model._rows import frame_correction as _correction
 
 JOINT_TYPES = ("revolute", "prismatic")
 _T = TypeVar("_T")
@@ -80,16 +92,6 @@ FRAME_NAMES = tuple(f"base_{f}" for f in FRAME_FIELDS)
 
 HAYATI_THRESHOLD = math.radians(2.0)
 """A row whose twist is within this angle of 0 or pi connects (nearly) parallel axes."""
-
-LENGTH_SCALE = 1e-3
-"""Nominal uncertainty of a length parameter, m; scales the identification problem."""
-ANGLE_SCALE = 1e-3
-"""Nominal uncertainty of an angle parameter, rad (about 0.06 degrees)."""
-MIMIC_SCALE = 1e-3
-"""Nominal uncertainty of a mimic multiplier (dimensionless, or m/rad)."""
-
-GAIN_SCALE = 1e-3
-"""Nominal uncertainty of an encoder gain (dimensionless: 1e-3 is 0.1 %)."""
 
 _LENGTH_UNITS, _ANGLE_UNITS = LENGTH_UNITS, ANGLE_UNITS  # the file units, from robotcal.core._units
 
@@ -397,6 +399,9 @@ class RobotModel:
         Further measured points fixed to the tool, in the tool frame, m: markers 2, 3, ...
         (marker 1 is the tool frame's origin): the nominal geometry. Their corrections
         ``marker{k}_x/y/z`` are set-up parameters (:attr:`setup_names`), not in this model's vector.
+    families : tuple of Family
+        Parameter families added to the built-in ones (:meth:`with_family`, a plug-in's); their
+        parameters follow the tool frame's in the vector.
     """
 
     name: str
@@ -405,6 +410,7 @@ class RobotModel:
     tool: NDArray[np.float64] = field(default_factory=lambda: _readonly(np.eye(4)))
     description: str = ""
     markers: tuple[tuple[float, float, float], ...] = ()
+    families: tuple[Family, ...] = ()
 
     def __post_init__(self) -> None:
         joints = tuple(self.joints)
@@ -422,6 +428,7 @@ class RobotModel:
         object.__setattr__(self, "base", _readonly(self.base))
         object.__setattr__(self, "tool", _readonly(self.tool))
         _check_model(self)
+        _check_families(self)
 
     def derived(self, key: str, build: Callable[[], _T]) -> _T:
         """A value computed from this (immutable) model once, by ``build()``, and kept with it.
@@ -491,16 +498,45 @@ class RobotModel:
         return tuple(out)
 
     @cached_property
-    def _layout(self) -> tuple[tuple[int, str], ...]:
-        """(joint index, or -1 for the tool frame, field) of every parameter."""
-        rows = [(i, f) for i, j in enumerate(self.joints) for f in j.fields]
-        gains = [(i, "gain") for i, j in enumerate(self.joints) if j.mimic is None]  # after the rows, before the tool
-        return tuple(rows + gains + [(-1, f) for f in FRAME_FIELDS])
+    def row_sources(self) -> tuple[int, ...]:
+        """Per chain row: the column of ``q`` it takes its value from (a follower's leader's), shape (rows,)."""
+        col = {j.name: k for k, j in enumerate(self.independent_joints)}
+        return tuple(col[j.name if j.mimic is None else j.mimic.joint] for j in self.joints)
+
+    @cached_property
+    def layout(self) -> Layout:
+        """The robot's own vector as its families lay it out (:mod:`robotcal.model._families`):
+        :data:`~robotcal.model._families.ROBOT_FAMILIES`, then :attr:`families`."""
+        return layout(self, ROBOT_FAMILIES + self.families)
+
+    @cached_property
+    def setup_layout(self) -> Layout:
+        """The set-up's vector (:attr:`setup_names`): the ``frame`` and ``markers`` families."""
+        return layout(self, SETUP_FAMILIES)
+
+    def with_family(self, family: Family) -> RobotModel:
+        """A new model with the parameter family ``family`` added after its own (see
+        :mod:`robotcal.model._families`); its parameters join the vector at the end.
+
+        Raises
+        ------
+        ModelError
+            If ``family``'s class is not the one registered under its kind, if the model has a
+            family of that kind already, or if one of its names is already a parameter (naming both).
+        """
+        return replace(self, families=self.families + (family,))
+
+    def family(self, kind: str) -> Family:
+        """The model's family of ``kind`` (built-in or added)."""
+        for f, _ in self.layout.members:
+            if f.kind == kind:
+                return f
+        raise ParameterError(f"model {self.name!r} has no parameter family {kind!r}")
 
     @cached_property
     def parameter_names(self) -> tuple[str, ...]:
-        """Names of the robot's own parameter vector, shape (P,): joint rows, gains, tool frame."""
-        return tuple(f"{f}{i + 1}" if i >= 0 else f"tool_{f}" for i, f in self._layout)
+        """Names of the robot's own parameter vector, shape (P,): joint rows, gains, tool frame, added families."""
+        return self.layout.names
 
     @cached_property
     def setup_names(self) -> tuple[str, ...]:
@@ -512,32 +548,20 @@ class RobotModel:
         :meth:`with_parameters` accepts them by name and folds them into :attr:`base` and
         :attr:`markers`.
         """
-        marks = [f"marker{k}_{f}" for k in range(2, self.n_markers + 1) for f in ("x", "y", "z")]
-        return FRAME_NAMES + tuple(marks)
+        return self.setup_layout.names
 
     @cached_property
     def parameter_units(self) -> tuple[str, ...]:
-        """Unit of every parameter (see :mod:`robotcal.core._units`), shape (P,).
+        """Unit of every parameter (see :mod:`robotcal.core._units`), shape (P,), as its family gives it.
 
         ``'m'``, ``'rad'``, ``'1'`` for a gain, a mimic multiplier's (``'1'``, ``'m/rad'``, ``'rad/m'``).
         """
-
-        def unit(i: int, f: str) -> str:
-            if f == "gain":
-                return "1"
-            if f == "mimic":
-                j = self.joints[i]
-                assert j.mimic is not None  # the layout has a mimic field for mimic joints only
-                lead = next(k for k in self.joints if k.name == j.mimic.joint)
-                return quotient(joint_unit(j.revolute), joint_unit(lead.revolute))
-            return "m" if f in ("d", "a", "x", "y", "z") else "rad"
-
-        return tuple(unit(i, f) for i, f in self._layout)
+        return tuple(p.unit for p in self.layout.params)
 
     @property
     def setup_units(self) -> tuple[str, ...]:
         """Units of :attr:`setup_names`: m and rad."""
-        return tuple("rad" if n.startswith("base_r") else "m" for n in self.setup_names)
+        return tuple(p.unit for p in self.setup_layout.params)
 
     @property
     def n_markers(self) -> int:
@@ -546,28 +570,17 @@ class RobotModel:
 
     @property
     def parameter_scales(self) -> NDArray[np.float64]:
-        """Nominal uncertainty of every parameter, shape (P,).
+        """Nominal uncertainty of every parameter, shape (P,), as its family gives it.
 
         :data:`LENGTH_SCALE` for lengths, :data:`ANGLE_SCALE` for angles, :data:`GAIN_SCALE` for
         encoder gains and :data:`MIMIC_SCALE` for mimic multipliers.
         """
-        return np.array(
-            [
-                GAIN_SCALE
-                if f == "gain"
-                else LENGTH_SCALE
-                if is_length(u)
-                else ANGLE_SCALE
-                if is_angle(u)
-                else MIMIC_SCALE
-                for (_, f), u in zip(self._layout, self.parameter_units)
-            ]
-        )
+        return np.array([p.scale for p in self.layout.params], dtype=float)
 
-    @cached_property
+    @property
     def gain_names(self) -> tuple[str, ...]:
         """Names of the encoder gains ``gain{i}``, one per independent joint, shape (n,)."""
-        return tuple(f"gain{i + 1}" for i, j in enumerate(self.joints) if j.mimic is None)
+        return tuple(p.name for p in self.family("gains").params(self))
 
     @property
     def encoder_gains(self) -> NDArray[np.float64]:
@@ -576,8 +589,7 @@ class RobotModel:
 
     def parameter_joint(self, name: str) -> int | None:
         """Index of the joint whose row or gain holds parameter ``name``; None for the tool frame."""
-        row = self._layout[self.parameter_index(name)][0]
-        return row if row >= 0 else None
+        return self.layout.params[self.parameter_index(name)].joint
 
     @cached_property
     def _index(self) -> dict[str, int]:
@@ -601,17 +613,18 @@ class RobotModel:
                     f"not of robot {self.name!r}: it is in ParameterSpace.from_model(model), block "
                     f"{'frame' if name.startswith('base_') else 'markers'!r}"
                 ) from None
+            added = "".join(f", {f.kind} ({', '.join(f.patterns)})" for f in self.families)
             raise ParameterError(
                 gain_problem(self, name)
                 or f"unknown parameter {name!r} for model {self.name!r}; "
                 f"parameters are theta1..theta{len(self.joints)}, d*, a*, alpha*, beta* (Hayati rows), mimic* (mimic rows), "
-                "tool_*, gain* (independent joints); the set-up adds base_* and marker*"
+                f"tool_*, gain* (independent joints){added}; the set-up adds base_* and marker*"
             ) from None
 
     @property
     def parameters(self) -> NDArray[np.float64]:
         """Nominal parameter vector, shape (P,), SI units (the tool corrections are 0)."""
-        return np.array([self.joints[i].value(f) if i >= 0 else 0.0 for i, f in self._layout], dtype=float)
+        return np.array([p.nominal for p in self.layout.params], dtype=float)
 
     def setup_values(self, reference: RobotModel) -> dict[str, float]:
         """The set-up's values (:attr:`setup_names`, SI) that take ``reference``'s base and markers to this model's.
@@ -634,24 +647,8 @@ class RobotModel:
         marks = (np.array(self.markers, dtype=float) - np.array(reference.markers, dtype=float)).ravel().tolist()
         return {n: float(v) for n, v in zip(self.setup_names, frame + marks)}
 
-    def with_parameters(self, values: ArrayLike | Mapping[str, float]) -> RobotModel:
-        """A new model whose kinematics are those of the parameter vector ``values``.
-
-        Parameters
-        ----------
-        values : array_like, shape (P,) or (C,), or mapping of name to value
-            The robot's parameter vector (SI); or the vector of its calibration space
-            (``ParameterSpace.from_model(model)``: the robot's, then the set-up's corrections
-            :attr:`setup_names`, ``base_*`` and ``marker*``, C = P + 6 + 3 (M - 1)); or the
-            parameters to change by name, the set-up's included.
-
-        Returns
-        -------
-        RobotModel
-            New model; tool corrections are folded into its tool transform (and, by name, the
-            device frame's into :attr:`base` and the markers' into :attr:`markers`), so its own
-            correction parameters are zero.
-        """
+    def _vectors(self, values: ArrayLike | Mapping[str, float]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The robot's vector (P,) and the set-up's of :meth:`with_parameters`' ``values``."""
         setup = np.zeros(len(self.setup_names))
         if isinstance(values, Mapping):
             vec = self.parameters
@@ -675,22 +672,46 @@ class RobotModel:
             names = self.parameter_names + self.setup_names
             bad = [names[i] for i in np.flatnonzero(~np.isfinite(np.concatenate([vec, setup])))]
             raise ParameterError(f"non-finite parameter values: {', '.join(bad)}")
-        changes: list[dict[str, Any]] = [{} for _ in self.joints]
-        row_values: list[dict[str, float]] = [{} for _ in self.joints]  # the row's fields
-        for (i, f), v in zip(self._layout, vec):
-            if i >= 0 and f == "mimic":
-                changes[i]["mimic"] = Mimic(self.joints[i].mimic.joint, float(v))  # type: ignore[union-attr]
-            elif i >= 0 and f == "gain":
-                changes[i]["gain"] = float(v)
-            elif i >= 0:
-                row_values[i][f] = float(v)
+        return vec, setup
+
+    def with_parameters(self, values: ArrayLike | Mapping[str, float]) -> RobotModel:
+        """A new model whose kinematics are those of the parameter vector ``values``.
+
+        Parameters
+        ----------
+        values : array_like, shape (P,) or (C,), or mapping of name to value
+            The robot's parameter vector (SI); or the vector of its calibration space
+            (``ParameterSpace.from_model(model)``: the robot's, then the set-up's corrections
+            :attr:`setup_names`, ``base_*`` and ``marker*``, C = P + 6 + 3 (M - 1)); or the
+            parameters to change by name, the set-up's included.
+
+        Returns
+        -------
+        RobotModel
+            New model; each family folds its values into it (:meth:`Family.fold
+            <robotcal.model._families.Family.fold>`): tool corrections into its tool transform
+            (and, by name, the device frame's into :attr:`base` and the markers' into
+            :attr:`markers`), so its own correction parameters are zero; an added family keeps
+            its values.
+        """
+        vec, setup = self._vectors(values)
+        into = Folding(
+            joints=[{} for _ in self.joints],
+            rows=[{} for _ in self.joints],
+            base=np.array(self.base),
+            tool=np.array(self.tool),
+            markers=[np.array(m, dtype=float) for m in self.markers],
+            families={f.kind: f for f in self.families},
+        )
+        for f, idx in self.layout.members:
+            f.fold(self, vec[idx], into)
+        for f, idx in self.setup_layout.members:
+            f.fold(self, setup[idx], into)
         # the row folds origin corrections into its origin and keeps its Hayati decision (the layout must not change)
-        joints = tuple(replace(j, **j.row.replaced(vals), **c) for j, c, vals in zip(self.joints, changes, row_values))
-        t = self._index["tool_x"]
-        base = self.base @ _correction(setup[:6])
-        tool = self.tool @ _correction(vec[t : t + 6])
-        markers = tuple(tuple(np.array(m) + setup[6 + 3 * k : 9 + 3 * k]) for k, m in enumerate(self.markers))
-        return replace(self, joints=joints, base=base, tool=tool, markers=markers)
+        joints = tuple(replace(j, **j.row.replaced(r), **c) for j, c, r in zip(self.joints, into.joints, into.rows))
+        markers = tuple(tuple(m) for m in into.markers)
+        families = tuple(into.families[f.kind] for f in self.families)
+        return replace(self, joints=joints, base=into.base, tool=into.tool, markers=markers, families=families)
 
 
 def gain_problem(model: RobotModel, name: Any) -> str | None:
@@ -766,6 +787,27 @@ def _check_model(model: RobotModel) -> None:
         R = T[:3, :3]
         if np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or np.linalg.det(R) < 0:
             raise ModelError(f"{where}: {label} rotation is not a proper rotation matrix")
+
+
+def _check_families(model: RobotModel) -> None:
+    """The added families are registered, one per kind, and make no name another family makes."""
+    kinds: dict[str, Family] = {f.kind: f for f in ROBOT_FAMILIES + SETUP_FAMILIES}
+    for f in model.families:
+        if not isinstance(f, Family):
+            raise ModelError(f"model {model.name!r}: families= holds {type(f).__name__}, not a Family")
+        cls = family_class(f.kind, f"model {model.name!r}: ")
+        if type(f) is not cls:
+            raise ModelError(
+                f"model {model.name!r}: family {type(f).__qualname__} is not the class registered as {f.kind!r} "
+                f"({cls.__module__}.{cls.__qualname__})"
+            )
+        if f.kind in kinds:
+            raise ModelError(f"model {model.name!r}: it has a parameter family {f.kind!r} already")
+        kinds[f.kind] = f
+    own = set(model.layout.names)  # raises when two families make one name
+    clash = own & set(model.setup_names)
+    if clash:
+        raise ModelError(f"model {model.name!r}: parameter(s) {', '.join(sorted(clash))} clash with the set-up's")
 
 
 def _inertia_matrix(i: Sequence[float]) -> NDArray[np.float64]:

@@ -30,8 +30,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core._errors import ParameterError
-from robotcal.core._units import is_angle
-from robotcal.model._robot import ANGLE_SCALE, LENGTH_SCALE, RobotModel
+from robotcal.model._families import Family
+from robotcal.model._robot import RobotModel
 
 ROBOT_BLOCK = "robot"
 """Name of the block holding the robot's own parameters."""
@@ -61,6 +61,11 @@ class Block:
     always : bool
         Fitted whatever the parameter selection (a plane, a bar length: there is no nominal
         value to hold them at); the robot's, the frame's and the markers' are fitted when asked.
+    family : Family or None
+        The parameter family whose contribution the kinematics take from this block (the set-up's
+        ``frame`` and ``markers``, :mod:`robotcal.model._families`); None for a block no motion
+        uses (a plane, a bar length: the measurement models read them) and for the robot's
+        block, whose families are the model's.
     """
 
     name: str
@@ -69,6 +74,7 @@ class Block:
     scales: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     nominal: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     always: bool = False
+    family: Family | None = None
 
     def __post_init__(self) -> None:
         names, units = tuple(str(n) for n in self.names), tuple(str(u) for u in self.units)
@@ -118,21 +124,38 @@ class ParameterSpace:
                 seen[n] = b.name
         if len({b.name for b in blocks}) != len(blocks):
             raise ParameterError(f"block names must be distinct, got {[b.name for b in blocks]}")
-        object.__setattr__(self, "_index", {n: i for i, n in enumerate(self.names)})
+        names = tuple(n for b in blocks for n in b.names)  # kept: the space is immutable (issue 19)
+        object.__setattr__(self, "_names", names)
+        object.__setattr__(self, "_index", {n: i for i, n in enumerate(names)})
 
     @classmethod
     def from_model(cls, model: RobotModel) -> ParameterSpace:
         """The calibration space of ``model``: its own block ``robot`` (``model.parameter_names``),
         then the set-up's ``frame`` and, when the description has further markers, ``markers``
-        (``model.setup_names``, nominal 0: corrections of ``model.base`` and ``model.markers``)."""
+        (``model.setup_names``, nominal 0: corrections of ``model.base`` and ``model.markers``),
+        each with its family. Built once per model (the space is immutable)."""
+        return model.derived("params.space", lambda: cls._of(model)) if cls is ParameterSpace else cls._of(model)
+
+    @classmethod
+    def _of(cls, model: RobotModel) -> ParameterSpace:
         block = Block(
             ROBOT_BLOCK, model.parameter_names, model.parameter_units, model.parameter_scales, model.parameters
         )
-        names, units = model.setup_names, model.setup_units
-        scales = np.array([ANGLE_SCALE if is_angle(u) else LENGTH_SCALE for u in units])
-        frame = Block(FRAME_BLOCK, names[:6], units[:6], scales[:6], np.zeros(6))
-        markers = (Block(MARKERS_BLOCK, names[6:], units[6:], scales[6:], np.zeros(len(names) - 6)),)
-        return cls((block, frame) + (markers if len(names) > 6 else ()), model)
+        setup = []
+        for (fam, idx), name in zip(model.setup_layout.members, (FRAME_BLOCK, MARKERS_BLOCK)):
+            ps = [model.setup_layout.params[i] for i in idx]
+            if ps:
+                setup.append(
+                    Block(
+                        name,
+                        tuple(p.name for p in ps),
+                        tuple(p.unit for p in ps),
+                        np.array([p.scale for p in ps]),
+                        np.array([p.nominal for p in ps]),
+                        family=fam,
+                    )
+                )
+        return cls((block, *setup), model)
 
     @property
     def always_fitted(self) -> list[int]:
@@ -152,7 +175,7 @@ class ParameterSpace:
     @property
     def names(self) -> tuple[str, ...]:
         """Every parameter name, shape (S,)."""
-        return tuple(n for b in self.blocks for n in b.names)
+        return self._names  # type: ignore[attr-defined]
 
     @property
     def units(self) -> tuple[str, ...]:
