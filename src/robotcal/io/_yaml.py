@@ -16,6 +16,7 @@ from robotcal.core._safe_io import Limits, current_limits, load_yaml, parse_numb
 from robotcal.core._transforms import xyz_rpy_to_matrix
 from robotcal.core._units import ANGLE_UNITS, LENGTH_UNITS, PER_SI, file_factor, format_value
 from robotcal.io._inertia import KEPT, InertiaRule, checked_inertia, inertia_rule
+from robotcal.model._families import Family, family_class
 from robotcal.model._robot import (
     JOINT_TYPES,
     Inertial,
@@ -118,7 +119,9 @@ def _joint_or_fail(source: str, where: str, **fields: Any) -> Joint:
         raise ModelError(f"{source}: {where}: {e}") from None
 
 
-_TOP_KEYS = {"name", "description", "units", "convention", "base", "tool", "joints", "as_built", "source", "markers"}
+_TOP_KEYS = {
+    "name", "description", "units", "convention", "base", "tool", "joints", "as_built", "source", "markers", "families",
+}  # fmt: skip
 _JOINT_KEYS = {
     "name",
     "type",
@@ -342,9 +345,24 @@ def _model(r: _Reader, doc: Mapping[str, Any], name: str, joints: list[Joint], L
             tool=_frame(r, doc, "tool", L, A),
             description=str(desc),
             markers=markers,  # type: ignore[arg-type]  # RobotModel checks that each has 3 values
+            families=_families(r, doc),
         )
     except ModelError as e:
         raise ModelError(f"{r.source}: {e}") from None
+
+
+def _families(r: _Reader, doc: Mapping[str, Any]) -> tuple[Family, ...]:
+    """The added parameter families of ``families:`` (registered plug-ins, values SI)."""
+    fd = doc.get("families") or []
+    if not isinstance(fd, list):
+        raise r.fail("families", "expected a list of {family: <kind>, values: {name: value}} entries")
+    out = []
+    for k, entry in enumerate(fd, start=1):
+        where = f"families[{k}]"
+        if not isinstance(entry, Mapping) or not isinstance(entry.get("family"), str):
+            raise r.fail(where, "expected a mapping with the family's kind, {family: <kind>, values: {...}}")
+        out.append(family_class(entry["family"], f"{r.source}: {where}: ").from_doc(entry, f"{r.source}: {where}"))
+    return tuple(out)
 
 
 def _as_built(r: _Reader, doc: Mapping[str, Any], model: RobotModel, lu: str, au: str) -> dict[str, float]:
@@ -463,6 +481,8 @@ def model_to_dict(model: RobotModel) -> dict[str, Any]:
     }
     if model.markers:
         doc["markers"] = [list(m) for m in model.markers]
+    if model.families:
+        doc["families"] = [f.to_doc() for f in model.families]
     return doc
 
 

@@ -2,12 +2,22 @@
 
 Each joint's row is one of the row kinds :class:`ModifiedDH`, :class:`StandardDH` and
 :class:`OriginAxis` (``joint.row``), which know their parameter fields, their elementary motions
-(:class:`Motion`) and their entries in a description file.
+(:class:`Motion`) and their entries in a description file. The parameter vector is laid out by
+parameter families (:class:`Family`, :func:`register_family`), each with its contribution to
+the kinematics.
 """
 
 from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
+    from robotcal.model._families import (
+        ROBOT_FAMILIES,
+        SETUP_FAMILIES,
+        Family,
+        Param,
+        family_class,
+        register_family,
+    )
     from robotcal.model._robot import (
         JOINT_TYPES,
         Inertial,
@@ -35,6 +45,12 @@ __getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "CONVENTIONS",
+    "Family",
+    "Param",
+    "ROBOT_FAMILIES",
+    "SETUP_FAMILIES",
+    "family_class",
+    "register_family",
     "FRAME_FIELDS",
     "HAYATI_FIELDS",
     "Inertial",

@@ -132,6 +132,24 @@ class Family:
         """The same family with nominal ``values`` (name to SI value)."""
         return replace(self, values=tuple(values.items()))
 
+    def to_doc(self) -> dict[str, Any]:
+        """The family's entry in a robot file's ``families:`` list (values SI)."""
+        return {"family": self.kind, "values": {k: v for k, v in self.values}}
+
+    @classmethod
+    def from_doc(cls, doc: Mapping[str, Any], where: str) -> Family:
+        """The family of a file's entry (:meth:`to_doc`); :class:`ModelError` naming ``where`` when malformed."""
+        values = doc.get("values") or {}
+        extra = sorted(set(doc) - {"family", "values"})
+        if extra or not isinstance(values, Mapping):
+            raise ModelError(
+                f"{where}: expected {{family: {cls.kind}, values: {{name: value, ...}}}}, got {dict(doc)!r}"
+            )
+        for k, v in values.items():
+            if not isinstance(k, str) or isinstance(v, bool) or not isinstance(v, (int, float)) or not np.isfinite(v):
+                raise ModelError(f"{where}: value {k!r}: {v!r} is not a finite number (SI)")
+        return cls(values=tuple((k, float(v)) for k, v in values.items()))
+
     # -- contributions (default: none); phi is the family's own part of the vector, shape (k,)
     def joint_map(
         self, q: NDArray[np.float64], phi: NDArray[np.float64]
@@ -232,11 +250,9 @@ class Mimics(Family):
         return rows
 
     def fold(self, model: RobotModel, values: NDArray[np.float64], into: Folding) -> None:
-        from robotcal.model._robot import Mimic
-
         for p, v in zip(self.params(model), values.tolist()):
-            lead = model.joints[p.joint].mimic  # type: ignore[index]
-            into.joints[p.joint]["mimic"] = Mimic(lead.joint, v)  # type: ignore[index, union-attr]
+            mimic = model.joints[p.joint].mimic  # type: ignore[index]
+            into.joints[p.joint]["mimic"] = replace(mimic, multiplier=v)  # type: ignore[index, type-var]
 
 
 class Gains(Family):
@@ -387,6 +403,30 @@ def family_class(kind: str, where: str = "") -> type[Family]:
 
 for _f in ROBOT_FAMILIES + SETUP_FAMILIES:
     register_family(type(_f))
+
+
+def check_families(model: RobotModel) -> None:
+    """The added families are registered, one per kind, and make no name another family makes."""
+    kinds: dict[str, Family] = {f.kind: f for f in ROBOT_FAMILIES + SETUP_FAMILIES}
+    for f in model.families:
+        if not isinstance(f, Family):
+            raise ModelError(f"model {model.name!r}: families= holds {type(f).__name__}, not a Family")
+        cls = family_class(f.kind, f"model {model.name!r}: ")
+        if type(f) is not cls:
+            raise ModelError(
+                f"model {model.name!r}: family {type(f).__qualname__} is not the class registered as {f.kind!r} "
+                f"({cls.__module__}.{cls.__qualname__})"
+            )
+        if f.kind in kinds:
+            raise ModelError(f"model {model.name!r}: it has a parameter family {f.kind!r} already")
+        kinds[f.kind] = f
+        unknown = sorted(set(dict(f.values)) - {p.name for p in f.params(model)})
+        if unknown:
+            raise ModelError(f"model {model.name!r}: family {f.kind!r} has no parameter(s) {', '.join(unknown)}")
+    own = set(model.layout.names)  # raises when two families make one name
+    clash = own & set(model.setup_names)
+    if clash:
+        raise ModelError(f"model {model.name!r}: parameter(s) {', '.join(sorted(clash))} clash with the set-up's")
 
 
 # --------------------------------------------------------------------------- the layout

@@ -73,7 +73,7 @@ from robotcal.model._families import (  # the scales are the families'; re-expor
     Family,
     Folding,
     Layout,
-    family_class,
+    check_families,
     layout,
 )
 from robotcal.model._rows import (
@@ -428,7 +428,7 @@ class RobotModel:
         object.__setattr__(self, "base", _readonly(self.base))
         object.__setattr__(self, "tool", _readonly(self.tool))
         _check_model(self)
-        _check_families(self)
+        check_families(self)
 
     def derived(self, key: str, build: Callable[[], _T]) -> _T:
         """A value computed from this (immutable) model once, by ``build()``, and kept with it.
@@ -484,18 +484,6 @@ class RobotModel:
             elif not math.isfinite(hi):
                 lim[k, 1] = lo + 2 * half
         return lim
-
-    @cached_property
-    def mimic_map(self) -> tuple[tuple[int, int], ...]:
-        """Per chain row: (column of ``q`` it takes its value from, index of its ``mimic`` parameter or -1)."""
-        col = {j.name: k for k, j in enumerate(self.independent_joints)}
-        out = []
-        for i, j in enumerate(self.joints):
-            if j.mimic is None:
-                out.append((col[j.name], -1))
-            else:
-                out.append((col[j.mimic.joint], self.parameter_index(f"mimic{i + 1}")))
-        return tuple(out)
 
     @cached_property
     def row_sources(self) -> tuple[int, ...]:
@@ -787,27 +775,6 @@ def _check_model(model: RobotModel) -> None:
         R = T[:3, :3]
         if np.abs(R.T @ R - np.eye(3)).max() > 1e-9 or np.linalg.det(R) < 0:
             raise ModelError(f"{where}: {label} rotation is not a proper rotation matrix")
-
-
-def _check_families(model: RobotModel) -> None:
-    """The added families are registered, one per kind, and make no name another family makes."""
-    kinds: dict[str, Family] = {f.kind: f for f in ROBOT_FAMILIES + SETUP_FAMILIES}
-    for f in model.families:
-        if not isinstance(f, Family):
-            raise ModelError(f"model {model.name!r}: families= holds {type(f).__name__}, not a Family")
-        cls = family_class(f.kind, f"model {model.name!r}: ")
-        if type(f) is not cls:
-            raise ModelError(
-                f"model {model.name!r}: family {type(f).__qualname__} is not the class registered as {f.kind!r} "
-                f"({cls.__module__}.{cls.__qualname__})"
-            )
-        if f.kind in kinds:
-            raise ModelError(f"model {model.name!r}: it has a parameter family {f.kind!r} already")
-        kinds[f.kind] = f
-    own = set(model.layout.names)  # raises when two families make one name
-    clash = own & set(model.setup_names)
-    if clash:
-        raise ModelError(f"model {model.name!r}: parameter(s) {', '.join(sorted(clash))} clash with the set-up's")
 
 
 def _inertia_matrix(i: Sequence[float]) -> NDArray[np.float64]:

@@ -35,24 +35,30 @@ import fnmatch
 from collections.abc import Sequence
 
 from robotcal.core._errors import ParameterError
-from robotcal.model._robot import FRAME_FIELDS, RobotModel, gain_problem
+from robotcal.model._robot import RobotModel, gain_problem
 from robotcal.params._space import ROBOT_BLOCK, ParameterSpace
 
 
 def parameter_groups(model: RobotModel) -> dict[str, list[str]]:
-    """The named groups of the parameters of ``model`` and its set-up (see the module docstring)."""
-    names = list(model.parameter_names) + list(model.setup_names)
-    gains = set(model.gain_names)
-    return {
-        "all": [n for n in names if n not in gains],
-        "dh": [n for n in model.parameter_names if n not in gains and not n.startswith("tool_")],
-        "joint_offsets": [f"{j.offset_field}{i}" for i, j in enumerate(model.joints, start=1)],
-        "base": [f"base_{f}" for f in FRAME_FIELDS],
-        "tool": ["tool_x", "tool_y", "tool_z"],
-        "tool_frame": [f"tool_{f}" for f in FRAME_FIELDS],
-        "markers": [n for n in model.setup_names if n.startswith("marker")],
-        "gains": list(model.gain_names),
+    """The named groups of the parameters of ``model`` and its set-up (see the module docstring).
+
+    Each parameter family gives its group (``Family.group``, a plug-in's by default its kind),
+    and ``all`` takes every family's but those with ``in_all`` false (the encoder gains).
+    """
+    groups: dict[str, list[str]] = {
+        k: [] for k in ("all", "dh", "joint_offsets", "base", "tool", "tool_frame", "markers", "gains")
     }
+    for lay in (model.layout, model.setup_layout):
+        for f, idx in sorted(lay.members, key=lambda m: m[1][0] if len(m[1]) else -1):
+            names = [lay.names[i] for i in idx]
+            groups.setdefault(f.group or f.kind, []).extend(names)
+            if f.in_all:
+                groups["all"].extend(names)
+    order = {n: k for k, n in enumerate(model.parameter_names + model.setup_names)}
+    groups = {g: sorted(names, key=order.__getitem__) for g, names in groups.items()}
+    groups["joint_offsets"] = [f"{j.offset_field}{i}" for i, j in enumerate(model.joints, start=1)]
+    groups["tool"] = ["tool_x", "tool_y", "tool_z"]
+    return groups
 
 
 def _space_groups(space: ParameterSpace) -> dict[str, list[str]]:
