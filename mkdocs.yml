@@ -61,6 +61,7 @@ nav:
       - The frame, and the fallback: frame.md
       - Plausible results and units: plausibility.md
       - Robot files and their chains: robot-files.md
+      - Parameter families: parameters.md
       - Held-out intervals: intervals.md
       - Console output: console.md
       - The paper demo: demo.md

@@ -11,6 +11,7 @@ from __future__ import annotations
 import subprocess
 import sys
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -196,7 +197,10 @@ def test_the_robot_file_round_trips_the_family_and_refuses_an_unknown_one(tmp_pa
     assert back.family("strain_wave").values == truth.family("strain_wave").values
     q = _poses(10, 10)
     np.testing.assert_array_equal(forward_kinematics(back, q), forward_kinematics(truth, q))
-    # another process has not imported the plug-in: the file names the family it cannot read
-    code = f"from robotcal import load_model; load_model({str(tmp_path / 'arm.yaml')!r})"
-    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert run.returncode != 0 and "families[1]: unknown parameter family 'strain_wave'" in run.stderr
+    # the command line has not imported the plug-in: exit 2, naming the family it cannot read
+    cli = [str(Path(sys.executable).with_name("robotcal")), "poses", "--model", str(tmp_path / "arm.yaml")]
+    run = subprocess.run(
+        [*cli, "--count", "5", "--out", str(tmp_path / "p.csv")], capture_output=True, text=True, timeout=300
+    )
+    assert run.returncode == 2 and "arm.yaml: families[1]: unknown parameter family 'strain_wave'" in run.stderr
+    assert "Traceback" not in run.stderr

@@ -337,6 +337,7 @@ def _model(r: _Reader, doc: Mapping[str, Any], name: str, joints: list[Joint], L
     if not isinstance(mk, list):
         raise r.fail("markers", "expected a list of [x, y, z] points in the tool frame")
     markers = tuple(tuple(v * L for v in r.vector({"m": m}, "m", f"markers[{k + 2}]", 3)) for k, m in enumerate(mk))
+    families = _families(r, doc)
     try:
         return RobotModel(
             name=name,
@@ -345,7 +346,7 @@ def _model(r: _Reader, doc: Mapping[str, Any], name: str, joints: list[Joint], L
             tool=_frame(r, doc, "tool", L, A),
             description=str(desc),
             markers=markers,  # type: ignore[arg-type]  # RobotModel checks that each has 3 values
-            families=_families(r, doc),
+            families=families,
         )
     except ModelError as e:
         raise ModelError(f"{r.source}: {e}") from None

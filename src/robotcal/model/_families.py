@@ -34,7 +34,7 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import TYPE_CHECKING, Any, ClassVar
+from typing import Any, ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -43,8 +43,8 @@ from robotcal.core._errors import ModelError
 from robotcal.core._units import is_angle, is_length, joint_unit, quotient
 from robotcal.model._rows import FRAME_FIELDS, FRAME_MOTIONS, Motion, frame_correction
 
-if TYPE_CHECKING:
-    from robotcal.model._robot import RobotModel
+RobotModel = Any
+"""A :class:`robotcal.model._robot.RobotModel` (it imports this module: the name is for the reader)."""
 
 LENGTH_SCALE = 1e-3
 """Nominal uncertainty of a length parameter, m; scales the identification problem."""
@@ -251,8 +251,8 @@ class Mimics(Family):
 
     def fold(self, model: RobotModel, values: NDArray[np.float64], into: Folding) -> None:
         for p, v in zip(self.params(model), values.tolist()):
-            mimic = model.joints[p.joint].mimic  # type: ignore[index]
-            into.joints[p.joint]["mimic"] = replace(mimic, multiplier=v)  # type: ignore[index, type-var]
+            mimic = model.joints[p.joint].mimic
+            into.joints[p.joint]["mimic"] = replace(mimic, multiplier=v)  # type: ignore[index]
 
 
 class Gains(Family):
