@@ -10,12 +10,15 @@ for the joint's own motion). One joint row is
 * a Hayati row (parallel axes) adds :math:`R_y(\beta)` after the x motions (see :mod:`robotcal.model._robot`);
 * a URDF-style row: its origin, the origin's corrections, then the joint's motion about/along its axis;
 
-and the chain is ``base @ base-correction @ rows... @ tool @ tool-correction``, the base
-correction (the device frame, ``base_*``) being there when the parameter vector is a space with
-the set-up's ``frame`` block. Each row kind
-lists its own motions (:mod:`robotcal.model._rows`); :func:`compile_chain` turns a model into a
-:class:`Chain` whose motions address the parameter vector, once per model (it is kept with
-the model, :meth:`~robotcal.model._robot.RobotModel.derived`).
+and the chain is ``base @ base-correction @ rows... @ tool @ tool-correction``. The motions, and
+everything else that moves with the parameters, come from the vector's **parameter families**
+(:mod:`robotcal.model._families`): the rows' motions, the tool frame's corrections, the device
+frame's (``base_*``, when the parameter vector is a space with the set-up's ``frame`` block),
+the encoder gains and mimic multipliers acting on the joint values, the markers' offsets acting
+on the measured point, and any family a user adds. :func:`compile_chain` compiles each family
+against the vector (a :class:`Term`: the family and the positions of its parameters), once per
+model (it is kept with the model, :meth:`~robotcal.model._robot.RobotModel.derived`), and the
+evaluation sums their contributions; no parameter is found by its name.
 
 Because every motion acts along a unit axis ``u`` through a point ``o`` (both in world
 coordinates), the derivative of the end-effector pose with respect to that motion's value is
@@ -31,10 +34,12 @@ and loop over the chain's motions, never over poses. The n columns are the indep
 returns results without the leading N axis. Every function takes a :class:`RobotModel` or a
 compiled :class:`Chain`; the chain has the same functions as methods.
 
-The columns of ``q`` are encoder readings: joint i's value is ``(1 + gain_i) q_i`` (plus the row's
-offset), so the Jacobian column of ``gain{i}`` is exactly ``q_i`` times the joint's own column (and
-a mimic follower adds ``multiplier * q_leader`` times its column to its leader's gain column); the
-joint Jacobian is taken with respect to the readings (the joint's column times ``1 + gain_i``).
+The columns of ``q`` are encoder readings. The joint families map them to joint values,
+``q * scale + offset`` (the gains: joint i's value is ``(1 + gain_i) q_i``, plus the row's offset),
+and give ``d value / d parameter`` (a gain's is ``q_i``): a parameter's Jacobian column is that
+factor times the joint's own column (and a mimic follower adds ``multiplier`` times its column to
+its leader's). The joint Jacobian is taken with respect to the readings (the joint's column
+times ``d value / d reading``: ``1 + gain_i``, plus the rate of an offset).
 """
 
 from __future__ import annotations

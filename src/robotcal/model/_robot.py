@@ -7,11 +7,14 @@ objects. :meth:`RobotModel.with_parameters` returns a new model.
 
 Parameter vector
 ----------------
-Every model exposes one flat vector of its own kinematic parameters, in SI units (m, rad)::
+Every model exposes one flat vector of its own kinematic parameters, in SI units (m, rad), laid
+out by its parameter families (:mod:`robotcal.model._families`: names, units, scales, nominal
+values and their folding into a new model), then those added by :meth:`RobotModel.with_family`::
 
     theta1, d1, a1, alpha1, [beta1], ..., thetan, dn, an, alphan, [betan],
     gain1, ..., gainn  (one per independent joint: the encoder gains),
-    tool_x, tool_y, tool_z, tool_rx, tool_ry, tool_rz
+    tool_x, tool_y, tool_z, tool_rx, tool_ry, tool_rz,
+    <added families' parameters>
 
 Where the measuring device sees the base (``base_x .. base_rz``) and where markers 2, 3, ... sit
 on the tool (``marker{k}_x/y/z``) belong to the measurement set-up, not to the robot: they are

@@ -126,6 +126,7 @@ class ParameterSpace:
             raise ParameterError(f"block names must be distinct, got {[b.name for b in blocks]}")
         names = tuple(n for b in blocks for n in b.names)  # kept: the space is immutable (issue 19)
         object.__setattr__(self, "_names", names)
+        object.__setattr__(self, "_units", tuple(u for b in blocks for u in b.units))
         object.__setattr__(self, "_index", {n: i for i, n in enumerate(names)})
 
     @classmethod
@@ -180,7 +181,7 @@ class ParameterSpace:
     @property
     def units(self) -> tuple[str, ...]:
         """Every parameter's unit, shape (S,)."""
-        return tuple(u for b in self.blocks for u in b.units)
+        return self._units  # type: ignore[attr-defined]
 
     @property
     def scales(self) -> NDArray[np.float64]:
