@@ -19,7 +19,7 @@ import pytest
 from robotcal import Measurements, calibrate, forward_kinematics, identify, load_builtin, load_model, save_model
 from robotcal.core import ModelError
 from robotcal.kinematics import compile_chain, joint_jacobian, parameter_jacobian
-from robotcal.model import Family, Param, register_family
+from robotcal.model import TRANS_Z, Family, Motion, Param, register_family
 from robotcal.params import ParameterSpace, select_names
 from robotcal.workflow import read_bundle, validate, write_bundle
 
@@ -95,7 +95,7 @@ def test_registration_refuses_a_second_kind_and_names_that_clash():
         class Lengths(StrainWave):
             kind, patterns = "lengths", ("d{i}",)
 
-    with pytest.raises(ModelError, match=r"'base_\{i\}x'.*'base_x' of family 'frame'|'base_x' of family 'frame'"):
+    with pytest.raises(ModelError, match=r"'base_x' clash with 'base_x' of family 'frame'"):
 
         @register_family
         class Device(StrainWave):
@@ -204,3 +204,31 @@ def test_the_robot_file_round_trips_the_family_and_refuses_an_unknown_one(tmp_pa
     )
     assert run.returncode == 2 and "arm.yaml: families[1]: unknown parameter family 'strain_wave'" in run.stderr
     assert "Traceback" not in run.stderr
+
+
+@register_family
+@dataclass(frozen=True)
+class Probe(Family):
+    """A probe's length along the tool's z axis: a motion after the tool transform."""
+
+    kind = "probe"
+    patterns = ("probe_length",)
+
+    def params(self, model):
+        return (Param("probe_length", "m", 1e-3, self.value("probe_length"), None, "length"),)
+
+    def motions(self, model, stage):
+        return ((Motion(TRANS_Z, "length"), 0),) if stage == "tool" else ()
+
+
+def test_a_family_of_link_motions_moves_the_tool_and_is_identified():
+    q = _poses(40, 11)
+    probe = ARM.with_family(Probe(values={"probe_length": 0.02}))
+    longer = ARM.with_parameters({"tool_z": 0.02})  # the same point, by the tool frame's own family
+    np.testing.assert_allclose(forward_kinematics(probe, q), forward_kinematics(longer, q), atol=1e-15)
+    _, J = parameter_jacobian(probe, q)
+    i, t = probe.parameter_index("probe_length"), probe.parameter_index("tool_z")
+    np.testing.assert_allclose(J[:, :, i], J[:, :, t], atol=1e-15)  # the same motion, the same column
+    res = identify(ARM.with_family(Probe()), _data(probe, q, 0.0, 0), "probe_length")
+    assert abs(res.identified[0] - 0.02) < 1e-9
+    assert probe.with_parameters({"probe_length": 0.03}).family("probe").value("probe_length") == 0.03

@@ -30,10 +30,17 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
     )
     from robotcal.model._rows import (
         CONVENTIONS,
+        FIXED,
         FRAME_FIELDS,
         HAYATI_FIELDS,
         JOINT_FIELDS,
+        ROT_X,
+        ROT_Y,
+        ROT_Z,
         ROW_KINDS,
+        TRANS_X,
+        TRANS_Y,
+        TRANS_Z,
         ModifiedDH,
         Motion,
         OriginAxis,
@@ -45,6 +52,13 @@ __getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
     "CONVENTIONS",
+    "FIXED",
+    "ROT_X",
+    "ROT_Y",
+    "ROT_Z",
+    "TRANS_X",
+    "TRANS_Y",
+    "TRANS_Z",
     "Family",
     "Param",
     "ROBOT_FAMILIES",
