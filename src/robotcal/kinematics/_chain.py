@@ -340,7 +340,9 @@ def _joint_values(chain: Chain, q: NDArray[np.float64], params: NDArray[np.float
     scale: NDArray[np.float64] | None = None
     offset: NDArray[np.float64] | None = None
     rate: NDArray[np.float64] | None = None
-    cols: tuple[list[tuple[int, NDArray[np.float64]]], ...] = tuple([] for _ in range(chain.n_joints))
+    cols: tuple[list[tuple[int, NDArray[np.float64]]], ...] = (
+        tuple([] for _ in range(chain.n_joints)) if partials else ()
+    )
     for t in chain.joint_terms:
         phi = params[t.index]
         s, o = t.family.joint_map(q, phi)
@@ -499,7 +501,8 @@ def _add_columns(
             if follows:  # d value / d multiplier = the leader's corrected value
                 cols.append((Jp, int(chain.row_param[m.joint]), joints.value[:, c, None]))
             # d value / d a joint family's parameter (a gain: the reading), times a follower's multiplier
-            cols += [(Jp, i, f * (1.0 if mult is None else mult)) for i, f in joints.partials[c]]
+            if Jp is not None:
+                cols += [(Jp, i, f * (1.0 if mult is None else mult)) for i, f in joints.partials[c]]
         for J, i, g in cols:
             if J is None or i < 0:
                 continue
