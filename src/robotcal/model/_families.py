@@ -100,7 +100,8 @@ class Family:
     Attributes
     ----------
     values : tuple of (str, float)
-        Nominal values by parameter name, SI (a plug-in's calibrated values).
+        Nominal values by parameter name, SI (a plug-in's calibrated values); a mapping is
+        accepted and stored as pairs.
     """
 
     kind: ClassVar[str] = ""
@@ -281,6 +282,25 @@ class Gains(Family):
     def fold(self, model: RobotModel, values: NDArray[np.float64], into: Folding) -> None:
         for p, v in zip(self.params(model), values.tolist()):
             into.joints[p.joint]["gain"] = v  # type: ignore[index]
+
+
+def gain_problem(model: RobotModel, name: Any) -> str | None:
+    """Why ``name``, spelled like an encoder gain ``gain{i}``, is not one of ``model``'s; None otherwise
+    (the :class:`Gains` family's message for a misspelt or missing gain)."""
+    found = re.fullmatch(r"gain(\d+)", name) if isinstance(name, str) else None
+    if not found or name in model.gain_names:
+        return None
+    row = int(found.group(1))
+    have = f"its gains are {model.gain_names[0]}..{model.gain_names[-1]}" if len(model.gain_names) > 1 else ""
+    have = have or f"its gain is {model.gain_names[0]}"
+    if not 1 <= row <= len(model.joints):
+        return f"encoder gain {name!r}: model {model.name!r} has no joint {row} (it has {len(model.joints)} joints; {have})"
+    j = model.joints[row - 1]
+    lead = next(i for i, k in enumerate(model.joints, start=1) if k.name == j.mimic.joint)
+    return (
+        f"encoder gain {name!r}: joint {row} ({j.name!r}) of model {model.name!r} mimics {j.mimic.joint!r} "
+        f"and has no encoder; its leader's gain is gain{lead}"
+    )
 
 
 class _FrameCorrection(Family):

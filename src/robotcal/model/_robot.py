@@ -54,7 +54,6 @@ joint says ``hayati: false``; ``beta`` in a file forces it.
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from functools import cached_property
@@ -77,6 +76,7 @@ from robotcal.model._families import (  # the scales are the families'; re-expor
     Folding,
     Layout,
     check_families,
+    gain_problem,
     layout,
 )
 from robotcal.model._rows import (
@@ -703,24 +703,6 @@ class RobotModel:
         markers = tuple(tuple(m) for m in into.markers)
         families = tuple(into.families[f.kind] for f in self.families)
         return replace(self, joints=joints, base=into.base, tool=into.tool, markers=markers, families=families)
-
-
-def gain_problem(model: RobotModel, name: Any) -> str | None:
-    """Why ``name``, spelled like an encoder gain ``gain{i}``, is not one of ``model``'s; None otherwise."""
-    found = re.fullmatch(r"gain(\d+)", name) if isinstance(name, str) else None
-    if not found or name in model.gain_names:
-        return None
-    row = int(found.group(1))
-    have = f"its gains are {model.gain_names[0]}..{model.gain_names[-1]}" if len(model.gain_names) > 1 else ""
-    have = have or f"its gain is {model.gain_names[0]}"
-    if not 1 <= row <= len(model.joints):
-        return f"encoder gain {name!r}: model {model.name!r} has no joint {row} (it has {len(model.joints)} joints; {have})"
-    j = model.joints[row - 1]
-    lead = next(i for i, k in enumerate(model.joints, start=1) if k.name == j.mimic.joint)  # type: ignore[union-attr]
-    return (
-        f"encoder gain {name!r}: joint {row} ({j.name!r}) of model {model.name!r} mimics {j.mimic.joint!r} "  # type: ignore[union-attr]
-        f"and has no encoder; its leader's gain is gain{lead}"
-    )
 
 
 def _check_model(model: RobotModel) -> None:
