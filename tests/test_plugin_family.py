@@ -54,6 +54,16 @@ class StrainWave(Family):
 
 register_family(StrainWave)
 
+
+@register_family
+@dataclass(frozen=True)
+class Liar(Family):
+    kind, patterns = "liar", ("liar{i}",)
+
+    def params(self, model):
+        return (Param("theta1", "rad", 1e-3, 0.0),)
+
+
 ARM = load_builtin("ur5e").with_parameters({"tool_x": 0.06, "tool_y": 0.04})  # off joint 6's axis: it sees q6
 TRUE_A = np.array([8e-4, -6e-4, 5e-4, -9e-4, 7e-4, 4e-4])
 TRUE_B = np.array([-5e-4, 7e-4, -4e-4, 6e-4, -8e-4, 3e-4])
@@ -116,6 +126,8 @@ def test_the_family_joins_the_vector_and_its_groups():
         model.with_family(StrainWave())
     with pytest.raises(ModelError, match="family 'strain_wave' has no parameter.*wave_a9"):
         ARM.with_family(StrainWave(values=(("wave_a9", 1.0),)))
+    with pytest.raises(ModelError, match="parameter 'theta1' is made by family 'rows' and by 'liar'"):
+        ARM.with_family(Liar())  # registered with honest patterns, but it makes a row's name
     # with zero values the family changes nothing
     q = _poses(20, 1)
     np.testing.assert_array_equal(forward_kinematics(model, q), forward_kinematics(ARM, q))
