@@ -42,7 +42,7 @@ from robotcal.kinematics._chain import (
     _chain_of,
     _check_params,
     _check_q,
-    _corrected,
+    _joint_values,
     _row_gains,
     _walk,
 )
@@ -153,14 +153,15 @@ def _mass_table(
     return masses, coms
 
 
-def _columns(chain: Chain, phi: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``d value_r / d q_c``, shape (rows, n): ``(1 + gain_c)`` times a follower's multiplier."""
-    rows = len(chain.link_ends)
-    enc = _corrected(chain, phi)
-    scale = _row_gains(chain, phi) * (1.0 if enc is None else enc[chain.source])
-    D = np.zeros((rows, chain.n_joints))
-    D[np.arange(rows), chain.source] = scale
-    return D
+def _columns(chain: Chain, qa: NDArray[np.float64], phi: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
+    """Every row's joint value (N, rows) and ``d value_r / d q_c`` (N, rows, n): the joint families'
+    rate (``1 + gain_c`` for the encoder gains) times a follower's multiplier."""
+    joints = _joint_values(chain, qa, phi, False)
+    N, rows, n = qa.shape[0], len(chain.link_ends), chain.n_joints
+    rate = np.broadcast_to(1.0 if joints.rate is None else joints.rate, (N, n))
+    D = np.zeros((N, rows, n))
+    D[:, np.arange(rows), chain.source] = rate[:, chain.source] * _row_gains(chain, phi)
+    return joints.value[:, chain.source] * _row_gains(chain, phi), D
 
 
 _Rows = tuple[
@@ -170,21 +171,18 @@ _Rows = tuple[
 
 def _row_statics(
     chain: Chain,
-    qa: NDArray[np.float64],
+    q_rows: NDArray[np.float64],
     phi: NDArray[np.float64],
     g: NDArray[np.float64],
     table: tuple[NDArray[np.float64], NDArray[np.float64]],
     payload: Payload | None,
 ) -> _Rows:
     """Per row: torque (N, rows), its axis u and moment w (N, rows, 3), and which rows are revolute (rows,)."""
-    enc = _corrected(chain, phi)
-    q_ind = qa if enc is None else qa * enc
-    q_rows = q_ind[:, chain.source] * _row_gains(chain, phi)
     R, p, axes, link_R, link_p = _walk(chain, q_rows, phi, True, True)
     joint_axes = [a for a in axes if a[0].joint >= 0]  # one per row, in row order
     revolute = np.array([a[0].kind < TRANS_X for a in joint_axes])
     masses, coms = table
-    N, rows = qa.shape[0], len(joint_axes)
+    N, rows = q_rows.shape[0], len(joint_axes)
     u, o, first = np.empty((N, rows, 3)), np.empty((N, rows, 3)), np.empty((N, rows, 3))
     for r, (_, axis, point) in enumerate(joint_axes):
         u[:, r], o[:, r] = axis, point
@@ -208,13 +206,14 @@ def _prepare(
     inertials: Sequence[Inertial | None] | None,
     missing: str,
 ) -> tuple[bool, NDArray[np.float64], NDArray[np.float64], _Rows]:
-    """The arguments checked: (one pose?, gravity (3,), d value / d q (rows, n), :func:`_row_statics`)."""
+    """The arguments checked: (one pose?, gravity (3,), d value / d q (N, rows, n), :func:`_row_statics`)."""
     chain = _chain_of(model)
     qa, single = _check_q(chain, q)
     phi = _check_params(chain, params)
     g, load = _check_gravity(gravity), _check_payload(payload)
     table = _mass_table(model, inertials, missing, len(chain.link_ends))
-    return single, g, _columns(chain, phi), _row_statics(chain, qa, phi, g, table, load)
+    q_rows, D = _columns(chain, qa, phi)
+    return single, g, D, _row_statics(chain, q_rows, phi, g, table, load)
 
 
 def gravity_torques(
@@ -264,7 +263,7 @@ def gravity_torques(
         For a link without an inertial (``missing='error'``) or with a non-finite one.
     """
     single, _, D, (tau_rows, *_) = _prepare(model, q, params, gravity, payload, inertials, missing)
-    tau = tau_rows @ D
+    tau = np.einsum("nr,nrc->nc", tau_rows, D)
     return tau[0] if single else tau
 
 
@@ -289,6 +288,8 @@ def gravity_torque_jacobian(
     dtau : ndarray, shape (N, n, n) or (n, n)
         ``dtau[..., i, j]`` is :math:`\partial\tau_i/\partial q_j` (N m/rad, N m/m, N/rad or N/m):
         the Hessian of the potential energy, so symmetric; the gravity part of a joint stiffness.
+        A joint family whose rate ``d value / d reading`` varies with the reading (a plug-in gear
+        error) is taken at its rate in the pose: the term of its second derivative is left out.
     """
     single, g, D, (tau_rows, u, w, revolute) = _prepare(model, q, params, gravity, payload, inertials, missing)
     X = -u @ np.swapaxes(np.cross(w, g), 1, 2)  # -g . (u_a x w_b) = -u_a . (w_b x g)
@@ -296,5 +297,5 @@ def gravity_torque_jacobian(
     H = np.where(upper, X, np.swapaxes(X, 1, 2))
     near = np.minimum.outer(np.arange(len(revolute)), np.arange(len(revolute)))
     H = np.where(revolute[near], H, 0.0)  # a prismatic row a turns nothing downstream
-    tau, dtau = tau_rows @ D, D.T @ H @ D
+    tau, dtau = np.einsum("nr,nrc->nc", tau_rows, D), np.swapaxes(D, 1, 2) @ H @ D
     return (tau[0], dtau[0]) if single else (tau, dtau)
