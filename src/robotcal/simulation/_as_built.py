@@ -16,14 +16,21 @@ import numpy as np
 
 from robotcal.core._errors import DataError
 from robotcal.core._units import is_length
+from robotcal.model._families import ROBOT_FAMILIES
 from robotcal.model._robot import RobotModel
 from robotcal.params._space import ParameterSpace
 
 
 def draw_order(model: RobotModel) -> list[str]:
-    """The geometric parameters of ``model`` and its set-up, in the order their errors are drawn."""
-    rows = [n for n in model.parameter_names if n not in model.gain_names and not n.startswith("tool_")]
-    tool = [n for n in model.parameter_names if n.startswith("tool_")]
+    """The geometric parameters of ``model`` and its set-up, in the order their errors are drawn.
+
+    They are the parameters of the built-in families ``rows`` and ``mimic`` (in the robot's
+    order), the device frame, ``tool`` and the markers; a plug-in family's parameters are not
+    drawn (they stay at the model's values).
+    """
+    kinds = {f.kind: {p.name for p in f.params(model)} for f in ROBOT_FAMILIES}
+    rows = [n for n in model.parameter_names if n in kinds["rows"] | kinds["mimic"]]
+    tool = [n for n in model.parameter_names if n in kinds["tool"]]
     return rows + list(model.setup_names[:6]) + tool + list(model.setup_names[6:])
 
 
