@@ -412,9 +412,6 @@ def test_a_python_user_gets_the_cli_report_for_the_same_data(tmp_path, capsys):
     bare = render_report(read_bundle(tmp_path / "bare"))
     assert "Data: given from Python" in bare and "joint value beyond" not in bare
     assert bare.split("<h2>Accuracy on held-out poses")[1] == cli_page.split("<h2>Accuracy on held-out poses")[1]
-    # .model is a robot and .parameters values everywhere; the old names still answer, with a warning
+    # .model is a robot and .parameters values everywhere: the pre-release names are gone
     assert c.model.name == c.result.model_name == MODEL and c.parameters_asked == params
-    with pytest.warns(DeprecationWarning, match=r"use \.parameters_asked"):
-        assert c.parameters == params
-    with pytest.warns(DeprecationWarning, match=r"use \.model_name"):
-        assert c.result.model == MODEL
+    assert not hasattr(c, "parameters") and not hasattr(c.result, "model")

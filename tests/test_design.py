@@ -44,8 +44,7 @@ def test_no_single_swap_improves_the_design(criterion):
             trial = M - G[chosen[i]] + G[c]
             assert float(_criterion_values(trial, criterion, 8)) <= best + 1e-9 * abs(best)
     assert plan.observability[criterion] == pytest.approx(plan.value)
-    with pytest.warns(DeprecationWarning, match=r"use \.names"):
-        assert plan.parameters == plan.names == plan.to_dict()["parameters"]
+    assert plan.names == plan.to_dict()["parameters"] and not hasattr(plan, "parameters")
 
 
 def test_design_is_reproducible_and_sized():

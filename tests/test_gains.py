@@ -15,10 +15,9 @@ from robotcal.apps.cli import main
 from robotcal.core import ModelError, ParameterError, RobotcalWarning
 from robotcal.core import _units as units
 from robotcal.design import candidate_poses, design_poses
+from robotcal.io import mjcf_string, urdf_string  # the public names: the ones the docs promise warn
 from robotcal.io._datafiles import write_csv
-from robotcal.io._mjcf import mjcf_string
 from robotcal.io._mjcf_writer import ServoSettings
-from robotcal.io._urdf import urdf_string
 from robotcal.io._yaml import load_as_built, load_model, model_to_dict, save_model
 from robotcal.kinematics._chain import joint_jacobian, joint_values, parameter_jacobian
 from robotcal.measure import Measurements
@@ -145,6 +144,7 @@ def test_yaml_round_trip_keeps_gains_and_exports_warn(arm, tmp_path):
     save_model(truth, tmp_path / "t.yaml")
     back = load_model(tmp_path / "t.yaml")
     assert back.encoder_gains.tolist() == truth.encoder_gains.tolist()
+    assert mjcf_string.__module__ == "robotcal.io._mjcf"  # not the writer's mjcf_xml, which has no warning
     for export, fmt in ((urdf_string, "URDF"), (mjcf_string, "MJCF")):
         with pytest.warns(
             RobotcalWarning, match=rf"{fmt} has no encoder gain.*'j1' \(\+1000 ppm\), 'j2' \(-2000 ppm\)"

@@ -13,7 +13,6 @@ there the tool cannot move in some direction and the poses carry little informat
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -198,8 +197,7 @@ class PoseDesign:
     observability : dict of str to float
         All five indices for the chosen set.
     names : list of str
-        The base parameters designed for (the identifiable set over the whole pool);
-        ``parameters``, a deprecated alias, said the same.
+        The base parameters designed for (the identifiable set over the whole pool).
     unidentifiable : list of str
         Parameters asked for that no choice of poses from this pool can determine.
     greedy_value : float
@@ -218,12 +216,6 @@ class PoseDesign:
     greedy_value: float = 0.0
     swaps: int = 0
     passes: int = 0
-
-    @property
-    def parameters(self) -> list[str]:
-        """Deprecated: :attr:`names` (``.parameters`` is a vector of values elsewhere)."""
-        warnings.warn("PoseDesign.parameters is deprecated; use .names", DeprecationWarning, stacklevel=2)
-        return self.names
 
     def to_dict(self) -> dict[str, Any]:
         return {

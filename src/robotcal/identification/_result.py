@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -40,7 +39,7 @@ class IdentificationResult:
     Attributes
     ----------
     model_name : str
-        Name of the model that was calibrated (``model``, a deprecated alias, said the same).
+        Name of the model that was calibrated.
     names : list of str
         Identified parameters (the base set), shape (k,): the robot's, then the nuisance
         parameters of the measurement set-up (``bar_length``, ``plane_<name>_u/v/d``).
@@ -276,12 +275,6 @@ class IdentificationResult:
             "setup": self.setup,
             "warnings": list(self.warnings),
         }
-
-    @property
-    def model(self) -> str:
-        """Deprecated: :attr:`model_name` (``.model`` is a robot elsewhere)."""
-        warnings.warn("IdentificationResult.model is deprecated; use .model_name", DeprecationWarning, stacklevel=2)
-        return self.model_name
 
 
 def _fmt(value: float, unit: str) -> str:

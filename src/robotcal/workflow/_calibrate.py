@@ -39,7 +39,6 @@
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -68,7 +67,7 @@ from robotcal.validation._compare import (
     format_interval,
     heldout_residuals,
 )
-from robotcal.validation._plausible import MAX_RESIDUAL_M, Plausibility, check_extent, check_fit
+from robotcal.validation._plausible import Plausibility, check_extent, check_fit
 
 FRAMES = "base,tool"
 FRAMES_6DOF = "base,tool_frame"
@@ -76,8 +75,6 @@ CV_FOLDS = 5
 MIN_REDUNDANCY = 1.5
 """``auto`` cross-validates only sets with at least this many equations per identifiable
 parameter in every fold's fit."""
-IMPLAUSIBLE_NOISE_M = MAX_RESIDUAL_M
-"""Deprecated alias of :data:`robotcal.validation._plausible.MAX_RESIDUAL_M`."""
 FRAME_RULES = ("fit", "known")
 """``frame="fit"``: the data are in a device frame, registered and fitted; ``"known"``: they are in the
 robot's base frame, so nothing is registered and ``base_*`` is held at nominal."""
@@ -127,8 +124,7 @@ class CalibrationResult:
         identity frame and a zero tool point, with the RMS distance of the nominal model to
         the fit data (never NaN).
     parameters_asked : str
-        The parameter specification asked for (``auto`` or names); ``parameters``, a
-        deprecated alias, said the same (``.parameters`` is a vector of values elsewhere).
+        The parameter specification asked for (``auto`` or names).
     cv_curve : list of dict
         With ``auto``: each candidate set's size, names and cross-validated RMS (mm).
     holdout : dict
@@ -189,14 +185,6 @@ class CalibrationResult:
         """The plausibility findings, else the fit's message."""
         p = self.plausibility
         return p.message if p is not None and p.implausible else self.result.message
-
-    @property
-    def parameters(self) -> str:
-        """Deprecated: :attr:`parameters_asked`."""
-        warnings.warn(
-            "CalibrationResult.parameters is deprecated; use .parameters_asked", DeprecationWarning, stacklevel=2
-        )
-        return self.parameters_asked
 
     @property
     def quantities(self) -> tuple[str, ...]:
