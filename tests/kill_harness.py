@@ -109,7 +109,7 @@ def command(name: str, folder: str, data: str, model: str, seed: int) -> list[st
 def held(name: str, folder: str) -> int:
     """The seed of the output on disk (raises RobotcalError when it is not complete)."""
     if name == "identify":
-        return int(robotcal.workflow._bundle.read_bundle(folder).summary["seed"])
+        return int(robotcal.workflow._bundle.read_bundle(folder).summary.seed)
     if name == "simulate":
         return int(robotcal.io._datafiles.read_native(f"{folder}/sim.npz")[0].meta["seed"])
     robotcal.workflow._bundle.read_bundle(folder)  # the folder itself stays complete

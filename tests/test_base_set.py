@@ -118,4 +118,4 @@ def test_strict_names_only_the_asked_parameters_not_the_frames_fitted_along():
     with pytest.raises(IdentifiabilityError, match=r"cannot determine theta7 \("):
         calibrate(model, data, "joint_offsets", unidentifiable="error")
     c = calibrate(model, data, "joint_offsets,-theta7", unidentifiable="error")
-    assert c.result.converged and c.holdout["after_mm"]["max"] < 1e-6
+    assert c.result.converged and c.holdout.comparison.after.max < 1e-6

@@ -80,14 +80,14 @@ def test_python_calibration_writes_a_bundle_and_a_report_without_the_cli(tmp_pat
     c = calibrate(model, d, "all", holdout=0.25, seed=2, register_frames=False)
     doc = c.to_dict()
     json.dumps(doc, allow_nan=False)  # no NaN anywhere, even without registration
-    e = position_errors(model, None, d.subset(c.poses["used"]))
+    e = position_errors(model, None, d.subset(list(c.poses.used)))
     assert doc["registration"]["registered"] is False
     assert doc["registration"]["rms_mm"] == pytest.approx(1e3 * np.sqrt(np.mean(np.sum(e**2, axis=1))), rel=1e-12)
     assert doc["quantities"] == ["position"] and doc["noise_sigmas"]["position"] == pytest.approx(5e-5, rel=0.3)
 
     summary = write_bundle(c, tmp_path / "res")
     b = read_bundle(tmp_path / "res")
-    assert b.summary == summary and set(b.manifest["files"]) == set(RESULT_FILES)
+    assert b.summary.to_dict() == summary and set(b.manifest["files"]) == set(RESULT_FILES)
     for name, entry in b.manifest["files"].items():
         assert hashlib.sha256((tmp_path / "res" / name).read_bytes()).hexdigest() == entry["sha256"]
     h = summary["holdout"]
@@ -313,10 +313,10 @@ def test_an_improvement_that_is_not_significant_is_said_so(data):
 
     truth = replace(model, base=xyz_rpy_to_matrix([0.01, -0.02, 0.005], [0.001, 0.002, -0.001]) @ model.base)
     c = calibrate(model, measure(truth, q, 1e-4, 3), "joint_offsets,base,tool", holdout=0.3, seed=0)
-    h = c.holdout
-    assert h["verdict"] == "not significant"
-    lo, hi = h["difference_mm"]["ci95"]
-    assert lo < 0 < hi and abs(h["difference_mm"]["rms"]) < 0.05
+    h = c.holdout.comparison
+    assert h.verdict == "not significant"
+    lo, hi = h.difference.ci95
+    assert lo < 0 < hi and abs(h.difference.rms) < 0.05
     assert any(w.startswith("the improvement over the frames-only model is not significant") for w in c.warnings)
 
 

@@ -249,7 +249,7 @@ def test_calibrate_holds_the_scale_length_itself(contacts):
         )  # identify without a prior refuses the shrunken arm: the safety net
     c = calibrate(UR5E, contacts, "all", holdout=0.25, seed=0)
     assert c.scale_length == "a2" and "a2" not in c.result.names and c.result.converged
-    assert c.result.blocks[0].rms < 1e-9 and c.holdout["after_mm"]["max"] < 1e-6  # m; mm: noise-free
+    assert c.result.blocks[0].rms < 1e-9 and c.holdout.comparison.after.max < 1e-6  # m; mm: noise-free
     assert c.warnings[0].startswith("plane contacts alone fix no scale, and parameters= left out no length")
     assert "a2 is held at its nominal value" in c.warnings[0]
     assert c.to_dict()["scale_length"] == "a2"

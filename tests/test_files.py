@@ -198,7 +198,7 @@ def test_device_anywhere_and_unknown_marker(tmp_path):
     in_base = calibrate(model, measure(replace(truth, tool=tool), q), "all", holdout=0.2, seed=1)
     in_device = calibrate(model, measure(seen, q), "all", holdout=0.2, seed=1)
     for c in (in_base, in_device):
-        assert c.result.converged and c.holdout["after_mm"]["max"] < 1e-6
+        assert c.result.converged and c.holdout.comparison.after.max < 1e-6
     held = candidate_poses(model, 200, seed=7)
     # the arm's kinematics, seen from its own base, are the same whatever the device frame
     rel = lambda m: np.linalg.inv(m.base) @ forward_kinematics(m, held)  # noqa: E731
@@ -235,8 +235,8 @@ def test_folds_cross_validate_every_pose(tmp_path):
     model = load_builtin(MODEL)
     truth = perturbed(model, np.random.default_rng(3))
     c = calibrate(model, measure(truth, candidate_poses(model, 50, seed=2), 5e-5, 1), "dh,base,tool", folds=5, seed=0)
-    assert c.holdout["method"] == "5-fold cross-validation" and c.holdout["count"] == 50
-    assert c.holdout["after_mm"]["rms"] < 0.2 < 1.0 < c.holdout["before_mm"]["rms"]
+    assert c.holdout.method == "5-fold cross-validation" and c.holdout.count == 50
+    assert c.holdout.comparison.after.rms < 0.2 < 1.0 < c.holdout.comparison.before.rms
 
 
 # ----------------------------------------------------------------------------- malformed input

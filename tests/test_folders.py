@@ -233,11 +233,11 @@ def test_a_users_file_survives_every_command(tmp_path, prepared, capsys):
     capsys.readouterr()
     assert codes == [2, 2, 0, 0, 2]
     assert (ctx.result / "notes.txt").read_text() == "precious"
-    assert read_bundle(ctx.result).summary["seed"] == 1  # the old result, validated and reported
+    assert read_bundle(ctx.result).summary.seed == 1  # the old result, validated and reported
     # robotcal's own files beside it: a real report and validation are robotcal's, notes.txt is not
     (ctx.result / "notes.txt").unlink()
     assert main(identify(ctx, ctx.result, "--force", "--seed", "4")) == 0
-    assert read_bundle(ctx.result).summary["seed"] == 4 and not (ctx.result / "report.html").exists()
+    assert read_bundle(ctx.result).summary.seed == 4 and not (ctx.result / "report.html").exists()
     assert _strays(tmp_path) == []
 
 
@@ -245,7 +245,7 @@ def test_a_symlinked_out_replaces_the_folder_it_names(tmp_path, prepared, capsys
     ctx = _ctx(tmp_path, prepared)
     (tmp_path / "link").symlink_to(ctx.result)
     assert main(identify(ctx, tmp_path / "link", "--force", "--seed", "6")) == 0
-    assert (tmp_path / "link").is_symlink() and read_bundle(ctx.result).summary["seed"] == 6
+    assert (tmp_path / "link").is_symlink() and read_bundle(ctx.result).summary.seed == 6
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []  # no stale .tmp-* link
     assert _strays(tmp_path) == []
 
@@ -261,7 +261,7 @@ def _states(cmd: str, ctx: Ctx, other: Path) -> tuple[list[str], object]:
     if cmd == "identify":
 
         def state():
-            return {1: "old", 2: "new"}.get(read_bundle(ctx.result).summary["seed"], "unexpected")
+            return {1: "old", 2: "new"}.get(read_bundle(ctx.result).summary.seed, "unexpected")
 
         return identify(ctx, ctx.result, "--force", "--seed", "2"), state
     if cmd == "validate":
@@ -436,7 +436,7 @@ def test_two_identify_runs_into_one_folder_at_once(tmp_path, prepared):
         go.touch()
         out, err = first.communicate(timeout=300)
     assert first.returncode == 0, err
-    assert read_bundle(ctx.result).summary["seed"] == 5 and _strays(tmp_path) == []  # the lock file went too
+    assert read_bundle(ctx.result).summary.seed == 5 and _strays(tmp_path) == []  # the lock file went too
 
 
 def test_write_bundle_checks_the_folder_before_its_work(tmp_path, prepared, monkeypatch):
@@ -465,7 +465,7 @@ def test_write_bundle_checks_the_folder_before_its_work(tmp_path, prepared, monk
         write_bundle(c, tmp_path / "afile" / "res")
     monkeypatch.undo()
     summary = write_bundle(c, ctx.result, force=True)
-    assert read_bundle(ctx.result).summary == summary and _strays(tmp_path) == []
+    assert read_bundle(ctx.result).summary.to_dict() == summary and _strays(tmp_path) == []
 
 
 def test_the_console_script_refuses_a_fifo_manifest_at_once(tmp_path, prepared):

@@ -200,7 +200,7 @@ def planted(tmp_path_factory):
     truth = perturbed(model, np.random.default_rng(7), 2e-3, 2e-3, names=_geometric(model))
     q = candidate_poses(model, 40, seed=3)
     probe = calibrate(model, measure(model, q, 5e-5, 4), "joint_offsets", holdout=0.3, seed=0)
-    held = np.asarray(probe.poses["held_out"])
+    held = np.asarray(probe.poses.held_out)
     d = measure(truth, q, 5e-5, 4)
     d = replace(
         d, position=np.where(np.isin(np.arange(len(q)), held)[:, None], measure(model, q, 5e-5, 4).position, d.position)
@@ -213,8 +213,8 @@ def planted(tmp_path_factory):
 def test_fallback_to_the_frames_only_model(planted):
     model, d, held, _ = planted
     c = calibrate(model, d, "all", holdout=0.3, seed=0)
-    assert sorted(c.poses["held_out"]) == sorted(held.tolist())  # the split the data were planted for
-    assert c.holdout["verdict"] == "worse" and c.holdout["difference_mm"]["ci95"][0] > 0.5
+    assert sorted(c.poses.held_out) == sorted(held.tolist())  # the split the data were planted for
+    assert c.holdout.verdict == "worse" and c.holdout.comparison.difference.ci95[0] > 0.5
     assert c.written["model"] == "frames-only" and c.written["fallback"] is True
     assert c.rejected is not None and len(c.rejected.names) > len(c.result.names)
     assert c.result is c.before  # what is written is the frames-only model
@@ -259,12 +259,12 @@ def test_no_fallback_when_not_significant_or_better():
     truth = perturbed(model, np.random.default_rng(2), names=_geometric(model))
     d = measure(truth, candidate_poses(model, 40, seed=8), 5e-5, 3)
     c = calibrate(model, d, "all", holdout=0.3, seed=1)
-    assert c.holdout["verdict"] == "better" and c.written["model"] == "calibrated"
+    assert c.holdout.verdict == "better" and c.written["model"] == "calibrated"
     assert "significantly better" in c.written["reason"] and c.rejected is None
     # the nominal robot itself: the calibration cannot beat the frames; kept, and said so
     n = measure(model, candidate_poses(model, 40, seed=8), 5e-5, 2)
     k = calibrate(model, n, "joint_offsets", holdout=0.3, seed=1)
-    assert k.holdout["verdict"] == "not significant" and k.holdout["difference_mm"]["ci95"][0] < 0
+    assert k.holdout.verdict == "not significant" and k.holdout.comparison.difference.ci95[0] < 0
     assert k.written["model"] == "calibrated" and "not significantly different" in k.written["reason"]
     assert k.rejected is None and not any("written instead" in w for w in k.warnings)
 
@@ -276,14 +276,14 @@ def test_frames_worse_than_nominal_are_reported():
     q = candidate_poses(model, 40, seed=3)
     q[:, 0] = 0.3 + 1e-3 * np.arange(40)  # rows in the order of their values: pose k is row k
     probe = calibrate(model, measure(model, q, 5e-5, 4), "joint_offsets", holdout=0.3, seed=0, frame="known")
-    held = np.isin(np.arange(40), probe.poses["held_out"])
+    held = np.isin(np.arange(40), probe.poses.held_out)
     cluster = q[0] + np.random.default_rng(1).normal(0, 0.05, (40, model.n_joints))
     cluster[:, 0] = q[:, 0]
     q = np.where(held[:, None], q, cluster)  # fit poses within ~3 degrees, held-out poses spread
     d = measure(model, q, 5e-5, 5)
     d = replace(d, position=d.position + np.where(held[:, None], 0.0, np.array([1e-3, 0.0, 0.0])))
     c = calibrate(model, d, "joint_offsets", holdout=0.3, seed=0, frame="known")
-    assert np.isin(np.arange(40), c.poses["held_out"]).tolist() == held.tolist()
+    assert np.isin(np.arange(40), c.poses.held_out).tolist() == held.tolist()
     cmp = c.frame["frames_vs_nominal"]
     assert cmp["nominal"] == "as given" and cmp["poses"] == int(held.sum())
     assert cmp["before_mm"]["rms"] == pytest.approx(

@@ -81,7 +81,7 @@ def test_several_markers_calibrate_to_the_truth(tmp_path):
     assert sorted((m["row"], m["marker"]) for m in report.missing_markers) == [(6, 2), (11, 1), (11, 3), (22, 2)]
     c = calibrate(model, data, "all", holdout=0.2, seed=0)  # the model knows no markers: registration places them
     assert c.result.converged and c.model.n_markers == 3
-    assert c.holdout["after_mm"]["max"] < 1e-6 and c.holdout["poses"] == 10
+    assert c.holdout.comparison.after.max < 1e-6 and c.holdout.poses == 10
     held = candidate_poses(model, 100, seed=4)
     for m in range(3):
         ks = np.full(100, m)
@@ -104,8 +104,8 @@ def test_marker_rows_stay_together_in_the_split(tmp_path):
     _three_marker_csv(tmp_path / "m.csv", truth, q, set())
     data, _ = read_csv(tmp_path / "m.csv", model)
     c = calibrate(model, data, "dh,base,tool,markers", holdout=0.25, seed=1)
-    held = {tuple(data.q[i]) for i in c.poses["held_out"]}
-    used = {tuple(data.q[i]) for i in c.poses["used"]}
+    held = {tuple(data.q[i]) for i in c.poses.held_out}
+    used = {tuple(data.q[i]) for i in c.poses.used}
     assert not held & used and len(held) == 10
 
 

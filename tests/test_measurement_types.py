@@ -350,10 +350,10 @@ def test_calibrate_distance_and_plane_data(arm):
     truth, _ = _truth(arm, None, 72)
     data = _distances(truth, q, _pairs(40, 400, 73), sigma, seed=74)
     c = calibrate(arm, data, "all", holdout=0.25, seed=3)
-    hold = c.holdout
-    assert hold["method"] == "holdout" and hold["kind"] == "distance" and hold["count"] == 100
-    assert hold["verdict"] == "better"
-    assert abs(hold["after_mm"]["rms"] * 1e-3 / sigma - 1) < 0.25  # 100 held-out pairs
+    hold = c.holdout.comparison
+    assert c.holdout.method == "holdout" and hold.kind == "distance" and hold.count == 100
+    assert hold.verdict == "better"
+    assert abs(hold.after.rms * 1e-3 / sigma - 1) < 0.25  # 100 held-out pairs
     assert {f"base_{f}" for f in ("x", "y", "z", "rx", "ry", "rz")} <= set(c.result.unidentifiable)
     assert not c.registered and c.before.names == ["tool_x", "tool_y", "tool_z"]
     json.dumps(c.to_dict(), allow_nan=False)
@@ -364,8 +364,8 @@ def test_calibrate_distance_and_plane_data(arm):
     contacts, _ = _contacts(truth, 12, 75)
     spec = _plane_spec(arm)
     c = calibrate(arm, [contacts, data], spec, holdout=0.25, seed=3)
-    kinds = [b["kind"] for b in c.holdout["blocks"]]
-    assert kinds == ["plane", "distance"] and c.holdout["blocks"][0]["count"] == 9  # 3 of 12 per plane
+    kinds = [b.kind for b in c.holdout.blocks]
+    assert kinds == ["plane", "distance"] and c.holdout.blocks[0].count == 9  # 3 of 12 per plane
     assert [b.kind for b in c.result.blocks] == ["plane", "distance"]
     d = c.to_dict()
     nominal = {p["name"]: p["nominal"] for p in d["parameters"]}

@@ -92,10 +92,10 @@ def test_calibrate_names_outliers_by_the_rows_of_the_data():
     pos = np.array(data.position)
     pos[bad] += 5e-3
     c = calibrate(replace(model), replace(data, position=pos), "joint_offsets", seed=0)
-    flagged = sorted(c.poses["outliers"])
+    flagged = sorted(c.poses.outliers)
     warning = next(w for w in c.warnings if "flagged as outliers" in w)
     named = [int(v) for v in re.search(r"rows \[([\d, ]+)\]", warning).group(1).split(",")]
-    held = set(c.poses["held_out"])
+    held = set(c.poses.held_out)
     assert sorted(named) == flagged == [b for b in bad if b not in held]
 
 

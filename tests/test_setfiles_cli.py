@@ -172,5 +172,5 @@ def test_few_contacts_a_plane_hold_none_out():
     contacts = PlaneContacts(q, which, ("1", "2", "3"))
     points = Measurements(cand[-20:], forward_kinematics(ur5e, cand[-20:])[:, :3, 3])
     c = calibrate(ur5e, [points, contacts], "dh,tool", holdout=0.25)
-    assert [b["kind"] for b in c.holdout["blocks"]] == ["point"] and c.result.converged
-    assert len(c.poses["held_out"]) == 5  # 5 of the 20 points, no contact
+    assert [b.kind for b in c.holdout.blocks] == ["point"] and c.result.converged
+    assert len(c.poses.held_out) == 5  # 5 of the 20 points, no contact

@@ -125,4 +125,4 @@ def test_a_signal_while_replacing_a_result_leaves_the_old_one(tmp_path, data_fil
     code, line = EXIT[sig]
     assert run.returncode == code and run.stderr == line + "\n"
     assert {p.name: p.read_bytes() for p in out.iterdir()} == old  # the complete old result, byte for byte
-    assert read_bundle(out).summary["seed"] == 1 and _strays(out) == []
+    assert read_bundle(out).summary.seed == 1 and _strays(out) == []

@@ -179,11 +179,11 @@ def test_an_outlying_distance_is_named_by_its_row_of_the_data():
     length = np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=1)
     length = length + np.random.default_rng(8).normal(0, 1e-5, len(length))
     clean = calibrate(UR5E, DistanceData(q, pairs, length), "d*", holdout=0.25, seed=0)
-    bad = clean.poses["used"][5]
-    assert bad not in clean.poses["held_out"] and clean.poses["used"].index(bad) == 5
+    bad = clean.poses.used[5]
+    assert bad not in clean.poses.held_out and clean.poses.used.index(bad) == 5
     length[bad] += 5e-3  # one bar reading 5 mm off
     c = calibrate(UR5E, DistanceData(q, pairs, length), "d*", holdout=0.25, seed=0, loss="cauchy")
-    assert c.poses["used"] == clean.poses["used"] and c.poses["outliers"] == [bad]
+    assert c.poses.used == clean.poses.used and c.poses.outliers == (bad,)
     assert f"1 row(s) flagged as outliers: rows [{bad}] of the data" in " ".join(c.warnings)
 
 

@@ -236,7 +236,7 @@ def render_report(bundle: Bundle) -> str:
     ``validation.json``; a bundle written from Python has the same sections as one written by
     ``robotcal identify``.
     """
-    s, arrays = bundle.summary, bundle.arrays
+    s, arrays = bundle.summary.to_dict(), bundle.arrays
     parts = _overview(s)
     parts += _frame_and_model(s)
     parts += _fit_residuals(s, arrays) if s["holdout"]["method"] == "none" else _heldout(s["holdout"], arrays)

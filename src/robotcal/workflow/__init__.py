@@ -1,4 +1,4 @@
-"""Workflows: file-to-calibrated-robot calibration, cross-validation and the result bundle (layer 10)."""
+"""Workflows: file-to-calibrated-robot calibration, cross-validation, the result bundle and its records (layer 10)."""
 
 from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
 
@@ -15,6 +15,12 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         pose_groups,
         position_errors,
     )
+    from robotcal.workflow._records import (
+        ErrorComparison,
+        Holdout,
+        Poses,
+        ResultSummary,
+    )
     from robotcal.workflow._validate import frame_warning, validate, validation_blocks
 
 __getattr__, __dir__ = lazy_exports(__name__, __file__)
@@ -22,10 +28,14 @@ __getattr__, __dir__ = lazy_exports(__name__, __file__)
 __all__ = [
     "Bundle",
     "CalibrationResult",
+    "ErrorComparison",
+    "Holdout",
+    "Poses",
     "RESULT_FILES",
     "calibrate",
     "pose_groups",
     "position_errors",
+    "ResultSummary",
     "read_bundle",
     "validate",
     "validation_blocks",

@@ -47,6 +47,7 @@ from robotcal.kinematics._chain import marker_points
 from robotcal.measure._measurements import Measurements
 from robotcal.model._robot import RobotModel
 from robotcal.workflow._calibrate import CalibrationResult
+from robotcal.workflow._records import ResultSummary
 
 RESULT_FILES = (
     "result.json",
@@ -168,7 +169,7 @@ def bundle_files(
         warnings.simplefilter("ignore", RobotcalWarning)
         urdf, mjcf = urdf_string(result.calibrated), mjcf_string and mjcf_string(result.calibrated)
     files = {
-        "result.json": json_bytes(summary),
+        "result.json": json_bytes(ResultSummary.from_dict(summary).to_dict()),  # the record's document, as read back
         "calibrated.yaml": dump(result.calibrated),
         "frames_only.yaml": dump(result.before_model),
         "calibrated.urdf": urdf.encode("utf-8"),
@@ -221,15 +222,15 @@ def write_bundle(
     return summary
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Bundle:
     """A result folder, checked against its manifest.
 
     Attributes
     ----------
     folder : Path
-    summary : dict
-        ``result.json``.
+    summary : ResultSummary
+        ``result.json``, read by attribute (:meth:`ResultSummary.to_dict` gives the document).
     manifest : dict
         ``manifest.json``.
     arrays : dict of str to ndarray
@@ -237,7 +238,7 @@ class Bundle:
     """
 
     folder: Path
-    summary: dict[str, Any]
+    summary: ResultSummary
     manifest: dict[str, Any]
     arrays: dict[str, NDArray[Any]] = field(default_factory=dict)
     models: dict[str, RobotModel] = field(default_factory=dict, repr=False)
@@ -357,13 +358,17 @@ def read_bundle(folder: str | Path) -> Bundle:
     if missing:
         raise DataError(f"{folder}: the manifest does not list {', '.join(missing)}: not a robotcal identify result")
     # the bytes that matched the manifest, not the files read again
-    summary = check_result_document(
-        _strict_json(contents["result.json"], folder / "result.json"), folder / "result.json"
-    )
+    doc = check_result_document(_strict_json(contents["result.json"], folder / "result.json"), folder / "result.json")
+    try:
+        summary = ResultSummary.from_dict(doc)
+    except (KeyError, TypeError, ValueError, AttributeError) as e:
+        raise DataError(
+            f"{folder / 'result.json'}: a field is malformed ({type(e).__name__}: {' '.join(str(e).split())[:120]})"
+        ) from None
     npz = folder / "report_data.npz"
     arrays = npz_arrays(
         io.BytesIO(contents["report_data.npz"]), str(npz), current_limits(), "robotcal report data file"
     )
     _check_arrays(arrays, npz)
     models = {n: model_from_bytes(contents[n], str(folder / n)) for n in ("calibrated.yaml", "frames_only.yaml")}
-    return Bundle(folder, summary, manifest, arrays, models)
+    return Bundle(folder=folder, summary=summary, manifest=manifest, arrays=arrays, models=models)

@@ -68,6 +68,7 @@ from robotcal.validation._compare import (
     heldout_residuals,
 )
 from robotcal.validation._plausible import Plausibility, check_extent, check_fit
+from robotcal.workflow._records import Holdout, Poses
 
 FRAMES = "base,tool"
 FRAMES_6DOF = "base,tool_frame"
@@ -107,7 +108,7 @@ def _calibration_jacobian(model: RobotModel, data: Measurements) -> tuple[Parame
     return space, marker_jacobian(compile_chain(model, space), data.q, marker)[1]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class CalibrationResult:
     """Outcome of :func:`calibrate`.
 
@@ -127,12 +128,12 @@ class CalibrationResult:
         The parameter specification asked for (``auto`` or names).
     cv_curve : list of dict
         With ``auto``: each candidate set's size, names and cross-validated RMS (mm).
-    holdout : dict
+    holdout : Holdout
         The method (``holdout``, ``K-fold cross-validation`` or ``none``) and, unless it is
-        ``none``, the statistics of :func:`robotcal.validation._compare.compare_errors`: ``count``,
-        ``poses``, ``before_mm`` and ``after_mm`` (with ``rms_ci95``), ``difference_mm`` and
-        ``verdict``.
-    poses : dict
+        ``none``, the comparison of :func:`robotcal.validation._compare.compare_errors` (``count``,
+        ``poses``, ``before`` and ``after`` with ``rms_ci95``, ``difference`` and ``verdict``, mm),
+        per block with several (``blocks``).
+    poses : Poses
         Indices of the poses used for the fit and held out, with the outlier flags.
     warnings : list of str
     """
@@ -143,8 +144,8 @@ class CalibrationResult:
     registration: Registration
     parameters_asked: str
     cv_curve: list[dict[str, Any]] = field(default_factory=list)
-    holdout: dict[str, Any] = field(default_factory=dict)
-    poses: dict[str, Any] = field(default_factory=dict)
+    holdout: Holdout = field(default_factory=lambda: Holdout(method="none"))
+    poses: Poses = field(default_factory=lambda: Poses.from_dict({"used": [], "held_out": []}))
     warnings: list[str] = field(default_factory=list)
     heldout_errors: tuple[NDArray[np.float64], NDArray[np.float64]] = field(
         default_factory=lambda: (np.zeros((0, 3)), np.zeros((0, 3)))
@@ -246,10 +247,9 @@ class CalibrationResult:
         nominal, names = self.model.parameters, set(self.model.parameter_names)
         report = r.identifiability
         assert report is not None  # identify() always reports it
-        poses = dict(self.poses)
         read = extra.get("read") or {}
-        poses.setdefault("dropped", read.get("dropped", []))
-        poses["outlier_scores"] = r.outlier_scores.tolist()
+        dropped = self.poses.dropped if self.poses.dropped is not None else tuple(read.get("dropped", []))
+        poses = replace(self.poses, dropped=dropped, outlier_scores=tuple(r.outlier_scores.tolist()))
         reg = {**self.registration.to_dict(), "registered": self.registered}
         p = self.plausibility
         judged = {"plausibility": p.to_dict()} if p is not None and p.implausible else {}  # a plausible fit: no trace
@@ -284,7 +284,7 @@ class CalibrationResult:
                 **report.to_dict(),
                 "condition_number": r.condition_number if np.isfinite(r.condition_number) else None,
             },
-            "holdout": self.holdout,
+            "holdout": self.holdout.to_dict(),
             "fit_residuals": self.fit_residuals,
             "cv_curve": self.cv_curve,
             "registration": reg,
@@ -293,7 +293,7 @@ class CalibrationResult:
             "noise_sigma_m": float(r.noise_sigma) if np.isfinite(r.noise_sigma) else None,
             "high_correlations": [{"a": a, "b": b, "correlation": x} for a, b, x in r.high_correlations()],
             "correlation": r.correlation.tolist(),
-            "poses": poses,
+            "poses": poses.to_dict(),
             "residuals_m": r.residuals.tolist(),
             "history": [vars(h) for h in r.history],
             "base_set_rounds": list(r.base_set_rounds),
@@ -631,8 +631,9 @@ def _calibrate_points(
     asked = parameters if isinstance(parameters, str) else ",".join(parameters)
     poses = _poses(data, split, before, result)
     return CalibrationResult(
-        start, result, before, reg, asked, cv_curve, hold, poses, warnings, errors, register_frames, seed,
-        frame=rule, written=written, rejected=rejected,
+        model=start, result=result, before=before, registration=reg, parameters_asked=asked, cv_curve=cv_curve,
+        holdout=Holdout.from_dict(hold), poses=Poses.from_dict(poses), warnings=warnings, heldout_errors=errors,
+        registered=register_frames, seed=seed, frame=rule, written=written, rejected=rejected,
     )  # fmt: skip
 
 
@@ -807,6 +808,23 @@ def _poses(data: Measurements, split: _Split, before: IdentificationResult, resu
         "used": split.fit_idx.tolist(),
         "held_out": split.held_idx.tolist(),
         "outliers": split.fit_idx[result.outliers].tolist(),
+        "fit": {"before_mm": error_stats(before.residuals[:, :3]), "after_mm": error_stats(result.residuals[:, :3])},
+    }
+
+
+def _block_poses(
+    offsets: NDArray[np.intp],
+    used: NDArray[np.intp],
+    held: NDArray[np.intp],
+    before: IdentificationResult,
+    result: IdentificationResult,
+) -> dict[str, Any]:
+    """The ``poses`` of blocks: rows numbered across the blocks (``offsets``), fitted (``used``) and ``held``."""
+    return {
+        "total": int(offsets[-1]),
+        "used": used.tolist(),
+        "held_out": held.tolist(),
+        "outliers": used[result.outliers].tolist(),
         "fit": {"before_mm": error_stats(before.residuals[:, :3]), "after_mm": error_stats(result.residuals[:, :3])},
     }
 
@@ -1061,15 +1079,10 @@ def calibrate_blocks(
         result, rejected = before, result
     warnings += written.pop("warnings")
     tell(1, 1, "done")
-    poses = {
-        "total": int(offsets[-1]),
-        "used": used.tolist(),
-        "held_out": np.concatenate([r + o for r, o in zip(held_rows, offsets)]).tolist(),
-        "outliers": used[result.outliers].tolist(),
-        "fit": {"before_mm": error_stats(before.residuals[:, :3]), "after_mm": error_stats(result.residuals[:, :3])},
-    }
+    poses = _block_poses(offsets, used, np.concatenate([r + o for r, o in zip(held_rows, offsets)]), before, result)
     asked = parameters if isinstance(parameters, str) else ",".join(parameters)
     return CalibrationResult(
-        start, result, before, reg, asked, [], hold, poses, warnings, errors, registered, seed,
-        scale_length=scale, frame=rule, written=written, rejected=rejected,
+        model=start, result=result, before=before, registration=reg, parameters_asked=asked,
+        holdout=Holdout.from_dict(hold), poses=Poses.from_dict(poses), warnings=warnings, heldout_errors=errors,
+        registered=registered, seed=seed, scale_length=scale, frame=rule, written=written, rejected=rejected,
     )  # fmt: skip

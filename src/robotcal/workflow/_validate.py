@@ -58,7 +58,7 @@ def validate(bundle: Bundle, data: Any, frame: str | None = None) -> dict[str, A
         ``frame``: the rule used (``rule``, ``result_rule``, ``meaning``); ``warnings``: what the
         comparisons call for.
     """
-    quantities = bundle.summary.get("quantities", ["position"])
+    quantities = list(bundle.summary.quantities)
     rule = validation_frame(bundle, frame)
     framed = "position" in quantities and rule["result_rule"] == "fit"  # the models hold a fitted device frame
     if rule["rule"] == "known" and framed:
@@ -90,7 +90,7 @@ VALIDATION_FRAMES = {
 
 def validation_frame(bundle: Bundle, frame: str | None) -> dict[str, Any]:
     """The frame rule of a validation: ``frame`` (default: the result's), checked, with its meaning."""
-    result_rule = (bundle.summary.get("frame") or {}).get("rule", "fit")
+    result_rule = bundle.summary.frame.rule if bundle.summary.frame is not None else "fit"
     rule = result_rule if frame is None else frame
     if rule not in FRAME_RULES:
         raise DataError(f"frame= must be 'fit' or 'known', got {rule!r}")
