@@ -19,6 +19,7 @@ from __future__ import annotations
 import base64
 import html
 import io
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,7 @@ from robotcal.core._units import display_unit, from_si, is_length
 from robotcal.io._files import check_derived_file, folder_lock, write_text_atomic
 from robotcal.validation._compare import NO_INTERVAL, VERDICTS, describe_noise, format_interval
 from robotcal.workflow._bundle import Bundle, read_bundle
+from robotcal.workflow._records import AccuracySummary, CvPoint, ErrorComparison, Holdout, ResultSummary
 
 try:
     import matplotlib
@@ -120,17 +122,17 @@ def _correlation(names: list[str], C: np.ndarray) -> str:
     return _png(fig)
 
 
-def _cv(curve: list[dict[str, Any]]) -> str:
+def _cv(curve: Sequence[CvPoint]) -> str:
     fig, ax = plt.subplots(figsize=(6.5, 3.2))
-    c = [r["count"] for r in curve]
-    m = np.array([r["cv_rms_mm"] for r in curve])
-    se = np.array([r["cv_se_mm"] for r in curve])
+    c = [r.count for r in curve]
+    m = np.array([r.cv_rms_mm for r in curve])
+    se = np.array([r.cv_se_mm for r in curve])
     ax.errorbar(c, m, yerr=se, fmt="o-", capsize=3)
     for r in curve:
-        if r.get("chosen"):
+        if r.chosen:
             ax.plot(
-                [r["count"]],
-                [r["cv_rms_mm"]],
+                [r.count],
+                [r.cv_rms_mm],
                 "s",
                 ms=12,
                 mfc="none",
@@ -184,45 +186,51 @@ BLOCK_LABELS = {
 """Per measurement kind: the error a comparison table shows, and what its rows are."""
 
 
-def _blocks(c: dict[str, Any], what: str) -> list[str]:
-    """A comparison per measurement block (``c['blocks']``), or the one of ``c`` when it has none."""
-    blocks = c.get("blocks") or []
+def _kind(c: ErrorComparison) -> str:
+    """The comparison's measurement kind (points when the document names none)."""
+    return c.kind or "point"
+
+
+def _blocks(c: ErrorComparison, blocks: Sequence[ErrorComparison], what: str) -> list[str]:
+    """A comparison per measurement block (``blocks``), or ``c`` when there are none."""
     if not blocks:
-        return _comparison(c, what, c.get("kind", "point"))
+        return _comparison(c, what)
     out = []
     for b in blocks:
-        label, rows = BLOCK_LABELS.get(b["kind"], BLOCK_LABELS["point"])
-        out.append(f"<h3>{html.escape(label[: label.index(' [')].capitalize())} ({b['poses']} {rows})</h3>")
-        out += _comparison(b, what.replace("poses", rows), b["kind"])
+        label, rows = BLOCK_LABELS.get(_kind(b), BLOCK_LABELS["point"])
+        out.append(f"<h3>{html.escape(label[: label.index(' [')].capitalize())} ({b.poses} {rows})</h3>")
+        out += _comparison(b, what.replace("poses", rows))
     return out
 
 
-def _counts(c: dict[str, Any]) -> tuple[str, str]:
+def _counts(c: ErrorComparison, blocks: Sequence[ErrorComparison]) -> tuple[str, str]:
     """What a comparison's rows are (``'poses'``, ``'pairs'``, or ``'data'`` for several blocks) and their counts."""
-    blocks = c.get("blocks") or [{"kind": c.get("kind", "point"), "poses": c["poses"]}]
-    rows = [BLOCK_LABELS.get(b["kind"], BLOCK_LABELS["point"])[1] for b in blocks]
-    return (rows[0] if len(rows) == 1 else "data"), ", ".join(f"{b['poses']} {r}" for b, r in zip(blocks, rows))
+    blocks = blocks or [c]
+    rows = [BLOCK_LABELS.get(_kind(b), BLOCK_LABELS["point"])[1] for b in blocks]
+    return (rows[0] if len(rows) == 1 else "data"), ", ".join(f"{b.poses} {r}" for b, r in zip(blocks, rows))
 
 
-def _comparison(c: dict[str, Any], what: str, kind: str = "point") -> list[str]:
+def _comparison(c: ErrorComparison, what: str) -> list[str]:
     """Tables of a before/after comparison with its intervals (held-out poses or validation data)."""
-    keys = ("mean", "rms", "std", "max", "p95")
     rows = [
-        [label, *(f"{c[k][x]:.4g}" for x in keys), format_interval(c[k].get("rms_ci95"), ".4g", NO_INTERVAL)]
-        for label, k in (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm"))
+        [
+            label,
+            *(f"{x:.4g}" for x in (s.mean, s.rms, s.std, s.max, s.p95)),
+            format_interval(s.rms_ci95, ".4g", NO_INTERVAL),
+        ]
+        for label, s in (("before (frames fitted)", c.before), ("after calibration", c.after))
     ]
-    head = BLOCK_LABELS.get(kind, BLOCK_LABELS["point"])[0]
+    head = BLOCK_LABELS.get(_kind(c), BLOCK_LABELS["point"])[0]
     out = [_table([head, "mean", "RMS", "std", "max", "95th percentile", "RMS 95 % interval"], rows)]
-    d = c.get("difference_mm", {})
-    verdict = c.get("verdict", "")
-    cls = {"better": "ok", "worse": "bad"}.get(verdict, "")
-    text = VERDICTS.get(verdict, verdict)
+    d = c.difference
+    cls = {"better": "ok", "worse": "bad"}.get(c.verdict, "")
+    text = VERDICTS.get(c.verdict, c.verdict)
     out.append(
-        f"<p>RMS after minus before, paired over the same {c.get('poses', '')} {html.escape(what)}: "
-        f'<b class="{cls}">{d.get("rms", 0):+.4g} mm</b>'
-        + (f", 95 % interval {format_interval(d['ci95'], '.4g')} mm" if d.get("ci95") else "")
+        f"<p>RMS after minus before, paired over the same {c.poses} {html.escape(what)}: "
+        f'<b class="{cls}">{d.rms:+.4g} mm</b>'
+        + (f", 95 % interval {format_interval(d.ci95, '.4g')} mm" if d.ci95 else "")
         + f': <b class="{cls}">{html.escape(text)}</b>.'
-        + (f' <span class="muted">({html.escape(d["method"])})</span>' if d.get("method") else "")
+        + (f' <span class="muted">({html.escape(d.method)})</span>' if d.method else "")
         + "</p>"
     )
     return out
@@ -236,22 +244,13 @@ def render_report(bundle: Bundle) -> str:
     ``validation.json``; a bundle written from Python has the same sections as one written by
     ``robotcal identify``.
     """
-    s, arrays = bundle.summary.to_dict(), bundle.arrays
+    s, arrays = bundle.summary, bundle.arrays
     parts = _overview(s)
     parts += _frame_and_model(s)
-    parts += _fit_residuals(s, arrays) if s["holdout"]["method"] == "none" else _heldout(s["holdout"], arrays)
+    parts += _fit_residuals(s, arrays) if s.holdout.comparison is None else _heldout(s.holdout, arrays)
     v = bundle.validation()
     if v is not None:
-        parts.append(f"<h2>Validation on other data ({_counts(v)[1]})</h2>")
-        parts.append(f"<p>Data: <code>{html.escape(str(v.get('data')))}</code>.</p>")
-        if v.get("frame"):
-            f = v["frame"]
-            parts.append(
-                f"<p>Frame rule of the validation: <b>{html.escape(f['rule'])}</b> "
-                f"(<code>--frame {html.escape(f['rule'])}</code>): {html.escape(f['meaning'])}.</p>"
-            )
-        parts += _blocks(v, "validation poses")
-        parts += [f'<div class="warn">{html.escape(w)}</div>' for w in v.get("warnings", [])]
+        parts += _validation(v)
     parts += _parameters(s)
     parts += _identifiability(s)
     parts += _parameter_choice(s)
@@ -265,37 +264,48 @@ def render_report(bundle: Bundle) -> str:
     return (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
         f'<meta name="robotcal-result-sha256" content="{bundle.result_id}">'
-        f"<title>robotcal report: {html.escape(s['model'])}</title><style>{_CSS}</style></head><body>"
+        f"<title>robotcal report: {html.escape(s.model)}</title><style>{_CSS}</style></head><body>"
         + "\n".join(parts)
         + script
         + "</body></html>\n"
     )
 
 
-def _overview(s: dict[str, Any]) -> list[str]:
+def _validation(v: dict[str, Any]) -> list[str]:
+    """The section of a later validation (``validation.json``): its comparison per block, and its warnings."""
+    c, blocks = ErrorComparison.from_dict(v), tuple(ErrorComparison.from_dict(b) for b in v.get("blocks") or ())
+    parts = [f"<h2>Validation on other data ({_counts(c, blocks)[1]})</h2>"]
+    parts.append(f"<p>Data: <code>{html.escape(str(v.get('data')))}</code>.</p>")
+    if v.get("frame"):
+        f = v["frame"]
+        parts.append(
+            f"<p>Frame rule of the validation: <b>{html.escape(f['rule'])}</b> "
+            f"(<code>--frame {html.escape(f['rule'])}</code>): {html.escape(f['meaning'])}.</p>"
+        )
+    parts += _blocks(c, blocks, "validation poses")
+    return parts + [f'<div class="warn">{html.escape(w)}</div>' for w in v.get("warnings", [])]
+
+
+def _overview(s: ResultSummary) -> list[str]:
     """Title, outcome, data and fitted quantities, and every warning (the reader's dropped rows too)."""
-    status_class = "ok" if s["status"] == "converged" else "bad"
-    read = s.get("read") or {}
-    dropped = s["poses"].get("dropped", [])
-    data = s.get("data")
-    source = s.get("model_source")
-    quantities = s.get("quantities", ["position"])
-    sig = s.get("noise_sigmas", {})
-    sig_txt = describe_noise(sig)
+    status_class = "ok" if s.status == "converged" else "bad"
+    read = s.read or {}
+    dropped = s.poses.dropped or ()
+    sig_txt = describe_noise(s.noise_sigmas or {})
     parts = [
-        f"<h1>Calibration report: {html.escape(s['model'])}</h1>",
-        f'<p>Status: <b class="{status_class}">{html.escape(s["status"])}</b>: {html.escape(s["message"])} '
-        f"({html.escape(s['method'])}, {html.escape(s['loss'])} loss). "
-        + (f"Data: <code>{html.escape(str(data))}</code>, " if data else "Data: given from Python, ")
+        f"<h1>Calibration report: {html.escape(s.model)}</h1>",
+        f'<p>Status: <b class="{status_class}">{html.escape(s.status)}</b>: {html.escape(s.message)} '
+        f"({html.escape(s.method)}, {html.escape(s.loss)} loss). "
+        + (f"Data: <code>{html.escape(str(s.data))}</code>, " if s.data else "Data: given from Python, ")
         + (f"{_read_counts(read)} read ({len(dropped)} dropped), " if "used" in read else "")
-        + f"{len(s['poses']['used'])} fitted, {len(s['poses']['held_out'])} held out. "
-        + (f"Model: <code>{html.escape(str(source))}</code>." if source else "")
+        + f"{len(s.poses.used)} fitted, {len(s.poses.held_out)} held out. "
+        + (f"Model: <code>{html.escape(str(s.model_source))}</code>." if s.model_source else "")
         + "</p>",
-        f"<p>Fitted quantities: <b>{html.escape(' and '.join(quantities))}</b>"
+        f"<p>Fitted quantities: <b>{html.escape(' and '.join(s.quantities))}</b>"
         + (f" (noise level {html.escape(sig_txt)})" if sig_txt else "")
         + ".</p>",
     ]
-    judged = s.get("plausibility") or {}
+    judged = s.plausibility or {}
     if judged.get("implausible"):  # written anyway (--accept-implausible): say so before anything else
         parts.append(
             '<div class="warn" id="implausible"><b>Implausible result, written anyway (--accept-implausible): '
@@ -303,53 +313,50 @@ def _overview(s: dict[str, Any]) -> list[str]:
             + "".join(f"<li>{html.escape(str(f))}</li>" for f in judged.get("findings", []))
             + "</ul></div>"
         )
-    warnings = list(s.get("warnings", []))
-    for drop in dropped:
-        warnings.append(f"row {drop['row']} dropped: {drop['reason']}")
+    warnings = list(s.warnings) + [f"row {drop['row']} dropped: {drop['reason']}" for drop in dropped]
     parts.append(
         "<h2>Warnings</h2>" + ("".join(f'<div class="warn">{html.escape(w)}</div>' for w in warnings) or "<p>None.</p>")
     )
     return parts
 
 
-def _frame_and_model(s: dict[str, Any]) -> list[str]:
+def _frame_and_model(s: ResultSummary) -> list[str]:
     """The frame rule, the frames-only model against the nominal one, and which model was written and why."""
-    rule, written = s.get("frame"), s.get("model_written")
+    rule, written = s.frame, s.model_written
     if not rule and not written:  # result folders written before they were reported
         return []
     parts = ["<h2>Frame rule and model written</h2>"]
     if rule:
+        name = html.escape(rule.rule)
         parts.append(
-            f"<p>Frame rule: <b>{html.escape(rule['rule'])}</b> (<code>--frame {html.escape(rule['rule'])}</code>, "
-            f"<code>frame=&quot;{html.escape(rule['rule'])}&quot;</code>): {html.escape(rule['meaning'])}.</p>"
+            f"<p>Frame rule: <b>{name}</b> (<code>--frame {name}</code>, "
+            f"<code>frame=&quot;{name}&quot;</code>): {html.escape(rule.meaning)}.</p>"
         )
-        c = rule.get("frames_vs_nominal")
+        c = rule.frames_vs_nominal
         if c:
-            d = c["difference_mm"]
+            d = c.difference
             parts.append(
-                f"<p>Frames-only model against the nominal one ({html.escape(c['nominal'])}) on the held-out poses: "
-                f"{c['after_mm']['rms']:.4g} mm against {c['before_mm']['rms']:.4g} mm RMS, difference "
-                f"{d['rms']:+.4g} mm {html.escape(format_interval(d['ci95'], '+.4g'))}: "
-                f"<b>{html.escape(VERDICTS.get(c['verdict'], c['verdict']))}</b>.</p>"
+                f"<p>Frames-only model against the nominal one ({html.escape(str(c.nominal))}) on the held-out poses: "
+                f"{c.after.rms:.4g} mm against {c.before.rms:.4g} mm RMS, difference "
+                f"{d.rms:+.4g} mm {html.escape(format_interval(d.ci95, '+.4g'))}: "
+                f"<b>{html.escape(VERDICTS.get(c.verdict, c.verdict))}</b>.</p>"
             )
-        check = rule.get("check")
+        check = rule.check
         if check:
-            cls = "ok" if check["passed"] else "bad"
+            cls = "ok" if check.passed else "bad"
             parts.append(
-                f'<p>Check of the known frame: <b class="{cls}">{"passed" if check["passed"] else "failed"}</b>: '
-                f"residuals {check['residual_rms_mm']:.4g} mm RMS per axis against a limit of "
-                f"{check['limit_mm']:.3g} mm ({html.escape(check['limit_basis'])}); a registered device frame "
-                f"gives {check['registered_rms_mm']:.4g} mm.</p>"
+                f'<p>Check of the known frame: <b class="{cls}">{"passed" if check.passed else "failed"}</b>: '
+                f"residuals {check.residual_rms_mm:.4g} mm RMS per axis against a limit of "
+                f"{check.limit_mm:.3g} mm ({html.escape(check.limit_basis)}); a registered device frame "
+                f"gives {check.registered_rms_mm:.4g} mm.</p>"
             )
     if written:
-        fb = "" if written.get("fallback", True) else " (fallback off)"
-        parts.append(
-            f"<p>Model written: <b>{html.escape(written['model'])}</b>{fb}: {html.escape(written['reason'])}.</p>"
-        )
+        fb = "" if written.fallback else " (fallback off)"
+        parts.append(f"<p>Model written: <b>{html.escape(written.model)}</b>{fb}: {html.escape(written.reason)}.</p>")
     return parts
 
 
-def _read_counts(read: dict[str, Any]) -> str:
+def _read_counts(read: Mapping[str, Any]) -> str:
     """What the reader kept: ``'40 poses'``, or per block (``'25 points, 36 plane contacts, 20 distances'``)."""
     names = {"points": "points", "planes": "plane contacts", "distances": "distances"}
     blocks = read.get("blocks") or {}
@@ -358,22 +365,21 @@ def _read_counts(read: dict[str, Any]) -> str:
     return ", ".join(f"{n} {names.get(k, k)}" for k, n in blocks.items())
 
 
-def _fit_residuals(s: dict[str, Any], arrays: dict[str, np.ndarray]) -> list[str]:
+def _fit_residuals(s: ResultSummary, arrays: dict[str, np.ndarray]) -> list[str]:
     """With no pose held out: the fit residuals, labelled as the optimistic figures they are."""
-    fr = s.get("fit_residuals", {})
-    parts = [f"<h2>Fit residuals (no poses held out, {fr.get('count', '')} fitted poses)</h2>"]
+    fr = s.fit_residuals
+    parts = [f"<h2>Fit residuals (no poses held out, {fr.count if fr else ''} fitted poses)</h2>"]
     parts.append(
         '<p class="muted">No pose was held out, so there is no accuracy figure. These are the residuals of '
         "the poses that were fitted, which are optimistic: the models were made to fit them.</p>"
     )
-    keys = ("mean", "rms", "std", "max", "p95")
     if fr:
         parts.append(
             _table(
                 ["fit residual [mm]", "mean", "RMS", "std", "max", "95th percentile"],
                 [
-                    [label, *(f"{fr[k][x]:.4g}" for x in keys)]
-                    for label, k in (("before (frames fitted)", "before_mm"), ("after calibration", "after_mm"))
+                    [label, *(f"{x:.4g}" for x in (st.mean, st.rms, st.std, st.max, st.p95))]
+                    for label, st in (("before (frames fitted)", fr.before_mm), ("after calibration", fr.after_mm))
                 ],
             )
         )
@@ -387,17 +393,18 @@ def _fit_residuals(s: dict[str, Any], arrays: dict[str, np.ndarray]) -> list[str
     return parts
 
 
-def _heldout(h: dict[str, Any], arrays: dict[str, np.ndarray]) -> list[str]:
+def _heldout(h: Holdout, arrays: dict[str, np.ndarray]) -> list[str]:
     """Accuracy on the held-out poses, before and after, with intervals and histograms."""
-    what, counts = _counts(h)
-    parts = [f"<h2>Accuracy on held-out {what} ({html.escape(h['method'])}, {counts})</h2>"]
+    assert h.comparison is not None  # the caller shows the fit residuals without one
+    what, counts = _counts(h.comparison, h.blocks)
+    parts = [f"<h2>Accuracy on held-out {what} ({html.escape(h.method)}, {counts})</h2>"]
     parts.append(
         '<p class="muted">"Before" is the nominal kinematics with the base and tool frames fitted, so the '
         "improvement shown is the calibration's, not the frames'. Intervals: 95 % confidence, paired over "
         "the held-out poses (the method is named beside the difference).</p>"
     )
-    parts += _blocks(h, "held-out poses")
-    if "heldout_before" in arrays and len(arrays["heldout_before"]) and h.get("kind", "point") == "point":
+    parts += _blocks(h.comparison, h.blocks, "held-out poses")
+    if "heldout_before" in arrays and len(arrays["heldout_before"]) and _kind(h.comparison) == "point":
         parts.append(  # the arrays hold the first block's errors: points' positions, the histogram's x axis
             _img(
                 _histograms(arrays["heldout_before"], arrays["heldout_after"]),
@@ -407,17 +414,17 @@ def _heldout(h: dict[str, Any], arrays: dict[str, np.ndarray]) -> list[str]:
     return parts
 
 
-def _parameters(s: dict[str, Any]) -> list[str]:
+def _parameters(s: ResultSummary) -> list[str]:
     """The identified parameters against the nominal ones, in mm and deg, with standard errors."""
     rows = []
-    for p in s["parameters"]:
-        nom, unit = _fmt(p["nominal"], p["unit"])
-        ident, _ = _fmt(p["identified"], p["unit"])
-        change, _ = _fmt(p["identified"] - p["nominal"], p["unit"])
-        std, _ = _fmt(p["std"], p["unit"])
-        name = p["name"] + (f" (stands for {p['stands_for']}; std of the combination)" if p.get("stands_for") else "")
+    for p in s.parameters:
+        nom, unit = _fmt(p.nominal, p.unit)
+        ident, _ = _fmt(p.identified, p.unit)
+        change, _ = _fmt(p.identified - p.nominal, p.unit)
+        std, _ = _fmt(p.std, p.unit)
+        name = p.name + (f" (stands for {p.stands_for}; std of the combination)" if p.stands_for else "")
         rows.append([name, unit, nom, ident, change, std])
-    prior = s.get("prior") or {}
+    prior = s.prior or {}
     weak = set(prior.get("weakly_determined", []))
     note = (
         f" Prior: {prior['summary']}; weakly determined (the prior more than the data): {', '.join(sorted(weak))}."
@@ -432,9 +439,9 @@ def _parameters(s: dict[str, Any]) -> list[str]:
     ]
 
 
-def _identifiability(s: dict[str, Any]) -> list[str]:
+def _identifiability(s: ResultSummary) -> list[str]:
     """Rank, condition number, observability; what was held and what absorbs it; correlations."""
-    ident = s["identifiability"]
+    ident = s.identifiability
     obs = ident.get("observability", {})
     parts = ["<h2>Identifiability</h2>"]
     cond = ident.get("condition_number")
@@ -452,9 +459,9 @@ def _identifiability(s: dict[str, Any]) -> list[str]:
             left=0,
         )
     )
-    if s["unidentifiable"]:
+    if s.unidentifiable:
         parts.append(
-            f"<p>Held at nominal (not identifiable from these data): <code>{html.escape(', '.join(s['unidentifiable']))}</code></p>"
+            f"<p>Held at nominal (not identifiable from these data): <code>{html.escape(', '.join(s.unidentifiable))}</code></p>"
         )
         combos = ident.get("combinations", {})
         if combos:
@@ -464,53 +471,48 @@ def _identifiability(s: dict[str, Any]) -> list[str]:
                     [[b, " ".join(f"{c:+.4g} {j}" for j, c in cm.items())] for b, cm in combos.items()],
                 )
             )
-    if s.get("high_correlations"):
+    if s.high_correlations:
         parts.append(
             _table(
                 ["parameter", "parameter", "correlation"],
-                [[c["a"], c["b"], f"{c['correlation']:+.4f}"] for c in s["high_correlations"]],
+                [[c.a, c.b, f"{c.correlation:+.4f}"] for c in s.high_correlations],
                 left=2,
             )
         )
-    if s.get("correlation"):
+    if s.correlation:
         parts.append(
             _img(
-                _correlation([p["name"] for p in s["parameters"]], np.array(s["correlation"])),
+                _correlation([p.name for p in s.parameters], np.array(s.correlation)),
                 "Correlation matrix of the identified parameters",
             )
         )
     return parts
 
 
-def _parameter_choice(s: dict[str, Any]) -> list[str]:
+def _parameter_choice(s: ResultSummary) -> list[str]:
     """The cross-validation curve of ``parameters="auto"`` (nothing when the parameters were given)."""
-    if not s.get("cv_curve"):
+    if not s.cv_curve:
         return []
     return [
         "<h2>Parameter choice (cross-validation)</h2>",
-        _img(_cv(s["cv_curve"]), "Cross-validated RMS error against the number of parameters"),
+        _img(_cv(s.cv_curve), "Cross-validated RMS error against the number of parameters"),
         _table(
             ["parameters", "CV RMS [mm]", "standard error [mm]", "chosen"],
-            [
-                [r["count"], f"{r['cv_rms_mm']:.4g}", f"{r['cv_se_mm']:.3g}", "yes" if r.get("chosen") else ""]
-                for r in s["cv_curve"]
-            ],
+            [[r.count, f"{r.cv_rms_mm:.4g}", f"{r.cv_se_mm:.3g}", "yes" if r.chosen else ""] for r in s.cv_curve],
             left=0,
         ),
     ]
 
 
-def _fit_figures(s: dict[str, Any], arrays: dict[str, np.ndarray]) -> list[str]:
+def _fit_figures(s: ResultSummary, arrays: dict[str, np.ndarray]) -> list[str]:
     """Residuals per pose, the trajectory plots, the accuracy map and the registered device frame."""
     parts = ["<h2>Residuals of the fit</h2>"]
-    res = np.array(s["residuals_m"])
+    res = np.array(s.residuals_m)
+    outliers = list(s.poses.outliers)
     if res.size:
-        parts.append(
-            _img(_residuals(res, s["poses"]["outliers"], s["poses"]["used"]), "Residuals per fit pose and per axis")
-        )
-    if s["poses"]["outliers"]:
-        parts.append(f"<p>Poses flagged as outliers (indices in the file): {s['poses']['outliers']}</p>")
-
+        parts.append(_img(_residuals(res, outliers, list(s.poses.used)), "Residuals per fit pose and per axis"))
+    if outliers:
+        parts.append(f"<p>Poses flagged as outliers (indices in the file): {outliers}</p>")
     if "time" in arrays:
         parts.append("<h2>Trajectory</h2>")
         parts.append(
@@ -519,49 +521,58 @@ def _fit_figures(s: dict[str, Any], arrays: dict[str, np.ndarray]) -> list[str]:
                 "x, y, z against time: measured, before and after calibration, and the position error",
             )
         )
-
     if "accuracy_position" in arrays:
-        am = s.get("accuracy_map", {})
-        parts.append("<h2>Task-space accuracy map</h2>")
-        parts.append(
-            f"<p>Predicted position standard deviation of the calibrated model over {am.get('samples', '')} random "
-            f"configurations: median {am.get('median_mm', 0):.3g} mm, 95th percentile {am.get('p95_mm', 0):.3g} mm, "
-            f"max {am.get('max_mm', 0):.3g} mm.</p>"
-        )
-        parts.append(
-            _img(
-                _accuracy(arrays["accuracy_position"], arrays["accuracy_std"]),
-                "Predicted position uncertainty over the workspace",
-            )
-        )
+        parts += _accuracy_section(s.accuracy_map, arrays)
+    return parts + _device_frame(s)
 
-    reg = s.get("registration", {})
-    if reg and not reg.get("registered", True) and "position" in s.get("quantities", ["position"]):
-        parts.append("<h2>Device frame</h2>")
-        known = (s.get("frame") or {}).get("rule") == "known"
-        parts.append(
+
+def _accuracy_section(am: AccuracySummary | None, arrays: dict[str, np.ndarray]) -> list[str]:
+    """The task-space accuracy map: its summary and the figure."""
+    figures = (
+        f"median {am.median_mm:.3g} mm, 95th percentile {am.p95_mm:.3g} mm, max {am.max_mm:.3g} mm"
+        if am
+        else "median 0 mm, 95th percentile 0 mm, max 0 mm"
+    )
+    return [
+        "<h2>Task-space accuracy map</h2>",
+        f"<p>Predicted position standard deviation of the calibrated model over {am.samples if am else ''} random "
+        f"configurations: {figures}.</p>",
+        _img(
+            _accuracy(arrays["accuracy_position"], arrays["accuracy_std"]),
+            "Predicted position uncertainty over the workspace",
+        ),
+    ]
+
+
+def _device_frame(s: ResultSummary) -> list[str]:
+    """The registered device frame and where the fit left it (points only: distances and contacts register none)."""
+    reg = s.registration
+    if not reg or "position" not in s.quantities:
+        return []
+    parts = ["<h2>Device frame</h2>"]
+    if not reg.registered:
+        known = s.frame is not None and s.frame.rule == "known"
+        return parts + [
             "<p>Not registered: "
             + (
                 "the data are in the robot's base frame (frame rule <b>known</b>); base_* held at nominal.</p>"
                 if known
                 else "the fit started from the nominal frames (no closed-form registration).</p>"
             )
-        )
-    elif reg and "position" in s.get("quantities", ["position"]):  # distances and contacts register no device
-        parts.append("<h2>Device frame</h2>")
+        ]
+    parts.append(
+        f"<p>Registered in closed form: base at {np.round(reg.base_xyz_m, 4).tolist()} m, "
+        f"rpy {np.round(reg.base_rpy_deg, 3).tolist()} deg; tool point {np.round(reg.tool_point_m, 5).tolist()} m "
+        f"(registration RMS {reg.rms_mm:.3g} mm before the fit).</p>"
+    )
+    frame = s.device_frame  # result folders written before it was reported have none
+    if frame:
+        names = lambda ns: html.escape(", ".join(str(n) for n in ns))  # noqa: E731
+        held = f"; held at the registration's: {names(frame.held)}" if frame.held else ""
         parts.append(
-            f"<p>Registered in closed form: base at {np.round(reg['base_xyz_m'], 4).tolist()} m, "
-            f"rpy {np.round(reg['base_rpy_deg'], 3).tolist()} deg; tool point {np.round(reg['tool_point_m'], 5).tolist()} m "
-            f"(registration RMS {reg['rms_mm']:.3g} mm before the fit).</p>"
+            f"<p>After the fit: base at {np.round(frame.xyz_m, 5).tolist()} m, rpy "
+            f"{np.round(frame.rpy_deg, 4).tolist()} deg (fitted: {names(frame.fitted) or 'none'}{held}).</p>"
         )
-        frame = s.get("device_frame")  # result folders written before it was reported have none
-        if frame:
-            names = lambda key: html.escape(", ".join(str(n) for n in frame.get(key, [])))  # noqa: E731
-            held = f"; held at the registration's: {names('held')}" if frame.get("held") else ""
-            parts.append(
-                f"<p>After the fit: base at {np.round(frame['xyz_m'], 5).tolist()} m, rpy "
-                f"{np.round(frame['rpy_deg'], 4).tolist()} deg (fitted: {names('fitted') or 'none'}{held}).</p>"
-            )
     return parts
 
 
