@@ -52,7 +52,7 @@ def test_plain_dh_cannot_represent_the_tilt(ur5e):
     """Without beta, the as-built tilt between parallel axes has no small DH equivalent."""
     model, truth, data, held = ur5e
     plain = RobotModel(
-        model.name, tuple(replace(j, beta=None, hayati=False) for j in model.joints), model.base, model.tool
+        model.name, tuple(replace(j, beta=None, hayati=False) for j in model.joints), base=model.base, tool=model.tool
     )
     res = identify(plain, data, "all", method="levenberg-marquardt", max_iterations=200)
     assert _heldout_rms(plain, res, held) > 2 * np.sqrt(3) * SIGMA

@@ -204,7 +204,11 @@ def test_hayati_rows_are_chosen_for_parallel_axes():
 
     def chain(conv, alphas, **kw):
         return RobotModel(
-            "h", tuple(Joint(f"j{i}", 0.0, 0.1, 0.2, a, convention=conv, **kw) for i, a in enumerate(alphas))
+            "h",
+            tuple(
+                Joint(name=f"j{i}", theta=0.0, d=0.1, a=0.2, alpha=a, convention=conv, **kw)
+                for i, a in enumerate(alphas)
+            ),
         )
 
     # modified: row 1's twist is to the base frame, not a joint axis; rows 2.. join two joint axes
@@ -222,7 +226,9 @@ def test_with_parameters_keeps_the_parameter_layout():
     """A twist moving across the Hayati threshold must not add or drop a beta."""
     from robotcal.model._robot import Joint, RobotModel
 
-    m = RobotModel("h", tuple(Joint(f"j{i}", 0.0, 0.1, 0.2, a) for i, a in enumerate([0.3, 0.05, 0.0])))
+    m = RobotModel(
+        "h", tuple(Joint(name=f"j{i}", theta=0.0, d=0.1, a=0.2, alpha=a) for i, a in enumerate([0.3, 0.05, 0.0]))
+    )
     assert [j.beta is not None for j in m.joints] == [False, False, True]
     moved = m.with_parameters({"alpha2": 0.01, "alpha3": 0.2})
     assert moved.parameter_names == m.parameter_names

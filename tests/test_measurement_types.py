@@ -92,8 +92,14 @@ def _base_set(model, data, spec):
 
 def test_parameter_space_blocks_and_selection(arm):
     space = ParameterSpace.from_model(arm).with_blocks(
-        Block("bar_length", ("bar_length",), ("m",), [1e-3], [0.3]),
-        Block("plane_t", ("plane_t_u", "plane_t_v", "plane_t_d"), ("rad", "rad", "m"), [1e-3] * 3, [0, 0, 0.5]),
+        Block(name="bar_length", names=("bar_length",), units=("m",), scales=[1e-3], nominal=[0.3]),
+        Block(
+            name="plane_t",
+            names=("plane_t_u", "plane_t_v", "plane_t_d"),
+            units=("rad", "rad", "m"),
+            scales=[1e-3] * 3,
+            nominal=[0, 0, 0.5],
+        ),
     )
     P = len(arm.parameter_names)
     F = P + 6  # the set-up's device frame base_* comes right after the robot
@@ -111,7 +117,7 @@ def test_parameter_space_blocks_and_selection(arm):
     with pytest.raises(ParameterError, match="plane_x"):
         select_parameters(space, "plane_x*")
     with pytest.raises(ParameterError, match="bar_length"):
-        space.with_blocks(Block("again", ("bar_length",), ("m",), [1e-3], [0.0]))
+        space.with_blocks(Block(name="again", names=("bar_length",), units=("m",), scales=[1e-3], nominal=[0.0]))
 
 
 # ----------------------------------------------------------------------------- Jacobians

@@ -157,7 +157,7 @@ def test_centimetres_declared_as_millimetres_fit_an_implausible_robot(points_m, 
 def _bar(model, truth, count: int = 30):
     poses, pairs = bar_poses(model, candidate_poses(model, 2 * count + 20, seed=4), count, 0.3)
     p = forward_kinematics(truth, poses)[:, :3, 3]
-    return DistanceData(poses, pairs, np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=1), True)
+    return DistanceData(poses, pairs, np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=1), length_known=True)
 
 
 def test_ball_bar_read_as_millimetres_is_refused_and_the_right_unit_fits(tmp_path):

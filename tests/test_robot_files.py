@@ -361,7 +361,7 @@ def test_awkward_names_survive_every_export(tmp_path):
 @pytest.mark.parametrize("name", ['a"b', "a'b", "a<b", "a>b", "a&b", "a b", "a,b", "a\tb", "a\x00b", "#a", ""])
 def test_refused_names_give_the_error(tmp_path, name):
     with pytest.raises(ModelError, match="name"):
-        Joint(name, 0.0, 0.0, 0.1, 0.0)
+        Joint(name=name, theta=0.0, d=0.0, a=0.1, alpha=0.0)
     if name and "\x00" not in name:
         p = tmp_path / "n.urdf"
         root = ET.Element("robot", name="r")
@@ -377,7 +377,7 @@ def test_refused_names_give_the_error(tmp_path, name):
 
 @pytest.mark.parametrize("name", ['r" evil="x', "r<x>", "r&x", "r\x01", "r\tx", "r\nx", ""])
 def test_refused_robot_names(name):
-    joints = (Joint("j", 0.0, 0.0, 0.1, 0.0),)
+    joints = (Joint(name="j", theta=0.0, d=0.0, a=0.1, alpha=0.0),)
     with pytest.raises(ModelError, match="model .*: the name"):
         RobotModel(name=name, joints=joints)
     assert RobotModel(name="my robot v2", joints=joints).name == "my robot v2"  # a space is allowed in a robot name

@@ -45,13 +45,14 @@ def _random_joint(rng: np.random.Generator, conv: str, revolute: bool, hayati: b
     if conv == "urdf":
         axis = rng.normal(size=3)
         return Joint(
-            "u", rng.uniform(-2, 2), rng.uniform(-0.2, 0.2), 0.0, 0.0, type=kind, convention="urdf",
+            name="u", theta=rng.uniform(-2, 2), d=rng.uniform(-0.2, 0.2), a=0.0, alpha=0.0, type=kind,
+            convention="urdf",
             origin=tuple(xyz_rpy_to_matrix(rng.uniform(-0.3, 0.3, 3), rng.uniform(-2, 2, 3)).ravel()),
             axis=tuple(axis / np.linalg.norm(axis)), axis_point=tuple(rng.uniform(-0.1, 0.1, 3)),
         )  # fmt: skip
     beta = rng.uniform(-0.1, 0.1) if hayati else None
     theta, d, a, alpha = rng.uniform(-2, 2), rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(-3, 3)
-    return Joint("j", theta, d, a, alpha, type=kind, convention=conv, beta=beta)
+    return Joint(name="j", theta=theta, d=d, a=a, alpha=alpha, type=kind, convention=conv, beta=beta)
 
 
 def _closed_form(j: Joint, q: float) -> np.ndarray:
@@ -175,8 +176,8 @@ def test_space_other_than_a_parameter_space_is_refused():
 def test_chain_over_a_space_addresses_its_whole_vector():
     rng = np.random.default_rng(3)
     model = random_model(rng, 5, "mdh")
-    plane = Block("plane_table", ("plane_table_u", "plane_table_v", "plane_table_d"), ("rad", "rad", "m"),
-                  np.full(3, 1e-3), np.array([0.0, 0.0, 0.4]))  # fmt: skip
+    plane = Block(name="plane_table", names=("plane_table_u", "plane_table_v", "plane_table_d"),
+                  units=("rad", "rad", "m"), scales=np.full(3, 1e-3), nominal=np.array([0.0, 0.0, 0.4]))  # fmt: skip
     space = ParameterSpace.from_model(model).with_blocks(plane)
     chain = compile_chain(model, space)
     own = ParameterSpace.from_model(model)  # the robot, then the set-up's device frame

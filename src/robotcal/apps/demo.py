@@ -181,7 +181,7 @@ def run_paper_demo(
     return DemoOutcome(summary, result, run.comparisons, files)
 
 
-@dataclass
+@dataclass(kw_only=True)
 class _PaperRun:
     """Steps 1-4 of the paper: the robots, the recordings, the fit and its validation."""
 
@@ -243,7 +243,16 @@ def _run_paper_steps(
     comparisons["heldout"] = compare("heldout", models, heldout)
     predicted = {key: predicted_model_rms(nominal, result, comp.data.q) for key, comp in comparisons.items()}
     return _PaperRun(
-        nominal, simulator, recorded, measured, picks, result, comparisons, heldout_traj, heldout_clean, predicted
+        nominal=nominal,
+        simulator=simulator,
+        recorded=recorded,
+        measured=measured,
+        picks=picks,
+        result=result,
+        comparisons=comparisons,
+        heldout_trajectory=heldout_traj,
+        heldout_clean=heldout_clean,
+        predicted=predicted,
     )
 
 

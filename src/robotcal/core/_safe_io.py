@@ -63,7 +63,7 @@ _ENV = {
 }
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Limits:
     """Bounds on what a reader accepts (see the module constants for the defaults).
 

@@ -180,7 +180,7 @@ def filter_candidates(
     return q[ok]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class PoseDesign:
     """Poses chosen by :func:`design_poses`.
 

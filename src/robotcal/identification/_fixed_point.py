@@ -24,7 +24,7 @@ PRIOR_TOL = 0.05
 that small moves a weak parameter by a small fraction of its standard error."""
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Fit:
     """Where the base-set fixed point ended."""
 
@@ -198,4 +198,15 @@ def fixed_point(
     if state.status == "rank_drop":
         state.status = "singular"
     state.message = total_message(state.message, len(history), round_ + 1)
-    return Fit(problem, state, idx, report, history, notes, block_sigmas, prior, settled, floored)
+    return Fit(
+        problem=problem,
+        state=state,
+        idx=idx,
+        report=report,
+        history=history,
+        notes=notes,
+        block_sigmas=block_sigmas,
+        prior=prior,
+        settled=settled,
+        floored=floored,
+    )

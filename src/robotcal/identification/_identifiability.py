@@ -85,7 +85,7 @@ def observability_indices(singular_values: ArrayLike, n_poses: int) -> dict[str,
     }
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class IdentifiabilityReport:
     """Identifiability of a parameter set from a set of poses.
 

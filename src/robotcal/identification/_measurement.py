@@ -248,7 +248,7 @@ def fit_plane(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
     return n, float(n @ c)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class PlaneModel:
     """Tool-point contacts with planes of unknown pose; residual (N, 1), m.
 
@@ -333,7 +333,17 @@ def _distance_model(model: RobotModel, data: DistanceData, params: ArrayLike | N
     bare = DistanceModel(data)
     start = float(np.mean(bare.modelled(model, params) - data.length))
     return DistanceModel(
-        data, (Block("bar_length", ("bar_length",), ("m",), np.array([LENGTH_SCALE]), np.array([start]), always=True),)
+        data,
+        (
+            Block(
+                name="bar_length",
+                names=("bar_length",),
+                units=("m",),
+                scales=np.array([LENGTH_SCALE]),
+                nominal=np.array([start]),
+                always=True,
+            ),
+        ),
     )
 
 
@@ -351,15 +361,15 @@ def _plane_model(model: RobotModel, data: PlaneContacts, params: ArrayLike | Non
         names = tuple(f"plane_{name}_{c}" for c in ("u", "v", "d"))
         blocks.append(
             Block(
-                f"plane_{name}",
-                names,
-                ("rad", "rad", "m"),
-                np.array([ANGLE_SCALE, ANGLE_SCALE, LENGTH_SCALE]),
-                np.array([0.0, 0.0, d]),
+                name=f"plane_{name}",
+                names=names,
+                units=("rad", "rad", "m"),
+                scales=np.array([ANGLE_SCALE, ANGLE_SCALE, LENGTH_SCALE]),
+                nominal=np.array([0.0, 0.0, d]),
                 always=True,
             )
         )
-    return PlaneModel(data, np.array(normals), np.array(tangents), tuple(blocks))
+    return PlaneModel(data=data, normals0=np.array(normals), tangents=np.array(tangents), nuisance=tuple(blocks))
 
 
 def measurement_model(
@@ -406,7 +416,7 @@ def measurement_model(
     return PointModel(data)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class BlockStats:
     """Per-block statistics of a fit.
 

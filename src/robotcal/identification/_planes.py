@@ -60,7 +60,7 @@ def _problem(model: RobotModel, contacts: Sequence[PlaneContacts]) -> Problem:
     blocks, col = [], len(space) - len(space.always_fitted)
     for m in models:
         q = sum(len(b) for b in m.nuisance)
-        blocks.append(ResidualBlock(m, np.eye(1), slice(col, col + q)))
+        blocks.append(ResidualBlock(measurement=m, whitener=np.eye(1), nuisance=slice(col, col + q)))
         col += q
     return Problem(model, space, tuple(blocks))
 

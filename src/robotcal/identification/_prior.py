@@ -89,7 +89,7 @@ def family(name: str, unit: str) -> str:
     return kind(unit)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class PriorState:
     """The prior in force during a fit, over the space (S,).
 
@@ -285,7 +285,7 @@ def initial_prior(
     if mode == "off":
         tau, fams = np.zeros(len(space)), ("",) * len(space)
     factors = {f: 1.0 for f in fams if f}
-    return PriorState(mode, np.array(mean, dtype=float), tau, fams, factors)
+    return PriorState(mode=mode, mean=np.array(mean, dtype=float), tau=tau, families=fams, factors=factors)
 
 
 def neg_log_evidence(
@@ -329,7 +329,7 @@ def neg_log_evidence(
     return float(value), grad
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class _Posterior:
     """The Gaussian posterior of the linear model at one noise variance and set of factors (scaled units)."""
 
@@ -361,7 +361,7 @@ def _posterior(
     m = Ainv @ h / sigma2
     gamma = np.where(prior, 1.0 - prec * np.diag(Ainv), 1.0)
     ssr = max(yy - 2 * float(m @ h) + float(m @ G @ m), 0.0)
-    return _Posterior(np.tril(c[0]), prec, m, gamma, ssr)
+    return _Posterior(factor=np.tril(c[0]), prec=prec, m=m, gamma=gamma, ssr=ssr)
 
 
 def estimate(

@@ -139,7 +139,7 @@ def whitener(dim: int, weights: ArrayLike | None, covariance: ArrayLike | None) 
 # ----------------------------------------------------------------------------- the problem
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ResidualBlock:
     """One measurement model in the stack: its whitener (d, d), weight and nuisance columns."""
 

@@ -35,7 +35,7 @@ def kabsch(x: NDArray[np.float64], y: NDArray[np.float64]) -> tuple[NDArray[np.f
     return R, cy - R @ cx
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Registration:
     """Estimated device frame and tool point.
 
@@ -134,4 +134,4 @@ def register(
     B = np.eye(4)
     B[:3, :3], B[:3, 3] = R, tb
     rms = float(np.sqrt(np.mean(np.sum((point() @ R.T + tb - y) ** 2, axis=1))))
-    return Registration(B, t[0].copy(), rms, it, t[1:] - t[0])
+    return Registration(base=B, tool_point=t[0].copy(), rms=rms, iterations=it, markers=t[1:] - t[0])

@@ -32,7 +32,7 @@ CORRELATION_WARN = 0.95
 """Pairs of identified parameters whose correlation exceeds this in magnitude are flagged."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class IdentificationResult:
     """Outcome of :func:`~robotcal.identification.identify` (frozen); serialises with :meth:`to_dict`.
 
@@ -291,7 +291,7 @@ def _amplification(Aw: NDArray[np.float64], std: NDArray[np.float64], sigma: flo
     return np.where(np.isfinite(amp), amp, 1.0)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class _Covariance:
     Aw: NDArray[np.float64]
     sv: NDArray[np.float64]
@@ -333,7 +333,7 @@ def _covariance(fit: Fit, known_noise: float | None, warnings: list[str]) -> _Co
         corr = cov / np.outer(std, std)
     corr = np.where(np.isfinite(corr), corr, 0.0)
     np.fill_diagonal(corr, 1.0)
-    return _Covariance(Aw, sv, cond, sigma, source, L, cov, std, corr)
+    return _Covariance(Aw=Aw, sv=sv, cond=cond, sigma=sigma, source=source, L=L, cov=cov, std=std, corr=corr)
 
 
 def _noise_sigmas(fit: Fit, sigma: float) -> dict[str, float]:
@@ -363,7 +363,9 @@ def _block_stats(fit: Fit, noise: dict[str, float]) -> tuple[BlockStats, ...]:
         elif isinstance(m, DistanceModel) and not m.data.length_known:
             extra["bar_length_m"] = float(phi[b.nuisance][0])
         sig = {q: noise[q] for q, j, _ in names if j == i and q in noise}
-        out.append(BlockStats(m.kind, len(m), rms, sig, b.weight, r, extra))
+        out.append(
+            BlockStats(kind=m.kind, count=len(m), rms=rms, noise_sigmas=sig, weight=b.weight, residuals=r, extra=extra)
+        )
     return tuple(out)
 
 

@@ -213,7 +213,12 @@ def _problem(
             W, known = whitener(m.dim, weights, covariance)
         Q = sum(len(b) for b in m.nuisance)
         blocks.append(
-            ResidualBlock(m, W if w is None else W * np.sqrt(w), slice(col, col + Q), 1.0 if w is None else w)
+            ResidualBlock(
+                measurement=m,
+                whitener=W if w is None else W * np.sqrt(w),
+                nuisance=slice(col, col + Q),
+                weight=1.0 if w is None else w,
+            )
         )
         col += Q
     return Problem(model, space, tuple(blocks)), asked, known, any(w is not None for _, w in items)
@@ -295,7 +300,15 @@ def identify(
     )
     phi = _initial(model, problem, asked, start)
     belief = initial_prior(prior, problem.space, param_scales, problem.space.nominal)
-    opts = SolveOptions(method, loss, loss_scale, xtol, ftol, max_iterations, rank_tol)
+    opts = SolveOptions(
+        method=method,
+        loss=loss,
+        loss_scale=loss_scale,
+        xtol=xtol,
+        ftol=ftol,
+        max_iterations=max_iterations,
+        rank_tol=rank_tol,
+    )
     known = noise_sigma if noise_sigma is not None else (1.0 if variance_known else None)
     estimate = len(problem.quantities()) > 1 and weights is None and covariance is None and not block_weights
     return _solve(problem, phi, asked, opts, known, estimate, belief, unidentifiable)

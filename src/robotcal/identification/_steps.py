@@ -23,7 +23,7 @@ MAX_DAMPING = 1e16
 """Levenberg-Marquardt gives up raising its damping above this: no damped step lowers the cost."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Iteration:
     """One iteration of the solver.
 
@@ -51,7 +51,7 @@ class Iteration:
     damping: float = 0.0
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class SolveOptions:
     method: str
     loss: str | LossFunction
@@ -62,7 +62,7 @@ class SolveOptions:
     rank_tol: float
 
 
-@dataclass
+@dataclass(kw_only=True)
 class State:
     phi: NDArray[np.float64]
     r: NDArray[np.float64]
@@ -81,7 +81,7 @@ def _rms(res: NDArray[np.float64]) -> float:
     return float(np.sqrt(np.mean(np.sum(res[:, :3] ** 2, axis=1))))
 
 
-@dataclass
+@dataclass(kw_only=True)
 class _Ctx:
     """What a step function needs: the problem, the iterate, its linear problem and the weights."""
 
@@ -115,7 +115,7 @@ class _Ctx:
         )
 
 
-@dataclass
+@dataclass(kw_only=True)
 class _Step:
     """A step function's outcome: the trial (accepted unless ``stop``) and why the round ends."""
 
@@ -136,7 +136,7 @@ def _try(ctx: _Ctx, step_z: NDArray[np.float64], first: bool) -> _Step:
     step = step_z * ctx.scales
     trial = ctx.phi.copy()
     trial[ctx.idx] += step
-    out = _Step(step, step_z, trial, bool(np.all(np.isfinite(trial))))
+    out = _Step(step=step, step_z=step_z, trial=trial, ok=bool(np.all(np.isfinite(trial))))
     if out.ok:
         if first:
             out.r, out.rw, out.A = ctx.problem.residuals(trial, ctx.idx)
@@ -158,7 +158,7 @@ def gauss_newton_step(ctx: _Ctx, it: int) -> _Step:
     z, _, rank, _ = scipy.linalg.lstsq(Js, b, cond=ctx.opts.rank_tol, lapack_driver="gelsd")
     if rank < k:
         why = f"iteration {it}: the Jacobian lost rank ({rank} of {k}); the parameters became dependent here"
-        return _Step(np.zeros(k), np.zeros(k), ctx.phi, False, stop=("rank_drop", why))
+        return _Step(step=np.zeros(k), step_z=np.zeros(k), trial=ctx.phi, ok=False, stop=("rank_drop", why))
     t, first = 1.0, True
     while True:
         s = _try(ctx, t * z, first)
@@ -240,7 +240,9 @@ def solve(
         opts.loss_scale if opts.loss_scale is not None else robust_scale(res_w, k, floor, dims)
     )
     s_ref = scale_of(rw)  # the robust objective that ranks iterates uses one fixed scale
-    ctx = _Ctx(problem, phi, idx, scales, robust_weights(rw, opts.loss, s_ref, dims), opts)
+    ctx = _Ctx(
+        problem=problem, phi=phi, idx=idx, scales=scales, w=robust_weights(rw, opts.loss, s_ref, dims), opts=opts
+    )
     if prior is not None:
         ctx.prior_D, ctx.prior_mu = prior
     rms0 = _rms(r)
@@ -255,9 +257,10 @@ def solve(
         ctx.Js, ctx.b = (A * sw[:, :, None]).reshape(N * d, k) * scales, (rw * sw).ravel()
         ctx.phi, ctx.c0 = phi, 0.5 * float(np.sum(ctx.w[:, None] * rw**2)) + ctx.prior_cost(phi)
         s = STEPS[opts.method](ctx, it)
-        norms = (float(np.linalg.norm(s.step)), float(np.linalg.norm(s.step_z)))
-        history.append(Iteration(it, _rms(r), *norms, ctx.c0, s.damping) if s.stop is None or s.stop[0] != "rank_drop"
-                       else Iteration(it, _rms(r), 0.0, 0.0, ctx.c0, 0.0))  # fmt: skip
+        moved = s.stop is None or s.stop[0] != "rank_drop"
+        step = (float(np.linalg.norm(s.step)), float(np.linalg.norm(s.step_z)), s.damping) if moved else (0.0, 0.0, 0.0)
+        history.append(Iteration(iteration=it, rms_residual=_rms(r), step_norm=step[0], scaled_step=step[1],
+                                 cost=ctx.c0, damping=step[2]))  # fmt: skip
         if s.stop is not None:
             status, message = s.stop
             break
@@ -281,7 +284,7 @@ def solve(
             best = (obj, it, phi, r, rw, A, w_new)
         settled = np.max(np.abs(w_new - ctx.w)) < 1e-6
         ctx.w = w_new
-        if norms[1] < opts.xtol and settled:
+        if step[1] < opts.xtol and settled:
             status, message = (
                 "converged",
                 f"step below xtol = {opts.xtol:g} (in parameter scales) after {it} iterations",
@@ -295,4 +298,16 @@ def solve(
         if best[1] != len(history):
             _, _, phi, r, rw, A, ctx.w = best
     loss_scale = opts.loss_scale if opts.loss_scale is not None else scale_of(rw)
-    return State(phi, r, rw, A, ctx.w, status, message, history, opts.method, opts.loss, loss_scale)
+    return State(
+        phi=phi,
+        r=r,
+        rw=rw,
+        A=A,
+        w=ctx.w,
+        status=status,
+        message=message,
+        history=history,
+        method=opts.method,
+        loss=opts.loss,
+        loss_scale=loss_scale,
+    )

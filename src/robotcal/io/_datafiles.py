@@ -109,7 +109,7 @@ NATIVE_FORMAT = "robotcal-measurements"
 NATIVE_VERSION = 1
 
 
-@dataclass
+@dataclass(kw_only=True)
 class ReadReport:
     """What a reader did with a file.
 
@@ -221,7 +221,7 @@ def _count_lines(chunk: bytes) -> int:
     return chunk.count(b"\n") + chunk.count(b"\r") - chunk.count(b"\r\n")
 
 
-@dataclass
+@dataclass(kw_only=True)
 class _Table:
     """The cells a CSV reader uses, for every data row (Python-side checks done, numbers parsed).
 
@@ -525,16 +525,16 @@ class _TableReader:
             line, vals, empty = line[order], vals[order], empty[order]
         row = lambda errors: {int(np.searchsorted(line, k)): v for k, v in errors.items()}  # noqa: E731
         return _Table(
-            self.header,
-            self.header_line,
-            list(self.used),
-            self.declared,
-            line,
-            vals,
-            empty,
-            row(self.count_errors),
-            row(self.cell_errors),
-            dict(self.declared_at),
+            header=self.header,
+            header_line=self.header_line,
+            used=list(self.used),
+            declared=self.declared,
+            line=line,
+            vals=vals,
+            empty=empty,
+            count_errors=row(self.count_errors),
+            cell_errors=row(self.cell_errors),
+            declared_at=dict(self.declared_at),
         )
 
 
@@ -620,7 +620,7 @@ _CHANGE = "distance_change"
 """The column that replaces ``distance`` for changes from an unknown bar length (``length_known=False``)."""
 
 
-@dataclass
+@dataclass(kw_only=True)
 class _Roles:
     """The columns of a CSV measurement file by role (indices into the header)."""
 
@@ -642,7 +642,7 @@ class _Roles:
         return self.plane is not None or self.pair is not None
 
 
-@dataclass
+@dataclass(kw_only=True)
 class _Ctx:
     """What every row check of one CSV file needs."""
 
@@ -747,7 +747,19 @@ def _csv_roles(
     # a mixed file: a row holds the cells of its kind only, checked by the row rules (_classify)
     empty = set(role_of) - (set() if pair is not None else set(jcols)) if sets else set(pcols or [])
     known = pair is None or header[pair[2]] != _CHANGE
-    return _Roles(jcols, pcols, ocols, tcols, pose, plane, pair, sorted(role_of), empty, known, ignored)
+    return _Roles(
+        joints=jcols,
+        position=pcols,
+        orientation=ocols,
+        time=tcols,
+        pose=pose,
+        plane=plane,
+        pair=pair,
+        used=sorted(role_of),
+        may_be_empty=empty,
+        length_known=known,
+        ignored=ignored,
+    )
 
 
 def _mimic_columns(
@@ -867,7 +879,16 @@ def read_csv(
     report = ReadReport(
         path=src, rows=len(table.line), units={"length": lu, "angle": au}, columns=_columns(roles, header)
     )
-    ctx = _Ctx(src, model, header, lu, au, joint_limits, max_position, report)
+    ctx = _Ctx(
+        src=src,
+        model=model,
+        header=header,
+        lu=lu,
+        au=au,
+        joint_limits=joint_limits,
+        max_position=max_position,
+        report=report,
+    )
     report.warnings.extend(roles.ignored.values())  # never silently unused: a joint's column that is not read
     if roles.sets:
         return _noted(_read_sets(table, roles, ctx, drop_invalid), roles.ignored), report
@@ -1029,7 +1050,7 @@ def _point_data(table: _Table, roles: _Roles, ctx: _Ctx, state: dict[str, Any]) 
     meta = {"source": src, "rows": line[rows_of].tolist(), "units_read": dict(report.units), "markers": n_markers}
     time = vals[rows_of, col[roles.time[0]]] if roles.time else None
     marker = mm.astype(np.int64) if n_markers > 1 else None
-    return Measurements(Q, P, time, None, meta, orient, marker)
+    return Measurements(Q, P, time=time, command=None, meta=meta, orientation=orient, marker=marker)
 
 
 # --------------------------------------------------------------------------- mixed files: planes, distances
@@ -1313,7 +1334,7 @@ def _distances(rows: _Rows, q: NDArray[np.float64], ends: NDArray[np.int64]) -> 
         "units_read": dict(rows.ctx.report.units),
     }
     pairs = pairs.reshape(-1, 2).astype(np.int64)
-    return DistanceData(q[pose_rows], pairs, length, rows.roles.length_known, meta)
+    return DistanceData(q[pose_rows], pairs, length, length_known=rows.roles.length_known, meta=meta)
 
 
 _BLOCK_NAME: dict[type, str] = {Measurements: "points", PlaneContacts: "planes", DistanceData: "distances"}
@@ -1460,11 +1481,11 @@ def _native_blocks(arrays: dict[str, NDArray], meta: dict[str, Any], src: str) -
                 Measurements(
                     arrays["q"],
                     arrays["position"],
-                    arrays.get("time"),
-                    arrays.get("command"),
-                    meta,
-                    arrays.get("orientation"),
-                    arrays.get("marker"),
+                    time=arrays.get("time"),
+                    command=arrays.get("command"),
+                    meta=meta,
+                    orientation=arrays.get("orientation"),
+                    marker=arrays.get("marker"),
                 )
             )
         if "planes" in kinds:
@@ -1483,8 +1504,8 @@ def _native_blocks(arrays: dict[str, NDArray], meta: dict[str, Any], src: str) -
                     arrays["distance_q"],
                     arrays["distance_pairs"],
                     arrays["distance_length"],
-                    known,
-                    info.get("meta", {}),
+                    length_known=known,
+                    meta=info.get("meta", {}),
                 )
             )
     except (DataError, ValueError, TypeError) as e:

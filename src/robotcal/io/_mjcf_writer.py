@@ -34,7 +34,7 @@ except ImportError as _e:  # the [sim] extra
 _DEFAULT_INERTIAL = Inertial(0.1, (0.0, 0.0, 0.0), (1e-4, 1e-4, 1e-4, 0.0, 0.0, 0.0))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ServoSettings:
     r"""Position servos of the simulated arm.
 

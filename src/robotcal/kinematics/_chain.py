@@ -61,7 +61,7 @@ class _Motion:
     fixed: NDArray[np.float64] | None = None
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class Chain:
     """A robot compiled for batched kinematics: its elementary motions, addressing a parameter vector.
 
@@ -195,8 +195,9 @@ def _compile(
     for a in (nominal, markers):
         a.setflags(write=False)
     return Chain(
-        model.name, tuple(motions), tuple(link_ends), len(names), model.n_joints, src, mp, names, nominal, gp,
-        markers, mk,
+        name=model.name, motions=tuple(motions), link_ends=tuple(link_ends), n_params=len(names),
+        n_joints=model.n_joints, source=src, mimic_param=mp, parameter_names=names, nominal=nominal, gain_param=gp,
+        markers=markers, marker_param=mk,
     )  # fmt: skip
 
 

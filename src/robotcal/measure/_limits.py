@@ -48,7 +48,7 @@ DEGREES_HINT = "; beyond 2 pi the values look like degrees: declare angle_unit='
 MILLIMETRES_HINT = "; the values look like millimetres: declare length_unit='mm' or '# units: length=mm'"
 
 
-@dataclass
+@dataclass(kw_only=True)
 class LimitCheck:
     """What :func:`check_joint_limits` found.
 

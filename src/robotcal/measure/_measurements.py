@@ -9,7 +9,7 @@ tracking error only and are never used by the estimator.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field, replace
+from dataclasses import KW_ONLY, dataclass, field, replace
 from typing import Any, overload
 
 import numpy as np
@@ -68,6 +68,7 @@ class Measurements:
 
     q: NDArray[np.float64]
     position: NDArray[np.float64]
+    _: KW_ONLY  # the rest by keyword: Measurements(q, position, time=t, marker=m)
     time: NDArray[np.float64] | None = None
     command: NDArray[np.float64] | None = None
     meta: Mapping[str, Any] = field(default_factory=dict)
@@ -127,11 +128,11 @@ class Measurements:
         return Measurements(
             self.q[idx],
             self.position[idx],
-            pick(self.time),
-            pick(self.command),
-            meta,
-            pick(self.orientation),
-            pick(self.marker),
+            time=pick(self.time),
+            command=pick(self.command),
+            meta=meta,
+            orientation=pick(self.orientation),
+            marker=pick(self.marker),
         )
 
     def with_noise(

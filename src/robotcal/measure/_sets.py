@@ -8,7 +8,7 @@ only, independent of the robot and of the model that explains them (that lives i
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -54,6 +54,7 @@ class DistanceData:
     q: NDArray[np.float64]
     pairs: NDArray[np.int64]
     length: NDArray[np.float64]
+    _: KW_ONLY  # the rest by keyword: DistanceData(q, pairs, length, length_known=False)
     length_known: bool = True
     meta: Mapping[str, Any] = field(default_factory=dict)
 

@@ -53,7 +53,7 @@ from __future__ import annotations
 import math
 import re
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import KW_ONLY, dataclass, field, replace
 from functools import cached_property
 from typing import Any, TypeVar
 
@@ -236,7 +236,7 @@ class Mimic:
         object.__setattr__(self, "multiplier", float(self.multiplier))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Joint:
     """One joint of a serial chain and the link it moves.
 
@@ -401,6 +401,7 @@ class RobotModel:
 
     name: str
     joints: tuple[Joint, ...]
+    _: KW_ONLY  # the rest by keyword: RobotModel(name, joints, base=T, tool=T)
     base: NDArray[np.float64] = field(default_factory=lambda: _readonly(np.eye(4)))
     tool: NDArray[np.float64] = field(default_factory=lambda: _readonly(np.eye(4)))
     description: str = ""

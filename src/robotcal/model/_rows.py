@@ -197,7 +197,7 @@ class Row(ABC):
         """The row's entries of the YAML description (lengths in m, angles in rad times ``deg``)."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class _DHRow(Row):
     """Shared part of the two Denavit-Hartenberg kinds."""
 
@@ -210,7 +210,7 @@ class _DHRow(Row):
     @classmethod
     def of(cls, joint: Any) -> _DHRow:
         """The row of a joint (reads its ``theta, d, a, alpha, beta`` and type)."""
-        return cls(joint.revolute, joint.theta, joint.d, joint.a, joint.alpha, joint.beta)
+        return cls(joint.revolute, theta=joint.theta, d=joint.d, a=joint.a, alpha=joint.alpha, beta=joint.beta)
 
     @classmethod
     def check(cls, joint: Any) -> dict[str, Any]:
@@ -303,7 +303,7 @@ class StandardDH(_DHRow):
         return row <= n - 2
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class OriginAxis(Row):
     """URDF/MJCF-style row: origin, its corrections, then the joint motion about/along ``axis``.
 
@@ -322,7 +322,14 @@ class OriginAxis(Row):
     @classmethod
     def of(cls, joint: Any) -> OriginAxis:
         """The row of a joint (reads its ``origin, axis, axis_point``, offset and type)."""
-        return cls(joint.revolute, joint.origin, joint.axis, joint.axis_point, joint.theta, joint.d)
+        return cls(
+            joint.revolute,
+            origin=joint.origin,
+            axis=joint.axis,
+            axis_point=joint.axis_point,
+            theta=joint.theta,
+            d=joint.d,
+        )
 
     @classmethod
     def check(cls, joint: Any) -> dict[str, Any]:

@@ -41,7 +41,7 @@ MARKERS_BLOCK = "markers"
 """Name of the block of the marker offsets ``marker{k}_*``."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Block:
     """A named group of parameters with their units, scales and nominal values.
 
@@ -126,12 +126,24 @@ class ParameterSpace:
         then the set-up's ``frame`` and, when the description has further markers, ``markers``
         (``model.setup_names``, nominal 0: corrections of ``model.base`` and ``model.markers``)."""
         block = Block(
-            ROBOT_BLOCK, model.parameter_names, model.parameter_units, model.parameter_scales, model.parameters
+            name=ROBOT_BLOCK,
+            names=model.parameter_names,
+            units=model.parameter_units,
+            scales=model.parameter_scales,
+            nominal=model.parameters,
         )
         names, units = model.setup_names, model.setup_units
         scales = np.array([ANGLE_SCALE if is_angle(u) else LENGTH_SCALE for u in units])
-        frame = Block(FRAME_BLOCK, names[:6], units[:6], scales[:6], np.zeros(6))
-        markers = (Block(MARKERS_BLOCK, names[6:], units[6:], scales[6:], np.zeros(len(names) - 6)),)
+        frame = Block(name=FRAME_BLOCK, names=names[:6], units=units[:6], scales=scales[:6], nominal=np.zeros(6))
+        markers = (
+            Block(
+                name=MARKERS_BLOCK,
+                names=names[6:],
+                units=units[6:],
+                scales=scales[6:],
+                nominal=np.zeros(len(names) - 6),
+            ),
+        )
         return cls((block, frame) + (markers if len(names) > 6 else ()), model)
 
     @property

@@ -191,7 +191,7 @@ def simulate_distances(
     length = length + rng.standard_normal(length.shape) * noise
     q = q + rng.standard_normal(q.shape) * joint_noise
     meta = {**_sim_meta(m.meta), "noise_m": noise, "joint_noise": joint_noise}
-    return DistanceData(q, pairs, length, True, meta)
+    return DistanceData(q, pairs, length, length_known=True, meta=meta)
 
 
 def _sim_meta(meta: Any) -> dict[str, Any]:

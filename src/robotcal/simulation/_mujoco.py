@@ -412,7 +412,9 @@ class Simulator:
             "trajectory": {"type": "sine", **trajectory.to_dict()},
             "servo": self._servo_meta(),
         }
-        return Measurements(np.array(qs), np.array(ps), times, trajectory(times), meta, np.array(Rs))
+        return Measurements(
+            np.array(qs), np.array(ps), time=times, command=trajectory(times), meta=meta, orientation=np.array(Rs)
+        )
 
     def settle(
         self, poses: ArrayLike, *, max_time: float | None = None, velocity_tol: float = 1e-6, min_time: float = 0.2
@@ -480,7 +482,9 @@ class Simulator:
             "settle_time_s": max_time,
             "servo": self._servo_meta(),
         }
-        return Measurements(np.array(qs), np.array(ps), None, poses.copy(), meta, np.array(Rs))
+        return Measurements(
+            np.array(qs), np.array(ps), time=None, command=poses.copy(), meta=meta, orientation=np.array(Rs)
+        )
 
     def _not_settled(
         self, k: int, count: int, target: NDArray[np.float64], max_time: float, velocity_tol: float

@@ -20,7 +20,7 @@ from robotcal.measure._sets import DistanceData, PlaneContacts
 from robotcal.model._robot import RobotModel
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class ErrorStats:
     """Statistics of per-pose position error norms, m.
 
@@ -44,14 +44,14 @@ class ErrorStats:
         """Statistics of error vectors (N, 3), m."""
         e = np.linalg.norm(errors, axis=1)
         if e.size == 0:
-            return cls(0, 0.0, 0.0, 0.0)
+            return cls(count=0, mean=0.0, rms=0.0, max=0.0)
         return cls(
-            int(e.size),
-            float(e.mean()),
-            float(np.sqrt(np.mean(e**2))),
-            float(e.max()),
-            float(e.std(ddof=1)) if e.size > 1 else 0.0,
-            float(np.percentile(e, 95)),
+            count=int(e.size),
+            mean=float(e.mean()),
+            rms=float(np.sqrt(np.mean(e**2))),
+            max=float(e.max()),
+            std=float(e.std(ddof=1)) if e.size > 1 else 0.0,
+            p95=float(np.percentile(e, 95)),
         )
 
     def to_mm(self) -> dict[str, float]:

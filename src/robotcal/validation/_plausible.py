@@ -102,7 +102,7 @@ class Extent:
         return {"kind": self.kind, "data_m": self.data_m, "model_m": self.model_m, "ratio": ratio, "unit": self.unit}
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Plausibility:
     """What :func:`check_fit` found.
 
@@ -399,4 +399,11 @@ def check_fit(
         )
     ignored = "; ".join(str(w) for b in blocks for w in _ignored_columns(b).values())
     findings += _residual_findings(result, _declared_noise(blocks), ignored + "; " if ignored else "")
-    return Plausibility(tuple(findings), tuple(moved), reach_m, scale, accepted, tuple(extent))
+    return Plausibility(
+        findings=tuple(findings),
+        lengths=tuple(moved),
+        reach_m=reach_m,
+        scale=scale,
+        accepted=accepted,
+        extent=tuple(extent),
+    )

@@ -863,7 +863,9 @@ def _registration(model: RobotModel, fit: Measurements, register_frames: bool) -
         return register(model, fit)
     # no registration: its RMS is the nominal model's distance to the data, as they are
     e = position_errors(model, None, fit)
-    return Registration(np.eye(4), np.zeros(3), float(np.sqrt(np.mean(np.sum(e**2, axis=1)))), 0)
+    return Registration(
+        base=np.eye(4), tool_point=np.zeros(3), rms=float(np.sqrt(np.mean(np.sum(e**2, axis=1)))), iterations=0
+    )
 
 
 def _fit_chosen(
@@ -976,7 +978,7 @@ def _rows(data: Block, rows: NDArray[np.intp]) -> Block:
     if isinstance(data, Measurements):
         return data.subset(rows)
     if isinstance(data, DistanceData):
-        return DistanceData(data.q, data.pairs[rows], data.length[rows], data.length_known, data.meta)
+        return DistanceData(data.q, data.pairs[rows], data.length[rows], length_known=data.length_known, meta=data.meta)
     return PlaneContacts(data.q[rows], data.plane[rows], data.names, data.meta)
 
 
@@ -1043,7 +1045,11 @@ def calibrate_blocks(
     fit = [(_rows(d, r), w) for (d, w), r in zip(items, fit_rows)]
     points = [d for d, _ in fit if isinstance(d, Measurements)]
     registered = register_frames and bool(points) and not known
-    reg = register(model, points[0]) if registered else Registration(np.eye(4), np.zeros(3), 0.0, 0)
+    reg = (
+        register(model, points[0])
+        if registered
+        else Registration(base=np.eye(4), tool_point=np.zeros(3), rms=0.0, iterations=0)
+    )
     start = reg.apply(model) if registered else model
     frames = select_names(start, FRAMES if points and not known else "tool")
     held = select_names(start, "base") if known else []
