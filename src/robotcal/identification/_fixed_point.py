@@ -198,15 +198,5 @@ def fixed_point(
     if state.status == "rank_drop":
         state.status = "singular"
     state.message = total_message(state.message, len(history), round_ + 1)
-    return Fit(
-        problem=problem,
-        state=state,
-        idx=idx,
-        report=report,
-        history=history,
-        notes=notes,
-        block_sigmas=block_sigmas,
-        prior=prior,
-        settled=settled,
-        floored=floored,
-    )
+    return Fit(problem=problem, state=state, idx=idx, report=report, history=history, notes=notes,
+               block_sigmas=block_sigmas, prior=prior, settled=settled, floored=floored)  # fmt: skip

@@ -295,20 +295,12 @@ def identify(
     """
     method = _check_options(method, loss, unidentifiable, xtol, ftol, max_iterations, loss_scale, noise_sigma)
     start = None if initial is None else _vector(initial, "initial")
-    problem, asked, variance_known, block_weights = _problem(
-        model, data, parameters, use_orientation, weights, covariance, start
-    )
+    problem, asked, variance_known, block_weights = _problem(model, data, parameters, use_orientation, weights,
+                                                             covariance, start)  # fmt: skip
     phi = _initial(model, problem, asked, start)
     belief = initial_prior(prior, problem.space, param_scales, problem.space.nominal)
-    opts = SolveOptions(
-        method=method,
-        loss=loss,
-        loss_scale=loss_scale,
-        xtol=xtol,
-        ftol=ftol,
-        max_iterations=max_iterations,
-        rank_tol=rank_tol,
-    )
+    opts = SolveOptions(method=method, loss=loss, loss_scale=loss_scale, xtol=xtol, ftol=ftol,
+                        max_iterations=max_iterations, rank_tol=rank_tol)  # fmt: skip
     known = noise_sigma if noise_sigma is not None else (1.0 if variance_known else None)
     estimate = len(problem.quantities()) > 1 and weights is None and covariance is None and not block_weights
     return _solve(problem, phi, asked, opts, known, estimate, belief, unidentifiable)

@@ -216,6 +216,13 @@ def _best_said(it_best: int, last: int) -> str:
     )
 
 
+def _iteration(it: int, rms: float, cost: float, s: _Step) -> Iteration:
+    """The record of iteration ``it``: its residual RMS (m), cost and step (none when the rank dropped)."""
+    moved = s.stop is None or s.stop[0] != "rank_drop"
+    step = (float(np.linalg.norm(s.step)), float(np.linalg.norm(s.step_z)), s.damping) if moved else (0.0, 0.0, 0.0)
+    return Iteration(iteration=it, rms_residual=rms, step_norm=step[0], scaled_step=step[1], cost=cost, damping=step[2])
+
+
 def solve(
     problem: Problem,
     phi: NDArray[np.float64],
@@ -240,9 +247,8 @@ def solve(
         opts.loss_scale if opts.loss_scale is not None else robust_scale(res_w, k, floor, dims)
     )
     s_ref = scale_of(rw)  # the robust objective that ranks iterates uses one fixed scale
-    ctx = _Ctx(
-        problem=problem, phi=phi, idx=idx, scales=scales, w=robust_weights(rw, opts.loss, s_ref, dims), opts=opts
-    )
+    ctx = _Ctx(problem=problem, phi=phi, idx=idx, scales=scales, w=robust_weights(rw, opts.loss, s_ref, dims),
+               opts=opts)  # fmt: skip
     if prior is not None:
         ctx.prior_D, ctx.prior_mu = prior
     rms0 = _rms(r)
@@ -257,10 +263,7 @@ def solve(
         ctx.Js, ctx.b = (A * sw[:, :, None]).reshape(N * d, k) * scales, (rw * sw).ravel()
         ctx.phi, ctx.c0 = phi, 0.5 * float(np.sum(ctx.w[:, None] * rw**2)) + ctx.prior_cost(phi)
         s = STEPS[opts.method](ctx, it)
-        moved = s.stop is None or s.stop[0] != "rank_drop"
-        step = (float(np.linalg.norm(s.step)), float(np.linalg.norm(s.step_z)), s.damping) if moved else (0.0, 0.0, 0.0)
-        history.append(Iteration(iteration=it, rms_residual=_rms(r), step_norm=step[0], scaled_step=step[1],
-                                 cost=ctx.c0, damping=step[2]))  # fmt: skip
+        history.append(_iteration(it, _rms(r), ctx.c0, s))
         if s.stop is not None:
             status, message = s.stop
             break
@@ -284,7 +287,7 @@ def solve(
             best = (obj, it, phi, r, rw, A, w_new)
         settled = np.max(np.abs(w_new - ctx.w)) < 1e-6
         ctx.w = w_new
-        if step[1] < opts.xtol and settled:
+        if history[-1].scaled_step < opts.xtol and settled:
             status, message = (
                 "converged",
                 f"step below xtol = {opts.xtol:g} (in parameter scales) after {it} iterations",
@@ -298,16 +301,5 @@ def solve(
         if best[1] != len(history):
             _, _, phi, r, rw, A, ctx.w = best
     loss_scale = opts.loss_scale if opts.loss_scale is not None else scale_of(rw)
-    return State(
-        phi=phi,
-        r=r,
-        rw=rw,
-        A=A,
-        w=ctx.w,
-        status=status,
-        message=message,
-        history=history,
-        method=opts.method,
-        loss=opts.loss,
-        loss_scale=loss_scale,
-    )
+    return State(phi=phi, r=r, rw=rw, A=A, w=ctx.w, status=status, message=message, history=history,
+                 method=opts.method, loss=opts.loss, loss_scale=loss_scale)  # fmt: skip

@@ -879,16 +879,8 @@ def read_csv(
     report = ReadReport(
         path=src, rows=len(table.line), units={"length": lu, "angle": au}, columns=_columns(roles, header)
     )
-    ctx = _Ctx(
-        src=src,
-        model=model,
-        header=header,
-        lu=lu,
-        au=au,
-        joint_limits=joint_limits,
-        max_position=max_position,
-        report=report,
-    )
+    ctx = _Ctx(src=src, model=model, header=header, lu=lu, au=au, joint_limits=joint_limits,
+               max_position=max_position, report=report)  # fmt: skip
     report.warnings.extend(roles.ignored.values())  # never silently unused: a joint's column that is not read
     if roles.sets:
         return _noted(_read_sets(table, roles, ctx, drop_invalid), roles.ignored), report
