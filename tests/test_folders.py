@@ -187,9 +187,8 @@ def test_case_from_python(case, tmp_path, prepared):
     argv = case["setup"](ctx)
     out = argv[argv.index("--out") + 1]
     contents = {n: (prepared.result / n).read_bytes() for n in DATA}
-    with held_lock(ctx.result) if case.get("lock") else _nothing():
-        with pytest.raises(OutputError) as e:
-            write_folder(out, contents, force="--force" in argv)
+    with held_lock(ctx.result) if case.get("lock") else _nothing(), pytest.raises(OutputError) as e:
+        write_folder(out, contents, force="--force" in argv)
     (tmp_path / "ro").exists() and (tmp_path / "ro").chmod(0o755)
     msg = str(e.value)
     assert case.get("python", case["message"]) in msg and "--force" not in msg

@@ -63,10 +63,8 @@ def test_csv_reader_survives_arbitrary_text(text):
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "f.csv"
         p.write_text(text, encoding="utf-8")
-        try:
+        with contextlib.suppress(RobotcalError):  # a clear error is fine; anything else fails the test
             read_csv(p, MODEL)
-        except RobotcalError:
-            pass
 
 
 DOC = yaml.safe_load(builtin_path("paper-arm").read_text())
@@ -129,10 +127,8 @@ def test_yaml_loader_survives_arbitrary_text(text):
     with tempfile.TemporaryDirectory() as d:
         p = Path(d) / "m.yaml"
         p.write_text(text, encoding="utf-8")
-        try:
+        with contextlib.suppress(RobotcalError):
             load_model(p)
-        except RobotcalError:
-            pass
 
 
 GOOD = np.random.default_rng(0).uniform(-1, 1, size=(30, 7))

@@ -456,11 +456,13 @@ def test_deep_yaml_and_a_5001_digit_integer_are_one_line_errors(tmp_path, capsys
         r"big\.yaml: joints\[1\]\.d: value is not finite \('9999.*\(5001 characters\) is beyond the float range\)",
     )
     assert len(line) < 300
-    with raised_limits(max_depth=200_001):  # raised: the parser's own bound then stops it, still one line
-        with pytest.raises(
+    with (
+        raised_limits(max_depth=200_001),  # raised: the parser's own bound then stops it, still one line
+        pytest.raises(
             ModelError, match=r"deep\.yaml: not (a valid description \(RecursionError|valid YAML \(.*nesting)"
-        ):
-            load_model(deep)
+        ),
+    ):
+        load_model(deep)
 
 
 @pytest.mark.parametrize(

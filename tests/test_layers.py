@@ -80,7 +80,12 @@ def layer_violations(root: Path) -> list[str]:
             there = layer(t)
             if here is not None and (there is None or (there > here)):
                 problems.append(f"{mod} ({LAYERS[here]}) imports {t} from a higher layer")
-    # cycles among modules (packages resolved to their __init__)
+    return problems + _cycles(graph)
+
+
+def _cycles(graph: dict[str, set[str]]) -> list[str]:
+    """Import cycles among the modules of ``graph`` (packages resolved to their __init__)."""
+    problems: list[str] = []
     state: dict[str, int] = {}
 
     def visit(m: str, stack: list[str]) -> None:

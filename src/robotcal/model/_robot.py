@@ -722,29 +722,40 @@ def _check_model(model: RobotModel) -> None:
         if j.name in seen:
             raise ModelError(f"{where}: joint {i}: duplicate joint name {j.name!r}")
         seen[j.name] = j
-        if j.type not in JOINT_TYPES:
-            raise ModelError(f"{where}: joint {i} ({j.name}): unknown type {j.type!r}; use one of {JOINT_TYPES}")
-        if j.convention not in CONVENTIONS:
-            raise ModelError(
-                f"{where}: joint {i} ({j.name}): unknown convention {j.convention!r}; use one of {CONVENTIONS}"
-            )
-        for f in j.fields:
-            if not math.isfinite(j.value(f)):
-                raise ModelError(f"{where}: joint {i} ({j.name}): {f} is not finite")
-        lo, hi = j.limits
-        if math.isnan(lo) or math.isnan(hi) or not lo < hi or lo == math.inf or hi == -math.inf:
-            raise ModelError(
-                f"{where}: joint {i} ({j.name}): limits must have lower < upper (either may be "
-                f"infinite: unlimited), got {j.limits}"
-            )
-        if j.inertial is not None:
-            m = j.inertial
-            problem = inertia_problem(m.mass, m.inertia) or (None if m.mass > 0 else "mass must be positive")
-            if not all(math.isfinite(v) for v in m.com):
-                problem = "centre of mass is not finite"
-            if problem:
-                link = f", link {j.link!r}" if j.link else ""
-                raise ModelError(f"{where}: joint {i} ({j.name}{link}): {problem}")
+        _check_joint(where, i, j)
+    _check_mimics(where, model, seen)
+    _check_frames(where, model)
+
+
+def _check_joint(where: str, i: int, j: Joint) -> None:
+    """Joint ``i`` of the model (``where``): its type, convention, finite values, limits and inertial."""
+    if j.type not in JOINT_TYPES:
+        raise ModelError(f"{where}: joint {i} ({j.name}): unknown type {j.type!r}; use one of {JOINT_TYPES}")
+    if j.convention not in CONVENTIONS:
+        raise ModelError(
+            f"{where}: joint {i} ({j.name}): unknown convention {j.convention!r}; use one of {CONVENTIONS}"
+        )
+    for f in j.fields:
+        if not math.isfinite(j.value(f)):
+            raise ModelError(f"{where}: joint {i} ({j.name}): {f} is not finite")
+    lo, hi = j.limits
+    if math.isnan(lo) or math.isnan(hi) or not lo < hi or lo == math.inf or hi == -math.inf:
+        raise ModelError(
+            f"{where}: joint {i} ({j.name}): limits must have lower < upper (either may be "
+            f"infinite: unlimited), got {j.limits}"
+        )
+    if j.inertial is not None:
+        m = j.inertial
+        problem = inertia_problem(m.mass, m.inertia) or (None if m.mass > 0 else "mass must be positive")
+        if not all(math.isfinite(v) for v in m.com):
+            problem = "centre of mass is not finite"
+        if problem:
+            link = f", link {j.link!r}" if j.link else ""
+            raise ModelError(f"{where}: joint {i} ({j.name}{link}): {problem}")
+
+
+def _check_mimics(where: str, model: RobotModel, seen: dict[str, Joint]) -> None:
+    """Every mimic joint follows an independent joint of the chain."""
     for j in model.joints:
         if j.mimic is None:
             continue
@@ -761,6 +772,10 @@ def _check_model(model: RobotModel) -> None:
                 f"{where}: joint {j.name!r} mimics {lead.name!r}, which itself mimics "
                 f"{lead.mimic.joint!r}; chained mimic joints are not supported"
             )
+
+
+def _check_frames(where: str, model: RobotModel) -> None:
+    """The base and tool transforms are finite 4x4 matrices with proper rotations."""
     for label, T in (("base", model.base), ("tool", model.tool)):
         if T.shape != (4, 4) or not np.all(np.isfinite(T)):
             raise ModelError(f"{where}: {label} transform must be a finite 4x4 matrix")
