@@ -132,3 +132,27 @@ def test_a_malformed_nested_field_is_named_not_a_traceback(setup, tmp_path, caps
     assert main(["report", str(tmp_path / "res")]) == 2
     err = capsys.readouterr().err
     assert "result.json: a field is malformed" in err and "Traceback" not in err
+
+
+def test_every_record_with_more_than_four_fields_is_keyword_only():
+    """At most the leading data of a measurement container or a robot stay positional (three fields)."""
+    import importlib
+    import pkgutil
+
+    import robotcal
+
+    positional = {}
+    for info in pkgutil.walk_packages(robotcal.__path__, "robotcal."):
+        if info.name.startswith("robotcal.report"):
+            continue  # matplotlib, the [report] extra; its module defines no dataclass
+        module = importlib.import_module(info.name)
+        for obj in vars(module).values():
+            if isinstance(obj, type) and dataclasses.is_dataclass(obj) and obj.__module__ == info.name:
+                fields = [f for f in dataclasses.fields(obj) if f.init]
+                if len(fields) > 4:
+                    positional[obj.__qualname__] = [f.name for f in fields if not f.kw_only]
+    assert len(positional) >= 30  # the walk found the package's records
+    allowed = {"Measurements": ["q", "position"], "DistanceData": ["q", "pairs", "length"]}
+    allowed |= {"RobotModel": ["name", "joints"], "_DHRow": ["revolute"], "ModifiedDH": ["revolute"]}
+    allowed |= {"StandardDH": ["revolute"], "OriginAxis": ["revolute"]}
+    assert {k: v for k, v in positional.items() if v} == allowed
