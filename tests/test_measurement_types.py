@@ -92,8 +92,14 @@ def _base_set(model, data, spec):
 
 def test_parameter_space_blocks_and_selection(arm):
     space = ParameterSpace.from_model(arm).with_blocks(
-        Block("bar_length", ("bar_length",), ("m",), [1e-3], [0.3]),
-        Block("plane_t", ("plane_t_u", "plane_t_v", "plane_t_d"), ("rad", "rad", "m"), [1e-3] * 3, [0, 0, 0.5]),
+        Block(name="bar_length", names=("bar_length",), units=("m",), scales=[1e-3], nominal=[0.3]),
+        Block(
+            name="plane_t",
+            names=("plane_t_u", "plane_t_v", "plane_t_d"),
+            units=("rad", "rad", "m"),
+            scales=[1e-3] * 3,
+            nominal=[0, 0, 0.5],
+        ),
     )
     P = len(arm.parameter_names)
     F = P + 6  # the set-up's device frame base_* comes right after the robot
@@ -111,7 +117,7 @@ def test_parameter_space_blocks_and_selection(arm):
     with pytest.raises(ParameterError, match="plane_x"):
         select_parameters(space, "plane_x*")
     with pytest.raises(ParameterError, match="bar_length"):
-        space.with_blocks(Block("again", ("bar_length",), ("m",), [1e-3], [0.0]))
+        space.with_blocks(Block(name="again", names=("bar_length",), units=("m",), scales=[1e-3], nominal=[0.0]))
 
 
 # ----------------------------------------------------------------------------- Jacobians
@@ -350,10 +356,10 @@ def test_calibrate_distance_and_plane_data(arm):
     truth, _ = _truth(arm, None, 72)
     data = _distances(truth, q, _pairs(40, 400, 73), sigma, seed=74)
     c = calibrate(arm, data, "all", holdout=0.25, seed=3)
-    hold = c.holdout
-    assert hold["method"] == "holdout" and hold["kind"] == "distance" and hold["count"] == 100
-    assert hold["verdict"] == "better"
-    assert abs(hold["after_mm"]["rms"] * 1e-3 / sigma - 1) < 0.25  # 100 held-out pairs
+    hold = c.holdout.comparison
+    assert c.holdout.method == "holdout" and hold.kind == "distance" and hold.count == 100
+    assert hold.verdict == "better"
+    assert abs(hold.after.rms * 1e-3 / sigma - 1) < 0.25  # 100 held-out pairs
     assert {f"base_{f}" for f in ("x", "y", "z", "rx", "ry", "rz")} <= set(c.result.unidentifiable)
     assert not c.registered and c.before.names == ["tool_x", "tool_y", "tool_z"]
     json.dumps(c.to_dict(), allow_nan=False)
@@ -364,8 +370,8 @@ def test_calibrate_distance_and_plane_data(arm):
     contacts, _ = _contacts(truth, 12, 75)
     spec = _plane_spec(arm)
     c = calibrate(arm, [contacts, data], spec, holdout=0.25, seed=3)
-    kinds = [b["kind"] for b in c.holdout["blocks"]]
-    assert kinds == ["plane", "distance"] and c.holdout["blocks"][0]["count"] == 9  # 3 of 12 per plane
+    kinds = [b.kind for b in c.holdout.blocks]
+    assert kinds == ["plane", "distance"] and c.holdout.blocks[0].count == 9  # 3 of 12 per plane
     assert [b.kind for b in c.result.blocks] == ["plane", "distance"]
     d = c.to_dict()
     nominal = {p["name"]: p["nominal"] for p in d["parameters"]}

@@ -37,7 +37,17 @@ class StrainWave(Family):
         for i, j in enumerate(model.joints):
             if j.mimic is None:
                 u = "rad" if j.revolute else "m"
-                out += [Param(f"wave_{f}{i + 1}", u, 1e-3, self.value(f"wave_{f}{i + 1}"), i, f) for f in "ab"]
+                out += [
+                    Param(
+                        name=f"wave_{f}{i + 1}",
+                        unit=u,
+                        scale=1e-3,
+                        nominal=self.value(f"wave_{f}{i + 1}"),
+                        joint=i,
+                        field=f,
+                    )
+                    for f in "ab"
+                ]
         return tuple(out)
 
     def joint_map(self, q, phi):
@@ -61,7 +71,7 @@ class Liar(Family):
     kind, patterns = "liar", ("liar{i}",)
 
     def params(self, model):
-        return (Param("theta1", "rad", 1e-3, 0.0),)
+        return (Param(name="theta1", unit="rad", scale=1e-3, nominal=0.0),)
 
 
 ARM = load_builtin("ur5e").with_parameters({"tool_x": 0.06, "tool_y": 0.04})  # off joint 6's axis: it sees q6
@@ -227,7 +237,7 @@ class Probe(Family):
     patterns = ("probe_length",)
 
     def params(self, model):
-        return (Param("probe_length", "m", 1e-3, self.value("probe_length"), None, "length"),)
+        return (Param(name="probe_length", unit="m", scale=1e-3, nominal=self.value("probe_length"), field="length"),)
 
     def motions(self, model, stage):
         return ((Motion(TRANS_Z, "length"), 0),) if stage == "tool" else ()

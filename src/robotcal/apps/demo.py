@@ -171,7 +171,7 @@ def _truth_of(run: _PaperRun) -> dict[str, float]:
     return {name: float(values[name]) for name in run.result.names}
 
 
-@dataclass
+@dataclass(kw_only=True)
 class _PaperRun:
     """Steps 1-4 of the paper: the robots, the recordings, the fit and its validation."""
 
@@ -233,7 +233,16 @@ def _run_paper_steps(
     comparisons["heldout"] = compare("heldout", models, heldout)
     predicted = {key: predicted_model_rms(nominal, result, comp.data.q) for key, comp in comparisons.items()}
     return _PaperRun(
-        nominal, simulator, recorded, measured, picks, result, comparisons, heldout_traj, heldout_clean, predicted
+        nominal=nominal,
+        simulator=simulator,
+        recorded=recorded,
+        measured=measured,
+        picks=picks,
+        result=result,
+        comparisons=comparisons,
+        heldout_trajectory=heldout_traj,
+        heldout_clean=heldout_clean,
+        predicted=predicted,
     )
 
 

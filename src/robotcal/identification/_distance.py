@@ -57,7 +57,9 @@ class DistanceModel(MeasurementBase):
     def subset(self, rows: ArrayLike) -> DistanceModel:
         """The pairs ``rows`` (all the poses stay), with this model's bar."""
         d, r = self.data, np.asarray(rows, dtype=np.intp)
-        return DistanceModel(DistanceData(d.q, d.pairs[r], d.length[r], d.length_known, d.meta), self.nuisance)
+        return DistanceModel(
+            DistanceData(d.q, d.pairs[r], d.length[r], length_known=d.length_known, meta=d.meta), self.nuisance
+        )
 
     def modelled(self, model: RobotModel | Chain, params: ArrayLike | None) -> NDArray[np.float64]:
         """Distances |p_i - p_j| of the model's tool points, shape (M,), m."""
@@ -119,7 +121,10 @@ def distance_model(model: RobotModel, data: DistanceData, params: ArrayLike | No
     if data.length_known:
         return DistanceModel(data)
     start = float(np.mean(DistanceModel(data).modelled(model, params) - data.length))
-    block = Block("bar_length", ("bar_length",), ("m",), np.array([LENGTH_SCALE]), np.array([start]), always=True)
+    block = Block(
+        name="bar_length", names=("bar_length",), units=("m",), scales=np.array([LENGTH_SCALE]),
+        nominal=np.array([start]), always=True,
+    )  # fmt: skip
     return DistanceModel(data, (block,))
 
 

@@ -29,7 +29,7 @@ FLOOR = 1e-8
 """Columns are compared relative to at least this fraction of the block's largest column."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class JacobianCheck:
     """The worst column of the Jacobian check: parameter, measurement type, block number, relative error."""
 
@@ -63,12 +63,14 @@ def _column_errors(problem: Problem, i: int, phi: NDArray[np.float64], idx: Sequ
 
 def check_jacobians(problem: Problem, phi: NDArray[np.float64], idx: Sequence[int]) -> JacobianCheck:
     """The worst column over every block at ``phi``; raises a DataError naming it above :data:`TOLERANCE`."""
-    worst = JacobianCheck("", "", 0, 0.0)
+    worst = JacobianCheck(parameter="", kind="", block=0, error=0.0)
     for i, b in enumerate(problem.blocks):
         err = np.where(np.isfinite(err := _column_errors(problem, i, phi, idx)), err, np.inf)
         c = int(np.argmax(err)) if err.size else 0
         if err.size and float(err[c]) >= worst.error:
-            worst = JacobianCheck(problem.space.names[idx[c]], b.measurement.kind, i, float(err[c]))
+            worst = JacobianCheck(
+                parameter=problem.space.names[idx[c]], kind=b.measurement.kind, block=i, error=float(err[c])
+            )
     if not worst.error <= TOLERANCE:
         raise DataError(
             f"check_jacobian: the jacobian of measurement type {worst.kind!r} (data block {worst.block}) disagrees "

@@ -47,7 +47,7 @@ def fit_plane(points: NDArray[np.float64]) -> tuple[NDArray[np.float64], float]:
     return n, float(n @ c)
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class PlaneModel(MeasurementBase):
     """Tool-point contacts with planes of unknown pose; residual (N, 1), m.
 
@@ -101,7 +101,10 @@ class PlaneModel(MeasurementBase):
         """The contacts ``rows`` (3 or more a plane), in this model's charts."""
         d, r = self.data, np.asarray(rows, dtype=np.intp)
         return PlaneModel(
-            PlaneContacts(d.q[r], d.plane[r], d.names, d.meta), self.normals0, self.tangents, self.nuisance
+            data=PlaneContacts(d.q[r], d.plane[r], d.names, d.meta),
+            normals0=self.normals0,
+            tangents=self.tangents,
+            nuisance=self.nuisance,
         )
 
     def holdout_rows(self, rng: np.random.Generator, fraction: float) -> NDArray[np.intp]:
@@ -164,7 +167,9 @@ class PlaneModel(MeasurementBase):
         normals = np.array([planes[n][0] for n in self.data.names])
         tangents = np.array([_tangents(n) for n in normals])
         values = np.array([[0.0, 0.0, planes[n][1]] for n in self.data.names]).ravel()
-        return PlaneModel(self.data, normals, tangents, self.nuisance, fixed=True), values
+        return PlaneModel(
+            data=self.data, normals0=normals, tangents=tangents, nuisance=self.nuisance, fixed=True
+        ), values
 
     def check(self, model: RobotModel | Chain) -> NDArray[np.float64]:
         """Distance of each contact's modelled tool point from the plane fitted to its plane's contacts (N, 1), m."""
@@ -196,8 +201,13 @@ def plane_model(model: RobotModel, data: PlaneContacts, params: ArrayLike | None
         tangents.append(_tangents(n))
         names = tuple(f"plane_{name}_{c}" for c in ("u", "v", "d"))
         scales = np.array([ANGLE_SCALE, ANGLE_SCALE, LENGTH_SCALE])
-        blocks.append(Block(f"plane_{name}", names, ("rad", "rad", "m"), scales, np.array([0.0, 0.0, d]), always=True))
-    return PlaneModel(data, np.array(normals), np.array(tangents), tuple(blocks))
+        blocks.append(
+            Block(
+                name=f"plane_{name}", names=names, units=("rad", "rad", "m"), scales=scales,
+                nominal=np.array([0.0, 0.0, d]), always=True,
+            )
+        )  # fmt: skip
+    return PlaneModel(data=data, normals0=np.array(normals), tangents=np.array(tangents), nuisance=tuple(blocks))
 
 
 PLANE = register_measurement(

@@ -60,7 +60,7 @@ def _problem(model: RobotModel, contacts: Sequence[Any]) -> Problem:
     blocks, col = [], len(space) - len(space.always_fitted)
     for m in models:
         q = sum(len(b) for b in m.nuisance)
-        blocks.append(ResidualBlock(m, np.eye(m.dim), slice(col, col + q)))
+        blocks.append(ResidualBlock(measurement=m, whitener=np.eye(m.dim), nuisance=slice(col, col + q)))
         col += q
     return Problem(model, space, tuple(blocks))
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import warnings
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -33,14 +32,14 @@ CORRELATION_WARN = 0.95
 """Pairs of identified parameters whose correlation exceeds this in magnitude are flagged."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class IdentificationResult:
     """Outcome of :func:`~robotcal.identification.identify` (frozen); serialises with :meth:`to_dict`.
 
     Attributes
     ----------
     model_name : str
-        Name of the model that was calibrated (``model``, a deprecated alias, said the same).
+        Name of the model that was calibrated.
     names : list of str
         Identified parameters (the base set), shape (k,): the robot's, then the nuisance
         parameters of the measurement set-up (``bar_length``, ``plane_<name>_u/v/d``).
@@ -281,12 +280,6 @@ class IdentificationResult:
             "warnings": list(self.warnings),
         } | ({"jacobian_check": self.jacobian_check} if self.jacobian_check is not None else {})
 
-    @property
-    def model(self) -> str:
-        """Deprecated: :attr:`model_name` (``.model`` is a robot elsewhere)."""
-        warnings.warn("IdentificationResult.model is deprecated; use .model_name", DeprecationWarning, stacklevel=2)
-        return self.model_name
-
 
 def _fmt(value: float, unit: str) -> str:
     return format_value(value, unit, ".3g", small=True)  # mm, mrad, ppm, ...
@@ -302,7 +295,7 @@ def _amplification(Aw: NDArray[np.float64], std: NDArray[np.float64], sigma: flo
     return np.where(np.isfinite(amp), amp, 1.0)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class _Covariance:
     Aw: NDArray[np.float64]
     sv: NDArray[np.float64]
@@ -344,7 +337,7 @@ def _covariance(fit: Fit, known_noise: float | None, warnings: list[str]) -> _Co
         corr = cov / np.outer(std, std)
     corr = np.where(np.isfinite(corr), corr, 0.0)
     np.fill_diagonal(corr, 1.0)
-    return _Covariance(Aw, sv, cond, sigma, source, L, cov, std, corr)
+    return _Covariance(Aw=Aw, sv=sv, cond=cond, sigma=sigma, source=source, L=L, cov=cov, std=std, corr=corr)
 
 
 def _noise_sigmas(fit: Fit, sigma: float) -> dict[str, float]:
@@ -370,7 +363,9 @@ def _block_stats(fit: Fit, noise: dict[str, float]) -> tuple[BlockStats, ...]:
         rms = float(np.sqrt(np.mean(np.sum(r[:, :3] ** 2, axis=1)))) if len(r) else 0.0
         extra = m.describe(phi[b.nuisance])
         sig = {q: noise[q] for q, j, _ in names if j == i and q in noise}
-        out.append(BlockStats(m.kind, len(m), rms, sig, b.weight, r, extra))
+        out.append(
+            BlockStats(kind=m.kind, count=len(m), rms=rms, noise_sigmas=sig, weight=b.weight, residuals=r, extra=extra)
+        )
     return tuple(out)
 
 

@@ -24,7 +24,7 @@ _CHANGE = "distance_change"
 """The column that replaces ``distance`` for changes from an unknown bar length (``length_known=False``)."""
 
 
-@dataclass
+@dataclass(kw_only=True)
 class ReadReport:
     """What a reader did with a file.
 
@@ -141,7 +141,7 @@ def _pick(
     )
 
 
-@dataclass
+@dataclass(kw_only=True)
 class _Roles:
     """The columns of a CSV measurement file by role (indices into the header)."""
 
@@ -164,7 +164,7 @@ class _Roles:
         return self.plane is not None or self.pair is not None or bool(self.declared)
 
 
-@dataclass
+@dataclass(kw_only=True)
 class _Ctx:
     """What every row check of one CSV file needs."""
 
@@ -311,7 +311,10 @@ def _csv_roles(
     # a mixed file: a row holds the cells of its kind only, checked by the row rules (robotcal.io._mixed)
     empty = set(role_of) - (set() if pair is not None else set(jcols)) if sets else set(pcols or [])
     known = pair is None or header[pair[2]] != _CHANGE
-    return _Roles(jcols, pcols, ocols, tcols, pose, plane, pair, sorted(role_of), empty, known, ignored, declared)
+    return _Roles(
+        joints=jcols, position=pcols, orientation=ocols, time=tcols, pose=pose, plane=plane, pair=pair,
+        used=sorted(role_of), may_be_empty=empty, length_known=known, ignored=ignored, declared=declared,
+    )  # fmt: skip
 
 
 def _mimic_columns(

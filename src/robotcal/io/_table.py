@@ -65,7 +65,7 @@ def _count_lines(chunk: bytes) -> int:
     return chunk.count(b"\n") + chunk.count(b"\r") - chunk.count(b"\r\n")
 
 
-@dataclass
+@dataclass(kw_only=True)
 class _Table:
     """The cells a CSV reader uses, for every data row (Python-side checks done, numbers parsed).
 
@@ -375,16 +375,16 @@ class _TableReader:
         row = lambda errors: {int(np.searchsorted(line, k)): v for k, v in errors.items()}  # noqa: E731
         assert self.header is not None
         return _Table(
-            self.header,
-            self.header_line,
-            list(self.used),
-            self.declared,
-            line,
-            vals,
-            empty,
-            row(self.count_errors),
-            row(self.cell_errors),
-            dict(self.declared_at),
+            header=self.header,
+            header_line=self.header_line,
+            used=list(self.used),
+            declared=self.declared,
+            line=line,
+            vals=vals,
+            empty=empty,
+            count_errors=row(self.count_errors),
+            cell_errors=row(self.cell_errors),
+            declared_at=dict(self.declared_at),
         )
 
 

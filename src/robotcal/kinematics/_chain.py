@@ -68,7 +68,7 @@ class _Motion:
     fixed: NDArray[np.float64] | None = None
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class Term:
     """A parameter family compiled against a parameter vector.
 
@@ -99,7 +99,13 @@ def _term(model: RobotModel, f: Family, idx: NDArray[np.int64]) -> Term:
         return None if local is None else np.where(local >= 0, idx[np.maximum(local, 0)] if len(idx) else -1, -1)
 
     joint = any(getattr(type(f), m) is not getattr(Family, m) for m in ("joint_map", "joint_partials", "joint_rate"))
-    return Term(f, idx, placed(f.row_scale(model)), placed(f.point_offsets(model)), joint)
+    return Term(
+        family=f,
+        index=idx,
+        row_scale=placed(f.row_scale(model)),
+        point_offsets=placed(f.point_offsets(model)),
+        joint=joint,
+    )
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)

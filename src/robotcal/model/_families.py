@@ -61,7 +61,7 @@ def unit_scale(unit: str) -> float:
     return LENGTH_SCALE if is_length(unit) else ANGLE_SCALE if is_angle(unit) else MIMIC_SCALE
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Param:
     """One parameter of a family.
 
@@ -187,7 +187,7 @@ class Family:
         into.families[self.kind] = self.with_values(dict(zip((p.name for p in self.params(model)), values.tolist())))
 
 
-@dataclass
+@dataclass(kw_only=True)
 class Folding:
     """What :meth:`RobotModel.with_parameters` builds, filled in by each family's :meth:`Family.fold`."""
 
@@ -213,7 +213,9 @@ class Rows(Family):
         for i, j in enumerate(model.joints):
             for f in j.row.fields:
                 u = "m" if f in ("d", "a", "x", "y", "z") else "rad"
-                out.append(Param(f"{f}{i + 1}", u, unit_scale(u), j.row.value(f), i, f))
+                out.append(
+                    Param(name=f"{f}{i + 1}", unit=u, scale=unit_scale(u), nominal=j.row.value(f), joint=i, field=f)
+                )
         return tuple(out)
 
     def motions(self, model: RobotModel, stage: str | int) -> tuple[tuple[Motion, int], ...]:
@@ -241,7 +243,16 @@ class Mimics(Family):
             if j.mimic is not None:
                 lead = next(k for k in model.joints if k.name == j.mimic.joint)
                 u = quotient(joint_unit(j.revolute), joint_unit(lead.revolute))
-                out.append(Param(f"mimic{i + 1}", u, MIMIC_SCALE, j.mimic.multiplier, i, "mimic"))
+                out.append(
+                    Param(
+                        name=f"mimic{i + 1}",
+                        unit=u,
+                        scale=MIMIC_SCALE,
+                        nominal=j.mimic.multiplier,
+                        joint=i,
+                        field="mimic",
+                    )
+                )
         return tuple(out)
 
     def row_scale(self, model: RobotModel) -> NDArray[np.int64] | None:
@@ -264,7 +275,7 @@ class Gains(Family):
 
     def params(self, model: RobotModel) -> tuple[Param, ...]:
         return tuple(
-            Param(f"gain{i + 1}", "1", GAIN_SCALE, j.gain, i, "gain")
+            Param(name=f"gain{i + 1}", unit="1", scale=GAIN_SCALE, nominal=j.gain, joint=i, field="gain")
             for i, j in enumerate(model.joints)
             if j.mimic is None
         )
@@ -311,7 +322,10 @@ class _FrameCorrection(Family):
 
     def params(self, model: RobotModel) -> tuple[Param, ...]:
         units = ("m",) * 3 + ("rad",) * 3
-        return tuple(Param(f"{self.prefix}{f}", u, unit_scale(u), 0.0, None, f) for f, u in zip(FRAME_FIELDS, units))
+        return tuple(
+            Param(name=f"{self.prefix}{f}", unit=u, scale=unit_scale(u), nominal=0.0, joint=None, field=f)
+            for f, u in zip(FRAME_FIELDS, units)
+        )
 
     def motions(self, model: RobotModel, stage: str | int) -> tuple[tuple[Motion, int], ...]:
         if stage != self.stage:
@@ -347,7 +361,7 @@ class Markers(Family):
 
     def params(self, model: RobotModel) -> tuple[Param, ...]:
         return tuple(
-            Param(f"marker{k}_{f}", "m", LENGTH_SCALE, 0.0, None, f)
+            Param(name=f"marker{k}_{f}", unit="m", scale=LENGTH_SCALE, nominal=0.0, joint=None, field=f)
             for k in range(2, model.n_markers + 1)
             for f in "xyz"
         )

@@ -41,7 +41,7 @@ MARKERS_BLOCK = "markers"
 """Name of the block of the marker offsets ``marker{k}_*``."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class Block:
     """A named group of parameters with their units, scales and nominal values.
 
@@ -140,7 +140,11 @@ class ParameterSpace:
     @classmethod
     def _of(cls, model: RobotModel) -> ParameterSpace:
         block = Block(
-            ROBOT_BLOCK, model.parameter_names, model.parameter_units, model.parameter_scales, model.parameters
+            name=ROBOT_BLOCK,
+            names=model.parameter_names,
+            units=model.parameter_units,
+            scales=model.parameter_scales,
+            nominal=model.parameters,
         )
         setup = []
         for (fam, idx), name in zip(model.setup_layout.members, (FRAME_BLOCK, MARKERS_BLOCK)):
@@ -148,11 +152,11 @@ class ParameterSpace:
             if ps:
                 setup.append(
                     Block(
-                        name,
-                        tuple(p.name for p in ps),
-                        tuple(p.unit for p in ps),
-                        np.array([p.scale for p in ps]),
-                        np.array([p.nominal for p in ps]),
+                        name=name,
+                        names=tuple(p.name for p in ps),
+                        units=tuple(p.unit for p in ps),
+                        scales=np.array([p.scale for p in ps]),
+                        nominal=np.array([p.nominal for p in ps]),
                         family=fam,
                     )
                 )

@@ -424,7 +424,9 @@ class Simulator:
                 if step % every == 0:
                     self._check_state(d.time)
         meta = self._meta(sample_dt_s=sample_dt, trajectory={"type": "sine", **trajectory.to_dict()})
-        return Measurements(np.array(qs), np.array(ps), times, trajectory(times), meta, np.array(Rs))
+        return Measurements(
+            np.array(qs), np.array(ps), time=times, command=trajectory(times), meta=meta, orientation=np.array(Rs)
+        )
 
     def _schedule(self, trajectory: SineTrajectory, duration: float, sample_dt: float) -> tuple[float, int, int, int]:
         """The checked sampling of :meth:`run`: ``(sample_dt, steps per sample, samples, steps)``."""
@@ -508,7 +510,9 @@ class Simulator:
             ps.append(pk)
             Rs.append(Rk)
         meta = self._meta(settle_velocity_tol=velocity_tol, settle_time_s=max_time)
-        return Measurements(np.array(qs), np.array(ps), None, poses.copy(), meta, np.array(Rs))
+        return Measurements(
+            np.array(qs), np.array(ps), time=None, command=poses.copy(), meta=meta, orientation=np.array(Rs)
+        )
 
     def _poses(self, poses: ArrayLike) -> NDArray[np.float64]:
         q = np.atleast_2d(np.asarray(poses, dtype=float))

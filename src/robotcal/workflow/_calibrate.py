@@ -39,7 +39,6 @@
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -70,7 +69,8 @@ from robotcal.validation._compare import (
     format_interval,
     heldout_residuals,
 )
-from robotcal.validation._plausible import MAX_RESIDUAL_M, Plausibility, check_extent, check_fit
+from robotcal.validation._plausible import Plausibility, check_extent, check_fit
+from robotcal.workflow._records import Holdout, Poses
 
 FRAMES = "base,tool"
 FRAMES_6DOF = "base,tool_frame"
@@ -78,8 +78,6 @@ CV_FOLDS = 5
 MIN_REDUNDANCY = 1.5
 """``auto`` cross-validates only sets with at least this many equations per identifiable
 parameter in every fold's fit."""
-IMPLAUSIBLE_NOISE_M = MAX_RESIDUAL_M
-"""Deprecated alias of :data:`robotcal.validation._plausible.MAX_RESIDUAL_M`."""
 FRAME_RULES = ("fit", "known")
 """``frame="fit"``: the data are in a device frame, registered and fitted; ``"known"``: they are in the
 robot's base frame, so nothing is registered and ``base_*`` is held at nominal."""
@@ -112,7 +110,7 @@ def _calibration_jacobian(model: RobotModel, data: Measurements) -> tuple[Parame
     return space, marker_jacobian(compile_chain(model, space), data.q, marker)[1]
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class CalibrationResult:
     """Outcome of :func:`calibrate`.
 
@@ -129,16 +127,15 @@ class CalibrationResult:
         identity frame and a zero tool point, with the RMS distance of the nominal model to
         the fit data (never NaN).
     parameters_asked : str
-        The parameter specification asked for (``auto`` or names); ``parameters``, a
-        deprecated alias, said the same (``.parameters`` is a vector of values elsewhere).
+        The parameter specification asked for (``auto`` or names).
     cv_curve : list of dict
         With ``auto``: each candidate set's size, names and cross-validated RMS (mm).
-    holdout : dict
+    holdout : Holdout
         The method (``holdout``, ``K-fold cross-validation`` or ``none``) and, unless it is
-        ``none``, the statistics of :func:`robotcal.validation._compare.compare_errors`: ``count``,
-        ``poses``, ``before_mm`` and ``after_mm`` (with ``rms_ci95``), ``difference_mm`` and
-        ``verdict``.
-    poses : dict
+        ``none``, the comparison of :func:`robotcal.validation._compare.compare_errors` (``count``,
+        ``poses``, ``before`` and ``after`` with ``rms_ci95``, ``difference`` and ``verdict``, mm),
+        per block with several (``blocks``).
+    poses : Poses
         Indices of the poses used for the fit and held out, with the outlier flags.
     warnings : list of str
     """
@@ -149,8 +146,8 @@ class CalibrationResult:
     registration: Registration
     parameters_asked: str
     cv_curve: list[dict[str, Any]] = field(default_factory=list)
-    holdout: dict[str, Any] = field(default_factory=dict)
-    poses: dict[str, Any] = field(default_factory=dict)
+    holdout: Holdout = field(default_factory=lambda: Holdout(method="none"))
+    poses: Poses = field(default_factory=lambda: Poses.from_dict({"used": [], "held_out": []}))
     warnings: list[str] = field(default_factory=list)
     heldout_errors: tuple[NDArray[np.float64], NDArray[np.float64]] = field(
         default_factory=lambda: (np.zeros((0, 3)), np.zeros((0, 3)))
@@ -191,14 +188,6 @@ class CalibrationResult:
         """The plausibility findings, else the fit's message."""
         p = self.plausibility
         return p.message if p is not None and p.implausible else self.result.message
-
-    @property
-    def parameters(self) -> str:
-        """Deprecated: :attr:`parameters_asked`."""
-        warnings.warn(
-            "CalibrationResult.parameters is deprecated; use .parameters_asked", DeprecationWarning, stacklevel=2
-        )
-        return self.parameters_asked
 
     @property
     def quantities(self) -> tuple[str, ...]:
@@ -260,10 +249,9 @@ class CalibrationResult:
         nominal, names = self.model.parameters, set(self.model.parameter_names)
         report = r.identifiability
         assert report is not None  # identify() always reports it
-        poses = dict(self.poses)
         read = extra.get("read") or {}
-        poses.setdefault("dropped", read.get("dropped", []))
-        poses["outlier_scores"] = r.outlier_scores.tolist()
+        dropped = self.poses.dropped if self.poses.dropped is not None else tuple(read.get("dropped", []))
+        poses = replace(self.poses, dropped=dropped, outlier_scores=tuple(r.outlier_scores.tolist()))
         reg = {**self.registration.to_dict(), "registered": self.registered}
         p = self.plausibility
         judged = {"plausibility": p.to_dict()} if p is not None and p.implausible else {}  # a plausible fit: no trace
@@ -298,7 +286,7 @@ class CalibrationResult:
                 **report.to_dict(),
                 "condition_number": r.condition_number if np.isfinite(r.condition_number) else None,
             },
-            "holdout": self.holdout,
+            "holdout": self.holdout.to_dict(),
             "fit_residuals": self.fit_residuals,
             "cv_curve": self.cv_curve,
             "registration": reg,
@@ -307,7 +295,7 @@ class CalibrationResult:
             "noise_sigma_m": float(r.noise_sigma) if np.isfinite(r.noise_sigma) else None,
             "high_correlations": [{"a": a, "b": b, "correlation": x} for a, b, x in r.high_correlations()],
             "correlation": r.correlation.tolist(),
-            "poses": poses,
+            "poses": poses.to_dict(),
             "residuals_m": r.residuals.tolist(),
             "history": [vars(h) for h in r.history],
             "base_set_rounds": list(r.base_set_rounds),
@@ -635,8 +623,9 @@ def _calibrate_points(
     asked = parameters if isinstance(parameters, str) else ",".join(parameters)
     poses = _poses(data, split, before, result)
     return CalibrationResult(
-        start, result, before, reg, asked, cv_curve, hold, poses, warnings, errors, register_frames, seed,
-        frame=rule, written=written, rejected=rejected,
+        model=start, result=result, before=before, registration=reg, parameters_asked=asked, cv_curve=cv_curve,
+        holdout=Holdout.from_dict(hold), poses=Poses.from_dict(poses), warnings=warnings, heldout_errors=errors,
+        registered=register_frames, seed=seed, frame=rule, written=written, rejected=rejected,
     )  # fmt: skip
 
 
@@ -815,6 +804,23 @@ def _poses(data: Measurements, split: _Split, before: IdentificationResult, resu
     }
 
 
+def _block_poses(
+    offsets: NDArray[np.intp],
+    used: NDArray[np.intp],
+    held: NDArray[np.intp],
+    before: IdentificationResult,
+    result: IdentificationResult,
+) -> dict[str, Any]:
+    """The ``poses`` of blocks: rows numbered across the blocks (``offsets``), fitted (``used``) and ``held``."""
+    return {
+        "total": int(offsets[-1]),
+        "used": used.tolist(),
+        "held_out": held.tolist(),
+        "outliers": used[result.outliers].tolist(),
+        "fit": {"before_mm": error_stats(before.residuals[:, :3]), "after_mm": error_stats(result.residuals[:, :3])},
+    }
+
+
 NO_HOLDOUT = (
     "no poses were held out (holdout=0): there is no accuracy figure; the fit residuals shown are "
     "those of the fitted poses themselves, an optimistic figure"
@@ -849,7 +855,9 @@ def _registration(model: RobotModel, fit: Measurements, register_frames: bool) -
         return register(model, fit)
     # no registration: its RMS is the nominal model's distance to the data, as they are
     e = position_errors(model, None, fit)
-    return Registration(np.eye(4), np.zeros(3), float(np.sqrt(np.mean(np.sum(e**2, axis=1)))), 0)
+    return Registration(
+        base=np.eye(4), tool_point=np.zeros(3), rms=float(np.sqrt(np.mean(np.sum(e**2, axis=1)))), iterations=0
+    )
 
 
 def _fit_chosen(
@@ -973,7 +981,7 @@ def _held_out(
     return out
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, kw_only=True)
 class _Blocks:
     """The blocks of a calibration from several data sets: their models, the fitted data and held-out
     models, the rows of each."""
@@ -1002,10 +1010,13 @@ def _split_blocks(model: RobotModel, data: Any, holdout: float, seed: int, regis
         reg = register(model, points[0])
         start = reg.apply(model)
     else:
-        reg, start = Registration(np.eye(4), np.zeros(3), 0.0, 0), model
+        reg, start = Registration(base=np.eye(4), tool_point=np.zeros(3), rms=0.0, iterations=0), model
     fit = [(m.subset(r).data, w) for m, r, (_, w) in zip(models, fit_rows, items)]  # identify builds their models
     held = [m.subset(h) for m, h in zip(models, held_rows) if h.size]
-    return _Blocks(start, reg, registered, models, fit, held, fit_rows, held_rows)
+    return _Blocks(
+        start=start, registration=reg, registered=registered, models=models, fit=fit, held=held,
+        fit_rows=fit_rows, held_rows=held_rows,
+    )  # fmt: skip
 
 
 def calibrate_blocks(
@@ -1058,17 +1069,12 @@ def calibrate_blocks(
         result, rejected = before, result
     warnings += written.pop("warnings")
     tell(1, 1, "done")
-    poses = {
-        "total": int(offsets[-1]),
-        "used": used.tolist(),
-        "held_out": np.concatenate([r + o for r, o in zip(b.held_rows, offsets)]).tolist(),
-        "outliers": used[result.outliers].tolist(),
-        "fit": {"before_mm": error_stats(before.residuals[:, :3]), "after_mm": error_stats(result.residuals[:, :3])},
-    }
+    poses = _block_poses(offsets, used, np.concatenate([r + o for r, o in zip(b.held_rows, offsets)]), before, result)
     asked = parameters if isinstance(parameters, str) else ",".join(parameters)
     return CalibrationResult(
-        start, result, before, b.registration, asked, [], hold, poses, warnings, errors, b.registered, seed,
-        scale_length=scale, frame=rule, written=written, rejected=rejected,
+        model=start, result=result, before=before, registration=b.registration, parameters_asked=asked,
+        holdout=Holdout.from_dict(hold), poses=Poses.from_dict(poses), warnings=warnings, heldout_errors=errors,
+        registered=b.registered, seed=seed, scale_length=scale, frame=rule, written=written, rejected=rejected,
     )  # fmt: skip
 
 
