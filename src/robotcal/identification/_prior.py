@@ -15,7 +15,9 @@ with :math:`\sigma` the noise level of the whitened residuals.
 
 ``prior="estimated"`` (the default) finds :math:`\sigma` and the factors by marginal likelihood
 (empirical Bayes, MacKay's evidence approximation) of the problem linearised at the current
-solution: for the whitened, scaled Jacobian :math:`J` (n x k) and the residual of the linear model
+solution, and then integrates each factor out (:func:`marginal_factors`: its posterior mean under a
+weak log-normal hyperprior, by quadrature over the log factor) rather than taking the maximum: for
+the whitened, scaled Jacobian :math:`J` (n x k) and the residual of the linear model
 :math:`y = r + J z`, with prior variances :math:`V = \mathrm{diag}(v_j)`,
 
 .. math::  -2 \log p(y) = n \log \sigma^2 + \log |V| + \log |A| + \frac{|y - J m|^2}{\sigma^2} + m^T V^{-1} m,
@@ -41,7 +43,7 @@ from __future__ import annotations
 
 import fnmatch
 import re
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -417,6 +419,8 @@ def estimate(
     )
     if estimated and len(lam2) and not settled:
         sigma2, lam2 = _best_evidence(G, h, yy, n, v0, fam, lam2, sigma2, sigma_known, sigma_floor)
+    if estimated and len(lam2):
+        lam2 = marginal_factors(G, h, yy, n, v0, fam, lam2, sigma2)
     factors = dict(state.factors)
     factors.update({f: float(np.sqrt(v)) for f, v in zip(names_f, lam2)})
     out = replace(state, sigma=float(np.sqrt(sigma2)), factors=factors)
@@ -453,6 +457,120 @@ def _best_evidence(
             sig = sigma_known**2 if sigma_known is not None else float(np.exp(2 * res.x[0]))
             best = (float(res.fun), sig, np.exp(2 * np.asarray(res.x[1:])))
     return best[1], best[2]
+
+
+HYPER_LOG_STD = float(np.log(10.0))
+"""Standard deviation of the log-normal hyperprior on each family factor: centred on 1 (the scales), a
+factor of 10 either way at one standard deviation. Weak: the data decide wherever they can."""
+LOG_FACTOR_STEP = 0.05
+"""Step of the quadrature over each log factor ..."""
+COARSE_STEP = 0.25
+"""... on the part of :data:`FACTOR_BOUNDS` that a grid of this step finds within ``exp(-LOG_SPAN)`` of
+the largest posterior density."""
+LOG_SPAN = 30.0
+
+
+def _log_factor_posterior(
+    G: NDArray[np.float64],
+    h: NDArray[np.float64],
+    yy: float,
+    n: int,
+    v0: NDArray[np.float64],
+    fam: NDArray[np.intp],
+    lam2: NDArray[np.float64],
+    sigma2: float,
+    f: int,
+) -> Callable[[NDArray[np.float64]], NDArray[np.float64]]:
+    r"""``grid -> log p(y | lambda_f) + log p(lambda_f)`` at each log factor of ``grid`` (g,) of family ``f``,
+    the other factors at ``lam2`` (constants dropped), shape (g,); ValueError where a value is not finite.
+
+    The posterior precision is :math:`A(t) = B + t D` with :math:`t = \lambda_f^{-2}`, :math:`D` the
+    family's prior precisions at factor 1 and :math:`B` the rest (the data's and the other families').
+    One simultaneous diagonalisation (:math:`W^T B W = I - \Delta`, :math:`W^T D W = \Delta`, from the
+    Cholesky factor of :math:`B + D`) gives every grid point in O(k) per direction.
+    """
+    prior = v0 > 0
+    inf = prior & (fam == f)
+    p0 = np.zeros(len(v0))
+    p0[prior] = 1.0 / (v0[prior] * lam2[fam[prior]])
+    d = np.where(inf, 1.0 / np.where(inf, v0, 1.0), 0.0)
+    L = np.linalg.cholesky(G / sigma2 + np.diag(np.where(inf, d, p0)))
+    Li = scipy.linalg.solve_triangular(L, np.eye(len(v0)), lower=True, check_finite=False)
+    delta, U = np.linalg.eigh((Li * d) @ Li.T)
+    delta = np.clip(delta, 0.0, 1.0)
+    c2 = ((U.T @ Li) @ h / sigma2) ** 2  # (W^T h / sigma^2)^2 with W = Li^T U
+    k_f = int(np.sum(inf))
+
+    def value(grid: NDArray[np.float64]) -> NDArray[np.float64]:
+        # with t = lambda^-2, W^T A(t) W = diag(e), e = 1 + (t - 1) delta; up to terms constant in t,
+        # -2 log p(y) = -k_f log t + sum log e - h^T A^-1 h / sigma^4, the last = -sum c2 / e, written
+        # as sum c2 delta (t - 1) / e to keep its change over t exact where sigma is tiny
+        tm1 = np.expm1(-2 * grid)[:, None]
+        e = 1.0 + tm1 * delta[None, :]
+        if np.any(e <= 0):
+            raise np.linalg.LinAlgError("the posterior precision is not positive definite")
+        nle = 2 * k_f * grid + np.sum(np.log1p(tm1 * delta[None, :]), axis=1) + (tm1 / e) @ (c2 * delta)
+        lw = -0.5 * nle - 0.5 * (grid / HYPER_LOG_STD) ** 2
+        if not np.all(np.isfinite(lw)):
+            raise ValueError("the evidence is not finite on the grid")
+        return lw
+
+    return value
+
+
+def marginal_factors(
+    G: NDArray[np.float64],
+    h: NDArray[np.float64],
+    yy: float,
+    n: int,
+    v0: NDArray[np.float64],
+    fam: NDArray[np.intp],
+    lam2: NDArray[np.float64],
+    sigma2: float,
+) -> NDArray[np.float64]:
+    r"""Each family's factor squared as its posterior mean, the factor integrated out instead of maximised.
+
+    With a log-normal hyperprior :math:`\log \lambda_f \sim \mathcal{N}(0, s_h^2)`
+    (:data:`HYPER_LOG_STD`), the posterior of :math:`\log \lambda_f` (the noise and the other factors
+    at ``sigma2`` and ``lam2``) is :math:`p(y \mid \lambda) \, p(\lambda)`, by quadrature on a grid of
+    step :data:`LOG_FACTOR_STEP` where it is not negligible within :data:`FACTOR_BOUNDS`. The prior
+    variance used is then
+    :math:`E[\lambda_f^2 \mid y] \, v_{0j}`: the variance of the hierarchical prior that the data
+    leave, which carries the factor's own uncertainty. Where a family has few parameters, or the data
+    fix its scale poorly, that mean lies above the maximum (the evidence's tail towards wide priors is
+    long), so a weak direction is shrunk less than under the plug-in maximum; where the scale is well
+    determined the two agree.
+
+    Parameters
+    ----------
+    G, h, yy, n, v0, fam
+        As :func:`evidence_fixed_point`.
+    lam2 : ndarray, shape (F,)
+        The factors squared at the evidence's maximum.
+    sigma2 : float
+        The noise variance there.
+
+    Returns
+    -------
+    ndarray, shape (F,)
+        :math:`E[\lambda_f^2 \mid y]` per family, within :data:`FACTOR_BOUNDS` squared.
+    """
+    lo, hi = np.log(FACTOR_BOUNDS[0]), np.log(FACTOR_BOUNDS[1])
+    coarse = np.arange(lo, hi + 1e-9, COARSE_STEP)
+    out = np.array(lam2, dtype=float)
+    for f in range(len(lam2)):
+        try:
+            post = _log_factor_posterior(G, h, yy, n, v0, fam, lam2, sigma2, f)
+            lw = post(coarse)
+            # the fine grid spans where the coarse one is within exp(-LOG_SPAN) of its largest value
+            near = coarse[lw > np.max(lw) - LOG_SPAN]
+            grid = np.arange(max(near[0] - COARSE_STEP, lo), min(near[-1] + COARSE_STEP, hi) + 1e-9, LOG_FACTOR_STEP)
+            lw = post(grid)
+        except (np.linalg.LinAlgError, ValueError, IndexError):  # not positive definite, or no finite value
+            continue
+        w = np.exp(lw - np.max(lw))
+        out[f] = float(np.sum(w * np.exp(2 * grid)) / np.sum(w))
+    return out
 
 
 EB_ITERATIONS = 500
