@@ -434,7 +434,7 @@ def _held_warning(fit: Fit) -> str:
             if terms:
                 combos.append(" ".join([b, *terms]))
         parts.append(
-            f"not identifiable by any poses: {', '.join(never)}, held at nominal"
+            f"{NEVER}{', '.join(never)}, held at nominal"
             + (f" (the base parameters stand for {'; '.join(combos)})" if combos else "")
         )
     if these:
@@ -443,6 +443,37 @@ def _held_warning(fit: Fit) -> str:
             f"`robotcal poses --params {','.join(these[:8])}` designs poses that determine them"
         )
     return "; ".join(parts)
+
+
+NEVER = "not identifiable by any poses: "
+"""How the warning on what no poses determine begins (:func:`without_fixed` reads it)."""
+
+
+def without_fixed(warnings: list[str], fixed: list[str]) -> list[str]:
+    """``warnings`` with the parameters ``fixed`` left out of the "not identifiable by any poses" part.
+
+    A closed-form registration (:func:`~robotcal.calibrate` with ``frame="fit"``) sets the device frame
+    and the tool point; such a parameter that no poses tell from the robot's (``base_z`` beside ``d1``)
+    is fixed there, not held at nominal: a note of the frame rule says so, not a warning. The other
+    held parameters and their combinations stay; a warning left with nothing is dropped.
+    """
+    out = []
+    for w in warnings:
+        if not w.startswith(NEVER) or not fixed:
+            out.append(w)
+            continue
+        head, _, rest = w[len(NEVER) :].partition(", held at nominal")
+        combos, _, tail = rest.partition(")") if rest.startswith(" (the base parameters stand for ") else ("", "", rest)
+        names = [n for n in head.split(", ") if n not in fixed]
+        kept = [c for c in combos.removeprefix(" (the base parameters stand for ").split("; ") if c]
+        kept = [c for c in kept if not any(c.endswith(f" {n}") or f" {n} " in c for n in fixed)]
+        part = f"{NEVER}{', '.join(names)}, held at nominal" + (
+            f" (the base parameters stand for {'; '.join(kept)})" if kept else ""
+        )
+        text = (part if names else "") + (tail if names else tail.removeprefix("; "))
+        if text:
+            out.append(text)
+    return out
 
 
 def _weak_warning(fit: Fit) -> str:

@@ -54,6 +54,7 @@ from robotcal.core._transforms import matrix_to_rpy
 from robotcal.identification._identifiability import BASE_MARGIN, RANK_TOL, TIE_BREAK
 from robotcal.identification._planes import is_planes_only, scale_length, scale_warning
 from robotcal.identification._registration import Registration, register
+from robotcal.identification._result import without_fixed
 from robotcal.identification._solve import IdentificationResult, identify
 from robotcal.kinematics._chain import compile_chain, marker_jacobian, marker_points
 from robotcal.measure._measurements import Measurements
@@ -71,6 +72,8 @@ from robotcal.validation._compare import (
 from robotcal.validation._plausible import MAX_RESIDUAL_M, Plausibility, check_extent, check_fit
 
 FRAMES = "base,tool"
+REGISTERED = ("tool_x", "tool_y", "tool_z")
+"""The tool parameters the closed-form registration sets (the tool point), besides the device frame."""
 FRAMES_6DOF = "base,tool_frame"
 CV_FOLDS = 5
 MIN_REDUNDANCY = 1.5
@@ -635,6 +638,15 @@ def _calibrate_points(
     rule = _frame_report(start, data.subset(rows), split.groups[rows], errors[0], held, known, register_frames, seed)
     rule["check"] = _known_frame_check(start, fit, result, opts) if known else None
     warnings += _frame_warnings(rule)
+    if register_frames:  # what the registration fixed and no poses refine is a note of the frame rule
+        rule["fixed_by_registration"] = [n for n in result.unidentifiable if n in REGISTERED or n in start.setup_names]
+        warnings = without_fixed(warnings, rule["fixed_by_registration"])
+        fixed = rule["fixed_by_registration"]
+        combos = [result.stands_for(b) for b in result.names if any(f" {n}" in result.stands_for(b) for n in fixed)]
+        if fixed:
+            rule["meaning"] += f"; fixed by the registration, not refined: {', '.join(fixed)}" + (
+                f" ({'; '.join(combos)})" if combos else ""
+            )
     written, rejected = _model_written([hold], fallback), None
     if written["model"] == "frames-only":
         result, rejected = before, result
