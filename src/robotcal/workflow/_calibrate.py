@@ -638,15 +638,7 @@ def _calibrate_points(
     rule = _frame_report(start, data.subset(rows), split.groups[rows], errors[0], held, known, register_frames, seed)
     rule["check"] = _known_frame_check(start, fit, result, opts) if known else None
     warnings += _frame_warnings(rule)
-    if register_frames:  # what the registration fixed and no poses refine is a note of the frame rule
-        rule["fixed_by_registration"] = [n for n in result.unidentifiable if n in REGISTERED or n in start.setup_names]
-        warnings = without_fixed(warnings, rule["fixed_by_registration"])
-        fixed = rule["fixed_by_registration"]
-        combos = [result.stands_for(b) for b in result.names if any(f" {n}" in result.stands_for(b) for n in fixed)]
-        if fixed:
-            rule["meaning"] += f"; fixed by the registration, not refined: {', '.join(fixed)}" + (
-                f" ({'; '.join(combos)})" if combos else ""
-            )
+    warnings = _registration_note(rule, result, start, warnings) if register_frames else warnings
     written, rejected = _model_written([hold], fallback), None
     if written["model"] == "frames-only":
         result, rejected = before, result
@@ -701,6 +693,21 @@ def _frame_report(
         cmp = compare_errors(nominal, frames_errors, groups, seed=seed)
         rule["frames_vs_nominal"] = {"nominal": "registered" if registered else "as given", **cmp}
     return rule
+
+
+def _registration_note(
+    rule: dict[str, Any], result: IdentificationResult, start: RobotModel, warnings: list[str]
+) -> list[str]:
+    """What the registration fixed and no poses refine (``base_z`` beside ``d1``): a note in the frame rule
+    (``fixed_by_registration``, and its meaning), left out of the warnings."""
+    fixed = [n for n in result.unidentifiable if n in REGISTERED or n in start.setup_names]
+    rule["fixed_by_registration"] = fixed
+    combos = [result.stands_for(b) for b in result.names if any(f" {n}" in result.stands_for(b) for n in fixed)]
+    if fixed:
+        rule["meaning"] += f"; fixed by the registration, not refined: {', '.join(fixed)}" + (
+            f" ({'; '.join(combos)})" if combos else ""
+        )
+    return without_fixed(warnings, fixed)
 
 
 def _frame_warnings(rule: dict[str, Any]) -> list[str]:
