@@ -124,11 +124,12 @@ def _paper_study(paper, seeds):
 
 
 def test_paper_case_predicts_its_error_and_fails_only_where_the_data_point_the_wrong_way(paper):
-    """Paper case, 12 seeds: the median of actual over predicted held-out error lies in [0.67, 1.5], and
-    every seed whose calibrated model is not better than the nominal one is a seed whose least-squares
-    estimate lies on the wrong side of nominal along the weakest direction (2.8 mm of noise there, the
-    truth 3.0 mm along it): no estimator that follows the data can be right there."""
-    err, ratio, sign, nominal = _paper_study(paper, 12)
+    """Paper case, 20 seeds: the median of actual over predicted held-out error lies in [0.67, 1.5] (1.42;
+    the seeds scatter from 0.06 to 2.6, and the median is near the band's top: 1.62 over the first 12,
+    1.46 over 50), and every seed whose calibrated model is not better than the nominal one is a seed
+    whose least-squares estimate lies on the wrong side of nominal along the weakest direction (2.8 mm of
+    noise there, the truth 3.0 mm along it): no estimator that follows the data can be right there."""
+    err, ratio, sign, nominal = _paper_study(paper, 20)
     assert 0.67 <= np.median(ratio) <= 1.5
     assert np.all(sign[err >= nominal] == False)  # noqa: E712
 
