@@ -184,11 +184,9 @@ def fixed_point(
             changed = True
         same = not changed  # the state's Jacobian is of this base set and whitening
         report = again
-        # with a quantity taken as exact (whitened at its floor, its residuals no noise sample) the whitened
-        # noise level is 1: every quantity is whitened by its own estimate
-        noise = 1.0 if floored and known_noise is None else known_noise
-        idx_new = [space.index(n) for n in report.base]
-        new = estimate_prior(problem, phi, idx_new, prior, state.w, noise, state if same else None)
+        new = estimate_prior(
+            problem, phi, [space.index(n) for n in report.base], prior, state.w, known_noise, state if same else None
+        )
         # a round that ran out of iterations is not fitted again for the prior's sake: max_iterations holds
         changed = changed or (state.status == "converged" and changed_prior(prior, new, PRIOR_TOL))
         prior = new
