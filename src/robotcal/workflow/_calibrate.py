@@ -56,6 +56,7 @@ from robotcal.identification._planes import fixes_no_scale, scale_length, scale_
 from robotcal.identification._point import pose_groups
 from robotcal.identification._protocol import MeasurementModel
 from robotcal.identification._registration import Registration, register
+from robotcal.identification._result import without_fixed
 from robotcal.identification._solve import IdentificationResult, identify
 from robotcal.kinematics._chain import compile_chain, marker_jacobian, marker_points
 from robotcal.measure._measurements import Measurements
@@ -73,6 +74,8 @@ from robotcal.validation._plausible import Plausibility, check_extent, check_fit
 from robotcal.workflow._records import Holdout, Poses
 
 FRAMES = "base,tool"
+REGISTERED = ("tool_x", "tool_y", "tool_z")
+"""The tool parameters the closed-form registration sets (the tool point), besides the device frame."""
 FRAMES_6DOF = "base,tool_frame"
 CV_FOLDS = 5
 MIN_REDUNDANCY = 1.5
@@ -615,6 +618,7 @@ def _calibrate_points(
     rule = _frame_report(start, data.subset(rows), split.groups[rows], errors[0], held, known, register_frames, seed)
     rule["check"] = _known_frame_check(start, fit, result, opts) if known else None
     warnings += _frame_warnings(rule)
+    warnings = _registration_note(rule, result, start, warnings) if register_frames else warnings
     written, rejected = _model_written([hold], fallback), None
     if written["model"] == "frames-only":
         result, rejected = before, result
@@ -670,6 +674,21 @@ def _frame_report(
         cmp = compare_errors(nominal, frames_errors, groups, seed=seed)
         rule["frames_vs_nominal"] = {"nominal": "registered" if registered else "as given", **cmp}
     return rule
+
+
+def _registration_note(
+    rule: dict[str, Any], result: IdentificationResult, start: RobotModel, warnings: list[str]
+) -> list[str]:
+    """What the registration fixed and no poses refine (``base_z`` beside ``d1``): a note in the frame rule
+    (``fixed_by_registration``, and its meaning), left out of the warnings."""
+    fixed = [n for n in result.unidentifiable if n in REGISTERED or n in start.setup_names]
+    rule["fixed_by_registration"] = fixed
+    combos = [result.stands_for(b) for b in result.names if any(f" {n}" in result.stands_for(b) for n in fixed)]
+    if fixed:
+        rule["meaning"] += f"; fixed by the registration, not refined: {', '.join(fixed)}" + (
+            f" ({'; '.join(combos)})" if combos else ""
+        )
+    return without_fixed(warnings, fixed)
 
 
 def _frame_warnings(rule: dict[str, Any]) -> list[str]:
