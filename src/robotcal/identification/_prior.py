@@ -579,6 +579,36 @@ EB_TOL = 1e-7
 """... until the noise variance and every factor change by less than this, relative."""
 
 
+def _factor_update(
+    post: _Posterior, v0: NDArray[np.float64], fam: NDArray[np.intp], lam2: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    r"""The factors (squared) after one update of :func:`evidence_fixed_point` (same shapes): per family
+    ``f``, :math:`\sum_{j \in f} m_j^2 / v_{0j}` over :math:`\sum_{j \in f} \gamma_j`, clipped to
+    :data:`FACTOR_BOUNDS` squared (the lower bound where the data fractions sum to nothing)."""
+    prior = v0 > 0
+    lo, hi = FACTOR_BOUNDS[0] ** 2, FACTOR_BOUNDS[1] ** 2
+    new_lam2 = lam2.copy()
+    for f in range(len(lam2)):
+        sel = prior & (fam == f)
+        g = float(np.sum(post.gamma[sel]))
+        t = float(np.sum(post.m[sel] ** 2 / v0[sel]))
+        new_lam2[f] = np.clip(t / g, lo, hi) if g > 1e-12 else lo
+    return new_lam2
+
+
+def _noise_update(post: _Posterior, n: int, sigma_floor: float) -> float:
+    r"""The noise variance after one update of :func:`evidence_fixed_point`: :math:`|y - J m|^2 / (n -
+    \sum_j \gamma_j)` (:math:`|y - J m|^2` alone when no degree of freedom is left), at least
+    ``sigma_floor`` squared."""
+    dof = n - float(np.sum(post.gamma))
+    return max(post.ssr / dof if dof > 0 else post.ssr, sigma_floor**2)
+
+
+def _log_change(sigma2: float, new_sigma2: float, lam2: NDArray[np.float64], new_lam2: NDArray[np.float64]) -> float:
+    """The largest change of the noise variance or a factor (squared) in one update, relative (in log)."""
+    return max(abs(np.log(new_sigma2 / sigma2)), float(np.max(np.abs(np.log(new_lam2 / lam2)))) if len(lam2) else 0.0)
+
+
 def evidence_fixed_point(
     G: NDArray[np.float64],
     h: NDArray[np.float64],
@@ -616,6 +646,9 @@ def evidence_fixed_point(
         Starting factors, squared.
     sigma2 : float
         Starting noise variance.
+    estimate_factors, sigma_known, sigma_floor
+        Whether the factors are estimated (else they stay), the noise level when it is known (the
+        variance then stays at ``sigma2``) and the smallest noise level.
 
     Returns
     -------
@@ -624,28 +657,14 @@ def evidence_fixed_point(
     settled : bool
         Whether the updates settled within :data:`EB_ITERATIONS` (else the caller looks further).
     """
-    prior = v0 > 0
-    lo, hi = FACTOR_BOUNDS[0] ** 2, FACTOR_BOUNDS[1] ** 2
     lam2 = np.array(lam2, dtype=float)
     for _ in range(EB_ITERATIONS):
         post = _posterior(G, h, yy, v0, fam, lam2, sigma2)
         if post is None:
             break
-        m, gamma = post.m, post.gamma
-        new_lam2 = lam2.copy()
-        if estimate_factors:
-            for f in range(len(lam2)):
-                sel = prior & (fam == f)
-                g = float(np.sum(gamma[sel]))
-                t = float(np.sum(m[sel] ** 2 / v0[sel]))
-                new_lam2[f] = np.clip(t / g, lo, hi) if g > 1e-12 else lo
-        new_sigma2 = sigma2
-        if sigma_known is None:
-            dof = n - float(np.sum(gamma))
-            new_sigma2 = max(post.ssr / dof if dof > 0 else post.ssr, sigma_floor**2)
-        moved = max(
-            abs(np.log(new_sigma2 / sigma2)), float(np.max(np.abs(np.log(new_lam2 / lam2)))) if len(lam2) else 0.0
-        )
+        new_lam2 = _factor_update(post, v0, fam, lam2) if estimate_factors else lam2.copy()
+        new_sigma2 = sigma2 if sigma_known is not None else _noise_update(post, n, sigma_floor)
+        moved = _log_change(sigma2, new_sigma2, lam2, new_lam2)
         sigma2, lam2 = new_sigma2, new_lam2
         if moved < EB_TOL:
             return sigma2, lam2, True
