@@ -125,6 +125,55 @@ def total_message(message: str, iterations: int, rounds: int) -> str:
     return f"{message}; {iterations} iterations in {rounds} rounds"
 
 
+def _rewhiten(
+    problem: Problem, state: State, k: int, length: float
+) -> tuple[Problem, dict[str, float], dict[str, float], bool]:
+    """The per-quantity whitening re-estimated from the round's residuals (``k`` parameters fitted,
+    ``length`` the workspace's size in m): the problem (with the new whiteners if one moved by more
+    than :data:`BLOCK_TOL`), the noise scales, the ones held at their floor, and whether it changed."""
+    Ws, block_sigmas, floored = block_whiteners(problem, state.r, state.w, k, length)
+    old = np.concatenate([np.diag(b.whitener) for b in problem.blocks])
+    if np.max(np.abs(np.log(np.concatenate([np.diag(W) for W in Ws]) / old))) > BLOCK_TOL:
+        return problem.with_whiteners(Ws), block_sigmas, floored, True
+    return problem, block_sigmas, floored, False
+
+
+def _restart_lost(
+    problem: Problem,
+    phi: NDArray[np.float64],
+    phi_start: NDArray[np.float64],
+    old: IdentifiabilityReport,
+    new: IdentifiabilityReport,
+) -> NDArray[np.float64]:
+    """``phi`` (a copy) with each parameter that leaves the base set back at its starting value: where
+    the round left it was set by a direction the data do not determine."""
+    lost = [problem.space.index(n) for n in old.base if n not in new.base]
+    phi = phi.copy()
+    phi[lost] = phi_start[lost]
+    return phi
+
+
+def _reestimate_prior(
+    problem: Problem,
+    phi: NDArray[np.float64],
+    report: IdentifiabilityReport,
+    prior: PriorState,
+    state: State,
+    known_noise: float | None,
+    *,
+    same: bool,
+) -> tuple[PriorState, bool]:
+    """The prior re-estimated at the round's solution on ``report``'s base set, and whether it moved
+    enough to fit again. ``same``: the state's Jacobian is of this base set and whitening (neither
+    changed in the round), and is used.
+
+    A round that ran out of iterations is not fitted again for the prior's sake: max_iterations holds.
+    """
+    idx = [problem.space.index(n) for n in report.base]
+    new = estimate_prior(problem, phi, idx, prior, state.w, known_noise, state if same else None)
+    return new, state.status == "converged" and changed_prior(prior, new, PRIOR_TOL)
+
+
 def fixed_point(
     problem: Problem,
     phi: NDArray[np.float64],
@@ -155,8 +204,7 @@ def fixed_point(
     final, settled = False, True
     phi_start = phi.copy()
     length = problem.resolution / RESOLUTION  # the workspace's size, m (the whitening is still the given one)
-    idx = [space.index(n) for n in report.base]
-    prior = estimate_prior(problem, phi, idx, prior, None, known_noise)
+    prior = estimate_prior(problem, phi, [space.index(n) for n in report.base], prior, None, known_noise)
     for round_ in range(MAX_ROUNDS):
         idx = [space.index(n) for n in report.base]
         state = solve(problem, phi, idx, opts, (prior.rows(idx), prior.mean[idx]) if prior.active else None)
@@ -164,33 +212,19 @@ def fixed_point(
         phi = state.phi
         changed = False
         if estimate_blocks:
-            Ws, block_sigmas, floored = block_whiteners(problem, state.r, state.w, len(idx), length)
-            old = np.concatenate([np.diag(b.whitener) for b in problem.blocks])
-            if np.max(np.abs(np.log(np.concatenate([np.diag(W) for W in Ws]) / old))) > BLOCK_TOL:
-                problem = problem.with_whiteners(Ws)
-                changed = True
+            problem, block_sigmas, floored, changed = _rewhiten(problem, state, len(idx), length)
         if state.status == "diverged" or final:
             break
         again = _judge(problem, state, asked, idx, opts)
         if again.base != report.base:
             notes.append(_change_note(round_, state, report, again))
-            # a parameter that leaves the set goes back to its starting value: where the round
-            # left it was set by a direction the data do not determine
-            lost = [space.index(n) for n in report.base if n not in again.base]
-            phi = phi.copy()
-            phi[lost] = phi_start[lost]
+            phi = _restart_lost(problem, phi, phi_start, report, again)
             final = tuple(again.base) in seen  # a set seen before: take it and stop after one more fit
             seen.add(tuple(again.base))
             changed = True
-        same = not changed  # the state's Jacobian is of this base set and whitening
         report = again
-        new = estimate_prior(
-            problem, phi, [space.index(n) for n in report.base], prior, state.w, known_noise, state if same else None
-        )
-        # a round that ran out of iterations is not fitted again for the prior's sake: max_iterations holds
-        changed = changed or (state.status == "converged" and changed_prior(prior, new, PRIOR_TOL))
-        prior = new
-        if not changed and state.status != "rank_drop":
+        prior, moved = _reestimate_prior(problem, phi, report, prior, state, known_noise, same=not changed)
+        if not (changed or moved) and state.status != "rank_drop":
             break
     else:
         notes.append(f"the base set did not settle in {MAX_ROUNDS} rounds; the last one is reported")
