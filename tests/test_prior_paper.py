@@ -63,7 +63,9 @@ def _coverage(lam, draws=300):
     for seed in range(draws):
         J, y, z = _linear(seed, lam=lam)
         k = J.shape[1]
-        state = PriorState("estimated", np.zeros(k), np.ones(k), ("length",) * k, {"length": 1.0})
+        state = PriorState(
+            mode="estimated", mean=np.zeros(k), tau=np.ones(k), families=("length",) * k, factors={"length": 1.0}
+        )
         out = estimate(
             state, J, y, range(k), np.ones(k), [f"p{i}" for i in range(k)], sigma_known=None, sigma_floor=1e-12
         )
