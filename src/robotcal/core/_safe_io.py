@@ -219,14 +219,7 @@ def open_regular(
         Missing, not a regular file, unreadable, or larger than ``max_bytes``.
     """
     src = str(path)
-    try:
-        st = os.stat(src, follow_symlinks=follow)
-    except OSError as e:
-        raise _os_error(src, what, e, error) from None
-    except ValueError:  # an embedded NUL character
-        raise error(f"{src!r}: not a valid path for a {what}") from None
-    if not stat.S_ISREG(st.st_mode):
-        raise error(f"{src}: {_kind(st.st_mode)}, not a regular file; refused (the {what} must be a regular file)")
+    _require_regular(src, what, _stat(src, what, error, follow).st_mode, error)
     try:
         nofollow = 0 if follow else getattr(os, "O_NOFOLLOW", 0)
         fd = os.open(src, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0) | nofollow)
@@ -234,8 +227,7 @@ def open_regular(
         raise _os_error(src, what, e, error) from None
     try:
         st = os.fstat(fd)
-        if not stat.S_ISREG(st.st_mode):  # replaced between stat and open
-            raise error(f"{src}: {_kind(st.st_mode)}, not a regular file; refused (the {what} must be a regular file)")
+        _require_regular(src, what, st.st_mode, error)  # replaced between stat and open
         if st.st_size > max_bytes:
             raise error(
                 f"{src}: {st.st_size} bytes, more than the limit of {max_bytes} bytes for a {what}; "
@@ -247,6 +239,22 @@ def open_regular(
     except BaseException:
         os.close(fd)
         raise
+
+
+def _stat(src: str, what: str, error: type[RobotcalError], follow: bool) -> os.stat_result:
+    """``os.stat`` of ``src``, its failure as an ``error`` that names the file and what it is."""
+    try:
+        return os.stat(src, follow_symlinks=follow)
+    except OSError as e:
+        raise _os_error(src, what, e, error) from None
+    except ValueError:  # an embedded NUL character
+        raise error(f"{src!r}: not a valid path for a {what}") from None
+
+
+def _require_regular(src: str, what: str, mode: int, error: type[RobotcalError]) -> None:
+    """Refuse a file whose ``st_mode`` is not a regular file's, naming what it is instead."""
+    if not stat.S_ISREG(mode):
+        raise error(f"{src}: {_kind(mode)}, not a regular file; refused (the {what} must be a regular file)")
 
 
 def read_all(
