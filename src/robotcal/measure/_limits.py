@@ -186,14 +186,36 @@ def check_joint_limits(
     out = LimitCheck(mode=joint_limits, tolerance=allowed, keep=np.ones(N, dtype=bool), source=source)
     if joint_limits == "ignore" or N == 0:
         return out
-    lim = model.joint_limits
+    _judge_rows(out, q, model.joint_limits, revolute, tol, rows, columns, (angle_unit, length_unit), drop_invalid)
+    return out
+
+
+def _judge_rows(
+    out: LimitCheck,
+    q: NDArray[np.float64],
+    lim: NDArray[np.float64],
+    revolute: NDArray[np.bool_],
+    tol: NDArray[np.float64],
+    rows: list[int],
+    columns: list[str],
+    file_units: tuple[str, str],
+    drop_invalid: bool,
+) -> None:
+    """Judge the rows of ``q`` (N, n) against ``lim`` (n, 2) with ``tol`` (n,), SI, and record it in ``out``.
+
+    A row beyond the tolerance raises a DataError (or with ``drop_invalid`` is listed in ``out.dropped``
+    and not kept); the values beyond a limit within it are counted and listed in ``out.beyond``.
+    ``file_units`` are the file's angle and length units, for the unit hints.
+    """
+    strict = out.mode == "strict"
+    source = out.source
     excess = np.maximum(lim[:, 0] - q, q - lim[:, 1])  # (N, n), > 0 beyond a limit
     far = excess > tol + STRICT_TOLERANCE
     near = (excess > STRICT_TOLERANCE) & ~far
     units = np.array([joint_unit(r) for r in revolute])
     bad_rows = np.flatnonzero(far.any(axis=1))
     if bad_rows.size:
-        hints = _unit_hints(q, revolute, lim, angle_unit, length_unit)
+        hints = _unit_hints(q, revolute, lim, *file_units)
         for i in bad_rows:
             msg = _outside(q[i], far[i], lim, tol, units, columns, hints, strict)
             if not drop_invalid:
@@ -203,7 +225,6 @@ def check_joint_limits(
         near &= out.keep[:, None]
     out.beyond_count = int(near.sum())
     out.beyond = _beyond(near, q, lim, excess, rows, columns, units)
-    return out
 
 
 def _unit_hints(
