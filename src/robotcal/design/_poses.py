@@ -211,14 +211,8 @@ def design_poses(
         Unknown criterion, a pool smaller than ``count``, or poses that cannot determine the
         base set (``count`` too small).
     """
-    if criterion not in CRITERIA:
-        raise DataError(f"unknown criterion {criterion!r}; use one of {', '.join(CRITERIA)}")
-    cand = np.atleast_2d(np.asarray(candidates, dtype=float))
-    if cand.ndim != 2 or cand.shape[1] != model.n_joints or not np.all(np.isfinite(cand)):
-        raise DataError(f"candidate poses must be finite with shape (C, {model.n_joints}), got {cand.shape}")
+    cand = _checked_candidates(model, candidates, count, criterion)
     C = len(cand)
-    if count < 1 or count > C:
-        raise DataError(f"cannot choose {count} poses from a pool of {C} candidates")
     with blas_threads(C * (6 if use_orientation else 3) * len(ParameterSpace.from_model(model))):  # small solves
         info, pool = _information(model, cand, parameters, use_orientation, rank_tol)
         k, d = info.k, info.d
@@ -229,11 +223,38 @@ def design_poses(
         greedy_value = value
         chosen, M, value, swaps, passes = info.exchange(chosen, M, free, value, criterion, max_passes)
     reg = info.reg
-    order = np.array(chosen)
     sv = np.sqrt(np.clip(np.linalg.eigvalsh(M - reg), 0.0, None))[::-1]
     obs = observability_indices(sv, count)
     if obs["O3"] <= rank_tol * sv[0]:
         raise DataError(f"{count} poses from this pool cannot determine the {k} identifiable parameters; choose more")
+    return _pose_design(cand, chosen, criterion, obs, pool, greedy_value, swaps, passes)
+
+
+def _checked_candidates(model: RobotModel, candidates: ArrayLike, count: int, criterion: str) -> NDArray[np.float64]:
+    """The candidate poses as a finite (C, n) array, after checking ``criterion`` and ``count`` (1..C)."""
+    if criterion not in CRITERIA:
+        raise DataError(f"unknown criterion {criterion!r}; use one of {', '.join(CRITERIA)}")
+    cand = np.atleast_2d(np.asarray(candidates, dtype=float))
+    if cand.ndim != 2 or cand.shape[1] != model.n_joints or not np.all(np.isfinite(cand)):
+        raise DataError(f"candidate poses must be finite with shape (C, {model.n_joints}), got {cand.shape}")
+    C = len(cand)
+    if count < 1 or count > C:
+        raise DataError(f"cannot choose {count} poses from a pool of {C} candidates")
+    return cand
+
+
+def _pose_design(
+    cand: NDArray[np.float64],
+    chosen: Sequence[int],
+    criterion: str,
+    obs: dict[str, float],
+    pool: IdentifiabilityReport,
+    greedy_value: float,
+    swaps: int,
+    passes: int,
+) -> PoseDesign:
+    """The record of the poses ``chosen`` from ``cand``; an O1 ``greedy_value`` (its log) is given as the index."""
+    order = np.array(chosen)
     return PoseDesign(
         q=cand[order],
         indices=order,
