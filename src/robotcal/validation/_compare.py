@@ -137,22 +137,39 @@ def compare_errors(
         ``'worse'`` (above +1 nm), ``'not significant'`` or ``'too few poses'``. Figures in mm.
     """
     before, after = np.asarray(before, dtype=float), np.asarray(after, dtype=float)
+    P, sb, sa, cnt = _per_pose(before, after, groups)
+    made = _intervals(sb, sa, cnt, seed, level, resamples) if P >= MIN_POSES_FOR_INTERVAL else None
+    return _comparison(before, after, P, level, made)
+
+
+def _per_pose(
+    before: NDArray[np.float64], after: NDArray[np.float64], groups: NDArray[np.intp] | None
+) -> tuple[int, NDArray[Any], NDArray[Any], NDArray[np.float64]]:
+    """The number of poses P and per pose (P,): the sums of squared error norms before and after (m^2), the rows."""
     N = len(before)
     groups = np.arange(N) if groups is None else np.unique(np.asarray(groups), return_inverse=True)[1].ravel()
     P = int(groups.max()) + 1 if N else 0
     sb, cnt = _pose_sums(before, groups) if N else (np.zeros(0), np.zeros(0))
     sa, _ = _pose_sums(after, groups) if N else (np.zeros(0), np.zeros(0))
+    return P, sb, sa, cnt
+
+
+def _comparison(
+    before: NDArray[np.float64],
+    after: NDArray[np.float64],
+    P: int,
+    level: float,
+    made: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], str] | None,
+) -> dict:
+    """:func:`compare_errors`' dictionary from the errors (N, 3), m, and the intervals ``made`` (or None), m."""
     out_b: dict[str, Any] = error_stats(before)
     out_a: dict[str, Any] = error_stats(after)
     rms_b, rms_a = out_b["rms"] * 1e-3, out_a["rms"] * 1e-3
-    ci_b = ci_a = ci_d = None
-    method = None
-    if P >= MIN_POSES_FOR_INTERVAL:
-        ci_b, ci_a, ci_d, method = _intervals(sb, sa, cnt, seed, level, resamples)
+    ci_b, ci_a, ci_d, method = made if made is not None else (None, None, None, None)
     mm = lambda ci: None if ci is None else [float(ci[0]) * 1e3, float(ci[1]) * 1e3]  # noqa: E731
     out_b["rms_ci95"], out_a["rms_ci95"] = mm(ci_b), mm(ci_a)
     return {
-        "count": N,
+        "count": len(before),
         "poses": P,
         "before_mm": out_b,
         "after_mm": out_a,
