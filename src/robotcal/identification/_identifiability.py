@@ -293,14 +293,27 @@ def analyze_jacobian(
     floor = max(BASE_MARGIN * rank_tol * s_rank[0], noise_floor) if s_rank.size else 0.0
     rank = int(np.sum(s_rank > floor)) if s_rank.size and s_rank[0] > 0 else 0
     base_idx, lost_idx = _base_columns(As, names, rank, floor, first, keep)
-    rank = len(base_idx)
     combos = _combinations(As, names, scales, base_idx, lost_idx)
+    return _report(names, s, rank_tol, base_idx, lost_idx, combos, shown, n_poses)
+
+
+def _report(
+    names: list[str],
+    s: NDArray[Any],
+    rank_tol: float,
+    base_idx: list[int],
+    lost_idx: list[int],
+    combos: dict[str, dict[str, float]],
+    shown: NDArray[np.float64],
+    n_poses: int,
+) -> IdentifiabilityReport:
+    """The report, with the condition number and indices of the scaled Jacobian ``shown`` (m_eq, k) on the base set."""
     sb: NDArray[Any] = np.linalg.svd(shown[:, base_idx], compute_uv=False) if base_idx else np.zeros(0)
     cond = float(sb[0] / sb[-1]) if sb.size and sb[-1] > 0 else float("inf")
     return IdentifiabilityReport(
         names=names,
         singular_values=s,
-        rank=rank,
+        rank=len(base_idx),
         rank_tol=rank_tol,
         base=[names[i] for i in base_idx],
         unidentifiable=[names[i] for i in lost_idx],
@@ -308,5 +321,5 @@ def analyze_jacobian(
         condition_number=cond,
         observability=observability_indices(sb, n_poses),
         n_poses=n_poses,
-        n_equations=int(A.shape[0]),
+        n_equations=int(shown.shape[0]),
     )
