@@ -234,7 +234,6 @@ def solve(
     r, rw, A_start = problem.residuals(phi, idx)
     assert A_start is not None
     A: NDArray[np.float64] = A_start
-    N, d = rw.shape
     k, dims, floor = len(idx), problem.dims, problem.resolution
     scale_of = lambda res_w: (  # noqa: E731
         opts.loss_scale if opts.loss_scale is not None else robust_scale(res_w, k, floor, dims)
@@ -246,14 +245,9 @@ def solve(
     rms0 = _rms(r)
     best = (objective(rw, opts.loss, s_ref, dims) + ctx.prior_cost(phi), 0, phi, r, rw, A, ctx.w)
     history: list[Iteration] = []
-    status, message = (
-        "max_iterations",
-        f"stopped after {opts.max_iterations} iterations without meeting a convergence test",
-    )
+    status, message = _ran_out(opts)
     for it in range(1, opts.max_iterations + 1):
-        sw = np.sqrt(ctx.w)[:, None]
-        ctx.Js, ctx.b = (A * sw[:, :, None]).reshape(N * d, k) * scales, (rw * sw).ravel()
-        ctx.phi, ctx.c0 = phi, 0.5 * float(np.sum(ctx.w[:, None] * rw**2)) + ctx.prior_cost(phi)
+        _linearise(ctx, phi, rw, A)
         s = STEPS[opts.method](ctx, it)
         norms = (float(np.linalg.norm(s.step)), float(np.linalg.norm(s.step_z)))
         history.append(Iteration(it, _rms(r), *norms, ctx.c0, s.damping) if s.stop is None or s.stop[0] != "rank_drop"
@@ -262,33 +256,18 @@ def solve(
             status, message = s.stop
             break
         if not s.ok or s.r is None or _rms(s.r) > 1e3 * max(rms0, 1e-3):
-            grown = f"{_rms(s.r) if s.ok and s.r is not None else float('inf'):.3g}"
-            status, message = (
-                "diverged",
-                (
-                    f"iteration {it}: the residual grew to {grown} m from {rms0:.3g} m; "
-                    "the starting values may be too far from the truth (try method='levenberg-marquardt')"
-                ),
-            )
+            status, message = _diverged(it, s, rms0)
             break
-        if s.A is None:  # a retried step: its Jacobian now that it is taken
-            s.r, s.rw, s.A = problem.residuals(s.trial, idx)
-        assert s.rw is not None and s.A is not None
-        phi, r, rw, A = s.trial, s.r, s.rw, s.A
+        phi, r, rw, A = _taken(problem, s, idx)
         w_new = robust_weights(rw, opts.loss, scale_of(rw), dims)
         obj = objective(rw, opts.loss, s_ref, dims) + ctx.prior_cost(phi)
         if obj < best[0]:
             best = (obj, it, phi, r, rw, A, w_new)
         settled = np.max(np.abs(w_new - ctx.w)) < 1e-6
         ctx.w = w_new
-        if norms[1] < opts.xtol and settled:
-            status, message = (
-                "converged",
-                f"step below xtol = {opts.xtol:g} (in parameter scales) after {it} iterations",
-            )
-            break
-        if ctx.c0 > 0 and 0 <= (ctx.c0 - s.cost) <= opts.ftol * ctx.c0 and settled:
-            status, message = "converged", f"cost changed by less than ftol = {opts.ftol:g} after {it} iterations"
+        done = _converged(it, norms[1], ctx.c0, s.cost, opts) if settled else None
+        if done is not None:
+            status, message = "converged", done
             break
     if status not in ("converged", "rank_drop"):
         message += _best_said(best[1], len(history))
@@ -296,3 +275,50 @@ def solve(
             _, _, phi, r, rw, A, ctx.w = best
     loss_scale = opts.loss_scale if opts.loss_scale is not None else scale_of(rw)
     return State(phi, r, rw, A, ctx.w, status, message, history, opts.method, opts.loss, loss_scale)
+
+
+def _ran_out(opts: SolveOptions) -> tuple[str, str]:
+    """The status and message of a round that used all its iterations."""
+    return "max_iterations", f"stopped after {opts.max_iterations} iterations without meeting a convergence test"
+
+
+def _linearise(ctx: _Ctx, phi: NDArray[np.float64], rw: NDArray[np.float64], A: NDArray[np.float64]) -> None:
+    """Set ``ctx``'s iterate, its IRLS-weighted scaled linear problem (``Js`` (N d, k), ``b``) and cost ``c0``.
+
+    ``rw`` (N, d) are the whitened residuals and ``A`` (N, d, k) their Jacobian at ``phi``, with ``ctx.w`` (N,).
+    """
+    N, d = rw.shape
+    sw = np.sqrt(ctx.w)[:, None]
+    ctx.Js, ctx.b = (A * sw[:, :, None]).reshape(N * d, len(ctx.idx)) * ctx.scales, (rw * sw).ravel()
+    ctx.phi, ctx.c0 = phi, 0.5 * float(np.sum(ctx.w[:, None] * rw**2)) + ctx.prior_cost(phi)
+
+
+def _diverged(it: int, s: _Step, rms0: float) -> tuple[str, str]:
+    """The status and message of a step that failed, or whose residual grew past a thousand times the start's."""
+    grown = f"{_rms(s.r) if s.ok and s.r is not None else float('inf'):.3g}"
+    return (
+        "diverged",
+        (
+            f"iteration {it}: the residual grew to {grown} m from {rms0:.3g} m; "
+            "the starting values may be too far from the truth (try method='levenberg-marquardt')"
+        ),
+    )
+
+
+def _taken(
+    problem: Problem, s: _Step, idx: list[int]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """The accepted step's iterate, residuals, whitened residuals and Jacobian (evaluated now for a retried step)."""
+    if s.A is None:  # a retried step: its Jacobian now that it is taken
+        s.r, s.rw, s.A = problem.residuals(s.trial, idx)
+    assert s.r is not None and s.rw is not None and s.A is not None
+    return s.trial, s.r, s.rw, s.A
+
+
+def _converged(it: int, step_z_norm: float, c0: float, cost: float, opts: SolveOptions) -> str | None:
+    """The message of a convergence test met (the scaled step's, then the cost's), or None."""
+    if step_z_norm < opts.xtol:
+        return f"step below xtol = {opts.xtol:g} (in parameter scales) after {it} iterations"
+    if c0 > 0 and 0 <= (c0 - cost) <= opts.ftol * c0:
+        return f"cost changed by less than ftol = {opts.ftol:g} after {it} iterations"
+    return None
