@@ -188,27 +188,13 @@ def _problem(
 
 
 def identify(
-    model: RobotModel,
-    data: DataSet | Sequence[DataSet | tuple[DataSet, float]],
-    parameters: str | Sequence[str] = "d*",
-    *,
-    method: str = "gauss-newton",
-    loss: str | LossFunction = "linear",
-    loss_scale: float | None = None,
-    initial: ArrayLike | None = None,
-    use_orientation: bool | None = None,
-    weights: ArrayLike | None = None,
-    covariance: ArrayLike | None = None,
-    noise_sigma: float | None = None,
-    unidentifiable: str = "reduce",
-    prior: str = "estimated",
-    param_scales: Mapping[str, float] | None = None,
-    xtol: float = 1e-8,
-    ftol: float = 1e-14,
-    max_iterations: int = 50,
-    rank_tol: float = RANK_TOL,
-    check_jacobian: bool = False,
-) -> IdentificationResult:
+    model: RobotModel, data: DataSet | Sequence[DataSet | tuple[DataSet, float]],
+    parameters: str | Sequence[str] = "d*", *, method: str = "gauss-newton", loss: str | LossFunction = "linear",
+    loss_scale: float | None = None, initial: ArrayLike | None = None, use_orientation: bool | None = None,
+    weights: ArrayLike | None = None, covariance: ArrayLike | None = None, noise_sigma: float | None = None,
+    unidentifiable: str = "reduce", prior: str = "estimated", param_scales: Mapping[str, float] | None = None,
+    xtol: float = 1e-8, ftol: float = 1e-14, max_iterations: int = 50, rank_tol: float = RANK_TOL,
+    check_jacobian: bool = False) -> IdentificationResult:  # fmt: skip
     """Identify kinematic parameters from measured joint values and what was measured at them.
 
     Parameters
@@ -230,21 +216,20 @@ def identify(
         The robot's start (P,), with the set-up's frame and markers (C,), or the whole space's.
     use_orientation : bool, optional (default: when ``data.orientation`` is present)
     weights, covariance : array_like, shape (d,) or (d, d), optional
-        Per-axis inverse variances, or one pose's covariance (m^2, rad^2: the noise level is then
-        known), of the point and pose data (d = 3, or 6 with orientation).
+        Per-axis inverse variances, or one pose's covariance (m^2, rad^2: the noise level is then known), of
+        the point and pose data (d = 3, or 6 with orientation).
     noise_sigma : float, optional
         Known standard deviation of the (whitened) residuals; default estimated from them.
     unidentifiable : {'reduce', 'error'}
         Hold what these data cannot determine at all at nominal (a warning), or raise.
     prior : {'estimated', 'fixed', 'off'}
-        The Gaussian prior on the robot's corrections (:mod:`robotcal.identification._prior`), its
-        scale per family estimated by marginal likelihood, fixed at the scales, or none.
+        The Gaussian prior on the robot's corrections (:mod:`robotcal.identification._prior`), its scale per
+        family estimated by marginal likelihood, fixed at the scales, or none.
     param_scales : mapping of str to float, optional
         Prior scales (SI) by family (``length``, ``angle``, ``gain``), parameter name or pattern.
     xtol, ftol, max_iterations, rank_tol
-        Scaled step and relative cost change that converge; iterations per round of the base-set
-        fixed point; the solver's relative singular-value cutoff (the base set keeps
-        :data:`~robotcal.identification.BASE_MARGIN` above it).
+        Scaled step and relative cost change that converge; iterations per round of the base-set fixed point; the
+        fit's relative singular-value cutoff (the base set keeps :data:`~robotcal.identification.BASE_MARGIN` above it).
     check_jacobian : bool
         Check each model's ``jacobian`` by finite differences first (``result.jacobian_check``, or a DataError).
 
@@ -255,18 +240,61 @@ def identify(
     Raises
     ------
     ParameterError, DataError, IdentifiabilityError
-        An unknown parameter; too few poses or equations, identical poses, malformed options;
-        with ``unidentifiable="error"``, parameters the data cannot determine.
+        An unknown parameter; too few poses or equations, identical poses, malformed options; with
+        ``unidentifiable="error"``, parameters the data cannot determine.
     """
+    opts = _options(method, loss, unidentifiable, xtol, ftol, max_iterations, loss_scale, noise_sigma, rank_tol)
+    problem, asked, phi, known_w, bw = _start(model, data, parameters, use_orientation, weights, covariance, initial)
+    belief, known, estimate = _beliefs(problem, prior, param_scales, noise_sigma, known_w, bw)
+    return _solve(problem, phi, asked, opts, known, estimate, belief, unidentifiable, check_jacobian)
+
+
+def _options(
+    method: str,
+    loss: str | LossFunction,
+    unidentifiable: str,
+    xtol: float,
+    ftol: float,
+    max_iterations: int,
+    loss_scale: float | None,
+    noise_sigma: float | None,
+    rank_tol: float,
+) -> SolveOptions:
+    """The solver's options, after :func:`_check_options` (which names the option at fault)."""
     method = _check_options(method, loss, unidentifiable, xtol, ftol, max_iterations, loss_scale, noise_sigma)
+    return SolveOptions(method, loss, loss_scale, xtol, ftol, max_iterations, rank_tol)
+
+
+def _start(
+    model: RobotModel,
+    data: Any,
+    parameters: str | Sequence[str],
+    use_orientation: bool | None,
+    weights: ArrayLike | None,
+    covariance: ArrayLike | None,
+    initial: ArrayLike | None,
+) -> tuple[Problem, list[int], NDArray[np.float64], bool, bool]:
+    """The problem, the asked parameters, the starting vector (S,), whether the variance is known and whether
+    any weight was given (``weights=``, ``covariance=`` or a block's)."""
     start = None if initial is None else _vector(initial, "initial")
     problem, asked, known_w, bw = _problem(model, data, parameters, use_orientation, weights, covariance, start)
-    phi = _initial(model, problem, asked, start)
+    weighted = weights is not None or covariance is not None or bw
+    return problem, asked, _initial(model, problem, asked, start), known_w, weighted
+
+
+def _beliefs(
+    problem: Problem,
+    prior: str,
+    param_scales: Mapping[str, float] | None,
+    noise_sigma: float | None,
+    known_w: bool,
+    weighted: bool,
+) -> tuple[PriorState, float | None, bool]:
+    """The initial prior, the known noise level (``noise_sigma=``, 1 for whitened data of known variance, else
+    None) and whether the quantities' noise scales are estimated (several quantities and no weight given)."""
     belief = initial_prior(prior, problem.space, param_scales, problem.space.nominal)
-    opts = SolveOptions(method, loss, loss_scale, xtol, ftol, max_iterations, rank_tol)
     known = noise_sigma if noise_sigma is not None else (1.0 if known_w else None)
-    estimate = len(problem.quantities()) > 1 and weights is None and covariance is None and not bw
-    return _solve(problem, phi, asked, opts, known, estimate, belief, unidentifiable, check_jacobian)
+    return belief, known, len(problem.quantities()) > 1 and not weighted
 
 
 def _solve(
