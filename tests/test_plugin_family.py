@@ -194,10 +194,10 @@ def test_calibrate_writes_a_result_that_reads_back_validates_and_reports(tmp_pat
     got = c.calibrated.family("strain_wave")
     err = np.array([got.value(n) for n in TRUE]) - np.array(list(TRUE.values()))
     assert np.abs(err).max() < 1e-4, err  # 8e-4 rad amplitudes, to a tenth
-    held = c.holdout
-    assert held["after_mm"]["rms"] < 0.1 * held["before_mm"]["rms"]  # the gear errors were the error
-    lo, hi = held["after_mm"]["rms_ci95"]
-    assert lo <= held["after_mm"]["rms"] <= hi
+    held = c.holdout.comparison
+    assert held.after.rms < 0.1 * held.before.rms  # the gear errors were the error
+    lo, hi = held.after.rms_ci95
+    assert lo <= held.after.rms <= hi
     write_bundle(c, tmp_path / "res")
     bundle = read_bundle(tmp_path / "res")  # the robot file carries the family and its values
     back = bundle.calibrated.family("strain_wave")

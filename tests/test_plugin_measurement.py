@@ -127,7 +127,14 @@ def _triangulate(data: Directions, p: np.ndarray) -> np.ndarray:
 def direction_model(robot: Any, data: Directions, params: Any = None, **_: Any) -> DirectionModel:
     start = _triangulate(data, forward_kinematics(robot, data.q, params)[:, :3, 3]).reshape(-1, 3)
     blocks = tuple(
-        Block(f"station_{n}", tuple(f"station_{n}_{c}" for c in "xyz"), ("m",) * 3, [1e-3] * 3, start[k], always=True)
+        Block(
+            name=f"station_{n}",
+            names=tuple(f"station_{n}_{c}" for c in "xyz"),
+            units=("m",) * 3,
+            scales=[1e-3] * 3,
+            nominal=start[k],
+            always=True,
+        )
         for k, n in enumerate(data.names)
     )
     return DirectionModel(data, blocks)
@@ -276,13 +283,13 @@ def test_calibrate_validate_bundle_and_report(arm, case, tmp_path):
     c = calibrate(arm, data, spec, holdout=0.25, seed=0)
     assert not c.registered and c.registration.rms == 0.0  # no points: nothing registered (the stated skip)
     assert {n.split("_")[0] for n in c.before.names} == {"tool", "station"}  # before: the tool point and stations
-    hold = c.holdout
-    assert hold["method"] == "holdout" and hold["kind"] == "direction" and hold["poses"] == 20  # 25 % of 80
-    assert sorted(c.poses["held_out"] + c.poses["used"]) == list(range(80))
+    hold = c.holdout.comparison
+    assert c.holdout.method == "holdout" and hold.kind == "direction" and hold.poses == 20  # 25 % of 80
+    assert sorted([*c.poses.held_out, *c.poses.used]) == list(range(80))
     # unit-vector errors: after calibration at the noise (|e| of 3 axes, 2 of them free), before far above
-    assert hold["after_mm"]["rms"] * 1e-3 < 3 * SIGMA and hold["before_mm"]["rms"] > 30 * hold["after_mm"]["rms"]
-    lo, hi = hold["after_mm"]["rms_ci95"]
-    assert lo <= hold["after_mm"]["rms"] <= hi and hold["verdict"] == "better"
+    assert hold.after.rms * 1e-3 < 3 * SIGMA and hold.before.rms > 30 * hold.after.rms
+    lo, hi = hold.after.rms_ci95
+    assert lo <= hold.after.rms <= hi and hold.verdict == "better"
     # the calibrated arm predicts the truth's tool points (up to the scale's length, held at nominal = truth's)
     qn = _poses(arm, 50, 7)
     err = forward_kinematics(c.calibrated, qn)[:, :3, 3] - forward_kinematics(truth, qn)[:, :3, 3]

@@ -339,13 +339,15 @@ class FrameCheck(_Plain):
 @dataclass(frozen=True, kw_only=True)
 class FrameRule(_Plain):
     """The frame rule (``fit`` or ``known``) and what it means, the frame parameters it held, the frames-only
-    model against the nominal one on the held-out rows (or None), and the check of ``known`` (or None)."""
+    model against the nominal one on the held-out rows (or None), the check of ``known`` (or None), and the
+    parameters the registration fixed and no pose refines (absent where no registration ran)."""
 
     rule: str
     meaning: str = ""
     held: tuple[str, ...] = ()
     frames_vs_nominal: ErrorComparison | None = field(default=None, metadata=_record(ErrorComparison))
     check: FrameCheck | None = field(default=None, metadata=_record(FrameCheck))
+    fixed_by_registration: tuple[str, ...] | None = field(default=None, metadata=_OPTIONAL)
 
 
 @dataclass(frozen=True, kw_only=True)
