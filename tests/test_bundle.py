@@ -209,7 +209,7 @@ def test_output_problems_are_one_line_errors(tmp_path, capsys, npz, monkeypatch)
 
 def test_ctrl_c_exits_130_and_leaves_no_partial_output(tmp_path, capsys, npz, monkeypatch):
     import robotcal.io._files as files
-    import robotcal.workflow._calibrate
+    import robotcal.workflow._points
 
     common = [
         "identify",
@@ -240,7 +240,7 @@ def test_ctrl_c_exits_130_and_leaves_no_partial_output(tmp_path, capsys, npz, mo
     def stop(*a, **k):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(robotcal.workflow._calibrate, "identify", stop)
+    monkeypatch.setattr(robotcal.workflow._points, "identify", stop)  # the points flow's fits
     code, out, err = _run(capsys, *common)
     # interrupted while computing: nothing was started on disk, not even a lock or a temporary folder
     assert code == 130 and _one_line(err) == "robotcal: interrupted"

@@ -39,14 +39,14 @@ if at == "import":  # the command line's own import (the handlers are installed 
             time.sleep(0.5)
     sys.addaudithook(hook)
 elif at == "fit":  # inside calibrate: the first identification starts, and each one is slowed
-    import robotcal.workflow._calibrate as calibrate
-    real_identify = calibrate.identify
+    import robotcal.workflow._auto as auto, robotcal.workflow._points as points  # the points flow's fits
+    real_identify = points.identify
     def identify(*a, **k):
         tell()
         result = real_identify(*a, **k)
         time.sleep(0.2)
         return result
-    calibrate.identify = identify
+    auto.identify = points.identify = identify
 elif at == "write":  # the result folder's files, each one slowed
     import robotcal.io._files as files
     real_write = files._write_file

@@ -24,7 +24,7 @@ import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import yaml
@@ -47,8 +47,11 @@ from robotcal.io._yaml import load_model, model_from_bytes, model_to_dict
 from robotcal.kinematics._chain import marker_points
 from robotcal.measure._measurements import Measurements
 from robotcal.model._robot import RobotModel
-from robotcal.workflow._calibrate import CalibrationResult
 from robotcal.workflow._records import ResultSummary
+from robotcal.workflow._result import CalibrationResult
+
+if TYPE_CHECKING:  # imported inside bundle_files
+    from robotcal.identification._uncertainty import AccuracyMap
 
 RESULT_FILES = (
     "result.json",
@@ -132,7 +135,6 @@ def bundle_files(
         Random configurations of the task-space accuracy map (seeded by ``result.seed``).
     """
     from robotcal.identification._uncertainty import accuracy_map
-    from robotcal.io._urdf import urdf_string
     from robotcal.io._yaml import gains_listed
 
     summary = result.to_dict(**(sources or {}))
@@ -145,6 +147,13 @@ def bundle_files(
         )
     amap = accuracy_map(result.model, result.result, accuracy_samples, seed=result.seed)
     summary["accuracy_map"] = amap.to_dict()
+    return _files(result, summary, _report_arrays(result, amap, data)), summary
+
+
+def _report_arrays(result: CalibrationResult, amap: AccuracyMap, data: Any) -> dict[str, NDArray[Any]]:
+    """The arrays of ``report_data.npz``: the held-out errors and fit residuals before and after, (n, 3), m; the
+    accuracy map ``amap`` (its positions and standard errors); and along a trajectory in ``data`` (with times),
+    the times, s, and the measured, frames-only and calibrated points, (n, 3), m, in time order."""
     arrays: dict[str, NDArray[Any]] = {
         "heldout_before": result.heldout_errors[0],
         "heldout_after": result.heldout_errors[1],
@@ -154,16 +163,23 @@ def bundle_files(
         "accuracy_std": amap.std,
     }
     traj = _trajectory(result.model, data)
-    if traj is not None:  # a trajectory: the paper-style plots
-        data = traj
-        order = np.argsort(data.time)
-        mk = None if data.marker is None else data.marker[order]
+    if traj is not None and traj.time is not None:  # a trajectory (its times always set): the paper-style plots
+        order = np.argsort(traj.time)
+        mk = None if traj.marker is None else traj.marker[order]
         arrays.update(
-            time=data.time[order],
-            traj_measured=data.position[order],
-            traj_before=marker_points(result.before_model, data.q[order], mk),
-            traj_after=marker_points(result.calibrated, data.q[order], mk),
+            time=traj.time[order],
+            traj_measured=traj.position[order],
+            traj_before=marker_points(result.before_model, traj.q[order], mk),
+            traj_after=marker_points(result.calibrated, traj.q[order], mk),
         )
+    return arrays
+
+
+def _files(result: CalibrationResult, summary: dict[str, Any], arrays: dict[str, NDArray[Any]]) -> dict[str, bytes]:
+    """The bundle's files, as bytes: ``result.json`` of ``summary`` (whose ``files`` it sets, and whose warnings
+    say when MuJoCo is missing for ``calibrated.xml``), the models and ``report_data.npz`` of ``arrays``."""
+    from robotcal.io._urdf import urdf_string
+
     mjcf_string = _mjcf_writer(summary["warnings"])
     summary["files"] = [f for f in RESULT_FILES if mjcf_string or f not in OPTIONAL_FILES]
     dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml when there: the same text, faster
@@ -179,7 +195,7 @@ def bundle_files(
         "calibrated.xml": (mjcf or "").encode("utf-8"),
         "report_data.npz": npz_bytes(arrays),
     }
-    return {k: v for k, v in files.items() if k in summary["files"]}, summary
+    return {k: v for k, v in files.items() if k in summary["files"]}
 
 
 def _trajectory(model: RobotModel, data: Any) -> Measurements | None:

@@ -1,0 +1,191 @@
+"""``parameters="auto"``: nested candidate sets, cross-validated on the fit poses, and the choice among them
+(step 4 of :mod:`robotcal.workflow._calibrate`)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import scipy.linalg
+from numpy.typing import NDArray
+
+from robotcal.core._errors import DataError
+from robotcal.core._random import generator
+from robotcal.identification._identifiability import BASE_MARGIN, RANK_TOL, TIE_BREAK
+from robotcal.identification._point import pose_groups
+from robotcal.identification._solve import identify
+from robotcal.kinematics._chain import compile_chain, marker_jacobian
+from robotcal.measure._measurements import Measurements
+from robotcal.model._robot import RobotModel
+from robotcal.params._groups import parameter_groups, select_parameters
+from robotcal.params._space import ParameterSpace
+from robotcal.workflow._result import position_errors
+
+CV_FOLDS = 5
+MIN_REDUNDANCY = 1.5
+"""``auto`` cross-validates only sets with at least this many equations per identifiable
+parameter in every fold's fit."""
+SIGNIFICANCE = 2.0
+"""``auto`` takes a larger parameter set only when it lowers the cross-validated squared error
+by more than this many standard errors of the paired, per-pose difference."""
+
+
+def _calibration_jacobian(model: RobotModel, data: Measurements) -> tuple[ParameterSpace, NDArray[np.float64]]:
+    """The calibration space of ``model`` and the nominal marker Jacobian over it, (N, 3, C)."""
+    space = ParameterSpace.from_model(model)
+    marker = data.marker if data.marker is not None else np.zeros(len(data), dtype=int)
+    return space, marker_jacobian(compile_chain(model, space), data.q, marker)[1]
+
+
+def _folds(data: Measurements, folds: int, seed: int) -> list[NDArray[np.intp]]:
+    """Row indices of ``folds`` parts, split by pose, seeded."""
+    groups = pose_groups(data)
+    order = generator(seed).permutation(groups.max() + 1)
+    return [np.flatnonzero(np.isin(groups, part)) for part in np.array_split(order, folds)]
+
+
+def _cv_errors(
+    model: RobotModel,
+    data: Measurements,
+    names: Sequence[str],
+    folds: int,
+    seed: int,
+    starts: list[NDArray[np.float64]] | None = None,
+    on_fold: Any = None,
+    **kw: Any,
+) -> tuple[NDArray[np.float64], list]:
+    """Out-of-fold squared position error of every row, shape (N,), m^2: each pose predicted by
+    the fit to the other folds; and each fold's solution. ``starts`` warm-starts each fold's
+    fit (the nested smaller set's solution on the same fold); ``on_fold(k)`` is called as fold k starts."""
+    parts = _folds(data, folds, seed)
+    sq = np.zeros(len(data))
+    solutions = []
+    for k in range(folds):
+        if on_fold is not None:
+            on_fold(k)
+        test = parts[k]
+        train = np.concatenate([parts[j] for j in range(folds) if j != k])
+        res = identify(model, data.subset(train), names, initial=None if starts is None else starts[k], **kw)
+        e = position_errors(model, res, data.subset(test))
+        sq[test] = np.sum(e**2, axis=1)
+        solutions.append(res.calibration_vector(model)[1])
+    return sq, solutions
+
+
+def _choose(curve_sq: list[NDArray[np.float64]], groups: NDArray[np.intp]) -> tuple[int, list[dict[str, float]]]:
+    """The smallest candidate that no larger one beats by more than its uncertainty.
+
+    ``curve_sq`` holds each candidate's out-of-fold squared errors per row. Differences are
+    paired by pose: the best candidate (lowest mean) is compared with each smaller one, and
+    the smallest whose mean squared error exceeds the best's by less than
+    :data:`SIGNIFICANCE` standard errors of the paired difference is chosen.
+    """
+    per_pose = [np.bincount(groups, weights=sq) for sq in curve_sq]  # summed over a pose's markers
+    means = [float(p.mean()) for p in per_pose]
+    best = int(np.argmin(means))
+    stats = []
+    for p in per_pose:
+        d = p - per_pose[best]
+        se = float(d.std(ddof=1) / np.sqrt(d.size)) if d.size > 1 else 0.0
+        stats.append({"diff": float(d.mean()), "se": se})
+    chosen = next(i for i, st in enumerate(stats) if st["diff"] <= SIGNIFICANCE * st["se"] or i == best)
+    return chosen, stats
+
+
+def _auto(
+    start: RobotModel,
+    fit: Measurements,
+    frames: list[str],
+    six_dof: bool,
+    seed: int,
+    opts: dict[str, Any],
+    tell: Any,
+    cv_curve: list[dict[str, Any]],
+    held: Sequence[str] = (),
+) -> list[str]:
+    """``parameters="auto"``: cross-validate nested candidate sets and choose one (see :func:`_choose`);
+    ``held`` (the frame rule's) are in none of them."""
+    groups = pose_groups(fit)
+    fit_poses = int(groups.max()) + 1
+    folds_cv = min(CV_FOLDS, fit_poses)
+    if fit_poses < 2 * folds_cv or folds_cv < 2:
+        raise DataError(f"parameters='auto' needs at least 10 fit poses for its cross-validation, got {fit_poses}")
+    sets = candidate_sets(start, fit, frames, held)
+    # A fold's fit needs MIN_REDUNDANCY equations per identifiable parameter to say anything
+    dim = 6 if six_dof else 3
+    train_rows = len(fit) - max(len(part) for part in _folds(fit, folds_cv, seed))
+    sizes = _base_sizes(start, fit, sets)
+    sets = [names for i, names in enumerate(sets) if i == 0 or sizes[i] * MIN_REDUNDANCY <= train_rows * dim]
+    squared: list[NDArray[np.float64]] = []
+    starts = None
+    for step, names in enumerate(sets):
+        what = f"cross-validating {len(names)} parameters"
+        tell(step, len(sets) + 1, what)
+        fold = lambda k, s=step, w=what: tell(s, len(sets) + 1, f"{w}: fold {k + 1}/{folds_cv}")  # noqa: E731
+        try:
+            sq, starts = _cv_errors(
+                start, fit, names, folds_cv, seed, starts, fold, **{k: v for k, v in opts.items() if k != "initial"}
+            )
+        except DataError:
+            break  # too many parameters for the folds' poses: stop growing
+        squared.append(sq)
+        per_pose = np.bincount(groups, weights=sq)
+        rms = float(np.sqrt(per_pose.mean()))
+        se_mse = float(per_pose.std(ddof=1) / np.sqrt(per_pose.size))
+        # standard error of the RMS by the delta method: se(mse) / (2 rms)
+        cv_curve.append(
+            {
+                "count": len(names),
+                "parameters": names,
+                "cv_rms_mm": rms * 1e3,
+                "cv_se_mm": se_mse / (2 * rms) * 1e3 if rms > 0 else 0.0,
+            }
+        )
+    chosen, stats = _choose(squared, groups)
+    for i, (row, st) in enumerate(zip(cv_curve, stats)):
+        row["chosen"] = i == chosen
+        row["excess_mse_mm2"] = st["diff"] * 1e6
+        row["excess_se_mm2"] = st["se"] * 1e6
+    return list(cv_curve[chosen]["parameters"])
+
+
+def _base_sizes(model: RobotModel, data: Measurements, sets: list[list[str]]) -> list[int]:
+    """How many parameters of each set the data can determine at the start (positions, scaled rank)."""
+    space, J = _calibration_jacobian(model, data)
+    sizes = []
+    for names in sets:
+        idx = [space.index(n) for n in names]
+        s = np.linalg.svd((J[:, :, idx] * space.scales[idx]).reshape(-1, len(idx)), compute_uv=False)
+        sizes.append(int(np.sum(s > BASE_MARGIN * RANK_TOL * s[0])) if s.size and s[0] > 0 else 0)
+    return sizes
+
+
+def candidate_sets(
+    model: RobotModel, data: Measurements, frames: list[str], held: Sequence[str] = ()
+) -> list[list[str]]:
+    """Nested parameter sets for ``auto``: frames, + joint offsets, + the rest in pivoted-QR order (never ``held``)."""
+    space, J = _calibration_jacobian(model, data)
+    all_idx = [i for i in select_parameters(space, "all") if space.names[i] not in held]
+    names = [space.names[i] for i in all_idx]
+    A = (J[:, :, all_idx] * space.scales[all_idx]).reshape(-1, len(all_idx))
+    s = np.linalg.svd(A, compute_uv=False)
+    rank = int(np.sum(s > 1e-8 * s[0]))
+    k = len(all_idx)
+    _, _, piv = scipy.linalg.qr(A * (1.0 + TIE_BREAK * (k - np.arange(k)) / k), mode="economic", pivoting=True)
+    order = [names[i] for i in piv[:rank]]
+    offsets = parameter_groups(model)["joint_offsets"]
+    sets = [list(frames)]
+    with_offsets = list(frames) + [n for n in offsets if n not in frames]
+    sets.append(with_offsets)
+    rest = [n for n in order if n not in with_offsets]
+    step = max(1, int(np.ceil(len(rest) / 8)))
+    current = list(with_offsets)
+    for i in range(0, len(rest), step):
+        current = current + rest[i : i + step]
+        sets.append(list(current))
+    return sets
+
+
+def _is_auto(parameters: str | Sequence[str]) -> bool:
+    return isinstance(parameters, str) and parameters.strip() == "auto"
