@@ -19,12 +19,7 @@ from robotcal.identification._registration import Registration, register
 from robotcal.identification._solve import IdentificationResult, identify
 from robotcal.model._robot import RobotModel
 from robotcal.params._groups import select_names
-from robotcal.validation._compare import (
-    compare_errors,
-    comparison_warnings,
-    error_stats,
-    heldout_residuals,
-)
+from robotcal.validation._compare import compare_errors, comparison_warnings, error_stats, heldout_residuals
 from robotcal.workflow._auto import _is_auto
 from robotcal.workflow._frame import FRAME_MEANING, FRAMES, _fallback, _frame_rule, _named_spec
 from robotcal.workflow._points import NO_HOLDOUT, _outliers_named

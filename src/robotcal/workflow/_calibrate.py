@@ -35,6 +35,12 @@
      poses, the frames-only model is the result (the fit is kept as ``rejected``), with a
      warning; ``fallback=False`` keeps the calibrated one. A difference that is not significant
      keeps the calibrated model, and the result says so.
+
+The parts live beside this module, and every name is importable from here: the record
+:class:`CalibrationResult` and its ``result.json`` (:mod:`robotcal.workflow._result`), the
+cross-validated choice of step 4 (:mod:`robotcal.workflow._auto`), the frame rule and the fallback of
+step 7 (:mod:`robotcal.workflow._frame`), the flow of one point set (:mod:`robotcal.workflow._points`)
+and that of other measurement types and mixed lists (:mod:`robotcal.workflow._blocks`).
 """
 
 from __future__ import annotations

@@ -17,10 +17,7 @@ from robotcal.measure._measurements import Measurements
 from robotcal.model._robot import RobotModel
 from robotcal.params._groups import select_names, select_parameters
 from robotcal.params._space import ParameterSpace
-from robotcal.validation._compare import (
-    compare_errors,
-    format_interval,
-)
+from robotcal.validation._compare import compare_errors, format_interval
 from robotcal.workflow._result import position_errors
 
 FRAMES = "base,tool"
@@ -55,8 +52,6 @@ def _named_spec(
     spec = _with_frames(start, parameters, frames) if along else parameters
     return [n for n in select_names(start, spec) if n not in held] if known else spec
 
-
-# ----------------------------------------------------------------------------- the frame rule and the fallback
 
 FRAME_MEANING = {
     "fit": "the data are in a measuring device's frame: registered in closed form and fitted (base_*)",

@@ -250,6 +250,3 @@ def _cross_validated(
         err_a[test] = position_errors(r_k, a_k, data.subset(test))
     hold = {"method": f"{folds}-fold cross-validation", **compare_errors(err_b, err_a, groups, seed=seed)}
     return hold, (err_b, err_a)
-
-
-# ----------------------------------------------------------------------------- other measurement types

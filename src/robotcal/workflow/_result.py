@@ -15,9 +15,7 @@ from robotcal.identification._solve import IdentificationResult
 from robotcal.kinematics._chain import compile_chain, marker_points
 from robotcal.measure._measurements import Measurements
 from robotcal.model._robot import RobotModel
-from robotcal.validation._compare import (
-    error_stats,
-)
+from robotcal.validation._compare import error_stats
 from robotcal.validation._plausible import Plausibility
 from robotcal.workflow._records import Holdout, Poses
 
