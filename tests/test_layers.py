@@ -185,8 +185,11 @@ def test_a_module_outside_the_layers_is_found(tmp_path):
 
 # ----------------------------------------------------------------------------- function length
 
-MAX_FUNCTION_LINES = 80
+MAX_FUNCTION_LINES = 60
 """No function in the library is longer than this, from its ``def`` line to its last line."""
+
+MAX_MODULE_LINES = 800
+"""No module in the library is longer than this."""
 
 
 def long_functions(root: Path, limit: int = MAX_FUNCTION_LINES) -> dict[tuple[str, str], int]:
@@ -201,7 +204,7 @@ def long_functions(root: Path, limit: int = MAX_FUNCTION_LINES) -> dict[tuple[st
     return found
 
 
-def test_no_function_is_over_80_lines():
+def test_no_function_is_over_60_lines():
     too_long = long_functions(PACKAGE)
     assert too_long == {}, "split these: " + ", ".join(f"{f}:{name} ({n} lines)" for (f, name), n in too_long.items())
 
@@ -209,9 +212,80 @@ def test_no_function_is_over_80_lines():
 def test_a_long_function_is_found(tmp_path):
     (tmp_path / "m.py").write_text(
         "def short():\n    return 1\n\n\ndef long():\n"
-        + "    x = 1\n" * 80
+        + "    x = 1\n" * 60
         + "\n\nclass C:\n    def f(self):\n"
-        + "        pass\n" * 79,
+        + "        pass\n" * 59,
         encoding="utf-8",
     )
-    assert long_functions(tmp_path) == {("m.py", "long"): 81}
+    assert long_functions(tmp_path) == {("m.py", "long"): 61}
+
+
+def long_modules(root: Path, limit: int = MAX_MODULE_LINES) -> dict[str, int]:
+    """Every module over ``limit`` lines: file -> lines."""
+    found = {}
+    for path in sorted(root.rglob("*.py")):
+        n = len(path.read_text(encoding="utf-8").splitlines())
+        if n > limit:
+            found[path.relative_to(root).as_posix()] = n
+    return found
+
+
+def test_no_module_is_over_800_lines(tmp_path):
+    assert long_modules(PACKAGE) == {}, "split these: " + ", ".join(
+        f"{f} ({n} lines)" for f, n in long_modules(PACKAGE).items()
+    )
+    (tmp_path / "big.py").write_text("x = 1\n" * 801, encoding="utf-8")
+    (tmp_path / "small.py").write_text("x = 1\n" * 800, encoding="utf-8")
+    assert long_modules(tmp_path) == {"big.py": 801}
+
+
+# ----------------------------------------------------------------------------- public imports
+
+
+def private_imports(root: Path) -> list[str]:
+    """Imports of another subpackage's private module, and ``importlib.import_module`` calls.
+
+    Between subpackages a module imports the other's public names through its ``__init__``
+    (``from robotcal.kinematics import compile_chain``), never ``robotcal.kinematics._chain``; the
+    facade ``robotcal/__init__.py`` is the exception. A string import would hide an edge from the
+    layer check, so ``importlib.import_module`` is refused everywhere.
+    """
+    problems = []
+    for path in sorted(root.rglob("*.py")):
+        module = _module_name(path, root)
+        parts = module.split(".")
+        if len(parts) < 2:
+            continue
+        tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+        for target in sorted(_imports(path, module)):
+            t = target.split(".")
+            if len(t) > 2 and t[1] != parts[1] and any(p.startswith("_") for p in t[2:]):
+                problems.append(f"{module} imports the private module {target}")
+        for node in ast.walk(tree):
+            func = node.func if isinstance(node, ast.Call) else None
+            name = getattr(func, "attr", None) or getattr(func, "id", None)
+            if name == "import_module":
+                problems.append(f"{module}:{node.lineno} calls import_module")
+    return problems
+
+
+def test_subpackages_import_each_other_through_their_init():
+    assert private_imports(PACKAGE) == []
+
+
+@pytest.mark.parametrize(
+    "line, expected",
+    [
+        (
+            "from robotcal.kinematics._chain import compile_chain",
+            "imports the private module robotcal.kinematics._chain",
+        ),
+        ("import importlib\nimportlib.import_module('robotcal.io')", "calls import_module"),
+    ],
+)
+def test_a_private_import_is_found(tmp_path, line, expected):
+    copy = tmp_path / "robotcal"
+    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__", "data"))
+    target = copy / "workflow" / "_validate.py"
+    target.write_text(target.read_text(encoding="utf-8") + "\n" + line + "\n", encoding="utf-8")
+    assert any(expected in p for p in private_imports(copy)), private_imports(copy)
