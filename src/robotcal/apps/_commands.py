@@ -32,7 +32,7 @@ from robotcal.apps._printing import (
     cli_message,
     print_figures,
 )
-from robotcal.core._errors import DataError, ImplausibleError, RobotcalError
+from robotcal.core import DataError, ImplausibleError, RobotcalError
 
 if TYPE_CHECKING:  # imported where used, so that `robotcal --help` stays light (bench/startup_bench.py)
     from rich.console import Console
@@ -40,7 +40,7 @@ if TYPE_CHECKING:  # imported where used, so that `robotcal --help` stays light 
 
 def _cmd_models(args: argparse.Namespace, out: Console) -> int:
 
-    from robotcal.io._builtin import builtin_models, load_builtin
+    from robotcal.io import builtin_models, load_builtin
 
     rows: list[dict[str, Any]] = []
     for name in builtin_models():
@@ -96,8 +96,8 @@ def _cmd_demo(args: argparse.Namespace, out: Console) -> int:
 
 def _cmd_poses(args: argparse.Namespace, out: Console) -> int:
     from robotcal.apps._progress import activity
-    from robotcal.design._poses import candidate_poses, design_poses
-    from robotcal.io._datafiles import write_poses
+    from robotcal.design import candidate_poses, design_poses
+    from robotcal.io import write_poses
 
     model = _with_marker(_robot(args, kinematic=True), args.marker)  # design for the point the device will measure
     with activity(out, f"designing {args.count} poses from {args.candidates} candidates", **_shown(args)):
@@ -147,7 +147,7 @@ def _identify(args: argparse.Namespace, out: Console) -> int:
     from pathlib import Path
 
     from robotcal.apps._progress import activity
-    from robotcal.workflow._calibrate import calibrate
+    from robotcal.workflow import calibrate
 
     opts = dict(method=args.method, loss=args.loss, unidentifiable="error" if args.strict else "reduce")
     with activity(out, f"calibrating {Path(str(args.model)).stem}", bar=True, **_shown(args)) as tell:
@@ -197,7 +197,7 @@ def _identify(args: argparse.Namespace, out: Console) -> int:
 
 def _write_result(args: argparse.Namespace, c, model, data, report) -> dict[str, Any]:
     """Write the result folder of ``identify`` (the calibration ``c``, the sources it came from); its summary."""
-    from robotcal.workflow._bundle import write_bundle
+    from robotcal.workflow import write_bundle
 
     with _noted(args, "warning"):  # what the writing had to say (a folder that could not be synced)
         return write_bundle(
@@ -217,7 +217,7 @@ def _write_result(args: argparse.Namespace, c, model, data, report) -> dict[str,
 
 def _cmd_report(args: argparse.Namespace, out: Console) -> int:
     from robotcal.apps._progress import activity
-    from robotcal.report._html import write_report
+    from robotcal.report import write_report
 
     with activity(out, "writing the report", **_shown(args)), _noted(args, "note"):
         path = write_report(args.result)
@@ -231,8 +231,8 @@ def _cmd_report(args: argparse.Namespace, out: Console) -> int:
 def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     from pathlib import Path
 
-    from robotcal.io._files import check_derived_file
-    from robotcal.workflow._bundle import read_bundle
+    from robotcal.io import check_derived_file
+    from robotcal.workflow import read_bundle
 
     read_bundle(args.result)  # a folder that is no result is refused before a lock is taken
     target = Path(args.out or args.result)
@@ -246,9 +246,8 @@ def _validate(args: argparse.Namespace, out: Console, target) -> int:
     from pathlib import Path
 
     from robotcal.apps._progress import activity
-    from robotcal.io._files import write_json_atomic
-    from robotcal.workflow._bundle import read_bundle
-    from robotcal.workflow._validate import validate
+    from robotcal.io import write_json_atomic
+    from robotcal.workflow import read_bundle, validate
 
     rdir = Path(args.result)
     bundle = read_bundle(rdir)
@@ -256,7 +255,7 @@ def _validate(args: argparse.Namespace, out: Console, target) -> int:
     if args.model is not None:  # the same robot options as identify: check that they name the calibrated chain
         chosen = _robot(args, kinematic=True)
         if [j.name for j in chosen.joints] != [j.name for j in calibrated.joints]:
-            from robotcal.core._errors import ModelError
+            from robotcal.core import ModelError
 
             raise ModelError(
                 f"--model {args.model}: its chain ({', '.join(j.name for j in chosen.joints)}) is not the "

@@ -34,7 +34,7 @@ def _floats(text: str | None, n: int, what: str) -> np.ndarray | None: ...
 def _floats(text: str | None, n: int, what: str) -> np.ndarray | None:
     import numpy as np
 
-    from robotcal.core._errors import DataError
+    from robotcal.core import DataError
 
     if text is None:
         return None
@@ -51,7 +51,7 @@ def _check_number(value: float, flag: str, unit: str, *, zero: bool = False) -> 
     """Refuse NaN, infinities and values <= 0 (< 0 with ``zero``) of a numeric option, naming it."""
     import numpy as np
 
-    from robotcal.core._errors import DataError
+    from robotcal.core import DataError
 
     if not np.isfinite(value) or value < 0 or (value == 0 and not zero):
         raise DataError(
@@ -89,8 +89,8 @@ def _robot(args: argparse.Namespace, as_built: bool = False, kinematic: bool = F
     from rich.console import Console
     from rich.markup import escape
 
-    from robotcal.core._errors import RobotcalNote, RobotcalWarning
-    from robotcal.io._loading import load_robot
+    from robotcal.core import RobotcalNote, RobotcalWarning
+    from robotcal.io import load_robot
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", RobotcalWarning)
@@ -113,7 +113,7 @@ def _robot(args: argparse.Namespace, as_built: bool = False, kinematic: bool = F
 
 
 def _read(args: argparse.Namespace, model):
-    from robotcal.io._datafiles import read_measurements
+    from robotcal.io import read_measurements
 
     return read_measurements(
         args.data,
@@ -136,7 +136,7 @@ def _max_position(args: argparse.Namespace) -> float:
 
 def _check_out(path, force: bool) -> None:
     """Refuse an unusable --out before any work is done (the library checks again under its lock)."""
-    from robotcal.io._files import check_output_folder
+    from robotcal.io import check_output_folder
 
     check_output_folder(path, force)
 
@@ -147,7 +147,7 @@ def _locked(path, args: argparse.Namespace) -> Iterator[None]:
 
     What the lock's clean-up did (a temporary sibling of an interrupted run removed) is a note.
     """
-    from robotcal.io._files import folder_lock
+    from robotcal.io import folder_lock
 
     with ExitStack() as stack:
         with _noted(args, "note"):
@@ -160,7 +160,7 @@ def _noted(args: argparse.Namespace, word: str) -> Iterator[None]:
     """The library's RobotcalWarnings inside the block, as one ``robotcal: WORD: ...`` line each on stderr."""
     import warnings
 
-    from robotcal.core._errors import RobotcalWarning
+    from robotcal.core import RobotcalWarning
 
     caught: list[warnings.WarningMessage] = []
     try:

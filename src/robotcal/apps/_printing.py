@@ -13,7 +13,7 @@ import re
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
-from robotcal.core._units import from_si, table_units
+from robotcal.core import from_si, table_units
 
 if TYPE_CHECKING:  # imported where used, so that `robotcal --help` stays light (bench/startup_bench.py)
     import argparse
@@ -186,9 +186,9 @@ def _print_simulated(
     args: argparse.Namespace, blocks: list, model, meta: dict, warnings: list[str], out: Console
 ) -> None:
 
-    from robotcal.io._datafiles import _BLOCK_NAME
+    from robotcal.io import columns_of
 
-    counts = {_BLOCK_NAME[type(b)]: len(b) for b in blocks}
+    counts = {columns_of(b).block: len(b) for b in blocks}
     if args.json:
         servo = next((b.meta.get("servo") for b in blocks if "servo" in b.meta), None)
         summary = {"out": str(args.out), "poses": len(blocks[0]), "blocks": counts, **meta, "servo": servo}
@@ -225,7 +225,7 @@ _ROW_WORDS = {"point": "poses", "pose": "poses", "distance": "pairs", "plane": "
 
 
 def _print_comparison(c: dict, title: str, out: Console) -> None:
-    from robotcal.validation._compare import NO_INTERVAL, VERDICTS, format_interval
+    from robotcal.validation import NO_INTERVAL, VERDICTS, format_interval
 
     rows = []
     for label, key in (("before", "before_mm"), ("after", "after_mm")):
@@ -265,7 +265,7 @@ def _block_title(c: dict, which: str) -> str:
 def _print_identify(s: dict, out: Console) -> None:
     from rich.markup import escape
 
-    from robotcal.validation._compare import describe_noise
+    from robotcal.validation import describe_noise
 
     h = s["holdout"]
     sig = describe_noise(s["noise_sigmas"])
@@ -309,7 +309,7 @@ def _print_frame(s: dict, out: Console) -> None:
     """The frame rule, the frames-only model against the nominal one, and which model was written (and why)."""
     from rich.markup import escape
 
-    from robotcal.validation._compare import VERDICTS, format_interval
+    from robotcal.validation import VERDICTS, format_interval
 
     rule = s.get("frame") or {"rule": "fit"}
     out.print(f"Frame: --frame {rule['rule']} ({escape(cli_message(rule.get('meaning', '')))})", highlight=False)

@@ -14,7 +14,7 @@ from __future__ import annotations
 import signal
 import sys
 
-from robotcal.core._lazy import TYPE_CHECKING
+from robotcal.core import TYPE_CHECKING
 
 if TYPE_CHECKING:
     from types import FrameType

@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 
 from robotcal.apps._common import EXIT_OK, _check_number, _floats, _locked, _names, _robot, _shown
 from robotcal.apps._printing import _print_simulated
-from robotcal.core._errors import DataError
+from robotcal.core import DataError
 
 if TYPE_CHECKING:  # imported where used, so that `robotcal --help` stays light (bench/startup_bench.py)
     from rich.console import Console
@@ -89,7 +89,7 @@ def _simulated_robot(args: argparse.Namespace):
     The simulator needs consistent mass properties: invalid ones are made consistent, with a
     warning naming the link and what was changed, whether or not --repair-inertia is given.
     """
-    from robotcal.core._errors import ModelError
+    from robotcal.core import ModelError
 
     try:
         return _robot(args, as_built=args.as_built, repair=True)
@@ -125,7 +125,7 @@ def _point_plan(args: argparse.Namespace, model, kinds: list[str], warnings: lis
     """The study's :class:`~robotcal.simulation.PointPlan` of --poses, --random, --trajectory, --device-frame."""
     import numpy as np
 
-    from robotcal.io._datafiles import read_poses
+    from robotcal.io import read_poses
     from robotcal.simulation import PointPlan
 
     if "point" not in kinds:
@@ -147,7 +147,7 @@ def _point_plan(args: argparse.Namespace, model, kinds: list[str], warnings: lis
 
 def _study_options(args: argparse.Namespace, model, kinds: list[str], warnings: list[str]) -> dict[str, Any]:
     """The keyword arguments of :func:`robotcal.simulation.study` that the options give."""
-    from robotcal.io._mjcf_writer import ServoSettings
+    from robotcal.io import ServoSettings
     from robotcal.simulation import Noise, SetPlan
 
     gravcomp = {"auto": None, "on": True, "off": False}[args.gravity_compensation]
@@ -178,7 +178,7 @@ def _not_settled(args: argparse.Namespace, e) -> str:
 
 
 def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
-    from robotcal.io._files import check_output_file
+    from robotcal.io import check_output_file
 
     kinds = _simulate_checks(args)
     outputs = [p for p in (args.out, args.truth) if p]
@@ -192,7 +192,7 @@ def _cmd_simulate(args: argparse.Namespace, out: Console) -> int:
 
 def _simulate(args: argparse.Namespace, out: Console, kinds: list[str]) -> int:
     from robotcal.apps._progress import activity
-    from robotcal.core._errors import SimulationError
+    from robotcal.core import SimulationError
     from robotcal.simulation import SettleError, study
 
     model = _simulated_robot(args)

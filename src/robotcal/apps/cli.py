@@ -22,7 +22,7 @@ from robotcal.apps._common import EXIT_BAD_INPUT, EXIT_NOT_CONVERGED, EXIT_OK  #
 from robotcal.apps._parser import _glue_dash_values, build_parser
 from robotcal.apps._printing import PARAMETER_FLAGS, cli_message, figure  # noqa: F401 (the command line's words)
 from robotcal.apps._signals import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated, stopped  # noqa: F401
-from robotcal.core._errors import DataError, ImplausibleError, RobotcalError
+from robotcal.core import DataError, ImplausibleError, RobotcalError
 
 __all__ = ["PARAMETER_FLAGS", "build_parser", "cli_message", "figure", "main"]
 

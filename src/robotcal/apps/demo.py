@@ -20,25 +20,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError, MissingExtraError
-from robotcal.core._units import is_length
-from robotcal.design._poses import (
-    candidate_poses,
-    design_poses,
-    position_sigma_min,
-    select_from_trajectory,
-)
-from robotcal.identification._solve import IdentificationResult, identify
-from robotcal.identification._uncertainty import AccuracyMap, accuracy_map
-from robotcal.io._builtin import resolve_model_path
-from robotcal.io._files import write_json_atomic, write_text_atomic
-from robotcal.io._yaml import load_as_built, load_model
-from robotcal.measure._measurements import Measurements
-from robotcal.model._robot import RobotModel
-from robotcal.validation._compare import Comparison, compare, predicted_model_rms
+from robotcal.core import DataError, MissingExtraError, is_length
+from robotcal.design import candidate_poses, design_poses, position_sigma_min, select_from_trajectory
+from robotcal.identification import AccuracyMap, IdentificationResult, accuracy_map, identify
+from robotcal.io import load_as_built, load_model, resolve_model_path, write_json_atomic, write_text_atomic
+from robotcal.measure import Measurements
+from robotcal.model import RobotModel
+from robotcal.validation import Comparison, compare, predicted_model_rms
 
 try:  # the demo simulates and draws (the figures: _check_figures): robotcal[all]
-    from robotcal.simulation._mujoco import Simulator, SineTrajectory
+    from robotcal.simulation import Simulator, SineTrajectory
 except MissingExtraError:
     raise MissingExtraError("mujoco", needs="the paper demo needs", extra="all") from None
 
@@ -257,7 +248,7 @@ def _check_figures() -> None:
 
 def _write_figures(out: Path, run: _PaperRun, maps: dict[str, AccuracyMap], cmp_noise: float) -> list[Path]:
     """The demo's PNG figures: both validations, the convergence, the accuracy maps."""
-    from robotcal.report._plots import plot_accuracy_maps, plot_comparison, plot_convergence
+    from robotcal.report import plot_accuracy_maps, plot_comparison, plot_convergence
 
     return [
         plot_comparison(

@@ -19,6 +19,8 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         RobotcalWarning,
         SimulationError,
     )
+    from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
+    from robotcal.core._random import generator
     from robotcal.core._safe_io import (
         MAX_COLUMNS,
         MAX_DATA_BYTES,
@@ -26,9 +28,20 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         MAX_LINE_BYTES,
         MAX_MODEL_BYTES,
         MAX_YAML_NODES,
+        NUMBER,
         Limits,
+        current_limits,
+        load_yaml,
+        open_regular,
+        parse_number,
+        parse_yaml,
         raised_limits,
+        read_all,
+        read_bounded,
+        short,
+        with_limits,
     )
+    from robotcal.core._threads import blas_threads
     from robotcal.core._transforms import (
         align_z,
         axis_angle_matrix,
@@ -43,7 +56,9 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
     from robotcal.core._units import (
         ANGLE_UNITS,
         LENGTH_UNITS,
+        PER_SI,
         QUANTITY_UNITS,
+        SI_PER,
         UNITS,
         check_unit,
         display_unit,
@@ -55,6 +70,7 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         joint_unit,
         kind,
         quotient,
+        si_unit,
         table_units,
         to_si,
     )
@@ -62,6 +78,23 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
 __getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
+    "NUMBER",
+    "current_limits",
+    "load_yaml",
+    "open_regular",
+    "parse_number",
+    "parse_yaml",
+    "read_all",
+    "read_bounded",
+    "short",
+    "with_limits",
+    "generator",
+    "PER_SI",
+    "SI_PER",
+    "si_unit",
+    "blas_threads",
+    "TYPE_CHECKING",
+    "lazy_exports",
     "ANGLE_UNITS",
     "LENGTH_UNITS",
     "QUANTITY_UNITS",

@@ -1,16 +1,15 @@
 """Pose design: choosing the poses that make the parameters best determined (layer 8)."""
 
-from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
+from robotcal.core import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.design._poses import (
         CRITERIA,
-        candidate_poses,
         design_poses,
         filter_candidates,
-        position_sigma_min,
         select_from_trajectory,
     )
+    from robotcal.kinematics import candidate_poses, position_sigma_min  # the sampler, public here too
 
 __getattr__, __dir__ = lazy_exports(__name__, __file__)
 

@@ -18,27 +18,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.core._errors import DataError
-from robotcal.core._threads import blas_threads
-from robotcal.identification._identifiability import (
-    RANK_TOL,
-    IdentifiabilityReport,
-    analyze_jacobian,
-    observability_indices,
-)
-from robotcal.kinematics._chain import compile_chain, parameter_jacobian
-from robotcal.kinematics._sampling import (  # noqa: F401 (public here too: robotcal.design)
-    LIMIT_MARGIN,
+from robotcal.core import DataError, blas_threads
+from robotcal.identification import RANK_TOL, IdentifiabilityReport, analyze_jacobian, observability_indices
+from robotcal.kinematics import (
     MIN_SIGMA_RATIO,
-    _far_from_singular,
-    candidate_poses,
-    characteristic_length,
-    position_sigma_min,
+    compile_chain,
+    far_from_singular,
+    parameter_jacobian,
 )
-from robotcal.measure._measurements import Measurements
-from robotcal.model._robot import RobotModel
-from robotcal.params._groups import select_parameters
-from robotcal.params._space import ParameterSpace
+from robotcal.measure import Measurements
+from robotcal.model import RobotModel
+from robotcal.params import ParameterSpace, select_parameters
 
 CRITERIA = ("O1", "O2", "O3", "O4", "O5")
 
@@ -71,7 +61,7 @@ def select_from_trajectory(
     """
     if count < 1:
         raise DataError(f"pose count must be at least 1, got {count}")
-    mask, floor = _far_from_singular(model, data.q, min_sigma_ratio)
+    mask, floor = far_from_singular(model, data.q, min_sigma_ratio)
     ok = np.flatnonzero(mask)
     if ok.size < count:
         raise DataError(
@@ -87,7 +77,7 @@ def filter_candidates(
 ) -> NDArray[np.float64]:
     """The configurations of ``q`` (C, n) away from singularities; raises if none is."""
     q = np.atleast_2d(np.asarray(q, dtype=float))
-    ok, floor = _far_from_singular(model, q, min_sigma_ratio)
+    ok, floor = far_from_singular(model, q, min_sigma_ratio)
     if not ok.any():
         raise DataError(f"every one of the {len(q)} candidate poses is near-singular (sigma_min < {floor:.3g} m/rad)")
     return q[ok]

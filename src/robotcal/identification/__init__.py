@@ -1,6 +1,6 @@
 """Identification: residuals, Gauss-Newton and Levenberg-Marquardt, identifiability, registration and covariance (layer 7)."""
 
-from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
+from robotcal.core import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.identification._identifiability import (
@@ -21,13 +21,18 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         PointModel,
         PoseModel,
         fit_plane,
+        is_data,
+        kinds_text,
         measurement_model,
         measurement_type,
         measurement_types,
         register_measurement,
+        type_kind,
+        type_of,
         unregister_measurement,
     )
-    from robotcal.identification._planes import scale_length
+    from robotcal.identification._planes import fixes_no_scale, scale_length, scale_warning
+    from robotcal.identification._point import pose_groups
     from robotcal.identification._prior import PRIOR_MODES, PriorState, parse_param_scales
     from robotcal.identification._problem import LOSSES
     from robotcal.identification._protocol import MeasurementBase
@@ -35,12 +40,14 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         Registration,
         register,
     )
+    from robotcal.identification._result import without_fixed
     from robotcal.identification._solve import (
         IdentificationResult,
         identify,
     )
     from robotcal.identification._steps import STEPS, Iteration
     from robotcal.identification._uncertainty import (
+        AccuracyMap,
         accuracy_map,
         position_covariance,
         position_std,
@@ -49,6 +56,15 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
 __getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
+    "without_fixed",
+    "fixes_no_scale",
+    "scale_warning",
+    "pose_groups",
+    "is_data",
+    "kinds_text",
+    "type_kind",
+    "type_of",
+    "AccuracyMap",
     "BASE_MARGIN",
     "BlockStats",
     "DistanceModel",

@@ -14,13 +14,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.core._errors import DataError
+from robotcal.core import DataError
 from robotcal.identification._protocol import Jacobians, MeasurementBase, check_joints
 from robotcal.identification._registry import MeasurementType, register_measurement
-from robotcal.kinematics._chain import Chain, forward_kinematics, parameter_jacobian
-from robotcal.measure._sets import DistanceData
-from robotcal.model._robot import LENGTH_SCALE, RobotModel
-from robotcal.params._space import Block
+from robotcal.kinematics import Chain, forward_kinematics, parameter_jacobian
+from robotcal.measure import DistanceData
+from robotcal.model import LENGTH_SCALE, RobotModel
+from robotcal.params import Block
 
 
 @dataclass(frozen=True, eq=False)

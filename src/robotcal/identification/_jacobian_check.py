@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError
+from robotcal.core import DataError
 from robotcal.identification._problem import Problem
 
 STEP = 1e-3

@@ -17,13 +17,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.core._errors import DataError
+from robotcal.core import DataError
 from robotcal.identification._protocol import Jacobians, MeasurementBase, check_joints, rms_norm
 from robotcal.identification._registry import MeasurementType, register_measurement
-from robotcal.kinematics._chain import Chain, forward_kinematics, parameter_jacobian
-from robotcal.measure._sets import PlaneContacts
-from robotcal.model._robot import ANGLE_SCALE, LENGTH_SCALE, RobotModel
-from robotcal.params._space import Block
+from robotcal.kinematics import Chain, forward_kinematics, parameter_jacobian
+from robotcal.measure import PlaneContacts
+from robotcal.model import ANGLE_SCALE, LENGTH_SCALE, RobotModel
+from robotcal.params import Block
 
 
 def _tangents(n: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -39,15 +39,14 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._units import is_length
+from robotcal.core import is_length
 from robotcal.identification._identifiability import RANK_TOL
 from robotcal.identification._measurement import is_data, measurement_model
 from robotcal.identification._problem import Problem, ResidualBlock
 from robotcal.identification._protocol import MeasurementModel
-from robotcal.kinematics._chain import parameter_jacobian
-from robotcal.model._robot import RobotModel
-from robotcal.params._groups import select_parameters
-from robotcal.params._space import ParameterSpace
+from robotcal.kinematics import parameter_jacobian
+from robotcal.model import RobotModel
+from robotcal.params import ParameterSpace, select_parameters
 
 SCALE_TOL = 1e-6
 """The lengths scale the arm when the scale motion's fit leaves less than this fraction of the points' spread."""

@@ -18,13 +18,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
-from robotcal.core._errors import DataError
+from robotcal.core import DataError
 from robotcal.identification._protocol import Jacobians, MeasurementBase, rms_norm, spread
 from robotcal.identification._registry import MeasurementType, register_measurement
-from robotcal.kinematics._chain import Chain, forward_kinematics, marker_jacobian, marker_points, parameter_jacobian
-from robotcal.measure._measurements import Measurements
-from robotcal.model._robot import RobotModel
-from robotcal.params._space import Block
+from robotcal.kinematics import Chain, forward_kinematics, marker_jacobian, marker_points, parameter_jacobian
+from robotcal.measure import Measurements
+from robotcal.model import RobotModel
+from robotcal.params import Block
 
 POSE_COMPONENTS = ("x", "y", "z", "rx", "ry", "rz")
 """The components of a pose measurement, in the order of its residual."""

@@ -52,10 +52,9 @@ import scipy.linalg
 import scipy.optimize
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError
-from robotcal.core._units import SI_PER, format_value, kind
-from robotcal.core._units import si_unit as unit_of
-from robotcal.params._space import ROBOT_BLOCK, ParameterSpace
+from robotcal.core import SI_PER, DataError, format_value, kind
+from robotcal.core import si_unit as unit_of
+from robotcal.params import ROBOT_BLOCK, ParameterSpace
 
 PRIOR_MODES = ("estimated", "fixed", "off")
 """The rules :func:`~robotcal.identification.identify` takes as ``prior=``."""

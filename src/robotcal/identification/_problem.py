@@ -19,11 +19,11 @@ import scipy.linalg
 import scipy.special
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.core._errors import DataError
+from robotcal.core import DataError
 from robotcal.identification._protocol import MeasurementModel
-from robotcal.kinematics._chain import Chain, compile_chain
-from robotcal.model._robot import RobotModel
-from robotcal.params._space import ParameterSpace
+from robotcal.kinematics import Chain, compile_chain
+from robotcal.model import RobotModel
+from robotcal.params import ParameterSpace
 
 RESOLUTION = 1e-10
 """Residuals below this fraction of the workspace size are rounding, not noise: it floors the

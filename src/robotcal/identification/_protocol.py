@@ -20,11 +20,11 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.core._errors import DataError
-from robotcal.kinematics._chain import Chain
-from robotcal.measure._measurements import Measurements
-from robotcal.model._robot import RobotModel
-from robotcal.params._space import Block
+from robotcal.core import DataError
+from robotcal.kinematics import Chain
+from robotcal.measure import Measurements
+from robotcal.model import RobotModel
+from robotcal.params import Block
 
 Jacobians = tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]
 """What ``jacobian`` returns: residuals (N, dim), chain part (N, dim, S), nuisance part (N, dim, Q)."""

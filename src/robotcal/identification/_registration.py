@@ -18,11 +18,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError
-from robotcal.core._transforms import matrix_to_rpy
-from robotcal.kinematics._chain import forward_kinematics
-from robotcal.measure._measurements import Measurements
-from robotcal.model._robot import RobotModel
+from robotcal.core import DataError, matrix_to_rpy
+from robotcal.kinematics import forward_kinematics
+from robotcal.measure import Measurements
+from robotcal.model import RobotModel
 
 
 def kabsch(x: NDArray[np.float64], y: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

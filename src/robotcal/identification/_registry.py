@@ -20,9 +20,9 @@ from typing import Any
 
 from numpy.typing import ArrayLike
 
-from robotcal.core._errors import DataError
+from robotcal.core import DataError
 from robotcal.identification._protocol import MeasurementModel
-from robotcal.model._robot import RobotModel
+from robotcal.model import RobotModel
 
 Builder = Callable[..., MeasurementModel]
 """``build(robot, data, params, **options) -> model``: the model of ``data`` with its nuisance started

@@ -8,15 +8,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._units import format_value
+from robotcal.core import format_value
 from robotcal.identification._fixed_point import Fit, noise_level
 from robotcal.identification._identifiability import IdentifiabilityReport
 from robotcal.identification._measurement import BlockStats, measurement_type
 from robotcal.identification._problem import chi_points, loss_name, robust_scale
 from robotcal.identification._steps import Iteration
-from robotcal.kinematics._chain import parameter_jacobian
-from robotcal.model._robot import RobotModel
-from robotcal.params._space import ParameterSpace
+from robotcal.kinematics import parameter_jacobian
+from robotcal.model import RobotModel
+from robotcal.params import ParameterSpace
 
 AMPLIFICATION_WARN = 10.0
 """The result warns when a parameter's standard error is this many times the one it would have

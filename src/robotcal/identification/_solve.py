@@ -55,8 +55,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.core._errors import DataError, IdentifiabilityError
-from robotcal.core._threads import blas_threads
+from robotcal.core import DataError, IdentifiabilityError, blas_threads
 from robotcal.identification._fixed_point import Fit, fixed_point
 from robotcal.identification._identifiability import RANK_TOL, IdentifiabilityReport, analyze_jacobian
 from robotcal.identification._jacobian_check import check_jacobians
@@ -66,12 +65,10 @@ from robotcal.identification._problem import LOSSES, LossFunction, Problem, Resi
 from robotcal.identification._protocol import MeasurementModel
 from robotcal.identification._result import IdentificationResult, build_result
 from robotcal.identification._steps import STEPS, Iteration, SolveOptions
-from robotcal.kinematics._chain import forward_kinematics
-from robotcal.measure._measurements import Measurements
-from robotcal.measure._sets import DistanceData, PlaneContacts
-from robotcal.model._robot import RobotModel
-from robotcal.params._groups import select_parameters
-from robotcal.params._space import ParameterSpace
+from robotcal.kinematics import forward_kinematics
+from robotcal.measure import DistanceData, Measurements, PlaneContacts
+from robotcal.model import RobotModel
+from robotcal.params import ParameterSpace, select_parameters
 
 __all__ = ["IdentificationResult", "Iteration", "identify"]
 

@@ -14,11 +14,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.core._errors import DataError
-from robotcal.core._random import generator
+from robotcal.core import DataError, generator
 from robotcal.identification._solve import IdentificationResult
-from robotcal.kinematics._chain import compile_chain, forward_kinematics, parameter_jacobian
-from robotcal.model._robot import RobotModel
+from robotcal.kinematics import compile_chain, forward_kinematics, parameter_jacobian
+from robotcal.model import RobotModel
 
 
 def _factor(result: IdentificationResult) -> NDArray[np.float64]:

@@ -1,7 +1,7 @@
 """Files in and out: YAML, URDF and MJCF descriptions, CSV and native measurement files (and the registry
 of each measurement type's file columns), result folders, built-in robots (layer 5)."""
 
-from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
+from robotcal.core import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.io._builtin import (
@@ -16,6 +16,7 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         FileColumns,
     )
     from robotcal.io._datafiles import (
+        npz_arrays,
         read_csv,
         read_measurements,
         write_csv,
@@ -30,6 +31,8 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         json_bytes,
         npz_bytes,
         read_folder,
+        read_member,
+        strict_json,
         verify_folder,
         write_folder,
         write_json_atomic,
@@ -79,8 +82,10 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         parse_xml,
     )
     from robotcal.io._yaml import (
+        gains_listed,
         load_as_built,
         load_model,
+        model_from_bytes,
         model_to_dict,
         save_model,
     )
@@ -88,6 +93,11 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
 __getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
+    "strict_json",
+    "gains_listed",
+    "model_from_bytes",
+    "read_member",
+    "npz_arrays",
     "Column",
     "FileColumns",
     "GRIPPER_WORDS",

@@ -5,9 +5,9 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
-from robotcal.core._errors import ModelError
+from robotcal.core import ModelError
 from robotcal.io._yaml import load_as_built, load_model
-from robotcal.model._robot import RobotModel
+from robotcal.model import RobotModel
 
 
 def _models_dir() -> Path:

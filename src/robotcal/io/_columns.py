@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError
+from robotcal.core import DataError
 
 COLUMN_UNITS = ("", "length", "angle")
 """What a column's values are: a plain number (``""``: an id, a label, a unit vector's component), a

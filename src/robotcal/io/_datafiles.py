@@ -92,9 +92,7 @@ from typing import Any
 
 import numpy as np
 
-from robotcal.core._errors import DataError
-from robotcal.core._safe_io import Limits
-from robotcal.core._units import ANGLE_UNITS, LENGTH_UNITS  # the file units (also importable from here)
+from robotcal.core import ANGLE_UNITS, LENGTH_UNITS, DataError, Limits
 from robotcal.io._mixed import _row_rules, _Rows
 from robotcal.io._native import NATIVE_FORMAT, NATIVE_VERSION, npz_arrays, read_native, write_native
 from robotcal.io._points import _point_data, _point_rows
@@ -111,10 +109,8 @@ from robotcal.io._roles import (
     _Roles,
 )
 from robotcal.io._table import _read_table, _Table
-from robotcal.measure._limits import MAX_POSITION_M, check_angle_scale
-from robotcal.measure._measurements import Measurements
-from robotcal.measure._sets import DistanceData, PlaneContacts
-from robotcal.model._robot import RobotModel
+from robotcal.measure import MAX_POSITION_M, DistanceData, Measurements, PlaneContacts, check_angle_scale
+from robotcal.model import RobotModel
 
 __all__ = [
     "ANGLE_UNITS",

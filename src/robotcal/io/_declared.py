@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 from robotcal.io._columns import CsvRules, FileColumns
 from robotcal.io._mixed import _Rows
 from robotcal.io._table import _integral, _label
-from robotcal.measure._limits import check_position_scale
+from robotcal.measure import check_position_scale
 
 
 def _scale(rows: _Rows) -> dict[str, float]:

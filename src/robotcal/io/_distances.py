@@ -12,13 +12,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError
+from robotcal.core import DataError
 from robotcal.io._columns import Column, CsvRules, FileColumns
 from robotcal.io._mixed import _Rows
 from robotcal.io._roles import _CHANGE, _PAIR
 from robotcal.io._table import _integral, _label
-from robotcal.measure._limits import check_position_scale
-from robotcal.measure._sets import DistanceData
+from robotcal.measure import DistanceData, check_position_scale
 
 
 def _pose_ids(rows: _Rows) -> dict[float, int]:

@@ -46,8 +46,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from robotcal.core._errors import DataError, RobotcalError, RobotcalWarning
-from robotcal.core._safe_io import current_limits, open_regular, read_all, short
+from robotcal.core import DataError, RobotcalError, RobotcalWarning, current_limits, open_regular, read_all, short
 
 MANIFEST = "manifest.json"
 """Name of the manifest file in a result folder."""
@@ -615,7 +614,7 @@ def plain_name_problem(name: Any) -> str | None:
     return None
 
 
-def _strict_json(data: bytes, path: Path) -> Any:
+def strict_json(data: bytes, path: Path) -> Any:
     """JSON of an untrusted file: UTF-8, no duplicate keys, no NaN or infinity."""
 
     def pairs(items: list[tuple[str, Any]]) -> dict[str, Any]:
@@ -717,7 +716,7 @@ def read_folder(folder: str | Path) -> tuple[dict[str, Any], dict[str, bytes]]:
             f"{folder}: manifest.json is missing{what}: not a complete robotcal result (write_bundle() or the "
             "identify command writes one)"
         )
-    doc = _strict_json(raw, mpath)
+    doc = strict_json(raw, mpath)
     cap = current_limits().max_data_bytes
     why = _manifest_problem(doc, cap)
     if why:

@@ -17,8 +17,8 @@ import warnings
 from collections.abc import Callable, Sequence
 from typing import Literal
 
-from robotcal.core._errors import RobotcalWarning
-from robotcal.model._robot import inertia_problem, repair_inertia
+from robotcal.core import RobotcalWarning
+from robotcal.model import inertia_problem, repair_inertia
 
 InertiaRule = Literal["refuse", "keep", "repair"]
 """What a reader does with physically invalid mass properties: raise, leave them out with a warning

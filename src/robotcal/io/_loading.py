@@ -8,11 +8,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from robotcal.core._errors import ModelError
-from robotcal.core._safe_io import Limits, with_limits
+from robotcal.core import Limits, ModelError, with_limits
 from robotcal.io._builtin import resolve_model_path
 from robotcal.io._yaml import load_as_built, load_model
-from robotcal.model._robot import RobotModel
+from robotcal.model import RobotModel
 
 
 @with_limits

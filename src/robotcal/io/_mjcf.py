@@ -22,13 +22,13 @@ from pathlib import Path
 
 import numpy as np
 
-from robotcal.core._errors import MissingExtraError, ModelError, RobotcalNote, RobotcalWarning
+from robotcal.core import MissingExtraError, ModelError, RobotcalNote, RobotcalWarning
 from robotcal.io._inertia import KEPT, InertiaRule, checked_inertia, inertia_rule
 from robotcal.io._mjcf_writer import mjcf_xml
 from robotcal.io._urdf import MAX_LENGTH, UNLIMITED
 from robotcal.io._xml import default_tip, follower_tail, gripper_named, merge_inertials, move_inertial, parse_xml
 from robotcal.io._yaml import warn_gains
-from robotcal.model._robot import Joint, Mimic, RobotModel
+from robotcal.model import Joint, Mimic, RobotModel
 
 try:
     import mujoco

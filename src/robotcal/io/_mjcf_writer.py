@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import MissingExtraError, SimulationError
-from robotcal.kinematics._chain import row_at_zero
-from robotcal.model._robot import Inertial, Joint, RobotModel
+from robotcal.core import MissingExtraError, SimulationError
+from robotcal.kinematics import row_at_zero
+from robotcal.model import Inertial, Joint, RobotModel
 
 try:
     import mujoco

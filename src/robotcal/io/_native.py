@@ -19,13 +19,12 @@ from typing import IO, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError
-from robotcal.core._safe_io import Limits, current_limits, open_regular, short
+from robotcal.core import DataError, Limits, current_limits, open_regular, short
 from robotcal.io._files import write_npz_atomic
 from robotcal.io._registry import _blocks, _kinds, columns_of
 from robotcal.io._roles import ReadReport
-from robotcal.measure._limits import check_joint_limits
-from robotcal.model._robot import RobotModel
+from robotcal.measure import check_joint_limits
+from robotcal.model import RobotModel
 
 NATIVE_FORMAT = "robotcal-measurements"
 NATIVE_VERSION = 1

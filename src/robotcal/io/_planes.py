@@ -12,11 +12,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError
+from robotcal.core import DataError
 from robotcal.io._columns import Column, CsvRules, FileColumns
 from robotcal.io._mixed import _Rows
 from robotcal.io._table import _integral, _label, _same_rows
-from robotcal.measure._sets import PlaneContacts
+from robotcal.measure import PlaneContacts
 
 
 def _contact_rules(rows: _Rows, q: NDArray[np.float64]) -> None:

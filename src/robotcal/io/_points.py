@@ -18,8 +18,7 @@ from robotcal.io._columns import Column, CsvRules, FileColumns
 from robotcal.io._mixed import _Rows
 from robotcal.io._roles import _Ctx, _limit_check, _Roles
 from robotcal.io._table import _same_rows, _subtable, _Table
-from robotcal.measure._limits import check_angle_scale, check_position_scale
-from robotcal.measure._measurements import Measurements
+from robotcal.measure import Measurements, check_angle_scale, check_position_scale
 
 
 def _markers_seen(

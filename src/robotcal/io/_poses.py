@@ -7,12 +7,10 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError
-from robotcal.core._safe_io import Limits
-from robotcal.core._units import ANGLE_UNITS, LENGTH_UNITS
+from robotcal.core import ANGLE_UNITS, LENGTH_UNITS, DataError, Limits
 from robotcal.io._table import _listing, _read_table
-from robotcal.measure._limits import check_angle_scale, check_joint_limits
-from robotcal.model._robot import RobotModel
+from robotcal.measure import check_angle_scale, check_joint_limits
+from robotcal.model import RobotModel
 
 
 def write_poses(

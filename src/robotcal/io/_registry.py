@@ -13,7 +13,7 @@ import re
 from collections.abc import Iterator, Mapping
 from typing import Any
 
-from robotcal.core._errors import DataError
+from robotcal.core import DataError
 from robotcal.io._columns import CsvRules, FileColumns
 from robotcal.io._declared import declared_rules
 from robotcal.io._distances import COLUMNS as _DISTANCES

@@ -12,12 +12,11 @@ from typing import Any, Literal, overload
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError
-from robotcal.core._units import ANGLE_UNITS, LENGTH_UNITS
+from robotcal.core import ANGLE_UNITS, LENGTH_UNITS, DataError
 from robotcal.io._columns import FileColumns
 from robotcal.io._table import _listing, _Table
-from robotcal.measure._limits import LimitCheck, check_joint_limits
-from robotcal.model._robot import RobotModel
+from robotcal.measure import LimitCheck, check_joint_limits
+from robotcal.model import RobotModel
 
 _PAIR = ("pose_a", "pose_b", "distance")
 _CHANGE = "distance_change"

@@ -22,9 +22,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError
-from robotcal.core._safe_io import NUMBER, Limits, current_limits, open_regular, parse_number, short
-from robotcal.core._units import ANGLE_UNITS, LENGTH_UNITS
+from robotcal.core import (
+    ANGLE_UNITS,
+    LENGTH_UNITS,
+    NUMBER,
+    DataError,
+    Limits,
+    current_limits,
+    open_regular,
+    parse_number,
+    short,
+)
 
 
 def _units_line(text: str, path: str, line_no: int) -> dict[str, str]:

@@ -23,9 +23,7 @@ from xml.etree.ElementTree import Element, SubElement, indent, tostring
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import ModelError, RobotcalNote
-from robotcal.core._safe_io import NUMBER
-from robotcal.core._transforms import matrix_to_rpy, xyz_rpy_to_matrix
+from robotcal.core import NUMBER, ModelError, RobotcalNote, matrix_to_rpy, xyz_rpy_to_matrix
 from robotcal.io._inertia import KEPT, InertiaRule, checked_inertia, inertia_rule
 from robotcal.io._xml import (  # noqa: F401
     GRIPPER_WORDS,
@@ -37,7 +35,7 @@ from robotcal.io._xml import (  # noqa: F401
     parse_xml,
 )
 from robotcal.io._yaml import warn_gains
-from robotcal.model._robot import Joint, Mimic, RobotModel, check_name
+from robotcal.model import Joint, Mimic, RobotModel, check_name
 
 _MOVING = {"revolute": "revolute", "continuous": "revolute", "prismatic": "prismatic"}
 _KNOWN_TYPES = ("revolute", "continuous", "prismatic", "fixed", "floating", "planar")

@@ -15,9 +15,8 @@ import numpy as np
 from defusedxml import DefusedXmlException
 from numpy.typing import NDArray
 
-from robotcal.core._errors import ModelError
-from robotcal.core._safe_io import Limits, current_limits, read_bounded
-from robotcal.model._robot import Inertial
+from robotcal.core import Limits, ModelError, current_limits, read_bounded
+from robotcal.model import Inertial
 
 GRIPPER_WORDS = ("finger", "gripper", "knuckle", "jaw", "claw")
 """Joint or link names containing one of these (any case) look like a gripper's. A name never

@@ -11,30 +11,40 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-from robotcal.core._errors import ModelError
-from robotcal.core._safe_io import Limits, current_limits, load_yaml, parse_number, parse_yaml, short
-from robotcal.core._transforms import xyz_rpy_to_matrix
-from robotcal.core._units import ANGLE_UNITS, LENGTH_UNITS, PER_SI, file_factor, format_value
-from robotcal.io._inertia import KEPT, InertiaRule, checked_inertia, inertia_rule
-from robotcal.model._families import Family, family_class
-from robotcal.model._robot import (
-    JOINT_TYPES,
-    Inertial,
-    Joint,
-    Mimic,
-    RobotModel,
-    gain_problem,
-    inertia_problem,
+from robotcal.core import (
+    ANGLE_UNITS,
+    LENGTH_UNITS,
+    PER_SI,
+    Limits,
+    ModelError,
+    current_limits,
+    file_factor,
+    format_value,
+    load_yaml,
+    parse_number,
+    parse_yaml,
+    short,
+    xyz_rpy_to_matrix,
 )
-from robotcal.model._rows import (
+from robotcal.io._inertia import KEPT, InertiaRule, checked_inertia, inertia_rule
+from robotcal.model import (
     CONVENTIONS,
     HAYATI_FIELDS,
     JOINT_FIELDS,
+    JOINT_TYPES,
     ROW_KINDS,
+    Family,
+    Inertial,
+    Joint,
+    Mimic,
     ModifiedDH,
     OriginAxis,
+    RobotModel,
     StandardDH,
+    family_class,
     frame_doc,
+    gain_problem,
+    inertia_problem,
 )
 
 
@@ -147,7 +157,7 @@ def warn_gains(model: RobotModel, fmt: str) -> None:
     """
     import warnings
 
-    from robotcal.core._errors import RobotcalWarning
+    from robotcal.core import RobotcalWarning
 
     listed = gains_listed(model)
     if listed:

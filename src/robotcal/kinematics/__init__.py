@@ -1,6 +1,6 @@
 """Batched forward kinematics, analytic Jacobians and gravity torques of a robot description (layer 3)."""
 
-from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
+from robotcal.core import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.kinematics._chain import (
@@ -15,6 +15,14 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         parameter_jacobian,
         row_at_zero,
     )
+    from robotcal.kinematics._sampling import (
+        LIMIT_MARGIN,
+        MIN_SIGMA_RATIO,
+        candidate_poses,
+        characteristic_length,
+        far_from_singular,
+        position_sigma_min,
+    )
     from robotcal.kinematics._statics import (
         MAX_PAYLOAD_REACH,
         STANDARD_GRAVITY,
@@ -26,6 +34,12 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
 __getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
+    "far_from_singular",
+    "LIMIT_MARGIN",
+    "MIN_SIGMA_RATIO",
+    "candidate_poses",
+    "characteristic_length",
+    "position_sigma_min",
     "MAX_PAYLOAD_REACH",
     "STANDARD_GRAVITY",
     "Chain",

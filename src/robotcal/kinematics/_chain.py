@@ -50,11 +50,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.core._errors import DataError, ParameterError
-from robotcal.model._families import Family
-from robotcal.model._robot import Joint, RobotModel
-from robotcal.model._rows import FIXED, TRANS_X, Motion
-from robotcal.params._space import ROBOT_BLOCK, ParameterSpace
+from robotcal.core import DataError, ParameterError
+from robotcal.model import FIXED, TRANS_X, Family, Joint, Motion, RobotModel
+from robotcal.params import ROBOT_BLOCK, ParameterSpace
 
 # Columns mixed by a rotation about x, y, z: R @ Rot_k(c, s) updates (a, b) to (c a + s b, c b - s a).
 _PAIRS = ((1, 2), (2, 0), (0, 1))

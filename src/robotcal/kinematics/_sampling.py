@@ -15,10 +15,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError
-from robotcal.core._random import generator
+from robotcal.core import DataError, generator
 from robotcal.kinematics._chain import joint_jacobian
-from robotcal.model._robot import RobotModel
+from robotcal.model import RobotModel
 
 MIN_SIGMA_RATIO = 0.08
 """Default floor on sigma_min(J_position) as a fraction of the characteristic length."""
@@ -45,7 +44,7 @@ def position_sigma_min(model: RobotModel, q: NDArray[np.float64]) -> NDArray[np.
     return s[:, -1]
 
 
-def _far_from_singular(
+def far_from_singular(
     model: RobotModel, q: NDArray[np.float64], min_sigma_ratio: float
 ) -> tuple[NDArray[np.bool_], float]:
     """Which rows of ``q`` (N, n) pass the singularity floor, and the floor (m/rad)."""
@@ -94,7 +93,7 @@ def candidate_poses(
         batch = min(max(count, 256), max_draws - drawn)
         q = rng.uniform(lim[:, 0], lim[:, 1], size=(batch, model.n_joints))
         drawn += batch
-        mask, floor = _far_from_singular(model, q, min_sigma_ratio)
+        mask, floor = far_from_singular(model, q, min_sigma_ratio)
         kept.append(q[mask])
     pool = np.concatenate(kept) if kept else np.zeros((0, model.n_joints))
     if len(pool) < count:

@@ -36,7 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.core._errors import DataError, ModelError
+from robotcal.core import DataError, ModelError
 from robotcal.kinematics._chain import (
     Chain,
     _chain_of,
@@ -46,8 +46,7 @@ from robotcal.kinematics._chain import (
     _row_gains,
     _walk,
 )
-from robotcal.model._robot import Inertial, RobotModel
-from robotcal.model._rows import TRANS_X
+from robotcal.model import TRANS_X, Inertial, RobotModel
 
 STANDARD_GRAVITY = (0.0, 0.0, -9.81)
 """The default gravity, m/s^2, in the chain's world frame (the frame ``model.base`` is given in),

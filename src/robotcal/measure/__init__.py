@@ -1,6 +1,6 @@
 """Measurement data: joint readings with what was measured at each pose, and checks of readings against the robot (layer 4)."""
 
-from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
+from robotcal.core import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.measure._limits import (

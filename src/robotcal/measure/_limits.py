@@ -27,9 +27,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.core._errors import DataError
-from robotcal.core._units import format_value, joint_unit
-from robotcal.model._robot import RobotModel
+from robotcal.core import DataError, format_value, joint_unit
+from robotcal.model import RobotModel
 
 JOINT_LIMIT_MODES = ("strict", "warn", "ignore")
 REVOLUTE_TOLERANCE = 1e-3

@@ -15,8 +15,7 @@ from typing import Any, overload
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.core._errors import DataError
-from robotcal.core._random import generator
+from robotcal.core import DataError, generator
 
 
 @overload

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.core._errors import DataError
+from robotcal.core import DataError
 from robotcal.measure._measurements import _frozen
 
 

@@ -7,7 +7,7 @@ parameter families (:class:`Family`, :func:`register_family`), each with its con
 the kinematics.
 """
 
-from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
+from robotcal.core import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.model._families import (
@@ -19,12 +19,15 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         register_family,
     )
     from robotcal.model._robot import (
+        ANGLE_SCALE,
         JOINT_TYPES,
+        LENGTH_SCALE,
         Inertial,
         Joint,
         Mimic,
         RobotModel,
         check_name,
+        gain_problem,
         inertia_problem,
         repair_inertia,
     )
@@ -46,11 +49,16 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         OriginAxis,
         Row,
         StandardDH,
+        frame_doc,
     )
 
 __getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
+    "frame_doc",
+    "ANGLE_SCALE",
+    "LENGTH_SCALE",
+    "gain_problem",
     "CONVENTIONS",
     "FIXED",
     "ROT_X",

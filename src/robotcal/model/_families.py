@@ -39,8 +39,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import ModelError
-from robotcal.core._units import is_angle, is_length, joint_unit, quotient
+from robotcal.core import ModelError, is_angle, is_length, joint_unit, quotient
 from robotcal.model._rows import FRAME_FIELDS, FRAME_MOTIONS, Motion, frame_correction
 
 RobotModel = Any

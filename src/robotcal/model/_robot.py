@@ -62,9 +62,7 @@ from typing import Any, TypeVar
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.core._errors import ModelError, ParameterError
-from robotcal.core._transforms import matrix_to_rpy
-from robotcal.core._units import ANGLE_UNITS, LENGTH_UNITS
+from robotcal.core import ANGLE_UNITS, LENGTH_UNITS, ModelError, ParameterError, matrix_to_rpy
 from robotcal.model._families import (  # the scales are the families'; re-exported for the layers above
     ANGLE_SCALE,  # noqa: F401
     GAIN_SCALE,  # noqa: F401

@@ -36,8 +36,8 @@ from typing import Any, ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import ModelError
-from robotcal.core._transforms import (
+from robotcal.core import (
+    ModelError,
     align_z,
     axis_angle_matrix,
     matrix_to_rpy,

@@ -1,6 +1,6 @@
 """The parameter vector: its blocks (robot and nuisance) and the groups and patterns that select parameters by name (layer 2)."""
 
-from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
+from robotcal.core import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.params._groups import (

@@ -34,8 +34,8 @@ from __future__ import annotations
 import fnmatch
 from collections.abc import Sequence
 
-from robotcal.core._errors import ParameterError
-from robotcal.model._robot import RobotModel, gain_problem
+from robotcal.core import ParameterError
+from robotcal.model import RobotModel, gain_problem
 from robotcal.params._space import ROBOT_BLOCK, ParameterSpace
 
 

@@ -29,9 +29,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.core._errors import ParameterError
-from robotcal.model._families import Family
-from robotcal.model._robot import RobotModel
+from robotcal.core import ParameterError
+from robotcal.model import Family, RobotModel
 
 ROBOT_BLOCK = "robot"
 """Name of the block holding the robot's own parameters."""

@@ -1,6 +1,6 @@
 """The HTML report and the figures (layer 11)."""
 
-from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
+from robotcal.core import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.report._html import (

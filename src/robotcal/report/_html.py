@@ -25,13 +25,11 @@ from typing import Any
 
 import numpy as np
 
-from robotcal.core._errors import DataError, MissingExtraError
-from robotcal.core._units import display_unit, from_si, is_length
-from robotcal.identification._measurement import measurement_type
-from robotcal.io._files import check_derived_file, folder_lock, write_text_atomic
-from robotcal.validation._compare import NO_INTERVAL, VERDICTS, describe_noise, format_interval
-from robotcal.workflow._bundle import Bundle, read_bundle
-from robotcal.workflow._records import AccuracySummary, CvPoint, ErrorComparison, Holdout, ResultSummary
+from robotcal.core import DataError, MissingExtraError, display_unit, from_si, is_length
+from robotcal.identification import measurement_type
+from robotcal.io import check_derived_file, folder_lock, write_text_atomic
+from robotcal.validation import NO_INTERVAL, VERDICTS, describe_noise, format_interval
+from robotcal.workflow import AccuracySummary, Bundle, CvPoint, ErrorComparison, Holdout, ResultSummary, read_bundle
 
 try:
     import matplotlib

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 
-from robotcal.core._errors import MissingExtraError
-from robotcal.identification._solve import IdentificationResult
-from robotcal.validation._compare import Comparison
+from robotcal.core import MissingExtraError
+from robotcal.identification import IdentificationResult
+from robotcal.validation import Comparison
 
 try:
     import matplotlib

@@ -1,7 +1,7 @@
 """The MuJoCo multibody simulation that measures an as-built arm from its state, and the simulation study
 (:func:`study`, ``robotcal simulate`` in Python) (layer 6)."""
 
-from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
+from robotcal.core import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.simulation._as_built import as_built_values, draw_order

@@ -14,11 +14,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from robotcal.core._errors import DataError
-from robotcal.core._units import is_length
-from robotcal.model._families import ROBOT_FAMILIES
-from robotcal.model._robot import RobotModel
-from robotcal.params._space import ParameterSpace
+from robotcal.core import DataError, is_length
+from robotcal.model import ROBOT_FAMILIES, RobotModel
+from robotcal.params import ParameterSpace
 
 
 def draw_order(model: RobotModel) -> list[str]:

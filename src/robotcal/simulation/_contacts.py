@@ -25,11 +25,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial.transform import Rotation
 
-from robotcal.core._errors import DataError, SimulationError
-from robotcal.core._random import generator
-from robotcal.kinematics._chain import forward_kinematics, joint_jacobian
-from robotcal.measure._sets import DistanceData, PlaneContacts
-from robotcal.model._robot import RobotModel
+from robotcal.core import DataError, SimulationError, generator
+from robotcal.kinematics import forward_kinematics, joint_jacobian
+from robotcal.measure import DistanceData, PlaneContacts
+from robotcal.model import RobotModel
 from robotcal.simulation._mujoco import Simulator
 
 TOUCH_TOLERANCE = 1e-12

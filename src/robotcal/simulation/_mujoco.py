@@ -27,12 +27,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.core._errors import DataError, MissingExtraError, SimulationError
-from robotcal.core._units import joint_unit
-from robotcal.io._mjcf_writer import ServoSettings, build_spec
-from robotcal.kinematics._chain import joint_values
-from robotcal.measure._measurements import Measurements
-from robotcal.model._robot import RobotModel
+from robotcal.core import DataError, MissingExtraError, SimulationError, joint_unit
+from robotcal.io import ServoSettings, build_spec
+from robotcal.kinematics import joint_values
+from robotcal.measure import Measurements
+from robotcal.model import RobotModel
 
 try:
     import mujoco

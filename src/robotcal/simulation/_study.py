@@ -26,12 +26,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.core._errors import DataError
-from robotcal.core._transforms import xyz_rpy_to_matrix
+from robotcal.core import DataError, xyz_rpy_to_matrix
 from robotcal.io import ServoSettings, model_to_dict, write_csv, write_native, write_text_atomic
-from robotcal.kinematics._sampling import candidate_poses
-from robotcal.measure._measurements import Measurements
-from robotcal.model._robot import RobotModel
+from robotcal.kinematics import candidate_poses
+from robotcal.measure import Measurements
+from robotcal.model import RobotModel
 from robotcal.simulation._as_built import as_built_values
 from robotcal.simulation._contacts import (
     bar_poses,

@@ -1,9 +1,10 @@
 """Validation: held-out errors before and after calibration, with intervals and verdicts (layer 9)."""
 
-from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
+from robotcal.core import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.validation._compare import (
+        NO_INTERVAL,
         RESOLUTION_M,
         VERDICTS,
         Comparison,
@@ -16,10 +17,15 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         heldout_residuals,
         predicted_model_rms,
     )
+    from robotcal.validation._plausible import Plausibility, check_extent, check_fit
 
 __getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
+    "Plausibility",
+    "check_extent",
+    "check_fit",
+    "NO_INTERVAL",
     "Comparison",
     "RESOLUTION_M",
     "VERDICTS",

@@ -9,14 +9,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._random import generator
-from robotcal.core._units import QUANTITY_UNITS, format_value
-from robotcal.identification._measurement import measurement_model
-from robotcal.identification._solve import IdentificationResult
-from robotcal.identification._uncertainty import position_std
-from robotcal.kinematics._chain import forward_kinematics
-from robotcal.measure._measurements import Measurements
-from robotcal.model._robot import RobotModel
+from robotcal.core import QUANTITY_UNITS, format_value, generator
+from robotcal.identification import IdentificationResult, measurement_model, position_std
+from robotcal.kinematics import forward_kinematics
+from robotcal.measure import Measurements
+from robotcal.model import RobotModel
 
 
 @dataclass(frozen=True, kw_only=True)

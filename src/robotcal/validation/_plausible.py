@@ -37,12 +37,10 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError
-from robotcal.core._units import LENGTH_UNITS
-from robotcal.identification._measurement import measurement_model, type_kind
-from robotcal.identification._solve import IdentificationResult
-from robotcal.kinematics._chain import forward_kinematics, link_frames
-from robotcal.model._robot import RobotModel
+from robotcal.core import LENGTH_UNITS, DataError
+from robotcal.identification import IdentificationResult, measurement_model, type_kind
+from robotcal.kinematics import forward_kinematics, link_frames
+from robotcal.model import RobotModel
 
 EXTENT_RATIO = 100.0
 """Data whose extent is below 1/100 or above 100 times what the nominal model reaches at the same

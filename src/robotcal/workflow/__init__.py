@@ -1,6 +1,6 @@
 """Workflows: file-to-calibrated-robot calibration, cross-validation, the result bundle and its records (layer 10)."""
 
-from robotcal.core._lazy import TYPE_CHECKING, lazy_exports
+from robotcal.core import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
     from robotcal.workflow._bundle import (
@@ -16,6 +16,8 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         position_errors,
     )
     from robotcal.workflow._records import (
+        AccuracySummary,
+        CvPoint,
         ErrorComparison,
         Holdout,
         Poses,
@@ -26,6 +28,8 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
 __getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
+    "AccuracySummary",
+    "CvPoint",
     "Bundle",
     "CalibrationResult",
     "ErrorComparison",

@@ -10,16 +10,12 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError
-from robotcal.core._random import generator
-from robotcal.identification._identifiability import BASE_MARGIN, RANK_TOL, TIE_BREAK
-from robotcal.identification._point import pose_groups
-from robotcal.identification._solve import identify
-from robotcal.kinematics._chain import compile_chain, marker_jacobian
-from robotcal.measure._measurements import Measurements
-from robotcal.model._robot import RobotModel
-from robotcal.params._groups import parameter_groups, select_parameters
-from robotcal.params._space import ParameterSpace
+from robotcal.core import DataError, generator
+from robotcal.identification import BASE_MARGIN, RANK_TOL, TIE_BREAK, identify, pose_groups
+from robotcal.kinematics import compile_chain, marker_jacobian
+from robotcal.measure import Measurements
+from robotcal.model import RobotModel
+from robotcal.params import ParameterSpace, parameter_groups, select_parameters
 from robotcal.workflow._result import position_errors
 
 CV_FOLDS = 5

@@ -10,16 +10,24 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError
-from robotcal.core._random import generator
-from robotcal.identification._measurement import is_data, kinds_text, measurement_model, type_kind
-from robotcal.identification._planes import fixes_no_scale, scale_length, scale_warning
-from robotcal.identification._protocol import MeasurementModel
-from robotcal.identification._registration import Registration, register
-from robotcal.identification._solve import IdentificationResult, identify
-from robotcal.model._robot import RobotModel
-from robotcal.params._groups import select_names
-from robotcal.validation._compare import compare_errors, comparison_warnings, error_stats, heldout_residuals
+from robotcal.core import DataError, generator
+from robotcal.identification import (
+    IdentificationResult,
+    MeasurementModel,
+    Registration,
+    fixes_no_scale,
+    identify,
+    is_data,
+    kinds_text,
+    measurement_model,
+    register,
+    scale_length,
+    scale_warning,
+    type_kind,
+)
+from robotcal.model import RobotModel
+from robotcal.params import select_names
+from robotcal.validation import compare_errors, comparison_warnings, error_stats, heldout_residuals
 from robotcal.workflow._auto import _is_auto
 from robotcal.workflow._frame import FRAME_MEANING, FRAMES, _fallback, _frame_rule, _named_spec
 from robotcal.workflow._points import NO_HOLDOUT, _outliers_named

@@ -30,28 +30,29 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError, MissingExtraError, RobotcalWarning
-from robotcal.core._safe_io import current_limits
-from robotcal.identification._measurement import is_data, measurement_model
-from robotcal.io._datafiles import npz_arrays
-from robotcal.io._files import (
-    _strict_json,
+from robotcal.core import DataError, MissingExtraError, RobotcalWarning, current_limits
+from robotcal.identification import is_data, measurement_model
+from robotcal.io import (
     check_output_folder,
     json_bytes,
+    load_model,
+    model_from_bytes,
+    model_to_dict,
+    npz_arrays,
     npz_bytes,
     read_folder,
     read_member,
+    strict_json,
     write_folder,
 )
-from robotcal.io._yaml import load_model, model_from_bytes, model_to_dict
-from robotcal.kinematics._chain import marker_points
-from robotcal.measure._measurements import Measurements
-from robotcal.model._robot import RobotModel
+from robotcal.kinematics import marker_points
+from robotcal.measure import Measurements
+from robotcal.model import RobotModel
 from robotcal.workflow._records import ResultSummary
 from robotcal.workflow._result import CalibrationResult
 
 if TYPE_CHECKING:  # imported inside bundle_files
-    from robotcal.identification._uncertainty import AccuracyMap
+    from robotcal.identification import AccuracyMap
 
 RESULT_FILES = (
     "result.json",
@@ -134,8 +135,8 @@ def bundle_files(
     accuracy_samples : int
         Random configurations of the task-space accuracy map (seeded by ``result.seed``).
     """
-    from robotcal.identification._uncertainty import accuracy_map
-    from robotcal.io._yaml import gains_listed
+    from robotcal.identification import accuracy_map
+    from robotcal.io import gains_listed
 
     summary = result.to_dict(**(sources or {}))
     gained = gains_listed(result.calibrated)
@@ -178,7 +179,7 @@ def _report_arrays(result: CalibrationResult, amap: AccuracyMap, data: Any) -> d
 def _files(result: CalibrationResult, summary: dict[str, Any], arrays: dict[str, NDArray[Any]]) -> dict[str, bytes]:
     """The bundle's files, as bytes: ``result.json`` of ``summary`` (whose ``files`` it sets, and whose warnings
     say when MuJoCo is missing for ``calibrated.xml``), the models and ``report_data.npz`` of ``arrays``."""
-    from robotcal.io._urdf import urdf_string
+    from robotcal.io import urdf_string
 
     mjcf_string = _mjcf_writer(summary["warnings"])
     summary["files"] = [f for f in RESULT_FILES if mjcf_string or f not in OPTIONAL_FILES]
@@ -210,7 +211,7 @@ def _trajectory(model: RobotModel, data: Any) -> Measurements | None:
 def _mjcf_writer(notes: list[str]) -> Callable[[RobotModel], str] | None:
     """:func:`robotcal.io.mjcf_string`, or None (with a warning) when MuJoCo is not installed."""
     try:
-        from robotcal.io._mjcf import mjcf_string
+        from robotcal.io import mjcf_string
     except MissingExtraError as e:
         notes.append(f"calibrated.xml is not written: {e}")
         return None
@@ -299,7 +300,7 @@ class Bundle:
         raw = read_member(self.folder, "validation.json", current_limits().max_data_bytes, "validation file")
         if raw is None:
             return None
-        doc = _strict_json(raw, p)
+        doc = strict_json(raw, p)
         if not isinstance(doc, dict) or not isinstance(doc.get("result_sha256"), str):
             raise DataError(f'{p}: not a robotcal validation (no "result_sha256")')
         if doc["result_sha256"] != self.result_id:
@@ -386,7 +387,7 @@ def read_bundle(folder: str | Path) -> Bundle:
     if missing:
         raise DataError(f"{folder}: the manifest does not list {', '.join(missing)}: not a robotcal identify result")
     # the bytes that matched the manifest, not the files read again
-    doc = check_result_document(_strict_json(contents["result.json"], folder / "result.json"), folder / "result.json")
+    doc = check_result_document(strict_json(contents["result.json"], folder / "result.json"), folder / "result.json")
     try:
         summary = ResultSummary.from_dict(doc)
     except (KeyError, TypeError, ValueError, AttributeError) as e:

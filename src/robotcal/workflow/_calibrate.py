@@ -49,11 +49,10 @@ from collections.abc import Callable, Sequence
 from dataclasses import replace
 from typing import Any
 
-from robotcal.core._errors import DataError, ImplausibleError
-from robotcal.identification._measurement import type_of
-from robotcal.identification._point import pose_groups
-from robotcal.model._robot import RobotModel
-from robotcal.validation._plausible import check_extent, check_fit
+from robotcal.core import DataError, ImplausibleError
+from robotcal.identification import pose_groups, type_of
+from robotcal.model import RobotModel
+from robotcal.validation import check_extent, check_fit
 from robotcal.workflow._auto import CV_FOLDS, MIN_REDUNDANCY, SIGNIFICANCE, candidate_sets
 from robotcal.workflow._blocks import _blocks_of, calibrate_blocks
 from robotcal.workflow._frame import (

@@ -9,15 +9,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError
-from robotcal.identification._registration import register
-from robotcal.identification._result import without_fixed
-from robotcal.identification._solve import IdentificationResult
-from robotcal.measure._measurements import Measurements
-from robotcal.model._robot import RobotModel
-from robotcal.params._groups import select_names, select_parameters
-from robotcal.params._space import ParameterSpace
-from robotcal.validation._compare import compare_errors, format_interval
+from robotcal.core import DataError
+from robotcal.identification import IdentificationResult, register, without_fixed
+from robotcal.measure import Measurements
+from robotcal.model import RobotModel
+from robotcal.params import ParameterSpace, select_names, select_parameters
+from robotcal.validation import compare_errors, format_interval
 from robotcal.workflow._result import position_errors
 
 FRAMES = "base,tool"

@@ -10,16 +10,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._errors import DataError, IdentifiabilityError
-from robotcal.core._random import generator
-from robotcal.identification._point import pose_groups
-from robotcal.identification._registration import Registration, register
-from robotcal.identification._solve import IdentificationResult, identify
-from robotcal.measure._measurements import Measurements
-from robotcal.model._robot import RobotModel
-from robotcal.params._groups import select_names
-from robotcal.params._space import ParameterSpace
-from robotcal.validation._compare import compare_errors, comparison_warnings, error_stats
+from robotcal.core import DataError, IdentifiabilityError, generator
+from robotcal.identification import IdentificationResult, Registration, identify, pose_groups, register
+from robotcal.measure import Measurements
+from robotcal.model import RobotModel
+from robotcal.params import ParameterSpace, select_names
+from robotcal.validation import compare_errors, comparison_warnings, error_stats
 from robotcal.workflow._auto import _auto, _folds, _is_auto
 from robotcal.workflow._frame import (
     _fallback,

@@ -9,14 +9,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core._transforms import matrix_to_rpy
-from robotcal.identification._registration import Registration
-from robotcal.identification._solve import IdentificationResult
-from robotcal.kinematics._chain import compile_chain, marker_points
-from robotcal.measure._measurements import Measurements
-from robotcal.model._robot import RobotModel
-from robotcal.validation._compare import error_stats
-from robotcal.validation._plausible import Plausibility
+from robotcal.core import matrix_to_rpy
+from robotcal.identification import IdentificationResult, Registration
+from robotcal.kinematics import compile_chain, marker_points
+from robotcal.measure import Measurements
+from robotcal.model import RobotModel
+from robotcal.validation import Plausibility, error_stats
 from robotcal.workflow._records import Holdout, Poses
 
 

@@ -12,13 +12,12 @@ from typing import Any
 
 import numpy as np
 
-from robotcal.core._errors import DataError
-from robotcal.identification._measurement import measurement_model, measurement_type, type_kind
-from robotcal.identification._registration import register
-from robotcal.kinematics._chain import forward_kinematics
-from robotcal.measure._measurements import Measurements
-from robotcal.model._robot import RobotModel
-from robotcal.validation._compare import RESOLUTION_M, compare_errors, comparison_warnings
+from robotcal.core import DataError
+from robotcal.identification import measurement_model, measurement_type, register, type_kind
+from robotcal.kinematics import forward_kinematics
+from robotcal.measure import Measurements
+from robotcal.model import RobotModel
+from robotcal.validation import RESOLUTION_M, compare_errors, comparison_warnings
 from robotcal.workflow._bundle import Bundle
 from robotcal.workflow._calibrate import FRAME_RULES
 
