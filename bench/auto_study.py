@@ -13,9 +13,9 @@ import time
 import numpy as np
 
 from robotcal import Measurements, forward_kinematics, load_builtin
-from robotcal.design._poses import candidate_poses
-from robotcal.params._groups import parameter_groups
-from robotcal.workflow._calibrate import calibrate
+from robotcal.design import candidate_poses
+from robotcal.params import parameter_groups
+from robotcal.workflow import calibrate
 
 
 def main() -> None:

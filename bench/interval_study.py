@@ -23,10 +23,10 @@ import warnings
 import numpy as np
 
 from robotcal import Measurements, forward_kinematics, load_builtin
-from robotcal.design._poses import candidate_poses
+from robotcal.design import candidate_poses
 from robotcal.simulation import as_built_values
-from robotcal.validation._compare import compare_errors
-from robotcal.workflow._calibrate import calibrate, position_errors
+from robotcal.validation import compare_errors
+from robotcal.workflow import calibrate, position_errors
 
 SIGMA = 1e-4
 

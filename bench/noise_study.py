@@ -13,9 +13,9 @@ import numpy as np
 
 from robotcal import identify, load_builtin, load_builtin_as_built
 from robotcal.apps.demo import DURATION_S, SAMPLE_DT_S, heldout_trajectory
-from robotcal.design._poses import select_from_trajectory
-from robotcal.simulation._mujoco import Simulator, SineTrajectory
-from robotcal.validation._compare import compare
+from robotcal.design import select_from_trajectory
+from robotcal.simulation import Simulator, SineTrajectory
+from robotcal.validation import compare
 
 
 def main() -> None:

@@ -21,8 +21,8 @@ from robotcal.apps.demo import (
     _pose_design_comparison,
     heldout_trajectory,
 )
-from robotcal.design._poses import select_from_trajectory
-from robotcal.simulation._mujoco import Simulator, SineTrajectory
+from robotcal.design import select_from_trajectory
+from robotcal.simulation import Simulator, SineTrajectory
 
 
 def main() -> None:

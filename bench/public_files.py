@@ -63,8 +63,8 @@ def _steps(model: str) -> list[tuple[str, list[str]]]:
 
 def _chain(path: Path) -> tuple[str, str, str]:
     """(chain, joints, note) as the loader chooses them, or ("-", "-", error)."""
-    from robotcal.core._errors import RobotcalError, RobotcalNote
-    from robotcal.io._loading import load_robot
+    from robotcal.core import RobotcalError, RobotcalNote
+    from robotcal.io import load_robot
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

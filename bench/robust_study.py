@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from robotcal import Measurements, forward_kinematics, identify, load_builtin
-from robotcal.design._poses import candidate_poses
+from robotcal.design import candidate_poses
 from robotcal.params import ParameterSpace
 
 

@@ -14,7 +14,7 @@ import numpy as np
 from robotcal import forward_kinematics, load_builtin, load_builtin_as_built, parameter_jacobian
 from robotcal.kinematics import compile_chain
 from robotcal.params import ParameterSpace
-from robotcal.simulation._mujoco import Simulator, SineTrajectory
+from robotcal.simulation import Simulator, SineTrajectory
 
 
 def best_of(fn, repeat: int = 5) -> float:

@@ -7,8 +7,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from robotcal.core._transforms import xyz_rpy_to_matrix
-from robotcal.model._robot import Inertial, Joint, RobotModel
+from robotcal.core import xyz_rpy_to_matrix
+from robotcal.model import Inertial, Joint, RobotModel
 
 
 def random_model(

@@ -41,7 +41,7 @@ import robotcal.simulation._mujoco  # noqa: F401
 import robotcal.workflow._bundle  # noqa: F401  (imported before forking, so that children start at once)
 import robotcal.workflow._calibrate  # noqa: F401
 import robotcal.workflow._validate  # noqa: F401
-from robotcal.core._errors import RobotcalError
+from robotcal.core import RobotcalError
 
 PAUSE = 0.004  # s after each file, so that kills land inside the writing phase
 _notify = -1

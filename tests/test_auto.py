@@ -14,9 +14,9 @@ import pytest
 
 from conftest import measure, perturbed
 from robotcal import load_builtin
-from robotcal.design._poses import candidate_poses
-from robotcal.params._groups import parameter_groups
-from robotcal.workflow._calibrate import calibrate
+from robotcal.design import candidate_poses
+from robotcal.params import parameter_groups
+from robotcal.workflow import calibrate
 
 
 @pytest.mark.slow  # a multi-seed study: make test-slow
@@ -50,8 +50,8 @@ def test_tool_point_on_the_last_axis_warns_only_when_it_means_something():
     """
     from dataclasses import replace
 
-    from robotcal.core._transforms import xyz_rpy_to_matrix
-    from robotcal.design._poses import design_poses
+    from robotcal.core import xyz_rpy_to_matrix
+    from robotcal.design import design_poses
 
     model = load_builtin("ur5e")
     marker = xyz_rpy_to_matrix([0, 0, 0.1], [0, 0, 0])
@@ -74,7 +74,7 @@ def test_tool_point_on_the_last_axis_warns_only_when_it_means_something():
 def test_auto_reaches_the_noise_floor_on_urdf_rows(tmp_path):
     """A URDF-style arm has seven parameters per joint, so the identifiable set is a small part
     of the candidates: ``auto`` must still try sets large enough to reach it (30 poses, 0.05 mm)."""
-    from robotcal.io._urdf import read_urdf, urdf_string
+    from robotcal.io import read_urdf, urdf_string
 
     (tmp_path / "ur5e.urdf").write_text(urdf_string(load_builtin("ur5e")))
     model = read_urdf(tmp_path / "ur5e.urdf")

@@ -16,9 +16,9 @@ import pytest
 from conftest import measure, perturbed
 from robotcal import identify, load_builtin
 from robotcal.apps.cli import main
-from robotcal.design._poses import candidate_poses
-from robotcal.io._datafiles import write_native
-from robotcal.params._groups import parameter_groups
+from robotcal.design import candidate_poses
+from robotcal.io import write_native
+from robotcal.params import parameter_groups
 
 ARMS = ["paper-arm", "franka-panda", "kuka-iiwa14", "ur5e"]
 ERRORS = {"d": "d*", "offsets": "joint_offsets", "all": "all"}
@@ -109,8 +109,8 @@ def test_strict_names_only_the_asked_parameters_not_the_frames_fitted_along():
     """With ``unidentifiable="error"`` the frames that registration estimated are nuisance
     parameters: ``d1`` against ``base_z`` is no reason to refuse ``joint_offsets``; the tool
     point on the last axis (theta7 invisible) is."""
-    from robotcal.core._errors import IdentifiabilityError
-    from robotcal.workflow._calibrate import calibrate
+    from robotcal.core import IdentifiabilityError
+    from robotcal.workflow import calibrate
 
     model = load_builtin("kuka-iiwa14")
     truth = _truth(model, "offsets", seed=3)

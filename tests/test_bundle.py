@@ -16,13 +16,12 @@ import pytest
 from conftest import measure, perturbed
 from robotcal import load_builtin
 from robotcal.apps.cli import main
-from robotcal.core._errors import DataError, RobotcalWarning
-from robotcal.design._poses import candidate_poses
-from robotcal.io._files import OutputError, verify_folder
-from robotcal.report._html import render_report, write_report
-from robotcal.validation._compare import compare_errors
-from robotcal.workflow._bundle import RESULT_FILES, read_bundle, write_bundle
-from robotcal.workflow._calibrate import calibrate, position_errors
+from robotcal.core import DataError, RobotcalWarning
+from robotcal.design import candidate_poses
+from robotcal.io import OutputError, verify_folder
+from robotcal.report import render_report, write_report
+from robotcal.validation import compare_errors
+from robotcal.workflow import RESULT_FILES, calibrate, position_errors, read_bundle, write_bundle
 
 MODEL = "ur5e"
 
@@ -67,7 +66,7 @@ def data():
 
 @pytest.fixture(scope="module")
 def npz(tmp_path_factory, data):
-    from robotcal.io._datafiles import write_native
+    from robotcal.io import write_native
 
     model, d = data
     p = tmp_path_factory.mktemp("npz") / "m.npz"
@@ -309,7 +308,7 @@ def test_an_improvement_that_is_not_significant_is_said_so(data):
     q = candidate_poses(model, 60, seed=5)
     from dataclasses import replace
 
-    from robotcal.core._transforms import xyz_rpy_to_matrix
+    from robotcal.core import xyz_rpy_to_matrix
 
     truth = replace(model, base=xyz_rpy_to_matrix([0.01, -0.02, 0.005], [0.001, 0.002, -0.001]) @ model.base)
     c = calibrate(model, measure(truth, q, 1e-4, 3), "joint_offsets,base,tool", holdout=0.3, seed=0)
@@ -321,7 +320,7 @@ def test_an_improvement_that_is_not_significant_is_said_so(data):
 
 
 def test_validate_warns_when_the_calibration_is_worse(tmp_path, capsys):
-    from robotcal.io._datafiles import write_native
+    from robotcal.io import write_native
 
     model = load_builtin(MODEL)
     robot_a = perturbed(model, np.random.default_rng(1), 2e-3, names=["a2", "a3", "d4", "d5", "d6"])  # calibrated ...
@@ -381,8 +380,7 @@ def test_folder_swap_without_renameat2_and_recovery_after_a_kill(tmp_path, monke
 def test_a_python_user_gets_the_cli_report_for_the_same_data(tmp_path, capsys):
     """calibrate + write_bundle + write_report from Python give the CLI's bundle and report, byte for byte."""
     from robotcal import Measurements
-    from robotcal.io._datafiles import read_measurements, write_native
-    from robotcal.io._loading import load_robot
+    from robotcal.io import load_robot, read_measurements, write_native
 
     model = load_builtin(MODEL)
     truth = perturbed(model, np.random.default_rng(5))

@@ -13,9 +13,8 @@ import numpy as np
 import pytest
 
 from robotcal.apps.cli import main
-from robotcal.core._errors import ModelError, RobotcalNote, RobotcalWarning
-from robotcal.io import read_native
-from robotcal.io._loading import load_robot
+from robotcal.core import ModelError, RobotcalNote, RobotcalWarning
+from robotcal.io import load_robot, read_native
 from robotcal.kinematics import forward_kinematics
 
 MODELS = Path(__file__).parent / "models" / "chains"

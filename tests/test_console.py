@@ -16,17 +16,13 @@ import yaml
 from robotcal import calibrate, forward_kinematics, identify, load_builtin
 from robotcal.apps._progress import PERIOD_S, REPEAT_S, PlainLines
 from robotcal.apps.cli import figure, main
-from robotcal.core._errors import DataError, IdentifiabilityError
+from robotcal.core import DataError, IdentifiabilityError
 from robotcal.design import candidate_poses
 from robotcal.identification import scale_length
 from robotcal.identification._fixed_point import total_message
-from robotcal.io._datafiles import write_csv, write_native
-from robotcal.io._loading import load_robot
-from robotcal.io._mjcf import mjcf_string
-from robotcal.io._urdf import urdf_string
+from robotcal.io import load_robot, mjcf_string, urdf_string, write_csv, write_native
 from robotcal.measure import Measurements, PlaneContacts
-from robotcal.simulation import as_built_values
-from robotcal.simulation._contacts import contact_starts, plane_setup
+from robotcal.simulation import as_built_values, contact_starts, plane_setup
 
 UR5E = load_builtin("ur5e")
 

@@ -9,12 +9,18 @@ import pytest
 
 from robotcal import load_builtin
 from robotcal.apps.cli import main
-from robotcal.core._errors import DataError
-from robotcal.io._mjcf_writer import ServoSettings
-from robotcal.kinematics._chain import forward_kinematics
-from robotcal.simulation import SETUP_COMMENT
-from robotcal.simulation._contacts import bar_poses, contact_starts, plane_setup, simulate_distances, touch_planes
-from robotcal.simulation._mujoco import Simulator
+from robotcal.core import DataError
+from robotcal.io import ServoSettings
+from robotcal.kinematics import forward_kinematics
+from robotcal.simulation import (
+    SETUP_COMMENT,
+    Simulator,
+    bar_poses,
+    contact_starts,
+    plane_setup,
+    simulate_distances,
+    touch_planes,
+)
 
 NOMINAL = load_builtin("ur5e")
 
@@ -96,6 +102,6 @@ def test_simulate_writes_the_set_up_into_the_truth_file(tmp_path, capsys):
     text = out.read_text().splitlines()
     assert text[1] == ",".join(NOMINAL.joint_names) + ",plane" and len(text) == 11
     # the truth file is still a robot description that --model reads
-    from robotcal.io._loading import load_robot
+    from robotcal.io import load_robot
 
     assert load_robot(str(truth)).n_joints == 6

@@ -8,18 +8,12 @@ import pytest
 from robotcal import identify, load_builtin, load_builtin_as_built
 from robotcal.apps.cli import main
 from robotcal.apps.demo import DURATION_S, SAMPLE_DT_S
-from robotcal.core._errors import DataError
-from robotcal.design._poses import (
-    CRITERIA,
-    _criterion_values,
-    candidate_poses,
-    design_poses,
-    filter_candidates,
-    select_from_trajectory,
-)
-from robotcal.kinematics._chain import parameter_jacobian
-from robotcal.params._groups import select_parameters
-from robotcal.simulation._mujoco import Simulator, SineTrajectory
+from robotcal.core import DataError
+from robotcal.design import CRITERIA, candidate_poses, design_poses, filter_candidates, select_from_trajectory
+from robotcal.design._poses import _criterion_values
+from robotcal.kinematics import parameter_jacobian
+from robotcal.params import select_parameters
+from robotcal.simulation import Simulator, SineTrajectory
 
 
 def _information(model, q, names):
@@ -80,7 +74,7 @@ def test_singular_pools_are_refused():
         filter_candidates(model, np.zeros((5, 7)))  # arm hanging straight: all axes aligned
     from dataclasses import replace
 
-    from robotcal.model._robot import RobotModel
+    from robotcal.model import RobotModel
 
     tight = RobotModel(model.name, tuple(replace(j, limits=(-1e-4, 1e-4)) for j in model.joints))
     with pytest.raises(DataError, match="away from singularities"):

@@ -12,9 +12,8 @@ import yaml
 from conftest import random_model
 from robotcal import forward_kinematics, load_builtin, load_model, save_model
 from robotcal.apps.cli import main
-from robotcal.core._errors import ModelError, RobotcalError
-from robotcal.io._builtin import builtin_path
-from robotcal.io._yaml import load_as_built
+from robotcal.core import ModelError, RobotcalError
+from robotcal.io import builtin_path, load_as_built
 
 
 def _doc() -> dict:
@@ -193,8 +192,8 @@ def test_cli_takes_negative_numbers_in_comma_lists(tmp_path, capsys):
         "--device-frame", "-2,1.5,0.3,20,-10,75", "--out", str(out), "--truth", str(tmp_path / "t.yaml"),
     )  # fmt: skip
     assert code == 0, err
-    from robotcal.core._transforms import xyz_rpy_to_matrix
-    from robotcal.io._datafiles import read_native
+    from robotcal.core import xyz_rpy_to_matrix
+    from robotcal.io import read_native
 
     truth = load_model(tmp_path / "t.yaml")  # the simulated robot, in the world frame, marker included
     model = load_builtin("ur5e")
@@ -249,9 +248,9 @@ def test_library_errors_name_the_parameter_and_the_cli_its_option(tmp_path, caps
     from conftest import measure
     from robotcal import calibrate
     from robotcal.apps.cli import PARAMETER_FLAGS, cli_message
-    from robotcal.core._errors import DataError
+    from robotcal.core import DataError
     from robotcal.design import candidate_poses
-    from robotcal.io._datafiles import write_csv
+    from robotcal.io import write_csv
 
     model = load_builtin("ur5e")
     data = measure(model, candidate_poses(model, 12, seed=1))

@@ -12,12 +12,10 @@ import pytest
 from conftest import calibration_space, measure, perturbed
 from robotcal import forward_kinematics, load_builtin, load_model
 from robotcal.apps.cli import main
-from robotcal.core._errors import DataError
-from robotcal.core._transforms import axis_angle_matrix
-from robotcal.design._poses import candidate_poses
-from robotcal.io._datafiles import read_csv, read_native, write_csv
-from robotcal.io._urdf import read_urdf
-from robotcal.workflow._calibrate import calibrate
+from robotcal.core import DataError, axis_angle_matrix
+from robotcal.design import candidate_poses
+from robotcal.io import read_csv, read_native, read_urdf, write_csv
+from robotcal.workflow import calibrate
 
 MODEL = "kuka-iiwa14"
 
@@ -85,7 +83,7 @@ def test_simulate_identify_recovers_the_as_built_arm(simulated):
     assert np.abs(forward_kinematics(cal, q)[:, :3, 3] - ref).max() < 1e-9
     urdf = read_urdf(d / "res" / "calibrated.urdf", tip_link="tool")
     assert np.abs(forward_kinematics(urdf, q)[:, :3, 3] - ref).max() < 1e-9
-    from robotcal.io._mjcf import read_mjcf
+    from robotcal.io import read_mjcf
 
     mj = read_mjcf(d / "res" / "calibrated.xml", tip_site="tool")
     assert np.abs(forward_kinematics(mj, q)[:, :3, 3] - ref).max() < 1e-9
@@ -457,7 +455,7 @@ def test_designed_poses_drive_the_simulation(tmp_path, capsys):
         )
         == 0
     )
-    from robotcal.io._datafiles import read_poses
+    from robotcal.io import read_poses
 
     q = read_poses(tmp_path / "p.csv", load_builtin("ur5e"))
     data, _ = read_native(tmp_path / "m.npz", load_builtin("ur5e"))
@@ -485,7 +483,7 @@ def test_simulate_records_positions_only_unless_asked(tmp_path, capsys):
     np.testing.assert_array_equal(both.position, data.position)  # the orientation noise is a stream of its own
     from scipy.spatial.transform import Rotation
 
-    from robotcal.kinematics._chain import forward_kinematics as fk
+    from robotcal.kinematics import forward_kinematics as fk
 
     exact = fk(load_builtin("ur5e"), both.q)[:, :3, :3]
     angle = Rotation.from_matrix(both.orientation @ np.swapaxes(exact, 1, 2)).magnitude()
@@ -594,7 +592,7 @@ def test_error_and_noise_seeds_are_separate_and_truth_files_simulate_again(tmp_p
 
 
 def test_models_quiet_and_dropped_rows_on_the_console(tmp_path, capsys):
-    from robotcal.io._builtin import builtin_models
+    from robotcal.io import builtin_models
 
     code, out, _ = _run(capsys, "models", "--quiet")
     assert code == 0 and out.split() == list(builtin_models())

@@ -23,12 +23,11 @@ from conftest import measure, perturbed
 from limits_cases_folders import CASES, DATA, identify
 from robotcal import load_builtin
 from robotcal.apps.cli import main
-from robotcal.core._errors import RobotcalError
-from robotcal.design._poses import candidate_poses
-from robotcal.io._datafiles import write_native
-from robotcal.io._files import OutputError, write_folder
-from robotcal.report._html import write_report
-from robotcal.workflow._bundle import read_bundle
+from robotcal.core import RobotcalError
+from robotcal.design import candidate_poses
+from robotcal.io import OutputError, write_folder, write_native
+from robotcal.report import write_report
+from robotcal.workflow import read_bundle
 
 FAST = 1.0
 """Seconds within which a refusal before work, or of a tampered folder, must come."""
@@ -282,7 +281,7 @@ def _states(cmd: str, ctx: Ctx, other: Path) -> tuple[list[str], object]:
     out = ctx.tmp / "sim.npz"
 
     def state():
-        from robotcal.io._datafiles import read_native
+        from robotcal.io import read_native
 
         return {11: "old", 12: "new"}.get(read_native(out)[0].meta["seed"], "unexpected")
 
@@ -441,8 +440,8 @@ def test_two_identify_runs_into_one_folder_at_once(tmp_path, prepared):
 def test_write_bundle_checks_the_folder_before_its_work(tmp_path, prepared, monkeypatch):
     """From Python: write_bundle refuses a folder with a user's file, with force=True, before the accuracy map."""
     import robotcal.identification._uncertainty as unc
-    from robotcal.io._datafiles import read_measurements
-    from robotcal.workflow._bundle import write_bundle
+    from robotcal.io import read_measurements
+    from robotcal.workflow import write_bundle
 
     model = load_builtin("ur5e")
     c = calibrate_module.calibrate(model, read_measurements(prepared.data, model)[0], "joint_offsets,base,tool")

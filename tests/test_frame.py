@@ -18,16 +18,12 @@ import pytest
 from conftest import measure, perturbed
 from robotcal import load_builtin
 from robotcal.apps.cli import cli_message, main
-from robotcal.core._errors import DataError
-from robotcal.core._transforms import xyz_rpy_to_matrix
-from robotcal.design._poses import candidate_poses, select_from_trajectory
-from robotcal.identification._solve import identify
-from robotcal.io._datafiles import write_native
-from robotcal.io._yaml import load_model
-from robotcal.report._html import render_report
-from robotcal.workflow._bundle import read_bundle, write_bundle
-from robotcal.workflow._calibrate import calibrate, position_errors
-from robotcal.workflow._validate import validate
+from robotcal.core import DataError, xyz_rpy_to_matrix
+from robotcal.design import candidate_poses, select_from_trajectory
+from robotcal.identification import identify
+from robotcal.io import load_model, write_native
+from robotcal.report import render_report
+from robotcal.workflow import calibrate, position_errors, read_bundle, validate, write_bundle
 
 PRIOR = "prior" in inspect.signature(identify).parameters
 """Whether identify has the estimated prior of issue 14 point 1 (the lead's, in parallel): without it the
@@ -53,9 +49,8 @@ def _rms_mm(e: np.ndarray) -> float:
 def paper(tmp_path_factory):
     """The demo's case: the paper arm's 14 sine poses (MuJoCo, positions only, 0.05 mm) and the held-out trajectory."""
     from robotcal.apps.demo import DURATION_S, N_POSES, SAMPLE_DT_S, heldout_trajectory
-    from robotcal.io._builtin import resolve_model_path
-    from robotcal.io._yaml import load_as_built
-    from robotcal.simulation._mujoco import Simulator, SineTrajectory
+    from robotcal.io import load_as_built, resolve_model_path
+    from robotcal.simulation import Simulator, SineTrajectory
 
     nominal = load_builtin("paper-arm")
     sim = Simulator(load_as_built(resolve_model_path("paper-arm")))

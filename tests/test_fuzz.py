@@ -16,9 +16,8 @@ from hypothesis import strategies as st
 
 from robotcal import forward_kinematics, load_builtin, load_model
 from robotcal.apps.cli import main
-from robotcal.core._errors import DataError, RobotcalError
-from robotcal.io._builtin import builtin_path
-from robotcal.io._datafiles import read_csv
+from robotcal.core import DataError, RobotcalError
+from robotcal.io import builtin_path, read_csv
 
 MODEL = load_builtin("kuka-iiwa14")
 HEADER = list(MODEL.joint_names) + ["x", "y", "z"]

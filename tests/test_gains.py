@@ -15,13 +15,19 @@ from robotcal.apps.cli import main
 from robotcal.core import ModelError, ParameterError, RobotcalWarning
 from robotcal.core import _units as units
 from robotcal.design import candidate_poses, design_poses
-from robotcal.io import mjcf_string, urdf_string  # the public names: the ones the docs promise warn
-from robotcal.io._datafiles import write_csv
-from robotcal.io._mjcf_writer import ServoSettings
-from robotcal.io._yaml import load_as_built, load_model, model_to_dict, save_model
-from robotcal.kinematics._chain import joint_jacobian, joint_values, parameter_jacobian
+from robotcal.io import (  # the public names: the ones the docs promise warn
+    ServoSettings,
+    load_as_built,
+    load_model,
+    mjcf_string,
+    model_to_dict,
+    save_model,
+    urdf_string,
+    write_csv,
+)
+from robotcal.kinematics import joint_jacobian, joint_values, parameter_jacobian
 from robotcal.measure import Measurements
-from robotcal.params._groups import select_names, select_parameters
+from robotcal.params import select_names, select_parameters
 from robotcal.report._html import _fmt
 from robotcal.simulation import Simulator
 

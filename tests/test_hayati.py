@@ -9,8 +9,8 @@ import pytest
 
 from conftest import calibration_space, measure, perturbed
 from robotcal import forward_kinematics, identify, load_builtin
-from robotcal.design._poses import candidate_poses, design_poses
-from robotcal.model._robot import RobotModel
+from robotcal.design import candidate_poses, design_poses
+from robotcal.model import RobotModel
 
 SIGMA = 5e-5
 

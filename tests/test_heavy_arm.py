@@ -15,10 +15,9 @@ import pytest
 import robotcal
 from robotcal import forward_kinematics
 from robotcal.apps.cli import main
-from robotcal.design._poses import candidate_poses, design_poses
-from robotcal.io._loading import load_robot
-from robotcal.io._mjcf_writer import ServoSettings
-from robotcal.simulation._mujoco import SettleError, Simulator
+from robotcal.design import candidate_poses, design_poses
+from robotcal.io import ServoSettings, load_robot
+from robotcal.simulation import SettleError, Simulator
 
 HEAVY = Path(__file__).parent / "models" / "kr210-like.yaml"
 # what the test perturbs and identifies: every one is identifiable from tool positions with the

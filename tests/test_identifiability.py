@@ -7,9 +7,9 @@ import pytest
 
 from conftest import measure, perturbed
 from robotcal import forward_kinematics, identify, load_builtin
-from robotcal.core._errors import IdentifiabilityError
-from robotcal.design._poses import candidate_poses
-from robotcal.identification._identifiability import analyze_jacobian, observability_indices
+from robotcal.core import IdentifiabilityError
+from robotcal.design import candidate_poses
+from robotcal.identification import analyze_jacobian, observability_indices
 
 
 def test_observability_indices_match_hand_computed_values():

@@ -7,9 +7,9 @@ import pytest
 
 from conftest import random_model
 from robotcal import Measurements, forward_kinematics, identify, load_builtin, load_builtin_as_built
-from robotcal.core._errors import DataError, IdentifiabilityError, ParameterError
-from robotcal.identification._identifiability import analyze_jacobian
-from robotcal.params._groups import select_parameters
+from robotcal.core import DataError, IdentifiabilityError, ParameterError
+from robotcal.identification import analyze_jacobian
+from robotcal.params import select_parameters
 
 
 def _measure(truth, q):

@@ -5,13 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robotcal.core._errors import ModelError, RobotcalWarning
-from robotcal.io._inertia import checked_inertia
-from robotcal.io._mjcf import read_mjcf
-from robotcal.io._urdf import read_urdf
+from robotcal.core import ModelError, RobotcalWarning
+from robotcal.io import checked_inertia, load_model, read_mjcf, read_urdf
 from robotcal.io._xml import follower_tail, gripper_named
-from robotcal.io._yaml import load_model
-from robotcal.model._robot import repair_inertia
+from robotcal.model import repair_inertia
 
 BAD = (0.01, 0.01, 0.05, 0.0, 0.0, 0.0)  # principal moments violate the triangle inequality (0.01 + 0.01 < 0.05)
 

@@ -19,18 +19,18 @@ import pytest
 
 from robotcal import forward_kinematics, load_builtin, load_model
 from robotcal.apps.cli import main
-from robotcal.core._errors import DataError, ModelError, RobotcalError
-from robotcal.core._safe_io import MAX_COLUMNS, MAX_DEPTH, MAX_LINE_BYTES, Limits, raised_limits
-from robotcal.io._datafiles import (
-    read_csv,
-    read_measurements,
-    read_native,
-    read_poses,
-    write_native,
-    write_poses,
+from robotcal.core import (
+    MAX_COLUMNS,
+    MAX_DEPTH,
+    MAX_LINE_BYTES,
+    DataError,
+    Limits,
+    ModelError,
+    RobotcalError,
+    raised_limits,
 )
-from robotcal.io._loading import load_robot
-from robotcal.measure._measurements import Measurements
+from robotcal.io import load_robot, read_csv, read_measurements, read_native, read_poses, write_native, write_poses
+from robotcal.measure import Measurements
 
 MODEL = load_builtin("kuka-iiwa14")
 JOINTS = list(MODEL.joint_names)
@@ -258,7 +258,7 @@ def _files(tmp_path: Path) -> dict[str, Path]:
         "urdf": tmp_path / "arm.urdf",
         "mjcf": tmp_path / "arm.xml",
     }
-    from robotcal.io._builtin import builtin_path
+    from robotcal.io import builtin_path
 
     files["yaml"].write_text(builtin_path("paper-arm").read_text())
     files["urdf"].write_text(URDF)
@@ -445,7 +445,7 @@ def test_deep_yaml_and_a_5001_digit_integer_are_one_line_errors(tmp_path, capsys
             rf"deep\.yaml: (line 1: YAML nesting deeper than the limit of {MAX_DEPTH}"
             r"|not valid YAML \(.*exceeded maximum nesting depth)",
         )  # libyaml stops at 1000 by itself
-    from robotcal.io._builtin import builtin_path
+    from robotcal.io import builtin_path
 
     doc = builtin_path("paper-arm").read_text()
     digits = "9" * 5001
@@ -469,7 +469,7 @@ def test_deep_yaml_and_a_5001_digit_integer_are_one_line_errors(tmp_path, capsys
     "text,value", [("d: 1_0", "'1_0'"), ("d: 1:30", "'1:30'"), ("d: 0x1F", "'0x1F'"), ("d: '\u0661'", "'\u0661'")]
 )
 def test_yaml_numbers_are_plain_decimals(tmp_path, text, value):
-    from robotcal.io._builtin import builtin_path
+    from robotcal.io import builtin_path
 
     doc = builtin_path("paper-arm").read_text()
     p = _yaml(tmp_path, re.sub(r"(?m)^(\s*)d: \S+", lambda m: m.group(1) + text, doc, count=1))
@@ -595,7 +595,7 @@ def test_a_block_with_comments_quotes_and_bad_rows_keeps_its_order(tmp_path):
 @pytest.mark.parametrize("loader", range(len(__import__("robotcal.core._safe_io", fromlist=["_LOADERS"])._LOADERS)))
 def test_both_yaml_parsers_bound_and_read_alike(tmp_path, monkeypatch, loader):
     from robotcal.core import _safe_io as safe_io
-    from robotcal.io._builtin import builtin_path
+    from robotcal.io import builtin_path
 
     monkeypatch.setattr(safe_io, "_LOADERS", [safe_io._LOADERS[loader]])
     bomb = "a: &a [x, x, x, x, x, x, x, x, x, x]\n" + "".join(
@@ -652,7 +652,7 @@ def test_mjcf_includes_are_checked_with_the_asset_folders_of_the_including_file(
     """An included file's mesh is looked up under the main file's meshdir, where a FIFO waits."""
     import os
 
-    from robotcal.io._mjcf import read_mjcf
+    from robotcal.io import read_mjcf
 
     (tmp_path / "assets").mkdir()
     os.mkfifo(tmp_path / "assets" / "m.stl")
@@ -669,7 +669,7 @@ def test_an_mjcf_included_many_times_is_read_once(tmp_path):
     """Fourteen levels, each including the next twice: checked in well under a second, not 2^14 reads."""
     import time
 
-    from robotcal.io._xml import parse_xml
+    from robotcal.io import parse_xml
 
     for k in range(14):
         inner = f'<include file="l{k + 1}.xml"/><include file="l{k + 1}.xml"/>' if k < 13 else ""

@@ -18,12 +18,12 @@ import pytest
 from conftest import measure
 from robotcal import load_builtin
 from robotcal.apps.cli import main
-from robotcal.design._poses import candidate_poses
-from robotcal.io._datafiles import write_native
-from robotcal.report._html import write_report
+from robotcal.design import candidate_poses
+from robotcal.io import write_native
+from robotcal.report import write_report
 from robotcal.simulation import as_built_values
-from robotcal.validation._compare import compare_errors, comparison_warnings
-from robotcal.workflow._calibrate import calibrate, position_errors
+from robotcal.validation import compare_errors, comparison_warnings
+from robotcal.workflow import calibrate, position_errors
 
 SIGMA = 1e-4
 """Measurement noise of the calibration and the validation poses, m."""

@@ -13,8 +13,8 @@ import pytest
 
 from conftest import measure, perturbed
 from robotcal import load_builtin
-from robotcal.design._poses import candidate_poses
-from robotcal.io._datafiles import write_native
+from robotcal.design import candidate_poses
+from robotcal.io import write_native
 
 TRIALS = {"identify": 30, "validate": 15, "report": 8, "simulate": 8}
 """Kills per command (a report draws its figures and simulate runs MuJoCo for each, so fewer)."""

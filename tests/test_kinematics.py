@@ -7,7 +7,7 @@ import pytest
 
 from conftest import random_model
 from robotcal import forward_kinematics, joint_jacobian, link_frames, load_builtin, parameter_jacobian
-from robotcal.core._errors import DataError, ParameterError
+from robotcal.core import DataError, ParameterError
 
 
 def eq4(theta: float, d: float, a: float, alpha: float) -> np.ndarray:
@@ -200,7 +200,7 @@ def test_bad_shapes_are_named():
 
 
 def test_hayati_rows_are_chosen_for_parallel_axes():
-    from robotcal.model._robot import Joint, RobotModel
+    from robotcal.model import Joint, RobotModel
 
     def chain(conv, alphas, **kw):
         return RobotModel(
@@ -224,7 +224,7 @@ def test_hayati_rows_are_chosen_for_parallel_axes():
 
 def test_with_parameters_keeps_the_parameter_layout():
     """A twist moving across the Hayati threshold must not add or drop a beta."""
-    from robotcal.model._robot import Joint, RobotModel
+    from robotcal.model import Joint, RobotModel
 
     m = RobotModel(
         "h", tuple(Joint(name=f"j{i}", theta=0.0, d=0.1, a=0.2, alpha=a) for i, a in enumerate([0.3, 0.05, 0.0]))

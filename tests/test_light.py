@@ -22,9 +22,9 @@ import scipy.stats
 from conftest import measure, perturbed
 from robotcal import load_builtin
 from robotcal.apps.cli import main
-from robotcal.design._poses import candidate_poses
+from robotcal.design import candidate_poses
 from robotcal.identification._problem import _chi
-from robotcal.io._datafiles import write_native
+from robotcal.io import write_native
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "robotcal"
 SUBPACKAGES = sorted(p.name for p in PACKAGE.iterdir() if (p / "__init__.py").is_file())

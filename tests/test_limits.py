@@ -17,12 +17,10 @@ import pytest
 
 from robotcal import forward_kinematics, load_builtin
 from robotcal.apps.cli import main
-from robotcal.core._errors import DataError
-from robotcal.design._poses import candidate_poses
-from robotcal.io._datafiles import read_csv, read_native, read_poses, write_native, write_poses
-from robotcal.io._loading import load_robot
-from robotcal.measure._limits import PRISMATIC_TOLERANCE, REVOLUTE_TOLERANCE, check_joint_limits
-from robotcal.measure._measurements import Measurements
+from robotcal.core import DataError
+from robotcal.design import candidate_poses
+from robotcal.io import load_robot, read_csv, read_native, read_poses, write_native, write_poses
+from robotcal.measure import PRISMATIC_TOLERANCE, REVOLUTE_TOLERANCE, Measurements, check_joint_limits
 
 TORSO = load_robot(Path(__file__).parent / "models" / "torso-arm.yaml")
 UR5E = load_builtin("ur5e")
@@ -248,7 +246,7 @@ def test_position_cap_is_an_option(tmp_path, capsys):
 
 def test_a_poses_file_in_degrees_is_refused_even_when_limits_are_ignored(tmp_path):
     """The unit check applies in every joint_limits mode, to poses files as to measurement files."""
-    from robotcal.io._datafiles import read_poses
+    from robotcal.io import read_poses
 
     model = load_builtin("ur5e")
     rows = "\n".join(",".join(str(10.0 * (i + k)) for k in range(6)) for i in range(1, 6))
@@ -259,7 +257,7 @@ def test_a_poses_file_in_degrees_is_refused_even_when_limits_are_ignored(tmp_pat
 
 def test_many_values_past_a_limit_are_counted_not_all_listed():
     """An encoder at its end stop on every row: the report lists a hundred and counts them all."""
-    from robotcal.measure._limits import MAX_LISTED, check_joint_limits
+    from robotcal.measure import MAX_LISTED, check_joint_limits
 
     model = load_builtin("ur5e")
     q = np.zeros((5000, 6))

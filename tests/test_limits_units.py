@@ -13,13 +13,11 @@ import pytest
 
 from conftest import measure, perturbed
 from limits_cases_units import CASES
-from robotcal.design._poses import candidate_poses
-from robotcal.io._builtin import load_builtin
-from robotcal.io._datafiles import write_csv
-from robotcal.io._urdf import read_urdf
-from robotcal.kinematics._chain import forward_kinematics, joint_values
-from robotcal.measure._sets import DistanceData
-from robotcal.simulation._contacts import bar_poses
+from robotcal.design import candidate_poses
+from robotcal.io import load_builtin, read_urdf, write_csv
+from robotcal.kinematics import forward_kinematics, joint_values
+from robotcal.measure import DistanceData
+from robotcal.simulation import bar_poses
 from test_mimic import ARM
 
 UR5E = load_builtin("ur5e")

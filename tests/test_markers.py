@@ -9,12 +9,12 @@ import pytest
 
 from conftest import perturbed, random_model
 from robotcal import Measurements, forward_kinematics, load_builtin, load_model, save_model
-from robotcal.core._errors import DataError
-from robotcal.design._poses import candidate_poses
-from robotcal.io._datafiles import read_csv, read_native, write_native
-from robotcal.kinematics._chain import compile_chain, marker_jacobian, marker_points
+from robotcal.core import DataError
+from robotcal.design import candidate_poses
+from robotcal.io import read_csv, read_native, write_native
+from robotcal.kinematics import compile_chain, marker_jacobian, marker_points
 from robotcal.params import ParameterSpace
-from robotcal.workflow._calibrate import calibrate
+from robotcal.workflow import calibrate
 
 OFFSETS = ((0.08, 0.0, 0.02), (-0.03, 0.07, 0.05))
 

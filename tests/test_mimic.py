@@ -7,14 +7,10 @@ import pytest
 
 from conftest import measure
 from robotcal import forward_kinematics, identify
-from robotcal.core._errors import ModelError
-from robotcal.core._transforms import axis_angle_matrix, xyz_rpy_to_matrix
-from robotcal.io._mjcf import read_mjcf
-from robotcal.io._mjcf_writer import mjcf_xml
-from robotcal.io._urdf import read_urdf, urdf_string
-from robotcal.io._yaml import load_model, save_model
-from robotcal.kinematics._chain import joint_jacobian, joint_values, link_frames, parameter_jacobian
-from robotcal.simulation._mujoco import Simulator
+from robotcal.core import ModelError, axis_angle_matrix, xyz_rpy_to_matrix
+from robotcal.io import load_model, mjcf_xml, read_mjcf, read_urdf, save_model, urdf_string
+from robotcal.kinematics import joint_jacobian, joint_values, link_frames, parameter_jacobian
+from robotcal.simulation import Simulator
 
 _IN = '<inertial><origin xyz="{c}"/><mass value="{m}"/><inertia ixx="{i}" iyy="{i}" izz="{i}" ixy="0" ixz="0" iyz="0"/></inertial>'
 
@@ -155,7 +151,7 @@ def test_mimic_leader_outside_the_chain_names_both_joints(arm):
 
 
 def test_default_chain_is_judged_by_the_tree_not_by_names(arm, tmp_path):
-    from robotcal.core._errors import RobotcalNote
+    from robotcal.core import RobotcalNote
 
     _, path = arm
     with pytest.warns(RobotcalNote, match=r"chain base -> tool0 \(4 moving joints\): the ROS-Industrial"):
@@ -209,7 +205,7 @@ def test_mjcf_joint_equality_is_a_mimic(tmp_path):
 
 
 def test_measurement_and_poses_files_use_the_independent_joints(arm, tmp_path):
-    from robotcal.io._datafiles import read_measurements, read_poses, write_csv, write_poses
+    from robotcal.io import read_measurements, read_poses, write_csv, write_poses
 
     model, _ = arm
     q = np.array([[0.1, 0.2, 3.49], [0.3, -0.4, -3.49]])  # +-200 degrees on the continuous wrist
@@ -222,7 +218,7 @@ def test_measurement_and_poses_files_use_the_independent_joints(arm, tmp_path):
 
 
 def test_mjcf_automatic_chain_leaves_a_gripper_out_by_its_place_in_the_tree(tmp_path):
-    from robotcal.core._errors import RobotcalNote
+    from robotcal.core import RobotcalNote
 
     arm = (
         '<body name="link1"><joint name="j1" axis="0 0 1"/><geom size="0.05" mass="1"/>'
@@ -275,7 +271,7 @@ def test_yaml_mimic_errors_name_both_joints(tmp_path, leader, message):
 
 def test_as_built_mimic_multiplier_is_a_ratio_not_an_angle(tmp_path):
     """``units: {angle: deg}`` converts angles in ``as_built``; a revolute-revolute multiplier stays as written."""
-    from robotcal.io._yaml import load_as_built
+    from robotcal.io import load_as_built
 
     (tmp_path / "m.yaml").write_text("""name: m
 units: {length: m, angle: deg}

@@ -7,11 +7,9 @@ import pytest
 
 from conftest import perturbed, random_model
 from robotcal import forward_kinematics, load_builtin
-from robotcal.core._errors import ModelError, RobotcalWarning
-from robotcal.core._transforms import axis_angle_matrix, xyz_rpy_to_matrix
-from robotcal.io._mjcf import read_mjcf
-from robotcal.io._mjcf_writer import mjcf_xml
-from robotcal.simulation._mujoco import Simulator
+from robotcal.core import ModelError, RobotcalWarning, axis_angle_matrix, xyz_rpy_to_matrix
+from robotcal.io import mjcf_xml, read_mjcf
+from robotcal.simulation import Simulator
 
 HAND = """<mujoco model="t">
   <compiler angle="degree"/>
@@ -94,9 +92,8 @@ def test_exported_mjcf_reloads_with_its_tool_frame_without_options(tmp_path):
     from dataclasses import replace
 
     from conftest import perturbed
-    from robotcal.core._transforms import xyz_rpy_to_matrix
-    from robotcal.io._mjcf import read_mjcf
-    from robotcal.io._mjcf_writer import mjcf_xml
+    from robotcal.core import xyz_rpy_to_matrix
+    from robotcal.io import mjcf_xml, read_mjcf
 
     model = perturbed(load_builtin("kuka-iiwa14"), np.random.default_rng(3))
     model = replace(model, tool=np.array(model.tool) @ xyz_rpy_to_matrix([0.02, -0.01, 0.2], [0.1, 0.2, 0.3]))
@@ -104,7 +101,7 @@ def test_exported_mjcf_reloads_with_its_tool_frame_without_options(tmp_path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # no warning: the tool site is found
         back = read_mjcf(tmp_path / "cal.xml")
-    from robotcal.design._poses import candidate_poses
+    from robotcal.design import candidate_poses
 
     q = candidate_poses(model, 50, seed=4)
     assert np.abs(forward_kinematics(back, q) - forward_kinematics(model, q)).max() < 1e-9

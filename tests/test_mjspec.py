@@ -16,12 +16,20 @@ import numpy as np
 import pytest
 
 from conftest import random_model
-from robotcal.core._transforms import xyz_rpy_to_matrix
-from robotcal.io import builtin_models, load_builtin, load_builtin_as_built, load_model
-from robotcal.io._mjcf import mjcf_string, read_mjcf
-from robotcal.io._mjcf_writer import ServoSettings, build_spec, mjcf_xml
-from robotcal.io._urdf import read_urdf
-from robotcal.model._robot import RobotModel
+from robotcal.core import xyz_rpy_to_matrix
+from robotcal.io import (
+    ServoSettings,
+    build_spec,
+    builtin_models,
+    load_builtin,
+    load_builtin_as_built,
+    load_model,
+    mjcf_string,
+    mjcf_xml,
+    read_mjcf,
+    read_urdf,
+)
+from robotcal.model import RobotModel
 
 HERE = Path(__file__).parent
 BEFORE = HERE / "models" / "mjcf_before_mjspec"
@@ -218,7 +226,7 @@ def test_mjspec_to_xml_loses_precision_so_export_does_not_use_it():
 
 
 def test_export_keeps_the_gravity_compensation_the_simulator_adds(tmp_path):
-    from robotcal.io._mjcf_writer import spec_xml
+    from robotcal.io import spec_xml
 
     spec = build_spec(CASES["kr210-like"](tmp_path))
     for b in spec.bodies[2:]:  # link1, link2, ...

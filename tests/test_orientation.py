@@ -7,9 +7,8 @@ import pytest
 
 from conftest import measure, perturbed
 from robotcal import forward_kinematics, identify, load_builtin
-from robotcal.core._errors import DataError
-from robotcal.core._transforms import rotation_angle
-from robotcal.design._poses import candidate_poses
+from robotcal.core import DataError, rotation_angle
+from robotcal.design import candidate_poses
 
 
 def test_orientation_data_determine_the_tool_frame():

@@ -12,15 +12,12 @@ import numpy as np
 import pytest
 
 from conftest import measure, perturbed
-from robotcal.core._errors import DataError, ImplausibleError
-from robotcal.design._poses import candidate_poses
-from robotcal.io._builtin import load_builtin
-from robotcal.io._datafiles import read_csv, write_csv
-from robotcal.io._urdf import read_urdf
-from robotcal.io._yaml import load_model
-from robotcal.kinematics._chain import forward_kinematics
-from robotcal.measure._sets import DistanceData
-from robotcal.simulation._contacts import bar_poses
+from robotcal.core import DataError, ImplausibleError
+from robotcal.design import candidate_poses
+from robotcal.io import load_builtin, load_model, read_csv, read_urdf, write_csv
+from robotcal.kinematics import forward_kinematics
+from robotcal.measure import DistanceData
+from robotcal.simulation import bar_poses
 from robotcal.validation._plausible import (
     EXTENT_RATIO,
     LENGTH_CHANGE_FRACTION,
@@ -28,7 +25,7 @@ from robotcal.validation._plausible import (
     likely_unit,
     reach,
 )
-from robotcal.workflow._calibrate import calibrate
+from robotcal.workflow import calibrate
 from test_mimic import ARM
 
 UR5E = load_builtin("ur5e")

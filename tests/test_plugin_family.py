@@ -185,7 +185,7 @@ def test_identify_recovers_the_gear_errors_of_the_simulated_truth():
 
 
 def test_calibrate_writes_a_result_that_reads_back_validates_and_reports(tmp_path):
-    from robotcal.report._html import write_report
+    from robotcal.report import write_report
 
     sigma = 2e-5
     truth = _truth().with_parameters({"base_x": 0.3, "base_rz": 0.2, "tool_z": 0.01})

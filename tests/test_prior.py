@@ -10,12 +10,8 @@ import pytest
 
 from robotcal import DataError, identify, load_builtin
 from robotcal.design import candidate_poses
-from robotcal.identification._prior import (
-    FACTOR_BOUNDS,
-    evidence_fixed_point,
-    neg_log_evidence,
-    parse_param_scales,
-)
+from robotcal.identification import parse_param_scales
+from robotcal.identification._prior import FACTOR_BOUNDS, evidence_fixed_point, neg_log_evidence
 from robotcal.kinematics import forward_kinematics
 from robotcal.measure import Measurements
 from robotcal.params import ParameterSpace

@@ -11,10 +11,10 @@ import pytest
 from robotcal import identify
 from robotcal.apps.demo import DURATION_S, SAMPLE_DT_S, heldout_trajectory
 from robotcal.design import select_from_trajectory
+from robotcal.identification import PriorState
 from robotcal.identification._prior import (
     FACTOR_BOUNDS,
     HYPER_LOG_STD,
-    PriorState,
     _posterior,
     estimate,
     evidence_fixed_point,

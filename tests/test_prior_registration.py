@@ -6,9 +6,10 @@ from __future__ import annotations
 import numpy as np
 
 from robotcal import calibrate, load_builtin
-from robotcal.core._transforms import rpy_to_matrix
+from robotcal.core import rpy_to_matrix
 from robotcal.design import candidate_poses
-from robotcal.identification._result import NEVER, without_fixed
+from robotcal.identification import without_fixed
+from robotcal.identification._result import NEVER
 from robotcal.kinematics import forward_kinematics
 from robotcal.measure import Measurements
 from robotcal.simulation import as_built_values

@@ -12,7 +12,7 @@ import pytest
 
 from conftest import calibration_space, measure, perturbed, perturbed_vector
 from robotcal import identify, load_builtin
-from robotcal.design._poses import candidate_poses
+from robotcal.design import candidate_poses
 
 SIGMA_P, SIGMA_O = 5e-5, 2e-4  # m, rad
 
@@ -58,8 +58,8 @@ def test_auto_with_orientation_data_fits_the_tool_rotation():
     and a tool rotation error is recovered; with positions only it is invisible and not asked."""
     from dataclasses import replace
 
-    from robotcal.core._transforms import xyz_rpy_to_matrix
-    from robotcal.workflow._calibrate import calibrate
+    from robotcal.core import xyz_rpy_to_matrix
+    from robotcal.workflow import calibrate
 
     model = load_builtin("ur5e")
     truth = perturbed(model, np.random.default_rng(5), names=["theta2", "theta3"])

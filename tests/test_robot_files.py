@@ -15,15 +15,11 @@ from hypothesis import strategies as st
 from conftest import random_urdf_model
 from robotcal import forward_kinematics, load_builtin
 from robotcal.apps.cli import main
-from robotcal.core._errors import ModelError, RobotcalError, RobotcalWarning
-from robotcal.design._poses import candidate_poses
-from robotcal.io._loading import load_robot
-from robotcal.io._mjcf import read_mjcf
-from robotcal.io._mjcf_writer import mjcf_xml
-from robotcal.io._urdf import read_urdf, urdf_string
-from robotcal.io._yaml import load_model, save_model
-from robotcal.model._robot import Joint, RobotModel
-from robotcal.simulation._mujoco import Simulator
+from robotcal.core import ModelError, RobotcalError, RobotcalWarning
+from robotcal.design import candidate_poses
+from robotcal.io import load_model, load_robot, mjcf_xml, read_mjcf, read_urdf, save_model, urdf_string
+from robotcal.model import Joint, RobotModel
+from robotcal.simulation import Simulator
 
 GRIPPER = """
   <link name="hand"/><link name="finger_a"/><link name="finger_b"/>
@@ -48,7 +44,7 @@ def ur_gripper(tmp_path):
 
 def _chain_note(path):
     """The model of ``path`` without chain options, and check that one note says which chain was chosen."""
-    from robotcal.core._errors import RobotcalNote
+    from robotcal.core import RobotcalNote
 
     with pytest.warns(RobotcalNote, match=r"chain base_link -> hand \(6 moving joints\): side branch") as rec:
         model = load_robot(path)
@@ -563,10 +559,8 @@ def test_a_half_open_joint_range_survives_export(tmp_path):
     from dataclasses import replace
 
     from robotcal import load_builtin
-    from robotcal.io._mjcf import read_mjcf
-    from robotcal.io._mjcf_writer import mjcf_xml
-    from robotcal.io._urdf import read_urdf, urdf_string
-    from robotcal.simulation._mujoco import Simulator
+    from robotcal.io import mjcf_xml, read_mjcf, read_urdf, urdf_string
+    from robotcal.simulation import Simulator
 
     model = load_builtin("ur5e")
     joints = list(model.joints)

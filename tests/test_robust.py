@@ -7,8 +7,8 @@ import pytest
 
 from conftest import base_set, calibration_space, measure, perturbed_vector
 from robotcal import Measurements, identify, load_builtin
-from robotcal.core._errors import DataError
-from robotcal.design._poses import candidate_poses
+from robotcal.core import DataError
+from robotcal.design import candidate_poses
 
 
 @pytest.fixture(scope="module")
@@ -84,7 +84,7 @@ def test_calibrate_names_outliers_by_the_rows_of_the_data():
     import re
     from dataclasses import replace
 
-    from robotcal.workflow._calibrate import calibrate
+    from robotcal.workflow import calibrate
 
     model = load_builtin("ur5e")
     data = measure(model, candidate_poses(model, 40, seed=1), 5e-5, 2)
@@ -103,8 +103,8 @@ def test_calibrate_fails_when_the_residuals_cannot_be_a_device_noise():
     """A scrambled joint column converges to a fit whose residuals are hundreds of mm: implausible, not a result."""
     from dataclasses import replace
 
-    from robotcal.core._errors import ImplausibleError
-    from robotcal.workflow._calibrate import calibrate
+    from robotcal.core import ImplausibleError
+    from robotcal.workflow import calibrate
 
     model = load_builtin("ur5e")
     data = measure(model, candidate_poses(model, 40, seed=1), 5e-5, 2)

@@ -13,7 +13,7 @@ import pytest
 
 from conftest import base_set, calibration_space, measure, perturbed_vector
 from robotcal import identify, load_builtin
-from robotcal.design._poses import candidate_poses
+from robotcal.design import candidate_poses
 
 
 @pytest.mark.parametrize("loss", ["cauchy", "huber"])

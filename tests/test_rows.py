@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from conftest import random_model
-from robotcal.core._errors import ParameterError
-from robotcal.core._transforms import xyz_rpy_to_matrix
-from robotcal.io._yaml import _parse, model_to_dict
+from robotcal.core import ParameterError, xyz_rpy_to_matrix
+from robotcal.io import model_to_dict
+from robotcal.io._yaml import _parse
 from robotcal.kinematics import (
     Chain,
     _chain,

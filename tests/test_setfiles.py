@@ -7,10 +7,10 @@ import pytest
 
 from robotcal import load_builtin
 from robotcal.apps.cli import main
-from robotcal.core._errors import DataError
+from robotcal.core import DataError
 from robotcal.identification import identify
-from robotcal.io._datafiles import read_csv, read_measurements, write_csv, write_native
-from robotcal.kinematics._chain import forward_kinematics
+from robotcal.io import read_csv, read_measurements, write_csv, write_native
+from robotcal.kinematics import forward_kinematics
 from robotcal.measure import DistanceData, Measurements, PlaneContacts
 
 UR5E = load_builtin("ur5e")

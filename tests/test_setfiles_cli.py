@@ -15,14 +15,13 @@ import yaml
 
 from robotcal import load_builtin
 from robotcal.apps.cli import main
-from robotcal.design._poses import candidate_poses
+from robotcal.design import candidate_poses
 from robotcal.identification import identify
-from robotcal.io._datafiles import read_measurements, write_csv
-from robotcal.io._yaml import model_to_dict
-from robotcal.kinematics._chain import forward_kinematics
+from robotcal.io import model_to_dict, read_measurements, write_csv
+from robotcal.kinematics import forward_kinematics
 from robotcal.measure import Measurements, PlaneContacts
-from robotcal.simulation._contacts import contact_starts, plane_setup
-from robotcal.workflow._calibrate import calibrate
+from robotcal.simulation import contact_starts, plane_setup
+from robotcal.workflow import calibrate
 from test_setfiles import BAR, bar_changes
 
 SERVO = ["--gravity-compensation", "on"]  # a touch then settles at once from rest

@@ -11,7 +11,7 @@ import robotcal
 from conftest import perturbed_values, random_model
 from robotcal import Measurements, identify, load_builtin
 from robotcal.core import ParameterError
-from robotcal.io._yaml import load_as_built, load_model
+from robotcal.io import load_as_built, load_model
 from robotcal.kinematics import compile_chain, forward_kinematics, marker_points
 from robotcal.params import FRAME_BLOCK, MARKERS_BLOCK, ROBOT_BLOCK, ParameterSpace, select_names
 
@@ -137,8 +137,8 @@ def test_registration_keeps_the_markers_no_row_measured(tracked):
 
 
 def test_calibrate_reports_the_device_frame_it_found(tracked, tmp_path):
-    from robotcal.core._transforms import xyz_rpy_to_matrix
-    from robotcal.report._html import render_report
+    from robotcal.core import xyz_rpy_to_matrix
+    from robotcal.report import render_report
     from robotcal.workflow import read_bundle, write_bundle
 
     setup = {"base_x": 1.5, "base_y": 0.2, "base_rx": 0.01, "base_rz": 2.0}

@@ -22,8 +22,8 @@ import pytest
 from conftest import measure, perturbed
 from robotcal import load_builtin, read_bundle
 from robotcal.apps.cli import main
-from robotcal.design._poses import candidate_poses
-from robotcal.io._datafiles import write_native
+from robotcal.design import candidate_poses
+from robotcal.io import write_native
 
 CHILD = r"""
 import os, sys, time

@@ -10,8 +10,8 @@ import pytest
 
 from robotcal import load_builtin
 from robotcal.apps.cli import main
-from robotcal.design._poses import candidate_poses, design_poses
-from robotcal.io._datafiles import read_poses
+from robotcal.design import candidate_poses, design_poses
+from robotcal.io import read_poses
 
 
 def _run(capsys, *argv):

@@ -9,10 +9,9 @@ import pytest
 import robotcal
 from conftest import random_model
 from robotcal import forward_kinematics, link_frames, load_builtin_as_built
-from robotcal.core._errors import DataError, SimulationError
-from robotcal.core._transforms import rotation_angle
-from robotcal.io._mjcf_writer import ServoSettings
-from robotcal.simulation._mujoco import Simulator, SineTrajectory
+from robotcal.core import DataError, SimulationError, rotation_angle
+from robotcal.io import ServoSettings
+from robotcal.simulation import Simulator, SineTrajectory
 
 
 def _q(model, rng, N):

@@ -6,7 +6,8 @@ import numpy as np
 from threadpoolctl import threadpool_info
 
 import robotcal
-from robotcal.core._threads import ONE_THREAD_ELEMENTS, blas_threads
+from robotcal.core import blas_threads
+from robotcal.core._threads import ONE_THREAD_ELEMENTS
 from robotcal.identification import _solve
 
 

@@ -11,14 +11,14 @@ import pytest
 import robotcal
 from robotcal import calibrate, load_builtin
 from robotcal.apps.cli import main
-from robotcal.core._errors import IdentifiabilityError, ModelError
+from robotcal.core import IdentifiabilityError, ModelError
 from robotcal.design import candidate_poses
-from robotcal.io import load_as_built
-from robotcal.io._datafiles import read_csv, write_native
+from robotcal.io import load_as_built, read_csv, write_native
 from robotcal.measure import DistanceData, PlaneContacts
-from robotcal.report._html import _read_counts, render_report
-from robotcal.simulation._contacts import contact_starts, plane_setup
-from robotcal.workflow._bundle import read_bundle, write_bundle
+from robotcal.report import render_report
+from robotcal.report._html import _read_counts
+from robotcal.simulation import contact_starts, plane_setup
+from robotcal.workflow import read_bundle, write_bundle
 
 UR5E = load_builtin("ur5e")
 DIST_HEAD = f"pose,{','.join(UR5E.joint_names)},pose_a,pose_b,distance"

@@ -7,8 +7,8 @@ import pytest
 
 from conftest import base_set, calibration_space, measure, perturbed_vector
 from robotcal import forward_kinematics, identify, load_builtin
-from robotcal.design._poses import candidate_poses, design_poses
-from robotcal.identification._uncertainty import accuracy_map, position_std
+from robotcal.design import candidate_poses, design_poses
+from robotcal.identification import accuracy_map, position_std
 from robotcal.kinematics import compile_chain
 
 SIGMA = 5e-5  # 0.05 mm
@@ -91,8 +91,8 @@ def test_accuracy_map_predicts_the_actual_scatter(monte_carlo):
 def test_correlations_are_flagged_for_the_paper_poses():
     from robotcal import load_builtin_as_built
     from robotcal.apps.demo import DURATION_S, SAMPLE_DT_S
-    from robotcal.design._poses import select_from_trajectory
-    from robotcal.simulation._mujoco import Simulator, SineTrajectory
+    from robotcal.design import select_from_trajectory
+    from robotcal.simulation import Simulator, SineTrajectory
 
     design = load_builtin("paper-arm")
     rec = Simulator(load_builtin_as_built("paper-arm")).run(SineTrajectory.paper(7), DURATION_S, SAMPLE_DT_S)
@@ -129,8 +129,8 @@ def test_predicted_std_cannot_go_negative_for_a_near_singular_covariance():
     covariance factor it cannot."""
     from dataclasses import replace
 
-    from robotcal.identification._uncertainty import position_covariance
-    from robotcal.kinematics._chain import parameter_jacobian
+    from robotcal.identification import position_covariance
+    from robotcal.kinematics import parameter_jacobian
 
     model = load_builtin("ur5e")
     res = identify(model, measure(model, candidate_poses(model, 30, seed=6), 5e-5, seed=7), "joint_offsets")

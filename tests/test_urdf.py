@@ -7,10 +7,9 @@ import pytest
 
 from conftest import measure, perturbed, random_model
 from robotcal import forward_kinematics, identify, load_builtin
-from robotcal.core._errors import ModelError
-from robotcal.core._transforms import axis_angle_matrix, xyz_rpy_to_matrix
-from robotcal.design._poses import candidate_poses
-from robotcal.io._urdf import read_urdf, urdf_string
+from robotcal.core import ModelError, axis_angle_matrix, xyz_rpy_to_matrix
+from robotcal.design import candidate_poses
+from robotcal.io import read_urdf, urdf_string
 
 ARM = """<?xml version="1.0"?>
 <robot name="three">

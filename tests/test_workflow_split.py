@@ -53,8 +53,8 @@ def test_every_name_of_the_split_module_is_importable_from_it_and_the_package():
         calibrate_module.__all__
     )
     # the record is defined once: the package, the split module and the bundle name the same class
-    from robotcal.workflow._bundle import CalibrationResult as in_bundle
-    from robotcal.workflow._result import CalibrationResult
+    from robotcal.workflow import CalibrationResult
+    from robotcal.workflow import CalibrationResult as in_bundle
 
     assert robotcal.workflow.CalibrationResult is CalibrationResult is in_bundle is calibrate_module.CalibrationResult
     assert CalibrationResult.__module__ == "robotcal.workflow._result"
