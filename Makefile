@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: demo test test-slow lint docs bench clean
+.PHONY: demo test test-fast test-slow lint docs bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -26,12 +26,19 @@ $(VENV)/.installed-docs: pyproject.toml | $(BIN)/python
 demo: $(VENV)/.installed
 	$(BIN)/robotcal demo
 
-# The default suite leaves out the studies marked `slow` (Monte Carlo coverage, many seeds): `make test-slow`.
+# The tests run on every core (pytest-xdist; tests/conftest.py keeps the tests of one shared fixture
+# on one worker). `make test` runs them all; `make test-fast` leaves out those marked `slow` (Monte
+# Carlo and multi-seed studies, whole command-line pipelines): the inner loop; `make test-slow` runs those.
+PYTEST := $(BIN)/python -m pytest -n auto
+
 test: $(VENV)/.installed-test
-	$(BIN)/python -m pytest -m "not slow"
+	$(PYTEST)
+
+test-fast: $(VENV)/.installed-test
+	$(PYTEST) -m "not slow"
 
 test-slow: $(VENV)/.installed-test
-	$(BIN)/python -m pytest -m slow
+	$(PYTEST) -m slow
 
 # What CI checks before the tests: lint, format and types (versions pinned in the `dev` extra).
 lint: $(VENV)/.installed-test

@@ -1,7 +1,9 @@
-"""Shared fixtures: random chains of both conventions and joint types."""
+"""Shared fixtures: random chains of both conventions and joint types; how the suite runs in parallel."""
 
 from __future__ import annotations
 
+import os
+import sys
 from dataclasses import replace
 
 import numpy as np
@@ -9,6 +11,36 @@ import pytest
 
 from robotcal.core._transforms import xyz_rpy_to_matrix
 from robotcal.model._robot import Inertial, Joint, RobotModel
+
+# The suite writes bytecode even under PYTHONDONTWRITEBYTECODE: pytest then keeps its rewritten test
+# modules (half the CPU time of collecting them, in every xdist worker), and each command-line
+# subprocess the tests start finds robotcal compiled. The __pycache__ folders are git-ignored.
+sys.dont_write_bytecode = False
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """With ``-n N`` (pytest-xdist), distribute by group (``--dist loadgroup``) unless told otherwise."""
+    if getattr(config.option, "dist", "no") == "load":
+        config.option.dist = "loadgroup"
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Under xdist, the tests that use a module-scoped fixture of a test module run on one worker.
+
+    Their fixture (a simulated data set, a result folder, a report) is then built once, not once
+    per worker. Such a test joins the group named after the fixture's module, unless it names its
+    own ``xdist_group``; the other tests are distributed one by one.
+    """
+    for item in items:
+        if item.get_closest_marker("xdist_group"):
+            continue
+        info = getattr(item, "_fixtureinfo", None)
+        for defs in info.name2fixturedefs.values() if info else ():
+            shared = [d for d in defs if d.scope == "module" and d.baseid.startswith("tests/")]
+            if shared:
+                item.add_marker(pytest.mark.xdist_group(shared[-1].baseid))
+                break
 
 
 def random_model(

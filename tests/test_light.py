@@ -160,7 +160,8 @@ def data_file(tmp_path_factory) -> Path:
 
 
 def _identify_args(data: Path, out: Path) -> list[str]:
-    return ["identify", "--model", "ur5e", "--data", str(data), "--out", str(out), "--quiet"]
+    """One fit of named parameters (`auto` would cross-validate: 45 fits that no check here needs)."""
+    return ["identify", "--model", "ur5e", "--data", str(data), "--params", "all", "--out", str(out), "--quiet"]
 
 
 @pytest.fixture(scope="module")

@@ -95,6 +95,7 @@ def _rules_study(errors, seeds, poses=15, noise=5e-4):
     return np.array(est), np.array(off), conv, np.array(ratio)
 
 
+@pytest.mark.slow  # a multi-seed study (12 seeds): make test-slow
 def test_estimated_prior_keeps_the_gain_where_errors_are_nominal():
     """ur5e, errors of 1 mm and 1 mrad, 15 poses, 0.5 mm: the estimated prior beats no prior (median ratio
     at most 0.9) and every seed converges (without a prior, about half do not)."""
@@ -104,6 +105,7 @@ def test_estimated_prior_keeps_the_gain_where_errors_are_nominal():
     assert 0.67 <= np.median(ratio) <= 1.5  # the posterior predicts the error it makes
 
 
+@pytest.mark.slow  # a multi-seed study (12 seeds): make test-slow
 def test_estimated_prior_is_no_bet_on_the_size_of_the_errors():
     """ur5e, errors of 3 mm and 3 mrad (three times the nominal uncertainties): the estimated prior is no
     worse than no prior (median ratio at most 1.0) where a fixed prior at the scales is far worse."""

@@ -29,20 +29,30 @@ def _contaminate(clean: Measurements, rng: np.random.Generator, fraction: float 
     return Measurements(clean.q, pos), bad
 
 
-@pytest.mark.parametrize("loss", ["huber", "cauchy"])
-def test_outliers_do_not_move_the_robust_fit(setup, loss):
+@pytest.fixture(scope="module")
+def contaminated(setup):
+    """Three seeds of clean and contaminated data, with the scaled parameter error of a least-squares fit
+    to each (both losses compare with the same ones), and that error as a function of a result."""
     model, q, names, phi = setup
     truth = model.with_parameters(phi)
     space = calibration_space(model)
     idx = [space.index(n) for n in names]
     scales = space.scales[idx]
     err = lambda r: np.sqrt(np.mean(((r.identified - phi[idx]) / scales) ** 2))  # noqa: E731
-    caught = false = 0
+    cases = []
     for seed in range(3):
         clean = measure(truth, q, 5e-5, seed)
         dirty, bad = _contaminate(clean, np.random.default_rng(100 + seed))
-        e_clean = err(identify(model, clean, names))
-        e_ls = err(identify(model, dirty, names))
+        cases.append((dirty, bad, err(identify(model, clean, names)), err(identify(model, dirty, names))))
+    return cases, err
+
+
+@pytest.mark.parametrize("loss", ["huber", "cauchy"])
+def test_outliers_do_not_move_the_robust_fit(setup, contaminated, loss):
+    model, q, names, phi = setup
+    cases, err = contaminated
+    caught = false = 0
+    for dirty, bad, e_clean, e_ls in cases:
         res = identify(model, dirty, names, loss=loss)
         assert res.converged and res.loss == loss
         assert err(res) <= 2.0 * e_clean, (err(res), e_clean)

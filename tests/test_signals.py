@@ -100,7 +100,9 @@ def _strays(folder: Path) -> list[str]:
 
 
 def _identify(data: Path, out: Path, *more: str) -> list[str]:
-    return ["identify", "--model", "ur5e", "--data", str(data), "--out", str(out), "--quiet", *more]
+    """Named parameters: one fit (not `auto`'s cross-validation) takes the signal as well, and sooner."""
+    fit = ["--params", "joint_offsets,base,tool"]
+    return ["identify", "--model", "ur5e", "--data", str(data), *fit, "--out", str(out), "--quiet", *more]
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
