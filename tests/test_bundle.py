@@ -378,6 +378,7 @@ def test_folder_swap_without_renameat2_and_recovery_after_a_kill(tmp_path, monke
         files.write_folder(tmp_path / "x", {"../evil": b""})
 
 
+@pytest.mark.slow  # a whole command-line pipeline: make test-slow
 def test_a_python_user_gets_the_cli_report_for_the_same_data(tmp_path, capsys):
     """calibrate + write_bundle + write_report from Python give the CLI's bundle and report, byte for byte."""
     from robotcal import Measurements

@@ -100,6 +100,7 @@ def test_warnings_on_the_command_line_use_its_option_names(tmp_path, capsys):
     assert "tip_site=" not in err and "texture file(s) not found" in err
 
 
+@pytest.mark.slow  # a whole command-line pipeline: make test-slow
 def test_readme_file_workflow_on_a_urdf_with_an_invalid_inertia(tmp_path, capsys, monkeypatch):
     """poses, identify and validate run without --repair-inertia, with a warning; the simulator needs it."""
     monkeypatch.chdir(tmp_path)

@@ -113,6 +113,7 @@ def test_millimetres_given_as_metres_from_python_name_the_unit():
         calibrate(UR5E, big, "dh", seed=0)
 
 
+@pytest.mark.slow  # a whole command-line pipeline: make test-slow
 def test_centimetres_declared_as_millimetres_fit_an_implausible_robot(points_m, tmp_path):
     """A factor of 10 passes the extent check, but the fitted links shrink by 90 %: implausible, exit 1."""
     path, _ = points_m

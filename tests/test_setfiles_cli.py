@@ -68,6 +68,7 @@ def _recover(tmp_path, capsys, model, kind, spec, validate_kind):
     return base, errors, held, v
 
 
+@pytest.mark.slow  # a whole command-line pipeline: make test-slow
 def test_distances_recover_the_arm_from_the_command_line(tmp_path, capsys):
     kind = ["--kind", "distance", "--pairs", 60]
     base, errors, held, v = _recover(tmp_path, capsys, "ur5e", kind, "all", ["--kind", "distance", "--pairs", 20])
@@ -89,6 +90,7 @@ def test_distances_recover_the_arm_from_the_command_line(tmp_path, capsys):
     assert _cli(capsys, "report", res0) == 0 and (res0 / "report.html").stat().st_size > 10_000
 
 
+@pytest.mark.slow  # a whole command-line pipeline: make test-slow
 def test_distance_changes_fit_the_bar_length_from_the_command_line(tmp_path, capsys):
     """A CSV of changes from an unknown bar length (column distance_change, in mm and deg): identify fits
     bar_length, result.json and the report list it with the arm's parameters."""
@@ -115,6 +117,7 @@ def test_distance_changes_fit_the_bar_length_from_the_command_line(tmp_path, cap
     assert code == 2 and err.startswith(f"robotcal: error: {f}: validation of distances needs a known bar length")
 
 
+@pytest.mark.slow  # a whole command-line pipeline: make test-slow
 @pytest.mark.parametrize(
     "arm, spec",
     # plane contacts fix no scale and cannot tell the last d from the tool: one length and that d are
@@ -131,6 +134,7 @@ def test_plane_contacts_recover_the_arm_from_the_command_line(tmp_path, capsys, 
     assert block["after_mm"]["rms"] < 1e-6 < 0.01 < block["before_mm"]["rms"]
 
 
+@pytest.mark.slow  # a whole command-line pipeline: make test-slow
 def test_a_mixed_file_of_points_and_plane_contacts_is_one_fit(tmp_path, capsys):
     meas, res = tmp_path / "mixed.csv", tmp_path / "res"
     argv = ["simulate", "--model", "ur5e", "--errors", "1,1", "--kind", "point,plane", "--random", 25]
