@@ -26,8 +26,8 @@ $(VENV)/.installed-docs: pyproject.toml | $(BIN)/python
 demo: $(VENV)/.installed
 	$(BIN)/robotcal demo
 
-# The tests run on every core (pytest-xdist; tests/conftest.py keeps the tests of one shared fixture
-# on one worker). `make test` runs them all; `make test-fast` leaves out those marked `slow` (Monte
+# The tests run on every core (pytest-xdist; tests/conftest.py keeps the tests of one file on one
+# worker). `make test` runs them all; `make test-fast` leaves out those marked `slow` (Monte
 # Carlo and multi-seed studies, whole command-line pipelines): the inner loop; `make test-slow` runs those.
 PYTEST := $(BIN)/python -m pytest -n auto
 

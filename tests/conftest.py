@@ -20,27 +20,15 @@ os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 
 
 def pytest_configure(config: pytest.Config) -> None:
-    """With ``-n N`` (pytest-xdist), distribute by group (``--dist loadgroup``) unless told otherwise."""
-    if getattr(config.option, "dist", "no") == "load":
-        config.option.dist = "loadgroup"
+    """With ``-n N`` (pytest-xdist), distribute by test file (``--dist loadfile``) unless told otherwise.
 
-
-def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Under xdist, the tests that use a module-scoped fixture of a test module run on one worker.
-
-    Their fixture (a simulated data set, a result folder, a report) is then built once, not once
-    per worker. Such a test joins the group named after the fixture's module, unless it names its
-    own ``xdist_group``; the other tests are distributed one by one.
+    The tests of one file then run on one worker: a module-scoped fixture (a simulated data set, a
+    result folder, a report) is built once, and so is a documentation block's run that several tests
+    of tests/test_readme.py check. (``--dist loadgroup`` cannot group by fixture here: xdist 3.8
+    renames a test's node id to name its group, which pytest 9.2 no longer lets it do.)
     """
-    for item in items:
-        if item.get_closest_marker("xdist_group"):
-            continue
-        info = getattr(item, "_fixtureinfo", None)
-        for defs in info.name2fixturedefs.values() if info else ():
-            shared = [d for d in defs if d.scope == "module" and d.baseid.startswith("tests/")]
-            if shared:
-                item.add_marker(pytest.mark.xdist_group(shared[-1].baseid))
-                break
+    if getattr(config.option, "dist", "no") == "load":
+        config.option.dist = "loadfile"
 
 
 def random_model(

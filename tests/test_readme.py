@@ -5,15 +5,14 @@ fresh temporary folder: bash with ``-euo pipefail`` and the installed ``robotcal
 the PATH, python in a fresh namespace in this process. A block whose first line is
 ``# not run: <why>`` is shown but not run. Blocks of other languages (yaml, text, csv) are not run.
 A block that appears on several pages (the README's worked example is also the user guide's)
-runs once; the tests below that check what a block wrote share that run (under xdist, on one
-worker). The bash blocks are marked ``slow`` (``make test`` runs them, ``make test-fast`` does not).
+runs once; the tests below that check what a block wrote share that run (under xdist, the
+file's tests run on one worker). The bash blocks are marked ``slow`` (``make test`` runs them, ``make test-fast`` does not).
 """
 
 from __future__ import annotations
 
 import ast
 import contextlib
-import hashlib
 import io
 import json
 import os
@@ -141,21 +140,10 @@ def runner(tmp_path_factory: pytest.TempPathFactory) -> Runner:
     return Runner(tmp_path_factory)
 
 
-def shared_run(code: str) -> pytest.MarkDecorator:
-    """Under xdist, the tests of one block's run are one group: the block runs once, on one worker."""
-    return pytest.mark.xdist_group(f"block-{hashlib.sha1(code.encode()).hexdigest()[:12]}")
-
-
-def shares_run_of(page: Path, lang: str, *needles: str) -> pytest.MarkDecorator:
-    """:func:`shared_run` of the block :func:`find_block` finds (the test itself fails when it finds none)."""
-    found = [b.code for b in page_blocks(page) if b.lang == lang and all(n in b.code for n in needles)]
-    return shared_run(found[0] if len(found) == 1 else "")
-
-
 def block_marks(b: Block) -> list[pytest.MarkDecorator]:
     """A bash block runs the command line in subprocesses, most of them a whole pipeline (simulate,
     identify, validate, report): ``slow``, with the tests of what it wrote. Python blocks are not."""
-    return [shared_run(b.code), *([pytest.mark.slow] if b.lang == "bash" else [])]
+    return [pytest.mark.slow] if b.lang == "bash" else []
 
 
 @pytest.mark.parametrize(
@@ -191,7 +179,6 @@ def test_readme_is_short():
 
 
 @pytest.mark.slow
-@shares_run_of(README, "bash", "robotcal validate")
 def test_the_file_workflow_block_runs_as_written(runner: Runner) -> None:
     script = find_block(README, "bash", "robotcal validate")
     assert script == find_block(DOCS / "guide.md", "bash", "robotcal validate"), "the guide shows the README's example"
@@ -217,7 +204,6 @@ def test_the_file_workflow_block_runs_as_written(runner: Runner) -> None:
 
 
 @pytest.mark.slow
-@shares_run_of(DOCS / "measurement-types.md", "bash", "--kind plane", "--kind distance")
 def test_the_plane_and_distance_block_runs_as_written(runner: Runner) -> None:
     script = find_block(DOCS / "measurement-types.md", "bash", "--kind plane", "--kind distance")
     tmp_path = runner.bash(script)
@@ -235,7 +221,6 @@ def test_the_plane_and_distance_block_runs_as_written(runner: Runner) -> None:
     assert setup.startswith("# robotcal simulate set-up") and '"planes"' in setup
 
 
-@shares_run_of(DOCS / "measurement-types.md", "python", "DistanceData", "PlaneContacts")
 def test_the_measurement_types_example_prints_what_it_says(runner: Runner) -> None:
     code = find_block(DOCS / "measurement-types.md", "python", "DistanceData", "PlaneContacts")
     out = runner.python(code, "docs/measurement-types.md").splitlines()
