@@ -34,7 +34,11 @@ def _truth(model, kind: str, seed: int):
 
 
 @pytest.mark.parametrize("arm", ARMS)
-@pytest.mark.parametrize("kind", list(ERRORS))
+@pytest.mark.parametrize(
+    # errors in everything: the default suite; in d or the offsets only: `make test-slow` (12 CLI fits in all)
+    "kind",
+    [k if k == "all" else pytest.param(k, marks=pytest.mark.slow) for k in ERRORS],
+)
 def test_noise_free_fits_of_every_builtin_arm_converge(tmp_path, capsys, arm, kind):
     model = load_builtin(arm)
     truth = _truth(model, kind, seed=len(arm) + len(kind))
