@@ -196,7 +196,8 @@ def test_output_problems_are_one_line_errors(tmp_path, capsys, npz, monkeypatch)
         raise OSError(errno.ENOSPC, "No space left on device")
 
     monkeypatch.setattr(files.os, "fsync", no_space)
-    code, _, err = _run(capsys, "simulate", "--model", MODEL, "--random", 12, "--out", tmp_path / "m.npz")
+    # --quiet: a loaded machine (parallel tests) takes over 2 s, and a progress line would join the error
+    code, _, err = _run(capsys, "simulate", "--model", MODEL, "--random", 12, "--out", tmp_path / "m.npz", "--quiet")
     monkeypatch.undo()
     assert code == 2 and "m.npz: cannot write (no space left on the device)" in _one_line(err)
     assert list(tmp_path.glob("*m.npz*")) == []

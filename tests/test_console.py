@@ -189,6 +189,7 @@ def test_plain_lines_come_after_two_seconds_and_at_most_one_per_period():
     assert said[3][0] == 7.0 + REPEAT_S  # unchanged: said again after REPEAT_S
 
 
+@pytest.mark.slow  # a whole `--params auto` run in a subprocess: make test-slow
 def test_identify_prints_progress_lines_on_stderr_when_stdout_is_a_pipe(tmp_path):
     """A pipe, as in CI: plain lines on stderr, the JSON on stdout untouched (the period shortened)."""
     write_native(tmp_path / "m.npz", _points(), UR5E)

@@ -212,6 +212,7 @@ import json; print(json.dumps(out))
     assert mpl[:4] == [True, True, "matplotlib", "report"] and "pip install 'robotcal[report]'" in mpl[4]
 
 
+@pytest.mark.slow  # identify, validate and report in subprocesses: make test-slow
 def test_identify_without_extras_writes_the_result_without_calibrated_xml(tmp_path, data_file, full_result):
     full, core = full_result, tmp_path / "core"
     run = _python(ENTRY, *_identify_args(data_file, core), block=("mujoco", "matplotlib"))
