@@ -29,7 +29,7 @@ demo: $(VENV)/.installed
 # The tests run on every core (pytest-xdist; tests/conftest.py keeps the tests of one file on one
 # worker). `make test` runs them all; `make test-fast` leaves out those marked `slow` (Monte
 # Carlo and multi-seed studies, whole command-line pipelines): the inner loop; `make test-slow` runs those.
-PYTEST := $(BIN)/python -m pytest -n auto
+PYTEST := $(BIN)/python -m pytest -n auto --durations=15
 
 test: $(VENV)/.installed-test
 	$(PYTEST)
