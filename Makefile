@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: demo test test-slow lint docs bench clean
+.PHONY: demo test test-fast test-slow test-all lint docs bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -26,12 +26,23 @@ $(VENV)/.installed-docs: pyproject.toml | $(BIN)/python
 demo: $(VENV)/.installed
 	$(BIN)/robotcal demo
 
-# The default suite leaves out the studies marked `slow` (Monte Carlo coverage, many seeds): `make test-slow`.
+# The tests run on every core (pytest-xdist; tests/conftest.py keeps the tests of one file on one
+# worker). `make test` (what CI runs) leaves out the studies marked `slow` (Monte Carlo coverage, many
+# seeds, fault injection: `make test-slow`, or `make test-all` for everything); `make test-fast`, the
+# inner loop, also leaves out the tests marked `pipeline` (whole command-line runs, documented bash blocks).
+PYTEST := $(BIN)/python -m pytest -n auto --durations=15
+
 test: $(VENV)/.installed-test
-	$(BIN)/python -m pytest -m "not slow"
+	$(PYTEST) -m "not slow"
+
+test-fast: $(VENV)/.installed-test
+	$(PYTEST) -m "not slow and not pipeline"
 
 test-slow: $(VENV)/.installed-test
-	$(BIN)/python -m pytest -m slow
+	$(PYTEST) -m slow
+
+test-all: $(VENV)/.installed-test
+	$(PYTEST)
 
 # What CI checks before the tests: lint, format and types (versions pinned in the `dev` extra).
 lint: $(VENV)/.installed-test
@@ -53,6 +64,7 @@ bench: $(VENV)/.installed
 	$(BIN)/python bench/measurement_study.py
 	$(BIN)/python bench/threads_bench.py
 	$(BIN)/python bench/startup_bench.py
+	$(BIN)/python bench/statics_bench.py
 	$(BIN)/python bench/prior_speed.py
 	$(BIN)/python bench/prior_study.py --seeds 50
 	$(BIN)/python bench/prior_errors_study.py --errors 3,3 --seeds 30

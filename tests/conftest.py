@@ -1,7 +1,9 @@
-"""Shared fixtures: random chains of both conventions and joint types."""
+"""Shared fixtures: random chains of both conventions and joint types; how the suite runs in parallel."""
 
 from __future__ import annotations
 
+import os
+import sys
 from dataclasses import replace
 
 import numpy as np
@@ -9,6 +11,24 @@ import pytest
 
 from robotcal.core import xyz_rpy_to_matrix
 from robotcal.model import Inertial, Joint, RobotModel
+
+# The suite writes bytecode even under PYTHONDONTWRITEBYTECODE: pytest then keeps its rewritten test
+# modules (half the CPU time of collecting them, in every xdist worker), and each command-line
+# subprocess the tests start finds robotcal compiled. The __pycache__ folders are git-ignored.
+sys.dont_write_bytecode = False
+os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    """With ``-n N`` (pytest-xdist), distribute by test file (``--dist loadfile``) unless told otherwise.
+
+    The tests of one file then run on one worker: a module-scoped fixture (a simulated data set, a
+    result folder, a report) is built once, and so is a documentation block's run that several tests
+    of tests/test_readme.py check. (``--dist loadgroup`` cannot group by fixture here: xdist 3.8
+    renames a test's node id to name its group, which pytest 9.2 no longer lets it do.)
+    """
+    if getattr(config.option, "dist", "no") == "load":
+        config.option.dist = "loadfile"
 
 
 def random_model(

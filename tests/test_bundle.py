@@ -195,7 +195,8 @@ def test_output_problems_are_one_line_errors(tmp_path, capsys, npz, monkeypatch)
         raise OSError(errno.ENOSPC, "No space left on device")
 
     monkeypatch.setattr(files.os, "fsync", no_space)
-    code, _, err = _run(capsys, "simulate", "--model", MODEL, "--random", 12, "--out", tmp_path / "m.npz")
+    # --quiet: a loaded machine (parallel tests) takes over 2 s, and a progress line would join the error
+    code, _, err = _run(capsys, "simulate", "--model", MODEL, "--random", 12, "--out", tmp_path / "m.npz", "--quiet")
     monkeypatch.undo()
     assert code == 2 and "m.npz: cannot write (no space left on the device)" in _one_line(err)
     assert list(tmp_path.glob("*m.npz*")) == []
@@ -377,6 +378,7 @@ def test_folder_swap_without_renameat2_and_recovery_after_a_kill(tmp_path, monke
         files.write_folder(tmp_path / "x", {"../evil": b""})
 
 
+@pytest.mark.pipeline  # a whole command-line pipeline: not in make test-fast
 def test_a_python_user_gets_the_cli_report_for_the_same_data(tmp_path, capsys):
     """calibrate + write_bundle + write_report from Python give the CLI's bundle and report, byte for byte."""
     from robotcal import Measurements

@@ -161,7 +161,8 @@ def data_file(tmp_path_factory) -> Path:
 
 
 def _identify_args(data: Path, out: Path) -> list[str]:
-    return ["identify", "--model", "ur5e", "--data", str(data), "--out", str(out), "--quiet"]
+    """One fit of named parameters (`auto` would cross-validate: 45 fits that no check here needs)."""
+    return ["identify", "--model", "ur5e", "--data", str(data), "--params", "all", "--out", str(out), "--quiet"]
 
 
 @pytest.fixture(scope="module")
@@ -212,6 +213,7 @@ import json; print(json.dumps(out))
     assert mpl[:4] == [True, True, "matplotlib", "report"] and "pip install 'robotcal[report]'" in mpl[4]
 
 
+@pytest.mark.pipeline  # identify, validate and report in subprocesses: not in make test-fast
 def test_identify_without_extras_writes_the_result_without_calibrated_xml(tmp_path, data_file, full_result):
     full, core = full_result, tmp_path / "core"
     run = _python(ENTRY, *_identify_args(data_file, core), block=("mujoco", "matplotlib"))

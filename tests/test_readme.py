@@ -5,7 +5,8 @@ fresh temporary folder: bash with ``-euo pipefail`` and the installed ``robotcal
 the PATH, python in a fresh namespace in this process. A block whose first line is
 ``# not run: <why>`` is shown but not run. Blocks of other languages (yaml, text, csv) are not run.
 A block that appears on several pages (the README's worked example is also the user guide's)
-runs once; the tests below that check what a block wrote share that run.
+runs once; the tests below that check what a block wrote share that run (under xdist, the
+file's tests run on one worker). The bash blocks are marked ``pipeline`` (``make test`` runs them, ``make test-fast`` does not).
 """
 
 from __future__ import annotations
@@ -139,7 +140,15 @@ def runner(tmp_path_factory: pytest.TempPathFactory) -> Runner:
     return Runner(tmp_path_factory)
 
 
-@pytest.mark.parametrize("block", runnable_blocks(), ids=lambda b: b.name)
+def block_marks(b: Block) -> list[pytest.MarkDecorator]:
+    """A bash block runs the command line in subprocesses, most of them a whole pipeline (simulate,
+    identify, validate, report): ``pipeline``, with the tests of what it wrote. Python blocks are not."""
+    return [pytest.mark.pipeline] if b.lang == "bash" else []
+
+
+@pytest.mark.parametrize(
+    "block", [pytest.param(b, marks=block_marks(b)) for b in runnable_blocks()], ids=lambda b: b.name
+)
 def test_documented_block_runs(block: Block, runner: Runner) -> None:
     if block.lang == "bash":
         runner.bash(block.code)
@@ -169,6 +178,7 @@ def test_readme_is_short():
     assert links and all((ROOT / link).is_file() for link in links if "://" not in link), links
 
 
+@pytest.mark.pipeline
 def test_the_file_workflow_block_runs_as_written(runner: Runner) -> None:
     script = find_block(README, "bash", "robotcal validate")
     assert script == find_block(DOCS / "guide.md", "bash", "robotcal validate"), "the guide shows the README's example"
@@ -193,6 +203,7 @@ def test_the_file_workflow_block_runs_as_written(runner: Runner) -> None:
     assert (tmp_path / "other.csv").read_text().startswith("# units: length=mm angle=deg")
 
 
+@pytest.mark.pipeline
 def test_the_plane_and_distance_block_runs_as_written(runner: Runner) -> None:
     script = find_block(DOCS / "measurement-types.md", "bash", "--kind plane", "--kind distance")
     tmp_path = runner.bash(script)
