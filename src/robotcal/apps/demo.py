@@ -241,7 +241,7 @@ def _check_figures() -> None:
     """Before the work: the figures need matplotlib (imported here only, so that ``robotcal simulate
     --trajectory heldout``, which uses :func:`heldout_trajectory`, needs MuJoCo alone)."""
     try:
-        import robotcal.report._plots  # noqa: F401
+        from robotcal.report import plot_convergence  # noqa: F401 (its module imports matplotlib)
     except MissingExtraError:
         raise MissingExtraError("matplotlib", needs="the paper demo needs", extra="all") from None
 
