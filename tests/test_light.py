@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import scipy.special
 import scipy.stats
 
 from conftest import measure, perturbed
@@ -149,6 +150,26 @@ def test_chi_quantile_from_scipy_special_equals_scipy_stats():
     ref = np.sqrt(scipy.stats.chi2.ppf(np.array(qs)[:, None], np.array(dofs)[None, :]))
     np.testing.assert_allclose(ours, ref, rtol=1e-12, atol=0)
     assert abs(_chi(0.5, 3) - 1.5381722544550522) < 1e-12  # the chi median of a 3-D residual
+
+
+def test_interval_quantiles_from_scipy_special_and_no_scipy_stats_in_a_comparison():
+    """The held-out intervals take t and normal quantiles from scipy.special (scipy.stats costs 0.7 s of
+    every identify and validate); the interval equals the one of scipy.stats' quantiles, bit for bit."""
+    code = (
+        "import sys, numpy as np; from robotcal.validation import compare_errors\n"
+        "rng = np.random.default_rng(0)\n"
+        "for n in (8, 30, 500):\n"
+        "    c = compare_errors(rng.normal(0, 1e-3, (n, 3)), rng.normal(0, 5e-4, (n, 3)), seed=1)\n"
+        "    print(c['before_mm']['rms_ci95'], c['after_mm']['rms_ci95'], c['difference_mm']['ci95'])\n"
+        "print('scipy.stats' in sys.modules)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.split("\n")
+    assert out[3] == "False"
+    np.testing.assert_array_equal(
+        [float(scipy.stats.t.ppf(0.975, d)) for d in (7, 29, 499)],
+        [float(scipy.special.stdtrit(d, 0.975)) for d in (7, 29, 499)],
+    )
+    assert float(scipy.stats.norm.ppf(0.975)) == float(scipy.special.ndtri(0.975))
 
 
 @pytest.fixture(scope="module")

@@ -235,15 +235,15 @@ def _intervals(
     covers as well but blows up at 5 poses (draws that repeat one or two poses), so each RMS
     takes the log-t interval, and the difference, which has no log scale, the bootstrap-t.
     """
-    from scipy.stats import norm, t
+    from scipy.special import ndtri, stdtrit  # the quantiles of scipy.stats' t and norm, without importing it (0.7 s)
 
     P = len(sb)
     m_b, m_a, se_b, se_a, d, se_d = (float(x) for x in _linearised(sb, sa, cnt))
-    q = float(t.ppf((1 + level) / 2, P - 1))
+    q = float(stdtrit(P - 1, (1 + level) / 2))
     ci_b, ci_a = _log_t(m_b, se_b, q), _log_t(m_a, se_a, q)
     rms = f"RMS: t interval on the log mean squared error over {P} poses"
     if P > BOOTSTRAP_MAX_POSES:
-        z = float(norm.ppf((1 + level) / 2))
+        z = float(ndtri((1 + level) / 2))
         return ci_b, ci_a, np.array([d - z * se_d, d + z * se_d]), f"{rms}; difference: normal approximation"
     idx = generator(seed).integers(0, P, size=(resamples, P))
     *_, d_star, se_star = _linearised(sb[idx], sa[idx], cnt[idx])
