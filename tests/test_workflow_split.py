@@ -5,6 +5,7 @@ from pathlib import Path
 
 import pytest
 
+import robotcal
 import robotcal.workflow
 import robotcal.workflow._calibrate as calibrate_module
 
@@ -43,18 +44,19 @@ def test_the_functions_split_to_size_are_the_ones_named():
         assert 20 < lengths[module][name] <= MAX_FUNCTION_LINES, (module, name)
 
 
-def test_every_name_of_the_split_module_is_importable_from_it_and_the_package():
-    for name in calibrate_module.__all__:
-        value = getattr(calibrate_module, name)
-        assert value is not None
-        if name in robotcal.workflow.__all__:
-            assert getattr(robotcal.workflow, name) is value, name
-    assert {"CalibrationResult", "calibrate", "calibrate_blocks", "candidate_sets", "position_errors"} <= set(
-        calibrate_module.__all__
-    )
-    # the record is defined once: the package, the split module and the bundle name the same class
-    from robotcal.workflow import CalibrationResult
-    from robotcal.workflow import CalibrationResult as in_bundle
+def test_the_public_names_are_those_of_the_modules_that_define_them():
+    """robotcal.workflow names each object of the split modules once, where it is defined (no re-export
+    shim in _calibrate), and the facade, the bundle and the package name the same record class."""
+    import importlib
 
-    assert robotcal.workflow.CalibrationResult is CalibrationResult is in_bundle is calibrate_module.CalibrationResult
-    assert CalibrationResult.__module__ == "robotcal.workflow._result"
+    for name in robotcal.workflow.__all__:
+        value = getattr(robotcal.workflow, name)
+        home = getattr(value, "__module__", None)
+        if home and home.startswith("robotcal.workflow."):
+            assert getattr(importlib.import_module(home), name) is value, name
+    assert not hasattr(calibrate_module, "__all__")  # the split module re-exports nothing
+    from robotcal.workflow._bundle import CalibrationResult as in_bundle
+
+    assert robotcal.CalibrationResult is robotcal.workflow.CalibrationResult is in_bundle
+    assert robotcal.workflow.CalibrationResult.__module__ == "robotcal.workflow._result"
+    assert robotcal.workflow.calibrate is calibrate_module.calibrate

@@ -45,7 +45,8 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
     from robotcal.measure._measurements import Measurements
     from robotcal.model._robot import Inertial, Joint, RobotModel
     from robotcal.workflow._bundle import read_bundle, write_bundle
-    from robotcal.workflow._calibrate import CalibrationResult, calibrate
+    from robotcal.workflow._calibrate import calibrate
+    from robotcal.workflow._result import CalibrationResult
     from robotcal.workflow._validate import validate
 
 __getattr__, __dir__ = lazy_exports(__name__, __file__)

@@ -3,18 +3,14 @@
 from robotcal.core import TYPE_CHECKING, lazy_exports
 
 if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._lazy)
+    from robotcal.identification import pose_groups  # the hold-out's groups, public here too
     from robotcal.workflow._bundle import (
         RESULT_FILES,
         Bundle,
         read_bundle,
         write_bundle,
     )
-    from robotcal.workflow._calibrate import (
-        CalibrationResult,
-        calibrate,
-        pose_groups,
-        position_errors,
-    )
+    from robotcal.workflow._calibrate import calibrate
     from robotcal.workflow._records import (
         AccuracySummary,
         CvPoint,
@@ -23,6 +19,7 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         Poses,
         ResultSummary,
     )
+    from robotcal.workflow._result import CalibrationResult, position_errors
     from robotcal.workflow._validate import frame_warning, validate, validation_blocks
 
 __getattr__, __dir__ = lazy_exports(__name__, __file__)

@@ -36,7 +36,7 @@
      warning; ``fallback=False`` keeps the calibrated one. A difference that is not significant
      keeps the calibrated model, and the result says so.
 
-The parts live beside this module, and every name is importable from here: the record
+The parts live beside this module: the record
 :class:`CalibrationResult` and its ``result.json`` (:mod:`robotcal.workflow._result`), the
 cross-validated choice of step 4 (:mod:`robotcal.workflow._auto`), the frame rule and the fallback of
 step 7 (:mod:`robotcal.workflow._frame`), the flow of one point set (:mod:`robotcal.workflow._points`)
@@ -50,45 +50,12 @@ from dataclasses import replace
 from typing import Any
 
 from robotcal.core import DataError, ImplausibleError
-from robotcal.identification import pose_groups, type_of
+from robotcal.identification import type_of
 from robotcal.model import RobotModel
 from robotcal.validation import check_extent, check_fit
-from robotcal.workflow._auto import CV_FOLDS, MIN_REDUNDANCY, SIGNIFICANCE, candidate_sets
 from robotcal.workflow._blocks import _blocks_of, calibrate_blocks
-from robotcal.workflow._frame import (
-    FRAME_MEANING,
-    FRAME_RULES,
-    FRAMES,
-    FRAMES_6DOF,
-    KNOWN_FRAME_LIMIT_M,
-    KNOWN_FRAME_NOISE_RATIO,
-    KNOWN_FRAME_REGISTERED,
-    REGISTERED,
-)
-from robotcal.workflow._points import NO_HOLDOUT, _calibrate_points
-from robotcal.workflow._result import CalibrationResult, position_errors
-
-__all__ = [  # the names of the modules this one was split into, importable from here as before
-    "ACCEPTED",
-    "CV_FOLDS",
-    "CalibrationResult",
-    "FRAMES",
-    "FRAMES_6DOF",
-    "FRAME_MEANING",
-    "FRAME_RULES",
-    "KNOWN_FRAME_LIMIT_M",
-    "KNOWN_FRAME_NOISE_RATIO",
-    "KNOWN_FRAME_REGISTERED",
-    "MIN_REDUNDANCY",
-    "NO_HOLDOUT",
-    "REGISTERED",
-    "SIGNIFICANCE",
-    "calibrate",
-    "calibrate_blocks",
-    "candidate_sets",
-    "pose_groups",
-    "position_errors",
-]
+from robotcal.workflow._points import _calibrate_points
+from robotcal.workflow._result import CalibrationResult
 
 
 def calibrate(

@@ -19,7 +19,7 @@ from robotcal.measure import Measurements
 from robotcal.model import RobotModel
 from robotcal.validation import RESOLUTION_M, compare_errors, comparison_warnings
 from robotcal.workflow._bundle import Bundle
-from robotcal.workflow._calibrate import FRAME_RULES
+from robotcal.workflow._frame import FRAME_RULES
 
 
 def _rows_word(kind: str) -> str:
