@@ -105,8 +105,9 @@ def _check_options(
     max_iterations: int,
     loss_scale: float | None,
     noise_sigma: float | None,
-) -> str:
-    """Validate the solver options; returns the canonical method name."""
+    rank_tol: float,
+) -> SolveOptions:
+    """The solver's options, validated (each error names the option at fault), with the canonical method name."""
     method = _ALIASES.get(method, method)
     if method not in STEPS:
         raise DataError(f"unknown method {method!r}; use one of {', '.join(STEPS)}")
@@ -120,7 +121,15 @@ def _check_options(
         raise DataError(f"loss_scale= must be a positive number, got {loss_scale}")
     if noise_sigma is not None and not (np.isfinite(noise_sigma) and noise_sigma > 0):
         raise DataError(f"noise_sigma= must be a positive number, got {noise_sigma}")
-    return method
+    return SolveOptions(
+        method=method,
+        loss=loss,
+        loss_scale=loss_scale,
+        xtol=xtol,
+        ftol=ftol,
+        max_iterations=max_iterations,
+        rank_tol=rank_tol,
+    )
 
 
 def _items(data: Any) -> list[tuple[DataSet, float | None]]:
@@ -245,34 +254,10 @@ def identify(
         An unknown parameter; too few poses or equations, identical poses, malformed options; with
         ``unidentifiable="error"``, parameters the data cannot determine.
     """
-    opts = _options(method, loss, unidentifiable, xtol, ftol, max_iterations, loss_scale, noise_sigma, rank_tol)
+    opts = _check_options(method, loss, unidentifiable, xtol, ftol, max_iterations, loss_scale, noise_sigma, rank_tol)
     problem, asked, phi, known_w, bw = _start(model, data, parameters, use_orientation, weights, covariance, initial)
     belief, known, estimate = _beliefs(problem, prior, param_scales, noise_sigma, known_w, bw)
     return _solve(problem, phi, asked, opts, known, estimate, belief, unidentifiable, check_jacobian)
-
-
-def _options(
-    method: str,
-    loss: str | LossFunction,
-    unidentifiable: str,
-    xtol: float,
-    ftol: float,
-    max_iterations: int,
-    loss_scale: float | None,
-    noise_sigma: float | None,
-    rank_tol: float,
-) -> SolveOptions:
-    """The solver's options, after :func:`_check_options` (which names the option at fault)."""
-    method = _check_options(method, loss, unidentifiable, xtol, ftol, max_iterations, loss_scale, noise_sigma)
-    return SolveOptions(
-        method=method,
-        loss=loss,
-        loss_scale=loss_scale,
-        xtol=xtol,
-        ftol=ftol,
-        max_iterations=max_iterations,
-        rank_tol=rank_tol,
-    )
 
 
 def _start(
