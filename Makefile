@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 
-.PHONY: demo test test-fast test-slow test-all lint docs bench bench-venvs clean
+.PHONY: demo test test-fast test-studies test-all lint docs bench bench-venvs clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -27,19 +27,19 @@ demo: $(VENV)/.installed
 	$(BIN)/robotcal demo
 
 # The tests run on every core (pytest-xdist; tests/conftest.py keeps the tests of one file on one
-# worker). `make test` (what CI runs) leaves out the studies marked `slow` (Monte Carlo coverage, many
-# seeds, fault injection: `make test-slow`, or `make test-all` for everything); `make test-fast`, the
-# inner loop, also leaves out the tests marked `pipeline` (whole command-line runs, documented bash blocks).
+# worker). `make test` (what CI runs) leaves out the studies marked `study` (Monte Carlo coverage, many
+# seeds, fault injection: `make test-studies`, or `make test-all` for everything); `make test-fast`, the
+# inner loop, also leaves out the tests marked `slow` (over a second; every pipeline and study is slow).
 PYTEST := $(BIN)/python -m pytest -n auto --durations=15
 
 test: $(VENV)/.installed-test
-	$(PYTEST) -m "not slow"
+	$(PYTEST) -m "not study"
 
 test-fast: $(VENV)/.installed-test
-	$(PYTEST) -m "not slow and not pipeline"
+	$(PYTEST) -m "not slow"
 
-test-slow: $(VENV)/.installed-test
-	$(PYTEST) -m slow
+test-studies: $(VENV)/.installed-test
+	$(PYTEST) -m study
 
 test-all: $(VENV)/.installed-test
 	$(PYTEST)

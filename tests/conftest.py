@@ -31,6 +31,13 @@ def pytest_configure(config: pytest.Config) -> None:
         config.option.dist = "loadfile"
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Every ``study`` and ``pipeline`` test is ``slow`` too: ``pytest -m "not slow"`` is the inner loop."""
+    for item in items:
+        if item.get_closest_marker("study") or item.get_closest_marker("pipeline"):
+            item.add_marker(pytest.mark.slow)
+
+
 def random_model(
     rng: np.random.Generator,
     n: int = 6,

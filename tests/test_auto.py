@@ -19,7 +19,7 @@ from robotcal.params import parameter_groups
 from robotcal.workflow import calibrate
 
 
-@pytest.mark.slow  # a multi-seed study: make test-slow
+@pytest.mark.study  # a multi-seed study: make test-studies
 def test_auto_is_never_significantly_worse_than_the_frames():
     model = load_builtin("ur5e")
     offsets = parameter_groups(model)["joint_offsets"]
@@ -41,7 +41,7 @@ def test_auto_is_never_significantly_worse_than_the_frames():
     assert chose_more >= 1  # 1 mrad offsets are visible above 0.5 mm of noise in some seeds
 
 
-@pytest.mark.slow  # a multi-seed study (3 auto calibrations): make test-slow
+@pytest.mark.study  # a multi-seed study (3 auto calibrations): make test-studies
 def test_tool_point_on_the_last_axis_warns_only_when_it_means_something():
     """Issue 7, item 7: a marker 0.1 m along the flange axis, designed poses, 0.05 mm of noise.
 

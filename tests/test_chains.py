@@ -105,7 +105,7 @@ def test_warnings_on_the_command_line_use_its_option_names(tmp_path, capsys):
     assert "tip_site=" not in err and "texture file(s) not found" in err
 
 
-@pytest.mark.slow  # the README's whole pipeline again, on another file: make test-slow
+@pytest.mark.study  # the README's whole pipeline again, on another file: make test-studies
 def test_readme_file_workflow_on_a_urdf_with_an_invalid_inertia(tmp_path, capsys, monkeypatch):
     """The whole workflow runs without --repair-inertia: the kinematic commands leave the inertia out, and
     simulate makes it consistent, each with a warning naming the link (issue 14)."""

@@ -110,7 +110,7 @@ def test_compensation_with_compliance_reaches_five_times_closer(nominal):
     assert 0.5 * predicted < achieved < 1.5 * predicted, (achieved, predicted)  # measured: 0.014 and 0.017 mm
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_compensation_with_compliance_over_a_hundred_targets(nominal):
     truth, data = _measured(nominal, poses=110, seed=5)
     targets = _targets(truth, 100, seed=12)
@@ -137,7 +137,7 @@ def _cli(*argv) -> int:
     return main([str(a) for a in argv])
 
 
-@pytest.mark.slow  # three commands on the heavy arm; the library path is in the default suite
+@pytest.mark.study  # three commands on the heavy arm; the library path is in the default suite
 def test_robotcal_compensate_on_a_compliance_calibration(tmp_path, capsys):
     """simulate (elastic, payload) -> identify with and without compliance -> compensate --verify --truth:
     the payload reaches the IK through calibrated.yaml, the elastic truth is held without gravity

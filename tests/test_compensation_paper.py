@@ -78,7 +78,7 @@ def test_with_noise_the_achieved_rms_is_the_predicted_uncertainty(design):
     assert v.compensated_error.mean() * 10 <= v.nominal_error.mean()
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_with_noise_the_achieved_rms_is_the_predicted_uncertainty_over_seeds(design):
     """Pooled over five as-built arms and noise draws (one arm's error is one draw of the parameter error)."""
     model, poses = design

@@ -65,7 +65,7 @@ def test_a_bad_stiffness_exits_2_naming_it(tmp_path):
         assert "Traceback" not in run.stderr and not (tmp_path / "d.npz").exists()
 
 
-@pytest.mark.slow  # a minute on a loaded machine; docs/compliance.md's block runs the same pipeline in `make test`
+@pytest.mark.study  # a minute on a loaded machine; docs/compliance.md's block runs the same pipeline in `make test`
 def test_an_elastic_simulation_and_its_calibration(tmp_path):
     stiff = "4e6,5e6,3e6,6e5,5e5,3e5"
     sim = _run(

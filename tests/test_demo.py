@@ -53,7 +53,7 @@ def test_demo_writes_table3_and_figures(clean):
         assert data[:8] == b"\x89PNG\r\n\x1a\n" and len(data) > 10_000
 
 
-@pytest.mark.slow  # two noisy demos (a whole pipeline each): make test-slow
+@pytest.mark.study  # two noisy demos (a whole pipeline each): make test-studies
 def test_noisy_demo_is_honest_and_reproducible(tmp_path):
     a, b = tmp_path / "a", tmp_path / "b"
     assert main(["demo", "--out", str(a), "--noise-mm", "0.05", "--seed", "0", "--quiet"]) == 0

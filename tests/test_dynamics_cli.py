@@ -102,7 +102,7 @@ def test_a_log_with_an_excluded_joint_is_refused_by_name(log):
         read_torque_log(log, model).to_data()
 
 
-@pytest.mark.slow  # the issue's real-drive log, a long pipeline: make test-slow
+@pytest.mark.study  # the issue's real-drive log, a long pipeline: make test-studies
 def test_a_real_drives_log_is_identified_as_the_clean_one(tmp_path, capsys):
     """Ratio -48, a coupled wrist, currents with drive gains, 5 kHz, rests at both ends and 0.02 s of
     timestamp jitter, read with the dynamics options: the held-out error is within 10 % of the same

@@ -94,7 +94,7 @@ def _settled_ratio(model, seed, orientation_sigma, holdout_poses):
     return actual, predicted
 
 
-@pytest.mark.slow  # five seeds of MuJoCo and a cross-validated calibration each, twice: make test-slow
+@pytest.mark.study  # five seeds of MuJoCo and a cross-validated calibration each, twice: make test-studies
 @pytest.mark.parametrize("orientation_sigma", [0.0, SIGMA_O])
 def test_predicted_accuracy_matches_the_achieved_one_over_seeds(orientation_sigma):
     """Pooled over five seeds, achieved over predicted RMS model error lies in [0.8, 1.25], with exact

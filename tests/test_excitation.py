@@ -115,7 +115,7 @@ def test_the_log_determinant_criterion(ur5e):
         optimise_excitation(reg, lim, duration=10.0, criterion="trace")
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_optimised_excitation_is_five_times_better_conditioned_than_random(ur5e):
     """UR5e, stand-in regressor of masses, principal inertias, friction and armature (29 base columns):
     the optimised trajectory against the median of 5 random Fourier trajectories of the same length,

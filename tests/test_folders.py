@@ -346,8 +346,8 @@ def _fresh(cmd: str, work: Path, prepared: Ctx, capsys):
 
 
 @pytest.mark.parametrize(
-    "cmd", ["identify", "validate", *(pytest.param(c, marks=pytest.mark.slow) for c in ("report", "simulate"))]
-)  # report and simulate are the slow ones (figures, MuJoCo): make test-slow
+    "cmd", ["identify", "validate", *(pytest.param(c, marks=pytest.mark.study) for c in ("report", "simulate"))]
+)  # report and simulate are the slow ones (figures, MuJoCo): make test-studies
 def test_a_fault_at_every_write_step_leaves_the_old_or_the_new_output(cmd, tmp_path, prepared, capsys, cached):
     """An exception (an I/O error, Ctrl-C) at each write step in turn: the old complete output or the new one."""
     ctx, argv, state = _fresh(cmd, tmp_path / "count", prepared, capsys)

@@ -123,7 +123,7 @@ def test_gain_errors_of_a_tenth_percent_are_recovered_from_the_simulator():
     assert res.units[res.names.index("gain1")] == "1"
 
 
-@pytest.mark.slow  # a multi-seed study: make test-slow
+@pytest.mark.study  # a multi-seed study: make test-studies
 def test_gain_standard_errors_match_the_scatter_over_seeds():
     """300 noisy fits (kinematic data generator): trace(empirical cov) / trace(predicted cov) in [0.85, 1.15]."""
     design = load_builtin("ur5e")

@@ -60,7 +60,7 @@ def test_paper_arm_d_recovered_from_simulated_truth():
     assert d["status"] == "converged" and d["iterations"] == res.iterations
 
 
-@pytest.mark.slow  # a multi-seed study (200 fits): make test-slow
+@pytest.mark.study  # a multi-seed study (200 fits): make test-studies
 def test_standard_errors_match_scatter_over_noise():
     """The reported std is what repeated noisy fits actually scatter by (here within 25 %)."""
     design, truth = load_builtin("paper-arm"), load_builtin_as_built("paper-arm")

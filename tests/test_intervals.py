@@ -95,7 +95,7 @@ def test_at_8_poses_the_intervals_cover_where_a_percentile_bootstrap_does_not(ur
     assert np.all(naive <= 0.905) and np.all(ours - naive >= 0.04), (naive, ours)
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_held_out_intervals_cover_95_percent_at_8_15_and_30_poses(ur5e):
     """400 trials, each its own as-built robot, calibration and 30 validation poses (of which the
     first 8 and 15 are the smaller sets): every interval covers its truth in 93-97 % of them."""

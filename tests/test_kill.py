@@ -22,10 +22,10 @@ TRIALS = {"identify": 30, "validate": 15, "report": 8, "simulate": 8}
 
 @pytest.mark.skipif(not hasattr(os, "fork"), reason="the harness forks")
 @pytest.mark.parametrize(
-    # 30 to 8 kills each (a fault-injection study, make test-slow); test_folders.py injects a fault at every
+    # 30 to 8 kills each (a fault-injection study, make test-studies); test_folders.py injects a fault at every
     # write step of identify in make test
     "command",
-    [pytest.param(c, marks=pytest.mark.slow) for c in ("identify", "validate", "report", "simulate")],
+    [pytest.param(c, marks=pytest.mark.study) for c in ("identify", "validate", "report", "simulate")],
 )
 def test_killed_while_writing_leaves_old_or_new_output(tmp_path, command):
     model = load_builtin("ur5e")

@@ -28,7 +28,7 @@ def test_orientation_data_determine_the_tool_frame():
     assert rotation_angle(np.swapaxes(T[:, :3, :3], 1, 2) @ Tt[:, :3, :3]).max() < 1e-9
 
 
-@pytest.mark.slow  # a multi-seed study (200 fits): make test-slow
+@pytest.mark.study  # a multi-seed study (200 fits): make test-studies
 def test_known_covariance_gives_honest_standard_errors():
     model = load_builtin("franka-panda")
     truth = perturbed(model, np.random.default_rng(33), names=["d1", "d3", "d5", "a4", "a7", "tool_rx"])

@@ -91,7 +91,7 @@ def _rules_study(errors, seeds, poses=15, noise=5e-4):
     return np.array(est), np.array(off), conv, np.array(ratio)
 
 
-@pytest.mark.slow  # a multi-seed study (12 seeds): make test-slow
+@pytest.mark.study  # a multi-seed study (12 seeds): make test-studies
 def test_estimated_prior_keeps_the_gain_where_errors_are_nominal():
     """ur5e, errors of 1 mm and 1 mrad, 15 poses, 0.5 mm: the estimated prior beats no prior (median ratio
     at most 0.9) and every seed converges (without a prior, about half do not)."""
@@ -101,7 +101,7 @@ def test_estimated_prior_keeps_the_gain_where_errors_are_nominal():
     assert 0.67 <= np.median(ratio) <= 1.5  # the posterior predicts the error it makes
 
 
-@pytest.mark.slow  # a multi-seed study (12 seeds): make test-slow
+@pytest.mark.study  # a multi-seed study (12 seeds): make test-studies
 def test_estimated_prior_is_no_bet_on_the_size_of_the_errors():
     """ur5e, errors of 3 mm and 3 mrad (three times the nominal uncertainties): the estimated prior is no
     worse than no prior (median ratio at most 1.0) where a fixed prior at the scales is far worse."""
@@ -116,7 +116,7 @@ def test_estimated_prior_is_no_bet_on_the_size_of_the_errors():
     assert _model_error(model, fixed, qv, pv) > 2 * est[0]
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_estimated_prior_over_thirty_seeds():
     """The issue's figures: 30 seeds each; 3 mm/3 mrad: median ratio to no prior <= 1.0 and mean-square
     ratio <= 1.05; 1 mm/1 mrad: median ratio <= 0.9, every seed converged."""

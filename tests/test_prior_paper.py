@@ -84,7 +84,7 @@ def test_posterior_covers_where_the_truth_is_drawn_from_the_prior():
     assert 0.90 <= _coverage(0.3, draws=100) <= 0.97
 
 
-@pytest.mark.slow
+@pytest.mark.study
 @pytest.mark.parametrize("lam", [0.3, 2.0, 10.0])
 def test_posterior_covers_at_every_size_of_the_errors(lam):
     """The same over 300 draws at errors of 0.3, 2 and 10 times the scales: 91-97 % (measured 92.2, 93.6 and
@@ -136,7 +136,7 @@ def test_paper_case_predicts_its_error_and_fails_only_where_the_data_point_the_w
     assert np.all(sign[err >= nominal] == False)  # noqa: E712
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_paper_case_over_fifty_seeds(paper):
     """The issue's figures over 50 seeds: actual/predicted median within [0.67, 1.5] (1.46), the median
     error 1.41 mm (nominal 2.06 mm), 44 of 50 better than nominal; the 6 others are the 6 seeds whose data

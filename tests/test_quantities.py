@@ -17,7 +17,7 @@ from robotcal.design import candidate_poses
 SIGMA_P, SIGMA_O = 5e-5, 2e-4  # m, rad
 
 
-@pytest.mark.slow  # a multi-seed study: make test-slow
+@pytest.mark.study  # a multi-seed study: make test-studies
 def test_coverage_with_orientation_recorded_is_95_percent():
     model = load_builtin("ur5e")
     q = candidate_poses(model, 30, seed=4)

@@ -265,7 +265,7 @@ def _too_long(*_):
     raise AssertionError("the study on a cluster with dying workers did not end within 240 s")
 
 
-@pytest.mark.slow
+@pytest.mark.study
 @pytest.mark.skipif(not HAS_DASK, reason="dask[distributed] (the [cluster] extra) is not installed")
 def test_a_dying_worker_is_retried_or_its_chunk_reported(arm, tol, tmp_path):
     """Chunk 1's worker dies once, chunk 2's every time: every chunk comes back (equal to the local one) or is named

@@ -136,12 +136,12 @@ def _scatter_ratio(ur5e, seeds) -> float:
     return float(np.trace(np.mean(cov, axis=0)) / np.trace(np.cov(np.array(est).T)))
 
 
-@pytest.mark.slow  # a multi-seed study
+@pytest.mark.study  # a multi-seed study
 def test_standard_errors_match_the_scatter_over_a_few_seeds(ur5e):
     assert 0.6 <= _scatter_ratio(ur5e, range(12)) <= 1.5
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_standard_errors_match_the_scatter_over_200_seeds(ur5e):
     assert 0.85 <= _scatter_ratio(ur5e, range(200)) <= 1.15
 

@@ -368,7 +368,7 @@ def _held_out_error(regressor, log):
     return float(np.sqrt(np.mean(err**2) / np.mean(log.tau[cut:] ** 2)))
 
 
-@pytest.mark.slow
+@pytest.mark.study
 def test_a_real_looking_log_identifies_as_well_as_the_clean_torques(ur5e, tmp_path):
     """The issue's log (ratio -48, coupled wrist, currents, 5 kHz, 0.02 s jitter, rests, noise 0.05 N m), read
     from CSV and filtered (8 Hz, decimated to 200 Hz, rests trimmed), against the simulator's exact state at

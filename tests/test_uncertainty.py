@@ -45,7 +45,7 @@ def monte_carlo_study(trials: int = 500):
     return model, phi_true, names, np.array(est), np.array(covs), np.array(held_rms), res
 
 
-@pytest.mark.slow  # a multi-seed study: make test-slow
+@pytest.mark.study  # a multi-seed study: make test-studies
 def test_predicted_covariance_matches_monte_carlo(monte_carlo):
     model, phi_true, names, est, covs, _, _ = monte_carlo
     space = calibration_space(model)  # the robot's parameters and the device frame
@@ -61,14 +61,14 @@ def test_predicted_covariance_matches_monte_carlo(monte_carlo):
     assert np.abs(z).max() < 4.5
 
 
-@pytest.mark.slow  # a multi-seed study: make test-slow
+@pytest.mark.study  # a multi-seed study: make test-studies
 def test_held_out_error_reaches_the_noise_floor(monte_carlo):
     *_, held_rms, _ = monte_carlo
     floor = np.sqrt(3) * SIGMA
     assert floor <= held_rms.mean() <= 1.1 * floor, held_rms.mean() / floor
 
 
-@pytest.mark.slow  # the 500-trial Monte Carlo: make test-slow
+@pytest.mark.study  # the 500-trial Monte Carlo: make test-studies
 def test_accuracy_map_predicts_the_actual_scatter(monte_carlo):
     model, _, names, est, covs, _, res = monte_carlo
     amap = accuracy_map(model, res, 200, seed=3)
