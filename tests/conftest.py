@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import os
+import re
 import sys
 from dataclasses import replace
+from typing import Any
 
 import numpy as np
 import pytest
@@ -29,6 +31,29 @@ def pytest_configure(config: pytest.Config) -> None:
     """
     if getattr(config.option, "dist", "no") == "load":
         config.option.dist = "loadfile"
+
+
+_PAGE = re.compile(r"\[([^\]:]+\.md)[\]:]")
+
+
+def pytest_xdist_make_scheduler(config: pytest.Config, log: Any) -> Any:
+    """Under ``--dist loadfile``, the file's tests go to one worker, but tests/test_readme.py's by page.
+
+    The documentation's examples are a third of the suite's time: one work unit per page (a test of that
+    file whose id names a page, ``[docs/x.md:12]`` or ``[README.md]``) spreads them over the workers,
+    and keeps a block's run and the tests that check what it wrote on one worker.
+    """
+    if config.option.dist != "loadfile":
+        return None
+    from xdist.scheduler import LoadScopeScheduling
+
+    class ByFileAndPage(LoadScopeScheduling):
+        def _split_scope(self, nodeid: str) -> str:
+            path, _, rest = nodeid.partition("::")
+            page = _PAGE.search(rest) if path.endswith("test_readme.py") else None
+            return f"{path}::{page.group(1)}" if page else path
+
+    return ByFileAndPage(config, log)
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:

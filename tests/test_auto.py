@@ -72,6 +72,7 @@ def test_tool_point_on_the_last_axis_warns_only_when_it_means_something():
         assert rms_after < 1.5 * np.sqrt(3) * 5e-5, rms_after
 
 
+@pytest.mark.slow
 def test_auto_reaches_the_noise_floor_on_urdf_rows(tmp_path):
     """A URDF-style arm has seven parameters per joint, so the identifiable set is a small part
     of the candidates: ``auto`` must still try sets large enough to reach it (30 poses, 0.05 mm)."""

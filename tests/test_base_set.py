@@ -33,6 +33,7 @@ def _truth(model, kind: str, seed: int):
     return perturbed(model, np.random.default_rng(seed), names=names)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("arm", ARMS)
 @pytest.mark.parametrize(
     # errors in everything: make test-fast too; in d or the offsets only: not in make test-fast (12 CLI fits in all)
@@ -68,6 +69,7 @@ def test_noise_free_fits_of_every_builtin_arm_converge(tmp_path, capsys, arm, ki
     capsys.readouterr()
 
 
+@pytest.mark.slow
 def test_cli_and_python_agree_without_a_device_frame(tmp_path):
     """Data in the robot's base frame: the CLI's registration must not make the problem worse."""
     model = load_builtin("kuka-iiwa14")

@@ -24,6 +24,7 @@ def _robots(model, R: int, N: int, noise: float, seed: int = 5, names=None):
     return q, p + rng.normal(0.0, noise, p.shape), truth
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["paper-arm", "ur5e", "kuka-iiwa14"])
 def test_stacked_positions_equal_the_chain(chain, name):
     """Every robot's positions and position Jacobian columns equal parameter_jacobian's at its own vector."""
@@ -55,6 +56,7 @@ def test_stacked_positions_refuse_what_they_cannot_stack():
         stacked_positions(model, q[:, :, :6], params)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("selection", ["d*", "d*,a1,a2,a3,a4,a5,a6"])
 @pytest.mark.parametrize("prior", ["off", "fixed"])
 def test_batch_equals_identify_alone(selection, prior):

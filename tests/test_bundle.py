@@ -74,6 +74,7 @@ def npz(tmp_path_factory, data):
     return p
 
 
+@pytest.mark.slow
 def test_python_calibration_writes_a_bundle_and_a_report_without_the_cli(tmp_path, data):
     model, d = data
     c = calibrate(model, d, "all", holdout=0.25, seed=2, register_frames=False)
@@ -125,6 +126,7 @@ def test_a_folder_whose_files_do_not_match_is_refused(tmp_path, capsys, data, np
     assert code == 2 and "manifest.json is missing (a result.json is there)" in _one_line(err)
 
 
+@pytest.mark.slow
 def test_force_replaces_the_whole_folder(tmp_path, capsys, npz):
     res = tmp_path / "res"
     common = [
@@ -159,6 +161,7 @@ def test_force_replaces_the_whole_folder(tmp_path, capsys, npz):
     assert code == 2 and "holds no robotcal result" in _one_line(err) and (tmp_path / "notes" / "mine.txt").exists()
 
 
+@pytest.mark.slow
 def test_output_problems_are_one_line_errors(tmp_path, capsys, npz, monkeypatch):
     import robotcal.io._files as files
 
@@ -247,6 +250,7 @@ def test_ctrl_c_exits_130_and_leaves_no_partial_output(tmp_path, capsys, npz, mo
     assert not (tmp_path / "res").exists() and _siblings(tmp_path / "res") == []
 
 
+@pytest.mark.slow
 def test_holdout_zero_shows_fit_residuals_labelled_as_such(tmp_path, capsys, npz):
     code, out, _ = _run(
         capsys,
@@ -278,6 +282,7 @@ def test_holdout_zero_shows_fit_residuals_labelled_as_such(tmp_path, capsys, npz
     assert "<h2>Fit residuals (no poses held out, 40 fitted poses)</h2>" in html and "Accuracy on held-out" not in html
 
 
+@pytest.mark.slow
 def test_intervals_cover_the_true_rms():
     """Gaussian errors of known sigma: the RMS intervals cover sqrt(3) sigma about 95 % of the time."""
     rng = np.random.default_rng(0)
@@ -320,6 +325,7 @@ def test_an_improvement_that_is_not_significant_is_said_so(data):
     assert any(w.startswith("the improvement over the frames-only model is not significant") for w in c.warnings)
 
 
+@pytest.mark.slow
 def test_validate_warns_when_the_calibration_is_worse(tmp_path, capsys):
     from robotcal.io import write_native
 

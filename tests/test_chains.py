@@ -86,6 +86,7 @@ def test_of_two_arms_the_only_site_bearing_one_is_taken_and_two_are_a_real_choic
     assert "'left_hand', 'right_hand'; pass --tip-link (the tip body) or --tip-site to choose the chain" in err
 
 
+@pytest.mark.slow
 def test_warnings_on_the_command_line_use_its_option_names(tmp_path, capsys):
     out = tmp_path / "p.csv"
     args = [

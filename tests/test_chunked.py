@@ -23,6 +23,7 @@ def data():
     return model, q, y
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("selection", ["d*", "d*,a1,a2,a3,a4,a5,a6", "theta2,theta3,theta4,d*"])
 @pytest.mark.parametrize("prior", ["off", "fixed"])
 def test_chunked_equals_identify(data, selection, prior):

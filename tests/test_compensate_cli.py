@@ -51,6 +51,7 @@ def _csv(path):
     return [r for r in csv.reader(path.open()) if r and not r[0].startswith("#")]
 
 
+@pytest.mark.slow
 def test_compensate_writes_commands_corrections_and_the_verification(calibrated, tmp_path, capsys):
     d, p = calibrated
     t = _targets(tmp_path / "t.csv", p)
@@ -91,6 +92,7 @@ def test_compensate_writes_commands_corrections_and_the_verification(calibrated,
     assert off["compensated_mm"]["mean_mm"] < 1e-4
 
 
+@pytest.mark.slow
 def test_unreachable_targets_get_their_status_and_the_rest_is_computed(calibrated, tmp_path, capsys):
     d, p = calibrated
     t = _targets(tmp_path / "t.csv", p[:4], unit="m", extra=["2.0,0,0"])

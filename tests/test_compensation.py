@@ -51,6 +51,7 @@ def test_gravity_compensation_holds_without_corrections(arm):
     assert held.corrections.max() == 0
 
 
+@pytest.mark.slow
 def test_compensated_commands_reach_the_targets_on_the_as_built_arm(arm):
     nominal, truth = arm
     targets = forward_kinematics(truth, _q(truth, 20, seed=4))[:, :3, 3]
@@ -68,6 +69,7 @@ def test_compensated_commands_reach_the_targets_on_the_as_built_arm(arm):
     assert doc["status"][5] == "unreachable"
 
 
+@pytest.mark.slow
 def test_the_correction_table_is_compensated_minus_nominal(arm):
     nominal, truth = arm
     q = _q(truth, 6, seed=5)
@@ -101,6 +103,7 @@ def test_error_statistics_and_bad_input():
         compensate(nominal, [[0.1, 0.1, -0.3]], nominal=load_builtin("ur5e"))
 
 
+@pytest.mark.slow
 def test_pose_targets_seen_from_a_device_frame(arm):
     """Targets in a measuring device's frame: the calibrated model's base holds the device's pose, and the
     verification takes the simulator's world points into that frame (``device=``)."""

@@ -95,6 +95,7 @@ def _check(with_c, without_c, count: int) -> tuple[float, float, float]:
     return a.compensated_error.mean() * 1e3, b.compensated_error.mean() * 1e3, a.nominal_error.mean() * 1e3
 
 
+@pytest.mark.slow
 def test_compensation_with_compliance_reaches_five_times_closer(nominal):
     truth, data = _measured(nominal, poses=60, seed=3)
     targets = _targets(truth, 12, seed=11)
@@ -119,6 +120,7 @@ def test_compensation_with_compliance_over_a_hundred_targets(nominal):
     assert mean_g > 0.5 and mean_c < 0.05 and mean_g > 5 * mean_c, (mean_g, mean_c)
 
 
+@pytest.mark.slow
 def test_an_elastic_truth_model_is_simulated_without_gravity_compensation(nominal):
     """``truth=`` an elastic RobotModel (not a Simulator): the default servo leaves the weight on the
     springs (gravity compensation would lift it off them, and is refused), and the integral term holds."""

@@ -43,6 +43,7 @@ def _trial(model, poses, seed: int, noise: float):
     return truth, c, comp
 
 
+@pytest.mark.slow
 def test_noise_free_compensation_is_below_0_05_mm_and_10x_below_nominal(design):
     model, poses = design
     truth, c, comp = _trial(model, poses, seed=0, noise=0.0)
@@ -68,6 +69,7 @@ def _ratio(comps) -> float:
     return float(np.sqrt(np.mean(e**2)) / np.sqrt(np.mean(pred**2) + steady**2))
 
 
+@pytest.mark.slow
 def test_with_noise_the_achieved_rms_is_the_predicted_uncertainty(design):
     model, poses = design
     _, c, comp = _trial(model, poses, seed=0, noise=NOISE)

@@ -100,6 +100,7 @@ def test_jacobians_against_finite_differences(heavy):
     assert np.abs(Jq - joint_jacobian(heavy, q)[1]).max() > 1e-4  # not the rigid arm's
 
 
+@pytest.mark.slow
 def test_identify_recovers_the_compliances_and_checks_its_jacobian(heavy):
     truth = _elastic(heavy)
     q = _poses(heavy, 80, 3)

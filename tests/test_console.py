@@ -48,6 +48,7 @@ def test_total_message_counts_every_round():
     )
 
 
+@pytest.mark.slow
 def test_console_message_and_result_say_one_iteration_count(tmp_path, capsys, monkeypatch):
     """The console's 'converged in N iterations', result.json's iterations and its message agree."""
     write_native(tmp_path / "m.npz", _points(), UR5E)
@@ -70,6 +71,7 @@ def test_console_message_and_result_say_one_iteration_count(tmp_path, capsys, mo
 # ----------------------------------------------------------------------------- whole figures at 80 columns
 
 
+@pytest.mark.slow
 def test_tables_keep_every_figure_whole_at_80_columns(tmp_path, capsys, monkeypatch):
     """Noise-free: the after-figures are 1e-13 mm, the widest a figure gets; none is cut at 80 columns."""
     write_native(tmp_path / "m.npz", _points(noise=0.0), UR5E)
@@ -94,6 +96,7 @@ def test_tables_keep_every_figure_whole_at_80_columns(tmp_path, capsys, monkeypa
 # ----------------------------------------------------------------------------- command-line spelling
 
 
+@pytest.mark.slow
 def test_library_warnings_are_printed_with_the_options(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("COLUMNS", "200")
     write_native(tmp_path / "m.npz", _points(), UR5E)
@@ -119,6 +122,7 @@ def test_library_warnings_are_printed_with_the_options(tmp_path, capsys, monkeyp
 # ----------------------------------------------------------------------------- encoder-gain errors
 
 
+@pytest.mark.slow
 def test_gain_std_draws_the_gains_after_the_geometry():
     draws = [as_built_values(UR5E, np.random.default_rng(s), 1e-3, 2e-3) for s in range(200)]
     gained = [as_built_values(UR5E, np.random.default_rng(s), 1e-3, 2e-3, gain_std=1e-4) for s in range(200)]
@@ -132,6 +136,7 @@ def test_gain_std_draws_the_gains_after_the_geometry():
             as_built_values(UR5E, np.random.default_rng(0), gain_std=bad)
 
 
+@pytest.mark.slow
 def test_simulate_gain_errors_are_drawn_and_identified(tmp_path, capsys):
     """simulate --gain-errors 500: the truth's gains are N(0, 500 ppm); identify all,gains recovers them."""
     sim = ["simulate", "--model", "ur5e", "--random", "40", "--errors", "1,1", "--seed", "3", "--quiet"]
@@ -223,6 +228,7 @@ def contacts() -> PlaneContacts:
     return PlaneContacts(q, which, ("1", "2", "3"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "spec,held",
     [
@@ -239,6 +245,7 @@ def test_scale_length_of_the_selections(contacts, spec, held):
     assert scale_length(UR5E, contacts, spec) == held
 
 
+@pytest.mark.slow
 def test_calibrate_holds_the_scale_length_itself(contacts):
     with pytest.raises(IdentifiabilityError, match="the fitted arm shrank"):
         identify(
@@ -254,6 +261,7 @@ def test_calibrate_holds_the_scale_length_itself(contacts):
     assert mine.scale_length is None and not any("left out no length" in w for w in mine.warnings)
 
 
+@pytest.mark.slow
 def test_plane_recipe_on_a_urdf_without_a_length_left_out(contacts, tmp_path, capsys, monkeypatch):
     """The README's recipe on a URDF with --params all: the elbow's origin x3 (the upper arm) is held."""
     (tmp_path / "ur5e.urdf").write_text(urdf_string(UR5E))

@@ -19,6 +19,7 @@ def clean(tmp_path_factory):
     return out, json.loads((out / "identified.json").read_text())
 
 
+@pytest.mark.slow
 def test_noise_free_demo_recovers_the_as_built_arm(clean):
     out, s = clean
     assert s["model"] == "paper-arm" and s["status"] == "converged"
@@ -43,6 +44,7 @@ def test_noise_free_demo_recovers_the_as_built_arm(clean):
     assert s["measurement"]["tracking_error_max_mrad"] > 1.0
 
 
+@pytest.mark.slow
 def test_demo_writes_table3_and_figures(clean):
     out, _ = clean
     table = (out / "table3.md").read_text()

@@ -23,6 +23,7 @@ def _information(model, q, names):
     return np.einsum("cdi,cdj->cij", A, A)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("criterion", CRITERIA)
 def test_no_single_swap_improves_the_design(criterion):
     model = load_builtin("paper-arm")
@@ -50,6 +51,7 @@ def test_design_is_reproducible_and_sized():
     assert "tool_rx" in a.unidentifiable  # positions never see the tool's rotation
 
 
+@pytest.mark.slow
 def test_designed_poses_beat_the_paper_poses_tenfold():
     """The paper's 14 sine poses against 14 designed poses, same noise (0.05 mm), 10 seeds."""
     design, truth = load_builtin("paper-arm"), load_builtin_as_built("paper-arm")
@@ -85,6 +87,7 @@ def test_singular_pools_are_refused():
         design_poses(model, candidate_poses(model, 20, seed=0), 30, "d*")
 
 
+@pytest.mark.slow
 def test_cli_poses_writes_a_reproducible_csv(tmp_path, capsys):
     a, b = tmp_path / "a.csv", tmp_path / "b.csv"
     for out in (a, b):

@@ -242,6 +242,7 @@ def _grown_study(n=60, seed=3):
     return study(ARM, points=PointPlan(random=n), errors=(1e-3, 1e-3), seed=seed, date="2026-01-01", drift=plan)
 
 
+@pytest.mark.slow
 def test_the_simulated_arm_grows_and_its_rate_is_recovered_noise_free():
     s = _grown_study()
     data = s.data
@@ -269,6 +270,7 @@ def test_the_simulated_arm_grows_and_its_rate_is_recovered_noise_free():
     assert grown_only.holdout.comparison.after.rms > 5e-3  # mm: the geometry alone leaves the growth
 
 
+@pytest.mark.slow
 def test_with_noise_the_rate_is_reported_with_a_std_that_covers_the_truth():
     from robotcal import calibrate
 
@@ -301,6 +303,7 @@ def _cli(capsys, *argv):
     return code, out, err
 
 
+@pytest.mark.slow
 def test_simulate_identify_and_report_a_drift_from_a_temperature_column(tmp_path, capsys):
     import json
 

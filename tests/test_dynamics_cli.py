@@ -82,6 +82,7 @@ def test_bad_input_exits_2_naming_the_file_and_row(log, tmp_path, capsys):
     assert not (tmp_path / "r").exists()
 
 
+@pytest.mark.slow
 def test_a_log_with_an_excluded_joint_is_refused_by_name(log):
     model = load_builtin("ur5e")
     filtered = filter_log(read_torque_log(log, model), cutoff=10.0)

@@ -83,6 +83,7 @@ def test_gravity_torques_and_the_deflection_are_mujocos_at_rest(elastic):
     assert differ == []
 
 
+@pytest.mark.slow
 def test_the_settled_arm_is_the_compliance_model_and_not_the_rigid_one(elastic):
     sim = Simulator(elastic)
     assert sim.elastic and not sim.gravity_compensation  # its springs, not the servos, carry the weight
@@ -111,6 +112,7 @@ def measured(nominal, elastic):
     return s
 
 
+@pytest.mark.slow
 def test_noise_free_stiffnesses_are_recovered_within_one_percent(nominal, measured):
     # the as-built draw moves the base and tool frames too: "all" fits them with the rows
     res = identify(nominal, measured.data, "all,compliance")
@@ -122,6 +124,7 @@ def test_noise_free_stiffnesses_are_recovered_within_one_percent(nominal, measur
         assert abs(1.0 / got[f"c{i}"] / truth[i - 1] - 1) < 0.01, (i, 1.0 / got[f"c{i}"], truth[i - 1])
 
 
+@pytest.mark.slow
 def test_geometry_alone_is_left_with_the_sag_and_compliance_reaches_the_noise_floor(nominal, measured, tmp_path):
     data = measured.data
     noisy = Measurements(data.q, data.position + np.random.default_rng(4).normal(0, SIGMA, data.position.shape))

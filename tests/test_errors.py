@@ -211,6 +211,7 @@ def test_cli_too_few_poses(tmp_path, capsys):
     )
 
 
+@pytest.mark.slow
 def test_cli_singular_problem(tmp_path, capsys):
     code, _, err = _run(capsys, "demo", "--params", "d1,base_z", "--strict", "--out", str(tmp_path / "o"), "--quiet")
     _assert_one_line_error(code, err, r"not identifiable: (d1|base_z)")

@@ -60,6 +60,7 @@ def test_exact_orientations_give_the_position_noise_and_a_sound_prediction():
     assert said and "exact data" in said[0] and "position residuals alone" in said[0]
 
 
+@pytest.mark.slow
 def test_auto_does_not_leave_exact_orientations_misfit():
     """``parameters="auto"`` cross-validates the orientations too (in the positions' noise units): with exact
     ones it takes the set that fits them (34 parameters, orientation residuals at 1e-15 rad), where the

@@ -94,6 +94,7 @@ def test_base_columns_find_the_independent_ones():
     assert regressor_score(Y[:, base_columns(Y)]) < 1e3
 
 
+@pytest.mark.slow
 def test_a_short_optimisation_lowers_the_condition_number_within_the_limits(ur5e):
     arm = replace(ur5e, joints=ur5e.joints[:3])
     reg, lim = MujocoRegressor(arm), _limits(arm)
@@ -104,6 +105,7 @@ def test_a_short_optimisation_lowers_the_condition_number_within_the_limits(ur5e
     assert np.isclose(regressor_score(reg(q, qd, qdd)[:, d.columns]), d.score)
 
 
+@pytest.mark.slow
 def test_the_log_determinant_criterion(ur5e):
     arm = replace(ur5e, joints=ur5e.joints[:3])
     reg, lim = MujocoRegressor(arm), _limits(arm)
@@ -148,6 +150,7 @@ def standin_regressor(monkeypatch):
     monkeypatch.setattr(robotcal.kinematics, "torque_regressor", fake, raising=False)
 
 
+@pytest.mark.slow
 def test_excite_command_writes_the_trajectory_it_designed(tmp_path, standin_regressor, capsys, ur5e):
     import json
 
@@ -179,6 +182,7 @@ def test_excite_command_refuses_bad_options(tmp_path, capsys):
     assert "--max-velocity must be positive" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_an_excitation_file_drives_the_torque_simulation(tmp_path, standin_regressor, capsys, ur5e):
     """robotcal excite, then simulate --kind torque --excitation: the log follows the designed trajectory."""
     from robotcal.apps.cli import main
@@ -201,6 +205,7 @@ def _has_torque_regressor() -> bool:
     return hasattr(robotcal.kinematics, "torque_regressor")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not _has_torque_regressor(), reason="robotcal.kinematics.torque_regressor is not on this branch")
 def test_excite_with_the_joint_torque_regressor(tmp_path, capsys):
     """Once the joint-torque regressor is merged: robotcal excite on it lowers the condition number within the limits."""

@@ -70,6 +70,7 @@ def simulated(tmp_path_factory):
     return d
 
 
+@pytest.mark.slow
 def test_simulate_identify_recovers_the_as_built_arm(simulated):
     d = simulated
     truth = load_model(d / "truth.yaml")
@@ -106,6 +107,7 @@ def test_simulate_identify_recovers_the_as_built_arm(simulated):
     assert {"name", "unit", "nominal", "identified", "std"} <= set(s["parameters"][0])
 
 
+@pytest.mark.slow
 def test_validate_against_another_file(simulated, capsys, tmp_path):
     d = simulated
     assert (
@@ -209,6 +211,7 @@ def test_device_anywhere_and_unknown_marker(tmp_path):
     )
 
 
+@pytest.mark.slow
 def test_auto_parameters_stop_before_overfitting(tmp_path):
     """26 noisy poses: cross-validation picks fewer than all parameters and reports its curve."""
     model = load_builtin(MODEL)
@@ -229,6 +232,7 @@ def test_auto_parameters_stop_before_overfitting(tmp_path):
     ]
 
 
+@pytest.mark.slow
 def test_folds_cross_validate_every_pose(tmp_path):
     model = load_builtin(MODEL)
     truth = perturbed(model, np.random.default_rng(3))
@@ -371,6 +375,7 @@ def test_orientation_columns_are_read(tmp_path):
     assert rep.columns["orientation"] == ["qw", "qx", "qy", "qz"]
 
 
+@pytest.mark.slow
 def test_urdf_model_through_the_command_line(tmp_path, capsys):
     from test_urdf import ARM
 
@@ -420,6 +425,7 @@ def test_urdf_model_through_the_command_line(tmp_path, capsys):
     assert code == 0 and x["model_description"] == "URDF arm.urdf, chain world -> flange", err
 
 
+@pytest.mark.slow
 def test_designed_poses_drive_the_simulation(tmp_path, capsys):
     assert (
         main(
@@ -471,6 +477,7 @@ def test_designed_poses_drive_the_simulation(tmp_path, capsys):
 # ----------------------------------------------------------------------------- what is measured, and seeds
 
 
+@pytest.mark.slow
 def test_simulate_records_positions_only_unless_asked(tmp_path, capsys):
     common = ["simulate", "--model", "ur5e", "--random", 25, "--noise-mm", 0.05, "--seed", 3]
     code, out, _ = _run(capsys, *common, "--out", tmp_path / "p.npz")
@@ -523,6 +530,7 @@ def test_simulate_records_positions_only_unless_asked(tmp_path, capsys):
     assert code == 2 and "--noise-mrad is the orientation noise: it needs --orientation" in err
 
 
+@pytest.mark.slow
 def test_error_and_noise_seeds_are_separate_and_truth_files_simulate_again(tmp_path, capsys):
     sim = ["simulate", "--model", MODEL, "--errors", "1,1", "--random", 12, "--noise-mm", 0.05, "--quiet"]
     assert main([str(a) for a in sim + ["--seed", 4, "--out", tmp_path / "a.npz", "--truth", tmp_path / "a.yaml"]]) == 0

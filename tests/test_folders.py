@@ -137,6 +137,7 @@ def test_cases_are_well_formed():
         assert ("setup" in c) != ("tamper" in c)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", SETUP_CASES, ids=[c["id"] for c in SETUP_CASES])
 def test_case_from_the_command_line(case, tmp_path, prepared, capsys, monkeypatch):
     ctx = _ctx(tmp_path, prepared)
@@ -216,6 +217,7 @@ def test_a_tampered_result_folder_is_refused(case, name, tmp_path, prepared, cap
     assert sorted(os.listdir(ctx.result)) == listing and _strays(tmp_path) == []  # nothing written, nothing left
 
 
+@pytest.mark.slow
 def test_a_users_file_survives_every_command(tmp_path, prepared, capsys):
     """A file of the user's inside a result folder: every command, with and without --force, keeps it."""
     ctx = _ctx(tmp_path, prepared)
@@ -345,6 +347,7 @@ def _fresh(cmd: str, work: Path, prepared: Ctx, capsys):
     return ctx, argv, state
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "cmd", ["identify", "validate", *(pytest.param(c, marks=pytest.mark.study) for c in ("report", "simulate"))]
 )  # report and simulate are the slow ones (figures, MuJoCo): make test-studies
@@ -405,6 +408,7 @@ _HELD_FIT = (
 )
 
 
+@pytest.mark.slow
 def test_two_identify_runs_into_one_folder_at_once(tmp_path, prepared):
     """One wins; the other is refused at once (while the first is still fitting), naming the lock."""
     ctx = Ctx(tmp_path, tmp_path / "res", prepared.data)
@@ -466,6 +470,7 @@ def test_write_bundle_checks_the_folder_before_its_work(tmp_path, prepared, monk
     assert read_bundle(ctx.result).summary.to_dict() == summary and _strays(tmp_path) == []
 
 
+@pytest.mark.slow
 def test_the_console_script_refuses_a_fifo_manifest_at_once(tmp_path, prepared):
     """From a real process: a manifest that is a FIFO, or a link to /dev/zero, is one line and exit 2, no hang."""
     ctx = _ctx(tmp_path, prepared)

@@ -65,6 +65,7 @@ def paper(tmp_path_factory):
     return nominal, fit, held, folder
 
 
+@pytest.mark.slow
 def test_known_frame_holds_the_base_and_registers_nothing(paper):
     nominal, fit, held, _ = paper
     c = calibrate(nominal, fit, "d*", holdout=0.0, frame="known")
@@ -85,6 +86,7 @@ def test_known_frame_holds_the_base_and_registers_nothing(paper):
     assert _rms_mm(position_errors(k.calibrated, None, held)) < 0.9 * nominal_mm
 
 
+@pytest.mark.slow
 def test_known_frame_from_the_command_line(paper, capsys):
     nominal, _, held, folder = paper
     out = folder / "known"
@@ -115,6 +117,7 @@ def test_known_frame_from_the_command_line(paper, capsys):
         pytest.xfail("the noise floor holds d3 at nominal (issue 14 point 1: the estimated prior)")
 
 
+@pytest.mark.slow
 def test_known_frame_on_the_paper_trajectory_beats_nominal(paper, capsys):
     """Finding 6 on the paper's whole trajectory (101 samples, 0.05 mm): with --frame fit these poses fix the
     device frame several times worse than the nominal model; with --frame known the calibration beats nominal."""
@@ -137,6 +140,7 @@ def test_known_frame_on_the_paper_trajectory_beats_nominal(paper, capsys):
     assert figures["known"][1] < 0.6 * figures["fit"][1]
 
 
+@pytest.mark.slow
 def test_known_frame_with_data_in_a_device_frame_exits_1(capsys, tmp_path):
     model = load_builtin("ur5e")
     q = candidate_poses(model, 30, seed=5)
@@ -223,6 +227,7 @@ def test_fallback_to_the_frames_only_model(planted):
     assert moved > 1e-3 and np.abs(c.calibrated.parameters - model.parameters).max() < 1e-9
 
 
+@pytest.mark.slow
 def test_fallback_from_the_command_line_and_in_the_report(planted, capsys):
     model, _, _, folder = planted
     argv = ("identify", "--model", "ur5e", "--data", folder / "planted.npz", "--params", "all", "--holdout", "0.3")
@@ -249,6 +254,7 @@ def test_fallback_from_the_command_line_and_in_the_report(planted, capsys):
     assert np.abs(kept.parameters - model.parameters).max() > 1e-3
 
 
+@pytest.mark.slow
 def test_no_fallback_when_not_significant_or_better():
     model = load_builtin("ur5e")
     truth = perturbed(model, np.random.default_rng(2), names=_geometric(model))
@@ -264,6 +270,7 @@ def test_no_fallback_when_not_significant_or_better():
     assert k.rejected is None and not any("written instead" in w for w in k.warnings)
 
 
+@pytest.mark.slow
 def test_frames_worse_than_nominal_are_reported():
     """A tool point fitted on poses bunched in one corner, whose points carry a 1 mm offset (a device glitch),
     extrapolates worse than the nominal model to poses across the workspace: the result says so."""
@@ -292,6 +299,7 @@ def test_frames_worse_than_nominal_are_reported():
     assert not any("frames fitted alone" in w for w in clean.warnings)
 
 
+@pytest.mark.slow
 def test_validate_frame_rule(tmp_path):
     """validate --frame: known, data in the base frame; fit, data in a device frame (the result's, or registered)."""
     model = load_builtin("ur5e")

@@ -36,6 +36,7 @@ def _csv(prefix: str, header: list[str], body: list[list[str]]) -> str:
     return prefix + ",".join(header) + "\n" + "\n".join(",".join(r) for r in body) + "\n"
 
 
+@pytest.mark.slow
 @settings(max_examples=120, deadline=None)
 @given(
     prefix=prefixes,
@@ -56,6 +57,7 @@ def test_csv_reader_never_raises_anything_but_a_robotcal_error(prefix, body, dro
             assert report.used == len(data) and report.used + len(report.dropped) == report.rows
 
 
+@pytest.mark.slow
 @settings(max_examples=120, deadline=None)
 @given(text=st.text(max_size=200))
 def test_csv_reader_survives_arbitrary_text(text):
@@ -80,6 +82,7 @@ values = st.recursive(
 )
 
 
+@pytest.mark.slow
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     joint=st.integers(0, 6),
@@ -120,6 +123,7 @@ def test_yaml_loader_never_raises_anything_but_a_robotcal_error(joint, key, valu
             assert str(p) in str(e) or "model" in str(e)
 
 
+@pytest.mark.slow
 @settings(max_examples=200, deadline=None)
 @given(text=st.text(max_size=300))
 def test_yaml_loader_survives_arbitrary_text(text):
@@ -133,6 +137,7 @@ def test_yaml_loader_survives_arbitrary_text(text):
 GOOD = np.random.default_rng(0).uniform(-1, 1, size=(30, 7))
 
 
+@pytest.mark.slow
 @settings(max_examples=25, deadline=None)
 @given(bad=st.lists(st.tuples(st.integers(0, 29), st.integers(0, 9), cells), min_size=1, max_size=4))
 def test_identify_never_leaves_a_partial_result(bad):
@@ -206,6 +211,7 @@ def disguised_numbers(draw):
     return text
 
 
+@pytest.mark.slow
 @settings(max_examples=200, deadline=None)
 @given(cell=disguised_numbers(), row=st.integers(0, 3), column=st.integers(0, len(HEADER) - 1))
 def test_float_accepts_it_but_the_grammar_refuses_it(cell, row, column):

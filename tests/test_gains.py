@@ -105,6 +105,7 @@ def test_simulator_reports_readings_and_tracks_commands_in_reading_units(arm):
     np.testing.assert_allclose(tool, forward_kinematics(truth, q), atol=1e-12)
 
 
+@pytest.mark.slow
 def test_gain_errors_of_a_tenth_percent_are_recovered_from_the_simulator():
     """Noise-free MuJoCo data at designed poses: 0.1 % gain errors come back to 1e-6 of themselves."""
     design = load_builtin("ur5e")

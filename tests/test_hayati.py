@@ -30,12 +30,14 @@ def _heldout_rms(model, res, held):
     return float(np.sqrt(np.mean(np.sum(e**2, axis=1))))
 
 
+@pytest.mark.slow
 def test_ur5e_rows_2_and_3_are_hayati(ur5e):
     model = ur5e[0]
     assert [j.beta is not None for j in model.joints] == [False, True, True, False, False, False]
     assert {"beta2", "beta3"} <= set(model.parameter_names)
 
 
+@pytest.mark.slow
 def test_ur5e_calibration_gives_small_lengths_and_reaches_the_noise_floor(ur5e):
     model, truth, data, held = ur5e
     res = identify(model, data, "all")

@@ -56,6 +56,7 @@ def test_fixed_gain_does_not_settle_and_says_where(heavy):
         assert advice in msg
 
 
+@pytest.mark.slow
 def test_heavy_arm_settles_where_sent_and_records_its_state(heavy):
     q = candidate_poses(heavy, 6, seed=3)
     sim = Simulator(heavy)
@@ -70,6 +71,7 @@ def test_heavy_arm_settles_where_sent_and_records_its_state(heavy):
     np.testing.assert_allclose(sag.position, forward_kinematics(heavy, sag.q)[:, :3, 3], atol=1e-12, rtol=0)
 
 
+@pytest.mark.slow
 def test_heavy_arm_calibrates_from_designed_poses(heavy):
     """Noise-free: d and joint-offset errors of millimetres and milliradians recovered to 1e-9."""
     rng = np.random.default_rng(11)

@@ -87,6 +87,7 @@ def test_max_iterations_status_is_explicit():
     assert np.all(np.isfinite(res.identified))
 
 
+@pytest.mark.slow
 def test_far_starts_have_explicit_status_and_both_solvers_are_robust():
     rng = np.random.default_rng(6)
     model = random_model(rng, 4, "mdh")

@@ -88,6 +88,7 @@ def _percentile_bootstrap(before, after, seed: int, resamples: int = 2000) -> di
     return {"before_mm": {"rms_ci95": b}, "after_mm": {"rms_ci95": a}, "difference_mm": {"ci95": d}}
 
 
+@pytest.mark.slow
 def test_at_8_poses_the_intervals_cover_where_a_percentile_bootstrap_does_not(ur5e):
     """4 calibrations, 100 validation sets of 8 poses each: a fast check that catches a broken interval."""
     ours, naive = _coverage_at_8_poses(ur5e)
@@ -159,6 +160,7 @@ def test_fewer_than_5_poses_get_their_figures_without_an_interval_and_a_warning(
     assert c8["poses"] == 4 and c8["before_mm"]["rms_ci95"] is None
 
 
+@pytest.mark.slow
 def test_4_held_out_or_validation_poses_print_a_dash_and_say_why(tmp_path, capsys, ur5e):
     truth = ur5e.with_parameters(as_built_values(ur5e, np.random.default_rng(3), 1e-3, 1e-3))
     write_native(tmp_path / "fit.npz", measure(truth, candidate_poses(ur5e, 40, seed=4), 5e-5, 1), ur5e)

@@ -30,6 +30,7 @@ def _planar(limit: float = 1.0) -> RobotModel:
     return RobotModel("planar", joints, tool=tool)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["paper-arm", "ur5e", "kuka-iiwa14"])
 def test_random_reachable_positions_converge_to_1e_9(name):
     model = load_builtin(name)
@@ -43,6 +44,7 @@ def test_random_reachable_positions_converge_to_1e_9(name):
     assert np.all(sol.q >= lim[:, 0]) and np.all(sol.q <= lim[:, 1])
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["paper-arm", "ur5e"])
 def test_random_reachable_poses_converge_in_position_and_orientation(name):
     model = load_builtin(name)
@@ -56,6 +58,7 @@ def test_random_reachable_poses_converge_in_position_and_orientation(name):
     assert sol.orientation_error is not None and sol.orientation_error.max() <= REACHED_TOL
 
 
+@pytest.mark.slow
 def test_targets_beyond_reach_are_unreachable_and_the_rest_still_solved():
     model = load_builtin("paper-arm")
     target = forward_kinematics(model, _random_q(model, 10, seed=3))[:, :3, 3]

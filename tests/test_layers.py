@@ -7,6 +7,7 @@ top-level ``robotcal/__init__.py`` is the public facade and may import from any 
 from __future__ import annotations
 
 import ast
+import functools
 import shutil
 from pathlib import Path
 
@@ -30,6 +31,16 @@ LAYERS = (
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "robotcal"
 
 
+@functools.cache
+def _tree(text: str, filename: str) -> ast.Module:
+    """The parsed module: the tests below parse the same 140 sources (and copies of them) many times."""
+    return ast.parse(text, filename)
+
+
+def _parse(path: Path) -> ast.Module:
+    return _tree(path.read_text(encoding="utf-8"), path.name)
+
+
 def _module_name(path: Path, root: Path) -> str:
     parts = list(path.relative_to(root.parent).with_suffix("").parts)
     if parts[-1] == "__init__":
@@ -39,8 +50,13 @@ def _module_name(path: Path, root: Path) -> str:
 
 def _imports(path: Path, module: str) -> set[str]:
     """Every ``robotcal`` module that ``path`` imports, at module level or inside functions."""
-    tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
-    package = module if path.name == "__init__.py" else module.rpartition(".")[0]
+    return set(_imports_of(path.read_text(encoding="utf-8"), path.name, module))
+
+
+@functools.cache
+def _imports_of(text: str, filename: str, module: str) -> frozenset[str]:
+    tree = _tree(text, filename)
+    package = module if filename == "__init__.py" else module.rpartition(".")[0]
     found: set[str] = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
@@ -53,7 +69,7 @@ def _imports(path: Path, module: str) -> set[str]:
                 target = node.module or ""
             if target.split(".")[0] == "robotcal":
                 found.add(target)
-    return found
+    return frozenset(found)
 
 
 def layer_violations(root: Path) -> list[str]:
@@ -196,7 +212,7 @@ def long_functions(root: Path, limit: int = MAX_FUNCTION_LINES) -> dict[tuple[st
     """Every function (methods and nested ones too) over ``limit`` lines: (file, name) -> lines."""
     found = {}
     for path in sorted(root.rglob("*.py")):
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"), str(path))):
+        for node in ast.walk(_parse(path)):
             if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
                 lines = node.end_lineno - node.lineno + 1
                 if lines > limit:
@@ -256,17 +272,27 @@ def private_imports(root: Path) -> list[str]:
         parts = module.split(".")
         if len(parts) < 2:
             continue
-        tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
         for target in sorted(_imports(path, module)):
             t = target.split(".")
             if len(t) > 2 and t[1] != parts[1] and any(p.startswith("_") for p in t[2:]):
                 problems.append(f"{module} imports the private module {target}")
-        for node in ast.walk(tree):
-            func = node.func if isinstance(node, ast.Call) else None
-            name = getattr(func, "attr", None) or getattr(func, "id", None)
-            if name == "import_module":
-                problems.append(f"{module}:{node.lineno} calls import_module")
+        problems += [f"{module}:{line} calls import_module" for line in _import_module_calls(path)]
     return problems
+
+
+def _import_module_calls(path: Path) -> tuple[int, ...]:
+    return _import_module_lines(path.read_text(encoding="utf-8"), path.name)
+
+
+@functools.cache
+def _import_module_lines(text: str, filename: str) -> tuple[int, ...]:
+    lines = []
+    for node in ast.walk(_tree(text, filename)):
+        func = node.func if isinstance(node, ast.Call) else None
+        name = getattr(func, "attr", None) or getattr(func, "id", None)
+        if name == "import_module":
+            lines.append(node.lineno)
+    return tuple(lines)
 
 
 def test_subpackages_import_each_other_through_their_init():

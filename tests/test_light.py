@@ -57,12 +57,14 @@ def test_import_robotcal_loads_nothing_heavy():
     assert "numpy" not in loaded and "scipy" not in loaded  # the facade is lazy: nothing until a name is used
 
 
+@pytest.mark.slow
 def test_every_top_level_name_works_without_mujoco_matplotlib_or_scipy_stats():
     loaded = _loaded("import robotcal\nfor n in robotcal.__all__: getattr(robotcal, n)")
     assert _heavy(loaded) == set()
     assert {"robotcal.identification._solve", "robotcal.workflow._calibrate", "numpy", "scipy.linalg"} <= loaded
 
 
+@pytest.mark.slow
 def test_identification_and_the_readers_load_no_rotation_or_optimizer():
     """scipy.spatial.transform and scipy.optimize take a third of a second to import: only
     orientation data, random planes and the prior's fallback import them, when they need them."""
@@ -96,6 +98,7 @@ EXTRA_MODULES = (
 """The modules that are MuJoCo's (the simulation's contacts and study run the simulator); ``report`` is matplotlib's."""
 
 
+@pytest.mark.slow
 def test_subpackage_names_load_no_extra_unless_they_are_the_extras():
     """Every public name of every subpackage, in one interpreter, except the extras' own modules."""
     light = {
@@ -126,6 +129,7 @@ def _typing_names(init: Path) -> dict[str, str]:
 FACADES = ["robotcal"] + [f"robotcal.{s}" for s in SUBPACKAGES if s != "apps"]
 
 
+@pytest.mark.slow
 def test_lazy_facades_list_and_resolve_every_public_name():
     declared = {name: _typing_names(PACKAGE.parent / Path(*name.split(".")) / "__init__.py") for name in FACADES}
     code = f"""
@@ -161,6 +165,7 @@ def test_chi_quantile_from_scipy_special_equals_scipy_stats():
     assert abs(_chi(0.5, 3) - 1.5381722544550522) < 1e-12  # the chi median of a 3-D residual
 
 
+@pytest.mark.slow
 def test_interval_quantiles_from_scipy_special_and_no_scipy_stats_in_a_comparison():
     """The held-out intervals take t and normal quantiles from scipy.special (scipy.stats costs 0.7 s of
     every identify and validate); the interval equals the one of scipy.stats' quantiles, bit for bit."""
@@ -203,6 +208,7 @@ def full_result(data_file) -> Path:
     return out
 
 
+@pytest.mark.slow
 def test_simulate_without_mujoco_exits_2_naming_the_extra(tmp_path):
     run = _python(ENTRY, "simulate", "--model", "ur5e", "--out", str(tmp_path / "s.csv"), block=("mujoco",))
     assert run.returncode == 2
@@ -211,6 +217,7 @@ def test_simulate_without_mujoco_exits_2_naming_the_extra(tmp_path):
     assert not (tmp_path / "s.csv").exists()
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("blocked", ["mujoco", "matplotlib"])
 def test_demo_without_an_extra_names_all(tmp_path, blocked):
     run = _python(ENTRY, "demo", "--out", str(tmp_path / "d"), block=(blocked,))
@@ -219,6 +226,7 @@ def test_demo_without_an_extra_names_all(tmp_path, blocked):
     assert not (tmp_path / "d").exists()
 
 
+@pytest.mark.slow
 def test_library_raises_missing_extra_as_import_error(tmp_path):
     code = """
 from robotcal import load_robot
@@ -264,6 +272,7 @@ def test_identify_without_extras_writes_the_result_without_calibrated_xml(tmp_pa
     assert "calibrated.xml is not written" in (core / "report.html").read_text()
 
 
+@pytest.mark.slow
 def test_report_without_matplotlib_refuses_naming_the_extra(full_result):
     out = full_result
     before = sorted(os.listdir(out))

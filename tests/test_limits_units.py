@@ -95,6 +95,7 @@ def test_every_case_is_well_formed():
         assert c["exit"] == {"refused": 2, "warned": 0, "untrusted": 1}[c["outcome"]]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", CASES, ids=[c["id"] for c in CASES])
 def test_case_from_the_command_line(case, tmp_path):
     out = tmp_path / "res"

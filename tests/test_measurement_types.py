@@ -239,6 +239,7 @@ def _plane_spec(model):
     return f"dh,tool,-d6,-{longest}"
 
 
+@pytest.mark.slow
 def test_plane_contacts_recover_arm_and_planes(arm):
     spec = _plane_spec(arm)  # the base frame is the planes' frame: the planes are identified in it
     nominal_contacts, _ = _contacts(arm, 20, 41)
@@ -289,6 +290,7 @@ def test_plane_contacts_recover_the_ur5e_whose_joints_2_to_4_are_parallel():
         assert abs(offset - offsets[k]) < 1e-9
 
 
+@pytest.mark.slow
 def test_points_with_plane_contacts_lower_the_standard_errors(arm):
     truth, _ = _truth(arm, _base_set(arm, _contacts(arm, 20, 50)[0], "dh,tool,-d6"), 51)
     sigma = 1e-5
@@ -378,6 +380,7 @@ def test_calibrate_distance_and_plane_data(arm):
     assert "plane_floor_d" in nominal and json.dumps(d, allow_nan=False)
 
 
+@pytest.mark.slow
 def test_losses_by_name_or_callable(arm):
     from robotcal.identification import LOSSES
 

@@ -11,6 +11,7 @@ from robotcal.core import DataError, rotation_angle
 from robotcal.design import candidate_poses
 
 
+@pytest.mark.slow
 def test_orientation_data_determine_the_tool_frame():
     model = load_builtin("franka-panda")
     truth = perturbed(model, np.random.default_rng(30))

@@ -9,6 +9,8 @@ import zipfile
 from importlib import resources
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -16,6 +18,7 @@ def test_installed_package_has_py_typed() -> None:
     assert resources.files("robotcal").joinpath("py.typed").is_file()
 
 
+@pytest.mark.slow
 def test_wheel_ships_py_typed_and_models(tmp_path: Path) -> None:
     # Build from a copy so that the worktree gets no build/ or egg-info; offline, no isolation.
     for name in ("pyproject.toml", "README.md"):

@@ -85,6 +85,7 @@ def test_legitimate_points_have_an_extent_ratio_near_one(points_m):
     )
 
 
+@pytest.mark.slow
 def test_metres_declared_as_millimetres_are_refused_before_the_fit(points_m, tmp_path):
     path, _ = points_m
     mm = tmp_path / "mm.csv"
@@ -158,6 +159,7 @@ def _bar(model, truth, count: int = 30):
     return DistanceData(poses, pairs, np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=1), length_known=True)
 
 
+@pytest.mark.slow
 def test_ball_bar_read_as_millimetres_is_refused_and_the_right_unit_fits(tmp_path):
     truth = perturbed(UR5E, np.random.default_rng(2), names=[n for n in UR5E.parameter_names if n[0] in "ad"])
     bar = _bar(UR5E, truth)
@@ -199,6 +201,7 @@ def _write(path, text: str):
     return path
 
 
+@pytest.mark.slow
 def test_a_mimic_joints_column_is_named_and_the_misfit_fails(mimic_files, tmp_path):
     arm, free, named, numbered = mimic_files
     model = read_urdf(arm, tip_link="tool0")

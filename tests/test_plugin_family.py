@@ -184,6 +184,7 @@ def test_identify_recovers_the_gear_errors_of_the_simulated_truth():
     assert 0.8 * sigma < res.rms_residual / np.sqrt(3) < 1.2 * sigma
 
 
+@pytest.mark.slow
 def test_calibrate_writes_a_result_that_reads_back_validates_and_reports(tmp_path):
     from robotcal.report import write_report
 
@@ -212,6 +213,7 @@ def test_calibrate_writes_a_result_that_reads_back_validates_and_reports(tmp_pat
     assert "wave_a1" in page and "wave_b6" in page
 
 
+@pytest.mark.slow
 def test_the_robot_file_round_trips_the_family_and_refuses_an_unknown_one(tmp_path):
     truth = _truth()
     save_model(truth, tmp_path / "arm.yaml")

@@ -216,6 +216,7 @@ def test_direction_jacobian_against_finite_differences(arm):
         np.testing.assert_allclose(Jn[:, :, c], fd, atol=1e-7)
 
 
+@pytest.mark.slow
 def test_identify_recovers_the_truth_and_the_stations(arm, case):
     spec, base, truth, phi, q = case
     res = identify(arm, _observe(truth, q), spec, check_jacobian=True)
@@ -277,6 +278,7 @@ def test_identify_refuses_data_of_no_registered_type(arm):
 # ----------------------------------------------------------------------------- through the workflow
 
 
+@pytest.mark.slow
 def test_calibrate_validate_bundle_and_report(arm, case, tmp_path):
     spec, _, truth, _, q = case
     data = _observe(truth, q, SIGMA, seed=6)

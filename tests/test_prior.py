@@ -126,6 +126,7 @@ def test_estimated_prior_over_thirty_seeds():
     assert conv == 30 and np.median(est / off) <= 0.9
 
 
+@pytest.mark.slow
 def test_large_joint_offsets_are_identified_not_held():
     """Joint offsets of 10 mrad and link errors of 3 mm, 40 poses, 0.5 mm: the estimated prior widens to the
     errors (angle factor well above 1) and its model error is within 10 % of the best fixed rule's."""

@@ -34,6 +34,7 @@ def _linear(seed, n=40, k=8, lam=2.0, weak=True):
     return J, J @ z + rng.normal(0, 1.0, n), z
 
 
+@pytest.mark.slow
 def test_marginal_factors_match_a_brute_force_quadrature():
     """The diagonalised evaluation on the grid agrees with the exact evidence (neg_log_evidence) at each point."""
     J, y, _ = _linear(0)
@@ -76,6 +77,7 @@ def _coverage(lam, draws=300):
     return float(np.mean(inside))
 
 
+@pytest.mark.slow
 def test_posterior_covers_where_the_truth_is_drawn_from_the_prior():
     """A known answer: eight parameters whose data determine them from 60 times better than the prior to
     not at all, the truth drawn from N(0, 0.3^2) (errors a third of the scales), the noise level estimated.
@@ -125,6 +127,7 @@ def _paper_study(paper, seeds):
     return np.array(err), np.array(ratio), np.array(sign), _held_rms(nominal, held)
 
 
+@pytest.mark.slow
 def test_paper_case_predicts_its_error_and_fails_only_where_the_data_point_the_wrong_way(paper):
     """Paper case, 20 seeds: the median of actual over predicted held-out error lies in [0.67, 1.5] (1.42;
     the seeds scatter from 0.06 to 2.6, and the median is near the band's top: 1.62 over the first 12,

@@ -53,6 +53,7 @@ def test_pooled_units_would_be_wrong():
     assert abs(pooled.noise_sigmas["orientation"] - pooled.noise_sigmas["position"]) < 1e-12
 
 
+@pytest.mark.slow
 def test_auto_with_orientation_data_fits_the_tool_rotation():
     """With orientations measured, the frames that ``auto`` starts from are the whole tool frame,
     and a tool rotation error is recovered; with positions only it is invisible and not asked."""

@@ -5,8 +5,9 @@ fresh temporary folder: bash with ``-euo pipefail`` and the installed ``robotcal
 the PATH, python in a fresh namespace in this process. A block whose first line is
 ``# not run: <why>`` is shown but not run. Blocks of other languages (yaml, text, csv) are not run.
 A block that appears on several pages (the README's worked example is also the user guide's)
-runs once; the tests below that check what a block wrote share that run (under xdist, the
-file's tests run on one worker). The bash blocks are marked ``pipeline`` (``make test`` runs them, ``make test-fast`` does not).
+runs once; the tests below that check what a block wrote share that run. Under xdist the tests of
+one page run on one worker (tests/conftest.py groups this file's tests by the page in their id), so
+the pages spread over the workers and a check test, which names its page, finds its block's run. The bash blocks are marked ``pipeline`` (``make test`` runs them, ``make test-fast`` does not).
 """
 
 from __future__ import annotations
@@ -142,8 +143,9 @@ def runner(tmp_path_factory: pytest.TempPathFactory) -> Runner:
 
 def block_marks(b: Block) -> list[pytest.MarkDecorator]:
     """A bash block runs the command line in subprocesses, most of them a whole pipeline (simulate,
-    identify, validate, report): ``pipeline``, with the tests of what it wrote. Python blocks are not."""
-    return [pytest.mark.pipeline] if b.lang == "bash" else []
+    identify, validate, report): ``pipeline``, with the tests of what it wrote. A python block is ``slow``
+    (most fit or simulate a robot), out of the inner loop of ``pytest -m "not slow"``."""
+    return [pytest.mark.pipeline] if b.lang == "bash" else [pytest.mark.slow]
 
 
 @pytest.mark.parametrize(
@@ -179,7 +181,8 @@ def test_readme_is_short():
 
 
 @pytest.mark.pipeline
-def test_the_file_workflow_block_runs_as_written(runner: Runner) -> None:
+@pytest.mark.parametrize("page", ["README.md"])
+def test_the_file_workflow_block_runs_as_written(runner: Runner, page: str) -> None:
     script = find_block(README, "bash", "robotcal validate")
     assert script == find_block(DOCS / "guide.md", "bash", "robotcal validate"), "the guide shows the README's example"
     assert "other.csv" in script and "robotcal report" in script
@@ -207,8 +210,9 @@ def test_the_file_workflow_block_runs_as_written(runner: Runner) -> None:
 
 
 @pytest.mark.pipeline
-def test_the_plane_and_distance_block_runs_as_written(runner: Runner) -> None:
-    script = find_block(DOCS / "measurement-types.md", "bash", "--kind plane", "--kind distance")
+@pytest.mark.parametrize("page", ["docs/measurement-types.md"])
+def test_the_plane_and_distance_block_runs_as_written(runner: Runner, page: str) -> None:
+    script = find_block(ROOT / page, "bash", "--kind plane", "--kind distance")
     tmp_path = runner.bash(script)
     for folder, kind in (("res-planes", "plane"), ("res-bar", "distance")):
         s = json.loads((tmp_path / folder / "result.json").read_text())
@@ -224,8 +228,9 @@ def test_the_plane_and_distance_block_runs_as_written(runner: Runner) -> None:
     assert setup.startswith("# robotcal simulate set-up") and '"planes"' in setup
 
 
-def test_the_measurement_types_example_prints_what_it_says(runner: Runner) -> None:
-    code = find_block(DOCS / "measurement-types.md", "python", "DistanceData", "PlaneContacts")
+@pytest.mark.parametrize("page", ["docs/measurement-types.md"])
+def test_the_measurement_types_example_prints_what_it_says(runner: Runner, page: str) -> None:
+    code = find_block(ROOT / page, "python", "DistanceData", "PlaneContacts")
     out = runner.python(code, "docs/measurement-types.md").splitlines()
     assert out[0].startswith("converged distance")
     assert out[1] == str([f"base_{f}" for f in ("x", "y", "z", "rx", "ry", "rz")])

@@ -51,6 +51,7 @@ def _same_json(a, b) -> bool:
     return json.dumps(a, indent=2) == json.dumps(b, indent=2)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     "case", ["holdout", "no holdout", "folds", "distances and points"], ids=lambda c: c.replace(" ", "-")
 )

@@ -45,6 +45,7 @@ def report(tmp_path_factory):
     return d / "res" / "report.html"
 
 
+@pytest.mark.slow
 def test_report_is_self_contained_and_complete(report):
     text = report.read_text()
     assert not re.search(r"""(src|href)\s*=\s*["'](?!data:)""", text), "the report must not load anything"
@@ -77,6 +78,7 @@ def _browser() -> str | None:
     return None
 
 
+@pytest.mark.slow
 def test_report_renders_in_headless_chromium(report):
     browser = _browser()
     if browser is None:

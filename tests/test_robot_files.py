@@ -61,6 +61,7 @@ def test_every_command_that_takes_a_model_has_the_same_robot_options(capsys):
             assert flag in text, (cmd, flag)
 
 
+@pytest.mark.slow
 def test_poses_simulate_identify_validate_with_a_tip_link(ur_gripper, tmp_path, capsys):
     chain = ["--model", str(ur_gripper), "--tip-link", "tool"]
     assert (
@@ -456,6 +457,7 @@ def urdf_trees(draw):
     return ET.tostring(root), base, tip, bool(rng.random() < 0.5)
 
 
+@pytest.mark.slow
 @settings(max_examples=80, deadline=2000, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(tree=urdf_trees())
 def test_urdf_reader_on_random_trees_returns_a_model_or_a_robotcal_error(tmp_path, tree):
@@ -519,6 +521,7 @@ def mjcf_trees(draw):
     return ET.tostring(root), site, bool(rng.random() < 0.5)
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=2000, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(tree=mjcf_trees())
 def test_mjcf_reader_on_random_trees_returns_a_model_or_a_robotcal_error(tmp_path, tree):

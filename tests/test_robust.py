@@ -47,6 +47,7 @@ def contaminated(setup):
     return cases, err
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("loss", ["huber", "cauchy"])
 def test_outliers_do_not_move_the_robust_fit(setup, contaminated, loss):
     model, q, names, phi = setup
@@ -109,6 +110,7 @@ def test_calibrate_names_outliers_by_the_rows_of_the_data():
     assert sorted(named) == flagged == [b for b in bad if b not in held]
 
 
+@pytest.mark.slow
 def test_calibrate_fails_when_the_residuals_cannot_be_a_device_noise():
     """A scrambled joint column converges to a fit whose residuals are hundreds of mm: implausible, not a result."""
     from dataclasses import replace

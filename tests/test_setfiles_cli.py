@@ -158,6 +158,7 @@ def test_auto_parameters_with_set_data_exit_2_naming_the_flag(tmp_path, capsys):
     assert code == 2 and err.startswith(f"robotcal: error: {f}: --params auto cross-validates point data only")
 
 
+@pytest.mark.slow
 def test_simulated_files_are_the_same_bytes_for_the_same_seeds(tmp_path, capsys):
     argv = ["simulate", "--model", "ur5e", "--errors", "1,1", "--kind", "plane,distance", "--contacts", 3]
     argv += ["--pairs", 3, "--noise-mm", "0.01", *SERVO]

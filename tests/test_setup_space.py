@@ -73,6 +73,7 @@ def test_setup_values_read_back_what_with_parameters_folds(tracked):
         truth.setup_values(replace(tracked, markers=()))
 
 
+@pytest.mark.slow
 def test_identify_fits_the_device_frame_and_the_markers_of_the_space(tracked):
     """A tracker 1.2 m away sees three markers: its frame and the offsets are found exactly, as asked."""
     setup = {"base_x": 1.2, "base_y": -0.4, "base_z": 0.1, "base_rx": 0.02, "base_ry": -0.03, "base_rz": 0.3}
@@ -136,6 +137,7 @@ def test_registration_keeps_the_markers_no_row_measured(tracked):
     )
 
 
+@pytest.mark.slow
 def test_calibrate_reports_the_device_frame_it_found(tracked, tmp_path):
     from robotcal.core import xyz_rpy_to_matrix
     from robotcal.report import render_report

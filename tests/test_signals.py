@@ -105,6 +105,7 @@ def _identify(data: Path, out: Path, *more: str) -> list[str]:
     return ["identify", "--model", "ur5e", "--data", str(data), *fit, "--out", str(out), "--quiet", *more]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 @pytest.mark.parametrize("at", ["import", "fit", "write"])
 def test_a_signal_stops_identify_with_its_status_and_no_output(tmp_path, data_file, at, sig):
@@ -117,6 +118,7 @@ def test_a_signal_stops_identify_with_its_status_and_no_output(tmp_path, data_fi
     assert not out.exists() and _strays(out) == []
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_a_signal_while_replacing_a_result_leaves_the_old_one(tmp_path, data_file, sig):
     out = tmp_path / "res"

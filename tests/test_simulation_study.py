@@ -65,6 +65,7 @@ CASES = {
 }
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", sorted(CASES))
 def test_the_command_line_writes_the_bytes_of_the_python_study(case, tmp_path, monkeypatch, capsys):
     options, name, python = CASES[case]
@@ -112,6 +113,7 @@ def test_a_csv_file_refuses_the_orientations_it_cannot_hold(ur5e, tmp_path):
     assert s.write(tmp_path / "m.npz") == [tmp_path / "m.npz"]
 
 
+@pytest.mark.slow
 def test_the_seeds_keep_the_robot_the_poses_and_the_noise_apart(ur5e):
     def run(**k):
         return study(ur5e, points=PointPlan(random=30), errors=(1e-3, 1e-3), **k)

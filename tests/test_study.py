@@ -40,6 +40,7 @@ def tol(arm):
     return tolerance_vector(arm, {"d*": "0.5 mm"})
 
 
+@pytest.mark.slow
 def test_curve_falls_with_the_number_of_poses(arm, tol):
     """Held-out accuracy and length errors fall with K, each step within its stated 95 % interval, as 1/sqrt(K)."""
     s = pose_study(arm, tol, [8, 16, 32, 64], 200, 2e-5, candidates=600, heldout=50, chunk=100, seed=3)
@@ -66,6 +67,7 @@ def test_same_seed_same_bytes_and_seed_matters(arm, tol):
     assert not np.array_equal(a.heldout, c.heldout)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not HAS_MUJOCO, reason="mujoco (the [sim] extra) is not installed")
 def test_simulated_measurements_agree_with_the_kinematic_ones(arm, tol):
     """MuJoCo's settled poses (the servos deflect the joints by mrad) measure the same robots: the same accuracy."""
@@ -77,6 +79,7 @@ def test_simulated_measurements_agree_with_the_kinematic_ones(arm, tol):
     assert not np.array_equal(sim.heldout, kin.heldout)
 
 
+@pytest.mark.slow
 def test_resumes_from_saved_chunks(arm, tol, tmp_path):
     """An interrupted run keeps its finished chunks; the next computes only the others and gives the same bytes."""
     plan = plan_study(arm, tol, [8, 16], 60, 2e-5, **SMALL)
@@ -183,6 +186,7 @@ def test_cli_unreachable_scheduler_fails_in_time(capsys, tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+@pytest.mark.slow
 def test_cli_writes_the_study_whole(capsys, tmp_path):
     code, out, err = _run(capsys, *_study_args(tmp_path, "--poses", "10,20", "--json"))
     assert code == 0, err
@@ -199,6 +203,7 @@ def test_cli_writes_the_study_whole(capsys, tmp_path):
     assert code == 2 and "holds a result already" in err
 
 
+@pytest.mark.slow
 def test_cli_resumes_an_interrupted_study(capsys, tmp_path, arm):
     """Chunks saved by an interrupted run (in OUT.partial) are used, not recomputed; untouched, the result is the
     uninterrupted run's, byte for byte."""

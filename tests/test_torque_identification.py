@@ -56,6 +56,7 @@ def _dynamic(model: RobotModel, res) -> np.ndarray:
     return res.parameters[P:]
 
 
+@pytest.mark.slow
 def test_noise_free_base_parameters_are_exact(ur5e):
     base, nominal, truth = ur5e
     data = torque_data(truth)
@@ -91,6 +92,7 @@ def _puma() -> RobotModel:
     return RobotModel("puma560", tuple(joints))
 
 
+@pytest.mark.slow
 def test_base_set_size_of_a_6r_industrial_arm_matches_the_literature():
     # 36 base inertial parameters of the PUMA 560's 60 standard ones (Gautier and Khalil 1990; Gautier 1991);
     # rotor inertias add 4 (Ia1 and Ia2 regroup with the links' ZZ terms), viscous, Coulomb and offset 3 per joint
@@ -103,6 +105,7 @@ def test_base_set_size_of_a_6r_industrial_arm_matches_the_literature():
     assert sizes == [36, 40, 58]
 
 
+@pytest.mark.slow
 def test_noisy_torques_two_step_weights_and_held_out_error(ur5e):
     base, nominal, truth = ur5e
     res = identify(nominal, torque_data(truth, sigma=SIGMA, noise_seed=11), "inertia,friction")
@@ -146,6 +149,7 @@ def test_standard_errors_match_the_scatter_over_200_seeds(ur5e):
     assert 0.85 <= _scatter_ratio(ur5e, range(200)) <= 1.15
 
 
+@pytest.mark.slow
 def test_jacobian_columns_against_finite_differences(ur5e):
     base, nominal, truth = ur5e
     data = torque_data(truth, count=40)
@@ -165,6 +169,7 @@ def test_jacobian_columns_against_finite_differences(ur5e):
     assert res.jacobian_check["relative_error"] < 1e-6
 
 
+@pytest.mark.slow
 def test_calibrate_bundle_validate_and_report(ur5e, tmp_path):
     _, nominal, truth = ur5e
     data = torque_data(truth, sigma=SIGMA, noise_seed=4)
@@ -205,6 +210,7 @@ def test_bad_input_is_named(ur5e):
         measurement_model(nominal, swapped)
 
 
+@pytest.mark.slow
 def test_physical_fit_of_a_short_low_excitation_trajectory(ur5e):
     from robotcal.identification import physical_fit
     from robotcal.model import pseudo_inertia

@@ -109,6 +109,7 @@ def real_log(ur5e, trajectory, tmp_path_factory):
     return s, path, drive
 
 
+@pytest.mark.slow
 def test_a_real_looking_log_reads_back_to_the_joints(ur5e, real_log):
     s, path, drive = real_log
     assert s.time[1] - s.time[0] != pytest.approx(2e-4) or np.any(np.diff(s.time) != 2e-4)  # jittered stamps
@@ -135,6 +136,7 @@ def test_the_filtered_log_reproduces_the_simulator(ur5e, viscous_log, tmp_path):
     assert F.meta["filter"]["cutoff_hz"] == 8.0 and F.time[0] >= 3 / 8.0
 
 
+@pytest.mark.slow
 def test_the_real_looking_log_filtered_and_decimated(ur5e, real_log):
     """At 5 kHz with currents and noise, decimated by 25 to 200 Hz, rests trimmed: qd within 1 % relative RMS."""
     s, path, drive = real_log
@@ -293,6 +295,7 @@ def test_units_renamed_columns_and_the_drive(ur5e, tmp_path):
     assert np.allclose(L.time, t * 1e-3)
 
 
+@pytest.mark.slow
 def test_simulate_kind_torque_writes_a_real_looking_log(ur5e, tmp_path, capsys):
     """robotcal simulate --kind torque with a -48 ratio, a coupled wrist, currents, 5 kHz, jitter and rests;
     read back with the same drive (from the meta it records), it starts and ends at rest at one pose."""
@@ -337,6 +340,7 @@ def test_simulate_kind_torque_refuses_a_model_without_inertials(ur5e, tmp_path, 
     assert "no inertial (mass, centre of mass, inertia) for joint 'shoulder_pan'" in capsys.readouterr().err
 
 
+@pytest.mark.slow
 def test_the_log_options_read_and_filter_a_real_looking_log(ur5e, real_log):
     """The command-line options of a torque log (apps/_logoptions.py) reproduce the library's reading."""
     import argparse

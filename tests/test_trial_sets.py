@@ -83,6 +83,7 @@ def _sets(design, truth):
     return robotcal.Measurements(q[:12], p[:12]), DistanceData(q[12:], pairs, d)
 
 
+@pytest.mark.slow
 def test_the_report_shows_every_block_by_its_own_error(tmp_path):
     truth = UR5E.with_parameters({"d2": UR5E.parameters[UR5E.parameter_index("d2")] + 1e-3})
     points, bar = _sets(UR5E, truth)
@@ -117,6 +118,7 @@ def test_plane_contacts_that_let_the_arm_shrink_are_refused():
     assert abs(a2 / UR5E.parameters[UR5E.parameter_index("a2")] - 1) < 0.01
 
 
+@pytest.mark.slow
 def test_validating_a_distance_calibration_on_points_says_the_base_frame_is_unknown(tmp_path, capsys):
     truth = UR5E.with_parameters({"d2": UR5E.parameters[UR5E.parameter_index("d2")] + 1e-3})
     points, bar = _sets(UR5E, truth)
