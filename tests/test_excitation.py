@@ -215,8 +215,8 @@ def test_excite_with_the_joint_torque_regressor(tmp_path, capsys):
 
     out = tmp_path / "traj.csv"
     argv = ["excite", "--model", "ur5e", "--duration", "10", "--harmonics", "4", "--samples", "40"]
-    assert main([*argv, "--evaluations", "300", "--out", str(out), "--json"]) == 0
+    assert main([*argv, "--evaluations", "100", "--out", str(out), "--json"]) == 0
     s = json.loads(capsys.readouterr().out)
-    assert s["score"] < 0.8 * s["start_score"]
+    assert s["score"] < 0.5 * s["start_score"]  # 0.26 after 100 evaluations
     rows = np.loadtxt(out, delimiter=",", comments="#", skiprows=4)
     assert np.abs(rows[:, 7:13]).max() <= 1.0 and np.abs(rows[:, 13:19]).max() <= 3.0

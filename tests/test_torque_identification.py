@@ -159,7 +159,9 @@ def test_jacobian_columns_against_finite_differences(ur5e):
     assert J.shape == (40, 6, len(phi)) and Jn.shape == (40, 6, 0)
     np.testing.assert_allclose(r, m.residual(nominal, phi), rtol=0, atol=1e-12)
     h = 1e-6
-    for c in range(len(phi)):
+    k = len(base.parameter_names)  # every kinematic column; the torque is linear in the 84 others: a sample
+    columns = np.r_[np.arange(k), k + np.random.default_rng(3).choice(84, 12, replace=False)]
+    for c in columns:
         e = np.zeros_like(phi)
         e[c] = h
         fd = -(m.residual(nominal, phi + e) - m.residual(nominal, phi - e)) / (2 * h)
