@@ -29,8 +29,10 @@ from robotcal.io import OutputError, write_folder, write_native
 from robotcal.report import write_report
 from robotcal.workflow import read_bundle
 
-FAST = 1.0
-"""Seconds within which a refusal before work, or of a tampered folder, must come."""
+FAST = 5.0
+"""Seconds within which a refusal before work, or of a tampered folder, must come: a FIFO read would
+block for ever, and a refusal takes well under a second on a quiet machine (up to 2 s seen at a load of 7,
+where the first call imports the report's modules)."""
 
 
 @dataclass
