@@ -37,6 +37,7 @@ from robotcal.io import ServoSettings, build_spec
 from robotcal.kinematics import joint_values
 from robotcal.measure import Measurements
 from robotcal.model import RobotModel
+from robotcal.simulation._stepping import RUN_CHUNK_STEPS, SETTLE_CHUNK_STEPS, Stepper
 
 try:
     import mujoco
@@ -385,10 +386,8 @@ class Simulator:
             d.site_xmat[self._site].reshape(3, 3).copy(),
         )
 
-    def _check_state(self, t: float) -> None:
-        d = self.mj_data
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
-            raise SimulationError(f"simulation of {self.robot.name!r} became unstable at t = {t:.3f} s")
+    def _unstable(self, t: float) -> SimulationError:
+        return SimulationError(f"simulation of {self.robot.name!r} became unstable at t = {t:.3f} s")
 
     def run(self, trajectory: SineTrajectory, duration: float = 10.0, sample_dt: float = 0.1) -> Measurements:
         """Drive every joint along ``trajectory`` from rest and record the state.
@@ -415,34 +414,27 @@ class Simulator:
             is longer than the duration or not a multiple of the step, or too many steps.
         """
         sample_dt, every, n_samples, n_steps = self._schedule(trajectory, duration, sample_dt)
-        dt = self.timestep
-        m, d = self.mj_model, self.mj_data
-        sample_idx = np.arange(n_samples) * every
-        times: NDArray[Any] = sample_idx * dt
-        qs, ps, Rs = [], [], []
-        chunk = 100 * every  # commands are evaluated a chunk of steps at a time, never all at once
-        for start in range(0, n_steps + 1, chunk):
-            steps = np.arange(start, min(start + chunk, n_steps + 1))
-            commands = trajectory(steps * dt)
-            if start == 0:
+        dt, d = self.timestep, self.mj_data
+        times: NDArray[Any] = np.arange(n_samples) * every * dt
+        stepper = Stepper(self.mj_model, d)
+        per = max(1, RUN_CHUNK_STEPS // every)  # samples per chunk: the commands of a chunk are known before it
+        samples = []
+        for first in range(0, n_samples - 1, per):
+            commands = trajectory(np.arange(first * every, min(first + per, n_samples - 1) * every) * dt)
+            if first == 0:
                 self._reset(commands[0])
-            commands = self._target(commands)
-            for step, command in enumerate(commands, start=start):  # Python ints: cheap per step
-                if step % every == 0:
-                    qk, pk, Rk = self._sample()
-                    qs.append(qk)
-                    ps.append(pk)
-                    Rs.append(Rk)
-                if step == n_steps:
-                    break
-                d.ctrl[:] = command
-                mujoco.mj_step(m, d)
-                if step % every == 0:
-                    self._check_state(d.time)
+                samples.append(self._sample())
+            t0 = d.time
+            states, _ = stepper.roll(self._target(commands))
+            bad = stepper.unstable(states, t0)
+            if bad is not None:
+                raise self._unstable(t0 + (bad + 1) * dt)
+            for row in range(every - 1, len(states), every):  # the state after each sampled step
+                stepper.set(states[row])
+                samples.append(self._sample())
+        qs, ps, Rs = (np.array(v) for v in zip(*samples))
         meta = self._meta(sample_dt_s=sample_dt, trajectory={"type": "sine", **trajectory.to_dict()})
-        return Measurements(
-            np.array(qs), np.array(ps), time=times, command=trajectory(times), meta=meta, orientation=np.array(Rs)
-        )
+        return Measurements(qs, ps, time=times, command=trajectory(times), meta=meta, orientation=Rs)
 
     def _schedule(self, trajectory: SineTrajectory, duration: float, sample_dt: float) -> tuple[float, int, int, int]:
         """The checked sampling of :meth:`run`: ``(sample_dt, steps per sample, samples, steps)``."""
@@ -505,30 +497,47 @@ class Simulator:
         max_time = self.settle_time if max_time is None else _positive(max_time, "max_time", "s")
         velocity_tol = _positive(velocity_tol, "velocity_tol", "rad/s")
         min_time = _positive(min_time, "min_time", "s", zero=True)
-        m, d = self.mj_model, self.mj_data
         self._reset(poses[0])
-        qs, ps, Rs = [], [], []
-        dt = self.timestep
+        stepper = Stepper(self.mj_model, self.mj_data)
+        samples = []
         for k, target in enumerate(poses):
-            d.ctrl[:] = self._target(target)
-            t0 = d.time
-            while True:
-                mujoco.mj_step(m, d)
-                waited = d.time - t0
-                if waited >= min_time and np.max(np.abs(d.qvel)) < velocity_tol:
-                    break
-                if waited > max_time:
-                    raise self._not_settled(k, len(poses), target, max_time, velocity_tol)
-                if int(round(waited / dt)) % 100 == 0:
-                    self._check_state(d.time)
-            qk, pk, Rk = self._sample()
-            qs.append(qk)
-            ps.append(pk)
-            Rs.append(Rk)
+            self._wait(stepper, k, poses, self._target(target), (min_time, max_time), velocity_tol)
+            samples.append(self._sample())
+        qs, ps, Rs = (np.array(v) for v in zip(*samples))
         meta = self._meta(settle_velocity_tol=velocity_tol, settle_time_s=max_time)
-        return Measurements(
-            np.array(qs), np.array(ps), time=None, command=poses.copy(), meta=meta, orientation=np.array(Rs)
-        )
+        return Measurements(qs, ps, time=None, command=poses.copy(), meta=meta, orientation=Rs)
+
+    def _wait(
+        self, stepper: Stepper, k: int, poses: NDArray[np.float64], ctrl: NDArray[np.float64],
+        wait: tuple[float, float], velocity_tol: float,
+    ) -> None:  # fmt: skip
+        """Step towards servo target ``ctrl`` (n,) until the arm is still (see :meth:`settle`), in chunks.
+
+        The first chunk is the shortest wait, ``wait = (min_time, max_time)``; the stopping test runs on
+        every step's state, and the data is left at the first still one, as a test after every step leaves it.
+        """
+        d, dt = self.mj_data, self.timestep
+        d.ctrl[:] = ctrl
+        t_start, size = d.time, max(1, int(round(wait[0] / dt)))
+        while True:
+            t0 = d.time
+            states, start = stepper.roll(np.tile(ctrl, (size, 1)))
+            waited = states[:, 0] - t_start
+            still = (waited >= wait[0]) & (stepper.speed(states) < velocity_tol)
+            ends = still | (waited > wait[1])
+            i = int(np.argmax(ends)) if ends.any() else None
+            bad = stepper.unstable(states, t0)
+            if bad is not None and (i is None or bad < i):
+                raise self._unstable(t0 + (bad + 1) * dt)
+            if i is None:
+                size = SETTLE_CHUNK_STEPS
+            elif still[i]:
+                if i < size - 1:  # the arm was still before the chunk's end: go back to that step
+                    stepper.replay(start, ctrl, i + 1)
+                return
+            else:
+                stepper.set(states[i])
+                raise self._not_settled(k, len(poses), poses[k], wait[1], velocity_tol)
 
     def _poses(self, poses: ArrayLike) -> NDArray[np.float64]:
         q = np.atleast_2d(np.asarray(poses, dtype=float))

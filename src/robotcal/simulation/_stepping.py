@@ -1,0 +1,100 @@
+"""Physics steps in chunks through :func:`mujoco.rollout.rollout`, chained exactly.
+
+:meth:`~robotcal.simulation.Simulator.run` and :meth:`~robotcal.simulation.Simulator.settle` know
+their controls ahead of each chunk (a trajectory's commands; a pose's constant target), so MuJoCo
+steps a whole chunk in C and returns the full physics state after every step. Each chunk starts
+from the previous one's last state *and* its constraint solver's warm start (``qacc_warmstart``,
+which the full physics state leaves out), so the chained chunks are the states of one
+``mj_step`` loop bit for bit. The stopping test of a settle runs on the chunk's states: the first
+step where the arm is still is found among them, and the simulator's data is brought to exactly
+that step by stepping again from the chunk's start (``mj_step`` with ``nstep``), so a settle stops
+where a test after every step stops.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from robotcal.core import MissingExtraError
+
+try:
+    import mujoco
+    from mujoco import rollout
+except ImportError as _e:  # the [sim] extra
+    raise MissingExtraError("mujoco", str(_e)) from None
+
+_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS  # what rollout returns: time, qpos, qvel, act, ...
+
+SETTLE_CHUNK_STEPS = 50
+"""Physics steps per chunk of a settle once its shortest wait is over (its first chunk is that wait)."""
+RUN_CHUNK_STEPS = 10_000
+"""Most physics steps per chunk of a trajectory (about 10,000 full states held at once)."""
+
+
+class Stepper:
+    """Chunks of physics steps on one ``MjModel`` and ``MjData``, chained as one ``mj_step`` loop.
+
+    Parameters
+    ----------
+    m : mujoco.MjModel
+    d : mujoco.MjData
+        The data that is stepped: after :meth:`roll` it holds the chunk's last state and warm start.
+    """
+
+    def __init__(self, m: mujoco.MjModel, d: mujoco.MjData):
+        self.m, self.d = m, d
+        self.size = mujoco.mj_stateSize(m, _STATE)
+        self.qvel = slice(1 + m.nq, 1 + m.nq + m.nv)  # time, qpos, qvel come first in the state
+        self._none = np.empty((1, 0, m.nsensordata))
+
+    def state(self) -> NDArray[np.float64]:
+        """The data's full physics state, shape (size,)."""
+        out = np.empty(self.size)
+        mujoco.mj_getState(self.m, self.d, out, _STATE)
+        return out
+
+    def set(self, state: NDArray[np.float64]) -> None:
+        """Put ``state`` (size,) into the data (its warm start is left as it is)."""
+        mujoco.mj_setState(self.m, self.d, state, _STATE)
+
+    def roll(self, ctrl: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Step the data once per row of ``ctrl`` (k, nu) from where it is.
+
+        Returns
+        -------
+        states : ndarray, shape (k, size)
+            The full physics state after each step.
+        start : ndarray, shape (size + nv,)
+            The state the chunk started from and its warm start, for :meth:`replay`.
+        """
+        m, d = self.m, self.d
+        start = np.concatenate([self.state(), d.qacc_warmstart])
+        k = len(ctrl)
+        states = np.empty((1, k, self.size))
+        control = np.ascontiguousarray(ctrl, dtype=float).reshape(1, k, m.nu)
+        sensors = self._none if m.nsensordata == 0 else np.empty((1, k, m.nsensordata))
+        rollout.rollout(
+            [m], [d], start[None, : self.size], control, skip_checks=True, nstep=k,
+            initial_warmstart=start[None, self.size :], state=states, sensordata=sensors,
+        )  # fmt: skip
+        return states[0], start
+
+    def replay(self, start: NDArray[np.float64], ctrl: NDArray[np.float64], steps: int) -> None:
+        """Bring the data to ``steps`` steps after the chunk's ``start`` (from :meth:`roll`) under constant ``ctrl``."""
+        m, d = self.m, self.d
+        self.set(start[: self.size])
+        d.qacc_warmstart[:] = start[self.size :]
+        d.ctrl[:] = ctrl
+        mujoco.mj_step(m, d, nstep=steps)
+
+    def unstable(self, states: NDArray[np.float64], t0: float) -> int | None:
+        """Index of the first state that is not finite or whose time did not advance (MuJoCo reset a
+        diverged simulation), or None; ``t0`` is the time before the chunk, s."""
+        time = states[:, 0]
+        bad = ~np.isfinite(states).all(axis=1) | (np.diff(time, prepend=t0) <= 0)
+        return int(np.argmax(bad)) if bad.any() else None
+
+    def speed(self, states: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Largest joint speed of each state, shape (k,), rad/s or m/s."""
+        return np.abs(states[:, self.qvel]).max(axis=1)
