@@ -73,6 +73,7 @@ ANCHORS := bench/.venv-pin bench/.venv-pybotics
 bench: $(VENV)/.installed
 	$(BIN)/python bench/identify_bench.py
 	$(BIN)/python bench/kinematics_bench.py
+	$(BIN)/python bench/sim_bench.py
 	@for v in $(ANCHORS); do if [ -x $$v/bin/python ]; then \
 	  $$v/bin/python bench/identify_bench.py --poses 100,1000 --loop-max $$( [ $$v = bench/.venv-pin ] && echo 1000 || echo 100 ); \
 	  if [ $$v = bench/.venv-pin ]; then $$v/bin/python bench/kinematics_bench.py; fi; \

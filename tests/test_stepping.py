@@ -104,7 +104,7 @@ def test_without_the_warm_start_the_chunks_of_a_mimic_arm_would_differ(mimic):
     st = _stepping.Stepper(mimic.mj_model, mimic.mj_data)
     mimic._reset(np.array([0.3, -0.4, 0.5]))
     ctrl = np.tile(mimic._target(np.array([0.5, 0.2, -0.3])), (60, 1))
-    ref, _ = st.roll(ctrl)  # after this chunk, the data holds the last step's warm start
+    ref = st.roll(ctrl)[0]  # after this chunk, the data holds the last step's warm start
     again = st.roll(ctrl)[0]
     mimic._reset(np.array([0.3, -0.4, 0.5]))
     st.roll(ctrl)

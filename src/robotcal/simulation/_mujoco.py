@@ -192,6 +192,21 @@ def _our_names(model: RobotModel, message: str) -> str:
     return re.sub(r"'link(\d+)'", name, " ".join(message.split()))
 
 
+_SENSORS = ("robotcal_reading1",)  # the first of the sensors _add_sensors adds (its names)
+
+
+def _add_sensors(spec: mujoco.MjSpec, model: RobotModel) -> None:
+    """Sensors of what a recording reads from the state: each independent joint's ``qpos`` (its motor side),
+    then the tool site's position and its x, y and z axes; MuJoCo copies them from the state it steps from."""
+    S, site = mujoco.mjtSensor, mujoco.mjtObj.mjOBJ_SITE
+    for i, j in enumerate(model.independent_joints, start=1):
+        spec.add_sensor(
+            name=f"robotcal_reading{i}", type=S.mjSENS_JOINTPOS, objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=j.name
+        )
+    for kind in (S.mjSENS_FRAMEPOS, S.mjSENS_FRAMEXAXIS, S.mjSENS_FRAMEYAXIS, S.mjSENS_FRAMEZAXIS):
+        spec.add_sensor(name=f"robotcal_tool_{kind.name[12:].lower()}", type=kind, objtype=site, objname="tool")
+
+
 class Simulator:
     """A simulated robot: the compiled MuJoCo model of a description, and its state.
 
@@ -251,6 +266,7 @@ class Simulator:
         m.actuator_biasprm[:, 2] = -kv
         self.kp, self.kv = kp, kv
         self._site = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_SITE, "tool")
+        self._sensors = int(m.sensor(_SENSORS[0]).adr[0])  # readings, tool position and axes: len(_ind) + 12 values
         self._bodies = [
             mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_BODY, f"link{i}")
             for i in range(1, len(model.joints) + 1)
@@ -281,6 +297,7 @@ class Simulator:
             if gravcomp:  # every link's weight is carried by its joints' actuators, exactly, at every state
                 for i in range(1, len(model.joints) + 1):
                     spec.body(f"link{i}").gravcomp = 1.0
+            _add_sensors(spec, model)
             return spec.compile()
         except ValueError as e:  # MuJoCo reports compile problems as ValueError
             raise SimulationError(f"cannot build MuJoCo model of {model.name!r}: {_our_names(model, str(e))}") from None
@@ -418,23 +435,50 @@ class Simulator:
         times: NDArray[Any] = np.arange(n_samples) * every * dt
         stepper = Stepper(self.mj_model, d)
         per = max(1, RUN_CHUNK_STEPS // every)  # samples per chunk: the commands of a chunk are known before it
-        samples = []
+        out = (np.empty((n_samples, len(self._ind))), np.empty((n_samples, 3)), np.empty((n_samples, 3, 3)))
         for first in range(0, n_samples - 1, per):
             commands = trajectory(np.arange(first * every, min(first + per, n_samples - 1) * every) * dt)
             if first == 0:
                 self._reset(commands[0])
-                samples.append(self._sample())
             t0 = d.time
-            states, _ = stepper.roll(self._target(commands))
+            states, sensors, start = stepper.roll(np.ascontiguousarray(self._target(commands)))
             bad = stepper.unstable(states, t0)
             if bad is not None:
                 raise self._unstable(t0 + (bad + 1) * dt)
-            for row in range(every - 1, len(states), every):  # the state after each sampled step
-                stepper.set(states[row])
-                samples.append(self._sample())
-        qs, ps, Rs = (np.array(v) for v in zip(*samples))
+            self._record(stepper, (start, states, sensors), every, first, out)
+        for o, v in zip(out, self._sample()):  # the last state, which no step follows
+            o[-1] = v
+        qs, ps, Rs = out
         meta = self._meta(sample_dt_s=sample_dt, trajectory={"type": "sine", **trajectory.to_dict()})
         return Measurements(qs, ps, time=times, command=trajectory(times), meta=meta, orientation=Rs)
+
+    def _record(
+        self,
+        stepper: Stepper,
+        chunk: tuple[NDArray, NDArray, NDArray],
+        every: int,
+        first: int,
+        out: tuple[NDArray, ...],
+    ) -> None:
+        """Samples ``first`` onwards, one every ``every`` steps, from a chunk's ``(start, states, sensors)`` into ``out``.
+
+        The sensors are the tool site read from each step's state (bit for bit ``_sample``'s); an arm with
+        mimic joints is read state by state instead, its followers put exactly on their mimic law.
+        """
+        q, p, R = out
+        start, states, sensors = chunk
+        k = len(states) // every
+        if not self._mimic:
+            n, a = len(self._ind), self._sensors
+            s = sensors[::every, a : a + n + 12]  # the state before each sampled step: the chunk's start first
+            q[first : first + k] = self._reading(s[:, :n])
+            p[first : first + k] = s[:, n : n + 3]
+            R[first : first + k] = s[:, n + 3 :].reshape(k, 3, 3).transpose(0, 2, 1)  # the axes are R's columns
+            return
+        for j in range(k):
+            stepper.set(start[: stepper.size] if j == 0 else states[j * every - 1])
+            q[first + j], p[first + j], R[first + j] = self._sample()
+        stepper.set(states[-1])
 
     def _schedule(self, trajectory: SineTrajectory, duration: float, sample_dt: float) -> tuple[float, int, int, int]:
         """The checked sampling of :meth:`run`: ``(sample_dt, steps per sample, samples, steps)``."""
@@ -519,9 +563,10 @@ class Simulator:
         d, dt = self.mj_data, self.timestep
         d.ctrl[:] = ctrl
         t_start, size = d.time, max(1, int(round(wait[0] / dt)))
+        block = np.tile(ctrl, (max(size, SETTLE_CHUNK_STEPS), 1))  # the constant target, a row per step
         while True:
             t0 = d.time
-            states, start = stepper.roll(np.tile(ctrl, (size, 1)))
+            states, _, start = stepper.roll(block[:size])
             waited = states[:, 0] - t_start
             still = (waited >= wait[0]) & (stepper.speed(states) < velocity_tol)
             ends = still | (waited > wait[1])

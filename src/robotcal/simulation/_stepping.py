@@ -46,7 +46,7 @@ class Stepper:
         self.m, self.d = m, d
         self.size = mujoco.mj_stateSize(m, _STATE)
         self.qvel = slice(1 + m.nq, 1 + m.nq + m.nv)  # time, qpos, qvel come first in the state
-        self._none = np.empty((1, 0, m.nsensordata))
+        self._pool = rollout.Rollout(nthread=0)  # steps on the calling thread, on d itself
 
     def state(self) -> NDArray[np.float64]:
         """The data's full physics state, shape (size,)."""
@@ -58,27 +58,29 @@ class Stepper:
         """Put ``state`` (size,) into the data (its warm start is left as it is)."""
         mujoco.mj_setState(self.m, self.d, state, _STATE)
 
-    def roll(self, ctrl: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Step the data once per row of ``ctrl`` (k, nu) from where it is.
+    def roll(self, ctrl: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Step the data once per row of ``ctrl`` (k, nu), C-contiguous, from where it is.
 
         Returns
         -------
         states : ndarray, shape (k, size)
             The full physics state after each step.
+        sensors : ndarray, shape (k, nsensordata)
+            The sensor values each step computed, from the state *before* it (row 0: the chunk's start).
         start : ndarray, shape (size + nv,)
             The state the chunk started from and its warm start, for :meth:`replay`.
         """
         m, d = self.m, self.d
-        start = np.concatenate([self.state(), d.qacc_warmstart])
+        start = np.empty(self.size + m.nv)
+        mujoco.mj_getState(m, d, start[: self.size], _STATE)
+        start[self.size :] = d.qacc_warmstart
         k = len(ctrl)
-        states = np.empty((1, k, self.size))
-        control = np.ascontiguousarray(ctrl, dtype=float).reshape(1, k, m.nu)
-        sensors = self._none if m.nsensordata == 0 else np.empty((1, k, m.nsensordata))
-        rollout.rollout(
-            [m], [d], start[None, : self.size], control, skip_checks=True, nstep=k,
+        states, sensors = np.empty((1, k, self.size)), np.empty((1, k, m.nsensordata))
+        self._pool.rollout(
+            [m], [d], start[None, : self.size], ctrl.reshape(1, k, m.nu), skip_checks=True, nstep=k,
             initial_warmstart=start[None, self.size :], state=states, sensordata=sensors,
         )  # fmt: skip
-        return states[0], start
+        return states[0], sensors[0], start
 
     def replay(self, start: NDArray[np.float64], ctrl: NDArray[np.float64], steps: int) -> None:
         """Bring the data to ``steps`` steps after the chunk's ``start`` (from :meth:`roll`) under constant ``ctrl``."""
@@ -89,11 +91,13 @@ class Stepper:
         mujoco.mj_step(m, d, nstep=steps)
 
     def unstable(self, states: NDArray[np.float64], t0: float) -> int | None:
-        """Index of the first state that is not finite or whose time did not advance (MuJoCo reset a
+        """Index of the first state that is not finite or whose time did not advance (MuJoCo resets a
         diverged simulation), or None; ``t0`` is the time before the chunk, s."""
         time = states[:, 0]
+        if time[0] > t0 and np.all(time[1:] > time[:-1]) and np.isfinite(states).all():
+            return None
         bad = ~np.isfinite(states).all(axis=1) | (np.diff(time, prepend=t0) <= 0)
-        return int(np.argmax(bad)) if bad.any() else None
+        return int(np.argmax(bad))
 
     def speed(self, states: NDArray[np.float64]) -> NDArray[np.float64]:
         """Largest joint speed of each state, shape (k,), rad/s or m/s."""
