@@ -144,3 +144,22 @@ def test_a_diverging_simulation_is_refused_not_recorded(tmp_path, monkeypatch):
         sim.run(SineTrajectory.paper(7), 1.0, 0.1)
     with pytest.raises(SimulationError, match=r"became unstable at t = 0\.0\d\d s"):
         sim.settle(np.full((2, 7), 0.3))
+
+
+@pytest.mark.parametrize("integrator", ["IMPLICITFAST", "EULER", "IMPLICIT"])
+def test_rewinding_a_chunk_leaves_the_state_and_warm_start_of_the_step_loop(integrator):
+    """One forward pass from the state before a step gives its warm start, as stepping again from the chunk's start does."""
+    sim = Simulator(load_builtin_as_built("paper-arm"))
+    sim.mj_model.opt.integrator = getattr(mujoco.mjtIntegrator, f"mjINT_{integrator}")
+    st = _stepping.Stepper(sim.mj_model, sim.mj_data)
+    sim._reset(np.zeros(7))
+    ctrl = np.tile(np.full(7, 0.4), (40, 1))
+    states, _, start = st.roll(ctrl)
+    for i in (1, 17, 38):
+        st.replay(start, ctrl[0], i + 1)
+        ref = st.state(), sim.mj_data.qacc_warmstart.copy()
+        sim.mj_data.qacc_warmstart[:] = 0.0  # what the data held is not what rewind leaves
+        st.rewind(start, states, i, ctrl[0])
+        np.testing.assert_array_equal(st.state(), ref[0])
+        np.testing.assert_array_equal(sim.mj_data.qacc_warmstart, ref[1])
+        assert np.abs(ref[1]).max() > 1.0  # the arm accelerates: a warm start of zeros would not pass

@@ -264,6 +264,7 @@ class Simulator:
         m.actuator_gainprm[:, 0] = kp
         m.actuator_biasprm[:, 1] = -kp
         m.actuator_biasprm[:, 2] = -kv
+        m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_SENSOR  # on only while a trajectory records through them
         self.kp, self.kv = kp, kv
         self._site = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_SITE, "tool")
         self._sensors = int(m.sensor(_SENSORS[0]).adr[0])  # readings, tool position and axes: len(_ind) + 12 values
@@ -441,7 +442,7 @@ class Simulator:
             if first == 0:
                 self._reset(commands[0])
             t0 = d.time
-            states, sensors, start = stepper.roll(np.ascontiguousarray(self._target(commands)))
+            states, sensors, start = stepper.roll(np.ascontiguousarray(self._target(commands)), sensors=not self._mimic)
             bad = stepper.unstable(states, t0)
             if bad is not None:
                 raise self._unstable(t0 + (bad + 1) * dt)
@@ -578,7 +579,7 @@ class Simulator:
                 size = SETTLE_CHUNK_STEPS
             elif still[i]:
                 if i < size - 1:  # the arm was still before the chunk's end: go back to that step
-                    stepper.replay(start, ctrl, i + 1)
+                    stepper.rewind(start, states, i, ctrl)
                 return
             else:
                 stepper.set(states[i])

@@ -7,8 +7,11 @@ from the previous one's last state *and* its constraint solver's warm start (``q
 which the full physics state leaves out), so the chained chunks are the states of one
 ``mj_step`` loop bit for bit. The stopping test of a settle runs on the chunk's states: the first
 step where the arm is still is found among them, and the simulator's data is brought to exactly
-that step by stepping again from the chunk's start (``mj_step`` with ``nstep``), so a settle stops
-where a test after every step stops.
+that step (:meth:`Stepper.rewind`), so a settle stops where a test after every step stops.
+
+A trajectory reads the tool site through MuJoCo sensors (the joint readings, the site's position
+and axes), which copy it from the state each step starts from; they are switched off
+(``mjDSBL_SENSOR``) except while a trajectory's chunk runs.
 """
 
 from __future__ import annotations
@@ -26,8 +29,11 @@ except ImportError as _e:  # the [sim] extra
 
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS  # what rollout returns: time, qpos, qvel, act, ...
 
-SETTLE_CHUNK_STEPS = 50
+SETTLE_CHUNK_STEPS = 100
 """Physics steps per chunk of a settle once its shortest wait is over (its first chunk is that wait)."""
+_NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
+_I = mujoco.mjtIntegrator
+_ONE_PASS = (_I.mjINT_EULER, _I.mjINT_IMPLICIT, _I.mjINT_IMPLICITFAST)  # one forward pass per step (not RK4)
 RUN_CHUNK_STEPS = 10_000
 """Most physics steps per chunk of a trajectory (about 10,000 full states held at once)."""
 
@@ -58,8 +64,11 @@ class Stepper:
         """Put ``state`` (size,) into the data (its warm start is left as it is)."""
         mujoco.mj_setState(self.m, self.d, state, _STATE)
 
-    def roll(self, ctrl: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        """Step the data once per row of ``ctrl`` (k, nu), C-contiguous, from where it is.
+    def roll(
+        self, ctrl: NDArray[np.float64], *, sensors: bool = False
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Step the data once per row of ``ctrl`` (k, nu), C-contiguous, from where it is; with ``sensors``,
+        the model's sensors are on for the chunk (they are off otherwise: ``mjDSBL_SENSOR``, no physics).
 
         Returns
         -------
@@ -74,13 +83,18 @@ class Stepper:
         start = np.empty(self.size + m.nv)
         mujoco.mj_getState(m, d, start[: self.size], _STATE)
         start[self.size :] = d.qacc_warmstart
-        k = len(ctrl)
-        states, sensors = np.empty((1, k, self.size)), np.empty((1, k, m.nsensordata))
-        self._pool.rollout(
-            [m], [d], start[None, : self.size], ctrl.reshape(1, k, m.nu), skip_checks=True, nstep=k,
-            initial_warmstart=start[None, self.size :], state=states, sensordata=sensors,
-        )  # fmt: skip
-        return states[0], sensors[0], start
+        k, flags = len(ctrl), m.opt.disableflags
+        states, values = np.empty((1, k, self.size)), np.empty((1, k, m.nsensordata))
+        if sensors:
+            m.opt.disableflags = flags & ~_NO_SENSORS
+        try:
+            self._pool.rollout(
+                [m], [d], start[None, : self.size], ctrl.reshape(1, k, m.nu), skip_checks=True, nstep=k,
+                initial_warmstart=start[None, self.size :], state=states, sensordata=values,
+            )  # fmt: skip
+        finally:
+            m.opt.disableflags = flags
+        return states[0], values[0], start
 
     def replay(self, start: NDArray[np.float64], ctrl: NDArray[np.float64], steps: int) -> None:
         """Bring the data to ``steps`` steps after the chunk's ``start`` (from :meth:`roll`) under constant ``ctrl``."""
@@ -89,6 +103,28 @@ class Stepper:
         d.qacc_warmstart[:] = start[self.size :]
         d.ctrl[:] = ctrl
         mujoco.mj_step(m, d, nstep=steps)
+
+    def rewind(
+        self, start: NDArray[np.float64], states: NDArray[np.float64], i: int, ctrl: NDArray[np.float64]
+    ) -> None:
+        """Bring the data to ``states[i]``, the state after step ``i`` of the chunk that :meth:`roll` returned
+        with ``start``, under constant ``ctrl``: the state and the warm start the next step would start from.
+
+        The warm start after a step is the acceleration the step computed. One forward pass from the
+        state before it recomputes that acceleration exactly when no constraint was active there (the
+        solver, which starts from the warm start, then does not run); otherwise the steps are done again.
+        """
+        m, d = self.m, self.d
+        if i > 0 and m.opt.integrator in _ONE_PASS:
+            self.set(states[i - 1])
+            d.ctrl[:] = ctrl
+            mujoco.mj_forward(m, d)
+            if d.nefc == 0:
+                warm = d.qacc.copy()
+                self.set(states[i])
+                d.qacc_warmstart[:] = warm
+                return
+        self.replay(start, ctrl, i + 1)
 
     def unstable(self, states: NDArray[np.float64], t0: float) -> int | None:
         """Index of the first state that is not finite or whose time did not advance (MuJoCo resets a
