@@ -14,9 +14,11 @@ controls, interleaved and repeated:
   ``mj_step(m, d, nstep)`` per pose with the steps known in advance (the least a settle can cost),
   and against a loop that tests the arm's speed after every ``mj_step`` (what robotcal did before).
 
-Each method's recorded joint values and tool points are checked bit for bit against robotcal's.
-Printed: trajectories (or settles) per second, min and median of the interleaved runs, and the ratio
-of robotcal's time to each method's (target for trajectories: within 1.2x of rollout's).
+Each method's recorded joint values are checked bit for bit against robotcal's. Printed, with the
+machine and its load: trajectories (or settles) per CPU second, the CPU time (every method runs on
+the calling thread, so CPU time is its work, whatever else the machine runs) and the wall time, min
+and median of the interleaved runs, and the ratio of robotcal's time to each method's, by CPU and
+by wall time (target for trajectories: within 1.2x of rollout's).
 
 ``python bench/sim_bench.py [--repeat 7] [--duration 10] [--sample-dt 0.1,0.01]``
 """
@@ -145,25 +147,33 @@ def settle_methods(sim: Simulator, poses: np.ndarray) -> dict[str, Callable[[], 
 
 
 def compare(title: str, methods: dict[str, Callable[[], np.ndarray]], repeat: int, per: str) -> None:
+    """Check that every method records robotcal's joint values, then time them interleaved: CPU and wall."""
     ref = next(iter(methods.values()))()
     for name, f in methods.items():
         if not np.array_equal(f(), ref):
             raise SystemExit(f"{title}: {name} records other joint values than robotcal")
-    times: dict[str, list[float]] = {k: [] for k in methods}
+    cpu: dict[str, list[float]] = {k: [] for k in methods}
+    wall: dict[str, list[float]] = {k: [] for k in methods}
     for _ in range(repeat):
         for k, f in methods.items():
-            t = time.perf_counter()
+            c, t = time.process_time(), time.perf_counter()
             f()
-            times[k].append(time.perf_counter() - t)
-    ours = next(iter(times.values()))
+            wall[k].append(time.perf_counter() - t)
+            cpu[k].append(time.process_time() - c)
+    ours = next(iter(methods))
     print(f"\n{title}; {repeat} interleaved runs; load {os.getloadavg()[0]:.2f}")
-    print(f"| method | {per} per second (max / median) | ms (min / median) | robotcal's time / its (min / median) |")
-    print("|---|---|---|---|")
-    for k, ts in times.items():
-        r_min, r_med = min(ours) / min(ts), np.median(ours) / np.median(ts)
+    print(
+        f"| method | {per} per CPU second (best / median) | CPU ms (min / median) | wall ms (min / median) "
+        "| robotcal's time / its: CPU (min / median) | wall (min / median) |"
+    )
+    print("|---|---|---|---|---|---|")
+    for k in methods:
+        c, w = cpu[k], wall[k]
+        rc = (min(cpu[ours]) / min(c), np.median(cpu[ours]) / np.median(c))
+        rw = (min(wall[ours]) / min(w), np.median(wall[ours]) / np.median(w))
         print(
-            f"| {k} | {1 / min(ts):.1f} / {1 / np.median(ts):.1f} | {min(ts) * 1e3:.1f} / {np.median(ts) * 1e3:.1f} "
-            f"| {r_min:.2f} / {r_med:.2f} |"
+            f"| {k} | {1 / min(c):.1f} / {1 / np.median(c):.1f} | {min(c) * 1e3:.1f} / {np.median(c) * 1e3:.1f} "
+            f"| {min(w) * 1e3:.1f} / {np.median(w) * 1e3:.1f} | {rc[0]:.2f} / {rc[1]:.2f} | {rw[0]:.2f} / {rw[1]:.2f} |"
         )
 
 
