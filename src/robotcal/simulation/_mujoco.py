@@ -9,8 +9,10 @@ under gravity and inertia as a real servo does.
 
 Recorded joint values are the simulator's ``qpos`` and recorded positions are the tool site's
 world position computed from that same state (``mj_step`` leaves positions one step behind, so
-the kinematics are recomputed before each sample); the commands are kept only to report the
-tracking error.
+the kinematics are recomputed before each sample, or read through MuJoCo sensors, which copy
+them from the state the next step starts from); the commands are kept only to report the
+tracking error. The physics is stepped in chunks through ``mujoco.rollout``
+(:mod:`robotcal.simulation._stepping`), bit for bit one ``mj_step`` after another.
 
 An elastic arm (a model with the compliance family, :class:`~robotcal.kinematics.Compliance`)
 has a link-side spring joint after each compliant joint (:func:`~robotcal.io.build_spec`): the

@@ -28,12 +28,12 @@ except ImportError as _e:  # the [sim] extra
     raise MissingExtraError("mujoco", str(_e)) from None
 
 _STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS  # what rollout returns: time, qpos, qvel, act, ...
-
-SETTLE_CHUNK_STEPS = 100
-"""Physics steps per chunk of a settle once its shortest wait is over (its first chunk is that wait)."""
 _NO_SENSORS = int(mujoco.mjtDisableBit.mjDSBL_SENSOR)
 _I = mujoco.mjtIntegrator
 _ONE_PASS = (_I.mjINT_EULER, _I.mjINT_IMPLICIT, _I.mjINT_IMPLICITFAST)  # one forward pass per step (not RK4)
+
+SETTLE_CHUNK_STEPS = 100
+"""Physics steps per chunk of a settle once its shortest wait is over (its first chunk is that wait)."""
 RUN_CHUNK_STEPS = 10_000
 """Most physics steps per chunk of a trajectory (about 10,000 full states held at once)."""
 
