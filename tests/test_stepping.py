@@ -8,11 +8,14 @@ constraint makes MuJoCo's solver use the warm start the chunks carry over) and e
 
 from __future__ import annotations
 
+import re
+
 import mujoco
 import numpy as np
 import pytest
 
 from robotcal import load_builtin, load_builtin_as_built
+from robotcal.apps.cli import main
 from robotcal.core import SimulationError
 from robotcal.io import ServoSettings, read_urdf
 from robotcal.simulation import SettleError, Simulator, SineTrajectory, _stepping
@@ -163,3 +166,14 @@ def test_rewinding_a_chunk_leaves_the_state_and_warm_start_of_the_step_loop(inte
         np.testing.assert_array_equal(st.state(), ref[0])
         np.testing.assert_array_equal(sim.mj_data.qacc_warmstart, ref[1])
         assert np.abs(ref[1]).max() > 1.0  # the arm accelerates: a warm start of zeros would not pass
+
+
+def test_robotcal_simulate_of_a_diverging_servo_exits_2_and_writes_nothing(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    code = main(["simulate", "--model", "paper-arm", "--as-built", "--kp", "1e9", "--out", "m.csv"])
+    err = capsys.readouterr().err
+    assert code == 2 and "Traceback" not in err and not (tmp_path / "m.csv").exists()
+    assert re.search(
+        r"became unstable at t = 0\.0\d\d s .* joint 'shoulder_1', has kp 1e\+09 N m/rad at a 1 ms step; lower --kp or --servo-bandwidth",
+        err,
+    )

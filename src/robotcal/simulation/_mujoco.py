@@ -407,7 +407,14 @@ class Simulator:
         )
 
     def _unstable(self, t: float) -> SimulationError:
-        return SimulationError(f"simulation of {self.robot.name!r} became unstable at t = {t:.3f} s")
+        """The error for a state that diverged at time ``t`` (s): MuJoCo has reset it, and it is not recorded."""
+        j = int(np.argmax(self.kp))
+        joint = self.robot.independent_joints[j]
+        return SimulationError(
+            f"simulation of {self.robot.name!r} became unstable at t = {t:.3f} s (MuJoCo reset the diverged "
+            f"state; nothing of it was recorded): the stiffest servo, joint {joint.name!r}, has kp {self.kp[j]:.4g} "
+            f"{'N m/rad' if joint.revolute else 'N/m'} at a {self.timestep * 1e3:g} ms step; lower kp= or bandwidth="
+        )
 
     def run(self, trajectory: SineTrajectory, duration: float = 10.0, sample_dt: float = 0.1) -> Measurements:
         """Drive every joint along ``trajectory`` from rest and record the state.
