@@ -130,13 +130,24 @@ def test_chunked_settle_stops_at_the_step_a_test_after_every_step_stops(paper, m
     assert np.abs(paper.mj_data.qvel).max() < 1e-6  # the data is left at the settled state, as the loop leaves it
 
 
-def test_a_pose_that_does_not_settle_names_the_step_the_loop_stops_at(paper):
+@pytest.mark.parametrize("max_time", [0.25, 0.1])  # 0.1 s: the wait runs out within the shortest wait (0.2 s)
+def test_a_pose_that_does_not_settle_names_the_step_the_loop_stops_at(paper, max_time):
     q = np.array([[1.2, -0.8, 1.5, 0.9, -1.1, 0.6, 0.1]])
-    with pytest.raises(SettleError, match=r"poses\[0\] of 1 .* did not settle within 0.25 s") as e:
-        paper.settle(q, max_time=0.25)
+    with pytest.raises(SettleError, match=rf"poses\[0\] of 1 .* did not settle within {max_time:g} s") as e:
+        paper.settle(q, max_time=max_time)
     t, speed = paper.mj_data.time, e.value.speed
-    _, _, (t_ref, speed_ref) = _step_settle(paper, q, max_time=0.25)
+    _, _, (t_ref, speed_ref) = _step_settle(paper, q, max_time=max_time)
     assert t == t_ref and speed == speed_ref and speed > 1e-6
+
+
+def test_a_settle_without_a_shortest_wait_stops_at_the_loops_step(paper):
+    """min_time=0 and a loose tolerance: chunks from the first step, and stops early in a chunk."""
+    q = np.array([[0.3, -0.5, 0.8, 0.2, -0.4, 0.6, 0.1], [0.31, -0.5, 0.8, 0.2, -0.4, 0.6, 0.1]])
+    meas = paper.settle(q, min_time=0.0, velocity_tol=1e-3)
+    t_end = paper.mj_data.time
+    ref, steps, _ = _step_settle(paper, q, velocity_tol=1e-3, min_time=0.0)
+    assert paper.mj_data.time == t_end and min(steps) < 200
+    _assert_same(meas, ref)
 
 
 def test_a_diverging_simulation_is_refused_not_recorded(tmp_path, monkeypatch):
