@@ -9,8 +9,10 @@ under gravity and inertia as a real servo does.
 
 Recorded joint values are the simulator's ``qpos`` and recorded positions are the tool site's
 world position computed from that same state (``mj_step`` leaves positions one step behind, so
-the kinematics are recomputed before each sample); the commands are kept only to report the
-tracking error.
+the kinematics are recomputed before each sample, or read through MuJoCo sensors, which copy
+them from the state the next step starts from); the commands are kept only to report the
+tracking error. The physics is stepped in chunks through ``mujoco.rollout``
+(:mod:`robotcal.simulation._stepping`), bit for bit one ``mj_step`` after another.
 
 An elastic arm (a model with the compliance family, :class:`~robotcal.kinematics.Compliance`)
 has a link-side spring joint after each compliant joint (:func:`~robotcal.io.build_spec`): the
@@ -37,6 +39,7 @@ from robotcal.io import ServoSettings, build_spec
 from robotcal.kinematics import joint_values
 from robotcal.measure import Measurements
 from robotcal.model import RobotModel
+from robotcal.simulation._stepping import RUN_CHUNK_STEPS, SETTLE_CHUNK_STEPS, Stepper
 
 try:
     import mujoco
@@ -191,6 +194,21 @@ def _our_names(model: RobotModel, message: str) -> str:
     return re.sub(r"'link(\d+)'", name, " ".join(message.split()))
 
 
+_SENSORS = ("robotcal_reading1",)  # the first of the sensors _add_sensors adds (its names)
+
+
+def _add_sensors(spec: mujoco.MjSpec, model: RobotModel) -> None:
+    """Sensors of what a recording reads from the state: each independent joint's ``qpos`` (its motor side),
+    then the tool site's position and its x, y and z axes; MuJoCo copies them from the state it steps from."""
+    S, site = mujoco.mjtSensor, mujoco.mjtObj.mjOBJ_SITE
+    for i, j in enumerate(model.independent_joints, start=1):
+        spec.add_sensor(
+            name=f"robotcal_reading{i}", type=S.mjSENS_JOINTPOS, objtype=mujoco.mjtObj.mjOBJ_JOINT, objname=j.name
+        )
+    for kind in (S.mjSENS_FRAMEPOS, S.mjSENS_FRAMEXAXIS, S.mjSENS_FRAMEYAXIS, S.mjSENS_FRAMEZAXIS):
+        spec.add_sensor(name=f"robotcal_tool_{kind.name[12:].lower()}", type=kind, objtype=site, objname="tool")
+
+
 class Simulator:
     """A simulated robot: the compiled MuJoCo model of a description, and its state.
 
@@ -248,8 +266,10 @@ class Simulator:
         m.actuator_gainprm[:, 0] = kp
         m.actuator_biasprm[:, 1] = -kp
         m.actuator_biasprm[:, 2] = -kv
+        m.opt.disableflags |= mujoco.mjtDisableBit.mjDSBL_SENSOR  # on only while a trajectory records through them
         self.kp, self.kv = kp, kv
         self._site = mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_SITE, "tool")
+        self._sensors = int(m.sensor(_SENSORS[0]).adr[0])  # readings, tool position and axes: len(_ind) + 12 values
         self._bodies = [
             mujoco.mj_name2id(self.mj_model, mujoco.mjtObj.mjOBJ_BODY, f"link{i}")
             for i in range(1, len(model.joints) + 1)
@@ -280,6 +300,7 @@ class Simulator:
             if gravcomp:  # every link's weight is carried by its joints' actuators, exactly, at every state
                 for i in range(1, len(model.joints) + 1):
                     spec.body(f"link{i}").gravcomp = 1.0
+            _add_sensors(spec, model)
             return spec.compile()
         except ValueError as e:  # MuJoCo reports compile problems as ValueError
             raise SimulationError(f"cannot build MuJoCo model of {model.name!r}: {_our_names(model, str(e))}") from None
@@ -385,10 +406,15 @@ class Simulator:
             d.site_xmat[self._site].reshape(3, 3).copy(),
         )
 
-    def _check_state(self, t: float) -> None:
-        d = self.mj_data
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
-            raise SimulationError(f"simulation of {self.robot.name!r} became unstable at t = {t:.3f} s")
+    def _unstable(self, t: float) -> SimulationError:
+        """The error for a state that diverged at time ``t`` (s): MuJoCo has reset it, and it is not recorded."""
+        j = int(np.argmax(self.kp))
+        joint = self.robot.independent_joints[j]
+        return SimulationError(
+            f"simulation of {self.robot.name!r} became unstable at t = {t:.3f} s (MuJoCo reset the diverged "
+            f"state; nothing of it was recorded): the stiffest servo, joint {joint.name!r}, has kp {self.kp[j]:.4g} "
+            f"{'N m/rad' if joint.revolute else 'N/m'} at a {self.timestep * 1e3:g} ms step; lower kp= or bandwidth="
+        )
 
     def run(self, trajectory: SineTrajectory, duration: float = 10.0, sample_dt: float = 0.1) -> Measurements:
         """Drive every joint along ``trajectory`` from rest and record the state.
@@ -415,34 +441,54 @@ class Simulator:
             is longer than the duration or not a multiple of the step, or too many steps.
         """
         sample_dt, every, n_samples, n_steps = self._schedule(trajectory, duration, sample_dt)
-        dt = self.timestep
-        m, d = self.mj_model, self.mj_data
-        sample_idx = np.arange(n_samples) * every
-        times: NDArray[Any] = sample_idx * dt
-        qs, ps, Rs = [], [], []
-        chunk = 100 * every  # commands are evaluated a chunk of steps at a time, never all at once
-        for start in range(0, n_steps + 1, chunk):
-            steps = np.arange(start, min(start + chunk, n_steps + 1))
-            commands = trajectory(steps * dt)
-            if start == 0:
+        dt, d = self.timestep, self.mj_data
+        times: NDArray[Any] = np.arange(n_samples) * every * dt
+        stepper = Stepper(self.mj_model, d)
+        per = max(1, RUN_CHUNK_STEPS // every)  # samples per chunk: the commands of a chunk are known before it
+        out = (np.empty((n_samples, len(self._ind))), np.empty((n_samples, 3)), np.empty((n_samples, 3, 3)))
+        for first in range(0, n_samples - 1, per):
+            commands = trajectory(np.arange(first * every, min(first + per, n_samples - 1) * every) * dt)
+            if first == 0:
                 self._reset(commands[0])
-            commands = self._target(commands)
-            for step, command in enumerate(commands, start=start):  # Python ints: cheap per step
-                if step % every == 0:
-                    qk, pk, Rk = self._sample()
-                    qs.append(qk)
-                    ps.append(pk)
-                    Rs.append(Rk)
-                if step == n_steps:
-                    break
-                d.ctrl[:] = command
-                mujoco.mj_step(m, d)
-                if step % every == 0:
-                    self._check_state(d.time)
+            t0 = d.time
+            states, sensors, start = stepper.roll(np.ascontiguousarray(self._target(commands)), sensors=not self._mimic)
+            bad = stepper.unstable(states, t0)
+            if bad is not None:
+                raise self._unstable(t0 + (bad + 1) * dt)
+            self._record(stepper, (start, states, sensors), every, first, out)
+        for o, v in zip(out, self._sample()):  # the last state, which no step follows
+            o[-1] = v
+        qs, ps, Rs = out
         meta = self._meta(sample_dt_s=sample_dt, trajectory={"type": "sine", **trajectory.to_dict()})
-        return Measurements(
-            np.array(qs), np.array(ps), time=times, command=trajectory(times), meta=meta, orientation=np.array(Rs)
-        )
+        return Measurements(qs, ps, time=times, command=trajectory(times), meta=meta, orientation=Rs)
+
+    def _record(
+        self,
+        stepper: Stepper,
+        chunk: tuple[NDArray, NDArray, NDArray],
+        every: int,
+        first: int,
+        out: tuple[NDArray, ...],
+    ) -> None:
+        """Samples ``first`` onwards, one every ``every`` steps, from a chunk's ``(start, states, sensors)`` into ``out``.
+
+        The sensors are the tool site read from each step's state (bit for bit ``_sample``'s); an arm with
+        mimic joints is read state by state instead, its followers put exactly on their mimic law.
+        """
+        q, p, R = out
+        start, states, sensors = chunk
+        k = len(states) // every
+        if not self._mimic:
+            n, a = len(self._ind), self._sensors
+            s = sensors[::every, a : a + n + 12]  # the state before each sampled step: the chunk's start first
+            q[first : first + k] = self._reading(s[:, :n])
+            p[first : first + k] = s[:, n : n + 3]
+            R[first : first + k] = s[:, n + 3 :].reshape(k, 3, 3).transpose(0, 2, 1)  # the axes are R's columns
+            return
+        for j in range(k):
+            stepper.set(start[: stepper.size] if j == 0 else states[j * every - 1])
+            q[first + j], p[first + j], R[first + j] = self._sample()
+        stepper.set(states[-1])
 
     def _schedule(self, trajectory: SineTrajectory, duration: float, sample_dt: float) -> tuple[float, int, int, int]:
         """The checked sampling of :meth:`run`: ``(sample_dt, steps per sample, samples, steps)``."""
@@ -505,30 +551,48 @@ class Simulator:
         max_time = self.settle_time if max_time is None else _positive(max_time, "max_time", "s")
         velocity_tol = _positive(velocity_tol, "velocity_tol", "rad/s")
         min_time = _positive(min_time, "min_time", "s", zero=True)
-        m, d = self.mj_model, self.mj_data
         self._reset(poses[0])
-        qs, ps, Rs = [], [], []
-        dt = self.timestep
+        stepper = Stepper(self.mj_model, self.mj_data)
+        samples = []
         for k, target in enumerate(poses):
-            d.ctrl[:] = self._target(target)
-            t0 = d.time
-            while True:
-                mujoco.mj_step(m, d)
-                waited = d.time - t0
-                if waited >= min_time and np.max(np.abs(d.qvel)) < velocity_tol:
-                    break
-                if waited > max_time:
-                    raise self._not_settled(k, len(poses), target, max_time, velocity_tol)
-                if int(round(waited / dt)) % 100 == 0:
-                    self._check_state(d.time)
-            qk, pk, Rk = self._sample()
-            qs.append(qk)
-            ps.append(pk)
-            Rs.append(Rk)
+            self._wait(stepper, k, poses, self._target(target), (min_time, max_time), velocity_tol)
+            samples.append(self._sample())
+        qs, ps, Rs = (np.array(v) for v in zip(*samples))
         meta = self._meta(settle_velocity_tol=velocity_tol, settle_time_s=max_time)
-        return Measurements(
-            np.array(qs), np.array(ps), time=None, command=poses.copy(), meta=meta, orientation=np.array(Rs)
-        )
+        return Measurements(qs, ps, time=None, command=poses.copy(), meta=meta, orientation=Rs)
+
+    def _wait(
+        self, stepper: Stepper, k: int, poses: NDArray[np.float64], ctrl: NDArray[np.float64],
+        wait: tuple[float, float], velocity_tol: float,
+    ) -> None:  # fmt: skip
+        """Step towards servo target ``ctrl`` (n,) until the arm is still (see :meth:`settle`), in chunks.
+
+        The first chunk is the shortest wait, ``wait = (min_time, max_time)``; the stopping test runs on
+        every step's state, and the data is left at the first still one, as a test after every step leaves it.
+        """
+        d, dt = self.mj_data, self.timestep
+        d.ctrl[:] = ctrl
+        t_start, size = d.time, max(1, int(round(wait[0] / dt)))
+        block = np.tile(ctrl, (max(size, SETTLE_CHUNK_STEPS), 1))  # the constant target, a row per step
+        while True:
+            t0 = d.time
+            states, _, start = stepper.roll(block[:size])
+            waited = states[:, 0] - t_start
+            still = (waited >= wait[0]) & (stepper.speed(states) < velocity_tol)
+            ends = still | (waited > wait[1])
+            i = int(np.argmax(ends)) if ends.any() else None
+            bad = stepper.unstable(states, t0)
+            if bad is not None and (i is None or bad < i):
+                raise self._unstable(t0 + (bad + 1) * dt)
+            if i is None:
+                size = SETTLE_CHUNK_STEPS
+            elif still[i]:
+                if i < size - 1:  # the arm was still before the chunk's end: go back to that step
+                    stepper.rewind(start, states, i, ctrl)
+                return
+            else:
+                stepper.set(states[i])
+                raise self._not_settled(k, len(poses), poses[k], wait[1], velocity_tol)
 
     def _poses(self, poses: ArrayLike) -> NDArray[np.float64]:
         q = np.atleast_2d(np.asarray(poses, dtype=float))
