@@ -178,7 +178,7 @@ class Measurements:
             When the parts differ in joints, or one has an optional array or covariate the others lack.
         """
         parts = list(parts)
-        if not parts or any(not isinstance(p, Measurements) for p in parts):
+        if not parts or any(not isinstance(p, cls) for p in parts):
             raise DataError("Measurements.concatenate: give a non-empty list of Measurements")
         if len({p.q.shape[1] for p in parts}) != 1:
             raise DataError("Measurements.concatenate: the parts have different numbers of joints")

@@ -13,8 +13,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from robotcal.identification import type_of
 from robotcal.kinematics import Compliance, candidate_poses, marker_points
-from robotcal.measure import Measurements
 from robotcal.model import RobotModel
 from robotcal.workflow._result import CalibrationResult
 
@@ -51,7 +51,7 @@ def compliance_arrays(result: CalibrationResult, data: Any, summary: dict[str, A
     summary["compliance"]["deflection_mm"] = {"samples": len(q), **_stats_mm(out["compliance_deflection"])}
     held = list(result.poses.held_out)
     after = result.heldout_errors[1]
-    if isinstance(data, Measurements) and held and len(held) == len(after):
+    if getattr(type_of(data), "kind", None) == "point" and held and len(held) == len(after):  # tool points
         qh, mk = data.q[held], None if data.marker is None else data.marker[held]
         out["heldout_rigid"] = after - (marker_points(cal, qh, mk) - marker_points(rigid, qh, mk))
         summary["compliance"]["heldout_ignored_mm"] = _stats_mm(np.linalg.norm(out["heldout_rigid"], axis=1))
