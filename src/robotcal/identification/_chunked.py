@@ -15,13 +15,14 @@ problem (the scaled columns) lose nothing that matters against ``identify``'s SV
 
 The data come as a :class:`~robotcal.measure.Measurements`, as arrays ``(q, positions)`` (a
 ``numpy.memmap`` is read chunk by chunk), or as a function returning a fresh iterable of
-``(q, positions)`` chunks on each call (a reader streaming a file).
+``(q, positions)`` or ``Measurements`` chunks on each call: a file streamed by
+:func:`robotcal.io.stream_csv`, read once per pass.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -29,7 +30,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core import DataError
 from robotcal.identification._batched import BatchResult, _prior_rows
-from robotcal.identification._identifiability import BASE_MARGIN, RANK_TOL
+from robotcal.identification._identifiability import BASE_MARGIN, RANK_TOL, analyze_jacobian
 from robotcal.identification._steps import MIN_STEP
 from robotcal.kinematics import compile_chain, stacked_positions
 from robotcal.measure import Measurements
@@ -41,7 +42,7 @@ __all__ = ["CHUNK_POSES", "identify_chunked"]
 CHUNK_POSES = 5_000
 """Poses per chunk by default: a few MB of working arrays for a 7-joint arm (larger chunks measured no faster)."""
 
-Chunks = Callable[[], Iterable[tuple[ArrayLike, ArrayLike]]]
+Chunks = Callable[[], Iterable["tuple[ArrayLike, ArrayLike] | Measurements"]]
 
 
 @dataclass(kw_only=True)
@@ -56,14 +57,19 @@ class _Sums:
     cost: float = 0.0
 
 
+def _points(data: Measurements, what: str = "data=") -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The joint values and positions of tool-origin points."""
+    if data.orientation is not None or data.marker is not None:
+        raise DataError(f"{what} for a chunked fit holds tool-origin positions only (no orientation, no markers)")
+    return data.q, data.position
+
+
 def _source(data: Any, chunk: int) -> Chunks:
-    """The data as a function returning an iterable of (q (c, n), positions (c, 3)) chunks."""
+    """The data as a function returning an iterable of (q (c, n), positions (c, 3)) chunks (or Measurements)."""
     if callable(data):
         return data
     if isinstance(data, Measurements):
-        if data.orientation is not None or data.marker is not None:
-            raise DataError("data= for a chunked fit holds tool-origin positions only (no orientation, no markers)")
-        q, y = data.q, data.position
+        q, y = _points(data)
     elif isinstance(data, tuple) and len(data) == 2:
         q, y = data
     else:
@@ -92,7 +98,8 @@ class _Fit:
         k = len(self.idx)
         chain = compile_chain(self.model, self.space)
         out = _Sums(phi=phi, G=np.zeros((k, k)), g=np.zeros(k), ss=0.0, n=0)
-        for number, (q, y) in enumerate(self.chunks()):
+        for number, item in enumerate(self.chunks()):
+            q, y = _points(item, f"data= chunk {number}") if isinstance(item, Measurements) else item
             qa, ya = np.asarray(q, dtype=float), np.asarray(y, dtype=float)
             if qa.ndim != 2 or ya.shape != (len(qa), 3) or not (np.all(np.isfinite(qa)) and np.all(np.isfinite(ya))):
                 raise DataError(
@@ -140,11 +147,33 @@ def _solve(f: _Fit, s: _Sums, xtol: float, ftol: float, max_iterations: int) -> 
     return s, "max_iterations", max_iterations
 
 
+def _reduced(f: _Fit, s: _Sums, rank_tol: float) -> tuple[_Fit, _Sums]:
+    """The problem and the first pass's sums on the base set only (``unidentifiable="reduce"``).
+
+    The base set is :func:`~robotcal.identification.analyze_jacobian`'s of a square root ``R`` of the
+    scaled normal equations (``R^T R = G``, k x k): a pivoted QR and the singular values depend on the
+    Jacobian's columns only through ``G``, so it is the decision ``identify`` makes on the whole Jacobian."""
+    ev, V = np.linalg.eigh(s.G)
+    R = np.sqrt(np.maximum(ev, 0.0))[:, None] * V.T
+    names = [f.space.names[i] for i in f.idx]
+    report = analyze_jacobian(R / f.scales, names, f.scales, s.n, rank_tol=rank_tol)
+    keep = [names.index(n) for n in report.base]
+    if len(keep) == len(names):
+        return f, s
+    if not keep:
+        raise DataError(f"these {s.n} poses determine none of {', '.join(names)}")
+    f = replace(f, idx=[f.idx[i] for i in keep], scales=f.scales[keep], D=f.D[keep], mu=f.mu[keep])
+    prior = f.D * (s.phi[f.idx] - f.mu)
+    out = _Sums(phi=s.phi, G=s.G[np.ix_(keep, keep)], g=s.g[keep], ss=s.ss, n=s.n)
+    out.cost = 0.5 * (out.ss + float(prior @ prior))
+    return f, out
+
+
 def identify_chunked(
     model: RobotModel, data: Measurements | tuple[ArrayLike, ArrayLike] | Chunks, parameters: str | Sequence[str] = "d*",
     *, chunk: int = CHUNK_POSES, prior: str = "off", param_scales: Mapping[str, float] | None = None,
     noise_sigma: float | None = None, xtol: float = 1e-8, ftol: float = 1e-14, max_iterations: int = 50,
-    rank_tol: float = RANK_TOL,
+    rank_tol: float = RANK_TOL, unidentifiable: str = "error",
 ) -> BatchResult:  # fmt: skip
     """Identify from any number of tool points in memory bounded by ``chunk``: ``identify``'s fit, chunked.
 
@@ -154,13 +183,18 @@ def identify_chunked(
         The nominal robot (the start).
     data : Measurements, (q (N, n), positions (N, 3)), or callable
         The measured poses (tool-frame origin, m); a callable returns a new iterable of
-        ``(q, positions)`` chunks at each call (one call per pass over the data).
+        ``(q, positions)`` or Measurements chunks at each call (one call per pass over the data), such as
+        the :class:`~robotcal.io.CsvStream` of :func:`robotcal.io.stream_csv`.
     parameters : str or sequence of str
         The fitted selection (``select_parameters``).
     chunk : int
         Poses per chunk when ``data`` is arrays or Measurements.
     prior, param_scales, noise_sigma, xtol, ftol, max_iterations, rank_tol
         As :func:`~robotcal.identification.identify_batch`.
+    unidentifiable : {"error", "reduce"}
+        Poses that cannot determine every fitted parameter: refused, or (``"reduce"``) the parameters
+        outside the base set of the first pass are held at nominal, as ``identify`` holds them; the
+        result's ``names`` are those fitted.
 
     Returns
     -------
@@ -178,19 +212,29 @@ def identify_chunked(
     D = _prior_rows(space, idx, prior, param_scales, noise_sigma)
     f = _Fit(model=model, space=space, idx=idx, scales=space.scales[idx], D=D, mu=space.nominal[idx],
              chunks=_source(data, chunk))  # fmt: skip
+    if unidentifiable not in ("error", "reduce"):
+        raise DataError(f"unidentifiable= must be 'error' or 'reduce', got {unidentifiable!r}")
     s = f.sums(space.nominal.copy())
-    k = len(idx)
-    if 3 * s.n <= k:
-        raise DataError(f"{s.n} poses give {3 * s.n} equations, not more than the {k} parameters; add poses")
+    if 3 * s.n <= len(idx):
+        raise DataError(f"{s.n} poses give {3 * s.n} equations, not more than the {len(idx)} parameters; add poses")
+    if unidentifiable == "reduce":
+        f, s = _reduced(f, s, rank_tol)
     ev = np.linalg.eigvalsh(s.G)
     if not np.sqrt(max(ev[0], 0.0)) > BASE_MARGIN * rank_tol * np.sqrt(ev[-1]):
-        raise DataError(f"these {s.n} poses cannot determine every one of {', '.join(space.names[i] for i in idx)}")
+        raise DataError(f"these {s.n} poses cannot determine every one of {', '.join(space.names[i] for i in f.idx)}")
     s, status, iterations = _solve(f, s, xtol, ftol, max_iterations)
+    return _result(f, s, status, iterations, prior, noise_sigma)
+
+
+def _result(f: _Fit, s: _Sums, status: str, iterations: int, prior: str, noise_sigma: float | None) -> BatchResult:
+    """The BatchResult (R = 1) of the final sums: values, posterior std, status, RMS residual and noise."""
+    idx, D, k = f.idx, f.D, len(f.idx)
     sigma = noise_sigma if noise_sigma is not None else float(np.sqrt(s.ss / (3 * s.n - k)))
     cov = np.linalg.inv(s.G + np.diag((D * f.scales) ** 2)) * np.outer(f.scales, f.scales) * sigma**2
-    names = tuple(space.names[i] for i in idx)
+    names = tuple(f.space.names[i] for i in idx)
     info: dict[str, Any] = {"rule": prior}
     if prior == "fixed":
+        assert noise_sigma is not None
         info.update(noise_sigma=noise_sigma, scales={n: float(noise_sigma / d) for n, d in zip(names, D)})
     return BatchResult(
         names=names, identified=s.phi[idx][None], parameters=s.phi[None], std=np.sqrt(np.diag(cov))[None],

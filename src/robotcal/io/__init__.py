@@ -1,5 +1,6 @@
 """Files in and out: YAML, URDF and MJCF descriptions, CSV and native measurement files (and the registry
-of each measurement type's file columns), result folders, built-in robots (layer 5)."""
+of each measurement type's file columns; a CSV points file streamed in chunks), result folders, built-in
+robots (layer 5)."""
 
 from robotcal.core import TYPE_CHECKING, lazy_exports
 
@@ -69,6 +70,7 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         registered_columns,
         unregister_columns,
     )
+    from robotcal.io._stream import STREAM_ROWS, CsvStream, stream_csv
     from robotcal.io._targets import Targets, read_targets
     from robotcal.io._torques import (
         TIME_UNITS,
@@ -148,6 +150,9 @@ __all__ = [
     "read_native",
     "read_poses",
     "read_targets",
+    "STREAM_ROWS",
+    "CsvStream",
+    "stream_csv",
     "Targets",
     "read_urdf",
     "register_columns",

@@ -100,8 +100,11 @@ def _point_rows(
     return reason, {"ok": ok, "q": q, "seen": seen}
 
 
-def _point_data(table: _Table, roles: _Roles, ctx: _Ctx, state: dict[str, Any]) -> Measurements | None:
-    """The :class:`Measurements` of the rows that passed :func:`_point_rows` (None when none did)."""
+def _point_data(
+    table: _Table, roles: _Roles, ctx: _Ctx, state: dict[str, Any], *, scale_checks: bool = True
+) -> Measurements | None:
+    """The :class:`Measurements` of the rows that passed :func:`_point_rows` (None when none did); the unit
+    checks of whole columns are a streamed file's to make at its end (``scale_checks=False``)."""
     header, line, vals, report, src = table.header, table.line, table.vals, ctx.report, ctx.src
     col = {i: u for u, i in enumerate(table.used)}
     assert roles.position is not None
@@ -117,8 +120,9 @@ def _point_data(table: _Table, roles: _Roles, ctx: _Ctx, state: dict[str, Any]) 
     rows_of = kept[rr]
     Q = state["q"][rows_of]
     P = vals[:, pu].reshape(N, n_markers, 3)[rows_of, mm] * ctx.L
-    check_position_scale(P, source=src, length_unit=ctx.lu, max_position=ctx.max_position)
-    check_angle_scale(Q, ctx.model, columns=[header[i] for i in roles.joints], source=src, angle_unit=ctx.au)
+    if scale_checks:
+        check_position_scale(P, source=src, length_unit=ctx.lu, max_position=ctx.max_position)
+        check_angle_scale(Q, ctx.model, columns=[header[i] for i in roles.joints], source=src, angle_unit=ctx.au)
     orient = None
     if ou:
         from scipy.spatial.transform import Rotation  # imported here: slow to import, and only orientations need it

@@ -14,7 +14,7 @@ import csv
 import io
 import math
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -120,6 +120,7 @@ class _TableReader:
         self.count_errors: dict[int, str] = {}
         self.cell_errors: dict[int, str] = {}
         self.n_rows = 0
+        self.taken = 0  # rows handed out by stream()
 
     # ---- lines handled in Python
     def _units(self, line: str, line_no: int) -> None:
@@ -329,6 +330,38 @@ class _TableReader:
 
     def read(self, f: Any) -> _Table:
         """The table of the open file ``f``, read in blocks within the limits."""
+        for _ in self._blocks(f):
+            pass
+        return self._assemble()
+
+    def stream(self, f: Any, rows: int) -> Iterator[_Table]:
+        """The tables of ``rows`` consecutive data rows each (the last may be shorter) of the open file ``f``.
+
+        Memory holds one read block and one table of ``rows`` rows, whatever the file's size; each
+        table's errors are numbered by its own rows, as :meth:`read`'s are."""
+        for _ in self._blocks(f):
+            while self.n_rows >= rows:
+                yield self._take(rows)
+        while self.n_rows:
+            yield self._take(rows)
+
+    def _take(self, rows: int) -> _Table:
+        """The first ``rows`` rows read and not yet taken; the others stay for the next table."""
+        table = self._assemble()
+        self.n_rows, self.count_errors, self.cell_errors = 0, {}, {}
+        if len(table.line) <= rows:
+            self.taken += len(table.line)
+            return table
+        rest = _subtable(table, np.arange(rows, len(table.line)))
+        self.parts = [(rest.line, rest.vals, rest.empty)]
+        self.n_rows = len(rest.line)
+        self.count_errors = {int(rest.line[r]): m for r, m in rest.count_errors.items()}
+        self.cell_errors = {int(rest.line[r]): m for r, m in rest.cell_errors.items()}
+        self.taken += rows
+        return _subtable(table, np.arange(rows))
+
+    def _blocks(self, f: Any) -> Iterator[None]:
+        """Read ``f`` within the limits, one block of whole lines at a time (a step after each block)."""
         cap, line_no, buf, total, first = self.lim.max_data_bytes, 1, b"", 0, True
         while True:
             data = f.read(_BLOCK)
@@ -352,6 +385,7 @@ class _TableReader:
                 chunk, buf = buf[:cut], buf[cut:]
                 self._chunk(chunk, line_no)
                 line_no += _count_lines(chunk)
+                yield
             if len(buf) > self.lim.max_line_bytes:
                 raise DataError(
                     f"{self.src}: line {line_no}: longer than the limit of {self.lim.max_line_bytes} bytes; "
@@ -361,9 +395,8 @@ class _TableReader:
                 break
         if self.header is None:
             raise DataError(f"{self.src}: the file is empty (no header and no data rows)")
-        if not self.n_rows:
+        if not (self.n_rows or self.taken):
             raise DataError(f"{self.src}: no data rows after the header")
-        return self._assemble()
 
     def _assemble(self) -> _Table:
         """The table of the blocks read, one block at a time (so that the memory is not held twice)."""

@@ -1,0 +1,170 @@
+"""The streamed CSV reader (robotcal.io.stream_csv): its chunks are the whole-file read's, its errors name the
+same row and column as the whole-file reader's in any chunk, a bad row refuses the pass at its chunk, and a
+streamed chunked fit gives identify's parameters (issue 19, point 3)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robotcal import load_builtin
+from robotcal.core import DataError
+from robotcal.identification import identify, identify_chunked
+from robotcal.io import read_csv, stream_csv
+from robotcal.kinematics import candidate_poses, stacked_positions
+
+N = 240
+CHUNK = 25  # rows per chunk: row 2 + 2 * 25 + k (k >= 1) of the file is in the third chunk
+
+
+@pytest.fixture(params=["8 MiB blocks", "3001-byte blocks"])
+def blocks(request, monkeypatch):
+    """The table reader's read block: the whole small file at once, or a few rows at a time (as a large file is)."""
+    if request.param != "8 MiB blocks":
+        monkeypatch.setattr("robotcal.io._table._BLOCK", 3001)
+    return request.param
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return load_builtin("paper-arm")
+
+
+@pytest.fixture(scope="module")
+def measured(arm):
+    """240 poses of the arm with d3 1 mm and tool_x 2 mm off, 0.02 mm noise (positions in the base frame, m)."""
+    q = candidate_poses(arm, N, seed=3)
+    truth = arm.parameters.copy()
+    truth[arm.parameter_index("d3")] += 1e-3
+    truth[arm.parameter_index("tool_x")] += 2e-3
+    y = stacked_positions(arm, q[None], truth[None])[0][0] + np.random.default_rng(5).normal(0, 2e-5, (N, 3))
+    return q, y
+
+
+def _lines(arm, q, y, *, mm=False):
+    head = ["# units: length=mm angle=deg"] if mm else []
+    rows = [",".join(f"{v:.17g}" for v in r) for r in np.hstack([np.degrees(q), y * 1e3] if mm else [q, y])]
+    return head + [",".join([*arm.joint_names, "x", "y", "z"])] + rows
+
+
+def _write(tmp_path, lines, name="m.csv"):
+    p = tmp_path / name
+    p.write_text("\n".join(lines) + "\n")
+    return p
+
+
+def _chunks(stream):
+    return list(stream())
+
+
+def test_chunks_are_the_whole_file_read(arm, measured, tmp_path, blocks):
+    """Units, a comment and a quoted cell mid-file (the exact path), a chunk that is not a divisor of the rows."""
+    lines = _lines(arm, *measured, mm=True)
+    lines.insert(60, "# a comment among the rows")
+    lines[100] = lines[100].replace(",", ',"', 1).replace(",", '",', 2).replace('",', ",", 1)  # one quoted cell
+    path = _write(tmp_path, lines)
+    whole, report = read_csv(path, arm)
+    stream = stream_csv(path, arm, chunk=CHUNK)
+    chunks = _chunks(stream)
+    assert [len(c) for c in chunks] == [CHUNK] * (N // CHUNK) + [N % CHUNK]
+    assert np.array_equal(np.vstack([c.q for c in chunks]), whole.q)
+    assert np.array_equal(np.vstack([c.position for c in chunks]), whole.position)
+    assert sum((c.meta["rows"] for c in chunks), []) == whole.meta["rows"]
+    assert stream.report is not None and stream.report.to_dict() == report.to_dict()
+    again = _chunks(stream)  # a second pass: the same bytes
+    assert all(a.q.tobytes() == b.q.tobytes() and a.position.tobytes() == b.position.tobytes()
+               for a, b in zip(chunks, again))  # fmt: skip
+
+
+def _bad(lines, at, fault):
+    """Line ``at`` (an index of ``lines``: the file's line ``at + 1``) with ``fault``."""
+    cells = lines[at].split(",")
+    if fault == "text cell":
+        cells[3] = "abc"
+    elif fault == "cell count":
+        cells = cells[:-1]
+    elif fault == "joint limit":
+        cells[1] = "9.5"  # shoulder_2 far beyond its limits
+    else:  # the joint values of the file's line 6, in the first chunk
+        cells[:7] = lines[5].split(",")[:7]
+    return ",".join(cells)
+
+
+FAULTS = ["text cell", "cell count", "joint limit", "repeat of chunk 1"]
+
+
+@pytest.mark.parametrize("fault", FAULTS)
+def test_a_bad_row_in_chunk_3_is_refused_as_the_whole_file_reader_refuses_it(arm, measured, tmp_path, fault, blocks):
+    lines = _lines(arm, *measured)
+    lines[57] = _bad(lines, 57, fault)  # line 58 of the file, data row 57: the third chunk
+    path = _write(tmp_path, lines)
+    with pytest.raises(DataError) as whole:
+        read_csv(path, arm)
+    assert ": row 58: " in str(whole.value)
+    handed = []
+    with pytest.raises(DataError) as streamed:
+        for c in stream_csv(path, arm, chunk=CHUNK)():
+            handed.append(len(c))
+    assert str(streamed.value) == str(whole.value)
+    assert handed == [CHUNK, CHUNK]  # the two chunks before it, then the refusal: not skipped
+
+
+def test_dropped_rows_are_listed_as_the_whole_file_reader_lists_them(arm, measured, tmp_path, blocks):
+    lines = _lines(arm, *measured)
+    for at, fault in zip((57, 90, 130, 200), FAULTS):
+        lines[at] = _bad(lines, at, fault)
+    path = _write(tmp_path, lines)
+    whole, report = read_csv(path, arm, drop_invalid=True)
+    stream = stream_csv(path, arm, chunk=CHUNK, drop_invalid=True)
+    chunks = _chunks(stream)
+    assert [d["row"] for d in report.dropped] == [58, 91, 131, 201] and stream.report is not None
+    assert stream.report.to_dict() == report.to_dict()
+    assert np.array_equal(np.vstack([c.q for c in chunks]), whole.q)
+    assert sum(len(c) for c in chunks) == N - 4
+
+
+def test_whole_column_checks_at_the_end_of_the_pass(arm, measured, tmp_path, monkeypatch):
+    """Degrees read as radians and millimetres read as metres: the whole-file reader's messages, after the
+    last chunk; a units line after streamed rows and a plane file are refused naming why."""
+    q, y = measured
+    path = _write(tmp_path, _lines(arm, *measured, mm=True)[1:])  # no units line: degrees read as radians
+    with pytest.raises(DataError) as whole:
+        read_csv(path, arm, joint_limits="ignore", max_position=1e9)
+    with pytest.raises(DataError) as streamed:
+        _chunks(stream_csv(path, arm, chunk=CHUNK, joint_limits="ignore", max_position=1e9))
+    assert "look like degrees" in str(whole.value) and str(streamed.value) == str(whole.value)
+    path = _write(tmp_path, _lines(arm, q, y * 1e3))
+    with pytest.raises(DataError) as whole:
+        read_csv(path, arm)
+    with pytest.raises(DataError) as streamed:
+        _chunks(stream_csv(path, arm, chunk=CHUNK))
+    assert "look like millimetres" in str(whole.value) and str(streamed.value) == str(whole.value)
+    late = _lines(arm, q, y * 1e3)
+    late.insert(100, "# units: length=mm")
+    path = _write(tmp_path, late)  # one read block: the units line is met before any chunk, and holds for all
+    assert np.array_equal(
+        np.vstack([c.position for c in _chunks(stream_csv(path, arm))]), read_csv(path, arm)[0].position
+    )
+    monkeypatch.setattr("robotcal.io._table._BLOCK", 3001)  # a few rows per block: met after chunks went out
+    with pytest.raises(DataError, match=r"line 101: a '# units:' line \(length=mm\) after data rows"):
+        _chunks(stream_csv(path, arm, chunk=CHUNK))
+    planes = ["plane," + late[0], "1," + late[1]]  # refused at the header
+    with pytest.raises(DataError, match="a streamed file holds points only"):
+        _chunks(stream_csv(_write(tmp_path, planes), arm))
+    with pytest.raises(DataError, match="chunk= must be a positive number of rows"):
+        stream_csv(path, arm, chunk=0)
+
+
+def test_a_streamed_chunked_fit_is_identify(arm, measured, tmp_path):
+    """d1..d7 and the tool point: d7 and tool_z move the point alike, so both hold tool_z at nominal."""
+    path = _write(tmp_path, _lines(arm, *measured, mm=True))
+    names = "d*,tool_x,tool_y,tool_z"
+    whole, _ = read_csv(path, arm)
+    with pytest.raises(DataError, match="cannot determine every one of d1, .*tool_z"):
+        identify_chunked(arm, stream_csv(path, arm, chunk=CHUNK), names)
+    fit = identify_chunked(arm, stream_csv(path, arm, chunk=CHUNK), names, unidentifiable="reduce")
+    ref = identify(arm, whole, names, prior="off")
+    assert fit.status == ("converged",) and list(fit.names) == ref.names and ref.unidentifiable == ["tool_z"]
+    np.testing.assert_allclose(fit.identified[0], ref.identified, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(fit.std[0], ref.std, rtol=1e-9)
+    assert abs(fit.identified[0][2] - (arm.parameters[arm.parameter_index("d3")] + 1e-3)) < 2e-5  # the truth
