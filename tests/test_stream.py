@@ -168,3 +168,55 @@ def test_a_streamed_chunked_fit_is_identify(arm, measured, tmp_path):
     np.testing.assert_allclose(fit.identified[0], ref.identified, rtol=0, atol=1e-12)
     np.testing.assert_allclose(fit.std[0], ref.std, rtol=1e-9)
     assert abs(fit.identified[0][2] - (arm.parameters[arm.parameter_index("d3")] + 1e-3)) < 2e-5  # the truth
+
+
+def _run(capsys, *argv):
+    from robotcal.apps.cli import main
+
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.mark.slow
+def test_identify_chunk_poses_is_identify_and_writes_the_same_bytes(arm, measured, tmp_path, capsys):
+    """The streamed command line (3 chunks of 100) against the in-memory identify of the same options."""
+    import json
+
+    from robotcal.io import load_model
+
+    path = _write(tmp_path, _lines(arm, *measured, mm=True))
+    fit = ["identify", "--model", "paper-arm", "--data", path, "--params", "d*", "--frame", "known",
+           "--holdout", "0", "--prior", "off", "--quiet"]  # fmt: skip
+    assert _run(capsys, *fit, "--out", tmp_path / "whole")[0] == 0
+    for out in ("s1", "s2"):
+        assert _run(capsys, *fit, "--chunk-poses", 100, "--out", tmp_path / out)[0] == 0
+    whole = json.loads((tmp_path / "whole" / "result.json").read_text())
+    streamed = json.loads((tmp_path / "s1" / "result.json").read_text())
+    assert [p["name"] for p in streamed["parameters"]] == [p["name"] for p in whole["parameters"]]
+    assert streamed["unidentifiable"] == whole["unidentifiable"] == ["tool_z"]
+    for a, b in zip(streamed["parameters"], whole["parameters"]):
+        assert abs(a["identified"] - b["identified"]) <= 1e-12 and abs(a["std"] / b["std"] - 1) < 1e-9
+    calibrated = [load_model(tmp_path / d / "calibrated.yaml").parameters for d in ("whole", "s1")]
+    np.testing.assert_allclose(calibrated[1], calibrated[0], rtol=0, atol=1e-12)
+    assert streamed["streamed"] == {"chunk_poses": 100, "passes": streamed["iterations"] + 1, "poses": N}
+    assert any("a streamed fit" in w for w in streamed["warnings"])  # what it does not do, stated
+    for name in ("result.json", "calibrated.yaml", "manifest.json"):
+        assert (tmp_path / "s1" / name).read_bytes() == (tmp_path / "s2" / name).read_bytes()
+
+
+def test_identify_chunk_poses_refuses_what_it_cannot_do(arm, measured, tmp_path, capsys):
+    lines = _lines(arm, *measured)
+    path = _write(tmp_path, lines)
+    code, _, err = _run(capsys, "identify", "--model", "paper-arm", "--data", path, "--chunk-poses", 50, "--out",
+                        tmp_path / "r")  # fmt: skip
+    assert code == 2 and "it needs --frame known" in err and "--params NAMES" in err and "--prior off" in err
+    lines[57] = _bad(lines, 57, "joint limit")
+    path = _write(tmp_path, lines, "bad.csv")
+    fit = ["identify", "--model", "paper-arm", "--data", path, "--params", "d*", "--frame", "known",
+           "--holdout", "0", "--prior", "off", "--chunk-poses", 25, "--out", tmp_path / "r"]  # fmt: skip
+    code, _, err = _run(capsys, *fit)
+    assert code == 2 and "row 58: column 'shoulder_2'" in err and "Traceback" not in err
+    assert not (tmp_path / "r" / "result.json").exists()
+    code, _, err = _run(capsys, *fit[:-4], "--chunk-poses", 0, "--out", tmp_path / "r")
+    assert code == 2 and "--chunk-poses must be a positive number of poses, got 0" in err

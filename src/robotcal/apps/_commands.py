@@ -34,6 +34,7 @@ from robotcal.apps._printing import (
     cli_message,
     print_figures,
 )
+from robotcal.apps._streamed import streamed_identify
 from robotcal.core import DataError, ImplausibleError, RobotcalError
 
 if TYPE_CHECKING:  # imported where used, so that `robotcal --help` stays light (bench/startup_bench.py)
@@ -152,6 +153,9 @@ def _identify(args: argparse.Namespace, out: Console) -> int:
 
     from robotcal.apps._progress import activity
     from robotcal.workflow import calibrate
+
+    if args.chunk_poses is not None:  # the file streamed through the chunked fit (robotcal.apps._streamed)
+        return streamed_identify(args, out)
 
     opts = dict(method=args.method, loss=args.loss, unidentifiable="error" if args.strict else "reduce")
     with activity(out, f"calibrating {Path(str(args.model)).stem}", bar=True, **_shown(args)) as tell:

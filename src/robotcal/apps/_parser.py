@@ -15,6 +15,7 @@ from robotcal.apps._drift import add_identify_drift, add_simulate_drift
 from robotcal.apps._dynamics import add_dynamics
 from robotcal.apps._excite import add_excite
 from robotcal.apps._simulate import _cmd_simulate
+from robotcal.apps._streamed import add_stream_option
 from robotcal.apps._study import add_study
 from robotcal.apps._torquesim import torque_options
 
@@ -300,6 +301,7 @@ def _add_identify(sub) -> None:
     _data_options(idf)
     _fit_options(idf)
     add_identify_drift(idf)
+    add_stream_option(idf)
     _frame_option(
         idf,
         "fit: the data are in a measuring device's frame, registered and fitted (base_*); known: "
