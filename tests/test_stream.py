@@ -220,3 +220,24 @@ def test_identify_chunk_poses_refuses_what_it_cannot_do(arm, measured, tmp_path,
     assert not (tmp_path / "r" / "result.json").exists()
     code, _, err = _run(capsys, *fit[:-4], "--chunk-poses", 0, "--out", tmp_path / "r")
     assert code == 2 and "--chunk-poses must be a positive number of poses, got 0" in err
+
+
+def test_spilled_passes_replay_the_first_and_a_changed_file_is_refused(arm, measured, tmp_path, monkeypatch):
+    path = _write(tmp_path, _lines(arm, *measured, mm=True))
+    stream = stream_csv(path, arm, chunk=CHUNK, spill=True)
+    first = _chunks(stream)
+    monkeypatch.setattr("robotcal.io._stream._TableReader", None)  # a later pass does not parse the CSV again
+    again = _chunks(stream)
+    assert len(again) == len(first) and all(
+        a.q.tobytes() == b.q.tobytes() and a.position.tobytes() == b.position.tobytes() and a.meta == b.meta
+        for a, b in zip(first, again)
+    )
+    monkeypatch.undo()
+    plain = stream_csv(path, arm, chunk=CHUNK)
+    _chunks(plain)
+    with open(path, "a") as f:
+        f.write("0,0,0,0,0,0,0,1,1,1\n")
+    for s in (stream, plain):
+        with pytest.raises(DataError, match="the file changed since the first pass over it"):
+            _chunks(s)
+    stream.close()

@@ -1,9 +1,10 @@
 """``robotcal identify --chunk-poses N``: a file of points fitted in memory bounded by N poses.
 
 The CSV file is streamed (:func:`robotcal.io.stream_csv`: the reader's checks and messages, N rows at a
-time) through :func:`robotcal.identification.identify_chunked`, which reads it once per Gauss-Newton
-iteration and accumulates the normal equations; a native ``.npz`` file is read whole and fitted in
-chunks. It fits what ``identify --frame known --holdout 0 --prior off --loss linear --params P`` fits:
+time) through :func:`robotcal.identification.identify_chunked`, which makes one pass over it per
+Gauss-Newton iteration and accumulates the normal equations; the first pass parses the CSV and keeps
+the chunks in an anonymous temporary file (``spill=True``, about 90 bytes a pose), which the later
+passes read. A native ``.npz`` file is read whole and fitted in chunks. It fits what ``identify --frame known --holdout 0 --prior off --loss linear --params P`` fits:
 the parameters named, with the tool point, in the robot's base frame; what the poses cannot determine
 is held at nominal (``--strict``: refused), by ``identify``'s base-set rule. Nothing else of
 ``identify`` is run: no device frame is registered, no poses are held out (the residuals are the
@@ -106,7 +107,7 @@ def _source(args: argparse.Namespace, model: Any) -> tuple[Any, Any]:
         joints=_names(args.joints), position=_names(args.position), orientation=_names(args.orientation)
     )
     if Path(args.data).suffix.lower() != ".npz":
-        return stream_csv(args.data, model, chunk=args.chunk_poses, **cols, **options), None
+        return stream_csv(args.data, model, chunk=args.chunk_poses, spill=True, **cols, **options), None
     data, report = read_measurements(args.data, model, **cols, **options)
     if not isinstance(data, Measurements):
         raise DataError(f"{args.data}: --chunk-poses fits a file of points; this one holds {report.blocks}")

@@ -21,12 +21,18 @@ with ``drop_invalid=True`` it is dropped and listed in the pass's :class:`ReadRe
 silently. A ``# units:`` line must come before the data rows it would apply to: one met after the first
 chunk, declaring what the first chunk was read without, is an error naming its line (the whole-file
 reader applies it to every row). Each call of the stream (``stream()``, or ``iter(stream)``) is a fresh
-pass over the file, giving the same chunks; :attr:`CsvStream.report` is the report of the last pass
-read to its end.
+pass over the file, giving the same chunks; :attr:`CsvStream.report` is the report of the first pass
+read to its end. A stream reads one version of its file: a pass finding it changed (size,
+modification time) since the first complete pass, or while it reads it, is an error. With
+``spill=True`` the first complete pass also writes its chunks (their arrays and meta, ``.npy``) to an
+anonymous temporary file, and the later passes read them from there: a pass of identification then
+costs a read of about 90 bytes a point instead of parsing the CSV again.
 """
 
 from __future__ import annotations
 
+import json
+import tempfile
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,7 +43,7 @@ from numpy.typing import NDArray
 
 from robotcal.core import DataError, Limits, current_limits, open_regular
 from robotcal.io._datafiles import _noted
-from robotcal.io._points import _point_data, _point_rows
+from robotcal.io._points import _from_arrays, _point_data, _point_rows, _to_arrays
 from robotcal.io._registry import _plugins
 from robotcal.io._roles import ReadReport, _columns, _csv_roles, _csv_units, _Ctx, _raise_or_drop, _Roles
 from robotcal.io._table import _Table, _TableReader
@@ -159,18 +165,21 @@ class CsvStream:
 
     Calling it (or iterating it) starts a pass over the file: an iterator of the chunks, each of at
     most ``chunk`` rows of the file (fewer when rows are dropped), in SI units. ``report`` is the
-    :class:`ReadReport` of the last pass read to its end (None before).
+    :class:`ReadReport` of the first pass read to its end (None before). With ``spill``, that pass
+    also writes its chunks to an anonymous temporary file, from which the later passes read them.
     """
 
     def __init__(
         self, path: str | Path, model: RobotModel, chunk: int, names: dict[str, Sequence[str] | None],
-        options: tuple, limits: Limits | None,
+        options: tuple, limits: Limits | None, spill: bool = False,
     ) -> None:  # fmt: skip
         if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
             raise DataError(f"chunk= must be a positive number of rows, got {chunk!r}")
         self.path, self.model, self.chunk, self.names, self.options = Path(path), model, chunk, names, options
-        self.limits = limits
+        self.limits, self.spill = limits, spill
         self.report: ReadReport | None = None
+        self._version: tuple[int, ...] | None = None  # the file read by the first complete pass
+        self._spilled: tuple[Any, int] | None = None  # its chunks (a temporary file) and their count
 
     def __call__(self) -> Iterator[Measurements]:
         return self._pass()
@@ -178,7 +187,42 @@ class CsvStream:
     def __iter__(self) -> Iterator[Measurements]:
         return self._pass()
 
+    def close(self) -> None:
+        """Remove the temporary file of the chunks (a later pass reads the CSV file again)."""
+        if self._spilled is not None:
+            self._spilled[0].close()
+            self._spilled = None
+
     def _pass(self) -> Iterator[Measurements]:
+        now = _version(self.path)
+        if self._version is not None and now != self._version:
+            raise DataError(
+                f"{self.path}: the file changed since the first pass over it (size or modification time); a stream "
+                "reads one version of its file"
+            )
+        if self._spilled is not None:
+            yield from _replay(*self._spilled)
+            return
+        # kept open after the pass (the later passes read it), closed by close() or when the pass fails
+        spill = tempfile.TemporaryFile(prefix="robotcal-stream-") if self.spill else None  # noqa: SIM115
+        count = 0
+        try:
+            for data in self._read():
+                if spill is not None:
+                    _write_chunk(spill, data)
+                count += 1
+                yield data
+            if _version(self.path) != now:
+                raise DataError(f"{self.path}: the file changed while it was read")
+        except BaseException:  # an error, or a pass left before its end: no spill of a part
+            if spill is not None:
+                spill.close()
+            raise
+        self._version = now
+        if spill is not None:
+            self._spilled = (spill, count)
+
+    def _read(self) -> Iterator[Measurements]:
         src, lim = str(self.path), current_limits(self.limits)
         got: list[_Roles] = []
 
@@ -213,6 +257,33 @@ class CsvStream:
         ctx = _Ctx(src=src, model=self.model, header=table.header, lu=lu, au=au, joint_limits=joint_limits,
                    max_position=max_position, report=report, covariate_units=cu)  # fmt: skip
         return _Pass(ctx=ctx, roles=roles, drop_invalid=drop_invalid, units_at=dict(table.declared_at))
+
+
+def _version(path: Path) -> tuple[int, ...]:
+    """What tells one version of a file from another: device, inode, size, modification time (ns)."""
+    try:
+        st = path.stat()
+    except OSError as e:
+        raise DataError(f"{path}: cannot be read ({e.strerror})") from None
+    return (st.st_dev, st.st_ino, st.st_size, st.st_mtime_ns)
+
+
+def _write_chunk(f: Any, data: Measurements) -> None:
+    """One chunk to the spill file: a JSON head (its arrays' names and its meta), then each array (.npy)."""
+    arrays, meta = _to_arrays(data)
+    head = json.dumps({"arrays": list(arrays), "meta": meta}).encode("utf-8")
+    np.save(f, np.frombuffer(head, dtype=np.uint8), allow_pickle=False)
+    for name in arrays:
+        np.save(f, arrays[name], allow_pickle=False)
+
+
+def _replay(f: Any, count: int) -> Iterator[Measurements]:
+    """The ``count`` chunks of a spill file, one at a time."""
+    f.seek(0)
+    for _ in range(count):
+        head = json.loads(np.load(f, allow_pickle=False).tobytes().decode("utf-8"))
+        arrays = {name: np.load(f, allow_pickle=False) for name in head["arrays"]}
+        yield _from_arrays(arrays, {}, head["meta"])
 
 
 def _chunk(table: _Table, s: _Pass) -> Measurements | None:
@@ -289,6 +360,7 @@ def stream_csv(
     joint_limits: str = "warn",
     max_position: float = MAX_POSITION_M,
     limits: Limits | None = None,
+    spill: bool = False,
 ) -> CsvStream:
     """A CSV points file as a re-readable stream of :class:`Measurements` chunks, in memory bounded by ``chunk``.
 
@@ -303,6 +375,10 @@ def stream_csv(
         Data rows of the file per chunk (a chunk holds fewer when rows are dropped).
     joints, position, orientation, length_unit, angle_unit, drop_invalid, joint_limits, max_position, limits
         As :func:`~robotcal.io.read_csv`.
+    spill : bool
+        Keep the chunks of the first complete pass in an anonymous temporary file (about 90 bytes a
+        point; removed by :meth:`CsvStream.close` or at exit), from which the later passes read them
+        instead of parsing the CSV again.
 
     Returns
     -------
@@ -317,4 +393,4 @@ def stream_csv(
     """
     names = {"joints": joints, "position": position, "orientation": orientation}
     options = (length_unit, angle_unit, drop_invalid, joint_limits, max_position)
-    return CsvStream(path, model, chunk, names, options, limits)
+    return CsvStream(path, model, chunk, names, options, limits, spill)

@@ -121,6 +121,7 @@ class _TableReader:
         self.cell_errors: dict[int, str] = {}
         self.n_rows = 0
         self.taken = 0  # rows handed out by stream()
+        self.block = _BLOCK  # bytes read at a time
 
     # ---- lines handled in Python
     def _units(self, line: str, line_no: int) -> None:
@@ -338,7 +339,9 @@ class _TableReader:
         """The tables of ``rows`` consecutive data rows each (the last may be shorter) of the open file ``f``.
 
         Memory holds one read block and one table of ``rows`` rows, whatever the file's size; each
-        table's errors are numbered by its own rows, as :meth:`read`'s are."""
+        table's errors are numbered by its own rows, as :meth:`read`'s are. The read block is about
+        256 bytes a row of a table (at least 64 KiB, at most the 8 MiB of :meth:`read`)."""
+        self.block = min(self.block, max(2**16, 256 * rows))
         for _ in self._blocks(f):
             while self.n_rows >= rows:
                 yield self._take(rows)
@@ -364,7 +367,7 @@ class _TableReader:
         """Read ``f`` within the limits, one block of whole lines at a time (a step after each block)."""
         cap, line_no, buf, total, first = self.lim.max_data_bytes, 1, b"", 0, True
         while True:
-            data = f.read(_BLOCK)
+            data = f.read(self.block)
             total += len(data)
             if total > cap:
                 raise DataError(
