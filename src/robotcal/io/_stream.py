@@ -91,7 +91,7 @@ class _Seen:
     """The poses kept so far, by fingerprint: levels of sorted arrays (a level merged into the one before
     while it is at least as long), so that a pass of N rows costs O(N log N)."""
 
-    levels: list[tuple[NDArray[np.uint64], NDArray[np.uint64], NDArray[np.int64]]] = field(default_factory=list)
+    levels: list[list[NDArray[Any]]] = field(default_factory=list)  # each [hash 1 sorted, hash 2, line]
 
     def first(self, keys: NDArray[np.uint64]) -> NDArray[np.int64]:
         """The file line of the earlier pose of each key (N, 2), or -1."""
@@ -104,12 +104,18 @@ class _Seen:
 
     def add(self, keys: NDArray[np.uint64], line: NDArray[np.int64]) -> None:
         order = np.argsort(keys[:, 0], kind="stable")
-        self.levels.append((keys[order, 0], keys[order, 1], line[order]))
+        self.levels.append([keys[order, 0], keys[order, 1], line[order]])
         while len(self.levels) > 1 and len(self.levels[-2][0]) <= len(self.levels[-1][0]):
             b, a = self.levels.pop(), self.levels.pop()
-            h1, h2, ln = (np.concatenate([x, y]) for x, y in zip(a, b))
-            order = np.argsort(h1, kind="stable")
-            self.levels.append((h1[order], h2[order], ln[order]))
+            merged: list[NDArray[Any]] = []
+            for j in range(3):  # one array at a time, each freed once merged: about 48 bytes a row at the peak
+                both = np.concatenate([a[j], b[j]])
+                if j == 0:
+                    order = np.argsort(both, kind="stable")  # two sorted runs: a linear merge
+                merged.append(both[order])
+                del both
+                a[j] = b[j] = merged[-1][:0]
+            self.levels.append(merged)
 
 
 @dataclass(kw_only=True)

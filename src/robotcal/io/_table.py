@@ -355,13 +355,15 @@ class _TableReader:
         if len(table.line) <= rows:
             self.taken += len(table.line)
             return table
-        rest = _subtable(table, np.arange(rows, len(table.line)))
-        self.parts = [(rest.line, rest.vals, rest.empty)]
-        self.n_rows = len(rest.line)
-        self.count_errors = {int(rest.line[r]): m for r, m in rest.count_errors.items()}
-        self.cell_errors = {int(rest.line[r]): m for r, m in rest.cell_errors.items()}
+        line = table.line
+        self.parts = [(line[rows:], table.vals[rows:], table.empty[rows:])]
+        self.n_rows = len(line) - rows
+        self.count_errors = {int(line[r]): m for r, m in table.count_errors.items() if r >= rows}
+        self.cell_errors = {int(line[r]): m for r, m in table.cell_errors.items() if r >= rows}
         self.taken += rows
-        return _subtable(table, np.arange(rows))
+        head = lambda errors: {r: m for r, m in errors.items() if r < rows}  # noqa: E731
+        return replace(table, line=line[:rows], vals=table.vals[:rows], empty=table.empty[:rows],
+                       count_errors=head(table.count_errors), cell_errors=head(table.cell_errors))  # fmt: skip
 
     def _blocks(self, f: Any) -> Iterator[None]:
         """Read ``f`` within the limits, one block of whole lines at a time (a step after each block)."""
