@@ -241,3 +241,27 @@ def test_spilled_passes_replay_the_first_and_a_changed_file_is_refused(arm, meas
         with pytest.raises(DataError, match="the file changed since the first pass over it"):
             _chunks(s)
     stream.close()
+
+
+def test_orientations_and_a_repeat_with_a_bad_quaternion(arm, measured, tmp_path):
+    """A file with qw, qx, qy, qz: the chunks' orientations are the whole file's; a row of chunk 3 that repeats a
+    pose of chunk 1 with a quaternion off unit norm is refused as the repeat, as the whole-file reader refuses it."""
+    q, y = measured
+    quat = np.random.default_rng(2).normal(size=(N, 4))
+    quat /= np.linalg.norm(quat, axis=1, keepdims=True)
+    lines = [",".join([*arm.joint_names, "x", "y", "z", "qw", "qx", "qy", "qz"])]
+    lines += [",".join(f"{v:.17g}" for v in r) for r in np.hstack([q, y, quat])]
+    path = _write(tmp_path, lines)
+    whole, report = read_csv(path, arm)
+    chunks = _chunks(stream_csv(path, arm, chunk=CHUNK))
+    assert np.array_equal(np.vstack([c.orientation for c in chunks]), whole.orientation)
+    cells = lines[57].split(",")
+    cells[:7], cells[-1] = lines[5].split(",")[:7], "0.9"  # the pose of line 6, and a quaternion of norm > 1
+    lines[57] = ",".join(cells)
+    path = _write(tmp_path, lines, "bad.csv")
+    with pytest.raises(DataError) as whole_error:
+        read_csv(path, arm)
+    with pytest.raises(DataError) as streamed:
+        _chunks(stream_csv(path, arm, chunk=CHUNK))
+    assert "row 58: the joint values repeat row 6" in str(whole_error.value)
+    assert str(streamed.value) == str(whole_error.value)

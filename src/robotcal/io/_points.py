@@ -97,7 +97,7 @@ def _point_rows(
         names = ", ".join(header[i] for i in roles.orientation or [])
         reason[r] = f"columns {names!r}: quaternion norm {np.linalg.norm(vals[r, ou]):.6g} is not 1"
     ok[cand[dup | ~good]] = False
-    return reason, {"ok": ok, "q": q, "seen": seen}
+    return reason, {"ok": ok, "q": q, "seen": seen, "quaternion": cand[~dup & ~good]}
 
 
 def _point_data(

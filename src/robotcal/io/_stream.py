@@ -319,8 +319,9 @@ def _chunk(table: _Table, s: _Pass) -> Measurements | None:
 
 
 def _repeats(table: _Table, s: _Pass, reason: dict[int, str], state: dict[str, Any]) -> None:
-    """Refuse the rows that repeat a pose of an earlier chunk (the chunk's own repeats are refused already)."""
-    cand = np.flatnonzero(state["ok"])
+    """Refuse the rows that repeat a pose of an earlier chunk (the chunk's own repeats are refused already); a
+    repeat is named before a quaternion that is not of unit norm, as the whole-file reader names it."""
+    cand = np.union1d(np.flatnonzero(state["ok"]), state["quaternion"])
     earlier = s.seen.first(_fingerprints(state["q"][cand]))
     for r, line in zip(cand[earlier >= 0].tolist(), earlier[earlier >= 0].tolist()):
         reason[int(r)] = f"the joint values repeat row {line} (a duplicated pose)"
