@@ -98,7 +98,7 @@ def _child(path: Path, what: str, traced: bool) -> dict:
 def main(argv: list[str]) -> int:
     sizes = [int(a) for a in argv] or [10_000, 100_000, 1_000_000]
     print(
-        f"{'rows':>9} {'MB':>6}  {'run':<19} {'wall s':>7} {'CPU s':>6} {'us/row':>7} {'peak RSS MiB':>12} "
+        f"{'rows':>9} {'MB':>6}  {'run':<19} {'wall s':>7} {'CPU s':>6} {'CPU us/row':>10} {'peak RSS MiB':>12} "
         f"{'imports MiB':>11} {'traced MiB':>10}  iterations, RMS mm"
     )
     with tempfile.TemporaryDirectory() as d:
@@ -113,7 +113,7 @@ def main(argv: list[str]) -> int:
                 fit = f"  {r['iterations']}, {r['rms_mm']:.5f}" if "iterations" in r else ""
                 print(
                     f"{n:>9} {path.stat().st_size / 1e6:>6.1f}  {what:<19} {r['seconds']:>7.2f} {r['cpu_seconds']:>6.2f} "
-                    f"{r['seconds'] / n * 1e6:>7.1f} {r['peak_mib']:>12.0f} {r['after_imports_mib']:>11.0f} "
+                    f"{r['cpu_seconds'] / n * 1e6:>10.1f} {r['peak_mib']:>12.0f} {r['after_imports_mib']:>11.0f} "
                     f"{t['traced_mib']:>10.1f}{fit}",
                     flush=True,
                 )
