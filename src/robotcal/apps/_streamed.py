@@ -82,13 +82,14 @@ def _fitted(model: Any, params: str) -> list[str]:
 
 
 class _Passes:
-    """The chunks of the data, counting the passes over them."""
+    """The chunks of the data, counting (and telling) the passes over them."""
 
-    def __init__(self, chunks: Any) -> None:
-        self.chunks, self.passes = chunks, 0
+    def __init__(self, chunks: Any, tell: Any) -> None:
+        self.chunks, self.tell, self.passes = chunks, tell, 0
 
     def __call__(self) -> Any:
         self.passes += 1
+        self.tell(f"fitting: pass {self.passes} over the data (one per iteration)")
         return self.chunks()
 
 
@@ -137,8 +138,7 @@ def streamed_identify(args: argparse.Namespace, out: Console) -> int:
         tell("reading the robot")
         model = _robot(args, kinematic=True)
         chunks, report = _source(args, model)
-        passes = _Passes(chunks)
-        tell("fitting: one pass over the file per iteration")
+        passes = _Passes(chunks, tell)
         try:
             fit = identify_chunked(model, passes, _fitted(model, args.params), chunk=args.chunk_poses,
                                    unidentifiable="error" if args.strict else "reduce")  # fmt: skip
