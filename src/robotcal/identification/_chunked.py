@@ -11,7 +11,10 @@ and, with it, the next linearisation; a step that raises the cost is halved, as 
 It fits what :func:`~robotcal.identification.identify_batch` fits (one block of tool points,
 positions only, ``loss="linear"``, ``prior='off'`` or ``'fixed'`` with the noise known), and gives
 ``identify``'s parameters (a test holds it to 1e-12): the normal equations of a well-conditioned
-problem (the scaled columns) lose nothing that matters against ``identify``'s SVD.
+problem (the scaled columns) lose nothing that matters against ``identify``'s SVD. Poses that
+cannot determine every fitted parameter are refused, or with ``unidentifiable="reduce"`` the
+parameters outside the base set of the first pass are held at nominal: ``identify``'s base-set rule
+on a square root of the normal equations, which has the Jacobian's singular values and pivots.
 
 The data come as a :class:`~robotcal.measure.Measurements`, as arrays ``(q, positions)`` (a
 ``numpy.memmap`` is read chunk by chunk), or as a function returning a fresh iterable of
