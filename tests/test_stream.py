@@ -265,3 +265,25 @@ def test_orientations_and_a_repeat_with_a_bad_quaternion(arm, measured, tmp_path
         _chunks(stream_csv(path, arm, chunk=CHUNK))
     assert "row 58: the joint values repeat row 6" in str(whole_error.value)
     assert str(streamed.value) == str(whole_error.value)
+
+
+def test_a_temperature_in_degrees_celsius_is_refused_with_the_whole_columns_lowest(arm, measured, tmp_path):
+    """Read in K by default, a temperature column below 100 K is degrees Celsius: the message names the file's
+    lowest value (in the last chunk here), not a chunk's."""
+    q, y = measured
+    t = np.linspace(40.0, 20.0, N)  # degrees Celsius without their unit; the lowest in the last chunk
+    lines = [",".join([*arm.joint_names, "x", "y", "z", "temperature"])]
+    lines += [",".join(f"{v:.17g}" for v in r) for r in np.hstack([q, y, t[:, None]])]
+    path = _write(tmp_path, lines)
+    with pytest.raises(DataError) as whole:
+        read_csv(path, arm)
+    with pytest.raises(DataError) as streamed:
+        _chunks(stream_csv(path, arm, chunk=CHUNK))
+    assert "holds 20, read in K" in str(whole.value) and str(streamed.value) == str(whole.value)
+    lines.insert(0, "# units: temperature=degC")
+    path = _write(tmp_path, lines, "celsius.csv")
+    chunks = _chunks(stream_csv(path, arm, chunk=CHUNK))
+    whole_data, _ = read_csv(path, arm)
+    assert np.array_equal(
+        np.concatenate([c.covariates["temperature"] for c in chunks]), whole_data.covariates["temperature"]
+    )

@@ -138,22 +138,30 @@ def _point_data(
         name: vals[rows_of, col[i]] for name, i in [*(("time", t) for t in roles.time or []), *roles.covariates.items()]
     }
     marker = mm.astype(np.int64) if n_markers > 1 else None
-    return Measurements(q=Q, position=P, meta=meta, orientation=orient, marker=marker, covariates=_si(cov, ctx))
+    covariates = _si(cov, ctx, check=scale_checks)
+    return Measurements(q=Q, position=P, meta=meta, orientation=orient, marker=marker, covariates=covariates)
 
 
-def _si(cov: dict[str, NDArray[np.float64]], ctx: _Ctx) -> dict[str, NDArray[np.float64]]:
+def _si(cov: dict[str, NDArray[np.float64]], ctx: _Ctx, *, check: bool = True) -> dict[str, NDArray[np.float64]]:
     """The covariates in SI (K, s) from the file's declared units; a temperature read in K by default that
-    cannot be one (below 100 K) is taken for degrees Celsius written without their unit, and refused."""
+    cannot be one (below 100 K) is taken for degrees Celsius written without their unit, and refused
+    (:func:`check_kelvin`; a stream checks the whole column at its end, ``check=False``)."""
     out = {}
     for name, v in cov.items():
         unit = ctx.covariate_units.get(name)
-        if name == "temperature" and unit is None and len(v) and float(np.min(v)) < 100.0:
-            raise DataError(
-                f"{ctx.src}: column 'temperature' holds {float(np.min(v)):g}, read in K (the default): "
-                "declare the unit with a line '# units: temperature=degC' (or K)"
-            )
+        if check and name == "temperature" and len(v):
+            check_kelvin(float(np.min(v)), unit, ctx.src)
         out[name] = covariate_to_si(name, v, unit or ("K" if name == "temperature" else "s"))
     return out
+
+
+def check_kelvin(lowest: float, unit: str | None, src: str) -> None:
+    """Refuse a temperature column read in K by default (``unit`` None) whose ``lowest`` value is below 100 K."""
+    if unit is None and lowest < 100.0:
+        raise DataError(
+            f"{src}: column 'temperature' holds {lowest:g}, read in K (the default): "
+            "declare the unit with a line '# units: temperature=degC' (or K)"
+        )
 
 
 # --------------------------------------------------------------------------- in a mixed file, and written

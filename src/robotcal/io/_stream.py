@@ -11,8 +11,9 @@ block and one chunk, plus what the checks of the whole file need:
 * a repeated pose (the joint values of an earlier row, in any earlier chunk) is found by a 128-bit
   fingerprint of each pose kept, 24 bytes a row (24 MB for 10^6 rows); two different poses share a
   fingerprint with a probability of about N^2 / 2^129;
-* the checks of a whole column, degrees read as radians (:func:`~robotcal.measure.check_angle_scale`) and
-  positions beyond ``max_position`` (:func:`~robotcal.measure.check_position_scale`), keep a few numbers
+* the checks of a whole column, positions beyond ``max_position``
+  (:func:`~robotcal.measure.check_position_scale`), degrees read as radians
+  (:func:`~robotcal.measure.check_angle_scale`) and degrees Celsius read as kelvin, keep a few numbers
   per column and are decided at the end of the pass, before it ends: the last chunk is handed out, then
   the pass raises. A consumer (``identify_chunked``) has nothing final before the pass is complete.
 
@@ -43,7 +44,7 @@ from numpy.typing import NDArray
 
 from robotcal.core import DataError, Limits, current_limits, open_regular
 from robotcal.io._datafiles import _noted
-from robotcal.io._points import _from_arrays, _point_data, _point_rows, _to_arrays
+from robotcal.io._points import _from_arrays, _point_data, _point_rows, _to_arrays, check_kelvin
 from robotcal.io._registry import _plugins
 from robotcal.io._roles import ReadReport, _columns, _csv_roles, _csv_units, _Ctx, _raise_or_drop, _Roles
 from robotcal.io._table import _Table, _TableReader
@@ -125,6 +126,7 @@ class _Column:
 
     rows: int = 0
     position: float = 0.0
+    temperature: float = float("inf")
     extreme: NDArray[np.float64] | None = None
     beyond: NDArray[np.int64] | None = None
     some: NDArray[np.float64] | None = None
@@ -135,6 +137,8 @@ class _Column:
             return
         self.rows += len(q)
         self.position = max(self.position, float(np.abs(m.position).max()))
+        if "temperature" in m.covariates:  # in K: read in K by default, the lowest is the file's value
+            self.temperature = min(self.temperature, float(np.min(m.covariates["temperature"])))
         k = np.argmax(np.abs(q), axis=0)
         big = q[k, np.arange(q.shape[1])]
         far = np.abs(q) > 2 * np.pi + REVOLUTE_TOLERANCE
@@ -350,6 +354,8 @@ def _finish(s: _Pass, model: RobotModel) -> ReadReport:
                          max_position=ctx.max_position)  # fmt: skip
     columns = [ctx.header[i] for i in s.roles.joints]
     check_angle_scale(s.columns.summary(), model, columns=columns, source=ctx.src, angle_unit=ctx.au)
+    if s.columns.temperature < float("inf"):
+        check_kelvin(s.columns.temperature, ctx.covariate_units.get("temperature"), ctx.src)
     return report
 
 
