@@ -389,9 +389,9 @@ def stream_csv(
     joints, position, orientation, length_unit, angle_unit, drop_invalid, joint_limits, max_position, limits
         As :func:`~robotcal.io.read_csv`.
     spill : bool
-        Keep the chunks of the first complete pass in an anonymous temporary file (about 90 bytes a
-        point; removed by :meth:`CsvStream.close` or at exit), from which the later passes read them
-        instead of parsing the CSV again.
+        Keep the chunks of the first complete pass in an anonymous temporary file of the temporary
+        folder (``TMPDIR``; about 90 bytes a point; removed by :meth:`CsvStream.close` or at exit), from
+        which the later passes read them instead of parsing the CSV again.
 
     Returns
     -------
