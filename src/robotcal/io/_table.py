@@ -14,7 +14,7 @@ import csv
 import io
 import math
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -120,6 +120,8 @@ class _TableReader:
         self.count_errors: dict[int, str] = {}
         self.cell_errors: dict[int, str] = {}
         self.n_rows = 0
+        self.taken = 0  # rows handed out by stream()
+        self.block = _BLOCK  # bytes read at a time
 
     # ---- lines handled in Python
     def _units(self, line: str, line_no: int) -> None:
@@ -329,9 +331,45 @@ class _TableReader:
 
     def read(self, f: Any) -> _Table:
         """The table of the open file ``f``, read in blocks within the limits."""
+        for _ in self._blocks(f):
+            pass
+        return self._assemble()
+
+    def stream(self, f: Any, rows: int) -> Iterator[_Table]:
+        """The tables of ``rows`` consecutive data rows each (the last may be shorter) of the open file ``f``.
+
+        Memory holds one read block and one table of ``rows`` rows, whatever the file's size; each
+        table's errors are numbered by its own rows, as :meth:`read`'s are. The read block is about
+        256 bytes a row of a table (at least 64 KiB, at most the 8 MiB of :meth:`read`)."""
+        self.block = min(self.block, max(2**16, 256 * rows))
+        for _ in self._blocks(f):
+            while self.n_rows >= rows:
+                yield self._take(rows)
+        while self.n_rows:
+            yield self._take(rows)
+
+    def _take(self, rows: int) -> _Table:
+        """The first ``rows`` rows read and not yet taken; the others stay for the next table."""
+        table = self._assemble()
+        self.n_rows, self.count_errors, self.cell_errors = 0, {}, {}
+        if len(table.line) <= rows:
+            self.taken += len(table.line)
+            return table
+        line = table.line
+        self.parts = [(line[rows:], table.vals[rows:], table.empty[rows:])]
+        self.n_rows = len(line) - rows
+        self.count_errors = {int(line[r]): m for r, m in table.count_errors.items() if r >= rows}
+        self.cell_errors = {int(line[r]): m for r, m in table.cell_errors.items() if r >= rows}
+        self.taken += rows
+        head = lambda errors: {r: m for r, m in errors.items() if r < rows}  # noqa: E731
+        return replace(table, line=line[:rows], vals=table.vals[:rows], empty=table.empty[:rows],
+                       count_errors=head(table.count_errors), cell_errors=head(table.cell_errors))  # fmt: skip
+
+    def _blocks(self, f: Any) -> Iterator[None]:
+        """Read ``f`` within the limits, one block of whole lines at a time (a step after each block)."""
         cap, line_no, buf, total, first = self.lim.max_data_bytes, 1, b"", 0, True
         while True:
-            data = f.read(_BLOCK)
+            data = f.read(self.block)
             total += len(data)
             if total > cap:
                 raise DataError(
@@ -352,6 +390,7 @@ class _TableReader:
                 chunk, buf = buf[:cut], buf[cut:]
                 self._chunk(chunk, line_no)
                 line_no += _count_lines(chunk)
+                yield
             if len(buf) > self.lim.max_line_bytes:
                 raise DataError(
                     f"{self.src}: line {line_no}: longer than the limit of {self.lim.max_line_bytes} bytes; "
@@ -361,9 +400,8 @@ class _TableReader:
                 break
         if self.header is None:
             raise DataError(f"{self.src}: the file is empty (no header and no data rows)")
-        if not self.n_rows:
+        if not (self.n_rows or self.taken):
             raise DataError(f"{self.src}: no data rows after the header")
-        return self._assemble()
 
     def _assemble(self) -> _Table:
         """The table of the blocks read, one block at a time (so that the memory is not held twice)."""
