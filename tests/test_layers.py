@@ -315,3 +315,41 @@ def test_a_private_import_is_found(tmp_path, line, expected):
     target = copy / "workflow" / "_validate.py"
     target.write_text(target.read_text(encoding="utf-8") + "\n" + line + "\n", encoding="utf-8")
     assert any(expected in p for p in private_imports(copy)), private_imports(copy)
+
+
+# ----------------------------------------------------------------------------- dispatch on data types
+
+
+def type_dispatch(root: Path, names: set[str]) -> list[str]:
+    """``isinstance`` calls on one of ``names`` (the registered data types and measurement models) outside
+    the registry module: the layers ask the registry what a data set is (``type_of``), so that a
+    plug-in's type goes where a built-in one goes."""
+    problems = []
+    for path in sorted(root.rglob("*.py")):
+        if path.relative_to(root).as_posix() == "identification/_registry.py":
+            continue
+        for node in ast.walk(_parse(path)):
+            if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "isinstance" and len(node.args) == 2:
+                classes = node.args[1].elts if isinstance(node.args[1], ast.Tuple) else [node.args[1]]
+                hit = sorted({getattr(c, "id", None) or getattr(c, "attr", "") for c in classes} & names)
+                if hit:
+                    problems.append(f"{path.relative_to(root).as_posix()}:{node.lineno} isinstance on {', '.join(hit)}")
+    return problems
+
+
+def _data_types() -> set[str]:
+    from robotcal.identification import measurement_types
+
+    models = {"PointModel", "PoseModel", "DistanceModel", "PlaneModel", "TorqueModel"}
+    return {t.data_type.__name__ for t in measurement_types()} | models
+
+
+def test_no_layer_dispatches_on_a_data_type():
+    names = _data_types()
+    assert {"Measurements", "DistanceData", "PlaneContacts", "TorqueData"} <= names
+    assert type_dispatch(PACKAGE, names) == []
+
+
+def test_a_dispatch_on_a_data_type_is_found(tmp_path):
+    (tmp_path / "m.py").write_text("def f(d):\n    return isinstance(d, (int, rc.PlaneContacts))\n", encoding="utf-8")
+    assert type_dispatch(tmp_path, _data_types()) == ["m.py:2 isinstance on PlaneContacts"]

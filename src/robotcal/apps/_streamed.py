@@ -99,8 +99,8 @@ def _source(args: argparse.Namespace, model: Any) -> tuple[Any, Any]:
     from pathlib import Path
 
     from robotcal.apps._common import _max_position
+    from robotcal.identification import type_of
     from robotcal.io import read_measurements, stream_csv
-    from robotcal.measure import Measurements
 
     options: dict[str, Any] = dict(joint_limits=args.joint_limits, drop_invalid=args.drop_invalid, max_position=_max_position(args),
                    length_unit=args.length_unit, angle_unit=args.angle_unit)  # fmt: skip
@@ -110,7 +110,7 @@ def _source(args: argparse.Namespace, model: Any) -> tuple[Any, Any]:
     if Path(args.data).suffix.lower() != ".npz":
         return stream_csv(args.data, model, chunk=args.chunk_poses, spill=True, **cols, **options), None
     data, report = read_measurements(args.data, model, **cols, **options)
-    if not isinstance(data, Measurements):
+    if getattr(type_of(data), "kind", None) != "point":
         raise DataError(f"{args.data}: --chunk-poses fits a file of points; this one holds {report.blocks}")
     n, k = len(data), args.chunk_poses
     return (lambda: (data.subset(list(range(i, min(i + k, n)))) for i in range(0, n, k))), report
