@@ -52,6 +52,7 @@ both. A chain without such a family ignores ``covariates=`` and gives the same b
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -364,10 +365,19 @@ class _Joints:
 
     value: NDArray[np.float64]
     rate: NDArray[np.float64] | None
-    partials: tuple[list[tuple[int, NDArray[np.float64]]], ...] = ()
     moved: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]] | None = None
     coupled: NDArray[np.float64] | None = None
     """(N, n, n) ``d value_i / d reading_j`` when some offset depends on other readings (``rate`` is then None)."""
+
+    @functools.cached_property
+    def partials(self) -> tuple[list[tuple[int, NDArray[np.float64]]], ...]:
+        """Per column of q: the (parameter position, factor (N, 1)) pairs of ``moved`` (the walk's form, made when asked)."""
+        cols: tuple[list[tuple[int, NDArray[np.float64]]], ...] = tuple([] for _ in range(self.value.shape[1]))
+        if self.moved is not None:
+            c, i, f = self.moved
+            for k, (ck, ik) in enumerate(zip(c.tolist(), i.tolist())):
+                cols[ck].append((ik, f[:, k, None]))
+        return cols
 
 
 def _joint_values(chain: Chain, q: NDArray[np.float64], params: NDArray[np.float64], partials: bool) -> _Joints:
@@ -375,9 +385,6 @@ def _joint_values(chain: Chain, q: NDArray[np.float64], params: NDArray[np.float
     scale: NDArray[np.float64] | None = None
     offset: NDArray[np.float64] | None = None
     rate: NDArray[np.float64] | None = None
-    cols: tuple[list[tuple[int, NDArray[np.float64]]], ...] = (
-        tuple([] for _ in range(chain.n_joints)) if partials else ()
-    )
     coupled: NDArray[np.float64] | None = None
     moved: list[tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]] = []
     for t in chain.joint_terms:
@@ -393,8 +400,6 @@ def _joint_values(chain: Chain, q: NDArray[np.float64], params: NDArray[np.float
         if got is not None:
             own = np.asarray(got[2], dtype=np.int64) if len(got) > 2 else np.arange(len(got[0]))
             moved.append((np.asarray(got[0], dtype=np.int64), t.index[own], np.asarray(got[1], dtype=float)))
-            for k, c, f in zip(own.tolist(), got[0].tolist(), got[1].T):
-                cols[c].append((int(t.index[k]), f[:, None]))
     value = q if scale is None else q * scale
     if offset is not None:
         value = value + offset
@@ -404,8 +409,12 @@ def _joint_values(chain: Chain, q: NDArray[np.float64], params: NDArray[np.float
         coupled = coupled.copy()
         coupled[:, diag, diag] += np.broadcast_to(1.0 if rate is None else rate, q.shape)
         rate = None
-    together = tuple(np.concatenate([m[i] for m in moved], axis=i // 2) for i in range(3)) if moved else None
-    return _Joints(value=value, rate=rate, partials=cols, moved=together, coupled=coupled)  # type: ignore[arg-type]
+    together = (
+        (moved[0] if len(moved) == 1 else tuple(np.concatenate([m[i] for m in moved], axis=i // 2) for i in range(3)))
+        if moved
+        else None
+    )
+    return _Joints(value=value, rate=rate, moved=together, coupled=coupled)  # type: ignore[arg-type]
 
 
 def joint_values(model: RobotModel | Chain, q: ArrayLike, params: ArrayLike | None = None) -> NDArray[np.float64]:
@@ -600,8 +609,8 @@ def _evaluate(
     T[:, 3, 3] = 1.0
 
     if plan is not None and axes and N <= STACK_POSES:  # the columns at once, from the walk's axes
-        U, O = np.stack([u for _, u, _ in axes]), np.stack([o for _, _, o in axes])
-        G = motion_columns(plan, U, O, p, 3 if position_only else 6)
+        U, O = np.stack([u for _, u, _ in axes], axis=2), np.stack([o for _, _, o in axes], axis=2)  # (N, 3, M)
+        G = motion_columns(plan, U.T, O.T, p.T, 3 if position_only else 6)
         Jp, Jq = assembled(plan, G, joints.moved, joints.rate, param_jac, joint_jac)
     else:
         Jp = np.zeros((N, 6, chain.n_params)) if param_jac else None
@@ -630,12 +639,12 @@ def _by_segments(
     position_only: bool,
 ) -> tuple[NDArray[np.float64], NDArray | None, NDArray | None]:
     """:func:`_evaluate` by the chain's segments: tool frames and the Jacobians asked for (3 or 6 rows)."""
-    F, E, cols = segment_frames(plan, joints.value, params, param_jac or joint_jac)
+    F, E, k = segment_frames(plan, joints.value, params, param_jac or joint_jac)
     T = np.array(F)
     T[:, 3] = (0.0, 0.0, 0.0, 1.0)
     if E is None:
         return T, None, None
-    G = columns(plan, F, E, cols, 3 if position_only else 6)
+    G = columns(plan, T, E, k, 3 if position_only else 6)
     return (T, *assembled(plan, G, joints.moved, joints.rate, param_jac, joint_jac))
 
 

@@ -91,6 +91,10 @@ class Plan:
         1 where a motion's value is a parameter.
     joint_cols : ndarray of int, shape (rows,)
         Position of each row's joint motion among the moving ones.
+    joint_use : tuple of tuple of int, shape (rows,)
+        Per joint: the bases its motion uses (0 and 1, 2 for a rotation; 0 and 3 for a translation).
+    joint_stacks : tuple of ndarray, shape (rows,), each (4 u, 4)
+        Per joint: those bases, each transposed, stacked (the frames laid out by column, :func:`segment_frames`).
     """
 
     n_seg: int
@@ -109,7 +113,9 @@ class Plan:
     trans: NDArray[np.int64]
     incidence: NDArray[np.float64]
     joint_cols: NDArray[np.int64]
-    _last: list[tuple[bytes, tuple[NDArray[np.float64], NDArray[np.float64]]]] = field(default_factory=list)
+    joint_use: tuple[tuple[int, ...], ...] = ()
+    joint_stacks: tuple[NDArray[np.float64], ...] = ()
+    _last: list[tuple[bytes, Constants]] = field(default_factory=list)
 
 
 def make_plan(chain: Any) -> Plan | None:
@@ -145,12 +151,15 @@ def make_plan(chain: Any) -> Plan | None:
     ck = np.array([chain.motions[i].kind for i in consts], dtype=np.int64)
     fixed = np.array([np.eye(4) if chain.motions[i].fixed is None else chain.motions[i].fixed for i in consts])
     jk = np.array([chain.motions[i].kind for i in joints], dtype=np.int64)
+    jb = _bases(jk, np.zeros((rows, 4, 4)))
+    use = tuple((0, 1, 2) if kind < TRANS_X else (0, 3) for kind in jk.tolist())
     return Plan(
         n_seg=rows + 1, lmax=lmax, seg=np.array(seg_of, dtype=np.int64), slot=np.array(slot_of, dtype=np.int64),
         const_param=np.array([chain.motions[i].param for i in consts], dtype=np.int64), const_kind=ck,
         const_bases=_bases(ck, fixed.reshape(-1, 4, 4)),
         joint_param=np.array([chain.motions[i].param for i in joints], dtype=np.int64), joint_kind=jk,
-        joint_bases=_bases(jk, np.zeros((rows, 4, 4))), moving=place,
+        joint_bases=jb, moving=place, joint_use=use,
+        joint_stacks=tuple(np.swapaxes(jb[list(u), j], -1, -2).reshape(-1, 4) for j, u in enumerate(use)),
         bounds=np.searchsorted(place[0], np.arange(rows + 2)),
         rot=np.array([r for *_, r in moving], dtype=bool), incidence=incidence,
         trans=np.array([k for k, mv in enumerate(moving) if not mv[3]], dtype=np.int64),
@@ -163,10 +172,45 @@ def _values(index: NDArray[np.int64], params: NDArray[np.float64]) -> NDArray[np
     return np.where(index >= 0, params[np.maximum(index, 0)], 0.0)
 
 
-def constants(plan: Plan, params: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """The segments' products (n_seg, 4, 4) and the moving motions' axes and points in their segment's
-    start frame (Mv, 2, 4) at ``params`` (P,); the last call's are kept (an inverse kinematics or a
-    trial step calls again with the same parameters)."""
+@dataclass(frozen=True, eq=False, kw_only=True)
+class Constants:
+    """What one parameter vector fixes in a plan (:func:`constants`): kept for the parameters of the last call.
+
+    Attributes
+    ----------
+    C : ndarray, shape (n_seg, 4, 4)
+        The segments' products.
+    cols : ndarray, shape (Mv, 2, 4)
+        The moving motions' axes (4-vectors, 0 last) and points (1 last) in their segment's start frame.
+    """
+
+    C: NDArray[np.float64]
+    cols: NDArray[np.float64]
+    _made: dict[str, Any] = field(default_factory=dict)
+
+    def spread(self, plan: Plan) -> NDArray[np.float64]:
+        """``cols`` laid out against every segment's start frame at once, shape (Mv * 2, n_seg * 4): the block
+        of motion k in the columns of its segment, so that one product gives every axis and point."""
+        if "spread" not in self._made:
+            seg = plan.moving[0]
+            out = np.zeros((len(seg), 2, plan.n_seg, 4))
+            out[np.arange(len(seg)), :, seg] = self.cols
+            self._made["spread"] = out.reshape(len(seg) * 2, plan.n_seg * 4)
+        return self._made["spread"]
+
+    def through(self, plan: Plan) -> tuple[NDArray[np.float64], ...]:
+        """Per joint j the used bases of its motion times the next segment's product, transposed and stacked for
+        frames laid out by column (:func:`segment_frames`): ``(A_i C_{j+1})^T`` over ``plan.joint_use[j]``,
+        each shape (4 u, 4)."""
+        if "through" not in self._made:
+            AC = np.swapaxes(plan.joint_bases.swapaxes(0, 1) @ self.C[1:, None], -1, -2)  # (rows, 4, 4, 4)
+            self._made["through"] = tuple(AC[j, list(u)].reshape(-1, 4) for j, u in enumerate(plan.joint_use))
+        return self._made["through"]
+
+
+def constants(plan: Plan, params: NDArray[np.float64]) -> Constants:
+    """The segments' products and the moving motions' axes and points at ``params`` (P,); the last call's are
+    kept (an inverse kinematics or a trial step calls again with the same parameters)."""
     key = params.tobytes()
     last = plan._last[-1:]  # one read: another thread may replace it
     if last and last[0][0] == key:
@@ -184,90 +228,117 @@ def constants(plan: Plan, params: NDArray[np.float64]) -> tuple[NDArray[np.float
     c = ~joint
     cols[c, 0] = cum[seg[c], slot[c], :, kind[c] % 3]
     cols[c, 1] = cum[seg[c], slot[c], :, 3]
-    out = (cum[:, -1], cols)
+    out = Constants(C=cum[:, -1], cols=cols)
     plan._last[:] = [(key, out)]
     return out
 
 
 SMALL = 32
-"""Up to this many poses the joints' products are batched 4 x 4 products; above it each joint's
-motion mixes two columns of the frames (or adds one) and the segment's product is one BLAS call."""
+"""Up to this many poses the joints' products are batched 4 x 4 products; above it the frames are laid out by
+column (``Fc[j, i, n] = F[n][i, j]``), so that a joint's motion and the next segment's product are one BLAS call
+on contiguous rows of the poses."""
+SPREAD_POSES = 256
+"""Up to this many poses every motion's axis and point comes from one product with all start frames
+(:meth:`Constants.spread`); above it, one product per segment (the spread one's zeros then cost more)."""
 
 
-def _moved(F: NDArray[np.float64], kind: int, v: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``F @ M(v)`` (N, 4, 4) for one elementary motion of kind ``kind`` and values ``v`` (N,), column by column."""
-    out = F.copy()
-    if kind < TRANS_X:
-        a, b = _PAIRS[kind % 3]
-        c, s = np.cos(v)[:, None], np.sin(v)[:, None]
-        out[:, :, a] = c * F[:, :, a] + s * F[:, :, b]
-        out[:, :, b] = c * F[:, :, b] - s * F[:, :, a]
-    else:
-        out[:, :, 3] += F[:, :, kind % 3] * v[:, None]
-    return out
+def _by_column(
+    plan: Plan, k: Constants, v: NDArray[np.float64], starts: bool
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    """:func:`segment_frames` for many poses: the tool frames and start frames laid out by column,
+    (4, 4, N) and (n_seg, 4, 4, N), from the joints' values ``v`` (N, rows).
+
+    A joint's motion ``A0 + cos v Ac + sin v As + v Av`` acts on the frames by column as one product of the
+    used bases (transposed, stacked) with them, then the sum weighted by ``cos v``, ``sin v`` or ``v``; without
+    start frames, the next segment's product is folded into the bases (:meth:`Constants.through`)."""
+    N = v.shape[0]
+    cs = {1: np.cos(v.T), 2: np.sin(v.T), 3: v.T}  # (rows, N)
+    Fc = np.broadcast_to(k.C[0].T[:, :, None], (4, 4, N)).reshape(4, 4 * N)
+    Ec = np.empty((plan.n_seg, 4, 4 * N)) if starts else None
+    if Ec is not None:
+        Ec[0] = np.broadcast_to(np.eye(4)[:, :, None], (4, 4, N)).reshape(4, 4 * N)  # the world frame
+    stacks = plan.joint_stacks if starts else k.through(plan)
+    for j, use in enumerate(plan.joint_use):
+        out = _weighted(stacks[j] @ Fc, use, cs, j, N)
+        if Ec is not None:
+            Ec[j + 1] = out
+            Fc = k.C[j + 1].T @ out
+        else:
+            Fc = out
+    return Fc.reshape(4, 4, N), None if Ec is None else Ec.reshape(plan.n_seg, 4, 4, N)
+
+
+def _weighted(
+    Z: NDArray[np.float64], use: tuple[int, ...], cs: dict[int, NDArray[np.float64]], j: int, N: int
+) -> NDArray[np.float64]:
+    """``Z[0] + sum_b w_b Z[b]`` (4, 4 N) of the stacked products ``Z`` (4 u, 4 N), with ``w_b`` joint j's
+    cosine, sine or value per pose (``cs[b][j]``, (N,))."""
+    Z4 = Z.reshape(len(use), 4, 4, N)
+    out = Z4[0].copy()
+    for b, z in zip(use[1:], Z4[1:]):
+        out += z * cs[b][j]
+    return out.reshape(4, 4 * N)
 
 
 def segment_frames(
     plan: Plan, q_rows: NDArray[np.float64], params: NDArray[np.float64], starts: bool
-) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.float64]]:
-    """Tool frames (N, 4, 4), the segments' start frames (n_seg, N, 4, 4) when ``starts``, and the
-    motions' axes and points (Mv, 2, 4), of rows' joint values ``q_rows`` (N, rows)."""
-    C, cols = constants(plan, params)
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, Constants]:
+    """Tool frames (N, 4, 4), the segments' start frames laid out by column (n_seg, 4, 4, N: ``E[s, j, i, n]``
+    is element (i, j) of pose n's) when ``starts``, and the parameters' constants, of rows' joint values
+    ``q_rows`` (N, rows)."""
+    k = constants(plan, params)
+    C = k.C
     N = q_rows.shape[0]
     v = _values(plan.joint_param, params) + q_rows  # (N, rows)
+    if N > SMALL:
+        Fc, Ec = _by_column(plan, k, v, starts)
+        return Fc.transpose(2, 1, 0), Ec, k
     F = np.broadcast_to(C[0], (N, 4, 4))
-    E = np.empty((plan.n_seg, N, 4, 4)) if starts else None
-    if E is not None:
-        E[0] = np.eye(4)
-    if N <= SMALL:
-        Mj = _transforms(plan.joint_bases, v)  # (N, rows, 4, 4)
-        if E is None:
-            H = Mj @ C[1:]
-            for j in range(plan.n_seg - 1):
-                F = F @ H[:, j]
-            return F, None, cols
+    Mj = _transforms(plan.joint_bases, v)  # (N, rows, 4, 4)
+    if not starts:
+        H = Mj @ C[1:]
         for j in range(plan.n_seg - 1):
-            E[j + 1] = F @ Mj[:, j]
-            F = E[j + 1] @ C[j + 1]
-        return F, E, cols
-    for j, kind in enumerate(plan.joint_kind.tolist()):
-        Ej = _moved(np.asarray(F), kind, v[:, j])
-        if E is not None:
-            E[j + 1] = Ej
-        F = (Ej.reshape(-1, 4) @ C[j + 1]).reshape(N, 4, 4)
-    return F, E, cols
+            F = F @ H[:, j]
+        return F, None, k
+    E = np.empty((plan.n_seg, N, 4, 4))
+    E[0] = np.eye(4)
+    for j in range(plan.n_seg - 1):
+        E[j + 1] = F @ Mj[:, j]
+        F = E[j + 1] @ C[j + 1]
+    return F, E.transpose(0, 3, 2, 1), k
 
 
-def columns(
-    plan: Plan, F: NDArray[np.float64], E: NDArray[np.float64], cols: NDArray[np.float64], rows: int
-) -> NDArray[np.float64]:
-    """Every moving motion's Jacobian column (Mv, N, rows): position rows ``u x (p - o)`` or ``u``, then
-    (``rows`` 6) the angular rate ``u`` or 0, from the start frames ``E`` (n_seg, N, 4, 4) and the motions' axes and points ``cols`` (Mv, 2, 4)."""
-    n_seg, N = E.shape[:2]
-    Et = E[:, :, :3].transpose(0, 3, 1, 2).reshape(n_seg, 4, N * 3)
-    Y = np.empty((len(cols), 2, N, 3))  # every moving motion's axis and point in the world frame, per pose
-    for s in range(n_seg):
-        k0, k1 = int(plan.bounds[s]), int(plan.bounds[s + 1])
-        if k1 > k0:
-            Y[k0:k1] = (cols[k0:k1].reshape(-1, 4) @ Et[s]).reshape(k1 - k0, 2, N, 3)
-    return motion_columns(plan, Y[:, 0], Y[:, 1], F[:, :3, 3], rows)
+def columns(plan: Plan, F: NDArray[np.float64], E: NDArray[np.float64], k: Constants, rows: int) -> NDArray[np.float64]:
+    """Every moving motion's Jacobian column (Mv, rows, N): position rows ``u x (p - o)`` or ``u``, then
+    (``rows`` 6) the angular rate ``u`` or 0, from the tool frames ``F`` (N, 4, 4), the start frames ``E`` laid
+    out by column (n_seg, 4, 4, N) and the motions' axes and points (``k.cols``)."""
+    n_seg, N = E.shape[0], E.shape[-1]
+    Mv = len(k.cols)
+    if N <= SPREAD_POSES:
+        Y = (k.spread(plan) @ E.reshape(n_seg * 4, 4 * N)).reshape(Mv, 2, 4, N)
+    else:
+        Y = np.empty((Mv, 2, 4, N))  # every moving motion's axis and point in the world frame, per pose
+        for s in range(n_seg):
+            k0, k1 = int(plan.bounds[s]), int(plan.bounds[s + 1])
+            if k1 > k0:
+                Y[k0:k1] = (k.cols[k0:k1].reshape(-1, 4) @ E[s].reshape(4, 4 * N)).reshape(k1 - k0, 2, 4, N)
+    return motion_columns(plan, Y[:, 0, :3], Y[:, 1, :3], F[:, :3, 3].T, rows)
 
 
 def motion_columns(
     plan: Plan, U: NDArray[np.float64], O: NDArray[np.float64], p: NDArray[np.float64], rows: int
 ) -> NDArray[np.float64]:
-    """Every moving motion's Jacobian column (Mv, N, rows) from its world axis ``U`` and point ``O`` (Mv, N, 3)
-    and the tool points ``p`` (N, 3): position rows ``u x (p - o)`` or ``u``, then (``rows`` 6) ``u`` or 0."""
-    N = p.shape[0]
+    """Every moving motion's Jacobian column (Mv, rows, N) from its world axis ``U`` and point ``O`` (Mv, 3, N)
+    and the tool points ``p`` (3, N): position rows ``u x (p - o)`` or ``u``, then (``rows`` 6) ``u`` or 0."""
     D = p[None] - O
-    G = np.empty((len(plan.rot), N, rows))
+    G = np.empty((len(plan.rot), rows, p.shape[1]))
     for i in range(3):
         a, b = (i + 1) % 3, (i + 2) % 3
-        G[:, :, i] = U[..., a] * D[..., b] - U[..., b] * D[..., a]
-    G[plan.trans, :, :3] = U[plan.trans]
+        np.subtract(U[:, a] * D[:, b], U[:, b] * D[:, a], out=G[:, i])
+    G[plan.trans, :3] = U[plan.trans]
     if rows == 6:
-        G[:, :, 3:] = U
-        G[plan.trans, :, 3:] = 0.0
+        G[:, 3:] = U
+        G[plan.trans, 3:] = 0.0
     return G
 
 
@@ -280,22 +351,27 @@ def assembled(
     joint_jac: bool,
 ) -> tuple[NDArray[np.float64] | None, NDArray[np.float64] | None]:
     """The parameter (N, rows, P) and joint (N, rows, n) Jacobians of the moving motions' columns ``G``
-    (Mv, N, rows): summed per parameter by the plan's incidence, plus the joint families' partials
+    (Mv, rows, N): summed per parameter by the plan's incidence, plus the joint families' partials
     ``moved`` (columns of q (K,), parameter positions (K,), factors (N, K)); ``rate`` is d value / d reading
     (None: 1, shape (n,) or (N, n))."""
-    Gj = G[plan.joint_cols]  # the joints' own columns (rows, N, rows)
+    Gj = G[plan.joint_cols]  # the joints' own columns (rows, r, N)
     Jp = Jq = None
-    N, r = G.shape[1:]
+    r, N = G.shape[1:]
     if param_jac:
-        Jp = np.ascontiguousarray((plan.incidence.T @ G.reshape(len(G), -1)).reshape(-1, N, r).transpose(1, 2, 0))
+        JT = (plan.incidence.T @ G.reshape(len(G), -1)).reshape(-1, r, N)  # (P, r, N)
         if moved is not None:  # a joint family's parameter moves its joint's value (a gain: by the reading)
             c, i, f = moved
-            add = (Gj[c] * f.T[:, :, None]).transpose(1, 2, 0)
-            if len(np.unique(i)) == len(i):
-                Jp[:, :, i] += add
+            add = Gj[c] * f.T[:, None, :]
+            if len(set(i.tolist())) == len(i):
+                JT[i] += add
             else:
-                np.add.at(Jp.transpose(2, 0, 1), i, add.transpose(2, 0, 1))  # repeated parameters add up
+                np.add.at(JT, i, add)  # repeated parameters add up
+        Jp = np.ascontiguousarray(JT.transpose(2, 1, 0))
     if joint_jac:
-        Jq = Gj.transpose(1, 2, 0)
-        Jq = Jq.copy() if rate is None else Jq * (rate[None, None, :] if rate.ndim == 1 else rate[:, None, :])
+        Jq = Gj.transpose(2, 1, 0)
+        Jq = (
+            np.ascontiguousarray(Jq)
+            if rate is None
+            else Jq * (rate[None, None, :] if rate.ndim == 1 else rate[:, None, :])
+        )
     return Jp, Jq
