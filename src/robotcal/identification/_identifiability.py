@@ -290,8 +290,9 @@ def analyze_jacobian(
     As = A * scales
     if not np.all(np.isfinite(As)):
         raise ValueError("Jacobian has non-finite entries")
-    s: NDArray[Any] = np.linalg.svd(As, compute_uv=False) if k else np.zeros(0)
-    shown, As = As, _equalised(As, groups)  # rank on the equalised rows; figures on the Jacobian as it is
+    shown = triangle(As)  # rank on the equalised rows, figures on the Jacobian as it is; each by its triangle
+    As = shown if (equalised := _equalised(As, groups)) is As else triangle(equalised)
+    s: NDArray[Any] = np.linalg.svd(shown, compute_uv=False) if k else np.zeros(0)
     s_rank = s if As is shown else (np.linalg.svd(As, compute_uv=False) if k else np.zeros(0))
     floor = max(BASE_MARGIN * rank_tol * s_rank[0], noise_floor) if s_rank.size else 0.0
     rank = int(np.sum(s_rank > floor)) if s_rank.size and s_rank[0] > 0 else 0
@@ -299,7 +300,14 @@ def analyze_jacobian(
     combos = _combinations(As, names, scales, base_idx, lost_idx)
     # the base columns' singular values, where they are already known (a column order changes none of them)
     known = None if As is not shown else (s if not lost_idx else sv)
-    return _report(names, s, rank_tol, base_idx, lost_idx, combos, shown, n_poses, known)
+    return _report(names, s, rank_tol, base_idx, lost_idx, combos, shown, n_poses, known, len(A))
+
+
+def triangle(As: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The triangle R (k, k) of a QR of a tall ``As`` (m, k), else ``As``: ``As = Q R`` with orthonormal columns
+    of Q, so any of its columns have the same singular values, pivoted QR and least squares in R's k rows."""
+    m, k = As.shape
+    return np.asarray(np.linalg.qr(As, mode="r"), dtype=float) if m > k > 0 else As
 
 
 def _report(
@@ -312,9 +320,11 @@ def _report(
     shown: NDArray[np.float64],
     n_poses: int,
     known: NDArray[Any] | None = None,
+    n_equations: int | None = None,
 ) -> IdentifiabilityReport:
-    """The report, with the condition number and indices of the scaled Jacobian ``shown`` (m_eq, k) on the base set
-    (``known``: its singular values there, when computed already)."""
+    """The report, with the condition number and indices of the scaled Jacobian ``shown`` (m_eq, k, or its
+    triangle :func:`triangle` of ``n_equations`` rows) on the base set (``known``: its singular values there,
+    when computed already)."""
     sb: NDArray[Any] = (
         known
         if known is not None
@@ -332,5 +342,5 @@ def _report(
         condition_number=cond,
         observability=observability_indices(sb, n_poses),
         n_poses=n_poses,
-        n_equations=int(shown.shape[0]),
+        n_equations=int(shown.shape[0] if n_equations is None else n_equations),
     )

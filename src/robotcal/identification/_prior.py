@@ -53,6 +53,7 @@ from numpy.typing import NDArray
 
 from robotcal.core import SI_PER, DataError, format_value, kind
 from robotcal.core import si_unit as unit_of
+from robotcal.identification._identifiability import triangle
 from robotcal.params import ROBOT_BLOCK, ParameterSpace
 
 PRIOR_MODES = ("estimated", "fixed", "off")
@@ -691,7 +692,7 @@ def data_fractions(
     1 where the prior is flat (or absent), 0 where only the prior determines the parameter.
     """
     D = state.rows(idx) * scales  # the prior rows of the scaled problem: sigma / sqrt(v)
-    M = np.vstack([Js, np.diag(D)]) / state.sigma
+    M = np.vstack([triangle(Js), np.diag(D)]) / state.sigma  # Js's triangle: the same posterior, on k rows
     _, s, Vt = np.linalg.svd(M, full_matrices=False)
     post = np.sum((Vt / np.where(s > 0, s, np.inf)[:, None]) ** 2, axis=0)  # posterior variance, scaled
     with np.errstate(divide="ignore"):

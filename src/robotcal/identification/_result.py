@@ -10,11 +10,11 @@ from numpy.typing import NDArray
 
 from robotcal.core import format_value
 from robotcal.identification._fixed_point import Fit, noise_level
-from robotcal.identification._identifiability import IdentifiabilityReport
+from robotcal.identification._identifiability import IdentifiabilityReport, triangle
 from robotcal.identification._measurement import BlockStats, measurement_type
 from robotcal.identification._problem import chi_points, loss_name, robust_scale
 from robotcal.identification._steps import Iteration
-from robotcal.kinematics import parameter_jacobian
+from robotcal.kinematics import parameter_jacobian, position_jacobian
 from robotcal.model import RobotModel
 from robotcal.params import ParameterSpace
 
@@ -322,7 +322,8 @@ def _covariance(fit: Fit, known_noise: float | None, warnings: list[str]) -> _Co
     scales = problem.space.scales[fit.idx]
     m_eq = problem.n_equations
     Aw = problem.real_rows(state.A * np.sqrt(state.w)[:, None, None])
-    _, sv, Vt = np.linalg.svd(Aw * scales, full_matrices=False)
+    R = triangle(Aw * scales)  # the same singular values and right vectors, on k rows
+    _, sv, Vt = np.linalg.svd(R, full_matrices=False)
     cond = float(sv[0] / sv[-1]) if sv.size and sv[-1] > 0 else float("inf")
     if known_noise is not None:
         sigma, source = float(known_noise), "given"
@@ -339,7 +340,7 @@ def _covariance(fit: Fit, known_noise: float | None, warnings: list[str]) -> _Co
     D = fit.prior.rows(fit.idx) * scales  # sigma / (factor tau), scaled; the prior's sigma is this sigma (0 if off)
     s_post = sv
     if np.any(D > 0):
-        _, s_post, Vt = np.linalg.svd(np.vstack([Aw * scales, np.diag(D)]), full_matrices=False)
+        _, s_post, Vt = np.linalg.svd(np.vstack([R, np.diag(D)]), full_matrices=False)
     L = sigma * (Vt / np.where(s_post > 0, s_post, np.inf)[:, None]) * scales
     cov = L.T @ L
     std = np.sqrt(np.sum(L**2, axis=0))
@@ -400,7 +401,10 @@ def structural(fit: Fit) -> list[str] | None:
     space, model = problem.space, problem.model
     lim = model.sampling_limits
     q = lim[:, 0] + (lim[:, 1] - lim[:, 0]) * np.random.default_rng(0).random((STRUCTURE_POSES, model.n_joints))
-    _, J = parameter_jacobian(problem.chain, q, fit.state.phi)
+    if rows == 3:
+        _, J = position_jacobian(problem.chain, q, fit.state.phi)  # the position rows only
+    else:
+        _, J = parameter_jacobian(problem.chain, q, fit.state.phi)
     col = lambda names: (
         J[:, :rows, [space.index(n) for n in names]].reshape(-1, len(names))
         * space.scales[  # noqa: E731

@@ -155,7 +155,8 @@ def gauss_newton_step(ctx: _Ctx, it: int) -> _Step:
     """The least-squares step, halved while it raises the cost (down to :data:`MIN_STEP`)."""
     k = len(ctx.idx)
     Js, b = ctx.augmented()
-    z, _, rank, _ = scipy.linalg.lstsq(Js, b, cond=ctx.opts.rank_tol, lapack_driver="gelsd")
+    solved, _, rank, _ = np.linalg.lstsq(Js, b, rcond=ctx.opts.rank_tol)  # LAPACK's gelsd, without scipy's wrapper
+    z: NDArray[np.float64] = np.asarray(solved, dtype=float)
     if rank < k:
         why = f"iteration {it}: the Jacobian lost rank ({rank} of {k}); the parameters became dependent here"
         return _Step(step=np.zeros(k), step_z=np.zeros(k), trial=ctx.phi, ok=False, stop=("rank_drop", why))

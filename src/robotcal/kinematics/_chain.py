@@ -648,7 +648,7 @@ def _by_segments(
     return (T, *assembled(plan, G, joints.moved, joints.rate, param_jac, joint_jac))
 
 
-SEGMENT_POSES = 64
+SEGMENT_POSES = 200
 """Jacobians of up to this many poses are taken by segments (:mod:`robotcal.kinematics._segments`), more by
 the motion-by-motion walk: its numpy calls are then on long arrays and cost no more, while the segments'
 columns of all motions at once outgrow the small-block memory (fresh memory from the system costs more
