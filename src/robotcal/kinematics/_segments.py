@@ -26,7 +26,7 @@ not fit (a mimic follower, a row with other than one joint motion, rows not in t
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -95,6 +95,8 @@ class Plan:
         Per joint: the bases its motion uses (0 and 1, 2 for a rotation; 0 and 3 for a translation).
     joint_stacks : tuple of ndarray, shape (rows,), each (4 u, 4)
         Per joint: those bases, each transposed, stacked (the frames laid out by column, :func:`segment_frames`).
+    layout : _Layout
+        Where the parameters' values go in the segments' motions (:func:`constants`).
     """
 
     n_seg: int
@@ -115,7 +117,53 @@ class Plan:
     joint_cols: NDArray[np.int64]
     joint_use: tuple[tuple[int, ...], ...] = ()
     joint_stacks: tuple[NDArray[np.float64], ...] = ()
+    layout: _Layout | None = None
     _last: list[tuple[bytes, Constants]] = field(default_factory=list)
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class _Layout:
+    """What :func:`constants` writes where: the segments' motions at no parameter (n_seg, lmax, 4, 4), the
+    parameters of the rotations (Kr,) and translations (Kt,) among them with the flat positions of their
+    entries (cos at (a, a) and (b, b), -sin at (a, b), sin at (b, a): (4, Kr); the value: (Kt,)), and the
+    moving motions' axes and points with the joints' filled in (Mv, 2, 4), the others' places in ``cum``."""
+
+    template: NDArray[np.float64]
+    rot_param: NDArray[np.int64]
+    rot_flat: NDArray[np.int64]
+    trans_param: NDArray[np.int64]
+    trans_flat: NDArray[np.int64]
+    cols: NDArray[np.float64]
+    which: NDArray[np.int64]
+    seg: NDArray[np.int64]
+    slot: NDArray[np.int64]
+    axis: NDArray[np.int64]
+
+
+def _layout(plan: Plan) -> _Layout:
+    """The plan's :class:`_Layout`."""
+    fixed = plan.const_param < 0
+    template = np.broadcast_to(np.eye(4), (plan.n_seg, plan.lmax, 4, 4)).copy()
+    template[plan.seg, plan.slot] = np.where(
+        fixed[:, None, None], _transforms(plan.const_bases, np.zeros(len(fixed))), plan.const_bases[0]
+    )
+    base = (plan.seg * plan.lmax + plan.slot) * 16  # each motion's first flat entry
+    rot = ~fixed & (plan.const_kind < TRANS_X) & (plan.const_kind != FIXED)
+    trans = ~fixed & (plan.const_kind >= TRANS_X)
+    a, b = (np.array([_PAIRS[k % 3][i] for k in plan.const_kind[rot].tolist()], dtype=np.int64) for i in (0, 1))
+    r0 = base[rot]
+    seg, slot, kind = plan.moving
+    cols = np.zeros((len(kind), 2, 4))
+    joint = slot < 0
+    cols[joint, 0, kind[joint] % 3] = 1.0  # a joint motion's axis is its own frame's, through its origin
+    cols[joint, 1, 3] = 1.0
+    which = np.flatnonzero(~joint)
+    return _Layout(
+        template=template, rot_param=plan.const_param[rot], trans_param=plan.const_param[trans],
+        rot_flat=np.stack([r0 + 5 * a, r0 + 5 * b, r0 + 4 * a + b, r0 + 4 * b + a]),
+        trans_flat=base[trans] + 4 * (plan.const_kind[trans] % 3) + 3,
+        cols=cols, which=which, seg=seg[which], slot=slot[which], axis=kind[which] % 3,
+    )  # fmt: skip
 
 
 def make_plan(chain: Any) -> Plan | None:
@@ -153,7 +201,7 @@ def make_plan(chain: Any) -> Plan | None:
     jk = np.array([chain.motions[i].kind for i in joints], dtype=np.int64)
     jb = _bases(jk, np.zeros((rows, 4, 4)))
     use = tuple((0, 1, 2) if kind < TRANS_X else (0, 3) for kind in jk.tolist())
-    return Plan(
+    plan = Plan(
         n_seg=rows + 1, lmax=lmax, seg=np.array(seg_of, dtype=np.int64), slot=np.array(slot_of, dtype=np.int64),
         const_param=np.array([chain.motions[i].param for i in consts], dtype=np.int64), const_kind=ck,
         const_bases=_bases(ck, fixed.reshape(-1, 4, 4)),
@@ -165,6 +213,7 @@ def make_plan(chain: Any) -> Plan | None:
         trans=np.array([k for k, mv in enumerate(moving) if not mv[3]], dtype=np.int64),
         joint_cols=np.array([k for k, mv in enumerate(moving) if mv[1] == -1], dtype=np.int64),
     )  # fmt: skip
+    return replace(plan, layout=_layout(plan))
 
 
 def _values(index: NDArray[np.int64], params: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -215,19 +264,22 @@ def constants(plan: Plan, params: NDArray[np.float64]) -> Constants:
     last = plan._last[-1:]  # one read: another thread may replace it
     if last and last[0][0] == key:
         return last[0][1]
-    mats = _transforms(plan.const_bases, _values(plan.const_param, params))
-    cum = np.broadcast_to(np.eye(4), (plan.n_seg, plan.lmax, 4, 4)).copy()
-    cum[plan.seg, plan.slot] = mats
+    lay = plan.layout
+    assert lay is not None
+    cum = lay.template.copy()
+    flat = cum.reshape(-1)
+    v = params[lay.rot_param]
+    c, sn = np.cos(v), np.sin(v)
+    flat[lay.rot_flat[0]] = c
+    flat[lay.rot_flat[1]] = c
+    flat[lay.rot_flat[2]] = -sn
+    flat[lay.rot_flat[3]] = sn
+    flat[lay.trans_flat] = params[lay.trans_param]
     for k in range(1, plan.lmax):
         cum[:, k] = cum[:, k - 1] @ cum[:, k]
-    seg, slot, kind = plan.moving
-    cols = np.zeros((len(kind), 2, 4))  # per moving motion: its axis (4-vector, 0 last) and point (1 last)
-    joint = slot < 0
-    cols[joint, 0, kind[joint] % 3] = 1.0  # a joint motion's axis is its own frame's, through its origin
-    cols[joint, 1, 3] = 1.0
-    c = ~joint
-    cols[c, 0] = cum[seg[c], slot[c], :, kind[c] % 3]
-    cols[c, 1] = cum[seg[c], slot[c], :, 3]
+    cols = lay.cols.copy()  # per moving motion: its axis (4-vector, 0 last) and point (1 last)
+    cols[lay.which, 0] = cum[lay.seg, lay.slot, :, lay.axis]
+    cols[lay.which, 1] = cum[lay.seg, lay.slot, :, 3]
     out = Constants(C=cum[:, -1], cols=cols)
     plan._last[:] = [(key, out)]
     return out
