@@ -149,6 +149,12 @@ class ResidualBlock:
     weight: float = 1.0
     label: str = ""
 
+    @functools.cached_property
+    def plain(self) -> bool:
+        """Whether the whitener is the identity (no weights, no covariance, no block weight)."""
+        W = self.whitener
+        return bool(W.shape[0] == W.shape[1] and np.array_equal(W, np.eye(len(W))))
+
 
 @dataclass(frozen=True)
 class Problem:
@@ -238,6 +244,9 @@ class Problem:
         parts = []
         for b, (r, Jr, Jn) in zip(self.blocks, self._evaluated(phi, idx is not None)):
             A = None if idx is None or Jr is None or Jn is None else self._columns(Jr, Jn, b.nuisance, idx)
+            if b.plain:  # an identity whitener: the residuals and Jacobian are their own whitened ones
+                parts.append((r, r, A))
+                continue
             W = b.whitener
             parts.append((r, r @ W.T, None if A is None else W @ A))
         if len(parts) == 1:
