@@ -334,7 +334,7 @@ def neg_log_evidence(
 class _Posterior:
     """The Gaussian posterior of the linear model at one noise variance and set of factors (scaled units)."""
 
-    factor: NDArray[np.float64]  # the Cholesky factor of the posterior precision A (lower)
+    factor: NDArray[np.float64]  # the Cholesky factor of the posterior precision A in its lower triangle (its diagonal is read)
     prec: NDArray[np.float64]  # the prior precisions 1 / v (0 where flat), shape (k,)
     m: NDArray[np.float64]  # the posterior mean, shape (k,)
     gamma: NDArray[np.float64]  # the data fractions 1 - (A^-1)_jj / v_j (1 where flat), shape (k,)
@@ -363,7 +363,7 @@ def _posterior(
     m = Ainv @ h / sigma2
     gamma = np.where(prior, 1.0 - prec * np.diag(Ainv), 1.0)
     ssr = max(yy - 2 * float(m @ h) + float(m @ G @ m), 0.0)
-    return _Posterior(factor=np.tril(c), prec=prec, m=m, gamma=gamma, ssr=ssr)
+    return _Posterior(factor=c, prec=prec, m=m, gamma=gamma, ssr=ssr)
 
 
 def estimate(
@@ -424,7 +424,10 @@ def estimate(
     factors = dict(state.factors)
     factors.update({f: float(np.sqrt(v)) for f, v in zip(names_f, lam2)})
     out = replace(state, sigma=float(np.sqrt(sigma2)), factors=factors)
-    return replace(out, gamma=dict(zip(names, map(float, data_fractions(out, Js, idx, scales)))))
+    # the data fractions are the posterior's at these factors (its Cholesky factor); the SVD where it is not definite
+    post = _posterior(G, h, yy, v0, fam, lam2, sigma2)
+    gamma = np.clip(post.gamma, 0.0, 1.0) if post is not None else data_fractions(out, Js, idx, scales)
+    return replace(out, gamma=dict(zip(names, map(float, gamma))))
 
 
 def _best_evidence(

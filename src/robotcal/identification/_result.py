@@ -412,13 +412,11 @@ def structural(fit: Fit) -> list[str] | None:
         ]
     )
     B, H = col(report.base), col(report.unidentifiable)
-    X, *_ = np.linalg.lstsq(B, H, rcond=None)
-    left = np.linalg.norm(H - B @ X, axis=0)
-    return [
-        n
-        for n, r, a in zip(report.unidentifiable, left, np.linalg.norm(H, axis=0))
-        if r <= STRUCTURE_TOL * max(a, 1e-300)
-    ]
+    # [B H] = Q R: what of H's columns the base set's span leaves is R's lower right block, their norms R's columns'
+    R = triangle(np.hstack([B, H]))
+    kb = B.shape[1]
+    left, norms = np.linalg.norm(R[kb:, kb:], axis=0), np.linalg.norm(R[:, kb:], axis=0)
+    return [n for n, r, a in zip(report.unidentifiable, left, norms) if r <= STRUCTURE_TOL * max(a, 1e-300)]
 
 
 STRUCTURE_TOL = 1e-6
