@@ -334,7 +334,9 @@ def neg_log_evidence(
 class _Posterior:
     """The Gaussian posterior of the linear model at one noise variance and set of factors (scaled units)."""
 
-    factor: NDArray[np.float64]  # the Cholesky factor of the posterior precision A in its lower triangle (its diagonal is read)
+    factor: NDArray[
+        np.float64
+    ]  # the Cholesky factor of the posterior precision A in its lower triangle (its diagonal is read)
     prec: NDArray[np.float64]  # the prior precisions 1 / v (0 where flat), shape (k,)
     m: NDArray[np.float64]  # the posterior mean, shape (k,)
     gamma: NDArray[np.float64]  # the data fractions 1 - (A^-1)_jj / v_j (1 where flat), shape (k,)

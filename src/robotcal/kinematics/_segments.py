@@ -126,9 +126,11 @@ class _Layout:
     """What :func:`constants` writes where: the segments' motions at no parameter (n_seg, lmax, 4, 4), the
     parameters of the rotations (Kr,) and translations (Kt,) among them with the flat positions of their
     entries (cos at (a, a) and (b, b), -sin at (a, b), sin at (b, a): (4, Kr); the value: (Kt,)), and the
-    moving motions' axes and points with the joints' filled in (Mv, 2, 4), the others' places in ``cum``."""
+    moving motions' axes and points with the joints' filled in (Mv, 2, 4), the others' places in ``cum``; and
+    which of the bases ``A0, Ac, As, Av`` the joints' motions use (``joint_terms``)."""
 
     template: NDArray[np.float64]
+    joint_terms: tuple[int, ...]
     rot_param: NDArray[np.int64]
     rot_flat: NDArray[np.int64]
     trans_param: NDArray[np.int64]
@@ -160,6 +162,7 @@ def _layout(plan: Plan) -> _Layout:
     which = np.flatnonzero(~joint)
     return _Layout(
         template=template, rot_param=plan.const_param[rot], trans_param=plan.const_param[trans],
+        joint_terms=tuple(sorted({b for u in plan.joint_use for b in u})),
         rot_flat=np.stack([r0 + 5 * a, r0 + 5 * b, r0 + 4 * a + b, r0 + 4 * b + a]),
         trans_flat=base[trans] + 4 * (plan.const_kind[trans] % 3) + 3,
         cols=cols, which=which, seg=seg[which], slot=slot[which], axis=kind[which] % 3,
@@ -231,10 +234,13 @@ class Constants:
         The segments' products.
     cols : ndarray, shape (Mv, 2, 4)
         The moving motions' axes (4-vectors, 0 last) and points (1 last) in their segment's start frame.
+    offsets : ndarray, shape (rows,)
+        Each joint motion's parameter (its offset; 0 for none), added to the joint's value.
     """
 
     C: NDArray[np.float64]
     cols: NDArray[np.float64]
+    offsets: NDArray[np.float64]
     _made: dict[str, Any] = field(default_factory=dict)
 
     def spread(self, plan: Plan) -> NDArray[np.float64]:
@@ -280,7 +286,7 @@ def constants(plan: Plan, params: NDArray[np.float64]) -> Constants:
     cols = lay.cols.copy()  # per moving motion: its axis (4-vector, 0 last) and point (1 last)
     cols[lay.which, 0] = cum[lay.seg, lay.slot, :, lay.axis]
     cols[lay.which, 1] = cum[lay.seg, lay.slot, :, 3]
-    out = Constants(C=cum[:, -1], cols=cols)
+    out = Constants(C=cum[:, -1], cols=cols, offsets=_values(plan.joint_param, params))
     plan._last[:] = [(key, out)]
     return out
 
@@ -332,6 +338,18 @@ def _weighted(
     return out.reshape(4, 4 * N)
 
 
+def _joint_transforms(plan: Plan, v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The joints' motions (N, rows, 4, 4) at values ``v`` (N, rows): :func:`_transforms` with only the bases the
+    chain's joints use (no ``v Av`` term when every joint turns, no cos and sin when every joint slides)."""
+    if plan.layout is None or plan.layout.joint_terms == (0, 1, 2, 3):
+        return _transforms(plan.joint_bases, v)
+    v4 = v[..., None, None]
+    b = plan.joint_bases
+    if plan.layout.joint_terms == (0, 1, 2):
+        return b[0] + np.cos(v4) * b[1] + np.sin(v4) * b[2]
+    return b[0] + v4 * b[3]
+
+
 def segment_frames(
     plan: Plan, q_rows: NDArray[np.float64], params: NDArray[np.float64], starts: bool
 ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, Constants]:
@@ -341,12 +359,12 @@ def segment_frames(
     k = constants(plan, params)
     C = k.C
     N = q_rows.shape[0]
-    v = _values(plan.joint_param, params) + q_rows  # (N, rows)
+    v = k.offsets + q_rows  # (N, rows)
     if N > SMALL:
         Fc, Ec = _by_column(plan, k, v, starts)
         return Fc.transpose(2, 1, 0), Ec, k
-    F = np.broadcast_to(C[0], (N, 4, 4))
-    Mj = _transforms(plan.joint_bases, v)  # (N, rows, 4, 4)
+    F = C[0] if plan.n_seg > 1 else np.broadcast_to(C[0], (N, 4, 4))  # broadcast over the poses by the products
+    Mj = _joint_transforms(plan, v)  # (N, rows, 4, 4)
     if not starts:
         H = Mj @ C[1:]
         for j in range(plan.n_seg - 1):

@@ -308,7 +308,7 @@ class Gains(Family):
     def joint_map(
         self, q: NDArray[np.float64], phi: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64] | None, NDArray[np.float64] | None]:
-        return (1.0 + phi if np.any(phi != 0.0) else None), None
+        return (1.0 + phi if (phi != 0.0).any() else None), None
 
     def joint_partials(
         self, q: NDArray[np.float64], phi: NDArray[np.float64]
