@@ -423,13 +423,30 @@ def estimate(
         sigma2, lam2 = _best_evidence(G, h, yy, n, v0, fam, lam2, sigma2, sigma_known, sigma_floor)
     if estimated and len(lam2):
         lam2 = marginal_factors(G, h, yy, n, v0, fam, lam2, sigma2)
-    factors = dict(state.factors)
-    factors.update({f: float(np.sqrt(v)) for f, v in zip(names_f, lam2)})
-    out = replace(state, sigma=float(np.sqrt(sigma2)), factors=factors)
-    # the data fractions are the posterior's at these factors (its Cholesky factor); the SVD where it is not definite
+    out = replace(
+        state, sigma=float(np.sqrt(sigma2)), factors=state.factors | dict(zip(names_f, np.sqrt(lam2).tolist()))
+    )
+    gamma = _fractions(out, G, h, yy, v0, fam, lam2, sigma2, Js, idx, scales)
+    return replace(out, gamma=dict(zip(names, gamma.tolist())))
+
+
+def _fractions(
+    state: PriorState,
+    G: NDArray[np.float64],
+    h: NDArray[np.float64],
+    yy: float,
+    v0: NDArray[np.float64],
+    fam: NDArray[np.intp],
+    lam2: NDArray[np.float64],
+    sigma2: float,
+    Js: NDArray[np.float64],
+    idx: Sequence[int],
+    scales: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """The data fractions (k,) of ``state`` (its factors ``lam2``, noise ``sigma2``): the posterior's, from its Cholesky
+    factor (:func:`_posterior`); :func:`data_fractions` (an SVD of the rows) where that is not positive definite."""
     post = _posterior(G, h, yy, v0, fam, lam2, sigma2)
-    gamma = np.clip(post.gamma, 0.0, 1.0) if post is not None else data_fractions(out, Js, idx, scales)
-    return replace(out, gamma=dict(zip(names, map(float, gamma))))
+    return np.clip(post.gamma, 0.0, 1.0) if post is not None else data_fractions(state, Js, idx, scales)
 
 
 def _best_evidence(
