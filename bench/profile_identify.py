@@ -4,13 +4,15 @@ iiwa 7 modified-DH problem (bench/iiwa_problem.py: 28 row parameters, 0.02 mm no
 ``python bench/profile_identify.py [--poses 100] [--repeat 20] [--top 25]`` prints the functions
 with the most time (own and cumulative), once on one BLAS thread and once with the library's
 default threads, and the CPU time of one identification and of the small-N kinematics calls
-(one FK call and one parameter Jacobian of one pose).
+(one FK call and one parameter Jacobian of one pose). ``--phases`` prints instead the CPU time of
+each phase of one identification (:data:`PHASES`), on one BLAS thread.
 """
 
 from __future__ import annotations
 
 import argparse
 import cProfile
+import importlib
 import io
 import pstats
 import time
@@ -48,13 +50,63 @@ def profile(problem: iiwa_problem.Problem, repeat: int, top: int) -> None:
         print("\n".join(line for line in out.getvalue().splitlines() if line.strip())[:6000])
 
 
+PHASES = (
+    ("identification._solve", "_start", "the problem: data, space, parameter selection"),
+    ("identification._solve", "_start_report", "the start's Jacobian and identifiability analysis"),
+    (
+        "identification._fixed_point",
+        "estimate_prior",
+        "the prior's scale (marginal likelihood), at the start and the solution",
+    ),
+    ("identification._fixed_point", "solve", "the Gauss-Newton iterations"),
+    ("identification._fixed_point", "_judge", "the base set judged again at the solution"),
+    ("identification._solve", "build_result", "covariance, warnings (the structural check), outlier scores"),
+    ("identification._problem", "Problem.residuals", "of which: residuals and Jacobians (kinematics)"),
+)
+"""(module, function, what) of the phases of one identification that ``--phases`` times."""
+
+
+def phases(problem: iiwa_problem.Problem, repeat: int) -> None:
+    """CPU time per identification of each of :data:`PHASES` (the functions wrapped, nested times included)."""
+    spent = dict.fromkeys([p[1] for p in PHASES], 0.0)
+    for mod, name, _ in PHASES:
+        owner = importlib.import_module(f"robotcal.{mod}")
+        cls, _, attr = name.rpartition(".")
+        where = getattr(owner, cls) if cls else owner
+        fn = getattr(where, attr)
+
+        def timed(*a, _fn=fn, _name=name, **k):  # type: ignore[no-untyped-def]
+            t = time.process_time()
+            try:
+                return _fn(*a, **k)
+            finally:
+                spent[_name] += time.process_time() - t
+
+        setattr(where, attr, timed)
+    run = lambda: robotcal.identify(problem.model, problem.fit, iiwa_problem.ROW_PARAMETERS)  # noqa: E731
+    run()
+    spent.update(dict.fromkeys(spent, 0.0))
+    t = time.process_time()
+    for _ in range(repeat):
+        run()
+    total = (time.process_time() - t) / repeat
+    print(f"== phases of one identification, CPU ms (of {total * 1e3:.2f} ms; the wrappers add a little)")
+    for _, name, what in PHASES:
+        print(f"{spent[name] / repeat * 1e3:8.2f}  {name}: {what}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--poses", type=int, default=100)
     ap.add_argument("--repeat", type=int, default=20)
     ap.add_argument("--top", type=int, default=25)
+    ap.add_argument("--phases", action="store_true", help="only the CPU time of each phase, on one BLAS thread")
     args = ap.parse_args()
     problem = iiwa_problem.make(args.poses)
+    if args.phases:
+        with threadpool_limits(limits=1, user_api="blas"):
+            phases(problem, args.repeat)
+        return
     chain = compile_chain(problem.model)
     q1 = problem.fit.q[:1]
     for label, limit in (("one BLAS thread", 1), ("default BLAS threads", None)):
