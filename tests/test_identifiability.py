@@ -90,3 +90,22 @@ def test_the_base_set_so_far_stays_while_the_data_determine_it():
     # b and c both kept: they are one direction, so only the first in pivoted order stays, with d
     both = analyze_jacobian(A, names, np.ones(4), 8, keep=["b", "c", "d"])
     assert both.rank == 2 and len(both.base) == 2 and "d" in both.base
+
+
+def test_the_analysis_on_the_triangle_matches_the_full_jacobian():
+    # analyze_jacobian works on the R of one QR of the scaled Jacobian: the figures must be the full matrix's
+    rng = np.random.default_rng(7)
+    A = rng.normal(size=(300, 6))
+    A = np.column_stack([A, 0.1 * A[:, 0] - 0.2 * A[:, 3]])  # the last column: a (short) combination of two others
+    scales = np.array([1e-3, 1e-3, 1e-3, 2e-3, 1e-3, 1e-3, 1e-3])
+    names = [f"p{i}" for i in range(7)]
+    rep = analyze_jacobian(A, names, scales, 100)
+    s = np.linalg.svd(A * scales, compute_uv=False)
+    np.testing.assert_allclose(rep.singular_values, s, rtol=1e-12, atol=1e-15 * s[0])
+    assert rep.n_equations == 300 and rep.rank == 6 and rep.unidentifiable == ["p6"]
+    # p6's column is 0.1 p0's - 0.2 p3's in SI, so p0 and p3 absorb it with those coefficients
+    assert rep.combinations["p0"] == pytest.approx({"p6": 0.1}, rel=1e-10)
+    assert rep.combinations["p3"] == pytest.approx({"p6": -0.2}, rel=1e-10)
+    sb = np.linalg.svd((A * scales)[:, :6], compute_uv=False)
+    assert rep.condition_number == pytest.approx(sb[0] / sb[-1], rel=1e-12)
+    assert rep.observability == pytest.approx(observability_indices(sb, 100), rel=1e-12)

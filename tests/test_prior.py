@@ -246,3 +246,22 @@ def test_cli_prior_options(tmp_path, capsys):
     assert "Prior: Gaussian prior" in out
     assert main(base + ["--out", str(tmp_path / "c"), "--quiet"]) == 0
     assert json.loads((tmp_path / "c" / "result.json").read_text())["prior"]["rule"] == "estimated"
+
+
+def test_data_fractions_from_the_posterior_equal_the_svd_of_the_rows():
+    # estimate() takes the data fractions from the posterior's Cholesky factor; data_fractions() from an SVD
+    from robotcal.identification._prior import data_fractions, estimate, initial_prior
+
+    model = load_builtin("paper-arm")
+    space = ParameterSpace.from_model(model)
+    idx = [space.index(n) for n in space.names if n.startswith(("d", "a"))]
+    rng = np.random.default_rng(3)
+    Js = rng.normal(size=(60, len(idx))) * np.r_[np.ones(len(idx) - 2), 1e-3, 1e-4]  # two weak directions
+    y = Js @ rng.normal(size=len(idx)) + 0.1 * rng.normal(size=60)
+    scales = space.scales[idx]
+    state = estimate(initial_prior("estimated", space, None, space.nominal), Js, y, idx, scales,
+                     [space.names[i] for i in idx], sigma_known=None, sigma_floor=1e-12)  # fmt: skip
+    svd = data_fractions(state, Js, idx, scales)
+    got = np.array([state.gamma[space.names[i]] for i in idx])
+    np.testing.assert_allclose(got, svd, rtol=1e-9, atol=1e-12)
+    assert got.min() < 0.5 < got.max()  # both weak and data-determined parameters are in the comparison

@@ -295,9 +295,6 @@ SMALL = 32
 """Up to this many poses the joints' products are batched 4 x 4 products; above it the frames are laid out by
 column (``Fc[j, i, n] = F[n][i, j]``), so that a joint's motion and the next segment's product are one BLAS call
 on contiguous rows of the poses."""
-SPREAD_POSES = 256
-"""Up to this many poses every motion's axis and point comes from one product with all start frames
-(:meth:`Constants.spread`); above it, one product per segment (the spread one's zeros then cost more)."""
 
 
 def _by_column(
@@ -383,15 +380,7 @@ def columns(plan: Plan, F: NDArray[np.float64], E: NDArray[np.float64], k: Const
     (``rows`` 6) the angular rate ``u`` or 0, from the tool frames ``F`` (N, 4, 4), the start frames ``E`` laid
     out by column (n_seg, 4, 4, N) and the motions' axes and points (``k.cols``)."""
     n_seg, N = E.shape[0], E.shape[-1]
-    Mv = len(k.cols)
-    if N <= SPREAD_POSES:
-        Y = (k.spread(plan) @ E.reshape(n_seg * 4, 4 * N)).reshape(Mv, 2, 4, N)
-    else:
-        Y = np.empty((Mv, 2, 4, N))  # every moving motion's axis and point in the world frame, per pose
-        for s in range(n_seg):
-            k0, k1 = int(plan.bounds[s]), int(plan.bounds[s + 1])
-            if k1 > k0:
-                Y[k0:k1] = (k.cols[k0:k1].reshape(-1, 4) @ E[s].reshape(4, 4 * N)).reshape(k1 - k0, 2, 4, N)
+    Y = (k.spread(plan) @ E.reshape(n_seg * 4, 4 * N)).reshape(len(k.cols), 2, 4, N)  # world axes and points
     return motion_columns(plan, Y[:, 0, :3], Y[:, 1, :3], F[:, :3, 3].T, rows)
 
 
