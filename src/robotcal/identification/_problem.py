@@ -245,7 +245,8 @@ class Problem:
         for b, (r, Jr, Jn) in zip(self.blocks, self._evaluated(phi, idx is not None)):
             A = None if idx is None or Jr is None or Jn is None else self._columns(Jr, Jn, b.nuisance, idx)
             if b.plain:  # an identity whitener: the residuals and Jacobian are their own whitened ones
-                parts.append((r, r, A))
+                # (the Jacobian in C order, as the product made it: BLAS then sums in the same order)
+                parts.append((r, r, None if A is None else np.ascontiguousarray(A)))
                 continue
             W = b.whitener
             parts.append((r, r @ W.T, None if A is None else W @ A))

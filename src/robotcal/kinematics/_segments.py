@@ -360,7 +360,7 @@ def segment_frames(
     if N > SMALL:
         Fc, Ec = _by_column(plan, k, v, starts)
         return Fc.transpose(2, 1, 0), Ec, k
-    F = C[0] if plan.n_seg > 1 else np.broadcast_to(C[0], (N, 4, 4))  # broadcast over the poses by the products
+    F = C[None, 0].repeat(N, axis=0)  # (N, 4, 4): the same products as a broadcast, without broadcast_to's cost
     Mj = _joint_transforms(plan, v)  # (N, rows, 4, 4)
     if not starts:
         H = Mj @ C[1:]
