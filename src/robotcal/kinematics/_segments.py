@@ -297,6 +297,9 @@ column (``Fc[j, i, n] = F[n][i, j]``), so that a joint's motion and the next seg
 on contiguous rows of the poses."""
 
 
+_EYE_BY_COLUMN = np.eye(4)[:, :, None]
+
+
 def _by_column(
     plan: Plan, k: Constants, v: NDArray[np.float64], starts: bool
 ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
@@ -308,10 +311,10 @@ def _by_column(
     start frames, the next segment's product is folded into the bases (:meth:`Constants.through`)."""
     N = v.shape[0]
     cs = {1: np.cos(v.T), 2: np.sin(v.T), 3: v.T}  # (rows, N)
-    Fc = np.broadcast_to(k.C[0].T[:, :, None], (4, 4, N)).reshape(4, 4 * N)
+    Fc = k.C[0].T[:, :, None].repeat(N, axis=2).reshape(4, 4 * N)
     Ec = np.empty((plan.n_seg, 4, 4 * N)) if starts else None
     if Ec is not None:
-        Ec[0] = np.broadcast_to(np.eye(4)[:, :, None], (4, 4, N)).reshape(4, 4 * N)  # the world frame
+        Ec[0] = _EYE_BY_COLUMN.repeat(N, axis=2).reshape(4, 4 * N)  # the world frame
     stacks = plan.joint_stacks if starts else k.through(plan)
     for j, use in enumerate(plan.joint_use):
         out = _weighted(stacks[j] @ Fc, use, cs, j, N)
