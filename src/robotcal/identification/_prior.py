@@ -53,6 +53,7 @@ from numpy.typing import NDArray
 
 from robotcal.core import SI_PER, DataError, format_value, kind
 from robotcal.core import si_unit as unit_of
+from robotcal.identification._identifiability import triangle
 from robotcal.params import ROBOT_BLOCK, ParameterSpace
 
 PRIOR_MODES = ("estimated", "fixed", "off")
@@ -333,7 +334,9 @@ def neg_log_evidence(
 class _Posterior:
     """The Gaussian posterior of the linear model at one noise variance and set of factors (scaled units)."""
 
-    factor: NDArray[np.float64]  # the Cholesky factor of the posterior precision A (lower)
+    factor: NDArray[
+        np.float64
+    ]  # the Cholesky factor of the posterior precision A in its lower triangle (its diagonal is read)
     prec: NDArray[np.float64]  # the prior precisions 1 / v (0 where flat), shape (k,)
     m: NDArray[np.float64]  # the posterior mean, shape (k,)
     gamma: NDArray[np.float64]  # the data fractions 1 - (A^-1)_jj / v_j (1 where flat), shape (k,)
@@ -362,7 +365,7 @@ def _posterior(
     m = Ainv @ h / sigma2
     gamma = np.where(prior, 1.0 - prec * np.diag(Ainv), 1.0)
     ssr = max(yy - 2 * float(m @ h) + float(m @ G @ m), 0.0)
-    return _Posterior(factor=np.tril(c), prec=prec, m=m, gamma=gamma, ssr=ssr)
+    return _Posterior(factor=c, prec=prec, m=m, gamma=gamma, ssr=ssr)
 
 
 def estimate(
@@ -420,10 +423,30 @@ def estimate(
         sigma2, lam2 = _best_evidence(G, h, yy, n, v0, fam, lam2, sigma2, sigma_known, sigma_floor)
     if estimated and len(lam2):
         lam2 = marginal_factors(G, h, yy, n, v0, fam, lam2, sigma2)
-    factors = dict(state.factors)
-    factors.update({f: float(np.sqrt(v)) for f, v in zip(names_f, lam2)})
-    out = replace(state, sigma=float(np.sqrt(sigma2)), factors=factors)
-    return replace(out, gamma=dict(zip(names, map(float, data_fractions(out, Js, idx, scales)))))
+    out = replace(
+        state, sigma=float(np.sqrt(sigma2)), factors=state.factors | dict(zip(names_f, np.sqrt(lam2).tolist()))
+    )
+    gamma = _fractions(out, G, h, yy, v0, fam, lam2, sigma2, Js, idx, scales)
+    return replace(out, gamma=dict(zip(names, gamma.tolist())))
+
+
+def _fractions(
+    state: PriorState,
+    G: NDArray[np.float64],
+    h: NDArray[np.float64],
+    yy: float,
+    v0: NDArray[np.float64],
+    fam: NDArray[np.intp],
+    lam2: NDArray[np.float64],
+    sigma2: float,
+    Js: NDArray[np.float64],
+    idx: Sequence[int],
+    scales: NDArray[np.float64],
+) -> NDArray[np.float64]:
+    """The data fractions (k,) of ``state`` (its factors ``lam2``, noise ``sigma2``): the posterior's, from its Cholesky
+    factor (:func:`_posterior`); :func:`data_fractions` (an SVD of the rows) where that is not positive definite."""
+    post = _posterior(G, h, yy, v0, fam, lam2, sigma2)
+    return np.clip(post.gamma, 0.0, 1.0) if post is not None else data_fractions(state, Js, idx, scales)
 
 
 def _best_evidence(
@@ -691,7 +714,7 @@ def data_fractions(
     1 where the prior is flat (or absent), 0 where only the prior determines the parameter.
     """
     D = state.rows(idx) * scales  # the prior rows of the scaled problem: sigma / sqrt(v)
-    M = np.vstack([Js, np.diag(D)]) / state.sigma
+    M = np.vstack([triangle(Js), np.diag(D)]) / state.sigma  # Js's triangle: the same posterior, on k rows
     _, s, Vt = np.linalg.svd(M, full_matrices=False)
     post = np.sum((Vt / np.where(s > 0, s, np.inf)[:, None]) ** 2, axis=0)  # posterior variance, scaled
     with np.errstate(divide="ignore"):

@@ -26,7 +26,7 @@ not fit (a mimic follower, a row with other than one joint motion, rows not in t
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -91,6 +91,12 @@ class Plan:
         1 where a motion's value is a parameter.
     joint_cols : ndarray of int, shape (rows,)
         Position of each row's joint motion among the moving ones.
+    joint_use : tuple of tuple of int, shape (rows,)
+        Per joint: the bases its motion uses (0 and 1, 2 for a rotation; 0 and 3 for a translation).
+    joint_stacks : tuple of ndarray, shape (rows,), each (4 u, 4)
+        Per joint: those bases, each transposed, stacked (the frames laid out by column, :func:`segment_frames`).
+    layout : _Layout
+        Where the parameters' values go in the segments' motions (:func:`constants`).
     """
 
     n_seg: int
@@ -109,7 +115,58 @@ class Plan:
     trans: NDArray[np.int64]
     incidence: NDArray[np.float64]
     joint_cols: NDArray[np.int64]
-    _last: list[tuple[bytes, tuple[NDArray[np.float64], NDArray[np.float64]]]] = field(default_factory=list)
+    joint_use: tuple[tuple[int, ...], ...] = ()
+    joint_stacks: tuple[NDArray[np.float64], ...] = ()
+    layout: _Layout | None = None
+    _last: list[tuple[bytes, Constants]] = field(default_factory=list)
+
+
+@dataclass(frozen=True, eq=False, kw_only=True)
+class _Layout:
+    """What :func:`constants` writes where: the segments' motions at no parameter (n_seg, lmax, 4, 4), the
+    parameters of the rotations (Kr,) and translations (Kt,) among them with the flat positions of their
+    entries (cos at (a, a) and (b, b), -sin at (a, b), sin at (b, a): (4, Kr); the value: (Kt,)), and the
+    moving motions' axes and points with the joints' filled in (Mv, 2, 4), the others' places in ``cum``; and
+    which of the bases ``A0, Ac, As, Av`` the joints' motions use (``joint_terms``)."""
+
+    template: NDArray[np.float64]
+    joint_terms: tuple[int, ...]
+    rot_param: NDArray[np.int64]
+    rot_flat: NDArray[np.int64]
+    trans_param: NDArray[np.int64]
+    trans_flat: NDArray[np.int64]
+    cols: NDArray[np.float64]
+    which: NDArray[np.int64]
+    seg: NDArray[np.int64]
+    slot: NDArray[np.int64]
+    axis: NDArray[np.int64]
+
+
+def _layout(plan: Plan) -> _Layout:
+    """The plan's :class:`_Layout`."""
+    fixed = plan.const_param < 0
+    template = np.broadcast_to(np.eye(4), (plan.n_seg, plan.lmax, 4, 4)).copy()
+    template[plan.seg, plan.slot] = np.where(
+        fixed[:, None, None], _transforms(plan.const_bases, np.zeros(len(fixed))), plan.const_bases[0]
+    )
+    base = (plan.seg * plan.lmax + plan.slot) * 16  # each motion's first flat entry
+    rot = ~fixed & (plan.const_kind < TRANS_X) & (plan.const_kind != FIXED)
+    trans = ~fixed & (plan.const_kind >= TRANS_X)
+    a, b = (np.array([_PAIRS[k % 3][i] for k in plan.const_kind[rot].tolist()], dtype=np.int64) for i in (0, 1))
+    r0 = base[rot]
+    seg, slot, kind = plan.moving
+    cols = np.zeros((len(kind), 2, 4))
+    joint = slot < 0
+    cols[joint, 0, kind[joint] % 3] = 1.0  # a joint motion's axis is its own frame's, through its origin
+    cols[joint, 1, 3] = 1.0
+    which = np.flatnonzero(~joint)
+    return _Layout(
+        template=template, rot_param=plan.const_param[rot], trans_param=plan.const_param[trans],
+        joint_terms=tuple(sorted({b for u in plan.joint_use for b in u})),
+        rot_flat=np.stack([r0 + 5 * a, r0 + 5 * b, r0 + 4 * a + b, r0 + 4 * b + a]),
+        trans_flat=base[trans] + 4 * (plan.const_kind[trans] % 3) + 3,
+        cols=cols, which=which, seg=seg[which], slot=slot[which], axis=kind[which] % 3,
+    )  # fmt: skip
 
 
 def make_plan(chain: Any) -> Plan | None:
@@ -145,17 +202,21 @@ def make_plan(chain: Any) -> Plan | None:
     ck = np.array([chain.motions[i].kind for i in consts], dtype=np.int64)
     fixed = np.array([np.eye(4) if chain.motions[i].fixed is None else chain.motions[i].fixed for i in consts])
     jk = np.array([chain.motions[i].kind for i in joints], dtype=np.int64)
-    return Plan(
+    jb = _bases(jk, np.zeros((rows, 4, 4)))
+    use = tuple((0, 1, 2) if kind < TRANS_X else (0, 3) for kind in jk.tolist())
+    plan = Plan(
         n_seg=rows + 1, lmax=lmax, seg=np.array(seg_of, dtype=np.int64), slot=np.array(slot_of, dtype=np.int64),
         const_param=np.array([chain.motions[i].param for i in consts], dtype=np.int64), const_kind=ck,
         const_bases=_bases(ck, fixed.reshape(-1, 4, 4)),
         joint_param=np.array([chain.motions[i].param for i in joints], dtype=np.int64), joint_kind=jk,
-        joint_bases=_bases(jk, np.zeros((rows, 4, 4))), moving=place,
+        joint_bases=jb, moving=place, joint_use=use,
+        joint_stacks=tuple(np.swapaxes(jb[list(u), j], -1, -2).reshape(-1, 4) for j, u in enumerate(use)),
         bounds=np.searchsorted(place[0], np.arange(rows + 2)),
         rot=np.array([r for *_, r in moving], dtype=bool), incidence=incidence,
         trans=np.array([k for k, mv in enumerate(moving) if not mv[3]], dtype=np.int64),
         joint_cols=np.array([k for k, mv in enumerate(moving) if mv[1] == -1], dtype=np.int64),
     )  # fmt: skip
+    return replace(plan, layout=_layout(plan))
 
 
 def _values(index: NDArray[np.int64], params: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -163,111 +224,183 @@ def _values(index: NDArray[np.int64], params: NDArray[np.float64]) -> NDArray[np
     return np.where(index >= 0, params[np.maximum(index, 0)], 0.0)
 
 
-def constants(plan: Plan, params: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """The segments' products (n_seg, 4, 4) and the moving motions' axes and points in their segment's
-    start frame (Mv, 2, 4) at ``params`` (P,); the last call's are kept (an inverse kinematics or a
-    trial step calls again with the same parameters)."""
+@dataclass(frozen=True, eq=False, kw_only=True)
+class Constants:
+    """What one parameter vector fixes in a plan (:func:`constants`): kept for the parameters of the last call.
+
+    Attributes
+    ----------
+    C : ndarray, shape (n_seg, 4, 4)
+        The segments' products.
+    cols : ndarray, shape (Mv, 2, 4)
+        The moving motions' axes (4-vectors, 0 last) and points (1 last) in their segment's start frame.
+    offsets : ndarray, shape (rows,)
+        Each joint motion's parameter (its offset; 0 for none), added to the joint's value.
+    """
+
+    C: NDArray[np.float64]
+    cols: NDArray[np.float64]
+    offsets: NDArray[np.float64]
+    _made: dict[str, Any] = field(default_factory=dict)
+
+    def spread(self, plan: Plan) -> NDArray[np.float64]:
+        """``cols`` laid out against every segment's start frame at once, shape (Mv * 2, n_seg * 4): the block
+        of motion k in the columns of its segment, so that one product gives every axis and point."""
+        if "spread" not in self._made:
+            seg = plan.moving[0]
+            out = np.zeros((len(seg), 2, plan.n_seg, 4))
+            out[np.arange(len(seg)), :, seg] = self.cols
+            self._made["spread"] = out.reshape(len(seg) * 2, plan.n_seg * 4)
+        return self._made["spread"]
+
+    def through(self, plan: Plan) -> tuple[NDArray[np.float64], ...]:
+        """Per joint j the used bases of its motion times the next segment's product, transposed and stacked for
+        frames laid out by column (:func:`segment_frames`): ``(A_i C_{j+1})^T`` over ``plan.joint_use[j]``,
+        each shape (4 u, 4)."""
+        if "through" not in self._made:
+            AC = np.swapaxes(plan.joint_bases.swapaxes(0, 1) @ self.C[1:, None], -1, -2)  # (rows, 4, 4, 4)
+            self._made["through"] = tuple(AC[j, list(u)].reshape(-1, 4) for j, u in enumerate(plan.joint_use))
+        return self._made["through"]
+
+
+def constants(plan: Plan, params: NDArray[np.float64]) -> Constants:
+    """The segments' products and the moving motions' axes and points at ``params`` (P,); the last call's are
+    kept (an inverse kinematics or a trial step calls again with the same parameters)."""
     key = params.tobytes()
     last = plan._last[-1:]  # one read: another thread may replace it
     if last and last[0][0] == key:
         return last[0][1]
-    mats = _transforms(plan.const_bases, _values(plan.const_param, params))
-    cum = np.broadcast_to(np.eye(4), (plan.n_seg, plan.lmax, 4, 4)).copy()
-    cum[plan.seg, plan.slot] = mats
+    lay = plan.layout
+    assert lay is not None
+    cum = lay.template.copy()
+    flat = cum.reshape(-1)
+    v = params[lay.rot_param]
+    c, sn = np.cos(v), np.sin(v)
+    flat[lay.rot_flat[0]] = c
+    flat[lay.rot_flat[1]] = c
+    flat[lay.rot_flat[2]] = -sn
+    flat[lay.rot_flat[3]] = sn
+    flat[lay.trans_flat] = params[lay.trans_param]
     for k in range(1, plan.lmax):
         cum[:, k] = cum[:, k - 1] @ cum[:, k]
-    seg, slot, kind = plan.moving
-    cols = np.zeros((len(kind), 2, 4))  # per moving motion: its axis (4-vector, 0 last) and point (1 last)
-    joint = slot < 0
-    cols[joint, 0, kind[joint] % 3] = 1.0  # a joint motion's axis is its own frame's, through its origin
-    cols[joint, 1, 3] = 1.0
-    c = ~joint
-    cols[c, 0] = cum[seg[c], slot[c], :, kind[c] % 3]
-    cols[c, 1] = cum[seg[c], slot[c], :, 3]
-    out = (cum[:, -1], cols)
+    cols = lay.cols.copy()  # per moving motion: its axis (4-vector, 0 last) and point (1 last)
+    cols[lay.which, 0] = cum[lay.seg, lay.slot, :, lay.axis]
+    cols[lay.which, 1] = cum[lay.seg, lay.slot, :, 3]
+    out = Constants(C=cum[:, -1], cols=cols, offsets=_values(plan.joint_param, params))
     plan._last[:] = [(key, out)]
     return out
 
 
 SMALL = 32
-"""Up to this many poses the joints' products are batched 4 x 4 products; above it each joint's
-motion mixes two columns of the frames (or adds one) and the segment's product is one BLAS call."""
+"""Up to this many poses the joints' products are batched 4 x 4 products; above it the frames are laid out by
+column (``Fc[j, i, n] = F[n][i, j]``), so that a joint's motion and the next segment's product are one BLAS call
+on contiguous rows of the poses."""
 
 
-def _moved(F: NDArray[np.float64], kind: int, v: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``F @ M(v)`` (N, 4, 4) for one elementary motion of kind ``kind`` and values ``v`` (N,), column by column."""
-    out = F.copy()
-    if kind < TRANS_X:
-        a, b = _PAIRS[kind % 3]
-        c, s = np.cos(v)[:, None], np.sin(v)[:, None]
-        out[:, :, a] = c * F[:, :, a] + s * F[:, :, b]
-        out[:, :, b] = c * F[:, :, b] - s * F[:, :, a]
-    else:
-        out[:, :, 3] += F[:, :, kind % 3] * v[:, None]
-    return out
+_EYE_BY_COLUMN = np.eye(4)[:, :, None]
+
+
+def _by_column(
+    plan: Plan, k: Constants, v: NDArray[np.float64], starts: bool
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    """:func:`segment_frames` for many poses: the tool frames and start frames laid out by column,
+    (4, 4, N) and (n_seg, 4, 4, N), from the joints' values ``v`` (N, rows).
+
+    A joint's motion ``A0 + cos v Ac + sin v As + v Av`` acts on the frames by column as one product of the
+    used bases (transposed, stacked) with them, then the sum weighted by ``cos v``, ``sin v`` or ``v``; without
+    start frames, the next segment's product is folded into the bases (:meth:`Constants.through`)."""
+    N = v.shape[0]
+    cs = {1: np.cos(v.T), 2: np.sin(v.T), 3: v.T}  # (rows, N)
+    Fc = k.C[0].T[:, :, None].repeat(N, axis=2).reshape(4, 4 * N)
+    Ec = np.empty((plan.n_seg, 4, 4 * N)) if starts else None
+    if Ec is not None:
+        Ec[0] = _EYE_BY_COLUMN.repeat(N, axis=2).reshape(4, 4 * N)  # the world frame
+    stacks = plan.joint_stacks if starts else k.through(plan)
+    for j, use in enumerate(plan.joint_use):
+        out = _weighted(stacks[j] @ Fc, use, cs, j, N)
+        if Ec is not None:
+            Ec[j + 1] = out
+            Fc = k.C[j + 1].T @ out
+        else:
+            Fc = out
+    return Fc.reshape(4, 4, N), None if Ec is None else Ec.reshape(plan.n_seg, 4, 4, N)
+
+
+def _weighted(
+    Z: NDArray[np.float64], use: tuple[int, ...], cs: dict[int, NDArray[np.float64]], j: int, N: int
+) -> NDArray[np.float64]:
+    """``Z[0] + sum_b w_b Z[b]`` (4, 4 N) of the stacked products ``Z`` (4 u, 4 N), with ``w_b`` joint j's
+    cosine, sine or value per pose (``cs[b][j]``, (N,))."""
+    Z4 = Z.reshape(len(use), 4, 4, N)
+    out = Z4[0].copy()
+    for b, z in zip(use[1:], Z4[1:]):
+        out += z * cs[b][j]
+    return out.reshape(4, 4 * N)
+
+
+def _joint_transforms(plan: Plan, v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """The joints' motions (N, rows, 4, 4) at values ``v`` (N, rows): :func:`_transforms` with only the bases the
+    chain's joints use (no ``v Av`` term when every joint turns, no cos and sin when every joint slides)."""
+    if plan.layout is None or plan.layout.joint_terms == (0, 1, 2, 3):
+        return _transforms(plan.joint_bases, v)
+    v4 = v[..., None, None]
+    b = plan.joint_bases
+    if plan.layout.joint_terms == (0, 1, 2):
+        return b[0] + np.cos(v4) * b[1] + np.sin(v4) * b[2]
+    return b[0] + v4 * b[3]
 
 
 def segment_frames(
     plan: Plan, q_rows: NDArray[np.float64], params: NDArray[np.float64], starts: bool
-) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.float64]]:
-    """Tool frames (N, 4, 4), the segments' start frames (n_seg, N, 4, 4) when ``starts``, and the
-    motions' axes and points (Mv, 2, 4), of rows' joint values ``q_rows`` (N, rows)."""
-    C, cols = constants(plan, params)
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, Constants]:
+    """Tool frames (N, 4, 4), the segments' start frames laid out by column (n_seg, 4, 4, N: ``E[s, j, i, n]``
+    is element (i, j) of pose n's) when ``starts``, and the parameters' constants, of rows' joint values
+    ``q_rows`` (N, rows)."""
+    k = constants(plan, params)
+    C = k.C
     N = q_rows.shape[0]
-    v = _values(plan.joint_param, params) + q_rows  # (N, rows)
-    F = np.broadcast_to(C[0], (N, 4, 4))
-    E = np.empty((plan.n_seg, N, 4, 4)) if starts else None
-    if E is not None:
-        E[0] = np.eye(4)
-    if N <= SMALL:
-        Mj = _transforms(plan.joint_bases, v)  # (N, rows, 4, 4)
-        if E is None:
-            H = Mj @ C[1:]
-            for j in range(plan.n_seg - 1):
-                F = F @ H[:, j]
-            return F, None, cols
+    v = k.offsets + q_rows  # (N, rows)
+    if N > SMALL:
+        Fc, Ec = _by_column(plan, k, v, starts)
+        return Fc.transpose(2, 1, 0), Ec, k
+    F = C[None, 0].repeat(N, axis=0)  # (N, 4, 4): the same products as a broadcast, without broadcast_to's cost
+    Mj = _joint_transforms(plan, v)  # (N, rows, 4, 4)
+    if not starts:
+        H = Mj @ C[1:]
         for j in range(plan.n_seg - 1):
-            E[j + 1] = F @ Mj[:, j]
-            F = E[j + 1] @ C[j + 1]
-        return F, E, cols
-    for j, kind in enumerate(plan.joint_kind.tolist()):
-        Ej = _moved(np.asarray(F), kind, v[:, j])
-        if E is not None:
-            E[j + 1] = Ej
-        F = (Ej.reshape(-1, 4) @ C[j + 1]).reshape(N, 4, 4)
-    return F, E, cols
+            F = F @ H[:, j]
+        return F, None, k
+    E = np.empty((plan.n_seg, N, 4, 4))
+    E[0] = np.eye(4)
+    for j in range(plan.n_seg - 1):
+        E[j + 1] = F @ Mj[:, j]
+        F = E[j + 1] @ C[j + 1]
+    return F, E.transpose(0, 3, 2, 1), k
 
 
-def columns(
-    plan: Plan, F: NDArray[np.float64], E: NDArray[np.float64], cols: NDArray[np.float64], rows: int
-) -> NDArray[np.float64]:
-    """Every moving motion's Jacobian column (Mv, N, rows): position rows ``u x (p - o)`` or ``u``, then
-    (``rows`` 6) the angular rate ``u`` or 0, from the start frames ``E`` (n_seg, N, 4, 4) and the motions' axes and points ``cols`` (Mv, 2, 4)."""
-    n_seg, N = E.shape[:2]
-    Et = E[:, :, :3].transpose(0, 3, 1, 2).reshape(n_seg, 4, N * 3)
-    Y = np.empty((len(cols), 2, N, 3))  # every moving motion's axis and point in the world frame, per pose
-    for s in range(n_seg):
-        k0, k1 = int(plan.bounds[s]), int(plan.bounds[s + 1])
-        if k1 > k0:
-            Y[k0:k1] = (cols[k0:k1].reshape(-1, 4) @ Et[s]).reshape(k1 - k0, 2, N, 3)
-    return motion_columns(plan, Y[:, 0], Y[:, 1], F[:, :3, 3], rows)
+def columns(plan: Plan, F: NDArray[np.float64], E: NDArray[np.float64], k: Constants, rows: int) -> NDArray[np.float64]:
+    """Every moving motion's Jacobian column (Mv, rows, N): position rows ``u x (p - o)`` or ``u``, then
+    (``rows`` 6) the angular rate ``u`` or 0, from the tool frames ``F`` (N, 4, 4), the start frames ``E`` laid
+    out by column (n_seg, 4, 4, N) and the motions' axes and points (``k.cols``)."""
+    n_seg, N = E.shape[0], E.shape[-1]
+    Y = (k.spread(plan) @ E.reshape(n_seg * 4, 4 * N)).reshape(len(k.cols), 2, 4, N)  # world axes and points
+    return motion_columns(plan, Y[:, 0, :3], Y[:, 1, :3], F[:, :3, 3].T, rows)
 
 
 def motion_columns(
     plan: Plan, U: NDArray[np.float64], O: NDArray[np.float64], p: NDArray[np.float64], rows: int
 ) -> NDArray[np.float64]:
-    """Every moving motion's Jacobian column (Mv, N, rows) from its world axis ``U`` and point ``O`` (Mv, N, 3)
-    and the tool points ``p`` (N, 3): position rows ``u x (p - o)`` or ``u``, then (``rows`` 6) ``u`` or 0."""
-    N = p.shape[0]
+    """Every moving motion's Jacobian column (Mv, rows, N) from its world axis ``U`` and point ``O`` (Mv, 3, N)
+    and the tool points ``p`` (3, N): position rows ``u x (p - o)`` or ``u``, then (``rows`` 6) ``u`` or 0."""
     D = p[None] - O
-    G = np.empty((len(plan.rot), N, rows))
+    G = np.empty((len(plan.rot), rows, p.shape[1]))
     for i in range(3):
         a, b = (i + 1) % 3, (i + 2) % 3
-        G[:, :, i] = U[..., a] * D[..., b] - U[..., b] * D[..., a]
-    G[plan.trans, :, :3] = U[plan.trans]
+        np.subtract(U[:, a] * D[:, b], U[:, b] * D[:, a], out=G[:, i])
+    G[plan.trans, :3] = U[plan.trans]
     if rows == 6:
-        G[:, :, 3:] = U
-        G[plan.trans, :, 3:] = 0.0
+        G[:, 3:] = U
+        G[plan.trans, 3:] = 0.0
     return G
 
 
@@ -280,22 +413,27 @@ def assembled(
     joint_jac: bool,
 ) -> tuple[NDArray[np.float64] | None, NDArray[np.float64] | None]:
     """The parameter (N, rows, P) and joint (N, rows, n) Jacobians of the moving motions' columns ``G``
-    (Mv, N, rows): summed per parameter by the plan's incidence, plus the joint families' partials
+    (Mv, rows, N): summed per parameter by the plan's incidence, plus the joint families' partials
     ``moved`` (columns of q (K,), parameter positions (K,), factors (N, K)); ``rate`` is d value / d reading
     (None: 1, shape (n,) or (N, n))."""
-    Gj = G[plan.joint_cols]  # the joints' own columns (rows, N, rows)
+    Gj = G[plan.joint_cols]  # the joints' own columns (rows, r, N)
     Jp = Jq = None
-    N, r = G.shape[1:]
+    r, N = G.shape[1:]
     if param_jac:
-        Jp = np.ascontiguousarray((plan.incidence.T @ G.reshape(len(G), -1)).reshape(-1, N, r).transpose(1, 2, 0))
+        JT = (plan.incidence.T @ G.reshape(len(G), -1)).reshape(-1, r, N)  # (P, r, N)
         if moved is not None:  # a joint family's parameter moves its joint's value (a gain: by the reading)
             c, i, f = moved
-            add = (Gj[c] * f.T[:, :, None]).transpose(1, 2, 0)
-            if len(np.unique(i)) == len(i):
-                Jp[:, :, i] += add
+            add = Gj[c] * f.T[:, None, :]
+            if len(set(i.tolist())) == len(i):
+                JT[i] += add
             else:
-                np.add.at(Jp.transpose(2, 0, 1), i, add.transpose(2, 0, 1))  # repeated parameters add up
+                np.add.at(JT, i, add)  # repeated parameters add up
+        Jp = np.ascontiguousarray(JT.transpose(2, 1, 0))
     if joint_jac:
-        Jq = Gj.transpose(1, 2, 0)
-        Jq = Jq.copy() if rate is None else Jq * (rate[None, None, :] if rate.ndim == 1 else rate[:, None, :])
+        Jq = Gj.transpose(2, 1, 0)
+        Jq = (
+            np.ascontiguousarray(Jq)
+            if rate is None
+            else Jq * (rate[None, None, :] if rate.ndim == 1 else rate[:, None, :])
+        )
     return Jp, Jq
