@@ -10,7 +10,13 @@ inertia that is not positive definite or breaks the triangle inequality), which 
   :math:`J = U U^T`, :math:`U = e^{\alpha} [[e^{d_1}, s_{12}, s_{13}, t_1], [0, e^{d_2}, s_{23}, t_2],
   [0, 0, e^{d_3}, t_3], [0, 0, 0, 1]]`, so J is positive definite for every value of the 10 numbers
   (a positive mass, and an inertia about the centre that is positive definite and within the
-  triangle inequality);
+  triangle inequality); with the **margin** :math:`\epsilon` (:data:`MARGIN`) the pseudo-inertia is
+  :math:`U U^T + \epsilon\, e^{2\alpha} \operatorname{tr}(A A^T)\, \mathrm{diag}(1, 1, 1, 0)`, A the upper
+  3x3 block of :math:`U e^{-\alpha}`: the density's second moment about the centre, :math:`m (A A^T +
+  \epsilon \operatorname{tr}(A A^T) 1)`, is at least :math:`\epsilon/(1+\epsilon)` of its largest in every
+  direction, so the principal moments keep :math:`A + B - C \ge 2\epsilon/(1 + 3\epsilon)\, C` (a fit at
+  a thin rod's edge would otherwise meet the inequality only to rounding, and MuJoCo's exact check can
+  refuse it);
 * the viscous and Coulomb coefficients and the armature bounded below by 0; the offsets free;
 * a stated prior towards the plain fit's values (``regularisation``, relative to the data's mean
   information per scaled parameter): the directions the torques determine move with the data,
@@ -47,6 +53,9 @@ REGULARISATION = 0.05
 """Default weight of the prior towards the plain fit, relative to the data's mean information per parameter."""
 EIGEN_FLOOR = 1e-9
 """The start's projection floors each pseudo-inertia's eigenvalues at this fraction of its largest."""
+MARGIN = 1e-4
+"""epsilon: every link's second moment of mass about its centre is at least about this fraction of its trace in
+every direction (principal moments A + B - C >= 2e-4 C): strictly inside the rigid bodies, which MuJoCo accepts."""
 
 _Array = NDArray[np.float64]
 _UPPER = ((0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3))  # s12, s23, s13, t1, t2, t3
@@ -61,8 +70,11 @@ def _factor(theta: _Array) -> _Array:
     return np.exp(theta[0]) * U
 
 
-def _link_params(theta: _Array) -> tuple[_Array, _Array]:
-    """One link's 10 standard parameters and their derivative (10, 10) by its log-Cholesky numbers."""
+_E = np.diag([1.0, 1.0, 1.0, 0.0])
+
+
+def _link_params(theta: _Array, margin: float = MARGIN) -> tuple[_Array, _Array]:
+    """One link's 10 standard parameters and their derivative (10, 10) by its log-Cholesky numbers (module: margin)."""
     U = _factor(theta)
     dU = np.zeros((10, 4, 4))
     dU[0] = U
@@ -71,13 +83,23 @@ def _link_params(theta: _Array) -> tuple[_Array, _Array]:
     for k, (i, j) in enumerate(_UPPER):
         dU[4 + k, i, j] = np.exp(theta[0])
     dJ = dU @ U.T + U @ np.swapaxes(dU, 1, 2)
-    return from_pseudo_inertia(U @ U.T), from_pseudo_inertia(dJ).T
+    A = U[:3, :3]  # e^alpha times the unit-mass factor: margin * tr(A A^T) = margin * e^{2 alpha} tr(...)
+    J = U @ U.T + margin * float(np.sum(A * A)) * _E
+    dJ += margin * 2.0 * np.einsum("kij,ij->k", dU[:, :3, :3], A)[:, None, None] * _E
+    return from_pseudo_inertia(J), from_pseudo_inertia(dJ).T
 
 
-def _log_cholesky(phi: _Array) -> _Array:
-    """The log-Cholesky numbers (10,) of a link's parameters, its pseudo-inertia's eigenvalues floored first."""
+def _log_cholesky(phi: _Array, margin: float = MARGIN) -> _Array:
+    """The log-Cholesky numbers (10,) of a link's parameters: its pseudo-inertia's eigenvalues floored, then
+    the margin's term taken out (its second moment about the centre's eigenvalues floored at the margin)."""
     w, V = np.linalg.eigh(pseudo_inertia(phi))
     J = (V * np.maximum(w, EIGEN_FLOOR * max(float(w.max()), 1e-12))) @ V.T
+    m, h = J[3, 3], J[:3, 3]
+    S = (J[:3, :3] - np.outer(h, h) / m) / m  # A A^T + margin tr(A A^T) 1, of unit mass
+    T = float(np.trace(S)) / (1.0 + 3.0 * margin)
+    s, W = np.linalg.eigh(S - margin * T * np.eye(3))
+    S = (W * np.maximum(s, max(EIGEN_FLOOR * T, 1e-300))) @ W.T  # A A^T
+    J = np.block([[m * (S + np.outer(h, h) / m**2), h[:, None]], [h[None, :], np.array([[m]])]])
     flip = J[::-1, ::-1]
     U = np.linalg.cholesky(flip)[::-1, ::-1]  # upper triangular, J = U U^T
     a = np.log(U[3, 3])
@@ -108,6 +130,8 @@ class PhysicalFit:
         Per link (``link1`` ...): the smallest eigenvalue of its pseudo-inertia, plain and physical (kg m^2).
     regularisation : float
         Weight of the prior towards the plain fit (relative), as used.
+    margin : float
+        epsilon of the module (:data:`MARGIN`): how far inside the rigid bodies every link is kept.
     weights : ndarray, shape (n,)
         Per joint, 1 / noise sigma used to weigh the residuals (1 / (N m)).
     status : str
@@ -123,6 +147,7 @@ class PhysicalFit:
     active: tuple[str, ...]
     min_eigenvalues: dict[str, tuple[float, float]] = field(default_factory=dict)
     regularisation: float = REGULARISATION
+    margin: float = MARGIN
     weights: _Array = field(default_factory=lambda: np.ones(0))
     status: str = ""
 
@@ -135,6 +160,9 @@ class PhysicalFit:
             "active_constraints": list(self.active),
             "min_eigenvalues_kg_m2": {k: list(v) for k, v in self.min_eigenvalues.items()},
             "regularisation": self.regularisation,
+            "margin": self.margin,
+            "margin_rule": "each link's second moment of mass about its centre >= margin / (1 + margin) of its "
+            "largest in every direction (principal moments A + B - C >= 2 margin / (1 + 3 margin) C)",
             "weights": self.weights.tolist(),
             "status": self.status,
         }

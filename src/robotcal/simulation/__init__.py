@@ -32,8 +32,10 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
     )
     from robotcal.simulation._torques import (
         MAX_TORQUE_STEPS,
+        DynamicSpread,
         LogFormat,
         SimulatedTorques,
+        as_built_dynamics,
         simulate_torques,
     )
 
@@ -65,6 +67,8 @@ __all__ = [
     "as_built_truth",
     "study",
     "MAX_TORQUE_STEPS",
+    "DynamicSpread",
+    "as_built_dynamics",
     "LogFormat",
     "SimulatedTorques",
     "simulate_torques",

@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 from robotcal.core import DataError, MissingExtraError, ModelError, SimulationError
 from robotcal.io import ServoSettings, build_spec, write_torque_log
 from robotcal.measure import Drive, TorqueLog
-from robotcal.model import RobotModel
+from robotcal.model import INERTIA_FIELDS, RobotModel, standard_parameters, with_dynamics
 
 try:
     import mujoco
@@ -289,3 +289,66 @@ def _meta(model, trajectory, duration, dt, fric, servo, log, seed) -> dict[str, 
         "log": log.to_dict(),
         "seed": int(seed),
     }
+
+
+@dataclass(frozen=True, kw_only=True)
+class DynamicSpread:
+    """How an as-built arm's inertials and friction differ from the nominal ones (:func:`as_built_dynamics`).
+
+    Attributes
+    ----------
+    mass : float
+        Each link's mass is nominal times a uniform draw in [1 - mass, 1 + mass].
+    com : float
+        Each centre-of-mass coordinate moves by N(0, com), m.
+    inertia : float
+        Each link's inertia about its centre is nominal times a uniform draw in [1 - inertia, 1 + inertia]
+        (one factor per link: a rigid body's still).
+    viscous, coulomb, armature : tuple of float
+        Uniform ranges of each joint's viscous friction (N m s/rad), Coulomb friction (N m) and rotor
+        inertia (kg m^2). The offset ``fo`` is 0: MuJoCo has no joint attribute for it.
+    """
+
+    mass: float = 0.2
+    com: float = 0.01
+    inertia: float = 0.2
+    viscous: tuple[float, float] = (0.2, 1.0)
+    coulomb: tuple[float, float] = (0.1, 0.5)
+    armature: tuple[float, float] = (0.01, 0.1)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "mass_relative": self.mass,
+            "com_std_m": self.com,
+            "inertia_relative": self.inertia,
+            "viscous_nm_s_per_rad": list(self.viscous),
+            "coulomb_nm": list(self.coulomb),
+            "armature_kg_m2": list(self.armature),
+        }
+
+
+def as_built_dynamics(model: RobotModel, seed: int, spread: DynamicSpread = DynamicSpread()) -> RobotModel:
+    """A seeded as-built arm for a dynamics study: ``model`` with its dynamic families, every link's
+    inertial and every joint's friction drawn about the nominal (see :class:`DynamicSpread`).
+
+    The draws are, per link in order: mass factor, centre offset (3), inertia factor, viscous,
+    Coulomb, armature. The result is the simulated truth: give the estimator the nominal model.
+
+    Raises
+    ------
+    ModelError
+        If a link has no inertial (nothing to draw about), naming it.
+    """
+    _check_model(model)
+    rng = np.random.default_rng(seed)
+    values: dict[str, float] = {}
+    for i, j in enumerate(model.joints, start=1):
+        x = j.inertial
+        assert x is not None  # _check_model
+        m = x.mass * rng.uniform(1 - spread.mass, 1 + spread.mass)
+        c = np.asarray(x.com) + rng.normal(0.0, spread.com, 3)
+        six = np.asarray(x.inertia) * rng.uniform(1 - spread.inertia, 1 + spread.inertia)
+        values |= dict(zip([f"{f}{i}" for f in INERTIA_FIELDS], standard_parameters(m, c, six).tolist()))
+        fv, fc, ia = (rng.uniform(*r) for r in (spread.viscous, spread.coulomb, spread.armature))
+        values |= {f"fv{i}": float(fv), f"fc{i}": float(fc), f"fo{i}": 0.0, f"Ia{i}": float(ia)}
+    return with_dynamics(model).with_parameters(values)
