@@ -17,6 +17,7 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from robotcal.apps._common import EXIT_NOT_CONVERGED, EXIT_OK, _check_out, _locked, _noted, _robot, _shown
+from robotcal.apps._dynsim import physical_xml, simulate_options, simulated, write_dynamics_report, write_physical
 from robotcal.apps._logoptions import log_options, read_log
 from robotcal.core import DataError
 
@@ -37,8 +38,15 @@ def add_dynamics(sub: Any, model_options: Callable[[Any], None], output_options:
         "the predicted torques on its held-out end, and write the result folder (as robotcal identify does).",
     )
     model_options(dy)
-    dy.add_argument("--data", required=True, metavar="LOG", help="torque log CSV (robotcal simulate --kind torque)")
-    dy.add_argument("--out", required=True, metavar="DIR", help="result folder to write")
+    src = dy.add_mutually_exclusive_group(required=True)
+    src.add_argument("--data", metavar="LOG", help="torque log CSV (robotcal simulate --kind torque)")
+    src.add_argument(
+        "--simulate",
+        action="store_true",
+        help="run the whole case on the model's simulated as-built twin (inertials and friction drawn with --seed): "
+        "design an excitation, simulate it and a held-out trajectory in MuJoCo, identify, validate",
+    )
+    dy.add_argument("--out", metavar="DIR", help="result folder to write (needed with --data)")
     dy.add_argument("--force", action="store_true", help="replace an existing result folder")
     dy.add_argument(
         "--holdout",
@@ -47,20 +55,27 @@ def add_dynamics(sub: Any, model_options: Callable[[Any], None], output_options:
         metavar="F",
         help="fraction of the trajectory, at its end, held out (default: %(default)g)",
     )
-    dy.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the result's accuracy map (default: 0)")
+    dy.add_argument(
+        "--seed", type=int, default=0, metavar="S", help="seed of the twin and its logs with --simulate (default: 0)"
+    )
     dy.add_argument(
         "--physical",
         action="store_true",
         help="also fit physically consistent parameters (every link a rigid body, friction >= 0) and compare them",
     )
+    simulate_options(dy)
     log_options(dy)
     output_options(dy, "print the summary as JSON")
     dy.set_defaults(func=_cmd_dynamics)
 
 
 def _cmd_dynamics(args: argparse.Namespace, out: Console) -> int:
+    if args.simulate:
+        return simulated(args, out)
     if not 0 < args.holdout < 1:
         raise DataError(f"--holdout must be between 0 and 1 (a fraction of the trajectory), got {args.holdout:g}")
+    if args.out is None:
+        raise DataError("--out DIR is needed with --data: the result folder to write")
     _check_out(args.out, args.force)
     with _locked(args.out, args):
         c, summary = _dynamics(args, out)
@@ -74,7 +89,7 @@ def _cmd_dynamics(args: argparse.Namespace, out: Console) -> int:
 def _dynamics(args: argparse.Namespace, out: Console) -> tuple[Any, dict[str, Any]]:
     from robotcal.apps._progress import activity
     from robotcal.model import with_dynamics
-    from robotcal.workflow import calibrate
+    from robotcal.workflow import calibrate, torque_errors
 
     with activity(out, f"identifying the dynamics of {args.model}", **_shown(args)):
         model = _robot(args)
@@ -90,72 +105,26 @@ def _dynamics(args: argparse.Namespace, out: Console) -> tuple[Any, dict[str, An
             "held_out_samples": len(held),
             "held_out_from_s": float(held.time[0]) if held.time is not None else None,
         }
-        dyn["calibrated"] = _errors(c.calibrated, held)
+        dyn["calibrated"] = torque_errors(c.calibrated, held)
         ph = xml = None
         if args.physical:
             ph, xml, dyn["physical"] = _physical(with_dynamics(model), data.subset(c.poses.used), c, held)
         dyn["filter"] = dict(log.meta.get("filter", {}))
         summary = _write(args, c, model, data, dyn)
         if ph is not None:
-            _write_physical(args.out, ph.model, xml)
+            write_physical(args.out, ph.model, xml)
+        write_dynamics_report(args.out, summary)
     return c, summary
-
-
-def _errors(model: Any, held: Any) -> dict[str, Any]:
-    """Per joint, the RMS of measured minus predicted torque on ``held``, N m, and relative to the measured RMS."""
-    import numpy as np
-
-    from robotcal.kinematics import joint_torques
-
-    pred = joint_torques(model, held.q, held.qd, held.qdd)
-    rms = np.sqrt(np.mean((held.tau - pred) ** 2, axis=0))
-    ref = np.sqrt(np.mean(held.tau**2, axis=0))
-    names = list(held.joint_names) or list(model.joint_names)
-    return {
-        "joints": names,
-        "torque_rms": [float(v) for v in rms],
-        "relative_rms": [float(v) for v in rms / np.where(ref > 0, ref, 1.0)],
-    }
 
 
 def _physical(nominal: Any, fit: Any, c: Any, held: Any) -> tuple[Any, str | None, dict[str, Any]]:
     """The physically consistent fit on the fitted samples; its held-out errors, what bound and its files."""
-    from robotcal.core import MissingExtraError
     from robotcal.identification import physical_fit
+    from robotcal.workflow import physical_entry, torque_errors
 
     ph = physical_fit(nominal, fit, c.result)
-    said = {"active_constraints": list(ph.active), "regularisation": ph.regularisation, "status": ph.status}
-    try:
-        xml = _simulable_xml(ph.model)
-        files, notes = ["physical.yaml", "physical.xml"], []
-    except (ImportError, MissingExtraError, ValueError) as e:  # no MuJoCo, or MuJoCo refuses the model
-        why = " ".join(str(e).split())
-        xml, files, notes = None, ["physical.yaml"], [f"physical.xml is not written: MuJoCo says {why!r}"]
-    return ph, xml, {**_errors(ph.model, held), **said, "files": files, "notes": notes}
-
-
-def _simulable_xml(model: Any) -> str:
-    """The MJCF of ``model``, checked by compiling it in MuJoCo (ValueError with MuJoCo's message if refused)."""
-    import mujoco
-
-    from robotcal.io import mjcf_string
-
-    xml = mjcf_string(model)
-    mujoco.MjModel.from_xml_string(xml)  # its inertia check is exact; a fit at a rod's limit can fail it
-    return xml
-
-
-def _write_physical(folder: str, model: Any, xml: str | None) -> None:
-    """The physically consistent robot as ``physical.yaml`` (and ``physical.xml``, which MuJoCo compiled)."""
-    from pathlib import Path
-
-    import yaml
-
-    from robotcal.io import model_to_dict, write_text_atomic
-
-    write_text_atomic(Path(folder) / "physical.yaml", yaml.safe_dump(model_to_dict(model), sort_keys=False))
-    if xml is not None:
-        write_text_atomic(Path(folder) / "physical.xml", xml)
+    xml, files, notes = physical_xml(ph.model)
+    return ph, xml, {**physical_entry(ph, torque_errors(ph.model, held)), "files": files, "notes": notes}
 
 
 def _write(args: argparse.Namespace, c: Any, model: Any, data: Any, dyn: dict[str, Any]) -> dict[str, Any]:

@@ -18,12 +18,16 @@ inertia that is not positive definite or breaks the triangle inequality), which 
   a thin rod's edge would otherwise meet the inequality only to rounding, and MuJoCo's exact check can
   refuse it);
 * the viscous and Coulomb coefficients and the armature bounded below by 0; the offsets free;
-* a stated prior towards the plain fit's values (``regularisation``, relative to the data's mean
-  information per scaled parameter): the directions the torques determine move with the data,
-  the ones they do not (which the plain fit held at nominal) stay near the plain values unless a
-  constraint moves them. Without it a short trajectory's null directions are fitted to its noise.
+* a stated prior (``regularisation``, relative to the data's mean information per scaled
+  parameter) towards the plain fit in what the torques determine and towards the **nominal** robot
+  in what they do not: its mean is the plain fit's vector with its component in the weighted
+  regressor's null space replaced by the nominal's (the same torques, :math:`Y \bar\pi = Y \pi_{plain}`).
+  The plain vector itself holds the unidentifiable parameters at nominal but lets the base
+  parameters absorb their combinations, which is seldom a rigid body even when the truth is one;
+  the nominal's null-space part is a real arm's. Without a prior a short trajectory's null
+  directions are fitted to its noise.
 
-It starts from the plain fit projected onto the physical set (each pseudo-inertia's eigenvalues
+It starts from that mean projected onto the physical set (each pseudo-inertia's eigenvalues
 floored) and runs :func:`scipy.optimize.least_squares` (``trf``) with the analytic Jacobian
 (:math:`Y\, d\pi/d\theta`). The result reports which constraints bind: the links whose plain
 estimate was no rigid body's, and the friction coefficients that end at their bound.
@@ -50,7 +54,8 @@ from robotcal.model import (
 )
 
 REGULARISATION = 0.05
-"""Default weight of the prior towards the plain fit, relative to the data's mean information per parameter."""
+"""Default weight of the prior (the plain fit, nominal in the torques' null space), relative to the data's mean
+information per parameter."""
 EIGEN_FLOOR = 1e-9
 """The start's projection floors each pseudo-inertia's eigenvalues at this fraction of its largest."""
 MARGIN = 1e-4
@@ -120,7 +125,8 @@ class PhysicalFit:
     parameters : ndarray, shape (K,)
         Their values, SI.
     start : ndarray, shape (K,)
-        The plain fit's values it started from.
+        The prior's mean it started from (projected onto the rigid bodies): the plain fit's values, their
+        part in the torques' null space the nominal's.
     cost, plain_cost : float
         Weighted sum of squared torque residuals (per joint divided by its noise) of this fit and of the plain one.
     active : tuple of str
@@ -175,7 +181,7 @@ class _Problem:
     A: _Array  # (K, K): R of the QR factorisation of W Y (N n, K)
     b: _Array  # (K,): Q^T W tau
     prior: _Array  # (K,): weight of each parameter's prior row
-    mean: _Array  # (K,): the prior's mean (nominal)
+    mean: _Array  # (K,): the prior's mean (the plain fit, its null-space part the nominal's)
     links: int
     rest: float  # the part of |W tau|^2 no parameter explains
 
@@ -198,8 +204,12 @@ class _Problem:
         return np.vstack([self.A @ D, self.prior[:, None] * D])
 
 
+NULL_TOL = 1e-8
+"""A direction of the scaled, weighted regressor is in its null space below this times its largest singular value."""
+
+
 def _setup(
-    model: RobotModel, data: TorqueData, weights: _Array, friction: bool, reg: float, deadband: float, mean: _Array
+    model: RobotModel, data: TorqueData, weights: _Array, friction: bool, reg: float, deadband: float, plain: _Array
 ) -> _Problem:
     Y = torque_regressor(model, data.q, data.qd, data.qdd, friction=friction, deadband=deadband)
     A = (Y * weights[None, :, None]).reshape(-1, Y.shape[-1])
@@ -208,6 +218,10 @@ def _setup(
     rest = max(float(b @ b) - float(np.sum((Q.T @ b) ** 2)), 0.0)
     scales = np.array([model.parameter_scales[model.parameter_index(n)] for n in dynamic_names(model, friction)])
     info = np.sqrt(np.mean(np.sum((A * scales) ** 2, axis=0)))  # mean column norm of the scaled problem
+    _, sv, Vt = np.linalg.svd(R * scales)
+    N = Vt[int(np.sum(sv > NULL_TOL * sv[0])) :].T  # (K, K - rank): the torques' null space, scaled
+    nominal = inertial_parameters(model, friction)
+    mean = plain + scales * (N @ (N.T @ ((nominal - plain) / scales)))
     return _Problem(A=R, b=Q.T @ b, prior=reg * info / scales, mean=mean, links=len(model.joints), rest=rest)
 
 
@@ -232,8 +246,9 @@ def physical_fit(
         The plain fit (``identify(model, data, "inertia,friction")``): its values are the start and
         its per-joint noise estimates (``noise_sigmas``, ``tau1`` ...) weigh the residuals.
     regularisation : float
-        Weight of the prior towards the plain fit's values (``result``, else the nominal ones), relative
-        to the data's mean information per (scaled) parameter.
+        Weight of the prior, relative to the data's mean information per (scaled) parameter. Its mean
+        is the plain fit's values (``result``, else the nominal ones) with their part in the torques'
+        null space replaced by the nominal's (``model``'s values).
     deadband : float
         The Coulomb column's velocity dead-band (:func:`~robotcal.kinematics.torque_regressor`).
     max_evaluations : int
@@ -285,9 +300,9 @@ def _solve(
 ) -> PhysicalFit:
     L = prob.links
     lo, hi = _bounds(len(plain), L, friction)
-    x0 = plain.copy()
+    x0 = prob.mean.copy()
     for k in range(L):
-        x0[10 * k : 10 * k + 10] = _log_cholesky(plain[10 * k : 10 * k + 10])
+        x0[10 * k : 10 * k + 10] = _log_cholesky(prob.mean[10 * k : 10 * k + 10])
     x0 = np.clip(x0, lo, hi)
     with blas_threads(0):  # K x K problems: one thread (several only contend)
         sol = scipy.optimize.least_squares(
@@ -302,7 +317,7 @@ def _solve(
     active += [f"{names[10 * L + i]} >= 0" for i in np.flatnonzero(at_zero)]
     cost = lambda p: float(np.sum((prob.A @ p - prob.b) ** 2)) + prob.rest  # noqa: E731
     return PhysicalFit(
-        model=model.with_parameters(dict(zip(names, pi.tolist()))), names=names, parameters=pi, start=plain,
+        model=model.with_parameters(dict(zip(names, pi.tolist()))), names=names, parameters=pi, start=prob.mean,
         cost=cost(pi), plain_cost=cost(plain), active=tuple(active), regularisation=reg, weights=weights,
         min_eigenvalues={f"link{k + 1}": (float(before[k]), float(after[k])) for k in range(L)}, status=sol.message,
     )  # fmt: skip

@@ -28,6 +28,7 @@ import numpy as np
 from robotcal.core import DataError, MissingExtraError, display_unit, from_si, is_length
 from robotcal.identification import measurement_type
 from robotcal.io import check_derived_file, folder_lock, write_text_atomic
+from robotcal.report._dynamics import dynamics_sections
 from robotcal.report._plots import deflection_figure
 from robotcal.validation import NO_INTERVAL, VERDICTS, describe_noise, format_interval
 from robotcal.workflow import AccuracySummary, Bundle, CvPoint, ErrorComparison, Holdout, ResultSummary, read_bundle
@@ -254,6 +255,7 @@ def render_report(bundle: Bundle) -> str:
         parts += _validation(v)
     parts += _parameters(s)
     parts += _compliance(s.extra.get("compliance"), arrays)
+    parts += dynamics_sections(s, arrays, _table, _png, _img)
     parts += _identifiability(s)
     parts += _parameter_choice(s)
     parts += _fit_figures(s, arrays)

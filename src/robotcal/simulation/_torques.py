@@ -213,6 +213,16 @@ def _run(m, traj: Trajectory, every: int, samples: int, start: float, duration: 
     return out
 
 
+def _friction(n: int, viscous: ArrayLike, coulomb: ArrayLike, offset: ArrayLike) -> list[NDArray[np.float64]]:
+    """The friction options, one per joint (checked)."""
+    fric = [np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in (viscous, coulomb, offset)]
+    if any(not np.all(np.isfinite(f) & (f >= 0)) for f in fric[:2]) or not np.all(np.isfinite(fric[2])):
+        raise DataError(
+            "viscous= and coulomb= friction must be non-negative and offset= finite, one value or one per joint"
+        )
+    return fric
+
+
 def simulate_torques(
     model: RobotModel,
     trajectory: Trajectory,
@@ -220,6 +230,7 @@ def simulate_torques(
     duration: float,
     viscous: ArrayLike = 0.0,
     coulomb: ArrayLike = 0.0,
+    offset: ArrayLike = 0.0,
     log: LogFormat = LogFormat(),
     servo: ServoSettings = ServoSettings(),
     seed: int = 0,
@@ -236,6 +247,8 @@ def simulate_torques(
         s of motion, between the rests of ``log.rest``.
     viscous, coulomb : float or array_like, shape (n,)
         Joint friction: N m s/rad and N m (the simulated truth, stated in the meta).
+    offset : float or array_like, shape (n,)
+        A constant load torque per joint, N m (``fo``; no MuJoCo attribute): added to the logged torques.
     log : LogFormat
         Sample rate, jitter, noise, drive and rests of the log.
     servo : ServoSettings
@@ -248,29 +261,26 @@ def simulate_torques(
     ModelError
         If a link has no inertial, or the model has mimic joints.
     DataError
-        For bad options (naming them), or a trajectory of the wrong joints or beyond the position limits.
+        For bad options (naming them), or a trajectory of the wrong joints or beyond its position limits.
     """
     _check_model(model)
     n = model.n_joints
     if trajectory.n_joints != n:
         raise DataError(f"trajectory has {trajectory.n_joints} joints, model {model.name!r} has {n}")
-    fric = [np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in (viscous, coulomb)]
-    if any(not np.all(np.isfinite(f) & (f >= 0)) for f in fric):
-        raise DataError("viscous= and coulomb= friction must be non-negative, one value or one per joint")
+    fric = _friction(n, viscous, coulomb, offset)
     dt, every, samples = _steps(log, duration)
     _check_limits(model, trajectory, float(duration), every * dt)
     m = _compile(model, dt, servo, fric[0], fric[1])
     state = _run(m, trajectory, every, samples, float(log.rest[0]), float(duration))
-    time = np.arange(samples, dtype=float) * (every * dt)
+    state["tau"] = state["tau"] + fric[2]  # a constant load the drives overcome: the motion is the same
+    time, rng = np.arange(samples, dtype=float) * (every * dt), np.random.default_rng(seed)
     truth = TorqueLog(time, state["q"], state["tau"], model.joint_names, qd=state["qd"], qdd=state["qdd"])
-    rng = np.random.default_rng(seed)
     noise = np.broadcast_to(np.asarray(log.torque_noise, dtype=float), (n,))
     tau = state["tau"] + rng.standard_normal((samples, n)) * noise
     drive = log.drive or Drive.of(model.joint_names)
     position, effort = drive.to_log(state["q"], tau)
-    stamps: NDArray[np.float64] = time
-    if log.jitter:
-        stamps = np.maximum.accumulate(time + rng.uniform(0.0, float(log.jitter), samples))
+    jitter = rng.uniform(0.0, float(log.jitter), samples) if log.jitter else 0.0
+    stamps: NDArray[np.float64] = np.maximum.accumulate(time + jitter)
     meta = _meta(model, trajectory, duration, dt, fric, servo, log, seed)
     return SimulatedTorques(truth=truth.take(np.arange(samples), **meta), time=stamps, position=position, effort=effort, meta=meta)  # fmt: skip
 
@@ -283,7 +293,8 @@ def _meta(model, trajectory, duration, dt, fric, servo, log, seed) -> dict[str, 
         "timestep_s": dt,
         "duration_s": float(duration),
         "trajectory": trajectory.to_dict(),
-        "friction": {"viscous_nm_s_per_rad": fric[0].tolist(), "coulomb_nm": fric[1].tolist()},
+        "friction": {"viscous_nm_s_per_rad": fric[0].tolist(), "coulomb_nm": fric[1].tolist()}
+        | ({"offset_nm": fric[2].tolist()} if np.any(fric[2]) else {}),
         "servo": servo.to_dict(),
         "controller": "position servos plus inverse-dynamics feed-forward of the command",
         "log": log.to_dict(),

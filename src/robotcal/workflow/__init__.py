@@ -12,6 +12,14 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
     )
     from robotcal.workflow._calibrate import calibrate
     from robotcal.workflow._cluster import CONNECT_TIMEOUT, dask_runner
+    from robotcal.workflow._dynamics import (
+        DynamicsCase,
+        DynamicsPlan,
+        physical_entry,
+        simulable_xml,
+        simulated_dynamics,
+        torque_errors,
+    )
     from robotcal.workflow._pose_study import STATUS_CODES, StudyPlan, plan_study, run_chunk
     from robotcal.workflow._records import (
         AccuracySummary,
@@ -29,6 +37,12 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
 __getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
+    "DynamicsCase",
+    "DynamicsPlan",
+    "physical_entry",
+    "simulable_xml",
+    "simulated_dynamics",
+    "torque_errors",
     "CONNECT_TIMEOUT",
     "dask_runner",
     "STATUS_CODES",

@@ -49,6 +49,7 @@ from robotcal.kinematics import marker_points
 from robotcal.measure import Measurements
 from robotcal.model import RobotModel
 from robotcal.workflow._compliance import compliance_arrays
+from robotcal.workflow._dynamic_arrays import dynamics_arrays
 from robotcal.workflow._records import ResultSummary
 from robotcal.workflow._result import CalibrationResult
 
@@ -150,6 +151,7 @@ def bundle_files(
     amap = accuracy_map(result.model, result.result, accuracy_samples, seed=result.seed)
     summary["accuracy_map"] = amap.to_dict()
     arrays = _report_arrays(result, amap, data) | compliance_arrays(result, data, summary)  # a compliance family's map
+    arrays |= dynamics_arrays(result, data, summary)  # a dynamic identification's held-out torques
     return _files(result, summary, arrays), summary
 
 
