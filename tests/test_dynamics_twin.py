@@ -103,7 +103,9 @@ def test_base_values_of_the_plain_vector_are_its_base_estimates(case):
 
 @pytest.mark.slow
 def test_the_bundle_and_its_report_show_the_dynamics(case, tmp_path):
-    from robotcal.report import write_report
+    """The bundle's held-out torques and the report's dynamics sections (the whole report: the study below)."""
+    from robotcal.report._dynamics import dynamics_sections
+    from robotcal.report._html import _img, _png, _table
     from robotcal.workflow import read_bundle, write_bundle
 
     write_bundle(case.calibration, tmp_path / "r", case.data, sources={"dynamics": case.to_dict()})
@@ -112,7 +114,7 @@ def test_the_bundle_and_its_report_show_the_dynamics(case, tmp_path):
     assert b.arrays["dynamics_measured"].shape == (n, 6) == b.arrays["dynamics_physical"].shape
     rms = np.sqrt(np.mean((b.arrays["dynamics_measured"] - b.arrays["dynamics_predicted"]) ** 2, axis=0))
     np.testing.assert_allclose(rms, case.errors["calibrated"]["torque_rms"], rtol=1e-12)
-    doc = write_report(tmp_path / "r").read_text()
+    doc = "".join(dynamics_sections(b.summary, b.arrays, _table, _png, _img))
     for text in ("Dynamics: joint torques", "residual spectrum per joint", "Base parameters", "MJCF simulated again",
                  "Against the simulated truth", f"margin {MARGIN:g}"):  # fmt: skip
         assert text in doc, text

@@ -17,7 +17,6 @@ from robotcal.design import (
     limit_violations,
     optimise_excitation,
     random_excitation,
-    reference_columns,
     regressor_score,
     sample_times,
 )
@@ -117,18 +116,39 @@ def test_the_log_determinant_criterion(ur5e):
 
 @pytest.mark.study
 def test_optimised_excitation_is_five_times_better_conditioned_than_random(ur5e):
-    """UR5e, stand-in regressor of masses, principal inertias, friction and armature (29 base columns):
-    the optimised trajectory against the median of 5 random Fourier trajectories of the same length,
-    harmonics and limits (each scaled by one factor to its tightest limit)."""
-    reg, lim = MujocoRegressor(ur5e, first_moments=False), _limits(ur5e)
+    """UR5e, the joint-torque regressor of robotcal.kinematics (inertia and friction, 58 base columns): the
+    optimised trajectory against the median of 7 random Fourier trajectories of the same length, harmonics and
+    limits, scaled by one factor to the tightest limit (measured 11x to 13x) or each joint to its own (4.4x to
+    5.1x: the floor is the ratio of the gravity columns' norms to the viscous ones', see docs/torque-logs.md)."""
+    from robotcal.kinematics import torque_regressor
+    from robotcal.model import with_dynamics
+
+    nominal = with_dynamics(ur5e)
+
+    def reg(q, qd, qdd):
+        Y = torque_regressor(nominal, q, qd, qdd)
+        return Y.reshape(-1, Y.shape[-1])
+
+    lim = _limits(ur5e)
     d = optimise_excitation(reg, lim, duration=10.0, harmonics=5, samples=40, max_evaluations=1500, seed=0)
+    assert len(d.columns) == 58
     t = sample_times(10.0, 40)
-    cols = reference_columns(reg, lim, 50)
-    random = [
-        regressor_score(reg(*random_excitation(lim, base_frequency=0.1, harmonics=5, seed=s).evaluate(t))[:, cols])
-        for s in range(5)
-    ]
-    assert d.score * 5 <= np.median(random), (d.score, random)
+    random = {
+        fill: np.median(
+            [
+                regressor_score(
+                    reg(*random_excitation(lim, base_frequency=0.1, harmonics=5, seed=s, fill=fill).evaluate(t))[
+                        :, d.columns
+                    ]
+                )
+                for s in range(7)
+            ]
+        )
+        for fill in (False, True)
+    }
+    assert d.score * 5 <= random[False] and d.score * 4 <= random[True], (d.score, random)
+    dense = sample_times(10.0, 400)  # not a property of the 40 evaluation times only
+    assert regressor_score(reg(*d.trajectory.evaluate(dense))[:, d.columns]) <= 1.2 * d.score
     assert limit_violations(d.trajectory, lim) == []
     q, qd, qdd = d.trajectory.evaluate(np.linspace(0, 10, 20001))
     assert np.all(np.abs(qd) <= lim.velocity) and np.all(np.abs(qdd) <= lim.acceleration)

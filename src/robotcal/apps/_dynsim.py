@@ -105,6 +105,7 @@ def _write(args: argparse.Namespace, case: Any, model: Any) -> dict[str, Any]:
         )  # fmt: skip
     if case.physical is not None:
         write_physical(args.out, case.physical.model, xml)
+        summary["files"] = [*summary.get("files", []), *files]
     write_dynamics_report(args.out, summary)
     return summary
 
@@ -137,6 +138,12 @@ def _print(out: Console, case: Any, folder: str | None, summary: dict[str, Any])
         + "; identified "
         + ", ".join(f"{a:.3g}" for a in fv["identified"])
         + " N m s/rad",
+        highlight=False,
+    )
+    b = v["base_parameters"]
+    out.print(
+        f"Base parameters against the truth's combinations: {100 * b['within_2_std']:.3g} % within 2 standard errors "
+        f"(at most {b['max_abs_z']:.3g}); the errors of filtered, oversampled torques are correlated",
         highlight=False,
     )
     for note in case.notes:
