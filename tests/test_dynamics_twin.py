@@ -23,7 +23,7 @@ from robotcal.workflow import DynamicsPlan, simulable_xml, simulated_dynamics, t
 from robotcal.workflow._dynamic_arrays import base_values
 
 SIGMA = 0.2  # N m, the plan's default noise
-PLAN = DynamicsPlan(duration=5.0, sample_rate=500.0, design_evaluations=0, design_starts=1)  # cheap: no optimisation
+PLAN = DynamicsPlan(duration=5.0, sample_rate=500.0, decimate=12, design_evaluations=0, design_starts=1)  # cheap
 
 
 @pytest.fixture(scope="module")
@@ -162,3 +162,12 @@ def test_dynamics_simulate_writes_the_result_folder_and_report(tmp_path, capsys)
     assert "report.html" in summary["files"] and "Dynamics: joint torques" in (out / "report.html").read_text()
     assert main(["report", str(out)]) == 0  # robotcal report makes the same sections again
     assert "residual spectrum per joint" in (out / "report.html").read_text()
+
+
+@pytest.mark.study  # two more runs of the case
+def test_same_seed_same_result_and_another_seed_another_twin(case):
+    again = simulated_dynamics(load_builtin("ur5e"), seed=1, plan=PLAN, physical=True)
+    assert json.dumps(again.to_dict()) == json.dumps(case.to_dict())
+    other = simulated_dynamics(load_builtin("ur5e"), seed=2, plan=PLAN)
+    a, b = (c.validation["viscous_nm_s_per_rad"]["truth"] for c in (case, other))
+    assert a != b

@@ -35,7 +35,8 @@ def add_dynamics(sub: Any, model_options: Callable[[Any], None], output_options:
         help="identify inertia and friction from a joint-torque log",
         description="Read and filter a joint-torque log, identify the robot's inertial parameters and joint "
         "friction (base parameters, two-step weighted least squares) on the start of the trajectory, compare "
-        "the predicted torques on its held-out end, and write the result folder (as robotcal identify does).",
+        "the predicted torques on its held-out end, and write the result folder (as robotcal identify does) with "
+        "its report; or, with --simulate, run the whole case on the model's simulated as-built twin.",
     )
     model_options(dy)
     src = dy.add_mutually_exclusive_group(required=True)
@@ -53,10 +54,15 @@ def add_dynamics(sub: Any, model_options: Callable[[Any], None], output_options:
         type=float,
         default=DEFAULT_HOLDOUT,
         metavar="F",
-        help="fraction of the trajectory, at its end, held out (default: %(default)g)",
+        help="with --data: fraction of the trajectory, at its end, held out (default: %(default)g); --simulate "
+        "holds out a second trajectory",
     )
     dy.add_argument(
-        "--seed", type=int, default=0, metavar="S", help="seed of the twin and its logs with --simulate (default: 0)"
+        "--seed",
+        type=int,
+        default=0,
+        metavar="S",
+        help="seed of the result's accuracy map; with --simulate also of the twin, its logs and the design (default: 0)",
     )
     dy.add_argument(
         "--physical",

@@ -29,8 +29,9 @@ from robotcal.core import DataError
 if TYPE_CHECKING:
     from rich.console import Console
 
-SIMULATE_DECIMATE = 5
-"""``--decimate`` with ``--simulate`` when it is left at 1: the 1 kHz logs are fitted at 200 Hz (cut-off 10 Hz)."""
+SIMULATE_DECIMATE = 25
+"""``--decimate`` with ``--simulate`` when it is left at 1: the 1 kHz logs are fitted at 40 Hz, twice the 10 Hz
+cut-off (:class:`robotcal.workflow.DynamicsPlan`)."""
 
 _LOG_ONLY = ("effort_data", "sample_time", "time_tolerance", "log_angle_unit", "ratios", "coupling", "gains",
              "signs", "offsets", "exclude", "trim", "rest_velocity")  # fmt: skip

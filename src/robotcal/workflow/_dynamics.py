@@ -71,6 +71,8 @@ class DynamicsPlan:
     cutoff : float
         Hz, the filter's cut-off; ``decimate`` keeps every K-th filtered sample.
     decimate : int
+        25: 40 Hz from 1 kHz, twice the cut-off, so that neighbouring residuals are nearly independent
+        and the standard errors mean what they say (at 200 Hz they were about 2 times too small).
     design_samples, design_evaluations, design_starts : int
         The excitation design's evaluation times, regressor evaluations and random starts.
     spread : DynamicSpread
@@ -84,7 +86,7 @@ class DynamicsPlan:
     sample_rate: float = 1000.0
     noise: float = 0.2
     cutoff: float = 10.0
-    decimate: int = 5
+    decimate: int = 25
     design_samples: int = 40
     design_evaluations: int = 300
     design_starts: int = 3
