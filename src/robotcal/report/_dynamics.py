@@ -108,7 +108,7 @@ def _spectrum_figure(t: np.ndarray, residual: np.ndarray, joints: list[str], cut
     ax.set_xlabel("frequency [Hz]")
     ax.set_ylabel("residual PSD [(N m)$^2$/Hz]")
     ax.grid(alpha=0.3, which="both")
-    ax.legend(fontsize=7, ncol=4)
+    ax.legend(fontsize=7, ncol=4, loc="upper right")
     fig.tight_layout()
     return fig
 
