@@ -168,7 +168,12 @@ def _print(out: Console, summary: dict[str, Any], folder: str) -> None:
             out.print(f"Held-out torque RMS, {'plain' if key == 'calibrated' else 'physical'} fit: {rows}")
     if "physical" in dyn:
         bound = ", ".join(dyn["physical"]["active_constraints"]) or "none"
-        out.print(f"Physical fit: binding constraints {bound}; written as {', '.join(dyn['physical']['files'])}")
+        ph = dyn["physical"]
+        out.print(
+            f"Physical fit: binding constraints {bound}; margin {ph['margin']:g} inside the rigid bodies; prior "
+            f"weight {ph['regularisation']:g}, {ph['prior_rule']}; written as {', '.join(ph['files'])}",
+            highlight=False,
+        )
         for note in dyn["physical"]["notes"]:
             out.print(f"Note: {note}", highlight=False)
     out.print(f"Wrote {folder}: " + ", ".join(summary.get("files", []) + ["manifest.json"]), highlight=False)

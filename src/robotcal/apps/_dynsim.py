@@ -130,7 +130,12 @@ def _print(out: Console, case: Any, folder: str | None, summary: dict[str, Any])
             out.print(f"Held-out torque RMS, {label}: {_rows(case.errors[key], plan.noise)}", highlight=False)
     if case.physical is not None:
         bound = ", ".join(case.physical.active) or "none"
-        out.print(f"Physical fit: binding constraints {bound}; margin {case.physical.margin:g}", highlight=False)
+        ph = case.physical
+        out.print(
+            f"Physical fit: binding constraints {bound}; margin {ph.margin:g} inside the rigid bodies; prior weight "
+            f"{ph.regularisation:g}, {ph.to_dict()['prior_rule']}",
+            highlight=False,
+        )
     v = case.validation
     fv = v["viscous_nm_s_per_rad"]
     out.print(

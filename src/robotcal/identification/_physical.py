@@ -58,6 +58,8 @@ REGULARISATION = 0.05
 information per parameter."""
 EIGEN_FLOOR = 1e-9
 """The start's projection floors each pseudo-inertia's eigenvalues at this fraction of its largest."""
+PRIOR_RULE = "towards the plain fit in what the torques determine, the nominal robot in their null space"
+"""What the prior's mean is, as stated in results."""
 MARGIN = 1e-4
 """epsilon: every link's second moment of mass about its centre is at least about this fraction of its trace in
 every direction (principal moments A + B - C >= 2e-4 C): strictly inside the rigid bodies, which MuJoCo accepts."""
@@ -166,6 +168,7 @@ class PhysicalFit:
             "active_constraints": list(self.active),
             "min_eigenvalues_kg_m2": {k: list(v) for k, v in self.min_eigenvalues.items()},
             "regularisation": self.regularisation,
+            "prior_rule": PRIOR_RULE,
             "margin": self.margin,
             "margin_rule": "each link's second moment of mass about its centre >= margin / (1 + margin) of its "
             "largest in every direction (principal moments A + B - C >= 2 margin / (1 + 3 margin) C)",

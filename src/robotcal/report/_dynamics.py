@@ -148,7 +148,8 @@ def _parameters(s: ResultSummary, dyn: Mapping[str, Any], table: Any) -> list[st
                 else ""
             )
             + f"), viscous and Coulomb friction and armature &ge; 0. Binding constraints: {html.escape(bound)}. "
-            f"Prior weight {phys.get('regularisation')}; solver: {html.escape(str(phys.get('status', '')))}</p>"
+            f"Prior weight {phys.get('regularisation')}, {html.escape(str(phys.get('prior_rule', '')))}; solver: "
+            f"{html.escape(str(phys.get('status', '')))}</p>"
         )
     return parts
 

@@ -101,7 +101,7 @@ def _residuals(res: np.ndarray, outliers: list[int], used: list[int]) -> str:
     for a, label in enumerate("xyz" if res.shape[1] >= 3 else ["distance or plane gap"]):  # (N, 3) or (M, 1)
         axes[0].plot(k, res[:, a] * 1e3, ".", ms=4, label=label)
     axes[0].set_ylabel("residual per axis [mm]")
-    axes[0].legend(fontsize=8, ncol=3)
+    axes[0].legend(fontsize=8, ncol=3, loc="upper right")
     norm = np.linalg.norm(res[:, :3], axis=1) * 1e3
     axes[1].bar(k, norm, color="tab:gray")
     pos = {p: i for i, p in enumerate(used)}

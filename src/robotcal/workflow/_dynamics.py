@@ -178,7 +178,7 @@ class DynamicsCase:
 def physical_entry(ph: PhysicalFit, errors: dict[str, Any]) -> dict[str, Any]:
     """The ``dynamics.physical`` entry of ``result.json``: held-out ``errors``, what bound, the margin and the values."""
     d = ph.to_dict()
-    keep = ("active_constraints", "regularisation", "margin", "margin_rule", "status", "parameters")
+    keep = ("active_constraints", "regularisation", "prior_rule", "margin", "margin_rule", "status", "parameters")
     return {**errors, **{k: d[k] for k in keep}}
 
 
