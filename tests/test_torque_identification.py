@@ -227,4 +227,4 @@ def test_physical_fit_of_a_short_low_excitation_trajectory(ur5e):
     held = torque_data(truth, count=500, seed=77, sigma=SIGMA, noise_seed=5)  # a rich trajectory held out
     err = lambda pi: np.sqrt(np.mean((held.tau - joint_torques(nominal, held.q, held.qd, held.qdd, dynamic=pi)) ** 2))  # noqa: E731
     assert err(ph.parameters) <= 1.1 * err(plain)
-    assert ph.to_dict()["active_constraints"] == list(ph.active) and ph.regularisation == 0.05
+    assert ph.to_dict()["active_constraints"] == list(ph.active) and ph.regularisation == 0.01

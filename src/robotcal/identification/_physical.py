@@ -19,12 +19,12 @@ inertia that is not positive definite or breaks the triangle inequality), which 
   refuse it);
 * the viscous and Coulomb coefficients and the armature bounded below by 0; the offsets free;
 * a stated prior (``regularisation``, relative to the data's mean information per scaled
-  parameter) towards the plain fit in what the torques determine and towards the **nominal** robot
-  in what they do not: its mean is the plain fit's vector with its component in the weighted
-  regressor's null space replaced by the nominal's (the same torques, :math:`Y \bar\pi = Y \pi_{plain}`).
-  The plain vector itself holds the unidentifiable parameters at nominal but lets the base
-  parameters absorb their combinations, which is seldom a rigid body even when the truth is one;
-  the nominal's null-space part is a real arm's. Without a prior a short trajectory's null
+  parameter) whose mean is the **nominal** robot's inertials (the model's, e.g. its CAD values) and
+  the plain fit's friction: the directions the torques determine follow the data, the weakly
+  determined ones stay near a real arm's values. The plain vector itself is no good mean: it holds
+  the unidentifiable parameters at nominal but lets the base parameters absorb their combinations,
+  and is seldom a rigid body even when the truth is one. The nominal friction (often 0) is no good
+  mean either, while friction is always well determined. Without a prior a short trajectory's null
   directions are fitted to its noise.
 
 It starts from that mean projected onto the physical set (each pseudo-inertia's eigenvalues
@@ -53,12 +53,12 @@ from robotcal.model import (
     pseudo_inertia,
 )
 
-REGULARISATION = 0.05
-"""Default weight of the prior (the plain fit, nominal in the torques' null space), relative to the data's mean
+REGULARISATION = 0.01
+"""Default weight of the prior (nominal inertials, the plain fit's friction), relative to the data's mean
 information per parameter."""
 EIGEN_FLOOR = 1e-9
 """The start's projection floors each pseudo-inertia's eigenvalues at this fraction of its largest."""
-PRIOR_RULE = "towards the plain fit in what the torques determine, the nominal robot in their null space"
+PRIOR_RULE = "towards the nominal robot's inertials and the plain fit's friction"
 """What the prior's mean is, as stated in results."""
 MARGIN = 1e-4
 """epsilon: every link's second moment of mass about its centre is at least about this fraction of its trace in
@@ -127,8 +127,7 @@ class PhysicalFit:
     parameters : ndarray, shape (K,)
         Their values, SI.
     start : ndarray, shape (K,)
-        The prior's mean it started from (projected onto the rigid bodies): the plain fit's values, their
-        part in the torques' null space the nominal's.
+        The prior's mean it started from (projected onto the rigid bodies).
     cost, plain_cost : float
         Weighted sum of squared torque residuals (per joint divided by its noise) of this fit and of the plain one.
     active : tuple of str
@@ -184,7 +183,7 @@ class _Problem:
     A: _Array  # (K, K): R of the QR factorisation of W Y (N n, K)
     b: _Array  # (K,): Q^T W tau
     prior: _Array  # (K,): weight of each parameter's prior row
-    mean: _Array  # (K,): the prior's mean (the plain fit, its null-space part the nominal's)
+    mean: _Array  # (K,): the prior's mean (the nominal inertials, the plain fit's friction)
     links: int
     rest: float  # the part of |W tau|^2 no parameter explains
 
@@ -207,10 +206,6 @@ class _Problem:
         return np.vstack([self.A @ D, self.prior[:, None] * D])
 
 
-NULL_TOL = 1e-8
-"""A direction of the scaled, weighted regressor is in its null space below this times its largest singular value."""
-
-
 def _setup(
     model: RobotModel, data: TorqueData, weights: _Array, friction: bool, reg: float, deadband: float, plain: _Array
 ) -> _Problem:
@@ -221,10 +216,8 @@ def _setup(
     rest = max(float(b @ b) - float(np.sum((Q.T @ b) ** 2)), 0.0)
     scales = np.array([model.parameter_scales[model.parameter_index(n)] for n in dynamic_names(model, friction)])
     info = np.sqrt(np.mean(np.sum((A * scales) ** 2, axis=0)))  # mean column norm of the scaled problem
-    _, sv, Vt = np.linalg.svd(R * scales)
-    N = Vt[int(np.sum(sv > NULL_TOL * sv[0])) :].T  # (K, K - rank): the torques' null space, scaled
-    nominal = inertial_parameters(model, friction)
-    mean = plain + scales * (N @ (N.T @ ((nominal - plain) / scales)))
+    mean = plain.copy()
+    mean[: 10 * len(model.joints)] = inertial_parameters(model, friction)[: 10 * len(model.joints)]
     return _Problem(A=R, b=Q.T @ b, prior=reg * info / scales, mean=mean, links=len(model.joints), rest=rest)
 
 
@@ -250,8 +243,7 @@ def physical_fit(
         its per-joint noise estimates (``noise_sigmas``, ``tau1`` ...) weigh the residuals.
     regularisation : float
         Weight of the prior, relative to the data's mean information per (scaled) parameter. Its mean
-        is the plain fit's values (``result``, else the nominal ones) with their part in the torques'
-        null space replaced by the nominal's (``model``'s values).
+        is ``model``'s inertials and the plain fit's friction (``result``'s, else ``model``'s).
     deadband : float
         The Coulomb column's velocity dead-band (:func:`~robotcal.kinematics.torque_regressor`).
     max_evaluations : int
