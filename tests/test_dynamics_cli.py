@@ -57,7 +57,10 @@ def test_held_out_torque_rms_within_the_noise(log, tmp_path, capsys):
     held = held.subset(np.arange(len(held) - dyn["held_out_samples"], len(held)))
     nominal = np.sqrt(np.mean((held.tau - joint_torques(model, held.q, held.qd, held.qdd)) ** 2, axis=0))
     assert np.all(nominal > 1.5 * SIGMA) and np.all(rms < nominal / 3), (nominal, rms)
-    assert {"calibrated.yaml", "calibrated.urdf", "result.json"} <= set(summary["files"])
+    assert {"calibrated.yaml", "calibrated.urdf", "result.json", "report.html"} <= set(summary["files"])
+    report = (tmp_path / "r" / "report.html").read_text()  # the dynamics report, beside result.json
+    assert "Dynamics: joint torques" in report and "residual spectrum per joint" in report
+    assert "physically consistent fit" in report and f"margin {dyn['physical']['margin']:g}" in report
     # --physical: every link a rigid body, written as a model that loads with its inertials
     phys = dyn["physical"]
     assert np.all(np.array(phys["torque_rms"]) < nominal), (phys["torque_rms"], nominal)
