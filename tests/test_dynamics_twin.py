@@ -136,6 +136,8 @@ def test_dynamics_simulate_refuses_log_options_and_a_model_without_inertials(tmp
     code = main(["dynamics", "--model", "ur5e", "--simulate", "--ratios", "2", "--quiet"])
     err = capsys.readouterr().err
     assert code == 2 and "--ratios" in err and "--simulate makes its own log" in err and "Traceback" not in err
+    assert main(["dynamics", "--model", "ur5e", "--simulate", "--holdout", "0.5"]) == 2
+    assert "--holdout describe(s) a log read with --data" in capsys.readouterr().err
     assert main(["dynamics", "--model", "ur5e", "--data", str(tmp_path / "x.csv")]) == 2
     assert "--out DIR is needed with --data" in capsys.readouterr().err
     urdf = tmp_path / "arm.urdf"

@@ -54,8 +54,9 @@ def _plan(args: argparse.Namespace) -> Any:
     from robotcal.workflow import DynamicsPlan
 
     given = [f"--{k.replace('_', '-')}" for k in _LOG_ONLY if getattr(args, k, None) is not None]
-    if args.effort != "torque" or args.dead_band:
-        given += ["--effort"] if args.effort != "torque" else ["--dead-band"]
+    given += ["--effort"] if args.effort != "torque" else []
+    given += ["--dead-band"] if args.dead_band else []
+    given += ["--holdout"] if args.holdout != 0.3 else []  # the second trajectory is held out
     if given:
         raise DataError(f"{', '.join(given)} describe(s) a log read with --data; --simulate makes its own log")
     _check_number(args.duration, "--duration", "s")
