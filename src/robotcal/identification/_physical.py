@@ -10,14 +10,24 @@ inertia that is not positive definite or breaks the triangle inequality), which 
   :math:`J = U U^T`, :math:`U = e^{\alpha} [[e^{d_1}, s_{12}, s_{13}, t_1], [0, e^{d_2}, s_{23}, t_2],
   [0, 0, e^{d_3}, t_3], [0, 0, 0, 1]]`, so J is positive definite for every value of the 10 numbers
   (a positive mass, and an inertia about the centre that is positive definite and within the
-  triangle inequality);
+  triangle inequality); with the **margin** :math:`\epsilon` (:data:`MARGIN`) the pseudo-inertia is
+  :math:`U U^T + \epsilon\, e^{2\alpha} \operatorname{tr}(A A^T)\, \mathrm{diag}(1, 1, 1, 0)`, A the upper
+  3x3 block of :math:`U e^{-\alpha}`: the density's second moment about the centre, :math:`m (A A^T +
+  \epsilon \operatorname{tr}(A A^T) 1)`, is at least :math:`\epsilon/(1+\epsilon)` of its largest in every
+  direction, so the principal moments keep :math:`A + B - C \ge 2\epsilon/(1 + 3\epsilon)\, C` (a fit at
+  a thin rod's edge would otherwise meet the inequality only to rounding, and MuJoCo's exact check can
+  refuse it);
 * the viscous and Coulomb coefficients and the armature bounded below by 0; the offsets free;
-* a stated prior towards the plain fit's values (``regularisation``, relative to the data's mean
-  information per scaled parameter): the directions the torques determine move with the data,
-  the ones they do not (which the plain fit held at nominal) stay near the plain values unless a
-  constraint moves them. Without it a short trajectory's null directions are fitted to its noise.
+* a stated prior (``regularisation``, relative to the data's mean information per scaled
+  parameter) whose mean is the **nominal** robot's inertials (the model's, e.g. its CAD values) and
+  the plain fit's friction: the directions the torques determine follow the data, the weakly
+  determined ones stay near a real arm's values. The plain vector itself is no good mean: it holds
+  the unidentifiable parameters at nominal but lets the base parameters absorb their combinations,
+  and is seldom a rigid body even when the truth is one. The nominal friction (often 0) is no good
+  mean either, while friction is always well determined. Without a prior a short trajectory's null
+  directions are fitted to its noise.
 
-It starts from the plain fit projected onto the physical set (each pseudo-inertia's eigenvalues
+It starts from that mean projected onto the physical set (each pseudo-inertia's eigenvalues
 floored) and runs :func:`scipy.optimize.least_squares` (``trf``) with the analytic Jacobian
 (:math:`Y\, d\pi/d\theta`). The result reports which constraints bind: the links whose plain
 estimate was no rigid body's, and the friction coefficients that end at their bound.
@@ -43,10 +53,16 @@ from robotcal.model import (
     pseudo_inertia,
 )
 
-REGULARISATION = 0.05
-"""Default weight of the prior towards the plain fit, relative to the data's mean information per parameter."""
+REGULARISATION = 0.01
+"""Default weight of the prior (nominal inertials, the plain fit's friction), relative to the data's mean
+information per parameter."""
 EIGEN_FLOOR = 1e-9
 """The start's projection floors each pseudo-inertia's eigenvalues at this fraction of its largest."""
+PRIOR_RULE = "towards the nominal robot's inertials and the plain fit's friction"
+"""What the prior's mean is, as stated in results."""
+MARGIN = 1e-4
+"""epsilon: every link's second moment of mass about its centre is at least about this fraction of its trace in
+every direction (principal moments A + B - C >= 2e-4 C): strictly inside the rigid bodies, which MuJoCo accepts."""
 
 _Array = NDArray[np.float64]
 _UPPER = ((0, 1), (1, 2), (0, 2), (0, 3), (1, 3), (2, 3))  # s12, s23, s13, t1, t2, t3
@@ -61,8 +77,11 @@ def _factor(theta: _Array) -> _Array:
     return np.exp(theta[0]) * U
 
 
-def _link_params(theta: _Array) -> tuple[_Array, _Array]:
-    """One link's 10 standard parameters and their derivative (10, 10) by its log-Cholesky numbers."""
+_E = np.diag([1.0, 1.0, 1.0, 0.0])
+
+
+def _link_params(theta: _Array, margin: float = MARGIN) -> tuple[_Array, _Array]:
+    """One link's 10 standard parameters and their derivative (10, 10) by its log-Cholesky numbers (module: margin)."""
     U = _factor(theta)
     dU = np.zeros((10, 4, 4))
     dU[0] = U
@@ -71,13 +90,23 @@ def _link_params(theta: _Array) -> tuple[_Array, _Array]:
     for k, (i, j) in enumerate(_UPPER):
         dU[4 + k, i, j] = np.exp(theta[0])
     dJ = dU @ U.T + U @ np.swapaxes(dU, 1, 2)
-    return from_pseudo_inertia(U @ U.T), from_pseudo_inertia(dJ).T
+    A = U[:3, :3]  # e^alpha times the unit-mass factor: margin * tr(A A^T) = margin * e^{2 alpha} tr(...)
+    J = U @ U.T + margin * float(np.sum(A * A)) * _E
+    dJ += margin * 2.0 * np.einsum("kij,ij->k", dU[:, :3, :3], A)[:, None, None] * _E
+    return from_pseudo_inertia(J), from_pseudo_inertia(dJ).T
 
 
-def _log_cholesky(phi: _Array) -> _Array:
-    """The log-Cholesky numbers (10,) of a link's parameters, its pseudo-inertia's eigenvalues floored first."""
+def _log_cholesky(phi: _Array, margin: float = MARGIN) -> _Array:
+    """The log-Cholesky numbers (10,) of a link's parameters: its pseudo-inertia's eigenvalues floored, then
+    the margin's term taken out (its second moment about the centre's eigenvalues floored at the margin)."""
     w, V = np.linalg.eigh(pseudo_inertia(phi))
     J = (V * np.maximum(w, EIGEN_FLOOR * max(float(w.max()), 1e-12))) @ V.T
+    m, h = J[3, 3], J[:3, 3]
+    S = (J[:3, :3] - np.outer(h, h) / m) / m  # A A^T + margin tr(A A^T) 1, of unit mass
+    T = float(np.trace(S)) / (1.0 + 3.0 * margin)
+    s, W = np.linalg.eigh(S - margin * T * np.eye(3))
+    S = (W * np.maximum(s, max(EIGEN_FLOOR * T, 1e-300))) @ W.T  # A A^T
+    J = np.block([[m * (S + np.outer(h, h) / m**2), h[:, None]], [h[None, :], np.array([[m]])]])
     flip = J[::-1, ::-1]
     U = np.linalg.cholesky(flip)[::-1, ::-1]  # upper triangular, J = U U^T
     a = np.log(U[3, 3])
@@ -98,7 +127,7 @@ class PhysicalFit:
     parameters : ndarray, shape (K,)
         Their values, SI.
     start : ndarray, shape (K,)
-        The plain fit's values it started from.
+        The prior's mean it started from (projected onto the rigid bodies).
     cost, plain_cost : float
         Weighted sum of squared torque residuals (per joint divided by its noise) of this fit and of the plain one.
     active : tuple of str
@@ -108,6 +137,8 @@ class PhysicalFit:
         Per link (``link1`` ...): the smallest eigenvalue of its pseudo-inertia, plain and physical (kg m^2).
     regularisation : float
         Weight of the prior towards the plain fit (relative), as used.
+    margin : float
+        epsilon of the module (:data:`MARGIN`): how far inside the rigid bodies every link is kept.
     weights : ndarray, shape (n,)
         Per joint, 1 / noise sigma used to weigh the residuals (1 / (N m)).
     status : str
@@ -123,6 +154,7 @@ class PhysicalFit:
     active: tuple[str, ...]
     min_eigenvalues: dict[str, tuple[float, float]] = field(default_factory=dict)
     regularisation: float = REGULARISATION
+    margin: float = MARGIN
     weights: _Array = field(default_factory=lambda: np.ones(0))
     status: str = ""
 
@@ -135,6 +167,10 @@ class PhysicalFit:
             "active_constraints": list(self.active),
             "min_eigenvalues_kg_m2": {k: list(v) for k, v in self.min_eigenvalues.items()},
             "regularisation": self.regularisation,
+            "prior_rule": PRIOR_RULE,
+            "margin": self.margin,
+            "margin_rule": "each link's second moment of mass about its centre >= margin / (1 + margin) of its "
+            "largest in every direction (principal moments A + B - C >= 2 margin / (1 + 3 margin) C)",
             "weights": self.weights.tolist(),
             "status": self.status,
         }
@@ -147,7 +183,7 @@ class _Problem:
     A: _Array  # (K, K): R of the QR factorisation of W Y (N n, K)
     b: _Array  # (K,): Q^T W tau
     prior: _Array  # (K,): weight of each parameter's prior row
-    mean: _Array  # (K,): the prior's mean (nominal)
+    mean: _Array  # (K,): the prior's mean (the nominal inertials, the plain fit's friction)
     links: int
     rest: float  # the part of |W tau|^2 no parameter explains
 
@@ -171,7 +207,7 @@ class _Problem:
 
 
 def _setup(
-    model: RobotModel, data: TorqueData, weights: _Array, friction: bool, reg: float, deadband: float, mean: _Array
+    model: RobotModel, data: TorqueData, weights: _Array, friction: bool, reg: float, deadband: float, plain: _Array
 ) -> _Problem:
     Y = torque_regressor(model, data.q, data.qd, data.qdd, friction=friction, deadband=deadband)
     A = (Y * weights[None, :, None]).reshape(-1, Y.shape[-1])
@@ -180,6 +216,8 @@ def _setup(
     rest = max(float(b @ b) - float(np.sum((Q.T @ b) ** 2)), 0.0)
     scales = np.array([model.parameter_scales[model.parameter_index(n)] for n in dynamic_names(model, friction)])
     info = np.sqrt(np.mean(np.sum((A * scales) ** 2, axis=0)))  # mean column norm of the scaled problem
+    mean = plain.copy()
+    mean[: 10 * len(model.joints)] = inertial_parameters(model, friction)[: 10 * len(model.joints)]
     return _Problem(A=R, b=Q.T @ b, prior=reg * info / scales, mean=mean, links=len(model.joints), rest=rest)
 
 
@@ -204,8 +242,8 @@ def physical_fit(
         The plain fit (``identify(model, data, "inertia,friction")``): its values are the start and
         its per-joint noise estimates (``noise_sigmas``, ``tau1`` ...) weigh the residuals.
     regularisation : float
-        Weight of the prior towards the plain fit's values (``result``, else the nominal ones), relative
-        to the data's mean information per (scaled) parameter.
+        Weight of the prior, relative to the data's mean information per (scaled) parameter. Its mean
+        is ``model``'s inertials and the plain fit's friction (``result``'s, else ``model``'s).
     deadband : float
         The Coulomb column's velocity dead-band (:func:`~robotcal.kinematics.torque_regressor`).
     max_evaluations : int
@@ -257,9 +295,9 @@ def _solve(
 ) -> PhysicalFit:
     L = prob.links
     lo, hi = _bounds(len(plain), L, friction)
-    x0 = plain.copy()
+    x0 = prob.mean.copy()
     for k in range(L):
-        x0[10 * k : 10 * k + 10] = _log_cholesky(plain[10 * k : 10 * k + 10])
+        x0[10 * k : 10 * k + 10] = _log_cholesky(prob.mean[10 * k : 10 * k + 10])
     x0 = np.clip(x0, lo, hi)
     with blas_threads(0):  # K x K problems: one thread (several only contend)
         sol = scipy.optimize.least_squares(
@@ -274,7 +312,7 @@ def _solve(
     active += [f"{names[10 * L + i]} >= 0" for i in np.flatnonzero(at_zero)]
     cost = lambda p: float(np.sum((prob.A @ p - prob.b) ** 2)) + prob.rest  # noqa: E731
     return PhysicalFit(
-        model=model.with_parameters(dict(zip(names, pi.tolist()))), names=names, parameters=pi, start=plain,
+        model=model.with_parameters(dict(zip(names, pi.tolist()))), names=names, parameters=pi, start=prob.mean,
         cost=cost(pi), plain_cost=cost(plain), active=tuple(active), regularisation=reg, weights=weights,
         min_eigenvalues={f"link{k + 1}": (float(before[k]), float(after[k])) for k in range(L)}, status=sol.message,
     )  # fmt: skip

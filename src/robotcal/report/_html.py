@@ -28,6 +28,7 @@ import numpy as np
 from robotcal.core import DataError, MissingExtraError, display_unit, from_si, is_length
 from robotcal.identification import measurement_type
 from robotcal.io import check_derived_file, folder_lock, write_text_atomic
+from robotcal.report._dynamics import dynamics_sections
 from robotcal.report._plots import deflection_figure
 from robotcal.validation import NO_INTERVAL, VERDICTS, describe_noise, format_interval
 from robotcal.workflow import AccuracySummary, Bundle, CvPoint, ErrorComparison, Holdout, ResultSummary, read_bundle
@@ -100,7 +101,7 @@ def _residuals(res: np.ndarray, outliers: list[int], used: list[int]) -> str:
     for a, label in enumerate("xyz" if res.shape[1] >= 3 else ["distance or plane gap"]):  # (N, 3) or (M, 1)
         axes[0].plot(k, res[:, a] * 1e3, ".", ms=4, label=label)
     axes[0].set_ylabel("residual per axis [mm]")
-    axes[0].legend(fontsize=8, ncol=3)
+    axes[0].legend(fontsize=8, ncol=3, loc="upper right")
     norm = np.linalg.norm(res[:, :3], axis=1) * 1e3
     axes[1].bar(k, norm, color="tab:gray")
     pos = {p: i for i, p in enumerate(used)}
@@ -254,6 +255,7 @@ def render_report(bundle: Bundle) -> str:
         parts += _validation(v)
     parts += _parameters(s)
     parts += _compliance(s.extra.get("compliance"), arrays)
+    parts += dynamics_sections(s, arrays, _table, _png, _img)
     parts += _identifiability(s)
     parts += _parameter_choice(s)
     parts += _fit_figures(s, arrays)

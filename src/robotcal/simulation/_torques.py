@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 from robotcal.core import DataError, MissingExtraError, ModelError, SimulationError
 from robotcal.io import ServoSettings, build_spec, write_torque_log
 from robotcal.measure import Drive, TorqueLog
-from robotcal.model import RobotModel
+from robotcal.model import INERTIA_FIELDS, RobotModel, standard_parameters, with_dynamics
 
 try:
     import mujoco
@@ -213,6 +213,16 @@ def _run(m, traj: Trajectory, every: int, samples: int, start: float, duration: 
     return out
 
 
+def _friction(n: int, viscous: ArrayLike, coulomb: ArrayLike, offset: ArrayLike) -> list[NDArray[np.float64]]:
+    """The friction options, one per joint (checked)."""
+    fric = [np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in (viscous, coulomb, offset)]
+    if any(not np.all(np.isfinite(f) & (f >= 0)) for f in fric[:2]) or not np.all(np.isfinite(fric[2])):
+        raise DataError(
+            "viscous= and coulomb= friction must be non-negative and offset= finite, one value or one per joint"
+        )
+    return fric
+
+
 def simulate_torques(
     model: RobotModel,
     trajectory: Trajectory,
@@ -220,6 +230,7 @@ def simulate_torques(
     duration: float,
     viscous: ArrayLike = 0.0,
     coulomb: ArrayLike = 0.0,
+    offset: ArrayLike = 0.0,
     log: LogFormat = LogFormat(),
     servo: ServoSettings = ServoSettings(),
     seed: int = 0,
@@ -236,6 +247,8 @@ def simulate_torques(
         s of motion, between the rests of ``log.rest``.
     viscous, coulomb : float or array_like, shape (n,)
         Joint friction: N m s/rad and N m (the simulated truth, stated in the meta).
+    offset : float or array_like, shape (n,)
+        A constant load torque per joint, N m (``fo``; no MuJoCo attribute): added to the logged torques.
     log : LogFormat
         Sample rate, jitter, noise, drive and rests of the log.
     servo : ServoSettings
@@ -248,29 +261,26 @@ def simulate_torques(
     ModelError
         If a link has no inertial, or the model has mimic joints.
     DataError
-        For bad options (naming them), or a trajectory of the wrong joints or beyond the position limits.
+        For bad options (naming them), or a trajectory of the wrong joints or beyond its position limits.
     """
     _check_model(model)
     n = model.n_joints
     if trajectory.n_joints != n:
         raise DataError(f"trajectory has {trajectory.n_joints} joints, model {model.name!r} has {n}")
-    fric = [np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in (viscous, coulomb)]
-    if any(not np.all(np.isfinite(f) & (f >= 0)) for f in fric):
-        raise DataError("viscous= and coulomb= friction must be non-negative, one value or one per joint")
+    fric = _friction(n, viscous, coulomb, offset)
     dt, every, samples = _steps(log, duration)
     _check_limits(model, trajectory, float(duration), every * dt)
     m = _compile(model, dt, servo, fric[0], fric[1])
     state = _run(m, trajectory, every, samples, float(log.rest[0]), float(duration))
-    time = np.arange(samples, dtype=float) * (every * dt)
+    state["tau"] = state["tau"] + fric[2]  # a constant load the drives overcome: the motion is the same
+    time, rng = np.arange(samples, dtype=float) * (every * dt), np.random.default_rng(seed)
     truth = TorqueLog(time, state["q"], state["tau"], model.joint_names, qd=state["qd"], qdd=state["qdd"])
-    rng = np.random.default_rng(seed)
     noise = np.broadcast_to(np.asarray(log.torque_noise, dtype=float), (n,))
     tau = state["tau"] + rng.standard_normal((samples, n)) * noise
     drive = log.drive or Drive.of(model.joint_names)
     position, effort = drive.to_log(state["q"], tau)
-    stamps: NDArray[np.float64] = time
-    if log.jitter:
-        stamps = np.maximum.accumulate(time + rng.uniform(0.0, float(log.jitter), samples))
+    jitter = rng.uniform(0.0, float(log.jitter), samples) if log.jitter else 0.0
+    stamps: NDArray[np.float64] = np.maximum.accumulate(time + jitter)
     meta = _meta(model, trajectory, duration, dt, fric, servo, log, seed)
     return SimulatedTorques(truth=truth.take(np.arange(samples), **meta), time=stamps, position=position, effort=effort, meta=meta)  # fmt: skip
 
@@ -283,9 +293,73 @@ def _meta(model, trajectory, duration, dt, fric, servo, log, seed) -> dict[str, 
         "timestep_s": dt,
         "duration_s": float(duration),
         "trajectory": trajectory.to_dict(),
-        "friction": {"viscous_nm_s_per_rad": fric[0].tolist(), "coulomb_nm": fric[1].tolist()},
+        "friction": {"viscous_nm_s_per_rad": fric[0].tolist(), "coulomb_nm": fric[1].tolist()}
+        | ({"offset_nm": fric[2].tolist()} if np.any(fric[2]) else {}),
         "servo": servo.to_dict(),
         "controller": "position servos plus inverse-dynamics feed-forward of the command",
         "log": log.to_dict(),
         "seed": int(seed),
     }
+
+
+@dataclass(frozen=True, kw_only=True)
+class DynamicSpread:
+    """How an as-built arm's inertials and friction differ from the nominal ones (:func:`as_built_dynamics`).
+
+    Attributes
+    ----------
+    mass : float
+        Each link's mass is nominal times a uniform draw in [1 - mass, 1 + mass].
+    com : float
+        Each centre-of-mass coordinate moves by N(0, com), m.
+    inertia : float
+        Each link's inertia about its centre is nominal times a uniform draw in [1 - inertia, 1 + inertia]
+        (one factor per link: a rigid body's still).
+    viscous, coulomb, armature : tuple of float
+        Uniform ranges of each joint's viscous friction (N m s/rad), Coulomb friction (N m) and rotor
+        inertia (kg m^2). The offset ``fo`` is 0: MuJoCo has no joint attribute for it.
+    """
+
+    mass: float = 0.2
+    com: float = 0.01
+    inertia: float = 0.2
+    viscous: tuple[float, float] = (0.2, 1.0)
+    coulomb: tuple[float, float] = (0.1, 0.5)
+    armature: tuple[float, float] = (0.01, 0.1)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "mass_relative": self.mass,
+            "com_std_m": self.com,
+            "inertia_relative": self.inertia,
+            "viscous_nm_s_per_rad": list(self.viscous),
+            "coulomb_nm": list(self.coulomb),
+            "armature_kg_m2": list(self.armature),
+        }
+
+
+def as_built_dynamics(model: RobotModel, seed: int, spread: DynamicSpread = DynamicSpread()) -> RobotModel:
+    """A seeded as-built arm for a dynamics study: ``model`` with its dynamic families, every link's
+    inertial and every joint's friction drawn about the nominal (see :class:`DynamicSpread`).
+
+    The draws are, per link in order: mass factor, centre offset (3), inertia factor, viscous,
+    Coulomb, armature. The result is the simulated truth: give the estimator the nominal model.
+
+    Raises
+    ------
+    ModelError
+        If a link has no inertial (nothing to draw about), naming it.
+    """
+    _check_model(model)
+    rng = np.random.default_rng(seed)
+    values: dict[str, float] = {}
+    for i, j in enumerate(model.joints, start=1):
+        x = j.inertial
+        assert x is not None  # _check_model
+        m = x.mass * rng.uniform(1 - spread.mass, 1 + spread.mass)
+        c = np.asarray(x.com) + rng.normal(0.0, spread.com, 3)
+        six = np.asarray(x.inertia) * rng.uniform(1 - spread.inertia, 1 + spread.inertia)
+        values |= dict(zip([f"{f}{i}" for f in INERTIA_FIELDS], standard_parameters(m, c, six).tolist()))
+        fv, fc, ia = (rng.uniform(*r) for r in (spread.viscous, spread.coulomb, spread.armature))
+        values |= {f"fv{i}": float(fv), f"fc{i}": float(fc), f"fo{i}": 0.0, f"Ia{i}": float(ia)}
+    return with_dynamics(model).with_parameters(values)
