@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from robotcal.identification import type_of
 from robotcal.kinematics import joint_torques
-from robotcal.measure import TorqueData
 from robotcal.model import dynamic_names, inertial_parameters
 from robotcal.workflow._result import CalibrationResult
 
@@ -29,7 +29,7 @@ def dynamics_arrays(result: CalibrationResult, data: Any, summary: dict[str, Any
     nothing was held out."""
     dyn = summary.get("dynamics")
     held = list(result.poses.held_out)
-    if not isinstance(dyn, dict) or not isinstance(data, TorqueData) or not held:
+    if not isinstance(dyn, dict) or getattr(type_of(data), "kind", None) != "torque" or not held:
         return {}
     h = data.subset(held)
     t = h.time if h.time is not None else np.arange(len(h), dtype=float)
