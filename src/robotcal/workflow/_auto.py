@@ -10,12 +10,13 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
-from robotcal.core import DataError, generator
+from robotcal.core import DataError, blas_threads, generator
 from robotcal.identification import BASE_MARGIN, RANK_TOL, TIE_BREAK, identify, pose_groups
 from robotcal.kinematics import compile_chain, forward_kinematics, marker_jacobian
 from robotcal.measure import Measurements
 from robotcal.model import RobotModel
 from robotcal.params import ParameterSpace, parameter_groups, select_parameters
+from robotcal.workflow._fastcv import fold_errors, linear_applies, linearise
 from robotcal.workflow._result import position_errors
 
 CV_FOLDS = 5
@@ -138,27 +139,15 @@ def _auto(
     folds_cv = min(CV_FOLDS, fit_poses)
     if fit_poses < 2 * folds_cv or folds_cv < 2:
         raise DataError(f"parameters='auto' needs at least 10 fit poses for its cross-validation, got {fit_poses}")
-    sets = candidate_sets(start, fit, frames, held)
+    jac = _calibration_jacobian(start, fit)
+    sets = candidate_sets(start, fit, frames, held, jac)
     # A fold's fit needs MIN_REDUNDANCY equations per identifiable parameter to say anything
     dim = 6 if six_dof else 3
     train_rows = len(fit) - max(len(part) for part in _folds(fit, folds_cv, seed))
-    sizes = _base_sizes(start, fit, sets)
+    sizes = _base_sizes(start, fit, sets, jac)
     sets = [names for i, names in enumerate(sets) if i == 0 or sizes[i] * MIN_REDUNDANCY <= train_rows * dim]
-    squared: list[NDArray[np.float64]] = []
-    turned: list[tuple[NDArray[np.float64], float]] = []
-    starts = None
-    for step, names in enumerate(sets):
-        what = f"cross-validating {len(names)} parameters"
-        tell(step, len(sets) + 1, what)
-        fold = lambda k, s=step, w=what: tell(s, len(sets) + 1, f"{w}: fold {k + 1}/{folds_cv}")  # noqa: E731
-        try:
-            sq, turn, starts = _cv_errors(
-                start, fit, names, folds_cv, seed, starts, fold, **{k: v for k, v in opts.items() if k != "initial"}
-            )
-        except DataError:
-            break  # too many parameters for the folds' poses: stop growing
-        squared.append(sq)
-        turned.append(turn)
+    squared, turned, methods = _cross_validate(start, fit, sets, folds_cv, seed, opts, tell)
+    for names, sq, method in zip(sets, squared, methods):
         per_pose = np.bincount(groups, weights=sq)
         rms = float(np.sqrt(per_pose.mean()))
         se_mse = float(per_pose.std(ddof=1) / np.sqrt(per_pose.size))
@@ -169,6 +158,7 @@ def _auto(
                 "parameters": names,
                 "cv_rms_mm": rms * 1e3,
                 "cv_se_mm": se_mse / (2 * rms) * 1e3 if rms > 0 else 0.0,
+                "method": method,
             }
         )
     chosen, stats = _choose(_with_rotations(squared, turned), groups)
@@ -179,22 +169,84 @@ def _auto(
     return list(cv_curve[chosen]["parameters"])
 
 
-def _base_sizes(model: RobotModel, data: Measurements, sets: list[list[str]]) -> list[int]:
-    """How many parameters of each set the data can determine at the start (positions, scaled rank)."""
-    space, J = _calibration_jacobian(model, data)
+FAST_CV = True
+"""Cross-validate by the linearised folds of :mod:`robotcal.workflow._fastcv` where they apply (else refit)."""
+
+
+def _cross_validate(
+    start: RobotModel,
+    fit: Measurements,
+    sets: list[list[str]],
+    folds: int,
+    seed: int,
+    opts: dict[str, Any],
+    tell: Any,
+) -> tuple[list[NDArray[np.float64]], list[tuple[NDArray[np.float64], float]], list[str]]:
+    """Each set's out-of-fold squared position errors (N,), its orientation errors with their conversion
+    factor (see :func:`_cv_errors`) and how they were found: ``linearised`` at one fit of the largest set
+    (:mod:`robotcal.workflow._fastcv`), or ``refit`` fold by fold where that is not exact enough.
+
+    The sets that a fold's fit cannot take (a DataError: too many parameters for its poses) end the list.
+    """
+    kw = {k: v for k, v in opts.items() if k != "initial"}
+    exact = [False] * len(sets)
+    if FAST_CV and linear_applies(opts):
+        tell(0, len(sets) + 1, f"cross-validating {len(sets)} sets (one fit of {len(sets[-1])} parameters)")
+        try:
+            with blas_threads(len(fit) * 6 * len(sets[-1])):  # small dense QRs: threads cost more than they save
+                lin, exact = linearise(start, fit, sets, kw)
+                fast_sq, fast_turned = fold_errors(lin, _folds(fit, folds, seed))
+        except DataError:
+            exact = [False] * len(sets)  # the largest set cannot be fitted on these poses: refit, and stop growing
+    squared: list[NDArray[np.float64]] = []
+    turned: list[tuple[NDArray[np.float64], float]] = []
+    methods: list[str] = []
+    starts = None
+    for step, names in enumerate(sets):
+        if exact[step]:
+            squared.append(fast_sq[step])
+            turned.append((fast_turned[step], lin.factor))
+            methods.append("linearised")
+            continue
+        what = f"cross-validating {len(names)} parameters"
+        tell(step, len(sets) + 1, what)
+        fold = lambda k, s=step, w=what: tell(s, len(sets) + 1, f"{w}: fold {k + 1}/{folds}")  # noqa: E731
+        try:
+            sq, turn, starts = _cv_errors(start, fit, names, folds, seed, starts, fold, **kw)
+        except DataError:
+            break  # too many parameters for the folds' poses: stop growing
+        squared.append(sq)
+        turned.append(turn)
+        methods.append("refit")
+    return squared, turned, methods
+
+
+def _base_sizes(
+    model: RobotModel, data: Measurements, sets: list[list[str]], jac: tuple[ParameterSpace, NDArray] | None = None
+) -> list[int]:
+    """How many parameters of each set the data can determine at the start (positions, scaled rank); ``jac``:
+    :func:`_calibration_jacobian`'s. The sets are nested: the singular values of each are those of the
+    leading block of the largest one's QR factor."""
+    space, J = jac or _calibration_jacobian(model, data)
+    last = [space.index(n) for n in sets[-1]]
+    R = scipy.linalg.qr((J[:, :, last] * space.scales[last]).reshape(-1, len(last)), mode="r", check_finite=False)[0]
     sizes = []
     for names in sets:
-        idx = [space.index(n) for n in names]
-        s = np.linalg.svd((J[:, :, idx] * space.scales[idx]).reshape(-1, len(idx)), compute_uv=False)
+        s = np.linalg.svd(R[: len(names), : len(names)], compute_uv=False)
         sizes.append(int(np.sum(s > BASE_MARGIN * RANK_TOL * s[0])) if s.size and s[0] > 0 else 0)
     return sizes
 
 
 def candidate_sets(
-    model: RobotModel, data: Measurements, frames: list[str], held: Sequence[str] = ()
+    model: RobotModel,
+    data: Measurements,
+    frames: list[str],
+    held: Sequence[str] = (),
+    jac: tuple[ParameterSpace, NDArray[np.float64]] | None = None,
 ) -> list[list[str]]:
-    """Nested parameter sets for ``auto``: frames, + joint offsets, + the rest in pivoted-QR order (never ``held``)."""
-    space, J = _calibration_jacobian(model, data)
+    """Nested parameter sets for ``auto``: frames, + joint offsets, + the rest in pivoted-QR order (never ``held``);
+    ``jac``: :func:`_calibration_jacobian`'s, when computed already."""
+    space, J = jac or _calibration_jacobian(model, data)
     all_idx = [i for i in select_parameters(space, "all") if space.names[i] not in held]
     names = [space.names[i] for i in all_idx]
     A = (J[:, :, all_idx] * space.scales[all_idx]).reshape(-1, len(all_idx))

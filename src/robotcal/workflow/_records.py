@@ -409,7 +409,8 @@ class AccuracySummary(_Plain):
 @dataclass(frozen=True, kw_only=True)
 class CvPoint(_Plain):
     """One candidate set of ``parameters="auto"``: its size and names, cross-validated RMS and its
-    standard error (mm), whether it was chosen, and its excess squared error over the best (mm²)."""
+    standard error (mm), whether it was chosen, its excess squared error over the best (mm²) and how its
+    folds were found (``linearised`` at one fit of the largest set, or ``refit``: :mod:`robotcal.workflow._fastcv`)."""
 
     count: int
     parameters: tuple[str, ...]
@@ -418,6 +419,7 @@ class CvPoint(_Plain):
     chosen: bool = False
     excess_mse_mm2: float = 0.0
     excess_se_mm2: float = 0.0
+    method: str = "refit"
 
 
 @dataclass(frozen=True, kw_only=True)
