@@ -81,7 +81,8 @@ bench: $(VENV)/.installed
 	$(BIN)/python bench/noise_study.py
 	$(BIN)/python bench/pose_design_study.py
 	$(BIN)/python bench/robust_study.py
-	$(BIN)/python bench/auto_study.py
+	$(BIN)/python bench/auto_study.py --compare
+	$(BIN)/python bench/auto_bench.py
 	$(BIN)/python bench/csv_bench.py
 	$(BIN)/python bench/measurement_study.py
 	$(BIN)/python bench/threads_bench.py

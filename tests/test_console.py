@@ -201,7 +201,8 @@ def test_identify_prints_progress_lines_on_stderr_when_stdout_is_a_pipe(tmp_path
     assert json.loads(run.stdout)["status"] == "converged"  # stdout is the JSON document alone
     lines = run.stderr.splitlines()
     assert lines and all(re.fullmatch(r"calibrating ur5e: .+ \((step \d+/\d+, )?\d+ s\)", ln) for ln in lines), lines
-    assert any(re.search(r"cross-validating \d+ parameters: fold \d/5 \(step \d+/\d+, \d+ s\)", ln) for ln in lines)
+    # the linearised folds of auto take milliseconds: its one fit is what a line catches
+    assert any(re.search(r"cross-validating \d+ parameters(: .+)? \(step \d+/\d+, \d+ s\)", ln) for ln in lines)
     run = subprocess.run(
         [sys.executable, "-c", code, *argv[:-1], "--quiet", "--out", str(tmp_path / "q")],
         capture_output=True,

@@ -140,13 +140,14 @@ def _auto(
     if fit_poses < 2 * folds_cv or folds_cv < 2:
         raise DataError(f"parameters='auto' needs at least 10 fit poses for its cross-validation, got {fit_poses}")
     jac = _calibration_jacobian(start, fit)
-    sets = candidate_sets(start, fit, frames, held, jac)
-    # A fold's fit needs MIN_REDUNDANCY equations per identifiable parameter to say anything
     dim = 6 if six_dof else 3
-    train_rows = len(fit) - max(len(part) for part in _folds(fit, folds_cv, seed))
-    sizes = _base_sizes(start, fit, sets, jac)
-    sets = [names for i, names in enumerate(sets) if i == 0 or sizes[i] * MIN_REDUNDANCY <= train_rows * dim]
-    squared, turned, methods = _cross_validate(start, fit, sets, folds_cv, seed, opts, tell)
+    with blas_threads(len(fit) * dim * jac[1].shape[2]):  # small dense factorisations: threads cost more
+        sets = candidate_sets(start, fit, frames, held, jac)
+        # A fold's fit needs MIN_REDUNDANCY equations per identifiable parameter to say anything
+        train_rows = len(fit) - max(len(part) for part in _folds(fit, folds_cv, seed))
+        sizes = _base_sizes(start, fit, sets, jac)
+        sets = [names for i, names in enumerate(sets) if i == 0 or sizes[i] * MIN_REDUNDANCY <= train_rows * dim]
+        squared, turned, methods = _cross_validate(start, fit, sets, folds_cv, seed, opts, tell)
     for names, sq, method in zip(sets, squared, methods):
         per_pose = np.bincount(groups, weights=sq)
         rms = float(np.sqrt(per_pose.mean()))
@@ -191,11 +192,12 @@ def _cross_validate(
     kw = {k: v for k, v in opts.items() if k != "initial"}
     exact = [False] * len(sets)
     if FAST_CV and linear_applies(opts):
-        tell(0, len(sets) + 1, f"cross-validating {len(sets)} sets (one fit of {len(sets[-1])} parameters)")
+        largest = f"cross-validating {len(sets[-1])} parameters"
+        tell(0, len(sets) + 1, f"{largest}: one fit on every fit pose")
+        on_fold = lambda k: tell(0, len(sets) + 1, f"{largest}: fold {k + 1}/{folds}")  # noqa: E731
         try:
-            with blas_threads(len(fit) * 6 * len(sets[-1])):  # small dense QRs: threads cost more than they save
-                lin, exact = linearise(start, fit, sets, kw)
-                fast_sq, fast_turned = fold_errors(lin, _folds(fit, folds, seed))
+            lin, exact = linearise(start, fit, sets, kw)
+            fast_sq, fast_turned = fold_errors(lin, _folds(fit, folds, seed), on_fold)
         except DataError:
             exact = [False] * len(sets)  # the largest set cannot be fitted on these poses: refit, and stop growing
     squared: list[NDArray[np.float64]] = []

@@ -32,7 +32,7 @@ given ``initial`` refit every set.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -42,7 +42,9 @@ from numpy.typing import NDArray
 from robotcal.identification import (
     BASE_MARGIN,
     RANK_TOL,
+    PriorState,
     analyze_jacobian,
+    estimate_prior,
     identify,
     initial_prior,
     measurement_model,
@@ -54,6 +56,9 @@ from robotcal.model import RobotModel
 LINEAR_TOL = 0.02
 """A set's linearised cross-validation is used when its full-data solution's residuals, by the model itself,
 are within this RMS of the linear model's, relative to their own RMS (and at least the noise); else it is refitted."""
+
+SIGMA_FLOOR = 1e-9
+"""Smallest whitened noise level a fold's prior estimate takes (the rows are whitened by the fit's noise)."""
 
 REFIT_OPTIONS = ("weights", "covariance", "initial")
 """identify options under which every set is refitted fold by fold (besides a robust ``loss``)."""
@@ -77,7 +82,14 @@ class Linearised:
     scales : ndarray, shape (K,)
         The columns' parameter scales, SI.
     rows : ndarray, shape (K,)
-        The prior rows of the scaled, whitened problem, ``scale / (factor tau)``; 0 where the prior is flat.
+        The prior rows of the scaled, whitened problem, ``scale / (factor tau)``, with the factors of the fit
+        on every pose; 0 where the prior is flat.
+    belief : PriorState
+        The prior each fold estimates its own factors from (starting at the fit's).
+    names : list of str, shape (K,)
+    known : float or None
+        The whitened noise level when it is not estimated with the prior (1: each quantity whitened by its own
+        noise, or the noise given), else None.
     base : list of ndarray of int
         Per candidate set, its base columns (indices into the K columns).
     factor : float
@@ -90,6 +102,9 @@ class Linearised:
     idx: list[int]
     scales: NDArray[np.float64]
     rows: NDArray[np.float64]
+    belief: PriorState
+    names: list[str]
+    known: float | None
     base: list[NDArray[np.intp]]
     factor: float
 
@@ -136,17 +151,21 @@ def linearise(
     R = scipy.linalg.qr(A.reshape(-1, len(idx)), mode="r", check_finite=False)[0]
     base = [_base_columns(A, R, idx, names, len(s), groups, opts.get("rank_tol", RANK_TOL)) for s in sets]
     pos, ori = res.noise_sigmas.get("position"), res.noise_sigmas.get("orientation")
+    belief = initial_prior(opts.get("prior", "estimated"), space, opts.get("param_scales"), space.nominal)
+    # the folds' estimates start from the fit's factors (where they end barely depends on it, and sooner)
+    found = {f: v.get("factor", 1.0) for f, v in res.prior.get("families", {}).items()}
+    belief = replace(belief, factors={f: found.get(f, v) for f, v in belief.factors.items()})
+    known = 1.0 if opts.get("noise_sigma") is not None or groups else None  # whitened: its noise is 1
     lin = Linearised(
-        A=A, y=y, sigma=sigma, idx=idx, scales=scales, rows=_prior_rows(res, space, idx, opts), base=base,
-        factor=(pos / ori) ** 2 if pos and ori else 0.0,
+        A=A, y=y, sigma=sigma, idx=idx, scales=scales, rows=_prior_rows(res, belief, space, idx), belief=belief,
+        names=names, known=known, base=base, factor=(pos / ori) ** 2 if pos and ori else 0.0,
     )  # fmt: skip
     return lin, _exact_enough(lin, meas, chain, space.nominal)
 
 
-def _prior_rows(res: Any, space: Any, idx: list[int], opts: dict[str, Any]) -> NDArray[np.float64]:
+def _prior_rows(res: Any, belief: PriorState, space: Any, idx: list[int]) -> NDArray[np.float64]:
     """The prior rows ``scale / (factor tau)`` (K,) of the columns ``idx`` with the factors the fit ``res``
     estimated, in the problem whitened by its noise; 0 where the prior is flat or off."""
-    belief = initial_prior(opts.get("prior", "estimated"), space, opts.get("param_scales"), space.nominal)
     families = res.prior.get("families", {})
     tau = belief.tau[idx]
     factor = np.array([families.get(belief.families[i], {}).get("factor", 1.0) for i in idx])
@@ -210,13 +229,30 @@ def _exact_enough(lin: Linearised, meas: Any, chain: Any, nominal: NDArray[np.fl
 
 class _Solver:
     """The linear fits on the rows of some poses: one QR of their rows over every column, then each set's
-    solution from the leading rows of its factor and its prior rows."""
+    solution from the leading rows of its factor and its prior rows.
 
-    def __init__(self, lin: Linearised, poses: NDArray[np.intp]) -> None:
+    ``own_prior``: the prior's factors estimated on these poses (on the largest set's base columns, by
+    :func:`~robotcal.identification.estimate_prior`, as identify does at its solution), so that a fold's
+    held-out poses never inform its prior; else the rows of the fit on every pose (``lin.rows``)."""
+
+    def __init__(self, lin: Linearised, poses: NDArray[np.intp], own_prior: bool = False) -> None:
         K = lin.A.shape[2]
-        self.lin = lin
-        Q, self.R = np.linalg.qr(lin.A[poses].reshape(-1, K))
-        self.g = Q.T @ lin.y[poses].reshape(-1)
+        self.lin, self.rows = lin, lin.rows
+        J, y = lin.A[poses].reshape(-1, K), lin.y[poses].reshape(-1)
+        Q, self.R = np.linalg.qr(J)
+        self.g = Q.T @ y
+        if own_prior and lin.belief.active:
+            b = lin.base[-1]
+            idx = [lin.idx[j] for j in b]
+            state = estimate_prior(
+                lin.belief, J[:, b], y, idx, lin.scales[b], [lin.names[j] for j in b],
+                sigma_known=lin.known, sigma_floor=SIGMA_FLOOR,
+            )  # fmt: skip
+            scaled = np.zeros(K)
+            scaled[b] = state.rows(idx) * lin.scales[b]
+            rest = np.setdiff1d(np.arange(K), b)  # held in the largest set: its fit's prior
+            scaled[rest] = lin.rows[rest]
+            self.rows = scaled
 
     def solve(self, b: NDArray[np.intp]) -> NDArray[np.float64]:
         """The solution (scaled units) on the columns ``b`` (the others held at the start)."""
@@ -224,7 +260,7 @@ class _Solver:
             return np.zeros(0)
         k = int(b.max()) + 1
         # the rows of Q^T y beyond the first k add a constant to |y - J u|^2 on these columns
-        M = np.vstack([self.R[:k, b], np.diag(self.lin.rows[b])])
+        M = np.vstack([self.R[:k, b], np.diag(self.rows[b])])
         return _least_squares(M, np.concatenate([self.g[:k], np.zeros(b.size)]))
 
 
@@ -235,15 +271,17 @@ def _least_squares(M: NDArray[np.float64], rhs: NDArray[np.float64]) -> NDArray[
 
 
 def fold_errors(
-    lin: Linearised, parts: list[NDArray[np.intp]]
+    lin: Linearised, parts: list[NDArray[np.intp]], on_fold: Any = None
 ) -> tuple[list[NDArray[np.float64]], list[NDArray[np.float64]]]:
     """Every set's out-of-fold squared position errors (N,), m^2, and squared orientation errors (N,), rad^2
     (zeros without orientations): each fold's poses predicted by the linear fit to the others (``parts``: the
-    folds' rows)."""
+    folds' rows; ``on_fold(k)`` is called as fold k starts)."""
     N, d, _ = lin.A.shape
     err = np.zeros((len(lin.base), N, d))
     for k, test in enumerate(parts):
-        solver = _Solver(lin, np.concatenate([p for j, p in enumerate(parts) if j != k]))
+        if on_fold is not None:
+            on_fold(k)
+        solver = _Solver(lin, np.concatenate([p for j, p in enumerate(parts) if j != k]), own_prior=True)
         for i, b in enumerate(lin.base):
             err[i][test] = (lin.y[test] - lin.A[test][:, :, b] @ solver.solve(b)) * lin.sigma
     squared = [np.sum(e[:, :3] ** 2, axis=1) for e in err]
