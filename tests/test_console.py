@@ -190,7 +190,8 @@ def test_identify_prints_progress_lines_on_stderr_when_stdout_is_a_pipe(tmp_path
     """A pipe, as in CI: plain lines on stderr, the JSON on stdout untouched (the period shortened)."""
     write_native(tmp_path / "m.npz", _points(), UR5E)
     code = (
-        "import sys, robotcal.apps._progress as p; p.PERIOD_S = 0.05; from robotcal.apps.cli import main; "
+        "import sys, robotcal.apps._progress as p; p.PERIOD_S, p._TICK_S = 0.02, 0.005; "
+        "from robotcal.apps.cli import main; "
         "sys.exit(main(sys.argv[1:]))"
     )
     argv = ["identify", "--model", "ur5e", "--data", str(tmp_path / "m.npz"), "--params", "auto", "--json"]
@@ -201,7 +202,7 @@ def test_identify_prints_progress_lines_on_stderr_when_stdout_is_a_pipe(tmp_path
     assert json.loads(run.stdout)["status"] == "converged"  # stdout is the JSON document alone
     lines = run.stderr.splitlines()
     assert lines and all(re.fullmatch(r"calibrating ur5e: .+ \((step \d+/\d+, )?\d+ s\)", ln) for ln in lines), lines
-    # the linearised folds of auto take milliseconds: its one fit is what a line catches
+    # auto's linearised cross-validation takes a tenth of a second: the period and the tick are shortened to see it
     assert any(re.search(r"cross-validating \d+ parameters(: .+)? \(step \d+/\d+, \d+ s\)", ln) for ln in lines)
     run = subprocess.run(
         [sys.executable, "-c", code, *argv[:-1], "--quiet", "--out", str(tmp_path / "q")],

@@ -503,8 +503,11 @@ def _parameter_choice(s: ResultSummary) -> list[str]:
         "<h2>Parameter choice (cross-validation)</h2>",
         _img(_cv(s.cv_curve), "Cross-validated RMS error against the number of parameters"),
         _table(
-            ["parameters", "CV RMS [mm]", "standard error [mm]", "chosen"],
-            [[r.count, f"{r.cv_rms_mm:.4g}", f"{r.cv_se_mm:.3g}", "yes" if r.chosen else ""] for r in s.cv_curve],
+            ["parameters", "CV RMS [mm]", "standard error [mm]", "chosen", "folds"],
+            [
+                [r.count, f"{r.cv_rms_mm:.4g}", f"{r.cv_se_mm:.3g}", "yes" if r.chosen else "", r.method]
+                for r in s.cv_curve
+            ],
             left=0,
         ),
     ]

@@ -139,9 +139,9 @@ def _auto(
     folds_cv = min(CV_FOLDS, fit_poses)
     if fit_poses < 2 * folds_cv or folds_cv < 2:
         raise DataError(f"parameters='auto' needs at least 10 fit poses for its cross-validation, got {fit_poses}")
-    jac = _calibration_jacobian(start, fit)
     dim = 6 if six_dof else 3
-    with blas_threads(len(fit) * dim * jac[1].shape[2]):  # small dense factorisations: threads cost more
+    with blas_threads(len(fit) * dim * len(ParameterSpace.from_model(start))):  # small: threads cost more
+        jac = _calibration_jacobian(start, fit)
         sets = candidate_sets(start, fit, frames, held, jac)
         # A fold's fit needs MIN_REDUNDANCY equations per identifiable parameter to say anything
         train_rows = len(fit) - max(len(part) for part in _folds(fit, folds_cv, seed))
