@@ -6,9 +6,8 @@ before with a few more columns, in pivoted-QR order. Refitting every set on ever
 Here instead:
 
 1. The largest set is fitted once, non-linearly, on every fit pose (:func:`~robotcal.identification.identify`
-   with the options given). Its noise scales (per quantity) whiten the rows, and the family factors
-   its prior estimated give every parameter its prior standard deviation :math:`\lambda_f \tau_j`
-   (one prior for every set and fold, where a refit would estimate it again on each).
+   with the options given). Its noise scales (per quantity) whiten the rows; each parameter's prior
+   standard deviation is :math:`\lambda_f \tau_j` (its scale times its family's factor).
 2. The model is linearised there: :math:`r(\varphi) \approx r_0 - J (\varphi - \varphi_0)`. With
    :math:`u` the offset from the start (the registered nominal, the prior's mean), every set solves
    the same ridge problem on its own columns,
@@ -19,7 +18,10 @@ Here instead:
 4. Per fold, one QR of the training rows over every column, in the sets' order. A set's columns are
    the first ``k``, so the leading ``k`` rows of ``R`` carry everything its fit needs: its solution is
    a least-squares problem of ``k`` rows (``R[:k]`` on its base columns, ``Q^T y``, and its diagonal
-   prior rows), and its held-out residuals are the held rows' ``y - J u``.
+   prior rows), and its held-out residuals are the held rows' ``y - J u``. The prior's factors are
+   estimated once per fold, on its training rows and the largest set (as identify estimates them at
+   its solution), so that a fold's held-out poses never inform its prior; a refit would estimate them
+   again for each set, which is where the two differ most (``tests/test_fastcv.py``).
 
 The linearisation is *exact enough* for a set when its solution on every fit pose, put through the
 model itself (one forward-kinematics call), leaves residuals within :data:`LINEAR_TOL` of the linear
@@ -39,6 +41,7 @@ import numpy as np
 import scipy.linalg
 from numpy.typing import NDArray
 
+from robotcal.core import DataError
 from robotcal.identification import (
     BASE_MARGIN,
     RANK_TOL,
@@ -133,6 +136,12 @@ def linearise(
         The nested candidate sets, smallest first.
     opts : dict
         identify's options (see :func:`linear_applies`).
+
+    Raises
+    ------
+    DataError
+        From identify (the largest set cannot be fitted on these poses), or a fit without a positive noise
+        level to whiten with: the caller refits every set then.
     """
     res = identify(start, fit, list(sets[-1]), **opts)
     space, phi = res.calibration_vector(start)
@@ -141,7 +150,9 @@ def linearise(
     r, J, _ = meas.jacobian(chain, phi)
     sigma = np.ones(meas.dim)
     for q, cols in meas.quantities.items():
-        sigma[cols] = res.noise_sigmas[q]
+        sigma[cols] = res.noise_sigmas.get(q, 0.0)
+    if not np.all(np.isfinite(sigma) & (sigma > 0)):  # nothing to whiten with: every set is refitted
+        raise DataError(f"no positive noise level to whiten the fit's residuals with: {res.noise_sigmas}")
     idx = [space.index(n) for n in sets[-1]]
     scales = space.scales[idx]
     A = J[:, :, idx] / sigma[None, :, None] * scales
