@@ -37,8 +37,13 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
     from robotcal.identification._physical import PhysicalFit, physical_fit
     from robotcal.identification._planes import fixes_no_scale, scale_length, scale_warning
     from robotcal.identification._point import pose_groups
-    from robotcal.identification._prior import PRIOR_MODES, PriorState, initial_prior, parse_param_scales
-    from robotcal.identification._prior import estimate as estimate_prior
+    from robotcal.identification._prior import (
+        PRIOR_MODES,
+        PriorState,
+        estimate_prior,
+        initial_prior,
+        parse_param_scales,
+    )
     from robotcal.identification._problem import LOSSES
     from robotcal.identification._protocol import MeasurementBase
     from robotcal.identification._registration import (

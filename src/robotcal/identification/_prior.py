@@ -426,6 +426,11 @@ def estimate(
     return replace(out, gamma=dict(zip(names, map(float, data_fractions(out, Js, idx, scales)))))
 
 
+estimate_prior = estimate
+"""The public name of :func:`estimate` (``robotcal.identification.estimate_prior``): the cross-validation of
+``parameters="auto"`` estimates each fold's prior with it."""
+
+
 def _best_evidence(
     G: NDArray[np.float64],
     h: NDArray[np.float64],
