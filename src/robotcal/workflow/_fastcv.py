@@ -259,11 +259,7 @@ class _Solver:
                 lin.belief, J[:, b], y, idx, lin.scales[b], [lin.names[j] for j in b],
                 sigma_known=lin.known, sigma_floor=SIGMA_FLOOR,
             )  # fmt: skip
-            scaled = np.zeros(K)
-            scaled[b] = state.rows(idx) * lin.scales[b]
-            rest = np.setdiff1d(np.arange(K), b)  # held in the largest set: its fit's prior
-            scaled[rest] = lin.rows[rest]
-            self.rows = scaled
+            self.rows = state.rows(lin.idx) * lin.scales  # the fold's factors for every column (0 where flat)
 
     def solve(self, b: NDArray[np.intp]) -> NDArray[np.float64]:
         """The solution (scaled units) on the columns ``b`` (the others held at the start)."""
