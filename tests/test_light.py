@@ -94,8 +94,10 @@ EXTRA_MODULES = (
     "robotcal.simulation._hold",
     "robotcal.simulation._torques",
     "robotcal.simulation._study",
+    "robotcal.workflow._dynamics",
 )
-"""The modules that are MuJoCo's (the simulation's contacts and study run the simulator); ``report`` is matplotlib's."""
+"""The modules that are MuJoCo's (the simulation's contacts and study run the simulator, and so does the
+simulated dynamics case of ``workflow._dynamics``); ``report`` is matplotlib's."""
 
 
 @pytest.mark.slow

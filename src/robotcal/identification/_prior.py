@@ -449,6 +449,11 @@ def _fractions(
     return np.clip(post.gamma, 0.0, 1.0) if post is not None else data_fractions(state, Js, idx, scales)
 
 
+estimate_prior = estimate
+"""The public name of :func:`estimate` (``robotcal.identification.estimate_prior``): the cross-validation of
+``parameters="auto"`` estimates each fold's prior with it."""
+
+
 def _best_evidence(
     G: NDArray[np.float64],
     h: NDArray[np.float64],
