@@ -295,6 +295,62 @@ def test_units_renamed_columns_and_the_drive(ur5e, tmp_path):
     assert np.allclose(L.time, t * 1e-3)
 
 
+def _untimed_files(tmp_path, theta, effort, rows=None):
+    """A real drive's export: positions and currents in two files, the same names, no time column."""
+    names = ",".join(f"Joint_{k}" for k in range(1, 7))
+    for name, v in (("pos.csv", theta), ("curr.csv", effort[:rows])):
+        (tmp_path / name).write_text(names + "\n" + "\n".join(",".join(f"{x:.15g}" for x in r) for r in v) + "\n")
+    return tmp_path / "pos.csv", tmp_path / "curr.csv"
+
+
+def test_two_files_without_a_time_column_are_read_at_the_sample_time(ur5e, tmp_path):
+    """The TX40 log's layout: motor positions and currents in two files named Joint_1.., rows at 5 kHz."""
+    t = np.arange(300) * 2e-4
+    q = 0.2 * np.sin(np.outer(t, np.arange(1, 7)))
+    tau = np.cos(np.outer(t, np.arange(1, 7)))
+    drive = Drive.of(ur5e.joint_names, **REAL)
+    theta, effort = drive.to_log(q, tau)
+    pos, cur = _untimed_files(tmp_path, theta, effort)
+    names = [f"Joint_{k}" for k in range(1, 7)]
+    cols = {"time": None, "position": names, "effort": names}
+    kw = dict(drive=drive, effort="current", effort_path=cur, columns=cols)
+    L = read_torque_log(pos, ur5e, sample_time=2e-4, **kw)
+    assert np.allclose(L.q, q, atol=1e-10) and np.allclose(L.tau, tau, atol=1e-10)
+    assert np.allclose(L.time, t, rtol=0, atol=1e-15) and L.meta["sample_time_s"] == 2e-4
+    assert "no time column" in L.meta["time"]
+    with pytest.raises(DataError, match=r"pos.csv: the log has no time column .* give sample_time="):
+        read_torque_log(pos, ur5e, **kw)
+    pos, cur = _untimed_files(tmp_path, theta, effort, rows=299)
+    with pytest.raises(DataError, match=r"pos.csv has 300 samples and .*curr.csv 299: .*same length"):
+        read_torque_log(pos, ur5e, sample_time=2e-4, **kw)
+
+
+def test_the_column_options_name_the_columns_of_an_untimed_log(ur5e, tmp_path):
+    """--time-column none, --position-columns and --effort-columns give read_torque_log's columns=."""
+    import argparse
+
+    from robotcal.apps._logoptions import log_options, read_log
+    from robotcal.apps._printing import cli_message
+
+    t = np.arange(400) * 1e-3
+    q = 0.2 * np.sin(np.outer(t, np.arange(1, 7)))
+    tau = np.cos(np.outer(t, np.arange(1, 7)))
+    pos, cur = _untimed_files(tmp_path, q, tau)
+    p = argparse.ArgumentParser()
+    log_options(p)
+    names = ",".join(f"Joint_{k}" for k in range(1, 7))
+    argv = ["--effort-data", str(cur), "--time-column", "none", "--position-columns", names, "--effort-columns"]
+    F = read_log(p.parse_args([*argv, names, "--sample-time", "1e-3", "--cutoff", "20"]), ur5e, str(pos))
+    inner = (F.time > 0.05) & (F.time < 0.35)
+    assert F.meta["sample_time_s"] == 1e-3 and np.allclose(F.q, q[np.rint(F.time * 1e3).astype(int)], atol=1e-4)
+    assert np.allclose(F.qd[inner], 0.2 * np.arange(1, 7) * np.cos(np.outer(F.time[inner], np.arange(1, 7))), atol=1e-3)
+    with pytest.raises(DataError, match="--effort-columns needs 6 column names, one per joint"):
+        read_log(p.parse_args([*argv, "Joint_1,Joint_2", "--sample-time", "1e-3"]), ur5e, str(pos))
+    with pytest.raises(DataError) as e:
+        read_log(p.parse_args([*argv, names]), ur5e, str(pos))
+    assert "no time column" in str(e.value) and "give --sample-time" in cli_message(str(e.value))
+
+
 @pytest.mark.slow
 def test_simulate_kind_torque_writes_a_real_looking_log(ur5e, tmp_path, capsys):
     """robotcal simulate --kind torque with a -48 ratio, a coupled wrist, currents, 5 kHz, jitter and rests;

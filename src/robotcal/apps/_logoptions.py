@@ -12,6 +12,7 @@ import argparse
 from typing import Any
 
 from robotcal.apps._torquesim import drive_options
+from robotcal.core import DataError
 
 DEFAULT_CUTOFF = 10.0
 """``--cutoff``, Hz: above an excitation's highest harmonic (robotcal excite prints it), below the noise."""
@@ -23,7 +24,16 @@ def log_options(p: argparse.ArgumentParser) -> None:
     g.add_argument(
         "--effort", default="torque", choices=["torque", "current"], help="what the efforts are (default: torque)"
     )
-    g.add_argument("--effort-data", metavar="FILE", help="efforts in a file of their own, with the same time column")
+    g.add_argument(
+        "--effort-data", metavar="FILE", help="efforts in a file of their own, with the same time column (or rows)"
+    )
+    g.add_argument(
+        "--time-column",
+        metavar="NAME",
+        help="name of the time column (default: time); 'none': the log has none, its rows are at --sample-time",
+    )
+    g.add_argument("--position-columns", metavar="C[,...]", help="names of the position columns, one per joint")
+    g.add_argument("--effort-columns", metavar="C[,...]", help="names of the effort columns, one per joint")
     g.add_argument(
         "--sample-time", type=float, metavar="S", help="nominal sample time, s: check the time column against it"
     )
@@ -61,6 +71,24 @@ def log_options(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _columns(args: argparse.Namespace, joints: list[str]) -> dict[str, Any] | None:
+    """The ``columns=`` of ``--time-column``, ``--position-columns`` and ``--effort-columns``, their counts checked."""
+    out: dict[str, Any] = {}
+    if args.time_column is not None:
+        out["time"] = None if args.time_column.strip().lower() == "none" else args.time_column.strip()
+    for group, flag in (("position", "--position-columns"), ("effort", "--effort-columns")):
+        value = getattr(args, flag[2:].replace("-", "_"))
+        if value is None:
+            continue
+        names = [c.strip() for c in value.split(",")]
+        if len(names) != len(joints) or not all(names):
+            raise DataError(
+                f"{flag} needs {len(joints)} column names, one per joint ({', '.join(joints)}), got {value!r}"
+            )
+        out[group] = names
+    return out or None
+
+
 def read_log(args: argparse.Namespace, model: Any, path: str) -> Any:
     """The filtered :class:`~robotcal.measure.TorqueLog` of the log ``path`` read with the options of :func:`log_options`."""
     from robotcal.io import read_torque_log
@@ -78,6 +106,7 @@ def read_log(args: argparse.Namespace, model: Any, path: str) -> Any:
         exclude=[j.strip() for j in args.exclude.split(",")] if args.exclude else (),
         time_unit=args.time_unit,
         angle_unit=args.log_angle_unit,
+        columns=_columns(args, model.joint_names),
     )
     return filter_log(
         log,

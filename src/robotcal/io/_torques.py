@@ -162,6 +162,9 @@ def _groups(
     if bad:
         raise DataError(f"columns=: unknown group {bad[0]!r}; the groups are time, position, velocity, effort")
     for g, cols in given.items():
+        if g == "time" and cols is None:  # no time column: the rows are evenly sampled at sample_time=
+            out[g] = []
+            continue
         cols = [str(c) for c in ([cols] if isinstance(cols, str) else cols)]
         want = 1 if g == "time" else len(names)
         if len(cols) != want:
@@ -171,13 +174,15 @@ def _groups(
     return out
 
 
-def _same_times(a: _Table, b: _Table, src: str, other: str) -> None:
-    """The position and effort files hold the same samples: as many rows, the same times."""
+def _same_times(a: _Table, b: _Table, src: str, other: str, timed: bool = True) -> None:
+    """The position and effort files hold the same samples: as many rows, the same times (if ``timed``)."""
     if len(a.vals) != len(b.vals):
         raise DataError(
             f"{src} has {len(a.vals)} samples and {other} {len(b.vals)}: the position and effort files must "
             "have the same length and sampling"
         )
+    if not timed:
+        return
     ta, tb = a.vals[:, 0], b.vals[:, 0]
     off = np.abs(ta - tb) > 1e-9 * np.maximum(1.0, np.abs(ta))
     if off.any():
@@ -205,8 +210,11 @@ def _assemble(
     names = model.joint_names
     n = len(names)
     sl = np.cumsum([0, *(len(groups[g]) for g in ("time", "position", "velocity") if g in groups)])
-    t = table.vals[:, 0] * TIME_UNITS[o.time_unit]
-    time, dt = _times(t, table.line, srcs[0], o.sample_time, o.time_tolerance)
+    if groups["time"]:
+        t = table.vals[:, 0] * TIME_UNITS[o.time_unit]
+        time, dt = _times(t, table.line, srcs[0], o.sample_time, o.time_tolerance)
+    else:  # no time column (read_torque_log checked that sample_time is given)
+        time, dt = np.arange(len(table.vals)) * float(o.sample_time or 0.0), float(o.sample_time or 0.0)
     A = ANGLE_UNITS[o.angle_unit or table.declared.get("angle", "rad")]
     unit = np.array([A if j.revolute else 1.0 for j in model.independent_joints])
     theta = table.vals[:, sl[1] : sl[2]] * unit
@@ -214,7 +222,7 @@ def _assemble(
     _all_zero(
         theta[:, logged], [groups["position"][k] for k in logged], [names[k] for k in logged], srcs[0], "position"
     )
-    e = np.full((len(t), n), np.nan)
+    e = np.full((len(time), n), np.nan)
     e[:, logged] = etable.vals[:, -len(logged) :] if logged else e[:, logged]
     _all_zero(e[:, logged], groups["effort"], [names[k] for k in logged], srcs[1], o.effort)
     q, tau = drive.from_log(theta, e)
@@ -230,10 +238,17 @@ def _assemble(
         "effort": o.effort,
         "drive": drive.to_dict(),
         "sample_time_s": dt,
-        "time": "nominal (sample_time=), the time column checked" if o.sample_time else "the time column",
+        "time": _time_source(bool(groups["time"]), o.sample_time),
         "excluded": list(excluded),
     }
     return TorqueLog(time, q, tau, names, qd=qd, excluded=excluded, meta=meta)
+
+
+def _time_source(timed: bool, sample_time: float | None) -> str:
+    """How the log's times were made, for its meta."""
+    if not timed:
+        return "rows at the nominal sample time (sample_time=): the log has no time column"
+    return "nominal (sample_time=), the time column checked" if sample_time else "the time column"
 
 
 def _check_options(
@@ -267,6 +282,18 @@ def _check_options(
     if angle_unit is not None and angle_unit not in ANGLE_UNITS:
         raise DataError(f"angle_unit= must be one of {', '.join(ANGLE_UNITS)}, got {angle_unit!r}")
     return drive
+
+
+def _tables(path: str | Path, effort_path: str | Path | None, g: dict[str, list[str]], limits: Limits | None):
+    """The position and effort tables (one table twice without ``effort_path``) and their sources."""
+    pos: dict[str, list[str]] = {k: g[k] for k in ("time", "position", "velocity") if k in g}
+    if effort_path is None:
+        table = _read(path, {**pos, "effort": g["effort"]}, limits)
+        return (table, table), (str(path), str(path))
+    tables = (_read(path, pos, limits), _read(effort_path, {"time": g["time"], "effort": g["effort"]}, limits))
+    srcs = (str(path), str(effort_path))
+    _same_times(*tables, *srcs, timed=bool(g["time"]))
+    return tables, srcs
 
 
 def read_torque_log(
@@ -308,7 +335,9 @@ def read_torque_log(
     columns : dict, optional
         Column names per group ``"time"`` (one), ``"position"``, ``"velocity"``, ``"effort"`` (one per
         joint, excluded ones included); default ``time``, ``q_<joint>``, no velocities, ``tau_<joint>``
-        or ``current_<joint>``.
+        or ``current_<joint>``. ``"time": None``: the log has no time column, its rows are evenly
+        sampled at ``sample_time`` (which is then needed), and ``effort_path``'s rows are paired by
+        order (the files must have as many rows).
     joint_limits : {"strict", "warn", "ignore"}
         As for :func:`robotcal.io.read_csv`.
 
@@ -319,14 +348,12 @@ def read_torque_log(
     """
     drive = _check_options(path, model, drive, effort, exclude, time_unit, angle_unit)
     g = _groups(model.joint_names, effort, columns, exclude)
-    pos: dict[str, list[str]] = {k: g[k] for k in ("time", "position", "velocity") if k in g}
-    if effort_path is None:
-        table = _read(path, {**pos, "effort": g["effort"]}, limits)
-        tables, srcs = (table, table), (str(path), str(path))
-    else:
-        tables = (_read(path, pos, limits), _read(effort_path, {"time": g["time"], "effort": g["effort"]}, limits))
-        srcs = (str(path), str(effort_path))
-        _same_times(*tables, *srcs)
+    if not g["time"] and not (sample_time is not None and np.isfinite(sample_time) and sample_time > 0):
+        raise DataError(
+            f"{path}: the log has no time column (columns= time None), so its rows need a nominal sample time: "
+            f"give sample_time= (s), got {sample_time!r}"
+        )
+    tables, srcs = _tables(path, effort_path, g, limits)
     opts = _Options(sample_time=sample_time, time_tolerance=time_tolerance, time_unit=time_unit, angle_unit=angle_unit, exclude=tuple(exclude), joint_limits=joint_limits, effort=effort)  # fmt: skip
     return _assemble(model, drive, tables, g, srcs, opts)
 
