@@ -98,6 +98,9 @@ bench: $(VENV)/.installed
 	@# Pinocchio is optional: a failure of the benchmark itself still fails `make bench`.
 	if $(BIN)/python -c 'import pinocchio' 2>/dev/null; then $(BIN)/python bench/pinocchio_bench.py; \
 	else echo "pinocchio not installed: pip install -e '.[bench]' for bench/pinocchio_bench.py"; fi
+	@# The real TX40 log (docs/dynamics.md, "A real arm's log") runs only when its public files are given.
+	if [ -n "$(TX40_DATA)" ]; then $(BIN)/python bench/tx40_real_log.py --data "$(TX40_DATA)"; \
+	else echo "TX40_DATA unset: make bench TX40_DATA=DIR runs bench/tx40_real_log.py on the public TX40 log"; fi
 
 clean:
 	rm -rf $(VENV) results build site *.egg-info src/*.egg-info
