@@ -318,8 +318,10 @@ def test_two_files_without_a_time_column_are_read_at_the_sample_time(ur5e, tmp_p
     assert np.allclose(L.q, q, atol=1e-10) and np.allclose(L.tau, tau, atol=1e-10)
     assert np.allclose(L.time, t, rtol=0, atol=1e-15) and L.meta["sample_time_s"] == 2e-4
     assert "no time column" in L.meta["time"]
-    with pytest.raises(DataError, match=r"pos.csv: the log has no time column .* give sample_time="):
+    with pytest.raises(DataError, match=r"pos.csv: the log has no time column, .* give sample_time="):
         read_torque_log(pos, ur5e, **kw)
+    with pytest.raises(DataError, match=r"time_tolerance= bounds the jitter of a time column, and the log has none"):
+        read_torque_log(pos, ur5e, sample_time=2e-4, time_tolerance=1e-4, **kw)
     pos, cur = _untimed_files(tmp_path, theta, effort, rows=299)
     with pytest.raises(DataError, match=r"pos.csv has 300 samples and .*curr.csv 299: .*same length"):
         read_torque_log(pos, ur5e, sample_time=2e-4, **kw)

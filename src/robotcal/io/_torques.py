@@ -244,6 +244,19 @@ def _assemble(
     return TorqueLog(time, q, tau, names, qd=qd, excluded=excluded, meta=meta)
 
 
+def _check_untimed(path: str | Path, sample_time: float | None, time_tolerance: float | None) -> None:
+    """A log without a time column needs its nominal sample time, and has no timestamps to jitter."""
+    if not (sample_time is not None and np.isfinite(sample_time) and sample_time > 0):
+        raise DataError(
+            f"{path}: the log has no time column, so its rows need a nominal sample time: give sample_time= (s), "
+            f"got {sample_time!r}"
+        )
+    if time_tolerance is not None:
+        raise DataError(
+            f"{path}: time_tolerance= bounds the jitter of a time column, and the log has none: leave it out"
+        )
+
+
 def _time_source(timed: bool, sample_time: float | None) -> str:
     """How the log's times were made, for its meta."""
     if not timed:
@@ -348,11 +361,8 @@ def read_torque_log(
     """
     drive = _check_options(path, model, drive, effort, exclude, time_unit, angle_unit)
     g = _groups(model.joint_names, effort, columns, exclude)
-    if not g["time"] and not (sample_time is not None and np.isfinite(sample_time) and sample_time > 0):
-        raise DataError(
-            f"{path}: the log has no time column (columns= time None), so its rows need a nominal sample time: "
-            f"give sample_time= (s), got {sample_time!r}"
-        )
+    if not g["time"]:
+        _check_untimed(path, sample_time, time_tolerance)
     tables, srcs = _tables(path, effort_path, g, limits)
     opts = _Options(sample_time=sample_time, time_tolerance=time_tolerance, time_unit=time_unit, angle_unit=angle_unit, exclude=tuple(exclude), joint_limits=joint_limits, effort=effort)  # fmt: skip
     return _assemble(model, drive, tables, g, srcs, opts)
