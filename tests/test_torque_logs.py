@@ -334,7 +334,7 @@ def test_the_column_options_name_the_columns_of_an_untimed_log(ur5e, tmp_path):
     from robotcal.apps._logoptions import log_options, read_log
     from robotcal.apps._printing import cli_message
 
-    t = np.arange(400) * 1e-3
+    t = np.arange(2000) * 2e-4  # 5 kHz: the median step is 2.0000000000000573e-4 s
     q = 0.2 * np.sin(np.outer(t, np.arange(1, 7)))
     tau = np.cos(np.outer(t, np.arange(1, 7)))
     pos, cur = _untimed_files(tmp_path, q, tau)
@@ -342,12 +342,13 @@ def test_the_column_options_name_the_columns_of_an_untimed_log(ur5e, tmp_path):
     log_options(p)
     names = ",".join(f"Joint_{k}" for k in range(1, 7))
     argv = ["--effort-data", str(cur), "--time-column", "none", "--position-columns", names, "--effort-columns"]
-    F = read_log(p.parse_args([*argv, names, "--sample-time", "1e-3", "--cutoff", "20"]), ur5e, str(pos))
+    F = read_log(p.parse_args([*argv, names, "--sample-time", "2e-4", "--cutoff", "20"]), ur5e, str(pos))
     inner = (F.time > 0.05) & (F.time < 0.35)
-    assert F.meta["sample_time_s"] == 1e-3 and np.allclose(F.q, q[np.rint(F.time * 1e3).astype(int)], atol=1e-4)
+    assert F.meta["sample_time_s"] == 2e-4 == F.meta["filter"]["sample_time_s"]
+    assert np.allclose(F.q, q[np.rint(F.time / 2e-4).astype(int)], atol=1e-4)
     assert np.allclose(F.qd[inner], 0.2 * np.arange(1, 7) * np.cos(np.outer(F.time[inner], np.arange(1, 7))), atol=1e-3)
     with pytest.raises(DataError, match="--effort-columns needs 6 column names, one per joint"):
-        read_log(p.parse_args([*argv, "Joint_1,Joint_2", "--sample-time", "1e-3"]), ur5e, str(pos))
+        read_log(p.parse_args([*argv, "Joint_1,Joint_2", "--sample-time", "2e-4"]), ur5e, str(pos))
     with pytest.raises(DataError) as e:
         read_log(p.parse_args([*argv, names]), ur5e, str(pos))
     assert "no time column" in str(e.value) and "give --sample-time" in cli_message(str(e.value))

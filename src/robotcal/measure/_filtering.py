@@ -54,6 +54,14 @@ def sample_time(time: NDArray[np.float64], what: str = "torque log") -> float:
     return dt
 
 
+def _log_sample_time(log: TorqueLog) -> float:
+    """:func:`sample_time` of the log's times, or the reader's nominal one (``sample_time=``) where they agree
+    to 1e-9: exact, where the median step of ``k * dt`` rounds."""
+    dt = sample_time(log.time)
+    nominal = log.meta.get("sample_time_s")
+    return float(nominal) if isinstance(nominal, float) and abs(nominal - dt) <= 1e-9 * dt else dt
+
+
 def _positive(value: float, name: str) -> float:
     v = float(value)
     if not (np.isfinite(v) and v >= 0):
@@ -135,7 +143,7 @@ def filter_log(
     DataError
         For an uneven log, a cut-off at or above the (decimated) Nyquist frequency, or too few samples left.
     """
-    dt = sample_time(log.time)
+    dt = _log_sample_time(log)
     fs = 1.0 / dt
     trim = _check_filter(len(log), fs, cutoff, order, decimate, trim)
     dead_band = _positive(dead_band, "dead_band")
