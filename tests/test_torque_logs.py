@@ -352,6 +352,12 @@ def test_the_column_options_name_the_columns_of_an_untimed_log(ur5e, tmp_path):
     with pytest.raises(DataError) as e:
         read_log(p.parse_args([*argv, names]), ur5e, str(pos))
     assert "no time column" in str(e.value) and "give --sample-time" in cli_message(str(e.value))
+    pos, cur = _untimed_files(tmp_path, 32 * q + 7.0, tau)  # motor-side encoders (ratio 32), read joint-side
+    with pytest.raises(DataError) as e:
+        read_log(p.parse_args([*argv, names, "--sample-time", "2e-4"]), ur5e, str(pos))
+    shown = cli_message(str(e.value))
+    assert "pos.csv: row 2: column 'Joint_1': 7 rad is outside the joint limits" in shown
+    assert "--log-angle-unit deg" in shown and "motor-side encoder angles" in shown and "--ratios" in shown
 
 
 @pytest.mark.slow

@@ -89,13 +89,10 @@ def _columns(args: argparse.Namespace, joints: list[str]) -> dict[str, Any] | No
     return out or None
 
 
-def read_log(args: argparse.Namespace, model: Any, path: str) -> Any:
-    """The filtered :class:`~robotcal.measure.TorqueLog` of the log ``path`` read with the options of :func:`log_options`."""
+def _read(args: argparse.Namespace, model: Any, path: str, drive: Any) -> Any:
     from robotcal.io import read_torque_log
-    from robotcal.measure import filter_log
 
-    drive = drive_options(args, model)
-    log = read_torque_log(
+    return read_torque_log(
         path,
         model,
         drive=drive,
@@ -108,6 +105,17 @@ def read_log(args: argparse.Namespace, model: Any, path: str) -> Any:
         angle_unit=args.log_angle_unit,
         columns=_columns(args, model.joint_names),
     )
+
+
+def read_log(args: argparse.Namespace, model: Any, path: str) -> Any:
+    """The filtered :class:`~robotcal.measure.TorqueLog` of the log ``path`` read with the options of :func:`log_options`."""
+    from robotcal.measure import filter_log
+
+    drive = drive_options(args, model)
+    try:
+        log = _read(args, model, path, drive)
+    except DataError as e:  # the log's angle unit is --log-angle-unit (--angle-unit is the model's)
+        raise DataError(str(e).replace("angle_unit=", "log_angle_unit=")) from None
     return filter_log(
         log,
         cutoff=args.cutoff,

@@ -57,6 +57,7 @@ PARAMETER_FLAGS = {
     "sample_time": "--sample-time",
     "time_tolerance": "--time-tolerance",
     "time_unit": "--time-unit",
+    "log_angle_unit": "--log-angle-unit",
     "exclude": "--exclude",
     "gains": "--gains",
     "ratios": "--ratios",

@@ -41,6 +41,11 @@ TIME_UNITS = {"s": 1.0, "ms": 1e-3, "us": 1e-6}
 
 EFFORTS = ("torque", "current")
 
+_MOTOR_HINT = (
+    "; or the log holds motor-side encoder angles (a real drive's log), which need the reduction ratios "
+    "(Drive ratios=, and coupling= for a coupled wrist)"
+)
+
 
 def write_torque_log(
     path: str | Path,
@@ -229,9 +234,12 @@ def _assemble(
     qd = None
     if "velocity" in groups:
         qd = np.linalg.solve(drive.transmission, (table.vals[:, sl[2] : sl[3]] * unit).T).T
-    check_joint_limits(
-        q, model, joint_limits=o.joint_limits, rows=table.line.tolist(), columns=groups["position"], source=srcs[0]
-    )
+    try:
+        check_joint_limits(
+            q, model, joint_limits=o.joint_limits, rows=table.line.tolist(), columns=groups["position"], source=srcs[0]
+        )
+    except DataError as e:
+        raise DataError(str(e) + _MOTOR_HINT if np.all(drive.ratios == 1) else str(e)) from None
     excluded = tuple(j for k, j in enumerate(names) if np.isnan(tau[:, k]).any())
     meta = {
         "source": srcs[0] if srcs[0] == srcs[1] else list(srcs),
