@@ -137,13 +137,21 @@ class PointModel(_Measured):
             return d.position - marker_points(model, d.q, d.marker, params, covariates=d.covariate_values)
         return d.position - forward_kinematics(model, d.q, params, covariates=d.covariate_values)[:, :3, 3]
 
-    def jacobian(self, model: RobotModel | Chain, params: ArrayLike | None, nuisance: ArrayLike = ()) -> Jacobians:
-        """Residuals (N, 3), d(modelled)/d(params) (N, 3, S) and an empty nuisance part (N, 3, 0)."""
+    def jacobian(
+        self,
+        model: RobotModel | Chain,
+        params: ArrayLike | None,
+        nuisance: ArrayLike = (),
+        columns: ArrayLike | None = None,
+    ) -> Jacobians:
+        """Residuals (N, 3), d(modelled)/d(params) (N, 3, S), or (N, 3, k) of the space's ``columns`` only, and
+        an empty nuisance part (N, 3, 0). Markers' Jacobians are computed whole and sliced."""
         d = self.data
         if d.marker is not None:
             pts, J = marker_jacobian(model, d.q, d.marker, params, covariates=d.covariate_values)
-        else:
-            pts, J = position_jacobian(model, d.q, params, covariates=d.covariate_values)  # the position rows only
+            J = J if columns is None else J[:, :, np.asarray(columns, dtype=np.int64)]
+        else:  # the position rows only, and the columns asked only
+            pts, J = position_jacobian(model, d.q, params, covariates=d.covariate_values, columns=columns)
         return d.position - pts, J, np.zeros((len(d), 3, 0))
 
 
@@ -212,9 +220,17 @@ class PoseModel(_Measured):
         d = self.data
         return self._rows(self._residual(forward_kinematics(model, d.q, params, covariates=d.covariate_values)))
 
-    def jacobian(self, model: RobotModel | Chain, params: ArrayLike | None, nuisance: ArrayLike = ()) -> Jacobians:
-        """Residuals (N, dim), the tool's position Jacobian and angular rate (N, dim, S), no nuisance."""
-        T, J = parameter_jacobian(model, self.data.q, params, covariates=self.data.covariate_values)
+    def jacobian(
+        self,
+        model: RobotModel | Chain,
+        params: ArrayLike | None,
+        nuisance: ArrayLike = (),
+        columns: ArrayLike | None = None,
+    ) -> Jacobians:
+        """Residuals (N, dim), the tool's position Jacobian and angular rate (N, dim, S), or (N, dim, k) of the
+        space's ``columns`` only; no nuisance."""
+        d = self.data
+        T, J = parameter_jacobian(model, d.q, params, covariates=d.covariate_values, columns=columns)
         r = self._residual(T)
         J = J[:, : r.shape[1]]
         if not all(self.mask):

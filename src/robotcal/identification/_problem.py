@@ -11,6 +11,7 @@ A problem of one block is that block's arrays as they are.
 from __future__ import annotations
 
 import functools
+import inspect
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
@@ -24,6 +25,20 @@ from robotcal.identification._protocol import MeasurementModel
 from robotcal.kinematics import Chain, compile_chain
 from robotcal.model import RobotModel
 from robotcal.params import ParameterSpace
+
+
+@functools.lru_cache(maxsize=256)
+def _takes_columns_of(jacobian: Callable[..., object]) -> bool:
+    try:
+        return "columns" in inspect.signature(jacobian).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def _takes_columns(m: MeasurementModel) -> bool:
+    """Whether a measurement model's ``jacobian`` takes ``columns=`` (the built-in points and poses do)."""
+    return _takes_columns_of(getattr(type(m), "jacobian", m.jacobian))
+
 
 RESOLUTION = 1e-10
 """Residuals below this fraction of the workspace size are rounding, not noise: it floors the
@@ -206,44 +221,71 @@ class Problem:
         return replace(self, blocks=tuple(replace(b, whitener=W) for b, W in zip(self.blocks, whiteners)))
 
     @functools.cached_property
-    def _last(self) -> list[tuple[bytes, list[tuple[NDArray, NDArray | None, NDArray | None]]]]:
-        """The last evaluation: (``phi``'s bytes, per block (residual, Jacobian, nuisance part or None))."""
+    def _last(self) -> list[tuple[bytes, list[tuple[NDArray, NDArray | None, NDArray | None]], NDArray | None]]:
+        """The last evaluation: (``phi``'s bytes, per block (residual, Jacobian, nuisance part or None), the space
+        columns its Jacobians hold (sorted) or None for all)."""
         return []
 
+    @functools.cached_property
+    def _widest(self) -> list[NDArray[np.int64]]:
+        """The union of the columns asked of the Jacobian so far (sorted): every evaluation computes them all, so
+        that the base set's judgement at a solution reuses the last trial step's Jacobian."""
+        return []
+
+    def _wanted(self, idx: Sequence[int] | None) -> NDArray[np.int64] | None:
+        """The columns to evaluate for ``idx`` (the widest asked so far), None for no Jacobian."""
+        if idx is None:
+            return None
+        got = np.unique(np.asarray(idx, dtype=np.int64))
+        if self._widest and not np.all(np.isin(got, self._widest[0])):
+            got = np.union1d(self._widest[0], got)
+        elif self._widest:
+            got = self._widest[0]
+        self._widest[:] = [got]
+        return got
+
     def _evaluated(
-        self, phi: NDArray[np.float64], jacobian: bool
-    ) -> list[tuple[NDArray, NDArray | None, NDArray | None]]:
-        """Every block's residual (and Jacobians when ``jacobian``) at ``phi``, from the last evaluation when it
-        was at the same ``phi``: the start's report, its prior and the first iteration linearise there, the
-        base set's judgement and the result at the solution. The arrays are read-only."""
+        self, phi: NDArray[np.float64], idx: Sequence[int] | None
+    ) -> tuple[list[tuple[NDArray, NDArray | None, NDArray | None]], NDArray | None]:
+        """Every block's residual (and Jacobians of the columns of ``idx`` and any asked before, when ``idx`` is
+        not None) at ``phi``, and the columns the Jacobians hold, from the last evaluation when it was at the same
+        ``phi`` and holds them: the start's report, its prior and the first iteration linearise there, the base
+        set's judgement and the result at the solution. The arrays are read-only."""
         key = phi.tobytes()
         last = self._last[-1:]  # one read
-        if last and last[0][0] == key and (not jacobian or all(J is not None for _, J, _ in last[0][1])):
-            return last[0][1]
-        out: list[tuple[NDArray, NDArray | None, NDArray | None]] = []
+        if last and last[0][0] == key:
+            _, out, cols = last[0]
+            if idx is None or (all(J is not None for _, J, _ in out) and (cols is None or np.all(np.isin(idx, cols)))):
+                return out, cols
+        want = self._wanted(idx)
+        out = []
         for b in self.blocks:
             extra = phi[b.nuisance]
             got: tuple[NDArray, NDArray | None, NDArray | None]
-            if jacobian:
-                got = b.measurement.jacobian(self.chain, phi, extra)
-            else:
+            if want is None:
                 got = (b.measurement.residual(self.chain, phi, extra), None, None)
+            elif _takes_columns(b.measurement):
+                got = b.measurement.jacobian(self.chain, phi, extra, columns=want)  # type: ignore[call-arg]
+            else:  # a model without columns= gives all of them
+                r, Jr, Jn = b.measurement.jacobian(self.chain, phi, extra)
+                got = (r, np.ascontiguousarray(Jr[:, :, want]), Jn)
             for a in got:
                 if a is not None:
                     a.setflags(write=False)
             out.append(got)
-        self._last[:] = [(key, out)]
-        return out
+        self._last[:] = [(key, out, want)]
+        return out, want
 
     def residuals(
         self, phi: NDArray[np.float64], idx: Sequence[int] | None = None
     ) -> tuple[NDArray, NDArray, NDArray | None]:
         """Unwhitened residuals (N, d), whitened residuals (N, d) and whitened Jacobian (N, d, k)
         of the space parameters ``idx``; no Jacobian (None) when ``idx`` is None, for trial steps.
-        Each measurement model is evaluated once per ``phi`` (:meth:`_evaluated`)."""
+        Each measurement model is evaluated once per ``phi`` (:meth:`_evaluated`), for the columns fitted only."""
         parts = []
-        for b, (r, Jr, Jn) in zip(self.blocks, self._evaluated(phi, idx is not None)):
-            A = None if idx is None or Jr is None or Jn is None else self._columns(Jr, Jn, b.nuisance, idx)
+        evaluated, cols = self._evaluated(phi, idx)
+        for b, (r, Jr, Jn) in zip(self.blocks, evaluated):
+            A = None if idx is None or Jr is None or Jn is None else self._columns(Jr, Jn, b.nuisance, idx, cols)
             if b.plain:  # an identity whitener: the residuals and Jacobian are their own whitened ones
                 # (the Jacobian in C order, as the product made it: BLAS then sums in the same order)
                 parts.append((r, r, None if A is None else np.ascontiguousarray(A)))
@@ -265,14 +307,18 @@ class Problem:
         r, rw = (np.concatenate([pad(p[i]) for p in parts]) for i in (0, 1))
         return r, rw, None if idx is None else np.concatenate([pad(p[2]) for p in parts])
 
-    def _columns(self, Jr: NDArray, Jn: NDArray, cols: slice, idx: Sequence[int]) -> NDArray:
-        """The block's Jacobian in the columns ``idx`` of the space (N, d, k): the chain's (N, d, S)
-        plus the block's own nuisance columns ``cols``."""
+    def _columns(
+        self, Jr: NDArray, Jn: NDArray, nuis: slice, idx: Sequence[int], cols: NDArray | None = None
+    ) -> NDArray:
+        """The block's Jacobian in the columns ``idx`` of the space (N, d, k): the chain's (N, d, S), or of the
+        sorted space columns ``cols`` (N, d, len(cols)), plus the block's own nuisance columns ``nuis``."""
+        at = np.asarray(idx, dtype=np.int64)
+        A = Jr[:, :, at if cols is None else np.searchsorted(cols, at)]
         if Jn.shape[2] == 0:
-            return Jr[:, :, idx]
-        full = np.array(Jr)
-        full[:, :, cols] += Jn
-        return full[:, :, idx]
+            return A
+        own = (at >= nuis.start) & (at < nuis.stop)
+        A[:, :, own] += Jn[:, :, at[own] - nuis.start]
+        return A
 
     @functools.cached_property
     def resolution(self) -> float:

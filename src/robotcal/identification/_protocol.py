@@ -9,7 +9,8 @@ members (subclass :class:`MeasurementBase` for the defaults) and a builder regis
 
 Sign and shape conventions: ``residual`` is **measured minus modelled**, shape (N, dim);
 ``jacobian`` returns the residual, ``J = -d residual / d phi`` over the chain's space (N, dim, S)
-and over the model's own nuisance parameters (N, dim, Q). SI units throughout.
+and over the model's own nuisance parameters (N, dim, Q); with the optional ``columns=`` (see
+:meth:`MeasurementModel.jacobian`) only the asked columns of the space (N, dim, k). SI units throughout.
 """
 
 from __future__ import annotations
@@ -105,7 +106,12 @@ class MeasurementModel(Protocol):
         ...
 
     def jacobian(self, model: RobotModel | Chain, params: ArrayLike | None, nuisance: ArrayLike = ()) -> Jacobians:
-        """Residuals (N, dim), d(modelled)/d(params) (N, dim, S), d(modelled)/d(nuisance) (N, dim, Q)."""
+        """Residuals (N, dim), d(modelled)/d(params) (N, dim, S), d(modelled)/d(nuisance) (N, dim, Q).
+
+        A model may also take ``columns=`` (an index array (k,) into the space, sorted, unique): it then
+        returns the chain part of those columns only, (N, dim, k), and computes no other (the built-in point
+        and pose models do; distance, plane and torque data, and any model without the argument, return all
+        S columns and the fit slices them). The fit asks for the columns it fits (:meth:`Problem.residuals`)."""
         ...
 
     def subset(self, rows: ArrayLike) -> MeasurementModel:

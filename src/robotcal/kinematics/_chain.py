@@ -52,29 +52,17 @@ both. A chain without such a family ignores ``covariates=`` and gives the same b
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass, field, replace
-from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core import DataError, ParameterError
-from robotcal.kinematics._segments import Plan, assembled, columns, make_plan, motion_columns, segment_frames
-from robotcal.kinematics._shifts import Covariates, Shifts, shift_positions, shifts
-from robotcal.model import FIXED, TRANS_X, Family, Joint, Motion, RobotModel
+from robotcal.kinematics._segments import Plan, assembled, columns, make_plan, picked, segment_frames
+from robotcal.kinematics._shifts import Covariates, shift_positions, shifts
+from robotcal.kinematics._walk import _Joints, _Motion, _walk, _walk_jacobians
+from robotcal.model import FIXED, Family, Joint, Motion, RobotModel
 from robotcal.params import ROBOT_BLOCK, ParameterSpace
-
-# Columns mixed by a rotation about x, y, z: R @ Rot_k(c, s) updates (a, b) to (c a + s b, c b - s a).
-_PAIRS = ((1, 2), (2, 0), (0, 1))
-
-
-@dataclass(frozen=True)
-class _Motion:
-    kind: int
-    param: int = -1  # index in the parameter vector, -1 for a fixed transform
-    joint: int = -1  # joint whose value adds to the parameter, -1 for none
-    fixed: NDArray[np.float64] | None = None
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -221,10 +209,15 @@ class Chain:
         return link_frames(self, q, params, covariates=covariates)
 
     def parameter_jacobian(
-        self, q: ArrayLike, params: ArrayLike | None = None, *, covariates: Covariates = None
+        self,
+        q: ArrayLike,
+        params: ArrayLike | None = None,
+        *,
+        covariates: Covariates = None,
+        columns: ArrayLike | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Tool frames and parameter Jacobian (N, 6, P): :func:`parameter_jacobian` of this chain."""
-        return parameter_jacobian(self, q, params, covariates=covariates)
+        """Tool frames and parameter Jacobian (N, 6, P or k): :func:`parameter_jacobian` of this chain."""
+        return parameter_jacobian(self, q, params, covariates=covariates, columns=columns)
 
     def joint_jacobian(
         self, q: ArrayLike, params: ArrayLike | None = None, *, covariates: Covariates = None
@@ -235,10 +228,6 @@ class Chain:
     def joint_values(self, q: ArrayLike, params: ArrayLike | None = None) -> NDArray[np.float64]:
         """Every row's joint value (N, rows): :func:`joint_values` of this chain."""
         return joint_values(self, q, params)
-
-
-STACK_POSES = 256
-"""Up to this many poses the Jacobian's cross products are computed in one call."""
 
 
 def _compiled(m: Motion, k: int, idx: NDArray[np.int64], joint: int) -> _Motion:
@@ -354,32 +343,6 @@ def _row_gains(chain: Chain, params: NDArray[np.float64]) -> NDArray[np.float64]
     return np.where(chain.row_param >= 0, params[np.maximum(chain.row_param, 0)], 1.0)
 
 
-@dataclass(frozen=True, kw_only=True)
-class _Joints:
-    """The joint values of a batch of readings and their derivatives, as the families make them.
-
-    ``value`` (N, n) is ``q * scale + offset``; ``rate`` is ``d value / d reading``: None (1),
-    shape (n,) or (N, n); ``partials[c]`` lists (parameter position, factor (N, 1)) moving column c,
-    and ``moved`` holds the same as arrays: columns (K,), parameter positions (K,), factors (N, K).
-    """
-
-    value: NDArray[np.float64]
-    rate: NDArray[np.float64] | None
-    moved: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]] | None = None
-    coupled: NDArray[np.float64] | None = None
-    """(N, n, n) ``d value_i / d reading_j`` when some offset depends on other readings (``rate`` is then None)."""
-
-    @functools.cached_property
-    def partials(self) -> tuple[list[tuple[int, NDArray[np.float64]]], ...]:
-        """Per column of q: the (parameter position, factor (N, 1)) pairs of ``moved`` (the walk's form, made when asked)."""
-        cols: tuple[list[tuple[int, NDArray[np.float64]]], ...] = tuple([] for _ in range(self.value.shape[1]))
-        if self.moved is not None:
-            c, i, f = self.moved
-            for k, (ck, ik) in enumerate(zip(c.tolist(), i.tolist())):
-                cols[ck].append((ik, f[:, k, None]))
-        return cols
-
-
 def _joint_values(chain: Chain, q: NDArray[np.float64], params: NDArray[np.float64], partials: bool) -> _Joints:
     """The corrected joint values of readings ``q`` (N, n): each joint family's scale and offset."""
     scale: NDArray[np.float64] | None = None
@@ -472,111 +435,29 @@ def _check_params(model: RobotModel | Chain, params: ArrayLike | None) -> NDArra
     return vec
 
 
-_Axis = tuple[_Motion, NDArray[np.float64], NDArray[np.float64]]  # motion, its unit axis u and point o (world)
+def _check_columns(model: RobotModel | Chain, columns: ArrayLike | None) -> tuple[NDArray[np.int64], NDArray] | None:
+    """The parameter positions ``columns`` asked of a Jacobian, sorted and unique (k,), and where each asked
+    column is among them (its inverse); None for every column."""
+    if columns is None:
+        return None
+    cols = np.asarray(columns)
+    P = len(model.parameter_names)
+    if cols.ndim != 1 or (cols.size and not np.issubdtype(cols.dtype, np.integer)):
+        raise ParameterError(
+            f"columns= must be a 1-D array of parameter positions, got shape {cols.shape} {cols.dtype}"
+        )
+    cols = cols.astype(np.int64)
+    if cols.size and (cols.min() < 0 or cols.max() >= P):
+        raise ParameterError(f"columns= holds positions outside 0..{P - 1} of model {model.name!r}'s {P} parameters")
+    uniq, inv = np.unique(cols, return_inverse=True)
+    return uniq, inv.ravel()
 
 
-def _walk(
-    chain: Chain,
-    q: NDArray[np.float64],
-    params: NDArray[np.float64],
-    need_axes: bool,
-    links: bool,
-    shift: Shifts | None = None,
-) -> tuple[NDArray[np.float64], NDArray[np.float64], list[_Axis], list[NDArray], list[NDArray]]:
-    """Apply the chain's motions to every pose: tool (R (N, 3, 3), p (N, 3)), motion axes, link frames.
-
-    ``q`` (N, rows) holds every row's joint value (mimic followers expanded); ``shift`` the
-    per-pose shifts of parameter values (:func:`~robotcal.kinematics._shifts.shifts`).
-    """
-    N = q.shape[0]
-    R = np.broadcast_to(np.eye(3), (N, 3, 3)).copy()
-    p = np.zeros((N, 3))
-    axes: list[_Axis] = []
-    link_R, link_p = [], []
-    link_set = set(chain.link_ends)
-    for idx, m in enumerate(chain.motions):
-        if m.fixed is not None:  # kind FIXED
-            p = p + R @ m.fixed[:3, 3]
-            R = R @ m.fixed[:3, :3]
-        else:
-            moved = shift is not None and m.param in shift
-            base = params[m.param] + shift[m.param][0] if moved else params[m.param]  # type: ignore[index]
-            v = base + q[:, m.joint] if m.joint >= 0 else base
-            k, per_pose = m.kind % 3, m.joint >= 0 or moved
-            if m.kind < TRANS_X:
-                if per_pose or v != 0.0:
-                    a, b = _PAIRS[k]
-                    c, s = np.cos(v), np.sin(v)
-                    if per_pose:
-                        c, s = c[:, None], s[:, None]
-                    Ra, Rb = R[:, :, a].copy(), R[:, :, b]
-                    R[:, :, a] = c * Ra + s * Rb
-                    R[:, :, b] = c * Rb - s * Ra
-            elif per_pose:
-                p = p + R[:, :, k] * v[:, None]
-            elif v != 0.0:
-                p = p + R[:, :, k] * v
-            if need_axes:
-                axes.append((m, R[:, :, k].copy(), p.copy()))
-        if links and idx in link_set:
-            link_R.append(R.copy())
-            link_p.append(p.copy())
-    return R, p, axes, link_R, link_p
-
-
-def _add_columns(
-    chain: Chain,
-    axes: list[_Axis],
-    p: NDArray[np.float64],
-    joints: _Joints,
-    gains: NDArray[np.float64],
-    Jp: NDArray[np.float64] | None,
-    Jq: NDArray[np.float64] | None,
-    shift: Shifts | None = None,
-) -> None:
-    """Add every motion's column to the parameter (Jp, (N, 6, P)) and joint (Jq, (N, 6, n)) Jacobians.
-
-    ``joints`` holds the corrected joint values (N, n), their rate per reading and the joint
-    families' partials; ``gains`` (rows,) the rows' multipliers; ``shift`` the parameters whose
-    value others shift per pose (each adds the motion's column times its factor).
-    """
-    N = p.shape[0]
-    rate = joints.rate
-    # Every rotation's column is u x (p - o). For few poses, one cross product over all of them,
-    # shape (M, N, 3), saves the per-call overhead; for many, stacking would cost more than it saves.
-    rot = [a for a in axes if a[0].kind < TRANS_X]
-    stacked = (
-        iter(np.cross(np.stack([u for _, u, _ in rot]), p[None] - np.stack([o for _, _, o in rot])))
-        if rot and N <= STACK_POSES
-        else None
-    )
-    for m, u, o in axes:
-        if m.kind < TRANS_X:
-            col_p, col_w = (next(stacked) if stacked is not None else np.cross(u, p - o)), u
-        else:
-            col_p, col_w = u, None
-        cols: list[tuple[NDArray[np.float64] | None, int, Any]] = [(Jp, m.param, None)]
-        if shift is not None and m.param in shift:
-            cols += [(Jp, i, f) for i, f in shift[m.param][1]]
-        if m.joint >= 0:  # the joint's own motion: its column of q, scaled by a row multiplier and the rate
-            c, follows = int(chain.source[m.joint]), chain.row_param[m.joint] >= 0
-            mult = gains[m.joint] if follows else None
-            if rate is None:
-                dq = mult  # d value / d reading
-            else:
-                dq = (rate[c] if rate.ndim == 1 else rate[:, c, None]) * (1.0 if mult is None else mult)
-            cols.append((Jq, c, dq))
-            if follows:  # d value / d multiplier = the leader's corrected value
-                cols.append((Jp, int(chain.row_param[m.joint]), joints.value[:, c, None]))
-            # d value / d a joint family's parameter (a gain: the reading), times a follower's multiplier
-            if Jp is not None:
-                cols += [(Jp, i, f * (1.0 if mult is None else mult)) for i, f in joints.partials[c]]
-        for J, i, g in cols:
-            if J is None or i < 0:
-                continue
-            J[:, :3, i] += col_p if g is None else g * col_p
-            if col_w is not None:
-                J[:, 3:, i] += col_w if g is None else g * col_w
+def _picked_columns(J: NDArray[np.float64] | None, sel: tuple[NDArray[np.int64], NDArray] | None) -> NDArray | None:
+    """``J`` (N, rows, k) of the sorted unique columns in the order and repeats asked (:func:`_check_columns`)."""
+    if J is None or sel is None or np.array_equal(sel[0], sel[0][sel[1]]):
+        return J
+    return np.ascontiguousarray(J[:, :, sel[1]])
 
 
 def _evaluate(
@@ -589,14 +470,16 @@ def _evaluate(
     links: bool = False,
     covariates: Covariates = None,
     position_only: bool = False,
+    cols: NDArray[np.int64] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray | None, NDArray | None, NDArray | None]:
     """Tool frames (N, 4, 4), the parameter (N, 6, P) and joint (N, 6, n) Jacobians when asked (3 rows with
-    ``position_only``), and the link frames (N, rows, 4, 4) with ``links``: by segments where the chain has a
-    plan (:mod:`robotcal.kinematics._segments`), else motion by motion."""
+    ``position_only``; only the parameter columns ``cols``, sorted and unique, (N, rows, k)), and the link
+    frames (N, rows, 4, 4) with ``links``: by segments where the chain has a plan
+    (:mod:`robotcal.kinematics._segments`), else motion by motion."""
     joints = _joint_values(chain, q, params, param_jac)
     plan = None if chain.shift_terms or joints.coupled is not None else chain.plan  # plain chains only
     if plan is not None and not links and (len(q) <= SEGMENT_POSES or not (param_jac or joint_jac)):
-        return _by_segments(plan, joints, params, param_jac, joint_jac, position_only) + (None,)
+        return _by_segments(plan, joints, params, param_jac, joint_jac, position_only, cols) + (None,)
     gains = _row_gains(chain, params)
     q_rows = joints.value[:, chain.source] * gains if chain.has_mimic else joints.value  # one column per row
     N = q_rows.shape[0]
@@ -607,20 +490,7 @@ def _evaluate(
     T[:, :3, :3] = R
     T[:, :3, 3] = p
     T[:, 3, 3] = 1.0
-
-    if plan is not None and axes and N <= STACK_POSES:  # the columns at once, from the walk's axes
-        U, O = np.stack([u for _, u, _ in axes], axis=2), np.stack([o for _, _, o in axes], axis=2)  # (N, 3, M)
-        G = motion_columns(plan, U.T, O.T, p.T, 3 if position_only else 6)
-        Jp, Jq = assembled(plan, G, joints.moved, joints.rate, param_jac, joint_jac)
-    else:
-        Jp = np.zeros((N, 6, chain.n_params)) if param_jac else None
-        Jq = np.zeros((N, 6, chain.n_joints)) if joint_jac else None
-        _add_columns(chain, axes, p, joints, gains, Jp, Jq, shift)
-        if Jq is not None and joints.coupled is not None:  # columns per value, times d value / d reading
-            Jq = Jq @ joints.coupled
-        if position_only:
-            Jp, Jq = (None if J is None else J[:, :3] for J in (Jp, Jq))
-
+    Jp, Jq = _walk_jacobians(chain, plan, axes, p, joints, gains, shift, param_jac, joint_jac, position_only, cols)
     L = None
     if links:
         L = np.zeros((N, len(chain.link_ends), 4, 4))
@@ -637,15 +507,18 @@ def _by_segments(
     param_jac: bool,
     joint_jac: bool,
     position_only: bool,
+    cols: NDArray[np.int64] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray | None, NDArray | None]:
-    """:func:`_evaluate` by the chain's segments: tool frames and the Jacobians asked for (3 or 6 rows)."""
+    """:func:`_evaluate` by the chain's segments: tool frames and the Jacobians asked for (3 or 6 rows; the
+    parameter columns ``cols`` only, computed from the motions that reach them)."""
     F, E, k = segment_frames(plan, joints.value, params, param_jac or joint_jac)
     T = np.array(F)
     T[:, 3] = (0.0, 0.0, 0.0, 1.0)
     if E is None:
         return T, None, None
-    G = columns(plan, T, E, k, 3 if position_only else 6)
-    return (T, *assembled(plan, G, joints.moved, joints.rate, param_jac, joint_jac))
+    motions = None if cols is None else picked(plan, cols, joints.moved if param_jac else None, joint_jac)
+    G = columns(plan, T, E, k, 3 if position_only else 6, motions)
+    return (T, *assembled(plan, G, joints.moved, joints.rate, param_jac, joint_jac, cols, motions))
 
 
 SEGMENT_POSES = 200
@@ -701,7 +574,12 @@ def link_frames(
 
 
 def parameter_jacobian(
-    model: RobotModel | Chain, q: ArrayLike, params: ArrayLike | None = None, *, covariates: Covariates = None
+    model: RobotModel | Chain,
+    q: ArrayLike,
+    params: ArrayLike | None = None,
+    *,
+    covariates: Covariates = None,
+    columns: ArrayLike | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Tool frames and the Jacobian of the tool pose with respect to every kinematic parameter.
 
@@ -714,25 +592,35 @@ def parameter_jacobian(
         Parameter vector at which to linearise; default nominal.
     covariates : mapping of str to array_like (N,), optional
         Per-pose covariates, as for :func:`forward_kinematics`.
+    columns : array_like of int, shape (k,), optional
+        Positions in the parameter vector of the columns wanted (any order, repeats allowed); only those are
+        computed (the motions that reach no asked parameter are skipped). Default: all P columns.
 
     Returns
     -------
     T : ndarray, shape (N, 4, 4)
         Tool frames.
-    J : ndarray, shape (N, 6, P)
+    J : ndarray, shape (N, 6, P), or (N, 6, k) with ``columns`` (``J_full[:, :, columns]``)
         Rows 0-2: derivative of the tool position (m per m, or m per rad); rows 3-5: angular
         rate of the tool frame in world coordinates (rad per unit), so that
         ``dR = skew(J[:, 3:] @ dphi) @ R``. Columns follow ``model.parameter_names``.
     """
     chain = _chain_of(model)
     qa, single = _check_q(chain, q)
-    T, J, _, _ = _evaluate(chain, qa, _check_params(chain, params), param_jac=True, covariates=covariates)
+    phi, sel = _check_params(chain, params), _check_columns(chain, columns)
+    T, J, _, _ = _evaluate(chain, qa, phi, param_jac=True, covariates=covariates, cols=None if sel is None else sel[0])
+    J = _picked_columns(J, sel)
     assert J is not None
     return (T[0], J[0]) if single else (T, J)
 
 
 def position_jacobian(
-    model: RobotModel | Chain, q: ArrayLike, params: ArrayLike | None = None, *, covariates: Covariates = None
+    model: RobotModel | Chain,
+    q: ArrayLike,
+    params: ArrayLike | None = None,
+    *,
+    covariates: Covariates = None,
+    columns: ArrayLike | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Tool points and the Jacobian of the tool position only: the rows a fit of measured points uses.
 
@@ -745,19 +633,22 @@ def position_jacobian(
         Parameter vector at which to linearise; default nominal.
     covariates : mapping of str to array_like (N,), optional
         As for :func:`forward_kinematics`.
+    columns : array_like of int, shape (k,), optional
+        The parameter columns wanted, as for :func:`parameter_jacobian`; default all P.
 
     Returns
     -------
     points : ndarray, shape (N, 3)
         Tool positions, m.
-    J : ndarray, shape (N, 3, P)
+    J : ndarray, shape (N, 3, P) or (N, 3, k)
         Rows 0-2 of :func:`parameter_jacobian` (m per m, or m per rad), computed without the angular rows.
     """
     chain = _chain_of(model)
     qa, single = _check_q(chain, q)
-    T, J, _, _ = _evaluate(
-        chain, qa, _check_params(chain, params), param_jac=True, position_only=True, covariates=covariates
-    )
+    phi, sel = _check_params(chain, params), _check_columns(chain, columns)
+    cols = None if sel is None else sel[0]
+    T, J, _, _ = _evaluate(chain, qa, phi, param_jac=True, position_only=True, covariates=covariates, cols=cols)
+    J = _picked_columns(J, sel)
     assert J is not None
     return (T[0, :3, 3], J[0]) if single else (T[:, :3, 3], J)
 

@@ -378,30 +378,65 @@ def segment_frames(
     return F, E.transpose(0, 3, 2, 1), k
 
 
-def columns(plan: Plan, F: NDArray[np.float64], E: NDArray[np.float64], k: Constants, rows: int) -> NDArray[np.float64]:
-    """Every moving motion's Jacobian column (Mv, rows, N): position rows ``u x (p - o)`` or ``u``, then
+def columns(
+    plan: Plan,
+    F: NDArray[np.float64],
+    E: NDArray[np.float64],
+    k: Constants,
+    rows: int,
+    motions: NDArray[np.int64] | None = None,
+) -> NDArray[np.float64]:
+    """Every moving motion's Jacobian column (Mv, rows, N), or only those of ``motions`` (sorted positions among
+    the moving motions, :func:`picked`; (len(motions), rows, N)): position rows ``u x (p - o)`` or ``u``, then
     (``rows`` 6) the angular rate ``u`` or 0, from the tool frames ``F`` (N, 4, 4), the start frames ``E`` laid
     out by column (n_seg, 4, 4, N) and the motions' axes and points (``k.cols``)."""
     n_seg, N = E.shape[0], E.shape[-1]
-    Y = (k.spread(plan) @ E.reshape(n_seg * 4, 4 * N)).reshape(len(k.cols), 2, 4, N)  # world axes and points
-    return motion_columns(plan, Y[:, 0, :3], Y[:, 1, :3], F[:, :3, 3].T, rows)
+    S = k.spread(plan)
+    if motions is not None:  # the rows of the motions asked for: their axes and points only
+        S = S.reshape(len(k.cols), 2, S.shape[1])[motions].reshape(2 * len(motions), S.shape[1])
+    Y = (S @ E.reshape(n_seg * 4, 4 * N)).reshape(len(S) // 2, 2, 4, N)  # world axes and points
+    return motion_columns(plan, Y[:, 0, :3], Y[:, 1, :3], F[:, :3, 3].T, rows, motions)
 
 
 def motion_columns(
-    plan: Plan, U: NDArray[np.float64], O: NDArray[np.float64], p: NDArray[np.float64], rows: int
+    plan: Plan,
+    U: NDArray[np.float64],
+    O: NDArray[np.float64],
+    p: NDArray[np.float64],
+    rows: int,
+    motions: NDArray[np.int64] | None = None,
 ) -> NDArray[np.float64]:
     """Every moving motion's Jacobian column (Mv, rows, N) from its world axis ``U`` and point ``O`` (Mv, 3, N)
-    and the tool points ``p`` (3, N): position rows ``u x (p - o)`` or ``u``, then (``rows`` 6) ``u`` or 0."""
+    and the tool points ``p`` (3, N): position rows ``u x (p - o)`` or ``u``, then (``rows`` 6) ``u`` or 0;
+    with ``motions``, ``U`` and ``O`` are those motions' only."""
+    trans = plan.trans if motions is None else np.flatnonzero(~plan.rot[motions])
     D = p[None] - O
-    G = np.empty((len(plan.rot), rows, p.shape[1]))
+    G = np.empty((len(U), rows, p.shape[1]))
     for i in range(3):
         a, b = (i + 1) % 3, (i + 2) % 3
         np.subtract(U[:, a] * D[:, b], U[:, b] * D[:, a], out=G[:, i])
-    G[plan.trans, :3] = U[plan.trans]
+    G[trans, :3] = U[trans]
     if rows == 6:
         G[:, 3:] = U
-        G[plan.trans, 3:] = 0.0
+        G[trans, 3:] = 0.0
     return G
+
+
+def picked(
+    plan: Plan,
+    cols: NDArray[np.int64],
+    moved: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]] | None,
+    joint_jac: bool,
+) -> NDArray[np.int64]:
+    """The moving motions (sorted positions, (K,)) whose columns reach the parameters ``cols`` (sorted, unique):
+    the motions of those parameters, the joints a joint family's parameter among them moves (``moved``), and
+    every joint's own motion with ``joint_jac``."""
+    need = np.asarray(np.any(plan.incidence[:, cols] != 0, axis=1), dtype=bool)
+    if moved is not None:
+        need[plan.joint_cols[moved[0][np.isin(moved[1], cols)]]] = True
+    if joint_jac:
+        need[plan.joint_cols] = True
+    return np.flatnonzero(need)
 
 
 def assembled(
@@ -411,26 +446,40 @@ def assembled(
     rate: NDArray[np.float64] | None,
     param_jac: bool,
     joint_jac: bool,
+    cols: NDArray[np.int64] | None = None,
+    motions: NDArray[np.int64] | None = None,
 ) -> tuple[NDArray[np.float64] | None, NDArray[np.float64] | None]:
     """The parameter (N, rows, P) and joint (N, rows, n) Jacobians of the moving motions' columns ``G``
     (Mv, rows, N): summed per parameter by the plan's incidence, plus the joint families' partials
     ``moved`` (columns of q (K,), parameter positions (K,), factors (N, K)); ``rate`` is d value / d reading
-    (None: 1, shape (n,) or (N, n))."""
-    Gj = G[plan.joint_cols]  # the joints' own columns (rows, r, N)
+    (None: 1, shape (n,) or (N, n)). With ``cols`` (sorted, unique parameter positions, (k,)) the parameter
+    Jacobian has only those columns (N, rows, k), from the columns ``G`` of the motions ``motions`` (:func:`picked`)."""
+    jrow = plan.joint_cols
+    inc = plan.incidence
+    if motions is not None:
+        where = np.full(len(plan.rot), -1)
+        where[motions] = np.arange(len(motions))
+        jrow, inc = where[jrow], inc[motions]
     Jp = Jq = None
     r, N = G.shape[1:]
     if param_jac:
-        JT = (plan.incidence.T @ G.reshape(len(G), -1)).reshape(-1, r, N)  # (P, r, N)
-        if moved is not None:  # a joint family's parameter moves its joint's value (a gain: by the reading)
-            c, i, f = moved
-            add = Gj[c] * f.T[:, None, :]
+        if cols is not None:
+            inc = inc[:, cols]
+        JT = (inc.T @ G.reshape(len(G), r * N)).reshape(inc.shape[1], r, N)  # (P, r, N)
+        if moved is not None and (cols is None or len(cols)):  # a joint family's parameter moves its joint's
+            c, i, f = moved  # value (a gain: by the reading)
+            if cols is not None:  # only the partials of the columns asked for, at their places among them
+                pos = np.minimum(np.searchsorted(cols, i), len(cols) - 1)
+                keep = cols[pos] == i
+                c, i, f = c[keep], pos[keep], f[:, keep]
+            add = G[jrow[c]] * f.T[:, None, :]
             if len(set(i.tolist())) == len(i):
                 JT[i] += add
             else:
                 np.add.at(JT, i, add)  # repeated parameters add up
         Jp = np.ascontiguousarray(JT.transpose(2, 1, 0))
     if joint_jac:
-        Jq = Gj.transpose(2, 1, 0)
+        Jq = G[jrow].transpose(2, 1, 0)  # the joints' own columns
         Jq = (
             np.ascontiguousarray(Jq)
             if rate is None
