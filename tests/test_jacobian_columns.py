@@ -131,3 +131,26 @@ def test_pose_model_columns_and_identify_asks_only_fitted_columns(monkeypatch):
     assert res.converged and asked
     # every evaluation asks the same columns: the asked parameters (and the set-up's), not the space's S
     assert len(set(asked)) == 1 and len(res.names) <= asked[0] < S / 2, (asked, len(res.names), S)
+
+
+def test_many_poses_in_chunks_equal_the_walk():
+    """More poses than a chunk (several chunks, a partial last one): by segments pose-major against the walk."""
+    from robotcal.kinematics._chain import _evaluate
+    from robotcal.kinematics._segments import POSE_CHUNK
+
+    model, chain = _chain("kuka-iiwa14")
+    rng = np.random.default_rng(12)
+    q = rng.uniform(-2, 2, (2 * POSE_CHUNK + 7, model.n_joints))
+    phi = chain.parameters + 1e-2 * rng.normal(size=chain.n_params)
+    cols = np.sort(rng.permutation(chain.n_params)[:30])
+    plan = chain.plan
+    got = [_evaluate(chain, q, phi, param_jac=True, position_only=po, cols=cols) for po in (True, False)]
+    object.__setattr__(chain, "plan", None)
+    try:
+        walked = [_evaluate(chain, q, phi, param_jac=True, position_only=po) for po in (True, False)]
+    finally:
+        object.__setattr__(chain, "plan", plan)
+    for (T, J, _, _), (T0, J0, _, _) in zip(got, walked):
+        np.testing.assert_allclose(T, T0, rtol=0, atol=1e-14)
+        assert J.flags.c_contiguous and J.shape == (len(q), J0.shape[1], len(cols))
+        np.testing.assert_allclose(J, J0[:, :, cols], rtol=0, atol=1e-13 * max(1.0, float(np.max(np.abs(J0)))))

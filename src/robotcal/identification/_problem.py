@@ -222,42 +222,49 @@ class Problem:
 
     @functools.cached_property
     def _last(self) -> list[tuple[bytes, list[tuple[NDArray, NDArray | None, NDArray | None]], NDArray | None]]:
-        """The last evaluation: (``phi``'s bytes, per block (residual, Jacobian, nuisance part or None), the space
-        columns its Jacobians hold (sorted) or None for all)."""
+        """The last evaluation: (``phi``'s bytes, per block (residual, Jacobian, nuisance part or None), each space
+        column's place among its Jacobians' columns (S,), or None for no Jacobian)."""
         return []
 
     @functools.cached_property
     def _widest(self) -> list[NDArray[np.int64]]:
-        """The union of the columns asked of the Jacobian so far (sorted): every evaluation computes them all, so
-        that the base set's judgement at a solution reuses the last trial step's Jacobian."""
+        """The union of the columns asked of the Jacobian so far, as each space column's place among them (S,), -1
+        for one not asked: every evaluation computes them all, so that the base set's judgement at a solution
+        reuses the last trial step's Jacobian."""
         return []
 
-    def _wanted(self, idx: Sequence[int] | None) -> NDArray[np.int64] | None:
-        """The columns to evaluate for ``idx`` (the widest asked so far), None for no Jacobian."""
-        if idx is None:
-            return None
-        got = np.unique(np.asarray(idx, dtype=np.int64))
-        if self._widest and not np.all(np.isin(got, self._widest[0])):
-            got = np.union1d(self._widest[0], got)
-        elif self._widest:
-            got = self._widest[0]
-        self._widest[:] = [got]
-        return got
+    def _wanted(self, at: NDArray[np.int64]) -> NDArray[np.int64]:
+        """The place among the columns to evaluate (S,) of each space column, -1 for none: those of ``at`` and
+        the widest asked so far."""
+        if self._widest and bool(np.all(self._widest[0][at] >= 0)):
+            return self._widest[0]
+        place = np.full(len(self.space), -1, dtype=np.int64)
+        if self._widest:
+            at = np.concatenate([np.flatnonzero(self._widest[0] >= 0), at])
+        cols = np.unique(at)
+        place[cols] = np.arange(len(cols))
+        self._widest[:] = [place]
+        return place
 
     def _evaluated(
         self, phi: NDArray[np.float64], idx: Sequence[int] | None
     ) -> tuple[list[tuple[NDArray, NDArray | None, NDArray | None]], NDArray | None]:
         """Every block's residual (and Jacobians of the columns of ``idx`` and any asked before, when ``idx`` is
-        not None) at ``phi``, and the columns the Jacobians hold, from the last evaluation when it was at the same
-        ``phi`` and holds them: the start's report, its prior and the first iteration linearise there, the base
-        set's judgement and the result at the solution. The arrays are read-only."""
+        not None) at ``phi``, and each space column's place among the Jacobians' columns (S,), -1 for none; from
+        the last evaluation when it was at the same ``phi`` and holds them: the start's report, its prior and the
+        first iteration linearise there, the base set's judgement and the result at the solution. The arrays
+        are read-only."""
         key = phi.tobytes()
+        at = None if idx is None else np.asarray(idx, dtype=np.int64)
         last = self._last[-1:]  # one read
         if last and last[0][0] == key:
-            _, out, cols = last[0]
-            if idx is None or (all(J is not None for _, J, _ in out) and (cols is None or np.all(np.isin(idx, cols)))):
-                return out, cols
-        want = self._wanted(idx)
+            _, out, place = last[0]
+            if at is None or (
+                all(J is not None for _, J, _ in out) and place is not None and bool(np.all(place[at] >= 0))
+            ):
+                return out, place
+        place = None if at is None else self._wanted(at)
+        want = None if place is None else np.flatnonzero(place >= 0)
         out = []
         for b in self.blocks:
             extra = phi[b.nuisance]
@@ -273,8 +280,8 @@ class Problem:
                 if a is not None:
                     a.setflags(write=False)
             out.append(got)
-        self._last[:] = [(key, out, want)]
-        return out, want
+        self._last[:] = [(key, out, place)]
+        return out, place
 
     def residuals(
         self, phi: NDArray[np.float64], idx: Sequence[int] | None = None
@@ -283,9 +290,9 @@ class Problem:
         of the space parameters ``idx``; no Jacobian (None) when ``idx`` is None, for trial steps.
         Each measurement model is evaluated once per ``phi`` (:meth:`_evaluated`), for the columns fitted only."""
         parts = []
-        evaluated, cols = self._evaluated(phi, idx)
+        evaluated, place = self._evaluated(phi, idx)
         for b, (r, Jr, Jn) in zip(self.blocks, evaluated):
-            A = None if idx is None or Jr is None or Jn is None else self._columns(Jr, Jn, b.nuisance, idx, cols)
+            A = None if idx is None or Jr is None or Jn is None else self._columns(Jr, Jn, b.nuisance, idx, place)
             if b.plain:  # an identity whitener: the residuals and Jacobian are their own whitened ones
                 # (the Jacobian in C order, as the product made it: BLAS then sums in the same order)
                 parts.append((r, r, None if A is None else np.ascontiguousarray(A)))
@@ -308,12 +315,12 @@ class Problem:
         return r, rw, None if idx is None else np.concatenate([pad(p[2]) for p in parts])
 
     def _columns(
-        self, Jr: NDArray, Jn: NDArray, nuis: slice, idx: Sequence[int], cols: NDArray | None = None
+        self, Jr: NDArray, Jn: NDArray, nuis: slice, idx: Sequence[int], place: NDArray | None = None
     ) -> NDArray:
-        """The block's Jacobian in the columns ``idx`` of the space (N, d, k): the chain's (N, d, S), or of the
-        sorted space columns ``cols`` (N, d, len(cols)), plus the block's own nuisance columns ``nuis``."""
+        """The block's Jacobian in the columns ``idx`` of the space (N, d, k): the chain's (N, d, S), or of some
+        columns, each space column's place among them ``place`` (S,), plus the block's own nuisance columns ``nuis``."""
         at = np.asarray(idx, dtype=np.int64)
-        A = Jr[:, :, at if cols is None else np.searchsorted(cols, at)]
+        A = Jr[:, :, at if place is None else place[at]]
         if Jn.shape[2] == 0:
             return A
         own = (at >= nuis.start) & (at < nuis.stop)

@@ -58,7 +58,16 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core import DataError, ParameterError
-from robotcal.kinematics._segments import Plan, assembled, columns, make_plan, picked, segment_frames
+from robotcal.kinematics._segments import (
+    POSE_CHUNK,
+    Plan,
+    assembled,
+    columns,
+    columns_by_pose,
+    make_plan,
+    picked,
+    segment_frames,
+)
 from robotcal.kinematics._shifts import Covariates, shift_positions, shifts
 from robotcal.kinematics._walk import _Joints, _Motion, _walk, _walk_jacobians
 from robotcal.model import FIXED, Family, Joint, Motion, RobotModel
@@ -449,6 +458,8 @@ def _check_columns(model: RobotModel | Chain, columns: ArrayLike | None) -> tupl
     cols = cols.astype(np.int64)
     if cols.size and (cols.min() < 0 or cols.max() >= P):
         raise ParameterError(f"columns= holds positions outside 0..{P - 1} of model {model.name!r}'s {P} parameters")
+    if cols.size < 2 or bool(np.all(cols[1:] > cols[:-1])):  # sorted and unique already (a fit's)
+        return cols, np.arange(cols.size)
     uniq, inv = np.unique(cols, return_inverse=True)
     return uniq, inv.ravel()
 
@@ -480,6 +491,8 @@ def _evaluate(
     plan = None if chain.shift_terms or joints.coupled is not None else chain.plan  # plain chains only
     if plan is not None and not links and (len(q) <= SEGMENT_POSES or not (param_jac or joint_jac)):
         return _by_segments(plan, joints, params, param_jac, joint_jac, position_only, cols) + (None,)
+    if plan is not None and not links and param_jac and not joint_jac:  # many poses: by segments, in chunks
+        return _by_pose_chunks(plan, joints, params, position_only, cols) + (None, None)
     gains = _row_gains(chain, params)
     q_rows = joints.value[:, chain.source] * gains if chain.has_mimic else joints.value  # one column per row
     N = q_rows.shape[0]
@@ -519,6 +532,28 @@ def _by_segments(
     motions = None if cols is None else picked(plan, cols, joints.moved if param_jac else None, joint_jac)
     G = columns(plan, T, E, k, 3 if position_only else 6, motions)
     return (T, *assembled(plan, G, joints.moved, joints.rate, param_jac, joint_jac, cols, motions))
+
+
+def _by_pose_chunks(
+    plan: Plan, joints: _Joints, params: NDArray[np.float64], position_only: bool, cols: NDArray[np.int64] | None
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Tool frames (N, 4, 4) and the parameter Jacobian (N, 3 or 6, P or k) of many poses, by segments in chunks
+    of :data:`~robotcal.kinematics._segments.POSE_CHUNK` poses written pose-major into the result."""
+    N, P = joints.value.shape[0], len(plan.incidence[0])
+    asked = np.arange(P) if cols is None else cols
+    motions = picked(plan, asked, joints.moved, False)
+    T = np.empty((N, 4, 4))
+    J = np.empty((N, 3 if position_only else 6, len(asked)))
+    for s in range(0, N, POSE_CHUNK):
+        e = min(N, s + POSE_CHUNK)
+        F, E, k = segment_frames(plan, joints.value[s:e], params, True)
+        assert E is not None
+        T[s:e] = F
+        T[s:e, 3] = (0.0, 0.0, 0.0, 1.0)
+        moved = joints.moved
+        part = None if moved is None else (moved[0], moved[1], moved[2][s:e])
+        columns_by_pose(plan, T[s:e], E, k, asked, motions, part, J[s:e])
+    return T, J
 
 
 SEGMENT_POSES = 200

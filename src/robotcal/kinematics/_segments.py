@@ -119,6 +119,7 @@ class Plan:
     joint_stacks: tuple[NDArray[np.float64], ...] = ()
     layout: _Layout | None = None
     _last: list[tuple[bytes, Constants]] = field(default_factory=list)
+    _picks: dict[bytes, NDArray[np.int64]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -393,7 +394,7 @@ def columns(
     n_seg, N = E.shape[0], E.shape[-1]
     S = k.spread(plan)
     if motions is not None:  # the rows of the motions asked for: their axes and points only
-        S = S.reshape(len(k.cols), 2, S.shape[1])[motions].reshape(2 * len(motions), S.shape[1])
+        S = _spread_rows(plan, k, motions)
     Y = (S @ E.reshape(n_seg * 4, 4 * N)).reshape(len(S) // 2, 2, 4, N)  # world axes and points
     return motion_columns(plan, Y[:, 0, :3], Y[:, 1, :3], F[:, :3, 3].T, rows, motions)
 
@@ -430,13 +431,22 @@ def picked(
 ) -> NDArray[np.int64]:
     """The moving motions (sorted positions, (K,)) whose columns reach the parameters ``cols`` (sorted, unique):
     the motions of those parameters, the joints a joint family's parameter among them moves (``moved``), and
-    every joint's own motion with ``joint_jac``."""
+    every joint's own motion with ``joint_jac``; kept per asked columns (a fit asks the same ones each time)."""
+    key = (
+        cols.tobytes() + (b"" if moved is None else moved[1].tobytes() + b"|" + moved[0].tobytes()) + bytes([joint_jac])
+    )
+    got = plan._picks.get(key)
+    if got is not None:
+        return got
     need = np.asarray(np.any(plan.incidence[:, cols] != 0, axis=1), dtype=bool)
     if moved is not None:
         need[plan.joint_cols[moved[0][np.isin(moved[1], cols)]]] = True
     if joint_jac:
         need[plan.joint_cols] = True
-    return np.flatnonzero(need)
+    if len(plan._picks) > 64:
+        plan._picks.clear()
+    plan._picks[key] = got = np.flatnonzero(need)
+    return got
 
 
 def assembled(
@@ -486,3 +496,68 @@ def assembled(
             else Jq * (rate[None, None, :] if rate.ndim == 1 else rate[:, None, :])
         )
     return Jp, Jq
+
+
+POSE_CHUNK = 512
+"""Jacobians of more poses than :data:`~robotcal.kinematics._chain.SEGMENT_POSES` are taken by segments in chunks of
+this many poses, each written pose-major into the result (:func:`columns_by_pose`): the temporaries of one chunk
+stay in the cache and the result needs no transposing copy."""
+
+
+def _spread_rows(plan: Plan, k: Constants, motions: NDArray[np.int64]) -> NDArray[np.float64]:
+    """The rows of :meth:`Constants.spread` of the moving motions ``motions`` (2 K, n_seg * 4), kept with ``k``."""
+    S = k.spread(plan)
+    key = "spread:" + motions.tobytes().hex()
+    if key not in k._made:
+        k._made[key] = S.reshape(len(k.cols), 2, S.shape[1])[motions].reshape(2 * len(motions), S.shape[1])
+    return k._made[key]
+
+
+def columns_by_pose(
+    plan: Plan,
+    F: NDArray[np.float64],
+    E: NDArray[np.float64],
+    k: Constants,
+    cols: NDArray[np.int64],
+    motions: NDArray[np.int64],
+    moved: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]] | None,
+    out: NDArray[np.float64],
+) -> None:
+    """The parameter Jacobian's columns ``cols`` (sorted, unique, (k,)) written into ``out`` (N, rows, k), C order,
+    pose-major: the motions' world axes and points (N, 3, K) from one product of the start frames ``E`` (laid out
+    by column, (n_seg, 4, 4, N)), their columns ``u x (p - o)`` or ``u`` (and ``u`` or 0 for the angular rows,
+    ``rows`` 6) with the tool points of ``F`` (N, 4, 4), then one product with the incidence of ``motions``
+    (:func:`picked`) and the joint families' partials ``moved`` (factors (N, K) of these poses)."""
+    n_seg, N = E.shape[0], E.shape[-1]
+    rows, K = out.shape[1], len(motions)
+    E3 = E.reshape(n_seg * 4, 4 * N)[:, : 3 * N]  # rows 0-2 of every frame: component i of pose n at i N + n
+    Y = np.matmul(E3.T, _spread_rows(plan, k, motions).T).reshape(3, N, K, 2)  # world axes and points
+    U, O = Y[..., 0], Y[..., 1]  # (3, N, K)
+    D = F[:, :3, 3].T[:, :, None] - O
+    G = np.empty((N, rows, K))
+    tmp = np.empty((N, K))
+    for i in range(3):
+        a, b = (i + 1) % 3, (i + 2) % 3
+        np.multiply(U[b], D[a], out=tmp)
+        np.multiply(U[a], D[b], out=G[:, i])
+        G[:, i] -= tmp
+    trans = np.flatnonzero(~plan.rot[motions])
+    if len(trans):
+        G[:, :3, trans] = U[:, :, trans].transpose(1, 0, 2)
+    if rows == 6:
+        G[:, 3:] = U.transpose(1, 0, 2)
+        G[:, 3:, trans] = 0.0
+    inc = plan.incidence[motions][:, cols]
+    np.matmul(G.reshape(N * rows, K), inc, out=out.reshape(N * rows, len(cols)))
+    if moved is not None and len(cols):  # a joint family's parameter moves its joint's value (a gain: by the reading)
+        c, par, f = moved
+        pos = np.minimum(np.searchsorted(cols, par), len(cols) - 1)
+        keep = cols[pos] == par
+        where = np.full(len(plan.rot), -1)
+        where[motions] = np.arange(K)
+        add = G[:, :, where[plan.joint_cols[c[keep]]]] * f[:, None, keep]
+        at = pos[keep]
+        if len(set(at.tolist())) == len(at):
+            out[:, :, at] += add
+        else:  # repeated parameters add up
+            np.add.at(out.transpose(2, 0, 1), at, add.transpose(2, 0, 1))
