@@ -513,6 +513,33 @@ def _spread_rows(plan: Plan, k: Constants, motions: NDArray[np.int64]) -> NDArra
     return k._made[key]
 
 
+def _by_segment(plan: Plan, k: Constants, motions: NDArray[np.int64]) -> list[tuple[int, int, int, NDArray]]:
+    """Per segment with some of ``motions``: (segment, first and end column among the axes and points (2 K,), the
+    motions' axes and points in the segment's start frame (4, 2 m)), kept with ``k``."""
+    key = "by_segment:" + motions.tobytes().hex()
+    if key not in k._made:
+        seg = plan.moving[0][motions]
+        cuts = np.searchsorted(seg, np.arange(plan.n_seg + 1))
+        cols = k.cols[motions]  # (K, 2, 4)
+        k._made[key] = [
+            (s, 2 * int(a), 2 * int(b), np.ascontiguousarray(cols[a:b].reshape(2 * (b - a), 4).T))
+            for s, (a, b) in enumerate(zip(cuts[:-1], cuts[1:]))
+            if b > a
+        ]
+    return k._made[key]
+
+
+def _one_motion(inc: NDArray[np.float64]) -> NDArray[np.int64] | None:
+    """Per column of an incidence (K, k) the one motion whose column it is (-1 for none), or None when some column
+    sums several motions (or weighs one)."""
+    if inc.shape[0] == 0:
+        return np.full(inc.shape[1], -1, dtype=np.int64)
+    nz = inc != 0
+    if np.any(nz.sum(axis=0) > 1) or np.any(inc[nz] != 1.0):
+        return None
+    return np.where(nz.any(axis=0), nz.argmax(axis=0), -1)
+
+
 def columns_by_pose(
     plan: Plan,
     F: NDArray[np.float64],
@@ -528,11 +555,13 @@ def columns_by_pose(
     by column, (n_seg, 4, 4, N)), their columns ``u x (p - o)`` or ``u`` (and ``u`` or 0 for the angular rows,
     ``rows`` 6) with the tool points of ``F`` (N, 4, 4), then one product with the incidence of ``motions``
     (:func:`picked`) and the joint families' partials ``moved`` (factors (N, K) of these poses)."""
-    n_seg, N = E.shape[0], E.shape[-1]
+    N = E.shape[-1]
     rows, K = out.shape[1], len(motions)
-    E3 = E.reshape(n_seg * 4, 4 * N)[:, : 3 * N]  # rows 0-2 of every frame: component i of pose n at i N + n
-    Y = np.matmul(E3.T, _spread_rows(plan, k, motions).T).reshape(3, N, K, 2)  # world axes and points
-    U, O = Y[..., 0], Y[..., 1]  # (3, N, K)
+    Y = np.empty((3 * N, 2 * K))  # world axes and points: component i of pose n at row i N + n
+    for seg, a, b, Cs in _by_segment(plan, k, motions):  # each segment's motions from its start frame (rows 0-2)
+        Y[:, a:b] = E[seg].reshape(4, 4 * N)[:, : 3 * N].T @ Cs
+    Y3 = Y.reshape(3, N, K, 2)
+    U, O = Y3[..., 0], Y3[..., 1]  # (3, N, K)
     D = F[:, :3, 3].T[:, :, None] - O
     G = np.empty((N, rows, K))
     tmp = np.empty((N, K))
@@ -548,7 +577,12 @@ def columns_by_pose(
         G[:, 3:] = U.transpose(1, 0, 2)
         G[:, 3:, trans] = 0.0
     inc = plan.incidence[motions][:, cols]
-    np.matmul(G.reshape(N * rows, K), inc, out=out.reshape(N * rows, len(cols)))
+    one = _one_motion(inc)
+    if one is None:
+        np.matmul(G.reshape(N * rows, K), inc, out=out.reshape(N * rows, len(cols)))
+    else:  # every column is one motion's, or none's: gathered, no product
+        np.take(G, np.maximum(one, 0), axis=2, out=out)
+        out[:, :, one < 0] = 0.0
     if moved is not None and len(cols):  # a joint family's parameter moves its joint's value (a gain: by the reading)
         c, par, f = moved
         pos = np.minimum(np.searchsorted(cols, par), len(cols) - 1)
