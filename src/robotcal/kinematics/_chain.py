@@ -544,6 +544,7 @@ def _by_pose_chunks(
     motions = picked(plan, asked, joints.moved, False)
     T = np.empty((N, 4, 4))
     J = np.empty((N, 3 if position_only else 6, len(asked)))
+    work: dict[str, NDArray[np.float64]] = {}
     for s in range(0, N, POSE_CHUNK):
         e = min(N, s + POSE_CHUNK)
         F, E, k = segment_frames(plan, joints.value[s:e], params, True)
@@ -552,7 +553,7 @@ def _by_pose_chunks(
         T[s:e, 3] = (0.0, 0.0, 0.0, 1.0)
         moved = joints.moved
         part = None if moved is None else (moved[0], moved[1], moved[2][s:e])
-        columns_by_pose(plan, T[s:e], E, k, asked, motions, part, J[s:e])
+        columns_by_pose(plan, T[s:e], E, k, asked, motions, part, J[s:e], work)
     return T, J
 
 

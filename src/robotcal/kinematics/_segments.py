@@ -549,6 +549,7 @@ def columns_by_pose(
     motions: NDArray[np.int64],
     moved: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]] | None,
     out: NDArray[np.float64],
+    work: dict[str, NDArray[np.float64]] | None = None,
 ) -> None:
     """The parameter Jacobian's columns ``cols`` (sorted, unique, (k,)) written into ``out`` (N, rows, k), C order,
     pose-major: the motions' world axes and points (N, 3, K) from one product of the start frames ``E`` (laid out
@@ -557,14 +558,22 @@ def columns_by_pose(
     (:func:`picked`) and the joint families' partials ``moved`` (factors (N, K) of these poses)."""
     N = E.shape[-1]
     rows, K = out.shape[1], len(motions)
-    Y = np.empty((3 * N, 2 * K))  # world axes and points: component i of pose n at row i N + n
+    work = {} if work is None else work  # buffers of one call's chunks, reused: fresh memory costs more
+
+    def buf(name: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
+        b = work.get(name)
+        if b is None or b.size < int(np.prod(shape)):
+            b = work[name] = np.empty(int(np.prod(shape)))
+        return b[: int(np.prod(shape))].reshape(shape)
+
+    Y = buf("Y", (3 * N, 2 * K))  # world axes and points: component i of pose n at row i N + n
     for seg, a, b, Cs in _by_segment(plan, k, motions):  # each segment's motions from its start frame (rows 0-2)
         Y[:, a:b] = E[seg].reshape(4, 4 * N)[:, : 3 * N].T @ Cs
     Y3 = Y.reshape(3, N, K, 2)
     U, O = Y3[..., 0], Y3[..., 1]  # (3, N, K)
-    D = F[:, :3, 3].T[:, :, None] - O
-    G = np.empty((N, rows, K))
-    tmp = np.empty((N, K))
+    D = np.subtract(F[:, :3, 3].T[:, :, None], O, out=buf("D", (3, N, K)))
+    G = buf("G", (N, rows, K))
+    tmp = buf("tmp", (N, K))
     for i in range(3):
         a, b = (i + 1) % 3, (i + 2) % 3
         np.multiply(U[b], D[a], out=tmp)
