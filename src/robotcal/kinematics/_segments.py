@@ -593,14 +593,27 @@ def columns_by_pose(
         np.take(G, np.maximum(one, 0), axis=2, out=out)
         out[:, :, one < 0] = 0.0
     if moved is not None and len(cols):  # a joint family's parameter moves its joint's value (a gain: by the reading)
-        c, par, f = moved
-        pos = np.minimum(np.searchsorted(cols, par), len(cols) - 1)
-        keep = cols[pos] == par
-        where = np.full(len(plan.rot), -1)
-        where[motions] = np.arange(K)
-        add = G[:, :, where[plan.joint_cols[c[keep]]]] * f[:, None, keep]
-        at = pos[keep]
-        if len(set(at.tolist())) == len(at):
-            out[:, :, at] += add
-        else:  # repeated parameters add up
-            np.add.at(out.transpose(2, 0, 1), at, add.transpose(2, 0, 1))
+        _add_partials(plan, G, cols, motions, moved, out)
+
+
+def _add_partials(
+    plan: Plan,
+    G: NDArray[np.float64],
+    cols: NDArray[np.int64],
+    motions: NDArray[np.int64],
+    moved: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]],
+    out: NDArray[np.float64],
+) -> None:
+    """Add to ``out`` (N, rows, k) the joint families' partials ``moved`` of the columns ``cols``: their joints'
+    columns in ``G`` (N, rows, K, of ``motions``) times the factors (N, K')."""
+    c, par, f = moved
+    pos = np.minimum(np.searchsorted(cols, par), len(cols) - 1)
+    keep = cols[pos] == par
+    where = np.full(len(plan.rot), -1)
+    where[motions] = np.arange(len(motions))
+    add = G[:, :, where[plan.joint_cols[c[keep]]]] * f[:, None, keep]
+    at = pos[keep]
+    if len(set(at.tolist())) == len(at):
+        out[:, :, at] += add
+    else:  # repeated parameters add up
+        np.add.at(out.transpose(2, 0, 1), at, add.transpose(2, 0, 1))
