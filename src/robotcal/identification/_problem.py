@@ -11,6 +11,7 @@ A problem of one block is that block's arrays as they are.
 from __future__ import annotations
 
 import functools
+import inspect
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, replace
 
@@ -24,6 +25,20 @@ from robotcal.identification._protocol import MeasurementModel
 from robotcal.kinematics import Chain, compile_chain
 from robotcal.model import RobotModel
 from robotcal.params import ParameterSpace
+
+
+@functools.lru_cache(maxsize=256)
+def _takes_columns_of(jacobian: Callable[..., object]) -> bool:
+    try:
+        return "columns" in inspect.signature(jacobian).parameters
+    except (TypeError, ValueError):
+        return False
+
+
+def _takes_columns(m: MeasurementModel) -> bool:
+    """Whether a measurement model's ``jacobian`` takes ``columns=`` (the built-in points and poses do)."""
+    return _takes_columns_of(getattr(type(m), "jacobian", m.jacobian))
+
 
 RESOLUTION = 1e-10
 """Residuals below this fraction of the workspace size are rounding, not noise: it floors the
@@ -206,44 +221,78 @@ class Problem:
         return replace(self, blocks=tuple(replace(b, whitener=W) for b, W in zip(self.blocks, whiteners)))
 
     @functools.cached_property
-    def _last(self) -> list[tuple[bytes, list[tuple[NDArray, NDArray | None, NDArray | None]]]]:
-        """The last evaluation: (``phi``'s bytes, per block (residual, Jacobian, nuisance part or None))."""
+    def _last(self) -> list[tuple[bytes, list[tuple[NDArray, NDArray | None, NDArray | None]], NDArray | None]]:
+        """The last evaluation: (``phi``'s bytes, per block (residual, Jacobian, nuisance part or None), each space
+        column's place among its Jacobians' columns (S,), or None for no Jacobian)."""
         return []
 
+    @functools.cached_property
+    def _widest(self) -> list[NDArray[np.int64]]:
+        """The union of the columns asked of the Jacobian so far, as each space column's place among them (S,), -1
+        for one not asked: every evaluation computes them all, so that the base set's judgement at a solution
+        reuses the last trial step's Jacobian."""
+        return []
+
+    def _wanted(self, at: NDArray[np.int64]) -> NDArray[np.int64]:
+        """The place among the columns to evaluate (S,) of each space column, -1 for none: those of ``at`` and
+        the widest asked so far."""
+        if self._widest and bool(np.all(self._widest[0][at] >= 0)):
+            return self._widest[0]
+        place = np.full(len(self.space), -1, dtype=np.int64)
+        if self._widest:
+            at = np.concatenate([np.flatnonzero(self._widest[0] >= 0), at])
+        cols = np.unique(at)
+        place[cols] = np.arange(len(cols))
+        self._widest[:] = [place]
+        return place
+
     def _evaluated(
-        self, phi: NDArray[np.float64], jacobian: bool
-    ) -> list[tuple[NDArray, NDArray | None, NDArray | None]]:
-        """Every block's residual (and Jacobians when ``jacobian``) at ``phi``, from the last evaluation when it
-        was at the same ``phi``: the start's report, its prior and the first iteration linearise there, the
-        base set's judgement and the result at the solution. The arrays are read-only."""
+        self, phi: NDArray[np.float64], idx: Sequence[int] | None
+    ) -> tuple[list[tuple[NDArray, NDArray | None, NDArray | None]], NDArray | None]:
+        """Every block's residual (and Jacobians of the columns of ``idx`` and any asked before, when ``idx`` is
+        not None) at ``phi``, and each space column's place among the Jacobians' columns (S,), -1 for none; from
+        the last evaluation when it was at the same ``phi`` and holds them: the start's report, its prior and the
+        first iteration linearise there, the base set's judgement and the result at the solution. The arrays
+        are read-only."""
         key = phi.tobytes()
+        at = None if idx is None else np.asarray(idx, dtype=np.int64)
         last = self._last[-1:]  # one read
-        if last and last[0][0] == key and (not jacobian or all(J is not None for _, J, _ in last[0][1])):
-            return last[0][1]
-        out: list[tuple[NDArray, NDArray | None, NDArray | None]] = []
+        if last and last[0][0] == key:
+            _, out, place = last[0]
+            if at is None or (
+                all(J is not None for _, J, _ in out) and place is not None and bool(np.all(place[at] >= 0))
+            ):
+                return out, place
+        place = None if at is None else self._wanted(at)
+        want = None if place is None else np.flatnonzero(place >= 0)
+        out = []
         for b in self.blocks:
             extra = phi[b.nuisance]
             got: tuple[NDArray, NDArray | None, NDArray | None]
-            if jacobian:
-                got = b.measurement.jacobian(self.chain, phi, extra)
-            else:
+            if want is None:
                 got = (b.measurement.residual(self.chain, phi, extra), None, None)
+            elif _takes_columns(b.measurement):
+                got = b.measurement.jacobian(self.chain, phi, extra, columns=want)  # type: ignore[call-arg]
+            else:  # a model without columns= gives all of them
+                r, Jr, Jn = b.measurement.jacobian(self.chain, phi, extra)
+                got = (r, np.ascontiguousarray(Jr[:, :, want]), Jn)
             for a in got:
                 if a is not None:
                     a.setflags(write=False)
             out.append(got)
-        self._last[:] = [(key, out)]
-        return out
+        self._last[:] = [(key, out, place)]
+        return out, place
 
     def residuals(
         self, phi: NDArray[np.float64], idx: Sequence[int] | None = None
     ) -> tuple[NDArray, NDArray, NDArray | None]:
         """Unwhitened residuals (N, d), whitened residuals (N, d) and whitened Jacobian (N, d, k)
         of the space parameters ``idx``; no Jacobian (None) when ``idx`` is None, for trial steps.
-        Each measurement model is evaluated once per ``phi`` (:meth:`_evaluated`)."""
+        Each measurement model is evaluated once per ``phi`` (:meth:`_evaluated`), for the columns fitted only."""
         parts = []
-        for b, (r, Jr, Jn) in zip(self.blocks, self._evaluated(phi, idx is not None)):
-            A = None if idx is None or Jr is None or Jn is None else self._columns(Jr, Jn, b.nuisance, idx)
+        evaluated, place = self._evaluated(phi, idx)
+        for b, (r, Jr, Jn) in zip(self.blocks, evaluated):
+            A = None if idx is None or Jr is None or Jn is None else self._columns(Jr, Jn, b.nuisance, idx, place)
             if b.plain:  # an identity whitener: the residuals and Jacobian are their own whitened ones
                 # (the Jacobian in C order, as the product made it: BLAS then sums in the same order)
                 parts.append((r, r, None if A is None else np.ascontiguousarray(A)))
@@ -265,14 +314,18 @@ class Problem:
         r, rw = (np.concatenate([pad(p[i]) for p in parts]) for i in (0, 1))
         return r, rw, None if idx is None else np.concatenate([pad(p[2]) for p in parts])
 
-    def _columns(self, Jr: NDArray, Jn: NDArray, cols: slice, idx: Sequence[int]) -> NDArray:
-        """The block's Jacobian in the columns ``idx`` of the space (N, d, k): the chain's (N, d, S)
-        plus the block's own nuisance columns ``cols``."""
+    def _columns(
+        self, Jr: NDArray, Jn: NDArray, nuis: slice, idx: Sequence[int], place: NDArray | None = None
+    ) -> NDArray:
+        """The block's Jacobian in the columns ``idx`` of the space (N, d, k): the chain's (N, d, S), or of some
+        columns, each space column's place among them ``place`` (S,), plus the block's own nuisance columns ``nuis``."""
+        at = np.asarray(idx, dtype=np.int64)
+        A = Jr[:, :, at if place is None else place[at]]
         if Jn.shape[2] == 0:
-            return Jr[:, :, idx]
-        full = np.array(Jr)
-        full[:, :, cols] += Jn
-        return full[:, :, idx]
+            return A
+        own = (at >= nuis.start) & (at < nuis.stop)
+        A[:, :, own] += Jn[:, :, at[own] - nuis.start]
+        return A
 
     @functools.cached_property
     def resolution(self) -> float:

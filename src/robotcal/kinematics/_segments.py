@@ -119,6 +119,7 @@ class Plan:
     joint_stacks: tuple[NDArray[np.float64], ...] = ()
     layout: _Layout | None = None
     _last: list[tuple[bytes, Constants]] = field(default_factory=list)
+    _picks: dict[bytes, NDArray[np.int64]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -378,30 +379,74 @@ def segment_frames(
     return F, E.transpose(0, 3, 2, 1), k
 
 
-def columns(plan: Plan, F: NDArray[np.float64], E: NDArray[np.float64], k: Constants, rows: int) -> NDArray[np.float64]:
-    """Every moving motion's Jacobian column (Mv, rows, N): position rows ``u x (p - o)`` or ``u``, then
+def columns(
+    plan: Plan,
+    F: NDArray[np.float64],
+    E: NDArray[np.float64],
+    k: Constants,
+    rows: int,
+    motions: NDArray[np.int64] | None = None,
+) -> NDArray[np.float64]:
+    """Every moving motion's Jacobian column (Mv, rows, N), or only those of ``motions`` (sorted positions among
+    the moving motions, :func:`picked`; (len(motions), rows, N)): position rows ``u x (p - o)`` or ``u``, then
     (``rows`` 6) the angular rate ``u`` or 0, from the tool frames ``F`` (N, 4, 4), the start frames ``E`` laid
     out by column (n_seg, 4, 4, N) and the motions' axes and points (``k.cols``)."""
     n_seg, N = E.shape[0], E.shape[-1]
-    Y = (k.spread(plan) @ E.reshape(n_seg * 4, 4 * N)).reshape(len(k.cols), 2, 4, N)  # world axes and points
-    return motion_columns(plan, Y[:, 0, :3], Y[:, 1, :3], F[:, :3, 3].T, rows)
+    S = k.spread(plan)
+    if motions is not None:  # the rows of the motions asked for: their axes and points only
+        S = _spread_rows(plan, k, motions)
+    Y = (S @ E.reshape(n_seg * 4, 4 * N)).reshape(len(S) // 2, 2, 4, N)  # world axes and points
+    return motion_columns(plan, Y[:, 0, :3], Y[:, 1, :3], F[:, :3, 3].T, rows, motions)
 
 
 def motion_columns(
-    plan: Plan, U: NDArray[np.float64], O: NDArray[np.float64], p: NDArray[np.float64], rows: int
+    plan: Plan,
+    U: NDArray[np.float64],
+    O: NDArray[np.float64],
+    p: NDArray[np.float64],
+    rows: int,
+    motions: NDArray[np.int64] | None = None,
 ) -> NDArray[np.float64]:
     """Every moving motion's Jacobian column (Mv, rows, N) from its world axis ``U`` and point ``O`` (Mv, 3, N)
-    and the tool points ``p`` (3, N): position rows ``u x (p - o)`` or ``u``, then (``rows`` 6) ``u`` or 0."""
+    and the tool points ``p`` (3, N): position rows ``u x (p - o)`` or ``u``, then (``rows`` 6) ``u`` or 0;
+    with ``motions``, ``U`` and ``O`` are those motions' only."""
+    trans = plan.trans if motions is None else np.flatnonzero(~plan.rot[motions])
     D = p[None] - O
-    G = np.empty((len(plan.rot), rows, p.shape[1]))
+    G = np.empty((len(U), rows, p.shape[1]))
     for i in range(3):
         a, b = (i + 1) % 3, (i + 2) % 3
         np.subtract(U[:, a] * D[:, b], U[:, b] * D[:, a], out=G[:, i])
-    G[plan.trans, :3] = U[plan.trans]
+    G[trans, :3] = U[trans]
     if rows == 6:
         G[:, 3:] = U
-        G[plan.trans, 3:] = 0.0
+        G[trans, 3:] = 0.0
     return G
+
+
+def picked(
+    plan: Plan,
+    cols: NDArray[np.int64],
+    moved: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]] | None,
+    joint_jac: bool,
+) -> NDArray[np.int64]:
+    """The moving motions (sorted positions, (K,)) whose columns reach the parameters ``cols`` (sorted, unique):
+    the motions of those parameters, the joints a joint family's parameter among them moves (``moved``), and
+    every joint's own motion with ``joint_jac``; kept per asked columns (a fit asks the same ones each time)."""
+    key = (
+        cols.tobytes() + (b"" if moved is None else moved[1].tobytes() + b"|" + moved[0].tobytes()) + bytes([joint_jac])
+    )
+    got = plan._picks.get(key)
+    if got is not None:
+        return got
+    need = np.asarray(np.any(plan.incidence[:, cols] != 0, axis=1), dtype=bool)
+    if moved is not None:
+        need[plan.joint_cols[moved[0][np.isin(moved[1], cols)]]] = True
+    if joint_jac:
+        need[plan.joint_cols] = True
+    if len(plan._picks) > 64:
+        plan._picks.clear()
+    plan._picks[key] = got = np.flatnonzero(need)
+    return got
 
 
 def assembled(
@@ -411,29 +456,164 @@ def assembled(
     rate: NDArray[np.float64] | None,
     param_jac: bool,
     joint_jac: bool,
+    cols: NDArray[np.int64] | None = None,
+    motions: NDArray[np.int64] | None = None,
 ) -> tuple[NDArray[np.float64] | None, NDArray[np.float64] | None]:
     """The parameter (N, rows, P) and joint (N, rows, n) Jacobians of the moving motions' columns ``G``
     (Mv, rows, N): summed per parameter by the plan's incidence, plus the joint families' partials
     ``moved`` (columns of q (K,), parameter positions (K,), factors (N, K)); ``rate`` is d value / d reading
-    (None: 1, shape (n,) or (N, n))."""
-    Gj = G[plan.joint_cols]  # the joints' own columns (rows, r, N)
+    (None: 1, shape (n,) or (N, n)). With ``cols`` (sorted, unique parameter positions, (k,)) the parameter
+    Jacobian has only those columns (N, rows, k), from the columns ``G`` of the motions ``motions`` (:func:`picked`)."""
+    jrow = plan.joint_cols
+    inc = plan.incidence
+    if motions is not None:
+        where = np.full(len(plan.rot), -1)
+        where[motions] = np.arange(len(motions))
+        jrow, inc = where[jrow], inc[motions]
     Jp = Jq = None
     r, N = G.shape[1:]
     if param_jac:
-        JT = (plan.incidence.T @ G.reshape(len(G), -1)).reshape(-1, r, N)  # (P, r, N)
-        if moved is not None:  # a joint family's parameter moves its joint's value (a gain: by the reading)
-            c, i, f = moved
-            add = Gj[c] * f.T[:, None, :]
+        if cols is not None:
+            inc = inc[:, cols]
+        JT = (inc.T @ G.reshape(len(G), r * N)).reshape(inc.shape[1], r, N)  # (P, r, N)
+        if moved is not None and (cols is None or len(cols)):  # a joint family's parameter moves its joint's
+            c, i, f = moved  # value (a gain: by the reading)
+            if cols is not None:  # only the partials of the columns asked for, at their places among them
+                pos = np.minimum(np.searchsorted(cols, i), len(cols) - 1)
+                keep = cols[pos] == i
+                c, i, f = c[keep], pos[keep], f[:, keep]
+            add = G[jrow[c]] * f.T[:, None, :]
             if len(set(i.tolist())) == len(i):
                 JT[i] += add
             else:
                 np.add.at(JT, i, add)  # repeated parameters add up
         Jp = np.ascontiguousarray(JT.transpose(2, 1, 0))
     if joint_jac:
-        Jq = Gj.transpose(2, 1, 0)
+        Jq = G[jrow].transpose(2, 1, 0)  # the joints' own columns
         Jq = (
             np.ascontiguousarray(Jq)
             if rate is None
             else Jq * (rate[None, None, :] if rate.ndim == 1 else rate[:, None, :])
         )
     return Jp, Jq
+
+
+POSE_CHUNK = 512
+"""Jacobians of more poses than :data:`~robotcal.kinematics._chain.SEGMENT_POSES` are taken by segments in chunks of
+this many poses, each written pose-major into the result (:func:`columns_by_pose`): the temporaries of one chunk
+stay in the cache and the result needs no transposing copy."""
+
+
+def _spread_rows(plan: Plan, k: Constants, motions: NDArray[np.int64]) -> NDArray[np.float64]:
+    """The rows of :meth:`Constants.spread` of the moving motions ``motions`` (2 K, n_seg * 4), kept with ``k``."""
+    S = k.spread(plan)
+    key = "spread:" + motions.tobytes().hex()
+    if key not in k._made:
+        k._made[key] = S.reshape(len(k.cols), 2, S.shape[1])[motions].reshape(2 * len(motions), S.shape[1])
+    return k._made[key]
+
+
+def _by_segment(plan: Plan, k: Constants, motions: NDArray[np.int64]) -> list[tuple[int, int, int, NDArray]]:
+    """Per segment with some of ``motions``: (segment, first and end column among the axes and points (2 K,), the
+    motions' axes and points in the segment's start frame (4, 2 m)), kept with ``k``."""
+    key = "by_segment:" + motions.tobytes().hex()
+    if key not in k._made:
+        seg = plan.moving[0][motions]
+        cuts = np.searchsorted(seg, np.arange(plan.n_seg + 1))
+        cols = k.cols[motions]  # (K, 2, 4)
+        k._made[key] = [
+            (s, 2 * int(a), 2 * int(b), np.ascontiguousarray(cols[a:b].reshape(2 * (b - a), 4).T))
+            for s, (a, b) in enumerate(zip(cuts[:-1], cuts[1:]))
+            if b > a
+        ]
+    return k._made[key]
+
+
+def _one_motion(inc: NDArray[np.float64]) -> NDArray[np.int64] | None:
+    """Per column of an incidence (K, k) the one motion whose column it is (-1 for none), or None when some column
+    sums several motions (or weighs one)."""
+    if inc.shape[0] == 0:
+        return np.full(inc.shape[1], -1, dtype=np.int64)
+    nz = inc != 0
+    if np.any(nz.sum(axis=0) > 1) or np.any(inc[nz] != 1.0):
+        return None
+    return np.where(nz.any(axis=0), nz.argmax(axis=0), -1)
+
+
+def columns_by_pose(
+    plan: Plan,
+    F: NDArray[np.float64],
+    E: NDArray[np.float64],
+    k: Constants,
+    cols: NDArray[np.int64],
+    motions: NDArray[np.int64],
+    moved: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]] | None,
+    out: NDArray[np.float64],
+    work: dict[str, NDArray[np.float64]] | None = None,
+) -> None:
+    """The parameter Jacobian's columns ``cols`` (sorted, unique, (k,)) written into ``out`` (N, rows, k), C order,
+    pose-major: the motions' world axes and points (N, 3, K) from one product of the start frames ``E`` (laid out
+    by column, (n_seg, 4, 4, N)), their columns ``u x (p - o)`` or ``u`` (and ``u`` or 0 for the angular rows,
+    ``rows`` 6) with the tool points of ``F`` (N, 4, 4), then one product with the incidence of ``motions``
+    (:func:`picked`) and the joint families' partials ``moved`` (factors (N, K) of these poses)."""
+    N = E.shape[-1]
+    rows, K = out.shape[1], len(motions)
+    work = {} if work is None else work  # buffers of one call's chunks, reused: fresh memory costs more
+
+    def buf(name: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
+        b = work.get(name)
+        if b is None or b.size < int(np.prod(shape)):
+            b = work[name] = np.empty(int(np.prod(shape)))
+        return b[: int(np.prod(shape))].reshape(shape)
+
+    Y = buf("Y", (3 * N, 2 * K))  # world axes and points: component i of pose n at row i N + n
+    for seg, a, b, Cs in _by_segment(plan, k, motions):  # each segment's motions from its start frame (rows 0-2)
+        Y[:, a:b] = E[seg].reshape(4, 4 * N)[:, : 3 * N].T @ Cs
+    Y3 = Y.reshape(3, N, K, 2)
+    U, O = Y3[..., 0], Y3[..., 1]  # (3, N, K)
+    D = np.subtract(F[:, :3, 3].T[:, :, None], O, out=buf("D", (3, N, K)))
+    G = buf("G", (N, rows, K))
+    tmp = buf("tmp", (N, K))
+    for i in range(3):
+        a, b = (i + 1) % 3, (i + 2) % 3
+        np.multiply(U[b], D[a], out=tmp)
+        np.multiply(U[a], D[b], out=G[:, i])
+        G[:, i] -= tmp
+    trans = np.flatnonzero(~plan.rot[motions])
+    if len(trans):
+        G[:, :3, trans] = U[:, :, trans].transpose(1, 0, 2)
+    if rows == 6:
+        G[:, 3:] = U.transpose(1, 0, 2)
+        G[:, 3:, trans] = 0.0
+    inc = plan.incidence[motions][:, cols]
+    one = _one_motion(inc)
+    if one is None:
+        np.matmul(G.reshape(N * rows, K), inc, out=out.reshape(N * rows, len(cols)))
+    else:  # every column is one motion's, or none's: gathered, no product
+        np.take(G, np.maximum(one, 0), axis=2, out=out)
+        out[:, :, one < 0] = 0.0
+    if moved is not None and len(cols):  # a joint family's parameter moves its joint's value (a gain: by the reading)
+        _add_partials(plan, G, cols, motions, moved, out)
+
+
+def _add_partials(
+    plan: Plan,
+    G: NDArray[np.float64],
+    cols: NDArray[np.int64],
+    motions: NDArray[np.int64],
+    moved: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]],
+    out: NDArray[np.float64],
+) -> None:
+    """Add to ``out`` (N, rows, k) the joint families' partials ``moved`` of the columns ``cols``: their joints'
+    columns in ``G`` (N, rows, K, of ``motions``) times the factors (N, K')."""
+    c, par, f = moved
+    pos = np.minimum(np.searchsorted(cols, par), len(cols) - 1)
+    keep = cols[pos] == par
+    where = np.full(len(plan.rot), -1)
+    where[motions] = np.arange(len(motions))
+    add = G[:, :, where[plan.joint_cols[c[keep]]]] * f[:, None, keep]
+    at = pos[keep]
+    if len(set(at.tolist())) == len(at):
+        out[:, :, at] += add
+    else:  # repeated parameters add up
+        np.add.at(out.transpose(2, 0, 1), at, add.transpose(2, 0, 1))
