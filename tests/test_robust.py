@@ -130,3 +130,28 @@ def test_calibrate_fails_when_the_residuals_cannot_be_a_device_noise():
     bad = calibrate(model, replace(data, q=q), "joint_offsets", seed=0, accept_implausible=True)
     assert bad.status == "implausible" and bad.to_dict()["plausibility"]["accepted"] is True
     assert bad.warnings[0].startswith("accepted although implausible")
+
+
+def test_calibrate_names_outliers_among_the_held_out_rows():
+    """A gross error in a held-out row is not fitted, so the fit cannot flag it; calibrate's warnings must
+    name it (it drags the held-out figures), and name no clean held-out row."""
+    import re
+    from dataclasses import replace
+
+    from robotcal.workflow import calibrate
+
+    model = load_builtin("ur5e")
+    data = measure(model, candidate_poses(model, 40, seed=1), 5e-5, 2)
+    clean = calibrate(model, data, "joint_offsets", seed=0)
+    assert not [w for w in clean.warnings if "held-out row(s) look like outliers" in w]
+    held = sorted(clean.poses.held_out)
+    bad = held[:2]
+    pos = np.array(data.position)
+    pos[bad] += 4e-3
+    c = calibrate(model, replace(data, position=pos), "joint_offsets", seed=0)
+    assert sorted(c.poses.held_out) == held
+    warning = next(w for w in c.warnings if "held-out row(s) look like outliers" in w)
+    named = [int(v) for v in re.search(r"rows \[([\d, ]+)\]", warning).group(1).split(",")]
+    assert named == bad
+    limit_mm = float(re.search(r"above ([\d.]+) mm", warning).group(1))
+    assert 0.1 < limit_mm < 0.5  # 4.03 times the 0.05 mm noise per axis, give or take the median's spread

@@ -8,6 +8,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
+import scipy.special
 from numpy.typing import NDArray
 
 from robotcal.core import DataError, IdentifiabilityError, generator
@@ -74,10 +75,8 @@ def _calibrate_points(
         )
     else:
         hold, errors = _holdout(data, split, start, before, result, holdout, seed)
-    if hold["method"] == "none":
-        warnings.append(NO_HOLDOUT)
-    else:
-        warnings += comparison_warnings(hold, "held-out poses")
+    warnings += _held_out_outliers(result, errors[1], np.arange(len(data)) if folds else split.held_idx, data)
+    warnings += [NO_HOLDOUT] if hold["method"] == "none" else comparison_warnings(hold, "held-out poses")
     rows = np.arange(len(data)) if folds else split.held_idx
     rule = _frame_report(start, data.subset(rows), split.groups[rows], errors[0], held, known, register_frames, seed)
     rule["check"] = _known_frame_check(start, fit, result, opts) if known else None
@@ -208,6 +207,32 @@ def _fit_warnings(result: IdentificationResult, data: Measurements, fit_idx: NDA
     if isinstance(lines, list) and len(lines) == len(data):
         where = f" (lines {[int(lines[i]) for i in flagged[:20]]} of {data.meta.get('source', 'the file')})"
     return warnings + _outliers_named(result, fit_idx, "pose(s)", where)
+
+
+def _held_out_outliers(
+    result: IdentificationResult, after: NDArray[np.float64], rows: NDArray[np.intp], data: Measurements
+) -> list[str]:
+    """A warning naming the held-out rows whose error after calibration (``after``, (N, 3), m) no noise of the
+    fit explains: above the 99.9 % point of a clean residual's norm, the rule that flags the fit's own outliers,
+    with the noise the median fit residual implies. They weigh in the held-out figures as they are."""
+    fit_norms = np.linalg.norm(result.residuals[:, :3], axis=1)
+    if not len(after) or not len(fit_norms):
+        return []
+    # the noise per axis from the median residual norm (the chi distribution of 3 degrees of freedom)
+    scale = float(np.median(fit_norms)) / np.sqrt(2.0 * scipy.special.gammaincinv(1.5, 0.5))
+    limit = np.sqrt(2.0 * scipy.special.gammaincinv(1.5, 0.999)) * scale
+    flagged = rows[np.linalg.norm(after, axis=1) > limit] if scale > 0 else rows[:0]
+    if not len(flagged):
+        return []
+    lines = data.meta.get("rows") if isinstance(data.meta, dict) else None
+    where = ""
+    if isinstance(lines, list) and len(lines) == len(data):
+        where = f" (lines {[int(lines[i]) for i in flagged[:20]]} of {data.meta.get('source', 'the file')})"
+    return [
+        f"{len(flagged)} held-out row(s) look like outliers: rows {flagged[:20].tolist()} of the data{where}, "
+        f"error after calibration above {limit * 1e3:.3g} mm (the 99.9 % point of the fit's noise); they are "
+        "counted in the held-out figures as they are"
+    ]
 
 
 def _outliers_named(result: IdentificationResult, rows: NDArray[np.intp], what: str, where: str) -> list[str]:
