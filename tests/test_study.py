@@ -321,3 +321,19 @@ def test_a_cluster_without_workers_fails_in_time_naming_every_chunk(arm, tol):
         ):
             run_study(plan, run)
         assert time.monotonic() - t < 60
+
+
+@pytest.mark.slow
+def test_cli_calibrates_what_the_tolerances_draw_by_default(capsys, tmp_path):
+    """A URDF robot has no d*: without --params the study calibrates the parameters its tolerances draw,
+    and recovers them to well within the tolerance."""
+    (tmp_path / "tol.yaml").write_text("z3: 0.5 mm\nx4: 0.5 mm\n")
+    urdf = Path(__file__).parent / "models" / "chains" / "rosi_tool0.urdf"
+    argv = ["study", "--model", urdf, "--tolerances", tmp_path / "tol.yaml", "--trials", "3", "--noise-mm", "0.02",
+            "--poses", "12", "--candidates", "200", "--heldout", "20", "--out", tmp_path / "out", "--json"]  # fmt: skip
+    code, out, err = _run(capsys, *argv)
+    assert code == 0, err
+    doc = json.loads(out)
+    fitted = doc["inputs"]["parameters"]
+    assert sorted(fitted) == ["x4", "z3"]
+    assert doc["rows"][0]["parameter_rms"]["length"]["median"] < 0.5e-3 / 10  # 0.02 mm noise, 12 poses

@@ -46,7 +46,7 @@ def add_study(sub: Any, model_options: Any, output_options: Any) -> None:
     g.add_argument("--poses", required=True, metavar="K,K,...", help="pose counts to compare, e.g. 10,20,40,80")
     g.add_argument("--trials", required=True, type=int, metavar="N", help="robots per pose count")
     g.add_argument("--noise-mm", required=True, type=float, metavar="S", help="measurement noise per axis, mm")
-    g.add_argument("--params", default="d*", metavar="P", help="parameters calibrated (default: %(default)s)")
+    g.add_argument("--params", metavar="P", help="parameters calibrated (default: those the tolerances give an error)")
     g.add_argument(
         "--criterion",
         default="O1",
@@ -152,7 +152,8 @@ def _study(args: argparse.Namespace, out: Console, counts: list[int]) -> int:
         from robotcal.simulation import Simulator  # noqa: F401
     model = _robot(args, kinematic=not args.simulate, repair=args.simulate)
     tolerance = load_tolerances(args.tolerances, model)
-    options = {"parameters": args.params, "criterion": args.criterion, "prior": args.prior, "seed": args.seed,
+    drawn = [n for n, std in zip(model.parameter_names, tolerance) if std > 0]  # a robot without d* (a URDF)
+    options = {"parameters": args.params if args.params is not None else drawn or "all", "criterion": args.criterion, "prior": args.prior, "seed": args.seed,
                "heldout": args.heldout, "candidates": args.candidates, "chunk": args.chunk,
                "simulate": args.simulate}  # fmt: skip
     with ExitStack() as stack, _noted(args, "note"):
