@@ -325,15 +325,16 @@ def test_a_cluster_without_workers_fails_in_time_naming_every_chunk(arm, tol):
 
 @pytest.mark.slow
 def test_cli_calibrates_what_the_tolerances_draw_by_default(capsys, tmp_path):
-    """A URDF robot has no d*: without --params the study calibrates the parameters its tolerances draw,
-    and recovers them to well within the tolerance."""
-    (tmp_path / "tol.yaml").write_text("z3: 0.5 mm\nx4: 0.5 mm\n")
+    """A URDF robot has no d*: without --params the study calibrates the parameters its tolerances draw
+    that poses can tell apart (z1 + z2 is one length), and the calibrated points are right to well within the
+    tolerance."""
+    (tmp_path / "tol.yaml").write_text("z1: 0.5 mm\nz2: 0.5 mm\nz3: 0.5 mm\nx4: 0.5 mm\n")  # z2 adds to z1
     urdf = Path(__file__).parent / "models" / "chains" / "rosi_tool0.urdf"
     argv = ["study", "--model", urdf, "--tolerances", tmp_path / "tol.yaml", "--trials", "3", "--noise-mm", "0.02",
-            "--poses", "12", "--candidates", "200", "--heldout", "20", "--out", tmp_path / "out", "--json"]  # fmt: skip
+            "--poses", "12", "--candidates", "200", "--heldout", "20", "--out", tmp_path / "out"]  # fmt: skip
     code, out, err = _run(capsys, *argv)
     assert code == 0, err
-    doc = json.loads(out)
+    doc = json.loads((tmp_path / "out" / "study.json").read_text())
     fitted = doc["inputs"]["parameters"]
-    assert sorted(fitted) == ["x4", "z3"]
-    assert doc["rows"][0]["parameter_rms"]["length"]["median"] < 0.5e-3 / 10  # 0.02 mm noise, 12 poses
+    assert sorted(fitted) == ["x4", "z1", "z3"] and "drawn but held at nominal, as no pose determines them: z2" in err
+    assert doc["rows"][0]["heldout_rms_m"]["median"] < 0.5e-3 / 10  # z1 takes z2's error: the points stay right

@@ -152,8 +152,7 @@ def _study(args: argparse.Namespace, out: Console, counts: list[int]) -> int:
         from robotcal.simulation import Simulator  # noqa: F401
     model = _robot(args, kinematic=not args.simulate, repair=args.simulate)
     tolerance = load_tolerances(args.tolerances, model)
-    drawn = [n for n, std in zip(model.parameter_names, tolerance) if std > 0]  # a robot without d* (a URDF)
-    options = {"parameters": args.params if args.params is not None else drawn or "all", "criterion": args.criterion, "prior": args.prior, "seed": args.seed,
+    options = {"parameters": args.params if args.params is not None else _drawn(args, out, model, tolerance, counts), "criterion": args.criterion, "prior": args.prior, "seed": args.seed,
                "heldout": args.heldout, "candidates": args.candidates, "chunk": args.chunk,
                "simulate": args.simulate}  # fmt: skip
     with ExitStack() as stack, _noted(args, "note"):
@@ -168,6 +167,26 @@ def _study(args: argparse.Namespace, out: Console, counts: list[int]) -> int:
     _write(args, study)
     _print_study(args, out, study.to_dict())
     return EXIT_OK
+
+
+def _drawn(args: argparse.Namespace, out: Console, model: Any, tolerance: Any, counts: list[int]) -> list[str]:
+    """The default --params: the parameters the tolerances draw that tool points can tell apart (a URDF's
+    tolerances on every length draw some that no pose can: they are drawn, held at nominal, and said so)."""
+    from robotcal.design import candidate_poses, design_poses
+
+    drawn = [n for n, std in zip(model.parameter_names, tolerance) if std > 0]
+    if not drawn:
+        raise DataError(f"{args.tolerances}: every standard deviation is 0; there is nothing to calibrate")
+    pool = candidate_poses(model, max(args.candidates, max(counts)), seed=args.seed)
+    held = set(design_poses(model, pool, max(counts), drawn).unidentifiable)
+    if held and not (args.quiet or args.json):
+        shown = ", ".join(n for n in drawn if n in held)
+        print(
+            f"robotcal: note: --params (not given): calibrating the {len(drawn) - len(held)} parameters the tolerances draw "
+            f"that tool points can tell apart; drawn but held at nominal, as no pose determines them: {shown}",
+            file=sys.stderr,
+        )
+    return [n for n in drawn if n not in held]
 
 
 def _csv(doc: dict[str, Any]) -> str:
