@@ -155,3 +155,29 @@ def test_calibrate_names_outliers_among_the_held_out_rows():
     assert named == bad
     limit_mm = float(re.search(r"above ([\d.]+) mm", warning).group(1))
     assert 0.1 < limit_mm < 0.5  # 4.03 times the 0.05 mm noise per axis, give or take the median's spread
+
+
+@pytest.mark.slow
+def test_auto_chooses_past_outliers_with_a_robust_loss():
+    """Four 4 mm outliers among 36 fit poses swamped the cross-validated choice (it fell from the 32-name set
+    to the 27-name one, doubling the held-out error); with loss='cauchy' they are left out of the choice,
+    which is then the clean data's, and the result.json row says which fit rows were left out."""
+    from dataclasses import replace
+
+    from conftest import perturbed_vector
+    from robotcal.workflow import calibrate
+
+    model = load_builtin("ur5e")
+    truth = model.with_parameters(perturbed_vector(model, np.random.default_rng(5)))
+    data = measure(truth, candidate_poses(model, 48, seed=3), 5e-5, 4)
+    clean = calibrate(model, data, "auto", seed=0, loss="cauchy")
+    used = list(clean.poses.used)
+    bad = used[1:8:2]
+    pos = np.array(data.position)
+    pos[bad, 0] += 4e-3
+    dirty = calibrate(model, replace(data, position=pos), "auto", seed=0, loss="cauchy")
+    chosen = [r for r in dirty.cv_curve if r["chosen"]]
+    assert chosen[0]["parameters"] == next(r["parameters"] for r in clean.cv_curve if r["chosen"])
+    assert chosen[0]["left_out_fit_rows"] == [used.index(b) for b in bad]
+    assert dirty.holdout.comparison.after.rms < 1.2 * clean.holdout.comparison.after.rms
+    assert "left_out_fit_rows" not in [k for r in clean.cv_curve for k in r]

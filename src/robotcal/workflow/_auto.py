@@ -17,6 +17,7 @@ from robotcal.measure import Measurements
 from robotcal.model import RobotModel
 from robotcal.params import ParameterSpace, parameter_groups, select_parameters
 from robotcal.workflow._result import position_errors
+from robotcal.workflow._robustcv import robust_rows
 
 CV_FOLDS = 5
 MIN_REDUNDANCY = 1.5
@@ -171,11 +172,13 @@ def _auto(
                 "cv_se_mm": se_mse / (2 * rms) * 1e3 if rms > 0 else 0.0,
             }
         )
-    chosen, stats = _choose(_with_rotations(squared, turned), groups)
+    curve, kept, left_out = robust_rows(_with_rotations(squared, turned), groups, opts.get("loss", "linear"), dim)
+    chosen, stats = _choose(curve, kept)
     for i, (row, st) in enumerate(zip(cv_curve, stats)):
         row["chosen"] = i == chosen
         row["excess_mse_mm2"] = st["diff"] * 1e6
         row["excess_se_mm2"] = st["se"] * 1e6
+        row.update({"left_out_fit_rows": left_out} if left_out else {})  # robust loss: outliers out of the choice
     return list(cv_curve[chosen]["parameters"])
 
 
