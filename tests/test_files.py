@@ -355,6 +355,16 @@ def test_drop_invalid_lists_and_counts_what_it_dropped(tmp_path):
     )
     s = json.loads((tmp_path / "o" / "result.json").read_text())
     assert [d["row"] for d in s["poses"]["dropped"]] == [6, 10] and s["read"]["used"] == 39
+    # the console counts the rows read and the poses used: "39 poses read, 2 dropped" read as 37 used
+    import io
+
+    from rich.console import Console
+
+    from robotcal.apps._printing import _print_identify
+
+    shown = io.StringIO()
+    _print_identify(s, Console(file=shown, width=300))
+    assert "41 rows read, 39 poses used, 2 dropped" in shown.getvalue()
 
 
 def test_orientation_columns_are_read(tmp_path):

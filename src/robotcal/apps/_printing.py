@@ -317,7 +317,8 @@ def _print_identify(s: dict, out: Console) -> None:
         f"[bold]{s['model']}[/bold]: {s['status']} in {s['iterations']} iterations; {len(s['parameters'])} parameters "
         f"identified ({s['parameters_asked']}), {len(s['unidentifiable'])} held at nominal; "
         + (
-            f"{read.get('used', len(s['poses']['used']) + len(s['poses']['held_out']))} poses read, "
+            f"{read['rows']} rows read, " * ("rows" in read)
+            + f"{read.get('used', len(s['poses']['used']) + len(s['poses']['held_out']))} poses used, "
             if not read.get("blocks")
             else f"{', '.join(f'{n} {BLOCK_ROWS[k]}' for k, n in read['blocks'].items())} read, "
         )
