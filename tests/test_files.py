@@ -637,3 +637,23 @@ def test_models_quiet_and_dropped_rows_on_the_console(tmp_path, capsys):
         tmp_path / "o",
     )
     assert code == 0 and "dropped row 6: column 'y': 'oops' is not a number" in out
+
+
+@pytest.mark.parametrize("streamed", [False, True])
+def test_every_row_dropped_says_why(tmp_path, streamed):
+    """Degrees read as radians put every row past a joint limit: with drop_invalid the file has no valid
+    row, and the error must say why the first rows went, not only how many."""
+    from robotcal.io import stream_csv
+
+    model = load_builtin("ur5e")
+    data = measure(model, candidate_poses(model, 6, seed=2))
+    path = tmp_path / "deg.csv"
+    write_csv(path, replace(data, q=np.degrees(data.q) * 3), model)  # large angles written as radians
+    with pytest.raises(DataError) as err:
+        if streamed:
+            for _ in stream_csv(path, model, chunk=4, drop_invalid=True):
+                pass
+        else:
+            read_csv(path, model, drop_invalid=True)
+    message = str(err.value)
+    assert re.search(r"deg\.csv: no valid rows \(6 dropped; row \d+: column '\w+': .*outside the joint limits", message)

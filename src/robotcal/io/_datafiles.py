@@ -227,8 +227,15 @@ def _read_csv(
     _raise_or_drop(reason, table.line, drop_invalid, ctx)
     data = _point_data(table, roles, ctx, state)
     if data is None:
-        raise DataError(f"{src}: no valid rows ({len(report.dropped)} dropped)")
+        raise no_valid_rows(src, report.dropped)
     return _noted(data, roles.ignored), report
+
+
+def no_valid_rows(src: str, dropped: list[dict[str, Any]]) -> DataError:
+    """The error of a file whose every row was dropped (``drop_invalid``), with why the first ones were: a
+    wrong unit drops them all, and the count alone does not say so."""
+    why = "; ".join(f"row {d.get('row')}: {d.get('reason')}" for d in dropped[:2])
+    return DataError(f"{src}: no valid rows ({len(dropped)} dropped" + (f"; {why}" if why else "") + ")")
 
 
 def _noted(data: Any, ignored: dict[str, str]) -> Any:
@@ -258,7 +265,7 @@ def _read_sets(table: _Table, roles: _Roles, ctx: _Ctx, drop_invalid: bool) -> A
     blocks = [(spec.block, csv.build(rows, q, checked[spec.block], drop_invalid)) for spec, csv in kinds]
     blocks = [(name, b) for name, b in blocks if b is not None]
     if not blocks:
-        raise DataError(f"{ctx.src}: no valid rows ({len(ctx.report.dropped)} dropped)")
+        raise no_valid_rows(ctx.src, ctx.report.dropped)
     check_angle_scale(
         np.vstack([b.q for _, b in blocks]),
         ctx.model,

@@ -43,7 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robotcal.core import DataError, Limits, current_limits, open_regular
-from robotcal.io._datafiles import _noted
+from robotcal.io._datafiles import _noted, no_valid_rows
 from robotcal.io._points import _from_arrays, _point_data, _point_rows, _to_arrays, check_kelvin
 from robotcal.io._registry import _plugins
 from robotcal.io._roles import ReadReport, _columns, _csv_roles, _csv_units, _Ctx, _raise_or_drop, _Roles
@@ -349,7 +349,7 @@ def _finish(s: _Pass, model: RobotModel) -> ReadReport:
     if s.limits is not None:
         report.add_limit_check(s.limits)
     if not report.used:
-        raise DataError(f"{ctx.src}: no valid rows ({len(report.dropped)} dropped)")
+        raise no_valid_rows(ctx.src, report.dropped)
     check_position_scale(np.array([s.columns.position]), source=ctx.src, length_unit=ctx.lu,
                          max_position=ctx.max_position)  # fmt: skip
     columns = [ctx.header[i] for i in s.roles.joints]
