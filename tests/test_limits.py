@@ -56,6 +56,21 @@ def test_end_stop_reading_is_accepted_and_listed(tmp_path):
     assert report.to_dict()["warnings"] == [w]
 
 
+def test_just_past_the_tolerance_says_how_to_accept_or_drop_it(tmp_path):
+    """A servo holding a pose at a stop sags past it (1.1 mrad was seen on a simulated Sawyer): the error says
+    it is a joint at its stop and how to accept or drop the row; in the command line's words on the CLI."""
+    from robotcal.apps._printing import cli_message
+
+    q = _torso_q()
+    q[7, 2] = TORSO.joint_limits[2, 0] - 1.5e-3  # 1.5 mrad past arm_2's lower limit: beyond the 1 mrad tolerance
+    with pytest.raises(DataError) as e:
+        read_csv(_csv(tmp_path / "t.csv", TORSO, q), TORSO)
+    msg = str(e.value)
+    assert "row 9: column 'arm_2'" in msg and "by more than the tolerance of 1 mrad" in msg
+    assert msg.endswith("joint_limits='ignore' accepts it, drop_invalid=True drops the row")
+    assert cli_message(msg).endswith("--joint-limits ignore accepts it, --drop-invalid drops the row")
+
+
 def test_far_beyond_is_an_error_without_a_false_unit_hint(tmp_path):
     q = _torso_q()
     q[4, 0] = 0.35 + 0.05  # 50 mm past: not an encoder at its stop

@@ -45,6 +45,12 @@ MAX_LISTED = 100
 
 DEGREES_HINT = "; beyond 2 pi the values look like degrees: declare angle_unit='deg' or '# units: angle=deg'"
 MILLIMETRES_HINT = "; the values look like millimetres: declare length_unit='mm' or '# units: length=mm'"
+NEAR_HINT = (
+    "; a reading this little past a limit is a joint pushed against its stop (gravity, a servo at the "
+    "limit): joint_limits='ignore' accepts it, drop_invalid=True drops the row"
+)
+NEAR_FACTOR = 10.0
+"""A value past a limit by at most this many tolerances (and no unit hint) gets :data:`NEAR_HINT`."""
 
 
 @dataclass(kw_only=True)
@@ -253,9 +259,11 @@ def _outside(
     k = int(np.flatnonzero(far_i)[0])
     u = units[k]
     allowed = "" if strict else f" by more than the tolerance of {_fmt(tol[k], u)}"
+    past = max(lim[k, 0] - qi[k], qi[k] - lim[k, 1])
+    hint = hints[k] or (NEAR_HINT if not strict and past <= NEAR_FACTOR * tol[k] else "")
     return (
         f"column {columns[k]!r}: {qi[k]:.6g} {u} is outside the joint limits [{lim[k, 0]:.6g}, "
-        f"{lim[k, 1]:.6g}] {u}{allowed}{hints[k]}"
+        f"{lim[k, 1]:.6g}] {u}{allowed}{hint}"
     )
 
 
