@@ -214,14 +214,18 @@ def _held_out_outliers(
 ) -> list[str]:
     """A warning naming the held-out rows whose error after calibration (``after``, (N, 3), m) no noise of the
     fit explains: above the 99.9 % point of a clean residual's norm, the rule that flags the fit's own outliers,
-    with the noise the median fit residual implies. They weigh in the held-out figures as they are."""
+    with the noise the median fit residual or the median held-out error implies (the larger). They weigh in the held-out figures as they are."""
     fit_norms = np.linalg.norm(result.residuals[:, :3], axis=1)
     if not len(after) or not len(fit_norms):
         return []
-    # the noise per axis from the median residual norm (the chi distribution of 3 degrees of freedom)
-    scale = float(np.median(fit_norms)) / np.sqrt(2.0 * scipy.special.gammaincinv(1.5, 0.5))
+    # the noise per axis from a median error norm (the chi distribution of 3 degrees of freedom): the fit's
+    # residuals', or the held-out errors' when larger (they carry the parameters' errors; the fit's do not)
+    norms = np.linalg.norm(after, axis=1)
+    scale = max(float(np.median(fit_norms)), float(np.median(norms))) / np.sqrt(
+        2.0 * scipy.special.gammaincinv(1.5, 0.5)
+    )
     limit = np.sqrt(2.0 * scipy.special.gammaincinv(1.5, 0.999)) * scale
-    flagged = rows[np.linalg.norm(after, axis=1) > limit] if scale > 0 else rows[:0]
+    flagged = rows[norms > limit] if scale > 0 else rows[:0]
     if not len(flagged):
         return []
     lines = data.meta.get("rows") if isinstance(data.meta, dict) else None
@@ -230,7 +234,7 @@ def _held_out_outliers(
         where = f" (lines {[int(lines[i]) for i in flagged[:20]]} of {data.meta.get('source', 'the file')})"
     return [
         f"{len(flagged)} held-out row(s) look like outliers: rows {flagged[:20].tolist()} of the data{where}, "
-        f"error after calibration above {limit * 1e3:.3g} mm (the 99.9 % point of the fit's noise); they are "
+        f"error after calibration above {limit * 1e3:.3g} mm (the 99.9 % point of the noise); they are "
         "counted in the held-out figures as they are"
     ]
 
