@@ -203,6 +203,8 @@ def test_identify_chunk_poses_is_identify_and_writes_the_same_bytes(arm, measure
     assert any("a streamed fit" in w for w in streamed["warnings"])  # what it does not do, stated
     for name in ("result.json", "calibrated.yaml", "manifest.json"):
         assert (tmp_path / "s1" / name).read_bytes() == (tmp_path / "s2" / name).read_bytes()
+    code, shown, _ = _run(capsys, *fit[:-1], "--chunk-poses", 100, "--out", tmp_path / "s3")  # not --quiet
+    assert code == 0 and f"{N} rows read, {N} poses used, 0 dropped" in " ".join(shown.split())
 
 
 def test_identify_chunk_poses_refuses_what_it_cannot_do(arm, measured, tmp_path, capsys):

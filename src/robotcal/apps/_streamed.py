@@ -205,7 +205,8 @@ def _print_streamed(doc: dict, report: Any, out: Console) -> None:
     out.print(
         f"[bold]{doc['model']}[/bold]: {doc['message']}, {s['chunk_poses']} poses a chunk; "
         f"{len(doc['parameters'])} parameters identified ({doc['parameters_asked']} and the tool point), "
-        f"{len(doc['unidentifiable'])} held at nominal; {s['poses']} poses read, {len(report.dropped)} dropped",
+        f"{len(doc['unidentifiable'])} held at nominal; {report.rows} rows read, {s['poses']} poses used, "
+        f"{len(report.dropped)} dropped",
         highlight=False,
     )
     _print_dropped(report, out)
