@@ -17,7 +17,8 @@ inertia that is not positive definite or breaks the triangle inequality), which 
   direction, so the principal moments keep :math:`A + B - C \ge 2\epsilon/(1 + 3\epsilon)\, C` (a fit at
   a thin rod's edge would otherwise meet the inequality only to rounding, and MuJoCo's exact check can
   refuse it);
-* the viscous and Coulomb coefficients and the armature bounded below by 0; the offsets free;
+* the viscous and Coulomb coefficients and the armature bounded below by 0 (a coupled motor's
+  too); the offsets free;
 * a stated prior (``regularisation``, relative to the data's mean information per scaled
   parameter) whose mean is the **nominal** robot's inertials (the model's, e.g. its CAD values) and
   the plain fit's friction: the directions the torques determine follow the data, the weakly
@@ -287,6 +288,7 @@ def _bounds(K: int, links: int, friction: bool) -> tuple[_Array, _Array]:
         rows = np.arange(links)
         for f in (0, 1, 3):  # fv, fc, Ia >= 0; fo free
             lo[10 * links + 4 * rows + f] = 0.0
+        lo[14 * links :] = 0.0  # a coupled motor's Iam, fvm, fcm >= 0
     return lo, hi
 
 

@@ -2,7 +2,8 @@ r"""Joint torques along a trajectory: the measurement type ``torque`` (:class:`T
 :class:`~robotcal.measure.TorqueData`, which identifies a robot's dynamic parameters.
 
 The measured torques are linear in the dynamic parameters :math:`\pi` (the ``inertia`` and
-``friction`` families of the robot's vector, :func:`robotcal.model.with_dynamics`):
+``friction`` families of the robot's vector, :func:`robotcal.model.with_dynamics`, and a coupled
+wrist's ``motor`` family, :func:`robotcal.model.with_motors`):
 :math:`\tau = Y(q, \dot q, \ddot q)\, \pi` (:func:`robotcal.kinematics.torque_regressor`). The
 residual is :math:`\tau_{meas} - Y \pi`, shape (N, n); the Jacobian in the dynamic columns is
 :math:`Y` itself, so Gauss-Newton converges in one step and the shared solver's machinery is the
@@ -56,6 +57,8 @@ def _dynamic_index(chain: Chain) -> tuple[NDArray[np.intp], bool]:
             "add them with robotcal.model.with_dynamics(model)"
         )
     has_friction = all(n in at for n in friction)
+    if has_friction:  # then the families acting on the torques (a coupled motor's Iam, fvm, fcm), as the regressor
+        friction += [chain.parameter_names[i] for t in chain.terms if t.family.torques for i in t.index]
     return np.array([at[n] for n in inertia + (friction if has_friction else [])], dtype=np.intp), has_friction
 
 

@@ -196,7 +196,9 @@ def torque_regressor(
     gravity : array_like, shape (3,)
         Gravitational acceleration in the chain's world frame, m/s^2; default ``(0, 0, -9.81)``.
     friction : bool
-        Append each joint's 4 friction columns (viscous, Coulomb, offset, armature).
+        Append each joint's 4 friction columns (viscous, Coulomb, offset, armature), then the columns
+        of the families acting on the torques (:attr:`~robotcal.model.Family.torques`: a coupled
+        motor's ``Iam, fvm, fcm``, :class:`~robotcal.model.Motors`).
     deadband : float
         Velocity below which the Coulomb column is 0 (rad/s or m/s): at rest ``sign(qd)`` is
         noise. Default 0: only an exact zero.
@@ -223,6 +225,9 @@ def torque_regressor(
         raise DataError(f"deadband= must be a finite non-negative velocity, got {deadband!r}")
     Yt = _fill(chain, qa, va, aa, phi, g, friction, deadband)  # filled along samples, returned as its (N, n, K) view
     Y = Yt.transpose(2, 0, 1)
+    extra = [t.family.torque_columns(va, aa, deadband) for t in chain.terms if t.family.torques] if friction else []
+    if extra:  # families acting on the torques (a coupled wrist's motors): their columns after the friction's
+        Y = np.concatenate([Y, *extra], axis=2)
     return Y[0] if single else Y
 
 

@@ -241,6 +241,113 @@ class Friction(Family):
         return tuple(out)
 
 
+MOTOR_FIELDS = ("Iam", "fvm", "fcm")
+"""The 3 parameters of a coupled motor (rotor inertia, viscous, Coulomb friction at its speed), in the vector's order."""
+
+
+def coupled_motors(coupling: Any) -> tuple[int, ...]:
+    """The motors (0-based rows of the coupling matrix C, motors by joints) that drive more than one joint."""
+    C = np.asarray(coupling, dtype=float)
+    return tuple(int(m) for m in np.flatnonzero(np.count_nonzero(C, axis=1) > 1)) if C.ndim == 2 else ()
+
+
+@register_family
+@dataclass(frozen=True)
+class Motors(Family):
+    r"""A coupled wrist's motors: rotor inertia ``Iam{m}``, viscous ``fvm{m}`` and Coulomb ``fcm{m}`` friction.
+
+    Motor m (1-based, a row of the drive's coupling matrix C, motors by joints, :class:`robotcal.measure.Drive`)
+    turns at :math:`\dot q_m = (C \dot q)_m` (joint-side units: its speed divided by its ratio), and its
+    torque :math:`I_{a,m} (C \ddot q)_m + f_{v,m} \dot q_m + f_{c,m} \mathrm{sign}(\dot q_m)` reaches the
+    joints through :math:`C^T`: joint j gets :math:`C_{mj}` times it. Only motors that drive more than
+    one joint have parameters (a motor of one joint is that joint's ``Ia``, ``fv``, ``fc``). The values
+    are joint-side (reflected through the ratio: :math:`r^2` times the rotor's inertia and viscous
+    friction, :math:`|r|` times its Coulomb friction); the joints' own friction family keeps what acts at
+    each joint's own speed, so ``fv5`` of a wrist whose motor 6 turns with joints 5 and 6 no longer holds
+    motor 6's share (``fv5 + C_65^2 fvm6`` is the whole viscous term at joint 5's own speed).
+
+    Attributes
+    ----------
+    coupling : tuple of tuple of float, shape (n, n)
+        C, motors by joints (the model's independent joints), as ``Drive.coupling``.
+    """
+
+    kind, group = "motor", "motor"
+    in_all = False
+    torques = True
+    patterns = tuple(f"{f}{{i}}" for f in MOTOR_FIELDS)
+
+    coupling: tuple[tuple[float, ...], ...] = ()
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        C = np.array(self.coupling, dtype=float)
+        C = C.reshape(0, 0) if C.size == 0 else C  # () until from_doc gives the file's
+        if C.ndim != 2 or C.shape[0] != C.shape[1] or not np.all(np.isfinite(C)):
+            raise ModelError(
+                f"motor family: coupling= must be a finite square matrix (motors by joints), got {C.shape}"
+            )
+        object.__setattr__(self, "coupling", tuple(tuple(float(v) for v in row) for row in C))
+
+    def params(self, model: RobotModel) -> tuple[Param, ...]:
+        n = model.n_joints
+        if len(self.coupling) != n:
+            raise ModelError(
+                f"model {model.name!r}: motor family's coupling is {len(self.coupling)}x{len(self.coupling)}, "
+                f"the model has {n} joints"
+            )
+        rev = [bool(j.revolute) for j in model.independent_joints]
+        out = []
+        for m in coupled_motors(self.coupling):
+            r = all(rev[j] for j in np.flatnonzero(self.coupling[m]))
+            units = ("kg m^2", "N m s/rad", "N m") if r else ("kg", "N s/m", "N")
+            for f, u, sc in zip(MOTOR_FIELDS, units, (ARMATURE_SCALE, FRICTION_SCALE, FRICTION_SCALE)):
+                name = f"{f}{m + 1}"
+                out.append(Param(name=name, unit=u, scale=sc, nominal=self.value(name), joint=None, field=f))
+        return tuple(out)
+
+    def torque_columns(self, qd: NDArray[np.float64], qdd: NDArray[np.float64], deadband: float) -> NDArray[np.float64]:
+        """Per coupled motor, its 3 columns (N, n, 3 per motor): :math:`C_m^T` times the motor's acceleration,
+        speed and sign of speed (0 within ``deadband``, rad/s), all joint-side (see the class)."""
+        C = np.array(self.coupling)
+        motors = coupled_motors(C)
+        out = np.zeros(qd.shape + (3 * len(motors),))
+        for k, m in enumerate(motors):
+            v, a = qd @ C[m], qdd @ C[m]
+            for j, x in enumerate((a, v, np.where(np.abs(v) > deadband, np.sign(v), 0.0))):
+                out[:, :, 3 * k + j] = x[:, None] * C[m][None, :]
+        return out
+
+    def to_doc(self) -> dict[str, Any]:
+        return {"family": self.kind, "coupling": [list(r) for r in self.coupling], **super().to_doc()}
+
+    @classmethod
+    def from_doc(cls, doc: Mapping[str, Any], where: str) -> Family:
+        """The family of ``{family: motor, coupling: [[...], ...], values: {...}}``; :class:`ModelError` naming ``where``."""
+        base = super().from_doc({k: v for k, v in doc.items() if k != "coupling"}, where)
+        try:
+            return cls(
+                values=base.values, coupling=tuple(tuple(float(v) for v in r) for r in doc.get("coupling") or ())
+            )
+        except (TypeError, ValueError, ModelError) as e:
+            raise ModelError(f"{where}: coupling: expected a square matrix, motors by joints ({e})") from None
+
+
+def with_motors(model: RobotModel, coupling: Any, values: Mapping[str, float] | None = None) -> RobotModel:
+    """``model`` with the :class:`Motors` family of ``coupling`` (C, motors by joints), when a motor drives
+    more than one joint; else ``model`` itself (no motor family, the same vector). A family present is kept."""
+    if not coupled_motors(coupling) or any(f.kind == "motor" for f in model.families):
+        return model
+    return model.with_family(
+        Motors(values=tuple((values or {}).items()), coupling=tuple(map(tuple, np.asarray(coupling, dtype=float))))
+    )
+
+
+def torque_families(model: RobotModel) -> tuple[Family, ...]:
+    """The families of ``model`` that act on the joint torques (:attr:`Family.torques`), in the vector's order."""
+    return tuple(f for f in model.families if f.torques)
+
+
 def with_dynamics(model: RobotModel, *, friction: bool = True, values: Mapping[str, float] | None = None) -> RobotModel:
     """``model`` with its dynamic parameters in its vector: the :class:`Inertia` family, and :class:`Friction`.
 
@@ -278,13 +385,15 @@ def dynamic_names(model: RobotModel, friction: bool = True) -> tuple[str, ...]:
 
     Returns
     -------
-    tuple of str, shape (10 rows,) or (14 rows,)
-        ``m1, mx1, ..., Izz1, m2, ..., fv1, fc1, fo1, Ia1, fv2, ...``.
+    tuple of str, shape (10 rows,) or (14 rows + 3 per coupled motor,)
+        ``m1, mx1, ..., Izz1, m2, ..., fv1, fc1, fo1, Ia1, fv2, ...``, then with ``friction`` the
+        parameters of the families acting on the torques (a coupled wrist's ``Iam6, fvm6, fcm6``).
     """
     rows = range(1, len(model.joints) + 1)
     names = [f"{f}{i}" for i in rows for f in INERTIA_FIELDS]
     if friction:
         names += [f"{f}{i}" for i in rows for f in FRICTION_FIELDS]
+        names += [p.name for f in torque_families(model) for p in f.params(model)]
     return tuple(names)
 
 
@@ -312,6 +421,7 @@ def inertial_parameters(model: RobotModel, friction: bool = True) -> NDArray[np.
     out = [p.nominal for p in inertia.params(model)]
     if friction:
         out += [p.nominal for p in (kinds.get("friction") or Friction()).params(model)]
+        out += [p.nominal for f in torque_families(model) for p in f.params(model)]
     return np.array(out, dtype=float)
 
 

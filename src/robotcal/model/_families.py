@@ -23,6 +23,10 @@ four places:
   given to the kinematics as ``covariates=``). The drift family (:mod:`robotcal.model._drift`)
   makes a link length linear in a covariate this way.
 
+A family may also act on the joint torques rather than on the kinematics (``torques``,
+:meth:`Family.torque_columns`): the coupled motors' rotor inertia and friction
+(:class:`robotcal.model.Motors`) are columns the torque regressor appends.
+
 The robot's own families are :data:`ROBOT_FAMILIES` (``rows``, ``mimic``, ``gains``, ``tool``),
 then those a user adds (:meth:`RobotModel.with_family <robotcal.model.RobotModel.with_family>`);
 the measurement set-up's are :data:`SETUP_FAMILIES` (``frame``, ``markers``), blocks of a
@@ -119,6 +123,8 @@ class Family:
     """Whether the group ``all`` takes its parameters (the encoder gains are asked for by name)."""
     per_row: ClassVar[bool] = False
     """Lay the parameters out row by row among the rows' fields (else after them, in order)."""
+    torques: ClassVar[bool] = False
+    """Its parameters act on the joint torques: columns of the torque regressor (:meth:`torque_columns`)."""
 
     values: tuple[tuple[str, float], ...] = field(default=())
 
@@ -206,6 +212,12 @@ class Family:
         """Factors (N, k): at pose n, parameter k of the family adds ``factors[n, k] * phi_k`` to the value of
         ``shifts()[k]``. ``covariates`` maps each name of :meth:`covariates` to its values (N,), SI."""
         raise NotImplementedError(f"family {self.kind!r} shifts parameters but defines no shift_factors()")
+
+    def torque_columns(self, qd: NDArray[np.float64], qdd: NDArray[np.float64], deadband: float) -> NDArray[np.float64]:
+        """With ``torques``: the joint torques (N, n, k) per unit of each of its k parameters, at the independent
+        joints' velocities and accelerations ``qd``, ``qdd`` (N, n); the torque regressor appends them after the
+        joints' friction (``deadband``: the Coulomb terms' velocity dead-band)."""
+        raise NotImplementedError(f"family {self.kind!r} sets torques but defines no torque_columns()")
 
     def fold(self, model: RobotModel, values: NDArray[np.float64], into: Folding) -> None:
         """Write the family's values (k,) into the new model being built (``into``)."""

@@ -1,0 +1,108 @@
+"""The coupled wrist's motor family: rotor inertia and friction at a motor's speed, reflected by C^T.
+
+Motor 6 of a coupled wrist turns at (C qd)_6 = c65 qd5 + qd6; its terms load joints 5 and 6 through
+C^T. The columns are checked against the formula and against the power the motor dissipates, the
+family against a noise-free synthetic log (recovered to 1e-6), and a model without coupling is the
+same vector and the same regressor.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from robotcal.core import ModelError
+from robotcal.identification import identify
+from robotcal.io import load_builtin, load_model, save_model
+from robotcal.kinematics import joint_torques, torque_regressor
+from robotcal.measure import TorqueData
+from robotcal.model import Motors, dynamic_names, inertial_parameters, with_dynamics, with_motors
+from torque_cases import as_built, fourier
+
+C65 = 0.5  # motor 6 also turns 0.5 times joint 5
+
+
+def _coupling(n: int = 6) -> np.ndarray:
+    C = np.eye(n)
+    C[5, 4] = C65
+    return C
+
+
+@pytest.fixture(scope="module")
+def arm():
+    base = load_builtin("ur5e")
+    return base, with_motors(with_dynamics(base), _coupling())
+
+
+def test_family_names_and_no_family_without_coupling(arm):
+    base, m = arm
+    assert [p.name for p in m.families[-1].params(m)] == ["Iam6", "fvm6", "fcm6"]
+    assert dynamic_names(m)[-3:] == ("Iam6", "fvm6", "fcm6") and len(dynamic_names(m)) == 14 * 6 + 3
+    plain = with_dynamics(base)
+    assert with_motors(plain, np.eye(6)) is plain  # no motor drives two joints: nothing added
+    _, q, qd, qdd = fourier(6, 50, 0.01, 4)
+    a, b = torque_regressor(plain, q, qd, qdd), torque_regressor(m, q, qd, qdd)
+    assert b.shape[-1] == a.shape[-1] + 3
+    np.testing.assert_array_equal(b[..., :-3], a)  # the other columns unchanged, to the bit
+    with pytest.raises(ModelError, match="coupling is 5x5, the model has 6 joints"):
+        _ = with_motors(plain, np.eye(5) + np.eye(5, k=1)).parameter_names
+
+
+def test_columns_formula_power_and_finite_differences(arm):
+    _, m = arm
+    _, q, qd, qdd = fourier(6, 200, 0.01, 5)
+    qd[:5, 4], qd[:5, 5] = 0.02, -0.01  # motor speed 0.02 * 0.5 - 0.01 = 0: in any dead band
+    Y = torque_regressor(m, q, qd, qdd, deadband=1e-3)[..., -3:]
+    v, a = C65 * qd[:, 4] + qd[:, 5], C65 * qdd[:, 4] + qdd[:, 5]
+    for k, x in enumerate((a, v, np.where(np.abs(v) > 1e-3, np.sign(v), 0.0))):
+        np.testing.assert_allclose(Y[:, 4, k], C65 * x, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(Y[:, 5, k], x, rtol=0, atol=1e-15)
+        assert not Y[:, :4, k].any()
+    assert not Y[:5, :, 2].any()  # at rest within the dead band
+    # the power the joints deliver to the motor's terms is the motor's own: qd . tau = qd_m tau_m
+    vals = {"Iam6": 0.01, "fvm6": 0.6, "fcm6": 2.0}
+    tau = Y @ np.array(list(vals.values()))
+    tau_m = vals["Iam6"] * a + vals["fvm6"] * v + vals["fcm6"] * np.where(np.abs(v) > 1e-3, np.sign(v), 0.0)
+    np.testing.assert_allclose(np.sum(qd * tau, axis=1), v * tau_m, rtol=1e-12, atol=1e-14)
+    # joint_torques of the folded model adds exactly these; central differences in each value recover its column
+    k0 = len(dynamic_names(m)) - 3
+    pi = inertial_parameters(m)
+    for k in range(len(vals)):
+        up, dn = pi.copy(), pi.copy()
+        up[k0 + k] += 1e-6
+        dn[k0 + k] -= 1e-6
+        fd = (
+            joint_torques(m, q, qd, qdd, dynamic=up, deadband=1e-3)
+            - joint_torques(m, q, qd, qdd, dynamic=dn, deadband=1e-3)
+        ) / 2e-6
+        np.testing.assert_allclose(fd, Y[..., k], rtol=1e-7, atol=1e-7)
+
+
+def test_noise_free_recovery_of_the_motor_terms(arm):
+    base, m = arm
+    truth_vals = {"Iam6": 0.0096, "fvm6": 0.62, "fcm6": 1.95}
+    truth = with_motors(as_built(base, 3), _coupling(), truth_vals)
+    t, q, qd, qdd = fourier(6, 400, 0.02, 7)
+    data = TorqueData(q, qd, qdd, joint_torques(truth, q, qd, qdd), time=t, joint_names=base.joint_names)
+    res = identify(m, data, "inertia,friction,motor", prior="off")
+    rep = res.identifiability
+    assert {"Iam6", "fvm6", "fcm6"} <= set(rep.base) and len(rep.base) == 58 + 3  # 58: the arm's without them
+    got = dict(zip(m.parameter_names, res.parameters))
+    for name, want in truth_vals.items():
+        assert not rep.combinations.get(name)  # in no combination: identified on their own
+        assert abs(got[name] - want) <= 1e-6 * abs(want), (name, got[name])
+    pred = joint_torques(m.with_parameters(res.parameters), q, qd, qdd)
+    assert np.abs(pred - data.tau).max() <= 1e-6 * np.abs(data.tau).max()
+    # without the motor family the same data are not explained
+    plain = identify(with_dynamics(base), data, "inertia,friction", prior="off")
+    assert np.sqrt(np.mean(plain.residuals**2)) > 100 * max(np.sqrt(np.mean(res.residuals**2)), 1e-12)
+
+
+def test_yaml_round_trip_keeps_the_coupling_and_values(arm, tmp_path):
+    _, m = arm
+    m2 = m.with_parameters({"Iam6": 0.01, "fvm6": 0.5, "fcm6": 1.5})
+    save_model(m2, tmp_path / "m.yaml")
+    back = load_model(tmp_path / "m.yaml")
+    fam = next(f for f in back.families if f.kind == "motor")
+    assert isinstance(fam, Motors) and np.array_equal(np.array(fam.coupling), _coupling())
+    assert fam.value("fvm6") == 0.5 and back.parameter_names == m2.parameter_names
