@@ -106,3 +106,68 @@ def test_yaml_round_trip_keeps_the_coupling_and_values(arm, tmp_path):
     fam = next(f for f in back.families if f.kind == "motor")
     assert isinstance(fam, Motors) and np.array_equal(np.array(fam.coupling), _coupling())
     assert fam.value("fvm6") == 0.5 and back.parameter_names == m2.parameter_names
+
+
+def _log(path, model, coupling, values, count=3000, seed=8):
+    """A coupled wrist's log written as a real one: motor-side positions (ratios, coupling), motor torques."""
+    from robotcal.io import write_torque_log
+    from robotcal.measure import Drive
+
+    truth = with_motors(as_built(model, 3), coupling, values)
+    t, q, qd, qdd = fourier(6, count, 0.002, seed, f0=0.25, amp=0.4)
+    drive = Drive.of(model.joint_names, ratios=[50, 50, 50, 30, 30, 30], coupling=coupling)
+    theta, effort = drive.to_log(q, joint_torques(truth, q, qd, qdd))
+    return write_torque_log(path, t, theta, effort, model.joint_names)
+
+
+@pytest.mark.study  # two CLI runs with reports, about 5 s of CPU alone: make test-studies
+def test_cli_adds_the_motor_terms_of_a_coupled_log_and_states_it(arm, tmp_path, capsys):
+    import json
+
+    from robotcal.apps.cli import main
+
+    base, _ = arm
+    want = {"Iam6": 0.0096, "fvm6": 0.62, "fcm6": 1.95}
+    path = _log(tmp_path / "wrist.csv", base, _coupling(), want, count=1500)
+    argv = [
+        "dynamics",
+        "--model",
+        "ur5e",
+        "--data",
+        str(path),
+        "--ratios",
+        "50,50,50,30,30,30",
+        "--coupling",
+        "6,5=0.5",
+        "--cutoff",
+        "40",
+    ]
+    rms = {}
+    for name, extra in (("motor", []), ("plain", ["--no-motor-terms"])):
+        assert main([*argv, *extra, "--out", str(tmp_path / name)]) == 0
+        out = capsys.readouterr().out
+        res = json.loads((tmp_path / name / "result.json").read_text())
+        mt, rms[name] = res["dynamics"]["motor_terms"], np.array(res["dynamics"]["calibrated"]["relative_rms"])
+        assert mt["motors"] == [6] and mt["joints"] == {"motor6": ["wrist_2", "wrist_3"]}
+        assert mt["added"] is (name == "motor") and "Coupled wrist: motor 6 turns with wrist_2, wrist_3" in out
+        par = {p["name"]: p for p in res["parameters"]}
+        if name == "motor":
+            assert mt["parameters"] == ["Iam6", "fvm6", "fcm6"] and "added Iam6, fvm6, fcm6" in out
+            for k, v in want.items():  # filtered, differentiated positions, smoothed Coulomb jumps: close, not exact
+                assert abs(par[k]["identified"] - v) <= max(0.1 * v, 3 * par[k]["std"]), (k, par[k])
+        else:
+            assert "Iam6" not in par
+    assert rms["motor"][4:].max() < 0.06 and rms["plain"][4:].min() > 4 * rms["motor"][4:].max(), rms
+
+
+@pytest.mark.pipeline
+def test_cli_without_coupling_writes_the_same_bytes(arm, tmp_path):
+    from robotcal.apps.cli import main
+
+    base, _ = arm
+    path = _log(tmp_path / "plain.csv", base, np.eye(6), {}, count=1000)
+    argv = ["dynamics", "--model", "ur5e", "--data", str(path), "--ratios", "50,50,50,30,30,30", "--quiet"]
+    assert main([*argv, "--out", str(tmp_path / "a")]) == 0
+    assert main([*argv, "--no-motor-terms", "--out", str(tmp_path / "b")]) == 0
+    a, b = ((tmp_path / d / "result.json").read_bytes() for d in "ab")
+    assert a == b and b"motor" not in a

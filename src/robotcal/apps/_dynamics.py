@@ -69,6 +69,12 @@ def add_dynamics(sub: Any, model_options: Callable[[Any], None], output_options:
         action="store_true",
         help="also fit physically consistent parameters (every link a rigid body, friction >= 0) and compare them",
     )
+    dy.add_argument(
+        "--no-motor-terms",
+        action="store_true",
+        help="with a --coupling whose motor drives several joints: keep friction and rotor inertia per joint only "
+        "(default: add that motor's Iam, fvm, fcm, acting at its own speed)",
+    )
     simulate_options(dy)
     log_options(dy)
     output_options(dy, "print the summary as JSON")
@@ -102,7 +108,9 @@ def _dynamics(args: argparse.Namespace, out: Console) -> tuple[Any, dict[str, An
         try:
             log = read_log(args, model, args.data)
             data = log.to_data()
-            c = calibrate(with_dynamics(model), data, "inertia,friction", holdout=args.holdout, seed=args.seed)
+            nominal, motors = _nominal(args, model, with_dynamics(model))
+            spec = "inertia,friction" + (",motor" if motors.get("added") else "")
+            c = calibrate(nominal, data, spec, holdout=args.holdout, seed=args.seed)
         except DataError as e:
             where = f"{args.data}: "
             raise DataError(str(e) if str(e).startswith(where) else where + str(e)) from None
@@ -112,15 +120,50 @@ def _dynamics(args: argparse.Namespace, out: Console) -> tuple[Any, dict[str, An
             "held_out_from_s": float(held.time[0]) if held.time is not None else None,
         }
         dyn["calibrated"] = torque_errors(c.calibrated, held)
+        if motors:
+            dyn["motor_terms"] = motors
         ph = xml = None
         if args.physical:
-            ph, xml, dyn["physical"] = _physical(with_dynamics(model), data.subset(c.poses.used), c, held)
+            ph, xml, dyn["physical"] = _physical(nominal, data.subset(c.poses.used), c, held)
         dyn["filter"] = dict(log.meta.get("filter", {}))
         summary = _write(args, c, model, data, dyn)
         if ph is not None:
             write_physical(args.out, ph.model, xml)
         write_dynamics_report(args.out, summary)
     return c, summary
+
+
+MOTOR_RULE = (
+    "a motor that drives several joints (a row of --coupling's C with several non-zero entries) adds its rotor "
+    "inertia Iam, viscous fvm and Coulomb fcm friction at its own speed (C qd)_m, reflected to the joints by C^T; "
+    "the joints' fv, fc, Ia are then what acts at each joint's own speed besides that motor"
+)
+"""How ``robotcal dynamics`` adds the motor family, as stated in ``result.json``."""
+
+
+def _nominal(args: argparse.Namespace, model: Any, nominal: Any) -> tuple[Any, dict[str, Any]]:
+    """The estimator's start with the coupled motors' family (:func:`robotcal.model.with_motors`) when
+    ``--coupling`` couples a motor to several joints, and what was added (empty when nothing)."""
+    from robotcal.apps._torquesim import drive_options
+    from robotcal.model import coupled_motors, with_motors
+
+    C = drive_options(args, model).coupling
+    motors = coupled_motors(C)
+    if not motors:
+        return nominal, {}
+    names = list(model.joint_names)
+    entry: dict[str, Any] = {
+        "motors": [m + 1 for m in motors],
+        "joints": {f"motor{m + 1}": [names[j] for j, v in enumerate(C[m]) if v != 0] for m in motors},
+        "coupling": C.tolist(),
+        "added": not args.no_motor_terms,
+        "rule": MOTOR_RULE if not args.no_motor_terms else "not added: --no-motor-terms (friction per joint only)",
+    }
+    if args.no_motor_terms:
+        return nominal, entry
+    out = with_motors(nominal, C)
+    entry["parameters"] = [n for n in out.parameter_names if n not in nominal.parameter_names]
+    return out, entry
 
 
 def _physical(nominal: Any, fit: Any, c: Any, held: Any) -> tuple[Any, str | None, dict[str, Any]]:
@@ -159,6 +202,11 @@ def _print(out: Console, summary: dict[str, Any], folder: str) -> None:
         f"Identified inertia and friction of {summary.get('model', 'the robot')} from {summary['data']}; "
         f"held out: the last {dyn['held_out_samples']} samples"
     )
+    mt = dyn.get("motor_terms")
+    if mt:
+        which = "; ".join(f"motor {m} turns with {', '.join(mt['joints'][f'motor{m}'])}" for m in mt["motors"])
+        added = f"added {', '.join(mt['parameters'])} at the motor's speed" if mt["added"] else mt["rule"]
+        out.print(f"Coupled wrist: {which}: {added}", highlight=False)
     for key in ("calibrated", "physical"):
         if key in dyn:
             e = dyn[key]
