@@ -11,9 +11,10 @@ TX40, with the arm's URDF (``tx40_mdh_modified.urdf``) and its published frictio
 It runs ``robotcal dynamics`` on the two files with options alone (no time column: rows at
 ``--sample-time``; the columns named ``Joint_1`` .. in both), and prints the held-out
 relative torque RMS per joint on the last 30 % of the moving log and the identified viscous and Coulomb
-friction against the published values. It then shows, by ordinary least squares on the same filtered
-samples, what the coupled wrist's motor adds: the TX40's motor 6 turns with joints 5 and 6, so its
-rotor inertia and friction act on both joints at qd5 + qd6, which the per-joint friction model lacks.
+friction against the published values. The TX40's motor 6 turns with joints 5 and 6 (``--coupling 6,5=1``),
+so ``robotcal dynamics`` adds its rotor inertia and friction at qd5 + qd6 (``Iam6, fvm6, fcm6``, the motor
+family); the script runs the command again with ``--no-motor-terms`` (friction per joint only) to show
+what they change.
 """
 
 from __future__ import annotations
@@ -53,8 +54,8 @@ def _options(args: argparse.Namespace, ratios: list[float]) -> list[str]:
     ]
 
 
-def _run(args: argparse.Namespace, data: Path, urdf: Path, out: Path, ratios: list[float]) -> dict:
-    opts = _options(args, ratios)
+def _run(args: argparse.Namespace, data: Path, urdf: Path, out: Path, ratios: list[float], extra: list[str]) -> dict:
+    opts = _options(args, ratios) + extra
     files = ["--data", "pos_read_data.csv", "--effort-data", "curr_data.csv"]
     print("$ robotcal dynamics --model tx40.urdf --repair-inertia", " ".join(files), "--out dyn", " ".join(opts))
     exe = Path(sys.executable).parent / "robotcal"
@@ -67,63 +68,34 @@ def _run(args: argparse.Namespace, data: Path, urdf: Path, out: Path, ratios: li
 
 
 def _table(result: dict, pub: dict) -> None:
+    """Held-out errors and friction per joint against the published values. With the motor family, a joint's
+    viscous term and rotor inertia at its own speed are its own plus the coupled motor's share (C_mj^2 times it):
+    the published fv and Ia (FIGAROH's model adds only the motor's cross terms) are those totals."""
     par = {p["name"]: p for p in result["parameters"]}
-    e = result["dynamics"]["calibrated"]
-    print(f"held out: the last {result['dynamics']['held_out_samples']} samples; filter {result['dynamics']['filter']}")
+    dyn = result["dynamics"]
+    e, mt = dyn["calibrated"], dyn.get("motor_terms") or {}
+    print(f"held out: the last {dyn['held_out_samples']} samples; filter {dyn['filter']}")
+    print(f"motor terms: {mt.get('parameters') if mt.get('added') else 'none'}")
     print(
-        "| joint | held-out RMS [N m] | relative | fv identified / published [N m s/rad] | fc identified / fs published [N m] |"
+        "| joint | held-out RMS [N m] | relative | fv (own + motor's) / published [N m s/rad] | fc / fs published [N m] |"
     )
     print("|---|---|---|---|---|")
+    C = np.array(mt.get("coupling") or np.eye(len(e["joints"])))
     for k, j in enumerate(e["joints"]):
         fv, fc = par[f"fv{k + 1}"], par[f"fc{k + 1}"]
-        a, b = pub["fv"][k], pub["fs"][k]
+        share = sum(C[m - 1, k] ** 2 * par[f"fvm{m}"]["identified"] for m in mt.get("motors", []) if mt.get("added"))
+        a, b, total = pub["fv"][k], pub["fs"][k], fv["identified"] + share
+        own = f"{fv['identified']:.2f} + {share:.2f} = " if share else ""
         print(
-            f"| {j} | {e['torque_rms'][k]:.2f} | {100 * e['relative_rms'][k]:.1f} % | {fv['identified']:.2f} "
-            f"+- {fv['std']:.2f} / {a:g} ({100 * (fv['identified'] / a - 1):+.1f} %) | {fc['identified']:.2f} / {b:g} "
+            f"| {j} | {e['torque_rms'][k]:.2f} | {100 * e['relative_rms'][k]:.1f} % | {own}{total:.2f} "
+            f"+- {fv['std']:.2f} / {a:g} ({100 * (total / a - 1):+.1f} %) | {fc['identified']:.2f} / {b:g} "
             f"({100 * (fc['identified'] / b - 1):+.0f} %) |"
         )
-
-
-def _wrist(args: argparse.Namespace, data: Path, urdf: Path, pub: dict) -> None:
-    """Ordinary least squares with and without the coupled motor 6's inertia and friction on joints 5 and 6."""
-    from robotcal.io import load_robot, read_torque_log
-    from robotcal.kinematics import torque_regressor
-    from robotcal.measure import Drive, filter_log
-    from robotcal.model import dynamic_names, with_dynamics
-
-    m = with_dynamics(load_robot(str(urdf), repair_inertia=True))
-    C = np.eye(6)
-    C[5, 4] = 1.0
-    drive = Drive.of(m.joint_names, ratios=pub["reduction_ratio"], coupling=C, gains=1.0,
-                     offsets=np.radians([float(v) for v in OFFSETS_DEG.split(",")]))  # fmt: skip
-    cols = {"time": None, "position": COLUMNS.split(","), "effort": COLUMNS.split(",")}
-    raw = read_torque_log(data / "pos_read_data.csv", m, drive=drive, effort="current", sample_time=SAMPLE_TIME,
-                          effort_path=data / "curr_data.csv", columns=cols)  # fmt: skip
-    kw = dict(cutoff=args.cutoff, decimate=args.decimate, rest_velocity=args.rest_velocity, dead_band=args.dead_band)
-    d = filter_log(raw, **kw).to_data()
-    Y = torque_regressor(m, d.q, d.qd, d.qdd)
-    extra = np.zeros((*d.q.shape, 3))
-    extra[:, 4, 0], extra[:, 5, 0] = d.qdd[:, 5], d.qdd[:, 4]  # motor 6's rotor inertia: the cross terms
-    extra[:, 4, 1], extra[:, 5, 1] = d.qd[:, 5], d.qd[:, 4]  # its viscous friction: the cross terms
-    extra[:, 4, 2] = extra[:, 5, 2] = np.sign(d.qd[:, 4] + d.qd[:, 5])  # its Coulomb friction, at qd5 + qd6
-    s, names = int(round(0.7 * len(d.q))), dynamic_names(m)
-    print("\nOrdinary least squares on the same filtered samples (first 70 % fitted, last 30 % held out):")
-    for label, A in (
-        ("per-joint friction (robotcal's model)", Y),
-        ("+ motor 6 (Ia, fv, fc) on joints 5, 6", np.concatenate([Y, extra], 2)),
-    ):
-        x = np.linalg.lstsq(A[:s].reshape(-1, A.shape[2]), d.tau[:s].ravel(), rcond=1e-10)[0]
-        e = d.tau[s:] - A[s:] @ x
-        rel = np.sqrt((e**2).mean(0) / (d.tau[s:] ** 2).mean(0))
-        fv = [x[names.index(f"fv{k}")] for k in range(1, 7)]
-        fc = [x[names.index(f"fc{k}")] for k in range(1, 7)]
-        print(f"  {label}: held-out relative RMS % {np.round(100 * rel, 1).tolist()}")
-        print(
-            f"    fv {np.round(fv, 2).tolist()} (published {pub['fv']}); fc {np.round(fc, 2).tolist()} (fs {pub['fs']})"
-        )
-        if A.shape[2] > Y.shape[2]:
-            print(f"    motor 6: Ia {x[-3]:.4f} (Iam6 {pub['Iam6']}), fv {x[-2]:.3f} (fvm6 {pub['fvm6']}), "
-                  f"fc {x[-1]:.3f} (fsm6 {pub['fsm6']})")  # fmt: skip
+    for m in mt.get("motors", []) if mt.get("added") else []:
+        got = {f: par[f"{f}{m}"] for f in ("Iam", "fvm", "fcm")}
+        pubs = {"Iam": pub.get(f"Iam{m}"), "fvm": pub.get(f"fvm{m}"), "fcm": pub.get(f"fsm{m}")}
+        print(f"motor {m}: " + ", ".join(f"{f}{m} {got[f]['identified']:.4g} +- {got[f]['std']:.2g} (published {pubs[f]})"
+                                          for f in got))  # fmt: skip
 
 
 def main() -> None:
@@ -133,7 +105,9 @@ def main() -> None:
     ap.add_argument("--decimate", type=int, default=25, help="keep every K-th sample (default: 25, 200 Hz)")
     ap.add_argument("--rest-velocity", type=float, default=0.05, help="trim the rest at both ends, rad/s")
     ap.add_argument("--dead-band", type=float, default=0.05, help="velocity dead band of the Coulomb term, rad/s")
-    ap.add_argument("--no-wrist", action="store_true", help="skip the least-squares study of the coupled wrist")
+    ap.add_argument(
+        "--no-wrist", action="store_true", help="skip the second run, friction per joint only (--no-motor-terms)"
+    )
     args = ap.parse_args()
     data = Path(args.data)
     missing = [f for f in FILES if not (data / f).is_file()]
@@ -146,10 +120,9 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         urdf = Path(tmp) / "tx40.urdf"
         urdf.write_text((data / "tx40_mdh_modified.urdf").read_text())
-        result = _run(args, data, urdf, Path(tmp) / "dyn", pub["reduction_ratio"])
-        _table(result, pub)
-        if not args.no_wrist:
-            _wrist(args, data, urdf, pub)
+        for extra in ([], ["--no-motor-terms"]) if not args.no_wrist else ([],):
+            _table(_run(args, data, urdf, Path(tmp) / "dyn", pub["reduction_ratio"], extra), pub)
+            print()
 
 
 if __name__ == "__main__":

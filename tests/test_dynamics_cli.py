@@ -119,7 +119,11 @@ def test_a_real_drives_log_is_identified_as_the_clean_one(tmp_path, capsys):
     read = ["--rest-velocity", "0.01", "--decimate", "10", "--json"]
     rms = {}
     for name, extra in (
-        ("drive", [*drive, "--effort", "current", "--sample-time", "0.0002", "--time-tolerance", "0.02"]),
+        # the simulated arm has friction per joint only: the same model as the clean log's, no motor terms
+        (
+            "drive",
+            [*drive, "--effort", "current", "--sample-time", "0.0002", "--time-tolerance", "0.02", "--no-motor-terms"],
+        ),
         ("clean", []),
     ):
         argv = ["dynamics", "--model", "ur5e", "--data", tmp_path / f"{name}.csv", "--out", tmp_path / name]
