@@ -151,6 +151,7 @@ def test_cli_adds_the_motor_terms_of_a_coupled_log_and_states_it(arm, tmp_path, 
         assert mt["motors"] == [6] and mt["joints"] == {"motor6": ["wrist_2", "wrist_3"]}
         assert mt["added"] is (name == "motor") and "Coupled wrist: motor 6 turns with wrist_2, wrist_3" in out
         par = {p["name"]: p for p in res["parameters"]}
+        assert "Coupled wrist: motor 6 turns with wrist_2, wrist_3" in (tmp_path / name / "report.html").read_text()
         if name == "motor":
             assert mt["parameters"] == ["Iam6", "fvm6", "fcm6"] and "added Iam6, fvm6, fcm6" in out
             for k, v in want.items():  # filtered, differentiated positions, smoothed Coulomb jumps: close, not exact

@@ -126,6 +126,16 @@ def _parameter_rows(s: ResultSummary, phys: Mapping[str, Any]) -> list[list[Any]
     return rows
 
 
+def _motor_terms(dyn: Mapping[str, Any]) -> list[str]:
+    """The coupled wrist's motor terms as ``robotcal dynamics`` stated them (``dynamics.motor_terms``), if any."""
+    mt = dyn.get("motor_terms")
+    if not isinstance(mt, Mapping):
+        return []
+    which = "; ".join(f"motor {m} turns with {', '.join(mt['joints'][f'motor{m}'])}" for m in mt["motors"])
+    did = f"added {', '.join(mt.get('parameters', []))}: {mt['rule']}" if mt.get("added") else mt["rule"]
+    return [f"<p>Coupled wrist: {html.escape(which)}; {html.escape(did)}.</p>"]
+
+
 def _parameters(s: ResultSummary, dyn: Mapping[str, Any], table: Any) -> list[str]:
     got = dyn.get("physical")
     phys: Mapping[str, Any] = got if isinstance(got, Mapping) else {}
@@ -135,6 +145,7 @@ def _parameters(s: ResultSummary, dyn: Mapping[str, Any], table: Any) -> list[st
         "<h3>Base parameters</h3>",
         "<p>The identifiable base set (pivoted QR of the scaled, whitened regressor); each estimates the "
         "parameter plus the combination of held ones it stands for. Standard errors are the weighted fit's.</p>",
+        *_motor_terms(dyn),
         table(head, _parameter_rows(s, phys), left=2),
     ]
     if phys:
