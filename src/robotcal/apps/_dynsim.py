@@ -56,6 +56,7 @@ def _plan(args: argparse.Namespace) -> Any:
     given = [f"--{k.replace('_', '-')}" for k in _LOG_ONLY if getattr(args, k, None) is not None]
     given += ["--effort"] if args.effort != "torque" else []
     given += ["--dead-band"] if args.dead_band else []
+    given += ["--no-motor-terms"] if getattr(args, "no_motor_terms", False) else []
     given += ["--holdout"] if args.holdout != 0.3 else []  # the second trajectory is held out
     if given:
         raise DataError(f"{', '.join(given)} describe(s) a log read with --data; --simulate makes its own log")

@@ -158,7 +158,7 @@ def _parameters(s: ResultSummary, dyn: Mapping[str, Any], table: Any) -> list[st
                 if margin
                 else ""
             )
-            + f"), viscous and Coulomb friction and armature &ge; 0. Binding constraints: {html.escape(bound)}. "
+            + f"), viscous and Coulomb friction and armature (a coupled motor's too) &ge; 0. Binding constraints: {html.escape(bound)}. "
             f"Prior weight {phys.get('regularisation')}, {html.escape(str(phys.get('prior_rule', '')))}; solver: "
             f"{html.escape(str(phys.get('status', '')))}</p>"
         )
