@@ -161,12 +161,12 @@ def test_cli_adds_the_motor_terms_of_a_coupled_log_and_states_it(arm, tmp_path, 
     assert rms["motor"][4:].max() < 0.06 and rms["plain"][4:].min() > 4 * rms["motor"][4:].max(), rms
 
 
-@pytest.mark.pipeline
+@pytest.mark.study  # two CLI runs with reports, about 6 s of CPU: make test-studies (the regressor's bits: above)
 def test_cli_without_coupling_writes_the_same_bytes(arm, tmp_path):
     from robotcal.apps.cli import main
 
     base, _ = arm
-    path = _log(tmp_path / "plain.csv", base, np.eye(6), {}, count=1000)
+    path = _log(tmp_path / "plain.csv", base, np.eye(6), {}, count=600)
     argv = ["dynamics", "--model", "ur5e", "--data", str(path), "--ratios", "50,50,50,30,30,30", "--quiet"]
     assert main([*argv, "--out", str(tmp_path / "a")]) == 0
     assert main([*argv, "--no-motor-terms", "--out", str(tmp_path / "b")]) == 0
