@@ -172,3 +172,19 @@ def test_cli_without_coupling_writes_the_same_bytes(arm, tmp_path):
     assert main([*argv, "--no-motor-terms", "--out", str(tmp_path / "b")]) == 0
     a, b = ((tmp_path / d / "result.json").read_bytes() for d in "ab")
     assert a == b and b"motor" not in a
+
+
+@pytest.mark.slow
+def test_physical_fit_keeps_the_motor_terms_non_negative(arm):
+    from robotcal.identification import physical_fit
+
+    base, m = arm
+    truth = with_motors(as_built(base, 3), _coupling(), {"Iam6": 0.0096, "fvm6": -0.3, "fcm6": 1.95})  # fvm6 < 0
+    t, q, qd, qdd = fourier(6, 300, 0.02, 7)
+    data = TorqueData(q, qd, qdd, joint_torques(truth, q, qd, qdd), time=t, joint_names=base.joint_names)
+    res = identify(m, data, "inertia,friction,motor", prior="off")
+    assert abs(dict(zip(m.parameter_names, res.parameters))["fvm6"] + 0.3) < 1e-6  # the plain fit follows the data
+    ph = physical_fit(m, data, res)
+    got = dict(zip(ph.names, ph.parameters))
+    assert 0.0 <= got["fvm6"] <= 1e-9 and "fvm6 >= 0" in ph.active, (got["fvm6"], ph.active)
+    assert abs(got["fcm6"] - 1.95) < 0.05 * 1.95
