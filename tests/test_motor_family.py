@@ -78,13 +78,15 @@ def test_columns_formula_power_and_finite_differences(arm):
         np.testing.assert_allclose(fd, Y[..., k], rtol=1e-7, atol=1e-7)
 
 
+@pytest.mark.slow
 def test_noise_free_recovery_of_the_motor_terms(arm):
     base, m = arm
     truth_vals = {"Iam6": 0.0096, "fvm6": 0.62, "fcm6": 1.95}
     truth = with_motors(as_built(base, 3), _coupling(), truth_vals)
     t, q, qd, qdd = fourier(6, 400, 0.02, 7)
     data = TorqueData(q, qd, qdd, joint_torques(truth, q, qd, qdd), time=t, joint_names=base.joint_names)
-    res = identify(m, data, "inertia,friction,motor", prior="off")
+    res = identify(m, data, "inertia,friction,motor", prior="off", check_jacobian=True)
+    assert res.jacobian_check["relative_error"] < 1e-6  # the torque model's Jacobian, motor columns too, against FD
     rep = res.identifiability
     assert {"Iam6", "fvm6", "fcm6"} <= set(rep.base) and len(rep.base) == 58 + 3  # 58: the arm's without them
     got = dict(zip(m.parameter_names, res.parameters))
