@@ -62,6 +62,7 @@ def test_report_is_self_contained_and_complete(report):
     ):
         assert f"<h2>{section}" in text, section
     assert len(re.findall(r'<img src="data:image/png;base64,', text)) >= 6
+    assert "Residuals per fit pose and per axis" in text  # points: x, y, z in mm (a torque fit's are per joint)
     assert "not identifiable by any poses" in text or "cannot be identified" in text  # the warnings are shown
 
 

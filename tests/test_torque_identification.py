@@ -186,7 +186,9 @@ def test_calibrate_bundle_validate_and_report(ur5e, tmp_path):
     bundle = read_bundle(tmp_path / "dyn")
     v = validate(bundle, torque_data(truth, count=300, seed=8, sigma=SIGMA))
     assert v["blocks"][0]["kind"] == "torque" and v["blocks"][0]["verdict"] == "better"
-    assert "torque error [N m]" in write_report(tmp_path / "dyn").read_text()
+    page = write_report(tmp_path / "dyn").read_text()
+    assert "torque error [N m]" in page
+    assert "Residuals per fit sample and per quantity" in page and "per fit pose and per axis" not in page
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         from robotcal.io import load_model

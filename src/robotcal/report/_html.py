@@ -95,22 +95,35 @@ def _histograms(
     return _png(fig)
 
 
-def _residuals(res: np.ndarray, outliers: list[int], used: list[int]) -> str:
+def _residual_axes(s: ResultSummary, res: np.ndarray) -> tuple[list[str], float, str]:
+    """The residual columns' labels, their scale from SI and its unit: x, y, z of points in mm; one column
+    per quantity (a joint's torque) in the unit of the kind's error label (the registry's ``error``)."""
+    c = s.holdout.comparison or next(iter(s.holdout.blocks), None)
+    error = _labels(_kind(c))[0] if c is not None else "position error [mm]"
+    unit = error.rsplit("[", 1)[-1].rstrip("]") if "[" in error else "SI"
+    if unit != "mm":  # not a length: one column per quantity, in SI
+        names = list(s.quantities) if len(s.quantities) == res.shape[1] else [str(i + 1) for i in range(res.shape[1])]
+        return names, 1.0, unit
+    return (list("xyz") if res.shape[1] >= 3 else ["distance or plane gap"]), 1e3, "mm"  # (N, 3) or (M, 1)
+
+
+def _residuals(res: np.ndarray, outliers: list[int], used: list[int], axes_of: tuple[list[str], float, str]) -> str:
+    labels, scale, unit = axes_of
     fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
     k = np.arange(len(res))
-    for a, label in enumerate("xyz" if res.shape[1] >= 3 else ["distance or plane gap"]):  # (N, 3) or (M, 1)
-        axes[0].plot(k, res[:, a] * 1e3, ".", ms=4, label=label)
-    axes[0].set_ylabel("residual per axis [mm]")
-    axes[0].legend(fontsize=8, ncol=3, loc="upper right")
-    norm = np.linalg.norm(res[:, :3], axis=1) * 1e3
+    for a, label in enumerate(labels):
+        axes[0].plot(k, res[:, a] * scale, ".", ms=4, label=label)
+    axes[0].set_ylabel(f"residual per {'axis' if unit == 'mm' else 'quantity'} [{unit}]")
+    axes[0].legend(fontsize=8, ncol=min(len(labels), 6), loc="upper right")
+    norm = np.linalg.norm(res[:, : len(labels)], axis=1) * scale
     axes[1].bar(k, norm, color="tab:gray")
     pos = {p: i for i, p in enumerate(used)}
     flagged = [pos[o] for o in outliers if o in pos]
     if flagged:
         axes[1].bar(flagged, norm[flagged], color="tab:red", label="flagged as outlier")
-        axes[1].legend(fontsize=8)
-    axes[1].set_ylabel("|residual| [mm]")
-    axes[1].set_xlabel("fit pose")
+        axes[1].legend(fontsize=8, loc="upper right")
+    axes[1].set_ylabel(f"|residual| [{unit}]")
+    axes[1].set_xlabel("fit pose" if unit == "mm" else "fit sample")
     return _png(fig)
 
 
@@ -521,7 +534,9 @@ def _fit_figures(s: ResultSummary, arrays: dict[str, np.ndarray]) -> list[str]:
     res = np.array(s.residuals_m)
     outliers = list(s.poses.outliers)
     if res.size:
-        parts.append(_img(_residuals(res, outliers, list(s.poses.used)), "Residuals per fit pose and per axis"))
+        axes = _residual_axes(s, res)
+        what = "per fit pose and per axis" if axes[2] == "mm" else "per fit sample and per quantity"
+        parts.append(_img(_residuals(res, outliers, list(s.poses.used), axes), f"Residuals {what}"))
     if outliers:
         parts.append(f"<p>Poses flagged as outliers (indices in the file): {outliers}</p>")
     if "time" in arrays:
