@@ -158,7 +158,7 @@ def test_calibrate_names_outliers_among_the_held_out_rows():
 
 
 @pytest.mark.slow
-def test_auto_chooses_past_outliers_with_a_robust_loss():
+def test_auto_chooses_past_outliers_with_a_robust_loss(tmp_path):
     """Four 4 mm outliers among 36 fit poses swamped the cross-validated choice (it fell from the 32-name set
     to the 27-name one, doubling the held-out error); with loss='cauchy' they are left out of the choice,
     which is then the clean data's, and the result.json row says which fit rows were left out."""
@@ -181,3 +181,9 @@ def test_auto_chooses_past_outliers_with_a_robust_loss():
     assert chosen[0]["left_out_fit_rows"] == [used.index(b) for b in bad]
     assert dirty.holdout.comparison.after.rms < 1.2 * clean.holdout.comparison.after.rms
     assert "left_out_fit_rows" not in [k for r in clean.cv_curve for k in r]
+    # result.json keeps them, on every row of the curve (they were dropped when it was written)
+    from robotcal.workflow import read_bundle, write_bundle
+
+    write_bundle(dirty, tmp_path / "dirty", replace(data, position=pos))
+    rows = read_bundle(tmp_path / "dirty").summary.cv_curve
+    assert [list(r.left_out_fit_rows or ()) for r in rows] == [[used.index(b) for b in bad]] * len(rows)

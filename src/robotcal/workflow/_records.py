@@ -410,7 +410,8 @@ class AccuracySummary(_Plain):
 class CvPoint(_Plain):
     """One candidate set of ``parameters="auto"``: its size and names, cross-validated RMS and its
     standard error (mm), whether it was chosen, its excess squared error over the best (mm²) and how its
-    folds were found (``linearised`` at one fit of the largest set, or ``refit``: :mod:`robotcal.workflow._fastcv`)."""
+    folds were found (``linearised`` at one fit of the largest set, or ``refit``: :mod:`robotcal.workflow._fastcv`),
+    and the fit rows a robust loss left out of the choice."""
 
     count: int
     parameters: tuple[str, ...]
@@ -420,6 +421,9 @@ class CvPoint(_Plain):
     excess_mse_mm2: float = 0.0
     excess_se_mm2: float = 0.0
     method: str = "refit"
+    left_out_fit_rows: tuple[int, ...] | None = field(default=None, metadata=_OPTIONAL)
+    """Under a robust loss, the fit rows no noise explains, left out of the choice
+    (:mod:`robotcal.workflow._robustcv`); absent when none is."""
 
 
 @dataclass(frozen=True, kw_only=True)
