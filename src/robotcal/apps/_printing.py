@@ -331,6 +331,8 @@ def _print_identify(s: dict, out: Console) -> None:
         )
     )
     out.print(f"Fitted: {' and '.join(s['quantities'])} (noise level {sig})", highlight=False)
+    if s.get("noise_sigma_rule"):
+        out.print(f"Noise level under the robust loss: {escape(s['noise_sigma_rule'])}", highlight=False)
     if s.get("prior"):
         out.print(f"Prior: {escape(s['prior'].get('summary', s['prior']['rule']))}", highlight=False)
     for f in s.get("model_families") or []:  # an added family's settings (the drift's reference)

@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 from robotcal.identification._identifiability import IdentifiabilityReport, analyze_jacobian
 from robotcal.identification._prior import PriorState, estimate
 from robotcal.identification._prior import changed as changed_prior
-from robotcal.identification._problem import RESOLUTION, Problem, block_whiteners, leverages
+from robotcal.identification._problem import RESOLUTION, Problem, block_whiteners, leverages, scale_weights
 from robotcal.identification._steps import Iteration, SolveOptions, State, solve
 
 MAX_ROUNDS = 8
@@ -40,10 +40,18 @@ class Fit:
     floored: dict[str, float] = field(default_factory=dict)
 
 
-def noise_level(state: State, k: int, n_equations: int) -> float:
-    """Standard deviation of the (robustly weighted) whitened residuals, with k parameters fitted."""
+def sum_weights(state: State, dims: NDArray[np.int64] | None) -> NDArray[np.float64]:
+    """The rows' factors (N,) in the sums of squares that estimate the noise: the robust weights for the
+    linear loss, Huber's proposal 2 (w^2 / beta, :func:`~robotcal.identification._problem.scale_weights`)
+    for a robust one, so that an outlier's share is bounded. ``dims``: each row's dimension, or None."""
+    return scale_weights(state.w, state.loss, state.rw.shape[1], dims)
+
+
+def noise_level(state: State, k: int, n_equations: int, dims: NDArray[np.int64] | None = None) -> float:
+    """Standard deviation of the whitened residuals, with k parameters fitted: sqrt(sum f r^2 / (n - k)),
+    f the rows' :func:`sum_weights` (1 for the linear loss; bounded influence for a robust one)."""
     dof = n_equations - k
-    return float(np.sqrt(np.sum(state.w[:, None] * state.rw**2) / dof)) if dof > 0 else 0.0
+    return float(np.sqrt(np.sum(sum_weights(state, dims)[:, None] * state.rw**2) / dof)) if dof > 0 else 0.0
 
 
 def _judge(
@@ -82,9 +90,12 @@ def estimate_prior(
     w: NDArray[np.float64] | None,
     known_noise: float | None,
     state: State | None = None,
+    f: NDArray[np.float64] | None = None,
 ) -> PriorState:
     """The prior's noise level and family factors re-estimated on the problem linearised at ``phi``
-    (with ``state``'s residuals and Jacobian when they are of ``phi``, ``idx`` and this whitening)."""
+    (with ``state``'s residuals and Jacobian when they are of ``phi``, ``idx`` and this whitening).
+    ``w`` (N,) weighs the rows' Jacobian, ``f`` (N,, default ``w``) their residuals' squares
+    (:func:`sum_weights`: the noise level of a robust loss is Huber's proposal 2)."""
     if not prior.active or not idx:
         return prior
     space = problem.space
@@ -97,7 +108,8 @@ def estimate_prior(
         A = A_new
     sw = np.ones(len(rw)) if w is None else np.sqrt(w)
     Js = problem.real_rows(A * sw[:, None, None]) * scales
-    b = problem.real_rows((rw * sw[:, None])[:, :, None])[:, 0]
+    sf = sw if f is None else np.sqrt(f)
+    b = problem.real_rows((rw * sf[:, None])[:, :, None])[:, 0]
     z = (phi[idx] - prior.mean[idx]) / scales
     names = [space.names[i] for i in idx]
     return estimate(prior, Js, b + Js @ z, idx, scales, names, sigma_known=known_noise, sigma_floor=problem.resolution)
@@ -135,7 +147,7 @@ def _rewhiten(
     scales = problem.space.scales[idx]
     Js = problem.real_rows(state.A * np.sqrt(state.w)[:, None, None]) * scales
     h = leverages(Js, prior.rows(idx) * scales)
-    Ws, block_sigmas, floored = block_whiteners(problem, state.r, state.w, len(idx), length, h)
+    Ws, block_sigmas, floored = block_whiteners(problem, state.r, sum_weights(state, problem.dims), len(idx), length, h)
     old = np.concatenate([np.diag(b.whitener) for b in problem.blocks])
     if np.max(np.abs(np.log(np.concatenate([np.diag(W) for W in Ws]) / old))) > BLOCK_TOL:
         return problem.with_whiteners(Ws), block_sigmas, floored, True
@@ -181,7 +193,8 @@ def _reestimate_prior(
     A round that ran out of iterations is not fitted again for the prior's sake: max_iterations holds.
     """
     idx = [problem.space.index(n) for n in report.base]
-    new = estimate_prior(problem, phi, idx, prior, state.w, known_noise, state if same else None)
+    f = sum_weights(state, problem.dims)
+    new = estimate_prior(problem, phi, idx, prior, state.w, known_noise, state if same else None, f)
     return new, state.status == "converged" and changed_prior(prior, new, PRIOR_TOL)
 
 

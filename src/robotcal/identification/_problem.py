@@ -114,6 +114,35 @@ def robust_weights(
     return np.asarray(fn(u, chi_points(0.95, dims, rw.shape[1]))[1], dtype=float)
 
 
+@functools.lru_cache(maxsize=64)
+def psi_moment(loss: str | LossFunction, d: int) -> float:
+    """beta = E[psi(u)^2] / d of a clean residual row of dimension ``d``, psi(u) = w(u) u: u the row's
+    norm over its noise level (chi with d degrees of freedom) and w the loss's weight at the threshold
+    ``chi_points(0.95, None, d)`` the weights use. 1 for the linear loss; a trapezoid sum over the chi density."""
+    if loss == "linear":
+        return 1.0
+    fn = LOSSES[loss] if isinstance(loss, str) else loss
+    u = np.linspace(0.0, np.sqrt(d) + 12.0, 6001)[1:]
+    pdf = np.exp((d - 1) * np.log(u) - 0.5 * u**2 - (0.5 * d - 1) * np.log(2.0) - scipy.special.gammaln(0.5 * d))
+    psi2 = (np.asarray(fn(u, _chi(0.95, d))[1], dtype=float) * u) ** 2
+    return float(np.sum(0.5 * (psi2[1:] * pdf[1:] + psi2[:-1] * pdf[:-1]) * np.diff(u))) / d
+
+
+def scale_weights(
+    w: NDArray[np.float64], loss: str | LossFunction, d: int, dims: NDArray[np.int64] | None = None
+) -> NDArray[np.float64]:
+    """Each row's factor (N,) in the sum of squares that estimates the noise level: ``w`` itself for the
+    linear loss; for a robust one, Huber's proposal 2, w^2 / beta (:func:`psi_moment` of the row's
+    dimension), so that an outlier adds psi(u)^2 s^2 (bounded) and not w u^2 s^2 (which grows with it)."""
+    if loss == "linear":
+        return w
+    if dims is None:
+        return np.asarray(w**2 / psi_moment(loss, d), dtype=float)
+    kinds, which = np.unique(dims, return_inverse=True)
+    beta = np.array([psi_moment(loss, int(k)) for k in kinds])[which]
+    return np.asarray(w**2 / beta, dtype=float)
+
+
 def objective(
     rw: NDArray[np.float64], loss: str | LossFunction, scale: float, dims: NDArray[np.int64] | None = None
 ) -> float:
@@ -441,7 +470,8 @@ def block_whiteners(
 ) -> tuple[list[NDArray[np.float64]], dict[str, float], dict[str, float]]:
     """Whiteners that give every quantity of every block its own estimated noise scale.
 
-    ``r`` (N, d) are the stacked unwhitened residuals (m, rad), ``w`` (N,) the robust weights and
+    ``r`` (N, d) are the stacked unwhitened residuals (m, rad), ``w`` (N,) the rows' factors in the
+    sums of squares (:func:`scale_weights`: the robust weights, squared over beta for a robust loss) and
     ``k`` the number of parameters fitted. Each quantity's estimate is its weighted sum of squares
     over its degrees of freedom: its equations less the sum of their ``leverage`` (n_equations,
     ``real_rows`` order, :func:`leverages` of the weighted whitened Jacobian, with the prior's rows),

@@ -12,8 +12,8 @@ from robotcal.core import format_value
 from robotcal.identification._fixed_point import Fit, noise_level
 from robotcal.identification._identifiability import IdentifiabilityReport, triangle
 from robotcal.identification._measurement import BlockStats, measurement_type
-from robotcal.identification._problem import chi_points, loss_name, robust_scale
-from robotcal.identification._steps import Iteration
+from robotcal.identification._problem import chi_points, loss_name, psi_moment, robust_scale
+from robotcal.identification._steps import Iteration, State
 from robotcal.kinematics import parameter_jacobian, position_jacobian
 from robotcal.model import RobotModel
 from robotcal.params import ParameterSpace
@@ -71,6 +71,9 @@ class IdentificationResult:
         the residuals, or the one given; 1 where each quantity is whitened by its own estimate
         (several quantities, no weights: ``noise_sigmas`` holds the noise).
     noise_sigma_source : {'estimated', 'given'}
+    noise_sigma_rule : str
+        How an estimated noise level treats a robust loss's rows ('' for the linear loss or a given
+        noise): Huber's proposal 2, so that an outlier's share is bounded.
     identifiability : IdentifiabilityReport
         The analysis of the parameters asked for, at the start and, when parameters were held,
         again at the solution (the last one that decided the base set).
@@ -133,6 +136,7 @@ class IdentificationResult:
     correlation: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 0)))
     noise_sigma: float = 0.0
     noise_sigma_source: str = "estimated"
+    noise_sigma_rule: str = ""
     identifiability: IdentifiabilityReport | None = None
     unidentifiable: list[str] = field(default_factory=list)
     weights: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
@@ -265,6 +269,7 @@ class IdentificationResult:
             "rms_residual_m": self.rms_residual,
             "noise_sigma": self.noise_sigma,
             "noise_sigma_source": self.noise_sigma_source,
+            **({"noise_sigma_rule": self.noise_sigma_rule} if self.noise_sigma_rule else {}),
             "quantities": list(self.quantities),
             "noise_sigmas": dict(self.noise_sigmas),
             **({"exact_quantities": self.exact_quantities} if self.exact_quantities else {}),
@@ -332,7 +337,7 @@ def _covariance(fit: Fit, known_noise: float | None, warnings: list[str]) -> _Co
     elif fit.prior.active:
         sigma, source = fit.prior.sigma, "estimated"  # with the prior's rows: the marginal-likelihood estimate
     else:
-        sigma, source = noise_level(state, k, m_eq), "estimated"
+        sigma, source = noise_level(state, k, m_eq, problem.dims), "estimated"
         if m_eq - k == 0:
             warnings.append(f"{m_eq} equations for {k} parameters: no redundancy, so no uncertainty estimate")
     # The posterior: the data's rows and the prior's, sigma^2 (Js^T Js + D^2)^-1 in scaled units.
@@ -349,6 +354,17 @@ def _covariance(fit: Fit, known_noise: float | None, warnings: list[str]) -> _Co
     corr = np.where(np.isfinite(corr), corr, 0.0)
     np.fill_diagonal(corr, 1.0)
     return _Covariance(Aw=Aw, sv=sv, cond=cond, sigma=sigma, source=source, L=L, cov=cov, std=std, corr=corr)
+
+
+def _noise_rule(state: State, source: str, d: int) -> str:
+    """The result's statement of how the noise level was estimated under a robust loss ('' otherwise)."""
+    if source != "estimated" or state.loss == "linear":
+        return ""
+    return (
+        f"{loss_name(state.loss)} loss: Huber's proposal 2, sigma^2 = sum(psi(u)^2) s^2 / ((n - k) beta), "
+        f"psi(u) = w(u) u, beta = E[psi^2] / d of a clean row = {psi_moment(state.loss, d):.4f} (d = {d}); "
+        "an outlier adds a bounded share (the noise level, the per-quantity whitening and the prior's sigma)"
+    )
 
 
 def _noise_sigmas(fit: Fit, sigma: float) -> dict[str, float]:
@@ -591,6 +607,7 @@ def build_result(fit: Fit, phi0: NDArray[np.float64], known_noise: float | None)
         correlation=c.corr,
         noise_sigma=c.sigma,
         noise_sigma_source=c.source,
+        noise_sigma_rule=_noise_rule(state, c.source, problem.width),
         identifiability=report,
         unidentifiable=list(report.unidentifiable),
         weights=state.w,

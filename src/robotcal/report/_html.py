@@ -309,6 +309,8 @@ def _overview(s: ResultSummary) -> list[str]:
     read = s.read or {}
     dropped = s.poses.dropped or ()
     sig_txt = describe_noise(s.noise_sigmas or {}, s.exact_quantities)
+    if s.noise_sigma_rule:
+        sig_txt += f" ({s.noise_sigma_rule})"
     parts = [
         f"<h1>Calibration report: {html.escape(s.model)}</h1>",
         f'<p>Status: <b class="{status_class}">{html.escape(s.status)}</b>: {html.escape(s.message)} '

@@ -477,6 +477,7 @@ class ResultSummary(_Plain):
     device_frame: DeviceFrame | None = field(default=None, metadata=_record(DeviceFrame))
     iterations: int
     noise_sigma_m: float | None = None
+    noise_sigma_rule: str | None = field(default=None, metadata=_OPTIONAL)
     high_correlations: tuple[Correlation, ...] = field(metadata=_record(Correlation, many=True))
     correlation: tuple[tuple[float, ...], ...]
     poses: Poses = field(metadata=_record(Poses))

@@ -201,6 +201,7 @@ class CalibrationResult:
             "device_frame": self.device_frame,
             "iterations": r.iterations,
             "noise_sigma_m": float(r.noise_sigma) if np.isfinite(r.noise_sigma) else None,
+            **({"noise_sigma_rule": r.noise_sigma_rule} if r.noise_sigma_rule else {}),
             "high_correlations": [{"a": a, "b": b, "correlation": x} for a, b, x in r.high_correlations()],
             "correlation": r.correlation.tolist(),
             "poses": self._poses_read(read).to_dict(),
