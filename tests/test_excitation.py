@@ -219,16 +219,9 @@ def test_an_excitation_file_drives_the_torque_simulation(tmp_path, standin_regre
     assert np.max(np.abs(L.q[k] - rows[:, 1:7])) < 1e-3  # tracking within 1 mrad
 
 
-def _has_torque_regressor() -> bool:
-    import robotcal.kinematics
-
-    return hasattr(robotcal.kinematics, "torque_regressor")
-
-
 @pytest.mark.slow
-@pytest.mark.skipif(not _has_torque_regressor(), reason="robotcal.kinematics.torque_regressor is not on this branch")
 def test_excite_with_the_joint_torque_regressor(tmp_path, capsys):
-    """Once the joint-torque regressor is merged: robotcal excite on it lowers the condition number within the limits."""
+    """robotcal excite on the joint-torque regressor lowers the condition number within the limits."""
     import json
 
     from robotcal.apps.cli import main

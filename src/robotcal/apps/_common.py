@@ -47,6 +47,12 @@ def _floats(text: str | None, n: int, what: str) -> np.ndarray | None:
     return vals
 
 
+def _given(args: argparse.Namespace, *dests: str) -> list[str]:
+    """The flags (``--device-frame`` for ``device_frame``) of the options among ``dests`` that the command
+    line set, in that order."""
+    return ["--" + d.replace("_", "-") for d in dests if getattr(args, d)]
+
+
 def _check_number(value: float, flag: str, unit: str, *, zero: bool = False) -> None:
     """Refuse NaN, infinities and values <= 0 (< 0 with ``zero``) of a numeric option, naming it."""
     import numpy as np

@@ -10,7 +10,7 @@ import argparse
 from contextlib import ExitStack
 from typing import TYPE_CHECKING, Any
 
-from robotcal.apps._common import EXIT_OK, _check_number, _floats, _locked, _names, _robot, _shown
+from robotcal.apps._common import EXIT_OK, _check_number, _floats, _given, _locked, _names, _robot, _shown
 from robotcal.apps._compliance import simulated_compliance
 from robotcal.apps._drift import drift_plan
 from robotcal.apps._printing import _print_simulated
@@ -39,16 +39,7 @@ def _kinds(args: argparse.Namespace) -> list[str]:
     if bad or not kinds or len(set(kinds)) != len(kinds):
         raise DataError(f"--kind must list some of {', '.join(KINDS)} once each, got {args.kind!r}")
     if "point" not in kinds:
-        given = [
-            f
-            for f, v in (
-                ("--poses", args.poses),
-                ("--random", args.random),
-                ("--orientation", args.orientation),
-                ("--device-frame", args.device_frame),
-            )
-            if v
-        ]
+        given = _given(args, "poses", "random", "orientation", "device_frame")
         if given:
             raise DataError(f"{given[0]} applies to --kind point (the tool positions), not to {args.kind}")
     for flag, v in (("--planes", args.planes), ("--contacts", args.contacts), ("--pairs", args.pairs)):

@@ -12,7 +12,7 @@ import argparse
 import json
 from typing import TYPE_CHECKING, Any
 
-from robotcal.apps._common import EXIT_OK, _check_number, _floats
+from robotcal.apps._common import EXIT_OK, _check_number, _floats, _given
 from robotcal.core import DataError
 
 if TYPE_CHECKING:
@@ -139,21 +139,18 @@ def _excitation(args: argparse.Namespace, model) -> Any:
 
 
 def _checks(args: argparse.Namespace) -> None:
-    given = [
-        f
-        for f, v in (
-            ("--poses", args.poses),
-            ("--random", args.random),
-            ("--orientation", args.orientation),
-            ("--device-frame", args.device_frame),
-            ("--truth", args.truth),
-            ("--marker", args.marker),
-            ("--noise-mm", args.noise_mm),
-            ("--joint-noise-mrad", args.joint_noise_mrad),
-            ("--noise-mrad", args.noise_mrad),
-        )
-        if v
-    ]
+    given = _given(
+        args,
+        "poses",
+        "random",
+        "orientation",
+        "device_frame",
+        "truth",
+        "marker",
+        "noise_mm",
+        "joint_noise_mrad",
+        "noise_mrad",
+    )
     if given:
         raise DataError(f"{given[0]} does not apply to --kind torque (its noise is --torque-noise)")
     if args.errors or args.gain_errors is not None:
