@@ -154,6 +154,9 @@ def test_cli_adds_the_motor_terms_of_a_coupled_log_and_states_it(arm, tmp_path, 
         assert mt["added"] is (name == "motor") and "Coupled wrist: motor 6 turns with wrist_2, wrist_3" in out
         par = {p["name"]: p for p in res["parameters"]}
         assert "Coupled wrist: motor 6 turns with wrist_2, wrist_3" in (tmp_path / name / "report.html").read_text()
+        per = mt["held_out_per_motor"]  # the logged efforts' errors: noise-free, as small as the joints'
+        assert per["motors"][4:] == ["motor5", "motor6"] and "Held-out RMS per motor" in out
+        assert name == "plain" or max(per["relative_rms"][4:]) < 0.06, per
         if name == "motor":
             assert mt["parameters"] == ["Iam6", "fvm6", "fcm6"] and "added Iam6, fvm6, fcm6" in out
             for k, v in want.items():  # filtered, differentiated positions, smoothed Coulomb jumps: close, not exact

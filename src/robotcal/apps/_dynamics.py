@@ -121,7 +121,7 @@ def _dynamics(args: argparse.Namespace, out: Console) -> tuple[Any, dict[str, An
         }
         dyn["calibrated"] = torque_errors(c.calibrated, held)
         if motors:
-            dyn["motor_terms"] = motors
+            dyn["motor_terms"] = motors | motor_checks(args, model, c.calibrated, data.subset(c.poses.used), held)
         ph = xml = None
         if args.physical:
             ph, xml, dyn["physical"] = _physical(nominal, data.subset(c.poses.used), c, held)
@@ -166,6 +166,59 @@ def _nominal(args: argparse.Namespace, model: Any, nominal: Any) -> tuple[Any, d
     return out, entry
 
 
+EXTRAPOLATED_SHARE = 0.5
+"""A coupled joint whose share of samples turning with its motor differs by more than this between the fit and
+the held-out part is stated: the held-out error then measures an extrapolation of the split between the joint's
+own friction and the motor's (``fc5`` and ``fcm6``)."""
+
+
+def motor_checks(args: argparse.Namespace, model: Any, fitted: Any, fit: Any, held: Any) -> dict[str, Any]:
+    """What a coupled drive's held-out comparison rests on: its errors per motor and its joints' regime.
+
+    ``held_out_per_motor``: the held-out RMS of the motor torques :math:`K^{-T} \\tau` (N m at the motor:
+    what the log's currents measure) and relative to their RMS; a coupled joint's torque is a sum of
+    motors' torques (the TX40's ``tau5 = 45 tau_m5 + 32 tau_m6``), which may cancel where its relative
+    error is large. ``turns_with_motor``: per coupled motor and joint, the share of the fitted and of the
+    held-out samples in which the joint turns with the motor (:func:`robotcal.model.turns_with_motor`,
+    outside ``--dead-band``); ``extrapolated`` names those whose shares differ by more than
+    :data:`EXTRAPOLATED_SHARE`.
+    """
+    import numpy as np
+
+    from robotcal.apps._torquesim import drive_options
+    from robotcal.kinematics import joint_torques
+    from robotcal.model import turns_with_motor
+
+    drive = drive_options(args, model)
+    meas = drive.motor_torques(held.tau)
+    err = meas - drive.motor_torques(joint_torques(fitted, held.q, held.qd, held.qdd))
+    rms, ref = np.sqrt(np.mean(err**2, axis=0)), np.sqrt(np.mean(meas**2, axis=0))
+    names = list(model.joint_names)
+    shares = {k: turns_with_motor(drive.coupling, d.qd, args.dead_band) for k, d in (("fit", fit), ("held_out", held))}
+    regime: dict[str, Any] = {}
+    notes = []
+    for m, joints in shares["fit"].items():
+        regime[f"motor{m + 1}"] = {names[j]: {k: _finite(shares[k][m][j]) for k in shares} for j in joints}
+        for j, a in joints.items():
+            b = shares["held_out"][m][j]
+            if abs(a - b) > EXTRAPOLATED_SHARE:  # False for NaN (a joint that never moved)
+                notes.append(
+                    f"{names[j]} turns with motor {m + 1} in {100 * a:.0f} % of the fitted samples and {100 * b:.0f} % "
+                    "of the held-out ones: the held-out error extrapolates the split between its own friction and "
+                    "the motor's"
+                )
+    per_motor = {
+        "motors": [f"motor{m + 1}" for m in range(len(names))],
+        "torque_rms_at_motor": [float(v) for v in rms],
+        "relative_rms": [float(v) for v in rms / np.where(ref > 0, ref, 1.0)],
+    }
+    return {"held_out_per_motor": per_motor, "turns_with_motor": regime, "extrapolated": notes}
+
+
+def _finite(v: float) -> float | None:
+    return v if v == v else None  # NaN (never moved outside the dead band): null in result.json
+
+
 def _physical(nominal: Any, fit: Any, c: Any, held: Any) -> tuple[Any, str | None, dict[str, Any]]:
     """The physically consistent fit on the fitted samples; its held-out errors, what bound and its files."""
     from robotcal.identification import physical_fit
@@ -207,6 +260,15 @@ def _print(out: Console, summary: dict[str, Any], folder: str) -> None:
         which = "; ".join(f"motor {m} turns with {', '.join(mt['joints'][f'motor{m}'])}" for m in mt["motors"])
         added = f"added {', '.join(mt['parameters'])} at the motor's speed" if mt["added"] else mt["rule"]
         out.print(f"Coupled wrist: {which}: {added}", highlight=False)
+        pm = mt.get("held_out_per_motor")
+        if pm:
+            rows = ", ".join(
+                f"{m} {a:.3g} N m ({100 * r:.2g} %)"
+                for m, a, r in zip(pm["motors"], pm["torque_rms_at_motor"], pm["relative_rms"])
+            )
+            out.print(f"Held-out RMS per motor (the logged efforts, N m at the motor): {rows}", highlight=False)
+        for note in mt.get("extrapolated", []):
+            out.print(f"Note: {note}", highlight=False)
     for key in ("calibrated", "physical"):
         if key in dyn:
             e = dyn[key]

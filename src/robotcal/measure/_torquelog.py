@@ -229,10 +229,16 @@ class Drive:
         self, q: NDArray[np.float64], tau: NDArray[np.float64]
     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Motor positions theta (N, n) and logged efforts e (N, n) of joint positions and torques."""
-        K = self.transmission
-        theta = (q + self.offsets) @ K.T
-        tau_m = np.linalg.solve(K.T, tau.T).T
-        return theta, self.signs * tau_m / (1.0 if self.gains is None else self.gains)
+        theta = (q + self.offsets) @ self.transmission.T
+        return theta, self.signs * self.motor_torques(tau) / (1.0 if self.gains is None else self.gains)
+
+    def motor_torques(self, tau: ArrayLike) -> NDArray[np.float64]:
+        """The motor torques :math:`\\tau_m = K^{-T} \\tau` (N, n), N m at the motors, of joint torques (N, n).
+
+        What a log of currents measures (its efforts times gains and signs); with a coupling, a joint's
+        torque is a sum of several motors' (``tau5 = r5 tau_m5 + r6 C65 tau_m6``), and its errors too.
+        """
+        return np.asarray(np.linalg.solve(self.transmission.T, np.asarray(tau, dtype=float).T).T)
 
     def from_log(
         self, theta: NDArray[np.float64], effort: NDArray[np.float64]

@@ -28,6 +28,7 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         pseudo_inertia,
         standard_parameters,
         torque_families,
+        turns_with_motor,
         with_dynamics,
         with_motors,
     )
@@ -81,6 +82,7 @@ __all__ = [
     "MOTOR_FIELDS",
     "Motors",
     "coupled_motors",
+    "turns_with_motor",
     "torque_families",
     "with_motors",
     "Inertia",

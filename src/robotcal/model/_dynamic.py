@@ -251,6 +251,42 @@ def coupled_motors(coupling: Any) -> tuple[int, ...]:
     return tuple(int(m) for m in np.flatnonzero(np.count_nonzero(C, axis=1) > 1)) if C.ndim == 2 else ()
 
 
+def turns_with_motor(coupling: Any, qd: Any, deadband: float = 0.0) -> dict[int, dict[int, float]]:
+    r"""Per coupled motor m and joint j it drives, the share of samples in which j turns *with* the motor.
+
+    Joint j turns with motor m when its share of the motor's speed, :math:`C_{mj} \dot q_j`, has the sign
+    of the motor's speed :math:`(C \dot q)_m`. A coupled wrist's friction at a joint's own speed and the
+    motor's (``fc5`` and ``fcm6``) are told apart by the samples where they differ: the fraction of those
+    in a fit against the part it is compared on says whether that comparison extrapolates the split.
+
+    Parameters
+    ----------
+    coupling : array_like, shape (n, n)
+        C, motors by joints (:attr:`robotcal.measure.Drive.coupling`).
+    qd : array_like, shape (N, n)
+        Joint velocities, rad/s (m/s).
+    deadband : float
+        Samples where the motor or the joint is slower than this (rad/s) are not counted.
+
+    Returns
+    -------
+    dict
+        ``{m: {j: share}}``, 0-based motors (:func:`coupled_motors`) and joints, shares in [0, 1];
+        NaN for a joint that never moved with the motor outside the dead band.
+    """
+    C, v = np.asarray(coupling, dtype=float), np.asarray(qd, dtype=float)
+    out: dict[int, dict[int, float]] = {}
+    for m in coupled_motors(C):
+        vm = v @ C[m]
+        out[m] = {}
+        for j in np.flatnonzero(C[m]):
+            part = C[m, j] * v[:, j]
+            moving = (np.abs(vm) > deadband) & (np.abs(v[:, j]) > deadband)
+            n = int(moving.sum())
+            out[m][int(j)] = float(np.mean(np.sign(part[moving]) == np.sign(vm[moving]))) if n else float("nan")
+    return out
+
+
 @register_family
 @dataclass(frozen=True)
 class Motors(Family):

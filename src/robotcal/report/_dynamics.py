@@ -133,7 +133,12 @@ def _motor_terms(dyn: Mapping[str, Any]) -> list[str]:
         return []
     which = "; ".join(f"motor {m} turns with {', '.join(mt['joints'][f'motor{m}'])}" for m in mt["motors"])
     did = f"added {', '.join(mt.get('parameters', []))}: {mt['rule']}" if mt.get("added") else mt["rule"]
-    return [f"<p>Coupled wrist: {html.escape(which)}; {html.escape(did)}.</p>"]
+    out = [f"<p>Coupled wrist: {html.escape(which)}; {html.escape(did)}.</p>"]
+    pm = mt.get("held_out_per_motor")
+    if isinstance(pm, Mapping):
+        rows = ", ".join(f"{m} {100 * r:.2g} %" for m, r in zip(pm["motors"], pm["relative_rms"]))
+        out.append(f"<p>Held-out relative RMS per motor (the logged efforts): {html.escape(rows)}.</p>")
+    return out + [f"<p>Note: {html.escape(n)}.</p>" for n in mt.get("extrapolated", [])]
 
 
 def _parameters(s: ResultSummary, dyn: Mapping[str, Any], table: Any) -> list[str]:
