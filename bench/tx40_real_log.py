@@ -14,7 +14,13 @@ relative torque RMS per joint on the last 30 % of the moving log and the identif
 friction against the published values. The TX40's motor 6 turns with joints 5 and 6 (``--coupling 6,5=1``),
 so ``robotcal dynamics`` adds its rotor inertia and friction at qd5 + qd6 (``Iam6, fvm6, fcm6``, the motor
 family); the script runs the command again with ``--no-motor-terms`` (friction per joint only) to show
-what they change.
+what they change, and with ``--holdout 0.05`` (the friction of nearly the whole log). Each run prints the
+held-out relative RMS per motor too (the logged currents, ``K^-T tau``: joint 5's torque is motor 5's plus
+motor 6's, which cancel on the held-out part) and the command's note on the wrist's regime (joint 5 turns
+with motor 6 in 86 % of the fitted samples and in none of the held-out ones). Last, the published parameter
+set (the URDF's inertials and ``TX40_config.yaml``'s friction, rotor inertia and offsets, nothing fitted;
+then the inertials fitted on the same first 70 % with the friction held at the published values) is
+evaluated with our regressor on the same held-out samples.
 """
 
 from __future__ import annotations
@@ -91,11 +97,68 @@ def _table(result: dict, pub: dict) -> None:
             f"+- {fv['std']:.2f} / {a:g} ({100 * (total / a - 1):+.1f} %) | {fc['identified']:.2f} / {b:g} "
             f"({100 * (fc['identified'] / b - 1):+.0f} %) |"
         )
+    pm = mt.get("held_out_per_motor")
+    if pm:
+        print("held-out relative RMS per motor (the logged currents): "
+              + ", ".join(f"{m} {100 * r:.1f} %" for m, r in zip(pm["motors"], pm["relative_rms"])))  # fmt: skip
+    for note in mt.get("extrapolated", []):
+        print(f"note: {note}")
     for m in mt.get("motors", []) if mt.get("added") else []:
         got = {f: par[f"{f}{m}"] for f in ("Iam", "fvm", "fcm")}
         pubs = {"Iam": pub.get(f"Iam{m}"), "fvm": pub.get(f"fvm{m}"), "fcm": pub.get(f"fsm{m}")}
         print(f"motor {m}: " + ", ".join(f"{f}{m} {got[f]['identified']:.4g} +- {got[f]['std']:.2g} (published {pubs[f]})"
                                           for f in got))  # fmt: skip
+
+
+def _published_values(pub: dict) -> tuple[dict[str, float], dict[str, float]]:
+    """The published friction, rotor inertia and offsets as our families hold them: FIGAROH's ``fv5, fv6, Ia5, Ia6``
+    are totals at the joint's own speed, ours the joint's own share besides motor 6 (``C_65^2 = 1`` times it)."""
+    own = {}
+    for k in range(6):
+        share = (pub["fvm6"], pub["Iam6"]) if k >= 4 else (0.0, 0.0)
+        own |= {f"fv{k + 1}": pub["fv"][k] - share[0], f"fc{k + 1}": pub["fs"][k]}
+        own |= {f"fo{k + 1}": pub["offset"][k], f"Ia{k + 1}": pub["Ia"][k] - share[1]}
+    return own, {"Iam6": pub["Iam6"], "fvm6": pub["fvm6"], "fcm6": pub["fsm6"]}
+
+
+def _published_errors(args: argparse.Namespace, data: Path, urdf: Path, pub: dict) -> None:
+    """The published parameter set on the same held-out samples, with our regressor: the URDF's inertials and
+    ``TX40_config.yaml``'s friction, rotor inertia and offsets as they are, then with the inertials fitted on the
+    same first 70 % (the friction held at the published values)."""
+    import warnings
+
+    from robotcal.io import load_robot, read_torque_log
+    from robotcal.kinematics import joint_torques
+    from robotcal.measure import Drive, filter_log
+    from robotcal.model import with_dynamics, with_motors
+    from robotcal.workflow import calibrate, torque_errors
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # link_6's zero inertia, repaired: the command says so
+        robot = load_robot(urdf, repair_inertia=True)
+    C = np.eye(6)
+    C[5, 4] = 1.0
+    offsets = np.radians([float(v) for v in OFFSETS_DEG.split(",")])
+    drive = Drive.of(robot.joint_names, ratios=pub["reduction_ratio"], coupling=C, gains=1.0, offsets=offsets)
+    cols = {"time": None, "position": COLUMNS.split(","), "effort": COLUMNS.split(",")}
+    log = read_torque_log(data / FILES[0], robot, drive=drive, effort="current", effort_path=data / FILES[1],
+                          sample_time=SAMPLE_TIME, columns=cols)  # fmt: skip
+    log = filter_log(log, cutoff=args.cutoff, decimate=args.decimate, rest_velocity=args.rest_velocity,
+                     dead_band=args.dead_band).to_data()  # fmt: skip
+    own, motor = _published_values(pub)
+    nominal = with_motors(with_dynamics(robot, values=own), C, motor)
+    c = calibrate(nominal, log, "inertia", holdout=0.3, seed=0)
+    held = log.subset(c.poses.held_out)
+    for label, m in (
+        ("URDF inertials, published friction", nominal),
+        ("inertials fitted, published friction", c.calibrated),
+    ):
+        e = torque_errors(m, held)
+        meas, pred = (drive.motor_torques(t) for t in (held.tau, joint_torques(m, held.q, held.qd, held.qdd)))
+        per_motor = np.sqrt(np.mean((meas - pred) ** 2, axis=0) / np.mean(meas**2, axis=0))
+        rows = ", ".join(f"{100 * r:.1f} %" for r in e["relative_rms"])
+        print(f"published set ({label}): held-out relative RMS {rows} ({len(held)} samples); "
+              "per motor " + ", ".join(f"{100 * r:.1f} %" for r in per_motor))  # fmt: skip
 
 
 def main() -> None:
@@ -120,9 +183,11 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         urdf = Path(tmp) / "tx40.urdf"
         urdf.write_text((data / "tx40_mdh_modified.urdf").read_text())
-        for extra in ([], ["--no-motor-terms"]) if not args.no_wrist else ([],):
+        runs = [[], ["--no-motor-terms"], ["--holdout", "0.05"]] if not args.no_wrist else [[]]
+        for extra in runs:
             _table(_run(args, data, urdf, Path(tmp) / "dyn", pub["reduction_ratio"], extra), pub)
             print()
+        _published_errors(args, data, urdf, pub)
 
 
 if __name__ == "__main__":
