@@ -129,6 +129,14 @@ def test_a_real_drives_log_is_identified_as_the_clean_one(tmp_path, capsys):
         argv = ["dynamics", "--model", "ur5e", "--data", tmp_path / f"{name}.csv", "--out", tmp_path / name]
         code, out, err = _run(capsys, *argv, *read, *extra)
         assert code == 0, err
-        rms[name] = np.array(json.loads(out)["dynamics"]["calibrated"]["torque_rms"])
+        dyn = json.loads(out)["dynamics"]
+        rms[name] = np.array(dyn["calibrated"]["torque_rms"])
+        if (
+            name == "drive"
+        ):  # a motor of one joint alone (1-4; 6, which joint 6 alone reflects): the same relative error
+            per = np.array(dyn["motor_terms"]["held_out_per_motor"]["relative_rms"])
+            np.testing.assert_allclose(
+                per[[0, 1, 2, 3, 5]], np.array(dyn["calibrated"]["relative_rms"])[[0, 1, 2, 3, 5]], rtol=1e-9
+            )
     assert np.all(rms["clean"] <= 1.5 * SIGMA)
     assert np.all(np.abs(rms["drive"] - rms["clean"]) <= 0.1 * rms["clean"]), rms
