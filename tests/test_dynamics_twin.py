@@ -77,7 +77,8 @@ def test_the_twin_is_identified_and_its_mjcf_reproduces_the_held_out_torques(cas
     assert np.all(np.array(case.errors["physical"]["torque_rms"]) <= 1.5 * SIGMA)
     # the truth only as validation: the held-out prediction is close to the noise-free torques
     v = case.validation
-    assert np.all(np.array(v["calibrated_rms_against_noise_free_nm"]) <= 0.6 * SIGMA)
+    # 0.6 sigma before the dead-band (0.05 rad/s) dropped a fifth of this short log's samples: 0.64 on joint 1
+    assert np.all(np.array(v["calibrated_rms_against_noise_free_nm"]) <= 0.7 * SIGMA)
     fv = v["viscous_nm_s_per_rad"]
     assert np.all(np.abs(np.array(fv["identified"]) - fv["truth"]) <= 0.1)
     json.dumps(case.to_dict(), allow_nan=False)  # result.json's entry
@@ -173,3 +174,15 @@ def test_same_seed_same_result_and_another_seed_another_twin(case):
     other = simulated_dynamics(load_builtin("ur5e"), seed=2, plan=PLAN)
     a, b = (c.validation["viscous_nm_s_per_rad"]["truth"] for c in (case, other))
     assert a != b
+
+
+@pytest.mark.study  # a second twin, about 5 s of CPU
+def test_the_twin_drops_the_samples_where_mujocos_dry_friction_is_soft(case):
+    assert case.plan.dead_band == 0.05 and case.to_dict()["plan"]["dead_band_rad_s"] == 0.05
+    plan = replace(PLAN, dead_band=0.0)
+    dense = simulated_dynamics(load_builtin("ur5e"), seed=1, plan=plan)
+    assert len(case.data) < 0.9 * len(dense.data)  # the band dropped samples where a joint turns slowly
+    band, none = case.validation["base_parameters"], dense.validation["base_parameters"]
+    # MuJoCo's frictionloss falls short of fc sign(qd) below about 0.05 rad/s: with those samples the base
+    # parameters sit further from the truth's combinations, in their standard errors
+    assert band["max_abs_z"] < none["max_abs_z"] and band["within_2_std"] >= none["within_2_std"]

@@ -55,7 +55,6 @@ def _plan(args: argparse.Namespace) -> Any:
 
     given = [f"--{k.replace('_', '-')}" for k in _LOG_ONLY if getattr(args, k, None) is not None]
     given += ["--effort"] if args.effort != "torque" else []
-    given += ["--dead-band"] if args.dead_band else []
     given += ["--no-motor-terms"] if getattr(args, "no_motor_terms", False) else []
     given += ["--holdout"] if args.holdout != 0.3 else []  # the second trajectory is held out
     if given:
@@ -65,8 +64,9 @@ def _plan(args: argparse.Namespace) -> Any:
     if args.evaluations < 0 or args.harmonics < 2:
         raise DataError(f"--evaluations must be >= 0 and --harmonics >= 2, got {args.evaluations}, {args.harmonics}")
     decimate = SIMULATE_DECIMATE if args.decimate == 1 else args.decimate
+    band = {} if args.dead_band is None else {"dead_band": args.dead_band}  # filter_log names a bad one
     return DynamicsPlan(duration=args.duration, harmonics=args.harmonics, noise=args.noise, cutoff=args.cutoff,
-                        decimate=decimate, design_evaluations=args.evaluations)  # fmt: skip
+                        decimate=decimate, design_evaluations=args.evaluations, **band)  # fmt: skip
 
 
 def simulated(args: argparse.Namespace, out: Console) -> int:
@@ -151,7 +151,8 @@ def _print(out: Console, case: Any, folder: str | None, summary: dict[str, Any])
     b = v["base_parameters"]
     out.print(
         f"Base parameters against the truth's combinations: {100 * b['within_2_std']:.3g} % within 2 standard errors "
-        f"(at most {b['max_abs_z']:.3g}); the errors of filtered, oversampled torques are correlated",
+        f"(at most {b['max_abs_z']:.3g}; about 95 % if the model and its errors were exact: the twin's dry friction is "
+        f"MuJoCo's, softer than fc sign(qd) below {case.plan.dead_band:g} rad/s, the dead-band)",
         highlight=False,
     )
     for note in case.notes:

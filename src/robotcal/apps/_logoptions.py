@@ -65,9 +65,10 @@ def log_options(p: argparse.ArgumentParser) -> None:
     f.add_argument(
         "--dead-band",
         type=float,
-        default=0.0,
+        default=None,
         metavar="RAD_S",
-        help="drop samples where a joint is slower (sign(qd) of the Coulomb term is noise there) (default: 0, none)",
+        help="drop samples where a joint is slower (sign(qd) of the Coulomb term is noise there) (default: 0, none; "
+        "with --simulate 0.05, where MuJoCo's dry friction is softer than the Coulomb law)",
     )
 
 
@@ -123,5 +124,5 @@ def read_log(args: argparse.Namespace, model: Any, path: str) -> Any:
         decimate=args.decimate,
         trim=args.trim,
         rest_velocity=args.rest_velocity,
-        dead_band=args.dead_band,
+        dead_band=args.dead_band or 0.0,
     )

@@ -194,8 +194,18 @@ def _reestimate_prior(
     """
     idx = [problem.space.index(n) for n in report.base]
     f = sum_weights(state, problem.dims)
+    prior = prior.for_base(report.combinations, problem.space)  # the set's combinations have their own prior
     new = estimate_prior(problem, phi, idx, prior, state.w, known_noise, state if same else None, f)
     return new, state.status == "converged" and changed_prior(prior, new, PRIOR_TOL)
+
+
+def _first_prior(
+    problem: Problem, phi: NDArray[np.float64], report: IdentifiabilityReport, prior: PriorState, known: float | None
+) -> PriorState:
+    """The prior estimated at the start on ``report``'s base set, whose combinations have their own prior."""
+    space = problem.space
+    idx = [space.index(n) for n in report.base]
+    return estimate_prior(problem, phi, idx, prior.for_base(report.combinations, space), None, known)
 
 
 def fixed_point(
@@ -228,7 +238,7 @@ def fixed_point(
     final, settled = False, True
     phi_start = phi.copy()
     length = problem.resolution / RESOLUTION  # the workspace's size, m (the whitening is still the given one)
-    prior = estimate_prior(problem, phi, [space.index(n) for n in report.base], prior, None, known_noise)
+    prior = _first_prior(problem, phi, report, prior, known_noise)
     for round_ in range(MAX_ROUNDS):
         idx = [space.index(n) for n in report.base]
         state = solve(problem, phi, idx, opts, (prior.rows(idx), prior.mean[idx]) if prior.active else None)

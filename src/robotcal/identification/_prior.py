@@ -109,6 +109,10 @@ class PriorState:
         Noise level of the whitened residuals the prior rows are scaled with.
     gamma : dict of str to float
         Data fraction of each fitted parameter at the last estimate.
+    absorbs : dict of int to tuple of (int, float)
+        For each base parameter that stands for a combination (:attr:`IdentifiabilityReport.combinations`),
+        the held parameters it absorbs and their SI coefficients: its prior is the combination's
+        (:meth:`std`). Set by :meth:`for_base`.
     """
 
     mode: str
@@ -118,16 +122,36 @@ class PriorState:
     factors: dict[str, float] = field(default_factory=dict)
     sigma: float = 1.0
     gamma: dict[str, float] = field(default_factory=dict)
+    absorbs: dict[int, tuple[tuple[int, float], ...]] = field(default_factory=dict)
 
     @property
     def active(self) -> bool:
         return self.mode != "off"
 
+    def for_base(self, combinations: Mapping[str, Mapping[str, float]], space: ParameterSpace) -> PriorState:
+        """This prior on a base set whose parameters stand for ``combinations`` (base name -> held name ->
+        SI coefficient, as :class:`IdentifiabilityReport` gives them)."""
+        at = space.index
+        absorbs = {at(b): tuple((at(j), float(c)) for j, c in row.items()) for b, row in combinations.items()}
+        return replace(self, absorbs=absorbs)
+
     def std(self, idx: Sequence[int]) -> NDArray[np.float64]:
-        """Prior standard deviations of the parameters ``idx`` (k,), SI; inf where flat."""
-        tau = self.tau[list(idx)]
-        f = np.array([self.factors.get(self.families[i], 1.0) for i in idx])
-        return np.where(tau > 0, tau * f, np.inf)
+        r"""Prior standard deviations of the parameters ``idx`` (k,), SI; inf where flat.
+
+        A base parameter that estimates :math:`\varphi_b + \sum_j c_{bj} \varphi_j` (held ones :math:`j`) gets
+        that combination's prior, :math:`\sqrt{(\lambda_b \tau_b)^2 + \sum_j c_{bj}^2 (\lambda_j \tau_j)^2}`:
+        flat when a held parameter it absorbs is flat (a frame's), since nothing then bounds the combination.
+        """
+        idx = list(idx)
+        tau = self.tau[idx]
+        own = tau * np.array([self.factors.get(self.families[i], 1.0) for i in idx])
+        out = np.where(tau > 0, own, np.inf)
+        for pos, i in enumerate(idx):
+            if tau[pos] > 0 and i in self.absorbs:
+                terms = [c * self.tau[j] * self.factors.get(self.families[j], 1.0) if self.tau[j] > 0 else np.inf
+                         for j, c in self.absorbs[i]]  # fmt: skip
+                out[pos] = float(np.sqrt(own[pos] ** 2 + np.sum(np.square(terms))))
+        return out
 
     def rows(self, idx: Sequence[int]) -> NDArray[np.float64]:
         """The prior rows' weights ``sigma / (factor tau)`` of the parameters ``idx`` (k,); 0 where flat."""
@@ -150,12 +174,21 @@ class PriorState:
                     "scale": taus[0] if len(taus) == 1 else None,
                     "std": taus[0] * factor if len(taus) == 1 else None,
                 }
-        return {
+        out = {
             "rule": self.mode,
             "families": fams,
             "data_fraction": dict(self.gamma),
             "weakly_determined": self.weak(),
         }
+        flat = sorted(n for n in untoleranced(space) & set(self.gamma) if self.tau[space.index(n)] == 0)
+        if flat:
+            out["without_prior"] = flat  # the dynamic families': no tolerance about their nominal
+        widened = {space.names[i]: float(s) for i, s in zip(fitted, self.std(fitted))
+                   if i in self.absorbs and self.tau[i] > 0}  # fmt: skip
+        if widened:  # a base parameter's prior is its combination's: its std, SI, or flat (a frame's in it)
+            out["combination_std"] = {n: s for n, s in widened.items() if np.isfinite(s)}
+            out["flat_by_combination"] = [n for n, s in widened.items() if not np.isfinite(s)]
+        return out
 
     def weak(self) -> list[str]:
         """Fitted parameters the prior decides more than the data do (data fraction below :data:`SHRUNK_FRACTION`)."""
@@ -170,7 +203,12 @@ class PriorState:
             std = "per-parameter scales" if e["std"] is None else format_value(e["std"], e["unit"], ".3g", small=True)
             parts.append(f"{f} {std} (x{e['factor']:.3g})")
         how = "scale estimated from the data" if self.mode == "estimated" else "fixed at the scales"
-        return f"Gaussian prior on the robot's corrections, {how}: std " + ", ".join(parts)
+        text = f"Gaussian prior on the robot's corrections, {how}: std " + ", ".join(parts) if parts else ""
+        flat = sorted(n for n in untoleranced(space) & set(self.gamma) if self.tau[space.index(n)] == 0)
+        if flat:
+            free = f"no prior on {len(flat)} dynamic parameter(s) (inertia, friction, motor: no tolerance; param_scales= gives one)"
+            text = f"{text}; {free}" if text else free[0].upper() + free[1:]
+        return text or "no parameter fitted has a prior"
 
 
 def prior_scales(
@@ -194,11 +232,12 @@ def prior_scales(
     robot = space.slice(ROBOT_BLOCK)
     tau = np.zeros(len(space))
     fams = [""] * len(space)
+    flat = untoleranced(space)
     for i in range(robot.start, robot.stop):
-        tau[i] = space.scales[i]
         fams[i] = family(space.names[i], space.units[i])
+        tau[i] = 0.0 if space.names[i] in flat else space.scales[i]
     if not param_scales:
-        return tau, tuple(fams)
+        return tau, tuple(f if t > 0 else "" for f, t in zip(fams, tau))
     names = space.names[robot]
     present = set(fams) - {""}
     by_name: dict[int, float] = {}
@@ -219,7 +258,16 @@ def prior_scales(
             by_name[i] = v
     for i, v in by_name.items():
         tau[i] = v
-    return tau, tuple(fams)
+    return tau, tuple(f if t > 0 else "" for f, t in zip(fams, tau))
+
+
+def untoleranced(space: ParameterSpace) -> set[str]:
+    """The robot's parameters of families without a tolerance (:attr:`robotcal.model.Family.toleranced`: the
+    inertia, friction and motor families), which the prior leaves flat unless ``param_scales=`` names them."""
+    model = space.model
+    if model is None:
+        return set()
+    return {p.name for f in model.families if not type(f).toleranced for p in f.params(model)}
 
 
 _VALUE = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z%/() ]*?)\s*")
@@ -411,7 +459,7 @@ def estimate(
     n, k = Js.shape
     names_f = sorted({state.families[i] for i in idx if state.families[i]})
     fam = np.array([names_f.index(state.families[i]) if state.families[i] else 0 for i in idx], dtype=np.intp)
-    v0 = np.array([(state.tau[i] / s) ** 2 if state.tau[i] > 0 else 0.0 for i, s in zip(idx, scales)])
+    v0 = _unit_variances(state, idx, scales)
     G, h, yy = Js.T @ Js, Js.T @ y, float(y @ y)
     lam2 = np.array([state.factors.get(f, 1.0) ** 2 for f in names_f])
     sigma2 = sigma_known**2 if sigma_known is not None else max(yy / max(n - k, 1), sigma_floor**2)
@@ -428,6 +476,14 @@ def estimate(
     )
     gamma = _fractions(out, G, h, yy, v0, fam, lam2, sigma2, Js, idx, scales)
     return replace(out, gamma=dict(zip(names, gamma.tolist())))
+
+
+def _unit_variances(state: PriorState, idx: list[int], scales: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Each fitted parameter's prior variance at its family's factor 1 (k,), scaled units; 0 where flat. A base
+    parameter's is its combination's (:meth:`PriorState.std`) at the other families' current factors."""
+    lam = np.array([state.factors.get(state.families[i], 1.0) for i in idx])
+    std = state.std(idx) / lam
+    return np.where(np.isfinite(std), (std / scales) ** 2, 0.0)
 
 
 def _fractions(

@@ -178,6 +178,7 @@ class Inertia(Family):
 
     kind, group = "inertia", "inertia"
     in_all = False  # asked for by name: a kinematic calibration's ``all`` does not take them
+    toleranced = False
     patterns = tuple(f"{f}{{i}}" for f in INERTIA_FIELDS)
 
     def params(self, model: RobotModel) -> tuple[Param, ...]:
@@ -222,6 +223,7 @@ class Friction(Family):
 
     kind, group = "friction", "friction"
     in_all = False
+    toleranced = False
     patterns = tuple(f"{f}{{i}}" for f in FRICTION_FIELDS)
 
     def params(self, model: RobotModel) -> tuple[Param, ...]:
@@ -275,6 +277,7 @@ class Motors(Family):
     kind, group = "motor", "motor"
     in_all = False
     torques = True
+    toleranced = False
     patterns = tuple(f"{f}{{i}}" for f in MOTOR_FIELDS)
 
     coupling: tuple[tuple[float, ...], ...] = ()

@@ -125,6 +125,11 @@ class Family:
     """Lay the parameters out row by row among the rows' fields (else after them, in order)."""
     torques: ClassVar[bool] = False
     """Its parameters act on the joint torques: columns of the torque regressor (:meth:`torque_columns`)."""
+    toleranced: ClassVar[bool] = True
+    """Its scales are tolerances about a trusted nominal (a drawing's lengths and angles), so the stated prior
+    of an identification (:mod:`robotcal.identification._prior`) takes them; False (the dynamic families: a
+    CAD file's inertials and zero friction are no such nominal) fits them without one unless ``param_scales=``
+    names them."""
 
     values: tuple[tuple[str, float], ...] = field(default=())
 

@@ -73,6 +73,12 @@ class DynamicsPlan:
     decimate : int
         25: 40 Hz from 1 kHz, twice the cut-off, so that neighbouring residuals are nearly independent
         and the standard errors mean what they say (at 200 Hz they were about 2 times too small).
+    dead_band : float
+        rad/s: samples where some joint moves slower are dropped (:func:`robotcal.measure.filter_log`).
+        MuJoCo's dry friction (``frictionloss``, a constraint) stays below ``fc`` there: 0.15-0.40 N m short
+        of it under 0.005 rad/s and 0.05-0.16 N m between 0.005 and 0.02 rad/s on UR5e's twin, none above
+        0.05 rad/s. Without the band, that difference put the friction of the base parameters 3-5
+        standard errors from the truth (55 % of them within 2, against 85 % with it).
     design_samples, design_evaluations, design_starts : int
         The excitation design's evaluation times, regressor evaluations and random starts.
     spread : DynamicSpread
@@ -87,6 +93,7 @@ class DynamicsPlan:
     noise: float = 0.2
     cutoff: float = 10.0
     decimate: int = 25
+    dead_band: float = 0.05
     design_samples: int = 40
     design_evaluations: int = 300
     design_starts: int = 3
@@ -102,6 +109,7 @@ class DynamicsPlan:
             "torque_noise_nm": self.noise,
             "cutoff_hz": self.cutoff,
             "decimate": self.decimate,
+            "dead_band_rad_s": self.dead_band,
             "design": {
                 "samples": self.design_samples,
                 "evaluations": self.design_evaluations,
@@ -220,7 +228,7 @@ def _measured(sim: SimulatedTorques, plan: DynamicsPlan) -> TorqueLog:
     drive = Drive.of(sim.truth.joint_names)
     q, tau = drive.from_log(sim.position, sim.effort)
     raw = TorqueLog(sim.time, q, tau, sim.truth.joint_names, meta={"source": "simulated as-built twin (MuJoCo)"})
-    return filter_log(raw, cutoff=plan.cutoff, decimate=plan.decimate)
+    return filter_log(raw, cutoff=plan.cutoff, decimate=plan.decimate, dead_band=plan.dead_band)
 
 
 def _joined(fit: TorqueData, held: TorqueData) -> TorqueData:
