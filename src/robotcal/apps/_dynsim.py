@@ -151,8 +151,8 @@ def _print(out: Console, case: Any, folder: str | None, summary: dict[str, Any])
     b = v["base_parameters"]
     out.print(
         f"Base parameters against the truth's combinations: {100 * b['within_2_std']:.3g} % within 2 standard errors "
-        f"(at most {b['max_abs_z']:.3g}; about 95 % if the model and its errors were exact: the twin's dry friction is "
-        f"MuJoCo's, softer than fc sign(qd) below {case.plan.dead_band:g} rad/s, the dead-band)",
+        f"(at most {b['max_abs_z']:.3g}; 95 % for an exact model: MuJoCo's dry friction is not quite fc sign(qd), "
+        f"least near rest, where the dead-band of {case.plan.dead_band:g} rad/s drops samples)",
         highlight=False,
     )
     for note in case.notes:
