@@ -147,8 +147,14 @@ def _try(ctx: _Ctx, step_z: NDArray[np.float64], first: bool) -> _Step:
     return out
 
 
+ROUNDING = 8 * float(np.finfo(float).eps)
+"""Per residual, the relative rounding of a cost: a trial within ``ROUNDING * rows * cost`` of the current
+cost is no higher (at the solution, a step of 1e-8 scaled units was halved six times for 1e-16 of the cost)."""
+
+
 def _accepted(ctx: _Ctx, s: _Step) -> bool:
-    return s.ok and (s.cost <= ctx.c0 or float(np.linalg.norm(s.step_z)) < ctx.opts.xtol)
+    slack = ROUNDING * max(ctx.b.size, 1) * abs(ctx.c0)
+    return s.ok and (s.cost <= ctx.c0 + slack or float(np.linalg.norm(s.step_z)) < ctx.opts.xtol)
 
 
 def gauss_newton_step(ctx: _Ctx, it: int) -> _Step:
