@@ -136,7 +136,7 @@ def test_pose_model_columns_and_identify_asks_only_fitted_columns(monkeypatch):
 def test_many_poses_in_chunks_equal_the_walk():
     """More poses than a chunk (several chunks, a partial last one): by segments pose-major against the walk."""
     from robotcal.kinematics._chain import _evaluate
-    from robotcal.kinematics._segments import POSE_CHUNK
+    from robotcal.kinematics._poses import POSE_CHUNK
 
     model, chain = _chain("kuka-iiwa14")
     rng = np.random.default_rng(12)

@@ -58,16 +58,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core import DataError, ParameterError
-from robotcal.kinematics._segments import (
-    POSE_CHUNK,
-    Plan,
-    assembled,
-    columns,
-    columns_by_pose,
-    make_plan,
-    picked,
-    segment_frames,
-)
+from robotcal.kinematics._poses import many_poses
+from robotcal.kinematics._segments import Plan, assembled, columns, make_plan, picked, segment_frames
 from robotcal.kinematics._shifts import Covariates, shift_positions, shifts
 from robotcal.kinematics._walk import _Joints, _Motion, _walk, _walk_jacobians
 from robotcal.model import FIXED, Family, Joint, Motion, RobotModel
@@ -538,23 +530,10 @@ def _by_pose_chunks(
     plan: Plan, joints: _Joints, params: NDArray[np.float64], position_only: bool, cols: NDArray[np.int64] | None
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Tool frames (N, 4, 4) and the parameter Jacobian (N, 3 or 6, P or k) of many poses, by segments in chunks
-    of :data:`~robotcal.kinematics._segments.POSE_CHUNK` poses written pose-major into the result."""
-    N, P = joints.value.shape[0], len(plan.incidence[0])
-    asked = np.arange(P) if cols is None else cols
+    of poses laid out pose-minor (:mod:`robotcal.kinematics._poses`)."""
+    asked = np.arange(len(plan.incidence[0])) if cols is None else cols
     motions = picked(plan, asked, joints.moved, False)
-    T = np.empty((N, 4, 4))
-    J = np.empty((N, 3 if position_only else 6, len(asked)))
-    work: dict[str, NDArray[np.float64]] = {}
-    for s in range(0, N, POSE_CHUNK):
-        e = min(N, s + POSE_CHUNK)
-        F, E, k = segment_frames(plan, joints.value[s:e], params, True)
-        assert E is not None
-        T[s:e] = F
-        T[s:e, 3] = (0.0, 0.0, 0.0, 1.0)
-        moved = joints.moved
-        part = None if moved is None else (moved[0], moved[1], moved[2][s:e])
-        columns_by_pose(plan, T[s:e], E, k, asked, motions, part, J[s:e], work)
-    return T, J
+    return many_poses(plan, joints.value, params, joints.moved, asked, motions, 3 if position_only else 6)
 
 
 SEGMENT_POSES = 200

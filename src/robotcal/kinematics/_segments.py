@@ -120,6 +120,9 @@ class Plan:
     layout: _Layout | None = None
     _last: list[tuple[bytes, Constants]] = field(default_factory=list)
     _picks: dict[bytes, NDArray[np.int64]] = field(default_factory=dict)
+    _buffers: dict[tuple[int, ...], list[Any]] = field(default_factory=dict)
+    """The chunk buffers of :mod:`robotcal.kinematics._poses`, kept between calls (fresh memory costs more than
+    the arithmetic on it), one free set per shape; a set in use is taken out, so threads never share one."""
 
 
 @dataclass(frozen=True, eq=False, kw_only=True)
@@ -498,12 +501,6 @@ def assembled(
     return Jp, Jq
 
 
-POSE_CHUNK = 512
-"""Jacobians of more poses than :data:`~robotcal.kinematics._chain.SEGMENT_POSES` are taken by segments in chunks of
-this many poses, each written pose-major into the result (:func:`columns_by_pose`): the temporaries of one chunk
-stay in the cache and the result needs no transposing copy."""
-
-
 def _spread_rows(plan: Plan, k: Constants, motions: NDArray[np.int64]) -> NDArray[np.float64]:
     """The rows of :meth:`Constants.spread` of the moving motions ``motions`` (2 K, n_seg * 4), kept with ``k``."""
     S = k.spread(plan)
@@ -511,109 +508,3 @@ def _spread_rows(plan: Plan, k: Constants, motions: NDArray[np.int64]) -> NDArra
     if key not in k._made:
         k._made[key] = S.reshape(len(k.cols), 2, S.shape[1])[motions].reshape(2 * len(motions), S.shape[1])
     return k._made[key]
-
-
-def _by_segment(plan: Plan, k: Constants, motions: NDArray[np.int64]) -> list[tuple[int, int, int, NDArray]]:
-    """Per segment with some of ``motions``: (segment, first and end column among the axes and points (2 K,), the
-    motions' axes and points in the segment's start frame (4, 2 m)), kept with ``k``."""
-    key = "by_segment:" + motions.tobytes().hex()
-    if key not in k._made:
-        seg = plan.moving[0][motions]
-        cuts = np.searchsorted(seg, np.arange(plan.n_seg + 1))
-        cols = k.cols[motions]  # (K, 2, 4)
-        k._made[key] = [
-            (s, 2 * int(a), 2 * int(b), np.ascontiguousarray(cols[a:b].reshape(2 * (b - a), 4).T))
-            for s, (a, b) in enumerate(zip(cuts[:-1], cuts[1:]))
-            if b > a
-        ]
-    return k._made[key]
-
-
-def _one_motion(inc: NDArray[np.float64]) -> NDArray[np.int64] | None:
-    """Per column of an incidence (K, k) the one motion whose column it is (-1 for none), or None when some column
-    sums several motions (or weighs one)."""
-    if inc.shape[0] == 0:
-        return np.full(inc.shape[1], -1, dtype=np.int64)
-    nz = inc != 0
-    if np.any(nz.sum(axis=0) > 1) or np.any(inc[nz] != 1.0):
-        return None
-    return np.where(nz.any(axis=0), nz.argmax(axis=0), -1)
-
-
-def columns_by_pose(
-    plan: Plan,
-    F: NDArray[np.float64],
-    E: NDArray[np.float64],
-    k: Constants,
-    cols: NDArray[np.int64],
-    motions: NDArray[np.int64],
-    moved: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]] | None,
-    out: NDArray[np.float64],
-    work: dict[str, NDArray[np.float64]] | None = None,
-) -> None:
-    """The parameter Jacobian's columns ``cols`` (sorted, unique, (k,)) written into ``out`` (N, rows, k), C order,
-    pose-major: the motions' world axes and points (N, 3, K) from one product of the start frames ``E`` (laid out
-    by column, (n_seg, 4, 4, N)), their columns ``u x (p - o)`` or ``u`` (and ``u`` or 0 for the angular rows,
-    ``rows`` 6) with the tool points of ``F`` (N, 4, 4), then one product with the incidence of ``motions``
-    (:func:`picked`) and the joint families' partials ``moved`` (factors (N, K) of these poses)."""
-    N = E.shape[-1]
-    rows, K = out.shape[1], len(motions)
-    work = {} if work is None else work  # buffers of one call's chunks, reused: fresh memory costs more
-
-    def buf(name: str, shape: tuple[int, ...]) -> NDArray[np.float64]:
-        b = work.get(name)
-        if b is None or b.size < int(np.prod(shape)):
-            b = work[name] = np.empty(int(np.prod(shape)))
-        return b[: int(np.prod(shape))].reshape(shape)
-
-    Y = buf("Y", (3 * N, 2 * K))  # world axes and points: component i of pose n at row i N + n
-    for seg, a, b, Cs in _by_segment(plan, k, motions):  # each segment's motions from its start frame (rows 0-2)
-        Y[:, a:b] = E[seg].reshape(4, 4 * N)[:, : 3 * N].T @ Cs
-    Y3 = Y.reshape(3, N, K, 2)
-    U, O = Y3[..., 0], Y3[..., 1]  # (3, N, K)
-    D = np.subtract(F[:, :3, 3].T[:, :, None], O, out=buf("D", (3, N, K)))
-    G = buf("G", (N, rows, K))
-    tmp = buf("tmp", (N, K))
-    for i in range(3):
-        a, b = (i + 1) % 3, (i + 2) % 3
-        np.multiply(U[b], D[a], out=tmp)
-        np.multiply(U[a], D[b], out=G[:, i])
-        G[:, i] -= tmp
-    trans = np.flatnonzero(~plan.rot[motions])
-    if len(trans):
-        G[:, :3, trans] = U[:, :, trans].transpose(1, 0, 2)
-    if rows == 6:
-        G[:, 3:] = U.transpose(1, 0, 2)
-        G[:, 3:, trans] = 0.0
-    inc = plan.incidence[motions][:, cols]
-    one = _one_motion(inc)
-    if one is None:
-        np.matmul(G.reshape(N * rows, K), inc, out=out.reshape(N * rows, len(cols)))
-    else:  # every column is one motion's, or none's: gathered, no product
-        np.take(G, np.maximum(one, 0), axis=2, out=out)
-        out[:, :, one < 0] = 0.0
-    if moved is not None and len(cols):  # a joint family's parameter moves its joint's value (a gain: by the reading)
-        _add_partials(plan, G, cols, motions, moved, out)
-
-
-def _add_partials(
-    plan: Plan,
-    G: NDArray[np.float64],
-    cols: NDArray[np.int64],
-    motions: NDArray[np.int64],
-    moved: tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]],
-    out: NDArray[np.float64],
-) -> None:
-    """Add to ``out`` (N, rows, k) the joint families' partials ``moved`` of the columns ``cols``: their joints'
-    columns in ``G`` (N, rows, K, of ``motions``) times the factors (N, K')."""
-    c, par, f = moved
-    pos = np.minimum(np.searchsorted(cols, par), len(cols) - 1)
-    keep = cols[pos] == par
-    where = np.full(len(plan.rot), -1)
-    where[motions] = np.arange(len(motions))
-    add = G[:, :, where[plan.joint_cols[c[keep]]]] * f[:, None, keep]
-    at = pos[keep]
-    if len(set(at.tolist())) == len(at):
-        out[:, :, at] += add
-    else:  # repeated parameters add up
-        np.add.at(out.transpose(2, 0, 1), at, add.transpose(2, 0, 1))
