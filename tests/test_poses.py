@@ -11,7 +11,7 @@ import robotcal.kinematics._poses as poses
 from conftest import random_model
 from robotcal import load_robot
 from robotcal.kinematics import compile_chain, forward_kinematics, parameter_jacobian, position_jacobian
-from robotcal.kinematics._chain import SEGMENT_POSES, _evaluate
+from robotcal.kinematics._chain import CHUNK_POSES, SEGMENT_POSES, _evaluate
 from robotcal.params import ParameterSpace
 
 # Three revolute joints, a fixed elbow offset, a prismatic joint along a tilted axis, a fixed tool flange.
@@ -91,7 +91,7 @@ def test_kept_buffers_serve_new_parameters_and_sizes(models):
     model = models["mdh"]
     chain = compile_chain(model)
     rng = np.random.default_rng(8)
-    for n, step in ((SEGMENT_POSES + 1, 1e-2), (2 * SEGMENT_POSES, -3e-2), (SEGMENT_POSES + 1, 5e-2)):
+    for n, step in ((CHUNK_POSES + 1, 1e-2), (2 * SEGMENT_POSES, -3e-2), (CHUNK_POSES + 1, 5e-2)):
         q = rng.uniform(-2, 2, (n, model.n_joints))
         phi = chain.parameters + step
         for cols in (None, np.arange(0, chain.n_params, 3)):

@@ -58,8 +58,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core import DataError, ParameterError
-from robotcal.kinematics._poses import many_poses
-from robotcal.kinematics._segments import Plan, assembled, columns, make_plan, picked, segment_frames
+from robotcal.kinematics._poses import many_frames, many_poses
+from robotcal.kinematics._segments import SMALL, Plan, assembled, columns, make_plan, picked, segment_frames
 from robotcal.kinematics._shifts import Covariates, shift_positions, shifts
 from robotcal.kinematics._walk import _Joints, _Motion, _walk, _walk_jacobians
 from robotcal.model import FIXED, Family, Joint, Motion, RobotModel
@@ -481,10 +481,10 @@ def _evaluate(
     (:mod:`robotcal.kinematics._segments`), else motion by motion."""
     joints = _joint_values(chain, q, params, param_jac)
     plan = None if chain.shift_terms or joints.coupled is not None else chain.plan  # plain chains only
+    if plan is not None and not links and param_jac and not joint_jac and len(q) > CHUNK_POSES:
+        return _by_pose_chunks(plan, joints, params, position_only, cols) + (None, None)  # in chunks, pose-minor
     if plan is not None and not links and (len(q) <= SEGMENT_POSES or not (param_jac or joint_jac)):
         return _by_segments(plan, joints, params, param_jac, joint_jac, position_only, cols) + (None,)
-    if plan is not None and not links and param_jac and not joint_jac:  # many poses: by segments, in chunks
-        return _by_pose_chunks(plan, joints, params, position_only, cols) + (None, None)
     gains = _row_gains(chain, params)
     q_rows = joints.value[:, chain.source] * gains if chain.has_mimic else joints.value  # one column per row
     N = q_rows.shape[0]
@@ -516,6 +516,8 @@ def _by_segments(
 ) -> tuple[NDArray[np.float64], NDArray | None, NDArray | None]:
     """:func:`_evaluate` by the chain's segments: tool frames and the Jacobians asked for (3 or 6 rows; the
     parameter columns ``cols`` only, computed from the motions that reach them)."""
+    if not (param_jac or joint_jac) and len(joints.value) > SMALL:  # frames alone, many poses: in chunks
+        return many_frames(plan, joints.value, params), None, None
     F, E, k = segment_frames(plan, joints.value, params, param_jac or joint_jac)
     T = np.array(F)
     T[:, 3] = (0.0, 0.0, 0.0, 1.0)
@@ -537,10 +539,16 @@ def _by_pose_chunks(
 
 
 SEGMENT_POSES = 200
-"""Jacobians of up to this many poses are taken by segments (:mod:`robotcal.kinematics._segments`), more by
+"""Joint Jacobians of up to this many poses are taken by segments (:mod:`robotcal.kinematics._segments`), more by
 the motion-by-motion walk: its numpy calls are then on long arrays and cost no more, while the segments'
 columns of all motions at once outgrow the small-block memory (fresh memory from the system costs more
-than the arithmetic on it). Forward kinematics alone is taken by segments at any size."""
+than the arithmetic on it). Forward kinematics alone is taken by segments at any size (above
+:data:`~robotcal.kinematics._segments.SMALL` poses in chunks, :func:`~robotcal.kinematics._poses.many_frames`)."""
+
+CHUNK_POSES = 16
+"""Parameter Jacobians of more than this many poses are taken in chunks laid out pose-minor
+(:func:`~robotcal.kinematics._poses.many_poses`): from about 20 poses on they cost less than the segments'
+columns of all motions at once (on the iiwa 7, 2.9 against 4.8 us a pose at 100 poses, 2.0 against 3.9 at 200)."""
 
 
 def forward_kinematics(

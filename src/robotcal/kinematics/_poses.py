@@ -1,6 +1,7 @@
 r"""Many poses by segments, laid out pose-minor: the frames and the parameter Jacobian in chunks of poses.
 
-For more than :data:`~robotcal.kinematics._chain.SEGMENT_POSES` poses the chain's plan
+For a parameter Jacobian of more than :data:`~robotcal.kinematics._chain.CHUNK_POSES` poses, and forward
+kinematics of more than :data:`~robotcal.kinematics._segments.SMALL`, the chain's plan
 (:mod:`robotcal.kinematics._segments`) is evaluated on chunks of :data:`POSE_CHUNK` poses, every array laid
 out with the poses last, so that each numpy call runs over contiguous rows of the chunk:
 
