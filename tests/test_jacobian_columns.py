@@ -133,10 +133,13 @@ def test_pose_model_columns_and_identify_asks_only_fitted_columns(monkeypatch):
     assert len(set(asked)) == 1 and len(res.names) <= asked[0] < S / 2, (asked, len(res.names), S)
 
 
-def test_many_poses_in_chunks_equal_the_walk():
-    """More poses than a chunk (several chunks, a partial last one): by segments pose-major against the walk."""
+def test_many_poses_in_chunks_equal_the_walk(monkeypatch):
+    """More poses than a chunk (several chunks, a partial last one): by segments in chunks against the walk."""
+    import robotcal.kinematics._poses as poses
     from robotcal.kinematics._chain import _evaluate
-    from robotcal.kinematics._poses import POSE_CHUNK
+
+    POSE_CHUNK = 512
+    monkeypatch.setattr(poses, "POSE_CHUNK", POSE_CHUNK)
 
     model, chain = _chain("kuka-iiwa14")
     rng = np.random.default_rng(12)

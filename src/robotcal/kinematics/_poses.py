@@ -34,10 +34,12 @@ from numpy.typing import NDArray
 from robotcal.kinematics._segments import _PAIRS, Constants, Plan, constants
 from robotcal.model import TRANS_X
 
-POSE_CHUNK = 1000
-"""Poses per chunk: the chunk's arrays (about 3 KB a pose) stay in the second-level cache, each numpy call
-runs over a thousand poses, and a row of (3, n) floats is not a multiple of 4 KiB (no cache-set conflicts
-when the columns are transposed)."""
+POSE_CHUNK = 5000
+"""Poses per chunk. Each chunk costs about 65 numpy calls, a few microseconds each on a loaded machine, so
+chunks of fewer than a few thousand poses cost more in calls than they save in cache (iiwa 7, 10^4 poses,
+one BLAS thread, load 11: 1.32-1.40 us a pose in chunks of 500, 1.18-1.26 of 1000, 1.12-1.16 of 2000,
+1.03-1.07 of 5000, 1.06-1.07 of 10^4); a row of (3, n) floats is then not a multiple of 4 KiB (no cache-set
+conflicts when the columns are transposed), and the buffers kept are about 2.7 KB a pose (13 MB)."""
 
 _SLOTS = 7
 """Rows of the basis per segment: ``X_0, X_1, X_2`` (rotations' cross products), ``R e_0, R e_1, R e_2``
@@ -162,19 +164,21 @@ def terms(
 
 class _Work:
     """The buffers of one chunk width ``n``: the basis ``B`` (n_seg, 7, 3, n) with the world frame in segment 0,
-    the tool frame (4, 3, n), the joints' cosines and sines (rows, n) and the scratch of the columns."""
+    the tool frame (4, 3, n), the joints' cosines and sines (rows, n) and the scratch of ``k`` columns of
+    ``rows`` rows (3 or 6; 0 for the frames alone: two segments of the basis, no columns)."""
 
     def __init__(self, plan: Plan, n: int, k: int, rows: int) -> None:
         self.key = (n, k, rows)
-        self.B = np.empty((plan.n_seg, _SLOTS, 3, n))
+        seg = plan.n_seg if rows else 2
+        self.B = np.empty((seg, _SLOTS, 3, n))
         self.B[0, 3:] = 0.0
         for j in range(3):
             self.B[0, 3 + j, j] = 1.0  # segment 0 starts at the world frame
         self.F = np.empty((4, 3, n))
         self.cos, self.sin = np.empty((n_rows := plan.n_seg - 1, n)), np.empty((n_rows, n))
         self.two = np.empty((2, 3, n))
-        self.D = np.empty((plan.n_seg, 3, n))
-        self.X = np.empty((plan.n_seg, 3, n))  # (n_seg, 3 axes, n): one component of the cross products
+        self.D = np.empty((seg, 3, n))
+        self.X = np.empty((seg, 3, n))  # (n_seg, 3 axes, n): one component of the cross products
         self.G = np.empty((k, 3, n))
         self.A = np.empty((k, 3, n)) if rows == 6 else None
 
@@ -330,7 +334,7 @@ def many_frames(plan: Plan, q_rows: NDArray[np.float64], params: NDArray[np.floa
     T[:, 3] = (0.0, 0.0, 0.0, 1.0)
     for s in range(0, N, POSE_CHUNK):
         e = min(N, s + POSE_CHUNK)
-        w = _taken(plan, e - s, 0, 3)
+        w = _taken(plan, e - s, 0, 0)
         chunk_frames(plan, k, q_rows[s:e].T + k.offsets[:, None], w, False)
         T[s:e, :3] = w.F.transpose(2, 1, 0)
         _given_back(plan, w)
