@@ -41,17 +41,18 @@ def test_columns_equal_the_full_jacobian_sliced(name, n):
             np.testing.assert_allclose(J2, J[:, :, cols], rtol=0, atol=1e-13 * scale)
 
 
-def test_columns_of_a_mimic_chain_on_the_walk(tmp_path):
+def test_columns_of_a_mimic_chain(tmp_path):
     path = tmp_path / "mimic.urdf"
     path.write_text(ARM)
     model = load_robot(path, tip_link="tool0")
     chain = compile_chain(model)
-    assert chain.plan is None  # the motion-by-motion walk
-    q = np.random.default_rng(3).uniform(-1, 1, (5, model.n_joints))
-    cols = np.array([2, chain.n_params - 1, 1])
-    _, J = parameter_jacobian(chain, q)
-    _, J2 = parameter_jacobian(chain, q, columns=cols)
-    np.testing.assert_allclose(J2, J[:, :, cols], rtol=0, atol=1e-13)
+    assert not chain.plan.direct  # the motion-by-motion walk, and chunks of many poses
+    for n in (5, 40):
+        q = np.random.default_rng(3).uniform(-1, 1, (n, model.n_joints))
+        cols = np.array([2, chain.n_params - 1, 1])
+        _, J = parameter_jacobian(chain, q)
+        _, J2 = parameter_jacobian(chain, q, columns=cols)
+        np.testing.assert_allclose(J2, J[:, :, cols], rtol=0, atol=1e-13)
 
 
 def test_columns_against_central_differences():

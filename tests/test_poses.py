@@ -13,6 +13,7 @@ from robotcal import load_robot
 from robotcal.kinematics import compile_chain, forward_kinematics, parameter_jacobian, position_jacobian
 from robotcal.kinematics._chain import CHUNK_POSES, SEGMENT_POSES, _evaluate
 from robotcal.params import ParameterSpace
+from test_mimic import ARM
 
 # Three revolute joints, a fixed elbow offset, a prismatic joint along a tilted axis, a fixed tool flange.
 URDF = """<?xml version="1.0"?>
@@ -36,12 +37,14 @@ URDF = """<?xml version="1.0"?>
 
 def _models(tmp_path):
     rng = np.random.default_rng(3)
-    path = tmp_path / "fixed-prismatic.urdf"
+    path, mimic = tmp_path / "fixed-prismatic.urdf", tmp_path / "mimic.urdf"
     path.write_text(URDF)
+    mimic.write_text(ARM)  # its third joint follows the second
     return {
         "dh": random_model(rng, 6, convention="dh", prismatic=(1,)),
         "mdh": random_model(rng, 7, convention="mdh", prismatic=(2,)),
         "urdf-fixed-prismatic": load_robot(path, tip_link="tool0"),
+        "mimic": load_robot(mimic, tip_link="tool0"),
     }
 
 
@@ -59,12 +62,12 @@ def models(tmp_path_factory):
     return _models(tmp_path_factory.mktemp("poses"))
 
 
-@pytest.mark.parametrize("name", ["dh", "mdh", "urdf-fixed-prismatic"])
+@pytest.mark.parametrize("name", ["dh", "mdh", "urdf-fixed-prismatic", "mimic"])
 def test_chunks_equal_the_walk(name, models, monkeypatch):
     monkeypatch.setattr(poses, "POSE_CHUNK", 97)  # several chunks and a shorter last one
     model = models[name]
     chain = compile_chain(model, ParameterSpace.from_model(model))  # the device frame's block too
-    assert chain.plan is not None
+    assert chain.plan is not None and chain.plan.direct == (name != "mimic")  # a mimic chain: only in chunks
     rng = np.random.default_rng(7)
     n = SEGMENT_POSES + 61
     q = rng.uniform(-1.5, 1.5, (n, model.n_joints))

@@ -95,7 +95,7 @@ def test_a_mimic_chain_keeps_the_walk_and_its_joint_jacobian_matches_differences
     path.write_text(ARM)  # its third joint follows the second
     model = load_robot(path, tip_link="tool0")
     chain = compile_chain(model)
-    assert chain.has_mimic and chain.plan is None
+    assert chain.has_mimic and chain.plan is not None and not chain.plan.direct  # its plan: many poses only
     q = np.random.default_rng(3).uniform(-1, 1, (2, model.n_joints))
     _, Jq = joint_jacobian(chain, q)
     h = 1e-6

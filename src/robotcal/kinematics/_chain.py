@@ -481,8 +481,10 @@ def _evaluate(
     (:mod:`robotcal.kinematics._segments`), else motion by motion."""
     joints = _joint_values(chain, q, params, param_jac)
     plan = None if chain.shift_terms or joints.coupled is not None else chain.plan  # plain chains only
-    if plan is not None and not links and param_jac and not joint_jac and len(q) > CHUNK_POSES:
-        return _by_pose_chunks(plan, joints, params, position_only, cols) + (None, None)  # in chunks, pose-minor
+    if plan is not None and not (links or joint_jac) and len(q) > (CHUNK_POSES if param_jac else SMALL):
+        return _in_chunks(chain, plan, joints, params, param_jac, position_only, cols)
+    if plan is not None and not plan.direct:
+        plan = None  # a mimic follower: the walk
     if plan is not None and not links and (len(q) <= SEGMENT_POSES or not (param_jac or joint_jac)):
         return _by_segments(plan, joints, params, param_jac, joint_jac, position_only, cols) + (None,)
     gains = _row_gains(chain, params)
@@ -516,8 +518,6 @@ def _by_segments(
 ) -> tuple[NDArray[np.float64], NDArray | None, NDArray | None]:
     """:func:`_evaluate` by the chain's segments: tool frames and the Jacobians asked for (3 or 6 rows; the
     parameter columns ``cols`` only, computed from the motions that reach them)."""
-    if not (param_jac or joint_jac) and len(joints.value) > SMALL:  # frames alone, many poses: in chunks
-        return many_frames(plan, joints.value, params), None, None
     F, E, k = segment_frames(plan, joints.value, params, param_jac or joint_jac)
     T = np.array(F)
     T[:, 3] = (0.0, 0.0, 0.0, 1.0)
@@ -528,14 +528,48 @@ def _by_segments(
     return (T, *assembled(plan, G, joints.moved, joints.rate, param_jac, joint_jac, cols, motions))
 
 
-def _by_pose_chunks(
-    plan: Plan, joints: _Joints, params: NDArray[np.float64], position_only: bool, cols: NDArray[np.int64] | None
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Tool frames (N, 4, 4) and the parameter Jacobian (N, 3 or 6, P or k) of many poses, by segments in chunks
-    of poses laid out pose-minor (:mod:`robotcal.kinematics._poses`)."""
-    asked = np.arange(len(plan.incidence[0])) if cols is None else cols
-    motions = picked(plan, asked, joints.moved, False)
-    return many_poses(plan, joints.value, params, joints.moved, asked, motions, 3 if position_only else 6)
+def _in_chunks(
+    chain: Chain,
+    plan: Plan,
+    joints: _Joints,
+    params: NDArray[np.float64],
+    param_jac: bool,
+    position_only: bool,
+    cols: NDArray[np.int64] | None,
+) -> tuple[NDArray[np.float64], NDArray | None, None, None]:
+    """:func:`_evaluate` of many poses in chunks laid out pose-minor (:mod:`robotcal.kinematics._poses`): the tool
+    frames (N, 4, 4) and, with ``param_jac``, the parameter Jacobian (N, 3 or 6, P or k)."""
+    q_rows, moved = (joints.value, joints.moved) if plan.direct else _per_row(chain, joints, params, param_jac)
+    if not param_jac:
+        return many_frames(plan, q_rows, params), None, None, None
+    asked = np.arange(chain.n_params) if cols is None else cols
+    motions = picked(plan, asked, moved, False)
+    return many_poses(plan, q_rows, params, moved, asked, motions, 3 if position_only else 6) + (None, None)
+
+
+def _per_row(
+    chain: Chain, joints: _Joints, params: NDArray[np.float64], partials: bool
+) -> tuple[NDArray[np.float64], tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]] | None]:
+    """Every row's value (N, rows), mimic followers' ``multiplier * leader``, and the joint families' partials per
+    row (rows (K,), parameter positions (K,), factors (N, K)): the families' of the row's column of q (times a
+    follower's multiplier), and each follower's multiplier (its factor the leader's value)."""
+    gains = _row_gains(chain, params)
+    q_rows = joints.value[:, chain.source] * gains
+    if not partials:
+        return q_rows, None
+    rows, pars, facs = [], [], []
+    if joints.moved is not None:
+        c, i, f = joints.moved
+        for r, src in enumerate(chain.source.tolist()):
+            hit = np.flatnonzero(c == src)
+            rows.append(np.full(len(hit), r, dtype=np.int64))
+            pars.append(i[hit])
+            facs.append(f[:, hit] * gains[r])
+    follow = np.flatnonzero(chain.row_param >= 0)
+    rows.append(follow)
+    pars.append(chain.row_param[follow])
+    facs.append(joints.value[:, chain.source[follow]])
+    return q_rows, (np.concatenate(rows), np.concatenate(pars), np.concatenate(facs, axis=1))
 
 
 SEGMENT_POSES = 200

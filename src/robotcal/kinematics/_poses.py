@@ -142,7 +142,11 @@ def terms(
 ) -> Terms:
     """The :class:`Terms` of the parameter columns ``cols`` (sorted, unique) from the moving motions ``motions``
     (:func:`~robotcal.kinematics._segments.picked`) and the joint families' partials ``moved``, kept with ``k``."""
-    key = f"terms:{rows}:" + cols.tobytes().hex() + ("" if moved is None else moved[0].tobytes().hex())
+    key = (
+        f"terms:{rows}:"
+        + cols.tobytes().hex()
+        + ("" if moved is None else (moved[0] * 65536 + moved[1]).tobytes().hex())
+    )
     if key in k._made:
         return k._made[key]
     pos, ang = _weights(plan, k, motions)

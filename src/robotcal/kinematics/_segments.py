@@ -118,6 +118,10 @@ class Plan:
     joint_use: tuple[tuple[int, ...], ...] = ()
     joint_stacks: tuple[NDArray[np.float64], ...] = ()
     layout: _Layout | None = None
+    direct: bool = True
+    """Whether ``q``'s columns are the rows' values; False for a chain with a mimic follower (or rows not in the order
+    of ``q``'s columns), whose plan only the chunks of many poses take (:mod:`robotcal.kinematics._poses`), from
+    the rows' values and the partials per row."""
     _last: list[tuple[bytes, Constants]] = field(default_factory=list)
     _picks: dict[bytes, NDArray[np.int64]] = field(default_factory=dict)
     _buffers: dict[tuple[int, ...], list[Any]] = field(default_factory=dict)
@@ -174,13 +178,13 @@ def _layout(plan: Plan) -> _Layout:
 
 
 def make_plan(chain: Any) -> Plan | None:
-    """The segments of ``chain`` (a :class:`~robotcal.kinematics._chain.Chain`, being made), or None when it has a mimic follower or a row without exactly one joint motion."""
+    """The segments of ``chain`` (a :class:`~robotcal.kinematics._chain.Chain`, being made), or None when a row has
+    other than one joint motion (a chain with a mimic follower gets one that is not :attr:`Plan.direct`)."""
     rows = len(chain.link_ends)
     joints = [i for i, m in enumerate(chain.motions) if m.joint >= 0]
-    if chain.has_mimic or [chain.motions[i].joint for i in joints] != list(range(rows)):
+    if [chain.motions[i].joint for i in joints] != list(range(rows)):
         return None
-    if chain.source.tolist() != list(range(rows)) or chain.n_joints != rows:
-        return None
+    direct = not chain.has_mimic and chain.source.tolist() == list(range(rows)) and chain.n_joints == rows
     seg_of, slot_of, consts, kinds = [], [], [], []
     s, count, lmax = 0, 0, 1
     moving: list[tuple[int, int, int, bool]] = []  # (segment, slot, parameter, rotation)
@@ -213,7 +217,7 @@ def make_plan(chain: Any) -> Plan | None:
         const_param=np.array([chain.motions[i].param for i in consts], dtype=np.int64), const_kind=ck,
         const_bases=_bases(ck, fixed.reshape(-1, 4, 4)),
         joint_param=np.array([chain.motions[i].param for i in joints], dtype=np.int64), joint_kind=jk,
-        joint_bases=jb, moving=place, joint_use=use,
+        joint_bases=jb, moving=place, joint_use=use, direct=direct,
         joint_stacks=tuple(np.swapaxes(jb[list(u), j], -1, -2).reshape(-1, 4) for j, u in enumerate(use)),
         bounds=np.searchsorted(place[0], np.arange(rows + 2)),
         rot=np.array([r for *_, r in moving], dtype=bool), incidence=incidence,
