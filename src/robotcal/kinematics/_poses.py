@@ -253,14 +253,22 @@ def _basis(w: _Work) -> None:
 
 
 def _gathered(
-    flat: NDArray[np.float64], first: NDArray, coef: NDArray | None, more: tuple, out: NDArray[np.float64]
+    flat: NDArray[np.float64],
+    first: NDArray,
+    coef: NDArray | None,
+    more: tuple,
+    out: NDArray[np.float64],
+    tmp: NDArray[np.float64],
 ) -> None:
-    """``out`` (k, 3, n): each column's basis rows of ``flat`` (n_seg * 7, 3, n) times their coefficients."""
+    """``out`` (k, 3, n): each column's basis rows of ``flat`` (n_seg * 7, 3, n) times their coefficients; the
+    further terms column by column through ``tmp`` (3, n) (a fancy-indexed add costs ten times as much)."""
     np.take(flat, first, axis=0, out=out, mode="clip")
     if coef is not None:
         out *= coef[:, None, None]
     for cols, rows, c in more:
-        out[cols] += np.take(flat, rows, axis=0) * c[:, None, None]
+        for col, row, ck in zip(cols.tolist(), rows.tolist(), c.tolist()):
+            np.multiply(flat[row], ck, out=tmp)
+            out[col] += tmp
 
 
 def _add_partials(part: _Partials, flat: NDArray[np.float64], factors: NDArray[np.float64], w: _Work) -> None:
@@ -291,10 +299,10 @@ def chunk_columns(
     (:func:`chunk_frames` with ``starts``) and the joint families' factors of these poses (K', n: ``part.which``)."""
     _basis(w)
     flat = w.B.reshape(-1, 3, w.B.shape[-1])
-    _gathered(flat, t.first, t.first_coef, t.more, w.G)
+    _gathered(flat, t.first, t.first_coef, t.more, w.G, w.two[0])
     if w.A is not None:
         assert t.ang_first is not None
-        _gathered(flat, t.ang_first, t.ang_coef, t.ang_more, w.A)
+        _gathered(flat, t.ang_first, t.ang_coef, t.ang_more, w.A, w.two[0])
     if t.part is not None and factors is not None:
         _add_partials(t.part, flat, factors, w)
     T[:, :3] = w.F.transpose(2, 1, 0)
