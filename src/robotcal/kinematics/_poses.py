@@ -20,8 +20,10 @@ out with the poses last, so that each numpy call runs over contiguous rows of th
   transposed once into the pose-major (n, rows, k) result. A joint's own column is one basis
   vector, so the joint families' partials (the encoder gains) are that vector times their factor.
 
-The chunk's buffers are made once per call and reused. The results equal the motion-by-motion walk's
-to rounding (tests/test_poses.py).
+A chain with a mimic follower (a plan that is not :attr:`~robotcal.kinematics._segments.Plan.direct`) comes
+with every row's value and the partials per row. The chunk's buffers are kept with the plan between calls
+(fresh memory costs more than the arithmetic on it). The results equal the motion-by-motion walk's to
+rounding (tests/test_poses.py).
 """
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
 """The motion-by-motion walk of a chain (:mod:`robotcal.kinematics._chain`): every pose's frame carried through
 the chain's motions in turn, and the Jacobians' columns added motion by motion. Chains without a plan of segments
-(mimic followers, shifted parameters, coupled offsets), link frames, and Jacobians of many poses take it."""
+(shifted parameters, coupled offsets), a mimic follower's at few poses, link frames, and joint Jacobians of many
+poses take it."""
 
 from __future__ import annotations
 
