@@ -53,7 +53,7 @@ _ZERO = 6
 Moved = tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class Terms:
     """Where the asked parameter columns come from, as rows of the basis (n_seg * 7, 3, n).
 
@@ -72,7 +72,7 @@ class Terms:
     part: _Partials | None
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, kw_only=True)
 class _Partials:
     """The joint families' partials among the asked columns: their positions ``at`` (K',), their entries of
     ``moved`` (``which``, K'), the basis rows of their joints' position and angular columns (``pos``, ``ang``,
@@ -136,7 +136,9 @@ def _partials(
     run = bool(np.all(np.diff(at) == 1))
     alone = all(np.all(f[at] == _ZERO) for f in firsts) and not any(np.isin(m[0], at).any() for m in more)
     span = slice(int(at[0]), int(at[-1]) + 1) if run and alone else None
-    return _Partials(at, keep, np.where(turns, base, base + 3), np.where(turns, base + 3, -1), span)
+    return _Partials(
+        at=at, which=keep, pos=np.where(turns, base, base + 3), ang=np.where(turns, base + 3, -1), span=span
+    )
 
 
 def terms(
@@ -163,7 +165,7 @@ def terms(
     part = None
     if moved is not None and len(cols):
         part = _partials(plan, cols, moved, [first] + ([] if a_first is None else [a_first]), more + a_more)
-    out = Terms(first, coef, more, a_first, a_coef, a_more, part)
+    out = Terms(first=first, first_coef=coef, more=more, ang_first=a_first, ang_coef=a_coef, ang_more=a_more, part=part)
     k._made[key] = out
     return out
 
