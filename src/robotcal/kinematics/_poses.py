@@ -236,13 +236,15 @@ def chunk_frames(plan: Plan, k: Constants, v: NDArray[np.float64], w: _Work, sta
     if any(turns):
         np.cos(v, out=w.cos)
         np.sin(v, out=w.sin)
-    w.B[1, 3:] = k.C[0, :3].T[:, :, None]  # the base segment's product, every pose
+    if starts:  # each segment's start frame, then the tool's
+        frames = [w.B[s, 3:] for s in range(1, len(kinds) + 1)] + [w.F]
+    else:  # two buffers in turn, the last product into w.F
+        frames = [(w.F, w.B[1, 3:])[(len(kinds) - s) % 2] for s in range(len(kinds) + 1)]
+    frames[0][...] = k.C[0, :3].T[:, :, None]  # the base segment's product, every pose
     for j, kind in enumerate(kinds):
-        E = w.B[j + 1 if starts else 1, 3:]
+        E = frames[j]
         _turn(E, kind, w.cos[j] if turns[j] else v[j], w.sin[j], w.two)
-        last = j + 1 == len(kinds)
-        nxt = w.F if last else w.B[j + 2 if starts else 1, 3:]
-        np.matmul(k.C[j + 1].T, E.reshape(4, 3 * n), out=nxt.reshape(4, 3 * n))
+        np.matmul(k.C[j + 1].T, E.reshape(4, 3 * n), out=frames[j + 1].reshape(4, 3 * n))
     return w.F
 
 
