@@ -41,17 +41,18 @@ def test_columns_equal_the_full_jacobian_sliced(name, n):
             np.testing.assert_allclose(J2, J[:, :, cols], rtol=0, atol=1e-13 * scale)
 
 
-def test_columns_of_a_mimic_chain_on_the_walk(tmp_path):
+def test_columns_of_a_mimic_chain(tmp_path):
     path = tmp_path / "mimic.urdf"
     path.write_text(ARM)
     model = load_robot(path, tip_link="tool0")
     chain = compile_chain(model)
-    assert chain.plan is None  # the motion-by-motion walk
-    q = np.random.default_rng(3).uniform(-1, 1, (5, model.n_joints))
-    cols = np.array([2, chain.n_params - 1, 1])
-    _, J = parameter_jacobian(chain, q)
-    _, J2 = parameter_jacobian(chain, q, columns=cols)
-    np.testing.assert_allclose(J2, J[:, :, cols], rtol=0, atol=1e-13)
+    assert not chain.plan.direct  # the motion-by-motion walk, and chunks of many poses
+    for n in (5, 40):
+        q = np.random.default_rng(3).uniform(-1, 1, (n, model.n_joints))
+        cols = np.array([2, chain.n_params - 1, 1])
+        _, J = parameter_jacobian(chain, q)
+        _, J2 = parameter_jacobian(chain, q, columns=cols)
+        np.testing.assert_allclose(J2, J[:, :, cols], rtol=0, atol=1e-13)
 
 
 def test_columns_against_central_differences():
@@ -133,10 +134,13 @@ def test_pose_model_columns_and_identify_asks_only_fitted_columns(monkeypatch):
     assert len(set(asked)) == 1 and len(res.names) <= asked[0] < S / 2, (asked, len(res.names), S)
 
 
-def test_many_poses_in_chunks_equal_the_walk():
-    """More poses than a chunk (several chunks, a partial last one): by segments pose-major against the walk."""
+def test_many_poses_in_chunks_equal_the_walk(monkeypatch):
+    """More poses than a chunk (several chunks, a partial last one): by segments in chunks against the walk."""
+    import robotcal.kinematics._poses as poses
     from robotcal.kinematics._chain import _evaluate
-    from robotcal.kinematics._segments import POSE_CHUNK
+
+    POSE_CHUNK = 512
+    monkeypatch.setattr(poses, "POSE_CHUNK", POSE_CHUNK)
 
     model, chain = _chain("kuka-iiwa14")
     rng = np.random.default_rng(12)

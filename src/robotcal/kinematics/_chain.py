@@ -58,16 +58,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core import DataError, ParameterError
-from robotcal.kinematics._segments import (
-    POSE_CHUNK,
-    Plan,
-    assembled,
-    columns,
-    columns_by_pose,
-    make_plan,
-    picked,
-    segment_frames,
-)
+from robotcal.kinematics._poses import many_frames, many_poses
+from robotcal.kinematics._segments import SMALL, Plan, assembled, columns, make_plan, picked, segment_frames
 from robotcal.kinematics._shifts import Covariates, shift_positions, shifts
 from robotcal.kinematics._walk import _Joints, _Motion, _walk, _walk_jacobians
 from robotcal.model import FIXED, Family, Joint, Motion, RobotModel
@@ -489,10 +481,12 @@ def _evaluate(
     (:mod:`robotcal.kinematics._segments`), else motion by motion."""
     joints = _joint_values(chain, q, params, param_jac)
     plan = None if chain.shift_terms or joints.coupled is not None else chain.plan  # plain chains only
+    if plan is not None and not (links or joint_jac) and len(q) > (CHUNK_POSES if param_jac else SMALL):
+        return _in_chunks(chain, plan, joints, params, param_jac, position_only, cols)
+    if plan is not None and not plan.direct:
+        plan = None  # a mimic follower: the walk
     if plan is not None and not links and (len(q) <= SEGMENT_POSES or not (param_jac or joint_jac)):
         return _by_segments(plan, joints, params, param_jac, joint_jac, position_only, cols) + (None,)
-    if plan is not None and not links and param_jac and not joint_jac:  # many poses: by segments, in chunks
-        return _by_pose_chunks(plan, joints, params, position_only, cols) + (None, None)
     gains = _row_gains(chain, params)
     q_rows = joints.value[:, chain.source] * gains if chain.has_mimic else joints.value  # one column per row
     N = q_rows.shape[0]
@@ -534,34 +528,61 @@ def _by_segments(
     return (T, *assembled(plan, G, joints.moved, joints.rate, param_jac, joint_jac, cols, motions))
 
 
-def _by_pose_chunks(
-    plan: Plan, joints: _Joints, params: NDArray[np.float64], position_only: bool, cols: NDArray[np.int64] | None
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Tool frames (N, 4, 4) and the parameter Jacobian (N, 3 or 6, P or k) of many poses, by segments in chunks
-    of :data:`~robotcal.kinematics._segments.POSE_CHUNK` poses written pose-major into the result."""
-    N, P = joints.value.shape[0], len(plan.incidence[0])
-    asked = np.arange(P) if cols is None else cols
-    motions = picked(plan, asked, joints.moved, False)
-    T = np.empty((N, 4, 4))
-    J = np.empty((N, 3 if position_only else 6, len(asked)))
-    work: dict[str, NDArray[np.float64]] = {}
-    for s in range(0, N, POSE_CHUNK):
-        e = min(N, s + POSE_CHUNK)
-        F, E, k = segment_frames(plan, joints.value[s:e], params, True)
-        assert E is not None
-        T[s:e] = F
-        T[s:e, 3] = (0.0, 0.0, 0.0, 1.0)
-        moved = joints.moved
-        part = None if moved is None else (moved[0], moved[1], moved[2][s:e])
-        columns_by_pose(plan, T[s:e], E, k, asked, motions, part, J[s:e], work)
-    return T, J
+def _in_chunks(
+    chain: Chain,
+    plan: Plan,
+    joints: _Joints,
+    params: NDArray[np.float64],
+    param_jac: bool,
+    position_only: bool,
+    cols: NDArray[np.int64] | None,
+) -> tuple[NDArray[np.float64], NDArray | None, None, None]:
+    """:func:`_evaluate` of many poses in chunks laid out pose-minor (:mod:`robotcal.kinematics._poses`): the tool
+    frames (N, 4, 4) and, with ``param_jac``, the parameter Jacobian (N, 3 or 6, P or k)."""
+    q_rows, moved = (joints.value, joints.moved) if plan.direct else _per_row(chain, joints, params, param_jac)
+    if not param_jac:
+        return many_frames(plan, q_rows, params), None, None, None
+    asked = np.arange(chain.n_params) if cols is None else cols
+    motions = picked(plan, asked, moved, False)
+    return many_poses(plan, q_rows, params, moved, asked, motions, 3 if position_only else 6) + (None, None)
+
+
+def _per_row(
+    chain: Chain, joints: _Joints, params: NDArray[np.float64], partials: bool
+) -> tuple[NDArray[np.float64], tuple[NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]] | None]:
+    """Every row's value (N, rows), mimic followers' ``multiplier * leader``, and the joint families' partials per
+    row (rows (K,), parameter positions (K,), factors (N, K)): the families' of the row's column of q (times a
+    follower's multiplier), and each follower's multiplier (its factor the leader's value)."""
+    gains = _row_gains(chain, params)
+    q_rows = joints.value[:, chain.source] * gains
+    if not partials:
+        return q_rows, None
+    rows, pars, facs = [], [], []
+    if joints.moved is not None:
+        c, i, f = joints.moved
+        for r, src in enumerate(chain.source.tolist()):
+            hit = np.flatnonzero(c == src)
+            rows.append(np.full(len(hit), r, dtype=np.int64))
+            pars.append(i[hit])
+            facs.append(f[:, hit] * gains[r])
+    follow = np.flatnonzero(chain.row_param >= 0)
+    rows.append(follow)
+    pars.append(chain.row_param[follow])
+    facs.append(joints.value[:, chain.source[follow]])
+    return q_rows, (np.concatenate(rows), np.concatenate(pars), np.concatenate(facs, axis=1))
 
 
 SEGMENT_POSES = 200
-"""Jacobians of up to this many poses are taken by segments (:mod:`robotcal.kinematics._segments`), more by
+"""Joint Jacobians of up to this many poses are taken by segments (:mod:`robotcal.kinematics._segments`), more by
 the motion-by-motion walk: its numpy calls are then on long arrays and cost no more, while the segments'
 columns of all motions at once outgrow the small-block memory (fresh memory from the system costs more
-than the arithmetic on it). Forward kinematics alone is taken by segments at any size."""
+than the arithmetic on it). Forward kinematics alone is taken by segments at any size (above
+:data:`~robotcal.kinematics._segments.SMALL` poses in chunks, :func:`~robotcal.kinematics._poses.many_frames`)."""
+
+CHUNK_POSES = 16
+"""Parameter Jacobians of more than this many poses are taken in chunks laid out pose-minor
+(:func:`~robotcal.kinematics._poses.many_poses`): from about 20 poses on they cost less than the segments'
+columns of all motions at once (on the iiwa 7, 2.9 against 4.8 us a pose at 100 poses, 2.0 against 3.9 at 200)."""
 
 
 def forward_kinematics(
