@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -65,3 +68,22 @@ def test_chunked_refuses_bad_data(data):
         identify_chunked(model, (q, bad))
     with pytest.raises(DataError, match="cannot determine every one of"):
         identify_chunked(model, (q, y), "theta*,d*,a*")
+
+
+@pytest.mark.slow  # a fresh interpreter
+def test_a_fresh_process_that_imports_only_identify_chunked_knows_points():
+    # type_of came from the registry before any built-in type had registered: Measurements were "no data"
+    code = (
+        "import numpy as np\n"
+        "from robotcal import load_builtin\n"
+        "from robotcal.identification import identify_chunked\n"
+        "from robotcal.kinematics import candidate_poses, stacked_positions\n"
+        "from robotcal.measure import Measurements\n"
+        "arm = load_builtin('paper-arm')\n"
+        "q = candidate_poses(arm, 60, seed=1)\n"
+        "y = stacked_positions(arm, q[None], arm.parameters[None])[0][0]\n"
+        "print(identify_chunked(arm, Measurements(q=q, position=y), 'd*', unidentifiable='reduce').names)\n"
+    )
+    run = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert run.returncode == 0, run.stderr
+    assert "'d3'" in run.stdout

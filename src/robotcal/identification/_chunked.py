@@ -34,7 +34,7 @@ from numpy.typing import ArrayLike, NDArray
 from robotcal.core import DataError
 from robotcal.identification._batched import BatchResult, _prior_rows
 from robotcal.identification._identifiability import BASE_MARGIN, RANK_TOL, analyze_jacobian
-from robotcal.identification._registry import type_of
+from robotcal.identification._measurement import type_of  # importing it registers the built-in types
 from robotcal.identification._steps import MIN_STEP
 from robotcal.kinematics import compile_chain, stacked_positions
 from robotcal.measure import Measurements
