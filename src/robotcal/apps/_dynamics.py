@@ -194,7 +194,9 @@ def motor_checks(args: argparse.Namespace, model: Any, fitted: Any, fit: Any, he
     err = meas - drive.motor_torques(joint_torques(fitted, held.q, held.qd, held.qdd))
     rms, ref = np.sqrt(np.mean(err**2, axis=0)), np.sqrt(np.mean(meas**2, axis=0))
     names = list(model.joint_names)
-    shares = {k: turns_with_motor(drive.coupling, d.qd, args.dead_band) for k, d in (("fit", fit), ("held_out", held))}
+    shares = {
+        k: turns_with_motor(drive.coupling, d.qd, args.dead_band or 0.0) for k, d in (("fit", fit), ("held_out", held))
+    }
     regime: dict[str, Any] = {}
     notes = []
     for m, joints in shares["fit"].items():
