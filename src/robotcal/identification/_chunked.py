@@ -35,7 +35,7 @@ from robotcal.core import DataError
 from robotcal.identification._batched import BatchResult, _prior_rows
 from robotcal.identification._identifiability import BASE_MARGIN, RANK_TOL, analyze_jacobian
 from robotcal.identification._measurement import type_of  # importing it registers the built-in types
-from robotcal.identification._steps import MIN_STEP
+from robotcal.identification._steps import MIN_STEP, ROUNDING
 from robotcal.kinematics import compile_chain, stacked_positions
 from robotcal.measure import Measurements
 from robotcal.model import RobotModel
@@ -147,15 +147,16 @@ def _solve(f: _Fit, s: _Sums, xtol: float, ftol: float, max_iterations: int) -> 
     """Gauss-Newton from ``s``: the step halved while it raises the cost; the final sums, status and iterations."""
     for it in range(1, max_iterations + 1):
         z, t = f.step(s), 1.0
+        slack = ROUNDING * 3 * s.n * abs(s.cost)  # identify's: a cost within rounding is no higher
         while True:
             new = f.trial(s, z, t)
-            if np.isfinite(new.cost) and (new.cost <= s.cost or np.linalg.norm(t * z) < xtol):
+            if np.isfinite(new.cost) and (new.cost <= s.cost + slack or np.linalg.norm(t * z) < xtol):
                 break
             t *= 0.5
             if t < MIN_STEP:
                 return s, "stalled", it
         c0, s = s.cost, new
-        if np.linalg.norm(t * z) < xtol or (c0 > 0 and 0 <= c0 - s.cost <= ftol * c0):
+        if np.linalg.norm(t * z) < xtol or (c0 > 0 and -slack <= c0 - s.cost <= ftol * c0):
             return s, "converged", it
     return s, "max_iterations", max_iterations
 
@@ -175,11 +176,26 @@ def _reduced(f: _Fit, s: _Sums, rank_tol: float) -> tuple[_Fit, _Sums]:
         return f, s
     if not keep:
         raise DataError(f"these {s.n} poses determine none of {', '.join(names)}")
-    f = replace(f, idx=[f.idx[i] for i in keep], scales=f.scales[keep], D=f.D[keep], mu=f.mu[keep])
+    D = _combined_rows(f.D, names, keep, report.combinations)
+    f = replace(f, idx=[f.idx[i] for i in keep], scales=f.scales[keep], D=D, mu=f.mu[keep])
     prior = f.D * (s.phi[f.idx] - f.mu)
     out = _Sums(phi=s.phi, G=s.G[np.ix_(keep, keep)], g=s.g[keep], ss=s.ss, n=s.n)
     out.cost = 0.5 * (out.ss + float(prior @ prior))
     return f, out
+
+
+def _combined_rows(
+    D: NDArray[np.float64], names: list[str], keep: list[int], combinations: Mapping[str, Mapping[str, float]]
+) -> NDArray[np.float64]:
+    """The kept parameters' prior rows ``sigma / tau`` (K,), each base parameter's that of the combination it stands
+    for, as ``identify``'s (:meth:`~robotcal.identification.PriorState.std`): 0 where a term has no prior."""
+    out = D[keep].copy()
+    for j, i in enumerate(keep):
+        terms = [(c, D[names.index(h)]) for h, c in combinations.get(names[i], {}).items()]
+        if out[j] > 0 and terms:
+            flat = any(d == 0 for _, d in terms)
+            out[j] = 0.0 if flat else 1.0 / np.sqrt(out[j] ** -2 + sum((c / d) ** 2 for c, d in terms))
+    return out
 
 
 def identify_chunked(

@@ -152,9 +152,13 @@ ROUNDING = 8 * float(np.finfo(float).eps)
 cost is no higher (at the solution, a step of 1e-8 scaled units was halved six times for 1e-16 of the cost)."""
 
 
+def _slack(ctx: _Ctx) -> float:
+    """How far a trial's cost may lie above the current one and count as no higher: its rounding."""
+    return ROUNDING * max(ctx.b.size, 1) * abs(ctx.c0)
+
+
 def _accepted(ctx: _Ctx, s: _Step) -> bool:
-    slack = ROUNDING * max(ctx.b.size, 1) * abs(ctx.c0)
-    return s.ok and (s.cost <= ctx.c0 + slack or float(np.linalg.norm(s.step_z)) < ctx.opts.xtol)
+    return s.ok and (s.cost <= ctx.c0 + _slack(ctx) or float(np.linalg.norm(s.step_z)) < ctx.opts.xtol)
 
 
 def gauss_newton_step(ctx: _Ctx, it: int) -> _Step:
@@ -277,7 +281,7 @@ def solve(
         if obj < best[0]:
             best = (obj, it, phi, r, rw, A, w_new)
         settled, ctx.w = bool(np.max(np.abs(w_new - ctx.w)) < 1e-6), w_new
-        done = _converged(it, history[-1].scaled_step, ctx.c0, s.cost, opts) if settled else None
+        done = _converged(it, history[-1].scaled_step, ctx.c0, s.cost, opts, _slack(ctx)) if settled else None
         if done is not None:
             status, message = "converged", done
             break
@@ -328,10 +332,13 @@ def _taken(
     return s.trial, s.r, s.rw, s.A
 
 
-def _converged(it: int, step_z_norm: float, c0: float, cost: float, opts: SolveOptions) -> str | None:
-    """The message of a convergence test met (the scaled step's, then the cost's), or None."""
+def _converged(
+    it: int, step_z_norm: float, c0: float, cost: float, opts: SolveOptions, slack: float = 0.0
+) -> str | None:
+    """The message of a convergence test met (the scaled step's, then the cost's), or None; a cost above ``c0``
+    by no more than ``slack`` (rounding) has not changed."""
     if step_z_norm < opts.xtol:
         return f"step below xtol = {opts.xtol:g} (in parameter scales) after {it} iterations"
-    if c0 > 0 and 0 <= (c0 - cost) <= opts.ftol * c0:
+    if c0 > 0 and -slack <= (c0 - cost) <= opts.ftol * c0:
         return f"cost changed by less than ftol = {opts.ftol:g} after {it} iterations"
     return None
