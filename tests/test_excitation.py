@@ -116,6 +116,33 @@ def test_the_log_determinant_criterion(ur5e):
         optimise_excitation(reg, lim, duration=10.0, criterion="trace")
 
 
+@pytest.mark.slow
+def test_max_evaluations_caps_every_regressor_call(ur5e):
+    """The cap counts the reference columns, the starts and the refinement: 25 calls for 25, not 31; the score is
+    that of the trajectory returned (no call after the cap to compute it)."""
+    lim = excitation_limits(replace(ur5e, joints=ur5e.joints[:2]), velocity=1.5, acceleration=5.0)
+    calls = []
+
+    def reg(q, qd, qdd):  # a cheap regressor: 2 joints, 5 columns of the motion
+        calls.append(1)
+        cols = np.stack([qdd[:, 0], qdd[:, 1], qd[:, 0], qd[:, 1], np.sin(q[:, 0]) * qdd[:, 1]], axis=-1)
+        Y = np.zeros((len(q), 2, 5))
+        Y[:, 0], Y[:, 1] = cols, cols * np.r_[0.3, 1.0, -0.5, 2.0, 0.7]
+        return Y.reshape(-1, 5)
+
+    for cap, starts in ((25, 3), (5, 4)):
+        calls.clear()
+        d = optimise_excitation(reg, lim, duration=5.0, harmonics=3, samples=20, max_evaluations=cap, starts=starts)
+        assert len(calls) == d.evaluations == cap
+        q, qd, qdd = d.trajectory.evaluate(sample_times(5.0, 20))
+        assert np.isclose(regressor_score(reg(q, qd, qdd)[:, d.columns]), d.score) and d.score <= d.start_score
+    calls.clear()
+    d = optimise_excitation(reg, lim, duration=5.0, harmonics=3, samples=20, max_evaluations=0, starts=2)
+    assert len(calls) == d.evaluations == 3 and d.score == d.start_score  # 0: the best start, no refinement
+    with pytest.raises(DataError, match=r"max_evaluations= 0 \(no refinement\) or at least 1 \+ starts="):
+        optimise_excitation(reg, lim, duration=5.0, max_evaluations=3, starts=3)
+
+
 @pytest.mark.study
 def test_optimised_excitation_is_five_times_better_conditioned_than_random(ur5e):
     """UR5e, the joint-torque regressor of robotcal.kinematics (inertia and friction, 58 base columns): the
@@ -200,6 +227,8 @@ def test_excite_command_refuses_bad_options(tmp_path, capsys):
     assert "--harmonics must be at least 2" in capsys.readouterr().err
     assert main(["excite", "--model", "ur5e", "--duration", "10", "--max-velocity", "1,-1", "--out", out]) == 2
     assert "--max-velocity must be positive" in capsys.readouterr().err
+    assert main(["excite", "--model", "ur5e", "--duration", "10", "--evaluations", "3", "--out", out]) == 2
+    assert "it must be at least 4 (or 0: no refinement), got 3" in capsys.readouterr().err
 
 
 @pytest.mark.slow

@@ -50,7 +50,12 @@ def add_excite(sub: Any, model_options: Callable[[Any], None], output_options: C
         "--samples", type=int, default=100, metavar="N", help="times the regressor is evaluated at (default: 100)"
     )
     ex.add_argument(
-        "--evaluations", type=int, default=1000, metavar="E", help="most regressor evaluations (default: 1000)"
+        "--evaluations",
+        type=int,
+        default=1000,
+        metavar="E",
+        help="most regressor evaluations, a hard cap: 1 for the reference columns, 1 per start, the rest "
+        "for the refinement; 0: none (default: 1000)",
     )
     ex.add_argument("--starts", type=int, default=3, metavar="K", help="random starts (default: 3)")
     ex.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the random starts (default: 0)")
@@ -101,8 +106,11 @@ def _checks(args: argparse.Namespace) -> None:
     ):
         if v < least:
             raise DataError(f"{flag} must be at least {least}, got {v}")
-    if args.evaluations < 0:
-        raise DataError(f"--evaluations must be >= 0, got {args.evaluations}")
+    if not (args.evaluations == 0 or args.evaluations >= 1 + args.starts):
+        raise DataError(
+            f"--evaluations counts every regressor evaluation, the reference columns and the {args.starts} "
+            f"--starts included: it must be at least {1 + args.starts} (or 0: no refinement), got {args.evaluations}"
+        )
     if args.duration * args.sample_rate > 1e7:
         raise DataError(f"--duration x --sample-rate gives {args.duration * args.sample_rate:.3g} rows: at most 1e7")
 

@@ -81,6 +81,8 @@ PARAMETER_FLAGS = {
     "chunk": "--chunk",
     "heldout": "--heldout",
     "candidates": "--candidates",
+    "max_evaluations": "--evaluations",
+    "starts": "--starts",
 }
 """The library parameters that a command-line option sets, and that option: library errors name
 the parameter (``holdout=``), and :func:`cli_message` shows the option (``--holdout``) instead."""

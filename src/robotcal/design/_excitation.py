@@ -30,6 +30,7 @@ independent ones of a pivoted QR of the regressor on random states within the li
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -449,6 +450,8 @@ class _Objective:
         self.n, self.k = limits.position.shape[0], harmonics - 1
         self.columns = reference_columns(regressor, limits, max(len(t), 50))
         self.evaluations = 1
+        self.best: tuple[float, NDArray[np.float64], float] | None = None  # value, x, score of the best call
+        self.cap = np.inf  # the most evaluations: a call beyond raises _Spent
 
     def trajectory(self, x: NDArray[np.float64]) -> FourierTrajectory:
         """x: the coefficients (2 n (H-1)) in the rest subspace, then (if offsets are free) n offset variables."""
@@ -461,6 +464,8 @@ class _Objective:
         return fit_to_limits(traj, self.limits, fill=True)
 
     def score(self, traj: FourierTrajectory) -> float:
+        if self.evaluations >= self.cap:
+            raise _Spent
         Y = _evaluate_regressor(self.regressor, traj, self.t)
         self.evaluations += 1
         return regressor_score(Y[:, self.columns], self.criterion)
@@ -468,15 +473,26 @@ class _Objective:
     def __call__(self, x: NDArray[np.float64]) -> float:
         s = self.score(self.trajectory(x))
         if self.criterion == "cond":
-            return float(np.log(s)) if np.isfinite(s) else 1e3
-        return s if np.isfinite(s) else 1e6
+            v = float(np.log(s)) if np.isfinite(s) else 1e3
+        else:
+            v = s if np.isfinite(s) else 1e6
+        if self.best is None or v < self.best[0]:  # kept, so that the result costs no evaluation more
+            self.best = (v, np.array(x, dtype=float), s)
+        return v
+
+
+class _Spent(Exception):
+    """The evaluation budget is spent (whatever the optimiser's own count says)."""
 
 
 def _check_design(criterion: str, starts: int, max_evaluations: int) -> None:
     if criterion not in EXCITATION_CRITERIA:
         raise DataError(f"criterion= must be one of {', '.join(EXCITATION_CRITERIA)}, got {criterion!r}")
-    if int(starts) < 1 or int(max_evaluations) < 0:
-        raise DataError(f"starts= must be >= 1 and max_evaluations= >= 0, got {starts!r}, {max_evaluations!r}")
+    if int(starts) < 1 or not (int(max_evaluations) == 0 or int(max_evaluations) >= 1 + int(starts)):
+        raise DataError(
+            f"starts= must be >= 1 and max_evaluations= 0 (no refinement) or at least 1 + starts= (the reference "
+            f"columns and the starts are evaluations too), got {starts!r}, {max_evaluations!r}"
+        )
 
 
 def optimise_excitation(
@@ -509,7 +525,10 @@ def optimise_excitation(
     seed, starts : int
         ``starts`` seeded random starts (standard normal coefficients, offsets at mid-range); the best
         one is refined by Powell's derivative-free method (the criterion has kinks where a joint's
-        tightest limit changes, and sign(qd) columns jump), within ``max_evaluations`` regressor calls.
+        tightest limit changes, and sign(qd) columns jump). ``max_evaluations`` caps every regressor call:
+        one for the reference columns, one per start, and the refinement's (at most
+        ``max_evaluations - 1 - starts``); the result's ``evaluations`` is their count. 0: no
+        refinement (the best start, ``1 + starts`` calls).
     offset : array_like, shape (n,), optional
         Mean positions, rad or m, held; default: optimised within the middle 80 % of each range.
 
@@ -528,14 +547,16 @@ def optimise_excitation(
     obj = _Objective(regressor, limits, t, f, int(harmonics), held, criterion)
     rng = np.random.default_rng(seed)
     x0s = [np.r_[rng.standard_normal(2 * n * obj.k), np.zeros(n if obj.free_offset else 0)] for _ in range(starts)]
-    values = [obj(x) for x in x0s]
-    best = int(np.argmin(values))
-    x = x0s[best]
-    if max_evaluations > 0:
-        res = minimize(obj, x, method="Powell", options={"maxfev": int(max_evaluations), "xtol": 1e-3, "ftol": 1e-4})
-        x = res.x if res.fun < values[best] else x
-    traj, start = obj.trajectory(x), obj.score(obj.trajectory(x0s[best]))
-    score = obj.score(traj)
+    for x in x0s:
+        obj(x)
+    assert obj.best is not None
+    start, x = obj.best[2], obj.best[1]  # the best random start
+    obj.cap = int(max_evaluations)
+    if (refine := obj.cap - obj.evaluations) > 0:
+        with contextlib.suppress(_Spent):  # Powell stops at maxfev calls; the cap holds whatever its version does
+            minimize(obj, x, method="Powell", options={"maxfev": refine, "xtol": 1e-3, "ftol": 1e-4})
+    _, x, score = obj.best
+    traj = obj.trajectory(x)
     return ExcitationDesign(trajectory=traj, score=score, start_score=start, criterion=criterion, columns=obj.columns,
                             limits=limits, duration=float(duration), samples=int(samples), evaluations=obj.evaluations,
                             seed=int(seed))  # fmt: skip
