@@ -485,6 +485,23 @@ class _Spent(Exception):
     """The evaluation budget is spent (whatever the optimiser's own count says)."""
 
 
+def _refined(obj: _Objective, x0s: list[NDArray[np.float64]], cap: int) -> tuple[float, NDArray[np.float64], float]:
+    """The best start's score, then the best point and its score after Powell's refinement within ``cap`` calls
+    of the regressor in all (0: no refinement)."""
+    from scipy.optimize import minimize
+
+    for x in x0s:
+        obj(x)
+    assert obj.best is not None
+    start, x = obj.best[2], obj.best[1]  # the best random start
+    obj.cap = cap
+    if (refine := cap - obj.evaluations) > 0:
+        with contextlib.suppress(_Spent):  # Powell stops at maxfev calls; the cap holds whatever its version does
+            minimize(obj, x, method="Powell", options={"maxfev": refine, "xtol": 1e-3, "ftol": 1e-4})
+    _, x, score = obj.best
+    return start, x, score
+
+
 def _check_design(criterion: str, starts: int, max_evaluations: int) -> None:
     if criterion not in EXCITATION_CRITERIA:
         raise DataError(f"criterion= must be one of {', '.join(EXCITATION_CRITERIA)}, got {criterion!r}")
@@ -537,8 +554,6 @@ def optimise_excitation(
     DataError
         For an unknown criterion, bad counts, or a regressor of the wrong shape.
     """
-    from scipy.optimize import minimize
-
     _check_design(criterion, starts, max_evaluations)
     t = sample_times(duration, samples)
     f = 1.0 / float(duration) if base_frequency is None else float(base_frequency)
@@ -547,15 +562,7 @@ def optimise_excitation(
     obj = _Objective(regressor, limits, t, f, int(harmonics), held, criterion)
     rng = np.random.default_rng(seed)
     x0s = [np.r_[rng.standard_normal(2 * n * obj.k), np.zeros(n if obj.free_offset else 0)] for _ in range(starts)]
-    for x in x0s:
-        obj(x)
-    assert obj.best is not None
-    start, x = obj.best[2], obj.best[1]  # the best random start
-    obj.cap = int(max_evaluations)
-    if (refine := obj.cap - obj.evaluations) > 0:
-        with contextlib.suppress(_Spent):  # Powell stops at maxfev calls; the cap holds whatever its version does
-            minimize(obj, x, method="Powell", options={"maxfev": refine, "xtol": 1e-3, "ftol": 1e-4})
-    _, x, score = obj.best
+    start, x, score = _refined(obj, x0s, int(max_evaluations))
     traj = obj.trajectory(x)
     return ExcitationDesign(trajectory=traj, score=score, start_score=start, criterion=criterion, columns=obj.columns,
                             limits=limits, duration=float(duration), samples=int(samples), evaluations=obj.evaluations,
