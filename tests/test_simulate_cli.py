@@ -132,3 +132,26 @@ def test_poses_marker_designs_for_the_offset_point(tmp_path, capsys):
     res = json.loads((tmp_path / "res" / "result.json").read_text())
     assert code == 0, err
     assert "theta6" in [p["name"] for p in res["parameters"]] and "theta6" not in res["unidentifiable"]
+
+
+@pytest.mark.slow
+def test_marker_on_a_truth_file_that_carries_one_is_refused_naming_both(tmp_path, capsys):
+    """A truth file's tool point holds its simulation's marker (its set-up line says which): a second --marker
+    would be added on top of it, so simulate and poses refuse it, naming both (exit 2, nothing written); the
+    truth without --marker is measured at the one marker."""
+    from robotcal.io import load_robot
+    from robotcal.simulation import truth_marker
+
+    truth, nominal = tmp_path / "truth.yaml", load_builtin("ur5e")
+    sim = ["simulate", "--model", "ur5e", "--random", "3", "--errors", "0.1,0.1", "--marker", "0,0,0.1"]
+    assert _run(capsys, *sim, "--out", tmp_path / "m.csv", "--truth", truth, "--quiet")[0] == 0
+    assert truth_marker(truth) == (0.0, 0.0, 0.1) and truth_marker(tmp_path / "m.csv") is None
+    shift = (np.linalg.inv(nominal.tool) @ load_robot(str(truth)).tool)[:3, 3]
+    assert abs(shift[2] - 0.1) < 2e-3  # the marker once (0.1 m), not twice, with the drawn tool errors
+    for cmd in (["simulate", "--random", "3"], ["poses", "--count", "40", "--candidates", "60"]):
+        code, _, err = _run(
+            capsys, cmd[0], "--model", truth, *cmd[1:], "--marker", "0,0.05,0", "--out", tmp_path / "x.csv"
+        )
+        assert code == 2 and "--marker 0,0.05,0:" in err and "already carries the marker 0,0,0.1" in err, err
+        assert not (tmp_path / "x.csv").exists() and "Traceback" not in err
+    assert _run(capsys, "simulate", "--model", truth, "--random", "3", "--out", tmp_path / "y.csv", "--quiet")[0] == 0

@@ -79,6 +79,27 @@ def _with_marker(model, text: str | None):
     return replace(model, tool=tool)
 
 
+def _refuse_second_marker(args: argparse.Namespace) -> None:
+    """Refuse ``--marker`` on a ``simulate --truth`` file whose tool point carries its simulation's marker
+    already: the new one would be added on top of it. The message names both markers."""
+    from pathlib import Path
+
+    from robotcal.core import DataError
+    from robotcal.simulation import truth_marker
+
+    if not getattr(args, "marker", None) or not Path(str(args.model)).is_file():
+        return
+    had = truth_marker(args.model)
+    if had is None:
+        return
+    raise DataError(
+        f"--marker {args.marker}: {args.model} is a truth file whose tool point already carries the marker "
+        f"{','.join(f'{v:g}' for v in had)} (m, tool frame) of the simulation that wrote it; a second marker would "
+        "be added on top of it. Leave out --marker to measure the same point, or draw the same robot with another "
+        "marker from the model it was drawn from (--model NOMINAL --errors ... --error-seed S --marker X,Y,Z)"
+    )
+
+
 def _names(text: str | None) -> list[str] | None:
     return None if text is None else [t.strip() for t in text.split(",") if t.strip()]
 

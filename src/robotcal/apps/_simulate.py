@@ -10,7 +10,17 @@ import argparse
 from contextlib import ExitStack
 from typing import TYPE_CHECKING, Any
 
-from robotcal.apps._common import EXIT_OK, _check_number, _floats, _given, _locked, _names, _robot, _shown
+from robotcal.apps._common import (
+    EXIT_OK,
+    _check_number,
+    _floats,
+    _given,
+    _locked,
+    _names,
+    _refuse_second_marker,
+    _robot,
+    _shown,
+)
 from robotcal.apps._compliance import simulated_compliance
 from robotcal.apps._drift import drift_plan
 from robotcal.apps._printing import _print_simulated
@@ -71,6 +81,7 @@ def _simulate_checks(args: argparse.Namespace) -> list[str]:
     _check_number(args.servo_bandwidth, "--servo-bandwidth", "Hz", zero=True)
     if args.kp == 0 and args.servo_bandwidth == 0:
         raise DataError("--kp 0 with --servo-bandwidth 0 leaves the joints without stiffness")
+    _refuse_second_marker(args)
     if args.poses is None and args.random is None and args.sample_dt > args.duration:
         raise DataError(f"--sample-dt {args.sample_dt:g} s is longer than --duration {args.duration:g} s")
     return _kinds(args)

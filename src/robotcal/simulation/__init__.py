@@ -22,7 +22,6 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         SineTrajectory,
     )
     from robotcal.simulation._study import (
-        SETUP_COMMENT,
         Noise,
         PointPlan,
         SetPlan,
@@ -38,6 +37,7 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         as_built_dynamics,
         simulate_torques,
     )
+    from robotcal.simulation._truthfile import SETUP_COMMENT, truth_marker, truth_setup
 
 __getattr__, __dir__ = lazy_exports(__name__, __file__)
 
@@ -60,6 +60,8 @@ __all__ = [
     "Simulator",
     "SineTrajectory",
     "SETUP_COMMENT",
+    "truth_marker",
+    "truth_setup",
     "Noise",
     "PointPlan",
     "SetPlan",

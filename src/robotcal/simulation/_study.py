@@ -41,12 +41,11 @@ from robotcal.simulation._contacts import (
 )
 from robotcal.simulation._drift import DriftPlan, drifted
 from robotcal.simulation._mujoco import DEFAULT_SETTLE_TIME, SettleError, Simulator, SineTrajectory
+from robotcal.simulation._truthfile import SETUP_COMMENT
 
 KINDS = ("point", "plane", "distance")
 """What a study measures: tool points, plane contacts (touch probe), ball-bar distances."""
 
-SETUP_COMMENT = "# robotcal simulate set-up (truth; never read by the estimator):"
-"""The first line of a truth file of plane or distance measurements, followed by the set-up as JSON."""
 
 TRAJECTORIES = {"paper": SineTrajectory.paper, "heldout": SineTrajectory.heldout}
 """The named sine trajectories: the paper's q_i = sin t, and the demo's held-out one."""
@@ -67,8 +66,9 @@ class Study:
         the device frame), :class:`~robotcal.measure.PlaneContacts`,
         :class:`~robotcal.measure.DistanceData`.
     setup : dict
-        The set-up's truth: the planes (``planes``, ``touch``) and the bar (``bar_length_m``,
-        ``pairs``); empty for points only.
+        The set-up's truth: the planes (``planes``, ``touch``), the bar (``bar_length_m``,
+        ``pairs``) and the marker folded into the truth's tool point (``marker_m``, m, tool
+        frame); empty for points without a marker.
     meta : dict
         The measurement file's metadata: device, what was measured, date, seeds, noise (mm, mrad).
     device : ndarray, shape (4, 4), or None
@@ -456,6 +456,8 @@ def study(
         measured_points, truth = _grown(_points(model, sim, points, seed), truth, drift, chosen)
         blocks.append(_noisy(_in_device_frame(measured_points, points), noise, noise_seed))
     measured, setup = _sets(model, sim, chosen, sets, noise, noise_seed, seed)
+    if marker is not None:  # folded into the truth's tool point: its file says so (robotcal.simulation.truth_marker)
+        setup["marker_m"] = [float(v) for v in np.asarray(marker, dtype=float)]
     seeds = {"date": date or _now(), "seed": seed, "error_seed": error_seed, "noise_seed": noise_seed}
     meta = _meta(chosen, points, noise, seeds) | _payload(truth)
     return Study(model=model, truth=truth, blocks=(*blocks, *measured), setup=setup, meta=meta, device=points.device)
