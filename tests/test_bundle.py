@@ -421,3 +421,38 @@ def test_a_python_user_gets_the_cli_report_for_the_same_data(tmp_path, capsys):
     # .model is a robot and .parameters values everywhere: the pre-release names are gone
     assert c.model.name == c.result.model_name == MODEL and c.parameters_asked == params
     assert not hasattr(c, "parameters") and not hasattr(c.result, "model")
+
+
+@pytest.mark.slow
+def test_validate_names_outliers_and_gives_the_figures_without_them(tmp_path, capsys):
+    """Two validation rows 4 mm off: named in a warning, the figures and the verdict on all rows as before, and
+    beside them the same figures without the two (validation.json ``outliers``, the console, the report)."""
+    from robotcal.io import load_model, write_native
+    from robotcal.kinematics import forward_kinematics
+
+    model = load_builtin(MODEL)
+    robot = perturbed(model, np.random.default_rng(1), 2e-3, names=["a2", "a3", "d4", "d5", "d6"])
+    write_native(tmp_path / "a.npz", measure(robot, candidate_poses(model, 30, seed=1), 2e-5, 1), model)
+    from dataclasses import replace
+
+    held = measure(robot, candidate_poses(model, 20, seed=2), 2e-5, 2)
+    bad, pos = [3, 11], np.array(held.position)
+    pos[bad] += 4e-3
+    held = replace(held, position=pos)
+    write_native(tmp_path / "held.npz", held, model)
+    fit = ["identify", "--model", MODEL, "--data", tmp_path / "a.npz", "--params", "a2,a3,d4,d5,d6,base,tool"]
+    assert _run(capsys, *fit, "--out", tmp_path / "res", "--quiet")[0] == 0
+    code, out, _ = _run(capsys, "validate", "--result", tmp_path / "res", "--data", tmp_path / "held.npz")
+    v = json.loads((tmp_path / "res" / "validation.json").read_text())
+    o = v["outliers"]
+    assert code == 0 and o["rows"] == bad and v["count"] == 20 and o["without"]["count"] == 18
+    e = forward_kinematics(load_model(tmp_path / "res" / "calibrated.yaml"), held.q)[:, :3, 3] - held.position
+    keep = np.setdiff1d(np.arange(20), bad)
+    assert abs(o["without"]["after_mm"]["rms"] - np.sqrt(np.mean(np.sum(e[keep] ** 2, 1))) * 1e3) < 1e-9
+    assert abs(v["after_mm"]["rms"] - np.sqrt(np.mean(np.sum(e**2, 1))) * 1e3) < 1e-9  # all rows, as before
+    assert v["after_mm"]["rms"] > 5 * o["without"]["after_mm"]["rms"] and o["without"]["verdict"] == "better"
+    assert v["verdict"] == "not significant"  # the verdict on every row is kept: two rows swamp it
+    said = " ".join(out.split())
+    assert "Without the 2 outlier row(s) [3, 11]" in said and "2 validation poses look like outliers" in said
+    page = write_report(tmp_path / "res").read_text()
+    assert "Outliers: rows [3, 11] of the data" in page

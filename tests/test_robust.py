@@ -155,6 +155,15 @@ def test_calibrate_names_outliers_among_the_held_out_rows():
     assert named == bad
     limit_mm = float(re.search(r"above ([\d.]+) mm", warning).group(1))
     assert 0.1 < limit_mm < 0.5  # 4.03 times the 0.05 mm noise per axis, give or take the median's spread
+    # the figures and the verdict are those of every held-out row; beside them, the same without the outliers
+    o = c.holdout.comparison.outliers
+    assert o is not None and list(o.rows) == bad and abs(o.limit_mm - limit_mm) < 5e-3 * limit_mm
+    assert c.holdout.comparison.count == len(held) and o.without.count == len(held) - 2
+    order = list(clean.poses.held_out)  # the fit is the clean one's (the outliers are held out, not fitted)
+    rest = clean.heldout_errors[1][[i for i, r in enumerate(order) if r not in bad]]
+    assert abs(o.without.after.rms - np.sqrt(np.mean(np.sum(rest**2, axis=1))) * 1e3) < 1e-9
+    assert c.holdout.comparison.after.rms > 3 * o.without.after.rms and "without them: RMS on" in warning
+    assert c.to_dict()["holdout"]["outliers"]["rows"] == bad and "outliers" not in clean.to_dict()["holdout"]
 
 
 @pytest.mark.slow

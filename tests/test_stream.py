@@ -207,6 +207,43 @@ def test_identify_chunk_poses_is_identify_and_writes_the_same_bytes(arm, measure
     assert code == 0 and f"{N} rows read, {N} poses used, 0 dropped" in " ".join(shown.split())
 
 
+@pytest.mark.slow
+def test_validate_and_report_read_a_streamed_result(arm, measured, tmp_path, capsys):
+    """validate: the streamed result's calibrated model on other poses, against the nominal robot (its before
+    model, stated), to identify's figures; report: what the folder holds and what a streamed fit does not
+    compute; compensate (which needs frames_only.yaml) refuses it by name (exit 2)."""
+    import html
+    import json
+
+    from robotcal.io import load_model
+    from robotcal.kinematics import forward_kinematics
+    from robotcal.workflow import NOT_COMPUTED
+
+    fit = ["identify", "--model", "paper-arm", "--data", _write(tmp_path, _lines(arm, *measured)), "--params",
+           "d*", "--frame", "known", "--holdout", "0", "--prior", "off", "--quiet"]  # fmt: skip
+    assert _run(capsys, *fit, "--chunk-poses", 100, "--out", tmp_path / "s")[0] == 0
+    q = candidate_poses(arm, 40, seed=11)  # other poses of the same arm (d3 +1 mm, tool_x +2 mm)
+    truth = arm.parameters.copy()
+    truth[arm.parameter_index("d3")] += 1e-3
+    truth[arm.parameter_index("tool_x")] += 2e-3
+    y = stacked_positions(arm, q[None], truth[None])[0][0] + np.random.default_rng(6).normal(0, 2e-5, (40, 3))
+    held = _write(tmp_path, _lines(arm, q, y), "held.csv")
+    code, shown, _ = _run(capsys, "validate", "--result", tmp_path / "s", "--data", held)
+    assert code == 0 and "before: the nominal robot" in " ".join(shown.split())
+    v = json.loads((tmp_path / "s" / "validation.json").read_text())
+    rms = lambda m: np.sqrt(np.mean(np.sum((forward_kinematics(m, q)[:, :3, 3] - y) ** 2, 1))) * 1e3  # noqa: E731
+    calibrated = load_model(tmp_path / "s" / "calibrated.yaml")
+    assert abs(v["after_mm"]["rms"] - rms(calibrated)) < 1e-9 and v["after_mm"]["rms"] < 0.05
+    assert abs(v["before_mm"]["rms"] - rms(arm)) < 1e-9 and v["verdict"] == "better"  # before: the nominal robot
+    assert "nominal robot" in v["before_model"] and v["frame"]["result_rule"] == "known"
+    assert _run(capsys, "report", tmp_path / "s", "--quiet")[0] == 0
+    page = (tmp_path / "s" / "report.html").read_text()
+    assert "What a streamed fit does not compute" in page and all(html.escape(x) in page for x in NOT_COMPUTED)
+    assert "Validation on other data (40 poses)" in page and "before (nominal)" in page and ">d3<" in page
+    code, _, err = _run(capsys, "compensate", "--result", tmp_path / "s", "--targets", held, "--out", tmp_path / "c")
+    assert code == 2 and "a streamed result (robotcal identify --chunk-poses)" in err and "frames_only.yaml" in err
+
+
 def test_identify_chunk_poses_refuses_what_it_cannot_do(arm, measured, tmp_path, capsys):
     lines = _lines(arm, *measured)
     path = _write(tmp_path, lines)

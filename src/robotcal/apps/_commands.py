@@ -18,6 +18,7 @@ from robotcal.apps._common import (
     _locked,
     _noted,
     _read,
+    _refuse_second_marker,
     _robot,
     _shown,
     _with_marker,
@@ -25,6 +26,7 @@ from robotcal.apps._common import (
 from robotcal.apps._compliance import payload_from_data, with_payload_option
 from robotcal.apps._drift import with_drift
 from robotcal.apps._printing import (
+    BEFORE_AFTER,
     _block_title,
     _print_comparison,
     _print_demo,
@@ -102,6 +104,7 @@ def _cmd_poses(args: argparse.Namespace, out: Console) -> int:
     from robotcal.design import candidate_poses, design_poses
     from robotcal.io import write_poses
 
+    _refuse_second_marker(args)  # a truth file's tool carries its marker already
     model = _with_marker(_robot(args, kinematic=True), args.marker)  # design for the point the device will measure
     model = with_payload_option(args, model)  # and for the load it will carry (compliance)
     with activity(out, f"designing {args.count} poses from {args.candidates} candidates", **_shown(args)):
@@ -245,9 +248,9 @@ def _cmd_validate(args: argparse.Namespace, out: Console) -> int:
     from pathlib import Path
 
     from robotcal.io import check_derived_file
-    from robotcal.workflow import read_bundle
+    from robotcal.workflow import read_result
 
-    read_bundle(args.result)  # a folder that is no result is refused before a lock is taken
+    read_result(args.result)  # a folder that is no result is refused before a lock is taken
     target = Path(args.out or args.result)
     check_derived_file(target, "validation.json")
     with _locked(target, args):
@@ -260,10 +263,10 @@ def _validate(args: argparse.Namespace, out: Console, target) -> int:
 
     from robotcal.apps._progress import activity
     from robotcal.io import write_json_atomic
-    from robotcal.workflow import read_bundle, validate
+    from robotcal.workflow import read_result, validate
 
     rdir = Path(args.result)
-    bundle = read_bundle(rdir)
+    bundle = read_result(rdir)  # identify's full result, or a streamed one (--chunk-poses)
     calibrated = bundle.calibrated
     if args.model is not None:  # the same robot options as identify: check that they name the calibrated chain
         chosen = _robot(args, kinematic=True)
@@ -296,6 +299,7 @@ def _validate(args: argparse.Namespace, out: Console, target) -> int:
         **({"blocks": blocks} if len(blocks) > 1 or cmp["kind"] != "point" else {}),
         "worse_than_before": bool(worse),
         "frame": checked["frame"],
+        **({"before_model": checked["before_model"]} if "before_model" in checked else {}),
         "warnings": warnings,
         "read": report.to_dict(),
     }
@@ -303,14 +307,22 @@ def _validate(args: argparse.Namespace, out: Console, target) -> int:
     if args.json:
         print(json.dumps(res, indent=2))
     elif not args.quiet:
-        for b in blocks:
-            _print_comparison(b, f"{_block_title(b, 'validation')} of {args.data}, mm", out)
-        f = checked["frame"]
-        out.print(
-            f"Frame: --frame {f['rule']} ({f['meaning']}; the result's rule: --frame {f['result_rule']})",
-            highlight=False,
-        )
-        for w in warnings:
-            _warn(out, w)
-        out.print(f"Wrote {target / 'validation.json'}", highlight=False)
+        _print_validation(res, blocks, args, out, target)
     return EXIT_NOT_CONVERGED if any(b["verdict"] == "worse" for b in blocks) else EXIT_OK
+
+
+def _print_validation(res: dict[str, Any], blocks: list[dict], args: argparse.Namespace, out: Console, target) -> None:
+    """The console's validation: each block's comparison, the frame rule, a streamed result's before model."""
+    caption = "before: the nominal robot; after: the calibrated robot" if "before_model" in res else BEFORE_AFTER
+    for b in blocks:
+        _print_comparison(b, f"{_block_title(b, 'validation')} of {args.data}, mm", out, caption)
+    f = res["frame"]
+    out.print(
+        f"Frame: --frame {f['rule']} ({f['meaning']}; the result's rule: --frame {f['result_rule']})",
+        highlight=False,
+    )
+    if "before_model" in res:  # a streamed result's before model is the nominal robot
+        out.print(f"Streamed result: {res['before_model']}", highlight=False)
+    for w in res["warnings"]:
+        _warn(out, w)
+    out.print(f"Wrote {target / 'validation.json'}", highlight=False)

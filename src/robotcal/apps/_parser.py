@@ -404,7 +404,8 @@ def _add_validate(sub) -> None:
         description="Check DIR against its manifest, evaluate DIR/calibrated.yaml (after) and "
         "DIR/frames_only.yaml (before: nominal kinematics with fitted frames) on a measurement "
         "file, with 95 % intervals on the RMS and on the paired difference; warns when the "
-        "calibrated model is worse (exit 1 when significantly worse); writes validation.json.",
+        "calibrated model is worse (exit 1 when significantly worse); writes validation.json. A streamed "
+        "result (identify --chunk-poses) has no frames_only.yaml: its before model is the nominal robot.",
     )
     va.add_argument("--result", required=True, metavar="DIR", help="output folder of an earlier robotcal identify")
     _model_options(
@@ -432,7 +433,8 @@ def _add_report(sub) -> None:
         description="Read the result folder DIR (from robotcal identify, checked against its manifest) "
         "and write DIR/report.html: fitted quantities, accuracy with its intervals, "
         "parameters, identifiability, correlations, residuals, trajectory plots and the "
-        "accuracy map, with every warning. Images are embedded.",
+        "accuracy map, with every warning. Images are embedded. A streamed result's report (identify "
+        "--chunk-poses) shows what its folder holds and lists what a streamed fit does not compute.",
     )
     rp.add_argument("result", metavar="DIR", help="output folder of robotcal identify")
     _output_options(rp, "print the report's path as JSON", quiet="print nothing")

@@ -257,7 +257,7 @@ BEFORE_AFTER = "before: the nominal robot with its frames fitted; after: the cal
 _ROW_WORDS = {"point": "poses", "pose": "poses", "distance": "pairs", "plane": "contacts"}
 
 
-def _print_comparison(c: dict, title: str, out: Console) -> None:
+def _print_comparison(c: dict, title: str, out: Console, caption: str = BEFORE_AFTER) -> None:
     from robotcal.validation import NO_INTERVAL, VERDICTS, format_interval
 
     rows = []
@@ -266,13 +266,29 @@ def _print_comparison(c: dict, title: str, out: Console) -> None:
         rms = (figure(v["mean"]), figure(v["rms"]), format_interval(v.get("rms_ci95"), empty=NO_INTERVAL))
         rows.append((label, *rms, *(figure(v[k]) for k in ("std", "max", "p95"))))
     header = ("", "mean", "RMS", "RMS 95 % interval", "std", "max", "p95")
-    print_figures(out, title, header, rows, BEFORE_AFTER)
+    print_figures(out, title, header, rows, caption)
     d = c["difference_mm"]
     out.print(
         f"RMS after minus before: {d['rms']:+.4g} mm"
         + ("" if d["ci95"] is None else f", 95 % interval [{d['ci95'][0]:+.4g}, {d['ci95'][1]:+.4g}] mm")
         + f" (paired over the same {c['poses']} {_ROW_WORDS.get(c.get('kind', 'point'), 'poses')}): {VERDICTS.get(c['verdict'], c['verdict'])}",
         highlight=False,
+    )
+    if c.get("outliers"):  # the same figures without the rows no noise explains; the verdict above stays
+        out.print(outlier_line(c["outliers"], c["verdict"]), highlight=False)
+
+
+def outlier_line(o: dict, verdict: str) -> str:
+    """The console's line on a comparison's outliers: which rows, and the figures without them."""
+    from robotcal.validation import VERDICTS, format_interval
+
+    w = o["without"]
+    b, a, d = w["before_mm"]["rms"], w["after_mm"]["rms"], w["difference_mm"]
+    ci = "" if d["ci95"] is None else f", 95 % interval {format_interval(d['ci95'], '+.4g')} mm"
+    return (
+        f"Without the {len(o['rows'])} outlier row(s) {o['rows'][:20]} (error after above {o['limit_mm']:.3g} mm): "
+        f"RMS {b:.4g} mm before, {a:.4g} mm after, {d['rms']:+.4g} mm{ci}: {VERDICTS.get(w['verdict'], w['verdict'])}"
+        + ("" if w["verdict"] == verdict else "; the verdict on every row, above, is the result's")
     )
 
 

@@ -30,8 +30,19 @@ from robotcal.identification import measurement_type
 from robotcal.io import check_derived_file, folder_lock, write_text_atomic
 from robotcal.report._dynamics import dynamics_sections
 from robotcal.report._plots import deflection_figure
+from robotcal.report._streamed import render_streamed
 from robotcal.validation import NO_INTERVAL, VERDICTS, describe_noise, format_interval
-from robotcal.workflow import AccuracySummary, Bundle, CvPoint, ErrorComparison, Holdout, ResultSummary, read_bundle
+from robotcal.workflow import (
+    AccuracySummary,
+    Bundle,
+    CvPoint,
+    ErrorComparison,
+    Holdout,
+    Outliers,
+    ResultSummary,
+    StreamedResult,
+    read_result,
+)
 
 try:
     import matplotlib
@@ -193,6 +204,10 @@ def _accuracy(pos: np.ndarray, std: np.ndarray) -> str:
     return _png(fig)
 
 
+FRAMES = "before (frames fitted)"
+"""The label of the before model (the frames-only one); a streamed result's is the nominal robot."""
+
+
 def _labels(kind: str) -> tuple[str, str]:
     """The error a comparison table of a measurement kind shows, and what its rows are (the registry's
     ``error`` and ``row``; a point's for a kind not registered)."""
@@ -206,15 +221,15 @@ def _kind(c: ErrorComparison) -> str:
     return c.kind or "point"
 
 
-def _blocks(c: ErrorComparison, blocks: Sequence[ErrorComparison], what: str) -> list[str]:
-    """A comparison per measurement block (``blocks``), or ``c`` when there are none."""
+def _blocks(c: ErrorComparison, blocks: Sequence[ErrorComparison], what: str, before: str = FRAMES) -> list[str]:
+    """A comparison per measurement block (``blocks``), or ``c`` when there are none (``before``: its label)."""
     if not blocks:
-        return _comparison(c, what)
+        return _comparison(c, what, before)
     out = []
     for b in blocks:
         label, rows = _labels(_kind(b))
         out.append(f"<h3>{html.escape(label[: label.index(' [')].capitalize())} ({b.poses} {rows})</h3>")
-        out += _comparison(b, what.replace("poses", rows))
+        out += _comparison(b, what.replace("poses", rows), before)
     return out
 
 
@@ -225,7 +240,7 @@ def _counts(c: ErrorComparison, blocks: Sequence[ErrorComparison]) -> tuple[str,
     return (rows[0] if len(rows) == 1 else "data"), ", ".join(f"{b.poses} {r}" for b, r in zip(blocks, rows))
 
 
-def _comparison(c: ErrorComparison, what: str) -> list[str]:
+def _comparison(c: ErrorComparison, what: str, before: str = FRAMES) -> list[str]:
     """Tables of a before/after comparison with its intervals (held-out poses or validation data)."""
     rows = [
         [
@@ -233,7 +248,7 @@ def _comparison(c: ErrorComparison, what: str) -> list[str]:
             *(f"{x:.4g}" for x in (s.mean, s.rms, s.std, s.max, s.p95)),
             format_interval(s.rms_ci95, ".4g", NO_INTERVAL),
         ]
-        for label, s in (("before (frames fitted)", c.before), ("after calibration", c.after))
+        for label, s in ((before, c.before), ("after calibration", c.after))
     ]
     head = _labels(_kind(c))[0]
     out = [_table([head, "mean", "RMS", "std", "max", "95th percentile", "RMS 95 % interval"], rows)]
@@ -248,7 +263,24 @@ def _comparison(c: ErrorComparison, what: str) -> list[str]:
         + (f' <span class="muted">({html.escape(d.method)})</span>' if d.method else "")
         + "</p>"
     )
-    return out
+    return out + (_outliers(c.outliers, c.verdict) if c.outliers is not None else [])
+
+
+def _outliers(o: Outliers, verdict: str) -> list[str]:
+    """The rows of a comparison flagged as outliers, and its figures without them (the verdict stays the one on
+    every row)."""
+    w, d = o.without, o.without.difference
+    text = VERDICTS.get(w.verdict, w.verdict)
+    return [
+        f'<p class="warn">Outliers: rows {html.escape(str(list(o.rows[:20])))} of the data (error after calibration '
+        f"above {o.limit_mm:.3g} mm, the 99.9 % point of the noise) are counted in the figures and the verdict "
+        f"above. Without them ({w.poses} poses): RMS {w.before.rms:.4g} mm before, {w.after.rms:.4g} mm after, "
+        f"{d.rms:+.4g} mm"
+        + (f", 95 % interval {format_interval(d.ci95, '.4g')} mm" if d.ci95 else "")
+        + f": <b>{html.escape(text)}</b>"
+        + ("." if w.verdict == verdict else "; the verdict on every row, above, is the result's.")
+        + "</p>"
+    ]
 
 
 def render_report(bundle: Bundle) -> str:
@@ -299,7 +331,9 @@ def _validation(v: dict[str, Any]) -> list[str]:
             f"<p>Frame rule of the validation: <b>{html.escape(f['rule'])}</b> "
             f"(<code>--frame {html.escape(f['rule'])}</code>): {html.escape(f['meaning'])}.</p>"
         )
-    parts += _blocks(c, blocks, "validation poses")
+    if v.get("before_model"):  # a streamed result's: the nominal robot
+        parts.append(f"<p>Before: {html.escape(str(v['before_model']))}.</p>")
+    parts += _blocks(c, blocks, "validation poses", "before (nominal)" if v.get("before_model") else FRAMES)
     return parts + [f'<div class="warn">{html.escape(w)}</div>' for w in v.get("warnings", [])]
 
 
@@ -637,23 +671,27 @@ def _device_frame(s: ResultSummary) -> list[str]:
 
 
 def write_report(result_dir: str | Path) -> Path:
-    """Write ``result_dir/report.html`` from the result bundle there.
+    """Write ``result_dir/report.html`` from the result bundle there (or the streamed result,
+    :func:`robotcal.report._streamed.render_streamed`).
 
     Raises
     ------
     DataError
-        If the folder does not hold one complete result (see :func:`robotcal.workflow._bundle.read_bundle`).
+        If the folder does not hold one complete result (see :func:`robotcal.workflow.read_result`).
     robotcal.io._files.OutputError
         If the report cannot be written, or another run is writing the folder.
     """
     d = Path(result_dir)
-    read_bundle(d).validation()  # a folder that is no result is refused before a lock is taken
+    read_result(d).validation()  # a folder that is no result is refused before a lock is taken
     check_derived_file(d, "report.html")
     with folder_lock(d):
-        bundle = read_bundle(d)  # again, under the lock
+        bundle = read_result(d)  # again, under the lock
         check_derived_file(d, "report.html")
         try:
-            doc = render_report(bundle)
+            if isinstance(bundle, StreamedResult):
+                doc = render_streamed(bundle, _table, _fmt, _validation, _CSS)
+            else:
+                doc = render_report(bundle)
         except (KeyError, TypeError, ValueError, IndexError, AttributeError) as e:
             raise DataError(
                 f"{d / 'result.json'}: a field the report shows is malformed ({type(e).__name__}: "

@@ -17,11 +17,16 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         heldout_residuals,
         predicted_model_rms,
     )
+    from robotcal.validation._outliers import OUTLIER_LEVEL, outlier_comparison, outlier_rows, outlier_warning
     from robotcal.validation._plausible import Plausibility, check_extent, check_fit
 
 __getattr__, __dir__ = lazy_exports(__name__, __file__)
 
 __all__ = [
+    "OUTLIER_LEVEL",
+    "outlier_comparison",
+    "outlier_rows",
+    "outlier_warning",
     "Plausibility",
     "check_extent",
     "check_fit",

@@ -26,10 +26,12 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         CvPoint,
         ErrorComparison,
         Holdout,
+        Outliers,
         Poses,
         ResultSummary,
     )
     from robotcal.workflow._result import CalibrationResult, position_errors
+    from robotcal.workflow._streamed import NOT_COMPUTED, StreamedResult, read_result
     from robotcal.workflow._study_result import PoseStudy, StudyIncomplete, local_runner, pose_study, run_study
     from robotcal.workflow._tolerances import load_tolerances, tolerance_vector
     from robotcal.workflow._validate import frame_warning, validate, validation_blocks
@@ -62,6 +64,7 @@ __all__ = [
     "CalibrationResult",
     "ErrorComparison",
     "Holdout",
+    "Outliers",
     "Poses",
     "RESULT_FILES",
     "calibrate",
@@ -69,6 +72,9 @@ __all__ = [
     "position_errors",
     "ResultSummary",
     "read_bundle",
+    "read_result",
+    "StreamedResult",
+    "NOT_COMPUTED",
     "validate",
     "validation_blocks",
     "frame_warning",

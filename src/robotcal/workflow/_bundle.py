@@ -308,27 +308,33 @@ class Bundle:
         return self.models.get("frames_only.yaml") or load_model(self.folder / "frames_only.yaml")
 
     def validation(self) -> dict[str, Any] | None:
-        """``validation.json`` of this result, if one was written for it (else None).
+        """``validation.json`` of this result, if one was written for it (else None): :func:`read_validation`."""
+        return read_validation(self.folder, self.result_id)
 
-        Raises
-        ------
-        DataError
-            A ``validation.json`` that is not a regular file, too large, not JSON, or not a
-            validation (naming the file); one of another result is ignored (None).
-        """
-        p = self.folder / "validation.json"
-        raw = read_member(self.folder, "validation.json", current_limits().max_data_bytes, "validation file")
-        if raw is None:
-            return None
-        doc = strict_json(raw, p)
-        if not isinstance(doc, dict) or not isinstance(doc.get("result_sha256"), str):
-            raise DataError(f'{p}: not a robotcal validation (no "result_sha256")')
-        if doc["result_sha256"] != self.result_id:
-            return None
-        for key, kind in (("poses", int), ("before_mm", dict), ("after_mm", dict), ("verdict", str)):
-            if not isinstance(doc.get(key), kind) or isinstance(doc.get(key), bool):
-                raise DataError(f"{p}: field {key!r} is missing or not {_TYPE_WORDS.get(kind, kind.__name__)}")
-        return doc
+
+def read_validation(folder: Path, result_id: str) -> dict[str, Any] | None:
+    """``folder/validation.json`` when it was written for the result whose ``result.json`` has SHA-256
+    ``result_id`` (else None).
+
+    Raises
+    ------
+    DataError
+        A ``validation.json`` that is not a regular file, too large, not JSON, or not a
+        validation (naming the file); one of another result is ignored (None).
+    """
+    p = folder / "validation.json"
+    raw = read_member(folder, "validation.json", current_limits().max_data_bytes, "validation file")
+    if raw is None:
+        return None
+    doc = strict_json(raw, p)
+    if not isinstance(doc, dict) or not isinstance(doc.get("result_sha256"), str):
+        raise DataError(f'{p}: not a robotcal validation (no "result_sha256")')
+    if doc["result_sha256"] != result_id:
+        return None
+    for key, kind in (("poses", int), ("before_mm", dict), ("after_mm", dict), ("verdict", str)):
+        if not isinstance(doc.get(key), kind) or isinstance(doc.get(key), bool):
+            raise DataError(f"{p}: field {key!r} is missing or not {_TYPE_WORDS.get(kind, kind.__name__)}")
+    return doc
 
 
 _TYPE_WORDS = {str: "a string", int: "an integer", dict: "an object", list: "a list", float: "a number"}
@@ -403,11 +409,32 @@ def read_bundle(folder: str | Path) -> Bundle:
     ------
     DataError
         No folder, no manifest, or files that do not match it (see
-        :func:`robotcal.io._files.verify_folder`), or a manifest without the bundle's files.
+        :func:`robotcal.io._files.verify_folder`), or a manifest without the bundle's files (a
+        streamed result's folder, :func:`robotcal.workflow.read_result`, is named as one).
     """
     folder = Path(folder)
-    manifest, contents = read_folder(folder)
+    return bundle_of(folder, *read_folder(folder))
+
+
+def streamed_document(folder: Path, contents: dict[str, bytes]) -> dict[str, Any] | None:
+    """``result.json`` of a streamed result (``robotcal identify --chunk-poses``, its ``streamed`` object) among
+    a folder's checked ``contents``; None for any other folder."""
+    raw = contents.get("result.json")
+    if raw is None or b'"streamed"' not in raw:  # no need to parse the document of a full result
+        return None
+    doc = strict_json(raw, folder / "result.json")
+    return doc if isinstance(doc, dict) and isinstance(doc.get("streamed"), dict) else None
+
+
+def bundle_of(folder: Path, manifest: dict[str, Any], contents: dict[str, bytes]) -> Bundle:
+    """The :class:`Bundle` of a folder's checked ``manifest`` and file ``contents`` (:func:`read_bundle`)."""
     missing = [f for f in RESULT_FILES if f not in manifest["files"] and f not in OPTIONAL_FILES]
+    if missing and streamed_document(folder, contents) is not None:
+        raise DataError(
+            f"{folder}: a streamed result (robotcal identify --chunk-poses) holds result.json and calibrated.yaml, "
+            f"not {', '.join(missing)}, which read_bundle() (and robotcal compensate) needs: calibrate without --chunk-poses for them (robotcal "
+            "validate and robotcal report read a streamed result as it is)"
+        )
     if missing:
         raise DataError(f"{folder}: the manifest does not list {', '.join(missing)}: not a robotcal identify result")
     # the bytes that matched the manifest, not the files read again

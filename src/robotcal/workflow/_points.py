@@ -8,7 +8,6 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
-import scipy.special
 from numpy.typing import NDArray
 
 from robotcal.core import DataError, IdentifiabilityError, generator
@@ -16,7 +15,13 @@ from robotcal.identification import IdentificationResult, Registration, identify
 from robotcal.measure import Measurements
 from robotcal.model import RobotModel
 from robotcal.params import ParameterSpace, select_names
-from robotcal.validation import compare_errors, comparison_warnings, error_stats
+from robotcal.validation import (
+    compare_errors,
+    comparison_warnings,
+    error_stats,
+    outlier_comparison,
+    outlier_warning,
+)
 from robotcal.workflow._auto import _auto, _folds, _is_auto
 from robotcal.workflow._frame import (
     _fallback,
@@ -75,9 +80,9 @@ def _calibrate_points(
         )
     else:
         hold, errors = _holdout(data, split, start, before, result, holdout, seed)
-    warnings += _held_out_outliers(result, errors[1], np.arange(len(data)) if folds else split.held_idx, data)
-    warnings += [NO_HOLDOUT] if hold["method"] == "none" else comparison_warnings(hold, "held-out poses")
     rows = np.arange(len(data)) if folds else split.held_idx
+    warnings += _held_out_outliers(hold, errors, rows, split.groups[rows], result, data, seed)
+    warnings += [NO_HOLDOUT] if hold["method"] == "none" else comparison_warnings(hold, "held-out poses")
     rule = _frame_report(start, data.subset(rows), split.groups[rows], errors[0], held, known, register_frames, seed)
     rule["check"] = _known_frame_check(start, fit, result, opts) if known else None
     warnings += _frame_warnings(rule)
@@ -210,33 +215,28 @@ def _fit_warnings(result: IdentificationResult, data: Measurements, fit_idx: NDA
 
 
 def _held_out_outliers(
-    result: IdentificationResult, after: NDArray[np.float64], rows: NDArray[np.intp], data: Measurements
+    hold: dict[str, Any],
+    errors: tuple[NDArray[np.float64], NDArray[np.float64]],
+    rows: NDArray[np.intp],
+    groups: NDArray[np.intp],
+    result: IdentificationResult,
+    data: Measurements,
+    seed: int,
 ) -> list[str]:
-    """A warning naming the held-out rows whose error after calibration (``after``, (N, 3), m) no noise of the
-    fit explains: above the 99.9 % point of a clean residual's norm, the rule that flags the fit's own outliers,
-    with the noise the median fit residual or the median held-out error implies (the larger). They weigh in the held-out figures as they are."""
-    fit_norms = np.linalg.norm(result.residuals[:, :3], axis=1)
-    if not len(after) or not len(fit_norms):
+    """Name the held-out rows (``rows`` of the data) whose error after calibration no noise of the fit explains
+    (:func:`robotcal.validation.outlier_comparison`, the rule that flags the fit's own outliers), and put the
+    comparison without them in ``hold["outliers"]``; the figures and the verdict stay those of every row."""
+    if hold["method"] == "none":
         return []
-    # the noise per axis from a median error norm (the chi distribution of 3 degrees of freedom): the fit's
-    # residuals', or the held-out errors' when larger (they carry the parameters' errors; the fit's do not)
-    norms = np.linalg.norm(after, axis=1)
-    scale = max(float(np.median(fit_norms)), float(np.median(norms))) / np.sqrt(
-        2.0 * scipy.special.gammaincinv(1.5, 0.5)
-    )
-    limit = np.sqrt(2.0 * scipy.special.gammaincinv(1.5, 0.999)) * scale
-    flagged = rows[norms > limit] if scale > 0 else rows[:0]
-    if not len(flagged):
+    o = outlier_comparison(*errors, groups, fit_residuals=result.residuals[:, :3], rows=rows, seed=seed)
+    if o is None:
         return []
+    hold["outliers"] = o
     lines = data.meta.get("rows") if isinstance(data.meta, dict) else None
     where = ""
     if isinstance(lines, list) and len(lines) == len(data):
-        where = f" (lines {[int(lines[i]) for i in flagged[:20]]} of {data.meta.get('source', 'the file')})"
-    return [
-        f"{len(flagged)} held-out row(s) look like outliers: rows {flagged[:20].tolist()} of the data{where}, "
-        f"error after calibration above {limit * 1e3:.3g} mm (the 99.9 % point of the noise); they are "
-        "counted in the held-out figures as they are"
-    ]
+        where = f" (lines {[int(lines[i]) for i in o['rows'][:20]]} of {data.meta.get('source', 'the file')})"
+    return outlier_warning(hold, "held-out poses", "held-out row(s)", where)
 
 
 def _outliers_named(result: IdentificationResult, rows: NDArray[np.intp], what: str, where: str) -> list[str]:

@@ -122,6 +122,10 @@ class ErrorComparison:
     nominal : str or None
         Of the frames-only model against the nominal one: how the nominal model was placed
         (``registered``, ``as given``).
+    outliers : Outliers or None
+        The rows whose error no noise explains, and the same comparison without them
+        (:func:`robotcal.validation.outlier_comparison`); None when none was flagged. The verdict
+        above is the one on every row.
     """
 
     count: int
@@ -133,6 +137,7 @@ class ErrorComparison:
     confidence: float = 0.95
     kind: str | None = None
     nominal: str | None = None
+    outliers: Outliers | None = None
 
     @classmethod
     def from_dict(cls, d: Doc) -> ErrorComparison:
@@ -146,19 +151,50 @@ class ErrorComparison:
             confidence=d.get("confidence", 0.95),
             kind=d.get("kind"),
             nominal=d.get("nominal"),
+            outliers=Outliers.from_dict(d["outliers"]) if d.get("outliers") else None,
         )
 
     def to_dict(self) -> dict[str, Any]:
         labels = {k: v for k, v in (("kind", self.kind), ("nominal", self.nominal)) if v is not None}
-        return labels | {
-            "count": self.count,
-            "poses": self.poses,
-            "before_mm": self.before.to_dict(),
-            "after_mm": self.after.to_dict(),
-            "confidence": self.confidence,
-            "difference_mm": self.difference.to_dict(),
-            "verdict": self.verdict,
-        }
+        return (
+            labels
+            | {
+                "count": self.count,
+                "poses": self.poses,
+                "before_mm": self.before.to_dict(),
+                "after_mm": self.after.to_dict(),
+                "confidence": self.confidence,
+                "difference_mm": self.difference.to_dict(),
+                "verdict": self.verdict,
+            }
+            | ({"outliers": self.outliers.to_dict()} if self.outliers is not None else {})
+        )
+
+
+@dataclass(frozen=True, kw_only=True)
+class Outliers:
+    """Held-out rows flagged as outliers, and the comparison without them (``outliers`` of a comparison).
+
+    Attributes
+    ----------
+    rows : tuple of int
+        The data's rows flagged.
+    limit_mm : float
+        The error norm after calibration above which a row is flagged, mm (the 99.9 % point of the noise).
+    without : ErrorComparison
+        The same figures, intervals and verdict on the other rows.
+    """
+
+    rows: tuple[int, ...]
+    limit_mm: float
+    without: ErrorComparison
+
+    @classmethod
+    def from_dict(cls, d: Doc) -> Outliers:
+        return cls(rows=tuple(d["rows"]), limit_mm=d["limit_mm"], without=ErrorComparison.from_dict(d["without"]))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"rows": list(self.rows), "limit_mm": self.limit_mm, "without": self.without.to_dict()}
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -17,9 +17,16 @@ from robotcal.identification import measurement_model, measurement_type, registe
 from robotcal.kinematics import forward_kinematics
 from robotcal.measure import Measurements
 from robotcal.model import RobotModel
-from robotcal.validation import RESOLUTION_M, compare_errors, comparison_warnings
+from robotcal.validation import (
+    RESOLUTION_M,
+    compare_errors,
+    comparison_warnings,
+    outlier_comparison,
+    outlier_warning,
+)
 from robotcal.workflow._bundle import Bundle
 from robotcal.workflow._frame import FRAME_RULES
+from robotcal.workflow._streamed import BEFORE_NOMINAL, StreamedResult
 
 
 def _rows_word(kind: str) -> str:
@@ -34,13 +41,15 @@ def _seen(quantity: str) -> str:
     return f"{mtype.label}s" if mtype is not None else quantity
 
 
-def validate(bundle: Bundle, data: Any, frame: str | None = None) -> dict[str, Any]:
+def validate(bundle: Bundle | StreamedResult, data: Any, frame: str | None = None) -> dict[str, Any]:
     """Compare a result's calibrated and frames-only models on other measurements.
 
     Parameters
     ----------
-    bundle : Bundle
-        A result folder, :func:`~robotcal.workflow.read_bundle`.
+    bundle : Bundle or StreamedResult
+        A result folder, :func:`~robotcal.workflow.read_result` (or ``read_bundle``). A streamed
+        result (``identify --chunk-poses``) has no frames-only model: its before model is the
+        nominal robot, and its frame rule ``"known"`` (the data were in the base frame).
     data : Measurements, DistanceData, PlaneContacts or a list of them
         The validation data (``read_measurements(path, bundle.calibrated)``).
     frame : {'fit', 'known'}, optional
@@ -60,9 +69,10 @@ def validate(bundle: Bundle, data: Any, frame: str | None = None) -> dict[str, A
         :func:`~robotcal.validation.compare_errors`, in mm); ``worse_than_before``: True when
         the calibrated model is above the frames-only one by more than rounding in a block;
         ``frame``: the rule used (``rule``, ``result_rule``, ``meaning``); ``warnings``: what the
-        comparisons call for.
+        comparisons call for; for a streamed result, ``before_model``: what the before model is.
     """
-    quantities = list(bundle.summary.quantities)
+    streamed = isinstance(bundle, StreamedResult)
+    quantities = list(bundle.quantities if isinstance(bundle, StreamedResult) else bundle.summary.quantities)
     rule = validation_frame(bundle, frame)
     framed = "position" in quantities and rule["result_rule"] == "fit"  # the models hold a fitted device frame
     if rule["rule"] == "known" and framed:
@@ -76,15 +86,17 @@ def validate(bundle: Bundle, data: Any, frame: str | None = None) -> dict[str, A
     register_frame = rule["rule"] == "fit" and not framed
     blocks = validation_blocks(before, calibrated, data, register_frame=register_frame)
     warnings: list[str] = []
-    for b in blocks:
+    for b, block in zip(blocks, _blocks(data)):
         what = f"validation {_rows_word(b['kind'])}" if len(blocks) > 1 or b["kind"] != "point" else "validation poses"
         warnings += comparison_warnings(b, what, "; are they from the same robot, tool and device set-up?")
+        warnings += outlier_warning(b, what, f"validation {_rows_word(b['kind'])}", _lines(block, b))
     if register_frame:
         warnings += frame_warning(quantities, blocks) or _registered_warning(blocks)
         points = [p for b in _blocks(data) if (p := measurement_model(before, b).points) is not None]
         warnings += [w for p in points for w in spread_warning(calibrated, p)]
     worse = any(b["difference_mm"]["rms"] * 1e-3 > RESOLUTION_M for b in blocks)
-    return {"blocks": blocks, "worse_than_before": bool(worse), "frame": rule, "warnings": warnings}
+    out = {"blocks": blocks, "worse_than_before": bool(worse), "frame": rule, "warnings": warnings}
+    return out | ({"before_model": BEFORE_NOMINAL} if streamed else {})
 
 
 VALIDATION_FRAMES = {
@@ -93,9 +105,12 @@ VALIDATION_FRAMES = {
 }
 
 
-def validation_frame(bundle: Bundle, frame: str | None) -> dict[str, Any]:
+def validation_frame(bundle: Bundle | StreamedResult, frame: str | None) -> dict[str, Any]:
     """The frame rule of a validation: ``frame`` (default: the result's), checked, with its meaning."""
-    result_rule = bundle.summary.frame.rule if bundle.summary.frame is not None else "fit"
+    if isinstance(bundle, StreamedResult):
+        result_rule = "known"  # a streamed fit takes the data to be in the robot's base frame
+    else:
+        result_rule = bundle.summary.frame.rule if bundle.summary.frame is not None else "fit"
     rule = result_rule if frame is None else frame
     if rule not in FRAME_RULES:
         raise DataError(f"frame= must be 'fit' or 'known', got {rule!r}")
@@ -121,7 +136,10 @@ def validation_blocks(
         seen = [before, calibrated]
         if register_frame and points is not None:
             seen = [register(r, points, tool_point=False).apply(r) for r in seen]
-        out.append({"kind": type_kind(m), **compare_errors(m.check(seen[0]), m.check(seen[1]), m.groups(), seed=0)})
+        errors = (m.check(seen[0]), m.check(seen[1]))
+        c = {"kind": type_kind(m), **compare_errors(*errors, m.groups(), seed=0)}
+        outliers = outlier_comparison(*errors, m.groups(), seed=0)  # beside the figures of every row
+        out.append(c | ({"outliers": outliers} if outliers is not None else {}))
     return out
 
 
@@ -179,6 +197,14 @@ def spread_warning(model: RobotModel, points: Measurements) -> list[str]:
         f"{workspace * 1e3:.3g} mm for the arm's workspace: a device frame registered on so small a cluster "
         "absorbs most of any calibration error, so these figures say little; measure points across the workspace"
     ]
+
+
+def _lines(block: Any, c: dict[str, Any]) -> str:
+    """The file lines of a comparison's outlier rows, for a warning (empty when the block does not know them)."""
+    lines = block.meta.get("rows") if isinstance(getattr(block, "meta", None), dict) else None
+    if not c.get("outliers") or not isinstance(lines, list) or len(lines) <= max(c["outliers"]["rows"]):
+        return ""
+    return f" (lines {[int(lines[i]) for i in c['outliers']['rows'][:20]]} of {block.meta.get('source', 'the file')})"
 
 
 def _blocks(data: Any) -> list[Any]:
