@@ -456,8 +456,7 @@ def study(
         measured_points, truth = _grown(_points(model, sim, points, seed), truth, drift, chosen)
         blocks.append(_noisy(_in_device_frame(measured_points, points), noise, noise_seed))
     measured, setup = _sets(model, sim, chosen, sets, noise, noise_seed, seed)
-    if marker is not None:  # folded into the truth's tool point: its file says so (robotcal.simulation.truth_marker)
-        setup["marker_m"] = [float(v) for v in np.asarray(marker, dtype=float)]
+    setup |= {} if marker is None else {"marker_m": [float(v) for v in np.asarray(marker, dtype=float)]}  # truth_marker
     seeds = {"date": date or _now(), "seed": seed, "error_seed": error_seed, "noise_seed": noise_seed}
     meta = _meta(chosen, points, noise, seeds) | _payload(truth)
     return Study(model=model, truth=truth, blocks=(*blocks, *measured), setup=setup, meta=meta, device=points.device)
