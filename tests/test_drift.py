@@ -292,6 +292,30 @@ def test_with_noise_the_rate_is_reported_with_a_std_that_covers_the_truth():
     assert c.holdout.comparison.after.rms < 0.1 * c.holdout.comparison.before.rms
 
 
+@pytest.mark.study
+def test_the_rates_standard_errors_cover_the_truth_in_the_guides_set_up():
+    """60 seeded fits of the UR5e's a2_rate (5 um/K over a 20-30 degC warm-up) in the guide's set-up: 40 random
+    poses simulated in MuJoCo, 1 mm / 1 mrad as-built errors, a device 3 m away, a 0.1 m marker, 0.05 mm noise,
+    calibrate (a quarter held out, the estimated prior) with --params all,drift. Their 95 % intervals cover the
+    truth within binomial noise (bench/drift_coverage.py: 91-97 % over 100-fit runs of several arms)."""
+    from robotcal.simulation import DriftPlan, Noise, PointPlan, study
+    from robotcal.workflow import calibrate
+
+    ur5e = load_builtin("ur5e")
+    model = ur5e.with_family(Drift(lengths=("a2",)))
+    z = []
+    for seed in range(60):
+        s = study(ur5e, points=PointPlan(random=40, device_frame=(3.0, 0.0, 1.0, 0.0, 0.0, np.pi)), seed=seed,
+                  errors=(1e-3, 1e-3), noise=Noise(position=5e-5), marker=(0.0, 0.0, 0.1), date="2026-01-01",
+                  drift=DriftPlan(rates={"a2": 5e-6}))  # fmt: skip
+        r = calibrate(model, s.data, ["all", "drift"], seed=seed).result
+        i = r.names.index("a2_rate")
+        z.append((r.identified[i] - 5e-6) / r.std[i])
+    z = np.array(z)
+    assert np.sum(np.abs(z) > 1.96) <= 9, z  # at most 9 misses in 60 (more: p < 0.001 if the intervals are honest)
+    assert abs(np.mean(z)) < 0.4 and 0.75 < np.std(z, ddof=1) < 1.35, z
+
+
 # --------------------------------------------------------------------------- the command line
 
 
