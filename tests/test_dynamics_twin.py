@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from robotcal.apps.cli import main
+from robotcal.core import RobotcalWarning
 from robotcal.identification._physical import MARGIN, _link_params, _log_cholesky
 from robotcal.io import load_builtin
 from robotcal.model import Inertial, inertial_parameters, mass_properties, standard_parameters, with_dynamics
@@ -173,3 +174,39 @@ def test_same_seed_same_result_and_another_seed_another_twin(case):
     other = simulated_dynamics(load_builtin("ur5e"), seed=2, plan=PLAN)
     a, b = (c.validation["viscous_nm_s_per_rad"]["truth"] for c in (case, other))
     assert a != b
+
+
+@pytest.fixture(scope="module")
+def coupled():
+    C = np.eye(6)
+    C[5, 4] = 0.5  # motor 6 also turns 0.5 times joint 5: a coupled wrist
+    plan = replace(PLAN, coupling=tuple(map(tuple, C)))
+    return simulated_dynamics(load_builtin("ur5e"), seed=1, plan=plan, physical=True)
+
+
+@pytest.mark.slow  # about 5 s of CPU: the --simulate case with a coupled motor, a MuJoCo fixed tendon
+def test_a_coupled_motor_twin_is_identified_and_its_mjcf_tendon_reproduces_the_held_out_torques(coupled):
+    from robotcal.io import mjcf_string, motor_tendons
+
+    c = coupled.calibration
+    assert c.model.family("motor").values == ()  # the estimator's motor terms start at 0
+    truth = coupled.validation["motor_terms"]["truth"]
+    assert set(truth) == {"Iam6", "fvm6", "fcm6"} and min(truth.values()) > 0
+    assert {"Iam6", "fvm6", "fcm6"} <= set(c.result.identifiability.base)
+    for key in ("calibrated", "physical", "resimulated"):  # the re-simulated MJCF has the identified tendon
+        assert np.all(np.array(coupled.errors[key]["torque_rms"]) <= 1.5 * SIGMA), (key, coupled.errors[key])
+    got = coupled.validation["motor_terms"]["identified"]
+    assert abs(got["fvm6"] - truth["fvm6"]) <= 0.25 * truth["fvm6"], got
+    (tendon,) = motor_tendons(coupled.physical.model)
+    assert tendon["joints"] == [("wrist_2", 0.5), ("wrist_3", 1.0)]
+    ph = coupled.physical.model.family("motor")
+    assert tendon["armature"] == ph.value("Iam6") >= 0 and tendon["damping"] == ph.value("fvm6") >= 0
+    with pytest.warns(RobotcalWarning, match="no constant joint torque: the offset"):  # fo: no MJCF element
+        assert f'armature="{ph.value("Iam6")!r}"' in mjcf_string(coupled.physical.model)
+    assert coupled.to_dict()["plan"]["coupling"][5] == [0.0, 0.0, 0.0, 0.0, 0.5, 1.0]
+
+
+def test_dynamics_simulate_names_a_bad_coupling(capsys):
+    assert main(["dynamics", "--model", "ur5e", "--simulate", "--coupling", "7,5=0.5", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "--coupling: '7,5=0.5' is not M,J=C with motor and joint in 1..6" in err and "Traceback" not in err

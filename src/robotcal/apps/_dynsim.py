@@ -33,8 +33,9 @@ SIMULATE_DECIMATE = 25
 """``--decimate`` with ``--simulate`` when it is left at 1: the 1 kHz logs are fitted at 40 Hz, twice the 10 Hz
 cut-off (:class:`robotcal.workflow.DynamicsPlan`)."""
 
-_LOG_ONLY = ("effort_data", "sample_time", "time_tolerance", "log_angle_unit", "ratios", "coupling", "gains",
+_LOG_ONLY = ("effort_data", "sample_time", "time_tolerance", "log_angle_unit", "ratios", "gains",
              "signs", "offsets", "exclude", "trim", "rest_velocity")  # fmt: skip
+"""Log options --simulate refuses; ``--coupling`` gives the twin a coupled motor (its tendon in MuJoCo)."""
 
 
 def simulate_options(p: argparse.ArgumentParser) -> None:
@@ -50,7 +51,8 @@ def simulate_options(p: argparse.ArgumentParser) -> None:
     )
 
 
-def _plan(args: argparse.Namespace) -> Any:
+def _plan(args: argparse.Namespace, model: Any) -> Any:
+    from robotcal.apps._torquesim import _coupling
     from robotcal.workflow import DynamicsPlan
 
     given = [f"--{k.replace('_', '-')}" for k in _LOG_ONLY if getattr(args, k, None) is not None]
@@ -65,8 +67,10 @@ def _plan(args: argparse.Namespace) -> Any:
     if args.evaluations < 0 or args.harmonics < 2:
         raise DataError(f"--evaluations must be >= 0 and --harmonics >= 2, got {args.evaluations}, {args.harmonics}")
     decimate = SIMULATE_DECIMATE if args.decimate == 1 else args.decimate
+    C = _coupling(args.coupling, model.n_joints)
     return DynamicsPlan(duration=args.duration, harmonics=args.harmonics, noise=args.noise, cutoff=args.cutoff,
-                        decimate=decimate, design_evaluations=args.evaluations)  # fmt: skip
+                        decimate=decimate, design_evaluations=args.evaluations,
+                        coupling=None if C is None else tuple(map(tuple, C.tolist())))  # fmt: skip
 
 
 def simulated(args: argparse.Namespace, out: Console) -> int:
@@ -74,8 +78,8 @@ def simulated(args: argparse.Namespace, out: Console) -> int:
     from robotcal.apps._progress import activity
     from robotcal.workflow import simulated_dynamics
 
-    plan = _plan(args)
     model = _robot(args)
+    plan = _plan(args, model)
     if args.out is not None:
         _check_out(args.out, args.force)
     with activity(out, f"simulating and identifying the dynamics of {model.name}'s twin", **_shown(args)):
@@ -138,6 +142,9 @@ def _print(out: Console, case: Any, folder: str | None, summary: dict[str, Any])
             f"{ph.regularisation:g}, {ph.to_dict()['prior_rule']}",
             highlight=False,
         )
+    for name, t in _tendons(case):
+        out.print(f"Coupled motor {name} turns {', '.join(t)}: its rotor inertia and friction were identified at its "
+                  "speed (the motor family) and are the MJCF's fixed tendon", highlight=False)  # fmt: skip
     v = case.validation
     fv = v["viscous_nm_s_per_rad"]
     out.print(
@@ -148,6 +155,10 @@ def _print(out: Console, case: Any, folder: str | None, summary: dict[str, Any])
         + " N m s/rad",
         highlight=False,
     )
+    if "motor_terms" in v:
+        mt = v["motor_terms"]
+        out.print("Motor terms, truth / identified: " + ", ".join(f"{k} {a:.3g} / {mt['identified'][k]:.3g}"
+                  for k, a in mt["truth"].items()), highlight=False)  # fmt: skip
     b = v["base_parameters"]
     out.print(
         f"Base parameters against the truth's combinations: {100 * b['within_2_std']:.3g} % within 2 standard errors "
@@ -160,6 +171,13 @@ def _print(out: Console, case: Any, folder: str | None, summary: dict[str, Any])
         out.print(f"Wrote {folder}: " + ", ".join(summary.get("files", []) + ["manifest.json"]), highlight=False)
 
 
+def _tendons(case: Any) -> list[tuple[str, list[str]]]:
+    """The identified robot's coupled motors and the joints each turns."""
+    from robotcal.io import motor_tendons
+
+    return [(t["name"], [j for j, _ in t["joints"]]) for t in motor_tendons(case.calibration.calibrated)]
+
+
 def write_dynamics_report(folder: str, summary: dict[str, Any]) -> None:
     """``report.html`` of the result folder (its dynamics sections: torques, residual spectrum, base parameters)."""
     from robotcal.report import write_report
@@ -170,12 +188,18 @@ def write_dynamics_report(folder: str, summary: dict[str, Any]) -> None:
 
 def physical_xml(model: Any) -> tuple[str | None, list[str], list[str]]:
     """The physically consistent robot's MJCF (compiled by MuJoCo as a check), the files it gives and the notes."""
-    from robotcal.core import MissingExtraError
+    import warnings
 
+    from robotcal.core import MissingExtraError, RobotcalWarning
+    from robotcal.io import format_losses
+
+    lost = [f"physical.xml: {x}; physical.yaml keeps them" for x in format_losses(model, "MJCF")]
     try:
         from robotcal.workflow import simulable_xml
 
-        return simulable_xml(model), ["physical.yaml", "physical.xml"], []
+        with warnings.catch_warnings():  # what it cannot hold is in the notes
+            warnings.simplefilter("ignore", RobotcalWarning)
+            return simulable_xml(model), ["physical.yaml", "physical.xml"], lost
     except (ImportError, MissingExtraError, ValueError) as e:  # no MuJoCo, or MuJoCo refuses the model
         why = " ".join(str(e).split())
         return None, ["physical.yaml"], [f"physical.xml is not written: MuJoCo says {why!r}"]

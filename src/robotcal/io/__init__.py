@@ -22,6 +22,11 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         read_measurements,
         write_csv,
     )
+    from robotcal.io._drive_terms import (
+        format_losses,
+        motor_tendons,
+        nonnegative_drive,
+    )
     from robotcal.io._files import (
         OutputError,
         check_derived_file,
@@ -110,6 +115,9 @@ __all__ = [
     "write_trajectory",
     "strict_json",
     "gains_listed",
+    "format_losses",
+    "nonnegative_drive",
+    "motor_tendons",
     "model_from_bytes",
     "read_member",
     "npz_arrays",

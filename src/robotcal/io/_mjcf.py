@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from robotcal.core import MissingExtraError, ModelError, RobotcalNote, RobotcalWarning
+from robotcal.io._drive_terms import nonnegative_drive, warn_losses
 from robotcal.io._inertia import KEPT, InertiaRule, checked_inertia, inertia_rule
 from robotcal.io._mjcf_writer import mjcf_xml, rigid_where_negative
 from robotcal.io._urdf import MAX_LENGTH, UNLIMITED
@@ -41,10 +42,13 @@ def mjcf_string(model: RobotModel) -> str:
 
     MJCF has no encoder gain: non-zero ones give a :class:`~robotcal.core._errors.RobotcalWarning`
     naming the joints (the simulator applies them to its readings and commands, outside the MJCF).
-    An identified compliance below 0 has no spring: that joint is written rigid, with a warning.
+    An identified compliance below 0 has no spring: that joint is written rigid, with a warning. The joints'
+    friction and armature and the coupled motors' tendons are written as :mod:`robotcal.io._drive_terms`
+    says; one warning names what is left out (the offsets ``fo``) or written as 0 (a negative drive term).
     """
     warn_gains(model, "MJCF")
-    return mjcf_xml(rigid_where_negative(model))
+    warn_losses(model, "MJCF")
+    return mjcf_xml(nonnegative_drive(rigid_where_negative(model)))
 
 
 def _pose(pos: np.ndarray, quat: np.ndarray) -> np.ndarray:

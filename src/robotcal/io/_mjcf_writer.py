@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robotcal.core import MissingExtraError, RobotcalWarning, SimulationError
+from robotcal.io._drive_terms import motor_tendons
 from robotcal.kinematics import Compliance, row_at_zero
 from robotcal.model import Inertial, Joint, RobotModel, joint_friction
 
@@ -245,6 +246,22 @@ def _add_servos(spec: mujoco.MjSpec, model: RobotModel, servo: ServoSettings) ->
             eq.data, eq.solimp = data, imp
 
 
+def _add_motor_tendons(spec: mujoco.MjSpec, model: RobotModel) -> None:
+    """A fixed tendon ``motor{m}`` per coupled motor of the motor family: its length ``sum_j C[m, j] q_j`` is the
+    motor's angle (joint-side), and its ``armature``, ``damping`` and ``frictionloss`` are ``Iam``, ``fvm``, ``fcm``
+    (:func:`robotcal.io._drive_terms.motor_tendons`), which MuJoCo applies through C^T as the motor family does."""
+    for t in motor_tendons(model):
+        if t["armature"] < 0:
+            raise SimulationError(
+                f"model {model.name!r}: tendon {t['name']!r}: rotor inertia {t['armature']:.4g} < 0 (MuJoCo refuses a "
+                "negative tendon armature; mjcf_string writes it as 0)"
+            )
+        tendon = spec.add_tendon(name=t["name"], armature=t["armature"], frictionloss=t["frictionloss"])
+        tendon.damping = [t["damping"], 0.0, 0.0]
+        for name, coef in t["joints"]:
+            tendon.wrap_joint(name, coef)
+
+
 def _kept(model: RobotModel) -> dict[str, float]:
     """The inertia family's values kept for links whose parameters are no rigid body's (empty without)."""
     return next((dict(f.values) for f in model.families if f.kind == "inertia"), {})
@@ -301,6 +318,7 @@ def build_spec(
         body = _add_link(body, i, j, servo, k, None if drive is None else drive[i - 1])
     _add_sites(body, model)
     _add_servos(spec, model, servo)
+    _add_motor_tendons(spec, model)
     return spec
 
 
@@ -346,6 +364,17 @@ def _body_xml(parent: ET.Element, b: Any) -> None:
         _body_xml(el, child)
 
 
+def _tendons_xml(root: ET.Element, spec: mujoco.MjSpec) -> None:
+    """The coupled motors' fixed tendons: their joints' coefficients, armature, damping and frictionloss."""
+    if spec.tendons:
+        el = ET.SubElement(root, "tendon")
+        for t in spec.tendons:
+            attrs = {"name": t.name, "armature": _num(t.armature), "damping": _num(t.damping[0])}
+            fixed = ET.SubElement(el, "fixed", attrs, frictionloss=_num(t.frictionloss))
+            for w in t.path:
+                ET.SubElement(fixed, "joint", joint=w.target.name, coef=_num(w.coef))
+
+
 def _actuators_xml(root: ET.Element, spec: mujoco.MjSpec) -> None:
     """The position servos (``biasprm[2]`` > 0 is a damping ratio) and the joint equalities."""
     if spec.actuators:
@@ -389,6 +418,7 @@ def spec_xml(spec: mujoco.MjSpec) -> str:
     world = ET.SubElement(root, "worldbody")
     for b in spec.worldbody.bodies:
         _body_xml(world, b)
+    _tendons_xml(root, spec)
     _actuators_xml(root, spec)
     ET.indent(root)
     return ET.tostring(root, encoding="unicode") + "\n"

@@ -24,6 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from robotcal.core import NUMBER, ModelError, RobotcalNote, matrix_to_rpy, xyz_rpy_to_matrix
+from robotcal.io._drive_terms import warn_losses
 from robotcal.io._inertia import KEPT, InertiaRule, checked_inertia, inertia_rule
 from robotcal.io._xml import (  # noqa: F401
     GRIPPER_WORDS,
@@ -502,10 +503,10 @@ def urdf_string(model: RobotModel) -> str:
     the base transform is the first joint's parent offset from ``base_link``. Unlimited
     revolute joints are ``continuous``; a mimic joint keeps its ``<mimic>`` (its offset is
     folded into the origin). Generated joint names that a model joint already uses get a
-    ``_2`` suffix. Encoder gains cannot be expressed: non-zero ones give a
-    :class:`~robotcal.core._errors.RobotcalWarning` naming the joints.
+    ``_2`` suffix. Encoder gains, armatures, offsets and coupled motors cannot be expressed: a
+    :class:`~robotcal.core._errors.RobotcalWarning` names them (``fv``, ``fc``: ``<dynamics damping friction>``).
     """
-    warn_gains(model, "URDF")
+    warn_gains(model, "URDF"), warn_losses(model, "URDF")
     robot = Element("robot", name=model.name)
     SubElement(robot, "link", name="base_link")
     taken = set(model.joint_names) | {j.name for j in model.joints}

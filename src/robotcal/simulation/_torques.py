@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core import DataError, MissingExtraError, ModelError, SimulationError
-from robotcal.io import ServoSettings, build_spec, write_torque_log
+from robotcal.io import ServoSettings, build_spec, motor_tendons, write_torque_log
 from robotcal.measure import Drive, TorqueLog
 from robotcal.model import INERTIA_FIELDS, RobotModel, standard_parameters, with_dynamics
 
@@ -294,7 +294,8 @@ def _meta(model, trajectory, duration, dt, fric, servo, log, seed) -> dict[str, 
         "duration_s": float(duration),
         "trajectory": trajectory.to_dict(),
         "friction": {"viscous_nm_s_per_rad": fric[0].tolist(), "coulomb_nm": fric[1].tolist()}
-        | ({"offset_nm": fric[2].tolist()} if np.any(fric[2]) else {}),
+        | ({"offset_nm": fric[2].tolist()} if np.any(fric[2]) else {})
+        | ({"coupled_motors": motor_tendons(model)} if motor_tendons(model) else {}),  # MuJoCo fixed tendons
         "servo": servo.to_dict(),
         "controller": "position servos plus inverse-dynamics feed-forward of the command",
         "log": log.to_dict(),

@@ -184,12 +184,17 @@ def _report_arrays(result: CalibrationResult, amap: AccuracyMap, data: Any) -> d
 def _files(result: CalibrationResult, summary: dict[str, Any], arrays: dict[str, NDArray[Any]]) -> dict[str, bytes]:
     """The bundle's files, as bytes: ``result.json`` of ``summary`` (whose ``files`` it sets, and whose warnings
     say when MuJoCo is missing for ``calibrated.xml``), the models and ``report_data.npz`` of ``arrays``."""
-    from robotcal.io import urdf_string
+    from robotcal.io import format_losses, urdf_string
 
     mjcf_string = _mjcf_writer(summary["warnings"])
     if mjcf_string is not None and _unsimulable(result.calibrated, summary["warnings"]):
         mjcf_string = None
     summary["files"] = [f for f in RESULT_FILES if mjcf_string or f not in OPTIONAL_FILES]
+    for fmt, name in (("URDF", "calibrated.urdf"), ("MJCF", "calibrated.xml")):  # drive terms a format cannot hold
+        if name in summary["files"]:
+            summary["warnings"] += [
+                f"{name}: {x}; calibrated.yaml keeps them" for x in format_losses(result.calibrated, fmt)
+            ]
     dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)  # libyaml when there: the same text, faster
     dump = lambda m: yaml.dump(model_to_dict(m), Dumper=dumper, sort_keys=False).encode("utf-8")  # noqa: E731
     with warnings.catch_warnings():  # the gains they cannot hold are in the result's warnings

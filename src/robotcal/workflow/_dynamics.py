@@ -43,7 +43,15 @@ from robotcal.design import (
 from robotcal.identification import PhysicalFit, physical_fit
 from robotcal.kinematics import joint_torques, torque_regressor
 from robotcal.measure import Drive, TorqueData, TorqueLog, filter_log
-from robotcal.model import RobotModel, dynamic_names, inertial_parameters, joint_friction, with_dynamics
+from robotcal.model import (
+    RobotModel,
+    coupled_motors,
+    dynamic_names,
+    inertial_parameters,
+    joint_friction,
+    with_dynamics,
+    with_motors,
+)
 from robotcal.simulation import DynamicSpread, LogFormat, SimulatedTorques, as_built_dynamics, simulate_torques
 from robotcal.workflow._calibrate import calibrate
 from robotcal.workflow._dynamic_arrays import base_values
@@ -77,6 +85,11 @@ class DynamicsPlan:
         The excitation design's evaluation times, regressor evaluations and random starts.
     spread : DynamicSpread
         How the as-built twin's inertials and friction are drawn.
+    coupling : tuple of tuple of float, shape (n, n), optional
+        C, motors by joints (:class:`robotcal.measure.Drive`): a motor that turns several joints (a coupled
+        wrist) gives the twin that motor's rotor inertia and friction at its speed (``Iam``, ``fvm``, ``fcm``
+        drawn from ``spread``'s armature, viscous and Coulomb ranges, a MuJoCo fixed tendon), and the estimator
+        the motor family (:func:`robotcal.model.with_motors`). None or no coupled motor: joint friction only.
     """
 
     duration: float = 10.0
@@ -91,9 +104,10 @@ class DynamicsPlan:
     design_evaluations: int = 300
     design_starts: int = 3
     spread: DynamicSpread = field(default_factory=DynamicSpread)
+    coupling: tuple[tuple[float, ...], ...] | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {
+        out: dict[str, Any] = {
             "duration_s": self.duration,
             "harmonics": self.harmonics,
             "velocity_limit_rad_s": self.velocity,
@@ -109,6 +123,9 @@ class DynamicsPlan:
             },
             "as_built_spread": self.spread.to_dict(),
         }
+        if self.coupling is not None:
+            out["coupling"] = [list(r) for r in self.coupling]
+        return out
 
 
 @dataclass(frozen=True, kw_only=True, eq=False)
@@ -244,6 +261,23 @@ def _check_plan(plan: DynamicsPlan) -> None:
         raise DataError(f"harmonics= must be >= 2 and decimate= >= 1, got {plan.harmonics!r}, {plan.decimate!r}")
 
 
+def _coupled(truth: RobotModel, nominal: RobotModel, plan: DynamicsPlan, seed: int) -> tuple[RobotModel, RobotModel]:
+    """With ``plan.coupling``'s coupled motors: the twin with their terms drawn (a generator of its own, so the
+    twin's other draws stay those of the uncoupled case) and the estimator with the motor family, at 0."""
+    C = None if plan.coupling is None else np.array(plan.coupling, dtype=float)
+    n = truth.n_joints
+    if C is not None and (C.shape != (n, n) or not np.all(np.isfinite(C))):
+        raise DataError(f"coupling= must be a finite {n}x{n} matrix (motors by joints), got shape {C.shape}")
+    if C is None or not coupled_motors(C):
+        return truth, nominal
+    rng, sp = np.random.default_rng([int(seed), 1]), plan.spread
+    values: dict[str, float] = {}
+    for m in coupled_motors(C):
+        draws = (rng.uniform(*r) for r in (sp.armature, sp.viscous, sp.coulomb))
+        values |= dict(zip((f"Iam{m + 1}", f"fvm{m + 1}", f"fcm{m + 1}"), map(float, draws)))
+    return with_motors(truth, C, values), with_motors(nominal, C)
+
+
 def simulated_dynamics(
     model: RobotModel, *, seed: int = 0, plan: DynamicsPlan = DynamicsPlan(), physical: bool = False
 ) -> DynamicsCase:
@@ -254,8 +288,9 @@ def simulated_dynamics(
     model : RobotModel
         The nominal robot; every link needs its inertial (the twin is drawn about it).
     seed : int
-        Seeds the twin (``seed``), the design's starts (``seed``), the held-out trajectory (``seed + 1``)
-        and the two logs' noise (``seed + 2``, ``seed + 3``): same inputs and seed, same result.
+        Seeds the twin (``seed``; its coupled motors' terms ``[seed, 1]``), the design's starts (``seed``), the
+        held-out trajectory (``seed + 1``) and the two logs' noise (``seed + 2``, ``seed + 3``): same inputs and
+        seed, same result.
     plan : DynamicsPlan
     physical : bool
         Also fit physically consistent parameters; the re-simulation then uses them.
@@ -274,6 +309,8 @@ def simulated_dynamics(
     _check_plan(plan)
     truth = as_built_dynamics(model, seed, plan.spread)  # the simulator's only
     nominal = with_dynamics(model)  # the estimator's start: the file's inertials, no friction
+    truth, nominal = _coupled(truth, nominal, plan, seed)
+    groups = "inertia,friction" + (",motor" if any(f.kind == "motor" for f in nominal.families) else "")
     limits = excitation_limits(model, velocity=plan.velocity, acceleration=plan.acceleration)
     design = optimise_excitation(
         _regressor(nominal), limits, duration=plan.duration, harmonics=plan.harmonics, samples=plan.design_samples,
@@ -283,7 +320,7 @@ def simulated_dynamics(
     sims = [_simulate(truth, tr, plan, seed + 2 + k, plan.noise) for k, tr in enumerate((design.trajectory, other))]
     fit, held = (_measured(s, plan).to_data() for s in sims)
     data = _joined(fit, held)
-    c = calibrate(nominal, data, "inertia,friction", holdout=len(held) / len(data), seed=seed)
+    c = calibrate(nominal, data, groups, holdout=len(held) / len(data), seed=seed)
     held = data.subset(c.poses.held_out)
     errors = {"calibrated": torque_errors(c.calibrated, held)}
     ph = physical_fit(nominal, data.subset(c.poses.used), c.result) if physical else None
@@ -300,7 +337,8 @@ def simulated_dynamics(
 
 
 def simulable_xml(model: RobotModel) -> str:
-    """The MJCF text of ``model`` (:func:`robotcal.io.mjcf_string`), compiled by MuJoCo as a check.
+    """The MJCF text of ``model`` (:func:`robotcal.io.mjcf_string`: its joint friction and armature, a coupled
+    motor's tendon; a negative drive term written as 0, an offset left out, with a warning), compiled by MuJoCo.
 
     Raises
     ------
@@ -320,13 +358,20 @@ def _resimulated(
     model: RobotModel, traj: Any, plan: DynamicsPlan, held: TorqueData
 ) -> tuple[dict[str, Any] | None, list[str]]:
     """The identified robot's MJCF simulated again along the held-out trajectory (no noise), filtered as the
-    measured log was, against the measured torques at the same times; or None and why not."""
-    from robotcal.core import ModelError, SimulationError
+    measured log was, against the measured torques at the same times; or None and why not. The MJCF's robot
+    is ``model`` with its negative drive terms at 0 (:func:`robotcal.io.nonnegative_drive`); its offsets ``fo``,
+    which MJCF cannot hold, are added to the simulated torques as the simulator adds the twin's."""
+    import warnings
+
+    from robotcal.core import ModelError, RobotcalWarning, SimulationError
+    from robotcal.io import nonnegative_drive
 
     try:
-        simulable_xml(model)  # the MJCF a user gets; simulate_torques compiles the same spec (build_spec)
-        sim = _simulate(model, traj, plan, 0, 0.0)
-    except (ValueError, ModelError, SimulationError) as e:
+        with warnings.catch_warnings():  # what the MJCF leaves out is the bundle's note (calibrated.xml)
+            warnings.simplefilter("ignore", RobotcalWarning)
+            simulable_xml(model)  # the MJCF a user gets; simulate_torques compiles the same spec (build_spec)
+        sim = _simulate(nonnegative_drive(model), traj, plan, 0, 0.0)
+    except (ValueError, ModelError, SimulationError, DataError) as e:
         return None, [f"the identified robot was not simulated again: {' '.join(str(e).split())}"]
     again = _measured(sim, plan).to_data()
     assert again.time is not None and held.time is not None
@@ -365,4 +410,7 @@ def _validation(
     assert t is not None and f is not None
     for k, name in ((0, "viscous_nm_s_per_rad"), (1, "coulomb_nm"), (3, "armature_kg_m2")):
         out[name] = {"truth": t[:, k].tolist(), "identified": f[:, k].tolist()}
+    if any(fam.kind == "motor" for fam in truth.families):
+        tv, fv = ({p.name: p.nominal for p in m.family("motor").params(m)} for m in (truth, fitted))
+        out["motor_terms"] = {"truth": tv, "identified": {k: fv[k] for k in tv}}
     return out

@@ -1,0 +1,131 @@
+"""The joint friction, rotor inertia and coupled motors' terms in the written URDF and MJCF: what each holds.
+
+A robot with the dynamic families (:func:`robotcal.model.with_dynamics`, :func:`robotcal.model.with_motors`)
+carries per joint viscous ``fv``, Coulomb ``fc``, offset ``fo`` and armature ``Ia``, and per coupled motor
+``Iam``, ``fvm``, ``fcm`` acting at the motor's speed ``(C qd)_m``. The YAML description holds them all (the
+families' values, exactly). The other formats hold part:
+
+========================  ==============================================  ====================================
+term                      MJCF                                            URDF
+========================  ==============================================  ====================================
+``fv`` (N m s/rad)        joint ``damping``                               ``<dynamics damping>``
+``fc`` (N m)              joint ``frictionloss`` (a soft dry friction)    ``<dynamics friction>``
+``Ia`` (kg m^2)           joint ``armature``                              none
+``fo`` (N m)              none                                            none
+``Iam, fvm, fcm``         fixed ``<tendon>`` ``motor{m}`` over the        none
+                          joints it turns (``coef`` C[m, j]), its
+                          ``armature``, ``damping``, ``frictionloss``
+========================  ==============================================  ====================================
+
+:func:`format_losses` says what a format leaves out, naming the joints and parameters; the writers warn with
+it once per file and a result bundle states it in ``result.json``. MuJoCo has no negative drive term (a
+negative damping feeds energy in, a negative ``frictionloss`` is ignored, a negative tendon armature is
+refused): :func:`nonnegative_drive` writes such an identified value (a plain fit can give one) as 0, named.
+"""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from robotcal.core import RobotcalWarning
+from robotcal.model import RobotModel
+
+NEGATIVE_FIELDS = ("fv", "fc", "Ia", "Iam", "fvm", "fcm")
+"""The drive terms MuJoCo holds only when they are >= 0 (``fo``, a constant, may have either sign)."""
+
+
+def _values(model: RobotModel, kind: str) -> dict[str, float]:
+    fam = next((f for f in model.families if f.kind == kind), None)
+    return {} if fam is None else {p.name: float(p.nominal) for p in fam.params(model)}
+
+
+def _field(name: str) -> str:
+    return name.rstrip("0123456789")
+
+
+def negative_drive_terms(model: RobotModel) -> list[str]:
+    """The friction and motor family's parameters below 0 that MuJoCo cannot hold (:data:`NEGATIVE_FIELDS`)."""
+    vals = _values(model, "friction") | _values(model, "motor")
+    return [k for k, v in vals.items() if _field(k) in NEGATIVE_FIELDS and v < 0]
+
+
+def nonnegative_drive(model: RobotModel) -> RobotModel:
+    """``model`` with every negative drive term (:func:`negative_drive_terms`) set to 0: the MJCF's robot."""
+    bad = negative_drive_terms(model)
+    return model.with_parameters({k: 0.0 for k in bad}) if bad else model
+
+
+def format_losses(model: RobotModel, fmt: str) -> list[str]:
+    """What ``fmt`` (``"URDF"`` or ``"MJCF"``) leaves out of ``model``'s drive terms, one sentence per kind.
+
+    Returns
+    -------
+    list of str
+        Empty when the file holds them all (see the module's table): URDF drops the armature ``Ia``, the
+        offsets ``fo`` and the coupled motors' terms; MJCF drops the offsets and writes negative terms as 0.
+    """
+    fr, mo = _values(model, "friction"), _values(model, "motor")
+    names = [j.name for j in model.joints]
+
+    def joints(field: str) -> str:
+        hit = [
+            f"{names[int(k[len(field) :]) - 1]!r} ({k} = {v:.4g})" for k, v in fr.items() if _field(k) == field and v
+        ]
+        return ", ".join(hit)
+
+    out = []
+    if fmt == "URDF" and joints("Ia"):
+        out.append(f"URDF has no rotor inertia (armature): left out for joint(s) {joints('Ia')}")
+    if fmt == "URDF" and any(mo.values()):
+        terms = "; ".join(
+            f"{t['name']} turning {', '.join(repr(j) for j, _ in t['joints'])}: "
+            + ", ".join(f"{k} = {mo[k]:.4g}" for k in (f"{f}{t['name'][5:]}" for f in ("Iam", "fvm", "fcm")))
+            for t in motor_tendons(model)
+        )
+        out.append(f"URDF has no coupled motor (one motor turning several joints): left out {terms}")
+    if joints("fo"):
+        out.append(f"{fmt} has no constant joint torque: the offset(s) of joint(s) {joints('fo')} are left out")
+    bad = negative_drive_terms(model) if fmt == "MJCF" else []
+    if bad:
+        vals = fr | mo
+        out.append(
+            "MuJoCo has no negative damping, frictionloss or armature (a plain fit's value, no real drive's): "
+            f"{', '.join(f'{k} = {vals[k]:.4g}' for k in bad)} written as 0"
+        )
+    return out
+
+
+def warn_losses(model: RobotModel, fmt: str) -> None:
+    """One :class:`~robotcal.core._errors.RobotcalWarning` with :func:`format_losses` (none when nothing is lost)."""
+    lost = format_losses(model, fmt)
+    if lost:
+        warnings.warn(
+            f"model {model.name!r}: {'; '.join(lost)} (save_model's YAML keeps them)", RobotcalWarning, stacklevel=3
+        )
+
+
+def motor_tendons(model: RobotModel) -> list[dict[str, Any]]:
+    """Per coupled motor of the motor family, its tendon: ``name`` (``motor{m}``), ``joints`` [(name, C[m, j])],
+    ``armature`` (``Iam``), ``damping`` (``fvm``) and ``frictionloss`` (``fcm``), SI; empty without the family."""
+    from robotcal.model import Motors, coupled_motors
+
+    fam = next((f for f in model.families if isinstance(f, Motors)), None)
+    if fam is None:
+        return []
+    C: NDArray[np.float64] = np.array(fam.coupling, dtype=np.float64)
+    vals = _values(model, "motor")
+    names = list(model.joint_names)
+    return [
+        {
+            "name": f"motor{m + 1}",
+            "joints": [(names[j], float(C[m, j])) for j in np.flatnonzero(C[m])],
+            "armature": vals[f"Iam{m + 1}"],
+            "damping": vals[f"fvm{m + 1}"],
+            "frictionloss": vals[f"fcm{m + 1}"],
+        }
+        for m in coupled_motors(C)
+    ]
