@@ -498,15 +498,15 @@ def _unique(name: str, taken: set[str]) -> str:
 def urdf_string(model: RobotModel) -> str:
     """The URDF document of ``model`` (any convention); its kinematics equal the model's.
 
-    Built with :mod:`xml.etree.ElementTree`, so every name is escaped. Link ``link{i}``
-    follows joint i; a fixed joint ``tool_joint`` carries the tool frame to the link ``tool``;
-    the base transform is the first joint's parent offset from ``base_link``. Unlimited
-    revolute joints are ``continuous``; a mimic joint keeps its ``<mimic>`` (its offset is
-    folded into the origin). Generated joint names that a model joint already uses get a
-    ``_2`` suffix. Encoder gains, armatures, offsets and coupled motors cannot be expressed: a
+    Built with :mod:`xml.etree.ElementTree`, so every name is escaped. Link ``link{i}`` follows joint i; a
+    fixed joint ``tool_joint`` carries the tool frame to the link ``tool``; the base transform is the first
+    joint's parent offset from ``base_link``. Unlimited revolute joints are ``continuous``; a mimic joint keeps
+    its ``<mimic>`` (its offset is folded into the origin). Generated joint names that a model joint already
+    uses get a ``_2`` suffix. Encoder gains, armatures, offsets and coupled motors cannot be expressed: a
     :class:`~robotcal.core._errors.RobotcalWarning` names them (``fv``, ``fc``: ``<dynamics damping friction>``).
     """
-    warn_gains(model, "URDF"), warn_losses(model, "URDF")
+    warn_gains(model, "URDF")
+    warn_losses(model, "URDF")
     robot = Element("robot", name=model.name)
     SubElement(robot, "link", name="base_link")
     taken = set(model.joint_names) | {j.name for j in model.joints}
