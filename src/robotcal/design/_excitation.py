@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.core import DataError
+from robotcal.core import DataError, blas_threads
 from robotcal.model import RobotModel
 
 GRID_PER_HARMONIC = 64
@@ -528,14 +528,16 @@ def optimise_excitation(
     obj = _Objective(regressor, limits, t, f, int(harmonics), held, criterion)
     rng = np.random.default_rng(seed)
     x0s = [np.r_[rng.standard_normal(2 * n * obj.k), np.zeros(n if obj.free_offset else 0)] for _ in range(starts)]
-    values = [obj(x) for x in x0s]
-    best = int(np.argmin(values))
-    x = x0s[best]
-    if max_evaluations > 0:
-        res = minimize(obj, x, method="Powell", options={"maxfev": int(max_evaluations), "xtol": 1e-3, "ftol": 1e-4})
-        x = res.x if res.fun < values[best] else x
-    traj, start = obj.trajectory(x), obj.score(obj.trajectory(x0s[best]))
-    score = obj.score(traj)
+    with blas_threads(len(t) * n * len(obj.columns)):  # small SVDs: BLAS threads cost more than they save
+        values = [obj(x) for x in x0s]
+        best = int(np.argmin(values))
+        x = x0s[best]
+        if max_evaluations > 0:
+            opts = {"maxfev": int(max_evaluations), "xtol": 1e-3, "ftol": 1e-4}
+            res = minimize(obj, x, method="Powell", options=opts)
+            x = res.x if res.fun < values[best] else x
+        traj, start = obj.trajectory(x), obj.score(obj.trajectory(x0s[best]))
+        score = obj.score(traj)
     return ExcitationDesign(trajectory=traj, score=score, start_score=start, criterion=criterion, columns=obj.columns,
                             limits=limits, duration=float(duration), samples=int(samples), evaluations=obj.evaluations,
                             seed=int(seed))  # fmt: skip
