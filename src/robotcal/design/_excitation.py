@@ -479,6 +479,18 @@ def _check_design(criterion: str, starts: int, max_evaluations: int) -> None:
         raise DataError(f"starts= must be >= 1 and max_evaluations= >= 0, got {starts!r}, {max_evaluations!r}")
 
 
+def _search(obj: _Objective, x0s: list[NDArray[np.float64]], max_evaluations: int) -> tuple[Any, Any]:
+    """The best of the starts ``x0s``, and Powell's refinement of it (the start when Powell finds nothing better)."""
+    from scipy.optimize import minimize
+
+    values = [obj(x) for x in x0s]
+    x0 = x0s[int(np.argmin(values))]
+    if max_evaluations <= 0:
+        return x0, x0
+    res = minimize(obj, x0, method="Powell", options={"maxfev": max_evaluations, "xtol": 1e-3, "ftol": 1e-4})
+    return x0, (res.x if res.fun < min(values) else x0)
+
+
 def optimise_excitation(
     regressor: Regressor,
     limits: ExcitationLimits,
@@ -518,8 +530,6 @@ def optimise_excitation(
     DataError
         For an unknown criterion, bad counts, or a regressor of the wrong shape.
     """
-    from scipy.optimize import minimize
-
     _check_design(criterion, starts, max_evaluations)
     t = sample_times(duration, samples)
     f = 1.0 / float(duration) if base_frequency is None else float(base_frequency)
@@ -529,14 +539,8 @@ def optimise_excitation(
     rng = np.random.default_rng(seed)
     x0s = [np.r_[rng.standard_normal(2 * n * obj.k), np.zeros(n if obj.free_offset else 0)] for _ in range(starts)]
     with blas_threads(len(t) * n * len(obj.columns)):  # small SVDs: BLAS threads cost more than they save
-        values = [obj(x) for x in x0s]
-        best = int(np.argmin(values))
-        x = x0s[best]
-        if max_evaluations > 0:
-            opts = {"maxfev": int(max_evaluations), "xtol": 1e-3, "ftol": 1e-4}
-            res = minimize(obj, x, method="Powell", options=opts)
-            x = res.x if res.fun < values[best] else x
-        traj, start = obj.trajectory(x), obj.score(obj.trajectory(x0s[best]))
+        x0, x = _search(obj, x0s, int(max_evaluations))
+        traj, start = obj.trajectory(x), obj.score(obj.trajectory(x0))
         score = obj.score(traj)
     return ExcitationDesign(trajectory=traj, score=score, start_score=start, criterion=criterion, columns=obj.columns,
                             limits=limits, duration=float(duration), samples=int(samples), evaluations=obj.evaluations,
