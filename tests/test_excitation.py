@@ -85,6 +85,19 @@ def test_limits_need_speed_options_when_the_model_has_none(ur5e):
         excitation_limits(ur5e, velocity=1.0, acceleration=[1.0, -1.0, 1, 1, 1, 1])
 
 
+def test_the_smooth_bound_is_within_its_stated_distance_of_the_log_condition_number():
+    from robotcal.design import smooth_log_cond
+
+    rng = np.random.default_rng(2)
+    for p in (5.0, 20.0, 80.0):
+        for _ in range(5):
+            Y = rng.normal(size=(60, 12)) * rng.uniform(0.1, 10, 12)
+            c = np.log(regressor_score(Y))
+            assert c <= smooth_log_cond(Y, p) <= c + 2 * np.log(12) / p + 1e-12
+    Y[:, 3] = 2 * Y[:, 1]
+    assert smooth_log_cond(Y) > 30  # (numerically) rank deficient: no bound below the condition number
+
+
 def test_base_columns_find_the_independent_ones():
     rng = np.random.default_rng(1)
     Y = rng.normal(size=(50, 4))
@@ -119,9 +132,10 @@ def test_the_log_determinant_criterion(ur5e):
 @pytest.mark.study
 def test_optimised_excitation_is_five_times_better_conditioned_than_random(ur5e):
     """UR5e, the joint-torque regressor of robotcal.kinematics (inertia and friction, 58 base columns): the
-    optimised trajectory against the median of 7 random Fourier trajectories of the same length, harmonics and
-    limits, scaled by one factor to the tightest limit (measured 11x to 13x) or each joint to its own (4.4x to
-    5.1x: the floor is the ratio of the gravity columns' norms to the viscous ones', see docs/torque-logs.md)."""
+    optimised trajectory (3,000 evaluations, the first half on the smooth bound) against the median of 7 random
+    Fourier trajectories of the same length, harmonics and limits, scaled by one factor to the tightest limit
+    (measured 13.8x to 14.8x on seeds 0 to 2) or each joint to its own (5.3x to 5.7x; 4.9x to 5.2x without the
+    smooth bound, see docs/torque-logs.md)."""
     from robotcal.kinematics import torque_regressor
     from robotcal.model import with_dynamics
 
@@ -132,7 +146,7 @@ def test_optimised_excitation_is_five_times_better_conditioned_than_random(ur5e)
         return Y.reshape(-1, Y.shape[-1])
 
     lim = _limits(ur5e)
-    d = optimise_excitation(reg, lim, duration=10.0, harmonics=5, samples=40, max_evaluations=1500, seed=0)
+    d = optimise_excitation(reg, lim, duration=10.0, harmonics=5, samples=40, max_evaluations=3000, seed=0)
     assert len(d.columns) == 58
     t = sample_times(10.0, 40)
     random = {
@@ -148,7 +162,7 @@ def test_optimised_excitation_is_five_times_better_conditioned_than_random(ur5e)
         )
         for fill in (False, True)
     }
-    assert d.score * 5 <= random[False] and d.score * 4 <= random[True], (d.score, random)
+    assert d.score * 5 <= random[True] <= random[False], (d.score, random)  # the stricter baseline too
     dense = sample_times(10.0, 400)  # not a property of the 40 evaluation times only
     assert regressor_score(reg(*d.trajectory.evaluate(dense))[:, d.columns]) <= 1.2 * d.score
     assert limit_violations(d.trajectory, lim) == []

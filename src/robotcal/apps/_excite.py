@@ -171,7 +171,7 @@ def _print(out: Console, model, d, args: argparse.Namespace, v_said: str, a_said
     out.print(
         f"Excitation of {model.name}: {args.harmonics} harmonics of {f:.4g} Hz over {args.duration:g} s, "
         f"{len(d.columns)} base regressor columns; {name} {d.score:.4g} (best of {args.starts} random "
-        f"starts: {d.start_score:.4g}; {d.evaluations} evaluations)"
+        f"starts: {d.start_score:.4g}; {d.evaluations} evaluations; {d.to_dict()['search']})"
     )
     out.print(
         f"Limits at every time: positions from the model, velocity {v_said}, acceleration {a_said}; checked on a grid of 64 samples per period of the highest harmonic with a Bernstein margin"

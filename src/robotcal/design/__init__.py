@@ -7,6 +7,7 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
     from robotcal.design._compensate import Compensation, Verification, compensate, error_stats, verify
     from robotcal.design._excitation import (
         EXCITATION_CRITERIA,
+        SMOOTHING,
         ExcitationDesign,
         ExcitationLimits,
         FourierTrajectory,
@@ -19,6 +20,7 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         reference_columns,
         regressor_score,
         sample_times,
+        smooth_log_cond,
     )
     from robotcal.design._poses import (
         CRITERIA,
@@ -43,6 +45,8 @@ __all__ = [
     "position_sigma_min",
     "select_from_trajectory",
     "EXCITATION_CRITERIA",
+    "SMOOTHING",
+    "smooth_log_cond",
     "ExcitationDesign",
     "ExcitationLimits",
     "FourierTrajectory",

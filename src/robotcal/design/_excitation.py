@@ -26,6 +26,11 @@ Optimisation. :func:`optimise_excitation` minimises the log of the condition num
 log-determinant) of a regressor given as a callable ``regressor(q, qd, qdd) -> (N*n, P)`` over the
 coefficients, under the rest constraints, each candidate fitted to the limits; the columns kept are the
 independent ones of a pivoted QR of the regressor on random states within the limits (the base columns).
+The condition number is not smooth where its smallest singular values coincide, which is where a design
+ends (several joints' friction columns at the same level), and Powell's method stalls there; so the search
+first minimises a smooth upper bound of it, :math:`\frac1p \log \sum_i \sigma_i^p + \frac1p \log \sum_i
+\sigma_i^{-p}` (a log-sum-exp of the log singular values, within :math:`2 \log(P) / p` of the log condition
+number), for half the evaluations, then the condition number itself from there.
 """
 
 from __future__ import annotations
@@ -45,6 +50,9 @@ GRID_PER_HARMONIC = 64
 
 EXCITATION_CRITERIA = ("cond", "logdet")
 """What :func:`optimise_excitation` optimises: the regressor's condition number, or minus its log-determinant."""
+
+SMOOTHING = 20.0
+"""Power p of the smooth bound of the condition number the search minimises first (see the module)."""
 
 BASE_TOL = 1e-8
 """A regressor column is dependent when its pivoted-QR diagonal is below this times the largest."""
@@ -373,6 +381,17 @@ def reference_columns(regressor: Regressor, limits: ExcitationLimits, samples: i
     return base_columns(Y)
 
 
+def smooth_log_cond(Y: NDArray[np.float64], power: float = SMOOTHING) -> float:
+    """The smooth upper bound of ``log(cond(Y))`` of power p (see the module): inf for a rank-deficient ``Y``."""
+    from scipy.special import logsumexp
+
+    s = np.linalg.svd(Y, compute_uv=False)
+    if s[-1] <= 0:
+        return float("inf")
+    ls = np.log(s)
+    return float((logsumexp(power * ls) + logsumexp(-power * ls)) / power)
+
+
 def regressor_score(Y: NDArray[np.float64], criterion: str = "cond") -> float:
     """The criterion of a regressor ``Y`` (M, P): its condition number, or minus its log-determinant (of Y^T Y)."""
     s = np.linalg.svd(Y, compute_uv=False)
@@ -393,6 +412,8 @@ class ExcitationDesign:
         The criterion (condition number, or minus the log-determinant) of the optimised trajectory and of
         the best random start, on the ``samples`` evaluation times.
     criterion : str
+    smoothing : float or None
+        The power of the smooth bound the search minimised first (``"cond"`` only), or None.
     columns : ndarray of int
         The regressor columns the criterion is computed on (:func:`reference_columns`: the base columns).
     limits : ExcitationLimits
@@ -408,6 +429,7 @@ class ExcitationDesign:
     criterion: str
     columns: NDArray[np.intp]
     limits: ExcitationLimits
+    smoothing: float | None = None
     duration: float
     samples: int
     evaluations: int
@@ -417,6 +439,13 @@ class ExcitationDesign:
         return {
             "trajectory": self.trajectory.to_dict(),
             "criterion": self.criterion,
+            "search": "Powell: "
+            + (
+                f"a smooth bound of the log condition number (power {self.smoothing:g}) for half the evaluations, then "
+                if self.smoothing
+                else ""
+            )
+            + ("the log condition number" if self.criterion == "cond" else "minus the log-determinant"),
             "score": self.score,
             "start_score": self.start_score,
             "columns": self.columns.tolist(),
@@ -465,6 +494,13 @@ class _Objective:
         self.evaluations += 1
         return regressor_score(Y[:, self.columns], self.criterion)
 
+    def smooth(self, x: NDArray[np.float64], power: float) -> float:
+        """:func:`smooth_log_cond` of the base columns of ``x``'s trajectory (1e3 for a rank-deficient one)."""
+        Y = _evaluate_regressor(self.regressor, self.trajectory(x), self.t)
+        self.evaluations += 1
+        v = smooth_log_cond(Y[:, self.columns], power)
+        return v if np.isfinite(v) else 1e3
+
     def __call__(self, x: NDArray[np.float64]) -> float:
         s = self.score(self.trajectory(x))
         if self.criterion == "cond":
@@ -472,23 +508,35 @@ class _Objective:
         return s if np.isfinite(s) else 1e6
 
 
-def _check_design(criterion: str, starts: int, max_evaluations: int) -> None:
+def _check_design(criterion: str, starts: int, max_evaluations: int, smoothing: float | None = None) -> None:
+    if smoothing is not None and not (np.isfinite(smoothing) and smoothing > 0):
+        raise DataError(f"smoothing= must be a positive power or None, got {smoothing!r}")
     if criterion not in EXCITATION_CRITERIA:
         raise DataError(f"criterion= must be one of {', '.join(EXCITATION_CRITERIA)}, got {criterion!r}")
     if int(starts) < 1 or int(max_evaluations) < 0:
         raise DataError(f"starts= must be >= 1 and max_evaluations= >= 0, got {starts!r}, {max_evaluations!r}")
 
 
-def _search(obj: _Objective, x0s: list[NDArray[np.float64]], max_evaluations: int) -> tuple[Any, Any]:
-    """The best of the starts ``x0s``, and Powell's refinement of it (the start when Powell finds nothing better)."""
+def _search(
+    obj: _Objective, x0s: list[NDArray[np.float64]], max_evaluations: int, smoothing: float | None
+) -> tuple[Any, Any]:
+    """The best of the starts ``x0s``, and Powell's refinement of it (kept only when it is better): with
+    ``smoothing``, on the smooth bound for half the evaluations first (see the module)."""
     from scipy.optimize import minimize
 
+    powell = lambda f, x, k: minimize(f, x, method="Powell", options={"maxfev": k, "xtol": 1e-3, "ftol": 1e-4})  # noqa: E731
     values = [obj(x) for x in x0s]
     x0 = x0s[int(np.argmin(values))]
-    if max_evaluations <= 0:
-        return x0, x0
-    res = minimize(obj, x0, method="Powell", options={"maxfev": max_evaluations, "xtol": 1e-3, "ftol": 1e-4})
-    return x0, (res.x if res.fun < min(values) else x0)
+    x, best, left = x0, min(values), max_evaluations
+    if smoothing and left >= 2:
+        x1 = powell(lambda v: obj.smooth(v, smoothing), x0, left // 2).x
+        left -= left // 2
+        f1 = obj(x1)
+        x, best = (x1, f1) if f1 < best else (x, best)
+    if left <= 0:
+        return x0, x
+    res = powell(obj, x, left)
+    return x0, (res.x if res.fun < best else x)
 
 
 def optimise_excitation(
@@ -504,6 +552,7 @@ def optimise_excitation(
     starts: int = 3,
     max_evaluations: int = 1500,
     offset: ArrayLike | None = None,
+    smoothing: float | None = SMOOTHING,
 ) -> ExcitationDesign:
     """The Fourier excitation that minimises the regressor's condition number (or maximises its log-det).
 
@@ -524,13 +573,16 @@ def optimise_excitation(
         tightest limit changes, and sign(qd) columns jump), within ``max_evaluations`` regressor calls.
     offset : array_like, shape (n,), optional
         Mean positions, rad or m, held; default: optimised within the middle 80 % of each range.
+    smoothing : float or None
+        With ``criterion="cond"``, the power p of the smooth bound minimised for the first half of the
+        evaluations (:data:`SMOOTHING`; see the module); None: the condition number from the start.
 
     Raises
     ------
     DataError
         For an unknown criterion, bad counts, or a regressor of the wrong shape.
     """
-    _check_design(criterion, starts, max_evaluations)
+    _check_design(criterion, starts, max_evaluations, smoothing)
     t = sample_times(duration, samples)
     f = 1.0 / float(duration) if base_frequency is None else float(base_frequency)
     n = limits.position.shape[0]
@@ -539,9 +591,10 @@ def optimise_excitation(
     rng = np.random.default_rng(seed)
     x0s = [np.r_[rng.standard_normal(2 * n * obj.k), np.zeros(n if obj.free_offset else 0)] for _ in range(starts)]
     with blas_threads(len(t) * n * len(obj.columns)):  # small SVDs: BLAS threads cost more than they save
-        x0, x = _search(obj, x0s, int(max_evaluations))
+        smooth = float(smoothing) if smoothing and criterion == "cond" else None
+        x0, x = _search(obj, x0s, int(max_evaluations), smooth)
         traj, start = obj.trajectory(x), obj.score(obj.trajectory(x0))
         score = obj.score(traj)
     return ExcitationDesign(trajectory=traj, score=score, start_score=start, criterion=criterion, columns=obj.columns,
-                            limits=limits, duration=float(duration), samples=int(samples), evaluations=obj.evaluations,
+                            limits=limits, smoothing=smooth, duration=float(duration), samples=int(samples), evaluations=obj.evaluations,
                             seed=int(seed))  # fmt: skip
