@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from robotcal.core import ModelError
+from robotcal.core import ModelError, RobotcalWarning
 from robotcal.io import build_spec, load_builtin, load_model, read_urdf, save_model, urdf_string
 from robotcal.kinematics import forward_kinematics, joint_torques, parameter_jacobian
 from robotcal.model import (
@@ -98,7 +98,8 @@ def test_folded_into_inertials_and_written_to_yaml_urdf_mjcf(arm, tmp_path):
     assert back.parameter_names == built.parameter_names
     np.testing.assert_allclose(back.parameters, built.parameters, rtol=1e-13, atol=1e-15)
     # URDF: the inertials, and fv, fc as <dynamics>
-    text = urdf_string(built)
+    with pytest.warns(RobotcalWarning, match=r"no rotor inertia \(armature\).*'shoulder_lift' \(Ia2 = 0.2\)"):
+        text = urdf_string(built)  # which says once that it drops the armature and the offset
     assert '<dynamics damping="3.5" friction="1.25" />' in text
     (tmp_path / "dyn.urdf").write_text(text)
     urdf = read_urdf(tmp_path / "dyn.urdf")  # its link frames are the URDF's: compare the rigid-body torques
