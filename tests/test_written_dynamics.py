@@ -169,3 +169,19 @@ def test_yaml_round_trip_is_exact(tmp_path):
     assert np.array_equal(back.parameters, arm.parameters)  # inertials, friction, offsets, armature, motor terms
     assert back.family("motor").coupling == arm.family("motor").coupling
     assert [j.inertial for j in back.joints] == [j.inertial for j in arm.joints]
+
+
+def test_a_simulation_mujoco_resets_is_refused_not_logged():
+    """Zero armature on the UR5e's light wrist under the servo at 1 ms: MuJoCo finds a bad acceleration, resets the
+    state and goes on (the log would be off by thousands of rad); simulate_torques refuses it, naming the time."""
+    from robotcal.core import SimulationError
+    from robotcal.design import excitation_limits, random_excitation
+    from robotcal.simulation import LogFormat, simulate_torques
+
+    arm = load_builtin("ur5e")
+    tr = random_excitation(excitation_limits(arm, velocity=1.0, acceleration=3.0), base_frequency=0.5, harmonics=4, seed=1)  # fmt: skip
+    with pytest.raises(SimulationError, match=r"became unstable at t = 0\.0\d+ s .*Ia = 0"):
+        simulate_torques(with_dynamics(arm), tr, duration=0.5, log=LogFormat(sample_rate=200))  # every Ia = 0
+    ok = simulate_torques(with_dynamics(arm, values={f"Ia{i}": 0.05 for i in range(1, 7)}), tr, duration=0.5,
+                          log=LogFormat(sample_rate=200))  # fmt: skip
+    assert np.abs(ok.truth.q - tr.evaluate(ok.truth.time)[0]).max() < 1e-3  # it tracks the command

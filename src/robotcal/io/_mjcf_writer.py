@@ -280,7 +280,9 @@ def build_spec(
     second, link-side joint ``{name}_link`` on the same axis after the motor side (which the servo
     drives and the encoder reads), a spring of stiffness ``1 / c_i`` (``springref`` 0, damped by
     :data:`SPRING_DAMPING`), the family's payload is a body ``payload`` on the last link, and gravity
-    is the family's (given in the robot's base frame).
+    is the family's (given in the robot's base frame). The friction family gives each joint's ``damping``,
+    ``frictionloss`` and ``armature`` (``fv``, ``fc``, ``Ia``; without it every joint has ``servo.armature``),
+    and each coupled motor of the motor family is a fixed tendon ``motor{m}`` (:func:`_add_motor_tendons`).
 
     Parameters
     ----------

@@ -208,8 +208,11 @@ def _run(m, traj: Trajectory, every: int, samples: int, start: float, duration: 
             mujoco.mj_step(m, d)
             if step % every == 0:
                 out["qdd"][s], out["tau"][s] = d.qacc, d.qfrc_actuator + d.qfrc_applied
-                if not np.all(np.isfinite(d.qacc)):
-                    raise SimulationError(f"the torque simulation became unstable at t = {step * dt:.4f} s")
+                if not np.all(np.isfinite(d.qacc)) or d.warning[mujoco.mjtWarning.mjWARN_BADQACC].number:
+                    raise SimulationError(  # MuJoCo resets an unstable state and goes on: refuse, not log it
+                        f"the torque simulation became unstable at t = {step * dt:.4f} s (a light link whose joint "
+                        "has no rotor inertia, Ia = 0, is a usual cause: give its armature)"
+                    )
     return out
 
 
