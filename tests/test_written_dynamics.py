@@ -171,9 +171,10 @@ def test_yaml_round_trip_is_exact(tmp_path):
     assert [j.inertial for j in back.joints] == [j.inertial for j in arm.joints]
 
 
-def test_a_simulation_mujoco_resets_is_refused_not_logged():
+def test_a_simulation_mujoco_resets_is_refused_not_logged(tmp_path, monkeypatch):
     """Zero armature on the UR5e's light wrist under the servo at 1 ms: MuJoCo finds a bad acceleration, resets the
     state and goes on (the log would be off by thousands of rad); simulate_torques refuses it, naming the time."""
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes its warning to MUJOCO_LOG.TXT in the working directory
     from robotcal.core import SimulationError
     from robotcal.design import excitation_limits, random_excitation
     from robotcal.simulation import LogFormat, simulate_torques
