@@ -26,6 +26,11 @@ Optimisation. :func:`optimise_excitation` minimises the log of the condition num
 log-determinant) of a regressor given as a callable ``regressor(q, qd, qdd) -> (N*n, P)`` over the
 coefficients, under the rest constraints, each candidate fitted to the limits; the columns kept are the
 independent ones of a pivoted QR of the regressor on random states within the limits (the base columns).
+The condition number is not smooth where its smallest singular values coincide, which is where a design
+ends (several joints' friction columns at the same level), and Powell's method stalls there; so the search
+first minimises a smooth upper bound of it, :math:`\frac1p \log \sum_i \sigma_i^p + \frac1p \log \sum_i
+\sigma_i^{-p}` (a log-sum-exp of the log singular values, within :math:`2 \log(P) / p` of the log condition
+number), for half the evaluations, then the condition number itself from there.
 """
 
 from __future__ import annotations
@@ -38,7 +43,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from robotcal.core import DataError
+from robotcal.core import DataError, blas_threads
 from robotcal.model import RobotModel
 
 GRID_PER_HARMONIC = 64
@@ -46,6 +51,9 @@ GRID_PER_HARMONIC = 64
 
 EXCITATION_CRITERIA = ("cond", "logdet")
 """What :func:`optimise_excitation` optimises: the regressor's condition number, or minus its log-determinant."""
+
+SMOOTHING = 20.0
+"""Power p of the smooth bound of the condition number the search minimises first (see the module)."""
 
 BASE_TOL = 1e-8
 """A regressor column is dependent when its pivoted-QR diagonal is below this times the largest."""
@@ -374,6 +382,17 @@ def reference_columns(regressor: Regressor, limits: ExcitationLimits, samples: i
     return base_columns(Y)
 
 
+def smooth_log_cond(Y: NDArray[np.float64], power: float = SMOOTHING) -> float:
+    """The smooth upper bound of ``log(cond(Y))`` of power p (see the module): inf for a rank-deficient ``Y``."""
+    from scipy.special import logsumexp
+
+    s = np.linalg.svd(Y, compute_uv=False)
+    if s[-1] <= 0:
+        return float("inf")
+    ls = np.log(s)
+    return float((logsumexp(power * ls) + logsumexp(-power * ls)) / power)
+
+
 def regressor_score(Y: NDArray[np.float64], criterion: str = "cond") -> float:
     """The criterion of a regressor ``Y`` (M, P): its condition number, or minus its log-determinant (of Y^T Y)."""
     s = np.linalg.svd(Y, compute_uv=False)
@@ -394,6 +413,8 @@ class ExcitationDesign:
         The criterion (condition number, or minus the log-determinant) of the optimised trajectory and of
         the best random start, on the ``samples`` evaluation times.
     criterion : str
+    smoothing : float or None
+        The power of the smooth bound the search minimised first (``"cond"`` only), or None.
     columns : ndarray of int
         The regressor columns the criterion is computed on (:func:`reference_columns`: the base columns).
     limits : ExcitationLimits
@@ -409,6 +430,7 @@ class ExcitationDesign:
     criterion: str
     columns: NDArray[np.intp]
     limits: ExcitationLimits
+    smoothing: float | None = None
     duration: float
     samples: int
     evaluations: int
@@ -418,6 +440,13 @@ class ExcitationDesign:
         return {
             "trajectory": self.trajectory.to_dict(),
             "criterion": self.criterion,
+            "search": "Powell: "
+            + (
+                f"a smooth bound of the log condition number (power {self.smoothing:g}) for half the evaluations, then "
+                if self.smoothing
+                else ""
+            )
+            + ("the log condition number" if self.criterion == "cond" else "minus the log-determinant"),
             "score": self.score,
             "start_score": self.start_score,
             "columns": self.columns.tolist(),
@@ -470,6 +499,15 @@ class _Objective:
         self.evaluations += 1
         return regressor_score(Y[:, self.columns], self.criterion)
 
+    def smooth(self, x: NDArray[np.float64], power: float) -> float:
+        """:func:`smooth_log_cond` of the base columns of ``x``'s trajectory (1e3 for a rank-deficient one)."""
+        if self.evaluations >= self.cap:
+            raise _Spent
+        Y = _evaluate_regressor(self.regressor, self.trajectory(x), self.t)
+        self.evaluations += 1
+        v = smooth_log_cond(Y[:, self.columns], power)
+        return v if np.isfinite(v) else 1e3
+
     def __call__(self, x: NDArray[np.float64]) -> float:
         s = self.score(self.trajectory(x))
         if self.criterion == "cond":
@@ -485,24 +523,34 @@ class _Spent(Exception):
     """The evaluation budget is spent (whatever the optimiser's own count says)."""
 
 
-def _refined(obj: _Objective, x0s: list[NDArray[np.float64]], cap: int) -> tuple[float, NDArray[np.float64], float]:
+def _refined(
+    obj: _Objective, x0s: list[NDArray[np.float64]], cap: int, smoothing: float | None
+) -> tuple[float, NDArray[np.float64], float]:
     """The best start's score, then the best point and its score after Powell's refinement within ``cap`` calls
-    of the regressor in all (0: no refinement)."""
+    of the regressor in all (0: no refinement): with ``smoothing``, on the smooth bound for half of what is left
+    first, then on the condition number (see the module); the best call is kept, whichever phase made it."""
     from scipy.optimize import minimize
+
+    def powell(f: Any, x: NDArray[np.float64], k: int) -> Any:
+        return minimize(f, x, method="Powell", options={"maxfev": k, "xtol": 1e-3, "ftol": 1e-4})
 
     for x in x0s:
         obj(x)
     assert obj.best is not None
     start, x = obj.best[2], obj.best[1]  # the best random start
     obj.cap = cap
-    if (refine := cap - obj.evaluations) > 0:
-        with contextlib.suppress(_Spent):  # Powell stops at maxfev calls; the cap holds whatever its version does
-            minimize(obj, x, method="Powell", options={"maxfev": refine, "xtol": 1e-3, "ftol": 1e-4})
+    with contextlib.suppress(_Spent):  # Powell stops at maxfev calls; the cap holds whatever its version does
+        if smoothing and (left := cap - obj.evaluations) >= 2:
+            obj(powell(lambda v: obj.smooth(v, smoothing), x, left // 2).x)  # scored: kept when it is the best
+        if (left := cap - obj.evaluations) > 0:
+            powell(obj, obj.best[1], left)
     _, x, score = obj.best
     return start, x, score
 
 
-def _check_design(criterion: str, starts: int, max_evaluations: int) -> None:
+def _check_design(criterion: str, starts: int, max_evaluations: int, smoothing: float | None = None) -> None:
+    if smoothing is not None and not (np.isfinite(smoothing) and smoothing > 0):
+        raise DataError(f"smoothing= must be a positive power or None, got {smoothing!r}")
     if criterion not in EXCITATION_CRITERIA:
         raise DataError(f"criterion= must be one of {', '.join(EXCITATION_CRITERIA)}, got {criterion!r}")
     if int(starts) < 1 or not (int(max_evaluations) == 0 or int(max_evaluations) >= 1 + int(starts)):
@@ -525,6 +573,7 @@ def optimise_excitation(
     starts: int = 3,
     max_evaluations: int = 1500,
     offset: ArrayLike | None = None,
+    smoothing: float | None = SMOOTHING,
 ) -> ExcitationDesign:
     """The Fourier excitation that minimises the regressor's condition number (or maximises its log-det).
 
@@ -548,13 +597,16 @@ def optimise_excitation(
         refinement (the best start, ``1 + starts`` calls).
     offset : array_like, shape (n,), optional
         Mean positions, rad or m, held; default: optimised within the middle 80 % of each range.
+    smoothing : float or None
+        With ``criterion="cond"``, the power p of the smooth bound minimised for the first half of the
+        evaluations (:data:`SMOOTHING`; see the module); None: the condition number from the start.
 
     Raises
     ------
     DataError
         For an unknown criterion, bad counts, or a regressor of the wrong shape.
     """
-    _check_design(criterion, starts, max_evaluations)
+    _check_design(criterion, starts, max_evaluations, smoothing)
     t = sample_times(duration, samples)
     f = 1.0 / float(duration) if base_frequency is None else float(base_frequency)
     n = limits.position.shape[0]
@@ -562,8 +614,10 @@ def optimise_excitation(
     obj = _Objective(regressor, limits, t, f, int(harmonics), held, criterion)
     rng = np.random.default_rng(seed)
     x0s = [np.r_[rng.standard_normal(2 * n * obj.k), np.zeros(n if obj.free_offset else 0)] for _ in range(starts)]
-    start, x, score = _refined(obj, x0s, int(max_evaluations))
-    traj = obj.trajectory(x)
+    with blas_threads(len(t) * n * len(obj.columns)):  # small SVDs: BLAS threads cost more than they save
+        smooth = float(smoothing) if smoothing and criterion == "cond" else None
+        start, x, score = _refined(obj, x0s, int(max_evaluations), smooth)
+        traj = obj.trajectory(x)
     return ExcitationDesign(trajectory=traj, score=score, start_score=start, criterion=criterion, columns=obj.columns,
-                            limits=limits, duration=float(duration), samples=int(samples), evaluations=obj.evaluations,
+                            limits=limits, smoothing=smooth, duration=float(duration), samples=int(samples), evaluations=obj.evaluations,
                             seed=int(seed))  # fmt: skip
