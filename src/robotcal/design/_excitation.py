@@ -608,16 +608,15 @@ def optimise_excitation(
     """
     _check_design(criterion, starts, max_evaluations, smoothing)
     t = sample_times(duration, samples)
-    f = 1.0 / float(duration) if base_frequency is None else float(base_frequency)
-    n = limits.position.shape[0]
+    f, n = 1.0 / float(duration) if base_frequency is None else float(base_frequency), limits.position.shape[0]
     held = None if offset is None else _array(offset, "offset", (n,))
     obj = _Objective(regressor, limits, t, f, int(harmonics), held, criterion)
     rng = np.random.default_rng(seed)
     x0s = [np.r_[rng.standard_normal(2 * n * obj.k), np.zeros(n if obj.free_offset else 0)] for _ in range(starts)]
+    smooth = float(smoothing) if smoothing and criterion == "cond" else None
     with blas_threads(len(t) * n * len(obj.columns)):  # small SVDs: BLAS threads cost more than they save
-        smooth = float(smoothing) if smoothing and criterion == "cond" else None
         start, x, score = _refined(obj, x0s, int(max_evaluations), smooth)
-        traj = obj.trajectory(x)
+    traj = obj.trajectory(x)
     return ExcitationDesign(trajectory=traj, score=score, start_score=start, criterion=criterion, columns=obj.columns,
                             limits=limits, smoothing=smooth, duration=float(duration), samples=int(samples), evaluations=obj.evaluations,
                             seed=int(seed))  # fmt: skip
