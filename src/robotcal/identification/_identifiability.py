@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-import scipy.linalg
+import scipy.linalg.lapack as _lapack
 from numpy.typing import ArrayLike, NDArray
 
 RANK_TOL = 1e-8
@@ -164,38 +164,79 @@ class IdentifiabilityReport:
         return text
 
 
+def _pivot_order(M: NDArray[np.float64]) -> NDArray[np.intp]:
+    """The column order of a pivoted QR of ``M`` (LAPACK's geqp3, called directly: only the pivots are wanted)."""
+    m, n = M.shape
+    if m == 0 or n == 0:
+        return np.arange(n)
+    jpvt, info = _lapack.dgeqp3(M, lwork=2 * n + (n + 1) * 64)[1::3]
+    if info != 0:
+        raise np.linalg.LinAlgError(f"the pivoted QR failed (LAPACK info {info})")
+    return np.asarray(jpvt, dtype=np.intp) - 1
+
+
+def _beyond(As: NDArray[np.float64], chosen: list[int], cols: list[int]) -> NDArray[np.float64]:
+    """What the columns ``cols`` of ``As`` add beyond the span of the columns ``chosen``: their coordinates in
+    its orthogonal complement (rows of ``Q^T As[:, cols]`` below those of a QR of ``As[:, chosen]``)."""
+    left = As[:, cols]
+    if not chosen:
+        return left
+    qr, tau, _, info = _lapack.dgeqrf(As[:, chosen])
+    out, _, info2 = _lapack.dormqr("L", "T", qr[:, : len(tau)], tau, left, lwork=max(1, 64 * len(cols)))
+    if info or info2:
+        raise np.linalg.LinAlgError(f"the QR of the chosen columns failed (LAPACK info {info or info2})")
+    return np.asarray(out[min(len(chosen), len(out)) :])
+
+
 def _qr_order(As: NDArray[np.float64], chosen: list[int], cols: list[int]) -> list[int]:
     """``cols`` in the order of a pivoted QR of what they add beyond the columns ``chosen``."""
     if not cols:
         return []
-    left = As[:, cols]
-    if chosen:
-        Q, _ = np.linalg.qr(As[:, chosen])
-        left = left - Q @ (Q.T @ left)
-    _, _, p = scipy.linalg.qr(left, mode="economic", pivoting=True)
-    return [cols[i] for i in p]
+    return [cols[i] for i in _pivot_order(_beyond(As, chosen, cols))]
 
 
-def _pivots(As: NDArray[np.float64], first: list[int], floor: float, keep: Sequence[int] = ()) -> NDArray[np.intp]:
-    """Column order of a pivoted QR of ``As``: the columns ``first`` ahead when they clear the floor,
-    then as many of the columns ``keep`` as clear it with them, then the others."""
-    chosen = list(first) if first and np.linalg.svd(As[:, first], compute_uv=False)[-1] > floor else []
-    order = _qr_order(As, chosen, [i for i in keep if i not in chosen])
-    m = len(order)
-    while m > 0 and np.linalg.svd(As[:, chosen + order[:m]], compute_uv=False)[-1] <= floor:
-        m -= 1  # the longest leading run of the kept columns that the data still determine
-    chosen += order[:m]
-    return np.array(chosen + _qr_order(As, chosen, [i for i in range(As.shape[1]) if i not in chosen]), dtype=np.intp)
+def smallest_singular_value(M: NDArray[np.float64]) -> float:
+    """The smallest singular value of ``M`` (m, k), 0 for no column or row."""
+    return float(np.linalg.svd(M, compute_uv=False)[-1]) if M.size else 0.0
+
+
+def _pivots(
+    As: NDArray[np.float64], tiebreak: NDArray[np.float64], first: list[int], floor: float, keep: Sequence[int] = ()
+) -> tuple[NDArray[np.intp], NDArray[Any] | None]:
+    """Column order of a pivoted QR of ``As * tiebreak``: the columns ``first`` ahead when they clear the floor,
+    then as many of the columns ``keep`` as clear it with them, then the others; and the singular values of
+    ``As``'s leading columns in that order when every kept one cleared it (else None)."""
+    chosen = list(first) if first and smallest_singular_value(As[:, first]) > floor else []
+    kept = [i for i in keep if i not in chosen]
+    sv = np.linalg.svd(As[:, chosen + kept], compute_uv=False) if kept else None
+    if sv is not None and sv[-1] > floor:
+        chosen += kept  # every kept column clears the floor: their order among themselves changes nothing
+    else:
+        sv = None
+        order = _qr_order(As * tiebreak, chosen, kept)
+        m = len(order) - 1
+        while m > 0 and smallest_singular_value(As[:, chosen + order[:m]]) <= floor:
+            m -= 1  # the longest leading run of the kept columns that the data still determine
+        chosen += order[: max(m, 0)]
+    rest = [i for i in range(As.shape[1]) if i not in chosen]
+    return np.array(chosen + _qr_order(As * tiebreak, chosen, rest), dtype=np.intp), sv
 
 
 def _combinations(
     As: NDArray[np.float64], names: list[str], scales: NDArray[np.float64], base_idx: list[int], lost_idx: list[int]
 ) -> dict[str, dict[str, float]]:
-    """For each base parameter, the held ones its estimate absorbs and the SI coefficients."""
+    """For each base parameter, the held ones its estimate absorbs and the SI coefficients: the least-squares
+    solution of ``As[:, base] X = As[:, lost]`` (the base columns have full rank: they clear the floor), by a QR."""
     combos: dict[str, dict[str, float]] = {}
     if not (lost_idx and base_idx):
         return combos
-    X, *_ = np.linalg.lstsq(As[:, base_idx], As[:, lost_idx], rcond=None)
+    B = As[:, base_idx]
+    kb = len(base_idx)
+    qr, tau, _, _ = _lapack.dgeqrf(B)
+    QtH = _lapack.dormqr("L", "T", qr, tau, As[:, lost_idx], lwork=max(1, 64 * len(lost_idx)))[0]
+    X, info = _lapack.dtrtrs(qr[:kb], QtH[:kb], lower=0)
+    if info != 0:  # a base column without a pivot (cannot happen above the floor): the minimum-norm solution
+        X = np.linalg.lstsq(B, As[:, lost_idx], rcond=None)[0]
     for bi, b in enumerate(base_idx):
         row = {}
         for li, j in enumerate(lost_idx):
@@ -218,10 +259,15 @@ def _base_columns(
     # must not hang on rounding, so near-ties (within 1e-6) go to the earlier parameter.
     tiebreak = 1.0 + TIE_BREAK * (k - np.arange(k)) / k
     index = lambda group: [names.index(n) for n in group if n in names]  # noqa: E731
-    piv = _pivots(As * tiebreak, index(first), floor, index(keep))
+    piv, lead = _pivots(As, tiebreak, index(first), floor, index(keep))
     # The chosen columns' own smallest singular value must clear the floor too: pivoted QR
     # can pick columns that are worse conditioned among themselves than the rank suggests.
-    sv: NDArray[Any] = np.linalg.svd(As[:, piv[:rank]], compute_uv=False) if rank else np.zeros(0)
+    # (Those of the leading columns, when every kept one cleared the floor, are known already.)
+    sv: NDArray[Any] = (
+        lead
+        if lead is not None and len(lead) == rank
+        else (np.linalg.svd(As[:, piv[:rank]], compute_uv=False) if rank else np.zeros(0))
+    )
     while rank > 0 and sv[-1] <= floor:
         rank -= 1
         sv = np.linalg.svd(As[:, piv[:rank]], compute_uv=False) if rank else np.zeros(0)
@@ -307,7 +353,12 @@ def triangle(As: NDArray[np.float64]) -> NDArray[np.float64]:
     """The triangle R (k, k) of a QR of a tall ``As`` (m, k), else ``As``: ``As = Q R`` with orthonormal columns
     of Q, so any of its columns have the same singular values, pivoted QR and least squares in R's k rows."""
     m, k = As.shape
-    return np.asarray(np.linalg.qr(As, mode="r"), dtype=float) if m > k > 0 else As
+    if not m > k > 0:
+        return As
+    qr, _, _, info = _lapack.dgeqrf(As)  # LAPACK's geqrf called directly: numpy's qr costs twice as much here
+    if info != 0:
+        raise np.linalg.LinAlgError(f"the QR failed (LAPACK info {info})")
+    return np.triu(qr[:k])
 
 
 def _report(

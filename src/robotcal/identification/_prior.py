@@ -48,7 +48,7 @@ from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-import scipy.linalg
+import scipy.linalg.lapack as _lapack
 from numpy.typing import NDArray
 
 from robotcal.core import SI_PER, DataError, format_value, kind
@@ -193,9 +193,9 @@ def prior_scales(
     """
     robot = space.slice(ROBOT_BLOCK)
     tau = np.zeros(len(space))
+    tau[robot] = space.scales[robot]
     fams = [""] * len(space)
     for i in range(robot.start, robot.stop):
-        tau[i] = space.scales[i]
         fams[i] = family(space.names[i], space.units[i])
     if not param_scales:
         return tau, tuple(fams)
@@ -356,14 +356,16 @@ def _posterior(
     prior = v0 > 0
     prec = np.zeros(len(v0))
     prec[prior] = 1.0 / (v0[prior] * lam2[fam[prior]])
-    # LAPACK's potrf and potrs as cho_factor and cho_solve call them, without their wrappers' cost (a fixed
-    # point of tens of updates of a k x k system: the wrappers were most of its time)
-    c, info = scipy.linalg.lapack.dpotrf(G / sigma2 + np.diag(prec), lower=1, clean=0)
+    # LAPACK's potrf, potrs and potri called directly, without their wrappers' cost (a fixed point of tens
+    # of updates of a k x k system: the wrappers were most of its time)
+    A = G / sigma2
+    A.flat[:: len(v0) + 1] += prec
+    c, info = _lapack.dpotrf(A, lower=1, clean=0)
     if info != 0:  # not positive definite
         return None
-    Ainv, info = scipy.linalg.lapack.dpotrs(c, np.eye(len(v0)), lower=1)
-    m = Ainv @ h / sigma2
-    gamma = np.where(prior, 1.0 - prec * np.diag(Ainv), 1.0)
+    m = _lapack.dpotrs(c, h, lower=1)[0] / sigma2
+    Ainv = _lapack.dpotri(c, lower=1)[0]  # the inverse's lower triangle: its diagonal is read
+    gamma = 1.0 - prec * np.diagonal(Ainv)  # 1 where flat (prec 0)
     ssr = max(yy - 2 * float(m @ h) + float(m @ G @ m), 0.0)
     return _Posterior(factor=c, prec=prec, m=m, gamma=gamma, ssr=ssr)
 
@@ -516,29 +518,43 @@ def _log_factor_posterior(
     The posterior precision is :math:`A(t) = B + t D` with :math:`t = \lambda_f^{-2}`, :math:`D` the
     family's prior precisions at factor 1 and :math:`B` the rest (the data's and the other families').
     One simultaneous diagonalisation (:math:`W^T B W = I - \Delta`, :math:`W^T D W = \Delta`, from the
-    Cholesky factor of :math:`B + D`) gives every grid point in O(k) per direction.
+    Cholesky factor of :math:`B + D`) gives every grid point in O(k_f): D has rank k_f (the family's
+    parameters), so only k_f entries of :math:`\Delta` are not 0, from one eigendecomposition of k_f x k_f.
     """
     prior = v0 > 0
     inf = prior & (fam == f)
-    p0 = np.zeros(len(v0))
+    k, k_f = len(v0), int(np.sum(inf))
+    p0 = np.zeros(k)
     p0[prior] = 1.0 / (v0[prior] * lam2[fam[prior]])
-    d = np.where(inf, 1.0 / np.where(inf, v0, 1.0), 0.0)
-    L = np.linalg.cholesky(G / sigma2 + np.diag(np.where(inf, d, p0)))
-    Li = scipy.linalg.solve_triangular(L, np.eye(len(v0)), lower=True, check_finite=False)
-    delta, U = np.linalg.eigh((Li * d) @ Li.T)
+    d = 1.0 / v0[inf]  # the family's prior precisions at factor 1 (k_f,)
+    p0[inf] = d
+    BD = G / sigma2
+    BD.flat[:: k + 1] += p0  # B + D
+    L, info = _lapack.dpotrf(BD, lower=1, clean=1)
+    if info != 0:
+        raise np.linalg.LinAlgError("the posterior precision is not positive definite")
+    # Delta's non-zero entries are those of L^-1 D L^-T = X X^T, X = L^-1 D^(1/2) on the family's k_f columns
+    # (k, k_f): the eigenvalues of X^T X = V Delta V^T (k_f, k_f), the directions U = X V Delta^(-1/2), so that
+    # c2 delta = (U^T g)^2 delta = (V^T X^T g)^2 with g = L^-1 h / sigma^2, without dividing by a small delta
+    E = np.zeros((k, k_f))
+    E[np.flatnonzero(inf), np.arange(k_f)] = np.sqrt(d)
+    X = _lapack.dtrtrs(L, E, lower=1)[0]
+    delta, V, info = _lapack.dsyev(X.T @ X, compute_v=1, lower=1)
+    if info != 0:
+        raise np.linalg.LinAlgError("the simultaneous diagonalisation did not converge")
     delta = np.clip(delta, 0.0, 1.0)
-    c2 = ((U.T @ Li) @ h / sigma2) ** 2  # (W^T h / sigma^2)^2 with W = Li^T U
-    k_f = int(np.sum(inf))
+    c2d = (V.T @ (X.T @ _lapack.dtrtrs(L, h, lower=1)[0]) / sigma2) ** 2  # c2 times delta, (k_f,)
 
     def value(grid: NDArray[np.float64]) -> NDArray[np.float64]:
         # with t = lambda^-2, W^T A(t) W = diag(e), e = 1 + (t - 1) delta; up to terms constant in t,
         # -2 log p(y) = -k_f log t + sum log e - h^T A^-1 h / sigma^4, the last = -sum c2 / e, written
         # as sum c2 delta (t - 1) / e to keep its change over t exact where sigma is tiny
         tm1 = np.expm1(-2 * grid)[:, None]
-        e = 1.0 + tm1 * delta[None, :]
+        x = tm1 * delta[None, :]
+        e = 1.0 + x
         if np.any(e <= 0):
             raise np.linalg.LinAlgError("the posterior precision is not positive definite")
-        nle = 2 * k_f * grid + np.sum(np.log1p(tm1 * delta[None, :]), axis=1) + (tm1 / e) @ (c2 * delta)
+        nle = 2 * k_f * grid + np.sum(np.log1p(x), axis=1) + (tm1 / e) @ c2d
         lw = -0.5 * nle - 0.5 * (grid / HYPER_LOG_STD) ** 2
         if not np.all(np.isfinite(lw)):
             raise ValueError("the evidence is not finite on the grid")

@@ -184,13 +184,10 @@ class IdentificationResult:
 
     def high_correlations(self, threshold: float = CORRELATION_WARN) -> list[tuple[str, str, float]]:
         """Pairs of identified parameters with ``|correlation| > threshold``, strongest first."""
-        C = self.correlation
-        pairs = [
-            (self.names[i], self.names[j], float(C[i, j]))
-            for i in range(len(self.names))
-            for j in range(i + 1, len(self.names))
-            if abs(C[i, j]) > threshold
-        ]
+        C = np.asarray(self.correlation)
+        rows, cols = np.triu_indices(len(self.names), 1)  # every pair once, in row order
+        hit = np.abs(C[rows, cols]) > threshold
+        pairs = [(self.names[i], self.names[j], float(C[i, j])) for i, j in zip(rows[hit], cols[hit])]
         return sorted(pairs, key=lambda p: -abs(p[2]))
 
     @property

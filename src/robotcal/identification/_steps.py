@@ -8,13 +8,16 @@ least-squares step, Levenberg-Marquardt damps it (Marquardt's scaling) until the
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
+import scipy.linalg.lapack as _lapack
 from numpy.typing import NDArray
 
+from robotcal.identification._identifiability import RANK_TOL
 from robotcal.identification._problem import LossFunction, Problem, objective, robust_scale, robust_weights
 
 MIN_STEP = 2.0**-10
@@ -151,12 +154,34 @@ def _accepted(ctx: _Ctx, s: _Step) -> bool:
     return s.ok and (s.cost <= ctx.c0 or float(np.linalg.norm(s.step_z)) < ctx.opts.xtol)
 
 
+@functools.lru_cache(maxsize=64)
+def _gelsy_work(m: int, k: int) -> int:
+    """The optimal workspace of LAPACK's gelsy for an (m, k) problem with one right-hand side."""
+    work, info = _lapack.dgelsy_lwork(m, k, 1, RANK_TOL)
+    return max(int(work), 1) if info == 0 else max(2 * min(m, k) + 1, min(m, k) + 3 * k + 1)
+
+
+def least_squares(M: NDArray[np.float64], b: NDArray[np.float64], rcond: float) -> tuple[NDArray[np.float64], int]:
+    """The minimum-norm least-squares solution ``z`` (k,) of ``M z ~ b`` (M (m, k), b (m,)) and M's numerical rank.
+
+    One LAPACK call, gelsy: a QR with column pivoting whose leading triangle is grown while its estimated
+    condition number stays below ``1 / rcond`` (the rank), then a complete orthogonal factorisation of it.
+    For a matrix of full rank it is the least-squares solution of an SVD, at about half the cost of gelsd's.
+    """
+    m, k = M.shape
+    B = np.zeros((max(m, k), 1))
+    B[:m, 0] = b
+    _, x, _, rank, info = _lapack.dgelsy(M, B, np.zeros(k, dtype=np.int32), rcond, _gelsy_work(m, k))
+    if info != 0:
+        raise np.linalg.LinAlgError(f"the least-squares solve failed (LAPACK gelsy info {info})")
+    return np.array(x[:k, 0]), int(rank)
+
+
 def gauss_newton_step(ctx: _Ctx, it: int) -> _Step:
     """The least-squares step, halved while it raises the cost (down to :data:`MIN_STEP`)."""
     k = len(ctx.idx)
     Js, b = ctx.augmented()
-    solved, _, rank, _ = np.linalg.lstsq(Js, b, rcond=ctx.opts.rank_tol)  # LAPACK's gelsd, without scipy's wrapper
-    z: NDArray[np.float64] = np.asarray(solved, dtype=float)
+    z, rank = least_squares(Js, b, ctx.opts.rank_tol)
     if rank < k:
         why = f"iteration {it}: the Jacobian lost rank ({rank} of {k}); the parameters became dependent here"
         return _Step(step=np.zeros(k), step_z=np.zeros(k), trial=ctx.phi, ok=False, stop=("rank_drop", why))
