@@ -5,7 +5,10 @@ iiwa 7 modified-DH problem (bench/iiwa_problem.py: 28 row parameters, 0.02 mm no
 with the most time (own and cumulative), once on one BLAS thread and once with the library's
 default threads, and the CPU time of one identification and of the small-N kinematics calls
 (one FK call and one parameter Jacobian of one pose). ``--phases`` prints instead the CPU time of
-each phase of one identification (:data:`PHASES`), on one BLAS thread.
+each phase of one identification (:data:`PHASES`), on one BLAS thread. ``--versus-plain`` prints instead the
+CPU time of one identification (default, and ``prior="off"``) against bench/plain_gn.py's, on one BLAS thread:
+the minimum over ``--repeat`` interleaved batches of one call each (on a loaded machine a short batch is the
+likelier to run unpreempted), and the ratios.
 """
 
 from __future__ import annotations
@@ -14,6 +17,7 @@ import argparse
 import cProfile
 import importlib
 import io
+import os
 import pstats
 import time
 
@@ -95,14 +99,44 @@ def phases(problem: iiwa_problem.Problem, repeat: int) -> None:
         print(f"{spent[name] / repeat * 1e3:8.2f}  {name}: {what}")
 
 
+def versus_plain(problem: iiwa_problem.Problem, repeat: int) -> None:
+    """CPU time of one identification, default and prior="off", and of the plain Gauss-Newton: interleaved minima."""
+    import plain_gn
+
+    model, data, rows = problem.model, problem.fit, iiwa_problem.ROW_PARAMETERS
+    start = iiwa_problem.mdh_matrix(model, model.parameters)
+    fits = {
+        "robotcal": lambda: robotcal.identify(model, data, rows),
+        "robotcal prior=off": lambda: robotcal.identify(model, data, rows, prior="off"),
+        "plain numpy GN": lambda: plain_gn.fit(start, data.q, data.position),
+    }
+    best = dict.fromkeys(fits, float("inf"))
+    for fit in fits.values():
+        fit()
+    for _ in range(repeat):
+        for name, fit in fits.items():
+            t = time.process_time()
+            fit()
+            best[name] = min(best[name], time.process_time() - t)
+    plain = best["plain numpy GN"]
+    print(f"== {len(data)} poses, CPU ms on one BLAS thread, min of {repeat} interleaved calls; load {os.getloadavg()}")
+    for name, t in best.items():
+        print(f"{t * 1e3:8.2f}  {name} (x{t / plain:.2f} the plain GN)")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--poses", type=int, default=100)
     ap.add_argument("--repeat", type=int, default=20)
     ap.add_argument("--top", type=int, default=25)
     ap.add_argument("--phases", action="store_true", help="only the CPU time of each phase, on one BLAS thread")
+    ap.add_argument("--versus-plain", action="store_true", help="only identify's CPU time against the plain GN's")
     args = ap.parse_args()
     problem = iiwa_problem.make(args.poses)
+    if args.versus_plain:
+        with threadpool_limits(limits=1, user_api="blas"):
+            versus_plain(problem, args.repeat)
+        return
     if args.phases:
         with threadpool_limits(limits=1, user_api="blas"):
             phases(problem, args.repeat)

@@ -106,10 +106,10 @@ def estimate_prior(
         _, rw, A_new = problem.residuals(phi, idx)
         assert A_new is not None
         A = A_new
-    sw = np.ones(len(rw)) if w is None else np.sqrt(w)
-    Js = problem.real_rows(A * sw[:, None, None]) * scales
-    sf = sw if f is None else np.sqrt(f)
-    b = problem.real_rows((rw * sf[:, None])[:, :, None])[:, 0]
+    f = w if f is None else f
+    # rows of weight 1 (a linear loss) are taken as they are
+    Js = problem.real_rows(A if w is None or bool(np.all(w == 1.0)) else A * np.sqrt(w)[:, None, None]) * scales
+    b = problem.real_rows((rw if f is None or bool(np.all(f == 1.0)) else rw * np.sqrt(f)[:, None])[:, :, None])[:, 0]
     z = (phi[idx] - prior.mean[idx]) / scales
     names = [space.names[i] for i in idx]
     return estimate(prior, Js, b + Js @ z, idx, scales, names, sigma_known=known_noise, sigma_floor=problem.resolution)

@@ -195,8 +195,7 @@ def prior_scales(
     tau = np.zeros(len(space))
     tau[robot] = space.scales[robot]
     fams = [""] * len(space)
-    for i in range(robot.start, robot.stop):
-        fams[i] = family(space.names[i], space.units[i])
+    fams[robot] = _families(space, robot)
     if not param_scales:
         return tau, tuple(fams)
     names = space.names[robot]
@@ -220,6 +219,15 @@ def prior_scales(
     for i, v in by_name.items():
         tau[i] = v
     return tau, tuple(fams)
+
+
+def _families(space: ParameterSpace, robot: slice) -> tuple[str, ...]:
+    """The family of each of the robot's parameters (its block ``robot`` of ``space``), found once per model."""
+    find = lambda: tuple(family(space.names[i], space.units[i]) for i in range(robot.start, robot.stop))  # noqa: E731
+    model = space.model
+    if model is None or tuple(space.names[robot]) != tuple(model.parameter_names):
+        return find()
+    return model.derived("identification.prior_families", find)
 
 
 _VALUE = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z%/() ]*?)\s*")
@@ -356,10 +364,17 @@ def _posterior(
     prior = v0 > 0
     prec = np.zeros(len(v0))
     prec[prior] = 1.0 / (v0[prior] * lam2[fam[prior]])
+    return _posterior_of(G, h, yy, prec, sigma2)
+
+
+def _posterior_of(
+    G: NDArray[np.float64], h: NDArray[np.float64], yy: float, prec: NDArray[np.float64], sigma2: float
+) -> _Posterior | None:
+    """:func:`_posterior` of the prior precisions ``prec`` (k,), 0 where flat."""
     # LAPACK's potrf, potrs and potri called directly, without their wrappers' cost (a fixed point of tens
     # of updates of a k x k system: the wrappers were most of its time)
     A = G / sigma2
-    A.flat[:: len(v0) + 1] += prec
+    A.flat[:: len(prec) + 1] += prec
     c, info = _lapack.dpotrf(A, lower=1, clean=0)
     if info != 0:  # not positive definite
         return None
@@ -552,11 +567,11 @@ def _log_factor_posterior(
         tm1 = np.expm1(-2 * grid)[:, None]
         x = tm1 * delta[None, :]
         e = 1.0 + x
-        if np.any(e <= 0):
+        if e.size and e.min() <= 0:
             raise np.linalg.LinAlgError("the posterior precision is not positive definite")
-        nle = 2 * k_f * grid + np.sum(np.log1p(x), axis=1) + (tm1 / e) @ c2d
+        nle = 2 * k_f * grid + np.log1p(x).sum(axis=1) + (tm1 / e) @ c2d
         lw = -0.5 * nle - 0.5 * (grid / HYPER_LOG_STD) ** 2
-        if not np.all(np.isfinite(lw)):
+        if not np.isfinite(lw).all():
             raise ValueError("the evidence is not finite on the grid")
         return lw
 
@@ -625,31 +640,22 @@ EB_TOL = 1e-7
 
 
 def _factor_update(
-    post: _Posterior, v0: NDArray[np.float64], fam: NDArray[np.intp], lam2: NDArray[np.float64]
+    post: _Posterior, bins: NDArray[np.intp], inv_v0: NDArray[np.float64], F: int
 ) -> NDArray[np.float64]:
-    r"""The factors (squared) after one update of :func:`evidence_fixed_point` (same shapes): per family
-    ``f``, :math:`\sum_{j \in f} m_j^2 / v_{0j}` over :math:`\sum_{j \in f} \gamma_j`, clipped to
-    :data:`FACTOR_BOUNDS` squared (the lower bound where the data fractions sum to nothing)."""
-    return _factor_update_in(post, _family_rows(v0, fam, len(lam2)), lam2)
-
-
-def _family_rows(v0: NDArray[np.float64], fam: NDArray[np.intp], F: int) -> list[tuple[NDArray, NDArray]]:
-    """Per family: which parameters have its prior (a mask, shape (k,)), and their prior variances."""
-    prior = v0 > 0
-    return [(sel, v0[sel]) for sel in (prior & (fam == f) for f in range(F))]
-
-
-def _factor_update_in(
-    post: _Posterior, rows: list[tuple[NDArray, NDArray]], lam2: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """:func:`_factor_update` with the families' rows found once (:func:`_family_rows`)."""
+    r"""The factors (squared, (F,)) after one update of :func:`evidence_fixed_point`: per family ``f``,
+    :math:`\sum_{j \in f} m_j^2 / v_{0j}` over :math:`\sum_{j \in f} \gamma_j`, clipped to :data:`FACTOR_BOUNDS`
+    squared (the lower bound where the data fractions sum to nothing). ``bins``: each parameter's family (F for
+    a flat prior), ``inv_v0``: 1 / v0 (0 where flat)."""
     lo, hi = FACTOR_BOUNDS[0] ** 2, FACTOR_BOUNDS[1] ** 2
-    new_lam2 = lam2.copy()
-    for f, (sel, v0_f) in enumerate(rows):
-        g = float(np.sum(post.gamma[sel]))
-        t = float(np.sum(post.m[sel] ** 2 / v0_f))
-        new_lam2[f] = min(max(t / g, lo), hi) if g > 1e-12 else lo
-    return new_lam2
+    g = np.bincount(bins, weights=post.gamma, minlength=F + 1)[:F]
+    t = np.bincount(bins, weights=post.m**2 * inv_v0, minlength=F + 1)[:F]
+    return np.where(g > 1e-12, np.clip(t / np.where(g > 1e-12, g, 1.0), lo, hi), lo)
+
+
+def _prior_bins(v0: NDArray[np.float64], fam: NDArray[np.intp], F: int) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+    """The prior precisions at factor 1 (k,), 0 where flat, and each parameter's family (k,), F where flat."""
+    prior = v0 > 0
+    return np.where(prior, 1.0 / np.where(prior, v0, 1.0), 0.0), np.where(prior, fam, F)
 
 
 def _noise_update(post: _Posterior, n: int, sigma_floor: float) -> float:
@@ -713,15 +719,15 @@ def evidence_fixed_point(
     settled : bool
         Whether the updates settled within :data:`EB_ITERATIONS` (else the caller looks further).
     """
-    lam2, rows = np.array(lam2, dtype=float), _family_rows(v0, fam, len(lam2))
+    lam2, F = np.array(lam2, dtype=float), len(lam2)
+    inv_v0, bins = _prior_bins(v0, fam, F)
     for _ in range(EB_ITERATIONS):
-        post = _posterior(G, h, yy, v0, fam, lam2, sigma2)
+        post = _posterior_of(G, h, yy, inv_v0 / np.append(lam2, 1.0)[bins], sigma2)
         if post is None:
             break
-        new_lam2 = _factor_update_in(post, rows, lam2) if estimate_factors else lam2.copy()
+        new_lam2 = _factor_update(post, bins, inv_v0, F) if estimate_factors else lam2.copy()
         new_sigma2 = sigma2 if sigma_known is not None else _noise_update(post, n, sigma_floor)
-        moved = _log_change(sigma2, new_sigma2, lam2, new_lam2)
-        sigma2, lam2 = new_sigma2, new_lam2
+        moved, sigma2, lam2 = _log_change(sigma2, new_sigma2, lam2, new_lam2), new_sigma2, new_lam2
         if moved < EB_TOL:
             return sigma2, lam2, True
     return sigma2, lam2, False

@@ -161,7 +161,7 @@ def is_model(data: Any) -> bool:
 
 def is_data(data: Any) -> bool:
     """Whether ``data`` is a data set: a measurement model, or data of a registered type."""
-    return is_model(data) or type_of(data) is not None
+    return type_of(data) is not None or is_model(data)  # the registry first: the protocol's check is slow
 
 
 def kinds_text() -> str:

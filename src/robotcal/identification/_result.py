@@ -323,9 +323,15 @@ def _covariance(fit: Fit, known_noise: float | None, warnings: list[str]) -> _Co
     problem, state, k = fit.problem, fit.state, len(fit.idx)
     scales = problem.space.scales[fit.idx]
     m_eq = problem.n_equations
-    Aw = problem.real_rows(state.A * np.sqrt(state.w)[:, None, None])
+    Aw = problem.real_rows(state.A if state.loss == "linear" else state.A * np.sqrt(state.w)[:, None, None])
     R = triangle(Aw * scales)  # the same singular values and right vectors, on k rows
-    _, sv, Vt = np.linalg.svd(R, full_matrices=False)
+    D = fit.prior.rows(fit.idx) * scales  # sigma / (factor tau), scaled; the prior's sigma is this sigma (0 if off)
+    prior = bool(np.any(D > 0))
+    Vt: NDArray[np.float64] | None = None
+    if prior:  # the data's singular values only: the right vectors are those of the data's and the prior's rows
+        sv = np.asarray(np.linalg.svd(R, compute_uv=False), dtype=float)
+    else:
+        _, sv, Vt = np.linalg.svd(R, full_matrices=False)
     cond = float(sv[0] / sv[-1]) if sv.size and sv[-1] > 0 else float("inf")
     if known_noise is not None:
         sigma, source = float(known_noise), "given"
@@ -339,10 +345,10 @@ def _covariance(fit: Fit, known_noise: float | None, warnings: list[str]) -> _Co
             warnings.append(f"{m_eq} equations for {k} parameters: no redundancy, so no uncertainty estimate")
     # The posterior: the data's rows and the prior's, sigma^2 (Js^T Js + D^2)^-1 in scaled units.
     # cov = L^T L with L = sigma S^-1 V^T diag(scales): a factor, so no variance can be negative
-    D = fit.prior.rows(fit.idx) * scales  # sigma / (factor tau), scaled; the prior's sigma is this sigma (0 if off)
     s_post = sv
-    if np.any(D > 0):
+    if prior:
         _, s_post, Vt = np.linalg.svd(np.vstack([R, np.diag(D)]), full_matrices=False)
+    assert Vt is not None
     L = sigma * (Vt / np.where(s_post > 0, s_post, np.inf)[:, None]) * scales
     cov = L.T @ L
     std = np.sqrt(np.sum(L**2, axis=0))
@@ -414,20 +420,13 @@ def structural(fit: Fit) -> list[str] | None:
     space, model = problem.space, problem.model
     lim = model.sampling_limits
     q = lim[:, 0] + (lim[:, 1] - lim[:, 0]) * np.random.default_rng(0).random((STRUCTURE_POSES, model.n_joints))
-    if rows == 3:
-        _, J = position_jacobian(problem.chain, q, fit.state.phi)  # the position rows only
-    else:
-        _, J = parameter_jacobian(problem.chain, q, fit.state.phi)
-    col = lambda names: (
-        J[:, :rows, [space.index(n) for n in names]].reshape(-1, len(names))
-        * space.scales[  # noqa: E731
-            [space.index(n) for n in names]
-        ]
-    )
-    B, H = col(report.base), col(report.unidentifiable)
+    at = [space.index(n) for n in (*report.base, *report.unidentifiable)]  # the asked columns only, base first
+    jacobian = position_jacobian if rows == 3 else parameter_jacobian  # the position rows only, or all six
+    _, J = jacobian(problem.chain, q, fit.state.phi, columns=at)
+    BH = J[:, :rows].reshape(-1, len(at)) * space.scales[at]
     # [B H] = Q R: what of H's columns the base set's span leaves is R's lower right block, their norms R's columns'
-    R = triangle(np.hstack([B, H]))
-    kb = B.shape[1]
+    R = triangle(BH)
+    kb = len(report.base)
     left, norms = np.linalg.norm(R[kb:, kb:], axis=0), np.linalg.norm(R[:, kb:], axis=0)
     return [n for n, r, a in zip(report.unidentifiable, left, norms) if r <= STRUCTURE_TOL * max(a, 1e-300)]
 

@@ -11,10 +11,11 @@ computed from that linear least-squares problem:
   :math:`\lambda` shrinks after a success and grows after a failure.
 
 Both work on the Jacobian with its columns multiplied by the parameter scales (nominal
-uncertainties) and solve with an SVD-based least-squares routine, never by inverting
-:math:`A^T A`. Residuals are the measured minus the modelled tool position (and, with
-orientation data, the rotation vector of :math:`R_{meas} R_{model}^T`), whitened by per-axis
-weights or a measurement covariance.
+uncertainties) and solve with orthogonal factorisations, never by inverting :math:`A^T A`:
+Gauss-Newton reduces the Jacobian to the triangle of its QR and solves that with a rank-revealing
+pivoted QR (LAPACK's gelsy), Levenberg-Marquardt with an SVD (gelsd). Residuals are the measured
+minus the modelled tool position (and, with orientation data, the rotation vector of
+:math:`R_{meas} R_{model}^T`), whitened by per-axis weights or a measurement covariance.
 
 Robust losses (``loss="huber"`` or ``"cauchy"``) reweight each pose by its residual norm
 ``u = |r_i| / s`` (iteratively reweighted least squares), with ``s`` a robust (median-based)

@@ -100,10 +100,14 @@ class _Ctx:
     c0: float = 0.0
     prior_D: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
     prior_mu: NDArray[np.float64] = field(default_factory=lambda: np.zeros(0))
+    at: NDArray[np.intp] = field(default_factory=lambda: np.zeros(0, dtype=np.intp))  # ``idx`` as an array
+
+    def __post_init__(self) -> None:
+        self.at = np.asarray(self.idx, dtype=np.intp)
 
     def prior_residual(self, phi: NDArray[np.float64]) -> NDArray[np.float64]:
         """The prior rows' residuals at ``phi`` (k,): ``D (phi - mu)``, in whitened units."""
-        return self.prior_D * (phi[self.idx] - self.prior_mu)
+        return self.prior_D * (phi[self.at] - self.prior_mu)
 
     def prior_cost(self, phi: NDArray[np.float64]) -> float:
         return 0.5 * float(np.sum(self.prior_residual(phi) ** 2)) if self.prior_D.size else 0.0
@@ -138,7 +142,7 @@ def _try(ctx: _Ctx, step_z: NDArray[np.float64], first: bool) -> _Step:
     """Evaluate the trial ``phi + step_z * scales``; with its Jacobian when ``first``."""
     step = step_z * ctx.scales
     trial = ctx.phi.copy()
-    trial[ctx.idx] += step
+    trial[ctx.at] += step
     out = _Step(step=step, step_z=step_z, trial=trial, ok=bool(np.all(np.isfinite(trial))))
     if out.ok:
         if first:
@@ -161,14 +165,29 @@ def _gelsy_work(m: int, k: int) -> int:
     return max(int(work), 1) if info == 0 else max(2 * min(m, k) + 1, min(m, k) + 3 * k + 1)
 
 
-def least_squares(M: NDArray[np.float64], b: NDArray[np.float64], rcond: float) -> tuple[NDArray[np.float64], int]:
-    """The minimum-norm least-squares solution ``z`` (k,) of ``M z ~ b`` (M (m, k), b (m,)) and M's numerical rank.
+def least_squares(
+    M: NDArray[np.float64],
+    b: NDArray[np.float64],
+    rcond: float,
+    rows: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+) -> tuple[NDArray[np.float64], int]:
+    """The minimum-norm least-squares solution ``z`` (k,) of ``M z ~ b`` (M (m, k), b (m,)), with the rows
+    ``diag(d) z ~ c`` below when ``rows = (d, c)`` (each (k,)), and the stacked matrix's numerical rank.
 
-    One LAPACK call, gelsy: a QR with column pivoting whose leading triangle is grown while its estimated
-    condition number stays below ``1 / rcond`` (the rank), then a complete orthogonal factorisation of it.
-    For a matrix of full rank it is the least-squares solution of an SVD, at about half the cost of gelsd's.
+    A tall M is first reduced to the triangle R of its QR (LAPACK's geqrf, ormqr: the same singular values, on
+    k rows), then gelsy solves ``[R; diag(d)] z ~ [Q^T b; c]``: a QR with column pivoting whose leading
+    triangle grows while its estimated condition number stays below ``1 / rcond`` (the rank), then a complete
+    orthogonal factorisation. For full rank it is the least-squares solution of an SVD, at half gelsd's cost.
     """
     m, k = M.shape
+    if m > k:  # the triangle first: it is blocked (BLAS 3), the pivoted QR then works on k rows only
+        qr, tau, _, info = _lapack.dgeqrf(M)
+        Qb, _, info2 = _lapack.dormqr("L", "T", qr[:, :k], tau, b[:, None], lwork=64)
+        if info or info2:
+            raise np.linalg.LinAlgError(f"the QR of the Jacobian failed (LAPACK info {info or info2})")
+        M, b, m = np.triu(qr[:k]), Qb[:k, 0], k
+    if rows is not None:
+        M, b, m = np.vstack([M, np.diag(rows[0])]), np.concatenate([b, rows[1]]), m + k
     B = np.zeros((max(m, k), 1))
     B[:m, 0] = b
     _, x, _, rank, info = _lapack.dgelsy(M, B, np.zeros(k, dtype=np.int32), rcond, _gelsy_work(m, k))
@@ -180,8 +199,8 @@ def least_squares(M: NDArray[np.float64], b: NDArray[np.float64], rcond: float) 
 def gauss_newton_step(ctx: _Ctx, it: int) -> _Step:
     """The least-squares step, halved while it raises the cost (down to :data:`MIN_STEP`)."""
     k = len(ctx.idx)
-    Js, b = ctx.augmented()
-    z, rank = least_squares(Js, b, ctx.opts.rank_tol)
+    rows = (ctx.prior_D * ctx.scales, -ctx.prior_residual(ctx.phi)) if ctx.prior_D.size and ctx.prior_D.any() else None
+    z, rank = least_squares(ctx.Js, ctx.b, ctx.opts.rank_tol, rows)
     if rank < k:
         why = f"iteration {it}: the Jacobian lost rank ({rank} of {k}); the parameters became dependent here"
         return _Step(step=np.zeros(k), step_z=np.zeros(k), trial=ctx.phi, ok=False, stop=("rank_drop", why))
@@ -276,26 +295,28 @@ def solve(
     ctx = _Ctx(problem=problem, phi=phi, idx=idx, scales=scales, w=w0, opts=opts)
     if prior is not None:
         ctx.prior_D, ctx.prior_mu = prior
-    rms0 = _rms(r)
+    rms0 = rms = _rms(r)
     best = (objective(rw, opts.loss, s_ref, dims) + ctx.prior_cost(phi), 0, phi, r, rw, A, ctx.w)
     history: list[Iteration] = []
     status, message = _ran_out(opts)
+    cost: float | None = None  # the cost at phi, once a step of a linear loss found it
     for it in range(1, opts.max_iterations + 1):
-        _linearise(ctx, phi, rw, A)
+        _linearise(ctx, phi, rw, A, cost)
         s = STEPS[opts.method](ctx, it)
-        history.append(_iteration(it, _rms(r), ctx.c0, s))
+        history.append(_iteration(it, rms, ctx.c0, s))
         if s.stop is not None:
             status, message = s.stop
             break
-        if not s.ok or s.r is None or _rms(s.r) > 1e3 * max(rms0, 1e-3):
+        rms = _rms(s.r) if s.ok and s.r is not None else float("inf")
+        if not s.ok or s.r is None or rms > 1e3 * max(rms0, 1e-3):
             status, message = _diverged(it, s, rms0)
             break
         phi, r, rw, A = _taken(problem, s, idx)
-        w_new = robust_weights(rw, opts.loss, scale_of(rw), dims) if robust else ctx.w
-        obj = objective(rw, opts.loss, s_ref, dims) + ctx.prior_cost(phi)
+        w_new, obj, settled = _reweighted(ctx, s, rw, s_ref, scale_of(rw) if robust else 1.0)
+        cost = None if robust else s.cost  # weights of 1: the next cost is the trial's
         if obj < best[0]:
             best = (obj, it, phi, r, rw, A, w_new)
-        settled, ctx.w = bool(np.max(np.abs(w_new - ctx.w)) < 1e-6), w_new
+        ctx.w = w_new
         done = _converged(it, history[-1].scaled_step, ctx.c0, s.cost, opts) if settled else None
         if done is not None:
             status, message = "converged", done
@@ -309,20 +330,41 @@ def solve(
                  method=opts.method, loss=opts.loss, loss_scale=loss_scale)  # fmt: skip
 
 
+def _reweighted(
+    ctx: _Ctx, s: _Step, rw: NDArray[np.float64], s_ref: float, scale: float
+) -> tuple[NDArray[np.float64], float, bool]:
+    """After a step taken to whitened residuals ``rw``: the IRLS weights at the robust ``scale``, the objective
+    that ranks iterates (at the fixed scale ``s_ref``) and whether the weights settled. A linear loss: the
+    weights stay 1 and the objective is the trial's cost."""
+    loss, dims = ctx.opts.loss, ctx.problem.dims
+    if loss == "linear":
+        return ctx.w, s.cost, True
+    w_new = robust_weights(rw, loss, scale, dims)
+    obj = objective(rw, loss, s_ref, dims) + ctx.prior_cost(s.trial)
+    return w_new, obj, bool(np.max(np.abs(w_new - ctx.w)) < 1e-6)
+
+
 def _ran_out(opts: SolveOptions) -> tuple[str, str]:
     """The status and message of a round that used all its iterations."""
     return "max_iterations", f"stopped after {opts.max_iterations} iterations without meeting a convergence test"
 
 
-def _linearise(ctx: _Ctx, phi: NDArray[np.float64], rw: NDArray[np.float64], A: NDArray[np.float64]) -> None:
+def _linearise(
+    ctx: _Ctx, phi: NDArray[np.float64], rw: NDArray[np.float64], A: NDArray[np.float64], cost: float | None = None
+) -> None:
     """Set ``ctx``'s iterate, its IRLS-weighted scaled linear problem (``Js`` (N d, k), ``b``) and cost ``c0``.
 
-    ``rw`` (N, d) are the whitened residuals and ``A`` (N, d, k) their Jacobian at ``phi``, with ``ctx.w`` (N,).
+    ``rw`` (N, d) are the whitened residuals and ``A`` (N, d, k) their Jacobian at ``phi``, with ``ctx.w`` (N,);
+    ``cost``: the cost at ``phi`` when it is known (the accepted trial's).
     """
     N, d = rw.shape
-    sw = np.sqrt(ctx.w)[:, None]
-    ctx.Js, ctx.b = (A * sw[:, :, None]).reshape(N * d, len(ctx.idx)) * ctx.scales, (rw * sw).ravel()
-    ctx.phi, ctx.c0 = phi, 0.5 * float(np.sum(ctx.w[:, None] * rw**2)) + ctx.prior_cost(phi)
+    if ctx.opts.loss == "linear":  # every weight 1
+        ctx.Js, ctx.b = A.reshape(N * d, len(ctx.idx)) * ctx.scales, rw.ravel()
+    else:
+        sw = np.sqrt(ctx.w)[:, None]
+        ctx.Js, ctx.b = (A * sw[:, :, None]).reshape(N * d, len(ctx.idx)) * ctx.scales, (rw * sw).ravel()
+    ctx.phi = phi
+    ctx.c0 = cost if cost is not None else 0.5 * float(np.sum(ctx.w[:, None] * rw**2)) + ctx.prior_cost(phi)
 
 
 def _diverged(it: int, s: _Step, rms0: float) -> tuple[str, str]:

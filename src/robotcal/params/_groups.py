@@ -32,7 +32,9 @@ An item starting with ``-`` removes what it matches: ``all,-tool_r*``.
 from __future__ import annotations
 
 import fnmatch
-from collections.abc import Sequence
+import functools
+import re
+from collections.abc import Callable, Sequence
 
 from robotcal.core import ParameterError
 from robotcal.model import RobotModel, gain_problem
@@ -65,7 +67,8 @@ def _space_groups(space: ParameterSpace) -> dict[str, list[str]]:
     """The robot's groups, plus one per nuisance block, ``nuisance`` and an ``all`` that takes them along."""
     if space.model is None:
         raise ParameterError("a parameter space without its robot model has no groups")
-    groups = parameter_groups(space.model)
+    model = space.model  # the robot's groups are found once per (immutable) model; copied, as they are extended
+    groups = {g: list(names) for g, names in model.derived("params.groups", lambda: parameter_groups(model)).items()}
     extra = [b for b in space.blocks if b.name != ROBOT_BLOCK]
     for b in extra:
         groups.setdefault(b.name, list(b.names))
@@ -92,6 +95,12 @@ def _no_match(robot: RobotModel, pattern: str, groups: dict[str, list[str]]) -> 
         f"parameter {pattern!r} matches no parameter of model {robot.name!r} (parameters: {rows} for rows 1.."
         f"{len(robot.joints)}, gain<i>, tool_x.., and the set-up's base_x..; groups: {', '.join(groups)})"
     )
+
+
+@functools.lru_cache(maxsize=256)
+def _matcher(pattern: str) -> Callable[[str], object]:
+    """The match of a shell-style pattern (what :func:`fnmatch.fnmatchcase` tries), compiled once."""
+    return re.compile(fnmatch.translate(pattern)).match
 
 
 def select_names(model: RobotModel | ParameterSpace, spec: str | Sequence[str]) -> list[str]:
@@ -141,7 +150,8 @@ def select_parameters(model: RobotModel | ParameterSpace, spec: str | Sequence[s
         elif not any(c in pattern for c in "*?[") and pattern in space.names:
             hits = [space.index(pattern)]  # a plain name matches itself only: no pattern to try on every name
         else:
-            hits = [i for i, n in enumerate(names) if fnmatch.fnmatchcase(n, pattern)]
+            match = _matcher(pattern)
+            hits = [i for i, n in enumerate(names) if match(n)]
         if not hits:
             raise ParameterError(gain_problem(robot, pattern) or _no_match(robot, pattern, groups))
         if remove:
