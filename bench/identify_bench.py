@@ -23,7 +23,11 @@ gives the minimum and median wall time, the ratios to robotcal's, and the peak m
 in Python run up to ``--loop-max`` poses. The machine, its load (``os.getloadavg``) and the BLAS threads
 are printed first: quote only ratios from one run.
 
-``python bench/identify_bench.py [--poses 100,1000,10000] [--repeat 5] [--loop-max 1000]``
+``python bench/identify_bench.py [--poses 100,1000,10000] [--repeat 5] [--loop-max 1000] [--clock cpu]``
+
+``--clock cpu`` times each run by the process's CPU time (``time.process_time``) instead of the wall clock:
+on a loaded machine the wall time of a run is mostly the waits for a core, and every method here but a
+threaded BLAS runs on one thread (robotcal's one-thread rule covers 100 to 10^4 poses).
 """
 
 from __future__ import annotations
@@ -130,8 +134,8 @@ def peak_memory(fit: Callable[[], np.ndarray]) -> float:
         tracemalloc.stop()
 
 
-def run(n: int, repeat: int, loop_max: int, rms_tol: float) -> bool:
-    """The table of ``n`` fitted poses; False when a method missed the reference's held-out RMS."""
+def run(n: int, repeat: int, loop_max: int, rms_tol: float, clock: Callable[[], float] = time.perf_counter) -> bool:
+    """The table of ``n`` fitted poses (timed by ``clock``); False when a method missed the reference's held-out RMS."""
     problem = iiwa_problem.make(n)
     fits = methods(problem, n <= loop_max)
     rms = {k: iiwa_problem.held_out_rms(problem, f()) for k, f in fits.items()}  # also the warm-up
@@ -140,11 +144,14 @@ def run(n: int, repeat: int, loop_max: int, rms_tol: float) -> bool:
     times: dict[str, list[float]] = {k: [] for k in fits}
     for _ in range(repeat):
         for k, f in fits.items():
-            t = time.perf_counter()
+            t = clock()
             f()
-            times[k].append(time.perf_counter() - t)
+            times[k].append(clock() - t)
     base = (min(times["robotcal"]), float(np.median(times["robotcal"])))
-    print(f"\n{n} poses fitted, 200 held out; {repeat} interleaved runs each; load {os.getloadavg()[0]:.2f}")
+    what = "CPU" if clock is time.process_time else "wall"
+    print(
+        f"\n{n} poses fitted, 200 held out; {repeat} interleaved runs each, {what} time; load {os.getloadavg()[0]:.2f}"
+    )
     print("| method | min [ms] | median [ms] | min / robotcal's | median / robotcal's | peak MB | held-out RMS [mm] |")
     print("|---|---|---|---|---|---|---|")
     ok = True
@@ -168,7 +175,9 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--loop-max", type=int, default=1000)
     ap.add_argument("--rms-tol", type=float, default=1e-5, help="relative held-out RMS agreement (default 1e-5)")
+    ap.add_argument("--clock", choices=("wall", "cpu"), default="wall", help="wall time (default) or CPU time")
     args = ap.parse_args()
+    clock = time.process_time if args.clock == "cpu" else time.perf_counter
     print(f"# identification: {sys.executable}")
     print(machine())
     found = [m for m in ("pinocchio", "pybotics") if importlib.util.find_spec(m) is not None]
@@ -177,7 +186,7 @@ def main() -> None:
         print(
             f"not in this environment: {', '.join(missing)} (make bench-venvs makes bench/.venv-pin and bench/.venv-pybotics)"
         )
-    ok = all([run(int(n), args.repeat, args.loop_max, args.rms_tol) for n in args.poses.split(",")])
+    ok = all([run(int(n), args.repeat, args.loop_max, args.rms_tol, clock) for n in args.poses.split(",")])
     print(f"\nload average at the end: {', '.join(f'{v:.2f}' for v in os.getloadavg())}")
     if not ok:
         raise SystemExit("a method did not reach the reference's held-out RMS (robotcal prior=off): see the table")

@@ -420,10 +420,10 @@ def structural(fit: Fit) -> list[str] | None:
     space, model = problem.space, problem.model
     lim = model.sampling_limits
     q = lim[:, 0] + (lim[:, 1] - lim[:, 0]) * np.random.default_rng(0).random((STRUCTURE_POSES, model.n_joints))
-    at = [space.index(n) for n in (*report.base, *report.unidentifiable)]  # the asked columns only, base first
-    jacobian = position_jacobian if rows == 3 else parameter_jacobian  # the position rows only, or all six
-    _, J = jacobian(problem.chain, q, fit.state.phi, columns=at)
-    BH = J[:, :rows].reshape(-1, len(at)) * space.scales[at]
+    at = [space.index(n) for n in (*report.base, *report.unidentifiable)]  # base first
+    # every column: the kinematics' columns= costs more than it saves for 28 of 47 (20 December 2026)
+    _, J = (position_jacobian if rows == 3 else parameter_jacobian)(problem.chain, q, fit.state.phi)
+    BH = J[:, :rows, at].reshape(-1, len(at)) * space.scales[at]
     # [B H] = Q R: what of H's columns the base set's span leaves is R's lower right block, their norms R's columns'
     R = triangle(BH)
     kb = len(report.base)
