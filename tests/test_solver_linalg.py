@@ -112,3 +112,19 @@ def test_marginal_factors_on_the_family_directions_equal_a_direct_quadrature():
         lw = np.array(lw) - 0.5 * (grid / np.log(10.0)) ** 2
         w = np.exp(lw - lw.max())
         assert got[f] == pytest.approx(np.sum(w * np.exp(2 * grid)) / np.sum(w), rel=1e-6)
+
+
+def test_a_fit_of_nothing_identifiable_holds_everything():
+    """Only parameters no poses determine (the tool's rotation, for points at the tool's origin): the base set
+    is empty, the fit converges at once with every parameter held and says so (the branch point raised a
+    ValueError from the empty least-squares step)."""
+    import robotcal
+
+    model = robotcal.load_builtin("ur5e")
+    q = np.random.default_rng(0).uniform(-2, 2, (20, model.n_joints))
+    data = robotcal.Measurements(q, robotcal.forward_kinematics(model, q)[:, :3, 3]).with_noise(1e-5, seed=1)
+    result = robotcal.identify(model, data, "tool_rx,tool_ry")
+    assert result.status == "converged" and result.names == []
+    assert result.unidentifiable == ["tool_rx", "tool_ry"]
+    assert any(w.startswith("not identifiable by any poses: tool_rx, tool_ry") for w in result.warnings)
+    np.testing.assert_array_equal(result.parameters, model.parameters)

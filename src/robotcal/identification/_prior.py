@@ -428,7 +428,7 @@ def estimate(
     n, k = Js.shape
     names_f = sorted({state.families[i] for i in idx if state.families[i]})
     fam = np.array([names_f.index(state.families[i]) if state.families[i] else 0 for i in idx], dtype=np.intp)
-    v0 = np.array([(state.tau[i] / s) ** 2 if state.tau[i] > 0 else 0.0 for i, s in zip(idx, scales)])
+    v0 = np.where((tau := state.tau[idx]) > 0, (tau / scales) ** 2, 0.0)
     G, h, yy = Js.T @ Js, Js.T @ y, float(y @ y)
     lam2 = np.array([state.factors.get(f, 1.0) ** 2 for f in names_f])
     sigma2 = sigma_known**2 if sigma_known is not None else max(yy / max(n - k, 1), sigma_floor**2)
@@ -623,13 +623,13 @@ def marginal_factors(
             post = _log_factor_posterior(G, h, yy, n, v0, fam, lam2, sigma2, f)
             lw = post(coarse)
             # the fine grid spans where the coarse one is within exp(-LOG_SPAN) of its largest value
-            near = coarse[lw > np.max(lw) - LOG_SPAN]
+            near = coarse[lw > lw.max() - LOG_SPAN]
             grid = np.arange(max(near[0] - COARSE_STEP, lo), min(near[-1] + COARSE_STEP, hi) + 1e-9, LOG_FACTOR_STEP)
             lw = post(grid)
         except (np.linalg.LinAlgError, ValueError, IndexError):  # not positive definite, or no finite value
             continue
-        w = np.exp(lw - np.max(lw))
-        out[f] = float(np.sum(w * np.exp(2 * grid)) / np.sum(w))
+        w = np.exp(lw - lw.max())
+        out[f] = float((w * np.exp(2 * grid)).sum() / w.sum())
     return out
 
 
@@ -662,13 +662,13 @@ def _noise_update(post: _Posterior, n: int, sigma_floor: float) -> float:
     r"""The noise variance after one update of :func:`evidence_fixed_point`: :math:`|y - J m|^2 / (n -
     \sum_j \gamma_j)` (:math:`|y - J m|^2` alone when no degree of freedom is left), at least
     ``sigma_floor`` squared."""
-    dof = n - float(np.sum(post.gamma))
+    dof = n - float(post.gamma.sum())
     return max(post.ssr / dof if dof > 0 else post.ssr, sigma_floor**2)
 
 
 def _log_change(sigma2: float, new_sigma2: float, lam2: NDArray[np.float64], new_lam2: NDArray[np.float64]) -> float:
     """The largest change of the noise variance or a factor (squared) in one update, relative (in log)."""
-    return max(abs(np.log(new_sigma2 / sigma2)), float(np.max(np.abs(np.log(new_lam2 / lam2)))) if len(lam2) else 0.0)
+    return max(abs(np.log(new_sigma2 / sigma2)), float(np.abs(np.log(new_lam2 / lam2)).max()) if len(lam2) else 0.0)
 
 
 def evidence_fixed_point(

@@ -180,6 +180,8 @@ def least_squares(
     orthogonal factorisation. For full rank it is the least-squares solution of an SVD, at half gelsd's cost.
     """
     m, k = M.shape
+    if k == 0 or m + (0 if rows is None else k) == 0:  # nothing to solve for, or no row to solve with
+        return np.zeros(k), 0
     if m > k:  # the triangle first: it is blocked (BLAS 3), the pivoted QR then works on k rows only
         qr, tau, _, info = _lapack.dgeqrf(M)
         Qb, _, info2 = _lapack.dormqr("L", "T", qr[:, :k], tau, b[:, None], lwork=64)
