@@ -42,8 +42,8 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
         PriorState,
         estimate_prior,
         initial_prior,
-        parse_param_scales,
     )
+    from robotcal.identification._prior_scales import parse_param_scales
     from robotcal.identification._problem import LOSSES
     from robotcal.identification._protocol import MeasurementBase
     from robotcal.identification._registration import (

@@ -75,7 +75,7 @@ def _judge(
         scales,
         problem.n_rows,
         opts.rank_tol,
-        0.0,
+        ROUNDING_COLUMN * problem.resolution,  # a column of rounding (a tool turned about its own point) is none
         problem.nuisance_names,
         keep,
         groups=problem.row_groups(),
@@ -106,10 +106,10 @@ def estimate_prior(
         _, rw, A_new = problem.residuals(phi, idx)
         assert A_new is not None
         A = A_new
-    sw = np.ones(len(rw)) if w is None else np.sqrt(w)
-    Js = problem.real_rows(A * sw[:, None, None]) * scales
-    sf = sw if f is None else np.sqrt(f)
-    b = problem.real_rows((rw * sf[:, None])[:, :, None])[:, 0]
+    f = w if f is None else f
+    # rows of weight 1 (a linear loss) are taken as they are
+    Js = problem.real_rows(A if w is None or bool(np.all(w == 1.0)) else A * np.sqrt(w)[:, None, None]) * scales
+    b = problem.real_rows((rw if f is None or bool(np.all(f == 1.0)) else rw * np.sqrt(f)[:, None])[:, :, None])[:, 0]
     z = (phi[idx] - prior.mean[idx]) / scales
     names = [space.names[i] for i in idx]
     return estimate(prior, Js, b + Js @ z, idx, scales, names, sigma_known=known_noise, sigma_floor=problem.resolution)
@@ -197,6 +197,12 @@ def _reestimate_prior(
     prior = prior.for_base(report.combinations, problem.space)  # the set's combinations have their own prior
     new = estimate_prior(problem, phi, idx, prior, state.w, known_noise, state if same else None, f)
     return new, state.status == "converged" and changed_prior(prior, new, PRIOR_TOL)
+
+
+ROUNDING_COLUMN = 1e-5
+"""Of the problem's resolution (1e-10 of the whitened workspace): a direction whose singular value is smaller, 1e-15
+of the workspace per nominal uncertainty, is rounding (the kinematics' 1e-17 m/rad for a tool turned about its own
+point), however alone it is among the asked columns."""
 
 
 def _first_prior(

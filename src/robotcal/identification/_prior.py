@@ -41,20 +41,18 @@ alone determine it, 0: only the prior does) says which is which.
 
 from __future__ import annotations
 
-import fnmatch
-import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-import scipy.linalg
+import scipy.linalg.lapack as _lapack
 from numpy.typing import NDArray
 
-from robotcal.core import SI_PER, DataError, format_value, kind
-from robotcal.core import si_unit as unit_of
+from robotcal.core import DataError, format_value
 from robotcal.identification._identifiability import triangle
-from robotcal.params import ROBOT_BLOCK, ParameterSpace
+from robotcal.identification._prior_scales import prior_scales, untoleranced
+from robotcal.params import ParameterSpace
 
 PRIOR_MODES = ("estimated", "fixed", "off")
 """The rules :func:`~robotcal.identification.identify` takes as ``prior=``."""
@@ -66,28 +64,6 @@ FACTOR_BOUNDS = (1e-3, 1e3)
 SHRUNK_FRACTION = 0.5
 """A parameter whose data fraction is below this is reported as weakly determined: the prior
 decides it more than the data do."""
-
-_GAIN = re.compile(r"gain\d+")
-
-
-def family(name: str, unit: str) -> str:
-    """The prior family of a parameter: ``gain`` for encoder gains, else what its unit measures.
-
-    Parameters
-    ----------
-    name : str
-        Parameter name (``d3``, ``gain2``, ``tool_x``).
-    unit : str
-        Its SI unit (``'m'``, ``'rad'``, ``'1'``, ...).
-
-    Returns
-    -------
-    str
-        ``'length'``, ``'angle'``, ``'gain'``, ``'ratio'`` (mimic multipliers) or the unit's kind.
-    """
-    if _GAIN.fullmatch(name):
-        return "gain"
-    return kind(unit)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -211,119 +187,6 @@ class PriorState:
         return text or "no parameter fitted has a prior"
 
 
-def prior_scales(
-    space: ParameterSpace, param_scales: Mapping[str, float] | None
-) -> tuple[NDArray[np.float64], tuple[str, ...]]:
-    """Each parameter's prior scale (S,) and family (S,): the robot's block only, the rest flat (0, '').
-
-    Parameters
-    ----------
-    space : ParameterSpace
-    param_scales : mapping of str to float, optional
-        Prior scales (SI) by family (``length``, ``angle``, ``gain``, ...), parameter name or
-        pattern (``d*``); a name or pattern wins over a family.
-
-    Raises
-    ------
-    DataError
-        A key that names no family or parameter of the robot, or a scale that is not a positive
-        finite number (naming ``param_scales=``).
-    """
-    robot = space.slice(ROBOT_BLOCK)
-    tau = np.zeros(len(space))
-    fams = [""] * len(space)
-    flat = untoleranced(space)
-    for i in range(robot.start, robot.stop):
-        fams[i] = family(space.names[i], space.units[i])
-        tau[i] = 0.0 if space.names[i] in flat else space.scales[i]
-    if not param_scales:
-        return tau, tuple(f if t > 0 else "" for f, t in zip(fams, tau))
-    names = space.names[robot]
-    present = set(fams) - {""}
-    by_name: dict[int, float] = {}
-    for key, value in param_scales.items():
-        v = _scale_value(key, value)
-        if key in present:
-            for i in range(robot.start, robot.stop):
-                if fams[i] == key and i not in by_name:
-                    tau[i] = v
-            continue
-        hits = [robot.start + j for j, n in enumerate(names) if fnmatch.fnmatchcase(n, key)]
-        if not hits:
-            raise DataError(
-                f"param_scales= names {key!r}, which is no family ({', '.join(sorted(present))}) and no parameter "
-                f"of the robot ({', '.join(names[:8])}{', ...' if len(names) > 8 else ''})"
-            )
-        for i in hits:
-            by_name[i] = v
-    for i, v in by_name.items():
-        tau[i] = v
-    return tau, tuple(f if t > 0 else "" for f, t in zip(fams, tau))
-
-
-def untoleranced(space: ParameterSpace) -> set[str]:
-    """The robot's parameters of families without a tolerance (:attr:`robotcal.model.Family.toleranced`: the
-    inertia, friction and motor families), which the prior leaves flat unless ``param_scales=`` names them."""
-    model = space.model
-    if model is None:
-        return set()
-    return {p.name for f in model.families if not type(f).toleranced for p in f.params(model)}
-
-
-_VALUE = re.compile(r"\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([A-Za-z%/() ]*?)\s*")
-
-
-def parse_param_scales(text: str, space: ParameterSpace) -> dict[str, float]:
-    """Prior scales from text such as ``"length=2mm, angle=0.5mrad, d3=5mm, gain=500ppm"``, SI.
-
-    Each item is ``KEY=VALUE UNIT`` with KEY a family (``length``, ``angle``, ``gain``, ...), a
-    parameter name or a pattern of the robot, and UNIT one that fits it (``mm``, ``m``, ``um``;
-    ``mrad``, ``deg``, ``rad``; ``ppm``, ``%``, ``1``). A bare number is SI.
-
-    Raises
-    ------
-    DataError
-        A malformed item, an unknown key, a unit that does not fit the key's parameters, or a scale
-        that is not positive and finite (naming ``param_scales=``).
-    """
-    robot = space.slice(ROBOT_BLOCK)
-    out: dict[str, float] = {}
-    for item in (t for t in text.split(",") if t.strip()):
-        key, sep, value = item.partition("=")
-        key = key.strip()
-        m = _VALUE.fullmatch(value) if sep else None
-        if not key or m is None:
-            raise DataError(f"param_scales= item {item.strip()!r} is not KEY=VALUE UNIT (as 'length=2mm')")
-        units = {
-            space.units[i]
-            for i in range(robot.start, robot.stop)
-            if family(space.names[i], space.units[i]) == key or fnmatch.fnmatchcase(space.names[i], key)
-        }
-        if not units:
-            prior_scales(space, {key: 1.0})  # the error that names the families and parameters
-        number, unit = float(m.group(1)), m.group(2).strip() or None
-        if unit is None:
-            out[key] = _scale_value(key, number)
-            continue
-        fits = [u for u in units if SI_PER.get(unit) is not None and unit_of(unit) == u]
-        if len(fits) != len(units):
-            raise DataError(
-                f"param_scales= gives {key!r} in {unit!r}, which is not a unit of its parameters ({', '.join(sorted(units))})"
-            )
-        out[key] = _scale_value(key, number * SI_PER[unit])
-    return out
-
-
-def _scale_value(key: str, value: Any) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise DataError(f"param_scales= gives {key!r} the value {value!r}, not a number") from None
-    if not (np.isfinite(v) and v > 0):
-        raise DataError(f"param_scales= gives {key!r} the scale {value!r}: a prior scale must be positive and finite")
-    return v
-
-
 def initial_prior(
     mode: str, space: ParameterSpace, param_scales: Mapping[str, float] | None, mean: NDArray[np.float64]
 ) -> PriorState:
@@ -404,14 +267,23 @@ def _posterior(
     prior = v0 > 0
     prec = np.zeros(len(v0))
     prec[prior] = 1.0 / (v0[prior] * lam2[fam[prior]])
-    # LAPACK's potrf and potrs as cho_factor and cho_solve call them, without their wrappers' cost (a fixed
-    # point of tens of updates of a k x k system: the wrappers were most of its time)
-    c, info = scipy.linalg.lapack.dpotrf(G / sigma2 + np.diag(prec), lower=1, clean=0)
+    return _posterior_of(G, h, yy, prec, sigma2)
+
+
+def _posterior_of(
+    G: NDArray[np.float64], h: NDArray[np.float64], yy: float, prec: NDArray[np.float64], sigma2: float
+) -> _Posterior | None:
+    """:func:`_posterior` of the prior precisions ``prec`` (k,), 0 where flat."""
+    # LAPACK's potrf, potrs and potri called directly, without their wrappers' cost (a fixed point of tens
+    # of updates of a k x k system: the wrappers were most of its time)
+    A = G / sigma2
+    A.flat[:: len(prec) + 1] += prec
+    c, info = _lapack.dpotrf(A, lower=1, clean=0)
     if info != 0:  # not positive definite
         return None
-    Ainv, info = scipy.linalg.lapack.dpotrs(c, np.eye(len(v0)), lower=1)
-    m = Ainv @ h / sigma2
-    gamma = np.where(prior, 1.0 - prec * np.diag(Ainv), 1.0)
+    m = _lapack.dpotrs(c, h, lower=1)[0] / sigma2
+    Ainv = _lapack.dpotri(c, lower=1)[0]  # the inverse's lower triangle: its diagonal is read
+    gamma = 1.0 - prec * np.diagonal(Ainv)  # 1 where flat (prec 0)
     ssr = max(yy - 2 * float(m @ h) + float(m @ G @ m), 0.0)
     return _Posterior(factor=c, prec=prec, m=m, gamma=gamma, ssr=ssr)
 
@@ -572,31 +444,45 @@ def _log_factor_posterior(
     The posterior precision is :math:`A(t) = B + t D` with :math:`t = \lambda_f^{-2}`, :math:`D` the
     family's prior precisions at factor 1 and :math:`B` the rest (the data's and the other families').
     One simultaneous diagonalisation (:math:`W^T B W = I - \Delta`, :math:`W^T D W = \Delta`, from the
-    Cholesky factor of :math:`B + D`) gives every grid point in O(k) per direction.
+    Cholesky factor of :math:`B + D`) gives every grid point in O(k_f): D has rank k_f (the family's
+    parameters), so only k_f entries of :math:`\Delta` are not 0, from one eigendecomposition of k_f x k_f.
     """
     prior = v0 > 0
     inf = prior & (fam == f)
-    p0 = np.zeros(len(v0))
+    k, k_f = len(v0), int(np.sum(inf))
+    p0 = np.zeros(k)
     p0[prior] = 1.0 / (v0[prior] * lam2[fam[prior]])
-    d = np.where(inf, 1.0 / np.where(inf, v0, 1.0), 0.0)
-    L = np.linalg.cholesky(G / sigma2 + np.diag(np.where(inf, d, p0)))
-    Li = scipy.linalg.solve_triangular(L, np.eye(len(v0)), lower=True, check_finite=False)
-    delta, U = np.linalg.eigh((Li * d) @ Li.T)
+    d = 1.0 / v0[inf]  # the family's prior precisions at factor 1 (k_f,)
+    p0[inf] = d
+    BD = G / sigma2
+    BD.flat[:: k + 1] += p0  # B + D
+    L, info = _lapack.dpotrf(BD, lower=1, clean=1)
+    if info != 0:
+        raise np.linalg.LinAlgError("the posterior precision is not positive definite")
+    # Delta's non-zero entries are those of L^-1 D L^-T = X X^T, X = L^-1 D^(1/2) on the family's k_f columns
+    # (k, k_f): the eigenvalues of X^T X = V Delta V^T (k_f, k_f), the directions U = X V Delta^(-1/2), so that
+    # c2 delta = (U^T g)^2 delta = (V^T X^T g)^2 with g = L^-1 h / sigma^2, without dividing by a small delta
+    E = np.zeros((k, k_f))
+    E[np.flatnonzero(inf), np.arange(k_f)] = np.sqrt(d)
+    X = _lapack.dtrtrs(L, E, lower=1)[0]
+    delta, V, info = _lapack.dsyev(X.T @ X, compute_v=1, lower=1)
+    if info != 0:
+        raise np.linalg.LinAlgError("the simultaneous diagonalisation did not converge")
     delta = np.clip(delta, 0.0, 1.0)
-    c2 = ((U.T @ Li) @ h / sigma2) ** 2  # (W^T h / sigma^2)^2 with W = Li^T U
-    k_f = int(np.sum(inf))
+    c2d = (V.T @ (X.T @ _lapack.dtrtrs(L, h, lower=1)[0]) / sigma2) ** 2  # c2 times delta, (k_f,)
 
     def value(grid: NDArray[np.float64]) -> NDArray[np.float64]:
         # with t = lambda^-2, W^T A(t) W = diag(e), e = 1 + (t - 1) delta; up to terms constant in t,
         # -2 log p(y) = -k_f log t + sum log e - h^T A^-1 h / sigma^4, the last = -sum c2 / e, written
         # as sum c2 delta (t - 1) / e to keep its change over t exact where sigma is tiny
         tm1 = np.expm1(-2 * grid)[:, None]
-        e = 1.0 + tm1 * delta[None, :]
-        if np.any(e <= 0):
+        x = tm1 * delta[None, :]
+        e = 1.0 + x
+        if e.size and e.min() <= 0:
             raise np.linalg.LinAlgError("the posterior precision is not positive definite")
-        nle = 2 * k_f * grid + np.sum(np.log1p(tm1 * delta[None, :]), axis=1) + (tm1 / e) @ (c2 * delta)
+        nle = 2 * k_f * grid + np.log1p(x).sum(axis=1) + (tm1 / e) @ c2d
         lw = -0.5 * nle - 0.5 * (grid / HYPER_LOG_STD) ** 2
-        if not np.all(np.isfinite(lw)):
+        if not np.isfinite(lw).all():
             raise ValueError("the evidence is not finite on the grid")
         return lw
 
@@ -648,13 +534,13 @@ def marginal_factors(
             post = _log_factor_posterior(G, h, yy, n, v0, fam, lam2, sigma2, f)
             lw = post(coarse)
             # the fine grid spans where the coarse one is within exp(-LOG_SPAN) of its largest value
-            near = coarse[lw > np.max(lw) - LOG_SPAN]
+            near = coarse[lw > lw.max() - LOG_SPAN]
             grid = np.arange(max(near[0] - COARSE_STEP, lo), min(near[-1] + COARSE_STEP, hi) + 1e-9, LOG_FACTOR_STEP)
             lw = post(grid)
         except (np.linalg.LinAlgError, ValueError, IndexError):  # not positive definite, or no finite value
             continue
-        w = np.exp(lw - np.max(lw))
-        out[f] = float(np.sum(w * np.exp(2 * grid)) / np.sum(w))
+        w = np.exp(lw - lw.max())
+        out[f] = float((w * np.exp(2 * grid)).sum() / w.sum())
     return out
 
 
@@ -665,44 +551,35 @@ EB_TOL = 1e-7
 
 
 def _factor_update(
-    post: _Posterior, v0: NDArray[np.float64], fam: NDArray[np.intp], lam2: NDArray[np.float64]
+    post: _Posterior, bins: NDArray[np.intp], inv_v0: NDArray[np.float64], F: int
 ) -> NDArray[np.float64]:
-    r"""The factors (squared) after one update of :func:`evidence_fixed_point` (same shapes): per family
-    ``f``, :math:`\sum_{j \in f} m_j^2 / v_{0j}` over :math:`\sum_{j \in f} \gamma_j`, clipped to
-    :data:`FACTOR_BOUNDS` squared (the lower bound where the data fractions sum to nothing)."""
-    return _factor_update_in(post, _family_rows(v0, fam, len(lam2)), lam2)
-
-
-def _family_rows(v0: NDArray[np.float64], fam: NDArray[np.intp], F: int) -> list[tuple[NDArray, NDArray]]:
-    """Per family: which parameters have its prior (a mask, shape (k,)), and their prior variances."""
-    prior = v0 > 0
-    return [(sel, v0[sel]) for sel in (prior & (fam == f) for f in range(F))]
-
-
-def _factor_update_in(
-    post: _Posterior, rows: list[tuple[NDArray, NDArray]], lam2: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """:func:`_factor_update` with the families' rows found once (:func:`_family_rows`)."""
+    r"""The factors (squared, (F,)) after one update of :func:`evidence_fixed_point`: per family ``f``,
+    :math:`\sum_{j \in f} m_j^2 / v_{0j}` over :math:`\sum_{j \in f} \gamma_j`, clipped to :data:`FACTOR_BOUNDS`
+    squared (the lower bound where the data fractions sum to nothing). ``bins``: each parameter's family (F for
+    a flat prior), ``inv_v0``: 1 / v0 (0 where flat)."""
     lo, hi = FACTOR_BOUNDS[0] ** 2, FACTOR_BOUNDS[1] ** 2
-    new_lam2 = lam2.copy()
-    for f, (sel, v0_f) in enumerate(rows):
-        g = float(np.sum(post.gamma[sel]))
-        t = float(np.sum(post.m[sel] ** 2 / v0_f))
-        new_lam2[f] = min(max(t / g, lo), hi) if g > 1e-12 else lo
-    return new_lam2
+    g = np.bincount(bins, weights=post.gamma, minlength=F + 1)[:F]
+    t = np.bincount(bins, weights=post.m**2 * inv_v0, minlength=F + 1)[:F]
+    return np.where(g > 1e-12, np.clip(t / np.where(g > 1e-12, g, 1.0), lo, hi), lo)
+
+
+def _prior_bins(v0: NDArray[np.float64], fam: NDArray[np.intp], F: int) -> tuple[NDArray[np.float64], NDArray[np.intp]]:
+    """The prior precisions at factor 1 (k,), 0 where flat, and each parameter's family (k,), F where flat."""
+    prior = v0 > 0
+    return np.where(prior, 1.0 / np.where(prior, v0, 1.0), 0.0), np.where(prior, fam, F)
 
 
 def _noise_update(post: _Posterior, n: int, sigma_floor: float) -> float:
     r"""The noise variance after one update of :func:`evidence_fixed_point`: :math:`|y - J m|^2 / (n -
     \sum_j \gamma_j)` (:math:`|y - J m|^2` alone when no degree of freedom is left), at least
     ``sigma_floor`` squared."""
-    dof = n - float(np.sum(post.gamma))
+    dof = n - float(post.gamma.sum())
     return max(post.ssr / dof if dof > 0 else post.ssr, sigma_floor**2)
 
 
 def _log_change(sigma2: float, new_sigma2: float, lam2: NDArray[np.float64], new_lam2: NDArray[np.float64]) -> float:
     """The largest change of the noise variance or a factor (squared) in one update, relative (in log)."""
-    return max(abs(np.log(new_sigma2 / sigma2)), float(np.max(np.abs(np.log(new_lam2 / lam2)))) if len(lam2) else 0.0)
+    return max(abs(np.log(new_sigma2 / sigma2)), float(np.abs(np.log(new_lam2 / lam2)).max()) if len(lam2) else 0.0)
 
 
 def evidence_fixed_point(
@@ -753,15 +630,15 @@ def evidence_fixed_point(
     settled : bool
         Whether the updates settled within :data:`EB_ITERATIONS` (else the caller looks further).
     """
-    lam2, rows = np.array(lam2, dtype=float), _family_rows(v0, fam, len(lam2))
+    lam2, F = np.array(lam2, dtype=float), len(lam2)
+    inv_v0, bins = _prior_bins(v0, fam, F)
     for _ in range(EB_ITERATIONS):
-        post = _posterior(G, h, yy, v0, fam, lam2, sigma2)
+        post = _posterior_of(G, h, yy, inv_v0 / np.append(lam2, 1.0)[bins], sigma2)
         if post is None:
             break
-        new_lam2 = _factor_update_in(post, rows, lam2) if estimate_factors else lam2.copy()
+        new_lam2 = _factor_update(post, bins, inv_v0, F) if estimate_factors else lam2.copy()
         new_sigma2 = sigma2 if sigma_known is not None else _noise_update(post, n, sigma_floor)
-        moved = _log_change(sigma2, new_sigma2, lam2, new_lam2)
-        sigma2, lam2 = new_sigma2, new_lam2
+        moved, sigma2, lam2 = _log_change(sigma2, new_sigma2, lam2, new_lam2), new_sigma2, new_lam2
         if moved < EB_TOL:
             return sigma2, lam2, True
     return sigma2, lam2, False

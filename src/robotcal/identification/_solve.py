@@ -11,10 +11,11 @@ computed from that linear least-squares problem:
   :math:`\lambda` shrinks after a success and grows after a failure.
 
 Both work on the Jacobian with its columns multiplied by the parameter scales (nominal
-uncertainties) and solve with an SVD-based least-squares routine, never by inverting
-:math:`A^T A`. Residuals are the measured minus the modelled tool position (and, with
-orientation data, the rotation vector of :math:`R_{meas} R_{model}^T`), whitened by per-axis
-weights or a measurement covariance.
+uncertainties) and solve with orthogonal factorisations, never by inverting :math:`A^T A`:
+Gauss-Newton reduces the Jacobian to the triangle of its QR and solves that with a rank-revealing
+pivoted QR (LAPACK's gelsy), Levenberg-Marquardt with an SVD (gelsd). Residuals are the measured
+minus the modelled tool position (and, with orientation data, the rotation vector of
+:math:`R_{meas} R_{model}^T`), whitened by per-axis weights or a measurement covariance.
 
 Robust losses (``loss="huber"`` or ``"cauchy"``) reweight each pose by its residual norm
 ``u = |r_i| / s`` (iteratively reweighted least squares), with ``s`` a robust (median-based)
@@ -56,7 +57,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from robotcal.core import DataError, IdentifiabilityError, blas_threads
-from robotcal.identification._fixed_point import Fit, fixed_point
+from robotcal.identification._fixed_point import ROUNDING_COLUMN, Fit, fixed_point
 from robotcal.identification._identifiability import RANK_TOL, IdentifiabilityReport, analyze_jacobian
 from robotcal.identification._jacobian_check import check_jacobians
 from robotcal.identification._measurement import is_data, kinds_text, measurement_model, measurement_type
@@ -373,6 +374,7 @@ def _start_report(
         space.scales[asked],
         problem.n_rows,
         rank_tol,
+        ROUNDING_COLUMN * problem.resolution,  # a column of rounding determines nothing
         first=problem.nuisance_names,
         groups=problem.row_groups(),
     )
