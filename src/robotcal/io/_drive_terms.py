@@ -129,3 +129,97 @@ def motor_tendons(model: RobotModel) -> list[dict[str, Any]]:
         }
         for m in coupled_motors(C)
     ]
+
+
+# ----------------------------------------------------------------------------- reading
+
+
+def with_read_drive(model: RobotModel, values: dict[str, float]) -> RobotModel:
+    """``model`` with the friction family of the drive terms a URDF or MJCF file gives its joints.
+
+    Parameters
+    ----------
+    model : RobotModel
+        The file's robot, without a friction family.
+    values : dict of str to float
+        ``fv{i}``, ``fc{i}``, ``Ia{i}`` (chain rows, 1-based; SI) as the file says them; zeros are left out.
+
+    Returns
+    -------
+    RobotModel
+        ``model`` itself when every value is 0 (a file without drive terms loads as before); else with the
+        :class:`~robotcal.model.Friction` family whose nominal values they are. The family is fitted only
+        when asked for by name (``friction``): a kinematic calibration leaves it as the file says.
+    """
+    from robotcal.model import Friction
+
+    kept = {k: float(v) for k, v in values.items() if v != 0}
+    return model.with_family(Friction(values=tuple(kept.items()))) if kept else model
+
+
+def _motor_row(model: RobotModel, t: dict[str, Any], taken: set[int]) -> tuple[int | None, str]:
+    """The coupling row (0-based motor) of tendon ``t`` and why not (None): ``motor{m}``'s m, else its last joint's."""
+    names = list(model.joint_names)
+    if t.get("why"):
+        return None, t["why"]
+    outside = [j for j, _ in t["joints"] if j not in names]
+    if outside:
+        return (
+            None,
+            f"it also turns joint(s) {', '.join(map(repr, outside))}, which are no independent joint of the chain",
+        )
+    if len({j for j, _ in t["joints"]}) < 2:
+        return None, "it turns one joint only (no coupled motor)"
+    digits = t["name"][5:] if t["name"].startswith("motor") else ""
+    m = int(digits) - 1 if digits.isdigit() and 0 < int(digits) <= len(names) else names.index(t["joints"][-1][0])
+    if m in taken:
+        return None, f"another tendon is motor {m + 1} already"
+    return m, ""
+
+
+def with_read_motors(model: RobotModel, tendons: list[dict[str, Any]], src: str) -> RobotModel:
+    """``model`` with the motor family of an MJCF's fixed tendons (:func:`motor_tendons`' inverse).
+
+    Parameters
+    ----------
+    model : RobotModel
+    tendons : list of dict
+        Per fixed tendon with a drive term: ``name``, ``joints`` [(joint name, coef)], ``armature``,
+        ``damping``, ``frictionloss`` (SI), as :func:`motor_tendons` gives them.
+    src : str
+        The file, for the warning.
+
+    Returns
+    -------
+    RobotModel
+        A tendon over several independent joints of the chain is a coupled motor: row m of the coupling C
+        (motors by joints, the identity elsewhere) holds its coefficients, and ``Iam{m}``, ``fvm{m}``,
+        ``fcm{m}`` its armature, damping and frictionloss; m is the ``m`` of a tendon named ``motor{m}`` (as
+        :func:`robotcal.io.mjcf_string` writes it), else the row of its last joint. Any other tendon's terms
+        are left out, with one :class:`~robotcal.core._errors.RobotcalWarning` naming the tendon, why and the values.
+    """
+    from robotcal.model import with_motors
+
+    C = np.eye(model.n_joints)
+    values: dict[str, float] = {}
+    taken: set[int] = set()
+    lost: list[str] = []
+    names = list(model.joint_names)
+    for t in tendons:
+        m, why = _motor_row(model, t, taken)
+        terms = {f: float(t[k]) for f, k in zip(("Iam", "fvm", "fcm"), ("armature", "damping", "frictionloss"))}
+        if m is None:
+            shown = ", ".join(f"{k} {t[k]:.6g}" for k in ("armature", "damping", "frictionloss") if t[k])
+            lost.append(f"tendon {t['name']!r} ({shown}): {why}")
+            continue
+        taken.add(m)
+        C[m] = 0.0
+        for j, coef in t["joints"]:
+            C[m, names.index(j)] += coef
+        values |= {f"{f}{m + 1}": v for f, v in terms.items()}
+    if lost:
+        warnings.warn(
+            RobotcalWarning(f"{src}: drive terms left out (no coupled motor of the chain): {'; '.join(lost)}"),
+            stacklevel=3,  # the reader's caller
+        )
+    return with_motors(model, C, values) if taken else model

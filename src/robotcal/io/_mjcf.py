@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from robotcal.core import MissingExtraError, ModelError, RobotcalNote, RobotcalWarning
-from robotcal.io._drive_terms import nonnegative_drive, warn_losses
+from robotcal.io._drive_terms import nonnegative_drive, warn_losses, with_read_drive, with_read_motors
 from robotcal.io._inertia import KEPT, InertiaRule, checked_inertia, inertia_rule
 from robotcal.io._mjcf_writer import mjcf_xml, rigid_where_negative
 from robotcal.io._urdf import MAX_LENGTH, UNLIMITED
@@ -183,8 +183,8 @@ def read_mjcf(
         raise ModelError(f"{p}: no hinge or slide joint between the world and the tip body")
     _check_leaders(m, p, rows, in_chain, tip)
     rows[-1] = _with(rows[-1], parts)
-    tool = _tool_frame(m, p, pending, site)
-    return _model(m, p, spec.modelname or p.stem, rows, tool, (tip, site))
+    model = _model(m, p, spec.modelname or p.stem, rows, _tool_frame(m, p, pending, site), (tip, site))
+    return with_read_motors(with_read_drive(model, _joint_drive(m, model, in_chain)), _tendons(m, in_chain), str(p))
 
 
 def _tool_frame(m: mujoco.MjModel, p: Path, pending: np.ndarray, site: int) -> np.ndarray:
@@ -224,6 +224,36 @@ def _model(
 
 
 _BODY, _JOINT, _SITE = mujoco.mjtObj.mjOBJ_BODY, mujoco.mjtObj.mjOBJ_JOINT, mujoco.mjtObj.mjOBJ_SITE
+_TENDON = mujoco.mjtObj.mjOBJ_TENDON
+
+
+def _joint_drive(m: mujoco.MjModel, model: RobotModel, in_chain: dict[int, str]) -> dict[str, float]:
+    """The chain's joints' ``damping``, ``frictionloss`` and ``armature`` (MuJoCo's compiled values, defaults
+    applied) as ``fv{i}``, ``fc{i}``, ``Ia{i}`` of row i: what the file says, whatever drives the joint."""
+    row = {j.name: i for i, j in enumerate(model.joints, start=1)}
+    out: dict[str, float] = {}
+    for jid, name in in_chain.items():
+        d, i = int(m.jnt_dofadr[jid]), row[name]
+        out |= {f"fv{i}": float(m.dof_damping[d]), f"fc{i}": float(m.dof_frictionloss[d])}
+        out[f"Ia{i}"] = float(m.dof_armature[d])
+    return out
+
+
+def _tendons(m: mujoco.MjModel, in_chain: dict[int, str]) -> list[dict]:
+    """The tendons with an ``armature``, ``damping`` or ``frictionloss``, as
+    :func:`robotcal.io._drive_terms.motor_tendons` describes them (a spatial one: ``why`` it is no motor)."""
+    out = []
+    for t in range(m.ntendon):
+        terms = {k: float(getattr(m, f"tendon_{k}")[t]) for k in ("armature", "damping", "frictionloss")}
+        if not any(terms.values()):
+            continue
+        wraps = range(int(m.tendon_adr[t]), int(m.tendon_adr[t]) + int(m.tendon_num[t]))
+        joints = [(in_chain.get(int(m.wrap_objid[k])) or _name(m, _JOINT, int(m.wrap_objid[k])) or
+                   f"#{int(m.wrap_objid[k])}", float(m.wrap_prm[k])) for k in wraps]  # fmt: skip
+        spatial = any(int(m.wrap_type[k]) != int(mujoco.mjtWrap.mjWRAP_JOINT) for k in wraps)
+        out.append({"name": _name(m, _TENDON, t) or f"tendon #{t}", "joints": joints, **terms,
+                    "why": "a spatial tendon (its length is no sum of joint angles)" if spatial else ""})  # fmt: skip
+    return out
 
 
 def _name(m: mujoco.MjModel, obj: mujoco.mjtObj, i: int) -> str | None:

@@ -23,8 +23,8 @@ from xml.etree.ElementTree import Element, SubElement, indent, tostring
 import numpy as np
 from numpy.typing import NDArray
 
-from robotcal.core import NUMBER, ModelError, RobotcalNote, matrix_to_rpy, xyz_rpy_to_matrix
-from robotcal.io._drive_terms import warn_losses
+from robotcal.core import NUMBER, ModelError, RobotcalNote, RobotcalWarning, matrix_to_rpy, xyz_rpy_to_matrix
+from robotcal.io._drive_terms import warn_losses, with_read_drive
 from robotcal.io._inertia import KEPT, InertiaRule, checked_inertia, inertia_rule
 from robotcal.io._xml import (  # noqa: F401
     GRIPPER_WORDS,
@@ -300,8 +300,7 @@ def read_urdf(
         parents, a cycle, unknown links, several tips, unsupported joint types, malformed or
         out-of-range numbers, invalid inertias, a mimic joint whose leader is not in the chain.
     """
-    p = Path(path)
-    src = str(p)
+    src = str(p := Path(path))
     root, rname = _robot_element(p)
     tree = _Tree(root, src)
     base_link, tip_link = _chain_ends(tree, base_link, tip_link)
@@ -311,11 +310,37 @@ def read_urdf(
         raise ModelError(f"{src}: no moving joint between {base_link!r} and {tip_link!r}")
     _check_leaders(tree, chain, rows, base_link, tip_link)
     try:
-        return RobotModel(
+        model = RobotModel(
             name=rname, joints=tuple(rows), tool=tool, description=f"URDF {p.name}, chain {base_link} -> {tip_link}"
         )
     except ModelError as e:
         raise ModelError(f"{src}: {e}") from None
+    return with_read_drive(model, _dynamics(src, chain, [j.name for j in rows]))
+
+
+def _dynamics(src: str, chain: list[Element], rows: list[str]) -> dict[str, float]:
+    """The moving joints' ``<dynamics damping friction>`` as ``fv{i}``, ``fc{i}`` of row i (N m s/rad, N m; N s/m,
+    N); a fixed joint's, which no row holds, are left out with one warning naming the joint and the values."""
+    out: dict[str, float] = {}
+    lost = []
+    for el in chain:
+        dyn, name = el.find("dynamics"), str(el.get("name"))
+        if dyn is None:
+            continue
+        where = f"{src}: joint {name!r} dynamics"
+        fv, fc = (float(_floats(dyn.get(k), 1, f"{where} {k}", (0.0,), MAX_MASS)[0]) for k in ("damping", "friction"))
+        if name in rows:
+            out |= {f"fv{rows.index(name) + 1}": fv, f"fc{rows.index(name) + 1}": fc}
+        elif fv or fc:
+            lost.append(f"{name!r} (damping {fv:.6g}, friction {fc:.6g})")
+    if lost:
+        warnings.warn(
+            RobotcalWarning(
+                f"{src}: <dynamics> of fixed joint(s) {', '.join(lost)} left out: no moving joint holds it"
+            ),
+            stacklevel=4,  # read_urdf's caller
+        )
+    return out
 
 
 def _robot_element(p: Path) -> tuple[Any, str]:
