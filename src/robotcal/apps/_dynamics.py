@@ -17,7 +17,14 @@ from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
 
 from robotcal.apps._common import EXIT_NOT_CONVERGED, EXIT_OK, _check_out, _locked, _noted, _robot, _shown
-from robotcal.apps._dynsim import physical_xml, simulate_options, simulated, write_dynamics_report, write_physical
+from robotcal.apps._dynsim import (
+    physical_xml,
+    simulate_options,
+    simulated,
+    start_line,
+    write_dynamics_report,
+    write_physical,
+)
 from robotcal.apps._logoptions import log_options, read_log
 from robotcal.core import DataError
 
@@ -101,7 +108,7 @@ def _cmd_dynamics(args: argparse.Namespace, out: Console) -> int:
 def _dynamics(args: argparse.Namespace, out: Console) -> tuple[Any, dict[str, Any]]:
     from robotcal.apps._progress import activity
     from robotcal.model import with_dynamics
-    from robotcal.workflow import calibrate, torque_errors
+    from robotcal.workflow import calibrate, dynamics_start, torque_errors
 
     with activity(out, f"identifying the dynamics of {args.model}", **_shown(args)):
         model = _robot(args)
@@ -118,6 +125,7 @@ def _dynamics(args: argparse.Namespace, out: Console) -> tuple[Any, dict[str, An
         dyn: dict[str, Any] = {
             "held_out_samples": len(held),
             "held_out_from_s": float(held.time[0]) if held.time is not None else None,
+            "start": dynamics_start(nominal),
         }
         dyn["calibrated"] = torque_errors(c.calibrated, held)
         if motors:
@@ -146,8 +154,11 @@ def _nominal(args: argparse.Namespace, model: Any, nominal: Any) -> tuple[Any, d
     ``--coupling`` couples a motor to several joints, and what was added (empty when nothing)."""
     from robotcal.apps._torquesim import drive_options
     from robotcal.model import coupled_motors, with_motors
+    from robotcal.workflow import file_coupling
 
     C = drive_options(args, model).coupling
+    own = file_coupling(model, C if args.coupling is not None else None, "--coupling")  # an MJCF's tendons
+    C = C if own is None else own
     motors = coupled_motors(C)
     if not motors:
         return nominal, {}
@@ -159,6 +170,9 @@ def _nominal(args: argparse.Namespace, model: Any, nominal: Any) -> tuple[Any, d
         "added": not args.no_motor_terms,
         "rule": MOTOR_RULE if not args.no_motor_terms else "not added: --no-motor-terms (friction per joint only)",
     }
+    if own is not None:
+        entry["source"] = "the model file's motor family (its fixed tendons)"
+        entry["rule"] += "" if not args.no_motor_terms else "; the model's motor terms are held at its file's values"
     if args.no_motor_terms:
         return nominal, entry
     out = with_motors(nominal, C)
@@ -256,6 +270,9 @@ def _print(out: Console, summary: dict[str, Any], folder: str) -> None:
     out.print(
         f"Identified inertia and friction of {summary.get('model', 'the robot')} from {summary['data']}; "
         f"held out: the last {dyn['held_out_samples']} samples"
+    )
+    out.print(
+        f"Start: the model's link inertials; friction and motor terms {start_line(dyn['start'])}", highlight=False
     )
     mt = dyn.get("motor_terms")
     if mt:

@@ -123,6 +123,8 @@ def _rows(e: dict[str, Any], sigma: float) -> str:
 
 
 def _print(out: Console, case: Any, folder: str | None, summary: dict[str, Any]) -> None:
+    from robotcal.workflow import dynamics_start
+
     d, plan = case.design, case.plan
     out.print(
         f"Simulated as-built twin of {case.calibration.model.name} (seed {case.seed}): inertials and friction drawn, "
@@ -131,6 +133,10 @@ def _print(out: Console, case: Any, folder: str | None, summary: dict[str, Any])
         highlight=False,
     )
     out.print(f"Held out: a random Fourier trajectory of the same length and limits ({len(case.held)} samples)")
+    out.print(
+        f"Start: the model's link inertials; friction and motor terms {start_line(dynamics_start(case.calibration.model))}",
+        highlight=False,
+    )
     for key, label in (("calibrated", "plain fit"), ("physical", "physical fit"), ("resimulated", "MJCF re-simulated")):
         if key in case.errors:
             out.print(f"Held-out torque RMS, {label}: {_rows(case.errors[key], plan.noise)}", highlight=False)
@@ -170,6 +176,12 @@ def _print(out: Console, case: Any, folder: str | None, summary: dict[str, Any])
         out.print(f"Note: {note}", highlight=False)
     if folder is not None:
         out.print(f"Wrote {folder}: " + ", ".join(summary.get("files", []) + ["manifest.json"]), highlight=False)
+
+
+def start_line(start: dict[str, Any]) -> str:
+    """The console's words for :func:`robotcal.workflow.dynamics_start`'s entry: its rule and values."""
+    vals = ", ".join(f"{k} {v:.4g}" for k, v in start["values"].items())
+    return start["friction"] + (f": {vals}" if vals else "")
 
 
 def _tendons(case: Any) -> list[tuple[str, list[str]]]:

@@ -15,6 +15,8 @@ if TYPE_CHECKING:  # the public names, imported on first use (robotcal.core._laz
     from robotcal.workflow._dynamics import (
         DynamicsCase,
         DynamicsPlan,
+        dynamics_start,
+        file_coupling,
         physical_entry,
         simulable_xml,
         simulated_dynamics,
@@ -41,6 +43,8 @@ __getattr__, __dir__ = lazy_exports(__name__, __file__)
 __all__ = [
     "DynamicsCase",
     "DynamicsPlan",
+    "dynamics_start",
+    "file_coupling",
     "physical_entry",
     "simulable_xml",
     "simulated_dynamics",

@@ -4,8 +4,8 @@
 
 1. the **truth**: an as-built twin whose link inertials and joint friction are drawn with the seed
    (:func:`robotcal.simulation.as_built_dynamics`); it only drives the simulator;
-2. the **estimator's start**: the nominal robot with its dynamic families (its file's inertials,
-   zero friction: :func:`robotcal.model.with_dynamics`), a separate object;
+2. the **estimator's start**: the nominal robot with its dynamic families (its file's inertials, and
+   its file's friction or zero: :func:`robotcal.model.with_dynamics`, :func:`dynamics_start`), a separate object;
 3. an **excitation** designed on the *nominal* regressor (:func:`robotcal.design.optimise_excitation`),
    and a **held-out** trajectory, a seeded random Fourier series of the same length and limits;
 4. both **simulated in MuJoCo** (:func:`robotcal.simulation.simulate_torques`: tracking servos,
@@ -44,6 +44,7 @@ from robotcal.identification import PhysicalFit, physical_fit
 from robotcal.kinematics import joint_torques, torque_regressor
 from robotcal.measure import Drive, TorqueData, TorqueLog, filter_log
 from robotcal.model import (
+    Motors,
     RobotModel,
     coupled_motors,
     dynamic_names,
@@ -190,6 +191,7 @@ class DynamicsCase:
                 "cutoff_hz": self.plan.cutoff,
                 "decimate": self.plan.decimate,
             },  # fmt: skip
+            "start": dynamics_start(self.calibration.model),
             **self.errors,
             "validation_against_truth": self.validation,
             "notes": list(self.notes),
@@ -205,6 +207,21 @@ def physical_entry(ph: PhysicalFit, errors: dict[str, Any]) -> dict[str, Any]:
     d = ph.to_dict()
     keep = ("active_constraints", "regularisation", "prior_rule", "margin", "margin_rule", "status", "parameters")
     return {**errors, **{k: d[k] for k in keep}}
+
+
+def dynamics_start(model: RobotModel) -> dict[str, Any]:
+    """The ``dynamics.start`` entry of ``result.json``: the estimator's start, its drive terms by name (SI).
+
+    The inertia family starts at the links' inertials; the friction and motor families at the model's values,
+    which a URDF or MJCF gives (its joints' damping, frictionloss, armature and fixed tendons: see
+    :mod:`robotcal.io._drive_terms`), else 0.
+    """
+    given = {
+        p.name: float(p.nominal) for f in model.families if f.kind in ("friction", "motor") for p in f.params(model)
+    }
+    given = {k: v for k, v in given.items() if v}
+    rule = "at the model's values (its file's drive terms)" if given else "at 0 (the model gives no friction)"
+    return {"inertia": "the model's link inertials", "friction": rule, "values": given}
 
 
 def torque_errors(model: RobotModel, held: TorqueData, predicted: _Array | None = None) -> dict[str, Any]:
@@ -271,11 +288,14 @@ def _check_plan(plan: DynamicsPlan) -> None:
 
 def _coupled(truth: RobotModel, nominal: RobotModel, plan: DynamicsPlan, seed: int) -> tuple[RobotModel, RobotModel]:
     """With ``plan.coupling``'s coupled motors: the twin with their terms drawn (a generator of its own, so the
-    twin's other draws stay those of the uncoupled case) and the estimator with the motor family, at 0."""
+    twin's other draws stay those of the uncoupled case) and the estimator with the motor family, at 0; a model
+    with its own motor family (an MJCF's tendons) keeps it, its coupling and, in the estimator, its values."""
     C = None if plan.coupling is None else np.array(plan.coupling, dtype=float)
     n = truth.n_joints
     if C is not None and (C.shape != (n, n) or not np.all(np.isfinite(C))):
         raise DataError(f"coupling= must be a finite {n}x{n} matrix (motors by joints), got shape {C.shape}")
+    own = file_coupling(nominal, C, "coupling=")
+    C = C if own is None else own
     if C is None or not coupled_motors(C):
         return truth, nominal
     rng, sp = np.random.default_rng([int(seed), 1]), plan.spread
@@ -283,7 +303,31 @@ def _coupled(truth: RobotModel, nominal: RobotModel, plan: DynamicsPlan, seed: i
     for m in coupled_motors(C):
         draws = (rng.uniform(*r) for r in (sp.armature, sp.viscous, sp.coulomb))
         values |= dict(zip((f"Iam{m + 1}", f"fvm{m + 1}", f"fcm{m + 1}"), map(float, draws)))
-    return with_motors(truth, C, values), with_motors(nominal, C)
+    drawn = truth.with_parameters(values) if C is own else with_motors(truth, C, values)
+    return drawn, with_motors(nominal, C)  # a model's own motor family is kept, at its file's values
+
+
+def file_coupling(model: RobotModel, C: _Array | None, option: str) -> _Array | None:
+    """The coupling of ``model``'s motor family (an MJCF's fixed tendons), which ``C`` (given as ``option``)
+    must match on its coupled motors' rows; None when the model has no motor family.
+
+    Raises
+    ------
+    DataError
+        Naming ``option`` and the rows that differ from the model file's tendons.
+    """
+    fam = next((f for f in model.families if isinstance(f, Motors)), None)
+    if fam is None:
+        return None
+    own: _Array = np.array(fam.coupling, dtype=np.float64)
+    rows = coupled_motors(own)
+    if C is not None and (coupled_motors(C) != rows or not np.array_equal(C[list(rows)], own[list(rows)])):
+        raise DataError(
+            f"{option} couples motor(s) {[m + 1 for m in coupled_motors(C)]} as "
+            f"{C[list(coupled_motors(C))].tolist()}, the model's motor family (its file's tendons) motor(s) "
+            f"{[m + 1 for m in rows]} as {own[list(rows)].tolist()}: give the model's coupling, or a model without it"
+        )
+    return own
 
 
 def simulated_dynamics(
@@ -316,7 +360,7 @@ def simulated_dynamics(
     """
     _check_plan(plan)
     truth = as_built_dynamics(model, seed, plan.spread)  # the simulator's only
-    nominal = with_dynamics(model)  # the estimator's start: the file's inertials, no friction
+    nominal = with_dynamics(model)  # the estimator's start: the file's inertials and friction (0 if none)
     truth, nominal = _coupled(truth, nominal, plan, seed)
     groups = "inertia,friction" + (",motor" if any(f.kind == "motor" for f in nominal.families) else "")
     limits = excitation_limits(model, velocity=plan.velocity, acceleration=plan.acceleration)
