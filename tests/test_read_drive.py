@@ -154,3 +154,38 @@ def test_a_fixed_joints_dynamics_is_named_with_what_is_left_out(tmp_path):
     with pytest.warns(RobotcalWarning, match=r"fixed joint\(s\) 'tool_joint' \(damping 0.7, friction 0.1\) left out"):
         m = load_robot(p)
     assert m.families == ()
+
+
+@pytest.mark.slow
+def test_a_coupling_other_than_the_files_tendon_is_refused(tmp_path, arm, capsys):
+    from robotcal.apps.cli import main
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RobotcalWarning)
+        p = _write(tmp_path, "w.xml", mjcf_string(arm))
+    code = main(["dynamics", "--model", str(p), "--simulate", "--coupling", "6,5=0.5", "--evaluations", "0"])
+    err = capsys.readouterr().err
+    assert code == 2 and "--coupling couples motor(s) [6]" in err and "-0.75" in err, err
+
+
+@pytest.mark.pipeline
+def test_robotcal_dynamics_starts_from_the_files_friction(tmp_path, arm, capsys):
+    """``robotcal dynamics --model written.xml --data LOG``: ``dynamics.start`` and the console give the file's terms."""
+    import json
+
+    from robotcal.apps.cli import main
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RobotcalWarning)
+        p = _write(tmp_path, "w.xml", mjcf_string(arm))
+    log = tmp_path / "log.csv"
+    sim = ["simulate", "--model", str(p), "--kind", "torque", "--duration", "3", "--torque-noise", "0.2"]
+    assert main([*sim, "--viscous", "0.5", "--coulomb", "0.3", "--out", str(log), "--quiet"]) == 0
+    code = main(["dynamics", "--model", str(p), "--data", str(log), "--out", str(tmp_path / "r"), "--decimate", "5"])
+    out = capsys.readouterr().out
+    assert code == 0 and "Start: the model's link inertials; friction and motor terms at the model's" in out
+    dyn = json.loads((tmp_path / "r" / "result.json").read_text())["dynamics"]
+    want = {k: v for k, v in (dict(arm.family("friction").values) | dict(arm.family("motor").values)).items() if v}
+    want.pop("fo2")  # the MJCF has no offset
+    assert dyn["start"]["values"] == pytest.approx(want, rel=TOL, abs=0)
+    assert dyn["motor_terms"]["parameters"] == ["Iam6", "fvm6", "fcm6"] and "source" in dyn["motor_terms"]

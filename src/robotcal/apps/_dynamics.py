@@ -176,7 +176,7 @@ def _nominal(args: argparse.Namespace, model: Any, nominal: Any) -> tuple[Any, d
     if args.no_motor_terms:
         return nominal, entry
     out = with_motors(nominal, C)
-    entry["parameters"] = [n for n in out.parameter_names if n not in nominal.parameter_names]
+    entry["parameters"] = [p.name for p in out.family("motor").params(out)]
     return out, entry
 
 
