@@ -181,6 +181,9 @@ def test_robotcal_dynamics_starts_from_the_files_friction(tmp_path, arm, capsys)
     log = tmp_path / "log.csv"
     sim = ["simulate", "--model", str(p), "--kind", "torque", "--duration", "3", "--torque-noise", "0.2"]
     assert main([*sim, "--viscous", "0.5", "--coulomb", "0.3", "--out", str(log), "--quiet"]) == 0
+    meta = json.loads(next(ln for ln in log.read_text().splitlines() if ln.startswith("# meta: "))[8:])
+    assert meta["friction"]["armature_kg_m2"] == pytest.approx(joint_friction(arm)[:, 3].tolist(), rel=TOL, abs=0)
+    assert meta["friction"]["coupled_motors"][0]["armature"] == pytest.approx(0.0312345678901, rel=TOL)
     code = main(["dynamics", "--model", str(p), "--data", str(log), "--out", str(tmp_path / "r"), "--decimate", "5"])
     out = capsys.readouterr().out
     assert code == 0 and "Start: the model's link inertials; friction and motor terms at the model's" in out

@@ -33,7 +33,7 @@ from numpy.typing import ArrayLike, NDArray
 from robotcal.core import DataError, MissingExtraError, ModelError, SimulationError
 from robotcal.io import ServoSettings, build_spec, motor_tendons, write_torque_log
 from robotcal.measure import Drive, TorqueLog
-from robotcal.model import INERTIA_FIELDS, RobotModel, standard_parameters, with_dynamics
+from robotcal.model import INERTIA_FIELDS, RobotModel, joint_friction, standard_parameters, with_dynamics
 
 try:
     import mujoco
@@ -288,6 +288,12 @@ def simulate_torques(
     return SimulatedTorques(truth=truth.take(np.arange(samples), **meta), time=stamps, position=position, effort=effort, meta=meta)  # fmt: skip
 
 
+def _armature(model: RobotModel) -> dict[str, Any]:
+    """The joints' rotor inertia when the model's friction family gives it (``Ia``, build_spec's, not the servo's)."""
+    fr = joint_friction(model)
+    return {} if fr is None else {"armature_kg_m2": fr[:, 3].tolist(), "armature_from": "the model's friction family"}
+
+
 def _meta(model, trajectory, duration, dt, fric, servo, log, seed) -> dict[str, Any]:
     return {
         "robot": model.name,
@@ -298,7 +304,8 @@ def _meta(model, trajectory, duration, dt, fric, servo, log, seed) -> dict[str, 
         "trajectory": trajectory.to_dict(),
         "friction": {"viscous_nm_s_per_rad": fric[0].tolist(), "coulomb_nm": fric[1].tolist()}
         | ({"offset_nm": fric[2].tolist()} if np.any(fric[2]) else {})
-        | ({"coupled_motors": motor_tendons(model)} if motor_tendons(model) else {}),  # MuJoCo fixed tendons
+        | ({"coupled_motors": motor_tendons(model)} if motor_tendons(model) else {})  # MuJoCo fixed tendons
+        | _armature(model),
         "servo": servo.to_dict(),
         "controller": "position servos plus inverse-dynamics feed-forward of the command",
         "log": log.to_dict(),
