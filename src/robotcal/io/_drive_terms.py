@@ -21,6 +21,11 @@ term                      MJCF                                            URDF
 it once per file and a result bundle states it in ``result.json``. MuJoCo has no negative drive term (a
 negative damping feeds energy in, a negative ``frictionloss`` is ignored, a negative tendon armature is
 refused): :func:`nonnegative_drive` writes such an identified value (a plain fit can give one) as 0, named.
+
+Reading a URDF or MJCF takes them back (:func:`with_read_drive`, :func:`with_read_motors`): what the table
+says each holds becomes the nominal values of the friction and motor families, whatever wrote the file; what
+no row or coupled motor can hold (a fixed URDF joint's ``<dynamics>``, a tendon that is no coupled motor of the
+chain) is one warning naming it and its values. A file without drive terms gets no family.
 """
 
 from __future__ import annotations

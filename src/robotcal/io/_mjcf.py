@@ -7,7 +7,9 @@ and compiles. The chain from the world to the tip body becomes ``urdf`` rows: ea
 pose in its parent is the row's origin, its hinge or slide joint (axis and position in the
 body frame) the joint motion, and ``-ref`` the joint offset. Bodies without joints are folded
 into the next row's origin or, after the last joint, into the tool transform (with the tip
-site's pose when one is named).
+site's pose when one is named). The chain's joints' ``damping``, ``frictionloss`` and ``armature``
+are the friction family's nominal ``fv``, ``fc``, ``Ia``, and a fixed tendon over several of its joints a
+coupled motor of the motor family (:mod:`robotcal.io._drive_terms`); a file without them gets no family.
 
 Writing is :func:`robotcal.io._mjcf_writer.mjcf_xml`: the text of the :class:`mujoco.MjSpec`
 the simulator itself is built from (bodies in the link frames, joints, position servos and the

@@ -9,7 +9,9 @@ expansion and external references.
 
 The parameters of a URDF model are the joint-origin placement errors (``x{i}``, ``y{i}``,
 ``z{i}``, ``rx{i}``, ``ry{i}``, ``rz{i}``) and joint offsets (``theta{i}`` or ``d{i}``); the
-identification reduces them to their identifiable base set.
+identification reduces them to their identifiable base set. A moving joint's ``<dynamics damping
+friction>`` is the friction family's nominal ``fv``, ``fc`` (:mod:`robotcal.io._drive_terms`; no family
+without one), fitted only when asked for.
 """
 
 from __future__ import annotations
