@@ -192,3 +192,24 @@ def test_robotcal_dynamics_starts_from_the_files_friction(tmp_path, arm, capsys)
     want.pop("fo2")  # the MJCF has no offset
     assert dyn["start"]["values"] == pytest.approx(want, rel=TOL, abs=0)
     assert dyn["motor_terms"]["parameters"] == ["Iam6", "fvm6", "fcm6"] and "source" in dyn["motor_terms"]
+
+
+@pytest.mark.slow  # MuJoCo settles a few poses
+def test_a_file_with_dry_friction_still_settles_its_static_poses(tmp_path, arm):
+    """A static pose is measured: the kinematic simulator leaves MuJoCo's dry friction out (its soft constraint
+    creeps for seconds where it should stick: Menagerie's Sawyer, frictionloss 0.3, did not settle in 5 s) and
+    keeps the file's damping and armature; the simulator's meta says so."""
+    from robotcal.simulation import Simulator
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RobotcalWarning)
+        back = load_robot(_write(tmp_path, "dry.xml", mjcf_string(arm.with_parameters({"fc2": 3.0, "fc3": 3.0}))))
+    assert joint_friction(back)[1, 1] == 3.0  # the file's dry friction is read
+    sim = Simulator(back)
+    assert np.all(sim.mj_model.dof_frictionloss == 0) and sim.mj_model.dof_armature[1] == pytest.approx(
+        joint_friction(back)[1, 3]
+    )
+    q = np.array([[0.1, -1.0, 1.2, -0.5, 0.4, 0.2], [-0.3, -1.4, 0.9, 0.2, -0.6, 1.0]])
+    m = sim.settle(q)  # raised SettleError with the file's frictionloss in the simulator
+    assert m.q.shape == q.shape and np.all(np.isfinite(m.position))  # the state it settled at (servo sag: 0.02 rad)
+    assert "left out" in m.meta["servo"]["dry_friction"]

@@ -301,7 +301,11 @@ class Simulator:
                 for i in range(1, len(model.joints) + 1):
                     spec.body(f"link{i}").gravcomp = 1.0
             _add_sensors(spec, model)
-            return spec.compile()
+            m = spec.compile()
+            # static poses under servo control: MuJoCo's dry friction (a soft constraint) creeps for seconds
+            # where it should stick, and no pose would settle; the file's damping and armature stay
+            m.dof_frictionloss[:] = 0.0
+            return m
         except ValueError as e:  # MuJoCo reports compile problems as ValueError
             raise SimulationError(f"cannot build MuJoCo model of {model.name!r}: {_our_names(model, str(e))}") from None
 
@@ -339,6 +343,8 @@ class Simulator:
         return {
             **self.servo.to_dict(),
             "gravity_compensation": self.gravity_compensation,
+            "dry_friction": "left out (frictionloss 0): a static pose is measured, which dry friction's soft "
+            "constraint would not let settle",
             "kp": self.kp.tolist(),
             "kv": self.kv.tolist(),
         }
