@@ -97,6 +97,9 @@ def _table(result: dict, pub: dict) -> None:
             f"+- {fv['std']:.2f} / {a:g} ({100 * (total / a - 1):+.1f} %) | {fc['identified']:.2f} / {b:g} "
             f"({100 * (fc['identified'] / b - 1):+.0f} %) |"
         )
+    rms, rel = np.array(e["torque_rms"]), np.array(e["relative_rms"])
+    ref = rms / np.where(rel > 0, rel, np.inf)  # each joint's measured torque RMS
+    print(f"all joints together: held-out relative RMS {100 * np.sqrt(np.sum(rms**2) / np.sum(ref**2)):.1f} %")
     pm = mt.get("held_out_per_motor")
     if pm:
         print("held-out relative RMS per motor (the logged currents): "
