@@ -35,6 +35,7 @@ from robotcal.core import DataError
 from robotcal.identification._batched import BatchResult, _prior_rows
 from robotcal.identification._identifiability import BASE_MARGIN, RANK_TOL, analyze_jacobian
 from robotcal.identification._measurement import type_of  # importing it registers the built-in types
+from robotcal.identification._prior import combined_std
 from robotcal.identification._steps import MIN_STEP, ROUNDING
 from robotcal.kinematics import compile_chain, stacked_positions
 from robotcal.measure import Measurements
@@ -190,11 +191,12 @@ def _combined_rows(
     """The kept parameters' prior rows ``sigma / tau`` (K,), each base parameter's that of the combination it stands
     for, as ``identify``'s (:meth:`~robotcal.identification.PriorState.std`): 0 where a term has no prior."""
     out = D[keep].copy()
+    with np.errstate(divide="ignore"):
+        std = np.where(D > 0, 1.0 / D, np.inf)  # in units of sigma
     for j, i in enumerate(keep):
-        terms = [(c, D[names.index(h)]) for h, c in combinations.get(names[i], {}).items()]
-        if out[j] > 0 and terms:
-            flat = any(d == 0 for _, d in terms)
-            out[j] = 0.0 if flat else 1.0 / np.sqrt(out[j] ** -2 + sum((c / d) ** 2 for c, d in terms))
+        row = combinations.get(names[i], {})
+        if out[j] > 0 and row:
+            out[j] = 1.0 / combined_std(std[i], list(row.values()), [std[names.index(h)] for h in row])
     return out
 
 

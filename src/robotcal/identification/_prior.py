@@ -66,6 +66,12 @@ SHRUNK_FRACTION = 0.5
 decides it more than the data do."""
 
 
+def combined_std(own: float, coefficients: Sequence[float], stds: Sequence[float]) -> float:
+    r"""The prior standard deviation of :math:`\varphi_b + \sum_j c_j \varphi_j`: :math:`\sqrt{s_b^2 + \sum_j
+    c_j^2 s_j^2}`, inf (flat) when a term with a coefficient is flat."""
+    return float(np.sqrt(own**2 + sum((c * s) ** 2 for c, s in zip(coefficients, stds))))
+
+
 @dataclass(frozen=True, kw_only=True)
 class PriorState:
     """The prior in force during a fit, over the space (S,).
@@ -124,9 +130,9 @@ class PriorState:
         out = np.where(tau > 0, own, np.inf)
         for pos, i in enumerate(idx):
             if tau[pos] > 0 and i in self.absorbs:
-                terms = [c * self.tau[j] * self.factors.get(self.families[j], 1.0) if self.tau[j] > 0 else np.inf
-                         for j, c in self.absorbs[i]]  # fmt: skip
-                out[pos] = float(np.sqrt(own[pos] ** 2 + np.sum(np.square(terms))))
+                stds = [self.tau[j] * self.factors.get(self.families[j], 1.0) if self.tau[j] > 0 else np.inf
+                        for j, _ in self.absorbs[i]]  # fmt: skip
+                out[pos] = combined_std(own[pos], [c for _, c in self.absorbs[i]], stds)
         return out
 
     def rows(self, idx: Sequence[int]) -> NDArray[np.float64]:
@@ -174,13 +180,13 @@ class PriorState:
         """One line for people: the rule and the prior std of each fitted family."""
         if not self.active:
             return "no prior (prior='off'): only what no poses can determine is held"
-        parts = []
-        for f, e in self.to_dict(space)["families"].items():
+        parts, said = [], self.to_dict(space)
+        for f, e in said["families"].items():
             std = "per-parameter scales" if e["std"] is None else format_value(e["std"], e["unit"], ".3g", small=True)
             parts.append(f"{f} {std} (x{e['factor']:.3g})")
         how = "scale estimated from the data" if self.mode == "estimated" else "fixed at the scales"
         text = f"Gaussian prior on the robot's corrections, {how}: std " + ", ".join(parts) if parts else ""
-        flat = sorted(n for n in untoleranced(space) & set(self.gamma) if self.tau[space.index(n)] == 0)
+        flat = said.get("without_prior", [])
         if flat:
             free = f"no prior on {len(flat)} dynamic parameter(s) (inertia, friction, motor: no tolerance; param_scales= gives one)"
             text = f"{text}; {free}" if text else free[0].upper() + free[1:]
